@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The test command: installs what the tests need on a fresh machine (when
+# missing and run as root), then runs the whole suite in the release profile
+# shared with `cargo run --release`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+need_apt=()
+# Mesa's lavapipe gives wgpu a Vulkan device without a GPU.
+ldconfig -p 2>/dev/null | grep -q 'libvulkan.so.1' || need_apt+=(libvulkan1)
+ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || need_apt+=(mesa-vulkan-drivers)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}" >/dev/null
+  else
+    echo "note: missing ${need_apt[*]} (run as root to install); GPU-API tests will report themselves skipped" >&2
+  fi
+fi
+
+# Readers the recording tests check files with.
+if ! python3 -c 'import rerun, mcap' >/dev/null 2>&1; then
+  python3 -m pip install -q 'rerun-sdk==0.36.3' 'mcap>=1.2' 'zstandard' >/dev/null 2>&1 \
+    || echo "note: could not install rerun-sdk/mcap; external-reader checks will report themselves skipped" >&2
+fi
+
+export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}"
+cargo test --release "$@"

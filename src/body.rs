@@ -1,0 +1,298 @@
+//! Collision bodies: ground plane, sphere, capsule (a bar), a procedural
+//! mannequin with posable shoulders and elbows, or an OBJ mesh; rigid and
+//! joint-angle motion over time.
+//!
+//! Each body has an exact description (analytic primitives, or the closed
+//! triangle mesh) for the ground truth, and a triangle mesh for the image and
+//! ray methods.
+
+use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, TriMesh};
+
+/// (rings per hemisphere, segments around) of tessellated spheres and capsules.
+const SPHERE_TESSELLATION: (u32, u32) = (16, 48);
+const LIMB_TESSELLATION: (u32, u32) = (8, 32);
+use crate::scene::{self, BodyKind, Keyframe, Pose};
+use glam::{DMat3, DQuat, DVec3, EulerRot};
+use std::path::Path;
+
+#[derive(Debug, Clone, Copy)]
+pub enum Primitive {
+    /// Infinite half-space below the plane through `point` with outward `normal`.
+    Plane { point: DVec3, normal: DVec3 },
+    Sphere { center: DVec3, radius: f64 },
+    Capsule { a: DVec3, b: DVec3, radius: f64 },
+}
+
+impl Primitive {
+    /// Signed distance (negative inside) and outward normal at the nearest surface point.
+    fn distance(&self, p: DVec3) -> (f64, DVec3) {
+        match *self {
+            Primitive::Plane { point, normal } => ((p - point).dot(normal), normal),
+            Primitive::Sphere { center, radius } => {
+                let d = p - center;
+                let l = d.length();
+                (l - radius, if l > 1e-12 { d / l } else { DVec3::Y })
+            }
+            Primitive::Capsule { a, b, radius } => {
+                let ab = b - a;
+                let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                let d = p - (a + ab * t);
+                let l = d.length();
+                (l - radius, if l > 1e-12 { d / l } else { ab.any_orthonormal_vector() })
+            }
+        }
+    }
+}
+
+/// Distance query result against the true body geometry.
+#[derive(Debug, Clone, Copy)]
+pub struct SurfaceQuery {
+    /// Signed distance, m (negative inside).
+    pub distance: f64,
+    /// Outward unit normal of the nearest surface.
+    pub normal: DVec3,
+}
+
+/// The body at one instant, in world space.
+#[derive(Debug, Clone, Default)]
+pub struct BodyPose {
+    /// Exact geometry; empty for an OBJ body (the mesh is exact then).
+    pub primitives: Vec<Primitive>,
+    /// Closed triangle mesh used by the image and ray methods.
+    pub mesh: TriMesh,
+    /// BVH of `mesh`, built for an OBJ body (exact queries use it).
+    pub exact_mesh_bvh: Option<Bvh>,
+    /// How far the mesh may lie outside the true surface, m (tessellation).
+    pub mesh_tolerance: f64,
+}
+
+impl BodyPose {
+    /// Exact signed distance to the body. `None` when there is no body.
+    pub fn query(&self, p: DVec3) -> Option<SurfaceQuery> {
+        if let Some(bvh) = &self.exact_mesh_bvh {
+            let (q, _t, d2) = bvh.closest_point(&self.mesh.positions, &self.mesh.triangles, p)?;
+            let d = d2.sqrt();
+            let inside = inside_closed_mesh(bvh, &self.mesh.positions, &self.mesh.triangles, p);
+            let mut n = if d > 1e-12 { (p - q) / d } else { DVec3::Y };
+            if inside {
+                n = -n;
+            }
+            return Some(SurfaceQuery { distance: if inside { -d } else { d }, normal: n });
+        }
+        // Union of primitives: inside any one means inside; the nearest
+        // primitive gives distance and normal (exact outside, a bound inside).
+        let mut best: Option<SurfaceQuery> = None;
+        for prim in &self.primitives {
+            let (d, n) = prim.distance(p);
+            if best.is_none_or(|b| d < b.distance) {
+                best = Some(SurfaceQuery { distance: d, normal: n });
+            }
+        }
+        best
+    }
+}
+
+/// Limb lengths and radii of the mannequin for a height of 1.75 m.
+mod mannequin {
+    pub const REF_HEIGHT: f64 = 1.75;
+    pub const SHOULDER: [f64; 3] = [0.20, 1.38, 0.0];
+    pub const UPPER_ARM: (f64, f64) = (0.29, 0.045);
+    pub const FOREARM: (f64, f64) = (0.26, 0.04);
+}
+
+/// Capsules of the mannequin (feet at the origin, y up, facing +z; its left is +x).
+pub fn mannequin_capsules(height: f64, pose: &Pose) -> Vec<(DVec3, DVec3, f64)> {
+    let s = height / mannequin::REF_HEIGHT;
+    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * s;
+    let mut c = vec![
+        (v(0.0, 0.98, 0.0), v(0.0, 1.30, 0.0), 0.14 * s),   // torso
+        (v(-0.17, 1.38, 0.0), v(0.17, 1.38, 0.0), 0.06 * s), // shoulders
+        (v(-0.08, 0.92, 0.0), v(0.08, 0.92, 0.0), 0.13 * s), // hips
+        (v(0.0, 1.42, 0.0), v(0.0, 1.52, 0.0), 0.05 * s),    // neck
+        (v(0.0, 1.62, 0.0), v(0.0, 1.62, 0.0), 0.10 * s),    // head
+    ];
+    for side in [1.0, -1.0] {
+        c.push((v(0.09 * side, 0.85, 0.0), v(0.10 * side, 0.47, 0.0), 0.075 * s)); // thigh
+        c.push((v(0.10 * side, 0.47, 0.0), v(0.10 * side, 0.06, 0.0), 0.055 * s)); // shin
+        let (shoulder, elbow) = if side > 0.0 { (pose.left_shoulder, pose.left_elbow) } else { (pose.right_shoulder, pose.right_elbow) };
+        let [flex, abduct, twist] = shoulder.map(f64::to_radians);
+        // Mirror abduction and internal rotation for the right arm.
+        let upper = DMat3::from_rotation_z(abduct * side) * DMat3::from_rotation_x(-flex) * DMat3::from_rotation_y(-twist * side);
+        let fore = upper * DMat3::from_rotation_x(-elbow.to_radians());
+        let j = v(mannequin::SHOULDER[0] * side, mannequin::SHOULDER[1], mannequin::SHOULDER[2]);
+        let e = j + upper * DVec3::NEG_Y * (mannequin::UPPER_ARM.0 * s);
+        let w = e + fore * DVec3::NEG_Y * (mannequin::FOREARM.0 * s);
+        c.push((j, e, mannequin::UPPER_ARM.1 * s));
+        c.push((e, w, mannequin::FOREARM.1 * s));
+    }
+    c
+}
+
+/// Rigid placement and joint angles at one time.
+#[derive(Debug, Clone, Copy)]
+struct Placement {
+    translate: DVec3,
+    rotate: DQuat,
+    pose: Pose,
+}
+
+/// The body of a model: geometry and motion; `at(t)` gives the world pose.
+#[derive(Debug, Clone)]
+pub struct BodyModel {
+    pub kind: BodyKind,
+    desc: scene::Body,
+    /// OBJ mesh in world space at rest (after scale/rotate/translate).
+    obj_mesh: Option<TriMesh>,
+    keyframes: Vec<Keyframe>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum BodyError {
+    #[error("{path}: cannot load OBJ: {message}")]
+    Obj { path: String, message: String },
+}
+
+fn euler(deg: [f64; 3]) -> DQuat {
+    DQuat::from_euler(EulerRot::XYZ, deg[0].to_radians(), deg[1].to_radians(), deg[2].to_radians())
+}
+
+impl BodyModel {
+    pub fn new(desc: &scene::Body, base_dir: &Path) -> Result<Self, BodyError> {
+        let obj_mesh = if desc.kind == BodyKind::Obj {
+            let path = base_dir.join(desc.path.as_ref().expect("validated"));
+            Some(load_obj(&path, desc.scale, desc.rotate, desc.translate)?)
+        } else {
+            None
+        };
+        Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, keyframes: desc.keyframes.clone() })
+    }
+
+    pub fn is_present(&self) -> bool {
+        self.kind != BodyKind::None
+    }
+
+    /// A body with no keyframes never moves; its maps and BVH are made once.
+    pub fn is_static(&self) -> bool {
+        self.keyframes.len() <= 1
+    }
+
+    fn placement(&self, t: f64) -> Placement {
+        let base = Placement { translate: DVec3::ZERO, rotate: DQuat::IDENTITY, pose: self.desc.pose };
+        let key = |k: &Keyframe| Placement { translate: k.translate.into(), rotate: euler(k.rotate), pose: k.pose.unwrap_or(self.desc.pose) };
+        match self.keyframes.as_slice() {
+            [] => base,
+            [k] => key(k),
+            ks => {
+                if t <= ks[0].time {
+                    return key(&ks[0]);
+                }
+                for w in ks.windows(2) {
+                    if t <= w[1].time {
+                        let f = (t - w[0].time) / (w[1].time - w[0].time);
+                        let (a, b) = (key(&w[0]), key(&w[1]));
+                        let lerp2 = |x: [f64; 3], y: [f64; 3]| [0, 1, 2].map(|i| x[i] + (y[i] - x[i]) * f);
+                        return Placement {
+                            translate: a.translate.lerp(b.translate, f),
+                            rotate: a.rotate.slerp(b.rotate, f),
+                            pose: Pose {
+                                left_shoulder: lerp2(a.pose.left_shoulder, b.pose.left_shoulder),
+                                right_shoulder: lerp2(a.pose.right_shoulder, b.pose.right_shoulder),
+                                left_elbow: a.pose.left_elbow + (b.pose.left_elbow - a.pose.left_elbow) * f,
+                                right_elbow: a.pose.right_elbow + (b.pose.right_elbow - a.pose.right_elbow) * f,
+                            },
+                        };
+                    }
+                }
+                key(ks.last().unwrap())
+            }
+        }
+    }
+
+    /// World-space body at time t (s).
+    pub fn at(&self, t: f64) -> BodyPose {
+        let pl = self.placement(t);
+        let pivot = DVec3::from(self.desc.center);
+        let xf = |p: DVec3| pivot + pl.rotate * (p - pivot) + pl.translate;
+        let xn = |n: DVec3| pl.rotate * n;
+        let d = &self.desc;
+        let c = DVec3::from(d.center);
+        let mut pose = BodyPose::default();
+        match self.kind {
+            BodyKind::None => {}
+            BodyKind::Plane => {
+                let n = DVec3::from(d.axis).normalize();
+                pose.primitives.push(Primitive::Plane { point: xf(c), normal: xn(n) });
+                // A finite slab below the plane stands in for it in maps and rays.
+                let (u, v) = n.any_orthonormal_pair();
+                let mut slab = TriMesh::cuboid(DVec3::new(-0.5, -0.25, -0.5) * d.size, DVec3::new(0.5, 0.0, 0.5) * d.size);
+                let basis = DMat3::from_cols(u, n, v);
+                for p in &mut slab.positions {
+                    *p = xf(c + basis * *p);
+                }
+                for q in &mut slab.normals {
+                    *q = xn(basis * *q);
+                }
+                pose.mesh = slab;
+            }
+            BodyKind::Sphere => {
+                pose.primitives.push(Primitive::Sphere { center: xf(c), radius: d.radius });
+                pose.mesh = TriMesh::sphere(xf(c), d.radius, SPHERE_TESSELLATION.0, SPHERE_TESSELLATION.1);
+                pose.mesh_tolerance = d.radius * (circumscribe_factor(SPHERE_TESSELLATION.0, SPHERE_TESSELLATION.1) - 1.0);
+            }
+            BodyKind::Capsule => {
+                let (a, b) = (xf(c), xf(c + DVec3::from(d.axis)));
+                pose.primitives.push(Primitive::Capsule { a, b, radius: d.radius });
+                pose.mesh = TriMesh::capsule(a, b, d.radius, LIMB_TESSELLATION.0, LIMB_TESSELLATION.1);
+                pose.mesh_tolerance = d.radius * (circumscribe_factor(LIMB_TESSELLATION.0, LIMB_TESSELLATION.1) - 1.0);
+            }
+            BodyKind::Mannequin => {
+                for (a, b, r) in mannequin_capsules(d.height, &pl.pose) {
+                    let (a, b) = (xf(c + a), xf(c + b));
+                    pose.primitives.push(Primitive::Capsule { a, b, radius: r });
+                    pose.mesh.append(&TriMesh::capsule(a, b, r, LIMB_TESSELLATION.0, LIMB_TESSELLATION.1));
+                    pose.mesh_tolerance = pose.mesh_tolerance.max(r * (circumscribe_factor(LIMB_TESSELLATION.0, LIMB_TESSELLATION.1) - 1.0));
+                }
+            }
+            BodyKind::Obj => {
+                let mut m = self.obj_mesh.clone().expect("loaded");
+                for p in &mut m.positions {
+                    *p = xf(*p);
+                }
+                for n in &mut m.normals {
+                    *n = xn(*n);
+                }
+                pose.exact_mesh_bvh = Some(Bvh::build(&m.positions, &m.triangles));
+                pose.mesh = m;
+            }
+        }
+        pose
+    }
+}
+
+fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
+    let err = |m: String| BodyError::Obj { path: path.display().to_string(), message: m };
+    let (models, _) = tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() })
+        .map_err(|e| err(e.to_string()))?;
+    let mut mesh = TriMesh::default();
+    let r = euler(rotate);
+    let t = DVec3::from(translate);
+    for m in models {
+        let base = mesh.positions.len() as u32;
+        let p = &m.mesh.positions;
+        for k in 0..p.len() / 3 {
+            let v = DVec3::new(p[3 * k] as f64, p[3 * k + 1] as f64, p[3 * k + 2] as f64);
+            mesh.positions.push(r * (v * scale) + t);
+        }
+        for tri in m.mesh.indices.chunks_exact(3) {
+            mesh.triangles.push([base + tri[0], base + tri[1], base + tri[2]]);
+        }
+    }
+    if mesh.triangles.is_empty() {
+        return Err(err("no triangles".into()));
+    }
+    if let Some(bad) = mesh.positions.iter().position(|p| !p.is_finite()) {
+        return Err(err(format!("vertex {bad} is not finite")));
+    }
+    mesh.recompute_normals();
+    Ok(mesh)
+}

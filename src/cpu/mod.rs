@@ -1,0 +1,295 @@
+//! The `cpu` technique: every algorithm in f64, the reference for every error
+//! figure. Collision detection is `exact`, `image` (maps rasterised on CPU) or
+//! `rays` (BVH ray casting on CPU), chosen per run.
+
+use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
+use crate::geometry::vertex_normals;
+use crate::model::{spring_force, velocity_modification, Model, State};
+use crate::scene::{CollisionMethod, Integrator};
+use crate::technique::{Control, StageTimes, Technique, TechniqueError};
+use glam::DVec3;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Scratch memory of the CPU pipeline (never part of the state).
+#[derive(Debug, Default)]
+struct Scratch {
+    force: Vec<DVec3>,
+    v_pass: Vec<DVec3>,
+    normals: Vec<DVec3>,
+}
+
+pub struct CpuTechnique {
+    method: CollisionMethod,
+    has_body: bool,
+    static_body: bool,
+    self_collision: bool,
+    has_seams: bool,
+    velocity_passes: u32,
+    scratch: Scratch,
+    maps: Option<Arc<DepthNormalMaps>>,
+    rays: Option<RayScene>,
+    times: StageTimes,
+}
+
+impl CpuTechnique {
+    pub fn new(model: &Model, method: CollisionMethod) -> Self {
+        let has_body = model.body.is_present();
+        Self {
+            method,
+            has_body,
+            static_body: model.body.is_static(),
+            self_collision: method == CollisionMethod::Rays && model.collision.self_collision,
+            has_seams: !model.seams.is_empty(),
+            velocity_passes: model.sim.velocity_passes,
+            scratch: Scratch::default(),
+            maps: None,
+            rays: None,
+            times: StageTimes::default(),
+        }
+    }
+
+    /// The maps last made (image method).
+    pub fn maps(&self) -> Option<&Arc<DepthNormalMaps>> {
+        self.maps.as_ref()
+    }
+}
+
+fn timed<T>(times: &mut StageTimes, stage: &'static str, f: impl FnOnce() -> T) -> T {
+    let t0 = Instant::now();
+    let r = f();
+    times.add(stage, t0.elapsed().as_secs_f64());
+    r
+}
+
+/// Sum of spring, damping, gravity and open-seam forces on every vertex.
+pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
+    let g = DVec3::from(model.sim.gravity);
+    force.clear();
+    force.extend(state.v.iter().enumerate().map(|(i, v)| -*v * model.damping[i] + g * model.mass[i]));
+    for s in &model.springs {
+        let f = spring_force(state.x[s.i as usize], state.x[s.j as usize], s.rest, s.k);
+        force[s.i as usize] += f;
+        force[s.j as usize] -= f;
+    }
+    for (p, closed) in model.seams.iter().zip(&state.seam_closed) {
+        if !closed {
+            let f = (state.x[p.b as usize] - state.x[p.a as usize]) * p.stiffness;
+            force[p.a as usize] += f;
+            force[p.b as usize] -= f;
+        }
+    }
+}
+
+/// Closed seams hold their two vertices together: both take the mass-weighted
+/// mean of `v` (velocities: momentum kept; also used for positions). A pinned
+/// end wins.
+pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) {
+    for (p, c) in model.seams.iter().zip(closed) {
+        if *c {
+            let (a, b) = (p.a as usize, p.b as usize);
+            let (wa, wb) = (model.inv_mass[a], model.inv_mass[b]);
+            let mean = if wa == 0.0 {
+                v[a]
+            } else if wb == 0.0 {
+                v[b]
+            } else {
+                (v[a] * model.mass[a] + v[b] * model.mass[b]) / (model.mass[a] + model.mass[b])
+            };
+            v[a] = mean;
+            v[b] = mean;
+        }
+    }
+}
+
+/// Puts both ends of every closed seam at their mass-weighted mean position and velocity.
+pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &mut [DVec3]) {
+    hold_closed_seams(model, closed, v);
+    hold_closed_seams(model, closed, x);
+}
+
+/// Closes every open seam whose gap is under its tolerance, snapping both
+/// ends to their mass-weighted midpoint.
+pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut [bool]) {
+    for (p, c) in model.seams.iter().zip(closed.iter_mut()) {
+        let (a, b) = (p.a as usize, p.b as usize);
+        if !*c && (x[b] - x[a]).length() < p.tolerance {
+            *c = true;
+            let (wa, wb) = (model.inv_mass[a], model.inv_mass[b]);
+            let mid = if wa == 0.0 {
+                x[a]
+            } else if wb == 0.0 {
+                x[b]
+            } else {
+                (x[a] * model.mass[a] + x[b] * model.mass[b]) / (model.mass[a] + model.mass[b])
+            };
+            x[a] = mid;
+            x[b] = mid;
+            let mv = (v[a] * model.mass[a] + v[b] * model.mass[b]) / (model.mass[a] + model.mass[b]);
+            v[a] = mv;
+            v[b] = mv;
+        }
+    }
+}
+
+/// One Jacobi pass of velocity modification: every vertex gathers the
+/// corrections of its stretch and shear springs from the previous pass's velocities.
+pub fn velocity_modification_pass(model: &Model, x: &[DVec3], v_in: &[DVec3], v_out: &mut [DVec3]) {
+    let (tau, dt) = (model.sim.tau, model.sim.dt);
+    for i in 0..x.len() {
+        let mut dv = DVec3::ZERO;
+        if model.inv_mass[i] != 0.0 {
+            for link in model.limit_links_of(i) {
+                let j = link.other as usize;
+                dv += velocity_modification(x[i], x[j], v_in[i], v_in[j], model.inv_mass[i], model.inv_mass[j], link.rest, tau, dt);
+            }
+        }
+        v_out[i] = v_in[i] + dv;
+    }
+}
+
+impl Technique for CpuTechnique {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn collision(&self) -> CollisionMethod {
+        self.method
+    }
+
+    fn device(&self) -> String {
+        format!("CPU ({} {}), f64, single thread", std::env::consts::ARCH, std::env::consts::OS)
+    }
+
+    fn stages(&self) -> Vec<String> {
+        let mut s = vec!["forces".to_string(), "integration".into()];
+        if self.has_seams {
+            s.push("seams".into());
+        }
+        if self.velocity_passes > 0 {
+            s.push(format!("velocity_modification x{}", self.velocity_passes));
+        }
+        if self.has_body {
+            let when = if self.static_body { "once" } else { "every step" };
+            match self.method {
+                CollisionMethod::Exact => s.push("collision_exact".into()),
+                CollisionMethod::Image => {
+                    s.push(format!("maps ({when})"));
+                    s.push("collision_image".into());
+                }
+                CollisionMethod::Rays => {
+                    s.push(format!("body_bvh ({})", if self.static_body { "built once" } else { "refit every step" }));
+                    s.push("normals".into());
+                    s.push("collision_rays".into());
+                }
+            }
+        }
+        if self.self_collision {
+            if !self.has_body {
+                s.push("normals".into());
+                s.push("collision_rays".into());
+            }
+            s.push("cloth_bvh (refit every step)".into());
+        }
+        if self.has_body || self.self_collision {
+            s.push("response".into());
+        }
+        s
+    }
+
+    fn step(&mut self, model: &Model, state_in: &State, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
+        let dt = model.sim.dt;
+        self.times.clear();
+        let n = model.vertex_count();
+        let scratch = &mut self.scratch;
+        timed(&mut self.times, "forces", || accumulate_forces(model, state_in, &mut scratch.force));
+
+        out.x.clone_from(&state_in.x);
+        out.seam_closed.clone_from(&state_in.seam_closed);
+        out.v.resize(n, DVec3::ZERO);
+        timed(&mut self.times, "integration", || {
+            // Verlet's first step is a half kick, from v(0) to v(dt/2).
+            let kick = if model.sim.integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
+            for i in 0..n {
+                out.v[i] = state_in.v[i] + scratch.force[i] * (model.inv_mass[i] * kick);
+            }
+        });
+        if self.velocity_passes > 0 {
+            timed(&mut self.times, "velocity_modification", || {
+                scratch.v_pass.resize(n, DVec3::ZERO);
+                for _ in 0..self.velocity_passes {
+                    velocity_modification_pass(model, &out.x, &out.v, &mut scratch.v_pass);
+                    std::mem::swap(&mut out.v, &mut scratch.v_pass);
+                }
+            });
+        }
+        if self.has_seams {
+            timed(&mut self.times, "seams", || hold_closed_seams(model, &out.seam_closed, &mut out.v));
+        }
+        timed(&mut self.times, "integration", || {
+            for i in 0..n {
+                out.x[i] = state_in.x[i] + out.v[i] * dt;
+            }
+        });
+        if self.has_seams {
+            timed(&mut self.times, "seams", || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed));
+        }
+
+        contacts.reset(n);
+        if self.has_body || self.self_collision {
+            contacts.positions.clone_from(&out.x);
+        }
+        let offset = model.collision.offset;
+        if let Some(body) = control.body.as_deref() {
+            match self.method {
+                CollisionMethod::Exact => timed(&mut self.times, "collision", || collision::exact::detect(body, &out.x, offset, contacts)),
+                CollisionMethod::Image => {
+                    if self.maps.is_none() || control.body_moved {
+                        let maps = timed(&mut self.times, "maps", || {
+                            let bounds = collision::image::camera_box(&body.mesh, offset);
+                            Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.collision.map_resolution))
+                        });
+                        contacts.maps = Some(maps.clone());
+                        self.maps = Some(maps);
+                    }
+                    let maps = self.maps.as_ref().unwrap();
+                    timed(&mut self.times, "collision", || collision::image::detect(maps, &out.x, offset, contacts));
+                }
+                CollisionMethod::Rays => {}
+            }
+        }
+        if self.method == CollisionMethod::Rays && (self.has_body || self.self_collision) {
+            let rays = self.rays.get_or_insert_with(RayScene::default);
+            let empty = Default::default();
+            let body_mesh = control.body.as_deref().map_or(&empty, |b| &b.mesh);
+            timed(&mut self.times, "body_bvh", || {
+                if rays.body_face_normals.len() != body_mesh.triangles.len() {
+                    rays.build_body(body_mesh);
+                } else if control.body_moved {
+                    rays.refit_body(body_mesh);
+                }
+            });
+            if self.self_collision {
+                timed(&mut self.times, "cloth_bvh", || rays.update_cloth(model, &out.x));
+            }
+            timed(&mut self.times, "normals", || vertex_normals(&out.x, &model.triangles, &mut scratch.normals));
+            timed(&mut self.times, "collision", || {
+                collision::rays::detect(model, rays, body_mesh, &out.x, &out.v, &scratch.normals, contacts, control.record_rays)
+            });
+        }
+        if self.has_body || self.self_collision {
+            timed(&mut self.times, "response", || collision::respond(model, contacts, &mut out.x, &mut out.v));
+            if self.has_seams {
+                // The response moves each end on its own: rejoin closed seams.
+                timed(&mut self.times, "seams", || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
+            }
+        }
+        out.time = state_in.time + dt;
+        out.step = state_in.step + 1;
+        Ok(())
+    }
+
+    fn stage_times(&self) -> &StageTimes {
+        &self.times
+    }
+}

@@ -1,0 +1,473 @@
+//! Triangle meshes, a bounding volume hierarchy, ray and closest-point queries.
+
+use glam::DVec3;
+
+/// An indexed triangle mesh with per-vertex normals.
+#[derive(Debug, Clone, Default)]
+pub struct TriMesh {
+    pub positions: Vec<DVec3>,
+    pub normals: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl TriMesh {
+    /// Appends another mesh.
+    pub fn append(&mut self, other: &TriMesh) {
+        let base = self.positions.len() as u32;
+        self.positions.extend_from_slice(&other.positions);
+        self.normals.extend_from_slice(&other.normals);
+        self.triangles.extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+    }
+
+    /// Area-weighted vertex normals from the triangles.
+    pub fn recompute_normals(&mut self) {
+        vertex_normals(&self.positions, &self.triangles, &mut self.normals);
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        let mut b = Aabb::EMPTY;
+        for p in &self.positions {
+            b.grow(*p);
+        }
+        b
+    }
+
+    /// A UV sphere (closed, outward normals).
+    pub fn sphere(center: DVec3, radius: f64, rings: u32, segments: u32) -> Self {
+        Self::capsule(center, center, radius, rings, segments)
+    }
+
+    /// A capsule from `a` to `b` (closed, outward normals). With a == b, a sphere.
+    pub fn capsule(a: DVec3, b: DVec3, radius: f64, rings: u32, segments: u32) -> Self {
+        let axis = b - a;
+        let w = if axis.length() > 1e-12 { axis.normalize() } else { DVec3::Y };
+        let (u, v) = w.any_orthonormal_pair();
+        let half = rings.max(2);
+        let mut m = TriMesh::default();
+        // Rows from the pole at `a` (theta = pi) to the pole at `b` (theta = 0):
+        // the lower hemisphere around a, the upper around b.
+        let mut rows: Vec<(DVec3, f64)> = Vec::new(); // (centre, polar angle)
+        for r in 0..=half {
+            let th = std::f64::consts::PI - (r as f64) * std::f64::consts::FRAC_PI_2 / half as f64;
+            rows.push((a, th));
+        }
+        for r in 0..=half {
+            let th = std::f64::consts::FRAC_PI_2 - (r as f64) * std::f64::consts::FRAC_PI_2 / half as f64;
+            rows.push((b, th));
+        }
+        let seg = segments.max(3);
+        // Push the vertices out so the faces lie outside the true surface:
+        // the mesh then contains the body it stands for.
+        let radius = radius * circumscribe_factor(half, seg);
+        for (c, th) in &rows {
+            for s in 0..seg {
+                let ph = s as f64 / seg as f64 * std::f64::consts::TAU;
+                let n = w * th.cos() + (u * ph.cos() + v * ph.sin()) * th.sin();
+                m.positions.push(*c + n * radius);
+                m.normals.push(n);
+            }
+        }
+        for r in 0..rows.len() as u32 - 1 {
+            for s in 0..seg {
+                let i0 = r * seg + s;
+                let i1 = r * seg + (s + 1) % seg;
+                let j0 = i0 + seg;
+                let j1 = i1 + seg;
+                // Orientation: counter-clockwise seen from outside.
+                m.triangles.push([i0, j1, j0]);
+                m.triangles.push([i0, i1, j1]);
+            }
+        }
+        m.fix_orientation();
+        m
+    }
+
+    /// An axis-aligned box with outward normals (flat per face).
+    pub fn cuboid(min: DVec3, max: DVec3) -> Self {
+        let mut m = TriMesh::default();
+        let c = [min, max];
+        for axis in 0..3 {
+            for side in 0..2 {
+                let mut n = DVec3::ZERO;
+                n[axis] = if side == 0 { -1.0 } else { 1.0 };
+                let (a1, a2) = ((axis + 1) % 3, (axis + 2) % 3);
+                let base = m.positions.len() as u32;
+                for (p, q) in [(0, 0), (1, 0), (1, 1), (0, 1)] {
+                    let mut x = DVec3::ZERO;
+                    x[axis] = c[side][axis];
+                    x[a1] = c[p][a1];
+                    x[a2] = c[q][a2];
+                    m.positions.push(x);
+                    m.normals.push(n);
+                }
+                m.triangles.push([base, base + 1, base + 2]);
+                m.triangles.push([base, base + 2, base + 3]);
+            }
+        }
+        m.fix_orientation();
+        m
+    }
+
+    /// Flips each triangle whose winding disagrees with its vertex normals.
+    fn fix_orientation(&mut self) {
+        for t in &mut self.triangles {
+            let [a, b, c] = t.map(|i| self.positions[i as usize]);
+            let fnormal = (b - a).cross(c - a);
+            let vn = self.normals[t[0] as usize] + self.normals[t[1] as usize] + self.normals[t[2] as usize];
+            if fnormal.dot(vn) < 0.0 {
+                t.swap(1, 2);
+            }
+        }
+    }
+}
+
+/// How much a tessellated sphere or capsule is enlarged so its faces lie
+/// outside the true surface; its vertices then lie `radius·(factor − 1)` out.
+pub fn circumscribe_factor(rings: u32, segments: u32) -> f64 {
+    let (half, seg) = (rings.max(2) as f64, segments.max(3) as f64);
+    1.001 / ((std::f64::consts::PI / seg).cos() * (std::f64::consts::PI / (4.0 * half)).cos())
+}
+
+/// Area-weighted vertex normals of a triangle mesh.
+pub fn vertex_normals(positions: &[DVec3], triangles: &[[u32; 3]], out: &mut Vec<DVec3>) {
+    out.clear();
+    out.resize(positions.len(), DVec3::ZERO);
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        for &i in t {
+            out[i as usize] += n;
+        }
+    }
+    for n in out.iter_mut() {
+        *n = n.normalize_or_zero();
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    pub min: DVec3,
+    pub max: DVec3,
+}
+
+impl Aabb {
+    pub const EMPTY: Aabb = Aabb { min: DVec3::splat(f64::INFINITY), max: DVec3::splat(f64::NEG_INFINITY) };
+
+    pub fn grow(&mut self, p: DVec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+    pub fn union(&self, o: &Aabb) -> Aabb {
+        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+    }
+    pub fn center(&self) -> DVec3 {
+        (self.min + self.max) * 0.5
+    }
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x
+    }
+    /// Distance along the ray to entering the box, if within [0, t_max].
+    fn ray_enter(&self, o: DVec3, inv_d: DVec3, t_max: f64) -> Option<f64> {
+        let t0 = (self.min - o) * inv_d;
+        let t1 = (self.max - o) * inv_d;
+        let tmin = t0.min(t1).max_element().max(0.0);
+        let tmax = t0.max(t1).min_element().min(t_max);
+        (tmin <= tmax).then_some(tmin)
+    }
+    fn distance_sq(&self, p: DVec3) -> f64 {
+        let d = (self.min - p).max(p - self.max).max(DVec3::ZERO);
+        d.length_squared()
+    }
+}
+
+/// A node of the flat BVH: leaves hold `count` primitives from `first`.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    bounds: Aabb,
+    /// Leaf: first primitive in `order`. Inner: index of the left child (right = left + 1).
+    first: u32,
+    /// Number of primitives (0 for an inner node).
+    count: u32,
+}
+
+/// Bounding volume hierarchy over triangles, built by median split, refittable
+/// when the vertices move but the topology does not.
+#[derive(Debug, Clone, Default)]
+pub struct Bvh {
+    nodes: Vec<Node>,
+    /// Triangle indices in leaf order.
+    order: Vec<u32>,
+    /// Parent of every node, for refitting bottom-up.
+    parents: Vec<u32>,
+}
+
+const LEAF_SIZE: usize = 4;
+
+fn tri_bounds(p: &[DVec3], t: [u32; 3]) -> Aabb {
+    let mut b = Aabb::EMPTY;
+    for i in t {
+        b.grow(p[i as usize]);
+    }
+    b
+}
+
+impl Bvh {
+    pub fn build(positions: &[DVec3], triangles: &[[u32; 3]]) -> Self {
+        let mut bvh = Bvh { nodes: Vec::new(), order: (0..triangles.len() as u32).collect(), parents: Vec::new() };
+        if triangles.is_empty() {
+            return bvh;
+        }
+        let centroids: Vec<DVec3> = triangles.iter().map(|t| tri_bounds(positions, *t).center()).collect();
+        bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: 0, count: triangles.len() as u32 });
+        bvh.parents.push(u32::MAX);
+        let mut stack = vec![0usize];
+        while let Some(ni) = stack.pop() {
+            let Node { first, count, .. } = bvh.nodes[ni];
+            let (lo, hi) = (first as usize, (first + count) as usize);
+            let mut cb = Aabb::EMPTY;
+            for &t in &bvh.order[lo..hi] {
+                cb.grow(centroids[t as usize]);
+            }
+            if hi - lo <= LEAF_SIZE {
+                continue;
+            }
+            let ext = cb.max - cb.min;
+            let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+            let mid = (lo + hi) / 2;
+            bvh.order[lo..hi].select_nth_unstable_by(mid - lo, |a, b| {
+                centroids[*a as usize][axis].total_cmp(&centroids[*b as usize][axis])
+            });
+            let left = bvh.nodes.len();
+            bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: lo as u32, count: (mid - lo) as u32 });
+            bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: mid as u32, count: (hi - mid) as u32 });
+            bvh.parents.push(ni as u32);
+            bvh.parents.push(ni as u32);
+            bvh.nodes[ni].first = left as u32;
+            bvh.nodes[ni].count = 0;
+            stack.push(left);
+            stack.push(left + 1);
+        }
+        bvh.refit(positions, triangles);
+        bvh
+    }
+
+    /// Recomputes every node's bounds for moved vertices (children are stored after parents).
+    pub fn refit(&mut self, positions: &[DVec3], triangles: &[[u32; 3]]) {
+        for ni in (0..self.nodes.len()).rev() {
+            let n = self.nodes[ni];
+            let b = if n.count > 0 {
+                let mut b = Aabb::EMPTY;
+                for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    b = b.union(&tri_bounds(positions, triangles[t as usize]));
+                }
+                b
+            } else {
+                self.nodes[n.first as usize].bounds.union(&self.nodes[n.first as usize + 1].bounds)
+            };
+            self.nodes[ni].bounds = b;
+        }
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        self.nodes.first().map(|n| n.bounds).unwrap_or(Aabb::EMPTY)
+    }
+
+    /// Nearest hit of the ray o + t d, 0 <= t <= t_max, skipping triangles for
+    /// which `skip` is true. Returns (t, triangle).
+    pub fn ray_cast(
+        &self,
+        positions: &[DVec3],
+        triangles: &[[u32; 3]],
+        o: DVec3,
+        d: DVec3,
+        t_max: f64,
+        skip: impl Fn(u32) -> bool,
+    ) -> Option<(f64, u32)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let inv_d = DVec3::ONE / d;
+        let mut best: Option<(f64, u32)> = None;
+        let mut stack = [0u32; 64];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let n = self.nodes[stack[sp] as usize];
+            let limit = best.map_or(t_max, |b| b.0);
+            if n.bounds.ray_enter(o, inv_d, limit).is_none() {
+                continue;
+            }
+            if n.count > 0 {
+                for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    if skip(t) {
+                        continue;
+                    }
+                    let [a, b, c] = triangles[t as usize].map(|i| positions[i as usize]);
+                    if let Some(th) = ray_triangle(o, d, a, b, c) {
+                        if th <= best.map_or(t_max, |b| b.0) {
+                            best = Some((th, t));
+                        }
+                    }
+                }
+            } else if sp + 2 <= stack.len() {
+                stack[sp] = n.first;
+                stack[sp + 1] = n.first + 1;
+                sp += 2;
+            }
+        }
+        best
+    }
+
+    /// Closest point on the mesh to p: (point, triangle, squared distance).
+    pub fn closest_point(&self, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3) -> Option<(DVec3, u32, f64)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let mut best: Option<(DVec3, u32, f64)> = None;
+        let mut stack = vec![0u32];
+        while let Some(ni) = stack.pop() {
+            let n = self.nodes[ni as usize];
+            if n.bounds.distance_sq(p) > best.map_or(f64::INFINITY, |b| b.2) {
+                continue;
+            }
+            if n.count > 0 {
+                for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    let [a, b, c] = triangles[t as usize].map(|i| positions[i as usize]);
+                    let q = closest_point_triangle(p, a, b, c);
+                    let d2 = (q - p).length_squared();
+                    if d2 < best.map_or(f64::INFINITY, |b| b.2) {
+                        best = Some((q, t, d2));
+                    }
+                }
+            } else {
+                let (l, r) = (n.first, n.first + 1);
+                let (dl, dr) = (self.nodes[l as usize].bounds.distance_sq(p), self.nodes[r as usize].bounds.distance_sq(p));
+                // Visit the nearer child first (pushed last).
+                if dl < dr {
+                    stack.push(r);
+                    stack.push(l);
+                } else {
+                    stack.push(l);
+                    stack.push(r);
+                }
+            }
+        }
+        best
+    }
+
+    /// Triangles whose bounds overlap `b`.
+    pub fn overlapping(&self, b: &Aabb, out: &mut Vec<u32>) {
+        out.clear();
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = vec![0u32];
+        while let Some(ni) = stack.pop() {
+            let n = self.nodes[ni as usize];
+            let nb = n.bounds;
+            if nb.min.cmpgt(b.max).any() || nb.max.cmplt(b.min).any() {
+                continue;
+            }
+            if n.count > 0 {
+                out.extend_from_slice(&self.order[n.first as usize..(n.first + n.count) as usize]);
+            } else {
+                stack.push(n.first);
+                stack.push(n.first + 1);
+            }
+        }
+    }
+}
+
+/// Möller–Trumbore: distance t >= 0 along d (d need not be unit) to triangle abc.
+pub fn ray_triangle(o: DVec3, d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+    let e1 = b - a;
+    let e2 = c - a;
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-18 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = o - a;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = d.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = e2.dot(q) * inv;
+    (t >= 0.0).then_some(t)
+}
+
+/// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5).
+pub fn closest_point_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = p - a;
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    a + ab * v + ac * w
+}
+
+/// Whether segment p→q crosses triangle abc (strictly inside the segment).
+pub fn segment_crosses_triangle(p: DVec3, q: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
+    ray_triangle(p, q - p, a, b, c).is_some_and(|t| t > 1e-9 && t < 1.0 - 1e-9)
+}
+
+/// Robust inside test for a closed mesh: majority vote of ray parity along
+/// three fixed, non-axis-aligned directions (a ray grazing an edge can
+/// double-count; three votes outvote one such ray).
+pub fn inside_closed_mesh(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3) -> bool {
+    const DIRS: [[f64; 3]; 3] = [[0.5773, 0.5774, 0.5772], [-0.7071, 0.0012, 0.7071], [0.0013, -0.8944, 0.4472]];
+    let mut votes = 0;
+    for d in DIRS {
+        let d = DVec3::from(d);
+        let mut count = 0;
+        let mut origin = p;
+        let mut travelled = 0.0;
+        // Walk hit by hit; 1e-9 m nudges past the triangle just hit.
+        while let Some((t, _)) = bvh.ray_cast(positions, triangles, origin, d, f64::INFINITY, |_| false) {
+            count += 1;
+            origin += d * (t + 1e-9);
+            travelled += t;
+            if count > 10_000 || travelled > 1e6 {
+                break;
+            }
+        }
+        votes += count % 2;
+    }
+    votes >= 2
+}

@@ -1,0 +1,36 @@
+//! clothbench: a research workbench for GPU cloth simulation.
+//!
+//! A mass-spring cloth (Provot 1995, with Vassilev's velocity modification
+//! against super-elasticity) stepped on a body by one of several techniques,
+//! with exact ground truth for every collision the technique reports or misses.
+
+pub mod body;
+pub mod collision;
+pub mod cpu;
+pub mod geometry;
+pub mod metrics;
+pub mod model;
+pub mod runner;
+pub mod scene;
+pub mod technique;
+
+use scene::CollisionMethod;
+use technique::{Technique, TechniqueError};
+
+/// Technique names the CLI accepts.
+pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
+
+/// Builds a technique by name for a model.
+pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
+    match name {
+        "cpu" => Ok(Box::new(cpu::CpuTechnique::new(model, collision))),
+        "t1" | "t2" | "t3" => Err(TechniqueError::Unavailable {
+            technique: name.to_string(),
+            reason: "not implemented in this build yet (see the open issues); use --technique cpu".into(),
+        }),
+        other => Err(TechniqueError::Unavailable {
+            technique: other.to_string(),
+            reason: format!("unknown technique; expected one of {}", TECHNIQUES.join(", ")),
+        }),
+    }
+}

@@ -1,0 +1,280 @@
+//! The headless run loop: steps a technique, computes the ground truth and
+//! metrics every step, detects blow-ups, and hands every step to an observer
+//! (the recorder) without the technique knowing who listens.
+
+use crate::body::BodyPose;
+use crate::collision::Contacts;
+use crate::metrics::{self, BlowUp, DetectionTruth, SelfIntersections};
+use crate::model::{Model, State};
+use crate::technique::{Control, StageTimes, Technique, TechniqueError};
+use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Scalars of one step.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct StepMetrics {
+    pub step: u64,
+    /// Simulated time at the end of the step, s.
+    pub time: f64,
+    /// Wall time of the technique's step, s.
+    pub wall_s: f64,
+    /// Vertices the method reported in contact with the body.
+    pub reported: usize,
+    /// Truly penetrating vertices after the response.
+    pub penetrating: usize,
+    /// Deepest penetration after the response, m.
+    pub max_penetration_m: f64,
+    pub misses: usize,
+    pub false_hits: usize,
+    /// Largest stretch strain (ΔL/L).
+    pub max_strain: f64,
+    /// J.
+    pub kinetic_energy: f64,
+    /// J.
+    pub potential_energy: f64,
+    /// Cloth edges through cloth triangles (only computed with self-collision).
+    pub self_intersections: Option<usize>,
+}
+
+/// Everything one step produced, for observers.
+pub struct Frame<'a> {
+    pub model: &'a Model,
+    pub state: &'a State,
+    pub contacts: &'a Contacts,
+    pub truth: &'a DetectionTruth,
+    pub metrics: &'a StepMetrics,
+    pub times: &'a StageTimes,
+    /// The body at this step's end, when it moved this step (or on the first step).
+    pub body_update: Option<&'a BodyPose>,
+}
+
+/// Receives every step of a run (recorders). Errors stop the run.
+pub trait Observer {
+    fn begin(&mut self, _model: &Model, _technique: &dyn Technique, _initial: &State, _body: Option<&BodyPose>) -> anyhow::Result<()> {
+        Ok(())
+    }
+    /// Whether this step's frame is wanted (so rays are kept only then).
+    fn wants(&self, _step: u64) -> bool {
+        false
+    }
+    fn step(&mut self, _frame: &Frame) -> anyhow::Result<()> {
+        Ok(())
+    }
+    fn end(&mut self, _summary: &RunSummary) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+/// Observer that records nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MsPerIteration {
+    pub min: f64,
+    pub median: f64,
+}
+
+/// The figures a run reports (`--json` prints this).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub scene: String,
+    pub technique: String,
+    pub collision: String,
+    pub device: String,
+    pub integrator: String,
+    pub dt: f64,
+    pub stability_bound_s: f64,
+    pub steps_requested: u64,
+    /// Steps done (fewer than requested after a blow-up or an interrupt).
+    pub steps: u64,
+    pub vertices: usize,
+    pub ms_per_iteration: MsPerIteration,
+    /// Max stretch strain over the whole run.
+    pub max_strain: f64,
+    /// At the last step.
+    pub penetrating: usize,
+    pub max_penetration_m: f64,
+    /// Summed over the run.
+    pub misses: u64,
+    pub false_hits: u64,
+    pub reported_collisions: u64,
+    /// At the last step.
+    pub self_intersections: usize,
+    pub kinetic_energy_j: f64,
+    pub potential_energy_j: f64,
+    pub stable: bool,
+    pub interrupted: bool,
+    /// The blow-up message when one stopped the run.
+    pub blowup: Option<String>,
+    pub stages: Vec<String>,
+    /// Mean seconds per step of each stage.
+    pub stage_ms: Vec<(String, f64)>,
+}
+
+pub struct RunOptions {
+    pub steps: u64,
+    /// Called after every step with (done, total).
+    pub progress: Option<Box<dyn FnMut(u64, u64)>>,
+    /// Set from a Ctrl-C handler to stop after the current step.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Technique(#[from] TechniqueError),
+    #[error("recording failed: {0:#}")]
+    Observer(anyhow::Error),
+}
+
+/// Result of a run: the summary, the final (last good) state, and the blow-up if any.
+pub struct RunOutcome {
+    pub summary: RunSummary,
+    pub state: State,
+    pub blowup: Option<BlowUp>,
+    pub history: Vec<StepMetrics>,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Observer, mut opts: RunOptions) -> Result<RunOutcome, RunError> {
+    let mut state = model.initial_state();
+    let mut next = state.clone();
+    let mut contacts = Contacts::default();
+    let mut self_x = SelfIntersections::default();
+    let method = technique.collision();
+    let has_body = model.body.is_present();
+    let static_body = model.body.is_static();
+    let mut body: Option<Arc<BodyPose>> = has_body.then(|| Arc::new(model.body.at(0.0)));
+    observer.begin(model, technique, &state, body.as_deref()).map_err(RunError::Observer)?;
+
+    let mut walls = Vec::with_capacity(opts.steps as usize);
+    let mut history = Vec::with_capacity(opts.steps as usize);
+    let mut stage_sum: Vec<(String, f64)> = Vec::new();
+    let (mut misses, mut false_hits, mut reported) = (0u64, 0u64, 0u64);
+    let mut max_strain: f64 = 0.0;
+    let mut blowup = None;
+    let mut interrupted = false;
+    let mut last = StepMetrics::default();
+    let self_collision = model.collision.self_collision && method == crate::scene::CollisionMethod::Rays;
+
+    for k in 0..opts.steps {
+        if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+            interrupted = true;
+            break;
+        }
+        let t_end = state.time + model.sim.dt;
+        let moved = has_body && !static_body;
+        if moved {
+            body = Some(Arc::new(model.body.at(t_end)));
+        }
+        let control = Control { body: body.clone(), body_moved: moved, record_rays: observer.wants(k + 1) };
+        let t0 = Instant::now();
+        technique.step(model, &state, &mut next, &control, &mut contacts)?;
+        let wall = t0.elapsed().as_secs_f64();
+
+        if let Some(b) = metrics::check_blowup(model, &next) {
+            blowup = Some(b);
+            break;
+        }
+        walls.push(wall);
+        for (s, t) in &technique.stage_times().0 {
+            match stage_sum.iter_mut().find(|(n, _)| n == s) {
+                Some(e) => e.1 += t,
+                None => stage_sum.push((s.to_string(), *t)),
+            }
+        }
+        let truth = match &body {
+            Some(b) if !contacts.positions.is_empty() => metrics::detection_truth(model, method, b, &contacts, &next.v),
+            _ => DetectionTruth::default(),
+        };
+        let (pen, depth) = body.as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &next.x));
+        let strain = model.max_stretch_strain(&next.x);
+        max_strain = max_strain.max(strain);
+        let (ke, pe) = model.energy(&next);
+        let m = StepMetrics {
+            step: next.step,
+            time: next.time,
+            wall_s: wall,
+            reported: contacts.reported_count(),
+            penetrating: pen,
+            max_penetration_m: depth,
+            misses: truth.misses.len(),
+            false_hits: truth.false_hits.len(),
+            max_strain: strain,
+            kinetic_energy: ke,
+            potential_energy: pe,
+            self_intersections: self_collision.then(|| self_x.count(model, &next.x)),
+        };
+        misses += m.misses as u64;
+        false_hits += m.false_hits as u64;
+        reported += m.reported as u64;
+        if observer.wants(next.step) {
+            let body_update = if moved || k == 0 { body.as_deref() } else { None };
+            let frame = Frame { model, state: &next, contacts: &contacts, truth: &truth, metrics: &m, times: technique.stage_times(), body_update };
+            observer.step(&frame).map_err(RunError::Observer)?;
+        }
+        history.push(m.clone());
+        last = m;
+        std::mem::swap(&mut state, &mut next);
+        if let Some(p) = opts.progress.as_mut() {
+            p(k + 1, opts.steps);
+        }
+    }
+
+    let done = state.step;
+    let self_intersections = last.self_intersections.unwrap_or_else(|| if done > 0 { self_x.count(model, &state.x) } else { 0 });
+    let (ke, pe) = model.energy(&state);
+    let (pen, depth) = body.as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
+    let ms_min = walls.iter().copied().fold(f64::INFINITY, f64::min);
+    let summary = RunSummary {
+        scene: model.scene.name.clone(),
+        technique: technique.name().to_string(),
+        collision: method.name().to_string(),
+        device: technique.device(),
+        integrator: format!("{:?}", model.sim.integrator).to_lowercase(),
+        dt: model.sim.dt,
+        stability_bound_s: model.stability_bound(),
+        steps_requested: opts.steps,
+        steps: done,
+        vertices: model.vertex_count(),
+        ms_per_iteration: MsPerIteration { min: if walls.is_empty() { 0.0 } else { ms_min * 1e3 }, median: median(&mut walls.clone()) * 1e3 },
+        max_strain: model.max_stretch_strain(&state.x).max(max_strain),
+        penetrating: pen,
+        max_penetration_m: depth,
+        misses,
+        false_hits,
+        reported_collisions: reported,
+        self_intersections,
+        kinetic_energy_j: ke,
+        potential_energy_j: pe,
+        stable: blowup.is_none(),
+        interrupted,
+        blowup: blowup.as_ref().map(|b| b.to_string()),
+        stages: technique.stages(),
+        stage_ms: stage_sum.into_iter().map(|(s, t)| (s, if done > 0 { t / done as f64 * 1e3 } else { 0.0 })).collect(),
+    };
+    observer.end(&summary).map_err(RunError::Observer)?;
+    Ok(RunOutcome { summary, state, blowup, history })
+}
+
+/// Writes the cloth mesh as a Wavefront OBJ.
+pub fn write_obj(model: &Model, state: &State, w: &mut impl std::io::Write) -> std::io::Result<()> {
+    writeln!(w, "# clothbench {} scene {} step {}", env!("CARGO_PKG_VERSION"), model.scene.name, state.step)?;
+    for p in &state.x {
+        writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
+    }
+    for t in &model.triangles {
+        writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,637 @@
+//! Scene files: TOML descriptions of cloth pieces, pins, seams, body, motion
+//! and simulation/collision settings.
+//!
+//! Parsing happens in two passes: serde gives the structure (unknown keys and
+//! wrong types are reported with a line by `toml`), then [`Scene::validate`]
+//! checks ranges and files, locating the offending key in the source text with
+//! `toml_edit` so every message names file, line and field.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A scene parse or validation error: file, line (when known), field, what was expected.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{file}{}: {field}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct SceneError {
+    pub file: String,
+    pub line: Option<usize>,
+    /// Dotted path of the field, e.g. `cloth[0].mass`.
+    pub field: String,
+    pub message: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// One-line description, shown by `clothbench scenes`.
+    pub description: String,
+    #[serde(default)]
+    pub simulation: Simulation,
+    #[serde(default)]
+    pub collision: CollisionSettings,
+    #[serde(default, rename = "cloth")]
+    pub cloths: Vec<ClothPiece>,
+    #[serde(default, rename = "seam")]
+    pub seams: Vec<Seam>,
+    #[serde(default)]
+    pub body: Body,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Symplectic Euler: v += a dt, then x += v dt.
+    Euler,
+    /// Leapfrog: v(t+dt/2) = v(t-dt/2) + a(t) dt, x(t+dt) = x(t) + v(t+dt/2) dt.
+    Verlet,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Simulation {
+    /// Time step, s.
+    pub dt: f64,
+    pub steps: u64,
+    pub integrator: Integrator,
+    /// Gravity, m/s².
+    pub gravity: [f64; 3],
+    /// Super-elasticity threshold τ: springs longer than (1+τ)L are limited.
+    pub tau: f64,
+    /// Jacobi passes of velocity modification (0 turns it off).
+    pub velocity_passes: u32,
+    /// A vertex faster than this (m/s) counts as a numerical blow-up.
+    pub blowup_speed: f64,
+}
+
+impl Default for Simulation {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            steps: 1000,
+            integrator: Integrator::Euler,
+            gravity: [0.0, -9.81, 0.0],
+            tau: 0.1,
+            velocity_passes: 4,
+            blowup_speed: 200.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum CollisionMethod {
+    /// Against the body's true geometry.
+    Exact,
+    /// Image space: front/back depth and normal maps.
+    Image,
+    /// Ray casting over BVHs, XYZW collision buffer.
+    Rays,
+}
+
+impl CollisionMethod {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Image => "image",
+            Self::Rays => "rays",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RayLengthMode {
+    /// Every ray has length `ray_length`.
+    Fixed,
+    /// `ray_length` plus the distance the vertex moves this step (|v| dt).
+    Swept,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CollisionSettings {
+    pub method: CollisionMethod,
+    /// C_f: fraction of the tangential velocity kept on contact.
+    pub friction: f64,
+    /// C_r: fraction of the normal velocity reflected on contact.
+    pub resilience: f64,
+    /// Distance (m) above the surface a colliding vertex is put back to.
+    pub offset: f64,
+    /// Side of the square depth/normal maps, pixels.
+    pub map_resolution: u32,
+    /// Ray length (m), 3 mm in the paper.
+    pub ray_length: f64,
+    pub ray_mode: RayLengthMode,
+    /// Cloth-cloth collisions (ray method only).
+    pub self_collision: bool,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        Self {
+            method: CollisionMethod::Exact,
+            friction: 0.8,
+            resilience: 0.0,
+            offset: 0.002,
+            map_resolution: 256,
+            ray_length: 0.003,
+            ray_mode: RayLengthMode::Fixed,
+            self_collision: false,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClothPiece {
+    #[serde(default)]
+    pub name: String,
+    /// Grid size [m, n] in vertices along the u and v axes.
+    pub grid: [u32; 2],
+    /// Rest distance between neighbouring vertices, m.
+    pub spacing: f64,
+    /// Position of vertex (0, 0), m.
+    #[serde(default)]
+    pub origin: [f64; 3],
+    /// Direction of increasing i (normalised on load). The cloth normal is
+    /// u_axis × v_axis: point it away from the body, since the second ray of
+    /// the ray method is cast opposite it.
+    #[serde(default = "default_u_axis")]
+    pub u_axis: [f64; 3],
+    /// Direction of increasing j (normalised on load).
+    #[serde(default = "default_v_axis")]
+    pub v_axis: [f64; 3],
+    /// Total mass of the piece, kg.
+    pub mass: f64,
+    /// Stiffness of stretch springs, N/m.
+    pub stretch: f64,
+    /// Stiffness of shear springs, N/m.
+    pub shear: f64,
+    /// Stiffness of bend springs, N/m.
+    pub bend: f64,
+    /// Viscous damping c per vertex, N·s/m.
+    #[serde(default)]
+    pub damping: f64,
+    /// Pinned vertices as [i, j] grid indices.
+    #[serde(default)]
+    pub pins: Vec<[u32; 2]>,
+}
+
+fn default_u_axis() -> [f64; 3] {
+    [1.0, 0.0, 0.0]
+}
+fn default_v_axis() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Edge {
+    /// i = 0, j running.
+    I0,
+    /// i = m-1, j running.
+    IMax,
+    /// j = 0, i running.
+    J0,
+    /// j = n-1, i running.
+    JMax,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeamSide {
+    /// Name of the cloth piece.
+    pub cloth: String,
+    pub edge: Edge,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Seam {
+    pub a: SeamSide,
+    pub b: SeamSide,
+    /// Pull per metre of gap, N/m.
+    #[serde(default = "default_seam_stiffness")]
+    pub stiffness: f64,
+    /// Gap (m) under which a seam pair closes and is held together.
+    #[serde(default = "default_seam_tolerance")]
+    pub tolerance: f64,
+    /// Pair the edges in opposite directions.
+    #[serde(default)]
+    pub reverse: bool,
+}
+
+fn default_seam_stiffness() -> f64 {
+    20.0
+}
+fn default_seam_tolerance() -> f64 {
+    0.004
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BodyKind {
+    #[default]
+    None,
+    Plane,
+    Sphere,
+    Capsule,
+    Mannequin,
+    Obj,
+}
+
+/// Joint angles of the mannequin, degrees.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, Default, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Pose {
+    /// [flexion (raise forward), abduction (raise sideways), internal rotation], degrees.
+    pub left_shoulder: [f64; 3],
+    pub right_shoulder: [f64; 3],
+    /// Elbow flexion, degrees.
+    pub left_elbow: f64,
+    pub right_elbow: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Keyframe {
+    /// Time of the key, s.
+    pub time: f64,
+    /// Rigid translation, m.
+    #[serde(default)]
+    pub translate: [f64; 3],
+    /// Rigid rotation as XYZ Euler angles, degrees.
+    #[serde(default)]
+    pub rotate: [f64; 3],
+    /// Joint angles (mannequin only).
+    #[serde(default)]
+    pub pose: Option<Pose>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Body {
+    pub kind: BodyKind,
+    /// Plane: a point on it. Sphere: centre. Capsule: first end. Mannequin: feet. m.
+    pub center: [f64; 3],
+    /// Plane: normal. Capsule: second end minus first (axis vector, m).
+    pub axis: [f64; 3],
+    /// Sphere/capsule radius, m.
+    pub radius: f64,
+    /// Plane: side of the finite slab used for maps and rays, m.
+    pub size: f64,
+    /// Mannequin height, m.
+    pub height: f64,
+    /// Mannequin joint angles when no keyframe sets them.
+    pub pose: Pose,
+    /// OBJ file, relative to the scene file.
+    pub path: Option<PathBuf>,
+    /// OBJ uniform scale.
+    pub scale: f64,
+    /// OBJ placement: translation (m) and XYZ Euler rotation (degrees).
+    pub translate: [f64; 3],
+    pub rotate: [f64; 3],
+    /// Motion over time, linearly interpolated; empty = static body.
+    #[serde(rename = "keyframe")]
+    pub keyframes: Vec<Keyframe>,
+}
+
+impl Default for Body {
+    fn default() -> Self {
+        Self {
+            kind: BodyKind::None,
+            center: [0.0; 3],
+            axis: [0.0, 1.0, 0.0],
+            radius: 0.1,
+            size: 4.0,
+            height: 1.75,
+            pose: Pose::default(),
+            path: None,
+            scale: 1.0,
+            translate: [0.0; 3],
+            rotate: [0.0; 3],
+            keyframes: Vec::new(),
+        }
+    }
+}
+
+/// A scene with the text it was parsed from, so recordings can carry it.
+#[derive(Debug, Clone)]
+pub struct LoadedScene {
+    pub name: String,
+    pub path: PathBuf,
+    pub text: String,
+    pub scene: Scene,
+}
+
+impl LoadedScene {
+    /// Reads and validates a scene file.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: path.display().to_string(),
+            line: None,
+            field: "(file)".into(),
+            message: format!("cannot read scene file: {e}"),
+        })?;
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Self::from_text(&name, path, &text)
+    }
+
+    /// Parses scene text; `path` is used for messages and to resolve OBJ paths.
+    pub fn from_text(name: &str, path: &Path, text: &str) -> Result<Self, SceneError> {
+        let file = path.display().to_string();
+        let scene: Scene = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            SceneError {
+                file: file.clone(),
+                line,
+                field: "(syntax)".into(),
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let locator = Locator { file: &file, text, doc: toml_edit::ImDocument::parse(text.to_string()).ok() };
+        scene.validate(&locator, &base)?;
+        Ok(Self { name: name.to_string(), path: path.to_path_buf(), text: text.to_string(), scene })
+    }
+
+    /// Directory OBJ paths are resolved against.
+    pub fn base_dir(&self) -> PathBuf {
+        self.path.parent().map(Path::to_path_buf).unwrap_or_default()
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+/// Finds the line of a field in the source text.
+struct Locator<'a> {
+    file: &'a str,
+    text: &'a str,
+    doc: Option<toml_edit::ImDocument<String>>,
+}
+
+#[derive(Clone, Copy)]
+enum Key<'a> {
+    Name(&'a str),
+    Index(usize),
+}
+
+impl Locator<'_> {
+    fn line(&self, path: &[Key]) -> Option<usize> {
+        let doc = self.doc.as_ref()?;
+        let mut item: &toml_edit::Item = doc.as_item();
+        let mut best = None;
+        for key in path {
+            let next = match *key {
+                Key::Name(n) => item.get(n),
+                Key::Index(i) => item.get(i),
+            };
+            match next {
+                Some(n) => {
+                    item = n;
+                    let span = match n {
+                        toml_edit::Item::Value(v) => v.span(),
+                        toml_edit::Item::Table(t) => t.span(),
+                        toml_edit::Item::ArrayOfTables(a) => a.span(),
+                        toml_edit::Item::None => None,
+                    };
+                    if let Some(s) = span {
+                        best = Some(line_of(self.text, s.start));
+                    }
+                }
+                None => break,
+            }
+        }
+        best
+    }
+
+    fn error(&self, path: &[Key], message: impl Into<String>) -> SceneError {
+        let field = path
+            .iter()
+            .map(|k| match k {
+                Key::Name(n) => format!(".{n}"),
+                Key::Index(i) => format!("[{i}]"),
+            })
+            .collect::<String>()
+            .trim_start_matches('.')
+            .to_string();
+        SceneError { file: self.file.to_string(), line: self.line(path), field, message: message.into() }
+    }
+}
+
+fn finite3(v: [f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl Scene {
+    fn validate(&self, loc: &Locator, base: &Path) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let sim = &self.simulation;
+        let s = N("simulation");
+        let pos = |path: &[Key], v: f64, what: &str| -> Result<(), SceneError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(loc.error(path, format!("expected {what} > 0, got {v}")))
+            }
+        };
+        let nonneg = |path: &[Key], v: f64, what: &str| -> Result<(), SceneError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(loc.error(path, format!("expected {what} >= 0, got {v}")))
+            }
+        };
+        let vec3 = |path: &[Key], v: [f64; 3]| -> Result<(), SceneError> {
+            if finite3(v) {
+                Ok(())
+            } else {
+                Err(loc.error(path, format!("expected three finite numbers, got {v:?}")))
+            }
+        };
+        if self.description.trim().is_empty() || self.description.contains('\n') {
+            return Err(loc.error(&[N("description")], "expected a non-empty one-line description"));
+        }
+        pos(&[s, N("dt")], sim.dt, "a time step in seconds")?;
+        if sim.steps == 0 {
+            return Err(loc.error(&[s, N("steps")], "expected at least 1 step"));
+        }
+        vec3(&[s, N("gravity")], sim.gravity)?;
+        nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
+        pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
+        if sim.velocity_passes > 1000 {
+            return Err(loc.error(&[s, N("velocity_passes")], "expected at most 1000 passes"));
+        }
+
+        let c = N("collision");
+        let col = &self.collision;
+        for (key, v) in [("friction", col.friction), ("resilience", col.resilience)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(loc.error(&[c, N(key)], format!("expected a coefficient in [0, 1], got {v}")));
+            }
+        }
+        nonneg(&[c, N("offset")], col.offset, "an offset in metres")?;
+        pos(&[c, N("ray_length")], col.ray_length, "a ray length in metres")?;
+        if !(8..=8192).contains(&col.map_resolution) {
+            return Err(loc.error(
+                &[c, N("map_resolution")],
+                format!("expected a map resolution in 8..=8192 pixels, got {}", col.map_resolution),
+            ));
+        }
+
+        if self.cloths.is_empty() {
+            return Err(loc.error(&[N("cloth")], "expected at least one [[cloth]] piece"));
+        }
+        for (ci, cl) in self.cloths.iter().enumerate() {
+            let p = |k: &'static str| [N("cloth"), I(ci), N(k)];
+            if cl.grid[0] < 2 || cl.grid[1] < 2 {
+                return Err(loc.error(&p("grid"), format!("expected a grid of at least 2x2 vertices, got {}x{}", cl.grid[0], cl.grid[1])));
+            }
+            if (cl.grid[0] as u64) * (cl.grid[1] as u64) > 16_777_216 {
+                return Err(loc.error(&p("grid"), "expected at most 2^24 vertices per piece"));
+            }
+            pos(&p("spacing"), cl.spacing, "a spacing in metres")?;
+            pos(&p("mass"), cl.mass, "a mass in kg")?;
+            for key in ["stretch", "shear", "bend"] {
+                let v = match key {
+                    "stretch" => cl.stretch,
+                    "shear" => cl.shear,
+                    _ => cl.bend,
+                };
+                nonneg(&p(key), v, "a stiffness in N/m")?;
+            }
+            nonneg(&p("damping"), cl.damping, "a damping coefficient in N*s/m")?;
+            vec3(&p("origin"), cl.origin)?;
+            for key in ["u_axis", "v_axis"] {
+                let a = if key == "u_axis" { cl.u_axis } else { cl.v_axis };
+                let len = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                if !(len.is_finite() && len > 1e-9) {
+                    return Err(loc.error(&p(key), format!("expected a non-zero finite direction, got {a:?}")));
+                }
+            }
+            let (u, v) = (glam::DVec3::from(cl.u_axis).normalize(), glam::DVec3::from(cl.v_axis).normalize());
+            if u.cross(v).length() < 1e-6 {
+                return Err(loc.error(&p("v_axis"), "expected v_axis not parallel to u_axis"));
+            }
+            for (pi, pin) in cl.pins.iter().enumerate() {
+                if pin[0] >= cl.grid[0] || pin[1] >= cl.grid[1] {
+                    return Err(loc.error(
+                        &[N("cloth"), I(ci), N("pins"), I(pi)],
+                        format!("expected a pin inside the {}x{} grid, got {:?}", cl.grid[0], cl.grid[1], pin),
+                    ));
+                }
+            }
+            if self.cloths[..ci].iter().any(|o| !cl.name.is_empty() && o.name == cl.name) {
+                return Err(loc.error(&p("name"), format!("expected unique cloth names, `{}` is used twice", cl.name)));
+            }
+        }
+        for (si, seam) in self.seams.iter().enumerate() {
+            let mut lens = [0u32; 2];
+            for (k, side) in [("a", &seam.a), ("b", &seam.b)] {
+                let Some(cl) = self.cloths.iter().find(|c| c.name == side.cloth) else {
+                    return Err(loc.error(
+                        &[N("seam"), I(si), N(k), N("cloth")],
+                        format!("expected the name of a [[cloth]] piece, got `{}`", side.cloth),
+                    ));
+                };
+                lens[(k == "b") as usize] = match side.edge {
+                    Edge::I0 | Edge::IMax => cl.grid[1],
+                    Edge::J0 | Edge::JMax => cl.grid[0],
+                };
+            }
+            if lens[0] != lens[1] {
+                return Err(loc.error(&[N("seam"), I(si)], format!("expected edges of equal vertex count, got {} and {}", lens[0], lens[1])));
+            }
+            pos(&[N("seam"), I(si), N("stiffness")], seam.stiffness, "a seam stiffness in N/m")?;
+            pos(&[N("seam"), I(si), N("tolerance")], seam.tolerance, "a seam tolerance in metres")?;
+        }
+
+        let b = N("body");
+        let body = &self.body;
+        vec3(&[b, N("center")], body.center)?;
+        vec3(&[b, N("axis")], body.axis)?;
+        vec3(&[b, N("translate")], body.translate)?;
+        vec3(&[b, N("rotate")], body.rotate)?;
+        match body.kind {
+            BodyKind::Sphere | BodyKind::Capsule => pos(&[b, N("radius")], body.radius, "a radius in metres")?,
+            BodyKind::Plane => {
+                pos(&[b, N("size")], body.size, "a slab size in metres")?;
+                if glam::DVec3::from(body.axis).length() < 1e-9 {
+                    return Err(loc.error(&[b, N("axis")], "expected a non-zero plane normal"));
+                }
+            }
+            BodyKind::Mannequin => pos(&[b, N("height")], body.height, "a height in metres")?,
+            BodyKind::Obj => {
+                pos(&[b, N("scale")], body.scale, "a scale")?;
+                let Some(p) = &body.path else {
+                    return Err(loc.error(&[b, N("path")], "expected the path of an OBJ file for kind = \"obj\""));
+                };
+                let full = base.join(p);
+                if !full.is_file() {
+                    return Err(loc.error(&[b, N("path")], format!("OBJ file {} does not exist", full.display())));
+                }
+            }
+            BodyKind::None => {}
+        }
+        if body.kind == BodyKind::Capsule && glam::DVec3::from(body.axis).length() < 1e-9 {
+            return Err(loc.error(&[b, N("axis")], "expected a non-zero capsule axis"));
+        }
+        let mut last = f64::NEG_INFINITY;
+        for (ki, key) in body.keyframes.iter().enumerate() {
+            let p = |k: &'static str| [b, N("keyframe"), I(ki), N(k)];
+            if !(key.time.is_finite() && key.time >= 0.0 && key.time > last) {
+                return Err(loc.error(&p("time"), format!("expected keyframe times >= 0 and increasing, got {}", key.time)));
+            }
+            last = key.time;
+            vec3(&p("translate"), key.translate)?;
+            vec3(&p("rotate"), key.rotate)?;
+            if key.pose.is_some() && body.kind != BodyKind::Mannequin {
+                return Err(loc.error(&p("pose"), "expected joint angles only for kind = \"mannequin\""));
+            }
+        }
+        if body.kind == BodyKind::None && !body.keyframes.is_empty() {
+            return Err(loc.error(&[b, N("keyframe")], "expected no keyframes without a body"));
+        }
+        if col.self_collision && col.method != CollisionMethod::Rays {
+            return Err(loc.error(&[c, N("self_collision")], "expected self_collision only with method = \"rays\""));
+        }
+        Ok(())
+    }
+}
+
+/// Directory of the shipped scenes.
+pub fn scenes_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes")
+}
+
+/// Resolves a scene argument: a path to a file, or the name of a shipped scene.
+pub fn resolve(arg: &str) -> PathBuf {
+    let p = PathBuf::from(arg);
+    if p.is_file() {
+        return p;
+    }
+    let shipped = scenes_dir().join(format!("{arg}.toml"));
+    if shipped.is_file() {
+        shipped
+    } else {
+        p
+    }
+}
+
+/// Shipped scenes as (name, description), sorted by name.
+pub fn shipped() -> Vec<(String, Result<String, SceneError>)> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(scenes_dir()) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+                out.push((name, LoadedScene::load(&p).map(|s| s.scene.description)));
+            }
+        }
+    }
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}

@@ -1,0 +1,57 @@
+//! The one interface every technique implements.
+
+use crate::body::BodyPose;
+use crate::collision::Contacts;
+use crate::model::{Model, State};
+use crate::scene::CollisionMethod;
+use std::sync::Arc;
+
+/// Inputs of one step that come from outside the cloth: the body at the end
+/// of the step.
+#[derive(Debug, Clone)]
+pub struct Control {
+    /// Body pose at t + dt; `None` without a body.
+    pub body: Option<Arc<BodyPose>>,
+    /// Whether the body differs from the previous step's (maps/BVH must be remade).
+    pub body_moved: bool,
+    /// Keep every ray cast (for recordings); costs memory.
+    pub record_rays: bool,
+}
+
+/// Seconds spent per stage in the last step.
+#[derive(Debug, Clone, Default)]
+pub struct StageTimes(pub Vec<(&'static str, f64)>);
+
+impl StageTimes {
+    pub fn clear(&mut self) {
+        self.0.clear();
+    }
+    pub fn add(&mut self, stage: &'static str, seconds: f64) {
+        match self.0.iter_mut().find(|(s, _)| *s == stage) {
+            Some(e) => e.1 += seconds,
+            None => self.0.push((stage, seconds)),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TechniqueError {
+    #[error("technique `{technique}` is not available: {reason}")]
+    Unavailable { technique: String, reason: String },
+    #[error("technique `{technique}` failed: {message}")]
+    Failed { technique: String, message: String },
+}
+
+pub trait Technique {
+    fn name(&self) -> &'static str;
+    fn collision(&self) -> CollisionMethod;
+    /// Device and driver the technique runs on, for summaries and recordings.
+    fn device(&self) -> String;
+    /// The stages this run steps (only what its scene needs).
+    fn stages(&self) -> Vec<String>;
+    /// Advances `state_in` by one time step into `state_out`, filling
+    /// `contacts` with what collision detection found.
+    fn step(&mut self, model: &Model, state_in: &State, state_out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError>;
+    /// Per-stage times of the last step.
+    fn stage_times(&self) -> &StageTimes;
+}

@@ -1,0 +1,107 @@
+//! The command line: summaries, JSON, exit codes, clear errors, OBJ export.
+use std::process::Command;
+
+fn clothbench(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_clothbench")).args(args).output().expect("binary runs")
+}
+
+#[test]
+fn run_json_has_the_stable_field_names() {
+    let out = clothbench(&["run", "drop-sphere", "--steps", "60", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object on stdout");
+    for key in ["scene", "technique", "collision", "steps", "vertices", "max_strain", "penetrating", "max_penetration_m", "misses", "false_hits", "self_intersections", "stable", "stages"] {
+        assert!(v.get(key).is_some(), "missing `{key}` in {v}");
+    }
+    assert_eq!(v["scene"], "drop-sphere");
+    assert_eq!(v["technique"], "cpu");
+    assert_eq!(v["collision"], "exact");
+    assert_eq!(v["steps"], 60);
+    assert_eq!(v["vertices"], 1024);
+    assert_eq!(v["stable"], true);
+    let ms = &v["ms_per_iteration"];
+    assert!(ms["min"].as_f64().unwrap() > 0.0 && ms["median"].as_f64().unwrap() >= ms["min"].as_f64().unwrap());
+    assert!(v["stages"].as_array().unwrap().iter().any(|s| s == "collision_exact"));
+}
+
+#[test]
+fn collision_and_dt_overrides_apply() {
+    let out = clothbench(&["run", "occlusion", "--steps", "5", "--collision", "rays", "--dt", "0.0005", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["collision"], "rays");
+    assert_eq!(v["dt"], 0.0005);
+}
+
+#[test]
+fn text_summary_names_the_figures() {
+    let out = clothbench(&["run", "hang", "--steps", "20"]);
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    for w in ["ms/iteration", "median", "max strain", "misses", "false hits", "stable"] {
+        assert!(s.contains(w), "summary lacks `{w}`:\n{s}");
+    }
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("stability bound") && e.contains("stages:"), "{e}");
+}
+
+#[test]
+fn scenes_lists_the_shipped_scenes() {
+    let out = clothbench(&["scenes"]);
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    for name in ["hang", "drop-sphere", "skirt", "occlusion", "moving-body", "self-fold", "stiff"] {
+        assert!(s.lines().any(|l| l.starts_with(name) && l.len() > name.len() + 5), "{name} missing:\n{s}");
+    }
+}
+
+#[test]
+fn bad_scene_fails_with_file_line_and_field() {
+    let dir = std::env::temp_dir().join(format!("clothbench-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("broken.toml");
+    std::fs::write(&p, "description = \"x\"\n[simulation]\ndt = -1.0\n[[cloth]]\ngrid = [4, 4]\nspacing = 0.02\nmass = 0.01\nstretch = 1.0\nshear = 1.0\nbend = 1.0\n").unwrap();
+    let out = clothbench(&["run", p.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("broken.toml:3") && e.contains("simulation.dt"), "{e}");
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn unknown_scene_and_unavailable_technique_fail_clearly() {
+    let out = clothbench(&["run", "no-such-scene"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-scene"));
+    let out = clothbench(&["run", "hang", "--technique", "t9", "--steps", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown technique"));
+}
+
+#[test]
+fn blow_up_exits_non_zero_with_a_clear_message_and_no_numbers_as_nan() {
+    let out = clothbench(&["run", "stiff", "--dt", "0.01", "--steps", "500", "--json"]);
+    assert_eq!(out.status.code(), Some(3));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("blow-up at step") && e.contains("stability bound"), "{e}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["stable"], false);
+}
+
+#[test]
+fn export_obj_writes_the_final_mesh_and_refuses_missing_dirs() {
+    let dir = std::env::temp_dir().join(format!("clothbench-obj-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("final.obj");
+    let out = clothbench(&["run", "hang", "--steps", "10", "--export-obj", p.to_str().unwrap()]);
+    assert!(out.status.success());
+    let obj = std::fs::read_to_string(&p).unwrap();
+    assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 576);
+    assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), 2 * 23 * 23);
+    let bad = dir.join("missing-dir/final.obj");
+    let out = clothbench(&["run", "hang", "--steps", "10", "--export-obj", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not exist"));
+}

@@ -1,0 +1,50 @@
+#![allow(dead_code)]
+use clothbench::collision::Contacts;
+use clothbench::model::{Model, State};
+use clothbench::runner::{self, NoObserver, RunOptions, RunOutcome};
+use clothbench::scene::{CollisionMethod, LoadedScene};
+use clothbench::technique::{Control, Technique};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+pub fn scene_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes").join(format!("{name}.toml"))
+}
+
+pub fn load(name: &str) -> LoadedScene {
+    LoadedScene::load(&scene_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn from_text(text: &str) -> LoadedScene {
+    LoadedScene::from_text("test", &PathBuf::from("test.toml"), text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn run_scene(scene: &LoadedScene, method: CollisionMethod, steps: u64) -> (Model, RunOutcome) {
+    let model = Model::build(scene).unwrap();
+    let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
+    let out = runner::run(&model, t.as_mut(), &mut NoObserver, RunOptions { steps, progress: None, stop: None }).unwrap();
+    (model, out)
+}
+
+/// Steps a technique by hand from a given state (no body).
+pub fn step_from(model: &Model, tech: &mut dyn Technique, mut s: State, steps: usize, mut each: impl FnMut(&State)) -> State {
+    let mut next = s.clone();
+    let mut contacts = Contacts::default();
+    let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+    for _ in 0..steps {
+        let control = Control { body: body.clone(), body_moved: false, record_rays: false };
+        tech.step(model, &s, &mut next, &control, &mut contacts).unwrap();
+        std::mem::swap(&mut s, &mut next);
+        each(&s);
+    }
+    s
+}
+
+/// Deterministic pseudo-random numbers in [-1, 1].
+pub struct Lcg(pub u64);
+impl Lcg {
+    pub fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
