@@ -10,6 +10,8 @@ pub mod cpu;
 pub mod geometry;
 pub mod metrics;
 pub mod model;
+pub mod record;
+pub mod replay;
 pub mod runner;
 pub mod scene;
 pub mod technique;

@@ -1,7 +1,8 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use clothbench::model::Model;
-use clothbench::runner::{self, NoObserver, RunOptions, RunSummary};
+use clothbench::record::{mcap_sink::McapSink, reader, rerun_sink::RerunSink, Recorder, Sink};
+use clothbench::runner::{self, RunOptions, RunSummary};
 use clothbench::scene::{self, CollisionMethod, Integrator, LoadedScene};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -21,6 +22,27 @@ enum Command {
     Run(RunArgs),
     /// List the shipped scenes.
     Scenes,
+    /// Print a recording's run description and a summary of its metrics.
+    Inspect {
+        /// A .rrd or .mcap file written by `clothbench run`.
+        recording: PathBuf,
+        /// Print one JSON object instead.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Re-run a recording from the file alone and compare every recorded step.
+    Replay {
+        recording: PathBuf,
+        /// Technique to re-run with (default: the recorded one).
+        #[arg(long)]
+        technique: Option<String>,
+        /// Largest allowed distance between recorded and replayed positions, m
+        /// (0 = bit-for-bit on the f32 positions).
+        #[arg(long, default_value_t = 0.0)]
+        tolerance: f64,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(clap::Args)]
@@ -48,6 +70,15 @@ struct RunArgs {
     /// Print one JSON object with the summary on stdout.
     #[arg(long)]
     json: bool,
+    /// Write a Rerun recording.
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// Write an MCAP recording.
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+    /// Record every K-th step (and the last).
+    #[arg(long, default_value_t = clothbench::record::DEFAULT_RECORD_EVERY)]
+    record_every: u64,
 }
 
 fn main() {
@@ -74,6 +105,8 @@ fn real_main(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Command::Run(args) => run(args),
+        Command::Inspect { recording, json } => inspect(&recording, json),
+        Command::Replay { recording, technique, tolerance, json } => replay(&recording, technique.as_deref(), tolerance, json),
     }
 }
 
@@ -135,9 +168,21 @@ fn run(args: RunArgs) -> Result<i32> {
     if let Some(p) = &args.export_obj {
         check_writable(p)?;
     }
+    if args.record_every == 0 {
+        bail!("--record-every: expected at least 1");
+    }
     let model = Model::build(&loaded)?;
     let collision = loaded.scene.collision.method;
     let mut technique = clothbench::make_technique(&args.technique, &model, collision)?;
+    // Open the recordings before the run, so a bad path fails first.
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if let Some(p) = &args.rrd {
+        sinks.push(Box::new(RerunSink::create(p)?));
+    }
+    if let Some(p) = &args.mcap {
+        sinks.push(Box::new(McapSink::create(p)?));
+    }
+    let mut recorder = Recorder::new(sinks, args.record_every, model.sim.steps);
     let bound = model.stability_bound();
     eprintln!(
         "scene {} | technique {} | collision {} | {} vertices, {} springs | dt = {} s, explicit stability bound ≈ {:.3e} s",
@@ -168,7 +213,11 @@ fn run(args: RunArgs) -> Result<i32> {
         None
     };
     let progress: Option<Box<dyn FnMut(u64, u64)>> = bar.clone().map(|b| Box::new(move |done, _| b.set_position(done)) as Box<dyn FnMut(u64, u64)>);
-    let outcome = runner::run(&model, technique.as_mut(), &mut NoObserver, RunOptions { steps, progress, stop: Some(stop) })?;
+    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop) })?;
+    drop(recorder);
+    for p in args.rrd.iter().chain(&args.mcap) {
+        eprintln!("wrote {}", p.display());
+    }
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -223,4 +272,90 @@ fn print_summary(s: &RunSummary) {
     println!("energy           kinetic {:.4e} J, potential {:.4e} J", s.kinetic_energy_j, s.potential_energy_j);
     println!("stable           {}", if s.stable { "yes".to_string() } else { format!("NO: {}", s.blowup.clone().unwrap_or_default()) });
     println!("stages           {}", s.stages.join(", "));
+}
+
+fn inspect(path: &Path, json: bool) -> Result<i32> {
+    let rec = reader::read(path)?;
+    let d = &rec.description;
+    let col = |k: &str| rec.metrics.iter().filter_map(|m| m.get(k).copied()).collect::<Vec<f64>>();
+    let mut wall: Vec<f64> = col("wall_s").into_iter().chain(col("wall_ms").into_iter().map(|v| v / 1e3)).collect();
+    wall.sort_by(f64::total_cmp);
+    let max = |k: &str| col(k).into_iter().fold(f64::NAN, f64::max);
+    let sum = |k: &str| col(k).into_iter().sum::<f64>();
+    let last_step = rec.steps.last().map_or(0, |s| s.step);
+    let summary = serde_json::json!({
+        "format": rec.format,
+        "description": d,
+        "recorded_steps": rec.steps.len(),
+        "last_recorded_step": last_step,
+        "ms_per_iteration": {
+            "min": wall.first().map(|v| v * 1e3),
+            "median": wall.get(wall.len() / 2).map(|v| v * 1e3),
+        },
+        "max_strain_recorded": finite(max("max_strain")),
+        "misses_recorded_steps": sum("misses"),
+        "false_hits_recorded_steps": sum("false_hits"),
+        "streams": rec.streams,
+        "run_summary": rec.summary,
+    });
+    if json {
+        println!("{summary}");
+        return Ok(0);
+    }
+    println!("recording        {} ({})", path.display(), rec.format);
+    println!("program          {} {} (git {})", d.program, d.version, d.git_revision.as_deref().unwrap_or("unknown"));
+    println!("scene            {}", d.scene_name);
+    println!("technique        {} on {}, collision {}", d.technique, d.device, d.collision);
+    println!("integrator       {}, dt {} s, {} steps, recorded every {}", d.integrator, d.dt, d.steps, d.record_every);
+    println!("cloth            {} vertices, {} triangles", d.vertices, d.triangles);
+    println!("stages           {}", d.stages.join(", "));
+    println!("recorded steps   {} (last: step {})", rec.steps.len(), last_step);
+    if let (Some(a), Some(b)) = (wall.first(), wall.get(wall.len() / 2)) {
+        println!("ms/iteration     min {:.4}  median {:.4} (recorded steps)", a * 1e3, b * 1e3);
+    }
+    println!("worst strain     {}", finite(max("max_strain")).map_or("-".into(), |v| format!("{v:.4}")));
+    println!("misses           {} (summed over recorded steps)", sum("misses"));
+    println!("false hits       {} (summed over recorded steps)", sum("false_hits"));
+    match &rec.summary {
+        Some(s) => println!("run ended        steps {} stable {} misses {} false hits {}", s["steps"], s["stable"], s["misses"], s["false_hits"]),
+        None => println!("run ended        (no summary: the run did not finish cleanly)"),
+    }
+    println!("streams          {}", rec.streams.iter().map(|(k, v)| format!("{k} ({v})")).collect::<Vec<_>>().join(", "));
+    println!("\n--- scene file ---\n{}", d.scene_text.trim_end());
+    Ok(0)
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn replay(path: &Path, technique: Option<&str>, tolerance: f64, json: bool) -> Result<i32> {
+    if !(tolerance.is_finite() && tolerance >= 0.0) {
+        bail!("--tolerance: expected a distance in metres >= 0, got {tolerance}");
+    }
+    let rec = reader::read(path)?;
+    let scratch = std::env::temp_dir().join(format!("clothbench-replay-{}", std::process::id()));
+    let report = clothbench::replay::replay(&rec, technique, tolerance, &scratch);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let report = report?;
+    if json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!("replayed {} with {} ({}), {} recorded steps compared, max distance {:.3e} m", path.display(), report.technique, report.collision, report.compared_steps, report.max_distance);
+    }
+    if let Some(d) = &report.first_divergence {
+        eprintln!(
+            "divergence at step {}: vertex {} is {:.3e} m from its recorded position (recorded {:?}, replayed {:?}; tolerance {} m)",
+            d.step, d.vertex, d.distance, d.recorded, d.replayed, tolerance
+        );
+        return Ok(1);
+    }
+    if !report.missing_steps.is_empty() {
+        eprintln!("the replay stopped before recorded steps {:?}", report.missing_steps);
+        return Ok(1);
+    }
+    if !json {
+        println!("no divergence beyond {tolerance} m");
+    }
+    Ok(0)
 }

@@ -59,6 +59,10 @@ pub trait Observer {
     fn wants(&self, _step: u64) -> bool {
         false
     }
+    /// Whether this step's depth/normal maps (if it made any) should be handed over.
+    fn wants_maps(&self, _step: u64) -> bool {
+        false
+    }
     fn step(&mut self, _frame: &Frame) -> anyhow::Result<()> {
         Ok(())
     }
@@ -218,7 +222,12 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         misses += m.misses as u64;
         false_hits += m.false_hits as u64;
         reported += m.reported as u64;
-        if observer.wants(next.step) {
+        let maps_wanted = contacts.maps.is_some() && observer.wants_maps(next.step);
+        if observer.wants(next.step) || maps_wanted {
+            if !maps_wanted {
+                // Keep files small: maps remade every step go out only when wanted.
+                contacts.maps = None;
+            }
             let body_update = if moved || k == 0 { body.as_deref() } else { None };
             let frame = Frame { model, state: &next, contacts: &contacts, truth: &truth, metrics: &m, times: technique.stage_times(), body_update };
             observer.step(&frame).map_err(RunError::Observer)?;

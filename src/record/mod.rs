@@ -1,0 +1,217 @@
+//! Recordings: one recorder fans every recorded step out to its sinks (Rerun
+//! `.rrd`, MCAP `.mcap`); techniques never know which sinks are attached.
+//! Both formats carry the full run description, so a file alone is enough to
+//! inspect or re-run what it recorded.
+
+pub mod mcap_sink;
+pub mod reader;
+pub mod rerun_sink;
+
+use crate::body::BodyPose;
+use crate::model::{Model, State};
+use crate::runner::{Frame, Observer, RunSummary};
+use crate::technique::Technique;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Default: record every 10th step.
+pub const DEFAULT_RECORD_EVERY: u64 = 10;
+/// Remade maps are logged on every this-many-th recorded step.
+pub const MAPS_EVERY_RECORDED: u64 = 10;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    #[error("{path}: not a clothbench recording: {message}")]
+    Format { path: String, message: String },
+}
+
+impl RecordError {
+    pub fn io(path: &Path, e: impl std::fmt::Display) -> Self {
+        RecordError::Io { path: path.display().to_string(), message: e.to_string() }
+    }
+    pub fn format(path: &Path, e: impl std::fmt::Display) -> Self {
+        RecordError::Format { path: path.display().to_string(), message: e.to_string() }
+    }
+}
+
+/// Everything needed to understand and re-run a recording.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RunDescription {
+    pub program: String,
+    pub version: String,
+    pub git_revision: Option<String>,
+    pub scene_name: String,
+    /// The scene file as given.
+    pub scene_text: String,
+    /// The scene that actually ran (command-line overrides applied), TOML.
+    pub effective_scene: String,
+    /// For an OBJ body: the file's name inside the recording and its text.
+    pub body_obj: Option<(String, String)>,
+    pub technique: String,
+    pub collision: String,
+    pub device: String,
+    pub stages: Vec<String>,
+    pub integrator: String,
+    /// s.
+    pub dt: f64,
+    pub steps: u64,
+    pub record_every: u64,
+    pub vertices: usize,
+    pub triangles: usize,
+}
+
+impl RunDescription {
+    pub fn new(model: &Model, technique: &dyn Technique, steps: u64, record_every: u64) -> Result<Self, RecordError> {
+        let scene = &model.scene;
+        let mut effective = scene.scene.clone();
+        let body_obj = match &scene.scene.body.path {
+            Some(p) if scene.scene.body.kind == crate::scene::BodyKind::Obj => {
+                let full = scene.base_dir().join(p);
+                let text = std::fs::read_to_string(&full).map_err(|e| RecordError::io(&full, e))?;
+                effective.body.path = Some(PathBuf::from("body.obj"));
+                Some(("body.obj".to_string(), text))
+            }
+            _ => None,
+        };
+        effective.simulation.steps = steps;
+        Ok(Self {
+            program: "clothbench".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            git_revision: option_env!("CLOTHBENCH_GIT_REVISION").map(str::to_string),
+            scene_name: scene.name.clone(),
+            scene_text: scene.text.clone(),
+            effective_scene: toml::to_string(&effective).map_err(|e| RecordError::io(&scene.path, e))?,
+            body_obj,
+            technique: technique.name().into(),
+            collision: technique.collision().name().into(),
+            device: technique.device(),
+            stages: technique.stages(),
+            integrator: format!("{:?}", model.sim.integrator).to_lowercase(),
+            dt: model.sim.dt,
+            steps,
+            record_every,
+            vertices: model.vertex_count(),
+            triangles: model.triangles.len(),
+        })
+    }
+
+    /// Rebuilds the scene that ran, without the original files (the OBJ body
+    /// comes from the recording, written into `scratch_dir`).
+    pub fn scene(&self, scratch_dir: &Path) -> Result<crate::scene::LoadedScene, crate::scene::SceneError> {
+        let path = scratch_dir.join(format!("{}.toml", self.scene_name));
+        if let Some((name, text)) = &self.body_obj {
+            std::fs::create_dir_all(scratch_dir).and_then(|_| std::fs::write(scratch_dir.join(name), text)).map_err(|e| {
+                crate::scene::SceneError { file: path.display().to_string(), line: None, field: "body.path".into(), message: e.to_string() }
+            })?;
+        }
+        crate::scene::LoadedScene::from_text(&self.scene_name, &path, &self.effective_scene)
+    }
+}
+
+/// What a sink is handed at the start.
+pub struct RunStart<'a> {
+    pub description: &'a RunDescription,
+    pub model: &'a Model,
+    pub initial: &'a State,
+    pub body: Option<&'a BodyPose>,
+}
+
+/// A destination for recorded data.
+pub trait Sink {
+    fn begin(&mut self, start: &RunStart) -> Result<(), RecordError>;
+    fn step(&mut self, frame: &Frame) -> Result<(), RecordError>;
+    /// Flushes and closes the file; called after a blow-up or an interrupt too.
+    fn end(&mut self, summary: &RunSummary) -> Result<(), RecordError>;
+}
+
+/// The one recorder every run goes through.
+pub struct Recorder {
+    sinks: Vec<Box<dyn Sink>>,
+    record_every: u64,
+    steps: u64,
+    maps_logged: bool,
+    pub description: Option<RunDescription>,
+}
+
+impl Recorder {
+    pub fn new(sinks: Vec<Box<dyn Sink>>, record_every: u64, steps: u64) -> Self {
+        Self { sinks, record_every: record_every.max(1), steps, maps_logged: false, description: None }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.sinks.is_empty()
+    }
+}
+
+impl Observer for Recorder {
+    fn begin(&mut self, model: &Model, technique: &dyn Technique, initial: &State, body: Option<&BodyPose>) -> anyhow::Result<()> {
+        if self.sinks.is_empty() {
+            return Ok(());
+        }
+        let d = RunDescription::new(model, technique, self.steps, self.record_every)?;
+        let start = RunStart { description: &d, model, initial, body };
+        for s in &mut self.sinks {
+            s.begin(&start)?;
+        }
+        self.description = Some(d);
+        Ok(())
+    }
+
+    fn wants(&self, step: u64) -> bool {
+        !self.sinks.is_empty() && (step % self.record_every == 0 || step == self.steps)
+    }
+
+    /// Maps go out when first made, then (a moving body remakes them every
+    /// step) every `MAPS_EVERY_RECORDED`-th recorded step, to keep files small.
+    fn wants_maps(&self, step: u64) -> bool {
+        !self.sinks.is_empty() && (!self.maps_logged || step % (self.record_every * MAPS_EVERY_RECORDED) == 0)
+    }
+
+    fn step(&mut self, frame: &Frame) -> anyhow::Result<()> {
+        if frame.contacts.maps.is_some() {
+            self.maps_logged = true;
+        }
+        for s in &mut self.sinks {
+            s.step(frame)?;
+        }
+        Ok(())
+    }
+
+    fn end(&mut self, summary: &RunSummary) -> anyhow::Result<()> {
+        // Close every sink even if one fails, then report the first failure.
+        let mut first = None;
+        for s in &mut self.sinks {
+            if let Err(e) = s.end(summary) {
+                first.get_or_insert(e);
+            }
+        }
+        first.map_or(Ok(()), |e| Err(e.into()))
+    }
+}
+
+/// Refuses to overwrite committed golden recordings unless regenerating.
+pub fn check_output_path(path: &Path) -> Result<(), RecordError> {
+    let golden_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings");
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    if abs.exists() && abs.starts_with(&golden_dir) && std::env::var_os("CLOTHBENCH_REGENERATE_GOLDEN").is_none() {
+        return Err(RecordError::io(path, "refusing to overwrite a golden recording (set CLOTHBENCH_REGENERATE_GOLDEN=1 to regenerate)"));
+    }
+    let dir = abs.parent().unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(RecordError::io(path, format!("cannot write here: directory {} does not exist", dir.display())));
+    }
+    Ok(())
+}
+
+/// Cloth vertex normals as f32 triples.
+pub fn cloth_normals(model: &Model, x: &[glam::DVec3]) -> Vec<[f32; 3]> {
+    let mut n = Vec::new();
+    crate::geometry::vertex_normals(x, &model.triangles, &mut n);
+    n.iter().map(|v| v.as_vec3().to_array()).collect()
+}
+
+pub fn to_f32(x: &[glam::DVec3]) -> Vec<[f32; 3]> {
+    x.iter().map(|v| v.as_vec3().to_array()).collect()
+}

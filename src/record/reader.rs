@@ -1,0 +1,178 @@
+//! Reads recordings back (MCAP with the `mcap` crate, RRD with Rerun's own
+//! decoder): the run description, the recorded cloth positions per step, and
+//! the per-step metrics.
+
+use super::mcap_sink::{METRICS_TOPIC, RUN_METADATA, SUMMARY_METADATA};
+use super::rerun_sink::{CLOTH_ENTITY, DESCRIPTION_ENTITY, DESCRIPTION_MARKER};
+use super::{RecordError, RunDescription};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One recorded step of the cloth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedStep {
+    pub step: u64,
+    /// f32 positions, m.
+    pub positions: Vec<[f32; 3]>,
+}
+
+/// A recording read back.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub format: &'static str,
+    pub description: RunDescription,
+    /// Recorded cloth positions, ordered by step (step 0 = initial state).
+    pub steps: Vec<RecordedStep>,
+    /// Per-step metrics as logged (MCAP: the `/metrics` JSON; RRD: the scalars).
+    pub metrics: Vec<BTreeMap<String, f64>>,
+    /// Message count per topic / entity.
+    pub streams: BTreeMap<String, usize>,
+    /// The run summary, when the run reached its end (also after a blow-up).
+    pub summary: Option<serde_json::Value>,
+}
+
+pub fn read(path: &Path) -> Result<Recording, RecordError> {
+    let bytes = std::fs::read(path).map_err(|e| RecordError::io(path, format!("cannot read: {e}")))?;
+    if bytes.starts_with(mcap::MAGIC) {
+        read_mcap(path, &bytes)
+    } else if bytes.starts_with(b"RRF2") || bytes.starts_with(b"RRF") {
+        read_rrd(path, &bytes)
+    } else {
+        Err(RecordError::format(path, "expected an MCAP (.mcap) or Rerun (.rrd) file"))
+    }
+}
+
+fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
+    let mut description = None;
+    let mut summary = None;
+    let mut steps = Vec::new();
+    let mut metrics = Vec::new();
+    let mut streams = BTreeMap::new();
+    for rec in mcap::read::LinearReader::new(bytes).map_err(|e| RecordError::format(path, e))? {
+        let rec = rec.map_err(|e| RecordError::format(path, e))?;
+        match rec {
+            mcap::records::Record::Metadata(m) if m.name == RUN_METADATA => {
+                let json = m.metadata.get("description_json").ok_or_else(|| RecordError::format(path, "run metadata lacks description_json"))?;
+                description = Some(serde_json::from_str::<RunDescription>(json).map_err(|e| RecordError::format(path, e))?);
+            }
+            mcap::records::Record::Metadata(m) if m.name == SUMMARY_METADATA => {
+                summary = m.metadata.get("summary_json").and_then(|s| serde_json::from_str(s).ok());
+            }
+            _ => {}
+        }
+    }
+    for msg in mcap::MessageStream::new(bytes).map_err(|e| RecordError::format(path, e))? {
+        let msg = msg.map_err(|e| RecordError::format(path, e))?;
+        *streams.entry(msg.channel.topic.clone()).or_insert(0) += 1;
+        match msg.channel.topic.as_str() {
+            "/cloth" => {
+                use prost::Message;
+                let pc = foxglove::messages::PointCloud::decode(&msg.data[..]).map_err(|e| RecordError::format(path, e))?;
+                let stride = pc.point_stride as usize;
+                let data = &pc.data;
+                let f = |o: usize| f32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]]);
+                let positions = (0..data.len() / stride).map(|k| [f(k * stride), f(k * stride + 4), f(k * stride + 8)]).collect();
+                steps.push(RecordedStep { step: msg.sequence as u64, positions });
+            }
+            t if t == METRICS_TOPIC => {
+                let v: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| RecordError::format(path, e))?;
+                metrics.push(flatten(&v));
+            }
+            _ => {}
+        }
+    }
+    let description = description.ok_or_else(|| RecordError::format(path, "no clothbench.run metadata"))?;
+    // Message sequence numbers are global; the step of each /cloth message is
+    // recovered from the metrics (step 0 is the initial state, first).
+    let recorded: Vec<u64> = std::iter::once(0).chain(metrics.iter().map(|m| m.get("step").copied().unwrap_or(0.0) as u64)).collect();
+    if recorded.len() != steps.len() {
+        return Err(RecordError::format(path, format!("{} cloth messages but {} recorded steps", steps.len(), recorded.len())));
+    }
+    for (s, k) in steps.iter_mut().zip(recorded) {
+        s.step = k;
+    }
+    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary })
+}
+
+fn flatten(v: &serde_json::Value) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    if let Some(o) = v.as_object() {
+        for (k, x) in o {
+            if let Some(f) = x.as_f64() {
+                out.insert(k.clone(), f);
+            } else if let Some(inner) = x.as_object() {
+                for (k2, y) in inner {
+                    if let Some(f) = y.as_f64() {
+                        out.insert(format!("{k}/{k2}"), f);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn json_block(text: &str) -> Option<&str> {
+    let start = text.find(DESCRIPTION_MARKER)? + DESCRIPTION_MARKER.len();
+    let end = text[start..].rfind("\n```")? + start;
+    Some(&text[start..end])
+}
+
+fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
+    use rerun::components::{Position3D, Scalar, Text};
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let mut description = None;
+    let mut summary = None;
+    let mut steps: BTreeMap<u64, Vec<[f32; 3]>> = BTreeMap::new();
+    let mut metrics: BTreeMap<u64, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut streams = BTreeMap::new();
+    let positions_id = rerun::Mesh3D::descriptor_vertex_positions().component;
+    let text_id = rerun::TextDocument::descriptor_text().component;
+    let scalar_id = rerun::Scalars::descriptor_scalars().component;
+    let step_tl = rerun::TimelineName::from("step");
+    for msg in DecoderApp::decode_lazy(bytes) {
+        let msg = msg.map_err(|e| RecordError::format(path, e))?;
+        let LogMsg::ArrowMsg(_, arrow) = msg else { continue };
+        let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| RecordError::format(path, e))?;
+        let entity = chunk.entity_path().to_string();
+        let entity = entity.trim_start_matches('/').to_string();
+        *streams.entry(entity.clone()).or_insert(0) += chunk.num_rows();
+        if entity == DESCRIPTION_ENTITY || entity == "run/summary" {
+            for t in chunk.iter_component::<Text>(text_id) {
+                if let Some(text) = t.first() {
+                    let block = json_block(text.as_str()).ok_or_else(|| RecordError::format(path, "run description without JSON"))?;
+                    if entity == DESCRIPTION_ENTITY {
+                        description = Some(serde_json::from_str::<RunDescription>(block).map_err(|e| RecordError::format(path, e))?);
+                    } else {
+                        summary = serde_json::from_str(block).ok();
+                    }
+                }
+            }
+        } else if entity == CLOTH_ENTITY {
+            let idx: Vec<_> = chunk.iter_component_indices(step_tl, positions_id).collect();
+            for ((t, _), p) in idx.into_iter().zip(chunk.iter_component::<Position3D>(positions_id)) {
+                steps.insert(t.as_i64() as u64, p.iter().map(|q| [q.x(), q.y(), q.z()]).collect());
+            }
+        } else if let Some(name) = entity.strip_prefix("metrics/") {
+            let idx: Vec<_> = chunk.iter_component_indices(step_tl, scalar_id).collect();
+            for ((t, _), v) in idx.into_iter().zip(chunk.iter_component::<Scalar>(scalar_id)) {
+                if let Some(s) = v.first() {
+                    let step = t.as_i64() as u64;
+                    let m = metrics.entry(step).or_default();
+                    m.insert("step".into(), step as f64);
+                    m.insert(name.to_string(), s.0 .0);
+                }
+            }
+        }
+    }
+    let description = description.ok_or_else(|| RecordError::format(path, "no run/description entity"))?;
+    Ok(Recording {
+        format: "rrd",
+        description,
+        steps: steps.into_iter().map(|(step, positions)| RecordedStep { step, positions }).collect(),
+        metrics: metrics.into_values().collect(),
+        streams,
+        summary,
+    })
+}

@@ -1,0 +1,185 @@
+//! Rerun recording (`.rrd`). Entity paths are stable (README, "Recordings"):
+//!
+//! - `run/description` (static TextDocument, markdown with the run description as JSON)
+//! - `world/body` (Mesh3D; static, or positions per recorded step when it moves)
+//! - `world/cloth` (Mesh3D: static triangles, positions and normals per recorded step)
+//! - `world/cloth/colliding`, `world/cloth/misses` (red), `world/cloth/false_hits` (orange) (Points3D)
+//! - `world/rays` (Arrows3D: vertex to hit, or full length when nothing was hit)
+//! - `maps/{front,back}/depth` (DepthImage, f32 in [0, 1]), `maps/{front,back}/normal` (Image, RGBA8)
+//! - `metrics/<name>` and `metrics/stage_ms/<stage>` (Scalars)
+//!
+//! Timelines: `step` (sequence) and `sim_time` (duration).
+
+use super::{cloth_normals, to_f32, RecordError, RunStart, Sink};
+use crate::body::BodyPose;
+use crate::collision::image::DepthNormalMaps;
+use crate::runner::{Frame, RunSummary};
+use rerun::RecordingStream;
+use std::path::{Path, PathBuf};
+
+pub const DESCRIPTION_ENTITY: &str = "run/description";
+pub const CLOTH_ENTITY: &str = "world/cloth";
+pub const DESCRIPTION_MARKER: &str = "```json\n";
+
+pub struct RerunSink {
+    path: PathBuf,
+    rec: Option<RecordingStream>,
+}
+
+fn rerr(path: &Path, e: impl std::fmt::Display) -> RecordError {
+    RecordError::io(path, e)
+}
+
+impl RerunSink {
+    /// Opens the file now, so an unwritable path fails before the run starts.
+    pub fn create(path: &Path) -> Result<Self, RecordError> {
+        super::check_output_path(path)?;
+        // Probe writability with a plain create: the SDK opens lazily.
+        std::fs::File::create(path).map_err(|e| rerr(path, format!("cannot create: {e}")))?;
+        let rec = rerun::RecordingStreamBuilder::new("clothbench").save(path).map_err(|e| rerr(path, e))?;
+        Ok(Self { path: path.to_path_buf(), rec: Some(rec) })
+    }
+
+    fn rec(&self) -> &RecordingStream {
+        self.rec.as_ref().expect("open")
+    }
+
+    fn body(&self, body: &BodyPose, static_: bool, full: bool) -> Result<(), RecordError> {
+        let m = &body.mesh;
+        let pos = to_f32(&m.positions);
+        let nrm = to_f32(&m.normals);
+        let r = self.rec();
+        let res = if full {
+            let mesh = rerun::Mesh3D::new(pos)
+                .with_vertex_normals(nrm)
+                .with_triangle_indices(m.triangles.iter().map(|t| rerun::datatypes::UVec3D::new(t[0], t[1], t[2])))
+                .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(180, 180, 190, 255));
+            if static_ {
+                r.log_static("world/body", &mesh)
+            } else {
+                r.log("world/body", &mesh)
+            }
+        } else {
+            r.log("world/body", &rerun::Mesh3D::update_fields().with_vertex_positions(pos).with_vertex_normals(nrm))
+        };
+        res.map_err(|e| rerr(&self.path, e))
+    }
+
+    fn maps(&self, maps: &DepthNormalMaps) -> Result<(), RecordError> {
+        let r = self.rec();
+        let res = maps.resolution;
+        for (name, depth, normal) in [("front", &maps.front_depth, &maps.front_normal), ("back", &maps.back_depth, &maps.back_normal)] {
+            let bytes: Vec<u8> = depth.iter().flat_map(|f| f.to_le_bytes()).collect();
+            let d = rerun::DepthImage::from_data_type_and_bytes(bytes, [res, res], rerun::ChannelDatatype::F32).with_meter(1.0);
+            r.log(format!("maps/{name}/depth"), &d).map_err(|e| rerr(&self.path, e))?;
+            let rgba: Vec<u8> = normal.iter().flatten().copied().collect();
+            r.log(format!("maps/{name}/normal"), &rerun::Image::from_rgba32(rgba, [res, res])).map_err(|e| rerr(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    fn points(&self, entity: &str, pts: Vec<[f32; 3]>, color: [u8; 3], radius: f32) -> Result<(), RecordError> {
+        let p = rerun::Points3D::new(pts).with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])]).with_radii([radius]);
+        self.rec().log(entity, &p).map_err(|e| rerr(&self.path, e))
+    }
+}
+
+impl Sink for RerunSink {
+    fn begin(&mut self, start: &RunStart) -> Result<(), RecordError> {
+        let d = start.description;
+        let json = serde_json::to_string_pretty(d).map_err(|e| rerr(&self.path, e))?;
+        let md = format!(
+            "# clothbench run: {} ({} / {})\n\n{} vertices, dt {} s, {} steps, recorded every {}.\n\n{DESCRIPTION_MARKER}{json}\n```\n",
+            d.scene_name, d.technique, d.collision, d.vertices, d.dt, d.steps, d.record_every
+        );
+        let r = self.rec();
+        r.log_static(DESCRIPTION_ENTITY, &rerun::TextDocument::from_markdown(md)).map_err(|e| rerr(&self.path, e))?;
+        r.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP()).map_err(|e| rerr(&self.path, e))?;
+        let m = start.model;
+        r.log_static(
+            CLOTH_ENTITY,
+            &rerun::Mesh3D::update_fields()
+                .with_triangle_indices(m.triangles.iter().map(|t| rerun::datatypes::UVec3D::new(t[0], t[1], t[2])))
+                .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(80, 140, 230, 255)),
+        )
+        .map_err(|e| rerr(&self.path, e))?;
+        r.set_time_sequence("step", 0);
+        r.set_duration_secs("sim_time", 0.0);
+        r.log(CLOTH_ENTITY, &rerun::Mesh3D::update_fields().with_vertex_positions(to_f32(&start.initial.x)).with_vertex_normals(cloth_normals(m, &start.initial.x)))
+            .map_err(|e| rerr(&self.path, e))?;
+        if let Some(b) = start.body {
+            self.body(b, m.body.is_static(), true)?;
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, f: &Frame) -> Result<(), RecordError> {
+        let r = self.rec();
+        r.set_time_sequence("step", f.state.step as i64);
+        r.set_duration_secs("sim_time", f.state.time);
+        let x = &f.state.x;
+        r.log(CLOTH_ENTITY, &rerun::Mesh3D::update_fields().with_vertex_positions(to_f32(x)).with_vertex_normals(cloth_normals(f.model, x)))
+            .map_err(|e| rerr(&self.path, e))?;
+        if let Some(b) = f.body_update {
+            if !f.model.body.is_static() {
+                self.body(b, false, false)?;
+            }
+        }
+        let at = |i: usize| f.contacts.positions.get(i).copied().unwrap_or(x[i]).as_vec3().to_array();
+        let colliding: Vec<[f32; 3]> = f.contacts.body.iter().enumerate().filter(|(_, c)| c.is_some()).map(|(i, _)| at(i)).collect();
+        self.points("world/cloth/colliding", colliding, [255, 220, 40], 0.003)?;
+        self.points("world/cloth/misses", f.truth.misses.iter().map(|&i| at(i as usize)).collect(), [240, 30, 30], 0.005)?;
+        self.points("world/cloth/false_hits", f.truth.false_hits.iter().map(|&i| at(i as usize)).collect(), [255, 140, 0], 0.005)?;
+        if !f.contacts.rays.is_empty() {
+            let rays = &f.contacts.rays;
+            let arrows = rerun::Arrows3D::from_vectors(rays.iter().map(|ray| (ray.direction * ray.hit.unwrap_or(ray.length)).as_vec3().to_array()))
+                .with_origins(rays.iter().map(|ray| ray.origin.as_vec3().to_array()))
+                .with_colors(rays.iter().map(|ray| if ray.hit.is_some() { rerun::Color::from_rgb(30, 220, 60) } else { rerun::Color::from_rgb(150, 150, 150) }));
+            self.rec().log("world/rays", &arrows).map_err(|e| rerr(&self.path, e))?;
+        }
+        if let Some(m) = &f.contacts.maps {
+            self.maps(m)?;
+        }
+        let mt = f.metrics;
+        let r = self.rec();
+        let scalars: [(&str, f64); 9] = [
+            ("metrics/wall_ms", mt.wall_s * 1e3),
+            ("metrics/max_strain", mt.max_strain),
+            ("metrics/penetrating", mt.penetrating as f64),
+            ("metrics/max_penetration_m", mt.max_penetration_m),
+            ("metrics/misses", mt.misses as f64),
+            ("metrics/false_hits", mt.false_hits as f64),
+            ("metrics/reported", mt.reported as f64),
+            ("metrics/kinetic_energy_j", mt.kinetic_energy),
+            ("metrics/potential_energy_j", mt.potential_energy),
+        ];
+        for (name, v) in scalars {
+            r.log(name, &rerun::Scalars::single(v)).map_err(|e| rerr(&self.path, e))?;
+        }
+        if let Some(s) = mt.self_intersections {
+            r.log("metrics/self_intersections", &rerun::Scalars::single(s as f64)).map_err(|e| rerr(&self.path, e))?;
+        }
+        for (stage, secs) in &f.times.0 {
+            r.log(format!("metrics/stage_ms/{stage}"), &rerun::Scalars::single(secs * 1e3)).map_err(|e| rerr(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    fn end(&mut self, summary: &RunSummary) -> Result<(), RecordError> {
+        if let Some(r) = self.rec.take() {
+            let json = serde_json::to_string_pretty(summary).map_err(|e| rerr(&self.path, e))?;
+            r.log_static("run/summary", &rerun::TextDocument::from_markdown(format!("# Summary\n\n{DESCRIPTION_MARKER}{json}\n```\n")))
+                .map_err(|e| rerr(&self.path, e))?;
+            r.flush_blocking().map_err(|e| rerr(&self.path, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for RerunSink {
+    fn drop(&mut self) {
+        if let Some(r) = self.rec.take() {
+            let _ = r.flush_blocking();
+        }
+    }
+}

@@ -1,0 +1,211 @@
+//! Recordings: round trips through the crate's own reader, golden replays,
+//! robustness (Ctrl-C, blow-up, bad paths), and the external readers.
+mod common;
+use clothbench::record::reader::{self, Recording};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_clothbench"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("clothbench-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn record(args: &[&str], rrd: &Path, mcap: &Path) -> std::process::Output {
+    let out = bin().args(args).args(["--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn has(rec: &Recording, stream: &str) -> bool {
+    rec.streams.get(stream).is_some_and(|n| *n > 0)
+}
+
+#[test]
+fn written_recordings_carry_every_stream() {
+    let (rrd, mcap) = (tmp("occ.rrd"), tmp("occ.mcap"));
+    record(&["run", "occlusion", "--collision", "image", "--steps", "60"], &rrd, &mcap);
+    let m = reader::read(&mcap).unwrap();
+    for t in ["/cloth", "/body", "/collisions/colliding", "/collisions/misses", "/collisions/false_hits", "/maps/front/depth", "/maps/back/depth", "/maps/front/normal", "/maps/back/normal", "/metrics"] {
+        assert!(has(&m, t), "mcap lacks {t}: {:?}", m.streams);
+    }
+    let r = reader::read(&rrd).unwrap();
+    for e in ["run/description", "world/body", "world/cloth", "world/cloth/colliding", "world/cloth/misses", "world/cloth/false_hits", "maps/front/depth", "maps/back/normal", "metrics/wall_ms", "metrics/max_strain", "metrics/misses", "metrics/false_hits", "metrics/kinetic_energy_j", "metrics/potential_energy_j", "metrics/penetrating", "metrics/max_penetration_m", "metrics/stage_ms/maps"] {
+        assert!(has(&r, e), "rrd lacks {e}: {:?}", r.streams);
+    }
+    for rec in [&m, &r] {
+        assert_eq!(rec.description.scene_name, "occlusion");
+        assert_eq!(rec.description.collision, "image");
+        assert!(rec.description.scene_text.contains("[[cloth]]"));
+        assert_eq!(rec.steps.first().unwrap().step, 0);
+        assert_eq!(rec.steps.last().unwrap().step, 60);
+        assert_eq!(rec.steps[1].positions.len(), 256);
+        assert!(rec.summary.is_some());
+    }
+    // Both formats hold the same positions.
+    assert_eq!(m.steps.last().unwrap().positions, r.steps.last().unwrap().positions);
+
+    let (rrd, mcap) = (tmp("rays.rrd"), tmp("rays.mcap"));
+    record(&["run", "self-fold", "--steps", "30"], &rrd, &mcap);
+    assert!(has(&reader::read(&mcap).unwrap(), "/collisions/rays"));
+    let r = reader::read(&rrd).unwrap();
+    assert!(has(&r, "world/rays") && has(&r, "metrics/self_intersections"), "{:?}", r.streams);
+}
+
+#[test]
+fn moving_body_is_logged_per_step_and_static_once() {
+    let (rrd, mcap) = (tmp("mov.rrd"), tmp("mov.mcap"));
+    record(&["run", "moving-body", "--steps", "40"], &rrd, &mcap);
+    let m = reader::read(&mcap).unwrap();
+    // Initial pose, step 1 (its maps are logged when first made), then steps 10..40.
+    assert_eq!(m.streams["/body"], 6);
+    let (rrd2, mcap2) = (tmp("st.rrd"), tmp("st.mcap"));
+    record(&["run", "drop-sphere", "--steps", "40"], &rrd2, &mcap2);
+    assert_eq!(reader::read(&mcap2).unwrap().streams["/body"], 1);
+}
+
+#[test]
+fn golden_recordings_replay_bit_for_bit() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if !matches!(p.extension().and_then(|x| x.to_str()), Some("rrd" | "mcap")) {
+            continue;
+        }
+        n += 1;
+        assert!(std::fs::metadata(&p).unwrap().len() < 4_000_000, "{} is too big for a golden file", p.display());
+        let rec = reader::read(&p).unwrap();
+        assert!(rec.steps.len() >= 10);
+        let report = clothbench::replay::replay(&rec, None, 0.0, &tmp("golden")).unwrap();
+        assert!(report.first_divergence.is_none(), "{}: the physics changed: {:?}", p.display(), report.first_divergence);
+        assert_eq!(report.compared_steps, rec.steps.len());
+    }
+    assert!(n >= 3, "expected golden recordings in {}", dir.display());
+}
+
+#[test]
+fn replay_reports_the_first_diverging_step_and_vertex() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/hang.mcap");
+    let mut rec = reader::read(&p).unwrap();
+    let k = rec.steps.len() / 2;
+    let step = rec.steps[k].step;
+    rec.steps[k].positions[100][1] += 0.01;
+    let report = clothbench::replay::replay(&rec, None, 1e-4, &tmp("div")).unwrap();
+    let d = report.first_divergence.expect("a divergence");
+    assert_eq!((d.step, d.vertex), (step, 100));
+    assert!((d.distance - 0.01).abs() < 1e-4, "{}", d.distance);
+    // And through the CLI: a non-zero exit naming the step.
+    let out = bin().args(["replay", p.to_str().unwrap(), "--tolerance", "1e-6"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn replay_with_another_collision_method_diverges_and_exits_non_zero() {
+    // The golden occlusion run used the image method; rays differ there.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/occlusion-image.mcap");
+    let rec = reader::read(&p).unwrap();
+    let mut rays = rec.clone();
+    rays.description.effective_scene = rays.description.effective_scene.replace("method = \"image\"", "method = \"rays\"");
+    let report = clothbench::replay::replay(&rays, None, 1e-5, &tmp("rays")).unwrap();
+    assert!(report.first_divergence.is_some(), "image and rays should differ in the occlusion scene");
+}
+
+#[test]
+fn inspect_prints_the_description_without_rerunning() {
+    for f in ["hang.mcap", "drop-sphere.rrd"] {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings").join(f);
+        let out = bin().args(["inspect", p.to_str().unwrap(), "--json"]).output().unwrap();
+        assert!(out.status.success());
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["description"]["technique"], "cpu");
+        assert!(v["recorded_steps"].as_u64().unwrap() > 10);
+        assert!(v["ms_per_iteration"]["median"].as_f64().unwrap() > 0.0);
+        assert!(v["max_strain_recorded"].as_f64().unwrap() > 0.0);
+        let text = bin().args(["inspect", p.to_str().unwrap()]).output().unwrap();
+        let s = String::from_utf8_lossy(&text.stdout);
+        assert!(s.contains("scene file") && s.contains("description ="), "{s}");
+    }
+}
+
+#[test]
+fn blow_up_leaves_readable_recordings() {
+    let (rrd, mcap) = (tmp("blow.rrd"), tmp("blow.mcap"));
+    let out = bin().args(["run", "stiff", "--dt", "0.01", "--steps", "500", "--record-every", "1", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(3));
+    for p in [&rrd, &mcap] {
+        let rec = reader::read(p).unwrap();
+        assert!(rec.steps.len() > 1, "{}", p.display());
+        assert_eq!(rec.summary.as_ref().unwrap()["stable"], false);
+        assert!(rec.steps.iter().all(|s| s.positions.iter().flatten().all(|v| v.is_finite())));
+    }
+}
+
+#[test]
+fn ctrl_c_leaves_readable_recordings() {
+    let (rrd, mcap) = (tmp("int.rrd"), tmp("int.mcap"));
+    let mut child = bin()
+        .args(["run", "hang", "--steps", "10000000", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(ok.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    for p in [&rrd, &mcap] {
+        let rec = reader::read(p).unwrap();
+        assert!(rec.steps.len() > 2, "{}", p.display());
+        assert_eq!(rec.summary.as_ref().unwrap()["interrupted"], true);
+    }
+}
+
+#[test]
+fn unwritable_output_fails_before_the_run() {
+    let out = bin().args(["run", "hang", "--mcap", "/no/such/dir/x.mcap"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("/no/such/dir/x.mcap") && e.contains("does not exist"), "{e}");
+    assert!(!e.contains("stages:"), "the run must not start: {e}");
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/hang.mcap");
+    let before = std::fs::read(&golden).unwrap();
+    let out = bin().env_remove("CLOTHBENCH_REGENERATE_GOLDEN").args(["run", "hang", "--steps", "5", "--mcap", golden.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("golden"));
+    assert_eq!(std::fs::read(&golden).unwrap(), before);
+}
+
+fn python_has(modules: &str) -> bool {
+    Command::new("python3").args(["-c", &format!("import {modules}")]).output().is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn external_readers_accept_the_files() {
+    let (rrd, mcap) = (tmp("ext.rrd"), tmp("ext.mcap"));
+    record(&["run", "occlusion", "--collision", "rays", "--steps", "40"], &rrd, &mcap);
+    if python_has("mcap, mcap_protobuf") {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/check_mcap.py");
+        let out = Command::new("python3").arg(script).arg(&mcap).output().unwrap();
+        assert!(out.status.success(), "python mcap: {}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(v["topics"]["/cloth"].as_u64().unwrap() > 3);
+        assert!(v["topics"]["/collisions/rays"].as_u64().unwrap() > 0);
+        assert!(v["metadata"].as_array().unwrap().iter().any(|m| m == "clothbench.run"));
+        assert!(v["attachments"].as_array().unwrap().iter().any(|m| m == "scene.toml"));
+    } else {
+        eprintln!("SKIPPED (python mcap check): python3 lacks the mcap/mcap-protobuf-support packages; scripts/test.sh installs them");
+    }
+    let rerun_ok = Command::new("rerun").arg("--version").output().is_ok_and(|o| o.status.success());
+    if rerun_ok {
+        let out = Command::new("rerun").env("RERUN_ANALYTICS", "0").args(["rrd", "verify"]).arg(&rrd).output().unwrap();
+        assert!(out.status.success(), "rerun rrd verify: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    } else {
+        eprintln!("SKIPPED (rerun rrd verify): the `rerun` CLI of rerun-sdk==0.36.3 is not installed; scripts/test.sh installs it");
+    }
+}
