@@ -8,12 +8,14 @@ pub mod body;
 pub mod collision;
 pub mod cpu;
 pub mod geometry;
+pub mod gpu;
 pub mod metrics;
 pub mod model;
 pub mod record;
 pub mod replay;
 pub mod runner;
 pub mod scene;
+pub mod t1;
 pub mod technique;
 
 use scene::CollisionMethod;
@@ -26,7 +28,11 @@ pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
 pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
     match name {
         "cpu" => Ok(Box::new(cpu::CpuTechnique::new(model, collision))),
-        "t1" | "t2" | "t3" => Err(TechniqueError::Unavailable {
+        "t1" => {
+            let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: "t1".into(), reason: e.to_string() })?;
+            Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?))
+        }
+        "t2" | "t3" => Err(TechniqueError::Unavailable {
             technique: name.to_string(),
             reason: "not implemented in this build yet (see the open issues); use --technique cpu".into(),
         }),

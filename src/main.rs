@@ -76,6 +76,10 @@ struct RunArgs {
     /// Write an MCAP recording.
     #[arg(long)]
     mcap: Option<PathBuf>,
+    /// Read back, check for blow-ups and compute the ground truth every K-th
+    /// step only (GPU techniques then skip the per-step round trip).
+    #[arg(long, default_value_t = 1)]
+    check_every: u64,
     /// Record every K-th step (and the last).
     #[arg(long, default_value_t = clothbench::record::DEFAULT_RECORD_EVERY)]
     record_every: u64,
@@ -213,7 +217,7 @@ fn run(args: RunArgs) -> Result<i32> {
         None
     };
     let progress: Option<Box<dyn FnMut(u64, u64)>> = bar.clone().map(|b| Box::new(move |done, _| b.set_position(done)) as Box<dyn FnMut(u64, u64)>);
-    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop) })?;
+    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every: args.check_every })?;
     drop(recorder);
     for p in args.rrd.iter().chain(&args.mcap) {
         eprintln!("wrote {}", p.display());

@@ -96,7 +96,7 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
     let mut tech = crate::make_technique(name, &model, scene.scene.collision.method)?;
     let mut cmp = Comparer { recorded: rec.steps.iter().map(|s| (s.step, s.positions.as_slice())).collect(), tolerance, compared: 0, max_distance: 0.0, first: None, seen: Vec::new() };
     let last = rec.steps.iter().map(|s| s.step).max().unwrap_or(0);
-    runner::run(&model, tech.as_mut(), &mut cmp, RunOptions { steps: last, progress: None, stop: None })?;
+    runner::run(&model, tech.as_mut(), &mut cmp, RunOptions::new(last))?;
     let missing = rec.steps.iter().map(|s| s.step).filter(|s| !cmp.seen.contains(s)).collect();
     Ok(ReplayReport {
         technique: name.to_string(),

@@ -124,6 +124,15 @@ pub struct RunOptions {
     pub progress: Option<Box<dyn FnMut(u64, u64)>>,
     /// Set from a Ctrl-C handler to stop after the current step.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Read the state back, check it and compute the ground truth every
+    /// `check_every` steps (1 = every step; GPU techniques skip the round trip between).
+    pub check_every: u64,
+}
+
+impl RunOptions {
+    pub fn new(steps: u64) -> Self {
+        Self { steps, progress: None, stop: None, check_every: 1 }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -181,10 +190,20 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         if moved {
             body = Some(Arc::new(model.body.at(t_end)));
         }
-        let control = Control { body: body.clone(), body_moved: moved, record_rays: observer.wants(k + 1) };
+        let readback = (k + 1) % opts.check_every.max(1) == 0 || k + 1 == opts.steps || observer.wants(k + 1);
+        let control = Control { body: body.clone(), body_moved: moved, record_rays: observer.wants(k + 1), readback };
         let t0 = Instant::now();
         technique.step(model, &state, &mut next, &control, &mut contacts)?;
         let wall = t0.elapsed().as_secs_f64();
+        if !readback {
+            // The technique kept its state to itself this step.
+            walls.push(wall);
+            std::mem::swap(&mut state, &mut next);
+            if let Some(p) = opts.progress.as_mut() {
+                p(k + 1, opts.steps);
+            }
+            continue;
+        }
 
         if let Some(b) = metrics::check_blowup(model, &next) {
             blowup = Some(b);

@@ -16,6 +16,9 @@ pub struct Control {
     pub body_moved: bool,
     /// Keep every ray cast (for recordings); costs memory.
     pub record_rays: bool,
+    /// Whether `state_out` and the contacts must be filled this step. A GPU
+    /// technique may leave them stale otherwise (no per-step round trip).
+    pub readback: bool,
 }
 
 /// Seconds spent per stage in the last step.
@@ -54,4 +57,19 @@ pub trait Technique {
     fn step(&mut self, model: &Model, state_in: &State, state_out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError>;
     /// Per-stage times of the last step.
     fn stage_times(&self) -> &StageTimes;
+    /// Advances `steps` steps with no readback in between (benchmarks), then
+    /// fills `state` with the result. GPU techniques batch them into few submissions.
+    fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
+        let mut next = state.clone();
+        let mut contacts = Contacts::default();
+        for _ in 0..steps {
+            self.step(model, state, &mut next, control, &mut contacts)?;
+            std::mem::swap(state, &mut next);
+        }
+        Ok(())
+    }
+    /// Depth/normal maps the technique made last (image methods), for comparison.
+    fn last_maps(&mut self) -> Option<Arc<crate::collision::image::DepthNormalMaps>> {
+        None
+    }
 }

@@ -22,7 +22,7 @@ pub fn from_text(text: &str) -> LoadedScene {
 pub fn run_scene(scene: &LoadedScene, method: CollisionMethod, steps: u64) -> (Model, RunOutcome) {
     let model = Model::build(scene).unwrap();
     let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
-    let out = runner::run(&model, t.as_mut(), &mut NoObserver, RunOptions { steps, progress: None, stop: None }).unwrap();
+    let out = runner::run(&model, t.as_mut(), &mut NoObserver, RunOptions::new(steps)).unwrap();
     (model, out)
 }
 
@@ -32,7 +32,7 @@ pub fn step_from(model: &Model, tech: &mut dyn Technique, mut s: State, steps: u
     let mut contacts = Contacts::default();
     let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
     for _ in 0..steps {
-        let control = Control { body: body.clone(), body_moved: false, record_rays: false };
+        let control = Control { body: body.clone(), body_moved: false, record_rays: false, readback: true };
         tech.step(model, &s, &mut next, &control, &mut contacts).unwrap();
         std::mem::swap(&mut s, &mut next);
         each(&s);

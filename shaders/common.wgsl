@@ -1,0 +1,94 @@
+// Shared by every cloth compute shader of technique t1: bindings and the
+// per-spring / per-vertex arithmetic (mirrors src/model.rs, in f32).
+
+struct Params {
+    gravity_dt: vec4<f32>,   // xyz gravity (m/s^2), w dt (s)
+    box_min: vec4<f32>,      // camera box min (m), w collision offset (m)
+    box_max: vec4<f32>,      // camera box max (m), w map resolution (pixels)
+    coeffs: vec4<f32>,       // x friction C_f, y resilience C_r, z tau, w velocity kick (s)
+    counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w unused
+}
+
+struct VertexParams {
+    inv_mass: f32,   // 1/kg, 0 when pinned
+    mass: f32,       // kg
+    damping: f32,    // N s/m
+    partner: i32,    // seam partner vertex, -1 for none
+    seam_k: f32,     // N/m
+    seam_tol: f32,   // m
+    pad0: f32,
+    pad1: f32,
+}
+
+struct Link {
+    other: u32,
+    rest: f32,       // m
+    k: f32,          // N/m
+    limited: u32,    // 1 for stretch and shear springs (velocity modification)
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> x_in: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> v_in: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> x_out: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> v_out: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> vp: array<VertexParams>;
+@group(0) @binding(6) var<storage, read> link_offsets: array<u32>;
+@group(0) @binding(7) var<storage, read> links: array<Link>;
+@group(0) @binding(8) var<storage, read_write> seam_closed: array<u32>;
+@group(0) @binding(9) var<storage, read_write> reported: array<u32>;
+@group(0) @binding(10) var<storage, read_write> pre: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> normals: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read> tri_offsets: array<u32>;
+@group(0) @binding(13) var<storage, read> tri_list: array<u32>;
+@group(0) @binding(14) var<storage, read> triangles: array<u32>;
+
+fn spring_force(xi: vec3<f32>, xj: vec3<f32>, rest: f32, k: f32) -> vec3<f32> {
+    let d = xj - xi;
+    let l = length(d);
+    if (l < 1e-12) {
+        return vec3<f32>(0.0);
+    }
+    return d * (k * (l - rest) / l);
+}
+
+fn velocity_modification(xi: vec3<f32>, xj: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, wi: f32, wj: f32, rest: f32, tau: f32, dt: f32) -> vec3<f32> {
+    let d = xj - xi;
+    let limit = (1.0 + tau) * rest;
+    let predicted = d + (vj - vi) * dt;
+    let w = wi + wj;
+    if (dot(predicted, predicted) <= limit * limit || w == 0.0) {
+        return vec3<f32>(0.0);
+    }
+    let l = length(d);
+    if (l < 1e-12) {
+        return vec3<f32>(0.0);
+    }
+    let u = d / l;
+    let allowed = (limit - l) / dt;
+    let relative = dot(vj - vi, u);
+    if (relative > allowed) {
+        return u * ((relative - allowed) * wi / w);
+    }
+    return vec3<f32>(0.0);
+}
+
+fn collision_response(v: vec3<f32>, n: vec3<f32>, friction: f32, resilience: f32) -> vec3<f32> {
+    let vn = dot(v, n);
+    if (vn < 0.0) {
+        let normal = n * vn;
+        return (v - normal) * friction - normal * resilience;
+    }
+    return v;
+}
+
+// Mass-weighted mean of a seam pair's values; a pinned end wins.
+fn seam_mean(a: vec3<f32>, b: vec3<f32>, i: u32, j: u32) -> vec3<f32> {
+    if (vp[i].inv_mass == 0.0) {
+        return a;
+    }
+    if (vp[j].inv_mass == 0.0) {
+        return b;
+    }
+    return (a * vp[i].mass + b * vp[j].mass) / (vp[i].mass + vp[j].mass);
+}

@@ -1,0 +1,21 @@
+// Spring (gather over the vertex's springs, no scatter), seam, damping and
+// gravity forces, then the velocity update: v_out = v_in + f/m * kick.
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
+        return;
+    }
+    let x = x_in[i].xyz;
+    let v = v_in[i].xyz;
+    let p = vp[i];
+    var f = P.gravity_dt.xyz * p.mass - v * p.damping;
+    for (var s = link_offsets[i]; s < link_offsets[i + 1u]; s = s + 1u) {
+        let l = links[s];
+        f = f + spring_force(x, x_in[l.other].xyz, l.rest, l.k);
+    }
+    if (p.partner >= 0 && seam_closed[i] == 0u) {
+        f = f + (x_in[u32(p.partner)].xyz - x) * p.seam_k;
+    }
+    v_out[i] = vec4<f32>(v + f * (p.inv_mass * P.coeffs.w), 0.0);
+}

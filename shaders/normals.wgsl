@@ -1,0 +1,21 @@
+// Cloth vertex normals: area-weighted sum over the vertex's triangles (gather).
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
+        return;
+    }
+    var n = vec3<f32>(0.0);
+    for (var s = tri_offsets[i]; s < tri_offsets[i + 1u]; s = s + 1u) {
+        let t = tri_list[s];
+        let a = x_out[triangles[3u * t]].xyz;
+        let b = x_out[triangles[3u * t + 1u]].xyz;
+        let c = x_out[triangles[3u * t + 2u]].xyz;
+        n = n + cross(b - a, c - a);
+    }
+    let l = length(n);
+    if (l > 0.0) {
+        n = n / l;
+    }
+    normals[i] = vec4<f32>(n, 0.0);
+}

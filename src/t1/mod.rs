@@ -1,0 +1,813 @@
+//! Technique 1 (`t1`): the whole simulation in wgpu compute shaders, with
+//! image-space collision detection on depth/normal maps rendered by wgpu.
+//!
+//! The cloth state lives on the GPU; positions come back only when the runner
+//! asks for a readback (recorded or checked steps, the end of the run).
+//! Shaders are in `shaders/` (one file per stage, `common.wgsl` shared).
+
+use crate::collision::image::{camera_box, DepthNormalMaps};
+use crate::collision::{Contact, Contacts};
+use crate::geometry::Aabb;
+use crate::gpu::GpuContext;
+use crate::model::{Model, SpringKind, State};
+use crate::scene::{CollisionMethod, Integrator};
+use crate::technique::{Control, StageTimes, Technique, TechniqueError};
+use glam::DVec3;
+use std::sync::Arc;
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+const COMMON: &str = include_str!("../../shaders/common.wgsl");
+const WORKGROUP: u32 = 64;
+
+/// Stages with their own GPU timestamps.
+const STAGES: [&str; 7] = ["maps", "forces", "velocity_modification", "seams", "integration", "collision", "normals"];
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    gravity_dt: [f32; 4],
+    box_min: [f32; 4],
+    box_max: [f32; 4],
+    coeffs: [f32; 4],
+    counts: [u32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct VertexParams {
+    inv_mass: f32,
+    mass: f32,
+    damping: f32,
+    partner: i32,
+    seam_k: f32,
+    seam_tol: f32,
+    pad: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Link {
+    other: u32,
+    rest: f32,
+    k: f32,
+    limited: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CameraUniform {
+    box_min: [f32; 4],
+    box_max: [f32; 4],
+    back: [f32; 4],
+}
+
+struct Maps {
+    resolution: u32,
+    depth: [wgpu::Texture; 2],
+    depth_views: [wgpu::TextureView; 2],
+    color: [wgpu::Texture; 2],
+    color_views: [wgpu::TextureView; 2],
+    cameras: [wgpu::Buffer; 2],
+    camera_groups: [wgpu::BindGroup; 2],
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    pipeline: wgpu::RenderPipeline,
+    collide_group: wgpu::BindGroup,
+    bounds: Aabb,
+}
+
+pub struct WgpuTechnique {
+    gpu: Arc<GpuContext>,
+    n: u32,
+    x: [wgpu::Buffer; 2],
+    v: [wgpu::Buffer; 2],
+    seam_closed: wgpu::Buffer,
+    reported: wgpu::Buffer,
+    pre: wgpu::Buffer,
+    normals: wgpu::Buffer,
+    params: wgpu::Buffer,
+    params_value: Params,
+    /// Bind groups by (x_in parity, v_in parity): x_out/v_out are the others.
+    groups: Vec<wgpu::BindGroup>,
+    forces: wgpu::ComputePipeline,
+    velocity_modification: wgpu::ComputePipeline,
+    integrate: wgpu::ComputePipeline,
+    seam_hold: wgpu::ComputePipeline,
+    seam_close: wgpu::ComputePipeline,
+    seam_rejoin: wgpu::ComputePipeline,
+    collide: wgpu::ComputePipeline,
+    normals_pipeline: wgpu::ComputePipeline,
+    maps: Option<Maps>,
+    /// Which of x[0]/x[1] and v[0]/v[1] hold the current state.
+    cur_x: usize,
+    cur_v: usize,
+    /// Step number of the state on the GPU (u64::MAX: nothing uploaded yet).
+    gpu_step: u64,
+    passes: u32,
+    has_seams: bool,
+    maps_made_once: bool,
+    static_body: bool,
+    queries: Option<(wgpu::QuerySet, wgpu::Buffer)>,
+    times: StageTimes,
+    last_maps: Option<Arc<DepthNormalMaps>>,
+    /// Bit k set when stage k ran in the last encoded step.
+    ran_stages: u8,
+}
+
+fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
+    // wgpu refuses zero-sized bindings: pad empty arrays to one element.
+    let data: Vec<u8> = if bytes.is_empty() { vec![0u8; 16] } else { bytes.to_vec() };
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: &data, usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST | extra })
+}
+
+fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
+    x.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
+}
+
+fn failed(message: impl std::fmt::Display) -> TechniqueError {
+    TechniqueError::Failed { technique: "t1".into(), message: message.to_string() }
+}
+
+impl WgpuTechnique {
+    /// Builds the pipelines and uploads the model. Only the image collision
+    /// method exists on t1 (it is the technique's definition).
+    pub fn new(gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
+        if collision != CollisionMethod::Image && model.body.is_present() {
+            return Err(TechniqueError::Unavailable {
+                technique: "t1".into(),
+                reason: format!("t1 detects collisions in image space only; use --collision image (got {})", collision.name()),
+            });
+        }
+        let n = model.vertex_count() as u32;
+        let device = &gpu.device;
+        let mut partner = vec![-1i32; n as usize];
+        let mut seam_k = vec![0f32; n as usize];
+        let mut seam_tol = vec![0f32; n as usize];
+        for p in &model.seams {
+            for (a, b) in [(p.a, p.b), (p.b, p.a)] {
+                if partner[a as usize] >= 0 {
+                    return Err(TechniqueError::Unavailable { technique: "t1".into(), reason: format!("vertex {a} is in two seams; t1 supports one seam partner per vertex") });
+                }
+                partner[a as usize] = b as i32;
+                seam_k[a as usize] = p.stiffness as f32;
+                seam_tol[a as usize] = p.tolerance as f32;
+            }
+        }
+        let vp: Vec<VertexParams> = (0..n as usize)
+            .map(|i| VertexParams {
+                inv_mass: model.inv_mass[i] as f32,
+                mass: model.mass[i] as f32,
+                damping: model.damping[i] as f32,
+                partner: partner[i],
+                seam_k: seam_k[i],
+                seam_tol: seam_tol[i],
+                pad: [0.0; 2],
+            })
+            .collect();
+        // All springs of each vertex, gathered; stretch and shear flagged for velocity modification.
+        let mut offsets = vec![0u32; n as usize + 1];
+        let mut links = Vec::new();
+        for i in 0..n as usize {
+            for &si in model.springs_of(i) {
+                let s = &model.springs[si as usize];
+                let other = if s.i as usize == i { s.j } else { s.i };
+                links.push(Link { other, rest: s.rest as f32, k: s.k as f32, limited: (s.kind != SpringKind::Bend) as u32 });
+            }
+            offsets[i + 1] = links.len() as u32;
+        }
+        let mut tri_offsets = vec![0u32; n as usize + 1];
+        for t in &model.triangles {
+            for &v in t {
+                tri_offsets[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n as usize {
+            tri_offsets[i + 1] += tri_offsets[i];
+        }
+        let mut fill = tri_offsets.clone();
+        let mut tri_list = vec![0u32; tri_offsets[n as usize] as usize];
+        for (ti, t) in model.triangles.iter().enumerate() {
+            for &v in t {
+                tri_list[fill[v as usize] as usize] = ti as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
+        let x0 = vec4s(&model.rest_positions);
+        let zero4 = vec![[0f32; 4]; n as usize];
+        let b = |l: &str, d: &[u8]| storage(device, l, d, wgpu::BufferUsages::empty());
+        let x = [b("x0", bytemuck::cast_slice(&x0)), b("x1", bytemuck::cast_slice(&x0))];
+        let v = [b("v0", bytemuck::cast_slice(&zero4)), b("v1", bytemuck::cast_slice(&zero4))];
+        let vp_buf = b("vertex params", bytemuck::cast_slice(&vp));
+        let off_buf = b("link offsets", bytemuck::cast_slice(&offsets));
+        let link_buf = b("links", bytemuck::cast_slice(&links));
+        let seam_closed = b("seam closed", bytemuck::cast_slice(&vec![0u32; n as usize]));
+        let reported = b("reported", bytemuck::cast_slice(&vec![0u32; n as usize]));
+        let pre = b("pre-response positions", bytemuck::cast_slice(&zero4));
+        let normals = b("normals", bytemuck::cast_slice(&zero4));
+        let tri_off_buf = b("triangle offsets", bytemuck::cast_slice(&tri_offsets));
+        let tri_list_buf = b("triangle list", bytemuck::cast_slice(&tri_list));
+        let tris_buf = b("triangles", bytemuck::cast_slice(&tris));
+        let params_value = Params {
+            gravity_dt: [model.sim.gravity[0] as f32, model.sim.gravity[1] as f32, model.sim.gravity[2] as f32, model.sim.dt as f32],
+            box_min: [0.0, 0.0, 0.0, model.collision.offset as f32],
+            box_max: [1.0, 1.0, 1.0, model.collision.map_resolution as f32],
+            coeffs: [model.collision.friction as f32, model.collision.resilience as f32, model.sim.tau as f32, model.sim.dt as f32],
+            counts: [n, 0, 0, 0],
+        };
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params_value),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+
+        let storage_entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only }, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        }];
+        for (binding, ro) in [(1, true), (2, true), (3, false), (4, false), (5, true), (6, true), (7, true), (8, false), (9, false), (10, false), (11, false), (12, true), (13, true), (14, true)] {
+            entries.push(storage_entry(binding, ro));
+        }
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("cloth"), entries: &entries });
+        let tex_entry = |binding: u32, depth: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Texture {
+                sample_type: if depth { wgpu::TextureSampleType::Depth } else { wgpu::TextureSampleType::Float { filterable: false } },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let maps_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("maps"),
+            entries: &[tex_entry(0, true), tex_entry(1, true), tex_entry(2, false), tex_entry(3, false)],
+        });
+        let pl_cloth = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("cloth"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+        let pl_collide = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("collide"), bind_group_layouts: &[Some(&layout), Some(&maps_layout)], immediate_size: 0 });
+        let module = |name: &str, src: &str| device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(format!("{COMMON}\n{src}").into()) });
+        let pipeline = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor { label: Some(entry), layout: Some(layout), module: m, entry_point: Some(entry), compilation_options: Default::default(), cache: None })
+        };
+        let seams_mod = module("seams", include_str!("../../shaders/seams.wgsl"));
+        let forces = pipeline(&module("forces", include_str!("../../shaders/forces.wgsl")), "main", &pl_cloth);
+        let velocity_modification = pipeline(&module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl")), "main", &pl_cloth);
+        let integrate = pipeline(&module("integrate", include_str!("../../shaders/integrate.wgsl")), "main", &pl_cloth);
+        let seam_hold = pipeline(&seams_mod, "hold", &pl_cloth);
+        let seam_close = pipeline(&seams_mod, "close", &pl_cloth);
+        let seam_rejoin = pipeline(&seams_mod, "rejoin", &pl_cloth);
+        let collide = pipeline(&module("collision_image", include_str!("../../shaders/collision_image.wgsl")), "main", &pl_collide);
+        let normals_pipeline = pipeline(&module("normals", include_str!("../../shaders/normals.wgsl")), "main", &pl_cloth);
+
+        let mut groups = Vec::new();
+        for a in 0..2 {
+            for bb in 0..2 {
+                let bufs: [&wgpu::Buffer; 14] = [&x[a], &v[bb], &x[1 - a], &v[1 - bb], &vp_buf, &off_buf, &link_buf, &seam_closed, &reported, &pre, &normals, &tri_off_buf, &tri_list_buf, &tris_buf];
+                let mut e = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
+                for (k, buf) in bufs.iter().enumerate() {
+                    e.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: buf.as_entire_binding() });
+                }
+                groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("cloth"), layout: &layout, entries: &e }));
+            }
+        }
+
+        let maps = if model.body.is_present() { Some(Self::make_maps(&gpu, model, &maps_layout)?) } else { None };
+        let queries = gpu.timestamps.then(|| {
+            let set = device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("stage timestamps"), ty: wgpu::QueryType::Timestamp, count: 2 * STAGES.len() as u32 });
+            let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps"),
+                size: 16 * STAGES.len() as u64,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            (set, buf)
+        });
+        Ok(Self {
+            gpu: gpu.clone(),
+            n,
+            x,
+            v,
+            seam_closed,
+            reported,
+            pre,
+            normals,
+            params,
+            params_value,
+            groups,
+            forces,
+            velocity_modification,
+            integrate,
+            seam_hold,
+            seam_close,
+            seam_rejoin,
+            collide,
+            normals_pipeline,
+            maps,
+            cur_x: 0,
+            cur_v: 0,
+            gpu_step: u64::MAX,
+            passes: model.sim.velocity_passes,
+            has_seams: !model.seams.is_empty(),
+            maps_made_once: false,
+            static_body: model.body.is_static(),
+            queries,
+            times: StageTimes::default(),
+            last_maps: None,
+            ran_stages: 0,
+        })
+    }
+
+    fn make_maps(gpu: &GpuContext, model: &Model, maps_layout: &wgpu::BindGroupLayout) -> Result<Maps, TechniqueError> {
+        let device = &gpu.device;
+        let res = model.collision.map_resolution;
+        let body = model.body.at(0.0);
+        let verts: Vec<f32> = body.mesh.positions.iter().zip(&body.mesh.normals).flat_map(|(p, q)| [p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32]).collect();
+        let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("body vertices"), contents: bytemuck::cast_slice(&verts), usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("body indices"), contents: bytemuck::cast_slice(&idx), usage: wgpu::BufferUsages::INDEX });
+        let tex = |label: &str, format: wgpu::TextureFormat| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        };
+        let depth = [tex("front depth", wgpu::TextureFormat::Depth32Float), tex("back depth", wgpu::TextureFormat::Depth32Float)];
+        let color = [tex("front normal", wgpu::TextureFormat::Rgba8Unorm), tex("back normal", wgpu::TextureFormat::Rgba8Unorm)];
+        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
+        let depth_views = [view(&depth[0]), view(&depth[1])];
+        let color_views = [view(&color[0]), view(&color[1])];
+        let cam_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("camera"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                count: None,
+            }],
+        });
+        let cameras = [0, 1].map(|k| {
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(if k == 0 { "front camera" } else { "back camera" }), size: std::mem::size_of::<CameraUniform>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false })
+        });
+        let camera_groups = [0, 1].map(|k| device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("camera"), layout: &cam_layout, entries: &[wgpu::BindGroupEntry { binding: 0, resource: cameras[k].as_entire_binding() }] }));
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("maps"), source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/maps.wgsl").into()) });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("maps"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 24, step_mode: wgpu::VertexStepMode::Vertex, attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3] })],
+            },
+            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let collide_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("maps for collision"),
+            layout: maps_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&depth_views[0]) },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&depth_views[1]) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&color_views[0]) },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&color_views[1]) },
+            ],
+        });
+        Ok(Maps { resolution: res, depth, depth_views, color, color_views, cameras, camera_groups, vertices, indices, index_count: idx.len() as u32, pipeline, collide_group, bounds: Aabb::EMPTY })
+    }
+
+    fn group(&self, x_in: usize, v_in: usize) -> &wgpu::BindGroup {
+        &self.groups[x_in * 2 + v_in]
+    }
+
+    fn upload_state(&mut self, model: &Model, s: &State) {
+        let q = &self.gpu.queue;
+        self.cur_x = 0;
+        self.cur_v = 0;
+        q.write_buffer(&self.x[0], 0, bytemuck::cast_slice(&vec4s(&s.x)));
+        q.write_buffer(&self.v[0], 0, bytemuck::cast_slice(&vec4s(&s.v)));
+        let mut closed = vec![0u32; self.n as usize];
+        for (p, c) in model.seams.iter().zip(&s.seam_closed) {
+            if *c {
+                closed[p.a as usize] = 1;
+                closed[p.b as usize] = 1;
+            }
+        }
+        q.write_buffer(&self.seam_closed, 0, bytemuck::cast_slice(&closed));
+        self.gpu_step = s.step;
+    }
+
+    fn timestamp_writes(&self, stage: usize) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        self.queries.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites { query_set: set, beginning_of_pass_write_index: Some(2 * stage as u32), end_of_pass_write_index: Some(2 * stage as u32 + 1) })
+    }
+
+    /// Encodes one whole step. Returns whether maps were made.
+    fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, control: &Control, remake_maps: bool, timestamps: bool) -> bool {
+        let groups_n = self.n.div_ceil(WORKGROUP);
+        let mut made = false;
+        self.ran_stages = 0;
+        if let (Some(m), true) = (&self.maps, remake_maps) {
+            made = true;
+            let tw = |k: u32| -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+                if !timestamps {
+                    return None;
+                }
+                self.queries.as_ref().map(|(set, _)| wgpu::RenderPassTimestampWrites { query_set: set, beginning_of_pass_write_index: (k == 0).then_some(0), end_of_pass_write_index: (k == 1).then_some(1) })
+            };
+            for k in 0..2 {
+                let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some(if k == 0 { "front maps" } else { "back maps" }),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &m.color_views[k],
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
+                    })],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &m.depth_views[k],
+                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                        stencil_ops: None,
+                    }),
+                    timestamp_writes: tw(k as u32),
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                rp.set_pipeline(&m.pipeline);
+                rp.set_bind_group(0, &m.camera_groups[k], &[]);
+                rp.set_vertex_buffer(0, m.vertices.slice(..));
+                rp.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                rp.draw_indexed(0..m.index_count, 0, 0..1);
+            }
+        }
+        let _ = control;
+        if made {
+            self.ran_stages |= 1;
+        }
+        let dispatch = |enc: &mut wgpu::CommandEncoder, me: &mut Self, stage: usize, label: &str, work: &mut dyn FnMut(&mut wgpu::ComputePass<'_>, &Self)| {
+            me.ran_stages |= 1 << stage;
+            let me = &*me;
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: if timestamps { me.timestamp_writes(stage) } else { None } });
+            work(&mut pass, me);
+        };
+        // forces + velocity update: V[d] -> V[1-d]
+        let (c, d) = (self.cur_x, self.cur_v);
+        dispatch(enc, &mut *self, 1, "forces", &mut |p, me| {
+            p.set_pipeline(&me.forces);
+            p.set_bind_group(0, me.group(c, d), &[]);
+            p.dispatch_workgroups(groups_n, 1, 1);
+        });
+        let mut d = 1 - d;
+        if self.passes > 0 {
+            let passes = self.passes;
+            let d0 = d;
+            dispatch(enc, &mut *self, 2, "velocity_modification", &mut |p, me| {
+                p.set_pipeline(&me.velocity_modification);
+                let mut dd = d0;
+                for _ in 0..passes {
+                    p.set_bind_group(0, me.group(c, dd), &[]);
+                    p.dispatch_workgroups(groups_n, 1, 1);
+                    dd = 1 - dd;
+                }
+            });
+            if passes % 2 == 1 {
+                d = 1 - d;
+            }
+        }
+        if self.has_seams {
+            let dd = d;
+            dispatch(enc, &mut *self, 3, "seams", &mut |p, me| {
+                p.set_pipeline(&me.seam_hold);
+                p.set_bind_group(0, me.group(c, dd), &[]);
+                p.dispatch_workgroups(groups_n, 1, 1);
+            });
+            d = 1 - d;
+        }
+        let dd = d;
+        dispatch(enc, &mut *self, 4, "integration", &mut |p, me| {
+            p.set_pipeline(&me.integrate);
+            p.set_bind_group(0, me.group(c, dd), &[]);
+            p.dispatch_workgroups(groups_n, 1, 1);
+        });
+        let mut c = 1 - c;
+        if self.has_seams {
+            let (cc, dd) = (c, d);
+            dispatch(enc, &mut *self, 3, "seams", &mut |p, me| {
+                p.set_pipeline(&me.seam_close);
+                p.set_bind_group(0, me.group(cc, dd), &[]);
+                p.dispatch_workgroups(groups_n, 1, 1);
+            });
+            c = 1 - c;
+            d = 1 - d;
+        }
+        if let Some(m) = &self.maps {
+            let (cc, dd) = (c, d);
+            let mg = m.collide_group.clone();
+            dispatch(enc, &mut *self, 5, "collision", &mut |p, me| {
+                p.set_pipeline(&me.collide);
+                // In place on X[c], V[d]: they are the bind group's outputs.
+                p.set_bind_group(0, me.group(1 - cc, 1 - dd), &[]);
+                p.set_bind_group(1, &mg, &[]);
+                p.dispatch_workgroups(groups_n, 1, 1);
+            });
+            if self.has_seams {
+                let (cc, dd) = (c, d);
+                dispatch(enc, &mut *self, 3, "seams", &mut |p, me| {
+                    p.set_pipeline(&me.seam_rejoin);
+                    p.set_bind_group(0, me.group(cc, dd), &[]);
+                    p.dispatch_workgroups(groups_n, 1, 1);
+                });
+                c = 1 - c;
+                d = 1 - d;
+            }
+        }
+        self.cur_x = c;
+        self.cur_v = d;
+        made
+    }
+
+    fn encode_normals(&self, enc: &mut wgpu::CommandEncoder, timestamps: bool) {
+        let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("normals"), timestamp_writes: if timestamps { self.timestamp_writes(6) } else { None } });
+        p.set_pipeline(&self.normals_pipeline);
+        p.set_bind_group(0, self.group(1 - self.cur_x, 0), &[]);
+        p.dispatch_workgroups(self.n.div_ceil(WORKGROUP), 1, 1);
+    }
+
+    fn write_params(&mut self, kick: f32, has_maps: bool, write_pre: bool) {
+        let mut p = self.params_value;
+        p.coeffs[3] = kick;
+        p.counts[1] = has_maps as u32;
+        p.counts[2] = write_pre as u32;
+        if bytemuck::bytes_of(&p) != bytemuck::bytes_of(&self.params_value) || self.gpu_step == 0 {
+            self.gpu.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
+            self.params_value = p;
+        }
+    }
+
+    /// Uploads the body (moved) and the camera boxes.
+    fn update_body(&mut self, model: &Model, control: &Control) {
+        let (Some(m), Some(body)) = (&mut self.maps, control.body.as_deref()) else { return };
+        let q = &self.gpu.queue;
+        let bounds = camera_box(&body.mesh, model.collision.offset);
+        if control.body_moved || !self.maps_made_once {
+            let verts: Vec<f32> = body.mesh.positions.iter().zip(&body.mesh.normals).flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32]).collect();
+            q.write_buffer(&m.vertices, 0, bytemuck::cast_slice(&verts));
+        }
+        m.bounds = bounds;
+        let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
+        for k in 0..2 {
+            let cam = CameraUniform { box_min: [lo.x, lo.y, lo.z, 0.0], box_max: [hi.x, hi.y, hi.z, 0.0], back: [k as f32, 0.0, 0.0, 0.0] };
+            q.write_buffer(&m.cameras[k], 0, bytemuck::bytes_of(&cam));
+        }
+        self.params_value.box_min = [lo.x, lo.y, lo.z, model.collision.offset as f32];
+        self.params_value.box_max = [hi.x, hi.y, hi.z, model.collision.map_resolution as f32];
+        q.write_buffer(&self.params, 0, bytemuck::bytes_of(&self.params_value));
+    }
+
+    /// Copies buffers back and waits (the only round trip).
+    fn read_back(&self, buffers: &[(&wgpu::Buffer, u64)], timestamps: bool) -> Result<(Vec<Vec<u8>>, Option<Vec<u64>>), TechniqueError> {
+        let device = &self.gpu.device;
+        let ts_bytes = if timestamps && self.queries.is_some() { 16 * STAGES.len() as u64 } else { 0 };
+        let total: u64 = buffers.iter().map(|b| b.1).sum::<u64>() + ts_bytes;
+        let staging = device.create_buffer(&wgpu::BufferDescriptor { label: Some("readback"), size: total.max(16), usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let mut enc = device.create_command_encoder(&Default::default());
+        let mut off = 0;
+        for (b, size) in buffers {
+            enc.copy_buffer_to_buffer(b, 0, &staging, off, *size);
+            off += size;
+        }
+        if ts_bytes > 0 {
+            let (set, buf) = self.queries.as_ref().unwrap();
+            enc.resolve_query_set(set, 0..2 * STAGES.len() as u32, buf, 0);
+            enc.copy_buffer_to_buffer(buf, 0, &staging, off, ts_bytes);
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
+        let data = slice.get_mapped_range().map_err(failed)?;
+        let mut out = Vec::new();
+        let mut o = 0usize;
+        for (_, size) in buffers {
+            out.push(data[o..o + *size as usize].to_vec());
+            o += *size as usize;
+        }
+        let stamps = (ts_bytes > 0).then(|| bytemuck::cast_slice::<u8, u64>(&data[o..o + ts_bytes as usize]).to_vec());
+        drop(data);
+        staging.unmap();
+        Ok((out, stamps))
+    }
+
+    fn read_maps(&self) -> Result<Option<DepthNormalMaps>, TechniqueError> {
+        let Some(m) = &self.maps else { return Ok(None) };
+        let device = &self.gpu.device;
+        let res = m.resolution;
+        let row = (4 * res).div_ceil(256) * 256;
+        let size = (row * res) as u64;
+        let staging = device.create_buffer(&wgpu::BufferDescriptor { label: Some("maps readback"), size: 4 * size, usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let mut enc = device.create_command_encoder(&Default::default());
+        let textures = [&m.depth[0], &m.depth[1], &m.color[0], &m.color[1]];
+        for (k, t) in textures.iter().enumerate() {
+            let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
+                wgpu::TexelCopyBufferInfo { buffer: &staging, layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) } },
+                wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
+            );
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
+        let data = slice.get_mapped_range().map_err(failed)?;
+        let plane = |k: usize| -> Vec<u8> {
+            let base = k * size as usize;
+            (0..res as usize).flat_map(|r| data[base + r * row as usize..base + r * row as usize + 4 * res as usize].to_vec()).collect()
+        };
+        let f = |k: usize| bytemuck::cast_slice::<u8, f32>(&plane(k)).to_vec();
+        let c = |k: usize| plane(k).chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect::<Vec<[u8; 4]>>();
+        let maps = DepthNormalMaps { resolution: res, bounds: m.bounds, front_depth: f(0), back_depth: f(1), front_normal: c(2), back_normal: c(3) };
+        drop(data);
+        staging.unmap();
+        Ok(Some(maps))
+    }
+}
+
+impl Technique for WgpuTechnique {
+    fn name(&self) -> &'static str {
+        "t1"
+    }
+
+    fn collision(&self) -> CollisionMethod {
+        CollisionMethod::Image
+    }
+
+    fn device(&self) -> String {
+        format!("{}, f32, wgpu compute", self.gpu.describe())
+    }
+
+    fn stages(&self) -> Vec<String> {
+        let mut s = vec!["forces".to_string(), "integration".into()];
+        if self.has_seams {
+            s.push("seams".into());
+        }
+        if self.passes > 0 {
+            s.push(format!("velocity_modification x{}", self.passes));
+        }
+        if self.maps.is_some() {
+            s.push(format!("maps ({})", if self.static_body { "once" } else { "every step" }));
+            s.push("collision_image".into());
+            s.push("response".into());
+        }
+        s.push("normals (recorded steps)".into());
+        s
+    }
+
+    fn step(&mut self, model: &Model, state_in: &State, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
+        self.times.clear();
+        let t0 = Instant::now();
+        if self.gpu_step != state_in.step {
+            self.upload_state(model, state_in);
+        }
+        let remake = self.maps.is_some() && (!self.maps_made_once || control.body_moved);
+        if remake {
+            self.update_body(model, control);
+        }
+        let kick = if model.sim.integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
+        self.write_params(kick as f32, self.maps.is_some(), control.readback);
+        let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        let timestamps = control.readback && self.queries.is_some();
+        let made = self.encode_step(&mut enc, control, remake, timestamps);
+        self.maps_made_once |= made;
+        if control.readback {
+            self.encode_normals(&mut enc, timestamps);
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        self.gpu_step = state_in.step + 1;
+        out.step = state_in.step + 1;
+        out.time = state_in.time + model.sim.dt;
+        if !control.readback {
+            return Ok(());
+        }
+        let n = self.n as u64;
+        let (data, stamps) = self.read_back(
+            &[(&self.x[self.cur_x], 16 * n), (&self.v[self.cur_v], 16 * n), (&self.pre, 16 * n), (&self.reported, 4 * n), (&self.seam_closed, 4 * n)],
+            timestamps,
+        )?;
+        let v4 = |b: &[u8]| bytemuck::cast_slice::<u8, [f32; 4]>(b).iter().map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect::<Vec<_>>();
+        out.x = v4(&data[0]);
+        out.v = v4(&data[1]);
+        let closed = bytemuck::cast_slice::<u8, u32>(&data[4]).to_vec();
+        out.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
+        contacts.reset(self.n as usize);
+        if self.maps.is_some() {
+            contacts.positions = v4(&data[2]);
+            let rep = bytemuck::cast_slice::<u8, u32>(&data[3]);
+            for (i, r) in rep.iter().enumerate() {
+                if *r == 1 {
+                    // The response already happened on the GPU; record where it put the vertex.
+                    contacts.body[i] = Some(Contact { normal: DVec3::ZERO, target: out.x[i] });
+                }
+            }
+            if made {
+                let maps = self.read_maps()?.map(Arc::new);
+                contacts.maps = maps.clone();
+                self.last_maps = maps;
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        match stamps {
+            Some(st) => {
+                let period = self.gpu.queue.get_timestamp_period() as f64 * 1e-9;
+                for (k, name) in STAGES.iter().enumerate() {
+                    let (a, b) = (st[2 * k], st[2 * k + 1]);
+                    let ran = self.ran_stages & (1 << k) != 0 || (k == 6 && control.readback);
+                    if ran && b > a {
+                        self.times.add(name, (b - a) as f64 * period);
+                    }
+                }
+            }
+            None => self.times.add("step_wall", wall),
+        }
+        Ok(())
+    }
+
+    fn stage_times(&self) -> &StageTimes {
+        &self.times
+    }
+
+    fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
+        let mut contacts = Contacts::default();
+        let mut next = state.clone();
+        let quiet = Control { readback: false, ..control.clone() };
+        // The first step alone (Verlet's half kick, first maps), then batches.
+        let moving = self.maps.is_some() && !self.static_body;
+        let mut done = 0;
+        const BATCH: u64 = 64;
+        while done < steps {
+            if state.step == 0 || moving || !self.maps_made_once && self.maps.is_some() {
+                // The first step alone (Verlet's half kick, first maps); a
+                // moving body needs its pose uploaded every step.
+                let c = if moving { Control { body: Some(Arc::new(model.body.at(state.time + model.sim.dt))), body_moved: true, ..quiet.clone() } } else { quiet.clone() };
+                self.step(model, state, &mut next, &c, &mut contacts)?;
+                std::mem::swap(state, &mut next);
+                done += 1;
+                continue;
+            }
+            let k = BATCH.min(steps - done);
+            self.write_params(model.sim.dt as f32, self.maps.is_some(), false);
+            let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
+            for _ in 0..k {
+                self.encode_step(&mut enc, &quiet, false, false);
+            }
+            self.gpu.queue.submit([enc.finish()]);
+            state.step += k;
+            state.time += k as f64 * model.sim.dt;
+            self.gpu_step = state.step;
+            done += k;
+        }
+        let n = self.n as u64;
+        let (data, _) = self.read_back(&[(&self.x[self.cur_x], 16 * n), (&self.v[self.cur_v], 16 * n)], false)?;
+        let v4 = |b: &[u8]| bytemuck::cast_slice::<u8, [f32; 4]>(b).iter().map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect::<Vec<_>>();
+        state.x = v4(&data[0]);
+        state.v = v4(&data[1]);
+        Ok(())
+    }
+
+    fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
+        if self.last_maps.is_none() && self.maps_made_once {
+            self.last_maps = self.read_maps().ok().flatten().map(Arc::new);
+        }
+        self.last_maps.clone()
+    }
+}
