@@ -1,0 +1,175 @@
+//! Technique 1 (wgpu) against the CPU reference with the same (image)
+//! collision method. Runs wherever wgpu finds an adapter (lavapipe in CI);
+//! without one each test says SKIPPED and returns.
+mod common;
+use clothbench::collision::image::{camera_box, DepthNormalMaps};
+use clothbench::collision::Contacts;
+use clothbench::gpu::GpuContext;
+use clothbench::model::Model;
+use clothbench::scene::CollisionMethod;
+use clothbench::t1::WgpuTechnique;
+use clothbench::technique::{Control, Technique};
+use common::*;
+use std::sync::Arc;
+
+fn gpu() -> Option<Arc<GpuContext>> {
+    match GpuContext::new() {
+        Ok(g) => Some(g),
+        Err(e) => {
+            eprintln!("SKIPPED (no GPU adapter): {e}");
+            None
+        }
+    }
+}
+
+struct Trajectory {
+    /// Largest distance between the two runs at any compared step, m.
+    max_distance: f64,
+    cpu_reported: usize,
+    gpu_reported: usize,
+    cpu_wrong: usize,
+    gpu_wrong: usize,
+}
+
+/// Steps cpu (image) and t1 side by side from the same initial state.
+fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Trajectory) {
+    let loaded = load(scene);
+    let model = Model::build(&loaded).unwrap();
+    let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Image).unwrap();
+    let mut t1 = WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap();
+    let (mut a, mut b) = (model.initial_state(), model.initial_state());
+    let (mut na, mut nb) = (a.clone(), b.clone());
+    let (mut ca, mut cb) = (Contacts::default(), Contacts::default());
+    let mut tr = Trajectory { max_distance: 0.0, cpu_reported: 0, gpu_reported: 0, cpu_wrong: 0, gpu_wrong: 0 };
+    let moving = !model.body.is_static();
+    for k in 0..steps {
+        let t = (k + 1) as f64 * model.sim.dt;
+        let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
+        let control = Control { body: body.clone(), body_moved: moving, record_rays: false, readback: true };
+        cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
+        t1.step(&model, &b, &mut nb, &control, &mut cb).unwrap();
+        std::mem::swap(&mut a, &mut na);
+        std::mem::swap(&mut b, &mut nb);
+        let d = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+        tr.max_distance = tr.max_distance.max(d);
+        if let Some(body) = &body {
+            tr.cpu_reported += ca.reported_count();
+            tr.gpu_reported += cb.reported_count();
+            let ta = clothbench::metrics::detection_truth(&model, CollisionMethod::Image, body, &ca, &a.v);
+            let tb = clothbench::metrics::detection_truth(&model, CollisionMethod::Image, body, &cb, &b.v);
+            tr.cpu_wrong += ta.misses.len() + ta.false_hits.len();
+            tr.gpu_wrong += tb.misses.len() + tb.false_hits.len();
+        }
+    }
+    (model, tr)
+}
+
+#[test]
+fn t1_follows_the_cpu_reference_in_hang() {
+    let Some(g) = gpu() else { return };
+    let (_, tr) = side_by_side(&g, "hang", 400);
+    assert!(tr.max_distance < 2e-4, "t1 and cpu differ by {} m over 400 steps", tr.max_distance);
+}
+
+#[test]
+fn t1_follows_the_cpu_reference_on_the_sphere() {
+    let Some(g) = gpu() else { return };
+    let (_, tr) = side_by_side(&g, "drop-sphere", 300);
+    assert!(tr.gpu_reported > 0 && tr.cpu_reported > 0);
+    assert!(tr.max_distance < 2e-3, "t1 and cpu differ by {} m over 300 steps", tr.max_distance);
+}
+
+#[test]
+fn t1_follows_the_cpu_reference_with_a_moving_body() {
+    let Some(g) = gpu() else { return };
+    let (_, tr) = side_by_side(&g, "moving-body", 300);
+    assert!(tr.max_distance < 2e-3, "t1 and cpu differ by {} m over 300 steps", tr.max_distance);
+}
+
+#[test]
+fn t1_shows_the_same_occlusion_misjudgements_as_the_cpu_image_method() {
+    let Some(g) = gpu() else { return };
+    // Until the first vertex whose in/out decision sits on an f32 rounding
+    // edge flips (around step 180 here), the two runs agree closely and
+    // misjudge exactly the same vertices.
+    let (_, tr) = side_by_side(&g, "occlusion", 160);
+    assert!(tr.max_distance < 1e-4, "t1 and cpu differ by {} m over 160 steps", tr.max_distance);
+    assert!(tr.cpu_wrong > 0, "the image method should misjudge the gap");
+    assert_eq!(tr.cpu_wrong, tr.gpu_wrong, "misses + false hits");
+    // Later the image method's jumps to the wrong surface make the runs part
+    // ways, but they keep showing the same kind and amount of misjudgement.
+    let (_, tr) = side_by_side(&g, "occlusion", 400);
+    let ratio = tr.gpu_wrong as f64 / tr.cpu_wrong as f64;
+    assert!((0.8..1.25).contains(&ratio), "cpu {} vs t1 {} misses + false hits", tr.cpu_wrong, tr.gpu_wrong);
+}
+
+#[test]
+fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
+    let Some(g) = gpu() else { return };
+    for scene in ["drop-sphere", "occlusion"] {
+        let model = Model::build(&load(scene)).unwrap();
+        let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+        let body = Arc::new(model.body.at(0.0));
+        let (s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
+        t1.step(&model, &s, &mut next, &Control { body: Some(body.clone()), body_moved: false, record_rays: false, readback: true }, &mut c).unwrap();
+        let gpu_maps = t1.last_maps().expect("t1 made maps");
+        let cpu_maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.collision.map_resolution);
+        assert_eq!(gpu_maps.bounds, cpu_maps.bounds);
+        let res = cpu_maps.resolution as i64;
+        for (name, gd, cd, gn, cn) in [
+            ("front", &gpu_maps.front_depth, &cpu_maps.front_depth, &gpu_maps.front_normal, &cpu_maps.front_normal),
+            ("back", &gpu_maps.back_depth, &cpu_maps.back_depth, &gpu_maps.back_normal, &cpu_maps.back_normal),
+        ] {
+            // An edge pixel: coverage or depth jumps within its 3x3 neighbourhood.
+            let edge = |r: i64, col: i64| {
+                let d0 = cd[(r * res + col) as usize];
+                (-1..=1).any(|dr| (-1..=1).any(|dc| {
+                    let (rr, cc) = (r + dr, col + dc);
+                    if rr < 0 || cc < 0 || rr >= res || cc >= res {
+                        return false;
+                    }
+                    let d = cd[(rr * res + cc) as usize];
+                    (d >= 1.0) != (d0 >= 1.0) || (d - d0).abs() > 0.01
+                }))
+            };
+            let (mut interior, mut bad) = (0, 0);
+            for r in 0..res {
+                for col in 0..res {
+                    if edge(r, col) {
+                        continue;
+                    }
+                    let k = (r * res + col) as usize;
+                    interior += 1;
+                    let normal_close = gn[k].iter().zip(&cn[k]).all(|(a, b)| (*a as i32 - *b as i32).abs() <= 2);
+                    if (gd[k] - cd[k]).abs() > 1e-5 || !normal_close {
+                        bad += 1;
+                    }
+                }
+            }
+            assert!(interior > 1000);
+            assert_eq!(bad, 0, "{scene} {name}: {bad} of {interior} non-edge pixels differ");
+        }
+    }
+}
+
+#[test]
+fn t1_runs_through_the_runner_and_replays_its_own_recording() {
+    let Some(_) = gpu() else { return };
+    let dir = std::env::temp_dir().join(format!("clothbench-t1-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mcap = dir.join("t1.mcap");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["run", "skirt", "--technique", "t1", "--collision", "image", "--steps", "200", "--json", "--mcap", mcap.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["technique"], "t1");
+    assert_eq!(v["stable"], true);
+    let rec = clothbench::record::reader::read(&mcap).unwrap();
+    let report = clothbench::replay::replay(&rec, None, 1e-6, &dir).unwrap();
+    assert!(report.first_divergence.is_none(), "{:?}", report.first_divergence);
+    // Against the CPU reference: a looser tolerance (f32 vs f64).
+    let report = clothbench::replay::replay(&rec, Some("cpu"), 0.01, &dir).unwrap();
+    assert!(report.first_divergence.is_none(), "{:?}", report.first_divergence);
+}
