@@ -68,7 +68,8 @@ fn velocity_modification(xi: vec3<f32>, xj: vec3<f32>, vi: vec3<f32>, vj: vec3<f
     let allowed = (limit - l) / dt;
     let relative = dot(vj - vi, u);
     if (relative > allowed) {
-        return u * ((relative - allowed) * wi / w);
+        // JACOBI_RELAXATION of src/model.rs.
+        return u * ((relative - allowed) * wi / w * 0.5);
     }
     return vec3<f32>(0.0);
 }

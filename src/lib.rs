@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod model;
 pub mod record;
 pub mod replay;
+pub mod report;
 pub mod runner;
 pub mod scene;
 pub mod t1;

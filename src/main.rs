@@ -30,6 +30,55 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Time per iteration against cloth size, per technique (CSV, SVG, markdown).
+    Bench {
+        #[arg(long, default_value = "drop-sphere")]
+        scene: String,
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
+        techniques: Vec<String>,
+        /// Square cloth sides in vertices.
+        #[arg(long, value_delimiter = ',', default_value = "32,64,128,256,512,1024")]
+        sizes: Vec<u32>,
+        /// Timed iterations per size.
+        #[arg(long, default_value_t = 200)]
+        iters: u64,
+        #[arg(long, default_value_t = 20)]
+        warmup: u64,
+        /// Compare with the cpu reference up to this side.
+        #[arg(long, default_value_t = 128)]
+        error_max_side: u32,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Error against a small-dt cpu reference against cost, per technique and setting.
+    Accuracy {
+        #[arg(long, value_delimiter = ',', default_value = "drop-sphere,occlusion,moving-body")]
+        scene: Vec<String>,
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
+        techniques: Vec<String>,
+        #[arg(long, value_delimiter = ',', default_value = "0.002,0.001,0.0005")]
+        dts: Vec<f64>,
+        #[arg(long, value_delimiter = ',', default_value = "128,256,512")]
+        map_resolutions: Vec<u32>,
+        /// Simulated seconds per run.
+        #[arg(long, default_value_t = 0.6)]
+        duration: f64,
+        #[arg(long, default_value_t = 10.0)]
+        reference_factor: f64,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The hard cases: what survives, what is caught, what goes wrong.
+    Stability {
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
+        techniques: Vec<String>,
+        #[arg(long, default_value_t = 1024)]
+        big_side: u32,
+        #[arg(long, default_value_t = 20)]
+        big_steps: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Re-run a recording from the file alone and compare every recorded step.
     Replay {
         recording: PathBuf,
@@ -110,6 +159,37 @@ fn real_main(cli: Cli) -> Result<i32> {
         }
         Command::Run(args) => run(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
+        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, out } => {
+            let rows = clothbench::report::bench(&clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side }, |s| eprintln!("{s}"))?;
+            for r in &rows {
+                match (&r.skipped, r.median_ms) {
+                    (Some(why), _) => println!("{:<4} {:>5}^2  skipped: {why}", r.technique, r.side),
+                    (None, Some(ms)) => println!("{:<4} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}", r.technique, r.side, ms, r.vertices as f64 / (ms * 1e-3), r.max_dev_vs_cpu_m.map_or("-".into(), |d| format!("{d:.2e} m"))),
+                    _ => {}
+                }
+            }
+            eprintln!("wrote {}/bench.csv, bench.svg, bench.md", out.display());
+            Ok(0)
+        }
+        Command::Accuracy { scene, techniques, dts, map_resolutions, duration, reference_factor, out } => {
+            if dts.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+                bail!("--dts: expected time steps > 0, got {dts:?}");
+            }
+            if !(duration.is_finite() && duration > 0.0) || !(reference_factor.is_finite() && reference_factor >= 1.0) {
+                bail!("--duration must be > 0 and --reference-factor >= 1");
+            }
+            let rows = clothbench::report::accuracy(&clothbench::report::AccuracyOptions { scenes: scene, techniques, dts, map_resolutions, duration, reference_factor, out: out.clone() }, |s| eprintln!("{s}"))?;
+            eprintln!("{} runs; wrote {}/accuracy.csv, accuracy.md and one SVG per scene", rows.len(), out.display());
+            Ok(0)
+        }
+        Command::Stability { techniques, big_side, big_steps, out } => {
+            let rows = clothbench::report::stability(&clothbench::report::StabilityOptions { techniques, out: out.clone(), big_side, big_steps }, |s| eprintln!("{s}"))?;
+            for r in &rows {
+                println!("{:<40} {:<4} {:<8} {}", r.case, r.technique, r.outcome, r.detail);
+            }
+            eprintln!("wrote {}/stability.csv, stability.md", out.display());
+            Ok(0)
+        }
         Command::Replay { recording, technique, tolerance, json } => replay(&recording, technique.as_deref(), tolerance, json),
     }
 }

@@ -332,6 +332,11 @@ pub fn spring_force(xi: DVec3, xj: DVec3, rest: f64, k: f64) -> DVec3 {
     d * (k * (l - rest) / l)
 }
 
+/// Under-relaxation of the velocity-modification Jacobi pass: a vertex gathers
+/// up to eight springs' corrections at once, and taken whole they overshoot
+/// (one unrelaxed pass blows up the `hang` scene). Symmetric, so momentum is kept.
+pub const JACOBI_RELAXATION: f64 = 0.5;
+
 /// Velocity modification against super-elasticity (Vassilev 2001), the part
 /// for vertex i of spring (i, j): if the spring would end the step longer than
 /// (1+τ)L, remove the excess relative velocity along it, shared by inverse
@@ -356,7 +361,7 @@ pub fn velocity_modification(xi: DVec3, xj: DVec3, vi: DVec3, vj: DVec3, wi: f64
     let allowed = (limit - l) / dt;
     let relative = (vj - vi).dot(u);
     if relative > allowed {
-        u * ((relative - allowed) * wi / w)
+        u * ((relative - allowed) * wi / w * JACOBI_RELAXATION)
     } else {
         DVec3::ZERO
     }

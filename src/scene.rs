@@ -603,7 +603,19 @@ impl Scene {
 
 /// Directory of the shipped scenes.
 pub fn scenes_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes")
+    project_root().join("scenes")
+}
+
+/// The project root: `CLOTHBENCH_ROOT`, else the working directory when it
+/// holds `scenes/` (a binary carried to another machine), else the source tree.
+pub fn project_root() -> PathBuf {
+    if let Some(r) = std::env::var_os("CLOTHBENCH_ROOT") {
+        return PathBuf::from(r);
+    }
+    if Path::new("scenes").is_dir() && Path::new("shaders").is_dir() {
+        return std::env::current_dir().unwrap_or_default();
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 /// Resolves a scene argument: a path to a file, or the name of a shipped scene.

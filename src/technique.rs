@@ -58,7 +58,8 @@ pub trait Technique {
     /// Per-stage times of the last step.
     fn stage_times(&self) -> &StageTimes;
     /// Advances `steps` steps with no readback in between (benchmarks), then
-    /// fills `state` with the result. GPU techniques batch them into few submissions.
+    /// fills `state` with the result when `control.readback` (else only waits
+    /// for the device). GPU techniques batch them into few submissions.
     fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
         let mut next = state.clone();
         let mut contacts = Contacts::default();

@@ -193,7 +193,7 @@ impl Observer for Recorder {
 
 /// Refuses to overwrite committed golden recordings unless regenerating.
 pub fn check_output_path(path: &Path) -> Result<(), RecordError> {
-    let golden_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings");
+    let golden_dir = crate::scene::project_root().join("recordings");
     let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
     if abs.exists() && abs.starts_with(&golden_dir) && std::env::var_os("CLOTHBENCH_REGENERATE_GOLDEN").is_none() {
         return Err(RecordError::io(path, "refusing to overwrite a golden recording (set CLOTHBENCH_REGENERATE_GOLDEN=1 to regenerate)"));

@@ -86,7 +86,6 @@ pub struct WgpuTechnique {
     seam_closed: wgpu::Buffer,
     reported: wgpu::Buffer,
     pre: wgpu::Buffer,
-    normals: wgpu::Buffer,
     params: wgpu::Buffer,
     params_value: Params,
     /// Bind groups by (x_in parity, v_in parity): x_out/v_out are the others.
@@ -300,7 +299,6 @@ impl WgpuTechnique {
             seam_closed,
             reported,
             pre,
-            normals,
             params,
             params_value,
             groups,
@@ -795,6 +793,11 @@ impl Technique for WgpuTechnique {
             state.time += k as f64 * model.sim.dt;
             self.gpu_step = state.step;
             done += k;
+        }
+        if !control.readback {
+            // Benchmarks: wait for the GPU, bring nothing back.
+            self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
+            return Ok(());
         }
         let n = self.n as u64;
         let (data, _) = self.read_back(&[(&self.x[self.cur_x], 16 * n), (&self.v[self.cur_v], 16 * n)], false)?;

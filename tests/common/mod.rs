@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 pub fn scene_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes").join(format!("{name}.toml"))
+    clothbench::scene::scenes_dir().join(format!("{name}.toml"))
 }
 
 pub fn load(name: &str) -> LoadedScene {

@@ -1,0 +1,582 @@
+//! Reports: time per iteration against cloth size (the paper's Fig. 2),
+//! speed against error, and the stability suite, as CSV, SVG and markdown.
+//! A technique that cannot run here is reported as skipped with its reason,
+//! never as a number.
+
+pub mod plot;
+
+use crate::model::Model;
+use crate::runner::{self, RunOptions};
+use crate::scene::{CollisionMethod, Integrator, LoadedScene, RayLengthMode};
+use crate::technique::Control;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> ReportError {
+    ReportError::Io { path: path.display().to_string(), message: e.to_string() }
+}
+
+/// Writes through a temporary file and a rename: nothing half-written.
+pub fn write_file(path: &Path, text: &str) -> Result<(), ReportError> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, text).map_err(|e| io(path, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+fn ensure_dir(dir: &Path) -> Result<(), ReportError> {
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, format!("cannot create the output directory: {e}")))
+}
+
+fn fmt(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.6e}"),
+        _ => String::new(),
+    }
+}
+
+/// The scene with its first cloth piece resampled to n×n vertices over the
+/// same extent; stiffness and damping scale with the vertex mass so the
+/// per-vertex dynamics (and the stability bound) stay the same.
+pub fn resized(scene: &LoadedScene, n: u32) -> LoadedScene {
+    let mut s = scene.clone();
+    let cl = &mut s.scene.cloths[0];
+    let (m0, n0) = (cl.grid[0], cl.grid[1]);
+    let extent = (m0 - 1) as f64 * cl.spacing;
+    let ratio = (m0 as f64 * n0 as f64) / (n as f64 * n as f64);
+    cl.spacing = extent / (n - 1) as f64;
+    cl.grid = [n, n];
+    cl.stretch *= ratio;
+    cl.shear *= ratio;
+    cl.bend *= ratio;
+    cl.damping *= ratio;
+    let map = |i: u32, g: u32| ((i as f64 / (g - 1) as f64) * (n - 1) as f64).round() as u32;
+    cl.pins = cl.pins.iter().map(|p| [map(p[0], m0), map(p[1], n0)]).collect();
+    s.scene.seams.clear();
+    s.scene.cloths.truncate(1);
+    s.name = format!("{}-{n}x{n}", scene.name);
+    s
+}
+
+fn technique_collision(name: &str, default: CollisionMethod) -> CollisionMethod {
+    if name == "t1" || name == "t2" {
+        CollisionMethod::Image
+    } else if name == "t3" {
+        CollisionMethod::Rays
+    } else {
+        default
+    }
+}
+
+// ---------------------------------------------------------------- bench ----
+
+pub struct BenchOptions {
+    pub scene: String,
+    pub techniques: Vec<String>,
+    pub sizes: Vec<u32>,
+    pub iters: u64,
+    pub warmup: u64,
+    pub out: PathBuf,
+    /// Compare with the cpu reference up to this cloth side (cost grows fast).
+    pub error_max_side: u32,
+}
+
+#[derive(Debug, Clone)]
+pub struct BenchRow {
+    pub technique: String,
+    pub device: String,
+    pub side: u32,
+    pub vertices: usize,
+    pub median_ms: Option<f64>,
+    pub p10_ms: Option<f64>,
+    pub p90_ms: Option<f64>,
+    pub stage_ms: Vec<(String, f64)>,
+    pub max_dev_vs_cpu_m: Option<f64>,
+    pub skipped: Option<String>,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// Bytes one step of the GPU pipeline moves per vertex (the bandwidth floor's numerator).
+pub fn bytes_per_vertex_step(model: &Model) -> f64 {
+    let n = model.vertex_count() as f64;
+    let links = 2.0 * model.springs.len() as f64 / n;
+    let limited = model.limit_links.len() as f64 / n;
+    let passes = model.sim.velocity_passes as f64;
+    // forces: x, v, vertex params, offsets, links (16 B each), neighbour x; writes v.
+    let forces = 16.0 + 16.0 + 32.0 + 8.0 + links * (16.0 + 16.0) + 16.0;
+    let vmod = passes * (16.0 + 16.0 + 8.0 + 4.0 + limited * (16.0 + 32.0 + 4.0) + 16.0);
+    let integrate = 16.0 + 16.0 + 16.0;
+    let collision = if model.body.is_present() { 16.0 * 4.0 + 4.0 * 4.0 + 4.0 } else { 0.0 };
+    forces + vmod + integrate + collision
+}
+
+pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<BenchRow>, ReportError> {
+    ensure_dir(&opts.out)?;
+    let base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
+    let mut rows = Vec::new();
+    for t in &opts.techniques {
+        for &side in &opts.sizes {
+            if side < 2 {
+                return Err(ReportError::Invalid(format!("--sizes: expected cloth sides >= 2, got {side}")));
+            }
+            let scene = resized(&base, side);
+            let model = Model::build(&scene)?;
+            let method = technique_collision(t, scene.scene.collision.method);
+            progress(&format!("bench {t} {side}x{side}"));
+            let mut tech = match crate::make_technique(t, &model, method) {
+                Ok(x) => x,
+                Err(e) => {
+                    rows.push(BenchRow { technique: t.clone(), device: String::new(), side, vertices: model.vertex_count(), median_ms: None, p10_ms: None, p90_ms: None, stage_ms: Vec::new(), max_dev_vs_cpu_m: None, skipped: Some(e.to_string()) });
+                    continue;
+                }
+            };
+            let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+            let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), record_rays: false, readback: false };
+            let mut state = model.initial_state();
+            tech.advance(&model, &mut state, opts.warmup.max(1), &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            let samples = opts.iters.clamp(1, 10);
+            let batch = (opts.iters / samples).max(1);
+            let mut per_iter = Vec::new();
+            for _ in 0..samples {
+                let t0 = Instant::now();
+                tech.advance(&model, &mut state, batch, &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                per_iter.push(t0.elapsed().as_secs_f64() * 1e3 / batch as f64);
+            }
+            per_iter.sort_by(f64::total_cmp);
+            // One checked step for per-stage times and the state.
+            let loud = Control { readback: true, ..quiet.clone() };
+            let mut next = state.clone();
+            let mut contacts = Default::default();
+            tech.step(&model, &state, &mut next, &loud, &mut contacts).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            let stage_ms = tech.stage_times().0.iter().map(|(s, v)| (s.to_string(), v * 1e3)).collect();
+            let max_dev = if t == "cpu" {
+                Some(0.0)
+            } else if side <= opts.error_max_side {
+                let mut cpu = crate::make_technique("cpu", &model, method).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                let mut s = model.initial_state();
+                cpu.advance(&model, &mut s, next.step, &loud).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                Some(s.x.iter().zip(&next.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max))
+            } else {
+                None
+            };
+            rows.push(BenchRow {
+                technique: t.clone(),
+                device: tech.device(),
+                side,
+                vertices: model.vertex_count(),
+                median_ms: Some(percentile(&per_iter, 0.5)),
+                p10_ms: Some(percentile(&per_iter, 0.1)),
+                p90_ms: Some(percentile(&per_iter, 0.9)),
+                stage_ms,
+                max_dev_vs_cpu_m: max_dev,
+                skipped: None,
+            });
+        }
+    }
+    write_bench(opts, &base, &rows)?;
+    Ok(rows)
+}
+
+fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Result<(), ReportError> {
+    let stages: Vec<String> = {
+        let mut v: Vec<String> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0.clone())).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let mut csv = String::new();
+    let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
+    if let Ok(m) = Model::build(&big) {
+        let bytes = bytes_per_vertex_step(&m);
+        let _ = writeln!(csv, "# scene {} ; iterations {} after {} warm-up ; time per iteration from batches of steps with no readback", opts.scene, opts.iters, opts.warmup);
+        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step ({} velocity-modification passes); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
+    }
+    let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m");
+    for s in &stages {
+        let _ = write!(csv, ",stage_{s}_ms");
+    }
+    let _ = writeln!(csv, ",skipped");
+    for r in rows {
+        let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
+        let _ = write!(csv, "{},\"{}\",{},{},{},{},{},{},{}", r.technique, r.device.replace('"', "'"), r.side, r.vertices, fmt(r.median_ms), fmt(r.p10_ms), fmt(r.p90_ms), fmt(vps), fmt(r.max_dev_vs_cpu_m));
+        for s in &stages {
+            let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
+        }
+        let _ = writeln!(csv, ",\"{}\"", r.skipped.clone().unwrap_or_default().replace('"', "'"));
+    }
+    write_file(&opts.out.join("bench.csv"), &csv)?;
+    let devices: Vec<String> = {
+        let mut d: Vec<String> = rows.iter().filter(|r| r.skipped.is_none()).map(|r| format!("{}: {}", r.technique, r.device)).collect();
+        d.dedup();
+        d
+    };
+    let series: Vec<plot::Series> = opts
+        .techniques
+        .iter()
+        .map(|t| plot::Series { name: t.clone(), points: rows.iter().filter(|r| &r.technique == t).filter_map(|r| r.median_ms.map(|m| (r.vertices as f64, m))).collect(), lines: true })
+        .collect();
+    let title = format!("time per iteration, {} ({})", opts.scene, devices.iter().map(|d| d.split(',').next().unwrap_or("").to_string()).collect::<Vec<_>>().join("; "));
+    write_file(&opts.out.join("bench.svg"), &plot::loglog(&title, "cloth vertices", "ms per iteration (median)", &series))?;
+    let mut md = format!("# Time per iteration: {}\n\n{}\n\n| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) |\n|---|---|---|---|---|---|---|\n", opts.scene, devices.join("  \n"));
+    for r in rows {
+        match (&r.skipped, r.median_ms) {
+            (Some(why), _) => {
+                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | |", r.technique, r.side, r.vertices, why);
+            }
+            (None, Some(m)) => {
+                let _ = writeln!(md, "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} |", r.technique, r.side, r.vertices, m, r.p10_ms.unwrap(), r.p90_ms.unwrap(), r.vertices as f64 / (m * 1e-3), r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}")));
+            }
+            _ => {}
+        }
+    }
+    write_file(&opts.out.join("bench.md"), &md)
+}
+
+// ------------------------------------------------------------- accuracy ----
+
+pub struct AccuracyOptions {
+    pub scenes: Vec<String>,
+    pub techniques: Vec<String>,
+    pub dts: Vec<f64>,
+    pub map_resolutions: Vec<u32>,
+    /// Simulated duration of every run, s.
+    pub duration: f64,
+    /// Reference dt = smallest dt / this.
+    pub reference_factor: f64,
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone)]
+pub struct AccuracyRow {
+    pub scene: String,
+    pub technique: String,
+    pub collision: String,
+    pub setting: String,
+    pub dt: f64,
+    pub integrator: String,
+    pub rms_error_m: Option<f64>,
+    pub max_error_m: Option<f64>,
+    pub penetrating: Option<usize>,
+    pub max_penetration_m: Option<f64>,
+    pub misses: Option<u64>,
+    pub false_hits: Option<u64>,
+    pub max_strain: Option<f64>,
+    /// Wall seconds per simulated second.
+    pub cost_s_per_s: Option<f64>,
+    pub skipped: Option<String>,
+}
+
+/// Positions every `sample_dt` seconds of a run.
+struct Sampler {
+    every: u64,
+    samples: Vec<(u64, Vec<glam::DVec3>)>,
+}
+
+impl runner::Observer for Sampler {
+    fn wants(&self, step: u64) -> bool {
+        step % self.every == 0
+    }
+    fn step(&mut self, f: &runner::Frame) -> anyhow::Result<()> {
+        self.samples.push((f.state.step, f.state.x.clone()));
+        Ok(())
+    }
+}
+
+fn run_sampled(scene: &LoadedScene, technique: &str, method: CollisionMethod, steps: u64, every: u64) -> Result<(runner::RunSummary, Vec<(u64, Vec<glam::DVec3>)>, f64), String> {
+    let model = Model::build(scene).map_err(|e| e.to_string())?;
+    let mut t = crate::make_technique(technique, &model, method).map_err(|e| e.to_string())?;
+    let mut s = Sampler { every, samples: Vec::new() };
+    let t0 = Instant::now();
+    let out = runner::run(&model, t.as_mut(), &mut s, RunOptions::new(steps)).map_err(|e| e.to_string())?;
+    Ok((out.summary, s.samples, t0.elapsed().as_secs_f64()))
+}
+
+pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Result<Vec<AccuracyRow>, ReportError> {
+    ensure_dir(&opts.out)?;
+    let mut rows = Vec::new();
+    let dt_min = opts.dts.iter().copied().fold(f64::INFINITY, f64::min);
+    let ref_dt = dt_min / opts.reference_factor;
+    // Compare at these simulated times (multiples of every dt in the sweep).
+    let sample_dt = opts.dts.iter().copied().fold(0.0, f64::max) * 10.0;
+    for scene_name in &opts.scenes {
+        let base = LoadedScene::load(&crate::scene::resolve(scene_name))?;
+        let mut reference = base.clone();
+        reference.scene.simulation.dt = ref_dt;
+        reference.scene.collision.method = CollisionMethod::Exact;
+        reference.scene.collision.self_collision = false;
+        progress(&format!("accuracy {scene_name}: reference dt {ref_dt:e}"));
+        let ref_steps = (opts.duration / ref_dt).round() as u64;
+        let (_, ref_samples, _) = run_sampled(&reference, "cpu", CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64).map_err(ReportError::Invalid)?;
+        let ref_at = |time: f64| ref_samples.iter().find(|(s, _)| ((*s as f64 * ref_dt) - time).abs() < ref_dt * 0.5).map(|x| &x.1);
+
+        let mut configs: Vec<(String, CollisionMethod, String, LoadedScene)> = Vec::new();
+        for t in &opts.techniques {
+            let methods: Vec<CollisionMethod> = if t == "cpu" { vec![CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays] } else { vec![technique_collision(t, CollisionMethod::Image)] };
+            for m in methods {
+                for &dt in &opts.dts {
+                    for integ in [Integrator::Euler, Integrator::Verlet] {
+                        let mut variants: Vec<(String, LoadedScene)> = Vec::new();
+                        let mut s = base.clone();
+                        s.scene.simulation.dt = dt;
+                        s.scene.simulation.integrator = integ;
+                        s.scene.collision.method = m;
+                        s.scene.collision.self_collision = false;
+                        match m {
+                            CollisionMethod::Image => {
+                                for &r in &opts.map_resolutions {
+                                    let mut v = s.clone();
+                                    v.scene.collision.map_resolution = r;
+                                    variants.push((format!("maps {r}"), v));
+                                }
+                            }
+                            CollisionMethod::Rays => {
+                                for mode in [RayLengthMode::Fixed, RayLengthMode::Swept] {
+                                    let mut v = s.clone();
+                                    v.scene.collision.ray_mode = mode;
+                                    variants.push((format!("rays {:?} {} mm", mode, v.scene.collision.ray_length * 1e3).to_lowercase(), v));
+                                }
+                            }
+                            CollisionMethod::Exact => variants.push(("exact".into(), s.clone())),
+                        }
+                        for (setting, v) in variants {
+                            configs.push((t.clone(), m, setting, v));
+                        }
+                    }
+                }
+            }
+        }
+        for (t, m, setting, s) in configs {
+            let dt = s.scene.simulation.dt;
+            let integ = format!("{:?}", s.scene.simulation.integrator).to_lowercase();
+            progress(&format!("accuracy {scene_name}: {t} {} {setting} dt {dt:e} {integ}", m.name()));
+            let steps = (opts.duration / dt).round() as u64;
+            let mut row = AccuracyRow {
+                scene: scene_name.clone(),
+                technique: t.clone(),
+                collision: m.name().into(),
+                setting,
+                dt,
+                integrator: integ,
+                rms_error_m: None,
+                max_error_m: None,
+                penetrating: None,
+                max_penetration_m: None,
+                misses: None,
+                false_hits: None,
+                max_strain: None,
+                cost_s_per_s: None,
+                skipped: None,
+            };
+            match run_sampled(&s, &t, m, steps, (sample_dt / dt).round() as u64) {
+                Err(e) => row.skipped = Some(e),
+                Ok((sum, samples, wall)) => {
+                    let (mut sq, mut count, mut max) = (0.0, 0usize, 0.0f64);
+                    for (step, x) in &samples {
+                        if let Some(r) = ref_at(*step as f64 * dt) {
+                            for (a, b) in x.iter().zip(r) {
+                                let d = (*a - *b).length();
+                                sq += d * d;
+                                count += 1;
+                                max = max.max(d);
+                            }
+                        }
+                    }
+                    if !sum.stable {
+                        row.skipped = Some(format!("unstable: {}", sum.blowup.clone().unwrap_or_default()));
+                    }
+                    row.rms_error_m = (count > 0).then(|| (sq / count as f64).sqrt());
+                    row.max_error_m = (count > 0).then_some(max);
+                    row.penetrating = Some(sum.penetrating);
+                    row.max_penetration_m = Some(sum.max_penetration_m);
+                    row.misses = Some(sum.misses);
+                    row.false_hits = Some(sum.false_hits);
+                    row.max_strain = Some(sum.max_strain);
+                    row.cost_s_per_s = Some(wall / opts.duration);
+                }
+            }
+            rows.push(row);
+        }
+    }
+    write_accuracy(opts, &rows, ref_dt)?;
+    Ok(rows)
+}
+
+fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> Result<(), ReportError> {
+    let mut csv = format!("# error against a cpu/exact reference with dt = {ref_dt:e} s over {} s simulated, compared every {} s; cost = wall seconds per simulated second (includes per-step ground truth)\n", opts.duration, opts.dts.iter().copied().fold(0.0, f64::max) * 10.0);
+    csv += "scene,technique,collision,setting,dt,integrator,rms_error_m,max_error_m,penetrating,max_penetration_m,misses,false_hits,max_strain,cost_s_per_s,skipped\n";
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},\"{}\"",
+            r.scene, r.technique, r.collision, r.setting, r.dt, r.integrator, fmt(r.rms_error_m), fmt(r.max_error_m),
+            r.penetrating.map_or(String::new(), |v| v.to_string()), fmt(r.max_penetration_m), r.misses.map_or(String::new(), |v| v.to_string()), r.false_hits.map_or(String::new(), |v| v.to_string()), fmt(r.max_strain), fmt(r.cost_s_per_s), r.skipped.clone().unwrap_or_default().replace('"', "'")
+        );
+    }
+    write_file(&opts.out.join("accuracy.csv"), &csv)?;
+    let mut md = String::from("# Speed against error\n\n");
+    for scene in &opts.scenes {
+        let mut series: Vec<plot::Series> = Vec::new();
+        for r in rows.iter().filter(|r| &r.scene == scene) {
+            let key = format!("{} {}", r.technique, r.collision);
+            if !series.iter().any(|s| s.name == key) {
+                series.push(plot::Series { name: key.clone(), points: Vec::new(), lines: false });
+            }
+            if let (Some(c), Some(e)) = (r.cost_s_per_s, r.rms_error_m) {
+                series.iter_mut().find(|s| s.name == key).unwrap().points.push((c, e));
+            }
+        }
+        let file = format!("accuracy-{scene}.svg");
+        write_file(&opts.out.join(&file), &plot::loglog(&format!("RMS error vs cost, {scene}"), "wall seconds per simulated second", "RMS vertex error vs reference (m)", &series))?;
+        let _ = writeln!(md, "## {scene}\n\n![]({file})\n\n| technique | collision | setting | dt | integrator | RMS error (m) | max error (m) | penetrating | misses | false hits | max strain | cost (s/s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for r in rows.iter().filter(|r| &r.scene == scene) {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.technique, r.collision, r.setting, r.dt, r.integrator,
+                r.rms_error_m.map_or("–".into(), |v| format!("{v:.2e}")), r.max_error_m.map_or("–".into(), |v| format!("{v:.2e}")),
+                r.penetrating.map_or("–".into(), |v| v.to_string()), r.misses.map_or("–".into(), |v| v.to_string()), r.false_hits.map_or("–".into(), |v| v.to_string()),
+                r.max_strain.map_or("–".into(), |v| format!("{v:.3}")), r.skipped.clone().map_or_else(|| r.cost_s_per_s.map_or("–".into(), |v| format!("{v:.3}")), |s| format!("skipped: {s}"))
+            );
+        }
+        md.push('\n');
+    }
+    write_file(&opts.out.join("accuracy.md"), &md)
+}
+
+// ------------------------------------------------------------ stability ----
+
+pub struct StabilityOptions {
+    pub techniques: Vec<String>,
+    pub out: PathBuf,
+    /// Side of the largest cloth case (1024 by default).
+    pub big_side: u32,
+    pub big_steps: u64,
+}
+
+#[derive(Debug, Clone)]
+pub struct StabilityRow {
+    pub case: String,
+    pub technique: String,
+    pub outcome: String,
+    pub detail: String,
+    pub recording_ok: bool,
+}
+
+struct Case {
+    name: String,
+    scene: LoadedScene,
+    steps: u64,
+    method: Option<CollisionMethod>,
+}
+
+fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
+    let load = |n: &str| LoadedScene::load(&crate::scene::resolve(n));
+    let mut v = Vec::new();
+    let stiff = load("stiff")?;
+    let bound = Model::build(&stiff)?.stability_bound();
+    for factor in [0.5, 1.0, 2.0] {
+        for integ in [Integrator::Euler, Integrator::Verlet] {
+            let mut s = stiff.clone();
+            s.scene.simulation.dt = bound * factor;
+            s.scene.simulation.integrator = integ;
+            v.push(Case { name: format!("stiff dt={factor}x bound {:?}", integ).to_lowercase(), scene: s, steps: (0.5 / (bound * factor)) as u64, method: None });
+        }
+    }
+    let mut fast = load("moving-body")?;
+    fast.scene.body.keyframes[1].time = 0.1; // 5.5 m/s through the cloth
+    for m in [CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays] {
+        v.push(Case { name: format!("fast body ({})", m.name()), scene: fast.clone(), steps: 300, method: Some(m) });
+    }
+    let occ = load("occlusion")?;
+    for m in [CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays] {
+        v.push(Case { name: format!("trapped between arm and torso ({})", m.name()), scene: occ.clone(), steps: 1000, method: Some(m) });
+    }
+    let hang = load("hang")?;
+    for passes in [0, 1, 4, 16, 64] {
+        let mut s = hang.clone();
+        s.scene.simulation.velocity_passes = passes;
+        v.push(Case { name: format!("velocity modification x{passes}"), scene: s, steps: 1500, method: None });
+    }
+    let big = resized(&load("drop-sphere")?, opts.big_side);
+    v.push(Case { name: format!("{0}x{0} cloth on the sphere", opts.big_side), scene: big, steps: opts.big_steps, method: None });
+    Ok(v)
+}
+
+pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Result<Vec<StabilityRow>, ReportError> {
+    ensure_dir(&opts.out)?;
+    let mut rows = Vec::new();
+    let rec_dir = opts.out.join("recordings-tmp");
+    ensure_dir(&rec_dir)?;
+    for case in cases(opts)? {
+        for t in &opts.techniques {
+            progress(&format!("stability {}: {t}", case.name));
+            let default = case.method.unwrap_or(case.scene.scene.collision.method);
+            let method = technique_collision(t, default);
+            if case.method.is_some() && method != default {
+                rows.push(StabilityRow { case: case.name.clone(), technique: t.clone(), outcome: "skipped".into(), detail: format!("{t} has no {} collision", default.name()), recording_ok: false });
+                continue;
+            }
+            let mut scene = case.scene.clone();
+            scene.scene.collision.method = method;
+            if method != CollisionMethod::Rays {
+                scene.scene.collision.self_collision = false;
+            }
+            let model = Model::build(&scene)?;
+            let mut tech = match crate::make_technique(t, &model, method) {
+                Ok(x) => x,
+                Err(e) => {
+                    rows.push(StabilityRow { case: case.name.clone(), technique: t.clone(), outcome: "skipped".into(), detail: e.to_string(), recording_ok: false });
+                    continue;
+                }
+            };
+            let path = rec_dir.join("case.mcap");
+            let sink = crate::record::mcap_sink::McapSink::create(&path).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            let mut rec = crate::record::Recorder::new(vec![Box::new(sink)], 50, case.steps);
+            let result = runner::run(&model, tech.as_mut(), &mut rec, RunOptions::new(case.steps));
+            drop(rec);
+            let recording_ok = crate::record::reader::read(&path).is_ok_and(|r| !r.steps.is_empty());
+            let (outcome, detail) = match result {
+                Err(e) => ("error".to_string(), e.to_string()),
+                Ok(out) => {
+                    let s = &out.summary;
+                    if let Some(b) = &out.blowup {
+                        ("caught".to_string(), b.to_string())
+                    } else if s.penetrating > 0 || s.misses > 0 {
+                        ("wrong".to_string(), format!("{} vertices penetrating at the end (deepest {:.1} mm), {} misses, {} false hits", s.penetrating, s.max_penetration_m * 1e3, s.misses, s.false_hits))
+                    } else if s.max_strain > model.sim.tau + 0.1 {
+                        ("wrong".to_string(), format!("max strain {:.3} over the super-elasticity limit tau = {} (+0.1), {} velocity-modification passes", s.max_strain, model.sim.tau, model.sim.velocity_passes))
+                    } else {
+                        ("stable".to_string(), format!("{} steps, max strain {:.3}, {} false hits, {:.3} ms/iteration", s.steps, s.max_strain, s.false_hits, s.ms_per_iteration.median))
+                    }
+                }
+            };
+            rows.push(StabilityRow { case: case.name.clone(), technique: t.clone(), outcome, detail, recording_ok });
+        }
+    }
+    let _ = std::fs::remove_dir_all(&rec_dir);
+    let mut csv = String::from("case,technique,outcome,recording_ok,detail\n");
+    let mut md = String::from("# Stability on hard cases\n\nOutcomes: **stable**; **caught** (a blow-up detected and stopped with a message); **wrong** (ran, but penetration, misses or strain over the limit); **skipped** (with the reason). Every run also wrote an MCAP recording, read back afterwards.\n\n| case | technique | outcome | recording readable | detail |\n|---|---|---|---|---|\n");
+    for r in &rows {
+        let _ = writeln!(csv, "\"{}\",{},{},{},\"{}\"", r.case, r.technique, r.outcome, r.recording_ok, r.detail.replace('"', "'"));
+        let _ = writeln!(md, "| {} | {} | {} | {} | {} |", r.case, r.technique, r.outcome, if r.recording_ok { "yes" } else { "no" }, r.detail.replace('|', "/"));
+    }
+    write_file(&opts.out.join("stability.csv"), &csv)?;
+    write_file(&opts.out.join("stability.md"), &md)?;
+    Ok(rows)
+}

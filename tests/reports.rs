@@ -1,0 +1,117 @@
+//! The report commands on tiny configurations: well-formed CSV and pictures.
+//! Timings are not asserted (benchmarks, not tests); error figures are.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("clothbench-report-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    // Quoted fields may hold commas: split outside quotes.
+    let rows = lines
+        .map(|l| {
+            let mut fields = vec![String::new()];
+            let mut quoted = false;
+            for c in l.chars() {
+                match c {
+                    '"' => quoted = !quoted,
+                    ',' if !quoted => fields.push(String::new()),
+                    _ => fields.last_mut().unwrap().push(c),
+                }
+            }
+            fields
+        })
+        .collect::<Vec<_>>();
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "{}: row {r:?} vs header {header:?}", path.display());
+    }
+    (header, rows)
+}
+
+fn col<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
+    &row[header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"))]
+}
+
+fn is_svg(path: &Path) {
+    let s = std::fs::read_to_string(path).unwrap();
+    assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"), "{}", path.display());
+    assert!(s.contains("<circle"), "{} has no data points", path.display());
+}
+
+#[test]
+fn bench_writes_csv_picture_and_table() {
+    let out = out_dir("bench");
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["bench", "--techniques", "cpu,t9", "--sizes", "8,12", "--iters", "4", "--warmup", "2", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (h, rows) = csv_rows(&out.join("bench.csv"));
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        match col(&h, r, "technique") {
+            "cpu" => {
+                assert!(col(&h, r, "median_ms").parse::<f64>().unwrap() > 0.0);
+                assert!(col(&h, r, "skipped").is_empty());
+            }
+            "t9" => {
+                assert!(col(&h, r, "median_ms").is_empty(), "a technique that cannot run has no number");
+                assert!(col(&h, r, "skipped").contains("unknown technique"));
+            }
+            t => panic!("unexpected technique {t}"),
+        }
+    }
+    is_svg(&out.join("bench.svg"));
+    assert!(std::fs::read_to_string(out.join("bench.md")).unwrap().contains("skipped"));
+}
+
+#[test]
+fn accuracy_error_falls_as_dt_falls() {
+    let out = out_dir("accuracy");
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["accuracy", "--scene", "drop-sphere", "--techniques", "cpu", "--dts", "0.002,0.001,0.0005", "--map-resolutions", "64", "--duration", "0.3", "--reference-factor", "5", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (h, rows) = csv_rows(&out.join("accuracy.csv"));
+    let err = |dt: &str| -> f64 {
+        rows.iter()
+            .find(|r| col(&h, r, "collision") == "exact" && col(&h, r, "integrator") == "euler" && col(&h, r, "dt") == dt)
+            .map(|r| col(&h, r, "rms_error_m").parse().unwrap())
+            .unwrap()
+    };
+    let (e1, e2, e3) = (err("0.002"), err("0.001"), err("0.0005"));
+    assert!(e1 > e2 && e2 > e3, "RMS error should fall with dt: {e1:e} {e2:e} {e3:e}");
+    assert!(rows.iter().any(|r| col(&h, r, "collision") == "rays" && col(&h, r, "setting").contains("swept")));
+    assert!(rows.iter().any(|r| col(&h, r, "collision") == "image" && col(&h, r, "setting") == "maps 64"));
+    is_svg(&out.join("accuracy-drop-sphere.svg"));
+}
+
+#[test]
+fn stability_reports_every_case_without_crashing() {
+    let out = out_dir("stability");
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["stability", "--techniques", "cpu", "--big-side", "48", "--big-steps", "5", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (h, rows) = csv_rows(&out.join("stability.csv"));
+    let outcome = |case: &str| rows.iter().find(|r| col(&h, r, "case") == case).map(|r| col(&h, r, "outcome").to_string()).unwrap_or_else(|| panic!("no case {case}"));
+    assert_eq!(outcome("stiff dt=0.5x bound euler"), "stable");
+    assert_eq!(outcome("stiff dt=2x bound euler"), "caught");
+    assert_eq!(outcome("velocity modification x0"), "wrong", "over-stretch without velocity modification");
+    assert_eq!(outcome("trapped between arm and torso (exact)"), "stable");
+    for r in &rows {
+        assert!(["stable", "caught", "wrong", "skipped"].contains(&col(&h, r, "outcome")), "{r:?}");
+        if col(&h, r, "outcome") != "skipped" {
+            assert_eq!(col(&h, r, "recording_ok"), "true", "{r:?}");
+        }
+    }
+    assert!(std::fs::read_to_string(out.join("stability.md")).unwrap().contains("| case |"));
+}
