@@ -158,7 +158,9 @@ fn t1_runs_through_the_runner_and_replays_its_own_recording() {
     let dir = std::env::temp_dir().join(format!("clothbench-t1-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mcap = dir.join("t1.mcap");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_clothbench"))
+    // CLOTHBENCH_BIN: the binary carried to the GPU machine next to this test.
+    let bin = std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string());
+    let out = std::process::Command::new(bin)
         .args(["run", "skirt", "--technique", "t1", "--collision", "image", "--steps", "200", "--json", "--mcap", mcap.to_str().unwrap()])
         .output()
         .unwrap();

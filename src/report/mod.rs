@@ -361,10 +361,12 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
                 }
             }
         }
-        for (t, m, setting, s) in configs {
+        // CPU runs are single-threaded: run them side by side on the cores;
+        // GPU techniques one at a time.
+        let run_one = |(t, m, setting, s): &(String, CollisionMethod, String, LoadedScene)| -> AccuracyRow {
+            let (t, m, setting, s) = (t.clone(), *m, setting.clone(), s.clone());
             let dt = s.scene.simulation.dt;
             let integ = format!("{:?}", s.scene.simulation.integrator).to_lowercase();
-            progress(&format!("accuracy {scene_name}: {t} {} {setting} dt {dt:e} {integ}", m.name()));
             let steps = (opts.duration / dt).round() as u64;
             let mut row = AccuracyRow {
                 scene: scene_name.clone(),
@@ -410,7 +412,26 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
                     row.cost_s_per_s = Some(wall / opts.duration);
                 }
             }
-            rows.push(row);
+            row
+        };
+        let (cpu_configs, gpu_configs): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| c.0 == "cpu");
+        progress(&format!("accuracy {scene_name}: {} cpu runs on {} threads, {} others", cpu_configs.len(), workers(), gpu_configs.len()));
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let results = std::sync::Mutex::new(vec![None; cpu_configs.len()]);
+        std::thread::scope(|sc| {
+            for _ in 0..workers() {
+                sc.spawn(|| loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(c) = cpu_configs.get(k) else { break };
+                    let row = run_one(c);
+                    results.lock().unwrap()[k] = Some(row);
+                });
+            }
+        });
+        rows.extend(results.into_inner().unwrap().into_iter().flatten());
+        for c in &gpu_configs {
+            progress(&format!("accuracy {scene_name}: {} {} {}", c.0, c.1.name(), c.2));
+            rows.push(run_one(c));
         }
     }
     write_accuracy(opts, &rows, ref_dt)?;
@@ -418,7 +439,7 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
 }
 
 fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> Result<(), ReportError> {
-    let mut csv = format!("# error against a cpu/exact reference with dt = {ref_dt:e} s over {} s simulated, compared every {} s; cost = wall seconds per simulated second (includes per-step ground truth)\n", opts.duration, opts.dts.iter().copied().fold(0.0, f64::max) * 10.0);
+    let mut csv = format!("# error against a cpu/exact reference with dt = {ref_dt:e} s over {} s simulated, compared every {} s; cost = wall seconds per simulated second (includes per-step ground truth); cpu runs ran {} at a time, one per core\n", opts.duration, opts.dts.iter().copied().fold(0.0, f64::max) * 10.0, workers());
     csv += "scene,technique,collision,setting,dt,integrator,rms_error_m,max_error_m,penetrating,max_penetration_m,misses,false_hits,max_strain,cost_s_per_s,skipped\n";
     for r in rows {
         let _ = writeln!(
@@ -457,6 +478,10 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
         md.push('\n');
     }
     write_file(&opts.out.join("accuracy.md"), &md)
+}
+
+fn workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 // ------------------------------------------------------------ stability ----

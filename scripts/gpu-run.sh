@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Every GPU check and benchmark in one call on the GPU machine (device tool),
+# building nothing: run scripts/prepare-device.sh here first, then call the
+# device with carry [".device", ".gl"] and the command `bash scripts/gpu-run.sh`.
+# Results go to $OUT (log.txt, results.tar.gz); sizes can be narrowed with
+# SIZES=32,64 for a dry run on lavapipe.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-/tmp/clothbench-out}
+mkdir -p "$OUT" results
+log="$OUT/log.txt"
+: > "$log"
+step() { echo "=== $* ($(date -u +%H:%M:%S))" | tee -a "$log"; }
+
+if ! ldconfig -p | grep -q libvulkan.so.1; then
+  for f in .gl/*.deb; do dpkg -x "$f" /; done
+  ldconfig
+fi
+for icd in /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json /usr/share/vulkan/icd.d/nvidia_icd.json /etc/vulkan/icd.d/nvidia_icd.json; do
+  if [ -f "$icd" ]; then export VK_DRIVER_FILES="$icd"; break; fi
+done
+[ -f /usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json ] && export __EGL_VENDOR_LIBRARY_FILENAMES=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
+export WGPU_BACKEND=${WGPU_BACKEND:-vulkan} CLOTHBENCH_ROOT="$PWD" CLOTHBENCH_BIN="$PWD/.device/clothbench"
+B=.device/clothbench
+SIZES=${SIZES:-32,64,128,256,512,1024}
+
+step "machine"
+(nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}") | tee -a "$log"
+
+step "t1 agreement tests (cargo test binary)"
+timeout 150 .device/t1-tests --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
+step "t1 run drop-sphere"
+timeout 60 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
+step "bench"
+timeout 170 $B bench --techniques cpu,t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
+step "accuracy"
+timeout 150 $B accuracy --techniques cpu,t1 --duration 0.4 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
+
+step "stability"
+timeout 110 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 20 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+
+step "done"
+tar czf "$OUT/results.tar.gz" results
+ls -la "$OUT" | tee -a "$log"
