@@ -24,4 +24,9 @@ if ! python3 -c 'import rerun, mcap' >/dev/null 2>&1; then
 fi
 
 export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}"
+# Mesa warns on every device when this is unset; give it a private directory.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+  export XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
+  mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+fi
 cargo test --release "$@"

@@ -272,7 +272,7 @@ fn run(args: RunArgs) -> Result<i32> {
         "scene {} | technique {} | collision {} | {} vertices, {} springs | dt = {} s, explicit stability bound ≈ {:.3e} s",
         loaded.name,
         technique.name(),
-        collision.name(),
+        technique.collision().name(),
         model.vertex_count(),
         model.springs.len(),
         model.sim.dt,

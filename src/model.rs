@@ -81,6 +81,8 @@ pub struct Model {
     /// per vertex: the other end and the rest length.
     pub limit_offsets: Vec<u32>,
     pub limit_links: Vec<LimitLink>,
+    /// The same springs once each: (i, j, rest length m).
+    pub limited_springs: Vec<(u32, u32, f64)>,
     pub triangles: Vec<[u32; 3]>,
     /// Mesh edges (stretch springs plus the split diagonal of each quad).
     pub edges: Vec<[u32; 2]>,
@@ -197,6 +199,7 @@ impl Model {
             }
         }
 
+        let limited_springs = springs.iter().filter(|s| s.kind != SpringKind::Bend).map(|s| (s.i, s.j, s.rest)).collect();
         let mut limit_offsets = vec![0u32; nv + 1];
         let limited = || springs.iter().filter(|s| s.kind != SpringKind::Bend);
         for s in limited() {
@@ -251,6 +254,7 @@ impl Model {
             adjacent,
             limit_offsets,
             limit_links,
+            limited_springs,
             triangles,
             edges,
             seams,

@@ -81,21 +81,25 @@ pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
     }
 }
 
-/// Closed seams hold their two vertices together: both take the mass-weighted
-/// mean of `v` (velocities: momentum kept; also used for positions). A pinned
-/// end wins.
+/// Mass-weighted mean of a seam pair's values; a pinned end wins (mirrors
+/// `seam_mean` in shaders/common.wgsl).
+pub fn seam_mean(model: &Model, a: usize, b: usize, va: DVec3, vb: DVec3) -> DVec3 {
+    if model.inv_mass[a] == 0.0 {
+        va
+    } else if model.inv_mass[b] == 0.0 {
+        vb
+    } else {
+        (va * model.mass[a] + vb * model.mass[b]) / (model.mass[a] + model.mass[b])
+    }
+}
+
+/// Closed seams hold their two vertices together: both take the seam mean of
+/// `v` (velocities: momentum kept; also used for positions).
 pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) {
     for (p, c) in model.seams.iter().zip(closed) {
         if *c {
             let (a, b) = (p.a as usize, p.b as usize);
-            let (wa, wb) = (model.inv_mass[a], model.inv_mass[b]);
-            let mean = if wa == 0.0 {
-                v[a]
-            } else if wb == 0.0 {
-                v[b]
-            } else {
-                (v[a] * model.mass[a] + v[b] * model.mass[b]) / (model.mass[a] + model.mass[b])
-            };
+            let mean = seam_mean(model, a, b, v[a], v[b]);
             v[a] = mean;
             v[b] = mean;
         }
@@ -109,20 +113,13 @@ pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &
 }
 
 /// Closes every open seam whose gap is under its tolerance, snapping both
-/// ends to their mass-weighted midpoint.
+/// ends to their seam mean; velocities take the plain mass-weighted mean.
 pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut [bool]) {
     for (p, c) in model.seams.iter().zip(closed.iter_mut()) {
         let (a, b) = (p.a as usize, p.b as usize);
         if !*c && (x[b] - x[a]).length() < p.tolerance {
             *c = true;
-            let (wa, wb) = (model.inv_mass[a], model.inv_mass[b]);
-            let mid = if wa == 0.0 {
-                x[a]
-            } else if wb == 0.0 {
-                x[b]
-            } else {
-                (x[a] * model.mass[a] + x[b] * model.mass[b]) / (model.mass[a] + model.mass[b])
-            };
+            let mid = seam_mean(model, a, b, x[a], x[b]);
             x[a] = mid;
             x[b] = mid;
             let mv = (v[a] * model.mass[a] + v[b] * model.mass[b]) / (model.mass[a] + model.mass[b]);
@@ -132,20 +129,35 @@ pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut
     }
 }
 
-/// One Jacobi pass of velocity modification: every vertex gathers the
-/// corrections of its stretch and shear springs from the previous pass's velocities.
-pub fn velocity_modification_pass(model: &Model, x: &[DVec3], v_in: &[DVec3], v_out: &mut [DVec3]) {
+/// One Jacobi pass of velocity modification: every stretch and shear spring
+/// corrects both its ends from the previous pass's velocities. Each spring is
+/// evaluated once and its two equal-and-opposite parts scattered (the GPU
+/// gathers the same arithmetic per vertex instead).
+/// Returns whether any velocity changed (when none did, further passes would
+/// change nothing either).
+pub fn velocity_modification_pass(model: &Model, x: &[DVec3], v_in: &[DVec3], v_out: &mut [DVec3]) -> bool {
     let (tau, dt) = (model.sim.tau, model.sim.dt);
-    for i in 0..x.len() {
-        let mut dv = DVec3::ZERO;
-        if model.inv_mass[i] != 0.0 {
-            for link in model.limit_links_of(i) {
-                let j = link.other as usize;
-                dv += velocity_modification(x[i], x[j], v_in[i], v_in[j], model.inv_mass[i], model.inv_mass[j], link.rest, tau, dt);
+    v_out.copy_from_slice(v_in);
+    let mut changed = false;
+    for &(i, j, rest) in &model.limited_springs {
+        let (i, j) = (i as usize, j as usize);
+        let (wi, wj) = (model.inv_mass[i], model.inv_mass[j]);
+        if wi > 0.0 {
+            let dvi = velocity_modification(x[i], x[j], v_in[i], v_in[j], wi, wj, rest, tau, dt);
+            if dvi == DVec3::ZERO {
+                continue;
             }
+            changed = true;
+            v_out[i] += dvi;
+            // j's part is -u·δ·wj/w where i's is u·δ·wi/w.
+            v_out[j] -= dvi * (wj / wi);
+        } else if wj > 0.0 {
+            let dvj = velocity_modification(x[j], x[i], v_in[j], v_in[i], wj, wi, rest, tau, dt);
+            changed |= dvj != DVec3::ZERO;
+            v_out[j] += dvj;
         }
-        v_out[i] = v_in[i] + dv;
     }
+    changed
 }
 
 impl Technique for CpuTechnique {
@@ -218,8 +230,11 @@ impl Technique for CpuTechnique {
             timed(&mut self.times, "velocity_modification", || {
                 scratch.v_pass.resize(n, DVec3::ZERO);
                 for _ in 0..self.velocity_passes {
-                    velocity_modification_pass(model, &out.x, &out.v, &mut scratch.v_pass);
+                    let changed = velocity_modification_pass(model, &out.x, &out.v, &mut scratch.v_pass);
                     std::mem::swap(&mut out.v, &mut scratch.v_pass);
+                    if !changed {
+                        break;
+                    }
                 }
             });
         }
