@@ -214,7 +214,12 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
     if let Some(i) = &args.integrator {
         s.simulation.integrator = if i == "euler" { Integrator::Euler } else { Integrator::Verlet };
     }
-    if let Some(c) = args.collision {
+    // t1 and t2 detect collisions in image space by definition.
+    let collision = args.collision.or(((args.technique == "t1" || args.technique == "t2") && s.collision.method != CollisionMethod::Image && s.body.kind != scene::BodyKind::None).then(|| {
+        eprintln!("note: {} uses image-space collision; --collision image for this run", args.technique);
+        CollisionMethod::Image
+    }));
+    if let Some(c) = collision {
         s.collision.method = c;
         if c != CollisionMethod::Rays && s.collision.self_collision {
             eprintln!("note: self-collision needs --collision rays; it is off for this run");
