@@ -175,3 +175,18 @@ fn t1_runs_through_the_runner_and_replays_its_own_recording() {
     let report = clothbench::replay::replay(&rec, Some("cpu"), 0.01, &dir).unwrap();
     assert!(report.first_divergence.is_none(), "{:?}", report.first_divergence);
 }
+
+#[test]
+fn t1_without_an_adapter_fails_at_once_with_a_clear_message() {
+    // DX12 does not exist on Linux: no adapter can be found.
+    let t0 = std::time::Instant::now();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .env("WGPU_BACKEND", "dx12")
+        .args(["run", "hang", "--technique", "t1", "--steps", "5"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("no wgpu adapter found") && e.contains("DX12"), "{e}");
+    assert!(t0.elapsed() < std::time::Duration::from_secs(60), "it must not hang");
+}
