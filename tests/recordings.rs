@@ -155,7 +155,8 @@ fn ctrl_c_leaves_readable_recordings() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    // The shell's builtin kill: no procps needed.
+    let ok = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().unwrap();
     assert!(ok.success());
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130));
