@@ -10,7 +10,8 @@ OUT=${OUT:-/tmp/clothbench-out}
 mkdir -p "$OUT" results
 log="$OUT/log.txt"
 : > "$log"
-step() { echo "=== $* ($(date -u +%H:%M:%S))" | tee -a "$log"; }
+# Pack what exists after every step: a call cut off at its limit still returns it.
+step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; echo "=== $* ($(date -u +%H:%M:%S))" | tee -a "$log"; }
 
 if ! ldconfig -p | grep -q libvulkan.so.1; then
   for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -28,19 +29,19 @@ step "machine"
 (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}") | tee -a "$log"
 
 step "t1 agreement tests (cargo test binary)"
-timeout 150 .device/t1-tests --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+timeout 100 .device/t1-tests --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 step "t1 run drop-sphere"
-timeout 60 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 step "bench"
-timeout 170 $B bench --techniques cpu,t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+timeout 120 $B bench --techniques cpu,t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 step "accuracy"
-timeout 150 $B accuracy --techniques cpu,t1 --duration 0.4 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
+timeout 100 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
 step "stability"
-timeout 110 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 20 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+timeout 70 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
 
 step "done"
 tar czf "$OUT/results.tar.gz" results
