@@ -154,6 +154,12 @@ fn ctrl_c_leaves_readable_recordings() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
+    // Wait until the run has opened its files (the Ctrl-C handler is set
+    // right after), then let it step for a while.
+    let t0 = std::time::Instant::now();
+    while !(mcap.exists() && rrd.exists()) && t0.elapsed() < std::time::Duration::from_secs(60) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
     std::thread::sleep(std::time::Duration::from_millis(1500));
     // The shell's builtin kill: no procps needed.
     let ok = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().unwrap();
