@@ -126,9 +126,10 @@ struct RunArgs {
     #[arg(long)]
     mcap: Option<PathBuf>,
     /// Read back, check for blow-ups and compute the ground truth every K-th
-    /// step only (GPU techniques then skip the per-step round trip).
-    #[arg(long, default_value_t = 1)]
-    check_every: u64,
+    /// step only (default: every step for cpu; for GPU techniques the record
+    /// interval, so positions come back only on recorded steps and at the end).
+    #[arg(long)]
+    check_every: Option<u64>,
     /// Record every K-th step (and the last).
     #[arg(long, default_value_t = clothbench::record::DEFAULT_RECORD_EVERY)]
     record_every: u64,
@@ -287,6 +288,13 @@ fn run(args: RunArgs) -> Result<i32> {
         eprintln!("warning: dt = {} s exceeds the explicit stability bound ≈ {:.3e} s; the run may blow up", model.sim.dt, bound);
     }
     eprintln!("stages: {}", technique.stages().join(", "));
+    let check_every = args.check_every.unwrap_or(if technique.name() == "cpu" { 1 } else { args.record_every });
+    if check_every == 0 {
+        bail!("--check-every: expected at least 1");
+    }
+    if check_every > 1 {
+        eprintln!("checks (readback, blow-up test, ground truth) every {check_every} steps; misses and false hits are summed over checked steps");
+    }
 
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -302,7 +310,7 @@ fn run(args: RunArgs) -> Result<i32> {
         None
     };
     let progress: Option<Box<dyn FnMut(u64, u64)>> = bar.clone().map(|b| Box::new(move |done, _| b.set_position(done)) as Box<dyn FnMut(u64, u64)>);
-    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every: args.check_every })?;
+    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every })?;
     drop(recorder);
     for p in args.rrd.iter().chain(&args.mcap) {
         eprintln!("wrote {}", p.display());

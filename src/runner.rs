@@ -170,7 +170,11 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut body: Option<Arc<BodyPose>> = has_body.then(|| Arc::new(model.body.at(0.0)));
     observer.begin(model, technique, &state, body.as_deref()).map_err(RunError::Observer)?;
 
+    // Time per iteration, one sample per checked interval: steps that skip the
+    // readback only submit work, so their own wall time would mean nothing.
     let mut walls = Vec::with_capacity(opts.steps as usize);
+    let mut interval_wall = 0.0;
+    let mut interval_steps = 0u64;
     let mut history = Vec::with_capacity(opts.steps as usize);
     let mut stage_sum: Vec<(String, f64)> = Vec::new();
     let (mut misses, mut false_hits, mut reported) = (0u64, 0u64, 0u64);
@@ -195,9 +199,10 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         let t0 = Instant::now();
         technique.step(model, &state, &mut next, &control, &mut contacts)?;
         let wall = t0.elapsed().as_secs_f64();
+        interval_wall += wall;
+        interval_steps += 1;
         if !readback {
             // The technique kept its state to itself this step.
-            walls.push(wall);
             std::mem::swap(&mut state, &mut next);
             if let Some(p) = opts.progress.as_mut() {
                 p(k + 1, opts.steps);
@@ -209,7 +214,9 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             blowup = Some(b);
             break;
         }
-        walls.push(wall);
+        walls.push(interval_wall / interval_steps as f64);
+        let wall = interval_wall / interval_steps as f64;
+        (interval_wall, interval_steps) = (0.0, 0);
         for (s, t) in &technique.stage_times().0 {
             match stage_sum.iter_mut().find(|(n, _)| n == s) {
                 Some(e) => e.1 += t,
