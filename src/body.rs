@@ -18,9 +18,19 @@ use std::path::Path;
 #[derive(Debug, Clone, Copy)]
 pub enum Primitive {
     /// Infinite half-space below the plane through `point` with outward `normal`.
-    Plane { point: DVec3, normal: DVec3 },
-    Sphere { center: DVec3, radius: f64 },
-    Capsule { a: DVec3, b: DVec3, radius: f64 },
+    Plane {
+        point: DVec3,
+        normal: DVec3,
+    },
+    Sphere {
+        center: DVec3,
+        radius: f64,
+    },
+    Capsule {
+        a: DVec3,
+        b: DVec3,
+        radius: f64,
+    },
 }
 
 impl Primitive {
@@ -105,7 +115,7 @@ pub fn mannequin_capsules(height: f64, pose: &Pose) -> Vec<(DVec3, DVec3, f64)> 
     let s = height / mannequin::REF_HEIGHT;
     let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * s;
     let mut c = vec![
-        (v(0.0, 0.98, 0.0), v(0.0, 1.30, 0.0), 0.14 * s),   // torso
+        (v(0.0, 0.98, 0.0), v(0.0, 1.30, 0.0), 0.14 * s),    // torso
         (v(-0.17, 1.38, 0.0), v(0.17, 1.38, 0.0), 0.06 * s), // shoulders
         (v(-0.08, 0.92, 0.0), v(0.08, 0.92, 0.0), 0.13 * s), // hips
         (v(0.0, 1.42, 0.0), v(0.0, 1.52, 0.0), 0.05 * s),    // neck
@@ -271,8 +281,8 @@ impl BodyModel {
 
 fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
     let err = |m: String| BodyError::Obj { path: path.display().to_string(), message: m };
-    let (models, _) = tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() })
-        .map_err(|e| err(e.to_string()))?;
+    let (models, _) =
+        tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() }).map_err(|e| err(e.to_string()))?;
     let mut mesh = TriMesh::default();
     let r = euler(rotate);
     let t = DVec3::from(translate);

@@ -232,11 +232,15 @@ impl Bvh {
                 continue;
             }
             let ext = cb.max - cb.min;
-            let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+            let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                0
+            } else if ext.y >= ext.z {
+                1
+            } else {
+                2
+            };
             let mid = (lo + hi) / 2;
-            bvh.order[lo..hi].select_nth_unstable_by(mid - lo, |a, b| {
-                centroids[*a as usize][axis].total_cmp(&centroids[*b as usize][axis])
-            });
+            bvh.order[lo..hi].select_nth_unstable_by(mid - lo, |a, b| centroids[*a as usize][axis].total_cmp(&centroids[*b as usize][axis]));
             let left = bvh.nodes.len();
             bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: lo as u32, count: (mid - lo) as u32 });
             bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: mid as u32, count: (hi - mid) as u32 });
@@ -274,15 +278,7 @@ impl Bvh {
 
     /// Nearest hit of the ray o + t d, 0 <= t <= t_max, skipping triangles for
     /// which `skip` is true. Returns (t, triangle).
-    pub fn ray_cast(
-        &self,
-        positions: &[DVec3],
-        triangles: &[[u32; 3]],
-        o: DVec3,
-        d: DVec3,
-        t_max: f64,
-        skip: impl Fn(u32) -> bool,
-    ) -> Option<(f64, u32)> {
+    pub fn ray_cast(&self, positions: &[DVec3], triangles: &[[u32; 3]], o: DVec3, d: DVec3, t_max: f64, skip: impl Fn(u32) -> bool) -> Option<(f64, u32)> {
         if self.nodes.is_empty() {
             return None;
         }

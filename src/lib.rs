@@ -37,9 +37,8 @@ pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMeth
             technique: name.to_string(),
             reason: "not implemented in this build yet (see the open issues); use --technique cpu".into(),
         }),
-        other => Err(TechniqueError::Unavailable {
-            technique: other.to_string(),
-            reason: format!("unknown technique; expected one of {}", TECHNIQUES.join(", ")),
-        }),
+        other => {
+            Err(TechniqueError::Unavailable { technique: other.to_string(), reason: format!("unknown technique; expected one of {}", TECHNIQUES.join(", ")) })
+        }
     }
 }

@@ -161,11 +161,21 @@ fn real_main(cli: Cli) -> Result<i32> {
         Command::Run(args) => run(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
         Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, out } => {
-            let rows = clothbench::report::bench(&clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side }, |s| eprintln!("{s}"))?;
+            let rows = clothbench::report::bench(
+                &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side },
+                |s| eprintln!("{s}"),
+            )?;
             for r in &rows {
                 match (&r.skipped, r.median_ms) {
                     (Some(why), _) => println!("{:<4} {:>5}^2  skipped: {why}", r.technique, r.side),
-                    (None, Some(ms)) => println!("{:<4} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}", r.technique, r.side, ms, r.vertices as f64 / (ms * 1e-3), r.max_dev_vs_cpu_m.map_or("-".into(), |d| format!("{d:.2e} m"))),
+                    (None, Some(ms)) => println!(
+                        "{:<4} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
+                        r.technique,
+                        r.side,
+                        ms,
+                        r.vertices as f64 / (ms * 1e-3),
+                        r.max_dev_vs_cpu_m.map_or("-".into(), |d| format!("{d:.2e} m"))
+                    ),
                     _ => {}
                 }
             }
@@ -179,12 +189,17 @@ fn real_main(cli: Cli) -> Result<i32> {
             if !(duration.is_finite() && duration > 0.0) || !(reference_factor.is_finite() && reference_factor >= 1.0) {
                 bail!("--duration must be > 0 and --reference-factor >= 1");
             }
-            let rows = clothbench::report::accuracy(&clothbench::report::AccuracyOptions { scenes: scene, techniques, dts, map_resolutions, duration, reference_factor, out: out.clone() }, |s| eprintln!("{s}"))?;
+            let rows = clothbench::report::accuracy(
+                &clothbench::report::AccuracyOptions { scenes: scene, techniques, dts, map_resolutions, duration, reference_factor, out: out.clone() },
+                |s| eprintln!("{s}"),
+            )?;
             eprintln!("{} runs; wrote {}/accuracy.csv, accuracy.md and one SVG per scene", rows.len(), out.display());
             Ok(0)
         }
         Command::Stability { techniques, big_side, big_steps, out } => {
-            let rows = clothbench::report::stability(&clothbench::report::StabilityOptions { techniques, out: out.clone(), big_side, big_steps }, |s| eprintln!("{s}"))?;
+            let rows = clothbench::report::stability(&clothbench::report::StabilityOptions { techniques, out: out.clone(), big_side, big_steps }, |s| {
+                eprintln!("{s}")
+            })?;
             for r in &rows {
                 println!("{:<40} {:<4} {:<8} {}", r.case, r.technique, r.outcome, r.detail);
             }
@@ -216,10 +231,13 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
         s.simulation.integrator = if i == "euler" { Integrator::Euler } else { Integrator::Verlet };
     }
     // t1 and t2 detect collisions in image space by definition.
-    let collision = args.collision.or(((args.technique == "t1" || args.technique == "t2") && s.collision.method != CollisionMethod::Image && s.body.kind != scene::BodyKind::None).then(|| {
-        eprintln!("note: {} uses image-space collision; --collision image for this run", args.technique);
-        CollisionMethod::Image
-    }));
+    let collision = args.collision.or(((args.technique == "t1" || args.technique == "t2")
+        && s.collision.method != CollisionMethod::Image
+        && s.body.kind != scene::BodyKind::None)
+        .then(|| {
+            eprintln!("note: {} uses image-space collision; --collision image for this run", args.technique);
+            CollisionMethod::Image
+        }));
     if let Some(c) = collision {
         s.collision.method = c;
         if c != CollisionMethod::Rays && s.collision.self_collision {
@@ -438,7 +456,14 @@ fn replay(path: &Path, technique: Option<&str>, tolerance: f64, json: bool) -> R
     if json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!("replayed {} with {} ({}), {} recorded steps compared, max distance {:.3e} m", path.display(), report.technique, report.collision, report.compared_steps, report.max_distance);
+        println!(
+            "replayed {} with {} ({}), {} recorded steps compared, max distance {:.3e} m",
+            path.display(),
+            report.technique,
+            report.collision,
+            report.compared_steps,
+            report.max_distance
+        );
     }
     if let Some(d) = &report.first_divergence {
         eprintln!(

@@ -299,13 +299,7 @@ impl Model {
     }
 
     pub fn initial_state(&self) -> State {
-        State {
-            x: self.rest_positions.clone(),
-            v: vec![DVec3::ZERO; self.vertex_count()],
-            time: 0.0,
-            step: 0,
-            seam_closed: vec![false; self.seams.len()],
-        }
+        State { x: self.rest_positions.clone(), v: vec![DVec3::ZERO; self.vertex_count()], time: 0.0, step: 0, seam_closed: vec![false; self.seams.len()] }
     }
 }
 

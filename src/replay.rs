@@ -71,7 +71,13 @@ impl Comparer<'_> {
 }
 
 impl Observer for Comparer<'_> {
-    fn begin(&mut self, _m: &crate::model::Model, _t: &dyn crate::technique::Technique, initial: &crate::model::State, _b: Option<&crate::body::BodyPose>) -> anyhow::Result<()> {
+    fn begin(
+        &mut self,
+        _m: &crate::model::Model,
+        _t: &dyn crate::technique::Technique,
+        initial: &crate::model::State,
+        _b: Option<&crate::body::BodyPose>,
+    ) -> anyhow::Result<()> {
         self.compare(0, &initial.x);
         Ok(())
     }
@@ -94,7 +100,14 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
     }
     let name = technique.unwrap_or(&d.technique);
     let mut tech = crate::make_technique(name, &model, scene.scene.collision.method)?;
-    let mut cmp = Comparer { recorded: rec.steps.iter().map(|s| (s.step, s.positions.as_slice())).collect(), tolerance, compared: 0, max_distance: 0.0, first: None, seen: Vec::new() };
+    let mut cmp = Comparer {
+        recorded: rec.steps.iter().map(|s| (s.step, s.positions.as_slice())).collect(),
+        tolerance,
+        compared: 0,
+        max_distance: 0.0,
+        first: None,
+        seen: Vec::new(),
+    };
     let last = rec.steps.iter().map(|s| s.step).max().unwrap_or(0);
     runner::run(&model, tech.as_mut(), &mut cmp, RunOptions::new(last))?;
     let missing = rec.steps.iter().map(|s| s.step).filter(|s| !cmp.seen.contains(s)).collect();

@@ -65,15 +65,7 @@ pub struct Simulation {
 
 impl Default for Simulation {
     fn default() -> Self {
-        Self {
-            dt: 1e-3,
-            steps: 1000,
-            integrator: Integrator::Euler,
-            gravity: [0.0, -9.81, 0.0],
-            tau: 0.1,
-            velocity_passes: 4,
-            blowup_speed: 200.0,
-        }
+        Self { dt: 1e-3, steps: 1000, integrator: Integrator::Euler, gravity: [0.0, -9.81, 0.0], tau: 0.1, velocity_passes: 4, blowup_speed: 200.0 }
     }
 }
 
@@ -342,12 +334,7 @@ impl LoadedScene {
         let file = path.display().to_string();
         let scene: Scene = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start));
-            SceneError {
-                file: file.clone(),
-                line,
-                field: "(syntax)".into(),
-                message: e.message().trim().to_string(),
-            }
+            SceneError { file: file.clone(), line, field: "(syntax)".into(), message: e.message().trim().to_string() }
         })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let locator = Locator { file: &file, text, doc: toml_edit::ImDocument::parse(text.to_string()).ok() };
@@ -475,10 +462,7 @@ impl Scene {
         nonneg(&[c, N("offset")], col.offset, "an offset in metres")?;
         pos(&[c, N("ray_length")], col.ray_length, "a ray length in metres")?;
         if !(8..=8192).contains(&col.map_resolution) {
-            return Err(loc.error(
-                &[c, N("map_resolution")],
-                format!("expected a map resolution in 8..=8192 pixels, got {}", col.map_resolution),
-            ));
+            return Err(loc.error(&[c, N("map_resolution")], format!("expected a map resolution in 8..=8192 pixels, got {}", col.map_resolution)));
         }
 
         if self.cloths.is_empty() {
@@ -531,10 +515,7 @@ impl Scene {
             let mut lens = [0u32; 2];
             for (k, side) in [("a", &seam.a), ("b", &seam.b)] {
                 let Some(cl) = self.cloths.iter().find(|c| c.name == side.cloth) else {
-                    return Err(loc.error(
-                        &[N("seam"), I(si), N(k), N("cloth")],
-                        format!("expected the name of a [[cloth]] piece, got `{}`", side.cloth),
-                    ));
+                    return Err(loc.error(&[N("seam"), I(si), N(k), N("cloth")], format!("expected the name of a [[cloth]] piece, got `{}`", side.cloth)));
                 };
                 lens[(k == "b") as usize] = match side.edge {
                     Edge::I0 | Edge::IMax => cl.grid[1],

@@ -10,7 +10,21 @@ fn run_json_has_the_stable_field_names() {
     let out = clothbench(&["run", "drop-sphere", "--steps", "60", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object on stdout");
-    for key in ["scene", "technique", "collision", "steps", "vertices", "max_strain", "penetrating", "max_penetration_m", "misses", "false_hits", "self_intersections", "stable", "stages"] {
+    for key in [
+        "scene",
+        "technique",
+        "collision",
+        "steps",
+        "vertices",
+        "max_strain",
+        "penetrating",
+        "max_penetration_m",
+        "misses",
+        "false_hits",
+        "self_intersections",
+        "stable",
+        "stages",
+    ] {
         assert!(v.get(key).is_some(), "missing `{key}` in {v}");
     }
     assert_eq!(v["scene"], "drop-sphere");
@@ -60,7 +74,11 @@ fn bad_scene_fails_with_file_line_and_field() {
     let dir = std::env::temp_dir().join(format!("clothbench-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("broken.toml");
-    std::fs::write(&p, "description = \"x\"\n[simulation]\ndt = -1.0\n[[cloth]]\ngrid = [4, 4]\nspacing = 0.02\nmass = 0.01\nstretch = 1.0\nshear = 1.0\nbend = 1.0\n").unwrap();
+    std::fs::write(
+        &p,
+        "description = \"x\"\n[simulation]\ndt = -1.0\n[[cloth]]\ngrid = [4, 4]\nspacing = 0.02\nmass = 0.01\nstretch = 1.0\nshear = 1.0\nbend = 1.0\n",
+    )
+    .unwrap();
     let out = clothbench(&["run", p.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let e = String::from_utf8_lossy(&out.stderr);

@@ -30,11 +30,40 @@ fn written_recordings_carry_every_stream() {
     let (rrd, mcap) = (tmp("occ.rrd"), tmp("occ.mcap"));
     record(&["run", "occlusion", "--collision", "image", "--steps", "60"], &rrd, &mcap);
     let m = reader::read(&mcap).unwrap();
-    for t in ["/cloth", "/body", "/collisions/colliding", "/collisions/misses", "/collisions/false_hits", "/maps/front/depth", "/maps/back/depth", "/maps/front/normal", "/maps/back/normal", "/metrics"] {
+    for t in [
+        "/cloth",
+        "/body",
+        "/collisions/colliding",
+        "/collisions/misses",
+        "/collisions/false_hits",
+        "/maps/front/depth",
+        "/maps/back/depth",
+        "/maps/front/normal",
+        "/maps/back/normal",
+        "/metrics",
+    ] {
         assert!(has(&m, t), "mcap lacks {t}: {:?}", m.streams);
     }
     let r = reader::read(&rrd).unwrap();
-    for e in ["run/description", "world/body", "world/cloth", "world/cloth/colliding", "world/cloth/misses", "world/cloth/false_hits", "maps/front/depth", "maps/back/normal", "metrics/wall_ms", "metrics/max_strain", "metrics/misses", "metrics/false_hits", "metrics/kinetic_energy_j", "metrics/potential_energy_j", "metrics/penetrating", "metrics/max_penetration_m", "metrics/stage_ms/maps"] {
+    for e in [
+        "run/description",
+        "world/body",
+        "world/cloth",
+        "world/cloth/colliding",
+        "world/cloth/misses",
+        "world/cloth/false_hits",
+        "maps/front/depth",
+        "maps/back/normal",
+        "metrics/wall_ms",
+        "metrics/max_strain",
+        "metrics/misses",
+        "metrics/false_hits",
+        "metrics/kinetic_energy_j",
+        "metrics/potential_energy_j",
+        "metrics/penetrating",
+        "metrics/max_penetration_m",
+        "metrics/stage_ms/maps",
+    ] {
         assert!(has(&r, e), "rrd lacks {e}: {:?}", r.streams);
     }
     for rec in [&m, &r] {
@@ -135,7 +164,10 @@ fn inspect_prints_the_description_without_rerunning() {
 #[test]
 fn blow_up_leaves_readable_recordings() {
     let (rrd, mcap) = (tmp("blow.rrd"), tmp("blow.mcap"));
-    let out = bin().args(["run", "stiff", "--dt", "0.01", "--steps", "500", "--record-every", "1", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()]).output().unwrap();
+    let out = bin()
+        .args(["run", "stiff", "--dt", "0.01", "--steps", "500", "--record-every", "1", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(3));
     for p in [&rrd, &mcap] {
         let rec = reader::read(p).unwrap();

@@ -75,7 +75,23 @@ fn bench_writes_csv_picture_and_table() {
 fn accuracy_error_falls_as_dt_falls() {
     let out = out_dir("accuracy");
     let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
-        .args(["accuracy", "--scene", "drop-sphere", "--techniques", "cpu", "--dts", "0.002,0.001,0.0005", "--map-resolutions", "64", "--duration", "0.3", "--reference-factor", "5", "--out", out.to_str().unwrap()])
+        .args([
+            "accuracy",
+            "--scene",
+            "drop-sphere",
+            "--techniques",
+            "cpu",
+            "--dts",
+            "0.002,0.001,0.0005",
+            "--map-resolutions",
+            "64",
+            "--duration",
+            "0.3",
+            "--reference-factor",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
@@ -102,7 +118,8 @@ fn stability_reports_every_case_without_crashing() {
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let (h, rows) = csv_rows(&out.join("stability.csv"));
-    let outcome = |case: &str| rows.iter().find(|r| col(&h, r, "case") == case).map(|r| col(&h, r, "outcome").to_string()).unwrap_or_else(|| panic!("no case {case}"));
+    let outcome =
+        |case: &str| rows.iter().find(|r| col(&h, r, "case") == case).map(|r| col(&h, r, "outcome").to_string()).unwrap_or_else(|| panic!("no case {case}"));
     assert_eq!(outcome("stiff dt=0.5x bound euler"), "stable");
     assert_eq!(outcome("stiff dt=2x bound euler"), "caught");
     assert_eq!(outcome("velocity modification x0"), "wrong", "over-stretch without velocity modification");

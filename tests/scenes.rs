@@ -36,10 +36,13 @@ fn expect_error(text: &str, field: &str, line: usize, words: &str) {
 
 #[test]
 fn every_shipped_scene_parses_and_builds() {
-    let names: Vec<String> = clothbench::scene::shipped().into_iter().map(|(n, d)| {
-        d.unwrap_or_else(|e| panic!("{e}"));
-        n
-    }).collect();
+    let names: Vec<String> = clothbench::scene::shipped()
+        .into_iter()
+        .map(|(n, d)| {
+            d.unwrap_or_else(|e| panic!("{e}"));
+            n
+        })
+        .collect();
     for want in ["hang", "drop-sphere", "skirt", "occlusion", "moving-body", "self-fold", "stiff"] {
         assert!(names.iter().any(|n| n == want), "missing scene {want}");
         Model::build(&load(want)).unwrap();

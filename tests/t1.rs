@@ -123,14 +123,16 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
             // An edge pixel: coverage or depth jumps within its 3x3 neighbourhood.
             let edge = |r: i64, col: i64| {
                 let d0 = cd[(r * res + col) as usize];
-                (-1..=1).any(|dr| (-1..=1).any(|dc| {
-                    let (rr, cc) = (r + dr, col + dc);
-                    if rr < 0 || cc < 0 || rr >= res || cc >= res {
-                        return false;
-                    }
-                    let d = cd[(rr * res + cc) as usize];
-                    (d >= 1.0) != (d0 >= 1.0) || (d - d0).abs() > 0.01
-                }))
+                (-1..=1).any(|dr| {
+                    (-1..=1).any(|dc| {
+                        let (rr, cc) = (r + dr, col + dc);
+                        if rr < 0 || cc < 0 || rr >= res || cc >= res {
+                            return false;
+                        }
+                        let d = cd[(rr * res + cc) as usize];
+                        (d >= 1.0) != (d0 >= 1.0) || (d - d0).abs() > 0.01
+                    })
+                })
             };
             let (mut interior, mut bad) = (0, 0);
             for r in 0..res {

@@ -53,10 +53,8 @@ impl RayScene {
 
 /// One ray against body and cloth: (distance, outward normal of what it hit, is_body).
 fn cast(model: &Model, scene: &RayScene, body: &TriMesh, x: &[DVec3], vertex: u32, o: DVec3, d: DVec3, len: f64) -> Option<(f64, DVec3, bool)> {
-    let mut best = scene
-        .body_bvh
-        .ray_cast(&body.positions, &body.triangles, o, d, len, |_| false)
-        .map(|(t, tri)| (t, scene.body_face_normals[tri as usize], true));
+    let mut best =
+        scene.body_bvh.ray_cast(&body.positions, &body.triangles, o, d, len, |_| false).map(|(t, tri)| (t, scene.body_face_normals[tri as usize], true));
     if let Some(cb) = &scene.cloth_bvh {
         let limit = best.map_or(len, |b| b.0);
         let tris = &model.triangles;

@@ -67,7 +67,14 @@ fn point_cloud(t: f64, names: &[&str], data: &[f32]) -> fg::PointCloud {
         .map(|(i, n)| fg::PackedElementField { name: n.to_string(), offset: 4 * i as u32, r#type: fg::packed_element_field::NumericType::Float32 as i32 })
         .collect();
     let bytes: Vec<u8> = data.iter().flat_map(|f| f.to_le_bytes()).collect();
-    fg::PointCloud { timestamp: timestamp(t), frame_id: "world".into(), pose: pose(DVec3::ZERO, DQuat::IDENTITY), point_stride: 4 * names.len() as u32, fields, data: bytes.into() }
+    fg::PointCloud {
+        timestamp: timestamp(t),
+        frame_id: "world".into(),
+        pose: pose(DVec3::ZERO, DQuat::IDENTITY),
+        point_stride: 4 * names.len() as u32,
+        fields,
+        data: bytes.into(),
+    }
 }
 
 fn body_entity(t: f64, body: &BodyPose) -> fg::SceneUpdate {
@@ -86,7 +93,9 @@ fn body_entity(t: f64, body: &BodyPose) -> fg::SceneUpdate {
     } else {
         for p in &body.primitives {
             match *p {
-                Primitive::Sphere { center, radius } => e.spheres.push(fg::SpherePrimitive { pose: pose(center, DQuat::IDENTITY), size: vec3(DVec3::splat(2.0 * radius)), color: grey }),
+                Primitive::Sphere { center, radius } => {
+                    e.spheres.push(fg::SpherePrimitive { pose: pose(center, DQuat::IDENTITY), size: vec3(DVec3::splat(2.0 * radius)), color: grey })
+                }
                 Primitive::Capsule { a, b, radius } => {
                     let axis = b - a;
                     let q = if axis.length() > 1e-12 { DQuat::from_rotation_arc(DVec3::Z, axis.normalize()) } else { DQuat::IDENTITY };
@@ -171,10 +180,12 @@ impl McapSink {
             ("/maps/back/depth", "/maps/back/normal", &maps.back_depth, &maps.back_normal),
         ] {
             let d: Vec<u8> = depth.iter().flat_map(|f| f.to_le_bytes()).collect();
-            let img = fg::RawImage { timestamp: timestamp(t), frame_id: "maps".into(), width: r, height: r, encoding: "32FC1".into(), step: 4 * r, data: d.into() };
+            let img =
+                fg::RawImage { timestamp: timestamp(t), frame_id: "maps".into(), width: r, height: r, encoding: "32FC1".into(), step: 4 * r, data: d.into() };
             self.write(topic_d, t, &img)?;
             let n: Vec<u8> = normal.iter().flatten().copied().collect();
-            let img = fg::RawImage { timestamp: timestamp(t), frame_id: "maps".into(), width: r, height: r, encoding: "rgba8".into(), step: 4 * r, data: n.into() };
+            let img =
+                fg::RawImage { timestamp: timestamp(t), frame_id: "maps".into(), width: r, height: r, encoding: "rgba8".into(), step: 4 * r, data: n.into() };
             self.write(topic_n, t, &img)?;
         }
         Ok(())

@@ -102,8 +102,11 @@ impl RunDescription {
     pub fn scene(&self, scratch_dir: &Path) -> Result<crate::scene::LoadedScene, crate::scene::SceneError> {
         let path = scratch_dir.join(format!("{}.toml", self.scene_name));
         if let Some((name, text)) = &self.body_obj {
-            std::fs::create_dir_all(scratch_dir).and_then(|_| std::fs::write(scratch_dir.join(name), text)).map_err(|e| {
-                crate::scene::SceneError { file: path.display().to_string(), line: None, field: "body.path".into(), message: e.to_string() }
+            std::fs::create_dir_all(scratch_dir).and_then(|_| std::fs::write(scratch_dir.join(name), text)).map_err(|e| crate::scene::SceneError {
+                file: path.display().to_string(),
+                line: None,
+                field: "body.path".into(),
+                message: e.to_string(),
             })?;
         }
         crate::scene::LoadedScene::from_text(&self.scene_name, &path, &self.effective_scene)

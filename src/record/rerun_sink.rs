@@ -105,8 +105,11 @@ impl Sink for RerunSink {
         .map_err(|e| rerr(&self.path, e))?;
         r.set_time_sequence("step", 0);
         r.set_duration_secs("sim_time", 0.0);
-        r.log(CLOTH_ENTITY, &rerun::Mesh3D::update_fields().with_vertex_positions(to_f32(&start.initial.x)).with_vertex_normals(cloth_normals(m, &start.initial.x)))
-            .map_err(|e| rerr(&self.path, e))?;
+        r.log(
+            CLOTH_ENTITY,
+            &rerun::Mesh3D::update_fields().with_vertex_positions(to_f32(&start.initial.x)).with_vertex_normals(cloth_normals(m, &start.initial.x)),
+        )
+        .map_err(|e| rerr(&self.path, e))?;
         if let Some(b) = start.body {
             self.body(b, m.body.is_static(), true)?;
         }
@@ -134,7 +137,9 @@ impl Sink for RerunSink {
             let rays = &f.contacts.rays;
             let arrows = rerun::Arrows3D::from_vectors(rays.iter().map(|ray| (ray.direction * ray.hit.unwrap_or(ray.length)).as_vec3().to_array()))
                 .with_origins(rays.iter().map(|ray| ray.origin.as_vec3().to_array()))
-                .with_colors(rays.iter().map(|ray| if ray.hit.is_some() { rerun::Color::from_rgb(30, 220, 60) } else { rerun::Color::from_rgb(150, 150, 150) }));
+                .with_colors(
+                    rays.iter().map(|ray| if ray.hit.is_some() { rerun::Color::from_rgb(30, 220, 60) } else { rerun::Color::from_rgb(150, 150, 150) }),
+                );
             self.rec().log("world/rays", &arrows).map_err(|e| rerr(&self.path, e))?;
         }
         if let Some(m) = &f.contacts.maps {

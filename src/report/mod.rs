@@ -142,7 +142,18 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let mut tech = match crate::make_technique(t, &model, method) {
                 Ok(x) => x,
                 Err(e) => {
-                    rows.push(BenchRow { technique: t.clone(), device: String::new(), side, vertices: model.vertex_count(), median_ms: None, p10_ms: None, p90_ms: None, stage_ms: Vec::new(), max_dev_vs_cpu_m: None, skipped: Some(e.to_string()) });
+                    rows.push(BenchRow {
+                        technique: t.clone(),
+                        device: String::new(),
+                        side,
+                        vertices: model.vertex_count(),
+                        median_ms: None,
+                        p10_ms: None,
+                        p90_ms: None,
+                        stage_ms: Vec::new(),
+                        max_dev_vs_cpu_m: None,
+                        skipped: Some(e.to_string()),
+                    });
                     continue;
                 }
             };
@@ -204,7 +215,11 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
     let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
     if let Ok(m) = Model::build(&big) {
         let bytes = bytes_per_vertex_step(&m);
-        let _ = writeln!(csv, "# scene {} ; iterations {} after {} warm-up ; time per iteration from batches of steps with no readback", opts.scene, opts.iters, opts.warmup);
+        let _ = writeln!(
+            csv,
+            "# scene {} ; iterations {} after {} warm-up ; time per iteration from batches of steps with no readback",
+            opts.scene, opts.iters, opts.warmup
+        );
         let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step ({} velocity-modification passes); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
     }
     let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m");
@@ -214,7 +229,19 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
     let _ = writeln!(csv, ",skipped");
     for r in rows {
         let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
-        let _ = write!(csv, "{},\"{}\",{},{},{},{},{},{},{}", r.technique, r.device.replace('"', "'"), r.side, r.vertices, fmt(r.median_ms), fmt(r.p10_ms), fmt(r.p90_ms), fmt(vps), fmt(r.max_dev_vs_cpu_m));
+        let _ = write!(
+            csv,
+            "{},\"{}\",{},{},{},{},{},{},{}",
+            r.technique,
+            r.device.replace('"', "'"),
+            r.side,
+            r.vertices,
+            fmt(r.median_ms),
+            fmt(r.p10_ms),
+            fmt(r.p90_ms),
+            fmt(vps),
+            fmt(r.max_dev_vs_cpu_m)
+        );
         for s in &stages {
             let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
         }
@@ -229,9 +256,17 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
     let series: Vec<plot::Series> = opts
         .techniques
         .iter()
-        .map(|t| plot::Series { name: t.clone(), points: rows.iter().filter(|r| &r.technique == t).filter_map(|r| r.median_ms.map(|m| (r.vertices as f64, m))).collect(), lines: true })
+        .map(|t| plot::Series {
+            name: t.clone(),
+            points: rows.iter().filter(|r| &r.technique == t).filter_map(|r| r.median_ms.map(|m| (r.vertices as f64, m))).collect(),
+            lines: true,
+        })
         .collect();
-    let title = format!("time per iteration, {} ({})", opts.scene, devices.iter().map(|d| d.split(',').next().unwrap_or("").to_string()).collect::<Vec<_>>().join("; "));
+    let title = format!(
+        "time per iteration, {} ({})",
+        opts.scene,
+        devices.iter().map(|d| d.split(',').next().unwrap_or("").to_string()).collect::<Vec<_>>().join("; ")
+    );
     write_file(&opts.out.join("bench.svg"), &plot::loglog(&title, "cloth vertices", "ms per iteration (median)", &series))?;
     let mut md = format!("# Time per iteration: {}\n\n{}\n\n| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) |\n|---|---|---|---|---|---|---|\n", opts.scene, devices.join("  \n"));
     for r in rows {
@@ -240,7 +275,18 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
                 let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | |", r.technique, r.side, r.vertices, why);
             }
             (None, Some(m)) => {
-                let _ = writeln!(md, "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} |", r.technique, r.side, r.vertices, m, r.p10_ms.unwrap(), r.p90_ms.unwrap(), r.vertices as f64 / (m * 1e-3), r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}")));
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} |",
+                    r.technique,
+                    r.side,
+                    r.vertices,
+                    m,
+                    r.p10_ms.unwrap(),
+                    r.p90_ms.unwrap(),
+                    r.vertices as f64 / (m * 1e-3),
+                    r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}"))
+                );
             }
             _ => {}
         }
@@ -298,7 +344,13 @@ impl runner::Observer for Sampler {
     }
 }
 
-fn run_sampled(scene: &LoadedScene, technique: &str, method: CollisionMethod, steps: u64, every: u64) -> Result<(runner::RunSummary, Vec<(u64, Vec<glam::DVec3>)>, f64), String> {
+fn run_sampled(
+    scene: &LoadedScene,
+    technique: &str,
+    method: CollisionMethod,
+    steps: u64,
+    every: u64,
+) -> Result<(runner::RunSummary, Vec<(u64, Vec<glam::DVec3>)>, f64), String> {
     let model = Model::build(scene).map_err(|e| e.to_string())?;
     let mut t = crate::make_technique(technique, &model, method).map_err(|e| e.to_string())?;
     let mut s = Sampler { every, samples: Vec::new() };
@@ -322,12 +374,17 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
         reference.scene.collision.self_collision = false;
         progress(&format!("accuracy {scene_name}: reference dt {ref_dt:e}"));
         let ref_steps = (opts.duration / ref_dt).round() as u64;
-        let (_, ref_samples, _) = run_sampled(&reference, "cpu", CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64).map_err(ReportError::Invalid)?;
+        let (_, ref_samples, _) =
+            run_sampled(&reference, "cpu", CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64).map_err(ReportError::Invalid)?;
         let ref_at = |time: f64| ref_samples.iter().find(|(s, _)| ((*s as f64 * ref_dt) - time).abs() < ref_dt * 0.5).map(|x| &x.1);
 
         let mut configs: Vec<(String, CollisionMethod, String, LoadedScene)> = Vec::new();
         for t in &opts.techniques {
-            let methods: Vec<CollisionMethod> = if t == "cpu" { vec![CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays] } else { vec![technique_collision(t, CollisionMethod::Image)] };
+            let methods: Vec<CollisionMethod> = if t == "cpu" {
+                vec![CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays]
+            } else {
+                vec![technique_collision(t, CollisionMethod::Image)]
+            };
             for m in methods {
                 for &dt in &opts.dts {
                     for integ in [Integrator::Euler, Integrator::Verlet] {
@@ -445,8 +502,21 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
         let _ = writeln!(
             csv,
             "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},\"{}\"",
-            r.scene, r.technique, r.collision, r.setting, r.dt, r.integrator, fmt(r.rms_error_m), fmt(r.max_error_m),
-            r.penetrating.map_or(String::new(), |v| v.to_string()), fmt(r.max_penetration_m), r.misses.map_or(String::new(), |v| v.to_string()), r.false_hits.map_or(String::new(), |v| v.to_string()), fmt(r.max_strain), fmt(r.cost_s_per_s), r.skipped.clone().unwrap_or_default().replace('"', "'")
+            r.scene,
+            r.technique,
+            r.collision,
+            r.setting,
+            r.dt,
+            r.integrator,
+            fmt(r.rms_error_m),
+            fmt(r.max_error_m),
+            r.penetrating.map_or(String::new(), |v| v.to_string()),
+            fmt(r.max_penetration_m),
+            r.misses.map_or(String::new(), |v| v.to_string()),
+            r.false_hits.map_or(String::new(), |v| v.to_string()),
+            fmt(r.max_strain),
+            fmt(r.cost_s_per_s),
+            r.skipped.clone().unwrap_or_default().replace('"', "'")
         );
     }
     write_file(&opts.out.join("accuracy.csv"), &csv)?;
@@ -463,16 +533,27 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
             }
         }
         let file = format!("accuracy-{scene}.svg");
-        write_file(&opts.out.join(&file), &plot::loglog(&format!("RMS error vs cost, {scene}"), "wall seconds per simulated second", "RMS vertex error vs reference (m)", &series))?;
+        write_file(
+            &opts.out.join(&file),
+            &plot::loglog(&format!("RMS error vs cost, {scene}"), "wall seconds per simulated second", "RMS vertex error vs reference (m)", &series),
+        )?;
         let _ = writeln!(md, "## {scene}\n\n![]({file})\n\n| technique | collision | setting | dt | integrator | RMS error (m) | max error (m) | penetrating | misses | false hits | max strain | cost (s/s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
         for r in rows.iter().filter(|r| &r.scene == scene) {
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                r.technique, r.collision, r.setting, r.dt, r.integrator,
-                r.rms_error_m.map_or("–".into(), |v| format!("{v:.2e}")), r.max_error_m.map_or("–".into(), |v| format!("{v:.2e}")),
-                r.penetrating.map_or("–".into(), |v| v.to_string()), r.misses.map_or("–".into(), |v| v.to_string()), r.false_hits.map_or("–".into(), |v| v.to_string()),
-                r.max_strain.map_or("–".into(), |v| format!("{v:.3}")), r.skipped.clone().map_or_else(|| r.cost_s_per_s.map_or("–".into(), |v| format!("{v:.3}")), |s| format!("skipped: {s}"))
+                r.technique,
+                r.collision,
+                r.setting,
+                r.dt,
+                r.integrator,
+                r.rms_error_m.map_or("–".into(), |v| format!("{v:.2e}")),
+                r.max_error_m.map_or("–".into(), |v| format!("{v:.2e}")),
+                r.penetrating.map_or("–".into(), |v| v.to_string()),
+                r.misses.map_or("–".into(), |v| v.to_string()),
+                r.false_hits.map_or("–".into(), |v| v.to_string()),
+                r.max_strain.map_or("–".into(), |v| format!("{v:.3}")),
+                r.skipped.clone().map_or_else(|| r.cost_s_per_s.map_or("–".into(), |v| format!("{v:.3}")), |s| format!("skipped: {s}"))
             );
         }
         md.push('\n');
@@ -520,7 +601,12 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
             let mut s = stiff.clone();
             s.scene.simulation.dt = bound * factor;
             s.scene.simulation.integrator = integ;
-            v.push(Case { name: format!("stiff dt={factor}x bound {:?}", integ).to_lowercase(), scene: s, steps: (0.5 / (bound * factor)) as u64, method: None });
+            v.push(Case {
+                name: format!("stiff dt={factor}x bound {:?}", integ).to_lowercase(),
+                scene: s,
+                steps: (0.5 / (bound * factor)) as u64,
+                method: None,
+            });
         }
     }
     let mut fast = load("moving-body")?;
@@ -554,7 +640,13 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
             let default = case.method.unwrap_or(case.scene.scene.collision.method);
             let method = technique_collision(t, default);
             if case.method.is_some() && method != default {
-                rows.push(StabilityRow { case: case.name.clone(), technique: t.clone(), outcome: "skipped".into(), detail: format!("{t} has no {} collision", default.name()), recording_ok: false });
+                rows.push(StabilityRow {
+                    case: case.name.clone(),
+                    technique: t.clone(),
+                    outcome: "skipped".into(),
+                    detail: format!("{t} has no {} collision", default.name()),
+                    recording_ok: false,
+                });
                 continue;
             }
             let mut scene = case.scene.clone();
@@ -566,7 +658,13 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
             let mut tech = match crate::make_technique(t, &model, method) {
                 Ok(x) => x,
                 Err(e) => {
-                    rows.push(StabilityRow { case: case.name.clone(), technique: t.clone(), outcome: "skipped".into(), detail: e.to_string(), recording_ok: false });
+                    rows.push(StabilityRow {
+                        case: case.name.clone(),
+                        technique: t.clone(),
+                        outcome: "skipped".into(),
+                        detail: e.to_string(),
+                        recording_ok: false,
+                    });
                     continue;
                 }
             };
@@ -583,11 +681,32 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
                     if let Some(b) = &out.blowup {
                         ("caught".to_string(), b.to_string())
                     } else if s.penetrating > 0 || s.misses > 0 {
-                        ("wrong".to_string(), format!("{} vertices penetrating at the end (deepest {:.1} mm), {} misses, {} false hits", s.penetrating, s.max_penetration_m * 1e3, s.misses, s.false_hits))
+                        (
+                            "wrong".to_string(),
+                            format!(
+                                "{} vertices penetrating at the end (deepest {:.1} mm), {} misses, {} false hits",
+                                s.penetrating,
+                                s.max_penetration_m * 1e3,
+                                s.misses,
+                                s.false_hits
+                            ),
+                        )
                     } else if s.max_strain > model.sim.tau + 0.1 {
-                        ("wrong".to_string(), format!("max strain {:.3} over the super-elasticity limit tau = {} (+0.1), {} velocity-modification passes", s.max_strain, model.sim.tau, model.sim.velocity_passes))
+                        (
+                            "wrong".to_string(),
+                            format!(
+                                "max strain {:.3} over the super-elasticity limit tau = {} (+0.1), {} velocity-modification passes",
+                                s.max_strain, model.sim.tau, model.sim.velocity_passes
+                            ),
+                        )
                     } else {
-                        ("stable".to_string(), format!("{} steps, max strain {:.3}, {} false hits, {:.3} ms/iteration", s.steps, s.max_strain, s.false_hits, s.ms_per_iteration.median))
+                        (
+                            "stable".to_string(),
+                            format!(
+                                "{} steps, max strain {:.3}, {} false hits, {:.3} ms/iteration",
+                                s.steps, s.max_strain, s.false_hits, s.ms_per_iteration.median
+                            ),
+                        )
                     }
                 }
             };
@@ -599,7 +718,8 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
     let mut md = String::from("# Stability on hard cases\n\nOutcomes: **stable**; **caught** (a blow-up detected and stopped with a message); **wrong** (ran, but penetration, misses or strain over the limit); **skipped** (with the reason). Every run also wrote an MCAP recording, read back afterwards.\n\n| case | technique | outcome | recording readable | detail |\n|---|---|---|---|---|\n");
     for r in &rows {
         let _ = writeln!(csv, "\"{}\",{},{},{},\"{}\"", r.case, r.technique, r.outcome, r.recording_ok, r.detail.replace('"', "'"));
-        let _ = writeln!(md, "| {} | {} | {} | {} | {} |", r.case, r.technique, r.outcome, if r.recording_ok { "yes" } else { "no" }, r.detail.replace('|', "/"));
+        let _ =
+            writeln!(md, "| {} | {} | {} | {} | {} |", r.case, r.technique, r.outcome, if r.recording_ok { "yes" } else { "no" }, r.detail.replace('|', "/"));
     }
     write_file(&opts.out.join("stability.csv"), &csv)?;
     write_file(&opts.out.join("stability.md"), &md)?;

@@ -16,7 +16,8 @@ fn esc(s: &str) -> String {
 /// A log-log chart. Non-positive or non-finite points are left out.
 pub fn loglog(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
     let (w, h, ml, mr, mt, mb) = (760.0, 480.0, 80.0, 200.0, 40.0, 60.0);
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite()).collect();
+    let pts: Vec<(f64, f64)> =
+        series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite()).collect();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for (x, y) in &pts {
         x0 = x0.min(x.log10());
@@ -35,17 +36,32 @@ pub fn loglog(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> S
     s += &format!("<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n", (w - mr + ml) / 2.0, esc(title));
     for e in (x0 as i32)..=(x1 as i32) {
         let x = px(10f64.powi(e));
-        s += &format!("<line x1=\"{x}\" y1=\"{mt}\" x2=\"{x}\" y2=\"{}\" stroke=\"#ddd\"/><text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">1e{e}</text>\n", h - mb, h - mb + 16.0);
+        s += &format!(
+            "<line x1=\"{x}\" y1=\"{mt}\" x2=\"{x}\" y2=\"{}\" stroke=\"#ddd\"/><text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">1e{e}</text>\n",
+            h - mb,
+            h - mb + 16.0
+        );
     }
     for e in (y0 as i32)..=(y1 as i32) {
         let y = py(10f64.powi(e));
-        s += &format!("<line x1=\"{ml}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{}\" text-anchor=\"end\">1e{e}</text>\n", w - mr, ml - 6.0, y + 4.0);
+        s += &format!(
+            "<line x1=\"{ml}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{}\" text-anchor=\"end\">1e{e}</text>\n",
+            w - mr,
+            ml - 6.0,
+            y + 4.0
+        );
     }
     s += &format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n", (w - mr + ml) / 2.0, h - 16.0, esc(x_label));
-    s += &format!("<text x=\"18\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {})\">{}</text>\n", (h - mb + mt) / 2.0, (h - mb + mt) / 2.0, esc(y_label));
+    s += &format!(
+        "<text x=\"18\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {})\">{}</text>\n",
+        (h - mb + mt) / 2.0,
+        (h - mb + mt) / 2.0,
+        esc(y_label)
+    );
     for (k, se) in series.iter().enumerate() {
         let c = COLOURS[k % COLOURS.len()];
-        let p: Vec<(f64, f64)> = se.points.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite()).map(|(x, y)| (px(x), py(y))).collect();
+        let p: Vec<(f64, f64)> =
+            se.points.iter().copied().filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite()).map(|(x, y)| (px(x), py(y))).collect();
         if se.lines && p.len() > 1 {
             let d: Vec<String> = p.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
             s += &format!("<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>\n", d.join(" "));
@@ -54,7 +70,14 @@ pub fn loglog(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> S
             s += &format!("<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3.5\" fill=\"{c}\"/>\n");
         }
         let ly = mt + 18.0 * k as f64 + 10.0;
-        s += &format!("<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>\n", w - mr + 12.0, ly - 10.0, w - mr + 30.0, ly, esc(&se.name));
+        s += &format!(
+            "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
+            w - mr + 12.0,
+            ly - 10.0,
+            w - mr + 30.0,
+            ly,
+            esc(&se.name)
+        );
     }
     s += "</svg>\n";
     s

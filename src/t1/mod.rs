@@ -118,7 +118,11 @@ pub struct WgpuTechnique {
 fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
     // wgpu refuses zero-sized bindings: pad empty arrays to one element.
     let data: Vec<u8> = if bytes.is_empty() { vec![0u8; 16] } else { bytes.to_vec() };
-    device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: &data, usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST | extra })
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: &data,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST | extra,
+    })
 }
 
 fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
@@ -147,7 +151,10 @@ impl WgpuTechnique {
         for p in &model.seams {
             for (a, b) in [(p.a, p.b), (p.b, p.a)] {
                 if partner[a as usize] >= 0 {
-                    return Err(TechniqueError::Unavailable { technique: "t1".into(), reason: format!("vertex {a} is in two seams; t1 supports one seam partner per vertex") });
+                    return Err(TechniqueError::Unavailable {
+                        technique: "t1".into(),
+                        reason: format!("vertex {a} is in two seams; t1 supports one seam partner per vertex"),
+                    });
                 }
                 partner[a as usize] = b as i32;
                 seam_k[a as usize] = p.stiffness as f32;
@@ -234,7 +241,22 @@ impl WgpuTechnique {
             ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
             count: None,
         }];
-        for (binding, ro) in [(1, true), (2, true), (3, false), (4, false), (5, true), (6, true), (7, true), (8, false), (9, false), (10, false), (11, false), (12, true), (13, true), (14, true)] {
+        for (binding, ro) in [
+            (1, true),
+            (2, true),
+            (3, false),
+            (4, false),
+            (5, true),
+            (6, true),
+            (7, true),
+            (8, false),
+            (9, false),
+            (10, false),
+            (11, false),
+            (12, true),
+            (13, true),
+            (14, true),
+        ] {
             entries.push(storage_entry(binding, ro));
         }
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("cloth"), entries: &entries });
@@ -252,11 +274,25 @@ impl WgpuTechnique {
             label: Some("maps"),
             entries: &[tex_entry(0, true), tex_entry(1, true), tex_entry(2, false), tex_entry(3, false)],
         });
-        let pl_cloth = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("cloth"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
-        let pl_collide = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("collide"), bind_group_layouts: &[Some(&layout), Some(&maps_layout)], immediate_size: 0 });
-        let module = |name: &str, src: &str| device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(format!("{COMMON}\n{src}").into()) });
+        let pl_cloth =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("cloth"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+        let pl_collide = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("collide"),
+            bind_group_layouts: &[Some(&layout), Some(&maps_layout)],
+            immediate_size: 0,
+        });
+        let module = |name: &str, src: &str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(format!("{COMMON}\n{src}").into()) })
+        };
         let pipeline = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor { label: Some(entry), layout: Some(layout), module: m, entry_point: Some(entry), compilation_options: Default::default(), cache: None })
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(layout),
+                module: m,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
         };
         let seams_mod = module("seams", include_str!("../../shaders/seams.wgsl"));
         let forces = pipeline(&module("forces", include_str!("../../shaders/forces.wgsl")), "main", &pl_cloth);
@@ -271,7 +307,22 @@ impl WgpuTechnique {
         let mut groups = Vec::new();
         for a in 0..2 {
             for bb in 0..2 {
-                let bufs: [&wgpu::Buffer; 14] = [&x[a], &v[bb], &x[1 - a], &v[1 - bb], &vp_buf, &off_buf, &link_buf, &seam_closed, &reported, &pre, &normals, &tri_off_buf, &tri_list_buf, &tris_buf];
+                let bufs: [&wgpu::Buffer; 14] = [
+                    &x[a],
+                    &v[bb],
+                    &x[1 - a],
+                    &v[1 - bb],
+                    &vp_buf,
+                    &off_buf,
+                    &link_buf,
+                    &seam_closed,
+                    &reported,
+                    &pre,
+                    &normals,
+                    &tri_off_buf,
+                    &tri_list_buf,
+                    &tris_buf,
+                ];
                 let mut e = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
                 for (k, buf) in bufs.iter().enumerate() {
                     e.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: buf.as_entire_binding() });
@@ -282,7 +333,11 @@ impl WgpuTechnique {
 
         let maps = if model.body.is_present() { Some(Self::make_maps(&gpu, model, &maps_layout)?) } else { None };
         let queries = gpu.timestamps.then(|| {
-            let set = device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("stage timestamps"), ty: wgpu::QueryType::Timestamp, count: 2 * STAGES.len() as u32 });
+            let set = device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("stage timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2 * STAGES.len() as u32,
+            });
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("timestamps"),
                 size: 16 * STAGES.len() as u64,
@@ -329,10 +384,24 @@ impl WgpuTechnique {
         let device = &gpu.device;
         let res = model.collision.map_resolution;
         let body = model.body.at(0.0);
-        let verts: Vec<f32> = body.mesh.positions.iter().zip(&body.mesh.normals).flat_map(|(p, q)| [p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32]).collect();
+        let verts: Vec<f32> = body
+            .mesh
+            .positions
+            .iter()
+            .zip(&body.mesh.normals)
+            .flat_map(|(p, q)| [p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32])
+            .collect();
         let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
-        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("body vertices"), contents: bytemuck::cast_slice(&verts), usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST });
-        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("body indices"), contents: bytemuck::cast_slice(&idx), usage: wgpu::BufferUsages::INDEX });
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("body vertices"),
+            contents: bytemuck::cast_slice(&verts),
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("body indices"),
+            contents: bytemuck::cast_slice(&idx),
+            usage: wgpu::BufferUsages::INDEX,
+        });
         let tex = |label: &str, format: wgpu::TextureFormat| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
@@ -360,11 +429,26 @@ impl WgpuTechnique {
             }],
         });
         let cameras = [0, 1].map(|k| {
-            device.create_buffer(&wgpu::BufferDescriptor { label: Some(if k == 0 { "front camera" } else { "back camera" }), size: std::mem::size_of::<CameraUniform>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false })
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(if k == 0 { "front camera" } else { "back camera" }),
+                size: std::mem::size_of::<CameraUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         });
-        let camera_groups = [0, 1].map(|k| device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("camera"), layout: &cam_layout, entries: &[wgpu::BindGroupEntry { binding: 0, resource: cameras[k].as_entire_binding() }] }));
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("maps"), source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/maps.wgsl").into()) });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
+        let camera_groups = [0, 1].map(|k| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("camera"),
+                layout: &cam_layout,
+                entries: &[wgpu::BindGroupEntry { binding: 0, resource: cameras[k].as_entire_binding() }],
+            })
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("maps"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/maps.wgsl").into()),
+        });
+        let layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("maps"),
             layout: Some(&layout),
@@ -372,7 +456,11 @@ impl WgpuTechnique {
                 module: &shader,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 24, step_mode: wgpu::VertexStepMode::Vertex, attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3] })],
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: 24,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                })],
             },
             primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -402,7 +490,21 @@ impl WgpuTechnique {
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&color_views[1]) },
             ],
         });
-        Ok(Maps { resolution: res, depth, depth_views, color, color_views, cameras, camera_groups, vertices, indices, index_count: idx.len() as u32, pipeline, collide_group, bounds: Aabb::EMPTY })
+        Ok(Maps {
+            resolution: res,
+            depth,
+            depth_views,
+            color,
+            color_views,
+            cameras,
+            camera_groups,
+            vertices,
+            indices,
+            index_count: idx.len() as u32,
+            pipeline,
+            collide_group,
+            bounds: Aabb::EMPTY,
+        })
     }
 
     fn group(&self, x_in: usize, v_in: usize) -> &wgpu::BindGroup {
@@ -427,7 +529,11 @@ impl WgpuTechnique {
     }
 
     fn timestamp_writes(&self, stage: usize) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
-        self.queries.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites { query_set: set, beginning_of_pass_write_index: Some(2 * stage as u32), end_of_pass_write_index: Some(2 * stage as u32 + 1) })
+        self.queries.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(2 * stage as u32),
+            end_of_pass_write_index: Some(2 * stage as u32 + 1),
+        })
     }
 
     /// Encodes one whole step. Returns whether maps were made.
@@ -441,7 +547,11 @@ impl WgpuTechnique {
                 if !timestamps {
                     return None;
                 }
-                self.queries.as_ref().map(|(set, _)| wgpu::RenderPassTimestampWrites { query_set: set, beginning_of_pass_write_index: (k == 0).then_some(0), end_of_pass_write_index: (k == 1).then_some(1) })
+                self.queries.as_ref().map(|(set, _)| wgpu::RenderPassTimestampWrites {
+                    query_set: set,
+                    beginning_of_pass_write_index: (k == 0).then_some(0),
+                    end_of_pass_write_index: (k == 1).then_some(1),
+                })
             };
             for k in 0..2 {
                 let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -475,7 +585,10 @@ impl WgpuTechnique {
         let dispatch = |enc: &mut wgpu::CommandEncoder, me: &mut Self, stage: usize, label: &str, work: &mut dyn FnMut(&mut wgpu::ComputePass<'_>, &Self)| {
             me.ran_stages |= 1 << stage;
             let me = &*me;
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: if timestamps { me.timestamp_writes(stage) } else { None } });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(label),
+                timestamp_writes: if timestamps { me.timestamp_writes(stage) } else { None },
+            });
             work(&mut pass, me);
         };
         // forces + velocity update: V[d] -> V[1-d]
@@ -555,7 +668,10 @@ impl WgpuTechnique {
     }
 
     fn encode_normals(&self, enc: &mut wgpu::CommandEncoder, timestamps: bool) {
-        let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("normals"), timestamp_writes: if timestamps { self.timestamp_writes(6) } else { None } });
+        let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("normals"),
+            timestamp_writes: if timestamps { self.timestamp_writes(6) } else { None },
+        });
         p.set_pipeline(&self.normals_pipeline);
         p.set_bind_group(0, self.group(1 - self.cur_x, 0), &[]);
         p.dispatch_workgroups(self.n.div_ceil(WORKGROUP), 1, 1);
@@ -578,7 +694,13 @@ impl WgpuTechnique {
         let q = &self.gpu.queue;
         let bounds = camera_box(&body.mesh, model.collision.offset);
         if control.body_moved || !self.maps_made_once {
-            let verts: Vec<f32> = body.mesh.positions.iter().zip(&body.mesh.normals).flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32]).collect();
+            let verts: Vec<f32> = body
+                .mesh
+                .positions
+                .iter()
+                .zip(&body.mesh.normals)
+                .flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32])
+                .collect();
             q.write_buffer(&m.vertices, 0, bytemuck::cast_slice(&verts));
         }
         m.bounds = bounds;
@@ -597,7 +719,12 @@ impl WgpuTechnique {
         let device = &self.gpu.device;
         let ts_bytes = if timestamps && self.queries.is_some() { 16 * STAGES.len() as u64 } else { 0 };
         let total: u64 = buffers.iter().map(|b| b.1).sum::<u64>() + ts_bytes;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor { label: Some("readback"), size: total.max(16), usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: total.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let mut enc = device.create_command_encoder(&Default::default());
         let mut off = 0;
         for (b, size) in buffers {
@@ -632,14 +759,22 @@ impl WgpuTechnique {
         let res = m.resolution;
         let row = (4 * res).div_ceil(256) * 256;
         let size = (row * res) as u64;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor { label: Some("maps readback"), size: 4 * size, usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("maps readback"),
+            size: 4 * size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let mut enc = device.create_command_encoder(&Default::default());
         let textures = [&m.depth[0], &m.depth[1], &m.color[0], &m.color[1]];
         for (k, t) in textures.iter().enumerate() {
             let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
             enc.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
-                wgpu::TexelCopyBufferInfo { buffer: &staging, layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) } },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &staging,
+                    layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) },
+                },
                 wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
             );
         }
@@ -776,7 +911,11 @@ impl Technique for WgpuTechnique {
             if state.step == 0 || moving || !self.maps_made_once && self.maps.is_some() {
                 // The first step alone (Verlet's half kick, first maps); a
                 // moving body needs its pose uploaded every step.
-                let c = if moving { Control { body: Some(Arc::new(model.body.at(state.time + model.sim.dt))), body_moved: true, ..quiet.clone() } } else { quiet.clone() };
+                let c = if moving {
+                    Control { body: Some(Arc::new(model.body.at(state.time + model.sim.dt))), body_moved: true, ..quiet.clone() }
+                } else {
+                    quiet.clone()
+                };
                 self.step(model, state, &mut next, &c, &mut contacts)?;
                 std::mem::swap(state, &mut next);
                 done += 1;
