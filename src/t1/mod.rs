@@ -537,7 +537,7 @@ impl WgpuTechnique {
     }
 
     /// Encodes one whole step. Returns whether maps were made.
-    fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, control: &Control, remake_maps: bool, timestamps: bool) -> bool {
+    fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, remake_maps: bool, timestamps: bool) -> bool {
         let groups_n = self.n.div_ceil(WORKGROUP);
         let mut made = false;
         self.ran_stages = 0;
@@ -578,7 +578,6 @@ impl WgpuTechnique {
                 rp.draw_indexed(0..m.index_count, 0, 0..1);
             }
         }
-        let _ = control;
         if made {
             self.ran_stages |= 1;
         }
@@ -840,7 +839,7 @@ impl Technique for WgpuTechnique {
         self.write_params(kick as f32, self.maps.is_some(), control.readback);
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let timestamps = control.readback && self.queries.is_some();
-        let made = self.encode_step(&mut enc, control, remake, timestamps);
+        let made = self.encode_step(&mut enc, remake, timestamps);
         self.maps_made_once |= made;
         if control.readback {
             self.encode_normals(&mut enc, timestamps);
@@ -925,7 +924,7 @@ impl Technique for WgpuTechnique {
             self.write_params(model.sim.dt as f32, self.maps.is_some(), false);
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
             for _ in 0..k {
-                self.encode_step(&mut enc, &quiet, false, false);
+                self.encode_step(&mut enc, false, false);
             }
             self.gpu.queue.submit([enc.finish()]);
             state.step += k;
