@@ -581,84 +581,57 @@ impl WgpuTechnique {
         if made {
             self.ran_stages |= 1;
         }
-        let dispatch = |enc: &mut wgpu::CommandEncoder, me: &mut Self, stage: usize, label: &str, work: &mut dyn FnMut(&mut wgpu::ComputePass<'_>, &Self)| {
+        // One compute pass of one kernel over all vertices; (x_in, v_in) pick
+        // the ping-pong bind group (the outputs are the other buffers).
+        let mut kernel = |me: &mut Self,
+                          stage: usize,
+                          label: &str,
+                          pipeline: &wgpu::ComputePipeline,
+                          x_in: usize,
+                          v_in: usize,
+                          passes: u32,
+                          maps: Option<&wgpu::BindGroup>| {
             me.ran_stages |= 1 << stage;
-            let me = &*me;
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some(label),
                 timestamp_writes: if timestamps { me.timestamp_writes(stage) } else { None },
             });
-            work(&mut pass, me);
-        };
-        // forces + velocity update: V[d] -> V[1-d]
-        let (c, d) = (self.cur_x, self.cur_v);
-        dispatch(enc, &mut *self, 1, "forces", &mut |p, me| {
-            p.set_pipeline(&me.forces);
-            p.set_bind_group(0, me.group(c, d), &[]);
-            p.dispatch_workgroups(groups_n, 1, 1);
-        });
-        let mut d = 1 - d;
-        if self.passes > 0 {
-            let passes = self.passes;
-            let d0 = d;
-            dispatch(enc, &mut *self, 2, "velocity_modification", &mut |p, me| {
-                p.set_pipeline(&me.velocity_modification);
-                let mut dd = d0;
-                for _ in 0..passes {
-                    p.set_bind_group(0, me.group(c, dd), &[]);
-                    p.dispatch_workgroups(groups_n, 1, 1);
-                    dd = 1 - dd;
-                }
-            });
-            if passes % 2 == 1 {
-                d = 1 - d;
+            pass.set_pipeline(pipeline);
+            if let Some(g) = maps {
+                pass.set_bind_group(1, g, &[]);
             }
+            let mut v = v_in;
+            for _ in 0..passes {
+                pass.set_bind_group(0, me.group(x_in, v), &[]);
+                pass.dispatch_workgroups(groups_n, 1, 1);
+                v = 1 - v;
+            }
+        };
+        let (mut c, mut d) = (self.cur_x, self.cur_v);
+        // forces + velocity update: V[d] -> V[1-d]
+        kernel(self, 1, "forces", &self.forces.clone(), c, d, 1, None);
+        d = 1 - d;
+        if self.passes > 0 {
+            kernel(self, 2, "velocity_modification", &self.velocity_modification.clone(), c, d, self.passes, None);
+            d = (d + self.passes as usize) % 2;
         }
         if self.has_seams {
-            let dd = d;
-            dispatch(enc, &mut *self, 3, "seams", &mut |p, me| {
-                p.set_pipeline(&me.seam_hold);
-                p.set_bind_group(0, me.group(c, dd), &[]);
-                p.dispatch_workgroups(groups_n, 1, 1);
-            });
+            kernel(self, 3, "seams", &self.seam_hold.clone(), c, d, 1, None);
             d = 1 - d;
         }
-        let dd = d;
-        dispatch(enc, &mut *self, 4, "integration", &mut |p, me| {
-            p.set_pipeline(&me.integrate);
-            p.set_bind_group(0, me.group(c, dd), &[]);
-            p.dispatch_workgroups(groups_n, 1, 1);
-        });
-        let mut c = 1 - c;
+        kernel(self, 4, "integration", &self.integrate.clone(), c, d, 1, None);
+        c = 1 - c;
         if self.has_seams {
-            let (cc, dd) = (c, d);
-            dispatch(enc, &mut *self, 3, "seams", &mut |p, me| {
-                p.set_pipeline(&me.seam_close);
-                p.set_bind_group(0, me.group(cc, dd), &[]);
-                p.dispatch_workgroups(groups_n, 1, 1);
-            });
-            c = 1 - c;
-            d = 1 - d;
+            kernel(self, 3, "seams", &self.seam_close.clone(), c, d, 1, None);
+            (c, d) = (1 - c, 1 - d);
         }
         if let Some(m) = &self.maps {
-            let (cc, dd) = (c, d);
             let mg = m.collide_group.clone();
-            dispatch(enc, &mut *self, 5, "collision", &mut |p, me| {
-                p.set_pipeline(&me.collide);
-                // In place on X[c], V[d]: they are the bind group's outputs.
-                p.set_bind_group(0, me.group(1 - cc, 1 - dd), &[]);
-                p.set_bind_group(1, &mg, &[]);
-                p.dispatch_workgroups(groups_n, 1, 1);
-            });
+            // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
+            kernel(self, 5, "collision", &self.collide.clone(), 1 - c, 1 - d, 1, Some(&mg));
             if self.has_seams {
-                let (cc, dd) = (c, d);
-                dispatch(enc, &mut *self, 3, "seams", &mut |p, me| {
-                    p.set_pipeline(&me.seam_rejoin);
-                    p.set_bind_group(0, me.group(cc, dd), &[]);
-                    p.dispatch_workgroups(groups_n, 1, 1);
-                });
-                c = 1 - c;
-                d = 1 - d;
+                kernel(self, 3, "seams", &self.seam_rejoin.clone(), c, d, 1, None);
+                (c, d) = (1 - c, 1 - d);
             }
         }
         self.cur_x = c;
