@@ -163,9 +163,6 @@ impl Aabb {
     pub fn center(&self) -> DVec3 {
         (self.min + self.max) * 0.5
     }
-    pub fn is_empty(&self) -> bool {
-        self.min.x > self.max.x
-    }
     /// Distance along the ray to entering the box, if within [0, t_max].
     fn ray_enter(&self, o: DVec3, inv_d: DVec3, t_max: f64) -> Option<f64> {
         let t0 = (self.min - o) * inv_d;

@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod metrics;
 pub mod model;
+pub mod output;
 pub mod record;
 pub mod replay;
 pub mod report;

@@ -1,10 +1,10 @@
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use clothbench::model::Model;
 use clothbench::record::{mcap_sink::McapSink, reader, rerun_sink::RerunSink, Recorder, Sink};
 use clothbench::runner::{self, RunOptions, RunSummary};
 use clothbench::scene::{self, CollisionMethod, Integrator, LoadedScene};
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -248,33 +248,10 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
     Ok(loaded)
 }
 
-fn check_writable(path: &Path) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        bail!("{}: cannot write here: directory {} does not exist", path.display(), dir.display());
-    }
-    let probe = dir.join(format!(".clothbench-probe-{}", std::process::id()));
-    std::fs::write(&probe, b"").with_context(|| format!("{}: directory {} is not writable", path.display(), dir.display()))?;
-    let _ = std::fs::remove_file(probe);
-    Ok(())
-}
-
-/// Writes a file through a temporary sibling and a rename, so a failure
-/// leaves nothing half-written.
-fn write_atomic(path: &Path, f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    f(&mut w).and_then(|_| w.flush()).with_context(|| format!("cannot write {}", tmp.display()))?;
-    drop(w);
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
-    Ok(())
-}
-
 fn run(args: RunArgs) -> Result<i32> {
     let loaded = load_scene(&args)?;
     if let Some(p) = &args.export_obj {
-        check_writable(p)?;
+        clothbench::output::check_path(p)?;
     }
     if args.record_every == 0 {
         bail!("--record-every: expected at least 1");
@@ -337,7 +314,7 @@ fn run(args: RunArgs) -> Result<i32> {
         b.finish_and_clear();
     }
     if let Some(p) = &args.export_obj {
-        write_atomic(p, |w| runner::write_obj(&model, &outcome.state, w))?;
+        clothbench::output::write_atomic(p, |w| runner::write_obj(&model, &outcome.state, w))?;
         eprintln!("wrote {}", p.display());
     }
     let s = &outcome.summary;

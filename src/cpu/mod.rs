@@ -48,11 +48,6 @@ impl CpuTechnique {
             times: StageTimes::default(),
         }
     }
-
-    /// The maps last made (image method).
-    pub fn maps(&self) -> Option<&Arc<DepthNormalMaps>> {
-        self.maps.as_ref()
-    }
 }
 
 fn timed<T>(times: &mut StageTimes, stage: &'static str, f: impl FnOnce() -> T) -> T {

@@ -120,7 +120,7 @@ fn body_entity(t: f64, body: &BodyPose) -> fg::SceneUpdate {
 impl McapSink {
     /// Creates the file now, so an unwritable path fails before the run starts.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
-        super::check_output_path(path)?;
+        crate::output::check_path(path)?;
         let file = File::create(path).map_err(|e| RecordError::io(path, format!("cannot create: {e}")))?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))

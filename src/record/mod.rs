@@ -25,6 +25,8 @@ pub enum RecordError {
     Io { path: String, message: String },
     #[error("{path}: not a clothbench recording: {message}")]
     Format { path: String, message: String },
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
 }
 
 impl RecordError {
@@ -142,10 +144,6 @@ impl Recorder {
     pub fn new(sinks: Vec<Box<dyn Sink>>, record_every: u64, steps: u64) -> Self {
         Self { sinks, record_every: record_every.max(1), steps, maps_logged: false, description: None }
     }
-
-    pub fn is_empty(&self) -> bool {
-        self.sinks.is_empty()
-    }
 }
 
 impl Observer for Recorder {
@@ -192,20 +190,6 @@ impl Observer for Recorder {
         }
         first.map_or(Ok(()), |e| Err(e.into()))
     }
-}
-
-/// Refuses to overwrite committed golden recordings unless regenerating.
-pub fn check_output_path(path: &Path) -> Result<(), RecordError> {
-    let golden_dir = crate::scene::project_root().join("recordings");
-    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
-    if abs.exists() && abs.starts_with(&golden_dir) && std::env::var_os("CLOTHBENCH_REGENERATE_GOLDEN").is_none() {
-        return Err(RecordError::io(path, "refusing to overwrite a golden recording (set CLOTHBENCH_REGENERATE_GOLDEN=1 to regenerate)"));
-    }
-    let dir = abs.parent().unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        return Err(RecordError::io(path, format!("cannot write here: directory {} does not exist", dir.display())));
-    }
-    Ok(())
 }
 
 /// Cloth vertex normals as f32 triples.

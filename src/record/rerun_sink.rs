@@ -33,7 +33,7 @@ fn rerr(path: &Path, e: impl std::fmt::Display) -> RecordError {
 impl RerunSink {
     /// Opens the file now, so an unwritable path fails before the run starts.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
-        super::check_output_path(path)?;
+        crate::output::check_path(path)?;
         // Probe writability with a plain create: the SDK opens lazily.
         std::fs::File::create(path).map_err(|e| rerr(path, format!("cannot create: {e}")))?;
         let rec = rerun::RecordingStreamBuilder::new("clothbench").save(path).map_err(|e| rerr(path, e))?;

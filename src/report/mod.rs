@@ -30,11 +30,9 @@ fn io(path: &Path, e: impl std::fmt::Display) -> ReportError {
     ReportError::Io { path: path.display().to_string(), message: e.to_string() }
 }
 
-/// Writes through a temporary file and a rename: nothing half-written.
+/// Writes a whole report file at once (nothing half-written).
 pub fn write_file(path: &Path, text: &str) -> Result<(), ReportError> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, text).map_err(|e| io(path, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+    crate::output::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes())).map_err(|e| ReportError::Io { path: e.path, message: e.message })
 }
 
 fn ensure_dir(dir: &Path) -> Result<(), ReportError> {

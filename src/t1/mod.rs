@@ -129,6 +129,11 @@ fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
     x.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
 }
 
+/// Interleaved f32 position and normal per body vertex (the maps' vertex buffer layout).
+fn vertex_data(mesh: &crate::geometry::TriMesh) -> Vec<f32> {
+    mesh.positions.iter().zip(&mesh.normals).flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32]).collect()
+}
+
 fn failed(message: impl std::fmt::Display) -> TechniqueError {
     TechniqueError::Failed { technique: "t1".into(), message: message.to_string() }
 }
@@ -384,13 +389,7 @@ impl WgpuTechnique {
         let device = &gpu.device;
         let res = model.collision.map_resolution;
         let body = model.body.at(0.0);
-        let verts: Vec<f32> = body
-            .mesh
-            .positions
-            .iter()
-            .zip(&body.mesh.normals)
-            .flat_map(|(p, q)| [p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32])
-            .collect();
+        let verts = vertex_data(&body.mesh);
         let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
         let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("body vertices"),
@@ -666,13 +665,7 @@ impl WgpuTechnique {
         let q = &self.gpu.queue;
         let bounds = camera_box(&body.mesh, model.collision.offset);
         if control.body_moved || !self.maps_made_once {
-            let verts: Vec<f32> = body
-                .mesh
-                .positions
-                .iter()
-                .zip(&body.mesh.normals)
-                .flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32])
-                .collect();
+            let verts = vertex_data(&body.mesh);
             q.write_buffer(&m.vertices, 0, bytemuck::cast_slice(&verts));
         }
         m.bounds = bounds;
