@@ -113,6 +113,8 @@ pub struct WgpuTechnique {
     last_maps: Option<Arc<DepthNormalMaps>>,
     /// Bit k set when stage k ran in the last encoded step.
     ran_stages: u8,
+    /// Mappable buffer reused by every readback (grown when too small).
+    staging: std::cell::RefCell<Option<wgpu::Buffer>>,
 }
 
 fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -382,6 +384,7 @@ impl WgpuTechnique {
             times: StageTimes::default(),
             last_maps: None,
             ran_stages: 0,
+            staging: Default::default(),
         })
     }
 
@@ -679,17 +682,26 @@ impl WgpuTechnique {
         q.write_buffer(&self.params, 0, bytemuck::bytes_of(&self.params_value));
     }
 
+    /// The readback buffer, at least `size` bytes: made once, not per readback.
+    fn staging(&self, size: u64) -> wgpu::Buffer {
+        let mut slot = self.staging.borrow_mut();
+        if slot.as_ref().is_none_or(|b| b.size() < size) {
+            *slot = Some(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: size.max(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        slot.clone().unwrap()
+    }
+
     /// Copies buffers back and waits (the only round trip).
     fn read_back(&self, buffers: &[(&wgpu::Buffer, u64)], timestamps: bool) -> Result<(Vec<Vec<u8>>, Option<Vec<u64>>), TechniqueError> {
         let device = &self.gpu.device;
         let ts_bytes = if timestamps && self.queries.is_some() { 16 * STAGES.len() as u64 } else { 0 };
         let total: u64 = buffers.iter().map(|b| b.1).sum::<u64>() + ts_bytes;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: total.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = self.staging(total);
         let mut enc = device.create_command_encoder(&Default::default());
         let mut off = 0;
         for (b, size) in buffers {
@@ -702,7 +714,7 @@ impl WgpuTechnique {
             enc.copy_buffer_to_buffer(buf, 0, &staging, off, ts_bytes);
         }
         self.gpu.queue.submit([enc.finish()]);
-        let slice = staging.slice(..);
+        let slice = staging.slice(..total.max(16));
         slice.map_async(wgpu::MapMode::Read, |_| {});
         device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
         let data = slice.get_mapped_range().map_err(failed)?;
@@ -724,12 +736,7 @@ impl WgpuTechnique {
         let res = m.resolution;
         let row = (4 * res).div_ceil(256) * 256;
         let size = (row * res) as u64;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("maps readback"),
-            size: 4 * size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = self.staging(4 * size);
         let mut enc = device.create_command_encoder(&Default::default());
         let textures = [&m.depth[0], &m.depth[1], &m.color[0], &m.color[1]];
         for (k, t) in textures.iter().enumerate() {
@@ -744,7 +751,7 @@ impl WgpuTechnique {
             );
         }
         self.gpu.queue.submit([enc.finish()]);
-        let slice = staging.slice(..);
+        let slice = staging.slice(..4 * size);
         slice.map_async(wgpu::MapMode::Read, |_| {});
         device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
         let data = slice.get_mapped_range().map_err(failed)?;
