@@ -23,6 +23,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let p = x_out[i].xyz;
+    let inv_mass = x_out[i].w;
     if (P.counts.z == 1u) {
         pre[i] = vec4<f32>(p, 0.0);
     }
@@ -63,10 +64,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     reported[i] = 1u;
-    if (vp[i].inv_mass == 0.0) {
+    if (inv_mass == 0.0) {
         return;
     }
     let v = v_out[i].xyz;
     v_out[i] = vec4<f32>(collision_response(v, n, P.coeffs.x, P.coeffs.y), 0.0);
-    x_out[i] = vec4<f32>(p + n * (pen_z * abs(n.z) + P.box_min.w), 0.0);
+    x_out[i] = vec4<f32>(p + n * (pen_z * abs(n.z) + P.box_min.w), inv_mass);
 }

@@ -24,10 +24,18 @@ struct Link {
     other: u32,
     rest: f32,       // m
     k: f32,          // N/m
-    limited: u32,    // 1 for stretch and shear springs (velocity modification)
+}
+
+// A stretch or shear spring seen from one end, for velocity modification
+// only: 8 bytes, since that kernel runs several passes per step.
+struct LimitLink {
+    other: u32,
+    rest: f32,       // m
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
+// Positions (m) carry the inverse mass (1/kg, 0 when pinned) in w, so
+// velocity modification reads a neighbour's 1/m with its position.
 @group(0) @binding(1) var<storage, read> x_in: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> v_in: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> x_out: array<vec4<f32>>;
@@ -42,6 +50,8 @@ struct Link {
 @group(0) @binding(12) var<storage, read> tri_offsets: array<u32>;
 @group(0) @binding(13) var<storage, read> tri_list: array<u32>;
 @group(0) @binding(14) var<storage, read> triangles: array<u32>;
+@group(0) @binding(15) var<storage, read> limit_offsets: array<u32>;
+@group(0) @binding(16) var<storage, read> limit_links: array<LimitLink>;
 
 fn spring_force(xi: vec3<f32>, xj: vec3<f32>, rest: f32, k: f32) -> vec3<f32> {
     let d = xj - xi;

@@ -34,7 +34,7 @@ fn close(@builtin(global_invocation_id) gid: vec3<u32>) {
             v = (v * vp[i].mass + v_in[j].xyz * vp[j].mass) / (vp[i].mass + vp[j].mass);
         }
     }
-    x_out[i] = vec4<f32>(x, 0.0);
+    x_out[i] = vec4<f32>(x, x_in[i].w);
     v_out[i] = vec4<f32>(v, 0.0);
 }
 
@@ -52,6 +52,6 @@ fn rejoin(@builtin(global_invocation_id) gid: vec3<u32>) {
         x = seam_mean(x, x_in[j].xyz, i, j);
         v = seam_mean(v, v_in[j].xyz, i, j);
     }
-    x_out[i] = vec4<f32>(x, 0.0);
+    x_out[i] = vec4<f32>(x, x_in[i].w);
     v_out[i] = vec4<f32>(v, 0.0);
 }

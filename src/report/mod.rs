@@ -110,17 +110,23 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-/// Bytes one step of the GPU pipeline moves per vertex (the bandwidth floor's numerator).
+/// Bytes one step of t1 must move per vertex between GPU memory and the
+/// chip (the bandwidth floor's numerator): every buffer a kernel reads or
+/// writes, once per kernel. A neighbour's position is not counted again: on a
+/// grid it is a cache hit. Layouts as in shaders/common.wgsl.
 pub fn bytes_per_vertex_step(model: &Model) -> f64 {
     let n = model.vertex_count() as f64;
     let links = 2.0 * model.springs.len() as f64 / n;
     let limited = model.limit_links.len() as f64 / n;
     let passes = model.sim.velocity_passes as f64;
-    // forces: x, v, vertex params, offsets, links (16 B each), neighbour x; writes v.
-    let forces = 16.0 + 16.0 + 32.0 + 8.0 + links * (16.0 + 16.0) + 16.0;
-    let vmod = passes * (16.0 + 16.0 + 8.0 + 4.0 + limited * (16.0 + 32.0 + 4.0) + 16.0);
+    // forces: x, v, vertex params (32 B), offset, links (12 B each); writes v.
+    let forces = 16.0 + 16.0 + 32.0 + 4.0 + links * 12.0 + 16.0;
+    // velocity modification: x (1/m in w), v, offset, limit links (8 B each); writes v.
+    let vmod = passes * (16.0 + 16.0 + 4.0 + limited * 8.0 + 16.0);
+    // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;
-    let collision = if model.body.is_present() { 16.0 * 4.0 + 4.0 * 4.0 + 4.0 } else { 0.0 };
+    // collision: x and v read and written, pre-response x, reported flag, two depth texels and a normal texel.
+    let collision = if model.body.is_present() { 16.0 * 4.0 + 16.0 + 4.0 + 3.0 * 4.0 } else { 0.0 };
     forces + vmod + integrate + collision
 }
 

@@ -9,7 +9,7 @@ use crate::collision::image::{camera_box, DepthNormalMaps};
 use crate::collision::{Contact, Contacts};
 use crate::geometry::Aabb;
 use crate::gpu::GpuContext;
-use crate::model::{Model, SpringKind, State};
+use crate::model::{Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
@@ -51,7 +51,14 @@ struct Link {
     other: u32,
     rest: f32,
     k: f32,
-    limited: u32,
+}
+
+/// A stretch or shear spring seen from one end, for velocity modification.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct LimitLink {
+    other: u32,
+    rest: f32,
 }
 
 #[repr(C)]
@@ -127,6 +134,11 @@ fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::Buffer
     })
 }
 
+/// Positions as the GPU holds them: xyz in m, w the inverse mass (1/kg).
+fn positions(x: &[DVec3], model: &Model) -> Vec<[f32; 4]> {
+    x.iter().zip(&model.inv_mass).map(|(p, w)| [p.x as f32, p.y as f32, p.z as f32, *w as f32]).collect()
+}
+
 fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
     x.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
 }
@@ -179,14 +191,14 @@ impl WgpuTechnique {
                 pad: [0.0; 2],
             })
             .collect();
-        // All springs of each vertex, gathered; stretch and shear flagged for velocity modification.
+        // All springs of each vertex, for the force gather.
         let mut offsets = vec![0u32; n as usize + 1];
         let mut links = Vec::new();
         for i in 0..n as usize {
             for &si in model.springs_of(i) {
                 let s = &model.springs[si as usize];
                 let other = if s.i as usize == i { s.j } else { s.i };
-                links.push(Link { other, rest: s.rest as f32, k: s.k as f32, limited: (s.kind != SpringKind::Bend) as u32 });
+                links.push(Link { other, rest: s.rest as f32, k: s.k as f32 });
             }
             offsets[i + 1] = links.len() as u32;
         }
@@ -208,7 +220,8 @@ impl WgpuTechnique {
             }
         }
         let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
-        let x0 = vec4s(&model.rest_positions);
+        let limit_links: Vec<LimitLink> = model.limit_links.iter().map(|l| LimitLink { other: l.other, rest: l.rest as f32 }).collect();
+        let x0 = positions(&model.rest_positions, model);
         let zero4 = vec![[0f32; 4]; n as usize];
         let b = |l: &str, d: &[u8]| storage(device, l, d, wgpu::BufferUsages::empty());
         let x = [b("x0", bytemuck::cast_slice(&x0)), b("x1", bytemuck::cast_slice(&x0))];
@@ -223,6 +236,8 @@ impl WgpuTechnique {
         let tri_off_buf = b("triangle offsets", bytemuck::cast_slice(&tri_offsets));
         let tri_list_buf = b("triangle list", bytemuck::cast_slice(&tri_list));
         let tris_buf = b("triangles", bytemuck::cast_slice(&tris));
+        let limit_off_buf = b("limit link offsets", bytemuck::cast_slice(&model.limit_offsets));
+        let limit_link_buf = b("limit links", bytemuck::cast_slice(&limit_links));
         let params_value = Params {
             gravity_dt: [model.sim.gravity[0] as f32, model.sim.gravity[1] as f32, model.sim.gravity[2] as f32, model.sim.dt as f32],
             box_min: [0.0, 0.0, 0.0, model.collision.offset as f32],
@@ -263,6 +278,8 @@ impl WgpuTechnique {
             (12, true),
             (13, true),
             (14, true),
+            (15, true),
+            (16, true),
         ] {
             entries.push(storage_entry(binding, ro));
         }
@@ -314,7 +331,7 @@ impl WgpuTechnique {
         let mut groups = Vec::new();
         for a in 0..2 {
             for bb in 0..2 {
-                let bufs: [&wgpu::Buffer; 14] = [
+                let bufs: [&wgpu::Buffer; 16] = [
                     &x[a],
                     &v[bb],
                     &x[1 - a],
@@ -329,6 +346,8 @@ impl WgpuTechnique {
                     &tri_off_buf,
                     &tri_list_buf,
                     &tris_buf,
+                    &limit_off_buf,
+                    &limit_link_buf,
                 ];
                 let mut e = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
                 for (k, buf) in bufs.iter().enumerate() {
@@ -517,7 +536,7 @@ impl WgpuTechnique {
         let q = &self.gpu.queue;
         self.cur_x = 0;
         self.cur_v = 0;
-        q.write_buffer(&self.x[0], 0, bytemuck::cast_slice(&vec4s(&s.x)));
+        q.write_buffer(&self.x[0], 0, bytemuck::cast_slice(&positions(&s.x, model)));
         q.write_buffer(&self.v[0], 0, bytemuck::cast_slice(&vec4s(&s.v)));
         let mut closed = vec![0u32; self.n as usize];
         for (p, c) in model.seams.iter().zip(&s.seam_closed) {
