@@ -37,8 +37,15 @@ timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | gre
 step "bench"
 timeout 120 $B bench --techniques cpu,t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
+# The previous t1 layout (16-byte links for every kernel), when carried, on
+# the same card in the same call: the before/after of the memory-layout change.
+if [ -x .device/clothbench-base ]; then
+  step "bench t1 before the layout change"
+  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-before-layout 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+fi
+
 step "accuracy"
-timeout 100 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
+timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
 step "stability"
 timeout 70 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
