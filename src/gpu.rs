@@ -72,3 +72,80 @@ impl GpuContext {
         format!("{} ({:?}, driver {} {})", self.info.name, self.info.backend, self.info.driver, self.info.driver_info)
     }
 }
+
+/// Measured streaming bandwidth of a card: bytes read plus bytes written per
+/// second by a copy kernel over buffers larger than the caches.
+#[derive(Debug, Clone, Copy)]
+pub struct StreamBandwidth {
+    /// B/s (read + write).
+    pub bytes_per_s: f64,
+    /// Bytes copied per dispatch (each counted once for the read, once for the write).
+    pub buffer_bytes: u64,
+}
+
+impl GpuContext {
+    /// Times a streaming copy (shaders/stream_copy.wgsl) over two buffers of
+    /// up to 64 MiB (the adapter's binding limit permitting), best of five
+    /// submissions of many dispatches each, so submit overhead is amortised.
+    pub fn stream_bandwidth(&self) -> Result<StreamBandwidth, GpuError> {
+        use wgpu::util::DeviceExt;
+        let limits = self.device.limits();
+        let bytes = (64u64 << 20).min(limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size) / 16 * 16;
+        let words = (bytes / 16) as u32;
+        let fail = |reason: String| GpuError::Device { adapter: self.info.name.clone(), reason };
+        let src = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("stream copy src"),
+            contents: &vec![1u8; bytes as usize],
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let dst = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("stream copy dst"),
+            size: bytes,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("stream_copy"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../shaders/stream_copy.wgsl").into()),
+        });
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("stream_copy"),
+            layout: None,
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("stream copy"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: src.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: dst.as_entire_binding() },
+            ],
+        });
+        let groups = words.div_ceil(256);
+        let (gx, gy) = (groups.min(32768), groups.div_ceil(32768));
+        let run = |dispatches: u32| -> Result<f64, GpuError> {
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&pipeline);
+                pass.set_bind_group(0, &group, &[]);
+                for _ in 0..dispatches {
+                    pass.dispatch_workgroups(gx, gy, 1);
+                }
+            }
+            let t0 = std::time::Instant::now();
+            self.queue.submit([enc.finish()]);
+            self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| fail(e.to_string()))?;
+            Ok(t0.elapsed().as_secs_f64())
+        };
+        run(1)?;
+        // Aim at about 20 ms per submission: long next to submit overhead, short on lavapipe.
+        let one = run(1)?.max(1e-6);
+        let dispatches = ((0.02 / one).ceil() as u32).clamp(1, 500);
+        let best = (0..5).map(|_| run(dispatches)).collect::<Result<Vec<_>, _>>()?.into_iter().fold(f64::INFINITY, f64::min);
+        Ok(StreamBandwidth { bytes_per_s: 2.0 * bytes as f64 * dispatches as f64 / best, buffer_bytes: bytes })
+    }
+}

@@ -192,3 +192,31 @@ fn t1_without_an_adapter_fails_at_once_with_a_clear_message() {
     assert!(e.contains("no wgpu adapter found") && e.contains("DX12"), "{e}");
     assert!(t0.elapsed() < std::time::Duration::from_secs(60), "it must not hang");
 }
+
+#[test]
+fn t1_bench_states_its_floor_from_the_measured_bandwidth() {
+    let Some(g) = gpu() else { return };
+    let bw = g.stream_bandwidth().unwrap();
+    assert!(bw.bytes_per_s.is_finite() && bw.bytes_per_s > 0.0, "{bw:?}");
+    let dir = std::env::temp_dir().join(format!("clothbench-t1-bench-{}", std::process::id()));
+    let bin = std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string());
+    let out = std::process::Command::new(bin)
+        .args(["bench", "--techniques", "cpu,t1", "--sizes", "8", "--iters", "3", "--warmup", "1", "--out", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(dir.join("bench.csv")).unwrap();
+    assert!(text.contains("# measured stream-copy bandwidth"), "{text}");
+    let header = text.lines().find(|l| l.starts_with("technique,")).unwrap();
+    let floor = header.split(',').position(|c| c == "floor_ms").expect("floor_ms column");
+    for line in text.lines().filter(|l| l.starts_with("t1,") || l.starts_with("cpu,")) {
+        // The device column is quoted and may hold commas: count from the end.
+        let cols: Vec<&str> = line.rsplitn(header.split(',').count() - floor, ',').collect();
+        let value = cols.last().unwrap().rsplit(',').next().unwrap();
+        if line.starts_with("t1,") {
+            assert!(value.parse::<f64>().unwrap() > 0.0, "t1 floor in {line}");
+        } else {
+            assert!(value.is_empty(), "no GPU floor for cpu: {line}");
+        }
+    }
+}

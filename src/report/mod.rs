@@ -103,6 +103,8 @@ pub struct BenchRow {
     pub p90_ms: Option<f64>,
     pub stage_ms: Vec<(String, f64)>,
     pub max_dev_vs_cpu_m: Option<f64>,
+    /// Bytes one step must move on a GPU (bytes_per_vertex_step x vertices).
+    pub bytes_per_step: f64,
     pub skipped: Option<String>,
 }
 
@@ -156,6 +158,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         p90_ms: None,
                         stage_ms: Vec::new(),
                         max_dev_vs_cpu_m: None,
+                        bytes_per_step: bytes_per_vertex_step(&model) * model.vertex_count() as f64,
                         skipped: Some(e.to_string()),
                     });
                     continue;
@@ -200,15 +203,30 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 p90_ms: Some(percentile(&per_iter, 0.9)),
                 stage_ms,
                 max_dev_vs_cpu_m: max_dev,
+                bytes_per_step: bytes_per_vertex_step(&model) * model.vertex_count() as f64,
                 skipped: None,
             });
         }
     }
-    write_bench(opts, &base, &rows)?;
+    // The card's own streaming bandwidth, for a floor measured rather than
+    // taken from a data sheet (GPU techniques only).
+    let bandwidth = rows.iter().any(|r| r.technique == "t1" && r.skipped.is_none()).then(|| {
+        progress("bench: stream-copy bandwidth");
+        crate::gpu::GpuContext::new().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string())
+    });
+    write_bench(opts, &base, &rows, bandwidth.as_ref())?;
     Ok(rows)
 }
 
-fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Result<(), ReportError> {
+fn write_bench(
+    opts: &BenchOptions,
+    base: &LoadedScene,
+    rows: &[BenchRow],
+    bandwidth: Option<&Result<crate::gpu::StreamBandwidth, String>>,
+) -> Result<(), ReportError> {
+    let measured = bandwidth.and_then(|b| b.as_ref().ok()).map(|b| b.bytes_per_s);
+    // Floor for GPU rows: bytes per step over the measured streaming bandwidth.
+    let floor_ms = |r: &BenchRow| if r.technique == "cpu" { None } else { measured.map(|bw| r.bytes_per_step / bw * 1e3) };
     let stages: Vec<String> = {
         let mut v: Vec<String> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0.clone())).collect();
         v.sort();
@@ -224,9 +242,18 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
             "# scene {} ; iterations {} after {} warm-up ; time per iteration from batches of steps with no readback",
             opts.scene, opts.iters, opts.warmup
         );
-        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step ({} velocity-modification passes); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
+        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step ({} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
     }
-    let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m");
+    match bandwidth {
+        Some(Ok(b)) => {
+            let _ = writeln!(csv, "# measured stream-copy bandwidth on this GPU: {:.1} GB/s (read + write, {} MiB buffers, shaders/stream_copy.wgsl); floor_ms = bytes per step / that bandwidth", b.bytes_per_s / 1e9, b.buffer_bytes >> 20);
+        }
+        Some(Err(e)) => {
+            let _ = writeln!(csv, "# stream-copy bandwidth not measured: {e}");
+        }
+        None => {}
+    }
+    let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor");
     for s in &stages {
         let _ = write!(csv, ",stage_{s}_ms");
     }
@@ -235,7 +262,7 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
         let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
         let _ = write!(
             csv,
-            "{},\"{}\",{},{},{},{},{},{},{}",
+            "{},\"{}\",{},{},{},{},{},{},{},{},{}",
             r.technique,
             r.device.replace('"', "'"),
             r.side,
@@ -244,7 +271,9 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
             fmt(r.p10_ms),
             fmt(r.p90_ms),
             fmt(vps),
-            fmt(r.max_dev_vs_cpu_m)
+            fmt(r.max_dev_vs_cpu_m),
+            fmt(floor_ms(r)),
+            fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f))
         );
         for s in &stages {
             let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
@@ -272,16 +301,22 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
         devices.iter().map(|d| d.split(',').next().unwrap_or("").to_string()).collect::<Vec<_>>().join("; ")
     );
     write_file(&opts.out.join("bench.svg"), &plot::loglog(&title, "cloth vertices", "ms per iteration (median)", &series))?;
-    let mut md = format!("# Time per iteration: {}\n\n{}\n\n| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) |\n|---|---|---|---|---|---|---|\n", opts.scene, devices.join("  \n"));
+    let mut md = format!("# Time per iteration: {}\n\n{}\n\n", opts.scene, devices.join("  \n"));
+    if let Some(bw) = measured {
+        let _ = writeln!(md, "Bandwidth floor: the bytes a step must move over the card's measured stream-copy bandwidth ({:.1} GB/s).\n", bw / 1e9);
+    }
+    md.push_str(
+        "| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) | x bandwidth floor |\n|---|---|---|---|---|---|---|---|\n",
+    );
     for r in rows {
         match (&r.skipped, r.median_ms) {
             (Some(why), _) => {
-                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | |", r.technique, r.side, r.vertices, why);
+                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | | |", r.technique, r.side, r.vertices, why);
             }
             (None, Some(m)) => {
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} |",
+                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} | {} |",
                     r.technique,
                     r.side,
                     r.vertices,
@@ -289,7 +324,8 @@ fn write_bench(opts: &BenchOptions, base: &LoadedScene, rows: &[BenchRow]) -> Re
                     r.p10_ms.unwrap(),
                     r.p90_ms.unwrap(),
                     r.vertices as f64 / (m * 1e-3),
-                    r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}"))
+                    r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}")),
+                    floor_ms(r).map_or(String::new(), |f| format!("{:.1}", m / f))
                 );
             }
             _ => {}
