@@ -69,6 +69,15 @@ struct CameraUniform {
     back: [f32; 4],
 }
 
+/// One kernel launch over all vertices: its stage (index into STAGES), and
+/// the ping-pong bind group it reads.
+struct Dispatch {
+    stage: usize,
+    pipeline: wgpu::ComputePipeline,
+    group: usize,
+    maps: bool,
+}
+
 struct Maps {
     resolution: u32,
     depth: [wgpu::Texture; 2],
@@ -559,7 +568,6 @@ impl WgpuTechnique {
 
     /// Encodes one whole step. Returns whether maps were made.
     fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, remake_maps: bool, timestamps: bool) -> bool {
-        let groups_n = self.n.div_ceil(WORKGROUP);
         let mut made = false;
         self.ran_stages = 0;
         if let (Some(m), true) = (&self.maps, remake_maps) {
@@ -602,62 +610,79 @@ impl WgpuTechnique {
         if made {
             self.ran_stages |= 1;
         }
-        // One compute pass of one kernel over all vertices; (x_in, v_in) pick
-        // the ping-pong bind group (the outputs are the other buffers).
-        let mut kernel = |me: &mut Self,
-                          stage: usize,
-                          label: &str,
-                          pipeline: &wgpu::ComputePipeline,
-                          x_in: usize,
-                          v_in: usize,
-                          passes: u32,
-                          maps: Option<&wgpu::BindGroup>| {
-            me.ran_stages |= 1 << stage;
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some(label),
-                timestamp_writes: if timestamps { me.timestamp_writes(stage) } else { None },
-            });
-            pass.set_pipeline(pipeline);
-            if let Some(g) = maps {
-                pass.set_bind_group(1, g, &[]);
-            }
-            let mut v = v_in;
-            for _ in 0..passes {
-                pass.set_bind_group(0, me.group(x_in, v), &[]);
-                pass.dispatch_workgroups(groups_n, 1, 1);
-                v = 1 - v;
-            }
-        };
-        let (mut c, mut d) = (self.cur_x, self.cur_v);
-        // forces + velocity update: V[d] -> V[1-d]
-        kernel(self, 1, "forces", &self.forces.clone(), c, d, 1, None);
-        d = 1 - d;
-        if self.passes > 0 {
-            kernel(self, 2, "velocity_modification", &self.velocity_modification.clone(), c, d, self.passes, None);
-            d = (d + self.passes as usize) % 2;
+        let plan = self.plan_step();
+        for d in &plan {
+            self.ran_stages |= 1 << d.stage;
         }
-        if self.has_seams {
-            kernel(self, 3, "seams", &self.seam_hold.clone(), c, d, 1, None);
+        if timestamps {
+            // One pass per stage, so each stage gets its own timestamps.
+            let mut k = 0;
+            while k < plan.len() {
+                let stage = plan[k].stage;
+                let mut pass =
+                    enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(STAGES[stage]), timestamp_writes: self.timestamp_writes(stage) });
+                while k < plan.len() && plan[k].stage == stage {
+                    self.dispatch(&mut pass, &plan[k]);
+                    k += 1;
+                }
+            }
+        } else {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
+            for d in &plan {
+                self.dispatch(&mut pass, d);
+            }
+        }
+        made
+    }
+
+    /// The dispatches of one step's compute stages, in order, advancing the
+    /// ping-pong parities: each reads bind group (x_in, v_in) and writes the
+    /// other buffers.
+    fn plan_step(&mut self) -> Vec<Dispatch> {
+        let mut plan = Vec::new();
+        let (mut c, mut d) = (self.cur_x, self.cur_v);
+        let mut push = |stage: usize, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool| {
+            plan.push(Dispatch { stage, pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps });
+        };
+        // forces + velocity update: V[d] -> V[1-d]
+        push(1, &self.forces, c, d, false);
+        d = 1 - d;
+        for _ in 0..self.passes {
+            push(2, &self.velocity_modification, c, d, false);
             d = 1 - d;
         }
-        kernel(self, 4, "integration", &self.integrate.clone(), c, d, 1, None);
+        if self.has_seams {
+            push(3, &self.seam_hold, c, d, false);
+            d = 1 - d;
+        }
+        push(4, &self.integrate, c, d, false);
         c = 1 - c;
         if self.has_seams {
-            kernel(self, 3, "seams", &self.seam_close.clone(), c, d, 1, None);
+            push(3, &self.seam_close, c, d, false);
             (c, d) = (1 - c, 1 - d);
         }
-        if let Some(m) = &self.maps {
-            let mg = m.collide_group.clone();
+        if self.maps.is_some() {
             // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-            kernel(self, 5, "collision", &self.collide.clone(), 1 - c, 1 - d, 1, Some(&mg));
+            push(5, &self.collide, 1 - c, 1 - d, true);
             if self.has_seams {
-                kernel(self, 3, "seams", &self.seam_rejoin.clone(), c, d, 1, None);
+                push(3, &self.seam_rejoin, c, d, false);
                 (c, d) = (1 - c, 1 - d);
             }
         }
         self.cur_x = c;
         self.cur_v = d;
-        made
+        plan
+    }
+
+    fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, d: &Dispatch) {
+        pass.set_pipeline(&d.pipeline);
+        if d.maps {
+            if let Some(m) = &self.maps {
+                pass.set_bind_group(1, &m.collide_group, &[]);
+            }
+        }
+        pass.set_bind_group(0, &self.groups[d.group], &[]);
+        pass.dispatch_workgroups(self.n.div_ceil(WORKGROUP), 1, 1);
     }
 
     fn encode_normals(&self, enc: &mut wgpu::CommandEncoder, timestamps: bool) {
@@ -915,6 +940,11 @@ impl Technique for WgpuTechnique {
             let k = BATCH.min(steps - done);
             self.write_params(model.sim.dt as f32, self.maps.is_some(), false);
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
+            // One compute pass per step: measured on the dev machine, fewer
+            // passes per step encode faster, but one pass for the whole
+            // batch is slower again (CPU encode time per step with lavapipe:
+            // 16.6 us with a pass per kernel, 12 with a pass per step, 18 with
+            // one pass per batch).
             for _ in 0..k {
                 self.encode_step(&mut enc, false, false);
             }
