@@ -37,11 +37,12 @@ timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | gre
 step "bench"
 timeout 120 $B bench --techniques cpu,t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
-# The previous t1 layout (16-byte links for every kernel), when carried, on
-# the same card in the same call: the before/after of the memory-layout change.
+# An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
+# carried, benched on the same card in the same call: a before/after. Pending:
+# 7ed41b8, t1 before the memory-layout change (16-byte links in every kernel).
 if [ -x .device/clothbench-base ]; then
-  step "bench t1 before the layout change"
-  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-before-layout 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  step "bench t1 of the base commit"
+  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 fi
 
 step "accuracy"

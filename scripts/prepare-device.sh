@@ -5,6 +5,21 @@
 # and the Vulkan/EGL loader packages in .gl/ (the device README's recipe).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+mkdir -p .device
+# BASE=<commit>: also build that commit's binary as .device/clothbench-base, which
+# gpu-run.sh benches beside the current one on the same card (a before/after).
+# Same target dir, so only the crate itself is rebuilt (twice); the current build follows.
+if [ -n "${BASE:-}" ]; then
+  wt=$(mktemp -d /tmp/clothbench-base.XXXXXX)
+  git worktree add --detach "$wt" "$BASE" >/dev/null
+  (cd "$wt" && CARGO_TARGET_DIR="$OLDPWD/target" cargo build --release)
+  cp target/release/clothbench .device/clothbench-base
+  strip .device/clothbench-base
+  git worktree remove --force "$wt"
+  # Both checkouts build the same package id into the same target dir: make
+  # cargo see the current sources as newer than the base build.
+  touch build.rs src/lib.rs src/main.rs
+fi
 cargo build --release
 test_bin=$(cargo test --release --test t1 --no-run --message-format=json 2>/dev/null | python3 -c '
 import json, sys
