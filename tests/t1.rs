@@ -22,6 +22,12 @@ fn gpu() -> Option<Arc<GpuContext>> {
     }
 }
 
+/// The CLI binary: CLOTHBENCH_BIN on the GPU machine (carried next to this
+/// test binary), else the one cargo built.
+fn clothbench_bin() -> String {
+    std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string())
+}
+
 struct Trajectory {
     /// Largest distance between the two runs at any compared step, m.
     max_distance: f64,
@@ -160,9 +166,7 @@ fn t1_runs_through_the_runner_and_replays_its_own_recording() {
     let dir = std::env::temp_dir().join(format!("clothbench-t1-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mcap = dir.join("t1.mcap");
-    // CLOTHBENCH_BIN: the binary carried to the GPU machine next to this test.
-    let bin = std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string());
-    let out = std::process::Command::new(bin)
+    let out = std::process::Command::new(clothbench_bin())
         .args(["run", "skirt", "--technique", "t1", "--collision", "image", "--steps", "200", "--json", "--mcap", mcap.to_str().unwrap()])
         .output()
         .unwrap();
@@ -199,8 +203,7 @@ fn t1_bench_states_its_floor_from_the_measured_bandwidth() {
     let bw = g.stream_bandwidth().unwrap();
     assert!(bw.bytes_per_s.is_finite() && bw.bytes_per_s > 0.0, "{bw:?}");
     let dir = std::env::temp_dir().join(format!("clothbench-t1-bench-{}", std::process::id()));
-    let bin = std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string());
-    let out = std::process::Command::new(bin)
+    let out = std::process::Command::new(clothbench_bin())
         .args(["bench", "--techniques", "cpu,t1", "--sizes", "8", "--iters", "3", "--warmup", "1", "--out", dir.to_str().unwrap()])
         .output()
         .unwrap();
