@@ -18,9 +18,13 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 
 # Readers the recording tests check files with.
-if ! python3 -c 'import rerun, mcap' >/dev/null 2>&1; then
-  python3 -m pip install -q 'rerun-sdk==0.36.3' 'mcap>=1.2' 'zstandard' >/dev/null 2>&1 \
-    || echo "note: could not install rerun-sdk/mcap; external-reader checks will report themselves skipped" >&2
+# tests/tools/check_mcap.py needs mcap and mcap_protobuf; `rerun rrd verify` the rerun CLI.
+if ! python3 -c 'import rerun, mcap, mcap_protobuf' >/dev/null 2>&1 || ! command -v rerun >/dev/null 2>&1; then
+  pkgs=('rerun-sdk==0.36.3' 'mcap>=1.2' 'mcap-protobuf-support' 'zstandard')
+  # Debian's system Python refuses plain pip installs (PEP 668): retry past that.
+  python3 -m pip install -q "${pkgs[@]}" >/dev/null 2>&1 \
+    || python3 -m pip install -q --break-system-packages "${pkgs[@]}" >/dev/null 2>&1 \
+    || echo "note: could not install rerun-sdk/mcap/mcap-protobuf-support; external-reader checks will report themselves skipped" >&2
 fi
 
 export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}"
