@@ -69,6 +69,12 @@ pub trait Technique {
         }
         Ok(())
     }
+    /// Host (CPU) seconds spent encoding and submitting batched steps, and
+    /// how many steps, since the last call; GPU techniques only. Where this
+    /// is close to the wall time per step, the CPU bounds the run, not the GPU.
+    fn take_host_encode_time(&mut self) -> Option<(f64, u64)> {
+        None
+    }
     /// Depth/normal maps the technique made last (image methods), for comparison.
     fn last_maps(&mut self) -> Option<Arc<crate::collision::image::DepthNormalMaps>> {
         None

@@ -103,6 +103,8 @@ pub struct BenchRow {
     pub p90_ms: Option<f64>,
     pub stage_ms: Vec<(String, f64)>,
     pub max_dev_vs_cpu_m: Option<f64>,
+    /// Host time encoding + submitting one batched step (GPU techniques), us.
+    pub host_encode_us: Option<f64>,
     /// Bytes one step must move on a GPU (bytes_per_vertex_step x vertices).
     pub bytes_per_step: f64,
     pub skipped: Option<String>,
@@ -158,6 +160,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         p90_ms: None,
                         stage_ms: Vec::new(),
                         max_dev_vs_cpu_m: None,
+                        host_encode_us: None,
                         bytes_per_step: bytes_per_vertex_step(&model) * model.vertex_count() as f64,
                         skipped: Some(e.to_string()),
                     });
@@ -168,6 +171,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), record_rays: false, readback: false };
             let mut state = model.initial_state();
             tech.advance(&model, &mut state, opts.warmup.max(1), &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            tech.take_host_encode_time(); // warm-up's, not counted
             let samples = opts.iters.clamp(1, 10);
             let batch = (opts.iters / samples).max(1);
             let mut per_iter = Vec::new();
@@ -177,6 +181,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 per_iter.push(t0.elapsed().as_secs_f64() * 1e3 / batch as f64);
             }
             per_iter.sort_by(f64::total_cmp);
+            let host_encode_us = tech.take_host_encode_time().filter(|e| e.1 > 0).map(|(s, n)| s / n as f64 * 1e6);
             // One checked step for per-stage times and the state.
             let loud = Control { readback: true, ..quiet.clone() };
             let mut next = state.clone();
@@ -203,6 +208,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 p90_ms: Some(percentile(&per_iter, 0.9)),
                 stage_ms,
                 max_dev_vs_cpu_m: max_dev,
+                host_encode_us,
                 bytes_per_step: bytes_per_vertex_step(&model) * model.vertex_count() as f64,
                 skipped: None,
             });
@@ -253,7 +259,7 @@ fn write_bench(
         }
         None => {}
     }
-    let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor");
+    let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,host_encode_us");
     for s in &stages {
         let _ = write!(csv, ",stage_{s}_ms");
     }
@@ -262,7 +268,7 @@ fn write_bench(
         let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
         let _ = write!(
             csv,
-            "{},\"{}\",{},{},{},{},{},{},{},{},{}",
+            "{},\"{}\",{},{},{},{},{},{},{},{},{},{}",
             r.technique,
             r.device.replace('"', "'"),
             r.side,
@@ -273,7 +279,8 @@ fn write_bench(
             fmt(vps),
             fmt(r.max_dev_vs_cpu_m),
             fmt(floor_ms(r)),
-            fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f))
+            fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f)),
+            fmt(r.host_encode_us)
         );
         for s in &stages {
             let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
@@ -306,17 +313,17 @@ fn write_bench(
         let _ = writeln!(md, "Bandwidth floor: the bytes a step must move over the card's measured stream-copy bandwidth ({:.1} GB/s).\n", bw / 1e9);
     }
     md.push_str(
-        "| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) | x bandwidth floor |\n|---|---|---|---|---|---|---|---|\n",
+        "| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) | x bandwidth floor | host encode us/step |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         match (&r.skipped, r.median_ms) {
             (Some(why), _) => {
-                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | | |", r.technique, r.side, r.vertices, why);
+                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | | | |", r.technique, r.side, r.vertices, why);
             }
             (None, Some(m)) => {
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} | {} |",
+                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} | {} | {} |",
                     r.technique,
                     r.side,
                     r.vertices,
@@ -325,7 +332,8 @@ fn write_bench(
                     r.p90_ms.unwrap(),
                     r.vertices as f64 / (m * 1e-3),
                     r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}")),
-                    floor_ms(r).map_or(String::new(), |f| format!("{:.1}", m / f))
+                    floor_ms(r).map_or(String::new(), |f| format!("{:.1}", m / f)),
+                    r.host_encode_us.map_or(String::new(), |e| format!("{e:.1}"))
                 );
             }
             _ => {}

@@ -131,6 +131,8 @@ pub struct WgpuTechnique {
     ran_stages: u8,
     /// Mappable buffer reused by every readback (grown when too small).
     staging: std::cell::RefCell<Option<wgpu::Buffer>>,
+    /// Host seconds encoding + submitting batches, and their steps.
+    host_encode: (f64, u64),
 }
 
 fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -413,6 +415,7 @@ impl WgpuTechnique {
             last_maps: None,
             ran_stages: 0,
             staging: Default::default(),
+            host_encode: (0.0, 0),
         })
     }
 
@@ -939,6 +942,7 @@ impl Technique for WgpuTechnique {
             }
             let k = BATCH.min(steps - done);
             self.write_params(model.sim.dt as f32, self.maps.is_some(), false);
+            let encode_start = std::time::Instant::now();
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
             // One compute pass per step: measured on the dev machine, fewer
             // passes per step encode faster, but one pass for the whole
@@ -949,6 +953,8 @@ impl Technique for WgpuTechnique {
                 self.encode_step(&mut enc, false, false);
             }
             self.gpu.queue.submit([enc.finish()]);
+            self.host_encode.0 += encode_start.elapsed().as_secs_f64();
+            self.host_encode.1 += k;
             state.step += k;
             state.time += k as f64 * model.sim.dt;
             self.gpu_step = state.step;
@@ -965,6 +971,10 @@ impl Technique for WgpuTechnique {
         state.x = v4(&data[0]);
         state.v = v4(&data[1]);
         Ok(())
+    }
+
+    fn take_host_encode_time(&mut self) -> Option<(f64, u64)> {
+        Some(std::mem::take(&mut self.host_encode))
     }
 
     fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
