@@ -2,6 +2,8 @@
 // src/collision/image.rs): a vertex is inside when its depth lies between
 // the front and back surfaces at its pixel; the nearer surface's normal
 // drives the velocity response and the push back to the surface + offset.
+// Compiled after integrate.wgsl: `integrate_and_collide` is both in one
+// kernel, for scenes without seams (no seam stage between them).
 @group(1) @binding(0) var front_depth: texture_depth_2d;
 @group(1) @binding(1) var back_depth: texture_depth_2d;
 @group(1) @binding(2) var front_normal: texture_2d<f32>;
@@ -16,20 +18,24 @@ fn decode_normal(c: vec4<f32>) -> vec3<f32> {
     return n / l;
 }
 
-@compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= P.counts.x) {
-        return;
-    }
-    let p = x_out[i].xyz;
-    let inv_mass = x_out[i].w;
+struct Collided {
+    x: vec4<f32>,   // position (m), 1/m in w
+    v: vec4<f32>,   // velocity (m/s)
+    responded: bool,
+}
+
+// Detection and response for vertex i at position x (1/m in w), velocity v;
+// writes its `reported` flag and, when asked, its pre-response position.
+fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
+    let p = x.xyz;
+    let inv_mass = x.w;
+    var out = Collided(x, v, false);
     if (P.counts.z == 1u) {
         pre[i] = vec4<f32>(p, 0.0);
     }
     reported[i] = 0u;
     if (P.counts.y == 0u) {
-        return;
+        return out;
     }
     let res = P.box_max.w;
     let ext = P.box_max.xyz - P.box_min.xyz;
@@ -37,7 +43,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let fy = (P.box_max.y - p.y) / ext.y * res;
     let d = (P.box_max.z - p.z) / ext.z;
     if (!(fx >= 0.0 && fy >= 0.0 && fx < res && fy < res)) {
-        return;
+        return out;
     }
     let r = i32(res);
     let col = i32(fx);
@@ -45,11 +51,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let f = textureLoad(front_depth, vec2<i32>(col, row), 0);
     let b = textureLoad(back_depth, vec2<i32>(r - 1 - col, row), 0);
     if (f >= 1.0 || b >= 1.0) {
-        return;
+        return out;
     }
     let back_in_front = 1.0 - b;
     if (!(d >= f && d <= back_in_front)) {
-        return;
+        return out;
     }
     var n: vec3<f32>;
     var pen_z: f32;
@@ -61,13 +67,42 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         pen_z = (back_in_front - d) * ext.z;
     }
     if (all(n == vec3<f32>(0.0))) {
-        return;
+        return out;
     }
     reported[i] = 1u;
     if (inv_mass == 0.0) {
+        return out;
+    }
+    out.v = vec4<f32>(collision_response(v.xyz, n, P.coeffs.x, P.coeffs.y), 0.0);
+    out.x = vec4<f32>(p + n * (pen_z * abs(n.z) + P.box_min.w), inv_mass);
+    out.responded = true;
+    return out;
+}
+
+// In place on the integrated state (x_out, v_out): used where a seam stage
+// runs between integration and collision.
+@compute @workgroup_size(64)
+fn collide(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
         return;
     }
-    let v = v_out[i].xyz;
-    v_out[i] = vec4<f32>(collision_response(v, n, P.coeffs.x, P.coeffs.y), 0.0);
-    x_out[i] = vec4<f32>(p + n * (pen_z * abs(n.z) + P.box_min.w), inv_mass);
+    let c = collide_image(i, x_out[i], v_out[i]);
+    if (c.responded) {
+        v_out[i] = c.v;
+        x_out[i] = c.x;
+    }
+}
+
+// Integration and collision in one pass: x_out, v_out from x_in, v_in,
+// without writing the integrated position and reading it back.
+@compute @workgroup_size(64)
+fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
+        return;
+    }
+    let c = collide_image(i, integrated_position(i), v_in[i]);
+    x_out[i] = c.x;
+    v_out[i] = c.v;
 }

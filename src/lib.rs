@@ -25,21 +25,30 @@ use technique::{Technique, TechniqueError};
 
 /// Technique names the CLI accepts.
 pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
+/// Variants for ablation benchmarks: `t1-unfused` is t1 with integration and
+/// collision as two kernels.
+pub const ABLATIONS: &[&str] = &["t1-unfused"];
+
+/// Whether a technique name is t1 or one of its ablation variants.
+pub fn is_t1(name: &str) -> bool {
+    name == "t1" || name == "t1-unfused"
+}
 
 /// Builds a technique by name for a model.
 pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
     match name {
         "cpu" => Ok(Box::new(cpu::CpuTechnique::new(model, collision))),
-        "t1" => {
-            let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: "t1".into(), reason: e.to_string() })?;
-            Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?))
+        "t1" | "t1-unfused" => {
+            let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
+            Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?.with_fusion(name == "t1")))
         }
         "t2" | "t3" => Err(TechniqueError::Unavailable {
             technique: name.to_string(),
             reason: "not implemented in this build yet (see the open issues); use --technique cpu".into(),
         }),
-        other => {
-            Err(TechniqueError::Unavailable { technique: other.to_string(), reason: format!("unknown technique; expected one of {}", TECHNIQUES.join(", ")) })
-        }
+        other => Err(TechniqueError::Unavailable {
+            technique: other.to_string(),
+            reason: format!("unknown technique; expected one of {} (or the ablation {})", TECHNIQUES.join(", "), ABLATIONS.join(", ")),
+        }),
     }
 }

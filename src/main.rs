@@ -167,9 +167,9 @@ fn real_main(cli: Cli) -> Result<i32> {
             )?;
             for r in &rows {
                 match (&r.skipped, r.median_ms) {
-                    (Some(why), _) => println!("{:<4} {:>5}^2  skipped: {why}", r.technique, r.side),
+                    (Some(why), _) => println!("{:<10} {:>5}^2  skipped: {why}", r.technique, r.side),
                     (None, Some(ms)) => println!(
-                        "{:<4} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
+                        "{:<10} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
                         r.technique,
                         r.side,
                         ms,
@@ -231,7 +231,7 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
         s.simulation.integrator = if i == "euler" { Integrator::Euler } else { Integrator::Verlet };
     }
     // t1 and t2 detect collisions in image space by definition.
-    let collision = args.collision.or(((args.technique == "t1" || args.technique == "t2")
+    let collision = args.collision.or(((clothbench::is_t1(&args.technique) || args.technique == "t2")
         && s.collision.method != CollisionMethod::Image
         && s.body.kind != scene::BodyKind::None)
         .then(|| {

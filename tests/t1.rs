@@ -85,6 +85,32 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
     assert!(tr.max_distance < 2e-3, "t1 and cpu differ by {} m over 300 steps", tr.max_distance);
 }
 
+/// Batched steps run integration and collision as one kernel (no seams in
+/// drop-sphere); they must follow the reference as the stepwise path does,
+/// and agree with the unfused kernels to f32 rounding.
+#[test]
+fn t1_fused_integration_and_collision_follow_the_cpu_reference() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&load("drop-sphere")).unwrap();
+    let body = Some(Arc::new(model.body.at(0.0)));
+    let control = Control { body, body_moved: false, record_rays: false, readback: true };
+    let run = |t: &mut dyn Technique| {
+        let mut s = model.initial_state();
+        t.advance(&model, &mut s, 300, &control).unwrap();
+        s
+    };
+    let cpu = run(clothbench::make_technique("cpu", &model, CollisionMethod::Image).unwrap().as_mut());
+    let fused = run(&mut WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap());
+    let unfused = run(&mut WgpuTechnique::new(g, &model, CollisionMethod::Image).unwrap().with_fusion(false));
+    let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    assert_eq!((fused.step, cpu.step), (300, 300));
+    assert!(max(&fused, &cpu) < 2e-3, "fused t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
+    assert!(max(&fused, &unfused) < 1e-4, "fused and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
+    // The cloth must have reached the sphere, or collision was not exercised.
+    let centre_drop = model.initial_state().x.iter().zip(&fused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
+    assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
+}
+
 #[test]
 fn t1_follows_the_cpu_reference_with_a_moving_body() {
     let Some(g) = gpu() else { return };

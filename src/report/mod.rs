@@ -70,7 +70,7 @@ pub fn resized(scene: &LoadedScene, n: u32) -> LoadedScene {
 }
 
 fn technique_collision(name: &str, default: CollisionMethod) -> CollisionMethod {
-    if name == "t1" || name == "t2" {
+    if crate::is_t1(name) || name == "t2" {
         CollisionMethod::Image
     } else if name == "t3" {
         CollisionMethod::Rays
@@ -117,8 +117,11 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// Bytes one step of t1 must move per vertex between GPU memory and the
 /// chip (the bandwidth floor's numerator): every buffer a kernel reads or
 /// writes, once per kernel. A neighbour's position is not counted again: on a
-/// grid it is a cache hit. Layouts as in shaders/common.wgsl.
-pub fn bytes_per_vertex_step(model: &Model) -> f64 {
+/// grid it is a cache hit. Layouts as in shaders/common.wgsl. Batched steps
+/// (no pre-response positions written); `fused`: integration and collision
+/// as one kernel (t1 on scenes without seams; false for `t1-unfused`). Seam
+/// kernels are not counted: bench scenes have none.
+pub fn bytes_per_vertex_step(model: &Model, fused: bool) -> f64 {
     let n = model.vertex_count() as f64;
     let links = 2.0 * model.springs.len() as f64 / n;
     let limited = model.limit_links.len() as f64 / n;
@@ -129,8 +132,14 @@ pub fn bytes_per_vertex_step(model: &Model) -> f64 {
     let vmod = passes * (16.0 + 16.0 + 4.0 + limited * 8.0 + 16.0);
     // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;
-    // collision: x and v read and written, pre-response x, reported flag, two depth texels and a normal texel.
-    let collision = if model.body.is_present() { 16.0 * 4.0 + 16.0 + 4.0 + 3.0 * 4.0 } else { 0.0 };
+    let texels = 3.0 * 4.0; // two depth texels and a normal texel
+    let collision = match (model.body.is_present(), fused) {
+        (false, _) => 0.0,
+        // fused: integration's x, v reads and x write, plus v written and the reported flag.
+        (true, true) => 16.0 + 4.0 + texels,
+        // in place: x and v read again (written back only at contacts, not counted), reported flag.
+        (true, false) => 16.0 + 16.0 + 4.0 + texels,
+    };
     forces + vmod + integrate + collision
 }
 
@@ -161,7 +170,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         stage_ms: Vec::new(),
                         max_dev_vs_cpu_m: None,
                         host_encode_us: None,
-                        bytes_per_step: bytes_per_vertex_step(&model) * model.vertex_count() as f64,
+                        bytes_per_step: bytes_per_vertex_step(&model, t == "t1") * model.vertex_count() as f64,
                         skipped: Some(e.to_string()),
                     });
                     continue;
@@ -209,14 +218,14 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 stage_ms,
                 max_dev_vs_cpu_m: max_dev,
                 host_encode_us,
-                bytes_per_step: bytes_per_vertex_step(&model) * model.vertex_count() as f64,
+                bytes_per_step: bytes_per_vertex_step(&model, t == "t1") * model.vertex_count() as f64,
                 skipped: None,
             });
         }
     }
     // The card's own streaming bandwidth, for a floor measured rather than
     // taken from a data sheet (GPU techniques only).
-    let bandwidth = rows.iter().any(|r| r.technique == "t1" && r.skipped.is_none()).then(|| {
+    let bandwidth = rows.iter().any(|r| crate::is_t1(&r.technique) && r.skipped.is_none()).then(|| {
         progress("bench: stream-copy bandwidth");
         crate::gpu::GpuContext::new().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string())
     });
@@ -242,13 +251,14 @@ fn write_bench(
     let mut csv = String::new();
     let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
     if let Ok(m) = Model::build(&big) {
-        let bytes = bytes_per_vertex_step(&m);
+        let bytes = bytes_per_vertex_step(&m, true);
+        let unfused = bytes_per_vertex_step(&m, false);
         let _ = writeln!(
             csv,
             "# scene {} ; iterations {} after {} warm-up ; time per iteration from batches of steps with no readback",
             opts.scene, opts.iters, opts.warmup
         );
-        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step ({} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
+        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
     }
     match bandwidth {
         Some(Ok(b)) => {

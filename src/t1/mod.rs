@@ -73,6 +73,8 @@ struct CameraUniform {
 /// the ping-pong bind group it reads.
 struct Dispatch {
     stage: usize,
+    /// Bits of the stages it does (more than `stage` for a fused kernel).
+    covers: u8,
     pipeline: wgpu::ComputePipeline,
     group: usize,
     maps: bool,
@@ -113,6 +115,10 @@ pub struct WgpuTechnique {
     seam_close: wgpu::ComputePipeline,
     seam_rejoin: wgpu::ComputePipeline,
     collide: wgpu::ComputePipeline,
+    integrate_and_collide: wgpu::ComputePipeline,
+    /// Integration and collision as one kernel on batched steps of scenes
+    /// without seams (`with_fusion(false)` is the `t1-unfused` ablation).
+    fuse: bool,
     normals_pipeline: wgpu::ComputePipeline,
     maps: Option<Maps>,
     /// Which of x[0]/x[1] and v[0]/v[1] hold the current state.
@@ -332,11 +338,15 @@ impl WgpuTechnique {
         let seams_mod = module("seams", include_str!("../../shaders/seams.wgsl"));
         let forces = pipeline(&module("forces", include_str!("../../shaders/forces.wgsl")), "main", &pl_cloth);
         let velocity_modification = pipeline(&module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl")), "main", &pl_cloth);
-        let integrate = pipeline(&module("integrate", include_str!("../../shaders/integrate.wgsl")), "main", &pl_cloth);
+        let integrate_src = include_str!("../../shaders/integrate.wgsl");
+        let integrate = pipeline(&module("integrate", integrate_src), "integrate", &pl_cloth);
         let seam_hold = pipeline(&seams_mod, "hold", &pl_cloth);
         let seam_close = pipeline(&seams_mod, "close", &pl_cloth);
         let seam_rejoin = pipeline(&seams_mod, "rejoin", &pl_cloth);
-        let collide = pipeline(&module("collision_image", include_str!("../../shaders/collision_image.wgsl")), "main", &pl_collide);
+        // Collision is compiled after integration, for the fused kernel.
+        let collide_mod = module("collision_image", &format!("{integrate_src}\n{}", include_str!("../../shaders/collision_image.wgsl")));
+        let collide = pipeline(&collide_mod, "collide", &pl_collide);
+        let integrate_and_collide = pipeline(&collide_mod, "integrate_and_collide", &pl_collide);
         let normals_pipeline = pipeline(&module("normals", include_str!("../../shaders/normals.wgsl")), "main", &pl_cloth);
 
         let mut groups = Vec::new();
@@ -401,6 +411,8 @@ impl WgpuTechnique {
             seam_close,
             seam_rejoin,
             collide,
+            integrate_and_collide,
+            fuse: true,
             normals_pipeline,
             maps,
             cur_x: 0,
@@ -540,6 +552,13 @@ impl WgpuTechnique {
         })
     }
 
+    /// With `false`, integration and collision stay two kernels on every
+    /// step (the `t1-unfused` ablation, to measure what fusing them saves).
+    pub fn with_fusion(mut self, fuse: bool) -> Self {
+        self.fuse = fuse;
+        self
+    }
+
     fn group(&self, x_in: usize, v_in: usize) -> &wgpu::BindGroup {
         &self.groups[x_in * 2 + v_in]
     }
@@ -613,9 +632,9 @@ impl WgpuTechnique {
         if made {
             self.ran_stages |= 1;
         }
-        let plan = self.plan_step();
+        let plan = self.plan_step(!timestamps);
         for d in &plan {
-            self.ran_stages |= 1 << d.stage;
+            self.ran_stages |= d.covers;
         }
         if timestamps {
             // One pass per stage, so each stage gets its own timestamps.
@@ -640,35 +659,47 @@ impl WgpuTechnique {
 
     /// The dispatches of one step's compute stages, in order, advancing the
     /// ping-pong parities: each reads bind group (x_in, v_in) and writes the
-    /// other buffers.
-    fn plan_step(&mut self) -> Vec<Dispatch> {
+    /// other buffers. `fused`: integration and collision in one kernel where the scene
+    /// allows (steps with timestamps keep them apart, for per-stage times).
+    fn plan_step(&mut self, fused: bool) -> Vec<Dispatch> {
         let mut plan = Vec::new();
         let (mut c, mut d) = (self.cur_x, self.cur_v);
-        let mut push = |stage: usize, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool| {
-            plan.push(Dispatch { stage, pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps });
+        let kernel = |stage: usize, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool| Dispatch {
+            stage,
+            covers: 1 << stage,
+            pipeline: pipeline.clone(),
+            group: x_in * 2 + v_in,
+            maps,
         };
         // forces + velocity update: V[d] -> V[1-d]
-        push(1, &self.forces, c, d, false);
+        plan.push(kernel(1, &self.forces, c, d, false));
         d = 1 - d;
         for _ in 0..self.passes {
-            push(2, &self.velocity_modification, c, d, false);
+            plan.push(kernel(2, &self.velocity_modification, c, d, false));
             d = 1 - d;
         }
         if self.has_seams {
-            push(3, &self.seam_hold, c, d, false);
+            plan.push(kernel(3, &self.seam_hold, c, d, false));
             d = 1 - d;
         }
-        push(4, &self.integrate, c, d, false);
+        if fused && self.fuse && !self.has_seams && self.maps.is_some() {
+            // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
+            plan.push(Dispatch { covers: 1 << 4 | 1 << 5, ..kernel(4, &self.integrate_and_collide, c, d, true) });
+            self.cur_x = 1 - c;
+            self.cur_v = 1 - d;
+            return plan;
+        }
+        plan.push(kernel(4, &self.integrate, c, d, false));
         c = 1 - c;
         if self.has_seams {
-            push(3, &self.seam_close, c, d, false);
+            plan.push(kernel(3, &self.seam_close, c, d, false));
             (c, d) = (1 - c, 1 - d);
         }
         if self.maps.is_some() {
             // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-            push(5, &self.collide, 1 - c, 1 - d, true);
+            plan.push(kernel(5, &self.collide, 1 - c, 1 - d, true));
             if self.has_seams {
-                push(3, &self.seam_rejoin, c, d, false);
+                plan.push(kernel(3, &self.seam_rejoin, c, d, false));
                 (c, d) = (1 - c, 1 - d);
             }
         }
@@ -817,7 +848,11 @@ impl WgpuTechnique {
 
 impl Technique for WgpuTechnique {
     fn name(&self) -> &'static str {
-        "t1"
+        if self.fuse {
+            "t1"
+        } else {
+            "t1-unfused"
+        }
     }
 
     fn collision(&self) -> CollisionMethod {
