@@ -13,15 +13,7 @@ log="$OUT/log.txt"
 # Pack what exists after every step: a call cut off at its limit still returns it.
 step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; echo "=== $* ($(date -u +%H:%M:%S))" | tee -a "$log"; }
 
-if ! ldconfig -p | grep -q libvulkan.so.1; then
-  for f in .gl/*.deb; do dpkg -x "$f" /; done
-  ldconfig
-fi
-for icd in /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json /usr/share/vulkan/icd.d/nvidia_icd.json /etc/vulkan/icd.d/nvidia_icd.json; do
-  if [ -f "$icd" ]; then export VK_DRIVER_FILES="$icd"; break; fi
-done
-[ -f /usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json ] && export __EGL_VENDOR_LIBRARY_FILENAMES=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
-export WGPU_BACKEND=${WGPU_BACKEND:-vulkan} CLOTHBENCH_ROOT="$PWD" CLOTHBENCH_BIN="$PWD/.device/clothbench"
+. scripts/device-env.sh
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024}
 

@@ -170,3 +170,36 @@ fn self_collision_reduces_self_intersections_in_self_fold() {
         without.summary.self_intersections
     );
 }
+
+/// `CpuTechnique::use_maps` (how the t1 tests compare on the GPU's own
+/// maps) must make the reference collide with the given maps, not its own.
+#[test]
+fn cpu_image_collision_uses_the_maps_it_is_given() {
+    use clothbench::collision::image::{camera_box, DepthNormalMaps};
+    let model = clothbench::model::Model::build(&load("drop-sphere")).unwrap();
+    let body = std::sync::Arc::new(model.body.at(0.0));
+    let control = clothbench::technique::Control { body: Some(body.clone()), body_moved: false, record_rays: false, readback: true };
+    let bounds = camera_box(&body.mesh, model.collision.offset);
+    let own = DepthNormalMaps::render(&body.mesh, bounds, model.collision.map_resolution);
+    let empty = DepthNormalMaps {
+        front_depth: vec![1.0; own.front_depth.len()],
+        back_depth: vec![1.0; own.back_depth.len()],
+        front_normal: vec![[0; 4]; own.front_normal.len()],
+        back_normal: vec![[0; 4]; own.back_normal.len()],
+        ..own.clone()
+    };
+    let reported = |maps: DepthNormalMaps| {
+        let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
+        cpu.use_maps(std::sync::Arc::new(maps));
+        let (mut s, mut next, mut c) = (model.initial_state(), model.initial_state(), clothbench::collision::Contacts::default());
+        let mut total = 0;
+        for _ in 0..400 {
+            clothbench::technique::Technique::step(&mut cpu, &model, &s, &mut next, &control, &mut c).unwrap();
+            std::mem::swap(&mut s, &mut next);
+            total += c.reported_count();
+        }
+        total
+    };
+    assert!(reported(own) > 0, "the cloth reaches the sphere within 400 steps");
+    assert_eq!(reported(empty), 0, "maps with nothing drawn: no collision");
+}

@@ -37,11 +37,15 @@ struct Trajectory {
     gpu_wrong: usize,
 }
 
-/// Steps cpu (image) and t1 side by side from the same initial state.
+/// Steps cpu (image) and t1 side by side from the same initial state, the
+/// cpu reference colliding with the maps t1 drew: rasterisers differ at the
+/// sub-pixel level (NVIDIA's and lavapipe's do), and a vertex near a
+/// silhouette then meets a different surface. The maps themselves are
+/// compared in `t1_maps_match_the_cpu_maps_up_to_edge_pixels`.
 fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Trajectory) {
     let loaded = load(scene);
     let model = Model::build(&loaded).unwrap();
-    let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Image).unwrap();
+    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
     let mut t1 = WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap();
     let (mut a, mut b) = (model.initial_state(), model.initial_state());
     let (mut na, mut nb) = (a.clone(), b.clone());
@@ -52,8 +56,11 @@ fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Traje
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
         let control = Control { body: body.clone(), body_moved: moving, record_rays: false, readback: true };
-        cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
         t1.step(&model, &b, &mut nb, &control, &mut cb).unwrap();
+        if let Some(maps) = &cb.maps {
+            cpu.use_maps(maps.clone());
+        }
+        cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
         std::mem::swap(&mut a, &mut na);
         std::mem::swap(&mut b, &mut nb);
         let d = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
@@ -99,8 +106,12 @@ fn t1_fused_integration_and_collision_follow_the_cpu_reference() {
         t.advance(&model, &mut s, 300, &control).unwrap();
         s
     };
-    let cpu = run(clothbench::make_technique("cpu", &model, CollisionMethod::Image).unwrap().as_mut());
-    let fused = run(&mut WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap());
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let fused = run(&mut t1);
+    // The reference collides with the maps t1 drew (see side_by_side).
+    let mut reference = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
+    reference.use_maps(t1.last_maps().expect("t1 made maps"));
+    let cpu = run(&mut reference);
     let unfused = run(&mut WgpuTechnique::new(g, &model, CollisionMethod::Image).unwrap().with_fusion(false));
     let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
     assert_eq!((fused.step, cpu.step), (300, 300));
@@ -109,6 +120,16 @@ fn t1_fused_integration_and_collision_follow_the_cpu_reference() {
     // The cloth must have reached the sphere, or collision was not exercised.
     let centre_drop = model.initial_state().x.iter().zip(&fused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
+}
+
+#[test]
+fn t1_follows_the_cpu_reference_on_the_seamed_skirt() {
+    let Some(g) = gpu() else { return };
+    // Contacts and seams from step 50; around step 110 (on lavapipe) the
+    // first in/out decision on an f32 rounding edge flips and the runs part.
+    let (model, tr) = side_by_side(&g, "skirt", 100);
+    assert!(!model.seams.is_empty() && tr.gpu_reported > 0);
+    assert!(tr.max_distance < 1e-4, "t1 and cpu differ by {} m over 100 steps", tr.max_distance);
 }
 
 #[test]
@@ -166,7 +187,26 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
                     })
                 })
             };
-            let (mut interior, mut bad) = (0, 0);
+            // Largest depth and colour step to a 3x3 neighbour: a rasteriser
+            // may sample a point up to 1/16 pixel from the centre (Vulkan
+            // asks for at least 4 bits of sub-pixel precision), so a pixel
+            // on a steep slope may differ by a sixteenth of its step.
+            let steps = |r: i64, col: i64| {
+                let k0 = (r * res + col) as usize;
+                let (mut depth, mut colour) = (0f32, 0i32);
+                for (dr, dc) in (-1..=1).flat_map(|a| (-1..=1).map(move |b| (a, b))) {
+                    let (rr, cc) = (r + dr, col + dc);
+                    if rr < 0 || cc < 0 || rr >= res || cc >= res {
+                        continue;
+                    }
+                    let k = (rr * res + cc) as usize;
+                    depth = depth.max((cd[k] - cd[k0]).abs());
+                    colour = colour.max(cn[k].iter().zip(&cn[k0]).map(|(a, b)| (*a as i32 - *b as i32).abs()).max().unwrap_or(0));
+                }
+                (depth, colour)
+            };
+            let (mut interior, mut bad, mut depth_bad, mut normal_bad, mut max_dd, mut max_dn) = (0, 0, 0, 0, 0f32, 0i32);
+            let mut examples = Vec::new();
             for r in 0..res {
                 for col in 0..res {
                     if edge(r, col) {
@@ -174,14 +214,28 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
                     }
                     let k = (r * res + col) as usize;
                     interior += 1;
-                    let normal_close = gn[k].iter().zip(&cn[k]).all(|(a, b)| (*a as i32 - *b as i32).abs() <= 2);
-                    if (gd[k] - cd[k]).abs() > 1e-5 || !normal_close {
+                    let dn = gn[k].iter().zip(&cn[k]).map(|(a, b)| (*a as i32 - *b as i32).abs()).max().unwrap_or(0);
+                    let dd = (gd[k] - cd[k]).abs();
+                    max_dd = max_dd.max(dd);
+                    max_dn = max_dn.max(dn);
+                    let (depth_step, colour_step) = steps(r, col);
+                    let (depth_far, normal_far) = (dd > 1e-5 + depth_step / 16.0, dn > 2 + (colour_step + 15) / 16);
+                    depth_bad += depth_far as usize;
+                    normal_bad += normal_far as usize;
+                    if depth_far || normal_far {
                         bad += 1;
+                        if examples.len() < 6 {
+                            examples.push(format!("(row {r}, col {col}): depth gpu {} cpu {}, normal gpu {:?} cpu {:?}", gd[k], cd[k], gn[k], cn[k]));
+                        }
                     }
                 }
             }
             assert!(interior > 1000);
-            assert_eq!(bad, 0, "{scene} {name}: {bad} of {interior} non-edge pixels differ");
+            assert_eq!(
+                bad, 0,
+                "{scene} {name}: {bad} of {interior} non-edge pixels differ ({depth_bad} in depth, max {max_dd:.3e}; {normal_bad} in normal, max {max_dn}); e.g. {}",
+                examples.join("; ")
+            );
         }
     }
 }
@@ -203,8 +257,19 @@ fn t1_runs_through_the_runner_and_replays_its_own_recording() {
     let rec = clothbench::record::reader::read(&mcap).unwrap();
     let report = clothbench::replay::replay(&rec, None, 1e-6, &dir).unwrap();
     assert!(report.first_divergence.is_none(), "{:?}", report.first_divergence);
-    // Against the CPU reference: a looser tolerance (f32 vs f64).
-    let report = clothbench::replay::replay(&rec, Some("cpu"), 0.01, &dir).unwrap();
+    // Against the CPU reference: a looser tolerance (f32 vs f64), on a scene
+    // without a body. With one, cpu rasterises its own maps, which differ
+    // from the GPU's at the sub-pixel level (on NVIDIA: the skirt parts by
+    // 1 cm at step 140), so contacts near silhouettes differ.
+    let hang = dir.join("hang.mcap");
+    let out = std::process::Command::new(clothbench_bin())
+        .args(["run", "hang", "--technique", "t1", "--steps", "400", "--record-every", "10", "--mcap", hang.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rec = clothbench::record::reader::read(&hang).unwrap();
+    let report = clothbench::replay::replay(&rec, Some("cpu"), 2e-4, &dir).unwrap();
+    assert!(report.compared_steps >= 40, "{report:?}");
     assert!(report.first_divergence.is_none(), "{:?}", report.first_divergence);
 }
 
@@ -212,11 +277,8 @@ fn t1_runs_through_the_runner_and_replays_its_own_recording() {
 fn t1_without_an_adapter_fails_at_once_with_a_clear_message() {
     // DX12 does not exist on Linux: no adapter can be found.
     let t0 = std::time::Instant::now();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_clothbench"))
-        .env("WGPU_BACKEND", "dx12")
-        .args(["run", "hang", "--technique", "t1", "--steps", "5"])
-        .output()
-        .unwrap();
+    let out =
+        std::process::Command::new(clothbench_bin()).env("WGPU_BACKEND", "dx12").args(["run", "hang", "--technique", "t1", "--steps", "5"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("no wgpu adapter found") && e.contains("DX12"), "{e}");

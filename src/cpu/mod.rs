@@ -28,6 +28,8 @@ pub struct CpuTechnique {
     velocity_passes: u32,
     scratch: Scratch,
     maps: Option<Arc<DepthNormalMaps>>,
+    /// Maps handed in by `use_maps` (never rasterised here).
+    given_maps: bool,
     rays: Option<RayScene>,
     times: StageTimes,
 }
@@ -44,9 +46,21 @@ impl CpuTechnique {
             velocity_passes: model.sim.velocity_passes,
             scratch: Scratch::default(),
             maps: None,
+            given_maps: false,
             rays: None,
             times: StageTimes::default(),
         }
+    }
+}
+
+impl CpuTechnique {
+    /// Image collision with these maps from now on instead of maps rasterised
+    /// here (for a moving body, hand in each step's maps before the step).
+    /// Lets a test compare a GPU technique's arithmetic with this reference
+    /// on the very maps the GPU drew: rasterisers differ at sub-pixel level.
+    pub fn use_maps(&mut self, maps: Arc<DepthNormalMaps>) {
+        self.maps = Some(maps);
+        self.given_maps = true;
     }
 }
 
@@ -254,7 +268,7 @@ impl Technique for CpuTechnique {
             match self.method {
                 CollisionMethod::Exact => timed(&mut self.times, "collision", || collision::exact::detect(body, &out.x, offset, contacts)),
                 CollisionMethod::Image => {
-                    if self.maps.is_none() || control.body_moved {
+                    if !self.given_maps && (self.maps.is_none() || control.body_moved) {
                         let maps = timed(&mut self.times, "maps", || {
                             let bounds = collision::image::camera_box(&body.mesh, offset);
                             Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.collision.map_resolution))
@@ -262,7 +276,9 @@ impl Technique for CpuTechnique {
                         contacts.maps = Some(maps.clone());
                         self.maps = Some(maps);
                     }
-                    let maps = self.maps.as_ref().unwrap();
+                    let Some(maps) = self.maps.as_ref() else {
+                        return Err(TechniqueError::Failed { technique: "cpu".into(), message: "image collision without maps".into() });
+                    };
                     timed(&mut self.times, "collision", || collision::image::detect(maps, &out.x, offset, contacts));
                 }
                 CollisionMethod::Rays => {}
