@@ -103,6 +103,8 @@ pub struct BenchRow {
     pub p90_ms: Option<f64>,
     pub stage_ms: Vec<(String, f64)>,
     pub max_dev_vs_cpu_m: Option<f64>,
+    /// Steps per timed batch (at least --iters / 10 and MIN_SAMPLE_S long).
+    pub batch_steps: u64,
     /// Host time encoding + submitting one batched step (GPU techniques), us.
     pub host_encode_us: Option<f64>,
     /// Bytes one step must move on a GPU (bytes_per_vertex_step x vertices).
@@ -143,6 +145,12 @@ pub fn bytes_per_vertex_step(model: &Model, fused: bool) -> f64 {
     forces + vmod + integrate + collision
 }
 
+/// Shortest wall time of one timed batch in `bench`, s.
+const MIN_SAMPLE_S: f64 = 0.02;
+/// Steps from the initial state after which `bench` compares a technique
+/// with the cpu reference (max_dev_vs_cpu_m).
+pub const ERROR_STEPS: u64 = 200;
+
 pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<BenchRow>, ReportError> {
     ensure_dir(&opts.out)?;
     let base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
@@ -170,6 +178,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         stage_ms: Vec::new(),
                         max_dev_vs_cpu_m: None,
                         host_encode_us: None,
+                        batch_steps: 0,
                         bytes_per_step: bytes_per_vertex_step(&model, t == "t1") * model.vertex_count() as f64,
                         skipped: Some(e.to_string()),
                     });
@@ -180,9 +189,17 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), record_rays: false, readback: false };
             let mut state = model.initial_state();
             tech.advance(&model, &mut state, opts.warmup.max(1), &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
-            tech.take_host_encode_time(); // warm-up's, not counted
             let samples = opts.iters.clamp(1, 10);
-            let batch = (opts.iters / samples).max(1);
+            // A first batch (not counted) estimates the time per step.
+            let probe = (opts.iters / samples).max(1);
+            let probe_start = Instant::now();
+            tech.advance(&model, &mut state, probe, &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            let warm_per_step = probe_start.elapsed().as_secs_f64() / probe as f64;
+            tech.take_host_encode_time(); // warm-up's, not counted
+                                          // Each sample ends by waiting for the device: a batch lasts at
+                                          // least MIN_SAMPLE_S so that wait (tens of us) does not count
+                                          // as time per iteration at small sizes.
+            let batch = (opts.iters / samples).max(1).max((MIN_SAMPLE_S / warm_per_step.max(1e-9)).ceil().min(1e5) as u64);
             let mut per_iter = Vec::new();
             for _ in 0..samples {
                 let t0 = Instant::now();
@@ -200,10 +217,14 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let max_dev = if t == "cpu" {
                 Some(0.0)
             } else if side <= opts.error_max_side {
+                // A fixed number of steps from the initial state, so the figure
+                // does not depend on how many steps the timing took.
+                let mut own = model.initial_state();
+                tech.advance(&model, &mut own, ERROR_STEPS, &loud).map_err(|e| ReportError::Invalid(e.to_string()))?;
                 let mut cpu = crate::make_technique("cpu", &model, method).map_err(|e| ReportError::Invalid(e.to_string()))?;
                 let mut s = model.initial_state();
-                cpu.advance(&model, &mut s, next.step, &loud).map_err(|e| ReportError::Invalid(e.to_string()))?;
-                Some(s.x.iter().zip(&next.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max))
+                cpu.advance(&model, &mut s, ERROR_STEPS, &loud).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                Some(s.x.iter().zip(&own.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max))
             } else {
                 None
             };
@@ -218,6 +239,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 stage_ms,
                 max_dev_vs_cpu_m: max_dev,
                 host_encode_us,
+                batch_steps: batch,
                 bytes_per_step: bytes_per_vertex_step(&model, t == "t1") * model.vertex_count() as f64,
                 skipped: None,
             });
@@ -255,8 +277,8 @@ fn write_bench(
         let unfused = bytes_per_vertex_step(&m, false);
         let _ = writeln!(
             csv,
-            "# scene {} ; iterations {} after {} warm-up ; time per iteration from batches of steps with no readback",
-            opts.scene, opts.iters, opts.warmup
+            "# scene {} ; iterations {} after {} warm-up ; time per iteration: median over min(iterations, 10) batches of steps with no readback, each at least iterations/10 steps and about {} ms long (batch_steps); max_dev_vs_cpu_m after {} steps from the initial state, the cpu reference with its own maps",
+            opts.scene, opts.iters, opts.warmup, MIN_SAMPLE_S * 1e3, ERROR_STEPS
         );
         let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
     }
@@ -269,7 +291,8 @@ fn write_bench(
         }
         None => {}
     }
-    let _ = write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,host_encode_us");
+    let _ =
+        write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,host_encode_us,batch_steps");
     for s in &stages {
         let _ = write!(csv, ",stage_{s}_ms");
     }
@@ -278,7 +301,7 @@ fn write_bench(
         let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
         let _ = write!(
             csv,
-            "{},\"{}\",{},{},{},{},{},{},{},{},{},{}",
+            "{},\"{}\",{},{},{},{},{},{},{},{},{},{},{}",
             r.technique,
             r.device.replace('"', "'"),
             r.side,
@@ -290,7 +313,8 @@ fn write_bench(
             fmt(r.max_dev_vs_cpu_m),
             fmt(floor_ms(r)),
             fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f)),
-            fmt(r.host_encode_us)
+            fmt(r.host_encode_us),
+            r.batch_steps
         );
         for s in &stages {
             let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
