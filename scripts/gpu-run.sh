@@ -34,7 +34,9 @@ timeout 150 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 
 # 7ed41b8, t1 before the memory-layout change (16-byte links in every kernel).
 if [ -x .device/clothbench-base ]; then
   step "bench t1 of the base commit"
-  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  # --iters 640: the base commit times batches of iters/10 steps; 64-step batches
+  # keep the wait at each batch end small beside the current 20 ms batches.
+  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 640 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 fi
 
 step "accuracy"
