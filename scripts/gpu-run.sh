@@ -16,34 +16,32 @@ step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; ec
 . scripts/device-env.sh
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024}
+# PARTS=tests,bench runs only those parts (a short call when device time is short).
+PARTS=${PARTS:-tests,run,bench,base,accuracy,stability}
+want() { [[ ",$PARTS," == *",$1,"* ]]; }
 
 step "machine"
 (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}") | tee -a "$log"
 
-step "t1 agreement tests (cargo test binary)"
-timeout 100 .device/t1-tests --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .device/t1-tests --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
-step "t1 run drop-sphere"
-timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
-step "bench"
-timeout 150 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want bench && step "bench" && timeout 150 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
 # carried, benched on the same card in the same call: a before/after. Pending:
 # 7ed41b8, t1 before the memory-layout change (16-byte links in every kernel).
-if [ -x .device/clothbench-base ]; then
+if want base && [ -x .device/clothbench-base ]; then
   step "bench t1 of the base commit"
   # --iters 640: the base commit times batches of iters/10 steps; 64-step batches
   # keep the wait at each batch end small beside the current 20 ms batches.
   timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 640 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 fi
 
-step "accuracy"
-timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
+want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
-step "stability"
-timeout 60 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+want stability && step "stability" && timeout 60 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
 
 step "done"
 tar czf "$OUT/results.tar.gz" results
