@@ -955,7 +955,10 @@ impl Technique for WgpuTechnique {
 
     fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
         let mut contacts = Contacts::default();
-        let mut next = state.clone();
+        // Made only for single steps: a clone of a 1024x1024 state is 48 MB,
+        // which cost more than the GPU work of a short batch (H200: 2.3 ms a
+        // step with 5-step batches against 0.5 ms of kernels).
+        let mut next: Option<State> = None;
         let quiet = Control { readback: false, ..control.clone() };
         // The first step alone (Verlet's half kick, first maps), then batches.
         let moving = self.maps.is_some() && !self.static_body;
@@ -970,8 +973,9 @@ impl Technique for WgpuTechnique {
                 } else {
                     quiet.clone()
                 };
-                self.step(model, state, &mut next, &c, &mut contacts)?;
-                std::mem::swap(state, &mut next);
+                let next = next.get_or_insert_with(|| state.clone());
+                self.step(model, state, next, &c, &mut contacts)?;
+                std::mem::swap(state, next);
                 done += 1;
                 continue;
             }
