@@ -1,5 +1,7 @@
 //! The report commands on tiny configurations: well-formed CSV and pictures.
 //! Timings are not asserted (benchmarks, not tests); error figures are.
+mod common;
+use common::{col, csv_rows};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -7,35 +9,6 @@ fn out_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("clothbench-report-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
-}
-
-fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
-    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
-    // Quoted fields may hold commas: split outside quotes.
-    let rows = lines
-        .map(|l| {
-            let mut fields = vec![String::new()];
-            let mut quoted = false;
-            for c in l.chars() {
-                match c {
-                    '"' => quoted = !quoted,
-                    ',' if !quoted => fields.push(String::new()),
-                    _ => fields.last_mut().unwrap().push(c),
-                }
-            }
-            fields
-        })
-        .collect::<Vec<_>>();
-    for r in &rows {
-        assert_eq!(r.len(), header.len(), "{}: row {r:?} vs header {header:?}", path.display());
-    }
-    (header, rows)
-}
-
-fn col<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
-    &row[header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"))]
 }
 
 fn is_svg(path: &Path) {

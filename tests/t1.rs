@@ -298,32 +298,16 @@ fn t1_bench_states_its_floor_from_the_measured_bandwidth() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = std::fs::read_to_string(dir.join("bench.csv")).unwrap();
     assert!(text.contains("# measured stream-copy bandwidth"), "{text}");
-    let header = text.lines().find(|l| l.starts_with("technique,")).unwrap();
-    let names = csv_fields(header);
-    let col = |name: &str| names.iter().position(|c| c == name).unwrap_or_else(|| panic!("{name} column in {header}"));
-    let (floor, encode) = (col("floor_ms"), col("host_encode_us"));
-    for line in text.lines().filter(|l| l.starts_with("t1,") || l.starts_with("cpu,")) {
-        let cols = csv_fields(line);
-        if line.starts_with("t1,") {
-            assert!(cols[floor].parse::<f64>().unwrap() > 0.0, "t1 floor in {line}");
-            assert!(cols[encode].parse::<f64>().unwrap() > 0.0, "t1 host encode time in {line}");
+    let (header, rows) = csv_rows(&dir.join("bench.csv"));
+    assert_eq!(rows.len(), 2, "{text}");
+    for row in &rows {
+        let (floor, encode) = (col(&header, row, "floor_ms"), col(&header, row, "host_encode_us"));
+        if row[0] == "t1" {
+            assert!(floor.parse::<f64>().unwrap() > 0.0, "t1 floor in {row:?}");
+            assert!(encode.parse::<f64>().unwrap() > 0.0, "t1 host encode time in {row:?}");
         } else {
-            assert!(cols[floor].is_empty(), "no GPU floor for cpu: {line}");
-            assert!(cols[encode].is_empty(), "no host encode time for cpu: {line}");
+            assert!(floor.is_empty(), "no GPU floor for cpu: {row:?}");
+            assert!(encode.is_empty(), "no host encode time for cpu: {row:?}");
         }
     }
-}
-
-/// The fields of one CSV line (double-quoted fields may hold commas).
-fn csv_fields(line: &str) -> Vec<String> {
-    let (mut fields, mut cur, mut quoted) = (Vec::new(), String::new(), false);
-    for ch in line.chars() {
-        match ch {
-            '"' => quoted = !quoted,
-            ',' if !quoted => fields.push(std::mem::take(&mut cur)),
-            _ => cur.push(ch),
-        }
-    }
-    fields.push(cur);
-    fields
 }
