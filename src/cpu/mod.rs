@@ -51,9 +51,7 @@ impl CpuTechnique {
             times: StageTimes::default(),
         }
     }
-}
 
-impl CpuTechnique {
     /// Image collision with these maps from now on instead of maps rasterised
     /// here (for a moving body, hand in each step's maps before the step).
     /// Lets a test compare a GPU technique's arithmetic with this reference
