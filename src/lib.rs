@@ -25,30 +25,36 @@ use technique::{Technique, TechniqueError};
 
 /// Technique names the CLI accepts.
 pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
-/// Variants for ablation benchmarks: `t1-unfused` is t1 with integration and
-/// collision as two kernels.
-pub const ABLATIONS: &[&str] = &["t1-unfused"];
+/// t1 and its variants for ablation benchmarks, with which stages share a
+/// kernel: `t1-unfused` runs one kernel per stage, `t1-no-whole-step` never
+/// the single-workgroup whole-step kernel, `t1-whole-step` at every size.
+pub const T1_VARIANTS: &[(&str, t1::Fusion)] =
+    &[("t1", t1::Fusion::Auto), ("t1-unfused", t1::Fusion::None), ("t1-no-whole-step", t1::Fusion::IntegrateCollide), ("t1-whole-step", t1::Fusion::WholeStep)];
 
 /// Whether a technique name is t1 or one of its ablation variants.
 pub fn is_t1(name: &str) -> bool {
-    name == "t1" || name == "t1-unfused"
+    T1_VARIANTS.iter().any(|(n, _)| *n == name)
 }
 
 /// Builds a technique by name for a model.
 pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
+    if let Some(&(_, fusion)) = T1_VARIANTS.iter().find(|(n, _)| *n == name) {
+        let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
+        return Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?.with_fusion(fusion)));
+    }
     match name {
         "cpu" => Ok(Box::new(cpu::CpuTechnique::new(model, collision))),
-        "t1" | "t1-unfused" => {
-            let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
-            Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?.with_fusion(name == "t1")))
-        }
         "t2" | "t3" => Err(TechniqueError::Unavailable {
             technique: name.to_string(),
             reason: "not implemented in this build yet (see the open issues); use --technique cpu".into(),
         }),
         other => Err(TechniqueError::Unavailable {
             technique: other.to_string(),
-            reason: format!("unknown technique; expected one of {} (or the ablation {})", TECHNIQUES.join(", "), ABLATIONS.join(", ")),
+            reason: format!(
+                "unknown technique; expected one of {} (or an ablation: {})",
+                TECHNIQUES.join(", "),
+                T1_VARIANTS[1..].iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+            ),
         }),
     }
 }

@@ -92,11 +92,13 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
     assert!(tr.max_distance < 2e-3, "t1 and cpu differ by {} m over 300 steps", tr.max_distance);
 }
 
-/// Batched steps run integration and collision as one kernel (no seams in
-/// drop-sphere); they must follow the reference as the stepwise path does,
-/// and agree with the unfused kernels to f32 rounding.
+/// Batched steps fuse kernels (no seams in drop-sphere): integration and
+/// collision as one kernel, or the whole step in one workgroup. Each must
+/// follow the reference as the stepwise path does, and agree with the
+/// one-kernel-per-stage path to f32 rounding.
 #[test]
-fn t1_fused_integration_and_collision_follow_the_cpu_reference() {
+fn t1_fused_kernels_follow_the_cpu_reference() {
+    use clothbench::t1::Fusion;
     let Some(g) = gpu() else { return };
     let model = Model::build(&load("drop-sphere")).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
@@ -106,20 +108,23 @@ fn t1_fused_integration_and_collision_follow_the_cpu_reference() {
         t.advance(&model, &mut s, 300, &control).unwrap();
         s
     };
-    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-    let fused = run(&mut t1);
+    let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(Fusion::None);
+    let unfused = run(&mut t1);
     // The reference collides with the maps t1 drew (see side_by_side).
     let mut reference = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
     reference.use_maps(t1.last_maps().expect("t1 made maps"));
     let cpu = run(&mut reference);
-    let unfused = run(&mut WgpuTechnique::new(g, &model, CollisionMethod::Image).unwrap().with_fusion(false));
-    let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
-    assert_eq!((fused.step, cpu.step), (300, 300));
-    assert!(max(&fused, &cpu) < 2e-3, "fused t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
-    assert!(max(&fused, &unfused) < 1e-4, "fused and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
+    assert_eq!((unfused.step, cpu.step), (300, 300));
     // The cloth must have reached the sphere, or collision was not exercised.
-    let centre_drop = model.initial_state().x.iter().zip(&fused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
+    let centre_drop = model.initial_state().x.iter().zip(&unfused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
+    for fusion in [Fusion::IntegrateCollide, Fusion::WholeStep] {
+        let fused = run(&mut WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion));
+        assert_eq!(fused.step, 300);
+        assert!(max(&fused, &cpu) < 2e-3, "{fusion:?} t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
+        assert!(max(&fused, &unfused) < 1e-4, "{fusion:?} and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
+    }
 }
 
 #[test]

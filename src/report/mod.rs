@@ -179,7 +179,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         max_dev_vs_cpu_m: None,
                         host_encode_us: None,
                         batch_steps: 0,
-                        bytes_per_step: bytes_per_vertex_step(&model, t == "t1") * model.vertex_count() as f64,
+                        bytes_per_step: bytes_per_vertex_step(&model, t != "t1-unfused") * model.vertex_count() as f64,
                         skipped: Some(e.to_string()),
                     });
                     continue;
@@ -240,7 +240,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 max_dev_vs_cpu_m: max_dev,
                 host_encode_us,
                 batch_steps: batch,
-                bytes_per_step: bytes_per_vertex_step(&model, t == "t1") * model.vertex_count() as f64,
+                bytes_per_step: bytes_per_vertex_step(&model, t != "t1-unfused") * model.vertex_count() as f64,
                 skipped: None,
             });
         }
