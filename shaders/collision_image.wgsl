@@ -102,7 +102,7 @@ fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= P.counts.x) {
         return;
     }
-    let c = collide_image(i, integrated_position(x_in[i], v_in[i].xyz), v_in[i]);
+    let c = collide_image(i, integrated_position(i), v_in[i]);
     x_out[i] = c.x;
     v_out[i] = c.v;
 }

@@ -6,7 +6,7 @@ struct Params {
     box_min: vec4<f32>,      // camera box min (m), w collision offset (m)
     box_max: vec4<f32>,      // camera box max (m), w map resolution (pixels)
     coeffs: vec4<f32>,       // x friction C_f, y resilience C_r, z tau, w velocity kick (s)
-    counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w velocity-modification passes
+    counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w unused
 }
 
 struct VertexParams {
@@ -52,9 +52,6 @@ struct LimitLink {
 @group(0) @binding(14) var<storage, read> triangles: array<u32>;
 @group(0) @binding(15) var<storage, read> limit_offsets: array<u32>;
 @group(0) @binding(16) var<storage, read> limit_links: array<LimitLink>;
-// Velocities between velocity-modification passes of the whole-step kernel
-// (one element when that kernel is not used).
-@group(0) @binding(17) var<storage, read_write> v_scratch: array<vec4<f32>>;
 
 fn spring_force(xi: vec3<f32>, xj: vec3<f32>, rest: f32, k: f32) -> vec3<f32> {
     let d = xj - xi;

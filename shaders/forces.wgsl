@@ -1,6 +1,11 @@
 // Spring (gather over the vertex's springs, no scatter), seam, damping and
-// gravity forces, then the velocity update: v_in + f/m * kick.
-fn forced_velocity(i: u32) -> vec3<f32> {
+// gravity forces, then the velocity update: v_out = v_in + f/m * kick.
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
+        return;
+    }
     let x = x_in[i].xyz;
     let v = v_in[i].xyz;
     let p = vp[i];
@@ -12,14 +17,5 @@ fn forced_velocity(i: u32) -> vec3<f32> {
     if (p.partner >= 0 && seam_closed[i] == 0u) {
         f = f + (x_in[u32(p.partner)].xyz - x) * p.seam_k;
     }
-    return v + f * (p.inv_mass * P.coeffs.w);
-}
-
-@compute @workgroup_size(64)
-fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= P.counts.x) {
-        return;
-    }
-    v_out[i] = vec4<f32>(forced_velocity(i), 0.0);
+    v_out[i] = vec4<f32>(v + f * (p.inv_mass * P.coeffs.w), 0.0);
 }

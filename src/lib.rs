@@ -26,10 +26,8 @@ use technique::{Technique, TechniqueError};
 /// Technique names the CLI accepts.
 pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
 /// t1 and its variants for ablation benchmarks, with which stages share a
-/// kernel: `t1-unfused` runs one kernel per stage, `t1-no-whole-step` never
-/// the single-workgroup whole-step kernel, `t1-whole-step` at every size.
-pub const T1_VARIANTS: &[(&str, t1::Fusion)] =
-    &[("t1", t1::Fusion::Auto), ("t1-unfused", t1::Fusion::None), ("t1-no-whole-step", t1::Fusion::IntegrateCollide), ("t1-whole-step", t1::Fusion::WholeStep)];
+/// kernel: `t1-unfused` runs one kernel per stage.
+pub const T1_VARIANTS: &[(&str, t1::Fusion)] = &[("t1", t1::Fusion::IntegrateCollide), ("t1-unfused", t1::Fusion::None)];
 
 /// Whether a technique name is t1 or one of its ablation variants.
 pub fn is_t1(name: &str) -> bool {

@@ -31,6 +31,14 @@ fn clothbench_bin() -> String {
 struct Trajectory {
     /// Largest distance between the two runs at any compared step, m.
     max_distance: f64,
+    /// Largest distance before either run reports a contact: f32 rounding
+    /// only, m. From the first contact on, a vertex on an f32 rounding edge
+    /// (a pixel border, its depth against a surface's) can be pushed by one
+    /// run and not the other, or to another pixel's surface, and the runs
+    /// part by up to such a push, passed on through the springs;
+    /// `lockstep` checks each step's contacts on their own.
+    max_before_contact: f64,
+    first_contact: Option<u64>,
     cpu_reported: usize,
     gpu_reported: usize,
     cpu_wrong: usize,
@@ -50,7 +58,7 @@ fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Traje
     let (mut a, mut b) = (model.initial_state(), model.initial_state());
     let (mut na, mut nb) = (a.clone(), b.clone());
     let (mut ca, mut cb) = (Contacts::default(), Contacts::default());
-    let mut tr = Trajectory { max_distance: 0.0, cpu_reported: 0, gpu_reported: 0, cpu_wrong: 0, gpu_wrong: 0 };
+    let mut tr = Trajectory { max_distance: 0.0, max_before_contact: 0.0, first_contact: None, cpu_reported: 0, gpu_reported: 0, cpu_wrong: 0, gpu_wrong: 0 };
     let moving = !model.body.is_static();
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
@@ -65,6 +73,12 @@ fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Traje
         std::mem::swap(&mut b, &mut nb);
         let d = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
         tr.max_distance = tr.max_distance.max(d);
+        if ca.reported_count() + cb.reported_count() > 0 {
+            tr.first_contact.get_or_insert(k + 1);
+        }
+        if tr.first_contact.is_none() {
+            tr.max_before_contact = tr.max_before_contact.max(d);
+        }
         if let Some(body) = &body {
             tr.cpu_reported += ca.reported_count();
             tr.gpu_reported += cb.reported_count();
@@ -77,6 +91,116 @@ fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Traje
     (model, tr)
 }
 
+impl Trajectory {
+    /// What a failed assertion should say.
+    fn describe(&self, steps: u64) -> String {
+        format!(
+            "over {steps} steps: max distance {:.3e} m, {:.3e} m before the first contact ({}); reported cpu {} / t1 {}",
+            self.max_distance,
+            self.max_before_contact,
+            self.first_contact.map_or("none".into(), |k| format!("step {k}")),
+            self.cpu_reported,
+            self.gpu_reported
+        )
+    }
+
+    /// The agreement asserted on scenes with a body: f32 rounding
+    /// (`rounding`, m) until the first contact, and no more than `parted`
+    /// (m) after it.
+    fn assert_agrees(&self, steps: u64, rounding: f64, parted: f64) {
+        assert!(self.cpu_reported > 0 && self.gpu_reported > 0, "no contacts: {}", self.describe(steps));
+        assert!(self.max_before_contact < rounding, "t1 and cpu part before any contact: {}", self.describe(steps));
+        assert!(self.max_distance < parted, "t1 and cpu part too far: {}", self.describe(steps));
+    }
+}
+
+/// One step at a time from the same state: each step, t1 restarts from the
+/// reference's state, so differences cannot grow and each step's contacts
+/// are judged on their own.
+struct Lockstep {
+    /// Largest one-step difference at a vertex neither run reported in
+    /// contact (forces, velocity modification, integration): position (m)
+    /// and velocity (m/s).
+    max_free: (f64, f64),
+    /// Vertex-steps reported in contact by either run.
+    contact_vertex_steps: usize,
+    /// Of those, how many differ by more than `ROUNDING`: the vertex sat on
+    /// an f32 rounding edge of a decision the f64 reference took the other way.
+    contact_edge_cases: usize,
+    /// Largest one-step difference at a contact vertex: position (m), velocity (m/s).
+    max_contact: (f64, f64),
+}
+
+/// One-step differences up to these are f32 rounding: position (m), velocity (m/s).
+const ROUNDING: (f64, f64) = (1e-5, 1e-3);
+
+fn lockstep(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> Lockstep {
+    let model = Model::build(&load(scene)).unwrap();
+    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
+    let mut t1 = WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap();
+    let mut a = model.initial_state();
+    let (mut na, mut nb) = (a.clone(), a.clone());
+    let (mut ca, mut cb) = (Contacts::default(), Contacts::default());
+    let mut out = Lockstep { max_free: (0.0, 0.0), contact_vertex_steps: 0, contact_edge_cases: 0, max_contact: (0.0, 0.0) };
+    let max2 = |m: (f64, f64), d: (f64, f64)| (m.0.max(d.0), m.1.max(d.1));
+    let moving = !model.body.is_static();
+    for k in 0..steps {
+        let t = (k + 1) as f64 * model.sim.dt;
+        let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
+        let control = Control { body, body_moved: moving, record_rays: false, readback: true };
+        t1.load_state(&model, &a);
+        t1.step(&model, &a, &mut nb, &control, &mut cb).unwrap();
+        if let Some(maps) = &cb.maps {
+            cpu.use_maps(maps.clone());
+        }
+        cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
+        for i in 0..model.vertex_count() {
+            let d = ((na.x[i] - nb.x[i]).length(), (na.v[i] - nb.v[i]).length());
+            if ca.body[i].is_some() || cb.body[i].is_some() {
+                out.contact_vertex_steps += 1;
+                out.contact_edge_cases += (d.0 > ROUNDING.0 || d.1 > ROUNDING.1) as usize;
+                out.max_contact = max2(out.max_contact, d);
+            } else {
+                out.max_free = max2(out.max_free, d);
+            }
+        }
+        std::mem::swap(&mut a, &mut na);
+    }
+    out
+}
+
+impl Lockstep {
+    /// Free vertices agree to f32 rounding; contact vertices too, but for
+    /// at most `edge_share` of them, none further than `push` (m).
+    fn assert_agrees(&self, scene: &str, edge_share: f64, push: f64) {
+        let what = format!(
+            "{scene}: free vertices differ by up to {:.3e} m, {:.3e} m/s; {} of {} contact vertex-steps differ by more than {:e} m or {:e} m/s, by up to {:.3e} m, {:.3e} m/s",
+            self.max_free.0,
+            self.max_free.1,
+            self.contact_edge_cases,
+            self.contact_vertex_steps,
+            ROUNDING.0,
+            ROUNDING.1,
+            self.max_contact.0,
+            self.max_contact.1
+        );
+        eprintln!("lockstep {what}");
+        assert!(self.contact_vertex_steps > 0, "no contacts: {what}");
+        assert!(self.max_free.0 < ROUNDING.0 && self.max_free.1 < ROUNDING.1, "{what}");
+        assert!(self.contact_edge_cases as f64 <= edge_share * self.contact_vertex_steps as f64, "{what}");
+        assert!(self.max_contact.0 < push, "{what}");
+    }
+}
+
+#[test]
+fn t1_takes_each_step_as_the_cpu_reference_does() {
+    let Some(g) = gpu() else { return };
+    // Contacts from step 188 (drop-sphere), 60 (occlusion), 414 (moving-body), 28 (skirt).
+    for (scene, steps) in [("drop-sphere", 300), ("occlusion", 400), ("moving-body", 500), ("skirt", 200)] {
+        lockstep(&g, scene, steps).assert_agrees(scene, 0.02, 1e-2);
+    }
+}
+
 #[test]
 fn t1_follows_the_cpu_reference_in_hang() {
     let Some(g) = gpu() else { return };
@@ -87,15 +211,15 @@ fn t1_follows_the_cpu_reference_in_hang() {
 #[test]
 fn t1_follows_the_cpu_reference_on_the_sphere() {
     let Some(g) = gpu() else { return };
+    // Contacts from step 187. lavapipe: 1.7e-7 m, no differing decision
+    // through step 300; an H100: 2.3 mm at step 300 after a decision flipped.
     let (_, tr) = side_by_side(&g, "drop-sphere", 300);
-    assert!(tr.gpu_reported > 0 && tr.cpu_reported > 0);
-    assert!(tr.max_distance < 2e-3, "t1 and cpu differ by {} m over 300 steps", tr.max_distance);
+    tr.assert_agrees(300, 1e-5, 1e-2);
 }
 
-/// Batched steps fuse kernels (no seams in drop-sphere): integration and
-/// collision as one kernel, or the whole step in one workgroup. Each must
-/// follow the reference as the stepwise path does, and agree with the
-/// one-kernel-per-stage path to f32 rounding.
+/// Batched steps run integration and collision as one kernel (no seams in
+/// drop-sphere); they must follow the reference as the stepwise path does,
+/// and agree with the one-kernel-per-stage path to f32 rounding.
 #[test]
 fn t1_fused_kernels_follow_the_cpu_reference() {
     use clothbench::t1::Fusion;
@@ -119,29 +243,30 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     // The cloth must have reached the sphere, or collision was not exercised.
     let centre_drop = model.initial_state().x.iter().zip(&unfused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
-    for fusion in [Fusion::IntegrateCollide, Fusion::WholeStep] {
-        let fused = run(&mut WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion));
-        assert_eq!(fused.step, 300);
-        assert!(max(&fused, &cpu) < 2e-3, "{fusion:?} t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
-        assert!(max(&fused, &unfused) < 1e-4, "{fusion:?} and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
-    }
+    let fused = run(&mut WgpuTechnique::new(g, &model, CollisionMethod::Image).unwrap().with_fusion(Fusion::IntegrateCollide));
+    assert_eq!(fused.step, 300);
+    // As in t1_follows_the_cpu_reference_on_the_sphere: apart by at most a
+    // push at a rounding edge, passed on.
+    assert!(max(&fused, &cpu) < 1e-2, "fused t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
+    assert!(max(&fused, &unfused) < 1e-4, "fused and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
 }
 
 #[test]
 fn t1_follows_the_cpu_reference_on_the_seamed_skirt() {
     let Some(g) = gpu() else { return };
-    // Contacts and seams from step 50; around step 110 (on lavapipe) the
-    // first in/out decision on an f32 rounding edge flips and the runs part.
+    // Contacts from step 28, seams closing from step 50; around step 110
+    // (on lavapipe) the first in/out decision on an f32 rounding edge flips
+    // and the runs part (7.5 mm by step 200).
     let (model, tr) = side_by_side(&g, "skirt", 100);
-    assert!(!model.seams.is_empty() && tr.gpu_reported > 0);
-    assert!(tr.max_distance < 1e-4, "t1 and cpu differ by {} m over 100 steps", tr.max_distance);
+    assert!(!model.seams.is_empty());
+    tr.assert_agrees(100, 1e-5, 1e-2);
 }
 
 #[test]
 fn t1_follows_the_cpu_reference_with_a_moving_body() {
     let Some(g) = gpu() else { return };
-    let (_, tr) = side_by_side(&g, "moving-body", 300);
-    assert!(tr.max_distance < 2e-3, "t1 and cpu differ by {} m over 300 steps", tr.max_distance);
+    let (_, tr) = side_by_side(&g, "moving-body", 600);
+    tr.assert_agrees(600, 1e-5, 1e-2);
 }
 
 #[test]

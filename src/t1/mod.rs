@@ -70,25 +70,17 @@ struct CameraUniform {
 }
 
 /// Which stages of a batched step share a kernel (steps with timestamps
-/// always run one kernel per stage, for per-stage times). Seams keep every
-/// stage apart (their kernels run between integration and collision).
+/// always run one kernel per stage, for per-stage times; seams keep every
+/// stage apart, their kernels running between integration and collision).
+/// A whole step in one workgroup of one dispatch was tried and measured
+/// slower on an H100 (docs/results/README.md, "Tried and dropped").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fusion {
     /// One kernel per stage: the `t1-unfused` ablation.
     None,
-    /// Integration and collision in one kernel, the other stages apart:
-    /// the `t1-no-whole-step` ablation.
+    /// Integration and collision in one kernel (`t1`).
     IntegrateCollide,
-    /// The whole step in one workgroup for cloths of at most
-    /// `WHOLE_STEP_MAX_VERTICES` vertices, else `IntegrateCollide` (`t1`).
-    Auto,
-    /// The whole step in one workgroup at every size: the `t1-whole-step`
-    /// ablation, to find where one workgroup stops paying.
-    WholeStep,
 }
-
-/// Largest cloth `Fusion::Auto` steps with the single-workgroup kernel.
-pub const WHOLE_STEP_MAX_VERTICES: u32 = 64 * 64;
 
 /// One kernel launch: its stage (index into STAGES), and the ping-pong bind
 /// group it reads.
@@ -99,8 +91,6 @@ struct Dispatch {
     pipeline: wgpu::ComputePipeline,
     group: usize,
     maps: bool,
-    /// Workgroups launched: enough for every vertex, or 1 for the whole-step kernel.
-    workgroups: u32,
 }
 
 struct Maps {
@@ -139,8 +129,6 @@ pub struct WgpuTechnique {
     seam_rejoin: wgpu::ComputePipeline,
     collide: wgpu::ComputePipeline,
     integrate_and_collide: wgpu::ComputePipeline,
-    /// Present where the scene allows it (a body, no seams).
-    whole_step: Option<wgpu::ComputePipeline>,
     fusion: Fusion,
     normals_pipeline: wgpu::ComputePipeline,
     maps: Option<Maps>,
@@ -278,15 +266,12 @@ impl WgpuTechnique {
         let tris_buf = b("triangles", bytemuck::cast_slice(&tris));
         let limit_off_buf = b("limit link offsets", bytemuck::cast_slice(&model.limit_offsets));
         let limit_link_buf = b("limit links", bytemuck::cast_slice(&limit_links));
-        // Scratch of the whole-step kernel, which needs a body and no seams.
-        let whole_step_possible = model.body.is_present() && model.seams.is_empty();
-        let v_scratch = b("velocity scratch", bytemuck::cast_slice(&vec![[0f32; 4]; if whole_step_possible { n as usize } else { 1 }]));
         let params_value = Params {
             gravity_dt: [model.sim.gravity[0] as f32, model.sim.gravity[1] as f32, model.sim.gravity[2] as f32, model.sim.dt as f32],
             box_min: [0.0, 0.0, 0.0, model.collision.offset as f32],
             box_max: [1.0, 1.0, 1.0, model.collision.map_resolution as f32],
             coeffs: [model.collision.friction as f32, model.collision.resilience as f32, model.sim.tau as f32, model.sim.dt as f32],
-            counts: [n, 0, 0, model.sim.velocity_passes],
+            counts: [n, 0, 0, 0],
         };
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -323,7 +308,6 @@ impl WgpuTechnique {
             (14, true),
             (15, true),
             (16, true),
-            (17, false),
         ] {
             entries.push(storage_entry(binding, ro));
         }
@@ -363,10 +347,8 @@ impl WgpuTechnique {
             })
         };
         let seams_mod = module("seams", include_str!("../../shaders/seams.wgsl"));
-        let forces_src = include_str!("../../shaders/forces.wgsl");
-        let forces = pipeline(&module("forces", forces_src), "forces", &pl_cloth);
-        let modification_src = include_str!("../../shaders/velocity_modification.wgsl");
-        let velocity_modification = pipeline(&module("velocity_modification", modification_src), "modify_velocities", &pl_cloth);
+        let forces = pipeline(&module("forces", include_str!("../../shaders/forces.wgsl")), "main", &pl_cloth);
+        let velocity_modification = pipeline(&module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl")), "main", &pl_cloth);
         let integrate_src = include_str!("../../shaders/integrate.wgsl");
         let integrate = pipeline(&module("integrate", integrate_src), "integrate", &pl_cloth);
         let seam_hold = pipeline(&seams_mod, "hold", &pl_cloth);
@@ -376,33 +358,12 @@ impl WgpuTechnique {
         let collide_mod = module("collision_image", &format!("{integrate_src}\n{}", include_str!("../../shaders/collision_image.wgsl")));
         let collide = pipeline(&collide_mod, "collide", &pl_collide);
         let integrate_and_collide = pipeline(&collide_mod, "integrate_and_collide", &pl_collide);
-        let whole_step = whole_step_possible.then(|| {
-            let src = [
-                forces_src,
-                modification_src,
-                integrate_src,
-                include_str!("../../shaders/collision_image.wgsl"),
-                include_str!("../../shaders/whole_step.wgsl"),
-            ];
-            let m = module("whole_step", &src.join("\n"));
-            // As many threads as the adapter allows, up to 1024: fewer vertices per thread.
-            let limits = device.limits();
-            let threads = limits.max_compute_invocations_per_workgroup.min(limits.max_compute_workgroup_size_x).min(1024);
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("whole_step"),
-                layout: Some(&pl_collide),
-                module: &m,
-                entry_point: Some("whole_step"),
-                compilation_options: wgpu::PipelineCompilationOptions { constants: &[("WHOLE_STEP_THREADS", threads as f64)], ..Default::default() },
-                cache: None,
-            })
-        });
         let normals_pipeline = pipeline(&module("normals", include_str!("../../shaders/normals.wgsl")), "main", &pl_cloth);
 
         let mut groups = Vec::new();
         for a in 0..2 {
             for bb in 0..2 {
-                let bufs: [&wgpu::Buffer; 17] = [
+                let bufs: [&wgpu::Buffer; 16] = [
                     &x[a],
                     &v[bb],
                     &x[1 - a],
@@ -419,7 +380,6 @@ impl WgpuTechnique {
                     &tris_buf,
                     &limit_off_buf,
                     &limit_link_buf,
-                    &v_scratch,
                 ];
                 let mut e = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
                 for (k, buf) in bufs.iter().enumerate() {
@@ -463,8 +423,7 @@ impl WgpuTechnique {
             seam_rejoin,
             collide,
             integrate_and_collide,
-            whole_step,
-            fusion: Fusion::Auto,
+            fusion: Fusion::IntegrateCollide,
             normals_pipeline,
             maps,
             cur_x: 0,
@@ -615,6 +574,15 @@ impl WgpuTechnique {
         &self.groups[x_in * 2 + v_in]
     }
 
+    /// Makes `s` the state on the GPU. `step` uploads its input only when
+    /// the step numbers differ from the GPU copy's (so a run never pays an
+    /// upload per step); a caller that steps from a state of its own with
+    /// the same step number, as a test does when it restarts t1 from the
+    /// reference's state, loads it first.
+    pub fn load_state(&mut self, model: &Model, s: &State) {
+        self.upload_state(model, s);
+    }
+
     fn upload_state(&mut self, model: &Model, s: &State) {
         let q = &self.gpu.queue;
         self.cur_x = 0;
@@ -722,21 +690,7 @@ impl WgpuTechnique {
             pipeline: pipeline.clone(),
             group: x_in * 2 + v_in,
             maps,
-            workgroups: self.n.div_ceil(WORKGROUP),
         };
-        let fusable = fused && !self.has_seams && self.maps.is_some();
-        let whole_step = match self.fusion {
-            Fusion::None | Fusion::IntegrateCollide => None,
-            Fusion::Auto => self.whole_step.as_ref().filter(|_| self.n <= WHOLE_STEP_MAX_VERTICES),
-            Fusion::WholeStep => self.whole_step.as_ref(),
-        };
-        if let (true, Some(pipeline)) = (fusable, whole_step) {
-            // X[c], V[d] -> X[1-c], V[1-d]; counted as every stage it does.
-            plan.push(Dispatch { covers: 1 << 1 | 1 << 2 | 1 << 4 | 1 << 5, workgroups: 1, ..kernel(1, pipeline, c, d, true) });
-            self.cur_x = 1 - c;
-            self.cur_v = 1 - d;
-            return plan;
-        }
         // forces + velocity update: V[d] -> V[1-d]
         plan.push(kernel(1, &self.forces, c, d, false));
         d = 1 - d;
@@ -748,7 +702,7 @@ impl WgpuTechnique {
             plan.push(kernel(3, &self.seam_hold, c, d, false));
             d = 1 - d;
         }
-        if fusable && self.fusion != Fusion::None {
+        if fused && self.fusion == Fusion::IntegrateCollide && !self.has_seams && self.maps.is_some() {
             // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
             plan.push(Dispatch { covers: 1 << 4 | 1 << 5, ..kernel(4, &self.integrate_and_collide, c, d, true) });
             self.cur_x = 1 - c;
@@ -782,7 +736,7 @@ impl WgpuTechnique {
             }
         }
         pass.set_bind_group(0, &self.groups[d.group], &[]);
-        pass.dispatch_workgroups(d.workgroups, 1, 1);
+        pass.dispatch_workgroups(self.n.div_ceil(WORKGROUP), 1, 1);
     }
 
     fn encode_normals(&self, enc: &mut wgpu::CommandEncoder, timestamps: bool) {
@@ -915,10 +869,8 @@ impl WgpuTechnique {
 impl Technique for WgpuTechnique {
     fn name(&self) -> &'static str {
         match self.fusion {
-            Fusion::Auto => "t1",
+            Fusion::IntegrateCollide => "t1",
             Fusion::None => "t1-unfused",
-            Fusion::IntegrateCollide => "t1-no-whole-step",
-            Fusion::WholeStep => "t1-whole-step",
         }
     }
 
