@@ -2,8 +2,10 @@
 // src/collision/image.rs): a vertex is inside when its depth lies between
 // the front and back surfaces at its pixel; the nearer surface's normal
 // drives the velocity response and the push back to the surface + offset.
-// Compiled after integrate.wgsl: `integrate_and_collide` is both in one
-// kernel, for scenes without seams (no seam stage between them).
+// Compiled after velocity_modification.wgsl and integrate.wgsl:
+// `integrate_and_collide` is integration and collision in one kernel, and
+// `modify_integrate_and_collide` the last velocity-modification pass too,
+// for scenes without seams (no seam stage between them).
 @group(1) @binding(0) var front_depth: texture_depth_2d;
 @group(1) @binding(1) var back_depth: texture_depth_2d;
 @group(1) @binding(2) var front_normal: texture_2d<f32>;
@@ -102,7 +104,22 @@ fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= P.counts.x) {
         return;
     }
-    let c = collide_image(i, integrated_position(i), v_in[i]);
+    let c = collide_image(i, integrated_position(x_in[i], v_in[i].xyz), v_in[i]);
+    x_out[i] = c.x;
+    v_out[i] = c.v;
+}
+
+// The last velocity-modification pass, integration and collision in one
+// pass: integrating a vertex needs only its own modified velocity, so the
+// pass's output need not go through memory, nor the step pay a launch.
+@compute @workgroup_size(64)
+fn modify_integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
+        return;
+    }
+    let v = vec4<f32>(modified_velocity(i), 0.0);
+    let c = collide_image(i, integrated_position(x_in[i], v.xyz), v);
     x_out[i] = c.x;
     v_out[i] = c.v;
 }

@@ -1,7 +1,7 @@
-// Position update x_out = x_in + v dt (pinned vertices stay); w carries 1/m.
+// Position update x_out = x_in + v dt (pinned vertices stay: v = 0); w carries 1/m.
 
-fn integrated_position(i: u32) -> vec4<f32> {
-    return vec4<f32>(x_in[i].xyz + v_in[i].xyz * P.gravity_dt.w, x_in[i].w);
+fn integrated_position(x: vec4<f32>, v: vec3<f32>) -> vec4<f32> {
+    return vec4<f32>(x.xyz + v * P.gravity_dt.w, x.w);
 }
 
 @compute @workgroup_size(64)
@@ -10,5 +10,5 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= P.counts.x) {
         return;
     }
-    x_out[i] = integrated_position(i);
+    x_out[i] = integrated_position(x_in[i], v_in[i].xyz);
 }

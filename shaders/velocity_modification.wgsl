@@ -1,11 +1,8 @@
 // One Jacobi pass of velocity modification against super-elasticity: every
 // vertex gathers the corrections of its stretch and shear springs.
-@compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= P.counts.x) {
-        return;
-    }
+
+// Vertex i's velocity after the pass, from x_in and v_in.
+fn modified_velocity(i: u32) -> vec3<f32> {
     let xi = x_in[i];
     let v = v_in[i].xyz;
     var dv = vec3<f32>(0.0);
@@ -16,5 +13,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             dv = dv + velocity_modification(xi.xyz, xj.xyz, v, v_in[l.other].xyz, xi.w, xj.w, l.rest, P.coeffs.z, P.gravity_dt.w);
         }
     }
-    v_out[i] = vec4<f32>(v + dv, 0.0);
+    return v + dv;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.counts.x) {
+        return;
+    }
+    v_out[i] = vec4<f32>(modified_velocity(i), 0.0);
 }

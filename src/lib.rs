@@ -26,17 +26,24 @@ use technique::{Technique, TechniqueError};
 /// Technique names the CLI accepts.
 pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
 /// t1 and its variants for ablation benchmarks, with which stages share a
-/// kernel: `t1-unfused` runs one kernel per stage.
-pub const T1_VARIANTS: &[(&str, t1::Fusion)] = &[("t1", t1::Fusion::IntegrateCollide), ("t1-unfused", t1::Fusion::None)];
+/// kernel: `t1-unfused` runs one kernel per stage, `t1-integrate-collide`
+/// leaves the last velocity-modification pass apart.
+pub const T1_VARIANTS: &[(&str, t1::Fusion)] =
+    &[("t1", t1::Fusion::ModifyIntegrateCollide), ("t1-unfused", t1::Fusion::None), ("t1-integrate-collide", t1::Fusion::IntegrateCollide)];
+
+/// Which kernels a t1 variant fuses; None for other techniques.
+pub fn t1_fusion(name: &str) -> Option<t1::Fusion> {
+    T1_VARIANTS.iter().find(|(n, _)| *n == name).map(|(_, f)| *f)
+}
 
 /// Whether a technique name is t1 or one of its ablation variants.
 pub fn is_t1(name: &str) -> bool {
-    T1_VARIANTS.iter().any(|(n, _)| *n == name)
+    t1_fusion(name).is_some()
 }
 
 /// Builds a technique by name for a model.
 pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
-    if let Some(&(_, fusion)) = T1_VARIANTS.iter().find(|(n, _)| *n == name) {
+    if let Some(fusion) = t1_fusion(name) {
         let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
         return Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?.with_fusion(fusion)));
     }

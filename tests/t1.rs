@@ -217,14 +217,23 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
     tr.assert_agrees(300, 1e-5, 1e-2);
 }
 
-/// Batched steps run integration and collision as one kernel (no seams in
-/// drop-sphere); they must follow the reference as the stepwise path does,
-/// and agree with the one-kernel-per-stage path to f32 rounding.
+/// Batched steps fuse integration and collision, and with them the last
+/// velocity-modification pass, into one kernel (no seams in drop-sphere);
+/// they must follow the reference as the stepwise path does, and agree with
+/// the one-kernel-per-stage path to f32 rounding.
 #[test]
 fn t1_fused_kernels_follow_the_cpu_reference() {
     use clothbench::t1::Fusion;
     let Some(g) = gpu() else { return };
-    let model = Model::build(&load("drop-sphere")).unwrap();
+    // Springs a tenth as stiff: the cloth stretches past tau on the sphere,
+    // so every velocity-modification pass matters (with drop-sphere's own
+    // springs, a kernel that skipped the last pass stayed within 1e-4 m).
+    let mut loaded = load("drop-sphere");
+    for c in &mut loaded.scene.cloths {
+        c.stretch *= 0.1;
+        c.shear *= 0.1;
+    }
+    let model = Model::build(&loaded).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
     let control = Control { body, body_moved: false, record_rays: false, readback: true };
     let run = |t: &mut dyn Technique| {
@@ -243,12 +252,14 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     // The cloth must have reached the sphere, or collision was not exercised.
     let centre_drop = model.initial_state().x.iter().zip(&unfused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
-    let fused = run(&mut WgpuTechnique::new(g, &model, CollisionMethod::Image).unwrap().with_fusion(Fusion::IntegrateCollide));
-    assert_eq!(fused.step, 300);
-    // As in t1_follows_the_cpu_reference_on_the_sphere: apart by at most a
-    // push at a rounding edge, passed on.
-    assert!(max(&fused, &cpu) < 1e-2, "fused t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
-    assert!(max(&fused, &unfused) < 1e-4, "fused and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
+    for fusion in [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide] {
+        let fused = run(&mut WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion));
+        assert_eq!(fused.step, 300);
+        // As in t1_follows_the_cpu_reference_on_the_sphere: apart by at most a
+        // push at a rounding edge, passed on.
+        assert!(max(&fused, &cpu) < 1e-2, "{fusion:?} t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
+        assert!(max(&fused, &unfused) < 1e-4, "{fusion:?} and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
+    }
 }
 
 #[test]

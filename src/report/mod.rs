@@ -8,6 +8,7 @@ pub mod plot;
 use crate::model::Model;
 use crate::runner::{self, RunOptions};
 use crate::scene::{CollisionMethod, Integrator, LoadedScene, RayLengthMode};
+use crate::t1::Fusion;
 use crate::technique::Control;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -120,10 +121,10 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// chip (the bandwidth floor's numerator): every buffer a kernel reads or
 /// writes, once per kernel. A neighbour's position is not counted again: on a
 /// grid it is a cache hit. Layouts as in shaders/common.wgsl. Batched steps
-/// (no pre-response positions written); `fused`: integration and collision
-/// as one kernel (t1 on scenes without seams; false for `t1-unfused`). Seam
-/// kernels are not counted: bench scenes have none.
-pub fn bytes_per_vertex_step(model: &Model, fused: bool) -> f64 {
+/// (no pre-response positions written), with the kernels `fusion` shares
+/// (on scenes with a body and without seams; see t1::Fusion). Seam kernels
+/// are not counted: bench scenes have none.
+pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     let n = model.vertex_count() as f64;
     let links = 2.0 * model.springs.len() as f64 / n;
     let limited = model.limit_links.len() as f64 / n;
@@ -135,14 +136,16 @@ pub fn bytes_per_vertex_step(model: &Model, fused: bool) -> f64 {
     // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;
     let texels = 3.0 * 4.0; // two depth texels and a normal texel
-    let collision = match (model.body.is_present(), fused) {
+    let collision = match (model.body.is_present(), fusion) {
         (false, _) => 0.0,
-        // fused: integration's x, v reads and x write, plus v written and the reported flag.
-        (true, true) => 16.0 + 4.0 + texels,
         // in place: x and v read again (written back only at contacts, not counted), reported flag.
-        (true, false) => 16.0 + 16.0 + 4.0 + texels,
+        (true, Fusion::None) => 16.0 + 16.0 + 4.0 + texels,
+        // fused: integration's x, v reads and x write, plus v written and the reported flag.
+        (true, _) => 16.0 + 4.0 + texels,
     };
-    forces + vmod + integrate + collision
+    // The last pass fused too: its v write and integration's x and v reads go.
+    let last_pass = if model.body.is_present() && fusion == Fusion::ModifyIntegrateCollide && passes > 0.0 { -48.0 } else { 0.0 };
+    forces + vmod + integrate + collision + last_pass
 }
 
 /// Shortest wall time of one timed batch in `bench`, s.
@@ -179,7 +182,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         max_dev_vs_cpu_m: None,
                         host_encode_us: None,
                         batch_steps: 0,
-                        bytes_per_step: bytes_per_vertex_step(&model, t != "t1-unfused") * model.vertex_count() as f64,
+                        bytes_per_step: bytes_per_vertex_step(&model, crate::t1_fusion(t).unwrap_or(Fusion::None)) * model.vertex_count() as f64,
                         skipped: Some(e.to_string()),
                     });
                     continue;
@@ -240,7 +243,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 max_dev_vs_cpu_m: max_dev,
                 host_encode_us,
                 batch_steps: batch,
-                bytes_per_step: bytes_per_vertex_step(&model, t != "t1-unfused") * model.vertex_count() as f64,
+                bytes_per_step: bytes_per_vertex_step(&model, crate::t1_fusion(t).unwrap_or(Fusion::None)) * model.vertex_count() as f64,
                 skipped: None,
             });
         }
@@ -273,14 +276,15 @@ fn write_bench(
     let mut csv = String::new();
     let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
     if let Ok(m) = Model::build(&big) {
-        let bytes = bytes_per_vertex_step(&m, true);
-        let unfused = bytes_per_vertex_step(&m, false);
+        let bytes = bytes_per_vertex_step(&m, Fusion::ModifyIntegrateCollide);
+        let pair = bytes_per_vertex_step(&m, Fusion::IntegrateCollide);
+        let unfused = bytes_per_vertex_step(&m, Fusion::None);
         let _ = writeln!(
             csv,
             "# scene {} ; iterations {} after {} warm-up ; time per iteration: median over min(iterations, 10) batches of steps with no readback, each at least iterations/10 steps and about {} ms long (batch_steps); max_dev_vs_cpu_m after {} steps from the initial state, the cpu reference with its own maps",
             opts.scene, opts.iters, opts.warmup, MIN_SAMPLE_S * 1e3, ERROR_STEPS
         );
-        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
+        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({pair:.0} for t1-integrate-collide, {unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
     }
     match bandwidth {
         Some(Ok(b)) => {

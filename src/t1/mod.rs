@@ -78,8 +78,12 @@ struct CameraUniform {
 pub enum Fusion {
     /// One kernel per stage: the `t1-unfused` ablation.
     None,
-    /// Integration and collision in one kernel (`t1`).
+    /// Integration and collision in one kernel: the `t1-integrate-collide`
+    /// ablation.
     IntegrateCollide,
+    /// The last velocity-modification pass, integration and collision in
+    /// one kernel (`t1`; as `IntegrateCollide` when there are no passes).
+    ModifyIntegrateCollide,
 }
 
 /// One kernel launch: its stage (index into STAGES), and the ping-pong bind
@@ -129,6 +133,7 @@ pub struct WgpuTechnique {
     seam_rejoin: wgpu::ComputePipeline,
     collide: wgpu::ComputePipeline,
     integrate_and_collide: wgpu::ComputePipeline,
+    modify_integrate_and_collide: wgpu::ComputePipeline,
     fusion: Fusion,
     normals_pipeline: wgpu::ComputePipeline,
     maps: Option<Maps>,
@@ -355,9 +360,13 @@ impl WgpuTechnique {
         let seam_close = pipeline(&seams_mod, "close", &pl_cloth);
         let seam_rejoin = pipeline(&seams_mod, "rejoin", &pl_cloth);
         // Collision is compiled after integration, for the fused kernel.
-        let collide_mod = module("collision_image", &format!("{integrate_src}\n{}", include_str!("../../shaders/collision_image.wgsl")));
+        let collide_mod = module(
+            "collision_image",
+            &[include_str!("../../shaders/velocity_modification.wgsl"), integrate_src, include_str!("../../shaders/collision_image.wgsl")].join("\n"),
+        );
         let collide = pipeline(&collide_mod, "collide", &pl_collide);
         let integrate_and_collide = pipeline(&collide_mod, "integrate_and_collide", &pl_collide);
+        let modify_integrate_and_collide = pipeline(&collide_mod, "modify_integrate_and_collide", &pl_collide);
         let normals_pipeline = pipeline(&module("normals", include_str!("../../shaders/normals.wgsl")), "main", &pl_cloth);
 
         let mut groups = Vec::new();
@@ -423,7 +432,8 @@ impl WgpuTechnique {
             seam_rejoin,
             collide,
             integrate_and_collide,
-            fusion: Fusion::IntegrateCollide,
+            modify_integrate_and_collide,
+            fusion: Fusion::ModifyIntegrateCollide,
             normals_pipeline,
             maps,
             cur_x: 0,
@@ -691,18 +701,27 @@ impl WgpuTechnique {
             group: x_in * 2 + v_in,
             maps,
         };
+        let fusable = fused && !self.has_seams && self.maps.is_some();
         // forces + velocity update: V[d] -> V[1-d]
         plan.push(kernel(1, &self.forces, c, d, false));
         d = 1 - d;
-        for _ in 0..self.passes {
+        let last_pass_fused = fusable && self.fusion == Fusion::ModifyIntegrateCollide && self.passes > 0;
+        for _ in 0..self.passes - last_pass_fused as u32 {
             plan.push(kernel(2, &self.velocity_modification, c, d, false));
             d = 1 - d;
+        }
+        if last_pass_fused {
+            // X[c], V[d] -> X[1-c], V[1-d]; counted as velocity modification, integration and collision.
+            plan.push(Dispatch { covers: 1 << 2 | 1 << 4 | 1 << 5, ..kernel(4, &self.modify_integrate_and_collide, c, d, true) });
+            self.cur_x = 1 - c;
+            self.cur_v = 1 - d;
+            return plan;
         }
         if self.has_seams {
             plan.push(kernel(3, &self.seam_hold, c, d, false));
             d = 1 - d;
         }
-        if fused && self.fusion == Fusion::IntegrateCollide && !self.has_seams && self.maps.is_some() {
+        if fusable && self.fusion != Fusion::None {
             // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
             plan.push(Dispatch { covers: 1 << 4 | 1 << 5, ..kernel(4, &self.integrate_and_collide, c, d, true) });
             self.cur_x = 1 - c;
@@ -869,7 +888,8 @@ impl WgpuTechnique {
 impl Technique for WgpuTechnique {
     fn name(&self) -> &'static str {
         match self.fusion {
-            Fusion::IntegrateCollide => "t1",
+            Fusion::ModifyIntegrateCollide => "t1",
+            Fusion::IntegrateCollide => "t1-integrate-collide",
             Fusion::None => "t1-unfused",
         }
     }
