@@ -30,13 +30,13 @@ want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --techniq
 want bench && step "bench" && timeout 150 $B bench --techniques cpu,t1,t1-integrate-collide,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
-# carried, benched on the same card in the same call: a before/after. Pending:
-# 7ed41b8, t1 before the memory-layout change (16-byte links in every kernel).
+# carried, benched on the same card in the same call: a before/after (the
+# commit is named in docs/results/README.md with the run).
 if want base && [ -x .device/clothbench-base ]; then
   step "bench t1 of the base commit"
-  # --iters 640: the base commit times batches of iters/10 steps; 64-step batches
-  # keep the wait at each batch end small beside the current 20 ms batches.
-  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 640 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  # The same arguments as the bench above (a base from before commit dbd467a
+  # timed batches of iters/10 steps: give it --iters 640 for 64-step batches).
+  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 fi
 
 want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"

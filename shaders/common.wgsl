@@ -7,6 +7,7 @@ struct Params {
     box_max: vec4<f32>,      // camera box max (m), w map resolution (pixels)
     coeffs: vec4<f32>,       // x friction C_f, y resilience C_r, z tau, w velocity kick (s)
     counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w unused
+    slots: vec4<u32>,        // x spring slots per vertex (links), y stretch/shear slots (limit_links), zw unused
 }
 
 struct VertexParams {
@@ -41,7 +42,9 @@ struct LimitLink {
 @group(0) @binding(3) var<storage, read_write> x_out: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> v_out: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> vp: array<VertexParams>;
-@group(0) @binding(6) var<storage, read> link_offsets: array<u32>;
+// Slot-major (ELL) links: vertex i's slot s is element s * n + i, so the
+// threads of a warp read neighbouring elements; a vertex with fewer springs
+// than slots pads with links to itself, which add nothing.
 @group(0) @binding(7) var<storage, read> links: array<Link>;
 @group(0) @binding(8) var<storage, read_write> seam_closed: array<u32>;
 @group(0) @binding(9) var<storage, read_write> reported: array<u32>;
@@ -50,7 +53,6 @@ struct LimitLink {
 @group(0) @binding(12) var<storage, read> tri_offsets: array<u32>;
 @group(0) @binding(13) var<storage, read> tri_list: array<u32>;
 @group(0) @binding(14) var<storage, read> triangles: array<u32>;
-@group(0) @binding(15) var<storage, read> limit_offsets: array<u32>;
 @group(0) @binding(16) var<storage, read> limit_links: array<LimitLink>;
 
 fn spring_force(xi: vec3<f32>, xj: vec3<f32>, rest: f32, k: f32) -> vec3<f32> {

@@ -10,8 +10,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let v = v_in[i].xyz;
     let p = vp[i];
     var f = P.gravity_dt.xyz * p.mass - v * p.damping;
-    for (var s = link_offsets[i]; s < link_offsets[i + 1u]; s = s + 1u) {
-        let l = links[s];
+    for (var s = 0u; s < P.slots.x; s = s + 1u) {
+        let l = links[s * P.counts.x + i];
         f = f + spring_force(x, x_in[l.other].xyz, l.rest, l.k);
     }
     if (p.partner >= 0 && seam_closed[i] == 0u) {

@@ -7,8 +7,8 @@ fn modified_velocity(i: u32) -> vec3<f32> {
     let v = v_in[i].xyz;
     var dv = vec3<f32>(0.0);
     if (xi.w != 0.0) {
-        for (var s = limit_offsets[i]; s < limit_offsets[i + 1u]; s = s + 1u) {
-            let l = limit_links[s];
+        for (var s = 0u; s < P.slots.y; s = s + 1u) {
+            let l = limit_links[s * P.counts.x + i];
             let xj = x_in[l.other];
             dv = dv + velocity_modification(xi.xyz, xj.xyz, v, v_in[l.other].xyz, xi.w, xj.w, l.rest, P.coeffs.z, P.gravity_dt.w);
         }

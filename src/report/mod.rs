@@ -125,14 +125,16 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// (on scenes with a body and without seams; see t1::Fusion). Seam kernels
 /// are not counted: bench scenes have none.
 pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
-    let n = model.vertex_count() as f64;
-    let links = 2.0 * model.springs.len() as f64 / n;
-    let limited = model.limit_links.len() as f64 / n;
+    // Links are slot-major with as many slots per vertex as the most
+    // connected vertex has springs (padding included: it is read).
+    let n = model.vertex_count();
+    let links = (0..n).map(|i| model.springs_of(i).len()).max().unwrap_or(0) as f64;
+    let limited = (0..n).map(|i| model.limit_offsets[i + 1] - model.limit_offsets[i]).max().unwrap_or(0) as f64;
     let passes = model.sim.velocity_passes as f64;
-    // forces: x, v, vertex params (32 B), offset, links (12 B each); writes v.
-    let forces = 16.0 + 16.0 + 32.0 + 4.0 + links * 12.0 + 16.0;
-    // velocity modification: x (1/m in w), v, offset, limit links (8 B each); writes v.
-    let vmod = passes * (16.0 + 16.0 + 4.0 + limited * 8.0 + 16.0);
+    // forces: x, v, vertex params (32 B), links (12 B each); writes v.
+    let forces = 16.0 + 16.0 + 32.0 + links * 12.0 + 16.0;
+    // velocity modification: x (1/m in w), v, limit links (8 B each); writes v.
+    let vmod = passes * (16.0 + 16.0 + limited * 8.0 + 16.0);
     // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;
     let texels = 3.0 * 4.0; // two depth texels and a normal texel

@@ -31,6 +31,7 @@ struct Params {
     box_max: [f32; 4],
     coeffs: [f32; 4],
     counts: [u32; 4],
+    slots: [u32; 4],
 }
 
 #[repr(C)]
@@ -224,16 +225,18 @@ impl WgpuTechnique {
                 pad: [0.0; 2],
             })
             .collect();
-        // All springs of each vertex, for the force gather.
-        let mut offsets = vec![0u32; n as usize + 1];
-        let mut links = Vec::new();
+        // All springs of each vertex, for the force gather, slot-major (see
+        // shaders/common.wgsl): a warp's threads read adjacent links. Measured
+        // on an H100 with per-vertex segments instead (CSR), forces ran at
+        // 2.9x its bandwidth floor at 1024x1024.
+        let spring_slots = (0..n as usize).map(|i| model.springs_of(i).len()).max().unwrap_or(0);
+        let mut links: Vec<Link> = (0..spring_slots * n as usize).map(|e| Link { other: (e % n as usize) as u32, rest: 0.0, k: 0.0 }).collect();
         for i in 0..n as usize {
-            for &si in model.springs_of(i) {
+            for (slot, &si) in model.springs_of(i).iter().enumerate() {
                 let s = &model.springs[si as usize];
                 let other = if s.i as usize == i { s.j } else { s.i };
-                links.push(Link { other, rest: s.rest as f32, k: s.k as f32 });
+                links[slot * n as usize + i] = Link { other, rest: s.rest as f32, k: s.k as f32 };
             }
-            offsets[i + 1] = links.len() as u32;
         }
         let mut tri_offsets = vec![0u32; n as usize + 1];
         for t in &model.triangles {
@@ -253,14 +256,20 @@ impl WgpuTechnique {
             }
         }
         let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
-        let limit_links: Vec<LimitLink> = model.limit_links.iter().map(|l| LimitLink { other: l.other, rest: l.rest as f32 }).collect();
+        let limit_of = |i: usize| &model.limit_links[model.limit_offsets[i] as usize..model.limit_offsets[i + 1] as usize];
+        let limit_slots = (0..n as usize).map(|i| limit_of(i).len()).max().unwrap_or(0);
+        let mut limit_links: Vec<LimitLink> = (0..limit_slots * n as usize).map(|e| LimitLink { other: (e % n as usize) as u32, rest: 0.0 }).collect();
+        for i in 0..n as usize {
+            for (slot, l) in limit_of(i).iter().enumerate() {
+                limit_links[slot * n as usize + i] = LimitLink { other: l.other, rest: l.rest as f32 };
+            }
+        }
         let x0 = positions(&model.rest_positions, model);
         let zero4 = vec![[0f32; 4]; n as usize];
         let b = |l: &str, d: &[u8]| storage(device, l, d, wgpu::BufferUsages::empty());
         let x = [b("x0", bytemuck::cast_slice(&x0)), b("x1", bytemuck::cast_slice(&x0))];
         let v = [b("v0", bytemuck::cast_slice(&zero4)), b("v1", bytemuck::cast_slice(&zero4))];
         let vp_buf = b("vertex params", bytemuck::cast_slice(&vp));
-        let off_buf = b("link offsets", bytemuck::cast_slice(&offsets));
         let link_buf = b("links", bytemuck::cast_slice(&links));
         let seam_closed = b("seam closed", bytemuck::cast_slice(&vec![0u32; n as usize]));
         let reported = b("reported", bytemuck::cast_slice(&vec![0u32; n as usize]));
@@ -269,7 +278,6 @@ impl WgpuTechnique {
         let tri_off_buf = b("triangle offsets", bytemuck::cast_slice(&tri_offsets));
         let tri_list_buf = b("triangle list", bytemuck::cast_slice(&tri_list));
         let tris_buf = b("triangles", bytemuck::cast_slice(&tris));
-        let limit_off_buf = b("limit link offsets", bytemuck::cast_slice(&model.limit_offsets));
         let limit_link_buf = b("limit links", bytemuck::cast_slice(&limit_links));
         let params_value = Params {
             gravity_dt: [model.sim.gravity[0] as f32, model.sim.gravity[1] as f32, model.sim.gravity[2] as f32, model.sim.dt as f32],
@@ -277,6 +285,7 @@ impl WgpuTechnique {
             box_max: [1.0, 1.0, 1.0, model.collision.map_resolution as f32],
             coeffs: [model.collision.friction as f32, model.collision.resilience as f32, model.sim.tau as f32, model.sim.dt as f32],
             counts: [n, 0, 0, 0],
+            slots: [spring_slots as u32, limit_slots as u32, 0, 0],
         };
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -302,7 +311,6 @@ impl WgpuTechnique {
             (3, false),
             (4, false),
             (5, true),
-            (6, true),
             (7, true),
             (8, false),
             (9, false),
@@ -311,7 +319,6 @@ impl WgpuTechnique {
             (12, true),
             (13, true),
             (14, true),
-            (15, true),
             (16, true),
         ] {
             entries.push(storage_entry(binding, ro));
@@ -372,27 +379,26 @@ impl WgpuTechnique {
         let mut groups = Vec::new();
         for a in 0..2 {
             for bb in 0..2 {
-                let bufs: [&wgpu::Buffer; 16] = [
-                    &x[a],
-                    &v[bb],
-                    &x[1 - a],
-                    &v[1 - bb],
-                    &vp_buf,
-                    &off_buf,
-                    &link_buf,
-                    &seam_closed,
-                    &reported,
-                    &pre,
-                    &normals,
-                    &tri_off_buf,
-                    &tri_list_buf,
-                    &tris_buf,
-                    &limit_off_buf,
-                    &limit_link_buf,
+                // Bindings as in shaders/common.wgsl (6 and 15, once CSR offsets, are free).
+                let bufs: [(u32, &wgpu::Buffer); 14] = [
+                    (1, &x[a]),
+                    (2, &v[bb]),
+                    (3, &x[1 - a]),
+                    (4, &v[1 - bb]),
+                    (5, &vp_buf),
+                    (7, &link_buf),
+                    (8, &seam_closed),
+                    (9, &reported),
+                    (10, &pre),
+                    (11, &normals),
+                    (12, &tri_off_buf),
+                    (13, &tri_list_buf),
+                    (14, &tris_buf),
+                    (16, &limit_link_buf),
                 ];
                 let mut e = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
-                for (k, buf) in bufs.iter().enumerate() {
-                    e.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: buf.as_entire_binding() });
+                for (binding, buf) in bufs {
+                    e.push(wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() });
                 }
                 groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("cloth"), layout: &layout, entries: &e }));
             }
