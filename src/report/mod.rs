@@ -127,9 +127,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     // Links are slot-major with as many slots per vertex as the most
     // connected vertex has springs (padding included: it is read).
-    let n = model.vertex_count();
-    let links = (0..n).map(|i| model.springs_of(i).len()).max().unwrap_or(0) as f64;
-    let limited = (0..n).map(|i| model.limit_offsets[i + 1] - model.limit_offsets[i]).max().unwrap_or(0) as f64;
+    let (links, limited) = crate::t1::link_slots(model);
+    let (links, limited) = (links as f64, limited as f64);
     let passes = model.sim.velocity_passes as f64;
     // forces: x, v, vertex params (32 B), links (12 B each); writes v.
     let forces = 16.0 + 16.0 + 32.0 + links * 12.0 + 16.0;

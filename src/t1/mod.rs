@@ -158,6 +158,28 @@ pub struct WgpuTechnique {
     host_encode: (f64, u64),
 }
 
+/// Links per vertex the GPU layout gives room for: (springs, stretch and
+/// shear springs), each the most any vertex has.
+pub fn link_slots(model: &Model) -> (u32, u32) {
+    let n = model.vertex_count();
+    let most = |count: &dyn Fn(usize) -> usize| (0..n).map(count).max().unwrap_or(0) as u32;
+    (most(&|i| model.springs_of(i).len()), most(&|i| model.limit_links_of(i).len()))
+}
+
+/// Vertex i's links, slot-major: slot s at s * n + i (see shaders/common.wgsl),
+/// so a warp's threads read adjacent links; `pad(i)` fills the slots vertex i
+/// has no link for. Measured on an H100 with per-vertex segments instead
+/// (CSR), forces ran at 2.9x its bandwidth floor at 1024x1024.
+fn slot_major<T: Copy, I: Iterator<Item = T>>(n: usize, slots: u32, pad: impl Fn(u32) -> T, links_of: impl Fn(usize) -> I) -> Vec<T> {
+    let mut out: Vec<T> = (0..slots as usize * n).map(|e| pad((e % n) as u32)).collect();
+    for i in 0..n {
+        for (slot, link) in links_of(i).enumerate() {
+            out[slot * n + i] = link;
+        }
+    }
+    out
+}
+
 fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
     // wgpu refuses zero-sized bindings: pad empty arrays to one element.
     let data: Vec<u8> = if bytes.is_empty() { vec![0u8; 16] } else { bytes.to_vec() };
@@ -225,19 +247,21 @@ impl WgpuTechnique {
                 pad: [0.0; 2],
             })
             .collect();
-        // All springs of each vertex, for the force gather, slot-major (see
-        // shaders/common.wgsl): a warp's threads read adjacent links. Measured
-        // on an H100 with per-vertex segments instead (CSR), forces ran at
-        // 2.9x its bandwidth floor at 1024x1024.
-        let spring_slots = (0..n as usize).map(|i| model.springs_of(i).len()).max().unwrap_or(0);
-        let mut links: Vec<Link> = (0..spring_slots * n as usize).map(|e| Link { other: (e % n as usize) as u32, rest: 0.0, k: 0.0 }).collect();
-        for i in 0..n as usize {
-            for (slot, &si) in model.springs_of(i).iter().enumerate() {
-                let s = &model.springs[si as usize];
-                let other = if s.i as usize == i { s.j } else { s.i };
-                links[slot * n as usize + i] = Link { other, rest: s.rest as f32, k: s.k as f32 };
-            }
-        }
+        // All springs of each vertex for the force gather, its stretch and
+        // shear springs for velocity modification; padded with self-links.
+        let (spring_slots, limit_slots) = link_slots(model);
+        let links = slot_major(
+            n as usize,
+            spring_slots,
+            |i| Link { other: i, rest: 0.0, k: 0.0 },
+            |i| {
+                model.springs_of(i).iter().map(move |&si| {
+                    let s = &model.springs[si as usize];
+                    let other = if s.i as usize == i { s.j } else { s.i };
+                    Link { other, rest: s.rest as f32, k: s.k as f32 }
+                })
+            },
+        );
         let mut tri_offsets = vec![0u32; n as usize + 1];
         for t in &model.triangles {
             for &v in t {
@@ -256,14 +280,12 @@ impl WgpuTechnique {
             }
         }
         let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
-        let limit_of = |i: usize| &model.limit_links[model.limit_offsets[i] as usize..model.limit_offsets[i + 1] as usize];
-        let limit_slots = (0..n as usize).map(|i| limit_of(i).len()).max().unwrap_or(0);
-        let mut limit_links: Vec<LimitLink> = (0..limit_slots * n as usize).map(|e| LimitLink { other: (e % n as usize) as u32, rest: 0.0 }).collect();
-        for i in 0..n as usize {
-            for (slot, l) in limit_of(i).iter().enumerate() {
-                limit_links[slot * n as usize + i] = LimitLink { other: l.other, rest: l.rest as f32 };
-            }
-        }
+        let limit_links = slot_major(
+            n as usize,
+            limit_slots,
+            |i| LimitLink { other: i, rest: 0.0 },
+            |i| model.limit_links_of(i).iter().map(|l| LimitLink { other: l.other, rest: l.rest as f32 }),
+        );
         let x0 = positions(&model.rest_positions, model);
         let zero4 = vec![[0f32; 4]; n as usize];
         let b = |l: &str, d: &[u8]| storage(device, l, d, wgpu::BufferUsages::empty());
@@ -285,7 +307,7 @@ impl WgpuTechnique {
             box_max: [1.0, 1.0, 1.0, model.collision.map_resolution as f32],
             coeffs: [model.collision.friction as f32, model.collision.resilience as f32, model.sim.tau as f32, model.sim.dt as f32],
             counts: [n, 0, 0, 0],
-            slots: [spring_slots as u32, limit_slots as u32, 0, 0],
+            slots: [spring_slots, limit_slots, 0, 0],
         };
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -366,7 +388,7 @@ impl WgpuTechnique {
         let seam_hold = pipeline(&seams_mod, "hold", &pl_cloth);
         let seam_close = pipeline(&seams_mod, "close", &pl_cloth);
         let seam_rejoin = pipeline(&seams_mod, "rejoin", &pl_cloth);
-        // Collision is compiled after integration, for the fused kernel.
+        // Collision is compiled after velocity modification and integration, for the fused kernels.
         let collide_mod = module(
             "collision_image",
             &[include_str!("../../shaders/velocity_modification.wgsl"), integrate_src, include_str!("../../shaders/collision_image.wgsl")].join("\n"),
@@ -579,8 +601,7 @@ impl WgpuTechnique {
         })
     }
 
-    /// With `false`, integration and collision stay two kernels on every
-    /// step (the `t1-unfused` ablation, to measure what fusing them saves).
+    /// Which kernels batched steps fuse (the ablations measure what fusing saves).
     pub fn with_fusion(mut self, fusion: Fusion) -> Self {
         self.fusion = fusion;
         self
@@ -596,10 +617,6 @@ impl WgpuTechnique {
     /// the same step number, as a test does when it restarts t1 from the
     /// reference's state, loads it first.
     pub fn load_state(&mut self, model: &Model, s: &State) {
-        self.upload_state(model, s);
-    }
-
-    fn upload_state(&mut self, model: &Model, s: &State) {
         let q = &self.gpu.queue;
         self.cur_x = 0;
         self.cur_v = 0;
@@ -929,7 +946,7 @@ impl Technique for WgpuTechnique {
         self.times.clear();
         let t0 = Instant::now();
         if self.gpu_step != state_in.step {
-            self.upload_state(model, state_in);
+            self.load_state(model, state_in);
         }
         let remake = self.maps.is_some() && (!self.maps_made_once || control.body_moved);
         if remake {
