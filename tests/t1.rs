@@ -211,7 +211,7 @@ fn t1_follows_the_cpu_reference_in_hang() {
 #[test]
 fn t1_follows_the_cpu_reference_on_the_sphere() {
     let Some(g) = gpu() else { return };
-    // Contacts from step 187. lavapipe: 1.7e-7 m, no differing decision
+    // Contacts from step 188. lavapipe: 1.7e-7 m, no differing decision
     // through step 300; an H100: 2.3 mm at step 300 after a decision flipped.
     let (_, tr) = side_by_side(&g, "drop-sphere", 300);
     tr.assert_agrees(300, 1e-5, 1e-2);
