@@ -434,10 +434,11 @@ fn replay(path: &Path, technique: Option<&str>, tolerance: f64, json: bool) -> R
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "replayed {} with {} ({}), {} recorded steps compared, max distance {:.3e} m",
+            "replayed {} with {} ({}, maps {}), {} recorded steps compared, max distance {:.3e} m",
             path.display(),
             report.technique,
             report.collision,
+            report.maps,
             report.compared_steps,
             report.max_distance
         );

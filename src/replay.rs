@@ -1,10 +1,14 @@
 //! Replay: rebuild the scene from a recording alone, re-run it, and compare
 //! every recorded step's vertex positions.
 
+use crate::collision::image::{camera_box, DepthNormalMaps};
 use crate::record::reader::Recording;
 use crate::runner::{self, Frame, Observer, RunOptions};
+use crate::scene::CollisionMethod;
+use crate::technique::Technique;
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Divergence {
@@ -21,6 +25,12 @@ pub struct ReplayReport {
     pub technique: String,
     pub collision: String,
     pub tolerance: f64,
+    /// Where the replay's depth and normal maps came from: "recorded" (a
+    /// cpu replay of an image-collision run on a static body, whose MCAP
+    /// holds the maps the recorded technique drew: rasterisers differ at
+    /// sub-pixel level, and a vertex near a silhouette would meet another
+    /// surface), "rasterised" (its own), or "none" (no image collision).
+    pub maps: &'static str,
     pub compared_steps: usize,
     /// Largest distance over all compared steps, m.
     pub max_distance: f64,
@@ -41,6 +51,8 @@ pub enum ReplayError {
     Run(#[from] runner::RunError),
     #[error("the recording's vertex count {recorded} differs from the rebuilt scene's {rebuilt}")]
     Shape { recorded: usize, rebuilt: usize },
+    #[error("the recording's maps are {recorded}x{recorded} pixels but its scene says collision.map_resolution = {scene}")]
+    MapSize { recorded: u32, scene: u32 },
 }
 
 struct Comparer<'a> {
@@ -99,7 +111,27 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
         return Err(ReplayError::Shape { recorded: d.vertices, rebuilt: model.vertex_count() });
     }
     let name = technique.unwrap_or(&d.technique);
-    let mut tech = crate::make_technique(name, &model, scene.scene.collision.method)?;
+    let method = scene.scene.collision.method;
+    let recorded_maps = rec.maps.as_ref().filter(|_| name == "cpu" && method == CollisionMethod::Image && model.body.is_static());
+    let (mut tech, maps): (Box<dyn Technique>, _) = match recorded_maps {
+        Some(m) => {
+            if m.resolution != model.collision.map_resolution {
+                return Err(ReplayError::MapSize { recorded: m.resolution, scene: model.collision.map_resolution });
+            }
+            let mut cpu = crate::cpu::CpuTechnique::new(&model, method);
+            let body = model.body.at(0.0);
+            cpu.use_maps(Arc::new(DepthNormalMaps {
+                resolution: m.resolution,
+                bounds: camera_box(&body.mesh, model.collision.offset),
+                front_depth: m.front_depth.clone(),
+                back_depth: m.back_depth.clone(),
+                front_normal: m.front_normal.clone(),
+                back_normal: m.back_normal.clone(),
+            }));
+            (Box::new(cpu), "recorded")
+        }
+        None => (crate::make_technique(name, &model, method)?, if method == CollisionMethod::Image && model.body.is_present() { "rasterised" } else { "none" }),
+    };
     let mut cmp = Comparer {
         recorded: rec.steps.iter().map(|s| (s.step, s.positions.as_slice())).collect(),
         tolerance,
@@ -113,8 +145,9 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
     let missing = rec.steps.iter().map(|s| s.step).filter(|s| !cmp.seen.contains(s)).collect();
     Ok(ReplayReport {
         technique: name.to_string(),
-        collision: scene.scene.collision.method.name().to_string(),
+        collision: method.name().to_string(),
         tolerance,
+        maps,
         compared_steps: cmp.compared,
         max_distance: cmp.max_distance,
         first_divergence: cmp.first,

@@ -248,3 +248,41 @@ fn external_readers_accept_the_files() {
         eprintln!("SKIPPED (rerun rrd verify): the `rerun` CLI of rerun-sdk==0.36.3 is not installed; scripts/test.sh installs it");
     }
 }
+
+/// A cpu replay of an image-collision recording collides with the maps the
+/// recording holds (those the recorded technique drew: a GPU's rasteriser
+/// differs from the CPU's at sub-pixel level), not with maps of its own.
+#[test]
+fn cpu_replay_collides_with_the_recorded_maps() {
+    use clothbench::collision::image::{camera_box, DepthNormalMaps};
+    use clothbench::record::{mcap_sink::McapSink, Recorder, Sink};
+    use clothbench::scene::CollisionMethod;
+    use std::sync::Arc;
+    let mut loaded = common::load("drop-sphere");
+    loaded.scene.collision.method = CollisionMethod::Image;
+    let model = clothbench::model::Model::build(&loaded).unwrap();
+    let body = model.body.at(0.0);
+    let mut maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.collision.map_resolution);
+    // Maps unlike the CPU's own, exaggerated: the front surface 2% of the box nearer.
+    for d in maps.front_depth.iter_mut().filter(|d| **d < 1.0) {
+        *d = (*d - 0.02).max(0.0);
+    }
+    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
+    cpu.use_maps(Arc::new(maps.clone()));
+    let path = tmp("given-maps.mcap");
+    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(&path).unwrap())];
+    let mut recorder = Recorder::new(sinks, 10, 300);
+    clothbench::runner::run(&model, &mut cpu, &mut recorder, clothbench::runner::RunOptions::new(300)).unwrap();
+    drop(recorder);
+
+    let rec = reader::read(&path).unwrap();
+    let held = rec.maps.as_ref().expect("the recording holds the maps the run used");
+    assert_eq!((held.resolution, &held.front_depth, &held.back_normal), (maps.resolution, &maps.front_depth, &maps.back_normal));
+    let report = clothbench::replay::replay(&rec, Some("cpu"), 0.0, &tmp("given-maps")).unwrap();
+    assert_eq!(report.maps, "recorded");
+    assert!(report.compared_steps > 20 && report.first_divergence.is_none(), "{report:?}");
+    // With its own maps the replay meets the other surface: the recorded maps matter.
+    let own = clothbench::replay::replay(&Recording { maps: None, ..rec }, Some("cpu"), 0.0, &tmp("own-maps")).unwrap();
+    assert_eq!(own.maps, "rasterised");
+    assert!(own.first_divergence.is_some() && own.max_distance > 1e-3, "{own:?}");
+}

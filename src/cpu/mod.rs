@@ -30,6 +30,8 @@ pub struct CpuTechnique {
     maps: Option<Arc<DepthNormalMaps>>,
     /// Maps handed in by `use_maps` (never rasterised here).
     given_maps: bool,
+    /// Given maps not yet handed to the observers (so recordings log the maps used).
+    given_maps_unreported: bool,
     rays: Option<RayScene>,
     times: StageTimes,
 }
@@ -47,6 +49,7 @@ impl CpuTechnique {
             scratch: Scratch::default(),
             maps: None,
             given_maps: false,
+            given_maps_unreported: false,
             rays: None,
             times: StageTimes::default(),
         }
@@ -59,6 +62,7 @@ impl CpuTechnique {
     pub fn use_maps(&mut self, maps: Arc<DepthNormalMaps>) {
         self.maps = Some(maps);
         self.given_maps = true;
+        self.given_maps_unreported = true;
     }
 }
 
@@ -273,6 +277,9 @@ impl Technique for CpuTechnique {
                         });
                         contacts.maps = Some(maps.clone());
                         self.maps = Some(maps);
+                    }
+                    if std::mem::take(&mut self.given_maps_unreported) {
+                        contacts.maps = self.maps.clone();
                     }
                     let Some(maps) = self.maps.as_ref() else {
                         return Err(TechniqueError::Failed { technique: "cpu".into(), message: "image collision without maps".into() });

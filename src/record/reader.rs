@@ -16,6 +16,17 @@ pub struct RecordedStep {
     pub positions: Vec<[f32; 3]>,
 }
 
+/// Depth and normal maps as a recording holds them (the first set logged).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedMaps {
+    /// Side, pixels.
+    pub resolution: u32,
+    pub front_depth: Vec<f32>,
+    pub back_depth: Vec<f32>,
+    pub front_normal: Vec<[u8; 4]>,
+    pub back_normal: Vec<[u8; 4]>,
+}
+
 /// A recording read back.
 #[derive(Debug, Clone)]
 pub struct Recording {
@@ -29,6 +40,9 @@ pub struct Recording {
     pub streams: BTreeMap<String, usize>,
     /// The run summary, when the run reached its end (also after a blow-up).
     pub summary: Option<serde_json::Value>,
+    /// The first depth and normal maps logged (MCAP only; None for RRD or
+    /// runs without image collision).
+    pub maps: Option<RecordedMaps>,
 }
 
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
@@ -48,6 +62,8 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     let mut steps = Vec::new();
     let mut metrics = Vec::new();
     let mut streams = BTreeMap::new();
+    // Topic -> the first image on it, for the four map topics.
+    let mut images: BTreeMap<String, foxglove::messages::RawImage> = BTreeMap::new();
     for rec in mcap::read::LinearReader::new(bytes).map_err(|e| RecordError::format(path, e))? {
         let rec = rec.map_err(|e| RecordError::format(path, e))?;
         match rec {
@@ -74,6 +90,11 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
                 let positions = (0..data.len() / stride).map(|k| [f(k * stride), f(k * stride + 4), f(k * stride + 8)]).collect();
                 steps.push(RecordedStep { step: msg.sequence as u64, positions });
             }
+            t if t.starts_with("/maps/") && !images.contains_key(t) => {
+                use prost::Message;
+                let img = foxglove::messages::RawImage::decode(&msg.data[..]).map_err(|e| RecordError::format(path, e))?;
+                images.insert(t.to_string(), img);
+            }
             t if t == METRICS_TOPIC => {
                 let v: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| RecordError::format(path, e))?;
                 metrics.push(flatten(&v));
@@ -91,7 +112,34 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     for (s, k) in steps.iter_mut().zip(recorded) {
         s.step = k;
     }
-    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary })
+    let maps = recorded_maps(path, &images)?;
+    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary, maps })
+}
+
+/// The four map images, checked for size and encoding.
+fn recorded_maps(path: &Path, images: &BTreeMap<String, foxglove::messages::RawImage>) -> Result<Option<RecordedMaps>, RecordError> {
+    if images.is_empty() {
+        return Ok(None);
+    }
+    let get = |topic: &str, encoding: &str| -> Result<&foxglove::messages::RawImage, RecordError> {
+        let img = images.get(topic).ok_or_else(|| RecordError::format(path, format!("{topic}: missing beside the other map topics")))?;
+        let r = img.width as usize;
+        if img.encoding != encoding || img.height != img.width || img.data.len() != 4 * r * r {
+            return Err(RecordError::format(
+                path,
+                format!("{topic}: expected a square {encoding} image, got {}x{} {} with {} bytes", img.width, img.height, img.encoding, img.data.len()),
+            ));
+        }
+        Ok(img)
+    };
+    let depth = |img: &foxglove::messages::RawImage| img.data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect::<Vec<_>>();
+    let normal = |img: &foxglove::messages::RawImage| img.data.chunks_exact(4).map(|b| [b[0], b[1], b[2], b[3]]).collect::<Vec<_>>();
+    let (fd, bd) = (get("/maps/front/depth", "32FC1")?, get("/maps/back/depth", "32FC1")?);
+    let (fnm, bnm) = (get("/maps/front/normal", "rgba8")?, get("/maps/back/normal", "rgba8")?);
+    if [bd.width, fnm.width, bnm.width].iter().any(|w| *w != fd.width) {
+        return Err(RecordError::format(path, "the four /maps images differ in size"));
+    }
+    Ok(Some(RecordedMaps { resolution: fd.width, front_depth: depth(fd), back_depth: depth(bd), front_normal: normal(fnm), back_normal: normal(bnm) }))
 }
 
 fn flatten(v: &serde_json::Value) -> BTreeMap<String, f64> {
@@ -174,5 +222,7 @@ fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         metrics: metrics.into_values().collect(),
         streams,
         summary,
+        // Rerun's images are not decoded here: a replay rasterises its own maps.
+        maps: None,
     })
 }
