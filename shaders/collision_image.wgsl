@@ -96,17 +96,21 @@ fn collide(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
+// Vertex i integrated from x_in with velocity v, collided, stored in x_out, v_out.
+fn integrate_collide_store(i: u32, v: vec4<f32>) {
+    let c = collide_image(i, integrated_position(x_in[i], v.xyz), v);
+    x_out[i] = c.x;
+    v_out[i] = c.v;
+}
+
 // Integration and collision in one pass: x_out, v_out from x_in, v_in,
 // without writing the integrated position and reading it back.
 @compute @workgroup_size(64)
 fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.counts.x) {
-        return;
+    if (i < P.counts.x) {
+        integrate_collide_store(i, v_in[i]);
     }
-    let c = collide_image(i, integrated_position(x_in[i], v_in[i].xyz), v_in[i]);
-    x_out[i] = c.x;
-    v_out[i] = c.v;
 }
 
 // The last velocity-modification pass, integration and collision in one
@@ -115,11 +119,7 @@ fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn modify_integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.counts.x) {
-        return;
+    if (i < P.counts.x) {
+        integrate_collide_store(i, vec4<f32>(modified_velocity(i), 0.0));
     }
-    let v = vec4<f32>(modified_velocity(i), 0.0);
-    let c = collide_image(i, integrated_position(x_in[i], v.xyz), v);
-    x_out[i] = c.x;
-    v_out[i] = c.v;
 }
