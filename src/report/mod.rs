@@ -167,6 +167,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let scene = resized(&base, side);
             let model = Model::build(&scene)?;
             let method = technique_collision(t, scene.scene.collision.method);
+            let bytes_per_step = bytes_per_vertex_step(&model, crate::t1_fusion(t).unwrap_or(Fusion::None)) * model.vertex_count() as f64;
             progress(&format!("bench {t} {side}x{side}"));
             let mut tech = match crate::make_technique(t, &model, method) {
                 Ok(x) => x,
@@ -183,7 +184,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         max_dev_vs_cpu_m: None,
                         host_encode_us: None,
                         batch_steps: 0,
-                        bytes_per_step: bytes_per_vertex_step(&model, crate::t1_fusion(t).unwrap_or(Fusion::None)) * model.vertex_count() as f64,
+                        bytes_per_step,
                         skipped: Some(e.to_string()),
                     });
                     continue;
@@ -199,10 +200,11 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let probe_start = Instant::now();
             tech.advance(&model, &mut state, probe, &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
             let warm_per_step = probe_start.elapsed().as_secs_f64() / probe as f64;
-            tech.take_host_encode_time(); // warm-up's, not counted
-                                          // Each sample ends by waiting for the device: a batch lasts at
-                                          // least MIN_SAMPLE_S so that wait (tens of us) does not count
-                                          // as time per iteration at small sizes.
+            // Host encode time so far is the warm-up's: not counted.
+            tech.take_host_encode_time();
+            // Each sample ends by waiting for the device: a batch lasts at
+            // least MIN_SAMPLE_S so that wait (tens of us) does not count
+            // as time per iteration at small sizes.
             let batch = (opts.iters / samples).max(1).max((MIN_SAMPLE_S / warm_per_step.max(1e-9)).ceil().min(1e5) as u64);
             let mut per_iter = Vec::new();
             for _ in 0..samples {
@@ -244,7 +246,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 max_dev_vs_cpu_m: max_dev,
                 host_encode_us,
                 batch_steps: batch,
-                bytes_per_step: bytes_per_vertex_step(&model, crate::t1_fusion(t).unwrap_or(Fusion::None)) * model.vertex_count() as f64,
+                bytes_per_step,
                 skipped: None,
             });
         }
