@@ -27,11 +27,7 @@ pub struct CpuTechnique {
     has_seams: bool,
     velocity_passes: u32,
     scratch: Scratch,
-    maps: Option<Arc<DepthNormalMaps>>,
-    /// Maps handed in by `use_maps` (never rasterised here).
-    given_maps: bool,
-    /// Given maps not yet handed to the observers (so recordings log the maps used).
-    given_maps_unreported: bool,
+    maps: MapSource,
     rays: Option<RayScene>,
     times: StageTimes,
 }
@@ -47,9 +43,7 @@ impl CpuTechnique {
             has_seams: !model.seams.is_empty(),
             velocity_passes: model.sim.velocity_passes,
             scratch: Scratch::default(),
-            maps: None,
-            given_maps: false,
-            given_maps_unreported: false,
+            maps: MapSource::None,
             rays: None,
             times: StageTimes::default(),
         }
@@ -60,10 +54,20 @@ impl CpuTechnique {
     /// Lets a test compare a GPU technique's arithmetic with this reference
     /// on the very maps the GPU drew: rasterisers differ at sub-pixel level.
     pub fn use_maps(&mut self, maps: Arc<DepthNormalMaps>) {
-        self.maps = Some(maps);
-        self.given_maps = true;
-        self.given_maps_unreported = true;
+        self.maps = MapSource::Given { maps, unreported: true };
     }
+}
+
+/// Where image collision's depth and normal maps come from.
+#[derive(Debug)]
+enum MapSource {
+    /// None made yet: rasterised at the first image-collision step.
+    None,
+    /// Rasterised here; remade whenever the body moves.
+    Rasterised(Arc<DepthNormalMaps>),
+    /// Handed in by `use_maps`, never rasterised over; `unreported` until handed
+    /// to the observers once (so recordings log the maps used).
+    Given { maps: Arc<DepthNormalMaps>, unreported: bool },
 }
 
 fn timed<T>(times: &mut StageTimes, stage: &'static str, f: impl FnOnce() -> T) -> T {
@@ -270,21 +274,25 @@ impl Technique for CpuTechnique {
             match self.method {
                 CollisionMethod::Exact => timed(&mut self.times, "collision", || collision::exact::detect(body, &out.x, offset, contacts)),
                 CollisionMethod::Image => {
-                    if !self.given_maps && (self.maps.is_none() || control.body_moved) {
-                        let maps = timed(&mut self.times, "maps", || {
-                            let bounds = collision::image::camera_box(&body.mesh, offset);
-                            Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.collision.map_resolution))
-                        });
-                        contacts.maps = Some(maps.clone());
-                        self.maps = Some(maps);
-                    }
-                    if std::mem::take(&mut self.given_maps_unreported) {
-                        contacts.maps = self.maps.clone();
-                    }
-                    let Some(maps) = self.maps.as_ref() else {
-                        return Err(TechniqueError::Failed { technique: "cpu".into(), message: "image collision without maps".into() });
+                    let maps = match &mut self.maps {
+                        MapSource::Given { maps, unreported } => {
+                            if std::mem::take(unreported) {
+                                contacts.maps = Some(maps.clone());
+                            }
+                            maps.clone()
+                        }
+                        MapSource::Rasterised(maps) if !control.body_moved => maps.clone(),
+                        source => {
+                            let maps = timed(&mut self.times, "maps", || {
+                                let bounds = collision::image::camera_box(&body.mesh, offset);
+                                Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.collision.map_resolution))
+                            });
+                            contacts.maps = Some(maps.clone());
+                            *source = MapSource::Rasterised(maps.clone());
+                            maps
+                        }
                     };
-                    timed(&mut self.times, "collision", || collision::image::detect(maps, &out.x, offset, contacts));
+                    timed(&mut self.times, "collision", || collision::image::detect(&maps, &out.x, offset, contacts));
                 }
                 CollisionMethod::Rays => {}
             }
