@@ -105,3 +105,21 @@ fn stability_reports_every_case_without_crashing() {
     }
     assert!(std::fs::read_to_string(out.join("stability.md")).unwrap().contains("| case |"));
 }
+
+#[test]
+fn bandwidth_floor_counts_the_seam_kernels_and_no_fusion_on_garments() {
+    use clothbench::report::bytes_per_vertex_step;
+    use clothbench::t1::Fusion;
+    let skirt = clothbench::model::Model::build(&common::load("skirt")).unwrap();
+    assert!(!skirt.seams.is_empty() && skirt.body.is_present(), "skirt is a seamed garment on a body");
+    // t1 fuses no kernels where seams run between integration and collision.
+    let unfused = bytes_per_vertex_step(&skirt, Fusion::None);
+    for fusion in [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide] {
+        assert_eq!(bytes_per_vertex_step(&skirt, fusion), unfused, "{fusion:?}");
+    }
+    // hold (68 B) + close and rejoin (100 B each) per vertex.
+    let mut seamless = skirt.clone();
+    seamless.seams.clear();
+    assert_eq!(unfused - bytes_per_vertex_step(&seamless, Fusion::None), 268.0);
+    assert!(bytes_per_vertex_step(&seamless, Fusion::ModifyIntegrateCollide) < bytes_per_vertex_step(&seamless, Fusion::None));
+}

@@ -122,9 +122,11 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// writes, once per kernel. A neighbour's position is not counted again: on a
 /// grid it is a cache hit. Layouts as in shaders/common.wgsl. Batched steps
 /// (no pre-response positions written), with the kernels `fusion` shares
-/// (on scenes with a body and without seams; see t1::Fusion). Seam kernels
-/// are not counted: bench scenes have none.
+/// (on scenes with a body and without seams; see t1::Fusion). With seams,
+/// t1 fuses nothing and runs its three seam kernels.
 pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
+    let has_seams = !model.seams.is_empty();
+    let fusion = if has_seams { Fusion::None } else { fusion };
     // Links are slot-major with as many slots per vertex as the most
     // connected vertex has springs (padding included: it is read).
     let (links, limited) = crate::t1::link_slots(model);
@@ -146,7 +148,14 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     };
     // The last pass fused too: its v write and integration's x and v reads go.
     let last_pass = if model.body.is_present() && fusion == Fusion::ModifyIntegrateCollide && passes > 0.0 { -48.0 } else { 0.0 };
-    forces + vmod + integrate + collision + last_pass
+    // seams (partner reads are a few vertices' worth, not counted): hold reads
+    // v, vertex params and the closed flag and writes v; close, and after a
+    // body's response rejoin, read x, v, params and the flag and write x and v.
+    let seams = match (has_seams, model.body.is_present()) {
+        (false, _) => 0.0,
+        (true, body) => (16.0 + 32.0 + 4.0 + 16.0) + (1.0 + body as u8 as f64) * (32.0 + 32.0 + 4.0 + 32.0),
+    };
+    forces + vmod + integrate + collision + last_pass + seams
 }
 
 /// Shortest wall time of one timed batch in `bench`, s.
