@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 #[derive(Parser)]
-#[command(name = "clothbench", version, about = "Headless research workbench for GPU cloth simulation")]
+#[command(name = "clothbench", version = env!("CLOTHBENCH_VERSION"), about = "Headless research workbench for GPU cloth simulation")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
