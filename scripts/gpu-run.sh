@@ -23,7 +23,7 @@ want() { [[ ",$PARTS," == *",$1,"* ]]; }
 step "machine"
 (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}"; $B --version; [ -x .device/clothbench-base ] && echo "base: $(.device/clothbench-base --version)") | tee -a "$log"
 
-want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .device/t1-tests --test-threads 1 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .device/t1-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 

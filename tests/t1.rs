@@ -107,7 +107,9 @@ impl Trajectory {
     /// The agreement asserted on scenes with a body: f32 rounding
     /// (`rounding`, m) until the first contact, and no more than `parted`
     /// (m) after it.
-    fn assert_agrees(&self, steps: u64, rounding: f64, parted: f64) {
+    fn assert_agrees(&self, scene: &str, steps: u64, rounding: f64, parted: f64) {
+        // Printed when passing too: gpu-run.sh logs the figures a GPU gives (--nocapture).
+        eprintln!("trajectory {scene}: {}", self.describe(steps));
         assert!(self.cpu_reported > 0 && self.gpu_reported > 0, "no contacts: {}", self.describe(steps));
         assert!(self.max_before_contact < rounding, "t1 and cpu part before any contact: {}", self.describe(steps));
         assert!(self.max_distance < parted, "t1 and cpu part too far: {}", self.describe(steps));
@@ -205,6 +207,7 @@ fn t1_takes_each_step_as_the_cpu_reference_does() {
 fn t1_follows_the_cpu_reference_in_hang() {
     let Some(g) = gpu() else { return };
     let (_, tr) = side_by_side(&g, "hang", 400);
+    eprintln!("trajectory hang: {}", tr.describe(400));
     assert!(tr.max_distance < 2e-4, "t1 and cpu differ by {} m over 400 steps", tr.max_distance);
 }
 
@@ -214,7 +217,7 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
     // Contacts from step 188. lavapipe: 1.7e-7 m, no differing decision
     // through step 300; an H100: 2.3 mm at step 300 after a decision flipped.
     let (_, tr) = side_by_side(&g, "drop-sphere", 300);
-    tr.assert_agrees(300, 1e-5, 1e-2);
+    tr.assert_agrees("drop-sphere", 300, 1e-5, 1e-2);
 }
 
 /// Batched steps fuse integration and collision, and with them the last
@@ -270,14 +273,14 @@ fn t1_follows_the_cpu_reference_on_the_seamed_skirt() {
     // and the runs part (7.5 mm by step 200).
     let (model, tr) = side_by_side(&g, "skirt", 100);
     assert!(!model.seams.is_empty());
-    tr.assert_agrees(100, 1e-5, 1e-2);
+    tr.assert_agrees("skirt", 100, 1e-5, 1e-2);
 }
 
 #[test]
 fn t1_follows_the_cpu_reference_with_a_moving_body() {
     let Some(g) = gpu() else { return };
     let (_, tr) = side_by_side(&g, "moving-body", 600);
-    tr.assert_agrees(600, 1e-5, 1e-2);
+    tr.assert_agrees("moving-body", 600, 1e-5, 1e-2);
 }
 
 #[test]
