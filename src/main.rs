@@ -133,6 +133,10 @@ struct RunArgs {
     /// Record every K-th step (and the last).
     #[arg(long, default_value_t = clothbench::record::DEFAULT_RECORD_EVERY)]
     record_every: u64,
+    /// Log a moving body's maps (remade every step) on every K-th recorded
+    /// step (1: with every recorded step; a map set is about 1 MB at 256 px).
+    #[arg(long, default_value_t = clothbench::record::DEFAULT_MAPS_EVERY)]
+    maps_every: u64,
 }
 
 fn main() {
@@ -256,6 +260,9 @@ fn run(args: RunArgs) -> Result<i32> {
     if args.record_every == 0 {
         bail!("--record-every: expected at least 1");
     }
+    if args.maps_every == 0 {
+        bail!("--maps-every: expected at least 1");
+    }
     let model = Model::build(&loaded)?;
     let collision = loaded.scene.collision.method;
     let mut technique = clothbench::make_technique(&args.technique, &model, collision)?;
@@ -267,7 +274,7 @@ fn run(args: RunArgs) -> Result<i32> {
     if let Some(p) = &args.mcap {
         sinks.push(Box::new(McapSink::create(p)?));
     }
-    let mut recorder = Recorder::new(sinks, args.record_every, model.sim.steps);
+    let mut recorder = Recorder::new(sinks, args.record_every, model.sim.steps).with_maps_every(args.maps_every);
     let bound = model.stability_bound();
     eprintln!(
         "scene {} | technique {} | collision {} | {} vertices, {} springs | dt = {} s, explicit stability bound ≈ {:.3e} s",

@@ -286,3 +286,24 @@ fn cpu_replay_collides_with_the_recorded_maps() {
     assert_eq!(own.maps, "rasterised");
     assert!(own.first_divergence.is_some() && own.max_distance > 1e-3, "{own:?}");
 }
+
+#[test]
+fn maps_every_sets_how_often_a_moving_body_logs_its_maps() {
+    let depth_maps = |extra: &[&str]| {
+        let (rrd, mcap) = (tmp("maps-every.rrd"), tmp("maps-every.mcap"));
+        let mut args = vec!["run", "moving-body", "--collision", "image", "--steps", "40"];
+        args.extend_from_slice(extra);
+        record(&args, &rrd, &mcap);
+        (reader::read(&mcap).unwrap().streams["/maps/front/depth"], reader::read(&rrd).unwrap().streams["maps/front/depth"])
+    };
+    // Default: when first made (step 1), then every 10th recorded step (step 100 on).
+    assert_eq!(depth_maps(&[]), (1, 1));
+    // With every recorded step: step 1, then steps 10, 20, 30, 40.
+    assert_eq!(depth_maps(&["--maps-every", "1"]), (5, 5));
+
+    let mcap = tmp("maps-every-0.mcap");
+    let out = bin().args(["run", "moving-body", "--steps", "5", "--maps-every", "0", "--mcap", mcap.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "bad input exits 2");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--maps-every: expected at least 1"));
+    assert!(!mcap.exists(), "nothing written on bad input");
+}

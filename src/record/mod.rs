@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 
 /// Default: record every 10th step.
 pub const DEFAULT_RECORD_EVERY: u64 = 10;
-/// Remade maps are logged on every this-many-th recorded step.
-pub const MAPS_EVERY_RECORDED: u64 = 10;
+/// Default: remade maps (a moving body's, every step) are logged on every
+/// 10th recorded step (about 1 MB a time at 256 px: files stay small).
+pub const DEFAULT_MAPS_EVERY: u64 = 10;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -135,6 +136,8 @@ pub trait Sink {
 pub struct Recorder {
     sinks: Vec<Box<dyn Sink>>,
     record_every: u64,
+    /// Remade maps go out on every this-many-th recorded step.
+    maps_every: u64,
     steps: u64,
     maps_logged: bool,
     pub description: Option<RunDescription>,
@@ -142,7 +145,14 @@ pub struct Recorder {
 
 impl Recorder {
     pub fn new(sinks: Vec<Box<dyn Sink>>, record_every: u64, steps: u64) -> Self {
-        Self { sinks, record_every: record_every.max(1), steps, maps_logged: false, description: None }
+        Self { sinks, record_every: record_every.max(1), maps_every: DEFAULT_MAPS_EVERY, steps, maps_logged: false, description: None }
+    }
+
+    /// Log remade maps on every `k`-th recorded step (1: with every recorded
+    /// step, so each recorded state has the maps that judged it).
+    pub fn with_maps_every(mut self, k: u64) -> Self {
+        self.maps_every = k.max(1);
+        self
     }
 }
 
@@ -165,9 +175,9 @@ impl Observer for Recorder {
     }
 
     /// Maps go out when first made, then (a moving body remakes them every
-    /// step) every `MAPS_EVERY_RECORDED`-th recorded step, to keep files small.
+    /// step) on every `maps_every`-th recorded step.
     fn wants_maps(&self, step: u64) -> bool {
-        !self.sinks.is_empty() && (!self.maps_logged || step % (self.record_every * MAPS_EVERY_RECORDED) == 0)
+        !self.sinks.is_empty() && (!self.maps_logged || step % (self.record_every * self.maps_every) == 0)
     }
 
     fn step(&mut self, frame: &Frame) -> anyhow::Result<()> {
