@@ -222,8 +222,8 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
 
 /// Batched steps fuse integration and collision, and with them the last
 /// velocity-modification pass, into one kernel (no seams in drop-sphere);
-/// they must follow the reference as the stepwise path does, and agree with
-/// the one-kernel-per-stage path to f32 rounding.
+/// they must follow the reference as the stepwise path does, and take each
+/// step as the one-kernel-per-stage path does, to f32 rounding.
 #[test]
 fn t1_fused_kernels_follow_the_cpu_reference() {
     use clothbench::t1::Fusion;
@@ -239,30 +239,89 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     let model = Model::build(&loaded).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
     let control = Control { body, body_moved: false, record_rays: false, readback: true };
+    let t1 = |fusion: Fusion| WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion);
     let run = |t: &mut dyn Technique| {
         let mut s = model.initial_state();
         t.advance(&model, &mut s, 300, &control).unwrap();
         s
     };
     let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
-    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(Fusion::None);
-    let unfused = run(&mut t1);
+    let mut unfused = t1(Fusion::None);
+    let unfused_end = run(&mut unfused);
     // The reference collides with the maps t1 drew (see side_by_side).
     let mut reference = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
-    reference.use_maps(t1.last_maps().expect("t1 made maps"));
+    reference.use_maps(unfused.last_maps().expect("t1 made maps"));
     let cpu = run(&mut reference);
-    assert_eq!((unfused.step, cpu.step), (300, 300));
+    assert_eq!((unfused_end.step, cpu.step), (300, 300));
     // The cloth must have reached the sphere, or collision was not exercised.
-    let centre_drop = model.initial_state().x.iter().zip(&unfused.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
+    let centre_drop = model.initial_state().x.iter().zip(&unfused_end.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
     for fusion in [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide] {
-        let fused = run(&mut WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion));
+        let fused = run(&mut t1(fusion));
         assert_eq!(fused.step, 300);
         // As in t1_follows_the_cpu_reference_on_the_sphere: apart by at most a
         // push at a rounding edge, passed on.
         assert!(max(&fused, &cpu) < 1e-2, "{fusion:?} t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
-        assert!(max(&fused, &unfused) < 1e-4, "{fusion:?} and unfused t1 differ by {} m over 300 steps", max(&fused, &unfused));
     }
+
+    // Lockstep: every step, each fused t1 restarts from the unfused run's
+    // state and takes one batched step (a batch of one runs the fused kernel).
+    let mut unfused = t1(Fusion::None);
+    let mut fused: Vec<(Fusion, WgpuTechnique)> = [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide].into_iter().map(|f| (f, t1(f))).collect();
+    let mut s = model.initial_state();
+    for (_, t) in &mut fused {
+        // The first step alone makes the maps.
+        t.advance(&model, &mut model.initial_state(), 1, &control).unwrap();
+    }
+    unfused.advance(&model, &mut s, 1, &control).unwrap();
+    // Per fusion: vertex-steps over ROUNDING, and the largest one-step difference (m, m/s).
+    let mut differ = vec![(0usize, 0.0f64, 0.0f64); fused.len()];
+    let steps = 300;
+    for _ in 1..steps {
+        let mut next = s.clone();
+        unfused.advance(&model, &mut next, 1, &control).unwrap();
+        for ((_, t), d) in fused.iter_mut().zip(&mut differ) {
+            let mut b = s.clone();
+            t.load_state(&model, &s);
+            t.advance(&model, &mut b, 1, &control).unwrap();
+            for i in 0..model.vertex_count() {
+                let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
+                d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
+                d.1 = d.1.max(dx);
+                d.2 = d.2.max(dv);
+            }
+        }
+        s = next;
+    }
+    let vertex_steps = (steps as usize - 1) * model.vertex_count();
+    for ((fusion, _), d) in fused.iter().zip(&differ) {
+        let what = format!("{fusion:?} against unfused t1, one step at a time: {} of {vertex_steps} vertex-steps differ by more than {:e} m or {:e} m/s; by up to {:.3e} m, {:.3e} m/s", d.0, ROUNDING.0, ROUNDING.1, d.1, d.2);
+        eprintln!("lockstep {what}");
+        // Only a vertex on an f32 rounding edge of a contact decision may differ.
+        assert!(d.0 as f64 <= 0.002 * vertex_steps as f64 && d.1 < 1e-2, "{what}");
+    }
+}
+
+/// Guards `advance` against going on from the GPU's own copy when handed
+/// a state from elsewhere (here: an earlier state of its own run).
+#[test]
+fn t1_advance_starts_from_the_state_it_is_given() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&load("drop-sphere")).unwrap();
+    let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, record_rays: false, readback: true };
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let mut s = model.initial_state();
+    t1.advance(&model, &mut s, 100, &control).unwrap();
+    let at_100 = s.clone();
+    t1.advance(&model, &mut s, 100, &control).unwrap();
+    // Back to step 100 while the GPU holds step 200: the same 100 steps again.
+    let mut again = at_100.clone();
+    t1.advance(&model, &mut again, 100, &control).unwrap();
+    assert_eq!(again.step, 200);
+    let d = s.x.iter().zip(&again.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    let fallen = at_100.x.iter().zip(&s.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    assert!(fallen > 1e-2, "the cloth should move between steps 100 and 200 ({fallen} m)");
+    assert!(d < 1e-6, "from the same state the same kernels must give the same steps: {d} m apart");
 }
 
 #[test]

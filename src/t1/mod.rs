@@ -1016,6 +1016,11 @@ impl Technique for WgpuTechnique {
     }
 
     fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
+        // As in `step`: a state the GPU does not hold (another run's, or one
+        // edited by the caller) is uploaded first, or batches would go on from the GPU's own.
+        if self.gpu_step != state.step {
+            self.load_state(model, state);
+        }
         let mut contacts = Contacts::default();
         // Made only for single steps: a clone of a 1024x1024 state is 48 MB,
         // which cost more than the GPU work of a short batch (H200: 2.3 ms a
