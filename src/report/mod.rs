@@ -151,9 +151,11 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     // seams (partner reads are a few vertices' worth, not counted): hold reads
     // v, vertex params and the closed flag and writes v; close, and after a
     // body's response rejoin, read x, v, params and the flag and write x and v.
-    let seams = match (has_seams, model.body.is_present()) {
-        (false, _) => 0.0,
-        (true, body) => (16.0 + 32.0 + 4.0 + 16.0) + (1.0 + body as u8 as f64) * (32.0 + 32.0 + 4.0 + 32.0),
+    let seams = if !has_seams {
+        0.0
+    } else {
+        let close_and_rejoin = if model.body.is_present() { 2.0 } else { 1.0 };
+        (16.0 + 32.0 + 4.0 + 16.0) + close_and_rejoin * (32.0 + 32.0 + 4.0 + 32.0)
     };
     forces + vmod + integrate + collision + last_pass + seams
 }

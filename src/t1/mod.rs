@@ -1016,8 +1016,9 @@ impl Technique for WgpuTechnique {
     }
 
     fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
-        // As in `step`: a state the GPU does not hold (another run's, or one
-        // edited by the caller) is uploaded first, or batches would go on from the GPU's own.
+        // As in `step`: a state of another step than the GPU holds is
+        // uploaded first, or batches would go on from the GPU's own copy
+        // (a state of the same step is trusted; `load_state` forces the upload).
         if self.gpu_step != state.step {
             self.load_state(model, state);
         }
