@@ -633,6 +633,15 @@ impl WgpuTechnique {
         self.gpu_step = s.step;
     }
 
+    /// Uploads `s` unless the GPU holds its step already, so `step` and
+    /// `advance` go on from the state they are given, not the GPU's own copy
+    /// (a state of the same step is trusted; `load_state` forces the upload).
+    fn hold_state(&mut self, model: &Model, s: &State) {
+        if self.gpu_step != s.step {
+            self.load_state(model, s);
+        }
+    }
+
     fn timestamp_writes(&self, stage: usize) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
         self.queries.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
             query_set: set,
@@ -945,9 +954,7 @@ impl Technique for WgpuTechnique {
     fn step(&mut self, model: &Model, state_in: &State, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
         self.times.clear();
         let t0 = Instant::now();
-        if self.gpu_step != state_in.step {
-            self.load_state(model, state_in);
-        }
+        self.hold_state(model, state_in);
         let remake = self.maps.is_some() && (!self.maps_made_once || control.body_moved);
         if remake {
             self.update_body(model, control);
@@ -1016,12 +1023,7 @@ impl Technique for WgpuTechnique {
     }
 
     fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
-        // As in `step`: a state of another step than the GPU holds is
-        // uploaded first, or batches would go on from the GPU's own copy
-        // (a state of the same step is trusted; `load_state` forces the upload).
-        if self.gpu_step != state.step {
-            self.load_state(model, state);
-        }
+        self.hold_state(model, state);
         let mut contacts = Contacts::default();
         // Made only for single steps: a clone of a 1024x1024 state is 48 MB,
         // which cost more than the GPU work of a short batch (H200: 2.3 ms a
