@@ -444,6 +444,8 @@ pub fn segment_crosses_triangle(p: DVec3, q: DVec3, a: DVec3, b: DVec3, c: DVec3
 /// three fixed, non-axis-aligned directions (a ray grazing an edge can
 /// double-count; three votes outvote one such ray).
 pub fn inside_closed_mesh(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3) -> bool {
+    // Deliberately a little off the diagonals and axes, not 1/sqrt(2) etc.
+    #[allow(clippy::approx_constant)]
     const DIRS: [[f64; 3]; 3] = [[0.5773, 0.5774, 0.5772], [-0.7071, 0.0012, 0.7071], [0.0013, -0.8944, 0.4472]];
     let mut votes = 0;
     for d in DIRS {

@@ -90,7 +90,7 @@ impl GpuContext {
     pub fn stream_bandwidth(&self) -> Result<StreamBandwidth, GpuError> {
         use wgpu::util::DeviceExt;
         let limits = self.device.limits();
-        let bytes = (64u64 << 20).min(limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size) / 16 * 16;
+        let bytes = (64u64 << 20).min(limits.max_storage_buffer_binding_size).min(limits.max_buffer_size) / 16 * 16;
         let words = (bytes / 16) as u32;
         let fail = |reason: String| GpuError::Device { adapter: self.info.name.clone(), reason };
         let src = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

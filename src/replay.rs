@@ -73,6 +73,8 @@ impl Comparer<'_> {
             let q = [p.x as f32, p.y as f32, p.z as f32];
             // Bit-for-bit at tolerance 0: compare the f32 values exactly.
             let d = ((q[0] - r[0]) as f64).hypot((q[1] - r[1]) as f64).hypot((q[2] - r[2]) as f64);
+            // `!(d <= tol)` so that a NaN distance counts as diverged.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             let diverged = if self.tolerance == 0.0 { q != *r } else { !(d <= self.tolerance) };
             self.max_distance = self.max_distance.max(if d.is_finite() { d } else { f64::INFINITY });
             if diverged && self.first.is_none() {

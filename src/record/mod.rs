@@ -171,13 +171,13 @@ impl Observer for Recorder {
     }
 
     fn wants(&self, step: u64) -> bool {
-        !self.sinks.is_empty() && (step % self.record_every == 0 || step == self.steps)
+        !self.sinks.is_empty() && (step.is_multiple_of(self.record_every) || step == self.steps)
     }
 
     /// Maps go out when first made, then (a moving body remakes them every
     /// step) on every `maps_every`-th recorded step.
     fn wants_maps(&self, step: u64) -> bool {
-        !self.sinks.is_empty() && (!self.maps_logged || step % (self.record_every * self.maps_every) == 0)
+        !self.sinks.is_empty() && (!self.maps_logged || step.is_multiple_of(self.record_every * self.maps_every))
     }
 
     fn step(&mut self, frame: &Frame) -> anyhow::Result<()> {

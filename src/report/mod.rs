@@ -436,7 +436,7 @@ struct Sampler {
 
 impl runner::Observer for Sampler {
     fn wants(&self, step: u64) -> bool {
-        step % self.every == 0
+        step.is_multiple_of(self.every)
     }
     fn step(&mut self, f: &runner::Frame) -> anyhow::Result<()> {
         self.samples.push((f.state.step, f.state.x.clone()));
