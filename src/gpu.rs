@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum GpuError {
     #[error("no wgpu adapter found (looked for backends {backends:?}{hint}); {reason}")]
     NoAdapter { backends: wgpu::Backends, hint: String, reason: String },
@@ -26,7 +26,25 @@ impl std::fmt::Debug for GpuContext {
     }
 }
 
+/// Devices opened by this process (`from_adapter` calls that succeeded).
+static DEVICES_OPENED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many wgpu devices this process has opened.
+pub fn devices_opened() -> usize {
+    DEVICES_OPENED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 impl GpuContext {
+    /// The process's one device, opened on first use (`new`), or the error
+    /// that first attempt gave. Every technique a process makes shares it:
+    /// NVIDIA's Vulkan driver refused a 31st instance in one process (an
+    /// accuracy run makes 54 t1 configurations), and opening a device costs
+    /// more than many a short run.
+    pub fn shared() -> Result<Arc<Self>, GpuError> {
+        static SHARED: std::sync::OnceLock<Result<Arc<GpuContext>, GpuError>> = std::sync::OnceLock::new();
+        SHARED.get_or_init(Self::new).clone()
+    }
+
     /// Finds an adapter (honouring `WGPU_BACKEND`) and opens a device with its
     /// full limits and, where it has them, timestamp queries.
     pub fn new() -> Result<Arc<Self>, GpuError> {
@@ -65,6 +83,7 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| GpuError::Device { adapter: info.name.clone(), reason: e.to_string() })?;
+        DEVICES_OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Ok(Arc::new(Self { device, queue, info, timestamps }))
     }
 

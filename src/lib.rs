@@ -44,7 +44,7 @@ pub fn is_t1(name: &str) -> bool {
 /// Builds a technique by name for a model.
 pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
     if let Some(fusion) = t1_fusion(name) {
-        let gpu = gpu::GpuContext::new().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
+        let gpu = gpu::GpuContext::shared().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
         return Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?.with_fusion(fusion)));
     }
     match name {

@@ -12,8 +12,9 @@ use clothbench::technique::{Control, Technique};
 use common::*;
 use std::sync::Arc;
 
+/// The process's shared device, as every technique the CLI makes uses.
 fn gpu() -> Option<Arc<GpuContext>> {
-    match GpuContext::new() {
+    match GpuContext::shared() {
         Ok(g) => Some(g),
         Err(e) => {
             eprintln!("SKIPPED (no GPU adapter): {e}");
@@ -513,4 +514,23 @@ fn t1_bench_states_its_floor_from_the_measured_bandwidth() {
             assert!(encode.is_empty(), "no host encode time for cpu: {row:?}");
         }
     }
+}
+
+/// Guards the accuracy run of 2026-12-15 on an H100: it made one wgpu
+/// instance and device per t1 configuration, and after 30 the NVIDIA driver
+/// found no Vulkan driver for the 31st (24 of 54 rows "no adapter"). Every t1
+/// a process makes shares the one device.
+#[test]
+fn t1_techniques_of_one_process_share_one_device() {
+    let Some(shared) = gpu() else { return };
+    let before = clothbench::gpu::devices_opened();
+    let model = Model::build(&load("drop-sphere")).unwrap();
+    for name in ["t1", "t1-unfused", "t1-integrate-collide"].iter().cycle().take(40) {
+        let mut t = clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let s = step_from(&model, t.as_mut(), model.initial_state(), 2, |_| {});
+        assert_eq!(s.step, 2);
+    }
+    let opened = clothbench::gpu::devices_opened() - before;
+    assert_eq!(opened, 0, "40 t1 techniques opened {opened} devices beside the shared one");
+    assert!(Arc::ptr_eq(&shared, &GpuContext::shared().unwrap()));
 }

@@ -266,7 +266,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
     // taken from a data sheet (GPU techniques only).
     let bandwidth = rows.iter().any(|r| crate::is_t1(&r.technique) && r.skipped.is_none()).then(|| {
         progress("bench: stream-copy bandwidth");
-        crate::gpu::GpuContext::new().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string())
+        crate::gpu::GpuContext::shared().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string())
     });
     write_bench(opts, &base, &rows, bandwidth.as_ref())?;
     Ok(rows)
