@@ -51,7 +51,7 @@ pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMeth
         "cpu" => Ok(Box::new(cpu::CpuTechnique::new(model, collision))),
         "t2" | "t3" => Err(TechniqueError::Unavailable {
             technique: name.to_string(),
-            reason: "not implemented in this build yet (see the open issues); use --technique cpu".into(),
+            reason: "not implemented in this build yet; use --technique cpu (any collision method) or t1 (image space)".into(),
         }),
         other => Err(TechniqueError::Unavailable {
             technique: other.to_string(),

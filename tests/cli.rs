@@ -94,6 +94,11 @@ fn unknown_scene_and_unavailable_technique_fail_clearly() {
     let out = clothbench(&["run", "hang", "--technique", "t9", "--steps", "1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown technique"));
+    // A technique not built yet says so and names what runs instead.
+    let out = clothbench(&["run", "hang", "--technique", "t3", "--steps", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("t3") && e.contains("not implemented") && e.contains("--technique cpu"), "{e}");
 }
 
 #[test]
