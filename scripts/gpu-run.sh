@@ -27,7 +27,7 @@ want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .devi
 
 want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
-want bench && step "bench" && timeout 150 $B bench --techniques cpu,t1,t1-integrate-collide,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want bench && step "bench" && timeout 150 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
 # carried, benched on the same card in the same call: a before/after (the

@@ -2,10 +2,8 @@
 // src/collision/image.rs): a vertex is inside when its depth lies between
 // the front and back surfaces at its pixel; the nearer surface's normal
 // drives the velocity response and the push back to the surface + offset.
-// Compiled after velocity_modification.wgsl and integrate.wgsl:
-// `integrate_and_collide` is integration and collision in one kernel, and
-// `modify_integrate_and_collide` the last velocity-modification pass too,
-// for scenes without seams (no seam stage between them).
+// Compiled after integrate.wgsl: `integrate_and_collide` is integration and
+// collision in one kernel, for scenes without seams (no seam stage between them).
 @group(1) @binding(0) var front_depth: texture_depth_2d;
 @group(1) @binding(1) var back_depth: texture_depth_2d;
 @group(1) @binding(2) var front_normal: texture_2d<f32>;
@@ -40,10 +38,15 @@ fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
         return out;
     }
     let res = P.box_max.w;
-    let ext = P.box_max.xyz - P.box_min.xyz;
-    let fx = (p.x - P.box_min.x) / ext.x * res;
-    let fy = (P.box_max.y - p.y) / ext.y * res;
-    let d = (P.box_max.z - p.z) / ext.z;
+    // Camera coordinates: the view axis (P.slots.z) last.
+    let axis = P.slots.z;
+    let lo = to_camera(P.box_min.xyz, axis);
+    let hi = to_camera(P.box_max.xyz, axis);
+    let q = to_camera(p, axis);
+    let ext = hi - lo;
+    let fx = (q.x - lo.x) / ext.x * res;
+    let fy = (hi.y - q.y) / ext.y * res;
+    let d = (hi.z - q.z) / ext.z;
     if (!(fx >= 0.0 && fy >= 0.0 && fx < res && fy < res)) {
         return out;
     }
@@ -76,7 +79,7 @@ fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
         return out;
     }
     out.v = vec4<f32>(collision_response(v.xyz, n, P.coeffs.x, P.coeffs.y), 0.0);
-    out.x = vec4<f32>(p + n * (pen_z * abs(n.z) + P.box_min.w), inv_mass);
+    out.x = vec4<f32>(p + n * (pen_z * abs(to_camera(n, axis).z) + P.box_min.w), inv_mass);
     out.responded = true;
     return out;
 }
@@ -110,16 +113,5 @@ fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i < P.counts.x) {
         integrate_collide_store(i, v_in[i]);
-    }
-}
-
-// The last velocity-modification pass, integration and collision in one
-// pass: integrating a vertex needs only its own modified velocity, so the
-// pass's output need not go through memory, nor the step pay a launch.
-@compute @workgroup_size(64)
-fn modify_integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i < P.counts.x) {
-        integrate_collide_store(i, vec4<f32>(modified_velocity(i), 0.0));
     }
 }

@@ -5,9 +5,9 @@ struct Params {
     gravity_dt: vec4<f32>,   // xyz gravity (m/s^2), w dt (s)
     box_min: vec4<f32>,      // camera box min (m), w collision offset (m)
     box_max: vec4<f32>,      // camera box max (m), w map resolution (pixels)
-    coeffs: vec4<f32>,       // x friction C_f, y resilience C_r, z tau, w velocity kick (s)
-    counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w unused
-    slots: vec4<u32>,        // x spring slots per vertex (links), y stretch/shear slots (limit_links), zw unused
+    coeffs: vec4<f32>,       // x Coulomb friction coefficient mu, y resilience C_r, z tau, w velocity kick (s)
+    counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w 1 for forward Euler
+    slots: vec4<u32>,        // x spring slots per vertex (links), y colour classes (limit_links), z map view axis (0 x, 1 y, 2 z), w unused
 }
 
 struct VertexParams {
@@ -28,7 +28,8 @@ struct Link {
 }
 
 // A stretch or shear spring seen from one end, for velocity modification
-// only: 8 bytes, since that kernel runs several passes per step.
+// only: 8 bytes, since that kernel runs once per colour class and pass.
+// Colour-major: vertex i's spring of class c is element c * n + i.
 struct LimitLink {
     other: u32,
     rest: f32,       // m
@@ -64,38 +65,50 @@ fn spring_force(xi: vec3<f32>, xj: vec3<f32>, rest: f32, k: f32) -> vec3<f32> {
     return d * (k * (l - rest) / l);
 }
 
-fn velocity_modification(xi: vec3<f32>, xj: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, wi: f32, wj: f32, rest: f32, tau: f32, dt: f32) -> vec3<f32> {
-    let d = xj - xi;
-    let limit = (1.0 + tau) * rest;
-    let predicted = d + (vj - vi) * dt;
+// limit_length of src/model.rs: shorten the predicted vector of (i, j) to
+// `limit`, i's share by inverse mass.
+fn limit_length(xi: vec3<f32>, xj: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, wi: f32, wj: f32, limit: f32, dt: f32) -> vec3<f32> {
     let w = wi + wj;
-    if (dot(predicted, predicted) <= limit * limit || w == 0.0) {
+    let predicted = (xj - xi) + (vj - vi) * dt;
+    let l2 = dot(predicted, predicted);
+    if (l2 <= limit * limit || w == 0.0) {
         return vec3<f32>(0.0);
     }
-    let l = length(d);
-    if (l < 1e-12) {
-        return vec3<f32>(0.0);
-    }
-    let u = d / l;
-    let allowed = (limit - l) / dt;
-    let relative = dot(vj - vi, u);
-    if (relative > allowed) {
-        // JACOBI_RELAXATION of src/model.rs.
-        return u * ((relative - allowed) * wi / w * 0.5);
-    }
-    return vec3<f32>(0.0);
+    let l = sqrt(l2);
+    return predicted * ((l - limit) / (l * dt) * wi / w);
 }
 
-fn collision_response(v: vec3<f32>, n: vec3<f32>, friction: f32, resilience: f32) -> vec3<f32> {
+// velocity_modification of src/model.rs: a spring's limit (1+tau)L.
+fn velocity_modification(xi: vec3<f32>, xj: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, wi: f32, wj: f32, rest: f32, tau: f32, dt: f32) -> vec3<f32> {
+    return limit_length(xi, xj, vi, vj, wi, wj, (1.0 + tau) * rest, dt);
+}
+
+// tether_modification of src/model.rs: a tether already over its limit is
+// only kept from lengthening.
+fn tether_modification(xi: vec3<f32>, xj: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, wi: f32, wj: f32, rest: f32, tau: f32, dt: f32) -> vec3<f32> {
+    return limit_length(xi, xj, vi, vj, wi, wj, max((1.0 + tau) * rest, length(xj - xi)), dt);
+}
+
+// collision_response of src/model.rs: C_r reflects the normal part, Coulomb
+// friction (coefficient mu) takes at most mu times the normal change off the
+// tangential part.
+fn collision_response(v: vec3<f32>, n: vec3<f32>, mu: f32, resilience: f32) -> vec3<f32> {
     let vn = dot(v, n);
-    if (vn < 0.0) {
-        let normal = n * vn;
-        return (v - normal) * friction - normal * resilience;
+    if (vn >= 0.0) {
+        return v;
     }
-    return v;
+    let tangential = v - n * vn;
+    let normal_change = -(1.0 + resilience) * vn;
+    let speed = length(tangential);
+    var keep = 0.0;
+    if (speed > mu * normal_change) {
+        keep = 1.0 - mu * normal_change / speed;
+    }
+    return tangential * keep - n * (vn * resilience);
 }
 
-// Mass-weighted mean of a seam pair's values; a pinned end wins.
+// A closed seam's value for vertex i of pair (i, j): its own when i is
+// pinned, j's when only j is, else the mass-weighted mean (seam_mean in src/cpu).
 fn seam_mean(a: vec3<f32>, b: vec3<f32>, i: u32, j: u32) -> vec3<f32> {
     if (vp[i].inv_mass == 0.0) {
         return a;

@@ -1,5 +1,6 @@
 // Spring (gather over the vertex's springs, no scatter), seam, damping and
-// gravity forces, then the velocity update: v_out = v_in + f/m * kick.
+// gravity forces, then the velocity update: v_out = v_in + f/m * kick;
+// forward Euler (counts.w = 1) also moves x with the old v: x_out = x_in + v_in dt.
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
@@ -18,4 +19,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         f = f + (x_in[u32(p.partner)].xyz - x) * p.seam_k;
     }
     v_out[i] = vec4<f32>(v + f * (p.inv_mass * P.coeffs.w), 0.0);
+    if (P.counts.w == 1u) {
+        x_out[i] = vec4<f32>(x + v * P.gravity_dt.w, x_in[i].w);
+    }
 }

@@ -1,7 +1,10 @@
-// Position update x_out = x_in + v dt (pinned vertices stay: v = 0); w carries 1/m.
+// Position update x_out = x_in + v dt (pinned vertices stay: v = 0); w
+// carries 1/m. Forward Euler (counts.w = 1) moved x in the force kernel
+// already, with the old v: here x is only carried over.
 
 fn integrated_position(x: vec4<f32>, v: vec3<f32>) -> vec4<f32> {
-    return vec4<f32>(x.xyz + v * P.gravity_dt.w, x.w);
+    let dt = select(P.gravity_dt.w, 0.0, P.counts.w == 1u);
+    return vec4<f32>(x.xyz + v * dt, x.w);
 }
 
 @compute @workgroup_size(64)

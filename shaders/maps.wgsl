@@ -1,10 +1,12 @@
 // Depth and normal maps of the body: an orthographic camera on the front
-// (z max) or back (z min) face of the body's box, looking at its centre.
-// Depth = distance from the camera's face / box depth; normals as colours.
+// (view axis max) or back (min) face of the body's box, looking at its
+// centre. Depth = distance from the camera's face / box depth; normals as
+// colours. Camera coordinates are the cyclic permutation of world ones that
+// puts the view axis last (to_camera in src/collision/image.rs).
 struct Camera {
     box_min: vec4<f32>,
     box_max: vec4<f32>,
-    back: vec4<f32>,   // x = 1 for the back camera
+    back: vec4<f32>,   // x = 1 for the back camera, y the view axis (0 x, 1 y, 2 z)
 }
 @group(0) @binding(0) var<uniform> cam: Camera;
 
@@ -15,13 +17,17 @@ struct VertexOut {
 
 @vertex
 fn vs(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>) -> VertexOut {
-    let ext = cam.box_max.xyz - cam.box_min.xyz;
+    let axis = u32(cam.back.y);
+    let lo = to_camera(cam.box_min.xyz, axis);
+    let hi = to_camera(cam.box_max.xyz, axis);
+    let p = to_camera(position, axis);
+    let ext = hi - lo;
     var o: VertexOut;
-    let y = 2.0 * (position.y - cam.box_min.y) / ext.y - 1.0;
+    let y = 2.0 * (p.y - lo.y) / ext.y - 1.0;
     if (cam.back.x == 1.0) {
-        o.clip = vec4<f32>(2.0 * (cam.box_max.x - position.x) / ext.x - 1.0, y, (position.z - cam.box_min.z) / ext.z, 1.0);
+        o.clip = vec4<f32>(2.0 * (hi.x - p.x) / ext.x - 1.0, y, (p.z - lo.z) / ext.z, 1.0);
     } else {
-        o.clip = vec4<f32>(2.0 * (position.x - cam.box_min.x) / ext.x - 1.0, y, (cam.box_max.z - position.z) / ext.z, 1.0);
+        o.clip = vec4<f32>(2.0 * (p.x - lo.x) / ext.x - 1.0, y, (hi.z - p.z) / ext.z, 1.0);
     }
     o.normal = normal;
     return o;

@@ -30,8 +30,7 @@ fn close(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (seam_closed[i] == 0u && length(x_in[j].xyz - x) < vp[i].seam_tol) {
             seam_closed[i] = 1u;
             x = seam_mean(x, x_in[j].xyz, i, j);
-            // Velocities: plain mass-weighted mean, as on the CPU.
-            v = (v * vp[i].mass + v_in[j].xyz * vp[j].mass) / (vp[i].mass + vp[j].mass);
+            v = seam_mean(v, v_in[j].xyz, i, j);
         }
     }
     x_out[i] = vec4<f32>(x, x_in[i].w);

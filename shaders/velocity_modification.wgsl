@@ -1,20 +1,15 @@
-// One Jacobi pass of velocity modification against super-elasticity: every
-// vertex gathers the corrections of its stretch and shear springs.
-
-// Vertex i's velocity after the pass, from x_in and v_in.
-fn modified_velocity(i: u32) -> vec3<f32> {
-    let xi = x_in[i];
-    let v = v_in[i].xyz;
-    var dv = vec3<f32>(0.0);
-    if (xi.w != 0.0) {
-        for (var s = 0u; s < P.slots.y; s = s + 1u) {
-            let l = limit_links[s * P.counts.x + i];
-            let xj = x_in[l.other];
-            dv = dv + velocity_modification(xi.xyz, xj.xyz, v, v_in[l.other].xyz, xi.w, xj.w, l.rest, P.coeffs.z, P.gravity_dt.w);
-        }
-    }
-    return v + dv;
-}
+// One colour class of a Gauss–Seidel velocity-modification pass against
+// super-elasticity (velocity_modification_pass in src/cpu): no two
+// constraints of a class move the same vertex, so every vertex gathers its
+// one constraint of the class (a link to itself when it has none) from what
+// the classes before left. Class 0 holds the tethers to pins. COLOUR is set
+// per pipeline.
+//
+// It runs on the end-of-step state after the collision response: with
+// symplectic Euler and leapfrog x = x_start + v dt, so it predicts from
+// x - v dt and moves x with each velocity change; forward Euler
+// (counts.w = 1) moved x with the old v, so it predicts from x and leaves it.
+override COLOUR: u32 = 0u;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -22,5 +17,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= P.counts.x) {
         return;
     }
-    v_out[i] = vec4<f32>(modified_velocity(i), 0.0);
+    let l = limit_links[COLOUR * P.counts.x + i];
+    let dt = P.gravity_dt.w;
+    let lag = select(dt, 0.0, P.counts.w == 1u);
+    let xi = x_in[i];
+    let xj = x_in[l.other];
+    let vi = v_in[i].xyz;
+    let vj = v_in[l.other].xyz;
+    let si = xi.xyz - vi * lag;
+    let sj = xj.xyz - vj * lag;
+    var dv: vec3<f32>;
+    if (COLOUR == 0u) {
+        dv = tether_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, P.coeffs.z, dt);
+    } else {
+        dv = velocity_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, P.coeffs.z, dt);
+    }
+    v_out[i] = vec4<f32>(vi + dv, 0.0);
+    x_out[i] = vec4<f32>(xi.xyz + dv * lag, xi.w);
 }

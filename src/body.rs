@@ -77,6 +77,13 @@ pub struct BodyPose {
 }
 
 impl BodyPose {
+    /// Whether queries on `n` points are worth spreading over every core:
+    /// a mesh body's (BVH closest point and inside test) are, a few analytic
+    /// primitives' only for large cloths (waking the threads costs more).
+    pub fn parallel_worthwhile(&self, n: usize) -> bool {
+        (self.exact_mesh_bvh.is_some() && n >= 64) || n >= 16_384
+    }
+
     /// Exact signed distance to the body. `None` when there is no body.
     pub fn query(&self, p: DVec3) -> Option<SurfaceQuery> {
         if let Some(bvh) = &self.exact_mesh_bvh {
@@ -233,9 +240,11 @@ impl BodyModel {
                 let n = DVec3::from(d.axis).normalize();
                 pose.primitives.push(Primitive::Plane { point: xf(c), normal: xn(n) });
                 // A finite slab below the plane stands in for it in maps and rays.
-                let (u, v) = n.any_orthonormal_pair();
+                // A rotation (determinant +1) taking the slab's +y to n: a
+                // mirrored basis would turn its triangles inward.
+                let u = n.any_orthonormal_vector();
                 let mut slab = TriMesh::cuboid(DVec3::new(-0.5, -0.25, -0.5) * d.size, DVec3::new(0.5, 0.0, 0.5) * d.size);
-                let basis = DMat3::from_cols(u, n, v);
+                let basis = DMat3::from_cols(u, n, u.cross(n));
                 for p in &mut slab.positions {
                     *p = xf(c + basis * *p);
                 }

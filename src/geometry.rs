@@ -8,12 +8,20 @@ pub struct TriMesh {
     pub positions: Vec<DVec3>,
     pub normals: Vec<DVec3>,
     pub triangles: Vec<[u32; 3]>,
+    /// First triangle of each closed part after the first (a body made of
+    /// overlapping closed meshes, such as the mannequin's capsules, is inside
+    /// wherever any part is).
+    pub part_starts: Vec<u32>,
 }
 
 impl TriMesh {
-    /// Appends another mesh.
+    /// Appends another mesh as a new closed part.
     pub fn append(&mut self, other: &TriMesh) {
         let base = self.positions.len() as u32;
+        if !self.triangles.is_empty() {
+            self.part_starts.push(self.triangles.len() as u32);
+        }
+        self.part_starts.extend(other.part_starts.iter().map(|s| s + self.triangles.len() as u32));
         self.positions.extend_from_slice(&other.positions);
         self.normals.extend_from_slice(&other.normals);
         self.triangles.extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
@@ -22,6 +30,26 @@ impl TriMesh {
     /// Area-weighted vertex normals from the triangles.
     pub fn recompute_normals(&mut self) {
         vertex_normals(&self.positions, &self.triangles, &mut self.normals);
+    }
+
+    /// Number of closed parts.
+    pub fn part_count(&self) -> usize {
+        self.part_starts.len() + 1
+    }
+
+    /// The closed part triangle t belongs to.
+    pub fn part_of(&self, t: u32) -> usize {
+        self.part_starts.partition_point(|&s| s <= t)
+    }
+
+    /// Signed volume of each closed part, m³ (positive when its triangles face outward).
+    pub fn part_volumes(&self) -> Vec<f64> {
+        let mut v = vec![0.0; self.part_count()];
+        for (t, tri) in self.triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|i| self.positions[i as usize]);
+            v[self.part_of(t as u32)] += a.dot(b.cross(c)) / 6.0;
+        }
+        v
     }
 
     pub fn bounds(&self) -> Aabb {
@@ -171,6 +199,9 @@ impl Aabb {
         let tmax = t0.max(t1).min_element().min(t_max);
         (tmin <= tmax).then_some(tmin)
     }
+    pub fn contains(&self, p: DVec3) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
     fn distance_sq(&self, p: DVec3) -> f64 {
         let d = (self.min - p).max(p - self.max).max(DVec3::ZERO);
         d.length_squared()
@@ -282,6 +313,7 @@ impl Bvh {
         let inv_d = DVec3::ONE / d;
         let mut best: Option<(f64, u32)> = None;
         let mut stack = [0u32; 64];
+        let mut overflow: Vec<u32> = Vec::new();
         let mut sp = 1;
         while sp > 0 {
             sp -= 1;
@@ -306,6 +338,16 @@ impl Bvh {
                 stack[sp] = n.first;
                 stack[sp + 1] = n.first + 1;
                 sp += 2;
+            } else {
+                // Deeper than the fixed stack: spill, never drop a subtree.
+                overflow.push(n.first);
+                overflow.push(n.first + 1);
+            }
+            if sp == 0 {
+                if let Some(next) = overflow.pop() {
+                    stack[0] = next;
+                    sp = 1;
+                }
             }
         }
         best
@@ -313,22 +355,39 @@ impl Bvh {
 
     /// Closest point on the mesh to p: (point, triangle, squared distance).
     pub fn closest_point(&self, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3) -> Option<(DVec3, u32, f64)> {
+        self.closest_point_where(positions, triangles, p, f64::INFINITY, |_| true)
+    }
+
+    /// Closest point on the triangles for which `keep` holds, within
+    /// `max_distance` of p: (point, triangle, squared distance).
+    pub fn closest_point_where(
+        &self,
+        positions: &[DVec3],
+        triangles: &[[u32; 3]],
+        p: DVec3,
+        max_distance: f64,
+        keep: impl Fn(u32) -> bool,
+    ) -> Option<(DVec3, u32, f64)> {
         if self.nodes.is_empty() {
             return None;
         }
+        let limit = max_distance * max_distance;
         let mut best: Option<(DVec3, u32, f64)> = None;
         let mut stack = vec![0u32];
         while let Some(ni) = stack.pop() {
             let n = self.nodes[ni as usize];
-            if n.bounds.distance_sq(p) > best.map_or(f64::INFINITY, |b| b.2) {
+            if n.bounds.distance_sq(p) > best.map_or(limit, |b| b.2) {
                 continue;
             }
             if n.count > 0 {
                 for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    if !keep(t) {
+                        continue;
+                    }
                     let [a, b, c] = triangles[t as usize].map(|i| positions[i as usize]);
                     let q = closest_point_triangle(p, a, b, c);
                     let d2 = (q - p).length_squared();
-                    if d2 < best.map_or(f64::INFINITY, |b| b.2) {
+                    if d2 < best.map_or(limit, |b| b.2) {
                         best = Some((q, t, d2));
                     }
                 }
@@ -444,25 +503,41 @@ pub fn segment_crosses_triangle(p: DVec3, q: DVec3, a: DVec3, b: DVec3, c: DVec3
 /// three fixed, non-axis-aligned directions (a ray grazing an edge can
 /// double-count; three votes outvote one such ray).
 pub fn inside_closed_mesh(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3) -> bool {
+    inside_closed_parts(bvh, positions, triangles, &[], p).is_some()
+}
+
+/// Which closed part of a mesh (parts starting at `part_starts`, as in
+/// [`TriMesh`]) contains p, if any: each part's crossings are counted
+/// separately along three rays, so overlapping parts do not cancel out.
+pub fn inside_closed_parts(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]], part_starts: &[u32], p: DVec3) -> Option<usize> {
+    if !bvh.bounds().contains(p) {
+        return None;
+    }
     // Deliberately a little off the diagonals and axes, not 1/sqrt(2) etc.
     #[allow(clippy::approx_constant)]
     const DIRS: [[f64; 3]; 3] = [[0.5773, 0.5774, 0.5772], [-0.7071, 0.0012, 0.7071], [0.0013, -0.8944, 0.4472]];
-    let mut votes = 0;
+    let parts = part_starts.len() + 1;
+    let mut votes = vec![0u8; parts];
+    let mut counts = vec![0u32; parts];
     for d in DIRS {
         let d = DVec3::from(d);
-        let mut count = 0;
+        counts.iter_mut().for_each(|c| *c = 0);
+        let mut total = 0;
         let mut origin = p;
         let mut travelled = 0.0;
         // Walk hit by hit; 1e-9 m nudges past the triangle just hit.
-        while let Some((t, _)) = bvh.ray_cast(positions, triangles, origin, d, f64::INFINITY, |_| false) {
-            count += 1;
+        while let Some((t, tri)) = bvh.ray_cast(positions, triangles, origin, d, f64::INFINITY, |_| false) {
+            counts[part_starts.partition_point(|&s| s <= tri)] += 1;
+            total += 1;
             origin += d * (t + 1e-9);
             travelled += t;
-            if count > 10_000 || travelled > 1e6 {
+            if total > 10_000 || travelled > 1e6 {
                 break;
             }
         }
-        votes += count % 2;
+        for (v, c) in votes.iter_mut().zip(&counts) {
+            *v += (c % 2) as u8;
+        }
     }
-    votes >= 2
+    votes.iter().position(|&v| v >= 2)
 }

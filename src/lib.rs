@@ -25,11 +25,9 @@ use technique::{Technique, TechniqueError};
 
 /// Technique names the CLI accepts.
 pub const TECHNIQUES: &[&str] = &["cpu", "t1", "t2", "t3"];
-/// t1 and its variants for ablation benchmarks, with which stages share a
-/// kernel: `t1-unfused` runs one kernel per stage, `t1-integrate-collide`
-/// leaves the last velocity-modification pass apart.
-pub const T1_VARIANTS: &[(&str, t1::Fusion)] =
-    &[("t1", t1::Fusion::ModifyIntegrateCollide), ("t1-unfused", t1::Fusion::None), ("t1-integrate-collide", t1::Fusion::IntegrateCollide)];
+/// t1 and its variant for ablation benchmarks, with which stages share a
+/// kernel: `t1-unfused` runs one kernel per stage.
+pub const T1_VARIANTS: &[(&str, t1::Fusion)] = &[("t1", t1::Fusion::IntegrateCollide), ("t1-unfused", t1::Fusion::None)];
 
 /// Which kernels a t1 variant fuses; None for other techniques.
 pub fn t1_fusion(name: &str) -> Option<t1::Fusion> {
@@ -43,6 +41,9 @@ pub fn is_t1(name: &str) -> bool {
 
 /// Builds a technique by name for a model.
 pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
+    if collision == CollisionMethod::Image && model.body.is_present() {
+        collision::image::check_representable(&model.body.at(0.0)).map_err(|reason| TechniqueError::Unavailable { technique: name.to_string(), reason })?;
+    }
     if let Some(fusion) = t1_fusion(name) {
         let gpu = gpu::GpuContext::shared().map_err(|e| TechniqueError::Unavailable { technique: name.into(), reason: e.to_string() })?;
         return Ok(Box::new(t1::WgpuTechnique::new(gpu, model, collision)?.with_fusion(fusion)));

@@ -111,8 +111,11 @@ struct RunArgs {
     #[arg(long)]
     dt: Option<f64>,
     /// Integrator (default: the scene's).
-    #[arg(long, value_parser = ["euler", "verlet"])]
-    integrator: Option<String>,
+    #[arg(long, value_enum)]
+    integrator: Option<Integrator>,
+    /// Velocity-modification passes (default: the scene's; 0 turns it off).
+    #[arg(long)]
+    velocity_passes: Option<u32>,
     /// Write the final cloth mesh as OBJ.
     #[arg(long)]
     export_obj: Option<PathBuf>,
@@ -231,8 +234,14 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
         }
         s.simulation.steps = n;
     }
-    if let Some(i) = &args.integrator {
-        s.simulation.integrator = if i == "euler" { Integrator::Euler } else { Integrator::Verlet };
+    if let Some(i) = args.integrator {
+        s.simulation.integrator = i;
+    }
+    if let Some(p) = args.velocity_passes {
+        if p > 1000 {
+            bail!("--velocity-passes: expected at most 1000 passes, got {p}");
+        }
+        s.simulation.velocity_passes = p;
     }
     // t1 and t2 detect collisions in image space by definition.
     let collision = args.collision.or(((clothbench::is_t1(&args.technique) || args.technique == "t2")
@@ -277,17 +286,23 @@ fn run(args: RunArgs) -> Result<i32> {
     let mut recorder = Recorder::new(sinks, args.record_every, model.sim.steps).with_maps_every(args.maps_every);
     let bound = model.stability_bound();
     eprintln!(
-        "scene {} | technique {} | collision {} | {} vertices, {} springs | dt = {} s, explicit stability bound ≈ {:.3e} s",
+        "scene {} | technique {} | collision {} | {} vertices, {} springs | {} dt = {} s, explicit stability bound ≈ {:.3e} s (from the assembled springs)",
         loaded.name,
         technique.name(),
         technique.collision().name(),
         model.vertex_count(),
         model.springs.len(),
+        model.sim.integrator.name(),
         model.sim.dt,
         bound
     );
     if model.sim.dt > bound {
-        eprintln!("warning: dt = {} s exceeds the explicit stability bound ≈ {:.3e} s; the run may blow up", model.sim.dt, bound);
+        eprintln!(
+            "warning: dt = {} s exceeds the explicit stability bound ≈ {:.3e} s of {}; the run may blow up (velocity modification can hide it for a while)",
+            model.sim.dt,
+            bound,
+            model.sim.integrator.name()
+        );
     }
     eprintln!("stages: {}", technique.stages().join(", "));
     let check_every = args.check_every.unwrap_or(if technique.name() == "cpu" { 1 } else { args.record_every });
@@ -365,8 +380,9 @@ fn print_summary(s: &RunSummary) {
     }
     println!("max strain       {:.4} (whole run)", s.max_strain);
     println!("penetrating      {} vertices, deepest {:.3e} m (last step)", s.penetrating, s.max_penetration_m);
-    println!("misses           {} (summed over the run)", s.misses);
-    println!("false hits       {} (summed over the run)", s.false_hits);
+    println!("misses           {} (summed over checked steps; {:.3} per simulated second: mean missed vertices)", s.misses, s.misses_per_s);
+    println!("false hits       {} (summed over checked steps; {:.3} per simulated second)", s.false_hits, s.false_hits_per_s);
+    println!("wrong responses  {} (left inside or pushed to another side; {:.3} per simulated second)", s.wrong_responses, s.wrong_responses_per_s);
     println!("self-intersect.  {} (last step)", s.self_intersections);
     println!("energy           kinetic {:.4e} J, potential {:.4e} J", s.kinetic_energy_j, s.potential_energy_j);
     println!("stable           {}", if s.stable { "yes".to_string() } else { format!("NO: {}", s.blowup.clone().unwrap_or_default()) });

@@ -4,13 +4,13 @@
 //! energy, and blow-up detection.
 
 use crate::body::BodyPose;
-use crate::collision::Contacts;
+use crate::collision::Contact;
 use crate::geometry::{segment_crosses_triangle, Aabb, Bvh};
 use crate::model::{Model, State};
-use crate::scene::{CollisionMethod, RayLengthMode};
 use glam::DVec3;
+use rayon::prelude::*;
 
-/// Misses and false hits of one step's detection.
+/// Misses, false hits and wrong responses of one step's detection.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct DetectionTruth {
     /// Vertices truly inside the body at detection time.
@@ -19,53 +19,88 @@ pub struct DetectionTruth {
     pub misses: Vec<u32>,
     /// Reported vertices with no body surface within contact range.
     pub false_hits: Vec<u32>,
+    /// Reported vertices that after the response are still inside the body,
+    /// or were moved to another side of it than the nearest true surface at
+    /// detection (the occlusion case: pushed through a forearm).
+    pub wrong_responses: Vec<u32>,
 }
 
-/// Distance from the body within which a report counts as a real contact:
-/// the offset the response keeps, the ray's reach, this step's motion, and
-/// how far the body's mesh may lie outside the true surface.
-pub fn contact_band(model: &Model, method: CollisionMethod, body: &BodyPose, speed: f64) -> f64 {
-    let c = &model.collision;
-    let reach = match (method, c.ray_mode) {
-        (CollisionMethod::Rays, RayLengthMode::Fixed) => c.ray_length,
-        (CollisionMethod::Rays, RayLengthMode::Swept) => c.ray_length + speed * model.sim.dt,
-        _ => 0.0,
-    };
-    let mesh = if method == CollisionMethod::Exact { 0.0 } else { body.mesh_tolerance };
-    c.offset + reach + speed * model.sim.dt + mesh + 1e-6
+/// Distance from the body within which a report counts as a real contact,
+/// the same for every method: the offset the response keeps, this step's
+/// motion, and how far the body's mesh may lie outside the true surface
+/// (never a method's own reach, so a longer ray cannot hide a false hit).
+pub fn contact_band(model: &Model, body: &BodyPose, speed: f64) -> f64 {
+    model.collision.offset + speed * model.sim.dt + body.mesh_tolerance + 1e-6
 }
 
-/// Compares what detection reported with the exact geometry.
-pub fn detection_truth(model: &Model, method: CollisionMethod, body: &BodyPose, contacts: &Contacts, v: &[DVec3]) -> DetectionTruth {
-    let mut t = DetectionTruth::default();
-    for (i, p) in contacts.positions.iter().enumerate() {
-        let Some(q) = body.query(*p) else { continue };
-        let reported = contacts.body[i].is_some();
-        if q.distance < 0.0 {
-            t.penetrating.push(i as u32);
-            if !reported && !model.is_pinned(i) {
-                t.misses.push(i as u32);
+/// One vertex's verdict (computed in parallel, collected in order).
+#[derive(Clone, Copy, Default)]
+struct Verdict {
+    penetrating: bool,
+    miss: bool,
+    false_hit: bool,
+    wrong_response: bool,
+}
+
+/// Compares what detection reported at `detected` (the positions it ran on)
+/// with the exact geometry, and the response's result `after` (positions
+/// after the step) with where the vertex should have gone. `v`: velocities
+/// after the step, for the contact band. Every core is used; the result is
+/// the same as one thread's.
+pub fn detection_truth(model: &Model, body: &BodyPose, detected: &[DVec3], reported: &[Option<Contact>], after: &[DVec3], v: &[DVec3]) -> DetectionTruth {
+    let verdict = |i: usize| {
+        let Some(q) = body.query(detected[i]) else { return Verdict::default() };
+        let is_reported = reported[i].is_some();
+        let pinned = model.is_pinned(i);
+        let mut out = Verdict { penetrating: q.distance < 0.0, ..Default::default() };
+        if out.penetrating {
+            out.miss = !is_reported && !pinned;
+        } else if is_reported && q.distance > contact_band(model, body, v[i].length()) {
+            out.false_hit = true;
+        }
+        if is_reported && !pinned {
+            if let Some(a) = body.query(after[i]) {
+                out.wrong_response = a.distance < 0.0 || a.normal.dot(q.normal) < 0.0;
             }
-        } else if reported && q.distance > contact_band(model, method, body, v[i].length()) {
-            t.false_hits.push(i as u32);
+        }
+        out
+    };
+    let verdicts: Vec<Verdict> = if body.parallel_worthwhile(detected.len()) {
+        (0..detected.len()).into_par_iter().map(verdict).collect()
+    } else {
+        (0..detected.len()).map(verdict).collect()
+    };
+    let mut t = DetectionTruth::default();
+    for (i, v) in verdicts.iter().enumerate() {
+        let i = i as u32;
+        if v.penetrating {
+            t.penetrating.push(i);
+        }
+        if v.miss {
+            t.misses.push(i);
+        }
+        if v.false_hit {
+            t.false_hits.push(i);
+        }
+        if v.wrong_response {
+            t.wrong_responses.push(i);
         }
     }
     t
 }
 
-/// Penetration of positions x into the body: (count, deepest, m).
+/// Penetration of positions x into the body: (count, deepest, m), on every core.
 pub fn penetration(body: &BodyPose, x: &[DVec3]) -> (usize, f64) {
-    let mut count = 0;
-    let mut deepest: f64 = 0.0;
-    for p in x {
-        if let Some(q) = body.query(*p) {
-            if q.distance < 0.0 {
-                count += 1;
-                deepest = deepest.max(-q.distance);
-            }
-        }
+    let depth = |p: &DVec3| match body.query(*p) {
+        Some(q) if q.distance < 0.0 => (1, -q.distance),
+        _ => (0, 0.0),
+    };
+    let add = |a: (usize, f64), b: (usize, f64)| (a.0 + b.0, a.1.max(b.1));
+    if body.parallel_worthwhile(x.len()) {
+        x.par_iter().map(depth).reduce(|| (0, 0.0), add)
+    } else {
+        x.iter().map(depth).fold((0, 0.0), add)
     }
-    (count, deepest)
 }
 
 /// Counts cloth edges passing through cloth triangles they do not share a vertex with.

@@ -2,7 +2,7 @@
 //! per-spring / per-vertex arithmetic every technique shares.
 
 use crate::body::{BodyError, BodyModel};
-use crate::scene::{CollisionSettings, Edge, LoadedScene, Simulation};
+use crate::scene::{CollisionSettings, Edge, Integrator, LoadedScene, Simulation};
 use glam::DVec3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -21,7 +21,18 @@ pub struct Spring {
     /// Stiffness k, N/m.
     pub k: f64,
     pub kind: SpringKind,
+    /// Velocity-modification colour class of a stretch or shear spring (no
+    /// two springs of a class share a vertex); unused for bend springs.
+    pub colour: u8,
 }
+
+/// Classes of velocity-modification constraints, run in this order in every
+/// pass: class 0 is the tethers (each free vertex to its nearest pin, see
+/// [`Model::limited_springs`]), classes 1..=8 a grid's stretch and shear
+/// springs, two per direction (horizontal, vertical, diagonal, anti-diagonal)
+/// by the parity of the spring's first index along it. No two constraints of
+/// a class move the same vertex.
+pub const LIMIT_COLOURS: usize = 9;
 
 /// A spring as seen from one of its ends, for the velocity-modification gather.
 #[derive(Debug, Clone, Copy)]
@@ -81,13 +92,25 @@ pub struct Model {
     /// per vertex: the other end and the rest length.
     pub limit_offsets: Vec<u32>,
     pub limit_links: Vec<LimitLink>,
-    /// The same springs once each: (i, j, rest length m).
+    /// The constraints velocity modification enforces, grouped by class:
+    /// (i, j, rest length m). Class 0 holds tethers (a free vertex i, its
+    /// nearest pin j by distance along stretch and shear springs at rest, and
+    /// that distance): a long-range limit that the spring limits imply (any
+    /// chain of springs each within (1+τ)L spans at most (1+τ) its rest
+    /// length), so it forbids nothing they allow, yet a hanging cloth's load
+    /// reaches its pins in one pass instead of a spring per pass. Classes
+    /// 1..=8 hold the stretch and shear springs.
     pub limited_springs: Vec<(u32, u32, f64)>,
+    /// Colour class c is `limited_springs[limit_colour_offsets[c]..limit_colour_offsets[c+1]]`.
+    pub limit_colour_offsets: Vec<u32>,
     pub triangles: Vec<[u32; 3]>,
     /// Mesh edges (stretch springs plus the split diagonal of each quad).
     pub edges: Vec<[u32; 2]>,
     pub seams: Vec<SeamPair>,
     pub body: BodyModel,
+    /// World axis image-space detection looks along (0 x, 1 y, 2 z), chosen
+    /// from the body at t = 0 (collision::image::view_axis).
+    pub view_axis: usize,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -105,14 +128,84 @@ impl Model {
         self.inv_mass[v] == 0.0
     }
 
-    /// The explicit stability bound 2·sqrt(m/k_max), s (DESIGN.md section 1).
+    /// Largest eigenvalue ω²_max (1/s²) of M⁻¹K, K the springs' (and open
+    /// seams') stiffness linearised at the rest state, by power iteration on
+    /// the symmetric M^-½ K M^-½ (pins kept free, which can only raise it).
+    /// The Rayleigh quotient approaches ω²_max from below; the 1% added
+    /// covers what 200 iterations leave (measured in docs/results).
+    pub fn max_angular_frequency_sq(&self) -> f64 {
+        let n = self.vertex_count();
+        if n == 0 || (self.springs.is_empty() && self.seams.is_empty()) {
+            return 0.0;
+        }
+        let inv_sqrt_m: Vec<f64> = self.mass.iter().map(|m| 1.0 / m.sqrt()).collect();
+        let dirs: Vec<DVec3> =
+            self.springs.iter().map(|s| (self.rest_positions[s.j as usize] - self.rest_positions[s.i as usize]).normalize_or_zero()).collect();
+        // A fixed, non-symmetric start so no mode is missed by symmetry.
+        let mut y: Vec<DVec3> = (0..n)
+            .map(|i| {
+                let h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11;
+                let f = |k: u64| ((h.rotate_left(k as u32 * 17) % 1000) as f64 / 1000.0) - 0.5;
+                DVec3::new(f(1), f(2), f(3))
+            })
+            .collect();
+        let mut ky = vec![DVec3::ZERO; n];
+        let mut lambda = 0.0;
+        for _ in 0..200 {
+            let norm = y.iter().map(|v| v.length_squared()).sum::<f64>().sqrt();
+            if norm == 0.0 {
+                break;
+            }
+            y.iter_mut().for_each(|v| *v /= norm);
+            ky.iter_mut().for_each(|v| *v = DVec3::ZERO);
+            for (s, u) in self.springs.iter().zip(&dirs) {
+                let (i, j) = (s.i as usize, s.j as usize);
+                let rel = y[j] * inv_sqrt_m[j] - y[i] * inv_sqrt_m[i];
+                let f = *u * (s.k * u.dot(rel));
+                ky[i] += f * inv_sqrt_m[i];
+                ky[j] -= f * inv_sqrt_m[j];
+            }
+            for p in &self.seams {
+                let (a, b) = (p.a as usize, p.b as usize);
+                let f = (y[b] * inv_sqrt_m[b] - y[a] * inv_sqrt_m[a]) * p.stiffness;
+                ky[a] += f * inv_sqrt_m[a];
+                ky[b] -= f * inv_sqrt_m[b];
+            }
+            // K is positive semi-definite; -K y is stored, so negate the quotient.
+            lambda = -y.iter().zip(&ky).map(|(a, b)| a.dot(*b)).sum::<f64>();
+            std::mem::swap(&mut y, &mut ky);
+            y.iter_mut().for_each(|v| *v = -*v);
+        }
+        lambda * 1.01
+    }
+
+    /// The explicit stability bound of the run's integrator, s (DESIGN.md
+    /// section 1): the largest dt at which the linearised cloth does not
+    /// grow, from ω²_max of the assembled springs and the least damping rate
+    /// γ = c/m of any vertex. Symplectic Euler and leapfrog: ω²dt² + 2γdt < 4;
+    /// forward Euler: |1 + μdt| < 1 for every mode μ, which for the stiffest
+    /// underdamped mode is dt < γ/ω² (zero without damping: forward Euler
+    /// amplifies every undamped oscillation).
     pub fn stability_bound(&self) -> f64 {
-        let k_max = self.springs.iter().map(|s| s.k).chain(self.seams.iter().map(|s| s.stiffness)).fold(0.0, f64::max);
-        let m_min = self.mass.iter().copied().fold(f64::INFINITY, f64::min);
-        if k_max > 0.0 {
-            2.0 * (m_min / k_max).sqrt()
-        } else {
-            f64::INFINITY
+        self.stability_bound_for(self.sim.integrator)
+    }
+
+    pub fn stability_bound_for(&self, integrator: Integrator) -> f64 {
+        let w2 = self.max_angular_frequency_sq();
+        if w2 <= 0.0 {
+            return f64::INFINITY;
+        }
+        let gamma = self.damping.iter().zip(&self.mass).map(|(c, m)| c / m).fold(f64::INFINITY, f64::min).max(0.0);
+        match integrator {
+            Integrator::SymplecticEuler | Integrator::Verlet => (-gamma + (gamma * gamma + 4.0 * w2).sqrt()) / w2,
+            Integrator::ForwardEuler => {
+                if gamma * gamma < 4.0 * w2 {
+                    gamma / w2
+                } else {
+                    // Overdamped stiffest mode: real μ, |μ| at most γ.
+                    2.0 / gamma
+                }
+            }
         }
     }
 
@@ -146,33 +239,33 @@ impl Model {
             for p in &cl.pins {
                 pinned[piece.index(p[0], p[1]) as usize] = true;
             }
-            let mut add = |a: u32, b: u32, k: f64, kind: SpringKind, x: &Vec<DVec3>| {
+            let mut add = |a: u32, b: u32, k: f64, kind: SpringKind, colour: u32, x: &Vec<DVec3>| {
                 let rest = (x[b as usize] - x[a as usize]).length();
-                springs.push(Spring { i: a, j: b, rest, k, kind });
+                springs.push(Spring { i: a, j: b, rest, k, kind, colour: colour as u8 });
             };
             for j in 0..n {
                 for i in 0..m {
                     let id = |a, b| piece.index(a, b);
                     if i + 1 < m {
-                        add(id(i, j), id(i + 1, j), cl.stretch, SpringKind::Stretch, &x);
+                        add(id(i, j), id(i + 1, j), cl.stretch, SpringKind::Stretch, 1 + i % 2, &x);
                         edges.push([id(i, j), id(i + 1, j)]);
                     }
                     if j + 1 < n {
-                        add(id(i, j), id(i, j + 1), cl.stretch, SpringKind::Stretch, &x);
+                        add(id(i, j), id(i, j + 1), cl.stretch, SpringKind::Stretch, 3 + j % 2, &x);
                         edges.push([id(i, j), id(i, j + 1)]);
                     }
                     if i + 1 < m && j + 1 < n {
-                        add(id(i, j), id(i + 1, j + 1), cl.shear, SpringKind::Shear, &x);
-                        add(id(i + 1, j), id(i, j + 1), cl.shear, SpringKind::Shear, &x);
+                        add(id(i, j), id(i + 1, j + 1), cl.shear, SpringKind::Shear, 5 + i % 2, &x);
+                        add(id(i + 1, j), id(i, j + 1), cl.shear, SpringKind::Shear, 7 + i % 2, &x);
                         triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
                         triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
                         edges.push([id(i, j), id(i + 1, j + 1)]);
                     }
                     if i + 2 < m {
-                        add(id(i, j), id(i + 2, j), cl.bend, SpringKind::Bend, &x);
+                        add(id(i, j), id(i + 2, j), cl.bend, SpringKind::Bend, 0, &x);
                     }
                     if j + 2 < n {
-                        add(id(i, j), id(i, j + 2), cl.bend, SpringKind::Bend, &x);
+                        add(id(i, j), id(i, j + 2), cl.bend, SpringKind::Bend, 0, &x);
                     }
                 }
             }
@@ -199,7 +292,15 @@ impl Model {
             }
         }
 
-        let limited_springs = springs.iter().filter(|s| s.kind != SpringKind::Bend).map(|s| (s.i, s.j, s.rest)).collect();
+        // Limited springs grouped by colour, so a Gauss–Seidel pass runs the
+        // classes in order and each class in any order (or in parallel).
+        let mut limited_springs: Vec<(u32, u32, f64)> = Vec::new();
+        let mut limit_colour_offsets = vec![0u32; LIMIT_COLOURS + 1];
+        // Class 0: tethers, found after the links below.
+        for c in 1..LIMIT_COLOURS {
+            limited_springs.extend(springs.iter().filter(|s| s.kind != SpringKind::Bend && s.colour as usize == c).map(|s| (s.i, s.j, s.rest)));
+            limit_colour_offsets[c + 1] = limited_springs.len() as u32;
+        }
         let mut limit_offsets = vec![0u32; nv + 1];
         let limited = || springs.iter().filter(|s| s.kind != SpringKind::Bend);
         for s in limited() {
@@ -216,6 +317,17 @@ impl Model {
                 limit_links[fill[a as usize] as usize] = LimitLink { other: b, rest: s.rest };
                 fill[a as usize] += 1;
             }
+        }
+
+        let inv_mass: Vec<f64> = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
+        let tethers = if std::env::var("NO_TETHERS").is_ok() { Vec::new() } else { nearest_pins(&pinned, &limit_offsets, &limit_links) };
+        let springs_only = std::mem::take(&mut limited_springs);
+        limited_springs.extend(tethers);
+        let shift = limited_springs.len() as u32;
+        limited_springs.extend(springs_only);
+        limit_colour_offsets[0] = 0;
+        for o in &mut limit_colour_offsets[1..] {
+            *o += shift;
         }
 
         let mut seams = Vec::new();
@@ -239,7 +351,7 @@ impl Model {
             }
         }
 
-        let inv_mass = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
+        let body = BodyModel::new(&sc.body, &scene.base_dir())?;
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),
@@ -255,10 +367,12 @@ impl Model {
             limit_offsets,
             limit_links,
             limited_springs,
+            limit_colour_offsets,
             triangles,
             edges,
             seams,
-            body: BodyModel::new(&sc.body, &scene.base_dir())?,
+            view_axis: crate::collision::image::view_axis(&body.at(0.0)),
+            body,
         })
     }
 
@@ -330,50 +444,88 @@ pub fn spring_force(xi: DVec3, xj: DVec3, rest: f64, k: f64) -> DVec3 {
     d * (k * (l - rest) / l)
 }
 
-/// Under-relaxation of the velocity-modification Jacobi pass: a vertex gathers
-/// up to eight springs' corrections at once, and taken whole they overshoot
-/// (one unrelaxed pass blows up the `hang` scene). Symmetric, so momentum is kept.
-pub const JACOBI_RELAXATION: f64 = 0.5;
+/// For every free vertex connected to a pin through stretch and shear
+/// springs, its nearest pin by rest distance along them (multi-source
+/// Dijkstra) and that distance: the tethers of velocity modification.
+fn nearest_pins(pinned: &[bool], offsets: &[u32], links: &[LimitLink]) -> Vec<(u32, u32, f64)> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let n = pinned.len();
+    let mut best: Vec<(f64, u32)> = vec![(f64::INFINITY, u32::MAX); n];
+    let mut heap = BinaryHeap::new();
+    for (v, p) in pinned.iter().enumerate() {
+        if *p {
+            best[v] = (0.0, v as u32);
+            heap.push(Reverse((0u64, v as u32)));
+        }
+    }
+    // Distances as f64 bits order like the numbers (non-negative).
+    while let Some(Reverse((bits, v))) = heap.pop() {
+        let d = f64::from_bits(bits);
+        if d > best[v as usize].0 {
+            continue;
+        }
+        for l in &links[offsets[v as usize] as usize..offsets[v as usize + 1] as usize] {
+            let nd = d + l.rest;
+            if nd < best[l.other as usize].0 {
+                best[l.other as usize] = (nd, best[v as usize].1);
+                heap.push(Reverse((nd.to_bits(), l.other)));
+            }
+        }
+    }
+    (0..n).filter(|&v| !pinned[v] && best[v].1 != u32::MAX).map(|v| (v as u32, best[v].1, best[v].0)).collect()
+}
 
 /// Velocity modification against super-elasticity (Vassilev 2001), the part
-/// for vertex i of spring (i, j): if the spring would end the step longer than
-/// (1+τ)L, remove the excess relative velocity along it, shared by inverse
-/// mass so momentum is kept. Calling it with (j, i) gives j's part.
+/// for vertex i of spring (i, j): if the spring's predicted vector at the end
+/// of the step, p = (x_j − x_i) + (v_j − v_i)·dt, is longer than (1+τ)L, the
+/// relative velocity along p is reduced so that |p| becomes (1+τ)L exactly,
+/// shared by inverse mass so momentum is kept. Calling it with (j, i) gives
+/// j's part. Exact for one spring, so Gauss–Seidel passes over colour
+/// classes converge without relaxation.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn velocity_modification(xi: DVec3, xj: DVec3, vi: DVec3, vj: DVec3, wi: f64, wj: f64, rest: f64, tau: f64, dt: f64) -> DVec3 {
-    let d = xj - xi;
-    let limit = (1.0 + tau) * rest;
-    // Early out without a square root: the predicted length bounds the
-    // linearised one from above, so a spring predicted within the limit needs nothing.
-    let predicted = d + (vj - vi) * dt;
-    let w = wi + wj;
-    if predicted.length_squared() <= limit * limit || w == 0.0 {
-        return DVec3::ZERO;
-    }
-    let l = d.length();
-    if l < 1e-12 {
-        return DVec3::ZERO;
-    }
-    let u = d / l;
-    let allowed = (limit - l) / dt;
-    let relative = (vj - vi).dot(u);
-    if relative > allowed {
-        u * ((relative - allowed) * wi / w * JACOBI_RELAXATION)
-    } else {
-        DVec3::ZERO
-    }
+    limit_length(xi, xj, vi, vj, wi, wj, (1.0 + tau) * rest, dt)
 }
 
-/// Velocity response to a contact of normal n: when moving into the surface,
-/// v' = C_f v_t − C_r v_n.
+/// The tether form of [`velocity_modification`]: a tether already longer
+/// than its limit (a body pushed the cloth away from its pin) is only kept
+/// from lengthening further, not pulled back within one step, which would
+/// fling the vertex through the body at (excess / dt).
 #[inline]
-pub fn collision_response(v: DVec3, n: DVec3, friction: f64, resilience: f64) -> DVec3 {
-    let vn = v.dot(n);
-    if vn < 0.0 {
-        let normal = n * vn;
-        (v - normal) * friction - normal * resilience
-    } else {
-        v
+#[allow(clippy::too_many_arguments)]
+pub fn tether_modification(xi: DVec3, xj: DVec3, vi: DVec3, vj: DVec3, wi: f64, wj: f64, rest: f64, tau: f64, dt: f64) -> DVec3 {
+    limit_length(xi, xj, vi, vj, wi, wj, ((1.0 + tau) * rest).max((xj - xi).length()), dt)
+}
+
+/// The shared part: shorten the predicted vector of (i, j) to `limit`, i's share.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn limit_length(xi: DVec3, xj: DVec3, vi: DVec3, vj: DVec3, wi: f64, wj: f64, limit: f64, dt: f64) -> DVec3 {
+    let w = wi + wj;
+    let predicted = (xj - xi) + (vj - vi) * dt;
+    let l2 = predicted.length_squared();
+    if l2 <= limit * limit || w == 0.0 {
+        return DVec3::ZERO;
     }
+    let l = l2.sqrt();
+    predicted * ((l - limit) / (l * dt) * wi / w)
+}
+
+/// Velocity response to a contact of normal n, for v relative to the
+/// surface: when moving into it, the normal part is reflected by C_r and the
+/// tangential part loses at most μ times the normal change (Coulomb), all of
+/// it where that is more than it has (sticking).
+#[inline]
+pub fn collision_response(v: DVec3, n: DVec3, friction_coefficient: f64, resilience: f64) -> DVec3 {
+    let vn = v.dot(n);
+    if vn >= 0.0 {
+        return v;
+    }
+    let tangential = v - n * vn;
+    let normal_change = -(1.0 + resilience) * vn;
+    let speed = tangential.length();
+    let keep = if speed > friction_coefficient * normal_change { 1.0 - friction_coefficient * normal_change / speed } else { 0.0 };
+    tangential * keep - n * (vn * resilience)
 }

@@ -125,6 +125,7 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
             cpu.use_maps(Arc::new(DepthNormalMaps {
                 resolution: m.resolution,
                 bounds: camera_box(&body.mesh, model.collision.offset),
+                view_axis: model.view_axis,
                 front_depth: m.front_depth.clone(),
                 back_depth: m.back_depth.clone(),
                 front_normal: m.front_normal.clone(),

@@ -28,6 +28,8 @@ pub struct StepMetrics {
     pub max_penetration_m: f64,
     pub misses: usize,
     pub false_hits: usize,
+    /// Reported vertices the response left inside or moved to another side of the body.
+    pub wrong_responses: usize,
     /// Largest stretch strain (ΔL/L).
     pub max_strain: f64,
     /// J.
@@ -101,10 +103,18 @@ pub struct RunSummary {
     /// At the last step.
     pub penetrating: usize,
     pub max_penetration_m: f64,
-    /// Summed over the run.
+    /// Summed over the checked steps of the run.
     pub misses: u64,
     pub false_hits: u64,
+    pub wrong_responses: u64,
     pub reported_collisions: u64,
+    /// Missed vertices integrated over simulated time, per simulated second:
+    /// Σ misses·(checked interval) / time checked, i.e. the mean number of
+    /// missed vertices, which compares across dt (a sum over steps grows as
+    /// dt falls).
+    pub misses_per_s: f64,
+    pub false_hits_per_s: f64,
+    pub wrong_responses_per_s: f64,
     /// At the last step.
     pub self_intersections: usize,
     pub kinetic_energy_j: f64,
@@ -114,7 +124,7 @@ pub struct RunSummary {
     /// The blow-up message when one stopped the run.
     pub blowup: Option<String>,
     pub stages: Vec<String>,
-    /// Mean seconds per step of each stage.
+    /// Mean milliseconds per step of each stage, over the checked steps.
     pub stage_ms: Vec<(String, f64)>,
 }
 
@@ -168,6 +178,9 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let has_body = model.body.is_present();
     let static_body = model.body.is_static();
     let mut body: Option<Arc<BodyPose>> = has_body.then(|| Arc::new(model.body.at(0.0)));
+    // Positions detection runs on, owned here for techniques that split their step.
+    let mut detected: Vec<glam::DVec3> = Vec::new();
+    let mut checked_time = 0.0;
     observer.begin(model, technique, &state, body.as_deref()).map_err(RunError::Observer)?;
 
     // Time per iteration, one sample per checked interval: steps that skip the
@@ -177,7 +190,10 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut interval_steps = 0u64;
     let mut history = Vec::with_capacity(opts.steps as usize);
     let mut stage_sum: Vec<(String, f64)> = Vec::new();
-    let (mut misses, mut false_hits, mut reported) = (0u64, 0u64, 0u64);
+    let (mut misses, mut false_hits, mut wrong_responses, mut reported) = (0u64, 0u64, 0u64, 0u64);
+    let mut checked_steps = 0u64;
+    // Vertex-seconds: each checked step's count times the time it stands for.
+    let (mut misses_vs, mut false_hits_vs, mut wrong_vs) = (0.0, 0.0, 0.0);
     let mut max_strain: f64 = 0.0;
     let mut blowup = None;
     let mut interrupted = false;
@@ -191,13 +207,30 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         }
         let t_end = state.time + model.sim.dt;
         let moved = has_body && !static_body;
+        let mut body_velocity = None;
         if moved {
-            body = Some(Arc::new(model.body.at(t_end)));
+            let new = model.body.at(t_end);
+            if let Some(old) = &body {
+                let dt = model.sim.dt;
+                body_velocity = Some(Arc::new(new.mesh.positions.iter().zip(&old.mesh.positions).map(|(a, b)| (*a - *b) / dt).collect::<Vec<_>>()));
+            }
+            body = Some(Arc::new(new));
         }
         let readback = (k + 1) % opts.check_every.max(1) == 0 || k + 1 == opts.steps || observer.wants(k + 1);
-        let control = Control { body: body.clone(), body_moved: moved, record_rays: observer.wants(k + 1), readback };
+        let control = Control { body: body.clone(), body_moved: moved, body_velocity, record_rays: observer.wants(k + 1), readback };
         let t0 = Instant::now();
-        technique.step(model, &state, &mut next, &control, &mut contacts)?;
+        let split = match technique.split() {
+            Some(sp) => {
+                sp.predict(model, &state, &mut next);
+                detected.clone_from(&next.x);
+                sp.correct(model, &mut next, &control, &mut contacts)?;
+                true
+            }
+            None => {
+                technique.step(model, &state, &mut next, &control, &mut contacts)?;
+                false
+            }
+        };
         let wall = t0.elapsed().as_secs_f64();
         interval_wall += wall;
         interval_steps += 1;
@@ -216,6 +249,8 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         }
         walls.push(interval_wall / interval_steps as f64);
         let wall = interval_wall / interval_steps as f64;
+        checked_time += interval_steps as f64 * model.sim.dt;
+        checked_steps += 1;
         (interval_wall, interval_steps) = (0.0, 0);
         for (s, t) in &technique.stage_times().0 {
             match stage_sum.iter_mut().find(|(n, _)| n == s) {
@@ -223,8 +258,12 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
                 None => stage_sum.push((s.to_string(), *t)),
             }
         }
+        // The judge sees the positions detection ran on: the runner's own copy
+        // where the technique splits its step, else what the technique reports
+        // (the GPU techniques' lockstep tests guard that).
+        let seen = if split { &detected } else { &contacts.positions };
         let truth = match &body {
-            Some(b) if !contacts.positions.is_empty() => metrics::detection_truth(model, method, b, &contacts, &next.v),
+            Some(b) if !contacts.positions.is_empty() => metrics::detection_truth(model, b, seen, &contacts.body, &next.x, &next.v),
             _ => DetectionTruth::default(),
         };
         let (pen, depth) = body.as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &next.x));
@@ -240,6 +279,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             max_penetration_m: depth,
             misses: truth.misses.len(),
             false_hits: truth.false_hits.len(),
+            wrong_responses: truth.wrong_responses.len(),
             max_strain: strain,
             kinetic_energy: ke,
             potential_energy: pe,
@@ -247,6 +287,11 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         };
         misses += m.misses as u64;
         false_hits += m.false_hits as u64;
+        wrong_responses += m.wrong_responses as u64;
+        let interval = next.time - last.time;
+        misses_vs += m.misses as f64 * interval;
+        false_hits_vs += m.false_hits as f64 * interval;
+        wrong_vs += m.wrong_responses as f64 * interval;
         reported += m.reported as u64;
         let maps_wanted = contacts.maps.is_some() && observer.wants_maps(next.step);
         if observer.wants(next.step) || maps_wanted {
@@ -271,12 +316,13 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let (ke, pe) = model.energy(&state);
     let (pen, depth) = body.as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
     let ms_min = walls.iter().copied().fold(f64::INFINITY, f64::min);
+    let per_s = |vs: f64| if checked_time > 0.0 { vs / checked_time } else { 0.0 };
     let summary = RunSummary {
         scene: model.scene.name.clone(),
         technique: technique.name().to_string(),
         collision: method.name().to_string(),
         device: technique.device(),
-        integrator: format!("{:?}", model.sim.integrator).to_lowercase(),
+        integrator: model.sim.integrator.name().to_string(),
         dt: model.sim.dt,
         stability_bound_s: model.stability_bound(),
         steps_requested: opts.steps,
@@ -288,7 +334,11 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         max_penetration_m: depth,
         misses,
         false_hits,
+        wrong_responses,
         reported_collisions: reported,
+        misses_per_s: per_s(misses_vs),
+        false_hits_per_s: per_s(false_hits_vs),
+        wrong_responses_per_s: per_s(wrong_vs),
         self_intersections,
         kinetic_energy_j: ke,
         potential_energy_j: pe,
@@ -296,7 +346,8 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         interrupted,
         blowup: blowup.as_ref().map(|b| b.to_string()),
         stages: technique.stages(),
-        stage_ms: stage_sum.into_iter().map(|(s, t)| (s, if done > 0 { t / done as f64 * 1e3 } else { 0.0 })).collect(),
+        // Stage times are summed on checked steps only: average over those.
+        stage_ms: stage_sum.into_iter().map(|(s, t)| (s, if checked_steps > 0 { t / checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
     };
     observer.end(&summary).map_err(RunError::Observer)?;
     Ok(RunOutcome { summary, state, blowup, history })

@@ -37,13 +37,32 @@ pub struct Scene {
     pub body: Body,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
 pub enum Integrator {
-    /// Symplectic Euler: v += a dt, then x += v dt.
-    Euler,
-    /// Leapfrog: v(t+dt/2) = v(t-dt/2) + a(t) dt, x(t+dt) = x(t) + v(t+dt/2) dt.
+    /// Forward (explicit) Euler, as Provot: x += v dt and v += a dt, both
+    /// from the old state. Unstable for an undamped spring at any dt.
+    #[value(name = "forward_euler")]
+    ForwardEuler,
+    /// Symplectic (semi-implicit) Euler: v += a dt, then x += v dt with the new v.
+    #[value(name = "symplectic_euler")]
+    SymplecticEuler,
+    /// Leapfrog Verlet: v(t+dt/2) = v(t-dt/2) + a(t) dt, x(t+dt) = x(t) + v(t+dt/2) dt
+    /// (symplectic Euler's recurrence after a half kick at the start).
     Verlet,
+}
+
+impl Integrator {
+    pub const ALL: [Integrator; 3] = [Integrator::ForwardEuler, Integrator::SymplecticEuler, Integrator::Verlet];
+
+    /// The name used in scenes, on the command line, in JSON and recordings.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ForwardEuler => "forward_euler",
+            Self::SymplecticEuler => "symplectic_euler",
+            Self::Verlet => "verlet",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -57,7 +76,9 @@ pub struct Simulation {
     pub gravity: [f64; 3],
     /// Super-elasticity threshold τ: springs longer than (1+τ)L are limited.
     pub tau: f64,
-    /// Jacobi passes of velocity modification (0 turns it off).
+    /// Gauss–Seidel passes of velocity modification, each over every
+    /// stretch and shear spring in colour order (0 turns it off; a run stops
+    /// early once every spring is within τ).
     pub velocity_passes: u32,
     /// A vertex faster than this (m/s) counts as a numerical blow-up.
     pub blowup_speed: f64,
@@ -65,7 +86,7 @@ pub struct Simulation {
 
 impl Default for Simulation {
     fn default() -> Self {
-        Self { dt: 1e-3, steps: 1000, integrator: Integrator::Euler, gravity: [0.0, -9.81, 0.0], tau: 0.1, velocity_passes: 4, blowup_speed: 200.0 }
+        Self { dt: 1e-3, steps: 1000, integrator: Integrator::SymplecticEuler, gravity: [0.0, -9.81, 0.0], tau: 0.1, velocity_passes: 4, blowup_speed: 200.0 }
     }
 }
 
@@ -103,8 +124,10 @@ pub enum RayLengthMode {
 #[serde(deny_unknown_fields, default)]
 pub struct CollisionSettings {
     pub method: CollisionMethod,
-    /// C_f: fraction of the tangential velocity kept on contact.
-    pub friction: f64,
+    /// Coulomb friction coefficient μ of the cloth on the body: a contact's
+    /// tangential velocity change is at most μ times its normal one, so the
+    /// friction a material shows does not depend on dt.
+    pub friction_coefficient: f64,
     /// C_r: fraction of the normal velocity reflected on contact.
     pub resilience: f64,
     /// Distance (m) above the surface a colliding vertex is put back to.
@@ -122,7 +145,7 @@ impl Default for CollisionSettings {
     fn default() -> Self {
         Self {
             method: CollisionMethod::Exact,
-            friction: 0.8,
+            friction_coefficient: 0.5,
             resilience: 0.0,
             offset: 0.002,
             map_resolution: 256,
@@ -454,10 +477,11 @@ impl Scene {
 
         let c = N("collision");
         let col = &self.collision;
-        for (key, v) in [("friction", col.friction), ("resilience", col.resilience)] {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(loc.error(&[c, N(key)], format!("expected a coefficient in [0, 1], got {v}")));
-            }
+        if !(col.friction_coefficient.is_finite() && (0.0..=10.0).contains(&col.friction_coefficient)) {
+            return Err(loc.error(&[c, N("friction_coefficient")], format!("expected a Coulomb coefficient in [0, 10], got {}", col.friction_coefficient)));
+        }
+        if !(col.resilience.is_finite() && (0.0..=1.0).contains(&col.resilience)) {
+            return Err(loc.error(&[c, N("resilience")], format!("expected a coefficient in [0, 1], got {}", col.resilience)));
         }
         nonneg(&[c, N("offset")], col.offset, "an offset in metres")?;
         pos(&[c, N("ray_length")], col.ray_length, "a ray length in metres")?;

@@ -14,6 +14,9 @@ pub struct Control {
     pub body: Option<Arc<BodyPose>>,
     /// Whether the body differs from the previous step's (maps/BVH must be remade).
     pub body_moved: bool,
+    /// Velocity of each body-mesh vertex over this step, m/s; `None` for a
+    /// static body (at rest).
+    pub body_velocity: Option<Arc<Vec<glam::DVec3>>>,
     /// Keep every ray cast (for recordings); costs memory.
     pub record_rays: bool,
     /// Whether `state_out` and the contacts must be filled this step. A GPU
@@ -45,7 +48,22 @@ pub enum TechniqueError {
     Failed { technique: String, message: String },
 }
 
+/// A step the runner can split in two, so that it, not the technique, owns
+/// the positions collision detection runs on and the judge compares with the
+/// truth: the runner copies `out.x` between the parts.
+pub trait SplitStep {
+    /// Forces, integration and seams: `out` from `state_in`.
+    fn predict(&mut self, model: &Model, state_in: &State, out: &mut State);
+    /// Collision detection on `out.x`, the response, velocity modification
+    /// and the seams' rejoining, in place.
+    fn correct(&mut self, model: &Model, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError>;
+}
+
 pub trait Technique {
+    /// The split form of `step`, where the technique has one (the cpu reference).
+    fn split(&mut self) -> Option<&mut dyn SplitStep> {
+        None
+    }
     fn name(&self) -> &'static str;
     fn collision(&self) -> CollisionMethod;
     /// Device and driver the technique runs on, for summaries and recordings.

@@ -103,7 +103,7 @@ fn unknown_scene_and_unavailable_technique_fail_clearly() {
 
 #[test]
 fn blow_up_exits_non_zero_with_a_clear_message_and_no_numbers_as_nan() {
-    let out = clothbench(&["run", "stiff", "--dt", "0.01", "--steps", "500", "--json"]);
+    let out = clothbench(&["run", "stiff", "--dt", "0.01", "--velocity-passes", "0", "--steps", "500", "--json"]);
     assert_eq!(out.status.code(), Some(3));
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("blow-up at step") && e.contains("stability bound"), "{e}");

@@ -131,7 +131,7 @@ fn converge_error(dt: f64) -> f64 {
     let mut scene = load("hang");
     scene.scene.simulation.dt = dt;
     let steps = (0.2 / dt).round() as u64;
-    scene.scene.simulation.integrator = Integrator::Euler;
+    scene.scene.simulation.integrator = Integrator::SymplecticEuler;
     let (_, a) = run_scene(&scene, CollisionMethod::Exact, steps);
     scene.scene.simulation.integrator = Integrator::Verlet;
     let (_, b) = run_scene(&scene, CollisionMethod::Exact, steps);
@@ -174,6 +174,8 @@ fn stiff_scene_far_beyond_the_bound_is_caught_and_stopped() {
     let mut scene = load("stiff");
     let model = Model::build(&scene).unwrap();
     scene.scene.simulation.dt = model.stability_bound() * 3.0;
+    // Velocity modification limits stretch, and with it hides the instability.
+    scene.scene.simulation.velocity_passes = 0;
     let (_, out) = run_scene(&scene, CollisionMethod::Exact, 2000);
     let b = out.blowup.expect("a blow-up should be detected");
     assert!(!out.summary.stable);

@@ -165,7 +165,7 @@ fn inspect_prints_the_description_without_rerunning() {
 fn blow_up_leaves_readable_recordings() {
     let (rrd, mcap) = (tmp("blow.rrd"), tmp("blow.mcap"));
     let out = bin()
-        .args(["run", "stiff", "--dt", "0.01", "--steps", "500", "--record-every", "1", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])
+        .args(["run", "stiff", "--dt", "0.01", "--velocity-passes", "0", "--steps", "500", "--record-every", "1", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(3));
@@ -262,7 +262,7 @@ fn cpu_replay_collides_with_the_recorded_maps() {
     loaded.scene.collision.method = CollisionMethod::Image;
     let model = clothbench::model::Model::build(&loaded).unwrap();
     let body = model.body.at(0.0);
-    let mut maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.collision.map_resolution);
+    let mut maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.view_axis, model.collision.map_resolution);
     // Maps unlike the CPU's own, exaggerated: the front surface 2% of the box nearer.
     for d in maps.front_depth.iter_mut().filter(|d| **d < 1.0) {
         *d = (*d - 0.02).max(0.0);

@@ -71,7 +71,7 @@ fn accuracy_error_falls_as_dt_falls() {
     let (h, rows) = csv_rows(&out.join("accuracy.csv"));
     let err = |dt: &str| -> f64 {
         rows.iter()
-            .find(|r| col(&h, r, "collision") == "exact" && col(&h, r, "integrator") == "euler" && col(&h, r, "dt") == dt)
+            .find(|r| col(&h, r, "collision") == "exact" && col(&h, r, "integrator") == "symplectic_euler" && col(&h, r, "dt") == dt)
             .map(|r| col(&h, r, "rms_error_m").parse().unwrap())
             .unwrap()
     };
@@ -93,8 +93,14 @@ fn stability_reports_every_case_without_crashing() {
     let (h, rows) = csv_rows(&out.join("stability.csv"));
     let outcome =
         |case: &str| rows.iter().find(|r| col(&h, r, "case") == case).map(|r| col(&h, r, "outcome").to_string()).unwrap_or_else(|| panic!("no case {case}"));
-    assert_eq!(outcome("stiff dt=0.5x bound euler"), "stable");
-    assert_eq!(outcome("stiff dt=2x bound euler"), "caught");
+    for integ in ["symplectic_euler", "verlet"] {
+        assert_eq!(outcome(&format!("stiff dt=0.5x bound, {integ}, no velocity modification")), "stable", "{integ}");
+        assert_eq!(outcome(&format!("stiff dt=0.9x bound, {integ}, no velocity modification")), "stable", "{integ}");
+        assert_eq!(outcome(&format!("stiff dt=1.1x bound, {integ}, no velocity modification")), "caught", "{integ}");
+        assert_eq!(outcome(&format!("stiff dt=2x bound, {integ}, no velocity modification")), "caught", "{integ}");
+    }
+    // Forward Euler's own bound is far lower: at the symplectic one it blows up.
+    assert_eq!(outcome("stiff dt=0.9x bound, forward_euler, no velocity modification"), "caught");
     assert_eq!(outcome("velocity modification x0"), "wrong", "over-stretch without velocity modification");
     assert_eq!(outcome("trapped between arm and torso (exact)"), "stable");
     for r in &rows {
@@ -114,12 +120,10 @@ fn bandwidth_floor_counts_the_seam_kernels_and_no_fusion_on_garments() {
     assert!(!skirt.seams.is_empty() && skirt.body.is_present(), "skirt is a seamed garment on a body");
     // t1 fuses no kernels where seams run between integration and collision.
     let unfused = bytes_per_vertex_step(&skirt, Fusion::None);
-    for fusion in [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide] {
-        assert_eq!(bytes_per_vertex_step(&skirt, fusion), unfused, "{fusion:?}");
-    }
+    assert_eq!(bytes_per_vertex_step(&skirt, Fusion::IntegrateCollide), unfused);
     // hold (68 B) + close and rejoin (100 B each) per vertex.
     let mut seamless = skirt.clone();
     seamless.seams.clear();
     assert_eq!(unfused - bytes_per_vertex_step(&seamless, Fusion::None), 268.0);
-    assert!(bytes_per_vertex_step(&seamless, Fusion::ModifyIntegrateCollide) < bytes_per_vertex_step(&seamless, Fusion::None));
+    assert!(bytes_per_vertex_step(&seamless, Fusion::IntegrateCollide) < bytes_per_vertex_step(&seamless, Fusion::None));
 }

@@ -144,7 +144,8 @@ fn maps_are_made_once_for_a_static_body_and_every_step_for_a_moving_one() {
         let mut made = 0;
         for k in 0..5 {
             let body = Arc::new(m.body.at((k + 1) as f64 * m.sim.dt));
-            t.step(&m, &s, &mut next, &Control { body: Some(body), body_moved: every, record_rays: false, readback: true }, &mut c).unwrap();
+            t.step(&m, &s, &mut next, &Control { body: Some(body), body_moved: every, body_velocity: None, record_rays: false, readback: true }, &mut c)
+                .unwrap();
             made += c.maps.is_some() as usize;
             std::mem::swap(&mut s, &mut next);
         }

@@ -64,7 +64,7 @@ fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Traje
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
-        let control = Control { body: body.clone(), body_moved: moving, record_rays: false, readback: true };
+        let control = Control { body: body.clone(), body_moved: moving, body_velocity: None, record_rays: false, readback: true };
         t1.step(&model, &b, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());
@@ -83,8 +83,8 @@ fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Traje
         if let Some(body) = &body {
             tr.cpu_reported += ca.reported_count();
             tr.gpu_reported += cb.reported_count();
-            let ta = clothbench::metrics::detection_truth(&model, CollisionMethod::Image, body, &ca, &a.v);
-            let tb = clothbench::metrics::detection_truth(&model, CollisionMethod::Image, body, &cb, &b.v);
+            let ta = clothbench::metrics::detection_truth(&model, body, &ca.positions, &ca.body, &a.x, &a.v);
+            let tb = clothbench::metrics::detection_truth(&model, body, &cb.positions, &cb.body, &b.x, &b.v);
             tr.cpu_wrong += ta.misses.len() + ta.false_hits.len();
             tr.gpu_wrong += tb.misses.len() + tb.false_hits.len();
         }
@@ -150,7 +150,7 @@ fn lockstep(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> Lockstep {
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
-        let control = Control { body, body_moved: moving, record_rays: false, readback: true };
+        let control = Control { body, body_moved: moving, body_velocity: None, record_rays: false, readback: true };
         t1.load_state(&model, &a);
         t1.step(&model, &a, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
@@ -239,7 +239,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     }
     let model = Model::build(&loaded).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
-    let control = Control { body, body_moved: false, record_rays: false, readback: true };
+    let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let t1 = |fusion: Fusion| WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion);
     let run = |t: &mut dyn Technique| {
         let mut s = model.initial_state();
@@ -257,7 +257,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     // The cloth must have reached the sphere, or collision was not exercised.
     let centre_drop = model.initial_state().x.iter().zip(&unfused_end.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
-    for fusion in [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide] {
+    for fusion in [Fusion::IntegrateCollide] {
         let fused = run(&mut t1(fusion));
         assert_eq!(fused.step, 300);
         // As in t1_follows_the_cpu_reference_on_the_sphere: apart by at most a
@@ -268,7 +268,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     // Lockstep: every step, each fused t1 restarts from the unfused run's
     // state and takes one batched step (a batch of one runs the fused kernel).
     let mut unfused = t1(Fusion::None);
-    let mut fused: Vec<(Fusion, WgpuTechnique)> = [Fusion::IntegrateCollide, Fusion::ModifyIntegrateCollide].into_iter().map(|f| (f, t1(f))).collect();
+    let mut fused: Vec<(Fusion, WgpuTechnique)> = [Fusion::IntegrateCollide].into_iter().map(|f| (f, t1(f))).collect();
     let mut s = model.initial_state();
     for (_, t) in &mut fused {
         // The first step alone makes the maps.
@@ -309,7 +309,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
 fn t1_advance_starts_from_the_state_it_is_given() {
     let Some(g) = gpu() else { return };
     let model = Model::build(&load("drop-sphere")).unwrap();
-    let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, record_rays: false, readback: true };
+    let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
     let mut s = model.initial_state();
     t1.advance(&model, &mut s, 100, &control).unwrap();
@@ -368,9 +368,16 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
         let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
         let body = Arc::new(model.body.at(0.0));
         let (s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
-        t1.step(&model, &s, &mut next, &Control { body: Some(body.clone()), body_moved: false, record_rays: false, readback: true }, &mut c).unwrap();
+        t1.step(
+            &model,
+            &s,
+            &mut next,
+            &Control { body: Some(body.clone()), body_moved: false, body_velocity: None, record_rays: false, readback: true },
+            &mut c,
+        )
+        .unwrap();
         let gpu_maps = t1.last_maps().expect("t1 made maps");
-        let cpu_maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.collision.map_resolution);
+        let cpu_maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.view_axis, model.collision.map_resolution);
         assert_eq!(gpu_maps.bounds, cpu_maps.bounds);
         let res = cpu_maps.resolution as i64;
         for (name, gd, cd, gn, cn) in [
@@ -525,7 +532,7 @@ fn t1_techniques_of_one_process_share_one_device() {
     let Some(shared) = gpu() else { return };
     let before = clothbench::gpu::devices_opened();
     let model = Model::build(&load("drop-sphere")).unwrap();
-    for name in ["t1", "t1-unfused", "t1-integrate-collide"].iter().cycle().take(40) {
+    for name in ["t1", "t1-unfused"].iter().cycle().take(40) {
         let mut t = clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("{name}: {e}"));
         let s = step_from(&model, t.as_mut(), model.initial_state(), 2, |_| {});
         assert_eq!(s.step, 2);

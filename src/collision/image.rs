@@ -1,14 +1,20 @@
 //! Image-space collision detection (techniques 1 and 2, and its CPU reference).
 //!
-//! Two orthographic cameras sit on the front (z max) and back (z min) faces of
-//! the body's bounding box, looking at its centre; near plane = the face the
-//! camera is on, far plane = the opposite face. Each renders a depth map
-//! (depth normalised to [0, 1] across the box, 1 = nothing) and a normal map
-//! (world normals encoded as colours, RGBA8, alpha 0 = nothing).
+//! Two orthographic cameras sit on the front (view axis max) and back (min)
+//! faces of the body's bounding box, looking at its centre; near plane = the
+//! face the camera is on, far plane = the opposite face. Each renders a depth
+//! map (depth normalised to [0, 1] across the box, 1 = nothing) and a normal
+//! map (world normals encoded as colours, RGBA8, alpha 0 = nothing).
 //!
-//! Pixel layout, shared with the wgpu renderer: row 0 is the top (y max). The
-//! front camera's column 0 is at x min; the back camera looks the other way,
-//! so its column 0 is at x max (each map is its own camera's image).
+//! The view axis is chosen from the body ([`view_axis`]): along a plane's
+//! normal, else the box's thinnest axis (z on ties). Camera coordinates are a
+//! cyclic permutation of world ones, (horizontal, vertical, depth) = (x, y, z)
+//! for z, (z, x, y) for y and (y, z, x) for x, so handedness is kept.
+//!
+//! Pixel layout, shared with the wgpu renderer: row 0 is the top (vertical
+//! max). The front camera's column 0 is at horizontal min; the back camera
+//! looks the other way, so its column 0 is at horizontal max (each map is its
+//! own camera's image).
 
 use super::{Contact, Contacts};
 use crate::geometry::{Aabb, TriMesh};
@@ -18,8 +24,10 @@ use glam::DVec3;
 pub struct DepthNormalMaps {
     /// Side of the square maps, pixels.
     pub resolution: u32,
-    /// The box the cameras sit on, m.
+    /// The box the cameras sit on, m (world coordinates).
     pub bounds: Aabb,
+    /// World axis the cameras look along (0 x, 1 y, 2 z).
+    pub view_axis: usize,
     /// Front camera depth, row-major, 1.0 where nothing was drawn.
     pub front_depth: Vec<f32>,
     pub back_depth: Vec<f32>,
@@ -42,6 +50,69 @@ pub fn camera_box(mesh: &TriMesh, offset: f64) -> Aabb {
     Aabb { min: b.min - DVec3::splat(margin), max: b.max + DVec3::splat(margin) }
 }
 
+/// A world point in camera coordinates (horizontal, vertical, depth axis).
+pub fn to_camera(p: DVec3, axis: usize) -> DVec3 {
+    match axis {
+        0 => DVec3::new(p.y, p.z, p.x),
+        1 => DVec3::new(p.z, p.x, p.y),
+        _ => p,
+    }
+}
+
+/// The view axis for a body: along a plane's normal (its largest
+/// component), else the thinnest axis of the body's box, z where that is
+/// within 5% of the thinnest (a mannequin is seen from the front).
+pub fn view_axis(body: &crate::body::BodyPose) -> usize {
+    for p in &body.primitives {
+        if let crate::body::Primitive::Plane { normal, .. } = p {
+            let a = normal.abs();
+            return if a.z >= a.x && a.z >= a.y {
+                2
+            } else if a.y >= a.x {
+                1
+            } else {
+                0
+            };
+        }
+    }
+    let b = body.mesh.bounds();
+    let e = b.max - b.min;
+    if !e.is_finite() || e.z <= e.min_element() * 1.05 {
+        return 2;
+    }
+    if e.y <= e.x {
+        1
+    } else {
+        0
+    }
+}
+
+/// Whether image-space detection can represent the body: a surface parallel
+/// to the view axis is invisible to both cameras, so a body most of whose
+/// area is seen edge-on is refused (with a message naming the axis) rather
+/// than run into a blow-up.
+pub fn check_representable(body: &crate::body::BodyPose) -> Result<usize, String> {
+    let axis = view_axis(body);
+    let (mut seen, mut total) = (0.0, 0.0);
+    for t in &body.mesh.triangles {
+        let [a, b, c] = t.map(|i| body.mesh.positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        let area = n.length();
+        total += area;
+        if area > 0.0 && (n[axis] / area).abs() > 0.1 {
+            seen += area;
+        }
+    }
+    if total > 0.0 && seen < 0.25 * total {
+        return Err(format!(
+            "image-space collision cannot represent this body: the cameras look along {} and only {:.0}% of its surface faces them (at least 25% needed); use --collision exact or rays",
+            ["x", "y", "z"][axis],
+            100.0 * seen / total
+        ));
+    }
+    Ok(axis)
+}
+
 /// Encodes a unit normal as a colour.
 pub fn encode_normal(n: DVec3) -> [u8; 4] {
     let c = |x: f64| ((x.clamp(-1.0, 1.0) * 0.5 + 0.5) * 255.0).round() as u8;
@@ -57,22 +128,24 @@ pub fn decode_normal(c: [u8; 4]) -> DVec3 {
 impl DepthNormalMaps {
     /// Window coordinates of a world point for a camera: (column, row) in
     /// pixels (continuous) and depth in [0, 1].
-    pub fn project(bounds: &Aabb, res: u32, cam: Camera, p: DVec3) -> (f64, f64, f64) {
-        let ext = bounds.max - bounds.min;
+    pub fn project(bounds: &Aabb, axis: usize, res: u32, cam: Camera, p: DVec3) -> (f64, f64, f64) {
+        let (lo, hi, p) = (to_camera(bounds.min, axis), to_camera(bounds.max, axis), to_camera(p, axis));
+        let ext = hi - lo;
         let r = res as f64;
-        let row = (bounds.max.y - p.y) / ext.y * r;
+        let row = (hi.y - p.y) / ext.y * r;
         match cam {
-            Camera::Front => ((p.x - bounds.min.x) / ext.x * r, row, (bounds.max.z - p.z) / ext.z),
-            Camera::Back => ((bounds.max.x - p.x) / ext.x * r, row, (p.z - bounds.min.z) / ext.z),
+            Camera::Front => ((p.x - lo.x) / ext.x * r, row, (hi.z - p.z) / ext.z),
+            Camera::Back => ((hi.x - p.x) / ext.x * r, row, (p.z - lo.z) / ext.z),
         }
     }
 
     /// Rasterises the body mesh into both cameras' maps on the CPU.
-    pub fn render(mesh: &TriMesh, bounds: Aabb, res: u32) -> Self {
+    pub fn render(mesh: &TriMesh, bounds: Aabb, view_axis: usize, res: u32) -> Self {
         let n = (res * res) as usize;
         let mut maps = DepthNormalMaps {
             resolution: res,
             bounds,
+            view_axis,
             front_depth: vec![1.0; n],
             back_depth: vec![1.0; n],
             front_normal: vec![[0; 4]; n],
@@ -83,7 +156,7 @@ impl DepthNormalMaps {
                 Camera::Front => (&mut maps.front_depth, &mut maps.front_normal),
                 Camera::Back => (&mut maps.back_depth, &mut maps.back_normal),
             };
-            let win: Vec<(f64, f64, f64)> = mesh.positions.iter().map(|p| Self::project(&bounds, res, cam, *p)).collect();
+            let win: Vec<(f64, f64, f64)> = mesh.positions.iter().map(|p| Self::project(&bounds, view_axis, res, cam, *p)).collect();
             for t in &mesh.triangles {
                 let [a, b, c] = t.map(|i| win[i as usize]);
                 let area = edge(a, b, (c.0, c.1));
@@ -124,7 +197,7 @@ impl DepthNormalMaps {
     /// nearer surface's normal drives the response.
     pub fn test(&self, p: DVec3, offset: f64) -> Option<Contact> {
         let res = self.resolution;
-        let (fx, fy, d) = Self::project(&self.bounds, res, Camera::Front, p);
+        let (fx, fy, d) = Self::project(&self.bounds, self.view_axis, res, Camera::Front, p);
         if !(fx >= 0.0 && fy >= 0.0 && fx < res as f64 && fy < res as f64) {
             return None;
         }
@@ -139,7 +212,8 @@ impl DepthNormalMaps {
         if !(d >= f && d <= back_in_front_depth) {
             return None;
         }
-        let depth_z = self.bounds.max.z - self.bounds.min.z;
+        let axis = self.view_axis;
+        let depth_z = self.bounds.max[axis] - self.bounds.min[axis];
         let (normal, pen_z) = if d - f <= back_in_front_depth - d {
             (decode_normal(self.front_normal[front]), (d - f) * depth_z)
         } else {
@@ -149,8 +223,8 @@ impl DepthNormalMaps {
             return None;
         }
         // Penetration along the normal, to first order: the depth difference
-        // along the view axis times |n_z|.
-        Some(Contact { normal, target: p + normal * (pen_z * normal.z.abs() + offset) })
+        // along the view axis times the normal's component along it.
+        Some(Contact { normal, target: p + normal * (pen_z * normal[axis].abs() + offset), surface_velocity: DVec3::ZERO })
     }
 }
 

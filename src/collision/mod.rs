@@ -16,6 +16,9 @@ pub struct Contact {
     pub normal: DVec3,
     /// Where the response puts the vertex (on the surface plus the offset), m.
     pub target: DVec3,
+    /// Velocity of the surface at the contact, m/s (the response acts on the
+    /// vertex's velocity relative to it); zero for a static body.
+    pub surface_velocity: DVec3,
 }
 
 /// Which ray of the two a vertex casts.
@@ -77,14 +80,14 @@ impl Contacts {
 
 /// Velocity-based collision response (DESIGN.md section 1) for every contact.
 pub fn respond(model: &Model, contacts: &Contacts, x: &mut [DVec3], v: &mut [DVec3]) {
-    let (cf, cr) = (model.collision.friction, model.collision.resilience);
+    let (mu, cr) = (model.collision.friction_coefficient, model.collision.resilience);
     for vi in 0..x.len() {
         if model.is_pinned(vi) {
             continue;
         }
         // A body contact wins over a cloth contact at the same vertex.
         if let Some(c) = contacts.body[vi].or(contacts.cloth[vi]) {
-            v[vi] = collision_response(v[vi], c.normal, cf, cr);
+            v[vi] = c.surface_velocity + collision_response(v[vi] - c.surface_velocity, c.normal, mu, cr);
             x[vi] = c.target;
         }
     }

@@ -6,7 +6,7 @@
 //! XYZW collision buffer (normal of the surface hit, distance).
 
 use super::{Contact, Contacts, RayKind, RayRecord};
-use crate::geometry::{Bvh, TriMesh};
+use crate::geometry::{inside_closed_parts, Bvh, TriMesh};
 use crate::model::Model;
 use crate::scene::RayLengthMode;
 use glam::DVec3;
@@ -51,12 +51,58 @@ impl RayScene {
     }
 }
 
-/// One ray against body and cloth: (distance, outward normal of what it hit, is_body).
-fn cast(model: &Model, scene: &RayScene, body: &TriMesh, x: &[DVec3], vertex: u32, o: DVec3, d: DVec3, len: f64) -> Option<(f64, DVec3, bool)> {
-    let mut best =
-        scene.body_bvh.ray_cast(&body.positions, &body.triangles, o, d, len, |_| false).map(|(t, tri)| (t, scene.body_face_normals[tri as usize], true));
+/// Barycentric coordinates of p (on or near the triangle's plane) in (a, b, c).
+fn barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let (v0, v1, v2) = (b - a, c - a, p - a);
+    let (d00, d01, d11, d20, d21) = (v0.dot(v0), v0.dot(v1), v1.dot(v1), v2.dot(v0), v2.dot(v1));
+    let den = d00 * d11 - d01 * d01;
+    if den.abs() < 1e-30 {
+        return DVec3::splat(1.0 / 3.0);
+    }
+    let v = (d11 * d20 - d01 * d21) / den;
+    let w = (d00 * d21 - d01 * d20) / den;
+    DVec3::new(1.0 - v - w, v, w)
+}
+
+/// Velocity of a mesh's surface at point q of triangle t, from per-vertex velocities.
+fn surface_velocity(positions: &[DVec3], triangles: &[[u32; 3]], velocity: &[DVec3], t: u32, q: DVec3) -> DVec3 {
+    let tri = triangles[t as usize];
+    let [a, b, c] = tri.map(|i| positions[i as usize]);
+    let w = barycentric(q, a, b, c);
+    let [va, vb, vc] = tri.map(|i| velocity[i as usize]);
+    va * w.x + vb * w.y + vc * w.z
+}
+
+/// What one ray hit: distance, outward normal, and the surface's velocity.
+struct Hit {
+    t: f64,
+    normal: DVec3,
+    surface_velocity: DVec3,
+    is_body: bool,
+}
+
+/// One ray against body and cloth.
+#[allow(clippy::too_many_arguments)]
+fn cast(
+    model: &Model,
+    scene: &RayScene,
+    body: &TriMesh,
+    body_velocity: Option<&[DVec3]>,
+    x: &[DVec3],
+    v: &[DVec3],
+    vertex: u32,
+    o: DVec3,
+    d: DVec3,
+    len: f64,
+) -> Option<Hit> {
+    let mut best = scene.body_bvh.ray_cast(&body.positions, &body.triangles, o, d, len, |_| false).map(|(t, tri)| Hit {
+        t,
+        normal: scene.body_face_normals[tri as usize],
+        surface_velocity: body_velocity.map_or(DVec3::ZERO, |bv| surface_velocity(&body.positions, &body.triangles, bv, tri, o + d * t)),
+        is_body: true,
+    });
     if let Some(cb) = &scene.cloth_bvh {
-        let limit = best.map_or(len, |b| b.0);
+        let limit = best.as_ref().map_or(len, |b| b.t);
         let tris = &model.triangles;
         if let Some((t, tri)) = cb.ray_cast(x, tris, o, d, limit, |t| tris[t as usize].contains(&vertex)) {
             let [a, b, c] = tris[tri as usize].map(|i| x[i as usize]);
@@ -65,39 +111,79 @@ fn cast(model: &Model, scene: &RayScene, body: &TriMesh, x: &[DVec3], vertex: u3
             if n.dot(d) > 0.0 {
                 n = -n;
             }
-            best = Some((t, n, false));
+            best = Some(Hit { t, normal: n, surface_velocity: surface_velocity(x, tris, v, tri, o + d * t), is_body: false });
         }
     }
     best
 }
 
 /// Casts the two rays of every vertex and fills the collision buffer and contacts.
+///
+/// A vertex already inside the body (inside test against the body's BVH,
+/// part by part) is pushed out to the nearest surface of the part it is in,
+/// plus the offset, whatever its rays would hit. Rays are cast along the
+/// velocity relative to the body's surface nearest the vertex (within reach
+/// of the ray), and each contact carries the velocity of the surface it hit
+/// (the body's from `body_velocity`, per body-mesh vertex, m/s; a cloth
+/// triangle's from its vertices), so the response acts on relative velocity.
 #[allow(clippy::too_many_arguments)]
-pub fn detect(model: &Model, scene: &RayScene, body: &TriMesh, x: &[DVec3], v: &[DVec3], cloth_normals: &[DVec3], contacts: &mut Contacts, record_rays: bool) {
+pub fn detect(
+    model: &Model,
+    scene: &RayScene,
+    body: &TriMesh,
+    body_velocity: Option<&[DVec3]>,
+    x: &[DVec3],
+    v: &[DVec3],
+    cloth_normals: &[DVec3],
+    contacts: &mut Contacts,
+    record_rays: bool,
+) {
     let col = &model.collision;
     let dt = model.sim.dt;
     contacts.buffer.clear();
     contacts.buffer.resize(x.len(), [0.0, 0.0, 0.0, -1.0]);
+    let has_body = !body.triangles.is_empty();
     for i in 0..x.len() {
         if model.is_pinned(i) {
             continue;
         }
         let o = x[i];
-        let speed = v[i].length();
+        if has_body {
+            if let Some(part) = inside_closed_parts(&scene.body_bvh, &body.positions, &body.triangles, &body.part_starts, o) {
+                if let Some((q, tri, d2)) = scene.body_bvh.closest_point_where(&body.positions, &body.triangles, o, f64::INFINITY, |t| body.part_of(t) == part)
+                {
+                    let n = scene.body_face_normals[tri as usize];
+                    contacts.buffer[i] = [n.x, n.y, n.z, d2.sqrt()];
+                    let sv = body_velocity.map_or(DVec3::ZERO, |bv| surface_velocity(&body.positions, &body.triangles, bv, tri, q));
+                    contacts.body[i] = Some(Contact { normal: n, target: q + n * col.offset, surface_velocity: sv });
+                    continue;
+                }
+            }
+        }
+        let reach = col.ray_length + (v[i].length() + 1.0) * dt;
+        let body_here = match body_velocity {
+            Some(bv) if has_body => scene
+                .body_bvh
+                .closest_point_where(&body.positions, &body.triangles, o, reach * 4.0, |_| true)
+                .map_or(DVec3::ZERO, |(q, tri, _)| surface_velocity(&body.positions, &body.triangles, bv, tri, q)),
+            _ => DVec3::ZERO,
+        };
+        let relative = v[i] - body_here;
+        let speed = relative.length();
         let len = match col.ray_mode {
             RayLengthMode::Fixed => col.ray_length,
             RayLengthMode::Swept => col.ray_length + speed * dt,
         };
-        let rays = [(RayKind::Velocity, if speed > 1e-9 { v[i] / speed } else { DVec3::ZERO }), (RayKind::AntiNormal, -cloth_normals[i])];
+        let rays = [(RayKind::Velocity, if speed > 1e-9 { relative / speed } else { DVec3::ZERO }), (RayKind::AntiNormal, -cloth_normals[i])];
         for (kind, d) in rays {
             if d == DVec3::ZERO {
                 continue;
             }
-            let hit = cast(model, scene, body, x, i as u32, o, d, len);
+            let hit = cast(model, scene, body, body_velocity, x, v, i as u32, o, d, len);
             if record_rays {
-                contacts.rays.push(RayRecord { vertex: i as u32, kind, origin: o, direction: d, length: len, hit: hit.map(|h| h.0) });
+                contacts.rays.push(RayRecord { vertex: i as u32, kind, origin: o, direction: d, length: len, hit: hit.as_ref().map(|h| h.t) });
             }
-            if let Some((t, n, is_body)) = hit {
+            if let Some(Hit { t, normal: n, surface_velocity, is_body }) = hit {
                 contacts.buffer[i] = [n.x, n.y, n.z, t];
                 let h = o + d * t;
                 let facing = n.dot(d);
@@ -114,7 +200,7 @@ pub fn detect(model: &Model, scene: &RayScene, body: &TriMesh, x: &[DVec3], v: &
                     // The ray leaves through the surface: the vertex is inside.
                     h + n * col.offset
                 };
-                let c = Some(Contact { normal: n, target });
+                let c = Some(Contact { normal: n, target, surface_velocity });
                 if is_body {
                     contacts.body[i] = c;
                 } else {

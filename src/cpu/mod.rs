@@ -4,9 +4,9 @@
 
 use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
 use crate::geometry::vertex_normals;
-use crate::model::{spring_force, velocity_modification, Model, State};
+use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
 use crate::scene::{CollisionMethod, Integrator};
-use crate::technique::{Control, StageTimes, Technique, TechniqueError};
+use crate::technique::{Control, SplitStep, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
 use std::sync::Arc;
 use std::time::Instant;
@@ -15,7 +15,6 @@ use std::time::Instant;
 #[derive(Debug, Default)]
 struct Scratch {
     force: Vec<DVec3>,
-    v_pass: Vec<DVec3>,
     normals: Vec<DVec3>,
 }
 
@@ -96,8 +95,9 @@ pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
     }
 }
 
-/// Mass-weighted mean of a seam pair's values; a pinned end wins (mirrors
-/// `seam_mean` in shaders/common.wgsl).
+/// A closed seam's value for vertex `a` of pair (a, b): its own when `a` is
+/// pinned (a pin never moves), the partner's when only `b` is, else the
+/// mass-weighted mean (momentum kept). Mirrors `seam_mean` in shaders/common.wgsl.
 pub fn seam_mean(model: &Model, a: usize, b: usize, va: DVec3, vb: DVec3) -> DVec3 {
     if model.inv_mass[a] == 0.0 {
         va
@@ -108,71 +108,127 @@ pub fn seam_mean(model: &Model, a: usize, b: usize, va: DVec3, vb: DVec3) -> DVe
     }
 }
 
-/// Closed seams hold their two vertices together: both take the seam mean of
-/// `v` (velocities: momentum kept; also used for positions).
+/// Both ends of a seam pair take their `seam_mean` of `v`.
+fn join_pair(model: &Model, a: usize, b: usize, v: &mut [DVec3]) {
+    let (ja, jb) = (seam_mean(model, a, b, v[a], v[b]), seam_mean(model, b, a, v[b], v[a]));
+    v[a] = ja;
+    v[b] = jb;
+}
+
+/// Closed seams hold their two vertices together: both take their seam mean
+/// of `v` (velocities: momentum kept; also used for positions).
 pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) {
     for (p, c) in model.seams.iter().zip(closed) {
         if *c {
-            let (a, b) = (p.a as usize, p.b as usize);
-            let mean = seam_mean(model, a, b, v[a], v[b]);
-            v[a] = mean;
-            v[b] = mean;
+            join_pair(model, p.a as usize, p.b as usize, v);
         }
     }
 }
 
-/// Puts both ends of every closed seam at their mass-weighted mean position and velocity.
+/// Puts both ends of every closed seam at their seam mean position and velocity.
 pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &mut [DVec3]) {
     hold_closed_seams(model, closed, v);
     hold_closed_seams(model, closed, x);
 }
 
-/// Closes every open seam whose gap is under its tolerance, snapping both
-/// ends to their seam mean; velocities take the plain mass-weighted mean.
+/// Closes every open seam whose gap is under its tolerance, joining both
+/// ends' positions and velocities (a pinned end keeps both).
 pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut [bool]) {
     for (p, c) in model.seams.iter().zip(closed.iter_mut()) {
         let (a, b) = (p.a as usize, p.b as usize);
         if !*c && (x[b] - x[a]).length() < p.tolerance {
             *c = true;
-            let mid = seam_mean(model, a, b, x[a], x[b]);
-            x[a] = mid;
-            x[b] = mid;
-            let mv = (v[a] * model.mass[a] + v[b] * model.mass[b]) / (model.mass[a] + model.mass[b]);
-            v[a] = mv;
-            v[b] = mv;
+            join_pair(model, a, b, x);
+            join_pair(model, a, b, v);
         }
     }
 }
 
-/// One Jacobi pass of velocity modification: every stretch and shear spring
-/// corrects both its ends from the previous pass's velocities. Each spring is
-/// evaluated once and its two equal-and-opposite parts scattered (the GPU
-/// gathers the same arithmetic per vertex instead).
+/// One Gauss–Seidel pass of velocity modification over every constraint
+/// (tethers, then the stretch and shear springs), class by class: a class's
+/// constraints share no moving vertex, so each corrects both its ends in
+/// place from what the classes before it left, in any order (the GPU runs a
+/// class per dispatch, each vertex gathering its one constraint of the class).
+///
+/// It runs on the end-of-step state, after the collision response (which
+/// moves contact vertices onto the surface and would otherwise stretch their
+/// springs past (1+τ)L: on a convex body every projection outward lengthens
+/// the springs between contacts). With symplectic Euler and leapfrog a
+/// vertex's step is x = x_start + v·dt, so the pass predicts from
+/// x_start = x − v·dt and moves x with every velocity change: the step ends
+/// within τ. Forward Euler moved x with the old v: the pass limits the next
+/// move, predicted from x.
 /// Returns whether any velocity changed (when none did, further passes would
 /// change nothing either).
-pub fn velocity_modification_pass(model: &Model, x: &[DVec3], v_in: &[DVec3], v_out: &mut [DVec3]) -> bool {
+pub fn velocity_modification_pass(model: &Model, x: &mut [DVec3], v: &mut [DVec3]) -> bool {
     let (tau, dt) = (model.sim.tau, model.sim.dt);
-    v_out.copy_from_slice(v_in);
+    let moves_x = model.sim.integrator != Integrator::ForwardEuler;
+    let lag = if moves_x { dt } else { 0.0 };
     let mut changed = false;
-    for &(i, j, rest) in &model.limited_springs {
+    let tethers = model.limit_colour_offsets[1] as usize;
+    for (k, &(i, j, rest)) in model.limited_springs.iter().enumerate() {
         let (i, j) = (i as usize, j as usize);
         let (wi, wj) = (model.inv_mass[i], model.inv_mass[j]);
-        if wi > 0.0 {
-            let dvi = velocity_modification(x[i], x[j], v_in[i], v_in[j], wi, wj, rest, tau, dt);
-            if dvi == DVec3::ZERO {
-                continue;
-            }
+        let limit = if k < tethers { tether_modification } else { velocity_modification };
+        let (si, sj) = (x[i] - v[i] * lag, x[j] - v[j] * lag);
+        let dvi = limit(si, sj, v[i], v[j], wi, wj, rest, tau, dt);
+        let dvj = limit(sj, si, v[j], v[i], wj, wi, rest, tau, dt);
+        if dvi != DVec3::ZERO || dvj != DVec3::ZERO {
             changed = true;
-            v_out[i] += dvi;
-            // j's part is -u·δ·wj/w where i's is u·δ·wi/w.
-            v_out[j] -= dvi * (wj / wi);
-        } else if wj > 0.0 {
-            let dvj = velocity_modification(x[j], x[i], v_in[j], v_in[i], wj, wi, rest, tau, dt);
-            changed |= dvj != DVec3::ZERO;
-            v_out[j] += dvj;
+            v[i] += dvi;
+            v[j] += dvj;
+            x[i] += dvi * lag;
+            x[j] += dvj * lag;
         }
     }
     changed
+}
+
+/// Velocity modification: up to `passes` Gauss–Seidel passes, stopping once
+/// a pass finds every constraint within its limit. Returns the passes run.
+pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], passes: u32) -> u32 {
+    for k in 0..passes {
+        if !velocity_modification_pass(model, x, v) {
+            return k + 1;
+        }
+    }
+    passes
+}
+
+/// The part of a step before collision detection (forces, integration,
+/// seams): `out` from `state_in`. Forward Euler moves x with the old v;
+/// symplectic Euler and leapfrog with the new one.
+pub fn cloth_step(model: &Model, state_in: &State, out: &mut State, force: &mut Vec<DVec3>, times: &mut StageTimes) {
+    let dt = model.sim.dt;
+    let n = model.vertex_count();
+    let integrator = model.sim.integrator;
+    timed(times, "forces", || accumulate_forces(model, state_in, force));
+    out.x.clone_from(&state_in.x);
+    out.seam_closed.clone_from(&state_in.seam_closed);
+    out.v.resize(n, DVec3::ZERO);
+    timed(times, "integration", || {
+        // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
+        let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
+        for i in 0..n {
+            out.v[i] = state_in.v[i] + force[i] * (model.inv_mass[i] * kick);
+            if integrator == Integrator::ForwardEuler {
+                out.x[i] = state_in.x[i] + state_in.v[i] * dt;
+            }
+        }
+    });
+    if !model.seams.is_empty() {
+        timed(times, "seams", || hold_closed_seams(model, &out.seam_closed, &mut out.v));
+    }
+    if integrator != Integrator::ForwardEuler {
+        timed(times, "integration", || {
+            for i in 0..n {
+                out.x[i] = state_in.x[i] + out.v[i] * dt;
+            }
+        });
+    }
+    if !model.seams.is_empty() {
+        timed(times, "seams", || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed));
+    }
 }
 
 impl Technique for CpuTechnique {
@@ -192,9 +248,6 @@ impl Technique for CpuTechnique {
         let mut s = vec!["forces".to_string(), "integration".into()];
         if self.has_seams {
             s.push("seams".into());
-        }
-        if self.velocity_passes > 0 {
-            s.push(format!("velocity_modification x{}", self.velocity_passes));
         }
         if self.has_body {
             let when = if self.static_body { "once" } else { "every step" };
@@ -221,50 +274,37 @@ impl Technique for CpuTechnique {
         if self.has_body || self.self_collision {
             s.push("response".into());
         }
+        if self.velocity_passes > 0 {
+            s.push(format!("velocity_modification x{} (after the response)", self.velocity_passes));
+        }
         s
     }
 
+    fn split(&mut self) -> Option<&mut dyn SplitStep> {
+        Some(self)
+    }
+
     fn step(&mut self, model: &Model, state_in: &State, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
-        let dt = model.sim.dt;
+        self.predict(model, state_in, out);
+        self.correct(model, out, control, contacts)
+    }
+
+    fn stage_times(&self) -> &StageTimes {
+        &self.times
+    }
+}
+
+impl SplitStep for CpuTechnique {
+    fn predict(&mut self, model: &Model, state_in: &State, out: &mut State) {
         self.times.clear();
+        cloth_step(model, state_in, out, &mut self.scratch.force, &mut self.times);
+        out.time = state_in.time + model.sim.dt;
+        out.step = state_in.step + 1;
+    }
+
+    fn correct(&mut self, model: &Model, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
         let n = model.vertex_count();
         let scratch = &mut self.scratch;
-        timed(&mut self.times, "forces", || accumulate_forces(model, state_in, &mut scratch.force));
-
-        out.x.clone_from(&state_in.x);
-        out.seam_closed.clone_from(&state_in.seam_closed);
-        out.v.resize(n, DVec3::ZERO);
-        timed(&mut self.times, "integration", || {
-            // Verlet's first step is a half kick, from v(0) to v(dt/2).
-            let kick = if model.sim.integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
-            for i in 0..n {
-                out.v[i] = state_in.v[i] + scratch.force[i] * (model.inv_mass[i] * kick);
-            }
-        });
-        if self.velocity_passes > 0 {
-            timed(&mut self.times, "velocity_modification", || {
-                scratch.v_pass.resize(n, DVec3::ZERO);
-                for _ in 0..self.velocity_passes {
-                    let changed = velocity_modification_pass(model, &out.x, &out.v, &mut scratch.v_pass);
-                    std::mem::swap(&mut out.v, &mut scratch.v_pass);
-                    if !changed {
-                        break;
-                    }
-                }
-            });
-        }
-        if self.has_seams {
-            timed(&mut self.times, "seams", || hold_closed_seams(model, &out.seam_closed, &mut out.v));
-        }
-        timed(&mut self.times, "integration", || {
-            for i in 0..n {
-                out.x[i] = state_in.x[i] + out.v[i] * dt;
-            }
-        });
-        if self.has_seams {
-            timed(&mut self.times, "seams", || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed));
-        }
-
         contacts.reset(n);
         if self.has_body || self.self_collision {
             contacts.positions.clone_from(&out.x);
@@ -285,7 +325,7 @@ impl Technique for CpuTechnique {
                         source => {
                             let maps = timed(&mut self.times, "maps", || {
                                 let bounds = collision::image::camera_box(&body.mesh, offset);
-                                Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.collision.map_resolution))
+                                Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.view_axis, model.collision.map_resolution))
                             });
                             contacts.maps = Some(maps.clone());
                             *source = MapSource::Rasterised(maps.clone());
@@ -313,22 +353,20 @@ impl Technique for CpuTechnique {
             }
             timed(&mut self.times, "normals", || vertex_normals(&out.x, &model.triangles, &mut scratch.normals));
             timed(&mut self.times, "collision", || {
-                collision::rays::detect(model, rays, body_mesh, &out.x, &out.v, &scratch.normals, contacts, control.record_rays)
+                let body_velocity = control.body_velocity.as_deref().map(|v| v.as_slice());
+                collision::rays::detect(model, rays, body_mesh, body_velocity, &out.x, &out.v, &scratch.normals, contacts, control.record_rays)
             });
         }
         if self.has_body || self.self_collision {
             timed(&mut self.times, "response", || collision::respond(model, contacts, &mut out.x, &mut out.v));
-            if self.has_seams {
-                // The response moves each end on its own: rejoin closed seams.
-                timed(&mut self.times, "seams", || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
-            }
         }
-        out.time = state_in.time + dt;
-        out.step = state_in.step + 1;
+        if self.velocity_passes > 0 {
+            timed(&mut self.times, "velocity_modification", || modify_velocities(model, &mut out.x, &mut out.v, self.velocity_passes));
+        }
+        if self.has_seams {
+            // The response and velocity modification move each end on its own: rejoin closed seams.
+            timed(&mut self.times, "seams", || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
+        }
         Ok(())
-    }
-
-    fn stage_times(&self) -> &StageTimes {
-        &self.times
     }
 }

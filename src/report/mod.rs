@@ -134,8 +134,11 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     let passes = model.sim.velocity_passes as f64;
     // forces: x, v, vertex params (32 B), links (12 B each); writes v.
     let forces = 16.0 + 16.0 + 32.0 + links * 12.0 + 16.0;
-    // velocity modification: x (1/m in w), v, limit links (8 B each); writes v.
-    let vmod = passes * (16.0 + 16.0 + limited * 8.0 + 16.0);
+    // velocity modification, per pass and class (tethers only with pins):
+    // x (1/m in w), v, its one link (8 B); writes x and v (the partner's x
+    // and v are a neighbour's, cached).
+    let classes = if model.limit_colour_offsets[1] > 0 { limited } else { limited - 1.0 };
+    let vmod = passes * classes * (16.0 + 16.0 + 8.0 + 16.0 + 16.0);
     // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;
     let texels = 3.0 * 4.0; // two depth texels and a normal texel
@@ -146,18 +149,16 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
         // fused: integration's x, v reads and x write, plus v written and the reported flag.
         (true, _) => 16.0 + 4.0 + texels,
     };
-    // The last pass fused too: its v write and integration's x and v reads go.
-    let last_pass = if model.body.is_present() && fusion == Fusion::ModifyIntegrateCollide && passes > 0.0 { -48.0 } else { 0.0 };
     // seams (partner reads are a few vertices' worth, not counted): hold reads
-    // v, vertex params and the closed flag and writes v; close, and after a
-    // body's response rejoin, read x, v, params and the flag and write x and v.
+    // v, vertex params and the closed flag and writes v; close and rejoin
+    // read x, v, params and the flag and write x and v.
     let seams = if !has_seams {
         0.0
     } else {
-        let close_and_rejoin = if model.body.is_present() { 2.0 } else { 1.0 };
-        (16.0 + 32.0 + 4.0 + 16.0) + close_and_rejoin * (32.0 + 32.0 + 4.0 + 32.0)
+        // Rejoin runs at the end of every seamed step (velocity modification may part a pair).
+        (16.0 + 32.0 + 4.0 + 16.0) + 2.0 * (32.0 + 32.0 + 4.0 + 32.0)
     };
-    forces + vmod + integrate + collision + last_pass + seams
+    forces + vmod + integrate + collision + seams
 }
 
 /// Shortest wall time of one timed batch in `bench`, s.
@@ -202,7 +203,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 }
             };
             let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-            let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), record_rays: false, readback: false };
+            let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), body_velocity: None, record_rays: false, readback: false };
             let mut state = model.initial_state();
             tech.advance(&model, &mut state, opts.warmup.max(1), &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
             let samples = opts.iters.clamp(1, 10);
@@ -290,15 +291,14 @@ fn write_bench(
     let mut csv = String::new();
     let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
     if let Ok(m) = Model::build(&big) {
-        let bytes = bytes_per_vertex_step(&m, Fusion::ModifyIntegrateCollide);
-        let pair = bytes_per_vertex_step(&m, Fusion::IntegrateCollide);
+        let bytes = bytes_per_vertex_step(&m, Fusion::IntegrateCollide);
         let unfused = bytes_per_vertex_step(&m, Fusion::None);
         let _ = writeln!(
             csv,
             "# scene {} ; iterations {} after {} warm-up ; time per iteration: median over min(iterations, 10) batches of steps with no readback, each at least iterations/10 steps and about {} ms long (batch_steps); max_dev_vs_cpu_m after {} steps from the initial state, the cpu reference with its own maps",
             opts.scene, opts.iters, opts.warmup, MIN_SAMPLE_S * 1e3, ERROR_STEPS
         );
-        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({pair:.0} for t1-integrate-collide, {unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
+        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
     }
     match bandwidth {
         Some(Ok(b)) => {
@@ -487,7 +487,7 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
             };
             for m in methods {
                 for &dt in &opts.dts {
-                    for integ in [Integrator::Euler, Integrator::Verlet] {
+                    for integ in Integrator::ALL {
                         let mut variants: Vec<(String, LoadedScene)> = Vec::new();
                         let mut s = base.clone();
                         s.scene.simulation.dt = dt;
@@ -695,14 +695,20 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
     let load = |n: &str| LoadedScene::load(&crate::scene::resolve(n));
     let mut v = Vec::new();
     let stiff = load("stiff")?;
-    let bound = Model::build(&stiff)?.stability_bound();
-    for factor in [0.5, 1.0, 2.0] {
-        for integ in [Integrator::Euler, Integrator::Verlet] {
+    // Every integrator at the same dt: multiples of the symplectic bound
+    // (the leapfrog's too), with no velocity modification, which would
+    // otherwise hide a linear instability; forward Euler's own, much lower,
+    // bound is said in the detail.
+    let stiff_model = Model::build(&stiff)?;
+    let bound = stiff_model.stability_bound_for(Integrator::SymplecticEuler);
+    for factor in [0.5, 0.9, 1.1, 2.0] {
+        for integ in Integrator::ALL {
             let mut s = stiff.clone();
             s.scene.simulation.dt = bound * factor;
             s.scene.simulation.integrator = integ;
+            s.scene.simulation.velocity_passes = 0;
             v.push(Case {
-                name: format!("stiff dt={factor}x bound {:?}", integ).to_lowercase(),
+                name: format!("stiff dt={factor}x bound, {}, no velocity modification", integ.name()),
                 scene: s,
                 steps: (0.5 / (bound * factor)) as u64,
                 method: None,

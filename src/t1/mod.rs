@@ -9,7 +9,7 @@ use crate::collision::image::{camera_box, DepthNormalMaps};
 use crate::collision::{Contact, Contacts};
 use crate::geometry::Aabb;
 use crate::gpu::GpuContext;
-use crate::model::{Model, State};
+use crate::model::{Model, State, LIMIT_COLOURS};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
-const COMMON: &str = include_str!("../../shaders/common.wgsl");
+const COMMON: &str = concat!(include_str!("../../shaders/common.wgsl"), "\n", include_str!("../../shaders/camera.wgsl"));
 const WORKGROUP: u32 = 64;
 
 /// Stages with their own GPU timestamps.
@@ -74,17 +74,20 @@ struct CameraUniform {
 /// always run one kernel per stage, for per-stage times; seams keep every
 /// stage apart, their kernels running between integration and collision).
 /// A whole step in one workgroup of one dispatch was tried and measured
-/// slower on an H100 (docs/results/README.md, "Tried and dropped").
+/// slower on an H100 (docs/results/README.md, "Tried and dropped"); fusing
+/// the last velocity-modification pass with integration and collision ended
+/// when velocity modification moved after the response.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fusion {
     /// One kernel per stage: the `t1-unfused` ablation.
     None,
-    /// Integration and collision in one kernel: the `t1-integrate-collide`
-    /// ablation.
+    /// Integration and collision in one kernel (`t1`).
     IntegrateCollide,
-    /// The last velocity-modification pass, integration and collision in
-    /// one kernel (`t1`; as `IntegrateCollide` when there are no passes).
-    ModifyIntegrateCollide,
+}
+
+/// A dispatch of one stage's kernel reading bind group (x_in, v_in).
+fn kernel(stage: usize, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
+    Dispatch { stage, covers: 1 << stage, pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps }
 }
 
 /// One kernel launch: its stage (index into STAGES), and the ping-pong bind
@@ -127,14 +130,14 @@ pub struct WgpuTechnique {
     /// Bind groups by (x_in parity, v_in parity): x_out/v_out are the others.
     groups: Vec<wgpu::BindGroup>,
     forces: wgpu::ComputePipeline,
-    velocity_modification: wgpu::ComputePipeline,
+    /// One pipeline per velocity-modification colour class.
+    velocity_modification: Vec<wgpu::ComputePipeline>,
     integrate: wgpu::ComputePipeline,
     seam_hold: wgpu::ComputePipeline,
     seam_close: wgpu::ComputePipeline,
     seam_rejoin: wgpu::ComputePipeline,
     collide: wgpu::ComputePipeline,
     integrate_and_collide: wgpu::ComputePipeline,
-    modify_integrate_and_collide: wgpu::ComputePipeline,
     fusion: Fusion,
     normals_pipeline: wgpu::ComputePipeline,
     maps: Option<Maps>,
@@ -144,6 +147,12 @@ pub struct WgpuTechnique {
     /// Step number of the state on the GPU (u64::MAX: nothing uploaded yet).
     gpu_step: u64,
     passes: u32,
+    /// Forward Euler: the force kernel moves x with the old v, integration only copies it.
+    forward_euler: bool,
+    /// Whether velocity modification's class 0 (tethers to pins) has any.
+    has_tethers: bool,
+    /// World axis the map cameras look along (Model::view_axis).
+    view_axis: u32,
     has_seams: bool,
     maps_made_once: bool,
     static_body: bool,
@@ -158,12 +167,30 @@ pub struct WgpuTechnique {
     host_encode: (f64, u64),
 }
 
-/// Links per vertex the GPU layout gives room for: (springs, stretch and
-/// shear springs), each the most any vertex has.
+/// Links per vertex the GPU layout gives room for: (springs, the most any
+/// vertex has; velocity-modification colour classes, one link each).
 pub fn link_slots(model: &Model) -> (u32, u32) {
     let n = model.vertex_count();
     let most = |count: &dyn Fn(usize) -> usize| (0..n).map(count).max().unwrap_or(0) as u32;
-    (most(&|i| model.springs_of(i).len()), most(&|i| model.limit_links_of(i).len()))
+    (most(&|i| model.springs_of(i).len()), LIMIT_COLOURS as u32)
+}
+
+/// Colour-major velocity-modification links: vertex i's spring of colour
+/// class c (at most one) at c * n + i, or a link to itself, which changes nothing.
+fn colour_links(model: &Model) -> Vec<LimitLink> {
+    let n = model.vertex_count();
+    let mut out: Vec<LimitLink> = (0..LIMIT_COLOURS * n).map(|e| LimitLink { other: (e % n) as u32, rest: 0.0 }).collect();
+    for c in 0..LIMIT_COLOURS {
+        let range = model.limit_colour_offsets[c] as usize..model.limit_colour_offsets[c + 1] as usize;
+        for &(i, j, rest) in &model.limited_springs[range] {
+            out[c * n + i as usize] = LimitLink { other: j, rest: rest as f32 };
+            // A tether's pin (class 0) is shared and never moves: it keeps its self-link.
+            if c > 0 {
+                out[c * n + j as usize] = LimitLink { other: i, rest: rest as f32 };
+            }
+        }
+    }
+    out
 }
 
 /// Vertex i's links, slot-major: slot s at s * n + i (see shaders/common.wgsl),
@@ -280,12 +307,7 @@ impl WgpuTechnique {
             }
         }
         let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
-        let limit_links = slot_major(
-            n as usize,
-            limit_slots,
-            |i| LimitLink { other: i, rest: 0.0 },
-            |i| model.limit_links_of(i).iter().map(|l| LimitLink { other: l.other, rest: l.rest as f32 }),
-        );
+        let limit_links = colour_links(model);
         let x0 = positions(&model.rest_positions, model);
         let zero4 = vec![[0f32; 4]; n as usize];
         let b = |l: &str, d: &[u8]| storage(device, l, d, wgpu::BufferUsages::empty());
@@ -305,9 +327,10 @@ impl WgpuTechnique {
             gravity_dt: [model.sim.gravity[0] as f32, model.sim.gravity[1] as f32, model.sim.gravity[2] as f32, model.sim.dt as f32],
             box_min: [0.0, 0.0, 0.0, model.collision.offset as f32],
             box_max: [1.0, 1.0, 1.0, model.collision.map_resolution as f32],
-            coeffs: [model.collision.friction as f32, model.collision.resilience as f32, model.sim.tau as f32, model.sim.dt as f32],
-            counts: [n, 0, 0, 0],
-            slots: [spring_slots, limit_slots, 0, 0],
+            coeffs: [model.collision.friction_coefficient as f32, model.collision.resilience as f32, model.sim.tau as f32, model.sim.dt as f32],
+            // w: 1 for forward Euler (the force kernel moves x with the old v).
+            counts: [n, 0, 0, (model.sim.integrator == Integrator::ForwardEuler) as u32],
+            slots: [spring_slots, limit_slots, model.view_axis as u32, 0],
         };
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -382,20 +405,28 @@ impl WgpuTechnique {
         };
         let seams_mod = module("seams", include_str!("../../shaders/seams.wgsl"));
         let forces = pipeline(&module("forces", include_str!("../../shaders/forces.wgsl")), "main", &pl_cloth);
-        let velocity_modification = pipeline(&module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl")), "main", &pl_cloth);
+        // One pipeline per colour class, the class an override constant.
+        let pipeline_with = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout, colour: usize| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(layout),
+                module: m,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions { constants: &[("COLOUR", colour as f64)], ..Default::default() },
+                cache: None,
+            })
+        };
+        let vm_mod = module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl"));
+        let velocity_modification: Vec<wgpu::ComputePipeline> = (0..LIMIT_COLOURS).map(|c| pipeline_with(&vm_mod, "main", &pl_cloth, c)).collect();
         let integrate_src = include_str!("../../shaders/integrate.wgsl");
         let integrate = pipeline(&module("integrate", integrate_src), "integrate", &pl_cloth);
         let seam_hold = pipeline(&seams_mod, "hold", &pl_cloth);
         let seam_close = pipeline(&seams_mod, "close", &pl_cloth);
         let seam_rejoin = pipeline(&seams_mod, "rejoin", &pl_cloth);
-        // Collision is compiled after velocity modification and integration, for the fused kernels.
-        let collide_mod = module(
-            "collision_image",
-            &[include_str!("../../shaders/velocity_modification.wgsl"), integrate_src, include_str!("../../shaders/collision_image.wgsl")].join("\n"),
-        );
+        // Collision is compiled after integration, for the fused kernel.
+        let collide_mod = module("collision_image", &[integrate_src, include_str!("../../shaders/collision_image.wgsl")].join("\n"));
         let collide = pipeline(&collide_mod, "collide", &pl_collide);
         let integrate_and_collide = pipeline(&collide_mod, "integrate_and_collide", &pl_collide);
-        let modify_integrate_and_collide = pipeline(&collide_mod, "modify_integrate_and_collide", &pl_collide);
         let normals_pipeline = pipeline(&module("normals", include_str!("../../shaders/normals.wgsl")), "main", &pl_cloth);
 
         let mut groups = Vec::new();
@@ -460,14 +491,16 @@ impl WgpuTechnique {
             seam_rejoin,
             collide,
             integrate_and_collide,
-            modify_integrate_and_collide,
-            fusion: Fusion::ModifyIntegrateCollide,
+            fusion: Fusion::IntegrateCollide,
             normals_pipeline,
             maps,
             cur_x: 0,
             cur_v: 0,
             gpu_step: u64::MAX,
             passes: model.sim.velocity_passes,
+            forward_euler: model.sim.integrator == Integrator::ForwardEuler,
+            has_tethers: model.limit_colour_offsets[1] > 0,
+            view_axis: model.view_axis as u32,
             has_seams: !model.seams.is_empty(),
             maps_made_once: false,
             static_body: model.body.is_static(),
@@ -539,7 +572,7 @@ impl WgpuTechnique {
         });
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("maps"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/maps.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(concat!(include_str!("../../shaders/camera.wgsl"), "\n", include_str!("../../shaders/maps.wgsl")).into()),
         });
         let layout =
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
@@ -726,57 +759,58 @@ impl WgpuTechnique {
     fn plan_step(&mut self, fused: bool) -> Vec<Dispatch> {
         let mut plan = Vec::new();
         let (mut c, mut d) = (self.cur_x, self.cur_v);
-        let kernel = |stage: usize, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool| Dispatch {
-            stage,
-            covers: 1 << stage,
-            pipeline: pipeline.clone(),
-            group: x_in * 2 + v_in,
-            maps,
-        };
-        let fusable = fused && !self.has_seams && self.maps.is_some();
-        // forces + velocity update: V[d] -> V[1-d]
+        let fusable = fused && !self.has_seams && self.maps.is_some() && self.fusion == Fusion::IntegrateCollide;
+        // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
         plan.push(kernel(1, &self.forces, c, d, false));
         d = 1 - d;
-        let last_pass_fused = fusable && self.fusion == Fusion::ModifyIntegrateCollide && self.passes > 0;
-        for _ in 0..self.passes - last_pass_fused as u32 {
-            plan.push(kernel(2, &self.velocity_modification, c, d, false));
-            d = 1 - d;
-        }
-        if last_pass_fused {
-            // X[c], V[d] -> X[1-c], V[1-d]; counted as velocity modification, integration and collision.
-            plan.push(Dispatch { covers: 1 << 2 | 1 << 4 | 1 << 5, ..kernel(4, &self.modify_integrate_and_collide, c, d, true) });
-            self.cur_x = 1 - c;
-            self.cur_v = 1 - d;
-            return plan;
+        if self.forward_euler {
+            c = 1 - c;
         }
         if self.has_seams {
             plan.push(kernel(3, &self.seam_hold, c, d, false));
             d = 1 - d;
         }
-        if fusable && self.fusion != Fusion::None {
+        if fusable {
             // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
             plan.push(Dispatch { covers: 1 << 4 | 1 << 5, ..kernel(4, &self.integrate_and_collide, c, d, true) });
-            self.cur_x = 1 - c;
-            self.cur_v = 1 - d;
-            return plan;
-        }
-        plan.push(kernel(4, &self.integrate, c, d, false));
-        c = 1 - c;
-        if self.has_seams {
-            plan.push(kernel(3, &self.seam_close, c, d, false));
             (c, d) = (1 - c, 1 - d);
-        }
-        if self.maps.is_some() {
-            // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-            plan.push(kernel(5, &self.collide, 1 - c, 1 - d, true));
+        } else {
+            plan.push(kernel(4, &self.integrate, c, d, false));
+            c = 1 - c;
             if self.has_seams {
-                plan.push(kernel(3, &self.seam_rejoin, c, d, false));
+                plan.push(kernel(3, &self.seam_close, c, d, false));
                 (c, d) = (1 - c, 1 - d);
             }
+            if self.maps.is_some() {
+                // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
+                plan.push(kernel(5, &self.collide, 1 - c, 1 - d, true));
+            }
+        }
+        // Velocity modification on the end-of-step state, class by class:
+        // X[c], V[d] -> X[1-c], V[1-d] each.
+        let first_class = self.first_class();
+        for _ in 0..self.passes {
+            for class in first_class..LIMIT_COLOURS {
+                plan.push(kernel(2, &self.velocity_modification[class], c, d, false));
+                (c, d) = (1 - c, 1 - d);
+            }
+        }
+        if self.has_seams {
+            plan.push(kernel(3, &self.seam_rejoin, c, d, false));
+            (c, d) = (1 - c, 1 - d);
         }
         self.cur_x = c;
         self.cur_v = d;
         plan
+    }
+
+    /// The first velocity-modification class run: class 0 (tethers) only where the cloth has pins.
+    fn first_class(&self) -> usize {
+        if self.has_tethers {
+            0
+        } else {
+            1
+        }
     }
 
     fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, d: &Dispatch) {
@@ -823,7 +857,7 @@ impl WgpuTechnique {
         m.bounds = bounds;
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
         for k in 0..2 {
-            let cam = CameraUniform { box_min: [lo.x, lo.y, lo.z, 0.0], box_max: [hi.x, hi.y, hi.z, 0.0], back: [k as f32, 0.0, 0.0, 0.0] };
+            let cam = CameraUniform { box_min: [lo.x, lo.y, lo.z, 0.0], box_max: [hi.x, hi.y, hi.z, 0.0], back: [k as f32, self.view_axis as f32, 0.0, 0.0] };
             q.write_buffer(&m.cameras[k], 0, bytemuck::bytes_of(&cam));
         }
         self.params_value.box_min = [lo.x, lo.y, lo.z, model.collision.offset as f32];
@@ -910,7 +944,15 @@ impl WgpuTechnique {
         };
         let f = |k: usize| bytemuck::cast_slice::<u8, f32>(&plane(k)).to_vec();
         let c = |k: usize| plane(k).chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect::<Vec<[u8; 4]>>();
-        let maps = DepthNormalMaps { resolution: res, bounds: m.bounds, front_depth: f(0), back_depth: f(1), front_normal: c(2), back_normal: c(3) };
+        let maps = DepthNormalMaps {
+            resolution: res,
+            bounds: m.bounds,
+            view_axis: self.view_axis as usize,
+            front_depth: f(0),
+            back_depth: f(1),
+            front_normal: c(2),
+            back_normal: c(3),
+        };
         drop(data);
         staging.unmap();
         Ok(Some(maps))
@@ -920,8 +962,7 @@ impl WgpuTechnique {
 impl Technique for WgpuTechnique {
     fn name(&self) -> &'static str {
         match self.fusion {
-            Fusion::ModifyIntegrateCollide => "t1",
-            Fusion::IntegrateCollide => "t1-integrate-collide",
+            Fusion::IntegrateCollide => "t1",
             Fusion::None => "t1-unfused",
         }
     }
@@ -939,13 +980,13 @@ impl Technique for WgpuTechnique {
         if self.has_seams {
             s.push("seams".into());
         }
-        if self.passes > 0 {
-            s.push(format!("velocity_modification x{}", self.passes));
-        }
         if self.maps.is_some() {
             s.push(format!("maps ({})", if self.static_body { "once" } else { "every step" }));
             s.push("collision_image".into());
             s.push("response".into());
+        }
+        if self.passes > 0 {
+            s.push(format!("velocity_modification x{} (after the response)", self.passes));
         }
         s.push("normals (recorded steps)".into());
         s
@@ -992,7 +1033,7 @@ impl Technique for WgpuTechnique {
             for (i, r) in rep.iter().enumerate() {
                 if *r == 1 {
                     // The response already happened on the GPU; record where it put the vertex.
-                    contacts.body[i] = Some(Contact { normal: DVec3::ZERO, target: out.x[i] });
+                    contacts.body[i] = Some(Contact { normal: DVec3::ZERO, target: out.x[i], surface_velocity: DVec3::ZERO });
                 }
             }
             if made {

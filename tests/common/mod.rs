@@ -32,7 +32,7 @@ pub fn step_from(model: &Model, tech: &mut dyn Technique, mut s: State, steps: u
     let mut contacts = Contacts::default();
     let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
     for _ in 0..steps {
-        let control = Control { body: body.clone(), body_moved: false, record_rays: false, readback: true };
+        let control = Control { body: body.clone(), body_moved: false, body_velocity: None, record_rays: false, readback: true };
         tech.step(model, &s, &mut next, &control, &mut contacts).unwrap();
         std::mem::swap(&mut s, &mut next);
         each(&s);
