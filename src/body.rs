@@ -6,7 +6,7 @@
 //! triangle mesh) for the ground truth, and a triangle mesh for the image and
 //! ray methods.
 
-use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, TriMesh};
+use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, PseudoNormals, TriMesh};
 
 /// (rings per hemisphere, segments around) of tessellated spheres and capsules.
 const SPHERE_TESSELLATION: (u32, u32) = (16, 48);
@@ -72,6 +72,9 @@ pub struct BodyPose {
     pub mesh: TriMesh,
     /// BVH of `mesh`, built for an OBJ body (exact queries use it).
     pub exact_mesh_bvh: Option<Bvh>,
+    /// Pseudonormals of an OBJ body's mesh when it is closed and manifold:
+    /// the inside test from the closest point, with no ray cast.
+    pub pseudo_normals: Option<PseudoNormals>,
     /// How far the mesh may lie outside the true surface, m (tessellation).
     pub mesh_tolerance: f64,
 }
@@ -87,9 +90,12 @@ impl BodyPose {
     /// Exact signed distance to the body. `None` when there is no body.
     pub fn query(&self, p: DVec3) -> Option<SurfaceQuery> {
         if let Some(bvh) = &self.exact_mesh_bvh {
-            let (q, _t, d2) = bvh.closest_point(&self.mesh.positions, &self.mesh.triangles, p)?;
+            let (q, t, d2) = bvh.closest_point(&self.mesh.positions, &self.mesh.triangles, p)?;
             let d = d2.sqrt();
-            let inside = inside_closed_mesh(bvh, &self.mesh.positions, &self.mesh.triangles, p);
+            let inside = match &self.pseudo_normals {
+                Some(pn) => pn.inside(&self.mesh.positions, &self.mesh.triangles, t, p),
+                None => inside_closed_mesh(bvh, &self.mesh.positions, &self.mesh.triangles, p),
+            };
             let mut n = if d > 1e-12 { (p - q) / d } else { DVec3::Y };
             if inside {
                 n = -n;
@@ -281,6 +287,7 @@ impl BodyModel {
                     *n = xn(*n);
                 }
                 pose.exact_mesh_bvh = Some(Bvh::build(&m.positions, &m.triangles));
+                pose.pseudo_normals = PseudoNormals::new(&m.positions, &m.triangles);
                 pose.mesh = m;
             }
         }

@@ -353,6 +353,34 @@ impl Bvh {
         best
     }
 
+    /// Every hit of the ray o + t d, t >= 0, in one traversal: (t, triangle), unordered.
+    pub fn ray_hits(&self, positions: &[DVec3], triangles: &[[u32; 3]], o: DVec3, d: DVec3, out: &mut Vec<(f64, u32)>) {
+        out.clear();
+        if self.nodes.is_empty() {
+            return;
+        }
+        let inv_d = DVec3::ONE / d;
+        let mut stack: Vec<u32> = Vec::with_capacity(64);
+        stack.push(0);
+        while let Some(ni) = stack.pop() {
+            let n = self.nodes[ni as usize];
+            if n.bounds.ray_enter(o, inv_d, f64::INFINITY).is_none() {
+                continue;
+            }
+            if n.count > 0 {
+                for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    let [a, b, c] = triangles[t as usize].map(|i| positions[i as usize]);
+                    if let Some(th) = ray_triangle(o, d, a, b, c) {
+                        out.push((th, t));
+                    }
+                }
+            } else {
+                stack.push(n.first);
+                stack.push(n.first + 1);
+            }
+        }
+    }
+
     /// Closest point on the mesh to p: (point, triangle, squared distance).
     pub fn closest_point(&self, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3) -> Option<(DVec3, u32, f64)> {
         self.closest_point_where(positions, triangles, p, f64::INFINITY, |_| true)
@@ -456,42 +484,58 @@ pub fn ray_triangle(o: DVec3, d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<
 
 /// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5).
 pub fn closest_point_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    closest_point_triangle_feature(p, a, b, c).0
+}
+
+/// Which part of a triangle (a, b, c) a closest point lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Feature {
+    /// Corner 0, 1 or 2.
+    Vertex(u8),
+    /// Edge between corners (i, j), i < j.
+    Edge(u8, u8),
+    Face,
+}
+
+/// Closest point of a triangle to p and the feature it lies on (Ericson,
+/// Real-Time Collision Detection, 5.1.5).
+pub fn closest_point_triangle_feature(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, Feature) {
     let ab = b - a;
     let ac = c - a;
     let ap = p - a;
     let d1 = ab.dot(ap);
     let d2 = ac.dot(ap);
     if d1 <= 0.0 && d2 <= 0.0 {
-        return a;
+        return (a, Feature::Vertex(0));
     }
     let bp = p - b;
     let d3 = ab.dot(bp);
     let d4 = ac.dot(bp);
     if d3 >= 0.0 && d4 <= d3 {
-        return b;
+        return (b, Feature::Vertex(1));
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return a + ab * (d1 / (d1 - d3));
+        return (a + ab * (d1 / (d1 - d3)), Feature::Edge(0, 1));
     }
     let cp = p - c;
     let d5 = ab.dot(cp);
     let d6 = ac.dot(cp);
     if d6 >= 0.0 && d5 <= d6 {
-        return c;
+        return (c, Feature::Vertex(2));
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return a + ac * (d2 / (d2 - d6));
+        return (a + ac * (d2 / (d2 - d6)), Feature::Edge(0, 2));
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+        return (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), Feature::Edge(1, 2));
     }
     let denom = 1.0 / (va + vb + vc);
     let v = vb * denom;
     let w = vc * denom;
-    a + ab * v + ac * w
+    (a + ab * v + ac * w, Feature::Face)
 }
 
 /// Whether segment p→q crosses triangle abc (strictly inside the segment).
@@ -519,20 +563,19 @@ pub fn inside_closed_parts(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]
     let parts = part_starts.len() + 1;
     let mut votes = vec![0u8; parts];
     let mut counts = vec![0u32; parts];
+    let mut hits = Vec::new();
     for d in DIRS {
         let d = DVec3::from(d);
         counts.iter_mut().for_each(|c| *c = 0);
-        let mut total = 0;
-        let mut origin = p;
-        let mut travelled = 0.0;
-        // Walk hit by hit; 1e-9 m nudges past the triangle just hit.
-        while let Some((t, tri)) = bvh.ray_cast(positions, triangles, origin, d, f64::INFINITY, |_| false) {
-            counts[part_starts.partition_point(|&s| s <= tri)] += 1;
-            total += 1;
-            origin += d * (t + 1e-9);
-            travelled += t;
-            if total > 10_000 || travelled > 1e6 {
-                break;
+        // All crossings in one traversal; hits within 1e-9 m of the last one
+        // counted are one crossing (a ray through a shared edge or vertex).
+        bvh.ray_hits(positions, triangles, p, d, &mut hits);
+        hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut last = f64::NEG_INFINITY;
+        for &(t, tri) in &hits {
+            if t - last > 1e-9 {
+                counts[part_starts.partition_point(|&s| s <= tri)] += 1;
+                last = t;
             }
         }
         for (v, c) in votes.iter_mut().zip(&counts) {
@@ -540,4 +583,77 @@ pub fn inside_closed_parts(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]
         }
     }
     votes.iter().position(|&v| v >= 2)
+}
+
+/// Angle-weighted pseudonormals of a closed, manifold triangle mesh
+/// (Bærentzen and Aanæs 2005): the sign of (p − q)·n at the closest point q,
+/// with n the pseudonormal of the feature q lies on, says inside or outside
+/// exactly, with no ray cast. Vertices at the same position are welded first
+/// (OBJ files split them by normal and texture coordinate).
+#[derive(Debug, Clone)]
+pub struct PseudoNormals {
+    /// Welded index of each mesh vertex.
+    weld: Vec<u32>,
+    /// Per welded vertex.
+    vertex: Vec<DVec3>,
+    /// Per edge (welded indices, smaller first): the sum of its two faces' normals.
+    edge: std::collections::HashMap<(u32, u32), DVec3>,
+    face: Vec<DVec3>,
+}
+
+impl PseudoNormals {
+    /// `None` when the mesh is not closed and manifold (an edge not shared by
+    /// exactly two triangles): the parity test is the fallback then.
+    pub fn new(positions: &[DVec3], triangles: &[[u32; 3]]) -> Option<Self> {
+        let mut ids: std::collections::HashMap<[u64; 3], u32> = std::collections::HashMap::new();
+        let weld: Vec<u32> = positions
+            .iter()
+            .map(|p| {
+                let n = ids.len() as u32;
+                *ids.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).or_insert(n)
+            })
+            .collect();
+        let mut vertex = vec![DVec3::ZERO; ids.len()];
+        let mut edge: std::collections::HashMap<(u32, u32), (DVec3, u32)> = std::collections::HashMap::new();
+        let mut face = Vec::with_capacity(triangles.len());
+        for t in triangles {
+            let w = t.map(|i| weld[i as usize]);
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            face.push(n);
+            let corners = [a, b, c];
+            for k in 0..3 {
+                let (e1, e2) = (corners[(k + 1) % 3] - corners[k], corners[(k + 2) % 3] - corners[k]);
+                let angle = e1.angle_between(e2);
+                if angle.is_finite() {
+                    vertex[w[k] as usize] += n * angle;
+                }
+                let (i, j) = (w[k], w[(k + 1) % 3]);
+                let e = edge.entry((i.min(j), i.max(j))).or_insert((DVec3::ZERO, 0));
+                e.0 += n;
+                e.1 += 1;
+            }
+        }
+        if edge.values().any(|e| e.1 != 2) {
+            return None;
+        }
+        Some(Self { weld, vertex, edge: edge.into_iter().map(|(k, v)| (k, v.0)).collect(), face })
+    }
+
+    /// Whether p is inside, given its closest point on triangle t.
+    pub fn inside(&self, positions: &[DVec3], triangles: &[[u32; 3]], t: u32, p: DVec3) -> bool {
+        let tri = triangles[t as usize];
+        let [a, b, c] = tri.map(|i| positions[i as usize]);
+        let (q, feature) = closest_point_triangle_feature(p, a, b, c);
+        let w = tri.map(|i| self.weld[i as usize]);
+        let n = match feature {
+            Feature::Face => self.face[t as usize],
+            Feature::Vertex(k) => self.vertex[w[k as usize] as usize],
+            Feature::Edge(i, j) => {
+                let (i, j) = (w[i as usize], w[j as usize]);
+                self.edge[&(i.min(j), i.max(j))]
+            }
+        };
+        (p - q).dot(n) < 0.0
+    }
 }

@@ -79,6 +79,19 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// What the ground truth costs on a mesh body of tens of thousands of
+    /// triangles, on one core and on every core, beside the technique's step.
+    TruthBench {
+        /// Segments around the tessellated sphere (200: 26,000 triangles).
+        #[arg(long, default_value_t = 200)]
+        segments: u32,
+        #[arg(long, default_value_t = 48)]
+        cloth_side: u32,
+        #[arg(long, default_value_t = 300)]
+        settle_steps: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Re-run a recording from the file alone and compare every recorded step.
     Replay {
         recording: PathBuf,
@@ -211,6 +224,25 @@ fn real_main(cli: Cli) -> Result<i32> {
                 println!("{:<40} {:<4} {:<8} {}", r.case, r.technique, r.outcome, r.detail);
             }
             eprintln!("wrote {}/stability.csv, stability.md", out.display());
+            Ok(0)
+        }
+        Command::TruthBench { segments, cloth_side, settle_steps, out } => {
+            let r = clothbench::report::truth_bench::truth_bench(
+                &clothbench::report::truth_bench::TruthBenchOptions { segments, cloth_side, settle_steps, out: out.clone() },
+                |s| eprintln!("{s}"),
+            )?;
+            println!(
+                "ground truth on {} triangles, {} vertices: {:.3} ms per step on 1 thread, {:.3} ms on {} ({:.2}x); the cpu technique's own step {:.3} ms; same result: {}",
+                r.triangles,
+                r.vertices,
+                r.one_thread_ms,
+                r.all_threads_ms,
+                r.threads,
+                r.one_thread_ms / r.all_threads_ms,
+                r.technique_ms,
+                r.identical
+            );
+            eprintln!("wrote {}/truth-bench.csv", out.display());
             Ok(0)
         }
         Command::Replay { recording, technique, tolerance, json } => replay(&recording, technique.as_deref(), tolerance, json),

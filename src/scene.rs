@@ -86,7 +86,7 @@ pub struct Simulation {
 
 impl Default for Simulation {
     fn default() -> Self {
-        Self { dt: 1e-3, steps: 1000, integrator: Integrator::SymplecticEuler, gravity: [0.0, -9.81, 0.0], tau: 0.1, velocity_passes: 4, blowup_speed: 200.0 }
+        Self { dt: 1e-3, steps: 1000, integrator: Integrator::SymplecticEuler, gravity: [0.0, -9.81, 0.0], tau: 0.1, velocity_passes: 6, blowup_speed: 200.0 }
     }
 }
 

@@ -165,7 +165,22 @@ fn inspect_prints_the_description_without_rerunning() {
 fn blow_up_leaves_readable_recordings() {
     let (rrd, mcap) = (tmp("blow.rrd"), tmp("blow.mcap"));
     let out = bin()
-        .args(["run", "stiff", "--dt", "0.01", "--velocity-passes", "0", "--steps", "500", "--record-every", "1", "--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])
+        .args([
+            "run",
+            "stiff",
+            "--dt",
+            "0.01",
+            "--velocity-passes",
+            "0",
+            "--steps",
+            "500",
+            "--record-every",
+            "1",
+            "--rrd",
+            rrd.to_str().unwrap(),
+            "--mcap",
+            mcap.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(3));

@@ -69,14 +69,17 @@ fn accuracy_error_falls_as_dt_falls() {
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let (h, rows) = csv_rows(&out.join("accuracy.csv"));
-    let err = |dt: &str| -> f64 {
+    let err = |column: &str, dt: &str| -> f64 {
         rows.iter()
             .find(|r| col(&h, r, "collision") == "exact" && col(&h, r, "integrator") == "symplectic_euler" && col(&h, r, "dt") == dt)
-            .map(|r| col(&h, r, "rms_error_m").parse().unwrap())
+            .map(|r| col(&h, r, column).parse().unwrap())
             .unwrap()
     };
-    let (e1, e2, e3) = (err("0.002"), err("0.001"), err("0.0005"));
+    let (e1, e2, e3) = (err("rms_error_m", "0.002"), err("rms_error_m", "0.001"), err("rms_error_m", "0.0005"));
     assert!(e1 > e2 && e2 > e3, "RMS error should fall with dt: {e1:e} {e2:e} {e3:e}");
+    // Friction per step made the max error stall (1.92 mm at 1 ms, 2.00 at 0.5 ms on an H100).
+    let (m1, m2, m3) = (err("max_error_m", "0.002"), err("max_error_m", "0.001"), err("max_error_m", "0.0005"));
+    assert!(m1 > m2 && m2 > m3, "max error should fall with dt too: {m1:e} {m2:e} {m3:e}");
     assert!(rows.iter().any(|r| col(&h, r, "collision") == "rays" && col(&h, r, "setting").contains("swept")));
     assert!(rows.iter().any(|r| col(&h, r, "collision") == "image" && col(&h, r, "setting") == "maps 64"));
     is_svg(&out.join("accuracy-drop-sphere.svg"));

@@ -4,6 +4,7 @@
 //! never as a number.
 
 pub mod plot;
+pub mod truth_bench;
 
 use crate::model::Model;
 use crate::runner::{self, RunOptions};
@@ -422,6 +423,9 @@ pub struct AccuracyRow {
     pub max_penetration_m: Option<f64>,
     pub misses: Option<u64>,
     pub false_hits: Option<u64>,
+    /// Mean missed vertices (vertex-seconds per simulated second): compares across dt.
+    pub misses_per_s: Option<f64>,
+    pub wrong_responses: Option<u64>,
     pub max_strain: Option<f64>,
     /// Wall seconds per simulated second.
     pub cost_s_per_s: Option<f64>,
@@ -523,7 +527,7 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
         let run_one = |(t, m, setting, s): &(String, CollisionMethod, String, LoadedScene)| -> AccuracyRow {
             let (t, m, setting, s) = (t.clone(), *m, setting.clone(), s.clone());
             let dt = s.scene.simulation.dt;
-            let integ = format!("{:?}", s.scene.simulation.integrator).to_lowercase();
+            let integ = s.scene.simulation.integrator.name().to_string();
             let steps = (opts.duration / dt).round() as u64;
             let mut row = AccuracyRow {
                 scene: scene_name.clone(),
@@ -538,6 +542,8 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
                 max_penetration_m: None,
                 misses: None,
                 false_hits: None,
+                misses_per_s: None,
+                wrong_responses: None,
                 max_strain: None,
                 cost_s_per_s: None,
                 skipped: None,
@@ -565,6 +571,8 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
                     row.max_penetration_m = Some(sum.max_penetration_m);
                     row.misses = Some(sum.misses);
                     row.false_hits = Some(sum.false_hits);
+                    row.misses_per_s = Some(sum.misses_per_s);
+                    row.wrong_responses = Some(sum.wrong_responses);
                     row.max_strain = Some(sum.max_strain);
                     row.cost_s_per_s = Some(wall / opts.duration);
                 }
@@ -597,11 +605,11 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
 
 fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> Result<(), ReportError> {
     let mut csv = format!("# error against a cpu/exact reference with dt = {ref_dt:e} s over {} s simulated, compared every {} s; cost = wall seconds per simulated second (includes per-step ground truth); cpu runs ran {} at a time, one per core\n", opts.duration, opts.dts.iter().copied().fold(0.0, f64::max) * 10.0, workers());
-    csv += "scene,technique,collision,setting,dt,integrator,rms_error_m,max_error_m,penetrating,max_penetration_m,misses,false_hits,max_strain,cost_s_per_s,skipped\n";
+    csv += "scene,technique,collision,setting,dt,integrator,rms_error_m,max_error_m,penetrating,max_penetration_m,misses,false_hits,misses_per_s,wrong_responses,max_strain,cost_s_per_s,skipped\n";
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
             r.scene,
             r.technique,
             r.collision,
@@ -614,6 +622,8 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
             fmt(r.max_penetration_m),
             r.misses.map_or(String::new(), |v| v.to_string()),
             r.false_hits.map_or(String::new(), |v| v.to_string()),
+            fmt(r.misses_per_s),
+            r.wrong_responses.map_or(String::new(), |v| v.to_string()),
             fmt(r.max_strain),
             fmt(r.cost_s_per_s),
             r.skipped.clone().unwrap_or_default().replace('"', "'")
@@ -637,11 +647,11 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
             &opts.out.join(&file),
             &plot::loglog(&format!("RMS error vs cost, {scene}"), "wall seconds per simulated second", "RMS vertex error vs reference (m)", &series),
         )?;
-        let _ = writeln!(md, "## {scene}\n\n![]({file})\n\n| technique | collision | setting | dt | integrator | RMS error (m) | max error (m) | penetrating | misses | false hits | max strain | cost (s/s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(md, "## {scene}\n\n![]({file})\n\n| technique | collision | setting | dt | integrator | RMS error (m) | max error (m) | penetrating | misses | misses per s | false hits | wrong responses | max strain | cost (s/s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
         for r in rows.iter().filter(|r| &r.scene == scene) {
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.technique,
                 r.collision,
                 r.setting,
@@ -651,7 +661,9 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
                 r.max_error_m.map_or("–".into(), |v| format!("{v:.2e}")),
                 r.penetrating.map_or("–".into(), |v| v.to_string()),
                 r.misses.map_or("–".into(), |v| v.to_string()),
+                r.misses_per_s.map_or("–".into(), |v| format!("{v:.3}")),
                 r.false_hits.map_or("–".into(), |v| v.to_string()),
+                r.wrong_responses.map_or("–".into(), |v| v.to_string()),
                 r.max_strain.map_or("–".into(), |v| format!("{v:.3}")),
                 r.skipped.clone().map_or_else(|| r.cost_s_per_s.map_or("–".into(), |v| format!("{v:.3}")), |s| format!("skipped: {s}"))
             );
@@ -716,7 +728,10 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
         }
     }
     let mut fast = load("moving-body")?;
-    fast.scene.body.keyframes[1].time = 0.1; // 5.5 m/s through the cloth
+    fast.scene.body.keyframes[1].time = 0.1; // 5.5 m/s into the cloth
+                                             // Unpinned, so nothing but a detection failure puts the cloth through the
+                                             // sphere (pinned, the strain limit would pull it through: over-constrained).
+    fast.scene.cloths[0].pins.clear();
     for m in [CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays] {
         v.push(Case { name: format!("fast body ({})", m.name()), scene: fast.clone(), steps: 300, method: Some(m) });
     }

@@ -1,0 +1,138 @@
+//! What the ground truth costs on a real-sized mesh body, on one core and on
+//! every core (rayon), beside the cpu technique's own step: a benchmark, not
+//! a test (timings are never asserted).
+
+use super::{ensure_dir, write_file, ReportError};
+use crate::collision::Contact;
+use crate::geometry::TriMesh;
+use crate::metrics;
+use crate::model::Model;
+use crate::runner::{self, NoObserver, RunOptions};
+use crate::scene::{CollisionMethod, LoadedScene};
+use glam::DVec3;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+pub struct TruthBenchOptions {
+    /// Segments around the tessellated sphere body (rings = segments / 6):
+    /// 200 gives 26,000 triangles.
+    pub segments: u32,
+    /// Square cloth side in vertices.
+    pub cloth_side: u32,
+    /// Steps run to drape the cloth before timing.
+    pub settle_steps: u64,
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone)]
+pub struct TruthBenchRow {
+    pub triangles: usize,
+    pub vertices: usize,
+    pub threads: usize,
+    /// Ground truth (detection truth + penetration) per step, one thread, ms.
+    pub one_thread_ms: f64,
+    pub all_threads_ms: f64,
+    /// The cpu technique's own step (image-space collision), median, ms.
+    pub technique_ms: f64,
+    /// Both thread counts judged the same.
+    pub identical: bool,
+}
+
+fn scene_text(side: u32) -> String {
+    let spacing = 0.8 / (side - 1) as f64;
+    format!(
+        r#"description = "a cloth dropped on a finely tessellated OBJ sphere (ground-truth benchmark)"
+[simulation]
+dt = 0.001
+[collision]
+method = "image"
+friction_coefficient = 0.5
+offset = 0.002
+[[cloth]]
+grid = [{side}, {side}]
+spacing = {spacing}
+origin = [-0.4, 0.62, 0.4]
+v_axis = [0.0, 0.0, -1.0]
+mass = 0.3
+stretch = 80.0
+shear = 30.0
+bend = 3.0
+damping = 0.003
+[body]
+kind = "obj"
+path = "sphere.obj"
+"#
+    )
+}
+
+pub fn truth_bench(opts: &TruthBenchOptions, mut progress: impl FnMut(&str)) -> Result<TruthBenchRow, ReportError> {
+    ensure_dir(&opts.out)?;
+    let dir = opts.out.join("truth-bench-body");
+    ensure_dir(&dir)?;
+    let mesh = TriMesh::sphere(DVec3::new(0.0, 0.3, 0.0), 0.25, (opts.segments / 6).max(2), opts.segments.max(3));
+    let mut obj = String::new();
+    for p in &mesh.positions {
+        let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
+    }
+    for t in &mesh.triangles {
+        let _ = writeln!(obj, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    write_file(&dir.join("sphere.obj"), &obj)?;
+    let scene = LoadedScene::from_text("truth-bench", &dir.join("scene.toml"), &scene_text(opts.cloth_side.max(2)))?;
+    let model = Model::build(&scene)?;
+    let body = model.body.at(0.0);
+    progress(&format!("truth bench: {} triangles, {} vertices; draping for {} steps", body.mesh.triangles.len(), model.vertex_count(), opts.settle_steps));
+    let mut tech = crate::make_technique("cpu", &model, CollisionMethod::Image).map_err(|e| ReportError::Invalid(e.to_string()))?;
+    let run = runner::run(&model, tech.as_mut(), &mut NoObserver, RunOptions::new(opts.settle_steps)).map_err(|e| ReportError::Invalid(e.to_string()))?;
+    let x = &run.state.x;
+    let v = &run.state.v;
+    // Report every vertex within 5 mm of the body, as a method in contact would.
+    let reported: Vec<Option<Contact>> = x
+        .iter()
+        .map(|p| body.query(*p).filter(|q| q.distance < 0.005).map(|q| Contact { normal: q.normal, target: *p, surface_velocity: DVec3::ZERO }))
+        .collect();
+    let judge = || {
+        let truth = metrics::detection_truth(&model, &body, x, &reported, x, v);
+        let pen = metrics::penetration(&body, x);
+        (truth, pen)
+    };
+    let time = |f: &dyn Fn() -> (metrics::DetectionTruth, (usize, f64))| {
+        let reps = 5;
+        let _ = f();
+        let t0 = Instant::now();
+        let mut last = None;
+        for _ in 0..reps {
+            last = Some(f());
+        }
+        (t0.elapsed().as_secs_f64() / reps as f64 * 1e3, last.unwrap())
+    };
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| ReportError::Invalid(e.to_string()))?;
+    let (one_ms, one_result) = one.install(|| time(&judge));
+    let (all_ms, all_result) = time(&judge);
+    let row = TruthBenchRow {
+        triangles: body.mesh.triangles.len(),
+        vertices: model.vertex_count(),
+        threads: rayon::current_num_threads(),
+        one_thread_ms: one_ms,
+        all_threads_ms: all_ms,
+        technique_ms: run.summary.ms_per_iteration.median,
+        identical: one_result == all_result,
+    };
+    let mut csv = String::from("triangles,vertices,threads,one_thread_ms,all_threads_ms,speedup,technique_ms,identical\n");
+    let _ = writeln!(
+        csv,
+        "{},{},{},{:.4},{:.4},{:.3},{:.4},{}",
+        row.triangles,
+        row.vertices,
+        row.threads,
+        row.one_thread_ms,
+        row.all_threads_ms,
+        row.one_thread_ms / row.all_threads_ms,
+        row.technique_ms,
+        row.identical
+    );
+    write_file(&opts.out.join("truth-bench.csv"), &csv)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(row)
+}
