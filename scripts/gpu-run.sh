@@ -17,7 +17,7 @@ step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; ec
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024}
 # PARTS=tests,bench runs only those parts (a short call when device time is short).
-PARTS=${PARTS:-tests,run,bench,base,accuracy,stability}
+PARTS=${PARTS:-tests,run,bench,base,accuracy,stability,truth}
 want() { [[ ",$PARTS," == *",$1,"* ]]; }
 
 step "machine"
@@ -42,6 +42,9 @@ fi
 want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
 want stability && step "stability" && timeout 60 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+
+# The ground truth's scaling over the machine's cores (rayon), against one thread.
+want truth && step "truth-bench" && timeout 60 $B truth-bench --out results/truth 2>&1 | tee -a "$log"
 
 step "done"
 tar czf "$OUT/results.tar.gz" results

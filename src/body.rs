@@ -63,6 +63,15 @@ pub struct SurfaceQuery {
     pub normal: DVec3,
 }
 
+/// What [`BodyPose::proximity`] found.
+#[derive(Debug, Clone, Copy)]
+pub enum Proximity {
+    /// The surface is within the radius asked: the exact query.
+    Near(SurfaceQuery),
+    /// No surface within the radius; which side of it the point is.
+    Far { inside: bool },
+}
+
 /// The body at one instant, in world space.
 #[derive(Debug, Clone, Default)]
 pub struct BodyPose {
@@ -87,20 +96,49 @@ impl BodyPose {
         (self.exact_mesh_bvh.is_some() && n >= 64) || n >= 16_384
     }
 
+    /// The body near p, within `radius`: the exact query when its surface is
+    /// that near, else only which side p is on (a mesh body's far points
+    /// need no nearest point: outside its box they are out, inside it the
+    /// parity test decides). `None` when there is no body.
+    pub fn proximity(&self, p: DVec3, radius: f64, hint: &mut u32) -> Option<Proximity> {
+        let Some(bvh) = &self.exact_mesh_bvh else { return self.query(p).map(Proximity::Near) };
+        match bvh.closest_point_within(&self.mesh.positions, &self.mesh.triangles, p, radius, *hint) {
+            Some((q, t, d2)) => {
+                *hint = t;
+                Some(Proximity::Near(self.mesh_query(bvh, p, q, t, d2)))
+            }
+            None => Some(Proximity::Far { inside: bvh.bounds().contains(p) && inside_closed_mesh(bvh, &self.mesh.positions, &self.mesh.triangles, p) }),
+        }
+    }
+
+    fn mesh_query(&self, bvh: &Bvh, p: DVec3, q: DVec3, t: u32, d2: f64) -> SurfaceQuery {
+        let d = d2.sqrt();
+        let inside = self
+            .pseudo_normals
+            .as_ref()
+            .and_then(|pn| pn.inside(&self.mesh.positions, &self.mesh.triangles, t, p))
+            .unwrap_or_else(|| inside_closed_mesh(bvh, &self.mesh.positions, &self.mesh.triangles, p));
+        let mut n = if d > 1e-12 { (p - q) / d } else { DVec3::Y };
+        if inside {
+            n = -n;
+        }
+        SurfaceQuery { distance: if inside { -d } else { d }, normal: n }
+    }
+
     /// Exact signed distance to the body. `None` when there is no body.
     pub fn query(&self, p: DVec3) -> Option<SurfaceQuery> {
+        let mut no_hint = u32::MAX;
+        self.query_hinted(p, &mut no_hint)
+    }
+
+    /// `query`, for a point that was near mesh triangle `*hint` last time
+    /// (u32::MAX: no hint); `*hint` becomes this answer's triangle. Mesh
+    /// bodies only use it: the search starts bounded, with the same answer.
+    pub fn query_hinted(&self, p: DVec3, hint: &mut u32) -> Option<SurfaceQuery> {
         if let Some(bvh) = &self.exact_mesh_bvh {
-            let (q, t, d2) = bvh.closest_point(&self.mesh.positions, &self.mesh.triangles, p)?;
-            let d = d2.sqrt();
-            let inside = match &self.pseudo_normals {
-                Some(pn) => pn.inside(&self.mesh.positions, &self.mesh.triangles, t, p),
-                None => inside_closed_mesh(bvh, &self.mesh.positions, &self.mesh.triangles, p),
-            };
-            let mut n = if d > 1e-12 { (p - q) / d } else { DVec3::Y };
-            if inside {
-                n = -n;
-            }
-            return Some(SurfaceQuery { distance: if inside { -d } else { d }, normal: n });
+            let (q, t, d2) = bvh.closest_point_hinted(&self.mesh.positions, &self.mesh.triangles, p, *hint)?;
+            *hint = t;
+            return Some(self.mesh_query(bvh, p, q, t, d2));
         }
         // Union of primitives: inside any one means inside; the nearest
         // primitive gives distance and normal (exact outside, a bound inside).

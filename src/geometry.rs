@@ -386,6 +386,36 @@ impl Bvh {
         self.closest_point_where(positions, triangles, p, f64::INFINITY, |_| true)
     }
 
+    /// Closest point on the mesh to p, starting from triangle `hint` (last
+    /// step's answer for a moving point): its distance bounds the search from
+    /// the start, so few nodes are visited. The same answer as without.
+    pub fn closest_point_hinted(&self, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3, hint: u32) -> Option<(DVec3, u32, f64)> {
+        let Some(tri) = triangles.get(hint as usize) else { return self.closest_point(positions, triangles, p) };
+        let [a, b, c] = tri.map(|i| positions[i as usize]);
+        let q = closest_point_triangle(p, a, b, c);
+        let d2 = (q - p).length_squared();
+        // Anything nearer lies strictly within d2: search there (ties keep the hint).
+        self.closest_point_where(positions, triangles, p, d2.sqrt() * (1.0 + 1e-12) + 1e-15, |_| true).filter(|r| r.2 < d2).or(Some((q, hint, d2)))
+    }
+
+    /// Closest point within `radius` of p, starting from triangle `hint`;
+    /// `None` when no triangle is that near.
+    pub fn closest_point_within(&self, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3, radius: f64, hint: u32) -> Option<(DVec3, u32, f64)> {
+        let hinted = triangles.get(hint as usize).map(|tri| {
+            let [a, b, c] = tri.map(|i| positions[i as usize]);
+            let q = closest_point_triangle(p, a, b, c);
+            (q, hint, (q - p).length_squared())
+        });
+        let bound = hinted.map_or(radius, |h| h.2.sqrt().min(radius));
+        let found = self.closest_point_where(positions, triangles, p, bound * (1.0 + 1e-12) + 1e-15, |_| true);
+        match (found, hinted) {
+            (Some(f), Some(h)) if f.2 >= h.2 => Some(h),
+            (Some(f), _) => Some(f),
+            (None, Some(h)) if h.2 <= radius * radius => Some(h),
+            _ => None,
+        }
+    }
+
     /// Closest point on the triangles for which `keep` holds, within
     /// `max_distance` of p: (point, triangle, squared distance).
     pub fn closest_point_where(
@@ -588,8 +618,8 @@ pub fn inside_closed_parts(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]
 /// Angle-weighted pseudonormals of a closed, manifold triangle mesh
 /// (Bærentzen and Aanæs 2005): the sign of (p − q)·n at the closest point q,
 /// with n the pseudonormal of the feature q lies on, says inside or outside
-/// exactly, with no ray cast. Vertices at the same position are welded first
-/// (OBJ files split them by normal and texture coordinate).
+/// exactly, with no ray cast. Vertices at the same position (to 1 nm) are
+/// welded first (OBJ files split them by normal and texture coordinate).
 #[derive(Debug, Clone)]
 pub struct PseudoNormals {
     /// Welded index of each mesh vertex.
@@ -605,12 +635,15 @@ impl PseudoNormals {
     /// `None` when the mesh is not closed and manifold (an edge not shared by
     /// exactly two triangles): the parity test is the fallback then.
     pub fn new(positions: &[DVec3], triangles: &[[u32; 3]]) -> Option<Self> {
-        let mut ids: std::collections::HashMap<[u64; 3], u32> = std::collections::HashMap::new();
+        // Welded on a 1 nm grid: a tessellated pole's vertices differ by
+        // rounding (sin π ≠ 0), which would leave a hole of 1e-17 m.
+        let mut ids: std::collections::HashMap<[i64; 3], u32> = std::collections::HashMap::new();
         let weld: Vec<u32> = positions
             .iter()
             .map(|p| {
                 let n = ids.len() as u32;
-                *ids.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).or_insert(n)
+                let key = (*p * 1e9).round().as_i64vec3().to_array();
+                *ids.entry(key).or_insert(n)
             })
             .collect();
         let mut vertex = vec![DVec3::ZERO; ids.len()];
@@ -621,6 +654,10 @@ impl PseudoNormals {
             let [a, b, c] = t.map(|i| positions[i as usize]);
             let n = (b - a).cross(c - a).normalize_or_zero();
             face.push(n);
+            if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+                // A degenerate triangle (a tessellated pole): no surface of its own.
+                continue;
+            }
             let corners = [a, b, c];
             for k in 0..3 {
                 let (e1, e2) = (corners[(k + 1) % 3] - corners[k], corners[(k + 2) % 3] - corners[k]);
@@ -640,12 +677,16 @@ impl PseudoNormals {
         Some(Self { weld, vertex, edge: edge.into_iter().map(|(k, v)| (k, v.0)).collect(), face })
     }
 
-    /// Whether p is inside, given its closest point on triangle t.
-    pub fn inside(&self, positions: &[DVec3], triangles: &[[u32; 3]], t: u32, p: DVec3) -> bool {
+    /// Whether p is inside, given its closest point on triangle t; `None`
+    /// for a degenerate triangle (the caller falls back to the parity test).
+    pub fn inside(&self, positions: &[DVec3], triangles: &[[u32; 3]], t: u32, p: DVec3) -> Option<bool> {
         let tri = triangles[t as usize];
         let [a, b, c] = tri.map(|i| positions[i as usize]);
         let (q, feature) = closest_point_triangle_feature(p, a, b, c);
         let w = tri.map(|i| self.weld[i as usize]);
+        if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+            return None;
+        }
         let n = match feature {
             Feature::Face => self.face[t as usize],
             Feature::Vertex(k) => self.vertex[w[k as usize] as usize],
@@ -654,6 +695,6 @@ impl PseudoNormals {
                 self.edge[&(i.min(j), i.max(j))]
             }
         };
-        (p - q).dot(n) < 0.0
+        Some((p - q).dot(n) < 0.0)
     }
 }

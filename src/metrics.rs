@@ -3,7 +3,7 @@
 //! missed, which reported collisions were false, self-intersections, strain,
 //! energy, and blow-up detection.
 
-use crate::body::BodyPose;
+use crate::body::{BodyPose, Proximity};
 use crate::collision::Contact;
 use crate::geometry::{segment_crosses_triangle, Aabb, Bvh};
 use crate::model::{Model, State};
@@ -40,37 +40,68 @@ struct Verdict {
     miss: bool,
     false_hit: bool,
     wrong_response: bool,
+    /// Penetration depth after the step, m (0 outside).
+    depth_after: f64,
 }
 
 /// Compares what detection reported at `detected` (the positions it ran on)
 /// with the exact geometry, and the response's result `after` (positions
-/// after the step) with where the vertex should have gone. `v`: velocities
-/// after the step, for the contact band. Every core is used; the result is
-/// the same as one thread's.
-pub fn detection_truth(model: &Model, body: &BodyPose, detected: &[DVec3], reported: &[Option<Contact>], after: &[DVec3], v: &[DVec3]) -> DetectionTruth {
-    let verdict = |i: usize| {
-        let Some(q) = body.query(detected[i]) else { return Verdict::default() };
-        let is_reported = reported[i].is_some();
+/// after the step) with where the vertex should have gone; also measures the
+/// penetration after the step. `v`: velocities after the step, for the
+/// contact band. `hints`: each vertex's nearest body triangle last time
+/// (scratch kept by the caller, so a mesh body's search starts bounded).
+/// Every core is used; the result is the same as one thread's.
+#[allow(clippy::too_many_arguments)]
+pub fn judge(
+    model: &Model,
+    body: &BodyPose,
+    detected: &[DVec3],
+    reported: &[Option<Contact>],
+    after: &[DVec3],
+    v: &[DVec3],
+    hints: &mut Vec<u32>,
+) -> (DetectionTruth, (usize, f64)) {
+    hints.resize(detected.len(), u32::MAX);
+    let verdict = |(i, hint): (usize, &mut u32)| {
+        let is_reported = reported.get(i).is_some_and(|c| c.is_some());
         let pinned = model.is_pinned(i);
-        let mut out = Verdict { penetrating: q.distance < 0.0, ..Default::default() };
-        if out.penetrating {
-            out.miss = !is_reported && !pinned;
-        } else if is_reported && q.distance > contact_band(model, body, v[i].length()) {
-            out.false_hit = true;
-        }
-        if is_reported && !pinned {
-            if let Some(a) = body.query(after[i]) {
-                out.wrong_response = a.distance < 0.0 || a.normal.dot(q.normal) < 0.0;
+        let mut out = Verdict::default();
+        if is_reported {
+            // A report needs the nearest surface's distance and side, before and after.
+            let Some(q) = body.query_hinted(detected[i], hint) else { return out };
+            out.penetrating = q.distance < 0.0;
+            out.false_hit = !out.penetrating && q.distance > contact_band(model, body, v[i].length());
+            let mut after_hint = *hint;
+            if let Some(a) = body.query_hinted(after[i], &mut after_hint) {
+                out.depth_after = (-a.distance).max(0.0);
+                out.wrong_response = !pinned && (a.distance < 0.0 || a.normal.dot(q.normal) < 0.0);
             }
+            return out;
+        }
+        // An unreported vertex needs only which side it is on, and a depth
+        // after the step when inside: far from the surface no nearest point is sought.
+        let radius = contact_band(model, body, v[i].length()) + 0.01;
+        let inside = |pr: Proximity| match pr {
+            Proximity::Near(q) => (q.distance < 0.0, (-q.distance).max(0.0)),
+            Proximity::Far { inside } => (inside, 0.0),
+        };
+        let Some((penetrating, _)) = body.proximity(detected[i], radius, hint).map(inside) else { return out };
+        out.penetrating = penetrating;
+        out.miss = penetrating && !pinned;
+        let mut after_hint = *hint;
+        if let Some((inside_after, depth)) = body.proximity(after[i], radius, &mut after_hint).map(inside) {
+            // Deeper than the radius: the exact depth.
+            out.depth_after = if inside_after && depth == 0.0 { body.query(after[i]).map_or(0.0, |q| (-q.distance).max(0.0)) } else { depth };
         }
         out
     };
     let verdicts: Vec<Verdict> = if body.parallel_worthwhile(detected.len()) {
-        (0..detected.len()).into_par_iter().map(verdict).collect()
+        hints.par_iter_mut().enumerate().map(verdict).collect()
     } else {
-        (0..detected.len()).map(verdict).collect()
+        hints.iter_mut().enumerate().map(verdict).collect()
     };
     let mut t = DetectionTruth::default();
+    let (mut count, mut deepest) = (0, 0.0f64);
     for (i, v) in verdicts.iter().enumerate() {
         let i = i as u32;
         if v.penetrating {
@@ -85,8 +116,17 @@ pub fn detection_truth(model: &Model, body: &BodyPose, detected: &[DVec3], repor
         if v.wrong_response {
             t.wrong_responses.push(i);
         }
+        if v.depth_after > 0.0 {
+            count += 1;
+            deepest = deepest.max(v.depth_after);
+        }
     }
-    t
+    (t, (count, deepest))
+}
+
+/// [`judge`]'s verdict on detection alone, with no hints kept.
+pub fn detection_truth(model: &Model, body: &BodyPose, detected: &[DVec3], reported: &[Option<Contact>], after: &[DVec3], v: &[DVec3]) -> DetectionTruth {
+    judge(model, body, detected, reported, after, v, &mut Vec::new()).0
 }
 
 /// Penetration of positions x into the body: (count, deepest, m), on every core.

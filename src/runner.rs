@@ -180,6 +180,8 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut body: Option<Arc<BodyPose>> = has_body.then(|| Arc::new(model.body.at(0.0)));
     // Positions detection runs on, owned here for techniques that split their step.
     let mut detected: Vec<glam::DVec3> = Vec::new();
+    // Each vertex's nearest body triangle at the last check (judge's scratch).
+    let mut hints: Vec<u32> = Vec::new();
     let mut checked_time = 0.0;
     observer.begin(model, technique, &state, body.as_deref()).map_err(RunError::Observer)?;
 
@@ -262,11 +264,11 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         // where the technique splits its step, else what the technique reports
         // (the GPU techniques' lockstep tests guard that).
         let seen = if split { &detected } else { &contacts.positions };
-        let truth = match &body {
-            Some(b) if !contacts.positions.is_empty() => metrics::detection_truth(model, b, seen, &contacts.body, &next.x, &next.v),
-            _ => DetectionTruth::default(),
+        let (truth, (pen, depth)) = match &body {
+            Some(b) if !contacts.positions.is_empty() => metrics::judge(model, b, seen, &contacts.body, &next.x, &next.v, &mut hints),
+            Some(b) => (DetectionTruth::default(), metrics::penetration(b, &next.x)),
+            None => (DetectionTruth::default(), (0, 0.0)),
         };
-        let (pen, depth) = body.as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &next.x));
         let strain = model.max_stretch_strain(&next.x);
         max_strain = max_strain.max(strain);
         let (ke, pe) = model.energy(&next);

@@ -174,7 +174,17 @@ fn forward_euler_bound_is_far_below_the_symplectic_one_and_holds() {
     let model = Model::build(&scene).unwrap();
     let (fe, se) = (model.stability_bound_for(Integrator::ForwardEuler), model.stability_bound_for(Integrator::SymplecticEuler));
     assert!(fe < se * 0.5, "forward Euler bound {fe} vs symplectic {se}");
-    assert!(stiff_at(0.5, Integrator::ForwardEuler).1, "forward Euler at half its bound blew up");
+    // Its bound is tiny here (little damping): 3000 steps at half of it.
+    let mut scene = load("stiff");
+    scene.scene.simulation.integrator = Integrator::ForwardEuler;
+    scene.scene.simulation.velocity_passes = 0;
+    scene.scene.simulation.dt = fe * 0.5;
+    let (_, out) = run_scene(&scene, CollisionMethod::Exact, 3000);
+    assert!(out.summary.stable, "forward Euler at half its bound blew up: {:?}", out.summary.blowup);
+    // And at the symplectic bound's 0.9 it does blow up, where symplectic Euler does not.
+    scene.scene.simulation.dt = se * 0.9;
+    let (_, out) = run_scene(&scene, CollisionMethod::Exact, 2000);
+    assert!(!out.summary.stable, "forward Euler at 0.9x the symplectic bound ran stable");
 }
 
 #[test]

@@ -740,7 +740,7 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
         v.push(Case { name: format!("trapped between arm and torso ({})", m.name()), scene: occ.clone(), steps: 1000, method: Some(m) });
     }
     let hang = load("hang")?;
-    for passes in [0, 1, 4, 16, 64] {
+    for passes in [0, 1, 2, 4, 6, 8, 16, 64] {
         let mut s = hang.clone();
         s.scene.simulation.velocity_passes = passes;
         v.push(Case { name: format!("velocity modification x{passes}"), scene: s, steps: 1500, method: None });
