@@ -52,8 +52,11 @@ struct Trajectory {
 /// silhouette then meets a different surface. The maps themselves are
 /// compared in `t1_maps_match_the_cpu_maps_up_to_edge_pixels`.
 fn side_by_side(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> (Model, Trajectory) {
-    let loaded = load(scene);
-    let model = Model::build(&loaded).unwrap();
+    side_by_side_on(gpu, &load(scene), steps)
+}
+
+fn side_by_side_on(gpu: &Arc<GpuContext>, loaded: &clothbench::scene::LoadedScene, steps: u64) -> (Model, Trajectory) {
+    let model = Model::build(loaded).unwrap();
     let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
     let mut t1 = WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap();
     let (mut a, mut b) = (model.initial_state(), model.initial_state());
@@ -213,6 +216,30 @@ fn t1_follows_the_cpu_reference_in_hang() {
 }
 
 #[test]
+fn t1_follows_the_cpu_reference_with_forward_euler() {
+    let Some(g) = gpu() else { return };
+    let mut scene = load("hang");
+    scene.scene.simulation.integrator = clothbench::scene::Integrator::ForwardEuler;
+    scene.scene.simulation.dt = 1e-4;
+    let (_, tr) = side_by_side_on(&g, &scene, 200);
+    eprintln!("trajectory hang, forward Euler: {}", tr.describe(200));
+    assert!(tr.max_distance < 1e-4, "t1 and cpu differ by {} m over 200 forward-Euler steps", tr.max_distance);
+}
+
+#[test]
+fn t1_looks_along_the_ground_normal_as_the_cpu_reference_does() {
+    let Some(g) = gpu() else { return };
+    // self-fold's body is a ground plane: the maps look along y.
+    let mut scene = load("self-fold");
+    scene.scene.collision.method = CollisionMethod::Image;
+    scene.scene.collision.self_collision = false;
+    let (model, tr) = side_by_side_on(&g, &scene, 400);
+    assert_eq!(model.view_axis, 1);
+    // The cloth folds onto itself on the ground: a flipped contact decision is passed on further.
+    tr.assert_agrees("self-fold (image)", 400, 1e-5, 2e-2);
+}
+
+#[test]
 fn t1_follows_the_cpu_reference_on_the_sphere() {
     let Some(g) = gpu() else { return };
     // Contacts from step 188. lavapipe: 1.7e-7 m, no differing decision
@@ -221,8 +248,7 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
     tr.assert_agrees("drop-sphere", 300, 1e-5, 1e-2);
 }
 
-/// Batched steps fuse integration and collision, and with them the last
-/// velocity-modification pass, into one kernel (no seams in drop-sphere);
+/// Batched steps fuse integration and collision into one kernel (no seams in drop-sphere);
 /// they must follow the reference as the stepwise path does, and take each
 /// step as the one-kernel-per-stage path does, to f32 rounding.
 #[test]
