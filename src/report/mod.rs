@@ -812,11 +812,11 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
                                 s.false_hits
                             ),
                         )
-                    } else if s.max_strain > model.sim.tau + 0.1 {
+                    } else if s.max_strain > model.sim.tau + 0.01 {
                         (
                             "wrong".to_string(),
                             format!(
-                                "max strain {:.3} over the super-elasticity limit tau = {} (+0.1), {} velocity-modification passes",
+                                "max strain {:.3} over the super-elasticity limit tau = {} (+0.01), {} velocity-modification passes",
                                 s.max_strain, model.sim.tau, model.sim.velocity_passes
                             ),
                         )
