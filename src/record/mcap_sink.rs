@@ -28,7 +28,7 @@ pub const RUN_METADATA: &str = "clothbench.run";
 pub const SUMMARY_METADATA: &str = "clothbench.summary";
 
 /// JSON schema of the `/metrics` channel.
-const METRICS_SCHEMA: &str = r#"{"type":"object","title":"clothbench.StepMetrics","properties":{"step":{"type":"integer"},"time":{"type":"number","description":"simulated time, s"},"wall_s":{"type":"number","description":"wall time of the technique's step, s"},"stage_s":{"type":"object","additionalProperties":{"type":"number"},"description":"seconds per stage"},"reported":{"type":"integer"},"penetrating":{"type":"integer"},"max_penetration_m":{"type":"number"},"misses":{"type":"integer"},"false_hits":{"type":"integer"},"max_strain":{"type":"number"},"kinetic_energy":{"type":"number","description":"J"},"potential_energy":{"type":"number","description":"J"},"self_intersections":{"type":["integer","null"]}}}"#;
+const METRICS_SCHEMA: &str = r#"{"type":"object","title":"clothbench.StepMetrics","properties":{"step":{"type":"integer"},"time":{"type":"number","description":"simulated time, s"},"wall_s":{"type":"number","description":"wall time of the technique's step, s"},"stage_s":{"type":"object","additionalProperties":{"type":"number"},"description":"seconds per stage"},"reported":{"type":"integer"},"penetrating":{"type":"integer"},"max_penetration_m":{"type":"number"},"misses":{"type":"integer"},"false_hits":{"type":"integer"},"wrong_responses":{"type":"integer","description":"reported vertices left inside or pushed to another side of the body"},"max_strain":{"type":"number"},"kinetic_energy":{"type":"number","description":"J"},"potential_energy":{"type":"number","description":"J"},"self_intersections":{"type":["integer","null"]}}}"#;
 
 pub struct McapSink {
     path: PathBuf,

@@ -91,7 +91,7 @@ impl RunDescription {
             collision: technique.collision().name().into(),
             device: technique.device(),
             stages: technique.stages(),
-            integrator: format!("{:?}", model.sim.integrator).to_lowercase(),
+            integrator: model.sim.integrator.name().to_string(),
             dt: model.sim.dt,
             steps,
             record_every,

@@ -147,13 +147,14 @@ impl Sink for RerunSink {
         }
         let mt = f.metrics;
         let r = self.rec();
-        let scalars: [(&str, f64); 9] = [
+        let scalars: [(&str, f64); 10] = [
             ("metrics/wall_ms", mt.wall_s * 1e3),
             ("metrics/max_strain", mt.max_strain),
             ("metrics/penetrating", mt.penetrating as f64),
             ("metrics/max_penetration_m", mt.max_penetration_m),
             ("metrics/misses", mt.misses as f64),
             ("metrics/false_hits", mt.false_hits as f64),
+            ("metrics/wrong_responses", mt.wrong_responses as f64),
             ("metrics/reported", mt.reported as f64),
             ("metrics/kinetic_energy_j", mt.kinetic_energy),
             ("metrics/potential_energy_j", mt.potential_energy),
