@@ -54,13 +54,9 @@ pub fn make_technique(name: &str, model: &model::Model, collision: CollisionMeth
             technique: name.to_string(),
             reason: "not implemented in this build yet; use --technique cpu (any collision method) or t1 (image space)".into(),
         }),
-        other => Err(TechniqueError::Unavailable {
-            technique: other.to_string(),
-            reason: format!(
-                "unknown technique; expected one of {} (or an ablation: {})",
-                TECHNIQUES.join(", "),
-                T1_VARIANTS[1..].iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
-            ),
+        other => Err(TechniqueError::Unknown {
+            name: other.to_string(),
+            expected: format!("{} (or the ablation {})", TECHNIQUES.join(", "), T1_VARIANTS[1..].iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")),
         }),
     }
 }

@@ -155,13 +155,79 @@ struct RunArgs {
     maps_every: u64,
 }
 
+/// Exit codes (README, "Running"): 0 done, 1 a replay diverged, 2 bad input,
+/// 3 a numerical blow-up stopped the run, 4 the technique or its device is
+/// unavailable, 5 a failure while running (writing a file, a device error),
+/// 130 interrupted.
+mod exit {
+    pub const BAD_INPUT: i32 = 2;
+    pub const UNAVAILABLE: i32 = 4;
+    pub const FAILED: i32 = 5;
+}
+
+/// The exit code for an error, by what it is (errors are typed where they
+/// arise; an `anyhow` message from the command line's own checks is bad input).
+fn exit_code(e: &anyhow::Error) -> i32 {
+    use clothbench::record::RecordError;
+    use clothbench::replay::ReplayError;
+    use clothbench::runner::RunError;
+    use clothbench::technique::TechniqueError;
+    let technique = |t: &TechniqueError| match t {
+        TechniqueError::Unavailable { .. } => exit::UNAVAILABLE,
+        TechniqueError::Failed { .. } => exit::FAILED,
+        TechniqueError::Unknown { .. } => exit::BAD_INPUT,
+    };
+    let run = |r: &RunError| match r {
+        RunError::Technique(t) => technique(t),
+        RunError::Observer(_) => exit::FAILED,
+    };
+    if let Some(t) = e.downcast_ref::<TechniqueError>() {
+        return technique(t);
+    }
+    if let Some(r) = e.downcast_ref::<RunError>() {
+        return run(r);
+    }
+    if let Some(r) = e.downcast_ref::<ReplayError>() {
+        return match r {
+            ReplayError::Technique(t) => technique(t),
+            ReplayError::Run(r) => run(r),
+            _ => exit::BAD_INPUT,
+        };
+    }
+    if e.downcast_ref::<clothbench::gpu::GpuError>().is_some() {
+        return exit::UNAVAILABLE;
+    }
+    if let Some(r) = e.downcast_ref::<RecordError>() {
+        // Reading what the user named is input; writing is the run's own work.
+        return match r {
+            RecordError::Format { .. } => exit::BAD_INPUT,
+            RecordError::Output(o) if o.bad_path => exit::BAD_INPUT,
+            RecordError::Io { message, .. } if message.starts_with("cannot read") => exit::BAD_INPUT,
+            _ => exit::FAILED,
+        };
+    }
+    if let Some(r) = e.downcast_ref::<clothbench::report::ReportError>() {
+        return match r {
+            clothbench::report::ReportError::Io { .. } => exit::FAILED,
+            _ => exit::BAD_INPUT,
+        };
+    }
+    if let Some(o) = e.downcast_ref::<clothbench::output::OutputError>() {
+        return if o.bad_path { exit::BAD_INPUT } else { exit::FAILED };
+    }
+    if e.downcast_ref::<std::io::Error>().is_some() {
+        return exit::FAILED;
+    }
+    exit::BAD_INPUT
+}
+
 fn main() {
     let cli = Cli::parse();
     let code = match real_main(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            2
+            exit_code(&e)
         }
     };
     std::process::exit(code);

@@ -46,6 +46,8 @@ pub enum TechniqueError {
     Unavailable { technique: String, reason: String },
     #[error("technique `{technique}` failed: {message}")]
     Failed { technique: String, message: String },
+    #[error("unknown technique `{name}`; expected one of {expected}")]
+    Unknown { name: String, expected: String },
 }
 
 /// A step the runner can split in two, so that it, not the technique, owns

@@ -92,11 +92,11 @@ fn unknown_scene_and_unavailable_technique_fail_clearly() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-scene"));
     let out = clothbench(&["run", "hang", "--technique", "t9", "--steps", "1"]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(2), "an unknown name is bad input");
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown technique"));
     // A technique not built yet says so and names what runs instead.
     let out = clothbench(&["run", "hang", "--technique", "t3", "--steps", "1"]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(4), "a technique that cannot run here exits 4");
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("t3") && e.contains("not implemented") && e.contains("--technique cpu"), "{e}");
 }
@@ -127,4 +127,29 @@ fn export_obj_writes_the_final_mesh_and_refuses_missing_dirs() {
     let out = clothbench(&["run", "hang", "--steps", "10", "--export-obj", bad.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("does not exist"));
+}
+
+#[test]
+fn image_collision_on_a_body_it_cannot_see_exits_4_with_the_reason() {
+    let dir = std::env::temp_dir().join(format!("clothbench-edge-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // An open square tube along z (box 1 x 1 x 0.4 m, so the cameras look
+    // along z): every face is parallel to the view axis, seen edge-on.
+    let mut obj = String::new();
+    let ring = [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)];
+    for (x, y) in ring {
+        obj += &format!("v {x} {y} -0.2\nv {x} {y} 0.2\n");
+    }
+    for k in 0..4 {
+        let (a, b, c, d) = (2 * k + 1, 2 * k + 2, 2 * ((k + 1) % 4) + 1, 2 * ((k + 1) % 4) + 2);
+        obj += &format!("f {a} {c} {d}\nf {a} {d} {b}\n");
+    }
+    std::fs::write(dir.join("tube.obj"), obj).unwrap();
+    let scene = "description = \"x\"\n[collision]\nmethod = \"image\"\n[[cloth]]\ngrid = [4, 4]\nspacing = 0.02\norigin = [0.0, 1.0, 0.0]\nmass = 0.01\nstretch = 1.0\nshear = 1.0\nbend = 1.0\n[body]\nkind = \"obj\"\npath = \"tube.obj\"\n";
+    std::fs::write(dir.join("tube.toml"), scene).unwrap();
+    let out = clothbench(&["run", dir.join("tube.toml").to_str().unwrap(), "--steps", "2"]);
+    assert_eq!(out.status.code(), Some(4));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("cannot represent this body") && e.contains("--collision exact or rays"), "{e}");
+    let _ = std::fs::remove_dir_all(dir);
 }

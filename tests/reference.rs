@@ -482,19 +482,12 @@ fn image_collision_on_a_ground_plane_looks_along_its_normal_and_runs() {
 
 #[test]
 fn a_body_the_maps_cannot_see_is_refused_with_a_message() {
-    // A thin disc seen edge-on: a capsule of tiny length has no edge-on
-    // problem, so use a plane-like obj: a thin slab standing up along z.
-    let dir = std::env::temp_dir().join(format!("clothbench-edge-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    // A long thin box along z (0.02 x 0.02 x 1): its box's thinnest axis is x
-    // or y, and from there almost all its area is seen edge-on... except the
-    // two long faces seen face-on: instead make it a tube open in view.
+    // A thin plate seen face-on along its thin axis: fine.
     let mesh = clothbench::geometry::TriMesh::cuboid(DVec3::new(-0.5, -0.5, -0.001), DVec3::new(0.5, 0.5, 0.001));
     let pose = clothbench::body::BodyPose { mesh, ..Default::default() };
-    // Seen along z (thinnest): the two big faces face the cameras: fine.
     assert!(clothbench::collision::image::check_representable(&pose).is_ok());
-    // A box long along every axis but hollowed to a ring of faces parallel
-    // to the view axis: the four side faces of a cuboid without top and bottom.
+    // The four side faces of a box without top and bottom: all parallel to
+    // the view axis (z, the box's thinnest), seen edge-on by both cameras.
     let mut ring = clothbench::geometry::TriMesh::cuboid(DVec3::new(-0.5, -0.5, -0.2), DVec3::new(0.5, 0.5, 0.2));
     ring.triangles.retain(|t| {
         let [a, b, c] = t.map(|i| ring.positions[i as usize]);
@@ -503,7 +496,6 @@ fn a_body_the_maps_cannot_see_is_refused_with_a_message() {
     let pose = clothbench::body::BodyPose { mesh: ring, ..Default::default() };
     let err = clothbench::collision::image::check_representable(&pose).unwrap_err();
     assert!(err.contains("cannot represent") && err.contains("along z"), "{err}");
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]

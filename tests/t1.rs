@@ -516,7 +516,7 @@ fn t1_without_an_adapter_fails_at_once_with_a_clear_message() {
     let t0 = std::time::Instant::now();
     let out =
         std::process::Command::new(clothbench_bin()).env("WGPU_BACKEND", "dx12").args(["run", "hang", "--technique", "t1", "--steps", "5"]).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(4), "no device: unavailable");
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("no wgpu adapter found") && e.contains("DX12"), "{e}");
     assert!(t0.elapsed() < std::time::Duration::from_secs(60), "it must not hang");
