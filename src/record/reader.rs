@@ -84,11 +84,7 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
             "/cloth" => {
                 use prost::Message;
                 let pc = foxglove::messages::PointCloud::decode(&msg.data[..]).map_err(|e| RecordError::format(path, e))?;
-                let stride = pc.point_stride as usize;
-                let data = &pc.data;
-                let f = |o: usize| f32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]]);
-                let positions = (0..data.len() / stride).map(|k| [f(k * stride), f(k * stride + 4), f(k * stride + 8)]).collect();
-                steps.push(RecordedStep { step: msg.sequence as u64, positions });
+                steps.push(RecordedStep { step: msg.sequence as u64, positions: cloud_positions(&pc).map_err(|m| RecordError::format(path, format!("/cloth message {}: {m}", msg.sequence)))? });
             }
             t if t.starts_with("/maps/") && !images.contains_key(t) => {
                 use prost::Message;
@@ -140,6 +136,22 @@ fn recorded_maps(path: &Path, images: &BTreeMap<String, foxglove::messages::RawI
         return Err(RecordError::format(path, "the four /maps images differ in size"));
     }
     Ok(Some(RecordedMaps { resolution: fd.width, front_depth: depth(fd), back_depth: depth(bd), front_normal: normal(fnm), back_normal: normal(bnm) }))
+}
+
+/// The x y z (f32, at offsets 0, 4, 8) of every point of a cloth point
+/// cloud, checked: a stride under 12 bytes or data not a whole number of
+/// points is an error, never an out-of-bounds read.
+fn cloud_positions(pc: &foxglove::messages::PointCloud) -> Result<Vec<[f32; 3]>, String> {
+    let stride = pc.point_stride as usize;
+    let data = &pc.data;
+    if stride < 12 {
+        return Err(format!("point_stride {stride}: expected at least 12 bytes (x y z as f32)"));
+    }
+    if data.len() % stride != 0 {
+        return Err(format!("{} bytes of data is not a whole number of {stride}-byte points", data.len()));
+    }
+    let f = |o: usize| f32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]]);
+    Ok(data.chunks_exact(stride).enumerate().map(|(k, _)| [f(k * stride), f(k * stride + 4), f(k * stride + 8)]).collect())
 }
 
 fn flatten(v: &serde_json::Value) -> BTreeMap<String, f64> {
@@ -225,4 +237,24 @@ fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         // Rerun's images are not decoded here: a replay rasterises its own maps.
         maps: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cloud_positions;
+    use foxglove::messages::PointCloud;
+
+    /// Guards `inspect` on an MCAP whose point stride is 0 (a division by zero) or under 12 (an out-of-bounds read).
+    #[test]
+    fn a_point_cloud_with_a_bad_stride_is_an_error_not_a_panic() {
+        for stride in [0u32, 4, 11] {
+            let pc = PointCloud { point_stride: stride, data: vec![0u8; 24].into(), ..Default::default() };
+            let e = cloud_positions(&pc).unwrap_err();
+            assert!(e.contains("point_stride") && e.contains("at least 12"), "{e}");
+        }
+        let pc = PointCloud { point_stride: 12, data: vec![0u8; 30].into(), ..Default::default() };
+        assert!(cloud_positions(&pc).unwrap_err().contains("whole number"));
+        let pc = PointCloud { point_stride: 16, data: vec![0u8; 32].into(), ..Default::default() };
+        assert_eq!(cloud_positions(&pc).unwrap().len(), 2);
+    }
 }
