@@ -425,7 +425,7 @@ fn run(args: RunArgs) -> Result<i32> {
         None
     };
     let progress: Option<Box<dyn FnMut(u64, u64)>> = bar.clone().map(|b| Box::new(move |done, _| b.set_position(done)) as Box<dyn FnMut(u64, u64)>);
-    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every })?;
+    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every, keep_history: false })?;
     drop(recorder);
     for p in args.rrd.iter().chain(&args.mcap) {
         eprintln!("wrote {}", p.display());

@@ -137,11 +137,17 @@ pub struct RunOptions {
     /// Read the state back, check it and compute the ground truth every
     /// `check_every` steps (1 = every step; GPU techniques skip the round trip between).
     pub check_every: u64,
+    /// Keep every checked step's metrics in `RunOutcome::history` (tests and
+    /// reports; the CLI's runs, which may be long, keep only the summary).
+    pub keep_history: bool,
 }
+
+/// At most this many time-per-iteration samples are kept for the median.
+pub const WALL_SAMPLES: usize = 1 << 16;
 
 impl RunOptions {
     pub fn new(steps: u64) -> Self {
-        Self { steps, progress: None, stop: None, check_every: 1 }
+        Self { steps, progress: None, stop: None, check_every: 1, keep_history: true }
     }
 }
 
@@ -187,10 +193,16 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
 
     // Time per iteration, one sample per checked interval: steps that skip the
     // readback only submit work, so their own wall time would mean nothing.
-    let mut walls = Vec::with_capacity(opts.steps as usize);
+    // Nothing is sized from `steps` (400 million steps asked 41 GB up front):
+    // a few samples are reserved, and the timing samples are thinned so they
+    // stay under WALL_SAMPLES however long the run.
+    let reserve = opts.steps.min(4096) as usize;
+    let mut walls = Vec::with_capacity(reserve);
+    let mut wall_stride = 1u64;
+    let mut wall_seen = 0u64;
     let mut interval_wall = 0.0;
     let mut interval_steps = 0u64;
-    let mut history = Vec::with_capacity(opts.steps as usize);
+    let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
     let mut stage_sum: Vec<(String, f64)> = Vec::new();
     let (mut misses, mut false_hits, mut wrong_responses, mut reported) = (0u64, 0u64, 0u64, 0u64);
     let mut checked_steps = 0u64;
@@ -249,8 +261,16 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             blowup = Some(b);
             break;
         }
-        walls.push(interval_wall / interval_steps as f64);
         let wall = interval_wall / interval_steps as f64;
+        if wall_seen.is_multiple_of(wall_stride) {
+            walls.push(wall);
+            if walls.len() >= WALL_SAMPLES {
+                // Keep every other sample and take half as many from now on.
+                walls = walls.iter().step_by(2).copied().collect();
+                wall_stride *= 2;
+            }
+        }
+        wall_seen += 1;
         checked_time += interval_steps as f64 * model.sim.dt;
         checked_steps += 1;
         (interval_wall, interval_steps) = (0.0, 0);
@@ -305,7 +325,9 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             let frame = Frame { model, state: &next, contacts: &contacts, truth: &truth, metrics: &m, times: technique.stage_times(), body_update };
             observer.step(&frame).map_err(RunError::Observer)?;
         }
-        history.push(m.clone());
+        if opts.keep_history {
+            history.push(m.clone());
+        }
         last = m;
         std::mem::swap(&mut state, &mut next);
         if let Some(p) = opts.progress.as_mut() {

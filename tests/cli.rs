@@ -153,3 +153,25 @@ fn image_collision_on_a_body_it_cannot_see_exits_4_with_the_reason() {
     assert!(e.contains("cannot represent this body") && e.contains("--collision exact or rays"), "{e}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// Guards `run hang --steps 400000000`, which aborted at once: buffers were
+/// sized from `--steps` (41 GB). It must run, and stop cleanly on Ctrl-C.
+#[test]
+fn a_very_long_run_starts_without_sizing_anything_from_its_steps() {
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["run", "hang", "--steps", "400000000", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let ok = std::process::Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{e}");
+    assert!(!e.contains("memory allocation"), "{e}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["interrupted"], true);
+    assert!(v["steps"].as_u64().unwrap() > 0);
+}
