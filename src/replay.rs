@@ -51,6 +51,8 @@ pub enum ReplayError {
     Run(#[from] runner::RunError),
     #[error("the recording's vertex count {recorded} differs from the rebuilt scene's {rebuilt}")]
     Shape { recorded: usize, rebuilt: usize },
+    #[error("recorded step {step} holds {positions} positions, but the scene has {vertices} vertices")]
+    StepShape { step: u64, positions: usize, vertices: usize },
     #[error("the recording's maps are {recorded}x{recorded} pixels but its scene says collision.map_resolution = {scene}")]
     MapSize { recorded: u32, scene: u32 },
 }
@@ -111,6 +113,11 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
     let model = crate::model::Model::build(&scene)?;
     if model.vertex_count() != d.vertices {
         return Err(ReplayError::Shape { recorded: d.vertices, rebuilt: model.vertex_count() });
+    }
+    // Compared position by position below: a step with fewer (or more)
+    // positions must not pass for the ones it has.
+    if let Some(bad) = rec.steps.iter().find(|st| st.positions.len() != model.vertex_count()) {
+        return Err(ReplayError::StepShape { step: bad.step, positions: bad.positions.len(), vertices: model.vertex_count() });
     }
     let name = technique.unwrap_or(&d.technique);
     let method = scene.scene.collision.method;

@@ -322,3 +322,15 @@ fn maps_every_sets_how_often_a_moving_body_logs_its_maps() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--maps-every: expected at least 1"));
     assert!(!mcap.exists(), "nothing written on bad input");
 }
+
+/// Guards replay's position-by-position comparison, which passed a recorded
+/// step holding fewer positions than the scene has vertices.
+#[test]
+fn replay_refuses_a_step_with_too_few_positions() {
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/hang.mcap");
+    let mut rec = reader::read(&golden).unwrap();
+    rec.steps[3].positions.truncate(10);
+    let dir = tmp("short-step");
+    let e = clothbench::replay::replay(&rec, None, 0.0, &dir).unwrap_err().to_string();
+    assert!(e.contains("holds 10 positions") && e.contains("576 vertices"), "{e}");
+}

@@ -130,3 +130,19 @@ fn bandwidth_floor_counts_the_seam_kernels_and_no_fusion_on_garments() {
     assert_eq!(unfused - bytes_per_vertex_step(&seamless, Fusion::None), 268.0);
     assert!(bytes_per_vertex_step(&seamless, Fusion::IntegrateCollide) < bytes_per_vertex_step(&seamless, Fusion::None));
 }
+
+#[test]
+fn reports_refuse_sizes_and_resolutions_no_scene_allows() {
+    let out = out_dir("refuse");
+    let o = out.to_str().unwrap();
+    for (args, want) in [
+        (vec!["stability", "--techniques", "cpu", "--big-side", "0", "--out", o], "--big-side"),
+        (vec!["accuracy", "--techniques", "cpu", "--map-resolutions", "0", "--out", o], "--map-resolutions"),
+        (vec!["bench", "--techniques", "cpu", "--sizes", "5000", "--out", o], "--sizes"),
+    ] {
+        let st = Command::new(env!("CARGO_BIN_EXE_clothbench")).args(&args).output().unwrap();
+        let e = String::from_utf8_lossy(&st.stderr);
+        assert_eq!(st.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains(want) && e.contains("expected"), "{args:?}: {e}");
+    }
+}

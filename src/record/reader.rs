@@ -84,7 +84,10 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
             "/cloth" => {
                 use prost::Message;
                 let pc = foxglove::messages::PointCloud::decode(&msg.data[..]).map_err(|e| RecordError::format(path, e))?;
-                steps.push(RecordedStep { step: msg.sequence as u64, positions: cloud_positions(&pc).map_err(|m| RecordError::format(path, format!("/cloth message {}: {m}", msg.sequence)))? });
+                steps.push(RecordedStep {
+                    step: msg.sequence as u64,
+                    positions: cloud_positions(&pc).map_err(|m| RecordError::format(path, format!("/cloth message {}: {m}", msg.sequence)))?,
+                });
             }
             t if t.starts_with("/maps/") && !images.contains_key(t) => {
                 use prost::Message;

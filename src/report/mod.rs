@@ -41,6 +41,21 @@ fn ensure_dir(dir: &Path) -> Result<(), ReportError> {
     std::fs::create_dir_all(dir).map_err(|e| io(dir, format!("cannot create the output directory: {e}")))
 }
 
+/// A square cloth side for a report: at least 2, at most 4096 (a scene's
+/// piece holds at most 2^24 vertices).
+fn check_side(option: &str, side: u32) -> Result<(), ReportError> {
+    if !(2..=4096).contains(&side) {
+        return Err(ReportError::Invalid(format!("{option}: expected cloth sides in 2..=4096 vertices (at most 2^24 per piece), got {side}")));
+    }
+    Ok(())
+}
+
+/// A CSV field, quoted as RFC 4180 says (a quote inside is doubled), so any
+/// text (a device name, an error message) comes back as written.
+fn csv_field(s: &str) -> String {
+    format!("\"{}\"", s.replace('"', "\"\""))
+}
+
 fn fmt(v: Option<f64>) -> String {
     match v {
         Some(x) if x.is_finite() => format!("{x:.6e}"),
@@ -174,9 +189,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
     let mut rows = Vec::new();
     for t in &opts.techniques {
         for &side in &opts.sizes {
-            if side < 2 {
-                return Err(ReportError::Invalid(format!("--sizes: expected cloth sides >= 2, got {side}")));
-            }
+            check_side("--sizes", side)?;
             let scene = resized(&base, side);
             let model = Model::build(&scene)?;
             let method = technique_collision(t, scene.scene.collision.method);
@@ -320,9 +333,9 @@ fn write_bench(
         let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
         let _ = write!(
             csv,
-            "{},\"{}\",{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.technique,
-            r.device.replace('"', "'"),
+            csv_field(&r.device),
             r.side,
             r.vertices,
             fmt(r.median_ms),
@@ -338,7 +351,7 @@ fn write_bench(
         for s in &stages {
             let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
         }
-        let _ = writeln!(csv, ",\"{}\"", r.skipped.clone().unwrap_or_default().replace('"', "'"));
+        let _ = writeln!(csv, ",{}", csv_field(&r.skipped.clone().unwrap_or_default()));
     }
     write_file(&opts.out.join("bench.csv"), &csv)?;
     let devices: Vec<String> = {
@@ -464,6 +477,21 @@ fn run_sampled(
 }
 
 pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Result<Vec<AccuracyRow>, ReportError> {
+    if let Some(r) = opts.map_resolutions.iter().find(|r| !(8..=8192).contains(*r)) {
+        return Err(ReportError::Invalid(format!("--map-resolutions: expected map sides in 8..=8192 pixels, as scenes allow, got {r}")));
+    }
+    if let Some(dt) = opts.dts.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
+        return Err(ReportError::Invalid(format!("--dts: expected time steps in seconds > 0, got {dt}")));
+    }
+    if opts.dts.is_empty() || opts.scenes.is_empty() || opts.techniques.is_empty() {
+        return Err(ReportError::Invalid("--dts, --scene and --techniques: expected at least one each".into()));
+    }
+    if !(opts.reference_factor.is_finite() && opts.reference_factor >= 1.0) {
+        return Err(ReportError::Invalid(format!("--reference-factor: expected a factor >= 1, got {}", opts.reference_factor)));
+    }
+    if !(opts.duration.is_finite() && opts.duration > 0.0) {
+        return Err(ReportError::Invalid(format!("--duration: expected simulated seconds > 0, got {}", opts.duration)));
+    }
     ensure_dir(&opts.out)?;
     let mut rows = Vec::new();
     let dt_min = opts.dts.iter().copied().fold(f64::INFINITY, f64::min);
@@ -609,11 +637,11 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.scene,
             r.technique,
             r.collision,
-            r.setting,
+            csv_field(&r.setting),
             r.dt,
             r.integrator,
             fmt(r.rms_error_m),
@@ -626,7 +654,7 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
             r.wrong_responses.map_or(String::new(), |v| v.to_string()),
             fmt(r.max_strain),
             fmt(r.cost_s_per_s),
-            r.skipped.clone().unwrap_or_default().replace('"', "'")
+            csv_field(&r.skipped.clone().unwrap_or_default())
         );
     }
     write_file(&opts.out.join("accuracy.csv"), &csv)?;
@@ -704,6 +732,7 @@ struct Case {
 }
 
 fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
+    check_side("--big-side", opts.big_side)?;
     let load = |n: &str| LoadedScene::load(&crate::scene::resolve(n));
     let mut v = Vec::new();
     let stiff = load("stiff")?;
@@ -728,9 +757,14 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
         }
     }
     let mut fast = load("moving-body")?;
-    fast.scene.body.keyframes[1].time = 0.1; // 5.5 m/s into the cloth
-                                             // Unpinned, so nothing but a detection failure puts the cloth through the
-                                             // sphere (pinned, the strain limit would pull it through: over-constrained).
+    let [_, end, ..] = fast.scene.body.keyframes.as_mut_slice() else {
+        return Err(ReportError::Invalid(
+            "scenes/moving-body.toml: body.keyframe: expected at least two keyframes (the fast-body case speeds up the second)".into(),
+        ));
+    };
+    end.time = 0.1; // 5.5 m/s into the cloth
+                    // Unpinned, so nothing but a detection failure puts the cloth through the
+                    // sphere (pinned, the strain limit would pull it through: over-constrained).
     fast.scene.cloths[0].pins.clear();
     for m in [CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays] {
         v.push(Case { name: format!("fast body ({})", m.name()), scene: fast.clone(), steps: 300, method: Some(m) });
@@ -838,11 +872,20 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
     let mut csv = String::from("case,technique,outcome,recording_ok,detail\n");
     let mut md = String::from("# Stability on hard cases\n\nOutcomes: **stable**; **caught** (a blow-up detected and stopped with a message); **wrong** (ran, but penetration, misses or strain over the limit); **skipped** (with the reason). Every run also wrote an MCAP recording, read back afterwards.\n\n| case | technique | outcome | recording readable | detail |\n|---|---|---|---|---|\n");
     for r in &rows {
-        let _ = writeln!(csv, "\"{}\",{},{},{},\"{}\"", r.case, r.technique, r.outcome, r.recording_ok, r.detail.replace('"', "'"));
+        let _ = writeln!(csv, "{},{},{},{},{}", csv_field(&r.case), r.technique, r.outcome, r.recording_ok, csv_field(&r.detail));
         let _ =
             writeln!(md, "| {} | {} | {} | {} | {} |", r.case, r.technique, r.outcome, if r.recording_ok { "yes" } else { "no" }, r.detail.replace('|', "/"));
     }
     write_file(&opts.out.join("stability.csv"), &csv)?;
     write_file(&opts.out.join("stability.md"), &md)?;
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Guards the CSV writer that replaced `"` with `'` (data altered).
+    #[test]
+    fn csv_fields_keep_quotes_and_commas() {
+        assert_eq!(super::csv_field(r#"NVIDIA "H100", 80 GB"#), r#""NVIDIA ""H100"", 80 GB""#);
+    }
 }
