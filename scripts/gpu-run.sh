@@ -15,7 +15,7 @@ step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; ec
 
 . scripts/device-env.sh
 B=.device/clothbench
-SIZES=${SIZES:-32,64,128,256,512,1024}
+SIZES=${SIZES:-32,64,128,256,512,1024,2048}
 # PARTS=tests,bench runs only those parts (a short call when device time is short).
 PARTS=${PARTS:-tests,run,bench,base,accuracy,stability,truth}
 want() { [[ ",$PARTS," == *",$1,"* ]]; }
@@ -27,7 +27,7 @@ want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .devi
 
 want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
-want bench && step "bench" && timeout 150 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want bench && step "bench" && timeout 240 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
 # carried, benched on the same card in the same call: a before/after (the

@@ -87,8 +87,8 @@ fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
 // In place on the integrated state (x_out, v_out): used where a seam stage
 // runs between integration and collision.
 @compute @workgroup_size(64)
-fn collide(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn collide(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }
@@ -109,8 +109,8 @@ fn integrate_collide_store(i: u32, v: vec4<f32>) {
 // Integration and collision in one pass: x_out, v_out from x_in, v_in,
 // without writing the integrated position and reading it back.
 @compute @workgroup_size(64)
-fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn integrate_and_collide(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i < P.counts.x) {
         integrate_collide_store(i, v_in[i]);
     }

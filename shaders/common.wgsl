@@ -56,6 +56,12 @@ struct LimitLink {
 @group(0) @binding(14) var<storage, read> triangles: array<u32>;
 @group(0) @binding(16) var<storage, read> limit_links: array<LimitLink>;
 
+// The vertex of a thread in the two-dimensional dispatch grid
+// (gpu::workgroup_grid: one dimension holds at most 65535 workgroups of 64).
+fn vertex_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    return gid.x + gid.y * groups.x * 64u;
+}
+
 fn spring_force(xi: vec3<f32>, xj: vec3<f32>, rest: f32, k: f32) -> vec3<f32> {
     let d = xj - xi;
     let l = length(d);

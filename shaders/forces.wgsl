@@ -2,8 +2,8 @@
 // gravity forces, then the velocity update: v_out = v_in + f/m * kick;
 // forward Euler (counts.w = 1) also moves x with the old v: x_out = x_in + v_in dt.
 @compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }

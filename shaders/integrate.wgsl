@@ -8,8 +8,8 @@ fn integrated_position(x: vec4<f32>, v: vec3<f32>) -> vec4<f32> {
 }
 
 @compute @workgroup_size(64)
-fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }

@@ -3,8 +3,8 @@
 // snaps them together; `rejoin` re-merges closed pairs after the response.
 
 @compute @workgroup_size(64)
-fn hold(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn hold(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }
@@ -17,8 +17,8 @@ fn hold(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn close(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn close(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }
@@ -38,8 +38,8 @@ fn close(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn rejoin(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn rejoin(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }

@@ -12,8 +12,8 @@
 override COLOUR: u32 = 0u;
 
 @compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = vertex_index(gid, groups);
     if (i >= P.counts.x) {
         return;
     }

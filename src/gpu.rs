@@ -143,8 +143,7 @@ impl GpuContext {
                 wgpu::BindGroupEntry { binding: 1, resource: dst.as_entire_binding() },
             ],
         });
-        let groups = words.div_ceil(256);
-        let (gx, gy) = (groups.min(32768), groups.div_ceil(32768));
+        let (gx, gy) = workgroup_grid(words, 256);
         let run = |dispatches: u32| -> Result<f64, GpuError> {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
@@ -166,5 +165,29 @@ impl GpuContext {
         let dispatches = ((0.02 / one).ceil() as u32).clamp(1, 500);
         let best = (0..5).map(|_| run(dispatches)).collect::<Result<Vec<_>, _>>()?.into_iter().fold(f64::INFINITY, f64::min);
         Ok(StreamBandwidth { bytes_per_s: 2.0 * bytes as f64 * dispatches as f64 / best, buffer_bytes: bytes })
+    }
+}
+
+/// Workgroups covering `items` threads of `size` each, over two dimensions
+/// (one is limited to 65535): (x, y) with x·y·size >= items. Shaders index
+/// gid.x + gid.y · x · size and skip past the end.
+pub fn workgroup_grid(items: u32, size: u32) -> (u32, u32) {
+    let groups = items.div_ceil(size).max(1);
+    let x = groups.min(65535);
+    (x, groups.div_ceil(x))
+}
+
+#[cfg(test)]
+mod tests {
+    /// Guards t1's one-dimensional dispatch, which could not run more than
+    /// 65535 × 64 = 4,194,240 vertices (2048×2048) on NVIDIA.
+    #[test]
+    fn the_workgroup_grid_covers_large_cloths_in_two_dimensions() {
+        for n in [1u32, 64, 65, 4_194_240, 4_194_304, 16_777_216] {
+            let (x, y) = super::workgroup_grid(n, 64);
+            assert!(x <= 65535 && y <= 65535, "{n}: {x} x {y}");
+            assert!(x as u64 * y as u64 * 64 >= n as u64, "{n}: {x} x {y} does not cover it");
+        }
+        assert_eq!(super::workgroup_grid(4_194_304, 64), (65535, 2));
     }
 }

@@ -821,7 +821,8 @@ impl WgpuTechnique {
             }
         }
         pass.set_bind_group(0, &self.groups[d.group], &[]);
-        pass.dispatch_workgroups(self.n.div_ceil(WORKGROUP), 1, 1);
+        let (gx, gy) = crate::gpu::workgroup_grid(self.n, WORKGROUP);
+        pass.dispatch_workgroups(gx, gy, 1);
     }
 
     fn encode_normals(&self, enc: &mut wgpu::CommandEncoder, timestamps: bool) {
@@ -831,7 +832,8 @@ impl WgpuTechnique {
         });
         p.set_pipeline(&self.normals_pipeline);
         p.set_bind_group(0, self.group(1 - self.cur_x, 0), &[]);
-        p.dispatch_workgroups(self.n.div_ceil(WORKGROUP), 1, 1);
+        let (gx, gy) = crate::gpu::workgroup_grid(self.n, WORKGROUP);
+        p.dispatch_workgroups(gx, gy, 1);
     }
 
     fn write_params(&mut self, kick: f32, has_maps: bool, write_pre: bool) {
