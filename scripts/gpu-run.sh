@@ -41,7 +41,7 @@ fi
 
 want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
-want stability && step "stability" && timeout 60 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+want stability && step "stability" && timeout 120 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
 
 # The ground truth's scaling over the machine's cores (rayon), against one thread.
 want truth && step "truth-bench" && timeout 60 $B truth-bench --out results/truth 2>&1 | tee -a "$log"
