@@ -135,6 +135,10 @@ struct Lockstep {
     contact_edge_cases: usize,
     /// Largest one-step difference at a contact vertex: position (m), velocity (m/s).
     max_contact: (f64, f64),
+    /// Largest difference between the positions t1 says its detection saw
+    /// and those the reference's detection saw, m: what t1 hands the judge
+    /// must be its detection's input, not a later state.
+    max_detected: f64,
 }
 
 /// One-step differences up to these are f32 rounding: position (m), velocity (m/s).
@@ -147,7 +151,7 @@ fn lockstep(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> Lockstep {
     let mut a = model.initial_state();
     let (mut na, mut nb) = (a.clone(), a.clone());
     let (mut ca, mut cb) = (Contacts::default(), Contacts::default());
-    let mut out = Lockstep { max_free: (0.0, 0.0), contact_vertex_steps: 0, contact_edge_cases: 0, max_contact: (0.0, 0.0) };
+    let mut out = Lockstep { max_free: (0.0, 0.0), contact_vertex_steps: 0, contact_edge_cases: 0, max_contact: (0.0, 0.0), max_detected: 0.0 };
     let max2 = |m: (f64, f64), d: (f64, f64)| (m.0.max(d.0), m.1.max(d.1));
     let moving = !model.body.is_static();
     for k in 0..steps {
@@ -160,6 +164,10 @@ fn lockstep(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> Lockstep {
             cpu.use_maps(maps.clone());
         }
         cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
+        assert_eq!(ca.positions.len(), cb.positions.len(), "{scene}: detected positions at step {}", k + 1);
+        for (p, q) in ca.positions.iter().zip(&cb.positions) {
+            out.max_detected = out.max_detected.max((*p - *q).length());
+        }
         for i in 0..model.vertex_count() {
             let d = ((na.x[i] - nb.x[i]).length(), (na.v[i] - nb.v[i]).length());
             if ca.body[i].is_some() || cb.body[i].is_some() {
@@ -179,6 +187,7 @@ impl Lockstep {
     /// Free vertices agree to f32 rounding; contact vertices too, but for
     /// at most `edge_share` of them, none further than `push` (m).
     fn assert_agrees(&self, scene: &str, edge_share: f64, push: f64) {
+        assert!(self.max_detected < ROUNDING.0, "{scene}: t1's detected positions differ from the reference's by {:.3e} m", self.max_detected);
         let what = format!(
             "{scene}: free vertices differ by up to {:.3e} m, {:.3e} m/s; {} of {} contact vertex-steps differ by more than {:e} m or {:e} m/s, by up to {:.3e} m, {:.3e} m/s",
             self.max_free.0,
