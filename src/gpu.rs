@@ -48,7 +48,10 @@ impl GpuContext {
     /// Finds an adapter (honouring `WGPU_BACKEND`) and opens a device with its
     /// full limits and, where it has them, timestamp queries.
     pub fn new() -> Result<Arc<Self>, GpuError> {
-        let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY | wgpu::Backends::GL);
+        // Not GL by default: its GLSL cannot load depth textures, which t1's
+        // collision reads (WGPU_BACKEND=gl still asks for it, and t1 then
+        // reports the validation error as unavailable).
+        let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
         desc.backends = backends;
         let instance = wgpu::Instance::new(desc);

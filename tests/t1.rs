@@ -576,3 +576,20 @@ fn t1_techniques_of_one_process_share_one_device() {
     assert_eq!(opened, 0, "40 t1 techniques opened {opened} devices beside the shared one");
     assert!(Arc::ptr_eq(&shared, &GpuContext::shared().unwrap()));
 }
+
+/// Guards t1 on a machine whose only adapter is OpenGL: it panicked with a
+/// wgpu validation error (GLSL cannot load depth textures). Wherever GL is
+/// found or not, t1 is unavailable with the reason, exit 4, no panic.
+#[test]
+fn t1_on_the_gl_backend_is_unavailable_with_the_reason_not_a_panic() {
+    let out = std::process::Command::new(clothbench_bin())
+        .env("WGPU_BACKEND", "gl")
+        .args(["run", "drop-sphere", "--technique", "t1", "--steps", "3"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(e.contains("cannot run t1's shaders") || e.contains("no wgpu adapter found"), "{e}");
+    eprintln!("{e}");
+}

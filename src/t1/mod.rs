@@ -238,7 +238,31 @@ fn failed(message: impl std::fmt::Display) -> TechniqueError {
 impl WgpuTechnique {
     /// Builds the pipelines and uploads the model. Only the image collision
     /// method exists on t1 (it is the technique's definition).
+    /// Builds t1 on `gpu`. A backend that cannot compile or validate its
+    /// shaders and pipelines (GL's GLSL loads no depth textures) makes t1
+    /// unavailable with the validation error as the reason, never a panic.
     pub fn new(gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
+        // Shader translation fails as an internal error, a bad pipeline as a validation one.
+        let validation = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let internal = gpu.device.push_error_scope(wgpu::ErrorFilter::Internal);
+        let built = Self::build(gpu.clone(), model, collision);
+        let internal = pollster::block_on(internal.pop());
+        let validation = pollster::block_on(validation.pop());
+        if let Some(e) = internal.or(validation) {
+            return Err(TechniqueError::Unavailable {
+                technique: "t1".into(),
+                reason: format!(
+                    "the {:?} backend of {} cannot run t1's shaders ({}); use Vulkan (WGPU_BACKEND=vulkan; lavapipe where there is no GPU)",
+                    gpu.info.backend,
+                    gpu.info.name,
+                    e.to_string().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+                ),
+            });
+        }
+        built
+    }
+
+    fn build(gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
         if collision != CollisionMethod::Image && model.body.is_present() {
             return Err(TechniqueError::Unavailable {
                 technique: "t1".into(),
