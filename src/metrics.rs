@@ -85,9 +85,18 @@ pub fn judge(
             Proximity::Near(q) => (q.distance < 0.0, (-q.distance).max(0.0)),
             Proximity::Far { inside } => (inside, 0.0),
         };
-        let Some((penetrating, _)) = body.proximity(detected[i], radius, hint).map(inside) else { return out };
+        let Some(near) = body.proximity(detected[i], radius, hint) else { return out };
+        let (penetrating, _) = inside(near);
         out.penetrating = penetrating;
         out.miss = penetrating && !pinned;
+        // Outside and moved less than its distance to the surface: still outside.
+        let clearance = match near {
+            Proximity::Near(q) => q.distance,
+            Proximity::Far { inside } => if inside { 0.0 } else { radius },
+        };
+        if !penetrating && (after[i] - detected[i]).length() < clearance {
+            return out;
+        }
         let mut after_hint = *hint;
         if let Some((inside_after, depth)) = body.proximity(after[i], radius, &mut after_hint).map(inside) {
             // Deeper than the radius: the exact depth.
