@@ -4,6 +4,10 @@
 //! against super-elasticity) stepped on a body by one of several techniques,
 //! with exact ground truth for every collision the technique reports or misses.
 
+// No unsafe code anywhere; relaxed later only in the one module where
+// CUDA–Vulkan interop needs it, with a SAFETY comment on each block.
+#![forbid(unsafe_code)]
+
 pub mod body;
 pub mod collision;
 pub mod cpu;

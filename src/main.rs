@@ -1,3 +1,5 @@
+#![forbid(unsafe_code)]
+
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use clothbench::model::Model;
