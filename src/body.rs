@@ -334,9 +334,17 @@ impl BodyModel {
 }
 
 fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
+    let bytes = std::fs::read(path).map_err(|e| BodyError::Obj { path: path.display().to_string(), message: format!("cannot read: {e}") })?;
+    parse_obj(path, &bytes, scale, rotate, translate)
+}
+
+/// An OBJ body's mesh from the file's bytes (`path` names it in messages;
+/// materials are not read: a body needs none). Any bytes give a mesh or an
+/// error naming what was wrong, never a panic (fuzzed).
+pub fn parse_obj(path: &Path, bytes: &[u8], scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
     let err = |m: String| BodyError::Obj { path: path.display().to_string(), message: m };
-    let (models, _) =
-        tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() }).map_err(|e| err(e.to_string()))?;
+    let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(|e| err(e.to_string()))?;
     let mut mesh = TriMesh::default();
     let r = euler(rotate);
     let t = DVec3::from(translate);
@@ -353,6 +361,9 @@ fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> R
     }
     if mesh.triangles.is_empty() {
         return Err(err("no triangles".into()));
+    }
+    if let Some(t) = mesh.triangles.iter().position(|t| t.iter().any(|&i| i as usize >= mesh.positions.len())) {
+        return Err(err(format!("face {} refers to a vertex past the {} there are", t + 1, mesh.positions.len())));
     }
     if let Some(bad) = mesh.positions.iter().position(|p| !p.is_finite()) {
         return Err(err(format!("vertex {bad} is not finite")));

@@ -11,6 +11,8 @@
 pub mod body;
 pub mod collision;
 pub mod cpu;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod geometry;
 pub mod gpu;
 pub mod metrics;

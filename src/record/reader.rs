@@ -47,13 +47,104 @@ pub struct Recording {
 
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
     let bytes = std::fs::read(path).map_err(|e| RecordError::io(path, format!("cannot read: {e}")))?;
+    read_bytes(path, &bytes)
+}
+
+/// A recording from its bytes (`path` names it in messages): MCAP or RRD by
+/// the magic at the start. Any bytes give a recording or an error, never a
+/// panic (fuzzed: fuzz/ and tests/fuzz_corpus.rs).
+pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     if bytes.starts_with(mcap::MAGIC) {
-        read_mcap(path, &bytes)
+        check_mcap_chunks(bytes).map_err(|m| RecordError::format(path, m))?;
+        read_mcap(path, bytes)
     } else if bytes.starts_with(b"RRF2") || bytes.starts_with(b"RRF") {
-        read_rrd(path, &bytes)
+        // The Rerun decoder (through arrow) panics on some corrupt files:
+        // contained here, quietly, and reported as what it is.
+        quietly(|| read_rrd(path, bytes)).unwrap_or_else(|m| Err(RecordError::format(path, format!("the Rerun decoder failed on this file: {m}"))))
     } else {
         Err(RecordError::format(path, "expected an MCAP (.mcap) or Rerun (.rrd) file"))
     }
+}
+
+/// Walks an MCAP file's top-level records and refuses a chunk whose stated
+/// uncompressed size could not come from its compressed bytes: the `mcap`
+/// crate allocates that size before decompressing (a corrupt 8-byte field
+/// asked for 7.8e18 bytes and aborted the process).
+fn check_mcap_chunks(bytes: &[u8]) -> Result<(), String> {
+    const CHUNK: u8 = 0x06;
+    // zstd and lz4 stay far under this ratio on real data; plain chunks are 1:1.
+    const MAX_RATIO: u64 = 1 << 12;
+    let u64_at = |o: usize| bytes.get(o..o + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap()));
+    let mut at = mcap::MAGIC.len();
+    while at + 9 <= bytes.len() {
+        let op = bytes[at];
+        let Some(len) = u64_at(at + 1) else { break };
+        let body = at + 9;
+        if op == CHUNK {
+            // start time, end time, uncompressed size, crc, compression (u32 length + text), records (u64 length + bytes)
+            let (Some(uncompressed), Some(compression_len)) = (u64_at(body + 16), bytes.get(body + 28..body + 32)) else { break };
+            let compression_len = u32::from_le_bytes(compression_len.try_into().unwrap()) as usize;
+            let Some(records) = u64_at(body + 32 + compression_len) else { break };
+            let room = len.saturating_sub(40 + compression_len as u64);
+            if records > room {
+                return Err(format!("the chunk at byte {at} says it holds {records} compressed bytes but has room for {room}: corrupt"));
+            }
+            if uncompressed > records.saturating_mul(MAX_RATIO).saturating_add(1 << 20) || uncompressed > 1 << 34 {
+                return Err(format!("the chunk at byte {at} says it holds {uncompressed} bytes uncompressed from {records} compressed: corrupt"));
+            }
+            // The records inside: each length must fit what is left (the mcap
+            // crate reserves a record's stated length before reading it).
+            let start = body + 40 + compression_len;
+            let (Some(compression), Some(raw)) = (bytes.get(body + 32..body + 32 + compression_len), bytes.get(start..start.saturating_add(records as usize)))
+            else {
+                return Err(format!("the chunk at byte {at} runs past the end of the file"));
+            };
+            let inner = match compression {
+                b"" => std::borrow::Cow::Borrowed(raw),
+                b"zstd" => std::borrow::Cow::Owned(zstd::bulk::decompress(raw, uncompressed as usize).map_err(|e| format!("the chunk at byte {at} does not decompress: {e}"))?),
+                // Other compressions: only the sizes above are checked.
+                _ => std::borrow::Cow::Borrowed(&[][..]),
+            };
+            let mut k = 0usize;
+            while k + 9 <= inner.len() {
+                let n = u64::from_le_bytes(inner[k + 1..k + 9].try_into().unwrap());
+                if n > (inner.len() - k - 9) as u64 {
+                    return Err(format!("a record in the chunk at byte {at} says it is {n} bytes long with {} left: corrupt", inner.len() - k - 9));
+                }
+                k += 9 + n as usize;
+            }
+        }
+        if op != CHUNK && len > (bytes.len() - body) as u64 {
+            return Err(format!("the record at byte {at} says it is {len} bytes long with {} left: corrupt", bytes.len() - body));
+        }
+        match usize::try_from(len).ok().and_then(|l| body.checked_add(l)) {
+            Some(next) if next > at => at = next,
+            _ => break,
+        }
+    }
+    Ok(())
+}
+
+thread_local! {
+    static QUIET_PANICS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic inside it into `Err(message)` without the panic
+/// hook printing it (the default hook still prints every other panic).
+fn quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET_PANICS.with(|q| q.get()) {
+                default(info)
+            }
+        }));
+    });
+    QUIET_PANICS.with(|q| q.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET_PANICS.with(|q| q.set(false));
+    result.map_err(|e| e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "a panic".into()))
 }
 
 fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {

@@ -1,0 +1,45 @@
+//! Entry points for the fuzz targets in `fuzz/` and the stable-toolchain
+//! corpus test (`tests/fuzz_corpus.rs`): each takes arbitrary bytes, runs a
+//! reader or parser on them, and must return, never panic. What they find
+//! is thrown away: the property is only "no panic".
+
+use std::path::Path;
+
+/// Scene text (TOML): parse, validate and, for scenes of a reasonable size
+/// without a file-backed body, build the model.
+pub fn scene(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(loaded) = crate::scene::LoadedScene::from_text("fuzz", Path::new("fuzz.toml"), text) else { return };
+    let vertices: u64 = loaded.scene.cloths.iter().map(|c| c.grid[0] as u64 * c.grid[1] as u64).sum();
+    if vertices <= 20_000 && loaded.scene.body.kind != crate::scene::BodyKind::Obj {
+        if let Ok(model) = crate::model::Model::build(&loaded) {
+            let _ = model.stability_bound();
+            let _ = model.body.at(0.0);
+        }
+    }
+}
+
+/// An OBJ body's bytes.
+pub fn obj(data: &[u8]) {
+    if let Ok(mesh) = crate::body::parse_obj(Path::new("fuzz.obj"), data, 1.0, [0.0; 3], [0.0; 3]) {
+        let _ = crate::geometry::PseudoNormals::new(&mesh.positions, &mesh.triangles);
+    }
+}
+
+/// A recording's bytes, read as `.mcap` or `.rrd` by its magic.
+pub fn recording(data: &[u8]) {
+    let _ = crate::record::reader::read_bytes(Path::new("fuzz.rec"), data);
+}
+
+/// Bytes as an MCAP file, whatever their magic says (the MCAP target).
+pub fn mcap(data: &[u8]) {
+    let mut bytes = mcap::MAGIC.to_vec();
+    bytes.extend_from_slice(data.strip_prefix(mcap::MAGIC).unwrap_or(data));
+    recording(&bytes);
+}
+
+/// Bytes as an RRD file (the RRD target).
+pub fn rrd(data: &[u8]) {
+    let bytes = if data.starts_with(b"RRF") { data.to_vec() } else { [b"RRF2".as_slice(), data].concat() };
+    recording(&bytes);
+}
