@@ -58,6 +58,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         check_mcap_chunks(bytes).map_err(|m| RecordError::format(path, m))?;
         read_mcap(path, bytes)
     } else if bytes.starts_with(b"RRF2") || bytes.starts_with(b"RRF") {
+        check_rrd_frames(bytes).map_err(|m| RecordError::format(path, m))?;
         // The Rerun decoder (through arrow) panics on some corrupt files:
         // contained here, quietly, and reported as what it is.
         quietly(|| read_rrd(path, bytes)).unwrap_or_else(|m| Err(RecordError::format(path, format!("the Rerun decoder failed on this file: {m}"))))
@@ -121,6 +122,34 @@ fn check_mcap_chunks(bytes: &[u8]) -> Result<(), String> {
             Some(next) if next > at => at = next,
             _ => break,
         }
+    }
+    Ok(())
+}
+
+/// Walks an RRD stream's frames (a 12-byte stream header, then frames of a
+/// u64 kind, a u64 length and the payload) and refuses a frame longer than
+/// what is left: the Rerun decoder allocates the stated length first (a
+/// corrupt length asked for 9.9 TB and aborted the process under the fuzzer).
+fn check_rrd_frames(bytes: &[u8]) -> Result<(), String> {
+    const STREAM_HEADER: usize = 12;
+    let u64_at = |o: usize| bytes.get(o..o + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap()));
+    let mut at = 0usize;
+    while at < bytes.len() {
+        if bytes[at..].starts_with(b"RRF") {
+            // A (concatenated) stream's header.
+            at += STREAM_HEADER;
+            continue;
+        }
+        let (Some(kind), Some(len)) = (u64_at(at), u64_at(at + 8)) else { break };
+        let left = (bytes.len() - (at + 16).min(bytes.len())) as u64;
+        if len > left {
+            return Err(format!("the frame at byte {at} (kind {kind}) says it is {len} bytes long with {left} left: corrupt"));
+        }
+        if kind == 0 {
+            // End of a stream: a footer or another stream may follow; the decoder checks those.
+            break;
+        }
+        at += 16 + len as usize;
     }
     Ok(())
 }
