@@ -344,7 +344,8 @@ fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> R
 pub fn parse_obj(path: &Path, bytes: &[u8], scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
     let err = |m: String| BodyError::Obj { path: path.display().to_string(), message: m };
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-    let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(|e| err(e.to_string()))?;
+    let (models, _) =
+        tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(|e| err(e.to_string()))?;
     let mut mesh = TriMesh::default();
     let r = euler(rotate);
     let t = DVec3::from(translate);

@@ -92,7 +92,13 @@ pub fn judge(
         // Outside and moved less than its distance to the surface: still outside.
         let clearance = match near {
             Proximity::Near(q) => q.distance,
-            Proximity::Far { inside } => if inside { 0.0 } else { radius },
+            Proximity::Far { inside } => {
+                if inside {
+                    0.0
+                } else {
+                    radius
+                }
+            }
         };
         if !penetrating && (after[i] - detected[i]).length() < clearance {
             return out;

@@ -102,7 +102,9 @@ fn check_mcap_chunks(bytes: &[u8]) -> Result<(), String> {
             };
             let inner = match compression {
                 b"" => std::borrow::Cow::Borrowed(raw),
-                b"zstd" => std::borrow::Cow::Owned(zstd::bulk::decompress(raw, uncompressed as usize).map_err(|e| format!("the chunk at byte {at} does not decompress: {e}"))?),
+                b"zstd" => std::borrow::Cow::Owned(
+                    zstd::bulk::decompress(raw, uncompressed as usize).map_err(|e| format!("the chunk at byte {at} does not decompress: {e}"))?,
+                ),
                 // Other compressions: only the sizes above are checked.
                 _ => std::borrow::Cow::Borrowed(&[][..]),
             };
