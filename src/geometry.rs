@@ -390,12 +390,7 @@ impl Bvh {
     /// step's answer for a moving point): its distance bounds the search from
     /// the start, so few nodes are visited. The same answer as without.
     pub fn closest_point_hinted(&self, positions: &[DVec3], triangles: &[[u32; 3]], p: DVec3, hint: u32) -> Option<(DVec3, u32, f64)> {
-        let Some(tri) = triangles.get(hint as usize) else { return self.closest_point(positions, triangles, p) };
-        let [a, b, c] = tri.map(|i| positions[i as usize]);
-        let q = closest_point_triangle(p, a, b, c);
-        let d2 = (q - p).length_squared();
-        // Anything nearer lies strictly within d2: search there (ties keep the hint).
-        self.closest_point_where(positions, triangles, p, d2.sqrt() * (1.0 + 1e-12) + 1e-15, |_| true).filter(|r| r.2 < d2).or(Some((q, hint, d2)))
+        self.closest_point_within(positions, triangles, p, f64::INFINITY, hint)
     }
 
     /// Closest point within `radius` of p, starting from triangle `hint`;
