@@ -9,6 +9,25 @@ pub enum GpuError {
     NoAdapter { backends: wgpu::Backends, hint: String, reason: String },
     #[error("wgpu device request failed on {adapter}: {reason}")]
     Device { adapter: String, reason: String },
+    #[error("{needs:?} is not a wgpu device")]
+    NotWgpu { needs: DeviceNeeds },
+    #[error("no {what}: {reason}")]
+    Missing { what: String, reason: String },
+}
+
+/// The device a technique opens: its set-up depends on what it needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DeviceNeeds {
+    /// None: the host.
+    Host,
+    /// A wgpu device (compute and rendering; timestamps where the adapter has them).
+    Wgpu,
+    /// A wgpu device on Vulkan opened with the external-memory extensions,
+    /// so buffers it renders into can be shared with CUDA (t2's zero-copy
+    /// hand-off), and a CUDA context on the same card.
+    WgpuExternalMemory,
+    /// A CUDA context only.
+    Cuda,
 }
 
 /// A device and queue with what the techniques need to know about them.
@@ -18,6 +37,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub timestamps: bool,
+    /// What it was opened for: a technique that needs more must not be handed it.
+    pub opened_for: DeviceNeeds,
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -41,8 +62,30 @@ impl GpuContext {
     /// accuracy run makes 54 t1 configurations), and opening a device costs
     /// more than many a short run.
     pub fn shared() -> Result<Arc<Self>, GpuError> {
-        static SHARED: std::sync::OnceLock<Result<Arc<GpuContext>, GpuError>> = std::sync::OnceLock::new();
-        SHARED.get_or_init(Self::new).clone()
+        Self::shared_for(DeviceNeeds::Wgpu)
+    }
+
+    /// The process's one device opened for `needs`, one cached per kind of
+    /// set-up: a technique needing external memory never gets the plain device.
+    pub fn shared_for(needs: DeviceNeeds) -> Result<Arc<Self>, GpuError> {
+        static PLAIN: std::sync::OnceLock<Result<Arc<GpuContext>, GpuError>> = std::sync::OnceLock::new();
+        static EXTERNAL: std::sync::OnceLock<Result<Arc<GpuContext>, GpuError>> = std::sync::OnceLock::new();
+        match needs {
+            DeviceNeeds::Wgpu => PLAIN.get_or_init(Self::new).clone(),
+            DeviceNeeds::WgpuExternalMemory => EXTERNAL.get_or_init(Self::new_with_external_memory).clone(),
+            DeviceNeeds::Host | DeviceNeeds::Cuda => Err(GpuError::NotWgpu { needs }),
+        }
+    }
+
+    /// A Vulkan device with the external-memory extensions t2's shared
+    /// hand-off needs. Not built yet (it needs wgpu-hal and ash, and unsafe
+    /// code in one module): until it is, asking for it fails, rather than
+    /// handing out a device that cannot share its buffers.
+    fn new_with_external_memory() -> Result<Arc<Self>, GpuError> {
+        Err(GpuError::Missing {
+            what: "a Vulkan device opened with VK_KHR_external_memory_fd (the zero-copy hand-off to CUDA)".into(),
+            reason: "not built in this version".into(),
+        })
     }
 
     /// Finds an adapter (honouring `WGPU_BACKEND`) and opens a device with its
@@ -87,7 +130,7 @@ impl GpuContext {
         }))
         .map_err(|e| GpuError::Device { adapter: info.name.clone(), reason: e.to_string() })?;
         DEVICES_OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        Ok(Arc::new(Self { device, queue, info, timestamps }))
+        Ok(Arc::new(Self { device, queue, info, timestamps, opened_for: DeviceNeeds::Wgpu }))
     }
 
     pub fn describe(&self) -> String {

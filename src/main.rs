@@ -176,7 +176,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
     use clothbench::technique::TechniqueError;
     let technique = |t: &TechniqueError| match t {
         TechniqueError::Unavailable { .. } => exit::UNAVAILABLE,
-        TechniqueError::Failed { .. } => exit::FAILED,
+        TechniqueError::Failed { .. } | TechniqueError::NoState { .. } => exit::FAILED,
         TechniqueError::Unknown { .. } => exit::BAD_INPUT,
     };
     let run = |r: &RunError| match r {
@@ -343,14 +343,14 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
         }
         s.simulation.velocity_passes = p;
     }
-    // t1 and t2 detect collisions in image space by definition.
-    let collision = args.collision.or(((clothbench::is_t1(&args.technique) || args.technique == "t2")
-        && s.collision.method != CollisionMethod::Image
-        && s.body.kind != scene::BodyKind::None)
-        .then(|| {
-            eprintln!("note: {} uses image-space collision; --collision image for this run", args.technique);
-            CollisionMethod::Image
-        }));
+    // A technique with one collision method (t1 and t2 are image space by
+    // definition, t3 rays) runs it whatever the scene asks.
+    let spec = clothbench::registry::find(&args.technique)?;
+    let own = spec.collision_for(s.collision.method);
+    let collision = args.collision.or((own != s.collision.method && s.body.kind != scene::BodyKind::None).then(|| {
+        eprintln!("note: {} detects collisions by {}; --collision {} for this run", args.technique, own.name(), own.name());
+        own
+    }));
     if let Some(c) = collision {
         s.collision.method = c;
         if c != CollisionMethod::Rays && s.collision.self_collision {
@@ -404,8 +404,10 @@ fn run(args: RunArgs) -> Result<i32> {
             model.sim.integrator.name()
         );
     }
-    eprintln!("stages: {}", technique.stages().join(", "));
-    let check_every = args.check_every.unwrap_or(if technique.name() == "cpu" { 1 } else { args.record_every });
+    eprintln!("stages: {}", clothbench::technique::describe_stages(&technique.stages()).join(", "));
+    // A device technique's readback costs a transfer: checked where recorded.
+    let on_device = clothbench::registry::find(technique.name()).is_ok_and(|s| s.state_on_device);
+    let check_every = args.check_every.unwrap_or(if on_device { args.record_every } else { 1 });
     if check_every == 0 {
         bail!("--check-every: expected at least 1");
     }

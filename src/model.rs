@@ -418,7 +418,7 @@ impl Model {
 }
 
 /// What changes from step to step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct State {
     /// Positions, m.
     pub x: Vec<DVec3>,

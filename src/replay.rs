@@ -121,7 +121,7 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
     }
     let name = technique.unwrap_or(&d.technique);
     let method = scene.scene.collision.method;
-    let recorded_maps = rec.maps.as_ref().filter(|_| name == "cpu" && method == CollisionMethod::Image && model.body.is_static());
+    let recorded_maps = rec.maps.as_ref().filter(|_| name == crate::registry::reference().name && method == CollisionMethod::Image && model.body.is_static());
     let (mut tech, maps): (Box<dyn Technique>, _) = match recorded_maps {
         Some(m) => {
             if m.resolution != model.collision.map_resolution {

@@ -6,7 +6,7 @@ use crate::body::BodyPose;
 use crate::collision::Contacts;
 use crate::metrics::{self, BlowUp, DetectionTruth, SelfIntersections};
 use crate::model::{Model, State};
-use crate::technique::{Control, StageTimes, Technique, TechniqueError};
+use crate::technique::{describe_stages, Control, Stage, StageTimes, Technique, TechniqueError};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -125,7 +125,7 @@ pub struct RunSummary {
     pub blowup: Option<String>,
     pub stages: Vec<String>,
     /// Mean milliseconds per step of each stage, over the checked steps.
-    pub stage_ms: Vec<(String, f64)>,
+    pub stage_ms: Vec<(Stage, f64)>,
 }
 
 pub struct RunOptions {
@@ -190,6 +190,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut hints: Vec<u32> = Vec::new();
     let mut checked_time = 0.0;
     observer.begin(model, technique, &state, body.as_deref()).map_err(RunError::Observer)?;
+    technique.upload(model, &state)?;
 
     // Time per iteration, one sample per checked interval: steps that skip the
     // readback only submit work, so their own wall time would mean nothing.
@@ -203,7 +204,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut interval_wall = 0.0;
     let mut interval_steps = 0u64;
     let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
-    let mut stage_sum: Vec<(String, f64)> = Vec::new();
+    let mut stage_sum = StageTimes::default();
     let (mut misses, mut false_hits, mut wrong_responses, mut reported) = (0u64, 0u64, 0u64, 0u64);
     let mut checked_steps = 0u64;
     // Vertex-seconds: each checked step's count times the time it stands for.
@@ -217,6 +218,10 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     for k in 0..opts.steps {
         if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
             interrupted = true;
+            // Steps since the last check stayed with the technique.
+            if state.step != k {
+                technique.download(model, &mut state, &mut contacts)?;
+            }
             break;
         }
         let t_end = state.time + model.sim.dt;
@@ -235,13 +240,14 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         let t0 = Instant::now();
         let split = match technique.split() {
             Some(sp) => {
-                sp.predict(model, &state, &mut next);
-                detected.clone_from(&next.x);
-                sp.correct(model, &mut next, &control, &mut contacts)?;
+                let predicted = sp.predict(model)?;
+                detected.clear();
+                detected.extend_from_slice(predicted);
+                sp.correct(model, &control)?;
                 true
             }
             None => {
-                technique.step(model, &state, &mut next, &control, &mut contacts)?;
+                technique.step(model, &control)?;
                 false
             }
         };
@@ -250,13 +256,13 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         interval_steps += 1;
         if !readback {
             // The technique kept its state to itself this step.
-            std::mem::swap(&mut state, &mut next);
             if let Some(p) = opts.progress.as_mut() {
                 p(k + 1, opts.steps);
             }
             continue;
         }
 
+        technique.download(model, &mut next, &mut contacts)?;
         if let Some(b) = metrics::check_blowup(model, &next) {
             blowup = Some(b);
             break;
@@ -274,12 +280,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         checked_time += interval_steps as f64 * model.sim.dt;
         checked_steps += 1;
         (interval_wall, interval_steps) = (0.0, 0);
-        for (s, t) in &technique.stage_times().0 {
-            match stage_sum.iter_mut().find(|(n, _)| n == s) {
-                Some(e) => e.1 += t,
-                None => stage_sum.push((s.to_string(), *t)),
-            }
-        }
+        stage_sum.accumulate(technique.stage_times());
         // The judge sees the positions detection ran on: the runner's own copy
         // where the technique splits its step, else what the technique reports
         // (the GPU techniques' lockstep tests guard that).
@@ -369,9 +370,9 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         stable: blowup.is_none(),
         interrupted,
         blowup: blowup.as_ref().map(|b| b.to_string()),
-        stages: technique.stages(),
+        stages: describe_stages(&technique.stages()),
         // Stage times are summed on checked steps only: average over those.
-        stage_ms: stage_sum.into_iter().map(|(s, t)| (s, if checked_steps > 0 { t / checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
+        stage_ms: stage_sum.0.into_iter().map(|(s, t)| (s, if checked_steps > 0 { t / checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
     };
     observer.end(&summary).map_err(RunError::Observer)?;
     Ok(RunOutcome { summary, state, blowup, history })

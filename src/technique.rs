@@ -1,4 +1,5 @@
-//! The one interface every technique implements.
+//! The one interface every technique implements, the one vocabulary of
+//! stages, and the device-state contract.
 
 use crate::body::BodyPose;
 use crate::collision::Contacts;
@@ -19,23 +20,165 @@ pub struct Control {
     pub body_velocity: Option<Arc<Vec<glam::DVec3>>>,
     /// Keep every ray cast (for recordings); costs memory.
     pub record_rays: bool,
-    /// Whether `state_out` and the contacts must be filled this step. A GPU
-    /// technique may leave them stale otherwise (no per-step round trip).
+    /// Whether a `download` follows this step: the technique then keeps what
+    /// it must hand out (contacts, the positions detection saw, per-stage
+    /// times). Without it a GPU technique keeps its state on the device.
     pub readback: bool,
+}
+
+/// Every stage any technique runs: one vocabulary for stage lists, timings,
+/// recordings and reports (each its `name()`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Stage {
+    /// Front/back depth and normal maps of the body (image-space collision).
+    Maps,
+    /// Maps moved from the renderer to the API that reads them (t2).
+    MapHandoff,
+    /// Spring, damping, gravity and open-seam forces.
+    Forces,
+    /// Holding, closing and rejoining seams.
+    Seams,
+    /// Velocity and position update of the integrator.
+    Integration,
+    /// The body's bounding volume hierarchy (built or refit).
+    BodyBvh,
+    /// The cloth's bounding volume hierarchy (refit every step).
+    ClothBvh,
+    /// Cloth vertex normals.
+    Normals,
+    /// Collision detection.
+    Collision,
+    /// Collision response.
+    Response,
+    /// Velocity modification against super-elasticity.
+    VelocityModification,
+    /// A whole step, where no per-stage times could be taken.
+    Step,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 12] = [
+        Stage::Maps,
+        Stage::MapHandoff,
+        Stage::Forces,
+        Stage::Seams,
+        Stage::Integration,
+        Stage::BodyBvh,
+        Stage::ClothBvh,
+        Stage::Normals,
+        Stage::Collision,
+        Stage::Response,
+        Stage::VelocityModification,
+        Stage::Step,
+    ];
+
+    /// The name used in summaries, JSON, recordings and report columns.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Maps => "maps",
+            Stage::MapHandoff => "map_handoff",
+            Stage::Forces => "forces",
+            Stage::Seams => "seams",
+            Stage::Integration => "integration",
+            Stage::BodyBvh => "body_bvh",
+            Stage::ClothBvh => "cloth_bvh",
+            Stage::Normals => "normals",
+            Stage::Collision => "collision",
+            Stage::Response => "response",
+            Stage::VelocityModification => "velocity_modification",
+            Stage::Step => "step_wall",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Stage> {
+        Stage::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    fn bit(self) -> u32 {
+        1 << self as u32
+    }
+}
+
+impl serde::Serialize for Stage {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A set of stages (which a fused kernel covers, which ran in a step).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StageSet(u32);
+
+impl StageSet {
+    pub const EMPTY: StageSet = StageSet(0);
+    pub fn of(stages: &[Stage]) -> StageSet {
+        StageSet(stages.iter().fold(0, |m, s| m | s.bit()))
+    }
+    pub fn insert(&mut self, stage: Stage) {
+        self.0 |= stage.bit();
+    }
+    pub fn extend(&mut self, other: StageSet) {
+        self.0 |= other.0;
+    }
+    pub fn contains(self, stage: Stage) -> bool {
+        self.0 & stage.bit() != 0
+    }
+}
+
+/// A stage a run steps, with how often or how (`maps (once)`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlannedStage {
+    pub stage: Stage,
+    pub detail: Option<String>,
+}
+
+impl PlannedStage {
+    pub fn new(stage: Stage) -> Self {
+        Self { stage, detail: None }
+    }
+    pub fn with(stage: Stage, detail: impl Into<String>) -> Self {
+        Self { stage, detail: Some(detail.into()) }
+    }
+}
+
+impl std::fmt::Display for PlannedStage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.detail {
+            Some(d) => write!(f, "{} ({d})", self.stage),
+            None => write!(f, "{}", self.stage),
+        }
+    }
+}
+
+/// The stage list as text, for summaries and recordings.
+pub fn describe_stages(stages: &[PlannedStage]) -> Vec<String> {
+    stages.iter().map(|s| s.to_string()).collect()
 }
 
 /// Seconds spent per stage in the last step.
 #[derive(Debug, Clone, Default)]
-pub struct StageTimes(pub Vec<(&'static str, f64)>);
+pub struct StageTimes(pub Vec<(Stage, f64)>);
 
 impl StageTimes {
     pub fn clear(&mut self) {
         self.0.clear();
     }
-    pub fn add(&mut self, stage: &'static str, seconds: f64) {
+    pub fn add(&mut self, stage: Stage, seconds: f64) {
         match self.0.iter_mut().find(|(s, _)| *s == stage) {
             Some(e) => e.1 += seconds,
             None => self.0.push((stage, seconds)),
+        }
+    }
+    /// Adds every stage of `other` (sums over steps).
+    pub fn accumulate(&mut self, other: &StageTimes) {
+        for (s, t) in &other.0 {
+            self.add(*s, *t);
         }
     }
 }
@@ -48,19 +191,32 @@ pub enum TechniqueError {
     Failed { technique: String, message: String },
     #[error("unknown technique `{name}`; expected one of {expected}")]
     Unknown { name: String, expected: String },
+    #[error("technique `{technique}`: {what} before `upload` gave it a state")]
+    NoState { technique: String, what: &'static str },
 }
 
 /// A step the runner can split in two, so that it, not the technique, owns
 /// the positions collision detection runs on and the judge compares with the
-/// truth: the runner copies `out.x` between the parts.
+/// truth: the runner copies the predicted positions between the parts.
 pub trait SplitStep {
-    /// Forces, integration and seams: `out` from `state_in`.
-    fn predict(&mut self, model: &Model, state_in: &State, out: &mut State);
-    /// Collision detection on `out.x`, the response, velocity modification
-    /// and the seams' rejoining, in place.
-    fn correct(&mut self, model: &Model, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError>;
+    /// Forces, integration and seams of the held state; returns the
+    /// predicted positions that `correct` will detect collisions on.
+    fn predict(&mut self, model: &Model) -> Result<&[glam::DVec3], TechniqueError>;
+    /// Collision detection on the predicted positions, the response,
+    /// velocity modification and the seams' rejoining: the step's end.
+    fn correct(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError>;
 }
 
+/// A technique holds the state it steps (on the host or on a device). The
+/// device-state contract:
+/// - `upload(state)` makes `state` the held state (the only way in);
+/// - `step(control)` / `advance(steps, control)` advance the held state;
+/// - `download(state, contacts)` copies the held state out. After a step with
+///   `control.readback`, it also fills `contacts` with what that step's
+///   detection found, `contacts.positions` being the very positions the
+///   detection saw, and `stage_times` with that step's per-stage times;
+///   after steps without readback only the state is valid (no contacts).
+/// A technique never guesses from step numbers whether its copy is current.
 pub trait Technique {
     /// The split form of `step`, where the technique has one (the cpu reference).
     fn split(&mut self) -> Option<&mut dyn SplitStep> {
@@ -71,22 +227,29 @@ pub trait Technique {
     /// Device and driver the technique runs on, for summaries and recordings.
     fn device(&self) -> String;
     /// The stages this run steps (only what its scene needs).
-    fn stages(&self) -> Vec<String>;
-    /// Advances `state_in` by one time step into `state_out`, filling
-    /// `contacts` with what collision detection found.
-    fn step(&mut self, model: &Model, state_in: &State, state_out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError>;
-    /// Per-stage times of the last step.
+    fn stages(&self) -> Vec<PlannedStage>;
+    /// Makes `state` the state the next step starts from.
+    fn upload(&mut self, model: &Model, state: &State) -> Result<(), TechniqueError>;
+    /// Advances the held state by one time step to t + dt (the body of
+    /// `control` is the one at t + dt).
+    fn step(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError>;
+    /// Copies the held state into `state` and, after a readback step, the
+    /// step's contacts into `contacts` (else `contacts` is reset).
+    fn download(&mut self, model: &Model, state: &mut State, contacts: &mut Contacts) -> Result<(), TechniqueError>;
+    /// Per-stage times of the last readback step (valid after its `download`).
     fn stage_times(&self) -> &StageTimes;
-    /// Advances `steps` steps with no readback in between (benchmarks), then
-    /// fills `state` with the result when `control.readback` (else only waits
-    /// for the device). GPU techniques batch them into few submissions.
-    fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
-        let mut next = state.clone();
-        let mut contacts = Contacts::default();
+    /// Advances `steps` steps with no readback in between (benchmarks; a
+    /// static or moving body as the model says). GPU techniques batch them
+    /// into few submissions; `download` waits for them.
+    fn advance(&mut self, model: &Model, steps: u64, control: &Control) -> Result<(), TechniqueError> {
         for _ in 0..steps {
-            self.step(model, state, &mut next, control, &mut contacts)?;
-            std::mem::swap(state, &mut next);
+            self.step(model, control)?;
         }
+        Ok(())
+    }
+    /// Waits until the device finished what was submitted (benchmarks time
+    /// up to here); host techniques are always finished.
+    fn finish(&mut self) -> Result<(), TechniqueError> {
         Ok(())
     }
     /// Host (CPU) seconds spent encoding and submitting batched steps, and
@@ -99,4 +262,27 @@ pub trait Technique {
     fn last_maps(&mut self) -> Option<Arc<crate::collision::image::DepthNormalMaps>> {
         None
     }
+}
+
+/// One step from a given state, through the contract: upload, step, download
+/// (tests and lockstep comparisons, where every step starts from a state
+/// held elsewhere).
+pub fn step_from(
+    tech: &mut dyn Technique,
+    model: &Model,
+    state_in: &State,
+    state_out: &mut State,
+    control: &Control,
+    contacts: &mut Contacts,
+) -> Result<(), TechniqueError> {
+    tech.upload(model, state_in)?;
+    tech.step(model, control)?;
+    tech.download(model, state_out, contacts)
+}
+
+/// `steps` steps from `state` in place: upload, advance, download.
+pub fn advance_from(tech: &mut dyn Technique, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
+    tech.upload(model, state)?;
+    tech.advance(model, steps, control)?;
+    tech.download(model, state, &mut Contacts::default())
 }

@@ -35,7 +35,14 @@ fn run_json_has_the_stable_field_names() {
     assert_eq!(v["stable"], true);
     let ms = &v["ms_per_iteration"];
     assert!(ms["min"].as_f64().unwrap() > 0.0 && ms["median"].as_f64().unwrap() >= ms["min"].as_f64().unwrap());
-    assert!(v["stages"].as_array().unwrap().iter().any(|s| s == "collision_exact"));
+    assert!(v["stages"].as_array().unwrap().iter().any(|s| s == "collision (exact)"), "{}", v["stages"]);
+    // Per-stage times are keyed by the one stage vocabulary.
+    let timed = v["stage_ms"].as_array().unwrap();
+    assert!(!timed.is_empty());
+    for pair in timed {
+        let name = pair[0].as_str().unwrap();
+        assert!(clothbench::technique::Stage::from_name(name).is_some(), "`{name}` is not a stage name");
+    }
 }
 
 #[test]

@@ -196,7 +196,7 @@ fn cpu_image_collision_uses_the_maps_it_is_given() {
         let (mut s, mut next, mut c) = (model.initial_state(), model.initial_state(), clothbench::collision::Contacts::default());
         let mut total = 0;
         for _ in 0..400 {
-            clothbench::technique::Technique::step(&mut cpu, &model, &s, &mut next, &control, &mut c).unwrap();
+            clothbench::technique::step_from(&mut cpu, &model, &s, &mut next, &control, &mut c).unwrap();
             std::mem::swap(&mut s, &mut next);
             total += c.reported_count();
         }

@@ -50,7 +50,7 @@ fn pinned_vertices_never_move() {
     let mut tech = CpuTechnique::new(&model, CollisionMethod::Exact);
     let start = model.initial_state();
     let mut moved_any = false;
-    step_from(&model, &mut tech, start.clone(), 400, |s| {
+    steps_from(&model, &mut tech, start.clone(), 400, |s| {
         for &p in &pinned {
             assert_eq!(s.x[p], start.x[p], "pinned vertex {p} moved");
         }
@@ -68,7 +68,7 @@ fn momentum_is_conserved_without_gravity_and_damping() {
     let s0 = perturbed(&model, 7, 0.004, 0.3);
     let p0 = momentum(&model, &s0);
     let mut worst: f64 = 0.0;
-    let end = step_from(&model, &mut tech, s0.clone(), 300, |s| worst = worst.max((momentum(&model, s) - p0).length()));
+    let end = steps_from(&model, &mut tech, s0.clone(), 300, |s| worst = worst.max((momentum(&model, s) - p0).length()));
     assert!(worst < 1e-12, "momentum drifted by {worst:e} kg m/s");
     assert!(end.x != s0.x, "the cloth should move");
 }
@@ -86,7 +86,7 @@ fn energy_falls_with_damping_and_no_driving() {
     let e0 = e(&s0);
     let mut samples = vec![e0];
     let mut n = 0;
-    step_from(&model, &mut tech, s0, 2000, |s| {
+    steps_from(&model, &mut tech, s0, 2000, |s| {
         n += 1;
         if n % 200 == 0 {
             samples.push(e(s));

@@ -7,7 +7,7 @@ use clothbench::cpu::CpuTechnique;
 use clothbench::model::Model;
 use clothbench::runner::{self, NoObserver, RunOptions};
 use clothbench::scene::{BodyKind, CollisionMethod, Integrator};
-use clothbench::technique::{Control, Technique};
+use clothbench::technique::{step_from, Control};
 use common::*;
 use glam::DVec3;
 use std::sync::Arc;
@@ -111,13 +111,13 @@ fn ray_method_recovers_a_vertex_already_deep_inside() {
     let mut next = s.clone();
     let mut c = Contacts::default();
     let control = Control { body: Some(body.clone()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
-    tech.step(&model, &s, &mut next, &control, &mut c).unwrap();
+    step_from(&mut tech, &model, &s, &mut next, &control, &mut c).unwrap();
     assert!(c.body[i].is_some(), "a vertex deep inside must be reported");
     let n = c.body[i].unwrap().normal;
     assert!(n.y > 0.9, "pushed out along the nearest surface's normal (up), got {n}");
     // Velocity modification keeps the cloth together, so a whole sunk cloth
     // comes out over a few steps: it must, and stay out.
-    let end = step_from(&model, &mut tech, next, 60, |_| {});
+    let end = steps_from(&model, &mut tech, next, 60, |_| {});
     let q = body.query(end.x[i]).unwrap();
     assert!(q.distance >= 0.0, "vertex {i} still {} m inside after 61 steps", -q.distance);
 }
@@ -256,7 +256,7 @@ fn pinned_seam_end_never_moves_with_one_or_both_ends_pinned() {
         let mut tech = CpuTechnique::new(&model, CollisionMethod::Exact);
         let start = model.initial_state();
         let mut closed_any = false;
-        step_from(&model, &mut tech, start.clone(), 2000, |s| {
+        steps_from(&model, &mut tech, start.clone(), 2000, |s| {
             for &p in &pinned {
                 assert_eq!(s.x[p], start.x[p], "pinned vertex {p} moved (both pinned: {pin_b})");
             }
@@ -298,7 +298,7 @@ size = 4.0
     let mut s = model.initial_state();
     s.v.iter_mut().for_each(|v| *v = DVec3::new(1.0, 0.0, 0.0));
     let x0 = s.x[0].x;
-    let end = step_from(&model, &mut tech, s, (t / dt).round() as usize, |_| {});
+    let end = steps_from(&model, &mut tech, s, (t / dt).round() as usize, |_| {});
     end.x[0].x - x0
 }
 
@@ -321,7 +321,7 @@ fn forward_euler_moves_with_the_old_velocity() {
         sc.scene.simulation.integrator = integ;
         let model = Model::build(&sc).unwrap();
         let mut tech = CpuTechnique::new(&model, CollisionMethod::Exact);
-        let s = step_from(&model, &mut tech, model.initial_state(), 1, |_| {});
+        let s = steps_from(&model, &mut tech, model.initial_state(), 1, |_| {});
         (s.x[0] - model.rest_positions[0]).length()
     };
     assert_eq!(first_move(Integrator::ForwardEuler), 0.0);
@@ -355,7 +355,7 @@ bend = 2.0
         }
         let e0 = model.energy(&s);
         let mut tech = CpuTechnique::new(&model, CollisionMethod::Exact);
-        let end = step_from(&model, &mut tech, s, 4000, |_| {});
+        let end = steps_from(&model, &mut tech, s, 4000, |_| {});
         let e1 = model.energy(&end);
         (e1.0 + e1.1) / (e0.0 + e0.1)
     };

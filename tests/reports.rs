@@ -24,6 +24,14 @@ fn bench_writes_csv_picture_and_table() {
         .args(["bench", "--techniques", "cpu,t9", "--sizes", "8,12", "--iters", "4", "--warmup", "2", "--out", out.to_str().unwrap()])
         .output()
         .unwrap();
+    assert_eq!(st.status.code(), Some(2), "a misspelt technique is bad input: {}", String::from_utf8_lossy(&st.stderr));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("unknown technique `t9`"));
+    assert!(!out.join("bench.csv").exists(), "nothing written for bad input");
+    // t3 is known but not built: a skipped row.
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["bench", "--techniques", "cpu,t3", "--sizes", "8,12", "--iters", "4", "--warmup", "2", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let (h, rows) = csv_rows(&out.join("bench.csv"));
     assert_eq!(rows.len(), 4);
@@ -33,9 +41,9 @@ fn bench_writes_csv_picture_and_table() {
                 assert!(col(&h, r, "median_ms").parse::<f64>().unwrap() > 0.0);
                 assert!(col(&h, r, "skipped").is_empty());
             }
-            "t9" => {
+            "t3" => {
                 assert!(col(&h, r, "median_ms").is_empty(), "a technique that cannot run has no number");
-                assert!(col(&h, r, "skipped").contains("unknown technique"));
+                assert!(col(&h, r, "skipped").contains("not available"));
             }
             t => panic!("unexpected technique {t}"),
         }
@@ -117,7 +125,7 @@ fn stability_reports_every_case_without_crashing() {
 
 #[test]
 fn bandwidth_floor_counts_the_seam_kernels_and_no_fusion_on_garments() {
-    use clothbench::report::bytes_per_vertex_step;
+    use clothbench::t1::bytes_per_vertex_step;
     use clothbench::t1::Fusion;
     let skirt = clothbench::model::Model::build(&common::load("skirt")).unwrap();
     assert!(!skirt.seams.is_empty() && skirt.body.is_present(), "skirt is a seamed garment on a body");

@@ -111,25 +111,28 @@ fn seam_to_an_unknown_cloth_is_rejected() {
 
 #[test]
 fn stages_follow_what_the_scene_needs() {
-    let m = Model::build(&load("hang")).unwrap();
-    let s = clothbench::make_technique("cpu", &m, CollisionMethod::Image).unwrap().stages().join(",");
-    assert!(!s.contains("maps") && !s.contains("collision") && !s.contains("bvh") && !s.contains("seams"), "no body in hang: {s}");
+    use clothbench::technique::{PlannedStage, Stage};
+    let stages = |scene: &str, method| -> Vec<PlannedStage> {
+        let m = Model::build(&load(scene)).unwrap();
+        clothbench::make_technique("cpu", &m, method).unwrap().stages()
+    };
+    let has = |s: &[PlannedStage], stage: Stage| s.iter().any(|p| p.stage == stage);
+    let detail = |s: &[PlannedStage], stage: Stage| s.iter().find(|p| p.stage == stage).and_then(|p| p.detail.clone()).unwrap_or_default();
 
-    let m = Model::build(&load("drop-sphere")).unwrap();
-    let s = clothbench::make_technique("cpu", &m, CollisionMethod::Image).unwrap().stages().join(",");
-    assert!(s.contains("maps (once)") && !s.contains("cloth_bvh"), "{s}");
-
-    let m = Model::build(&load("moving-body")).unwrap();
-    let s = clothbench::make_technique("cpu", &m, CollisionMethod::Image).unwrap().stages().join(",");
-    assert!(s.contains("maps (every step)"), "{s}");
-
-    let m = Model::build(&load("self-fold")).unwrap();
-    let s = clothbench::make_technique("cpu", &m, CollisionMethod::Rays).unwrap().stages().join(",");
-    assert!(s.contains("cloth_bvh") && s.contains("body_bvh (built once)"), "{s}");
-
-    let m = Model::build(&load("skirt")).unwrap();
-    let s = clothbench::make_technique("cpu", &m, CollisionMethod::Exact).unwrap().stages().join(",");
-    assert!(s.contains("seams") && s.contains("collision_exact"), "{s}");
+    let s = stages("hang", CollisionMethod::Image);
+    for absent in [Stage::Maps, Stage::Collision, Stage::BodyBvh, Stage::ClothBvh, Stage::Seams, Stage::Response] {
+        assert!(!has(&s, absent), "no body in hang, yet {absent}: {s:?}");
+    }
+    let s = stages("drop-sphere", CollisionMethod::Image);
+    assert!(detail(&s, Stage::Maps) == "once" && !has(&s, Stage::ClothBvh), "{s:?}");
+    let s = stages("moving-body", CollisionMethod::Image);
+    assert_eq!(detail(&s, Stage::Maps), "every step", "{s:?}");
+    let s = stages("self-fold", CollisionMethod::Rays);
+    assert!(has(&s, Stage::ClothBvh) && detail(&s, Stage::BodyBvh) == "built once", "{s:?}");
+    let s = stages("skirt", CollisionMethod::Exact);
+    assert!(has(&s, Stage::Seams) && detail(&s, Stage::Collision) == "exact", "{s:?}");
+    // The text summaries and recordings show: stage names with their detail.
+    assert!(clothbench::technique::describe_stages(&s).contains(&"collision (exact)".to_string()), "{s:?}");
 }
 
 #[test]
@@ -144,8 +147,8 @@ fn maps_are_made_once_for_a_static_body_and_every_step_for_a_moving_one() {
         let mut made = 0;
         for k in 0..5 {
             let body = Arc::new(m.body.at((k + 1) as f64 * m.sim.dt));
-            t.step(&m, &s, &mut next, &Control { body: Some(body), body_moved: every, body_velocity: None, record_rays: false, readback: true }, &mut c)
-                .unwrap();
+            let control = Control { body: Some(body), body_moved: every, body_velocity: None, record_rays: false, readback: true };
+            clothbench::technique::step_from(t.as_mut(), &m, &s, &mut next, &control, &mut c).unwrap();
             made += c.maps.is_some() as usize;
             std::mem::swap(&mut s, &mut next);
         }

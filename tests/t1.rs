@@ -8,7 +8,7 @@ use clothbench::gpu::GpuContext;
 use clothbench::model::Model;
 use clothbench::scene::CollisionMethod;
 use clothbench::t1::WgpuTechnique;
-use clothbench::technique::{Control, Technique};
+use clothbench::technique::{advance_from, step_from, Control, Technique};
 use common::*;
 use std::sync::Arc;
 
@@ -68,11 +68,11 @@ fn side_by_side_on(gpu: &Arc<GpuContext>, loaded: &clothbench::scene::LoadedScen
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
         let control = Control { body: body.clone(), body_moved: moving, body_velocity: None, record_rays: false, readback: true };
-        t1.step(&model, &b, &mut nb, &control, &mut cb).unwrap();
+        step_from(&mut t1, &model, &b, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());
         }
-        cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
+        step_from(&mut cpu, &model, &a, &mut na, &control, &mut ca).unwrap();
         std::mem::swap(&mut a, &mut na);
         std::mem::swap(&mut b, &mut nb);
         let d = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
@@ -158,12 +158,11 @@ fn lockstep(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> Lockstep {
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
         let control = Control { body, body_moved: moving, body_velocity: None, record_rays: false, readback: true };
-        t1.load_state(&model, &a);
-        t1.step(&model, &a, &mut nb, &control, &mut cb).unwrap();
+        step_from(&mut t1, &model, &a, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());
         }
-        cpu.step(&model, &a, &mut na, &control, &mut ca).unwrap();
+        step_from(&mut cpu, &model, &a, &mut na, &control, &mut ca).unwrap();
         assert_eq!(ca.positions.len(), cb.positions.len(), "{scene}: detected positions at step {}", k + 1);
         for (p, q) in ca.positions.iter().zip(&cb.positions) {
             out.max_detected = out.max_detected.max((*p - *q).length());
@@ -278,7 +277,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     let t1 = |fusion: Fusion| WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion);
     let run = |t: &mut dyn Technique| {
         let mut s = model.initial_state();
-        t.advance(&model, &mut s, 300, &control).unwrap();
+        advance_from(t, &model, &mut s, 300, &control).unwrap();
         s
     };
     let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
@@ -307,19 +306,18 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     let mut s = model.initial_state();
     for (_, t) in &mut fused {
         // The first step alone makes the maps.
-        t.advance(&model, &mut model.initial_state(), 1, &control).unwrap();
+        advance_from(t, &model, &mut model.initial_state(), 1, &control).unwrap();
     }
-    unfused.advance(&model, &mut s, 1, &control).unwrap();
+    advance_from(&mut unfused, &model, &mut s, 1, &control).unwrap();
     // Per fusion: vertex-steps over ROUNDING, and the largest one-step difference (m, m/s).
     let mut differ = vec![(0usize, 0.0f64, 0.0f64); fused.len()];
     let steps = 300;
     for _ in 1..steps {
         let mut next = s.clone();
-        unfused.advance(&model, &mut next, 1, &control).unwrap();
+        advance_from(&mut unfused, &model, &mut next, 1, &control).unwrap();
         for ((_, t), d) in fused.iter_mut().zip(&mut differ) {
             let mut b = s.clone();
-            t.load_state(&model, &s);
-            t.advance(&model, &mut b, 1, &control).unwrap();
+            advance_from(t, &model, &mut b, 1, &control).unwrap();
             for i in 0..model.vertex_count() {
                 let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
                 d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
@@ -347,12 +345,12 @@ fn t1_advance_starts_from_the_state_it_is_given() {
     let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
     let mut s = model.initial_state();
-    t1.advance(&model, &mut s, 100, &control).unwrap();
+    advance_from(&mut t1, &model, &mut s, 100, &control).unwrap();
     let at_100 = s.clone();
-    t1.advance(&model, &mut s, 100, &control).unwrap();
+    advance_from(&mut t1, &model, &mut s, 100, &control).unwrap();
     // Back to step 100 while the GPU holds step 200: the same 100 steps again.
     let mut again = at_100.clone();
-    t1.advance(&model, &mut again, 100, &control).unwrap();
+    advance_from(&mut t1, &model, &mut again, 100, &control).unwrap();
     assert_eq!(again.step, 200);
     let d = s.x.iter().zip(&again.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
     let fallen = at_100.x.iter().zip(&s.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
@@ -403,7 +401,8 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
         let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
         let body = Arc::new(model.body.at(0.0));
         let (s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
-        t1.step(
+        step_from(
+            &mut t1,
             &model,
             &s,
             &mut next,
@@ -569,7 +568,7 @@ fn t1_techniques_of_one_process_share_one_device() {
     let model = Model::build(&load("drop-sphere")).unwrap();
     for name in ["t1", "t1-unfused"].iter().cycle().take(40) {
         let mut t = clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let s = step_from(&model, t.as_mut(), model.initial_state(), 2, |_| {});
+        let s = steps_from(&model, t.as_mut(), model.initial_state(), 2, |_| {});
         assert_eq!(s.step, 2);
     }
     let opened = clothbench::gpu::devices_opened() - before;

@@ -6,7 +6,7 @@ use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
 use crate::geometry::vertex_normals;
 use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
 use crate::scene::{CollisionMethod, Integrator};
-use crate::technique::{Control, SplitStep, StageTimes, Technique, TechniqueError};
+use crate::technique::{Control, PlannedStage, SplitStep, Stage, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
 use std::sync::Arc;
 use std::time::Instant;
@@ -29,6 +29,11 @@ pub struct CpuTechnique {
     maps: MapSource,
     rays: Option<RayScene>,
     times: StageTimes,
+    /// The held state (`upload`), and the one the step being made writes.
+    state: Option<State>,
+    next: State,
+    /// What the last step's detection found.
+    contacts: Contacts,
 }
 
 impl CpuTechnique {
@@ -45,6 +50,9 @@ impl CpuTechnique {
             maps: MapSource::None,
             rays: None,
             times: StageTimes::default(),
+            state: None,
+            next: State::default(),
+            contacts: Contacts::default(),
         }
     }
 
@@ -69,7 +77,7 @@ enum MapSource {
     Given { maps: Arc<DepthNormalMaps>, unreported: bool },
 }
 
-fn timed<T>(times: &mut StageTimes, stage: &'static str, f: impl FnOnce() -> T) -> T {
+fn timed<T>(times: &mut StageTimes, stage: Stage, f: impl FnOnce() -> T) -> T {
     let t0 = Instant::now();
     let r = f();
     times.add(stage, t0.elapsed().as_secs_f64());
@@ -202,11 +210,11 @@ pub fn cloth_step(model: &Model, state_in: &State, out: &mut State, force: &mut 
     let dt = model.sim.dt;
     let n = model.vertex_count();
     let integrator = model.sim.integrator;
-    timed(times, "forces", || accumulate_forces(model, state_in, force));
+    timed(times, Stage::Forces, || accumulate_forces(model, state_in, force));
     out.x.clone_from(&state_in.x);
     out.seam_closed.clone_from(&state_in.seam_closed);
     out.v.resize(n, DVec3::ZERO);
-    timed(times, "integration", || {
+    timed(times, Stage::Integration, || {
         // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
         let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
         for i in 0..n {
@@ -217,17 +225,17 @@ pub fn cloth_step(model: &Model, state_in: &State, out: &mut State, force: &mut 
         }
     });
     if !model.seams.is_empty() {
-        timed(times, "seams", || hold_closed_seams(model, &out.seam_closed, &mut out.v));
+        timed(times, Stage::Seams, || hold_closed_seams(model, &out.seam_closed, &mut out.v));
     }
     if integrator != Integrator::ForwardEuler {
-        timed(times, "integration", || {
+        timed(times, Stage::Integration, || {
             for i in 0..n {
                 out.x[i] = state_in.x[i] + out.v[i] * dt;
             }
         });
     }
     if !model.seams.is_empty() {
-        timed(times, "seams", || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed));
+        timed(times, Stage::Seams, || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed));
     }
 }
 
@@ -244,38 +252,38 @@ impl Technique for CpuTechnique {
         format!("CPU ({} {}), f64, single thread", std::env::consts::ARCH, std::env::consts::OS)
     }
 
-    fn stages(&self) -> Vec<String> {
-        let mut s = vec!["forces".to_string(), "integration".into()];
+    fn stages(&self) -> Vec<PlannedStage> {
+        let mut s = vec![PlannedStage::new(Stage::Forces), PlannedStage::new(Stage::Integration)];
         if self.has_seams {
-            s.push("seams".into());
+            s.push(PlannedStage::new(Stage::Seams));
         }
         if self.has_body {
             let when = if self.static_body { "once" } else { "every step" };
             match self.method {
-                CollisionMethod::Exact => s.push("collision_exact".into()),
+                CollisionMethod::Exact => s.push(PlannedStage::with(Stage::Collision, "exact")),
                 CollisionMethod::Image => {
-                    s.push(format!("maps ({when})"));
-                    s.push("collision_image".into());
+                    s.push(PlannedStage::with(Stage::Maps, when));
+                    s.push(PlannedStage::with(Stage::Collision, "image space"));
                 }
                 CollisionMethod::Rays => {
-                    s.push(format!("body_bvh ({})", if self.static_body { "built once" } else { "refit every step" }));
-                    s.push("normals".into());
-                    s.push("collision_rays".into());
+                    s.push(PlannedStage::with(Stage::BodyBvh, if self.static_body { "built once" } else { "refit every step" }));
+                    s.push(PlannedStage::new(Stage::Normals));
+                    s.push(PlannedStage::with(Stage::Collision, "rays"));
                 }
             }
         }
         if self.self_collision {
             if !self.has_body {
-                s.push("normals".into());
-                s.push("collision_rays".into());
+                s.push(PlannedStage::new(Stage::Normals));
+                s.push(PlannedStage::with(Stage::Collision, "rays"));
             }
-            s.push("cloth_bvh (refit every step)".into());
+            s.push(PlannedStage::with(Stage::ClothBvh, "refit every step"));
         }
         if self.has_body || self.self_collision {
-            s.push("response".into());
+            s.push(PlannedStage::new(Stage::Response));
         }
         if self.velocity_passes > 0 {
-            s.push(format!("velocity_modification x{} (after the response)", self.velocity_passes));
+            s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.velocity_passes)));
         }
         s
     }
@@ -284,9 +292,25 @@ impl Technique for CpuTechnique {
         Some(self)
     }
 
-    fn step(&mut self, model: &Model, state_in: &State, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
-        self.predict(model, state_in, out);
-        self.correct(model, out, control, contacts)
+    fn upload(&mut self, _model: &Model, state: &State) -> Result<(), TechniqueError> {
+        match &mut self.state {
+            Some(held) => held.clone_from(state),
+            None => self.state = Some(state.clone()),
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
+        self.predict(model)?;
+        self.correct(model, control)
+    }
+
+    fn download(&mut self, _model: &Model, state: &mut State, contacts: &mut Contacts) -> Result<(), TechniqueError> {
+        let held = self.state.as_ref().ok_or(TechniqueError::NoState { technique: "cpu".into(), what: "download" })?;
+        state.clone_from(held);
+        // The next step resets what it swaps in.
+        std::mem::swap(contacts, &mut self.contacts);
+        Ok(())
     }
 
     fn stage_times(&self) -> &StageTimes {
@@ -295,16 +319,21 @@ impl Technique for CpuTechnique {
 }
 
 impl SplitStep for CpuTechnique {
-    fn predict(&mut self, model: &Model, state_in: &State, out: &mut State) {
+    fn predict(&mut self, model: &Model) -> Result<&[DVec3], TechniqueError> {
+        let state_in = self.state.as_ref().ok_or(TechniqueError::NoState { technique: "cpu".into(), what: "step" })?;
         self.times.clear();
+        let out = &mut self.next;
         cloth_step(model, state_in, out, &mut self.scratch.force, &mut self.times);
         out.time = state_in.time + model.sim.dt;
         out.step = state_in.step + 1;
+        Ok(&self.next.x)
     }
 
-    fn correct(&mut self, model: &Model, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
+    fn correct(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
         let n = model.vertex_count();
         let scratch = &mut self.scratch;
+        let out = &mut self.next;
+        let contacts = &mut self.contacts;
         contacts.reset(n);
         if self.has_body || self.self_collision {
             contacts.positions.clone_from(&out.x);
@@ -312,7 +341,7 @@ impl SplitStep for CpuTechnique {
         let offset = model.collision.offset;
         if let Some(body) = control.body.as_deref() {
             match self.method {
-                CollisionMethod::Exact => timed(&mut self.times, "collision", || collision::exact::detect(body, &out.x, offset, contacts)),
+                CollisionMethod::Exact => timed(&mut self.times, Stage::Collision, || collision::exact::detect(body, &out.x, offset, contacts)),
                 CollisionMethod::Image => {
                     let maps = match &mut self.maps {
                         MapSource::Given { maps, unreported } => {
@@ -323,7 +352,7 @@ impl SplitStep for CpuTechnique {
                         }
                         MapSource::Rasterised(maps) if !control.body_moved => maps.clone(),
                         source => {
-                            let maps = timed(&mut self.times, "maps", || {
+                            let maps = timed(&mut self.times, Stage::Maps, || {
                                 let bounds = collision::image::camera_box(&body.mesh, offset);
                                 Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.view_axis, model.collision.map_resolution))
                             });
@@ -332,7 +361,7 @@ impl SplitStep for CpuTechnique {
                             maps
                         }
                     };
-                    timed(&mut self.times, "collision", || collision::image::detect(&maps, &out.x, offset, contacts));
+                    timed(&mut self.times, Stage::Collision, || collision::image::detect(&maps, &out.x, offset, contacts));
                 }
                 CollisionMethod::Rays => {}
             }
@@ -341,7 +370,7 @@ impl SplitStep for CpuTechnique {
             let rays = self.rays.get_or_insert_with(RayScene::default);
             let empty = Default::default();
             let body_mesh = control.body.as_deref().map_or(&empty, |b| &b.mesh);
-            timed(&mut self.times, "body_bvh", || {
+            timed(&mut self.times, Stage::BodyBvh, || {
                 if rays.body_face_normals.len() != body_mesh.triangles.len() {
                     rays.build_body(body_mesh);
                 } else if control.body_moved {
@@ -349,23 +378,26 @@ impl SplitStep for CpuTechnique {
                 }
             });
             if self.self_collision {
-                timed(&mut self.times, "cloth_bvh", || rays.update_cloth(model, &out.x));
+                timed(&mut self.times, Stage::ClothBvh, || rays.update_cloth(model, &out.x));
             }
-            timed(&mut self.times, "normals", || vertex_normals(&out.x, &model.triangles, &mut scratch.normals));
-            timed(&mut self.times, "collision", || {
+            timed(&mut self.times, Stage::Normals, || vertex_normals(&out.x, &model.triangles, &mut scratch.normals));
+            timed(&mut self.times, Stage::Collision, || {
                 let body_velocity = control.body_velocity.as_deref().map(|v| v.as_slice());
                 collision::rays::detect(model, rays, body_mesh, body_velocity, &out.x, &out.v, &scratch.normals, contacts, control.record_rays)
             });
         }
         if self.has_body || self.self_collision {
-            timed(&mut self.times, "response", || collision::respond(model, contacts, &mut out.x, &mut out.v));
+            timed(&mut self.times, Stage::Response, || collision::respond(model, contacts, &mut out.x, &mut out.v));
         }
         if self.velocity_passes > 0 {
-            timed(&mut self.times, "velocity_modification", || modify_velocities(model, &mut out.x, &mut out.v, self.velocity_passes));
+            timed(&mut self.times, Stage::VelocityModification, || modify_velocities(model, &mut out.x, &mut out.v, self.velocity_passes));
         }
         if self.has_seams {
             // The response and velocity modification move each end on its own: rejoin closed seams.
-            timed(&mut self.times, "seams", || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
+            timed(&mut self.times, Stage::Seams, || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
+        }
+        if let Some(held) = self.state.as_mut() {
+            std::mem::swap(held, out);
         }
         Ok(())
     }

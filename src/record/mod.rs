@@ -90,7 +90,7 @@ impl RunDescription {
             technique: technique.name().into(),
             collision: technique.collision().name().into(),
             device: technique.device(),
-            stages: technique.stages(),
+            stages: crate::technique::describe_stages(&technique.stages()),
             integrator: model.sim.integrator.name().to_string(),
             dt: model.sim.dt,
             steps,

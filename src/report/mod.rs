@@ -9,8 +9,7 @@ pub mod truth_bench;
 use crate::model::Model;
 use crate::runner::{self, RunOptions};
 use crate::scene::{CollisionMethod, Integrator, LoadedScene, RayLengthMode};
-use crate::t1::Fusion;
-use crate::technique::Control;
+use crate::technique::{advance_from, Control, Stage};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -86,14 +85,9 @@ pub fn resized(scene: &LoadedScene, n: u32) -> LoadedScene {
     s
 }
 
-fn technique_collision(name: &str, default: CollisionMethod) -> CollisionMethod {
-    if crate::is_t1(name) || name == "t2" {
-        CollisionMethod::Image
-    } else if name == "t3" {
-        CollisionMethod::Rays
-    } else {
-        default
-    }
+/// A technique's spec from the registry, as a report error.
+fn spec(name: &str) -> Result<&'static crate::registry::TechniqueSpec, ReportError> {
+    crate::registry::find(name).map_err(|e| ReportError::Invalid(e.to_string()))
 }
 
 // ---------------------------------------------------------------- bench ----
@@ -118,7 +112,7 @@ pub struct BenchRow {
     pub median_ms: Option<f64>,
     pub p10_ms: Option<f64>,
     pub p90_ms: Option<f64>,
-    pub stage_ms: Vec<(String, f64)>,
+    pub stage_ms: Vec<(Stage, f64)>,
     pub max_dev_vs_cpu_m: Option<f64>,
     /// Steps per timed batch (at least --iters / 10 and MIN_SAMPLE_S long).
     pub batch_steps: u64,
@@ -133,50 +127,6 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-/// Bytes one step of t1 must move per vertex between GPU memory and the
-/// chip (the bandwidth floor's numerator): every buffer a kernel reads or
-/// writes, once per kernel. A neighbour's position is not counted again: on a
-/// grid it is a cache hit. Layouts as in shaders/common.wgsl. Batched steps
-/// (no pre-response positions written), with the kernels `fusion` shares
-/// (on scenes with a body and without seams; see t1::Fusion). With seams,
-/// t1 fuses nothing and runs its three seam kernels.
-pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
-    let has_seams = !model.seams.is_empty();
-    let fusion = if has_seams { Fusion::None } else { fusion };
-    // Links are slot-major with as many slots per vertex as the most
-    // connected vertex has springs (padding included: it is read).
-    let (links, limited) = crate::t1::link_slots(model);
-    let (links, limited) = (links as f64, limited as f64);
-    let passes = model.sim.velocity_passes as f64;
-    // forces: x, v, vertex params (32 B), links (12 B each); writes v.
-    let forces = 16.0 + 16.0 + 32.0 + links * 12.0 + 16.0;
-    // velocity modification, per pass and class (tethers only with pins):
-    // x (1/m in w), v, its one link (8 B); writes x and v (the partner's x
-    // and v are a neighbour's, cached).
-    let classes = if model.limit_colour_offsets[1] > 0 { limited } else { limited - 1.0 };
-    let vmod = passes * classes * (16.0 + 16.0 + 8.0 + 16.0 + 16.0);
-    // integration: x, v; writes x.
-    let integrate = 16.0 + 16.0 + 16.0;
-    let texels = 3.0 * 4.0; // two depth texels and a normal texel
-    let collision = match (model.body.is_present(), fusion) {
-        (false, _) => 0.0,
-        // in place: x and v read again (written back only at contacts, not counted), reported flag.
-        (true, Fusion::None) => 16.0 + 16.0 + 4.0 + texels,
-        // fused: integration's x, v reads and x write, plus v written and the reported flag.
-        (true, _) => 16.0 + 4.0 + texels,
-    };
-    // seams (partner reads are a few vertices' worth, not counted): hold reads
-    // v, vertex params and the closed flag and writes v; close and rejoin
-    // read x, v, params and the flag and write x and v.
-    let seams = if !has_seams {
-        0.0
-    } else {
-        // Rejoin runs at the end of every seamed step (velocity modification may part a pair).
-        (16.0 + 32.0 + 4.0 + 16.0) + 2.0 * (32.0 + 32.0 + 4.0 + 32.0)
-    };
-    forces + vmod + integrate + collision + seams
-}
-
 /// Shortest wall time of one timed batch in `bench`, s.
 const MIN_SAMPLE_S: f64 = 0.02;
 /// Steps from the initial state after which `bench` compares a technique
@@ -184,6 +134,11 @@ const MIN_SAMPLE_S: f64 = 0.02;
 pub const ERROR_STEPS: u64 = 200;
 
 pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<BenchRow>, ReportError> {
+    // A misspelt name is bad input, refused before any work (one that cannot
+    // run here is a skipped row).
+    for t in &opts.techniques {
+        spec(t)?;
+    }
     ensure_dir(&opts.out)?;
     let base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
     let mut rows = Vec::new();
@@ -192,10 +147,11 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             check_side("--sizes", side)?;
             let scene = resized(&base, side);
             let model = Model::build(&scene)?;
-            let method = technique_collision(t, scene.scene.collision.method);
-            let bytes_per_step = bytes_per_vertex_step(&model, crate::t1_fusion(t).unwrap_or(Fusion::None)) * model.vertex_count() as f64;
+            let spec = spec(t)?;
+            let method = spec.collision_for(scene.scene.collision.method);
+            let bytes_per_step = spec.bytes_per_vertex_step.map_or(0.0, |f| f(&model)) * model.vertex_count() as f64;
             progress(&format!("bench {t} {side}x{side}"));
-            let mut tech = match crate::make_technique(t, &model, method) {
+            let mut tech = match spec.make(&model, method) {
                 Ok(x) => x,
                 Err(e) => {
                     rows.push(BenchRow {
@@ -218,13 +174,17 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             };
             let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
             let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), body_velocity: None, record_rays: false, readback: false };
+            let invalid = |e: crate::technique::TechniqueError| ReportError::Invalid(e.to_string());
             let mut state = model.initial_state();
-            tech.advance(&model, &mut state, opts.warmup.max(1), &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            tech.upload(&model, &state).map_err(invalid)?;
+            tech.advance(&model, opts.warmup.max(1), &quiet).map_err(invalid)?;
+            tech.finish().map_err(invalid)?;
             let samples = opts.iters.clamp(1, 10);
             // A first batch (not counted) estimates the time per step.
             let probe = (opts.iters / samples).max(1);
             let probe_start = Instant::now();
-            tech.advance(&model, &mut state, probe, &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+            tech.advance(&model, probe, &quiet).map_err(invalid)?;
+            tech.finish().map_err(invalid)?;
             let warm_per_step = probe_start.elapsed().as_secs_f64() / probe as f64;
             // Host encode time so far is the warm-up's: not counted.
             tech.take_host_encode_time();
@@ -235,27 +195,27 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let mut per_iter = Vec::new();
             for _ in 0..samples {
                 let t0 = Instant::now();
-                tech.advance(&model, &mut state, batch, &quiet).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                tech.advance(&model, batch, &quiet).map_err(invalid)?;
+                tech.finish().map_err(invalid)?;
                 per_iter.push(t0.elapsed().as_secs_f64() * 1e3 / batch as f64);
             }
             per_iter.sort_by(f64::total_cmp);
             let host_encode_us = tech.take_host_encode_time().filter(|e| e.1 > 0).map(|(s, n)| s / n as f64 * 1e6);
             // One checked step for per-stage times and the state.
             let loud = Control { readback: true, ..quiet.clone() };
-            let mut next = state.clone();
-            let mut contacts = Default::default();
-            tech.step(&model, &state, &mut next, &loud, &mut contacts).map_err(|e| ReportError::Invalid(e.to_string()))?;
-            let stage_ms = tech.stage_times().0.iter().map(|(s, v)| (s.to_string(), v * 1e3)).collect();
-            let max_dev = if t == "cpu" {
+            tech.step(&model, &loud).map_err(invalid)?;
+            tech.download(&model, &mut state, &mut Default::default()).map_err(invalid)?;
+            let stage_ms = tech.stage_times().0.iter().map(|(s, v)| (*s, v * 1e3)).collect();
+            let max_dev = if spec.reference {
                 Some(0.0)
             } else if side <= opts.error_max_side {
                 // A fixed number of steps from the initial state, so the figure
                 // does not depend on how many steps the timing took.
                 let mut own = model.initial_state();
-                tech.advance(&model, &mut own, ERROR_STEPS, &loud).map_err(|e| ReportError::Invalid(e.to_string()))?;
-                let mut cpu = crate::make_technique("cpu", &model, method).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                advance_from(tech.as_mut(), &model, &mut own, ERROR_STEPS, &loud).map_err(invalid)?;
+                let mut cpu = crate::registry::reference().make(&model, method).map_err(invalid)?;
                 let mut s = model.initial_state();
-                cpu.advance(&model, &mut s, ERROR_STEPS, &loud).map_err(|e| ReportError::Invalid(e.to_string()))?;
+                advance_from(cpu.as_mut(), &model, &mut s, ERROR_STEPS, &loud).map_err(invalid)?;
                 Some(s.x.iter().zip(&own.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max))
             } else {
                 None
@@ -279,7 +239,8 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
     }
     // The card's own streaming bandwidth, for a floor measured rather than
     // taken from a data sheet (GPU techniques only).
-    let bandwidth = rows.iter().any(|r| crate::is_t1(&r.technique) && r.skipped.is_none()).then(|| {
+    let on_wgpu = |r: &BenchRow| crate::registry::find(&r.technique).is_ok_and(|s| s.device != crate::gpu::DeviceNeeds::Host);
+    let bandwidth = rows.iter().any(|r| on_wgpu(r) && r.skipped.is_none()).then(|| {
         progress("bench: stream-copy bandwidth");
         crate::gpu::GpuContext::shared().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string())
     });
@@ -295,9 +256,9 @@ fn write_bench(
 ) -> Result<(), ReportError> {
     let measured = bandwidth.and_then(|b| b.as_ref().ok()).map(|b| b.bytes_per_s);
     // Floor for GPU rows: bytes per step over the measured streaming bandwidth.
-    let floor_ms = |r: &BenchRow| if r.technique == "cpu" { None } else { measured.map(|bw| r.bytes_per_step / bw * 1e3) };
-    let stages: Vec<String> = {
-        let mut v: Vec<String> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0.clone())).collect();
+    let floor_ms = |r: &BenchRow| if r.bytes_per_step > 0.0 { measured.map(|bw| r.bytes_per_step / bw * 1e3) } else { None };
+    let stages: Vec<Stage> = {
+        let mut v: Vec<Stage> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0)).collect();
         v.sort();
         v.dedup();
         v
@@ -305,14 +266,27 @@ fn write_bench(
     let mut csv = String::new();
     let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
     if let Ok(m) = Model::build(&big) {
-        let bytes = bytes_per_vertex_step(&m, Fusion::IntegrateCollide);
-        let unfused = bytes_per_vertex_step(&m, Fusion::None);
         let _ = writeln!(
             csv,
             "# scene {} ; iterations {} after {} warm-up ; time per iteration: median over min(iterations, 10) batches of steps with no readback, each at least iterations/10 steps and about {} ms long (batch_steps); max_dev_vs_cpu_m after {} steps from the initial state, the cpu reference with its own maps",
             opts.scene, opts.iters, opts.warmup, MIN_SAMPLE_S * 1e3, ERROR_STEPS
         );
-        let _ = writeln!(csv, "# bandwidth floor: about {bytes:.0} bytes per vertex per step for t1 ({unfused:.0} for t1-unfused; {} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)", m.sim.velocity_passes, m.vertex_count(), bytes * m.vertex_count() as f64, bytes * m.vertex_count() as f64 / 3.35e12 * 1e3, bytes * m.vertex_count() as f64 / 4.8e12 * 1e3);
+        // Each device technique's traffic model, from the registry.
+        for spec in opts.techniques.iter().filter_map(|t| crate::registry::find(t).ok()) {
+            let Some(per_vertex) = spec.bytes_per_vertex_step else { continue };
+            let bytes = per_vertex(&m) * m.vertex_count() as f64;
+            let _ = writeln!(
+                csv,
+                "# bandwidth floor of {}: about {:.0} bytes per vertex per step ({} velocity-modification passes; every buffer a kernel touches, once per kernel); at {} vertices that is {:.3e} bytes per step, e.g. {:.3} ms at 3.35 TB/s (H100 SXM data sheet) or {:.3} ms at 4.8 TB/s (H200)",
+                spec.name,
+                per_vertex(&m),
+                m.sim.velocity_passes,
+                m.vertex_count(),
+                bytes,
+                bytes / 3.35e12 * 1e3,
+                bytes / 4.8e12 * 1e3
+            );
+        }
     }
     match bandwidth {
         Some(Ok(b)) => {
@@ -349,7 +323,7 @@ fn write_bench(
             r.batch_steps
         );
         for s in &stages {
-            let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| &x.0 == s).map(|x| x.1)));
+            let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| x.0 == *s).map(|x| x.1)));
         }
         let _ = writeln!(csv, ",{}", csv_field(&r.skipped.clone().unwrap_or_default()));
     }
@@ -507,16 +481,14 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
         progress(&format!("accuracy {scene_name}: reference dt {ref_dt:e}"));
         let ref_steps = (opts.duration / ref_dt).round() as u64;
         let (_, ref_samples, _) =
-            run_sampled(&reference, "cpu", CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64).map_err(ReportError::Invalid)?;
+            run_sampled(&reference, crate::registry::reference().name, CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64)
+                .map_err(ReportError::Invalid)?;
         let ref_at = |time: f64| ref_samples.iter().find(|(s, _)| ((*s as f64 * ref_dt) - time).abs() < ref_dt * 0.5).map(|x| &x.1);
 
         let mut configs: Vec<(String, CollisionMethod, String, LoadedScene)> = Vec::new();
         for t in &opts.techniques {
-            let methods: Vec<CollisionMethod> = if t == "cpu" {
-                vec![CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays]
-            } else {
-                vec![technique_collision(t, CollisionMethod::Image)]
-            };
+            // Every method the technique has (the reference: all three).
+            let methods: Vec<CollisionMethod> = spec(t)?.collisions.to_vec();
             for m in methods {
                 for &dt in &opts.dts {
                     for integ in Integrator::ALL {
@@ -607,7 +579,8 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
             }
             row
         };
-        let (cpu_configs, gpu_configs): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| c.0 == "cpu");
+        // Host techniques run in parallel, device ones one at a time.
+        let (cpu_configs, gpu_configs): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| spec(&c.0).is_ok_and(|s| !s.state_on_device));
         progress(&format!("accuracy {scene_name}: {} cpu runs on {} threads, {} others", cpu_configs.len(), workers(), gpu_configs.len()));
         let next = std::sync::atomic::AtomicUsize::new(0);
         let results = std::sync::Mutex::new(vec![None; cpu_configs.len()]);
@@ -793,7 +766,7 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
         for t in &opts.techniques {
             progress(&format!("stability {}: {t}", case.name));
             let default = case.method.unwrap_or(case.scene.scene.collision.method);
-            let method = technique_collision(t, default);
+            let method = spec(t)?.collision_for(default);
             if case.method.is_some() && method != default {
                 rows.push(StabilityRow {
                     case: case.name.clone(),

@@ -83,7 +83,7 @@ pub fn truth_bench(opts: &TruthBenchOptions, mut progress: impl FnMut(&str)) -> 
     let model = Model::build(&scene)?;
     let body = model.body.at(0.0);
     progress(&format!("truth bench: {} triangles, {} vertices; draping for {} steps", body.mesh.triangles.len(), model.vertex_count(), opts.settle_steps));
-    let mut tech = crate::make_technique("cpu", &model, CollisionMethod::Image).map_err(|e| ReportError::Invalid(e.to_string()))?;
+    let mut tech = crate::registry::reference().make(&model, CollisionMethod::Image).map_err(|e| ReportError::Invalid(e.to_string()))?;
     let run = runner::run(&model, tech.as_mut(), &mut NoObserver, RunOptions::new(opts.settle_steps)).map_err(|e| ReportError::Invalid(e.to_string()))?;
     let x = &run.state.x;
     let v = &run.state.v;

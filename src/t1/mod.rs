@@ -5,23 +5,30 @@
 //! asks for a readback (recorded or checked steps, the end of the run).
 //! Shaders are in `shaders/` (one file per stage, `common.wgsl` shared).
 
+mod traffic;
 use crate::collision::image::{camera_box, DepthNormalMaps};
 use crate::collision::{Contact, Contacts};
 use crate::geometry::Aabb;
 use crate::gpu::GpuContext;
 use crate::model::{Model, State, LIMIT_COLOURS};
 use crate::scene::{CollisionMethod, Integrator};
-use crate::technique::{Control, StageTimes, Technique, TechniqueError};
+use crate::technique::{Control, PlannedStage, Stage, StageSet, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
 use std::sync::Arc;
 use std::time::Instant;
+pub use traffic::bytes_per_vertex_step;
 use wgpu::util::DeviceExt;
 
 const COMMON: &str = concat!(include_str!("../../shaders/common.wgsl"), "\n", include_str!("../../shaders/camera.wgsl"));
 const WORKGROUP: u32 = 64;
 
-/// Stages with their own GPU timestamps.
-const STAGES: [&str; 7] = ["maps", "forces", "velocity_modification", "seams", "integration", "collision", "normals"];
+/// Stages with their own GPU timestamps (a pair of query slots each, in this order).
+const STAGES: [Stage; 7] = [Stage::Maps, Stage::Forces, Stage::VelocityModification, Stage::Seams, Stage::Integration, Stage::Collision, Stage::Normals];
+
+/// The query slot pair of a timed stage.
+fn timestamp_slot(stage: Stage) -> u32 {
+    STAGES.iter().position(|s| *s == stage).expect("a timed stage") as u32
+}
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -86,19 +93,26 @@ pub enum Fusion {
 }
 
 /// A dispatch of one stage's kernel reading bind group (x_in, v_in).
-fn kernel(stage: usize, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
-    Dispatch { stage, covers: 1 << stage, pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps }
+fn kernel(stage: Stage, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
+    Dispatch { stage, covers: StageSet::of(&[stage]), pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps }
 }
 
-/// One kernel launch: its stage (index into STAGES), and the ping-pong bind
-/// group it reads.
+/// One kernel launch: its stage (timed as), and the ping-pong bind group it reads.
 struct Dispatch {
-    stage: usize,
-    /// Bits of the stages it does (more than `stage` for a fused kernel).
-    covers: u8,
+    stage: Stage,
+    /// The stages it does (more than `stage` for a fused kernel).
+    covers: StageSet,
     pipeline: wgpu::ComputePipeline,
     group: usize,
     maps: bool,
+}
+
+/// What a readback step leaves for `download`.
+struct PendingReadback {
+    made_maps: bool,
+    timestamps: bool,
+    started: Instant,
+    ran: StageSet,
 }
 
 struct Maps {
@@ -144,8 +158,12 @@ pub struct WgpuTechnique {
     /// Which of x[0]/x[1] and v[0]/v[1] hold the current state.
     cur_x: usize,
     cur_v: usize,
-    /// Step number of the state on the GPU (u64::MAX: nothing uploaded yet).
-    gpu_step: u64,
+    /// Step number and time of the state on the GPU; `None` before `upload`.
+    clock: Option<(u64, f64)>,
+    /// What the last step left for `download` when it was a readback step.
+    pending: Option<PendingReadback>,
+    /// Whether the parameter buffer has been written once.
+    params_written: bool,
     passes: u32,
     /// Forward Euler: the force kernel moves x with the old v, integration only copies it.
     forward_euler: bool,
@@ -159,8 +177,8 @@ pub struct WgpuTechnique {
     queries: Option<(wgpu::QuerySet, wgpu::Buffer)>,
     times: StageTimes,
     last_maps: Option<Arc<DepthNormalMaps>>,
-    /// Bit k set when stage k ran in the last encoded step.
-    ran_stages: u8,
+    /// The stages that ran in the last encoded step.
+    ran_stages: StageSet,
     /// Mappable buffer reused by every readback (grown when too small).
     staging: std::cell::RefCell<Option<wgpu::Buffer>>,
     /// Host seconds encoding + submitting batches, and their steps.
@@ -520,7 +538,9 @@ impl WgpuTechnique {
             maps,
             cur_x: 0,
             cur_v: 0,
-            gpu_step: u64::MAX,
+            clock: None,
+            pending: None,
+            params_written: false,
             passes: model.sim.velocity_passes,
             forward_euler: model.sim.integrator == Integrator::ForwardEuler,
             has_tethers: model.limit_colour_offsets[1] > 0,
@@ -531,7 +551,7 @@ impl WgpuTechnique {
             queries,
             times: StageTimes::default(),
             last_maps: None,
-            ran_stages: 0,
+            ran_stages: StageSet::EMPTY,
             staging: Default::default(),
             host_encode: (0.0, 0),
         })
@@ -668,12 +688,8 @@ impl WgpuTechnique {
         &self.groups[x_in * 2 + v_in]
     }
 
-    /// Makes `s` the state on the GPU. `step` uploads its input only when
-    /// the step numbers differ from the GPU copy's (so a run never pays an
-    /// upload per step); a caller that steps from a state of its own with
-    /// the same step number, as a test does when it restarts t1 from the
-    /// reference's state, loads it first.
-    pub fn load_state(&mut self, model: &Model, s: &State) {
+    /// Makes `s` the state on the GPU (the contract's `upload`).
+    fn load_state(&mut self, model: &Model, s: &State) {
         let q = &self.gpu.queue;
         self.cur_x = 0;
         self.cur_v = 0;
@@ -687,40 +703,35 @@ impl WgpuTechnique {
             }
         }
         q.write_buffer(&self.seam_closed, 0, bytemuck::cast_slice(&closed));
-        self.gpu_step = s.step;
+        self.clock = Some((s.step, s.time));
+        self.pending = None;
     }
 
-    /// Uploads `s` unless the GPU holds its step already, so `step` and
-    /// `advance` go on from the state they are given, not the GPU's own copy
-    /// (a state of the same step is trusted; `load_state` forces the upload).
-    fn hold_state(&mut self, model: &Model, s: &State) {
-        if self.gpu_step != s.step {
-            self.load_state(model, s);
-        }
-    }
-
-    fn timestamp_writes(&self, stage: usize) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+    fn timestamp_writes(&self, stage: Stage) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        let k = timestamp_slot(stage);
         self.queries.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
             query_set: set,
-            beginning_of_pass_write_index: Some(2 * stage as u32),
-            end_of_pass_write_index: Some(2 * stage as u32 + 1),
+            beginning_of_pass_write_index: Some(2 * k),
+            end_of_pass_write_index: Some(2 * k + 1),
         })
     }
 
     /// Encodes one whole step. Returns whether maps were made.
     fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, remake_maps: bool, timestamps: bool) -> bool {
         let mut made = false;
-        self.ran_stages = 0;
+        self.ran_stages = StageSet::EMPTY;
         if let (Some(m), true) = (&self.maps, remake_maps) {
             made = true;
             let tw = |k: u32| -> Option<wgpu::RenderPassTimestampWrites<'_>> {
                 if !timestamps {
                     return None;
                 }
+                // The front pass opens the maps' slot pair, the back pass closes it.
+                let slot = 2 * timestamp_slot(Stage::Maps);
                 self.queries.as_ref().map(|(set, _)| wgpu::RenderPassTimestampWrites {
                     query_set: set,
-                    beginning_of_pass_write_index: (k == 0).then_some(0),
-                    end_of_pass_write_index: (k == 1).then_some(1),
+                    beginning_of_pass_write_index: (k == 0).then_some(slot),
+                    end_of_pass_write_index: (k == 1).then_some(slot + 1),
                 })
             };
             for k in 0..2 {
@@ -749,11 +760,11 @@ impl WgpuTechnique {
             }
         }
         if made {
-            self.ran_stages |= 1;
+            self.ran_stages.insert(Stage::Maps);
         }
         let plan = self.plan_step(!timestamps);
         for d in &plan {
-            self.ran_stages |= d.covers;
+            self.ran_stages.extend(d.covers);
         }
         if timestamps {
             // One pass per stage, so each stage gets its own timestamps.
@@ -761,7 +772,7 @@ impl WgpuTechnique {
             while k < plan.len() {
                 let stage = plan[k].stage;
                 let mut pass =
-                    enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(STAGES[stage]), timestamp_writes: self.timestamp_writes(stage) });
+                    enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(stage.name()), timestamp_writes: self.timestamp_writes(stage) });
                 while k < plan.len() && plan[k].stage == stage {
                     self.dispatch(&mut pass, &plan[k]);
                     k += 1;
@@ -785,29 +796,32 @@ impl WgpuTechnique {
         let (mut c, mut d) = (self.cur_x, self.cur_v);
         let fusable = fused && !self.has_seams && self.maps.is_some() && self.fusion == Fusion::IntegrateCollide;
         // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
-        plan.push(kernel(1, &self.forces, c, d, false));
+        plan.push(kernel(Stage::Forces, &self.forces, c, d, false));
         d = 1 - d;
         if self.forward_euler {
             c = 1 - c;
         }
         if self.has_seams {
-            plan.push(kernel(3, &self.seam_hold, c, d, false));
+            plan.push(kernel(Stage::Seams, &self.seam_hold, c, d, false));
             d = 1 - d;
         }
         if fusable {
             // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
-            plan.push(Dispatch { covers: 1 << 4 | 1 << 5, ..kernel(4, &self.integrate_and_collide, c, d, true) });
+            plan.push(Dispatch {
+                covers: StageSet::of(&[Stage::Integration, Stage::Collision]),
+                ..kernel(Stage::Integration, &self.integrate_and_collide, c, d, true)
+            });
             (c, d) = (1 - c, 1 - d);
         } else {
-            plan.push(kernel(4, &self.integrate, c, d, false));
+            plan.push(kernel(Stage::Integration, &self.integrate, c, d, false));
             c = 1 - c;
             if self.has_seams {
-                plan.push(kernel(3, &self.seam_close, c, d, false));
+                plan.push(kernel(Stage::Seams, &self.seam_close, c, d, false));
                 (c, d) = (1 - c, 1 - d);
             }
             if self.maps.is_some() {
                 // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-                plan.push(kernel(5, &self.collide, 1 - c, 1 - d, true));
+                plan.push(kernel(Stage::Collision, &self.collide, 1 - c, 1 - d, true));
             }
         }
         // Velocity modification on the end-of-step state, class by class:
@@ -815,12 +829,12 @@ impl WgpuTechnique {
         let first_class = self.first_class();
         for _ in 0..self.passes {
             for class in first_class..LIMIT_COLOURS {
-                plan.push(kernel(2, &self.velocity_modification[class], c, d, false));
+                plan.push(kernel(Stage::VelocityModification, &self.velocity_modification[class], c, d, false));
                 (c, d) = (1 - c, 1 - d);
             }
         }
         if self.has_seams {
-            plan.push(kernel(3, &self.seam_rejoin, c, d, false));
+            plan.push(kernel(Stage::Seams, &self.seam_rejoin, c, d, false));
             (c, d) = (1 - c, 1 - d);
         }
         self.cur_x = c;
@@ -852,7 +866,7 @@ impl WgpuTechnique {
     fn encode_normals(&self, enc: &mut wgpu::CommandEncoder, timestamps: bool) {
         let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("normals"),
-            timestamp_writes: if timestamps { self.timestamp_writes(6) } else { None },
+            timestamp_writes: if timestamps { self.timestamp_writes(Stage::Normals) } else { None },
         });
         p.set_pipeline(&self.normals_pipeline);
         p.set_bind_group(0, self.group(1 - self.cur_x, 0), &[]);
@@ -865,7 +879,8 @@ impl WgpuTechnique {
         p.coeffs[3] = kick;
         p.counts[1] = has_maps as u32;
         p.counts[2] = write_pre as u32;
-        if bytemuck::bytes_of(&p) != bytemuck::bytes_of(&self.params_value) || self.gpu_step == 0 {
+        if bytemuck::bytes_of(&p) != bytemuck::bytes_of(&self.params_value) || !self.params_written {
+            self.params_written = true;
             self.gpu.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
             self.params_value = p;
         }
@@ -1001,32 +1016,36 @@ impl Technique for WgpuTechnique {
         format!("{}, f32, wgpu compute", self.gpu.describe())
     }
 
-    fn stages(&self) -> Vec<String> {
-        let mut s = vec!["forces".to_string(), "integration".into()];
+    fn stages(&self) -> Vec<PlannedStage> {
+        let mut s = vec![PlannedStage::new(Stage::Forces), PlannedStage::new(Stage::Integration)];
         if self.has_seams {
-            s.push("seams".into());
+            s.push(PlannedStage::new(Stage::Seams));
         }
         if self.maps.is_some() {
-            s.push(format!("maps ({})", if self.static_body { "once" } else { "every step" }));
-            s.push("collision_image".into());
-            s.push("response".into());
+            s.push(PlannedStage::with(Stage::Maps, if self.static_body { "once" } else { "every step" }));
+            s.push(PlannedStage::with(Stage::Collision, "image space"));
+            s.push(PlannedStage::new(Stage::Response));
         }
         if self.passes > 0 {
-            s.push(format!("velocity_modification x{} (after the response)", self.passes));
+            s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.passes)));
         }
-        s.push("normals (recorded steps)".into());
+        s.push(PlannedStage::with(Stage::Normals, "recorded steps"));
         s
     }
 
-    fn step(&mut self, model: &Model, state_in: &State, out: &mut State, control: &Control, contacts: &mut Contacts) -> Result<(), TechniqueError> {
-        self.times.clear();
-        let t0 = Instant::now();
-        self.hold_state(model, state_in);
+    fn upload(&mut self, model: &Model, state: &State) -> Result<(), TechniqueError> {
+        self.load_state(model, state);
+        Ok(())
+    }
+
+    fn step(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
+        let Some((step, time)) = self.clock else { return Err(TechniqueError::NoState { technique: self.name().into(), what: "step" }) };
+        let started = Instant::now();
         let remake = self.maps.is_some() && (!self.maps_made_once || control.body_moved);
         if remake {
             self.update_body(model, control);
         }
-        let kick = if model.sim.integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
+        let kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
         self.write_params(kick as f32, self.maps.is_some(), control.readback);
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let timestamps = control.readback && self.queries.is_some();
@@ -1036,51 +1055,59 @@ impl Technique for WgpuTechnique {
             self.encode_normals(&mut enc, timestamps);
         }
         self.gpu.queue.submit([enc.finish()]);
-        self.gpu_step = state_in.step + 1;
-        out.step = state_in.step + 1;
-        out.time = state_in.time + model.sim.dt;
-        if !control.readback {
-            return Ok(());
-        }
+        self.clock = Some((step + 1, time + model.sim.dt));
+        self.pending = control.readback.then_some(PendingReadback { made_maps: made, timestamps, started, ran: self.ran_stages });
+        Ok(())
+    }
+
+    fn download(&mut self, model: &Model, state: &mut State, contacts: &mut Contacts) -> Result<(), TechniqueError> {
+        let Some((step, time)) = self.clock else { return Err(TechniqueError::NoState { technique: self.name().into(), what: "download" }) };
         let n = self.n as u64;
-        let (data, stamps) = self.read_back(
-            &[(&self.x[self.cur_x], 16 * n), (&self.v[self.cur_v], 16 * n), (&self.pre, 16 * n), (&self.reported, 4 * n), (&self.seam_closed, 4 * n)],
-            timestamps,
-        )?;
-        let v4 = |b: &[u8]| bytemuck::cast_slice::<u8, [f32; 4]>(b).iter().map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect::<Vec<_>>();
-        out.x = v4(&data[0]);
-        out.v = v4(&data[1]);
-        let closed = bytemuck::cast_slice::<u8, u32>(&data[4]).to_vec();
-        out.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
+        let pending = self.pending.take();
         contacts.reset(self.n as usize);
-        if self.maps.is_some() {
-            contacts.positions = v4(&data[2]);
-            let rep = bytemuck::cast_slice::<u8, u32>(&data[3]);
-            for (i, r) in rep.iter().enumerate() {
+        let v4 = |b: &[u8]| bytemuck::cast_slice::<u8, [f32; 4]>(b).iter().map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect::<Vec<_>>();
+        let mut buffers = vec![(&self.x[self.cur_x], 16 * n), (&self.v[self.cur_v], 16 * n), (&self.seam_closed, 4 * n)];
+        // The pre-response positions and reported flags exist only after a readback step.
+        let detection = pending.as_ref().is_some_and(|_| self.maps.is_some());
+        if detection {
+            buffers.extend([(&self.pre, 16 * n), (&self.reported, 4 * n)]);
+        }
+        let (data, stamps) = self.read_back(&buffers, pending.as_ref().is_some_and(|p| p.timestamps))?;
+        state.x = v4(&data[0]);
+        state.v = v4(&data[1]);
+        let closed = bytemuck::cast_slice::<u8, u32>(&data[2]);
+        state.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
+        state.step = step;
+        state.time = time;
+        let Some(pending) = pending else { return Ok(()) };
+        if detection {
+            contacts.positions = v4(&data[3]);
+            for (i, r) in bytemuck::cast_slice::<u8, u32>(&data[4]).iter().enumerate() {
                 if *r == 1 {
                     // The response already happened on the GPU; record where it put the vertex.
-                    contacts.body[i] = Some(Contact { normal: DVec3::ZERO, target: out.x[i], surface_velocity: DVec3::ZERO });
+                    contacts.body[i] = Some(Contact { normal: DVec3::ZERO, target: state.x[i], surface_velocity: DVec3::ZERO });
                 }
             }
-            if made {
+            if pending.made_maps {
                 let maps = self.read_maps()?.map(Arc::new);
                 contacts.maps = maps.clone();
                 self.last_maps = maps;
             }
         }
-        let wall = t0.elapsed().as_secs_f64();
+        self.times.clear();
         match stamps {
             Some(st) => {
                 let period = self.gpu.queue.get_timestamp_period() as f64 * 1e-9;
-                for (k, name) in STAGES.iter().enumerate() {
-                    let (a, b) = (st[2 * k], st[2 * k + 1]);
-                    let ran = self.ran_stages & (1 << k) != 0 || (k == 6 && control.readback);
-                    if ran && b > a {
-                        self.times.add(name, (b - a) as f64 * period);
+                for stage in STAGES {
+                    let k = 2 * timestamp_slot(stage) as usize;
+                    let (a, b) = (st[k], st[k + 1]);
+                    // Normals run on every readback step.
+                    if (pending.ran.contains(stage) || stage == Stage::Normals) && b > a {
+                        self.times.add(stage, (b - a) as f64 * period);
                     }
                 }
             }
-            None => self.times.add("step_wall", wall),
+            None => self.times.add(Stage::Step, pending.started.elapsed().as_secs_f64()),
         }
         Ok(())
     }
@@ -1089,30 +1116,23 @@ impl Technique for WgpuTechnique {
         &self.times
     }
 
-    fn advance(&mut self, model: &Model, state: &mut State, steps: u64, control: &Control) -> Result<(), TechniqueError> {
-        self.hold_state(model, state);
-        let mut contacts = Contacts::default();
-        // Made only for single steps: a clone of a 1024x1024 state is 48 MB,
-        // which cost more than the GPU work of a short batch (H200: 2.3 ms a
-        // step with 5-step batches against 0.5 ms of kernels).
-        let mut next: Option<State> = None;
+    fn advance(&mut self, model: &Model, steps: u64, control: &Control) -> Result<(), TechniqueError> {
         let quiet = Control { readback: false, ..control.clone() };
         // The first step alone (Verlet's half kick, first maps), then batches.
         let moving = self.maps.is_some() && !self.static_body;
         let mut done = 0;
         const BATCH: u64 = 64;
         while done < steps {
-            if state.step == 0 || moving || !self.maps_made_once && self.maps.is_some() {
+            let Some((step, time)) = self.clock else { return Err(TechniqueError::NoState { technique: self.name().into(), what: "advance" }) };
+            if step == 0 || moving || !self.maps_made_once && self.maps.is_some() {
                 // The first step alone (Verlet's half kick, first maps); a
                 // moving body needs its pose uploaded every step.
                 let c = if moving {
-                    Control { body: Some(Arc::new(model.body.at(state.time + model.sim.dt))), body_moved: true, ..quiet.clone() }
+                    Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..quiet.clone() }
                 } else {
                     quiet.clone()
                 };
-                let next = next.get_or_insert_with(|| state.clone());
-                self.step(model, state, next, &c, &mut contacts)?;
-                std::mem::swap(state, next);
+                self.step(model, &c)?;
                 done += 1;
                 continue;
             }
@@ -1131,21 +1151,15 @@ impl Technique for WgpuTechnique {
             self.gpu.queue.submit([enc.finish()]);
             self.host_encode.0 += encode_start.elapsed().as_secs_f64();
             self.host_encode.1 += k;
-            state.step += k;
-            state.time += k as f64 * model.sim.dt;
-            self.gpu_step = state.step;
+            self.clock = Some((step + k, time + k as f64 * model.sim.dt));
+            self.pending = None;
             done += k;
         }
-        if !control.readback {
-            // Benchmarks: wait for the GPU, bring nothing back.
-            self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
-            return Ok(());
-        }
-        let n = self.n as u64;
-        let (data, _) = self.read_back(&[(&self.x[self.cur_x], 16 * n), (&self.v[self.cur_v], 16 * n)], false)?;
-        let v4 = |b: &[u8]| bytemuck::cast_slice::<u8, [f32; 4]>(b).iter().map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect::<Vec<_>>();
-        state.x = v4(&data[0]);
-        state.v = v4(&data[1]);
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), TechniqueError> {
+        self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
         Ok(())
     }
 

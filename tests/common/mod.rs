@@ -27,13 +27,13 @@ pub fn run_scene(scene: &LoadedScene, method: CollisionMethod, steps: u64) -> (M
 }
 
 /// Steps a technique by hand from a given state (no body).
-pub fn step_from(model: &Model, tech: &mut dyn Technique, mut s: State, steps: usize, mut each: impl FnMut(&State)) -> State {
+pub fn steps_from(model: &Model, tech: &mut dyn Technique, mut s: State, steps: usize, mut each: impl FnMut(&State)) -> State {
     let mut next = s.clone();
     let mut contacts = Contacts::default();
     let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
     for _ in 0..steps {
         let control = Control { body: body.clone(), body_moved: false, body_velocity: None, record_rays: false, readback: true };
-        tech.step(model, &s, &mut next, &control, &mut contacts).unwrap();
+        clothbench::technique::step_from(tech, model, &s, &mut next, &control, &mut contacts).unwrap();
         std::mem::swap(&mut s, &mut next);
         each(&s);
     }

@@ -1,0 +1,173 @@
+//! The one registry of techniques: every command (`run`, `bench`,
+//! `accuracy`, `stability`, `replay`) finds a technique here by name and
+//! asks it what it supports; adding a technique adds one entry.
+
+use crate::collision;
+use crate::gpu::{DeviceNeeds, GpuContext};
+use crate::model::Model;
+use crate::scene::CollisionMethod;
+use crate::technique::{Technique, TechniqueError};
+
+/// What a technique is and how to make one.
+pub struct TechniqueSpec {
+    /// The name on the command line, in reports and recordings.
+    pub name: &'static str,
+    /// One line for `--help` and the README.
+    pub summary: &'static str,
+    /// Collision methods it runs; the first is the one it runs when a scene
+    /// asks for another (t1 and t2 are image space by definition).
+    pub collisions: &'static [CollisionMethod],
+    /// The f64 reference every error figure is measured against.
+    pub reference: bool,
+    /// Whether its state lives on a device (a readback costs a transfer:
+    /// runs check it every `--record-every` steps, not every step).
+    pub state_on_device: bool,
+    /// The device it opens.
+    pub device: DeviceNeeds,
+    /// An ablation of another technique (bench only; not in the main list).
+    pub ablation_of: Option<&'static str>,
+    /// Bytes a step moves per vertex between device memory and the chip, by
+    /// its kernels (the bench's bandwidth floor); `None` on the host.
+    pub bytes_per_vertex_step: Option<fn(&Model) -> f64>,
+    make: fn(&Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
+}
+
+impl std::fmt::Debug for TechniqueSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name)
+    }
+}
+
+/// Every technique this build knows, the reference first.
+pub static TECHNIQUES: &[TechniqueSpec] = &[
+    TechniqueSpec {
+        name: "cpu",
+        summary: "f64 reference of every algorithm, any collision method",
+        collisions: &[CollisionMethod::Exact, CollisionMethod::Image, CollisionMethod::Rays],
+        reference: true,
+        state_on_device: false,
+        device: DeviceNeeds::Host,
+        ablation_of: None,
+        bytes_per_vertex_step: None,
+        make: |model, method| Ok(Box::new(crate::cpu::CpuTechnique::new(model, method))),
+    },
+    TechniqueSpec {
+        name: "t1",
+        summary: "the whole simulation in wgpu compute shaders, image-space collision on maps wgpu renders",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: None,
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::IntegrateCollide)),
+        make: |model, method| make_t1(model, method, crate::t1::Fusion::IntegrateCollide),
+    },
+    TechniqueSpec {
+        name: "t1-unfused",
+        summary: "t1 with one kernel per stage (ablation)",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t1"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
+        make: |model, method| make_t1(model, method, crate::t1::Fusion::None),
+    },
+    TechniqueSpec {
+        name: "t2",
+        summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::WgpuExternalMemory,
+        ablation_of: None,
+        bytes_per_vertex_step: None,
+        make: |_, _| Err(not_built("t2")),
+    },
+    TechniqueSpec {
+        name: "t3",
+        summary: "the cloth in CUDA, collision by ray casting over GPU BVHs (cloth-body and cloth-cloth)",
+        collisions: &[CollisionMethod::Rays],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Cuda,
+        ablation_of: None,
+        bytes_per_vertex_step: None,
+        make: |_, _| Err(not_built("t3")),
+    },
+];
+
+fn not_built(name: &str) -> TechniqueError {
+    TechniqueError::Unavailable {
+        technique: name.to_string(),
+        reason: "not implemented in this build yet; use --technique cpu (any collision method) or t1 (image space)".into(),
+    }
+}
+
+fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
+    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: "t1".into(), reason: e.to_string() })?;
+    Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_fusion(fusion)))
+}
+
+/// The reference technique (`cpu`).
+pub fn reference() -> &'static TechniqueSpec {
+    TECHNIQUES.iter().find(|t| t.reference).expect("the registry holds a reference")
+}
+
+/// The names a user may pass, main techniques first, then ablations.
+pub fn names() -> Vec<&'static str> {
+    let mut v: Vec<_> = TECHNIQUES.iter().filter(|t| t.ablation_of.is_none()).map(|t| t.name).collect();
+    v.extend(TECHNIQUES.iter().filter(|t| t.ablation_of.is_some()).map(|t| t.name));
+    v
+}
+
+/// The technique of that name, or an error listing the names there are.
+pub fn find(name: &str) -> Result<&'static TechniqueSpec, TechniqueError> {
+    TECHNIQUES.iter().find(|t| t.name == name).ok_or_else(|| TechniqueError::Unknown {
+        name: name.to_string(),
+        expected: {
+            let main: Vec<_> = TECHNIQUES.iter().filter(|t| t.ablation_of.is_none()).map(|t| t.name).collect();
+            let ablations: Vec<_> = TECHNIQUES.iter().filter(|t| t.ablation_of.is_some()).map(|t| t.name).collect();
+            format!("{} (or the ablation {})", main.join(", "), ablations.join(", "))
+        },
+    })
+}
+
+impl TechniqueSpec {
+    pub fn supports(&self, method: CollisionMethod) -> bool {
+        self.collisions.contains(&method)
+    }
+
+    /// The collision method it runs when a scene asks for `asked`.
+    pub fn collision_for(&self, asked: CollisionMethod) -> CollisionMethod {
+        if self.supports(asked) {
+            asked
+        } else {
+            self.collisions[0]
+        }
+    }
+
+    /// Makes one for `model` with collision `method` (one it supports).
+    pub fn make(&self, model: &Model, method: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
+        if !self.supports(method) && model.body.is_present() {
+            return Err(TechniqueError::Unavailable {
+                technique: self.name.into(),
+                reason: format!(
+                    "it detects collisions by {} only, not {}",
+                    self.collisions.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "),
+                    method.name()
+                ),
+            });
+        }
+        if method == CollisionMethod::Image && model.body.is_present() {
+            collision::image::check_representable(&model.body.at(0.0))
+                .map_err(|reason| TechniqueError::Unavailable { technique: self.name.to_string(), reason })?;
+        }
+        (self.make)(model, method)
+    }
+}
+
+/// Finds a technique by name and makes it (`find` then `make`).
+pub fn make_technique(name: &str, model: &Model, method: CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError> {
+    find(name)?.make(model, method)
+}
