@@ -24,6 +24,8 @@ enum Command {
     Run(RunArgs),
     /// List the shipped scenes.
     Scenes,
+    /// List the techniques: collision methods, device, what each is.
+    Techniques,
     /// Print a recording's run description and a summary of its metrics.
     Inspect {
         /// A .rrd or .mcap file written by `clothbench run`.
@@ -38,8 +40,9 @@ enum Command {
         scene: String,
         #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
         techniques: Vec<String>,
-        /// Square cloth sides in vertices.
-        #[arg(long, value_delimiter = ',', default_value = "32,64,128,256,512,1024")]
+        /// Square cloth sides in vertices (a device technique skips a size its
+        /// device has not the memory for, with the reason in its row).
+        #[arg(long, value_delimiter = ',', default_value = "32,64,128,256,512,1024,2048")]
         sizes: Vec<u32>,
         /// Timed iterations per size.
         #[arg(long, default_value_t = 200)]
@@ -49,6 +52,9 @@ enum Command {
         /// Compare with the cpu reference up to this side.
         #[arg(long, default_value_t = 128)]
         error_max_side: u32,
+        /// Time host techniques (cpu) up to this side only.
+        #[arg(long, default_value_t = 512)]
+        host_max_side: u32,
         #[arg(long)]
         out: PathBuf,
     },
@@ -113,7 +119,7 @@ enum Command {
 struct RunArgs {
     /// Scene file, or the name of a shipped scene (see `clothbench scenes`).
     scene: String,
-    /// Technique: cpu, t1, t2 or t3.
+    /// Technique (`clothbench techniques` lists them): cpu, t1, t2 or t3.
     #[arg(long, default_value = "cpu")]
     technique: String,
     /// Collision method (default: the scene's).
@@ -246,11 +252,25 @@ fn real_main(cli: Cli) -> Result<i32> {
             }
             Ok(0)
         }
+        Command::Techniques => {
+            for t in clothbench::registry::TECHNIQUES {
+                let methods: Vec<_> = t.collisions.iter().map(|c| c.name()).collect();
+                let role = if t.reference {
+                    " (reference)"
+                } else if let Some(of) = t.ablation_of {
+                    &*format!(" (ablation of {of})")
+                } else {
+                    ""
+                };
+                println!("{:<11} collision {:<17} device {:<20} {}{role}", t.name, methods.join("|"), format!("{:?}", t.device), t.summary);
+            }
+            Ok(0)
+        }
         Command::Run(args) => run(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
-        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, out } => {
+        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, out } => {
             let rows = clothbench::report::bench(
-                &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side },
+                &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side, host_max_side },
                 |s| eprintln!("{s}"),
             )?;
             for r in &rows {

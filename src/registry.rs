@@ -64,7 +64,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     },
     TechniqueSpec {
         name: "t1-unfused",
-        summary: "t1 with one kernel per stage (ablation)",
+        summary: "t1 with one kernel per stage",
         collisions: &[CollisionMethod::Image],
         reference: false,
         state_on_device: true,

@@ -50,6 +50,31 @@ fn bench_writes_csv_picture_and_table() {
     }
     is_svg(&out.join("bench.svg"));
     assert!(std::fs::read_to_string(out.join("bench.md")).unwrap().contains("skipped"));
+
+    // The host reference is timed up to --host-max-side only, and says so.
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["bench", "--techniques", "cpu", "--sizes", "8,12", "--iters", "2", "--warmup", "1", "--host-max-side", "8", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (h, rows) = csv_rows(&out.join("bench.csv"));
+    let by_side = |side: &str| rows.iter().find(|r| col(&h, r, "side") == side).unwrap();
+    assert!(col(&h, by_side("8"), "skipped").is_empty());
+    assert!(col(&h, by_side("12"), "skipped").contains("--host-max-side 8"), "{:?}", by_side("12"));
+}
+
+#[test]
+fn techniques_lists_the_registry() {
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench")).arg("techniques").output().unwrap();
+    assert!(st.status.success());
+    let text = String::from_utf8_lossy(&st.stdout);
+    for t in clothbench::registry::TECHNIQUES {
+        let line = text.lines().find(|l| l.split_whitespace().next() == Some(t.name)).unwrap_or_else(|| panic!("{} missing:\n{text}", t.name));
+        for c in t.collisions {
+            assert!(line.contains(c.name()), "{line}");
+        }
+    }
+    assert!(text.contains("(reference)"));
 }
 
 #[test]

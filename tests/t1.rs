@@ -336,10 +336,10 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     }
 }
 
-/// Guards `advance` against going on from the GPU's own copy when handed
-/// a state from elsewhere (here: an earlier state of its own run).
+/// The device-state contract: after `upload` of an earlier state (here one
+/// of its own run), t1 goes on from that state, not from its device copy.
 #[test]
-fn t1_advance_starts_from_the_state_it_is_given() {
+fn t1_goes_on_from_the_state_uploaded_last() {
     let Some(g) = gpu() else { return };
     let model = Model::build(&load("drop-sphere")).unwrap();
     let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };

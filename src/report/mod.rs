@@ -101,6 +101,9 @@ pub struct BenchOptions {
     pub out: PathBuf,
     /// Compare with the cpu reference up to this cloth side (cost grows fast).
     pub error_max_side: u32,
+    /// Host techniques (the f64 reference) are timed up to this side only:
+    /// above it a step takes seconds; its rows say so.
+    pub host_max_side: u32,
 }
 
 #[derive(Debug, Clone)]
@@ -151,7 +154,12 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let method = spec.collision_for(scene.scene.collision.method);
             let bytes_per_step = spec.bytes_per_vertex_step.map_or(0.0, |f| f(&model)) * model.vertex_count() as f64;
             progress(&format!("bench {t} {side}x{side}"));
-            let mut tech = match spec.make(&model, method) {
+            let made = if !spec.state_on_device && side > opts.host_max_side {
+                Err(format!("{t} runs on the host: timed up to --host-max-side {}", opts.host_max_side))
+            } else {
+                spec.make(&model, method).map_err(|e| e.to_string())
+            };
+            let mut tech = match made {
                 Ok(x) => x,
                 Err(e) => {
                     rows.push(BenchRow {
@@ -167,7 +175,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         host_encode_us: None,
                         batch_steps: 0,
                         bytes_per_step,
-                        skipped: Some(e.to_string()),
+                        skipped: Some(e),
                     });
                     continue;
                 }

@@ -289,6 +289,19 @@ impl WgpuTechnique {
         }
         let n = model.vertex_count() as u32;
         let device = &gpu.device;
+        // The largest buffer, the slot-major links (12 B a link), must fit
+        // the device's limits: a cloth too big for this device is unavailable
+        // here, not a validation error.
+        let (slots, _) = link_slots(model);
+        let largest = n as u64 * slots.max(2) as u64 * 12;
+        let limits = device.limits();
+        let allowed = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        if largest > allowed {
+            return Err(TechniqueError::Unavailable {
+                technique: "t1".into(),
+                reason: format!("{n} vertices need {} MiB storage buffers; {} allows {} MiB", largest >> 20, gpu.info.name, allowed >> 20),
+            });
+        }
         let mut partner = vec![-1i32; n as usize];
         let mut seam_k = vec![0f32; n as usize];
         let mut seam_tol = vec![0f32; n as usize];
