@@ -41,33 +41,55 @@ pub fn check_path(path: &Path) -> Result<(), OutputError> {
     Ok(())
 }
 
-/// The temporary sibling `path` is written through: its whole name plus
-/// `.partial` (`bench.csv.partial`, `bench.md.partial`: never shared).
-pub fn partial_path(path: &Path) -> std::path::PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
-    path.with_file_name(name)
-}
-
-/// Writes `path` through `partial_path(path)` and a rename.
+/// Writes `path` through a temporary file in the same directory (its own
+/// unique name, from `tempfile`) and a rename: readers see the whole file or
+/// none, and two outputs written at once never share a temporary file.
 pub fn write_atomic(path: &Path, f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>) -> Result<(), OutputError> {
-    let tmp = partial_path(path);
-    let file = std::fs::File::create(&tmp).map_err(|e| err(&tmp, format!("cannot create: {e}")))?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".partial")
+        .tempfile_in(dir)
+        .map_err(|e| err(path, format!("cannot create a temporary file in {}: {e}", dir.display())))?;
+    let (file, tmp_path) = tmp.into_parts();
     let mut w = std::io::BufWriter::new(file);
-    f(&mut w).and_then(|_| w.flush()).map_err(|e| err(&tmp, format!("cannot write: {e}")))?;
+    // On an error the TempPath is dropped: the temporary file is removed.
+    f(&mut w).and_then(|_| w.flush()).map_err(|e| err(&tmp_path, format!("cannot write: {e}")))?;
     drop(w);
-    std::fs::rename(&tmp, path).map_err(|e| err(path, format!("cannot rename {} here: {e}", tmp.display())))
+    tmp_path.persist(path).map_err(|e| err(path, format!("cannot rename the temporary file here: {}", e.error)))?;
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Guards the writer that gave bench.csv and bench.md one temporary name.
+    /// Guards the writer that gave bench.csv and bench.md one temporary name,
+    /// and one that left a half-written file behind on an error.
     #[test]
-    fn two_outputs_of_one_stem_never_share_a_temporary_file() {
-        let (a, b) = (partial_path(Path::new("out/bench.csv")), partial_path(Path::new("out/bench.md")));
-        assert_ne!(a, b);
-        assert_eq!(a, Path::new("out/bench.csv.partial"));
+    fn outputs_are_whole_or_absent_and_never_share_a_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("bench.csv"), dir.path().join("bench.md"));
+        // Both written while the other's temporary file is open.
+        write_atomic(&a, |wa| {
+            write_atomic(&b, |wb| wb.write_all(b"md")).unwrap();
+            wa.write_all(b"csv")
+        })
+        .unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"csv");
+        assert_eq!(std::fs::read(&b).unwrap(), b"md");
+        let failed = dir.path().join("failed.csv");
+        let e = write_atomic(&failed, |w| {
+            w.write_all(b"half")?;
+            Err(std::io::Error::other("disk full"))
+        });
+        assert!(e.is_err());
+        assert!(!failed.exists());
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left.len(), 2, "no temporary file left behind: {left:?}");
     }
 }

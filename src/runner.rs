@@ -12,8 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Scalars of one step.
-#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+/// Scalars of one step (also the MCAP `/metrics` message, whose JSON
+/// schema is derived from this type).
+#[derive(Debug, Clone, Default, Serialize, PartialEq, schemars::JsonSchema)]
 pub struct StepMetrics {
     pub step: u64,
     /// Simulated time at the end of the step, s.

@@ -27,8 +27,22 @@ pub const METRICS_TOPIC: &str = "/metrics";
 pub const RUN_METADATA: &str = "clothbench.run";
 pub const SUMMARY_METADATA: &str = "clothbench.summary";
 
-/// JSON schema of the `/metrics` channel.
-const METRICS_SCHEMA: &str = r#"{"type":"object","title":"clothbench.StepMetrics","properties":{"step":{"type":"integer"},"time":{"type":"number","description":"simulated time, s"},"wall_s":{"type":"number","description":"wall time of the technique's step, s"},"stage_s":{"type":"object","additionalProperties":{"type":"number"},"description":"seconds per stage"},"reported":{"type":"integer"},"penetrating":{"type":"integer"},"max_penetration_m":{"type":"number"},"misses":{"type":"integer"},"false_hits":{"type":"integer"},"wrong_responses":{"type":"integer","description":"reported vertices left inside or pushed to another side of the body"},"max_strain":{"type":"number"},"kinetic_energy":{"type":"number","description":"J"},"potential_energy":{"type":"number","description":"J"},"self_intersections":{"type":["integer","null"]}}}"#;
+/// One message of the `/metrics` channel: the step's metrics and its
+/// per-stage times. Its JSON schema is derived (`metrics_schema`), so it
+/// cannot drift from what is written.
+#[derive(serde::Serialize, schemars::JsonSchema)]
+#[schemars(title = "clothbench.StepMetrics")]
+pub(crate) struct MetricsMessage {
+    #[serde(flatten)]
+    metrics: crate::runner::StepMetrics,
+    /// Seconds per stage (names: technique::Stage).
+    stage_s: BTreeMap<String, f64>,
+}
+
+/// The JSON schema of the `/metrics` channel.
+pub(crate) fn metrics_schema() -> String {
+    serde_json::to_string(&schemars::schema_for!(MetricsMessage)).expect("a schema serialises")
+}
 
 pub struct McapSink {
     path: PathBuf,
@@ -167,7 +181,7 @@ impl McapSink {
         }
         let path = self.path.clone();
         let w = self.writer.as_mut().expect("open");
-        let sid = w.add_schema("clothbench.StepMetrics", "jsonschema", METRICS_SCHEMA.as_bytes()).map_err(|e| RecordError::io(&path, e))?;
+        let sid = w.add_schema("clothbench.StepMetrics", "jsonschema", metrics_schema().as_bytes()).map_err(|e| RecordError::io(&path, e))?;
         let id = w.add_channel(sid, METRICS_TOPIC, "json", &BTreeMap::new()).map_err(|e| RecordError::io(&path, e))?;
         self.channels.insert(METRICS_TOPIC, id);
         Ok(id)
@@ -285,11 +299,10 @@ impl Sink for McapSink {
         if let Some(m) = &f.contacts.maps {
             self.maps(t, m)?;
         }
-        let mut json = serde_json::to_value(f.metrics).map_err(|e| self.err(e))?;
-        let stages: serde_json::Map<String, serde_json::Value> = f.times.0.iter().map(|(s, v)| (s.to_string(), serde_json::json!(v))).collect();
-        json["stage_s"] = serde_json::Value::Object(stages);
+        let message = MetricsMessage { metrics: f.metrics.clone(), stage_s: f.times.0.iter().map(|(s, v)| (s.name().to_string(), *v)).collect() };
+        let json = serde_json::to_string(&message).map_err(|e| self.err(e))?;
         let id = self.metrics_channel()?;
-        self.write_raw(id, t, json.to_string().as_bytes())
+        self.write_raw(id, t, json.as_bytes())
     }
 
     fn end(&mut self, summary: &RunSummary) -> Result<(), RecordError> {
@@ -312,5 +325,26 @@ impl Drop for McapSink {
     fn drop(&mut self) {
         // A run that ended by an error still leaves a well-formed file.
         let _ = self.finish();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Guards the hand-kept schema literal that had to follow StepMetrics:
+    /// every key a message has, the schema describes, and no other.
+    #[test]
+    fn the_metrics_schema_describes_exactly_the_fields_written() {
+        let schema: serde_json::Value = serde_json::from_str(&metrics_schema()).unwrap();
+        assert_eq!(schema["title"], "clothbench.StepMetrics");
+        let mut described: Vec<String> = schema["properties"].as_object().unwrap().keys().cloned().collect();
+        let message = MetricsMessage { metrics: Default::default(), stage_s: [("forces".to_string(), 1e-3)].into() };
+        let written = serde_json::to_value(&message).unwrap();
+        let mut keys: Vec<String> = written.as_object().unwrap().keys().cloned().collect();
+        described.sort();
+        keys.sort();
+        assert_eq!(described, keys);
+        assert_eq!(schema["properties"]["time"]["type"], "number");
     }
 }

@@ -49,10 +49,19 @@ fn check_side(option: &str, side: u32) -> Result<(), ReportError> {
     Ok(())
 }
 
-/// A CSV field, quoted as RFC 4180 says (a quote inside is doubled), so any
-/// text (a device name, an error message) comes back as written.
-fn csv_field(s: &str) -> String {
-    format!("\"{}\"", s.replace('"', "\"\""))
+/// A CSV report's text: `#` note lines, then a header and rows written by
+/// the csv crate (RFC 4180 quoting, so any text, a device name or an error
+/// message, comes back as written).
+pub(crate) fn csv_text(notes: &str, rows: impl FnOnce(&mut csv::Writer<Vec<u8>>) -> csv::Result<()>) -> Result<String, ReportError> {
+    let mut w = csv::WriterBuilder::new().from_writer(notes.as_bytes().to_vec());
+    rows(&mut w).map_err(|e| ReportError::Invalid(format!("CSV: {e}")))?;
+    let bytes = w.into_inner().map_err(|e| ReportError::Invalid(format!("CSV: {e}")))?;
+    String::from_utf8(bytes).map_err(|e| ReportError::Invalid(format!("CSV: {e}")))
+}
+
+/// `fmt` for serde rows: an empty field for none or a non-finite value.
+fn sci<S: serde::Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&fmt(*v))
 }
 
 fn fmt(v: Option<f64>) -> String {
@@ -305,36 +314,39 @@ fn write_bench(
         }
         None => {}
     }
-    let _ =
-        write!(csv, "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,host_encode_us,batch_steps");
-    for s in &stages {
-        let _ = write!(csv, ",stage_{s}_ms");
-    }
-    let _ = writeln!(csv, ",skipped");
-    for r in rows {
-        let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
-        let _ = write!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.technique,
-            csv_field(&r.device),
-            r.side,
-            r.vertices,
-            fmt(r.median_ms),
-            fmt(r.p10_ms),
-            fmt(r.p90_ms),
-            fmt(vps),
-            fmt(r.max_dev_vs_cpu_m),
-            fmt(floor_ms(r)),
-            fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f)),
-            fmt(r.host_encode_us),
-            r.batch_steps
-        );
-        for s in &stages {
-            let _ = write!(csv, ",{}", fmt(r.stage_ms.iter().find(|x| x.0 == *s).map(|x| x.1)));
+    // Fixed columns, then one per stage any row timed (so no serde struct).
+    let mut header: Vec<String> =
+        "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,host_encode_us,batch_steps"
+            .split(',')
+            .map(str::to_string)
+            .collect();
+    header.extend(stages.iter().map(|s| format!("stage_{s}_ms")));
+    header.push("skipped".into());
+    let csv = csv_text(&csv, |w| {
+        w.write_record(&header)?;
+        for r in rows {
+            let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
+            let mut record = vec![
+                r.technique.clone(),
+                r.device.clone(),
+                r.side.to_string(),
+                r.vertices.to_string(),
+                fmt(r.median_ms),
+                fmt(r.p10_ms),
+                fmt(r.p90_ms),
+                fmt(vps),
+                fmt(r.max_dev_vs_cpu_m),
+                fmt(floor_ms(r)),
+                fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f)),
+                fmt(r.host_encode_us),
+                r.batch_steps.to_string(),
+            ];
+            record.extend(stages.iter().map(|s| fmt(r.stage_ms.iter().find(|x| x.0 == *s).map(|x| x.1))));
+            record.push(r.skipped.clone().unwrap_or_default());
+            w.write_record(&record)?;
         }
-        let _ = writeln!(csv, ",{}", csv_field(&r.skipped.clone().unwrap_or_default()));
-    }
+        Ok(())
+    })?;
     write_file(&opts.out.join("bench.csv"), &csv)?;
     let devices: Vec<String> = {
         let mut d: Vec<String> = rows.iter().filter(|r| r.skipped.is_none()).map(|r| format!("{}: {}", r.technique, r.device)).collect();
@@ -405,6 +417,8 @@ pub struct AccuracyOptions {
 }
 
 #[derive(Debug, Clone)]
+/// One row of accuracy.csv (columns in field order).
+#[derive(serde::Serialize)]
 pub struct AccuracyRow {
     pub scene: String,
     pub technique: String,
@@ -412,17 +426,23 @@ pub struct AccuracyRow {
     pub setting: String,
     pub dt: f64,
     pub integrator: String,
+    #[serde(serialize_with = "sci")]
     pub rms_error_m: Option<f64>,
+    #[serde(serialize_with = "sci")]
     pub max_error_m: Option<f64>,
     pub penetrating: Option<usize>,
+    #[serde(serialize_with = "sci")]
     pub max_penetration_m: Option<f64>,
     pub misses: Option<u64>,
     pub false_hits: Option<u64>,
     /// Mean missed vertices (vertex-seconds per simulated second): compares across dt.
+    #[serde(serialize_with = "sci")]
     pub misses_per_s: Option<f64>,
     pub wrong_responses: Option<u64>,
+    #[serde(serialize_with = "sci")]
     pub max_strain: Option<f64>,
     /// Wall seconds per simulated second.
+    #[serde(serialize_with = "sci")]
     pub cost_s_per_s: Option<f64>,
     pub skipped: Option<String>,
 }
@@ -590,19 +610,10 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
         // Host techniques run in parallel, device ones one at a time.
         let (cpu_configs, gpu_configs): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| spec(&c.0).is_ok_and(|s| !s.state_on_device));
         progress(&format!("accuracy {scene_name}: {} cpu runs on {} threads, {} others", cpu_configs.len(), workers(), gpu_configs.len()));
-        let next = std::sync::atomic::AtomicUsize::new(0);
-        let results = std::sync::Mutex::new(vec![None; cpu_configs.len()]);
-        std::thread::scope(|sc| {
-            for _ in 0..workers() {
-                sc.spawn(|| loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(c) = cpu_configs.get(k) else { break };
-                    let row = run_one(c);
-                    results.lock().unwrap()[k] = Some(row);
-                });
-            }
-        });
-        rows.extend(results.into_inner().unwrap().into_iter().flatten());
+        // rayon's pool, one run per core (each run's own ground truth shares it).
+        use rayon::prelude::*;
+        let results: Vec<AccuracyRow> = cpu_configs.par_iter().map(run_one).collect();
+        rows.extend(results);
         for c in &gpu_configs {
             progress(&format!("accuracy {scene_name}: {} {} {}", c.0, c.1.name(), c.2));
             rows.push(run_one(c));
@@ -613,31 +624,8 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
 }
 
 fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> Result<(), ReportError> {
-    let mut csv = format!("# error against a cpu/exact reference with dt = {ref_dt:e} s over {} s simulated, compared every {} s; cost = wall seconds per simulated second (includes per-step ground truth); cpu runs ran {} at a time, one per core\n", opts.duration, opts.dts.iter().copied().fold(0.0, f64::max) * 10.0, workers());
-    csv += "scene,technique,collision,setting,dt,integrator,rms_error_m,max_error_m,penetrating,max_penetration_m,misses,false_hits,misses_per_s,wrong_responses,max_strain,cost_s_per_s,skipped\n";
-    for r in rows {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.scene,
-            r.technique,
-            r.collision,
-            csv_field(&r.setting),
-            r.dt,
-            r.integrator,
-            fmt(r.rms_error_m),
-            fmt(r.max_error_m),
-            r.penetrating.map_or(String::new(), |v| v.to_string()),
-            fmt(r.max_penetration_m),
-            r.misses.map_or(String::new(), |v| v.to_string()),
-            r.false_hits.map_or(String::new(), |v| v.to_string()),
-            fmt(r.misses_per_s),
-            r.wrong_responses.map_or(String::new(), |v| v.to_string()),
-            fmt(r.max_strain),
-            fmt(r.cost_s_per_s),
-            csv_field(&r.skipped.clone().unwrap_or_default())
-        );
-    }
+    let notes = format!("# error against a cpu/exact reference with dt = {ref_dt:e} s over {} s simulated, compared every {} s; cost = wall seconds per simulated second (includes per-step ground truth); cpu runs ran {} at a time, one per core\n", opts.duration, opts.dts.iter().copied().fold(0.0, f64::max) * 10.0, workers());
+    let csv = csv_text(&notes, |w| rows.iter().try_for_each(|r| w.serialize(r)))?;
     write_file(&opts.out.join("accuracy.csv"), &csv)?;
     let mut md = String::from("# Speed against error\n\n");
     for scene in &opts.scenes {
@@ -683,7 +671,7 @@ fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> 
 }
 
 fn workers() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+    rayon::current_num_threads()
 }
 
 // ------------------------------------------------------------ stability ----
@@ -697,12 +685,14 @@ pub struct StabilityOptions {
 }
 
 #[derive(Debug, Clone)]
+/// One row of stability.csv (columns in field order).
+#[derive(serde::Serialize)]
 pub struct StabilityRow {
     pub case: String,
     pub technique: String,
     pub outcome: String,
-    pub detail: String,
     pub recording_ok: bool,
+    pub detail: String,
 }
 
 struct Case {
@@ -850,13 +840,12 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
         }
     }
     let _ = std::fs::remove_dir_all(&rec_dir);
-    let mut csv = String::from("case,technique,outcome,recording_ok,detail\n");
     let mut md = String::from("# Stability on hard cases\n\nOutcomes: **stable**; **caught** (a blow-up detected and stopped with a message); **wrong** (ran, but penetration, misses or strain over the limit); **skipped** (with the reason). Every run also wrote an MCAP recording, read back afterwards.\n\n| case | technique | outcome | recording readable | detail |\n|---|---|---|---|---|\n");
     for r in &rows {
-        let _ = writeln!(csv, "{},{},{},{},{}", csv_field(&r.case), r.technique, r.outcome, r.recording_ok, csv_field(&r.detail));
         let _ =
             writeln!(md, "| {} | {} | {} | {} | {} |", r.case, r.technique, r.outcome, if r.recording_ok { "yes" } else { "no" }, r.detail.replace('|', "/"));
     }
+    let csv = csv_text("", |w| rows.iter().try_for_each(|r| w.serialize(r)))?;
     write_file(&opts.out.join("stability.csv"), &csv)?;
     write_file(&opts.out.join("stability.md"), &md)?;
     Ok(rows)
@@ -867,6 +856,11 @@ mod tests {
     /// Guards the CSV writer that replaced `"` with `'` (data altered).
     #[test]
     fn csv_fields_keep_quotes_and_commas() {
-        assert_eq!(super::csv_field(r#"NVIDIA "H100", 80 GB"#), r#""NVIDIA ""H100"", 80 GB""#);
+        let device = r#"NVIDIA "H100", 80 GB"#;
+        let text = super::csv_text("# a note\n", |w| w.write_record(["device", "x"]).and_then(|_| w.write_record([device, "1"]))).unwrap();
+        assert!(text.starts_with("# a note\n"));
+        let mut r = csv::ReaderBuilder::new().comment(Some(b'#')).from_reader(text.as_bytes());
+        let row = r.records().next().unwrap().unwrap();
+        assert_eq!(&row[0], device);
     }
 }

@@ -25,7 +25,9 @@ pub struct TruthBenchOptions {
     pub out: PathBuf,
 }
 
-#[derive(Debug, Clone)]
+/// One row of truth-bench.csv (columns in field order; `speedup` is
+/// one_thread_ms / all_threads_ms).
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct TruthBenchRow {
     pub triangles: usize,
     pub vertices: usize,
@@ -33,6 +35,7 @@ pub struct TruthBenchRow {
     /// Ground truth (detection truth + penetration) per step, one thread, ms.
     pub one_thread_ms: f64,
     pub all_threads_ms: f64,
+    pub speedup: f64,
     /// The cpu technique's own step (image-space collision), median, ms.
     pub technique_ms: f64,
     /// Both thread counts judged the same.
@@ -116,22 +119,11 @@ pub fn truth_bench(opts: &TruthBenchOptions, mut progress: impl FnMut(&str)) -> 
         threads: rayon::current_num_threads(),
         one_thread_ms: one_ms,
         all_threads_ms: all_ms,
+        speedup: one_ms / all_ms,
         technique_ms: run.summary.ms_per_iteration.median,
         identical: one_result == all_result,
     };
-    let mut csv = String::from("triangles,vertices,threads,one_thread_ms,all_threads_ms,speedup,technique_ms,identical\n");
-    let _ = writeln!(
-        csv,
-        "{},{},{},{:.4},{:.4},{:.3},{:.4},{}",
-        row.triangles,
-        row.vertices,
-        row.threads,
-        row.one_thread_ms,
-        row.all_threads_ms,
-        row.one_thread_ms / row.all_threads_ms,
-        row.technique_ms,
-        row.identical
-    );
+    let csv = super::csv_text("", |w| w.serialize(&row))?;
     write_file(&opts.out.join("truth-bench.csv"), &csv)?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(row)

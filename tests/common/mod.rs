@@ -49,29 +49,15 @@ impl Lcg {
     }
 }
 
-/// A report CSV: its header and rows (`#` note lines skipped; quoted
-/// fields may hold commas), every row as long as the header.
+/// A report CSV: its header and rows (`#` note lines skipped), read by the
+/// csv crate; every row as long as the header.
 pub fn csv_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
-    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
-    // Quoted fields may hold commas: split outside quotes.
-    let rows = lines
-        .map(|l| {
-            let mut fields = vec![String::new()];
-            let mut quoted = false;
-            for c in l.chars() {
-                match c {
-                    '"' => quoted = !quoted,
-                    ',' if !quoted => fields.push(String::new()),
-                    _ => fields.last_mut().unwrap().push(c),
-                }
-            }
-            fields
-        })
-        .collect::<Vec<_>>();
-    for r in &rows {
-        assert_eq!(r.len(), header.len(), "{}: row {r:?} vs header {header:?}", path.display());
+    let mut r = csv::ReaderBuilder::new().comment(Some(b'#')).from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
+    let rows: Vec<Vec<String>> =
+        r.records().map(|rec| rec.unwrap_or_else(|e| panic!("{}: {e}", path.display())).iter().map(str::to_string).collect()).collect();
+    for row in &rows {
+        assert_eq!(row.len(), header.len(), "{}: row {row:?} vs header {header:?}", path.display());
     }
     (header, rows)
 }
