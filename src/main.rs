@@ -34,6 +34,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// A picture (SVG) of a recorded step, rendered headless from a .rrd or .mcap.
+    Render {
+        recording: PathBuf,
+        /// The SVG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Recorded step to draw (default: the last one recorded).
+        #[arg(long)]
+        step: Option<u64>,
+    },
     /// Time per iteration against cloth size, per technique (CSV, SVG, markdown).
     Bench {
         #[arg(long, default_value = "drop-sphere")]
@@ -268,6 +278,18 @@ fn real_main(cli: Cli) -> Result<i32> {
         }
         Command::Run(args) => run(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
+        Command::Render { recording, out, step } => {
+            clothbench::output::check_path(&out)?;
+            let rec = reader::read(&recording)?;
+            let scratch = std::env::temp_dir().join(format!("clothbench-render-{}", std::process::id()));
+            let scene = rec.description.scene(&scratch);
+            let _ = std::fs::remove_dir_all(&scratch);
+            let model = Model::build(&anyhow::Context::with_context(scene, || format!("{}: cannot rebuild the recorded scene", recording.display()))?)?;
+            let svg = clothbench::report::render::render_svg(&rec, &model, step).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
+            clothbench::output::write_atomic(&out, |w| std::io::Write::write_all(w, svg.as_bytes()))?;
+            eprintln!("wrote {}", out.display());
+            Ok(0)
+        }
         Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, out } => {
             let rows = clothbench::report::bench(
                 &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side, host_max_side },

@@ -50,11 +50,14 @@ pub fn write_atomic(path: &Path, f: impl FnOnce(&mut std::io::BufWriter<std::fs:
         _ => Path::new("."),
     };
     let name = path.file_name().unwrap_or_default().to_string_lossy();
-    let tmp = tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".partial")
-        .tempfile_in(dir)
-        .map_err(|e| err(path, format!("cannot create a temporary file in {}: {e}", dir.display())))?;
+    let mut builder = tempfile::Builder::new();
+    let prefix = format!(".{name}.");
+    builder.prefix(&prefix).suffix(".partial");
+    // tempfile makes private (0600) files; an output is an ordinary file
+    // (0644, less what the umask takes away).
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644));
+    let tmp = builder.tempfile_in(dir).map_err(|e| err(path, format!("cannot create a temporary file in {}: {e}", dir.display())))?;
     let (file, tmp_path) = tmp.into_parts();
     let mut w = std::io::BufWriter::new(file);
     // On an error the TempPath is dropped: the temporary file is removed.
@@ -91,5 +94,10 @@ mod tests {
         assert!(!failed.exists());
         let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left.len(), 2, "no temporary file left behind: {left:?}");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            assert_eq!(std::fs::metadata(&a).unwrap().permissions().mode() & 0o777, 0o644, "an output is readable by others, as any file");
+        }
     }
 }

@@ -334,3 +334,25 @@ fn replay_refuses_a_step_with_too_few_positions() {
     let e = clothbench::replay::replay(&rec, None, 0.0, &dir).unwrap_err().to_string();
     assert!(e.contains("holds 10 positions") && e.contains("576 vertices"), "{e}");
 }
+
+#[test]
+fn render_draws_a_recorded_step_and_refuses_an_unrecorded_one() {
+    let golden = clothbench::scene::project_root().join("recordings/drop-sphere.rrd");
+    let out = std::env::temp_dir().join(format!("clothbench-render-test-{}.svg", std::process::id()));
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench")).args(["render", golden.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let svg = std::fs::read_to_string(&out).unwrap();
+    let _ = std::fs::remove_file(&out);
+    assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"));
+    // The 32x32 cloth's 1922 triangles, plus the sphere's visible half.
+    let polygons = svg.matches("<polygon").count();
+    assert!(polygons > 1922, "{polygons} triangles drawn");
+    assert!(svg.contains("step 300"), "the last recorded step by default");
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["render", golden.to_str().unwrap(), "--out", out.to_str().unwrap(), "--step", "7"])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("--step 7: the recording holds positions for steps 0 to 300"));
+    assert!(!out.exists(), "nothing written");
+}

@@ -4,6 +4,7 @@
 //! never as a number.
 
 pub mod plot;
+pub mod render;
 pub mod truth_bench;
 
 use crate::model::Model;
