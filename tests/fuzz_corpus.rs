@@ -106,3 +106,19 @@ fn mcap_reader_never_panics_on_the_corpus_and_its_mutations() {
 fn rrd_reader_never_panics_on_the_corpus_and_its_mutations() {
     check("rrd", clothbench::fuzzing::rrd);
 }
+
+/// Guards the RRD whose Arrow IPC message claimed a 7.6e18-byte body:
+/// arrow-ipc's allocation aborted the process (no panic to catch). Now the
+/// reader refuses it by name before rerun decodes it.
+#[test]
+fn rrd_with_an_arrow_ipc_body_longer_than_the_file_is_refused() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/rrd/arrow-ipc-body-length");
+    let dir = std::env::temp_dir().join(format!("clothbench-arrow-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("x.rrd");
+    std::fs::copy(&path, &file).unwrap();
+    let err = clothbench::record::reader::read(&file).err().expect("a corrupt recording is an error");
+    let _ = std::fs::remove_dir_all(&dir);
+    let msg = err.to_string();
+    assert!(msg.contains("Arrow IPC: a message body of") && msg.contains("corrupt"), "{msg}");
+}

@@ -151,7 +151,74 @@ fn check_rrd_frames(bytes: &[u8]) -> Result<(), String> {
             // End of a stream: a footer or another stream may follow; the decoder checks those.
             break;
         }
+        if kind == ARROW_MSG {
+            check_arrow_msg(&bytes[at + 16..at + 16 + len as usize]).map_err(|e| format!("the Arrow message at byte {at}: {e}"))?;
+        }
         at += 16 + len as usize;
+    }
+    Ok(())
+}
+
+/// RRD frame kind of an Arrow message (re_log_encoding's MessageKind).
+const ARROW_MSG: u64 = 2;
+
+/// The fields of rerun's `ArrowMsg` protobuf whose sizes the decoder trusts
+/// (tags as in re_protos; the others are skipped).
+#[derive(Clone, PartialEq, prost::Message)]
+struct ArrowMsgSizes {
+    #[prost(int32, tag = "2")]
+    compression: i32,
+    #[prost(uint64, tag = "3")]
+    uncompressed_size: u64,
+    #[prost(bytes = "vec", tag = "5")]
+    payload: Vec<u8>,
+}
+
+/// Checks an Arrow message's sizes before rerun allocates from them: the LZ4
+/// size (at most 255x the compressed bytes, LZ4's largest ratio) and each
+/// Arrow IPC message's metadata and body lengths against the bytes there are.
+fn check_arrow_msg(frame: &[u8]) -> Result<(), String> {
+    use prost::Message as _;
+    const LZ4: i32 = 2;
+    let msg = ArrowMsgSizes::decode(frame).map_err(|e| format!("not a rerun ArrowMsg: {e}"))?;
+    let decompressed;
+    let ipc: &[u8] = if msg.compression == LZ4 {
+        let most = 255 * msg.payload.len() as u64 + 64;
+        if msg.uncompressed_size > most {
+            return Err(format!("says it decompresses to {} bytes from {}: corrupt", msg.uncompressed_size, msg.payload.len()));
+        }
+        let mut out = vec![0u8; msg.uncompressed_size as usize];
+        let n = lz4_flex::block::decompress_into(&msg.payload, &mut out).map_err(|e| format!("LZ4: {e}"))?;
+        out.truncate(n);
+        decompressed = out;
+        &decompressed
+    } else {
+        &msg.payload
+    };
+    let mut at = 0usize;
+    let i32_at = |o: usize| ipc.get(o..o + 4).map(|b| i32::from_le_bytes(b.try_into().unwrap()));
+    while let Some(mut meta_len) = i32_at(at) {
+        at += 4;
+        if meta_len == -1 {
+            // Continuation marker, then the length.
+            meta_len = i32_at(at).ok_or("Arrow IPC: a continuation marker without a length")?;
+            at += 4;
+        }
+        if meta_len == 0 {
+            break;
+        }
+        let meta = usize::try_from(meta_len)
+            .ok()
+            .and_then(|l| ipc.get(at..at + l))
+            .ok_or_else(|| format!("Arrow IPC: metadata of {meta_len} bytes at byte {at} of {}", ipc.len()))?;
+        let message = arrow_ipc::root_as_message(meta).map_err(|e| format!("Arrow IPC: bad message metadata: {e}"))?;
+        at += meta.len();
+        let body = message.bodyLength();
+        let left = ipc.len() - at;
+        if body < 0 || body as u64 > left as u64 {
+            return Err(format!("Arrow IPC: a message body of {body} bytes with {left} left: corrupt"));
+        }
+        at += body as usize;
     }
     Ok(())
 }
