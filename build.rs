@@ -1,4 +1,5 @@
-// Bakes the git revision into the binary for self-describing recordings.
+// Bakes the git revision into the binary for self-describing recordings,
+// and compiles the CUDA kernels' header for the CPU (tests).
 fn main() {
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=.git/refs/heads");
@@ -16,4 +17,17 @@ fn main() {
     // `clothbench --version` names the commit, so a binary carried to the GPU machine says what it is.
     let long = rev.map_or_else(|| format!("{version} (git revision unknown)"), |rev| format!("{version} ({rev})"));
     println!("cargo:rustc-env=CLOTHBENCH_VERSION={long}");
+
+    // The CUDA kernels' arithmetic (kernels/cloth.cuh) compiled for the CPU
+    // behind a C ABI, for tests/cuda_arithmetic.rs to compare with the Rust
+    // reference. Linked into the library's archive; only the tests call it.
+    println!("cargo:rerun-if-changed=kernels/cloth.cuh");
+    println!("cargo:rerun-if-changed=kernels/host_check.cpp");
+    cc::Build::new()
+        .cpp(true)
+        .file("kernels/host_check.cpp")
+        .flag_if_supported("-std=c++17")
+        .flag_if_supported("-ffp-contract=off")
+        .warnings(true)
+        .compile("clothbench_cuda_host_check");
 }

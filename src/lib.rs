@@ -4,13 +4,15 @@
 //! against super-elasticity) stepped on a body by one of several techniques,
 //! with exact ground truth for every collision the technique reports or misses.
 
-// No unsafe code anywhere; relaxed later only in the one module where
-// CUDA–Vulkan interop needs it, with a SAFETY comment on each block.
-#![forbid(unsafe_code)]
+// No unsafe code anywhere but the one module that talks to CUDA (cudarc's
+// library probes, kernel launches, later the CUDA–Vulkan hand-off), which
+// allows it with a SAFETY comment on each block.
+#![deny(unsafe_code)]
 
 pub mod body;
 pub mod collision;
 pub mod cpu;
+pub mod cuda;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod geometry;

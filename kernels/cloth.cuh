@@ -1,0 +1,178 @@
+// Per-spring and per-vertex arithmetic of the CUDA techniques (t2, t3),
+// written once: the kernels in cloth.cu call it on the device, and the tests
+// compile it for the CPU with a C++ compiler (kernels/host_check.cpp) and
+// compare it with the Rust reference (src/model.rs, src/collision/image.rs),
+// as shaders/common.wgsl mirrors it for t1. f32 throughout.
+#pragma once
+
+#if defined(__CUDACC__)
+#define CB_HD __host__ __device__ __forceinline__
+#else
+#include <cmath>
+#define CB_HD inline
+#endif
+
+struct Vec3 {
+    float x, y, z;
+};
+
+CB_HD Vec3 v3(float x, float y, float z) { return Vec3{x, y, z}; }
+CB_HD Vec3 operator+(Vec3 a, Vec3 b) { return v3(a.x + b.x, a.y + b.y, a.z + b.z); }
+CB_HD Vec3 operator-(Vec3 a, Vec3 b) { return v3(a.x - b.x, a.y - b.y, a.z - b.z); }
+CB_HD Vec3 operator-(Vec3 a) { return v3(-a.x, -a.y, -a.z); }
+CB_HD Vec3 operator*(Vec3 a, float s) { return v3(a.x * s, a.y * s, a.z * s); }
+CB_HD Vec3 operator/(Vec3 a, float s) { return v3(a.x / s, a.y / s, a.z / s); }
+CB_HD float dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+CB_HD Vec3 cross(Vec3 a, Vec3 b) { return v3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
+CB_HD float length(Vec3 a) { return sqrtf(dot(a, a)); }
+
+// A position (m) with the inverse mass (1/kg, 0 when pinned) in w, as t1 stores it.
+struct Vec4 {
+    float x, y, z, w;
+};
+CB_HD Vec3 xyz(Vec4 a) { return v3(a.x, a.y, a.z); }
+CB_HD Vec4 with_w(Vec3 a, float w) { return Vec4{a.x, a.y, a.z, w}; }
+
+// spring_force of src/model.rs: k (|d| - L) d/|d|, d = x_j - x_i.
+CB_HD Vec3 spring_force(Vec3 xi, Vec3 xj, float rest, float k) {
+    Vec3 d = xj - xi;
+    float l = length(d);
+    if (l < 1e-12f) {
+        return v3(0.f, 0.f, 0.f);
+    }
+    return d * (k * (l - rest) / l);
+}
+
+// limit_length of src/model.rs: the velocity change of i that shortens the
+// predicted vector of (i, j) to `limit`, i's share by inverse mass.
+CB_HD Vec3 limit_length(Vec3 xi, Vec3 xj, Vec3 vi, Vec3 vj, float wi, float wj, float limit, float dt) {
+    float w = wi + wj;
+    Vec3 predicted = (xj - xi) + (vj - vi) * dt;
+    float l2 = dot(predicted, predicted);
+    if (l2 <= limit * limit || w == 0.f) {
+        return v3(0.f, 0.f, 0.f);
+    }
+    float l = sqrtf(l2);
+    return predicted * ((l - limit) / (l * dt) * wi / w);
+}
+
+// velocity_modification of src/model.rs: a spring's limit (1+tau) L.
+CB_HD Vec3 velocity_modification(Vec3 xi, Vec3 xj, Vec3 vi, Vec3 vj, float wi, float wj, float rest, float tau, float dt) {
+    return limit_length(xi, xj, vi, vj, wi, wj, (1.f + tau) * rest, dt);
+}
+
+// tether_modification of src/model.rs: a tether already over its limit is
+// only kept from lengthening.
+CB_HD Vec3 tether_modification(Vec3 xi, Vec3 xj, Vec3 vi, Vec3 vj, float wi, float wj, float rest, float tau, float dt) {
+    return limit_length(xi, xj, vi, vj, wi, wj, fmaxf((1.f + tau) * rest, length(xj - xi)), dt);
+}
+
+// collision_response of src/model.rs: C_r reflects the normal part, Coulomb
+// friction (coefficient mu) takes at most mu times the normal change off the
+// tangential part.
+CB_HD Vec3 collision_response(Vec3 v, Vec3 n, float mu, float resilience) {
+    float vn = dot(v, n);
+    if (vn >= 0.f) {
+        return v;
+    }
+    Vec3 tangential = v - n * vn;
+    float normal_change = -(1.f + resilience) * vn;
+    float speed = length(tangential);
+    float keep = speed > mu * normal_change ? 1.f - mu * normal_change / speed : 0.f;
+    return tangential * keep - n * (vn * resilience);
+}
+
+// A closed seam's value for vertex i of pair (i, j) (seam_mean of src/cpu).
+CB_HD Vec3 seam_mean(Vec3 a, Vec3 b, float inv_mass_i, float inv_mass_j, float mass_i, float mass_j) {
+    if (inv_mass_i == 0.f) {
+        return a;
+    }
+    if (inv_mass_j == 0.f) {
+        return b;
+    }
+    return (a * mass_i + b * mass_j) / (mass_i + mass_j);
+}
+
+// to_camera of src/collision/image.rs: the view axis (0 x, 1 y, 2 z) last.
+CB_HD Vec3 to_camera(Vec3 p, unsigned axis) {
+    if (axis == 0u) {
+        return v3(p.y, p.z, p.x);
+    }
+    if (axis == 1u) {
+        return v3(p.z, p.x, p.y);
+    }
+    return p;
+}
+
+// decode_normal of src/collision/image.rs: RGBA8 [0, 255] -> unit vector.
+CB_HD Vec3 decode_normal(const unsigned char* rgba) {
+    Vec3 n = v3(rgba[0] / 255.f * 2.f - 1.f, rgba[1] / 255.f * 2.f - 1.f, rgba[2] / 255.f * 2.f - 1.f);
+    float l = length(n);
+    if (l == 0.f) {
+        return v3(0.f, 0.f, 0.f);
+    }
+    return n / l;
+}
+
+// The body's front/back depth and normal maps as they come from the wgpu
+// renderer (row-major, `resolution` square; the back camera looks the other
+// way, so its columns are mirrored), and the camera box.
+struct ImageMaps {
+    const float* front_depth;
+    const float* back_depth;
+    const unsigned char* front_normal;  // RGBA8 per texel
+    const unsigned char* back_normal;
+    unsigned resolution;
+    unsigned view_axis;
+    Vec3 box_min;
+    Vec3 box_max;
+};
+
+struct ImageContact {
+    bool hit;
+    Vec3 normal;
+    Vec3 target;  // where the response puts the vertex (surface + offset)
+};
+
+// DepthNormalMaps::test of src/collision/image.rs: inside when the vertex's
+// depth lies between the front and back surfaces at its pixel; the nearer
+// surface's normal, and the push along it to that surface + offset.
+CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
+    ImageContact none = {false, v3(0.f, 0.f, 0.f), p};
+    float res = (float)m.resolution;
+    Vec3 lo = to_camera(m.box_min, m.view_axis);
+    Vec3 hi = to_camera(m.box_max, m.view_axis);
+    Vec3 q = to_camera(p, m.view_axis);
+    Vec3 ext = hi - lo;
+    float fx = (q.x - lo.x) / ext.x * res;
+    float fy = (hi.y - q.y) / ext.y * res;
+    float d = (hi.z - q.z) / ext.z;
+    if (!(fx >= 0.f && fy >= 0.f && fx < res && fy < res)) {
+        return none;
+    }
+    unsigned col = (unsigned)fx, row = (unsigned)fy;
+    unsigned front = row * m.resolution + col;
+    unsigned back = row * m.resolution + (m.resolution - 1u - col);
+    float f = m.front_depth[front], b = m.back_depth[back];
+    if (f >= 1.f || b >= 1.f) {
+        return none;
+    }
+    float back_in_front = 1.f - b;
+    if (!(d >= f && d <= back_in_front)) {
+        return none;
+    }
+    Vec3 n;
+    float pen_z;
+    if (d - f <= back_in_front - d) {
+        n = decode_normal(m.front_normal + 4u * front);
+        pen_z = (d - f) * ext.z;
+    } else {
+        n = decode_normal(m.back_normal + 4u * back);
+        pen_z = (back_in_front - d) * ext.z;
+    }
+    if (n.x == 0.f && n.y == 0.f && n.z == 0.f) {
+        return none;
+    }
+    ImageContact c = {true, n, p + n * (pen_z * fabsf(to_camera(n, m.view_axis).z) + offset)};
+    return c;
+}

@@ -1,0 +1,225 @@
+//! The per-vertex arithmetic the CUDA kernels run (kernels/cloth.cuh),
+//! compiled for the CPU by build.rs, against the Rust reference on the
+//! shipped scenes: f32 against f64, so within f32 tolerance.
+mod common;
+use clothbench::collision::image::DepthNormalMaps;
+use clothbench::model::{self, Model};
+use clothbench::scene::CollisionMethod;
+use common::*;
+use glam::DVec3;
+
+// kernels/host_check.cpp
+extern "C" {
+    fn cb_spring_force(xi: *const f32, xj: *const f32, rest: f32, k: f32, out: *mut f32);
+    fn cb_velocity_modification(
+        xi: *const f32,
+        xj: *const f32,
+        vi: *const f32,
+        vj: *const f32,
+        wi: f32,
+        wj: f32,
+        rest: f32,
+        tau: f32,
+        dt: f32,
+        tether: i32,
+        out: *mut f32,
+    );
+    fn cb_collision_response(v: *const f32, n: *const f32, mu: f32, resilience: f32, out: *mut f32);
+    fn cb_seam_mean(a: *const f32, b: *const f32, inv_mass_i: f32, inv_mass_j: f32, mass_i: f32, mass_j: f32, out: *mut f32);
+    fn cb_image_contact(
+        front_depth: *const f32,
+        back_depth: *const f32,
+        front_normal: *const u8,
+        back_normal: *const u8,
+        resolution: u32,
+        view_axis: u32,
+        box_min: *const f32,
+        box_max: *const f32,
+        p: *const f32,
+        offset: f32,
+        normal: *mut f32,
+        target: *mut f32,
+    ) -> i32;
+}
+
+fn f(v: DVec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn d(v: [f32; 3]) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+}
+
+/// |a - b| within f32 rounding of quantities of size `scale`.
+fn close(a: DVec3, b: DVec3, scale: f64, what: &str) {
+    let tol = 2e-5 * scale.max(1e-6);
+    assert!((a - b).length() <= tol, "{what}: CUDA header {b:?} vs reference {a:?} (tolerance {tol:e})");
+}
+
+const SCENES: &[&str] = &["hang", "drop-sphere", "occlusion", "moving-body", "skirt", "stiff"];
+
+#[test]
+fn spring_forces_match_the_reference_on_the_shipped_scenes() {
+    let mut r = Lcg(7);
+    for scene in SCENES {
+        let m = Model::build(&load(scene)).unwrap();
+        let s = m.initial_state();
+        for sp in &m.springs {
+            // Stretched or compressed by up to 20%, so the force is not zero.
+            let xi = s.x[sp.i as usize];
+            let xj = xi + (s.x[sp.j as usize] - xi) * (1.0 + 0.2 * r.next());
+            let (xi32, xj32) = (f(xi), f(xj));
+            let mut out = [0f32; 3];
+            // SAFETY: the pointers are to live arrays of three floats.
+            unsafe { cb_spring_force(xi32.as_ptr(), xj32.as_ptr(), sp.rest as f32, sp.k as f32, out.as_mut_ptr()) };
+            let reference = model::spring_force(d(xi32), d(xj32), sp.rest as f32 as f64, sp.k as f32 as f64);
+            close(reference, d(out), sp.k * sp.rest, &format!("{scene}: spring ({}, {})", sp.i, sp.j));
+        }
+    }
+}
+
+#[test]
+fn velocity_modification_matches_the_reference() {
+    let mut r = Lcg(11);
+    let (tau, dt) = (0.1, 1e-3);
+    for k in 0..2000 {
+        let xi = DVec3::new(r.next(), r.next(), r.next()) * 0.1;
+        let xj = xi + DVec3::new(r.next(), r.next(), r.next()).normalize() * 0.02;
+        let (vi, vj) = (DVec3::new(r.next(), r.next(), r.next()), DVec3::new(r.next(), r.next(), r.next()) * 3.0);
+        let (wi, wj) = (if k % 7 == 0 { 0.0 } else { 1.0 + r.next().abs() }, 1.0 + r.next().abs());
+        let rest = 0.015;
+        let tether = k % 3 == 0;
+        let (a, b, c, e) = (f(xi), f(xj), f(vi), f(vj));
+        let mut out = [0f32; 3];
+        // SAFETY: live arrays of three floats.
+        unsafe {
+            cb_velocity_modification(
+                a.as_ptr(),
+                b.as_ptr(),
+                c.as_ptr(),
+                e.as_ptr(),
+                wi as f32,
+                wj as f32,
+                rest as f32,
+                tau as f32,
+                dt as f32,
+                tether as i32,
+                out.as_mut_ptr(),
+            )
+        };
+        let (xi, xj, vi, vj) = (d(a), d(b), d(c), d(e));
+        let reference = if tether {
+            model::tether_modification(xi, xj, vi, vj, wi as f32 as f64, wj as f32 as f64, rest as f32 as f64, tau as f32 as f64, dt as f32 as f64)
+        } else {
+            model::velocity_modification(xi, xj, vi, vj, wi as f32 as f64, wj as f32 as f64, rest as f32 as f64, tau as f32 as f64, dt as f32 as f64)
+        };
+        // Velocity changes of up to |Δx|/dt: relative f32 tolerance of that.
+        close(reference, d(out), 0.05 / dt, &format!("case {k} (tether {tether})"));
+    }
+}
+
+#[test]
+fn collision_response_and_seam_means_match_the_reference() {
+    let mut r = Lcg(3);
+    for k in 0..2000 {
+        let v = DVec3::new(r.next(), r.next(), r.next()) * 4.0;
+        let n = DVec3::new(r.next(), r.next(), r.next()).normalize();
+        let (mu, cr) = (r.next().abs(), 0.5 * r.next().abs());
+        let (v32, n32) = (f(v), f(n));
+        let mut out = [0f32; 3];
+        // SAFETY: live arrays of three floats.
+        unsafe { cb_collision_response(v32.as_ptr(), n32.as_ptr(), mu as f32, cr as f32, out.as_mut_ptr()) };
+        let reference = model::collision_response(d(v32), d(n32), mu as f32 as f64, cr as f32 as f64);
+        close(reference, d(out), 4.0, &format!("response {k}"));
+    }
+    // Seam means on the skirt's pairs: pinned ends keep their own value.
+    let m = Model::build(&load("skirt")).unwrap();
+    let s = m.initial_state();
+    for p in &m.seams {
+        let (a, b) = (p.a as usize, p.b as usize);
+        let (xa, xb) = (f(s.x[a]), f(s.x[b]));
+        let mut out = [0f32; 3];
+        // SAFETY: live arrays of three floats.
+        unsafe { cb_seam_mean(xa.as_ptr(), xb.as_ptr(), m.inv_mass[a] as f32, m.inv_mass[b] as f32, m.mass[a] as f32, m.mass[b] as f32, out.as_mut_ptr()) };
+        let reference = clothbench::cpu::seam_mean(&m, a, b, d(xa), d(xb));
+        close(reference, d(out), 1.0, &format!("seam ({a}, {b})"));
+    }
+}
+
+/// Image-space detection on the maps the CPU rasterises for each scene's
+/// body, at random points of the camera box and just inside and outside the
+/// body's surface, against DepthNormalMaps::test.
+#[test]
+fn image_contacts_match_the_reference_maps_test() {
+    let mut r = Lcg(5);
+    for scene in ["drop-sphere", "occlusion", "moving-body"] {
+        let m = Model::build(&load(scene)).unwrap();
+        let body = m.body.at(0.0);
+        let maps = DepthNormalMaps::render(
+            &body.mesh,
+            clothbench::collision::image::camera_box(&body.mesh, m.collision.offset),
+            m.view_axis,
+            m.collision.map_resolution,
+        );
+        let (lo, hi) = (f(maps.bounds.min), f(maps.bounds.max));
+        let (mut hits, mut agree, mut edge) = (0, 0, 0);
+        let mut points: Vec<DVec3> = (0..3000)
+            .map(|_| {
+                let t = DVec3::new(r.next(), r.next(), r.next()) * 0.5 + DVec3::splat(0.5);
+                maps.bounds.min + (maps.bounds.max - maps.bounds.min) * t
+            })
+            .collect();
+        // Jittered: a mesh's symmetric vertex rings lie exactly midway
+        // between its front and back surfaces, a tie rounding decides.
+        for (p, n) in body.mesh.positions.iter().zip(&body.mesh.normals) {
+            let jitter = DVec3::new(r.next(), r.next(), r.next()) * 1e-3;
+            points.push(*p - *n * 0.005 + jitter);
+            points.push(*p + *n * 0.005 + jitter);
+        }
+        let n = points.len();
+        for x in &points {
+            {
+                let p = f(*x);
+                let (mut normal, mut target) = ([0f32; 3], [0f32; 3]);
+                // SAFETY: the map pointers cover resolution² texels each (4 bytes per normal texel), the others three floats.
+                let hit = unsafe {
+                    cb_image_contact(
+                        maps.front_depth.as_ptr(),
+                        maps.back_depth.as_ptr(),
+                        maps.front_normal.as_ptr() as *const u8,
+                        maps.back_normal.as_ptr() as *const u8,
+                        maps.resolution,
+                        maps.view_axis as u32,
+                        lo.as_ptr(),
+                        hi.as_ptr(),
+                        p.as_ptr(),
+                        m.collision.offset as f32,
+                        normal.as_mut_ptr(),
+                        target.as_mut_ptr(),
+                    )
+                } == 1;
+                let reference = maps.test(d(p), m.collision.offset as f32 as f64);
+                match (hit, reference) {
+                    (true, Some(c)) => {
+                        hits += 1;
+                        // Midway between front and back surfaces the nearer one is a rounding decision.
+                        let midway = (c.normal - d(normal)).length() > 1e-3;
+                        if midway {
+                            edge += 1;
+                        } else {
+                            close(c.normal, d(normal), 1.0, &format!("{scene}: normal at {p:?}"));
+                            close(c.target, d(target), 1.0, &format!("{scene}: target at {p:?}"));
+                            agree += 1;
+                        }
+                    }
+                    (false, None) => agree += 1,
+                    // A point within f32 rounding of a pixel or depth edge may fall either way.
+                    _ => edge += 1,
+                }
+            }
+        }
+        assert!(hits > n / 20, "{scene}: only {hits} of {n} points inside: the test did not exercise contacts");
+        assert!(edge * 500 <= n, "{scene}: {edge} of {n} points decided differently (more than rounding edges)");
+        assert_eq!(agree + edge, n);
+    }
+}

@@ -1,0 +1,43 @@
+//! Every CUDA kernel compiles with NVRTC, for Hopper (sm_90, the GPU
+//! machine) and an older architecture (sm_80, Ampere: CUDA 13's NVRTC has
+//! dropped sm_70), without a GPU. Where NVRTC
+//! cannot be loaded the test says so and is skipped, except where
+//! CLOTHBENCH_REQUIRE_NVRTC is set and not 0 (scripts/test.sh, so CI), where
+//! it fails.
+
+fn nvrtc_or_skip(test: &str) -> bool {
+    match clothbench::cuda::nvrtc_available() {
+        Ok(()) => true,
+        Err(why) if std::env::var("CLOTHBENCH_REQUIRE_NVRTC").is_ok_and(|v| v != "0") => panic!("{test}: CLOTHBENCH_REQUIRE_NVRTC is set but {why}"),
+        Err(why) => {
+            eprintln!("SKIPPED {test}: {why}");
+            false
+        }
+    }
+}
+
+#[test]
+fn every_cloth_kernel_compiles_for_hopper_and_ampere() {
+    if !nvrtc_or_skip("every_cloth_kernel_compiles_for_hopper_and_ampere") {
+        return;
+    }
+    for arch in ["compute_90", "compute_80"] {
+        let ptx = clothbench::cuda::compile_cloth(arch).unwrap_or_else(|e| panic!("{e}"));
+        let text = ptx.to_src();
+        assert!(text.contains(&format!(".target sm_{}", &arch["compute_".len()..])), "{arch}: {}", &text[..text.len().min(400)]);
+        for k in clothbench::cuda::CLOTH_KERNELS {
+            assert!(text.contains(&format!(".entry {k}(")), "{arch}: no entry point `{k}` in the PTX");
+        }
+    }
+}
+
+/// A kernel that does not compile gives NVRTC's log with the line, not a panic.
+#[test]
+fn a_kernel_that_does_not_compile_reports_nvrtcs_log() {
+    if !nvrtc_or_skip("a_kernel_that_does_not_compile_reports_nvrtcs_log") {
+        return;
+    }
+    let opts = cudarc::nvrtc::CompileOptions { arch: Some("compute_90"), ..Default::default() };
+    let err = cudarc::nvrtc::compile_ptx_with_opts("extern \"C\" __global__ void k() { undeclared(); }", opts).err().expect("must not compile");
+    assert!(format!("{err:?}").contains("undeclared"), "{err:?}");
+}
