@@ -4,7 +4,6 @@
 mod common;
 use clothbench::collision::image::DepthNormalMaps;
 use clothbench::model::{self, Model};
-use clothbench::scene::CollisionMethod;
 use common::*;
 use glam::DVec3;
 

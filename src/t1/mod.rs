@@ -6,9 +6,8 @@
 //! Shaders are in `shaders/` (one file per stage, `common.wgsl` shared).
 
 mod traffic;
-use crate::collision::image::{camera_box, DepthNormalMaps};
+use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
-use crate::geometry::Aabb;
 use crate::gpu::GpuContext;
 use crate::model::{Model, State, LIMIT_COLOURS};
 use crate::scene::{CollisionMethod, Integrator};
@@ -69,14 +68,6 @@ struct LimitLink {
     rest: f32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct CameraUniform {
-    box_min: [f32; 4],
-    box_max: [f32; 4],
-    back: [f32; 4],
-}
-
 /// Which stages of a batched step share a kernel (steps with timestamps
 /// always run one kernel per stage, for per-stage times; seams keep every
 /// stage apart, their kernels running between integration and collision).
@@ -115,20 +106,10 @@ struct PendingReadback {
     ran: StageSet,
 }
 
+/// The body's maps (shared renderer) and their bind group for the collision kernels.
 struct Maps {
-    resolution: u32,
-    depth: [wgpu::Texture; 2],
-    depth_views: [wgpu::TextureView; 2],
-    color: [wgpu::Texture; 2],
-    color_views: [wgpu::TextureView; 2],
-    cameras: [wgpu::Buffer; 2],
-    camera_groups: [wgpu::BindGroup; 2],
-    vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    index_count: u32,
-    pipeline: wgpu::RenderPipeline,
+    renderer: crate::gpu::maps::MapRenderer,
     collide_group: wgpu::BindGroup,
-    bounds: Aabb,
 }
 
 pub struct WgpuTechnique {
@@ -169,8 +150,6 @@ pub struct WgpuTechnique {
     forward_euler: bool,
     /// Whether velocity modification's class 0 (tethers to pins) has any.
     has_tethers: bool,
-    /// World axis the map cameras look along (Model::view_axis).
-    view_axis: u32,
     has_seams: bool,
     maps_made_once: bool,
     static_body: bool,
@@ -242,11 +221,6 @@ fn positions(x: &[DVec3], model: &Model) -> Vec<[f32; 4]> {
 
 fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
     x.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
-}
-
-/// Interleaved f32 position and normal per body vertex (the maps' vertex buffer layout).
-fn vertex_data(mesh: &crate::geometry::TriMesh) -> Vec<f32> {
-    mesh.positions.iter().zip(&mesh.normals).flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32]).collect()
 }
 
 fn failed(message: impl std::fmt::Display) -> TechniqueError {
@@ -512,7 +486,20 @@ impl WgpuTechnique {
             }
         }
 
-        let maps = if model.body.is_present() { Some(Self::make_maps(&gpu, model, &maps_layout)?) } else { None };
+        let maps = model.body.is_present().then(|| {
+            let renderer = crate::gpu::maps::MapRenderer::new(&gpu, model);
+            let collide_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("maps for collision"),
+                layout: &maps_layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&renderer.depth_views[0]) },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&renderer.depth_views[1]) },
+                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&renderer.color_views[0]) },
+                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&renderer.color_views[1]) },
+                ],
+            });
+            Maps { renderer, collide_group }
+        });
         let queries = gpu.timestamps.then(|| {
             let set = device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("stage timestamps"),
@@ -557,7 +544,6 @@ impl WgpuTechnique {
             passes: model.sim.velocity_passes,
             forward_euler: model.sim.integrator == Integrator::ForwardEuler,
             has_tethers: model.limit_colour_offsets[1] > 0,
-            view_axis: model.view_axis as u32,
             has_seams: !model.seams.is_empty(),
             maps_made_once: false,
             static_body: model.body.is_static(),
@@ -567,127 +553,6 @@ impl WgpuTechnique {
             ran_stages: StageSet::EMPTY,
             staging: Default::default(),
             host_encode: (0.0, 0),
-        })
-    }
-
-    fn make_maps(gpu: &GpuContext, model: &Model, maps_layout: &wgpu::BindGroupLayout) -> Result<Maps, TechniqueError> {
-        let device = &gpu.device;
-        let res = model.collision.map_resolution;
-        let body = model.body.at(0.0);
-        let verts = vertex_data(&body.mesh);
-        let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
-        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("body vertices"),
-            contents: bytemuck::cast_slice(&verts),
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-        });
-        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("body indices"),
-            contents: bytemuck::cast_slice(&idx),
-            usage: wgpu::BufferUsages::INDEX,
-        });
-        let tex = |label: &str, format: wgpu::TextureFormat| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        };
-        let depth = [tex("front depth", wgpu::TextureFormat::Depth32Float), tex("back depth", wgpu::TextureFormat::Depth32Float)];
-        let color = [tex("front normal", wgpu::TextureFormat::Rgba8Unorm), tex("back normal", wgpu::TextureFormat::Rgba8Unorm)];
-        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
-        let depth_views = [view(&depth[0]), view(&depth[1])];
-        let color_views = [view(&color[0]), view(&color[1])];
-        let cam_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("camera"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-                count: None,
-            }],
-        });
-        let cameras = [0, 1].map(|k| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(if k == 0 { "front camera" } else { "back camera" }),
-                size: std::mem::size_of::<CameraUniform>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        });
-        let camera_groups = [0, 1].map(|k| {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("camera"),
-                layout: &cam_layout,
-                entries: &[wgpu::BindGroupEntry { binding: 0, resource: cameras[k].as_entire_binding() }],
-            })
-        });
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("maps"),
-            source: wgpu::ShaderSource::Wgsl(concat!(include_str!("../../shaders/camera.wgsl"), "\n", include_str!("../../shaders/maps.wgsl")).into()),
-        });
-        let layout =
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("maps"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: 24,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
-                })],
-            },
-            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let collide_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("maps for collision"),
-            layout: maps_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&depth_views[0]) },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&depth_views[1]) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&color_views[0]) },
-                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&color_views[1]) },
-            ],
-        });
-        Ok(Maps {
-            resolution: res,
-            depth,
-            depth_views,
-            color,
-            color_views,
-            cameras,
-            camera_groups,
-            vertices,
-            indices,
-            index_count: idx.len() as u32,
-            pipeline,
-            collide_group,
-            bounds: Aabb::EMPTY,
         })
     }
 
@@ -735,42 +600,8 @@ impl WgpuTechnique {
         self.ran_stages = StageSet::EMPTY;
         if let (Some(m), true) = (&self.maps, remake_maps) {
             made = true;
-            let tw = |k: u32| -> Option<wgpu::RenderPassTimestampWrites<'_>> {
-                if !timestamps {
-                    return None;
-                }
-                // The front pass opens the maps' slot pair, the back pass closes it.
-                let slot = 2 * timestamp_slot(Stage::Maps);
-                self.queries.as_ref().map(|(set, _)| wgpu::RenderPassTimestampWrites {
-                    query_set: set,
-                    beginning_of_pass_write_index: (k == 0).then_some(slot),
-                    end_of_pass_write_index: (k == 1).then_some(slot + 1),
-                })
-            };
-            for k in 0..2 {
-                let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some(if k == 0 { "front maps" } else { "back maps" }),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &m.color_views[k],
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
-                    })],
-                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                        view: &m.depth_views[k],
-                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
-                        stencil_ops: None,
-                    }),
-                    timestamp_writes: tw(k as u32),
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                });
-                rp.set_pipeline(&m.pipeline);
-                rp.set_bind_group(0, &m.camera_groups[k], &[]);
-                rp.set_vertex_buffer(0, m.vertices.slice(..));
-                rp.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-                rp.draw_indexed(0..m.index_count, 0, 0..1);
-            }
+            let slot = self.queries.as_ref().filter(|_| timestamps).map(|(set, _)| (set, 2 * timestamp_slot(Stage::Maps)));
+            m.renderer.encode(enc, slot);
         }
         if made {
             self.ran_stages.insert(Stage::Maps);
@@ -902,21 +733,11 @@ impl WgpuTechnique {
     /// Uploads the body (moved) and the camera boxes.
     fn update_body(&mut self, model: &Model, control: &Control) {
         let (Some(m), Some(body)) = (&mut self.maps, control.body.as_deref()) else { return };
-        let q = &self.gpu.queue;
-        let bounds = camera_box(&body.mesh, model.collision.offset);
-        if control.body_moved || !self.maps_made_once {
-            let verts = vertex_data(&body.mesh);
-            q.write_buffer(&m.vertices, 0, bytemuck::cast_slice(&verts));
-        }
-        m.bounds = bounds;
+        let bounds = m.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.maps_made_once);
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
-        for k in 0..2 {
-            let cam = CameraUniform { box_min: [lo.x, lo.y, lo.z, 0.0], box_max: [hi.x, hi.y, hi.z, 0.0], back: [k as f32, self.view_axis as f32, 0.0, 0.0] };
-            q.write_buffer(&m.cameras[k], 0, bytemuck::bytes_of(&cam));
-        }
         self.params_value.box_min = [lo.x, lo.y, lo.z, model.collision.offset as f32];
         self.params_value.box_max = [hi.x, hi.y, hi.z, model.collision.map_resolution as f32];
-        q.write_buffer(&self.params, 0, bytemuck::bytes_of(&self.params_value));
+        self.gpu.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&self.params_value));
     }
 
     /// The readback buffer, at least `size` bytes: made once, not per readback.
@@ -967,49 +788,10 @@ impl WgpuTechnique {
         Ok((out, stamps))
     }
 
-    fn read_maps(&self) -> Result<Option<DepthNormalMaps>, TechniqueError> {
-        let Some(m) = &self.maps else { return Ok(None) };
-        let device = &self.gpu.device;
-        let res = m.resolution;
-        let row = (4 * res).div_ceil(256) * 256;
-        let size = (row * res) as u64;
-        let staging = self.staging(4 * size);
-        let mut enc = device.create_command_encoder(&Default::default());
-        let textures = [&m.depth[0], &m.depth[1], &m.color[0], &m.color[1]];
-        for (k, t) in textures.iter().enumerate() {
-            let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
-            enc.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &staging,
-                    layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) },
-                },
-                wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
-            );
-        }
-        self.gpu.queue.submit([enc.finish()]);
-        let slice = staging.slice(..4 * size);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
-        device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
-        let data = slice.get_mapped_range().map_err(failed)?;
-        let plane = |k: usize| -> Vec<u8> {
-            let base = k * size as usize;
-            (0..res as usize).flat_map(|r| data[base + r * row as usize..base + r * row as usize + 4 * res as usize].to_vec()).collect()
-        };
-        let f = |k: usize| bytemuck::cast_slice::<u8, f32>(&plane(k)).to_vec();
-        let c = |k: usize| plane(k).chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect::<Vec<[u8; 4]>>();
-        let maps = DepthNormalMaps {
-            resolution: res,
-            bounds: m.bounds,
-            view_axis: self.view_axis as usize,
-            front_depth: f(0),
-            back_depth: f(1),
-            front_normal: c(2),
-            back_normal: c(3),
-        };
-        drop(data);
-        staging.unmap();
-        Ok(Some(maps))
+    fn read_maps(&mut self) -> Result<Option<DepthNormalMaps>, TechniqueError> {
+        let gpu = self.gpu.clone();
+        let Some(m) = &mut self.maps else { return Ok(None) };
+        m.renderer.read(&gpu).map(Some).map_err(failed)
     }
 }
 

@@ -1,6 +1,8 @@
 //! wgpu device set-up, kept apart from the GPU work so tests can hand in
 //! their own device.
 
+pub mod maps;
+
 use std::sync::Arc;
 
 #[derive(Debug, Clone, thiserror::Error)]
@@ -171,7 +173,7 @@ impl GpuContext {
         });
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("stream_copy"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../shaders/stream_copy.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/stream_copy.wgsl").into()),
         });
         let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("stream_copy"),

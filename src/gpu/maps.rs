@@ -1,0 +1,267 @@
+//! The body's front and back depth and normal maps, rendered by wgpu render
+//! passes: shared by the image-space techniques (t1 collides against the
+//! textures; t2 has them handed to CUDA). The CPU reference rasterises the
+//! same maps (src/collision/image.rs).
+
+use super::GpuContext;
+use crate::body::BodyPose;
+use crate::collision::image::{camera_box, DepthNormalMaps};
+use crate::geometry::Aabb;
+use crate::model::Model;
+use wgpu::util::DeviceExt;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CameraUniform {
+    box_min: [f32; 4],
+    box_max: [f32; 4],
+    back: [f32; 4],
+}
+
+/// Interleaved f32 position and normal per body vertex (the maps' vertex buffer layout).
+fn vertex_data(mesh: &crate::geometry::TriMesh) -> Vec<f32> {
+    mesh.positions.iter().zip(&mesh.normals).flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32]).collect()
+}
+
+/// The renderer and its four textures (front/back depth, front/back normal).
+pub struct MapRenderer {
+    pub resolution: u32,
+    pub depth: [wgpu::Texture; 2],
+    pub depth_views: [wgpu::TextureView; 2],
+    pub color: [wgpu::Texture; 2],
+    pub color_views: [wgpu::TextureView; 2],
+    cameras: [wgpu::Buffer; 2],
+    camera_groups: [wgpu::BindGroup; 2],
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    pipeline: wgpu::RenderPipeline,
+    /// The camera box of the last `update_body`.
+    pub bounds: Aabb,
+    /// World axis the cameras look along (Model::view_axis).
+    pub view_axis: u32,
+    staging: Option<wgpu::Buffer>,
+}
+
+impl MapRenderer {
+    /// The renderer for the model's body (at t = 0; `update_body` moves it).
+    pub fn new(gpu: &GpuContext, model: &Model) -> Self {
+        let device = &gpu.device;
+        let res = model.collision.map_resolution;
+        let body = model.body.at(0.0);
+        let verts = vertex_data(&body.mesh);
+        let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("body vertices"),
+            contents: bytemuck::cast_slice(&verts),
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("body indices"),
+            contents: bytemuck::cast_slice(&idx),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        let tex = |label: &str, format: wgpu::TextureFormat| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        };
+        let depth = [tex("front depth", wgpu::TextureFormat::Depth32Float), tex("back depth", wgpu::TextureFormat::Depth32Float)];
+        let color = [tex("front normal", wgpu::TextureFormat::Rgba8Unorm), tex("back normal", wgpu::TextureFormat::Rgba8Unorm)];
+        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
+        let depth_views = [view(&depth[0]), view(&depth[1])];
+        let color_views = [view(&color[0]), view(&color[1])];
+        let cam_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("camera"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                count: None,
+            }],
+        });
+        let cameras = [0, 1].map(|k| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(if k == 0 { "front camera" } else { "back camera" }),
+                size: std::mem::size_of::<CameraUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        });
+        let camera_groups = [0, 1].map(|k| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("camera"),
+                layout: &cam_layout,
+                entries: &[wgpu::BindGroupEntry { binding: 0, resource: cameras[k].as_entire_binding() }],
+            })
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("maps"),
+            source: wgpu::ShaderSource::Wgsl(concat!(include_str!("../../shaders/camera.wgsl"), "\n", include_str!("../../shaders/maps.wgsl")).into()),
+        });
+        let layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("maps"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: 24,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                })],
+            },
+            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        Self {
+            resolution: res,
+            depth,
+            depth_views,
+            color,
+            color_views,
+            cameras,
+            camera_groups,
+            vertices,
+            indices,
+            index_count: idx.len() as u32,
+            pipeline,
+            bounds: Aabb::EMPTY,
+            view_axis: model.view_axis as u32,
+            staging: None,
+        }
+    }
+
+    /// Uploads the body's vertices (when it moved or was never drawn) and
+    /// the camera boxes around it; returns the box.
+    pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &BodyPose, upload_vertices: bool) -> Aabb {
+        let q = &gpu.queue;
+        let bounds = camera_box(&body.mesh, model.collision.offset);
+        if upload_vertices {
+            q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&body.mesh)));
+        }
+        self.bounds = bounds;
+        let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
+        for k in 0..2 {
+            let cam = CameraUniform { box_min: [lo.x, lo.y, lo.z, 0.0], box_max: [hi.x, hi.y, hi.z, 0.0], back: [k as f32, self.view_axis as f32, 0.0, 0.0] };
+            q.write_buffer(&self.cameras[k], 0, bytemuck::bytes_of(&cam));
+        }
+        bounds
+    }
+
+    /// Encodes the front and back render passes; `timestamps`: a query set
+    /// and the slot pair the front pass opens and the back pass closes.
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timestamps: Option<(&wgpu::QuerySet, u32)>) {
+        let m = self;
+        let tw = |k: u32| -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+            timestamps.map(|(set, slot)| wgpu::RenderPassTimestampWrites {
+                query_set: set,
+                beginning_of_pass_write_index: (k == 0).then_some(slot),
+                end_of_pass_write_index: (k == 1).then_some(slot + 1),
+            })
+        };
+        for k in 0..2 {
+            let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(if k == 0 { "front maps" } else { "back maps" }),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &m.color_views[k],
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &m.depth_views[k],
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: tw(k as u32),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            rp.set_pipeline(&m.pipeline);
+            rp.set_bind_group(0, &m.camera_groups[k], &[]);
+            rp.set_vertex_buffer(0, m.vertices.slice(..));
+            rp.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+            rp.draw_indexed(0..m.index_count, 0, 0..1);
+        }
+    }
+
+    /// The four maps copied back to the host (texture -> buffer -> host).
+    pub fn read(&mut self, gpu: &GpuContext) -> Result<DepthNormalMaps, String> {
+        let device = &gpu.device;
+        let res = self.resolution;
+        let row = (4 * res).div_ceil(256) * 256;
+        let size = (row * res) as u64;
+        if self.staging.as_ref().is_none_or(|b| b.size() < 4 * size) {
+            self.staging = Some(device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("maps readback"),
+                size: 4 * size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let m = &*self;
+        let staging = m.staging.clone().expect("made above");
+        let mut enc = device.create_command_encoder(&Default::default());
+        let textures = [&m.depth[0], &m.depth[1], &m.color[0], &m.color[1]];
+        for (k, t) in textures.iter().enumerate() {
+            let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &staging,
+                    layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) },
+                },
+                wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
+            );
+        }
+        gpu.queue.submit([enc.finish()]);
+        let slice = staging.slice(..4 * size);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
+        let data = slice.get_mapped_range().map_err(|e| e.to_string())?;
+        let plane = |k: usize| -> Vec<u8> {
+            let base = k * size as usize;
+            (0..res as usize).flat_map(|r| data[base + r * row as usize..base + r * row as usize + 4 * res as usize].to_vec()).collect()
+        };
+        let f = |k: usize| bytemuck::cast_slice::<u8, f32>(&plane(k)).to_vec();
+        let c = |k: usize| plane(k).chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect::<Vec<[u8; 4]>>();
+        let maps = DepthNormalMaps {
+            resolution: res,
+            bounds: m.bounds,
+            view_axis: m.view_axis as usize,
+            front_depth: f(0),
+            back_depth: f(1),
+            front_normal: c(2),
+            back_normal: c(3),
+        };
+        drop(data);
+        staging.unmap();
+        Ok(maps)
+    }
+}
