@@ -1,6 +1,7 @@
 //! wgpu device set-up, kept apart from the GPU work so tests can hand in
 //! their own device.
 
+pub mod layout;
 pub mod maps;
 
 use std::sync::Arc;

@@ -8,6 +8,8 @@
 mod traffic;
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
+pub use crate::gpu::layout::link_slots;
+use crate::gpu::layout::{positions, vec4s, ClothLayout};
 use crate::gpu::GpuContext;
 use crate::model::{Model, State, LIMIT_COLOURS};
 use crate::scene::{CollisionMethod, Integrator};
@@ -38,34 +40,6 @@ struct Params {
     coeffs: [f32; 4],
     counts: [u32; 4],
     slots: [u32; 4],
-}
-
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct VertexParams {
-    inv_mass: f32,
-    mass: f32,
-    damping: f32,
-    partner: i32,
-    seam_k: f32,
-    seam_tol: f32,
-    pad: [f32; 2],
-}
-
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Link {
-    other: u32,
-    rest: f32,
-    k: f32,
-}
-
-/// A stretch or shear spring seen from one end, for velocity modification.
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct LimitLink {
-    other: u32,
-    rest: f32,
 }
 
 /// Which stages of a batched step share a kernel (steps with timestamps
@@ -164,46 +138,6 @@ pub struct WgpuTechnique {
     host_encode: (f64, u64),
 }
 
-/// Links per vertex the GPU layout gives room for: (springs, the most any
-/// vertex has; velocity-modification colour classes, one link each).
-pub fn link_slots(model: &Model) -> (u32, u32) {
-    let n = model.vertex_count();
-    let most = |count: &dyn Fn(usize) -> usize| (0..n).map(count).max().unwrap_or(0) as u32;
-    (most(&|i| model.springs_of(i).len()), LIMIT_COLOURS as u32)
-}
-
-/// Colour-major velocity-modification links: vertex i's spring of colour
-/// class c (at most one) at c * n + i, or a link to itself, which changes nothing.
-fn colour_links(model: &Model) -> Vec<LimitLink> {
-    let n = model.vertex_count();
-    let mut out: Vec<LimitLink> = (0..LIMIT_COLOURS * n).map(|e| LimitLink { other: (e % n) as u32, rest: 0.0 }).collect();
-    for c in 0..LIMIT_COLOURS {
-        let range = model.limit_colour_offsets[c] as usize..model.limit_colour_offsets[c + 1] as usize;
-        for &(i, j, rest) in &model.limited_springs[range] {
-            out[c * n + i as usize] = LimitLink { other: j, rest: rest as f32 };
-            // A tether's pin (class 0) is shared and never moves: it keeps its self-link.
-            if c > 0 {
-                out[c * n + j as usize] = LimitLink { other: i, rest: rest as f32 };
-            }
-        }
-    }
-    out
-}
-
-/// Vertex i's links, slot-major: slot s at s * n + i (see shaders/common.wgsl),
-/// so a warp's threads read adjacent links; `pad(i)` fills the slots vertex i
-/// has no link for. Measured on an H100 with per-vertex segments instead
-/// (CSR), forces ran at 2.9x its bandwidth floor at 1024x1024.
-fn slot_major<T: Copy, I: Iterator<Item = T>>(n: usize, slots: u32, pad: impl Fn(u32) -> T, links_of: impl Fn(usize) -> I) -> Vec<T> {
-    let mut out: Vec<T> = (0..slots as usize * n).map(|e| pad((e % n) as u32)).collect();
-    for i in 0..n {
-        for (slot, link) in links_of(i).enumerate() {
-            out[slot * n + i] = link;
-        }
-    }
-    out
-}
-
 fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
     // wgpu refuses zero-sized bindings: pad empty arrays to one element.
     let data: Vec<u8> = if bytes.is_empty() { vec![0u8; 16] } else { bytes.to_vec() };
@@ -212,15 +146,6 @@ fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::Buffer
         contents: &data,
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST | extra,
     })
-}
-
-/// Positions as the GPU holds them: xyz in m, w the inverse mass (1/kg).
-fn positions(x: &[DVec3], model: &Model) -> Vec<[f32; 4]> {
-    x.iter().zip(&model.inv_mass).map(|(p, w)| [p.x as f32, p.y as f32, p.z as f32, *w as f32]).collect()
-}
-
-fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
-    x.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
 }
 
 fn failed(message: impl std::fmt::Display) -> TechniqueError {
@@ -276,82 +201,25 @@ impl WgpuTechnique {
                 reason: format!("{n} vertices need {} MiB storage buffers; {} allows {} MiB", largest >> 20, gpu.info.name, allowed >> 20),
             });
         }
-        let mut partner = vec![-1i32; n as usize];
-        let mut seam_k = vec![0f32; n as usize];
-        let mut seam_tol = vec![0f32; n as usize];
-        for p in &model.seams {
-            for (a, b) in [(p.a, p.b), (p.b, p.a)] {
-                if partner[a as usize] >= 0 {
-                    return Err(TechniqueError::Unavailable {
-                        technique: "t1".into(),
-                        reason: format!("vertex {a} is in two seams; t1 supports one seam partner per vertex"),
-                    });
-                }
-                partner[a as usize] = b as i32;
-                seam_k[a as usize] = p.stiffness as f32;
-                seam_tol[a as usize] = p.tolerance as f32;
-            }
-        }
-        let vp: Vec<VertexParams> = (0..n as usize)
-            .map(|i| VertexParams {
-                inv_mass: model.inv_mass[i] as f32,
-                mass: model.mass[i] as f32,
-                damping: model.damping[i] as f32,
-                partner: partner[i],
-                seam_k: seam_k[i],
-                seam_tol: seam_tol[i],
-                pad: [0.0; 2],
-            })
-            .collect();
-        // All springs of each vertex for the force gather, its stretch and
-        // shear springs for velocity modification; padded with self-links.
-        let (spring_slots, limit_slots) = link_slots(model);
-        let links = slot_major(
-            n as usize,
-            spring_slots,
-            |i| Link { other: i, rest: 0.0, k: 0.0 },
-            |i| {
-                model.springs_of(i).iter().map(move |&si| {
-                    let s = &model.springs[si as usize];
-                    let other = if s.i as usize == i { s.j } else { s.i };
-                    Link { other, rest: s.rest as f32, k: s.k as f32 }
-                })
-            },
-        );
-        let mut tri_offsets = vec![0u32; n as usize + 1];
-        for t in &model.triangles {
-            for &v in t {
-                tri_offsets[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..n as usize {
-            tri_offsets[i + 1] += tri_offsets[i];
-        }
-        let mut fill = tri_offsets.clone();
-        let mut tri_list = vec![0u32; tri_offsets[n as usize] as usize];
-        for (ti, t) in model.triangles.iter().enumerate() {
-            for &v in t {
-                tri_list[fill[v as usize] as usize] = ti as u32;
-                fill[v as usize] += 1;
-            }
-        }
-        let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
-        let limit_links = colour_links(model);
+        let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: "t1".into(), reason })?;
+        let (spring_slots, limit_slots) = (layout.spring_slots, layout.limit_slots);
+        let (vp, links, tri_offsets, tri_list, tris, limit_links) =
+            (&layout.vertex_params, &layout.links, &layout.tri_offsets, &layout.tri_list, &layout.triangles, &layout.limit_links);
         let x0 = positions(&model.rest_positions, model);
         let zero4 = vec![[0f32; 4]; n as usize];
         let b = |l: &str, d: &[u8]| storage(device, l, d, wgpu::BufferUsages::empty());
         let x = [b("x0", bytemuck::cast_slice(&x0)), b("x1", bytemuck::cast_slice(&x0))];
         let v = [b("v0", bytemuck::cast_slice(&zero4)), b("v1", bytemuck::cast_slice(&zero4))];
-        let vp_buf = b("vertex params", bytemuck::cast_slice(&vp));
-        let link_buf = b("links", bytemuck::cast_slice(&links));
+        let vp_buf = b("vertex params", bytemuck::cast_slice(vp));
+        let link_buf = b("links", bytemuck::cast_slice(links));
         let seam_closed = b("seam closed", bytemuck::cast_slice(&vec![0u32; n as usize]));
         let reported = b("reported", bytemuck::cast_slice(&vec![0u32; n as usize]));
         let pre = b("pre-response positions", bytemuck::cast_slice(&zero4));
         let normals = b("normals", bytemuck::cast_slice(&zero4));
-        let tri_off_buf = b("triangle offsets", bytemuck::cast_slice(&tri_offsets));
-        let tri_list_buf = b("triangle list", bytemuck::cast_slice(&tri_list));
-        let tris_buf = b("triangles", bytemuck::cast_slice(&tris));
-        let limit_link_buf = b("limit links", bytemuck::cast_slice(&limit_links));
+        let tri_off_buf = b("triangle offsets", bytemuck::cast_slice(tri_offsets));
+        let tri_list_buf = b("triangle list", bytemuck::cast_slice(tri_list));
+        let tris_buf = b("triangles", bytemuck::cast_slice(tris));
+        let limit_link_buf = b("limit links", bytemuck::cast_slice(limit_links));
         let params_value = Params {
             gravity_dt: [model.sim.gravity[0] as f32, model.sim.gravity[1] as f32, model.sim.gravity[2] as f32, model.sim.dt as f32],
             box_min: [0.0, 0.0, 0.0, model.collision.offset as f32],

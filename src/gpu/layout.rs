@@ -1,0 +1,166 @@
+//! The cloth as the GPU techniques hold it (t1's WGSL and the CUDA kernels
+//! read the same layouts; see shaders/common.wgsl and kernels/cloth.cu):
+//! per-vertex parameters, slot-major spring links, colour-major
+//! velocity-modification links, triangle adjacency for normals, positions
+//! with the inverse mass in w.
+
+use crate::model::{Model, LIMIT_COLOURS};
+use glam::DVec3;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct VertexParams {
+    inv_mass: f32,
+    mass: f32,
+    damping: f32,
+    partner: i32,
+    seam_k: f32,
+    seam_tol: f32,
+    pad: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Link {
+    other: u32,
+    rest: f32,
+    k: f32,
+}
+
+/// A stretch or shear spring seen from one end, for velocity modification.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LimitLink {
+    other: u32,
+    rest: f32,
+}
+
+/// Links per vertex the GPU layout gives room for: (springs, the most any
+/// vertex has; velocity-modification colour classes, one link each).
+pub fn link_slots(model: &Model) -> (u32, u32) {
+    let n = model.vertex_count();
+    let most = |count: &dyn Fn(usize) -> usize| (0..n).map(count).max().unwrap_or(0) as u32;
+    (most(&|i| model.springs_of(i).len()), LIMIT_COLOURS as u32)
+}
+
+/// Colour-major velocity-modification links: vertex i's spring of colour
+/// class c (at most one) at c * n + i, or a link to itself, which changes nothing.
+pub fn colour_links(model: &Model) -> Vec<LimitLink> {
+    let n = model.vertex_count();
+    let mut out: Vec<LimitLink> = (0..LIMIT_COLOURS * n).map(|e| LimitLink { other: (e % n) as u32, rest: 0.0 }).collect();
+    for c in 0..LIMIT_COLOURS {
+        let range = model.limit_colour_offsets[c] as usize..model.limit_colour_offsets[c + 1] as usize;
+        for &(i, j, rest) in &model.limited_springs[range] {
+            out[c * n + i as usize] = LimitLink { other: j, rest: rest as f32 };
+            // A tether's pin (class 0) is shared and never moves: it keeps its self-link.
+            if c > 0 {
+                out[c * n + j as usize] = LimitLink { other: i, rest: rest as f32 };
+            }
+        }
+    }
+    out
+}
+
+/// Vertex i's links, slot-major: slot s at s * n + i (see shaders/common.wgsl),
+/// so a warp's threads read adjacent links; `pad(i)` fills the slots vertex i
+/// has no link for. Measured on an H100 with per-vertex segments instead
+/// (CSR), forces ran at 2.9x its bandwidth floor at 1024x1024.
+fn slot_major<T: Copy, I: Iterator<Item = T>>(n: usize, slots: u32, pad: impl Fn(u32) -> T, links_of: impl Fn(usize) -> I) -> Vec<T> {
+    let mut out: Vec<T> = (0..slots as usize * n).map(|e| pad((e % n) as u32)).collect();
+    for i in 0..n {
+        for (slot, link) in links_of(i).enumerate() {
+            out[slot * n + i] = link;
+        }
+    }
+    out
+}
+
+/// Positions as the GPU holds them: xyz in m, w the inverse mass (1/kg).
+pub fn positions(x: &[DVec3], model: &Model) -> Vec<[f32; 4]> {
+    x.iter().zip(&model.inv_mass).map(|(p, w)| [p.x as f32, p.y as f32, p.z as f32, *w as f32]).collect()
+}
+
+pub fn vec4s(x: &[DVec3]) -> Vec<[f32; 4]> {
+    x.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect()
+}
+
+/// Everything of the model a GPU technique uploads once.
+pub struct ClothLayout {
+    pub vertex_params: Vec<VertexParams>,
+    /// Slot-major: vertex i's slot s at s * n + i.
+    pub links: Vec<Link>,
+    pub spring_slots: u32,
+    /// Colour-major: vertex i's link of class c at c * n + i.
+    pub limit_links: Vec<LimitLink>,
+    pub limit_slots: u32,
+    /// Triangles of each vertex: tri_list[tri_offsets[i]..tri_offsets[i + 1]].
+    pub tri_offsets: Vec<u32>,
+    pub tri_list: Vec<u32>,
+    /// Three vertex indices per triangle.
+    pub triangles: Vec<u32>,
+}
+
+impl ClothLayout {
+    /// The layout, or why the model does not fit it.
+    pub fn build(model: &Model) -> Result<Self, String> {
+        let n = model.vertex_count() as u32;
+        let mut partner = vec![-1i32; n as usize];
+        let mut seam_k = vec![0f32; n as usize];
+        let mut seam_tol = vec![0f32; n as usize];
+        for p in &model.seams {
+            for (a, b) in [(p.a, p.b), (p.b, p.a)] {
+                if partner[a as usize] >= 0 {
+                    return Err(format!("vertex {a} is in two seams; the GPU layout holds one seam partner per vertex"));
+                }
+                partner[a as usize] = b as i32;
+                seam_k[a as usize] = p.stiffness as f32;
+                seam_tol[a as usize] = p.tolerance as f32;
+            }
+        }
+        let vp: Vec<VertexParams> = (0..n as usize)
+            .map(|i| VertexParams {
+                inv_mass: model.inv_mass[i] as f32,
+                mass: model.mass[i] as f32,
+                damping: model.damping[i] as f32,
+                partner: partner[i],
+                seam_k: seam_k[i],
+                seam_tol: seam_tol[i],
+                pad: [0.0; 2],
+            })
+            .collect();
+        // All springs of each vertex for the force gather, its stretch and
+        // shear springs for velocity modification; padded with self-links.
+        let (spring_slots, limit_slots) = link_slots(model);
+        let links = slot_major(
+            n as usize,
+            spring_slots,
+            |i| Link { other: i, rest: 0.0, k: 0.0 },
+            |i| {
+                model.springs_of(i).iter().map(move |&si| {
+                    let s = &model.springs[si as usize];
+                    let other = if s.i as usize == i { s.j } else { s.i };
+                    Link { other, rest: s.rest as f32, k: s.k as f32 }
+                })
+            },
+        );
+        let mut tri_offsets = vec![0u32; n as usize + 1];
+        for t in &model.triangles {
+            for &v in t {
+                tri_offsets[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n as usize {
+            tri_offsets[i + 1] += tri_offsets[i];
+        }
+        let mut fill = tri_offsets.clone();
+        let mut tri_list = vec![0u32; tri_offsets[n as usize] as usize];
+        for (ti, t) in model.triangles.iter().enumerate() {
+            for &v in t {
+                tri_list[fill[v as usize] as usize] = ti as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
+        Ok(Self { vertex_params: vp, links, spring_slots, limit_links: colour_links(model), limit_slots, tri_offsets, tri_list, triangles: tris })
+    }
+}
