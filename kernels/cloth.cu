@@ -4,42 +4,6 @@
 // cloth.cuh. Compiled at run time by NVRTC (src/t2/kernels.rs).
 #include "cloth.cuh"
 
-// Step parameters, as t1's Params (shaders/common.wgsl).
-struct StepParams {
-    Vec3 gravity;        // m/s^2
-    float dt;            // s
-    float kick;          // s: the velocity update's step (dt/2 on leapfrog's first)
-    float tau;           // strain limit
-    float mu;            // Coulomb friction coefficient
-    float resilience;    // C_r
-    float offset;        // m
-    unsigned n;          // vertices
-    unsigned slots;      // spring slots per vertex
-    unsigned forward_euler;
-    unsigned write_pre;  // write pre-response positions (readback steps)
-};
-
-struct VertexParams {
-    float inv_mass;  // 1/kg
-    float mass;      // kg
-    float damping;   // N s/m
-    int partner;     // seam partner, -1 for none
-    float seam_k;    // N/m
-    float seam_tol;  // m
-    float pad0, pad1;
-};
-
-struct Link {
-    unsigned other;
-    float rest;  // m
-    float k;     // N/m
-};
-
-struct LimitLink {
-    unsigned other;
-    float rest;  // m
-};
-
 __device__ __forceinline__ unsigned vertex_index() { return blockIdx.x * blockDim.x + threadIdx.x + blockIdx.y * gridDim.x * blockDim.x; }
 
 // Spring (gather over the vertex's slots), seam, damping and gravity forces,
@@ -76,10 +40,12 @@ extern "C" __global__ void integrate(StepParams P, const Vec4* __restrict__ x_in
 
 // Image-space detection and response in place on (x, v); `reported` per
 // vertex; the pre-response positions on readback steps.
-extern "C" __global__ void collide(StepParams P, ImageMaps maps, Vec4* __restrict__ x, Vec4* __restrict__ v, unsigned* __restrict__ reported,
-                                   Vec4* __restrict__ pre) {
+extern "C" __global__ void collide(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
+                                   const unsigned char* __restrict__ front_normal, const unsigned char* __restrict__ back_normal, Vec4* __restrict__ x,
+                                   Vec4* __restrict__ v, unsigned* __restrict__ reported, Vec4* __restrict__ pre) {
     unsigned i = vertex_index();
     if (i >= P.n) return;
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
     Vec4 xi = x[i];
     Vec3 p = xyz(xi);
     if (P.write_pre) pre[i] = with_w(p, 0.f);

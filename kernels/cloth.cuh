@@ -176,3 +176,50 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
     ImageContact c = {true, n, p + n * (pen_z * fabsf(to_camera(n, m.view_axis).z) + offset)};
     return c;
 }
+
+// ---- Layouts the host fills (src/cuda.rs, src/gpu/layout.rs) ----
+
+// Step parameters, as t1's Params (shaders/common.wgsl).
+struct StepParams {
+    Vec3 gravity;        // m/s^2
+    float dt;            // s
+    float kick;          // s: the velocity update's step (dt/2 on leapfrog's first)
+    float tau;           // strain limit
+    float mu;            // Coulomb friction coefficient
+    float resilience;    // C_r
+    float offset;        // m
+    unsigned n;          // vertices
+    unsigned slots;      // spring slots per vertex
+    unsigned forward_euler;
+    unsigned write_pre;  // write pre-response positions (readback steps)
+};
+
+struct VertexParams {
+    float inv_mass;  // 1/kg
+    float mass;      // kg
+    float damping;   // N s/m
+    int partner;     // seam partner, -1 for none
+    float seam_k;    // N/m
+    float seam_tol;  // m
+    float pad0, pad1;
+};
+
+struct Link {
+    unsigned other;
+    float rest;  // m
+    float k;     // N/m
+};
+
+struct LimitLink {
+    unsigned other;
+    float rest;  // m
+};
+
+// The camera box and size of the maps (their texels are separate arguments).
+struct MapParams {
+    unsigned resolution;
+    unsigned view_axis;
+    Vec3 box_min;  // m
+    Vec3 box_max;  // m
+};
+

@@ -3,6 +3,8 @@
 // kernels run with the Rust reference.
 #include "cloth.cuh"
 
+#include <cstddef>
+
 static Vec3 load(const float* p) { return v3(p[0], p[1], p[2]); }
 static void store(Vec3 v, float* out) {
     out[0] = v.x;
@@ -11,6 +13,17 @@ static void store(Vec3 v, float* out) {
 }
 
 extern "C" {
+// Sizes of the structs the host fills, for tests to compare with Rust's.
+void cb_layout_sizes(unsigned* out) {
+    out[0] = sizeof(StepParams);
+    out[1] = sizeof(MapParams);
+    out[2] = sizeof(VertexParams);
+    out[3] = sizeof(Link);
+    out[4] = sizeof(LimitLink);
+    out[5] = offsetof(StepParams, n);
+    out[6] = offsetof(MapParams, box_max);
+}
+
 void cb_spring_force(const float* xi, const float* xj, float rest, float k, float* out) { store(spring_force(load(xi), load(xj), rest, k), out); }
 
 void cb_velocity_modification(const float* xi, const float* xj, const float* vi, const float* vj, float wi, float wj, float rest, float tau, float dt,

@@ -54,3 +54,203 @@ pub fn compile_cloth(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {
     let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("cloth.cu".into()), ..Default::default() };
     cudarc::nvrtc::compile_ptx_with_opts(cloth_source(), opts).map_err(|e| format!("NVRTC could not compile kernels/cloth.cu for {arch}: {e}"))
 }
+
+/// Step parameters as kernels/cloth.cu's `StepParams` (same field order, all 4 bytes).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepParams {
+    pub gravity: [f32; 3],
+    pub dt: f32,
+    pub kick: f32,
+    pub tau: f32,
+    pub mu: f32,
+    pub resilience: f32,
+    pub offset: f32,
+    pub n: u32,
+    pub slots: u32,
+    pub forward_euler: u32,
+    pub write_pre: u32,
+}
+
+/// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MapParams {
+    pub resolution: u32,
+    pub view_axis: u32,
+    pub box_min: [f32; 3],
+    pub box_max: [f32; 3],
+}
+
+// SAFETY: both are repr(C) structs of 4-byte scalars, laid out exactly as
+// the kernels' structs of the same names (no pointers, no padding).
+unsafe impl cudarc::driver::DeviceRepr for StepParams {}
+unsafe impl cudarc::driver::DeviceRepr for MapParams {}
+
+use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
+use std::sync::Arc;
+
+/// The cloth kernels of kernels/cloth.cu, loaded, with one safe method per
+/// kernel: each takes exactly the kernel's arguments, typed, so a launch
+/// cannot pass the wrong buffers.
+pub struct ClothKernels {
+    forces: CudaFunction,
+    integrate: CudaFunction,
+    collide: CudaFunction,
+    velocity_modification_class: CudaFunction,
+    seam_hold: CudaFunction,
+    seam_close: CudaFunction,
+    normals: CudaFunction,
+}
+
+/// Threads per block (as t1's workgroups).
+pub const BLOCK: u32 = 128;
+
+/// A launch over `n` vertices: one thread each, the grid in two dimensions
+/// past 65535 blocks (as gpu::workgroup_grid; kernels' `vertex_index`).
+pub fn vertex_grid(n: u32) -> LaunchConfig {
+    let (gx, gy) = crate::gpu::workgroup_grid(n, BLOCK);
+    LaunchConfig { grid_dim: (gx, gy, 1), block_dim: (BLOCK, 1, 1), shared_mem_bytes: 0 }
+}
+
+type F32s = CudaSlice<f32>;
+type U32s = CudaSlice<u32>;
+type Bytes = CudaSlice<u8>;
+
+fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driver::CudaEvent)>, cudarc::driver::DriverError>) -> Result<(), String> {
+    r.map(|_| ()).map_err(|e| format!("kernel launch: {e}"))
+}
+
+impl ClothKernels {
+    /// Compiles the kernels for the context's device and loads them.
+    pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
+        let (major, minor) = (
+            ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR).map_err(|e| e.to_string())?,
+            ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR).map_err(|e| e.to_string())?,
+        );
+        let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
+        let module = ctx.load_module(compile_cloth(arch)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
+        let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
+        Ok(Self {
+            forces: f("forces")?,
+            integrate: f("integrate")?,
+            collide: f("collide")?,
+            velocity_modification_class: f("velocity_modification_class")?,
+            seam_hold: f("seam_hold")?,
+            seam_close: f("seam_close")?,
+            normals: f("normals")?,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn forces(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        x_in: &F32s,
+        v_in: &F32s,
+        x_out: &mut F32s,
+        v_out: &mut F32s,
+        vp: &Bytes,
+        links: &Bytes,
+        closed: &U32s,
+    ) -> Result<(), String> {
+        let mut b = s.launch_builder(&self.forces);
+        b.arg(p).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(vp).arg(links).arg(closed);
+        // SAFETY: the arguments are those of `forces` in kernels/cloth.cu, in
+        // order; every buffer holds p.n vertices (links p.slots x p.n), which
+        // the kernel does not index past.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    pub fn integrate(&self, s: &CudaStream, p: &StepParams, x_in: &F32s, v_in: &F32s, x_out: &mut F32s) -> Result<(), String> {
+        let mut b = s.launch_builder(&self.integrate);
+        b.arg(p).arg(x_in).arg(v_in).arg(x_out);
+        // SAFETY: `integrate`'s arguments in order; p.n vertices each.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    /// `maps`: front depth, back depth, front normal, back normal.
+    #[allow(clippy::too_many_arguments)]
+    pub fn collide(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        m: &MapParams,
+        maps: (&F32s, &F32s, &Bytes, &Bytes),
+        x: &mut F32s,
+        v: &mut F32s,
+        reported: &mut U32s,
+        pre: &mut F32s,
+    ) -> Result<(), String> {
+        let mut b = s.launch_builder(&self.collide);
+        b.arg(p).arg(m).arg(maps.0).arg(maps.1).arg(maps.2).arg(maps.3).arg(x).arg(v).arg(reported).arg(pre);
+        // SAFETY: `collide`'s arguments in order; the maps hold m.resolution²
+        // texels (4 bytes each for normals), the rest p.n vertices.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn velocity_modification_class(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        colour: u32,
+        x_in: &F32s,
+        v_in: &F32s,
+        x_out: &mut F32s,
+        v_out: &mut F32s,
+        limit_links: &Bytes,
+    ) -> Result<(), String> {
+        let mut b = s.launch_builder(&self.velocity_modification_class);
+        b.arg(p).arg(&colour).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
+        // SAFETY: the kernel's arguments in order; limit_links holds
+        // LIMIT_COLOURS x p.n links and colour < LIMIT_COLOURS.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    pub fn seam_hold(&self, s: &CudaStream, p: &StepParams, v_in: &F32s, v_out: &mut F32s, vp: &Bytes, closed: &U32s) -> Result<(), String> {
+        let mut b = s.launch_builder(&self.seam_hold);
+        b.arg(p).arg(v_in).arg(v_out).arg(vp).arg(closed);
+        // SAFETY: `seam_hold`'s arguments in order; p.n vertices each.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    /// `rejoin`: re-merge closed pairs (else close pairs under tolerance).
+    #[allow(clippy::too_many_arguments)]
+    pub fn seam_close(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        x_in: &F32s,
+        v_in: &F32s,
+        x_out: &mut F32s,
+        v_out: &mut F32s,
+        vp: &Bytes,
+        closed: &mut U32s,
+        rejoin: bool,
+    ) -> Result<(), String> {
+        let rejoin = rejoin as u32;
+        let mut b = s.launch_builder(&self.seam_close);
+        b.arg(p).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(vp).arg(closed).arg(&rejoin);
+        // SAFETY: `seam_close`'s arguments in order; p.n vertices each.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    pub fn normals(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        x: &F32s,
+        out: &mut F32s,
+        tri_offsets: &U32s,
+        tri_list: &U32s,
+        triangles: &U32s,
+    ) -> Result<(), String> {
+        let mut b = s.launch_builder(&self.normals);
+        b.arg(p).arg(x).arg(out).arg(tri_offsets).arg(tri_list).arg(triangles);
+        // SAFETY: `normals`' arguments in order; tri_offsets holds p.n + 1
+        // offsets into tri_list, whose entries index `triangles`.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+}

@@ -9,6 +9,7 @@ use glam::DVec3;
 
 // kernels/host_check.cpp
 extern "C" {
+    fn cb_layout_sizes(out: *mut u32);
     fn cb_spring_force(xi: *const f32, xj: *const f32, rest: f32, k: f32, out: *mut f32);
     fn cb_velocity_modification(
         xi: *const f32,
@@ -221,4 +222,23 @@ fn image_contacts_match_the_reference_maps_test() {
         assert!(edge * 500 <= n, "{scene}: {edge} of {n} points decided differently (more than rounding edges)");
         assert_eq!(agree + edge, n);
     }
+}
+
+/// The structs the host fills have the kernels' layout (sizes and offsets
+/// as the C++ compiler lays out kernels/cloth.cuh).
+#[test]
+fn host_structs_have_the_kernels_layout() {
+    let mut c = [0u32; 7];
+    // SAFETY: cb_layout_sizes writes seven u32s.
+    unsafe { cb_layout_sizes(c.as_mut_ptr()) };
+    use clothbench::cuda::{MapParams, StepParams};
+    use clothbench::gpu::layout::{LimitLink, Link, VertexParams};
+    use std::mem::{offset_of, size_of};
+    assert_eq!(c[0] as usize, size_of::<StepParams>(), "StepParams");
+    assert_eq!(c[1] as usize, size_of::<MapParams>(), "MapParams");
+    assert_eq!(c[2] as usize, size_of::<VertexParams>(), "VertexParams");
+    assert_eq!(c[3] as usize, size_of::<Link>(), "Link");
+    assert_eq!(c[4] as usize, size_of::<LimitLink>(), "LimitLink");
+    assert_eq!(c[5] as usize, offset_of!(StepParams, n));
+    assert_eq!(c[6] as usize, offset_of!(MapParams, box_max));
 }
