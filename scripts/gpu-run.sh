@@ -14,10 +14,14 @@ log="$OUT/log.txt"
 step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; echo "=== $* ($(date -u +%H:%M:%S))" | tee -a "$log"; }
 
 . scripts/device-env.sh
+# NVRTC for t2 (cudarc loads it by name): the CUDA toolkit's lib64 first.
+for d in /usr/local/cuda*/lib64 /usr/local/cuda*/targets/x86_64-linux/lib; do
+  ls "$d"/libnvrtc.so* >/dev/null 2>&1 && export LD_LIBRARY_PATH="$d${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" && break
+done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
 # PARTS=tests,bench runs only those parts (a short call when device time is short).
-PARTS=${PARTS:-tests,run,bench,base,accuracy,stability,truth}
+PARTS=${PARTS:-tests,t2,run,bench,base,accuracy,stability,truth}
 want() { [[ ",$PARTS," == *",$1,"* ]]; }
 
 step "machine"
@@ -25,9 +29,13 @@ step "machine"
 
 want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .device/t1-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
+want t2 && step "t2 agreement tests (cargo test binary)" && (ls -l ${LD_LIBRARY_PATH%%:*}/libnvrtc.so* 2>&1 | head -3; CLOTHBENCH_BIN=$B timeout 200 .device/t2-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR) | tee -a "$log"
+
+want t2 && step "t2 run moving-body (map hand-off every step)" && timeout 60 $B run moving-body --technique t2 --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
 want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
-want bench && step "bench" && timeout 240 $B bench --techniques cpu,t1,t1-unfused --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+want bench && step "bench" && timeout 240 $B bench --techniques ${BENCH_TECHNIQUES:-cpu,t1,t1-unfused,t2} --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
 # carried, benched on the same card in the same call: a before/after (the

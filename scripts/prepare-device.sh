@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds, here, everything scripts/gpu-run.sh runs on the GPU machine (which
-# has no Rust and no network): the release binary and the t1 test binary,
+# has no Rust and no network): the release binary and the t1 and t2 test binaries,
 # stripped, in .device/ (ignored by git; name it in the device call's carry),
 # and the Vulkan/EGL loader packages in .gl/ (the device README's recipe).
 set -euo pipefail
@@ -21,16 +21,19 @@ if [ -n "${BASE:-}" ]; then
   touch build.rs src/lib.rs src/main.rs
 fi
 cargo build --release
-test_bin=$(cargo test --release --test t1 --no-run --message-format=json 2>/dev/null | python3 -c '
+test_bin() {
+  cargo test --release --test "$1" --no-run --message-format=json 2>/dev/null | python3 -c '
 import json, sys
 for line in sys.stdin:
     m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "t1" and m.get("executable"):
-        print(m["executable"])')
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == sys.argv[1] and m.get("executable"):
+        print(m["executable"])' "$1"
+}
 mkdir -p .device
 cp target/release/clothbench .device/clothbench
-cp "$test_bin" .device/t1-tests
-strip .device/clothbench .device/t1-tests
+cp "$(test_bin t1)" .device/t1-tests
+cp "$(test_bin t2)" .device/t2-tests
+strip .device/clothbench .device/t1-tests .device/t2-tests
 if ! ls .gl/libvulkan1_*.deb >/dev/null 2>&1; then
   mkdir -p .gl /tmp/amd64/partial
   o='-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64'

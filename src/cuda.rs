@@ -19,7 +19,7 @@ fn looked_for(lib: &str) -> String {
     let names = cudarc::get_lib_name_candidates(lib);
     format!(
         "looked for {} on the loader path (LD_LIBRARY_PATH={})",
-        names.iter().filter(|n| n.contains(".so")).take(4).cloned().collect::<Vec<_>>().join(", "),
+        names.iter().filter(|n| n.contains(".so") && !n.contains("64")).cloned().collect::<Vec<_>>().join(", "),
         std::env::var("LD_LIBRARY_PATH").unwrap_or_default()
     )
 }

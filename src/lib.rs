@@ -27,6 +27,7 @@ pub mod report;
 pub mod runner;
 pub mod scene;
 pub mod t1;
+pub mod t2;
 pub mod technique;
 
 pub use registry::make_technique;

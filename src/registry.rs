@@ -75,14 +75,17 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     },
     TechniqueSpec {
         name: "t2",
-        summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA",
+        summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA (copy hand-off)",
         collisions: &[CollisionMethod::Image],
         reference: false,
         state_on_device: true,
-        device: DeviceNeeds::WgpuExternalMemory,
+        // The copy hand-off needs a plain wgpu device and CUDA; the shared
+        // (zero-copy) one will need DeviceNeeds::WgpuExternalMemory.
+        device: DeviceNeeds::Wgpu,
         ablation_of: None,
-        bytes_per_vertex_step: None,
-        make: |_, _| Err(not_built("t2")),
+        // The same kernels and layouts as t1 unfused, one launch per stage.
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
+        make: |model, method| Ok(Box::new(crate::t2::CudaTechnique::new(model, method)?)),
     },
     TechniqueSpec {
         name: "t3",

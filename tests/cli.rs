@@ -182,3 +182,16 @@ fn a_very_long_run_starts_without_sizing_anything_from_its_steps() {
     assert_eq!(v["interrupted"], true);
     assert!(v["steps"].as_u64().unwrap() > 0);
 }
+
+/// t2 where there is no CUDA: unavailable (exit 4), naming what was looked for.
+#[test]
+fn t2_without_cuda_is_unavailable_and_says_what_was_looked_for() {
+    if clothbench::cuda::driver_available().is_ok() {
+        eprintln!("SKIPPED t2_without_cuda_is_unavailable_and_says_what_was_looked_for: this machine has a CUDA driver");
+        return;
+    }
+    let out = clothbench(&["run", "drop-sphere", "--technique", "t2", "--steps", "5"]);
+    assert_eq!(out.status.code(), Some(4));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("technique `t2` is not available") && err.contains("libcuda.so"), "{err}");
+}

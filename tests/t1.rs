@@ -9,6 +9,7 @@ use clothbench::model::Model;
 use clothbench::scene::CollisionMethod;
 use clothbench::t1::WgpuTechnique;
 use clothbench::technique::{advance_from, step_from, Control, Technique};
+use common::lockstep::*;
 use common::*;
 use std::sync::Arc;
 
@@ -120,90 +121,8 @@ impl Trajectory {
     }
 }
 
-/// One step at a time from the same state: each step, t1 restarts from the
-/// reference's state, so differences cannot grow and each step's contacts
-/// are judged on their own.
-struct Lockstep {
-    /// Largest one-step difference at a vertex neither run reported in
-    /// contact (forces, velocity modification, integration): position (m)
-    /// and velocity (m/s).
-    max_free: (f64, f64),
-    /// Vertex-steps reported in contact by either run.
-    contact_vertex_steps: usize,
-    /// Of those, how many differ by more than `ROUNDING`: the vertex sat on
-    /// an f32 rounding edge of a decision the f64 reference took the other way.
-    contact_edge_cases: usize,
-    /// Largest one-step difference at a contact vertex: position (m), velocity (m/s).
-    max_contact: (f64, f64),
-    /// Largest difference between the positions t1 says its detection saw
-    /// and those the reference's detection saw, m: what t1 hands the judge
-    /// must be its detection's input, not a later state.
-    max_detected: f64,
-}
-
-/// One-step differences up to these are f32 rounding: position (m), velocity (m/s).
-const ROUNDING: (f64, f64) = (1e-5, 1e-3);
-
 fn lockstep(gpu: &Arc<GpuContext>, scene: &str, steps: u64) -> Lockstep {
-    let model = Model::build(&load(scene)).unwrap();
-    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
-    let mut t1 = WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap();
-    let mut a = model.initial_state();
-    let (mut na, mut nb) = (a.clone(), a.clone());
-    let (mut ca, mut cb) = (Contacts::default(), Contacts::default());
-    let mut out = Lockstep { max_free: (0.0, 0.0), contact_vertex_steps: 0, contact_edge_cases: 0, max_contact: (0.0, 0.0), max_detected: 0.0 };
-    let max2 = |m: (f64, f64), d: (f64, f64)| (m.0.max(d.0), m.1.max(d.1));
-    let moving = !model.body.is_static();
-    for k in 0..steps {
-        let t = (k + 1) as f64 * model.sim.dt;
-        let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
-        let control = Control { body, body_moved: moving, body_velocity: None, record_rays: false, readback: true };
-        step_from(&mut t1, &model, &a, &mut nb, &control, &mut cb).unwrap();
-        if let Some(maps) = &cb.maps {
-            cpu.use_maps(maps.clone());
-        }
-        step_from(&mut cpu, &model, &a, &mut na, &control, &mut ca).unwrap();
-        assert_eq!(ca.positions.len(), cb.positions.len(), "{scene}: detected positions at step {}", k + 1);
-        for (p, q) in ca.positions.iter().zip(&cb.positions) {
-            out.max_detected = out.max_detected.max((*p - *q).length());
-        }
-        for i in 0..model.vertex_count() {
-            let d = ((na.x[i] - nb.x[i]).length(), (na.v[i] - nb.v[i]).length());
-            if ca.body[i].is_some() || cb.body[i].is_some() {
-                out.contact_vertex_steps += 1;
-                out.contact_edge_cases += (d.0 > ROUNDING.0 || d.1 > ROUNDING.1) as usize;
-                out.max_contact = max2(out.max_contact, d);
-            } else {
-                out.max_free = max2(out.max_free, d);
-            }
-        }
-        std::mem::swap(&mut a, &mut na);
-    }
-    out
-}
-
-impl Lockstep {
-    /// Free vertices agree to f32 rounding; contact vertices too, but for
-    /// at most `edge_share` of them, none further than `push` (m).
-    fn assert_agrees(&self, scene: &str, edge_share: f64, push: f64) {
-        assert!(self.max_detected < ROUNDING.0, "{scene}: t1's detected positions differ from the reference's by {:.3e} m", self.max_detected);
-        let what = format!(
-            "{scene}: free vertices differ by up to {:.3e} m, {:.3e} m/s; {} of {} contact vertex-steps differ by more than {:e} m or {:e} m/s, by up to {:.3e} m, {:.3e} m/s",
-            self.max_free.0,
-            self.max_free.1,
-            self.contact_edge_cases,
-            self.contact_vertex_steps,
-            ROUNDING.0,
-            ROUNDING.1,
-            self.max_contact.0,
-            self.max_contact.1
-        );
-        eprintln!("lockstep {what}");
-        assert!(self.contact_vertex_steps > 0, "no contacts: {what}");
-        assert!(self.max_free.0 < ROUNDING.0 && self.max_free.1 < ROUNDING.1, "{what}");
-        assert!(self.contact_edge_cases as f64 <= edge_share * self.contact_vertex_steps as f64, "{what}");
-        assert!(self.max_contact.0 < push, "{what}");
-    }
+    lockstep_of(scene, steps, |model| Box::new(WgpuTechnique::new(gpu.clone(), model, CollisionMethod::Image).unwrap()))
 }
 
 #[test]

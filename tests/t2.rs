@@ -1,0 +1,99 @@
+//! Technique 2 on the GPU machine: its CUDA step against the cpu reference
+//! given t2's own maps, and against t1 on the same maps. Where CUDA (or the
+//! wgpu renderer) is not available each test says so and is skipped.
+mod common;
+use clothbench::model::Model;
+use clothbench::scene::CollisionMethod;
+use clothbench::technique::{step_from, Control, Technique};
+use common::lockstep::*;
+use common::*;
+use std::sync::Arc;
+
+fn t2(model: &Model) -> Option<Box<dyn Technique>> {
+    match clothbench::make_technique("t2", model, CollisionMethod::Image) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            eprintln!("SKIPPED (t2 unavailable): {e}");
+            None
+        }
+    }
+}
+
+fn available() -> bool {
+    t2(&Model::build(&load("hang")).unwrap()).is_some()
+}
+
+#[test]
+fn t2_takes_each_step_as_the_cpu_reference_does() {
+    if !available() {
+        return;
+    }
+    // As t1's lockstep test: contacts from step 188 (drop-sphere), 60
+    // (occlusion), 414 (moving-body), 28 (skirt).
+    for (scene, steps) in [("drop-sphere", 300), ("occlusion", 400), ("moving-body", 500), ("skirt", 200)] {
+        lockstep_of(scene, steps, |m| t2(m).unwrap()).assert_agrees(scene, 0.02, 1e-2);
+    }
+    // No body: every vertex free, f32 rounding only.
+    let l = lockstep_of("hang", 300, |m| t2(m).unwrap());
+    eprintln!("lockstep hang: free vertices differ by up to {:.3e} m, {:.3e} m/s", l.max_free.0, l.max_free.1);
+    assert!(l.max_free.0 < ROUNDING.0 && l.max_free.1 < ROUNDING.1, "hang: {:?}", l.max_free);
+}
+
+/// t1 and t2 run the same arithmetic on the same maps (one renderer): from
+/// the same state, one step apart by f32 rounding at most.
+#[test]
+fn t1_and_t2_agree_to_f32_rounding_on_the_same_maps() {
+    if !available() {
+        return;
+    }
+    for (scene, steps) in [("drop-sphere", 300), ("skirt", 100)] {
+        let model = Model::build(&load(scene)).unwrap();
+        let mut a = t2(&model).unwrap();
+        let Ok(mut b) = clothbench::make_technique("t1", &model, CollisionMethod::Image) else {
+            eprintln!("SKIPPED t1 against t2: t1 unavailable");
+            return;
+        };
+        let mut s = model.initial_state();
+        let (mut na, mut nb) = (s.clone(), s.clone());
+        let (mut ca, mut cb) = Default::default();
+        let (mut worst, mut edges, mut contacts) = (0.0f64, 0usize, 0usize);
+        let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+        let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        for _ in 0..steps {
+            step_from(a.as_mut(), &model, &s, &mut na, &control, &mut ca).unwrap();
+            step_from(b.as_mut(), &model, &s, &mut nb, &control, &mut cb).unwrap();
+            for i in 0..model.vertex_count() {
+                let d = (na.x[i] - nb.x[i]).length();
+                if ca.body[i].is_some() || cb.body[i].is_some() {
+                    contacts += 1;
+                    edges += (d > ROUNDING.0) as usize;
+                } else {
+                    worst = worst.max(d);
+                }
+            }
+            std::mem::swap(&mut s, &mut na);
+        }
+        eprintln!("t1 vs t2 {scene}: free vertices within {worst:.3e} m; {edges} of {contacts} contact vertex-steps beyond rounding");
+        assert!(worst < ROUNDING.0, "{scene}: t1 and t2 differ by {worst:e} m at a free vertex");
+        assert!(edges as f64 <= 0.01 * contacts.max(1) as f64, "{scene}: {edges} of {contacts} contact vertex-steps differ");
+    }
+}
+
+/// The CLI runs t2 and reports the hand-off as its own stage.
+#[test]
+fn t2_runs_from_the_command_line_with_the_hand_off_as_a_stage() {
+    if !available() {
+        return;
+    }
+    let bin = std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string());
+    let out = std::process::Command::new(bin).args(["run", "moving-body", "--technique", "t2", "--steps", "40", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["technique"], "t2");
+    assert_eq!(v["stable"], true);
+    let stages: Vec<&str> = v["stage_ms"].as_array().unwrap().iter().map(|p| p[0].as_str().unwrap()).collect();
+    for s in ["maps", "map_handoff", "forces", "collision"] {
+        assert!(stages.contains(&s), "no {s} in {stages:?}");
+    }
+    eprintln!("t2 moving-body stage_ms: {}", v["stage_ms"]);
+}
