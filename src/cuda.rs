@@ -254,3 +254,26 @@ impl ClothKernels {
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 }
+
+/// A stream for a technique that keeps all its device memory to itself:
+/// not the legacy default stream (which CUDA graphs cannot capture), with
+/// cudarc's per-buffer event tracking off (it would record and wait on
+/// events around every launch, and inside a capture).
+pub fn private_stream(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Arc<CudaStream>, String> {
+    // SAFETY: tracking off only affects buffers allocated afterwards, and
+    // the technique calling this allocates, uses and frees every one of its
+    // buffers on the one stream returned here, in stream order.
+    unsafe { ctx.disable_event_tracking() };
+    ctx.new_stream().map_err(|e| format!("a CUDA stream: {e}"))
+}
+
+/// Records what `encode` launches on `stream` into a CUDA graph (nothing
+/// runs until the graph is launched); the capture is ended on an error too.
+pub fn capture_graph(stream: &Arc<CudaStream>, encode: impl FnOnce() -> Result<(), String>) -> Result<cudarc::driver::CudaGraph, String> {
+    use cudarc::driver::sys;
+    stream.begin_capture(sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL).map_err(|e| format!("graph capture: {e}"))?;
+    let encoded = encode();
+    let ended = stream.end_capture(sys::CUgraphInstantiate_flags(0)).map_err(|e| format!("graph capture: {e}"));
+    encoded?;
+    ended?.ok_or_else(|| "graph capture recorded nothing".to_string())
+}

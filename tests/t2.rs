@@ -97,3 +97,28 @@ fn t2_runs_from_the_command_line_with_the_hand_off_as_a_stage() {
     }
     eprintln!("t2 moving-body stage_ms: {}", v["stage_ms"]);
 }
+
+/// Batches captured as CUDA graphs give bit for bit the steps launched one
+/// kernel at a time, and the capture worked (the device line says so).
+#[test]
+fn t2_graph_batches_give_the_same_steps_as_single_launches() {
+    if !available() {
+        return;
+    }
+    let model = Model::build(&load("drop-sphere")).unwrap();
+    let body = Some(Arc::new(model.body.at(0.0)));
+    let quiet = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+    let mut batched = t2(&model).unwrap();
+    let mut s = model.initial_state();
+    clothbench::technique::advance_from(batched.as_mut(), &model, &mut s, 300, &quiet).unwrap();
+    assert!(batched.device().contains("as CUDA graphs"), "{}", batched.device());
+    let mut single = t2(&model).unwrap();
+    let mut r = model.initial_state();
+    single.upload(&model, &r).unwrap();
+    for _ in 0..300 {
+        single.step(&model, &quiet).unwrap();
+    }
+    single.download(&model, &mut r, &mut Default::default()).unwrap();
+    assert_eq!((s.step, r.step), (300, 300));
+    assert!(s.x == r.x && s.v == r.v, "graph batches and single launches differ");
+}

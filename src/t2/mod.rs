@@ -82,6 +82,11 @@ pub struct CudaTechnique {
     clock: Option<(u64, f64)>,
     pending: Option<Pending>,
     times: StageTimes,
+    /// Batches of steps captured as CUDA graphs, by (x parity, v parity,
+    /// steps) at their start, with the parities they end on.
+    graphs: std::collections::HashMap<(usize, usize, u64), (cudarc::driver::CudaGraph, (usize, usize))>,
+    /// Why graphs are not used (a capture failed), if so: batches then launch kernel by kernel.
+    graphs_off: Option<String>,
 }
 
 impl CudaTechnique {
@@ -95,7 +100,7 @@ impl CudaTechnique {
         crate::cuda::driver_available().map_err(unavailable)?;
         crate::cuda::nvrtc_available().map_err(unavailable)?;
         let ctx = CudaContext::new(0).map_err(|e| unavailable(format!("no CUDA device: {e}")))?;
-        let stream = ctx.default_stream();
+        let stream = crate::cuda::private_stream(&ctx).map_err(failed)?;
         let kernels = ClothKernels::load(&ctx).map_err(failed)?;
         let device_name = ctx.name().unwrap_or_else(|_| "CUDA device".into());
         let layout = ClothLayout::build(model).map_err(unavailable)?;
@@ -161,6 +166,8 @@ impl CudaTechnique {
             clock: None,
             pending: None,
             times: StageTimes::default(),
+            graphs: Default::default(),
+            graphs_off: None,
             params,
             kernels,
             device_name,
@@ -313,7 +320,11 @@ impl Technique for CudaTechnique {
     }
 
     fn device(&self) -> String {
-        format!("{}, f32, CUDA (NVRTC); maps by wgpu, copy hand-off", self.device_name)
+        let batches = match &self.graphs_off {
+            None => "batches as CUDA graphs".to_string(),
+            Some(why) => format!("batches kernel by kernel ({why})"),
+        };
+        format!("{}, f32, CUDA (NVRTC), {batches}; maps by wgpu, copy hand-off", self.device_name)
     }
 
     fn stages(&self) -> Vec<PlannedStage> {
@@ -421,11 +432,57 @@ impl Technique for CudaTechnique {
     fn advance(&mut self, model: &Model, steps: u64, control: &Control) -> Result<(), TechniqueError> {
         let quiet = Control { readback: false, ..control.clone() };
         let moving = self.maps.is_some() && !self.static_body;
-        for _ in 0..steps {
-            let Some((_, time)) = self.clock else { return Err(TechniqueError::NoState { technique: NAME.into(), what: "advance" }) };
-            let c =
-                if moving { Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..quiet.clone() } } else { quiet.clone() };
-            self.step(model, &c)?;
+        let mut done = 0;
+        // Steps per captured graph: small cloths are bound by launches (one
+        // graph launch instead of about ten kernel launches per step).
+        const BATCH: u64 = 64;
+        while done < steps {
+            let Some((step, time)) = self.clock else { return Err(TechniqueError::NoState { technique: NAME.into(), what: "advance" }) };
+            let first_maps = self.maps.as_ref().is_some_and(|m| !m.made_once);
+            if step == 0 || moving || first_maps || self.graphs_off.is_some() {
+                // Verlet's half kick, the first maps, a moving body's pose
+                // (maps every step): one step at a time.
+                let c = if moving {
+                    Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..quiet.clone() }
+                } else {
+                    quiet.clone()
+                };
+                self.step(model, &c)?;
+                done += 1;
+                continue;
+            }
+            let k = BATCH.min(steps - done);
+            self.params.kick = model.sim.dt as f32;
+            self.params.write_pre = 0;
+            let key = (self.cur_x, self.cur_v, k);
+            if !self.graphs.contains_key(&key) {
+                let stream = self.stream.clone();
+                let start = (self.cur_x, self.cur_v);
+                let captured = crate::cuda::capture_graph(&stream, || {
+                    for _ in 0..k {
+                        self.encode_step(None).map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                });
+                let end = (self.cur_x, self.cur_v);
+                (self.cur_x, self.cur_v) = start;
+                match captured {
+                    Ok(g) => {
+                        self.graphs.insert(key, (g, end));
+                    }
+                    Err(e) => {
+                        // Kernel by kernel from now on, and say why in the device line.
+                        self.graphs_off = Some(e);
+                        continue;
+                    }
+                }
+            }
+            let (graph, end) = &self.graphs[&key];
+            graph.launch().map_err(|e| failed(format!("graph launch: {e}")))?;
+            (self.cur_x, self.cur_v) = *end;
+            self.clock = Some((step + k, time + k as f64 * model.sim.dt));
+            self.pending = None;
+            done += k;
         }
         Ok(())
     }
