@@ -21,7 +21,7 @@ done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
 # PARTS=tests,bench runs only those parts (a short call when device time is short).
-PARTS=${PARTS:-tests,t2,run,bench,base,accuracy,stability,truth}
+PARTS=${PARTS:-tests,t2,run,bench,handoff,base,accuracy,stability,truth}
 want() { [[ ",$PARTS," == *",$1,"* ]]; }
 
 step "machine"
@@ -36,6 +36,15 @@ want t2 && step "t2 run moving-body (map hand-off every step)" && timeout 60 $B 
 want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 want bench && step "bench" && timeout 240 $B bench --techniques ${BENCH_TECHNIQUES:-cpu,t1,t1-unfused,t2} --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
+# The maps' hand-off on a moving body (maps every step), per map resolution:
+# t2's map_handoff stage (copy through the host) beside t1, which has none.
+if want handoff; then
+  for r in 256 512 1024 2048; do
+    step "hand-off at ${r}x${r} maps (moving-body)"
+    timeout 60 $B bench --scene moving-body --techniques t1,t2 --sizes 128 --iters 20 --warmup 5 --map-resolution $r --out results/handoff-$r 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  done
+fi
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
 # carried, benched on the same card in the same call: a before/after (the

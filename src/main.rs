@@ -65,6 +65,9 @@ enum Command {
         /// Time host techniques (cpu) up to this side only.
         #[arg(long, default_value_t = 512)]
         host_max_side: u32,
+        /// Map resolution instead of the scene's, pixels.
+        #[arg(long)]
+        map_resolution: Option<u32>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -290,9 +293,9 @@ fn real_main(cli: Cli) -> Result<i32> {
             eprintln!("wrote {}", out.display());
             Ok(0)
         }
-        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, out } => {
+        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, map_resolution, out } => {
             let rows = clothbench::report::bench(
-                &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side, host_max_side },
+                &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side, host_max_side, map_resolution },
                 |s| eprintln!("{s}"),
             )?;
             for r in &rows {

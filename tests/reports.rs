@@ -179,3 +179,15 @@ fn reports_refuse_sizes_and_resolutions_no_scene_allows() {
         assert!(e.contains(want) && e.contains("expected"), "{args:?}: {e}");
     }
 }
+
+#[test]
+fn bench_refuses_a_map_resolution_out_of_range_and_writes_nothing() {
+    let out = out_dir("bench-map-resolution");
+    let st = Command::new(env!("CARGO_BIN_EXE_clothbench"))
+        .args(["bench", "--techniques", "cpu", "--sizes", "8", "--map-resolution", "4", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("--map-resolution: expected 8..=8192"));
+    assert!(!out.join("bench.csv").exists());
+}

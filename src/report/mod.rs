@@ -114,6 +114,9 @@ pub struct BenchOptions {
     /// Host techniques (the f64 reference) are timed up to this side only:
     /// above it a step takes seconds; its rows say so.
     pub host_max_side: u32,
+    /// The maps' resolution instead of the scene's (the hand-off's cost
+    /// grows with it), pixels.
+    pub map_resolution: Option<u32>,
 }
 
 #[derive(Debug, Clone)]
@@ -152,8 +155,16 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
     for t in &opts.techniques {
         spec(t)?;
     }
+    if let Some(r) = opts.map_resolution {
+        if !(8..=8192).contains(&r) {
+            return Err(ReportError::Invalid(format!("--map-resolution: expected 8..=8192 pixels, got {r}")));
+        }
+    }
     ensure_dir(&opts.out)?;
-    let base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
+    let mut base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
+    if let Some(r) = opts.map_resolution {
+        base.scene.collision.map_resolution = r;
+    }
     let mut rows = Vec::new();
     for t in &opts.techniques {
         for &side in &opts.sizes {
