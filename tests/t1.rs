@@ -508,6 +508,10 @@ fn t1_on_the_gl_backend_is_unavailable_with_the_reason_not_a_panic() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(4), "{e}");
     assert!(!e.contains("panicked"), "{e}");
-    assert!(e.contains("cannot run t1's shaders") || e.contains("no wgpu adapter found"), "{e}");
+    // The reason depends on the machine: shaders GL cannot compile (Mesa),
+    // no adapter, or a GL device that cannot be opened (NVIDIA's headless
+    // EGL on the GPU machine: "Parent device is lost").
+    assert!(e.contains("technique `t1` is not available"), "{e}");
+    assert!(e.contains("cannot run t1's shaders") || e.contains("no wgpu adapter found") || e.contains("device request failed"), "{e}");
     eprintln!("{e}");
 }
