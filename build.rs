@@ -22,6 +22,7 @@ fn main() {
     // behind a C ABI, for tests/cuda_arithmetic.rs to compare with the Rust
     // reference. Linked into the library's archive; only the tests call it.
     println!("cargo:rerun-if-changed=kernels/cloth.cuh");
+    println!("cargo:rerun-if-changed=kernels/bvh.cuh");
     println!("cargo:rerun-if-changed=kernels/host_check.cpp");
     cc::Build::new()
         .cpp(true)

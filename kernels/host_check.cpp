@@ -52,3 +52,95 @@ int cb_image_contact(const float* front_depth, const float* back_depth, const un
     return c.hit ? 1 : 0;
 }
 }
+
+// ---- kernels/bvh.cuh on the CPU ----
+#include "bvh.cuh"
+
+#include <algorithm>
+#include <vector>
+
+namespace {
+// The build as the device will do it, step by step on the host: Morton codes
+// of triangle centroids, sort, Karras's hierarchy, leaf boxes, refit.
+std::vector<BvhNode> build(const Vec3* pos, const unsigned* tris, int n) {
+    std::vector<Box3> boxes(n);
+    Box3 scene = box_empty();
+    for (int p = 0; p < n; ++p) {
+        boxes[p] = box_of(pos[tris[3 * p]], pos[tris[3 * p + 1]], pos[tris[3 * p + 2]]);
+        scene = box_union(scene, boxes[p]);
+    }
+    std::vector<std::pair<unsigned, int>> keyed(n);
+    for (int p = 0; p < n; ++p) {
+        Vec3 c = (boxes[p].lo + boxes[p].hi) * 0.5f;
+        keyed[p] = {morton3(c, scene), p};
+    }
+    std::sort(keyed.begin(), keyed.end());
+    std::vector<unsigned> codes(n);
+    for (int k = 0; k < n; ++k) codes[k] = keyed[k].first;
+    std::vector<BvhNode> nodes(n == 1 ? 1 : 2 * n - 1);
+    if (n == 1) {
+        nodes[0] = BvhNode{-1, -1, -1, keyed[0].second, boxes[keyed[0].second]};
+        return nodes;
+    }
+    for (int k = 0; k < n; ++k) nodes[n - 1 + k] = BvhNode{-1, -1, -1, keyed[k].second, boxes[keyed[k].second]};
+    for (int i = 0; i < n - 1; ++i) {
+        int l, r;
+        karras_children(codes.data(), n, i, &l, &r);
+        nodes[i].left = l;
+        nodes[i].right = r;
+        nodes[i].primitive = -1;
+        nodes[i].box = box_empty();
+        nodes[l].parent = i;
+        nodes[r].parent = i;
+    }
+    nodes[0].parent = -1;
+    std::vector<unsigned> counters(n - 1, 0u);
+    for (int k = 0; k < n; ++k) {
+        int at = n - 1 + k;
+        while ((at = refit_up(nodes.data(), counters.data(), at)) >= 0) {
+        }
+    }
+    return nodes;
+}
+}  // namespace
+
+extern "C" {
+int cb_ray_triangle(const float* org, const float* dir, const float* a, const float* b, const float* c, float tmax, float* t) {
+    return ray_triangle(load(org), load(dir), load(a), load(b), load(c), tmax, t) ? 1 : 0;
+}
+
+// Builds the BVH over the triangles and traces every ray; also checks the
+// tree (every primitive in exactly one leaf, boxes containing their
+// children). Returns the tree's depth, or -1 when the tree is malformed.
+int cb_bvh_trace(const float* positions, const unsigned* tris, int n_tris, const float* orgs, const float* dirs, const int* skips, int n_rays, float tmax,
+                 int* hit, float* t, int* overflowed) {
+    const Vec3* pos = reinterpret_cast<const Vec3*>(positions);
+    std::vector<BvhNode> nodes = build(pos, tris, n_tris);
+    std::vector<int> seen(n_tris, 0);
+    int depth = 0;
+    for (size_t k = 0; k < nodes.size(); ++k) {
+        const BvhNode& nd = nodes[k];
+        if (nd.primitive >= 0) {
+            seen[nd.primitive]++;
+            int d = 0;
+            for (int at = (int)k; nodes[at].parent >= 0; at = nodes[at].parent) ++d;
+            depth = std::max(depth, d);
+        } else {
+            for (int ch : {nd.left, nd.right}) {
+                const Box3& b = nodes[ch].box;
+                if (b.lo.x < nd.box.lo.x || b.lo.y < nd.box.lo.y || b.lo.z < nd.box.lo.z || b.hi.x > nd.box.hi.x || b.hi.y > nd.box.hi.y || b.hi.z > nd.box.hi.z) return -1;
+                if (nodes[ch].parent != (int)k) return -1;
+            }
+        }
+    }
+    for (int p = 0; p < n_tris; ++p)
+        if (seen[p] != 1) return -1;
+    for (int r = 0; r < n_rays; ++r) {
+        RayHit h = bvh_trace(nodes.data(), pos, tris, load(orgs + 3 * r), load(dirs + 3 * r), tmax, skips[r]);
+        hit[r] = h.primitive;
+        t[r] = h.t;
+        overflowed[r] = h.overflowed;
+    }
+    return depth;
+}
+}

@@ -14,6 +14,22 @@ pub fn cloth_source() -> String {
 /// Names of every kernel in `cloth_source`, which a technique loads.
 pub const CLOTH_KERNELS: &[&str] = &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals"];
 
+/// The BVH kernels' source (kernels/bvh.cu with its headers inlined), for t3.
+pub fn bvh_source() -> String {
+    include_str!("../kernels/bvh.cu")
+        .replace("#include \"bvh.cuh\"", &include_str!("../kernels/bvh.cuh").replace("#include \"cloth.cuh\"", include_str!("../kernels/cloth.cuh")))
+}
+
+/// Names of every kernel in `bvh_source`.
+pub const BVH_KERNELS: &[&str] = &["morton_codes", "karras_hierarchy", "refit", "trace_rays"];
+
+/// The BVH kernels compiled to PTX for `arch`.
+pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {
+    nvrtc_available()?;
+    let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("bvh.cu".into()), ..Default::default() };
+    cudarc::nvrtc::compile_ptx_with_opts(bvh_source(), opts).map_err(|e| format!("NVRTC could not compile kernels/bvh.cu for {arch}: {e}"))
+}
+
 /// Where cudarc looks for a CUDA library, for the "unavailable" message.
 fn looked_for(lib: &str) -> String {
     let names = cudarc::get_lib_name_candidates(lib);

@@ -31,6 +31,19 @@ fn every_cloth_kernel_compiles_for_hopper_and_ampere() {
     }
 }
 
+#[test]
+fn every_bvh_kernel_compiles_for_hopper_and_ampere() {
+    if !nvrtc_or_skip("every_bvh_kernel_compiles_for_hopper_and_ampere") {
+        return;
+    }
+    for arch in ["compute_90", "compute_80"] {
+        let text = clothbench::cuda::compile_bvh(arch).unwrap_or_else(|e| panic!("{e}")).to_src();
+        for k in clothbench::cuda::BVH_KERNELS {
+            assert!(text.contains(&format!(".entry {k}(")), "{arch}: no entry point `{k}` in the PTX");
+        }
+    }
+}
+
 /// A kernel that does not compile gives NVRTC's log with the line, not a panic.
 #[test]
 fn a_kernel_that_does_not_compile_reports_nvrtcs_log() {

@@ -1,0 +1,209 @@
+// Ray casting over a linear BVH (t3's collision rays), written once for the
+// device and for the CPU tests (kernels/host_check.cpp, tests/cuda_bvh.rs):
+// Morton codes, the hierarchy of Karras (2012) over sorted codes, bottom-up
+// refit with one counter per internal node, a watertight ray-triangle test
+// (Woop, Benthin, Wald 2013) and a traversal whose fixed stack cannot
+// overflow (its depth bounds the tree's: see BVH_STACK).
+#pragma once
+#include "cloth.cuh"
+
+struct Box3 {
+    Vec3 lo, hi;
+};
+
+CB_HD Box3 box_empty() { return Box3{v3(3.0e38f, 3.0e38f, 3.0e38f), v3(-3.0e38f, -3.0e38f, -3.0e38f)}; }
+CB_HD Vec3 vmin(Vec3 a, Vec3 b) { return v3(fminf(a.x, b.x), fminf(a.y, b.y), fminf(a.z, b.z)); }
+CB_HD Vec3 vmax(Vec3 a, Vec3 b) { return v3(fmaxf(a.x, b.x), fmaxf(a.y, b.y), fmaxf(a.z, b.z)); }
+CB_HD Box3 box_union(Box3 a, Box3 b) { return Box3{vmin(a.lo, b.lo), vmax(a.hi, b.hi)}; }
+CB_HD Box3 box_of(Vec3 a, Vec3 b, Vec3 c) { return Box3{vmin(a, vmin(b, c)), vmax(a, vmax(b, c))}; }
+CB_HD float comp(Vec3 v, int k) { return k == 0 ? v.x : (k == 1 ? v.y : v.z); }
+
+// 10 bits per axis interleaved: x in bit 2, y in bit 1, z in bit 0 of each triple.
+CB_HD unsigned expand_bits(unsigned v) {
+    v = (v * 0x00010001u) & 0xFF0000FFu;
+    v = (v * 0x00000101u) & 0x0F00F00Fu;
+    v = (v * 0x00000011u) & 0xC30C30C3u;
+    v = (v * 0x00000005u) & 0x49249249u;
+    return v;
+}
+
+// The Morton code of p inside `scene` (30 bits).
+CB_HD unsigned morton3(Vec3 p, Box3 scene) {
+    Vec3 ext = scene.hi - scene.lo;
+    float q[3] = {ext.x > 0.f ? (p.x - scene.lo.x) / ext.x : 0.f, ext.y > 0.f ? (p.y - scene.lo.y) / ext.y : 0.f, ext.z > 0.f ? (p.z - scene.lo.z) / ext.z : 0.f};
+    unsigned b[3];
+    for (int k = 0; k < 3; ++k) {
+        float s = fminf(fmaxf(q[k] * 1024.f, 0.f), 1023.f);
+        b[k] = (unsigned)s;
+    }
+    return expand_bits(b[0]) * 4u + expand_bits(b[1]) * 2u + expand_bits(b[2]);
+}
+
+CB_HD int clz32(unsigned x) {
+#if defined(__CUDACC__)
+    return __clz(x);
+#else
+    return x == 0 ? 32 : __builtin_clz(x);
+#endif
+}
+
+// Length of the common prefix of sorted keys i and j (the index breaks
+// ties between equal codes), -1 outside [0, n).
+CB_HD int common_prefix(const unsigned* codes, int n, int i, int j) {
+    if (j < 0 || j >= n) return -1;
+    unsigned a = codes[i], b = codes[j];
+    if (a == b) return 32 + clz32((unsigned)i ^ (unsigned)j);
+    return clz32(a ^ b);
+}
+
+// Nodes: internal 0..n-2, leaf k at n-1+k (its primitive: order[k]). Child
+// and parent links index this one array; the root is 0 (a single primitive:
+// the leaf alone, node 0).
+struct BvhNode {
+    int left, right, parent;
+    int primitive;  // leaves: the primitive; internal nodes: -1
+    Box3 box;
+};
+
+// Karras (2012), "Maximizing parallelism in the construction of BVHs":
+// internal node i's range of sorted keys and split, hence its children.
+CB_HD void karras_children(const unsigned* codes, int n, int i, int* left, int* right) {
+    int d = common_prefix(codes, n, i, i + 1) - common_prefix(codes, n, i, i - 1) > 0 ? 1 : -1;
+    int min_prefix = common_prefix(codes, n, i, i - d);
+    int lmax = 2;
+    while (common_prefix(codes, n, i, i + lmax * d) > min_prefix) lmax *= 2;
+    int l = 0;
+    for (int t = lmax / 2; t >= 1; t /= 2)
+        if (common_prefix(codes, n, i, i + (l + t) * d) > min_prefix) l += t;
+    int j = i + l * d;
+    int node_prefix = common_prefix(codes, n, i, j);
+    int s = 0, t = l;
+    do {
+        t = (t + 1) >> 1;
+        if (common_prefix(codes, n, i, i + (s + t) * d) > node_prefix) s += t;
+    } while (t > 1);
+    int gamma = i + s * d + (d < 0 ? -1 : 0);
+    int lo = i < j ? i : j, hi = i < j ? j : i;
+    *left = lo == gamma ? (n - 1) + gamma : gamma;
+    *right = hi == gamma + 1 ? (n - 1) + gamma + 1 : gamma + 1;
+}
+
+// One step of the bottom-up refit from a node whose box is final: the
+// parent's box is made by whichever child arrives second (its counter, from
+// 0, counts arrivals). Returns the parent to continue from, or -1.
+CB_HD int refit_up(BvhNode* nodes, unsigned* counters, int node) {
+    int p = nodes[node].parent;
+    if (p < 0) return -1;
+#if defined(__CUDACC__)
+    unsigned before = atomicAdd(&counters[p], 1u);
+    __threadfence();
+#else
+    unsigned before = counters[p]++;
+#endif
+    if (before == 0u) return -1;
+    nodes[p].box = box_union(nodes[nodes[p].left].box, nodes[nodes[p].right].box);
+    return p;
+}
+
+// The watertight ray-triangle test of Woop, Benthin and Wald (2013): a ray
+// through an edge or vertex shared by triangles hits at least one of them;
+// no absolute epsilon (the CPU reference's `det < 1e-18` means nothing in
+// f32). Hit at t in (0, tmax].
+CB_HD bool ray_triangle(Vec3 org, Vec3 dir, Vec3 a, Vec3 b, Vec3 c, float tmax, float* t_out) {
+    float ax_ = fabsf(dir.x), ay_ = fabsf(dir.y), az_ = fabsf(dir.z);
+    int kz = ax_ > ay_ ? (ax_ > az_ ? 0 : 2) : (ay_ > az_ ? 1 : 2);
+    int kx = (kz + 1) % 3, ky = (kx + 1) % 3;
+    if (comp(dir, kz) < 0.f) {
+        int s = kx;
+        kx = ky;
+        ky = s;
+    }
+    float dz = comp(dir, kz);
+    if (dz == 0.f) return false;
+    float sx = comp(dir, kx) / dz, sy = comp(dir, ky) / dz, sz = 1.f / dz;
+    Vec3 A = a - org, B = b - org, C = c - org;
+    float Ax = comp(A, kx) - sx * comp(A, kz), Ay = comp(A, ky) - sy * comp(A, kz);
+    float Bx = comp(B, kx) - sx * comp(B, kz), By = comp(B, ky) - sy * comp(B, kz);
+    float Cx = comp(C, kx) - sx * comp(C, kz), Cy = comp(C, ky) - sy * comp(C, kz);
+    float U = Cx * By - Cy * Bx, V = Ax * Cy - Ay * Cx, W = Bx * Ay - By * Ax;
+    if (U == 0.f || V == 0.f || W == 0.f) {
+        // On an edge in f32: decide in double, as the paper does.
+        U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
+        V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
+        W = (float)((double)Bx * (double)Ay - (double)By * (double)Ax);
+    }
+    if ((U < 0.f || V < 0.f || W < 0.f) && (U > 0.f || V > 0.f || W > 0.f)) return false;
+    float det = U + V + W;
+    if (det == 0.f) return false;
+    float T = U * sz * comp(A, kz) + V * sz * comp(B, kz) + W * sz * comp(C, kz);
+    if (det < 0.f) {
+        T = -T;
+        det = -det;
+    }
+    if (T <= 0.f || T > tmax * det) return false;
+    *t_out = T / det;
+    return true;
+}
+
+CB_HD bool ray_box(Vec3 org, Vec3 inv, Box3 b, float tmax) {
+    float t0 = 0.f, t1 = tmax;
+    for (int k = 0; k < 3; ++k) {
+        float o = comp(org, k), id = comp(inv, k);
+        float ta = (comp(b.lo, k) - o) * id, tb = (comp(b.hi, k) - o) * id;
+        if (ta > tb) {
+            float s = ta;
+            ta = tb;
+            tb = s;
+        }
+        // NaN (0 * inf on a slab face) keeps the interval: conservative.
+        t0 = ta > t0 ? ta : t0;
+        t1 = tb < t1 ? tb : t1;
+        if (t0 > t1) return false;
+    }
+    return true;
+}
+
+// A traversal stack entry per tree level: Karras trees over 30-bit codes
+// with the 32-bit index as a tie-break are at most 62 levels deep, and the
+// traversal pushes one child per level it descends, so 64 never overflows
+// (the traversal still checks and reports it, never dropping a subtree).
+#define BVH_STACK 64
+
+struct RayHit {
+    int primitive;  // -1: none
+    float t;
+    int overflowed;
+};
+
+// The nearest triangle the ray hits within tmax, skipping triangles that
+// contain vertex `skip` (a cloth vertex's own triangles; -1 for none).
+CB_HD RayHit bvh_trace(const BvhNode* nodes, const Vec3* positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip) {
+    RayHit best = {-1, tmax, 0};
+    Vec3 inv = v3(1.f / dir.x, 1.f / dir.y, 1.f / dir.z);
+    int stack[BVH_STACK];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+        int node = stack[--top];
+        const BvhNode& nd = nodes[node];
+        if (!ray_box(org, inv, nd.box, best.t)) continue;
+        if (nd.primitive >= 0) {
+            unsigned p = (unsigned)nd.primitive;
+            unsigned ia = triangles[3 * p], ib = triangles[3 * p + 1], ic = triangles[3 * p + 2];
+            if (skip >= 0 && (ia == (unsigned)skip || ib == (unsigned)skip || ic == (unsigned)skip)) continue;
+            float t;
+            if (ray_triangle(org, dir, positions[ia], positions[ib], positions[ic], best.t, &t) && (best.primitive < 0 || t < best.t)) {
+                best.primitive = nd.primitive;
+                best.t = t;
+            }
+            continue;
+        }
+        if (top + 2 > BVH_STACK) {
+            best.overflowed = 1;
+            continue;
+        }
+        stack[top++] = nd.left;
+        stack[top++] = nd.right;
+    }
+    return best;
+}
