@@ -42,7 +42,9 @@ want bench && step "bench" && timeout 240 $B bench --techniques ${BENCH_TECHNIQU
 if want handoff; then
   for r in 256 512 1024 2048; do
     step "hand-off at ${r}x${r} maps (moving-body)"
-    timeout 60 $B bench --scene moving-body --techniques t1,t2 --sizes 128 --iters 20 --warmup 5 --map-resolution $r --out results/handoff-$r 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+    # --error-max-side 64: no 200-step comparison with the reference (at
+    # 1024-pixel maps and up a copied step takes tens of ms).
+    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2 --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
   done
 fi
 

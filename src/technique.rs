@@ -32,7 +32,8 @@ pub struct Control {
 pub enum Stage {
     /// Front/back depth and normal maps of the body (image-space collision).
     Maps,
-    /// Maps moved from the renderer to the API that reads them (t2).
+    /// Maps moved from the renderer to the API that reads them (t2: texture
+    /// -> buffer -> host -> CUDA on the copy path).
     MapHandoff,
     /// Spring, damping, gravity and open-seam forces.
     Forces,

@@ -177,7 +177,8 @@ impl CudaTechnique {
     }
 
     /// Renders the body's maps with wgpu and copies them to CUDA (the
-    /// `copy` hand-off): returns the seconds of each part.
+    /// `copy` hand-off). Returns the seconds of each: the render (until the
+    /// GPU finished it), and the hand-off (texture -> buffer -> host -> CUDA).
     fn update_maps(&mut self, model: &Model, control: &Control) -> Result<(f64, f64), TechniqueError> {
         let (Some(m), Some(body)) = (&mut self.maps, control.body.as_deref()) else { return Ok((0.0, 0.0)) };
         let t0 = Instant::now();
@@ -185,8 +186,9 @@ impl CudaTechnique {
         let mut enc = m.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 maps") });
         m.renderer.encode(&mut enc, None);
         m.gpu.queue.submit([enc.finish()]);
+        m.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
+        let rendered = Instant::now();
         let maps = m.renderer.read(&m.gpu).map_err(failed)?;
-        let t1 = Instant::now();
         let s = &self.stream;
         let to = |e: cudarc::driver::DriverError| failed(format!("map hand-off: {e}"));
         s.memcpy_htod(&maps.front_depth, &mut m.front_depth).map_err(to)?;
@@ -199,7 +201,7 @@ impl CudaTechnique {
         m.params.box_max = [hi.x, hi.y, hi.z];
         m.made_once = true;
         m.last = Some(Arc::new(maps));
-        Ok((t1.duration_since(t0).as_secs_f64(), t1.elapsed().as_secs_f64()))
+        Ok((rendered.duration_since(t0).as_secs_f64(), rendered.elapsed().as_secs_f64()))
     }
 
     /// The kernels of one step, in order (ping-pong as t1's plan_step).
