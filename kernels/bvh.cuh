@@ -207,3 +207,36 @@ CB_HD RayHit bvh_trace(const BvhNode* nodes, const Vec3* positions, const unsign
     }
     return best;
 }
+
+// barycentric of src/collision/rays.rs: coordinates of p (on or near the
+// triangle's plane) in (a, b, c); the centroid for a degenerate triangle.
+CB_HD Vec3 barycentric(Vec3 p, Vec3 a, Vec3 b, Vec3 c) {
+    Vec3 v0 = b - a, v1 = c - a, v2 = p - a;
+    float d00 = dot(v0, v0), d01 = dot(v0, v1), d11 = dot(v1, v1), d20 = dot(v2, v0), d21 = dot(v2, v1);
+    float den = d00 * d11 - d01 * d01;
+    // Relative to the triangle's size (the f64 reference's 1e-30 is
+    // absolute): a sliver thinner than ~1e-3 rad is degenerate in f32.
+    // (Against the longer edge: d00 * d11 underflows for a collapsed edge.)
+    float longest = fmaxf(d00, d11);
+    if (!(fabsf(den) > 1e-6f * longest * longest)) return v3(1.f / 3.f, 1.f / 3.f, 1.f / 3.f);
+    float v = (d11 * d20 - d01 * d21) / den;
+    float w = (d00 * d21 - d01 * d20) / den;
+    return v3(1.f - v - w, v, w);
+}
+
+// The velocity of a surface at point q of triangle (a, b, c) whose corners
+// move at va, vb, vc (surface_velocity of src/collision/rays.rs).
+CB_HD Vec3 surface_velocity(Vec3 q, Vec3 a, Vec3 b, Vec3 c, Vec3 va, Vec3 vb, Vec3 vc) {
+    Vec3 w = barycentric(q, a, b, c);
+    return va * w.x + vb * w.y + vc * w.z;
+}
+
+// A cloth triangle's normal as the ray sees it: a sheet has two sides, the
+// one facing the ray (direction d) is the surface (cast in src/collision/rays.rs).
+CB_HD Vec3 facing_normal(Vec3 a, Vec3 b, Vec3 c, Vec3 d) {
+    Vec3 n = cross(b - a, c - a);
+    float l = length(n);
+    if (l == 0.f) return v3(0.f, 0.f, 0.f);
+    n = n / l;
+    return dot(n, d) > 0.f ? -n : n;
+}

@@ -105,6 +105,12 @@ std::vector<BvhNode> build(const Vec3* pos, const unsigned* tris, int n) {
 }  // namespace
 
 extern "C" {
+void cb_surface_velocity(const float* q, const float* a, const float* b, const float* c, const float* va, const float* vb, const float* vc, float* out) {
+    store(surface_velocity(load(q), load(a), load(b), load(c), load(va), load(vb), load(vc)), out);
+}
+
+void cb_facing_normal(const float* a, const float* b, const float* c, const float* d, float* out) { store(facing_normal(load(a), load(b), load(c), load(d)), out); }
+
 int cb_ray_triangle(const float* org, const float* dir, const float* a, const float* b, const float* c, float tmax, float* t) {
     return ray_triangle(load(org), load(dir), load(a), load(b), load(c), tmax, t) ? 1 : 0;
 }

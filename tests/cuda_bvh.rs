@@ -9,6 +9,8 @@ use glam::DVec3;
 
 // kernels/host_check.cpp
 extern "C" {
+    fn cb_surface_velocity(q: *const f32, a: *const f32, b: *const f32, c: *const f32, va: *const f32, vb: *const f32, vc: *const f32, out: *mut f32);
+    fn cb_facing_normal(a: *const f32, b: *const f32, c: *const f32, d: *const f32, out: *mut f32);
     fn cb_ray_triangle(org: *const f32, dir: *const f32, a: *const f32, b: *const f32, c: *const f32, tmax: f32, t: *mut f32) -> i32;
     fn cb_bvh_trace(
         positions: *const f32,
@@ -198,4 +200,56 @@ fn a_vertex_never_hits_its_own_triangles() {
         assert_eq!(g.map(|x| x.0), brute(ray.0, ray.1, &cloth, 0.05, ray.2).map(|x| x.0), "vertex {}", ray.2);
     }
     // Without the skip, a ray from a vertex touches its own triangles at t = 0, which the test excludes (t > 0).
+}
+
+fn f3(v: DVec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn d3(v: [f32; 3]) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+}
+
+/// The hit surface's velocity and the cloth normal facing the ray, as the
+/// reference (src/collision/rays.rs) computes them, on the moving body's
+/// triangles and random points and velocities on them.
+#[test]
+fn surface_velocity_and_facing_normals_match_the_reference() {
+    let m = Model::build(&load("moving-body")).unwrap();
+    let (b0, b1) = (m.body.at(0.0), m.body.at(0.01));
+    let vel: Vec<DVec3> = b1.mesh.positions.iter().zip(&b0.mesh.positions).map(|(p, q)| (*p - *q) / 0.01).collect();
+    let mut r = Lcg(31);
+    let mut checked = 0;
+    for (k, t) in b1.mesh.triangles.iter().enumerate().step_by(5) {
+        let [a, b, c] = t.map(|i| f3(b1.mesh.positions[i as usize]));
+        let [va, vb, vc] = t.map(|i| f3(vel[i as usize]));
+        // Degenerate triangles (a capsule's poles) fall back to the centroid
+        // by different thresholds in f32 and f64: skipped.
+        let (e0, e1) = (d3(b) - d3(a), d3(c) - d3(a));
+        let longest = e0.length_squared().max(e1.length_squared());
+        if e0.cross(e1).length_squared() <= 1e-5 * longest * longest {
+            continue;
+        }
+        let (u, w) = (r.next().abs() * 0.5, r.next().abs() * 0.5);
+        let q = f3(d3(a) + (d3(b) - d3(a)) * u + (d3(c) - d3(a)) * w);
+        let mut out = [0f32; 3];
+        // SAFETY: three live floats behind each pointer.
+        unsafe { cb_surface_velocity(q.as_ptr(), a.as_ptr(), b.as_ptr(), c.as_ptr(), va.as_ptr(), vb.as_ptr(), vc.as_ptr(), out.as_mut_ptr()) };
+        let positions = [d3(a), d3(b), d3(c)];
+        let velocities = [d3(va), d3(vb), d3(vc)];
+        let reference = clothbench::collision::rays::surface_velocity(&positions, &[[0, 1, 2]], &velocities, 0, d3(q));
+        let scale = velocities.iter().map(|v| v.length()).fold(1e-3, f64::max);
+        assert!((reference - d3(out)).length() <= 1e-4 * scale, "triangle {k}: {:?} vs {reference:?}", d3(out));
+        let d = f3(DVec3::new(r.next(), r.next(), r.next()).normalize_or(DVec3::Y));
+        // SAFETY: as above.
+        unsafe { cb_facing_normal(a.as_ptr(), b.as_ptr(), c.as_ptr(), d.as_ptr(), out.as_mut_ptr()) };
+        let mut n = (d3(b) - d3(a)).cross(d3(c) - d3(a)).normalize_or_zero();
+        if n.dot(d3(d)) > 0.0 {
+            n = -n;
+        }
+        assert!((n - d3(out)).length() < 1e-5, "triangle {k}: facing normal {:?} vs {n:?}", d3(out));
+        assert!(d3(out).dot(d3(d)) <= 0.0);
+        checked += 1;
+    }
+    assert!(checked > 100);
 }
