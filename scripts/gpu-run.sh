@@ -55,12 +55,15 @@ if want base && [ -x .device/clothbench-base ]; then
   step "bench t1 of the base commit"
   # The same arguments as the bench above (a base from before commit dbd467a
   # timed batches of iters/10 steps: give it --iters 640 for 64-step batches).
-  timeout 60 .device/clothbench-base bench --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  base_scene=drop-sphere
+  [ -f .device/base-scenes/drop-sphere.toml ] && base_scene=.device/base-scenes/drop-sphere.toml
+  timeout 60 .device/clothbench-base bench --scene "$base_scene" --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 fi
 
 want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
-want stability && step "stability" && timeout 120 $B stability --techniques cpu,t1 --big-side "${SIZES##*,}" --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+# The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
+want stability && step "stability" && timeout 200 $B stability --techniques ${STABILITY_TECHNIQUES:-t1,t2} --big-side 1024 --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
 
 # The ground truth's scaling over the machine's cores (rayon), against one thread.
 want truth && step "truth-bench" && timeout 60 $B truth-bench --out results/truth 2>&1 | tee -a "$log"

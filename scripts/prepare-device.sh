@@ -14,6 +14,8 @@ if [ -n "${BASE:-}" ]; then
   git worktree add --detach "$wt" "$BASE" >/dev/null
   (cd "$wt" && CARGO_TARGET_DIR="$OLDPWD/target" cargo build --release)
   cp target/release/clothbench .device/clothbench-base
+  # Its own scenes: today's may use keys it does not know (the integrator names changed in issue 13).
+  rm -rf .device/base-scenes && cp -r "$wt/scenes" .device/base-scenes
   strip .device/clothbench-base
   git worktree remove --force "$wt"
   # Both checkouts build the same package id into the same target dir: make
