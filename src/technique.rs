@@ -26,6 +26,19 @@ pub struct Control {
     pub readback: bool,
 }
 
+impl Control {
+    /// The control of a single step inside a batch (`Technique::advance`)
+    /// that starts at `time`: a moving body's pose at the step's end, else
+    /// this control as it is.
+    pub fn for_step_at(&self, model: &Model, time: f64, moving: bool) -> Control {
+        if moving {
+            Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..self.clone() }
+        } else {
+            self.clone()
+        }
+    }
+}
+
 /// Every stage any technique runs: one vocabulary for stage lists, timings,
 /// recordings and reports (each its `name()`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -790,11 +790,7 @@ impl Technique for WgpuTechnique {
             if step == 0 || moving || !self.maps_made_once && self.maps.is_some() {
                 // The first step alone (Verlet's half kick, first maps); a
                 // moving body needs its pose uploaded every step.
-                let c = if moving {
-                    Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..quiet.clone() }
-                } else {
-                    quiet.clone()
-                };
+                let c = quiet.for_step_at(model, time, moving);
                 self.step(model, &c)?;
                 done += 1;
                 continue;

@@ -444,11 +444,7 @@ impl Technique for CudaTechnique {
             if step == 0 || moving || first_maps || self.graphs_off.is_some() {
                 // Verlet's half kick, the first maps, a moving body's pose
                 // (maps every step): one step at a time.
-                let c = if moving {
-                    Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..quiet.clone() }
-                } else {
-                    quiet.clone()
-                };
+                let c = quiet.for_step_at(model, time, moving);
                 self.step(model, &c)?;
                 done += 1;
                 continue;
