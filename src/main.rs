@@ -48,7 +48,7 @@ enum Command {
     Bench {
         #[arg(long, default_value = "drop-sphere")]
         scene: String,
-        #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2")]
         techniques: Vec<String>,
         /// Square cloth sides in vertices (a device technique skips a size its
         /// device has not the memory for, with the reason in its row).
@@ -75,7 +75,7 @@ enum Command {
     Accuracy {
         #[arg(long, value_delimiter = ',', default_value = "drop-sphere,occlusion,moving-body")]
         scene: Vec<String>,
-        #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2")]
         techniques: Vec<String>,
         #[arg(long, value_delimiter = ',', default_value = "0.002,0.001,0.0005")]
         dts: Vec<f64>,
@@ -91,7 +91,7 @@ enum Command {
     },
     /// The hard cases: what survives, what is caught, what goes wrong.
     Stability {
-        #[arg(long, value_delimiter = ',', default_value = "cpu,t1")]
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2")]
         techniques: Vec<String>,
         #[arg(long, default_value_t = 1024)]
         big_side: u32,
