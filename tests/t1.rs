@@ -468,9 +468,15 @@ fn t1_bench_states_its_floor_from_the_measured_bandwidth() {
         let (floor, encode) = (col(&header, row, "floor_ms"), col(&header, row, "host_encode_us"));
         if row[0] == "t1" {
             assert!(floor.parse::<f64>().unwrap() > 0.0, "t1 floor in {row:?}");
+            // The physical floor (x, v once each way, plus texels) lies under the kernels' own.
+            let physical: f64 = col(&header, row, "physical_floor_ms").parse().unwrap();
+            assert!(physical > 0.0 && physical < floor.parse::<f64>().unwrap(), "physical floor in {row:?}");
+            let ratio: f64 = col(&header, row, "times_physical_floor").parse().unwrap();
+            assert!(ratio >= col(&header, row, "times_floor").parse::<f64>().unwrap(), "{row:?}");
             assert!(encode.parse::<f64>().unwrap() > 0.0, "t1 host encode time in {row:?}");
         } else {
             assert!(floor.is_empty(), "no GPU floor for cpu: {row:?}");
+            assert!(col(&header, row, "physical_floor_ms").is_empty(), "no physical floor for cpu: {row:?}");
             assert!(encode.is_empty(), "no host encode time for cpu: {row:?}");
         }
     }

@@ -136,7 +136,22 @@ pub struct BenchRow {
     pub host_encode_us: Option<f64>,
     /// Bytes one step must move on a GPU (bytes_per_vertex_step x vertices).
     pub bytes_per_step: f64,
+    /// Bytes any step must move at least (physical_bytes_per_vertex_step x vertices).
+    pub physical_bytes_per_step: f64,
     pub skipped: Option<String>,
+}
+
+/// The physical floor's bytes per vertex and step, whatever the kernels:
+/// x and v read once and written once (16 bytes each as vec4, f32), plus,
+/// with a body in image space, the texels of its maps a vertex reads (two
+/// depths and a normal, 4 bytes each). A regular grid needs no per-spring
+/// data (a stencil), so none is counted. Issue 17's whole-step kernel aims
+/// at this floor; the kernels' own traffic (`bytes_per_vertex_step` of each
+/// technique) is the other floor the bench states.
+pub fn physical_bytes_per_vertex_step(model: &Model) -> f64 {
+    let state = 4.0 * 16.0;
+    let maps = if model.body.is_present() { 3.0 * 4.0 } else { 0.0 };
+    state + maps
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -174,6 +189,8 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             let spec = spec(t)?;
             let method = spec.collision_for(scene.scene.collision.method);
             let bytes_per_step = spec.bytes_per_vertex_step.map_or(0.0, |f| f(&model)) * model.vertex_count() as f64;
+            // Device rows only: the host reference is not bound by device memory.
+            let physical_bytes_per_step = if spec.state_on_device { physical_bytes_per_vertex_step(&model) * model.vertex_count() as f64 } else { 0.0 };
             progress(&format!("bench {t} {side}x{side}"));
             let made = if !spec.state_on_device && side > opts.host_max_side {
                 Err(format!("{t} runs on the host: timed up to --host-max-side {}", opts.host_max_side))
@@ -196,6 +213,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                         host_encode_us: None,
                         batch_steps: 0,
                         bytes_per_step,
+                        physical_bytes_per_step,
                         skipped: Some(e),
                     });
                     continue;
@@ -262,6 +280,7 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
                 host_encode_us,
                 batch_steps: batch,
                 bytes_per_step,
+                physical_bytes_per_step,
                 skipped: None,
             });
         }
@@ -286,6 +305,7 @@ fn write_bench(
     let measured = bandwidth.and_then(|b| b.as_ref().ok()).map(|b| b.bytes_per_s);
     // Floor for GPU rows: bytes per step over the measured streaming bandwidth.
     let floor_ms = |r: &BenchRow| if r.bytes_per_step > 0.0 { measured.map(|bw| r.bytes_per_step / bw * 1e3) } else { None };
+    let physical_floor_ms = |r: &BenchRow| if r.physical_bytes_per_step > 0.0 { measured.map(|bw| r.physical_bytes_per_step / bw * 1e3) } else { None };
     let stages: Vec<Stage> = {
         let mut v: Vec<Stage> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0)).collect();
         v.sort();
@@ -316,6 +336,12 @@ fn write_bench(
                 bytes / 4.8e12 * 1e3
             );
         }
+        let physical = physical_bytes_per_vertex_step(&m);
+        let _ = writeln!(
+            csv,
+            "# physical floor (every device technique): {physical:.0} bytes per vertex per step (x and v read and written once as f32 vec4{}); physical_floor_ms and times_physical_floor use it",
+            if m.body.is_present() { ", plus two depth texels and a normal texel" } else { "" }
+        );
     }
     match bandwidth {
         Some(Ok(b)) => {
@@ -328,7 +354,7 @@ fn write_bench(
     }
     // Fixed columns, then one per stage any row timed (so no serde struct).
     let mut header: Vec<String> =
-        "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,host_encode_us,batch_steps"
+        "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,physical_floor_ms,times_physical_floor,host_encode_us,batch_steps"
             .split(',')
             .map(str::to_string)
             .collect();
@@ -350,6 +376,8 @@ fn write_bench(
                 fmt(r.max_dev_vs_cpu_m),
                 fmt(floor_ms(r)),
                 fmt(floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f)),
+                fmt(physical_floor_ms(r)),
+                fmt(physical_floor_ms(r).zip(r.median_ms).map(|(f, m)| m / f)),
                 fmt(r.host_encode_us),
                 r.batch_steps.to_string(),
             ];
@@ -382,20 +410,24 @@ fn write_bench(
     write_file(&opts.out.join("bench.svg"), &plot::loglog(&title, "cloth vertices", "ms per iteration (median)", &series))?;
     let mut md = format!("# Time per iteration: {}\n\n{}\n\n", opts.scene, devices.join("  \n"));
     if let Some(bw) = measured {
-        let _ = writeln!(md, "Bandwidth floor: the bytes a step must move over the card's measured stream-copy bandwidth ({:.1} GB/s).\n", bw / 1e9);
+        let _ = writeln!(
+            md,
+            "Two floors over the card's measured stream-copy bandwidth ({:.1} GB/s): the kernels' own (every buffer each kernel touches) and the physical one (x and v read and written once per step, plus the map texels).\n",
+            bw / 1e9
+        );
     }
     md.push_str(
-        "| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) | x bandwidth floor | host encode us/step |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| technique | side | vertices | median ms | p10–p90 ms | vertices/s | max dev vs cpu (m) | x kernels' floor | x physical floor | host encode us/step |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         match (&r.skipped, r.median_ms) {
             (Some(why), _) => {
-                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | | | |", r.technique, r.side, r.vertices, why);
+                let _ = writeln!(md, "| {} | {} | {} | skipped: {} | | | | | | |", r.technique, r.side, r.vertices, why);
             }
             (None, Some(m)) => {
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} | {} | {} |",
+                    "| {} | {} | {} | {:.4} | {:.4}–{:.4} | {:.3e} | {} | {} | {} | {} |",
                     r.technique,
                     r.side,
                     r.vertices,
@@ -405,6 +437,7 @@ fn write_bench(
                     r.vertices as f64 / (m * 1e-3),
                     r.max_dev_vs_cpu_m.map_or("not computed".into(), |d| format!("{d:.2e}")),
                     floor_ms(r).map_or(String::new(), |f| format!("{:.1}", m / f)),
+                    physical_floor_ms(r).map_or(String::new(), |f| format!("{:.1}", m / f)),
                     r.host_encode_us.map_or(String::new(), |e| format!("{e:.1}"))
                 );
             }
