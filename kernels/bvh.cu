@@ -18,6 +18,14 @@ extern "C" __global__ void morton_codes(unsigned n, const Vec3* __restrict__ pos
     order[p] = (int)p;
 }
 
+// One pass (k, j) of the bitonic sort of the codes with their primitives
+// over n_pow2 entries (the codes padded with 0xFFFFFFFF).
+extern "C" __global__ void bitonic_pass(unsigned n_pow2, unsigned* keys, int* values, unsigned j, unsigned k) {
+    unsigned i = thread_index();
+    if (i >= n_pow2) return;
+    bitonic_step(keys, values, i, j, k);
+}
+
 // Per internal node i of n primitives (codes sorted, `order` the primitive
 // of each sorted key): children and parents; leaves take their primitive's
 // box. Counters reset for the refit.

@@ -240,3 +240,23 @@ CB_HD Vec3 facing_normal(Vec3 a, Vec3 b, Vec3 c, Vec3 d) {
     n = n / l;
     return dot(n, d) > 0.f ? -n : n;
 }
+
+// One compare-exchange of a bitonic sort over `n` (a power of two) keys
+// with their values, for element i at stage (k, j) (k = 2, 4, .., n; j = k/2,
+// .., 1): the BVH is built once per body and per cloth (refits after), so
+// this simple sort of log2(n)^2/2 passes suffices; pad with 0xFFFFFFFF keys.
+CB_HD void bitonic_step(unsigned* keys, int* values, unsigned i, unsigned j, unsigned k) {
+    unsigned partner = i ^ j;
+    if (partner <= i) return;
+    bool ascending = (i & k) == 0u;
+    unsigned a = keys[i], b = keys[partner];
+    // Ties by value, so the order is total (the index breaks equal codes).
+    bool out_of_order = a > b || (a == b && values[i] > values[partner]);
+    if (out_of_order == ascending) {
+        keys[i] = b;
+        keys[partner] = a;
+        int t = values[i];
+        values[i] = values[partner];
+        values[partner] = t;
+    }
+}

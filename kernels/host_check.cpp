@@ -105,6 +105,22 @@ std::vector<BvhNode> build(const Vec3* pos, const unsigned* tris, int n) {
 }  // namespace
 
 extern "C" {
+// Sorts n keys (and values) by the device's bitonic passes, run in order on
+// the host; n need not be a power of two (padded here).
+void cb_bitonic_sort(unsigned* keys, int* values, unsigned n) {
+    unsigned n2 = 1;
+    while (n2 < n) n2 *= 2;
+    std::vector<unsigned> k(keys, keys + n);
+    std::vector<int> v(values, values + n);
+    k.resize(n2, 0xFFFFFFFFu);
+    v.resize(n2, 0x7FFFFFFF);
+    for (unsigned size = 2; size <= n2; size *= 2)
+        for (unsigned j = size / 2; j >= 1; j /= 2)
+            for (unsigned i = 0; i < n2; ++i) bitonic_step(k.data(), v.data(), i, j, size);
+    std::copy(k.begin(), k.begin() + n, keys);
+    std::copy(v.begin(), v.begin() + n, values);
+}
+
 void cb_surface_velocity(const float* q, const float* a, const float* b, const float* c, const float* va, const float* vb, const float* vc, float* out) {
     store(surface_velocity(load(q), load(a), load(b), load(c), load(va), load(vb), load(vc)), out);
 }

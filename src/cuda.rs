@@ -21,7 +21,7 @@ pub fn bvh_source() -> String {
 }
 
 /// Names of every kernel in `bvh_source`.
-pub const BVH_KERNELS: &[&str] = &["morton_codes", "karras_hierarchy", "refit", "trace_rays"];
+pub const BVH_KERNELS: &[&str] = &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "trace_rays"];
 
 /// The BVH kernels compiled to PTX for `arch`.
 pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {

@@ -9,6 +9,7 @@ use glam::DVec3;
 
 // kernels/host_check.cpp
 extern "C" {
+    fn cb_bitonic_sort(keys: *mut u32, values: *mut i32, n: u32);
     fn cb_surface_velocity(q: *const f32, a: *const f32, b: *const f32, c: *const f32, va: *const f32, vb: *const f32, vc: *const f32, out: *mut f32);
     fn cb_facing_normal(a: *const f32, b: *const f32, c: *const f32, d: *const f32, out: *mut f32);
     fn cb_ray_triangle(org: *const f32, dir: *const f32, a: *const f32, b: *const f32, c: *const f32, tmax: f32, t: *mut f32) -> i32;
@@ -252,4 +253,22 @@ fn surface_velocity_and_facing_normals_match_the_reference() {
         checked += 1;
     }
     assert!(checked > 100);
+}
+
+/// The device's sort (bitonic passes, run in their order on the CPU) sorts
+/// codes with their primitives as a stable sort by (code, index) does,
+/// for sizes that are and are not powers of two, with many equal codes.
+#[test]
+fn the_bitonic_passes_sort_codes_with_their_primitives() {
+    let mut r = Lcg(41);
+    for n in [1u32, 2, 3, 17, 64, 1000, 4096] {
+        let mut keys: Vec<u32> = (0..n).map(|_| ((r.next().abs() * 50.0) as u32) << 20).collect();
+        let mut values: Vec<i32> = (0..n as i32).collect();
+        let mut want: Vec<(u32, i32)> = keys.iter().copied().zip(values.iter().copied()).collect();
+        want.sort();
+        // SAFETY: n keys and n values.
+        unsafe { cb_bitonic_sort(keys.as_mut_ptr(), values.as_mut_ptr(), n) };
+        let got: Vec<(u32, i32)> = keys.into_iter().zip(values).collect();
+        assert_eq!(got, want, "n = {n}");
+    }
 }
