@@ -260,3 +260,14 @@ CB_HD void bitonic_step(unsigned* keys, int* values, unsigned i, unsigned j, uns
         values[partner] = t;
     }
 }
+
+// ray_target of src/collision/rays.rs: where the response puts a vertex at
+// o whose ray along d hit a surface of outward normal n at distance t.
+CB_HD Vec3 ray_target(Vec3 o, Vec3 d, float t, Vec3 n, float offset) {
+    float facing = dot(n, d);
+    if (facing < 0.f) {
+        float gap = t * -facing;
+        return gap < offset ? o + n * (offset - gap) : o;
+    }
+    return o + d * t + n * offset;
+}

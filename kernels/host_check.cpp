@@ -121,6 +121,8 @@ void cb_bitonic_sort(unsigned* keys, int* values, unsigned n) {
     std::copy(v.begin(), v.begin() + n, values);
 }
 
+void cb_ray_target(const float* o, const float* d, float t, const float* n, float offset, float* out) { store(ray_target(load(o), load(d), t, load(n), offset), out); }
+
 void cb_surface_velocity(const float* q, const float* a, const float* b, const float* c, const float* va, const float* vb, const float* vc, float* out) {
     store(surface_velocity(load(q), load(a), load(b), load(c), load(va), load(vb), load(vc)), out);
 }

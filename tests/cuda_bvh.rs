@@ -9,6 +9,7 @@ use glam::DVec3;
 
 // kernels/host_check.cpp
 extern "C" {
+    fn cb_ray_target(o: *const f32, d: *const f32, t: f32, n: *const f32, offset: f32, out: *mut f32);
     fn cb_bitonic_sort(keys: *mut u32, values: *mut i32, n: u32);
     fn cb_surface_velocity(q: *const f32, a: *const f32, b: *const f32, c: *const f32, va: *const f32, vb: *const f32, vc: *const f32, out: *mut f32);
     fn cb_facing_normal(a: *const f32, b: *const f32, c: *const f32, d: *const f32, out: *mut f32);
@@ -271,4 +272,36 @@ fn the_bitonic_passes_sort_codes_with_their_primitives() {
         let got: Vec<(u32, i32)> = keys.into_iter().zip(values).collect();
         assert_eq!(got, want, "n = {n}");
     }
+}
+
+/// Where a ray hit puts the vertex: approaching from outside (kept, or
+/// lifted to the offset) and leaving through the surface (pushed out), as
+/// the reference decides.
+#[test]
+fn ray_targets_match_the_reference() {
+    let mut r = Lcg(43);
+    let (mut outside, mut inside) = (0, 0);
+    for k in 0..3000 {
+        let o = DVec3::new(r.next(), r.next(), r.next());
+        let d = DVec3::new(r.next(), r.next(), r.next()).normalize_or(DVec3::Y);
+        let n = DVec3::new(r.next(), r.next(), r.next()).normalize_or(DVec3::X);
+        let t = r.next().abs() * 0.01;
+        let offset = 0.003;
+        let (o32, d32, n32) = (f3(o), f3(d), f3(n));
+        let mut out = [0f32; 3];
+        // SAFETY: three live floats behind each pointer.
+        unsafe { cb_ray_target(o32.as_ptr(), d32.as_ptr(), t as f32, n32.as_ptr(), offset as f32, out.as_mut_ptr()) };
+        let reference = clothbench::collision::rays::ray_target(d3(o32), d3(d32), t as f32 as f64, d3(n32), offset as f32 as f64);
+        // A ray grazing the surface (n.d near 0) may fall on either side in f32.
+        if d3(n32).dot(d3(d32)).abs() < 1e-5 {
+            continue;
+        }
+        if n.dot(d) < 0.0 {
+            outside += 1;
+        } else {
+            inside += 1;
+        }
+        assert!((reference - d3(out)).length() < 1e-6, "case {k}: {:?} vs {reference:?}", d3(out));
+    }
+    assert!(outside > 500 && inside > 500);
 }

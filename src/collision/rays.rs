@@ -75,6 +75,25 @@ pub fn surface_velocity(positions: &[DVec3], triangles: &[[u32; 3]], velocity: &
     va * w.x + vb * w.y + vc * w.z
 }
 
+/// Where the response puts a vertex at `o` whose ray along `d` hit a surface
+/// of outward normal `n` at distance `t`. Mirrored for the GPU in kernels/bvh.cuh.
+pub fn ray_target(o: DVec3, d: DVec3, t: f64, n: DVec3, offset: f64) -> DVec3 {
+    let facing = n.dot(d);
+    if facing < 0.0 {
+        // Approaching from outside: keep the vertex where it is unless it
+        // is nearer the surface than the offset.
+        let gap = t * -facing;
+        if gap < offset {
+            o + n * (offset - gap)
+        } else {
+            o
+        }
+    } else {
+        // The ray leaves through the surface: the vertex is inside.
+        o + d * t + n * offset
+    }
+}
+
 /// What one ray hit: distance, outward normal, and the surface's velocity.
 struct Hit {
     t: f64,
@@ -187,21 +206,7 @@ pub fn detect(
             }
             if let Some(Hit { t, normal: n, surface_velocity, is_body }) = hit {
                 contacts.buffer[i] = [n.x, n.y, n.z, t];
-                let h = o + d * t;
-                let facing = n.dot(d);
-                let target = if facing < 0.0 {
-                    // Approaching from outside: keep the vertex where it is
-                    // unless it is nearer the surface than the offset.
-                    let gap = t * -facing;
-                    if gap < col.offset {
-                        o + n * (col.offset - gap)
-                    } else {
-                        o
-                    }
-                } else {
-                    // The ray leaves through the surface: the vertex is inside.
-                    h + n * col.offset
-                };
+                let target = ray_target(o, d, t, n, col.offset);
                 let c = Some(Contact { normal: n, target, surface_velocity });
                 if is_body {
                     contacts.body[i] = c;
