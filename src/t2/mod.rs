@@ -54,7 +54,6 @@ struct Pending {
 }
 
 pub struct CudaTechnique {
-    ctx: Arc<CudaContext>,
     stream: Arc<CudaStream>,
     kernels: ClothKernels,
     device_name: String,
@@ -172,7 +171,6 @@ impl CudaTechnique {
             kernels,
             device_name,
             stream,
-            ctx,
         })
     }
 
@@ -487,7 +485,6 @@ impl Technique for CudaTechnique {
 
     fn finish(&mut self) -> Result<(), TechniqueError> {
         self.stream.synchronize().map_err(failed)?;
-        let _ = &self.ctx;
         Ok(())
     }
 
