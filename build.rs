@@ -23,6 +23,7 @@ fn main() {
     // reference. Linked into the library's archive; only the tests call it.
     println!("cargo:rerun-if-changed=kernels/cloth.cuh");
     println!("cargo:rerun-if-changed=kernels/bvh.cuh");
+    println!("cargo:rerun-if-changed=kernels/rays.cuh");
     println!("cargo:rerun-if-changed=kernels/host_check.cpp");
     cc::Build::new()
         .cpp(true)

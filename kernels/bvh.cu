@@ -1,18 +1,25 @@
-// t3's BVH stages on the device (arithmetic in bvh.cuh, shared with the CPU
-// tests): Morton codes per triangle, Karras's hierarchy over the sorted
-// codes, bottom-up refit, and the two collision rays per cloth vertex into
-// the XYZW collision buffer. (The sort between codes and hierarchy is not
-// here yet.) Compiled at run time by NVRTC (src/cuda.rs).
-#include "bvh.cuh"
+// t3's BVH and ray stages on the device (arithmetic in bvh.cuh and
+// rays.cuh, shared with the CPU tests): Morton codes per triangle, the
+// bitonic sort of the codes, Karras's hierarchy over them, bottom-up refit,
+// the body's face normals, a quality measure for the rebuild rule, the two
+// collision rays per cloth vertex into the XYZW collision buffer, and the
+// response to what they found. Compiled at run time by NVRTC (src/cuda/).
+#include "rays.cuh"
 
 __device__ __forceinline__ unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x + blockIdx.y * gridDim.x * blockDim.x; }
 
-// Per triangle: its box and the Morton code of its centroid in `scene`.
-extern "C" __global__ void morton_codes(unsigned n, const Vec3* __restrict__ pos, const unsigned* __restrict__ tris, Box3 scene, unsigned* __restrict__ codes,
-                                        int* __restrict__ order, Box3* __restrict__ boxes) {
+// Per triangle: its box and the Morton code of its centroid in `scene`;
+// entries n..n_pow2 are the sort's padding.
+extern "C" __global__ void morton_codes(unsigned n, unsigned n_pow2, const float* __restrict__ pos, unsigned stride, const unsigned* __restrict__ tris,
+                                        Box3 scene, unsigned* __restrict__ codes, int* __restrict__ order, Box3* __restrict__ boxes) {
     unsigned p = thread_index();
-    if (p >= n) return;
-    Box3 b = box_of(pos[tris[3 * p]], pos[tris[3 * p + 1]], pos[tris[3 * p + 2]]);
+    if (p >= n_pow2) return;
+    if (p >= n) {
+        codes[p] = 0xFFFFFFFFu;
+        order[p] = 0x7FFFFFFF;
+        return;
+    }
+    Box3 b = triangle_box(Points{pos, stride}, tris, p);
     boxes[p] = b;
     codes[p] = morton3((b.lo + b.hi) * 0.5f, scene);
     order[p] = (int)p;
@@ -33,11 +40,11 @@ extern "C" __global__ void karras_hierarchy(unsigned n, const unsigned* __restri
                                             BvhNode* __restrict__ nodes, unsigned* __restrict__ counters) {
     unsigned i = thread_index();
     if (i >= n) return;
-    BvhNode leaf = {-1, -1, -1, order[i], boxes[order[i]]};
-    nodes[n - 1 + i].left = leaf.left;
-    nodes[n - 1 + i].right = leaf.right;
-    nodes[n - 1 + i].primitive = leaf.primitive;
-    nodes[n - 1 + i].box = leaf.box;
+    nodes[n - 1 + i].left = -1;
+    nodes[n - 1 + i].right = -1;
+    nodes[n - 1 + i].primitive = order[i];
+    nodes[n - 1 + i].box = boxes[order[i]];
+    if (n == 1) nodes[0].parent = -1;
     if (i + 1 >= n) return;
     int l, r;
     karras_children(codes, (int)n, (int)i, &l, &r);
@@ -52,42 +59,109 @@ extern "C" __global__ void karras_hierarchy(unsigned n, const unsigned* __restri
 
 // Per leaf: walk up, the second child to arrive at a node making its box.
 // Leaves' boxes from the current positions (a refit keeps the topology).
-extern "C" __global__ void refit(unsigned n, const Vec3* __restrict__ pos, const unsigned* __restrict__ tris, BvhNode* nodes, unsigned* counters) {
+extern "C" __global__ void refit(unsigned n, const float* __restrict__ pos, unsigned stride, const unsigned* __restrict__ tris, BvhNode* nodes,
+                                 unsigned* counters) {
     unsigned k = thread_index();
     if (k >= n) return;
     int at = (int)(n - 1 + k);
-    unsigned p = (unsigned)nodes[at].primitive;
-    nodes[at].box = box_of(pos[tris[3 * p]], pos[tris[3 * p + 1]], pos[tris[3 * p + 2]]);
+    nodes[at].box = triangle_box(Points{pos, stride}, tris, (unsigned)nodes[at].primitive);
     __threadfence();
     while ((at = refit_up(nodes, counters, at)) >= 0) {
     }
 }
 
-// Two rays per cloth vertex: along its velocity relative to what it may
-// hit, then, if that misses, opposite to its normal; `ray_length` long (m). The
-// XYZW buffer gets the hit triangle's normal and the distance (W < 0: none).
-extern "C" __global__ void trace_rays(unsigned n, const Vec4* __restrict__ x, const Vec4* __restrict__ v, const Vec4* __restrict__ normals,
-                                      const BvhNode* __restrict__ nodes, const Vec3* __restrict__ body_pos, const unsigned* __restrict__ body_tris, float ray_length,
-                                      Vec4* __restrict__ buffer, unsigned* __restrict__ overflowed) {
+// The body's outward face normals, once per pose.
+extern "C" __global__ void face_normals(unsigned n, const float* __restrict__ pos, const unsigned* __restrict__ tris, Vec3* __restrict__ out) {
+    unsigned p = thread_index();
+    if (p >= n) return;
+    out[p] = face_normal(Points{pos, 3}, tris, p);
+}
+
+// Sum of the internal nodes' surface areas (m^2) into *sum: the tree's
+// quality, against which the rebuild rule compares a refit tree.
+extern "C" __global__ void internal_area(unsigned n_internal, const BvhNode* __restrict__ nodes, float* sum) {
+    __shared__ float part[128];
     unsigned i = thread_index();
-    if (i >= n) return;
-    Vec3 o = xyz(x[i]);
-    Vec3 dirs[2] = {xyz(v[i]), -xyz(normals[i])};
-    Vec4 out = {0.f, 0.f, 0.f, -1.f};
-    for (int r = 0; r < 2; ++r) {
-        float l = length(dirs[r]);
-        if (l == 0.f) continue;
-        Vec3 d = dirs[r] / l;
-        RayHit h = bvh_trace(nodes, body_pos, body_tris, o, d, ray_length, -1);
-        if (h.overflowed) atomicAdd(overflowed, 1u);
-        if (h.primitive >= 0) {
-            unsigned p = (unsigned)h.primitive;
-            Vec3 a = body_pos[body_tris[3 * p]], b = body_pos[body_tris[3 * p + 1]], c = body_pos[body_tris[3 * p + 2]];
-            Vec3 nn = cross(b - a, c - a);
-            nn = nn / length(nn);
-            out = with_w(nn, h.t);
-            break;
+    float a = 0.f;
+    if (i < n_internal) {
+        Vec3 e = nodes[i].box.hi - nodes[i].box.lo;
+        a = 2.f * (e.x * e.y + e.y * e.z + e.z * e.x);
+    }
+    part[threadIdx.x] = a;
+    __syncthreads();
+    for (unsigned s = blockDim.x / 2; s > 0; s /= 2) {
+        if (threadIdx.x < s) part[threadIdx.x] += part[threadIdx.x + s];
+        __syncthreads();
+    }
+    if (threadIdx.x == 0) atomicAdd(sum, part[0]);
+}
+
+// Counters of ray_contacts, per step (index in `counters`).
+#define COUNT_BODY 0
+#define COUNT_CLOTH 1
+#define COUNT_SECOND_RAY 2
+#define COUNT_INSIDE 3
+#define COUNT_OVERFLOWED 4
+
+// Per cloth vertex: its contact from the two rays (vertex_contact of
+// rays.cuh) on the positions after integration. The XYZW buffer gets the
+// hit's normal and distance (W < 0: none); `target` the response's target
+// (w: ContactKind); `surface` the hit surface's velocity (w: ContactRay).
+extern "C" __global__ void ray_contacts(StepParams P, RayParams R, const Vec4* __restrict__ x, const Vec4* __restrict__ v, const Vec4* __restrict__ normals,
+                                        const BvhNode* __restrict__ body_nodes, const float* __restrict__ body_pos, const unsigned* __restrict__ body_tris,
+                                        const Vec3* __restrict__ body_normals, const float* __restrict__ body_vel, const unsigned* __restrict__ part_starts,
+                                        const BvhNode* __restrict__ cloth_nodes, const unsigned* __restrict__ cloth_tris, Vec4* __restrict__ buffer,
+                                        Vec4* __restrict__ target, Vec4* __restrict__ surface, Vec4* __restrict__ rays, unsigned* __restrict__ counters,
+                                        Vec4* __restrict__ pre) {
+    unsigned i = thread_index();
+    if (i >= P.n) return;
+    RayWorld w = {R.has_body ? body_nodes : nullptr,
+                  Points{body_pos, 3},
+                  body_tris,
+                  body_normals,
+                  Points{R.has_body_velocity ? body_vel : nullptr, 3},
+                  part_starts,
+                  R.part_start_count,
+                  R.self_collision ? cloth_nodes : nullptr,
+                  Points{reinterpret_cast<const float*>(x), 4},
+                  Points{reinterpret_cast<const float*>(v), 4},
+                  cloth_tris,
+                  R.ray_length,
+                  R.swept,
+                  P.dt,
+                  P.offset};
+    Vec4 xi = x[i];
+    if (P.write_pre) pre[i] = with_w(xyz(xi), 0.f);
+    CastRay cast[2];
+    RayContact c = vertex_contact(w, i, xyz(xi), xyz(v[i]), xyz(normals[i]), xi.w == 0.f, R.record_rays ? cast : nullptr);
+    buffer[i] = with_w(c.normal, c.distance);
+    target[i] = with_w(c.target, (float)c.kind);
+    surface[i] = with_w(c.surface_velocity, (float)c.ray);
+    if (R.record_rays) {
+        for (int r = 0; r < 2; ++r) {
+            rays[4 * i + 2 * r] = with_w(cast[r].direction, cast[r].length);
+            rays[4 * i + 2 * r + 1] = Vec4{cast[r].hit, 0.f, 0.f, 0.f};
         }
     }
-    buffer[i] = out;
+    if (c.kind == CONTACT_BODY) atomicAdd(&counters[COUNT_BODY], 1u);
+    if (c.kind == CONTACT_CLOTH) atomicAdd(&counters[COUNT_CLOTH], 1u);
+    if (c.kind != CONTACT_NONE && c.ray == RAY_ANTI_NORMAL) atomicAdd(&counters[COUNT_SECOND_RAY], 1u);
+    if (c.ray == RAY_INSIDE) atomicAdd(&counters[COUNT_INSIDE], 1u);
+    if (c.overflowed) atomicAdd(&counters[COUNT_OVERFLOWED], 1u);
+}
+
+// The response to each vertex's contact, in place (its own entries only).
+extern "C" __global__ void ray_response(StepParams P, Vec4* __restrict__ x, Vec4* __restrict__ v, const Vec4* __restrict__ buffer,
+                                        const Vec4* __restrict__ target, const Vec4* __restrict__ surface) {
+    unsigned i = thread_index();
+    if (i >= P.n) return;
+    Vec4 t = target[i];
+    int kind = (int)t.w;
+    if (kind == CONTACT_NONE) return;
+    RayContact c = {kind, (int)surface[i].w, xyz(buffer[i]), buffer[i].w, xyz(t), xyz(surface[i]), 0};
+    Vec4 xi = x[i];
+    Vec3 px = xyz(xi), pv = xyz(v[i]);
+    respond_to(c, P.mu, P.resilience, &px, &pv);
+    x[i] = with_w(px, xi.w);
+    v[i] = with_w(pv, 0.f);
 }

@@ -11,11 +11,24 @@ struct Box3 {
     Vec3 lo, hi;
 };
 
+// Positions read from floats `stride` apart: the body's (x, y, z) and the
+// cloth's (x, y, z, 1/m) alike, m.
+struct Points {
+    const float* p;
+    unsigned stride;
+};
+CB_HD Vec3 point(Points s, unsigned i) {
+    const float* q = s.p + (unsigned long long)i * s.stride;
+    return v3(q[0], q[1], q[2]);
+}
+
 CB_HD Box3 box_empty() { return Box3{v3(3.0e38f, 3.0e38f, 3.0e38f), v3(-3.0e38f, -3.0e38f, -3.0e38f)}; }
 CB_HD Vec3 vmin(Vec3 a, Vec3 b) { return v3(fminf(a.x, b.x), fminf(a.y, b.y), fminf(a.z, b.z)); }
 CB_HD Vec3 vmax(Vec3 a, Vec3 b) { return v3(fmaxf(a.x, b.x), fmaxf(a.y, b.y), fmaxf(a.z, b.z)); }
 CB_HD Box3 box_union(Box3 a, Box3 b) { return Box3{vmin(a.lo, b.lo), vmax(a.hi, b.hi)}; }
 CB_HD Box3 box_of(Vec3 a, Vec3 b, Vec3 c) { return Box3{vmin(a, vmin(b, c)), vmax(a, vmax(b, c))}; }
+// Triangle p's box.
+CB_HD Box3 triangle_box(Points pos, const unsigned* tris, unsigned p) { return box_of(point(pos, tris[3 * p]), point(pos, tris[3 * p + 1]), point(pos, tris[3 * p + 2])); }
 CB_HD float comp(Vec3 v, int k) { return k == 0 ? v.x : (k == 1 ? v.y : v.z); }
 
 // 10 bits per axis interleaved: x in bit 2, y in bit 1, z in bit 0 of each triple.
@@ -90,7 +103,8 @@ CB_HD void karras_children(const unsigned* codes, int n, int i, int* left, int* 
 
 // One step of the bottom-up refit from a node whose box is final: the
 // parent's box is made by whichever child arrives second (its counter, from
-// 0, counts arrivals). Returns the parent to continue from, or -1.
+// 0, counts arrivals; the second resets it). Returns the parent to continue
+// from, or -1.
 CB_HD int refit_up(BvhNode* nodes, unsigned* counters, int node) {
     int p = nodes[node].parent;
     if (p < 0) return -1;
@@ -101,6 +115,8 @@ CB_HD int refit_up(BvhNode* nodes, unsigned* counters, int node) {
     unsigned before = counters[p]++;
 #endif
     if (before == 0u) return -1;
+    // The second arrival: the node is done; its counter is ready for the next refit.
+    counters[p] = 0u;
     nodes[p].box = box_union(nodes[nodes[p].left].box, nodes[nodes[p].right].box);
     return p;
 }
@@ -177,7 +193,7 @@ struct RayHit {
 
 // The nearest triangle the ray hits within tmax, skipping triangles that
 // contain vertex `skip` (a cloth vertex's own triangles; -1 for none).
-CB_HD RayHit bvh_trace(const BvhNode* nodes, const Vec3* positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip) {
+CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip) {
     RayHit best = {-1, tmax, 0};
     Vec3 inv = v3(1.f / dir.x, 1.f / dir.y, 1.f / dir.z);
     int stack[BVH_STACK];
@@ -192,7 +208,7 @@ CB_HD RayHit bvh_trace(const BvhNode* nodes, const Vec3* positions, const unsign
             unsigned ia = triangles[3 * p], ib = triangles[3 * p + 1], ic = triangles[3 * p + 2];
             if (skip >= 0 && (ia == (unsigned)skip || ib == (unsigned)skip || ic == (unsigned)skip)) continue;
             float t;
-            if (ray_triangle(org, dir, positions[ia], positions[ib], positions[ic], best.t, &t) && (best.primitive < 0 || t < best.t)) {
+            if (ray_triangle(org, dir, point(positions, ia), point(positions, ib), point(positions, ic), best.t, &t) && (best.primitive < 0 || t < best.t)) {
                 best.primitive = nd.primitive;
                 best.t = t;
             }

@@ -53,8 +53,8 @@ int cb_image_contact(const float* front_depth, const float* back_depth, const un
 }
 }
 
-// ---- kernels/bvh.cuh on the CPU ----
-#include "bvh.cuh"
+// ---- kernels/bvh.cuh and rays.cuh on the CPU ----
+#include "rays.cuh"
 
 #include <algorithm>
 #include <vector>
@@ -62,11 +62,11 @@ int cb_image_contact(const float* front_depth, const float* back_depth, const un
 namespace {
 // The build as the device will do it, step by step on the host: Morton codes
 // of triangle centroids, sort, Karras's hierarchy, leaf boxes, refit.
-std::vector<BvhNode> build(const Vec3* pos, const unsigned* tris, int n) {
+std::vector<BvhNode> build(Points pos, const unsigned* tris, int n) {
     std::vector<Box3> boxes(n);
     Box3 scene = box_empty();
     for (int p = 0; p < n; ++p) {
-        boxes[p] = box_of(pos[tris[3 * p]], pos[tris[3 * p + 1]], pos[tris[3 * p + 2]]);
+        boxes[p] = triangle_box(pos, tris, p);
         scene = box_union(scene, boxes[p]);
     }
     std::vector<std::pair<unsigned, int>> keyed(n);
@@ -138,8 +138,7 @@ int cb_ray_triangle(const float* org, const float* dir, const float* a, const fl
 // children). Returns the tree's depth, or -1 when the tree is malformed.
 int cb_bvh_trace(const float* positions, const unsigned* tris, int n_tris, const float* orgs, const float* dirs, const int* skips, int n_rays, float tmax,
                  int* hit, float* t, int* overflowed) {
-    const Vec3* pos = reinterpret_cast<const Vec3*>(positions);
-    std::vector<BvhNode> nodes = build(pos, tris, n_tris);
+    std::vector<BvhNode> nodes = build(Points{positions, 3}, tris, n_tris);
     std::vector<int> seen(n_tris, 0);
     int depth = 0;
     for (size_t k = 0; k < nodes.size(); ++k) {
@@ -160,11 +159,72 @@ int cb_bvh_trace(const float* positions, const unsigned* tris, int n_tris, const
     for (int p = 0; p < n_tris; ++p)
         if (seen[p] != 1) return -1;
     for (int r = 0; r < n_rays; ++r) {
-        RayHit h = bvh_trace(nodes.data(), pos, tris, load(orgs + 3 * r), load(dirs + 3 * r), tmax, skips[r]);
+        RayHit h = bvh_trace(nodes.data(), Points{positions, 3}, tris, load(orgs + 3 * r), load(dirs + 3 * r), tmax, skips[r]);
         hit[r] = h.primitive;
         t[r] = h.t;
         overflowed[r] = h.overflowed;
     }
     return depth;
+}
+
+// Sizes of t3's host-filled structs.
+void cb_ray_layout_sizes(unsigned* out) {
+    out[0] = sizeof(RayParams);
+    out[1] = sizeof(Box3);
+    out[2] = sizeof(BvhNode);
+}
+
+// The contact t3's `ray_contacts` kernel gives every cloth vertex, with the
+// BVHs built as the device builds them (Morton order, Karras hierarchy):
+// body (n_body_tris 0: none; body_vel null: at rest) and, with
+// n_cloth_tris > 0, the cloth over its current positions x (4 floats a
+// vertex, w = 1/m, 0 pinned). Per vertex: kind (0 none, 1 body, 2 cloth),
+// ray (0 velocity, 1 anti-normal, 2 inside), normal, distance (W), target,
+// surface velocity, and two rays of 5 floats (direction, length, hit).
+// Returns the vertices whose queries overflowed.
+int cb_ray_contacts(const float* body_pos, const unsigned* body_tris, unsigned n_body_tris, const float* body_vel, const unsigned* part_starts, unsigned n_starts,
+                    const float* x, const float* v, const float* normals, unsigned n, const unsigned* cloth_tris, unsigned n_cloth_tris, float ray_length,
+                    int swept, float dt, float offset, int* kind, int* ray, float* normal, float* distance, float* target, float* surface, float* rays) {
+    std::vector<BvhNode> body_nodes, cloth_nodes;
+    std::vector<Vec3> body_normals;
+    if (n_body_tris > 0) {
+        body_nodes = build(Points{body_pos, 3}, body_tris, (int)n_body_tris);
+        for (unsigned p = 0; p < n_body_tris; ++p) body_normals.push_back(face_normal(Points{body_pos, 3}, body_tris, p));
+    }
+    if (n_cloth_tris > 0) cloth_nodes = build(Points{x, 4}, cloth_tris, (int)n_cloth_tris);
+    RayWorld w = {n_body_tris > 0 ? body_nodes.data() : nullptr,
+                  Points{body_pos, 3},
+                  body_tris,
+                  body_normals.data(),
+                  Points{body_vel, 3},
+                  part_starts,
+                  n_starts,
+                  n_cloth_tris > 0 ? cloth_nodes.data() : nullptr,
+                  Points{x, 4},
+                  Points{v, 4},
+                  cloth_tris,
+                  ray_length,
+                  (unsigned)swept,
+                  dt,
+                  offset};
+    int overflowed = 0;
+    for (unsigned i = 0; i < n; ++i) {
+        CastRay cast[2];
+        RayContact c = vertex_contact(w, i, load(x + 4 * i), load(v + 4 * i), load(normals + 4 * i), x[4 * i + 3] == 0.f, cast);
+        kind[i] = c.kind;
+        ray[i] = c.ray;
+        store(c.normal, normal + 3 * i);
+        distance[i] = c.distance;
+        store(c.target, target + 3 * i);
+        store(c.surface_velocity, surface + 3 * i);
+        for (int r = 0; r < 2; ++r) {
+            float* o = rays + 10 * i + 5 * r;
+            store(cast[r].direction, o);
+            o[3] = cast[r].length;
+            o[4] = cast[r].hit;
+        }
+        overflowed += c.overflowed;
+    }
+    return overflowed;
 }
 }

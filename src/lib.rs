@@ -28,6 +28,7 @@ pub mod runner;
 pub mod scene;
 pub mod t1;
 pub mod t2;
+pub mod t3;
 pub mod technique;
 
 pub use registry::make_technique;

@@ -48,7 +48,7 @@ enum Command {
     Bench {
         #[arg(long, default_value = "drop-sphere")]
         scene: String,
-        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2")]
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2,t3")]
         techniques: Vec<String>,
         /// Square cloth sides in vertices (a device technique skips a size its
         /// device has not the memory for, with the reason in its row).
@@ -75,12 +75,15 @@ enum Command {
     Accuracy {
         #[arg(long, value_delimiter = ',', default_value = "drop-sphere,occlusion,moving-body")]
         scene: Vec<String>,
-        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2")]
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2,t3")]
         techniques: Vec<String>,
         #[arg(long, value_delimiter = ',', default_value = "0.002,0.001,0.0005")]
         dts: Vec<f64>,
         #[arg(long, value_delimiter = ',', default_value = "128,256,512")]
         map_resolutions: Vec<u32>,
+        /// Ray lengths (mm) the ray method is swept over, fixed and swept each (3 mm is the paper's).
+        #[arg(long, value_delimiter = ',', default_value = "1,3,6")]
+        ray_lengths: Vec<f64>,
         /// Simulated seconds per run.
         #[arg(long, default_value_t = 0.6)]
         duration: f64,
@@ -91,7 +94,7 @@ enum Command {
     },
     /// The hard cases: what survives, what is caught, what goes wrong.
     Stability {
-        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2")]
+        #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2,t3")]
         techniques: Vec<String>,
         #[arg(long, default_value_t = 1024)]
         big_side: u32,
@@ -315,7 +318,7 @@ fn real_main(cli: Cli) -> Result<i32> {
             eprintln!("wrote {}/bench.csv, bench.svg, bench.md", out.display());
             Ok(0)
         }
-        Command::Accuracy { scene, techniques, dts, map_resolutions, duration, reference_factor, out } => {
+        Command::Accuracy { scene, techniques, dts, map_resolutions, ray_lengths, duration, reference_factor, out } => {
             if dts.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
                 bail!("--dts: expected time steps > 0, got {dts:?}");
             }
@@ -323,7 +326,16 @@ fn real_main(cli: Cli) -> Result<i32> {
                 bail!("--duration must be > 0 and --reference-factor >= 1");
             }
             let rows = clothbench::report::accuracy(
-                &clothbench::report::AccuracyOptions { scenes: scene, techniques, dts, map_resolutions, duration, reference_factor, out: out.clone() },
+                &clothbench::report::AccuracyOptions {
+                    scenes: scene,
+                    techniques,
+                    dts,
+                    map_resolutions,
+                    ray_lengths: ray_lengths.iter().map(|mm| mm * 1e-3).collect(),
+                    duration,
+                    reference_factor,
+                    out: out.clone(),
+                },
                 |s| eprintln!("{s}"),
             )?;
             eprintln!("{} runs; wrote {}/accuracy.csv, accuracy.md and one SVG per scene", rows.len(), out.display());

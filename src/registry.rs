@@ -85,7 +85,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         ablation_of: None,
         // The same kernels and layouts as t1 unfused, one launch per stage.
         bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        make: |model, method| Ok(Box::new(crate::t2::CudaTechnique::new(model, method)?)),
+        make: |model, method| Ok(Box::new(crate::t2::new(model, method)?)),
     },
     TechniqueSpec {
         name: "t3",
@@ -95,17 +95,11 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         state_on_device: true,
         device: DeviceNeeds::Cuda,
         ablation_of: None,
+        // Tracing reads the BVHs irregularly: no traffic floor is claimed.
         bytes_per_vertex_step: None,
-        make: |_, _| Err(not_built("t3")),
+        make: |model, method| Ok(Box::new(crate::t3::new(model, method)?)),
     },
 ];
-
-fn not_built(name: &str) -> TechniqueError {
-    TechniqueError::Unavailable {
-        technique: name.to_string(),
-        reason: "not implemented in this build yet; use --technique cpu (any collision method) or t1 (image space)".into(),
-    }
-}
 
 fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: "t1".into(), reason: e.to_string() })?;

@@ -231,8 +231,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         if moved {
             let new = model.body.at(t_end);
             if let Some(old) = &body {
-                let dt = model.sim.dt;
-                body_velocity = Some(Arc::new(new.mesh.positions.iter().zip(&old.mesh.positions).map(|(a, b)| (*a - *b) / dt).collect::<Vec<_>>()));
+                body_velocity = Some(crate::technique::body_velocity(old, &new, model.sim.dt));
             }
             body = Some(Arc::new(new));
         }

@@ -32,11 +32,19 @@ impl Control {
     /// this control as it is.
     pub fn for_step_at(&self, model: &Model, time: f64, moving: bool) -> Control {
         if moving {
-            Control { body: Some(Arc::new(model.body.at(time + model.sim.dt))), body_moved: true, ..self.clone() }
+            let new = model.body.at(time + model.sim.dt);
+            let velocity = body_velocity(&model.body.at(time), &new, model.sim.dt);
+            Control { body: Some(Arc::new(new)), body_moved: true, body_velocity: Some(velocity), ..self.clone() }
         } else {
             self.clone()
         }
     }
+}
+
+/// Each body-mesh vertex's velocity over a step from pose `old` to `new`
+/// (dt apart, s), m/s: what a moving body's `Control` carries.
+pub fn body_velocity(old: &BodyPose, new: &BodyPose, dt: f64) -> Arc<Vec<glam::DVec3>> {
+    Arc::new(new.mesh.positions.iter().zip(&old.mesh.positions).map(|(a, b)| (*a - *b) / dt).collect())
 }
 
 /// Every stage any technique runs: one vocabulary for stage lists, timings,

@@ -91,6 +91,8 @@ fn accuracy_error_falls_as_dt_falls() {
             "0.002,0.001,0.0005",
             "--map-resolutions",
             "64",
+            "--ray-lengths",
+            "2,4",
             "--duration",
             "0.3",
             "--reference-factor",
@@ -113,7 +115,10 @@ fn accuracy_error_falls_as_dt_falls() {
     // Friction per step made the max error stall (1.92 mm at 1 ms, 2.00 at 0.5 ms on an H100).
     let (m1, m2, m3) = (err("max_error_m", "0.002"), err("max_error_m", "0.001"), err("max_error_m", "0.0005"));
     assert!(m1 > m2 && m2 > m3, "max error should fall with dt too: {m1:e} {m2:e} {m3:e}");
-    assert!(rows.iter().any(|r| col(&h, r, "collision") == "rays" && col(&h, r, "setting").contains("swept")));
+    // The ray method: both modes, each over the lengths asked for.
+    for setting in ["rays fixed 2 mm", "rays fixed 4 mm", "rays swept 2 mm", "rays swept 4 mm"] {
+        assert!(rows.iter().any(|r| col(&h, r, "collision") == "rays" && col(&h, r, "setting") == setting), "no {setting} row");
+    }
     assert!(rows.iter().any(|r| col(&h, r, "collision") == "image" && col(&h, r, "setting") == "maps 64"));
     is_svg(&out.join("accuracy-drop-sphere.svg"));
 }
@@ -171,6 +176,7 @@ fn reports_refuse_sizes_and_resolutions_no_scene_allows() {
     for (args, want) in [
         (vec!["stability", "--techniques", "cpu", "--big-side", "0", "--out", o], "--big-side"),
         (vec!["accuracy", "--techniques", "cpu", "--map-resolutions", "0", "--out", o], "--map-resolutions"),
+        (vec!["accuracy", "--techniques", "cpu", "--ray-lengths", "0", "--out", o], "--ray-lengths"),
         (vec!["bench", "--techniques", "cpu", "--sizes", "5000", "--out", o], "--sizes"),
     ] {
         let st = Command::new(env!("CARGO_BIN_EXE_clothbench")).args(&args).output().unwrap();

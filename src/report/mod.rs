@@ -454,6 +454,8 @@ pub struct AccuracyOptions {
     pub techniques: Vec<String>,
     pub dts: Vec<f64>,
     pub map_resolutions: Vec<u32>,
+    /// Ray lengths the ray method is swept over, m (each fixed and swept).
+    pub ray_lengths: Vec<f64>,
     /// Simulated duration of every run, s.
     pub duration: f64,
     /// Reference dt = smallest dt / this.
@@ -530,6 +532,9 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
     if let Some(dt) = opts.dts.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
         return Err(ReportError::Invalid(format!("--dts: expected time steps in seconds > 0, got {dt}")));
     }
+    if let Some(l) = opts.ray_lengths.iter().find(|l| !(l.is_finite() && **l > 0.0 && **l <= 1.0)) {
+        return Err(ReportError::Invalid(format!("--ray-lengths: expected ray lengths in mm, > 0 and at most 1000, got {}", l * 1e3)));
+    }
     if opts.dts.is_empty() || opts.scenes.is_empty() || opts.techniques.is_empty() {
         return Err(ReportError::Invalid("--dts, --scene and --techniques: expected at least one each".into()));
     }
@@ -580,10 +585,15 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
                                 }
                             }
                             CollisionMethod::Rays => {
+                                // The scene's own length when none is given.
+                                let lengths = if opts.ray_lengths.is_empty() { vec![s.scene.collision.ray_length] } else { opts.ray_lengths.clone() };
                                 for mode in [RayLengthMode::Fixed, RayLengthMode::Swept] {
-                                    let mut v = s.clone();
-                                    v.scene.collision.ray_mode = mode;
-                                    variants.push((format!("rays {:?} {} mm", mode, v.scene.collision.ray_length * 1e3).to_lowercase(), v));
+                                    for &length in &lengths {
+                                        let mut v = s.clone();
+                                        v.scene.collision.ray_mode = mode;
+                                        v.scene.collision.ray_length = length;
+                                        variants.push((format!("rays {:?} {} mm", mode, length * 1e3).to_lowercase(), v));
+                                    }
                                 }
                             }
                             CollisionMethod::Exact => variants.push(("exact".into(), s.clone())),

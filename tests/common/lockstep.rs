@@ -1,4 +1,4 @@
-//! Lockstep comparison of a GPU technique with the cpu reference (t1, t2).
+//! Lockstep comparison of a GPU technique with the cpu reference (t1, t2, t3).
 use super::load;
 use clothbench::collision::Contacts;
 use clothbench::model::Model;
@@ -30,11 +30,17 @@ pub struct Lockstep {
 /// One-step differences up to these are f32 rounding: position (m), velocity (m/s).
 pub const ROUNDING: (f64, f64) = (1e-5, 1e-3);
 
-/// One technique against the cpu reference (with the technique's own maps),
-/// one step at a time from the reference's state.
+/// One image-space technique against the cpu reference (with the
+/// technique's own maps), one step at a time from the reference's state.
 pub fn lockstep_of(scene: &str, steps: u64, make: impl FnOnce(&Model) -> Box<dyn Technique>) -> Lockstep {
+    lockstep_with(scene, steps, CollisionMethod::Image, make)
+}
+
+/// As `lockstep_of` with the reference detecting by `method`; a moving
+/// body's velocity goes to both (the ray methods respond relative to it).
+pub fn lockstep_with(scene: &str, steps: u64, method: CollisionMethod, make: impl FnOnce(&Model) -> Box<dyn Technique>) -> Lockstep {
     let model = Model::build(&load(scene)).unwrap();
-    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
+    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, method);
     let mut t1 = make(&model);
     let mut a = model.initial_state();
     let (mut na, mut nb) = (a.clone(), a.clone());
@@ -45,7 +51,9 @@ pub fn lockstep_of(scene: &str, steps: u64, make: impl FnOnce(&Model) -> Box<dyn
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
-        let control = Control { body, body_moved: moving, body_velocity: None, record_rays: false, readback: true };
+        let body_velocity =
+            (moving && k > 0).then(|| clothbench::technique::body_velocity(&model.body.at(t - model.sim.dt), body.as_deref().unwrap(), model.sim.dt));
+        let control = Control { body, body_moved: moving, body_velocity, record_rays: false, readback: true };
         step_from(t1.as_mut(), &model, &a, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());
@@ -57,7 +65,7 @@ pub fn lockstep_of(scene: &str, steps: u64, make: impl FnOnce(&Model) -> Box<dyn
         }
         for i in 0..model.vertex_count() {
             let d = ((na.x[i] - nb.x[i]).length(), (na.v[i] - nb.v[i]).length());
-            if ca.body[i].is_some() || cb.body[i].is_some() {
+            if ca.body[i].or(ca.cloth[i]).is_some() || cb.body[i].or(cb.cloth[i]).is_some() {
                 out.contact_vertex_steps += 1;
                 out.contact_edge_cases += (d.0 > ROUNDING.0 || d.1 > ROUNDING.1) as usize;
                 out.max_contact = max2(out.max_contact, d);

@@ -5,23 +5,55 @@
 //! the CUDA–Vulkan hand-off will be too; each block says why it is sound.
 #![allow(unsafe_code)]
 
+pub mod bvh;
+pub mod cloth;
+
+/// The kernels' headers, by the name they are included as.
+const HEADERS: &[(&str, &str)] = &[
+    ("cloth.cuh", include_str!("../../kernels/cloth.cuh")),
+    ("bvh.cuh", include_str!("../../kernels/bvh.cuh")),
+    ("rays.cuh", include_str!("../../kernels/rays.cuh")),
+];
+
+/// `source` with its `#include "X.cuh"` lines replaced by the headers, each
+/// once (NVRTC is given one string, no include path).
+fn inline_headers(source: &str, done: &mut Vec<&'static str>) -> String {
+    let mut out = String::new();
+    for line in source.lines() {
+        let included = line.trim().strip_prefix("#include \"").and_then(|r| r.strip_suffix('"'));
+        match included.and_then(|name| HEADERS.iter().find(|(n, _)| *n == name)) {
+            Some((name, text)) => {
+                if !done.contains(name) {
+                    done.push(name);
+                    out.push_str(&inline_headers(text, done));
+                }
+            }
+            None => {
+                out.push_str(line);
+                out.push('\n');
+            }
+        }
+    }
+    out
+}
+
 /// The cloth kernels' source as NVRTC compiles it: kernels/cloth.cu with
-/// kernels/cloth.cuh inlined (NVRTC is given one string, no include path).
+/// kernels/cloth.cuh inlined.
 pub fn cloth_source() -> String {
-    include_str!("../kernels/cloth.cu").replace("#include \"cloth.cuh\"", include_str!("../kernels/cloth.cuh"))
+    inline_headers(include_str!("../../kernels/cloth.cu"), &mut Vec::new())
 }
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
 pub const CLOTH_KERNELS: &[&str] = &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals"];
 
-/// The BVH kernels' source (kernels/bvh.cu with its headers inlined), for t3.
+/// The BVH and ray kernels' source (kernels/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {
-    include_str!("../kernels/bvh.cu")
-        .replace("#include \"bvh.cuh\"", &include_str!("../kernels/bvh.cuh").replace("#include \"cloth.cuh\"", include_str!("../kernels/cloth.cuh")))
+    inline_headers(include_str!("../../kernels/bvh.cu"), &mut Vec::new())
 }
 
 /// Names of every kernel in `bvh_source`.
-pub const BVH_KERNELS: &[&str] = &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "trace_rays"];
+pub const BVH_KERNELS: &[&str] =
+    &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "internal_area", "ray_contacts", "ray_response"];
 
 /// The BVH kernels compiled to PTX for `arch`.
 pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {
@@ -129,23 +161,35 @@ pub fn vertex_grid(n: u32) -> LaunchConfig {
     LaunchConfig { grid_dim: (gx, gy, 1), block_dim: (BLOCK, 1, 1), shared_mem_bytes: 0 }
 }
 
-type F32s = CudaSlice<f32>;
-type U32s = CudaSlice<u32>;
+use cloth::{F32s, U32s};
 type Bytes = CudaSlice<u8>;
 
-fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driver::CudaEvent)>, cudarc::driver::DriverError>) -> Result<(), String> {
+pub(crate) fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driver::CudaEvent)>, cudarc::driver::DriverError>) -> Result<(), String> {
     r.map(|_| ()).map_err(|e| format!("kernel launch: {e}"))
+}
+
+/// The context's device as an NVRTC architecture ("compute_90").
+pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static str, String> {
+    let (major, minor) = (
+        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR).map_err(|e| e.to_string())?,
+        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR).map_err(|e| e.to_string())?,
+    );
+    // NVRTC takes a &'static str; one per architecture a process meets.
+    static ARCHS: std::sync::Mutex<Vec<&'static str>> = std::sync::Mutex::new(Vec::new());
+    let name = format!("compute_{major}{minor}");
+    let mut archs = ARCHS.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(a) = archs.iter().find(|a| **a == name) {
+        return Ok(a);
+    }
+    let leaked: &'static str = Box::leak(name.into_boxed_str());
+    archs.push(leaked);
+    Ok(leaked)
 }
 
 impl ClothKernels {
     /// Compiles the kernels for the context's device and loads them.
     pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
-        let (major, minor) = (
-            ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR).map_err(|e| e.to_string())?,
-            ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR).map_err(|e| e.to_string())?,
-        );
-        let arch: &'static str = Box::leak(format!("compute_{major}{minor}").into_boxed_str());
-        let module = ctx.load_module(compile_cloth(arch)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
+        let module = ctx.load_module(compile_cloth(device_arch(ctx)?)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
         let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
         Ok(Self {
             forces: f("forces")?,

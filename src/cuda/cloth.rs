@@ -1,0 +1,504 @@
+//! The cloth step of the CUDA techniques, written once: t2 and t3 are this
+//! pipeline with their own collision stage (a [`DeviceCollision`]): image
+//! space on handed-off maps (src/t2) or rays over BVHs (src/t3).
+//!
+//! It owns the cloth's device state (positions with 1/m in w, velocities,
+//! ping-pong pairs of each), runs forces, seams, integration, the collision
+//! stage, velocity modification and the seams' rejoining, one kernel per
+//! stage (kernels/cloth.cu), times stages with CUDA events on readback steps,
+//! and batches quiet steps into CUDA graphs.
+
+use super::{ClothKernels, StepParams};
+use crate::collision::image::DepthNormalMaps;
+use crate::collision::Contacts;
+use crate::gpu::layout::{positions, vec4s, ClothLayout};
+use crate::model::{Model, State, LIMIT_COLOURS};
+use crate::scene::{CollisionMethod, Integrator};
+use crate::technique::{Control, PlannedStage, Stage, StageTimes, Technique, TechniqueError};
+use cudarc::driver::{CudaContext, CudaEvent, CudaSlice, CudaStream};
+use glam::DVec3;
+use std::sync::Arc;
+
+pub type F32s = CudaSlice<f32>;
+pub type U32s = CudaSlice<u32>;
+
+/// What a collision stage sees of the cloth during a step: the positions
+/// and velocities after integration (changed in place by the response) and
+/// what it needs to compute the cloth's normals.
+pub struct ClothView<'a> {
+    pub x: &'a mut F32s,
+    pub v: &'a mut F32s,
+    pub normals: &'a mut F32s,
+    pub kernels: &'a ClothKernels,
+    pub tri_offsets: &'a U32s,
+    pub tri_list: &'a U32s,
+    pub triangles: &'a U32s,
+}
+
+impl ClothView<'_> {
+    /// Cloth vertex normals of the current positions into `normals`.
+    pub fn compute_normals(&mut self, s: &CudaStream, p: &StepParams) -> Result<(), String> {
+        self.kernels.normals(s, p, self.x, self.normals, self.tri_offsets, self.tri_list, self.triangles)
+    }
+}
+
+/// Per-stage timing events of a step (none on steps nobody reads back).
+pub struct StageEvents {
+    timing: bool,
+    pub recorded: Vec<(Stage, CudaEvent, CudaEvent)>,
+}
+
+impl StageEvents {
+    fn new(timing: bool) -> Self {
+        Self { timing, recorded: Vec::new() }
+    }
+    /// Marks a stage's start (an event where this step is timed).
+    pub fn start(&self, s: &CudaStream) -> Result<Option<CudaEvent>, String> {
+        if self.timing {
+            s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT)).map(Some).map_err(|e| e.to_string())
+        } else {
+            Ok(None)
+        }
+    }
+    /// Ends `stage` begun at `start`.
+    pub fn end(&mut self, s: &CudaStream, stage: Stage, start: Option<CudaEvent>) -> Result<(), String> {
+        if let Some(a) = start {
+            let b = s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT)).map_err(|e| e.to_string())?;
+            self.recorded.push((stage, a, b));
+        }
+        Ok(())
+    }
+}
+
+/// A CUDA technique's collision stage.
+pub trait DeviceCollision {
+    fn method(&self) -> CollisionMethod;
+    /// How it detects, for the device line ("maps by wgpu, copy hand-off").
+    fn describe(&self) -> String;
+    /// Its stages, in the order they run (after integration and seams).
+    fn planned(&self) -> Vec<PlannedStage>;
+    /// Whether the next step needs host work (a moving body, maps or BVHs
+    /// not made yet): it is then taken on its own, not in a graph batch.
+    fn needs_host_step(&self) -> bool;
+    /// Whether its stages compute the cloth's normals every step (else the
+    /// pipeline computes them on readback steps, as t1 does).
+    fn computes_normals(&self) -> bool {
+        false
+    }
+    /// Host work before one step's kernels: the seconds it took, by stage.
+    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, String>;
+    /// Host work before the steps from `step` are taken, one or a batch:
+    /// it may ask for the next step on its own (`needs_host_step`).
+    fn before_steps(&mut self, _s: &Arc<CudaStream>, _step: u64) -> Result<(), String> {
+        Ok(())
+    }
+    /// Launches detection and response on the cloth after integration.
+    /// `readback`: a download follows (keep what it hands out); `record_rays`:
+    /// keep every ray.
+    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, cloth: ClothView<'_>, events: &mut StageEvents, record_rays: bool) -> Result<(), String>;
+    /// After a readback step: what that step's detection found, with the
+    /// positions it ran on; `state` is the step's end.
+    fn download(&mut self, s: &Arc<CudaStream>, model: &Model, state: &State, contacts: &mut Contacts, made: &[(Stage, f64)]) -> Result<(), String>;
+    /// A line for the device description about what it did (rebuilds).
+    fn report(&self) -> Option<String> {
+        None
+    }
+    fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
+        None
+    }
+}
+
+/// What a readback step leaves for `download`.
+struct Pending {
+    events: Vec<(Stage, CudaEvent, CudaEvent)>,
+    host: Vec<(Stage, f64)>,
+}
+
+/// The CUDA cloth technique with collision stage `C`.
+pub struct CudaCloth<C: DeviceCollision> {
+    stream: Arc<CudaStream>,
+    kernels: ClothKernels,
+    device_name: String,
+    params: StepParams,
+    x: [F32s; 2],
+    v: [F32s; 2],
+    vertex_params: CudaSlice<u8>,
+    links: CudaSlice<u8>,
+    limit_links: CudaSlice<u8>,
+    seam_closed: U32s,
+    normals: F32s,
+    tri_offsets: U32s,
+    tri_list: U32s,
+    triangles: U32s,
+    /// Which of x[0]/x[1] and v[0]/v[1] hold the current state.
+    cur_x: usize,
+    cur_v: usize,
+    collision: Option<C>,
+    has_seams: bool,
+    has_tethers: bool,
+    passes: u32,
+    clock: Option<(u64, f64)>,
+    pending: Option<Pending>,
+    times: StageTimes,
+    /// Batches of steps captured as CUDA graphs, by (x parity, v parity,
+    /// steps) at their start, with the parities they end on.
+    graphs: std::collections::HashMap<(usize, usize, u64), (cudarc::driver::CudaGraph, (usize, usize))>,
+    /// Why graphs are not used (a capture failed), if so: batches then launch kernel by kernel.
+    graphs_off: Option<String>,
+    name: &'static str,
+}
+
+/// The CUDA device (ordinal 0) and a private stream on it, or why not.
+pub fn open_device(technique: &str) -> Result<(Arc<CudaStream>, String), TechniqueError> {
+    let unavailable = |reason: String| TechniqueError::Unavailable { technique: technique.into(), reason };
+    super::driver_available().map_err(unavailable)?;
+    super::nvrtc_available().map_err(unavailable)?;
+    let ctx = CudaContext::new(0).map_err(|e| unavailable(format!("no CUDA device: {e}")))?;
+    let stream = super::private_stream(&ctx).map_err(|e| TechniqueError::Failed { technique: technique.into(), message: e })?;
+    let name = ctx.name().unwrap_or_else(|_| "CUDA device".into());
+    Ok((stream, name))
+}
+
+impl<C: DeviceCollision> CudaCloth<C> {
+    /// Compiles and loads the cloth kernels on `stream`'s device, uploads
+    /// the model. `collision` is `None` for a scene with nothing to collide with.
+    pub fn new(name: &'static str, stream: Arc<CudaStream>, device_name: String, model: &Model, collision: Option<C>) -> Result<Self, TechniqueError> {
+        let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
+        let kernels = ClothKernels::load(stream.context()).map_err(failed)?;
+        let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: name.into(), reason })?;
+        let n = model.vertex_count();
+        let up = |e: cudarc::driver::DriverError| failed(format!("device memory: {e}"));
+        let x0 = flat(positions(&model.rest_positions, model));
+        let bytes = |v: &[u8]| stream.clone_htod(v).map_err(up);
+        let g = model.sim.gravity;
+        let params = StepParams {
+            gravity: [g[0] as f32, g[1] as f32, g[2] as f32],
+            dt: model.sim.dt as f32,
+            kick: model.sim.dt as f32,
+            tau: model.sim.tau as f32,
+            mu: model.collision.friction_coefficient as f32,
+            resilience: model.collision.resilience as f32,
+            offset: model.collision.offset as f32,
+            n: n as u32,
+            slots: layout.spring_slots,
+            forward_euler: (model.sim.integrator == Integrator::ForwardEuler) as u32,
+            write_pre: 0,
+        };
+        Ok(Self {
+            x: [stream.clone_htod(&x0).map_err(up)?, stream.clone_htod(&x0).map_err(up)?],
+            v: [stream.alloc_zeros::<f32>(4 * n).map_err(up)?, stream.alloc_zeros::<f32>(4 * n).map_err(up)?],
+            vertex_params: bytes(bytemuck::cast_slice(&layout.vertex_params))?,
+            links: bytes(bytemuck::cast_slice(&layout.links))?,
+            limit_links: bytes(bytemuck::cast_slice(&layout.limit_links))?,
+            seam_closed: stream.alloc_zeros::<u32>(n).map_err(up)?,
+            normals: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            tri_offsets: stream.clone_htod(&layout.tri_offsets).map_err(up)?,
+            tri_list: stream.clone_htod(&layout.tri_list).map_err(up)?,
+            triangles: stream.clone_htod(&layout.triangles).map_err(up)?,
+            cur_x: 0,
+            cur_v: 0,
+            collision,
+            has_seams: !model.seams.is_empty(),
+            has_tethers: model.limit_colour_offsets[1] > 0,
+            passes: model.sim.velocity_passes,
+            clock: None,
+            pending: None,
+            times: StageTimes::default(),
+            graphs: Default::default(),
+            graphs_off: None,
+            params,
+            kernels,
+            device_name,
+            stream,
+            name,
+        })
+    }
+
+    fn failed(&self, message: impl std::fmt::Display) -> TechniqueError {
+        TechniqueError::Failed { technique: self.name.into(), message: message.to_string() }
+    }
+
+    fn no_state(&self, what: &'static str) -> TechniqueError {
+        TechniqueError::NoState { technique: self.name.into(), what }
+    }
+
+    /// The kernels of one step, in order (ping-pong as t1's plan_step).
+    fn encode_step(&mut self, events: &mut StageEvents, record_rays: bool) -> Result<(), String> {
+        let p = self.params;
+        let k = &self.kernels;
+        let s = &self.stream;
+        let (mut c, mut d) = (self.cur_x, self.cur_v);
+        // Two slots of each: take the input and output apart.
+        macro_rules! pair {
+            ($arr:expr, $i:expr) => {{
+                let (a, b) = $arr.split_at_mut(1);
+                if $i == 0 {
+                    (&a[0], &mut b[0])
+                } else {
+                    (&b[0], &mut a[0])
+                }
+            }};
+        }
+        let start = events.start(s)?;
+        {
+            let (xi, xo) = pair!(self.x, c);
+            let (vi, vo) = pair!(self.v, d);
+            k.forces(s, &p, xi, vi, xo, vo, &self.vertex_params, &self.links, &self.seam_closed)?;
+        }
+        d = 1 - d;
+        if p.forward_euler == 1 {
+            c = 1 - c;
+        }
+        events.end(s, Stage::Forces, start)?;
+        if self.has_seams {
+            let a = events.start(s)?;
+            let (vi, vo) = pair!(self.v, d);
+            k.seam_hold(s, &p, vi, vo, &self.vertex_params, &self.seam_closed)?;
+            d = 1 - d;
+            events.end(s, Stage::Seams, a)?;
+        }
+        let a = events.start(s)?;
+        {
+            let (xi, xo) = pair!(self.x, c);
+            k.integrate(s, &p, xi, &self.v[d], xo)?;
+        }
+        c = 1 - c;
+        events.end(s, Stage::Integration, a)?;
+        if self.has_seams {
+            let a = events.start(s)?;
+            let (xi, xo) = pair!(self.x, c);
+            let (vi, vo) = pair!(self.v, d);
+            k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, false)?;
+            (c, d) = (1 - c, 1 - d);
+            events.end(s, Stage::Seams, a)?;
+        }
+        if let Some(col) = &mut self.collision {
+            let view = ClothView {
+                x: &mut self.x[c],
+                v: &mut self.v[d],
+                normals: &mut self.normals,
+                kernels: k,
+                tri_offsets: &self.tri_offsets,
+                tri_list: &self.tri_list,
+                triangles: &self.triangles,
+            };
+            col.encode(s, &p, view, events, record_rays)?;
+        }
+        let first_class = if self.has_tethers { 0 } else { 1 };
+        if self.passes > 0 {
+            let a = events.start(s)?;
+            for _ in 0..self.passes {
+                for class in first_class..LIMIT_COLOURS as u32 {
+                    let (xi, xo) = pair!(self.x, c);
+                    let (vi, vo) = pair!(self.v, d);
+                    k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
+                    (c, d) = (1 - c, 1 - d);
+                }
+            }
+            events.end(s, Stage::VelocityModification, a)?;
+        }
+        if self.has_seams {
+            let a = events.start(s)?;
+            let (xi, xo) = pair!(self.x, c);
+            let (vi, vo) = pair!(self.v, d);
+            k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, true)?;
+            (c, d) = (1 - c, 1 - d);
+            events.end(s, Stage::Seams, a)?;
+        }
+        self.cur_x = c;
+        self.cur_v = d;
+        Ok(())
+    }
+}
+
+fn flat(v: Vec<[f32; 4]>) -> Vec<f32> {
+    v.into_iter().flatten().collect()
+}
+
+/// Host copies of a device buffer of Vec4s as vectors (xyz).
+pub fn vec3s(f: &[f32]) -> Vec<DVec3> {
+    f.chunks_exact(4).map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect()
+}
+
+impl<C: DeviceCollision> Technique for CudaCloth<C> {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn collision(&self) -> CollisionMethod {
+        self.collision.as_ref().map_or(CollisionMethod::Image, |c| c.method())
+    }
+
+    fn device(&self) -> String {
+        let batches = match &self.graphs_off {
+            None => "batches as CUDA graphs".to_string(),
+            Some(why) => format!("batches kernel by kernel ({why})"),
+        };
+        let mut line = format!("{}, f32, CUDA (NVRTC), {batches}", self.device_name);
+        if let Some(c) = &self.collision {
+            line.push_str("; ");
+            line.push_str(&c.describe());
+            if let Some(r) = c.report() {
+                line.push_str("; ");
+                line.push_str(&r);
+            }
+        }
+        line
+    }
+
+    fn stages(&self) -> Vec<PlannedStage> {
+        let mut s = vec![PlannedStage::new(Stage::Forces), PlannedStage::new(Stage::Integration)];
+        if self.has_seams {
+            s.push(PlannedStage::new(Stage::Seams));
+        }
+        if let Some(c) = &self.collision {
+            s.extend(c.planned());
+        }
+        if self.passes > 0 {
+            s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.passes)));
+        }
+        if !s.iter().any(|p| p.stage == Stage::Normals) {
+            s.push(PlannedStage::with(Stage::Normals, "recorded steps"));
+        }
+        s
+    }
+
+    fn upload(&mut self, model: &Model, state: &State) -> Result<(), TechniqueError> {
+        let s = &self.stream;
+        let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: self.name.into(), message: format!("upload: {e}") };
+        s.memcpy_htod(&flat(positions(&state.x, model)), &mut self.x[0]).map_err(up)?;
+        s.memcpy_htod(&flat(vec4s(&state.v)), &mut self.v[0]).map_err(up)?;
+        let mut closed = vec![0u32; model.vertex_count()];
+        for (p, c) in model.seams.iter().zip(&state.seam_closed) {
+            if *c {
+                closed[p.a as usize] = 1;
+                closed[p.b as usize] = 1;
+            }
+        }
+        s.memcpy_htod(&closed, &mut self.seam_closed).map_err(up)?;
+        (self.cur_x, self.cur_v) = (0, 0);
+        self.clock = Some((state.step, state.time));
+        self.pending = None;
+        Ok(())
+    }
+
+    fn step(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
+        let Some((step, time)) = self.clock else { return Err(self.no_state("step")) };
+        let host = match &mut self.collision {
+            Some(c) => c.before_step(&self.stream, model, control, step).map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?,
+            None => Vec::new(),
+        };
+        self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;
+        self.params.write_pre = control.readback as u32;
+        let mut events = StageEvents::new(control.readback);
+        self.encode_step(&mut events, control.record_rays && control.readback).map_err(|e| self.failed(e))?;
+        if control.readback && !self.collision.as_ref().is_some_and(|c| c.computes_normals()) {
+            // Recorded steps carry the normals of the step's end.
+            let a = events.start(&self.stream).map_err(|e| self.failed(e))?;
+            self.kernels
+                .normals(&self.stream, &self.params, &self.x[self.cur_x], &mut self.normals, &self.tri_offsets, &self.tri_list, &self.triangles)
+                .map_err(|e| self.failed(e))?;
+            events.end(&self.stream, Stage::Normals, a).map_err(|e| self.failed(e))?;
+        }
+        self.clock = Some((step + 1, time + model.sim.dt));
+        self.pending = control.readback.then_some(Pending { events: events.recorded, host });
+        Ok(())
+    }
+
+    fn download(&mut self, model: &Model, state: &mut State, contacts: &mut Contacts) -> Result<(), TechniqueError> {
+        let Some((step, time)) = self.clock else { return Err(self.no_state("download")) };
+        let s = &self.stream;
+        let down = |e: String| TechniqueError::Failed { technique: self.name.into(), message: format!("download: {e}") };
+        state.x = vec3s(&s.clone_dtoh(&self.x[self.cur_x]).map_err(|e| down(e.to_string()))?);
+        state.v = vec3s(&s.clone_dtoh(&self.v[self.cur_v]).map_err(|e| down(e.to_string()))?);
+        let closed = s.clone_dtoh(&self.seam_closed).map_err(|e| down(e.to_string()))?;
+        state.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
+        state.step = step;
+        state.time = time;
+        contacts.reset(model.vertex_count());
+        let Some(pending) = self.pending.take() else { return Ok(()) };
+        if let Some(c) = &mut self.collision {
+            c.download(s, model, state, contacts, &pending.host).map_err(down)?;
+        }
+        s.synchronize().map_err(|e| down(e.to_string()))?;
+        self.times.clear();
+        for (stage, secs) in &pending.host {
+            self.times.add(*stage, *secs);
+        }
+        for (stage, a, b) in &pending.events {
+            let ms = a.elapsed_ms(b).map_err(|e| down(e.to_string()))?;
+            self.times.add(*stage, ms as f64 * 1e-3);
+        }
+        Ok(())
+    }
+
+    fn stage_times(&self) -> &StageTimes {
+        &self.times
+    }
+
+    fn advance(&mut self, model: &Model, steps: u64, control: &Control) -> Result<(), TechniqueError> {
+        let quiet = Control { readback: false, record_rays: false, ..control.clone() };
+        let moving = model.body.is_present() && !model.body.is_static();
+        let mut done = 0;
+        // Steps per captured graph: small cloths are bound by launches (one
+        // graph launch instead of about ten kernel launches per step).
+        const BATCH: u64 = 64;
+        while done < steps {
+            let Some((step, time)) = self.clock else { return Err(self.no_state("advance")) };
+            if let Some(c) = &mut self.collision {
+                c.before_steps(&self.stream, step).map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?;
+            }
+            let per_step = self.collision.as_ref().is_some_and(|c| c.needs_host_step());
+            if step == 0 || per_step || self.graphs_off.is_some() {
+                // Verlet's half kick, the first maps or BVHs, a moving body's
+                // pose (host work every step): one step at a time.
+                let c = quiet.for_step_at(model, time, moving);
+                self.step(model, &c)?;
+                done += 1;
+                continue;
+            }
+            let k = BATCH.min(steps - done);
+            self.params.kick = model.sim.dt as f32;
+            self.params.write_pre = 0;
+            let key = (self.cur_x, self.cur_v, k);
+            if !self.graphs.contains_key(&key) {
+                let stream = self.stream.clone();
+                let start = (self.cur_x, self.cur_v);
+                let captured = super::capture_graph(&stream, || {
+                    for _ in 0..k {
+                        self.encode_step(&mut StageEvents::new(false), false)?;
+                    }
+                    Ok(())
+                });
+                let end = (self.cur_x, self.cur_v);
+                (self.cur_x, self.cur_v) = start;
+                match captured {
+                    Ok(g) => {
+                        self.graphs.insert(key, (g, end));
+                    }
+                    Err(e) => {
+                        // Kernel by kernel from now on, and say why in the device line.
+                        self.graphs_off = Some(e);
+                        continue;
+                    }
+                }
+            }
+            let (graph, end) = &self.graphs[&key];
+            graph.launch().map_err(|e| self.failed(format!("graph launch: {e}")))?;
+            (self.cur_x, self.cur_v) = *end;
+            self.clock = Some((step + k, time + k as f64 * model.sim.dt));
+            self.pending = None;
+            done += k;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), TechniqueError> {
+        self.stream.synchronize().map_err(|e| self.failed(e))?;
+        Ok(())
+    }
+
+    fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
+        self.collision.as_mut().and_then(|c| c.last_maps())
+    }
+}

@@ -1,0 +1,376 @@
+//! Technique 3 (`t3`): the cloth in CUDA (the shared CUDA cloth pipeline of
+//! t2, src/cuda/cloth.rs), collision by ray casting over linear BVHs built
+//! and refit on the device (src/cuda/bvh.rs, kernels/bvh.cu), cloth-body and
+//! cloth-cloth. The per-vertex detection is kernels/rays.cuh, the f32 mirror
+//! of the cpu reference's src/collision/rays.rs, checked against it on the
+//! CPU (tests/ray_contacts.rs).
+//!
+//! BVHs: the body's is built once (from its first pose) and refit when it
+//! moves; the cloth's is built once from the rest positions (its topology
+//! never changes), refit every step, and rebuilt by the rule of
+//! [`REBUILD_RATIO`].
+
+use crate::collision::{Contact, Contacts, RayKind, RayRecord};
+use crate::cuda::bvh::{Box3, BvhKernels, DeviceBvh, RayBuffers, RayCounts, RayParams};
+use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, F32s, StageEvents, U32s};
+use crate::cuda::StepParams;
+use crate::model::{Model, State};
+use crate::scene::{CollisionMethod, RayLengthMode};
+use crate::technique::{Control, PlannedStage, Stage, TechniqueError};
+use cudarc::driver::CudaStream;
+use glam::DVec3;
+use std::sync::Arc;
+
+const NAME: &str = "t3";
+
+/// The rebuild rule of the cloth's BVH: every [`CHECK_EVERY`] steps the sum
+/// of its internal nodes' surface areas is measured; when it exceeds the
+/// value measured first after the last build by this factor, the tree is
+/// rebuilt (Morton codes of the current triangles, new hierarchy). A refit
+/// keeps a tree valid whatever the motion; only its boxes grow looser.
+pub const REBUILD_RATIO: f64 = 1.5;
+pub const CHECK_EVERY: u64 = 64;
+
+/// Bodies with more closed parts than the inside test counts (kernels/rays.cuh's RAY_PARTS).
+const MAX_PARTS: usize = 16;
+
+/// t3: the CUDA cloth with ray-cast collision.
+pub type RayTechnique = CudaCloth<RayCollision>;
+
+pub fn new(model: &Model, collision: CollisionMethod) -> Result<RayTechnique, TechniqueError> {
+    let unavailable = |reason: String| TechniqueError::Unavailable { technique: NAME.into(), reason };
+    if collision != CollisionMethod::Rays && (model.body.is_present() || model.collision.self_collision) {
+        return Err(unavailable(format!("t3 detects collisions by rays only; use --collision rays (got {})", collision.name())));
+    }
+    let (stream, device_name) = open_device(NAME)?;
+    let rays = if model.body.is_present() || model.collision.self_collision { Some(RayCollision::new(&stream, model)?) } else { None };
+    CudaCloth::new(NAME, stream, device_name, model, rays)
+}
+
+/// The body on the device: its mesh, BVH, face normals and vertex velocities.
+struct DeviceBody {
+    positions: F32s,
+    triangles: U32s,
+    normals: F32s,
+    velocity: F32s,
+    part_starts: U32s,
+    bvh: DeviceBvh,
+    /// The pose changed since the last refit: refit at the next step.
+    moved: bool,
+}
+
+/// The cloth's BVH and its rebuild rule's state.
+struct ClothBvh {
+    bvh: DeviceBvh,
+    /// Internal-node area measured first after the last build, m².
+    reference_area: Option<f64>,
+    last_ratio: f64,
+    last_check: u64,
+    rebuild_pending: bool,
+    rebuilds: u32,
+}
+
+pub struct RayCollision {
+    kernels: BvhKernels,
+    params: RayParams,
+    static_body: bool,
+    body: Option<DeviceBody>,
+    cloth: Option<ClothBvh>,
+    cloth_triangles: U32s,
+    /// A one-float stand-in for absent buffers (no body, no self-collision).
+    none_f32: F32s,
+    none_u32: U32s,
+    /// Where the kernel is told to log rays while it logs none.
+    no_rays: F32s,
+    buffer: F32s,
+    target: F32s,
+    surface: F32s,
+    /// 4 Vec4s per vertex, allocated the first time rays are recorded.
+    rays: Option<F32s>,
+    counters: U32s,
+    pre: F32s,
+    /// The last readback step's counts.
+    pub counts: RayCounts,
+    recorded_rays: bool,
+}
+
+fn f32s3(v: &[DVec3]) -> Vec<f32> {
+    v.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect()
+}
+
+impl RayCollision {
+    fn new(stream: &Arc<CudaStream>, model: &Model) -> Result<Self, TechniqueError> {
+        let failed = |message: String| TechniqueError::Failed { technique: NAME.into(), message };
+        let up = |e: cudarc::driver::DriverError| failed(format!("device memory: {e}"));
+        let kernels = BvhKernels::load(stream.context()).map_err(failed)?;
+        let n = model.vertex_count();
+        let flat_tris = |t: &[[u32; 3]]| t.iter().flatten().copied().collect::<Vec<u32>>();
+        let cloth_triangles = stream.clone_htod(&flat_tris(&model.triangles)).map_err(up)?;
+        let mut body = None;
+        let mut part_start_count = 0;
+        if model.body.is_present() {
+            let pose = model.body.at(0.0);
+            let mesh = &pose.mesh;
+            if mesh.part_starts.len() + 1 > MAX_PARTS {
+                return Err(TechniqueError::Unavailable {
+                    technique: NAME.into(),
+                    reason: format!("the body has {} closed parts; t3's inside test counts at most {MAX_PARTS}", mesh.part_starts.len() + 1),
+                });
+            }
+            let pos = f32s3(&mesh.positions);
+            let positions = stream.clone_htod(&pos).map_err(up)?;
+            let triangles = stream.clone_htod(&flat_tris(&mesh.triangles)).map_err(up)?;
+            let count = mesh.triangles.len() as u32;
+            let mut bvh = DeviceBvh::alloc(stream, count).map_err(failed)?;
+            bvh.build(&kernels, stream, &positions, 3, &triangles, Box3::of(&pos, 3)).map_err(failed)?;
+            let mut normals = stream.alloc_zeros::<f32>(3 * count as usize).map_err(up)?;
+            kernels.face_normals(stream, count, &positions, &triangles, &mut normals).map_err(failed)?;
+            part_start_count = mesh.part_starts.len() as u32;
+            let starts = if mesh.part_starts.is_empty() { vec![0u32] } else { mesh.part_starts.clone() };
+            body = Some(DeviceBody {
+                velocity: stream.alloc_zeros::<f32>(pos.len()).map_err(up)?,
+                part_starts: stream.clone_htod(&starts).map_err(up)?,
+                positions,
+                triangles,
+                normals,
+                bvh,
+                moved: false,
+            });
+        }
+        let mut cloth = None;
+        if model.collision.self_collision && !model.triangles.is_empty() {
+            // Built once on the rest positions (the topology never changes); refit every step.
+            let rest = f32s3(&model.rest_positions);
+            let positions = stream.clone_htod(&rest).map_err(up)?;
+            let mut bvh = DeviceBvh::alloc(stream, model.triangles.len() as u32).map_err(failed)?;
+            bvh.build(&kernels, stream, &positions, 3, &cloth_triangles, Box3::of(&rest, 3)).map_err(failed)?;
+            cloth = Some(ClothBvh { bvh, reference_area: None, last_ratio: 1.0, last_check: 0, rebuild_pending: false, rebuilds: 0 });
+        }
+        let col = &model.collision;
+        let params = RayParams {
+            ray_length: col.ray_length as f32,
+            swept: (col.ray_mode == RayLengthMode::Swept) as u32,
+            has_body: body.is_some() as u32,
+            has_body_velocity: 0,
+            self_collision: cloth.is_some() as u32,
+            record_rays: 0,
+            part_start_count,
+            body_triangles: body.as_ref().map_or(0, |b| b.bvh.n),
+        };
+        Ok(Self {
+            params,
+            static_body: model.body.is_static(),
+            body,
+            cloth,
+            cloth_triangles,
+            none_f32: stream.alloc_zeros::<f32>(NONE_LEN).map_err(up)?,
+            none_u32: stream.alloc_zeros::<u32>(NONE_LEN).map_err(up)?,
+            no_rays: stream.alloc_zeros::<f32>(NONE_LEN).map_err(up)?,
+            buffer: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            target: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            surface: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            rays: None,
+            counters: stream.alloc_zeros::<u32>(RayCounts::LEN).map_err(up)?,
+            pre: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            counts: RayCounts::default(),
+            recorded_rays: false,
+            kernels,
+        })
+    }
+}
+
+/// Length of the stand-ins for absent buffers: a BvhNode's floats, so even a
+/// read of the root of an absent tree (never made) stays inside.
+const NONE_LEN: usize = crate::cuda::bvh::NODE_FLOATS;
+
+impl DeviceCollision for RayCollision {
+    fn method(&self) -> CollisionMethod {
+        CollisionMethod::Rays
+    }
+
+    fn describe(&self) -> String {
+        let mode = if self.params.swept == 1 { "swept" } else { "fixed" };
+        format!("rays ({mode} length {} mm) over linear BVHs (Karras, bitonic sort, refit)", self.params.ray_length * 1e3)
+    }
+
+    fn report(&self) -> Option<String> {
+        self.cloth.as_ref().map(|c| {
+            format!(
+                "cloth BVH refit every step, rebuilt {} times (rule: internal-node area over {REBUILD_RATIO}x that after the last build, checked every {CHECK_EVERY} steps; last ratio {:.3})",
+                c.rebuilds, c.last_ratio
+            )
+        })
+    }
+
+    fn planned(&self) -> Vec<PlannedStage> {
+        let mut s = Vec::new();
+        if self.body.is_some() {
+            s.push(PlannedStage::with(Stage::BodyBvh, if self.static_body { "built once" } else { "built once, refit every step" }));
+        }
+        if self.cloth.is_some() {
+            s.push(PlannedStage::with(Stage::ClothBvh, "refit every step"));
+        }
+        s.push(PlannedStage::new(Stage::Normals));
+        s.push(PlannedStage::with(Stage::Collision, "rays"));
+        s.push(PlannedStage::new(Stage::Response));
+        s
+    }
+
+    fn computes_normals(&self) -> bool {
+        true
+    }
+
+    fn needs_host_step(&self) -> bool {
+        !self.static_body || self.cloth.as_ref().is_some_and(|c| c.rebuild_pending)
+    }
+
+    fn before_steps(&mut self, s: &Arc<CudaStream>, step: u64) -> Result<(), String> {
+        let Some(c) = &mut self.cloth else { return Ok(()) };
+        if c.rebuild_pending || (c.reference_area.is_some() && step < c.last_check + CHECK_EVERY) {
+            return Ok(());
+        }
+        let area = c.bvh.internal_area(&self.kernels, s)?;
+        c.last_check = step;
+        match c.reference_area {
+            None => c.reference_area = Some(area),
+            Some(a0) => {
+                c.last_ratio = if a0 > 0.0 { area / a0 } else { 1.0 };
+                c.rebuild_pending = c.last_ratio > REBUILD_RATIO;
+            }
+        }
+        Ok(())
+    }
+
+    fn before_step(&mut self, s: &Arc<CudaStream>, _model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, String> {
+        self.before_steps(s, step)?;
+        self.params.has_body_velocity = 0;
+        let Some(b) = &mut self.body else { return Ok(Vec::new()) };
+        let t0 = std::time::Instant::now();
+        let up = |e: cudarc::driver::DriverError| format!("body upload: {e}");
+        if control.body_moved {
+            if let Some(pose) = control.body.as_deref() {
+                s.memcpy_htod(&f32s3(&pose.mesh.positions), &mut b.positions).map_err(up)?;
+                b.moved = true;
+            }
+        }
+        if let Some(v) = control.body_velocity.as_deref() {
+            s.memcpy_htod(&f32s3(v), &mut b.velocity).map_err(up)?;
+            self.params.has_body_velocity = 1;
+        }
+        // The pose's upload is host work of the body's BVH stage (its refit runs on the device).
+        Ok(if b.moved { vec![(Stage::BodyBvh, t0.elapsed().as_secs_f64())] } else { Vec::new() })
+    }
+
+    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, mut cloth: ClothView<'_>, events: &mut StageEvents, record_rays: bool) -> Result<(), String> {
+        let k = &self.kernels;
+        if let Some(b) = &mut self.body {
+            if std::mem::take(&mut b.moved) {
+                let a = events.start(s)?;
+                b.bvh.refit(k, s, &b.positions, 3, &b.triangles)?;
+                k.face_normals(s, b.bvh.n, &b.positions, &b.triangles, &mut b.normals)?;
+                events.end(s, Stage::BodyBvh, a)?;
+            }
+        }
+        if let Some(c) = &mut self.cloth {
+            let a = events.start(s)?;
+            if std::mem::take(&mut c.rebuild_pending) {
+                // Never inside a graph: a pending rebuild takes its step alone.
+                let scene = c.bvh.root_box(s)?;
+                c.bvh.build(k, s, cloth.x, 4, &self.cloth_triangles, scene)?;
+                c.reference_area = None;
+                c.rebuilds += 1;
+            } else {
+                c.bvh.refit(k, s, cloth.x, 4, &self.cloth_triangles)?;
+            }
+            events.end(s, Stage::ClothBvh, a)?;
+        }
+        let a = events.start(s)?;
+        cloth.compute_normals(s, p)?;
+        events.end(s, Stage::Normals, a)?;
+        let a = events.start(s)?;
+        self.params.record_rays = record_rays as u32;
+        self.recorded_rays = record_rays;
+        if record_rays && self.rays.is_none() {
+            self.rays = Some(s.alloc_zeros::<f32>(16 * p.n as usize).map_err(|e| format!("ray log memory: {e}"))?);
+        }
+        s.memset_zeros(&mut self.counters).map_err(|e| e.to_string())?;
+        let none = &self.none_f32;
+        let body = self.body.as_ref();
+        let buffers = RayBuffers {
+            x: cloth.x,
+            v: cloth.v,
+            normals: cloth.normals,
+            body_nodes: body.map_or(none, |b| &b.bvh.nodes),
+            body_positions: body.map_or(none, |b| &b.positions),
+            body_triangles: body.map_or(&self.none_u32, |b| &b.triangles),
+            body_normals: body.map_or(none, |b| &b.normals),
+            body_velocity: body.map_or(none, |b| &b.velocity),
+            part_starts: body.map_or(&self.none_u32, |b| &b.part_starts),
+            cloth_nodes: self.cloth.as_ref().map_or(none, |c| &c.bvh.nodes),
+            cloth_triangles: &self.cloth_triangles,
+            buffer: &mut self.buffer,
+            target: &mut self.target,
+            surface: &mut self.surface,
+            rays: if record_rays { self.rays.as_mut().unwrap_or(&mut self.no_rays) } else { &mut self.no_rays },
+            counters: &mut self.counters,
+            pre: &mut self.pre,
+        };
+        k.ray_contacts(s, p, &self.params, buffers)?;
+        events.end(s, Stage::Collision, a)?;
+        let a = events.start(s)?;
+        k.ray_response(s, p, cloth.x, cloth.v, &self.buffer, &self.target, &self.surface)?;
+        events.end(s, Stage::Response, a)
+    }
+
+    fn download(&mut self, s: &Arc<CudaStream>, model: &Model, _state: &State, contacts: &mut Contacts, _made: &[(Stage, f64)]) -> Result<(), String> {
+        let get = |b: &F32s| s.clone_dtoh(b).map_err(|e| e.to_string());
+        let pre = vec3s(&get(&self.pre)?);
+        let buffer = get(&self.buffer)?;
+        let target = get(&self.target)?;
+        let surface = get(&self.surface)?;
+        self.counts = RayCounts::from_slice(&s.clone_dtoh(&self.counters).map_err(|e| e.to_string())?);
+        if self.counts.overflowed > 0 {
+            return Err(format!("{} vertices' ray queries overflowed their fixed stacks or crossing lists", self.counts.overflowed));
+        }
+        let n = model.vertex_count();
+        contacts.buffer = buffer.chunks_exact(4).map(|q| [q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64]).collect();
+        for i in 0..n {
+            let kind = target[4 * i + 3] as i32;
+            if kind == 0 {
+                continue;
+            }
+            let q = |a: &[f32]| DVec3::new(a[4 * i] as f64, a[4 * i + 1] as f64, a[4 * i + 2] as f64);
+            let c = Some(Contact { normal: q(&buffer), target: q(&target), surface_velocity: q(&surface) });
+            if kind == 1 {
+                contacts.body[i] = c;
+            } else {
+                contacts.cloth[i] = c;
+            }
+        }
+        if self.recorded_rays {
+            if let Some(r) = &self.rays {
+                let r = get(r)?;
+                for (i, o) in pre.iter().enumerate() {
+                    for (ray, kind) in [RayKind::Velocity, RayKind::AntiNormal].into_iter().enumerate() {
+                        let e = 16 * i + 8 * ray;
+                        let d = DVec3::new(r[e] as f64, r[e + 1] as f64, r[e + 2] as f64);
+                        if d == DVec3::ZERO {
+                            continue;
+                        }
+                        let hit = r[e + 4];
+                        contacts.rays.push(RayRecord {
+                            vertex: i as u32,
+                            kind,
+                            origin: *o,
+                            direction: d,
+                            length: r[e + 3] as f64,
+                            hit: (hit >= 0.0).then_some(hit as f64),
+                        });
+                    }
+                }
+            }
+        }
+        contacts.positions = pre;
+        Ok(())
+    }
+}

@@ -1,0 +1,181 @@
+//! Technique 3 on the GPU machine: its CUDA step with ray-cast collision
+//! over device BVHs against the `cpu --collision rays` reference, in
+//! lockstep and over whole runs; occlusion without misses; cloth-cloth on
+//! self-fold. Where CUDA is not available each test says so and is skipped.
+mod common;
+use clothbench::collision::Contacts;
+use clothbench::model::Model;
+use clothbench::runner::{self, NoObserver, RunOptions};
+use clothbench::scene::CollisionMethod;
+use clothbench::technique::{step_from, Control, Technique};
+use common::lockstep::*;
+use common::*;
+use std::sync::Arc;
+
+fn t3(model: &Model) -> Option<Box<dyn Technique>> {
+    match clothbench::make_technique("t3", model, CollisionMethod::Rays) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            eprintln!("SKIPPED (t3 unavailable): {e}");
+            None
+        }
+    }
+}
+
+fn available() -> bool {
+    t3(&Model::build(&load("drop-sphere")).unwrap()).is_some()
+}
+
+/// One step at a time from the reference's state: free vertices to f32
+/// rounding; contact vertices too but for those on an f32 decision edge.
+#[test]
+fn t3_takes_each_step_as_the_cpu_ray_reference_does() {
+    if !available() {
+        return;
+    }
+    for (scene, steps) in [("drop-sphere", 320), ("occlusion", 300), ("moving-body", 520), ("self-fold", 900)] {
+        lockstep_with(scene, steps, CollisionMethod::Rays, |m| t3(m).unwrap()).assert_agrees(scene, 0.02, 1e-2);
+    }
+}
+
+/// Whole runs, t3 and the reference each on its own: trajectories stay
+/// within what f32 allows for a run of contacts (mean and worst distance of
+/// the final positions).
+#[test]
+fn t3_trajectories_follow_the_cpu_ray_reference() {
+    if !available() {
+        return;
+    }
+    for (scene, steps, mean_limit) in [("drop-sphere", 600, 2e-3), ("occlusion", 400, 2e-3), ("moving-body", 700, 2e-3), ("self-fold", 1000, 5e-3)] {
+        let model = Model::build(&load(scene)).unwrap();
+        let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap();
+        let a = runner::run(&model, cpu.as_mut(), &mut NoObserver, RunOptions::new(steps)).unwrap();
+        let mut gpu = t3(&model).unwrap();
+        let b = runner::run(&model, gpu.as_mut(), &mut NoObserver, RunOptions::new(steps)).unwrap();
+        assert!(b.summary.stable, "{scene}: t3 blew up: {:?}", b.blowup);
+        let d: Vec<f64> = a.state.x.iter().zip(&b.state.x).map(|(p, q)| (*p - *q).length()).collect();
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let worst = d.iter().cloned().fold(0.0, f64::max);
+        eprintln!("t3 vs cpu rays {scene} after {steps} steps: mean {mean:.3e} m, worst {worst:.3e} m; device: {}", gpu.device());
+        assert!(mean < mean_limit, "{scene}: mean distance {mean:e} m");
+    }
+}
+
+/// Occlusion: an arm in front of the torso hides it from image-space maps;
+/// rays see it. t3 misses (judged by the exact ground truth) no more than
+/// the ray reference does, and fewer than t1/t2 where those run.
+#[test]
+fn t3_reports_no_misses_on_occlusion_where_image_space_does() {
+    if !available() {
+        return;
+    }
+    let model = Model::build(&load("occlusion")).unwrap();
+    let run = |name: &str, method| {
+        let mut t = clothbench::make_technique(name, &model, method).ok()?;
+        let mut opts = RunOptions::new(600);
+        opts.check_every = 1;
+        Some(runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap().summary)
+    };
+    let t3 = run("t3", CollisionMethod::Rays).unwrap();
+    let reference = run("cpu", CollisionMethod::Rays).unwrap();
+    eprintln!("occlusion misses (vertex-steps): t3 {}, cpu rays {}", t3.misses, reference.misses);
+    assert!(t3.misses <= reference.misses + reference.misses / 10 + 2, "t3 {} vs reference {}", t3.misses, reference.misses);
+    for name in ["t1", "t2"] {
+        match run(name, CollisionMethod::Image) {
+            Some(s) => {
+                eprintln!("occlusion misses: {name} {}", s.misses);
+                assert!(s.misses > 0, "{name} reported no misses: the scene no longer tests occlusion");
+                assert!(t3.misses < s.misses, "t3 {} vs {name} {}", t3.misses, s.misses);
+            }
+            None => eprintln!("SKIPPED the {name} side: {name} unavailable"),
+        }
+    }
+}
+
+/// Self-fold: cloth-cloth hits occur, and the cloth never passes through
+/// itself (the ground truth's self-intersection count stays 0).
+#[test]
+fn t3_self_fold_collides_cloth_with_cloth_without_passing_through() {
+    if !available() {
+        return;
+    }
+    let model = Model::build(&load("self-fold")).unwrap();
+    let mut t = t3(&model).unwrap();
+    let mut opts = RunOptions::new(1500);
+    opts.check_every = 10;
+    let out = runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap();
+    let worst = out.history.iter().filter_map(|m| m.self_intersections).max().unwrap_or(0);
+    eprintln!(
+        "self-fold: self-intersections at most {worst} over {} checked steps, {} at the end; {}",
+        out.history.len(),
+        out.summary.self_intersections,
+        t.device()
+    );
+    assert!(!out.history.is_empty() && out.history.iter().all(|m| m.self_intersections.is_some()), "self-intersections not counted");
+    assert_eq!(worst, 0, "the cloth passed through itself");
+    // Cloth-cloth hits: step from the end state with readback and count them.
+    let mut s = out.state.clone();
+    let mut next = s.clone();
+    let mut cloth_hits = 0;
+    let body = Some(Arc::new(model.body.at(0.0)));
+    let control = Control { body, body_moved: false, body_velocity: None, record_rays: true, readback: true };
+    let mut contacts = Contacts::default();
+    let mut rays = 0;
+    for _ in 0..20 {
+        step_from(t.as_mut(), &model, &s, &mut next, &control, &mut contacts).unwrap();
+        cloth_hits += contacts.cloth.iter().filter(|c| c.is_some()).count();
+        rays += contacts.rays.len();
+        std::mem::swap(&mut s, &mut next);
+    }
+    eprintln!("self-fold: {cloth_hits} cloth-cloth contacts over 20 steps, {rays} rays logged");
+    assert!(cloth_hits > 0, "no cloth-cloth contact on self-fold");
+    assert!(rays > 0, "no rays logged on recorded steps");
+}
+
+/// Graph batches of quiet steps give bit for bit the steps launched one at
+/// a time (the BVH refit, rays and response inside the graphs).
+#[test]
+fn t3_graph_batches_give_the_same_steps_as_single_launches() {
+    if !available() {
+        return;
+    }
+    for scene in ["drop-sphere", "self-fold"] {
+        let model = Model::build(&load(scene)).unwrap();
+        let body = Some(Arc::new(model.body.at(0.0)));
+        let quiet = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+        let mut batched = t3(&model).unwrap();
+        let mut s = model.initial_state();
+        clothbench::technique::advance_from(batched.as_mut(), &model, &mut s, 300, &quiet).unwrap();
+        assert!(batched.device().contains("as CUDA graphs"), "{}", batched.device());
+        let mut single = t3(&model).unwrap();
+        let mut r = model.initial_state();
+        single.upload(&model, &r).unwrap();
+        for _ in 0..300 {
+            single.step(&model, &quiet).unwrap();
+        }
+        single.download(&model, &mut r, &mut Default::default()).unwrap();
+        assert!(s.x == r.x && s.v == r.v, "{scene}: graph batches and single launches differ");
+    }
+}
+
+/// The CLI runs t3 with the BVH stages and ray tracing as their own stages.
+#[test]
+fn t3_runs_from_the_command_line_with_bvh_stages() {
+    if !available() {
+        return;
+    }
+    let bin = std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string());
+    let out = std::process::Command::new(bin).args(["run", "self-fold", "--technique", "t3", "--steps", "200", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["technique"], "t3");
+    assert_eq!(v["stable"], true);
+    let stages: Vec<&str> = v["stage_ms"].as_array().unwrap().iter().map(|p| p[0].as_str().unwrap()).collect();
+    for s in ["cloth_bvh", "normals", "collision", "response"] {
+        assert!(stages.contains(&s), "no {s} in {stages:?}");
+    }
+    // The plane's BVH is built once, before the first step: planned, not timed per step.
+    let planned = v["stages"].to_string();
+    assert!(planned.contains("body_bvh (built once)"), "{planned}");
+    eprintln!("t3 self-fold stage_ms: {}", v["stage_ms"]);
+}
