@@ -21,7 +21,7 @@ done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
 # PARTS=tests,bench runs only those parts (a short call when device time is short).
-PARTS=${PARTS:-tests,t2,run,bench,handoff,base,accuracy,stability,truth}
+PARTS=${PARTS:-tests,t2,t3,run,bench,bench3,handoff,base,accuracy,stability,truth}
 want() { [[ ",$PARTS," == *",$1,"* ]]; }
 
 step "machine"
@@ -33,9 +33,22 @@ want t2 && step "t2 agreement tests (cargo test binary)" && (ls -l ${LD_LIBRARY_
 
 want t2 && step "t2 run moving-body (map hand-off every step)" && timeout 60 $B run moving-body --technique t2 --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
+want t3 && step "t3 agreement tests (cargo test binary)" && CLOTHBENCH_BIN=$B timeout ${T3_TIMEOUT:-300} .device/t3-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
+want t3 && step "t3 run self-fold and occlusion" && for s in self-fold occlusion; do timeout 60 $B run $s --technique t3 --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"; done
+
 want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 
 want bench && step "bench" && timeout 240 $B bench --techniques ${BENCH_TECHNIQUES:-cpu,t1,t1-unfused,t2} --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+
+# t1, t2 and t3 side by side on drop-sphere and on self-fold (cloth-cloth on
+# for t3), BVH refit and ray tracing as their own stages.
+if want bench3; then
+  for s in drop-sphere self-fold; do
+    step "bench t1,t2,t3 on $s"
+    timeout ${BENCH3_TIMEOUT:-240} $B bench --scene $s --techniques t1,t2,t3 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 256 --out results/bench3-$s 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  done
+fi
 
 # The maps' hand-off on a moving body (maps every step), per map resolution:
 # t2's map_handoff stage (copy through the host) beside t1, which has none.
@@ -60,7 +73,7 @@ if want base && [ -x .device/clothbench-base ]; then
   timeout 60 .device/clothbench-base bench --scene "$base_scene" --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
 fi
 
-want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques cpu,t1 --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
+want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques ${ACCURACY_TECHNIQUES:-cpu,t1,t2,t3} --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
 
 # The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
 want stability && step "stability" && timeout 200 $B stability --techniques ${STABILITY_TECHNIQUES:-t1,t2} --big-side 1024 --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"

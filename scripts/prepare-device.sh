@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds, here, everything scripts/gpu-run.sh runs on the GPU machine (which
-# has no Rust and no network): the release binary and the t1 and t2 test binaries,
+# has no Rust and no network): the release binary and the t1, t2 and t3 test binaries,
 # stripped, in .device/ (ignored by git; name it in the device call's carry),
 # and the Vulkan/EGL loader packages in .gl/ (the device README's recipe).
 set -euo pipefail
@@ -35,7 +35,8 @@ mkdir -p .device
 cp target/release/clothbench .device/clothbench
 cp "$(test_bin t1)" .device/t1-tests
 cp "$(test_bin t2)" .device/t2-tests
-strip .device/clothbench .device/t1-tests .device/t2-tests
+cp "$(test_bin t3)" .device/t3-tests
+strip .device/clothbench .device/t1-tests .device/t2-tests .device/t3-tests
 if ! ls .gl/libvulkan1_*.deb >/dev/null 2>&1; then
   mkdir -p .gl /tmp/amd64/partial
   o='-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64'
