@@ -39,6 +39,8 @@ pub struct StepMetrics {
     pub potential_energy: f64,
     /// Cloth edges through cloth triangles (only computed with self-collision).
     pub self_intersections: Option<usize>,
+    /// The ray method's collision buffer, counted (rays only).
+    pub ray_hits: Option<crate::collision::RayHitCounts>,
 }
 
 /// Everything one step produced, for observers.
@@ -307,6 +309,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             kinetic_energy: ke,
             potential_energy: pe,
             self_intersections: self_collision.then(|| self_x.count(model, &next.x)),
+            ray_hits: contacts.ray_hits,
         };
         misses += m.misses as u64;
         false_hits += m.false_hits as u64;

@@ -101,11 +101,11 @@ fn unknown_scene_and_unavailable_technique_fail_clearly() {
     let out = clothbench(&["run", "hang", "--technique", "t9", "--steps", "1"]);
     assert_eq!(out.status.code(), Some(2), "an unknown name is bad input");
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown technique"));
-    // A technique not built yet says so and names what runs instead.
-    let out = clothbench(&["run", "hang", "--technique", "t3", "--steps", "1"]);
+    // A technique whose device is missing says so and names what it looked for.
+    let out = clothbench(&["run", "drop-sphere", "--technique", "t3", "--collision", "rays", "--steps", "1"]);
     assert_eq!(out.status.code(), Some(4), "a technique that cannot run here exits 4");
     let e = String::from_utf8_lossy(&out.stderr);
-    assert!(e.contains("t3") && e.contains("not implemented") && e.contains("--technique cpu"), "{e}");
+    assert!(e.contains("t3") && e.contains("libcuda.so"), "{e}");
 }
 
 #[test]

@@ -83,6 +83,15 @@ fn written_recordings_carry_every_stream() {
     assert!(has(&reader::read(&mcap).unwrap(), "/collisions/rays"));
     let r = reader::read(&rrd).unwrap();
     assert!(has(&r, "world/rays") && has(&r, "metrics/self_intersections"), "{:?}", r.streams);
+    // The collision buffer's counts per step, in both formats.
+    for name in ["body", "cloth", "second_ray", "inside"] {
+        assert!(has(&r, &format!("metrics/ray_hits/{name}")), "no ray_hits/{name}: {:?}", r.streams);
+    }
+    let m = reader::read(&mcap).unwrap();
+    assert!(
+        m.metrics.len() > 1 && m.metrics.iter().all(|s| s.contains_key("ray_hits/body") && s.contains_key("ray_hits/second_ray")),
+        "MCAP /metrics without ray_hits"
+    );
 }
 
 #[test]

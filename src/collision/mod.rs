@@ -43,6 +43,17 @@ pub struct RayRecord {
     pub hit: Option<f64>,
 }
 
+/// The ray method's collision buffer of one step, counted: contacts on the
+/// body and on the cloth, those made by the second (anti-normal) ray, and
+/// vertices recovered from inside the body.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, schemars::JsonSchema)]
+pub struct RayHitCounts {
+    pub body: usize,
+    pub cloth: usize,
+    pub second_ray: usize,
+    pub inside: usize,
+}
+
 /// Output of one step's collision detection (scratch owned by the runner).
 #[derive(Debug, Clone, Default)]
 pub struct Contacts {
@@ -59,6 +70,8 @@ pub struct Contacts {
     pub rays: Vec<RayRecord>,
     /// Maps made this step (image method; static bodies only on the first step).
     pub maps: Option<Arc<image::DepthNormalMaps>>,
+    /// The ray method's counts (None for the other methods).
+    pub ray_hits: Option<RayHitCounts>,
 }
 
 impl Contacts {
@@ -71,6 +84,7 @@ impl Contacts {
         self.buffer.clear();
         self.rays.clear();
         self.maps = None;
+        self.ray_hits = None;
     }
 
     pub fn reported_count(&self) -> usize {

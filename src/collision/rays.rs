@@ -5,7 +5,7 @@
 //! triangles or on cloth triangles not incident to the vertex go into the
 //! XYZW collision buffer (normal of the surface hit, distance).
 
-use super::{Contact, Contacts, RayKind, RayRecord};
+use super::{Contact, Contacts, RayHitCounts, RayKind, RayRecord};
 use crate::geometry::{inside_closed_parts, Bvh, TriMesh};
 use crate::model::Model;
 use crate::scene::RayLengthMode;
@@ -164,6 +164,7 @@ pub fn detect(
     contacts.buffer.clear();
     contacts.buffer.resize(x.len(), [0.0, 0.0, 0.0, -1.0]);
     let has_body = !body.triangles.is_empty();
+    let mut counts = RayHitCounts::default();
     for i in 0..x.len() {
         if model.is_pinned(i) {
             continue;
@@ -177,6 +178,8 @@ pub fn detect(
                     contacts.buffer[i] = [n.x, n.y, n.z, d2.sqrt()];
                     let sv = body_velocity.map_or(DVec3::ZERO, |bv| surface_velocity(&body.positions, &body.triangles, bv, tri, q));
                     contacts.body[i] = Some(Contact { normal: n, target: q + n * col.offset, surface_velocity: sv });
+                    counts.body += 1;
+                    counts.inside += 1;
                     continue;
                 }
             }
@@ -210,11 +213,15 @@ pub fn detect(
                 let c = Some(Contact { normal: n, target, surface_velocity });
                 if is_body {
                     contacts.body[i] = c;
+                    counts.body += 1;
                 } else {
                     contacts.cloth[i] = c;
+                    counts.cloth += 1;
                 }
+                counts.second_ray += (kind == RayKind::AntiNormal) as usize;
                 break;
             }
         }
     }
+    contacts.ray_hits = Some(counts);
 }

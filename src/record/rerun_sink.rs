@@ -165,6 +165,11 @@ impl Sink for RerunSink {
         if let Some(s) = mt.self_intersections {
             r.log("metrics/self_intersections", &rerun::Scalars::single(s as f64)).map_err(|e| rerr(&self.path, e))?;
         }
+        if let Some(h) = mt.ray_hits {
+            for (name, v) in [("body", h.body), ("cloth", h.cloth), ("second_ray", h.second_ray), ("inside", h.inside)] {
+                r.log(format!("metrics/ray_hits/{name}"), &rerun::Scalars::single(v as f64)).map_err(|e| rerr(&self.path, e))?;
+            }
+        }
         for (stage, secs) in &f.times.0 {
             r.log(format!("metrics/stage_ms/{stage}"), &rerun::Scalars::single(secs * 1e3)).map_err(|e| rerr(&self.path, e))?;
         }

@@ -10,7 +10,7 @@
 //! never changes), refit every step, and rebuilt by the rule of
 //! [`REBUILD_RATIO`].
 
-use crate::collision::{Contact, Contacts, RayKind, RayRecord};
+use crate::collision::{Contact, Contacts, RayHitCounts, RayKind, RayRecord};
 use crate::cuda::bvh::{Box3, BvhKernels, DeviceBvh, RayBuffers, RayCounts, RayParams};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, F32s, StageEvents, U32s};
 use crate::cuda::StepParams;
@@ -329,6 +329,8 @@ impl DeviceCollision for RayCollision {
         let target = get(&self.target)?;
         let surface = get(&self.surface)?;
         self.counts = RayCounts::from_slice(&s.clone_dtoh(&self.counters).map_err(|e| e.to_string())?);
+        let c = self.counts;
+        contacts.ray_hits = Some(RayHitCounts { body: c.body as usize, cloth: c.cloth as usize, second_ray: c.second_ray as usize, inside: c.inside as usize });
         if self.counts.overflowed > 0 {
             return Err(format!("{} vertices' ray queries overflowed their fixed stacks or crossing lists", self.counts.overflowed));
         }
