@@ -65,7 +65,6 @@ extern "C" __global__ void refit(unsigned n, const float* __restrict__ pos, unsi
     if (k >= n) return;
     int at = (int)(n - 1 + k);
     nodes[at].box = triangle_box(Points{pos, stride}, tris, (unsigned)nodes[at].primitive);
-    __threadfence();
     while ((at = refit_up(nodes, counters, at)) >= 0) {
     }
 }

@@ -101,6 +101,18 @@ CB_HD void karras_children(const unsigned* codes, int n, int i, int* left, int* 
     *right = hi == gamma + 1 ? (n - 1) + gamma + 1 : gamma + 1;
 }
 
+// A box another thread may have just written (its writer fenced before the
+// counter said it was done): on the device read through L2, not a possibly
+// stale L1 line holding a neighbouring node.
+CB_HD Box3 load_box_coherent(const Box3* b) {
+#if defined(__CUDACC__)
+    const float* f = reinterpret_cast<const float*>(b);
+    return Box3{v3(__ldcg(f), __ldcg(f + 1), __ldcg(f + 2)), v3(__ldcg(f + 3), __ldcg(f + 4), __ldcg(f + 5))};
+#else
+    return *b;
+#endif
+}
+
 // One step of the bottom-up refit from a node whose box is final: the
 // parent's box is made by whichever child arrives second (its counter, from
 // 0, counts arrivals; the second resets it). Returns the parent to continue
@@ -109,15 +121,16 @@ CB_HD int refit_up(BvhNode* nodes, unsigned* counters, int node) {
     int p = nodes[node].parent;
     if (p < 0) return -1;
 #if defined(__CUDACC__)
-    unsigned before = atomicAdd(&counters[p], 1u);
+    // This node's box visible to the device before its arrival counts.
     __threadfence();
+    unsigned before = atomicAdd(&counters[p], 1u);
 #else
     unsigned before = counters[p]++;
 #endif
     if (before == 0u) return -1;
     // The second arrival: the node is done; its counter is ready for the next refit.
     counters[p] = 0u;
-    nodes[p].box = box_union(nodes[nodes[p].left].box, nodes[nodes[p].right].box);
+    nodes[p].box = box_union(load_box_coherent(&nodes[nodes[p].left].box), load_box_coherent(&nodes[nodes[p].right].box));
     return p;
 }
 
