@@ -27,6 +27,11 @@ CB_HD Vec3 vmin(Vec3 a, Vec3 b) { return v3(fminf(a.x, b.x), fminf(a.y, b.y), fm
 CB_HD Vec3 vmax(Vec3 a, Vec3 b) { return v3(fmaxf(a.x, b.x), fmaxf(a.y, b.y), fmaxf(a.z, b.z)); }
 CB_HD Box3 box_union(Box3 a, Box3 b) { return Box3{vmin(a.lo, b.lo), vmax(a.hi, b.hi)}; }
 CB_HD Box3 box_of(Vec3 a, Vec3 b, Vec3 c) { return Box3{vmin(a, vmin(b, c)), vmax(a, vmax(b, c))}; }
+CB_HD float box_area(Box3 b) {
+    Vec3 e = b.hi - b.lo;
+    return 2.f * (e.x * e.y + e.y * e.z + e.z * e.x);
+}
+
 // Triangle p's box.
 CB_HD Box3 triangle_box(Points pos, const unsigned* tris, unsigned p) { return box_of(point(pos, tris[3 * p]), point(pos, tris[3 * p + 1]), point(pos, tris[3 * p + 2])); }
 CB_HD float comp(Vec3 v, int k) { return k == 0 ? v.x : (k == 1 ? v.y : v.z); }

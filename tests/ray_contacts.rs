@@ -341,3 +341,54 @@ fn t3_recovers_vertices_inside_the_body_as_the_reference_does() {
         assert_agrees(scene, &a, 0.02);
     }
 }
+
+extern "C" {
+    fn cb_bvh_refit_areas(a: *const f32, b: *const f32, tris: *const u32, n_tris: i32, out: *mut f64);
+}
+
+/// Internal and leaf node areas (m²) of the tree built on `a` and refit to
+/// `b`, then of a tree built on `b`.
+fn refit_areas(model: &Model, a: &[DVec3], b: &[DVec3]) -> [f64; 4] {
+    let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
+    let (fa, fb) = (f3(a), f3(b));
+    let mut out = [0f64; 4];
+    // SAFETY: a and b hold 3 floats per vertex the triangles index; out 4 values.
+    unsafe { cb_bvh_refit_areas(fa.as_ptr(), fb.as_ptr(), tris.as_ptr(), model.triangles.len() as i32, out.as_mut_ptr()) };
+    out
+}
+
+/// t3's rebuild rule (t3::REBUILD_RATIO on the internal-node area) measured
+/// on the CPU with the device's build and refit: on self-fold the cloth tree
+/// built at rest and refit every step stays about as good as a fresh build
+/// and the rule never fires, while a motion that tears neighbours apart
+/// (half the sheet moved 1 m up) degrades the refit tree and trips it.
+#[test]
+fn the_cloth_bvh_rebuild_rule_keeps_a_folding_cloth_and_rebuilds_a_torn_one() {
+    let model = Model::build(&load("self-fold")).unwrap();
+    let mut cpu = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Rays);
+    let rest = model.rest_positions.clone();
+    let a0 = refit_areas(&model, &rest, &rest)[0];
+    let mut s = model.initial_state();
+    let mut next = s.clone();
+    let (mut worst_rule, mut worst_fresh): (f64, f64) = (0.0, 0.0);
+    let mut trace = Vec::new();
+    for k in 0..1500u64 {
+        if k % clothbench::t3::CHECK_EVERY == 0 {
+            let r = refit_areas(&model, &rest, &s.x);
+            worst_rule = worst_rule.max(r[0] / a0);
+            worst_fresh = worst_fresh.max(r[0] / r[2]);
+            trace.push(format!("{k}: {:.3} ({:.3} of a fresh build)", r[0] / a0, r[0] / r[2]));
+        }
+        step_from(&mut cpu, &model, &s, &mut next, &control_at(&model, k), &mut Contacts::default()).unwrap();
+        std::mem::swap(&mut s, &mut next);
+    }
+    eprintln!("self-fold: refit tree's internal-node area over that after the build, every {} steps: {}", clothbench::t3::CHECK_EVERY, trace.join(", "));
+    assert!(worst_rule < clothbench::t3::REBUILD_RATIO, "a folding cloth would be rebuilt: ratio {worst_rule:.3}");
+    assert!(worst_fresh < 1.1, "the refit tree of a folding cloth is {worst_fresh:.3}x a fresh build's area");
+    let mid = 0.5 * (rest.iter().map(|p| p.x).fold(f64::MAX, f64::min) + rest.iter().map(|p| p.x).fold(f64::MIN, f64::max));
+    let torn: Vec<DVec3> = rest.iter().map(|p| if p.x > mid { *p + DVec3::new(0.0, 1.0, 0.0) } else { *p }).collect();
+    let r = refit_areas(&model, &rest, &torn);
+    eprintln!("half the sheet 1 m up: {:.3} of the area after the build, {:.3} of a fresh build", r[0] / a0, r[0] / r[2]);
+    assert!(r[0] / r[2] > 1.2, "the torn sheet's refit tree is as good as a fresh build: the case tests nothing");
+    assert!(r[0] / a0 > clothbench::t3::REBUILD_RATIO, "the rule keeps a degraded tree: ratio {:.3}", r[0] / a0);
+}

@@ -75,7 +75,7 @@ pub struct BvhKernels {
     karras_hierarchy: CudaFunction,
     refit: CudaFunction,
     face_normals: CudaFunction,
-    internal_area: CudaFunction,
+    node_areas: CudaFunction,
     ray_contacts: CudaFunction,
     ray_response: CudaFunction,
 }
@@ -111,7 +111,7 @@ impl BvhKernels {
             karras_hierarchy: f("karras_hierarchy")?,
             refit: f("refit")?,
             face_normals: f("face_normals")?,
-            internal_area: f("internal_area")?,
+            node_areas: f("node_areas")?,
             ray_contacts: f("ray_contacts")?,
             ray_response: f("ray_response")?,
         })
@@ -184,7 +184,7 @@ impl DeviceBvh {
             order: s.alloc_zeros::<i32>(n_pow2 as usize).map_err(e)?,
             boxes: s.alloc_zeros::<f32>(6 * n as usize).map_err(e)?,
             counters: s.alloc_zeros::<u32>((n as usize).saturating_sub(1).max(1)).map_err(e)?,
-            area: s.alloc_zeros::<f32>(1).map_err(e)?,
+            area: s.alloc_zeros::<f32>(2).map_err(e)?,
         })
     }
 
@@ -232,21 +232,23 @@ impl DeviceBvh {
         launched(unsafe { b.launch(vertex_grid(n)) })
     }
 
-    /// The sum of the internal nodes' surface areas, m² (waits for the device).
+    /// The rebuild rule's measure: the sum of the internal nodes' surface
+    /// areas, m² (waits for the device); 0 for a single leaf.
     pub fn internal_area(&mut self, k: &BvhKernels, s: &Arc<CudaStream>) -> Result<f64, String> {
         if self.n < 2 {
             return Ok(0.0);
         }
-        let internal = self.n - 1;
+        let (nodes, internal) = (2 * self.n - 1, self.n - 1);
         s.memset_zeros(&mut self.area).map_err(|e| e.to_string())?;
-        let mut b = s.launch_builder(&k.internal_area);
-        b.arg(&internal).arg(&self.nodes).arg(&mut self.area);
-        let cfg = LaunchConfig { grid_dim: (internal.div_ceil(super::BLOCK), 1, 1), block_dim: (super::BLOCK, 1, 1), shared_mem_bytes: 0 };
-        // SAFETY: `internal_area`'s arguments in order; its shared array is
-        // BLOCK (128) floats, the block size here; one dimension of grid
-        // (internal nodes / 128 < 2^31).
+        let mut b = s.launch_builder(&k.node_areas);
+        b.arg(&nodes).arg(&internal).arg(&self.nodes).arg(&mut self.area);
+        let cfg = LaunchConfig { grid_dim: (nodes.div_ceil(super::BLOCK), 1, 1), block_dim: (super::BLOCK, 1, 1), shared_mem_bytes: 0 };
+        // SAFETY: `node_areas`' arguments in order over the tree's 2n - 1
+        // nodes; its shared arrays hold BLOCK (128) floats each, the block
+        // size here; area holds 2 floats.
         launched(unsafe { b.launch(cfg) })?;
-        Ok(s.clone_dtoh(&self.area).map_err(|e| e.to_string())?[0] as f64)
+        let a = s.clone_dtoh(&self.area).map_err(|e| e.to_string())?;
+        Ok(a[0] as f64)
     }
 
     /// The root's box (waits for the device).

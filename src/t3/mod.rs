@@ -28,6 +28,11 @@ const NAME: &str = "t3";
 /// value measured first after the last build by this factor, the tree is
 /// rebuilt (Morton codes of the current triangles, new hierarchy). A refit
 /// keeps a tree valid whatever the motion; only its boxes grow looser.
+/// Measured with the device's build on the CPU (tests/ray_contacts.rs): a
+/// folding cloth shrinks the sum and its refit tree stays within 0.88-1.04x
+/// of a fresh build's (no rebuild is due), while motions that tear
+/// neighbours apart (half the sheet moved 1 m: 3.3x the sum, 1.34x a fresh
+/// build's) trip it.
 pub const REBUILD_RATIO: f64 = 1.5;
 pub const CHECK_EVERY: u64 = 64;
 
@@ -196,7 +201,7 @@ impl DeviceCollision for RayCollision {
     fn report(&self) -> Option<String> {
         self.cloth.as_ref().map(|c| {
             format!(
-                "cloth BVH refit every step, rebuilt {} times (rule: internal-node area over {REBUILD_RATIO}x that after the last build, checked every {CHECK_EVERY} steps; last ratio {:.3})",
+                "cloth BVH refit every step, rebuilt {} times (rule: internal-node area past {REBUILD_RATIO}x its value after the last build, checked every {CHECK_EVERY} steps; last ratio {:.3})",
                 c.rebuilds, c.last_ratio
             )
         })
