@@ -6,13 +6,13 @@
 
 __device__ __forceinline__ unsigned vertex_index() { return blockIdx.x * blockDim.x + threadIdx.x + blockIdx.y * gridDim.x * blockDim.x; }
 
-// Spring (gather over the vertex's slots), seam, damping and gravity forces,
-// then v_out = v_in + f/m kick; forward Euler also moves x with the old v.
-extern "C" __global__ void forces(StepParams P, const Vec4* __restrict__ x_in, const Vec4* __restrict__ v_in, Vec4* __restrict__ x_out,
-                                  Vec4* __restrict__ v_out, const VertexParams* __restrict__ vp, const Link* __restrict__ links,
-                                  const unsigned* __restrict__ seam_closed) {
-    unsigned i = vertex_index();
-    if (i >= P.n) return;
+// ---- One vertex of each stage, shared by the per-stage kernels below and
+// by `block_steps` (the whole cloth in one block's shared memory). ----
+
+// Spring (gather over the vertex's slots), seam, damping and gravity forces:
+// the velocity after the kick v + f/m kick.
+__device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, const Vec4* x_in, const Vec4* v_in, const VertexParams* vp,
+                                               const Link* links, const unsigned* seam_closed) {
     Vec3 x = xyz(x_in[i]);
     Vec3 v = xyz(v_in[i]);
     VertexParams p = vp[i];
@@ -24,9 +24,69 @@ extern "C" __global__ void forces(StepParams P, const Vec4* __restrict__ x_in, c
     if (p.partner >= 0 && seam_closed[i] == 0u) {
         f = f + (xyz(x_in[p.partner]) - x) * p.seam_k;
     }
-    v_out[i] = with_w(v + f * (p.inv_mass * P.kick), 0.f);
+    return v + f * (p.inv_mass * P.kick);
+}
+
+// A closed pair's mean velocity (seam hold).
+__device__ __forceinline__ Vec3 held_velocity(unsigned i, const Vec4* v_in, const VertexParams* vp, const unsigned* seam_closed) {
+    Vec3 v = xyz(v_in[i]);
+    int p = vp[i].partner;
+    if (p >= 0 && seam_closed[i] == 1u) v = seam_mean(v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
+    return v;
+}
+
+// Seam closing (rejoin: re-merging closed pairs, else closing pairs under
+// their tolerance): x and v of vertex i after it; whether it joined.
+__device__ __forceinline__ bool seam_join(unsigned i, const Vec4* x_in, const Vec4* v_in, const VertexParams* vp, const unsigned* seam_closed, unsigned rejoin,
+                                          Vec3* x, Vec3* v) {
+    *x = xyz(x_in[i]);
+    *v = xyz(v_in[i]);
+    int p = vp[i].partner;
+    if (p < 0) return false;
+    bool join = rejoin ? seam_closed[i] == 1u : (seam_closed[i] == 0u && length(xyz(x_in[p]) - *x) < vp[i].seam_tol);
+    if (join) {
+        *x = seam_mean(*x, xyz(x_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
+        *v = seam_mean(*v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
+    }
+    return join;
+}
+
+// Image-space detection and response of vertex (x, v) in place; whether it
+// was reported.
+__device__ __forceinline__ bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Vec4* v) {
+    ImageContact c = image_contact(maps, xyz(*x), P.offset);
+    if (!c.hit || x->w == 0.f) return c.hit;
+    *v = with_w(collision_response(xyz(*v), c.normal, P.mu, P.resilience), 0.f);
+    *x = with_w(c.target, x->w);
+    return true;
+}
+
+// Vertex i's constraint of one velocity-modification colour class (class
+// 0: its tether to a pin): its x and v after it.
+__device__ __forceinline__ void modified(const StepParams& P, unsigned colour, unsigned i, const Vec4* x_in, const Vec4* v_in, const LimitLink* limit_links,
+                                         Vec4* x_out, Vec4* v_out) {
+    LimitLink l = limit_links[colour * P.n + i];
+    float lag = P.forward_euler ? 0.f : P.dt;
+    Vec4 xi = x_in[i], xj = x_in[l.other];
+    Vec3 vi = xyz(v_in[i]), vj = xyz(v_in[l.other]);
+    Vec3 si = xyz(xi) - vi * lag, sj = xyz(xj) - vj * lag;
+    Vec3 dv = colour == 0u ? tether_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt)
+                           : velocity_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt);
+    *v_out = with_w(vi + dv, 0.f);
+    *x_out = with_w(xyz(xi) + dv * lag, xi.w);
+}
+
+// ---- The per-stage kernels (one launch each; t1's shaders' layout). ----
+
+// Forces and the kick; forward Euler also moves x with the old v.
+extern "C" __global__ void forces(StepParams P, const Vec4* __restrict__ x_in, const Vec4* __restrict__ v_in, Vec4* __restrict__ x_out,
+                                  Vec4* __restrict__ v_out, const VertexParams* __restrict__ vp, const Link* __restrict__ links,
+                                  const unsigned* __restrict__ seam_closed) {
+    unsigned i = vertex_index();
+    if (i >= P.n) return;
+    v_out[i] = with_w(force_velocity(P, i, x_in, v_in, vp, links, seam_closed), 0.f);
     if (P.forward_euler) {
-        x_out[i] = with_w(x + v * P.dt, x_in[i].w);
+        x_out[i] = with_w(xyz(x_in[i]) + xyz(v_in[i]) * P.dt, x_in[i].w);
     }
 }
 
@@ -46,14 +106,14 @@ extern "C" __global__ void collide(StepParams P, MapParams M, const float* __res
     unsigned i = vertex_index();
     if (i >= P.n) return;
     ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
-    Vec4 xi = x[i];
-    Vec3 p = xyz(xi);
-    if (P.write_pre) pre[i] = with_w(p, 0.f);
-    ImageContact c = image_contact(maps, p, P.offset);
-    reported[i] = c.hit ? 1u : 0u;
-    if (!c.hit || xi.w == 0.f) return;
-    v[i] = with_w(collision_response(xyz(v[i]), c.normal, P.mu, P.resilience), 0.f);
-    x[i] = with_w(c.target, xi.w);
+    Vec4 xi = x[i], vi = v[i];
+    if (P.write_pre) pre[i] = with_w(xyz(xi), 0.f);
+    bool hit = image_collide(P, maps, &xi, &vi);
+    reported[i] = hit ? 1u : 0u;
+    if (hit && xi.w != 0.f) {
+        x[i] = xi;
+        v[i] = vi;
+    }
 }
 
 // One colour class of a Gauss-Seidel velocity-modification pass (class 0:
@@ -62,15 +122,7 @@ extern "C" __global__ void velocity_modification_class(StepParams P, unsigned co
                                                        Vec4* __restrict__ x_out, Vec4* __restrict__ v_out, const LimitLink* __restrict__ limit_links) {
     unsigned i = vertex_index();
     if (i >= P.n) return;
-    LimitLink l = limit_links[colour * P.n + i];
-    float lag = P.forward_euler ? 0.f : P.dt;
-    Vec4 xi = x_in[i], xj = x_in[l.other];
-    Vec3 vi = xyz(v_in[i]), vj = xyz(v_in[l.other]);
-    Vec3 si = xyz(xi) - vi * lag, sj = xyz(xj) - vj * lag;
-    Vec3 dv = colour == 0u ? tether_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt)
-                           : velocity_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt);
-    v_out[i] = with_w(vi + dv, 0.f);
-    x_out[i] = with_w(xyz(xi) + dv * lag, xi.w);
+    modified(P, colour, i, x_in, v_in, limit_links, &x_out[i], &v_out[i]);
 }
 
 // Seams (shaders/seams.wgsl): hold gives closed pairs their mean velocity;
@@ -79,26 +131,15 @@ extern "C" __global__ void seam_hold(StepParams P, const Vec4* __restrict__ v_in
                                      const unsigned* __restrict__ seam_closed) {
     unsigned i = vertex_index();
     if (i >= P.n) return;
-    Vec3 v = xyz(v_in[i]);
-    int p = vp[i].partner;
-    if (p >= 0 && seam_closed[i] == 1u) v = seam_mean(v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
-    v_out[i] = with_w(v, 0.f);
+    v_out[i] = with_w(held_velocity(i, v_in, vp, seam_closed), 0.f);
 }
 
 extern "C" __global__ void seam_close(StepParams P, const Vec4* __restrict__ x_in, const Vec4* __restrict__ v_in, Vec4* __restrict__ x_out,
                                       Vec4* __restrict__ v_out, const VertexParams* __restrict__ vp, unsigned* __restrict__ seam_closed, unsigned rejoin) {
     unsigned i = vertex_index();
     if (i >= P.n) return;
-    Vec3 x = xyz(x_in[i]), v = xyz(v_in[i]);
-    int p = vp[i].partner;
-    if (p >= 0) {
-        bool join = rejoin ? seam_closed[i] == 1u : (seam_closed[i] == 0u && length(xyz(x_in[p]) - x) < vp[i].seam_tol);
-        if (join) {
-            if (!rejoin) seam_closed[i] = 1u;
-            x = seam_mean(x, xyz(x_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
-            v = seam_mean(v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
-        }
-    }
+    Vec3 x, v;
+    if (seam_join(i, x_in, v_in, vp, seam_closed, rejoin, &x, &v) && !rejoin) seam_closed[i] = 1u;
     x_out[i] = with_w(x, x_in[i].w);
     v_out[i] = with_w(v, 0.f);
 }
@@ -117,4 +158,99 @@ extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec
     float l = length(n);
     if (l > 0.f) n = n / l;
     out[i] = with_w(n, 0.f);
+}
+
+// ---- Small cloths: a batch of steps in one launch. ----
+
+// Vertices each thread of `block_steps` holds between a stage's reads and
+// its writes; with 1024 threads a block takes cloths of up to 4096 vertices.
+#define BLOCK_VERTICES_PER_THREAD 4
+
+// `steps` quiet steps of the whole cloth in one block, x and v in shared
+// memory (32 bytes a vertex, dynamic): every stage of the per-stage kernels
+// in their order (src/cuda/cloth.rs, encode_step), through the same vertex
+// functions, a barrier between a stage's reads and its writes. A small
+// cloth's step is bound by launches (about sixty per step); here one launch
+// runs a batch. x and v are read from global memory once and written once.
+extern "C" __global__ void block_steps(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
+                                       const unsigned char* __restrict__ front_normal, const unsigned char* __restrict__ back_normal, unsigned has_maps,
+                                       Vec4* __restrict__ x, Vec4* __restrict__ v, const VertexParams* __restrict__ vp, const Link* __restrict__ links,
+                                       const LimitLink* __restrict__ limit_links, unsigned* seam_closed, unsigned has_seams, unsigned first_class,
+                                       unsigned passes, unsigned colours, unsigned steps) {
+    extern __shared__ Vec4 shared[];
+    Vec4* sx = shared;
+    Vec4* sv = shared + P.n;
+    const unsigned T = blockDim.x, n = P.n;
+    for (unsigned i = threadIdx.x; i < n; i += T) {
+        sx[i] = x[i];
+        sv[i] = v[i];
+    }
+    __syncthreads();
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
+    Vec4 ax[BLOCK_VERTICES_PER_THREAD], av[BLOCK_VERTICES_PER_THREAD];
+    bool joined[BLOCK_VERTICES_PER_THREAD];
+// Each of this thread's vertices i (its k-th).
+#define EACH_VERTEX for (unsigned k = 0, i = threadIdx.x; k < BLOCK_VERTICES_PER_THREAD && i < n; ++k, i += T)
+    for (unsigned step = 0; step < steps; ++step) {
+        EACH_VERTEX {
+            av[k] = with_w(force_velocity(P, i, sx, sv, vp, links, seam_closed), 0.f);
+            ax[k] = P.forward_euler ? with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w) : sx[i];
+        }
+        __syncthreads();
+        EACH_VERTEX {
+            sv[i] = av[k];
+            sx[i] = ax[k];
+        }
+        __syncthreads();
+        if (has_seams) {
+            EACH_VERTEX av[k] = with_w(held_velocity(i, sv, vp, seam_closed), 0.f);
+            __syncthreads();
+            EACH_VERTEX sv[i] = av[k];
+            __syncthreads();
+        }
+        if (!P.forward_euler) {
+            EACH_VERTEX sx[i] = with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w);
+            __syncthreads();
+        }
+        for (unsigned rejoin = 0; rejoin < 2; ++rejoin) {
+            // Closing after integration; rejoining after velocity modification.
+            if (rejoin == 1) {
+                if (has_maps) {
+                    EACH_VERTEX image_collide(P, maps, &sx[i], &sv[i]);
+                    __syncthreads();
+                }
+                for (unsigned pass = 0; pass < passes; ++pass) {
+                    for (unsigned colour = first_class; colour < colours; ++colour) {
+                        EACH_VERTEX modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
+                        __syncthreads();
+                        EACH_VERTEX {
+                            sx[i] = ax[k];
+                            sv[i] = av[k];
+                        }
+                        __syncthreads();
+                    }
+                }
+            }
+            if (has_seams) {
+                EACH_VERTEX {
+                    Vec3 px, pv;
+                    joined[k] = seam_join(i, sx, sv, vp, seam_closed, rejoin, &px, &pv);
+                    ax[k] = with_w(px, sx[i].w);
+                    av[k] = with_w(pv, 0.f);
+                }
+                __syncthreads();
+                EACH_VERTEX {
+                    sx[i] = ax[k];
+                    sv[i] = av[k];
+                    if (joined[k] && !rejoin) seam_closed[i] = 1u;
+                }
+                __syncthreads();
+            }
+        }
+    }
+#undef EACH_VERTEX
+    for (unsigned i = threadIdx.x; i < n; i += T) {
+        x[i] = sx[i];
+        v[i] = sv[i];
+    }
 }

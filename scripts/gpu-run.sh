@@ -21,7 +21,7 @@ done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
 # PARTS=tests,bench runs only those parts (a short call when device time is short).
-PARTS=${PARTS:-tests,t2,t3,run,bench,bench3,handoff,base,accuracy,stability,truth}
+PARTS=${PARTS:-tests,t2,t3,run,bench,bench3,small,handoff,base,accuracy,stability,truth}
 want() { [[ ",$PARTS," == *",$1,"* ]]; }
 
 step "machine"
@@ -47,6 +47,15 @@ if want bench3; then
   for s in drop-sphere self-fold; do
     step "bench t1,t2,t3 on $s"
     timeout ${BENCH3_TIMEOUT:-240} $B bench --scene $s --techniques t1,t2,t3 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 256 --out results/bench3-$s 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+  done
+fi
+
+# Small cloths: t2's batches as CUDA graphs against one block-resident
+# launch per batch (t2-block), on a body and without.
+if want small; then
+  for s in drop-sphere hang; do
+    step "bench t2,t2-block small on $s"
+    timeout 120 $B bench --scene $s --techniques t1,t2,t2-block --sizes 32,48,64,128 --iters 200 --warmup 20 --out results/small-$s 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
   done
 fi
 

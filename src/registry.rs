@@ -88,6 +88,19 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         make: |model, method| Ok(Box::new(crate::t2::new(model, method)?)),
     },
     TechniqueSpec {
+        name: "t2-block",
+        summary: "t2 with each quiet batch of a small cloth (up to 64x64) in one block-resident kernel launch (x and v in shared memory)",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t2"),
+        // Up to 4096 vertices x and v stay in shared memory through a batch
+        // (the links come from the cache): no traffic floor is claimed.
+        bytes_per_vertex_step: None,
+        make: |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_block_batches(true))),
+    },
+    TechniqueSpec {
         name: "t3",
         summary: "the cloth in CUDA, collision by ray casting over GPU BVHs (cloth-body and cloth-cloth)",
         collisions: &[CollisionMethod::Rays],

@@ -122,3 +122,36 @@ fn t2_graph_batches_give_the_same_steps_as_single_launches() {
     assert_eq!((s.step, r.step), (300, 300));
     assert!(s.x == r.x && s.v == r.v, "graph batches and single launches differ");
 }
+
+/// Small cloths in one block-resident launch per batch (t2-block): the same
+/// vertex functions in the same order as the per-stage kernels, so the same
+/// steps to f32 rounding, on a body (drop-sphere, 32x32) and with seams
+/// (skirt); a cloth over the block's 4096 vertices keeps the graphs.
+#[test]
+fn t2_block_batches_give_the_steps_of_the_per_stage_kernels() {
+    if !available() {
+        return;
+    }
+    for scene in ["drop-sphere", "skirt", "hang"] {
+        let model = Model::build(&load(scene)).unwrap();
+        let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+        let quiet = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+        let Ok(mut block) = clothbench::make_technique("t2-block", &model, CollisionMethod::Image) else { panic!("t2 runs but t2-block does not") };
+        let mut graph = t2(&model).unwrap();
+        let (mut a, mut b) = (model.initial_state(), model.initial_state());
+        clothbench::technique::advance_from(block.as_mut(), &model, &mut a, 300, &quiet).unwrap();
+        clothbench::technique::advance_from(graph.as_mut(), &model, &mut b, 300, &quiet).unwrap();
+        let worst = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+        let same = a.x.iter().zip(&b.x).filter(|(p, q)| p == q).count();
+        eprintln!(
+            "t2-block vs t2 {scene} ({} vertices) after 300 steps: worst {worst:.3e} m, {same} positions bit-identical; {}",
+            model.vertex_count(),
+            block.device()
+        );
+        if model.vertex_count() <= clothbench::cuda::BLOCK_MAX_VERTICES {
+            assert!(block.device().contains("block-resident"), "{}", block.device());
+        }
+        assert!(worst < 1e-4, "{scene}: t2-block and t2 differ by {worst:e} m");
+        assert_eq!(a.seam_closed, b.seam_closed, "{scene}: seams closed differently");
+    }
+}

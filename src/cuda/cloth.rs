@@ -8,7 +8,7 @@
 //! stage (kernels/cloth.cu), times stages with CUDA events on readback steps,
 //! and batches quiet steps into CUDA graphs.
 
-use super::{ClothKernels, StepParams};
+use super::{BlockMaps, BlockPlan, Bytes, ClothKernels, StepParams, BLOCK_MAX_VERTICES};
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::Contacts;
 use crate::gpu::layout::{positions, vec4s, ClothLayout};
@@ -106,6 +106,11 @@ pub trait DeviceCollision {
     fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
         None
     }
+    /// Its detection as `block_steps` runs it (image space: the maps), or
+    /// `None` where the block kernel cannot run it.
+    fn block_maps(&self) -> Option<BlockMaps<'_>> {
+        None
+    }
 }
 
 /// What a readback step leaves for `download`.
@@ -145,6 +150,10 @@ pub struct CudaCloth<C: DeviceCollision> {
     graphs: std::collections::HashMap<(usize, usize, u64), (cudarc::driver::CudaGraph, (usize, usize))>,
     /// Why graphs are not used (a capture failed), if so: batches then launch kernel by kernel.
     graphs_off: Option<String>,
+    /// Quiet batches of a small cloth in one `block_steps` launch.
+    block_batches: bool,
+    /// Stand-ins for the maps where there are none.
+    stand_in: (F32s, Bytes),
     name: &'static str,
 }
 
@@ -206,12 +215,27 @@ impl<C: DeviceCollision> CudaCloth<C> {
             times: StageTimes::default(),
             graphs: Default::default(),
             graphs_off: None,
+            block_batches: false,
+            stand_in: (stream.alloc_zeros::<f32>(1).map_err(up)?, stream.alloc_zeros::<u8>(4).map_err(up)?),
             params,
             kernels,
             device_name,
             stream,
             name,
         })
+    }
+
+    /// Runs quiet batches of a cloth of at most BLOCK_MAX_VERTICES vertices
+    /// whose detection the block kernel runs in one `block_steps` launch
+    /// (else as before: CUDA graphs).
+    pub fn with_block_batches(mut self, on: bool) -> Self {
+        self.block_batches = on;
+        self
+    }
+
+    /// Whether quiet batches run in `block_steps` now.
+    fn block_resident(&self) -> bool {
+        self.block_batches && self.params.n as usize <= BLOCK_MAX_VERTICES && self.collision.as_ref().is_none_or(|c| c.block_maps().is_some())
     }
 
     fn failed(&self, message: impl std::fmt::Display) -> TechniqueError {
@@ -331,6 +355,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
 
     fn device(&self) -> String {
         let batches = match &self.graphs_off {
+            _ if self.block_resident() => "batches in one block-resident launch (block_steps)".to_string(),
             None => "batches as CUDA graphs".to_string(),
             Some(why) => format!("batches kernel by kernel ({why})"),
         };
@@ -460,6 +485,30 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             let k = BATCH.min(steps - done);
             self.params.kick = model.sim.dt as f32;
             self.params.write_pre = 0;
+            if self.block_resident() {
+                let plan = BlockPlan { has_seams: self.has_seams, first_class: if self.has_tethers { 0 } else { 1 }, passes: self.passes, steps: k as u32 };
+                let maps = self.collision.as_ref().and_then(|c| c.block_maps());
+                let (c, d) = (self.cur_x, self.cur_v);
+                self.kernels
+                    .block_steps(
+                        &self.stream,
+                        &self.params,
+                        maps,
+                        (&self.stand_in.0, &self.stand_in.1),
+                        &mut self.x[c],
+                        &mut self.v[d],
+                        &self.vertex_params,
+                        &self.links,
+                        &self.limit_links,
+                        &mut self.seam_closed,
+                        plan,
+                    )
+                    .map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?;
+                self.clock = Some((step + k, time + k as f64 * model.sim.dt));
+                self.pending = None;
+                done += k;
+                continue;
+            }
             let key = (self.cur_x, self.cur_v, k);
             if !self.graphs.contains_key(&key) {
                 let stream = self.stream.clone();

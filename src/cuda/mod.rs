@@ -44,7 +44,7 @@ pub fn cloth_source() -> String {
 }
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
-pub const CLOTH_KERNELS: &[&str] = &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals"];
+pub const CLOTH_KERNELS: &[&str] = &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals", "block_steps"];
 
 /// The BVH and ray kernels' source (kernels/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {
@@ -148,6 +148,28 @@ pub struct ClothKernels {
     seam_hold: CudaFunction,
     seam_close: CudaFunction,
     normals: CudaFunction,
+    block_steps: CudaFunction,
+}
+
+/// The most vertices `block_steps` takes: 4 per thread of a 1024-thread
+/// block (kernels/cloth.cu's BLOCK_VERTICES_PER_THREAD), x and v in 128 KiB
+/// of shared memory.
+pub const BLOCK_MAX_VERTICES: usize = 4096;
+
+/// The maps `block_steps` reads (image collision), as `collide` takes them.
+pub struct BlockMaps<'a> {
+    pub params: &'a MapParams,
+    /// Front depth, back depth, front normal, back normal.
+    pub maps: (&'a F32s, &'a F32s, &'a Bytes, &'a Bytes),
+}
+
+/// What `block_steps` runs besides forces and integration.
+#[derive(Debug, Clone, Copy)]
+pub struct BlockPlan {
+    pub has_seams: bool,
+    pub first_class: u32,
+    pub passes: u32,
+    pub steps: u32,
 }
 
 /// Threads per block (as t1's workgroups).
@@ -161,7 +183,7 @@ pub fn vertex_grid(n: u32) -> LaunchConfig {
 }
 
 use cloth::{F32s, U32s};
-type Bytes = CudaSlice<u8>;
+pub type Bytes = CudaSlice<u8>;
 
 pub(crate) fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driver::CudaEvent)>, cudarc::driver::DriverError>) -> Result<(), String> {
     r.map(|_| ()).map_err(|e| format!("kernel launch: {e}"))
@@ -198,6 +220,15 @@ impl ClothKernels {
             seam_hold: f("seam_hold")?,
             seam_close: f("seam_close")?,
             normals: f("normals")?,
+            block_steps: {
+                let k = f("block_steps")?;
+                k.set_attribute(
+                    cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES,
+                    (32 * BLOCK_MAX_VERTICES) as i32,
+                )
+                .map_err(|e| format!("block_steps' shared memory: {e}"))?;
+                k
+            },
         })
     }
 
@@ -311,6 +342,48 @@ impl ClothKernels {
         // SAFETY: `normals`' arguments in order; tri_offsets holds p.n + 1
         // offsets into tri_list, whose entries index `triangles`.
         launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    /// `plan.steps` quiet steps of the whole cloth (at most
+    /// BLOCK_MAX_VERTICES vertices) in one launch of one block, in place on
+    /// (x, v).
+    #[allow(clippy::too_many_arguments)]
+    pub fn block_steps(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        maps: Option<BlockMaps<'_>>,
+        stand_in: (&F32s, &Bytes),
+        x: &mut F32s,
+        v: &mut F32s,
+        vp: &Bytes,
+        links: &Bytes,
+        limit_links: &Bytes,
+        closed: &mut U32s,
+        plan: BlockPlan,
+    ) -> Result<(), String> {
+        let n = p.n as usize;
+        if n > BLOCK_MAX_VERTICES {
+            return Err(format!("block_steps takes at most {BLOCK_MAX_VERTICES} vertices, not {n}"));
+        }
+        let none = MapParams::default();
+        let (m, (fd, bd, fnm, bnm)) = match &maps {
+            Some(b) => (b.params, b.maps),
+            None => (&none, (stand_in.0, stand_in.0, stand_in.1, stand_in.1)),
+        };
+        let has_maps = maps.is_some() as u32;
+        let (seams, colours) = (plan.has_seams as u32, crate::model::LIMIT_COLOURS as u32);
+        let mut b = s.launch_builder(&self.block_steps);
+        b.arg(p).arg(m).arg(fd).arg(bd).arg(fnm).arg(bnm).arg(&has_maps).arg(x).arg(v).arg(vp).arg(links).arg(limit_links).arg(closed);
+        b.arg(&seams).arg(&plan.first_class).arg(&plan.passes).arg(&colours).arg(&plan.steps);
+        // One vertex a thread up to 1024, then up to 4.
+        let threads = (n.div_ceil(32) * 32).clamp(32, 1024) as u32;
+        let cfg = LaunchConfig { grid_dim: (1, 1, 1), block_dim: (threads, 1, 1), shared_mem_bytes: (32 * n) as u32 };
+        // SAFETY: `block_steps`' arguments in order; n <= BLOCK_MAX_VERTICES
+        // = 4 x 1024 so each of `threads` threads holds at most 4 vertices;
+        // the dynamic shared memory is x and v (32 n bytes, within the
+        // attribute set at load); the maps are read only when has_maps.
+        launched(unsafe { b.launch(cfg) })
     }
 }
 

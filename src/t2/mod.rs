@@ -10,7 +10,7 @@
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
-use crate::cuda::{MapParams, StepParams};
+use crate::cuda::{BlockMaps, MapParams, StepParams};
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
 use crate::model::{Model, State};
@@ -164,5 +164,9 @@ impl DeviceCollision for ImageCollision {
 
     fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
         self.last.clone()
+    }
+
+    fn block_maps(&self) -> Option<BlockMaps<'_>> {
+        Some(BlockMaps { params: &self.params, maps: (&self.front_depth, &self.back_depth, &self.front_normal, &self.back_normal) })
     }
 }
