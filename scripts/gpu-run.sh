@@ -3,7 +3,9 @@
 # building nothing: run scripts/prepare-device.sh here first, then call the
 # device with carry [".device", ".gl"] and the command `bash scripts/gpu-run.sh`.
 # Results go to $OUT (log.txt, results.tar.gz); sizes can be narrowed with
-# SIZES=32,64 for a dry run on lavapipe.
+# SIZES=32,64 for a dry run on lavapipe. PARTS names the parts to run, in
+# the order given (a short call when device time is short runs the first
+# ones; a call cut off at its limit still returns what the finished parts wrote).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/clothbench-out}
@@ -12,84 +14,110 @@ log="$OUT/log.txt"
 : > "$log"
 # Pack what exists after every step: a call cut off at its limit still returns it.
 step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; echo "=== $* ($(date -u +%H:%M:%S))" | tee -a "$log"; }
+quiet() { grep -v -e XDG_RUNTIME_DIR "$@" | tee -a "$log"; }
 
 . scripts/device-env.sh
-# NVRTC for t2 (cudarc loads it by name): the CUDA toolkit's lib64 first.
+# NVRTC for t2 and t3 (cudarc loads it by name): the CUDA toolkit's lib64 first.
 for d in /usr/local/cuda*/lib64 /usr/local/cuda*/targets/x86_64-linux/lib; do
   ls "$d"/libnvrtc.so* >/dev/null 2>&1 && export LD_LIBRARY_PATH="$d${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" && break
 done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
-# PARTS=tests,bench runs only those parts (a short call when device time is short).
-PARTS=${PARTS:-tests,t2,t3,run,bench,bench3,small,handoff,base,accuracy,stability,truth}
-want() { [[ ",$PARTS," == *",$1,"* ]]; }
+PARTS=${PARTS:-t3,bench3,t2,small,tests,run,bench,handoff,base,accuracy,stability,truth}
 
-step "machine"
-(nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}"; $B --version; [ -x .device/clothbench-base ] && echo "base: $(.device/clothbench-base --version)") | tee -a "$log"
+part_tests() {
+  step "t1 agreement tests (cargo test binary)"
+  timeout 100 .device/t1-tests --test-threads 1 --nocapture 2>&1 | quiet
+}
 
-want tests && step "t1 agreement tests (cargo test binary)" && timeout 100 .device/t1-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+part_t2() {
+  step "t2 agreement tests (cargo test binary)"
+  (ls -l ${LD_LIBRARY_PATH%%:*}/libnvrtc.so* 2>&1 | head -3; CLOTHBENCH_BIN=$B timeout ${T2_TIMEOUT:-200} .device/t2-tests --test-threads 1 --nocapture 2>&1) | quiet
+  step "t2 run moving-body (map hand-off every step)"
+  timeout 60 $B run moving-body --technique t2 --json 2>&1 | quiet
+}
 
-want t2 && step "t2 agreement tests (cargo test binary)" && (ls -l ${LD_LIBRARY_PATH%%:*}/libnvrtc.so* 2>&1 | head -3; CLOTHBENCH_BIN=$B timeout 200 .device/t2-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR) | tee -a "$log"
+part_t3() {
+  step "t3 agreement tests (cargo test binary)"
+  CLOTHBENCH_BIN=$B timeout ${T3_TIMEOUT:-300} .device/t3-tests --test-threads 1 --nocapture 2>&1 | quiet
+  step "t3 run self-fold and occlusion"
+  for s in self-fold occlusion; do timeout 60 $B run $s --technique t3 --json 2>&1 | quiet; done
+}
 
-want t2 && step "t2 run moving-body (map hand-off every step)" && timeout 60 $B run moving-body --technique t2 --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+part_run() {
+  step "t1 run drop-sphere"
+  timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | quiet
+}
 
-want t3 && step "t3 agreement tests (cargo test binary)" && CLOTHBENCH_BIN=$B timeout ${T3_TIMEOUT:-300} .device/t3-tests --test-threads 1 --nocapture 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
-
-want t3 && step "t3 run self-fold and occlusion" && for s in self-fold occlusion; do timeout 60 $B run $s --technique t3 --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"; done
-
-want run && step "t1 run drop-sphere" && timeout 40 $B run drop-sphere --technique t1 --collision image --json 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
-
-want bench && step "bench" && timeout 240 $B bench --techniques ${BENCH_TECHNIQUES:-cpu,t1,t1-unfused,t2} --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+part_bench() {
+  step "bench"
+  timeout 240 $B bench --techniques ${BENCH_TECHNIQUES:-cpu,t1,t1-unfused,t2} --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench 2>&1 | quiet
+}
 
 # t1, t2 and t3 side by side on drop-sphere and on self-fold (cloth-cloth on
 # for t3), BVH refit and ray tracing as their own stages.
-if want bench3; then
+part_bench3() {
   for s in drop-sphere self-fold; do
     step "bench t1,t2,t3 on $s"
-    timeout ${BENCH3_TIMEOUT:-240} $B bench --scene $s --techniques t1,t2,t3 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 256 --out results/bench3-$s 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+    timeout ${BENCH3_TIMEOUT:-240} $B bench --scene $s --techniques t1,t2,t3 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --out results/bench3-$s 2>&1 | quiet
   done
-fi
+}
 
 # Small cloths: t2's batches as CUDA graphs against one block-resident
 # launch per batch (t2-block), on a body and without.
-if want small; then
+part_small() {
   for s in drop-sphere hang; do
-    step "bench t2,t2-block small on $s"
-    timeout 120 $B bench --scene $s --techniques t1,t2,t2-block --sizes 32,48,64,128 --iters 200 --warmup 20 --out results/small-$s 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+    step "bench t1,t2,t2-block small on $s"
+    timeout ${SMALL_TIMEOUT:-120} $B bench --scene $s --techniques t1,t2,t2-block --sizes ${SMALL_SIZES:-32,48,64,128} --iters 200 --warmup 20 --out results/small-$s 2>&1 | quiet
   done
-fi
+}
 
 # The maps' hand-off on a moving body (maps every step), per map resolution:
 # t2's map_handoff stage (copy through the host) beside t1, which has none.
-if want handoff; then
+part_handoff() {
   for r in 256 512 1024 2048; do
     step "hand-off at ${r}x${r} maps (moving-body)"
     # --error-max-side 64: no 200-step comparison with the reference (at
     # 1024-pixel maps and up a copied step takes tens of ms).
-    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2 --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
+    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2 --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | quiet
   done
-fi
+}
 
 # An earlier commit's binary (BASE=<commit> ./scripts/prepare-device.sh), when
 # carried, benched on the same card in the same call: a before/after (the
 # commit is named in docs/results/README.md with the run).
-if want base && [ -x .device/clothbench-base ]; then
+part_base() {
+  [ -x .device/clothbench-base ] || return 0
   step "bench t1 of the base commit"
   # The same arguments as the bench above (a base from before commit dbd467a
   # timed batches of iters/10 steps: give it --iters 640 for 64-step batches).
   base_scene=drop-sphere
   [ -f .device/base-scenes/drop-sphere.toml ] && base_scene=.device/base-scenes/drop-sphere.toml
-  timeout 60 .device/clothbench-base bench --scene "$base_scene" --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | grep -v XDG_RUNTIME_DIR | tee -a "$log"
-fi
+  timeout 60 .device/clothbench-base bench --scene "$base_scene" --techniques t1 --sizes "$SIZES" --iters 50 --warmup 20 --out results/bench-base 2>&1 | quiet
+}
 
-want accuracy && step "accuracy" && timeout 200 $B accuracy --techniques ${ACCURACY_TECHNIQUES:-cpu,t1,t2,t3} --duration 0.3 --out results/accuracy 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^accuracy ' | tee -a "$log"
+part_accuracy() {
+  step "accuracy"
+  timeout 200 $B accuracy --techniques ${ACCURACY_TECHNIQUES:-cpu,t1,t2,t3} --duration 0.3 --out results/accuracy 2>&1 | quiet -e '^accuracy '
+}
 
 # The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
-want stability && step "stability" && timeout 200 $B stability --techniques ${STABILITY_TECHNIQUES:-t1,t2} --big-side 1024 --big-steps 10 --out results/stability 2>&1 | grep -v -e XDG_RUNTIME_DIR -e '^stability ' | tee -a "$log"
+part_stability() {
+  step "stability"
+  timeout 200 $B stability --techniques ${STABILITY_TECHNIQUES:-t1,t2,t3} --big-side 1024 --big-steps 10 --out results/stability 2>&1 | quiet -e '^stability '
+}
 
 # The ground truth's scaling over the machine's cores (rayon), against one thread.
-want truth && step "truth-bench" && timeout 60 $B truth-bench --out results/truth 2>&1 | tee -a "$log"
+part_truth() {
+  step "truth-bench"
+  timeout 60 $B truth-bench --out results/truth 2>&1 | tee -a "$log"
+}
 
+step "machine"
+(nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}"; $B --version; [ -x .device/clothbench-base ] && echo "base: $(.device/clothbench-base --version)") | tee -a "$log"
+for p in ${PARTS//,/ }; do
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
+done
 step "done"
 tar czf "$OUT/results.tar.gz" results
 ls -la "$OUT" | tee -a "$log"
