@@ -103,7 +103,8 @@ pub struct RayBuffers<'a> {
 
 impl BvhKernels {
     pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
-        let module = ctx.load_module(super::compile_bvh(super::device_arch(ctx)?)?).map_err(|e| format!("loading the BVH kernels: {e}"))?;
+        let module =
+            ctx.load_module(super::compiled_once("bvh", super::device_arch(ctx)?, super::compile_bvh)?).map_err(|e| format!("loading the BVH kernels: {e}"))?;
         let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
         Ok(Self {
             morton_codes: f("morton_codes")?,

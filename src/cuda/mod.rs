@@ -189,6 +189,24 @@ pub(crate) fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driv
     r.map(|_| ()).map_err(|e| format!("kernel launch: {e}"))
 }
 
+/// `compile(arch)` once per process for each (source, arch): a bench or a
+/// test suite makes a technique many times, and NVRTC takes seconds.
+fn compiled_once(
+    source: &'static str,
+    arch: &'static str,
+    compile: fn(&'static str) -> Result<cudarc::nvrtc::Ptx, String>,
+) -> Result<cudarc::nvrtc::Ptx, String> {
+    type Cache = Vec<(&'static str, &'static str, cudarc::nvrtc::Ptx)>;
+    static CACHE: std::sync::Mutex<Cache> = std::sync::Mutex::new(Vec::new());
+    let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, _, ptx)) = cache.iter().find(|(s, a, _)| *s == source && *a == arch) {
+        return Ok(ptx.clone());
+    }
+    let ptx = compile(arch)?;
+    cache.push((source, arch, ptx.clone()));
+    Ok(ptx)
+}
+
 /// The context's device as an NVRTC architecture ("compute_90").
 pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static str, String> {
     let (major, minor) = (
@@ -210,7 +228,7 @@ pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static st
 impl ClothKernels {
     /// Compiles the kernels for the context's device and loads them.
     pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
-        let module = ctx.load_module(compile_cloth(device_arch(ctx)?)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
+        let module = ctx.load_module(compiled_once("cloth", device_arch(ctx)?, compile_cloth)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
         let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
         Ok(Self {
             forces: f("forces")?,
