@@ -1,7 +1,7 @@
 // t3's BVH and ray stages on the device (arithmetic in bvh.cuh and
 // rays.cuh, shared with the CPU tests): Morton codes per triangle, the
 // bitonic sort of the codes, Karras's hierarchy over them, bottom-up refit,
-// the body's face normals, the node areas of the rebuild rule, the two
+// the body's face normals, the rebuild rule's measure, the two
 // collision rays per cloth vertex into the XYZW collision buffer, and the
 // response to what they found. Compiled at run time by NVRTC (src/cuda/).
 #include "rays.cuh"
@@ -76,26 +76,18 @@ extern "C" __global__ void face_normals(unsigned n, const float* __restrict__ po
     out[p] = face_normal(Points{pos, 3}, tris, p);
 }
 
-// The tree's node areas: sums of the surface areas (m^2) of its internal
-// nodes into sum[0] (the rebuild rule's measure) and of its leaves into sum[1].
-extern "C" __global__ void node_areas(unsigned n_nodes, unsigned n_internal, const BvhNode* __restrict__ nodes, float* sum) {
-    __shared__ float part[2][128];
+// The sum of the internal nodes' surface areas (m^2) into *sum: the
+// measure of the rebuild rule (t3::REBUILD_RATIO).
+extern "C" __global__ void internal_area(unsigned n_internal, const BvhNode* __restrict__ nodes, float* sum) {
+    __shared__ float part[128];
     unsigned i = thread_index();
-    float a = i < n_nodes ? box_area(nodes[i].box) : 0.f;
-    part[0][threadIdx.x] = i < n_internal ? a : 0.f;
-    part[1][threadIdx.x] = i < n_internal ? 0.f : a;
+    part[threadIdx.x] = i < n_internal ? box_area(nodes[i].box) : 0.f;
     __syncthreads();
     for (unsigned s = blockDim.x / 2; s > 0; s /= 2) {
-        if (threadIdx.x < s) {
-            part[0][threadIdx.x] += part[0][threadIdx.x + s];
-            part[1][threadIdx.x] += part[1][threadIdx.x + s];
-        }
+        if (threadIdx.x < s) part[threadIdx.x] += part[threadIdx.x + s];
         __syncthreads();
     }
-    if (threadIdx.x == 0) {
-        atomicAdd(&sum[0], part[0][0]);
-        atomicAdd(&sum[1], part[1][0]);
-    }
+    if (threadIdx.x == 0) atomicAdd(sum, part[0]);
 }
 
 // Counters of ray_contacts, per step (index in `counters`).

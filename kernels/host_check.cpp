@@ -228,14 +228,14 @@ int cb_ray_contacts(const float* body_pos, const unsigned* body_tris, unsigned n
     return overflowed;
 }
 
-// The rebuild rule's measure (`node_areas` of bvh.cu): the sums of the
-// internal nodes' and of the leaves' surface areas of the tree built over
-// positions `a` and refit to `b` (out[0], out[1]) and of the tree built
-// over `b` (out[2], out[3]); stride 3.
+// The rebuild rule's measure (`internal_area` of bvh.cu): the sum of the
+// internal nodes' surface areas of the tree built over positions `a` and
+// refit to `b` (out[0]) and of the tree built over `b` (out[1]); stride 3.
 void cb_bvh_refit_areas(const float* a, const float* b, const unsigned* tris, int n_tris, double* out) {
-    auto areas = [](const std::vector<BvhNode>& nodes, int n, double* o) {
-        o[0] = o[1] = 0.0;
-        for (size_t i = 0; i < nodes.size(); ++i) o[(int)i + 1 < n ? 0 : 1] += box_area(nodes[i].box);
+    auto internal = [](const std::vector<BvhNode>& nodes, int n) {
+        double sum = 0.0;
+        for (int i = 0; i + 1 < n; ++i) sum += box_area(nodes[i].box);
+        return sum;
     };
     std::vector<BvhNode> nodes = build(Points{a, 3}, tris, n_tris);
     std::vector<unsigned> counters(n_tris > 1 ? n_tris - 1 : 1, 0u);
@@ -248,7 +248,7 @@ void cb_bvh_refit_areas(const float* a, const float* b, const unsigned* tris, in
         while ((at = refit_up(nodes.data(), counters.data(), at)) >= 0) {
         }
     }
-    areas(nodes, n_tris, out);
-    areas(build(Points{b, 3}, tris, n_tris), n_tris, out + 2);
+    out[0] = internal(nodes, n_tris);
+    out[1] = internal(build(Points{b, 3}, tris, n_tris), n_tris);
 }
 }

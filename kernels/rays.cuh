@@ -338,5 +338,4 @@ struct RayParams {
     unsigned self_collision;
     unsigned record_rays;
     unsigned part_start_count;
-    unsigned body_triangles;
 };

@@ -346,13 +346,13 @@ extern "C" {
     fn cb_bvh_refit_areas(a: *const f32, b: *const f32, tris: *const u32, n_tris: i32, out: *mut f64);
 }
 
-/// Internal and leaf node areas (m²) of the tree built on `a` and refit to
-/// `b`, then of a tree built on `b`.
-fn refit_areas(model: &Model, a: &[DVec3], b: &[DVec3]) -> [f64; 4] {
+/// Internal-node areas (m²) of the tree built on `a` and refit to `b`, and
+/// of a tree built on `b`.
+fn refit_areas(model: &Model, a: &[DVec3], b: &[DVec3]) -> [f64; 2] {
     let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
     let (fa, fb) = (f3(a), f3(b));
-    let mut out = [0f64; 4];
-    // SAFETY: a and b hold 3 floats per vertex the triangles index; out 4 values.
+    let mut out = [0f64; 2];
+    // SAFETY: a and b hold 3 floats per vertex the triangles index; out 2 values.
     unsafe { cb_bvh_refit_areas(fa.as_ptr(), fb.as_ptr(), tris.as_ptr(), model.triangles.len() as i32, out.as_mut_ptr()) };
     out
 }
@@ -376,8 +376,8 @@ fn the_cloth_bvh_rebuild_rule_keeps_a_folding_cloth_and_rebuilds_a_torn_one() {
         if k % clothbench::t3::CHECK_EVERY == 0 {
             let r = refit_areas(&model, &rest, &s.x);
             worst_rule = worst_rule.max(r[0] / a0);
-            worst_fresh = worst_fresh.max(r[0] / r[2]);
-            trace.push(format!("{k}: {:.3} ({:.3} of a fresh build)", r[0] / a0, r[0] / r[2]));
+            worst_fresh = worst_fresh.max(r[0] / r[1]);
+            trace.push(format!("{k}: {:.3} ({:.3} of a fresh build)", r[0] / a0, r[0] / r[1]));
         }
         step_from(&mut cpu, &model, &s, &mut next, &control_at(&model, k), &mut Contacts::default()).unwrap();
         std::mem::swap(&mut s, &mut next);
@@ -388,7 +388,7 @@ fn the_cloth_bvh_rebuild_rule_keeps_a_folding_cloth_and_rebuilds_a_torn_one() {
     let mid = 0.5 * (rest.iter().map(|p| p.x).fold(f64::MAX, f64::min) + rest.iter().map(|p| p.x).fold(f64::MIN, f64::max));
     let torn: Vec<DVec3> = rest.iter().map(|p| if p.x > mid { *p + DVec3::new(0.0, 1.0, 0.0) } else { *p }).collect();
     let r = refit_areas(&model, &rest, &torn);
-    eprintln!("half the sheet 1 m up: {:.3} of the area after the build, {:.3} of a fresh build", r[0] / a0, r[0] / r[2]);
-    assert!(r[0] / r[2] > 1.2, "the torn sheet's refit tree is as good as a fresh build: the case tests nothing");
+    eprintln!("half the sheet 1 m up: {:.3} of the area after the build, {:.3} of a fresh build", r[0] / a0, r[0] / r[1]);
+    assert!(r[0] / r[1] > 1.2, "the torn sheet's refit tree is as good as a fresh build: the case tests nothing");
     assert!(r[0] / a0 > clothbench::t3::REBUILD_RATIO, "the rule keeps a degraded tree: ratio {:.3}", r[0] / a0);
 }

@@ -10,13 +10,7 @@ use common::*;
 use std::sync::Arc;
 
 fn t2(model: &Model) -> Option<Box<dyn Technique>> {
-    match clothbench::make_technique("t2", model, CollisionMethod::Image) {
-        Ok(t) => Some(t),
-        Err(e) => {
-            eprintln!("SKIPPED (t2 unavailable): {e}");
-            None
-        }
-    }
+    gpu_technique("t2", model, CollisionMethod::Image)
 }
 
 fn available() -> bool {

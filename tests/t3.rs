@@ -13,13 +13,7 @@ use common::*;
 use std::sync::Arc;
 
 fn t3(model: &Model) -> Option<Box<dyn Technique>> {
-    match clothbench::make_technique("t3", model, CollisionMethod::Rays) {
-        Ok(t) => Some(t),
-        Err(e) => {
-            eprintln!("SKIPPED (t3 unavailable): {e}");
-            None
-        }
-    }
+    gpu_technique("t3", model, CollisionMethod::Rays)
 }
 
 fn available() -> bool {

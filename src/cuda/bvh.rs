@@ -41,7 +41,6 @@ pub struct RayParams {
     pub self_collision: u32,
     pub record_rays: u32,
     pub part_start_count: u32,
-    pub body_triangles: u32,
 }
 
 // SAFETY: repr(C) structs of 4-byte scalars, laid out as the kernels'
@@ -75,7 +74,7 @@ pub struct BvhKernels {
     karras_hierarchy: CudaFunction,
     refit: CudaFunction,
     face_normals: CudaFunction,
-    node_areas: CudaFunction,
+    internal_area: CudaFunction,
     ray_contacts: CudaFunction,
     ray_response: CudaFunction,
 }
@@ -112,7 +111,7 @@ impl BvhKernels {
             karras_hierarchy: f("karras_hierarchy")?,
             refit: f("refit")?,
             face_normals: f("face_normals")?,
-            node_areas: f("node_areas")?,
+            internal_area: f("internal_area")?,
             ray_contacts: f("ray_contacts")?,
             ray_response: f("ray_response")?,
         })
@@ -134,8 +133,8 @@ impl BvhKernels {
         l.arg(b.cloth_nodes).arg(b.cloth_triangles).arg(b.buffer).arg(b.target).arg(b.surface).arg(b.rays).arg(b.counters).arg(b.pre);
         // SAFETY: `ray_contacts`' arguments in order. Per-vertex buffers hold
         // p.n Vec4s (rays 4 p.n when r.record_rays); the body's buffers are
-        // read only when r.has_body (its BVH over r.body_triangles triangles,
-        // the velocity only when r.has_body_velocity), the cloth's nodes only
+        // read only when r.has_body (its BVH over the body's triangles, the
+        // velocity only when r.has_body_velocity), the cloth's nodes only
         // when r.self_collision; counters holds RayCounts::LEN.
         launched(unsafe { l.launch(vertex_grid(p.n)) })
     }
@@ -185,7 +184,7 @@ impl DeviceBvh {
             order: s.alloc_zeros::<i32>(n_pow2 as usize).map_err(e)?,
             boxes: s.alloc_zeros::<f32>(6 * n as usize).map_err(e)?,
             counters: s.alloc_zeros::<u32>((n as usize).saturating_sub(1).max(1)).map_err(e)?,
-            area: s.alloc_zeros::<f32>(2).map_err(e)?,
+            area: s.alloc_zeros::<f32>(1).map_err(e)?,
         })
     }
 
@@ -239,17 +238,16 @@ impl DeviceBvh {
         if self.n < 2 {
             return Ok(0.0);
         }
-        let (nodes, internal) = (2 * self.n - 1, self.n - 1);
+        let internal = self.n - 1;
         s.memset_zeros(&mut self.area).map_err(|e| e.to_string())?;
-        let mut b = s.launch_builder(&k.node_areas);
-        b.arg(&nodes).arg(&internal).arg(&self.nodes).arg(&mut self.area);
-        let cfg = LaunchConfig { grid_dim: (nodes.div_ceil(super::BLOCK), 1, 1), block_dim: (super::BLOCK, 1, 1), shared_mem_bytes: 0 };
-        // SAFETY: `node_areas`' arguments in order over the tree's 2n - 1
-        // nodes; its shared arrays hold BLOCK (128) floats each, the block
-        // size here; area holds 2 floats.
+        let mut b = s.launch_builder(&k.internal_area);
+        b.arg(&internal).arg(&self.nodes).arg(&mut self.area);
+        let cfg = LaunchConfig { grid_dim: (internal.div_ceil(super::BLOCK), 1, 1), block_dim: (super::BLOCK, 1, 1), shared_mem_bytes: 0 };
+        // SAFETY: `internal_area`'s arguments in order over the tree's n - 1
+        // internal nodes; its shared array holds BLOCK (128) floats, the
+        // block size here; area holds a float.
         launched(unsafe { b.launch(cfg) })?;
-        let a = s.clone_dtoh(&self.area).map_err(|e| e.to_string())?;
-        Ok(a[0] as f64)
+        Ok(s.clone_dtoh(&self.area).map_err(|e| e.to_string())?[0] as f64)
     }
 
     /// The root's box (waits for the device).

@@ -87,8 +87,9 @@ pub trait DeviceCollision {
     }
     /// Host work before one step's kernels: the seconds it took, by stage.
     fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, String>;
-    /// Host work before the steps from `step` are taken, one or a batch:
-    /// it may ask for the next step on its own (`needs_host_step`).
+    /// Host work before the steps from `step` are taken, one or a batch
+    /// (the pipeline calls it before each; twice for one step changes
+    /// nothing): it may ask for the next step on its own (`needs_host_step`).
     fn before_steps(&mut self, _s: &Arc<CudaStream>, _step: u64) -> Result<(), String> {
         Ok(())
     }
@@ -410,7 +411,10 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
     fn step(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
         let Some((step, time)) = self.clock else { return Err(self.no_state("step")) };
         let host = match &mut self.collision {
-            Some(c) => c.before_step(&self.stream, model, control, step).map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?,
+            Some(c) => c
+                .before_steps(&self.stream, step)
+                .and_then(|_| c.before_step(&self.stream, model, control, step))
+                .map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?,
             None => Vec::new(),
         };
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;

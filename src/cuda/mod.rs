@@ -52,7 +52,8 @@ pub fn bvh_source() -> String {
 }
 
 /// Names of every kernel in `bvh_source`.
-pub const BVH_KERNELS: &[&str] = &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "node_areas", "ray_contacts", "ray_response"];
+pub const BVH_KERNELS: &[&str] =
+    &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "internal_area", "ray_contacts", "ray_response"];
 
 /// The BVH kernels compiled to PTX for `arch`.
 pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {

@@ -94,9 +94,6 @@ pub struct RayCollision {
     rays: Option<F32s>,
     counters: U32s,
     pre: F32s,
-    /// The last readback step's counts.
-    pub counts: RayCounts,
-    recorded_rays: bool,
 }
 
 fn f32s3(v: &[DVec3]) -> Vec<f32> {
@@ -160,7 +157,6 @@ impl RayCollision {
             self_collision: cloth.is_some() as u32,
             record_rays: 0,
             part_start_count,
-            body_triangles: body.as_ref().map_or(0, |b| b.bvh.n),
         };
         Ok(Self {
             params,
@@ -177,8 +173,6 @@ impl RayCollision {
             rays: None,
             counters: stream.alloc_zeros::<u32>(RayCounts::LEN).map_err(up)?,
             pre: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
-            counts: RayCounts::default(),
-            recorded_rays: false,
             kernels,
         })
     }
@@ -246,8 +240,7 @@ impl DeviceCollision for RayCollision {
         Ok(())
     }
 
-    fn before_step(&mut self, s: &Arc<CudaStream>, _model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, String> {
-        self.before_steps(s, step)?;
+    fn before_step(&mut self, s: &Arc<CudaStream>, _model: &Model, control: &Control, _step: u64) -> Result<Vec<(Stage, f64)>, String> {
         self.params.has_body_velocity = 0;
         let Some(b) = &mut self.body else { return Ok(Vec::new()) };
         let t0 = std::time::Instant::now();
@@ -294,7 +287,6 @@ impl DeviceCollision for RayCollision {
         events.end(s, Stage::Normals, a)?;
         let a = events.start(s)?;
         self.params.record_rays = record_rays as u32;
-        self.recorded_rays = record_rays;
         if record_rays && self.rays.is_none() {
             self.rays = Some(s.alloc_zeros::<f32>(16 * p.n as usize).map_err(|e| format!("ray log memory: {e}"))?);
         }
@@ -333,11 +325,10 @@ impl DeviceCollision for RayCollision {
         let buffer = get(&self.buffer)?;
         let target = get(&self.target)?;
         let surface = get(&self.surface)?;
-        self.counts = RayCounts::from_slice(&s.clone_dtoh(&self.counters).map_err(|e| e.to_string())?);
-        let c = self.counts;
+        let c = RayCounts::from_slice(&s.clone_dtoh(&self.counters).map_err(|e| e.to_string())?);
         contacts.ray_hits = Some(RayHitCounts { body: c.body as usize, cloth: c.cloth as usize, second_ray: c.second_ray as usize, inside: c.inside as usize });
-        if self.counts.overflowed > 0 {
-            return Err(format!("{} vertices' ray queries overflowed their fixed stacks or crossing lists", self.counts.overflowed));
+        if c.overflowed > 0 {
+            return Err(format!("{} vertices' ray queries overflowed their fixed stacks or crossing lists", c.overflowed));
         }
         let n = model.vertex_count();
         contacts.buffer = buffer.chunks_exact(4).map(|q| [q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64]).collect();
@@ -354,7 +345,8 @@ impl DeviceCollision for RayCollision {
                 contacts.cloth[i] = c;
             }
         }
-        if self.recorded_rays {
+        // The last step's parameters: whether it logged its rays.
+        if self.params.record_rays == 1 {
             if let Some(r) = &self.rays {
                 let r = get(r)?;
                 for (i, o) in pre.iter().enumerate() {

@@ -67,3 +67,15 @@ pub fn csv_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
 pub fn col<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
     &row[header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"))]
 }
+
+/// A GPU technique, or `None` where it cannot run here, after saying so
+/// (the tests that need it then report themselves skipped).
+pub fn gpu_technique(name: &str, model: &Model, method: CollisionMethod) -> Option<Box<dyn Technique>> {
+    match clothbench::make_technique(name, model, method) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            eprintln!("SKIPPED ({name} unavailable): {e}");
+            None
+        }
+    }
+}
