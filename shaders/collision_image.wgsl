@@ -21,19 +21,18 @@ fn decode_normal(c: vec4<f32>) -> vec3<f32> {
 struct Collided {
     x: vec4<f32>,   // position (m), 1/m in w
     v: vec4<f32>,   // velocity (m/s)
+    // inside the body: the vertex's `reported` flag
+    reported: bool,
+    // moved by the response (a pinned vertex is reported, never moved)
     responded: bool,
 }
 
-// Detection and response for vertex i at position x (1/m in w), velocity v;
-// writes its `reported` flag and, when asked, its pre-response position.
-fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
+// Detection and response at position x (1/m in w), velocity v, writing
+// nothing: the per-stage kernels and the tile-resident step (tile_step.wgsl) share it.
+fn image_contact(x: vec4<f32>, v: vec4<f32>) -> Collided {
     let p = x.xyz;
     let inv_mass = x.w;
-    var out = Collided(x, v, false);
-    if (P.counts.z == 1u) {
-        pre[i] = vec4<f32>(p, 0.0);
-    }
-    reported[i] = 0u;
+    var out = Collided(x, v, false, false);
     if (P.counts.y == 0u) {
         return out;
     }
@@ -74,7 +73,7 @@ fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
     if (all(n == vec3<f32>(0.0))) {
         return out;
     }
-    reported[i] = 1u;
+    out.reported = true;
     if (inv_mass == 0.0) {
         return out;
     }
@@ -82,6 +81,17 @@ fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
     out.x = vec4<f32>(p + n * (pen_z * abs(to_camera(n, axis).z) + P.box_min.w), inv_mass);
     out.responded = true;
     return out;
+}
+
+// Detection and response for vertex i at position x (1/m in w), velocity v;
+// writes its `reported` flag and, when asked, its pre-response position.
+fn collide_image(i: u32, x: vec4<f32>, v: vec4<f32>) -> Collided {
+    if (P.counts.z == 1u) {
+        pre[i] = vec4<f32>(x.xyz, 0.0);
+    }
+    let c = image_contact(x, v);
+    reported[i] = select(0u, 1u, c.reported);
+    return c;
 }
 
 // In place on the integrated state (x_out, v_out): used where a seam stage

@@ -68,6 +68,9 @@ enum Command {
         /// Map resolution instead of the scene's, pixels.
         #[arg(long)]
         map_resolution: Option<u32>,
+        /// Velocity-modification passes instead of the scene's (0: the work Taichi's mass_spring_3d does per substep).
+        #[arg(long)]
+        velocity_passes: Option<u32>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -296,9 +299,20 @@ fn real_main(cli: Cli) -> Result<i32> {
             eprintln!("wrote {}", out.display());
             Ok(0)
         }
-        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, map_resolution, out } => {
+        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, map_resolution, velocity_passes, out } => {
             let rows = clothbench::report::bench(
-                &clothbench::report::BenchOptions { scene, techniques, sizes, iters, warmup, out: out.clone(), error_max_side, host_max_side, map_resolution },
+                &clothbench::report::BenchOptions {
+                    scene,
+                    techniques,
+                    sizes,
+                    iters,
+                    warmup,
+                    out: out.clone(),
+                    error_max_side,
+                    host_max_side,
+                    map_resolution,
+                    velocity_passes,
+                },
                 |s| eprintln!("{s}"),
             )?;
             for r in &rows {

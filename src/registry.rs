@@ -74,6 +74,39 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         make: |model, method| make_t1(model, method, crate::t1::Fusion::None),
     },
     TechniqueSpec {
+        name: "t1-tile",
+        summary: "t1 with batched steps of a plain grid piece tile-resident: 16x16 tiles, one dispatch per velocity-modification pass",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t1"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_16))),
+        make: |model, method| make_t1_tile(model, method, TILE_16),
+    },
+    TechniqueSpec {
+        name: "t1-tile-8",
+        summary: "t1-tile with 8x8 tiles",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t1"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_8))),
+        make: |model, method| make_t1_tile(model, method, TILE_8),
+    },
+    TechniqueSpec {
+        name: "t1-tile-8x2",
+        summary: "t1-tile with 8x8 tiles and two velocity-modification passes a dispatch (wider halos, fewer dispatches)",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t1"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_8X2))),
+        make: |model, method| make_t1_tile(model, method, TILE_8X2),
+    },
+    TechniqueSpec {
         name: "t2",
         summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA (copy hand-off)",
         collisions: &[CollisionMethod::Image],
@@ -117,6 +150,15 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
 fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: "t1".into(), reason: e.to_string() })?;
     Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_fusion(fusion)))
+}
+
+const TILE_16: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile", tile: 16, passes_per_dispatch: 1 };
+const TILE_8: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile-8", tile: 8, passes_per_dispatch: 1 };
+const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile-8x2", tile: 8, passes_per_dispatch: 2 };
+
+fn make_t1_tile(model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
+    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: shape.name.into(), reason: e.to_string() })?;
+    Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_tile(model, shape)?))
 }
 
 /// The reference technique (`cpu`).

@@ -175,9 +175,89 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
     tr.assert_agrees("drop-sphere", 300, 1e-5, 1e-2);
 }
 
-/// Batched steps fuse integration and collision into one kernel (no seams in drop-sphere);
-/// they must follow the reference as the stepwise path does, and take each
-/// step as the one-kernel-per-stage path does, to f32 rounding.
+/// A t1 with batched steps fused as `fusion` (the tile shapes through `with_tile`).
+fn t1_fused(g: &Arc<GpuContext>, model: &Model, fusion: clothbench::t1::Fusion) -> WgpuTechnique {
+    use clothbench::t1::Fusion;
+    let t = WgpuTechnique::new(g.clone(), model, CollisionMethod::Image).unwrap();
+    match fusion {
+        Fusion::Tile(shape) => t.with_tile(model, shape).unwrap(),
+        f => t.with_fusion(f),
+    }
+}
+
+/// Tile shapes the device can hold (a region beyond its workgroup memory is unavailable, said so).
+fn tile_shapes(g: &Arc<GpuContext>, model: &Model) -> Vec<clothbench::t1::Fusion> {
+    use clothbench::t1::{tile::TileShape, Fusion};
+    let mut out = Vec::new();
+    for (tile, per) in [(16, 1), (8, 1), (8, 2)] {
+        let shape = TileShape { name: "t1-tile-test", tile, passes_per_dispatch: per };
+        match WgpuTechnique::new(g.clone(), model, CollisionMethod::Image).unwrap().with_tile(model, shape) {
+            Ok(t) => {
+                assert!(t.device().contains("tile-resident: "), "{}", t.device());
+                out.push(Fusion::Tile(shape));
+            }
+            Err(e) => eprintln!("SKIPPED tile {tile}, {per} passes a dispatch: {e}"),
+        }
+    }
+    assert!(!out.is_empty(), "no tile shape fits {}", g.info.name);
+    out
+}
+
+/// Lockstep: from every state of an unfused run, each fused t1 takes one
+/// batched step (a batch of one runs the fused kernels); returns, per
+/// fusion, the vertex-steps beyond ROUNDING and the largest one-step
+/// differences (m, m/s), printed.
+fn fused_lockstep(g: &Arc<GpuContext>, model: &Model, fusions: &[clothbench::t1::Fusion], steps: u64, control: &Control) -> Vec<(usize, f64, f64)> {
+    fused_lockstep_from(g, model, model.initial_state(), fusions, steps, control)
+}
+
+fn fused_lockstep_from(
+    g: &Arc<GpuContext>,
+    model: &Model,
+    start: clothbench::model::State,
+    fusions: &[clothbench::t1::Fusion],
+    steps: u64,
+    control: &Control,
+) -> Vec<(usize, f64, f64)> {
+    use clothbench::t1::Fusion;
+    let mut unfused = t1_fused(g, model, Fusion::None);
+    let mut fused: Vec<WgpuTechnique> = fusions.iter().map(|f| t1_fused(g, model, *f)).collect();
+    let mut s = start.clone();
+    for t in &mut fused {
+        // The first step alone makes the maps.
+        advance_from(t, model, &mut start.clone(), 1, control).unwrap();
+    }
+    advance_from(&mut unfused, model, &mut s, 1, control).unwrap();
+    let mut differ = vec![(0usize, 0.0f64, 0.0f64); fused.len()];
+    for _ in 1..steps {
+        let mut next = s.clone();
+        advance_from(&mut unfused, model, &mut next, 1, control).unwrap();
+        for (t, d) in fused.iter_mut().zip(&mut differ) {
+            let mut b = s.clone();
+            advance_from(t, model, &mut b, 1, control).unwrap();
+            for i in 0..model.vertex_count() {
+                let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
+                d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
+                d.1 = d.1.max(dx);
+                d.2 = d.2.max(dv);
+            }
+        }
+        s = next;
+    }
+    let vertex_steps = (steps as usize - 1) * model.vertex_count();
+    for (fusion, d) in fusions.iter().zip(&differ) {
+        eprintln!(
+            "lockstep {fusion:?} against unfused t1, one step at a time: {} of {vertex_steps} vertex-steps differ by more than {:e} m or {:e} m/s; by up to {:.3e} m, {:.3e} m/s",
+            d.0, ROUNDING.0, ROUNDING.1, d.1, d.2
+        );
+    }
+    differ
+}
+
+/// Batched steps fuse integration and collision into one kernel (no seams
+/// in drop-sphere), or run tile-resident; they must follow the reference as
+/// the stepwise path does, and take each step as the one-kernel-per-stage
+/// path does, to f32 rounding.
 #[test]
 fn t1_fused_kernels_follow_the_cpu_reference() {
     use clothbench::t1::Fusion;
@@ -193,14 +273,13 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     let model = Model::build(&loaded).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
     let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
-    let t1 = |fusion: Fusion| WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_fusion(fusion);
     let run = |t: &mut dyn Technique| {
         let mut s = model.initial_state();
         advance_from(t, &model, &mut s, 300, &control).unwrap();
         s
     };
     let max = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
-    let mut unfused = t1(Fusion::None);
+    let mut unfused = t1_fused(&g, &model, Fusion::None);
     let unfused_end = run(&mut unfused);
     // The reference collides with the maps t1 drew (see side_by_side).
     let mut reference = clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Image);
@@ -210,49 +289,76 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     // The cloth must have reached the sphere, or collision was not exercised.
     let centre_drop = model.initial_state().x.iter().zip(&unfused_end.x).map(|(p, q)| (p.y - q.y).abs()).fold(0.0, f64::max);
     assert!(centre_drop > 0.05, "the cloth barely moved ({centre_drop} m)");
-    for fusion in [Fusion::IntegrateCollide] {
-        let fused = run(&mut t1(fusion));
+    let mut fusions = vec![Fusion::IntegrateCollide];
+    fusions.extend(tile_shapes(&g, &model));
+    for fusion in &fusions {
+        let fused = run(&mut t1_fused(&g, &model, *fusion));
         assert_eq!(fused.step, 300);
         // As in t1_follows_the_cpu_reference_on_the_sphere: apart by at most a
         // push at a rounding edge, passed on.
         assert!(max(&fused, &cpu) < 1e-2, "{fusion:?} t1 and cpu differ by {} m over 300 steps", max(&fused, &cpu));
     }
-
-    // Lockstep: every step, each fused t1 restarts from the unfused run's
-    // state and takes one batched step (a batch of one runs the fused kernel).
-    let mut unfused = t1(Fusion::None);
-    let mut fused: Vec<(Fusion, WgpuTechnique)> = [Fusion::IntegrateCollide].into_iter().map(|f| (f, t1(f))).collect();
-    let mut s = model.initial_state();
-    for (_, t) in &mut fused {
-        // The first step alone makes the maps.
-        advance_from(t, &model, &mut model.initial_state(), 1, &control).unwrap();
+    let vertex_steps = 299 * model.vertex_count();
+    for (fusion, d) in fusions.iter().zip(fused_lockstep(&g, &model, &fusions, 300, &control)) {
+        // Only a vertex on an f32 rounding edge of a contact decision may differ.
+        assert!(d.0 as f64 <= 0.002 * vertex_steps as f64 && d.1 < 1e-2, "{fusion:?}: {d:?}");
     }
-    advance_from(&mut unfused, &model, &mut s, 1, &control).unwrap();
-    // Per fusion: vertex-steps over ROUNDING, and the largest one-step difference (m, m/s).
-    let mut differ = vec![(0usize, 0.0f64, 0.0f64); fused.len()];
-    let steps = 300;
-    for _ in 1..steps {
-        let mut next = s.clone();
-        advance_from(&mut unfused, &model, &mut next, 1, &control).unwrap();
-        for ((_, t), d) in fused.iter_mut().zip(&mut differ) {
-            let mut b = s.clone();
-            advance_from(t, &model, &mut b, 1, &control).unwrap();
-            for i in 0..model.vertex_count() {
-                let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
-                d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
-                d.1 = d.1.max(dx);
-                d.2 = d.2.max(dv);
+}
+
+/// The tile-resident step without a body, with tethers to pins (hang), with
+/// forward Euler, and with no velocity-modification passes (the whole step
+/// one dispatch): every step within f32 rounding of the unfused kernels.
+/// The cloth starts shaken (random velocities up to 30 m/s): velocity
+/// modification then acts on every spring in every pass, so a halo one cell
+/// too narrow shows (a resting hang barely engages it).
+#[test]
+fn t1_tile_step_takes_the_unfused_kernels_step_on_pinned_and_forward_euler_cloths() {
+    use clothbench::scene::Integrator;
+    let Some(g) = gpu() else { return };
+    let control = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let shaken = |model: &Model| {
+        let mut s = model.initial_state();
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 60.0 - 30.0
+        };
+        for (i, v) in s.v.iter_mut().enumerate() {
+            if !model.is_pinned(i) {
+                *v = glam::DVec3::new(next(), next(), next());
             }
         }
-        s = next;
+        s
+    };
+    let hang = load("hang");
+    let mut forward = load("hang");
+    forward.scene.simulation.integrator = Integrator::ForwardEuler;
+    forward.scene.simulation.dt *= 0.25;
+    let mut no_passes = load("hang");
+    no_passes.scene.simulation.velocity_passes = 0;
+    for (what, loaded) in [("hang", hang), ("hang, forward Euler", forward), ("hang, no velocity modification", no_passes)] {
+        let model = Model::build(&loaded).unwrap();
+        assert!(model.limit_colour_offsets[1] > 0, "hang has tethers");
+        let shapes = tile_shapes(&g, &model);
+        let differ = fused_lockstep_from(&g, &model, shaken(&model), &shapes, 200, &control);
+        for (fusion, d) in shapes.iter().zip(differ) {
+            // No contacts: nothing but f32 rounding may part them.
+            assert!(d.0 == 0 && d.1 < 1e-5 && d.2 < 1e-3, "{what}, {fusion:?}: {d:?}");
+        }
     }
-    let vertex_steps = (steps as usize - 1) * model.vertex_count();
-    for ((fusion, _), d) in fused.iter().zip(&differ) {
-        let what = format!("{fusion:?} against unfused t1, one step at a time: {} of {vertex_steps} vertex-steps differ by more than {:e} m or {:e} m/s; by up to {:.3e} m, {:.3e} m/s", d.0, ROUNDING.0, ROUNDING.1, d.1, d.2);
-        eprintln!("lockstep {what}");
-        // Only a vertex on an f32 rounding edge of a contact decision may differ.
-        assert!(d.0 as f64 <= 0.002 * vertex_steps as f64 && d.1 < 1e-2, "{what}");
-    }
+}
+
+/// A scene the tile step cannot take (seams) runs t1's kernels and says why.
+#[test]
+fn t1_tile_says_why_a_seamed_scene_keeps_the_per_stage_kernels() {
+    use clothbench::t1::{tile::TileShape, Fusion};
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&load("skirt")).unwrap();
+    let shape = TileShape { name: "t1-tile-test", tile: 16, passes_per_dispatch: 1 };
+    let t = t1_fused(&g, &model, Fusion::Tile(shape));
+    assert!(t.device().contains("tile-resident step not used:") && t.device().contains("pieces"), "{}", t.device());
 }
 
 /// The device-state contract: after `upload` of an earlier state (here one

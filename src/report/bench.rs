@@ -17,6 +17,8 @@ pub struct BenchOptions {
     /// The maps' resolution instead of the scene's (the hand-off's cost
     /// grows with it), pixels.
     pub map_resolution: Option<u32>,
+    /// Velocity-modification passes instead of the scene's.
+    pub velocity_passes: Option<u32>,
 }
 
 #[derive(Debug, Clone)]
@@ -79,6 +81,12 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
     let mut base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
     if let Some(r) = opts.map_resolution {
         base.scene.collision.map_resolution = r;
+    }
+    if let Some(p) = opts.velocity_passes {
+        if p > 1000 {
+            return Err(ReportError::Invalid(format!("--velocity-passes: expected 0..=1000 passes, got {p}")));
+        }
+        base.scene.simulation.velocity_passes = p;
     }
     let mut rows = Vec::new();
     for t in &opts.techniques {
@@ -217,8 +225,8 @@ fn write_bench(
     if let Ok(m) = Model::build(&big) {
         let _ = writeln!(
             csv,
-            "# scene {} ; iterations {} after {} warm-up ; time per iteration: median over min(iterations, 10) batches of steps with no readback, each at least iterations/10 steps and about {} ms long (batch_steps); max_dev_vs_cpu_m after {} steps from the initial state, the cpu reference with its own maps",
-            opts.scene, opts.iters, opts.warmup, MIN_SAMPLE_S * 1e3, ERROR_STEPS
+            "# scene {} ({} velocity-modification passes) ; iterations {} after {} warm-up ; time per iteration: median over min(iterations, 10) batches of steps with no readback, each at least iterations/10 steps and about {} ms long (batch_steps); max_dev_vs_cpu_m after {} steps from the initial state, the cpu reference with its own maps",
+            opts.scene, m.sim.velocity_passes, opts.iters, opts.warmup, MIN_SAMPLE_S * 1e3, ERROR_STEPS
         );
         // Each device technique's traffic model, from the registry.
         for spec in opts.techniques.iter().filter_map(|t| crate::registry::find(t).ok()) {

@@ -70,6 +70,12 @@ impl WgpuTechnique {
             contents: bytemuck::bytes_of(&params_value),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
+        let tile_grid = tile::grid(model);
+        let tile_grid_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("tile grid"),
+            contents: bytemuck::bytes_of(&tile_grid.clone().unwrap_or(bytemuck::Zeroable::zeroed())),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
 
         let storage_entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
             binding,
@@ -77,12 +83,14 @@ impl WgpuTechnique {
             ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only }, has_dynamic_offset: false, min_binding_size: None },
             count: None,
         };
-        let mut entries = vec![wgpu::BindGroupLayoutEntry {
-            binding: 0,
+        let uniform_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
             visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
             count: None,
-        }];
+        };
+        // 17: the grid of the tile-resident step (shaders/tile_step.wgsl).
+        let mut entries = vec![uniform_entry(0), uniform_entry(17)];
         for (binding, ro) in [
             (1, true),
             (2, true),
@@ -182,7 +190,10 @@ impl WgpuTechnique {
                     (14, &tris_buf),
                     (16, &limit_link_buf),
                 ];
-                let mut e = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
+                let mut e = vec![
+                    wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 17, resource: tile_grid_buf.as_entire_binding() },
+                ];
                 for (binding, buf) in bufs {
                     e.push(wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() });
                 }
@@ -239,6 +250,8 @@ impl WgpuTechnique {
             integrate_and_collide,
             fusion: Fusion::IntegrateCollide,
             normals_pipeline,
+            tile: Err(tile_grid.err().unwrap_or_else(|| "not asked for".into())),
+            pipeline_layouts: [pl_cloth.clone(), pl_collide.clone()],
             maps,
             cur_x: 0,
             cur_v: 0,

@@ -6,6 +6,7 @@
 //! Shaders are in `shaders/` (one file per stage, `common.wgsl` shared).
 
 mod build;
+pub mod tile;
 mod traffic;
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
@@ -56,11 +57,14 @@ pub enum Fusion {
     None,
     /// Integration and collision in one kernel (`t1`).
     IntegrateCollide,
+    /// The tile-resident step of a plain grid piece (src/t1/tile.rs; the
+    /// `t1-tile` ablations); other scenes fuse as `IntegrateCollide`.
+    Tile(tile::TileShape),
 }
 
 /// A dispatch of one stage's kernel reading bind group (x_in, v_in).
 fn kernel(stage: Stage, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
-    Dispatch { stage, covers: StageSet::of(&[stage]), pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps }
+    Dispatch { stage, covers: StageSet::of(&[stage]), pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps, workgroups: None }
 }
 
 /// One kernel launch: its stage (timed as), and the ping-pong bind group it reads.
@@ -71,6 +75,16 @@ struct Dispatch {
     pipeline: wgpu::ComputePipeline,
     group: usize,
     maps: bool,
+    /// Its workgroup grid; `None`: one thread per vertex in workgroups of 64.
+    workgroups: Option<(u32, u32)>,
+}
+
+/// The tile-resident step's pipelines, one per dispatch of a step.
+struct TileStep {
+    shape: tile::TileShape,
+    dispatches: Vec<(tile::TileDispatch, wgpu::ComputePipeline)>,
+    /// Tiles along u and v.
+    tiles: (u32, u32),
 }
 
 /// What a readback step leaves for `download`.
@@ -110,6 +124,10 @@ pub struct WgpuTechnique {
     integrate_and_collide: wgpu::ComputePipeline,
     fusion: Fusion,
     normals_pipeline: wgpu::ComputePipeline,
+    /// The tile-resident step, or why batched steps do without it.
+    tile: Result<TileStep, String>,
+    /// (cloth, cloth + maps) pipeline layouts, for the tile step's pipelines.
+    pipeline_layouts: [wgpu::PipelineLayout; 2],
     maps: Option<Maps>,
     /// Which of x[0]/x[1] and v[0]/v[1] hold the current state.
     cur_x: usize,
@@ -174,6 +192,70 @@ impl WgpuTechnique {
     pub fn with_fusion(mut self, fusion: Fusion) -> Self {
         self.fusion = fusion;
         self
+    }
+
+    /// Batched steps of a plain grid piece run tile-resident in `shape`
+    /// (src/t1/tile.rs); other scenes keep `IntegrateCollide`'s kernels and
+    /// the device line says why. A region beyond this device's workgroup
+    /// memory makes the shape unavailable here.
+    pub fn with_tile(mut self, model: &Model, shape: tile::TileShape) -> Result<Self, TechniqueError> {
+        self.fusion = Fusion::Tile(shape);
+        let grid = match tile::grid(model) {
+            Ok(g) => g,
+            Err(reason) => {
+                self.tile = Err(reason);
+                return Ok(self);
+            }
+        };
+        let unavailable = |reason: String| TechniqueError::Unavailable { technique: shape.name.into(), reason };
+        if shape.tile % 2 != 0 || shape.tile == 0 {
+            return Err(unavailable(format!("tile side {} is not even (the colour classes go by index parity)", shape.tile)));
+        }
+        let device = &self.gpu.device;
+        let limits = device.limits();
+        if limits.max_compute_invocations_per_workgroup < tile::THREADS {
+            return Err(unavailable(format!(
+                "{} runs {} threads a workgroup, the tile step {}",
+                self.gpu.info.name,
+                limits.max_compute_invocations_per_workgroup,
+                tile::THREADS
+            )));
+        }
+        let with_maps = self.maps.is_some();
+        let shared =
+            [COMMON, include_str!("../../shaders/integrate.wgsl"), if with_maps { include_str!("../../shaders/collision_image.wgsl") } else { "" }].join("\n");
+        let layout = &self.pipeline_layouts[with_maps as usize];
+        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
+        let mut dispatches = Vec::new();
+        for d in tile::dispatches(shape, self.passes) {
+            let bytes = tile::workgroup_bytes(shape, d);
+            if bytes > limits.max_compute_workgroup_storage_size {
+                return Err(unavailable(format!(
+                    "a {}x{} tile with a {}-cell halo needs {bytes} B of workgroup memory; {} has {} B",
+                    shape.tile, shape.tile, d.halo, self.gpu.info.name, limits.max_compute_workgroup_storage_size
+                )));
+            }
+            let src = tile::source(shape, d, self.first_class() as u32, with_maps, &shared);
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("tile step"), source: wgpu::ShaderSource::Wgsl(src.into()) });
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("tile step"),
+                layout: Some(layout),
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+            dispatches.push((d, pipeline));
+        }
+        let internal = pollster::block_on(internal.pop());
+        let validation = pollster::block_on(validation.pop());
+        if let Some(e) = internal.or(validation) {
+            return Err(unavailable(format!("the tile step's shader does not build on {}: {e}", self.gpu.info.name)));
+        }
+        let tiles = (grid.dims[0].div_ceil(shape.tile), grid.dims[1].div_ceil(shape.tile));
+        self.tile = Ok(TileStep { shape, dispatches, tiles });
+        Ok(self)
     }
 
     fn group(&self, x_in: usize, v_in: usize) -> &wgpu::BindGroup {
@@ -252,7 +334,25 @@ impl WgpuTechnique {
     fn plan_step(&mut self, fused: bool) -> Vec<Dispatch> {
         let mut plan = Vec::new();
         let (mut c, mut d) = (self.cur_x, self.cur_v);
-        let fusable = fused && !self.has_seams && self.maps.is_some() && self.fusion == Fusion::IntegrateCollide;
+        if let (true, Ok(t)) = (fused, &self.tile) {
+            // Each dispatch reads X[c], V[d] and writes X[1-c], V[1-d].
+            for (k, (td, pipeline)) in t.dispatches.iter().enumerate() {
+                let mut covers = if td.head { StageSet::of(&[Stage::Forces, Stage::Integration]) } else { StageSet::EMPTY };
+                if td.head && self.maps.is_some() {
+                    covers.extend(StageSet::of(&[Stage::Collision]));
+                }
+                if td.passes > 0 {
+                    covers.insert(Stage::VelocityModification);
+                }
+                let stage = if k == 0 { Stage::Forces } else { Stage::VelocityModification };
+                plan.push(Dispatch { covers, workgroups: Some(t.tiles), ..kernel(stage, pipeline, c, d, self.maps.is_some()) });
+                (c, d) = (1 - c, 1 - d);
+            }
+            self.cur_x = c;
+            self.cur_v = d;
+            return plan;
+        }
+        let fusable = fused && !self.has_seams && self.maps.is_some() && self.fusion != Fusion::None;
         // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
         plan.push(kernel(Stage::Forces, &self.forces, c, d, false));
         d = 1 - d;
@@ -317,7 +417,7 @@ impl WgpuTechnique {
             }
         }
         pass.set_bind_group(0, &self.groups[d.group], &[]);
-        let (gx, gy) = crate::gpu::workgroup_grid(self.n, WORKGROUP);
+        let (gx, gy) = d.workgroups.unwrap_or_else(|| crate::gpu::workgroup_grid(self.n, WORKGROUP));
         pass.dispatch_workgroups(gx, gy, 1);
     }
 
@@ -414,6 +514,7 @@ impl Technique for WgpuTechnique {
         match self.fusion {
             Fusion::IntegrateCollide => "t1",
             Fusion::None => "t1-unfused",
+            Fusion::Tile(shape) => shape.name,
         }
     }
 
@@ -422,7 +523,16 @@ impl Technique for WgpuTechnique {
     }
 
     fn device(&self) -> String {
-        format!("{}, f32, wgpu compute", self.gpu.describe())
+        let tile = match (&self.fusion, &self.tile) {
+            (Fusion::Tile(_), Ok(t)) => format!(
+                "; batched steps tile-resident: {0}x{0} tiles, halos {1}",
+                t.shape.tile,
+                t.dispatches.iter().map(|(d, _)| d.halo.to_string()).collect::<Vec<_>>().join("/")
+            ),
+            (Fusion::Tile(_), Err(reason)) => format!("; tile-resident step not used: {reason}"),
+            _ => String::new(),
+        };
+        format!("{}, f32, wgpu compute{tile}", self.gpu.describe())
     }
 
     fn stages(&self) -> Vec<PlannedStage> {

@@ -13,6 +13,11 @@ use crate::model::Model;
 /// t1 fuses nothing and runs its three seam kernels.
 pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     let has_seams = !model.seams.is_empty();
+    let fusion = match fusion {
+        Fusion::Tile(shape) if super::tile::grid(model).is_ok() => return super::tile::bytes_per_vertex_step(model, shape),
+        Fusion::Tile(_) => Fusion::IntegrateCollide,
+        f => f,
+    };
     let fusion = if has_seams { Fusion::None } else { fusion };
     // Links are slot-major with as many slots per vertex as the most
     // connected vertex has springs (padding included: it is read).
