@@ -23,7 +23,7 @@ for d in /usr/local/cuda*/lib64 /usr/local/cuda*/targets/x86_64-linux/lib; do
 done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
-PARTS=${PARTS:-t3,bench3,t2,small,tests,run,bench,handoff,base,accuracy,stability,truth}
+PARTS=${PARTS:-t3,bench3,tile,t2,small,tests,run,bench,handoff,base,accuracy,stability,truth}
 
 part_tests() {
   step "t1 agreement tests (cargo test binary)"
@@ -72,6 +72,19 @@ part_small() {
   done
 }
 
+# The tile-resident step (issue 17): t1 against its tile shapes and t2 on
+# drop-sphere with 4 velocity-modification passes and with none (the work
+# Taichi's mass_spring_3d does per substep), the t1 tests first (they hold
+# the tile step's agreement tests).
+part_tile() {
+  step "t1 tile-step agreement tests"
+  timeout 100 .device/t1-tests --test-threads 1 --nocapture tile fused 2>&1 | quiet
+  for p in 4 0; do
+    step "bench tile step, $p velocity-modification passes"
+    timeout ${TILE_TIMEOUT:-150} $B bench --scene drop-sphere --techniques t1,t1-tile,t1-tile-8,t1-tile-8x2,t2 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tile-vm$p 2>&1 | quiet
+  done
+}
+
 # The maps' hand-off on a moving body (maps every step), per map resolution:
 # t2's map_handoff stage (copy through the host) beside t1, which has none.
 part_handoff() {
@@ -116,7 +129,7 @@ part_truth() {
 step "machine"
 (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}"; $B --version; [ -x .device/clothbench-base ] && echo "base: $(.device/clothbench-base --version)") | tee -a "$log"
 for p in ${PARTS//,/ }; do
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 tile run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results
