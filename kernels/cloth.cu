@@ -3,6 +3,7 @@
 // slot-major links, colour-major limit links). The arithmetic is in
 // cloth.cuh. Compiled at run time by NVRTC (src/t2/kernels.rs).
 #include "cloth.cuh"
+#include "tile.cuh"
 
 __device__ __forceinline__ unsigned vertex_index() { return blockIdx.x * blockDim.x + threadIdx.x + blockIdx.y * gridDim.x * blockDim.x; }
 
@@ -49,16 +50,6 @@ __device__ __forceinline__ bool seam_join(unsigned i, const Vec4* x_in, const Ve
         *v = seam_mean(*v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
     }
     return join;
-}
-
-// Image-space detection and response of vertex (x, v) in place; whether it
-// was reported.
-__device__ __forceinline__ bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Vec4* v) {
-    ImageContact c = image_contact(maps, xyz(*x), P.offset);
-    if (!c.hit || x->w == 0.f) return c.hit;
-    *v = with_w(collision_response(xyz(*v), c.normal, P.mu, P.resilience), 0.f);
-    *x = with_w(c.target, x->w);
-    return true;
 }
 
 // Vertex i's constraint of one velocity-modification colour class (class
@@ -253,4 +244,25 @@ extern "C" __global__ void block_steps(StepParams P, MapParams M, const float* _
         x[i] = sx[i];
         v[i] = sv[i];
     }
+}
+
+// ---- Plain grid pieces: the tile-resident step (kernels/tile.cuh). ----
+
+// One dispatch of the tile-resident step: block (a, b) runs tile (a, b)'s
+// region (dynamic shared memory: x and v, 32 bytes a cell) from (x_in,
+// v_in) and writes its tile to (x_out, v_out).
+extern "C" __global__ void __launch_bounds__(TILE_THREADS)
+    tile_step(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
+              const unsigned char* __restrict__ front_normal, const unsigned char* __restrict__ back_normal, unsigned has_maps,
+              const Vec4* __restrict__ x_in, const Vec4* __restrict__ v_in, Vec4* __restrict__ x_out, Vec4* __restrict__ v_out,
+              unsigned* __restrict__ reported, const LimitLink* __restrict__ limit_links, TileGrid G, TileDispatch D) {
+    extern __shared__ Vec4 shared[];
+    const int side = D.tile + 2 * D.halo, cells = side * side;
+    TileRegion r = tile_region(G, D, (int)blockIdx.x, (int)blockIdx.y, shared, shared + cells);
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
+    Vec3 scratch[TILE_CELLS_PER_THREAD];
+    tile_dispatch(P, has_maps ? &maps : nullptr, r, D, x_in, v_in, x_out, v_out, reported, limit_links, scratch, [&](auto stage) {
+        for (int k = 0, c = (int)threadIdx.x; c < cells; ++k, c += (int)blockDim.x) stage(c, k);
+        __syncthreads();
+    });
 }

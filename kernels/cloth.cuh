@@ -194,6 +194,16 @@ struct StepParams {
     unsigned write_pre;  // write pre-response positions (readback steps)
 };
 
+// Image-space detection and response of vertex (x, v) in place; whether it
+// was reported (a pinned vertex is reported, never moved).
+CB_HD bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Vec4* v) {
+    ImageContact c = image_contact(maps, xyz(*x), P.offset);
+    if (!c.hit || x->w == 0.f) return c.hit;
+    *v = with_w(collision_response(xyz(*v), c.normal, P.mu, P.resilience), 0.f);
+    *x = with_w(c.target, x->w);
+    return true;
+}
+
 struct VertexParams {
     float inv_mass;  // 1/kg
     float mass;      // kg

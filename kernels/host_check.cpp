@@ -53,6 +53,40 @@ int cb_image_contact(const float* front_depth, const float* back_depth, const un
 }
 }
 
+// ---- kernels/tile.cuh on the CPU: a dispatch's tiles one after another,
+// each stage over every cell of the region in turn ----
+#include "tile.cuh"
+
+#include <vector>
+
+extern "C" {
+void cb_tile_layout_sizes(unsigned* out) {
+    out[0] = sizeof(TileGrid);
+    out[1] = sizeof(TileDispatch);
+}
+
+// One dispatch of the tile-resident step over tiles_u x tiles_v tiles,
+// (x_in, v_in) -> (x_out, v_out), as the device runs it (the maps: null
+// pointers and has_maps 0 for none).
+void cb_tile_dispatch(const StepParams* P, const MapParams* M, const float* front_depth, const float* back_depth, const unsigned char* front_normal,
+                      const unsigned char* back_normal, unsigned has_maps, const float* x_in, const float* v_in, float* x_out, float* v_out,
+                      unsigned* reported, const LimitLink* limit_links, const TileGrid* G, const TileDispatch* D, unsigned tiles_u, unsigned tiles_v) {
+    const int side = D->tile + 2 * D->halo, cells = side * side;
+    std::vector<Vec4> x(cells), v(cells);
+    std::vector<Vec3> scratch(cells);
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M->resolution, M->view_axis, M->box_min, M->box_max};
+    for (unsigned b = 0; b < tiles_v; ++b) {
+        for (unsigned a = 0; a < tiles_u; ++a) {
+            TileRegion r = tile_region(*G, *D, (int)a, (int)b, x.data(), v.data());
+            tile_dispatch(*P, has_maps ? &maps : nullptr, r, *D, (const Vec4*)x_in, (const Vec4*)v_in, (Vec4*)x_out, (Vec4*)v_out, reported, limit_links,
+                          scratch.data(), [&](auto stage) {
+                              for (int c = 0; c < cells; ++c) stage(c, c);
+                          });
+        }
+    }
+}
+}
+
 // ---- kernels/bvh.cuh and rays.cuh on the CPU ----
 #include "rays.cuh"
 

@@ -11,6 +11,7 @@ pub mod cloth;
 /// The kernels' headers, by the name they are included as.
 const HEADERS: &[(&str, &str)] = &[
     ("cloth.cuh", include_str!("../../kernels/cloth.cuh")),
+    ("tile.cuh", include_str!("../../kernels/tile.cuh")),
     ("bvh.cuh", include_str!("../../kernels/bvh.cuh")),
     ("rays.cuh", include_str!("../../kernels/rays.cuh")),
 ];
@@ -44,7 +45,8 @@ pub fn cloth_source() -> String {
 }
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
-pub const CLOTH_KERNELS: &[&str] = &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals", "block_steps"];
+pub const CLOTH_KERNELS: &[&str] =
+    &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals", "block_steps", "tile_step"];
 
 /// The BVH and ray kernels' source (kernels/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {

@@ -3,6 +3,7 @@
 
 pub mod layout;
 pub mod maps;
+pub mod tile;
 
 use std::sync::Arc;
 

@@ -229,7 +229,7 @@ impl WgpuTechnique {
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
         let mut dispatches = Vec::new();
         for d in tile::dispatches(shape, self.passes) {
-            let bytes = tile::workgroup_bytes(shape, d);
+            let bytes = tile::region_bytes(shape, d);
             if bytes > limits.max_compute_workgroup_storage_size {
                 return Err(unavailable(format!(
                     "a {}x{} tile with a {}-cell halo needs {bytes} B of workgroup memory; {} has {} B",
