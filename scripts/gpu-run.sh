@@ -72,16 +72,17 @@ part_small() {
   done
 }
 
-# The tile-resident step (issue 17): t1 against its tile shapes and t2 on
+# The tile-resident step (issue 17): t1 and t2 against their tile shapes on
 # drop-sphere with 4 velocity-modification passes and with none (the work
 # Taichi's mass_spring_3d does per substep), the t1 tests first (they hold
 # the tile step's agreement tests).
 part_tile() {
-  step "t1 tile-step agreement tests"
+  step "t1 and t2 tile-step agreement tests"
   timeout 100 .device/t1-tests --test-threads 1 --nocapture tile fused 2>&1 | quiet
+  CLOTHBENCH_BIN=$B timeout 100 .device/t2-tests --test-threads 1 --nocapture tile 2>&1 | quiet
   for p in 4 0; do
     step "bench tile step, $p velocity-modification passes"
-    timeout ${TILE_TIMEOUT:-150} $B bench --scene drop-sphere --techniques t1,t1-tile,t1-tile-8,t1-tile-8x2,t2 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tile-vm$p 2>&1 | quiet
+    timeout ${TILE_TIMEOUT:-150} $B bench --scene drop-sphere --techniques t1,t1-tile,t1-tile-8,t1-tile-8x2,t2,t2-tile,t2-tile-1 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tile-vm$p 2>&1 | quiet
   done
 }
 

@@ -134,6 +134,28 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         make: |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_block_batches(true))),
     },
     TechniqueSpec {
+        name: "t2-tile",
+        summary: "t2 with quiet steps of a plain grid piece tile-resident: 16x16 tiles, up to 4 velocity-modification passes a launch (shared memory)",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t2"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X4))),
+        make: |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_tile(model, T2_TILE_16X4)?)),
+    },
+    TechniqueSpec {
+        name: "t2-tile-1",
+        summary: "t2-tile with one velocity-modification pass a launch (t1-tile's shape)",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t2"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X1))),
+        make: |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_tile(model, T2_TILE_16X1)?)),
+    },
+    TechniqueSpec {
         name: "t3",
         summary: "the cloth in CUDA, collision by ray casting over GPU BVHs (cloth-body and cloth-cloth)",
         collisions: &[CollisionMethod::Rays],
@@ -155,6 +177,9 @@ fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) ->
 const TILE_16: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile", tile: 16, passes_per_dispatch: 1 };
 const TILE_8: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile-8", tile: 8, passes_per_dispatch: 1 };
 const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile-8x2", tile: 8, passes_per_dispatch: 2 };
+
+const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape { name: "t2-tile", tile: 16, passes_per_dispatch: 4 };
+const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape { name: "t2-tile-1", tile: 16, passes_per_dispatch: 1 };
 
 fn make_t1_tile(model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: shape.name.into(), reason: e.to_string() })?;

@@ -149,3 +149,72 @@ fn t2_block_batches_give_the_steps_of_the_per_stage_kernels() {
         assert_eq!(a.seam_closed, b.seam_closed, "{scene}: seams closed differently");
     }
 }
+
+/// The tile-resident step (t2-tile, t2-tile-1): from every state of a t2
+/// run, one batched step of each against t2's per-stage kernels, within f32
+/// rounding (only a vertex on a rounding edge of a contact decision may
+/// differ), on drop-sphere with softened springs (velocity modification
+/// acts) and on hang (tethers, no body); skirt (seams) keeps the per-stage
+/// kernels and says why.
+#[test]
+fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
+    if !available() {
+        return;
+    }
+    let mut soft = load("drop-sphere");
+    for c in &mut soft.scene.cloths {
+        c.stretch *= 0.1;
+        c.shear *= 0.1;
+    }
+    for (scene, loaded) in [("drop-sphere (soft)", soft), ("hang", load("hang"))] {
+        let model = Model::build(&loaded).unwrap();
+        let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+        let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        let mut reference = t2(&model).unwrap();
+        let mut tiled: Vec<Box<dyn Technique>> = ["t2-tile", "t2-tile-1"]
+            .iter()
+            .map(|name| clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("t2 runs but {name} does not: {e}")))
+            .collect();
+        for t in &tiled {
+            assert!(t.device().contains("tile-resident: "), "{}", t.device());
+        }
+        let mut s = model.initial_state();
+        for t in &mut tiled {
+            // The first step alone (it makes the maps).
+            clothbench::technique::advance_from(t.as_mut(), &model, &mut model.initial_state(), 1, &control).unwrap();
+        }
+        clothbench::technique::advance_from(reference.as_mut(), &model, &mut s, 1, &control).unwrap();
+        let steps = 300;
+        let mut differ = vec![(0usize, 0.0f64, 0.0f64); tiled.len()];
+        for _ in 1..steps {
+            let mut next = s.clone();
+            clothbench::technique::advance_from(reference.as_mut(), &model, &mut next, 1, &control).unwrap();
+            for (t, d) in tiled.iter_mut().zip(&mut differ) {
+                let mut b = s.clone();
+                clothbench::technique::advance_from(t.as_mut(), &model, &mut b, 1, &control).unwrap();
+                for i in 0..model.vertex_count() {
+                    let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
+                    d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
+                    d.1 = d.1.max(dx);
+                    d.2 = d.2.max(dv);
+                }
+            }
+            s = next;
+        }
+        let vertex_steps = (steps - 1) * model.vertex_count();
+        for (t, d) in tiled.iter().zip(&differ) {
+            eprintln!(
+                "lockstep {} vs t2 on {scene}: {} of {vertex_steps} vertex-steps beyond rounding, up to {:.3e} m, {:.3e} m/s; {}",
+                t.name(),
+                d.0,
+                d.1,
+                d.2,
+                t.device()
+            );
+            assert!(d.0 as f64 <= 0.002 * vertex_steps as f64 && d.1 < 1e-2, "{} on {scene}: {d:?}", t.name());
+        }
+    }
+    let skirt = Model::build(&load("skirt")).unwrap();
+    let t = clothbench::make_technique("t2-tile", &skirt, CollisionMethod::Image).unwrap();
+    assert!(t.device().contains("tile-resident step not used"), "{}", t.device());
+}

@@ -132,10 +132,13 @@ pub struct MapParams {
     pub box_max: [f32; 3],
 }
 
-// SAFETY: both are repr(C) structs of 4-byte scalars, laid out exactly as
-// the kernels' structs of the same names (no pointers, no padding).
+// SAFETY: all four are repr(C) structs of 4-byte scalars, laid out exactly
+// as the kernels' structs of the same names (no pointers, no padding; the
+// tile structs' sizes are checked against the header in tests/cuda_tile.rs).
 unsafe impl cudarc::driver::DeviceRepr for StepParams {}
 unsafe impl cudarc::driver::DeviceRepr for MapParams {}
+unsafe impl cudarc::driver::DeviceRepr for crate::gpu::tile::TileGrid {}
+unsafe impl cudarc::driver::DeviceRepr for crate::gpu::tile::TileLaunch {}
 
 use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
 use std::sync::Arc;
@@ -152,7 +155,13 @@ pub struct ClothKernels {
     seam_close: CudaFunction,
     normals: CudaFunction,
     block_steps: CudaFunction,
+    tile_step: CudaFunction,
+    /// Shared memory a `tile_step` block may take on this device, bytes.
+    pub tile_shared_bytes: u32,
 }
+
+/// Region cells `tile_step` takes: kernels/tile.cuh's TILE_THREADS x TILE_CELLS_PER_THREAD.
+pub const TILE_MAX_CELLS: u32 = 256 * 32;
 
 /// The most vertices `block_steps` takes: 4 per thread of a 1024-thread
 /// block (kernels/cloth.cu's BLOCK_VERTICES_PER_THREAD), x and v in 128 KiB
@@ -233,6 +242,11 @@ impl ClothKernels {
     pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
         let module = ctx.load_module(compiled_once("cloth", device_arch(ctx)?, compile_cloth)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
         let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
+        // The tile step's regions may take all the shared memory a block can opt in to.
+        let tile_shared = ctx
+            .attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MAX_SHARED_MEMORY_PER_BLOCK_OPTIN)
+            .map_err(|e| format!("the device's shared memory per block: {e}"))?
+            .max(0) as u32;
         Ok(Self {
             forces: f("forces")?,
             integrate: f("integrate")?,
@@ -250,6 +264,13 @@ impl ClothKernels {
                 .map_err(|e| format!("block_steps' shared memory: {e}"))?;
                 k
             },
+            tile_step: {
+                let k = f("tile_step")?;
+                k.set_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, tile_shared as i32)
+                    .map_err(|e| format!("tile_step's shared memory: {e}"))?;
+                k
+            },
+            tile_shared_bytes: tile_shared,
         })
     }
 
@@ -404,6 +425,53 @@ impl ClothKernels {
         // = 4 x 1024 so each of `threads` threads holds at most 4 vertices;
         // the dynamic shared memory is x and v (32 n bytes, within the
         // attribute set at load); the maps are read only when has_maps.
+        launched(unsafe { b.launch(cfg) })
+    }
+}
+
+impl ClothKernels {
+    /// One dispatch of the tile-resident step (kernels/tile.cuh): a block of
+    /// TILE_THREADS threads per tile, its region in dynamic shared memory,
+    /// (x_in, v_in) -> (x_out, v_out).
+    #[allow(clippy::too_many_arguments)]
+    pub fn tile_step(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        maps: Option<BlockMaps<'_>>,
+        stand_in: (&F32s, &Bytes),
+        (x_in, v_in): (&F32s, &F32s),
+        (x_out, v_out): (&mut F32s, &mut F32s),
+        reported: &mut U32s,
+        limit_links: &Bytes,
+        grid: &crate::gpu::tile::TileGrid,
+        launch: &crate::gpu::tile::TileLaunch,
+        tiles: (u32, u32),
+    ) -> Result<(), String> {
+        let side = (launch.tile + 2 * launch.halo) as u32;
+        let bytes = side * side * 32;
+        if side * side > TILE_MAX_CELLS || bytes > self.tile_shared_bytes {
+            return Err(format!(
+                "a tile region of {side}x{side} cells ({bytes} B) exceeds tile_step's {TILE_MAX_CELLS} cells or the device's {} B",
+                self.tile_shared_bytes
+            ));
+        }
+        let none = MapParams::default();
+        let (m, (fd, bd, fnm, bnm)) = match &maps {
+            Some(b) => (b.params, b.maps),
+            None => (&none, (stand_in.0, stand_in.0, stand_in.1, stand_in.1)),
+        };
+        let has_maps = maps.is_some() as u32;
+        let mut b = s.launch_builder(&self.tile_step);
+        b.arg(p).arg(m).arg(fd).arg(bd).arg(fnm).arg(bnm).arg(&has_maps).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(reported).arg(limit_links);
+        b.arg(grid).arg(launch);
+        let cfg = LaunchConfig { grid_dim: (tiles.0, tiles.1, 1), block_dim: (crate::gpu::tile::THREADS, 1, 1), shared_mem_bytes: bytes };
+        // SAFETY: `tile_step`'s arguments in order; x, v and their outputs
+        // hold p.n vec4s, limit_links LIMIT_COLOURS * p.n links, reported
+        // p.n flags; the grid covers vertices first..first + m n of them;
+        // the region (side² cells, at most TILE_MAX_CELLS so each thread's
+        // scratch holds its cells) fits the shared memory set at load; the
+        // maps are read only when has_maps.
         launched(unsafe { b.launch(cfg) })
     }
 }
