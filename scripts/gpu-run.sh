@@ -63,12 +63,12 @@ part_bench3() {
   done
 }
 
-# Small cloths: t2's batches as CUDA graphs against one block-resident
+# Small cloths: t1 and t2 against their whole-piece-in-one-workgroup ablations (t1-block: a 64-step batch in one dispatch; t2-block: in one launch), t2 also against its CUDA graphs;
 # launch per batch (t2-block), on a body and without.
 part_small() {
   for s in drop-sphere hang; do
     step "bench t1,t2,t2-block small on $s"
-    timeout ${SMALL_TIMEOUT:-120} $B bench --scene $s --techniques t1,t2,t2-block --sizes ${SMALL_SIZES:-32,48,64,128} --iters 200 --warmup 20 --out results/small-$s 2>&1 | quiet
+    timeout ${SMALL_TIMEOUT:-120} $B bench --scene $s --techniques t1,t1-block,t2,t2-block --sizes ${SMALL_SIZES:-32,48,64,128} --iters 200 --warmup 20 --out results/small-$s 2>&1 | quiet
   done
 }
 
@@ -82,7 +82,7 @@ part_tile() {
   CLOTHBENCH_BIN=$B timeout 100 .device/t2-tests --test-threads 1 --nocapture tile 2>&1 | quiet
   for p in 4 0; do
     step "bench tile step, $p velocity-modification passes"
-    timeout ${TILE_TIMEOUT:-150} $B bench --scene drop-sphere --techniques t1,t1-tile,t1-tile-8,t1-tile-8x2,t2,t2-tile,t2-tile-1 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tile-vm$p 2>&1 | quiet
+    timeout ${TILE_TIMEOUT:-150} $B bench --scene drop-sphere --techniques t1,t1-tile,t1-tile-8,t1-tile-8x2,t1-block,t2,t2-tile,t2-tile-1,t2-block --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tile-vm$p 2>&1 | quiet
   done
 }
 

@@ -17,8 +17,10 @@
 //
 // The arithmetic is common.wgsl's, integrate.wgsl's and
 // collision_image.wgsl's (`image_contact`); the constants TILE, HALO,
-// SIDE, PER_THREAD, HEAD, PASSES, FIRST_CLASS and `tile_contact` are
-// prepended by src/t1/tile.rs for each configuration.
+// SIDE, PER_THREAD, HEAD, PASSES, FIRST_CLASS, STEPS and `tile_contact`
+// are prepended by src/t1/tile.rs for each configuration. Where the whole
+// piece fits one workgroup (the `t1-block` ablation: one tile, halo 0),
+// a dispatch runs STEPS whole steps.
 
 struct TileGrid {
     // x grid size m along u, y n along v, z first vertex, w tiles along u
@@ -209,6 +211,10 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
         }
     }
     workgroupBarrier();
+    let lag = select(dt, 0.0, forward_euler);
+    // STEPS > 1 only where the region is the whole piece (halo 0): a batch
+    // of steps with the state in workgroup memory between them.
+    for (var batch_step = 0u; batch_step < STEPS; batch_step++) {
     if (HEAD) {
         // Forces read the neighbours' positions: every new velocity first, then the moves.
         var new_v: array<vec3<f32>, PER_THREAD>;
@@ -240,12 +246,12 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
         }
         workgroupBarrier();
     }
-    let lag = select(dt, 0.0, forward_euler);
     for (var p = 0u; p < PASSES; p++) {
         for (var colour = FIRST_CLASS; colour < 9u; colour++) {
             modify_class(origin, tid, colour, lag, dt);
             workgroupBarrier();
         }
+    }
     }
     for (var k = 0u; k < PER_THREAD; k++) {
         let c = tid + k * THREADS;

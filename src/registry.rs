@@ -107,6 +107,17 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         make: |model, method| make_t1_tile(model, method, TILE_8X2),
     },
     TechniqueSpec {
+        name: "t1-block",
+        summary: "t1 with each 64-step batch of a small plain grid piece (up to about 32x32) in one dispatch of one workgroup, the state in workgroup memory",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::Wgpu,
+        ablation_of: Some("t1"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T1_BLOCK))),
+        make: |model, method| make_t1_tile(model, method, T1_BLOCK),
+    },
+    TechniqueSpec {
         name: "t2",
         summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA (copy hand-off)",
         collisions: &[CollisionMethod::Image],
@@ -174,12 +185,13 @@ fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) ->
     Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_fusion(fusion)))
 }
 
-const TILE_16: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile", tile: 16, passes_per_dispatch: 1 };
-const TILE_8: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile-8", tile: 8, passes_per_dispatch: 1 };
-const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape { name: "t1-tile-8x2", tile: 8, passes_per_dispatch: 2 };
+const TILE_16: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile", 16, 1);
+const TILE_8: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile-8", 8, 1);
+const T1_BLOCK: crate::t1::tile::TileShape = crate::t1::tile::TileShape::whole("t1-block", 64);
+const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile-8x2", 8, 2);
 
-const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape { name: "t2-tile", tile: 16, passes_per_dispatch: 4 };
-const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape { name: "t2-tile-1", tile: 16, passes_per_dispatch: 1 };
+const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4);
+const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1);
 
 fn make_t1_tile(model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: shape.name.into(), reason: e.to_string() })?;

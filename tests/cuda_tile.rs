@@ -112,7 +112,8 @@ fn tile_step(model: &Model, s: &State, maps: Option<&DepthNormalMaps>, launches:
 
 fn launches(model: &Model, shape: TileShape) -> Vec<TileLaunch> {
     let first_class = if model.limit_colour_offsets[1] > 0 { 0 } else { 1 };
-    dispatches(shape, model.sim.velocity_passes).iter().map(|d| d.launch(shape, first_class)).collect()
+    let side = shape.side(&grid(model).unwrap());
+    dispatches(shape, model.sim.velocity_passes).iter().map(|d| d.launch(side, first_class)).collect()
 }
 
 /// Random velocities up to `speed` m/s and displacements up to a fifth of
@@ -144,7 +145,8 @@ fn differences(a: (&[DVec3], &[DVec3]), b: (&[DVec3], &[DVec3]), rounding: (f64,
     out
 }
 
-const SHAPES: [(u32, u32); 4] = [(16, 1), (8, 1), (8, 2), (16, 4)];
+/// (tile side, passes a dispatch); tile 0: the whole piece in one region, halo 0.
+const SHAPES: [(u32, u32); 5] = [(16, 1), (8, 1), (8, 2), (16, 4), (0, 1000)];
 /// f32 rounding on a step: positions of about 1 m, velocity changes divided by dt.
 const ROUNDING: (f64, f64) = (1e-6, 1e-3);
 
@@ -175,7 +177,7 @@ fn the_cuda_tile_step_takes_the_reference_step_on_a_shaken_pinned_cloth() {
             // From a step > 0: no half kick (the tile step runs batched steps only).
             assert!(model.sim.integrator != Integrator::Verlet);
             for (tile, per) in SHAPES {
-                let shape = TileShape { name: "test", tile, passes_per_dispatch: per };
+                let shape = TileShape::tiled("test", tile, per);
                 let (x, v, _) = tile_step(&model, &s, None, &launches(&model, shape));
                 let d = differences((&expected.x, &expected.v), (&x, &v), ROUNDING);
                 eprintln!("{what}, shaken {speed} m/s, tile {tile}, {per} passes a dispatch: up to {:.2e} m, {:.2e} m/s", d.0, d.1);
@@ -189,7 +191,7 @@ fn the_cuda_tile_step_takes_the_reference_step_on_a_shaken_pinned_cloth() {
         let s = shaken(&model, 30.0);
         let mut no_passes = model.clone();
         no_passes.sim.velocity_passes = 0;
-        let shape = TileShape { name: "test", tile: 8, passes_per_dispatch: 1 };
+        let shape = TileShape::tiled("test", 8, 1);
         for (case, m, cut) in [("no passes, halo 1 of 2", &no_passes, 1), ("velocity-modification halos of 3 for 6", &model, 3)] {
             let mut reference = CpuTechnique::new(m, CollisionMethod::Image);
             let mut expected = s.clone();
@@ -229,7 +231,7 @@ fn the_cuda_tile_step_takes_the_reference_step_on_the_sphere() {
         step_from(&mut reference, &model, &s, &mut next, &control, &mut contacts).unwrap();
         if step >= 300 && step % 10 == 0 {
             for (tile, per) in SHAPES {
-                let shape = TileShape { name: "test", tile, passes_per_dispatch: per };
+                let shape = TileShape::tiled("test", tile, per);
                 let (x, v, flags) = tile_step(&model, &s, Some(&maps), &launches(&model, shape));
                 let d = differences((&next.x, &next.v), (&x, &v), ROUNDING);
                 checked += model.vertex_count();

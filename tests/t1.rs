@@ -190,7 +190,7 @@ fn tile_shapes(g: &Arc<GpuContext>, model: &Model) -> Vec<clothbench::t1::Fusion
     use clothbench::t1::{tile::TileShape, Fusion};
     let mut out = Vec::new();
     for (tile, per) in [(16, 1), (8, 1), (8, 2)] {
-        let shape = TileShape { name: "t1-tile-test", tile, passes_per_dispatch: per };
+        let shape = TileShape::tiled("t1-tile-test", tile, per);
         match WgpuTechnique::new(g.clone(), model, CollisionMethod::Image).unwrap().with_tile(model, shape) {
             Ok(t) => {
                 assert!(t.device().contains("tile-resident: "), "{}", t.device());
@@ -350,13 +350,52 @@ fn t1_tile_step_takes_the_unfused_kernels_step_on_pinned_and_forward_euler_cloth
     }
 }
 
+/// The whole piece in one workgroup (t1-block): a 64-step batch in one
+/// dispatch takes the unfused kernels' 64 steps, to f32 rounding passed on
+/// over the batch, on hang (tethers) and the softened drop-sphere (contacts).
+#[test]
+fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
+    use clothbench::t1::{tile::TileShape, Fusion};
+    let Some(g) = gpu() else { return };
+    let mut soft = load("drop-sphere");
+    for c in &mut soft.scene.cloths {
+        c.stretch *= 0.1;
+        c.shear *= 0.1;
+    }
+    for (scene, loaded) in [("hang", load("hang")), ("drop-sphere (soft)", soft)] {
+        let model = Model::build(&loaded).unwrap();
+        let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+        let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        let shape = TileShape::whole("t1-block-test", 64);
+        let block = match WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_tile(&model, shape) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("SKIPPED t1-block on {scene}: {e}");
+                continue;
+            }
+        };
+        assert!(block.device().contains("in one workgroup, 64 steps a dispatch"), "{}", block.device());
+        let mut block = block;
+        let mut unfused = t1_fused(&g, &model, Fusion::None);
+        // 300 steps: the first alone, then batches of 64 (4 whole ones) and the rest.
+        let (mut a, mut b) = (model.initial_state(), model.initial_state());
+        advance_from(&mut block, &model, &mut a, 300, &control).unwrap();
+        advance_from(&mut unfused, &model, &mut b, 300, &control).unwrap();
+        let worst = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+        let moved = model.initial_state().x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+        eprintln!("t1-block vs unfused t1 on {scene} after 300 steps: worst {worst:.3e} m (the cloth moved up to {moved:.3} m)");
+        assert!(moved > 0.01, "{scene}: the cloth barely moved");
+        assert!(worst < 1e-4, "{scene}: t1-block and unfused t1 differ by {worst:e} m");
+    }
+}
+
 /// A scene the tile step cannot take (seams) runs t1's kernels and says why.
 #[test]
 fn t1_tile_says_why_a_seamed_scene_keeps_the_per_stage_kernels() {
     use clothbench::t1::{tile::TileShape, Fusion};
     let Some(g) = gpu() else { return };
     let model = Model::build(&load("skirt")).unwrap();
-    let shape = TileShape { name: "t1-tile-test", tile: 16, passes_per_dispatch: 1 };
+    let shape = TileShape::tiled("t1-tile-test", 16, 1);
     let t = t1_fused(&g, &model, Fusion::Tile(shape));
     assert!(t.device().contains("tile-resident step not used:") && t.device().contains("pieces"), "{}", t.device());
 }

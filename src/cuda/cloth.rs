@@ -162,7 +162,6 @@ pub struct CudaCloth<C: DeviceCollision> {
 
 /// The tile-resident step's launches (src/gpu/tile.rs's plan) and its scratch.
 struct DeviceTileStep {
-    shape: crate::gpu::tile::TileShape,
     launches: Vec<(crate::gpu::tile::TileDispatch, crate::gpu::tile::TileLaunch)>,
     grid: crate::gpu::tile::TileGrid,
     /// Tiles along u and v.
@@ -267,10 +266,11 @@ impl<C: DeviceCollision> CudaCloth<C> {
             }
         };
         let first_class = if self.has_tethers { 0 } else { 1 };
+        let tile_side = shape.side(&grid);
         let mut launches = Vec::new();
         for d in tile::dispatches(shape, self.passes) {
-            let bytes = tile::region_bytes(shape, d);
-            let side = shape.tile + 2 * d.halo;
+            let bytes = tile::region_bytes(tile_side, d);
+            let side = tile_side + 2 * d.halo;
             if bytes > self.kernels.tile_shared_bytes || side * side > super::TILE_MAX_CELLS {
                 return Err(TechniqueError::Unavailable {
                     technique: shape.name.into(),
@@ -285,12 +285,12 @@ impl<C: DeviceCollision> CudaCloth<C> {
                     ),
                 });
             }
-            launches.push((d, d.launch(shape, first_class)));
+            launches.push((d, d.launch(tile_side, first_class)));
         }
         let reported = self.stream.alloc_zeros::<u32>(self.params.n as usize).map_err(|e| self.failed(format!("device memory: {e}")))?;
-        let tiles = (grid.dims[0].div_ceil(shape.tile), grid.dims[1].div_ceil(shape.tile));
+        let tiles = (grid.dims[0].div_ceil(tile_side), grid.dims[1].div_ceil(tile_side));
         self.name = shape.name;
-        self.tile = Some(Ok(DeviceTileStep { shape, launches, grid, tiles, reported }));
+        self.tile = Some(Ok(DeviceTileStep { launches, grid, tiles, reported }));
         Ok(self)
     }
 
@@ -458,7 +458,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         match &self.tile {
             Some(Ok(t)) => line.push_str(&format!(
                 "; quiet steps tile-resident: {0}x{0} tiles, halos {1}",
-                t.shape.tile,
+                t.launches.first().map_or(0, |(_, l)| l.tile),
                 t.launches.iter().map(|(d, _)| d.halo.to_string()).collect::<Vec<_>>().join("/")
             )),
             Some(Err(reason)) => line.push_str(&format!("; tile-resident step not used: {reason}")),

@@ -26,11 +26,37 @@ const CELL_BYTES: u32 = 32;
 pub struct TileShape {
     /// Technique name of this shape (registry).
     pub name: &'static str,
-    /// Tile side, vertices (even: the colour classes go by index parity).
+    /// Tile side, vertices (even: the colour classes go by index parity);
+    /// 0: the whole piece in one tile, halo 0 (small cloths).
     pub tile: u32,
     /// Velocity-modification passes per dispatch (at least 1); the first
     /// dispatch also runs forces, integration and collision.
     pub passes_per_dispatch: u32,
+    /// Whole steps per dispatch, the state in workgroup memory between
+    /// them (only for the whole piece in one tile; 1 otherwise).
+    pub batch: u32,
+}
+
+impl TileShape {
+    /// A tiled shape: `tile` sides, `passes_per_dispatch` passes a dispatch.
+    pub const fn tiled(name: &'static str, tile: u32, passes_per_dispatch: u32) -> Self {
+        Self { name, tile, passes_per_dispatch, batch: 1 }
+    }
+
+    /// The whole piece in one workgroup, `batch` steps a dispatch.
+    pub const fn whole(name: &'static str, batch: u32) -> Self {
+        Self { name, tile: 0, passes_per_dispatch: u32::MAX, batch }
+    }
+
+    /// The tile side on `grid`, vertices: the piece's longer side (rounded
+    /// up to even) for the whole piece.
+    pub fn side(&self, grid: &TileGrid) -> u32 {
+        if self.tile == 0 {
+            grid.dims[0].max(grid.dims[1]).next_multiple_of(2)
+        } else {
+            self.tile
+        }
+    }
 }
 
 /// The grid a tile-resident step needs, as shaders/tile_step.wgsl's and
@@ -159,13 +185,18 @@ pub struct TileLaunch {
 }
 
 impl TileDispatch {
-    pub fn launch(&self, shape: TileShape, first_class: u32) -> TileLaunch {
-        TileLaunch { tile: shape.tile as i32, halo: self.halo as i32, head: self.head as u32, passes: self.passes, first_class, pad: 0 }
+    /// Its launch for tiles of side `side` (TileShape::side).
+    pub fn launch(&self, side: u32, first_class: u32) -> TileLaunch {
+        TileLaunch { tile: side as i32, halo: self.halo as i32, head: self.head as u32, passes: self.passes, first_class, pad: 0 }
     }
 }
 
 /// The dispatches of one step with `passes` velocity-modification passes.
 pub fn dispatches(shape: TileShape, passes: u32) -> Vec<TileDispatch> {
+    if shape.tile == 0 {
+        // The whole piece: nothing outside it to reach.
+        return vec![TileDispatch { head: true, passes, halo: 0 }];
+    }
     let per = shape.passes_per_dispatch.max(1);
     let head_passes = passes.min(per);
     let mut out = vec![TileDispatch { head: true, passes: head_passes, halo: halo(shape.tile, true, head_passes) }];
@@ -178,19 +209,20 @@ pub fn dispatches(shape: TileShape, passes: u32) -> Vec<TileDispatch> {
     out
 }
 
-/// Workgroup (shared) memory a dispatch's region takes, bytes.
-pub fn region_bytes(shape: TileShape, d: TileDispatch) -> u32 {
-    let side = shape.tile + 2 * d.halo;
+/// Workgroup (shared) memory a dispatch's region takes around tiles of
+/// side `side`, bytes.
+pub fn region_bytes(side: u32, d: TileDispatch) -> u32 {
+    let side = side + 2 * d.halo;
     side * side * CELL_BYTES
 }
 
 /// Bytes a tile-resident step moves per vertex to and from device memory:
 /// x and v read and written once per dispatch (the halo's reads counted as
-/// cache hits), the maps' texels and the reported flag, a tether link and
-/// its pin per pass where the cloth has pins.
+/// cache hits; once per batch for the whole piece), the maps' texels and the
+/// reported flag, a tether link and its pin per pass where the cloth has pins.
 pub fn bytes_per_vertex_step(model: &Model, shape: TileShape) -> f64 {
     let passes = model.sim.velocity_passes;
-    let dispatches = dispatches(shape, passes).len() as f64;
+    let dispatches = dispatches(shape, passes).len() as f64 / shape.batch.max(1) as f64;
     let maps = if model.body.is_present() { 3.0 * 4.0 + 4.0 } else { 0.0 };
     let tethers = if model.limit_colour_offsets[1] > 0 { passes as f64 * 8.0 } else { 0.0 };
     dispatches * 64.0 + maps + tethers
@@ -214,10 +246,14 @@ mod tests {
 
     #[test]
     fn a_step_is_cut_into_dispatches_of_at_most_the_shape_s_passes() {
-        let shape = TileShape { name: "t", tile: 16, passes_per_dispatch: 2 };
+        let shape = TileShape::tiled("t", 16, 2);
         let d = dispatches(shape, 5);
         assert_eq!(d.iter().map(|d| (d.head, d.passes)).collect::<Vec<_>>(), [(true, 2), (false, 2), (false, 1)]);
         assert_eq!(dispatches(shape, 0).iter().map(|d| (d.head, d.passes, d.halo)).collect::<Vec<_>>(), [(true, 0, 2)]);
-        assert_eq!(region_bytes(shape, d[0]), (16 + 2 * 14) * (16 + 2 * 14) * 32);
+        assert_eq!(region_bytes(16, d[0]), (16 + 2 * 14) * (16 + 2 * 14) * 32);
+        let whole = TileShape::whole("w", 64);
+        assert_eq!(dispatches(whole, 6), [TileDispatch { head: true, passes: 6, halo: 0 }]);
+        let grid = TileGrid { dims: [31, 24, 0, 0], rest: [0.0; 4], k: [0.0; 4], material: [0.0; 4] };
+        assert_eq!((whole.side(&grid), shape.side(&grid)), (32, 16));
     }
 }

@@ -82,7 +82,11 @@ struct Dispatch {
 /// The tile-resident step's pipelines, one per dispatch of a step.
 struct TileStep {
     shape: tile::TileShape,
+    /// Tile side, vertices.
+    side: u32,
     dispatches: Vec<(tile::TileDispatch, wgpu::ComputePipeline)>,
+    /// The whole piece's dispatch of `shape.batch` steps, where batch > 1.
+    batch: Option<wgpu::ComputePipeline>,
     /// Tiles along u and v.
     tiles: (u32, u32),
 }
@@ -208,8 +212,9 @@ impl WgpuTechnique {
             }
         };
         let unavailable = |reason: String| TechniqueError::Unavailable { technique: shape.name.into(), reason };
-        if shape.tile % 2 != 0 || shape.tile == 0 {
-            return Err(unavailable(format!("tile side {} is not even (the colour classes go by index parity)", shape.tile)));
+        let side = shape.side(&grid);
+        if side % 2 != 0 || side == 0 {
+            return Err(unavailable(format!("tile side {side} is not even (the colour classes go by index parity)")));
         }
         let device = &self.gpu.device;
         let limits = device.limits();
@@ -228,33 +233,36 @@ impl WgpuTechnique {
         let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
         let mut dispatches = Vec::new();
-        for d in tile::dispatches(shape, self.passes) {
-            let bytes = tile::region_bytes(shape, d);
-            if bytes > limits.max_compute_workgroup_storage_size {
-                return Err(unavailable(format!(
-                    "a {}x{} tile with a {}-cell halo needs {bytes} B of workgroup memory; {} has {} B",
-                    shape.tile, shape.tile, d.halo, self.gpu.info.name, limits.max_compute_workgroup_storage_size
-                )));
-            }
-            let src = tile::source(shape, d, self.first_class() as u32, with_maps, &shared);
+        let make = |d: tile::TileDispatch, steps: u32| {
+            let src = tile::source(side, steps, d, self.first_class() as u32, with_maps, &shared);
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("tile step"), source: wgpu::ShaderSource::Wgsl(src.into()) });
-            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("tile step"),
                 layout: Some(layout),
                 module: &module,
                 entry_point: Some("main"),
                 compilation_options: Default::default(),
                 cache: None,
-            });
-            dispatches.push((d, pipeline));
+            })
+        };
+        for d in tile::dispatches(shape, self.passes) {
+            let bytes = tile::region_bytes(side, d);
+            if bytes > limits.max_compute_workgroup_storage_size {
+                return Err(unavailable(format!(
+                    "a {side}x{side} tile with a {}-cell halo needs {bytes} B of workgroup memory; {} has {} B",
+                    d.halo, self.gpu.info.name, limits.max_compute_workgroup_storage_size
+                )));
+            }
+            dispatches.push((d, make(d, 1)));
         }
+        let batch = (shape.batch > 1).then(|| make(dispatches[0].0, shape.batch));
         let internal = pollster::block_on(internal.pop());
         let validation = pollster::block_on(validation.pop());
         if let Some(e) = internal.or(validation) {
             return Err(unavailable(format!("the tile step's shader does not build on {}: {e}", self.gpu.info.name)));
         }
-        let tiles = (grid.dims[0].div_ceil(shape.tile), grid.dims[1].div_ceil(shape.tile));
-        self.tile = Ok(TileStep { shape, dispatches, tiles });
+        let tiles = (grid.dims[0].div_ceil(side), grid.dims[1].div_ceil(side));
+        self.tile = Ok(TileStep { shape, side, dispatches, batch, tiles });
         Ok(self)
     }
 
@@ -524,9 +532,12 @@ impl Technique for WgpuTechnique {
 
     fn device(&self) -> String {
         let tile = match (&self.fusion, &self.tile) {
+            (Fusion::Tile(_), Ok(t)) if t.batch.is_some() => {
+                format!("; batched steps tile-resident: the whole piece in one workgroup, {} steps a dispatch", t.shape.batch)
+            }
             (Fusion::Tile(_), Ok(t)) => format!(
                 "; batched steps tile-resident: {0}x{0} tiles, halos {1}",
-                t.shape.tile,
+                t.side,
                 t.dispatches.iter().map(|(d, _)| d.halo.to_string()).collect::<Vec<_>>().join("/")
             ),
             (Fusion::Tile(_), Err(reason)) => format!("; tile-resident step not used: {reason}"),
@@ -660,8 +671,20 @@ impl Technique for WgpuTechnique {
             // batch is slower again (CPU encode time per step with lavapipe:
             // 16.6 us with a pass per kernel, 12 with a pass per step, 18 with
             // one pass per batch).
-            for _ in 0..k {
-                self.encode_step(&mut enc, false, false);
+            match &self.tile {
+                // The whole piece in one workgroup: the batch in one dispatch.
+                Ok(TileStep { batch: Some(pipeline), tiles, shape, .. }) if k == shape.batch as u64 => {
+                    let d = Dispatch { workgroups: Some(*tiles), ..kernel(Stage::Step, pipeline, self.cur_x, self.cur_v, self.maps.is_some()) };
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("batch"), timestamp_writes: None });
+                    self.dispatch(&mut pass, &d);
+                    drop(pass);
+                    (self.cur_x, self.cur_v) = (1 - self.cur_x, 1 - self.cur_v);
+                }
+                _ => {
+                    for _ in 0..k {
+                        self.encode_step(&mut enc, false, false);
+                    }
+                }
             }
             self.gpu.queue.submit([enc.finish()]);
             self.host_encode.0 += encode_start.elapsed().as_secs_f64();
