@@ -1,6 +1,7 @@
 //! wgpu device set-up, kept apart from the GPU work so tests can hand in
 //! their own device.
 
+pub mod external;
 pub mod layout;
 pub mod maps;
 pub mod tile;
@@ -81,20 +82,28 @@ impl GpuContext {
         }
     }
 
-    /// A Vulkan device with the external-memory extensions t2's shared
-    /// hand-off needs. Not built yet (it needs wgpu-hal and ash, and unsafe
-    /// code in one module): until it is, asking for it fails, rather than
-    /// handing out a device that cannot share its buffers.
+    /// A Vulkan device with the external-memory extension t2's shared
+    /// hand-off needs (src/gpu/external.rs); an adapter that is not Vulkan or
+    /// lacks the extension is an error naming it.
     fn new_with_external_memory() -> Result<Arc<Self>, GpuError> {
-        Err(GpuError::Missing {
-            what: "a Vulkan device opened with VK_KHR_external_memory_fd (the zero-copy hand-off to CUDA)".into(),
-            reason: "not built in this version".into(),
+        let adapter = Self::adapter()?;
+        Self::open(&adapter, DeviceNeeds::WgpuExternalMemory).map_err(|e| match e {
+            GpuError::Device { adapter, reason } => GpuError::Missing {
+                what: format!("a Vulkan device on {adapter} opened with VK_KHR_external_memory_fd (the zero-copy hand-off to CUDA)"),
+                reason,
+            },
+            e => e,
         })
     }
 
     /// Finds an adapter (honouring `WGPU_BACKEND`) and opens a device with its
     /// full limits and, where it has them, timestamp queries.
     pub fn new() -> Result<Arc<Self>, GpuError> {
+        Self::from_adapter(&Self::adapter()?)
+    }
+
+    /// The adapter wgpu finds (honouring `WGPU_BACKEND`).
+    fn adapter() -> Result<wgpu::Adapter, GpuError> {
         // Not GL by default: its GLSL cannot load depth textures, which t1's
         // collision reads (WGPU_BACKEND=gl still asks for it, and t1 then
         // reports the validation error as unavailable).
@@ -114,27 +123,36 @@ impl GpuContext {
             hint: if std::env::var_os("WGPU_BACKEND").is_some() { ", from WGPU_BACKEND".into() } else { String::new() },
             reason: format!("{e}; without a GPU install Mesa's lavapipe (Debian mesa-vulkan-drivers, libvulkan1) and set WGPU_BACKEND=vulkan"),
         })?;
-        Self::from_adapter(&adapter)
+        Ok(adapter)
     }
 
     pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<Arc<Self>, GpuError> {
+        Self::open(adapter, DeviceNeeds::Wgpu)
+    }
+
+    /// Opens `adapter` for `needs` (Wgpu or WgpuExternalMemory).
+    fn open(adapter: &wgpu::Adapter, needs: DeviceNeeds) -> Result<Arc<Self>, GpuError> {
         let info = adapter.get_info();
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let mut features = wgpu::Features::empty();
         if timestamps {
             features |= wgpu::Features::TIMESTAMP_QUERY;
         }
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        let desc = wgpu::DeviceDescriptor {
             label: Some("clothbench"),
             required_features: features,
             required_limits: adapter.limits(),
             experimental_features: Default::default(),
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
-        }))
-        .map_err(|e| GpuError::Device { adapter: info.name.clone(), reason: e.to_string() })?;
+        };
+        let (device, queue) = match needs {
+            DeviceNeeds::WgpuExternalMemory => external::open_device(adapter, &desc),
+            _ => pollster::block_on(adapter.request_device(&desc)).map_err(|e| e.to_string()),
+        }
+        .map_err(|reason| GpuError::Device { adapter: info.name.clone(), reason })?;
         DEVICES_OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        Ok(Arc::new(Self { device, queue, info, timestamps, opened_for: DeviceNeeds::Wgpu }))
+        Ok(Arc::new(Self { device, queue, info, timestamps, opened_for: needs }))
     }
 
     pub fn describe(&self) -> String {
