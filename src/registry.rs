@@ -124,12 +124,23 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         reference: false,
         state_on_device: true,
         // The copy hand-off needs a plain wgpu device and CUDA; the shared
-        // (zero-copy) one will need DeviceNeeds::WgpuExternalMemory.
+        // one (t2-shared) DeviceNeeds::WgpuExternalMemory.
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
         // The same kernels and layouts as t1 unfused, one launch per stage.
         bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
         make: |model, method| Ok(Box::new(crate::t2::new(model, method)?)),
+    },
+    TechniqueSpec {
+        name: "t2-shared",
+        summary: "t2 with the shared hand-off: maps copied on the GPU into an exported Vulkan buffer CUDA imported (nothing through the host)",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::WgpuExternalMemory,
+        ablation_of: Some("t2"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
+        make: |model, method| Ok(Box::new(crate::t2::new_shared(model, method)?)),
     },
     TechniqueSpec {
         name: "t2-block",

@@ -218,3 +218,46 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
     let t = clothbench::make_technique("t2-tile", &skirt, CollisionMethod::Image).unwrap();
     assert!(t.device().contains("tile-resident step not used"), "{}", t.device());
 }
+
+/// The shared hand-off (t2-shared) hands CUDA the very texels the copy
+/// hand-off does: bit-identical trajectories on a moving body (maps every
+/// step) and on a static one, and its hand-off is a stage of its own.
+#[test]
+fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
+    if !available() {
+        return;
+    }
+    for scene in ["moving-body", "drop-sphere"] {
+        let model = Model::build(&load(scene)).unwrap();
+        let mut copy = t2(&model).unwrap();
+        let mut shared =
+            clothbench::make_technique("t2-shared", &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("t2 runs but t2-shared does not: {e}"));
+        assert!(shared.device().contains("shared hand-off"), "{}", shared.device());
+        let steps = 200;
+        let mut states = Vec::new();
+        for t in [&mut copy, &mut shared] {
+            let mut s = model.initial_state();
+            let mut contacts = clothbench::collision::Contacts::default();
+            for k in 0..steps {
+                let time = k as f64 * model.sim.dt;
+                let control = Control::for_step_at(
+                    &Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true },
+                    &model,
+                    time,
+                    !model.body.is_static(),
+                );
+                let mut next = s.clone();
+                step_from(t.as_mut(), &model, &s, &mut next, &control, &mut contacts).unwrap();
+                s = next;
+            }
+            let handoff = t.stage_times().0.iter().find(|(s, _)| *s == clothbench::technique::Stage::MapHandoff).map(|(_, secs)| *secs);
+            if !model.body.is_static() {
+                assert!(handoff.is_some(), "{}: no map hand-off stage on a moving body's step", t.name());
+            }
+            eprintln!("{} on {scene}: map hand-off {:?} s on the last step; {}", t.name(), handoff, t.device());
+            states.push(s);
+        }
+        let same = states[0].x.iter().zip(&states[1].x).filter(|(a, b)| a == b).count();
+        assert_eq!(same, model.vertex_count(), "{scene}: {} of {} positions differ between copy and shared", model.vertex_count() - same, model.vertex_count());
+    }
+}

@@ -498,3 +498,39 @@ pub fn capture_graph(stream: &Arc<CudaStream>, encode: impl FnOnce() -> Result<(
     encoded?;
     ended?.ok_or_else(|| "graph capture recorded nothing".to_string())
 }
+
+/// Memory another API exported as an opaque file descriptor, imported and
+/// mapped into this CUDA context (t2's shared hand-off: the exportable
+/// Vulkan buffer the maps are copied into, src/gpu/external.rs).
+pub struct ImportedBuffer {
+    mapped: cudarc::driver::MappedBuffer,
+}
+
+impl ImportedBuffer {
+    /// Imports `fd`, an opaque descriptor of an allocation of
+    /// `allocation_size` bytes (taken over: CUDA closes it).
+    pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd, allocation_size: u64) -> Result<Self, String> {
+        // SAFETY: `fd` is a live opaque descriptor of a dedicated Vulkan
+        // allocation of exactly `allocation_size` bytes (ExportedBuffer), exported
+        // once and owned by this call; the exporter keeps the memory alive
+        // while this import lives (t2 holds both, the import dropped first).
+        let memory = unsafe { ctx.import_external_memory(std::fs::File::from(fd), allocation_size) }.map_err(|e| format!("importing the maps' memory: {e}"))?;
+        let mapped = memory.map_all().map_err(|e| format!("mapping the maps' memory: {e}"))?;
+        Ok(Self { mapped })
+    }
+
+    /// Copies `dst.len()` elements from byte `offset` on, device to device, on `s`.
+    pub fn copy_to<T: cudarc::driver::DeviceRepr>(&self, s: &CudaStream, offset: usize, dst: &mut CudaSlice<T>) -> Result<(), String> {
+        use cudarc::driver::{DevicePtr, DevicePtrMut, DeviceSlice};
+        let bytes = dst.len() * std::mem::size_of::<T>();
+        if offset + bytes > self.mapped.len() {
+            return Err(format!("bytes {offset}..{} of an imported buffer of {}", offset + bytes, self.mapped.len()));
+        }
+        let (src, _read) = self.mapped.device_ptr(s);
+        let (dst_ptr, _write) = dst.device_ptr_mut(s);
+        // SAFETY: both ranges lie within their allocations (checked above for
+        // the source; dst is `bytes` long); they are different allocations.
+        unsafe { cudarc::driver::result::memcpy_dtod_async(dst_ptr, src + offset as u64, bytes, s.cu_stream()) }
+            .map_err(|e| format!("device-to-device copy: {e}"))
+    }
+}

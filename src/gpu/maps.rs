@@ -211,6 +211,31 @@ impl MapRenderer {
         }
     }
 
+    /// Encodes copies of the four maps (front depth, back depth, front
+    /// normal, back normal) into `buffer`, one plane of `row` x resolution
+    /// bytes after the other (`row`: at least 4 x resolution, a multiple of 256).
+    pub fn encode_copy_into(&self, enc: &mut wgpu::CommandEncoder, buffer: &wgpu::Buffer, row: u32) {
+        let res = self.resolution;
+        let size = (row * res) as u64;
+        let textures = [&self.depth[0], &self.depth[1], &self.color[0], &self.color[1]];
+        for (k, t) in textures.iter().enumerate() {
+            let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
+                wgpu::TexelCopyBufferInfo {
+                    buffer,
+                    layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) },
+                },
+                wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
+            );
+        }
+    }
+
+    /// The maps' resolution, pixels.
+    pub fn resolution(&self) -> u32 {
+        self.resolution
+    }
+
     /// The four maps copied back to the host (texture -> buffer -> host).
     pub fn read(&mut self, gpu: &GpuContext) -> Result<DepthNormalMaps, String> {
         let device = &gpu.device;
@@ -228,18 +253,7 @@ impl MapRenderer {
         let m = &*self;
         let staging = m.staging.clone().expect("made above");
         let mut enc = device.create_command_encoder(&Default::default());
-        let textures = [&m.depth[0], &m.depth[1], &m.color[0], &m.color[1]];
-        for (k, t) in textures.iter().enumerate() {
-            let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
-            enc.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &staging,
-                    layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) },
-                },
-                wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
-            );
-        }
+        m.encode_copy_into(&mut enc, &staging, row);
         gpu.queue.submit([enc.finish()]);
         let slice = staging.slice(..4 * size);
         slice.map_async(wgpu::MapMode::Read, |_| {});

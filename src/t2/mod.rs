@@ -2,15 +2,18 @@
 //! pipeline, src/cuda/cloth.rs), image-space collision on the body's maps
 //! rendered by wgpu (the shared renderer, src/gpu/maps.rs) and handed to CUDA.
 //!
-//! The hand-off here is `copy`: texture -> wgpu buffer -> host -> CUDA
-//! (`cuMemcpyHtoD`), timed as its own stage. The zero-copy `shared` path
-//! (an exportable Vulkan buffer imported into CUDA) is not built yet: asking
-//! for it is refused by the device set-up (gpu::DeviceNeeds).
+//! Two hand-offs, timed as their own stage: `copy` (t2): texture -> wgpu
+//! buffer -> host -> CUDA (`cuMemcpyHtoD`); `shared` (t2-shared): the
+//! textures copied on the GPU into an exportable Vulkan buffer
+//! (src/gpu/external.rs) whose memory CUDA has imported, then device to
+//! device into the collide kernel's maps: nothing crosses the host. The
+//! Vulkan copy finishes (a wait on the wgpu queue) before the CUDA stream reads.
 
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
-use crate::cuda::{BlockMaps, MapParams, StepParams};
+use crate::cuda::{BlockMaps, ImportedBuffer, MapParams, StepParams};
+use crate::gpu::external::ExportedBuffer;
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
 use crate::model::{Model, State};
@@ -30,13 +33,39 @@ pub type CudaTechnique = CudaCloth<ImageCollision>;
 /// device that renders its maps; compiles and loads the kernels; uploads
 /// the model.
 pub fn new(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
-    let unavailable = |reason: String| TechniqueError::Unavailable { technique: NAME.into(), reason };
+    new_with(NAME, model, collision, Handoff::Copy)
+}
+
+/// t2 with the `shared` hand-off (`t2-shared`).
+pub fn new_shared(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
+    new_with("t2-shared", model, collision, Handoff::Shared)
+}
+
+/// How the maps get from wgpu to CUDA.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Handoff {
+    /// Texture -> wgpu buffer -> host -> CUDA.
+    Copy,
+    /// Texture -> exported Vulkan buffer (imported by CUDA) -> CUDA, on the device.
+    Shared,
+}
+
+fn new_with(name: &'static str, model: &Model, collision: CollisionMethod, handoff: Handoff) -> Result<CudaTechnique, TechniqueError> {
+    let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
     if collision != CollisionMethod::Image && model.body.is_present() {
         return Err(unavailable(format!("t2 detects collisions in image space only; use --collision image (got {})", collision.name())));
     }
-    let (stream, device_name) = open_device(NAME)?;
-    let image = if model.body.is_present() { Some(ImageCollision::new(&stream, model)?) } else { None };
-    CudaCloth::new(NAME, stream, device_name, model, image)
+    let (stream, device_name) = open_device(name)?;
+    let image = if model.body.is_present() { Some(ImageCollision::new(name, &stream, model, handoff)?) } else { None };
+    CudaCloth::new(name, stream, device_name, model, image)
+}
+
+/// The shared hand-off's buffers: CUDA's import first, so it is dropped
+/// before the Vulkan memory it maps.
+struct SharedMaps {
+    imported: ImportedBuffer,
+    /// Kept alive for the import; the renderer copies into its buffer.
+    exported: ExportedBuffer,
 }
 
 /// The body's maps, rendered by wgpu and copied to CUDA, and what the
@@ -55,18 +84,38 @@ pub struct ImageCollision {
     pre: CudaSlice<f32>,
     static_body: bool,
     made_once: bool,
+    /// The maps on the host: kept by the copy hand-off, read back only when
+    /// asked for by the shared one.
     last: Option<Arc<DepthNormalMaps>>,
+    /// The shared hand-off's buffers (`None`: copy).
+    shared: Option<SharedMaps>,
 }
 
 impl ImageCollision {
-    fn new(stream: &Arc<CudaStream>, model: &Model) -> Result<Self, TechniqueError> {
-        let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: NAME.into(), message: format!("device memory: {e}") };
-        let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu)
-            .map_err(|e| TechniqueError::Unavailable { technique: NAME.into(), reason: format!("the maps' renderer: {e}") })?;
+    fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
+        let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: name.into(), message: format!("device memory: {e}") };
+        let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
+        let needs = if handoff == Handoff::Shared { DeviceNeeds::WgpuExternalMemory } else { DeviceNeeds::Wgpu };
+        let gpu = GpuContext::shared_for(needs).map_err(|e| unavailable(format!("the maps' renderer: {e}")))?;
         let renderer = MapRenderer::new(&gpu, model);
-        let texels = (model.collision.map_resolution as usize).pow(2);
+        let res = model.collision.map_resolution;
+        let texels = (res as usize).pow(2);
         let n = model.vertex_count();
+        let shared = match handoff {
+            Handoff::Copy => None,
+            Handoff::Shared => {
+                // The planes back to back, rows unpadded: wgpu copies rows at multiples of 256 bytes.
+                if (4 * res) % 256 != 0 {
+                    return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
+                }
+                let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(unavailable)?;
+                let fd = exported.take_fd().ok_or_else(|| unavailable("the maps' buffer exported no descriptor".into()))?;
+                let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(unavailable)?;
+                Some(SharedMaps { imported, exported })
+            }
+        };
         Ok(Self {
+            shared,
             gpu,
             renderer,
             params: MapParams { resolution: model.collision.map_resolution, view_axis: model.view_axis as u32, ..Default::default() },
@@ -91,9 +140,29 @@ impl ImageCollision {
         let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.made_once);
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 maps") });
         self.renderer.encode(&mut enc, None);
+        if let Some(sh) = &self.shared {
+            // The shared path's copy into the exported buffer, in the same submission.
+            self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, 4 * self.renderer.resolution());
+        }
         self.gpu.queue.submit([enc.finish()]);
+        // The copy into the exported buffer finishes before the CUDA stream reads it.
         self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
         let rendered = Instant::now();
+        let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
+        if let Some(sh) = &self.shared {
+            let plane = 4 * (self.renderer.resolution() as usize).pow(2);
+            sh.imported.copy_to(s, 0, &mut self.front_depth)?;
+            sh.imported.copy_to(s, plane, &mut self.back_depth)?;
+            sh.imported.copy_to(s, 2 * plane, &mut self.front_normal)?;
+            sh.imported.copy_to(s, 3 * plane, &mut self.back_normal)?;
+            s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+            self.params.box_min = [lo.x, lo.y, lo.z];
+            self.params.box_max = [hi.x, hi.y, hi.z];
+            self.made_once = true;
+            // Read back to the host only when asked for (recordings, last_maps).
+            self.last = None;
+            return Ok((rendered.duration_since(t0).as_secs_f64(), rendered.elapsed().as_secs_f64()));
+        }
         let maps = self.renderer.read(&self.gpu).map_err(|e| e.to_string())?;
         let to = |e: cudarc::driver::DriverError| format!("map hand-off: {e}");
         s.memcpy_htod(&maps.front_depth, &mut self.front_depth).map_err(to)?;
@@ -101,12 +170,21 @@ impl ImageCollision {
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.front_normal), &mut self.front_normal).map_err(to)?;
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.back_normal), &mut self.back_normal).map_err(to)?;
         s.synchronize().map_err(to)?;
-        let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
         self.params.box_min = [lo.x, lo.y, lo.z];
         self.params.box_max = [hi.x, hi.y, hi.z];
         self.made_once = true;
         self.last = Some(Arc::new(maps));
         Ok((rendered.duration_since(t0).as_secs_f64(), rendered.elapsed().as_secs_f64()))
+    }
+}
+
+impl ImageCollision {
+    /// The last maps on the host: the copy hand-off's, or read back now.
+    fn host_maps(&mut self) -> Result<Option<Arc<DepthNormalMaps>>, String> {
+        if self.last.is_none() && self.made_once {
+            self.last = Some(Arc::new(self.renderer.read(&self.gpu)?));
+        }
+        Ok(self.last.clone())
     }
 }
 
@@ -116,14 +194,20 @@ impl DeviceCollision for ImageCollision {
     }
 
     fn describe(&self) -> String {
-        "maps by wgpu, copy hand-off".into()
+        match self.shared {
+            None => "maps by wgpu, copy hand-off".into(),
+            Some(_) => "maps by wgpu, shared hand-off (an exported Vulkan buffer CUDA imported, device to device)".into(),
+        }
     }
 
     fn planned(&self) -> Vec<PlannedStage> {
         let when = if self.static_body { "once" } else { "every step" };
         vec![
             PlannedStage::with(Stage::Maps, format!("wgpu, {when}")),
-            PlannedStage::with(Stage::MapHandoff, format!("copy through the host, {when}")),
+            PlannedStage::with(
+                Stage::MapHandoff,
+                if self.shared.is_some() { format!("shared memory on the device, {when}") } else { format!("copy through the host, {when}") },
+            ),
             PlannedStage::with(Stage::Collision, "image space"),
             PlannedStage::new(Stage::Response),
         ]
@@ -157,13 +241,13 @@ impl DeviceCollision for ImageCollision {
             }
         }
         if made.iter().any(|(stage, _)| *stage == Stage::Maps) {
-            contacts.maps = self.last.clone();
+            contacts.maps = self.host_maps()?;
         }
         Ok(())
     }
 
     fn last_maps(&mut self) -> Option<Arc<DepthNormalMaps>> {
-        self.last.clone()
+        self.host_maps().ok().flatten()
     }
 
     fn block_maps(&self) -> Option<BlockMaps<'_>> {
