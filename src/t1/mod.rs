@@ -6,6 +6,7 @@
 //! Shaders are in `shaders/` (one file per stage, `common.wgsl` shared).
 
 mod build;
+mod readback;
 pub mod tile;
 mod traffic;
 use crate::collision::image::DepthNormalMaps;
@@ -79,18 +80,6 @@ struct Dispatch {
     workgroups: Option<(u32, u32)>,
 }
 
-/// The tile-resident step's pipelines, one per dispatch of a step.
-struct TileStep {
-    shape: tile::TileShape,
-    /// Tile side, vertices.
-    side: u32,
-    dispatches: Vec<(tile::TileDispatch, wgpu::ComputePipeline)>,
-    /// The whole piece's dispatch of `shape.batch` steps, where batch > 1.
-    batch: Option<wgpu::ComputePipeline>,
-    /// Tiles along u and v.
-    tiles: (u32, u32),
-}
-
 /// What a readback step leaves for `download`.
 struct PendingReadback {
     made_maps: bool,
@@ -129,7 +118,7 @@ pub struct WgpuTechnique {
     fusion: Fusion,
     normals_pipeline: wgpu::ComputePipeline,
     /// The tile-resident step, or why batched steps do without it.
-    tile: Result<TileStep, String>,
+    tile: Result<tile::TileStep, String>,
     /// (cloth, cloth + maps) pipeline layouts, for the tile step's pipelines.
     pipeline_layouts: [wgpu::PipelineLayout; 2],
     maps: Option<Maps>,
@@ -196,74 +185,6 @@ impl WgpuTechnique {
     pub fn with_fusion(mut self, fusion: Fusion) -> Self {
         self.fusion = fusion;
         self
-    }
-
-    /// Batched steps of a plain grid piece run tile-resident in `shape`
-    /// (src/t1/tile.rs); other scenes keep `IntegrateCollide`'s kernels and
-    /// the device line says why. A region beyond this device's workgroup
-    /// memory makes the shape unavailable here.
-    pub fn with_tile(mut self, model: &Model, shape: tile::TileShape) -> Result<Self, TechniqueError> {
-        self.fusion = Fusion::Tile(shape);
-        let grid = match tile::grid(model) {
-            Ok(g) => g,
-            Err(reason) => {
-                self.tile = Err(reason);
-                return Ok(self);
-            }
-        };
-        let unavailable = |reason: String| TechniqueError::Unavailable { technique: shape.name.into(), reason };
-        let side = shape.side(&grid);
-        if side % 2 != 0 || side == 0 {
-            return Err(unavailable(format!("tile side {side} is not even (the colour classes go by index parity)")));
-        }
-        let device = &self.gpu.device;
-        let limits = device.limits();
-        if limits.max_compute_invocations_per_workgroup < tile::THREADS {
-            return Err(unavailable(format!(
-                "{} runs {} threads a workgroup, the tile step {}",
-                self.gpu.info.name,
-                limits.max_compute_invocations_per_workgroup,
-                tile::THREADS
-            )));
-        }
-        let with_maps = self.maps.is_some();
-        let shared =
-            [COMMON, include_str!("../../shaders/integrate.wgsl"), if with_maps { include_str!("../../shaders/collision_image.wgsl") } else { "" }].join("\n");
-        let layout = &self.pipeline_layouts[with_maps as usize];
-        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
-        let mut dispatches = Vec::new();
-        let make = |d: tile::TileDispatch, steps: u32| {
-            let src = tile::source(side, steps, d, self.first_class() as u32, with_maps, &shared);
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("tile step"), source: wgpu::ShaderSource::Wgsl(src.into()) });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("tile step"),
-                layout: Some(layout),
-                module: &module,
-                entry_point: Some("main"),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        for d in tile::dispatches(shape, self.passes) {
-            let bytes = tile::region_bytes(side, d);
-            if bytes > limits.max_compute_workgroup_storage_size {
-                return Err(unavailable(format!(
-                    "a {side}x{side} tile with a {}-cell halo needs {bytes} B of workgroup memory; {} has {} B",
-                    d.halo, self.gpu.info.name, limits.max_compute_workgroup_storage_size
-                )));
-            }
-            dispatches.push((d, make(d, 1)));
-        }
-        let batch = (shape.batch > 1).then(|| make(dispatches[0].0, shape.batch));
-        let internal = pollster::block_on(internal.pop());
-        let validation = pollster::block_on(validation.pop());
-        if let Some(e) = internal.or(validation) {
-            return Err(unavailable(format!("the tile step's shader does not build on {}: {e}", self.gpu.info.name)));
-        }
-        let tiles = (grid.dims[0].div_ceil(side), grid.dims[1].div_ceil(side));
-        self.tile = Ok(TileStep { shape, side, dispatches, batch, tiles });
-        Ok(self)
     }
 
     fn group(&self, x_in: usize, v_in: usize) -> &wgpu::BindGroup {
@@ -461,60 +382,6 @@ impl WgpuTechnique {
         self.params_value.box_max = [hi.x, hi.y, hi.z, model.collision.map_resolution as f32];
         self.gpu.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&self.params_value));
     }
-
-    /// The readback buffer, at least `size` bytes: made once, not per readback.
-    fn staging(&self, size: u64) -> wgpu::Buffer {
-        let mut slot = self.staging.borrow_mut();
-        if slot.as_ref().is_none_or(|b| b.size() < size) {
-            *slot = Some(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback"),
-                size: size.max(16),
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }));
-        }
-        slot.clone().unwrap()
-    }
-
-    /// Copies buffers back and waits (the only round trip).
-    fn read_back(&self, buffers: &[(&wgpu::Buffer, u64)], timestamps: bool) -> Result<(Vec<Vec<u8>>, Option<Vec<u64>>), TechniqueError> {
-        let device = &self.gpu.device;
-        let ts_bytes = if timestamps && self.queries.is_some() { 16 * STAGES.len() as u64 } else { 0 };
-        let total: u64 = buffers.iter().map(|b| b.1).sum::<u64>() + ts_bytes;
-        let staging = self.staging(total);
-        let mut enc = device.create_command_encoder(&Default::default());
-        let mut off = 0;
-        for (b, size) in buffers {
-            enc.copy_buffer_to_buffer(b, 0, &staging, off, *size);
-            off += size;
-        }
-        if ts_bytes > 0 {
-            let (set, buf) = self.queries.as_ref().unwrap();
-            enc.resolve_query_set(set, 0..2 * STAGES.len() as u32, buf, 0);
-            enc.copy_buffer_to_buffer(buf, 0, &staging, off, ts_bytes);
-        }
-        self.gpu.queue.submit([enc.finish()]);
-        let slice = staging.slice(..total.max(16));
-        slice.map_async(wgpu::MapMode::Read, |_| {});
-        device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
-        let data = slice.get_mapped_range().map_err(failed)?;
-        let mut out = Vec::new();
-        let mut o = 0usize;
-        for (_, size) in buffers {
-            out.push(data[o..o + *size as usize].to_vec());
-            o += *size as usize;
-        }
-        let stamps = (ts_bytes > 0).then(|| bytemuck::cast_slice::<u8, u64>(&data[o..o + ts_bytes as usize]).to_vec());
-        drop(data);
-        staging.unmap();
-        Ok((out, stamps))
-    }
-
-    fn read_maps(&mut self) -> Result<Option<DepthNormalMaps>, TechniqueError> {
-        let gpu = self.gpu.clone();
-        let Some(m) = &mut self.maps else { return Ok(None) };
-        m.renderer.read(&gpu).map(Some).map_err(failed)
-    }
 }
 
 impl Technique for WgpuTechnique {
@@ -673,7 +540,7 @@ impl Technique for WgpuTechnique {
             // one pass per batch).
             match &self.tile {
                 // The whole piece in one workgroup: the batch in one dispatch.
-                Ok(TileStep { batch: Some(pipeline), tiles, shape, .. }) if k == shape.batch as u64 => {
+                Ok(tile::TileStep { batch: Some(pipeline), tiles, shape, .. }) if k == shape.batch as u64 => {
                     let d = Dispatch { workgroups: Some(*tiles), ..kernel(Stage::Step, pipeline, self.cur_x, self.cur_v, self.maps.is_some()) };
                     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("batch"), timestamp_writes: None });
                     self.dispatch(&mut pass, &d);
