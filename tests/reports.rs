@@ -197,3 +197,41 @@ fn bench_refuses_a_map_resolution_out_of_range_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&st.stderr).contains("--map-resolution: expected 8..=8192"));
     assert!(!out.join("bench.csv").exists());
 }
+
+/// `--velocity-passes` replaces the scene's passes (the CSV notes say how
+/// many); out of range it is bad
+/// input and nothing is written.
+#[test]
+fn bench_takes_the_velocity_passes_asked_for() {
+    let out = out_dir("bench-velocity-passes");
+    let run = |passes: &str| {
+        Command::new(env!("CARGO_BIN_EXE_clothbench"))
+            .args([
+                "bench",
+                "--techniques",
+                "cpu",
+                "--sizes",
+                "16",
+                "--iters",
+                "4",
+                "--warmup",
+                "1",
+                "--velocity-passes",
+                passes,
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap()
+    };
+    let st = run("1001");
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("--velocity-passes: expected 0..=1000"), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(!out.join("bench.csv").exists());
+    for passes in ["0", "40"] {
+        let st = run(passes);
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
+        assert!(csv.contains(&format!("({passes} velocity-modification passes)")), "{csv}");
+    }
+}
