@@ -244,6 +244,27 @@ mod tests {
         }
     }
 
+    /// The halo's model of the colour classes is the model's own: every
+    /// limited spring of class c joins partners by [`partner`], both ways.
+    #[test]
+    fn the_halo_s_colour_classes_are_the_model_s() {
+        let scene = crate::scene::LoadedScene::load(&crate::scene::resolve("hang")).unwrap();
+        let model = Model::build(&scene).unwrap();
+        let piece = &model.pieces[0];
+        let uv = |i: u32| (((i - piece.first) % piece.m) as i32, ((i - piece.first) / piece.m) as i32);
+        let mut checked = 0;
+        for class in 1..crate::model::LIMIT_COLOURS {
+            let range = model.limit_colour_offsets[class] as usize..model.limit_colour_offsets[class + 1] as usize;
+            for &(i, j, _) in &model.limited_springs[range] {
+                let (a, b) = (uv(i), uv(j));
+                assert_eq!(partner(class, a.0, a.1), b, "class {class}: {a:?} -> {b:?}");
+                assert_eq!(partner(class, b.0, b.1), a, "class {class}: {b:?} -> {a:?}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000, "{checked} springs");
+    }
+
     #[test]
     fn a_step_is_cut_into_dispatches_of_at_most_the_shape_s_passes() {
         let shape = TileShape::tiled("t", 16, 2);
