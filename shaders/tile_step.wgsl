@@ -233,7 +233,8 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
                     x = vec4<f32>(x.xyz + wv[c].xyz * dt, x.w);
                 }
                 let v = vec4<f32>(new_v[k], 0.0);
-                let contact = tile_contact(integrated_position(x, v.xyz), v);
+                let moved = integrated_position(x, v.xyz);
+                let contact = tile_contact(moved, v);
                 wx[c] = contact.x;
                 wv[c] = contact.v;
                 let uv = cell_uv(origin, c);
@@ -241,6 +242,10 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
                 if (r.x >= 0 && r.y >= 0 && r.x < TILE && r.y < TILE) {
                     let i = vertex_of(uv);
                     reported[i] = select(0u, 1u, contact.reported);
+                    // A readback step on an adapter without timestamps runs fused too.
+                    if (P.counts.z == 1u) {
+                        pre[i] = vec4<f32>(moved.xyz, 0.0);
+                    }
                 }
             }
         }

@@ -389,6 +389,45 @@ fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
     }
 }
 
+/// On an adapter without timestamp queries a readback step runs the fused
+/// kernels too: the tile step then leaves the positions detection saw and
+/// the reported flags as the per-stage kernels do.
+#[test]
+fn t1_tile_readback_steps_without_timestamps_hand_out_what_detection_saw() {
+    use clothbench::t1::{tile::TileShape, Fusion};
+    let Some(g) = gpu() else { return };
+    let untimed = Arc::new(GpuContext { timestamps: false, ..(*g).clone() });
+    let mut loaded = load("drop-sphere");
+    for c in &mut loaded.scene.cloths {
+        c.stretch *= 0.1;
+        c.shear *= 0.1;
+    }
+    let model = Model::build(&loaded).unwrap();
+    let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let mut tiled = WgpuTechnique::new(untimed, &model, CollisionMethod::Image).unwrap().with_tile(&model, TileShape::tiled("t1-tile-test", 16, 1)).unwrap();
+    let mut unfused = t1_fused(&g, &model, Fusion::None);
+    // Onto the sphere first.
+    let mut s = model.initial_state();
+    advance_from(&mut unfused, &model, &mut s, 300, &control).unwrap();
+    let (mut reported, mut worst, mut flipped) = (0usize, 0.0f64, 0usize);
+    for _ in 0..20 {
+        let (mut a, mut b) = (s.clone(), s.clone());
+        let (mut ca, mut cb) = (clothbench::collision::Contacts::default(), clothbench::collision::Contacts::default());
+        step_from(&mut unfused, &model, &s, &mut a, &control, &mut ca).unwrap();
+        step_from(&mut tiled, &model, &s, &mut b, &control, &mut cb).unwrap();
+        assert_eq!(ca.positions.len(), cb.positions.len());
+        for i in 0..model.vertex_count() {
+            worst = worst.max((ca.positions[i] - cb.positions[i]).length());
+            // Only a vertex on an f32 rounding edge of the decision may go the other way.
+            flipped += (ca.body[i].is_some() != cb.body[i].is_some()) as usize;
+        }
+        reported += cb.body.iter().filter(|c| c.is_some()).count();
+        s = a;
+    }
+    eprintln!("t1-tile readback steps without timestamps: {reported} contacts ({flipped} decided otherwise), detected positions within {worst:.2e} m of the per-stage kernels'");
+    assert!(reported > 100 && worst < 1e-5 && flipped * 200 <= reported, "{reported} contacts, {flipped} flipped, {worst:e} m");
+}
+
 /// A scene the tile step cannot take (seams) runs t1's kernels and says why.
 #[test]
 fn t1_tile_says_why_a_seamed_scene_keeps_the_per_stage_kernels() {
