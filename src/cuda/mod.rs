@@ -519,18 +519,55 @@ impl ImportedBuffer {
         Ok(Self { mapped })
     }
 
-    /// Copies `dst.len()` elements from byte `offset` on, device to device, on `s`.
-    pub fn copy_to<T: cudarc::driver::DeviceRepr>(&self, s: &CudaStream, offset: usize, dst: &mut CudaSlice<T>) -> Result<(), String> {
-        use cudarc::driver::{DevicePtr, DevicePtrMut, DeviceSlice};
-        let bytes = dst.len() * std::mem::size_of::<T>();
-        if offset + bytes > self.mapped.len() {
-            return Err(format!("bytes {offset}..{} of an imported buffer of {}", offset + bytes, self.mapped.len()));
+    /// `len` elements of T from byte `offset` on, as a plane the kernels
+    /// read in place (no copy): an alias into the import, never freed itself.
+    pub fn alias<T: cudarc::driver::DeviceRepr>(&self, s: &Arc<CudaStream>, offset: usize, len: usize) -> Result<MapPlane<T>, String> {
+        use cudarc::driver::{DevicePtr, DeviceSlice};
+        let bytes = len * std::mem::size_of::<T>();
+        if offset + bytes > self.mapped.len() || offset % std::mem::align_of::<T>().max(256) != 0 {
+            return Err(format!("bytes {offset}..{} of an imported buffer of {} (offsets 256-aligned)", offset + bytes, self.mapped.len()));
         }
-        let (src, _read) = self.mapped.device_ptr(s);
-        let (dst_ptr, _write) = dst.device_ptr_mut(s);
-        // SAFETY: both ranges lie within their allocations (checked above for
-        // the source; dst is `bytes` long); they are different allocations.
-        unsafe { cudarc::driver::result::memcpy_dtod_async(dst_ptr, src + offset as u64, bytes, s.cu_stream()) }
-            .map_err(|e| format!("device-to-device copy: {e}"))
+        let (base, _read) = self.mapped.device_ptr(s);
+        // SAFETY: the range lies within the mapping (checked above) and is
+        // aligned; the slice is marked aliased, so it is leaked, never freed,
+        // and its owner drops it before this import (ImageCollision's field order).
+        let slice = unsafe { s.upgrade_device_ptr::<T>(base + offset as u64, len) };
+        Ok(MapPlane { slice: Some(slice), aliased: true })
+    }
+}
+
+/// A map plane on the device the kernels read: owned (the copy hand-off
+/// uploads into it) or an alias into an imported buffer (the shared one:
+/// the renderer's copy lands in it), which dropping leaks instead of freeing.
+pub struct MapPlane<T> {
+    slice: Option<CudaSlice<T>>,
+    aliased: bool,
+}
+
+impl<T> MapPlane<T> {
+    pub fn owned(slice: CudaSlice<T>) -> Self {
+        Self { slice: Some(slice), aliased: false }
+    }
+}
+
+impl<T> std::ops::Deref for MapPlane<T> {
+    type Target = CudaSlice<T>;
+    fn deref(&self) -> &CudaSlice<T> {
+        self.slice.as_ref().expect("a plane until it is dropped")
+    }
+}
+
+impl<T> std::ops::DerefMut for MapPlane<T> {
+    fn deref_mut(&mut self) -> &mut CudaSlice<T> {
+        self.slice.as_mut().expect("a plane until it is dropped")
+    }
+}
+
+impl<T> Drop for MapPlane<T> {
+    fn drop(&mut self) {
+        if let (Some(slice), true) = (self.slice.take(), self.aliased) {
+            // The import's mapping owns the memory.
+            slice.leak();
+        }
     }
 }

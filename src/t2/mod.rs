@@ -5,14 +5,14 @@
 //! Two hand-offs, timed as their own stage: `copy` (t2): texture -> wgpu
 //! buffer -> host -> CUDA (`cuMemcpyHtoD`); `shared` (t2-shared): the
 //! textures copied on the GPU into an exportable Vulkan buffer
-//! (src/gpu/external.rs) whose memory CUDA has imported, then device to
-//! device into the collide kernel's maps: nothing crosses the host. The
-//! Vulkan copy finishes (a wait on the wgpu queue) before the CUDA stream reads.
+//! (src/gpu/external.rs) whose memory CUDA has imported, where the kernels
+//! read them in place: nothing crosses the host, nothing is copied again.
+//! The Vulkan copy finishes (a wait on the wgpu queue) before the CUDA stream reads.
 
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
-use crate::cuda::{BlockMaps, ImportedBuffer, MapParams, StepParams};
+use crate::cuda::{BlockMaps, ImportedBuffer, MapParams, MapPlane, StepParams};
 use crate::gpu::external::ExportedBuffer;
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
@@ -74,10 +74,12 @@ pub struct ImageCollision {
     gpu: Arc<GpuContext>,
     renderer: MapRenderer,
     params: MapParams,
-    front_depth: CudaSlice<f32>,
-    back_depth: CudaSlice<f32>,
-    front_normal: CudaSlice<u8>,
-    back_normal: CudaSlice<u8>,
+    // The planes the kernels read (declared before `shared`: an alias into
+    // the import is dropped before the import).
+    front_depth: MapPlane<f32>,
+    back_depth: MapPlane<f32>,
+    front_normal: MapPlane<u8>,
+    back_normal: MapPlane<u8>,
     /// Per vertex: 1 where the step's detection reported a contact.
     reported: U32s,
     /// The positions detection ran on (readback steps).
@@ -101,6 +103,8 @@ impl ImageCollision {
         let res = model.collision.map_resolution;
         let texels = (res as usize).pow(2);
         let n = model.vertex_count();
+        let owned = |bytes: usize| stream.alloc_zeros::<u8>(bytes).map(MapPlane::owned).map_err(up);
+        let owned_f32 = |n: usize| stream.alloc_zeros::<f32>(n).map(MapPlane::owned).map_err(up);
         let shared = match handoff {
             Handoff::Copy => None,
             Handoff::Shared => {
@@ -114,15 +118,30 @@ impl ImageCollision {
                 Some(SharedMaps { imported, exported })
             }
         };
+        // The shared hand-off's kernels read the imported buffer's planes in place.
+        let planes = match &shared {
+            None => (owned_f32(texels)?, owned_f32(texels)?, owned(4 * texels)?, owned(4 * texels)?),
+            Some(sh) => {
+                let plane = 4 * texels;
+                let alias = |e: String| unavailable(e);
+                (
+                    sh.imported.alias::<f32>(stream, 0, texels).map_err(alias)?,
+                    sh.imported.alias::<f32>(stream, plane, texels).map_err(alias)?,
+                    sh.imported.alias::<u8>(stream, 2 * plane, 4 * texels).map_err(alias)?,
+                    sh.imported.alias::<u8>(stream, 3 * plane, 4 * texels).map_err(alias)?,
+                )
+            }
+        };
+        let (front_depth, back_depth, front_normal, back_normal) = planes;
         Ok(Self {
+            front_depth,
+            back_depth,
+            front_normal,
+            back_normal,
             shared,
             gpu,
             renderer,
             params: MapParams { resolution: model.collision.map_resolution, view_axis: model.view_axis as u32, ..Default::default() },
-            front_depth: stream.alloc_zeros::<f32>(texels).map_err(up)?,
-            back_depth: stream.alloc_zeros::<f32>(texels).map_err(up)?,
-            front_normal: stream.alloc_zeros::<u8>(4 * texels).map_err(up)?,
-            back_normal: stream.alloc_zeros::<u8>(4 * texels).map_err(up)?,
             reported: stream.alloc_zeros::<u32>(n).map_err(up)?,
             pre: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
             static_body: model.body.is_static(),
@@ -140,22 +159,17 @@ impl ImageCollision {
         let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.made_once);
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 maps") });
         self.renderer.encode(&mut enc, None);
-        if let Some(sh) = &self.shared {
-            // The shared path's copy into the exported buffer, in the same submission.
-            self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, 4 * self.renderer.resolution());
-        }
         self.gpu.queue.submit([enc.finish()]);
-        // The copy into the exported buffer finishes before the CUDA stream reads it.
         self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
         let rendered = Instant::now();
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
         if let Some(sh) = &self.shared {
-            let plane = 4 * (self.renderer.resolution() as usize).pow(2);
-            sh.imported.copy_to(s, 0, &mut self.front_depth)?;
-            sh.imported.copy_to(s, plane, &mut self.back_depth)?;
-            sh.imported.copy_to(s, 2 * plane, &mut self.front_normal)?;
-            sh.imported.copy_to(s, 3 * plane, &mut self.back_normal)?;
-            s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+            // The hand-off: the textures copied on the GPU into the memory the
+            // kernels read; it finishes (the queue wait) before the CUDA stream reads.
+            let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 shared hand-off") });
+            self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, 4 * self.renderer.resolution());
+            self.gpu.queue.submit([enc.finish()]);
+            self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
             self.params.box_min = [lo.x, lo.y, lo.z];
             self.params.box_max = [hi.x, hi.y, hi.z];
             self.made_once = true;
@@ -165,10 +179,10 @@ impl ImageCollision {
         }
         let maps = self.renderer.read(&self.gpu).map_err(|e| e.to_string())?;
         let to = |e: cudarc::driver::DriverError| format!("map hand-off: {e}");
-        s.memcpy_htod(&maps.front_depth, &mut self.front_depth).map_err(to)?;
-        s.memcpy_htod(&maps.back_depth, &mut self.back_depth).map_err(to)?;
-        s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.front_normal), &mut self.front_normal).map_err(to)?;
-        s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.back_normal), &mut self.back_normal).map_err(to)?;
+        s.memcpy_htod(&maps.front_depth, &mut *self.front_depth).map_err(to)?;
+        s.memcpy_htod(&maps.back_depth, &mut *self.back_depth).map_err(to)?;
+        s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.front_normal), &mut *self.front_normal).map_err(to)?;
+        s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.back_normal), &mut *self.back_normal).map_err(to)?;
         s.synchronize().map_err(to)?;
         self.params.box_min = [lo.x, lo.y, lo.z];
         self.params.box_max = [hi.x, hi.y, hi.z];
@@ -196,7 +210,7 @@ impl DeviceCollision for ImageCollision {
     fn describe(&self) -> String {
         match self.shared {
             None => "maps by wgpu, copy hand-off".into(),
-            Some(_) => "maps by wgpu, shared hand-off (an exported Vulkan buffer CUDA imported, device to device)".into(),
+            Some(_) => "maps by wgpu, shared hand-off (copied on the GPU into an exported Vulkan buffer the kernels read in place)".into(),
         }
     }
 
@@ -227,7 +241,7 @@ impl DeviceCollision for ImageCollision {
 
     fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, cloth: ClothView<'_>, events: &mut StageEvents, _record_rays: bool) -> Result<(), String> {
         let a = events.start(s)?;
-        let maps = (&self.front_depth, &self.back_depth, &self.front_normal, &self.back_normal);
+        let maps = (&*self.front_depth, &*self.back_depth, &*self.front_normal, &*self.back_normal);
         cloth.kernels.collide(s, p, &self.params, maps, cloth.x, cloth.v, &mut self.reported, &mut self.pre)?;
         events.end(s, Stage::Collision, a)
     }
@@ -251,6 +265,6 @@ impl DeviceCollision for ImageCollision {
     }
 
     fn block_maps(&self) -> Option<BlockMaps<'_>> {
-        Some(BlockMaps { params: &self.params, maps: (&self.front_depth, &self.back_depth, &self.front_normal, &self.back_normal) })
+        Some(BlockMaps { params: &self.params, maps: (&*self.front_depth, &*self.back_depth, &*self.front_normal, &*self.back_normal) })
     }
 }
