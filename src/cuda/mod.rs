@@ -524,7 +524,7 @@ impl ImportedBuffer {
     pub fn alias<T: cudarc::driver::DeviceRepr>(&self, s: &Arc<CudaStream>, offset: usize, len: usize) -> Result<MapPlane<T>, String> {
         use cudarc::driver::{DevicePtr, DeviceSlice};
         let bytes = len * std::mem::size_of::<T>();
-        if offset + bytes > self.mapped.len() || offset % std::mem::align_of::<T>().max(256) != 0 {
+        if offset + bytes > self.mapped.len() || !offset.is_multiple_of(std::mem::align_of::<T>().max(256)) {
             return Err(format!("bytes {offset}..{} of an imported buffer of {} (offsets 256-aligned)", offset + bytes, self.mapped.len()));
         }
         let (base, _read) = self.mapped.device_ptr(s);

@@ -35,7 +35,7 @@ impl WgpuTechnique {
         };
         let unavailable = |reason: String| TechniqueError::Unavailable { technique: shape.name.into(), reason };
         let side = shape.side(&grid);
-        if side % 2 != 0 || side == 0 {
+        if !side.is_multiple_of(2) || side == 0 {
             return Err(unavailable(format!("tile side {side} is not even (the colour classes go by index parity)")));
         }
         let device = &self.gpu.device;

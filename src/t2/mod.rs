@@ -109,7 +109,7 @@ impl ImageCollision {
             Handoff::Copy => None,
             Handoff::Shared => {
                 // The planes back to back, rows unpadded: wgpu copies rows at multiples of 256 bytes.
-                if (4 * res) % 256 != 0 {
+                if !(4 * res).is_multiple_of(256) {
                     return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
                 }
                 let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(unavailable)?;
