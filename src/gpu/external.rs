@@ -41,8 +41,6 @@ pub fn open_device(adapter: &wgpu::Adapter, desc: &wgpu::DeviceDescriptor<'_>) -
 /// opaque file descriptor (dedicated allocation, device-local).
 pub struct ExportedBuffer {
     pub buffer: wgpu::Buffer,
-    /// Bytes of the buffer.
-    pub size: u64,
     /// Bytes of its memory allocation (what an importer maps).
     pub allocation_size: u64,
     fd: Option<OwnedFd>,
@@ -50,7 +48,7 @@ pub struct ExportedBuffer {
 
 impl std::fmt::Debug for ExportedBuffer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ExportedBuffer").field("size", &self.size).field("allocation_size", &self.allocation_size).finish()
+        f.debug_struct("ExportedBuffer").field("size", &self.buffer.size()).field("allocation_size", &self.allocation_size).finish()
     }
 }
 
@@ -131,7 +129,7 @@ impl ExportedBuffer {
                     mapped_at_creation: false,
                 },
             );
-            Ok(Self { buffer, size, allocation_size: requirements.size, fd: Some(fd) })
+            Ok(Self { buffer, allocation_size: requirements.size, fd: Some(fd) })
         }
     }
 
