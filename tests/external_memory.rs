@@ -37,6 +37,10 @@ fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor(
     let file = std::fs::File::from(fd);
     let meta = file.metadata().expect("a live descriptor");
     eprintln!("exported {size} B on {}: allocation {} B, descriptor of {} B", g.info.name, exported.allocation_size, meta.len());
+    // The card's UUID, which t2-shared compares with CUDA's.
+    let uuid = clothbench::gpu::external::device_uuid(&g.device).unwrap();
+    assert_eq!(uuid, clothbench::gpu::external::device_uuid(&g.device).unwrap());
+    assert!(uuid.iter().any(|b| *b != 0), "an all-zero device UUID");
     // Dropped here: wgpu drops its buffer, then the drop callback frees the memory.
     drop(exported);
     g.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();

@@ -138,3 +138,18 @@ impl ExportedBuffer {
         self.fd.take()
     }
 }
+
+/// The Vulkan physical device's UUID (VkPhysicalDeviceIDProperties), what
+/// CUDA calls the same card by: memory is shared only within one card.
+pub fn device_uuid(device: &wgpu::Device) -> Result<[u8; 16], String> {
+    // SAFETY: the raw instance and physical device are `device`'s, used only
+    // while it lives; the properties chain lives on this stack frame.
+    unsafe {
+        let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err("not a Vulkan device".into()) };
+        let instance = hal_device.shared_instance().raw_instance();
+        let mut id = vk::PhysicalDeviceIDProperties::default();
+        let mut props = vk::PhysicalDeviceProperties2::default().push_next(&mut id);
+        instance.get_physical_device_properties2(hal_device.raw_physical_device(), &mut props);
+        Ok(id.device_uuid)
+    }
+}

@@ -60,6 +60,10 @@ fn new_with(name: &'static str, model: &Model, collision: CollisionMethod, hando
     CudaCloth::new(name, stream, device_name, model, image)
 }
 
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// The shared hand-off's buffers: CUDA's import first, so it is dropped
 /// before the Vulkan memory it maps.
 struct SharedMaps {
@@ -111,6 +115,17 @@ impl ImageCollision {
                 // The planes back to back, rows unpadded: wgpu copies rows at multiples of 256 bytes.
                 if !(4 * res).is_multiple_of(256) {
                     return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
+                }
+                // Memory is shared within one card: the renderer's and CUDA's must be the same.
+                let vulkan = crate::gpu::external::device_uuid(&gpu.device).map_err(unavailable)?;
+                let cuda = stream.context().uuid().map_err(|e| unavailable(format!("the CUDA device's UUID: {e}")))?.bytes.map(|b| b as u8);
+                if vulkan != cuda {
+                    return Err(unavailable(format!(
+                        "the maps' renderer {} (UUID {}) is not the CUDA device (UUID {}): the shared hand-off needs both on one card (CUDA takes ordinal 0; CUDA_VISIBLE_DEVICES picks it)",
+                        gpu.info.name,
+                        hex(&vulkan),
+                        hex(&cuda)
+                    )));
                 }
                 let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(unavailable)?;
                 let fd = exported.take_fd().ok_or_else(|| unavailable("the maps' buffer exported no descriptor".into()))?;
