@@ -47,20 +47,7 @@ fn tile_step(model: &Model, s: &State, maps: Option<&DepthNormalMaps>, launches:
     let g = grid(model).expect("a plain grid piece");
     let layout = ClothLayout::build(model).unwrap();
     let n = model.vertex_count();
-    let gr = model.sim.gravity;
-    let p = StepParams {
-        gravity: [gr[0] as f32, gr[1] as f32, gr[2] as f32],
-        dt: model.sim.dt as f32,
-        kick: model.sim.dt as f32,
-        tau: model.sim.tau as f32,
-        mu: model.collision.friction_coefficient as f32,
-        resilience: model.collision.resilience as f32,
-        offset: model.collision.offset as f32,
-        n: n as u32,
-        slots: layout.spring_slots,
-        forward_euler: (model.sim.integrator == Integrator::ForwardEuler) as u32,
-        write_pre: 0,
-    };
+    let p = StepParams::for_model(model, layout.spring_slots);
     let m = maps.map_or(MapParams::default(), |m| MapParams {
         resolution: m.resolution,
         view_axis: m.view_axis as u32,
@@ -211,11 +198,7 @@ fn the_cuda_tile_step_takes_the_reference_step_on_a_shaken_pinned_cloth() {
 /// step; only a vertex on an f32 rounding edge of a contact decision may differ.
 #[test]
 fn the_cuda_tile_step_takes_the_reference_step_on_the_sphere() {
-    let mut loaded = load("drop-sphere");
-    for c in &mut loaded.scene.cloths {
-        c.stretch *= 0.1;
-        c.shear *= 0.1;
-    }
+    let loaded = soft_drop_sphere();
     let model = Model::build(&loaded).unwrap();
     let body = model.body.at(0.0);
     let maps = Arc::new(DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.view_axis, model.collision.map_resolution));

@@ -221,29 +221,8 @@ fn fused_lockstep_from(
 ) -> Vec<(usize, f64, f64)> {
     use clothbench::t1::Fusion;
     let mut unfused = t1_fused(g, model, Fusion::None);
-    let mut fused: Vec<WgpuTechnique> = fusions.iter().map(|f| t1_fused(g, model, *f)).collect();
-    let mut s = start.clone();
-    for t in &mut fused {
-        // The first step alone makes the maps.
-        advance_from(t, model, &mut start.clone(), 1, control).unwrap();
-    }
-    advance_from(&mut unfused, model, &mut s, 1, control).unwrap();
-    let mut differ = vec![(0usize, 0.0f64, 0.0f64); fused.len()];
-    for _ in 1..steps {
-        let mut next = s.clone();
-        advance_from(&mut unfused, model, &mut next, 1, control).unwrap();
-        for (t, d) in fused.iter_mut().zip(&mut differ) {
-            let mut b = s.clone();
-            advance_from(t, model, &mut b, 1, control).unwrap();
-            for i in 0..model.vertex_count() {
-                let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
-                d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
-                d.1 = d.1.max(dx);
-                d.2 = d.2.max(dv);
-            }
-        }
-        s = next;
-    }
+    let mut fused: Vec<Box<dyn Technique>> = fusions.iter().map(|f| Box::new(t1_fused(g, model, *f)) as Box<dyn Technique>).collect();
+    let differ = batched_lockstep(model, &start, &mut unfused, &mut fused, steps, control);
     let vertex_steps = (steps as usize - 1) * model.vertex_count();
     for (fusion, d) in fusions.iter().zip(&differ) {
         eprintln!(
@@ -265,11 +244,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     // Springs a tenth as stiff: the cloth stretches past tau on the sphere,
     // so every velocity-modification pass matters (with drop-sphere's own
     // springs, a kernel that skipped the last pass stayed within 1e-4 m).
-    let mut loaded = load("drop-sphere");
-    for c in &mut loaded.scene.cloths {
-        c.stretch *= 0.1;
-        c.shear *= 0.1;
-    }
+    let loaded = soft_drop_sphere();
     let model = Model::build(&loaded).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
     let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
@@ -357,11 +332,7 @@ fn t1_tile_step_takes_the_unfused_kernels_step_on_pinned_and_forward_euler_cloth
 fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
     use clothbench::t1::{tile::TileShape, Fusion};
     let Some(g) = gpu() else { return };
-    let mut soft = load("drop-sphere");
-    for c in &mut soft.scene.cloths {
-        c.stretch *= 0.1;
-        c.shear *= 0.1;
-    }
+    let soft = soft_drop_sphere();
     for (scene, loaded) in [("hang", load("hang")), ("drop-sphere (soft)", soft)] {
         let model = Model::build(&loaded).unwrap();
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
@@ -397,11 +368,7 @@ fn t1_tile_readback_steps_without_timestamps_hand_out_what_detection_saw() {
     use clothbench::t1::{tile::TileShape, Fusion};
     let Some(g) = gpu() else { return };
     let untimed = Arc::new(GpuContext { timestamps: false, ..(*g).clone() });
-    let mut loaded = load("drop-sphere");
-    for c in &mut loaded.scene.cloths {
-        c.stretch *= 0.1;
-        c.shear *= 0.1;
-    }
+    let loaded = soft_drop_sphere();
     let model = Model::build(&loaded).unwrap();
     let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let mut tiled = WgpuTechnique::new(untimed, &model, CollisionMethod::Image).unwrap().with_tile(&model, TileShape::tiled("t1-tile-test", 16, 1)).unwrap();

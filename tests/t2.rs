@@ -161,11 +161,7 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
     if !available() {
         return;
     }
-    let mut soft = load("drop-sphere");
-    for c in &mut soft.scene.cloths {
-        c.stretch *= 0.1;
-        c.shear *= 0.1;
-    }
+    let soft = soft_drop_sphere();
     for (scene, loaded) in [("drop-sphere (soft)", soft), ("hang", load("hang"))] {
         let model = Model::build(&loaded).unwrap();
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
@@ -178,30 +174,9 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
         for t in &tiled {
             assert!(t.device().contains("tile-resident: "), "{}", t.device());
         }
-        let mut s = model.initial_state();
-        for t in &mut tiled {
-            // The first step alone (it makes the maps).
-            clothbench::technique::advance_from(t.as_mut(), &model, &mut model.initial_state(), 1, &control).unwrap();
-        }
-        clothbench::technique::advance_from(reference.as_mut(), &model, &mut s, 1, &control).unwrap();
         let steps = 300;
-        let mut differ = vec![(0usize, 0.0f64, 0.0f64); tiled.len()];
-        for _ in 1..steps {
-            let mut next = s.clone();
-            clothbench::technique::advance_from(reference.as_mut(), &model, &mut next, 1, &control).unwrap();
-            for (t, d) in tiled.iter_mut().zip(&mut differ) {
-                let mut b = s.clone();
-                clothbench::technique::advance_from(t.as_mut(), &model, &mut b, 1, &control).unwrap();
-                for i in 0..model.vertex_count() {
-                    let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
-                    d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
-                    d.1 = d.1.max(dx);
-                    d.2 = d.2.max(dv);
-                }
-            }
-            s = next;
-        }
-        let vertex_steps = (steps - 1) * model.vertex_count();
+        let differ = batched_lockstep(&model, &model.initial_state(), reference.as_mut(), &mut tiled, steps, &control);
+        let vertex_steps = (steps as usize - 1) * model.vertex_count();
         for (t, d) in tiled.iter().zip(&differ) {
             eprintln!(
                 "lockstep {} vs t2 on {scene}: {} of {vertex_steps} vertex-steps beyond rounding, up to {:.3e} m, {:.3e} m/s; {}",

@@ -183,20 +183,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
         let up = |e: cudarc::driver::DriverError| failed(format!("device memory: {e}"));
         let x0 = flat(positions(&model.rest_positions, model));
         let bytes = |v: &[u8]| stream.clone_htod(v).map_err(up);
-        let g = model.sim.gravity;
-        let params = StepParams {
-            gravity: [g[0] as f32, g[1] as f32, g[2] as f32],
-            dt: model.sim.dt as f32,
-            kick: model.sim.dt as f32,
-            tau: model.sim.tau as f32,
-            mu: model.collision.friction_coefficient as f32,
-            resilience: model.collision.resilience as f32,
-            offset: model.collision.offset as f32,
-            n: n as u32,
-            slots: layout.spring_slots,
-            forward_euler: (model.sim.integrator == Integrator::ForwardEuler) as u32,
-            write_pre: 0,
-        };
+        let params = StepParams::for_model(model, layout.spring_slots);
         Ok(Self {
             x: [stream.clone_htod(&x0).map_err(up)?, stream.clone_htod(&x0).map_err(up)?],
             v: [stream.alloc_zeros::<f32>(4 * n).map_err(up)?, stream.alloc_zeros::<f32>(4 * n).map_err(up)?],

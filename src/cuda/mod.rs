@@ -132,6 +132,27 @@ pub struct MapParams {
     pub box_max: [f32; 3],
 }
 
+impl StepParams {
+    /// A batched step's parameters for `model` (the kick dt; no pre-response
+    /// positions), `slots` spring slots per vertex.
+    pub fn for_model(model: &crate::model::Model, slots: u32) -> Self {
+        let g = model.sim.gravity;
+        Self {
+            gravity: [g[0] as f32, g[1] as f32, g[2] as f32],
+            dt: model.sim.dt as f32,
+            kick: model.sim.dt as f32,
+            tau: model.sim.tau as f32,
+            mu: model.collision.friction_coefficient as f32,
+            resilience: model.collision.resilience as f32,
+            offset: model.collision.offset as f32,
+            n: model.vertex_count() as u32,
+            slots,
+            forward_euler: (model.sim.integrator == crate::scene::Integrator::ForwardEuler) as u32,
+            write_pre: 0,
+        }
+    }
+}
+
 // SAFETY: all four are repr(C) structs of 4-byte scalars, laid out exactly
 // as the kernels' structs of the same names (no pointers, no padding; the
 // tile structs' sizes are checked against the header in tests/cuda_tile.rs).

@@ -101,3 +101,41 @@ impl Lockstep {
         assert!(self.max_contact.0 < push, "{what}");
     }
 }
+
+/// Batched steps in lockstep: from every state of `reference`'s run from
+/// `start`, each of `others` takes one batched step (`advance` of one step
+/// from that state; each first takes the first step alone, which makes the
+/// maps). Per other: the vertex-steps beyond ROUNDING and the largest
+/// one-step differences (m, m/s).
+pub fn batched_lockstep(
+    model: &Model,
+    start: &clothbench::model::State,
+    reference: &mut dyn Technique,
+    others: &mut [Box<dyn Technique>],
+    steps: u64,
+    control: &Control,
+) -> Vec<(usize, f64, f64)> {
+    use clothbench::technique::advance_from;
+    for t in others.iter_mut() {
+        advance_from(t.as_mut(), model, &mut start.clone(), 1, control).unwrap();
+    }
+    let mut s = start.clone();
+    advance_from(reference, model, &mut s, 1, control).unwrap();
+    let mut differ = vec![(0usize, 0.0f64, 0.0f64); others.len()];
+    for _ in 1..steps {
+        let mut next = s.clone();
+        advance_from(reference, model, &mut next, 1, control).unwrap();
+        for (t, d) in others.iter_mut().zip(&mut differ) {
+            let mut b = s.clone();
+            advance_from(t.as_mut(), model, &mut b, 1, control).unwrap();
+            for i in 0..model.vertex_count() {
+                let (dx, dv) = ((next.x[i] - b.x[i]).length(), (next.v[i] - b.v[i]).length());
+                d.0 += (dx > ROUNDING.0 || dv > ROUNDING.1) as usize;
+                d.1 = d.1.max(dx);
+                d.2 = d.2.max(dv);
+            }
+        }
+        s = next;
+    }
+    differ
+}

@@ -16,6 +16,17 @@ pub fn load(name: &str) -> LoadedScene {
     LoadedScene::load(&scene_path(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// drop-sphere with springs a tenth as stiff: the cloth stretches past tau
+/// on the sphere, so every velocity-modification pass matters.
+pub fn soft_drop_sphere() -> LoadedScene {
+    let mut loaded = load("drop-sphere");
+    for c in &mut loaded.scene.cloths {
+        c.stretch *= 0.1;
+        c.shear *= 0.1;
+    }
+    loaded
+}
+
 pub fn from_text(text: &str) -> LoadedScene {
     LoadedScene::from_text("test", &PathBuf::from("test.toml"), text).unwrap_or_else(|e| panic!("{e}"))
 }
