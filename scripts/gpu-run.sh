@@ -56,10 +56,12 @@ part_bench() {
 
 # t1, t2 and t3 side by side on drop-sphere and on self-fold (cloth-cloth on
 # for t3), BVH refit and ray tracing as their own stages.
+# BENCH3_SCENES and BENCH3_TECHNIQUES narrow or widen it (a short call: one
+# scene, the tile shapes beside them).
 part_bench3() {
-  for s in drop-sphere self-fold; do
-    step "bench t1,t2,t3 on $s"
-    timeout ${BENCH3_TIMEOUT:-240} $B bench --scene $s --techniques t1,t2,t3 --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --out results/bench3-$s 2>&1 | quiet
+  for s in ${BENCH3_SCENES:-drop-sphere self-fold}; do
+    step "bench ${BENCH3_TECHNIQUES:-t1,t2,t3} on $s"
+    timeout ${BENCH3_TIMEOUT:-240} $B bench --scene $s --techniques ${BENCH3_TECHNIQUES:-t1,t2,t3} --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --out results/bench3-$s 2>&1 | quiet
   done
 }
 
@@ -76,11 +78,20 @@ part_small() {
 # drop-sphere with 4 velocity-modification passes and with none (the work
 # Taichi's mass_spring_3d does per substep), the t1 tests first (they hold
 # the tile step's agreement tests).
-part_tile() {
+part_tiletests() {
   step "t1 and t2 tile-step agreement tests"
   timeout 100 .device/t1-tests --test-threads 1 --nocapture tile fused 2>&1 | quiet
   CLOTHBENCH_BIN=$B timeout 100 .device/t2-tests --test-threads 1 --nocapture tile 2>&1 | quiet
-  for p in 4 0; do
+}
+
+part_tile() {
+  part_tiletests
+  part_tilebench
+}
+
+# TILE_PASSES="4 0" by default.
+part_tilebench() {
+  for p in ${TILE_PASSES:-4 0}; do
     step "bench tile step, $p velocity-modification passes"
     timeout ${TILE_TIMEOUT:-150} $B bench --scene drop-sphere --techniques t1,t1-tile,t1-tile-8,t1-tile-8x2,t1-block,t2,t2-tile,t2-tile-1,t2-block --sizes "$SIZES" --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tile-vm$p 2>&1 | quiet
   done
@@ -89,7 +100,7 @@ part_tile() {
 # The maps' hand-off on a moving body (maps every step), per map resolution:
 # t2's map_handoff stage, copy (through the host) and shared (on the device), beside t1, which has none.
 part_handoff() {
-  for r in 256 512 1024 2048; do
+  for r in ${HANDOFF_RES:-256 512 1024 2048}; do
     step "hand-off at ${r}x${r} maps (moving-body)"
     # --error-max-side 64: no 200-step comparison with the reference (at
     # 1024-pixel maps and up a copied step takes tens of ms).
@@ -130,7 +141,7 @@ part_truth() {
 step "machine"
 (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}"; $B --version; [ -x .device/clothbench-base ] && echo "base: $(.device/clothbench-base --version)") | tee -a "$log"
 for p in ${PARTS//,/ }; do
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 tile run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results
