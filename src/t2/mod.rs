@@ -7,7 +7,9 @@
 //! textures copied on the GPU into an exportable Vulkan buffer
 //! (src/gpu/external.rs) whose memory CUDA has imported, where the kernels
 //! read them in place: nothing crosses the host, nothing is copied again.
-//! The Vulkan copy finishes (a wait on the wgpu queue) before the CUDA stream reads.
+//! The Vulkan copy starts after the stream's last step (a stream synchronize:
+//! write after read) and finishes (a wait on the wgpu queue) before the CUDA
+//! stream reads; both waits are the host's, timed in the hand-off stage.
 
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
@@ -181,6 +183,10 @@ impl ImageCollision {
         if let Some(sh) = &self.shared {
             // The hand-off: the textures copied on the GPU into the memory the
             // kernels read; it finishes (the queue wait) before the CUDA stream reads.
+            // And it starts only once the stream's last step has finished reading
+            // those planes (write after read: the copy path orders this on the stream,
+            // wgpu's queue knows nothing of CUDA's). The render above overlapped it.
+            s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 shared hand-off") });
             self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, 4 * self.renderer.resolution());
             self.gpu.queue.submit([enc.finish()]);
