@@ -3,7 +3,10 @@
 # files_at folder: log.txt, results.tar.gz) under docs/results/<card>/,
 # the card named from nvidia-smi's line in the log, e.g. nvidia-h100-80gb-hbm3.
 set -euo pipefail
-from=${1:?usage: scripts/import-gpu-results.sh FILES_AT_DIR}
+from=${1:?usage: scripts/import-gpu-results.sh FILES_AT_DIR [LOG_NAME]}
+# LOG_NAME (default run-log): the log is filed as LOG_NAME.txt, so the
+# calls of one session (split parts) keep each its own.
+name=${2:-run-log}
 cd "$(dirname "$0")/.."
 log="$from/log.txt"
 [ -f "$log" ] || { echo "no log.txt in $from" >&2; exit 1; }
@@ -14,5 +17,5 @@ dest=docs/results/$slug
 rm -rf "/tmp/import-$slug" && mkdir -p "/tmp/import-$slug" "$dest"
 tar xzf "$from/results.tar.gz" -C "/tmp/import-$slug"
 cp -r "/tmp/import-$slug/results/." "$dest/"
-cp "$log" "$dest/run-log.txt"
+cp "$log" "$dest/$name.txt"
 echo "$dest"
