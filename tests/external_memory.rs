@@ -45,3 +45,59 @@ fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor(
     drop(exported);
     g.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
 }
+
+/// The device-side ordering t2-shared uses between wgpu's queue and CUDA's
+/// stream, with the host playing CUDA: a copy submitted to wait on one
+/// timeline does not run before the host signals it, and signals the other
+/// timeline once done. Where the adapter cannot export timelines (lavapipe
+/// of Mesa 22), the ordering runs on unexported ones and the test says so.
+#[test]
+fn a_submission_between_timelines_waits_for_one_and_signals_the_other() {
+    use clothbench::gpu::external::{submit_between, ExportedTimeline};
+    if let Err(e) = GpuContext::shared() {
+        eprintln!("SKIPPED (no GPU adapter): {e}");
+        return;
+    }
+    let g = GpuContext::shared_for(DeviceNeeds::WgpuExternalMemory).unwrap_or_else(|e| panic!("a Vulkan adapter without the external-memory device: {e}"));
+    let (consumed, ready) = match (ExportedTimeline::new(&g.device, "consumed"), ExportedTimeline::new(&g.device, "ready")) {
+        (Ok(mut a), Ok(mut b)) => {
+            let fd = b.take_fd().expect("a descriptor");
+            std::fs::File::from(fd).metadata().expect("a live descriptor");
+            assert!(b.take_fd().is_none() && a.take_fd().is_some(), "a descriptor is handed out once");
+            (a, b)
+        }
+        (Err(e), _) | (_, Err(e)) => {
+            eprintln!("NOT TESTED here: the export ({e}); the ordering runs on unexported timelines");
+            let mut a = ExportedTimeline::unexported(&g.device, "consumed").unwrap();
+            assert!(a.take_fd().is_none(), "an unexported timeline has no descriptor");
+            (a, ExportedTimeline::unexported(&g.device, "ready").unwrap())
+        }
+    };
+    let size = 1u64 << 12;
+    let usage = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+    let src = g.device.create_buffer(&wgpu::BufferDescriptor { label: Some("src"), size, usage, mapped_at_creation: false });
+    let dst = g.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("dst"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let data: Vec<u8> = (0..size).map(|i| (i % 253) as u8).collect();
+    g.queue.write_buffer(&src, 0, &data);
+    for round in 1..=3u64 {
+        let mut enc = g.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&src, 0, &dst, 0, size);
+        submit_between(&g.queue, enc.finish(), Some((&consumed, round)), (&ready, round)).unwrap();
+        // No poll here: another test's wait on this queue (the device is shared)
+        // may hold wgpu's lock until the host signals, as CUDA would on its own.
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert_eq!(ready.value().unwrap(), round - 1, "round {round}: the copy ran before the timeline it waits on was signalled");
+        consumed.signal_from_host(round).unwrap();
+        g.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+        assert_eq!(ready.value().unwrap(), round, "round {round}: the submission did not signal its timeline");
+    }
+    dst.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+    g.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    assert!(dst.slice(..).get_mapped_range().unwrap().iter().eq(data.iter()), "the ordered copy did not copy");
+    eprintln!("{}: a copy waited for its timeline 3 times and signalled the other", g.info.name);
+}

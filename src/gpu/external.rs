@@ -11,25 +11,34 @@ use wgpu::hal;
 use wgpu::hal::api::Vulkan;
 
 /// Opens `adapter` (Vulkan only) as `desc` asks, with the external-memory
-/// extension enabled; or why not.
+/// extension enabled, and the external-semaphore one where the adapter has
+/// it (ordering wgpu's queue and CUDA's stream on the device); or why not.
 pub fn open_device(adapter: &wgpu::Adapter, desc: &wgpu::DeviceDescriptor<'_>) -> Result<(wgpu::Device, wgpu::Queue), String> {
     let extension = ash::khr::external_memory_fd::NAME;
+    let semaphores = ash::khr::external_semaphore_fd::NAME;
     // SAFETY: the hal adapter is only used within this block, while `adapter` lives.
     let open = unsafe {
         let Some(hal_adapter) = adapter.as_hal::<Vulkan>() else {
             return Err(format!("{} is not a Vulkan adapter ({:?})", adapter.get_info().name, adapter.get_info().backend));
         };
-        if !hal_adapter.physical_device_capabilities().supports_extension(extension) {
+        let capabilities = hal_adapter.physical_device_capabilities();
+        if !capabilities.supports_extension(extension) {
             return Err(format!("{} does not support {}", adapter.get_info().name, extension.to_string_lossy()));
         }
+        let with_semaphores = capabilities.supports_extension(semaphores);
         // SAFETY: features and limits are the adapter's own (as request_device would pass them); the
-        // callback only adds an extension the device supports (checked above).
+        // callback only adds extensions the device supports (checked above).
         hal_adapter
             .open_with_callback(
                 desc.required_features,
                 &desc.required_limits,
                 &desc.memory_hints,
-                Some(Box::new(move |args: hal::vulkan::CreateDeviceCallbackArgs<'_, '_, '_>| args.extensions.push(extension))),
+                Some(Box::new(move |args: hal::vulkan::CreateDeviceCallbackArgs<'_, '_, '_>| {
+                    args.extensions.push(extension);
+                    if with_semaphores {
+                        args.extensions.push(semaphores);
+                    }
+                })),
             )
             .map_err(|e| format!("opening {} with {}: {e}", adapter.get_info().name, extension.to_string_lossy()))?
     };
@@ -152,4 +161,127 @@ pub fn device_uuid(device: &wgpu::Device) -> Result<[u8; 16], String> {
         instance.get_physical_device_properties2(hal_device.raw_physical_device(), &mut props);
         Ok(id.device_uuid)
     }
+}
+
+/// A Vulkan timeline semaphore exportable as an opaque file descriptor: CUDA
+/// imports it (src/cuda/mod.rs, `ImportedTimeline`), so wgpu's queue and a
+/// CUDA stream wait for each other on the device, not on the host.
+pub struct ExportedTimeline {
+    semaphore: vk::Semaphore,
+    device: ash::Device,
+    fd: Option<OwnedFd>,
+}
+
+impl std::fmt::Debug for ExportedTimeline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExportedTimeline").field("semaphore", &self.semaphore).finish()
+    }
+}
+
+impl ExportedTimeline {
+    /// A timeline at 0 on `device` (opened by [`open_device`]); or why not
+    /// (no VK_KHR_external_semaphore_fd, timelines not exportable as opaque fds).
+    pub fn new(device: &wgpu::Device, label: &str) -> Result<Self, String> {
+        Self::make(device, label, true)
+    }
+
+    /// The same timeline without the export: the ordering on a device that
+    /// lacks the extension (lavapipe's tests); it hands out no descriptor.
+    pub fn unexported(device: &wgpu::Device, label: &str) -> Result<Self, String> {
+        Self::make(device, label, false)
+    }
+
+    fn make(device: &wgpu::Device, label: &str, exported: bool) -> Result<Self, String> {
+        let extension = ash::khr::external_semaphore_fd::NAME;
+        // SAFETY: the raw device, instance and physical device are `device`'s, used only while
+        // it lives; the semaphore made here is destroyed on error or in Drop, which its owner
+        // reaches only once neither queue nor stream has work on it pending.
+        unsafe {
+            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(format!("{label}: not a Vulkan device")) };
+            let raw = hal_device.raw_device().clone();
+            if !exported {
+                let mut timeline = vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+                let create = vk::SemaphoreCreateInfo::default().push_next(&mut timeline);
+                let semaphore = raw.create_semaphore(&create, None).map_err(|e| format!("{label}: vkCreateSemaphore (timeline): {e}"))?;
+                return Ok(Self { semaphore, device: raw, fd: None });
+            }
+            if !hal_device.enabled_device_extensions().contains(&extension) {
+                return Err(format!("{label}: the device was opened without {} (the adapter lacks it)", extension.to_string_lossy()));
+            }
+            let instance = hal_device.shared_instance().raw_instance().clone();
+            let handle = vk::ExternalSemaphoreHandleTypeFlags::OPAQUE_FD;
+            let mut timeline = vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+            let mut props = vk::ExternalSemaphoreProperties::default();
+            let info = vk::PhysicalDeviceExternalSemaphoreInfo::default().handle_type(handle).push_next(&mut timeline);
+            instance.get_physical_device_external_semaphore_properties(hal_device.raw_physical_device(), &info, &mut props);
+            if !props.external_semaphore_features.contains(vk::ExternalSemaphoreFeatureFlags::EXPORTABLE) {
+                return Err(format!("{label}: timeline semaphores are not exportable as opaque file descriptors here"));
+            }
+            let mut timeline = vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+            let mut export = vk::ExportSemaphoreCreateInfo::default().handle_types(handle);
+            let create = vk::SemaphoreCreateInfo::default().push_next(&mut timeline).push_next(&mut export);
+            let semaphore = raw.create_semaphore(&create, None).map_err(|e| format!("{label}: vkCreateSemaphore (exportable timeline): {e}"))?;
+            let fd_device = ash::khr::external_semaphore_fd::Device::new(&instance, &raw);
+            let fd = match fd_device.get_semaphore_fd(&vk::SemaphoreGetFdInfoKHR::default().semaphore(semaphore).handle_type(handle)) {
+                Ok(fd) if fd >= 0 => OwnedFd::from_raw_fd(fd),
+                Ok(fd) => {
+                    raw.destroy_semaphore(semaphore, None);
+                    return Err(format!("{label}: vkGetSemaphoreFdKHR gave descriptor {fd}"));
+                }
+                Err(e) => {
+                    raw.destroy_semaphore(semaphore, None);
+                    return Err(format!("{label}: vkGetSemaphoreFdKHR: {e}"));
+                }
+            };
+            Ok(Self { semaphore, device: raw, fd: Some(fd) })
+        }
+    }
+
+    /// The semaphore's file descriptor, once (the importer takes ownership).
+    pub fn take_fd(&mut self) -> Option<OwnedFd> {
+        self.fd.take()
+    }
+
+    /// The value the timeline has reached (what the host sees now).
+    pub fn value(&self) -> Result<u64, String> {
+        // SAFETY: the semaphore is a live timeline of this device.
+        unsafe { self.device.get_semaphore_counter_value(self.semaphore) }.map_err(|e| format!("vkGetSemaphoreCounterValue: {e}"))
+    }
+
+    /// Signals `value` from the host (what the other side does on the device).
+    pub fn signal_from_host(&self, value: u64) -> Result<(), String> {
+        // SAFETY: the semaphore is a live timeline of this device; timelines only grow (the caller's values do).
+        unsafe { self.device.signal_semaphore(&vk::SemaphoreSignalInfo::default().semaphore(self.semaphore).value(value)) }
+            .map_err(|e| format!("vkSignalSemaphore: {e}"))
+    }
+}
+
+impl Drop for ExportedTimeline {
+    fn drop(&mut self) {
+        // SAFETY: the owner drops it only after the queue and stream finished with it (see `new`).
+        unsafe { self.device.destroy_semaphore(self.semaphore, None) };
+    }
+}
+
+/// Submits `commands` on `queue`, the GPU starting them only once `wait`
+/// has reached its value (if any), and signalling `signal` to its value once
+/// they are done: wgpu's queue ordered with another API's work on the device.
+pub fn submit_between(
+    queue: &wgpu::Queue,
+    commands: wgpu::CommandBuffer,
+    wait: Option<(&ExportedTimeline, u64)>,
+    signal: (&ExportedTimeline, u64),
+) -> Result<(), String> {
+    // SAFETY: the semaphores are live timelines of the device this queue
+    // belongs to; wgpu-hal attaches them to its next submission, which is the
+    // one made just below (one non-empty command buffer: a submission is made).
+    unsafe {
+        let Some(hal_queue) = queue.as_hal::<Vulkan>() else { return Err("not a Vulkan queue".into()) };
+        if let Some((w, value)) = wait {
+            hal_queue.add_wait_semaphore(w.semaphore, Some(value), vk::PipelineStageFlags::TRANSFER);
+        }
+        hal_queue.add_signal_semaphore(signal.0.semaphore, Some(signal.1));
+    }
+    queue.submit([commands]);
+    Ok(())
 }
