@@ -98,13 +98,14 @@ part_tilebench() {
 }
 
 # The maps' hand-off on a moving body (maps every step), per map resolution:
-# t2's map_handoff stage, copy (through the host) and shared (on the device), beside t1, which has none.
+# t2's map_handoff stage, copy (through the host) and shared (on the device; ordered by
+# semaphores, and by host waits), beside t1, which has none.
 part_handoff() {
   for r in ${HANDOFF_RES:-256 512 1024 2048}; do
     step "hand-off at ${r}x${r} maps (moving-body)"
     # --error-max-side 64: no 200-step comparison with the reference (at
     # 1024-pixel maps and up a copied step takes tens of ms).
-    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2,t2-shared --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | quiet
+    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2,t2-shared,t2-shared-wait --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | quiet
   done
 }
 

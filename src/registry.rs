@@ -133,7 +133,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     },
     TechniqueSpec {
         name: "t2-shared",
-        summary: "t2 with the shared hand-off: maps copied on the GPU into an exported Vulkan buffer CUDA imported (nothing through the host)",
+        summary: "t2 with the shared hand-off: maps copied on the GPU into an exported Vulkan buffer CUDA imported (nothing through the host), ordered on the device by exported timeline semaphores",
         collisions: &[CollisionMethod::Image],
         reference: false,
         state_on_device: true,
@@ -141,6 +141,17 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         ablation_of: Some("t2"),
         bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
         make: |model, method| Ok(Box::new(crate::t2::new_shared(model, method)?)),
+    },
+    TechniqueSpec {
+        name: "t2-shared-wait",
+        summary: "t2-shared with the GPU copy and the CUDA stream ordered by host waits (stream synchronize, wgpu queue wait) instead of exported timeline semaphores",
+        collisions: &[CollisionMethod::Image],
+        reference: false,
+        state_on_device: true,
+        device: DeviceNeeds::WgpuExternalMemory,
+        ablation_of: Some("t2"),
+        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
+        make: |model, method| Ok(Box::new(crate::t2::new_shared_host_wait(model, method)?)),
     },
     TechniqueSpec {
         name: "t2-block",

@@ -194,9 +194,12 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
     assert!(t.device().contains("tile-resident step not used"), "{}", t.device());
 }
 
-/// The shared hand-off (t2-shared) hands CUDA the very texels the copy
-/// hand-off does: bit-identical trajectories on a moving body (maps every
-/// step) and on a static one, and its hand-off is a stage of its own.
+/// The shared hand-off (t2-shared, ordered by semaphores; t2-shared-wait,
+/// by host waits) hands CUDA the very texels the copy hand-off does:
+/// bit-identical trajectories on a moving body (maps every step) and on a
+/// static one, step by step with readbacks and in quiet runs of many steps
+/// (where only the ordering keeps the next copy from overwriting planes the
+/// last step still reads); its hand-off is a stage of its own.
 #[test]
 fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
     if !available() {
@@ -204,35 +207,58 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
     }
     for scene in ["moving-body", "drop-sphere"] {
         let model = Model::build(&load(scene)).unwrap();
-        let mut copy = t2(&model).unwrap();
-        let mut shared =
-            clothbench::make_technique("t2-shared", &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("t2 runs but t2-shared does not: {e}"));
-        assert!(shared.device().contains("shared hand-off"), "{}", shared.device());
-        let steps = 200;
+        let mut techniques = vec![t2(&model).unwrap()];
+        for name in ["t2-shared", "t2-shared-wait"] {
+            let t = clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("t2 runs but {name} does not: {e}"));
+            assert!(t.device().contains("shared hand-off"), "{}", t.device());
+            techniques.push(t);
+        }
+        // Long enough for contacts: the maps decide the trajectories.
+        let steps = if scene == "drop-sphere" { 300 } else { 600 };
         let mut states = Vec::new();
-        for t in [&mut copy, &mut shared] {
+        let mut quiet_states = Vec::new();
+        for t in techniques.iter_mut() {
             let mut s = model.initial_state();
             let mut contacts = clothbench::collision::Contacts::default();
+            let mut touched = 0;
             for k in 0..steps {
                 let time = k as f64 * model.sim.dt;
                 let control = Control::for_step_at(
-                    &Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true },
+                    &Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true },
                     &model,
                     time,
                     !model.body.is_static(),
                 );
                 let mut next = s.clone();
                 step_from(t.as_mut(), &model, &s, &mut next, &control, &mut contacts).unwrap();
+                touched += contacts.body.iter().filter(|c| c.is_some()).count();
                 s = next;
             }
+            assert!(touched > 0, "{}: no contacts on {scene} in {steps} steps", t.name());
             let handoff = t.stage_times().0.iter().find(|(s, _)| *s == clothbench::technique::Stage::MapHandoff).map(|(_, secs)| *secs);
             if !model.body.is_static() {
                 assert!(handoff.is_some(), "{}: no map hand-off stage on a moving body's step", t.name());
             }
             eprintln!("{} on {scene}: map hand-off {:?} s on the last step; {}", t.name(), handoff, t.device());
             states.push(s);
+            // Quiet: one upload, twice the steps, one download.
+            let mut q = model.initial_state();
+            let quiet = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: false };
+            clothbench::technique::advance_from(t.as_mut(), &model, &mut q, 2 * steps as u64, &quiet).unwrap();
+            quiet_states.push(q);
         }
-        let same = states[0].x.iter().zip(&states[1].x).filter(|(a, b)| a == b).count();
-        assert_eq!(same, model.vertex_count(), "{scene}: {} of {} positions differ between copy and shared", model.vertex_count() - same, model.vertex_count());
+        for (i, t) in techniques.iter().enumerate().skip(1) {
+            for (what, all) in [("stepped", &states), ("quiet", &quiet_states)] {
+                let same = all[0].x.iter().zip(&all[i].x).filter(|(a, b)| a == b).count();
+                assert_eq!(
+                    same,
+                    model.vertex_count(),
+                    "{scene}, {what}: {} of {} positions differ between t2 and {}",
+                    model.vertex_count() - same,
+                    model.vertex_count(),
+                    t.name()
+                );
+            }
+        }
     }
 }

@@ -50,7 +50,7 @@ pub struct StageEvents {
 }
 
 impl StageEvents {
-    fn new(timing: bool) -> Self {
+    pub fn new(timing: bool) -> Self {
         Self { timing, recorded: Vec::new() }
     }
     /// Marks a stage's start (an event where this step is timed).

@@ -557,6 +557,69 @@ impl ImportedBuffer {
     }
 }
 
+/// A Vulkan timeline semaphore imported into CUDA (exported by
+/// `gpu::external::ExportedTimeline`): a stream waits for a value the Vulkan
+/// queue signals, or signals one the queue waits for, with no host wait.
+pub struct ImportedTimeline {
+    raw: cudarc::driver::sys::CUexternalSemaphore,
+    ctx: Arc<cudarc::driver::CudaContext>,
+}
+
+impl ImportedTimeline {
+    /// Imports `fd`, an opaque descriptor of a Vulkan timeline semaphore
+    /// (taken over: CUDA closes it once imported).
+    pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd) -> Result<Self, String> {
+        use cudarc::driver::sys;
+        use std::os::fd::{AsRawFd, IntoRawFd};
+        ctx.bind_to_thread().map_err(|e| format!("importing a timeline semaphore: {e}"))?;
+        // SAFETY: plain C structs, all-zero is their documented default; the
+        // union's `fd` member is the one the handle type names.
+        let mut desc: sys::CUDA_EXTERNAL_SEMAPHORE_HANDLE_DESC = unsafe { std::mem::zeroed() };
+        desc.type_ = sys::CUexternalSemaphoreHandleType::CU_EXTERNAL_SEMAPHORE_HANDLE_TYPE_TIMELINE_SEMAPHORE_FD;
+        desc.handle.fd = fd.as_raw_fd();
+        let mut raw: sys::CUexternalSemaphore = std::ptr::null_mut();
+        // SAFETY: `desc` describes a live opaque descriptor of a timeline
+        // semaphore (ExportedTimeline), on this context's thread; on success
+        // the driver owns the descriptor, on failure it is still ours.
+        unsafe { sys::cuImportExternalSemaphore(&mut raw, &desc) }.result().map_err(|e| format!("importing a timeline semaphore: {e}"))?;
+        let _owned_by_cuda = fd.into_raw_fd();
+        Ok(Self { raw, ctx: ctx.clone() })
+    }
+
+    /// Makes `s` wait, on the device, until the timeline reaches `value`.
+    pub fn wait(&self, s: &CudaStream, value: u64) -> Result<(), String> {
+        use cudarc::driver::sys;
+        // SAFETY: as in `import`.
+        let mut params: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS = unsafe { std::mem::zeroed() };
+        params.params.fence.value = value;
+        // SAFETY: `raw` is a live import on the stream's context; one semaphore, one parameter set.
+        unsafe { sys::cuWaitExternalSemaphoresAsync(&self.raw, &params, 1, s.cu_stream()) }
+            .result()
+            .map_err(|e| format!("waiting on a timeline semaphore: {e}"))
+    }
+
+    /// Signals `value` once the work `s` holds so far is done.
+    pub fn signal(&self, s: &CudaStream, value: u64) -> Result<(), String> {
+        use cudarc::driver::sys;
+        // SAFETY: as in `import`.
+        let mut params: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS = unsafe { std::mem::zeroed() };
+        params.params.fence.value = value;
+        // SAFETY: as in `wait`.
+        unsafe { sys::cuSignalExternalSemaphoresAsync(&self.raw, &params, 1, s.cu_stream()) }
+            .result()
+            .map_err(|e| format!("signalling a timeline semaphore: {e}"))
+    }
+}
+
+impl Drop for ImportedTimeline {
+    fn drop(&mut self) {
+        // SAFETY: the import is live and its owner drops it only once its
+        // stream has finished (ImageCollision's drop synchronizes first).
+        let _ = self.ctx.bind_to_thread();
+        let _ = unsafe { cudarc::driver::sys::cuDestroyExternalSemaphore(self.raw) };
+    }
+}
+
 /// A map plane on the device the kernels read: owned (the copy hand-off
 /// uploads into it) or an alias into an imported buffer (the shared one:
 /// the renderer's copy lands in it), which dropping leaks instead of freeing.

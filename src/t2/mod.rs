@@ -7,15 +7,18 @@
 //! textures copied on the GPU into an exportable Vulkan buffer
 //! (src/gpu/external.rs) whose memory CUDA has imported, where the kernels
 //! read them in place: nothing crosses the host, nothing is copied again.
-//! The Vulkan copy starts after the stream's last step (a stream synchronize:
-//! write after read) and finishes (a wait on the wgpu queue) before the CUDA
-//! stream reads; both waits are the host's, timed in the hand-off stage.
+//! The GPU copy and the CUDA stream are ordered on the device by two
+//! exported timeline semaphores (`t2-shared`): the copy waits for the
+//! stream's last step to finish reading the planes (write after read), the
+//! stream waits for the copy; the host waits for neither. `t2-shared-wait`
+//! orders them on the host instead (a stream synchronize, a wait on the wgpu
+//! queue): the ablation that tells what the semaphores save.
 
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
-use crate::cuda::{BlockMaps, ImportedBuffer, MapParams, MapPlane, StepParams};
-use crate::gpu::external::ExportedBuffer;
+use crate::cuda::{BlockMaps, ImportedBuffer, ImportedTimeline, MapParams, MapPlane, StepParams};
+use crate::gpu::external::{submit_between, ExportedBuffer, ExportedTimeline};
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
 use crate::model::{Model, State};
@@ -38,9 +41,14 @@ pub fn new(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, T
     new_with(NAME, model, collision, Handoff::Copy)
 }
 
-/// t2 with the `shared` hand-off (`t2-shared`).
+/// t2 with the `shared` hand-off ordered by semaphores (`t2-shared`).
 pub fn new_shared(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
-    new_with("t2-shared", model, collision, Handoff::Shared)
+    new_with("t2-shared", model, collision, Handoff::Shared(SharedOrder::Semaphores))
+}
+
+/// t2 with the `shared` hand-off ordered by host waits (`t2-shared-wait`).
+pub fn new_shared_host_wait(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
+    new_with("t2-shared-wait", model, collision, Handoff::Shared(SharedOrder::HostWaits))
 }
 
 /// How the maps get from wgpu to CUDA.
@@ -49,7 +57,16 @@ pub enum Handoff {
     /// Texture -> wgpu buffer -> host -> CUDA.
     Copy,
     /// Texture -> exported Vulkan buffer (imported by CUDA) -> CUDA, on the device.
-    Shared,
+    Shared(SharedOrder),
+}
+
+/// How the shared hand-off's GPU copy and the CUDA stream are kept apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SharedOrder {
+    /// Two exported timeline semaphores, waited for on the device.
+    Semaphores,
+    /// The host synchronizes the stream, then waits for the wgpu queue.
+    HostWaits,
 }
 
 fn new_with(name: &'static str, model: &Model, collision: CollisionMethod, handoff: Handoff) -> Result<CudaTechnique, TechniqueError> {
@@ -69,9 +86,35 @@ fn hex(bytes: &[u8]) -> String {
 /// The shared hand-off's buffers: CUDA's import first, so it is dropped
 /// before the Vulkan memory it maps.
 struct SharedMaps {
+    /// `None`: ordered by host waits.
+    order: Option<Timelines>,
     imported: ImportedBuffer,
     /// Kept alive for the import; the renderer copies into its buffer.
     exported: ExportedBuffer,
+}
+
+/// The two timelines of the semaphore-ordered hand-off, each exported by
+/// Vulkan and imported by CUDA (imports first: dropped before the exports).
+/// Hand-off k (from 1) waits for `consumed` >= k and signals `ready` = k.
+struct Timelines {
+    /// CUDA signals it once the steps before hand-off k stopped reading the planes.
+    consumed_cuda: ImportedTimeline,
+    /// CUDA's stream waits for it before the kernels read the planes.
+    ready_cuda: ImportedTimeline,
+    consumed: ExportedTimeline,
+    ready: ExportedTimeline,
+    handoffs: u64,
+}
+
+impl Timelines {
+    fn new(gpu: &GpuContext, stream: &Arc<CudaStream>) -> Result<Self, String> {
+        let mut consumed = ExportedTimeline::new(&gpu.device, "t2 maps consumed")?;
+        let mut ready = ExportedTimeline::new(&gpu.device, "t2 maps ready")?;
+        let fd = |t: &mut ExportedTimeline| t.take_fd().ok_or_else(|| "a timeline semaphore exported no descriptor".to_string());
+        let consumed_cuda = ImportedTimeline::import(stream.context(), fd(&mut consumed)?)?;
+        let ready_cuda = ImportedTimeline::import(stream.context(), fd(&mut ready)?)?;
+        Ok(Self { consumed_cuda, ready_cuda, consumed, ready, handoffs: 0 })
+    }
 }
 
 /// The body's maps, rendered by wgpu and copied to CUDA, and what the
@@ -97,13 +140,25 @@ pub struct ImageCollision {
     last: Option<Arc<DepthNormalMaps>>,
     /// The shared hand-off's buffers (`None`: copy).
     shared: Option<SharedMaps>,
+    /// The stream the kernels read on (finished before the shared buffers drop).
+    stream: Arc<CudaStream>,
+}
+
+impl Drop for ImageCollision {
+    fn drop(&mut self) {
+        if self.shared.is_some() {
+            // Neither side may still use the shared memory or timelines when they go.
+            let _ = self.stream.synchronize();
+            let _ = self.gpu.device.poll(wgpu::PollType::wait_indefinitely());
+        }
+    }
 }
 
 impl ImageCollision {
     fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
         let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: name.into(), message: format!("device memory: {e}") };
         let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
-        let needs = if handoff == Handoff::Shared { DeviceNeeds::WgpuExternalMemory } else { DeviceNeeds::Wgpu };
+        let needs = if handoff == Handoff::Copy { DeviceNeeds::Wgpu } else { DeviceNeeds::WgpuExternalMemory };
         let gpu = GpuContext::shared_for(needs).map_err(|e| unavailable(format!("the maps' renderer: {e}")))?;
         let renderer = MapRenderer::new(&gpu, model);
         let res = model.collision.map_resolution;
@@ -113,7 +168,7 @@ impl ImageCollision {
         let owned_f32 = |n: usize| stream.alloc_zeros::<f32>(n).map(MapPlane::owned).map_err(up);
         let shared = match handoff {
             Handoff::Copy => None,
-            Handoff::Shared => {
+            Handoff::Shared(order) => {
                 // The planes back to back, rows unpadded: wgpu copies rows at multiples of 256 bytes.
                 if !(4 * res).is_multiple_of(256) {
                     return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
@@ -132,7 +187,13 @@ impl ImageCollision {
                 let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(unavailable)?;
                 let fd = exported.take_fd().ok_or_else(|| unavailable("the maps' buffer exported no descriptor".into()))?;
                 let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(unavailable)?;
-                Some(SharedMaps { imported, exported })
+                let order = match order {
+                    SharedOrder::Semaphores => {
+                        Some(Timelines::new(&gpu, stream).map_err(|e| unavailable(format!("{e} (t2-shared-wait orders the hand-off on the host)")))?)
+                    }
+                    SharedOrder::HostWaits => None,
+                };
+                Some(SharedMaps { order, imported, exported })
             }
         };
         // The shared hand-off's kernels read the imported buffer's planes in place.
@@ -156,6 +217,7 @@ impl ImageCollision {
             front_normal,
             back_normal,
             shared,
+            stream: stream.clone(),
             gpu,
             renderer,
             params: MapParams { resolution: model.collision.map_resolution, view_axis: model.view_axis as u32, ..Default::default() },
@@ -180,23 +242,49 @@ impl ImageCollision {
         self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
         let rendered = Instant::now();
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
-        if let Some(sh) = &self.shared {
+        if let Some(sh) = &mut self.shared {
             // The hand-off: the textures copied on the GPU into the memory the
-            // kernels read; it finishes (the queue wait) before the CUDA stream reads.
-            // And it starts only once the stream's last step has finished reading
-            // those planes (write after read: the copy path orders this on the stream,
-            // wgpu's queue knows nothing of CUDA's). The render above overlapped it.
-            s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+            // kernels read. It starts only once the stream's last step has finished
+            // reading those planes (write after read: the copy path orders this on the
+            // stream, wgpu's queue knows nothing of CUDA's), and finishes before the
+            // stream reads them.
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 shared hand-off") });
             self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, 4 * self.renderer.resolution());
-            self.gpu.queue.submit([enc.finish()]);
-            self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
+            let handoff = match &mut sh.order {
+                Some(t) => {
+                    // On the device: the stream's signal, the copy's wait and signal,
+                    // the stream's wait. Timed (CUDA events around the stream's wait:
+                    // how long the kernels were held for the maps) on timed steps only.
+                    let k = t.handoffs + 1;
+                    t.consumed_cuda.signal(s, k)?;
+                    submit_between(&self.gpu.queue, enc.finish(), Some((&t.consumed, k)), (&t.ready, k))?;
+                    let mut events = StageEvents::new(control.readback);
+                    let a = events.start(s)?;
+                    t.ready_cuda.wait(s, k)?;
+                    events.end(s, Stage::MapHandoff, a)?;
+                    t.handoffs = k;
+                    match events.recorded.first() {
+                        Some((_, a, b)) => {
+                            b.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+                            a.elapsed_ms(b).map_err(|e| format!("map hand-off: {e}"))? as f64 * 1e-3
+                        }
+                        None => 0.0,
+                    }
+                }
+                None => {
+                    // On the host: the render above overlapped the stream's last step.
+                    s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+                    self.gpu.queue.submit([enc.finish()]);
+                    self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
+                    rendered.elapsed().as_secs_f64()
+                }
+            };
             self.params.box_min = [lo.x, lo.y, lo.z];
             self.params.box_max = [hi.x, hi.y, hi.z];
             self.made_once = true;
             // Read back to the host only when asked for (recordings, last_maps).
             self.last = None;
-            return Ok((rendered.duration_since(t0).as_secs_f64(), rendered.elapsed().as_secs_f64()));
+            return Ok((rendered.duration_since(t0).as_secs_f64(), handoff));
         }
         let maps = self.renderer.read(&self.gpu).map_err(|e| e.to_string())?;
         let to = |e: cudarc::driver::DriverError| format!("map hand-off: {e}");
@@ -231,7 +319,12 @@ impl DeviceCollision for ImageCollision {
     fn describe(&self) -> String {
         match self.shared {
             None => "maps by wgpu, copy hand-off".into(),
-            Some(_) => "maps by wgpu, shared hand-off (copied on the GPU into an exported Vulkan buffer the kernels read in place)".into(),
+            Some(SharedMaps { order: Some(_), .. }) => {
+                "maps by wgpu, shared hand-off (copied on the GPU into an exported Vulkan buffer the kernels read in place; ordered by exported timeline semaphores)".into()
+            }
+            Some(SharedMaps { order: None, .. }) => {
+                "maps by wgpu, shared hand-off (copied on the GPU into an exported Vulkan buffer the kernels read in place; ordered by host waits)".into()
+            }
         }
     }
 
@@ -241,7 +334,11 @@ impl DeviceCollision for ImageCollision {
             PlannedStage::with(Stage::Maps, format!("wgpu, {when}")),
             PlannedStage::with(
                 Stage::MapHandoff,
-                if self.shared.is_some() { format!("shared memory on the device, {when}") } else { format!("copy through the host, {when}") },
+                match &self.shared {
+                    Some(SharedMaps { order: Some(_), .. }) => format!("shared memory on the device, {when}; the stream's wait for the copy"),
+                    Some(SharedMaps { order: None, .. }) => format!("shared memory on the device, {when}; host waits"),
+                    None => format!("copy through the host, {when}"),
+                },
             ),
             PlannedStage::with(Stage::Collision, "image space"),
             PlannedStage::new(Stage::Response),
