@@ -272,6 +272,7 @@ fn real_main(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Command::Techniques => {
+            let width = clothbench::registry::TECHNIQUES.iter().map(|t| t.name.len()).max().unwrap_or(0);
             for t in clothbench::registry::TECHNIQUES {
                 let methods: Vec<_> = t.collisions.iter().map(|c| c.name()).collect();
                 let role = if t.reference {
@@ -281,7 +282,7 @@ fn real_main(cli: Cli) -> Result<i32> {
                 } else {
                     ""
                 };
-                println!("{:<11} collision {:<17} device {:<20} {}{role}", t.name, methods.join("|"), format!("{:?}", t.device), t.summary);
+                println!("{:<width$} collision {:<17} device {:<20} {}{role}", t.name, methods.join("|"), format!("{:?}", t.device), t.summary);
             }
             Ok(0)
         }
