@@ -316,11 +316,12 @@ fn real_main(cli: Cli) -> Result<i32> {
                 },
                 |s| eprintln!("{s}"),
             )?;
+            let width = rows.iter().map(|r| r.technique.len()).max().unwrap_or(0);
             for r in &rows {
                 match (&r.skipped, r.median_ms) {
-                    (Some(why), _) => println!("{:<10} {:>5}^2  skipped: {why}", r.technique, r.side),
+                    (Some(why), _) => println!("{:<width$} {:>5}^2  skipped: {why}", r.technique, r.side),
                     (None, Some(ms)) => println!(
-                        "{:<10} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
+                        "{:<width$} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
                         r.technique,
                         r.side,
                         ms,
