@@ -10,7 +10,8 @@
 //! The GPU copy and the CUDA stream are ordered on the device by two
 //! exported timeline semaphores (`t2-shared`): the copy waits for the
 //! stream's last step to finish reading the planes (write after read), the
-//! stream waits for the copy; the host waits for neither. `t2-shared-wait`
+//! stream waits for the copy; the host waits for neither (on untimed steps
+//! the render and the copy are one submission). `t2-shared-wait`
 //! orders them on the host instead (a stream synchronize, a wait on the wgpu
 //! queue): the ablation that tells what the semaphores save.
 
@@ -114,6 +115,26 @@ impl Timelines {
         let consumed_cuda = ImportedTimeline::import(stream.context(), fd(&mut consumed)?)?;
         let ready_cuda = ImportedTimeline::import(stream.context(), fd(&mut ready)?)?;
         Ok(Self { consumed_cuda, ready_cuda, consumed, ready, handoffs: 0 })
+    }
+
+    /// Hand-off k on the device: the stream signals `consumed` = k after the
+    /// work it holds, `commands` (ending in the copy into the shared buffer)
+    /// wait for it and signal `ready` = k, the stream waits for that. When
+    /// `timed`, the seconds the stream waited (CUDA events around its wait:
+    /// how long the kernels were held for the maps; the host waits for the
+    /// second event); else 0.
+    fn hand_off(&mut self, s: &Arc<CudaStream>, queue: &wgpu::Queue, commands: wgpu::CommandBuffer, timed: bool) -> Result<f64, String> {
+        let k = self.handoffs + 1;
+        self.consumed_cuda.signal(s, k)?;
+        submit_between(queue, commands, Some((&self.consumed, k)), (&self.ready, k))?;
+        let mut events = StageEvents::new(timed);
+        let a = events.start(s)?;
+        self.ready_cuda.wait(s, k)?;
+        events.end(s, Stage::MapHandoff, a)?;
+        self.handoffs = k;
+        let Some((_, a, b)) = events.recorded.first() else { return Ok(0.0) };
+        b.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+        Ok(a.elapsed_ms(b).map_err(|e| format!("map hand-off: {e}"))? as f64 * 1e-3)
     }
 }
 
@@ -229,19 +250,33 @@ impl ImageCollision {
         })
     }
 
-    /// Renders the body's maps with wgpu and copies them to CUDA (the
-    /// `copy` hand-off). Returns the seconds of each: the render (until the
-    /// GPU finished it), and the hand-off (texture -> buffer -> host -> CUDA).
+    /// Renders the body's maps with wgpu and hands them to CUDA. Returns the
+    /// seconds of each on timed steps (`control.readback`): the render (until
+    /// the GPU finished it), and the hand-off (copy: texture -> buffer -> host
+    /// -> CUDA; shared: the GPU copy, see `Timelines::hand_off`).
     fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control) -> Result<(f64, f64), String> {
         let Some(body) = control.body.as_deref() else { return Ok((0.0, 0.0)) };
         let t0 = Instant::now();
         let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.made_once);
+        let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
+        self.params.box_min = [lo.x, lo.y, lo.z];
+        self.params.box_max = [hi.x, hi.y, hi.z];
+        self.made_once = true;
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 maps") });
         self.renderer.encode(&mut enc, None);
+        let pitch = 4 * self.renderer.resolution();
+        if let (Some(SharedMaps { order: Some(t), exported, .. }), false) = (&mut self.shared, control.readback) {
+            // An untimed step ordered by semaphores: the render and the copy in
+            // one submission, and no host wait at all.
+            self.renderer.encode_copy_into(&mut enc, &exported.buffer, pitch);
+            t.hand_off(s, &self.gpu.queue, enc.finish(), false)?;
+            self.last = None;
+            return Ok((0.0, 0.0));
+        }
         self.gpu.queue.submit([enc.finish()]);
         self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
         let rendered = Instant::now();
-        let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
+        let render = rendered.duration_since(t0).as_secs_f64();
         if let Some(sh) = &mut self.shared {
             // The hand-off: the textures copied on the GPU into the memory the
             // kernels read. It starts only once the stream's last step has finished
@@ -249,28 +284,9 @@ impl ImageCollision {
             // stream, wgpu's queue knows nothing of CUDA's), and finishes before the
             // stream reads them.
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 shared hand-off") });
-            self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, 4 * self.renderer.resolution());
+            self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, pitch);
             let handoff = match &mut sh.order {
-                Some(t) => {
-                    // On the device: the stream's signal, the copy's wait and signal,
-                    // the stream's wait. Timed (CUDA events around the stream's wait:
-                    // how long the kernels were held for the maps) on timed steps only.
-                    let k = t.handoffs + 1;
-                    t.consumed_cuda.signal(s, k)?;
-                    submit_between(&self.gpu.queue, enc.finish(), Some((&t.consumed, k)), (&t.ready, k))?;
-                    let mut events = StageEvents::new(control.readback);
-                    let a = events.start(s)?;
-                    t.ready_cuda.wait(s, k)?;
-                    events.end(s, Stage::MapHandoff, a)?;
-                    t.handoffs = k;
-                    match events.recorded.first() {
-                        Some((_, a, b)) => {
-                            b.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
-                            a.elapsed_ms(b).map_err(|e| format!("map hand-off: {e}"))? as f64 * 1e-3
-                        }
-                        None => 0.0,
-                    }
-                }
+                Some(t) => t.hand_off(s, &self.gpu.queue, enc.finish(), true)?,
                 None => {
                     // On the host: the render above overlapped the stream's last step.
                     s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
@@ -279,12 +295,9 @@ impl ImageCollision {
                     rendered.elapsed().as_secs_f64()
                 }
             };
-            self.params.box_min = [lo.x, lo.y, lo.z];
-            self.params.box_max = [hi.x, hi.y, hi.z];
-            self.made_once = true;
             // Read back to the host only when asked for (recordings, last_maps).
             self.last = None;
-            return Ok((rendered.duration_since(t0).as_secs_f64(), handoff));
+            return Ok((render, handoff));
         }
         let maps = self.renderer.read(&self.gpu).map_err(|e| e.to_string())?;
         let to = |e: cudarc::driver::DriverError| format!("map hand-off: {e}");
@@ -293,11 +306,8 @@ impl ImageCollision {
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.front_normal), &mut *self.front_normal).map_err(to)?;
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.back_normal), &mut *self.back_normal).map_err(to)?;
         s.synchronize().map_err(to)?;
-        self.params.box_min = [lo.x, lo.y, lo.z];
-        self.params.box_max = [hi.x, hi.y, hi.z];
-        self.made_once = true;
         self.last = Some(Arc::new(maps));
-        Ok((rendered.duration_since(t0).as_secs_f64(), rendered.elapsed().as_secs_f64()))
+        Ok((render, rendered.elapsed().as_secs_f64()))
     }
 }
 
