@@ -1,8 +1,11 @@
-//! Vulkan external memory for t2's `shared` hand-off (docs/design/t2-shared-handoff.md):
-//! a wgpu device opened with VK_KHR_external_memory_fd, and a buffer whose
-//! memory is allocated exportable, wrapped for wgpu and exported as a file
-//! descriptor that CUDA imports (src/cuda/mod.rs, `ImportedMaps`). Unsafe
-//! code: raw Vulkan (ash) under wgpu-hal, each block with its SAFETY reason.
+//! Vulkan external memory and semaphores for t2's `shared` hand-off
+//! (docs/design/t2-shared-handoff.md): a wgpu device opened with
+//! VK_KHR_external_memory_fd (and VK_KHR_external_semaphore_fd where the
+//! adapter has it), a buffer whose memory is allocated exportable, wrapped for
+//! wgpu and exported as a file descriptor, and timeline semaphores exported
+//! the same way, which CUDA imports (src/cuda/mod.rs, `ImportedBuffer`,
+//! `ImportedTimeline`). Unsafe code: raw Vulkan (ash) under wgpu-hal, each
+//! block with its SAFETY reason.
 #![allow(unsafe_code)]
 
 use ash::vk;
