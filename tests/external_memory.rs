@@ -1,7 +1,8 @@
 //! The Vulkan side of t2's shared hand-off (src/gpu/external.rs) on any
 //! Vulkan adapter (lavapipe in CI): a device opened with
 //! VK_KHR_external_memory_fd, and an exportable buffer wgpu copies into and
-//! out of, whose memory comes out as a file descriptor. Without an adapter
+//! out of (released to the external API and acquired back in between),
+//! whose memory comes out as a file descriptor. Without an adapter
 //! the test says SKIPPED.
 use clothbench::gpu::external::ExportedBuffer;
 use clothbench::gpu::{DeviceNeeds, GpuContext};
@@ -26,9 +27,13 @@ fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor(
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
+    // Released to the external API and acquired back, as t2-shared does
+    // around each copy (raw barriers in encoders of their own).
+    use clothbench::gpu::external::Ownership;
+    g.queue.submit([exported.ownership_transfer(&g.device, Ownership::Release).unwrap()]);
     let mut enc = g.device.create_command_encoder(&Default::default());
     enc.copy_buffer_to_buffer(&exported.buffer, 0, &staging, 0, size);
-    g.queue.submit([enc.finish()]);
+    g.queue.submit([exported.ownership_transfer(&g.device, Ownership::Acquire).unwrap(), enc.finish()]);
     staging.slice(..).map_async(wgpu::MapMode::Read, |_| {});
     g.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
     assert!(staging.slice(..).get_mapped_range().unwrap().iter().eq(data.iter()), "the exported buffer did not hold what was written");
@@ -87,7 +92,7 @@ fn a_submission_between_timelines_waits_for_one_and_signals_the_other() {
     for round in 1..=3u64 {
         let mut enc = g.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(&src, 0, &dst, 0, size);
-        submit_between(&g.queue, enc.finish(), Some((&consumed, round)), (&ready, round)).unwrap();
+        submit_between(&g.queue, vec![enc.finish()], Some((&consumed, round)), (&ready, round)).unwrap();
         // No poll here: another test's wait on this queue (the device is shared)
         // may hold wgpu's lock until the host signals, as CUDA would on its own.
         std::thread::sleep(std::time::Duration::from_millis(50));

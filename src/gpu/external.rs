@@ -56,6 +56,8 @@ pub struct ExportedBuffer {
     /// Bytes of its memory allocation (what an importer maps).
     pub allocation_size: u64,
     fd: Option<OwnedFd>,
+    /// The Vulkan buffer under `buffer` (for ownership transfers).
+    raw: vk::Buffer,
 }
 
 impl std::fmt::Debug for ExportedBuffer {
@@ -141,7 +143,7 @@ impl ExportedBuffer {
                     mapped_at_creation: false,
                 },
             );
-            Ok(Self { buffer, allocation_size: requirements.size, fd: Some(fd) })
+            Ok(Self { buffer, allocation_size: requirements.size, fd: Some(fd), raw: vk_buffer })
         }
     }
 
@@ -149,6 +151,69 @@ impl ExportedBuffer {
     pub fn take_fd(&mut self) -> Option<OwnedFd> {
         self.fd.take()
     }
+
+    /// A command buffer of one queue-family ownership transfer of the whole
+    /// buffer between `device`'s queue family and VK_QUEUE_FAMILY_EXTERNAL
+    /// (the buffer is EXCLUSIVE): submitted after the copy that fills it
+    /// (`Release`, so the importer's reads see the copy's writes) or before
+    /// the next one (`Acquire`, only after a release). In an encoder of its
+    /// own: wgpu-core 30 refuses raw and wgpu commands in one encoder.
+    pub fn ownership_transfer(&self, device: &wgpu::Device, way: Ownership) -> Result<wgpu::CommandBuffer, String> {
+        // SAFETY: the raw device and queue family are `device`'s, the buffer
+        // is this one's (alive while `self` is); the barrier is recorded into
+        // the encoder's open command buffer, which wgpu then submits as its own.
+        unsafe {
+            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err("not a Vulkan device".into()) };
+            let raw = hal_device.raw_device().clone();
+            let family = hal_device.queue_family_index();
+            drop(hal_device);
+            let (src_family, dst_family, src_access, dst_access, src_stage, dst_stage) = match way {
+                Ownership::Release => (
+                    family,
+                    vk::QUEUE_FAMILY_EXTERNAL,
+                    vk::AccessFlags::TRANSFER_WRITE,
+                    vk::AccessFlags::empty(),
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                ),
+                Ownership::Acquire => (
+                    vk::QUEUE_FAMILY_EXTERNAL,
+                    family,
+                    vk::AccessFlags::empty(),
+                    vk::AccessFlags::TRANSFER_WRITE,
+                    vk::PipelineStageFlags::TOP_OF_PIPE,
+                    vk::PipelineStageFlags::TRANSFER,
+                ),
+            };
+            let barrier = vk::BufferMemoryBarrier::default()
+                .src_access_mask(src_access)
+                .dst_access_mask(dst_access)
+                .src_queue_family_index(src_family)
+                .dst_queue_family_index(dst_family)
+                .buffer(self.raw)
+                .offset(0)
+                .size(vk::WHOLE_SIZE);
+            let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("exported buffer ownership") });
+            let recorded = enc.as_hal_mut::<Vulkan, _, _>(|e| {
+                let Some(e) = e else { return false };
+                raw.cmd_pipeline_barrier(e.raw_handle(), src_stage, dst_stage, vk::DependencyFlags::empty(), &[], &[barrier], &[]);
+                true
+            });
+            if !recorded {
+                return Err("the command encoder has no Vulkan command buffer open".into());
+            }
+            Ok(enc.finish())
+        }
+    }
+}
+
+/// Which way [`ExportedBuffer::ownership_transfer`] moves the buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ownership {
+    /// From this queue's family to the external API.
+    Release,
+    /// Back from the external API to this queue's family.
+    Acquire,
 }
 
 /// The Vulkan physical device's UUID (VkPhysicalDeviceIDProperties), what
@@ -271,13 +336,16 @@ impl Drop for ExportedTimeline {
 /// they are done: wgpu's queue ordered with another API's work on the device.
 pub fn submit_between(
     queue: &wgpu::Queue,
-    commands: wgpu::CommandBuffer,
+    commands: Vec<wgpu::CommandBuffer>,
     wait: Option<(&ExportedTimeline, u64)>,
     signal: (&ExportedTimeline, u64),
 ) -> Result<(), String> {
+    if commands.is_empty() {
+        return Err("submit_between: no commands (wgpu would make no submission to attach the semaphores to)".into());
+    }
     // SAFETY: the semaphores are live timelines of the device this queue
     // belongs to; wgpu-hal attaches them to its next submission, which is the
-    // one made just below (one non-empty command buffer: a submission is made).
+    // one made just below (command buffers given: a submission is made).
     unsafe {
         let Some(hal_queue) = queue.as_hal::<Vulkan>() else { return Err("not a Vulkan queue".into()) };
         if let Some((w, value)) = wait {
@@ -285,6 +353,6 @@ pub fn submit_between(
         }
         hal_queue.add_signal_semaphore(signal.0.semaphore, Some(signal.1));
     }
-    queue.submit([commands]);
+    queue.submit(commands);
     Ok(())
 }

@@ -19,7 +19,7 @@ use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
 use crate::cuda::{BlockMaps, ImportedBuffer, ImportedTimeline, MapParams, MapPlane, StepParams};
-use crate::gpu::external::{submit_between, ExportedBuffer, ExportedTimeline};
+use crate::gpu::external::{submit_between, ExportedBuffer, ExportedTimeline, Ownership};
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
 use crate::model::{Model, State};
@@ -92,6 +92,24 @@ struct SharedMaps {
     imported: ImportedBuffer,
     /// Kept alive for the import; the renderer copies into its buffer.
     exported: ExportedBuffer,
+    /// Whether the buffer was released to CUDA (the next copy acquires it back).
+    released: bool,
+}
+
+impl SharedMaps {
+    /// `copy` (ending in the copy into the shared buffer) between the
+    /// queue-family ownership transfers the EXCLUSIVE buffer needs: back from
+    /// CUDA after a release, then to CUDA.
+    fn with_ownership(&mut self, device: &wgpu::Device, copy: wgpu::CommandBuffer) -> Result<Vec<wgpu::CommandBuffer>, String> {
+        let mut commands = Vec::with_capacity(3);
+        if self.released {
+            commands.push(self.exported.ownership_transfer(device, Ownership::Acquire)?);
+        }
+        commands.push(copy);
+        commands.push(self.exported.ownership_transfer(device, Ownership::Release)?);
+        self.released = true;
+        Ok(commands)
+    }
 }
 
 /// The two timelines of the semaphore-ordered hand-off, each exported by
@@ -123,7 +141,7 @@ impl Timelines {
     /// `timed`, the seconds the stream waited (CUDA events around its wait:
     /// how long the kernels were held for the maps; the host waits for the
     /// second event); else 0.
-    fn hand_off(&mut self, s: &Arc<CudaStream>, queue: &wgpu::Queue, commands: wgpu::CommandBuffer, timed: bool) -> Result<f64, String> {
+    fn hand_off(&mut self, s: &Arc<CudaStream>, queue: &wgpu::Queue, commands: Vec<wgpu::CommandBuffer>, timed: bool) -> Result<f64, String> {
         let k = self.handoffs + 1;
         self.consumed_cuda.signal(s, k)?;
         submit_between(queue, commands, Some((&self.consumed, k)), (&self.ready, k))?;
@@ -214,7 +232,7 @@ impl ImageCollision {
                     }
                     SharedOrder::HostWaits => None,
                 };
-                Some(SharedMaps { order, imported, exported })
+                Some(SharedMaps { order, imported, exported, released: false })
             }
         };
         // The shared hand-off's kernels read the imported buffer's planes in place.
@@ -265,13 +283,16 @@ impl ImageCollision {
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 maps") });
         self.renderer.encode(&mut enc, None);
         let pitch = 4 * self.renderer.resolution();
-        if let (Some(SharedMaps { order: Some(t), exported, .. }), false) = (&mut self.shared, control.readback) {
-            // An untimed step ordered by semaphores: the render and the copy in
-            // one submission, and no host wait at all.
-            self.renderer.encode_copy_into(&mut enc, &exported.buffer, pitch);
-            t.hand_off(s, &self.gpu.queue, enc.finish(), false)?;
-            self.last = None;
-            return Ok((0.0, 0.0));
+        if let (Some(sh), false) = (&mut self.shared, control.readback) {
+            if sh.order.is_some() {
+                // An untimed step ordered by semaphores: the render and the copy in
+                // one submission, and no host wait at all.
+                self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, pitch);
+                let commands = sh.with_ownership(&self.gpu.device, enc.finish())?;
+                sh.order.as_mut().expect("checked above").hand_off(s, &self.gpu.queue, commands, false)?;
+                self.last = None;
+                return Ok((0.0, 0.0));
+            }
         }
         self.gpu.queue.submit([enc.finish()]);
         self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
@@ -285,12 +306,13 @@ impl ImageCollision {
             // stream reads them.
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("t2 shared hand-off") });
             self.renderer.encode_copy_into(&mut enc, &sh.exported.buffer, pitch);
+            let commands = sh.with_ownership(&self.gpu.device, enc.finish())?;
             let handoff = match &mut sh.order {
-                Some(t) => t.hand_off(s, &self.gpu.queue, enc.finish(), true)?,
+                Some(t) => t.hand_off(s, &self.gpu.queue, commands, true)?,
                 None => {
                     // On the host: the render above overlapped the stream's last step.
                     s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
-                    self.gpu.queue.submit([enc.finish()]);
+                    self.gpu.queue.submit(commands);
                     self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
                     rendered.elapsed().as_secs_f64()
                 }
