@@ -6,14 +6,21 @@
 //! the test says SKIPPED.
 use clothbench::gpu::external::ExportedBuffer;
 use clothbench::gpu::{DeviceNeeds, GpuContext};
+use std::sync::Arc;
+
+/// The device opened for the shared hand-off; `None` (the test says
+/// SKIPPED) without any GPU adapter. An adapter that cannot open it fails.
+fn external_device() -> Option<Arc<GpuContext>> {
+    if let Err(e) = GpuContext::shared() {
+        eprintln!("SKIPPED (no GPU adapter): {e}");
+        return None;
+    }
+    Some(GpuContext::shared_for(DeviceNeeds::WgpuExternalMemory).unwrap_or_else(|e| panic!("a Vulkan adapter without the external-memory device: {e}")))
+}
 
 #[test]
 fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor() {
-    if let Err(e) = GpuContext::shared() {
-        eprintln!("SKIPPED (no GPU adapter): {e}");
-        return;
-    }
-    let g = GpuContext::shared_for(DeviceNeeds::WgpuExternalMemory).unwrap_or_else(|e| panic!("a Vulkan adapter without the external-memory device: {e}"));
+    let Some(g) = external_device() else { return };
     assert_eq!(g.opened_for, DeviceNeeds::WgpuExternalMemory);
     let size = 1u64 << 16;
     let mut exported = ExportedBuffer::new(&g.device, size, "test maps").unwrap();
@@ -59,11 +66,7 @@ fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor(
 #[test]
 fn a_submission_between_timelines_waits_for_one_and_signals_the_other() {
     use clothbench::gpu::external::{submit_between, ExportedTimeline};
-    if let Err(e) = GpuContext::shared() {
-        eprintln!("SKIPPED (no GPU adapter): {e}");
-        return;
-    }
-    let g = GpuContext::shared_for(DeviceNeeds::WgpuExternalMemory).unwrap_or_else(|e| panic!("a Vulkan adapter without the external-memory device: {e}"));
+    let Some(g) = external_device() else { return };
     let (consumed, ready) = match (ExportedTimeline::new(&g.device, "consumed"), ExportedTimeline::new(&g.device, "ready")) {
         (Ok(mut a), Ok(mut b)) => {
             let fd = b.take_fd().expect("a descriptor");
