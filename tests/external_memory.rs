@@ -8,6 +8,13 @@ use clothbench::gpu::external::ExportedBuffer;
 use clothbench::gpu::{DeviceNeeds, GpuContext};
 use std::sync::Arc;
 
+/// One test at a time on the shared device: `submit_between`'s semaphores
+/// attach to the queue's next submission, whichever thread makes it, and a
+/// test's wait for its own work would then hold wgpu's fence lock while the
+/// other test's submission (carrying the stolen wait) blocks on it: a
+/// deadlock, seen about once in six parallel runs.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The device opened for the shared hand-off; `None` (the test says
 /// SKIPPED) without any GPU adapter. An adapter that cannot open it fails.
 fn external_device() -> Option<Arc<GpuContext>> {
@@ -20,6 +27,7 @@ fn external_device() -> Option<Arc<GpuContext>> {
 
 #[test]
 fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor() {
+    let _alone = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(g) = external_device() else { return };
     assert_eq!(g.opened_for, DeviceNeeds::WgpuExternalMemory);
     let size = 1u64 << 16;
@@ -66,6 +74,7 @@ fn an_exportable_buffer_holds_what_wgpu_copies_into_it_and_exports_a_descriptor(
 #[test]
 fn a_submission_between_timelines_waits_for_one_and_signals_the_other() {
     use clothbench::gpu::external::{submit_between, ExportedTimeline};
+    let _alone = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(g) = external_device() else { return };
     let (consumed, ready) = match (ExportedTimeline::new(&g.device, "consumed"), ExportedTimeline::new(&g.device, "ready")) {
         (Ok(mut a), Ok(mut b)) => {

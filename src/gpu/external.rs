@@ -334,6 +334,11 @@ impl Drop for ExportedTimeline {
 /// Submits `commands` on `queue`, the GPU starting them only once `wait`
 /// has reached its value (if any), and signalling `signal` to its value once
 /// they are done: wgpu's queue ordered with another API's work on the device.
+///
+/// No other thread may submit to `queue` meanwhile: wgpu-hal keeps the
+/// semaphores on the queue and attaches them to its next submission,
+/// whichever thread makes it (t2-shared submits to its device from the one
+/// thread that steps it).
 pub fn submit_between(
     queue: &wgpu::Queue,
     commands: Vec<wgpu::CommandBuffer>,
