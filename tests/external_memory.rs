@@ -8,11 +8,12 @@ use clothbench::gpu::external::ExportedBuffer;
 use clothbench::gpu::{DeviceNeeds, GpuContext};
 use std::sync::Arc;
 
-/// One test at a time on the shared device: `submit_between`'s semaphores
-/// attach to the queue's next submission, whichever thread makes it, and a
-/// test's wait for its own work would then hold wgpu's fence lock while the
-/// other test's submission (carrying the stolen wait) blocks on it: a
-/// deadlock, seen about once in six parallel runs.
+/// One test at a time on the shared device: run in parallel they hung about
+/// once in six runs. Likely (reasoned from wgpu-hal's sources, not traced):
+/// `submit_between`'s semaphores attach to the queue's next submission,
+/// whichever thread makes it; the other test's submission takes the wait,
+/// and its wait for its own work holds wgpu's fence lock while this test's
+/// `queue.submit`, which needs it, has not yet let the host signal.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The device opened for the shared hand-off; `None` (the test says
