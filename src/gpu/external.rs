@@ -268,7 +268,7 @@ impl ExportedTimeline {
             let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(format!("{label}: not a Vulkan device")) };
             let raw = hal_device.raw_device().clone();
             if !exported {
-                let mut timeline = vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+                let mut timeline = timeline_at_zero();
                 let create = vk::SemaphoreCreateInfo::default().push_next(&mut timeline);
                 let semaphore = raw.create_semaphore(&create, None).map_err(|e| format!("{label}: vkCreateSemaphore (timeline): {e}"))?;
                 return Ok(Self { semaphore, device: raw, fd: None });
@@ -278,14 +278,14 @@ impl ExportedTimeline {
             }
             let instance = hal_device.shared_instance().raw_instance().clone();
             let handle = vk::ExternalSemaphoreHandleTypeFlags::OPAQUE_FD;
-            let mut timeline = vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+            let mut timeline = timeline_at_zero();
             let mut props = vk::ExternalSemaphoreProperties::default();
             let info = vk::PhysicalDeviceExternalSemaphoreInfo::default().handle_type(handle).push_next(&mut timeline);
             instance.get_physical_device_external_semaphore_properties(hal_device.raw_physical_device(), &info, &mut props);
             if !props.external_semaphore_features.contains(vk::ExternalSemaphoreFeatureFlags::EXPORTABLE) {
                 return Err(format!("{label}: timeline semaphores are not exportable as opaque file descriptors here"));
             }
-            let mut timeline = vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+            let mut timeline = timeline_at_zero();
             let mut export = vk::ExportSemaphoreCreateInfo::default().handle_types(handle);
             let create = vk::SemaphoreCreateInfo::default().push_next(&mut timeline).push_next(&mut export);
             let semaphore = raw.create_semaphore(&create, None).map_err(|e| format!("{label}: vkCreateSemaphore (exportable timeline): {e}"))?;
@@ -322,6 +322,11 @@ impl ExportedTimeline {
         unsafe { self.device.signal_semaphore(&vk::SemaphoreSignalInfo::default().semaphore(self.semaphore).value(value)) }
             .map_err(|e| format!("vkSignalSemaphore: {e}"))
     }
+}
+
+/// The create info of a timeline semaphore starting at 0 (for the query and the creation).
+fn timeline_at_zero() -> vk::SemaphoreTypeCreateInfo<'static> {
+    vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0)
 }
 
 impl Drop for ExportedTimeline {
