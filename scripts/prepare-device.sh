@@ -43,6 +43,5 @@ if ! ls .gl/libvulkan1_*.deb >/dev/null 2>&1; then
   apt-get $o update >/dev/null
   (cd .gl && apt-get $o download libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2)
 fi
-grep -qx '/.device/' .git/info/exclude || echo '/.device/' >> .git/info/exclude
-grep -qx '/.gl/' .git/info/exclude || echo '/.gl/' >> .git/info/exclude
+# .device/ and .gl/ are in .gitignore: they travel only as the call's carry.
 du -sh .device .gl
