@@ -163,7 +163,9 @@ extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec
 // functions, a barrier between a stage's reads and its writes. A small
 // cloth's step is bound by launches (about sixty per step); here one launch
 // runs a batch. x and v are read from global memory once and written once.
-extern "C" __global__ void block_steps(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
+// Launched with up to 1024 threads (src/cuda/mod.rs, block_steps): declared,
+// so the compiler keeps to the registers a 1024-thread block can have.
+extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
                                        const unsigned char* __restrict__ front_normal, const unsigned char* __restrict__ back_normal, unsigned has_maps,
                                        Vec4* __restrict__ x, Vec4* __restrict__ v, const VertexParams* __restrict__ vp, const Link* __restrict__ links,
                                        const LimitLink* __restrict__ limit_links, unsigned* seam_closed, unsigned has_seams, unsigned first_class,

@@ -17,31 +17,76 @@ step() { [ -d results ] && tar czf "$OUT/results.tar.gz" results 2>/dev/null; ec
 quiet() { grep -v -e XDG_RUNTIME_DIR "$@" | tee -a "$log"; }
 
 . scripts/device-env.sh
+# Every GPU test must run here: a skip (technique unavailable) fails instead.
+export CLOTHBENCH_REQUIRE_GPU=1
+# Carried binaries travel gzipped (the 64 MiB carry): unpack once.
+for z in .device/*.gz; do [ -e "$z" ] && gunzip -f "$z" && chmod +x "${z%.gz}"; done
 # NVRTC for t2 and t3 (cudarc loads it by name): the CUDA toolkit's lib64 first.
 for d in /usr/local/cuda*/lib64 /usr/local/cuda*/targets/x86_64-linux/lib; do
   ls "$d"/libnvrtc.so* >/dev/null 2>&1 && export LD_LIBRARY_PATH="$d${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" && break
 done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
-PARTS=${PARTS:-t3,bench3,tile,t2,small,tests,run,bench,handoff,base,accuracy,stability,truth}
+PARTS=${PARTS:-tests,t3runs,fig2,handoff,small,accuracy,stability,truth}
 
+# One cargo test binary, its whole output in results/tests-NAME.log, then
+# its counts: passed, failed, skipped (tests that said SKIPPED; with
+# CLOTHBENCH_REQUIRE_GPU=1 a skip is a failure, so 0 is expected).
+run_test_binary() {
+  local name=$1 limit=$2; shift 2
+  CLOTHBENCH_BIN=$B timeout "$limit" ".device/$name-tests" --test-threads 1 --nocapture "$@" > "results/tests-$name.log" 2>&1
+  echo "rc=$?" >> "results/tests-$name.log"
+}
+test_counts() {
+  local f="results/tests-$1.log"
+  local passed failed skipped rc
+  passed=$(grep -o '[0-9]* passed' "$f" | tail -1 | cut -d' ' -f1)
+  failed=$(grep -o '[0-9]* failed' "$f" | tail -1 | cut -d' ' -f1)
+  skipped=$(grep -c '^SKIPPED' "$f")
+  rc=$(grep -o '^rc=[0-9]*' "$f" | tail -1)
+  echo "tests $1: ${passed:-?} passed, ${failed:-?} failed, $skipped skipped ($rc${passed:+}; no result line = cut off or crashed)"
+  grep -E '^test .* (FAILED|ok)$|^SKIPPED|panicked|^---- ' "$f" | head -60
+}
+
+# The four agreement-test binaries at once (separate processes on the one
+# GPU: they check results, not times), then each one's counts.
 part_tests() {
-  step "t1 agreement tests (cargo test binary)"
-  timeout 100 .device/t1-tests --test-threads 1 --nocapture 2>&1 | quiet
+  step "t1, t2, t3 and external-memory tests (cargo test binaries, in parallel)"
+  local limit=${TESTS_TIMEOUT:-270}
+  for b in t1 t2 t3 external_memory; do
+    [ -x ".device/$b-tests" ] && run_test_binary $b "$limit" &
+  done
+  wait
+  for b in t1 t2 t3 external_memory; do test_counts $b | tee -a "$log"; done
 }
 
 part_t2() {
   step "t2 agreement tests (cargo test binary)"
-  (ls -l ${LD_LIBRARY_PATH%%:*}/libnvrtc.so* 2>&1 | head -3; CLOTHBENCH_BIN=$B timeout ${T2_TIMEOUT:-200} .device/t2-tests --test-threads 1 --nocapture 2>&1) | quiet
+  ls -l ${LD_LIBRARY_PATH%%:*}/libnvrtc.so* 2>&1 | head -3 | tee -a "$log"
+  run_test_binary t2 ${T2_TIMEOUT:-200}; test_counts t2 | tee -a "$log"
   step "t2 run moving-body (map hand-off every step)"
   timeout 60 $B run moving-body --technique t2 --json 2>&1 | quiet
 }
 
 part_t3() {
   step "t3 agreement tests (cargo test binary)"
-  CLOTHBENCH_BIN=$B timeout ${T3_TIMEOUT:-300} .device/t3-tests --test-threads 1 --nocapture 2>&1 | quiet
+  run_test_binary t3 ${T3_TIMEOUT:-300}; test_counts t3 | tee -a "$log"
+  part_t3runs
+}
+
+# t3 on the scenes it exists for: cloth-cloth on self-fold, occlusion.
+part_t3runs() {
   step "t3 run self-fold and occlusion"
   for s in self-fold occlusion; do timeout 60 $B run $s --technique t3 --json 2>&1 | quiet; done
+}
+
+# Fig. 2 in one bench per pass count: t1, t2, t3, t2-shared and the tile and
+# block shapes side by side on drop-sphere (issue 25), FIG2_PASSES="6 4 0".
+part_fig2() {
+  for p in ${FIG2_PASSES:-6 4 0}; do
+    step "bench fig2, $p velocity-modification passes"
+    timeout ${FIG2_TIMEOUT:-200} $B bench --scene drop-sphere --techniques ${FIG2_TECHNIQUES:-t1,t2,t3,t2-shared,t1-tile,t1-tile-8,t1-tile-8x2,t1-block,t2-tile,t2-tile-1,t2-block} --sizes ${FIG2_SIZES:-32,128,1024,2048} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/fig2-vm$p 2>&1 | quiet
+  done
 }
 
 part_run() {
@@ -80,8 +125,8 @@ part_small() {
 # the tile step's agreement tests).
 part_tiletests() {
   step "t1 and t2 tile-step agreement tests"
-  timeout 100 .device/t1-tests --test-threads 1 --nocapture tile fused 2>&1 | quiet
-  CLOTHBENCH_BIN=$B timeout 100 .device/t2-tests --test-threads 1 --nocapture tile 2>&1 | quiet
+  run_test_binary t1 100 tile fused; test_counts t1 | tee -a "$log"
+  run_test_binary t2 100 tile; test_counts t2 | tee -a "$log"
 }
 
 part_tile() {
@@ -101,7 +146,7 @@ part_tilebench() {
 # t2's map_handoff stage, copy (through the host) and shared (on the device; ordered by
 # semaphores, and by host waits), beside t1, which has none.
 part_handoff() {
-  for r in ${HANDOFF_RES:-256 512 1024 2048}; do
+  for r in ${HANDOFF_RES:-256 1024 2048}; do
     step "hand-off at ${r}x${r} maps (moving-body)"
     # --error-max-side 64: no 200-step comparison with the reference (at
     # 1024-pixel maps and up a copied step takes tens of ms).
@@ -141,8 +186,14 @@ part_truth() {
 
 step "machine"
 (nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv 2>&1 || echo "no nvidia-smi"; nproc; uname -r; echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-unset}"; $B --version; [ -x .device/clothbench-base ] && echo "base: $(.device/clothbench-base --version)") | tee -a "$log"
+# T0 and DEADLINE_S (seconds from the start): a part is skipped, said so,
+# once less than MIN_PART_S is left, so the call ends inside its limit with
+# what finished packed.
+T0=$(date +%s)
 for p in ${PARTS//,/ }; do
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
+  left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
+  if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 t3runs fig2 tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

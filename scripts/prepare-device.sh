@@ -36,7 +36,12 @@ cp target/release/clothbench .device/clothbench
 cp "$(test_bin t1)" .device/t1-tests
 cp "$(test_bin t2)" .device/t2-tests
 cp "$(test_bin t3)" .device/t3-tests
-strip .device/clothbench .device/t1-tests .device/t2-tests .device/t3-tests
+cp "$(test_bin external_memory)" .device/external_memory-tests
+strip .device/clothbench .device/t1-tests .device/t2-tests .device/t3-tests .device/external_memory-tests
+# Gzipped, they fit the device call's 64 MiB carry (gpu-run.sh unpacks them).
+rm -f .device/*.gz
+gzip -f .device/clothbench .device/*-tests
+[ -f .device/clothbench-base ] && gzip -f .device/clothbench-base
 if ! ls .gl/libvulkan1_*.deb >/dev/null 2>&1; then
   mkdir -p .gl /tmp/amd64/partial
   o='-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64'

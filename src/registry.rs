@@ -196,7 +196,7 @@ const fn image_ablation(
 }
 
 fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
-    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: "t1".into(), reason: e.to_string() })?;
+    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique("t1"))?;
     Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_fusion(fusion)))
 }
 
@@ -209,7 +209,7 @@ const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::t
 const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1);
 
 fn make_t1_tile(model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
-    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| TechniqueError::Unavailable { technique: shape.name.into(), reason: e.to_string() })?;
+    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(shape.name))?;
     Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_tile(model, shape)?))
 }
 

@@ -44,6 +44,37 @@ fn every_bvh_kernel_compiles_for_hopper_and_ampere() {
     }
 }
 
+/// The BVH kernels round as the CPU build of their headers (-ffp-contract=off)
+/// that tests/cuda_bvh.rs checks: no multiply-add contracted into an FMA, so
+/// the watertight ray-triangle test's shared edges stay watertight on the GPU.
+#[test]
+fn bvh_kernels_are_compiled_without_contracted_multiply_adds() {
+    if !nvrtc_or_skip("bvh_kernels_are_compiled_without_contracted_multiply_adds") {
+        return;
+    }
+    let text = clothbench::cuda::compile_bvh("compute_90").unwrap_or_else(|e| panic!("{e}")).to_src();
+    let fmas: Vec<&str> = text.lines().filter(|l| l.trim_start().starts_with("fma.")).take(3).collect();
+    assert!(fmas.is_empty(), "bvh.cu's PTX has contracted multiply-adds, e.g. {fmas:?}");
+    // The check itself can fail: the cloth kernels, compiled with NVRTC's default, contract.
+    let cloth = clothbench::cuda::compile_cloth("compute_90").unwrap_or_else(|e| panic!("{e}")).to_src();
+    assert!(cloth.lines().any(|l| l.trim_start().starts_with("fma.")), "the cloth kernels' PTX has no FMA: the check above proves nothing");
+}
+
+/// `block_steps` runs with up to 1024 threads a block: its PTX says so
+/// (`.maxntid`), so the compiler never gives it more registers than such a
+/// block can have (a launch would then fail on the GPU).
+#[test]
+fn block_steps_declares_the_block_size_it_is_launched_with() {
+    if !nvrtc_or_skip("block_steps_declares_the_block_size_it_is_launched_with") {
+        return;
+    }
+    let text = clothbench::cuda::compile_cloth("compute_90").unwrap_or_else(|e| panic!("{e}")).to_src();
+    let entry = text.find(".entry block_steps(").expect("block_steps in the PTX");
+    let body = &text[entry..];
+    let header = &body[..body.find('{').expect("a kernel body")];
+    assert!(header.contains(".maxntid 1024"), "block_steps' PTX header declares no 1024-thread bound: {header}");
+}
+
 /// A kernel that does not compile gives NVRTC's log with the line, not a panic.
 #[test]
 fn a_kernel_that_does_not_compile_reports_nvrtcs_log() {

@@ -4,6 +4,7 @@
 //! out of (released to the external API and acquired back in between),
 //! whose memory comes out as a file descriptor. Without an adapter
 //! the test says SKIPPED.
+mod common;
 use clothbench::gpu::external::ExportedBuffer;
 use clothbench::gpu::{DeviceNeeds, GpuContext};
 use std::sync::Arc;
@@ -19,9 +20,13 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// The device opened for the shared hand-off; `None` (the test says
 /// SKIPPED) without any GPU adapter. An adapter that cannot open it fails.
 fn external_device() -> Option<Arc<GpuContext>> {
-    if let Err(e) = GpuContext::shared() {
-        eprintln!("SKIPPED (no GPU adapter): {e}");
-        return None;
+    match GpuContext::shared() {
+        Err(e @ clothbench::gpu::GpuError::NoAdapter { .. }) => {
+            common::skip("no GPU adapter", e);
+            return None;
+        }
+        Err(e) => panic!("{e}"),
+        Ok(_) => {}
     }
     Some(GpuContext::shared_for(DeviceNeeds::WgpuExternalMemory).unwrap_or_else(|e| panic!("a Vulkan adapter without the external-memory device: {e}")))
 }
@@ -85,6 +90,7 @@ fn a_submission_between_timelines_waits_for_one_and_signals_the_other() {
             (a, b)
         }
         (Err(e), _) | (_, Err(e)) => {
+            assert!(!common::require_gpu(), "CLOTHBENCH_REQUIRE_GPU=1, but the timelines cannot be exported: {e}");
             eprintln!("NOT TESTED here: the export ({e}); the ordering runs on unexported timelines");
             let mut a = ExportedTimeline::unexported(&g.device, "consumed").unwrap();
             assert!(a.take_fd().is_none(), "an unexported timeline has no descriptor");

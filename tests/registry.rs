@@ -131,3 +131,36 @@ fn the_contract_refuses_a_step_before_upload_and_hands_out_detected_positions() 
     step_from(cpu.as_mut(), &model, &model.initial_state(), &mut again, &control, &mut contacts).unwrap();
     assert_eq!(again.step, 1);
 }
+
+/// A GPU test skips only where its technique is unavailable: no adapter (or
+/// one without what the technique needs) is `Unavailable`, an adapter that
+/// fails to open a device is `Failed` (the test then fails).
+#[test]
+fn gpu_errors_skip_only_when_the_device_is_not_there() {
+    use clothbench::gpu::GpuError;
+    use clothbench::technique::TechniqueError;
+    let no_adapter = GpuError::NoAdapter { backends: wgpu::Backends::VULKAN, hint: String::new(), reason: "none".into() };
+    assert!(matches!(no_adapter.for_technique("t1"), TechniqueError::Unavailable { .. }));
+    let missing = GpuError::Missing { what: "external memory".into(), reason: "no extension".into() };
+    assert!(matches!(missing.for_technique("t2-shared"), TechniqueError::Unavailable { .. }));
+    let device = GpuError::Device { adapter: "NVIDIA H100".into(), reason: "out of memory".into() };
+    match device.for_technique("t1") {
+        TechniqueError::Failed { technique, message } => assert!(technique == "t1" && message.contains("out of memory"), "{message}"),
+        other => panic!("a device that fails to open must fail the test, not skip it: {other}"),
+    }
+}
+
+/// The tests' helper: an unavailable technique is a skip (here, where
+/// CLOTHBENCH_REQUIRE_GPU is not set) ...
+#[test]
+fn an_unavailable_technique_is_a_skip() {
+    assert!(!common::require_gpu(), "this test is for machines without CLOTHBENCH_REQUIRE_GPU=1");
+    common::unavailable_or_panic("t2", clothbench::technique::TechniqueError::Unavailable { technique: "t2".into(), reason: "no CUDA driver".into() });
+}
+
+/// ... and one that is available but fails to build is a failure.
+#[test]
+#[should_panic(expected = "available but failed to build")]
+fn a_technique_that_fails_to_build_fails_the_test() {
+    common::unavailable_or_panic("t2", clothbench::technique::TechniqueError::Failed { technique: "t2".into(), message: "NVRTC could not compile".into() });
+}

@@ -235,3 +235,103 @@ fn bench_takes_the_velocity_passes_asked_for() {
         assert!(csv.contains(&format!("({passes} velocity-modification passes)")), "{csv}");
     }
 }
+
+/// A technique that fails (or panics) once timed: the cpu reference, but
+/// `advance` errs after `ok_steps` steps.
+struct FailsWhenTimed {
+    inner: Box<dyn clothbench::technique::Technique>,
+    ok_steps: u64,
+    panics: bool,
+}
+
+impl clothbench::technique::Technique for FailsWhenTimed {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn collision(&self) -> clothbench::scene::CollisionMethod {
+        self.inner.collision()
+    }
+    fn device(&self) -> String {
+        self.inner.device()
+    }
+    fn stages(&self) -> Vec<clothbench::technique::PlannedStage> {
+        self.inner.stages()
+    }
+    fn upload(&mut self, m: &clothbench::model::Model, s: &clothbench::model::State) -> Result<(), clothbench::technique::TechniqueError> {
+        self.inner.upload(m, s)
+    }
+    fn step(&mut self, m: &clothbench::model::Model, c: &clothbench::technique::Control) -> Result<(), clothbench::technique::TechniqueError> {
+        if self.ok_steps == 0 {
+            assert!(!self.panics, "a device validation error (test)");
+            return Err(clothbench::technique::TechniqueError::Failed { technique: "cpu".into(), message: "the device was lost (test)".into() });
+        }
+        self.ok_steps -= 1;
+        self.inner.step(m, c)
+    }
+    fn download(
+        &mut self,
+        m: &clothbench::model::Model,
+        s: &mut clothbench::model::State,
+        c: &mut clothbench::collision::Contacts,
+    ) -> Result<(), clothbench::technique::TechniqueError> {
+        self.inner.download(m, s, c)
+    }
+    fn stage_times(&self) -> &clothbench::technique::StageTimes {
+        self.inner.stage_times()
+    }
+}
+
+/// A technique that fails or panics while timed costs its own rows only:
+/// every technique and size has a row (the failing ones skipped, with the
+/// reason), and the CSV on disk is valid after every row.
+#[test]
+fn bench_keeps_every_row_when_a_technique_fails_while_timed() {
+    let out = out_dir("bench-failing");
+    let opts = clothbench::report::BenchOptions {
+        scene: "hang".into(),
+        techniques: vec!["cpu".into(), "t1".into(), "t3".into()],
+        sizes: vec![6, 8, 10],
+        iters: 4,
+        warmup: 2,
+        out: out.clone(),
+        error_max_side: 8,
+        host_max_side: 512,
+        map_resolution: None,
+        velocity_passes: None,
+    };
+    let mut csv_rows_seen = Vec::new();
+    let csv = out.join("bench.csv");
+    let rows = clothbench::report::bench_with(
+        &opts,
+        |spec, model, method| {
+            let side = (model.vertex_count() as f64).sqrt().round() as u32;
+            // t1 stands in for a GPU technique that errs at 8 and panics at 10, so this runs anywhere.
+            if spec.name == "t1" {
+                let inner = clothbench::make_technique("cpu", model, method)?;
+                return Ok(Box::new(FailsWhenTimed { inner, ok_steps: if side == 6 { u64::MAX } else { 3 }, panics: side == 10 }));
+            }
+            spec.make(model, method)
+        },
+        |message| {
+            // Before each row: the file written so far is a valid CSV.
+            if !message.starts_with("bench:") && csv.exists() {
+                let (_, r) = csv_rows(&csv);
+                csv_rows_seen.push(r.len());
+            }
+        },
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 9, "one row per technique and size: {rows:?}");
+    let skipped = |t: &str, side: u32| rows.iter().find(|r| r.technique == t && r.side == side).unwrap().skipped.clone();
+    assert_eq!(skipped("cpu", 8), None);
+    assert_eq!(skipped("t1", 6), None, "t1 at 6 never fails");
+    assert!(skipped("t1", 8).is_some_and(|w| w.contains("the device was lost")), "{:?}", skipped("t1", 8));
+    assert!(skipped("t1", 10).is_some_and(|w| w.contains("panicked") && w.contains("validation")), "{:?}", skipped("t1", 10));
+    // The rows after the failures still ran.
+    assert!(skipped("t3", 6).is_some() || rows.iter().any(|r| r.technique == "t3" && r.median_ms.is_some()));
+    let (h, written) = csv_rows(&csv);
+    assert_eq!(written.len(), 9);
+    assert!(written.iter().any(|r| col(&h, r, "technique") == "t1" && col(&h, r, "side") == "8" && col(&h, r, "skipped").contains("device was lost")));
+    // Written as rows completed: 1, 2, ... rows seen before the next row began.
+    assert_eq!(csv_rows_seen, (1..=8).collect::<Vec<_>>(), "the CSV grows a row at a time");
+}

@@ -17,10 +17,12 @@ use std::sync::Arc;
 fn gpu() -> Option<Arc<GpuContext>> {
     match GpuContext::shared() {
         Ok(g) => Some(g),
-        Err(e) => {
-            eprintln!("SKIPPED (no GPU adapter): {e}");
+        Err(e @ clothbench::gpu::GpuError::NoAdapter { .. }) => {
+            skip("no GPU adapter", e);
             None
         }
+        // An adapter that is there but gives no device is a failure, not a skip.
+        Err(e) => panic!("{e}"),
     }
 }
 
@@ -341,7 +343,7 @@ fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
         let block = match WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_tile(&model, shape) {
             Ok(t) => t,
             Err(e) => {
-                eprintln!("SKIPPED t1-block on {scene}: {e}");
+                unavailable_or_panic(&format!("t1-block on {scene}"), e);
                 continue;
             }
         };

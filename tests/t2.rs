@@ -43,10 +43,7 @@ fn t1_and_t2_agree_to_f32_rounding_on_the_same_maps() {
     for (scene, steps) in [("drop-sphere", 300), ("skirt", 100)] {
         let model = Model::build(&load(scene)).unwrap();
         let mut a = t2(&model).unwrap();
-        let Ok(mut b) = clothbench::make_technique("t1", &model, CollisionMethod::Image) else {
-            eprintln!("SKIPPED t1 against t2: t1 unavailable");
-            return;
-        };
+        let Some(mut b) = gpu_technique("t1", &model, CollisionMethod::Image) else { return };
         let mut s = model.initial_state();
         let (mut na, mut nb) = (s.clone(), s.clone());
         let (mut ca, mut cb) = Default::default();

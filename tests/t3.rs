@@ -65,7 +65,7 @@ fn t3_reports_no_misses_on_occlusion_where_image_space_does() {
     }
     let model = Model::build(&load("occlusion")).unwrap();
     let run = |name: &str, method| {
-        let mut t = clothbench::make_technique(name, &model, method).ok()?;
+        let mut t = gpu_technique(name, &model, method)?;
         let mut opts = RunOptions::new(600);
         opts.check_every = 1;
         Some(runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap().summary)
@@ -81,7 +81,7 @@ fn t3_reports_no_misses_on_occlusion_where_image_space_does() {
                 assert!(s.misses > 0, "{name} reported no misses: the scene no longer tests occlusion");
                 assert!(t3.misses < s.misses, "t3 {} vs {name} {}", t3.misses, s.misses);
             }
-            None => eprintln!("SKIPPED the {name} side: {name} unavailable"),
+            None => {} // gpu_technique said SKIPPED (or, with CLOTHBENCH_REQUIRE_GPU=1, failed)
         }
     }
 }

@@ -57,10 +57,14 @@ pub fn bvh_source() -> String {
 pub const BVH_KERNELS: &[&str] =
     &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "internal_area", "ray_contacts", "ray_response"];
 
-/// The BVH kernels compiled to PTX for `arch`.
+/// The BVH kernels compiled to PTX for `arch`, without contracting
+/// multiply-adds (`--fmad=false`): the watertight ray-triangle test's
+/// edge functions must round as the CPU build of the header does
+/// (build.rs: -ffp-contract=off), so that a ray through an edge shared by
+/// two triangles hits one of them from either side; NVRTC contracts by default.
 pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {
     nvrtc_available()?;
-    let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("bvh.cu".into()), ..Default::default() };
+    let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("bvh.cu".into()), fmad: Some(false), ..Default::default() };
     cudarc::nvrtc::compile_ptx_with_opts(bvh_source(), opts).map_err(|e| format!("NVRTC could not compile kernels/bvh.cu for {arch}: {e}"))
 }
 
@@ -176,6 +180,9 @@ pub struct ClothKernels {
     seam_close: CudaFunction,
     normals: CudaFunction,
     block_steps: CudaFunction,
+    /// The most threads a block of `block_steps` can have, as loaded (its
+    /// registers decide; `__launch_bounds__(1024)` asks for 1024).
+    block_max_threads: u32,
     tile_step: CudaFunction,
     /// Shared memory a `tile_step` block may take on this device, bytes.
     pub tile_shared_bytes: u32,
@@ -285,6 +292,11 @@ impl ClothKernels {
                 .map_err(|e| format!("block_steps' shared memory: {e}"))?;
                 k
             },
+            block_max_threads: module
+                .load_function("block_steps")
+                .and_then(|k| k.get_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_THREADS_PER_BLOCK))
+                .map_err(|e| format!("block_steps' most threads a block: {e}"))?
+                .max(0) as u32,
             tile_step: {
                 let k = f("tile_step")?;
                 k.set_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, tile_shared as i32)
@@ -441,6 +453,12 @@ impl ClothKernels {
         b.arg(&seams).arg(&plan.first_class).arg(&plan.passes).arg(&colours).arg(&plan.steps);
         // One vertex a thread up to 1024, then up to 4.
         let threads = (n.div_ceil(32) * 32).clamp(32, 1024) as u32;
+        if threads > self.block_max_threads {
+            return Err(format!(
+                "block_steps would launch {threads} threads a block for {n} vertices, but the loaded kernel takes at most {}",
+                self.block_max_threads
+            ));
+        }
         let cfg = LaunchConfig { grid_dim: (1, 1, 1), block_dim: (threads, 1, 1), shared_mem_bytes: (32 * n) as u32 };
         // SAFETY: `block_steps`' arguments in order; n <= BLOCK_MAX_VERTICES
         // = 4 x 1024 so each of `threads` threads holds at most 4 vertices;
@@ -524,36 +542,81 @@ pub fn capture_graph(stream: &Arc<CudaStream>, encode: impl FnOnce() -> Result<(
 /// mapped into this CUDA context (t2's shared hand-off: the exportable
 /// Vulkan buffer the maps are copied into, src/gpu/external.rs).
 pub struct ImportedBuffer {
-    mapped: cudarc::driver::MappedBuffer,
+    memory: cudarc::driver::sys::CUexternalMemory,
+    /// The whole allocation mapped as one device range.
+    device_ptr: cudarc::driver::sys::CUdeviceptr,
+    len: usize,
+    ctx: Arc<cudarc::driver::CudaContext>,
 }
 
 impl ImportedBuffer {
-    /// Imports `fd`, an opaque descriptor of an allocation of
-    /// `allocation_size` bytes (taken over: CUDA closes it).
+    /// Imports `fd`, an opaque descriptor of a dedicated allocation of
+    /// `allocation_size` bytes (taken over: CUDA closes it), with
+    /// `CUDA_EXTERNAL_MEMORY_DEDICATED`: Vulkan made the allocation for one
+    /// buffer (VkMemoryDedicatedAllocateInfo), and CUDA's external-memory
+    /// rules ask the import to say so. cudarc's safe import passes no flags,
+    /// so the driver is called here directly.
     pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd, allocation_size: u64) -> Result<Self, String> {
+        use cudarc::driver::sys;
+        use std::os::fd::{AsRawFd, IntoRawFd};
+        ctx.bind_to_thread().map_err(|e| format!("importing the maps' memory: {e}"))?;
+        let desc = sys::CUDA_EXTERNAL_MEMORY_HANDLE_DESC {
+            type_: sys::CUexternalMemoryHandleType::CU_EXTERNAL_MEMORY_HANDLE_TYPE_OPAQUE_FD,
+            handle: sys::CUDA_EXTERNAL_MEMORY_HANDLE_DESC_st__bindgen_ty_1 { fd: fd.as_raw_fd() },
+            size: allocation_size,
+            flags: sys::CUDA_EXTERNAL_MEMORY_DEDICATED,
+            reserved: [0; 16],
+        };
+        let mut memory: sys::CUexternalMemory = std::ptr::null_mut();
         // SAFETY: `fd` is a live opaque descriptor of a dedicated Vulkan
-        // allocation of exactly `allocation_size` bytes (ExportedBuffer), exported
-        // once and owned by this call; the exporter keeps the memory alive
-        // while this import lives (t2 holds both, the import dropped first).
-        let memory = unsafe { ctx.import_external_memory(std::fs::File::from(fd), allocation_size) }.map_err(|e| format!("importing the maps' memory: {e}"))?;
-        let mapped = memory.map_all().map_err(|e| format!("mapping the maps' memory: {e}"))?;
-        Ok(Self { mapped })
+        // allocation of exactly `allocation_size` bytes (ExportedBuffer),
+        // exported once and owned by this call, on this context's thread; on
+        // success the driver owns the descriptor, on failure it is still ours
+        // (dropped, so closed, with `fd`).
+        unsafe { sys::cuImportExternalMemory(&mut memory, &desc) }.result().map_err(|e| format!("importing the maps' memory (dedicated): {e}"))?;
+        let _owned_by_cuda = fd.into_raw_fd();
+        let buffer = sys::CUDA_EXTERNAL_MEMORY_BUFFER_DESC { offset: 0, size: allocation_size, flags: 0, reserved: [0; 16] };
+        let mut device_ptr: sys::CUdeviceptr = 0;
+        // SAFETY: `memory` is the live import above; the range is the whole allocation.
+        let mapped = unsafe { sys::cuExternalMemoryGetMappedBuffer(&mut device_ptr, memory, &buffer) }.result();
+        if let Err(e) = mapped {
+            // SAFETY: the import above, mapped nowhere, destroyed once.
+            let _ = unsafe { sys::cuDestroyExternalMemory(memory) };
+            return Err(format!("mapping the maps' memory: {e}"));
+        }
+        Ok(Self { memory, device_ptr, len: allocation_size as usize, ctx: ctx.clone() })
     }
 
     /// `len` elements of T from byte `offset` on, as a plane the kernels
     /// read in place (no copy): an alias into the import, never freed itself.
     pub fn alias<T: cudarc::driver::DeviceRepr>(&self, s: &Arc<CudaStream>, offset: usize, len: usize) -> Result<MapPlane<T>, String> {
-        use cudarc::driver::{DevicePtr, DeviceSlice};
         let bytes = len * std::mem::size_of::<T>();
-        if offset + bytes > self.mapped.len() || !offset.is_multiple_of(std::mem::align_of::<T>().max(256)) {
-            return Err(format!("bytes {offset}..{} of an imported buffer of {} (offsets 256-aligned)", offset + bytes, self.mapped.len()));
+        if offset + bytes > self.len || !offset.is_multiple_of(std::mem::align_of::<T>().max(256)) {
+            return Err(format!("bytes {offset}..{} of an imported buffer of {} (offsets 256-aligned)", offset + bytes, self.len));
         }
-        let (base, _read) = self.mapped.device_ptr(s);
+        let base = self.device_ptr;
         // SAFETY: the range lies within the mapping (checked above) and is
         // aligned; the slice is marked aliased, so it is leaked, never freed,
         // and its owner drops it before this import (ImageCollision's field order).
         let slice = unsafe { s.upgrade_device_ptr::<T>(base + offset as u64, len) };
         Ok(MapPlane { slice: Some(slice), aliased: true })
+    }
+}
+
+impl Drop for ImportedBuffer {
+    fn drop(&mut self) {
+        use cudarc::driver::sys;
+        // Kernels reading the planes may still run: wait for the context
+        // before the mapping goes (errors have nowhere to go in a drop).
+        let _ = self.ctx.bind_to_thread();
+        let _ = self.ctx.synchronize();
+        // SAFETY: the mapping and the import made in `import`, each freed
+        // once, in that order (a mapping before its memory object); the
+        // aliases into it were dropped first (ImageCollision's field order).
+        unsafe {
+            let _ = sys::cuMemFree_v2(self.device_ptr);
+            let _ = sys::cuDestroyExternalMemory(self.memory);
+        }
     }
 }
 

@@ -20,6 +20,21 @@ pub enum GpuError {
     Missing { what: String, reason: String },
 }
 
+impl GpuError {
+    /// As a technique's error: no adapter, or one without what the technique
+    /// needs, makes it unavailable (tests skip); an adapter that is there but
+    /// fails to open a device is a failure (tests fail).
+    pub fn for_technique(self, technique: &str) -> crate::technique::TechniqueError {
+        use crate::technique::TechniqueError;
+        match self {
+            GpuError::NoAdapter { .. } | GpuError::NotWgpu { .. } | GpuError::Missing { .. } => {
+                TechniqueError::Unavailable { technique: technique.into(), reason: self.to_string() }
+            }
+            GpuError::Device { .. } => TechniqueError::Failed { technique: technique.into(), message: self.to_string() },
+        }
+    }
+}
+
 /// The device a technique opens: its set-up depends on what it needs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DeviceNeeds {

@@ -2,6 +2,8 @@
 //! each row beside its deviation from the reference and the traffic floors.
 
 use super::*;
+use crate::registry::TechniqueSpec;
+use crate::technique::{Technique, TechniqueError};
 pub struct BenchOptions {
     pub scene: String,
     pub techniques: Vec<String>,
@@ -66,11 +68,27 @@ const MIN_SAMPLE_S: f64 = 0.02;
 /// with the cpu reference (max_dev_vs_cpu_m).
 pub const ERROR_STEPS: u64 = 200;
 
-pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<BenchRow>, ReportError> {
-    // A misspelt name is bad input, refused before any work (one that cannot
-    // run here is a skipped row).
+pub fn bench(opts: &BenchOptions, progress: impl FnMut(&str)) -> Result<Vec<BenchRow>, ReportError> {
+    bench_with(opts, |spec, model, method| spec.make(model, method), progress)
+}
+
+/// `bench`, making each technique with `make`. Every technique and size
+/// gets a row: one that cannot be made, fails while timed or panics becomes
+/// a skipped row with the reason, and the CSV, SVG and Markdown are
+/// rewritten (atomically) after every row, so a bench cut off by a timeout
+/// leaves valid files of the rows that finished.
+pub fn bench_with(
+    opts: &BenchOptions,
+    make: impl Fn(&TechniqueSpec, &Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<BenchRow>, ReportError> {
+    // A misspelt name or a bad size is bad input, refused before any work
+    // (one that cannot run here is a skipped row).
     for t in &opts.techniques {
         spec(t)?;
+    }
+    for &side in &opts.sizes {
+        check_side("--sizes", side)?;
     }
     if let Some(r) = opts.map_resolution {
         if !(8..=8192).contains(&r) {
@@ -89,9 +107,11 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
         base.scene.simulation.velocity_passes = p;
     }
     let mut rows = Vec::new();
+    // The card's own streaming bandwidth, for a floor measured rather than
+    // taken from a data sheet: measured once a device row has run.
+    let mut bandwidth: Option<Result<crate::gpu::StreamBandwidth, String>> = None;
     for t in &opts.techniques {
         for &side in &opts.sizes {
-            check_side("--sizes", side)?;
             let scene = resized(&base, side);
             let model = Model::build(&scene)?;
             let spec = spec(t)?;
@@ -100,108 +120,126 @@ pub fn bench(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<
             // Device rows only: the host reference is not bound by device memory.
             let physical_bytes_per_step = if spec.state_on_device { physical_bytes_per_vertex_step(&model) * model.vertex_count() as f64 } else { 0.0 };
             progress(&format!("bench {t} {side}x{side}"));
-            let made = if !spec.state_on_device && side > opts.host_max_side {
+            let measured = if !spec.state_on_device && side > opts.host_max_side {
                 Err(format!("{t} runs on the host: timed up to --host-max-side {}", opts.host_max_side))
             } else {
-                spec.make(&model, method).map_err(|e| e.to_string())
+                // A panic inside a technique (a device API's validation) costs its row, not the bench.
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| measure(opts, spec, &model, side, method, &make)))
+                    .unwrap_or_else(|panic| Err(format!("panicked: {}", panic_message(&panic))))
             };
-            let mut tech = match made {
-                Ok(x) => x,
-                Err(e) => {
-                    rows.push(BenchRow {
-                        technique: t.clone(),
-                        device: String::new(),
-                        side,
-                        vertices: model.vertex_count(),
-                        median_ms: None,
-                        p10_ms: None,
-                        p90_ms: None,
-                        stage_ms: Vec::new(),
-                        max_dev_vs_cpu_m: None,
-                        host_encode_us: None,
-                        batch_steps: 0,
-                        bytes_per_step,
-                        physical_bytes_per_step,
-                        skipped: Some(e),
-                    });
-                    continue;
-                }
+            let row = match measured {
+                Ok(m) => BenchRow { technique: t.clone(), side, vertices: model.vertex_count(), bytes_per_step, physical_bytes_per_step, skipped: None, ..m },
+                Err(why) => BenchRow {
+                    technique: t.clone(),
+                    device: String::new(),
+                    side,
+                    vertices: model.vertex_count(),
+                    median_ms: None,
+                    p10_ms: None,
+                    p90_ms: None,
+                    stage_ms: Vec::new(),
+                    max_dev_vs_cpu_m: None,
+                    host_encode_us: None,
+                    batch_steps: 0,
+                    bytes_per_step,
+                    physical_bytes_per_step,
+                    skipped: Some(why),
+                },
             };
-            let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-            let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), body_velocity: None, record_rays: false, readback: false };
-            let invalid = |e: crate::technique::TechniqueError| ReportError::Invalid(e.to_string());
-            let mut state = model.initial_state();
-            tech.upload(&model, &state).map_err(invalid)?;
-            tech.advance(&model, opts.warmup.max(1), &quiet).map_err(invalid)?;
-            tech.finish().map_err(invalid)?;
-            let samples = opts.iters.clamp(1, 10);
-            // A first batch (not counted) estimates the time per step.
-            let probe = (opts.iters / samples).max(1);
-            let probe_start = Instant::now();
-            tech.advance(&model, probe, &quiet).map_err(invalid)?;
-            tech.finish().map_err(invalid)?;
-            let warm_per_step = probe_start.elapsed().as_secs_f64() / probe as f64;
-            // Host encode time so far is the warm-up's: not counted.
-            tech.take_host_encode_time();
-            // Each sample ends by waiting for the device: a batch lasts at
-            // least MIN_SAMPLE_S so that wait (tens of us) does not count
-            // as time per iteration at small sizes.
-            let batch = (opts.iters / samples).max(1).max((MIN_SAMPLE_S / warm_per_step.max(1e-9)).ceil().min(1e5) as u64);
-            let mut per_iter = Vec::new();
-            for _ in 0..samples {
-                let t0 = Instant::now();
-                tech.advance(&model, batch, &quiet).map_err(invalid)?;
-                tech.finish().map_err(invalid)?;
-                per_iter.push(t0.elapsed().as_secs_f64() * 1e3 / batch as f64);
+            let on_device = spec.device != crate::gpu::DeviceNeeds::Host;
+            if bandwidth.is_none() && on_device && row.skipped.is_none() {
+                progress("bench: stream-copy bandwidth");
+                bandwidth = Some(crate::gpu::GpuContext::shared().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string()));
             }
-            per_iter.sort_by(f64::total_cmp);
-            let host_encode_us = tech.take_host_encode_time().filter(|e| e.1 > 0).map(|(s, n)| s / n as f64 * 1e6);
-            // One checked step for per-stage times and the state.
-            let loud = Control { readback: true, ..quiet.clone() };
-            tech.step(&model, &loud).map_err(invalid)?;
-            tech.download(&model, &mut state, &mut Default::default()).map_err(invalid)?;
-            let stage_ms = tech.stage_times().0.iter().map(|(s, v)| (*s, v * 1e3)).collect();
-            let max_dev = if spec.reference {
-                Some(0.0)
-            } else if side <= opts.error_max_side {
-                // A fixed number of steps from the initial state, so the figure
-                // does not depend on how many steps the timing took.
-                let mut own = model.initial_state();
-                advance_from(tech.as_mut(), &model, &mut own, ERROR_STEPS, &loud).map_err(invalid)?;
-                let mut cpu = crate::registry::reference().make(&model, method).map_err(invalid)?;
-                let mut s = model.initial_state();
-                advance_from(cpu.as_mut(), &model, &mut s, ERROR_STEPS, &loud).map_err(invalid)?;
-                Some(s.x.iter().zip(&own.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max))
-            } else {
-                None
-            };
-            rows.push(BenchRow {
-                technique: t.clone(),
-                device: tech.device(),
-                side,
-                vertices: model.vertex_count(),
-                median_ms: Some(percentile(&per_iter, 0.5)),
-                p10_ms: Some(percentile(&per_iter, 0.1)),
-                p90_ms: Some(percentile(&per_iter, 0.9)),
-                stage_ms,
-                max_dev_vs_cpu_m: max_dev,
-                host_encode_us,
-                batch_steps: batch,
-                bytes_per_step,
-                physical_bytes_per_step,
-                skipped: None,
-            });
+            rows.push(row);
+            write_bench(opts, &base, &rows, bandwidth.as_ref())?;
         }
     }
-    // The card's own streaming bandwidth, for a floor measured rather than
-    // taken from a data sheet (GPU techniques only).
-    let on_wgpu = |r: &BenchRow| crate::registry::find(&r.technique).is_ok_and(|s| s.device != crate::gpu::DeviceNeeds::Host);
-    let bandwidth = rows.iter().any(|r| on_wgpu(r) && r.skipped.is_none()).then(|| {
-        progress("bench: stream-copy bandwidth");
-        crate::gpu::GpuContext::shared().and_then(|g| g.stream_bandwidth()).map_err(|e| e.to_string())
-    });
     write_bench(opts, &base, &rows, bandwidth.as_ref())?;
     Ok(rows)
+}
+
+/// A panic's message, for a skipped row.
+fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic.downcast_ref::<String>().cloned().or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "(no message)".into())
+}
+
+/// Times one technique on one model: warm-up, a probe batch, the timed
+/// batches, one checked step, and the deviation from the reference. The
+/// row's identity and floors are filled in by the caller.
+fn measure(
+    opts: &BenchOptions,
+    spec: &TechniqueSpec,
+    model: &Model,
+    side: u32,
+    method: CollisionMethod,
+    make: &impl Fn(&TechniqueSpec, &Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
+) -> Result<BenchRow, String> {
+    let text = |e: TechniqueError| e.to_string();
+    let mut tech = make(spec, model, method).map_err(text)?;
+    let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
+    let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), body_velocity: None, record_rays: false, readback: false };
+    let mut state = model.initial_state();
+    tech.upload(model, &state).map_err(text)?;
+    tech.advance(model, opts.warmup.max(1), &quiet).map_err(text)?;
+    tech.finish().map_err(text)?;
+    let samples = opts.iters.clamp(1, 10);
+    // A first batch (not counted) estimates the time per step.
+    let probe = (opts.iters / samples).max(1);
+    let probe_start = Instant::now();
+    tech.advance(model, probe, &quiet).map_err(text)?;
+    tech.finish().map_err(text)?;
+    let warm_per_step = probe_start.elapsed().as_secs_f64() / probe as f64;
+    // Host encode time so far is the warm-up's: not counted.
+    tech.take_host_encode_time();
+    // Each sample ends by waiting for the device: a batch lasts at
+    // least MIN_SAMPLE_S so that wait (tens of us) does not count
+    // as time per iteration at small sizes.
+    let batch = (opts.iters / samples).max(1).max((MIN_SAMPLE_S / warm_per_step.max(1e-9)).ceil().min(1e5) as u64);
+    let mut per_iter = Vec::new();
+    for _ in 0..samples {
+        let t0 = Instant::now();
+        tech.advance(model, batch, &quiet).map_err(text)?;
+        tech.finish().map_err(text)?;
+        per_iter.push(t0.elapsed().as_secs_f64() * 1e3 / batch as f64);
+    }
+    per_iter.sort_by(f64::total_cmp);
+    let host_encode_us = tech.take_host_encode_time().filter(|e| e.1 > 0).map(|(s, n)| s / n as f64 * 1e6);
+    // One checked step for per-stage times and the state.
+    let loud = Control { readback: true, ..quiet.clone() };
+    tech.step(model, &loud).map_err(text)?;
+    tech.download(model, &mut state, &mut Default::default()).map_err(text)?;
+    let stage_ms = tech.stage_times().0.iter().map(|(s, v)| (*s, v * 1e3)).collect();
+    let max_dev = if spec.reference {
+        Some(0.0)
+    } else if side <= opts.error_max_side {
+        // A fixed number of steps from the initial state, so the figure
+        // does not depend on how many steps the timing took.
+        let mut own = model.initial_state();
+        advance_from(tech.as_mut(), model, &mut own, ERROR_STEPS, &loud).map_err(text)?;
+        let mut cpu = crate::registry::reference().make(model, method).map_err(text)?;
+        let mut s = model.initial_state();
+        advance_from(cpu.as_mut(), model, &mut s, ERROR_STEPS, &loud).map_err(text)?;
+        Some(s.x.iter().zip(&own.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max))
+    } else {
+        None
+    };
+    Ok(BenchRow {
+        technique: String::new(),
+        device: tech.device(),
+        side,
+        vertices: model.vertex_count(),
+        median_ms: Some(percentile(&per_iter, 0.5)),
+        p10_ms: Some(percentile(&per_iter, 0.1)),
+        p90_ms: Some(percentile(&per_iter, 0.9)),
+        stage_ms,
+        max_dev_vs_cpu_m: max_dev,
+        host_encode_us,
+        batch_steps: batch,
+        bytes_per_step: 0.0,
+        physical_bytes_per_step: 0.0,
+        skipped: None,
+    })
 }
 
 fn write_bench(

@@ -198,7 +198,14 @@ impl ImageCollision {
         let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: name.into(), message: format!("device memory: {e}") };
         let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
         let needs = if handoff == Handoff::Copy { DeviceNeeds::Wgpu } else { DeviceNeeds::WgpuExternalMemory };
-        let gpu = GpuContext::shared_for(needs).map_err(|e| unavailable(format!("the maps' renderer: {e}")))?;
+        // No adapter, or one without external memory: unavailable; a device that fails to open: failed.
+        let gpu = GpuContext::shared_for(needs).map_err(|e| match e.for_technique(name) {
+            TechniqueError::Unavailable { technique, reason } => TechniqueError::Unavailable { technique, reason: format!("the maps' renderer: {reason}") },
+            TechniqueError::Failed { technique, message } => TechniqueError::Failed { technique, message: format!("the maps' renderer: {message}") },
+            other => other,
+        })?;
+        // What is there but does not work fails (a GPU test then fails rather than skips).
+        let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
         let renderer = MapRenderer::new(&gpu, model);
         let res = model.collision.map_resolution;
         let texels = (res as usize).pow(2);
@@ -223,9 +230,9 @@ impl ImageCollision {
                         hex(&cuda)
                     )));
                 }
-                let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(unavailable)?;
-                let fd = exported.take_fd().ok_or_else(|| unavailable("the maps' buffer exported no descriptor".into()))?;
-                let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(unavailable)?;
+                let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(failed)?;
+                let fd = exported.take_fd().ok_or_else(|| failed("the maps' buffer exported no descriptor".into()))?;
+                let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(failed)?;
                 let order = match order {
                     SharedOrder::Semaphores => {
                         Some(Timelines::new(&gpu, stream).map_err(|e| unavailable(format!("{e} (t2-shared-wait orders the hand-off on the host)")))?)
@@ -240,7 +247,7 @@ impl ImageCollision {
             None => (owned_f32(texels)?, owned_f32(texels)?, owned(4 * texels)?, owned(4 * texels)?),
             Some(sh) => {
                 let plane = 4 * texels;
-                let alias = |e: String| unavailable(e);
+                let alias = failed;
                 (
                     sh.imported.alias::<f32>(stream, 0, texels).map_err(alias)?,
                     sh.imported.alias::<f32>(stream, plane, texels).map_err(alias)?,

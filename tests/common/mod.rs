@@ -79,14 +79,40 @@ pub fn col<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
     &row[header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"))]
 }
 
-/// A GPU technique, or `None` where it cannot run here, after saying so
-/// (the tests that need it then report themselves skipped).
+/// Says a test is skipped because what it needs is not here, and returns.
+/// Where `CLOTHBENCH_REQUIRE_GPU=1` (scripts/gpu-run.sh sets it on the GPU
+/// machine) a skip is a failure instead: there every GPU test must run.
+pub fn skip(what: &str, why: impl std::fmt::Display) {
+    if require_gpu() {
+        panic!("CLOTHBENCH_REQUIRE_GPU=1, but {what} would be skipped: {why}");
+    }
+    eprintln!("SKIPPED ({what}): {why}");
+}
+
+/// Whether `CLOTHBENCH_REQUIRE_GPU=1`: every skip fails.
+pub fn require_gpu() -> bool {
+    std::env::var("CLOTHBENCH_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+/// A GPU technique, or `None` where it is unavailable here (no driver
+/// library, no device or adapter), after saying so: the tests that need it
+/// then report themselves skipped. A technique that is available but fails
+/// to build (an NVRTC error, a module that does not load, a failed
+/// attribute query) fails the test: that is what the GPU run is for.
 pub fn gpu_technique(name: &str, model: &Model, method: CollisionMethod) -> Option<Box<dyn Technique>> {
     match clothbench::make_technique(name, model, method) {
         Ok(t) => Some(t),
         Err(e) => {
-            eprintln!("SKIPPED ({name} unavailable): {e}");
+            unavailable_or_panic(name, e);
             None
         }
+    }
+}
+
+/// Skips (see `skip`) on `TechniqueError::Unavailable`, panics on any other error.
+pub fn unavailable_or_panic(name: &str, e: clothbench::technique::TechniqueError) {
+    match e {
+        clothbench::technique::TechniqueError::Unavailable { .. } => skip(&format!("{name} unavailable"), e),
+        other => panic!("{name} is available but failed to build: {other}"),
     }
 }
