@@ -25,7 +25,7 @@ __device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, 
     if (p.partner >= 0 && seam_closed[i] == 0u) {
         f = f + (xyz(x_in[p.partner]) - x) * p.seam_k;
     }
-    return v + f * (p.inv_mass * P.kick);
+    return kicked_velocity(v, f, p.inv_mass, p.damping, P.kick, P.damping_theta);
 }
 
 // A closed pair's mean velocity (seam hold).

@@ -192,7 +192,17 @@ struct StepParams {
     unsigned slots;      // spring slots per vertex
     unsigned forward_euler;
     unsigned write_pre;  // write pre-response positions (readback steps)
+    float damping_theta; // share of the viscous force at the new velocity (1/2 on leapfrog's full kicks)
 };
+
+// The velocity after a kick: f holds every force with the viscous one at
+// the old velocity (-c v); taken at (1 - theta) v + theta v_new instead and
+// solved for v_new (src/cpu/mod.rs, kicked_velocity; theta = 0 is the
+// explicit kick, bit for bit).
+CB_HD Vec3 kicked_velocity(Vec3 v, Vec3 f, float inv_mass, float damping, float kick, float theta) {
+    if (theta == 0.f) return v + f * (inv_mass * kick);
+    return v + f * (inv_mass * kick / (1.f + theta * damping * inv_mass * kick));
+}
 
 // Image-space detection and response of vertex (x, v) in place; whether it
 // was reported (a pinned vertex is reported, never moved).

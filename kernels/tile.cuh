@@ -105,7 +105,7 @@ CB_HD Vec3 tile_force_velocity(const StepParams& P, const TileRegion& r, int c) 
     f = f + tile_spring(r, u, v, x, -2, 0, g.rest_bend, g.k_bend);
     f = f + tile_spring(r, u, v, x, 0, 2, g.rest_bend, g.k_bend);
     f = f + tile_spring(r, u, v, x, 0, -2, g.rest_bend, g.k_bend);
-    return xyz(r.v[c]) + f * (r.x[c].w * P.kick);
+    return kicked_velocity(xyz(r.v[c]), f, r.x[c].w, g.damping, P.kick, P.damping_theta);
 }
 
 // Cell c takes velocity new_v: forward Euler moves x with the old v, the

@@ -7,7 +7,7 @@ struct Params {
     box_max: vec4<f32>,      // camera box max (m), w map resolution (pixels)
     coeffs: vec4<f32>,       // x Coulomb friction coefficient mu, y resilience C_r, z tau, w velocity kick (s)
     counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w 1 for forward Euler
-    slots: vec4<u32>,        // x spring slots per vertex (links), y colour classes (limit_links), z map view axis (0 x, 1 y, 2 z), w unused
+    slots: vec4<u32>,        // x spring slots per vertex (links), y colour classes (limit_links), z map view axis (0 x, 1 y, 2 z), w 1 when half the viscous force is taken at the new velocity (leapfrog's full kicks)
 }
 
 struct VertexParams {
@@ -123,4 +123,16 @@ fn seam_mean(a: vec3<f32>, b: vec3<f32>, i: u32, j: u32) -> vec3<f32> {
         return b;
     }
     return (a * vp[i].mass + b * vp[j].mass) / (vp[i].mass + vp[j].mass);
+}
+
+// The velocity after a kick: f holds every force with the viscous one at
+// the old velocity (-c v); with P.slots.w = 1 half of it is taken at the new
+// velocity instead, solved for v_new (src/cpu/mod.rs, kicked_velocity: the
+// explicit kick, bit for bit, when P.slots.w = 0).
+fn kicked_velocity(v: vec3<f32>, f: vec3<f32>, inv_mass: f32, damping: f32) -> vec3<f32> {
+    let kick = P.coeffs.w;
+    if (P.slots.w == 0u) {
+        return v + f * (inv_mass * kick);
+    }
+    return v + f * (inv_mass * kick / (1.0 + 0.5 * damping * inv_mass * kick));
 }

@@ -18,7 +18,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (p.partner >= 0 && seam_closed[i] == 0u) {
         f = f + (x_in[u32(p.partner)].xyz - x) * p.seam_k;
     }
-    v_out[i] = vec4<f32>(v + f * (p.inv_mass * P.coeffs.w), 0.0);
+    v_out[i] = vec4<f32>(kicked_velocity(v, f, p.inv_mass, p.damping), 0.0);
     if (P.counts.w == 1u) {
         x_out[i] = vec4<f32>(x + v * P.gravity_dt.w, x_in[i].w);
     }

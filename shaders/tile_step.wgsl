@@ -221,7 +221,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
         for (var k = 0u; k < PER_THREAD; k++) {
             let c = tid + k * THREADS;
             if (c < u32(SIDE * SIDE) && wx[c].w >= 0.0) {
-                new_v[k] = wv[c].xyz + grid_force(origin, c) * (wx[c].w * P.coeffs.w);
+                new_v[k] = kicked_velocity(wv[c].xyz, grid_force(origin, c), wx[c].w, G.material.y);
             }
         }
         workgroupBarrier();

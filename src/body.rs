@@ -89,6 +89,34 @@ pub struct BodyPose {
 }
 
 impl BodyPose {
+    /// The view axis of the image method's cameras for this body: along a plane's normal (its largest
+    /// component), else the thinnest axis of the body's box, z where that is
+    /// within 5% of the thinnest (a mannequin is seen from the front).
+    pub fn view_axis(&self) -> usize {
+        for p in &self.primitives {
+            if let Primitive::Plane { normal, .. } = p {
+                let a = normal.abs();
+                return if a.z >= a.x && a.z >= a.y {
+                    2
+                } else if a.y >= a.x {
+                    1
+                } else {
+                    0
+                };
+            }
+        }
+        let b = self.mesh.bounds();
+        let e = b.max - b.min;
+        if !e.is_finite() || e.z <= e.min_element() * 1.05 {
+            return 2;
+        }
+        if e.y <= e.x {
+            1
+        } else {
+            0
+        }
+    }
+
     /// Whether queries on `n` points are worth spreading over every core:
     /// a mesh body's (BVH closest point and inside test) are, a few analytic
     /// primitives' only for large cloths (waking the threads costs more).

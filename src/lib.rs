@@ -13,6 +13,7 @@ pub mod body;
 pub mod collision;
 pub mod cpu;
 pub mod cuda;
+pub mod exit;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod geometry;

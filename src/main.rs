@@ -182,79 +182,13 @@ struct RunArgs {
     maps_every: u64,
 }
 
-/// Exit codes (README, "Running"): 0 done, 1 a replay diverged, 2 bad input,
-/// 3 a numerical blow-up stopped the run, 4 the technique or its device is
-/// unavailable, 5 a failure while running (writing a file, a device error),
-/// 130 interrupted.
-mod exit {
-    pub const BAD_INPUT: i32 = 2;
-    pub const UNAVAILABLE: i32 = 4;
-    pub const FAILED: i32 = 5;
-}
-
-/// The exit code for an error, by what it is (errors are typed where they
-/// arise; an `anyhow` message from the command line's own checks is bad input).
-fn exit_code(e: &anyhow::Error) -> i32 {
-    use clothbench::record::RecordError;
-    use clothbench::replay::ReplayError;
-    use clothbench::runner::RunError;
-    use clothbench::technique::TechniqueError;
-    let technique = |t: &TechniqueError| match t {
-        TechniqueError::Unavailable { .. } => exit::UNAVAILABLE,
-        TechniqueError::Failed { .. } | TechniqueError::NoState { .. } => exit::FAILED,
-        TechniqueError::Unknown { .. } => exit::BAD_INPUT,
-    };
-    let run = |r: &RunError| match r {
-        RunError::Technique(t) => technique(t),
-        RunError::Observer(_) => exit::FAILED,
-    };
-    if let Some(t) = e.downcast_ref::<TechniqueError>() {
-        return technique(t);
-    }
-    if let Some(r) = e.downcast_ref::<RunError>() {
-        return run(r);
-    }
-    if let Some(r) = e.downcast_ref::<ReplayError>() {
-        return match r {
-            ReplayError::Technique(t) => technique(t),
-            ReplayError::Run(r) => run(r),
-            _ => exit::BAD_INPUT,
-        };
-    }
-    if e.downcast_ref::<clothbench::gpu::GpuError>().is_some() {
-        return exit::UNAVAILABLE;
-    }
-    if let Some(r) = e.downcast_ref::<RecordError>() {
-        // Reading what the user named is input; writing is the run's own work.
-        return match r {
-            RecordError::Format { .. } => exit::BAD_INPUT,
-            RecordError::Output(o) if o.bad_path => exit::BAD_INPUT,
-            RecordError::Io { message, .. } if message.starts_with("cannot read") => exit::BAD_INPUT,
-            _ => exit::FAILED,
-        };
-    }
-    if let Some(r) = e.downcast_ref::<clothbench::report::ReportError>() {
-        return match r {
-            clothbench::report::ReportError::Io { .. } => exit::FAILED,
-            _ => exit::BAD_INPUT,
-        };
-    }
-    if let Some(o) = e.downcast_ref::<clothbench::output::OutputError>() {
-        return if o.bad_path { exit::BAD_INPUT } else { exit::FAILED };
-    }
-    if e.downcast_ref::<std::io::Error>().is_some() {
-        return exit::FAILED;
-    }
-    exit::BAD_INPUT
-}
-
 fn main() {
     let cli = Cli::parse();
     let code = match real_main(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            exit_code(&e)
+            clothbench::exit::Exit::of_error(&e).code()
         }
     };
     std::process::exit(code);
@@ -292,9 +226,10 @@ fn real_main(cli: Cli) -> Result<i32> {
             clothbench::output::check_path(&out)?;
             let rec = reader::read(&recording)?;
             let scratch = std::env::temp_dir().join(format!("clothbench-render-{}", std::process::id()));
-            let scene = rec.description.scene(&scratch);
+            // As replay rebuilds it (the OBJ body from the recording, read before the scratch folder goes).
+            let rebuilt = clothbench::replay::rebuild(&rec, &scratch);
             let _ = std::fs::remove_dir_all(&scratch);
-            let model = Model::build(&anyhow::Context::with_context(scene, || format!("{}: cannot rebuild the recorded scene", recording.display()))?)?;
+            let (_, model) = anyhow::Context::with_context(rebuilt, || format!("{}: cannot rebuild the recorded scene", recording.display()))?;
             let svg = clothbench::report::render::render_svg(&rec, &model, step).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
             clothbench::output::write_atomic(&out, |w| std::io::Write::write_all(w, svg.as_bytes()))?;
             eprintln!("wrote {}", out.display());
@@ -395,27 +330,7 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
     let path = scene::resolve(&args.scene);
     let mut loaded = LoadedScene::load(&path)?;
     let s = &mut loaded.scene;
-    if let Some(dt) = args.dt {
-        if !(dt.is_finite() && dt > 0.0) {
-            bail!("--dt: expected a time step in seconds > 0, got {dt}");
-        }
-        s.simulation.dt = dt;
-    }
-    if let Some(n) = args.steps {
-        if n == 0 {
-            bail!("--steps: expected at least 1 step");
-        }
-        s.simulation.steps = n;
-    }
-    if let Some(i) = args.integrator {
-        s.simulation.integrator = i;
-    }
-    if let Some(p) = args.velocity_passes {
-        if p > 1000 {
-            bail!("--velocity-passes: expected at most 1000 passes, got {p}");
-        }
-        s.simulation.velocity_passes = p;
-    }
+    scene::Overrides { dt: args.dt, steps: args.steps, integrator: args.integrator, velocity_passes: args.velocity_passes, ..Default::default() }.apply(s)?;
     // A technique with one collision method (t1 and t2 are image space by
     // definition, t3 rays) runs it whatever the scene asks.
     let spec = clothbench::registry::find(&args.technique)?;
@@ -523,9 +438,8 @@ fn run(args: RunArgs) -> Result<i32> {
     if let Some(b) = &outcome.blowup {
         eprintln!("error: {b}");
         eprintln!("the run stopped; everything up to step {} was kept", outcome.state.step);
-        return Ok(3);
     }
-    Ok(if s.interrupted { 130 } else { 0 })
+    Ok(clothbench::exit::Exit::of_run(&outcome).code())
 }
 
 /// The summary as JSON; any non-finite figure becomes null, never a number.
@@ -646,14 +560,10 @@ fn replay(path: &Path, technique: Option<&str>, tolerance: f64, json: bool) -> R
             "divergence at step {}: vertex {} is {:.3e} m from its recorded position (recorded {:?}, replayed {:?}; tolerance {} m)",
             d.step, d.vertex, d.distance, d.recorded, d.replayed, tolerance
         );
-        return Ok(1);
-    }
-    if !report.missing_steps.is_empty() {
+    } else if !report.missing_steps.is_empty() {
         eprintln!("the replay stopped before recorded steps {:?}", report.missing_steps);
-        return Ok(1);
-    }
-    if !json {
+    } else if !json {
         println!("no divergence beyond {tolerance} m");
     }
-    Ok(0)
+    Ok(clothbench::exit::Exit::of_replay(&report).code())
 }

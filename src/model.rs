@@ -109,7 +109,7 @@ pub struct Model {
     pub seams: Vec<SeamPair>,
     pub body: BodyModel,
     /// World axis image-space detection looks along (0 x, 1 y, 2 z), chosen
-    /// from the body at t = 0 (collision::image::view_axis).
+    /// from the body at t = 0 (BodyPose::view_axis).
     pub view_axis: usize,
 }
 
@@ -371,7 +371,7 @@ impl Model {
             triangles,
             edges,
             seams,
-            view_axis: crate::collision::image::view_axis(&body.at(0.0)),
+            view_axis: body.at(0.0).view_axis(),
             body,
         })
     }

@@ -29,7 +29,9 @@ pub struct TechniqueSpec {
     /// Bytes a step moves per vertex between device memory and the chip, by
     /// its kernels (the bench's bandwidth floor); `None` on the host.
     pub bytes_per_vertex_step: Option<fn(&Model) -> f64>,
-    make: fn(&Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
+    /// Makes one, given the entry's own name: the name it reports,
+    /// records and fails under (an ablation is never its parent).
+    make: fn(&'static str, &Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
 }
 
 impl std::fmt::Debug for TechniqueSpec {
@@ -49,7 +51,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         device: DeviceNeeds::Host,
         ablation_of: None,
         bytes_per_vertex_step: None,
-        make: |model, method| Ok(Box::new(crate::cpu::CpuTechnique::new(model, method))),
+        make: |_, model, method| Ok(Box::new(crate::cpu::CpuTechnique::new(model, method))),
     },
     TechniqueSpec {
         name: "t1",
@@ -60,7 +62,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
         bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::IntegrateCollide)),
-        make: |model, method| make_t1(model, method, crate::t1::Fusion::IntegrateCollide),
+        make: |name, model, method| make_t1(name, model, method, crate::t1::Fusion::IntegrateCollide),
     },
     image_ablation(
         "t1-unfused",
@@ -68,7 +70,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        |model, method| make_t1(model, method, crate::t1::Fusion::None),
+        |name, model, method| make_t1(name, model, method, crate::t1::Fusion::None),
     ),
     image_ablation(
         "t1-tile",
@@ -76,7 +78,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_16))),
-        |model, method| make_t1_tile(model, method, TILE_16),
+        |name, model, method| make_t1_tile(name, model, method, TILE_16),
     ),
     image_ablation(
         "t1-tile-8",
@@ -84,7 +86,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_8))),
-        |model, method| make_t1_tile(model, method, TILE_8),
+        |name, model, method| make_t1_tile(name, model, method, TILE_8),
     ),
     image_ablation(
         "t1-tile-8x2",
@@ -92,7 +94,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_8X2))),
-        |model, method| make_t1_tile(model, method, TILE_8X2),
+        |name, model, method| make_t1_tile(name, model, method, TILE_8X2),
     ),
     image_ablation(
         "t1-block",
@@ -100,7 +102,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T1_BLOCK))),
-        |model, method| make_t1_tile(model, method, T1_BLOCK),
+        |name, model, method| make_t1_tile(name, model, method, T1_BLOCK),
     ),
     TechniqueSpec {
         name: "t2",
@@ -114,7 +116,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         ablation_of: None,
         // The same kernels and layouts as t1 unfused, one launch per stage.
         bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        make: |model, method| Ok(Box::new(crate::t2::new(model, method)?)),
+        make: |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?)),
     },
     image_ablation(
         "t2-shared",
@@ -122,7 +124,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::WgpuExternalMemory,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        |model, method| Ok(Box::new(crate::t2::new_shared(model, method)?)),
+        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Shared(crate::t2::SharedOrder::Semaphores))?)),
     ),
     image_ablation(
         "t2-shared-wait",
@@ -130,7 +132,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::WgpuExternalMemory,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        |model, method| Ok(Box::new(crate::t2::new_shared_host_wait(model, method)?)),
+        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Shared(crate::t2::SharedOrder::HostWaits))?)),
     ),
     // Up to 4096 vertices x and v stay in shared memory through a batch
     // (the links come from the cache): no traffic floor is claimed.
@@ -140,7 +142,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::Wgpu,
         None,
-        |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_block_batches(true))),
+        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_block_batches(true))),
     ),
     image_ablation(
         "t2-tile",
@@ -148,7 +150,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X4))),
-        |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_tile(model, T2_TILE_16X4)?)),
+        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X4)?)),
     ),
     image_ablation(
         "t2-tile-1",
@@ -156,7 +158,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X1))),
-        |model, method| Ok(Box::new(crate::t2::new(model, method)?.with_tile(model, T2_TILE_16X1)?)),
+        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X1)?)),
     ),
     TechniqueSpec {
         name: "t3",
@@ -168,7 +170,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         ablation_of: None,
         // Tracing reads the BVHs irregularly: no traffic floor is claimed.
         bytes_per_vertex_step: None,
-        make: |model, method| Ok(Box::new(crate::t3::new(model, method)?)),
+        make: |name, model, method| Ok(Box::new(crate::t3::new(name, model, method)?)),
     },
 ];
 
@@ -180,7 +182,7 @@ const fn image_ablation(
     of: &'static str,
     device: DeviceNeeds,
     bytes_per_vertex_step: Option<fn(&Model) -> f64>,
-    make: fn(&Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
+    make: fn(&'static str, &Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
 ) -> TechniqueSpec {
     TechniqueSpec {
         name,
@@ -195,9 +197,9 @@ const fn image_ablation(
     }
 }
 
-fn make_t1(model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
-    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique("t1"))?;
-    Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_fusion(fusion)))
+fn make_t1(name: &'static str, model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
+    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(name))?;
+    Ok(Box::new(crate::t1::WgpuTechnique::named(name, gpu, model, method)?.with_fusion(fusion)))
 }
 
 const TILE_16: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile", 16, 1);
@@ -208,9 +210,9 @@ const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("
 const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4);
 const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1);
 
-fn make_t1_tile(model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
-    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(shape.name))?;
-    Ok(Box::new(crate::t1::WgpuTechnique::new(gpu, model, method)?.with_tile(model, shape)?))
+fn make_t1_tile(name: &'static str, model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
+    let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(name))?;
+    Ok(Box::new(crate::t1::WgpuTechnique::named(name, gpu, model, method)?.with_tile(model, shape)?))
 }
 
 /// The reference technique (`cpu`).
@@ -267,7 +269,7 @@ impl TechniqueSpec {
             collision::image::check_representable(&model.body.at(0.0))
                 .map_err(|reason| TechniqueError::Unavailable { technique: self.name.to_string(), reason })?;
         }
-        (self.make)(model, method)
+        (self.make)(self.name, model, method)
     }
 }
 

@@ -106,11 +106,20 @@ impl Observer for Comparer<'_> {
     }
 }
 
+/// The scene and model a recording describes, rebuilt from the recording
+/// alone: an OBJ body from the copy it carries, written into `scratch_dir`
+/// (the caller removes it once done). `replay` and `clothbench render` both
+/// rebuild through here.
+pub fn rebuild(rec: &Recording, scratch_dir: &std::path::Path) -> Result<(crate::scene::LoadedScene, crate::model::Model), ReplayError> {
+    let scene = rec.description.scene(scratch_dir)?;
+    let model = crate::model::Model::build(&scene)?;
+    Ok((scene, model))
+}
+
 /// Re-runs a recording with its own technique or `technique`, comparing positions.
 pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_dir: &std::path::Path) -> Result<ReplayReport, ReplayError> {
     let d = &rec.description;
-    let scene = d.scene(scratch_dir)?;
-    let model = crate::model::Model::build(&scene)?;
+    let (scene, model) = rebuild(rec, scratch_dir)?;
     if model.vertex_count() != d.vertices {
         return Err(ReplayError::Shape { recorded: d.vertices, rebuilt: model.vertex_count() });
     }
@@ -122,14 +131,15 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
     let name = technique.unwrap_or(&d.technique);
     let method = scene.scene.collision.method;
     let recorded_maps = rec.maps.as_ref().filter(|_| name == crate::registry::reference().name && method == CollisionMethod::Image && model.body.is_static());
-    let (mut tech, maps): (Box<dyn Technique>, _) = match recorded_maps {
+    // Every replay's technique comes from the registry, the recorded one's name or `technique`.
+    let mut tech: Box<dyn Technique> = crate::make_technique(name, &model, method)?;
+    let maps = match recorded_maps {
         Some(m) => {
             if m.resolution != model.collision.map_resolution {
                 return Err(ReplayError::MapSize { recorded: m.resolution, scene: model.collision.map_resolution });
             }
-            let mut cpu = crate::cpu::CpuTechnique::new(&model, method);
             let body = model.body.at(0.0);
-            cpu.use_maps(Arc::new(DepthNormalMaps {
+            let taken = tech.collide_with_maps(Arc::new(DepthNormalMaps {
                 resolution: m.resolution,
                 bounds: camera_box(&body.mesh, model.collision.offset),
                 view_axis: model.view_axis,
@@ -138,9 +148,14 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
                 front_normal: m.front_normal.clone(),
                 back_normal: m.back_normal.clone(),
             }));
-            (Box::new(cpu), "recorded")
+            if taken {
+                "recorded"
+            } else {
+                "rasterised"
+            }
         }
-        None => (crate::make_technique(name, &model, method)?, if method == CollisionMethod::Image && model.body.is_present() { "rasterised" } else { "none" }),
+        None if method == CollisionMethod::Image && model.body.is_present() => "rasterised",
+        None => "none",
     };
     let mut cmp = Comparer {
         recorded: rec.steps.iter().map(|s| (s.step, s.positions.as_slice())).collect(),

@@ -20,6 +20,96 @@ pub struct SceneError {
     pub message: String,
 }
 
+/// The checks a setting passes wherever it comes from: the scene file
+/// (`Scene::validate`) or an override on the command line or from a report
+/// (`Overrides`). Each returns what was expected.
+pub mod limits {
+    pub fn dt(dt: f64) -> Result<(), String> {
+        if dt.is_finite() && dt > 0.0 {
+            Ok(())
+        } else {
+            Err(format!("expected a time step in seconds > 0, got {dt}"))
+        }
+    }
+    pub fn steps(steps: u64) -> Result<(), String> {
+        if steps >= 1 {
+            Ok(())
+        } else {
+            Err("expected at least 1 step".into())
+        }
+    }
+    pub fn velocity_passes(passes: u32) -> Result<(), String> {
+        if passes <= 1000 {
+            Ok(())
+        } else {
+            Err(format!("expected at most 1000 passes, got {passes}"))
+        }
+    }
+    pub fn map_resolution(pixels: u32) -> Result<(), String> {
+        if (8..=8192).contains(&pixels) {
+            Ok(())
+        } else {
+            Err(format!("expected a map resolution in 8..=8192 pixels, got {pixels}"))
+        }
+    }
+}
+
+/// An override refused: the option that gave it and what was expected.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{option}: {message}")]
+pub struct OverrideError {
+    pub option: String,
+    pub message: String,
+}
+
+/// Settings that replace the scene file's for one run: `run`'s options and
+/// what the reports vary. `apply` checks each with the scene file's own
+/// check (`limits`), so `run`, `bench`, `accuracy` and `stability` refuse a
+/// value alike, naming the option.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// s (`--dt`).
+    pub dt: Option<f64>,
+    /// `--steps`.
+    pub steps: Option<u64>,
+    /// `--integrator`.
+    pub integrator: Option<Integrator>,
+    /// `--velocity-passes`.
+    pub velocity_passes: Option<u32>,
+    /// pixels (`--map-resolution`).
+    pub map_resolution: Option<u32>,
+    /// `--collision`.
+    pub collision: Option<CollisionMethod>,
+}
+
+impl Overrides {
+    /// Checks every given value, then sets them all; nothing is set when one is refused.
+    pub fn apply(&self, scene: &mut Scene) -> Result<(), OverrideError> {
+        let bad = |option: &'static str| move |message: String| OverrideError { option: option.into(), message };
+        if let Some(dt) = self.dt {
+            limits::dt(dt).map_err(bad("--dt"))?;
+        }
+        if let Some(n) = self.steps {
+            limits::steps(n).map_err(bad("--steps"))?;
+        }
+        if let Some(p) = self.velocity_passes {
+            limits::velocity_passes(p).map_err(bad("--velocity-passes"))?;
+        }
+        if let Some(r) = self.map_resolution {
+            limits::map_resolution(r).map_err(bad("--map-resolution"))?;
+        }
+        let sim = &mut scene.simulation;
+        sim.dt = self.dt.unwrap_or(sim.dt);
+        sim.steps = self.steps.unwrap_or(sim.steps);
+        sim.integrator = self.integrator.unwrap_or(sim.integrator);
+        sim.velocity_passes = self.velocity_passes.unwrap_or(sim.velocity_passes);
+        let col = &mut scene.collision;
+        col.map_resolution = self.map_resolution.unwrap_or(col.map_resolution);
+        col.method = self.collision.unwrap_or(col.method);
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
@@ -464,16 +554,12 @@ impl Scene {
         if self.description.trim().is_empty() || self.description.contains('\n') {
             return Err(loc.error(&[N("description")], "expected a non-empty one-line description"));
         }
-        pos(&[s, N("dt")], sim.dt, "a time step in seconds")?;
-        if sim.steps == 0 {
-            return Err(loc.error(&[s, N("steps")], "expected at least 1 step"));
-        }
+        limits::dt(sim.dt).map_err(|m| loc.error(&[s, N("dt")], m))?;
+        limits::steps(sim.steps).map_err(|m| loc.error(&[s, N("steps")], m))?;
         vec3(&[s, N("gravity")], sim.gravity)?;
         nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
         pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
-        if sim.velocity_passes > 1000 {
-            return Err(loc.error(&[s, N("velocity_passes")], "expected at most 1000 passes"));
-        }
+        limits::velocity_passes(sim.velocity_passes).map_err(|m| loc.error(&[s, N("velocity_passes")], m))?;
 
         let c = N("collision");
         let col = &self.collision;
@@ -485,9 +571,7 @@ impl Scene {
         }
         nonneg(&[c, N("offset")], col.offset, "an offset in metres")?;
         pos(&[c, N("ray_length")], col.ray_length, "a ray length in metres")?;
-        if !(8..=8192).contains(&col.map_resolution) {
-            return Err(loc.error(&[c, N("map_resolution")], format!("expected a map resolution in 8..=8192 pixels, got {}", col.map_resolution)));
-        }
+        limits::map_resolution(col.map_resolution).map_err(|m| loc.error(&[c, N("map_resolution")], m))?;
 
         if self.cloths.is_empty() {
             return Err(loc.error(&[N("cloth")], "expected at least one [[cloth]] piece"));

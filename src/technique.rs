@@ -284,6 +284,11 @@ pub trait Technique {
     fn last_maps(&mut self) -> Option<Arc<crate::collision::image::DepthNormalMaps>> {
         None
     }
+    /// Collides with `maps` (a static body's, drawn elsewhere: a recording's)
+    /// instead of making its own; whether it can (the cpu reference can).
+    fn collide_with_maps(&mut self, _maps: Arc<crate::collision::image::DepthNormalMaps>) -> bool {
+        false
+    }
 }
 
 /// One step from a given state, through the contract: upload, step, download

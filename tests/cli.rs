@@ -1,4 +1,5 @@
 //! The command line: summaries, JSON, exit codes, clear errors, OBJ export.
+mod common;
 use std::process::Command;
 
 fn clothbench(args: &[&str]) -> std::process::Output {
@@ -194,4 +195,46 @@ fn t2_without_cuda_is_unavailable_and_says_what_was_looked_for() {
     assert_eq!(out.status.code(), Some(4));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("technique `t2` is not available") && err.contains("libcuda.so"), "{err}");
+}
+
+/// Every documented exit code comes from what ended the command, by type:
+/// an error's type (never its wording: a write failure whose message says
+/// "cannot read" is still a failure), a replay's divergence, a run's blow-up
+/// or interrupt.
+#[test]
+fn each_exit_code_is_chosen_by_the_type_of_what_ended_the_command() {
+    use clothbench::exit::Exit;
+    use clothbench::technique::TechniqueError;
+    let of = |e: anyhow::Error| Exit::of_error(&e).code();
+    assert_eq!(of(TechniqueError::Unavailable { technique: "t2".into(), reason: "failed to build".into() }.into()), 4);
+    assert_eq!(of(TechniqueError::Failed { technique: "t2".into(), message: "cannot read the device's memory".into() }.into()), 5);
+    assert_eq!(of(TechniqueError::Unknown { name: "t9".into(), expected: "cpu".into() }.into()), 2);
+    assert_eq!(of(clothbench::record::RecordError::Io { path: "out.mcap".into(), message: "cannot read back what was written".into() }.into()), 5);
+    assert_eq!(of(clothbench::record::RecordError::Read { path: "in.mcap".into(), message: "No such file".into() }.into()), 2);
+    assert_eq!(of(clothbench::scene::OverrideError { option: "--dt".into(), message: "expected > 0".into() }.into()), 2);
+    let scene_error = clothbench::scene::LoadedScene::from_text("x", std::path::Path::new("x.toml"), "description = 1").unwrap_err();
+    assert_eq!(of(scene_error.into()), 2);
+    assert_eq!(of(clothbench::gpu::GpuError::Device { adapter: "a".into(), reason: "lost".into() }.into()), 5);
+    // Outcomes: a clean run, an interrupted one, a blow-up.
+    let model = clothbench::model::Model::build(&common::load("hang")).unwrap();
+    let mut t = clothbench::make_technique("cpu", &model, clothbench::scene::CollisionMethod::Exact).unwrap();
+    let mut out = clothbench::runner::run(&model, t.as_mut(), &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(5)).unwrap();
+    assert_eq!(Exit::of_run(&out), Exit::Done);
+    out.summary.interrupted = true;
+    assert_eq!(Exit::of_run(&out).code(), 130);
+    let mut stiff = common::load("stiff");
+    stiff.scene.simulation.dt *= 3.0 / 0.94;
+    stiff.scene.simulation.velocity_passes = 0;
+    let (_, blown) = common::run_scene(&stiff, clothbench::scene::CollisionMethod::Exact, 2000);
+    assert!(blown.blowup.is_some(), "the stiff scene at 40x its dt must blow up");
+    assert_eq!(Exit::of_run(&blown).code(), 3);
+    // A replay that diverged, and one that did not.
+    let golden = clothbench::scene::project_root().join("recordings/drop-sphere.rrd");
+    let rec = clothbench::record::reader::read(&golden).unwrap();
+    let scratch = std::env::temp_dir().join(format!("clothbench-exit-{}", std::process::id()));
+    let report = clothbench::replay::replay(&rec, None, 0.0, &scratch).unwrap();
+    assert_eq!(Exit::of_replay(&report), Exit::Done, "{report:?}");
+    let mut diverged = report.clone();
+    diverged.missing_steps = vec![300];
+    assert_eq!(Exit::of_replay(&diverged).code(), 1);
 }

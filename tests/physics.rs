@@ -193,3 +193,58 @@ fn stiff_scene_is_stable_well_under_the_bound() {
     let (_, out) = run_scene(&scene, CollisionMethod::Exact, 1000);
     assert!(out.summary.stable, "{:?}", out.summary.blowup);
 }
+
+/// A pinned 12x12 grid, no contact, no velocity modification, with
+/// `damping` N·s/m: its positions after 0.1 s at `dt` with `integrator`.
+fn order_grid_positions(integrator: &str, damping: f64, dt: f64) -> Vec<DVec3> {
+    let steps = (0.1 / dt).round() as u64;
+    let scene = from_text(&format!(
+        r#"description = "order of accuracy"
+[simulation]
+dt = {dt}
+steps = {steps}
+integrator = "{integrator}"
+velocity_passes = 0
+[[cloth]]
+grid = [12, 12]
+spacing = 0.02
+origin = [0.0, 1.0, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, 1.0]
+mass = 0.1
+stretch = 40.0
+shear = 15.0
+bend = 2.0
+damping = {damping}
+pins = [[0, 0], [11, 0]]
+"#
+    ));
+    let (_, out) = run_scene(&scene, CollisionMethod::Exact, steps);
+    out.state.x
+}
+
+/// Error ratios per halving of dt from `dt0` (three runs), against dt = 1.25e-6 s.
+fn error_ratios(integrator: &str, damping: f64, dt0: f64) -> Vec<f64> {
+    let reference = order_grid_positions(integrator, damping, 1.25e-6);
+    let err = |dt: f64| order_grid_positions(integrator, damping, dt).iter().zip(&reference).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    let e: Vec<f64> = [dt0, dt0 / 2.0, dt0 / 4.0].into_iter().map(err).collect();
+    eprintln!("{integrator}, damping {damping}: max position errors {e:?}");
+    e.windows(2).map(|w| w[0] / w[1]).collect()
+}
+
+/// Leapfrog is second order with the damping the scenes use too (the
+/// viscous force half at the new velocity): halving dt divides its error by
+/// about 4; the two Euler methods are first order (about 2). Guards the
+/// damped leapfrog that used to be first order (ratio 2.0).
+#[test]
+fn leapfrog_stays_second_order_with_damping_and_the_euler_methods_are_first_order() {
+    for damping in [0.0, 0.01] {
+        let r = error_ratios("verlet", damping, 1e-4);
+        assert!(r.iter().all(|&q| q >= 3.5), "verlet with damping {damping}: error ratios per halving {r:?}, expected >= 3.5");
+    }
+    // Forward Euler grows the stiff modes above dt = gamma/omega^2 (about 3e-5 s here): smaller steps.
+    for (integrator, dt0) in [("symplectic_euler", 1e-4), ("forward_euler", 2.5e-5)] {
+        let r = error_ratios(integrator, 0.01, dt0);
+        assert!(r.iter().all(|&q| (1.6..2.6).contains(&q)), "{integrator}: error ratios per halving {r:?}, expected about 2");
+    }
+}

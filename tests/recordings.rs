@@ -365,3 +365,54 @@ fn render_draws_a_recorded_step_and_refuses_an_unrecorded_one() {
     assert!(String::from_utf8_lossy(&st.stderr).contains("--step 7: the recording holds positions for steps 0 to 300"));
     assert!(!out.exists(), "nothing written");
 }
+
+/// `render` rebuilds an OBJ-bodied recording's body from the OBJ it
+/// carries, as `replay` does, from the .rrd and from the .mcap (it used to
+/// look for the OBJ in a scratch folder it had already removed). The scene's
+/// own folder is gone by then: only the recording is left.
+#[test]
+fn render_and_replay_rebuild_an_obj_body_from_the_recording() {
+    let dir = std::env::temp_dir().join(format!("clothbench-obj-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh = clothbench::geometry::TriMesh::cuboid(glam::DVec3::splat(-0.2), glam::DVec3::splat(0.2));
+    let mut obj = String::new();
+    for p in &mesh.positions {
+        obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
+    }
+    for t in &mesh.triangles {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    std::fs::write(dir.join("box.obj"), obj).unwrap();
+    let scene = "description = \"cloth on an OBJ box\"\n[simulation]\ndt = 0.001\nsteps = 40\n[collision]\nmethod = \"exact\"\n[[cloth]]\ngrid = [8, 8]\nspacing = 0.05\norigin = [-0.175, 0.25, -0.175]\nmass = 0.05\nstretch = 60.0\nshear = 20.0\nbend = 2.0\ndamping = 0.002\n[body]\nkind = \"obj\"\npath = \"box.obj\"\n";
+    std::fs::write(dir.join("box.toml"), scene).unwrap();
+    let (rrd, mcap) = (tmp("obj-body.rrd"), tmp("obj-body.mcap"));
+    record(&["run", dir.join("box.toml").to_str().unwrap()], &rrd, &mcap);
+    std::fs::remove_dir_all(&dir).unwrap();
+    for rec in [&rrd, &mcap] {
+        let svg = tmp("obj-body.svg");
+        let st = bin().args(["render", rec.to_str().unwrap(), "--out", svg.to_str().unwrap()]).output().unwrap();
+        assert!(st.status.success(), "render {}: {}", rec.display(), String::from_utf8_lossy(&st.stderr));
+        let text = std::fs::read_to_string(&svg).unwrap();
+        // The 8x8 cloth's 98 triangles and the box's visible faces.
+        assert!(text.matches("<polygon").count() > 98, "{}: the box is not drawn", rec.display());
+        let st = bin().args(["replay", rec.to_str().unwrap()]).output().unwrap();
+        assert!(st.status.success(), "replay {}: {}", rec.display(), String::from_utf8_lossy(&st.stderr));
+    }
+}
+
+/// Every .rrd carries its viewer layout (a Rerun blueprint: the 3-D scene,
+/// the four maps, the metric plots, the run description), read back from
+/// the file with the Rerun decoder, so `rerun file.rrd` opens it ready.
+#[test]
+fn rrd_recordings_carry_the_viewer_layout() {
+    let (rrd, mcap) = (tmp("layout.rrd"), tmp("layout.mcap"));
+    record(&["run", "occlusion", "--collision", "image", "--steps", "20"], &rrd, &mcap);
+    let r = reader::read(&rrd).unwrap();
+    let mut views = r.blueprint_views.clone();
+    views.sort();
+    let mut expected: Vec<String> = clothbench::record::rerun_sink::BLUEPRINT_VIEWS.iter().map(|s| s.to_string()).collect();
+    expected.sort();
+    assert_eq!(views, expected, "the blueprint's views, read back from {}", rrd.display());
+    // The layout is not recording data: no stream of the run is a blueprint entity.
+    assert!(r.streams.keys().all(|k| !k.starts_with("view/") && !k.starts_with("container/")), "{:?}", r.streams.keys());
+}

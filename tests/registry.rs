@@ -164,3 +164,47 @@ fn an_unavailable_technique_is_a_skip() {
 fn a_technique_that_fails_to_build_fails_the_test() {
     common::unavailable_or_panic("t2", clothbench::technique::TechniqueError::Failed { technique: "t2".into(), message: "NVRTC could not compile".into() });
 }
+
+/// The reference reports, records and replays under its registry name (the
+/// GPU entries: tests/t1.rs, t2.rs, t3.rs).
+#[test]
+fn the_reference_reports_records_and_replays_under_its_own_name() {
+    common::assert_identity_round_trip(registry::reference().name, "hang");
+}
+
+/// The model is built from the scene, the body and the geometry alone:
+/// `collision` depends on `model`, never the other way (the view axis
+/// belongs to the body).
+#[test]
+fn the_model_does_not_depend_on_collision_detection() {
+    let src = std::fs::read_to_string(clothbench::scene::project_root().join("src/model.rs")).unwrap();
+    let uses: Vec<&str> = src.lines().filter(|l| !l.trim_start().starts_with("//") && l.contains("collision::")).collect();
+    assert!(uses.is_empty(), "src/model.rs uses the collision module: {uses:?}");
+}
+
+/// The CUDA layer's errors say by their type whether a technique is
+/// unavailable (no library here: tests skip) or failed (a kernel that does
+/// not compile, a driver call that fails: tests fail).
+#[test]
+fn cuda_errors_make_a_technique_unavailable_only_when_a_library_is_missing() {
+    use clothbench::cuda::CudaError;
+    assert!(matches!(CudaError::Missing("no CUDA driver library".into()).for_technique("t3"), TechniqueError::Unavailable { .. }));
+    let compile = CudaError::Compile { file: "bvh.cu", arch: "compute_90", log: "error: identifier undefined".into() };
+    match compile.for_technique("t3") {
+        TechniqueError::Failed { technique, message } => assert!(technique == "t3" && message.contains("bvh.cu") && message.contains("undefined"), "{message}"),
+        other => panic!("a kernel that does not compile must fail, not skip: {other}"),
+    }
+    assert!(matches!(CudaError::Invalid("graph capture recorded nothing".into()).for_technique("t2"), TechniqueError::Failed { .. }));
+}
+
+/// The README's usage lines name every technique the registry has (the
+/// registry is the one list; the README must not lag it).
+#[test]
+fn the_readme_names_every_registered_technique() {
+    let readme = std::fs::read_to_string(clothbench::scene::project_root().join("README.md")).unwrap();
+    let running = &readme[readme.find("## Running").expect("a Running section")..];
+    let running = &running[..running[3..].find("\n## ").map_or(running.len(), |i| i + 3)];
+    for t in TECHNIQUES {
+        assert!(running.contains(&format!("`{}`", t.name)), "README's Running section does not name `{}`", t.name);
+    }
+}

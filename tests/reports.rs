@@ -194,7 +194,7 @@ fn bench_refuses_a_map_resolution_out_of_range_and_writes_nothing() {
         .output()
         .unwrap();
     assert_eq!(st.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&st.stderr).contains("--map-resolution: expected 8..=8192"));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("--map-resolution: expected a map resolution in 8..=8192 pixels, got 4"));
     assert!(!out.join("bench.csv").exists());
 }
 
@@ -226,7 +226,7 @@ fn bench_takes_the_velocity_passes_asked_for() {
     };
     let st = run("1001");
     assert_eq!(st.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&st.stderr).contains("--velocity-passes: expected 0..=1000"), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("--velocity-passes: expected at most 1000 passes, got 1001"), "{}", String::from_utf8_lossy(&st.stderr));
     assert!(!out.join("bench.csv").exists());
     for passes in ["0", "40"] {
         let st = run(passes);
@@ -334,4 +334,36 @@ fn bench_keeps_every_row_when_a_technique_fails_while_timed() {
     assert!(written.iter().any(|r| col(&h, r, "technique") == "t1" && col(&h, r, "side") == "8" && col(&h, r, "skipped").contains("device was lost")));
     // Written as rows completed: 1, 2, ... rows seen before the next row began.
     assert_eq!(csv_rows_seen, (1..=8).collect::<Vec<_>>(), "the CSV grows a row at a time");
+}
+
+/// An override outside its range is refused with the scene file's own
+/// check, so with one message wherever it is given: `run` and `bench` (and
+/// `accuracy`'s lists), each naming its option, exit 2, nothing written.
+#[test]
+fn an_override_out_of_range_is_refused_alike_by_every_command() {
+    let out = out_dir("overrides");
+    let o = out.to_str().unwrap();
+    let refused = |args: &[&str]| -> String {
+        let st = Command::new(env!("CARGO_BIN_EXE_clothbench")).args(args).output().unwrap();
+        assert_eq!(st.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&st.stderr));
+        let err = String::from_utf8_lossy(&st.stderr).trim().to_string();
+        // The message after the option's name.
+        err.split_once(": ").map(|(_, m)| m.to_string()).unwrap_or(err)
+    };
+    let passes = "expected at most 1000 passes, got 1001";
+    assert!(refused(&["run", "hang", "--velocity-passes", "1001"]).ends_with(&format!("--velocity-passes: {passes}")));
+    assert!(refused(&["bench", "--techniques", "cpu", "--sizes", "8", "--velocity-passes", "1001", "--out", o]).ends_with(&format!("--velocity-passes: {passes}")));
+    let dt = "expected a time step in seconds > 0, got -0.001";
+    assert!(refused(&["run", "hang", "--dt=-0.001"]).ends_with(&format!("--dt: {dt}")));
+    assert!(refused(&["accuracy", "--dts=-0.001", "--out", o]).ends_with(&format!("--dts: {dt}")));
+    let maps = "expected a map resolution in 8..=8192 pixels, got 4";
+    assert!(refused(&["bench", "--techniques", "cpu", "--sizes", "8", "--map-resolution", "4", "--out", o]).ends_with(&format!("--map-resolution: {maps}")));
+    assert!(refused(&["accuracy", "--map-resolutions", "4", "--out", o]).ends_with(&format!("--map-resolutions: {maps}")));
+    // The scene file's own check says the same of the same value.
+    let dir = out_dir("overrides-scene");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(common::scene_path("hang")).unwrap().replace("tau = 0.1", "tau = 0.1\nvelocity_passes = 1001");
+    std::fs::write(dir.join("bad.toml"), text).unwrap();
+    assert!(refused(&["run", dir.join("bad.toml").to_str().unwrap()]).ends_with(&format!("simulation.velocity_passes: {passes}")));
+    assert!(!out.join("bench.csv").exists() && !out.join("accuracy.csv").exists(), "nothing written");
 }

@@ -26,11 +26,6 @@ fn gpu() -> Option<Arc<GpuContext>> {
     }
 }
 
-/// The CLI binary: CLOTHBENCH_BIN on the GPU machine (carried next to this
-/// test binary), else the one cargo built.
-fn clothbench_bin() -> String {
-    std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string())
-}
 
 struct Trajectory {
     /// Largest distance between the two runs at any compared step, m.
@@ -673,4 +668,16 @@ fn t1_on_the_gl_backend_is_unavailable_with_the_reason_not_a_panic() {
     assert!(e.contains("technique `t1` is not available"), "{e}");
     assert!(e.contains("cannot run t1's shaders") || e.contains("no wgpu adapter found") || e.contains("device request failed"), "{e}");
     eprintln!("{e}");
+}
+
+/// t1 and each of its ablations reports, records and replays under its own
+/// registry name (t1-tile never as t1).
+#[test]
+fn every_t1_entry_reports_records_and_replays_under_its_own_name() {
+    if gpu().is_none() {
+        return;
+    }
+    for spec in clothbench::registry::TECHNIQUES.iter().filter(|t| t.name == "t1" || t.ablation_of == Some("t1")) {
+        assert_identity_round_trip(spec.name, "hang");
+    }
 }

@@ -259,3 +259,12 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
         }
     }
 }
+
+/// t2 and each of its ablations reports, records and replays under its
+/// own registry name (an ablation never as t2).
+#[test]
+fn every_t2_entry_reports_records_and_replays_under_its_own_name() {
+    for spec in clothbench::registry::TECHNIQUES.iter().filter(|t| t.name == "t2" || t.ablation_of == Some("t2")) {
+        assert_identity_round_trip(spec.name, "hang");
+    }
+}

@@ -173,3 +173,12 @@ fn t3_runs_from_the_command_line_with_bvh_stages() {
     assert!(planned.contains("body_bvh (built once)"), "{planned}");
     eprintln!("t3 self-fold stage_ms: {}", v["stage_ms"]);
 }
+
+/// t3 and each of its ablations reports, records and replays under its
+/// own registry name (an ablation never as t3).
+#[test]
+fn every_t3_entry_reports_records_and_replays_under_its_own_name() {
+    for spec in clothbench::registry::TECHNIQUES.iter().filter(|t| t.name == "t3" || t.ablation_of == Some("t3")) {
+        assert_identity_round_trip(spec.name, "hang");
+    }
+}

@@ -6,7 +6,7 @@
 //! map (depth normalised to [0, 1] across the box, 1 = nothing) and a normal
 //! map (world normals encoded as colours, RGBA8, alpha 0 = nothing).
 //!
-//! The view axis is chosen from the body ([`view_axis`]): along a plane's
+//! The view axis is chosen from the body ([`BodyPose::view_axis`](crate::body::BodyPose::view_axis)): along a plane's
 //! normal, else the box's thinnest axis (z on ties). Camera coordinates are a
 //! cyclic permutation of world ones, (horizontal, vertical, depth) = (x, y, z)
 //! for z, (z, x, y) for y and (y, z, x) for x, so handedness is kept.
@@ -59,40 +59,12 @@ pub fn to_camera(p: DVec3, axis: usize) -> DVec3 {
     }
 }
 
-/// The view axis for a body: along a plane's normal (its largest
-/// component), else the thinnest axis of the body's box, z where that is
-/// within 5% of the thinnest (a mannequin is seen from the front).
-pub fn view_axis(body: &crate::body::BodyPose) -> usize {
-    for p in &body.primitives {
-        if let crate::body::Primitive::Plane { normal, .. } = p {
-            let a = normal.abs();
-            return if a.z >= a.x && a.z >= a.y {
-                2
-            } else if a.y >= a.x {
-                1
-            } else {
-                0
-            };
-        }
-    }
-    let b = body.mesh.bounds();
-    let e = b.max - b.min;
-    if !e.is_finite() || e.z <= e.min_element() * 1.05 {
-        return 2;
-    }
-    if e.y <= e.x {
-        1
-    } else {
-        0
-    }
-}
-
 /// Whether image-space detection can represent the body: a surface parallel
 /// to the view axis is invisible to both cameras, so a body most of whose
 /// area is seen edge-on is refused (with a message naming the axis) rather
 /// than run into a blow-up.
 pub fn check_representable(body: &crate::body::BodyPose) -> Result<usize, String> {
-    let axis = view_axis(body);
+    let axis = body.view_axis();
     let (mut seen, mut total) = (0.0, 0.0);
     for t in &body.mesh.triangles {
         let [a, b, c] = t.map(|i| body.mesh.positions[i as usize]);

@@ -203,6 +203,33 @@ pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], passes
     passes
 }
 
+/// The share of the viscous force taken at the kick's new velocity (θ in
+/// `kicked_velocity`): ½ on leapfrog's full kicks, whose damping needs the
+/// velocity at t, halfway between v(t − dt/2) and v(t + dt/2), to stay
+/// second order (taken at v(t − dt/2) alone it is first order: the error
+/// only halves with dt); 0 (all of it at the old velocity) for the two Euler
+/// methods and leapfrog's first half kick, which starts from v(0) itself.
+pub fn damping_theta(integrator: Integrator, step: u64) -> f64 {
+    if integrator == Integrator::Verlet && step > 0 {
+        0.5
+    } else {
+        0.0
+    }
+}
+
+/// The velocity after a kick of `kick` s. `force` holds every force with
+/// the viscous one at the old velocity, −c v (`accumulate_forces`); taking
+/// it instead as −c((1 − θ) v + θ v_new) and solving for v_new gives
+/// v_new = v + f/m kick / (1 + θ h), h = c kick / m: at θ = 0 the explicit
+/// kick, bit for bit. A pinned vertex (1/m = 0) keeps v.
+/// (kernels/cloth.cuh's and shaders/common.wgsl's `kicked_velocity` are this in f32.)
+pub fn kicked_velocity(v: DVec3, force: DVec3, inv_mass: f64, damping: f64, kick: f64, theta: f64) -> DVec3 {
+    if theta == 0.0 {
+        return v + force * (inv_mass * kick);
+    }
+    v + force * (inv_mass * kick / (1.0 + theta * damping * inv_mass * kick))
+}
+
 /// The part of a step before collision detection (forces, integration,
 /// seams): `out` from `state_in`. Forward Euler moves x with the old v;
 /// symplectic Euler and leapfrog with the new one.
@@ -217,8 +244,9 @@ pub fn cloth_step(model: &Model, state_in: &State, out: &mut State, force: &mut 
     timed(times, Stage::Integration, || {
         // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
         let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
+        let theta = damping_theta(integrator, state_in.step);
         for i in 0..n {
-            out.v[i] = state_in.v[i] + force[i] * (model.inv_mass[i] * kick);
+            out.v[i] = kicked_velocity(state_in.v[i], force[i], model.inv_mass[i], model.damping[i], kick, theta);
             if integrator == Integrator::ForwardEuler {
                 out.x[i] = state_in.x[i] + state_in.v[i] * dt;
             }
@@ -240,6 +268,11 @@ pub fn cloth_step(model: &Model, state_in: &State, out: &mut State, force: &mut 
 }
 
 impl Technique for CpuTechnique {
+    fn collide_with_maps(&mut self, maps: Arc<DepthNormalMaps>) -> bool {
+        self.use_maps(maps);
+        true
+    }
+
     fn name(&self) -> &'static str {
         "cpu"
     }

@@ -2,6 +2,7 @@
 //! per kernel, and a linear BVH on the device built from them: Morton codes,
 //! bitonic sort, Karras's hierarchy, bottom-up refit.
 
+use super::CudaError;
 use super::cloth::{F32s, U32s};
 use super::{launched, vertex_grid, StepParams};
 use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
@@ -101,10 +102,10 @@ pub struct RayBuffers<'a> {
 }
 
 impl BvhKernels {
-    pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
+    pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, CudaError> {
         let module =
-            ctx.load_module(super::compiled_once("bvh", super::device_arch(ctx)?, super::compile_bvh)?).map_err(|e| format!("loading the BVH kernels: {e}"))?;
-        let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
+            ctx.load_module(super::compiled_once("bvh", super::device_arch(ctx)?, super::compile_bvh)?).map_err(CudaError::driver("loading the BVH kernels"))?;
+        let f = |name: &str| module.load_function(name).map_err(CudaError::driver(format!("kernel `{name}`")));
         Ok(Self {
             morton_codes: f("morton_codes")?,
             bitonic_pass: f("bitonic_pass")?,
@@ -118,7 +119,7 @@ impl BvhKernels {
     }
 
     /// Face normals of `n` body triangles (positions 3 floats apart) into `out`.
-    pub fn face_normals(&self, s: &Arc<CudaStream>, n: u32, pos: &F32s, tris: &U32s, out: &mut F32s) -> Result<(), String> {
+    pub fn face_normals(&self, s: &Arc<CudaStream>, n: u32, pos: &F32s, tris: &U32s, out: &mut F32s) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.face_normals);
         b.arg(&n).arg(pos).arg(tris).arg(out);
         // SAFETY: `face_normals`' arguments in order; tris holds 3n indices
@@ -126,7 +127,7 @@ impl BvhKernels {
         launched(unsafe { b.launch(vertex_grid(n)) })
     }
 
-    pub fn ray_contacts(&self, s: &Arc<CudaStream>, p: &StepParams, r: &RayParams, b: RayBuffers<'_>) -> Result<(), String> {
+    pub fn ray_contacts(&self, s: &Arc<CudaStream>, p: &StepParams, r: &RayParams, b: RayBuffers<'_>) -> Result<(), CudaError> {
         let mut l = s.launch_builder(&self.ray_contacts);
         l.arg(p).arg(r).arg(b.x).arg(b.v).arg(b.normals);
         l.arg(b.body_nodes).arg(b.body_positions).arg(b.body_triangles).arg(b.body_normals).arg(b.body_velocity).arg(b.part_starts);
@@ -149,7 +150,7 @@ impl BvhKernels {
         buffer: &F32s,
         target: &F32s,
         surface: &F32s,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.ray_response);
         b.arg(p).arg(x).arg(v).arg(buffer).arg(target).arg(surface);
         // SAFETY: `ray_response`'s arguments in order; p.n Vec4s each.
@@ -173,9 +174,9 @@ pub struct DeviceBvh {
 
 impl DeviceBvh {
     /// Buffers for a BVH over `n` triangles (n > 0).
-    pub fn alloc(s: &Arc<CudaStream>, n: u32) -> Result<Self, String> {
+    pub fn alloc(s: &Arc<CudaStream>, n: u32) -> Result<Self, CudaError> {
         let n_pow2 = n.next_power_of_two();
-        let e = |e: cudarc::driver::DriverError| format!("BVH memory: {e}");
+        let e = |e: cudarc::driver::DriverError| CudaError::Driver { what: "BVH memory".into(), error: e };
         Ok(Self {
             n,
             n_pow2,
@@ -190,7 +191,7 @@ impl DeviceBvh {
 
     /// Builds the hierarchy over the triangles at `pos` (floats `stride`
     /// apart) with Morton codes in `scene`, and fits its boxes.
-    pub fn build(&mut self, k: &BvhKernels, s: &Arc<CudaStream>, pos: &F32s, stride: u32, tris: &U32s, scene: Box3) -> Result<(), String> {
+    pub fn build(&mut self, k: &BvhKernels, s: &Arc<CudaStream>, pos: &F32s, stride: u32, tris: &U32s, scene: Box3) -> Result<(), CudaError> {
         let (n, n2) = (self.n, self.n_pow2);
         {
             let mut b = s.launch_builder(&k.morton_codes);
@@ -222,7 +223,7 @@ impl DeviceBvh {
     }
 
     /// Refits the boxes to the triangles' current positions.
-    pub fn refit(&mut self, k: &BvhKernels, s: &Arc<CudaStream>, pos: &F32s, stride: u32, tris: &U32s) -> Result<(), String> {
+    pub fn refit(&mut self, k: &BvhKernels, s: &Arc<CudaStream>, pos: &F32s, stride: u32, tris: &U32s) -> Result<(), CudaError> {
         let n = self.n;
         let mut b = s.launch_builder(&k.refit);
         b.arg(&n).arg(pos).arg(&stride).arg(tris).arg(&mut self.nodes).arg(&mut self.counters);
@@ -234,12 +235,12 @@ impl DeviceBvh {
 
     /// The rebuild rule's measure: the sum of the internal nodes' surface
     /// areas, m² (waits for the device); 0 for a single leaf.
-    pub fn internal_area(&mut self, k: &BvhKernels, s: &Arc<CudaStream>) -> Result<f64, String> {
+    pub fn internal_area(&mut self, k: &BvhKernels, s: &Arc<CudaStream>) -> Result<f64, CudaError> {
         if self.n < 2 {
             return Ok(0.0);
         }
         let internal = self.n - 1;
-        s.memset_zeros(&mut self.area).map_err(|e| e.to_string())?;
+        s.memset_zeros(&mut self.area).map_err(CudaError::driver("the BVH's area"))?;
         let mut b = s.launch_builder(&k.internal_area);
         b.arg(&internal).arg(&self.nodes).arg(&mut self.area);
         let cfg = LaunchConfig { grid_dim: (internal.div_ceil(super::BLOCK), 1, 1), block_dim: (super::BLOCK, 1, 1), shared_mem_bytes: 0 };
@@ -247,12 +248,12 @@ impl DeviceBvh {
         // internal nodes; its shared array holds BLOCK (128) floats, the
         // block size here; area holds a float.
         launched(unsafe { b.launch(cfg) })?;
-        Ok(s.clone_dtoh(&self.area).map_err(|e| e.to_string())?[0] as f64)
+        Ok(s.clone_dtoh(&self.area).map_err(CudaError::driver("the BVH's area"))?[0] as f64)
     }
 
     /// The root's box (waits for the device).
-    pub fn root_box(&self, s: &Arc<CudaStream>) -> Result<Box3, String> {
-        let root = s.clone_dtoh(&self.nodes.slice(0..NODE_FLOATS)).map_err(|e| e.to_string())?;
+    pub fn root_box(&self, s: &Arc<CudaStream>) -> Result<Box3, CudaError> {
+        let root = s.clone_dtoh(&self.nodes.slice(0..NODE_FLOATS)).map_err(CudaError::driver("the BVH's root box"))?;
         Ok(Box3 { lo: [root[4], root[5], root[6]], hi: [root[7], root[8], root[9]] })
     }
 }

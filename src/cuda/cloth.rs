@@ -9,7 +9,7 @@
 //! and batches quiet steps into CUDA graphs.
 
 mod tile;
-use super::{BlockMaps, BlockPlan, Bytes, ClothKernels, StepParams, BLOCK_MAX_VERTICES};
+use super::{BlockMaps, BlockPlan, Bytes, ClothKernels, CudaError, StepParams, BLOCK_MAX_VERTICES};
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::Contacts;
 use crate::gpu::layout::{positions, vec4s, ClothLayout};
@@ -38,7 +38,7 @@ pub struct ClothView<'a> {
 
 impl ClothView<'_> {
     /// Cloth vertex normals of the current positions into `normals`.
-    pub fn compute_normals(&mut self, s: &CudaStream, p: &StepParams) -> Result<(), String> {
+    pub fn compute_normals(&mut self, s: &CudaStream, p: &StepParams) -> Result<(), CudaError> {
         self.kernels.normals(s, p, self.x, self.normals, self.tri_offsets, self.tri_list, self.triangles)
     }
 }
@@ -54,17 +54,17 @@ impl StageEvents {
         Self { timing, recorded: Vec::new() }
     }
     /// Marks a stage's start (an event where this step is timed).
-    pub fn start(&self, s: &CudaStream) -> Result<Option<CudaEvent>, String> {
+    pub fn start(&self, s: &CudaStream) -> Result<Option<CudaEvent>, CudaError> {
         if self.timing {
-            s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT)).map(Some).map_err(|e| e.to_string())
+            s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT)).map(Some).map_err(CudaError::driver("a timing event"))
         } else {
             Ok(None)
         }
     }
     /// Ends `stage` begun at `start`.
-    pub fn end(&mut self, s: &CudaStream, stage: Stage, start: Option<CudaEvent>) -> Result<(), String> {
+    pub fn end(&mut self, s: &CudaStream, stage: Stage, start: Option<CudaEvent>) -> Result<(), CudaError> {
         if let Some(a) = start {
-            let b = s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT)).map_err(|e| e.to_string())?;
+            let b = s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT)).map_err(CudaError::driver("a timing event"))?;
             self.recorded.push((stage, a, b));
         }
         Ok(())
@@ -87,20 +87,20 @@ pub trait DeviceCollision {
         false
     }
     /// Host work before one step's kernels: the seconds it took, by stage.
-    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, String>;
+    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, CudaError>;
     /// Host work before the steps from `step` are taken, one or a batch
     /// (the pipeline calls it before each; twice for one step changes
     /// nothing): it may ask for the next step on its own (`needs_host_step`).
-    fn before_steps(&mut self, _s: &Arc<CudaStream>, _step: u64) -> Result<(), String> {
+    fn before_steps(&mut self, _s: &Arc<CudaStream>, _step: u64) -> Result<(), CudaError> {
         Ok(())
     }
     /// Launches detection and response on the cloth after integration.
     /// `readback`: a download follows (keep what it hands out); `record_rays`:
     /// keep every ray.
-    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, cloth: ClothView<'_>, events: &mut StageEvents, record_rays: bool) -> Result<(), String>;
+    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, cloth: ClothView<'_>, events: &mut StageEvents, record_rays: bool) -> Result<(), CudaError>;
     /// After a readback step: what that step's detection found, with the
     /// positions it ran on; `state` is the step's end.
-    fn download(&mut self, s: &Arc<CudaStream>, model: &Model, state: &State, contacts: &mut Contacts, made: &[(Stage, f64)]) -> Result<(), String>;
+    fn download(&mut self, s: &Arc<CudaStream>, model: &Model, state: &State, contacts: &mut Contacts, made: &[(Stage, f64)]) -> Result<(), CudaError>;
     /// A line for the device description about what it did (rebuilds).
     fn report(&self) -> Option<String> {
         None
@@ -164,10 +164,10 @@ pub struct CudaCloth<C: DeviceCollision> {
 /// The CUDA device (ordinal 0) and a private stream on it, or why not.
 pub fn open_device(technique: &str) -> Result<(Arc<CudaStream>, String), TechniqueError> {
     let unavailable = |reason: String| TechniqueError::Unavailable { technique: technique.into(), reason };
-    super::driver_available().map_err(unavailable)?;
-    super::nvrtc_available().map_err(unavailable)?;
+    super::driver_available().map_err(|e| e.for_technique(technique))?;
+    super::nvrtc_available().map_err(|e| e.for_technique(technique))?;
     let ctx = CudaContext::new(0).map_err(|e| unavailable(format!("no CUDA device: {e}")))?;
-    let stream = super::private_stream(&ctx).map_err(|e| TechniqueError::Failed { technique: technique.into(), message: e })?;
+    let stream = super::private_stream(&ctx).map_err(|e| e.for_technique(technique))?;
     let name = ctx.name().unwrap_or_else(|_| "CUDA device".into());
     Ok((stream, name))
 }
@@ -177,7 +177,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
     /// the model. `collision` is `None` for a scene with nothing to collide with.
     pub fn new(name: &'static str, stream: Arc<CudaStream>, device_name: String, model: &Model, collision: Option<C>) -> Result<Self, TechniqueError> {
         let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
-        let kernels = ClothKernels::load(stream.context()).map_err(failed)?;
+        let kernels = ClothKernels::load(stream.context()).map_err(|e| e.for_technique(name))?;
         let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: name.into(), reason })?;
         let n = model.vertex_count();
         let up = |e: cudarc::driver::DriverError| failed(format!("device memory: {e}"));
@@ -239,7 +239,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
     }
 
     /// The kernels of one step, in order (ping-pong as t1's plan_step).
-    fn encode_step(&mut self, events: &mut StageEvents, record_rays: bool) -> Result<(), String> {
+    fn encode_step(&mut self, events: &mut StageEvents, record_rays: bool) -> Result<(), CudaError> {
         // Quiet steps (no stage times, no rays to log) of a plain grid piece: tile-resident.
         if !events.timing && !record_rays && matches!(self.tile, Some(Ok(_))) {
             return self.encode_tile_step();
@@ -418,10 +418,11 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             Some(c) => c
                 .before_steps(&self.stream, step)
                 .and_then(|_| c.before_step(&self.stream, model, control, step))
-                .map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?,
+                .map_err(|e| e.for_technique(self.name))?,
             None => Vec::new(),
         };
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;
+        self.params.damping_theta = crate::cpu::damping_theta(model.sim.integrator, step) as f32;
         self.params.write_pre = control.readback as u32;
         let mut events = StageEvents::new(control.readback);
         self.encode_step(&mut events, control.record_rays && control.readback).map_err(|e| self.failed(e))?;
@@ -441,10 +442,11 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
     fn download(&mut self, model: &Model, state: &mut State, contacts: &mut Contacts) -> Result<(), TechniqueError> {
         let Some((step, time)) = self.clock else { return Err(self.no_state("download")) };
         let s = &self.stream;
-        let down = |e: String| TechniqueError::Failed { technique: self.name.into(), message: format!("download: {e}") };
-        state.x = vec3s(&s.clone_dtoh(&self.x[self.cur_x]).map_err(|e| down(e.to_string()))?);
-        state.v = vec3s(&s.clone_dtoh(&self.v[self.cur_v]).map_err(|e| down(e.to_string()))?);
-        let closed = s.clone_dtoh(&self.seam_closed).map_err(|e| down(e.to_string()))?;
+        let down = |e: CudaError| TechniqueError::Failed { technique: self.name.into(), message: format!("download: {e}") };
+        let copy = CudaError::driver;
+        state.x = vec3s(&s.clone_dtoh(&self.x[self.cur_x]).map_err(copy("positions")).map_err(down)?);
+        state.v = vec3s(&s.clone_dtoh(&self.v[self.cur_v]).map_err(copy("velocities")).map_err(down)?);
+        let closed = s.clone_dtoh(&self.seam_closed).map_err(copy("seam flags")).map_err(down)?;
         state.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
         state.step = step;
         state.time = time;
@@ -453,13 +455,13 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         if let Some(c) = &mut self.collision {
             c.download(s, model, state, contacts, &pending.host).map_err(down)?;
         }
-        s.synchronize().map_err(|e| down(e.to_string()))?;
+        s.synchronize().map_err(copy("the stream")).map_err(down)?;
         self.times.clear();
         for (stage, secs) in &pending.host {
             self.times.add(*stage, *secs);
         }
         for (stage, a, b) in &pending.events {
-            let ms = a.elapsed_ms(b).map_err(|e| down(e.to_string()))?;
+            let ms = a.elapsed_ms(b).map_err(copy("a stage's time")).map_err(down)?;
             self.times.add(*stage, ms as f64 * 1e-3);
         }
         Ok(())
@@ -479,7 +481,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         while done < steps {
             let Some((step, time)) = self.clock else { return Err(self.no_state("advance")) };
             if let Some(c) = &mut self.collision {
-                c.before_steps(&self.stream, step).map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?;
+                c.before_steps(&self.stream, step).map_err(|e| e.for_technique(self.name))?;
             }
             let per_step = self.collision.as_ref().is_some_and(|c| c.needs_host_step());
             if step == 0 || per_step || self.graphs_off.is_some() {
@@ -492,6 +494,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             }
             let k = BATCH.min(steps - done);
             self.params.kick = model.sim.dt as f32;
+            self.params.damping_theta = crate::cpu::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {
                 let plan = BlockPlan { has_seams: self.has_seams, first_class: if self.has_tethers { 0 } else { 1 }, passes: self.passes, steps: k as u32 };
@@ -511,7 +514,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
                         &mut self.seam_closed,
                         plan,
                     )
-                    .map_err(|e| TechniqueError::Failed { technique: self.name.into(), message: e })?;
+                    .map_err(|e| e.for_technique(self.name))?;
                 self.clock = Some((step + k, time + k as f64 * model.sim.dt));
                 self.pending = None;
                 done += k;
@@ -535,7 +538,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
                     }
                     Err(e) => {
                         // Kernel by kernel from now on, and say why in the device line.
-                        self.graphs_off = Some(e);
+                        self.graphs_off = Some(e.to_string());
                         continue;
                     }
                 }

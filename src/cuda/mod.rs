@@ -7,6 +7,8 @@
 
 pub mod bvh;
 pub mod cloth;
+mod error;
+pub use error::CudaError;
 
 /// The kernels' headers, by the name they are included as.
 const HEADERS: &[(&str, &str)] = &[
@@ -62,10 +64,10 @@ pub const BVH_KERNELS: &[&str] =
 /// edge functions must round as the CPU build of the header does
 /// (build.rs: -ffp-contract=off), so that a ray through an edge shared by
 /// two triangles hits one of them from either side; NVRTC contracts by default.
-pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {
+pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, CudaError> {
     nvrtc_available()?;
     let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("bvh.cu".into()), fmad: Some(false), ..Default::default() };
-    cudarc::nvrtc::compile_ptx_with_opts(bvh_source(), opts).map_err(|e| format!("NVRTC could not compile kernels/bvh.cu for {arch}: {e}"))
+    cudarc::nvrtc::compile_ptx_with_opts(bvh_source(), opts).map_err(|e| CudaError::Compile { file: "bvh.cu", arch, log: e.to_string() })
 }
 
 /// Where cudarc looks for a CUDA library, for the "unavailable" message.
@@ -80,33 +82,33 @@ fn looked_for(lib: &str) -> String {
 
 /// Whether NVRTC can be loaded, or where it was looked for. Must be asked
 /// before any other NVRTC call: cudarc panics where the library is missing.
-pub fn nvrtc_available() -> Result<(), String> {
+pub fn nvrtc_available() -> Result<(), CudaError> {
     // SAFETY: is_culib_present only tries to dlopen the candidate library
     // names (libloading) and drops what it opened; no symbol is called.
     if unsafe { cudarc::nvrtc::sys::is_culib_present() } {
         Ok(())
     } else {
-        Err(format!("no NVRTC library: {} (pip install nvidia-cuda-nvrtc, or the CUDA toolkit's lib64)", looked_for("nvrtc")))
+        Err(CudaError::Missing(format!("no NVRTC library: {} (pip install nvidia-cuda-nvrtc, or the CUDA toolkit's lib64)", looked_for("nvrtc"))))
     }
 }
 
 /// Whether the CUDA driver library can be loaded (a GPU machine), or where
 /// it was looked for.
-pub fn driver_available() -> Result<(), String> {
+pub fn driver_available() -> Result<(), CudaError> {
     // SAFETY: as for NVRTC: only dlopen attempts.
     if unsafe { cudarc::driver::sys::is_culib_present() } {
         Ok(())
     } else {
-        Err(format!("no CUDA driver library: {}", looked_for("cuda")))
+        Err(CudaError::Missing(format!("no CUDA driver library: {}", looked_for("cuda"))))
     }
 }
 
 /// The cloth kernels compiled to PTX for `arch` (for example
 /// "compute_90"), or NVRTC's log.
-pub fn compile_cloth(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, String> {
+pub fn compile_cloth(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, CudaError> {
     nvrtc_available()?;
     let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("cloth.cu".into()), ..Default::default() };
-    cudarc::nvrtc::compile_ptx_with_opts(cloth_source(), opts).map_err(|e| format!("NVRTC could not compile kernels/cloth.cu for {arch}: {e}"))
+    cudarc::nvrtc::compile_ptx_with_opts(cloth_source(), opts).map_err(|e| CudaError::Compile { file: "cloth.cu", arch, log: e.to_string() })
 }
 
 /// Step parameters as kernels/cloth.cu's `StepParams` (same field order, all 4 bytes).
@@ -124,6 +126,8 @@ pub struct StepParams {
     pub slots: u32,
     pub forward_euler: u32,
     pub write_pre: u32,
+    /// The share of the viscous force at the kick's new velocity (cpu::damping_theta).
+    pub damping_theta: f32,
 }
 
 /// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
@@ -153,6 +157,8 @@ impl StepParams {
             slots,
             forward_euler: (model.sim.integrator == crate::scene::Integrator::ForwardEuler) as u32,
             write_pre: 0,
+            // A batched step is never leapfrog's first.
+            damping_theta: crate::cpu::damping_theta(model.sim.integrator, 1) as f32,
         }
     }
 }
@@ -225,8 +231,8 @@ pub fn vertex_grid(n: u32) -> LaunchConfig {
 use cloth::{F32s, U32s};
 pub type Bytes = CudaSlice<u8>;
 
-pub(crate) fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driver::CudaEvent)>, cudarc::driver::DriverError>) -> Result<(), String> {
-    r.map(|_| ()).map_err(|e| format!("kernel launch: {e}"))
+pub(crate) fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driver::CudaEvent)>, cudarc::driver::DriverError>) -> Result<(), CudaError> {
+    r.map(|_| ()).map_err(CudaError::driver("kernel launch"))
 }
 
 /// `compile(arch)` once per process for each (source, arch): a bench or a
@@ -234,8 +240,8 @@ pub(crate) fn launched(r: Result<Option<(cudarc::driver::CudaEvent, cudarc::driv
 fn compiled_once(
     source: &'static str,
     arch: &'static str,
-    compile: fn(&'static str) -> Result<cudarc::nvrtc::Ptx, String>,
-) -> Result<cudarc::nvrtc::Ptx, String> {
+    compile: fn(&'static str) -> Result<cudarc::nvrtc::Ptx, CudaError>,
+) -> Result<cudarc::nvrtc::Ptx, CudaError> {
     type Cache = Vec<(&'static str, &'static str, cudarc::nvrtc::Ptx)>;
     static CACHE: std::sync::Mutex<Cache> = std::sync::Mutex::new(Vec::new());
     let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
@@ -248,10 +254,10 @@ fn compiled_once(
 }
 
 /// The context's device as an NVRTC architecture ("compute_90").
-pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static str, String> {
+pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static str, CudaError> {
     let (major, minor) = (
-        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR).map_err(|e| e.to_string())?,
-        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR).map_err(|e| e.to_string())?,
+        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR).map_err(CudaError::driver("the device's compute capability"))?,
+        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR).map_err(CudaError::driver("the device's compute capability"))?,
     );
     // NVRTC takes a &'static str; one per architecture a process meets.
     static ARCHS: std::sync::Mutex<Vec<&'static str>> = std::sync::Mutex::new(Vec::new());
@@ -267,13 +273,13 @@ pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static st
 
 impl ClothKernels {
     /// Compiles the kernels for the context's device and loads them.
-    pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, String> {
-        let module = ctx.load_module(compiled_once("cloth", device_arch(ctx)?, compile_cloth)?).map_err(|e| format!("loading the cloth kernels: {e}"))?;
-        let f = |name: &str| module.load_function(name).map_err(|e| format!("kernel `{name}`: {e}"));
+    pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, CudaError> {
+        let module = ctx.load_module(compiled_once("cloth", device_arch(ctx)?, compile_cloth)?).map_err(CudaError::driver("loading the cloth kernels"))?;
+        let f = |name: &str| module.load_function(name).map_err(CudaError::driver(format!("kernel `{name}`")));
         // The tile step's regions may take all the shared memory a block can opt in to.
         let tile_shared = ctx
             .attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MAX_SHARED_MEMORY_PER_BLOCK_OPTIN)
-            .map_err(|e| format!("the device's shared memory per block: {e}"))?
+            .map_err(CudaError::driver("the device's shared memory per block"))?
             .max(0) as u32;
         Ok(Self {
             forces: f("forces")?,
@@ -289,18 +295,18 @@ impl ClothKernels {
                     cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES,
                     (32 * BLOCK_MAX_VERTICES) as i32,
                 )
-                .map_err(|e| format!("block_steps' shared memory: {e}"))?;
+                .map_err(CudaError::driver("block_steps' shared memory"))?;
                 k
             },
             block_max_threads: module
                 .load_function("block_steps")
                 .and_then(|k| k.get_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_THREADS_PER_BLOCK))
-                .map_err(|e| format!("block_steps' most threads a block: {e}"))?
+                .map_err(CudaError::driver("block_steps' most threads a block"))?
                 .max(0) as u32,
             tile_step: {
                 let k = f("tile_step")?;
                 k.set_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, tile_shared as i32)
-                    .map_err(|e| format!("tile_step's shared memory: {e}"))?;
+                    .map_err(CudaError::driver("tile_step's shared memory"))?;
                 k
             },
             tile_shared_bytes: tile_shared,
@@ -319,7 +325,7 @@ impl ClothKernels {
         vp: &Bytes,
         links: &Bytes,
         closed: &U32s,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.forces);
         b.arg(p).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(vp).arg(links).arg(closed);
         // SAFETY: the arguments are those of `forces` in kernels/cloth.cu, in
@@ -328,7 +334,7 @@ impl ClothKernels {
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 
-    pub fn integrate(&self, s: &CudaStream, p: &StepParams, x_in: &F32s, v_in: &F32s, x_out: &mut F32s) -> Result<(), String> {
+    pub fn integrate(&self, s: &CudaStream, p: &StepParams, x_in: &F32s, v_in: &F32s, x_out: &mut F32s) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.integrate);
         b.arg(p).arg(x_in).arg(v_in).arg(x_out);
         // SAFETY: `integrate`'s arguments in order; p.n vertices each.
@@ -347,7 +353,7 @@ impl ClothKernels {
         v: &mut F32s,
         reported: &mut U32s,
         pre: &mut F32s,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.collide);
         b.arg(p).arg(m).arg(maps.0).arg(maps.1).arg(maps.2).arg(maps.3).arg(x).arg(v).arg(reported).arg(pre);
         // SAFETY: `collide`'s arguments in order; the maps hold m.resolution²
@@ -366,7 +372,7 @@ impl ClothKernels {
         x_out: &mut F32s,
         v_out: &mut F32s,
         limit_links: &Bytes,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.velocity_modification_class);
         b.arg(p).arg(&colour).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
         // SAFETY: the kernel's arguments in order; limit_links holds
@@ -374,7 +380,7 @@ impl ClothKernels {
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 
-    pub fn seam_hold(&self, s: &CudaStream, p: &StepParams, v_in: &F32s, v_out: &mut F32s, vp: &Bytes, closed: &U32s) -> Result<(), String> {
+    pub fn seam_hold(&self, s: &CudaStream, p: &StepParams, v_in: &F32s, v_out: &mut F32s, vp: &Bytes, closed: &U32s) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.seam_hold);
         b.arg(p).arg(v_in).arg(v_out).arg(vp).arg(closed);
         // SAFETY: `seam_hold`'s arguments in order; p.n vertices each.
@@ -394,7 +400,7 @@ impl ClothKernels {
         vp: &Bytes,
         closed: &mut U32s,
         rejoin: bool,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let rejoin = rejoin as u32;
         let mut b = s.launch_builder(&self.seam_close);
         b.arg(p).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(vp).arg(closed).arg(&rejoin);
@@ -411,7 +417,7 @@ impl ClothKernels {
         tri_offsets: &U32s,
         tri_list: &U32s,
         triangles: &U32s,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.normals);
         b.arg(p).arg(x).arg(out).arg(tri_offsets).arg(tri_list).arg(triangles);
         // SAFETY: `normals`' arguments in order; tri_offsets holds p.n + 1
@@ -436,10 +442,10 @@ impl ClothKernels {
         limit_links: &Bytes,
         closed: &mut U32s,
         plan: BlockPlan,
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let n = p.n as usize;
         if n > BLOCK_MAX_VERTICES {
-            return Err(format!("block_steps takes at most {BLOCK_MAX_VERTICES} vertices, not {n}"));
+            return Err(CudaError::Invalid(format!("block_steps takes at most {BLOCK_MAX_VERTICES} vertices, not {n}")));
         }
         let none = MapParams::default();
         let (m, (fd, bd, fnm, bnm)) = match &maps {
@@ -454,10 +460,10 @@ impl ClothKernels {
         // One vertex a thread up to 1024, then up to 4.
         let threads = (n.div_ceil(32) * 32).clamp(32, 1024) as u32;
         if threads > self.block_max_threads {
-            return Err(format!(
+            return Err(CudaError::Invalid(format!(
                 "block_steps would launch {threads} threads a block for {n} vertices, but the loaded kernel takes at most {}",
                 self.block_max_threads
-            ));
+            )));
         }
         let cfg = LaunchConfig { grid_dim: (1, 1, 1), block_dim: (threads, 1, 1), shared_mem_bytes: (32 * n) as u32 };
         // SAFETY: `block_steps`' arguments in order; n <= BLOCK_MAX_VERTICES
@@ -486,14 +492,14 @@ impl ClothKernels {
         grid: &crate::gpu::tile::TileGrid,
         launch: &crate::gpu::tile::TileLaunch,
         tiles: (u32, u32),
-    ) -> Result<(), String> {
+    ) -> Result<(), CudaError> {
         let side = (launch.tile + 2 * launch.halo) as u32;
         let bytes = side * side * 32;
         if side * side > TILE_MAX_CELLS || bytes > self.tile_shared_bytes {
-            return Err(format!(
+            return Err(CudaError::Invalid(format!(
                 "a tile region of {side}x{side} cells ({bytes} B) exceeds tile_step's {TILE_MAX_CELLS} cells or the device's {} B",
                 self.tile_shared_bytes
-            ));
+            )));
         }
         let none = MapParams::default();
         let (m, (fd, bd, fnm, bnm)) = match &maps {
@@ -519,23 +525,23 @@ impl ClothKernels {
 /// not the legacy default stream (which CUDA graphs cannot capture), with
 /// cudarc's per-buffer event tracking off (it would record and wait on
 /// events around every launch, and inside a capture).
-pub fn private_stream(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Arc<CudaStream>, String> {
+pub fn private_stream(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Arc<CudaStream>, CudaError> {
     // SAFETY: tracking off only affects buffers allocated afterwards, and
     // the technique calling this allocates, uses and frees every one of its
     // buffers on the one stream returned here, in stream order.
     unsafe { ctx.disable_event_tracking() };
-    ctx.new_stream().map_err(|e| format!("a CUDA stream: {e}"))
+    ctx.new_stream().map_err(CudaError::driver("a CUDA stream"))
 }
 
 /// Records what `encode` launches on `stream` into a CUDA graph (nothing
 /// runs until the graph is launched); the capture is ended on an error too.
-pub fn capture_graph(stream: &Arc<CudaStream>, encode: impl FnOnce() -> Result<(), String>) -> Result<cudarc::driver::CudaGraph, String> {
+pub fn capture_graph(stream: &Arc<CudaStream>, encode: impl FnOnce() -> Result<(), CudaError>) -> Result<cudarc::driver::CudaGraph, CudaError> {
     use cudarc::driver::sys;
-    stream.begin_capture(sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL).map_err(|e| format!("graph capture: {e}"))?;
+    stream.begin_capture(sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL).map_err(CudaError::driver("graph capture"))?;
     let encoded = encode();
-    let ended = stream.end_capture(sys::CUgraphInstantiate_flags(0)).map_err(|e| format!("graph capture: {e}"));
+    let ended = stream.end_capture(sys::CUgraphInstantiate_flags(0)).map_err(CudaError::driver("graph capture"));
     encoded?;
-    ended?.ok_or_else(|| "graph capture recorded nothing".to_string())
+    ended?.ok_or_else(|| CudaError::Invalid("graph capture recorded nothing".into()))
 }
 
 /// Memory another API exported as an opaque file descriptor, imported and
@@ -556,10 +562,10 @@ impl ImportedBuffer {
     /// buffer (VkMemoryDedicatedAllocateInfo), and CUDA's external-memory
     /// rules ask the import to say so. cudarc's safe import passes no flags,
     /// so the driver is called here directly.
-    pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd, allocation_size: u64) -> Result<Self, String> {
+    pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd, allocation_size: u64) -> Result<Self, CudaError> {
         use cudarc::driver::sys;
         use std::os::fd::{AsRawFd, IntoRawFd};
-        ctx.bind_to_thread().map_err(|e| format!("importing the maps' memory: {e}"))?;
+        ctx.bind_to_thread().map_err(CudaError::driver("importing the maps' memory"))?;
         let desc = sys::CUDA_EXTERNAL_MEMORY_HANDLE_DESC {
             type_: sys::CUexternalMemoryHandleType::CU_EXTERNAL_MEMORY_HANDLE_TYPE_OPAQUE_FD,
             handle: sys::CUDA_EXTERNAL_MEMORY_HANDLE_DESC_st__bindgen_ty_1 { fd: fd.as_raw_fd() },
@@ -573,7 +579,7 @@ impl ImportedBuffer {
         // exported once and owned by this call, on this context's thread; on
         // success the driver owns the descriptor, on failure it is still ours
         // (dropped, so closed, with `fd`).
-        unsafe { sys::cuImportExternalMemory(&mut memory, &desc) }.result().map_err(|e| format!("importing the maps' memory (dedicated): {e}"))?;
+        unsafe { sys::cuImportExternalMemory(&mut memory, &desc) }.result().map_err(CudaError::driver("importing the maps' memory (dedicated)"))?;
         let _owned_by_cuda = fd.into_raw_fd();
         let buffer = sys::CUDA_EXTERNAL_MEMORY_BUFFER_DESC { offset: 0, size: allocation_size, flags: 0, reserved: [0; 16] };
         let mut device_ptr: sys::CUdeviceptr = 0;
@@ -582,17 +588,17 @@ impl ImportedBuffer {
         if let Err(e) = mapped {
             // SAFETY: the import above, mapped nowhere, destroyed once.
             let _ = unsafe { sys::cuDestroyExternalMemory(memory) };
-            return Err(format!("mapping the maps' memory: {e}"));
+            return Err(CudaError::Driver { what: "mapping the maps' memory".into(), error: e });
         }
         Ok(Self { memory, device_ptr, len: allocation_size as usize, ctx: ctx.clone() })
     }
 
     /// `len` elements of T from byte `offset` on, as a plane the kernels
     /// read in place (no copy): an alias into the import, never freed itself.
-    pub fn alias<T: cudarc::driver::DeviceRepr>(&self, s: &Arc<CudaStream>, offset: usize, len: usize) -> Result<MapPlane<T>, String> {
+    pub fn alias<T: cudarc::driver::DeviceRepr>(&self, s: &Arc<CudaStream>, offset: usize, len: usize) -> Result<MapPlane<T>, CudaError> {
         let bytes = len * std::mem::size_of::<T>();
         if offset + bytes > self.len || !offset.is_multiple_of(std::mem::align_of::<T>().max(256)) {
-            return Err(format!("bytes {offset}..{} of an imported buffer of {} (offsets 256-aligned)", offset + bytes, self.len));
+            return Err(CudaError::Invalid(format!("bytes {offset}..{} of an imported buffer of {} (offsets 256-aligned)", offset + bytes, self.len)));
         }
         let base = self.device_ptr;
         // SAFETY: the range lies within the mapping (checked above) and is
@@ -631,10 +637,10 @@ pub struct ImportedTimeline {
 impl ImportedTimeline {
     /// Imports `fd`, an opaque descriptor of a Vulkan timeline semaphore
     /// (taken over: CUDA closes it once imported).
-    pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd) -> Result<Self, String> {
+    pub fn import(ctx: &Arc<cudarc::driver::CudaContext>, fd: std::os::fd::OwnedFd) -> Result<Self, CudaError> {
         use cudarc::driver::sys;
         use std::os::fd::{AsRawFd, IntoRawFd};
-        ctx.bind_to_thread().map_err(|e| format!("importing a timeline semaphore: {e}"))?;
+        ctx.bind_to_thread().map_err(CudaError::driver("importing a timeline semaphore"))?;
         // SAFETY: plain C structs, all-zero is their documented default; the
         // union's `fd` member is the one the handle type names.
         let mut desc: sys::CUDA_EXTERNAL_SEMAPHORE_HANDLE_DESC = unsafe { std::mem::zeroed() };
@@ -644,13 +650,13 @@ impl ImportedTimeline {
         // SAFETY: `desc` describes a live opaque descriptor of a timeline
         // semaphore (ExportedTimeline), on this context's thread; on success
         // the driver owns the descriptor, on failure it is still ours.
-        unsafe { sys::cuImportExternalSemaphore(&mut raw, &desc) }.result().map_err(|e| format!("importing a timeline semaphore: {e}"))?;
+        unsafe { sys::cuImportExternalSemaphore(&mut raw, &desc) }.result().map_err(CudaError::driver("importing a timeline semaphore"))?;
         let _owned_by_cuda = fd.into_raw_fd();
         Ok(Self { raw, ctx: ctx.clone() })
     }
 
     /// Makes `s` wait, on the device, until the timeline reaches `value`.
-    pub fn wait(&self, s: &CudaStream, value: u64) -> Result<(), String> {
+    pub fn wait(&self, s: &CudaStream, value: u64) -> Result<(), CudaError> {
         use cudarc::driver::sys;
         // SAFETY: as in `import`.
         let mut params: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS = unsafe { std::mem::zeroed() };
@@ -658,11 +664,11 @@ impl ImportedTimeline {
         // SAFETY: `raw` is a live import on the stream's context; one semaphore, one parameter set.
         unsafe { sys::cuWaitExternalSemaphoresAsync(&self.raw, &params, 1, s.cu_stream()) }
             .result()
-            .map_err(|e| format!("waiting on a timeline semaphore: {e}"))
+            .map_err(CudaError::driver("waiting on a timeline semaphore"))
     }
 
     /// Signals `value` once the work `s` holds so far is done.
-    pub fn signal(&self, s: &CudaStream, value: u64) -> Result<(), String> {
+    pub fn signal(&self, s: &CudaStream, value: u64) -> Result<(), CudaError> {
         use cudarc::driver::sys;
         // SAFETY: as in `import`.
         let mut params: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS = unsafe { std::mem::zeroed() };
@@ -670,7 +676,7 @@ impl ImportedTimeline {
         // SAFETY: as in `wait`.
         unsafe { sys::cuSignalExternalSemaphoresAsync(&self.raw, &params, 1, s.cu_stream()) }
             .result()
-            .map_err(|e| format!("signalling a timeline semaphore: {e}"))
+            .map_err(CudaError::driver("signalling a timeline semaphore"))
     }
 }
 

@@ -22,8 +22,12 @@ pub const DEFAULT_MAPS_EVERY: u64 = 10;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
+    /// Writing a recording (the run's own work).
     #[error("{path}: {message}")]
     Io { path: String, message: String },
+    /// The file the user named could not be read (bad input).
+    #[error("{path}: cannot read: {message}")]
+    Read { path: String, message: String },
     #[error("{path}: not a clothbench recording: {message}")]
     Format { path: String, message: String },
     #[error(transparent)]

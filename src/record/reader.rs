@@ -43,10 +43,13 @@ pub struct Recording {
     /// The first depth and normal maps logged (MCAP only; None for RRD or
     /// runs without image collision).
     pub maps: Option<RecordedMaps>,
+    /// The names of the views of the viewer layout (blueprint) the file
+    /// carries (RRD; empty for MCAP, whose viewer lays out itself).
+    pub blueprint_views: Vec<String>,
 }
 
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
-    let bytes = std::fs::read(path).map_err(|e| RecordError::io(path, format!("cannot read: {e}")))?;
+    let bytes = std::fs::read(path).map_err(|e| RecordError::Read { path: path.display().to_string(), message: e.to_string() })?;
     read_bytes(path, &bytes)
 }
 
@@ -301,7 +304,7 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         s.step = k;
     }
     let maps = recorded_maps(path, &images)?;
-    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary, maps })
+    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary, maps, blueprint_views: Vec::new() })
 }
 
 /// The four map images, checked for size and encoding.
@@ -383,10 +386,19 @@ fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     let text_id = rerun::TextDocument::descriptor_text().component;
     let scalar_id = rerun::Scalars::descriptor_scalars().component;
     let step_tl = rerun::TimelineName::from("step");
+    let view_name_id = rerun::external::re_sdk_types::blueprint::archetypes::ViewBlueprint::descriptor_display_name().component;
+    let mut blueprint_views = Vec::new();
     for msg in DecoderApp::decode_lazy(bytes) {
         let msg = msg.map_err(|e| RecordError::format(path, e))?;
-        let LogMsg::ArrowMsg(_, arrow) = msg else { continue };
+        let LogMsg::ArrowMsg(store, arrow) = msg else { continue };
         let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| RecordError::format(path, e))?;
+        // The viewer layout is a store of its own: its views' names, nothing else.
+        if store.kind() == rerun::StoreKind::Blueprint {
+            for name in chunk.iter_component::<rerun::components::Name>(view_name_id) {
+                blueprint_views.extend(name.iter().map(|n| n.as_str().to_string()));
+            }
+            continue;
+        }
         let entity = chunk.entity_path().to_string();
         let entity = entity.trim_start_matches('/').to_string();
         *streams.entry(entity.clone()).or_insert(0) += chunk.num_rows();
@@ -428,6 +440,7 @@ fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         summary,
         // Rerun's images are not decoded here: a replay rasterises its own maps.
         maps: None,
+        blueprint_views,
     })
 }
 

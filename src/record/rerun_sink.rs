@@ -21,6 +21,33 @@ pub const DESCRIPTION_ENTITY: &str = "run/description";
 pub const CLOTH_ENTITY: &str = "world/cloth";
 pub const DESCRIPTION_MARKER: &str = "```json\n";
 
+/// Names of the blueprint's views (tests read them back).
+pub const BLUEPRINT_VIEWS: [&str; 7] = ["cloth and body", "front depth", "front normals", "back depth", "back normals", "metrics", "run"];
+
+/// The viewer layout every .rrd carries: the 3-D scene (body, cloth,
+/// contacts, misses, false hits, rays) beside the four maps over the metric
+/// plots, and the run description in a tab behind the metrics.
+pub fn blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical};
+    let [scene, front_depth, front_normal, back_depth, back_normal, metrics, run] = BLUEPRINT_VIEWS;
+    let map = |name: &str, entity: &str| Spatial2DView::new(name).with_origin(entity.to_string()).into();
+    Blueprint::new(Horizontal::new([
+        Spatial3DView::new(scene).with_origin("world").into(),
+        Vertical::new([
+            Grid::new([
+                map(front_depth, "maps/front/depth"),
+                map(front_normal, "maps/front/normal"),
+                map(back_depth, "maps/back/depth"),
+                map(back_normal, "maps/back/normal"),
+            ])
+            .with_grid_columns(2)
+            .into(),
+            Tabs::new([TimeSeriesView::new(metrics).with_origin("metrics").into(), TextDocumentView::new(run).with_origin("run").into()]).into(),
+        ])
+        .into(),
+    ]))
+}
+
 pub struct RerunSink {
     path: PathBuf,
     rec: Option<RecordingStream>,
@@ -37,6 +64,8 @@ impl RerunSink {
         // Probe writability with a plain create: the SDK opens lazily.
         std::fs::File::create(path).map_err(|e| rerr(path, format!("cannot create: {e}")))?;
         let rec = rerun::RecordingStreamBuilder::new("clothbench").save(path).map_err(|e| rerr(path, e))?;
+        // The layout `rerun file.rrd` opens with, in the file itself.
+        blueprint().send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(|e| rerr(path, e))?;
         Ok(Self { path: path.to_path_buf(), rec: Some(rec) })
     }
 

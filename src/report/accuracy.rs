@@ -79,11 +79,12 @@ fn run_sampled(
 }
 
 pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Result<Vec<AccuracyRow>, ReportError> {
-    if let Some(r) = opts.map_resolutions.iter().find(|r| !(8..=8192).contains(*r)) {
-        return Err(ReportError::Invalid(format!("--map-resolutions: expected map sides in 8..=8192 pixels, as scenes allow, got {r}")));
+    // Each value as the scene file's own check takes it (scene::limits).
+    for &r in &opts.map_resolutions {
+        crate::scene::limits::map_resolution(r).map_err(|message| crate::scene::OverrideError { option: "--map-resolutions".into(), message })?;
     }
-    if let Some(dt) = opts.dts.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
-        return Err(ReportError::Invalid(format!("--dts: expected time steps in seconds > 0, got {dt}")));
+    for &dt in &opts.dts {
+        crate::scene::limits::dt(dt).map_err(|message| crate::scene::OverrideError { option: "--dts".into(), message })?;
     }
     if let Some(l) = opts.ray_lengths.iter().find(|l| !(l.is_finite() && **l > 0.0 && **l <= 1.0)) {
         return Err(ReportError::Invalid(format!("--ray-lengths: expected ray lengths in mm, > 0 and at most 1000, got {}", l * 1e3)));
@@ -106,8 +107,7 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
     for scene_name in &opts.scenes {
         let base = LoadedScene::load(&crate::scene::resolve(scene_name))?;
         let mut reference = base.clone();
-        reference.scene.simulation.dt = ref_dt;
-        reference.scene.collision.method = CollisionMethod::Exact;
+        Overrides { dt: Some(ref_dt), collision: Some(CollisionMethod::Exact), ..Default::default() }.apply(&mut reference.scene)?;
         reference.scene.collision.self_collision = false;
         progress(&format!("accuracy {scene_name}: reference dt {ref_dt:e}"));
         let ref_steps = (opts.duration / ref_dt).round() as u64;
@@ -125,15 +125,13 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
                     for integ in Integrator::ALL {
                         let mut variants: Vec<(String, LoadedScene)> = Vec::new();
                         let mut s = base.clone();
-                        s.scene.simulation.dt = dt;
-                        s.scene.simulation.integrator = integ;
-                        s.scene.collision.method = m;
+                        Overrides { dt: Some(dt), integrator: Some(integ), collision: Some(m), ..Default::default() }.apply(&mut s.scene)?;
                         s.scene.collision.self_collision = false;
                         match m {
                             CollisionMethod::Image => {
                                 for &r in &opts.map_resolutions {
                                     let mut v = s.clone();
-                                    v.scene.collision.map_resolution = r;
+                                    Overrides { map_resolution: Some(r), ..Default::default() }.apply(&mut v.scene)?;
                                     variants.push((format!("maps {r}"), v));
                                 }
                             }

@@ -90,22 +90,9 @@ pub fn bench_with(
     for &side in &opts.sizes {
         check_side("--sizes", side)?;
     }
-    if let Some(r) = opts.map_resolution {
-        if !(8..=8192).contains(&r) {
-            return Err(ReportError::Invalid(format!("--map-resolution: expected 8..=8192 pixels, got {r}")));
-        }
-    }
-    ensure_dir(&opts.out)?;
     let mut base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
-    if let Some(r) = opts.map_resolution {
-        base.scene.collision.map_resolution = r;
-    }
-    if let Some(p) = opts.velocity_passes {
-        if p > 1000 {
-            return Err(ReportError::Invalid(format!("--velocity-passes: expected 0..=1000 passes, got {p}")));
-        }
-        base.scene.simulation.velocity_passes = p;
-    }
+    crate::scene::Overrides { map_resolution: opts.map_resolution, velocity_passes: opts.velocity_passes, ..Default::default() }.apply(&mut base.scene)?;
+    ensure_dir(&opts.out)?;
     let mut rows = Vec::new();
     // The card's own streaming bandwidth, for a floor measured rather than
     // taken from a data sheet: measured once a device row has run.

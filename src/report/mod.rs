@@ -16,7 +16,7 @@ pub use stability::{stability, StabilityOptions, StabilityRow};
 
 use crate::model::Model;
 use crate::runner::{self, RunOptions};
-use crate::scene::{CollisionMethod, Integrator, LoadedScene, RayLengthMode};
+use crate::scene::{CollisionMethod, Integrator, LoadedScene, Overrides, RayLengthMode};
 use crate::technique::{advance_from, Control, Stage};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -31,6 +31,8 @@ pub enum ReportError {
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
+    #[error(transparent)]
+    Override(#[from] crate::scene::OverrideError),
     #[error("{0}")]
     Invalid(String),
 }

@@ -41,9 +41,7 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
     for factor in [0.5, 0.9, 1.1, 2.0] {
         for integ in Integrator::ALL {
             let mut s = stiff.clone();
-            s.scene.simulation.dt = bound * factor;
-            s.scene.simulation.integrator = integ;
-            s.scene.simulation.velocity_passes = 0;
+            Overrides { dt: Some(bound * factor), integrator: Some(integ), velocity_passes: Some(0), ..Default::default() }.apply(&mut s.scene)?;
             v.push(Case {
                 name: format!("stiff dt={factor}x bound, {}, no velocity modification", integ.name()),
                 scene: s,
@@ -72,7 +70,7 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
     let hang = load("hang")?;
     for passes in [0, 1, 2, 4, 6, 8, 16, 64] {
         let mut s = hang.clone();
-        s.scene.simulation.velocity_passes = passes;
+        Overrides { velocity_passes: Some(passes), ..Default::default() }.apply(&mut s.scene)?;
         v.push(Case { name: format!("velocity modification x{passes}"), scene: s, steps: 1500, method: None });
     }
     let big = resized(&load("drop-sphere")?, opts.big_side);

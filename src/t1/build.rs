@@ -15,10 +15,10 @@ fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::Buffer
 }
 
 impl WgpuTechnique {
-    pub(super) fn build(gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
+    pub(super) fn build(name: &'static str, gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
         if collision != CollisionMethod::Image && model.body.is_present() {
             return Err(TechniqueError::Unavailable {
-                technique: "t1".into(),
+                technique: name.into(),
                 reason: format!("t1 detects collisions in image space only; use --collision image (got {})", collision.name()),
             });
         }
@@ -33,11 +33,11 @@ impl WgpuTechnique {
         let allowed = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         if largest > allowed {
             return Err(TechniqueError::Unavailable {
-                technique: "t1".into(),
+                technique: name.into(),
                 reason: format!("{n} vertices need {} MiB storage buffers; {} allows {} MiB", largest >> 20, gpu.info.name, allowed >> 20),
             });
         }
-        let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: "t1".into(), reason })?;
+        let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: name.into(), reason })?;
         let (spring_slots, limit_slots) = (layout.spring_slots, layout.limit_slots);
         let (vp, links, tri_offsets, tri_list, tris, limit_links) =
             (&layout.vertex_params, &layout.links, &layout.tri_offsets, &layout.tri_list, &layout.triangles, &layout.limit_links);
@@ -249,6 +249,7 @@ impl WgpuTechnique {
             collide,
             integrate_and_collide,
             fusion: Fusion::IntegrateCollide,
+            name,
             normals_pipeline,
             tile: Err(tile_grid.err().unwrap_or_else(|| "not asked for".into())),
             pipeline_layouts: [pl_cloth.clone(), pl_collide.clone()],

@@ -116,6 +116,8 @@ pub struct WgpuTechnique {
     collide: wgpu::ComputePipeline,
     integrate_and_collide: wgpu::ComputePipeline,
     fusion: Fusion,
+    /// The registry entry it was made as (t1 or an ablation of it).
+    name: &'static str,
     normals_pipeline: wgpu::ComputePipeline,
     /// The tile-resident step, or why batched steps do without it.
     tile: Result<tile::TileStep, String>,
@@ -150,8 +152,9 @@ pub struct WgpuTechnique {
     host_encode: (f64, u64),
 }
 
-fn failed(message: impl std::fmt::Display) -> TechniqueError {
-    TechniqueError::Failed { technique: "t1".into(), message: message.to_string() }
+/// A failure of the technique `name` (t1 or one of its ablations).
+fn failed<E: std::fmt::Display>(name: &'static str) -> impl Fn(E) -> TechniqueError {
+    move |message| TechniqueError::Failed { technique: name.into(), message: message.to_string() }
 }
 
 impl WgpuTechnique {
@@ -161,15 +164,21 @@ impl WgpuTechnique {
     /// shaders and pipelines (GL's GLSL loads no depth textures) makes t1
     /// unavailable with the validation error as the reason, never a panic.
     pub fn new(gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
+        Self::named("t1", gpu, model, collision)
+    }
+
+    /// `new` for the registry entry `name` (t1 or an ablation of it): the
+    /// name it reports, records and fails under.
+    pub fn named(name: &'static str, gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
         // Shader translation fails as an internal error, a bad pipeline as a validation one.
         let validation = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = gpu.device.push_error_scope(wgpu::ErrorFilter::Internal);
-        let built = Self::build(gpu.clone(), model, collision);
+        let built = Self::build(name, gpu.clone(), model, collision);
         let internal = pollster::block_on(internal.pop());
         let validation = pollster::block_on(validation.pop());
         if let Some(e) = internal.or(validation) {
             return Err(TechniqueError::Unavailable {
-                technique: "t1".into(),
+                technique: name.into(),
                 reason: format!(
                     "the {:?} backend of {} cannot run t1's shaders ({}); use Vulkan (WGPU_BACKEND=vulkan; lavapipe where there is no GPU)",
                     gpu.info.backend,
@@ -361,9 +370,14 @@ impl WgpuTechnique {
         p.dispatch_workgroups(gx, gy, 1);
     }
 
-    fn write_params(&mut self, kick: f32, has_maps: bool, write_pre: bool) {
+    /// The step's parameters: the kick (s) and damping share of the step
+    /// `step` (leapfrog's first is a half kick with explicit damping).
+    fn write_params(&mut self, model: &Model, step: u64, has_maps: bool, write_pre: bool) {
+        let kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
         let mut p = self.params_value;
-        p.coeffs[3] = kick;
+        p.coeffs[3] = kick as f32;
+        // shaders/common.wgsl's kicked_velocity takes half the damping at the new velocity where this is 1.
+        p.slots[3] = (crate::cpu::damping_theta(model.sim.integrator, step) > 0.0) as u32;
         p.counts[1] = has_maps as u32;
         p.counts[2] = write_pre as u32;
         if bytemuck::bytes_of(&p) != bytemuck::bytes_of(&self.params_value) || !self.params_written {
@@ -386,11 +400,7 @@ impl WgpuTechnique {
 
 impl Technique for WgpuTechnique {
     fn name(&self) -> &'static str {
-        match self.fusion {
-            Fusion::IntegrateCollide => "t1",
-            Fusion::None => "t1-unfused",
-            Fusion::Tile(shape) => shape.name,
-        }
+        self.name
     }
 
     fn collision(&self) -> CollisionMethod {
@@ -442,8 +452,7 @@ impl Technique for WgpuTechnique {
         if remake {
             self.update_body(model, control);
         }
-        let kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
-        self.write_params(kick as f32, self.maps.is_some(), control.readback);
+        self.write_params(model, step, self.maps.is_some(), control.readback);
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let timestamps = control.readback && self.queries.is_some();
         let made = self.encode_step(&mut enc, remake, timestamps);
@@ -530,7 +539,7 @@ impl Technique for WgpuTechnique {
                 continue;
             }
             let k = BATCH.min(steps - done);
-            self.write_params(model.sim.dt as f32, self.maps.is_some(), false);
+            self.write_params(model, step, self.maps.is_some(), false);
             let encode_start = std::time::Instant::now();
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
             // One compute pass per step: measured on the dev machine, fewer
@@ -564,7 +573,7 @@ impl Technique for WgpuTechnique {
     }
 
     fn finish(&mut self) -> Result<(), TechniqueError> {
-        self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
+        self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed(self.name))?;
         Ok(())
     }
 

@@ -38,8 +38,8 @@ impl WgpuTechnique {
         self.gpu.queue.submit([enc.finish()]);
         let slice = staging.slice(..total.max(16));
         slice.map_async(wgpu::MapMode::Read, |_| {});
-        device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed)?;
-        let data = slice.get_mapped_range().map_err(failed)?;
+        device.poll(wgpu::PollType::wait_indefinitely()).map_err(failed(self.name))?;
+        let data = slice.get_mapped_range().map_err(failed(self.name))?;
         let mut out = Vec::new();
         let mut o = 0usize;
         for (_, size) in buffers {
@@ -53,8 +53,8 @@ impl WgpuTechnique {
     }
 
     pub(super) fn read_maps(&mut self) -> Result<Option<DepthNormalMaps>, TechniqueError> {
-        let gpu = self.gpu.clone();
+        let (gpu, name) = (self.gpu.clone(), self.name);
         let Some(m) = &mut self.maps else { return Ok(None) };
-        m.renderer.read(&gpu).map(Some).map_err(failed)
+        m.renderer.read(&gpu).map(Some).map_err(failed(name))
     }
 }

@@ -18,7 +18,7 @@
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
-use crate::cuda::{BlockMaps, ImportedBuffer, ImportedTimeline, MapParams, MapPlane, StepParams};
+use crate::cuda::{BlockMaps, CudaError, ImportedBuffer, ImportedTimeline, MapParams, MapPlane, StepParams};
 use crate::gpu::external::{submit_between, ExportedBuffer, ExportedTimeline, Ownership};
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
@@ -30,27 +30,9 @@ use glam::DVec3;
 use std::sync::Arc;
 use std::time::Instant;
 
-const NAME: &str = "t2";
-
 /// t2: the CUDA cloth with image-space collision on handed-off maps.
 pub type CudaTechnique = CudaCloth<ImageCollision>;
 
-/// Opens the CUDA device (ordinal 0) and, for a scene with a body, the wgpu
-/// device that renders its maps; compiles and loads the kernels; uploads
-/// the model.
-pub fn new(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
-    new_with(NAME, model, collision, Handoff::Copy)
-}
-
-/// t2 with the `shared` hand-off ordered by semaphores (`t2-shared`).
-pub fn new_shared(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
-    new_with("t2-shared", model, collision, Handoff::Shared(SharedOrder::Semaphores))
-}
-
-/// t2 with the `shared` hand-off ordered by host waits (`t2-shared-wait`).
-pub fn new_shared_host_wait(model: &Model, collision: CollisionMethod) -> Result<CudaTechnique, TechniqueError> {
-    new_with("t2-shared-wait", model, collision, Handoff::Shared(SharedOrder::HostWaits))
-}
 
 /// How the maps get from wgpu to CUDA.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,7 +52,12 @@ pub enum SharedOrder {
     HostWaits,
 }
 
-fn new_with(name: &'static str, model: &Model, collision: CollisionMethod, handoff: Handoff) -> Result<CudaTechnique, TechniqueError> {
+/// Opens the CUDA device (ordinal 0) and, for a scene with a body, the wgpu
+/// device that renders its maps; compiles and loads the kernels; uploads
+/// the model. `name` is the registry entry it is made as (t2 or an
+/// ablation: `handoff` shared for t2-shared and t2-shared-wait), the name
+/// it reports, records and fails under.
+pub fn new(name: &'static str, model: &Model, collision: CollisionMethod, handoff: Handoff) -> Result<CudaTechnique, TechniqueError> {
     let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
     if collision != CollisionMethod::Image && model.body.is_present() {
         return Err(unavailable(format!("t2 detects collisions in image space only; use --collision image (got {})", collision.name())));
@@ -100,13 +87,13 @@ impl SharedMaps {
     /// `copy` (ending in the copy into the shared buffer) between the
     /// queue-family ownership transfers the EXCLUSIVE buffer needs: back from
     /// CUDA after a release, then to CUDA.
-    fn with_ownership(&mut self, device: &wgpu::Device, copy: wgpu::CommandBuffer) -> Result<Vec<wgpu::CommandBuffer>, String> {
+    fn with_ownership(&mut self, device: &wgpu::Device, copy: wgpu::CommandBuffer) -> Result<Vec<wgpu::CommandBuffer>, CudaError> {
         let mut commands = Vec::with_capacity(3);
         if self.released {
-            commands.push(self.exported.ownership_transfer(device, Ownership::Acquire)?);
+            commands.push(self.exported.ownership_transfer(device, Ownership::Acquire).map_err(CudaError::interop("acquiring the maps' buffer from CUDA"))?);
         }
         commands.push(copy);
-        commands.push(self.exported.ownership_transfer(device, Ownership::Release)?);
+        commands.push(self.exported.ownership_transfer(device, Ownership::Release).map_err(CudaError::interop("releasing the maps' buffer to CUDA"))?);
         self.released = true;
         Ok(commands)
     }
@@ -126,10 +113,11 @@ struct Timelines {
 }
 
 impl Timelines {
-    fn new(gpu: &GpuContext, stream: &Arc<CudaStream>) -> Result<Self, String> {
-        let mut consumed = ExportedTimeline::new(&gpu.device, "t2 maps consumed")?;
-        let mut ready = ExportedTimeline::new(&gpu.device, "t2 maps ready")?;
-        let fd = |t: &mut ExportedTimeline| t.take_fd().ok_or_else(|| "a timeline semaphore exported no descriptor".to_string());
+    fn new(gpu: &GpuContext, stream: &Arc<CudaStream>) -> Result<Self, CudaError> {
+        let export = CudaError::interop::<String>;
+        let mut consumed = ExportedTimeline::new(&gpu.device, "t2 maps consumed").map_err(export("exporting a timeline semaphore"))?;
+        let mut ready = ExportedTimeline::new(&gpu.device, "t2 maps ready").map_err(export("exporting a timeline semaphore"))?;
+        let fd = |t: &mut ExportedTimeline| t.take_fd().ok_or_else(|| CudaError::Interop { what: "exporting a timeline semaphore".into(), message: "no descriptor".into() });
         let consumed_cuda = ImportedTimeline::import(stream.context(), fd(&mut consumed)?)?;
         let ready_cuda = ImportedTimeline::import(stream.context(), fd(&mut ready)?)?;
         Ok(Self { consumed_cuda, ready_cuda, consumed, ready, handoffs: 0 })
@@ -141,18 +129,18 @@ impl Timelines {
     /// `timed`, the seconds the stream waited (CUDA events around its wait:
     /// how long the kernels were held for the maps; the host waits for the
     /// second event); else 0.
-    fn hand_off(&mut self, s: &Arc<CudaStream>, queue: &wgpu::Queue, commands: Vec<wgpu::CommandBuffer>, timed: bool) -> Result<f64, String> {
+    fn hand_off(&mut self, s: &Arc<CudaStream>, queue: &wgpu::Queue, commands: Vec<wgpu::CommandBuffer>, timed: bool) -> Result<f64, CudaError> {
         let k = self.handoffs + 1;
         self.consumed_cuda.signal(s, k)?;
-        submit_between(queue, commands, Some((&self.consumed, k)), (&self.ready, k))?;
+        submit_between(queue, commands, Some((&self.consumed, k)), (&self.ready, k)).map_err(CudaError::interop("the hand-off's copy"))?;
         let mut events = StageEvents::new(timed);
         let a = events.start(s)?;
         self.ready_cuda.wait(s, k)?;
         events.end(s, Stage::MapHandoff, a)?;
         self.handoffs = k;
         let Some((_, a, b)) = events.recorded.first() else { return Ok(0.0) };
-        b.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
-        Ok(a.elapsed_ms(b).map_err(|e| format!("map hand-off: {e}"))? as f64 * 1e-3)
+        b.synchronize().map_err(CudaError::driver("map hand-off"))?;
+        Ok(a.elapsed_ms(b).map_err(CudaError::driver("map hand-off"))? as f64 * 1e-3)
     }
 }
 
@@ -232,10 +220,14 @@ impl ImageCollision {
                 }
                 let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(failed)?;
                 let fd = exported.take_fd().ok_or_else(|| failed("the maps' buffer exported no descriptor".into()))?;
-                let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(failed)?;
+                let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(|e| e.for_technique(name))?;
                 let order = match order {
                     SharedOrder::Semaphores => {
-                        Some(Timelines::new(&gpu, stream).map_err(|e| unavailable(format!("{e} (t2-shared-wait orders the hand-off on the host)")))?)
+                        // An adapter that cannot export timelines leaves the hand-off to t2-shared-wait; a CUDA import that fails is a failure.
+                        Some(Timelines::new(&gpu, stream).map_err(|e| match e {
+                            CudaError::Interop { .. } => unavailable(format!("{e} (t2-shared-wait orders the hand-off on the host)")),
+                            other => other.for_technique(name),
+                        })?)
                     }
                     SharedOrder::HostWaits => None,
                 };
@@ -247,7 +239,7 @@ impl ImageCollision {
             None => (owned_f32(texels)?, owned_f32(texels)?, owned(4 * texels)?, owned(4 * texels)?),
             Some(sh) => {
                 let plane = 4 * texels;
-                let alias = failed;
+                let alias = |e: CudaError| e.for_technique(name);
                 (
                     sh.imported.alias::<f32>(stream, 0, texels).map_err(alias)?,
                     sh.imported.alias::<f32>(stream, plane, texels).map_err(alias)?,
@@ -279,7 +271,7 @@ impl ImageCollision {
     /// seconds of each on timed steps (`control.readback`): the render (until
     /// the GPU finished it), and the hand-off (copy: texture -> buffer -> host
     /// -> CUDA; shared: the GPU copy, see `Timelines::hand_off`).
-    fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control) -> Result<(f64, f64), String> {
+    fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control) -> Result<(f64, f64), CudaError> {
         let Some(body) = control.body.as_deref() else { return Ok((0.0, 0.0)) };
         let t0 = Instant::now();
         let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.made_once);
@@ -302,7 +294,7 @@ impl ImageCollision {
             }
         }
         self.gpu.queue.submit([enc.finish()]);
-        self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
+        self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(CudaError::interop("rendering the maps"))?;
         let rendered = Instant::now();
         let render = rendered.duration_since(t0).as_secs_f64();
         if let Some(sh) = &mut self.shared {
@@ -318,9 +310,9 @@ impl ImageCollision {
                 Some(t) => t.hand_off(s, &self.gpu.queue, commands, true)?,
                 None => {
                     // On the host: the render above overlapped the stream's last step.
-                    s.synchronize().map_err(|e| format!("map hand-off: {e}"))?;
+                    s.synchronize().map_err(CudaError::driver("map hand-off"))?;
                     self.gpu.queue.submit(commands);
-                    self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
+                    self.gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(CudaError::interop("rendering the maps"))?;
                     rendered.elapsed().as_secs_f64()
                 }
             };
@@ -328,8 +320,8 @@ impl ImageCollision {
             self.last = None;
             return Ok((render, handoff));
         }
-        let maps = self.renderer.read(&self.gpu).map_err(|e| e.to_string())?;
-        let to = |e: cudarc::driver::DriverError| format!("map hand-off: {e}");
+        let maps = self.renderer.read(&self.gpu).map_err(CudaError::interop("reading the maps back"))?;
+        let to = |e: cudarc::driver::DriverError| CudaError::Driver { what: "map hand-off".into(), error: e };
         s.memcpy_htod(&maps.front_depth, &mut *self.front_depth).map_err(to)?;
         s.memcpy_htod(&maps.back_depth, &mut *self.back_depth).map_err(to)?;
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.front_normal), &mut *self.front_normal).map_err(to)?;
@@ -342,9 +334,9 @@ impl ImageCollision {
 
 impl ImageCollision {
     /// The last maps on the host: the copy hand-off's, or read back now.
-    fn host_maps(&mut self) -> Result<Option<Arc<DepthNormalMaps>>, String> {
+    fn host_maps(&mut self) -> Result<Option<Arc<DepthNormalMaps>>, CudaError> {
         if self.last.is_none() && self.made_once {
-            self.last = Some(Arc::new(self.renderer.read(&self.gpu)?));
+            self.last = Some(Arc::new(self.renderer.read(&self.gpu).map_err(CudaError::interop("reading the maps back"))?));
         }
         Ok(self.last.clone())
     }
@@ -388,7 +380,7 @@ impl DeviceCollision for ImageCollision {
         !self.made_once || !self.static_body
     }
 
-    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, _step: u64) -> Result<Vec<(Stage, f64)>, String> {
+    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, _step: u64) -> Result<Vec<(Stage, f64)>, CudaError> {
         if self.made_once && !control.body_moved {
             return Ok(Vec::new());
         }
@@ -396,16 +388,16 @@ impl DeviceCollision for ImageCollision {
         Ok(vec![(Stage::Maps, render), (Stage::MapHandoff, handoff)])
     }
 
-    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, cloth: ClothView<'_>, events: &mut StageEvents, _record_rays: bool) -> Result<(), String> {
+    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, cloth: ClothView<'_>, events: &mut StageEvents, _record_rays: bool) -> Result<(), CudaError> {
         let a = events.start(s)?;
         let maps = (&*self.front_depth, &*self.back_depth, &*self.front_normal, &*self.back_normal);
         cloth.kernels.collide(s, p, &self.params, maps, cloth.x, cloth.v, &mut self.reported, &mut self.pre)?;
         events.end(s, Stage::Collision, a)
     }
 
-    fn download(&mut self, s: &Arc<CudaStream>, _model: &Model, state: &State, contacts: &mut Contacts, made: &[(Stage, f64)]) -> Result<(), String> {
-        contacts.positions = vec3s(&s.clone_dtoh(&self.pre).map_err(|e| e.to_string())?);
-        for (i, r) in s.clone_dtoh(&self.reported).map_err(|e| e.to_string())?.iter().enumerate() {
+    fn download(&mut self, s: &Arc<CudaStream>, _model: &Model, state: &State, contacts: &mut Contacts, made: &[(Stage, f64)]) -> Result<(), CudaError> {
+        contacts.positions = vec3s(&s.clone_dtoh(&self.pre).map_err(CudaError::driver("the detection's positions"))?);
+        for (i, r) in s.clone_dtoh(&self.reported).map_err(CudaError::driver("the reported contacts"))?.iter().enumerate() {
             if *r == 1 {
                 // The response already happened on the device; record where it put the vertex.
                 contacts.body[i] = Some(Contact { normal: DVec3::ZERO, target: state.x[i], surface_velocity: DVec3::ZERO });

@@ -13,7 +13,7 @@
 use crate::collision::{Contact, Contacts, RayHitCounts, RayKind, RayRecord};
 use crate::cuda::bvh::{Box3, BvhKernels, DeviceBvh, RayBuffers, RayCounts, RayParams};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, F32s, StageEvents, U32s};
-use crate::cuda::StepParams;
+use crate::cuda::{CudaError, StepParams};
 use crate::model::{Model, State};
 use crate::scene::{CollisionMethod, RayLengthMode};
 use crate::technique::{Control, PlannedStage, Stage, TechniqueError};
@@ -21,7 +21,6 @@ use cudarc::driver::CudaStream;
 use glam::DVec3;
 use std::sync::Arc;
 
-const NAME: &str = "t3";
 
 /// The rebuild rule of the cloth's BVH: every [`CHECK_EVERY`] steps the sum
 /// of its internal nodes' surface areas is measured; when it exceeds the
@@ -42,14 +41,15 @@ const MAX_PARTS: usize = 16;
 /// t3: the CUDA cloth with ray-cast collision.
 pub type RayTechnique = CudaCloth<RayCollision>;
 
-pub fn new(model: &Model, collision: CollisionMethod) -> Result<RayTechnique, TechniqueError> {
-    let unavailable = |reason: String| TechniqueError::Unavailable { technique: NAME.into(), reason };
+/// t3 made as the registry entry `name`, the name it reports, records and fails under.
+pub fn new(name: &'static str, model: &Model, collision: CollisionMethod) -> Result<RayTechnique, TechniqueError> {
+    let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
     if collision != CollisionMethod::Rays && (model.body.is_present() || model.collision.self_collision) {
         return Err(unavailable(format!("t3 detects collisions by rays only; use --collision rays (got {})", collision.name())));
     }
-    let (stream, device_name) = open_device(NAME)?;
-    let rays = if model.body.is_present() || model.collision.self_collision { Some(RayCollision::new(&stream, model)?) } else { None };
-    CudaCloth::new(NAME, stream, device_name, model, rays)
+    let (stream, device_name) = open_device(name)?;
+    let rays = if model.body.is_present() || model.collision.self_collision { Some(RayCollision::new(name, &stream, model)?) } else { None };
+    CudaCloth::new(name, stream, device_name, model, rays)
 }
 
 /// The body on the device: its mesh, BVH, face normals and vertex velocities.
@@ -101,9 +101,9 @@ fn f32s3(v: &[DVec3]) -> Vec<f32> {
 }
 
 impl RayCollision {
-    fn new(stream: &Arc<CudaStream>, model: &Model) -> Result<Self, TechniqueError> {
-        let failed = |message: String| TechniqueError::Failed { technique: NAME.into(), message };
-        let up = |e: cudarc::driver::DriverError| failed(format!("device memory: {e}"));
+    fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model) -> Result<Self, TechniqueError> {
+        let failed = |e: CudaError| e.for_technique(name);
+        let up = |e: cudarc::driver::DriverError| failed(CudaError::Driver { what: "device memory".into(), error: e });
         let kernels = BvhKernels::load(stream.context()).map_err(failed)?;
         let n = model.vertex_count();
         let flat_tris = |t: &[[u32; 3]]| t.iter().flatten().copied().collect::<Vec<u32>>();
@@ -115,7 +115,7 @@ impl RayCollision {
             let mesh = &pose.mesh;
             if mesh.part_starts.len() + 1 > MAX_PARTS {
                 return Err(TechniqueError::Unavailable {
-                    technique: NAME.into(),
+                    technique: name.into(),
                     reason: format!("the body has {} closed parts; t3's inside test counts at most {MAX_PARTS}", mesh.part_starts.len() + 1),
                 });
             }
@@ -223,7 +223,7 @@ impl DeviceCollision for RayCollision {
         !self.static_body || self.cloth.as_ref().is_some_and(|c| c.rebuild_pending)
     }
 
-    fn before_steps(&mut self, s: &Arc<CudaStream>, step: u64) -> Result<(), String> {
+    fn before_steps(&mut self, s: &Arc<CudaStream>, step: u64) -> Result<(), CudaError> {
         let Some(c) = &mut self.cloth else { return Ok(()) };
         if c.rebuild_pending || (c.reference_area.is_some() && step < c.last_check + CHECK_EVERY) {
             return Ok(());
@@ -240,11 +240,11 @@ impl DeviceCollision for RayCollision {
         Ok(())
     }
 
-    fn before_step(&mut self, s: &Arc<CudaStream>, _model: &Model, control: &Control, _step: u64) -> Result<Vec<(Stage, f64)>, String> {
+    fn before_step(&mut self, s: &Arc<CudaStream>, _model: &Model, control: &Control, _step: u64) -> Result<Vec<(Stage, f64)>, CudaError> {
         self.params.has_body_velocity = 0;
         let Some(b) = &mut self.body else { return Ok(Vec::new()) };
         let t0 = std::time::Instant::now();
-        let up = |e: cudarc::driver::DriverError| format!("body upload: {e}");
+        let up = |e: cudarc::driver::DriverError| CudaError::Driver { what: "body upload".into(), error: e };
         if control.body_moved {
             if let Some(pose) = control.body.as_deref() {
                 s.memcpy_htod(&f32s3(&pose.mesh.positions), &mut b.positions).map_err(up)?;
@@ -259,7 +259,7 @@ impl DeviceCollision for RayCollision {
         Ok(if b.moved { vec![(Stage::BodyBvh, t0.elapsed().as_secs_f64())] } else { Vec::new() })
     }
 
-    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, mut cloth: ClothView<'_>, events: &mut StageEvents, record_rays: bool) -> Result<(), String> {
+    fn encode(&mut self, s: &Arc<CudaStream>, p: &StepParams, mut cloth: ClothView<'_>, events: &mut StageEvents, record_rays: bool) -> Result<(), CudaError> {
         let k = &self.kernels;
         if let Some(b) = &mut self.body {
             if std::mem::take(&mut b.moved) {
@@ -288,9 +288,9 @@ impl DeviceCollision for RayCollision {
         let a = events.start(s)?;
         self.params.record_rays = record_rays as u32;
         if record_rays && self.rays.is_none() {
-            self.rays = Some(s.alloc_zeros::<f32>(16 * p.n as usize).map_err(|e| format!("ray log memory: {e}"))?);
+            self.rays = Some(s.alloc_zeros::<f32>(16 * p.n as usize).map_err(CudaError::driver("ray log memory"))?);
         }
-        s.memset_zeros(&mut self.counters).map_err(|e| e.to_string())?;
+        s.memset_zeros(&mut self.counters).map_err(CudaError::driver("the ray counters"))?;
         let none = &self.none_f32;
         let body = self.body.as_ref();
         let buffers = RayBuffers {
@@ -319,16 +319,16 @@ impl DeviceCollision for RayCollision {
         events.end(s, Stage::Response, a)
     }
 
-    fn download(&mut self, s: &Arc<CudaStream>, model: &Model, _state: &State, contacts: &mut Contacts, _made: &[(Stage, f64)]) -> Result<(), String> {
-        let get = |b: &F32s| s.clone_dtoh(b).map_err(|e| e.to_string());
+    fn download(&mut self, s: &Arc<CudaStream>, model: &Model, _state: &State, contacts: &mut Contacts, _made: &[(Stage, f64)]) -> Result<(), CudaError> {
+        let get = |b: &F32s| s.clone_dtoh(b).map_err(CudaError::driver("the collision buffers"));
         let pre = vec3s(&get(&self.pre)?);
         let buffer = get(&self.buffer)?;
         let target = get(&self.target)?;
         let surface = get(&self.surface)?;
-        let c = RayCounts::from_slice(&s.clone_dtoh(&self.counters).map_err(|e| e.to_string())?);
+        let c = RayCounts::from_slice(&s.clone_dtoh(&self.counters).map_err(CudaError::driver("the ray counters"))?);
         contacts.ray_hits = Some(RayHitCounts { body: c.body as usize, cloth: c.cloth as usize, second_ray: c.second_ray as usize, inside: c.inside as usize });
         if c.overflowed > 0 {
-            return Err(format!("{} vertices' ray queries overflowed their fixed stacks or crossing lists", c.overflowed));
+            return Err(CudaError::Invalid(format!("{} vertices' ray queries overflowed their fixed stacks or crossing lists", c.overflowed)));
         }
         let n = model.vertex_count();
         contacts.buffer = buffer.chunks_exact(4).map(|q| [q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64]).collect();

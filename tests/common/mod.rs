@@ -116,3 +116,42 @@ pub fn unavailable_or_panic(name: &str, e: clothbench::technique::TechniqueError
         other => panic!("{name} is available but failed to build: {other}"),
     }
 }
+
+/// The CLI binary: CLOTHBENCH_BIN on the GPU machine (carried beside the
+/// test binaries), else the one cargo built.
+pub fn clothbench_bin() -> String {
+    std::env::var("CLOTHBENCH_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_clothbench").to_string())
+}
+
+/// Runs registry entry `name` on `scene` through the CLI with both
+/// recordings, then replays the MCAP: the entry's own name must be what
+/// `run --json` reports, what both recordings' descriptions hold and what
+/// the replay reports (an ablation never passes for its parent). Skips
+/// (see `skip`) where the entry is unavailable here (exit 4).
+pub fn assert_identity_round_trip(name: &str, scene: &str) {
+    use std::process::Command;
+    let dir = std::env::temp_dir().join(format!("clothbench-identity-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (rrd, mcap) = (dir.join("run.rrd"), dir.join("run.mcap"));
+    let out = Command::new(clothbench_bin())
+        .args(["run", scene, "--technique", name, "--steps", "30", "--record-every", "10", "--json"])
+        .args(["--rrd", rrd.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])
+        .output()
+        .unwrap();
+    if out.status.code() == Some(4) {
+        skip(&format!("{name} unavailable"), String::from_utf8_lossy(&out.stderr).trim());
+        return;
+    }
+    assert!(out.status.success(), "run --technique {name}: {}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{name}: run --json: {e}"));
+    assert_eq!(json["technique"], name, "run --json of {name}");
+    for path in [&rrd, &mcap] {
+        let rec = clothbench::record::reader::read(path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(rec.description.technique, name, "{}'s description", path.display());
+    }
+    let replay = Command::new(clothbench_bin()).args(["replay", mcap.to_str().unwrap(), "--json"]).output().unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&replay.stdout).unwrap_or_else(|e| panic!("{name}: replay --json: {e}: {}", String::from_utf8_lossy(&replay.stderr)));
+    assert_eq!(report["technique"], name, "replay of {name}'s recording");
+    let _ = std::fs::remove_dir_all(&dir);
+}

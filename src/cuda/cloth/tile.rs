@@ -56,14 +56,13 @@ impl<C: DeviceCollision> CudaCloth<C> {
         }
         let reported = self.stream.alloc_zeros::<u32>(self.params.n as usize).map_err(|e| self.failed(format!("device memory: {e}")))?;
         let tiles = (grid.dims[0].div_ceil(tile_side), grid.dims[1].div_ceil(tile_side));
-        self.name = shape.name;
         self.tile = Some(Ok(DeviceTileStep { launches, grid, tiles, reported }));
         Ok(self)
     }
 
     /// One quiet step tile-resident: the plan's launches, ping-pong.
-    pub(super) fn encode_tile_step(&mut self) -> Result<(), String> {
-        let Some(Ok(t)) = &mut self.tile else { return Err("no tile step".into()) };
+    pub(super) fn encode_tile_step(&mut self) -> Result<(), CudaError> {
+        let Some(Ok(t)) = &mut self.tile else { return Err(CudaError::Invalid("no tile step".into())) };
         let maps = self.collision.as_ref().and_then(|c| c.block_maps());
         let (mut c, mut d) = (self.cur_x, self.cur_v);
         for (_, launch) in &t.launches {
