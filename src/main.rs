@@ -270,12 +270,7 @@ fn real_main(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Command::Accuracy { scene, techniques, dts, map_resolutions, ray_lengths, duration, reference_factor, out } => {
-            if dts.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
-                bail!("--dts: expected time steps > 0, got {dts:?}");
-            }
-            if !(duration.is_finite() && duration > 0.0) || !(reference_factor.is_finite() && reference_factor >= 1.0) {
-                bail!("--duration must be > 0 and --reference-factor >= 1");
-            }
+            // accuracy() checks every option (the time steps as a scene's own).
             let rows = clothbench::report::accuracy(
                 &clothbench::report::AccuracyOptions {
                     scenes: scene,

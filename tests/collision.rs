@@ -111,13 +111,7 @@ fn obj_body_gives_exact_ground_truth() {
     let dir = std::env::temp_dir().join(format!("clothbench-obj-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mesh = TriMesh::cuboid(DVec3::splat(-0.2), DVec3::splat(0.2));
-    let mut obj = String::new();
-    for p in &mesh.positions {
-        obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
-    }
-    for t in &mesh.triangles {
-        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-    }
+    let obj = common::obj_text(&mesh);
     std::fs::write(dir.join("box.obj"), obj).unwrap();
     let text = r#"description = "cloth on an OBJ box"
 [simulation]

@@ -375,13 +375,7 @@ fn render_and_replay_rebuild_an_obj_body_from_the_recording() {
     let dir = std::env::temp_dir().join(format!("clothbench-obj-render-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mesh = clothbench::geometry::TriMesh::cuboid(glam::DVec3::splat(-0.2), glam::DVec3::splat(0.2));
-    let mut obj = String::new();
-    for p in &mesh.positions {
-        obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
-    }
-    for t in &mesh.triangles {
-        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-    }
+    let obj = common::obj_text(&mesh);
     std::fs::write(dir.join("box.obj"), obj).unwrap();
     let scene = "description = \"cloth on an OBJ box\"\n[simulation]\ndt = 0.001\nsteps = 40\n[collision]\nmethod = \"exact\"\n[[cloth]]\ngrid = [8, 8]\nspacing = 0.05\norigin = [-0.175, 0.25, -0.175]\nmass = 0.05\nstretch = 60.0\nshear = 20.0\nbend = 2.0\ndamping = 0.002\n[body]\nkind = \"obj\"\npath = \"box.obj\"\n";
     std::fs::write(dir.join("box.toml"), scene).unwrap();

@@ -527,13 +527,7 @@ fn obj_ground_truth_agrees_with_an_independent_implementation() {
     let mut mesh = clothbench::geometry::TriMesh::sphere(DVec3::new(0.0, 0.3, 0.0), 0.2, 8, 24);
     let dir = std::env::temp_dir().join(format!("clothbench-parry-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let mut obj = String::new();
-    for p in &mesh.positions {
-        obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
-    }
-    for t in &mesh.triangles {
-        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-    }
+    let obj = common::obj_text(&mesh);
     std::fs::write(dir.join("body.obj"), obj).unwrap();
     let text = body_scene("kind = \"obj\"\npath = \"body.obj\"");
     let scene = clothbench::scene::LoadedScene::from_text("obj", &dir.join("scene.toml"), &text).unwrap();

@@ -155,3 +155,15 @@ pub fn assert_identity_round_trip(name: &str, scene: &str) {
     assert_eq!(report["technique"], name, "replay of {name}'s recording");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A triangle mesh as OBJ text (1-based faces), for scenes with an OBJ body.
+pub fn obj_text(mesh: &clothbench::geometry::TriMesh) -> String {
+    let mut obj = String::new();
+    for p in &mesh.positions {
+        obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
+    }
+    for t in &mesh.triangles {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    obj
+}
