@@ -226,7 +226,11 @@ fn bench_takes_the_velocity_passes_asked_for() {
     };
     let st = run("1001");
     assert_eq!(st.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&st.stderr).contains("--velocity-passes: expected at most 1000 passes, got 1001"), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        String::from_utf8_lossy(&st.stderr).contains("--velocity-passes: expected at most 1000 passes, got 1001"),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     assert!(!out.join("bench.csv").exists());
     for passes in ["0", "40"] {
         let st = run(passes);
@@ -352,7 +356,9 @@ fn an_override_out_of_range_is_refused_alike_by_every_command() {
     };
     let passes = "expected at most 1000 passes, got 1001";
     assert!(refused(&["run", "hang", "--velocity-passes", "1001"]).ends_with(&format!("--velocity-passes: {passes}")));
-    assert!(refused(&["bench", "--techniques", "cpu", "--sizes", "8", "--velocity-passes", "1001", "--out", o]).ends_with(&format!("--velocity-passes: {passes}")));
+    assert!(
+        refused(&["bench", "--techniques", "cpu", "--sizes", "8", "--velocity-passes", "1001", "--out", o]).ends_with(&format!("--velocity-passes: {passes}"))
+    );
     let dt = "expected a time step in seconds > 0, got -0.001";
     assert!(refused(&["run", "hang", "--dt=-0.001"]).ends_with(&format!("--dt: {dt}")));
     assert!(refused(&["accuracy", "--dts=-0.001", "--out", o]).ends_with(&format!("--dts: {dt}")));

@@ -26,7 +26,6 @@ fn gpu() -> Option<Arc<GpuContext>> {
     }
 }
 
-
 struct Trajectory {
     /// Largest distance between the two runs at any compared step, m.
     max_distance: f64,

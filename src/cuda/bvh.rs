@@ -2,8 +2,8 @@
 //! per kernel, and a linear BVH on the device built from them: Morton codes,
 //! bitonic sort, Karras's hierarchy, bottom-up refit.
 
-use super::CudaError;
 use super::cloth::{F32s, U32s};
+use super::CudaError;
 use super::{launched, vertex_grid, StepParams};
 use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
 use std::sync::Arc;
@@ -103,8 +103,9 @@ pub struct RayBuffers<'a> {
 
 impl BvhKernels {
     pub fn load(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<Self, CudaError> {
-        let module =
-            ctx.load_module(super::compiled_once("bvh", super::device_arch(ctx)?, super::compile_bvh)?).map_err(CudaError::driver("loading the BVH kernels"))?;
+        let module = ctx
+            .load_module(super::compiled_once("bvh", super::device_arch(ctx)?, super::compile_bvh)?)
+            .map_err(CudaError::driver("loading the BVH kernels"))?;
         let f = |name: &str| module.load_function(name).map_err(CudaError::driver(format!("kernel `{name}`")));
         Ok(Self {
             morton_codes: f("morton_codes")?,

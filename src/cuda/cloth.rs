@@ -415,10 +415,9 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
     fn step(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
         let Some((step, time)) = self.clock else { return Err(self.no_state("step")) };
         let host = match &mut self.collision {
-            Some(c) => c
-                .before_steps(&self.stream, step)
-                .and_then(|_| c.before_step(&self.stream, model, control, step))
-                .map_err(|e| e.for_technique(self.name))?,
+            Some(c) => {
+                c.before_steps(&self.stream, step).and_then(|_| c.before_step(&self.stream, model, control, step)).map_err(|e| e.for_technique(self.name))?
+            }
             None => Vec::new(),
         };
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;

@@ -256,8 +256,10 @@ fn compiled_once(
 /// The context's device as an NVRTC architecture ("compute_90").
 pub fn device_arch(ctx: &Arc<cudarc::driver::CudaContext>) -> Result<&'static str, CudaError> {
     let (major, minor) = (
-        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR).map_err(CudaError::driver("the device's compute capability"))?,
-        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR).map_err(CudaError::driver("the device's compute capability"))?,
+        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR)
+            .map_err(CudaError::driver("the device's compute capability"))?,
+        ctx.attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MINOR)
+            .map_err(CudaError::driver("the device's compute capability"))?,
     );
     // NVRTC takes a &'static str; one per architecture a process meets.
     static ARCHS: std::sync::Mutex<Vec<&'static str>> = std::sync::Mutex::new(Vec::new());

@@ -33,7 +33,6 @@ use std::time::Instant;
 /// t2: the CUDA cloth with image-space collision on handed-off maps.
 pub type CudaTechnique = CudaCloth<ImageCollision>;
 
-
 /// How the maps get from wgpu to CUDA.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Handoff {
@@ -117,7 +116,9 @@ impl Timelines {
         let export = CudaError::interop::<String>;
         let mut consumed = ExportedTimeline::new(&gpu.device, "t2 maps consumed").map_err(export("exporting a timeline semaphore"))?;
         let mut ready = ExportedTimeline::new(&gpu.device, "t2 maps ready").map_err(export("exporting a timeline semaphore"))?;
-        let fd = |t: &mut ExportedTimeline| t.take_fd().ok_or_else(|| CudaError::Interop { what: "exporting a timeline semaphore".into(), message: "no descriptor".into() });
+        let fd = |t: &mut ExportedTimeline| {
+            t.take_fd().ok_or_else(|| CudaError::Interop { what: "exporting a timeline semaphore".into(), message: "no descriptor".into() })
+        };
         let consumed_cuda = ImportedTimeline::import(stream.context(), fd(&mut consumed)?)?;
         let ready_cuda = ImportedTimeline::import(stream.context(), fd(&mut ready)?)?;
         Ok(Self { consumed_cuda, ready_cuda, consumed, ready, handoffs: 0 })

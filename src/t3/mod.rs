@@ -21,7 +21,6 @@ use cudarc::driver::CudaStream;
 use glam::DVec3;
 use std::sync::Arc;
 
-
 /// The rebuild rule of the cloth's BVH: every [`CHECK_EVERY`] steps the sum
 /// of its internal nodes' surface areas is measured; when it exceeds the
 /// value measured first after the last build by this factor, the tree is
