@@ -13,20 +13,40 @@ use std::os::fd::{FromRawFd, OwnedFd};
 use wgpu::hal;
 use wgpu::hal::api::Vulkan;
 
+/// The Vulkan side of the hand-off to CUDA failed, by kind: what the
+/// adapter or device lacks (a technique needing it is unavailable there)
+/// apart from what went wrong (a failure).
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ExternalError {
+    /// Not a Vulkan adapter, device or queue, or one without an extension,
+    /// memory type or exportable handle type the hand-off needs.
+    #[error("{0}")]
+    Unsupported(String),
+    /// A Vulkan call failed.
+    #[error("{what}: {result}")]
+    Vulkan { what: String, result: vk::Result },
+    /// wgpu refused (opening the device from the raw one).
+    #[error("{0}")]
+    Wgpu(String),
+    /// A result that cannot be (a descriptor below 0, no command buffer open).
+    #[error("{0}")]
+    Invalid(String),
+}
+
 /// Opens `adapter` (Vulkan only) as `desc` asks, with the external-memory
 /// extension enabled, and the external-semaphore one where the adapter has
 /// it (ordering wgpu's queue and CUDA's stream on the device); or why not.
-pub fn open_device(adapter: &wgpu::Adapter, desc: &wgpu::DeviceDescriptor<'_>) -> Result<(wgpu::Device, wgpu::Queue), String> {
+pub fn open_device(adapter: &wgpu::Adapter, desc: &wgpu::DeviceDescriptor<'_>) -> Result<(wgpu::Device, wgpu::Queue), ExternalError> {
     let extension = ash::khr::external_memory_fd::NAME;
     let semaphores = ash::khr::external_semaphore_fd::NAME;
     // SAFETY: the hal adapter is only used within this block, while `adapter` lives.
     let open = unsafe {
         let Some(hal_adapter) = adapter.as_hal::<Vulkan>() else {
-            return Err(format!("{} is not a Vulkan adapter ({:?})", adapter.get_info().name, adapter.get_info().backend));
+            return Err(ExternalError::Unsupported(format!("{} is not a Vulkan adapter ({:?})", adapter.get_info().name, adapter.get_info().backend)));
         };
         let capabilities = hal_adapter.physical_device_capabilities();
         if !capabilities.supports_extension(extension) {
-            return Err(format!("{} does not support {}", adapter.get_info().name, extension.to_string_lossy()));
+            return Err(ExternalError::Unsupported(format!("{} does not support {}", adapter.get_info().name, extension.to_string_lossy())));
         }
         let with_semaphores = capabilities.supports_extension(semaphores);
         // SAFETY: features and limits are the adapter's own (as request_device would pass them); the
@@ -43,10 +63,10 @@ pub fn open_device(adapter: &wgpu::Adapter, desc: &wgpu::DeviceDescriptor<'_>) -
                     }
                 })),
             )
-            .map_err(|e| format!("opening {} with {}: {e}", adapter.get_info().name, extension.to_string_lossy()))?
+            .map_err(|e| ExternalError::Wgpu(format!("opening {} with {}: {e}", adapter.get_info().name, extension.to_string_lossy())))?
     };
     // SAFETY: `open` was opened from this adapter's hal adapter with the descriptor's features and limits.
-    unsafe { adapter.create_device_from_hal(open, desc) }.map_err(|e| e.to_string())
+    unsafe { adapter.create_device_from_hal(open, desc) }.map_err(|e| ExternalError::Wgpu(e.to_string()))
 }
 
 /// A wgpu buffer (COPY_DST | COPY_SRC) on memory allocated exportable as an
@@ -68,13 +88,13 @@ impl std::fmt::Debug for ExportedBuffer {
 
 impl ExportedBuffer {
     /// Allocates `size` bytes on `device` (opened by [`open_device`]).
-    pub fn new(device: &wgpu::Device, size: u64, label: &str) -> Result<Self, String> {
-        let fail = |what: &str, e: vk::Result| format!("{label}: {what}: {e}");
+    pub fn new(device: &wgpu::Device, size: u64, label: &str) -> Result<Self, ExternalError> {
+        let fail = |what: &str, e: vk::Result| ExternalError::Vulkan { what: format!("{label}: {what}"), result: e };
         // SAFETY: the raw device, instance and physical device are `device`'s and are used only
         // while it lives; every object made here is destroyed by the drop callback (or on error
         // before it is handed to wgpu), after wgpu has dropped its buffer.
         unsafe {
-            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(format!("{label}: not a Vulkan device")) };
+            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(ExternalError::Unsupported(format!("{label}: not a Vulkan device"))) };
             let raw = hal_device.raw_device().clone();
             let instance = hal_device.shared_instance().raw_instance().clone();
             let physical = hal_device.raw_physical_device();
@@ -93,7 +113,7 @@ impl ExportedBuffer {
             });
             let Some(memory_type) = memory_type else {
                 raw.destroy_buffer(vk_buffer, None);
-                return Err(format!("{label}: no device-local memory type for an exportable buffer"));
+                return Err(ExternalError::Unsupported(format!("{label}: no device-local memory type for an exportable buffer")));
             };
             let mut export = vk::ExportMemoryAllocateInfo::default().handle_types(handle);
             let mut dedicated = vk::MemoryDedicatedAllocateInfo::default().buffer(vk_buffer);
@@ -125,7 +145,7 @@ impl ExportedBuffer {
                 Ok(fd) if fd >= 0 => OwnedFd::from_raw_fd(fd),
                 Ok(fd) => {
                     release();
-                    return Err(format!("{label}: vkGetMemoryFdKHR gave descriptor {fd}"));
+                    return Err(ExternalError::Invalid(format!("{label}: vkGetMemoryFdKHR gave descriptor {fd}")));
                 }
                 Err(e) => {
                     release();
@@ -158,12 +178,12 @@ impl ExportedBuffer {
     /// (`Release`, so the importer's reads see the copy's writes) or before
     /// the next one (`Acquire`, only after a release). In an encoder of its
     /// own: wgpu-core 30 refuses raw and wgpu commands in one encoder.
-    pub fn ownership_transfer(&self, device: &wgpu::Device, way: Ownership) -> Result<wgpu::CommandBuffer, String> {
+    pub fn ownership_transfer(&self, device: &wgpu::Device, way: Ownership) -> Result<wgpu::CommandBuffer, ExternalError> {
         // SAFETY: the raw device and queue family are `device`'s, the buffer
         // is this one's (alive while `self` is); the barrier is recorded into
         // the encoder's open command buffer, which wgpu then submits as its own.
         unsafe {
-            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err("not a Vulkan device".into()) };
+            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(ExternalError::Unsupported("not a Vulkan device".into())) };
             let raw = hal_device.raw_device().clone();
             let family = hal_device.queue_family_index();
             drop(hal_device);
@@ -200,7 +220,7 @@ impl ExportedBuffer {
                 true
             });
             if !recorded {
-                return Err("the command encoder has no Vulkan command buffer open".into());
+                return Err(ExternalError::Invalid("the command encoder has no Vulkan command buffer open".into()));
             }
             Ok(enc.finish())
         }
@@ -218,11 +238,11 @@ pub enum Ownership {
 
 /// The Vulkan physical device's UUID (VkPhysicalDeviceIDProperties), what
 /// CUDA calls the same card by: memory is shared only within one card.
-pub fn device_uuid(device: &wgpu::Device) -> Result<[u8; 16], String> {
+pub fn device_uuid(device: &wgpu::Device) -> Result<[u8; 16], ExternalError> {
     // SAFETY: the raw instance and physical device are `device`'s, used only
     // while it lives; the properties chain lives on this stack frame.
     unsafe {
-        let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err("not a Vulkan device".into()) };
+        let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(ExternalError::Unsupported("not a Vulkan device".into())) };
         let instance = hal_device.shared_instance().raw_instance();
         let mut id = vk::PhysicalDeviceIDProperties::default();
         let mut props = vk::PhysicalDeviceProperties2::default().push_next(&mut id);
@@ -249,32 +269,37 @@ impl std::fmt::Debug for ExportedTimeline {
 impl ExportedTimeline {
     /// A timeline at 0 on `device` (opened by [`open_device`]); or why not
     /// (no VK_KHR_external_semaphore_fd, timelines not exportable as opaque fds).
-    pub fn new(device: &wgpu::Device, label: &str) -> Result<Self, String> {
+    pub fn new(device: &wgpu::Device, label: &str) -> Result<Self, ExternalError> {
         Self::make(device, label, true)
     }
 
     /// The same timeline without the export: the ordering on a device that
     /// lacks the extension (lavapipe's tests); it hands out no descriptor.
-    pub fn unexported(device: &wgpu::Device, label: &str) -> Result<Self, String> {
+    pub fn unexported(device: &wgpu::Device, label: &str) -> Result<Self, ExternalError> {
         Self::make(device, label, false)
     }
 
-    fn make(device: &wgpu::Device, label: &str, exported: bool) -> Result<Self, String> {
+    fn make(device: &wgpu::Device, label: &str, exported: bool) -> Result<Self, ExternalError> {
         let extension = ash::khr::external_semaphore_fd::NAME;
         // SAFETY: the raw device, instance and physical device are `device`'s, used only while
         // it lives; the semaphore made here is destroyed on error or in Drop, which its owner
         // reaches only once neither queue nor stream has work on it pending.
         unsafe {
-            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(format!("{label}: not a Vulkan device")) };
+            let Some(hal_device) = device.as_hal::<Vulkan>() else { return Err(ExternalError::Unsupported(format!("{label}: not a Vulkan device"))) };
             let raw = hal_device.raw_device().clone();
             if !exported {
                 let mut timeline = timeline_at_zero();
                 let create = vk::SemaphoreCreateInfo::default().push_next(&mut timeline);
-                let semaphore = raw.create_semaphore(&create, None).map_err(|e| format!("{label}: vkCreateSemaphore (timeline): {e}"))?;
+                let semaphore = raw
+                    .create_semaphore(&create, None)
+                    .map_err(|e| ExternalError::Vulkan { what: format!("{label}: vkCreateSemaphore (timeline)"), result: e })?;
                 return Ok(Self { semaphore, device: raw, fd: None });
             }
             if !hal_device.enabled_device_extensions().contains(&extension) {
-                return Err(format!("{label}: the device was opened without {} (the adapter lacks it)", extension.to_string_lossy()));
+                return Err(ExternalError::Unsupported(format!(
+                    "{label}: the device was opened without {} (the adapter lacks it)",
+                    extension.to_string_lossy()
+                )));
             }
             let instance = hal_device.shared_instance().raw_instance().clone();
             let handle = vk::ExternalSemaphoreHandleTypeFlags::OPAQUE_FD;
@@ -283,22 +308,24 @@ impl ExportedTimeline {
             let info = vk::PhysicalDeviceExternalSemaphoreInfo::default().handle_type(handle).push_next(&mut timeline);
             instance.get_physical_device_external_semaphore_properties(hal_device.raw_physical_device(), &info, &mut props);
             if !props.external_semaphore_features.contains(vk::ExternalSemaphoreFeatureFlags::EXPORTABLE) {
-                return Err(format!("{label}: timeline semaphores are not exportable as opaque file descriptors here"));
+                return Err(ExternalError::Unsupported(format!("{label}: timeline semaphores are not exportable as opaque file descriptors here")));
             }
             let mut timeline = timeline_at_zero();
             let mut export = vk::ExportSemaphoreCreateInfo::default().handle_types(handle);
             let create = vk::SemaphoreCreateInfo::default().push_next(&mut timeline).push_next(&mut export);
-            let semaphore = raw.create_semaphore(&create, None).map_err(|e| format!("{label}: vkCreateSemaphore (exportable timeline): {e}"))?;
+            let semaphore = raw
+                .create_semaphore(&create, None)
+                .map_err(|e| ExternalError::Vulkan { what: format!("{label}: vkCreateSemaphore (exportable timeline)"), result: e })?;
             let fd_device = ash::khr::external_semaphore_fd::Device::new(&instance, &raw);
             let fd = match fd_device.get_semaphore_fd(&vk::SemaphoreGetFdInfoKHR::default().semaphore(semaphore).handle_type(handle)) {
                 Ok(fd) if fd >= 0 => OwnedFd::from_raw_fd(fd),
                 Ok(fd) => {
                     raw.destroy_semaphore(semaphore, None);
-                    return Err(format!("{label}: vkGetSemaphoreFdKHR gave descriptor {fd}"));
+                    return Err(ExternalError::Invalid(format!("{label}: vkGetSemaphoreFdKHR gave descriptor {fd}")));
                 }
                 Err(e) => {
                     raw.destroy_semaphore(semaphore, None);
-                    return Err(format!("{label}: vkGetSemaphoreFdKHR: {e}"));
+                    return Err(ExternalError::Vulkan { what: format!("{label}: vkGetSemaphoreFdKHR"), result: e });
                 }
             };
             Ok(Self { semaphore, device: raw, fd: Some(fd) })
@@ -311,16 +338,17 @@ impl ExportedTimeline {
     }
 
     /// The value the timeline has reached (what the host sees now).
-    pub fn value(&self) -> Result<u64, String> {
+    pub fn value(&self) -> Result<u64, ExternalError> {
         // SAFETY: the semaphore is a live timeline of this device.
-        unsafe { self.device.get_semaphore_counter_value(self.semaphore) }.map_err(|e| format!("vkGetSemaphoreCounterValue: {e}"))
+        unsafe { self.device.get_semaphore_counter_value(self.semaphore) }
+            .map_err(|e| ExternalError::Vulkan { what: "vkGetSemaphoreCounterValue".into(), result: e })
     }
 
     /// Signals `value` from the host (what the other side does on the device).
-    pub fn signal_from_host(&self, value: u64) -> Result<(), String> {
+    pub fn signal_from_host(&self, value: u64) -> Result<(), ExternalError> {
         // SAFETY: the semaphore is a live timeline of this device; timelines only grow (the caller's values do).
         unsafe { self.device.signal_semaphore(&vk::SemaphoreSignalInfo::default().semaphore(self.semaphore).value(value)) }
-            .map_err(|e| format!("vkSignalSemaphore: {e}"))
+            .map_err(|e| ExternalError::Vulkan { what: "vkSignalSemaphore".into(), result: e })
     }
 }
 
@@ -349,15 +377,15 @@ pub fn submit_between(
     commands: Vec<wgpu::CommandBuffer>,
     wait: Option<(&ExportedTimeline, u64)>,
     signal: (&ExportedTimeline, u64),
-) -> Result<(), String> {
+) -> Result<(), ExternalError> {
     if commands.is_empty() {
-        return Err("submit_between: no commands (wgpu would make no submission to attach the semaphores to)".into());
+        return Err(ExternalError::Invalid("submit_between: no commands (wgpu would make no submission to attach the semaphores to)".into()));
     }
     // SAFETY: the semaphores are live timelines of the device this queue
     // belongs to; wgpu-hal attaches them to its next submission, which is the
     // one made just below (command buffers given: a submission is made).
     unsafe {
-        let Some(hal_queue) = queue.as_hal::<Vulkan>() else { return Err("not a Vulkan queue".into()) };
+        let Some(hal_queue) = queue.as_hal::<Vulkan>() else { return Err(ExternalError::Unsupported("not a Vulkan queue".into())) };
         if let Some((w, value)) = wait {
             hal_queue.add_wait_semaphore(w.semaphore, Some(value), vk::PipelineStageFlags::TRANSFER);
         }

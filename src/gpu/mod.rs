@@ -102,13 +102,7 @@ impl GpuContext {
     /// lacks the extension is an error naming it.
     fn new_with_external_memory() -> Result<Arc<Self>, GpuError> {
         let adapter = Self::adapter()?;
-        Self::open(&adapter, DeviceNeeds::WgpuExternalMemory).map_err(|e| match e {
-            GpuError::Device { adapter, reason } => GpuError::Missing {
-                what: format!("a Vulkan device on {adapter} opened with VK_KHR_external_memory_fd (the zero-copy hand-off to CUDA)"),
-                reason,
-            },
-            e => e,
-        })
+        Self::open(&adapter, DeviceNeeds::WgpuExternalMemory)
     }
 
     /// Finds an adapter (honouring `WGPU_BACKEND`) and opens a device with its
@@ -161,11 +155,18 @@ impl GpuContext {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         };
+        let device_error = |reason: String| GpuError::Device { adapter: info.name.clone(), reason };
         let (device, queue) = match needs {
-            DeviceNeeds::WgpuExternalMemory => external::open_device(adapter, &desc),
-            _ => pollster::block_on(adapter.request_device(&desc)).map_err(|e| e.to_string()),
-        }
-        .map_err(|reason| GpuError::Device { adapter: info.name.clone(), reason })?;
+            // An adapter without what the hand-off needs is missing it; one that has it but fails to open fails.
+            DeviceNeeds::WgpuExternalMemory => external::open_device(adapter, &desc).map_err(|e| match e {
+                external::ExternalError::Unsupported(reason) => GpuError::Missing {
+                    what: format!("a Vulkan device on {} opened with VK_KHR_external_memory_fd (the zero-copy hand-off to CUDA)", info.name),
+                    reason,
+                },
+                other => device_error(other.to_string()),
+            }),
+            _ => pollster::block_on(adapter.request_device(&desc)).map_err(|e| device_error(e.to_string())),
+        }?;
         DEVICES_OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Ok(Arc::new(Self { device, queue, info, timestamps, opened_for: needs }))
     }

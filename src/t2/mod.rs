@@ -19,7 +19,7 @@ use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
 use crate::cuda::cloth::{open_device, vec3s, ClothView, CudaCloth, DeviceCollision, StageEvents, U32s};
 use crate::cuda::{BlockMaps, CudaError, ImportedBuffer, ImportedTimeline, MapParams, MapPlane, StepParams};
-use crate::gpu::external::{submit_between, ExportedBuffer, ExportedTimeline, Ownership};
+use crate::gpu::external::{submit_between, ExportedBuffer, ExportedTimeline, ExternalError, Ownership};
 use crate::gpu::maps::MapRenderer;
 use crate::gpu::{DeviceNeeds, GpuContext};
 use crate::model::{Model, State};
@@ -98,6 +98,20 @@ impl SharedMaps {
     }
 }
 
+/// Why the semaphore-ordered hand-off cannot be set up: the adapter cannot
+/// export timelines (t2-shared is unavailable there; t2-shared-wait runs),
+/// or a step of it failed.
+enum TimelinesError {
+    Unsupported(String),
+    Failed(CudaError),
+}
+
+impl From<CudaError> for TimelinesError {
+    fn from(e: CudaError) -> Self {
+        TimelinesError::Failed(e)
+    }
+}
+
 /// The two timelines of the semaphore-ordered hand-off, each exported by
 /// Vulkan and imported by CUDA (imports first: dropped before the exports).
 /// Hand-off k (from 1) waits for `consumed` >= k and signals `ready` = k.
@@ -112,10 +126,13 @@ struct Timelines {
 }
 
 impl Timelines {
-    fn new(gpu: &GpuContext, stream: &Arc<CudaStream>) -> Result<Self, CudaError> {
-        let export = CudaError::interop::<String>;
-        let mut consumed = ExportedTimeline::new(&gpu.device, "t2 maps consumed").map_err(export("exporting a timeline semaphore"))?;
-        let mut ready = ExportedTimeline::new(&gpu.device, "t2 maps ready").map_err(export("exporting a timeline semaphore"))?;
+    fn new(gpu: &GpuContext, stream: &Arc<CudaStream>) -> Result<Self, TimelinesError> {
+        let export = |e: ExternalError| match e {
+            ExternalError::Unsupported(reason) => TimelinesError::Unsupported(reason),
+            other => TimelinesError::Failed(CudaError::interop("exporting a timeline semaphore")(other)),
+        };
+        let mut consumed = ExportedTimeline::new(&gpu.device, "t2 maps consumed").map_err(export)?;
+        let mut ready = ExportedTimeline::new(&gpu.device, "t2 maps ready").map_err(export)?;
         let fd = |t: &mut ExportedTimeline| {
             t.take_fd().ok_or_else(|| CudaError::Interop { what: "exporting a timeline semaphore".into(), message: "no descriptor".into() })
         };
@@ -209,7 +226,7 @@ impl ImageCollision {
                     return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
                 }
                 // Memory is shared within one card: the renderer's and CUDA's must be the same.
-                let vulkan = crate::gpu::external::device_uuid(&gpu.device).map_err(unavailable)?;
+                let vulkan = crate::gpu::external::device_uuid(&gpu.device).map_err(|e| unavailable(e.to_string()))?;
                 let cuda = stream.context().uuid().map_err(|e| unavailable(format!("the CUDA device's UUID: {e}")))?.bytes.map(|b| b as u8);
                 if vulkan != cuda {
                     return Err(unavailable(format!(
@@ -219,15 +236,15 @@ impl ImageCollision {
                         hex(&cuda)
                     )));
                 }
-                let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(failed)?;
+                let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(|e| failed(e.to_string()))?;
                 let fd = exported.take_fd().ok_or_else(|| failed("the maps' buffer exported no descriptor".into()))?;
                 let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(|e| e.for_technique(name))?;
                 let order = match order {
                     SharedOrder::Semaphores => {
                         // An adapter that cannot export timelines leaves the hand-off to t2-shared-wait; a CUDA import that fails is a failure.
                         Some(Timelines::new(&gpu, stream).map_err(|e| match e {
-                            CudaError::Interop { .. } => unavailable(format!("{e} (t2-shared-wait orders the hand-off on the host)")),
-                            other => other.for_technique(name),
+                            TimelinesError::Unsupported(reason) => unavailable(format!("{reason} (t2-shared-wait orders the hand-off on the host)")),
+                            TimelinesError::Failed(e) => e.for_technique(name),
                         })?)
                     }
                     SharedOrder::HostWaits => None,
