@@ -9,3 +9,5 @@ for icd in /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json /usr/share/vulka
 done
 [ -f /usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json ] && export __EGL_VENDOR_LIBRARY_FILENAMES=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
 export WGPU_BACKEND=${WGPU_BACKEND:-vulkan} CLOTHBENCH_ROOT="$PWD" CLOTHBENCH_BIN="$PWD/.device/clothbench"
+# Carried binaries travel gzipped (the 64 MiB carry): unpack once.
+for z in .device/*.gz; do [ -e "$z" ] && gunzip -f "$z" && chmod +x "${z%.gz}"; done

@@ -19,8 +19,6 @@ quiet() { grep -v -e XDG_RUNTIME_DIR "$@" | tee -a "$log"; }
 . scripts/device-env.sh
 # Every GPU test must run here: a skip (technique unavailable) fails instead.
 export CLOTHBENCH_REQUIRE_GPU=1
-# Carried binaries travel gzipped (the 64 MiB carry): unpack once.
-for z in .device/*.gz; do [ -e "$z" ] && gunzip -f "$z" && chmod +x "${z%.gz}"; done
 # NVRTC for t2 and t3 (cudarc loads it by name): the CUDA toolkit's lib64 first.
 for d in /usr/local/cuda*/lib64 /usr/local/cuda*/targets/x86_64-linux/lib; do
   ls "$d"/libnvrtc.so* >/dev/null 2>&1 && export LD_LIBRARY_PATH="$d${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" && break
