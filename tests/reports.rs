@@ -332,7 +332,10 @@ fn bench_keeps_every_row_when_a_technique_fails_while_timed() {
     assert!(skipped("t1", 8).is_some_and(|w| w.contains("the device was lost")), "{:?}", skipped("t1", 8));
     assert!(skipped("t1", 10).is_some_and(|w| w.contains("panicked") && w.contains("validation")), "{:?}", skipped("t1", 10));
     // The rows after the failures still ran.
-    assert!(skipped("t3", 6).is_some() || rows.iter().any(|r| r.technique == "t3" && r.median_ms.is_some()));
+    for side in [6, 8, 10] {
+        let t3 = rows.iter().find(|r| r.technique == "t3" && r.side == side).unwrap();
+        assert!(t3.median_ms.is_some() || t3.skipped.as_deref().is_some_and(|w| w.contains("not available")), "t3 at {side}: {t3:?}");
+    }
     let (h, written) = csv_rows(&csv);
     assert_eq!(written.len(), 9);
     assert!(written.iter().any(|r| col(&h, r, "technique") == "t1" && col(&h, r, "side") == "8" && col(&h, r, "skipped").contains("device was lost")));

@@ -283,6 +283,11 @@ impl ClothKernels {
             .attribute(cudarc::driver::sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MAX_SHARED_MEMORY_PER_BLOCK_OPTIN)
             .map_err(CudaError::driver("the device's shared memory per block"))?
             .max(0) as u32;
+        // Loaded once: its shared memory set, its thread limit read from the same function.
+        let block_steps = f("block_steps")?;
+        block_steps
+            .set_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, (32 * BLOCK_MAX_VERTICES) as i32)
+            .map_err(CudaError::driver("block_steps' shared memory"))?;
         Ok(Self {
             forces: f("forces")?,
             integrate: f("integrate")?,
@@ -291,20 +296,11 @@ impl ClothKernels {
             seam_hold: f("seam_hold")?,
             seam_close: f("seam_close")?,
             normals: f("normals")?,
-            block_steps: {
-                let k = f("block_steps")?;
-                k.set_attribute(
-                    cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES,
-                    (32 * BLOCK_MAX_VERTICES) as i32,
-                )
-                .map_err(CudaError::driver("block_steps' shared memory"))?;
-                k
-            },
-            block_max_threads: module
-                .load_function("block_steps")
-                .and_then(|k| k.get_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_THREADS_PER_BLOCK))
+            block_max_threads: block_steps
+                .get_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_THREADS_PER_BLOCK)
                 .map_err(CudaError::driver("block_steps' most threads a block"))?
                 .max(0) as u32,
+            block_steps,
             tile_step: {
                 let k = f("tile_step")?;
                 k.set_attribute(cudarc::driver::sys::CUfunction_attribute_enum::CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, tile_shared as i32)

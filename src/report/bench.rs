@@ -142,7 +142,6 @@ pub fn bench_with(
             write_bench(opts, &base, &rows, bandwidth.as_ref())?;
         }
     }
-    write_bench(opts, &base, &rows, bandwidth.as_ref())?;
     Ok(rows)
 }
 
