@@ -351,7 +351,7 @@ impl Model {
             }
         }
 
-        let body = BodyModel::new(&sc.body, &scene.base_dir())?;
+        let body = BodyModel::new(&sc.body, &scene.path)?;
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),

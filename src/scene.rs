@@ -343,6 +343,8 @@ pub enum BodyKind {
     Capsule,
     Mannequin,
     Obj,
+    /// A rigged human: bodies/makehuman unless `path` names another body directory.
+    Human,
 }
 
 /// Joint angles of the mannequin, degrees.
@@ -385,11 +387,12 @@ pub struct Body {
     pub radius: f64,
     /// Plane: side of the finite slab used for maps and rays, m.
     pub size: f64,
-    /// Mannequin height, m.
+    /// Mannequin or human height, m.
     pub height: f64,
     /// Mannequin joint angles when no keyframe sets them.
     pub pose: Pose,
-    /// OBJ file, relative to the scene file.
+    /// OBJ file, or a human's body directory (body.obj, rig.json,
+    /// poses.toml), relative to the scene file.
     pub path: Option<PathBuf>,
     /// OBJ uniform scale.
     pub scale: f64,
@@ -399,6 +402,40 @@ pub struct Body {
     /// Motion over time, linearly interpolated; empty = static body.
     #[serde(rename = "keyframe")]
     pub keyframes: Vec<Keyframe>,
+    /// Human: a pose of the body's poses.toml (`rest`, `t_pose`, `arms_front`, ...).
+    pub named_pose: String,
+    /// Human: joint -> `[x, y, z]` degrees (about x, then y, then z), in
+    /// place of the named pose's rotation of that joint.
+    pub joint_angles: std::collections::BTreeMap<String, [f64; 3]>,
+    /// Human: a BVH motion driving the rig.
+    pub motion: Option<BodyMotion>,
+}
+
+/// A BVH motion played on a human body.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BodyMotion {
+    /// BVH file, relative to the scene file.
+    pub path: PathBuf,
+    /// Playback speed (1 = the file's frame time).
+    #[serde(default = "one")]
+    pub speed: f64,
+    /// Frame shown at t = 0 (fractional frames interpolate).
+    #[serde(default)]
+    pub start_frame: f64,
+    /// Play the motion as a cycle (after the last frame, the first).
+    #[serde(default = "yes")]
+    pub looped: bool,
+    /// Metres per unit of the file's root positions, at the shipped body's height.
+    #[serde(default = "one")]
+    pub scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn yes() -> bool {
+    true
 }
 
 impl Default for Body {
@@ -416,6 +453,9 @@ impl Default for Body {
             translate: [0.0; 3],
             rotate: [0.0; 3],
             keyframes: Vec::new(),
+            named_pose: "rest".into(),
+            joint_angles: Default::default(),
+            motion: None,
         }
     }
 }
@@ -662,7 +702,40 @@ impl Scene {
                     return Err(loc.error(&[b, N("path")], format!("OBJ file {} does not exist", full.display())));
                 }
             }
+            BodyKind::Human => {
+                pos(&[b, N("height")], body.height, "a height in metres")?;
+                if let Some(p) = &body.path {
+                    let full = base.join(p);
+                    if !full.join("body.obj").is_file() {
+                        return Err(
+                            loc.error(&[b, N("path")], format!("expected a body directory holding body.obj, rig.json and poses.toml, got {}", full.display()))
+                        );
+                    }
+                }
+                for (name, a) in &body.joint_angles {
+                    if !a.iter().all(|x| x.is_finite()) {
+                        return Err(loc.error(&[b, N("joint_angles"), N(name.as_str())], format!("expected finite angles in degrees, got {a:?}")));
+                    }
+                }
+                if let Some(m) = &body.motion {
+                    let k = |f: &'static str| [b, N("motion"), N(f)];
+                    let full = crate::body::human::motion_path(base, body, &m.path);
+                    if !full.is_file() {
+                        return Err(
+                            loc.error(&k("path"), format!("BVH file {} does not exist (relative to the scene file or the body directory)", full.display()))
+                        );
+                    }
+                    pos(&k("speed"), m.speed, "a playback speed")?;
+                    pos(&k("scale"), m.scale, "metres per unit of the file's positions")?;
+                    if !(m.start_frame.is_finite() && m.start_frame >= 0.0) {
+                        return Err(loc.error(&k("start_frame"), format!("expected a frame number >= 0, got {}", m.start_frame)));
+                    }
+                }
+            }
             BodyKind::None => {}
+        }
+        if body.kind != BodyKind::Human && (body.motion.is_some() || !body.joint_angles.is_empty() || body.named_pose != "rest") {
+            return Err(loc.error(&[b, N("kind")], "expected kind = \"human\" for named_pose, joint_angles or motion"));
         }
         if body.kind == BodyKind::Capsule && glam::DVec3::from(body.axis).length() < 1e-9 {
             return Err(loc.error(&[b, N("axis")], "expected a non-zero capsule axis"));

@@ -82,6 +82,22 @@ impl RunDescription {
             }
             _ => None,
         };
+        if scene.scene.body.kind == crate::scene::BodyKind::Human {
+            // A recording's scene is rebuilt elsewhere: name the body's files
+            // by absolute path, and the shipped body and its motions as shipped.
+            let base = scene.base_dir();
+            let dir = crate::body::human::body_dir(&base, &scene.scene.body);
+            let shipped = crate::scene::project_root().join(crate::body::human::SHIPPED);
+            let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok().is_some_and(|b| a == b));
+            effective.body.path = if same(&dir, &shipped) { None } else { Some(dir.canonicalize().unwrap_or(dir.clone())) };
+            if let Some(m) = &mut effective.body.motion {
+                let full = crate::body::human::motion_path(&base, &scene.scene.body, &m.path);
+                m.path = match (full.parent(), full.file_name()) {
+                    (Some(p), Some(f)) if same(p, &dir) => PathBuf::from(f),
+                    _ => full.canonicalize().unwrap_or(full),
+                };
+            }
+        }
         effective.simulation.steps = steps;
         Ok(Self {
             program: "clothbench".into(),

@@ -1,10 +1,15 @@
 //! Collision bodies: ground plane, sphere, capsule (a bar), a procedural
-//! mannequin with posable shoulders and elbows, or an OBJ mesh; rigid and
-//! joint-angle motion over time.
+//! mannequin with posable shoulders and elbows, an OBJ mesh, or a rigged
+//! human (skinned, posed, driven by a BVH motion); rigid and joint-angle
+//! motion over time.
 //!
 //! Each body has an exact description (analytic primitives, or the closed
 //! triangle mesh) for the ground truth, and a triangle mesh for the image and
 //! ray methods.
+
+pub mod human;
+pub mod motion;
+pub mod skin;
 
 use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, PseudoNormals, TriMesh};
 
@@ -232,6 +237,8 @@ pub struct BodyModel {
     desc: scene::Body,
     /// OBJ mesh in world space at rest (after scale/rotate/translate).
     obj_mesh: Option<TriMesh>,
+    /// A human body's rest mesh, rig, pose and motion.
+    pub human: Option<human::HumanBody>,
     keyframes: Vec<Keyframe>,
 }
 
@@ -239,6 +246,10 @@ pub struct BodyModel {
 pub enum BodyError {
     #[error("{path}: cannot load OBJ: {message}")]
     Obj { path: String, message: String },
+    /// A human body's file (rig, poses, motion) or the scene field naming
+    /// what the body lacks.
+    #[error("{path}: {field}: {message}")]
+    Asset { path: String, field: String, message: String },
 }
 
 fn euler(deg: [f64; 3]) -> DQuat {
@@ -246,14 +257,18 @@ fn euler(deg: [f64; 3]) -> DQuat {
 }
 
 impl BodyModel {
-    pub fn new(desc: &scene::Body, base_dir: &Path) -> Result<Self, BodyError> {
+    /// The body a scene's `[body]` describes (`scene_file` resolves its
+    /// relative paths and is named in its messages).
+    pub fn new(desc: &scene::Body, scene_file: &Path) -> Result<Self, BodyError> {
+        let base_dir = scene_file.parent().unwrap_or(Path::new(""));
         let obj_mesh = if desc.kind == BodyKind::Obj {
             let path = base_dir.join(desc.path.as_ref().expect("validated"));
             Some(load_obj(&path, desc.scale, desc.rotate, desc.translate)?)
         } else {
             None
         };
-        Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, keyframes: desc.keyframes.clone() })
+        let human = if desc.kind == BodyKind::Human { Some(human::HumanBody::load(desc, scene_file)?) } else { None };
+        Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, human, keyframes: desc.keyframes.clone() })
     }
 
     pub fn is_present(&self) -> bool {
@@ -262,7 +277,7 @@ impl BodyModel {
 
     /// A body with no keyframes never moves; its maps and BVH are made once.
     pub fn is_static(&self) -> bool {
-        self.keyframes.len() <= 1
+        self.keyframes.len() <= 1 && !self.human.as_ref().is_some_and(|h| h.moves())
     }
 
     fn placement(&self, t: f64) -> Placement {
@@ -344,8 +359,11 @@ impl BodyModel {
                     pose.mesh_tolerance = pose.mesh_tolerance.max(r * (circumscribe_factor(LIMB_TESSELLATION.0, LIMB_TESSELLATION.1) - 1.0));
                 }
             }
-            BodyKind::Obj => {
-                let mut m = self.obj_mesh.clone().expect("loaded");
+            BodyKind::Obj | BodyKind::Human => {
+                let mut m = match &self.human {
+                    Some(h) => h.mesh_at(t),
+                    None => self.obj_mesh.clone().expect("loaded"),
+                };
                 for p in &mut m.positions {
                     *p = xf(*p);
                 }
@@ -361,7 +379,7 @@ impl BodyModel {
     }
 }
 
-fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
+pub(crate) fn load_obj(path: &Path, scale: f64, rotate: [f64; 3], translate: [f64; 3]) -> Result<TriMesh, BodyError> {
     let bytes = std::fs::read(path).map_err(|e| BodyError::Obj { path: path.display().to_string(), message: format!("cannot read: {e}") })?;
     parse_obj(path, &bytes, scale, rotate, translate)
 }

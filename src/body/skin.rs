@@ -1,0 +1,152 @@
+//! Linear-blend skinning in f64: the reference the GPU skinning kernels
+//! (shaders/skin.wgsl, kernels/skin.cu) are checked against.
+//!
+//! Convention (that of BVH files): each joint's rest frame is aligned with
+//! the world axes at its head; a joint's local rotation turns everything
+//! below it about its head, in its parent's rotated frame. A joint's rigid
+//! transform is `T_j = T_parent · (head_j + R_j · (x − head_j))` and a
+//! vertex moves to `Σ_k w_k T_{j_k}(x)` (weights summing to 1).
+
+use glam::{DAffine3, DMat3, DQuat, DVec3};
+
+/// Influences kept per vertex: the rig file's largest, padded with weight 0.
+pub const MAX_INFLUENCES: usize = 8;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    /// Index of the parent joint; parents come before their children.
+    pub parent: Option<usize>,
+    /// Head (pivot) at rest, m.
+    pub head: DVec3,
+}
+
+/// One vertex's influences: (joint index, weight), weights summing to 1.
+pub type Influences = [(u32, f64); MAX_INFLUENCES];
+
+#[derive(Debug, Clone, Default)]
+pub struct Rig {
+    pub joints: Vec<Joint>,
+    /// Per mesh vertex.
+    pub influences: Vec<Influences>,
+}
+
+impl Rig {
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// Each joint's rigid transform for the local rotations `local` (one per
+    /// joint) and a displacement of the root (m).
+    pub fn joint_transforms(&self, local: &[DQuat], root_displacement: DVec3) -> Vec<DAffine3> {
+        let mut out: Vec<DAffine3> = Vec::with_capacity(self.joints.len());
+        for (j, joint) in self.joints.iter().enumerate() {
+            let own = DAffine3::from_translation(joint.head) * DAffine3::from_quat(local[j]) * DAffine3::from_translation(-joint.head);
+            let t = match joint.parent {
+                Some(p) => out[p] * own,
+                None => DAffine3::from_translation(root_displacement) * own,
+            };
+            out.push(t);
+        }
+        out
+    }
+
+    /// The skinned positions of `rest` (one per vertex of the rig's mesh).
+    pub fn skin(&self, rest: &[DVec3], transforms: &[DAffine3]) -> Vec<DVec3> {
+        rest.iter().zip(&self.influences).map(|(&x, inf)| skin_vertex(x, inf, transforms)).collect()
+    }
+
+    /// The rig scaled about the origin (a body of another height).
+    pub fn scaled(mut self, s: f64) -> Self {
+        for j in &mut self.joints {
+            j.head *= s;
+        }
+        self
+    }
+}
+
+/// One vertex's blend: the weighted sum of its joints' transforms applied to it.
+pub fn skin_vertex(x: DVec3, influences: &Influences, transforms: &[DAffine3]) -> DVec3 {
+    let mut m = DMat3::ZERO;
+    let mut t = DVec3::ZERO;
+    for &(j, w) in influences {
+        if w != 0.0 {
+            let a = &transforms[j as usize];
+            m += DMat3::from(a.matrix3) * w;
+            t += DVec3::from(a.translation) * w;
+        }
+    }
+    m * x + t
+}
+
+/// Rotation from `[x, y, z]` degrees: about x first, then y, then z (the
+/// axes of the joint's frame), as the body's pose files give them.
+pub fn rotation_xyz_degrees(a: [f64; 3]) -> DQuat {
+    DQuat::from_rotation_z(a[2].to_radians()) * DQuat::from_rotation_y(a[1].to_radians()) * DQuat::from_rotation_x(a[0].to_radians())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_bone() -> Rig {
+        // A shoulder at the origin and an elbow 1 m along +x.
+        Rig {
+            joints: vec![Joint { name: "upper".into(), parent: None, head: DVec3::ZERO }, Joint { name: "fore".into(), parent: Some(0), head: DVec3::X }],
+            influences: vec![inf(&[(0, 1.0)]), inf(&[(1, 1.0)]), inf(&[(0, 0.5), (1, 0.5)])],
+        }
+    }
+
+    fn inf(pairs: &[(u32, f64)]) -> Influences {
+        let mut a = [(0, 0.0); MAX_INFLUENCES];
+        a[..pairs.len()].copy_from_slice(pairs);
+        a
+    }
+
+    #[test]
+    fn rest_pose_skins_every_vertex_to_itself() {
+        let rig = two_bone();
+        let rest = [DVec3::new(0.5, 0.1, 0.0), DVec3::new(2.0, 0.0, 0.3), DVec3::new(1.0, -0.2, 0.1)];
+        let t = rig.joint_transforms(&[DQuat::IDENTITY; 2], DVec3::ZERO);
+        for (a, b) in rig.skin(&rest, &t).iter().zip(&rest) {
+            assert!((*a - *b).length() < 1e-15, "{a} != {b}");
+        }
+    }
+
+    #[test]
+    fn two_bone_chain_matches_the_hand_computed_positions() {
+        // Shoulder turned 90° about z (x -> y), elbow a further 90° about z in
+        // the shoulder's frame; a displacement of the root by (0, 0, 1).
+        let rig = two_bone();
+        let q = DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2);
+        let t = rig.joint_transforms(&[q, q], DVec3::Z);
+        let rest = [DVec3::new(0.5, 0.0, 0.0), DVec3::new(2.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0)];
+        let out = rig.skin(&rest, &t);
+        // Upper-arm vertex: (0.5,0,0) -> (0,0.5,0) + z.
+        assert!((out[0] - DVec3::new(0.0, 0.5, 1.0)).length() < 1e-12, "{}", out[0]);
+        // Elbow moves to (0,1,0); the forearm (pointing +x at rest) now
+        // points -x: (2,0,0) -> (0,1,0) + (-1,0,0), then + z.
+        assert!((out[1] - DVec3::new(-1.0, 1.0, 1.0)).length() < 1e-12, "{}", out[1]);
+        // Half and half on the elbow itself: both transforms take it to (0,1,1).
+        assert!((out[2] - DVec3::new(0.0, 1.0, 1.0)).length() < 1e-12, "{}", out[2]);
+    }
+
+    #[test]
+    fn blended_vertex_is_the_weighted_mean_of_its_joints_images() {
+        let rig = two_bone();
+        let t = rig.joint_transforms(&[DQuat::IDENTITY, DQuat::from_rotation_y(0.7)], DVec3::ZERO);
+        let x = DVec3::new(1.5, 0.2, -0.1);
+        let blended = skin_vertex(x, &inf(&[(0, 0.25), (1, 0.75)]), &t);
+        let expected = t[0].transform_point3(x) * 0.25 + t[1].transform_point3(x) * 0.75;
+        assert!((blended - expected).length() < 1e-14);
+    }
+
+    #[test]
+    fn xyz_degrees_rotates_about_x_first() {
+        // [90, 0, 90]: +y goes to +z about x, then stays (z axis) -> +z.
+        let q = rotation_xyz_degrees([90.0, 0.0, 90.0]);
+        assert!((q * DVec3::Y - DVec3::Z).length() < 1e-12);
+        // +x: unmoved by x, then to +y by z.
+        assert!((q * DVec3::X - DVec3::Y).length() < 1e-12);
+    }
+}
