@@ -11,7 +11,7 @@ pub fn scene(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
     let Ok(loaded) = crate::scene::LoadedScene::from_text("fuzz", Path::new("fuzz.toml"), text) else { return };
     let vertices: u64 = loaded.scene.cloths.iter().map(|c| c.grid[0] as u64 * c.grid[1] as u64).sum();
-    if vertices <= 20_000 && loaded.scene.body.kind != crate::scene::BodyKind::Obj {
+    if vertices <= 20_000 && !matches!(loaded.scene.body.kind, crate::scene::BodyKind::Obj | crate::scene::BodyKind::Human) {
         if let Ok(model) = crate::model::Model::build(&loaded) {
             let _ = model.stability_bound();
             let _ = model.body.at(0.0);
@@ -23,6 +23,24 @@ pub fn scene(data: &[u8]) {
 pub fn obj(data: &[u8]) {
     if let Ok(mesh) = crate::body::parse_obj(Path::new("fuzz.obj"), data, 1.0, [0.0; 3], [0.0; 3]) {
         let _ = crate::geometry::PseudoNormals::new(&mesh.positions, &mesh.triangles);
+    }
+}
+
+/// A BVH motion file's bytes: parsed, and when it parses, sampled.
+pub fn bvh(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    if let Ok(m) = crate::body::motion::parse(text) {
+        let _ = m.sample(0.37, 1.3, 0.5, true);
+        let _ = m.sample(1e9, 1.0, 0.0, false);
+    }
+}
+
+/// A human body's rig file (rig.json) for a mesh of 4 vertices.
+pub fn rig(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    if let Ok(rig) = crate::body::human::parse_rig(Path::new("fuzz.json"), text, 4) {
+        let t = rig.joint_transforms(&vec![glam::DQuat::from_rotation_x(0.3); rig.joints.len()], glam::DVec3::ZERO);
+        let _ = rig.skin(&[glam::DVec3::ONE; 4], &t);
     }
 }
 

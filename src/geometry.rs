@@ -619,10 +619,13 @@ pub fn inside_closed_parts(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]
 pub struct PseudoNormals {
     /// Welded index of each mesh vertex.
     weld: Vec<u32>,
+    /// Per triangle, the index in `edge` of its edge k (corners k, k + 1);
+    /// u32::MAX for a degenerate triangle.
+    triangle_edges: Vec<[u32; 3]>,
     /// Per welded vertex.
     vertex: Vec<DVec3>,
-    /// Per edge (welded indices, smaller first): the sum of its two faces' normals.
-    edge: std::collections::HashMap<(u32, u32), DVec3>,
+    /// Per edge: the sum of its two faces' normals.
+    edge: Vec<DVec3>,
     face: Vec<DVec3>,
 }
 
@@ -641,16 +644,43 @@ impl PseudoNormals {
                 *ids.entry(key).or_insert(n)
             })
             .collect();
-        let mut vertex = vec![DVec3::ZERO; ids.len()];
-        let mut edge: std::collections::HashMap<(u32, u32), (DVec3, u32)> = std::collections::HashMap::new();
-        let mut face = Vec::with_capacity(triangles.len());
+        let mut edge_ids: std::collections::HashMap<(u32, u32), (u32, u32)> = std::collections::HashMap::new();
+        let mut triangle_edges = Vec::with_capacity(triangles.len());
         for t in triangles {
             let w = t.map(|i| weld[i as usize]);
-            let [a, b, c] = t.map(|i| positions[i as usize]);
-            let n = (b - a).cross(c - a).normalize_or_zero();
-            face.push(n);
             if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
                 // A degenerate triangle (a tessellated pole): no surface of its own.
+                triangle_edges.push([u32::MAX; 3]);
+                continue;
+            }
+            triangle_edges.push([0, 1, 2].map(|k| {
+                let (i, j) = (w[k], w[(k + 1) % 3]);
+                let n = edge_ids.len() as u32;
+                let e = edge_ids.entry((i.min(j), i.max(j))).or_insert((n, 0));
+                e.1 += 1;
+                e.0
+            }));
+        }
+        if edge_ids.values().any(|e| e.1 != 2) {
+            return None;
+        }
+        let mut out = Self { weld, triangle_edges, vertex: vec![DVec3::ZERO; ids.len()], edge: vec![DVec3::ZERO; edge_ids.len()], face: Vec::new() };
+        out.update(positions, triangles);
+        Some(out)
+    }
+
+    /// The normals for new positions of the same mesh (a skinned body: its
+    /// topology, welds and edges stay; only the normals are recomputed).
+    pub fn update(&mut self, positions: &[DVec3], triangles: &[[u32; 3]]) {
+        self.vertex.fill(DVec3::ZERO);
+        self.edge.fill(DVec3::ZERO);
+        self.face.clear();
+        for (t, edges) in triangles.iter().zip(&self.triangle_edges) {
+            let w = t.map(|i| self.weld[i as usize]);
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            self.face.push(n);
+            if edges[0] == u32::MAX {
                 continue;
             }
             let corners = [a, b, c];
@@ -658,18 +688,11 @@ impl PseudoNormals {
                 let (e1, e2) = (corners[(k + 1) % 3] - corners[k], corners[(k + 2) % 3] - corners[k]);
                 let angle = e1.angle_between(e2);
                 if angle.is_finite() {
-                    vertex[w[k] as usize] += n * angle;
+                    self.vertex[w[k] as usize] += n * angle;
                 }
-                let (i, j) = (w[k], w[(k + 1) % 3]);
-                let e = edge.entry((i.min(j), i.max(j))).or_insert((DVec3::ZERO, 0));
-                e.0 += n;
-                e.1 += 1;
+                self.edge[edges[k] as usize] += n;
             }
         }
-        if edge.values().any(|e| e.1 != 2) {
-            return None;
-        }
-        Some(Self { weld, vertex, edge: edge.into_iter().map(|(k, v)| (k, v.0)).collect(), face })
     }
 
     /// Whether p is inside, given its closest point on triangle t; `None`
@@ -678,16 +701,21 @@ impl PseudoNormals {
         let tri = triangles[t as usize];
         let [a, b, c] = tri.map(|i| positions[i as usize]);
         let (q, feature) = closest_point_triangle_feature(p, a, b, c);
-        let w = tri.map(|i| self.weld[i as usize]);
-        if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+        let edges = self.triangle_edges[t as usize];
+        if edges[0] == u32::MAX {
             return None;
         }
         let n = match feature {
             Feature::Face => self.face[t as usize],
-            Feature::Vertex(k) => self.vertex[w[k as usize] as usize],
+            Feature::Vertex(k) => self.vertex[self.weld[tri[k as usize] as usize] as usize],
             Feature::Edge(i, j) => {
-                let (i, j) = (w[i as usize], w[j as usize]);
-                self.edge[&(i.min(j), i.max(j))]
+                // Edge k joins corners k and k + 1.
+                let k = match (i.min(j), i.max(j)) {
+                    (0, 1) => 0,
+                    (1, 2) => 1,
+                    _ => 2,
+                };
+                self.edge[edges[k] as usize]
             }
         };
         Some((p - q).dot(n) < 0.0)

@@ -122,3 +122,13 @@ fn rrd_with_an_arrow_ipc_body_longer_than_the_file_is_refused() {
     let msg = err.to_string();
     assert!(msg.contains("Arrow IPC: a message body of") && msg.contains("corrupt"), "{msg}");
 }
+
+#[test]
+fn bvh_parser_never_panics_on_the_corpus_and_its_mutations() {
+    check("bvh", clothbench::fuzzing::bvh);
+}
+
+#[test]
+fn rig_reader_never_panics_on_the_corpus_and_its_mutations() {
+    check("rig", clothbench::fuzzing::rig);
+}

@@ -239,6 +239,8 @@ pub struct BodyModel {
     obj_mesh: Option<TriMesh>,
     /// A human body's rest mesh, rig, pose and motion.
     pub human: Option<human::HumanBody>,
+    /// The human's BVH and pseudonormal topology, from its pose at t = 0.
+    human_topology: std::sync::OnceLock<(Bvh, Option<PseudoNormals>)>,
     keyframes: Vec<Keyframe>,
 }
 
@@ -268,7 +270,7 @@ impl BodyModel {
             None
         };
         let human = if desc.kind == BodyKind::Human { Some(human::HumanBody::load(desc, scene_file)?) } else { None };
-        Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, human, keyframes: desc.keyframes.clone() })
+        Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, human, human_topology: Default::default(), keyframes: desc.keyframes.clone() })
     }
 
     pub fn is_present(&self) -> bool {
@@ -310,6 +312,17 @@ impl BodyModel {
                 key(ks.last().unwrap())
             }
         }
+    }
+
+    /// A human's mesh at t = 0 in world space (what its BVH is built on).
+    fn at_zero_for_topology(&self, h: &human::HumanBody) -> TriMesh {
+        let pl = self.placement(0.0);
+        let pivot = DVec3::from(self.desc.center);
+        let mut m = h.mesh_at(0.0);
+        for p in &mut m.positions {
+            *p = pivot + pl.rotate * (*p - pivot) + pl.translate;
+        }
+        m
     }
 
     /// World-space body at time t (s).
@@ -360,19 +373,41 @@ impl BodyModel {
                 }
             }
             BodyKind::Obj | BodyKind::Human => {
-                let mut m = match &self.human {
-                    Some(h) => h.mesh_at(t),
-                    None => self.obj_mesh.clone().expect("loaded"),
+                let place = |mut m: TriMesh| {
+                    for p in &mut m.positions {
+                        *p = xf(*p);
+                    }
+                    for n in &mut m.normals {
+                        *n = xn(*n);
+                    }
+                    m
                 };
-                for p in &mut m.positions {
-                    *p = xf(*p);
+                match &self.human {
+                    Some(h) => {
+                        let m = place(h.mesh_at(t));
+                        // A skinned mesh keeps its triangles: the BVH and the
+                        // pseudonormals' topology of its pose at t = 0 serve
+                        // every step, refit and updated (same answers, no rebuild).
+                        let (bvh, normals) = self.human_topology.get_or_init(|| {
+                            let m0 = self.at_zero_for_topology(h);
+                            (Bvh::build(&m0.positions, &m0.triangles), PseudoNormals::new(&m0.positions, &m0.triangles))
+                        });
+                        let mut bvh = bvh.clone();
+                        bvh.refit(&m.positions, &m.triangles);
+                        pose.pseudo_normals = normals.clone().map(|mut n| {
+                            n.update(&m.positions, &m.triangles);
+                            n
+                        });
+                        pose.exact_mesh_bvh = Some(bvh);
+                        pose.mesh = m;
+                    }
+                    None => {
+                        let m = place(self.obj_mesh.clone().expect("loaded"));
+                        pose.exact_mesh_bvh = Some(Bvh::build(&m.positions, &m.triangles));
+                        pose.pseudo_normals = PseudoNormals::new(&m.positions, &m.triangles);
+                        pose.mesh = m;
+                    }
                 }
-                for n in &mut m.normals {
-                    *n = xn(*n);
-                }
-                pose.exact_mesh_bvh = Some(Bvh::build(&m.positions, &m.triangles));
-                pose.pseudo_normals = PseudoNormals::new(&m.positions, &m.triangles);
-                pose.mesh = m;
             }
         }
         pose
