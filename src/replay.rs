@@ -141,7 +141,7 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
             let body = model.body.at(0.0);
             let taken = tech.collide_with_maps(Arc::new(DepthNormalMaps {
                 resolution: m.resolution,
-                bounds: camera_box(&body.mesh, model.collision.offset),
+                bounds: camera_box(&body, model.collision.offset),
                 view_axis: model.view_axis,
                 front_depth: m.front_depth.clone(),
                 back_depth: m.back_depth.clone(),

@@ -25,7 +25,7 @@ fn occlusion_image_method_misses_while_rays_and_exact_do_not() {
 fn sphere_maps_match_the_analytic_sphere() {
     let (c, r) = (DVec3::new(0.1, -0.2, 0.3), 0.25);
     let mesh = TriMesh::sphere(c, r, 24, 48);
-    let b = camera_box(&mesh, 0.0);
+    let b = camera_box(&clothbench::body::BodyPose { mesh: mesh.clone(), ..Default::default() }, 0.0);
     let res = 64;
     let maps = DepthNormalMaps::render(&mesh, b, 2, res);
     let ext = b.max - b.min;
@@ -175,7 +175,7 @@ fn cpu_image_collision_uses_the_maps_it_is_given() {
     let model = clothbench::model::Model::build(&load("drop-sphere")).unwrap();
     let body = std::sync::Arc::new(model.body.at(0.0));
     let control = clothbench::technique::Control { body: Some(body.clone()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
-    let bounds = camera_box(&body.mesh, model.collision.offset);
+    let bounds = camera_box(&body, model.collision.offset);
     let own = DepthNormalMaps::render(&body.mesh, bounds, model.view_axis, model.collision.map_resolution);
     let empty = DepthNormalMaps {
         front_depth: vec![1.0; own.front_depth.len()],

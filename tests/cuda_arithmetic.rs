@@ -155,12 +155,8 @@ fn image_contacts_match_the_reference_maps_test() {
     for scene in ["drop-sphere", "occlusion", "moving-body"] {
         let m = Model::build(&load(scene)).unwrap();
         let body = m.body.at(0.0);
-        let maps = DepthNormalMaps::render(
-            &body.mesh,
-            clothbench::collision::image::camera_box(&body.mesh, m.collision.offset),
-            m.view_axis,
-            m.collision.map_resolution,
-        );
+        let maps =
+            DepthNormalMaps::render(&body.mesh, clothbench::collision::image::camera_box(&body, m.collision.offset), m.view_axis, m.collision.map_resolution);
         let (lo, hi) = (f(maps.bounds.min), f(maps.bounds.max));
         let (mut hits, mut agree, mut edge) = (0, 0, 0);
         let mut points: Vec<DVec3> = (0..3000)

@@ -286,7 +286,7 @@ fn cpu_replay_collides_with_the_recorded_maps() {
     loaded.scene.collision.method = CollisionMethod::Image;
     let model = clothbench::model::Model::build(&loaded).unwrap();
     let body = model.body.at(0.0);
-    let mut maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.view_axis, model.collision.map_resolution);
+    let mut maps = DepthNormalMaps::render(&body.mesh, camera_box(&body, model.collision.offset), model.view_axis, model.collision.map_resolution);
     // Maps unlike the CPU's own, exaggerated: the front surface 2% of the box nearer.
     for d in maps.front_depth.iter_mut().filter(|d| **d < 1.0) {
         *d = (*d - 0.02).max(0.0);

@@ -462,22 +462,24 @@ fn t1_shows_the_same_occlusion_misjudgements_as_the_cpu_image_method() {
 #[test]
 fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
     let Some(g) = gpu() else { return };
-    for scene in ["drop-sphere", "occlusion"] {
+    // human-walk: skinned on the device from the joints alone (shaders/skin.wgsl), at a pose mid-stride.
+    for (scene, time) in [("drop-sphere", 0.0), ("occlusion", 0.0), ("human-walk", 0.4)] {
         let model = Model::build(&load(scene)).unwrap();
         let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-        let body = Arc::new(model.body.at(0.0));
+        let body = Arc::new(model.body.at(time));
+        assert_eq!(t1.skins_on_device(), scene == "human-walk", "{scene}");
         let (s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
         step_from(
             &mut t1,
             &model,
             &s,
             &mut next,
-            &Control { body: Some(body.clone()), body_moved: false, body_velocity: None, record_rays: false, readback: true },
+            &Control { body: Some(body.clone()), body_moved: time > 0.0, body_velocity: None, record_rays: false, readback: true },
             &mut c,
         )
         .unwrap();
         let gpu_maps = t1.last_maps().expect("t1 made maps");
-        let cpu_maps = DepthNormalMaps::render(&body.mesh, camera_box(&body.mesh, model.collision.offset), model.view_axis, model.collision.map_resolution);
+        let cpu_maps = DepthNormalMaps::render(&body.mesh, camera_box(&body, model.collision.offset), model.view_axis, model.collision.map_resolution);
         assert_eq!(gpu_maps.bounds, cpu_maps.bounds);
         let res = cpu_maps.resolution as i64;
         for (name, gd, cd, gn, cn) in [

@@ -151,6 +151,8 @@ pub struct HumanBody {
     /// The pose's local rotation of each joint (identity where it sets none).
     pub pose: Vec<DQuat>,
     pub playback: Option<Playback>,
+    /// `sweep_bounds`, computed once.
+    pub sweep: Option<crate::geometry::Aabb>,
 }
 
 impl HumanBody {
@@ -217,7 +219,9 @@ impl HumanBody {
                 Some(Playback { motion, rig_joint, speed: m.speed, start_frame: m.start_frame, looped: m.looped, position_scale: m.scale * s })
             }
         };
-        Ok(Self { rest, rig, pose, playback })
+        let mut body = Self { rest, rig, pose, playback, sweep: None };
+        body.sweep = body.sweep_bounds();
+        Ok(body)
     }
 
     /// Whether the body changes over time.
@@ -250,11 +254,27 @@ impl HumanBody {
         self.rig.joint_transforms(&local, root)
     }
 
-    /// The skinned mesh at time t (before the body's rigid placement).
-    pub fn mesh_at(&self, t: f64) -> TriMesh {
+    /// The skinned mesh at time t (before the body's rigid placement) and its joints' transforms.
+    pub fn mesh_at(&self, t: f64) -> (TriMesh, Vec<DAffine3>) {
+        let transforms = self.joint_transforms(t);
         let mut m = self.rest.clone();
-        m.positions = self.rig.skin(&self.rest.positions, &self.joint_transforms(t));
-        m.recompute_normals();
-        m
+        m.positions = self.rig.skin(&self.rest.positions, &transforms);
+        m.normals = self.rig.skin_normals(&self.rest.normals, &transforms);
+        (m, transforms)
+    }
+
+    /// The box every frame of the motion stays in (before the rigid
+    /// placement), so maps of the moving body can be framed without its
+    /// mesh; `None` for a body that does not move.
+    pub fn sweep_bounds(&self) -> Option<crate::geometry::Aabb> {
+        let p = self.playback.as_ref()?;
+        let frames = p.motion.frames.len();
+        // Every frame, and the half-way points between (the rotations interpolate).
+        let mut b = crate::geometry::Aabb::EMPTY;
+        for k in 0..2 * frames {
+            let t = (k as f64 * 0.5 - p.start_frame) * p.motion.frame_time / p.speed;
+            b = b.union(&self.mesh_at(t.max(0.0)).0.bounds());
+        }
+        Some(b)
     }
 }

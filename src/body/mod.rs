@@ -91,6 +91,13 @@ pub struct BodyPose {
     pub pseudo_normals: Option<PseudoNormals>,
     /// How far the mesh may lie outside the true surface, m (tessellation).
     pub mesh_tolerance: f64,
+    /// A skinned body's joint transforms (world space, rigid placement
+    /// included): what the GPU skinning kernels take instead of the mesh.
+    pub joint_transforms: Vec<glam::DAffine3>,
+    /// The box the image method's cameras frame, when fixed for the whole
+    /// motion (a skinned walking body: its maps are made on the device
+    /// without the mesh's bounds); else the mesh's own bounds.
+    pub camera_bounds: Option<crate::geometry::Aabb>,
 }
 
 impl BodyPose {
@@ -318,7 +325,7 @@ impl BodyModel {
     fn at_zero_for_topology(&self, h: &human::HumanBody) -> TriMesh {
         let pl = self.placement(0.0);
         let pivot = DVec3::from(self.desc.center);
-        let mut m = h.mesh_at(0.0);
+        let (mut m, _) = h.mesh_at(0.0);
         for p in &mut m.positions {
             *p = pivot + pl.rotate * (*p - pivot) + pl.translate;
         }
@@ -384,7 +391,25 @@ impl BodyModel {
                 };
                 match &self.human {
                     Some(h) => {
-                        let m = place(h.mesh_at(t));
+                        let (m, transforms) = h.mesh_at(t);
+                        let m = place(m);
+                        let placement = glam::DAffine3::from_translation(pivot + pl.translate)
+                            * glam::DAffine3::from_quat(pl.rotate)
+                            * glam::DAffine3::from_translation(-pivot);
+                        pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
+                        // Framed for the whole walk where only the motion moves it.
+                        if self.keyframes.len() <= 1 {
+                            pose.camera_bounds = h.sweep.map(|b| {
+                                let corner = |k: u32| {
+                                    xf(DVec3::new(
+                                        [b.min.x, b.max.x][k as usize & 1],
+                                        [b.min.y, b.max.y][(k as usize >> 1) & 1],
+                                        [b.min.z, b.max.z][(k as usize >> 2) & 1],
+                                    ))
+                                };
+                                (0..8).fold(crate::geometry::Aabb::EMPTY, |a, k| crate::geometry::Aabb { min: a.min.min(corner(k)), max: a.max.max(corner(k)) })
+                            });
+                        }
                         // A skinned mesh keeps its triangles: the BVH and the
                         // pseudonormals' topology of its pose at t = 0 serve
                         // every step, refit and updated (same answers, no rebuild).

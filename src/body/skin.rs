@@ -56,6 +56,19 @@ impl Rig {
         rest.iter().zip(&self.influences).map(|(&x, inf)| skin_vertex(x, inf, transforms)).collect()
     }
 
+    /// The skinned normals of `rest_normals`: each turned by its vertex's
+    /// blended matrix and normalised (as the GPU kernels do, so their maps
+    /// and the reference's agree).
+    pub fn skin_normals(&self, rest_normals: &[DVec3], transforms: &[DAffine3]) -> Vec<DVec3> {
+        rest_normals.iter().zip(&self.influences).map(|(&n, inf)| (blended_matrix(inf, transforms) * n).normalize_or_zero()).collect()
+    }
+
+    /// The influences as the GPU kernels read them: per vertex 8 joint
+    /// indices, then 8 weights (f32 bits), 16 words.
+    pub fn gpu_influences(&self) -> Vec<u32> {
+        self.influences.iter().flat_map(|inf| inf.iter().map(|&(j, _)| j).chain(inf.iter().map(|&(_, w)| (w as f32).to_bits())).collect::<Vec<_>>()).collect()
+    }
+
     /// The rig scaled about the origin (a body of another height).
     pub fn scaled(mut self, s: f64) -> Self {
         for j in &mut self.joints {
@@ -67,16 +80,36 @@ impl Rig {
 
 /// One vertex's blend: the weighted sum of its joints' transforms applied to it.
 pub fn skin_vertex(x: DVec3, influences: &Influences, transforms: &[DAffine3]) -> DVec3 {
-    let mut m = DMat3::ZERO;
     let mut t = DVec3::ZERO;
     for &(j, w) in influences {
         if w != 0.0 {
-            let a = &transforms[j as usize];
-            m += DMat3::from(a.matrix3) * w;
-            t += DVec3::from(a.translation) * w;
+            t += DVec3::from(transforms[j as usize].translation) * w;
         }
     }
-    m * x + t
+    blended_matrix(influences, transforms) * x + t
+}
+
+/// The weighted sum of a vertex's joints' linear parts.
+fn blended_matrix(influences: &Influences, transforms: &[DAffine3]) -> DMat3 {
+    let mut m = DMat3::ZERO;
+    for &(j, w) in influences {
+        if w != 0.0 {
+            m += DMat3::from(transforms[j as usize].matrix3) * w;
+        }
+    }
+    m
+}
+
+/// Joint transforms as the GPU kernels read them: per joint the three rows
+/// of its 3x4 matrix, f32.
+pub fn gpu_joint_matrices(transforms: &[DAffine3]) -> Vec<f32> {
+    transforms
+        .iter()
+        .flat_map(|a| {
+            let (m, t) = (a.matrix3, a.translation);
+            [m.x_axis.x, m.y_axis.x, m.z_axis.x, t.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, t.y, m.x_axis.z, m.y_axis.z, m.z_axis.z, t.z].map(|v| v as f32)
+        })
+        .collect()
 }
 
 /// Rotation from `[x, y, z]` degrees: about x first, then y, then z (the

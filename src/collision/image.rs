@@ -17,6 +17,7 @@
 //! own camera's image).
 
 use super::{Contact, Contacts};
+use crate::body::BodyPose;
 use crate::geometry::{Aabb, TriMesh};
 use glam::DVec3;
 
@@ -44,8 +45,8 @@ pub enum Camera {
 
 /// The box the cameras are placed on: the body's bounds plus a margin, so no
 /// surface lies exactly on a near or far plane.
-pub fn camera_box(mesh: &TriMesh, offset: f64) -> Aabb {
-    let b = mesh.bounds();
+pub fn camera_box(body: &BodyPose, offset: f64) -> Aabb {
+    let b = body.camera_bounds.unwrap_or_else(|| body.mesh.bounds());
     let margin = 0.02 * (b.max - b.min).max_element() + 2.0 * offset + 1e-4;
     Aabb { min: b.min - DVec3::splat(margin), max: b.max + DVec3::splat(margin) }
 }

@@ -386,7 +386,7 @@ impl SplitStep for CpuTechnique {
                         MapSource::Rasterised(maps) if !control.body_moved => maps.clone(),
                         source => {
                             let maps = timed(&mut self.times, Stage::Maps, || {
-                                let bounds = collision::image::camera_box(&body.mesh, offset);
+                                let bounds = collision::image::camera_box(&body, offset);
                                 Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.view_axis, model.collision.map_resolution))
                             });
                             contacts.maps = Some(maps.clone());

@@ -41,6 +41,8 @@ pub struct MapRenderer {
     /// World axis the cameras look along (Model::view_axis).
     pub view_axis: u32,
     staging: Option<wgpu::Buffer>,
+    /// A moving human body: skinned on the device into `vertices`.
+    skinner: Option<super::skin::Skinner>,
 }
 
 impl MapRenderer {
@@ -54,8 +56,13 @@ impl MapRenderer {
         let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("body vertices"),
             contents: bytemuck::cast_slice(&verts),
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::STORAGE,
         });
+        // Skinned on the device where the cameras' box is fixed for the whole motion.
+        let skinner = match &model.body.human {
+            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => Some(super::skin::Skinner::new(gpu, h, &vertices)),
+            _ => None,
+        };
         let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("body indices"),
             contents: bytemuck::cast_slice(&idx),
@@ -154,16 +161,25 @@ impl MapRenderer {
             bounds: Aabb::EMPTY,
             view_axis: model.view_axis as u32,
             staging: None,
+            skinner,
         }
+    }
+
+    /// Whether the body is skinned on the device (only its joints are uploaded).
+    pub fn skins_on_device(&self) -> bool {
+        self.skinner.is_some()
     }
 
     /// Uploads the body's vertices (when it moved or was never drawn) and
     /// the camera boxes around it; returns the box.
     pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &BodyPose, upload_vertices: bool) -> Aabb {
         let q = &gpu.queue;
-        let bounds = camera_box(&body.mesh, model.collision.offset);
+        let bounds = camera_box(&body, model.collision.offset);
         if upload_vertices {
-            q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&body.mesh)));
+            match &self.skinner {
+                Some(s) if !body.joint_transforms.is_empty() => s.set_joints(gpu, &body.joint_transforms),
+                _ => q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&body.mesh))),
+            }
         }
         self.bounds = bounds;
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
@@ -178,11 +194,17 @@ impl MapRenderer {
     /// and the slot pair the front pass opens and the back pass closes.
     pub fn encode(&self, enc: &mut wgpu::CommandEncoder, timestamps: Option<(&wgpu::QuerySet, u32)>) {
         let m = self;
+        // The skinning pass opens the maps' time where there is one.
+        if let Some(s) = &m.skinner {
+            s.encode(enc, timestamps);
+        }
+        let skinned = m.skinner.is_some();
         let tw = |k: u32| -> Option<wgpu::RenderPassTimestampWrites<'_>> {
-            timestamps.map(|(set, slot)| wgpu::RenderPassTimestampWrites {
+            let (begin, end) = (k == 0 && !skinned, k == 1);
+            timestamps.filter(|_| begin || end).map(|(set, slot)| wgpu::RenderPassTimestampWrites {
                 query_set: set,
-                beginning_of_pass_write_index: (k == 0).then_some(slot),
-                end_of_pass_write_index: (k == 1).then_some(slot + 1),
+                beginning_of_pass_write_index: begin.then_some(slot),
+                end_of_pass_write_index: end.then_some(slot + 1),
             })
         };
         for k in 0..2 {

@@ -4,6 +4,7 @@
 pub mod external;
 pub mod layout;
 pub mod maps;
+pub mod skin;
 pub mod tile;
 
 use std::sync::Arc;

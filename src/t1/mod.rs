@@ -158,6 +158,12 @@ fn failed<E: std::fmt::Display>(name: &'static str) -> impl Fn(E) -> TechniqueEr
 }
 
 impl WgpuTechnique {
+    /// Whether this technique skins the body on the device for its maps (a
+    /// moving human: only joint transforms are uploaded each step).
+    pub fn skins_on_device(&self) -> bool {
+        self.maps.as_ref().is_some_and(|m| m.renderer.skins_on_device())
+    }
+
     /// Builds the pipelines and uploads the model. Only the image collision
     /// method exists on t1 (it is the technique's definition).
     /// Builds t1 on `gpu`. A backend that cannot compile or validate its

@@ -1,0 +1,89 @@
+//! Skinning the body on the device (shaders/skin.wgsl) for the maps: a
+//! moving human body's maps are remade each step from the joints'
+//! transforms alone (163 x 48 bytes), not its 13,380 vertices. The reference
+//! is `body::skin`.
+
+use super::{workgroup_grid, GpuContext};
+use crate::body::human::HumanBody;
+use crate::body::skin::gpu_joint_matrices;
+use wgpu::util::DeviceExt;
+
+pub struct Skinner {
+    _params: wgpu::Buffer,
+    joints: wgpu::Buffer,
+    group: wgpu::BindGroup,
+    pipeline: wgpu::ComputePipeline,
+    groups: (u32, u32),
+}
+
+impl Skinner {
+    /// Uploads the rest mesh and the weights once; `out` is the maps'
+    /// vertex buffer (6 f32 a vertex), written by `encode`.
+    pub fn new(gpu: &GpuContext, human: &HumanBody, out: &wgpu::Buffer) -> Self {
+        let device = &gpu.device;
+        let n = human.rest.positions.len() as u32;
+        let rest: Vec<f32> = human
+            .rest
+            .positions
+            .iter()
+            .zip(&human.rest.normals)
+            .flat_map(|(p, q)| [p.x as f32, p.y as f32, p.z as f32, 1.0, q.x as f32, q.y as f32, q.z as f32, 0.0])
+            .collect();
+        let storage = |label: &str, bytes: &[u8], usage: wgpu::BufferUsages| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage })
+        };
+        let rest = storage("body rest", bytemuck::cast_slice(&rest), wgpu::BufferUsages::STORAGE);
+        let influences = storage("body influences", bytemuck::cast_slice(&human.rig.gpu_influences()), wgpu::BufferUsages::STORAGE);
+        let joints = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("body joints"),
+            size: (human.rig.joints.len() * 48) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let groups = workgroup_grid(n, 64);
+        let params = storage("skin params", bytemuck::cast_slice(&[n, groups.0 * 64, 0, 0]), wgpu::BufferUsages::UNIFORM);
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("skin"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/skin.wgsl").into()),
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("skin"),
+            layout: None,
+            module: &shader,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("skin"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: rest.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: influences.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: joints.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: out.as_entire_binding() },
+            ],
+        });
+        Self { _params: params, joints, group, pipeline, groups }
+    }
+
+    /// Uploads this step's joint transforms (world space).
+    pub fn set_joints(&self, gpu: &GpuContext, transforms: &[glam::DAffine3]) {
+        gpu.queue.write_buffer(&self.joints, 0, bytemuck::cast_slice(&gpu_joint_matrices(transforms)));
+    }
+
+    /// Encodes the skinning pass (before the maps' render passes); `begin`:
+    /// a query set and slot to stamp its start with.
+    pub fn encode(&self, enc: &mut wgpu::CommandEncoder, begin: Option<(&wgpu::QuerySet, u32)>) {
+        let timestamp_writes = begin.map(|(set, slot)| wgpu::ComputePassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(slot),
+            end_of_pass_write_index: None,
+        });
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("skin"), timestamp_writes });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.group, &[]);
+        pass.dispatch_workgroups(self.groups.0, self.groups.1, 1);
+    }
+}
