@@ -25,6 +25,7 @@ fn main() {
     println!("cargo:rerun-if-changed=kernels/bvh.cuh");
     println!("cargo:rerun-if-changed=kernels/rays.cuh");
     println!("cargo:rerun-if-changed=kernels/tile.cuh");
+    println!("cargo:rerun-if-changed=kernels/skin.cuh");
     println!("cargo:rerun-if-changed=kernels/host_check.cpp");
     cc::Build::new()
         .cpp(true)

@@ -5,6 +5,7 @@
 // collision rays per cloth vertex into the XYZW collision buffer, and the
 // response to what they found. Compiled at run time by NVRTC (src/cuda/).
 #include "rays.cuh"
+#include "skin.cuh"
 
 __device__ __forceinline__ unsigned thread_index() { return blockIdx.x * blockDim.x + threadIdx.x + blockIdx.y * gridDim.x * blockDim.x; }
 
@@ -74,6 +75,23 @@ extern "C" __global__ void face_normals(unsigned n, const float* __restrict__ po
     unsigned p = thread_index();
     if (p >= n) return;
     out[p] = face_normal(Points{pos, 3}, tris, p);
+}
+
+// Linear-blend skinning of a moving human body on the device (the reference
+// is src/body/skin.rs; the maps' twin is shaders/skin.wgsl): each vertex moves
+// by the weighted sum of its joints' 3x4 transforms (rows, world space). Its
+// velocity over the step is (new - old) * inv_dt, old being what pos held, so
+// neither positions nor velocities cross the bus; only the joints do.
+extern "C" __global__ void skin_body(unsigned n, const float* __restrict__ rest, const unsigned* __restrict__ influences,
+                                     const float* __restrict__ joints, float inv_dt, float* __restrict__ pos, float* __restrict__ velocity) {
+    unsigned v = thread_index();
+    if (v >= n) return;
+    float moved[3];
+    skin_vertex(rest + 3u * v, influences + 16u * v, joints, moved);
+    for (int r = 0; r < 3; ++r) {
+        velocity[3u * v + r] = (moved[r] - pos[3u * v + r]) * inv_dt;
+        pos[3u * v + r] = moved[r];
+    }
 }
 
 // The sum of the internal nodes' surface areas (m^2) into *sum: the

@@ -2,6 +2,7 @@
 // so tests/cuda_arithmetic.rs can compare the very arithmetic the CUDA
 // kernels run with the Rust reference.
 #include "cloth.cuh"
+#include "skin.cuh"
 
 #include <cstddef>
 
@@ -13,6 +14,9 @@ static void store(Vec3 v, float* out) {
 }
 
 extern "C" {
+// One body vertex skinned as bvh.cu's skin_body does.
+void cb_skin_vertex(const float* rest, const unsigned* influences, const float* joints, float* out) { skin_vertex(rest, influences, joints, out); }
+
 // Sizes of the structs the host fills, for tests to compare with Rust's.
 void cb_layout_sizes(unsigned* out) {
     out[0] = sizeof(StepParams);

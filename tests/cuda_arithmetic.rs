@@ -238,3 +238,32 @@ fn host_structs_have_the_kernels_layout() {
     assert_eq!(c[5] as usize, offset_of!(StepParams, n));
     assert_eq!(c[6] as usize, offset_of!(MapParams, box_max));
 }
+
+extern "C" {
+    fn cb_skin_vertex(rest: *const f32, influences: *const u32, joints: *const f32, out: *mut f32);
+}
+
+/// t3's skinning of the walking body (kernels/skin.cuh, run by bvh.cu's
+/// skin_body) against the f64 reference, mid-stride: every vertex within f32 rounding.
+#[test]
+fn cuda_skinning_matches_the_reference_on_the_walking_body() {
+    let model = Model::build(&load("human-walk")).unwrap();
+    let h = model.body.human.as_ref().unwrap();
+    let pose = model.body.at(0.4);
+    let joints = clothbench::body::skin::gpu_joint_matrices(&pose.joint_transforms);
+    let influences = h.rig.gpu_influences();
+    let mut worst = 0f64;
+    let mut moved = 0f64;
+    for (v, rest) in h.rest.positions.iter().enumerate() {
+        let r = [rest.x as f32, rest.y as f32, rest.z as f32];
+        let mut out = [0f32; 3];
+        // SAFETY: r and out hold 3 floats, influences 16 words for vertex v,
+        // joints 12 floats for each joint index they name.
+        unsafe { cb_skin_vertex(r.as_ptr(), influences[16 * v..].as_ptr(), joints.as_ptr(), out.as_mut_ptr()) };
+        let got = DVec3::new(out[0] as f64, out[1] as f64, out[2] as f64);
+        worst = worst.max((got - pose.mesh.positions[v]).length());
+        moved = moved.max((pose.mesh.positions[v] - *rest).length());
+    }
+    assert!(moved > 0.05, "the walk should move the body ({moved} m at most)");
+    assert!(worst < 2e-6, "CUDA skinning differs from the reference by {worst} m");
+}

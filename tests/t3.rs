@@ -40,7 +40,12 @@ fn t3_trajectories_follow_the_cpu_ray_reference() {
     if !available() {
         return;
     }
-    for (scene, steps, mean_limit) in [("drop-sphere", 600, 2e-3), ("occlusion", 400, 2e-3), ("moving-body", 700, 2e-3), ("self-fold", 1000, 5e-3)] {
+    // human-walk: the body skinned on the device (skin_body), its velocity
+    // from the skinned positions; its seams close on a step f32 and f64 may
+    // see differently, so whole runs, not lockstep.
+    for (scene, steps, mean_limit) in
+        [("drop-sphere", 600, 2e-3), ("occlusion", 400, 2e-3), ("moving-body", 700, 2e-3), ("self-fold", 1000, 5e-3), ("human-walk", 400, 5e-3)]
+    {
         let model = Model::build(&load(scene)).unwrap();
         let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap();
         let a = runner::run(&model, cpu.as_mut(), &mut NoObserver, RunOptions::new(steps)).unwrap();

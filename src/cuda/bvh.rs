@@ -75,6 +75,7 @@ pub struct BvhKernels {
     karras_hierarchy: CudaFunction,
     refit: CudaFunction,
     face_normals: CudaFunction,
+    skin_body: CudaFunction,
     internal_area: CudaFunction,
     ray_contacts: CudaFunction,
     ray_response: CudaFunction,
@@ -113,6 +114,7 @@ impl BvhKernels {
             karras_hierarchy: f("karras_hierarchy")?,
             refit: f("refit")?,
             face_normals: f("face_normals")?,
+            skin_body: f("skin_body")?,
             internal_area: f("internal_area")?,
             ray_contacts: f("ray_contacts")?,
             ray_response: f("ray_response")?,
@@ -125,6 +127,30 @@ impl BvhKernels {
         b.arg(&n).arg(pos).arg(tris).arg(out);
         // SAFETY: `face_normals`' arguments in order; tris holds 3n indices
         // into pos, out 3n floats.
+        launched(unsafe { b.launch(vertex_grid(n)) })
+    }
+
+    /// Skins `n` body vertices (rest: 3 floats each; influences: 16 words
+    /// each, `Rig::gpu_influences`; joints: 12 floats each,
+    /// `gpu_joint_matrices`) into `pos`, and their velocity from what `pos`
+    /// held into `velocity`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn skin_body(
+        &self,
+        s: &Arc<CudaStream>,
+        n: u32,
+        rest: &F32s,
+        influences: &U32s,
+        joints: &F32s,
+        inv_dt: f32,
+        pos: &mut F32s,
+        velocity: &mut F32s,
+    ) -> Result<(), CudaError> {
+        let mut b = s.launch_builder(&self.skin_body);
+        b.arg(&n).arg(rest).arg(influences).arg(joints).arg(&inv_dt).arg(pos).arg(velocity);
+        // SAFETY: `skin_body`'s arguments in order; rest, pos and velocity
+        // hold 3n floats, influences 16n words whose joint indices are below
+        // the joints' count (parse_rig checks them), joints 12 floats each.
         launched(unsafe { b.launch(vertex_grid(n)) })
     }
 

@@ -16,6 +16,7 @@ const HEADERS: &[(&str, &str)] = &[
     ("tile.cuh", include_str!("../../kernels/tile.cuh")),
     ("bvh.cuh", include_str!("../../kernels/bvh.cuh")),
     ("rays.cuh", include_str!("../../kernels/rays.cuh")),
+    ("skin.cuh", include_str!("../../kernels/skin.cuh")),
 ];
 
 /// `source` with its `#include "X.cuh"` lines replaced by the headers, each
@@ -57,7 +58,7 @@ pub fn bvh_source() -> String {
 
 /// Names of every kernel in `bvh_source`.
 pub const BVH_KERNELS: &[&str] =
-    &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "internal_area", "ray_contacts", "ray_response"];
+    &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "skin_body", "internal_area", "ray_contacts", "ray_response"];
 
 /// The BVH kernels compiled to PTX for `arch`, without contracting
 /// multiply-adds (`--fmad=false`): the watertight ray-triangle test's

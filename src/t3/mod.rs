@@ -61,6 +61,17 @@ struct DeviceBody {
     bvh: DeviceBvh,
     /// The pose changed since the last refit: refit at the next step.
     moved: bool,
+    /// A moving human: skinned on the device from its joints.
+    skin: Option<DeviceSkin>,
+}
+
+/// A skinned body's rest mesh, weights and this step's joints on the device.
+struct DeviceSkin {
+    rest: F32s,
+    influences: U32s,
+    joints: F32s,
+    /// Joints uploaded for the next step: skin before the refit.
+    pending: bool,
 }
 
 /// The cloth's BVH and its rebuild rule's state.
@@ -128,7 +139,17 @@ impl RayCollision {
             kernels.face_normals(stream, count, &positions, &triangles, &mut normals).map_err(failed)?;
             part_start_count = mesh.part_starts.len() as u32;
             let starts = if mesh.part_starts.is_empty() { vec![0u32] } else { mesh.part_starts.clone() };
+            let skin = match &model.body.human {
+                Some(h) if !model.body.is_static() && !pose.joint_transforms.is_empty() => Some(DeviceSkin {
+                    rest: stream.clone_htod(&f32s3(&h.rest.positions)).map_err(up)?,
+                    influences: stream.clone_htod(&h.rig.gpu_influences()).map_err(up)?,
+                    joints: stream.alloc_zeros::<f32>(12 * h.rig.joints.len()).map_err(up)?,
+                    pending: false,
+                }),
+                _ => None,
+            };
             body = Some(DeviceBody {
+                skin,
                 velocity: stream.alloc_zeros::<f32>(pos.len()).map_err(up)?,
                 part_starts: stream.clone_htod(&starts).map_err(up)?,
                 positions,
@@ -246,11 +267,19 @@ impl DeviceCollision for RayCollision {
         let up = |e: cudarc::driver::DriverError| CudaError::Driver { what: "body upload".into(), error: e };
         if control.body_moved {
             if let Some(pose) = control.body.as_deref() {
-                s.memcpy_htod(&f32s3(&pose.mesh.positions), &mut b.positions).map_err(up)?;
+                match &mut b.skin {
+                    // Only the joints cross the bus; positions and velocities are made on the device.
+                    Some(skin) if !pose.joint_transforms.is_empty() => {
+                        s.memcpy_htod(&crate::body::skin::gpu_joint_matrices(&pose.joint_transforms), &mut skin.joints).map_err(up)?;
+                        skin.pending = true;
+                        self.params.has_body_velocity = 1;
+                    }
+                    _ => s.memcpy_htod(&f32s3(&pose.mesh.positions), &mut b.positions).map_err(up)?,
+                }
                 b.moved = true;
             }
         }
-        if let Some(v) = control.body_velocity.as_deref() {
+        if let Some(v) = control.body_velocity.as_deref().filter(|_| !b.skin.as_ref().is_some_and(|k| k.pending)) {
             s.memcpy_htod(&f32s3(v), &mut b.velocity).map_err(up)?;
             self.params.has_body_velocity = 1;
         }
@@ -263,6 +292,11 @@ impl DeviceCollision for RayCollision {
         if let Some(b) = &mut self.body {
             if std::mem::take(&mut b.moved) {
                 let a = events.start(s)?;
+                let vertices = (b.positions.len() / 3) as u32;
+                if let Some(skin) = b.skin.as_mut().filter(|k| k.pending) {
+                    skin.pending = false;
+                    k.skin_body(s, vertices, &skin.rest, &skin.influences, &skin.joints, 1.0 / p.dt, &mut b.positions, &mut b.velocity)?;
+                }
                 b.bvh.refit(k, s, &b.positions, 3, &b.triangles)?;
                 k.face_normals(s, b.bvh.n, &b.positions, &b.triangles, &mut b.normals)?;
                 events.end(s, Stage::BodyBvh, a)?;
