@@ -25,7 +25,7 @@ for d in /usr/local/cuda*/lib64 /usr/local/cuda*/targets/x86_64-linux/lib; do
 done
 B=.device/clothbench
 SIZES=${SIZES:-32,64,128,256,512,1024,2048}
-PARTS=${PARTS:-tests,t3runs,fig2,handoff,small,accuracy,stability,truth}
+PARTS=${PARTS:-tests,t3runs,fig2,human,handoff,small,accuracy,stability,truth}
 
 # One cargo test binary, its whole output in results/tests-NAME.log, then
 # its counts: passed, failed, skipped (tests that said SKIPPED; with
@@ -170,6 +170,22 @@ part_accuracy() {
   timeout 200 $B accuracy --techniques ${ACCURACY_TECHNIQUES:-cpu,t1,t2,t3} --duration 0.3 --out results/accuracy 2>&1 | quiet -e '^accuracy '
 }
 
+# Issue 26's figures: the walking human (skinned on the device: shaders/skin.wgsl
+# for t1/t2's maps, skin_body for t3's BVH) beside the same body standing, per
+# step and per stage (maps = skinning + render; body_bvh = skinning + refit),
+# at 64x64 and 256x256 cloths; the occlusion case on the real body per technique.
+part_human() {
+  step "human: walking against standing body, t1 t2 t3"
+  sed '/^\[body.motion\]/,$d' scenes/human-walk.toml > results/human-stand.toml
+  for s in human-walk results/human-stand.toml; do
+    timeout ${HUMAN_TIMEOUT:-120} $B bench --scene $s --techniques ${HUMAN_TECHNIQUES:-t1,t2,t3} --sizes ${HUMAN_SIZES:-64,256} --iters 200 --warmup 20 --out results/$(basename $s .toml)-bench 2>&1 | quiet
+  done
+  step "human-occlusion and human-walk runs"
+  for t in t1 t2 t3; do timeout 60 $B run human-occlusion --technique $t --json 2>&1 | quiet; done
+  timeout 90 $B run human-walk --technique t3 --json 2>&1 | quiet
+  timeout 90 $B truth-bench --scene human-walk --out results/truth-human 2>&1 | tee -a "$log"
+}
+
 # The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
 part_stability() {
   step "stability"
@@ -191,7 +207,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 t3runs fig2 tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

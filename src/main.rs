@@ -116,6 +116,9 @@ enum Command {
         cloth_side: u32,
         #[arg(long, default_value_t = 300)]
         settle_steps: u64,
+        /// Judge this scene's body and cloth instead (e.g. human-walk: the skinned body of the step).
+        #[arg(long)]
+        scene: Option<String>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -297,19 +300,21 @@ fn real_main(cli: Cli) -> Result<i32> {
             eprintln!("wrote {}/stability.csv, stability.md", out.display());
             Ok(0)
         }
-        Command::TruthBench { segments, cloth_side, settle_steps, out } => {
+        Command::TruthBench { segments, cloth_side, settle_steps, scene, out } => {
             let r = clothbench::report::truth_bench::truth_bench(
-                &clothbench::report::truth_bench::TruthBenchOptions { segments, cloth_side, settle_steps, out: out.clone() },
+                &clothbench::report::truth_bench::TruthBenchOptions { segments, cloth_side, settle_steps, scene, out: out.clone() },
                 |s| eprintln!("{s}"),
             )?;
             println!(
-                "ground truth on {} triangles, {} vertices: {:.3} ms per step on 1 thread, {:.3} ms on {} ({:.2}x); the cpu technique's own step {:.3} ms; same result: {}",
+                "ground truth on {} ({} triangles), {} vertices: {:.3} ms per step on 1 thread, {:.3} ms on {} ({:.2}x); making the step's body {:.3} ms; the cpu technique's own step {:.3} ms; same result: {}",
+                r.scene,
                 r.triangles,
                 r.vertices,
                 r.one_thread_ms,
                 r.all_threads_ms,
                 r.threads,
                 r.one_thread_ms / r.all_threads_ms,
+                r.body_pose_ms,
                 r.technique_ms,
                 r.identical
             );

@@ -32,6 +32,11 @@ impl Control {
     /// this control as it is.
     pub fn for_step_at(&self, model: &Model, time: f64, moving: bool) -> Control {
         if moving {
+            // A body the device skins needs only its joints: no mesh, BVH or
+            // velocities made on the host inside a timed batch.
+            if let Some(light) = model.body.joints_only_at(time + model.sim.dt) {
+                return Control { body: Some(Arc::new(light)), body_moved: true, body_velocity: None, ..self.clone() };
+            }
             let new = model.body.at(time + model.sim.dt);
             let velocity = body_velocity(&model.body.at(time), &new, model.sim.dt);
             Control { body: Some(Arc::new(new)), body_moved: true, body_velocity: Some(velocity), ..self.clone() }

@@ -228,3 +228,25 @@ fn shipped_motion_parses_with_the_rigs_own_offsets() {
     assert_eq!(m.frames.len(), 33);
     assert!((m.frame_time - 1.0 / 30.0).abs() < 1e-6);
 }
+
+#[test]
+fn truth_bench_judges_the_skinned_body_of_the_step() {
+    let out = std::env::temp_dir().join(format!("clothbench-truth-human-{}", std::process::id()));
+    let r = clothbench::report::truth_bench::truth_bench(
+        &clothbench::report::truth_bench::TruthBenchOptions {
+            segments: 0,
+            cloth_side: 0,
+            settle_steps: 20,
+            scene: Some("human-walk".into()),
+            out: out.clone(),
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!((r.scene.as_str(), r.triangles, r.vertices), ("human-walk", 26_756, 340));
+    assert!(r.identical, "one thread and every thread must judge alike");
+    let (header, rows) = csv_rows(&out.join("truth-bench.csv"));
+    assert_eq!(rows.len(), 1);
+    assert_eq!(col(&header, &rows[0], "scene"), "human-walk");
+    assert!(col(&header, &rows[0], "body_pose_ms").parse::<f64>().unwrap() > 0.0);
+}

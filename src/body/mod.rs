@@ -321,6 +321,28 @@ impl BodyModel {
         }
     }
 
+    /// The body at time t as the GPU techniques need it when they skin it
+    /// on the device: joint transforms and the cameras' box, no mesh (a
+    /// walking human whose only motion is its rig); `None` for any other
+    /// body (they take `at(t)`).
+    pub fn joints_only_at(&self, t: f64) -> Option<BodyPose> {
+        let h = self.human.as_ref()?;
+        let b = h.sweep.filter(|_| h.moves() && self.keyframes.len() <= 1)?;
+        let pl = self.placement(t);
+        let pivot = DVec3::from(self.desc.center);
+        let placement =
+            glam::DAffine3::from_translation(pivot + pl.translate) * glam::DAffine3::from_quat(pl.rotate) * glam::DAffine3::from_translation(-pivot);
+        let corner =
+            |k: usize| placement.transform_point3(DVec3::new([b.min.x, b.max.x][k & 1], [b.min.y, b.max.y][(k >> 1) & 1], [b.min.z, b.max.z][(k >> 2) & 1]));
+        Some(BodyPose {
+            joint_transforms: h.joint_transforms(t).iter().map(|a| placement * *a).collect(),
+            camera_bounds: Some(
+                (0..8).fold(crate::geometry::Aabb::EMPTY, |a, k| crate::geometry::Aabb { min: a.min.min(corner(k)), max: a.max.max(corner(k)) }),
+            ),
+            ..Default::default()
+        })
+    }
+
     /// A human's mesh at t = 0 in world space (what its BVH is built on).
     fn at_zero_for_topology(&self, h: &human::HumanBody) -> TriMesh {
         let pl = self.placement(0.0);
@@ -393,22 +415,19 @@ impl BodyModel {
                     Some(h) => {
                         let (m, transforms) = h.mesh_at(t);
                         let m = place(m);
-                        let placement = glam::DAffine3::from_translation(pivot + pl.translate)
-                            * glam::DAffine3::from_quat(pl.rotate)
-                            * glam::DAffine3::from_translation(-pivot);
-                        pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
-                        // Framed for the whole walk where only the motion moves it.
-                        if self.keyframes.len() <= 1 {
-                            pose.camera_bounds = h.sweep.map(|b| {
-                                let corner = |k: u32| {
-                                    xf(DVec3::new(
-                                        [b.min.x, b.max.x][k as usize & 1],
-                                        [b.min.y, b.max.y][(k as usize >> 1) & 1],
-                                        [b.min.z, b.max.z][(k as usize >> 2) & 1],
-                                    ))
-                                };
-                                (0..8).fold(crate::geometry::Aabb::EMPTY, |a, k| crate::geometry::Aabb { min: a.min.min(corner(k)), max: a.max.max(corner(k)) })
-                            });
+                        // Framed for the whole walk where only the motion moves it
+                        // (the same box and joints the GPU techniques take).
+                        match self.joints_only_at(t) {
+                            Some(light) => {
+                                pose.joint_transforms = light.joint_transforms;
+                                pose.camera_bounds = light.camera_bounds;
+                            }
+                            None => {
+                                let placement = glam::DAffine3::from_translation(pivot + pl.translate)
+                                    * glam::DAffine3::from_quat(pl.rotate)
+                                    * glam::DAffine3::from_translation(-pivot);
+                                pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
+                            }
                         }
                         // A skinned mesh keeps its triangles: the BVH and the
                         // pseudonormals' topology of its pose at t = 0 serve

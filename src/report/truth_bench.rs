@@ -22,6 +22,9 @@ pub struct TruthBenchOptions {
     pub cloth_side: u32,
     /// Steps run to drape the cloth before timing.
     pub settle_steps: u64,
+    /// A scene (name or file) whose body and cloth to judge instead of the
+    /// sphere (e.g. human-walk: the skinned body of the step).
+    pub scene: Option<String>,
     pub out: PathBuf,
 }
 
@@ -29,6 +32,7 @@ pub struct TruthBenchOptions {
 /// one_thread_ms / all_threads_ms).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TruthBenchRow {
+    pub scene: String,
     pub triangles: usize,
     pub vertices: usize,
     pub threads: usize,
@@ -40,6 +44,9 @@ pub struct TruthBenchRow {
     pub technique_ms: f64,
     /// Both thread counts judged the same.
     pub identical: bool,
+    /// Making the judged body of a step (a moving body: skinning, BVH refit,
+    /// pseudonormals; a static one: its pose), ms.
+    pub body_pose_ms: f64,
 }
 
 fn scene_text(side: u32) -> String {
@@ -73,18 +80,31 @@ pub fn truth_bench(opts: &TruthBenchOptions, mut progress: impl FnMut(&str)) -> 
     ensure_dir(&opts.out)?;
     let dir = opts.out.join("truth-bench-body");
     ensure_dir(&dir)?;
-    let mesh = TriMesh::sphere(DVec3::new(0.0, 0.3, 0.0), 0.25, (opts.segments / 6).max(2), opts.segments.max(3));
-    let mut obj = String::new();
-    for p in &mesh.positions {
-        let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
-    }
-    for t in &mesh.triangles {
-        let _ = writeln!(obj, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
-    }
-    write_file(&dir.join("sphere.obj"), &obj)?;
-    let scene = LoadedScene::from_text("truth-bench", &dir.join("scene.toml"), &scene_text(opts.cloth_side.max(2)))?;
+    let scene = match &opts.scene {
+        Some(name) => LoadedScene::load(&crate::scene::resolve(name))?,
+        None => {
+            let mesh = TriMesh::sphere(DVec3::new(0.0, 0.3, 0.0), 0.25, (opts.segments / 6).max(2), opts.segments.max(3));
+            let mut obj = String::new();
+            for p in &mesh.positions {
+                let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
+            }
+            for t in &mesh.triangles {
+                let _ = writeln!(obj, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+            }
+            write_file(&dir.join("sphere.obj"), &obj)?;
+            LoadedScene::from_text("truth-bench", &dir.join("scene.toml"), &scene_text(opts.cloth_side.max(2)))?
+        }
+    };
     let model = Model::build(&scene)?;
-    let body = model.body.at(0.0);
+    // The body of the step the cloth reached (a moving body: its pose then).
+    let t_end = opts.settle_steps as f64 * model.sim.dt;
+    let body = model.body.at(t_end);
+    let pose_start = Instant::now();
+    let poses = 5;
+    for k in 0..poses {
+        std::hint::black_box(model.body.at(t_end + k as f64 * model.sim.dt));
+    }
+    let body_pose_ms = pose_start.elapsed().as_secs_f64() / poses as f64 * 1e3;
     progress(&format!("truth bench: {} triangles, {} vertices; draping for {} steps", body.mesh.triangles.len(), model.vertex_count(), opts.settle_steps));
     let mut tech = crate::registry::reference().make(&model, CollisionMethod::Image).map_err(|e| ReportError::Invalid(e.to_string()))?;
     let run = runner::run(&model, tech.as_mut(), &mut NoObserver, RunOptions::new(opts.settle_steps)).map_err(|e| ReportError::Invalid(e.to_string()))?;
@@ -114,6 +134,7 @@ pub fn truth_bench(opts: &TruthBenchOptions, mut progress: impl FnMut(&str)) -> 
     let (one_ms, one_result) = one.install(|| time(&judge));
     let (all_ms, all_result) = time(&judge);
     let row = TruthBenchRow {
+        scene: scene.name.clone(),
         triangles: body.mesh.triangles.len(),
         vertices: model.vertex_count(),
         threads: rayon::current_num_threads(),
@@ -122,6 +143,7 @@ pub fn truth_bench(opts: &TruthBenchOptions, mut progress: impl FnMut(&str)) -> 
         speedup: one_ms / all_ms,
         technique_ms: run.summary.ms_per_iteration.median,
         identical: one_result == all_result,
+        body_pose_ms,
     };
     let csv = super::csv_text("", |w| w.serialize(&row))?;
     write_file(&opts.out.join("truth-bench.csv"), &csv)?;
