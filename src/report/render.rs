@@ -89,7 +89,12 @@ pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<S
     let mut svg =
         format!(r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}"><rect width="{w}" height="{h}" fill="#f6f7f9"/>"##);
     for (_, pts, fill) in &tris {
-        let p: Vec<String> = pts.iter().map(|q| to_px(*q)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let px = pts.map(to_px);
+        // Off the picture (a large body around a small cloth): not drawn.
+        if px.iter().all(|q| q.0 < 0.0) || px.iter().all(|q| q.0 > w) || px.iter().all(|q| q.1 < 0.0) || px.iter().all(|q| q.1 > h) {
+            continue;
+        }
+        let p: Vec<String> = px.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
         let _ = write!(svg, r#"<polygon points="{}" fill="{fill}" stroke="{fill}" stroke-width="0.4"/>"#, p.join(" "));
     }
     let d = &rec.description;
