@@ -63,6 +63,8 @@ struct DeviceBody {
     moved: bool,
     /// A moving human: skinned on the device from its joints.
     skin: Option<DeviceSkin>,
+    /// When a moving body's refit tree is rebuilt.
+    rule: RebuildRule,
 }
 
 /// A skinned body's rest mesh, weights and this step's joints on the device.
@@ -74,15 +76,51 @@ struct DeviceSkin {
     pending: bool,
 }
 
-/// The cloth's BVH and its rebuild rule's state.
-struct ClothBvh {
-    bvh: DeviceBvh,
+/// The rebuild rule's state of a refit BVH (the cloth's; a moving body's).
+#[derive(Default)]
+struct RebuildRule {
     /// Internal-node area measured first after the last build, m².
     reference_area: Option<f64>,
     last_ratio: f64,
     last_check: u64,
     rebuild_pending: bool,
     rebuilds: u32,
+}
+
+impl RebuildRule {
+    /// Measures the tree every CHECK_EVERY steps and marks a rebuild due
+    /// once its area passes REBUILD_RATIO times the first measure.
+    fn check(&mut self, bvh: &mut DeviceBvh, k: &BvhKernels, s: &Arc<CudaStream>, step: u64) -> Result<(), CudaError> {
+        if self.rebuild_pending || (self.reference_area.is_some() && step < self.last_check + CHECK_EVERY) {
+            return Ok(());
+        }
+        let area = bvh.internal_area(k, s)?;
+        self.last_check = step;
+        match self.reference_area {
+            None => self.reference_area = Some(area),
+            Some(a0) => {
+                self.last_ratio = if a0 > 0.0 { area / a0 } else { 1.0 };
+                self.rebuild_pending = self.last_ratio > REBUILD_RATIO;
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether a rebuild is due now (then the next measure starts afresh).
+    fn take_rebuild(&mut self) -> bool {
+        let due = std::mem::take(&mut self.rebuild_pending);
+        if due {
+            self.reference_area = None;
+            self.rebuilds += 1;
+        }
+        due
+    }
+}
+
+/// The cloth's BVH and its rebuild rule.
+struct ClothBvh {
+    bvh: DeviceBvh,
+    rule: RebuildRule,
 }
 
 pub struct RayCollision {
@@ -150,6 +188,7 @@ impl RayCollision {
             };
             body = Some(DeviceBody {
                 skin,
+                rule: RebuildRule { last_ratio: 1.0, ..Default::default() },
                 velocity: stream.alloc_zeros::<f32>(pos.len()).map_err(up)?,
                 part_starts: stream.clone_htod(&starts).map_err(up)?,
                 positions,
@@ -166,7 +205,7 @@ impl RayCollision {
             let positions = stream.clone_htod(&rest).map_err(up)?;
             let mut bvh = DeviceBvh::alloc(stream, model.triangles.len() as u32).map_err(failed)?;
             bvh.build(&kernels, stream, &positions, 3, &cloth_triangles, Box3::of(&rest, 3)).map_err(failed)?;
-            cloth = Some(ClothBvh { bvh, reference_area: None, last_ratio: 1.0, last_check: 0, rebuild_pending: false, rebuilds: 0 });
+            cloth = Some(ClothBvh { bvh, rule: RebuildRule { last_ratio: 1.0, ..Default::default() } });
         }
         let col = &model.collision;
         let params = RayParams {
@@ -213,18 +252,36 @@ impl DeviceCollision for RayCollision {
     }
 
     fn report(&self) -> Option<String> {
-        self.cloth.as_ref().map(|c| {
+        let rule = |what: &str, r: &RebuildRule| {
             format!(
-                "cloth BVH refit every step, rebuilt {} times (rule: internal-node area past {REBUILD_RATIO}x its value after the last build, checked every {CHECK_EVERY} steps; last ratio {:.3})",
-                c.rebuilds, c.last_ratio
+                "{what} BVH refit every step, rebuilt {} times (rule: internal-node area past {REBUILD_RATIO}x its value after the last build, checked every {CHECK_EVERY} steps; last ratio {:.3})",
+                r.rebuilds, r.last_ratio
             )
-        })
+        };
+        let mut parts = Vec::new();
+        if let Some(b) = self.body.as_ref().filter(|_| !self.static_body) {
+            parts.push(rule("body", &b.rule));
+        }
+        if let Some(c) = &self.cloth {
+            parts.push(rule("cloth", &c.rule));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     fn planned(&self) -> Vec<PlannedStage> {
         let mut s = Vec::new();
         if self.body.is_some() {
-            s.push(PlannedStage::with(Stage::BodyBvh, if self.static_body { "built once" } else { "built once, refit every step" }));
+            let skinned = self.body.as_ref().is_some_and(|b| b.skin.is_some());
+            s.push(PlannedStage::with(
+                Stage::BodyBvh,
+                if self.static_body {
+                    "built once"
+                } else if skinned {
+                    "skinned on the device, refit every step, rebuilt when refit quality falls"
+                } else {
+                    "refit every step, rebuilt when refit quality falls"
+                },
+            ));
         }
         if self.cloth.is_some() {
             s.push(PlannedStage::with(Stage::ClothBvh, "refit every step"));
@@ -240,22 +297,15 @@ impl DeviceCollision for RayCollision {
     }
 
     fn needs_host_step(&self) -> bool {
-        !self.static_body || self.cloth.as_ref().is_some_and(|c| c.rebuild_pending)
+        !self.static_body || self.cloth.as_ref().is_some_and(|c| c.rule.rebuild_pending)
     }
 
     fn before_steps(&mut self, s: &Arc<CudaStream>, step: u64) -> Result<(), CudaError> {
-        let Some(c) = &mut self.cloth else { return Ok(()) };
-        if c.rebuild_pending || (c.reference_area.is_some() && step < c.last_check + CHECK_EVERY) {
-            return Ok(());
+        if let Some(b) = self.body.as_mut().filter(|_| !self.static_body) {
+            b.rule.check(&mut b.bvh, &self.kernels, s, step)?;
         }
-        let area = c.bvh.internal_area(&self.kernels, s)?;
-        c.last_check = step;
-        match c.reference_area {
-            None => c.reference_area = Some(area),
-            Some(a0) => {
-                c.last_ratio = if a0 > 0.0 { area / a0 } else { 1.0 };
-                c.rebuild_pending = c.last_ratio > REBUILD_RATIO;
-            }
+        if let Some(c) = &mut self.cloth {
+            c.rule.check(&mut c.bvh, &self.kernels, s, step)?;
         }
         Ok(())
     }
@@ -297,19 +347,22 @@ impl DeviceCollision for RayCollision {
                     skin.pending = false;
                     k.skin_body(s, vertices, &skin.rest, &skin.influences, &skin.joints, 1.0 / p.dt, &mut b.positions, &mut b.velocity)?;
                 }
-                b.bvh.refit(k, s, &b.positions, 3, &b.triangles)?;
+                if b.rule.take_rebuild() {
+                    let scene = b.bvh.root_box(s)?;
+                    b.bvh.build(k, s, &b.positions, 3, &b.triangles, scene)?;
+                } else {
+                    b.bvh.refit(k, s, &b.positions, 3, &b.triangles)?;
+                }
                 k.face_normals(s, b.bvh.n, &b.positions, &b.triangles, &mut b.normals)?;
                 events.end(s, Stage::BodyBvh, a)?;
             }
         }
         if let Some(c) = &mut self.cloth {
             let a = events.start(s)?;
-            if std::mem::take(&mut c.rebuild_pending) {
+            if c.rule.take_rebuild() {
                 // Never inside a graph: a pending rebuild takes its step alone.
                 let scene = c.bvh.root_box(s)?;
                 c.bvh.build(k, s, cloth.x, 4, &self.cloth_triangles, scene)?;
-                c.reference_area = None;
-                c.rebuilds += 1;
             } else {
                 c.bvh.refit(k, s, cloth.x, 4, &self.cloth_triangles)?;
             }
