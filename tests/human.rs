@@ -250,3 +250,34 @@ fn truth_bench_judges_the_skinned_body_of_the_step() {
     assert_eq!(col(&header, &rows[0], "scene"), "human-walk");
     assert!(col(&header, &rows[0], "body_pose_ms").parse::<f64>().unwrap() > 0.0);
 }
+
+#[test]
+fn the_walk_keeps_legs_apart_and_arms_off_the_torso() {
+    // A body mesh that passes through itself would make the exact inside
+    // test wrong: over a whole cycle the legs stay apart and the arms clear
+    // of the torso (nearest skin vertices, m).
+    let model = Model::build(&from_text(&human_scene("[body.motion]\npath = \"walk.bvh\""))).unwrap();
+    let rig = &model.body.human.as_ref().unwrap().rig;
+    let side = |s: &str| {
+        dominant(rig, &[&format!("upperleg01.{s}"), &format!("upperleg02.{s}"), &format!("lowerleg01.{s}"), &format!("lowerleg02.{s}"), &format!("foot.{s}")])
+    };
+    let arm = |s: &str| dominant(rig, &[&format!("lowerarm01.{s}"), &format!("lowerarm02.{s}"), &format!("wrist.{s}")]);
+    let torso = dominant(rig, &["spine", "pelvis", "root"]);
+    let nearest = |p: &[DVec3], a: &[usize], b: &[usize]| {
+        let mut d = f64::INFINITY;
+        for &i in a.iter().step_by(3) {
+            for &j in b {
+                d = d.min((p[i] - p[j]).length_squared());
+            }
+        }
+        d.sqrt()
+    };
+    let (left, right) = (side("L"), side("R"));
+    for k in 0..11 {
+        let t = k as f64 * 0.1;
+        let p = model.body.at(t).mesh.positions;
+        let legs = nearest(&p, &left, &right);
+        let arms = nearest(&p, &arm("L"), &torso).min(nearest(&p, &arm("R"), &torso));
+        assert!(legs > 0.005 && arms > 0.01, "at {t} s: legs {legs} m apart, forearms {arms} m from the torso");
+    }
+}

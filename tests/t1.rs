@@ -682,3 +682,33 @@ fn every_t1_entry_reports_records_and_replays_under_its_own_name() {
         assert_identity_round_trip(spec.name, "hang");
     }
 }
+
+/// A walking human in a batch (`advance`) takes only its joints each step
+/// (`BodyModel::joints_only_at`): the same steps as single steps given the
+/// whole skinned pose.
+#[test]
+fn t1_batches_a_walking_human_from_its_joints_as_single_steps_with_whole_poses_do() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&load("human-walk")).unwrap();
+    let steps = 30;
+    let s0 = model.initial_state();
+    let quiet = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: true, body_velocity: None, record_rays: false, readback: false };
+    let mut batched = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    batched.upload(&model, &s0).unwrap();
+    batched.advance(&model, steps, &quiet).unwrap();
+    let mut a = s0.clone();
+    batched.download(&model, &mut a, &mut Contacts::default()).unwrap();
+    let mut single = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    single.upload(&model, &s0).unwrap();
+    for k in 0..steps {
+        let t = (k + 1) as f64 * model.sim.dt;
+        let whole = Control { body: Some(Arc::new(model.body.at(t))), body_moved: true, body_velocity: None, record_rays: false, readback: false };
+        single.step(&model, &whole).unwrap();
+    }
+    let mut b = s0.clone();
+    single.download(&model, &mut b, &mut Contacts::default()).unwrap();
+    let worst = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    let moved = a.x.iter().zip(&s0.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    assert!(moved > 1e-4, "the skirt should move in {steps} steps ({moved} m)");
+    assert_eq!(worst, 0.0, "batched and single steps differ by {worst} m");
+}
