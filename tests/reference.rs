@@ -37,6 +37,10 @@ fn every_body_kind_faces_outward_in_every_placement() {
         "kind = \"sphere\"\ncenter = [0.0, 0.5, 0.0]\nradius = 0.2",
         "kind = \"capsule\"\ncenter = [0.0, 0.5, 0.0]\naxis = [0.4, 0.1, 0.0]\nradius = 0.05",
         "kind = \"mannequin\"\ncenter = [0.0, 0.0, 0.0]\nheight = 1.75",
+        "kind = \"human\"",
+        // (arms_front folds one triangle of the inner elbow by under 0.1 mm:
+        // linear-blend skinning's crease; tests/human.rs checks its clearance.)
+        "kind = \"human\"\nnamed_pose = \"t_pose\"",
     ];
     for text in bodies {
         for rotate in [[0.0, 0.0, 0.0], [30.0, -50.0, 110.0]] {
@@ -51,6 +55,12 @@ fn every_body_kind_faces_outward_in_every_placement() {
                 let [a, b, c] = t.map(|i| pose.mesh.positions[i as usize]);
                 let Some(n) = (b - a).cross(c - a).try_normalize() else { continue }; // a pole's degenerate triangle
                 let centroid = (a + b + c) / 3.0;
+                if pose.primitives.is_empty() {
+                    // A mesh body (the human): just off each face along its normal is outside, just behind it inside.
+                    let (front, back) = (pose.query(centroid + n * 1e-4).unwrap(), pose.query(centroid - n * 1e-4).unwrap());
+                    assert!(front.distance > 0.0 && back.distance < 0.0, "{text}: face at {centroid} faces inward ({} / {})", front.distance, back.distance);
+                    continue;
+                }
                 let q = pose.query(centroid).unwrap();
                 if matches!(pose.primitives[0], Primitive::Plane { .. }) && q.distance < -1e-6 {
                     continue; // the slab's sides and bottom stand in for nothing real
