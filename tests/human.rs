@@ -281,3 +281,25 @@ fn the_walk_keeps_legs_apart_and_arms_off_the_torso() {
         assert!(legs > 0.005 && arms > 0.01, "at {t} s: legs {legs} m apart, forearms {arms} m from the torso");
     }
 }
+
+#[test]
+fn a_walking_human_recording_replays_without_its_scene_files() {
+    // The scene and its own copy of the motion in a directory of their own;
+    // the replay runs from another working directory after the scene file is gone.
+    let dir = temp_dir("replay");
+    std::fs::copy(body_dir().join("walk.bvh"), dir.join("my-walk.bvh")).unwrap();
+    let scene = dir.join("walker.toml");
+    std::fs::write(&scene, human_scene("[body.motion]\npath = \"my-walk.bvh\"\nspeed = 1.5\nstart_frame = 3.5")).unwrap();
+    let mcap = dir.join("walker.mcap");
+    let out = clothbench(&["run", scene.to_str().unwrap(), "--steps", "40", "--record-every", "10", "--mcap", mcap.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::remove_file(&scene).unwrap();
+    let replay =
+        Command::new(env!("CARGO_BIN_EXE_clothbench")).current_dir(std::env::temp_dir()).args(["replay", mcap.to_str().unwrap(), "--json"]).output().unwrap();
+    assert_eq!(replay.status.code(), Some(0), "{}", String::from_utf8_lossy(&replay.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert!(report["first_divergence"].is_null(), "{report}");
+    // Steps 0, 10, 20, 30, 40.
+    assert_eq!(report["compared_steps"], 5, "{report}");
+    assert_eq!(report["max_distance"], 0.0, "{report}");
+}
