@@ -126,13 +126,14 @@ fn seam_mean(a: vec3<f32>, b: vec3<f32>, i: u32, j: u32) -> vec3<f32> {
 }
 
 // The velocity after a kick: f holds every force with the viscous one at
-// the old velocity (-c v); with P.slots.w = 1 half of it is taken at the new
-// velocity instead, solved for v_new (src/cpu/mod.rs, kicked_velocity: the
-// explicit kick, bit for bit, when P.slots.w = 0).
+// the old velocity (-c v); a share theta of it (the bits of P.slots.w, from
+// cpu::damping_theta) is taken at the new velocity instead, solved for v_new
+// (src/cpu/mod.rs, kicked_velocity: the explicit kick, bit for bit, at theta = 0).
 fn kicked_velocity(v: vec3<f32>, f: vec3<f32>, inv_mass: f32, damping: f32) -> vec3<f32> {
     let kick = P.coeffs.w;
-    if (P.slots.w == 0u) {
+    let theta = bitcast<f32>(P.slots.w);
+    if (theta == 0.0) {
         return v + f * (inv_mass * kick);
     }
-    return v + f * (inv_mass * kick / (1.0 + 0.5 * damping * inv_mass * kick));
+    return v + f * (inv_mass * kick / (1.0 + theta * damping * inv_mass * kick));
 }

@@ -382,8 +382,8 @@ impl WgpuTechnique {
         let kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
         let mut p = self.params_value;
         p.coeffs[3] = kick as f32;
-        // shaders/common.wgsl's kicked_velocity takes half the damping at the new velocity where this is 1.
-        p.slots[3] = (crate::cpu::damping_theta(model.sim.integrator, step) > 0.0) as u32;
+        // shaders/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
+        p.slots[3] = (crate::cpu::damping_theta(model.sim.integrator, step) as f32).to_bits();
         p.counts[1] = has_maps as u32;
         p.counts[2] = write_pre as u32;
         if bytemuck::bytes_of(&p) != bytemuck::bytes_of(&self.params_value) || !self.params_written {
