@@ -149,6 +149,22 @@ fn t1_follows_the_cpu_reference_with_forward_euler() {
     assert!(tr.max_distance < 1e-4, "t1 and cpu differ by {} m over 200 forward-Euler steps", tr.max_distance);
 }
 
+/// The damped leapfrog's kick takes half the viscous force at the new
+/// velocity (theta from cpu::damping_theta, handed to the shader as bits).
+#[test]
+fn t1_follows_the_cpu_reference_with_the_damped_leapfrog() {
+    let Some(g) = gpu() else { return };
+    let mut scene = load("hang");
+    scene.scene.simulation.integrator = clothbench::scene::Integrator::Verlet;
+    for c in &mut scene.scene.cloths {
+        c.damping *= 20.0;
+    }
+    let (_, tr) = side_by_side_on(&g, &scene, 200);
+    eprintln!("trajectory hang, damped leapfrog: {}", tr.describe(200));
+    // 2.5e-7 m here on lavapipe; an explicit kick instead (theta = 0) gives 4e-5 m.
+    assert!(tr.max_distance < 5e-6, "t1 and cpu differ by {} m over 200 leapfrog steps", tr.max_distance);
+}
+
 #[test]
 fn t1_looks_along_the_ground_normal_as_the_cpu_reference_does() {
     let Some(g) = gpu() else { return };
