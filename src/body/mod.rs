@@ -327,29 +327,37 @@ impl BodyModel {
     /// body (they take `at(t)`).
     pub fn joints_only_at(&self, t: f64) -> Option<BodyPose> {
         let h = self.human.as_ref()?;
-        let b = h.sweep.filter(|_| h.moves() && self.keyframes.len() <= 1)?;
-        let pl = self.placement(t);
-        let pivot = DVec3::from(self.desc.center);
-        let placement =
-            glam::DAffine3::from_translation(pivot + pl.translate) * glam::DAffine3::from_quat(pl.rotate) * glam::DAffine3::from_translation(-pivot);
-        let corner =
-            |k: usize| placement.transform_point3(DVec3::new([b.min.x, b.max.x][k & 1], [b.min.y, b.max.y][(k >> 1) & 1], [b.min.z, b.max.z][(k >> 2) & 1]));
+        let placement = self.placement_transform(t);
         Some(BodyPose {
             joint_transforms: h.joint_transforms(t).iter().map(|a| placement * *a).collect(),
-            camera_bounds: Some(
-                (0..8).fold(crate::geometry::Aabb::EMPTY, |a, k| crate::geometry::Aabb { min: a.min.min(corner(k)), max: a.max.max(corner(k)) }),
-            ),
+            camera_bounds: Some(self.fixed_camera_bounds(placement)?),
             ..Default::default()
         })
     }
 
+    /// The rigid placement at time t as one transform (about the pivot `center`).
+    fn placement_transform(&self, t: f64) -> glam::DAffine3 {
+        let pl = self.placement(t);
+        let pivot = DVec3::from(self.desc.center);
+        glam::DAffine3::from_translation(pivot + pl.translate) * glam::DAffine3::from_quat(pl.rotate) * glam::DAffine3::from_translation(-pivot)
+    }
+
+    /// The box a walking human stays in for its whole motion, placed: the
+    /// cameras' fixed frame; `None` where the body moves otherwise or not at all.
+    fn fixed_camera_bounds(&self, placement: glam::DAffine3) -> Option<crate::geometry::Aabb> {
+        let h = self.human.as_ref()?;
+        let b = h.sweep.filter(|_| h.moves() && self.keyframes.len() <= 1)?;
+        let corner =
+            |k: usize| placement.transform_point3(DVec3::new([b.min.x, b.max.x][k & 1], [b.min.y, b.max.y][(k >> 1) & 1], [b.min.z, b.max.z][(k >> 2) & 1]));
+        Some((0..8).fold(crate::geometry::Aabb::EMPTY, |a, k| crate::geometry::Aabb { min: a.min.min(corner(k)), max: a.max.max(corner(k)) }))
+    }
+
     /// A human's mesh at t = 0 in world space (what its BVH is built on).
     fn at_zero_for_topology(&self, h: &human::HumanBody) -> TriMesh {
-        let pl = self.placement(0.0);
-        let pivot = DVec3::from(self.desc.center);
+        let placement = self.placement_transform(0.0);
         let (mut m, _) = h.mesh_at(0.0);
         for p in &mut m.positions {
-            *p = pivot + pl.rotate * (*p - pivot) + pl.translate;
+            *p = placement.transform_point3(*p);
         }
         m
     }
@@ -416,19 +424,10 @@ impl BodyModel {
                         let (m, transforms) = h.mesh_at(t);
                         let m = place(m);
                         // Framed for the whole walk where only the motion moves it
-                        // (the same box and joints the GPU techniques take).
-                        match self.joints_only_at(t) {
-                            Some(light) => {
-                                pose.joint_transforms = light.joint_transforms;
-                                pose.camera_bounds = light.camera_bounds;
-                            }
-                            None => {
-                                let placement = glam::DAffine3::from_translation(pivot + pl.translate)
-                                    * glam::DAffine3::from_quat(pl.rotate)
-                                    * glam::DAffine3::from_translation(-pivot);
-                                pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
-                            }
-                        }
+                        // (the same box and joints the GPU techniques take: joints_only_at).
+                        let placement = self.placement_transform(t);
+                        pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
+                        pose.camera_bounds = self.fixed_camera_bounds(placement);
                         // A skinned mesh keeps its triangles: the BVH and the
                         // pseudonormals' topology of its pose at t = 0 serve
                         // every step, refit and updated (same answers, no rebuild).
