@@ -273,7 +273,9 @@ impl HumanBody {
         let mut b = crate::geometry::Aabb::EMPTY;
         for k in 0..2 * frames {
             let t = (k as f64 * 0.5 - p.start_frame) * p.motion.frame_time / p.speed;
-            b = b.union(&self.mesh_at(t.max(0.0)).0.bounds());
+            // Positions only: the box needs no normals.
+            let positions = self.rig.skin(&self.rest.positions, &self.joint_transforms(t.max(0.0)));
+            b = b.union(&TriMesh { positions, ..Default::default() }.bounds());
         }
         Some(b)
     }

@@ -213,11 +213,6 @@ pub fn parse(text: &str) -> Result<Motion, ParseError> {
 }
 
 impl Motion {
-    /// Length of the motion, s (from the first frame to the last).
-    pub fn duration(&self) -> f64 {
-        (self.frames.len() - 1) as f64 * self.frame_time
-    }
-
     /// Each joint's pose in frame `f` (not interpolated).
     pub fn frame(&self, f: usize) -> Vec<JointSample> {
         let row = &self.frames[f];
