@@ -205,8 +205,26 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
             EACH_VERTEX sx[i] = with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w);
             __syncthreads();
         }
+// Closing (rejoin 0) or rejoining (rejoin 1) the block's seam pairs, in place.
+#define SEAM_JOIN(rejoin)                                                          \
+    {                                                                              \
+        EACH_VERTEX {                                                              \
+            Vec3 px, pv;                                                           \
+            joined[k] = seam_join(i, sx, sv, vp, seam_closed, rejoin, &px, &pv);   \
+            ax[k] = with_w(px, sx[i].w);                                           \
+            av[k] = with_w(pv, 0.f);                                               \
+        }                                                                          \
+        __syncthreads();                                                           \
+        EACH_VERTEX {                                                              \
+            sx[i] = ax[k];                                                         \
+            sv[i] = av[k];                                                         \
+            if (joined[k] && !(rejoin)) seam_closed[i] = 1u;                       \
+        }                                                                          \
+        __syncthreads();                                                           \
+    }
         for (unsigned rejoin = 0; rejoin < 2; ++rejoin) {
-            // Closing after integration; rejoining after velocity modification.
+            // Closing after integration; rejoining after each velocity-modification
+            // pass (cpu::modify_velocities), or at the end without passes.
             if (rejoin == 1) {
                 if (has_maps) {
                     EACH_VERTEX image_collide(P, maps, &sx[i], &sv[i]);
@@ -222,25 +240,13 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
                         }
                         __syncthreads();
                     }
+                    if (has_seams) SEAM_JOIN(1u)
                 }
             }
-            if (has_seams) {
-                EACH_VERTEX {
-                    Vec3 px, pv;
-                    joined[k] = seam_join(i, sx, sv, vp, seam_closed, rejoin, &px, &pv);
-                    ax[k] = with_w(px, sx[i].w);
-                    av[k] = with_w(pv, 0.f);
-                }
-                __syncthreads();
-                EACH_VERTEX {
-                    sx[i] = ax[k];
-                    sv[i] = av[k];
-                    if (joined[k] && !rejoin) seam_closed[i] = 1u;
-                }
-                __syncthreads();
-            }
+            if (has_seams && (rejoin == 0 || passes == 0)) SEAM_JOIN(rejoin)
         }
     }
+#undef SEAM_JOIN
 #undef EACH_VERTEX
     for (unsigned i = threadIdx.x; i < n; i += T) {
         x[i] = sx[i];

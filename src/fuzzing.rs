@@ -10,7 +10,27 @@ use std::path::Path;
 pub fn scene(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
     let Ok(loaded) = crate::scene::LoadedScene::from_text("fuzz", Path::new("fuzz.toml"), text) else { return };
-    let vertices: u64 = loaded.scene.cloths.iter().map(|c| c.grid[0] as u64 * c.grid[1] as u64).sum();
+    let vertices: u64 = loaded
+        .scene
+        .cloths
+        .iter()
+        .map(|c| match &c.pattern {
+            // A pattern's vertex count, roughly: its bounding box over the edge length squared.
+            Some(p) => {
+                let (lo, hi) = p
+                    .outline
+                    .iter()
+                    .fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), q| ([lo[0].min(q[0]), lo[1].min(q[1])], [hi[0].max(q[0]), hi[1].max(q[1])]));
+                let cells = (hi[0] - lo[0]) * (hi[1] - lo[1]) / (p.edge_length * p.edge_length);
+                if cells.is_finite() {
+                    cells as u64 + p.outline.len() as u64
+                } else {
+                    u64::MAX
+                }
+            }
+            None => c.grid[0] as u64 * c.grid[1] as u64,
+        })
+        .fold(0u64, u64::saturating_add);
     if vertices <= 20_000 && !matches!(loaded.scene.body.kind, crate::scene::BodyKind::Obj | crate::scene::BodyKind::Human) {
         if let Ok(model) = crate::model::Model::build(&loaded) {
             let _ = model.stability_bound();
@@ -60,4 +80,21 @@ pub fn mcap(data: &[u8]) {
 pub fn rrd(data: &[u8]) {
     let bytes = if data.starts_with(b"RRF") { data.to_vec() } else { [b"RRF2".as_slice(), data].concat() };
     recording(&bytes);
+}
+
+/// An SVG pattern file's bytes: the outline of element `piece` read, checked
+/// and, when it is a valid outline, meshed at a twentieth of its size.
+pub fn svg(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(outline) = crate::pattern::svg::outline_from_svg(text, "piece", 0.001) else { return };
+    if outline.outer.points().len() + outline.holes.iter().map(|h| h.points().len()).sum::<usize>() > 2000 {
+        return;
+    }
+    let Ok(outline) = outline.validated() else { return };
+    let pts = outline.outer.points();
+    let (lo, hi) = pts.iter().fold((glam::DVec2::splat(f64::MAX), glam::DVec2::splat(f64::MIN)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let size = (hi - lo).max_element();
+    if size.is_finite() && size > 0.0 {
+        let _ = crate::pattern::mesh(&outline, size / 20.0, &[]);
+    }
 }

@@ -21,6 +21,7 @@ pub mod gpu;
 pub mod metrics;
 pub mod model;
 pub mod output;
+pub mod pattern;
 pub mod record;
 pub mod registry;
 pub mod replay;

@@ -473,6 +473,13 @@ fn print_summary(s: &RunSummary) {
     println!("false hits       {} (summed over checked steps; {:.3} per simulated second)", s.false_hits, s.false_hits_per_s);
     println!("wrong responses  {} (left inside or pushed to another side; {:.3} per simulated second)", s.wrong_responses, s.wrong_responses_per_s);
     println!("self-intersect.  {} (last step)", s.self_intersections);
+    if s.seam_pairs > 0 {
+        let closed = match (s.seams_closed_s, s.seams_closed_wall_s) {
+            (Some(t), Some(w)) => format!("all closed at {t:.4} s simulated, {w:.3} s wall"),
+            _ => format!("{} of {} pairs still open (seams {:?}, widest gap {:.1} mm)", s.seams_open, s.seam_pairs, s.open_seams, s.seam_gap_m * 1e3),
+        };
+        println!("seams            {} pairs, {closed}; strain at the last step {:.4}", s.seam_pairs, s.final_strain);
+    }
     println!("energy           kinetic {:.4e} J, potential {:.4e} J", s.kinetic_energy_j, s.potential_energy_j);
     println!("stable           {}", if s.stable { "yes".to_string() } else { format!("NO: {}", s.blowup.clone().unwrap_or_default()) });
     println!("stages           {}", s.stages.join(", "));

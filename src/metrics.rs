@@ -183,7 +183,9 @@ impl SelfIntersections {
             bvh.overlapping(&b, &mut self.candidates);
             let crosses = self.candidates.iter().any(|&t| {
                 let tri = model.triangles[t as usize];
-                if tri.contains(&e[0]) || tri.contains(&e[1]) {
+                // Sharing a vertex, or a seam partner's (sewn, the same point), is no crossing.
+                let near = |v: u32| tri.contains(&v) || tri.contains(&model.seam_partner[v as usize]);
+                if near(e[0]) || near(e[1]) {
                     return false;
                 }
                 let [a, b, c] = tri.map(|i| x[i as usize]);

@@ -142,7 +142,10 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::Wgpu,
         None,
-        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_block_batches(true))),
+        |name, model, method| {
+            grids_only(name, model)?;
+            Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_block_batches(true)))
+        },
     ),
     image_ablation(
         "t2-tile",
@@ -150,7 +153,10 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X4))),
-        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X4)?)),
+        |name, model, method| {
+            grids_only(name, model)?;
+            Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X4)?))
+        },
     ),
     image_ablation(
         "t2-tile-1",
@@ -158,7 +164,10 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X1))),
-        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X1)?)),
+        |name, model, method| {
+            grids_only(name, model)?;
+            Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X1)?))
+        },
     ),
     TechniqueSpec {
         name: "t3",
@@ -210,7 +219,20 @@ const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("
 const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4);
 const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1);
 
+/// The tile- and block-resident steps run plain grid pieces only: on a
+/// pattern piece they are unavailable (a bench's skipped row), not a silent fallback.
+fn grids_only(name: &'static str, model: &Model) -> Result<(), TechniqueError> {
+    match model.pieces.iter().find(|p| !p.is_grid()) {
+        Some(p) => Err(TechniqueError::Unavailable {
+            technique: name.into(),
+            reason: format!("piece `{}` is a pattern piece; the tile- and block-resident steps run plain grid pieces", p.name),
+        }),
+        None => Ok(()),
+    }
+}
+
 fn make_t1_tile(name: &'static str, model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
+    grids_only(name, model)?;
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(name))?;
     Ok(Box::new(crate::t1::WgpuTechnique::named(name, gpu, model, method)?.with_tile(model, shape)?))
 }

@@ -41,6 +41,8 @@ pub struct StepMetrics {
     pub self_intersections: Option<usize>,
     /// The ray method's collision buffer, counted (rays only).
     pub ray_hits: Option<crate::collision::RayHitCounts>,
+    /// Seam pairs not yet closed (0 without seams).
+    pub seams_open: usize,
 }
 
 /// Everything one step produced, for observers.
@@ -120,6 +122,21 @@ pub struct RunSummary {
     pub wrong_responses_per_s: f64,
     /// At the last step.
     pub self_intersections: usize,
+    /// Largest stretch strain at the last step (the garment at rest, when the run is long enough).
+    pub final_strain: f64,
+    /// Seam pairs (vertex pairs the seams pull together).
+    pub seam_pairs: usize,
+    /// Seam pairs still open at the last step.
+    pub seams_open: usize,
+    /// The scene's seams (`[[seam]]` indices) with a pair still open at the last step.
+    pub open_seams: Vec<u32>,
+    /// Widest gap of an open seam pair at the last step, m (0 when all are closed).
+    pub seam_gap_m: f64,
+    /// Simulated time at the first checked step with every seam closed, s
+    /// (`None`: no seams, or some still open).
+    pub seams_closed_s: Option<f64>,
+    /// Wall time of the technique's steps up to then, s.
+    pub seams_closed_wall_s: Option<f64>,
     pub kinetic_energy_j: f64,
     pub potential_energy_j: f64,
     pub stable: bool,
@@ -205,6 +222,9 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut wall_stride = 1u64;
     let mut wall_seen = 0u64;
     let mut interval_wall = 0.0;
+    // Wall time of every step so far, and when every seam had closed.
+    let mut wall_total = 0.0;
+    let mut seams_closed: Option<(f64, f64)> = None;
     let mut interval_steps = 0u64;
     let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
     let mut stage_sum = StageTimes::default();
@@ -255,6 +275,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         };
         let wall = t0.elapsed().as_secs_f64();
         interval_wall += wall;
+        wall_total += wall;
         interval_steps += 1;
         if !readback {
             // The technique kept its state to itself this step.
@@ -310,7 +331,11 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             potential_energy: pe,
             self_intersections: self_collision.then(|| self_x.count(model, &next.x)),
             ray_hits: contacts.ray_hits,
+            seams_open: next.seam_closed.iter().filter(|c| !**c).count(),
         };
+        if m.seams_open == 0 && !model.seams.is_empty() && seams_closed.is_none() {
+            seams_closed = Some((next.time, wall_total));
+        }
         misses += m.misses as u64;
         false_hits += m.false_hits as u64;
         wrong_responses += m.wrong_responses as u64;
@@ -368,6 +393,23 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         false_hits_per_s: per_s(false_hits_vs),
         wrong_responses_per_s: per_s(wrong_vs),
         self_intersections,
+        final_strain: model.max_stretch_strain(&state.x),
+        seam_pairs: model.seams.len(),
+        seams_open: state.seam_closed.iter().filter(|c| !**c).count(),
+        open_seams: {
+            let mut open: Vec<u32> = model.seams.iter().zip(&state.seam_closed).filter(|(_, c)| !**c).map(|(p, _)| p.seam).collect();
+            open.dedup();
+            open
+        },
+        seam_gap_m: model
+            .seams
+            .iter()
+            .zip(&state.seam_closed)
+            .filter(|(_, c)| !**c)
+            .map(|(p, _)| (state.x[p.a as usize] - state.x[p.b as usize]).length())
+            .fold(0.0, f64::max),
+        seams_closed_s: seams_closed.map(|s| s.0),
+        seams_closed_wall_s: seams_closed.map(|s| s.1),
         kinetic_energy_j: ke,
         potential_energy_j: pe,
         stable: blowup.is_none(),

@@ -251,26 +251,32 @@ impl Default for CollisionSettings {
 pub struct ClothPiece {
     #[serde(default)]
     pub name: String,
-    /// Grid size [m, n] in vertices along the u and v axes.
+    /// Grid size [m, n] in vertices along the u and v axes (grid pieces only).
+    #[serde(default)]
     pub grid: [u32; 2],
-    /// Rest distance between neighbouring vertices, m.
+    /// Rest distance between neighbouring vertices, m (grid pieces only).
+    #[serde(default)]
     pub spacing: f64,
-    /// Position of vertex (0, 0), m.
+    /// Position of vertex (0, 0), m; for a pattern piece placed flat, where
+    /// the pattern's (0, 0) goes.
     #[serde(default)]
     pub origin: [f64; 3],
-    /// Direction of increasing i (normalised on load). The cloth normal is
-    /// u_axis × v_axis: point it away from the body, since the second ray of
-    /// the ray method is cast opposite it.
+    /// Direction of increasing i (normalised on load); a flat pattern's x.
+    /// The cloth normal is u_axis × v_axis: point it away from the body,
+    /// since the second ray of the ray method is cast opposite it.
     #[serde(default = "default_u_axis")]
     pub u_axis: [f64; 3],
-    /// Direction of increasing j (normalised on load).
+    /// Direction of increasing j (normalised on load); a flat pattern's y.
     #[serde(default = "default_v_axis")]
     pub v_axis: [f64; 3],
-    /// Total mass of the piece, kg.
+    /// Total mass of a grid piece, kg (a pattern piece's comes from its density).
+    #[serde(default)]
     pub mass: f64,
     /// Stiffness of stretch springs, N/m.
     pub stretch: f64,
-    /// Stiffness of shear springs, N/m.
+    /// Stiffness of shear springs, N/m (grid pieces; a pattern piece's
+    /// triangle edges carry its shear).
+    #[serde(default)]
     pub shear: f64,
     /// Stiffness of bend springs, N/m.
     pub bend: f64,
@@ -280,6 +286,86 @@ pub struct ClothPiece {
     /// Pinned vertices as [i, j] grid indices.
     #[serde(default)]
     pub pins: Vec<[u32; 2]>,
+    /// A shaped piece from a sewing pattern, in place of `grid`.
+    #[serde(default)]
+    pub pattern: Option<PatternSpec>,
+    /// Wrap the pattern piece round a cylinder instead of placing it flat.
+    #[serde(default)]
+    pub wrap: Option<WrapSpec>,
+}
+
+impl ClothPiece {
+    pub fn is_pattern(&self) -> bool {
+        self.pattern.is_some()
+    }
+}
+
+/// A pattern piece: a 2-D outline in metres (given here or read from an SVG
+/// file's path), meshed into near-uniform triangles.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PatternSpec {
+    /// Corners of the outline, [x, y] m, joined by straight edges (closed).
+    #[serde(default)]
+    pub outline: Vec<[f64; 2]>,
+    /// Holes, each a list of corners like `outline`.
+    #[serde(default)]
+    pub holes: Vec<Vec<[f64; 2]>>,
+    /// An SVG file (relative to the scene file) to read the outline from, in
+    /// place of `outline`: the path or shape of id `svg_id`; its first
+    /// subpath is the outline, further subpaths holes. Corners are the
+    /// path's nodes; curves are flattened.
+    #[serde(default)]
+    pub svg: Option<PathBuf>,
+    #[serde(default)]
+    pub svg_id: String,
+    /// Metres per SVG user unit (0.001: the file is drawn in millimetres).
+    #[serde(default = "default_svg_units")]
+    pub svg_units: f64,
+    /// The SVG file's text, which recordings carry so they replay without the file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub svg_text: Option<String>,
+    /// Target triangle edge length, m.
+    pub edge_length: f64,
+    /// Areal density, kg/m².
+    pub density: f64,
+    /// Named runs of the outline for seams: name -> [first corner, last
+    /// corner], the run going forward along the outline (wrapping past the last corner).
+    #[serde(default)]
+    pub edges: std::collections::BTreeMap<String, [usize; 2]>,
+    /// Pinned corners (indices into the outline's corners).
+    #[serde(default)]
+    pub pins: Vec<usize>,
+}
+
+fn default_svg_units() -> f64 {
+    0.001
+}
+
+/// A cylinder a pattern piece starts wrapped round (see pattern::Placement::Wrap).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WrapSpec {
+    /// The point on the axis at pattern height y = 0, m.
+    pub origin: [f64; 3],
+    /// Axis direction (the pattern's +y runs along it).
+    #[serde(default = "default_wrap_axis")]
+    pub axis: [f64; 3],
+    /// Direction of angle 0 (made perpendicular to the axis).
+    #[serde(default = "default_wrap_front")]
+    pub front: [f64; 3],
+    /// m.
+    pub radius: f64,
+    /// Angle of the piece's centre line from `front`, towards axis × front, degrees.
+    #[serde(default)]
+    pub angle: f64,
+}
+
+fn default_wrap_axis() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_wrap_front() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
 }
 
 fn default_u_axis() -> [f64; 3] {
@@ -289,8 +375,7 @@ fn default_v_axis() -> [f64; 3] {
     [0.0, 0.0, 1.0]
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Edge {
     /// i = 0, j running.
     I0,
@@ -302,12 +387,26 @@ pub enum Edge {
     JMax,
 }
 
+impl Edge {
+    pub const NAMES: [(&'static str, Edge); 4] = [("i0", Edge::I0), ("i_max", Edge::IMax), ("j0", Edge::J0), ("j_max", Edge::JMax)];
+
+    pub fn parse(name: &str) -> Option<Edge> {
+        Self::NAMES.iter().find(|(n, _)| *n == name).map(|(_, e)| *e)
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SeamSide {
     /// Name of the cloth piece.
     pub cloth: String,
-    pub edge: Edge,
+    /// A grid piece's edge (`i0`, `i_max`, `j0`, `j_max`), or the name of one
+    /// of a pattern piece's `edges`.
+    #[serde(default)]
+    pub edge: Option<String>,
+    /// A pattern piece's run given directly: [first corner, last corner].
+    #[serde(default)]
+    pub corners: Option<[usize; 2]>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -618,14 +717,21 @@ impl Scene {
         }
         for (ci, cl) in self.cloths.iter().enumerate() {
             let p = |k: &'static str| [N("cloth"), I(ci), N(k)];
-            if cl.grid[0] < 2 || cl.grid[1] < 2 {
-                return Err(loc.error(&p("grid"), format!("expected a grid of at least 2x2 vertices, got {}x{}", cl.grid[0], cl.grid[1])));
+            if let Some(pat) = &cl.pattern {
+                self.validate_pattern(loc, base, ci, cl, pat)?;
+            } else {
+                if cl.wrap.is_some() {
+                    return Err(loc.error(&p("wrap"), "expected wrap only on a pattern piece ([cloth.pattern])"));
+                }
+                if cl.grid[0] < 2 || cl.grid[1] < 2 {
+                    return Err(loc.error(&p("grid"), format!("expected a grid of at least 2x2 vertices, got {}x{}", cl.grid[0], cl.grid[1])));
+                }
+                if (cl.grid[0] as u64) * (cl.grid[1] as u64) > 16_777_216 {
+                    return Err(loc.error(&p("grid"), "expected at most 2^24 vertices per piece"));
+                }
+                pos(&p("spacing"), cl.spacing, "a spacing in metres")?;
+                pos(&p("mass"), cl.mass, "a mass in kg")?;
             }
-            if (cl.grid[0] as u64) * (cl.grid[1] as u64) > 16_777_216 {
-                return Err(loc.error(&p("grid"), "expected at most 2^24 vertices per piece"));
-            }
-            pos(&p("spacing"), cl.spacing, "a spacing in metres")?;
-            pos(&p("mass"), cl.mass, "a mass in kg")?;
             for key in ["stretch", "shear", "bend"] {
                 let v = match key {
                     "stretch" => cl.stretch,
@@ -660,18 +766,48 @@ impl Scene {
             }
         }
         for (si, seam) in self.seams.iter().enumerate() {
-            let mut lens = [0u32; 2];
+            let mut lens = [None::<u32>; 2];
             for (k, side) in [("a", &seam.a), ("b", &seam.b)] {
+                let f = |name: &'static str| [N("seam"), I(si), N(k), N(name)];
                 let Some(cl) = self.cloths.iter().find(|c| c.name == side.cloth) else {
-                    return Err(loc.error(&[N("seam"), I(si), N(k), N("cloth")], format!("expected the name of a [[cloth]] piece, got `{}`", side.cloth)));
+                    return Err(loc.error(&f("cloth"), format!("expected the name of a [[cloth]] piece, got `{}`", side.cloth)));
                 };
-                lens[(k == "b") as usize] = match side.edge {
-                    Edge::I0 | Edge::IMax => cl.grid[1],
-                    Edge::J0 | Edge::JMax => cl.grid[0],
-                };
+                match (&cl.pattern, &side.edge, side.corners) {
+                    (None, Some(e), None) => {
+                        let Some(edge) = Edge::parse(e) else {
+                            return Err(loc.error(&f("edge"), format!("expected a grid edge (i0, i_max, j0 or j_max) of `{}`, got `{e}`", cl.name)));
+                        };
+                        lens[(k == "b") as usize] = Some(match edge {
+                            Edge::I0 | Edge::IMax => cl.grid[1],
+                            Edge::J0 | Edge::JMax => cl.grid[0],
+                        });
+                    }
+                    (None, _, _) => return Err(loc.error(&f("edge"), format!("expected `edge` = i0, i_max, j0 or j_max of grid piece `{}`", cl.name))),
+                    (Some(pat), Some(e), None) => {
+                        if !pat.edges.contains_key(e) {
+                            let names: Vec<&str> = pat.edges.keys().map(String::as_str).collect();
+                            return Err(
+                                loc.error(&f("edge"), format!("expected one of the edges of pattern piece `{}` ({}), got `{e}`", cl.name, names.join(", ")))
+                            );
+                        }
+                    }
+                    (Some(pat), None, Some(run)) => {
+                        let corners = crate::pattern::outline_of(pat, base).map(|o| o.outer.corners.len()).unwrap_or(usize::MAX);
+                        if run.iter().any(|&c| c >= corners) || run[0] == run[1] {
+                            return Err(
+                                loc.error(&f("corners"), format!("expected two different corners of `{}`'s {corners} (0..{corners}), got {run:?}", cl.name))
+                            );
+                        }
+                    }
+                    (Some(_), _, _) => {
+                        return Err(loc.error(&[N("seam"), I(si), N(k)], format!("expected either `edge` (a name) or `corners` of pattern piece `{}`", cl.name)))
+                    }
+                }
             }
-            if lens[0] != lens[1] {
-                return Err(loc.error(&[N("seam"), I(si)], format!("expected edges of equal vertex count, got {} and {}", lens[0], lens[1])));
+            if let [Some(a), Some(b)] = lens {
+                if a != b {
+                    return Err(loc.error(&[N("seam"), I(si)], format!("expected edges of equal vertex count, got {a} and {b}")));
+                }
             }
             pos(&[N("seam"), I(si), N("stiffness")], seam.stiffness, "a seam stiffness in N/m")?;
             pos(&[N("seam"), I(si), N("tolerance")], seam.tolerance, "a seam tolerance in metres")?;
@@ -758,6 +894,99 @@ impl Scene {
         }
         if col.self_collision && col.method != CollisionMethod::Rays {
             return Err(loc.error(&[c, N("self_collision")], "expected self_collision only with method = \"rays\""));
+        }
+        Ok(())
+    }
+}
+
+impl Scene {
+    /// A pattern piece's own checks: its outline (read and checked), the
+    /// mesher's settings, named edges and pins inside the outline, and its placement.
+    fn validate_pattern(&self, loc: &Locator, base: &Path, ci: usize, cl: &ClothPiece, pat: &PatternSpec) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let p = |k: &'static str| [N("cloth"), I(ci), N(k)];
+        let q = |k: &'static str| [N("cloth"), I(ci), N("pattern"), N(k)];
+        if cl.grid != [0, 0] || cl.spacing != 0.0 || !cl.pins.is_empty() {
+            return Err(loc.error(
+                &p("grid"),
+                "expected no grid, spacing or grid pins on a pattern piece (its mesh comes from pattern.edge_length; pins from pattern.pins)",
+            ));
+        }
+        if cl.mass != 0.0 {
+            return Err(loc.error(&p("mass"), "expected no mass on a pattern piece: give pattern.density (kg/m^2)"));
+        }
+        if cl.shear != 0.0 {
+            return Err(loc.error(&p("shear"), "expected no shear stiffness on a pattern piece: its triangle edges (stretch springs) carry shear"));
+        }
+        if !(pat.edge_length.is_finite() && pat.edge_length > 0.0) {
+            return Err(loc.error(&q("edge_length"), format!("expected a target edge length in metres > 0, got {}", pat.edge_length)));
+        }
+        if !(pat.density.is_finite() && pat.density > 0.0) {
+            return Err(loc.error(&q("density"), format!("expected an areal density in kg/m^2 > 0, got {}", pat.density)));
+        }
+        let source = match (&pat.svg, pat.outline.is_empty()) {
+            (Some(_), false) => return Err(loc.error(&q("svg"), "expected either `outline` or `svg`, not both")),
+            (None, true) if pat.svg_text.is_none() => return Err(loc.error(&q("outline"), "expected `outline` (corners [x, y] in metres) or `svg` (a file)")),
+            (Some(_), true) => "svg",
+            (None, true) => "svg_text",
+            (None, false) => "outline",
+        };
+        if source != "outline" && !(pat.svg_units.is_finite() && pat.svg_units > 0.0) {
+            return Err(loc.error(&q("svg_units"), format!("expected metres per SVG unit > 0, got {}", pat.svg_units)));
+        }
+        let outline = crate::pattern::outline_of(pat, base).map_err(|e| {
+            let field = match &e {
+                crate::pattern::PatternError::Outline(crate::pattern::OutlineError::HoleOutside(_) | crate::pattern::OutlineError::HolesMeet(..))
+                    if source == "outline" =>
+                {
+                    "holes"
+                }
+                _ => source,
+            };
+            loc.error(&q(field), e.to_string())
+        })?;
+        let area = outline.area();
+        let estimate = area / (3f64.sqrt() / 4.0 * pat.edge_length * pat.edge_length) / 2.0;
+        if estimate > 4.0e6 {
+            return Err(loc.error(
+                &q("edge_length"),
+                format!("expected at most about 4 million vertices per piece: {} m^2 at {} m edges would make {estimate:.0}", area, pat.edge_length),
+            ));
+        }
+        let corners = outline.outer.corners.len();
+        for (name, run) in &pat.edges {
+            if run.iter().any(|&c| c >= corners) || run[0] == run[1] {
+                return Err(loc.error(
+                    &[N("cloth"), I(ci), N("pattern"), N("edges"), N(name.as_str())],
+                    format!("expected two different corners of the outline's {corners} (0..{corners}), got {run:?}"),
+                ));
+            }
+        }
+        for (pi, &c) in pat.pins.iter().enumerate() {
+            if c >= corners {
+                return Err(loc.error(&[N("cloth"), I(ci), N("pattern"), N("pins"), I(pi)], format!("expected a corner index below {corners}, got {c}")));
+            }
+        }
+        if let Some(w) = &cl.wrap {
+            let r = |k: &'static str| [N("cloth"), I(ci), N("wrap"), N(k)];
+            for (k, v) in [("origin", w.origin), ("axis", w.axis), ("front", w.front)] {
+                if !finite3(v) {
+                    return Err(loc.error(&r(k), format!("expected three finite numbers, got {v:?}")));
+                }
+            }
+            let (axis, front) = (glam::DVec3::from(w.axis), glam::DVec3::from(w.front));
+            if axis.length() < 1e-9 {
+                return Err(loc.error(&r("axis"), "expected a non-zero axis direction"));
+            }
+            if axis.normalize().cross(front.normalize_or_zero()).length() < 1e-6 {
+                return Err(loc.error(&r("front"), "expected a front direction not parallel to the axis"));
+            }
+            if !(w.radius.is_finite() && w.radius > 0.0) {
+                return Err(loc.error(&r("radius"), format!("expected a radius in metres > 0, got {}", w.radius)));
+            }
+            if !w.angle.is_finite() {
+                return Err(loc.error(&r("angle"), format!("expected an angle in degrees, got {}", w.angle)));
+            }
         }
         Ok(())
     }

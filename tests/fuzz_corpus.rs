@@ -132,3 +132,8 @@ fn bvh_parser_never_panics_on_the_corpus_and_its_mutations() {
 fn rig_reader_never_panics_on_the_corpus_and_its_mutations() {
     check("rig", clothbench::fuzzing::rig);
 }
+
+#[test]
+fn svg_pattern_reader_never_panics_on_the_corpus_and_its_mutations() {
+    check("svg", clothbench::fuzzing::svg);
+}

@@ -728,3 +728,46 @@ fn t1_batches_a_walking_human_from_its_joints_as_single_steps_with_whole_poses_d
     assert!(moved > 1e-4, "the skirt should move in {steps} steps ({moved} m)");
     assert_eq!(worst, 0.0, "batched and single steps differ by {worst} m");
 }
+
+/// A pattern piece (a hexagon with a square hole, meshed irregularly, its
+/// stretch springs in greedy colour classes) dropped onto a sphere.
+const PATTERN_DROP: &str = r#"description = "a pattern piece dropped onto a sphere"
+[simulation]
+dt = 0.001
+steps = 300
+[collision]
+method = "image"
+offset = 0.002
+map_resolution = 256
+[[cloth]]
+name = "hexagon"
+stretch = 40.0
+bend = 1.0
+damping = 0.0005
+origin = [0.0, 0.26, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, -1.0]
+[cloth.pattern]
+outline = [[0.3, 0.0], [0.15, 0.26], [-0.15, 0.26], [-0.3, 0.0], [-0.15, -0.26], [0.15, -0.26]]
+holes = [[[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]]]
+edge_length = 0.03
+density = 0.2
+[body]
+kind = "sphere"
+center = [0.0, 0.0, 0.0]
+radius = 0.2
+"#;
+
+#[test]
+fn t1_takes_each_step_as_the_cpu_reference_does_on_a_pattern_piece() {
+    let Some(g) = gpu() else { return };
+    let scene = common::from_text(PATTERN_DROP);
+    let model = Model::build(&scene).unwrap();
+    assert!(!model.all_grid());
+    let l = lockstep_on(&scene, 300, CollisionMethod::Image, |model| Box::new(WgpuTechnique::new(g.clone(), model, CollisionMethod::Image).unwrap()));
+    l.assert_agrees("pattern drop", 0.02, 1e-2);
+    // Whole runs side by side until contact: the irregular springs and their classes as the reference's.
+    let (_, tr) = side_by_side_on(&g, &scene, 300);
+    eprintln!("trajectory pattern drop: {}", tr.describe(300));
+    assert!(tr.max_before_contact < 1e-4, "t1 and cpu part by {} m before contact", tr.max_before_contact);
+}

@@ -125,7 +125,10 @@ fn cast(
     if let Some(cb) = &scene.cloth_bvh {
         let limit = best.as_ref().map_or(len, |b| b.t);
         let tris = &model.triangles;
-        if let Some((t, tri)) = cb.ray_cast(x, tris, o, d, limit, |t| tris[t as usize].contains(&vertex)) {
+        // A vertex's own triangles are not an obstacle, nor its seam
+        // partner's: once sewn the two are one point of the garment.
+        let partner = model.seam_partner[vertex as usize];
+        if let Some((t, tri)) = cb.ray_cast(x, tris, o, d, limit, |t| tris[t as usize].contains(&vertex) || tris[t as usize].contains(&partner)) {
             let [a, b, c] = tris[tri as usize].map(|i| x[i as usize]);
             let mut n = (b - a).cross(c - a).normalize_or_zero();
             // A cloth sheet has two sides: the one facing the ray is the surface.

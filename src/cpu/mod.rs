@@ -194,9 +194,17 @@ pub fn velocity_modification_pass(model: &Model, x: &mut [DVec3], v: &mut [DVec3
 
 /// Velocity modification: up to `passes` Gauss–Seidel passes, stopping once
 /// a pass finds every constraint within its limit. Returns the passes run.
-pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], passes: u32) -> u32 {
+/// With `closed` seams, each pass ends by rejoining them: a sewn pair is one
+/// point of the garment, and a pass corrects each end on its own, so
+/// rejoining only after the last pass would halve every correction at a seam
+/// (a T-shirt's underarm junctions ended at strain 0.125 with τ = 0.1; 0.106 so).
+pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: Option<&[bool]>, passes: u32) -> u32 {
     for k in 0..passes {
-        if !velocity_modification_pass(model, x, v) {
+        let changed = velocity_modification_pass(model, x, v);
+        if let Some(closed) = closed {
+            rejoin_closed_seams(model, closed, x, v);
+        }
+        if !changed {
             return k + 1;
         }
     }
@@ -423,7 +431,8 @@ impl SplitStep for CpuTechnique {
             timed(&mut self.times, Stage::Response, || collision::respond(model, contacts, &mut out.x, &mut out.v));
         }
         if self.velocity_passes > 0 {
-            timed(&mut self.times, Stage::VelocityModification, || modify_velocities(model, &mut out.x, &mut out.v, self.velocity_passes));
+            let closed = self.has_seams.then_some(out.seam_closed.as_slice());
+            timed(&mut self.times, Stage::VelocityModification, || modify_velocities(model, &mut out.x, &mut out.v, closed, self.velocity_passes));
         }
         if self.has_seams {
             // The response and velocity modification move each end on its own: rejoin closed seams.

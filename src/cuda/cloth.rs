@@ -13,7 +13,7 @@ use super::{BlockMaps, BlockPlan, Bytes, ClothKernels, CudaError, StepParams, BL
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::Contacts;
 use crate::gpu::layout::{positions, vec4s, ClothLayout};
-use crate::model::{Model, State, LIMIT_COLOURS};
+use crate::model::{Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, Stage, StageTimes, Technique, TechniqueError};
 use cudarc::driver::{CudaContext, CudaEvent, CudaSlice, CudaStream};
@@ -143,6 +143,10 @@ pub struct CudaCloth<C: DeviceCollision> {
     collision: Option<C>,
     has_seams: bool,
     has_tethers: bool,
+    /// Every piece a plain grid: block_steps runs grids only.
+    all_grid: bool,
+    /// Velocity-modification classes (Model::limit_classes).
+    classes: u32,
     passes: u32,
     clock: Option<(u64, f64)>,
     pending: Option<Pending>,
@@ -200,6 +204,8 @@ impl<C: DeviceCollision> CudaCloth<C> {
             collision,
             has_seams: !model.seams.is_empty(),
             has_tethers: model.limit_colour_offsets[1] > 0,
+            all_grid: model.all_grid(),
+            classes: model.limit_classes() as u32,
             passes: model.sim.velocity_passes,
             clock: None,
             pending: None,
@@ -227,7 +233,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
 
     /// Whether quiet batches run in `block_steps` now.
     fn block_resident(&self) -> bool {
-        self.block_batches && self.params.n as usize <= BLOCK_MAX_VERTICES && self.collision.as_ref().is_none_or(|c| c.block_maps().is_some())
+        self.block_batches && self.all_grid && self.params.n as usize <= BLOCK_MAX_VERTICES && self.collision.as_ref().is_none_or(|c| c.block_maps().is_some())
     }
 
     fn failed(&self, message: impl std::fmt::Display) -> TechniqueError {
@@ -308,16 +314,23 @@ impl<C: DeviceCollision> CudaCloth<C> {
         if self.passes > 0 {
             let a = events.start(s)?;
             for _ in 0..self.passes {
-                for class in first_class..LIMIT_COLOURS as u32 {
+                for class in first_class..self.classes {
                     let (xi, xo) = pair!(self.x, c);
                     let (vi, vo) = pair!(self.v, d);
                     k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
                     (c, d) = (1 - c, 1 - d);
                 }
+                // Each pass ends by rejoining closed seams (cpu::modify_velocities: a sewn pair is one point).
+                if self.has_seams {
+                    let (xi, xo) = pair!(self.x, c);
+                    let (vi, vo) = pair!(self.v, d);
+                    k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, true)?;
+                    (c, d) = (1 - c, 1 - d);
+                }
             }
             events.end(s, Stage::VelocityModification, a)?;
         }
-        if self.has_seams {
+        if self.has_seams && self.passes == 0 {
             let a = events.start(s)?;
             let (xi, xo) = pair!(self.x, c);
             let (vi, vo) = pair!(self.v, d);

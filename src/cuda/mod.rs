@@ -375,7 +375,7 @@ impl ClothKernels {
         let mut b = s.launch_builder(&self.velocity_modification_class);
         b.arg(p).arg(&colour).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
         // SAFETY: the kernel's arguments in order; limit_links holds
-        // LIMIT_COLOURS x p.n links and colour < LIMIT_COLOURS.
+        // Model::limit_classes() x p.n links and colour is below that.
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 

@@ -4,7 +4,7 @@
 //! velocity-modification links, triangle adjacency for normals, positions
 //! with the inverse mass in w.
 
-use crate::model::{Model, LIMIT_COLOURS};
+use crate::model::Model;
 use glam::DVec3;
 
 #[repr(C)]
@@ -40,15 +40,16 @@ pub struct LimitLink {
 pub fn link_slots(model: &Model) -> (u32, u32) {
     let n = model.vertex_count();
     let most = |count: &dyn Fn(usize) -> usize| (0..n).map(count).max().unwrap_or(0) as u32;
-    (most(&|i| model.springs_of(i).len()), LIMIT_COLOURS as u32)
+    (most(&|i| model.springs_of(i).len()), model.limit_classes() as u32)
 }
 
 /// Colour-major velocity-modification links: vertex i's spring of colour
 /// class c (at most one) at c * n + i, or a link to itself, which changes nothing.
 pub fn colour_links(model: &Model) -> Vec<LimitLink> {
     let n = model.vertex_count();
-    let mut out: Vec<LimitLink> = (0..LIMIT_COLOURS * n).map(|e| LimitLink { other: (e % n) as u32, rest: 0.0 }).collect();
-    for c in 0..LIMIT_COLOURS {
+    let classes = model.limit_classes();
+    let mut out: Vec<LimitLink> = (0..classes * n).map(|e| LimitLink { other: (e % n) as u32, rest: 0.0 }).collect();
+    for c in 0..classes {
         let range = model.limit_colour_offsets[c] as usize..model.limit_colour_offsets[c + 1] as usize;
         for &(i, j, rest) in &model.limited_springs[range] {
             out[c * n + i as usize] = LimitLink { other: j, rest: rest as f32 };

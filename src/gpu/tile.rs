@@ -124,6 +124,9 @@ pub fn grid(model: &Model) -> Result<TileGrid, String> {
     let [piece] = model.pieces.as_slice() else {
         return Err(format!("{} cloth pieces (the tile step runs one grid piece)", model.pieces.len()));
     };
+    if !piece.is_grid() {
+        return Err(format!("piece `{}` is a pattern piece, not a plain grid (the tile step runs a grid)", piece.name));
+    }
     if !model.seams.is_empty() {
         return Err("seams (their kernels run between integration and collision)".into());
     }

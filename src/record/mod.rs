@@ -98,6 +98,15 @@ impl RunDescription {
                 };
             }
         }
+        // Pattern pieces from SVG files carry the file's text: the scene rebuilds without it.
+        for cl in &mut effective.cloths {
+            if let Some(spec) = &mut cl.pattern {
+                if let Some(file) = spec.svg.take() {
+                    let full = scene.base_dir().join(&file);
+                    spec.svg_text = Some(std::fs::read_to_string(&full).map_err(|e| RecordError::io(&full, e))?);
+                }
+            }
+        }
         effective.simulation.steps = steps;
         Ok(Self {
             program: "clothbench".into(),
@@ -220,6 +229,39 @@ impl Observer for Recorder {
         }
         first.map_or(Ok(()), |e| Err(e.into()))
     }
+}
+
+/// A colour per cloth piece (a fixed palette, repeated), RGB.
+pub fn piece_colour(piece: usize) -> [u8; 3] {
+    const PALETTE: [[u8; 3]; 6] = [[80, 140, 230], [230, 120, 60], [90, 180, 100], [200, 90, 180], [220, 200, 70], [70, 190, 200]];
+    PALETTE[piece % PALETTE.len()]
+}
+
+/// Each cloth vertex's piece colour.
+pub fn vertex_piece_colours(model: &Model) -> Vec<[u8; 3]> {
+    let mut c = vec![[0u8; 3]; model.vertex_count()];
+    for (k, p) in model.pieces.iter().enumerate() {
+        c[p.first as usize..(p.first + p.count) as usize].fill(piece_colour(k));
+    }
+    c
+}
+
+/// The seams' lines at positions x: for each seam, its two sides as
+/// polylines through the paired vertices (they meet once it has closed).
+pub fn seam_lines(model: &Model, x: &[glam::DVec3]) -> Vec<Vec<[f32; 3]>> {
+    let mut lines: Vec<Vec<[f32; 3]>> = Vec::new();
+    let mut current = u32::MAX;
+    for p in &model.seams {
+        if p.seam != current {
+            current = p.seam;
+            lines.push(Vec::new());
+            lines.push(Vec::new());
+        }
+        let n = lines.len();
+        lines[n - 2].push(x[p.a as usize].as_vec3().to_array());
+        lines[n - 1].push(x[p.b as usize].as_vec3().to_array());
+    }
+    lines
 }
 
 /// Cloth vertex normals as f32 triples.

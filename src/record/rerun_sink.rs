@@ -2,7 +2,8 @@
 //!
 //! - `run/description` (static TextDocument, markdown with the run description as JSON)
 //! - `world/body` (Mesh3D; static, or positions per recorded step when it moves)
-//! - `world/cloth` (Mesh3D: static triangles, positions and normals per recorded step)
+//! - `world/cloth` (Mesh3D: static triangles and a colour per piece, positions and normals per recorded step)
+//! - `world/cloth/seams` (LineStrips3D: each seam's two sides, per recorded step; they meet once it has closed)
 //! - `world/cloth/colliding`, `world/cloth/misses` (red), `world/cloth/false_hits` (orange) (Points3D)
 //! - `world/rays` (Arrows3D: vertex to hit, or full length when nothing was hit)
 //! - `maps/{front,back}/depth` (DepthImage, f32 in [0, 1]), `maps/{front,back}/normal` (Image, RGBA8)
@@ -10,7 +11,7 @@
 //!
 //! Timelines: `step` (sequence) and `sim_time` (duration).
 
-use super::{cloth_normals, to_f32, RecordError, RunStart, Sink};
+use super::{cloth_normals, seam_lines, to_f32, vertex_piece_colours, RecordError, RunStart, Sink};
 use crate::body::BodyPose;
 use crate::collision::image::DepthNormalMaps;
 use crate::runner::{Frame, RunSummary};
@@ -107,6 +108,14 @@ impl RerunSink {
         Ok(())
     }
 
+    fn seams(&self, model: &crate::model::Model, x: &[glam::DVec3]) -> Result<(), RecordError> {
+        if model.seams.is_empty() {
+            return Ok(());
+        }
+        let strips = rerun::LineStrips3D::new(seam_lines(model, x)).with_colors([rerun::Color::from_rgb(250, 230, 40)]).with_radii([0.0015]);
+        self.rec().log("world/cloth/seams", &strips).map_err(|e| rerr(&self.path, e))
+    }
+
     fn points(&self, entity: &str, pts: Vec<[f32; 3]>, color: [u8; 3], radius: f32) -> Result<(), RecordError> {
         let p = rerun::Points3D::new(pts).with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])]).with_radii([radius]);
         self.rec().log(entity, &p).map_err(|e| rerr(&self.path, e))
@@ -129,7 +138,7 @@ impl Sink for RerunSink {
             CLOTH_ENTITY,
             &rerun::Mesh3D::update_fields()
                 .with_triangle_indices(m.triangles.iter().map(|t| rerun::datatypes::UVec3D::new(t[0], t[1], t[2])))
-                .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(80, 140, 230, 255)),
+                .with_vertex_colors(vertex_piece_colours(m).into_iter().map(|c| rerun::Color::from_rgb(c[0], c[1], c[2]))),
         )
         .map_err(|e| rerr(&self.path, e))?;
         r.set_time_sequence("step", 0);
@@ -139,6 +148,7 @@ impl Sink for RerunSink {
             &rerun::Mesh3D::update_fields().with_vertex_positions(to_f32(&start.initial.x)).with_vertex_normals(cloth_normals(m, &start.initial.x)),
         )
         .map_err(|e| rerr(&self.path, e))?;
+        self.seams(m, &start.initial.x)?;
         if let Some(b) = start.body {
             self.body(b, m.body.is_static(), true)?;
         }
@@ -152,6 +162,7 @@ impl Sink for RerunSink {
         let x = &f.state.x;
         r.log(CLOTH_ENTITY, &rerun::Mesh3D::update_fields().with_vertex_positions(to_f32(x)).with_vertex_normals(cloth_normals(f.model, x)))
             .map_err(|e| rerr(&self.path, e))?;
+        self.seams(f.model, x)?;
         if let Some(b) = f.body_update {
             if !f.model.body.is_static() {
                 self.body(b, false, false)?;
@@ -190,6 +201,9 @@ impl Sink for RerunSink {
         ];
         for (name, v) in scalars {
             r.log(name, &rerun::Scalars::single(v)).map_err(|e| rerr(&self.path, e))?;
+        }
+        if !f.model.seams.is_empty() {
+            r.log("metrics/seams_open", &rerun::Scalars::single(mt.seams_open as f64)).map_err(|e| rerr(&self.path, e))?;
         }
         if let Some(s) = mt.self_intersections {
             r.log("metrics/self_intersections", &rerun::Scalars::single(s as f64)).map_err(|e| rerr(&self.path, e))?;

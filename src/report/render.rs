@@ -1,6 +1,8 @@
 //! A picture of a recorded step, rendered headless from the recording: the
-//! cloth and the body as shaded triangles (orthographic three-quarter view,
-//! painter's order) in an SVG that any browser or the README shows.
+//! cloth (a colour per piece when it has several) and the body as shaded
+//! triangles (orthographic three-quarter view, painter's order), and the
+//! seam pairs still apart as red lines, in an SVG that any browser or the
+//! README shows.
 
 use crate::model::Model;
 use crate::record::reader::Recording;
@@ -60,8 +62,10 @@ pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<S
         let (pa, pb, pc) = (project(a), project(b), project(c));
         Some(((pa.2 + pb.2 + pc.2) / 3.0 + bias, [(pa.0, pa.1), (pb.0, pb.1), (pc.0, pc.1)], fill))
     };
+    let colours = crate::record::vertex_piece_colours(model);
     for t in &model.triangles {
-        tris.extend(triangle(cloth[t[0] as usize], cloth[t[1] as usize], cloth[t[2] as usize], [0.93, 0.55, 0.25], 0.0));
+        let base = if model.pieces.len() > 1 { colours[t[0] as usize].map(|c| c as f64 / 255.0) } else { [0.93, 0.55, 0.25] };
+        tris.extend(triangle(cloth[t[0] as usize], cloth[t[1] as usize], cloth[t[2] as usize], base, 0.0));
     }
     let cloth_count = tris.len();
     if let Some(b) = &body {
@@ -96,6 +100,14 @@ pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<S
         }
         let p: Vec<String> = px.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
         let _ = write!(svg, r#"<polygon points="{}" fill="{fill}" stroke="{fill}" stroke-width="0.4"/>"#, p.join(" "));
+    }
+    // Seam pairs still apart: the gap as a red line over everything.
+    for p in &model.seams {
+        let (a, b) = (cloth[p.a as usize], cloth[p.b as usize]);
+        if (a - b).length() >= p.tolerance {
+            let (pa, pb) = (to_px((project(a).0, project(a).1)), to_px((project(b).0, project(b).1)));
+            let _ = write!(svg, r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#e02020" stroke-width="1.5"/>"##, pa.0, pa.1, pb.0, pb.1);
+        }
     }
     let d = &rec.description;
     let _ = write!(

@@ -158,7 +158,7 @@ impl WgpuTechnique {
             })
         };
         let vm_mod = module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl"));
-        let velocity_modification: Vec<wgpu::ComputePipeline> = (0..LIMIT_COLOURS).map(|c| pipeline_with(&vm_mod, "main", &pl_cloth, c)).collect();
+        let velocity_modification: Vec<wgpu::ComputePipeline> = (0..model.limit_classes()).map(|c| pipeline_with(&vm_mod, "main", &pl_cloth, c)).collect();
         let integrate_src = include_str!("../../shaders/integrate.wgsl");
         let integrate = pipeline(&module("integrate", integrate_src), "integrate", &pl_cloth);
         let seam_hold = pipeline(&seams_mod, "hold", &pl_cloth);

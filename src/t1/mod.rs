@@ -14,7 +14,7 @@ use crate::collision::{Contact, Contacts};
 pub use crate::gpu::layout::link_slots;
 use crate::gpu::layout::{positions, vec4s, ClothLayout};
 use crate::gpu::GpuContext;
-use crate::model::{Model, State, LIMIT_COLOURS};
+use crate::model::{Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, Stage, StageSet, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
@@ -330,12 +330,17 @@ impl WgpuTechnique {
         // X[c], V[d] -> X[1-c], V[1-d] each.
         let first_class = self.first_class();
         for _ in 0..self.passes {
-            for class in first_class..LIMIT_COLOURS {
+            for class in first_class..self.velocity_modification.len() {
                 plan.push(kernel(Stage::VelocityModification, &self.velocity_modification[class], c, d, false));
                 (c, d) = (1 - c, 1 - d);
             }
+            // Each pass ends by rejoining closed seams (cpu::modify_velocities: a sewn pair is one point).
+            if self.has_seams {
+                plan.push(kernel(Stage::VelocityModification, &self.seam_rejoin, c, d, false));
+                (c, d) = (1 - c, 1 - d);
+            }
         }
-        if self.has_seams {
+        if self.has_seams && self.passes == 0 {
             plan.push(kernel(Stage::Seams, &self.seam_rejoin, c, d, false));
             (c, d) = (1 - c, 1 - d);
         }

@@ -47,8 +47,9 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     let seams = if !has_seams {
         0.0
     } else {
-        // Rejoin runs at the end of every seamed step (velocity modification may part a pair).
-        (16.0 + 32.0 + 4.0 + 16.0) + 2.0 * (32.0 + 32.0 + 4.0 + 32.0)
+        // Rejoin runs after every velocity-modification pass (at the step's
+        // end without passes): a pass may part a pair.
+        (16.0 + 32.0 + 4.0 + 16.0) + (1.0 + passes.max(1.0)) * (32.0 + 32.0 + 4.0 + 32.0)
     };
     forces + vmod + integrate + collision + seams
 }

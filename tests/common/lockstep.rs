@@ -39,7 +39,13 @@ pub fn lockstep_of(scene: &str, steps: u64, make: impl FnOnce(&Model) -> Box<dyn
 /// As `lockstep_of` with the reference detecting by `method`; a moving
 /// body's velocity goes to both (the ray methods respond relative to it).
 pub fn lockstep_with(scene: &str, steps: u64, method: CollisionMethod, make: impl FnOnce(&Model) -> Box<dyn Technique>) -> Lockstep {
-    let model = Model::build(&load(scene)).unwrap();
+    lockstep_on(&load(scene), steps, method, make)
+}
+
+/// `lockstep_with` on a loaded scene.
+pub fn lockstep_on(loaded: &clothbench::scene::LoadedScene, steps: u64, method: CollisionMethod, make: impl FnOnce(&Model) -> Box<dyn Technique>) -> Lockstep {
+    let scene = loaded.name.as_str();
+    let model = Model::build(loaded).unwrap();
     let mut cpu = clothbench::cpu::CpuTechnique::new(&model, method);
     let mut t1 = make(&model);
     let mut a = model.initial_state();

@@ -1,8 +1,12 @@
 //! The immutable cloth model built from a scene, the mutable state, and the
 //! per-spring / per-vertex arithmetic every technique shares.
 
+mod pieces;
+
+pub use pieces::PieceError;
+
 use crate::body::{BodyError, BodyModel};
-use crate::scene::{CollisionSettings, Edge, Integrator, LoadedScene, Simulation};
+use crate::scene::{CollisionSettings, Integrator, LoadedScene, Simulation};
 use glam::DVec3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -26,12 +30,14 @@ pub struct Spring {
     pub colour: u8,
 }
 
-/// Classes of velocity-modification constraints, run in this order in every
-/// pass: class 0 is the tethers (each free vertex to its nearest pin, see
-/// [`Model::limited_springs`]), classes 1..=8 a grid's stretch and shear
-/// springs, two per direction (horizontal, vertical, diagonal, anti-diagonal)
-/// by the parity of the spring's first index along it. No two constraints of
-/// a class move the same vertex.
+/// Classes of velocity-modification constraints of a model of grid pieces,
+/// run in this order in every pass: class 0 is the tethers (each free vertex
+/// to its nearest pin, see [`Model::limited_springs`]), classes 1..=8 a
+/// grid's stretch and shear springs, two per direction (horizontal,
+/// vertical, diagonal, anti-diagonal) by the parity of the spring's first
+/// index along it. No two constraints of a class move the same vertex.
+/// Pattern pieces' stretch springs are coloured greedily and may need more
+/// ([`Model::limit_classes`]).
 pub const LIMIT_COLOURS: usize = 9;
 
 /// A spring as seen from one of its ends, for the velocity-modification gather.
@@ -47,12 +53,30 @@ pub struct LimitLink {
 pub struct Piece {
     pub name: String,
     pub first: u32,
-    /// Grid size: m vertices along u (index i), n along v (index j).
+    /// Its vertices: `first..first + count`.
+    pub count: u32,
+    /// Grid size: m vertices along u (index i), n along v (index j); 0 for a pattern piece.
     pub m: u32,
     pub n: u32,
+    pub shape: PieceShape,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum PieceShape {
+    /// An m×n grid with Provot's stretch, shear and bend springs.
+    Grid,
+    /// A meshed pattern: stretch springs on triangle edges, bend across shared edges.
+    Pattern {
+        /// For outer edge k of the outline, its vertices (global) from corner k to corner k+1.
+        edge_vertices: Vec<Vec<u32>>,
+    },
 }
 
 impl Piece {
+    pub fn is_grid(&self) -> bool {
+        self.shape == PieceShape::Grid
+    }
+
     pub fn index(&self, i: u32, j: u32) -> u32 {
         self.first + j * self.m + i
     }
@@ -67,6 +91,8 @@ pub struct SeamPair {
     pub stiffness: f64,
     /// m.
     pub tolerance: f64,
+    /// Index of the scene's seam this pair belongs to.
+    pub seam: u32,
 }
 
 /// Everything about a run that does not change while it steps.
@@ -107,6 +133,8 @@ pub struct Model {
     /// Mesh edges (stretch springs plus the split diagonal of each quad).
     pub edges: Vec<[u32; 2]>,
     pub seams: Vec<SeamPair>,
+    /// Each vertex's seam partner, `u32::MAX` for none (at most one each).
+    pub seam_partner: Vec<u32>,
     pub body: BodyModel,
     /// World axis image-space detection looks along (0 x, 1 y, 2 z), chosen
     /// from the body at t = 0 (BodyPose::view_axis).
@@ -117,6 +145,8 @@ pub struct Model {
 pub enum ModelError {
     #[error(transparent)]
     Body(#[from] BodyError),
+    #[error(transparent)]
+    Piece(#[from] PieceError),
 }
 
 impl Model {
@@ -212,65 +242,56 @@ impl Model {
     /// Builds the model from a validated scene.
     pub fn build(scene: &LoadedScene) -> Result<Model, ModelError> {
         let sc = &scene.scene;
-        let mut pieces = Vec::new();
-        let mut x = Vec::new();
-        let mut mass = Vec::new();
-        let mut damping = Vec::new();
-        let mut pinned = Vec::new();
-        let mut springs = Vec::new();
-        let mut triangles = Vec::new();
-        let mut edges = Vec::new();
-        for cl in &sc.cloths {
-            let (m, n) = (cl.grid[0], cl.grid[1]);
-            let piece = Piece { name: cl.name.clone(), first: x.len() as u32, m, n };
-            let u = DVec3::from(cl.u_axis).normalize();
-            // Orthogonalise v against u so the rest grid is square.
-            let v = (DVec3::from(cl.v_axis) - u * u.dot(DVec3::from(cl.v_axis))).normalize();
-            let o = DVec3::from(cl.origin);
-            let mv = cl.mass / (m as f64 * n as f64);
-            for j in 0..n {
-                for i in 0..m {
-                    x.push(o + u * (i as f64 * cl.spacing) + v * (j as f64 * cl.spacing));
-                    mass.push(mv);
-                    damping.push(cl.damping);
-                    pinned.push(false);
-                }
-            }
-            for p in &cl.pins {
-                pinned[piece.index(p[0], p[1]) as usize] = true;
-            }
-            let mut add = |a: u32, b: u32, k: f64, kind: SpringKind, colour: u32, x: &Vec<DVec3>| {
-                let rest = (x[b as usize] - x[a as usize]).length();
-                springs.push(Spring { i: a, j: b, rest, k, kind, colour: colour as u8 });
-            };
-            for j in 0..n {
-                for i in 0..m {
-                    let id = |a, b| piece.index(a, b);
-                    if i + 1 < m {
-                        add(id(i, j), id(i + 1, j), cl.stretch, SpringKind::Stretch, 1 + i % 2, &x);
-                        edges.push([id(i, j), id(i + 1, j)]);
-                    }
-                    if j + 1 < n {
-                        add(id(i, j), id(i, j + 1), cl.stretch, SpringKind::Stretch, 3 + j % 2, &x);
-                        edges.push([id(i, j), id(i, j + 1)]);
-                    }
-                    if i + 1 < m && j + 1 < n {
-                        add(id(i, j), id(i + 1, j + 1), cl.shear, SpringKind::Shear, 5 + i % 2, &x);
-                        add(id(i + 1, j), id(i, j + 1), cl.shear, SpringKind::Shear, 7 + i % 2, &x);
-                        triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-                        triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-                        edges.push([id(i, j), id(i + 1, j + 1)]);
-                    }
-                    if i + 2 < m {
-                        add(id(i, j), id(i + 2, j), cl.bend, SpringKind::Bend, 0, &x);
-                    }
-                    if j + 2 < n {
-                        add(id(i, j), id(i, j + 2), cl.bend, SpringKind::Bend, 0, &x);
-                    }
-                }
-            }
-            pieces.push(piece);
+        let base = scene.base_dir();
+        let file = scene.path.display().to_string();
+        let piece_error = |ci: usize, key: &str, message: String| PieceError { file: file.clone(), field: format!("cloth[{ci}].{key}"), message };
+        let mut outlines = Vec::with_capacity(sc.cloths.len());
+        for (ci, cl) in sc.cloths.iter().enumerate() {
+            outlines.push(match &cl.pattern {
+                Some(spec) => Some(crate::pattern::outline_of(spec, &base).map_err(|e| piece_error(ci, "pattern", e.to_string()))?),
+                None => None,
+            });
         }
+        let steps = pieces::seam_steps(scene, &outlines)?;
+        let mut asm = pieces::Assembly::default();
+        for (ci, cl) in sc.cloths.iter().enumerate() {
+            match &outlines[ci] {
+                Some(o) => asm.add_pattern(cl, o, &steps[ci]).map_err(|e| piece_error(ci, "pattern", e.to_string()))?,
+                None => asm.add_grid(cl),
+            }
+        }
+        let body = BodyModel::new(&sc.body, &scene.path)?;
+        // A pattern piece must start outside the body: the collision
+        // response would push it out through itself.
+        if body.is_present() {
+            let pose = body.at(0.0);
+            for (ci, piece) in asm.pieces.iter().enumerate() {
+                if piece.is_grid() {
+                    continue;
+                }
+                let range = piece.first as usize..(piece.first + piece.count) as usize;
+                if let Some((v, d)) =
+                    asm.x[range.clone()].iter().enumerate().filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance))).find(|(_, d)| *d < 0.0)
+                {
+                    let p = asm.x[range.start + v];
+                    let key = if sc.cloths[ci].wrap.is_some() { "wrap" } else { "origin" };
+                    return Err(piece_error(
+                        ci,
+                        key,
+                        format!(
+                            "piece `{}` starts inside the body (its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {:.1} mm deep): place it clear of the body",
+                            piece.name,
+                            p.x,
+                            p.y,
+                            p.z,
+                            -d * 1e3
+                        ),
+                    )
+                    .into());
+                }
+            }
+        }
+        let pieces::Assembly { pieces, x, mass, damping, pinned, mut springs, triangles, edges } = asm;
         // Springs with zero stiffness do nothing: leave them out.
         springs.retain(|s| s.k > 0.0);
 
@@ -295,9 +316,10 @@ impl Model {
         // Limited springs grouped by colour, so a Gauss–Seidel pass runs the
         // classes in order and each class in any order (or in parallel).
         let mut limited_springs: Vec<(u32, u32, f64)> = Vec::new();
-        let mut limit_colour_offsets = vec![0u32; LIMIT_COLOURS + 1];
+        let classes = springs.iter().filter(|s| s.kind != SpringKind::Bend).map(|s| s.colour as usize + 1).max().unwrap_or(0).max(LIMIT_COLOURS);
+        let mut limit_colour_offsets = vec![0u32; classes + 1];
         // Class 0: tethers, found after the links below.
-        for c in 1..LIMIT_COLOURS {
+        for c in 1..classes {
             limited_springs.extend(springs.iter().filter(|s| s.kind != SpringKind::Bend && s.colour as usize == c).map(|s| (s.i, s.j, s.rest)));
             limit_colour_offsets[c + 1] = limited_springs.len() as u32;
         }
@@ -330,28 +352,13 @@ impl Model {
             *o += shift;
         }
 
-        let mut seams = Vec::new();
-        for seam in &sc.seams {
-            let side = |name: &str, edge: Edge| -> Vec<u32> {
-                let p = pieces.iter().find(|p| p.name == name).expect("validated");
-                match edge {
-                    Edge::I0 => (0..p.n).map(|j| p.index(0, j)).collect(),
-                    Edge::IMax => (0..p.n).map(|j| p.index(p.m - 1, j)).collect(),
-                    Edge::J0 => (0..p.m).map(|i| p.index(i, 0)).collect(),
-                    Edge::JMax => (0..p.m).map(|i| p.index(i, p.n - 1)).collect(),
-                }
-            };
-            let a = side(&seam.a.cloth, seam.a.edge);
-            let mut b = side(&seam.b.cloth, seam.b.edge);
-            if seam.reverse {
-                b.reverse();
-            }
-            for (va, vb) in a.into_iter().zip(b) {
-                seams.push(SeamPair { a: va, b: vb, stiffness: seam.stiffness, tolerance: seam.tolerance });
-            }
+        let seams = pieces::seam_pairs(scene, &pieces, &outlines, nv);
+        let mut seam_partner = vec![u32::MAX; nv];
+        for p in &seams {
+            seam_partner[p.a as usize] = p.b;
+            seam_partner[p.b as usize] = p.a;
         }
 
-        let body = BodyModel::new(&sc.body, &scene.path)?;
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),
@@ -371,9 +378,21 @@ impl Model {
             triangles,
             edges,
             seams,
+            seam_partner,
             view_axis: body.at(0.0).view_axis(),
             body,
         })
+    }
+
+    /// Velocity-modification classes: `limit_colour_offsets.len() - 1`
+    /// (LIMIT_COLOURS for grid pieces, more where a pattern's colouring needs them).
+    pub fn limit_classes(&self) -> usize {
+        self.limit_colour_offsets.len() - 1
+    }
+
+    /// Whether every piece is a plain grid (the tile and block steps' precondition).
+    pub fn all_grid(&self) -> bool {
+        self.pieces.iter().all(Piece::is_grid)
     }
 
     /// Springs of vertex v.

@@ -1,0 +1,275 @@
+//! Building the cloth pieces of a model: grid pieces (Provot's springs on an
+//! m×n grid) and pattern pieces (meshed outlines with springs on triangle
+//! edges and across shared edges), and the seam pairs that join them.
+
+use super::{Piece, PieceShape, SeamPair, Spring, SpringKind};
+use crate::pattern::{self, mesher::default_steps, Outline};
+use crate::scene::{ClothPiece, Edge, LoadedScene, Seam, SeamSide};
+use glam::DVec3;
+
+/// What the pieces add to the model's arrays.
+#[derive(Default)]
+pub(super) struct Assembly {
+    pub pieces: Vec<Piece>,
+    pub x: Vec<DVec3>,
+    pub mass: Vec<f64>,
+    pub damping: Vec<f64>,
+    pub pinned: Vec<bool>,
+    pub springs: Vec<Spring>,
+    pub triangles: Vec<[u32; 3]>,
+    pub edges: Vec<[u32; 2]>,
+}
+
+/// A pattern piece could not be built; `field` names the scene key.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{file}: {field}: {message}")]
+pub struct PieceError {
+    pub file: String,
+    pub field: String,
+    pub message: String,
+}
+
+impl Assembly {
+    fn add_spring(&mut self, a: u32, b: u32, rest: f64, k: f64, kind: SpringKind, colour: u32) {
+        self.springs.push(Spring { i: a, j: b, rest, k, kind, colour: colour as u8 });
+    }
+
+    pub fn add_grid(&mut self, cl: &ClothPiece) {
+        let (m, n) = (cl.grid[0], cl.grid[1]);
+        let first = self.x.len() as u32;
+        let piece = Piece { name: cl.name.clone(), first, count: m * n, m, n, shape: PieceShape::Grid };
+        let u = DVec3::from(cl.u_axis).normalize();
+        // Orthogonalise v against u so the rest grid is square.
+        let v = (DVec3::from(cl.v_axis) - u * u.dot(DVec3::from(cl.v_axis))).normalize();
+        let o = DVec3::from(cl.origin);
+        let mv = cl.mass / (m as f64 * n as f64);
+        for j in 0..n {
+            for i in 0..m {
+                self.x.push(o + u * (i as f64 * cl.spacing) + v * (j as f64 * cl.spacing));
+                self.mass.push(mv);
+                self.damping.push(cl.damping);
+                self.pinned.push(false);
+            }
+        }
+        for p in &cl.pins {
+            self.pinned[piece.index(p[0], p[1]) as usize] = true;
+        }
+        let rest = |s: &Self, a: u32, b: u32| (s.x[b as usize] - s.x[a as usize]).length();
+        for j in 0..n {
+            for i in 0..m {
+                let id = |a, b| piece.index(a, b);
+                let add = |s: &mut Self, a: u32, b: u32, k: f64, kind: SpringKind, colour: u32| {
+                    let r = rest(s, a, b);
+                    s.add_spring(a, b, r, k, kind, colour);
+                };
+                if i + 1 < m {
+                    add(self, id(i, j), id(i + 1, j), cl.stretch, SpringKind::Stretch, 1 + i % 2);
+                    self.edges.push([id(i, j), id(i + 1, j)]);
+                }
+                if j + 1 < n {
+                    add(self, id(i, j), id(i, j + 1), cl.stretch, SpringKind::Stretch, 3 + j % 2);
+                    self.edges.push([id(i, j), id(i, j + 1)]);
+                }
+                if i + 1 < m && j + 1 < n {
+                    add(self, id(i, j), id(i + 1, j + 1), cl.shear, SpringKind::Shear, 5 + i % 2);
+                    add(self, id(i + 1, j), id(i, j + 1), cl.shear, SpringKind::Shear, 7 + i % 2);
+                    self.triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                    self.triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+                    self.edges.push([id(i, j), id(i + 1, j + 1)]);
+                }
+                if i + 2 < m {
+                    add(self, id(i, j), id(i + 2, j), cl.bend, SpringKind::Bend, 0);
+                }
+                if j + 2 < n {
+                    add(self, id(i, j), id(i, j + 2), cl.bend, SpringKind::Bend, 0);
+                }
+            }
+        }
+        self.pieces.push(piece);
+    }
+
+    /// A pattern piece: meshed with `steps` fixing seamed edges' boundary
+    /// steps, placed, springs with rest lengths from the flat pattern.
+    pub fn add_pattern(&mut self, cl: &ClothPiece, outline: &Outline, steps: &[Option<usize>]) -> Result<(), pattern::MeshError> {
+        let spec = cl.pattern.as_ref().expect("a pattern piece");
+        let mesh = pattern::mesh(outline, spec.edge_length, steps)?;
+        let place = pattern::placement(cl, outline);
+        let first = self.x.len() as u32;
+        let g = |v: u32| first + v;
+        self.x.extend(mesh.points.iter().map(|p| place.place(*p)));
+        self.mass.extend(pattern::vertex_masses(&mesh.points, &mesh.triangles, spec.density));
+        self.damping.extend(std::iter::repeat_n(cl.damping, mesh.points.len()));
+        self.pinned.extend(std::iter::repeat_n(false, mesh.points.len()));
+        for &c in &spec.pins {
+            self.pinned[g(mesh.edge_vertices[c][0]) as usize] = true;
+        }
+        let (stretch, bend) = pattern::mesh_springs(&mesh.triangles);
+        let colours = pattern::colour_springs(&stretch, mesh.points.len());
+        let flat = |[a, b]: [u32; 2]| (mesh.points[b as usize] - mesh.points[a as usize]).length();
+        for (pair, c) in stretch.iter().zip(&colours) {
+            self.add_spring(g(pair[0]), g(pair[1]), flat(*pair), cl.stretch, SpringKind::Stretch, 1 + *c as u32);
+            self.edges.push([g(pair[0]), g(pair[1])]);
+        }
+        for pair in &bend {
+            self.add_spring(g(pair[0]), g(pair[1]), flat(*pair), cl.bend, SpringKind::Bend, 0);
+        }
+        self.triangles.extend(mesh.triangles.iter().map(|t| t.map(g)));
+        let edge_vertices = mesh.edge_vertices.iter().map(|e| e.iter().map(|&v| g(v)).collect()).collect();
+        self.pieces.push(Piece { name: cl.name.clone(), first, count: mesh.points.len() as u32, m: 0, n: 0, shape: PieceShape::Pattern { edge_vertices } });
+        Ok(())
+    }
+}
+
+/// A seam side as outer edges of a pattern piece, or a grid edge.
+#[derive(Debug, Clone)]
+enum SideRun {
+    Grid(Edge),
+    Pattern { edges: Vec<usize> },
+}
+
+fn side_run(cl: &ClothPiece, side: &SeamSide, outline: Option<&Outline>) -> SideRun {
+    match (cl.pattern.as_ref(), outline) {
+        (Some(spec), Some(o)) => {
+            let run = side.corners.unwrap_or_else(|| spec.edges[side.edge.as_deref().expect("validated")]);
+            SideRun::Pattern { edges: pattern::run_edges(o.outer.corners.len(), run) }
+        }
+        _ => SideRun::Grid(Edge::parse(side.edge.as_deref().expect("validated")).expect("validated")),
+    }
+}
+
+/// Boundary steps of every pattern piece's outer edges that seams fix: both
+/// sides of a seam get the same number of steps (the larger of the two
+/// sides' own at their edge lengths, or a grid side's), spread over a
+/// side's edges by length. Indexed like the scene's cloth pieces.
+pub(super) fn seam_steps(scene: &LoadedScene, outlines: &[Option<Outline>]) -> Result<Vec<Vec<Option<usize>>>, PieceError> {
+    let sc = &scene.scene;
+    let mut steps: Vec<Vec<Option<usize>>> = outlines.iter().map(|o| o.as_ref().map(|o| vec![None; o.outer.corners.len()]).unwrap_or_default()).collect();
+    let err = |field: String, message: String| PieceError { file: scene.path.display().to_string(), field, message };
+    for (si, seam) in sc.seams.iter().enumerate() {
+        let sides = [&seam.a, &seam.b].map(|s| {
+            let ci = sc.cloths.iter().position(|c| c.name == s.cloth).expect("validated");
+            (ci, side_run(&sc.cloths[ci], s, outlines[ci].as_ref()))
+        });
+        let mut fixed = None;
+        let mut natural = 1;
+        for (ci, run) in &sides {
+            match run {
+                SideRun::Grid(e) => {
+                    let cl = &sc.cloths[*ci];
+                    fixed = Some(match e {
+                        Edge::I0 | Edge::IMax => cl.grid[1] - 1,
+                        Edge::J0 | Edge::JMax => cl.grid[0] - 1,
+                    } as usize);
+                }
+                SideRun::Pattern { edges } => {
+                    let o = outlines[*ci].as_ref().unwrap();
+                    let len: f64 = edges.iter().map(|&k| o.outer.edge_length(k)).sum();
+                    natural = natural.max(default_steps(len, sc.cloths[*ci].pattern.as_ref().unwrap().edge_length).max(edges.len()));
+                }
+            }
+        }
+        let count = fixed.unwrap_or(natural);
+        for (k, (ci, run)) in sides.iter().enumerate() {
+            let SideRun::Pattern { edges } = run else { continue };
+            let field = format!("seam[{si}].{}", if k == 0 { "a" } else { "b" });
+            if count < edges.len() {
+                return Err(err(field, format!("the grid side gives {count} steps, fewer than the {} outline edges of this side", edges.len())));
+            }
+            let o = outlines[*ci].as_ref().unwrap();
+            let lens: Vec<f64> = edges.iter().map(|&e| o.outer.edge_length(e)).collect();
+            for (e, n) in edges.iter().zip(split_steps(count, &lens)) {
+                if steps[*ci][*e].is_some() {
+                    return Err(err(field, format!("outline edge {e} of `{}` is already in another seam (an edge can be in one seam)", sc.cloths[*ci].name)));
+                }
+                steps[*ci][*e] = Some(n);
+            }
+        }
+    }
+    Ok(steps)
+}
+
+/// `count` steps over edges of the given lengths, each at least one, by largest remainder.
+fn split_steps(count: usize, lens: &[f64]) -> Vec<usize> {
+    let extra = count - lens.len();
+    let total: f64 = lens.iter().sum();
+    let share: Vec<f64> = lens.iter().map(|l| if total > 0.0 { extra as f64 * l / total } else { 0.0 }).collect();
+    let mut n: Vec<usize> = share.iter().map(|s| 1 + s.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..lens.len()).collect();
+    order.sort_by(|&a, &b| (share[b] - share[b].floor()).total_cmp(&(share[a] - share[a].floor())));
+    let mut left = count - n.iter().sum::<usize>();
+    for &i in order.iter().cycle() {
+        if left == 0 {
+            break;
+        }
+        n[i] += 1;
+        left -= 1;
+    }
+    n
+}
+
+/// The vertices of a seam side in order along it.
+fn side_vertices(piece: &Piece, run: &SideRun) -> Vec<u32> {
+    match (run, &piece.shape) {
+        (SideRun::Grid(edge), _) => match edge {
+            Edge::I0 => (0..piece.n).map(|j| piece.index(0, j)).collect(),
+            Edge::IMax => (0..piece.n).map(|j| piece.index(piece.m - 1, j)).collect(),
+            Edge::J0 => (0..piece.m).map(|i| piece.index(i, 0)).collect(),
+            Edge::JMax => (0..piece.m).map(|i| piece.index(i, piece.n - 1)).collect(),
+        },
+        (SideRun::Pattern { edges }, PieceShape::Pattern { edge_vertices }) => {
+            let mut v: Vec<u32> = Vec::new();
+            for &e in edges {
+                let ids = &edge_vertices[e];
+                v.extend_from_slice(if v.is_empty() { ids } else { &ids[1..] });
+            }
+            v
+        }
+        _ => unreachable!("a pattern run on a grid piece"),
+    }
+}
+
+/// Seam pairs, the two sides' vertices matched by order along them (equal
+/// steps, so by normalised arclength). A vertex already in a pair (where
+/// seams meet at a corner) keeps its first partner: each vertex has at most one.
+pub(super) fn seam_pairs(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], vertices: usize) -> Vec<SeamPair> {
+    let sc = &scene.scene;
+    let mut partnered = vec![false; vertices];
+    let mut pairs = Vec::new();
+    for (si, seam) in sc.seams.iter().enumerate() {
+        let side = |s: &SeamSide| {
+            let ci = sc.cloths.iter().position(|c| c.name == s.cloth).expect("validated");
+            side_vertices(&pieces[ci], &side_run(&sc.cloths[ci], s, outlines[ci].as_ref()))
+        };
+        let a = side(&seam.a);
+        let mut b = side(&seam.b);
+        if seam.reverse {
+            b.reverse();
+        }
+        push_pairs(si as u32, seam, &a, &b, &mut partnered, &mut pairs);
+    }
+    pairs
+}
+
+fn push_pairs(index: u32, seam: &Seam, a: &[u32], b: &[u32], partnered: &mut [bool], pairs: &mut Vec<SeamPair>) {
+    for (&va, &vb) in a.iter().zip(b) {
+        if va == vb || partnered[va as usize] || partnered[vb as usize] {
+            continue;
+        }
+        partnered[va as usize] = true;
+        partnered[vb as usize] = true;
+        pairs.push(SeamPair { a: va, b: vb, stiffness: seam.stiffness, tolerance: seam.tolerance, seam: index });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_split_by_length_and_sum_to_the_count() {
+        let n = split_steps(10, &[1.0, 3.0, 0.01]);
+        assert_eq!(n.iter().sum::<usize>(), 10);
+        assert!(n.iter().all(|&k| k >= 1));
+        assert!(n[1] > n[0]);
+    }
+}

@@ -1,0 +1,192 @@
+//! Sewing-pattern pieces: shaped 2-D outlines (from the scene or an SVG
+//! file), meshed into near-uniform triangles, given springs and masses from
+//! the flat pattern, and placed round the body before the seams pull them
+//! together.
+
+pub mod mesher;
+pub mod outline;
+pub mod place;
+pub mod svg;
+
+pub use mesher::{mesh, MeshError, PatternMesh};
+pub use outline::{Loop, Outline, OutlineError};
+pub use place::Placement;
+
+use crate::scene::{ClothPiece, PatternSpec};
+use glam::{DVec2, DVec3};
+use std::collections::HashMap;
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PatternError {
+    #[error("cannot read SVG file {0}: {1}")]
+    Read(String, String),
+    #[error("SVG file {0}: {1}")]
+    Svg(String, svg::SvgError),
+    #[error(transparent)]
+    Outline(#[from] OutlineError),
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+}
+
+/// The piece's outline, checked: from `outline`/`holes`, or the SVG file (or
+/// the SVG text a recording carries). An SVG piece is moved so its bounding
+/// box's lower-left corner is the pattern's (0, 0), wherever it sits on the sheet.
+pub fn outline_of(spec: &PatternSpec, base: &Path) -> Result<Outline, PatternError> {
+    let from_svg = |text: &str, file: String| svg::outline_from_svg(text, &spec.svg_id, spec.svg_units).map(to_origin).map_err(|e| PatternError::Svg(file, e));
+    let outline = if let Some(text) = &spec.svg_text {
+        from_svg(text, "(carried in the recording)".into())?
+    } else if let Some(file) = &spec.svg {
+        let full = base.join(file);
+        let text = std::fs::read_to_string(&full).map_err(|e| PatternError::Read(full.display().to_string(), e.to_string()))?;
+        from_svg(&text, full.display().to_string())?
+    } else {
+        let pts = |c: &[[f64; 2]]| c.iter().map(|p| DVec2::new(p[0], p[1])).collect::<Vec<_>>();
+        Outline { outer: Loop::polygon(pts(&spec.outline)), holes: spec.holes.iter().map(|h| Loop::polygon(pts(h))).collect() }
+    };
+    Ok(outline.validated()?)
+}
+
+/// The outline moved so its bounding box starts at (0, 0).
+fn to_origin(mut o: Outline) -> Outline {
+    let lo = o.outer.points().iter().fold(DVec2::splat(f64::INFINITY), |lo, p| lo.min(*p));
+    if !lo.is_finite() {
+        return o;
+    }
+    for l in std::iter::once(&mut o.outer).chain(o.holes.iter_mut()) {
+        l.corners.iter_mut().for_each(|p| *p -= lo);
+        l.edges.iter_mut().for_each(|e| e.between.iter_mut().for_each(|p| *p -= lo));
+    }
+    o
+}
+
+/// The outer edges a run [first corner, last corner] covers, going forward.
+pub fn run_edges(corners: usize, run: [usize; 2]) -> Vec<usize> {
+    let mut e = Vec::new();
+    let mut k = run[0];
+    while k != run[1] {
+        e.push(k);
+        k = (k + 1) % corners;
+    }
+    e
+}
+
+/// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap`.
+pub fn placement(cl: &ClothPiece, outline: &Outline) -> Placement {
+    match &cl.wrap {
+        None => {
+            let u = DVec3::from(cl.u_axis).normalize();
+            let v = (DVec3::from(cl.v_axis) - u * u.dot(DVec3::from(cl.v_axis))).normalize();
+            Placement::Flat { origin: DVec3::from(cl.origin), u, v }
+        }
+        Some(w) => {
+            let axis = DVec3::from(w.axis).normalize();
+            let front = DVec3::from(w.front);
+            let front = (front - axis * axis.dot(front)).normalize();
+            let pts = outline.outer.points();
+            let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+            Placement::Wrap { origin: DVec3::from(w.origin), axis, front, radius: w.radius, angle: w.angle.to_radians(), centre_x: 0.5 * (lo + hi) }
+        }
+    }
+}
+
+/// Springs of an irregular triangle mesh, by vertex pair: a stretch spring
+/// on every edge, and for every edge two triangles share a bend spring
+/// between the two vertices opposite it. Pairs in first-seen order, each once.
+pub fn mesh_springs(triangles: &[[u32; 3]]) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
+    let mut edge_owner: HashMap<(u32, u32), (usize, u32)> = HashMap::new();
+    let mut stretch = Vec::new();
+    let mut bend = Vec::new();
+    let mut bend_seen = std::collections::HashSet::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b, opposite) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            let key = (a.min(b), a.max(b));
+            match edge_owner.get(&key) {
+                None => {
+                    edge_owner.insert(key, (stretch.len(), opposite));
+                    stretch.push([key.0, key.1]);
+                }
+                Some(&(_, other)) => {
+                    let pair = (other.min(opposite), other.max(opposite));
+                    // Two quads' diagonals can name the same pair: one spring each.
+                    if other != opposite && bend_seen.insert(pair) {
+                        bend.push([pair.0, pair.1]);
+                    }
+                }
+            }
+        }
+    }
+    (stretch, bend)
+}
+
+/// Vertex masses from triangle areas: each vertex a third of its triangles' mass, kg.
+pub fn vertex_masses(points: &[DVec2], triangles: &[[u32; 3]], density: f64) -> Vec<f64> {
+    let mut m = vec![0.0; points.len()];
+    for t in triangles {
+        let [a, b, c] = t.map(|v| points[v as usize]);
+        let area = 0.5 * (b - a).perp_dot(c - a).abs();
+        for &v in t {
+            m[v as usize] += density * area / 3.0;
+        }
+    }
+    m
+}
+
+/// A greedy colouring of springs (as vertex pairs) into classes that share
+/// no vertex: at most 2 Δ − 1 classes, Δ + 1 or so in practice on a triangle mesh.
+pub fn colour_springs(pairs: &[[u32; 2]], vertices: usize) -> Vec<u8> {
+    let mut used: Vec<u64> = vec![0; vertices];
+    pairs
+        .iter()
+        .map(|&[a, b]| {
+            let taken = used[a as usize] | used[b as usize];
+            let c = (!taken).trailing_zeros().min(63);
+            used[a as usize] |= 1 << c;
+            used[b as usize] |= 1 << c;
+            c as u8
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_quad_of_two_triangles_has_five_stretch_springs_and_one_bend() {
+        let tris = [[0, 1, 2], [0, 2, 3]];
+        let (s, b) = mesh_springs(&tris);
+        assert_eq!(s.len(), 5);
+        assert_eq!(b, vec![[1, 3]]);
+    }
+
+    #[test]
+    fn colouring_gives_no_two_springs_of_a_class_a_shared_vertex() {
+        let tris: Vec<[u32; 3]> = (0..6).map(|k| [6, k, (k + 1) % 6]).collect();
+        let (s, _) = mesh_springs(&tris);
+        let c = colour_springs(&s, 7);
+        for i in 0..s.len() {
+            for j in i + 1..s.len() {
+                if c[i] == c[j] {
+                    assert!(s[i].iter().all(|v| !s[j].contains(v)), "{:?} {:?} share class {}", s[i], s[j], c[i]);
+                }
+            }
+        }
+        // The hub has degree 6: at least 6 classes.
+        assert!(*c.iter().max().unwrap() >= 5);
+    }
+
+    #[test]
+    fn masses_sum_to_density_times_area() {
+        let p = [DVec2::ZERO, DVec2::new(2.0, 0.0), DVec2::new(2.0, 1.0), DVec2::new(0.0, 1.0)];
+        let m = vertex_masses(&p, &[[0, 1, 2], [0, 2, 3]], 0.2);
+        assert!((m.iter().sum::<f64>() - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn runs_wrap_past_the_last_corner() {
+        assert_eq!(run_edges(5, [3, 1]), vec![3, 4, 0]);
+        assert_eq!(run_edges(5, [1, 3]), vec![1, 2]);
+    }
+}

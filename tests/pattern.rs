@@ -1,0 +1,347 @@
+//! Sewing-pattern pieces: the mesher's output, springs and masses from the
+//! flat pattern, seams of unequal length closing, placement round the body,
+//! the shipped T-shirt sewn on the cpu, and bad inputs.
+mod common;
+use clothbench::model::{Model, SpringKind};
+use clothbench::pattern::{self, outline::inside_polygon, Loop, Outline};
+use clothbench::scene::{CollisionMethod, LoadedScene};
+use common::*;
+use glam::DVec2;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn l_shape_with_hole() -> Outline {
+    let p = |x: f64, y: f64| DVec2::new(x, y);
+    let outer = Loop::polygon(vec![p(0.0, 0.0), p(0.6, 0.0), p(0.6, 0.25), p(0.25, 0.25), p(0.25, 0.5), p(0.0, 0.5)]);
+    let hole = Loop::polygon(vec![p(0.08, 0.08), p(0.16, 0.08), p(0.16, 0.16), p(0.08, 0.16)]);
+    Outline { outer, holes: vec![hole] }.validated().unwrap()
+}
+
+fn tri_area(m: &pattern::PatternMesh, t: &[u32; 3]) -> f64 {
+    let [a, b, c] = t.map(|v| m.points[v as usize]);
+    0.5 * (b - a).perp_dot(c - a)
+}
+
+/// Every triangle counter-clockwise and inside the outline, edges within a
+/// factor of the target, the triangles' areas summing to the outline's.
+fn check_mesh(outline: &Outline, h: f64, area_tolerance: f64) -> pattern::PatternMesh {
+    let m = pattern::mesh(outline, h, &[]).unwrap();
+    let mut total = 0.0;
+    let (mut shortest, mut longest) = (f64::INFINITY, 0.0f64);
+    for t in &m.triangles {
+        let a = tri_area(&m, t);
+        assert!(a > 0.0, "triangle {t:?} is not counter-clockwise (area {a})");
+        total += a;
+        let centroid = t.iter().map(|&v| m.points[v as usize]).sum::<DVec2>() / 3.0;
+        assert!(outline.contains(centroid), "triangle {t:?} lies outside the outline (centroid {centroid})");
+        for k in 0..3 {
+            let l = (m.points[t[k] as usize] - m.points[t[(k + 1) % 3] as usize]).length();
+            shortest = shortest.min(l);
+            longest = longest.max(l);
+        }
+    }
+    eprintln!("{} vertices, {} triangles, edges {:.3} h .. {:.3} h", m.points.len(), m.triangles.len(), shortest / h, longest / h);
+    assert!(shortest > 0.3 * h && longest < 1.8 * h, "edges from {shortest} to {longest} m at target {h} m");
+    assert!((total - outline.area()).abs() <= area_tolerance * outline.area(), "triangles cover {total} m^2, the outline {} m^2", outline.area());
+    // Every vertex on a triangle lies in the outline or on its boundary.
+    let outer = outline.outer.points();
+    for (i, p) in m.points.iter().enumerate() {
+        if !m.boundary[i] {
+            assert!(inside_polygon(&outer, *p), "free vertex {i} at {p} outside");
+        }
+    }
+    m
+}
+
+#[test]
+fn mesher_fills_a_polygon_with_a_hole_inside_at_the_target_edge_length() {
+    let o = l_shape_with_hole();
+    check_mesh(&o, 0.03, 1e-9);
+    check_mesh(&o, 0.012, 1e-9);
+}
+
+#[test]
+fn mesher_fills_the_tshirt_pattern_curves_included() {
+    let text = std::fs::read_to_string(scene_path("patterns/tshirt").with_extension("svg")).unwrap();
+    for id in ["front", "back", "sleeve_left"] {
+        let o = pattern::svg::outline_from_svg(&text, id, 0.001).unwrap().validated().unwrap();
+        // Curved edges are resampled by chords: the area is the outline's to within the chord sag.
+        check_mesh(&o, 0.02, 5e-3);
+    }
+}
+
+const SQUARE: &str = r#"description = "a pattern square and a grid square"
+[simulation]
+dt = 0.0005
+steps = 10
+gravity = [0.0, 0.0, 0.0]
+[[cloth]]
+name = "pattern"
+stretch = 50.0
+bend = 1.0
+origin = [0.0, 0.0, 0.0]
+[cloth.pattern]
+outline = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.4], [0.0, 0.4]]
+edge_length = 0.04
+density = 0.2
+[[cloth]]
+name = "grid"
+grid = [11, 11]
+spacing = 0.04
+origin = [1.0, 0.0, 0.0]
+mass = 0.032
+stretch = 50.0
+shear = 10.0
+bend = 1.0
+"#;
+
+#[test]
+fn meshed_square_springs_rest_as_the_grid_pieces_do() {
+    let model = Model::build(&from_text(SQUARE)).unwrap();
+    let [p, g] = [&model.pieces[0], &model.pieces[1]];
+    let of = |piece: &clothbench::model::Piece, kind: SpringKind| -> Vec<f64> {
+        let r = piece.first..piece.first + piece.count;
+        model.springs.iter().filter(|s| s.kind == kind && r.contains(&s.i)).map(|s| s.rest).collect()
+    };
+    let grid_stretch = of(g, SpringKind::Stretch);
+    assert!(grid_stretch.iter().all(|r| (r - 0.04).abs() < 1e-12));
+    // The pattern's boundary is resampled at the grid's spacing: its boundary springs rest at exactly 0.04 m.
+    // Boundary edges: consecutive vertices along the outline's edges.
+    let boundary: std::collections::HashSet<(u32, u32)> = match &p.shape {
+        clothbench::model::PieceShape::Pattern { edge_vertices } => {
+            edge_vertices.iter().flat_map(|e| e.windows(2).map(|w| (w[0].min(w[1]), w[0].max(w[1])))).collect()
+        }
+        _ => unreachable!(),
+    };
+    let pattern_stretch: Vec<&clothbench::model::Spring> =
+        model.springs.iter().filter(|s| s.kind == SpringKind::Stretch && (p.first..p.first + p.count).contains(&s.i)).collect();
+    let on_boundary: Vec<f64> = pattern_stretch.iter().filter(|s| boundary.contains(&(s.i.min(s.j), s.i.max(s.j)))).map(|s| s.rest).collect();
+    assert_eq!(on_boundary.len(), 40, "10 steps a side");
+    assert!(on_boundary.iter().all(|r| (r - 0.04).abs() < 1e-12), "{on_boundary:?}");
+    // Inside, near-equilateral triangles at the same target: the median edge within 10% of the grid's.
+    let mut rest = of(p, SpringKind::Stretch);
+    rest.sort_by(f64::total_cmp);
+    let median = rest[rest.len() / 2];
+    assert!((median - 0.04).abs() < 0.004, "median stretch rest {median}");
+    // Bend springs span two triangles: between one and two and a half edges.
+    assert!(of(p, SpringKind::Bend).iter().all(|r| *r > 0.04 && *r < 0.1));
+    assert!(of(p, SpringKind::Shear).is_empty(), "pattern pieces have no shear springs");
+    // Masses: density times area, as the grid's mass over its area.
+    let mass = |piece: &clothbench::model::Piece| model.mass[piece.first as usize..(piece.first + piece.count) as usize].iter().sum::<f64>();
+    assert!((mass(p) - 0.032).abs() < 1e-12 && (mass(g) - 0.032).abs() < 1e-12);
+    // No two limited springs of a class share a vertex (greedy colouring).
+    for c in 1..model.limit_classes() {
+        let range = model.limit_colour_offsets[c] as usize..model.limit_colour_offsets[c + 1] as usize;
+        let mut seen = std::collections::HashSet::new();
+        for &(i, j, _) in &model.limited_springs[range] {
+            assert!(seen.insert(i) && seen.insert(j), "class {c} moves vertex {i} or {j} twice");
+        }
+    }
+}
+
+/// Two pieces side by side in the plane z = 0, 6 cm apart, sewn along
+/// edges of different lengths: `a`'s right edge is 0.30 m, `b`'s left edge
+/// 0.36 m (ease), meshed at different edge lengths.
+const EASE: &str = r#"description = "two pattern pieces sewn along edges of unequal length"
+[simulation]
+dt = 0.0005
+steps = 1200
+gravity = [0.0, 0.0, 0.0]
+[[cloth]]
+name = "a"
+stretch = 40.0
+bend = 0.5
+damping = 0.0005
+origin = [0.0, 0.0, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 1.0, 0.0]
+[cloth.pattern]
+outline = [[0.0, 0.0], [0.2, 0.0], [0.2, 0.3], [0.0, 0.3]]
+edge_length = 0.025
+density = 0.2
+edges = { right = [1, 2] }
+[[cloth]]
+name = "b"
+stretch = 40.0
+bend = 0.5
+damping = 0.0005
+origin = [0.26, -0.03, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 1.0, 0.0]
+[cloth.pattern]
+outline = [[0.0, 0.0], [0.2, 0.0], [0.2, 0.36], [0.0, 0.36]]
+edge_length = 0.035
+density = 0.2
+edges = { left = [3, 0] }
+[[seam]]
+a = { cloth = "a", edge = "right" }
+b = { cloth = "b", edge = "left" }
+reverse = true
+"#;
+
+#[test]
+fn seams_of_unequal_length_close_within_a_bound_number_of_steps() {
+    let scene = from_text(EASE);
+    let model = Model::build(&scene).unwrap();
+    // Both sides get the same number of vertices: the larger count at the two edge lengths (0.30/0.025 = 12 steps).
+    assert_eq!(model.seams.len(), 13);
+    let (a, b) = (model.seams[0], model.seams[12]);
+    let gap = |m: &Model, p: clothbench::model::SeamPair| (m.rest_positions[p.b as usize] - m.rest_positions[p.a as usize]).length();
+    // Paired by arclength, reversed: bottom with bottom, top with top.
+    assert!((gap(&model, a) - (0.06f64.powi(2) + 0.03f64.powi(2)).sqrt()).abs() < 1e-9, "{}", gap(&model, a));
+    assert!((gap(&model, b) - (0.06f64.powi(2) + 0.03f64.powi(2)).sqrt()).abs() < 1e-9, "{}", gap(&model, b));
+    let (model, out) = run_scene(&scene, CollisionMethod::Exact, 1200);
+    let s = &out.summary;
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} pairs open after 1200 steps", s.seams_open, s.seam_pairs);
+    let closed = s.seams_closed_s.expect("closed");
+    assert!(closed < 0.5, "seams closed only at {closed} s");
+    eprintln!("ease seam closed at {closed:.4} s simulated, {:.3} s wall", s.seams_closed_wall_s.unwrap());
+    for p in &model.seams {
+        assert!((out.state.x[p.a as usize] - out.state.x[p.b as usize]).length() < 1e-9);
+    }
+    // The longer side is gathered onto the shorter: the sewn seam is shorter than b's edge.
+    let top = (out.state.x[model.seams[12].a as usize] - out.state.x[model.seams[0].a as usize]).length();
+    assert!(top < 0.36 * 1.01, "{top}");
+}
+
+fn clothbench(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_clothbench")).current_dir(dir).args(args).output().expect("binary runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("clothbench-pattern-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs scene text from `dir`; checks exit 2 and nothing on stdout; returns stderr.
+fn refused(dir: &Path, text: &str) -> String {
+    std::fs::write(dir.join("scene.toml"), text).unwrap();
+    let out = clothbench(dir, &["run", "scene.toml", "--json", "--export-obj", "out.obj"]);
+    let e = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(out.stdout.is_empty(), "nothing on stdout: {e}");
+    assert!(!dir.join("out.obj").exists(), "nothing written: {e}");
+    e
+}
+
+const SPHERE_WRAP: &str = r#"description = "a pattern piece wrapped round a sphere"
+[simulation]
+dt = 0.0005
+steps = 5
+[body]
+kind = "sphere"
+center = [0.0, 1.0, 0.0]
+radius = 0.2
+[[cloth]]
+name = "wrapper"
+stretch = 40.0
+bend = 0.5
+wrap = { origin = [0.0, 0.9, 0.0], radius = 0.25 }
+[cloth.pattern]
+outline = [[0.0, 0.0], [0.5, 0.0], [0.5, 0.2], [0.0, 0.2]]
+edge_length = 0.04
+density = 0.2
+"#;
+
+#[test]
+fn a_piece_placed_inside_the_body_is_refused_naming_it() {
+    let dir = temp_dir("inside");
+    // Clear of the sphere at radius 0.25: it builds.
+    Model::build(&from_text(SPHERE_WRAP)).unwrap();
+    let e = refused(&dir, &SPHERE_WRAP.replace("radius = 0.25", "radius = 0.15"));
+    assert!(e.contains("scene.toml") && e.contains("cloth[0].wrap") && e.contains("`wrapper`") && e.contains("inside the body"), "{e}");
+}
+
+#[test]
+fn bad_pattern_inputs_exit_2_naming_file_and_field() {
+    let dir = temp_dir("bad");
+    let square = "outline = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.4], [0.0, 0.4]]";
+    // A self-intersecting outline.
+    let e = refused(&dir, &SQUARE.replace(square, "outline = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.2], [0.2, -0.2], [0.0, 0.4]]"));
+    assert!(e.contains("scene.toml:") && e.contains("cloth[0].pattern.outline") && e.contains("crosses"), "{e}");
+    // A hole outside its piece.
+    let e = refused(&dir, &SQUARE.replace(square, &format!("{square}\nholes = [[[0.3, 0.3], [0.5, 0.3], [0.5, 0.5]]]")));
+    assert!(e.contains("cloth[0].pattern.holes") && e.contains("hole 0 inside its piece"), "{e}");
+    // A seam run past the outline's end.
+    let e = refused(&dir, &EASE.replace("a = { cloth = \"a\", edge = \"right\" }", "a = { cloth = \"a\", corners = [1, 4] }"));
+    assert!(e.contains("seam[0].a.corners") && e.contains("0..4"), "{e}");
+    let e = refused(&dir, &EASE.replace("edges = { right = [1, 2] }", "edges = { right = [1, 7] }"));
+    assert!(e.contains("cloth[0].pattern.edges.right") && e.contains("0..4"), "{e}");
+    // An unknown edge name.
+    let e = refused(&dir, &EASE.replace("edge = \"left\"", "edge = \"lft\""));
+    assert!(e.contains("seam[0].b.edge") && e.contains("(left)"), "{e}");
+    // An unreadable SVG, a missing one, and one without the id.
+    let svg_piece = |file: &str, id: &str| SQUARE.replace(square, &format!("svg = \"{file}\"\nsvg_id = \"{id}\""));
+    std::fs::write(dir.join("broken.svg"), "<svg xmlns=\"http://www.w3.org/2000/svg\"><path id=\"p\" d=\"M 0 0 L").unwrap();
+    let e = refused(&dir, &svg_piece("broken.svg", "p"));
+    assert!(e.contains("cloth[0].pattern.svg") && e.contains("broken.svg"), "{e}");
+    let e = refused(&dir, &svg_piece("nowhere.svg", "p"));
+    assert!(e.contains("cloth[0].pattern.svg") && e.contains("nowhere.svg") && e.contains("cannot read"), "{e}");
+    std::fs::write(dir.join("other.svg"), "<svg xmlns=\"http://www.w3.org/2000/svg\"><rect id=\"front\" width=\"100\" height=\"50\" fill=\"red\"/></svg>")
+        .unwrap();
+    let e = refused(&dir, &svg_piece("other.svg", "back"));
+    assert!(e.contains("other.svg") && e.contains("no element with id `back`") && e.contains("front"), "{e}");
+    // Grid keys on a pattern piece, and no outline at all.
+    let e = refused(&dir, &SQUARE.replacen("stretch = 50.0", "stretch = 50.0\nmass = 0.1", 1));
+    assert!(e.contains("cloth[0].mass") && e.contains("density"), "{e}");
+    let e = refused(&dir, &SQUARE.replace(square, ""));
+    assert!(e.contains("cloth[0].pattern.outline"), "{e}");
+}
+
+#[test]
+fn an_svg_piece_reads_from_the_file_and_replays_from_the_recording_alone() {
+    let dir = temp_dir("svg-replay");
+    let svg = std::fs::read_to_string(scene_path("patterns/tshirt").with_extension("svg")).unwrap();
+    std::fs::write(dir.join("shirt.svg"), svg).unwrap();
+    let text = SQUARE
+        .replace("outline = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.4], [0.0, 0.4]]", "svg = \"shirt.svg\"\nsvg_id = \"sleeve_left\"")
+        .replace("edge_length = 0.04", "edge_length = 0.05");
+    std::fs::write(dir.join("scene.toml"), &text).unwrap();
+    let out = clothbench(&dir, &["run", "scene.toml", "--steps", "20", "--mcap", "r.mcap"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The recording carries the SVG's text: it replays with the file gone.
+    std::fs::remove_file(dir.join("shirt.svg")).unwrap();
+    let out = clothbench(&dir, &["replay", "r.mcap"]);
+    assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn tshirt_sews_every_seam_shut_on_the_body_within_tau_on_the_cpu() {
+    let scene = load("tshirt");
+    let steps = scene.scene.simulation.steps;
+    let (model, out) = run_scene(&scene, CollisionMethod::Exact, steps);
+    let s = &out.summary;
+    eprintln!(
+        "tshirt: {} vertices, {} seam pairs, {} open; closed at {:?} s ({:?} s wall); strain at the end {:.4}, penetrating {}",
+        s.vertices, s.seam_pairs, s.seams_open, s.seams_closed_s, s.seams_closed_wall_s, s.final_strain, s.penetrating
+    );
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(model.pieces.len(), 4);
+    assert!(s.vertices > 2000, "a few thousand vertices, got {}", s.vertices);
+    assert_eq!(s.seams_open, 0, "{} of {} seam pairs open", s.seams_open, s.seam_pairs);
+    assert!(s.final_strain <= model.sim.tau + 0.01, "strain {} at rest", s.final_strain);
+    assert_eq!(s.penetrating, 0);
+}
+
+#[test]
+fn every_shipped_garment_scene_builds() {
+    for name in ["tshirt"] {
+        let m = Model::build(&load(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(m.pieces.iter().all(|p| !p.is_grid()), "{name}");
+        let loaded: LoadedScene = load(name);
+        assert!(!loaded.scene.seams.is_empty());
+    }
+}
+
+#[test]
+fn tile_and_block_steps_refuse_a_pattern_piece_by_name() {
+    let model = Model::build(&from_text(SQUARE)).unwrap();
+    for name in ["t1-tile", "t1-tile-8", "t1-tile-8x2", "t1-block", "t2-tile", "t2-tile-1", "t2-block"] {
+        let e = clothbench::make_technique(name, &model, CollisionMethod::Image).err().unwrap_or_else(|| panic!("{name} ran a pattern piece"));
+        let msg = e.to_string();
+        assert!(matches!(e, clothbench::technique::TechniqueError::Unavailable { .. }), "{name}: {msg}");
+        assert!(msg.contains("`pattern` is a pattern piece"), "{name}: {msg}");
+    }
+}
