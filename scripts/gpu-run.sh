@@ -186,6 +186,24 @@ part_human() {
   timeout 90 $B truth-bench --scene human-walk --out results/truth-human 2>&1 | tee -a "$log"
 }
 
+# Issue 27's figures: the garments sewn from patterns on the real body, per
+# technique: one run checked every 20 steps for the measures (seams closed,
+# strain, penetration, misses; the judge runs on the host), one checked only
+# at the end for the time per step; t1 and t2 are image space by definition
+# (on dress-occlusion their maps hide the dress: expected to fail, reported).
+part_garments() {
+  for s in ${GARMENT_SCENES:-tshirt skirt-real dress-occlusion}; do
+    for t in ${GARMENT_TECHNIQUES:-t1 t2 t3}; do
+      step "garment $s on $t: measures (checked every 20 steps)"
+      timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 20 --json > results/garment-$s-$t-measures.json 2> results/garment-$s-$t-measures.err
+      tail -c 1500 results/garment-$s-$t-measures.json | tee -a "$log"; echo | tee -a "$log"; tail -3 results/garment-$s-$t-measures.err | tee -a "$log"
+      step "garment $s on $t: time per step (checked at the end)"
+      timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 100000 --json > results/garment-$s-$t-time.json 2> results/garment-$s-$t-time.err
+      python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); print(s["technique"], s["device"][:60], "ms/step median", s["ms_per_iteration"]["median"], "seams open", s["seams_open"], "strain", s["final_strain"])' results/garment-$s-$t-time.json 2>&1 | tee -a "$log"
+    done
+  done
+}
+
 # The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
 part_stability() {
   step "stability"
@@ -207,7 +225,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

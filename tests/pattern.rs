@@ -325,9 +325,26 @@ fn tshirt_sews_every_seam_shut_on_the_body_within_tau_on_the_cpu() {
     assert_eq!(s.penetrating, 0);
 }
 
+/// The paper's failure case on a garment: the forearm in front of the torso
+/// hides the dress from the front map. Rays sew it with nothing missed;
+/// image space judges the hidden dress inside the body and throws it in
+/// front of the forearm at the first step, which is caught and reported.
+#[test]
+fn dress_behind_the_forearm_is_sewn_by_rays_and_thrown_by_the_maps() {
+    let scene = load("dress-occlusion");
+    let (_, rays) = run_scene(&scene, CollisionMethod::Rays, 1000);
+    let s = &rays.summary;
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!((s.seams_open, s.misses, s.penetrating), (0, 0, 0), "rays: {} open pairs, {} misses, {} penetrating", s.seams_open, s.misses, s.penetrating);
+    let (_, image) = run_scene(&scene, CollisionMethod::Image, 20);
+    let b = image.blowup.expect("image space flings the hidden dress");
+    assert!(b.step <= 2, "caught at step {}", b.step);
+    assert!(image.summary.blowup.as_deref().is_some_and(|m| m.contains("vertex")), "{:?}", image.summary.blowup);
+}
+
 #[test]
 fn every_shipped_garment_scene_builds() {
-    for name in ["tshirt"] {
+    for name in ["tshirt", "skirt-real", "dress-occlusion"] {
         let m = Model::build(&load(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(m.pieces.iter().all(|p| !p.is_grid()), "{name}");
         let loaded: LoadedScene = load(name);
