@@ -210,8 +210,9 @@ struct RayHit {
 };
 
 // The nearest triangle the ray hits within tmax, skipping triangles that
-// contain vertex `skip` (a cloth vertex's own triangles; -1 for none).
-CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip) {
+// contain vertex `skip` or `skip_also` (a cloth vertex's own triangles and
+// its seam partner's; -1 for none).
+CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip, int skip_also = -1) {
     RayHit best = {-1, tmax, 0};
     Vec3 inv = v3(1.f / dir.x, 1.f / dir.y, 1.f / dir.z);
     int stack[BVH_STACK];
@@ -225,6 +226,7 @@ CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* t
             unsigned p = (unsigned)nd.primitive;
             unsigned ia = triangles[3 * p], ib = triangles[3 * p + 1], ic = triangles[3 * p + 2];
             if (skip >= 0 && (ia == (unsigned)skip || ib == (unsigned)skip || ic == (unsigned)skip)) continue;
+            if (skip_also >= 0 && (ia == (unsigned)skip_also || ib == (unsigned)skip_also || ic == (unsigned)skip_also)) continue;
             float t;
             if (ray_triangle(org, dir, point(positions, ia), point(positions, ib), point(positions, ic), best.t, &t) && (best.primitive < 0 || t < best.t)) {
                 best.primitive = nd.primitive;

@@ -244,7 +244,8 @@ int cb_ray_contacts(const float* body_pos, const unsigned* body_tris, unsigned n
                   ray_length,
                   (unsigned)swept,
                   dt,
-                  offset};
+                  offset,
+                  nullptr};  // no seams in the host checks
     int overflowed = 0;
     for (unsigned i = 0; i < n; ++i) {
         CastRay cast[2];

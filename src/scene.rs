@@ -319,7 +319,10 @@ pub struct PatternSpec {
     pub svg: Option<PathBuf>,
     #[serde(default)]
     pub svg_id: String,
-    /// Metres per SVG user unit (0.001: the file is drawn in millimetres).
+    /// Metres per SVG user unit after the file's own transforms (0.001: drawn
+    /// in millimetres). usvg sizes the root in CSS pixels: a file whose
+    /// `width` is given in mm scales its viewBox to 96 px per inch, so give
+    /// such a file 0.0254 / 96 (or a unitless width equal to its viewBox's).
     #[serde(default = "default_svg_units")]
     pub svg_units: f64,
     /// The SVG file's text, which recordings carry so they replay without the file.

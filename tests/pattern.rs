@@ -362,3 +362,22 @@ fn tile_and_block_steps_refuse_a_pattern_piece_by_name() {
         assert!(msg.contains("`pattern` is a pattern piece"), "{name}: {msg}");
     }
 }
+
+/// Cloth-cloth collision between a garment's layers (front against back
+/// under the arms, sleeves against the sides) on the ray method: sewn
+/// partners' triangles are no obstacle, and the shirt ends with no edge
+/// through a triangle.
+#[test]
+fn tshirt_layers_collide_with_each_other_on_the_ray_method() {
+    let mut scene = load("tshirt");
+    scene.scene.collision.method = CollisionMethod::Rays;
+    scene.scene.collision.self_collision = true;
+    let (model, out) = run_scene(&scene, CollisionMethod::Rays, 1000);
+    let s = &out.summary;
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} pairs open", s.seams_open, s.seam_pairs);
+    assert_eq!(s.self_intersections, 0);
+    assert_eq!(s.penetrating, 0);
+    // Every sewn pair is one point: no ray of a seam vertex stops on its partner's triangles.
+    assert!(model.seams.iter().all(|p| model.seam_partner[p.a as usize] == p.b && model.seam_partner[p.b as usize] == p.a));
+}

@@ -130,6 +130,8 @@ pub struct RayCollision {
     body: Option<DeviceBody>,
     cloth: Option<ClothBvh>,
     cloth_triangles: U32s,
+    /// Model::seam_partner, for the cloth rays' skip of a sewn partner's triangles.
+    cloth_partner: U32s,
     /// A one-float stand-in for absent buffers (no body, no self-collision).
     none_f32: F32s,
     none_u32: U32s,
@@ -156,6 +158,7 @@ impl RayCollision {
         let n = model.vertex_count();
         let flat_tris = |t: &[[u32; 3]]| t.iter().flatten().copied().collect::<Vec<u32>>();
         let cloth_triangles = stream.clone_htod(&flat_tris(&model.triangles)).map_err(up)?;
+        let cloth_partner = stream.clone_htod(&model.seam_partner).map_err(up)?;
         let mut body = None;
         let mut part_start_count = 0;
         if model.body.is_present() {
@@ -223,6 +226,7 @@ impl RayCollision {
             body,
             cloth,
             cloth_triangles,
+            cloth_partner,
             none_f32: stream.alloc_zeros::<f32>(NONE_LEN).map_err(up)?,
             none_u32: stream.alloc_zeros::<u32>(NONE_LEN).map_err(up)?,
             no_rays: stream.alloc_zeros::<f32>(NONE_LEN).map_err(up)?,
@@ -391,6 +395,7 @@ impl DeviceCollision for RayCollision {
             part_starts: body.map_or(&self.none_u32, |b| &b.part_starts),
             cloth_nodes: self.cloth.as_ref().map_or(none, |c| &c.bvh.nodes),
             cloth_triangles: &self.cloth_triangles,
+            cloth_partner: &self.cloth_partner,
             buffer: &mut self.buffer,
             target: &mut self.target,
             surface: &mut self.surface,
