@@ -410,3 +410,27 @@ fn rrd_recordings_carry_the_viewer_layout() {
     // The layout is not recording data: no stream of the run is a blueprint entity.
     assert!(r.streams.keys().all(|k| !k.starts_with("view/") && !k.starts_with("container/")), "{:?}", r.streams.keys());
 }
+
+/// A sewn garment's recordings show its seams: the two sides of each seam
+/// as lines in both formats, the open-pair count per step in Rerun, and the
+/// pieces told apart by colour.
+#[test]
+fn garment_recordings_show_the_seams_and_colour_the_pieces() {
+    let (rrd, mcap) = (tmp("skirt-real.rrd"), tmp("skirt-real.mcap"));
+    record(&["run", "skirt-real", "--steps", "20", "--record-every", "10"], &rrd, &mcap);
+    let m = reader::read(&mcap).unwrap();
+    assert!(has(&m, "/seams"), "{:?}", m.streams);
+    let r = reader::read(&rrd).unwrap();
+    assert!(has(&r, "world/cloth/seams") && has(&r, "metrics/seams_open"), "{:?}", r.streams);
+    // Two pieces, two colours, every vertex coloured by its own piece.
+    let model = clothbench::model::Model::build(&common::load("skirt-real")).unwrap();
+    let colours = clothbench::record::vertex_piece_colours(&model);
+    let [a, b] = [&model.pieces[0], &model.pieces[1]];
+    assert!(colours[a.first as usize..(a.first + a.count) as usize].iter().all(|c| *c == clothbench::record::piece_colour(0)));
+    assert!(colours[b.first as usize..(b.first + b.count) as usize].iter().all(|c| *c == clothbench::record::piece_colour(1)));
+    assert_ne!(clothbench::record::piece_colour(0), clothbench::record::piece_colour(1));
+    // Each seam gives two lines, one through each side's paired vertices.
+    let lines = clothbench::record::seam_lines(&model, &model.rest_positions);
+    assert_eq!(lines.len(), 2 * model.scene.scene.seams.len());
+    assert_eq!(lines.iter().map(Vec::len).sum::<usize>(), 2 * model.seams.len());
+}

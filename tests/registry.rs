@@ -177,9 +177,16 @@ fn the_reference_reports_records_and_replays_under_its_own_name() {
 /// belongs to the body).
 #[test]
 fn the_model_does_not_depend_on_collision_detection() {
-    let src = std::fs::read_to_string(clothbench::scene::project_root().join("src/model.rs")).unwrap();
-    let uses: Vec<&str> = src.lines().filter(|l| !l.trim_start().starts_with("//") && l.contains("collision::")).collect();
-    assert!(uses.is_empty(), "src/model.rs uses the collision module: {uses:?}");
+    let dir = clothbench::scene::project_root().join("src/model");
+    let mut files = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let src = std::fs::read_to_string(&path).unwrap();
+        files += 1;
+        let uses: Vec<&str> = src.lines().filter(|l| !l.trim_start().starts_with("//") && l.contains("collision::")).collect();
+        assert!(uses.is_empty(), "{} uses the collision module: {uses:?}", path.display());
+    }
+    assert!(files >= 2, "src/model/ holds mod.rs and pieces.rs");
 }
 
 /// The CUDA layer's errors say by their type whether a technique is

@@ -162,10 +162,12 @@ fn bandwidth_floor_counts_the_seam_kernels_and_no_fusion_on_garments() {
     // t1 fuses no kernels where seams run between integration and collision.
     let unfused = bytes_per_vertex_step(&skirt, Fusion::None);
     assert_eq!(bytes_per_vertex_step(&skirt, Fusion::IntegrateCollide), unfused);
-    // hold (68 B) + close and rejoin (100 B each) per vertex.
+    // hold (68 B) + close and a rejoin after every velocity-modification pass (100 B each) per vertex.
     let mut seamless = skirt.clone();
     seamless.seams.clear();
-    assert_eq!(unfused - bytes_per_vertex_step(&seamless, Fusion::None), 268.0);
+    let passes = skirt.sim.velocity_passes as f64;
+    assert!(passes > 0.0);
+    assert_eq!(unfused - bytes_per_vertex_step(&seamless, Fusion::None), 68.0 + (1.0 + passes) * 100.0);
     assert!(bytes_per_vertex_step(&seamless, Fusion::IntegrateCollide) < bytes_per_vertex_step(&seamless, Fusion::None));
 }
 

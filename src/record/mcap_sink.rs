@@ -6,7 +6,8 @@
 //! (foxglove.SceneUpdate), `/collisions/colliding`, `/collisions/misses`,
 //! `/collisions/false_hits` (foxglove.PointCloud: x y z), `/collisions/rays`
 //! (foxglove.SceneUpdate, a line list), `/maps/{front,back}/{depth,normal}`
-//! (foxglove.RawImage, `32FC1` / `rgba8`), `/metrics` (JSON).
+//! (foxglove.RawImage, `32FC1` / `rgba8`), `/seams` (foxglove.SceneUpdate:
+//! each seam's two sides as line strips, when the scene has seams), `/metrics` (JSON).
 //! Metadata `clothbench.run` holds the run description; attachments hold the
 //! scene files and an OBJ body, so the file alone can be re-run.
 
@@ -214,6 +215,27 @@ impl McapSink {
         self.write("/cloth", t, &point_cloud(t, &["x", "y", "z", "nx", "ny", "nz"], &data))
     }
 
+    /// Each seam's two sides as yellow line strips (they meet once it has closed).
+    fn seams(&mut self, model: &crate::model::Model, t: f64, x: &[DVec3]) -> Result<(), RecordError> {
+        if model.seams.is_empty() {
+            return Ok(());
+        }
+        let lines = super::seam_lines(model, x)
+            .into_iter()
+            .map(|strip| fg::LinePrimitive {
+                r#type: fg::line_primitive::Type::LineStrip as i32,
+                pose: pose(DVec3::ZERO, DQuat::IDENTITY),
+                thickness: 2.0,
+                scale_invariant: true,
+                points: strip.iter().map(|p| fg::Point3 { x: p[0] as f64, y: p[1] as f64, z: p[2] as f64 }).collect(),
+                color: color(0.98, 0.9, 0.15, 1.0),
+                ..Default::default()
+            })
+            .collect();
+        let e = fg::SceneEntity { timestamp: timestamp(t), frame_id: "world".into(), id: "seams".into(), lines, ..Default::default() };
+        self.write("/seams", t, &fg::SceneUpdate { deletions: Vec::new(), entities: vec![e] })
+    }
+
     fn finish(&mut self) -> Result<(), RecordError> {
         if let Some(mut w) = self.writer.take() {
             w.finish().map_err(|e| self.err(e))?;
@@ -253,12 +275,14 @@ impl Sink for McapSink {
         if let Some(b) = start.body {
             self.write("/body", 0.0, &body_entity(0.0, b))?;
         }
-        self.cloth(start.model, 0.0, &start.initial.x)
+        self.cloth(start.model, 0.0, &start.initial.x)?;
+        self.seams(start.model, 0.0, &start.initial.x)
     }
 
     fn step(&mut self, f: &Frame) -> Result<(), RecordError> {
         let t = f.state.time;
         self.cloth(f.model, t, &f.state.x)?;
+        self.seams(f.model, t, &f.state.x)?;
         if let Some(b) = f.body_update {
             if f.state.step > 1 || !f.model.body.is_static() {
                 self.write("/body", t, &body_entity(t, b))?;
