@@ -6,6 +6,10 @@
 //! checks ranges and files, locating the offending key in the source text with
 //! `toml_edit` so every message names file, line and field.
 
+mod pattern;
+
+pub use pattern::{PatternSpec, WrapSpec};
+
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -298,77 +302,6 @@ impl ClothPiece {
     pub fn is_pattern(&self) -> bool {
         self.pattern.is_some()
     }
-}
-
-/// A pattern piece: a 2-D outline in metres (given here or read from an SVG
-/// file's path), meshed into near-uniform triangles.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct PatternSpec {
-    /// Corners of the outline, [x, y] m, joined by straight edges (closed).
-    #[serde(default)]
-    pub outline: Vec<[f64; 2]>,
-    /// Holes, each a list of corners like `outline`.
-    #[serde(default)]
-    pub holes: Vec<Vec<[f64; 2]>>,
-    /// An SVG file (relative to the scene file) to read the outline from, in
-    /// place of `outline`: the path or shape of id `svg_id`; its first
-    /// subpath is the outline, further subpaths holes. Corners are the
-    /// path's nodes; curves are flattened.
-    #[serde(default)]
-    pub svg: Option<PathBuf>,
-    #[serde(default)]
-    pub svg_id: String,
-    /// Metres per SVG user unit after the file's own transforms (0.001: drawn
-    /// in millimetres). usvg sizes the root in CSS pixels: a file whose
-    /// `width` is given in mm scales its viewBox to 96 px per inch, so give
-    /// such a file 0.0254 / 96 (or a unitless width equal to its viewBox's).
-    #[serde(default = "default_svg_units")]
-    pub svg_units: f64,
-    /// The SVG file's text, which recordings carry so they replay without the file.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub svg_text: Option<String>,
-    /// Target triangle edge length, m.
-    pub edge_length: f64,
-    /// Areal density, kg/m².
-    pub density: f64,
-    /// Named runs of the outline for seams: name -> [first corner, last
-    /// corner], the run going forward along the outline (wrapping past the last corner).
-    #[serde(default)]
-    pub edges: std::collections::BTreeMap<String, [usize; 2]>,
-    /// Pinned corners (indices into the outline's corners).
-    #[serde(default)]
-    pub pins: Vec<usize>,
-}
-
-fn default_svg_units() -> f64 {
-    0.001
-}
-
-/// A cylinder a pattern piece starts wrapped round (see pattern::Placement::Wrap).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct WrapSpec {
-    /// The point on the axis at pattern height y = 0, m.
-    pub origin: [f64; 3],
-    /// Axis direction (the pattern's +y runs along it).
-    #[serde(default = "default_wrap_axis")]
-    pub axis: [f64; 3],
-    /// Direction of angle 0 (made perpendicular to the axis).
-    #[serde(default = "default_wrap_front")]
-    pub front: [f64; 3],
-    /// m.
-    pub radius: f64,
-    /// Angle of the piece's centre line from `front`, towards axis × front, degrees.
-    #[serde(default)]
-    pub angle: f64,
-}
-
-fn default_wrap_axis() -> [f64; 3] {
-    [0.0, 1.0, 0.0]
-}
-fn default_wrap_front() -> [f64; 3] {
-    [0.0, 0.0, 1.0]
 }
 
 fn default_u_axis() -> [f64; 3] {
@@ -897,99 +830,6 @@ impl Scene {
         }
         if col.self_collision && col.method != CollisionMethod::Rays {
             return Err(loc.error(&[c, N("self_collision")], "expected self_collision only with method = \"rays\""));
-        }
-        Ok(())
-    }
-}
-
-impl Scene {
-    /// A pattern piece's own checks: its outline (read and checked), the
-    /// mesher's settings, named edges and pins inside the outline, and its placement.
-    fn validate_pattern(&self, loc: &Locator, base: &Path, ci: usize, cl: &ClothPiece, pat: &PatternSpec) -> Result<(), SceneError> {
-        use Key::{Index as I, Name as N};
-        let p = |k: &'static str| [N("cloth"), I(ci), N(k)];
-        let q = |k: &'static str| [N("cloth"), I(ci), N("pattern"), N(k)];
-        if cl.grid != [0, 0] || cl.spacing != 0.0 || !cl.pins.is_empty() {
-            return Err(loc.error(
-                &p("grid"),
-                "expected no grid, spacing or grid pins on a pattern piece (its mesh comes from pattern.edge_length; pins from pattern.pins)",
-            ));
-        }
-        if cl.mass != 0.0 {
-            return Err(loc.error(&p("mass"), "expected no mass on a pattern piece: give pattern.density (kg/m^2)"));
-        }
-        if cl.shear != 0.0 {
-            return Err(loc.error(&p("shear"), "expected no shear stiffness on a pattern piece: its triangle edges (stretch springs) carry shear"));
-        }
-        if !(pat.edge_length.is_finite() && pat.edge_length > 0.0) {
-            return Err(loc.error(&q("edge_length"), format!("expected a target edge length in metres > 0, got {}", pat.edge_length)));
-        }
-        if !(pat.density.is_finite() && pat.density > 0.0) {
-            return Err(loc.error(&q("density"), format!("expected an areal density in kg/m^2 > 0, got {}", pat.density)));
-        }
-        let source = match (&pat.svg, pat.outline.is_empty()) {
-            (Some(_), false) => return Err(loc.error(&q("svg"), "expected either `outline` or `svg`, not both")),
-            (None, true) if pat.svg_text.is_none() => return Err(loc.error(&q("outline"), "expected `outline` (corners [x, y] in metres) or `svg` (a file)")),
-            (Some(_), true) => "svg",
-            (None, true) => "svg_text",
-            (None, false) => "outline",
-        };
-        if source != "outline" && !(pat.svg_units.is_finite() && pat.svg_units > 0.0) {
-            return Err(loc.error(&q("svg_units"), format!("expected metres per SVG unit > 0, got {}", pat.svg_units)));
-        }
-        let outline = crate::pattern::outline_of(pat, base).map_err(|e| {
-            let field = match &e {
-                crate::pattern::PatternError::Outline(crate::pattern::OutlineError::HoleOutside(_) | crate::pattern::OutlineError::HolesMeet(..))
-                    if source == "outline" =>
-                {
-                    "holes"
-                }
-                _ => source,
-            };
-            loc.error(&q(field), e.to_string())
-        })?;
-        let area = outline.area();
-        let estimate = area / (3f64.sqrt() / 4.0 * pat.edge_length * pat.edge_length) / 2.0;
-        if estimate > 4.0e6 {
-            return Err(loc.error(
-                &q("edge_length"),
-                format!("expected at most about 4 million vertices per piece: {} m^2 at {} m edges would make {estimate:.0}", area, pat.edge_length),
-            ));
-        }
-        let corners = outline.outer.corners.len();
-        for (name, run) in &pat.edges {
-            if run.iter().any(|&c| c >= corners) || run[0] == run[1] {
-                return Err(loc.error(
-                    &[N("cloth"), I(ci), N("pattern"), N("edges"), N(name.as_str())],
-                    format!("expected two different corners of the outline's {corners} (0..{corners}), got {run:?}"),
-                ));
-            }
-        }
-        for (pi, &c) in pat.pins.iter().enumerate() {
-            if c >= corners {
-                return Err(loc.error(&[N("cloth"), I(ci), N("pattern"), N("pins"), I(pi)], format!("expected a corner index below {corners}, got {c}")));
-            }
-        }
-        if let Some(w) = &cl.wrap {
-            let r = |k: &'static str| [N("cloth"), I(ci), N("wrap"), N(k)];
-            for (k, v) in [("origin", w.origin), ("axis", w.axis), ("front", w.front)] {
-                if !finite3(v) {
-                    return Err(loc.error(&r(k), format!("expected three finite numbers, got {v:?}")));
-                }
-            }
-            let (axis, front) = (glam::DVec3::from(w.axis), glam::DVec3::from(w.front));
-            if axis.length() < 1e-9 {
-                return Err(loc.error(&r("axis"), "expected a non-zero axis direction"));
-            }
-            if axis.normalize().cross(front.normalize_or_zero()).length() < 1e-6 {
-                return Err(loc.error(&r("front"), "expected a front direction not parallel to the axis"));
-            }
-            if !(w.radius.is_finite() && w.radius > 0.0) {
-                return Err(loc.error(&r("radius"), format!("expected a radius in metres > 0, got {}", w.radius)));
-            }
-            if !w.angle.is_finite() {
-                return Err(loc.error(&r("angle"), format!("expected an angle in degrees, got {}", w.angle)));
-            }
         }
         Ok(())
     }
