@@ -381,3 +381,17 @@ fn tshirt_layers_collide_with_each_other_on_the_ray_method() {
     // Every sewn pair is one point: no ray of a seam vertex stops on its partner's triangles.
     assert!(model.seams.iter().all(|p| model.seam_partner[p.a as usize] == p.b && model.seam_partner[p.b as usize] == p.a));
 }
+
+/// Pinned corners of a pattern piece never move, seams included: `b` is
+/// pulled onto `a`, whose far corners are pinned.
+#[test]
+fn pinned_pattern_corners_stay_put_while_the_seam_closes() {
+    let scene = from_text(&EASE.replacen("edges = { right = [1, 2] }", "edges = { right = [1, 2] }\npins = [0, 3]", 1));
+    let (model, out) = run_scene(&scene, CollisionMethod::Exact, 1200);
+    let pinned: Vec<usize> = (0..model.vertex_count()).filter(|&v| model.is_pinned(v)).collect();
+    assert_eq!(pinned.len(), 2);
+    for v in pinned {
+        assert_eq!(out.state.x[v], model.rest_positions[v], "pinned vertex {v} moved");
+    }
+    assert_eq!(out.summary.seams_open, 0);
+}
