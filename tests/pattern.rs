@@ -395,3 +395,15 @@ fn pinned_pattern_corners_stay_put_while_the_seam_closes() {
     }
     assert_eq!(out.summary.seams_open, 0);
 }
+
+/// bench resamples a grid piece: a garment's pattern piece is refused with
+/// the way to time it instead, before any work.
+#[test]
+fn bench_refuses_a_pattern_scene_and_says_how_to_time_it() {
+    let dir = temp_dir("bench");
+    let out = clothbench(&dir, &["bench", "--scene", "tshirt", "--techniques", "cpu", "--sizes", "8", "--out", "b"]);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("`front` is a pattern piece") && e.contains("clothbench run tshirt"), "{e}");
+    assert!(!dir.join("b").exists(), "nothing written: {e}");
+}

@@ -92,6 +92,12 @@ pub fn bench_with(
     }
     let mut base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
     crate::scene::Overrides { map_resolution: opts.map_resolution, velocity_passes: opts.velocity_passes, ..Default::default() }.apply(&mut base.scene)?;
+    if let Some(cl) = base.scene.cloths.first().filter(|c| c.is_pattern()) {
+        return Err(ReportError::Invalid(format!(
+            "--scene {}: bench resamples the first cloth piece as an n x n grid, and `{}` is a pattern piece; time a garment with `clothbench run {} --technique T --json`",
+            opts.scene, cl.name, opts.scene
+        )));
+    }
     ensure_dir(&opts.out)?;
     let mut rows = Vec::new();
     // The card's own streaming bandwidth, for a floor measured rather than
