@@ -407,3 +407,23 @@ fn bench_refuses_a_pattern_scene_and_says_how_to_time_it() {
     assert!(e.contains("`front` is a pattern piece") && e.contains("clothbench run tshirt"), "{e}");
     assert!(!dir.join("b").exists(), "nothing written: {e}");
 }
+
+/// A wrap given a clearance instead of a radius fits the cylinder to the
+/// body: round a sphere of radius 0.2 m with 1 cm clearance, the piece
+/// starts about 0.21 m from the axis, its nearest vertex 1 cm off the sphere.
+#[test]
+fn a_wrap_with_a_clearance_fits_its_cylinder_to_the_body() {
+    let scene = from_text(&SPHERE_WRAP.replace("radius = 0.25 }", "clearance = 0.01 }"));
+    let model = Model::build(&scene).unwrap();
+    let pose = model.body.at(0.0);
+    let nearest = model.rest_positions.iter().map(|p| pose.query(*p).unwrap().distance).fold(f64::INFINITY, f64::min);
+    assert!((0.01..0.0105).contains(&nearest), "nearest vertex {nearest} m off the sphere");
+    let radius = model.rest_positions.iter().map(|p| glam::DVec2::new(p.x, p.z).length()).fold(0.0, f64::max);
+    assert!((0.2..0.2105).contains(&radius), "fitted radius {radius}");
+    // Both or neither: refused, naming the table.
+    let dir = temp_dir("clearance");
+    let e = refused(&dir, &SPHERE_WRAP.replace("radius = 0.25 }", "radius = 0.25, clearance = 0.01 }"));
+    assert!(e.contains("cloth[0].wrap") && e.contains("either `radius`"), "{e}");
+    let e = refused(&dir, &SPHERE_WRAP.replace("radius = 0.25 }", "clearance = -0.01 }"));
+    assert!(e.contains("cloth[0].wrap.clearance"), "{e}");
+}

@@ -253,18 +253,18 @@ impl Model {
             });
         }
         let steps = pieces::seam_steps(scene, &outlines)?;
+        let body = BodyModel::new(&sc.body, &scene.path)?;
+        let pose = (body.is_present() && outlines.iter().any(Option::is_some)).then(|| body.at(0.0));
         let mut asm = pieces::Assembly::default();
         for (ci, cl) in sc.cloths.iter().enumerate() {
             match &outlines[ci] {
-                Some(o) => asm.add_pattern(cl, o, &steps[ci]).map_err(|e| piece_error(ci, "pattern", e.to_string()))?,
+                Some(o) => asm.add_pattern(cl, o, &steps[ci], pose.as_ref()).map_err(|(key, e)| piece_error(ci, key, e))?,
                 None => asm.add_grid(cl),
             }
         }
-        let body = BodyModel::new(&sc.body, &scene.path)?;
         // A pattern piece must start outside the body: the collision
         // response would push it out through itself.
-        if body.is_present() {
-            let pose = body.at(0.0);
+        if let Some(pose) = &pose {
             for (ci, piece) in asm.pieces.iter().enumerate() {
                 if piece.is_grid() {
                     continue;

@@ -3,6 +3,7 @@
 //! edges and across shared edges), and the seam pairs that join them.
 
 use super::{Piece, PieceShape, SeamPair, Spring, SpringKind};
+use crate::body::BodyPose;
 use crate::pattern::{self, mesher::default_steps, Outline};
 use crate::scene::{ClothPiece, Edge, LoadedScene, Seam, SeamSide};
 use glam::DVec3;
@@ -90,10 +91,19 @@ impl Assembly {
 
     /// A pattern piece: meshed with `steps` fixing seamed edges' boundary
     /// steps, placed, springs with rest lengths from the flat pattern.
-    pub fn add_pattern(&mut self, cl: &ClothPiece, outline: &Outline, steps: &[Option<usize>]) -> Result<(), pattern::MeshError> {
+    /// `body`: the body at t = 0, which a wrap's `clearance` fits the cylinder
+    /// to. An error names the key at fault (`pattern`, `wrap.clearance`).
+    pub fn add_pattern(&mut self, cl: &ClothPiece, outline: &Outline, steps: &[Option<usize>], body: Option<&BodyPose>) -> Result<(), (&'static str, String)> {
         let spec = cl.pattern.as_ref().expect("a pattern piece");
-        let mesh = pattern::mesh(outline, spec.edge_length, steps)?;
-        let place = pattern::placement(cl, outline);
+        let mesh = pattern::mesh(outline, spec.edge_length, steps).map_err(|e| ("pattern", e.to_string()))?;
+        let mut place = pattern::placement(cl, outline);
+        if let (Some(clearance), Some(body)) = (cl.wrap.as_ref().and_then(|w| w.clearance), body) {
+            let fitted = pattern::fit_radius(&place, &mesh.points, clearance, |p| body.query(p).map(|q| q.distance))
+                .ok_or_else(|| ("wrap.clearance", format!("no cylinder radius up to 3 m keeps piece `{}` {clearance} m clear of the body", cl.name)))?;
+            if let pattern::Placement::Wrap { radius, .. } = &mut place {
+                *radius = fitted;
+            }
+        }
         let first = self.x.len() as u32;
         let g = |v: u32| first + v;
         self.x.extend(mesh.points.iter().map(|p| place.place(*p)));

@@ -71,7 +71,9 @@ pub fn run_edges(corners: usize, run: [usize; 2]) -> Vec<usize> {
     e
 }
 
-/// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap`.
+/// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap` (a
+/// `clearance` instead of a radius is resolved against the body by
+/// [`fit_radius`]; here it is left at 0).
 pub fn placement(cl: &ClothPiece, outline: &Outline) -> Placement {
     match &cl.wrap {
         None => {
@@ -85,9 +87,46 @@ pub fn placement(cl: &ClothPiece, outline: &Outline) -> Placement {
             let front = (front - axis * axis.dot(front)).normalize();
             let pts = outline.outer.points();
             let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
-            Placement::Wrap { origin: DVec3::from(w.origin), axis, front, radius: w.radius, angle: w.angle.to_radians(), centre_x: 0.5 * (lo + hi) }
+            Placement::Wrap {
+                origin: DVec3::from(w.origin),
+                axis,
+                front,
+                radius: w.radius.unwrap_or(0.0),
+                angle: w.angle.to_radians(),
+                centre_x: 0.5 * (lo + hi),
+            }
         }
     }
+}
+
+/// The smallest cylinder radius at which every point of the piece lies at
+/// least `clearance` outside the body (`distance`: the body's signed
+/// distance, m): scanned up from the clearance in 1 cm steps to 3 m, then
+/// halved down to 0.2 mm. `None` when no radius up to 3 m clears it.
+pub fn fit_radius(place: &Placement, points: &[DVec2], clearance: f64, distance: impl Fn(DVec3) -> Option<f64>) -> Option<f64> {
+    let Placement::Wrap { origin, axis, front, angle, centre_x, .. } = *place else { return None };
+    let clear = |radius: f64| {
+        let p = Placement::Wrap { origin, axis, front, radius, angle, centre_x };
+        points.iter().all(|q| distance(p.place(*q)).is_none_or(|d| d >= clearance))
+    };
+    let step = 0.01;
+    let mut r = clearance.max(step);
+    while !clear(r) {
+        r += step;
+        if r > 3.0 {
+            return None;
+        }
+    }
+    let (mut lo, mut hi) = ((r - step).max(0.0), r);
+    while hi - lo > 2e-4 {
+        let mid = 0.5 * (lo + hi);
+        if clear(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi)
 }
 
 /// Springs of an irregular triangle mesh, by vertex pair: a stretch spring

@@ -63,8 +63,14 @@ pub struct WrapSpec {
     /// Direction of angle 0 (made perpendicular to the axis).
     #[serde(default = "default_wrap_front")]
     pub front: [f64; 3],
-    /// m.
-    pub radius: f64,
+    /// Cylinder radius, m; or give `clearance` instead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// The smallest radius (to 0.2 mm) at which every vertex of the piece
+    /// is at least this far outside the body at t = 0, m: the cylinder fits
+    /// the body part it goes round.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<f64>,
     /// Angle of the piece's centre line from `front`, towards axis × front, degrees.
     #[serde(default)]
     pub angle: f64,
@@ -159,8 +165,18 @@ impl Scene {
             if axis.normalize().cross(front.normalize_or_zero()).length() < 1e-6 {
                 return Err(loc.error(&r("front"), "expected a front direction not parallel to the axis"));
             }
-            if !(w.radius.is_finite() && w.radius > 0.0) {
-                return Err(loc.error(&r("radius"), format!("expected a radius in metres > 0, got {}", w.radius)));
+            match (w.radius, w.clearance) {
+                (Some(radius), None) if !(radius.is_finite() && radius > 0.0) => {
+                    return Err(loc.error(&r("radius"), format!("expected a radius in metres > 0, got {radius}")));
+                }
+                (None, Some(c)) if !(c.is_finite() && c >= 0.0) => {
+                    return Err(loc.error(&r("clearance"), format!("expected a clearance in metres >= 0, got {c}")));
+                }
+                (None, Some(_)) if self.body.kind == super::BodyKind::None => {
+                    return Err(loc.error(&r("clearance"), "expected a body to keep clear of: give `radius` without one"));
+                }
+                (Some(_), None) | (None, Some(_)) => {}
+                _ => return Err(loc.error(&[N("cloth"), I(ci), N("wrap")], "expected either `radius` (m) or `clearance` (m from the body)")),
             }
             if !w.angle.is_finite() {
                 return Err(loc.error(&r("angle"), format!("expected an angle in degrees, got {}", w.angle)));
