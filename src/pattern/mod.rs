@@ -25,8 +25,6 @@ pub enum PatternError {
     Svg(String, svg::SvgError),
     #[error(transparent)]
     Outline(#[from] OutlineError),
-    #[error(transparent)]
-    Mesh(#[from] MeshError),
 }
 
 /// The piece's outline, checked: from `outline`/`holes`, or the SVG file (or
