@@ -427,3 +427,31 @@ fn a_wrap_with_a_clearance_fits_its_cylinder_to_the_body() {
     let e = refused(&dir, &SPHERE_WRAP.replace("radius = 0.25 }", "clearance = -0.01 }"));
     assert!(e.contains("cloth[0].wrap.clearance"), "{e}");
 }
+
+/// A seam told not to match vertex counts keeps each side's own: `a`'s
+/// 0.30 m side at 2.5 cm edges has 13 vertices, `b`'s 0.36 m side at 3.5 cm
+/// edges 11; each of `b`'s is paired with `a`'s vertex nearest it in
+/// normalised arclength, and the seam closes.
+#[test]
+fn a_seam_of_different_vertex_counts_pairs_by_arclength_and_closes() {
+    // Pairs at unequal spacing cannot all meet within a few mm (a 3.6 cm
+    // spring of b's would have to span one or two of a's 2.5 cm steps,
+    // past tau): close them within half b's edge length.
+    let scene = from_text(&EASE.replace("reverse = true", "reverse = true\nmatch_vertices = false\ntolerance = 0.018"));
+    let model = Model::build(&scene).unwrap();
+    let side = |piece: usize| match &model.pieces[piece].shape {
+        clothbench::model::PieceShape::Pattern { edge_vertices } => edge_vertices.clone(),
+        _ => unreachable!(),
+    };
+    assert_eq!(side(0)[1].len(), 13, "a's right edge keeps its own 12 steps");
+    assert_eq!(side(1)[3].len(), 11, "b's left edge keeps its own 10 steps");
+    assert_eq!(model.seams.len(), 11);
+    // Ends with ends (reversed: bottom with bottom), each vertex once, in order along a's side.
+    let a_side = &side(0)[1];
+    let order: Vec<usize> = model.seams.iter().map(|p| a_side.iter().position(|v| *v == p.a).expect("on a's side")).collect();
+    assert!(order.windows(2).all(|w| w[0] < w[1]), "{order:?}");
+    assert_eq!((order[0], *order.last().unwrap()), (0, 12));
+    let (_, out) = run_scene(&scene, CollisionMethod::Exact, 1200);
+    assert!(out.summary.stable, "{:?}", out.summary.blowup);
+    assert_eq!(out.summary.seams_open, 0, "{} of {} open", out.summary.seams_open, out.summary.seam_pairs);
+}

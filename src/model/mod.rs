@@ -352,7 +352,7 @@ impl Model {
             *o += shift;
         }
 
-        let seams = pieces::seam_pairs(scene, &pieces, &outlines, nv);
+        let seams = pieces::seam_pairs(scene, &pieces, &outlines, &x);
         let mut seam_partner = vec![u32::MAX; nv];
         for p in &seams {
             seam_partner[p.a as usize] = p.b;

@@ -156,6 +156,10 @@ pub(super) fn seam_steps(scene: &LoadedScene, outlines: &[Option<Outline>]) -> R
     let mut steps: Vec<Vec<Option<usize>>> = outlines.iter().map(|o| o.as_ref().map(|o| vec![None; o.outer.corners.len()]).unwrap_or_default()).collect();
     let err = |field: String, message: String| PieceError { file: scene.path.display().to_string(), field, message };
     for (si, seam) in sc.seams.iter().enumerate() {
+        if !seam.match_vertices {
+            // Each side keeps its own edge length's steps.
+            continue;
+        }
         let sides = [&seam.a, &seam.b].map(|s| {
             let ci = sc.cloths.iter().position(|c| c.name == s.cloth).expect("validated");
             (ci, side_run(&sc.cloths[ci], s, outlines[ci].as_ref()))
@@ -239,9 +243,13 @@ fn side_vertices(piece: &Piece, run: &SideRun) -> Vec<u32> {
 }
 
 /// Seam pairs, the two sides' vertices matched by order along them (equal
-/// steps, so by normalised arclength). A vertex already in a pair (where
-/// seams meet at a corner) keeps its first partner: each vertex has at most one.
-pub(super) fn seam_pairs(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], vertices: usize) -> Vec<SeamPair> {
+/// steps, so by normalised arclength), or, where the counts differ, each
+/// vertex of the shorter list with the other side's vertex nearest it in
+/// normalised arclength (at rest positions `x`). A vertex already in a pair
+/// (where seams meet at a corner) keeps its first partner: each vertex has
+/// at most one.
+pub(super) fn seam_pairs(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], x: &[DVec3]) -> Vec<SeamPair> {
+    let vertices = x.len();
     let sc = &scene.scene;
     let mut partnered = vec![false; vertices];
     let mut pairs = Vec::new();
@@ -255,9 +263,46 @@ pub(super) fn seam_pairs(scene: &LoadedScene, pieces: &[Piece], outlines: &[Opti
         if seam.reverse {
             b.reverse();
         }
+        let (a, b) = if a.len() == b.len() { (a, b) } else { nearest_by_arclength(&a, &b, x) };
         push_pairs(si as u32, seam, &a, &b, &mut partnered, &mut pairs);
     }
     pairs
+}
+
+/// Normalised arclength of each vertex along a side, at positions `x`.
+fn arclength_fractions(side: &[u32], x: &[DVec3]) -> Vec<f64> {
+    let mut s = vec![0.0; side.len()];
+    for k in 1..side.len() {
+        s[k] = s[k - 1] + (x[side[k] as usize] - x[side[k - 1] as usize]).length();
+    }
+    let total = s.last().copied().unwrap_or(0.0);
+    s.iter().map(|v| if total > 0.0 { v / total } else { 0.0 }).collect()
+}
+
+/// Two sides of different vertex counts as equal-length lists: every vertex
+/// of the side with fewer, with the other side's vertex nearest it in
+/// normalised arclength (each used once: the fewer side's vertices are at
+/// least as far apart in arclength, so the matches keep their order).
+fn nearest_by_arclength(a: &[u32], b: &[u32], x: &[DVec3]) -> (Vec<u32>, Vec<u32>) {
+    let swap = a.len() > b.len();
+    let (few, many) = if swap { (b, a) } else { (a, b) };
+    let (uf, um) = (arclength_fractions(few, x), arclength_fractions(many, x));
+    let mut taken = vec![false; many.len()];
+    let mut picked = Vec::with_capacity(few.len());
+    let mut kept = Vec::with_capacity(few.len());
+    for (v, u) in few.iter().zip(&uf) {
+        let best = (0..many.len()).filter(|&k| !taken[k]).min_by(|&i, &j| (um[i] - u).abs().total_cmp(&(um[j] - u).abs()));
+        if let Some(k) = best {
+            taken[k] = true;
+            kept.push(*v);
+            picked.push(many[k]);
+        }
+    }
+    if swap {
+        (picked, kept)
+    } else {
+        (kept, picked)
+    }
 }
 
 fn push_pairs(index: u32, seam: &Seam, a: &[u32], b: &[u32], partnered: &mut [bool], pairs: &mut Vec<SeamPair>) {

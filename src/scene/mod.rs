@@ -359,6 +359,13 @@ pub struct Seam {
     /// Pair the edges in opposite directions.
     #[serde(default)]
     pub reverse: bool,
+    /// Give both sides the same number of vertices (pattern sides are
+    /// resampled to match) and pair them one to one. `false`: each side
+    /// keeps the vertices of its own edge length, and every vertex of the
+    /// side with fewer is paired with the vertex of the other side nearest
+    /// it in normalised arclength (the others follow through their springs).
+    #[serde(default = "yes")]
+    pub match_vertices: bool,
 }
 
 fn default_seam_stiffness() -> f64 {
@@ -741,8 +748,8 @@ impl Scene {
                 }
             }
             if let [Some(a), Some(b)] = lens {
-                if a != b {
-                    return Err(loc.error(&[N("seam"), I(si)], format!("expected edges of equal vertex count, got {a} and {b}")));
+                if a != b && seam.match_vertices {
+                    return Err(loc.error(&[N("seam"), I(si)], format!("expected edges of equal vertex count, got {a} and {b} (or match_vertices = false)")));
                 }
             }
             pos(&[N("seam"), I(si), N("stiffness")], seam.stiffness, "a seam stiffness in N/m")?;
