@@ -143,8 +143,6 @@ pub struct CudaCloth<C: DeviceCollision> {
     collision: Option<C>,
     has_seams: bool,
     has_tethers: bool,
-    /// Every piece a plain grid: block_steps runs grids only.
-    all_grid: bool,
     /// Velocity-modification classes (Model::limit_classes).
     classes: u32,
     passes: u32,
@@ -204,7 +202,6 @@ impl<C: DeviceCollision> CudaCloth<C> {
             collision,
             has_seams: !model.seams.is_empty(),
             has_tethers: model.limit_colour_offsets[1] > 0,
-            all_grid: model.all_grid(),
             classes: model.limit_classes() as u32,
             passes: model.sim.velocity_passes,
             clock: None,
@@ -233,7 +230,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
 
     /// Whether quiet batches run in `block_steps` now.
     fn block_resident(&self) -> bool {
-        self.block_batches && self.all_grid && self.params.n as usize <= BLOCK_MAX_VERTICES && self.collision.as_ref().is_none_or(|c| c.block_maps().is_some())
+        self.block_batches && self.params.n as usize <= BLOCK_MAX_VERTICES && self.collision.as_ref().is_none_or(|c| c.block_maps().is_some())
     }
 
     fn failed(&self, message: impl std::fmt::Display) -> TechniqueError {
@@ -509,7 +506,13 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             self.params.damping_theta = crate::cpu::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {
-                let plan = BlockPlan { has_seams: self.has_seams, first_class: if self.has_tethers { 0 } else { 1 }, passes: self.passes, steps: k as u32 };
+                let plan = BlockPlan {
+                    has_seams: self.has_seams,
+                    first_class: if self.has_tethers { 0 } else { 1 },
+                    classes: self.classes,
+                    passes: self.passes,
+                    steps: k as u32,
+                };
                 let maps = self.collision.as_ref().and_then(|c| c.block_maps());
                 let (c, d) = (self.cur_x, self.cur_v);
                 self.kernels

@@ -215,6 +215,8 @@ pub struct BlockMaps<'a> {
 pub struct BlockPlan {
     pub has_seams: bool,
     pub first_class: u32,
+    /// Velocity-modification classes (Model::limit_classes): limit_links holds classes x n links.
+    pub classes: u32,
     pub passes: u32,
     pub steps: u32,
 }
@@ -452,7 +454,7 @@ impl ClothKernels {
             None => (&none, (stand_in.0, stand_in.0, stand_in.1, stand_in.1)),
         };
         let has_maps = maps.is_some() as u32;
-        let (seams, colours) = (plan.has_seams as u32, crate::model::LIMIT_COLOURS as u32);
+        let (seams, colours) = (plan.has_seams as u32, plan.classes);
         let mut b = s.launch_builder(&self.block_steps);
         b.arg(p).arg(m).arg(fd).arg(bd).arg(fnm).arg(bnm).arg(&has_maps).arg(x).arg(v).arg(vp).arg(links).arg(limit_links).arg(closed);
         b.arg(&seams).arg(&plan.first_class).arg(&plan.passes).arg(&colours).arg(&plan.steps);
