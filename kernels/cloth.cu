@@ -256,6 +256,18 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
 
 // ---- Plain grid pieces: the tile-resident step (kernels/tile.cuh). ----
 
+// The block's `each` for tile_dispatch: its threads stride over the cells,
+// then meet. A functor, not a lambda: NVRTC 13.0 (the GPU machine's) takes
+// a lambda at kernel scope for a host function and refuses it in JIT mode.
+struct BlockEach {
+    int cells;
+    template <class Stage>
+    __device__ void operator()(Stage stage) const {
+        for (int k = 0, c = (int)threadIdx.x; c < cells; ++k, c += (int)blockDim.x) stage(c, k);
+        __syncthreads();
+    }
+};
+
 // One dispatch of the tile-resident step: block (a, b) runs tile (a, b)'s
 // region (dynamic shared memory: x and v, 32 bytes a cell) from (x_in,
 // v_in) and writes its tile to (x_out, v_out).
@@ -269,8 +281,5 @@ extern "C" __global__ void __launch_bounds__(TILE_THREADS)
     TileRegion r = tile_region(G, D, (int)blockIdx.x, (int)blockIdx.y, shared, shared + cells);
     ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
     Vec3 scratch[TILE_CELLS_PER_THREAD];
-    tile_dispatch(P, has_maps ? &maps : nullptr, r, D, x_in, v_in, x_out, v_out, reported, limit_links, scratch, [&](auto stage) {
-        for (int k = 0, c = (int)threadIdx.x; c < cells; ++k, c += (int)blockDim.x) stage(c, k);
-        __syncthreads();
-    });
+    tile_dispatch(P, has_maps ? &maps : nullptr, r, D, x_in, v_in, x_out, v_out, reported, limit_links, scratch, BlockEach{cells});
 }

@@ -33,17 +33,24 @@ if ! python3 -c 'import rerun, mcap, mcap_protobuf' >/dev/null 2>&1 || ! command
 fi
 
 # NVRTC (from PyPI) compiles every CUDA kernel in tests/cuda_kernels.rs
-# without a GPU; cudarc finds it on the loader path. Where it could be
-# installed or not, a missing NVRTC fails those tests here (this is CI's
-# command); CLOTHBENCH_REQUIRE_NVRTC=0 lets them skip instead.
-nvrtc_dir() { python3 -c 'import nvidia, os, glob; d=[os.path.dirname(p) for r in nvidia.__path__ for p in glob.glob(os.path.join(r, "*", "lib", "libnvrtc.so.*"))]; print(d[0] if d else "")' 2>/dev/null || true; }
-if [ -z "$(nvrtc_dir)" ]; then
-  python3 -m pip install -q 'nvidia-cuda-nvrtc>=13,<14' >/dev/null 2>&1 \
-    || python3 -m pip install -q --break-system-packages 'nvidia-cuda-nvrtc>=13,<14' >/dev/null 2>&1 \
-    || echo "note: could not install nvidia-cuda-nvrtc; the NVRTC tests will report themselves skipped" >&2
+# without a GPU; cudarc finds it on the loader path. Pinned to the GPU
+# machine's toolkit (CUDA 13.0.88): a newer NVRTC accepted what 13.0 refuses
+# (a lambda at kernel scope), so CI must compile with the one the GPU has.
+# It goes to its own folder under target/ (kept between runs, apart from any
+# other NVRTC the machine has). Where it could be installed or not, a
+# missing NVRTC fails those tests here (this is CI's command);
+# CLOTHBENCH_REQUIRE_NVRTC=0 lets them skip instead.
+NVRTC_VERSION=13.0.88
+nvrtc_home="$PWD/target/nvrtc-$NVRTC_VERSION"
+nvrtc_lib="$nvrtc_home/nvidia/cu13/lib"
+if [ ! -e "$nvrtc_lib/libnvrtc.so.13" ]; then
+  python3 -m pip install -q --no-deps --target "$nvrtc_home" "nvidia-cuda-nvrtc==$NVRTC_VERSION" >/dev/null 2>&1 \
+    || echo "note: could not install nvidia-cuda-nvrtc==$NVRTC_VERSION; the NVRTC tests will report themselves skipped" >&2
 fi
-if [ -n "$(nvrtc_dir)" ]; then
-  export LD_LIBRARY_PATH="$(nvrtc_dir)${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+if [ -e "$nvrtc_lib/libnvrtc.so.13" ]; then
+  export LD_LIBRARY_PATH="$nvrtc_lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  # tests/cuda_kernels.rs checks that the NVRTC it loaded is this one.
+  export CLOTHBENCH_EXPECT_NVRTC="${NVRTC_VERSION%.*}"
 fi
 export CLOTHBENCH_REQUIRE_NVRTC="${CLOTHBENCH_REQUIRE_NVRTC:-1}"
 

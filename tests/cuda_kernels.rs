@@ -16,6 +16,22 @@ fn nvrtc_or_skip(test: &str) -> bool {
     }
 }
 
+/// CI compiles with the GPU machine's NVRTC (scripts/test.sh pins 13.0 and
+/// sets CLOTHBENCH_EXPECT_NVRTC): a newer one accepted a kernel-scope lambda
+/// that 13.0 refuses, so compiling here with another would hide that again.
+#[test]
+fn the_nvrtc_tested_is_the_gpu_machines() {
+    if !nvrtc_or_skip("the_nvrtc_tested_is_the_gpu_machines") {
+        return;
+    }
+    let Ok(expected) = std::env::var("CLOTHBENCH_EXPECT_NVRTC") else {
+        eprintln!("SKIPPED the_nvrtc_tested_is_the_gpu_machines: CLOTHBENCH_EXPECT_NVRTC is not set (scripts/test.sh sets it)");
+        return;
+    };
+    let (major, minor) = clothbench::cuda::nvrtc_version().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(format!("{major}.{minor}"), expected, "the NVRTC on the loader path is not the pinned one");
+}
+
 #[test]
 fn every_cloth_kernel_compiles_for_hopper_and_ampere() {
     if !nvrtc_or_skip("every_cloth_kernel_compiles_for_hopper_and_ampere") {

@@ -93,6 +93,20 @@ pub fn nvrtc_available() -> Result<(), CudaError> {
     }
 }
 
+/// The loaded NVRTC's (major, minor) version: the kernels must compile with
+/// the GPU machine's (13.0), which refuses what newer ones accept.
+pub fn nvrtc_version() -> Result<(i32, i32), CudaError> {
+    nvrtc_available()?;
+    let (mut major, mut minor) = (0, 0);
+    // SAFETY: nvrtcVersion writes two ints through the pointers it is given.
+    let status = unsafe { cudarc::nvrtc::sys::nvrtcVersion(&mut major, &mut minor) };
+    if status == cudarc::nvrtc::sys::nvrtcResult::NVRTC_SUCCESS {
+        Ok((major, minor))
+    } else {
+        Err(CudaError::Missing(format!("nvrtcVersion answered {status:?}")))
+    }
+}
+
 /// Whether the CUDA driver library can be loaded (a GPU machine), or where
 /// it was looked for.
 pub fn driver_available() -> Result<(), CudaError> {
@@ -127,7 +141,7 @@ pub struct StepParams {
     pub slots: u32,
     pub forward_euler: u32,
     pub write_pre: u32,
-    /// The share of the viscous force at the kick's new velocity (cpu::damping_theta).
+    /// The share of the viscous force at the kick's new velocity (model::vertex_update::damping_theta).
     pub damping_theta: f32,
 }
 
@@ -159,7 +173,7 @@ impl StepParams {
             forward_euler: (model.sim.integrator == crate::scene::Integrator::ForwardEuler) as u32,
             write_pre: 0,
             // A batched step is never leapfrog's first.
-            damping_theta: crate::cpu::damping_theta(model.sim.integrator, 1) as f32,
+            damping_theta: crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32,
         }
     }
 }
@@ -642,11 +656,7 @@ impl ImportedTimeline {
         use cudarc::driver::sys;
         use std::os::fd::{AsRawFd, IntoRawFd};
         ctx.bind_to_thread().map_err(CudaError::driver("importing a timeline semaphore"))?;
-        // SAFETY: plain C structs, all-zero is their documented default; the
-        // union's `fd` member is the one the handle type names.
-        let mut desc: sys::CUDA_EXTERNAL_SEMAPHORE_HANDLE_DESC = unsafe { std::mem::zeroed() };
-        desc.type_ = sys::CUexternalSemaphoreHandleType::CU_EXTERNAL_SEMAPHORE_HANDLE_TYPE_TIMELINE_SEMAPHORE_FD;
-        desc.handle.fd = fd.as_raw_fd();
+        let desc = timeline_handle_desc(fd.as_raw_fd());
         let mut raw: sys::CUexternalSemaphore = std::ptr::null_mut();
         // SAFETY: `desc` describes a live opaque descriptor of a timeline
         // semaphore (ExportedTimeline), on this context's thread; on success
@@ -659,9 +669,7 @@ impl ImportedTimeline {
     /// Makes `s` wait, on the device, until the timeline reaches `value`.
     pub fn wait(&self, s: &CudaStream, value: u64) -> Result<(), CudaError> {
         use cudarc::driver::sys;
-        // SAFETY: as in `import`.
-        let mut params: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS = unsafe { std::mem::zeroed() };
-        params.params.fence.value = value;
+        let params = fence_wait_params(value);
         // SAFETY: `raw` is a live import on the stream's context; one semaphore, one parameter set.
         unsafe { sys::cuWaitExternalSemaphoresAsync(&self.raw, &params, 1, s.cu_stream()) }
             .result()
@@ -671,13 +679,75 @@ impl ImportedTimeline {
     /// Signals `value` once the work `s` holds so far is done.
     pub fn signal(&self, s: &CudaStream, value: u64) -> Result<(), CudaError> {
         use cudarc::driver::sys;
-        // SAFETY: as in `import`.
-        let mut params: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS = unsafe { std::mem::zeroed() };
-        params.params.fence.value = value;
+        let params = fence_signal_params(value);
         // SAFETY: as in `wait`.
         unsafe { sys::cuSignalExternalSemaphoresAsync(&self.raw, &params, 1, s.cu_stream()) }
             .result()
             .map_err(CudaError::driver("signalling a timeline semaphore"))
+    }
+}
+
+// The descriptors are written out field by field, never `mem::zeroed`: the
+// handle type is a Rust enum with no zero variant, so an all-zero descriptor
+// is invalid and `zeroed` aborts the process (it killed t2-shared on the GPU).
+
+/// The import descriptor of an opaque fd of a Vulkan timeline semaphore.
+fn timeline_handle_desc(fd: std::os::fd::RawFd) -> cudarc::driver::sys::CUDA_EXTERNAL_SEMAPHORE_HANDLE_DESC {
+    use cudarc::driver::sys;
+    sys::CUDA_EXTERNAL_SEMAPHORE_HANDLE_DESC {
+        type_: sys::CUexternalSemaphoreHandleType::CU_EXTERNAL_SEMAPHORE_HANDLE_TYPE_TIMELINE_SEMAPHORE_FD,
+        handle: sys::CUDA_EXTERNAL_SEMAPHORE_HANDLE_DESC_st__bindgen_ty_1 { fd },
+        flags: 0,
+        reserved: [0; 16],
+    }
+}
+
+/// Wait until a timeline reaches `value` (no NvSciSync, no keyed mutex).
+fn fence_wait_params(value: u64) -> cudarc::driver::sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS {
+    use cudarc::driver::sys;
+    sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS {
+        params: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS_st__bindgen_ty_1 {
+            fence: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS_st__bindgen_ty_1__bindgen_ty_1 { value },
+            nvSciSync: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS_st__bindgen_ty_1__bindgen_ty_2 { reserved: 0 },
+            keyedMutex: sys::CUDA_EXTERNAL_SEMAPHORE_WAIT_PARAMS_st__bindgen_ty_1__bindgen_ty_3 { key: 0, timeoutMs: 0 },
+            reserved: [0; 10],
+        },
+        flags: 0,
+        reserved: [0; 16],
+    }
+}
+
+/// Signal `value` on a timeline (no NvSciSync, no keyed mutex).
+fn fence_signal_params(value: u64) -> cudarc::driver::sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS {
+    use cudarc::driver::sys;
+    sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS {
+        params: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS_st__bindgen_ty_1 {
+            fence: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS_st__bindgen_ty_1__bindgen_ty_1 { value },
+            nvSciSync: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS_st__bindgen_ty_1__bindgen_ty_2 { reserved: 0 },
+            keyedMutex: sys::CUDA_EXTERNAL_SEMAPHORE_SIGNAL_PARAMS_st__bindgen_ty_1__bindgen_ty_3 { key: 0 },
+            reserved: [0; 12],
+        },
+        flags: 0,
+        reserved: [0; 16],
+    }
+}
+
+#[cfg(test)]
+mod semaphore_descriptor_tests {
+    use super::*;
+
+    /// Regression: t2-shared's import built this with `mem::zeroed`, which
+    /// aborts (the handle type has no zero variant); it needs no GPU to see.
+    #[test]
+    fn timeline_descriptors_are_built_without_zeroing_an_enum() {
+        let desc = timeline_handle_desc(7);
+        assert_eq!(desc.type_, cudarc::driver::sys::CUexternalSemaphoreHandleType::CU_EXTERNAL_SEMAPHORE_HANDLE_TYPE_TIMELINE_SEMAPHORE_FD);
+        // SAFETY: `fd` is the member written.
+        assert_eq!(unsafe { desc.handle.fd }, 7);
+        assert_eq!((desc.flags, desc.reserved), (0, [0; 16]));
+        assert_eq!(fence_wait_params(41).params.fence.value, 41);
+        assert_eq!(fence_signal_params(42).params.fence.value, 42);
+        assert_eq!(fence_signal_params(42).flags, 0);
     }
 }
 
