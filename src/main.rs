@@ -1,6 +1,6 @@
 #![forbid(unsafe_code)]
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use clothbench::model::Model;
 use clothbench::record::{mcap_sink::McapSink, reader, rerun_sink::RerunSink, Recorder, Sink};
@@ -44,33 +44,31 @@ enum Command {
         #[arg(long)]
         step: Option<u64>,
     },
+    /// One row of `bench`, printed as one JSON line (what `bench` runs per
+    /// row in its own process).
+    #[command(hide = true)]
+    BenchRow {
+        #[arg(long)]
+        technique: String,
+        #[arg(long)]
+        side: u32,
+        #[command(flatten)]
+        timing: BenchTiming,
+    },
     /// Time per iteration against cloth size, per technique (CSV, SVG, markdown).
     Bench {
-        #[arg(long, default_value = "drop-sphere")]
-        scene: String,
         #[arg(long, value_delimiter = ',', default_value = "cpu,t1,t2,t3")]
         techniques: Vec<String>,
         /// Square cloth sides in vertices (a device technique skips a size its
         /// device has not the memory for, with the reason in its row).
         #[arg(long, value_delimiter = ',', default_value = "32,64,128,256,512,1024,2048")]
         sizes: Vec<u32>,
-        /// Timed iterations per size.
-        #[arg(long, default_value_t = 200)]
-        iters: u64,
-        #[arg(long, default_value_t = 20)]
-        warmup: u64,
-        /// Compare with the cpu reference up to this side.
-        #[arg(long, default_value_t = 128)]
-        error_max_side: u32,
-        /// Time host techniques (cpu) up to this side only.
-        #[arg(long, default_value_t = 512)]
-        host_max_side: u32,
-        /// Map resolution instead of the scene's, pixels.
+        #[command(flatten)]
+        timing: BenchTiming,
+        /// Measure every row in this process instead of one process per row
+        /// (by default a technique that aborts costs only its own row).
         #[arg(long)]
-        map_resolution: Option<u32>,
-        /// Velocity-modification passes instead of the scene's (0: the work Taichi's mass_spring_3d does per substep).
-        #[arg(long)]
-        velocity_passes: Option<u32>,
+        in_process: bool,
         #[arg(long)]
         out: PathBuf,
     },
@@ -185,6 +183,48 @@ struct RunArgs {
     maps_every: u64,
 }
 
+/// What `bench` and each of its rows time, and on what.
+#[derive(clap::Args)]
+struct BenchTiming {
+    #[arg(long, default_value = "drop-sphere")]
+    scene: String,
+    /// Timed iterations per size.
+    #[arg(long, default_value_t = 200)]
+    iters: u64,
+    #[arg(long, default_value_t = 20)]
+    warmup: u64,
+    /// Compare with the cpu reference up to this side.
+    #[arg(long, default_value_t = 128)]
+    error_max_side: u32,
+    /// Time host techniques (cpu) up to this side only.
+    #[arg(long, default_value_t = 512)]
+    host_max_side: u32,
+    /// Map resolution instead of the scene's, pixels.
+    #[arg(long)]
+    map_resolution: Option<u32>,
+    /// Velocity-modification passes instead of the scene's (0: the work Taichi's mass_spring_3d does per substep).
+    #[arg(long)]
+    velocity_passes: Option<u32>,
+}
+
+impl BenchTiming {
+    fn options(self, techniques: Vec<String>, sizes: Vec<u32>, out: PathBuf, row_program: Option<PathBuf>) -> clothbench::report::BenchOptions {
+        clothbench::report::BenchOptions {
+            scene: self.scene,
+            techniques,
+            sizes,
+            iters: self.iters,
+            warmup: self.warmup,
+            out,
+            error_max_side: self.error_max_side,
+            host_max_side: self.host_max_side,
+            map_resolution: self.map_resolution,
+            velocity_passes: self.velocity_passes,
+            row_program,
+        }
+    }
+}
+
 fn main() {
     let cli = Cli::parse();
     let code = match real_main(cli) {
@@ -238,22 +278,15 @@ fn real_main(cli: Cli) -> Result<i32> {
             eprintln!("wrote {}", out.display());
             Ok(0)
         }
-        Command::Bench { scene, techniques, sizes, iters, warmup, error_max_side, host_max_side, map_resolution, velocity_passes, out } => {
-            let rows = clothbench::report::bench(
-                &clothbench::report::BenchOptions {
-                    scene,
-                    techniques,
-                    sizes,
-                    iters,
-                    warmup,
-                    out: out.clone(),
-                    error_max_side,
-                    host_max_side,
-                    map_resolution,
-                    velocity_passes,
-                },
-                |s| eprintln!("{s}"),
-            )?;
+        Command::BenchRow { technique, side, timing } => {
+            let opts = timing.options(vec![technique.clone()], vec![side], PathBuf::new(), None);
+            let row = clothbench::report::bench_row_of_scene(&opts, &technique, side)?;
+            println!("{}", serde_json::to_string(&row)?);
+            Ok(0)
+        }
+        Command::Bench { techniques, sizes, timing, in_process, out } => {
+            let row_program = if in_process { None } else { Some(std::env::current_exe().context("locating this program to run bench rows")?) };
+            let rows = clothbench::report::bench(&timing.options(techniques, sizes, out.clone(), row_program), |s| eprintln!("{s}"))?;
             let width = rows.iter().map(|r| r.technique.len()).max().unwrap_or(0);
             for r in &rows {
                 match (&r.skipped, r.median_ms) {

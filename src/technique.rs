@@ -132,6 +132,13 @@ impl serde::Serialize for Stage {
     }
 }
 
+impl<'de> serde::Deserialize<'de> for Stage {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Stage::from_name(&name).ok_or_else(|| serde::de::Error::custom(format!("expected a stage name, got `{name}`")))
+    }
+}
+
 impl std::fmt::Display for Stage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

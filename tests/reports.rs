@@ -304,6 +304,7 @@ fn bench_keeps_every_row_when_a_technique_fails_while_timed() {
         host_max_side: 512,
         map_resolution: None,
         velocity_passes: None,
+        row_program: None,
     };
     let mut csv_rows_seen = Vec::new();
     let csv = out.join("bench.csv");
@@ -343,6 +344,58 @@ fn bench_keeps_every_row_when_a_technique_fails_while_timed() {
     assert!(written.iter().any(|r| col(&h, r, "technique") == "t1" && col(&h, r, "side") == "8" && col(&h, r, "skipped").contains("device was lost")));
     // Written as rows completed: 1, 2, ... rows seen before the next row began.
     assert_eq!(csv_rows_seen, (1..=8).collect::<Vec<_>>(), "the CSV grows a row at a time");
+}
+
+/// Regression (the GPU machine, 2026-12-21): t2-shared aborted the process
+/// (a non-unwinding panic) and took every later row of the bench with it.
+/// Each row runs in its own process: here a wrapper of the real binary
+/// aborts on t1's rows (SIGABRT, as the abort did); the cpu rows around them
+/// are measured, and t1's say how their process ended.
+#[test]
+fn bench_keeps_every_row_when_a_technique_aborts_the_process() {
+    let out = out_dir("bench-aborting");
+    std::fs::create_dir_all(&out).unwrap();
+    let wrapper = out.join("aborts-on-t1.sh");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\ncase \" $* \" in *\" --technique t1 \"*) echo 'attempted to zero-initialize type X, which is invalid' >&2; kill -ABRT $$;; esac\nexec '{}' \"$@\"\n",
+            env!("CARGO_BIN_EXE_clothbench")
+        ),
+    )
+    .unwrap();
+    let mut perms = std::fs::metadata(&wrapper).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
+    std::fs::set_permissions(&wrapper, perms).unwrap();
+    let opts = clothbench::report::BenchOptions {
+        scene: "hang".into(),
+        techniques: vec!["cpu".into(), "t1".into(), "cpu".into()],
+        sizes: vec![6, 8],
+        iters: 4,
+        warmup: 2,
+        out: out.clone(),
+        error_max_side: 8,
+        host_max_side: 512,
+        map_resolution: None,
+        velocity_passes: None,
+        row_program: Some(wrapper),
+    };
+    let rows = clothbench::report::bench(&opts, |_| {}).unwrap();
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    for r in &rows {
+        if r.technique == "t1" {
+            let why = r.skipped.as_deref().unwrap_or("");
+            assert!(why.contains("signal 6 (SIGABRT)") && why.contains("zero-initialize"), "{r:?}");
+            assert!(r.median_ms.is_none());
+        } else {
+            assert!(r.skipped.is_none() && r.median_ms.is_some_and(|m| m > 0.0), "{r:?}");
+            assert_eq!(r.max_dev_vs_cpu_m, Some(0.0), "the reference row, measured in its own process");
+            assert_eq!(r.vertices, (r.side * r.side) as usize);
+        }
+    }
+    let (h, written) = csv_rows(&out.join("bench.csv"));
+    assert_eq!(written.len(), 6);
+    assert_eq!(written.iter().filter(|r| col(&h, r, "skipped").contains("SIGABRT")).count(), 2);
 }
 
 /// An override outside its range is refused with the scene file's own

@@ -21,9 +21,14 @@ pub struct BenchOptions {
     pub map_resolution: Option<u32>,
     /// Velocity-modification passes instead of the scene's.
     pub velocity_passes: Option<u32>,
+    /// Run each row as its own process of this program (`clothbench
+    /// bench-row`), so a technique that aborts the process (a non-unwinding
+    /// panic, a driver crash) costs its own row, not the bench; None: rows
+    /// run in this process (a panic still costs only its row).
+    pub row_program: Option<PathBuf>,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct BenchRow {
     pub technique: String,
     pub device: String,
@@ -105,40 +110,12 @@ pub fn bench_with(
     let mut bandwidth: Option<Result<crate::gpu::StreamBandwidth, String>> = None;
     for t in &opts.techniques {
         for &side in &opts.sizes {
-            let scene = resized(&base, side);
-            let model = Model::build(&scene)?;
-            let spec = spec(t)?;
-            let method = spec.collision_for(scene.scene.collision.method);
-            let bytes_per_step = spec.bytes_per_vertex_step.map_or(0.0, |f| f(&model)) * model.vertex_count() as f64;
-            // Device rows only: the host reference is not bound by device memory.
-            let physical_bytes_per_step = if spec.state_on_device { physical_bytes_per_vertex_step(&model) * model.vertex_count() as f64 } else { 0.0 };
             progress(&format!("bench {t} {side}x{side}"));
-            let measured = if !spec.state_on_device && side > opts.host_max_side {
-                Err(format!("{t} runs on the host: timed up to --host-max-side {}", opts.host_max_side))
-            } else {
-                // A panic inside a technique (a device API's validation) costs its row, not the bench.
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| measure(opts, spec, &model, side, method, &make)))
-                    .unwrap_or_else(|panic| Err(format!("panicked: {}", panic_message(&panic))))
+            let row = match &opts.row_program {
+                Some(program) => row_in_process_of(program, opts, t, side)?,
+                None => bench_row(opts, &base, t, side, &make)?,
             };
-            let row = match measured {
-                Ok(m) => BenchRow { technique: t.clone(), side, vertices: model.vertex_count(), bytes_per_step, physical_bytes_per_step, skipped: None, ..m },
-                Err(why) => BenchRow {
-                    technique: t.clone(),
-                    device: String::new(),
-                    side,
-                    vertices: model.vertex_count(),
-                    median_ms: None,
-                    p10_ms: None,
-                    p90_ms: None,
-                    stage_ms: Vec::new(),
-                    max_dev_vs_cpu_m: None,
-                    host_encode_us: None,
-                    batch_steps: 0,
-                    bytes_per_step,
-                    physical_bytes_per_step,
-                    skipped: Some(why),
-                },
-            };
+            let spec = spec(t)?;
             let on_device = spec.device != crate::gpu::DeviceNeeds::Host;
             if bandwidth.is_none() && on_device && row.skipped.is_none() {
                 progress("bench: stream-copy bandwidth");
@@ -149,6 +126,128 @@ pub fn bench_with(
         }
     }
     Ok(rows)
+}
+
+/// One technique at one size, measured in this process: its row, skipped
+/// with the reason where it cannot run, fails or panics.
+pub fn bench_row(
+    opts: &BenchOptions,
+    base: &LoadedScene,
+    t: &str,
+    side: u32,
+    make: &impl Fn(&TechniqueSpec, &Model, CollisionMethod) -> Result<Box<dyn Technique>, TechniqueError>,
+) -> Result<BenchRow, ReportError> {
+    let scene = resized(base, side);
+    let model = Model::build(&scene)?;
+    let spec = spec(t)?;
+    let method = spec.collision_for(scene.scene.collision.method);
+    let measured = if !spec.state_on_device && side > opts.host_max_side {
+        Err(format!("{t} runs on the host: timed up to --host-max-side {}", opts.host_max_side))
+    } else {
+        // A panic inside a technique (a device API's validation) costs its row, not the bench.
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| measure(opts, spec, &model, side, method, make)))
+            .unwrap_or_else(|panic| Err(format!("panicked: {}", panic_message(&panic))))
+    };
+    let mut row = measured.unwrap_or_else(|why| skipped_row(side, model.vertex_count(), why));
+    row.technique = t.to_string();
+    row.vertices = model.vertex_count();
+    row.bytes_per_step = spec.bytes_per_vertex_step.map_or(0.0, |f| f(&model)) * model.vertex_count() as f64;
+    // Device rows only: the host reference is not bound by device memory.
+    row.physical_bytes_per_step = if spec.state_on_device { physical_bytes_per_vertex_step(&model) * model.vertex_count() as f64 } else { 0.0 };
+    Ok(row)
+}
+
+/// `bench_row` for `clothbench bench-row`: the scene loaded and overridden
+/// as `bench` does it.
+pub fn bench_row_of_scene(opts: &BenchOptions, t: &str, side: u32) -> Result<BenchRow, ReportError> {
+    spec(t)?;
+    check_side("--side", side)?;
+    let mut base = LoadedScene::load(&crate::scene::resolve(&opts.scene))?;
+    crate::scene::Overrides { map_resolution: opts.map_resolution, velocity_passes: opts.velocity_passes, ..Default::default() }.apply(&mut base.scene)?;
+    bench_row(opts, &base, t, side, &|spec, model, method| spec.make(model, method))
+}
+
+/// The arguments `clothbench bench-row` takes for one row of `opts`.
+fn row_args(opts: &BenchOptions, t: &str, side: u32) -> Vec<String> {
+    let mut args: Vec<String> =
+        vec!["bench-row".into(), "--scene".into(), opts.scene.clone(), "--technique".into(), t.into(), "--side".into(), side.to_string()];
+    for (flag, value) in [
+        ("--iters", Some(opts.iters as u32)),
+        ("--warmup", Some(opts.warmup as u32)),
+        ("--error-max-side", Some(opts.error_max_side)),
+        ("--host-max-side", Some(opts.host_max_side)),
+        ("--map-resolution", opts.map_resolution),
+        ("--velocity-passes", opts.velocity_passes),
+    ] {
+        if let Some(v) = value {
+            args.extend([flag.to_string(), v.to_string()]);
+        }
+    }
+    args
+}
+
+/// One row measured by its own process (`program bench-row ...`), which
+/// prints it as one JSON line: a process that aborts, is killed or prints
+/// no row gives a skipped row that says how it ended.
+fn row_in_process_of(program: &Path, opts: &BenchOptions, t: &str, side: u32) -> Result<BenchRow, ReportError> {
+    let vertices = (side as usize) * (side as usize);
+    let output = std::process::Command::new(program)
+        .args(row_args(opts, t, side))
+        .stdin(std::process::Stdio::null())
+        .output()
+        .map_err(|e| io(program, format!("could not start a bench row's process: {e}")))?;
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    // The row's own messages reach the user as they would in one process.
+    eprint!("{stderr}");
+    let last_words = stderr.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("(nothing on stderr)").trim().to_string();
+    if output.status.success() {
+        let line = String::from_utf8_lossy(&output.stdout);
+        return serde_json::from_str::<BenchRow>(line.trim())
+            .map_err(|e| ReportError::Invalid(format!("{t} at {side}x{side}: the row's process printed no row ({e}): {last_words}")));
+    }
+    // 2: the program's exit code for bad input (exit::Exit::BadInput; report sits below exit).
+    if output.status.code() == Some(2) {
+        return Err(ReportError::Invalid(format!("{t} at {side}x{side}: {last_words}")));
+    }
+    let how = match (output.status.code(), std::os::unix::process::ExitStatusExt::signal(&output.status)) {
+        (_, Some(signal)) => format!("the row's process was killed by signal {signal}{}", signal_name(signal)),
+        (Some(code), None) => format!("the row's process exited with {code}"),
+        (None, None) => "the row's process ended without a status".into(),
+    };
+    let mut row = skipped_row(side, vertices, format!("{how}: {last_words}"));
+    row.technique = t.to_string();
+    Ok(row)
+}
+
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        6 => " (SIGABRT)",
+        9 => " (SIGKILL)",
+        11 => " (SIGSEGV)",
+        7 => " (SIGBUS)",
+        4 => " (SIGILL)",
+        _ => "",
+    }
+}
+
+/// A row with no figures: `why` it has none.
+fn skipped_row(side: u32, vertices: usize, why: String) -> BenchRow {
+    BenchRow {
+        technique: String::new(),
+        device: String::new(),
+        side,
+        vertices,
+        median_ms: None,
+        p10_ms: None,
+        p90_ms: None,
+        stage_ms: Vec::new(),
+        max_dev_vs_cpu_m: None,
+        host_encode_us: None,
+        batch_steps: 0,
+        bytes_per_step: 0.0,
+        physical_bytes_per_step: 0.0,
+        skipped: Some(why),
+    }
 }
 
 /// A panic's message, for a skipped row.

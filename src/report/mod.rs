@@ -11,7 +11,7 @@ mod stability;
 pub mod truth_bench;
 
 pub use accuracy::{accuracy, AccuracyOptions, AccuracyRow};
-pub use bench::{bench, bench_with, physical_bytes_per_vertex_step, BenchOptions, BenchRow, ERROR_STEPS};
+pub use bench::{bench, bench_row, bench_row_of_scene, bench_with, physical_bytes_per_vertex_step, BenchOptions, BenchRow, ERROR_STEPS};
 pub use stability::{stability, StabilityOptions, StabilityRow};
 
 use crate::model::Model;
