@@ -215,6 +215,7 @@ fn each_exit_code_is_chosen_by_the_type_of_what_ended_the_command() {
     let scene_error = clothbench::scene::LoadedScene::from_text("x", std::path::Path::new("x.toml"), "description = 1").unwrap_err();
     assert_eq!(of(scene_error.into()), 2);
     assert_eq!(of(clothbench::gpu::GpuError::Device { adapter: "a".into(), reason: "lost".into() }.into()), 5);
+    assert_eq!(of(clothbench::gpu::GpuError::NoDevice { adapter: "a".into(), reason: "Parent device is lost".into() }.into()), 4);
     // Outcomes: a clean run, an interrupted one, a blow-up.
     let model = clothbench::model::Model::build(&common::load("hang")).unwrap();
     let mut t = clothbench::make_technique("cpu", &model, clothbench::scene::CollisionMethod::Exact).unwrap();

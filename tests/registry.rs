@@ -132,9 +132,11 @@ fn the_contract_refuses_a_step_before_upload_and_hands_out_detected_positions() 
     assert_eq!(again.step, 1);
 }
 
-/// A GPU test skips only where its technique is unavailable: no adapter (or
-/// one without what the technique needs) is `Unavailable`, an adapter that
-/// fails to open a device is `Failed` (the test then fails).
+/// A GPU test skips only where its technique is unavailable: no adapter, one
+/// without what the technique needs, or one that gives no device (NVIDIA's
+/// headless GL on the GPU machine: "Parent device is lost", which exited 5
+/// where `t1` is simply not available there) is `Unavailable`; a device
+/// that fails at its work is `Failed` (the test then fails).
 #[test]
 fn gpu_errors_skip_only_when_the_device_is_not_there() {
     use clothbench::gpu::GpuError;
@@ -143,6 +145,13 @@ fn gpu_errors_skip_only_when_the_device_is_not_there() {
     assert!(matches!(no_adapter.for_technique("t1"), TechniqueError::Unavailable { .. }));
     let missing = GpuError::Missing { what: "external memory".into(), reason: "no extension".into() };
     assert!(matches!(missing.for_technique("t2-shared"), TechniqueError::Unavailable { .. }));
+    let no_device = GpuError::NoDevice { adapter: "NVIDIA H100 (Gl)".into(), reason: "Parent device is lost".into() };
+    match no_device.for_technique("t1") {
+        TechniqueError::Unavailable { reason, .. } => {
+            assert!(reason.contains("could not give a device") && reason.contains("Parent device is lost"), "{reason}")
+        }
+        other => panic!("an adapter that gives no device leaves the technique unavailable: {other}"),
+    }
     let device = GpuError::Device { adapter: "NVIDIA H100".into(), reason: "out of memory".into() };
     match device.for_technique("t1") {
         TechniqueError::Failed { technique, message } => assert!(technique == "t1" && message.contains("out of memory"), "{message}"),

@@ -150,7 +150,7 @@ fn t1_follows_the_cpu_reference_with_forward_euler() {
 }
 
 /// The damped leapfrog's kick takes half the viscous force at the new
-/// velocity (theta from cpu::damping_theta, handed to the shader as bits).
+/// velocity (theta from model::vertex_update::damping_theta, handed to the shader as bits).
 #[test]
 fn t1_follows_the_cpu_reference_with_the_damped_leapfrog() {
     let Some(g) = gpu() else { return };
@@ -683,7 +683,7 @@ fn t1_on_the_gl_backend_is_unavailable_with_the_reason_not_a_panic() {
     // no adapter, or a GL device that cannot be opened (NVIDIA's headless
     // EGL on the GPU machine: "Parent device is lost").
     assert!(e.contains("technique `t1` is not available"), "{e}");
-    assert!(e.contains("cannot run t1's shaders") || e.contains("no wgpu adapter found") || e.contains("device request failed"), "{e}");
+    assert!(e.contains("cannot run t1's shaders") || e.contains("no wgpu adapter found") || e.contains("could not give a device"), "{e}");
     eprintln!("{e}");
 }
 

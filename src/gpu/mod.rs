@@ -13,7 +13,12 @@ use std::sync::Arc;
 pub enum GpuError {
     #[error("no wgpu adapter found (looked for backends {backends:?}{hint}); {reason}")]
     NoAdapter { backends: wgpu::Backends, hint: String, reason: String },
-    #[error("wgpu device request failed on {adapter}: {reason}")]
+    /// An adapter is there but would not give a device (NVIDIA's headless
+    /// GL: "Parent device is lost"): nothing can run on it.
+    #[error("the wgpu adapter {adapter} is there but could not give a device (device request failed: {reason})")]
+    NoDevice { adapter: String, reason: String },
+    /// A device that was opened failed at its work.
+    #[error("wgpu device error on {adapter}: {reason}")]
     Device { adapter: String, reason: String },
     #[error("{needs:?} is not a wgpu device")]
     NotWgpu { needs: DeviceNeeds },
@@ -22,13 +27,14 @@ pub enum GpuError {
 }
 
 impl GpuError {
-    /// As a technique's error: no adapter, or one without what the technique
-    /// needs, makes it unavailable (tests skip); an adapter that is there but
-    /// fails to open a device is a failure (tests fail).
+    /// As a technique's error: no adapter, one without what the technique
+    /// needs, or one that gives no device makes it unavailable (tests skip,
+    /// or fail under CLOTHBENCH_REQUIRE_GPU); a device that fails at its
+    /// work is a failure (tests fail).
     pub fn for_technique(self, technique: &str) -> crate::technique::TechniqueError {
         use crate::technique::TechniqueError;
         match self {
-            GpuError::NoAdapter { .. } | GpuError::NotWgpu { .. } | GpuError::Missing { .. } => {
+            GpuError::NoAdapter { .. } | GpuError::NoDevice { .. } | GpuError::NotWgpu { .. } | GpuError::Missing { .. } => {
                 TechniqueError::Unavailable { technique: technique.into(), reason: self.to_string() }
             }
             GpuError::Device { .. } => TechniqueError::Failed { technique: technique.into(), message: self.to_string() },
@@ -156,7 +162,7 @@ impl GpuContext {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         };
-        let device_error = |reason: String| GpuError::Device { adapter: info.name.clone(), reason };
+        let device_error = |reason: String| GpuError::NoDevice { adapter: info.name.clone(), reason };
         let (device, queue) = match needs {
             // An adapter without what the hand-off needs is missing it; one that has it but fails to open fails.
             DeviceNeeds::WgpuExternalMemory => external::open_device(adapter, &desc).map_err(|e| match e {
