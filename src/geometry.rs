@@ -672,23 +672,31 @@ impl PseudoNormals {
     /// The normals for new positions of the same mesh (a skinned body: its
     /// topology, welds and edges stay; only the normals are recomputed).
     pub fn update(&mut self, positions: &[DVec3], triangles: &[[u32; 3]]) {
+        use rayon::prelude::*;
+        // Each face's normal and corner angles in parallel (the angles' acos
+        // is most of the cost), then summed in triangle order, as before.
+        let faces: Vec<(DVec3, [f64; 3])> = triangles
+            .par_iter()
+            .with_min_len(2048)
+            .map(|t| {
+                let corners = t.map(|i| positions[i as usize]);
+                let [a, b, c] = corners;
+                let n = (b - a).cross(c - a).normalize_or_zero();
+                let angles = [0, 1, 2].map(|k| (corners[(k + 1) % 3] - corners[k]).angle_between(corners[(k + 2) % 3] - corners[k]));
+                (n, angles)
+            })
+            .collect();
         self.vertex.fill(DVec3::ZERO);
         self.edge.fill(DVec3::ZERO);
         self.face.clear();
-        for (t, edges) in triangles.iter().zip(&self.triangle_edges) {
-            let w = t.map(|i| self.weld[i as usize]);
-            let [a, b, c] = t.map(|i| positions[i as usize]);
-            let n = (b - a).cross(c - a).normalize_or_zero();
+        for ((t, edges), (n, angles)) in triangles.iter().zip(&self.triangle_edges).zip(faces) {
             self.face.push(n);
             if edges[0] == u32::MAX {
                 continue;
             }
-            let corners = [a, b, c];
             for k in 0..3 {
-                let (e1, e2) = (corners[(k + 1) % 3] - corners[k], corners[(k + 2) % 3] - corners[k]);
-                let angle = e1.angle_between(e2);
-                if angle.is_finite() {
-                    self.vertex[w[k] as usize] += n * angle;
+                if angles[k].is_finite() {
+                    self.vertex[self.weld[t[k] as usize] as usize] += n * angles[k];
                 }
                 self.edge[edges[k] as usize] += n;
             }

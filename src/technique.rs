@@ -28,20 +28,24 @@ pub struct Control {
 
 impl Control {
     /// The control of a single step inside a batch (`Technique::advance`)
-    /// that starts at `time`: a moving body's pose at the step's end, else
-    /// this control as it is.
+    /// that starts at `time`: a moving body's whole pose at the step's end
+    /// and its vertices' velocities over the step, else this control as it is.
     pub fn for_step_at(&self, model: &Model, time: f64, moving: bool) -> Control {
-        if moving {
-            // A body the device skins needs only its joints: no mesh, BVH or
-            // velocities made on the host inside a timed batch.
-            if let Some(light) = model.body.joints_only_at(time + model.sim.dt) {
-                return Control { body: Some(Arc::new(light)), body_moved: true, body_velocity: None, ..self.clone() };
-            }
-            let new = model.body.at(time + model.sim.dt);
-            let velocity = body_velocity(&model.body.at(time), &new, model.sim.dt);
-            Control { body: Some(Arc::new(new)), body_moved: true, body_velocity: Some(velocity), ..self.clone() }
-        } else {
-            self.clone()
+        if !moving {
+            return self.clone();
+        }
+        let new = model.body.at(time + model.sim.dt);
+        let velocity = body_velocity(&model.body.at(time), &new, model.sim.dt);
+        Control { body: Some(Arc::new(new)), body_moved: true, body_velocity: Some(velocity), ..self.clone() }
+    }
+
+    /// `for_step_at` for a technique that skins the body on its device: a
+    /// body that has a joints-only form (a walking human) gives only its
+    /// joints, no mesh, BVH or velocities made on the host inside a timed batch.
+    pub fn for_device_step_at(&self, model: &Model, time: f64, moving: bool) -> Control {
+        match model.body.joints_only_at(time + model.sim.dt).filter(|_| moving) {
+            Some(light) => Control { body: Some(Arc::new(light)), body_moved: true, body_velocity: None, ..self.clone() },
+            None => self.for_step_at(model, time, moving),
         }
     }
 }

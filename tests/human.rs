@@ -31,7 +31,7 @@ kind = "human"
 }
 
 fn body_dir() -> PathBuf {
-    clothbench::scene::project_root().join(clothbench::body::human::SHIPPED)
+    clothbench::scene::project_root().join(clothbench::scene::SHIPPED_BODY)
 }
 
 fn obj_vertices(path: &Path) -> Vec<DVec3> {
@@ -302,4 +302,87 @@ fn a_walking_human_recording_replays_without_its_scene_files() {
     // Steps 0, 10, 20, 30, 40.
     assert_eq!(report["compared_steps"], 5, "{report}");
     assert_eq!(report["max_distance"], 0.0, "{report}");
+}
+
+/// One rotation convention for every `[x, y, z]` of a scene (README,
+/// "Rotation angles"): about x, then y, then z, about the parent's fixed
+/// axes, so [90, 0, 90] takes (x, y, z) to (z, x, y). A joint: the left
+/// hand's outermost vertex turns about the upper arm's head so; a rigid
+/// body: a capsule's axis +z becomes +x. (glam's EulerRot::XYZ, the rigid
+/// bodies' reading before, takes +z to -y: this fails on it.)
+#[test]
+fn ninety_degrees_about_x_then_z_lands_where_the_readme_says() {
+    let readme = |d: DVec3| DVec3::new(d.z, d.x, d.y);
+    let rest = Model::build(&from_text(&human_scene(""))).unwrap();
+    let posed = Model::build(&from_text(&human_scene(r#"joint_angles = { "upperarm01.L" = [90.0, 0.0, 90.0] }"#))).unwrap();
+    let h = rest.body.human.as_ref().unwrap();
+    let j = h.rig.joint_index("upperarm01.L").expect("the shipped rig's left upper arm");
+    let head = h.rig.joints[j].head;
+    let r = rest.body.at(0.0).mesh.positions;
+    let tip = (0..r.len()).max_by(|&a, &b| r[a].x.total_cmp(&r[b].x)).unwrap();
+    let p = posed.body.at(0.0).mesh.positions[tip];
+    let want = head + readme(r[tip] - head);
+    assert!((p - want).length() < 1e-9, "vertex {tip}: {p} where the README's rule puts {want}");
+
+    let capsule = from_text(
+        r#"description = "a capsule turned by the convention"
+[simulation]
+dt = 0.001
+steps = 1
+[[cloth]]
+grid = [2, 2]
+spacing = 0.1
+origin = [0.0, 2.0, 0.0]
+mass = 0.01
+stretch = 1.0
+shear = 1.0
+bend = 1.0
+[body]
+kind = "capsule"
+center = [0.0, 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+radius = 0.1
+[[body.keyframe]]
+time = 0.0
+rotate = [90.0, 0.0, 90.0]
+"#,
+    );
+    let pose = Model::build(&capsule).unwrap().body.at(0.0);
+    match pose.primitives.first() {
+        Some(clothbench::body::Primitive::Capsule { a, b, .. }) => {
+            assert!((*b - *a - readme(DVec3::Z)).length() < 1e-12, "axis {} where the README's rule puts {}", *b - *a, readme(DVec3::Z));
+        }
+        other => panic!("expected a capsule, got {other:?}"),
+    }
+}
+
+/// Regression (issue 37): the reference's batches (`advance`, what `bench`
+/// compares every technique with) held the batch's one pose, so on a
+/// walking body the reference stood still and every GPU technique ended
+/// 7.8 cm from it. Batches now pose each step's body as single steps do.
+#[test]
+fn the_references_batches_walk_the_body_as_its_single_steps_do() {
+    for scene in ["human-walk", "moving-body"] {
+        let model = Model::build(&load(scene)).unwrap();
+        let still = clothbench::technique::Control {
+            body: Some(std::sync::Arc::new(model.body.at(0.0))),
+            body_moved: !model.body.is_static(),
+            body_velocity: None,
+            record_rays: false,
+            readback: true,
+        };
+        let steps = 60;
+        let mut batched = model.initial_state();
+        let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Exact).unwrap();
+        clothbench::technique::advance_from(cpu.as_mut(), &model, &mut batched, steps, &still).unwrap();
+        let mut single = model.initial_state();
+        let mut next = single.clone();
+        let mut contacts = clothbench::collision::Contacts::default();
+        for _ in 0..steps {
+            let control = still.for_step_at(&model, single.time, true);
+            clothbench::technique::step_from(cpu.as_mut(), &model, &single, &mut next, &control, &mut contacts).unwrap();
+            std::mem::swap(&mut single, &mut next);
+        }
+        assert_eq!(batched.x, single.x, "{scene}: a batch of {steps} steps left the body where single steps moved it");
+    }
 }

@@ -8,29 +8,37 @@ use super::motion::{self, Motion};
 use super::skin::{rotation_xyz_degrees, Joint, Rig, MAX_INFLUENCES};
 use super::BodyError;
 use crate::geometry::TriMesh;
-use crate::scene;
 use glam::{DAffine3, DQuat, DVec3};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The shipped body, relative to the project root.
-pub const SHIPPED: &str = "bodies/makehuman";
-
-/// The body directory of a scene's `[body]` (`base`: the scene file's directory).
-pub fn body_dir(base: &Path, desc: &scene::Body) -> PathBuf {
-    desc.path.as_ref().map_or_else(|| scene::project_root().join(SHIPPED), |p| base.join(p))
+/// What a human body is made of, in plain terms (the scene's `[body]`
+/// resolved by the body module): where its files are and how it is posed.
+#[derive(Debug, Clone)]
+pub struct HumanSpec<'a> {
+    /// The body directory: body.obj, rig.json, poses.toml.
+    pub dir: PathBuf,
+    /// Standing height, m (the mesh is scaled to it).
+    pub height: f64,
+    /// A pose of poses.toml.
+    pub named_pose: &'a str,
+    /// Joint -> [x, y, z] degrees, in place of the named pose's.
+    pub joint_angles: &'a BTreeMap<String, [f64; 3]>,
+    pub motion: Option<MotionSpec>,
+    /// Where the pose fields came from, for messages (the scene file).
+    pub named_in: &'a Path,
 }
 
-/// A motion file's path: relative to the scene file, else to the body
-/// directory (so a recording's scene finds the body's own motions).
-pub fn motion_path(base: &Path, desc: &scene::Body, file: &Path) -> PathBuf {
-    let p = base.join(file);
-    if p.is_file() {
-        p
-    } else {
-        body_dir(base, desc).join(file)
-    }
+/// A BVH motion to play, resolved.
+#[derive(Debug, Clone)]
+pub struct MotionSpec {
+    pub path: PathBuf,
+    pub speed: f64,
+    pub start_frame: f64,
+    pub looped: bool,
+    /// Metres per unit of the file's root positions, at the shipped body's height.
+    pub scale: f64,
 }
 
 #[derive(Deserialize)]
@@ -156,10 +164,9 @@ pub struct HumanBody {
 }
 
 impl HumanBody {
-    /// Loads the body a scene's `[body]` names (`scene_file` for its messages and relative paths).
-    pub fn load(desc: &scene::Body, scene_file: &Path) -> Result<Self, BodyError> {
-        let base = scene_file.parent().unwrap_or(Path::new("."));
-        let dir = body_dir(base, desc);
+    /// Loads and poses the body `spec` describes.
+    pub fn load(spec: &HumanSpec) -> Result<Self, BodyError> {
+        let (desc, scene_file, dir) = (spec, spec.named_in, &spec.dir);
         let read = |name: &str| -> Result<(PathBuf, String), BodyError> {
             let p = dir.join(name);
             std::fs::read_to_string(&p).map(|t| (p.clone(), t)).map_err(|e| asset_error(&p, "(file)", format!("cannot read: {e}")))
@@ -183,7 +190,7 @@ impl HumanBody {
             rig.joint_index(name).ok_or_else(|| scene_err(field, format!("expected a joint of the rig in {}, got `{name}`", rig_path.display())))
         };
         let mut pose = vec![DQuat::IDENTITY; rig.joints.len()];
-        let named = poses.get(&desc.named_pose).ok_or_else(|| {
+        let named = poses.get(desc.named_pose).ok_or_else(|| {
             scene_err(
                 "body.named_pose".into(),
                 format!(
@@ -198,14 +205,14 @@ impl HumanBody {
             let j = rig.joint_index(name).ok_or_else(|| asset_error(&poses_path, format!("{}.{name}", desc.named_pose), "expected a joint of the rig"))?;
             pose[j] = rotation_xyz_degrees(*angles);
         }
-        for (name, angles) in &desc.joint_angles {
+        for (name, angles) in desc.joint_angles.iter() {
             let j = joint(name, format!("body.joint_angles.{name}"))?;
             pose[j] = rotation_xyz_degrees(*angles);
         }
         let playback = match &desc.motion {
             None => None,
             Some(m) => {
-                let path = motion_path(base, desc, &m.path);
+                let path = m.path.clone();
                 let text = std::fs::read_to_string(&path).map_err(|e| asset_error(&path, "(file)", format!("cannot read: {e}")))?;
                 let motion = motion::parse(&text).map_err(|e| asset_error(&path, e.line, e.message))?;
                 let rig_joint = motion
@@ -257,10 +264,8 @@ impl HumanBody {
     /// The skinned mesh at time t (before the body's rigid placement) and its joints' transforms.
     pub fn mesh_at(&self, t: f64) -> (TriMesh, Vec<DAffine3>) {
         let transforms = self.joint_transforms(t);
-        let mut m = self.rest.clone();
-        m.positions = self.rig.skin(&self.rest.positions, &transforms);
-        m.normals = self.rig.skin_normals(&self.rest.normals, &transforms);
-        (m, transforms)
+        let (positions, normals) = self.rig.skin_with_normals(&self.rest.positions, &self.rest.normals, &transforms);
+        (TriMesh { positions, normals, triangles: self.rest.triangles.clone(), part_starts: self.rest.part_starts.clone() }, transforms)
     }
 
     /// The box every frame of the motion stays in (before the rigid

@@ -17,7 +17,7 @@ use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, PseudoNormal
 const SPHERE_TESSELLATION: (u32, u32) = (16, 48);
 const LIMB_TESSELLATION: (u32, u32) = (8, 32);
 use crate::scene::{self, BodyKind, Keyframe, Pose};
-use glam::{DMat3, DQuat, DVec3, EulerRot};
+use glam::{DMat3, DQuat, DVec3};
 use std::path::Path;
 
 #[derive(Debug, Clone, Copy)]
@@ -261,8 +261,10 @@ pub enum BodyError {
     Asset { path: String, field: String, message: String },
 }
 
+/// Every `[x, y, z]` angle of a scene (a rigid body's `rotate`, an OBJ's,
+/// a keyframe's, a joint's): the one convention of `skin::rotation_xyz_degrees`.
 fn euler(deg: [f64; 3]) -> DQuat {
-    DQuat::from_euler(EulerRot::XYZ, deg[0].to_radians(), deg[1].to_radians(), deg[2].to_radians())
+    skin::rotation_xyz_degrees(deg)
 }
 
 impl BodyModel {
@@ -276,7 +278,7 @@ impl BodyModel {
         } else {
             None
         };
-        let human = if desc.kind == BodyKind::Human { Some(human::HumanBody::load(desc, scene_file)?) } else { None };
+        let human = if desc.kind == BodyKind::Human { Some(human::HumanBody::load(&human_spec(desc, scene_file))?) } else { None };
         Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, human, human_topology: Default::default(), keyframes: desc.keyframes.clone() })
     }
 
@@ -411,12 +413,9 @@ impl BodyModel {
             }
             BodyKind::Obj | BodyKind::Human => {
                 let place = |mut m: TriMesh| {
-                    for p in &mut m.positions {
-                        *p = xf(*p);
-                    }
-                    for n in &mut m.normals {
-                        *n = xn(*n);
-                    }
+                    use rayon::prelude::*;
+                    m.positions.par_iter_mut().with_min_len(4096).for_each(|p| *p = xf(*p));
+                    m.normals.par_iter_mut().with_min_len(4096).for_each(|n| *n = xn(*n));
                     m
                 };
                 match &self.human {
@@ -454,6 +453,25 @@ impl BodyModel {
             }
         }
         pose
+    }
+}
+
+/// A scene's human `[body]` in the body module's terms.
+fn human_spec<'a>(desc: &'a scene::Body, scene_file: &'a Path) -> human::HumanSpec<'a> {
+    let base = scene_file.parent().unwrap_or(Path::new("."));
+    human::HumanSpec {
+        dir: desc.directory(base),
+        height: desc.height,
+        named_pose: &desc.named_pose,
+        joint_angles: &desc.joint_angles,
+        motion: desc.motion.as_ref().map(|m| human::MotionSpec {
+            path: desc.motion_path(base, &m.path),
+            speed: m.speed,
+            start_frame: m.start_frame,
+            looped: m.looped,
+            scale: m.scale,
+        }),
+        named_in: scene_file,
     }
 }
 

@@ -63,6 +63,23 @@ impl Rig {
         rest_normals.iter().zip(&self.influences).map(|(&n, inf)| (blended_matrix(inf, transforms) * n).normalize_or_zero()).collect()
     }
 
+    /// The skinned positions and normals of a mesh at once: each vertex's
+    /// blended matrix made once for both, vertices in parallel (a walking
+    /// human's judge skins 13,380 vertices every step). The same arithmetic
+    /// as `skin` and `skin_normals`, so the same bits.
+    pub fn skin_with_normals(&self, rest: &[DVec3], rest_normals: &[DVec3], transforms: &[DAffine3]) -> (Vec<DVec3>, Vec<DVec3>) {
+        use rayon::prelude::*;
+        rest.par_iter()
+            .zip(rest_normals.par_iter())
+            .zip(self.influences.par_iter())
+            .with_min_len(1024)
+            .map(|((&x, &n), inf)| {
+                let m = blended_matrix(inf, transforms);
+                (m * x + blended_translation(inf, transforms), (m * n).normalize_or_zero())
+            })
+            .unzip()
+    }
+
     /// The influences as the GPU kernels read them: per vertex 8 joint
     /// indices, then 8 weights (f32 bits), 16 words.
     pub fn gpu_influences(&self) -> Vec<u32> {
@@ -80,13 +97,18 @@ impl Rig {
 
 /// One vertex's blend: the weighted sum of its joints' transforms applied to it.
 pub fn skin_vertex(x: DVec3, influences: &Influences, transforms: &[DAffine3]) -> DVec3 {
+    blended_matrix(influences, transforms) * x + blended_translation(influences, transforms)
+}
+
+/// The weighted sum of a vertex's joints' translations.
+fn blended_translation(influences: &Influences, transforms: &[DAffine3]) -> DVec3 {
     let mut t = DVec3::ZERO;
     for &(j, w) in influences {
         if w != 0.0 {
             t += DVec3::from(transforms[j as usize].translation) * w;
         }
     }
-    blended_matrix(influences, transforms) * x + t
+    t
 }
 
 /// The weighted sum of a vertex's joints' linear parts.
@@ -112,8 +134,11 @@ pub fn gpu_joint_matrices(transforms: &[DAffine3]) -> Vec<f32> {
         .collect()
 }
 
-/// Rotation from `[x, y, z]` degrees: about x first, then y, then z (the
-/// axes of the joint's frame), as the body's pose files give them.
+/// Rotation from `[x, y, z]` degrees, the one convention of every angle
+/// triple in a scene: about x first, then y, then z, each about the fixed
+/// axes of the parent's frame (the world's for a rigid body), so
+/// R = Rz·Ry·Rx (a BVH frame with channels `Zrotation Yrotation Xrotation`).
+/// Worked example (README): [90, 0, 90] takes (x, y, z) to (z, x, y).
 pub fn rotation_xyz_degrees(a: [f64; 3]) -> DQuat {
     DQuat::from_rotation_z(a[2].to_radians()) * DQuat::from_rotation_y(a[1].to_radians()) * DQuat::from_rotation_x(a[0].to_radians())
 }
@@ -134,6 +159,18 @@ mod tests {
         let mut a = [(0, 0.0); MAX_INFLUENCES];
         a[..pairs.len()].copy_from_slice(pairs);
         a
+    }
+
+    /// The judge's fused, parallel skinning gives the bits of the plain one.
+    #[test]
+    fn skinning_positions_and_normals_at_once_gives_the_same_bits() {
+        let rig = two_bone();
+        let rest = [DVec3::new(0.5, 0.1, 0.0), DVec3::new(2.0, 0.0, 0.3), DVec3::new(1.0, -0.2, 0.1)];
+        let normals = [DVec3::Y, DVec3::Z, DVec3::new(0.6, 0.8, 0.0)];
+        let t = rig.joint_transforms(&[rotation_xyz_degrees([10.0, 20.0, 30.0]), rotation_xyz_degrees([0.0, 0.0, 75.0])], DVec3::new(0.1, 0.0, 0.0));
+        let (p, n) = rig.skin_with_normals(&rest, &normals, &t);
+        assert_eq!(p, rig.skin(&rest, &t));
+        assert_eq!(n, rig.skin_normals(&normals, &t));
     }
 
     #[test]

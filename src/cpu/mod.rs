@@ -4,6 +4,7 @@
 
 use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
 use crate::geometry::vertex_normals;
+use crate::model::vertex_update::{damping_theta, kicked_velocity, seam_mean};
 use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, SplitStep, Stage, StageTimes, Technique, TechniqueError};
@@ -103,19 +104,6 @@ pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
     }
 }
 
-/// A closed seam's value for vertex `a` of pair (a, b): its own when `a` is
-/// pinned (a pin never moves), the partner's when only `b` is, else the
-/// mass-weighted mean (momentum kept). Mirrors `seam_mean` in shaders/common.wgsl.
-pub fn seam_mean(model: &Model, a: usize, b: usize, va: DVec3, vb: DVec3) -> DVec3 {
-    if model.inv_mass[a] == 0.0 {
-        va
-    } else if model.inv_mass[b] == 0.0 {
-        vb
-    } else {
-        (va * model.mass[a] + vb * model.mass[b]) / (model.mass[a] + model.mass[b])
-    }
-}
-
 /// Both ends of a seam pair take their `seam_mean` of `v`.
 fn join_pair(model: &Model, a: usize, b: usize, v: &mut [DVec3]) {
     let (ja, jb) = (seam_mean(model, a, b, v[a], v[b]), seam_mean(model, b, a, v[b], v[a]));
@@ -211,33 +199,6 @@ pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed
     passes
 }
 
-/// The share of the viscous force taken at the kick's new velocity (θ in
-/// `kicked_velocity`): ½ on leapfrog's full kicks, whose damping needs the
-/// velocity at t, halfway between v(t − dt/2) and v(t + dt/2), to stay
-/// second order (taken at v(t − dt/2) alone it is first order: the error
-/// only halves with dt); 0 (all of it at the old velocity) for the two Euler
-/// methods and leapfrog's first half kick, which starts from v(0) itself.
-pub fn damping_theta(integrator: Integrator, step: u64) -> f64 {
-    if integrator == Integrator::Verlet && step > 0 {
-        0.5
-    } else {
-        0.0
-    }
-}
-
-/// The velocity after a kick of `kick` s. `force` holds every force with
-/// the viscous one at the old velocity, −c v (`accumulate_forces`); taking
-/// it instead as −c((1 − θ) v + θ v_new) and solving for v_new gives
-/// v_new = v + f/m kick / (1 + θ h), h = c kick / m: at θ = 0 the explicit
-/// kick, bit for bit. A pinned vertex (1/m = 0) keeps v.
-/// (kernels/cloth.cuh's and shaders/common.wgsl's `kicked_velocity` are this in f32.)
-pub fn kicked_velocity(v: DVec3, force: DVec3, inv_mass: f64, damping: f64, kick: f64, theta: f64) -> DVec3 {
-    if theta == 0.0 {
-        return v + force * (inv_mass * kick);
-    }
-    v + force * (inv_mass * kick / (1.0 + theta * damping * inv_mass * kick))
-}
-
 /// The part of a step before collision detection (forces, integration,
 /// seams): `out` from `state_in`. Forward Euler moves x with the old v;
 /// symplectic Euler and leapfrog with the new one.
@@ -327,6 +288,19 @@ impl Technique for CpuTechnique {
             s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.velocity_passes)));
         }
         s
+    }
+
+    /// Each step of a batch with the body of its own time: a moving body
+    /// moves here as in single steps (the trait's default would hold the
+    /// batch's one pose, and the bench's reference on a walking body stood
+    /// still: 7.8 cm from every GPU technique on human-walk).
+    fn advance(&mut self, model: &Model, steps: u64, control: &Control) -> Result<(), TechniqueError> {
+        let moving = self.has_body && !model.body.is_static();
+        for _ in 0..steps {
+            let time = self.state.as_ref().ok_or(TechniqueError::NoState { technique: "cpu".into(), what: "advance" })?.time;
+            self.step(model, &control.for_step_at(model, time, moving))?;
+        }
+        Ok(())
     }
 
     fn split(&mut self) -> Option<&mut dyn SplitStep> {

@@ -431,7 +431,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             None => Vec::new(),
         };
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;
-        self.params.damping_theta = crate::cpu::damping_theta(model.sim.integrator, step) as f32;
+        self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32;
         self.params.write_pre = control.readback as u32;
         let mut events = StageEvents::new(control.readback);
         self.encode_step(&mut events, control.record_rays && control.readback).map_err(|e| self.failed(e))?;
@@ -496,14 +496,14 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             if step == 0 || per_step || self.graphs_off.is_some() {
                 // Verlet's half kick, the first maps or BVHs, a moving body's
                 // pose (host work every step): one step at a time.
-                let c = quiet.for_step_at(model, time, moving);
+                let c = quiet.for_device_step_at(model, time, moving);
                 self.step(model, &c)?;
                 done += 1;
                 continue;
             }
             let k = BATCH.min(steps - done);
             self.params.kick = model.sim.dt as f32;
-            self.params.damping_theta = crate::cpu::damping_theta(model.sim.integrator, 1) as f32;
+            self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {
                 let plan = BlockPlan {

@@ -2,6 +2,8 @@
 //! metrics every step, detects blow-ups, and hands every step to an observer
 //! (the recorder) without the technique knowing who listens.
 
+mod body_feed;
+
 use crate::body::BodyPose;
 use crate::collision::Contacts;
 use crate::metrics::{self, BlowUp, DetectionTruth, SelfIntersections};
@@ -201,15 +203,13 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut contacts = Contacts::default();
     let mut self_x = SelfIntersections::default();
     let method = technique.collision();
-    let has_body = model.body.is_present();
-    let static_body = model.body.is_static();
-    let mut body: Option<Arc<BodyPose>> = has_body.then(|| Arc::new(model.body.at(0.0)));
+    let mut feed = body_feed::BodyFeed::new(model, crate::registry::find(technique.name()).is_ok_and(|s| s.state_on_device));
     // Positions detection runs on, owned here for techniques that split their step.
     let mut detected: Vec<glam::DVec3> = Vec::new();
     // Each vertex's nearest body triangle at the last check (judge's scratch).
     let mut hints: Vec<u32> = Vec::new();
     let mut checked_time = 0.0;
-    observer.begin(model, technique, &state, body.as_deref()).map_err(RunError::Observer)?;
+    observer.begin(model, technique, &state, feed.pose().map(|b| b.as_ref())).map_err(RunError::Observer)?;
     technique.upload(model, &state)?;
 
     // Time per iteration, one sample per checked interval: steps that skip the
@@ -248,16 +248,8 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             break;
         }
         let t_end = state.time + model.sim.dt;
-        let moved = has_body && !static_body;
-        let mut body_velocity = None;
-        if moved {
-            let new = model.body.at(t_end);
-            if let Some(old) = &body {
-                body_velocity = Some(crate::technique::body_velocity(old, &new, model.sim.dt));
-            }
-            body = Some(Arc::new(new));
-        }
         let readback = (k + 1) % opts.check_every.max(1) == 0 || k + 1 == opts.steps || observer.wants(k + 1);
+        let body_feed::StepBody { pose: body, moved, velocity: body_velocity } = feed.step(model, t_end, readback);
         let control = Control { body: body.clone(), body_moved: moved, body_velocity, record_rays: observer.wants(k + 1), readback };
         let t0 = Instant::now();
         let split = match technique.split() {
@@ -367,7 +359,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let done = state.step;
     let self_intersections = last.self_intersections.unwrap_or_else(|| if done > 0 { self_x.count(model, &state.x) } else { 0 });
     let (ke, pe) = model.energy(&state);
-    let (pen, depth) = body.as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
+    let (pen, depth) = feed.judged_at(model, state.time).as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
     let ms_min = walls.iter().copied().fold(f64::INFINITY, f64::min);
     let per_s = |vs: f64| if checked_time > 0.0 { vs / checked_time } else { 0.0 };
     let summary = RunSummary {

@@ -388,7 +388,7 @@ impl WgpuTechnique {
         let mut p = self.params_value;
         p.coeffs[3] = kick as f32;
         // shaders/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
-        p.slots[3] = (crate::cpu::damping_theta(model.sim.integrator, step) as f32).to_bits();
+        p.slots[3] = (crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32).to_bits();
         p.counts[1] = has_maps as u32;
         p.counts[2] = write_pre as u32;
         if bytemuck::bytes_of(&p) != bytemuck::bytes_of(&self.params_value) || !self.params_written {
@@ -544,7 +544,7 @@ impl Technique for WgpuTechnique {
             if step == 0 || moving || !self.maps_made_once && self.maps.is_some() {
                 // The first step alone (Verlet's half kick, first maps); a
                 // moving body needs its pose uploaded every step.
-                let c = quiet.for_step_at(model, time, moving);
+                let c = quiet.for_device_step_at(model, time, moving);
                 self.step(model, &c)?;
                 done += 1;
                 continue;
