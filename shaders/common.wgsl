@@ -127,7 +127,7 @@ fn seam_mean(a: vec3<f32>, b: vec3<f32>, i: u32, j: u32) -> vec3<f32> {
 
 // The velocity after a kick: f holds every force with the viscous one at
 // the old velocity (-c v); a share theta of it (the bits of P.slots.w, from
-// cpu::damping_theta) is taken at the new velocity instead, solved for v_new
+// model::vertex_update::damping_theta) is taken at the new velocity instead, solved for v_new
 // (src/cpu/mod.rs, kicked_velocity: the explicit kick, bit for bit, at theta = 0).
 fn kicked_velocity(v: vec3<f32>, f: vec3<f32>, inv_mass: f32, damping: f32) -> vec3<f32> {
     let kick = P.coeffs.w;

@@ -141,7 +141,7 @@ fn collision_response_and_seam_means_match_the_reference() {
         let mut out = [0f32; 3];
         // SAFETY: live arrays of three floats.
         unsafe { cb_seam_mean(xa.as_ptr(), xb.as_ptr(), m.inv_mass[a] as f32, m.inv_mass[b] as f32, m.mass[a] as f32, m.mass[b] as f32, out.as_mut_ptr()) };
-        let reference = clothbench::cpu::seam_mean(&m, a, b, d(xa), d(xb));
+        let reference = clothbench::model::vertex_update::seam_mean(&m, a, b, d(xa), d(xb));
         close(reference, d(out), 1.0, &format!("seam ({a}, {b})"));
     }
 }

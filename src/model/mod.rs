@@ -2,6 +2,7 @@
 //! per-spring / per-vertex arithmetic every technique shares.
 
 mod pieces;
+pub mod vertex_update;
 
 pub use pieces::PieceError;
 
@@ -248,7 +249,7 @@ impl Model {
         let mut outlines = Vec::with_capacity(sc.cloths.len());
         for (ci, cl) in sc.cloths.iter().enumerate() {
             outlines.push(match &cl.pattern {
-                Some(spec) => Some(crate::pattern::outline_of(spec, &base).map_err(|e| piece_error(ci, "pattern", e.to_string()))?),
+                Some(spec) => Some(spec.outline(&base).map_err(|e| piece_error(ci, "pattern", e.to_string()))?),
                 None => None,
             });
         }
@@ -342,7 +343,7 @@ impl Model {
         }
 
         let inv_mass: Vec<f64> = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
-        let tethers = if std::env::var("NO_TETHERS").is_ok() { Vec::new() } else { nearest_pins(&pinned, &limit_offsets, &limit_links) };
+        let tethers = nearest_pins(&pinned, &limit_offsets, &limit_links);
         let springs_only = std::mem::take(&mut limited_springs);
         limited_springs.extend(tethers);
         let shift = limited_springs.len() as u32;

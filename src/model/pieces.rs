@@ -4,7 +4,7 @@
 
 use super::{Piece, PieceShape, SeamPair, Spring, SpringKind};
 use crate::body::BodyPose;
-use crate::pattern::{self, mesher::default_steps, Outline};
+use crate::pattern::{self, mesher::default_steps, Outline, Placement};
 use crate::scene::{ClothPiece, Edge, LoadedScene, Seam, SeamSide};
 use glam::DVec3;
 
@@ -96,7 +96,7 @@ impl Assembly {
     pub fn add_pattern(&mut self, cl: &ClothPiece, outline: &Outline, steps: &[Option<usize>], body: Option<&BodyPose>) -> Result<(), (&'static str, String)> {
         let spec = cl.pattern.as_ref().expect("a pattern piece");
         let mesh = pattern::mesh(outline, spec.edge_length, steps).map_err(|e| ("pattern", e.to_string()))?;
-        let mut place = pattern::placement(cl, outline);
+        let mut place = placement(cl, outline);
         if let (Some(clearance), Some(body)) = (cl.wrap.as_ref().and_then(|w| w.clearance), body) {
             let fitted = pattern::fit_radius(&place, &mesh.points, clearance, |p| body.query(p).map(|q| q.distance))
                 .ok_or_else(|| ("wrap.clearance", format!("no cylinder radius up to 3 m keeps piece `{}` {clearance} m clear of the body", cl.name)))?;
@@ -313,6 +313,34 @@ fn push_pairs(index: u32, seam: &Seam, a: &[u32], b: &[u32], partnered: &mut [bo
         partnered[va as usize] = true;
         partnered[vb as usize] = true;
         pairs.push(SeamPair { a: va, b: vb, stiffness: seam.stiffness, tolerance: seam.tolerance, seam: index });
+    }
+}
+
+/// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap` (a
+/// `clearance` instead of a radius is resolved against the body by
+/// [`fit_radius`]; here it is left at 0).
+fn placement(cl: &ClothPiece, outline: &Outline) -> Placement {
+    match &cl.wrap {
+        None => {
+            let u = DVec3::from(cl.u_axis).normalize();
+            let v = (DVec3::from(cl.v_axis) - u * u.dot(DVec3::from(cl.v_axis))).normalize();
+            Placement::Flat { origin: DVec3::from(cl.origin), u, v }
+        }
+        Some(w) => {
+            let axis = DVec3::from(w.axis).normalize();
+            let front = DVec3::from(w.front);
+            let front = (front - axis * axis.dot(front)).normalize();
+            let pts = outline.outer.points();
+            let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+            Placement::Wrap {
+                origin: DVec3::from(w.origin),
+                axis,
+                front,
+                radius: w.radius.unwrap_or(0.0),
+                angle: w.angle.to_radians(),
+                centre_x: 0.5 * (lo + hi),
+            }
+        }
     }
 }
 

@@ -12,10 +12,8 @@ pub use mesher::{mesh, MeshError, PatternMesh};
 pub use outline::{Loop, Outline, OutlineError};
 pub use place::Placement;
 
-use crate::scene::{ClothPiece, PatternSpec};
 use glam::{DVec2, DVec3};
 use std::collections::HashMap;
-use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PatternError {
@@ -27,26 +25,8 @@ pub enum PatternError {
     Outline(#[from] OutlineError),
 }
 
-/// The piece's outline, checked: from `outline`/`holes`, or the SVG file (or
-/// the SVG text a recording carries). An SVG piece is moved so its bounding
-/// box's lower-left corner is the pattern's (0, 0), wherever it sits on the sheet.
-pub fn outline_of(spec: &PatternSpec, base: &Path) -> Result<Outline, PatternError> {
-    let from_svg = |text: &str, file: String| svg::outline_from_svg(text, &spec.svg_id, spec.svg_units).map(to_origin).map_err(|e| PatternError::Svg(file, e));
-    let outline = if let Some(text) = &spec.svg_text {
-        from_svg(text, "(carried in the recording)".into())?
-    } else if let Some(file) = &spec.svg {
-        let full = base.join(file);
-        let text = std::fs::read_to_string(&full).map_err(|e| PatternError::Read(full.display().to_string(), e.to_string()))?;
-        from_svg(&text, full.display().to_string())?
-    } else {
-        let pts = |c: &[[f64; 2]]| c.iter().map(|p| DVec2::new(p[0], p[1])).collect::<Vec<_>>();
-        Outline { outer: Loop::polygon(pts(&spec.outline)), holes: spec.holes.iter().map(|h| Loop::polygon(pts(h))).collect() }
-    };
-    Ok(outline.validated()?)
-}
-
 /// The outline moved so its bounding box starts at (0, 0).
-fn to_origin(mut o: Outline) -> Outline {
+pub fn to_origin(mut o: Outline) -> Outline {
     let lo = o.outer.points().iter().fold(DVec2::splat(f64::INFINITY), |lo, p| lo.min(*p));
     if !lo.is_finite() {
         return o;
@@ -67,34 +47,6 @@ pub fn run_edges(corners: usize, run: [usize; 2]) -> Vec<usize> {
         k = (k + 1) % corners;
     }
     e
-}
-
-/// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap` (a
-/// `clearance` instead of a radius is resolved against the body by
-/// [`fit_radius`]; here it is left at 0).
-pub fn placement(cl: &ClothPiece, outline: &Outline) -> Placement {
-    match &cl.wrap {
-        None => {
-            let u = DVec3::from(cl.u_axis).normalize();
-            let v = (DVec3::from(cl.v_axis) - u * u.dot(DVec3::from(cl.v_axis))).normalize();
-            Placement::Flat { origin: DVec3::from(cl.origin), u, v }
-        }
-        Some(w) => {
-            let axis = DVec3::from(w.axis).normalize();
-            let front = DVec3::from(w.front);
-            let front = (front - axis * axis.dot(front)).normalize();
-            let pts = outline.outer.points();
-            let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
-            Placement::Wrap {
-                origin: DVec3::from(w.origin),
-                axis,
-                front,
-                radius: w.radius.unwrap_or(0.0),
-                angle: w.angle.to_radians(),
-                centre_x: 0.5 * (lo + hi),
-            }
-        }
-    }
 }
 
 /// The smallest cylinder radius at which every point of the piece lies at

@@ -86,12 +86,12 @@ impl RunDescription {
             // A recording's scene is rebuilt elsewhere: name the body's files
             // by absolute path, and the shipped body and its motions as shipped.
             let base = scene.base_dir();
-            let dir = crate::body::human::body_dir(&base, &scene.scene.body);
-            let shipped = crate::scene::project_root().join(crate::body::human::SHIPPED);
+            let dir = scene.scene.body.directory(&base);
+            let shipped = crate::scene::project_root().join(crate::scene::SHIPPED_BODY);
             let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok().is_some_and(|b| a == b));
             effective.body.path = if same(&dir, &shipped) { None } else { Some(dir.canonicalize().unwrap_or(dir.clone())) };
             if let Some(m) = &mut effective.body.motion {
-                let full = crate::body::human::motion_path(&base, &scene.scene.body, &m.path);
+                let full = scene.scene.body.motion_path(&base, &m.path);
                 m.path = match (full.parent(), full.file_name()) {
                     (Some(p), Some(f)) if same(p, &dir) => PathBuf::from(f),
                     _ => full.canonicalize().unwrap_or(full),

@@ -409,7 +409,8 @@ pub struct Keyframe {
     /// Rigid translation, m.
     #[serde(default)]
     pub translate: [f64; 3],
-    /// Rigid rotation as XYZ Euler angles, degrees.
+    /// Rigid rotation about the body's `center`, `[x, y, z]` degrees: about
+    /// x, then y, then z, about the world's fixed axes (README, "Rotation angles").
     #[serde(default)]
     pub rotate: [f64; 3],
     /// Joint angles (mannequin only).
@@ -438,7 +439,8 @@ pub struct Body {
     pub path: Option<PathBuf>,
     /// OBJ uniform scale.
     pub scale: f64,
-    /// OBJ placement: translation (m) and XYZ Euler rotation (degrees).
+    /// OBJ placement: translation (m) and rotation `[x, y, z]` degrees
+    /// (about x, then y, then z, about the world's fixed axes).
     pub translate: [f64; 3],
     pub rotate: [f64; 3],
     /// Motion over time, linearly interpolated; empty = static body.
@@ -446,11 +448,33 @@ pub struct Body {
     pub keyframes: Vec<Keyframe>,
     /// Human: a pose of the body's poses.toml (`rest`, `t_pose`, `arms_front`, ...).
     pub named_pose: String,
-    /// Human: joint -> `[x, y, z]` degrees (about x, then y, then z), in
-    /// place of the named pose's rotation of that joint.
+    /// Human: joint -> `[x, y, z]` degrees (about x, then y, then z, about
+    /// the parent's fixed axes), in place of the named pose's rotation of that joint.
     pub joint_angles: std::collections::BTreeMap<String, [f64; 3]>,
     /// Human: a BVH motion driving the rig.
     pub motion: Option<BodyMotion>,
+}
+
+/// The shipped human body, relative to the project root.
+pub const SHIPPED_BODY: &str = "bodies/makehuman";
+
+impl Body {
+    /// A human body's directory (`base`: the scene file's directory): its
+    /// `path`, else the shipped body.
+    pub fn directory(&self, base: &Path) -> PathBuf {
+        self.path.as_ref().map_or_else(|| project_root().join(SHIPPED_BODY), |p| base.join(p))
+    }
+
+    /// A motion file's path: relative to the scene file, else to the body
+    /// directory (so a recording's scene finds the body's own motions).
+    pub fn motion_path(&self, base: &Path, file: &Path) -> PathBuf {
+        let p = base.join(file);
+        if p.is_file() {
+            p
+        } else {
+            self.directory(base).join(file)
+        }
+    }
 }
 
 /// A BVH motion played on a human body.
@@ -609,30 +633,26 @@ fn finite3(v: [f64; 3]) -> bool {
 
 impl Scene {
     fn validate(&self, loc: &Locator, base: &Path) -> Result<(), SceneError> {
-        use Key::{Index as I, Name as N};
+        self.validate_simulation(loc)?;
+        self.validate_collision(loc)?;
+        let corners = self.validate_cloths(loc, base)?;
+        self.validate_seams(loc, &corners)?;
+        self.validate_body(loc, base)?;
+        let c = &self.collision;
+        if c.self_collision && c.method != CollisionMethod::Rays {
+            return Err(loc.error(&[Key::Name("collision"), Key::Name("self_collision")], "expected self_collision only with method = \"rays\""));
+        }
+        Ok(())
+    }
+
+    /// The description and `[simulation]`.
+    fn validate_simulation(&self, loc: &Locator) -> Result<(), SceneError> {
+        use Key::Name as N;
+        let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
+        let nonneg = |path: &[Key], v: f64, what: &str| non_negative(loc, path, v, what);
+        let vec3 = |path: &[Key], v: [f64; 3]| finite_vec3(loc, path, v);
         let sim = &self.simulation;
         let s = N("simulation");
-        let pos = |path: &[Key], v: f64, what: &str| -> Result<(), SceneError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(loc.error(path, format!("expected {what} > 0, got {v}")))
-            }
-        };
-        let nonneg = |path: &[Key], v: f64, what: &str| -> Result<(), SceneError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(loc.error(path, format!("expected {what} >= 0, got {v}")))
-            }
-        };
-        let vec3 = |path: &[Key], v: [f64; 3]| -> Result<(), SceneError> {
-            if finite3(v) {
-                Ok(())
-            } else {
-                Err(loc.error(path, format!("expected three finite numbers, got {v:?}")))
-            }
-        };
         if self.description.trim().is_empty() || self.description.contains('\n') {
             return Err(loc.error(&[N("description")], "expected a non-empty one-line description"));
         }
@@ -642,7 +662,14 @@ impl Scene {
         nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
         pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
         limits::velocity_passes(sim.velocity_passes).map_err(|m| loc.error(&[s, N("velocity_passes")], m))?;
+        Ok(())
+    }
 
+    /// `[collision]`.
+    fn validate_collision(&self, loc: &Locator) -> Result<(), SceneError> {
+        use Key::Name as N;
+        let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
+        let nonneg = |path: &[Key], v: f64, what: &str| non_negative(loc, path, v, what);
         let c = N("collision");
         let col = &self.collision;
         if !(col.friction_coefficient.is_finite() && (0.0..=10.0).contains(&col.friction_coefficient)) {
@@ -654,15 +681,26 @@ impl Scene {
         nonneg(&[c, N("offset")], col.offset, "an offset in metres")?;
         pos(&[c, N("ray_length")], col.ray_length, "a ray length in metres")?;
         limits::map_resolution(col.map_resolution).map_err(|m| loc.error(&[c, N("map_resolution")], m))?;
+        Ok(())
+    }
 
+    /// Every `[[cloth]]` piece; for each, its outline's corner count where
+    /// it is a pattern piece (the outline read once, here, for the seams' checks too).
+    fn validate_cloths(&self, loc: &Locator, base: &Path) -> Result<Vec<Option<usize>>, SceneError> {
+        use Key::{Index as I, Name as N};
+        let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
+        let nonneg = |path: &[Key], v: f64, what: &str| non_negative(loc, path, v, what);
+        let vec3 = |path: &[Key], v: [f64; 3]| finite_vec3(loc, path, v);
+        let mut corners = Vec::with_capacity(self.cloths.len());
         if self.cloths.is_empty() {
             return Err(loc.error(&[N("cloth")], "expected at least one [[cloth]] piece"));
         }
         for (ci, cl) in self.cloths.iter().enumerate() {
             let p = |k: &'static str| [N("cloth"), I(ci), N(k)];
             if let Some(pat) = &cl.pattern {
-                self.validate_pattern(loc, base, ci, cl, pat)?;
+                corners.push(Some(self.validate_pattern(loc, base, ci, cl, pat)?));
             } else {
+                corners.push(None);
                 if cl.wrap.is_some() {
                     return Err(loc.error(&p("wrap"), "expected wrap only on a pattern piece ([cloth.pattern])"));
                 }
@@ -708,11 +746,19 @@ impl Scene {
                 return Err(loc.error(&p("name"), format!("expected unique cloth names, `{}` is used twice", cl.name)));
             }
         }
+        Ok(corners)
+    }
+
+    /// Every `[[seam]]`: its sides name pieces, and edges or corners of them
+    /// (`corners`: each pattern piece's outline corner count).
+    fn validate_seams(&self, loc: &Locator, corners: &[Option<usize>]) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
         for (si, seam) in self.seams.iter().enumerate() {
             let mut lens = [None::<u32>; 2];
             for (k, side) in [("a", &seam.a), ("b", &seam.b)] {
                 let f = |name: &'static str| [N("seam"), I(si), N(k), N(name)];
-                let Some(cl) = self.cloths.iter().find(|c| c.name == side.cloth) else {
+                let Some((ci, cl)) = self.cloths.iter().enumerate().find(|(_, c)| c.name == side.cloth) else {
                     return Err(loc.error(&f("cloth"), format!("expected the name of a [[cloth]] piece, got `{}`", side.cloth)));
                 };
                 match (&cl.pattern, &side.edge, side.corners) {
@@ -734,8 +780,8 @@ impl Scene {
                             );
                         }
                     }
-                    (Some(pat), None, Some(run)) => {
-                        let corners = crate::pattern::outline_of(pat, base).map(|o| o.outer.corners.len()).unwrap_or(usize::MAX);
+                    (Some(_), None, Some(run)) => {
+                        let corners = corners[ci].unwrap_or(0);
                         if run.iter().any(|&c| c >= corners) || run[0] == run[1] {
                             return Err(
                                 loc.error(&f("corners"), format!("expected two different corners of `{}`'s {corners} (0..{corners}), got {run:?}", cl.name))
@@ -756,6 +802,14 @@ impl Scene {
             pos(&[N("seam"), I(si), N("tolerance")], seam.tolerance, "a seam tolerance in metres")?;
         }
 
+        Ok(())
+    }
+
+    /// `[body]` and its keyframes.
+    fn validate_body(&self, loc: &Locator, base: &Path) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
+        let vec3 = |path: &[Key], v: [f64; 3]| finite_vec3(loc, path, v);
         let b = N("body");
         let body = &self.body;
         vec3(&[b, N("center")], body.center)?;
@@ -798,7 +852,7 @@ impl Scene {
                 }
                 if let Some(m) = &body.motion {
                     let k = |f: &'static str| [b, N("motion"), N(f)];
-                    let full = crate::body::human::motion_path(base, body, &m.path);
+                    let full = body.motion_path(base, &m.path);
                     if !full.is_file() {
                         return Err(
                             loc.error(&k("path"), format!("BVH file {} does not exist (relative to the scene file or the body directory)", full.display()))
@@ -835,10 +889,31 @@ impl Scene {
         if body.kind == BodyKind::None && !body.keyframes.is_empty() {
             return Err(loc.error(&[b, N("keyframe")], "expected no keyframes without a body"));
         }
-        if col.self_collision && col.method != CollisionMethod::Rays {
-            return Err(loc.error(&[c, N("self_collision")], "expected self_collision only with method = \"rays\""));
-        }
         Ok(())
+    }
+}
+
+fn positive(loc: &Locator, path: &[Key], v: f64, what: &str) -> Result<(), SceneError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(loc.error(path, format!("expected {what} > 0, got {v}")))
+    }
+}
+
+fn non_negative(loc: &Locator, path: &[Key], v: f64, what: &str) -> Result<(), SceneError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(loc.error(path, format!("expected {what} >= 0, got {v}")))
+    }
+}
+
+fn finite_vec3(loc: &Locator, path: &[Key], v: [f64; 3]) -> Result<(), SceneError> {
+    if finite3(v) {
+        Ok(())
+    } else {
+        Err(loc.error(path, format!("expected three finite numbers, got {v:?}")))
     }
 }
 

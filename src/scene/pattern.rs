@@ -3,6 +3,8 @@
 //! pins inside it, the placement).
 
 use super::{finite3, ClothPiece, Key, Locator, Scene, SceneError};
+use crate::pattern::{svg, to_origin, Loop, Outline, PatternError};
+use glam::DVec2;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -83,10 +85,32 @@ fn default_wrap_front() -> [f64; 3] {
     [0.0, 0.0, 1.0]
 }
 
+impl PatternSpec {
+    /// The piece's outline, checked: from `outline`/`holes`, or the SVG file (or
+    /// the SVG text a recording carries). An SVG piece is moved so its bounding
+    /// box's lower-left corner is the pattern's (0, 0), wherever it sits on the sheet.
+    pub fn outline(&self, base: &Path) -> Result<Outline, PatternError> {
+        let from_svg =
+            |text: &str, file: String| svg::outline_from_svg(text, &self.svg_id, self.svg_units).map(to_origin).map_err(|e| PatternError::Svg(file, e));
+        let outline = if let Some(text) = &self.svg_text {
+            from_svg(text, "(carried in the recording)".into())?
+        } else if let Some(file) = &self.svg {
+            let full = base.join(file);
+            let text = std::fs::read_to_string(&full).map_err(|e| PatternError::Read(full.display().to_string(), e.to_string()))?;
+            from_svg(&text, full.display().to_string())?
+        } else {
+            let pts = |c: &[[f64; 2]]| c.iter().map(|p| DVec2::new(p[0], p[1])).collect::<Vec<_>>();
+            Outline { outer: Loop::polygon(pts(&self.outline)), holes: self.holes.iter().map(|h| Loop::polygon(pts(h))).collect() }
+        };
+        Ok(outline.validated()?)
+    }
+}
+
 impl Scene {
     /// A pattern piece's own checks: its outline (read and checked), the
     /// mesher's settings, named edges and pins inside the outline, and its placement.
-    pub(super) fn validate_pattern(&self, loc: &Locator, base: &Path, ci: usize, cl: &ClothPiece, pat: &PatternSpec) -> Result<(), SceneError> {
+    /// Returns the outline's corner count (for the seams' checks).
+    pub(super) fn validate_pattern(&self, loc: &Locator, base: &Path, ci: usize, cl: &ClothPiece, pat: &PatternSpec) -> Result<usize, SceneError> {
         use Key::{Index as I, Name as N};
         let p = |k: &'static str| [N("cloth"), I(ci), N(k)];
         let q = |k: &'static str| [N("cloth"), I(ci), N("pattern"), N(k)];
@@ -118,7 +142,7 @@ impl Scene {
         if source != "outline" && !(pat.svg_units.is_finite() && pat.svg_units > 0.0) {
             return Err(loc.error(&q("svg_units"), format!("expected metres per SVG unit > 0, got {}", pat.svg_units)));
         }
-        let outline = crate::pattern::outline_of(pat, base).map_err(|e| {
+        let outline = pat.outline(base).map_err(|e| {
             let field = match &e {
                 crate::pattern::PatternError::Outline(crate::pattern::OutlineError::HoleOutside(_) | crate::pattern::OutlineError::HolesMeet(..))
                     if source == "outline" =>
@@ -182,6 +206,6 @@ impl Scene {
                 return Err(loc.error(&r("angle"), format!("expected an angle in degrees, got {}", w.angle)));
             }
         }
-        Ok(())
+        Ok(corners)
     }
 }

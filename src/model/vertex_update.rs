@@ -1,0 +1,47 @@
+//! The per-vertex arithmetic every technique shares with the reference
+//! (the GPU kernels' f32 twins: kernels/cloth.cuh and shaders/common.wgsl):
+//! the kick with its damping share, and a closed seam's mean.
+
+use super::Model;
+use crate::scene::Integrator;
+use glam::DVec3;
+
+/// A closed seam's value for vertex `a` of pair (a, b): its own when `a` is
+/// pinned (a pin never moves), the partner's when only `b` is, else the
+/// mass-weighted mean (momentum kept). Mirrors `seam_mean` in shaders/common.wgsl.
+pub fn seam_mean(model: &Model, a: usize, b: usize, va: DVec3, vb: DVec3) -> DVec3 {
+    if model.inv_mass[a] == 0.0 {
+        va
+    } else if model.inv_mass[b] == 0.0 {
+        vb
+    } else {
+        (va * model.mass[a] + vb * model.mass[b]) / (model.mass[a] + model.mass[b])
+    }
+}
+
+/// The share of the viscous force taken at the kick's new velocity (θ in
+/// `kicked_velocity`): ½ on leapfrog's full kicks, whose damping needs the
+/// velocity at t, halfway between v(t − dt/2) and v(t + dt/2), to stay
+/// second order (taken at v(t − dt/2) alone it is first order: the error
+/// only halves with dt); 0 (all of it at the old velocity) for the two Euler
+/// methods and leapfrog's first half kick, which starts from v(0) itself.
+pub fn damping_theta(integrator: Integrator, step: u64) -> f64 {
+    if integrator == Integrator::Verlet && step > 0 {
+        0.5
+    } else {
+        0.0
+    }
+}
+
+/// The velocity after a kick of `kick` s. `force` holds every force with
+/// the viscous one at the old velocity, −c v (`accumulate_forces`); taking
+/// it instead as −c((1 − θ) v + θ v_new) and solving for v_new gives
+/// v_new = v + f/m kick / (1 + θ h), h = c kick / m: at θ = 0 the explicit
+/// kick, bit for bit. A pinned vertex (1/m = 0) keeps v.
+/// (kernels/cloth.cuh's and shaders/common.wgsl's `kicked_velocity` are this in f32.)
+pub fn kicked_velocity(v: DVec3, force: DVec3, inv_mass: f64, damping: f64, kick: f64, theta: f64) -> DVec3 {
+    if theta == 0.0 {
+        return v + force * (inv_mass * kick);
+    }
+    v + force * (inv_mass * kick / (1.0 + theta * damping * inv_mass * kick))
+}

@@ -1,0 +1,120 @@
+//! The library's modules depend on each other in one direction: a module
+//! graph of src/ (top-level modules, from the `crate::` paths each file
+//! names outside its tests) has no circle, and the file-format layers
+//! (pattern, body/skin, body/motion) name nothing of the project above
+//! geometry. A `use` that closes a circle fails here, naming it.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|e| e == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The top-level modules a file's code (before any `#[cfg(test)]`) names by
+/// `crate::NAME` or in `use crate::{NAME, ...}`.
+fn named_modules(text: &str) -> BTreeSet<String> {
+    let code = text.split("#[cfg(test)]").next().unwrap_or("");
+    let mut out = BTreeSet::new();
+    let ident = |s: &str| s.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect::<String>();
+    for (i, _) in code.match_indices("crate::") {
+        let rest = &code[i + "crate::".len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            for part in group.split('}').next().unwrap_or("").split(',') {
+                out.insert(ident(part.trim()));
+            }
+        } else {
+            out.insert(ident(rest));
+        }
+    }
+    out.retain(|m| !m.is_empty());
+    out
+}
+
+fn src() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
+}
+
+/// Edges between top-level modules (lib.rs and main.rs, the roots, left out).
+fn graph() -> BTreeMap<String, BTreeSet<String>> {
+    let mut files = Vec::new();
+    rust_files(&src(), &mut files);
+    let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let modules: BTreeSet<String> = files.iter().map(|f| top_module(f)).collect();
+    for f in &files {
+        let from = top_module(f);
+        if from == "lib" || from == "main" {
+            continue;
+        }
+        let text = std::fs::read_to_string(f).unwrap();
+        let to = edges.entry(from.clone()).or_default();
+        to.extend(named_modules(&text).into_iter().filter(|m| *m != from && modules.contains(m)));
+    }
+    edges
+}
+
+fn top_module(file: &Path) -> String {
+    let rel = file.strip_prefix(src()).unwrap();
+    rel.components().next().unwrap().as_os_str().to_string_lossy().trim_end_matches(".rs").to_string()
+}
+
+/// A circle through `start`, if any (depth-first).
+fn circle_from(edges: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Option<Vec<String>> {
+    fn walk(edges: &BTreeMap<String, BTreeSet<String>>, start: &str, at: &str, path: &mut Vec<String>, seen: &mut BTreeSet<String>) -> bool {
+        for next in edges.get(at).into_iter().flatten() {
+            if next == start {
+                path.push(next.clone());
+                return true;
+            }
+            if seen.insert(next.clone()) {
+                path.push(next.clone());
+                if walk(edges, start, next, path, seen) {
+                    return true;
+                }
+                path.pop();
+            }
+        }
+        false
+    }
+    let mut path = vec![start.to_string()];
+    walk(edges, start, start, &mut path, &mut BTreeSet::new()).then_some(path)
+}
+
+#[test]
+fn the_module_graph_has_no_circle() {
+    let edges = graph();
+    assert!(edges.len() > 10, "read too few modules: {edges:?}");
+    assert!(edges["model"].contains("scene") && edges["body"].contains("scene"), "the graph reader lost known edges: {edges:?}");
+    for m in edges.keys() {
+        if let Some(c) = circle_from(&edges, m) {
+            panic!("a circle of modules: {}", c.join(" -> "));
+        }
+    }
+}
+
+#[test]
+fn file_format_layers_name_nothing_above_geometry() {
+    let root = src();
+    let layers = [root.join("body/skin.rs"), root.join("body/motion.rs")];
+    let mut files = layers.to_vec();
+    rust_files(&root.join("pattern"), &mut files);
+    for f in &files {
+        let named = named_modules(&std::fs::read_to_string(f).unwrap());
+        let above: Vec<&String> = named.iter().filter(|m| m.as_str() != "geometry").collect();
+        assert!(above.is_empty(), "{} names {above:?} (only geometry is below it)", f.display());
+    }
+}
+
+/// The reader itself: it sees a `crate::` path and a grouped `use`.
+#[test]
+fn the_module_reader_sees_paths_and_groups() {
+    let m = named_modules("use crate::{scene::Body, geometry};\nfn f() { crate::model::Model::build(x); }\n#[cfg(test)]\nuse crate::runner;");
+    assert_eq!(m, ["geometry", "model", "scene"].map(String::from).into_iter().collect());
+}
