@@ -392,3 +392,65 @@ fn the_cloth_bvh_rebuild_rule_keeps_a_folding_cloth_and_rebuilds_a_torn_one() {
     assert!(r[0] / r[1] > 1.2, "the torn sheet's refit tree is as good as a fresh build: the case tests nothing");
     assert!(r[0] / a0 > clothbench::t3::REBUILD_RATIO, "the rule keeps a degraded tree: ratio {:.3}", r[0] / a0);
 }
+
+/// A whole run of `model` with the reference's step but for detection,
+/// which `detect` makes from (control, positions, velocities, normals):
+/// the most edges through triangles at any checked step (every 10th), and
+/// the first checked step with any (u64::MAX: none).
+fn run_with_detection(model: &Model, steps: u64, detect: impl Fn(&Control, &[DVec3], &[DVec3], &[DVec3]) -> Contacts) -> (usize, u64) {
+    let control = control_at(model, 0);
+    let mut s = model.initial_state();
+    let mut crossings = clothbench::metrics::SelfIntersections::default();
+    let (mut worst, mut first) = (0, u64::MAX);
+    for k in 0..steps {
+        let mut p = predicted(model, &s);
+        let mut normals = Vec::new();
+        vertex_normals(&p.x, &model.triangles, &mut normals);
+        let contacts = detect(&control, &p.x, &p.v, &normals);
+        collision::respond(model, &contacts, &mut p.x, &mut p.v);
+        clothbench::cpu::modify_velocities(model, &mut p.x, &mut p.v, None, model.sim.velocity_passes);
+        s = p;
+        if (k + 1) % 10 == 0 {
+            let n = crossings.count(model, &s.x);
+            worst = worst.max(n);
+            if n > 0 {
+                first = first.min(k + 1);
+            }
+        }
+    }
+    (worst, first)
+}
+
+/// Issue 37's t3 finding without a GPU: whole runs of self-fold where every
+/// step's detection is the kernels' own f32 header (kernels/rays.cuh; the
+/// rest of the step the f64 reference's), beside the same runs with the
+/// reference's f64 detection. The reference itself lets the landed fold
+/// through at step 465 (a vertex within the offset of a triangle other than
+/// its one contact's; edges crossing edges, which no vertex ray sees), and
+/// the count after is chaotic; the kernels' detection must not let it
+/// through earlier, nor much more (3x the reference's worst, plus 10).
+#[test]
+fn self_fold_with_the_kernels_detection_passes_through_no_more_than_the_reference() {
+    let model = Model::build(&load("self-fold")).unwrap();
+    let steps = 1500;
+    let reference = run_with_detection(&model, steps, |control, x, v, normals| reference_contacts(&model, control, x, v, normals));
+    let header = run_with_detection(&model, steps, |control, x, v, normals| {
+        let found = header_contacts(&model, control, x, v, normals);
+        assert_eq!(found.overflowed, 0, "a query overflowed");
+        let mut contacts = Contacts::default();
+        contacts.reset(x.len());
+        for i in 0..x.len() {
+            let c = collision::Contact { normal: found.normal[i], target: found.target[i], surface_velocity: found.surface[i] };
+            match found.kind[i] {
+                1 => contacts.body[i] = Some(c),
+                2 => contacts.cloth[i] = Some(c),
+                _ => {}
+            }
+        }
+        contacts
+    });
+    eprintln!("self-fold over {steps} steps, (most edges through triangles, first step with any): f64 reference detection {reference:?}, the kernels' f32 detection {header:?}");
+    assert!(reference.1 >= 400, "the reference let the cloth through before the fold landed: {reference:?}");
+    assert!(header.0 <= 3 * reference.0 + 10, "the kernels' detection let {} edges through, the reference {}", header.0, reference.0);
+    assert!(header.1.saturating_add(50) >= reference.1, "the kernels' detection let the cloth through at step {}, the reference at {}", header.1, reference.1);
+}

@@ -167,3 +167,59 @@ pub fn obj_text(mesh: &clothbench::geometry::TriMesh) -> String {
     }
     obj
 }
+
+/// A technique whose state is rounded to f32 after every step: the f64
+/// reference so wrapped shows how far f32 rounding alone carries a whole
+/// run from the reference (the chaos floor an f32 technique's whole run is
+/// judged against: once contacts begin, one rounding flips a decision).
+pub struct F32Rounded {
+    pub inner: Box<dyn Technique>,
+    state: State,
+    contacts: Contacts,
+}
+
+impl F32Rounded {
+    pub fn new(inner: Box<dyn Technique>) -> Self {
+        Self { inner, state: State::default(), contacts: Contacts::default() }
+    }
+}
+
+impl Technique for F32Rounded {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn collision(&self) -> CollisionMethod {
+        self.inner.collision()
+    }
+    fn device(&self) -> String {
+        format!("{}, state rounded to f32 every step", self.inner.device())
+    }
+    fn stages(&self) -> Vec<clothbench::technique::PlannedStage> {
+        self.inner.stages()
+    }
+    fn upload(&mut self, m: &Model, s: &State) -> Result<(), clothbench::technique::TechniqueError> {
+        self.inner.upload(m, s)
+    }
+    fn step(&mut self, m: &Model, c: &Control) -> Result<(), clothbench::technique::TechniqueError> {
+        self.inner.step(m, c)?;
+        self.inner.download(m, &mut self.state, &mut self.contacts)?;
+        for p in self.state.x.iter_mut().chain(self.state.v.iter_mut()) {
+            *p = p.as_vec3().as_dvec3();
+        }
+        self.inner.upload(m, &self.state)
+    }
+    fn download(&mut self, m: &Model, s: &mut State, c: &mut Contacts) -> Result<(), clothbench::technique::TechniqueError> {
+        self.inner.download(m, s, c)?;
+        c.clone_from(&self.contacts);
+        Ok(())
+    }
+    fn stage_times(&self) -> &clothbench::technique::StageTimes {
+        self.inner.stage_times()
+    }
+}
+
+/// Mean and worst distance between two runs' final positions, m.
+pub fn distances(a: &State, b: &State) -> (f64, f64) {
+    let d: Vec<f64> = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).collect();
+    (d.iter().sum::<f64>() / d.len() as f64, d.iter().cloned().fold(0.0, f64::max))
+}
