@@ -157,19 +157,30 @@ extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec
 // its writes; with 1024 threads a block takes cloths of up to 4096 vertices.
 #define BLOCK_VERTICES_PER_THREAD 4
 
+// The step plan's ops as block_steps reads them (src/model/plan.rs,
+// StepPlan::op_codes: the kind in the low byte, a class above it).
+#define OP_KICK 0u
+#define OP_SEAM_HOLD 1u
+#define OP_DRIFT 2u
+#define OP_SEAM_CLOSE 3u
+#define OP_COLLIDE 4u
+#define OP_LIMIT_CLASS 5u
+#define OP_SEAM_REJOIN 6u
+
 // `steps` quiet steps of the whole cloth in one block, x and v in shared
-// memory (32 bytes a vertex, dynamic): every stage of the per-stage kernels
-// in their order (src/cuda/cloth.rs, encode_step), through the same vertex
-// functions, a barrier between a stage's reads and its writes. A small
-// cloth's step is bound by launches (about sixty per step); here one launch
-// runs a batch. x and v are read from global memory once and written once.
-// Launched with up to 1024 threads (src/cuda/mod.rs, block_steps): declared,
-// so the compiler keeps to the registers a 1024-thread block can have.
+// memory (32 bytes a vertex, dynamic): the model's step plan, `ops`, in
+// its order (the per-stage kernels' order too: src/cuda/cloth.rs,
+// encode_step), through the same vertex functions, a barrier between an
+// op's reads and its writes. A small cloth's step is bound by launches
+// (about sixty per step); here one launch runs a batch. x and v are read
+// from global memory once and written once. Launched with up to 1024
+// threads (src/cuda/mod.rs, block_steps): declared, so the compiler keeps
+// to the registers a 1024-thread block can have.
 extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
                                        const unsigned char* __restrict__ front_normal, const unsigned char* __restrict__ back_normal, unsigned has_maps,
                                        Vec4* __restrict__ x, Vec4* __restrict__ v, const VertexParams* __restrict__ vp, const Link* __restrict__ links,
-                                       const LimitLink* __restrict__ limit_links, unsigned* seam_closed, unsigned has_seams, unsigned first_class,
-                                       unsigned passes, unsigned colours, unsigned steps) {
+                                       const LimitLink* __restrict__ limit_links, unsigned* seam_closed, const unsigned* __restrict__ ops,
+                                       unsigned op_count, unsigned steps) {
     extern __shared__ Vec4 shared[];
     Vec4* sx = shared;
     Vec4* sv = shared + P.n;
@@ -184,27 +195,6 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
     bool joined[BLOCK_VERTICES_PER_THREAD];
 // Each of this thread's vertices i (its k-th).
 #define EACH_VERTEX for (unsigned k = 0, i = threadIdx.x; k < BLOCK_VERTICES_PER_THREAD && i < n; ++k, i += T)
-    for (unsigned step = 0; step < steps; ++step) {
-        EACH_VERTEX {
-            av[k] = with_w(force_velocity(P, i, sx, sv, vp, links, seam_closed), 0.f);
-            ax[k] = P.forward_euler ? with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w) : sx[i];
-        }
-        __syncthreads();
-        EACH_VERTEX {
-            sv[i] = av[k];
-            sx[i] = ax[k];
-        }
-        __syncthreads();
-        if (has_seams) {
-            EACH_VERTEX av[k] = with_w(held_velocity(i, sv, vp, seam_closed), 0.f);
-            __syncthreads();
-            EACH_VERTEX sv[i] = av[k];
-            __syncthreads();
-        }
-        if (!P.forward_euler) {
-            EACH_VERTEX sx[i] = with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w);
-            __syncthreads();
-        }
 // Closing (rejoin 0) or rejoining (rejoin 1) the block's seam pairs, in place.
 #define SEAM_JOIN(rejoin)                                                          \
     {                                                                              \
@@ -222,28 +212,50 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
         }                                                                          \
         __syncthreads();                                                           \
     }
-        for (unsigned rejoin = 0; rejoin < 2; ++rejoin) {
-            // Closing after integration; rejoining after each velocity-modification
-            // pass (cpu::modify_velocities), or at the end without passes.
-            if (rejoin == 1) {
+    for (unsigned step = 0; step < steps; ++step) {
+        // Every thread reads the same op: the barriers inside are uniform.
+        for (unsigned o = 0; o < op_count; ++o) {
+            const unsigned op = ops[o] & 0xffu, colour = ops[o] >> 8;
+            if (op == OP_KICK) {
+                EACH_VERTEX {
+                    av[k] = with_w(force_velocity(P, i, sx, sv, vp, links, seam_closed), 0.f);
+                    ax[k] = P.forward_euler ? with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w) : sx[i];
+                }
+                __syncthreads();
+                EACH_VERTEX {
+                    sv[i] = av[k];
+                    sx[i] = ax[k];
+                }
+                __syncthreads();
+            } else if (op == OP_SEAM_HOLD) {
+                EACH_VERTEX av[k] = with_w(held_velocity(i, sv, vp, seam_closed), 0.f);
+                __syncthreads();
+                EACH_VERTEX sv[i] = av[k];
+                __syncthreads();
+            } else if (op == OP_DRIFT) {
+                // Forward Euler moved x in the kick.
+                if (!P.forward_euler) {
+                    EACH_VERTEX sx[i] = with_w(xyz(sx[i]) + xyz(sv[i]) * P.dt, sx[i].w);
+                    __syncthreads();
+                }
+            } else if (op == OP_SEAM_CLOSE) {
+                SEAM_JOIN(0u)
+            } else if (op == OP_COLLIDE) {
                 if (has_maps) {
                     EACH_VERTEX image_collide(P, maps, &sx[i], &sv[i]);
                     __syncthreads();
                 }
-                for (unsigned pass = 0; pass < passes; ++pass) {
-                    for (unsigned colour = first_class; colour < colours; ++colour) {
-                        EACH_VERTEX modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
-                        __syncthreads();
-                        EACH_VERTEX {
-                            sx[i] = ax[k];
-                            sv[i] = av[k];
-                        }
-                        __syncthreads();
-                    }
-                    if (has_seams) SEAM_JOIN(1u)
+            } else if (op == OP_LIMIT_CLASS) {
+                EACH_VERTEX modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
+                __syncthreads();
+                EACH_VERTEX {
+                    sx[i] = ax[k];
+                    sv[i] = av[k];
                 }
+                __syncthreads();
+            } else if (op == OP_SEAM_REJOIN) {
+                SEAM_JOIN(1u)
             }
-            if (has_seams && (rejoin == 0 || passes == 0)) SEAM_JOIN(rejoin)
         }
     }
 #undef SEAM_JOIN

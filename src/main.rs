@@ -139,6 +139,10 @@ enum Command {
 struct RunArgs {
     /// Scene file, or the name of a shipped scene (see `clothbench scenes`).
     scene: String,
+    /// Print the step plan (the ordered operations of one step, with what
+    /// each reads and writes) and exit without running.
+    #[arg(long)]
+    plan: bool,
     /// Technique (`clothbench techniques` lists them): cpu, t1, t2 or t3.
     #[arg(long, default_value = "cpu")]
     technique: String,
@@ -382,6 +386,16 @@ fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
     Ok(loaded)
 }
 
+/// The step plan, one op a line: what it reads, what it writes.
+fn print_plan(model: &Model, collision: CollisionMethod) {
+    let plan = model.step_plan(collision);
+    let names = |q: &[clothbench::model::plan::Quantity]| q.iter().map(|q| q.name()).collect::<Vec<_>>().join(", ");
+    println!("step plan of {} ({} collision): {} ops", model.scene.name, collision.name(), plan.ops.len());
+    for (k, op) in plan.ops.iter().enumerate() {
+        println!("{k:>3}  {:<44} reads {:<38} writes {}", op.describe(), names(op.reads()), names(op.writes()));
+    }
+}
+
 fn run(args: RunArgs) -> Result<i32> {
     let loaded = load_scene(&args)?;
     if let Some(p) = &args.export_obj {
@@ -395,6 +409,10 @@ fn run(args: RunArgs) -> Result<i32> {
     }
     let model = Model::build(&loaded)?;
     let collision = loaded.scene.collision.method;
+    if args.plan {
+        print_plan(&model, collision);
+        return Ok(0);
+    }
     let mut technique = clothbench::make_technique(&args.technique, &model, collision)?;
     // Open the recordings before the run, so a bad path fails first.
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();

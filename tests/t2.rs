@@ -268,3 +268,36 @@ fn every_t2_entry_reports_records_and_replays_under_its_own_name() {
         assert_identity_round_trip(spec.name, "hang");
     }
 }
+
+/// One step, written once (issue 33): t2's and t3's per-kernel steps launch
+/// the model's step plan, op by op, on every shipped scene they take.
+#[test]
+fn cuda_steps_launch_the_plan_on_every_shipped_scene() {
+    let probe = Model::build(&load("drop-sphere")).unwrap();
+    if gpu_technique("t2", &probe, CollisionMethod::Image).is_none() {
+        return;
+    }
+    let mut checked = 0;
+    for entry in std::fs::read_dir(clothbench::scene::scenes_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        let model = Model::build(&load(&name)).unwrap();
+        let control = first_step_control(&model);
+        let s = model.initial_state();
+        let mut next = s.clone();
+        let mut contacts = clothbench::collision::Contacts::default();
+        if let Ok(mut t2) = clothbench::t2::new("t2", &model, CollisionMethod::Image, clothbench::t2::Handoff::Copy) {
+            step_from(&mut t2, &model, &s, &mut next, &control, &mut contacts).unwrap();
+            assert_eq!(t2.launched_ops(), model.step_plan(CollisionMethod::Image).ops.as_slice(), "{name}: t2");
+            checked += 1;
+        }
+        if let Ok(mut t3) = clothbench::t3::new("t3", &model, CollisionMethod::Rays) {
+            step_from(&mut t3, &model, &s, &mut next, &control, &mut contacts).unwrap();
+            assert_eq!(t3.launched_ops(), model.step_plan(CollisionMethod::Rays).ops.as_slice(), "{name}: t3");
+        }
+    }
+    assert!(checked >= 10, "{checked} scenes");
+}

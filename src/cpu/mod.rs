@@ -4,6 +4,7 @@
 
 use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
 use crate::geometry::vertex_normals;
+use crate::model::plan::{StepOp, StepPlan};
 use crate::model::vertex_update::{damping_theta, kicked_velocity, seam_mean};
 use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
 use crate::scene::{CollisionMethod, Integrator};
@@ -35,11 +36,17 @@ pub struct CpuTechnique {
     next: State,
     /// What the last step's detection found.
     contacts: Contacts,
+    /// The model's step plan, and where its detection starts.
+    plan: StepPlan,
+    plan_detection: usize,
+    /// The ops the last step executed (tests/plan.rs checks them against the plan).
+    executed: Vec<StepOp>,
 }
 
 impl CpuTechnique {
     pub fn new(model: &Model, method: CollisionMethod) -> Self {
         let has_body = model.body.is_present();
+        let plan = model.step_plan(method);
         Self {
             method,
             has_body,
@@ -54,6 +61,9 @@ impl CpuTechnique {
             state: None,
             next: State::default(),
             contacts: Contacts::default(),
+            plan_detection: plan.prediction_len(),
+            plan,
+            executed: Vec::new(),
         }
     }
 
@@ -157,15 +167,21 @@ pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut
 /// Returns whether any velocity changed (when none did, further passes would
 /// change nothing either).
 pub fn velocity_modification_pass(model: &Model, x: &mut [DVec3], v: &mut [DVec3]) -> bool {
+    (0..model.limit_classes()).fold(false, |changed, class| velocity_modification_class(model, class, x, v) | changed)
+}
+
+/// One colour class of a velocity-modification pass (class 0: the tethers);
+/// whether any velocity changed.
+pub fn velocity_modification_class(model: &Model, class: usize, x: &mut [DVec3], v: &mut [DVec3]) -> bool {
     let (tau, dt) = (model.sim.tau, model.sim.dt);
     let moves_x = model.sim.integrator != Integrator::ForwardEuler;
     let lag = if moves_x { dt } else { 0.0 };
     let mut changed = false;
-    let tethers = model.limit_colour_offsets[1] as usize;
-    for (k, &(i, j, rest)) in model.limited_springs.iter().enumerate() {
+    let limit = if class == 0 { tether_modification } else { velocity_modification };
+    let range = model.limit_colour_offsets[class] as usize..model.limit_colour_offsets[class + 1] as usize;
+    for &(i, j, rest) in &model.limited_springs[range] {
         let (i, j) = (i as usize, j as usize);
         let (wi, wj) = (model.inv_mass[i], model.inv_mass[j]);
-        let limit = if k < tethers { tether_modification } else { velocity_modification };
         let (si, sj) = (x[i] - v[i] * lag, x[j] - v[j] * lag);
         let dvi = limit(si, sj, v[i], v[j], wi, wj, rest, tau, dt);
         let dvj = limit(sj, si, v[j], v[i], wj, wi, rest, tau, dt);
@@ -200,39 +216,49 @@ pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed
 }
 
 /// The part of a step before collision detection (forces, integration,
-/// seams): `out` from `state_in`. Forward Euler moves x with the old v;
-/// symplectic Euler and leapfrog with the new one.
+/// seams): `out` from `state_in`, the plan's ops before `Collide`. Forward
+/// Euler moves x with the old v; symplectic Euler and leapfrog with the new one.
 pub fn cloth_step(model: &Model, state_in: &State, out: &mut State, force: &mut Vec<DVec3>, times: &mut StageTimes) {
+    // The prediction's ops do not depend on the collision method.
+    let plan = model.step_plan(CollisionMethod::Exact);
+    predict(model, &plan.ops[..plan.prediction_len()], state_in, out, force, times);
+}
+
+/// The ops of a step before detection, `out` from `state_in`.
+fn predict(model: &Model, ops: &[StepOp], state_in: &State, out: &mut State, force: &mut Vec<DVec3>, times: &mut StageTimes) {
     let dt = model.sim.dt;
     let n = model.vertex_count();
     let integrator = model.sim.integrator;
-    timed(times, Stage::Forces, || accumulate_forces(model, state_in, force));
     out.x.clone_from(&state_in.x);
     out.seam_closed.clone_from(&state_in.seam_closed);
     out.v.resize(n, DVec3::ZERO);
-    timed(times, Stage::Integration, || {
-        // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
-        let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
-        let theta = damping_theta(integrator, state_in.step);
-        for i in 0..n {
-            out.v[i] = kicked_velocity(state_in.v[i], force[i], model.inv_mass[i], model.damping[i], kick, theta);
-            if integrator == Integrator::ForwardEuler {
-                out.x[i] = state_in.x[i] + state_in.v[i] * dt;
+    for op in ops {
+        match op {
+            StepOp::Kick => {
+                timed(times, Stage::Forces, || accumulate_forces(model, state_in, force));
+                timed(times, Stage::Integration, || {
+                    // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
+                    let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
+                    let theta = damping_theta(integrator, state_in.step);
+                    for i in 0..n {
+                        out.v[i] = kicked_velocity(state_in.v[i], force[i], model.inv_mass[i], model.damping[i], kick, theta);
+                        if integrator == Integrator::ForwardEuler {
+                            out.x[i] = state_in.x[i] + state_in.v[i] * dt;
+                        }
+                    }
+                });
             }
+            StepOp::SeamHold => timed(times, Stage::Seams, || hold_closed_seams(model, &out.seam_closed, &mut out.v)),
+            StepOp::Drift if integrator != Integrator::ForwardEuler => timed(times, Stage::Integration, || {
+                for i in 0..n {
+                    out.x[i] = state_in.x[i] + out.v[i] * dt;
+                }
+            }),
+            // Forward Euler moved x in the kick.
+            StepOp::Drift => {}
+            StepOp::SeamClose => timed(times, Stage::Seams, || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed)),
+            StepOp::Collide | StepOp::LimitClass { .. } | StepOp::SeamRejoin => unreachable!("{op:?} comes after detection"),
         }
-    });
-    if !model.seams.is_empty() {
-        timed(times, Stage::Seams, || hold_closed_seams(model, &out.seam_closed, &mut out.v));
-    }
-    if integrator != Integrator::ForwardEuler {
-        timed(times, Stage::Integration, || {
-            for i in 0..n {
-                out.x[i] = state_in.x[i] + out.v[i] * dt;
-            }
-        });
-    }
-    if !model.seams.is_empty() {
-        timed(times, Stage::Seams, || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed));
     }
 }
 
@@ -338,21 +364,63 @@ impl SplitStep for CpuTechnique {
         let state_in = self.state.as_ref().ok_or(TechniqueError::NoState { technique: "cpu".into(), what: "step" })?;
         self.times.clear();
         let out = &mut self.next;
-        cloth_step(model, state_in, out, &mut self.scratch.force, &mut self.times);
+        predict(model, &self.plan.ops[..self.plan_detection], state_in, out, &mut self.scratch.force, &mut self.times);
+        self.executed.clear();
+        self.executed.extend_from_slice(&self.plan.ops[..self.plan_detection]);
         out.time = state_in.time + model.sim.dt;
         out.step = state_in.step + 1;
         Ok(&self.next.x)
     }
 
     fn correct(&mut self, model: &Model, control: &Control) -> Result<(), TechniqueError> {
-        let n = model.vertex_count();
+        self.contacts.reset(model.vertex_count());
+        if self.has_body || self.self_collision {
+            self.contacts.positions.clone_from(&self.next.x);
+        }
+        let ops = std::mem::take(&mut self.plan.ops);
+        let start = self.plan_detection;
+        // A pass that changed nothing ends velocity modification: the passes
+        // after it would change nothing either.
+        let (mut pass, mut pass_changed, mut done) = (None, false, false);
+        for &op in &ops[start..] {
+            match op {
+                StepOp::Collide => self.collide(model, control),
+                StepOp::LimitClass { pass: p, class } => {
+                    if pass != Some(p) {
+                        done |= pass.is_some() && !pass_changed;
+                        (pass, pass_changed) = (Some(p), false);
+                    }
+                    if done {
+                        continue;
+                    }
+                    let out = &mut self.next;
+                    pass_changed |=
+                        timed(&mut self.times, Stage::VelocityModification, || velocity_modification_class(model, class as usize, &mut out.x, &mut out.v));
+                }
+                StepOp::SeamRejoin if done => continue,
+                // The response and velocity modification move each end on its own.
+                StepOp::SeamRejoin => {
+                    let out = &mut self.next;
+                    timed(&mut self.times, Stage::Seams, || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
+                }
+                StepOp::Kick | StepOp::SeamHold | StepOp::Drift | StepOp::SeamClose => unreachable!("{op:?} comes before detection"),
+            }
+            self.executed.push(op);
+        }
+        self.plan.ops = ops;
+        if let Some(held) = self.state.as_mut() {
+            std::mem::swap(held, &mut self.next);
+        }
+        Ok(())
+    }
+}
+
+impl CpuTechnique {
+    /// The plan's `Collide`: detection by the technique's method, then the response.
+    fn collide(&mut self, model: &Model, control: &Control) {
         let scratch = &mut self.scratch;
         let out = &mut self.next;
         let contacts = &mut self.contacts;
-        contacts.reset(n);
-        if self.has_body || self.self_collision {
-            contacts.positions.clone_from(&out.x);
-        }
         let offset = model.collision.offset;
         if let Some(body) = control.body.as_deref() {
             match self.method {
@@ -404,17 +472,11 @@ impl SplitStep for CpuTechnique {
         if self.has_body || self.self_collision {
             timed(&mut self.times, Stage::Response, || collision::respond(model, contacts, &mut out.x, &mut out.v));
         }
-        if self.velocity_passes > 0 {
-            let closed = self.has_seams.then_some(out.seam_closed.as_slice());
-            timed(&mut self.times, Stage::VelocityModification, || modify_velocities(model, &mut out.x, &mut out.v, closed, self.velocity_passes));
-        }
-        if self.has_seams {
-            // The response and velocity modification move each end on its own: rejoin closed seams.
-            timed(&mut self.times, Stage::Seams, || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
-        }
-        if let Some(held) = self.state.as_mut() {
-            std::mem::swap(held, out);
-        }
-        Ok(())
+    }
+
+    /// The ops the last step executed, in order (velocity modification's
+    /// early exit leaves out the passes after one that changed nothing).
+    pub fn executed_ops(&self) -> &[StepOp] {
+        &self.executed
     }
 }

@@ -13,6 +13,7 @@ use super::{BlockMaps, BlockPlan, Bytes, ClothKernels, CudaError, StepParams, BL
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::Contacts;
 use crate::gpu::layout::{positions, vec4s, ClothLayout};
+use crate::model::plan::{StepOp, StepPlan};
 use crate::model::{Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, Stage, StageTimes, Technique, TechniqueError};
@@ -144,8 +145,13 @@ pub struct CudaCloth<C: DeviceCollision> {
     has_seams: bool,
     has_tethers: bool,
     /// Velocity-modification classes (Model::limit_classes).
-    classes: u32,
     passes: u32,
+    /// The model's step plan for the collision method: the order of the launches.
+    step_plan: StepPlan,
+    /// The ops the last encoded step launched (tests/t2.rs checks them against the plan).
+    launched: Vec<StepOp>,
+    /// The plan's op codes on the device, for `block_steps`.
+    block_ops: U32s,
     clock: Option<(u64, f64)>,
     pending: Option<Pending>,
     times: StageTimes,
@@ -178,6 +184,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
     /// Compiles and loads the cloth kernels on `stream`'s device, uploads
     /// the model. `collision` is `None` for a scene with nothing to collide with.
     pub fn new(name: &'static str, stream: Arc<CudaStream>, device_name: String, model: &Model, collision: Option<C>) -> Result<Self, TechniqueError> {
+        let step_plan = model.step_plan(collision.as_ref().map_or(CollisionMethod::Image, |c| c.method()));
         let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
         let kernels = ClothKernels::load(stream.context()).map_err(|e| e.for_technique(name))?;
         let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: name.into(), reason })?;
@@ -202,8 +209,10 @@ impl<C: DeviceCollision> CudaCloth<C> {
             collision,
             has_seams: !model.seams.is_empty(),
             has_tethers: model.limit_colour_offsets[1] > 0,
-            classes: model.limit_classes() as u32,
             passes: model.sim.velocity_passes,
+            block_ops: stream.clone_htod(&step_plan.op_codes()).map_err(up)?,
+            step_plan,
+            launched: Vec::new(),
             clock: None,
             pending: None,
             times: StageTimes::default(),
@@ -262,78 +271,74 @@ impl<C: DeviceCollision> CudaCloth<C> {
                 }
             }};
         }
-        let start = events.start(s)?;
-        {
-            let (xi, xo) = pair!(self.x, c);
-            let (vi, vo) = pair!(self.v, d);
-            k.forces(s, &p, xi, vi, xo, vo, &self.vertex_params, &self.links, &self.seam_closed)?;
-        }
-        d = 1 - d;
-        if p.forward_euler == 1 {
-            c = 1 - c;
-        }
-        events.end(s, Stage::Forces, start)?;
-        if self.has_seams {
-            let a = events.start(s)?;
-            let (vi, vo) = pair!(self.v, d);
-            k.seam_hold(s, &p, vi, vo, &self.vertex_params, &self.seam_closed)?;
-            d = 1 - d;
-            events.end(s, Stage::Seams, a)?;
-        }
-        let a = events.start(s)?;
-        {
-            let (xi, xo) = pair!(self.x, c);
-            k.integrate(s, &p, xi, &self.v[d], xo)?;
-        }
-        c = 1 - c;
-        events.end(s, Stage::Integration, a)?;
-        if self.has_seams {
-            let a = events.start(s)?;
-            let (xi, xo) = pair!(self.x, c);
-            let (vi, vo) = pair!(self.v, d);
-            k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, false)?;
-            (c, d) = (1 - c, 1 - d);
-            events.end(s, Stage::Seams, a)?;
-        }
-        if let Some(col) = &mut self.collision {
-            let view = ClothView {
-                x: &mut self.x[c],
-                v: &mut self.v[d],
-                normals: &mut self.normals,
-                kernels: k,
-                tri_offsets: &self.tri_offsets,
-                tri_list: &self.tri_list,
-                triangles: &self.triangles,
+        let passes = self.passes;
+        self.launched.clear();
+        for at in 0..self.step_plan.ops.len() {
+            let op = self.step_plan.ops[at];
+            let stage = match op {
+                StepOp::Kick => Stage::Forces,
+                StepOp::SeamHold | StepOp::SeamClose => Stage::Seams,
+                StepOp::Drift => Stage::Integration,
+                StepOp::Collide => Stage::Collision,
+                StepOp::LimitClass { .. } => Stage::VelocityModification,
+                StepOp::SeamRejoin if passes > 0 => Stage::VelocityModification,
+                StepOp::SeamRejoin => Stage::Seams,
             };
-            col.encode(s, &p, view, events, record_rays)?;
-        }
-        let first_class = if self.has_tethers { 0 } else { 1 };
-        if self.passes > 0 {
-            let a = events.start(s)?;
-            for _ in 0..self.passes {
-                for class in first_class..self.classes {
-                    let (xi, xo) = pair!(self.x, c);
-                    let (vi, vo) = pair!(self.v, d);
-                    k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
-                    (c, d) = (1 - c, 1 - d);
+            {
+                let a = if op == StepOp::Collide { None } else { Some(events.start(s)?) };
+                match op {
+                    StepOp::Kick => {
+                        let (xi, xo) = pair!(self.x, c);
+                        let (vi, vo) = pair!(self.v, d);
+                        k.forces(s, &p, xi, vi, xo, vo, &self.vertex_params, &self.links, &self.seam_closed)?;
+                        d = 1 - d;
+                        if p.forward_euler == 1 {
+                            c = 1 - c;
+                        }
+                    }
+                    StepOp::SeamHold => {
+                        let (vi, vo) = pair!(self.v, d);
+                        k.seam_hold(s, &p, vi, vo, &self.vertex_params, &self.seam_closed)?;
+                        d = 1 - d;
+                    }
+                    StepOp::Drift => {
+                        let (xi, xo) = pair!(self.x, c);
+                        k.integrate(s, &p, xi, &self.v[d], xo)?;
+                        c = 1 - c;
+                    }
+                    StepOp::SeamClose | StepOp::SeamRejoin => {
+                        let (xi, xo) = pair!(self.x, c);
+                        let (vi, vo) = pair!(self.v, d);
+                        k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, op == StepOp::SeamRejoin)?;
+                        (c, d) = (1 - c, 1 - d);
+                    }
+                    // The collision times its own stages.
+                    StepOp::Collide => {
+                        if let Some(col) = &mut self.collision {
+                            let view = ClothView {
+                                x: &mut self.x[c],
+                                v: &mut self.v[d],
+                                normals: &mut self.normals,
+                                kernels: k,
+                                tri_offsets: &self.tri_offsets,
+                                tri_list: &self.tri_list,
+                                triangles: &self.triangles,
+                            };
+                            col.encode(s, &p, view, events, record_rays)?;
+                        }
+                    }
+                    StepOp::LimitClass { class, .. } => {
+                        let (xi, xo) = pair!(self.x, c);
+                        let (vi, vo) = pair!(self.v, d);
+                        k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
+                        (c, d) = (1 - c, 1 - d);
+                    }
                 }
-                // Each pass ends by rejoining closed seams (cpu::modify_velocities: a sewn pair is one point).
-                if self.has_seams {
-                    let (xi, xo) = pair!(self.x, c);
-                    let (vi, vo) = pair!(self.v, d);
-                    k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, true)?;
-                    (c, d) = (1 - c, 1 - d);
+                if let Some(a) = a {
+                    events.end(s, stage, a)?;
                 }
             }
-            events.end(s, Stage::VelocityModification, a)?;
-        }
-        if self.has_seams && self.passes == 0 {
-            let a = events.start(s)?;
-            let (xi, xo) = pair!(self.x, c);
-            let (vi, vo) = pair!(self.v, d);
-            k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, true)?;
-            (c, d) = (1 - c, 1 - d);
-            events.end(s, Stage::Seams, a)?;
+            self.launched.push(op);
         }
         self.cur_x = c;
         self.cur_v = d;
@@ -348,6 +353,13 @@ fn flat(v: Vec<[f32; 4]>) -> Vec<f32> {
 /// Host copies of a device buffer of Vec4s as vectors (xyz).
 pub fn vec3s(f: &[f32]) -> Vec<DVec3> {
     f.chunks_exact(4).map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect()
+}
+
+impl<C: DeviceCollision> CudaCloth<C> {
+    /// The plan's ops the last per-kernel step launched, in order.
+    pub fn launched_ops(&self) -> &[StepOp] {
+        &self.launched
+    }
 }
 
 impl<C: DeviceCollision> Technique for CudaCloth<C> {
@@ -506,13 +518,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {
-                let plan = BlockPlan {
-                    has_seams: self.has_seams,
-                    first_class: if self.has_tethers { 0 } else { 1 },
-                    classes: self.classes,
-                    passes: self.passes,
-                    steps: k as u32,
-                };
+                let plan = BlockPlan { ops: &self.block_ops, steps: k as u32 };
                 let maps = self.collision.as_ref().and_then(|c| c.block_maps());
                 let (c, d) = (self.cur_x, self.cur_v);
                 self.kernels

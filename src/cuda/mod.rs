@@ -224,14 +224,11 @@ pub struct BlockMaps<'a> {
     pub maps: (&'a F32s, &'a F32s, &'a Bytes, &'a Bytes),
 }
 
-/// What `block_steps` runs besides forces and integration.
+/// What `block_steps` runs: the step plan's op codes (StepPlan::op_codes,
+/// on the device), `steps` times.
 #[derive(Debug, Clone, Copy)]
-pub struct BlockPlan {
-    pub has_seams: bool,
-    pub first_class: u32,
-    /// Velocity-modification classes (Model::limit_classes): limit_links holds classes x n links.
-    pub classes: u32,
-    pub passes: u32,
+pub struct BlockPlan<'a> {
+    pub ops: &'a U32s,
     pub steps: u32,
 }
 
@@ -456,7 +453,7 @@ impl ClothKernels {
         links: &Bytes,
         limit_links: &Bytes,
         closed: &mut U32s,
-        plan: BlockPlan,
+        plan: BlockPlan<'_>,
     ) -> Result<(), CudaError> {
         let n = p.n as usize;
         if n > BLOCK_MAX_VERTICES {
@@ -468,10 +465,10 @@ impl ClothKernels {
             None => (&none, (stand_in.0, stand_in.0, stand_in.1, stand_in.1)),
         };
         let has_maps = maps.is_some() as u32;
-        let (seams, colours) = (plan.has_seams as u32, plan.classes);
+        let op_count = plan.ops.len() as u32;
         let mut b = s.launch_builder(&self.block_steps);
         b.arg(p).arg(m).arg(fd).arg(bd).arg(fnm).arg(bnm).arg(&has_maps).arg(x).arg(v).arg(vp).arg(links).arg(limit_links).arg(closed);
-        b.arg(&seams).arg(&plan.first_class).arg(&plan.passes).arg(&colours).arg(&plan.steps);
+        b.arg(plan.ops).arg(&op_count).arg(&plan.steps);
         // One vertex a thread up to 1024, then up to 4.
         let threads = (n.div_ceil(32) * 32).clamp(32, 1024) as u32;
         if threads > self.block_max_threads {

@@ -2,6 +2,7 @@
 //! per-spring / per-vertex arithmetic every technique shares.
 
 mod pieces;
+pub mod plan;
 pub mod vertex_update;
 
 pub use pieces::PieceError;

@@ -260,6 +260,7 @@ impl WgpuTechnique {
             pending: None,
             params_written: false,
             passes: model.sim.velocity_passes,
+            step_plan: model.step_plan(crate::scene::CollisionMethod::Image),
             forward_euler: model.sim.integrator == Integrator::ForwardEuler,
             has_tethers: model.limit_colour_offsets[1] > 0,
             has_seams: !model.seams.is_empty(),

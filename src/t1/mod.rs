@@ -14,6 +14,7 @@ use crate::collision::{Contact, Contacts};
 pub use crate::gpu::layout::link_slots;
 use crate::gpu::layout::{positions, vec4s, ClothLayout};
 use crate::gpu::GpuContext;
+use crate::model::plan::{StepOp, StepPlan};
 use crate::model::{Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, Stage, StageSet, StageTimes, Technique, TechniqueError};
@@ -64,8 +65,8 @@ pub enum Fusion {
 }
 
 /// A dispatch of one stage's kernel reading bind group (x_in, v_in).
-fn kernel(stage: Stage, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
-    Dispatch { stage, covers: StageSet::of(&[stage]), pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps, workgroups: None }
+fn kernel(op: StepOp, stage: Stage, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
+    Dispatch { stage, covers: StageSet::of(&[stage]), ops: vec![op], pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps, workgroups: None }
 }
 
 /// One kernel launch: its stage (timed as), and the ping-pong bind group it reads.
@@ -73,6 +74,8 @@ struct Dispatch {
     stage: Stage,
     /// The stages it does (more than `stage` for a fused kernel).
     covers: StageSet,
+    /// The step plan's ops it does, in order.
+    ops: Vec<StepOp>,
     pipeline: wgpu::ComputePipeline,
     group: usize,
     maps: bool,
@@ -134,6 +137,8 @@ pub struct WgpuTechnique {
     /// Whether the parameter buffer has been written once.
     params_written: bool,
     passes: u32,
+    /// The model's step plan (image collision): the order of the dispatches.
+    step_plan: StepPlan,
     /// Forward Euler: the force kernel moves x with the old v, integration only copies it.
     forward_euler: bool,
     /// Whether velocity modification's class 0 (tethers to pins) has any.
@@ -278,9 +283,16 @@ impl WgpuTechnique {
     fn plan_step(&mut self, fused: bool) -> Vec<Dispatch> {
         let mut plan = Vec::new();
         let (mut c, mut d) = (self.cur_x, self.cur_v);
+        let ops = &self.step_plan.ops;
         if let (true, Ok(t)) = (fused, &self.tile) {
-            // Each dispatch reads X[c], V[d] and writes X[1-c], V[1-d].
+            // Each dispatch reads X[c], V[d] and writes X[1-c], V[1-d]; the
+            // head does the plan up to velocity modification, then each its passes.
+            let classes = self.velocity_modification.len() - self.first_class();
+            let mut at = 0;
             for (k, (td, pipeline)) in t.dispatches.iter().enumerate() {
+                let head = if td.head { ops[at..].iter().take_while(|op| !matches!(op, StepOp::LimitClass { .. })).count() } else { 0 };
+                let covered = ops[at..at + head + td.passes as usize * classes].to_vec();
+                at += covered.len();
                 let mut covers = if td.head { StageSet::of(&[Stage::Forces, Stage::Integration]) } else { StageSet::EMPTY };
                 if td.head && self.maps.is_some() {
                     covers.extend(StageSet::of(&[Stage::Collision]));
@@ -289,7 +301,7 @@ impl WgpuTechnique {
                     covers.insert(Stage::VelocityModification);
                 }
                 let stage = if k == 0 { Stage::Forces } else { Stage::VelocityModification };
-                plan.push(Dispatch { covers, workgroups: Some(t.tiles), ..kernel(stage, pipeline, c, d, self.maps.is_some()) });
+                plan.push(Dispatch { covers, ops: covered, workgroups: Some(t.tiles), ..kernel(StepOp::Kick, stage, pipeline, c, d, self.maps.is_some()) });
                 (c, d) = (1 - c, 1 - d);
             }
             self.cur_x = c;
@@ -297,56 +309,67 @@ impl WgpuTechnique {
             return plan;
         }
         let fusable = fused && !self.has_seams && self.maps.is_some() && self.fusion != Fusion::None;
-        // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
-        plan.push(kernel(Stage::Forces, &self.forces, c, d, false));
-        d = 1 - d;
-        if self.forward_euler {
-            c = 1 - c;
-        }
-        if self.has_seams {
-            plan.push(kernel(Stage::Seams, &self.seam_hold, c, d, false));
-            d = 1 - d;
-        }
-        if fusable {
-            // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
-            plan.push(Dispatch {
-                covers: StageSet::of(&[Stage::Integration, Stage::Collision]),
-                ..kernel(Stage::Integration, &self.integrate_and_collide, c, d, true)
-            });
-            (c, d) = (1 - c, 1 - d);
-        } else {
-            plan.push(kernel(Stage::Integration, &self.integrate, c, d, false));
-            c = 1 - c;
-            if self.has_seams {
-                plan.push(kernel(Stage::Seams, &self.seam_close, c, d, false));
-                (c, d) = (1 - c, 1 - d);
-            }
-            if self.maps.is_some() {
+        let mut k = 0;
+        while k < ops.len() {
+            let op = ops[k];
+            match op {
+                // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
+                StepOp::Kick => {
+                    plan.push(kernel(op, Stage::Forces, &self.forces, c, d, false));
+                    d = 1 - d;
+                    if self.forward_euler {
+                        c = 1 - c;
+                    }
+                }
+                StepOp::SeamHold => {
+                    plan.push(kernel(op, Stage::Seams, &self.seam_hold, c, d, false));
+                    d = 1 - d;
+                }
+                StepOp::Drift if fusable && ops.get(k + 1) == Some(&StepOp::Collide) => {
+                    // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
+                    plan.push(Dispatch {
+                        covers: StageSet::of(&[Stage::Integration, Stage::Collision]),
+                        ops: vec![StepOp::Drift, StepOp::Collide],
+                        ..kernel(op, Stage::Integration, &self.integrate_and_collide, c, d, true)
+                    });
+                    (c, d) = (1 - c, 1 - d);
+                    k += 1;
+                }
+                StepOp::Drift => {
+                    plan.push(kernel(op, Stage::Integration, &self.integrate, c, d, false));
+                    c = 1 - c;
+                }
+                StepOp::SeamClose => {
+                    plan.push(kernel(op, Stage::Seams, &self.seam_close, c, d, false));
+                    (c, d) = (1 - c, 1 - d);
+                }
                 // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-                plan.push(kernel(Stage::Collision, &self.collide, 1 - c, 1 - d, true));
+                StepOp::Collide => plan.push(kernel(op, Stage::Collision, &self.collide, 1 - c, 1 - d, true)),
+                // Velocity modification on the end-of-step state, class by class: X[c], V[d] -> X[1-c], V[1-d] each.
+                StepOp::LimitClass { class, .. } => {
+                    plan.push(kernel(op, Stage::VelocityModification, &self.velocity_modification[class as usize], c, d, false));
+                    (c, d) = (1 - c, 1 - d);
+                }
+                StepOp::SeamRejoin => {
+                    let stage = if self.passes > 0 { Stage::VelocityModification } else { Stage::Seams };
+                    plan.push(kernel(op, stage, &self.seam_rejoin, c, d, false));
+                    (c, d) = (1 - c, 1 - d);
+                }
             }
-        }
-        // Velocity modification on the end-of-step state, class by class:
-        // X[c], V[d] -> X[1-c], V[1-d] each.
-        let first_class = self.first_class();
-        for _ in 0..self.passes {
-            for class in first_class..self.velocity_modification.len() {
-                plan.push(kernel(Stage::VelocityModification, &self.velocity_modification[class], c, d, false));
-                (c, d) = (1 - c, 1 - d);
-            }
-            // Each pass ends by rejoining closed seams (cpu::modify_velocities: a sewn pair is one point).
-            if self.has_seams {
-                plan.push(kernel(Stage::VelocityModification, &self.seam_rejoin, c, d, false));
-                (c, d) = (1 - c, 1 - d);
-            }
-        }
-        if self.has_seams && self.passes == 0 {
-            plan.push(kernel(Stage::Seams, &self.seam_rejoin, c, d, false));
-            (c, d) = (1 - c, 1 - d);
+            k += 1;
         }
         self.cur_x = c;
         self.cur_v = d;
         plan
+    }
+
+    /// The plan's ops as this technique's dispatches do them, in order
+    /// (`fused`: as quiet steps fuse and tile them); the state is left as it was.
+    pub fn dispatched_ops(&mut self, fused: bool) -> Vec<StepOp> {
+        let (x, v) = (self.cur_x, self.cur_v);
+        let ops = self.plan_step(fused).into_iter().flat_map(|d| d.ops).collect();
+        (self.cur_x, self.cur_v) = (x, v);
+        ops
     }
 
     /// The first velocity-modification class run: class 0 (tethers) only where the cloth has pins.
@@ -561,7 +584,12 @@ impl Technique for WgpuTechnique {
             match &self.tile {
                 // The whole piece in one workgroup: the batch in one dispatch.
                 Ok(tile::TileStep { batch: Some(pipeline), tiles, shape, .. }) if k == shape.batch as u64 => {
-                    let d = Dispatch { workgroups: Some(*tiles), ..kernel(Stage::Step, pipeline, self.cur_x, self.cur_v, self.maps.is_some()) };
+                    // A batch of whole steps: its ops are the plan's, `shape.batch` times.
+                    let d = Dispatch {
+                        workgroups: Some(*tiles),
+                        ops: Vec::new(),
+                        ..kernel(StepOp::Kick, Stage::Step, pipeline, self.cur_x, self.cur_v, self.maps.is_some())
+                    };
                     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("batch"), timestamp_writes: None });
                     self.dispatch(&mut pass, &d);
                     drop(pass);

@@ -223,3 +223,14 @@ pub fn distances(a: &State, b: &State) -> (f64, f64) {
     let d: Vec<f64> = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).collect();
     (d.iter().sum::<f64>() / d.len() as f64, d.iter().cloned().fold(0.0, f64::max))
 }
+
+/// The control of a model's first step: the body at its end, read back.
+pub fn first_step_control(model: &Model) -> Control {
+    Control {
+        body: model.body.is_present().then(|| Arc::new(model.body.at(model.sim.dt))),
+        body_moved: !model.body.is_static(),
+        body_velocity: None,
+        record_rays: false,
+        readback: true,
+    }
+}

@@ -1,0 +1,196 @@
+//! The step plan: the ordered operations one step performs for a scene,
+//! written once. The cpu reference executes it, t1 builds its dispatches
+//! from it, the CUDA cloth encodes its launches from it and hands it to the
+//! block-resident kernel as an op array; each backend's own sequence is
+//! tested against it (tests/plan.rs, and the GPU tests).
+
+use super::Model;
+use crate::scene::{CollisionMethod, Integrator};
+
+/// What a step reads or writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// Vertex positions, m.
+    Positions,
+    /// Vertex velocities, m/s.
+    Velocities,
+    /// Which seam pairs have closed.
+    SeamClosed,
+    /// The body (its pose, maps or BVH).
+    Body,
+}
+
+impl Quantity {
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::Positions => "positions",
+            Quantity::Velocities => "velocities",
+            Quantity::SeamClosed => "seam_closed",
+            Quantity::Body => "body",
+        }
+    }
+}
+
+/// One operation of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepOp {
+    /// Spring, damping, gravity and open-seam forces, and the kick of the
+    /// velocities (forward Euler also moves x with the old v here: its
+    /// writes name positions for that).
+    Kick,
+    /// Closed seams' two ends take their mean velocity.
+    SeamHold,
+    /// Positions move with the new velocities (forward Euler: they moved in
+    /// the kick; a device copies them).
+    Drift,
+    /// Open seams within their tolerance close (both ends joined).
+    SeamClose,
+    /// Collision detection and response, body and (rays) cloth-cloth.
+    Collide,
+    /// One colour class of velocity modification, in pass `pass`.
+    LimitClass { pass: u32, class: u32 },
+    /// Closed seams' two ends rejoined at their mean position and velocity.
+    SeamRejoin,
+}
+
+impl StepOp {
+    pub fn reads(self) -> &'static [Quantity] {
+        use Quantity::*;
+        match self {
+            StepOp::Kick => &[Positions, Velocities, SeamClosed],
+            StepOp::SeamHold | StepOp::SeamRejoin => &[Positions, Velocities, SeamClosed],
+            StepOp::Drift => &[Positions, Velocities],
+            StepOp::SeamClose => &[Positions, Velocities, SeamClosed],
+            StepOp::Collide => &[Positions, Velocities, Body],
+            StepOp::LimitClass { .. } => &[Positions, Velocities],
+        }
+    }
+
+    pub fn writes(self) -> &'static [Quantity] {
+        use Quantity::*;
+        match self {
+            StepOp::Kick | StepOp::Collide | StepOp::LimitClass { .. } | StepOp::SeamRejoin => &[Positions, Velocities],
+            StepOp::SeamHold => &[Velocities],
+            StepOp::Drift => &[Positions],
+            StepOp::SeamClose => &[Positions, Velocities, SeamClosed],
+        }
+    }
+
+    /// The op's code in kernels/cloth.cu (OP_*), its class in bits 8 and up.
+    pub fn code(self) -> u32 {
+        match self {
+            StepOp::Kick => 0,
+            StepOp::SeamHold => 1,
+            StepOp::Drift => 2,
+            StepOp::SeamClose => 3,
+            StepOp::Collide => 4,
+            StepOp::LimitClass { class, .. } => 5 | (class << 8),
+            StepOp::SeamRejoin => 6,
+        }
+    }
+
+    /// The name of its code in kernels/cloth.cu.
+    pub fn code_name(self) -> &'static str {
+        match self {
+            StepOp::Kick => "OP_KICK",
+            StepOp::SeamHold => "OP_SEAM_HOLD",
+            StepOp::Drift => "OP_DRIFT",
+            StepOp::SeamClose => "OP_SEAM_CLOSE",
+            StepOp::Collide => "OP_COLLIDE",
+            StepOp::LimitClass { .. } => "OP_LIMIT_CLASS",
+            StepOp::SeamRejoin => "OP_SEAM_REJOIN",
+        }
+    }
+
+    /// A short name for listings (`clothbench run SCENE --plan`).
+    pub fn describe(self) -> String {
+        match self {
+            StepOp::Kick => "kick (forces, velocity update)".into(),
+            StepOp::SeamHold => "seam hold".into(),
+            StepOp::Drift => "drift (x += v dt)".into(),
+            StepOp::SeamClose => "seam close".into(),
+            StepOp::Collide => "collide (detection, response)".into(),
+            StepOp::LimitClass { pass, class } => format!("velocity modification pass {pass} class {class}"),
+            StepOp::SeamRejoin => "seam rejoin".into(),
+        }
+    }
+}
+
+/// The ordered operations of one step of a model.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StepPlan {
+    pub ops: Vec<StepOp>,
+}
+
+impl StepPlan {
+    /// How many ops the prediction holds: those before collision (and before
+    /// velocity modification where nothing collides), whose positions a
+    /// split step hands out as what detection runs on.
+    pub fn prediction_len(&self) -> usize {
+        self.ops.iter().position(|op| matches!(op, StepOp::Collide | StepOp::LimitClass { .. } | StepOp::SeamRejoin)).unwrap_or(self.ops.len())
+    }
+
+    /// The plan as the block-resident kernel reads it (kernels/cloth.cu's
+    /// OP_* codes): per op its kind in the low byte, a class above it.
+    pub fn op_codes(&self) -> Vec<u32> {
+        self.ops.iter().map(|op| op.code()).collect()
+    }
+
+    /// The plan as lines, one op each.
+    pub fn describe(&self) -> Vec<String> {
+        self.ops.iter().map(|op| op.describe()).collect()
+    }
+}
+
+impl Model {
+    /// Whether a step with `method` collides at all: a body, or the cloth
+    /// with itself by rays.
+    pub fn collides(&self, method: CollisionMethod) -> bool {
+        self.body.is_present() || (self.collision.self_collision && method == CollisionMethod::Rays)
+    }
+
+    /// The first velocity-modification class a step runs: class 0 holds the
+    /// tethers, empty without pins.
+    pub fn first_limit_class(&self) -> usize {
+        if self.limit_colour_offsets[1] > 0 {
+            0
+        } else {
+            1
+        }
+    }
+
+    /// The step plan for collision by `method`.
+    pub fn step_plan(&self, method: CollisionMethod) -> StepPlan {
+        let seams = !self.seams.is_empty();
+        let mut ops = vec![StepOp::Kick];
+        if seams {
+            ops.push(StepOp::SeamHold);
+        }
+        ops.push(StepOp::Drift);
+        if seams {
+            ops.push(StepOp::SeamClose);
+        }
+        if self.collides(method) {
+            ops.push(StepOp::Collide);
+        }
+        let passes = self.sim.velocity_passes;
+        for pass in 0..passes {
+            for class in self.first_limit_class()..self.limit_classes() {
+                ops.push(StepOp::LimitClass { pass, class: class as u32 });
+            }
+            // A sewn pair is one point: each pass ends by rejoining it.
+            if seams {
+                ops.push(StepOp::SeamRejoin);
+            }
+        }
+        if seams && passes == 0 {
+            ops.push(StepOp::SeamRejoin);
+        }
+        StepPlan { ops }
+    }
+
+    /// Whether the kick also moves x (forward Euler).
+    pub fn kick_moves_positions(&self) -> bool {
+        self.sim.integrator == Integrator::ForwardEuler
+    }
+}
