@@ -10,7 +10,7 @@ use clothbench::cpu::CpuTechnique;
 use clothbench::model::plan::StepOp;
 use clothbench::model::Model;
 use clothbench::scene::CollisionMethod;
-use clothbench::technique::{step_from, Control};
+use clothbench::technique::step_from;
 use common::*;
 use std::sync::Arc;
 
