@@ -1,6 +1,7 @@
 //! Triangle meshes, a bounding volume hierarchy, ray and closest-point queries.
 
 use glam::DVec3;
+use std::sync::Arc;
 
 /// An indexed triangle mesh with per-vertex normals.
 #[derive(Debug, Clone, Default)]
@@ -615,18 +616,30 @@ pub fn inside_closed_parts(bvh: &Bvh, positions: &[DVec3], triangles: &[[u32; 3]
 /// with n the pseudonormal of the feature q lies on, says inside or outside
 /// exactly, with no ray cast. Vertices at the same position (to 1 nm) are
 /// welded first (OBJ files split them by normal and texture coordinate).
+///
+/// Only the topology is kept (shared, so a moving body's every pose has it
+/// for free): a query makes the normal of the one feature it needs from the
+/// positions it is given, summing its faces in triangle order as a whole
+/// recomputation would (the same bits). A skinned body's judge asks a few
+/// hundred features a step, not all 13,380 vertices' angles.
 #[derive(Debug, Clone)]
 pub struct PseudoNormals {
+    topology: Arc<PseudoTopology>,
+}
+
+#[derive(Debug)]
+struct PseudoTopology {
     /// Welded index of each mesh vertex.
     weld: Vec<u32>,
-    /// Per triangle, the index in `edge` of its edge k (corners k, k + 1);
-    /// u32::MAX for a degenerate triangle.
+    /// Per triangle, the index of its edge k (corners k, k + 1) in
+    /// `edge_faces`; u32::MAX for a degenerate triangle.
     triangle_edges: Vec<[u32; 3]>,
-    /// Per welded vertex.
-    vertex: Vec<DVec3>,
-    /// Per edge: the sum of its two faces' normals.
-    edge: Vec<DVec3>,
-    face: Vec<DVec3>,
+    /// Per edge, its two triangles in ascending order.
+    edge_faces: Vec<[u32; 2]>,
+    /// Per welded vertex, its non-degenerate triangles in ascending order
+    /// (`vertex_faces[vertex_starts[w]..vertex_starts[w + 1]]`).
+    vertex_starts: Vec<u32>,
+    vertex_faces: Vec<u32>,
 }
 
 impl PseudoNormals {
@@ -644,78 +657,87 @@ impl PseudoNormals {
                 *ids.entry(key).or_insert(n)
             })
             .collect();
-        let mut edge_ids: std::collections::HashMap<(u32, u32), (u32, u32)> = std::collections::HashMap::new();
+        let mut edge_ids: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+        let mut edge_faces: Vec<Vec<u32>> = Vec::new();
         let mut triangle_edges = Vec::with_capacity(triangles.len());
-        for t in triangles {
+        let mut faces_of: Vec<Vec<u32>> = vec![Vec::new(); ids.len()];
+        for (ti, t) in triangles.iter().enumerate() {
             let w = t.map(|i| weld[i as usize]);
             if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
                 // A degenerate triangle (a tessellated pole): no surface of its own.
                 triangle_edges.push([u32::MAX; 3]);
                 continue;
             }
+            for &v in &w {
+                faces_of[v as usize].push(ti as u32);
+            }
             triangle_edges.push([0, 1, 2].map(|k| {
                 let (i, j) = (w[k], w[(k + 1) % 3]);
-                let n = edge_ids.len() as u32;
-                let e = edge_ids.entry((i.min(j), i.max(j))).or_insert((n, 0));
-                e.1 += 1;
-                e.0
+                let e = *edge_ids.entry((i.min(j), i.max(j))).or_insert_with(|| {
+                    edge_faces.push(Vec::new());
+                    (edge_faces.len() - 1) as u32
+                });
+                edge_faces[e as usize].push(ti as u32);
+                e
             }));
         }
-        if edge_ids.values().any(|e| e.1 != 2) {
+        if edge_faces.iter().any(|f| f.len() != 2) {
             return None;
         }
-        let mut out = Self { weld, triangle_edges, vertex: vec![DVec3::ZERO; ids.len()], edge: vec![DVec3::ZERO; edge_ids.len()], face: Vec::new() };
-        out.update(positions, triangles);
-        Some(out)
+        let mut vertex_starts = Vec::with_capacity(faces_of.len() + 1);
+        let mut vertex_faces = Vec::new();
+        for f in &faces_of {
+            vertex_starts.push(vertex_faces.len() as u32);
+            vertex_faces.extend_from_slice(f);
+        }
+        vertex_starts.push(vertex_faces.len() as u32);
+        let edge_faces = edge_faces.into_iter().map(|f| [f[0], f[1]]).collect();
+        Some(Self { topology: Arc::new(PseudoTopology { weld, triangle_edges, edge_faces, vertex_starts, vertex_faces }) })
     }
 
-    /// The normals for new positions of the same mesh (a skinned body: its
-    /// topology, welds and edges stay; only the normals are recomputed).
-    pub fn update(&mut self, positions: &[DVec3], triangles: &[[u32; 3]]) {
-        use rayon::prelude::*;
-        // Each face's normal and corner angles in parallel (the angles' acos
-        // is most of the cost), then summed in triangle order, as before.
-        let faces: Vec<(DVec3, [f64; 3])> = triangles
-            .par_iter()
-            .with_min_len(2048)
-            .map(|t| {
-                let corners = t.map(|i| positions[i as usize]);
-                let [a, b, c] = corners;
-                let n = (b - a).cross(c - a).normalize_or_zero();
-                let angles = [0, 1, 2].map(|k| (corners[(k + 1) % 3] - corners[k]).angle_between(corners[(k + 2) % 3] - corners[k]));
-                (n, angles)
-            })
-            .collect();
-        self.vertex.fill(DVec3::ZERO);
-        self.edge.fill(DVec3::ZERO);
-        self.face.clear();
-        for ((t, edges), (n, angles)) in triangles.iter().zip(&self.triangle_edges).zip(faces) {
-            self.face.push(n);
-            if edges[0] == u32::MAX {
-                continue;
-            }
+    /// Triangle t's unit normal at `positions`.
+    fn face(positions: &[DVec3], triangles: &[[u32; 3]], t: u32) -> DVec3 {
+        let [a, b, c] = triangles[t as usize].map(|i| positions[i as usize]);
+        (b - a).cross(c - a).normalize_or_zero()
+    }
+
+    /// Welded vertex w's pseudonormal: its faces' normals weighted by their
+    /// angles at it.
+    fn vertex(&self, positions: &[DVec3], triangles: &[[u32; 3]], w: u32) -> DVec3 {
+        let tp = &self.topology;
+        let faces = &tp.vertex_faces[tp.vertex_starts[w as usize] as usize..tp.vertex_starts[w as usize + 1] as usize];
+        let mut sum = DVec3::ZERO;
+        for &t in faces {
+            let tri = triangles[t as usize];
+            let corners = tri.map(|i| positions[i as usize]);
+            let n = Self::face(positions, triangles, t);
             for k in 0..3 {
-                if angles[k].is_finite() {
-                    self.vertex[self.weld[t[k] as usize] as usize] += n * angles[k];
+                if tp.weld[tri[k] as usize] == w {
+                    let angle = (corners[(k + 1) % 3] - corners[k]).angle_between(corners[(k + 2) % 3] - corners[k]);
+                    if angle.is_finite() {
+                        sum += n * angle;
+                    }
                 }
-                self.edge[edges[k] as usize] += n;
             }
         }
+        sum
     }
 
-    /// Whether p is inside, given its closest point on triangle t; `None`
-    /// for a degenerate triangle (the caller falls back to the parity test).
+    /// Whether p is inside, given its closest point on triangle t (at
+    /// `positions`); `None` for a degenerate triangle (the caller falls
+    /// back to the parity test).
     pub fn inside(&self, positions: &[DVec3], triangles: &[[u32; 3]], t: u32, p: DVec3) -> Option<bool> {
+        let tp = &self.topology;
         let tri = triangles[t as usize];
         let [a, b, c] = tri.map(|i| positions[i as usize]);
         let (q, feature) = closest_point_triangle_feature(p, a, b, c);
-        let edges = self.triangle_edges[t as usize];
+        let edges = tp.triangle_edges[t as usize];
         if edges[0] == u32::MAX {
             return None;
         }
         let n = match feature {
-            Feature::Face => self.face[t as usize],
-            Feature::Vertex(k) => self.vertex[self.weld[tri[k as usize] as usize] as usize],
+            Feature::Face => Self::face(positions, triangles, t),
+            Feature::Vertex(k) => self.vertex(positions, triangles, tp.weld[tri[k as usize] as usize]),
             Feature::Edge(i, j) => {
                 // Edge k joins corners k and k + 1.
                 let k = match (i.min(j), i.max(j)) {
@@ -723,7 +745,8 @@ impl PseudoNormals {
                     (1, 2) => 1,
                     _ => 2,
                 };
-                self.edge[edges[k] as usize]
+                let [f0, f1] = tp.edge_faces[edges[k] as usize];
+                DVec3::ZERO + Self::face(positions, triangles, f0) + Self::face(positions, triangles, f1)
             }
         };
         Some((p - q).dot(n) < 0.0)

@@ -436,10 +436,8 @@ impl BodyModel {
                         });
                         let mut bvh = bvh.clone();
                         bvh.refit(&m.positions, &m.triangles);
-                        pose.pseudo_normals = normals.clone().map(|mut n| {
-                            n.update(&m.positions, &m.triangles);
-                            n
-                        });
+                        // Its topology, shared: a query makes its normals from this pose's positions.
+                        pose.pseudo_normals = normals.clone();
                         pose.exact_mesh_bvh = Some(bvh);
                         pose.mesh = m;
                     }
