@@ -201,42 +201,21 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut state = model.initial_state();
     let mut next = state.clone();
     let mut contacts = Contacts::default();
-    let mut self_x = SelfIntersections::default();
     let method = technique.collision();
     let mut feed = body_feed::BodyFeed::new(model, crate::registry::find(technique.name()).is_ok_and(|s| s.state_on_device));
+    let mut judge = Judge::new(model, method);
     // Positions detection runs on, owned here for techniques that split their step.
     let mut detected: Vec<glam::DVec3> = Vec::new();
-    // Each vertex's nearest body triangle at the last check (judge's scratch).
-    let mut hints: Vec<u32> = Vec::new();
-    let mut checked_time = 0.0;
     observer.begin(model, technique, &state, feed.pose().map(|b| b.as_ref())).map_err(RunError::Observer)?;
     technique.upload(model, &state)?;
 
-    // Time per iteration, one sample per checked interval: steps that skip the
-    // readback only submit work, so their own wall time would mean nothing.
-    // Nothing is sized from `steps` (400 million steps asked 41 GB up front):
-    // a few samples are reserved, and the timing samples are thinned so they
-    // stay under WALL_SAMPLES however long the run.
     let reserve = opts.steps.min(4096) as usize;
-    let mut walls = Vec::with_capacity(reserve);
-    let mut wall_stride = 1u64;
-    let mut wall_seen = 0u64;
-    let mut interval_wall = 0.0;
-    // Wall time of every step so far, and when every seam had closed.
-    let mut wall_total = 0.0;
-    let mut seams_closed: Option<(f64, f64)> = None;
-    let mut interval_steps = 0u64;
+    let mut clock = WallClock::new(reserve);
+    let mut totals = Totals::default();
     let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
-    let mut stage_sum = StageTimes::default();
-    let (mut misses, mut false_hits, mut wrong_responses, mut reported) = (0u64, 0u64, 0u64, 0u64);
-    let mut checked_steps = 0u64;
-    // Vertex-seconds: each checked step's count times the time it stands for.
-    let (mut misses_vs, mut false_hits_vs, mut wrong_vs) = (0.0, 0.0, 0.0);
-    let mut max_strain: f64 = 0.0;
     let mut blowup = None;
     let mut interrupted = false;
     let mut last = StepMetrics::default();
-    let self_collision = model.collision.self_collision && method == crate::scene::CollisionMethod::Rays;
 
     for k in 0..opts.steps {
         if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
@@ -265,10 +244,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
                 false
             }
         };
-        let wall = t0.elapsed().as_secs_f64();
-        interval_wall += wall;
-        wall_total += wall;
-        interval_steps += 1;
+        clock.add_step(t0.elapsed().as_secs_f64());
         if !readback {
             // The technique kept its state to itself this step.
             if let Some(p) = opts.progress.as_mut() {
@@ -282,60 +258,13 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
             blowup = Some(b);
             break;
         }
-        let wall = interval_wall / interval_steps as f64;
-        if wall_seen.is_multiple_of(wall_stride) {
-            walls.push(wall);
-            if walls.len() >= WALL_SAMPLES {
-                // Keep every other sample and take half as many from now on.
-                walls = walls.iter().step_by(2).copied().collect();
-                wall_stride *= 2;
-            }
-        }
-        wall_seen += 1;
-        checked_time += interval_steps as f64 * model.sim.dt;
-        checked_steps += 1;
-        (interval_wall, interval_steps) = (0.0, 0);
-        stage_sum.accumulate(technique.stage_times());
+        let (wall, interval_steps) = clock.close_interval();
         // The judge sees the positions detection ran on: the runner's own copy
         // where the technique splits its step, else what the technique reports
         // (the GPU techniques' lockstep tests guard that).
         let seen = if split { &detected } else { &contacts.positions };
-        let (truth, (pen, depth)) = match &body {
-            Some(b) if !contacts.positions.is_empty() => metrics::judge(model, b, seen, &contacts.body, &next.x, &next.v, &mut hints),
-            Some(b) => (DetectionTruth::default(), metrics::penetration(b, &next.x)),
-            None => (DetectionTruth::default(), (0, 0.0)),
-        };
-        let strain = model.max_stretch_strain(&next.x);
-        max_strain = max_strain.max(strain);
-        let (ke, pe) = model.energy(&next);
-        let m = StepMetrics {
-            step: next.step,
-            time: next.time,
-            wall_s: wall,
-            reported: contacts.reported_count(),
-            penetrating: pen,
-            max_penetration_m: depth,
-            misses: truth.misses.len(),
-            false_hits: truth.false_hits.len(),
-            wrong_responses: truth.wrong_responses.len(),
-            max_strain: strain,
-            kinetic_energy: ke,
-            potential_energy: pe,
-            self_intersections: self_collision.then(|| self_x.count(model, &next.x)),
-            ray_hits: contacts.ray_hits,
-            seams_open: next.seam_closed.iter().filter(|c| !**c).count(),
-        };
-        if m.seams_open == 0 && !model.seams.is_empty() && seams_closed.is_none() {
-            seams_closed = Some((next.time, wall_total));
-        }
-        misses += m.misses as u64;
-        false_hits += m.false_hits as u64;
-        wrong_responses += m.wrong_responses as u64;
-        let interval = next.time - last.time;
-        misses_vs += m.misses as f64 * interval;
-        false_hits_vs += m.false_hits as f64 * interval;
-        wrong_vs += m.wrong_responses as f64 * interval;
-        reported += m.reported as u64;
+        let (m, truth) = judge.step(model, body.as_deref(), seen, &contacts, &next, wall);
+        totals.add(model, &m, &last, interval_steps, clock.total_s, technique.stage_times());
         let maps_wanted = contacts.maps.is_some() && observer.wants_maps(next.step);
         if observer.wants(next.step) || maps_wanted {
             if !maps_wanted {
@@ -356,63 +285,226 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         }
     }
 
-    let done = state.step;
-    let self_intersections = last.self_intersections.unwrap_or_else(|| if done > 0 { self_x.count(model, &state.x) } else { 0 });
-    let (ke, pe) = model.energy(&state);
-    let (pen, depth) = feed.judged_at(model, state.time).as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
-    let ms_min = walls.iter().copied().fold(f64::INFINITY, f64::min);
-    let per_s = |vs: f64| if checked_time > 0.0 { vs / checked_time } else { 0.0 };
-    let summary = RunSummary {
+    let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
+    let penetration = feed.judged_at(model, state.time).as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
+    let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps };
+    let summary = summarize(model, technique, &end, &totals, &clock);
+    observer.end(&summary).map_err(RunError::Observer)?;
+    Ok(RunOutcome { summary, state, blowup, history })
+}
+
+/// Time per iteration, one sample per checked interval: steps that skip the
+/// readback only submit work, so their own wall time would mean nothing.
+/// Nothing is sized from the step count (400 million steps asked 41 GB up
+/// front): the samples are thinned so they stay under WALL_SAMPLES however
+/// long the run.
+struct WallClock {
+    samples: Vec<f64>,
+    stride: u64,
+    seen: u64,
+    interval_s: f64,
+    interval_steps: u64,
+    /// Wall time of every step so far, s.
+    total_s: f64,
+}
+
+impl WallClock {
+    fn new(reserve: usize) -> Self {
+        Self { samples: Vec::with_capacity(reserve), stride: 1, seen: 0, interval_s: 0.0, interval_steps: 0, total_s: 0.0 }
+    }
+
+    fn add_step(&mut self, wall_s: f64) {
+        self.interval_s += wall_s;
+        self.total_s += wall_s;
+        self.interval_steps += 1;
+    }
+
+    /// Ends a checked interval: its wall time per step (kept as a sample)
+    /// and how many steps it held.
+    fn close_interval(&mut self) -> (f64, u64) {
+        let steps = self.interval_steps;
+        let wall = self.interval_s / steps as f64;
+        if self.seen.is_multiple_of(self.stride) {
+            self.samples.push(wall);
+            if self.samples.len() >= WALL_SAMPLES {
+                // Keep every other sample and take half as many from now on.
+                self.samples = self.samples.iter().step_by(2).copied().collect();
+                self.stride *= 2;
+            }
+        }
+        self.seen += 1;
+        (self.interval_s, self.interval_steps) = (0.0, 0);
+        (wall, steps)
+    }
+
+    fn ms_per_iteration(&self) -> MsPerIteration {
+        let min = self.samples.iter().copied().fold(f64::INFINITY, f64::min);
+        MsPerIteration { min: if self.samples.is_empty() { 0.0 } else { min * 1e3 }, median: median(&mut self.samples.clone()) * 1e3 }
+    }
+}
+
+/// Judges a checked step: detection against the ground truth, penetration,
+/// strain, energy, self-intersections, seams; its scratch lives here.
+struct Judge {
+    self_collision: bool,
+    self_x: SelfIntersections,
+    /// Each vertex's nearest body triangle at the last check.
+    hints: Vec<u32>,
+}
+
+impl Judge {
+    fn new(model: &Model, method: crate::scene::CollisionMethod) -> Self {
+        Self {
+            self_collision: model.collision.self_collision && method == crate::scene::CollisionMethod::Rays,
+            self_x: SelfIntersections::default(),
+            hints: Vec::new(),
+        }
+    }
+
+    /// The step's metrics and the detection truth behind them (`seen`: the
+    /// positions detection ran on; `wall`: s per step of the interval).
+    fn step(
+        &mut self,
+        model: &Model,
+        body: Option<&BodyPose>,
+        seen: &[glam::DVec3],
+        contacts: &Contacts,
+        next: &State,
+        wall: f64,
+    ) -> (StepMetrics, DetectionTruth) {
+        let (truth, (pen, depth)) = match body {
+            Some(b) if !contacts.positions.is_empty() => metrics::judge(model, b, seen, &contacts.body, &next.x, &next.v, &mut self.hints),
+            Some(b) => (DetectionTruth::default(), metrics::penetration(b, &next.x)),
+            None => (DetectionTruth::default(), (0, 0.0)),
+        };
+        let (ke, pe) = model.energy(next);
+        let m = StepMetrics {
+            step: next.step,
+            time: next.time,
+            wall_s: wall,
+            reported: contacts.reported_count(),
+            penetrating: pen,
+            max_penetration_m: depth,
+            misses: truth.misses.len(),
+            false_hits: truth.false_hits.len(),
+            wrong_responses: truth.wrong_responses.len(),
+            max_strain: model.max_stretch_strain(&next.x),
+            kinetic_energy: ke,
+            potential_energy: pe,
+            self_intersections: self.self_collision.then(|| self.self_x.count(model, &next.x)),
+            ray_hits: contacts.ray_hits,
+            seams_open: next.seam_closed.iter().filter(|c| !**c).count(),
+        };
+        (m, truth)
+    }
+}
+
+/// Running totals over the checked steps.
+#[derive(Default)]
+struct Totals {
+    misses: u64,
+    false_hits: u64,
+    wrong_responses: u64,
+    reported: u64,
+    /// Vertex-seconds: each checked step's count times the time it stands for.
+    misses_vs: f64,
+    false_hits_vs: f64,
+    wrong_vs: f64,
+    max_strain: f64,
+    /// Simulated time the checked steps stand for, s.
+    checked_time: f64,
+    checked_steps: u64,
+    stage_sum: StageTimes,
+    /// When every seam had closed: (simulated, wall) s.
+    seams_closed: Option<(f64, f64)>,
+}
+
+impl Totals {
+    /// Adds checked step `m` (the last checked one before it: `last`), which
+    /// ends an interval of `steps` steps; `wall_total`: s of wall time so far.
+    fn add(&mut self, model: &Model, m: &StepMetrics, last: &StepMetrics, steps: u64, wall_total: f64, times: &StageTimes) {
+        self.checked_time += steps as f64 * model.sim.dt;
+        self.checked_steps += 1;
+        self.stage_sum.accumulate(times);
+        self.max_strain = self.max_strain.max(m.max_strain);
+        if m.seams_open == 0 && !model.seams.is_empty() && self.seams_closed.is_none() {
+            self.seams_closed = Some((m.time, wall_total));
+        }
+        self.misses += m.misses as u64;
+        self.false_hits += m.false_hits as u64;
+        self.wrong_responses += m.wrong_responses as u64;
+        let interval = m.time - last.time;
+        self.misses_vs += m.misses as f64 * interval;
+        self.false_hits_vs += m.false_hits as f64 * interval;
+        self.wrong_vs += m.wrong_responses as f64 * interval;
+        self.reported += m.reported as u64;
+    }
+
+    fn per_s(&self, vertex_seconds: f64) -> f64 {
+        if self.checked_time > 0.0 {
+            vertex_seconds / self.checked_time
+        } else {
+            0.0
+        }
+    }
+}
+
+/// How a run ended, for its summary.
+struct RunEnd<'a> {
+    state: &'a State,
+    self_intersections: usize,
+    /// (vertices, deepest m) inside the body at the end.
+    penetration: (usize, f64),
+    blowup: Option<&'a BlowUp>,
+    interrupted: bool,
+    steps_requested: u64,
+}
+
+fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &Totals, clock: &WallClock) -> RunSummary {
+    let state = end.state;
+    let (ke, pe) = model.energy(state);
+    let open_pairs = || model.seams.iter().zip(&state.seam_closed).filter(|(_, c)| !**c).map(|(p, _)| p);
+    let mut open_seams: Vec<u32> = open_pairs().map(|p| p.seam).collect();
+    open_seams.dedup();
+    RunSummary {
         scene: model.scene.name.clone(),
         technique: technique.name().to_string(),
-        collision: method.name().to_string(),
+        collision: technique.collision().name().to_string(),
         device: technique.device(),
         integrator: model.sim.integrator.name().to_string(),
         dt: model.sim.dt,
         stability_bound_s: model.stability_bound(),
-        steps_requested: opts.steps,
-        steps: done,
+        steps_requested: end.steps_requested,
+        steps: state.step,
         vertices: model.vertex_count(),
-        ms_per_iteration: MsPerIteration { min: if walls.is_empty() { 0.0 } else { ms_min * 1e3 }, median: median(&mut walls.clone()) * 1e3 },
-        max_strain: model.max_stretch_strain(&state.x).max(max_strain),
-        penetrating: pen,
-        max_penetration_m: depth,
-        misses,
-        false_hits,
-        wrong_responses,
-        reported_collisions: reported,
-        misses_per_s: per_s(misses_vs),
-        false_hits_per_s: per_s(false_hits_vs),
-        wrong_responses_per_s: per_s(wrong_vs),
-        self_intersections,
+        ms_per_iteration: clock.ms_per_iteration(),
+        max_strain: model.max_stretch_strain(&state.x).max(totals.max_strain),
+        penetrating: end.penetration.0,
+        max_penetration_m: end.penetration.1,
+        misses: totals.misses,
+        false_hits: totals.false_hits,
+        wrong_responses: totals.wrong_responses,
+        reported_collisions: totals.reported,
+        misses_per_s: totals.per_s(totals.misses_vs),
+        false_hits_per_s: totals.per_s(totals.false_hits_vs),
+        wrong_responses_per_s: totals.per_s(totals.wrong_vs),
+        self_intersections: end.self_intersections,
         final_strain: model.max_stretch_strain(&state.x),
         seam_pairs: model.seams.len(),
         seams_open: state.seam_closed.iter().filter(|c| !**c).count(),
-        open_seams: {
-            let mut open: Vec<u32> = model.seams.iter().zip(&state.seam_closed).filter(|(_, c)| !**c).map(|(p, _)| p.seam).collect();
-            open.dedup();
-            open
-        },
-        seam_gap_m: model
-            .seams
-            .iter()
-            .zip(&state.seam_closed)
-            .filter(|(_, c)| !**c)
-            .map(|(p, _)| (state.x[p.a as usize] - state.x[p.b as usize]).length())
-            .fold(0.0, f64::max),
-        seams_closed_s: seams_closed.map(|s| s.0),
-        seams_closed_wall_s: seams_closed.map(|s| s.1),
+        open_seams,
+        seam_gap_m: open_pairs().map(|p| (state.x[p.a as usize] - state.x[p.b as usize]).length()).fold(0.0, f64::max),
+        seams_closed_s: totals.seams_closed.map(|s| s.0),
+        seams_closed_wall_s: totals.seams_closed.map(|s| s.1),
         kinetic_energy_j: ke,
         potential_energy_j: pe,
-        stable: blowup.is_none(),
-        interrupted,
-        blowup: blowup.as_ref().map(|b| b.to_string()),
+        stable: end.blowup.is_none(),
+        interrupted: end.interrupted,
+        blowup: end.blowup.map(|b| b.to_string()),
         stages: describe_stages(&technique.stages()),
         // Stage times are summed on checked steps only: average over those.
-        stage_ms: stage_sum.0.into_iter().map(|(s, t)| (s, if checked_steps > 0 { t / checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
-    };
-    observer.end(&summary).map_err(RunError::Observer)?;
-    Ok(RunOutcome { summary, state, blowup, history })
+        stage_ms: totals.stage_sum.0.iter().map(|(s, t)| (*s, if totals.checked_steps > 0 { t / totals.checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
+    }
 }
 
 /// Writes the cloth mesh as a Wavefront OBJ.
