@@ -244,123 +244,38 @@ impl Model {
     /// Builds the model from a validated scene.
     pub fn build(scene: &LoadedScene) -> Result<Model, ModelError> {
         let sc = &scene.scene;
-        let base = scene.base_dir();
         let file = scene.path.display().to_string();
         let piece_error = |ci: usize, key: &str, message: String| PieceError { file: file.clone(), field: format!("cloth[{ci}].{key}"), message };
-        let mut outlines = Vec::with_capacity(sc.cloths.len());
-        for (ci, cl) in sc.cloths.iter().enumerate() {
-            outlines.push(match &cl.pattern {
-                Some(spec) => Some(spec.outline(&base).map_err(|e| piece_error(ci, "pattern", e.to_string()))?),
-                None => None,
-            });
-        }
+        let outlines = Self::outlines(scene, &piece_error)?;
         let steps = pieces::seam_steps(scene, &outlines)?;
         let body = BodyModel::new(&sc.body, &scene.path)?;
-        let pose = (body.is_present() && outlines.iter().any(Option::is_some)).then(|| body.at(0.0));
+        // The body at t = 0, posed once: pattern placement checks and the view axis.
+        let pose = body.at(0.0);
+        let with_pose = (body.is_present() && outlines.iter().any(Option::is_some)).then_some(&pose);
         let mut asm = pieces::Assembly::default();
         for (ci, cl) in sc.cloths.iter().enumerate() {
             match &outlines[ci] {
-                Some(o) => asm.add_pattern(cl, o, &steps[ci], pose.as_ref()).map_err(|(key, e)| piece_error(ci, key, e))?,
+                Some(o) => asm.add_pattern(cl, o, &steps[ci], with_pose).map_err(|(key, e)| piece_error(ci, key, e))?,
                 None => asm.add_grid(cl),
             }
         }
-        // A pattern piece must start outside the body: the collision
-        // response would push it out through itself.
-        if let Some(pose) = &pose {
-            for (ci, piece) in asm.pieces.iter().enumerate() {
-                if piece.is_grid() {
-                    continue;
-                }
-                let range = piece.first as usize..(piece.first + piece.count) as usize;
-                if let Some((v, d)) =
-                    asm.x[range.clone()].iter().enumerate().filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance))).find(|(_, d)| *d < 0.0)
-                {
-                    let p = asm.x[range.start + v];
-                    let key = if sc.cloths[ci].wrap.is_some() { "wrap" } else { "origin" };
-                    return Err(piece_error(
-                        ci,
-                        key,
-                        format!(
-                            "piece `{}` starts inside the body (its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {:.1} mm deep): place it clear of the body",
-                            piece.name,
-                            p.x,
-                            p.y,
-                            p.z,
-                            -d * 1e3
-                        ),
-                    )
-                    .into());
-                }
-            }
+        if let Some(pose) = with_pose {
+            Self::check_clear_of_body(scene, &asm, pose, &piece_error)?;
         }
         let pieces::Assembly { pieces, x, mass, damping, pinned, mut springs, triangles, edges } = asm;
         // Springs with zero stiffness do nothing: leave them out.
         springs.retain(|s| s.k > 0.0);
-
         let nv = x.len();
-        let mut counts = vec![0u32; nv + 1];
-        for s in &springs {
-            counts[s.i as usize + 1] += 1;
-            counts[s.j as usize + 1] += 1;
-        }
-        for v in 0..nv {
-            counts[v + 1] += counts[v];
-        }
-        let mut fill = counts.clone();
-        let mut adjacent = vec![0u32; counts[nv] as usize];
-        for (si, s) in springs.iter().enumerate() {
-            for v in [s.i, s.j] {
-                adjacent[fill[v as usize] as usize] = si as u32;
-                fill[v as usize] += 1;
-            }
-        }
-
-        // Limited springs grouped by colour, so a Gauss–Seidel pass runs the
-        // classes in order and each class in any order (or in parallel).
-        let mut limited_springs: Vec<(u32, u32, f64)> = Vec::new();
-        let classes = springs.iter().filter(|s| s.kind != SpringKind::Bend).map(|s| s.colour as usize + 1).max().unwrap_or(0).max(LIMIT_COLOURS);
-        let mut limit_colour_offsets = vec![0u32; classes + 1];
-        // Class 0: tethers, found after the links below.
-        for c in 1..classes {
-            limited_springs.extend(springs.iter().filter(|s| s.kind != SpringKind::Bend && s.colour as usize == c).map(|s| (s.i, s.j, s.rest)));
-            limit_colour_offsets[c + 1] = limited_springs.len() as u32;
-        }
-        let mut limit_offsets = vec![0u32; nv + 1];
-        let limited = || springs.iter().filter(|s| s.kind != SpringKind::Bend);
-        for s in limited() {
-            limit_offsets[s.i as usize + 1] += 1;
-            limit_offsets[s.j as usize + 1] += 1;
-        }
-        for v in 0..nv {
-            limit_offsets[v + 1] += limit_offsets[v];
-        }
-        let mut fill = limit_offsets.clone();
-        let mut limit_links = vec![LimitLink { other: 0, rest: 0.0 }; limit_offsets[nv] as usize];
-        for s in limited() {
-            for (a, b) in [(s.i, s.j), (s.j, s.i)] {
-                limit_links[fill[a as usize] as usize] = LimitLink { other: b, rest: s.rest };
-                fill[a as usize] += 1;
-            }
-        }
-
+        let (adjacent_offsets, adjacent) = spring_adjacency(&springs, nv);
+        let (limit_offsets, limit_links) = limit_links_of(&springs, nv);
+        let (limited_springs, limit_colour_offsets) = limited_springs_by_class(&springs, &pinned, &limit_offsets, &limit_links);
         let inv_mass: Vec<f64> = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
-        let tethers = nearest_pins(&pinned, &limit_offsets, &limit_links);
-        let springs_only = std::mem::take(&mut limited_springs);
-        limited_springs.extend(tethers);
-        let shift = limited_springs.len() as u32;
-        limited_springs.extend(springs_only);
-        limit_colour_offsets[0] = 0;
-        for o in &mut limit_colour_offsets[1..] {
-            *o += shift;
-        }
-
         let seams = pieces::seam_pairs(scene, &pieces, &outlines, &x);
         let mut seam_partner = vec![u32::MAX; nv];
         for p in &seams {
             seam_partner[p.a as usize] = p.b;
             seam_partner[p.b as usize] = p.a;
         }
-
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),
@@ -371,7 +286,7 @@ impl Model {
             inv_mass,
             damping,
             springs,
-            adjacent_offsets: counts,
+            adjacent_offsets,
             adjacent,
             limit_offsets,
             limit_links,
@@ -381,9 +296,53 @@ impl Model {
             edges,
             seams,
             seam_partner,
-            view_axis: body.at(0.0).view_axis(),
+            view_axis: pose.view_axis(),
             body,
         })
+    }
+
+    /// Each piece's outline, read once (None for a grid piece).
+    fn outlines(scene: &LoadedScene, piece_error: &impl Fn(usize, &str, String) -> PieceError) -> Result<Vec<Option<crate::pattern::Outline>>, ModelError> {
+        let base = scene.base_dir();
+        let mut outlines = Vec::with_capacity(scene.scene.cloths.len());
+        for (ci, cl) in scene.scene.cloths.iter().enumerate() {
+            outlines.push(match &cl.pattern {
+                Some(spec) => Some(spec.outline(&base).map_err(|e| piece_error(ci, "pattern", e.to_string()))?),
+                None => None,
+            });
+        }
+        Ok(outlines)
+    }
+
+    /// A pattern piece must start outside the body: the collision response
+    /// would push it out through itself.
+    fn check_clear_of_body(
+        scene: &LoadedScene,
+        asm: &pieces::Assembly,
+        pose: &crate::body::BodyPose,
+        piece_error: &impl Fn(usize, &str, String) -> PieceError,
+    ) -> Result<(), ModelError> {
+        for (ci, piece) in asm.pieces.iter().enumerate() {
+            if piece.is_grid() {
+                continue;
+            }
+            let range = piece.first as usize..(piece.first + piece.count) as usize;
+            let inside = asm.x[range.clone()].iter().enumerate().filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance))).find(|(_, d)| *d < 0.0);
+            if let Some((v, d)) = inside {
+                let p = asm.x[range.start + v];
+                let key = if scene.scene.cloths[ci].wrap.is_some() { "wrap" } else { "origin" };
+                let message = format!(
+                    "piece `{}` starts inside the body (its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {:.1} mm deep): place it clear of the body",
+                    piece.name,
+                    p.x,
+                    p.y,
+                    p.z,
+                    -d * 1e3
+                );
+                return Err(piece_error(ci, key, message).into());
+            }
+        }
+        Ok(())
     }
 
     /// Velocity-modification classes: `limit_colour_offsets.len() - 1`
@@ -436,6 +395,66 @@ impl Model {
     pub fn initial_state(&self) -> State {
         State { x: self.rest_positions.clone(), v: vec![DVec3::ZERO; self.vertex_count()], time: 0.0, step: 0, seam_closed: vec![false; self.seams.len()] }
     }
+}
+
+/// Per vertex, the springs it is an end of: (offsets, spring indices).
+fn spring_adjacency(springs: &[Spring], nv: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut counts = vec![0u32; nv + 1];
+    for s in springs {
+        counts[s.i as usize + 1] += 1;
+        counts[s.j as usize + 1] += 1;
+    }
+    for v in 0..nv {
+        counts[v + 1] += counts[v];
+    }
+    let mut fill = counts.clone();
+    let mut adjacent = vec![0u32; counts[nv] as usize];
+    for (si, s) in springs.iter().enumerate() {
+        for v in [s.i, s.j] {
+            adjacent[fill[v as usize] as usize] = si as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (counts, adjacent)
+}
+
+/// Per vertex, its limited (stretch and shear) springs' other ends and rest
+/// lengths: (offsets, links).
+fn limit_links_of(springs: &[Spring], nv: usize) -> (Vec<u32>, Vec<LimitLink>) {
+    let limited = || springs.iter().filter(|s| s.kind != SpringKind::Bend);
+    let mut limit_offsets = vec![0u32; nv + 1];
+    for s in limited() {
+        limit_offsets[s.i as usize + 1] += 1;
+        limit_offsets[s.j as usize + 1] += 1;
+    }
+    for v in 0..nv {
+        limit_offsets[v + 1] += limit_offsets[v];
+    }
+    let mut fill = limit_offsets.clone();
+    let mut limit_links = vec![LimitLink { other: 0, rest: 0.0 }; limit_offsets[nv] as usize];
+    for s in limited() {
+        for (a, b) in [(s.i, s.j), (s.j, s.i)] {
+            limit_links[fill[a as usize] as usize] = LimitLink { other: b, rest: s.rest };
+            fill[a as usize] += 1;
+        }
+    }
+    (limit_offsets, limit_links)
+}
+
+/// The constraints of velocity modification grouped by colour class, so a
+/// Gauss–Seidel pass runs the classes in order and each class in any order
+/// (or in parallel): class 0 the tethers to the pins, then the limited
+/// springs by colour. (constraints, class offsets).
+fn limited_springs_by_class(springs: &[Spring], pinned: &[bool], limit_offsets: &[u32], limit_links: &[LimitLink]) -> (Vec<(u32, u32, f64)>, Vec<u32>) {
+    let classes = springs.iter().filter(|s| s.kind != SpringKind::Bend).map(|s| s.colour as usize + 1).max().unwrap_or(0).max(LIMIT_COLOURS);
+    let mut limited_springs: Vec<(u32, u32, f64)> = nearest_pins(pinned, limit_offsets, limit_links);
+    let mut limit_colour_offsets = vec![0u32; classes + 1];
+    limit_colour_offsets[1] = limited_springs.len() as u32;
+    for c in 1..classes {
+        limited_springs.extend(springs.iter().filter(|s| s.kind != SpringKind::Bend && s.colour as usize == c).map(|s| (s.i, s.j, s.rest)));
+        limit_colour_offsets[c + 1] = limited_springs.len() as u32;
+    }
+    (limited_springs, limit_colour_offsets)
 }
 
 /// What changes from step to step.
