@@ -45,6 +45,7 @@ nvrtc_home="$PWD/target/nvrtc-$NVRTC_VERSION"
 nvrtc_lib="$nvrtc_home/nvidia/cu13/lib"
 if [ ! -e "$nvrtc_lib/libnvrtc.so.13" ]; then
   python3 -m pip install -q --no-deps --target "$nvrtc_home" "nvidia-cuda-nvrtc==$NVRTC_VERSION" >/dev/null 2>&1 \
+    || python3 -m pip install -q --no-deps --break-system-packages --target "$nvrtc_home" "nvidia-cuda-nvrtc==$NVRTC_VERSION" >/dev/null 2>&1 \
     || echo "note: could not install nvidia-cuda-nvrtc==$NVRTC_VERSION; the NVRTC tests will report themselves skipped" >&2
 fi
 if [ -e "$nvrtc_lib/libnvrtc.so.13" ]; then
