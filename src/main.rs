@@ -243,94 +243,37 @@ fn main() {
 
 fn real_main(cli: Cli) -> Result<i32> {
     match cli.command {
-        Command::Scenes => {
-            for (name, desc) in scene::shipped() {
-                match desc {
-                    Ok(d) => println!("{name:<14} {d}"),
-                    Err(e) => println!("{name:<14} (invalid: {e})"),
-                }
-            }
-            Ok(0)
-        }
-        Command::Techniques => {
-            let width = clothbench::registry::TECHNIQUES.iter().map(|t| t.name.len()).max().unwrap_or(0);
-            for t in clothbench::registry::TECHNIQUES {
-                let methods: Vec<_> = t.collisions.iter().map(|c| c.name()).collect();
-                let role = if t.reference {
-                    " (reference)"
-                } else if let Some(of) = t.ablation_of {
-                    &*format!(" (ablation of {of})")
-                } else {
-                    ""
-                };
-                println!("{:<width$} collision {:<17} device {:<20} {}{role}", t.name, methods.join("|"), format!("{:?}", t.device), t.summary);
-            }
-            Ok(0)
-        }
+        Command::Scenes => list_scenes(),
+        Command::Techniques => list_techniques(),
         Command::Run(args) => run(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
-        Command::Render { recording, out, step } => {
-            clothbench::output::check_path(&out)?;
-            let rec = reader::read(&recording)?;
-            let scratch = std::env::temp_dir().join(format!("clothbench-render-{}", std::process::id()));
-            // As replay rebuilds it (the OBJ body from the recording, read before the scratch folder goes).
-            let rebuilt = clothbench::replay::rebuild(&rec, &scratch);
-            let _ = std::fs::remove_dir_all(&scratch);
-            let (_, model) = anyhow::Context::with_context(rebuilt, || format!("{}: cannot rebuild the recorded scene", recording.display()))?;
-            let svg = clothbench::report::render::render_svg(&rec, &model, step).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
-            clothbench::output::write_atomic(&out, |w| std::io::Write::write_all(w, svg.as_bytes()))?;
-            eprintln!("wrote {}", out.display());
-            Ok(0)
-        }
+        Command::Render { recording, out, step } => render(&recording, &out, step),
         Command::BenchRow { technique, side, timing } => {
             let opts = timing.options(vec![technique.clone()], vec![side], PathBuf::new(), None);
             let row = clothbench::report::bench_row_of_scene(&opts, &technique, side)?;
             println!("{}", serde_json::to_string(&row)?);
             Ok(0)
         }
-        Command::Bench { techniques, sizes, timing, in_process, out } => {
-            let row_program = if in_process { None } else { Some(std::env::current_exe().context("locating this program to run bench rows")?) };
-            let rows = clothbench::report::bench(&timing.options(techniques, sizes, out.clone(), row_program), |s| eprintln!("{s}"))?;
-            let width = rows.iter().map(|r| r.technique.len()).max().unwrap_or(0);
-            for r in &rows {
-                match (&r.skipped, r.median_ms) {
-                    (Some(why), _) => println!("{:<width$} {:>5}^2  skipped: {why}", r.technique, r.side),
-                    (None, Some(ms)) => println!(
-                        "{:<width$} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
-                        r.technique,
-                        r.side,
-                        ms,
-                        r.vertices as f64 / (ms * 1e-3),
-                        r.max_dev_vs_cpu_m.map_or("-".into(), |d| format!("{d:.2e} m"))
-                    ),
-                    _ => {}
-                }
-            }
-            eprintln!("wrote {}/bench.csv, bench.svg, bench.md", out.display());
-            Ok(0)
-        }
+        Command::Bench { techniques, sizes, timing, in_process, out } => bench(techniques, sizes, timing, in_process, &out),
         Command::Accuracy { scene, techniques, dts, map_resolutions, ray_lengths, duration, reference_factor, out } => {
             // accuracy() checks every option (the time steps as a scene's own).
-            let rows = clothbench::report::accuracy(
-                &clothbench::report::AccuracyOptions {
-                    scenes: scene,
-                    techniques,
-                    dts,
-                    map_resolutions,
-                    ray_lengths: ray_lengths.iter().map(|mm| mm * 1e-3).collect(),
-                    duration,
-                    reference_factor,
-                    out: out.clone(),
-                },
-                |s| eprintln!("{s}"),
-            )?;
+            let opts = clothbench::report::AccuracyOptions {
+                scenes: scene,
+                techniques,
+                dts,
+                map_resolutions,
+                ray_lengths: ray_lengths.iter().map(|mm| mm * 1e-3).collect(),
+                duration,
+                reference_factor,
+                out: out.clone(),
+            };
+            let rows = clothbench::report::accuracy(&opts, |s| eprintln!("{s}"))?;
             eprintln!("{} runs; wrote {}/accuracy.csv, accuracy.md and one SVG per scene", rows.len(), out.display());
             Ok(0)
         }
         Command::Stability { techniques, big_side, big_steps, out } => {
-            let rows = clothbench::report::stability(&clothbench::report::StabilityOptions { techniques, out: out.clone(), big_side, big_steps }, |s| {
-                eprintln!("{s}")
-            })?;
+            let opts = clothbench::report::StabilityOptions { techniques, out: out.clone(), big_side, big_steps };
+            let rows = clothbench::report::stability(&opts, |s| eprintln!("{s}"))?;
             for r in &rows {
                 println!("{:<40} {:<4} {:<8} {}", r.case, r.technique, r.outcome, r.detail);
             }
@@ -338,28 +281,94 @@ fn real_main(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Command::TruthBench { segments, cloth_side, settle_steps, scene, out } => {
-            let r = clothbench::report::truth_bench::truth_bench(
-                &clothbench::report::truth_bench::TruthBenchOptions { segments, cloth_side, settle_steps, scene, out: out.clone() },
-                |s| eprintln!("{s}"),
-            )?;
-            println!(
-                "ground truth on {} ({} triangles), {} vertices: {:.3} ms per step on 1 thread, {:.3} ms on {} ({:.2}x); making the step's body {:.3} ms; the cpu technique's own step {:.3} ms; same result: {}",
-                r.scene,
-                r.triangles,
-                r.vertices,
-                r.one_thread_ms,
-                r.all_threads_ms,
-                r.threads,
-                r.one_thread_ms / r.all_threads_ms,
-                r.body_pose_ms,
-                r.technique_ms,
-                r.identical
-            );
-            eprintln!("wrote {}/truth-bench.csv", out.display());
-            Ok(0)
+            truth_bench(clothbench::report::truth_bench::TruthBenchOptions { segments, cloth_side, settle_steps, scene, out })
         }
         Command::Replay { recording, technique, tolerance, json } => replay(&recording, technique.as_deref(), tolerance, json),
     }
+}
+
+fn list_scenes() -> Result<i32> {
+    for (name, desc) in scene::shipped() {
+        match desc {
+            Ok(d) => println!("{name:<14} {d}"),
+            Err(e) => println!("{name:<14} (invalid: {e})"),
+        }
+    }
+    Ok(0)
+}
+
+/// The registry, a technique a line.
+fn list_techniques() -> Result<i32> {
+    let width = clothbench::registry::TECHNIQUES.iter().map(|t| t.name.len()).max().unwrap_or(0);
+    for t in clothbench::registry::TECHNIQUES {
+        let methods: Vec<_> = t.collisions.iter().map(|c| c.name()).collect();
+        let role = if t.reference {
+            " (reference)"
+        } else if let Some(of) = t.ablation_of {
+            &*format!(" (ablation of {of})")
+        } else {
+            ""
+        };
+        println!("{:<width$} collision {:<17} device {:<20} {}{role}", t.name, methods.join("|"), format!("{:?}", t.device), t.summary);
+    }
+    Ok(0)
+}
+
+/// Draws a recorded step as SVG.
+fn render(recording: &Path, out: &Path, step: Option<u64>) -> Result<i32> {
+    clothbench::output::check_path(out)?;
+    let rec = reader::read(recording)?;
+    let scratch = std::env::temp_dir().join(format!("clothbench-render-{}", std::process::id()));
+    // As replay rebuilds it (the OBJ body from the recording, read before the scratch folder goes).
+    let rebuilt = clothbench::replay::rebuild(&rec, &scratch);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let (_, model) = rebuilt.with_context(|| format!("{}: cannot rebuild the recorded scene", recording.display()))?;
+    let svg = clothbench::report::render::render_svg(&rec, &model, step).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
+    clothbench::output::write_atomic(out, |w| std::io::Write::write_all(w, svg.as_bytes()))?;
+    eprintln!("wrote {}", out.display());
+    Ok(0)
+}
+
+/// Fig. 2: every row in its own process unless `in_process`.
+fn bench(techniques: Vec<String>, sizes: Vec<u32>, timing: BenchTiming, in_process: bool, out: &Path) -> Result<i32> {
+    let row_program = if in_process { None } else { Some(std::env::current_exe().context("locating this program to run bench rows")?) };
+    let rows = clothbench::report::bench(&timing.options(techniques, sizes, out.to_path_buf(), row_program), |s| eprintln!("{s}"))?;
+    let width = rows.iter().map(|r| r.technique.len()).max().unwrap_or(0);
+    for r in &rows {
+        match (&r.skipped, r.median_ms) {
+            (Some(why), _) => println!("{:<width$} {:>5}^2  skipped: {why}", r.technique, r.side),
+            (None, Some(ms)) => println!(
+                "{:<width$} {:>5}^2  {:>10.4} ms/iteration  {:.3e} vertices/s  max dev vs cpu {}",
+                r.technique,
+                r.side,
+                ms,
+                r.vertices as f64 / (ms * 1e-3),
+                r.max_dev_vs_cpu_m.map_or("-".into(), |d| format!("{d:.2e} m"))
+            ),
+            _ => {}
+        }
+    }
+    eprintln!("wrote {}/bench.csv, bench.svg, bench.md", out.display());
+    Ok(0)
+}
+
+fn truth_bench(opts: clothbench::report::truth_bench::TruthBenchOptions) -> Result<i32> {
+    let r = clothbench::report::truth_bench::truth_bench(&opts, |s| eprintln!("{s}"))?;
+    println!(
+        "ground truth on {} ({} triangles), {} vertices: {:.3} ms per step on 1 thread, {:.3} ms on {} ({:.2}x); making the step's body {:.3} ms; the cpu technique's own step {:.3} ms; same result: {}",
+        r.scene,
+        r.triangles,
+        r.vertices,
+        r.one_thread_ms,
+        r.all_threads_ms,
+        r.threads,
+        r.one_thread_ms / r.all_threads_ms,
+        r.body_pose_ms,
+        r.technique_ms,
+        r.identical
+    );
+    eprintln!("wrote {}/truth-bench.csv", opts.out.display());
+    Ok(0)
 }
 
 /// Loads a scene and applies command-line overrides, re-validating them.
