@@ -333,22 +333,49 @@ fn measure(
     })
 }
 
+/// The bench's three files, rewritten (atomically) after every row.
 fn write_bench(
     opts: &BenchOptions,
     base: &LoadedScene,
     rows: &[BenchRow],
     bandwidth: Option<&Result<crate::gpu::StreamBandwidth, String>>,
 ) -> Result<(), ReportError> {
-    let measured = bandwidth.and_then(|b| b.as_ref().ok()).map(|b| b.bytes_per_s);
-    // Floor for GPU rows: bytes per step over the measured streaming bandwidth.
-    let floor_ms = |r: &BenchRow| if r.bytes_per_step > 0.0 { measured.map(|bw| r.bytes_per_step / bw * 1e3) } else { None };
-    let physical_floor_ms = |r: &BenchRow| if r.physical_bytes_per_step > 0.0 { measured.map(|bw| r.physical_bytes_per_step / bw * 1e3) } else { None };
-    let stages: Vec<Stage> = {
-        let mut v: Vec<Stage> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0)).collect();
-        v.sort();
-        v.dedup();
-        v
-    };
+    let floors = Floors { measured: bandwidth.and_then(|b| b.as_ref().ok()).map(|b| b.bytes_per_s) };
+    let csv = bench_notes(opts, base, bandwidth);
+    let csv = bench_table(&csv, rows, &floors)?;
+    write_file(&opts.out.join("bench.csv"), &csv)?;
+    write_bench_svg(opts, rows)?;
+    write_file(&opts.out.join("bench.md"), &bench_md(opts, rows, &floors))
+}
+
+/// Floors over the card's measured stream-copy bandwidth (B/s), ms a step.
+struct Floors {
+    measured: Option<f64>,
+}
+
+impl Floors {
+    /// The kernels' own traffic over the bandwidth.
+    fn kernels_ms(&self, r: &BenchRow) -> Option<f64> {
+        if r.bytes_per_step > 0.0 {
+            self.measured.map(|bw| r.bytes_per_step / bw * 1e3)
+        } else {
+            None
+        }
+    }
+
+    /// What any step must move over the bandwidth.
+    fn physical_ms(&self, r: &BenchRow) -> Option<f64> {
+        if r.physical_bytes_per_step > 0.0 {
+            self.measured.map(|bw| r.physical_bytes_per_step / bw * 1e3)
+        } else {
+            None
+        }
+    }
+}
+
+/// The CSV's `#` lines: what was timed, each technique's traffic model, the
+/// floors and the measured bandwidth.
+fn bench_notes(opts: &BenchOptions, base: &LoadedScene, bandwidth: Option<&Result<crate::gpu::StreamBandwidth, String>>) -> String {
     let mut csv = String::new();
     let big = resized(base, *opts.sizes.iter().max().unwrap_or(&32));
     if let Ok(m) = Model::build(&big) {
@@ -389,6 +416,19 @@ fn write_bench(
         }
         None => {}
     }
+    csv
+}
+
+/// The CSV: `notes`, then a row per technique and size.
+fn bench_table(notes: &str, rows: &[BenchRow], floors: &Floors) -> Result<String, ReportError> {
+    let stages: Vec<Stage> = {
+        let mut v: Vec<Stage> = rows.iter().flat_map(|r| r.stage_ms.iter().map(|s| s.0)).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let floor_ms = |r: &BenchRow| floors.kernels_ms(r);
+    let physical_floor_ms = |r: &BenchRow| floors.physical_ms(r);
     // Fixed columns, then one per stage any row timed (so no serde struct).
     let mut header: Vec<String> =
         "technique,device,side,vertices,median_ms,p10_ms,p90_ms,vertices_per_s,max_dev_vs_cpu_m,floor_ms,times_floor,physical_floor_ms,times_physical_floor,host_encode_us,batch_steps"
@@ -397,7 +437,7 @@ fn write_bench(
             .collect();
     header.extend(stages.iter().map(|s| format!("stage_{s}_ms")));
     header.push("skipped".into());
-    let csv = csv_text(&csv, |w| {
+    csv_text(notes, |w| {
         w.write_record(&header)?;
         for r in rows {
             let vps = r.median_ms.map(|m| r.vertices as f64 / (m * 1e-3));
@@ -423,13 +463,12 @@ fn write_bench(
             w.write_record(&record)?;
         }
         Ok(())
-    })?;
-    write_file(&opts.out.join("bench.csv"), &csv)?;
-    let devices: Vec<String> = {
-        let mut d: Vec<String> = rows.iter().filter(|r| r.skipped.is_none()).map(|r| format!("{}: {}", r.technique, r.device)).collect();
-        d.dedup();
-        d
-    };
+    })
+}
+
+/// Log-log time per iteration against vertices, a line per technique.
+fn write_bench_svg(opts: &BenchOptions, rows: &[BenchRow]) -> Result<(), ReportError> {
+    let devices = devices_of(rows);
     let series: Vec<plot::Series> = opts
         .techniques
         .iter()
@@ -444,8 +483,22 @@ fn write_bench(
         opts.scene,
         devices.iter().map(|d| d.split(',').next().unwrap_or("").to_string()).collect::<Vec<_>>().join("; ")
     );
-    write_file(&opts.out.join("bench.svg"), &plot::loglog(&title, "cloth vertices", "ms per iteration (median)", &series))?;
-    let mut md = format!("# Time per iteration: {}\n\n{}\n\n", opts.scene, devices.join("  \n"));
+    write_file(&opts.out.join("bench.svg"), &plot::loglog(&title, "cloth vertices", "ms per iteration (median)", &series))
+}
+
+/// "technique: device" of every measured row, repeats next to each other dropped.
+fn devices_of(rows: &[BenchRow]) -> Vec<String> {
+    let mut d: Vec<String> = rows.iter().filter(|r| r.skipped.is_none()).map(|r| format!("{}: {}", r.technique, r.device)).collect();
+    d.dedup();
+    d
+}
+
+/// The markdown table, with each row's distance to the floors.
+fn bench_md(opts: &BenchOptions, rows: &[BenchRow], floors: &Floors) -> String {
+    let measured = floors.measured;
+    let floor_ms = |r: &BenchRow| floors.kernels_ms(r);
+    let physical_floor_ms = |r: &BenchRow| floors.physical_ms(r);
+    let mut md = format!("# Time per iteration: {}\n\n{}\n\n", opts.scene, devices_of(rows).join("  \n"));
     if let Some(bw) = measured {
         let _ = writeln!(
             md,
@@ -481,5 +534,5 @@ fn write_bench(
             _ => {}
         }
     }
-    write_file(&opts.out.join("bench.md"), &md)
+    md
 }
