@@ -79,6 +79,44 @@ fn run_sampled(
 }
 
 pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Result<Vec<AccuracyRow>, ReportError> {
+    check_options(opts)?;
+    ensure_dir(&opts.out)?;
+    let mut rows = Vec::new();
+    let dt_min = opts.dts.iter().copied().fold(f64::INFINITY, f64::min);
+    let ref_dt = dt_min / opts.reference_factor;
+    // Compare at these simulated times (multiples of every dt in the sweep).
+    let sample_dt = opts.dts.iter().copied().fold(0.0, f64::max) * 10.0;
+    for scene_name in &opts.scenes {
+        let base = LoadedScene::load(&crate::scene::resolve(scene_name))?;
+        let mut reference = base.clone();
+        Overrides { dt: Some(ref_dt), collision: Some(CollisionMethod::Exact), ..Default::default() }.apply(&mut reference.scene)?;
+        reference.scene.collision.self_collision = false;
+        progress(&format!("accuracy {scene_name}: reference dt {ref_dt:e}"));
+        let ref_steps = (opts.duration / ref_dt).round() as u64;
+        let (_, samples, _) =
+            run_sampled(&reference, crate::registry::reference().name, CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64)
+                .map_err(ReportError::Invalid)?;
+        let reference = Reference { samples, dt: ref_dt, sample_dt };
+        let configs = configurations(opts, &base)?;
+        let run_one = |c: &Config| accuracy_row(opts, scene_name, &reference, c);
+        // Host techniques run in parallel, device ones one at a time.
+        let (cpu_configs, gpu_configs): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| spec(&c.0).is_ok_and(|s| !s.state_on_device));
+        progress(&format!("accuracy {scene_name}: {} cpu runs on {} threads, {} others", cpu_configs.len(), workers(), gpu_configs.len()));
+        // rayon's pool, one run per core (each run's own ground truth shares it).
+        use rayon::prelude::*;
+        let results: Vec<AccuracyRow> = cpu_configs.par_iter().map(run_one).collect();
+        rows.extend(results);
+        for c in &gpu_configs {
+            progress(&format!("accuracy {scene_name}: {} {} {}", c.0, c.1.name(), c.2));
+            rows.push(run_one(c));
+        }
+    }
+    write_accuracy(opts, &rows, ref_dt)?;
+    Ok(rows)
+}
+
+/// Every option checked as the scene file's own checks take it, before any run.
+fn check_options(opts: &AccuracyOptions) -> Result<(), ReportError> {
     // Each value as the scene file's own check takes it (scene::limits).
     for &r in &opts.map_resolutions {
         crate::scene::limits::map_resolution(r).map_err(|message| crate::scene::OverrideError { option: "--map-resolutions".into(), message })?;
@@ -98,135 +136,128 @@ pub fn accuracy(opts: &AccuracyOptions, mut progress: impl FnMut(&str)) -> Resul
     if !(opts.duration.is_finite() && opts.duration > 0.0) {
         return Err(ReportError::Invalid(format!("--duration: expected simulated seconds > 0, got {}", opts.duration)));
     }
-    ensure_dir(&opts.out)?;
-    let mut rows = Vec::new();
-    let dt_min = opts.dts.iter().copied().fold(f64::INFINITY, f64::min);
-    let ref_dt = dt_min / opts.reference_factor;
-    // Compare at these simulated times (multiples of every dt in the sweep).
-    let sample_dt = opts.dts.iter().copied().fold(0.0, f64::max) * 10.0;
-    for scene_name in &opts.scenes {
-        let base = LoadedScene::load(&crate::scene::resolve(scene_name))?;
-        let mut reference = base.clone();
-        Overrides { dt: Some(ref_dt), collision: Some(CollisionMethod::Exact), ..Default::default() }.apply(&mut reference.scene)?;
-        reference.scene.collision.self_collision = false;
-        progress(&format!("accuracy {scene_name}: reference dt {ref_dt:e}"));
-        let ref_steps = (opts.duration / ref_dt).round() as u64;
-        let (_, ref_samples, _) =
-            run_sampled(&reference, crate::registry::reference().name, CollisionMethod::Exact, ref_steps, (sample_dt / ref_dt).round() as u64)
-                .map_err(ReportError::Invalid)?;
-        let ref_at = |time: f64| ref_samples.iter().find(|(s, _)| ((*s as f64 * ref_dt) - time).abs() < ref_dt * 0.5).map(|x| &x.1);
+    Ok(())
+}
 
-        let mut configs: Vec<(String, CollisionMethod, String, LoadedScene)> = Vec::new();
-        for t in &opts.techniques {
-            // Every method the technique has (the reference: all three).
-            let methods: Vec<CollisionMethod> = spec(t)?.collisions.to_vec();
-            for m in methods {
-                for &dt in &opts.dts {
-                    for integ in Integrator::ALL {
-                        let mut variants: Vec<(String, LoadedScene)> = Vec::new();
-                        let mut s = base.clone();
-                        Overrides { dt: Some(dt), integrator: Some(integ), collision: Some(m), ..Default::default() }.apply(&mut s.scene)?;
-                        s.scene.collision.self_collision = false;
-                        match m {
-                            CollisionMethod::Image => {
-                                for &r in &opts.map_resolutions {
+/// One run of the sweep: technique, method, setting, its scene.
+type Config = (String, CollisionMethod, String, LoadedScene);
+
+/// The small-dt reference's sampled positions.
+struct Reference {
+    samples: Vec<(u64, Vec<glam::DVec3>)>,
+    /// Its time step, s.
+    dt: f64,
+    /// Simulated time between samples, s.
+    sample_dt: f64,
+}
+
+impl Reference {
+    fn at(&self, time: f64) -> Option<&Vec<glam::DVec3>> {
+        self.samples.iter().find(|(s, _)| ((*s as f64 * self.dt) - time).abs() < self.dt * 0.5).map(|x| &x.1)
+    }
+}
+
+/// Every technique, method, time step, integrator and method setting of
+/// the sweep on `base`.
+fn configurations(opts: &AccuracyOptions, base: &LoadedScene) -> Result<Vec<Config>, ReportError> {
+    let mut configs: Vec<Config> = Vec::new();
+    for t in &opts.techniques {
+        // Every method the technique has (the reference: all three).
+        let methods: Vec<CollisionMethod> = spec(t)?.collisions.to_vec();
+        for m in methods {
+            for &dt in &opts.dts {
+                for integ in Integrator::ALL {
+                    let mut variants: Vec<(String, LoadedScene)> = Vec::new();
+                    let mut s = base.clone();
+                    Overrides { dt: Some(dt), integrator: Some(integ), collision: Some(m), ..Default::default() }.apply(&mut s.scene)?;
+                    s.scene.collision.self_collision = false;
+                    match m {
+                        CollisionMethod::Image => {
+                            for &r in &opts.map_resolutions {
+                                let mut v = s.clone();
+                                Overrides { map_resolution: Some(r), ..Default::default() }.apply(&mut v.scene)?;
+                                variants.push((format!("maps {r}"), v));
+                            }
+                        }
+                        CollisionMethod::Rays => {
+                            // The scene's own length when none is given.
+                            let lengths = if opts.ray_lengths.is_empty() { vec![s.scene.collision.ray_length] } else { opts.ray_lengths.clone() };
+                            for mode in [RayLengthMode::Fixed, RayLengthMode::Swept] {
+                                for &length in &lengths {
                                     let mut v = s.clone();
-                                    Overrides { map_resolution: Some(r), ..Default::default() }.apply(&mut v.scene)?;
-                                    variants.push((format!("maps {r}"), v));
+                                    v.scene.collision.ray_mode = mode;
+                                    v.scene.collision.ray_length = length;
+                                    variants.push((format!("rays {:?} {} mm", mode, length * 1e3).to_lowercase(), v));
                                 }
                             }
-                            CollisionMethod::Rays => {
-                                // The scene's own length when none is given.
-                                let lengths = if opts.ray_lengths.is_empty() { vec![s.scene.collision.ray_length] } else { opts.ray_lengths.clone() };
-                                for mode in [RayLengthMode::Fixed, RayLengthMode::Swept] {
-                                    for &length in &lengths {
-                                        let mut v = s.clone();
-                                        v.scene.collision.ray_mode = mode;
-                                        v.scene.collision.ray_length = length;
-                                        variants.push((format!("rays {:?} {} mm", mode, length * 1e3).to_lowercase(), v));
-                                    }
-                                }
-                            }
-                            CollisionMethod::Exact => variants.push(("exact".into(), s.clone())),
                         }
-                        for (setting, v) in variants {
-                            configs.push((t.clone(), m, setting, v));
-                        }
+                        CollisionMethod::Exact => variants.push(("exact".into(), s.clone())),
+                    }
+                    for (setting, v) in variants {
+                        configs.push((t.clone(), m, setting, v));
                     }
                 }
             }
-        }
-        // CPU runs are single-threaded: run them side by side on the cores;
-        // GPU techniques one at a time.
-        let run_one = |(t, m, setting, s): &(String, CollisionMethod, String, LoadedScene)| -> AccuracyRow {
-            let (t, m, setting, s) = (t.clone(), *m, setting.clone(), s.clone());
-            let dt = s.scene.simulation.dt;
-            let integ = s.scene.simulation.integrator.name().to_string();
-            let steps = (opts.duration / dt).round() as u64;
-            let mut row = AccuracyRow {
-                scene: scene_name.clone(),
-                technique: t.clone(),
-                collision: m.name().into(),
-                setting,
-                dt,
-                integrator: integ,
-                rms_error_m: None,
-                max_error_m: None,
-                penetrating: None,
-                max_penetration_m: None,
-                misses: None,
-                false_hits: None,
-                misses_per_s: None,
-                wrong_responses: None,
-                max_strain: None,
-                cost_s_per_s: None,
-                skipped: None,
-            };
-            match run_sampled(&s, &t, m, steps, (sample_dt / dt).round() as u64) {
-                Err(e) => row.skipped = Some(e),
-                Ok((sum, samples, wall)) => {
-                    let (mut sq, mut count, mut max) = (0.0, 0usize, 0.0f64);
-                    for (step, x) in &samples {
-                        if let Some(r) = ref_at(*step as f64 * dt) {
-                            for (a, b) in x.iter().zip(r) {
-                                let d = (*a - *b).length();
-                                sq += d * d;
-                                count += 1;
-                                max = max.max(d);
-                            }
-                        }
-                    }
-                    if !sum.stable {
-                        row.skipped = Some(format!("unstable: {}", sum.blowup.clone().unwrap_or_default()));
-                    }
-                    row.rms_error_m = (count > 0).then(|| (sq / count as f64).sqrt());
-                    row.max_error_m = (count > 0).then_some(max);
-                    row.penetrating = Some(sum.penetrating);
-                    row.max_penetration_m = Some(sum.max_penetration_m);
-                    row.misses = Some(sum.misses);
-                    row.false_hits = Some(sum.false_hits);
-                    row.misses_per_s = Some(sum.misses_per_s);
-                    row.wrong_responses = Some(sum.wrong_responses);
-                    row.max_strain = Some(sum.max_strain);
-                    row.cost_s_per_s = Some(wall / opts.duration);
-                }
-            }
-            row
-        };
-        // Host techniques run in parallel, device ones one at a time.
-        let (cpu_configs, gpu_configs): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| spec(&c.0).is_ok_and(|s| !s.state_on_device));
-        progress(&format!("accuracy {scene_name}: {} cpu runs on {} threads, {} others", cpu_configs.len(), workers(), gpu_configs.len()));
-        // rayon's pool, one run per core (each run's own ground truth shares it).
-        use rayon::prelude::*;
-        let results: Vec<AccuracyRow> = cpu_configs.par_iter().map(run_one).collect();
-        rows.extend(results);
-        for c in &gpu_configs {
-            progress(&format!("accuracy {scene_name}: {} {} {}", c.0, c.1.name(), c.2));
-            rows.push(run_one(c));
         }
     }
-    write_accuracy(opts, &rows, ref_dt)?;
-    Ok(rows)
+    Ok(configs)
+}
+
+/// One configuration run and compared with the reference.
+fn accuracy_row(opts: &AccuracyOptions, scene_name: &str, reference: &Reference, (t, m, setting, s): &Config) -> AccuracyRow {
+    let (t, m, setting, s) = (t.clone(), *m, setting.clone(), s.clone());
+    let dt = s.scene.simulation.dt;
+    let integ = s.scene.simulation.integrator.name().to_string();
+    let steps = (opts.duration / dt).round() as u64;
+    let mut row = AccuracyRow {
+        scene: scene_name.to_string(),
+        technique: t.clone(),
+        collision: m.name().into(),
+        setting,
+        dt,
+        integrator: integ,
+        rms_error_m: None,
+        max_error_m: None,
+        penetrating: None,
+        max_penetration_m: None,
+        misses: None,
+        false_hits: None,
+        misses_per_s: None,
+        wrong_responses: None,
+        max_strain: None,
+        cost_s_per_s: None,
+        skipped: None,
+    };
+    match run_sampled(&s, &t, m, steps, (reference.sample_dt / dt).round() as u64) {
+        Err(e) => row.skipped = Some(e),
+        Ok((sum, samples, wall)) => {
+            let (mut sq, mut count, mut max) = (0.0, 0usize, 0.0f64);
+            for (step, x) in &samples {
+                if let Some(r) = reference.at(*step as f64 * dt) {
+                    for (a, b) in x.iter().zip(r) {
+                        let d = (*a - *b).length();
+                        sq += d * d;
+                        count += 1;
+                        max = max.max(d);
+                    }
+                }
+            }
+            if !sum.stable {
+                row.skipped = Some(format!("unstable: {}", sum.blowup.clone().unwrap_or_default()));
+            }
+            row.rms_error_m = (count > 0).then(|| (sq / count as f64).sqrt());
+            row.max_error_m = (count > 0).then_some(max);
+            row.penetrating = Some(sum.penetrating);
+            row.max_penetration_m = Some(sum.max_penetration_m);
+            row.misses = Some(sum.misses);
+            row.false_hits = Some(sum.false_hits);
+            row.misses_per_s = Some(sum.misses_per_s);
+            row.wrong_responses = Some(sum.wrong_responses);
+            row.max_strain = Some(sum.max_strain);
+            row.cost_s_per_s = Some(wall / opts.duration);
+        }
+    }
+    row
 }
 
 fn write_accuracy(opts: &AccuracyOptions, rows: &[AccuracyRow], ref_dt: f64) -> Result<(), ReportError> {
