@@ -405,6 +405,40 @@ fn print_plan(model: &Model, collision: CollisionMethod) {
     }
 }
 
+/// What a run is, before it starts: scene, technique, sizes, the stability
+/// bound (and a warning when dt exceeds it).
+fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::technique::Technique) {
+    let bound = model.stability_bound();
+    eprintln!(
+        "scene {} | technique {} | collision {} | {} vertices, {} springs | {} dt = {} s, explicit stability bound ≈ {:.3e} s (from the assembled springs)",
+        name,
+        technique.name(),
+        technique.collision().name(),
+        model.vertex_count(),
+        model.springs.len(),
+        model.sim.integrator.name(),
+        model.sim.dt,
+        bound
+    );
+    if model.sim.dt > bound {
+        eprintln!(
+            "warning: dt = {} s exceeds the explicit stability bound ≈ {:.3e} s of {}; the run may blow up (velocity modification can hide it for a while)",
+            model.sim.dt,
+            bound,
+            model.sim.integrator.name()
+        );
+    }
+}
+
+/// A progress bar on a terminal, none elsewhere.
+fn progress_bar(steps: u64) -> Option<indicatif::ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(steps);
+        b.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps {per_sec} eta {eta}").unwrap());
+        b
+    })
+}
+
 fn run(args: RunArgs) -> Result<i32> {
     let loaded = load_scene(&args)?;
     if let Some(p) = &args.export_obj {
@@ -432,26 +466,7 @@ fn run(args: RunArgs) -> Result<i32> {
         sinks.push(Box::new(McapSink::create(p)?));
     }
     let mut recorder = Recorder::new(sinks, args.record_every, model.sim.steps).with_maps_every(args.maps_every);
-    let bound = model.stability_bound();
-    eprintln!(
-        "scene {} | technique {} | collision {} | {} vertices, {} springs | {} dt = {} s, explicit stability bound ≈ {:.3e} s (from the assembled springs)",
-        loaded.name,
-        technique.name(),
-        technique.collision().name(),
-        model.vertex_count(),
-        model.springs.len(),
-        model.sim.integrator.name(),
-        model.sim.dt,
-        bound
-    );
-    if model.sim.dt > bound {
-        eprintln!(
-            "warning: dt = {} s exceeds the explicit stability bound ≈ {:.3e} s of {}; the run may blow up (velocity modification can hide it for a while)",
-            model.sim.dt,
-            bound,
-            model.sim.integrator.name()
-        );
-    }
+    print_run_header(&loaded.name, &model, technique.as_ref());
     eprintln!("stages: {}", clothbench::technique::describe_stages(&technique.stages()).join(", "));
     // A device technique's readback costs a transfer: checked where recorded.
     let on_device = clothbench::registry::find(technique.name()).is_ok_and(|s| s.state_on_device);
@@ -469,13 +484,7 @@ fn run(args: RunArgs) -> Result<i32> {
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
     let steps = model.sim.steps;
-    let bar = if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(steps);
-        b.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps {per_sec} eta {eta}").unwrap());
-        Some(b)
-    } else {
-        None
-    };
+    let bar = progress_bar(steps);
     let progress: Option<Box<dyn FnMut(u64, u64)>> = bar.clone().map(|b| Box::new(move |done, _| b.set_position(done)) as Box<dyn FnMut(u64, u64)>);
     let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every, keep_history: false })?;
     drop(recorder);
