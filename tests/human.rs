@@ -9,9 +9,10 @@ use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn human_scene(body: &str) -> String {
+/// A small cloth above `body` (the `[body]` table's lines).
+fn scene_with_body(body: &str) -> String {
     format!(
-        r#"description = "human"
+        r#"description = "a small cloth above a body"
 [simulation]
 dt = 0.001
 steps = 5
@@ -24,10 +25,13 @@ stretch = 1.0
 shear = 1.0
 bend = 1.0
 [body]
-kind = "human"
 {body}
 "#
     )
+}
+
+fn human_scene(body: &str) -> String {
+    scene_with_body(&format!("kind = \"human\"\n{body}"))
 }
 
 fn body_dir() -> PathBuf {
@@ -324,29 +328,9 @@ fn ninety_degrees_about_x_then_z_lands_where_the_readme_says() {
     let want = head + readme(r[tip] - head);
     assert!((p - want).length() < 1e-9, "vertex {tip}: {p} where the README's rule puts {want}");
 
-    let capsule = from_text(
-        r#"description = "a capsule turned by the convention"
-[simulation]
-dt = 0.001
-steps = 1
-[[cloth]]
-grid = [2, 2]
-spacing = 0.1
-origin = [0.0, 2.0, 0.0]
-mass = 0.01
-stretch = 1.0
-shear = 1.0
-bend = 1.0
-[body]
-kind = "capsule"
-center = [0.0, 0.0, 0.0]
-axis = [0.0, 0.0, 1.0]
-radius = 0.1
-[[body.keyframe]]
-time = 0.0
-rotate = [90.0, 0.0, 90.0]
-"#,
-    );
+    let capsule = from_text(&scene_with_body(
+        "kind = \"capsule\"\ncenter = [0.0, 0.0, 0.0]\naxis = [0.0, 0.0, 1.0]\nradius = 0.1\n[[body.keyframe]]\ntime = 0.0\nrotate = [90.0, 0.0, 90.0]",
+    ));
     let pose = Model::build(&capsule).unwrap().body.at(0.0);
     match pose.primitives.first() {
         Some(clothbench::body::Primitive::Capsule { a, b, .. }) => {
