@@ -176,36 +176,44 @@ impl Scene {
             }
         }
         if let Some(w) = &cl.wrap {
-            let r = |k: &'static str| [N("cloth"), I(ci), N("wrap"), N(k)];
-            for (k, v) in [("origin", w.origin), ("axis", w.axis), ("front", w.front)] {
-                if !finite3(v) {
-                    return Err(loc.error(&r(k), format!("expected three finite numbers, got {v:?}")));
-                }
-            }
-            let (axis, front) = (glam::DVec3::from(w.axis), glam::DVec3::from(w.front));
-            if axis.length() < 1e-9 {
-                return Err(loc.error(&r("axis"), "expected a non-zero axis direction"));
-            }
-            if axis.normalize().cross(front.normalize_or_zero()).length() < 1e-6 {
-                return Err(loc.error(&r("front"), "expected a front direction not parallel to the axis"));
-            }
-            match (w.radius, w.clearance) {
-                (Some(radius), None) if !(radius.is_finite() && radius > 0.0) => {
-                    return Err(loc.error(&r("radius"), format!("expected a radius in metres > 0, got {radius}")));
-                }
-                (None, Some(c)) if !(c.is_finite() && c >= 0.0) => {
-                    return Err(loc.error(&r("clearance"), format!("expected a clearance in metres >= 0, got {c}")));
-                }
-                (None, Some(_)) if self.body.kind == super::BodyKind::None => {
-                    return Err(loc.error(&r("clearance"), "expected a body to keep clear of: give `radius` without one"));
-                }
-                (Some(_), None) | (None, Some(_)) => {}
-                _ => return Err(loc.error(&[N("cloth"), I(ci), N("wrap")], "expected either `radius` (m) or `clearance` (m from the body)")),
-            }
-            if !w.angle.is_finite() {
-                return Err(loc.error(&r("angle"), format!("expected an angle in degrees, got {}", w.angle)));
-            }
+            self.validate_wrap(loc, ci, w)?;
         }
         Ok(corners)
+    }
+
+    /// A wrapped piece's cylinder: finite directions, the axis not along the
+    /// front, a radius or a clearance (from a body there is), a finite angle.
+    fn validate_wrap(&self, loc: &Locator, ci: usize, w: &WrapSpec) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let r = |k: &'static str| [N("cloth"), I(ci), N("wrap"), N(k)];
+        for (k, v) in [("origin", w.origin), ("axis", w.axis), ("front", w.front)] {
+            if !finite3(v) {
+                return Err(loc.error(&r(k), format!("expected three finite numbers, got {v:?}")));
+            }
+        }
+        let (axis, front) = (glam::DVec3::from(w.axis), glam::DVec3::from(w.front));
+        if axis.length() < 1e-9 {
+            return Err(loc.error(&r("axis"), "expected a non-zero axis direction"));
+        }
+        if axis.normalize().cross(front.normalize_or_zero()).length() < 1e-6 {
+            return Err(loc.error(&r("front"), "expected a front direction not parallel to the axis"));
+        }
+        match (w.radius, w.clearance) {
+            (Some(radius), None) if !(radius.is_finite() && radius > 0.0) => {
+                return Err(loc.error(&r("radius"), format!("expected a radius in metres > 0, got {radius}")));
+            }
+            (None, Some(c)) if !(c.is_finite() && c >= 0.0) => {
+                return Err(loc.error(&r("clearance"), format!("expected a clearance in metres >= 0, got {c}")));
+            }
+            (None, Some(_)) if self.body.kind == super::BodyKind::None => {
+                return Err(loc.error(&r("clearance"), "expected a body to keep clear of: give `radius` without one"));
+            }
+            (Some(_), None) | (None, Some(_)) => {}
+            _ => return Err(loc.error(&[N("cloth"), I(ci), N("wrap")], "expected either `radius` (m) or `clearance` (m from the body)")),
+        }
+        if !w.angle.is_finite() {
+            return Err(loc.error(&r("angle"), format!("expected an angle in degrees, got {}", w.angle)));
+        }
+        Ok(())
     }
 }
