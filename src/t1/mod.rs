@@ -65,8 +65,8 @@ pub enum Fusion {
 }
 
 /// A dispatch of one stage's kernel reading bind group (x_in, v_in).
-fn kernel(op: StepOp, stage: Stage, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
-    Dispatch { stage, covers: StageSet::of(&[stage]), ops: vec![op], pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps, workgroups: None }
+fn kernel(op: usize, stage: Stage, pipeline: &wgpu::ComputePipeline, x_in: usize, v_in: usize, maps: bool) -> Dispatch {
+    Dispatch { stage, covers: StageSet::of(&[stage]), ops: op..op + 1, pipeline: pipeline.clone(), group: x_in * 2 + v_in, maps, workgroups: None }
 }
 
 /// One kernel launch: its stage (timed as), and the ping-pong bind group it reads.
@@ -74,8 +74,8 @@ struct Dispatch {
     stage: Stage,
     /// The stages it does (more than `stage` for a fused kernel).
     covers: StageSet,
-    /// The step plan's ops it does, in order.
-    ops: Vec<StepOp>,
+    /// The step plan's ops it does, in order (indices into the plan).
+    ops: std::ops::Range<usize>,
     pipeline: wgpu::ComputePipeline,
     group: usize,
     maps: bool,
@@ -291,8 +291,8 @@ impl WgpuTechnique {
             let mut at = 0;
             for (k, (td, pipeline)) in t.dispatches.iter().enumerate() {
                 let head = if td.head { ops[at..].iter().take_while(|op| !matches!(op, StepOp::LimitClass { .. })).count() } else { 0 };
-                let covered = ops[at..at + head + td.passes as usize * classes].to_vec();
-                at += covered.len();
+                let covered = at..at + head + td.passes as usize * classes;
+                at = covered.end;
                 let mut covers = if td.head { StageSet::of(&[Stage::Forces, Stage::Integration]) } else { StageSet::EMPTY };
                 if td.head && self.maps.is_some() {
                     covers.extend(StageSet::of(&[Stage::Collision]));
@@ -301,7 +301,7 @@ impl WgpuTechnique {
                     covers.insert(Stage::VelocityModification);
                 }
                 let stage = if k == 0 { Stage::Forces } else { Stage::VelocityModification };
-                plan.push(Dispatch { covers, ops: covered, workgroups: Some(t.tiles), ..kernel(StepOp::Kick, stage, pipeline, c, d, self.maps.is_some()) });
+                plan.push(Dispatch { covers, ops: covered, workgroups: Some(t.tiles), ..kernel(0, stage, pipeline, c, d, self.maps.is_some()) });
                 (c, d) = (1 - c, 1 - d);
             }
             self.cur_x = c;
@@ -315,44 +315,44 @@ impl WgpuTechnique {
             match op {
                 // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
                 StepOp::Kick => {
-                    plan.push(kernel(op, Stage::Forces, &self.forces, c, d, false));
+                    plan.push(kernel(k, Stage::Forces, &self.forces, c, d, false));
                     d = 1 - d;
                     if self.forward_euler {
                         c = 1 - c;
                     }
                 }
                 StepOp::SeamHold => {
-                    plan.push(kernel(op, Stage::Seams, &self.seam_hold, c, d, false));
+                    plan.push(kernel(k, Stage::Seams, &self.seam_hold, c, d, false));
                     d = 1 - d;
                 }
                 StepOp::Drift if fusable && ops.get(k + 1) == Some(&StepOp::Collide) => {
                     // X[c], V[d] -> X[1-c], V[1-d]; counted as integration and collision.
                     plan.push(Dispatch {
                         covers: StageSet::of(&[Stage::Integration, Stage::Collision]),
-                        ops: vec![StepOp::Drift, StepOp::Collide],
-                        ..kernel(op, Stage::Integration, &self.integrate_and_collide, c, d, true)
+                        ops: k..k + 2,
+                        ..kernel(k, Stage::Integration, &self.integrate_and_collide, c, d, true)
                     });
                     (c, d) = (1 - c, 1 - d);
                     k += 1;
                 }
                 StepOp::Drift => {
-                    plan.push(kernel(op, Stage::Integration, &self.integrate, c, d, false));
+                    plan.push(kernel(k, Stage::Integration, &self.integrate, c, d, false));
                     c = 1 - c;
                 }
                 StepOp::SeamClose => {
-                    plan.push(kernel(op, Stage::Seams, &self.seam_close, c, d, false));
+                    plan.push(kernel(k, Stage::Seams, &self.seam_close, c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
                 // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-                StepOp::Collide => plan.push(kernel(op, Stage::Collision, &self.collide, 1 - c, 1 - d, true)),
+                StepOp::Collide => plan.push(kernel(k, Stage::Collision, &self.collide, 1 - c, 1 - d, true)),
                 // Velocity modification on the end-of-step state, class by class: X[c], V[d] -> X[1-c], V[1-d] each.
                 StepOp::LimitClass { class, .. } => {
-                    plan.push(kernel(op, Stage::VelocityModification, &self.velocity_modification[class as usize], c, d, false));
+                    plan.push(kernel(k, Stage::VelocityModification, &self.velocity_modification[class as usize], c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
                 StepOp::SeamRejoin => {
                     let stage = if self.passes > 0 { Stage::VelocityModification } else { Stage::Seams };
-                    plan.push(kernel(op, stage, &self.seam_rejoin, c, d, false));
+                    plan.push(kernel(k, stage, &self.seam_rejoin, c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
             }
@@ -367,7 +367,8 @@ impl WgpuTechnique {
     /// (`fused`: as quiet steps fuse and tile them); the state is left as it was.
     pub fn dispatched_ops(&mut self, fused: bool) -> Vec<StepOp> {
         let (x, v) = (self.cur_x, self.cur_v);
-        let ops = self.plan_step(fused).into_iter().flat_map(|d| d.ops).collect();
+        let dispatches = self.plan_step(fused);
+        let ops = dispatches.into_iter().flat_map(|d| self.step_plan.ops[d.ops].to_vec()).collect();
         (self.cur_x, self.cur_v) = (x, v);
         ops
     }
@@ -585,11 +586,7 @@ impl Technique for WgpuTechnique {
                 // The whole piece in one workgroup: the batch in one dispatch.
                 Ok(tile::TileStep { batch: Some(pipeline), tiles, shape, .. }) if k == shape.batch as u64 => {
                     // A batch of whole steps: its ops are the plan's, `shape.batch` times.
-                    let d = Dispatch {
-                        workgroups: Some(*tiles),
-                        ops: Vec::new(),
-                        ..kernel(StepOp::Kick, Stage::Step, pipeline, self.cur_x, self.cur_v, self.maps.is_some())
-                    };
+                    let d = Dispatch { workgroups: Some(*tiles), ops: 0..0, ..kernel(0, Stage::Step, pipeline, self.cur_x, self.cur_v, self.maps.is_some()) };
                     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("batch"), timestamp_writes: None });
                     self.dispatch(&mut pass, &d);
                     drop(pass);
