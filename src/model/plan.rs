@@ -5,7 +5,7 @@
 //! tested against it (tests/plan.rs, and the GPU tests).
 
 use super::Model;
-use crate::scene::{CollisionMethod, Integrator};
+use crate::scene::CollisionMethod;
 
 /// What a step reads or writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -135,11 +135,6 @@ impl StepPlan {
     pub fn op_codes(&self) -> Vec<u32> {
         self.ops.iter().map(|op| op.code()).collect()
     }
-
-    /// The plan as lines, one op each.
-    pub fn describe(&self) -> Vec<String> {
-        self.ops.iter().map(|op| op.describe()).collect()
-    }
 }
 
 impl Model {
@@ -187,10 +182,5 @@ impl Model {
             ops.push(StepOp::SeamRejoin);
         }
         StepPlan { ops }
-    }
-
-    /// Whether the kick also moves x (forward Euler).
-    pub fn kick_moves_positions(&self) -> bool {
-        self.sim.integrator == Integrator::ForwardEuler
     }
 }
