@@ -157,16 +157,6 @@ extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec
 // its writes; with 1024 threads a block takes cloths of up to 4096 vertices.
 #define BLOCK_VERTICES_PER_THREAD 4
 
-// The step plan's ops as block_steps reads them (src/model/plan.rs,
-// StepPlan::op_codes: the kind in the low byte, a class above it).
-#define OP_KICK 0u
-#define OP_SEAM_HOLD 1u
-#define OP_DRIFT 2u
-#define OP_SEAM_CLOSE 3u
-#define OP_COLLIDE 4u
-#define OP_LIMIT_CLASS 5u
-#define OP_SEAM_REJOIN 6u
-
 // `steps` quiet steps of the whole cloth in one block, x and v in shared
 // memory (32 bytes a vertex, dynamic): the model's step plan, `ops`, in
 // its order (the per-stage kernels' order too: src/cuda/cloth.rs,

@@ -12,6 +12,17 @@
 #define CB_HD inline
 #endif
 
+// The step plan's ops as block_steps reads them and tile.cuh logs
+// them (src/model/plan.rs,
+// StepPlan::op_codes: the kind in the low byte, a class above it).
+#define OP_KICK 0u
+#define OP_SEAM_HOLD 1u
+#define OP_DRIFT 2u
+#define OP_SEAM_CLOSE 3u
+#define OP_COLLIDE 4u
+#define OP_LIMIT_CLASS 5u
+#define OP_SEAM_REJOIN 6u
+
 struct Vec3 {
     float x, y, z;
 };

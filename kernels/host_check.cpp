@@ -59,9 +59,14 @@ int cb_image_contact(const float* front_depth, const float* back_depth, const un
 
 // ---- kernels/tile.cuh on the CPU: a dispatch's tiles one after another,
 // each stage over every cell of the region in turn ----
-#include "tile.cuh"
-
 #include <vector>
+
+// The ops of the first tile of each dispatch, in order (TILE_OP), per
+// thread: the tests run side by side.
+static thread_local std::vector<unsigned> tile_op_log;
+static thread_local bool tile_op_logging = false;
+#define TILE_OP(code) (tile_op_logging ? tile_op_log.push_back(code) : (void)0)
+#include "tile.cuh"
 
 extern "C" {
 void cb_tile_layout_sizes(unsigned* out) {
@@ -82,12 +87,23 @@ void cb_tile_dispatch(const StepParams* P, const MapParams* M, const float* fron
     for (unsigned b = 0; b < tiles_v; ++b) {
         for (unsigned a = 0; a < tiles_u; ++a) {
             TileRegion r = tile_region(*G, *D, (int)a, (int)b, x.data(), v.data());
+            tile_op_logging = a == 0 && b == 0;
             tile_dispatch(*P, has_maps ? &maps : nullptr, r, *D, (const Vec4*)x_in, (const Vec4*)v_in, (Vec4*)x_out, (Vec4*)v_out, reported, limit_links,
                           scratch.data(), [&](auto stage) {
                               for (int c = 0; c < cells; ++c) stage(c, c);
                           });
         }
     }
+    tile_op_logging = false;
+}
+
+// The ops cb_tile_dispatch's tiles have performed since the last call, in
+// order, up to `capacity` of them into `out`; how many there were.
+unsigned cb_tile_ops_take(unsigned* out, unsigned capacity) {
+    unsigned n = (unsigned)tile_op_log.size();
+    for (unsigned k = 0; k < n && k < capacity; ++k) out[k] = tile_op_log[k];
+    tile_op_log.clear();
+    return n;
 }
 }
 

@@ -13,6 +13,13 @@
 #pragma once
 #include "cloth.cuh"
 
+// The ops a dispatch performs, in its order (the plan's codes, OP_*): the
+// host build logs them, so a test holds the kernel's fixed order against
+// the step plan (tests/cuda_tile.rs); nothing on the device.
+#ifndef TILE_OP
+#define TILE_OP(code) ((void)0)
+#endif
+
 #define TILE_THREADS 256
 // Cells a thread holds a new velocity for between the forces and the moves:
 // regions of up to 256 x 32 = 8192 cells (side 90).
@@ -35,8 +42,7 @@ struct TileDispatch {
     int halo;  // cells
     unsigned head;  // forces to collision first
     unsigned passes;
-    unsigned first_class;  // 0 with tethers, else 1
-    unsigned pad;
+    unsigned first_class, end_class;  // a pass's classes (StepPlan::limit_classes)
 };
 
 // A block's region: side x side cells, row-major, from grid (ou, ov); x
@@ -189,10 +195,13 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
                          Vec4* v_out, unsigned* reported, const LimitLink* limit_links, Vec3* scratch, Each each) {
     each([&](int c, int) { tile_load(r, c, x_in, v_in); });
     if (D.head) {
+        TILE_OP(OP_KICK);
         // The forces read neighbours' positions: every new velocity first, then the moves.
         each([&](int c, int s) {
             if (r.x[c].w >= 0.f) scratch[s] = tile_force_velocity(P, r, c);
         });
+        TILE_OP(OP_DRIFT);
+        if (maps) TILE_OP(OP_COLLIDE);
         each([&](int c, int s) {
             if (r.x[c].w < 0.f) return;
             bool hit = tile_move(P, maps, r, c, scratch[s]);
@@ -200,7 +209,8 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
         });
     }
     for (unsigned pass = 0; pass < D.passes; ++pass) {
-        for (unsigned colour = D.first_class; colour < 9u; ++colour) {
+        for (unsigned colour = D.first_class; colour < D.end_class; ++colour) {
+            TILE_OP(OP_LIMIT_CLASS | colour << 8u);
             each([&](int c, int) { tile_modify(P, r, c, colour, limit_links, x_in, v_in); });
         }
     }

@@ -17,7 +17,7 @@
 //
 // The arithmetic is common.wgsl's, integrate.wgsl's and
 // collision_image.wgsl's (`image_contact`); the constants TILE, HALO,
-// SIDE, PER_THREAD, HEAD, PASSES, FIRST_CLASS, STEPS and `tile_contact`
+// SIDE, PER_THREAD, HEAD, PASSES, FIRST_CLASS, END_CLASS, STEPS and `tile_contact`
 // are prepended by src/t1/tile.rs for each configuration. Where the whole
 // piece fits one workgroup (the `t1-block` ablation: one tile, halo 0),
 // a dispatch runs STEPS whole steps.
@@ -252,7 +252,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
         workgroupBarrier();
     }
     for (var p = 0u; p < PASSES; p++) {
-        for (var colour = FIRST_CLASS; colour < 9u; colour++) {
+        for (var colour = FIRST_CLASS; colour < END_CLASS; colour++) {
             modify_class(origin, tid, colour, lag, dt);
             workgroupBarrier();
         }

@@ -39,6 +39,7 @@ extern "C" {
         tiles_u: u32,
         tiles_v: u32,
     );
+    fn cb_tile_ops_take(out: *mut u32, capacity: u32) -> u32;
 }
 
 /// Positions (m) and velocities (m/s) after one step of the CUDA tile
@@ -98,9 +99,48 @@ fn tile_step(model: &Model, s: &State, maps: Option<&DepthNormalMaps>, launches:
 }
 
 fn launches(model: &Model, shape: TileShape) -> Vec<TileLaunch> {
-    let first_class = if model.limit_colour_offsets[1] > 0 { 0 } else { 1 };
     let side = shape.side(&grid(model).unwrap());
-    dispatches(shape, model.sim.velocity_passes).iter().map(|d| d.launch(side, first_class)).collect()
+    let classes = model.step_plan(CollisionMethod::Image).limit_classes;
+    dispatches(shape, model.sim.velocity_passes).iter().map(|d| d.launch(side, classes.clone())).collect()
+}
+
+/// The op codes the host build of `tile_dispatch` logged since the last call.
+fn tile_ops_done() -> Vec<u32> {
+    let mut out = vec![0u32; 4096];
+    // SAFETY: out holds 4096 u32s and the capacity says so.
+    let n = unsafe { cb_tile_ops_take(out.as_mut_ptr(), out.len() as u32) } as usize;
+    assert!(n <= out.len(), "{n} ops logged");
+    out.truncate(n);
+    out
+}
+
+/// The tile kernel hard-codes its order (forces, moves and collision, then
+/// each pass's classes): on every shipped scene it runs on, with every
+/// shape, the ops its dispatches perform are the step plan's, in order.
+#[test]
+fn the_cuda_tile_step_performs_the_plan_on_every_shipped_scene_it_takes() {
+    let mut checked = Vec::new();
+    for name in shipped() {
+        let model = Model::build(&load(&name)).unwrap();
+        let Ok(_) = grid(&model) else { continue };
+        let body = model.body.is_present().then(|| model.body.at(0.0));
+        let maps = body.as_ref().map(|b| DepthNormalMaps::render(&b.mesh, camera_box(b, model.collision.offset), model.view_axis, 32));
+        let plan = model.step_plan(CollisionMethod::Image);
+        for (tile, per) in SHAPES {
+            let shape = TileShape::tiled("test", tile, per);
+            tile_ops_done();
+            tile_step(&model, &model.initial_state(), maps.as_ref(), &launches(&model, shape));
+            assert_eq!(
+                tile_ops_done(),
+                plan.op_codes(),
+                "{name}, {tile}x{tile} tiles, {per} passes a dispatch: the tile kernel's ops against the plan {:?}",
+                plan.ops
+            );
+        }
+        checked.push(name);
+    }
+    eprintln!("tile order checked on {checked:?}");
+    assert!(checked.len() >= 3, "only {checked:?} run tile-resident");
 }
 
 /// Random velocities up to `speed` m/s and displacements up to a fifth of

@@ -2,8 +2,9 @@
 //! every backend follows. The cpu reference's executed ops, and t1's
 //! dispatches (per-stage, fused and tile-resident), are checked against it
 //! on every shipped scene; the CUDA launches are checked on the GPU machine
-//! (tests/t2.rs, tests/t3.rs) and the block-resident kernel takes the plan
-//! as an op array.
+//! (tests/t2.rs, tests/t3.rs), the block-resident kernel takes the plan
+//! as an op array, and the tile kernel's fixed order is held against the
+//! plan in tests/cuda_tile.rs.
 mod common;
 use clothbench::collision::Contacts;
 use clothbench::cpu::CpuTechnique;
@@ -13,16 +14,6 @@ use clothbench::scene::CollisionMethod;
 use clothbench::technique::step_from;
 use common::*;
 use std::sync::Arc;
-
-fn shipped() -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(clothbench::scene::scenes_dir())
-        .unwrap()
-        .filter_map(|e| e.ok()?.path().file_stem().map(|s| s.to_string_lossy().to_string()))
-        .filter(|n| std::path::Path::new(&clothbench::scene::scenes_dir()).join(format!("{n}.toml")).is_file())
-        .collect();
-    names.sort();
-    names
-}
 
 /// `done` follows `plan`, but for velocity modification's early exit: the
 /// passes after one that changed nothing may be left out, and only they.
@@ -136,14 +127,14 @@ fn t1_gpu() -> Option<Arc<clothbench::gpu::GpuContext>> {
     }
 }
 
-/// The block-resident kernel reads the plan as op codes: kernels/cloth.cu's
+/// The block-resident kernel reads the plan as op codes: kernels/cloth.cuh's
 /// OP_* values are the plan's (StepOp::code), so a kind renumbered on one
 /// side only fails here.
 #[test]
 fn the_block_kernels_op_codes_are_the_plans() {
-    let source = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth.cu")).unwrap();
+    let source = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth.cuh")).unwrap();
     let defined = |name: &str| -> u32 {
-        let line = source.lines().find(|l| l.starts_with(&format!("#define {name} "))).unwrap_or_else(|| panic!("kernels/cloth.cu defines no {name}"));
+        let line = source.lines().find(|l| l.starts_with(&format!("#define {name} "))).unwrap_or_else(|| panic!("kernels/cloth.cuh defines no {name}"));
         line.split_whitespace().nth(2).unwrap().trim_end_matches('u').parse().unwrap()
     };
     let kinds =
@@ -152,5 +143,6 @@ fn the_block_kernels_op_codes_are_the_plans() {
         assert_eq!(defined(op.code_name()), op.code() & 0xff, "{op:?}");
     }
     assert_eq!(StepOp::LimitClass { pass: 3, class: 7 }.code(), 5 | 7 << 8);
-    assert!(source.contains("const unsigned* __restrict__ ops"), "block_steps takes the plan as an op array");
+    let kernel = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth.cu")).unwrap();
+    assert!(kernel.contains("const unsigned* __restrict__ ops"), "block_steps takes the plan as an op array");
 }

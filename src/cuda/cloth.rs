@@ -143,7 +143,6 @@ pub struct CudaCloth<C: DeviceCollision> {
     cur_v: usize,
     collision: Option<C>,
     has_seams: bool,
-    has_tethers: bool,
     /// Velocity-modification classes (Model::limit_classes).
     passes: u32,
     /// The model's step plan for the collision method: the order of the launches.
@@ -208,7 +207,6 @@ impl<C: DeviceCollision> CudaCloth<C> {
             cur_v: 0,
             collision,
             has_seams: !model.seams.is_empty(),
-            has_tethers: model.limit_colour_offsets[1] > 0,
             passes: model.sim.velocity_passes,
             block_ops: stream.clone_htod(&step_plan.op_codes()).map_err(up)?,
             step_plan,

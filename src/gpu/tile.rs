@@ -182,15 +182,23 @@ pub struct TileLaunch {
     pub halo: i32,
     pub head: u32,
     pub passes: u32,
-    /// 0 where the cloth has tethers, else 1.
+    /// The velocity-modification classes of a pass, [first_class,
+    /// end_class) (StepPlan::limit_classes).
     pub first_class: u32,
-    pub pad: u32,
+    pub end_class: u32,
 }
 
 impl TileDispatch {
     /// Its launch for tiles of side `side` (TileShape::side).
-    pub fn launch(&self, side: u32, first_class: u32) -> TileLaunch {
-        TileLaunch { tile: side as i32, halo: self.halo as i32, head: self.head as u32, passes: self.passes, first_class, pad: 0 }
+    pub fn launch(&self, side: u32, classes: std::ops::Range<u32>) -> TileLaunch {
+        TileLaunch {
+            tile: side as i32,
+            halo: self.halo as i32,
+            head: self.head as u32,
+            passes: self.passes,
+            first_class: classes.start,
+            end_class: classes.end,
+        }
     }
 }
 

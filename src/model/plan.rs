@@ -120,6 +120,9 @@ impl StepOp {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct StepPlan {
     pub ops: Vec<StepOp>,
+    /// The velocity-modification classes every pass runs, in this order
+    /// (the fused tile kernels take them as a range).
+    pub limit_classes: std::ops::Range<u32>,
 }
 
 impl StepPlan {
@@ -169,9 +172,10 @@ impl Model {
             ops.push(StepOp::Collide);
         }
         let passes = self.sim.velocity_passes;
+        let limit_classes = self.first_limit_class() as u32..self.limit_classes() as u32;
         for pass in 0..passes {
-            for class in self.first_limit_class()..self.limit_classes() {
-                ops.push(StepOp::LimitClass { pass, class: class as u32 });
+            for class in limit_classes.clone() {
+                ops.push(StepOp::LimitClass { pass, class });
             }
             // A sewn pair is one point: each pass ends by rejoining it.
             if seams {
@@ -181,6 +185,6 @@ impl Model {
         if seams && passes == 0 {
             ops.push(StepOp::SeamRejoin);
         }
-        StepPlan { ops }
+        StepPlan { ops, limit_classes }
     }
 }

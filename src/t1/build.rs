@@ -262,7 +262,6 @@ impl WgpuTechnique {
             passes: model.sim.velocity_passes,
             step_plan: model.step_plan(crate::scene::CollisionMethod::Image),
             forward_euler: model.sim.integrator == Integrator::ForwardEuler,
-            has_tethers: model.limit_colour_offsets[1] > 0,
             has_seams: !model.seams.is_empty(),
             maps_made_once: false,
             static_body: model.body.is_static(),

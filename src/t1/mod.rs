@@ -142,7 +142,6 @@ pub struct WgpuTechnique {
     /// Forward Euler: the force kernel moves x with the old v, integration only copies it.
     forward_euler: bool,
     /// Whether velocity modification's class 0 (tethers to pins) has any.
-    has_tethers: bool,
     has_seams: bool,
     maps_made_once: bool,
     static_body: bool,
@@ -287,7 +286,7 @@ impl WgpuTechnique {
         if let (true, Ok(t)) = (fused, &self.tile) {
             // Each dispatch reads X[c], V[d] and writes X[1-c], V[1-d]; the
             // head does the plan up to velocity modification, then each its passes.
-            let classes = self.velocity_modification.len() - self.first_class();
+            let classes = self.step_plan.limit_classes.len();
             let mut at = 0;
             for (k, (td, pipeline)) in t.dispatches.iter().enumerate() {
                 let head = if td.head { ops[at..].iter().take_while(|op| !matches!(op, StepOp::LimitClass { .. })).count() } else { 0 };
@@ -371,15 +370,6 @@ impl WgpuTechnique {
         let ops = dispatches.into_iter().flat_map(|d| self.step_plan.ops[d.ops].to_vec()).collect();
         (self.cur_x, self.cur_v) = (x, v);
         ops
-    }
-
-    /// The first velocity-modification class run: class 0 (tethers) only where the cloth has pins.
-    fn first_class(&self) -> usize {
-        if self.has_tethers {
-            0
-        } else {
-            1
-        }
     }
 
     fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, d: &Dispatch) {

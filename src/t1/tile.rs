@@ -54,7 +54,7 @@ impl WgpuTechnique {
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
         let mut dispatches = Vec::new();
         let make = |d: TileDispatch, steps: u32| {
-            let src = source(side, steps, d, self.first_class() as u32, with_maps, &shared);
+            let src = source(side, steps, d, self.step_plan.limit_classes.clone(), with_maps, &shared);
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("tile step"), source: wgpu::ShaderSource::Wgsl(src.into()) });
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("tile step"),
@@ -89,19 +89,21 @@ impl WgpuTechnique {
 
 /// The WGSL of one dispatch: its constants and collision hook, then the
 /// shared sources and shaders/tile_step.wgsl.
-pub fn source(tile: u32, steps: u32, d: TileDispatch, first_class: u32, with_maps: bool, shared: &str) -> String {
+pub fn source(tile: u32, steps: u32, d: TileDispatch, classes: std::ops::Range<u32>, with_maps: bool, shared: &str) -> String {
     let side = tile + 2 * d.halo;
     let per_thread = (side * side).div_ceil(THREADS);
     let contact = if with_maps { "let c = image_contact(x, v);\n    return TileContact(c.x, c.v, c.reported);" } else { "return TileContact(x, v, false);" };
     format!(
         "const TILE: i32 = {};\nconst HALO: i32 = {};\nconst SIDE: i32 = {side};\nconst PER_THREAD: u32 = {per_thread}u;\n\
-         const HEAD: bool = {};\nconst PASSES: u32 = {}u;\nconst FIRST_CLASS: u32 = {first_class}u;\nconst STEPS: u32 = {steps}u;\n\
+         const HEAD: bool = {};\nconst PASSES: u32 = {}u;\nconst FIRST_CLASS: u32 = {}u;\nconst END_CLASS: u32 = {}u;\nconst STEPS: u32 = {steps}u;\n\
          struct TileContact {{\n    x: vec4<f32>,\n    v: vec4<f32>,\n    reported: bool,\n}}\n\
          fn tile_contact(x: vec4<f32>, v: vec4<f32>) -> TileContact {{\n    {contact}\n}}\n{shared}\n{}",
         tile,
         d.halo,
         d.head,
         d.passes,
+        classes.start,
+        classes.end,
         include_str!("../../shaders/tile_step.wgsl")
     )
 }

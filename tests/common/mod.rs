@@ -8,6 +8,18 @@ use clothbench::technique::{Control, Technique};
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// The names of the shipped scenes (scenes/*.toml), sorted.
+pub fn shipped() -> Vec<String> {
+    let dir = std::path::PathBuf::from(clothbench::scene::scenes_dir());
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.path().file_stem().map(|s| s.to_string_lossy().to_string()))
+        .filter(|n| dir.join(format!("{n}.toml")).is_file())
+        .collect();
+    names.sort();
+    names
+}
+
 pub fn scene_path(name: &str) -> PathBuf {
     clothbench::scene::scenes_dir().join(format!("{name}.toml"))
 }

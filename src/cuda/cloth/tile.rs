@@ -32,7 +32,6 @@ impl<C: DeviceCollision> CudaCloth<C> {
                 return Ok(self);
             }
         };
-        let first_class = if self.has_tethers { 0 } else { 1 };
         let tile_side = shape.side(&grid);
         let mut launches = Vec::new();
         for d in tile::dispatches(shape, self.passes) {
@@ -52,7 +51,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
                     ),
                 });
             }
-            launches.push((d, d.launch(tile_side, first_class)));
+            launches.push((d, d.launch(tile_side, self.step_plan.limit_classes.clone())));
         }
         let reported = self.stream.alloc_zeros::<u32>(self.params.n as usize).map_err(|e| self.failed(format!("device memory: {e}")))?;
         let tiles = (grid.dims[0].div_ceil(tile_side), grid.dims[1].div_ceil(tile_side));
