@@ -1,7 +1,7 @@
 //! The one interface every technique implements, the one vocabulary of
 //! stages, and the device-state contract.
 
-use crate::body::BodyPose;
+use crate::body::{BodyPose, StepPose};
 use crate::collision::Contacts;
 use crate::model::{Model, State};
 use crate::scene::CollisionMethod;
@@ -12,7 +12,7 @@ use std::sync::Arc;
 #[derive(Debug, Clone)]
 pub struct Control {
     /// Body pose at t + dt; `None` without a body.
-    pub body: Option<Arc<BodyPose>>,
+    pub body: Option<StepPose>,
     /// Whether the body differs from the previous step's (maps/BVH must be remade).
     pub body_moved: bool,
     /// Velocity of each body-mesh vertex over this step, m/s; `None` for a
@@ -27,6 +27,12 @@ pub struct Control {
 }
 
 impl Control {
+    /// The whole body pose at the step's end; `None` without a body or
+    /// where only the rig was given (`for_device_step_at`).
+    pub fn body_pose(&self) -> Option<&BodyPose> {
+        self.body.as_ref().and_then(StepPose::whole)
+    }
+
     /// The control of a single step inside a batch (`Technique::advance`)
     /// that starts at `time`: a moving body's whole pose at the step's end
     /// and its vertices' velocities over the step, else this control as it is.
@@ -36,7 +42,7 @@ impl Control {
         }
         let new = model.body.at(time + model.sim.dt);
         let velocity = body_velocity(&model.body.at(time), &new, model.sim.dt);
-        Control { body: Some(Arc::new(new)), body_moved: true, body_velocity: Some(velocity), ..self.clone() }
+        Control { body: Some(new.into()), body_moved: true, body_velocity: Some(velocity), ..self.clone() }
     }
 
     /// `for_step_at` for a technique that skins the body on its device: a
@@ -44,7 +50,7 @@ impl Control {
     /// joints, no mesh, BVH or velocities made on the host inside a timed batch.
     pub fn for_device_step_at(&self, model: &Model, time: f64, moving: bool) -> Control {
         match model.body.joints_only_at(time + model.sim.dt).filter(|_| moving) {
-            Some(light) => Control { body: Some(Arc::new(light)), body_moved: true, body_velocity: None, ..self.clone() },
+            Some(rig) => Control { body: Some(StepPose::Rig(Arc::new(rig))), body_moved: true, body_velocity: None, ..self.clone() },
             None => self.for_step_at(model, time, moving),
         }
     }

@@ -174,7 +174,8 @@ fn cpu_image_collision_uses_the_maps_it_is_given() {
     use clothbench::collision::image::{camera_box, DepthNormalMaps};
     let model = clothbench::model::Model::build(&load("drop-sphere")).unwrap();
     let body = std::sync::Arc::new(model.body.at(0.0));
-    let control = clothbench::technique::Control { body: Some(body.clone()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control =
+        clothbench::technique::Control { body: Some(body.clone().into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let bounds = camera_box(&body, model.collision.offset);
     let own = DepthNormalMaps::render(&body.mesh, bounds, model.view_axis, model.collision.map_resolution);
     let empty = DepthNormalMaps {

@@ -242,7 +242,7 @@ fn the_cuda_tile_step_takes_the_reference_step_on_the_sphere() {
     let model = Model::build(&loaded).unwrap();
     let body = model.body.at(0.0);
     let maps = Arc::new(DepthNormalMaps::render(&body.mesh, camera_box(&body, model.collision.offset), model.view_axis, model.collision.map_resolution));
-    let control = Control { body: Some(Arc::new(body)), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control = Control { body: Some(body.into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let mut reference = CpuTechnique::new(&model, CollisionMethod::Image);
     reference.use_maps(maps.clone());
     let mut s = model.initial_state();

@@ -349,7 +349,7 @@ fn the_references_batches_walk_the_body_as_its_single_steps_do() {
     for scene in ["human-walk", "moving-body"] {
         let model = Model::build(&load(scene)).unwrap();
         let still = clothbench::technique::Control {
-            body: Some(std::sync::Arc::new(model.body.at(0.0))),
+            body: Some(model.body.at(0.0).into()),
             body_moved: !model.body.is_static(),
             body_velocity: None,
             record_rays: false,

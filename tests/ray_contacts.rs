@@ -72,7 +72,7 @@ fn d3(f: &[f32]) -> Vec<DVec3> {
 /// The header's contacts for positions `x`, velocities `v` after integration.
 fn header_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], normals: &[DVec3]) -> Found {
     let n = x.len();
-    let body = control.body.as_deref().map(|b| &b.mesh);
+    let body = control.body_pose().map(|b| &b.mesh);
     let body_pos = body.map_or(Vec::new(), |m| f3(&m.positions));
     let body_tris: Vec<u32> = body.map_or(Vec::new(), |m| m.triangles.iter().flatten().copied().collect());
     let body_vel = control.body_velocity.as_deref().map(|v| f3(v));
@@ -136,7 +136,7 @@ fn header_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], n
 fn reference_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], normals: &[DVec3]) -> Contacts {
     let mut scene = RayScene::default();
     let empty = Default::default();
-    let body = control.body.as_deref().map_or(&empty, |b| &b.mesh);
+    let body = control.body_pose().map_or(&empty, |b| &b.mesh);
     scene.build_body(body);
     if model.collision.self_collision {
         scene.update_cloth(model, x);
@@ -236,7 +236,7 @@ fn control_at(model: &Model, k: u64) -> Control {
     let moving = model.body.is_present() && !model.body.is_static();
     let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
     let velocity = (moving && k > 0).then(|| body_velocity(&model.body.at(t - model.sim.dt), body.as_deref().unwrap(), model.sim.dt));
-    Control { body, body_moved: moving, body_velocity: velocity, record_rays: false, readback: true }
+    Control { body: body.map(Into::into), body_moved: moving, body_velocity: velocity, record_rays: false, readback: true }
 }
 
 /// The state after integration of step k+1 from `s`: what detection sees.
@@ -316,7 +316,7 @@ fn t3_recovers_vertices_inside_the_body_as_the_reference_does() {
     for scene in ["drop-sphere", "occlusion"] {
         let model = Model::build(&load(scene)).unwrap();
         let control = control_at(&model, 0);
-        let body = control.body.as_deref().unwrap();
+        let body = control.body_pose().unwrap();
         // Every body triangle's centroid pushed 2 mm inside along its
         // normal (a face nearest, no tie between neighbours), and a cloth
         // of those points.

@@ -120,7 +120,7 @@ fn ray_method_recovers_a_vertex_already_deep_inside() {
     let mut tech = CpuTechnique::new(&model, CollisionMethod::Rays);
     let mut next = s.clone();
     let mut c = Contacts::default();
-    let control = Control { body: Some(body.clone()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control = Control { body: Some(body.clone().into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     step_from(&mut tech, &model, &s, &mut next, &control, &mut c).unwrap();
     assert!(c.body[i].is_some(), "a vertex deep inside must be reported");
     let n = c.body[i].unwrap().normal;

@@ -113,7 +113,7 @@ fn a_device_needing_external_memory_is_never_the_plain_shared_one() {
 fn the_contract_refuses_a_step_before_upload_and_hands_out_detected_positions() {
     let model = Model::build(&load("drop-sphere")).unwrap();
     let mut cpu = registry::reference().make(&model, CollisionMethod::Exact).unwrap();
-    let control = Control { body: Some(std::sync::Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control = Control { body: Some(model.body.at(0.0).into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     assert!(matches!(cpu.step(&model, &control), Err(TechniqueError::NoState { .. })));
     let mut s = model.initial_state();
     let mut next = s.clone();

@@ -147,7 +147,7 @@ fn maps_are_made_once_for_a_static_body_and_every_step_for_a_moving_one() {
         let mut made = 0;
         for k in 0..5 {
             let body = Arc::new(m.body.at((k + 1) as f64 * m.sim.dt));
-            let control = Control { body: Some(body), body_moved: every, body_velocity: None, record_rays: false, readback: true };
+            let control = Control { body: Some(body.into()), body_moved: every, body_velocity: None, record_rays: false, readback: true };
             clothbench::technique::step_from(t.as_mut(), &m, &s, &mut next, &control, &mut c).unwrap();
             made += c.maps.is_some() as usize;
             std::mem::swap(&mut s, &mut next);

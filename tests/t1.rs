@@ -64,7 +64,7 @@ fn side_by_side_on(gpu: &Arc<GpuContext>, loaded: &clothbench::scene::LoadedScen
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
-        let control = Control { body: body.clone(), body_moved: moving, body_velocity: None, record_rays: false, readback: true };
+        let control = Control { body: body.clone().map(Into::into), body_moved: moving, body_velocity: None, record_rays: false, readback: true };
         step_from(&mut t1, &model, &b, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());
@@ -259,7 +259,7 @@ fn t1_fused_kernels_follow_the_cpu_reference() {
     let loaded = soft_drop_sphere();
     let model = Model::build(&loaded).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
-    let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let run = |t: &mut dyn Technique| {
         let mut s = model.initial_state();
         advance_from(t, &model, &mut s, 300, &control).unwrap();
@@ -348,7 +348,7 @@ fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
     for (scene, loaded) in [("hang", load("hang")), ("drop-sphere (soft)", soft)] {
         let model = Model::build(&loaded).unwrap();
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-        let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        let control = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: true };
         let shape = TileShape::whole("t1-block-test", 64);
         let block = match WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap().with_tile(&model, shape) {
             Ok(t) => t,
@@ -382,7 +382,7 @@ fn t1_tile_readback_steps_without_timestamps_hand_out_what_detection_saw() {
     let untimed = Arc::new(GpuContext { timestamps: false, ..(*g).clone() });
     let loaded = soft_drop_sphere();
     let model = Model::build(&loaded).unwrap();
-    let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control = Control { body: Some(model.body.at(0.0).into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let mut tiled = WgpuTechnique::new(untimed, &model, CollisionMethod::Image).unwrap().with_tile(&model, TileShape::tiled("t1-tile-test", 16, 1)).unwrap();
     let mut unfused = t1_fused(&g, &model, Fusion::None);
     // Onto the sphere first.
@@ -424,7 +424,7 @@ fn t1_tile_says_why_a_seamed_scene_keeps_the_per_stage_kernels() {
 fn t1_goes_on_from_the_state_uploaded_last() {
     let Some(g) = gpu() else { return };
     let model = Model::build(&load("drop-sphere")).unwrap();
-    let control = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let control = Control { body: Some(model.body.at(0.0).into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
     let mut s = model.initial_state();
     advance_from(&mut t1, &model, &mut s, 100, &control).unwrap();
@@ -490,7 +490,7 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
             &model,
             &s,
             &mut next,
-            &Control { body: Some(body.clone()), body_moved: time > 0.0, body_velocity: None, record_rays: false, readback: true },
+            &Control { body: Some(body.clone().into()), body_moved: time > 0.0, body_velocity: None, record_rays: false, readback: true },
             &mut c,
         )
         .unwrap();
@@ -708,7 +708,7 @@ fn t1_batches_a_walking_human_from_its_joints_as_single_steps_with_whole_poses_d
     let model = Model::build(&load("human-walk")).unwrap();
     let steps = 30;
     let s0 = model.initial_state();
-    let quiet = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: true, body_velocity: None, record_rays: false, readback: false };
+    let quiet = Control { body: Some(model.body.at(0.0).into()), body_moved: true, body_velocity: None, record_rays: false, readback: false };
     let mut batched = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
     batched.upload(&model, &s0).unwrap();
     batched.advance(&model, steps, &quiet).unwrap();
@@ -718,7 +718,7 @@ fn t1_batches_a_walking_human_from_its_joints_as_single_steps_with_whole_poses_d
     single.upload(&model, &s0).unwrap();
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
-        let whole = Control { body: Some(Arc::new(model.body.at(t))), body_moved: true, body_velocity: None, record_rays: false, readback: false };
+        let whole = Control { body: Some(model.body.at(t).into()), body_moved: true, body_velocity: None, record_rays: false, readback: false };
         single.step(&model, &whole).unwrap();
     }
     let mut b = s0.clone();

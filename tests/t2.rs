@@ -49,7 +49,7 @@ fn t1_and_t2_agree_to_f32_rounding_on_the_same_maps() {
         let (mut ca, mut cb) = Default::default();
         let (mut worst, mut edges, mut contacts) = (0.0f64, 0usize, 0usize);
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-        let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        let control = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: true };
         for _ in 0..steps {
             step_from(a.as_mut(), &model, &s, &mut na, &control, &mut ca).unwrap();
             step_from(b.as_mut(), &model, &s, &mut nb, &control, &mut cb).unwrap();
@@ -98,7 +98,7 @@ fn t2_graph_batches_give_the_same_steps_as_single_launches() {
     }
     let model = Model::build(&load("drop-sphere")).unwrap();
     let body = Some(Arc::new(model.body.at(0.0)));
-    let quiet = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+    let quiet = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: false };
     let mut batched = t2(&model).unwrap();
     let mut s = model.initial_state();
     clothbench::technique::advance_from(batched.as_mut(), &model, &mut s, 300, &quiet).unwrap();
@@ -126,7 +126,7 @@ fn t2_block_batches_give_the_steps_of_the_per_stage_kernels() {
     for scene in ["drop-sphere", "skirt", "hang"] {
         let model = Model::build(&load(scene)).unwrap();
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-        let quiet = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+        let quiet = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: false };
         let Ok(mut block) = clothbench::make_technique("t2-block", &model, CollisionMethod::Image) else { panic!("t2 runs but t2-block does not") };
         let mut graph = t2(&model).unwrap();
         let (mut a, mut b) = (model.initial_state(), model.initial_state());
@@ -162,7 +162,7 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
     for (scene, loaded) in [("drop-sphere (soft)", soft), ("hang", load("hang"))] {
         let model = Model::build(&loaded).unwrap();
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-        let control = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        let control = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: true };
         let mut reference = t2(&model).unwrap();
         let mut tiled: Vec<Box<dyn Technique>> = ["t2-tile", "t2-tile-1"]
             .iter()
@@ -221,7 +221,7 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
             for k in 0..steps {
                 let time = k as f64 * model.sim.dt;
                 let control = Control::for_step_at(
-                    &Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: true },
+                    &Control { body: Some(model.body.at(0.0).into()), body_moved: false, body_velocity: None, record_rays: false, readback: true },
                     &model,
                     time,
                     !model.body.is_static(),
@@ -240,7 +240,7 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
             states.push(s);
             // Quiet: one upload, twice the steps, one download.
             let mut q = model.initial_state();
-            let quiet = Control { body: Some(Arc::new(model.body.at(0.0))), body_moved: false, body_velocity: None, record_rays: false, readback: false };
+            let quiet = Control { body: Some(model.body.at(0.0).into()), body_moved: false, body_velocity: None, record_rays: false, readback: false };
             clothbench::technique::advance_from(t.as_mut(), &model, &mut q, 2 * steps as u64, &quiet).unwrap();
             quiet_states.push(q);
         }

@@ -140,7 +140,7 @@ fn t3_self_fold_collides_cloth_with_cloth_without_passing_through() {
     let mut next = s.clone();
     let mut cloth_hits = 0;
     let body = Some(Arc::new(model.body.at(0.0)));
-    let control = Control { body, body_moved: false, body_velocity: None, record_rays: true, readback: true };
+    let control = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: true, readback: true };
     let mut contacts = Contacts::default();
     let mut rays = 0;
     for _ in 0..20 {
@@ -164,7 +164,7 @@ fn t3_graph_batches_give_the_same_steps_as_single_launches() {
     for scene in ["drop-sphere", "self-fold"] {
         let model = Model::build(&load(scene)).unwrap();
         let body = Some(Arc::new(model.body.at(0.0)));
-        let quiet = Control { body, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+        let quiet = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: false };
         let mut batched = t3(&model).unwrap();
         let mut s = model.initial_state();
         clothbench::technique::advance_from(batched.as_mut(), &model, &mut s, 300, &quiet).unwrap();

@@ -10,6 +10,8 @@
 pub mod human;
 pub mod motion;
 pub mod skin;
+mod step_pose;
+pub use step_pose::{RigPose, StepPose};
 
 use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, PseudoNormals, TriMesh};
 
@@ -327,14 +329,10 @@ impl BodyModel {
     /// on the device: joint transforms and the cameras' box, no mesh (a
     /// walking human whose only motion is its rig); `None` for any other
     /// body (they take `at(t)`).
-    pub fn joints_only_at(&self, t: f64) -> Option<BodyPose> {
+    pub fn joints_only_at(&self, t: f64) -> Option<RigPose> {
         let h = self.human.as_ref()?;
         let placement = self.placement_transform(t);
-        Some(BodyPose {
-            joint_transforms: h.joint_transforms(t).iter().map(|a| placement * *a).collect(),
-            camera_bounds: Some(self.fixed_camera_bounds(placement)?),
-            ..Default::default()
-        })
+        Some(RigPose { joint_transforms: h.joint_transforms(t).iter().map(|a| placement * *a).collect(), camera_bounds: self.fixed_camera_bounds(placement)? })
     }
 
     /// The rigid placement at time t as one transform (about the pivot `center`).

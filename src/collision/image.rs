@@ -46,7 +46,11 @@ pub enum Camera {
 /// The box the cameras are placed on: the body's bounds plus a margin, so no
 /// surface lies exactly on a near or far plane.
 pub fn camera_box(body: &BodyPose, offset: f64) -> Aabb {
-    let b = body.camera_bounds.unwrap_or_else(|| body.mesh.bounds());
+    camera_box_around(body.camera_bounds.unwrap_or_else(|| body.mesh.bounds()), offset)
+}
+
+/// The cameras' box around bounds `b` (m): `camera_box`'s margin.
+pub fn camera_box_around(b: Aabb, offset: f64) -> Aabb {
     let margin = 0.02 * (b.max - b.min).max_element() + 2.0 * offset + 1e-4;
     Aabb { min: b.min - DVec3::splat(margin), max: b.max + DVec3::splat(margin) }
 }

@@ -422,7 +422,7 @@ impl CpuTechnique {
         let out = &mut self.next;
         let contacts = &mut self.contacts;
         let offset = model.collision.offset;
-        if let Some(body) = control.body.as_deref() {
+        if let Some(body) = control.body_pose() {
             match self.method {
                 CollisionMethod::Exact => timed(&mut self.times, Stage::Collision, || collision::exact::detect(body, &out.x, offset, contacts)),
                 CollisionMethod::Image => {
@@ -452,7 +452,7 @@ impl CpuTechnique {
         if self.method == CollisionMethod::Rays && (self.has_body || self.self_collision) {
             let rays = self.rays.get_or_insert_with(RayScene::default);
             let empty = Default::default();
-            let body_mesh = control.body.as_deref().map_or(&empty, |b| &b.mesh);
+            let body_mesh = control.body_pose().map_or(&empty, |b| &b.mesh);
             timed(&mut self.times, Stage::BodyBvh, || {
                 if rays.body_face_normals.len() != body_mesh.triangles.len() {
                     rays.build_body(body_mesh);

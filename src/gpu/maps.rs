@@ -4,8 +4,8 @@
 //! same maps (src/collision/image.rs).
 
 use super::GpuContext;
-use crate::body::BodyPose;
-use crate::collision::image::{camera_box, DepthNormalMaps};
+use crate::body::StepPose;
+use crate::collision::image::{camera_box_around, DepthNormalMaps};
 use crate::geometry::Aabb;
 use crate::model::Model;
 use wgpu::util::DeviceExt;
@@ -172,13 +172,14 @@ impl MapRenderer {
 
     /// Uploads the body's vertices (when it moved or was never drawn) and
     /// the camera boxes around it; returns the box.
-    pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &BodyPose, upload_vertices: bool) -> Aabb {
+    pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &StepPose, upload_vertices: bool) -> Aabb {
         let q = &gpu.queue;
-        let bounds = camera_box(&body, model.collision.offset);
+        let bounds = camera_box_around(body.camera_bounds(), model.collision.offset);
         if upload_vertices {
-            match &self.skinner {
-                Some(s) if !body.joint_transforms.is_empty() => s.set_joints(gpu, &body.joint_transforms),
-                _ => q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&body.mesh))),
+            match (&self.skinner, body) {
+                (Some(s), _) if !body.joint_transforms().is_empty() => s.set_joints(gpu, body.joint_transforms()),
+                (_, StepPose::Whole(pose)) => q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&pose.mesh))),
+                (_, StepPose::Rig(_)) => unreachable!("a rig-only pose goes only to a technique that skins on its device"),
             }
         }
         self.bounds = bounds;

@@ -2,6 +2,7 @@
 //! each row beside its deviation from the reference and the traffic floors.
 
 use super::*;
+use crate::body::StepPose;
 use crate::registry::TechniqueSpec;
 use crate::technique::{Technique, TechniqueError};
 pub struct BenchOptions {
@@ -269,7 +270,8 @@ fn measure(
     let text = |e: TechniqueError| e.to_string();
     let mut tech = make(spec, model, method).map_err(text)?;
     let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
-    let quiet = Control { body: body.clone(), body_moved: !model.body.is_static(), body_velocity: None, record_rays: false, readback: false };
+    let quiet =
+        Control { body: body.clone().map(StepPose::from), body_moved: !model.body.is_static(), body_velocity: None, record_rays: false, readback: false };
     let mut state = model.initial_state();
     tech.upload(model, &state).map_err(text)?;
     tech.advance(model, opts.warmup.max(1), &quiet).map_err(text)?;

@@ -4,7 +4,7 @@
 
 mod body_feed;
 
-use crate::body::BodyPose;
+use crate::body::{BodyPose, StepPose};
 use crate::collision::Contacts;
 use crate::metrics::{self, BlowUp, DetectionTruth, SelfIntersections};
 use crate::model::{Model, State};
@@ -206,7 +206,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut judge = Judge::new(model, method);
     // Positions detection runs on, owned here for techniques that split their step.
     let mut detected: Vec<glam::DVec3> = Vec::new();
-    observer.begin(model, technique, &state, feed.pose().map(|b| b.as_ref())).map_err(RunError::Observer)?;
+    observer.begin(model, technique, &state, feed.pose()).map_err(RunError::Observer)?;
     technique.upload(model, &state)?;
 
     let reserve = opts.steps.min(4096) as usize;
@@ -263,7 +263,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         // where the technique splits its step, else what the technique reports
         // (the GPU techniques' lockstep tests guard that).
         let seen = if split { &detected } else { &contacts.positions };
-        let (m, truth) = judge.step(model, body.as_deref(), seen, &contacts, &next, wall);
+        let (m, truth) = judge.step(model, body.as_ref().and_then(StepPose::whole), seen, &contacts, &next, wall);
         totals.add(model, &m, &last, interval_steps, clock.total_s, technique.stage_times());
         let maps_wanted = contacts.maps.is_some() && observer.wants_maps(next.step);
         if observer.wants(next.step) || maps_wanted {
@@ -271,7 +271,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
                 // Keep files small: maps remade every step go out only when wanted.
                 contacts.maps = None;
             }
-            let body_update = if moved || k == 0 { body.as_deref() } else { None };
+            let body_update = if moved || k == 0 { body.as_ref().and_then(StepPose::whole) } else { None };
             let frame = Frame { model, state: &next, contacts: &contacts, truth: &truth, metrics: &m, times: technique.stage_times(), body_update };
             observer.step(&frame).map_err(RunError::Observer)?;
         }
@@ -286,7 +286,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     }
 
     let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
-    let penetration = feed.judged_at(model, state.time).as_deref().map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
+    let penetration = feed.judged_at(model, state.time).map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
     let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps };
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;

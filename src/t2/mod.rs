@@ -290,7 +290,7 @@ impl ImageCollision {
     /// the GPU finished it), and the hand-off (copy: texture -> buffer -> host
     /// -> CUDA; shared: the GPU copy, see `Timelines::hand_off`).
     fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control) -> Result<(f64, f64), CudaError> {
-        let Some(body) = control.body.as_deref() else { return Ok((0.0, 0.0)) };
+        let Some(body) = control.body.as_ref() else { return Ok((0.0, 0.0)) };
         let t0 = Instant::now();
         let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.made_once);
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());

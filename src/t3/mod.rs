@@ -320,15 +320,16 @@ impl DeviceCollision for RayCollision {
         let t0 = std::time::Instant::now();
         let up = |e: cudarc::driver::DriverError| CudaError::Driver { what: "body upload".into(), error: e };
         if control.body_moved {
-            if let Some(pose) = control.body.as_deref() {
-                match &mut b.skin {
+            if let Some(pose) = control.body.as_ref() {
+                match (&mut b.skin, pose.whole()) {
                     // Only the joints cross the bus; positions and velocities are made on the device.
-                    Some(skin) if !pose.joint_transforms.is_empty() => {
-                        s.memcpy_htod(&crate::body::skin::gpu_joint_matrices(&pose.joint_transforms), &mut skin.joints).map_err(up)?;
+                    (Some(skin), _) if !pose.joint_transforms().is_empty() => {
+                        s.memcpy_htod(&crate::body::skin::gpu_joint_matrices(pose.joint_transforms()), &mut skin.joints).map_err(up)?;
                         skin.pending = true;
                         self.params.has_body_velocity = 1;
                     }
-                    _ => s.memcpy_htod(&f32s3(&pose.mesh.positions), &mut b.positions).map_err(up)?,
+                    (_, Some(whole)) => s.memcpy_htod(&f32s3(&whole.mesh.positions), &mut b.positions).map_err(up)?,
+                    (_, None) => return Err(CudaError::Invalid("a rig-only body pose for a body t3 does not skin".into())),
                 }
                 b.moved = true;
             }

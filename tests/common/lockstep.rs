@@ -59,7 +59,7 @@ pub fn lockstep_on(loaded: &clothbench::scene::LoadedScene, steps: u64, method: 
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
         let body_velocity =
             (moving && k > 0).then(|| clothbench::technique::body_velocity(&model.body.at(t - model.sim.dt), body.as_deref().unwrap(), model.sim.dt));
-        let control = Control { body, body_moved: moving, body_velocity, record_rays: false, readback: true };
+        let control = Control { body: body.map(Into::into), body_moved: moving, body_velocity, record_rays: false, readback: true };
         step_from(t1.as_mut(), &model, &a, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());

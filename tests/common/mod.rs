@@ -56,7 +56,7 @@ pub fn steps_from(model: &Model, tech: &mut dyn Technique, mut s: State, steps: 
     let mut contacts = Contacts::default();
     let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
     for _ in 0..steps {
-        let control = Control { body: body.clone(), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+        let control = Control { body: body.clone().map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: true };
         clothbench::technique::step_from(tech, model, &s, &mut next, &control, &mut contacts).unwrap();
         std::mem::swap(&mut s, &mut next);
         each(&s);
@@ -239,7 +239,7 @@ pub fn distances(a: &State, b: &State) -> (f64, f64) {
 /// The control of a model's first step: the body at its end, read back.
 pub fn first_step_control(model: &Model) -> Control {
     Control {
-        body: model.body.is_present().then(|| Arc::new(model.body.at(model.sim.dt))),
+        body: model.body.is_present().then(|| model.body.at(model.sim.dt).into()),
         body_moved: !model.body.is_static(),
         body_velocity: None,
         record_rays: false,
