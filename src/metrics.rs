@@ -63,58 +63,78 @@ pub fn judge(
 ) -> (DetectionTruth, (usize, f64)) {
     hints.resize(detected.len(), u32::MAX);
     let verdict = |(i, hint): (usize, &mut u32)| {
-        let is_reported = reported.get(i).is_some_and(|c| c.is_some());
-        let pinned = model.is_pinned(i);
-        let mut out = Verdict::default();
-        if is_reported {
-            // A report needs the nearest surface's distance and side, before and after.
-            let Some(q) = body.query_hinted(detected[i], hint) else { return out };
-            out.penetrating = q.distance < 0.0;
-            out.false_hit = !out.penetrating && q.distance > contact_band(model, body, v[i].length());
-            let mut after_hint = *hint;
-            if let Some(a) = body.query_hinted(after[i], &mut after_hint) {
-                out.depth_after = (-a.distance).max(0.0);
-                out.wrong_response = !pinned && (a.distance < 0.0 || a.normal.dot(q.normal) < 0.0);
-            }
-            return out;
+        let point = PointSteps { before: detected[i], after: after[i], speed: v[i].length(), pinned: model.is_pinned(i) };
+        if reported.get(i).is_some_and(|c| c.is_some()) {
+            reported_verdict(model, body, &point, hint)
+        } else {
+            unreported_verdict(model, body, &point, hint)
         }
-        // An unreported vertex needs only which side it is on, and a depth
-        // after the step when inside: far from the surface no nearest point is sought.
-        let radius = contact_band(model, body, v[i].length()) + 0.01;
-        let inside = |pr: Proximity| match pr {
-            Proximity::Near(q) => (q.distance < 0.0, (-q.distance).max(0.0)),
-            Proximity::Far { inside } => (inside, 0.0),
-        };
-        let Some(near) = body.proximity(detected[i], radius, hint) else { return out };
-        let (penetrating, _) = inside(near);
-        out.penetrating = penetrating;
-        out.miss = penetrating && !pinned;
-        // Outside and moved less than its distance to the surface: still outside.
-        let clearance = match near {
-            Proximity::Near(q) => q.distance,
-            Proximity::Far { inside } => {
-                if inside {
-                    0.0
-                } else {
-                    radius
-                }
-            }
-        };
-        if !penetrating && (after[i] - detected[i]).length() < clearance {
-            return out;
-        }
-        let mut after_hint = *hint;
-        if let Some((inside_after, depth)) = body.proximity(after[i], radius, &mut after_hint).map(inside) {
-            // Deeper than the radius: the exact depth.
-            out.depth_after = if inside_after && depth == 0.0 { body.query(after[i]).map_or(0.0, |q| (-q.distance).max(0.0)) } else { depth };
-        }
-        out
     };
     let verdicts: Vec<Verdict> = if body.parallel_worthwhile(detected.len()) {
         hints.par_iter_mut().enumerate().map(verdict).collect()
     } else {
         hints.iter_mut().enumerate().map(verdict).collect()
     };
+    tally(&verdicts)
+}
+
+/// One vertex over a step, as the judge sees it.
+struct PointSteps {
+    /// Where detection saw it, m.
+    before: DVec3,
+    /// Where the step left it, m.
+    after: DVec3,
+    /// Its speed after the step, m/s (the contact band).
+    speed: f64,
+    pinned: bool,
+}
+
+/// A reported vertex: it needs the nearest surface's distance and side, before and after.
+fn reported_verdict(model: &Model, body: &BodyPose, p: &PointSteps, hint: &mut u32) -> Verdict {
+    let mut out = Verdict::default();
+    let Some(q) = body.query_hinted(p.before, hint) else { return out };
+    out.penetrating = q.distance < 0.0;
+    out.false_hit = !out.penetrating && q.distance > contact_band(model, body, p.speed);
+    let mut after_hint = *hint;
+    if let Some(a) = body.query_hinted(p.after, &mut after_hint) {
+        out.depth_after = (-a.distance).max(0.0);
+        out.wrong_response = !p.pinned && (a.distance < 0.0 || a.normal.dot(q.normal) < 0.0);
+    }
+    out
+}
+
+/// An unreported vertex needs only which side it is on, and a depth after
+/// the step when inside: far from the surface no nearest point is sought.
+fn unreported_verdict(model: &Model, body: &BodyPose, p: &PointSteps, hint: &mut u32) -> Verdict {
+    let mut out = Verdict::default();
+    let radius = contact_band(model, body, p.speed) + 0.01;
+    let inside = |pr: Proximity| match pr {
+        Proximity::Near(q) => (q.distance < 0.0, (-q.distance).max(0.0)),
+        Proximity::Far { inside } => (inside, 0.0),
+    };
+    let Some(near) = body.proximity(p.before, radius, hint) else { return out };
+    let (penetrating, _) = inside(near);
+    out.penetrating = penetrating;
+    out.miss = penetrating && !p.pinned;
+    // Outside and moved less than its distance to the surface: still outside.
+    let clearance = match near {
+        Proximity::Near(q) => q.distance,
+        Proximity::Far { inside: true } => 0.0,
+        Proximity::Far { inside: false } => radius,
+    };
+    if !penetrating && (p.after - p.before).length() < clearance {
+        return out;
+    }
+    let mut after_hint = *hint;
+    if let Some((inside_after, depth)) = body.proximity(p.after, radius, &mut after_hint).map(inside) {
+        // Deeper than the radius: the exact depth.
+        out.depth_after = if inside_after && depth == 0.0 { body.query(p.after).map_or(0.0, |q| (-q.distance).max(0.0)) } else { depth };
+    }
+    out
+}
+
+/// The verdicts as lists of vertices, and (how many end inside, the deepest, m).
+fn tally(verdicts: &[Verdict]) -> (DetectionTruth, (usize, f64)) {
     let mut t = DetectionTruth::default();
     let (mut count, mut deepest) = (0, 0.0f64);
     for (i, v) in verdicts.iter().enumerate() {

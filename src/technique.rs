@@ -94,6 +94,21 @@ pub enum Stage {
 }
 
 impl Stage {
+    /// The stage a step-plan op is timed as; `passes`: velocity
+    /// modification's (a seam rejoin belongs to its pass, or without passes to the seams).
+    pub fn of_op(op: crate::model::plan::StepOp, passes: u32) -> Stage {
+        use crate::model::plan::StepOp;
+        match op {
+            StepOp::Kick => Stage::Forces,
+            StepOp::SeamHold | StepOp::SeamClose => Stage::Seams,
+            StepOp::Drift => Stage::Integration,
+            StepOp::Collide => Stage::Collision,
+            StepOp::LimitClass { .. } => Stage::VelocityModification,
+            StepOp::SeamRejoin if passes > 0 => Stage::VelocityModification,
+            StepOp::SeamRejoin => Stage::Seams,
+        }
+    }
+
     pub const ALL: [Stage; 12] = [
         Stage::Maps,
         Stage::MapHandoff,

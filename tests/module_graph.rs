@@ -118,3 +118,74 @@ fn the_module_reader_sees_paths_and_groups() {
     let m = named_modules("use crate::{scene::Body, geometry};\nfn f() { crate::model::Model::build(x); }\n#[cfg(test)]\nuse crate::runner;");
     assert_eq!(m, ["geometry", "model", "scene"].map(String::from).into_iter().collect());
 }
+
+/// Each function in `text` (a Rust file) with its name, first line and
+/// length in lines: from its `fn` line to the line where its body's braces
+/// close (strings, chars and line comments left out of the count).
+fn function_lengths(text: &str) -> Vec<(String, usize, usize)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let code_braces = |line: &str| -> i64 {
+        let line = line.split("//").next().unwrap_or("");
+        let (mut depth, mut in_str, mut prev) = (0i64, false, ' ');
+        let mut chars = line.chars().peekable();
+        while let Some(c) = chars.next() {
+            match c {
+                '"' if prev != '\\' => in_str = !in_str,
+                // A char literal such as '{': skip it.
+                '\'' if !in_str && chars.clone().nth(1) == Some('\'') => {
+                    chars.next();
+                    chars.next();
+                }
+                '{' if !in_str => depth += 1,
+                '}' if !in_str => depth -= 1,
+                _ => {}
+            }
+            prev = c;
+        }
+        depth
+    };
+    let mut out = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        let t = line.trim_start();
+        let t = ["pub(crate) ", "pub(super) ", "pub "].iter().fold(t, |t, p| t.strip_prefix(p).unwrap_or(t));
+        let t = ["const ", "unsafe ", "async "].iter().fold(t, |t, p| t.strip_prefix(p).unwrap_or(t));
+        let Some(rest) = t.strip_prefix("fn ") else { continue };
+        let name: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+        let (mut depth, mut opened) = (0i64, false);
+        for (j, l) in lines.iter().enumerate().skip(i) {
+            if !opened && l.contains(';') && !l.contains('{') {
+                break; // a declaration without a body
+            }
+            depth += code_braces(l);
+            opened |= l.contains('{');
+            if opened && depth <= 0 {
+                out.push((name.clone(), i + 1, j - i + 1));
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// Functions do one thing: none in src/ over 80 lines (issue 33). One that
+/// grows past it fails here, by file, line and name.
+#[test]
+fn no_function_in_src_is_over_80_lines() {
+    let mut files = Vec::new();
+    rust_files(&src(), &mut files);
+    let mut long = Vec::new();
+    for f in &files {
+        for (name, line, len) in function_lengths(&std::fs::read_to_string(f).unwrap()) {
+            if len > 80 {
+                long.push(format!("{}:{line} {name} ({len} lines)", f.strip_prefix(src()).unwrap().display()));
+            }
+        }
+    }
+    assert!(long.is_empty(), "split these by what they do: {long:#?}");
+}
+
+#[test]
+fn the_function_measure_counts_a_body_and_skips_braces_in_strings() {
+    let text = "fn a() {\n    let s = \"{{\";\n    let c = '{';\n    if x {\n    }\n}\nfn decl();\npub fn b() {}\n";
+    assert_eq!(function_lengths(text), vec![("a".to_string(), 1, 6), ("b".to_string(), 8, 1)]);
+}

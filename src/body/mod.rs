@@ -417,28 +417,7 @@ impl BodyModel {
                     m
                 };
                 match &self.human {
-                    Some(h) => {
-                        let (m, transforms) = h.mesh_at(t);
-                        let m = place(m);
-                        // Framed for the whole walk where only the motion moves it
-                        // (the same box and joints the GPU techniques take: joints_only_at).
-                        let placement = self.placement_transform(t);
-                        pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
-                        pose.camera_bounds = self.fixed_camera_bounds(placement);
-                        // A skinned mesh keeps its triangles: the BVH and the
-                        // pseudonormals' topology of its pose at t = 0 serve
-                        // every step, refit and updated (same answers, no rebuild).
-                        let (bvh, normals) = self.human_topology.get_or_init(|| {
-                            let m0 = self.at_zero_for_topology(h);
-                            (Bvh::build(&m0.positions, &m0.triangles), PseudoNormals::new(&m0.positions, &m0.triangles))
-                        });
-                        let mut bvh = bvh.clone();
-                        bvh.refit(&m.positions, &m.triangles);
-                        // Its topology, shared: a query makes its normals from this pose's positions.
-                        pose.pseudo_normals = normals.clone();
-                        pose.exact_mesh_bvh = Some(bvh);
-                        pose.mesh = m;
-                    }
+                    Some(h) => self.pose_human(h, t, place, &mut pose),
                     None => {
                         let m = place(self.obj_mesh.clone().expect("loaded"));
                         pose.exact_mesh_bvh = Some(Bvh::build(&m.positions, &m.triangles));
@@ -449,6 +428,31 @@ impl BodyModel {
             }
         }
         pose
+    }
+
+    /// A human's pose at t: its mesh skinned and `place`d, its joints, and
+    /// the BVH and pseudonormals of its pose at t = 0 refit to it.
+    fn pose_human(&self, h: &human::HumanBody, t: f64, place: impl Fn(TriMesh) -> TriMesh, pose: &mut BodyPose) {
+        let (m, transforms) = h.mesh_at(t);
+        let m = place(m);
+        // Framed for the whole walk where only the motion moves it
+        // (the same box and joints the GPU techniques take: joints_only_at).
+        let placement = self.placement_transform(t);
+        pose.joint_transforms = transforms.iter().map(|a| placement * *a).collect();
+        pose.camera_bounds = self.fixed_camera_bounds(placement);
+        // A skinned mesh keeps its triangles: the BVH and the
+        // pseudonormals' topology of its pose at t = 0 serve
+        // every step, refit and updated (same answers, no rebuild).
+        let (bvh, normals) = self.human_topology.get_or_init(|| {
+            let m0 = self.at_zero_for_topology(h);
+            (Bvh::build(&m0.positions, &m0.triangles), PseudoNormals::new(&m0.positions, &m0.triangles))
+        });
+        let mut bvh = bvh.clone();
+        bvh.refit(&m.positions, &m.triangles);
+        // Its topology, shared: a query makes its normals from this pose's positions.
+        pose.pseudo_normals = normals.clone();
+        pose.exact_mesh_bvh = Some(bvh);
+        pose.mesh = m;
     }
 }
 

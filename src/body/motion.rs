@@ -119,44 +119,49 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// Parses a BVH file's text. Any text gives a motion or an error naming the
-/// line and what was expected, never a panic (fuzzed).
-pub fn parse(text: &str) -> Result<Motion, ParseError> {
-    let mut t = Tokens::new(text);
+/// A joint's `{ OFFSET x y z CHANNELS n ... }` after its name: its offset and channels.
+fn joint_header(t: &mut Tokens<'_>) -> Result<(DVec3, Vec<Channel>), ParseError> {
+    t.expect("{")?;
+    t.expect("OFFSET")?;
+    let offset = DVec3::new(t.number("an offset x")?, t.number("an offset y")?, t.number("an offset z")?);
+    t.expect("CHANNELS")?;
+    let n = t.number("a channel count")?;
+    if !(n >= 0.0 && n <= 6.0 && n.fract() == 0.0) {
+        t.at -= 1;
+        return Err(t.err(format!("expected a channel count from 0 to 6, got {n}")));
+    }
+    let mut channels = Vec::new();
+    for _ in 0..n as usize {
+        let c = t.next("a channel name")?;
+        channels.push(Channel::parse(c).ok_or_else(|| {
+            t.at -= 1;
+            t.err(format!("expected a channel (Xposition .. Zrotation), got `{c}`"))
+        })?);
+    }
+    Ok((offset, channels))
+}
+
+/// The HIERARCHY section: every joint, parents before children.
+fn hierarchy(t: &mut Tokens<'_>) -> Result<Vec<MotionJoint>, ParseError> {
     t.expect("HIERARCHY")?;
     t.expect("ROOT")?;
-    let mut joints = Vec::new();
+    let mut joints: Vec<MotionJoint> = Vec::new();
     let mut values = 0usize;
     // Iterative descent: a stack of open joints (None: an End Site).
     let mut stack: Vec<Option<usize>> = Vec::new();
     let mut pending: Option<(String, Option<usize>)> = Some((t.next("the root's name")?.to_string(), None));
     loop {
         if let Some((name, parent)) = pending.take() {
-            t.expect("{")?;
-            t.expect("OFFSET")?;
-            let offset = DVec3::new(t.number("an offset x")?, t.number("an offset y")?, t.number("an offset z")?);
-            t.expect("CHANNELS")?;
-            let n = t.number("a channel count")?;
-            if !(n >= 0.0 && n <= 6.0 && n.fract() == 0.0) {
-                t.at -= 1;
-                return Err(t.err(format!("expected a channel count from 0 to 6, got {n}")));
-            }
-            let mut channels = Vec::new();
-            for _ in 0..n as usize {
-                let c = t.next("a channel name")?;
-                channels.push(Channel::parse(c).ok_or_else(|| {
-                    t.at -= 1;
-                    t.err(format!("expected a channel (Xposition .. Zrotation), got `{c}`"))
-                })?);
-            }
-            if joints.iter().any(|j: &MotionJoint| j.name == name) {
+            let (offset, channels) = joint_header(t)?;
+            if joints.iter().any(|j| j.name == name) {
                 return Err(t.err(format!("joint `{name}` is named twice")));
             }
             if joints.len() == MAX_JOINTS || stack.len() == MAX_DEPTH {
                 return Err(t.err(format!("expected at most {MAX_JOINTS} joints nested at most {MAX_DEPTH} deep")));
             }
-            joints.push(MotionJoint { name, parent, offset, channels: channels.clone(), first_value: values });
-            values += channels.len();
+            let count = channels.len();
+            joints.push(MotionJoint { name, parent, offset, channels, first_value: values });
+            values += count;
             stack.push(Some(joints.len() - 1));
         }
         let Some(&top) = stack.last() else { break };
@@ -184,6 +189,12 @@ pub fn parse(text: &str) -> Result<Motion, ParseError> {
             }
         }
     }
+    Ok(joints)
+}
+
+/// The MOTION section of `values` channel values a frame: the frame time
+/// (s) and every frame's values.
+fn frames(t: &mut Tokens<'_>, values: usize) -> Result<(f64, Vec<Vec<f64>>), ParseError> {
     t.expect("MOTION")?;
     t.expect("Frames:")?;
     let frames = t.number("a frame count")?;
@@ -206,6 +217,16 @@ pub fn parse(text: &str) -> Result<Motion, ParseError> {
         }
         rows.push(row);
     }
+    Ok((frame_time, rows))
+}
+
+/// Parses a BVH file's text. Any text gives a motion or an error naming the
+/// line and what was expected, never a panic (fuzzed).
+pub fn parse(text: &str) -> Result<Motion, ParseError> {
+    let mut t = Tokens::new(text);
+    let joints = hierarchy(&mut t)?;
+    let values = joints.iter().map(|j| j.channels.len()).sum();
+    let (frame_time, rows) = frames(&mut t, values)?;
     if let Some(extra) = t.peek() {
         return Err(t.err(format!("expected the end of the file after {} frames, got `{extra}`", rows.len())));
     }

@@ -143,7 +143,7 @@ pub struct CudaCloth<C: DeviceCollision> {
     cur_v: usize,
     collision: Option<C>,
     has_seams: bool,
-    /// Velocity-modification classes (Model::limit_classes).
+    /// Velocity-modification passes a step.
     passes: u32,
     /// The model's step plan for the collision method: the order of the launches.
     step_plan: StepPlan,
@@ -248,16 +248,87 @@ impl<C: DeviceCollision> CudaCloth<C> {
         TechniqueError::NoState { technique: self.name.into(), what }
     }
 
+    /// `k` quiet steps in one launch of the block-resident kernel, which reads the plan's ops.
+    fn block_batch(&mut self, k: u64) -> Result<(), TechniqueError> {
+        let plan = BlockPlan { ops: &self.block_ops, steps: k as u32 };
+        let maps = self.collision.as_ref().and_then(|c| c.block_maps());
+        let (c, d) = (self.cur_x, self.cur_v);
+        self.kernels
+            .block_steps(
+                &self.stream,
+                &self.params,
+                maps,
+                (&self.stand_in.0, &self.stand_in.1),
+                &mut self.x[c],
+                &mut self.v[d],
+                &self.vertex_params,
+                &self.links,
+                &self.limit_links,
+                &mut self.seam_closed,
+                plan,
+            )
+            .map_err(|e| e.for_technique(self.name))
+    }
+
+    /// `k` quiet steps as one launch of a graph captured once per (slots, k).
+    /// `false` where capture failed: graphs are off from then on, and the
+    /// device line says why.
+    fn graph_batch(&mut self, k: u64) -> Result<bool, TechniqueError> {
+        let key = (self.cur_x, self.cur_v, k);
+        if !self.graphs.contains_key(&key) {
+            let stream = self.stream.clone();
+            let start = (self.cur_x, self.cur_v);
+            let captured = super::capture_graph(&stream, || {
+                for _ in 0..k {
+                    self.encode_step(&mut StageEvents::new(false), false)?;
+                }
+                Ok(())
+            });
+            let end = (self.cur_x, self.cur_v);
+            (self.cur_x, self.cur_v) = start;
+            match captured {
+                Ok(g) => {
+                    self.graphs.insert(key, (g, end));
+                }
+                Err(e) => {
+                    self.graphs_off = Some(e.to_string());
+                    return Ok(false);
+                }
+            }
+        }
+        let (graph, end) = &self.graphs[&key];
+        graph.launch().map_err(|e| self.failed(format!("graph launch: {e}")))?;
+        (self.cur_x, self.cur_v) = *end;
+        Ok(true)
+    }
+
     /// The kernels of one step, in order (ping-pong as t1's plan_step).
     fn encode_step(&mut self, events: &mut StageEvents, record_rays: bool) -> Result<(), CudaError> {
         // Quiet steps (no stage times, no rays to log) of a plain grid piece: tile-resident.
         if !events.timing && !record_rays && matches!(self.tile, Some(Ok(_))) {
             return self.encode_tile_step();
         }
+        self.launched.clear();
+        for at in 0..self.step_plan.ops.len() {
+            let op = self.step_plan.ops[at];
+            // The collision times its own stages.
+            let timed = if op == StepOp::Collide { None } else { Some(events.start(&self.stream)?) };
+            self.launch_op(op, events, record_rays)?;
+            if let Some(a) = timed {
+                events.end(&self.stream, Stage::of_op(op, self.passes), a)?;
+            }
+            self.launched.push(op);
+        }
+        Ok(())
+    }
+
+    /// The kernel of one op of the plan, reading the current x and v slots
+    /// and making its outputs current.
+    fn launch_op(&mut self, op: StepOp, events: &mut StageEvents, record_rays: bool) -> Result<(), CudaError> {
         let p = self.params;
         let k = &self.kernels;
         let s = &self.stream;
-        let (mut c, mut d) = (self.cur_x, self.cur_v);
+        let (c, d) = (self.cur_x, self.cur_v);
         // Two slots of each: take the input and output apart.
         macro_rules! pair {
             ($arr:expr, $i:expr) => {{
@@ -269,77 +340,54 @@ impl<C: DeviceCollision> CudaCloth<C> {
                 }
             }};
         }
-        let passes = self.passes;
-        self.launched.clear();
-        for at in 0..self.step_plan.ops.len() {
-            let op = self.step_plan.ops[at];
-            let stage = match op {
-                StepOp::Kick => Stage::Forces,
-                StepOp::SeamHold | StepOp::SeamClose => Stage::Seams,
-                StepOp::Drift => Stage::Integration,
-                StepOp::Collide => Stage::Collision,
-                StepOp::LimitClass { .. } => Stage::VelocityModification,
-                StepOp::SeamRejoin if passes > 0 => Stage::VelocityModification,
-                StepOp::SeamRejoin => Stage::Seams,
-            };
-            {
-                let a = if op == StepOp::Collide { None } else { Some(events.start(s)?) };
-                match op {
-                    StepOp::Kick => {
-                        let (xi, xo) = pair!(self.x, c);
-                        let (vi, vo) = pair!(self.v, d);
-                        k.forces(s, &p, xi, vi, xo, vo, &self.vertex_params, &self.links, &self.seam_closed)?;
-                        d = 1 - d;
-                        if p.forward_euler == 1 {
-                            c = 1 - c;
-                        }
-                    }
-                    StepOp::SeamHold => {
-                        let (vi, vo) = pair!(self.v, d);
-                        k.seam_hold(s, &p, vi, vo, &self.vertex_params, &self.seam_closed)?;
-                        d = 1 - d;
-                    }
-                    StepOp::Drift => {
-                        let (xi, xo) = pair!(self.x, c);
-                        k.integrate(s, &p, xi, &self.v[d], xo)?;
-                        c = 1 - c;
-                    }
-                    StepOp::SeamClose | StepOp::SeamRejoin => {
-                        let (xi, xo) = pair!(self.x, c);
-                        let (vi, vo) = pair!(self.v, d);
-                        k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, op == StepOp::SeamRejoin)?;
-                        (c, d) = (1 - c, 1 - d);
-                    }
-                    // The collision times its own stages.
-                    StepOp::Collide => {
-                        if let Some(col) = &mut self.collision {
-                            let view = ClothView {
-                                x: &mut self.x[c],
-                                v: &mut self.v[d],
-                                normals: &mut self.normals,
-                                kernels: k,
-                                tri_offsets: &self.tri_offsets,
-                                tri_list: &self.tri_list,
-                                triangles: &self.triangles,
-                            };
-                            col.encode(s, &p, view, events, record_rays)?;
-                        }
-                    }
-                    StepOp::LimitClass { class, .. } => {
-                        let (xi, xo) = pair!(self.x, c);
-                        let (vi, vo) = pair!(self.v, d);
-                        k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
-                        (c, d) = (1 - c, 1 - d);
-                    }
-                }
-                if let Some(a) = a {
-                    events.end(s, stage, a)?;
-                }
+        // Which of x and v the op writes to the other slot.
+        let (moves_x, moves_v) = match op {
+            StepOp::Kick => {
+                let (xi, xo) = pair!(self.x, c);
+                let (vi, vo) = pair!(self.v, d);
+                k.forces(s, &p, xi, vi, xo, vo, &self.vertex_params, &self.links, &self.seam_closed)?;
+                (p.forward_euler == 1, true)
             }
-            self.launched.push(op);
-        }
-        self.cur_x = c;
-        self.cur_v = d;
+            StepOp::SeamHold => {
+                let (vi, vo) = pair!(self.v, d);
+                k.seam_hold(s, &p, vi, vo, &self.vertex_params, &self.seam_closed)?;
+                (false, true)
+            }
+            StepOp::Drift => {
+                let (xi, xo) = pair!(self.x, c);
+                k.integrate(s, &p, xi, &self.v[d], xo)?;
+                (true, false)
+            }
+            StepOp::SeamClose | StepOp::SeamRejoin => {
+                let (xi, xo) = pair!(self.x, c);
+                let (vi, vo) = pair!(self.v, d);
+                k.seam_close(s, &p, xi, vi, xo, vo, &self.vertex_params, &mut self.seam_closed, op == StepOp::SeamRejoin)?;
+                (true, true)
+            }
+            StepOp::Collide => {
+                if let Some(col) = &mut self.collision {
+                    let view = ClothView {
+                        x: &mut self.x[c],
+                        v: &mut self.v[d],
+                        normals: &mut self.normals,
+                        kernels: k,
+                        tri_offsets: &self.tri_offsets,
+                        tri_list: &self.tri_list,
+                        triangles: &self.triangles,
+                    };
+                    col.encode(s, &p, view, events, record_rays)?;
+                }
+                (false, false)
+            }
+            StepOp::LimitClass { class, .. } => {
+                let (xi, xo) = pair!(self.x, c);
+                let (vi, vo) = pair!(self.v, d);
+                k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
+                (true, true)
+            }
+        };
+        self.cur_x = if moves_x { 1 - c } else { c };
+        self.cur_v = if moves_v { 1 - d } else { d };
         Ok(())
     }
 }
@@ -516,55 +564,10 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {
-                let plan = BlockPlan { ops: &self.block_ops, steps: k as u32 };
-                let maps = self.collision.as_ref().and_then(|c| c.block_maps());
-                let (c, d) = (self.cur_x, self.cur_v);
-                self.kernels
-                    .block_steps(
-                        &self.stream,
-                        &self.params,
-                        maps,
-                        (&self.stand_in.0, &self.stand_in.1),
-                        &mut self.x[c],
-                        &mut self.v[d],
-                        &self.vertex_params,
-                        &self.links,
-                        &self.limit_links,
-                        &mut self.seam_closed,
-                        plan,
-                    )
-                    .map_err(|e| e.for_technique(self.name))?;
-                self.clock = Some((step + k, time + k as f64 * model.sim.dt));
-                self.pending = None;
-                done += k;
+                self.block_batch(k)?;
+            } else if !self.graph_batch(k)? {
                 continue;
             }
-            let key = (self.cur_x, self.cur_v, k);
-            if !self.graphs.contains_key(&key) {
-                let stream = self.stream.clone();
-                let start = (self.cur_x, self.cur_v);
-                let captured = super::capture_graph(&stream, || {
-                    for _ in 0..k {
-                        self.encode_step(&mut StageEvents::new(false), false)?;
-                    }
-                    Ok(())
-                });
-                let end = (self.cur_x, self.cur_v);
-                (self.cur_x, self.cur_v) = start;
-                match captured {
-                    Ok(g) => {
-                        self.graphs.insert(key, (g, end));
-                    }
-                    Err(e) => {
-                        // Kernel by kernel from now on, and say why in the device line.
-                        self.graphs_off = Some(e.to_string());
-                        continue;
-                    }
-                }
-            }
-            let (graph, end) = &self.graphs[&key];
-            graph.launch().map_err(|e| self.failed(format!("graph launch: {e}")))?;
-            (self.cur_x, self.cur_v) = *end;
             self.clock = Some((step + k, time + k as f64 * model.sim.dt));
             self.pending = None;
             done += k;

@@ -45,29 +45,14 @@ pub struct MapRenderer {
     skinner: Option<super::skin::Skinner>,
 }
 
-impl MapRenderer {
-    /// The renderer for the model's body (at t = 0; `update_body` moves it).
-    pub fn new(gpu: &GpuContext, model: &Model) -> Self {
-        let device = &gpu.device;
-        let res = model.collision.map_resolution;
-        let body = model.body.at(0.0);
-        let verts = vertex_data(&body.mesh);
-        let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
-        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("body vertices"),
-            contents: bytemuck::cast_slice(&verts),
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::STORAGE,
-        });
-        // Skinned on the device where the cameras' box is fixed for the whole motion.
-        let skinner = match &model.body.human {
-            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => Some(super::skin::Skinner::new(gpu, h, &vertices)),
-            _ => None,
-        };
-        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("body indices"),
-            contents: bytemuck::cast_slice(&idx),
-            usage: wgpu::BufferUsages::INDEX,
-        });
+/// The four map textures of side `res`: (front, back) depth and normal, and their views.
+struct MapTextures {
+    depth: [wgpu::Texture; 2],
+    color: [wgpu::Texture; 2],
+}
+
+impl MapTextures {
+    fn new(device: &wgpu::Device, res: u32) -> Self {
         let tex = |label: &str, format: wgpu::TextureFormat| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
@@ -80,12 +65,23 @@ impl MapRenderer {
                 view_formats: &[],
             })
         };
-        let depth = [tex("front depth", wgpu::TextureFormat::Depth32Float), tex("back depth", wgpu::TextureFormat::Depth32Float)];
-        let color = [tex("front normal", wgpu::TextureFormat::Rgba8Unorm), tex("back normal", wgpu::TextureFormat::Rgba8Unorm)];
-        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
-        let depth_views = [view(&depth[0]), view(&depth[1])];
-        let color_views = [view(&color[0]), view(&color[1])];
-        let cam_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        Self {
+            depth: [tex("front depth", wgpu::TextureFormat::Depth32Float), tex("back depth", wgpu::TextureFormat::Depth32Float)],
+            color: [tex("front normal", wgpu::TextureFormat::Rgba8Unorm), tex("back normal", wgpu::TextureFormat::Rgba8Unorm)],
+        }
+    }
+}
+
+/// The front and back cameras' uniforms, their layout and bind groups.
+struct Cameras {
+    layout: wgpu::BindGroupLayout,
+    buffers: [wgpu::Buffer; 2],
+    groups: [wgpu::BindGroup; 2],
+}
+
+impl Cameras {
+    fn new(device: &wgpu::Device) -> Self {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("camera"),
             entries: &[wgpu::BindGroupLayoutEntry {
                 binding: 0,
@@ -94,7 +90,7 @@ impl MapRenderer {
                 count: None,
             }],
         });
-        let cameras = [0, 1].map(|k| {
+        let buffers = [0, 1].map(|k| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(if k == 0 { "front camera" } else { "back camera" }),
                 size: std::mem::size_of::<CameraUniform>() as u64,
@@ -102,62 +98,94 @@ impl MapRenderer {
                 mapped_at_creation: false,
             })
         });
-        let camera_groups = [0, 1].map(|k| {
+        let groups = [0, 1].map(|k| {
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("camera"),
-                layout: &cam_layout,
-                entries: &[wgpu::BindGroupEntry { binding: 0, resource: cameras[k].as_entire_binding() }],
+                layout: &layout,
+                entries: &[wgpu::BindGroupEntry { binding: 0, resource: buffers[k].as_entire_binding() }],
             })
         });
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("maps"),
-            source: wgpu::ShaderSource::Wgsl(concat!(include_str!("../../shaders/camera.wgsl"), "\n", include_str!("../../shaders/maps.wgsl")).into()),
+        Self { layout, buffers, groups }
+    }
+}
+
+/// The maps' render pipeline: depth with less-than, the normal into RGBA8.
+fn render_pipeline(device: &wgpu::Device, camera_layout: &wgpu::BindGroupLayout) -> wgpu::RenderPipeline {
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("maps"),
+        source: wgpu::ShaderSource::Wgsl(concat!(include_str!("../../shaders/camera.wgsl"), "\n", include_str!("../../shaders/maps.wgsl")).into()),
+    });
+    let layout =
+        device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(camera_layout)], immediate_size: 0 });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("maps"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &shader,
+            entry_point: Some("vs"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: 24,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+            })],
+        },
+        primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: wgpu::TextureFormat::Depth32Float,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &shader,
+            entry_point: Some("fs"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+impl MapRenderer {
+    /// The renderer for the model's body (at t = 0; `update_body` moves it).
+    pub fn new(gpu: &GpuContext, model: &Model) -> Self {
+        let device = &gpu.device;
+        let body = model.body.at(0.0);
+        let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("body vertices"),
+            contents: bytemuck::cast_slice(&vertex_data(&body.mesh)),
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::STORAGE,
         });
-        let layout =
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(&cam_layout)], immediate_size: 0 });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("maps"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: 24,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
-                })],
-            },
-            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL })],
-            }),
-            multiview_mask: None,
-            cache: None,
+        // Skinned on the device where the cameras' box is fixed for the whole motion.
+        let skinner = match &model.body.human {
+            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => Some(super::skin::Skinner::new(gpu, h, &vertices)),
+            _ => None,
+        };
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("body indices"),
+            contents: bytemuck::cast_slice(&idx),
+            usage: wgpu::BufferUsages::INDEX,
         });
+        let MapTextures { depth, color } = MapTextures::new(device, model.collision.map_resolution);
+        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
+        let cameras = Cameras::new(device);
         Self {
-            resolution: res,
+            resolution: model.collision.map_resolution,
+            depth_views: [view(&depth[0]), view(&depth[1])],
+            color_views: [view(&color[0]), view(&color[1])],
             depth,
-            depth_views,
             color,
-            color_views,
-            cameras,
-            camera_groups,
+            pipeline: render_pipeline(device, &cameras.layout),
+            cameras: cameras.buffers,
+            camera_groups: cameras.groups,
             vertices,
             indices,
             index_count: idx.len() as u32,
-            pipeline,
             bounds: Aabb::EMPTY,
             view_axis: model.view_axis as u32,
             staging: None,

@@ -36,15 +36,30 @@ pub fn default_steps(len: f64, h: f64) -> usize {
     ((len / h).round() as usize).max(1)
 }
 
-/// Meshes `outline` at target edge length `h` (m); `steps[k]`, when given,
-/// fixes the number of boundary steps of outer edge k.
-pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Result<PatternMesh, MeshError> {
-    let mut points: Vec<DVec2> = Vec::new();
-    let mut constraint_edges: Vec<[usize; 2]> = Vec::new();
-    let mut edge_vertices = Vec::new();
-    let mut boundary_segments = Vec::new();
-    let mut add_loop = |l: &super::outline::Loop, fixed: &[Option<usize>], record: bool, points: &mut Vec<DVec2>| {
-        let start = points.len();
+/// An outline's boundary, resampled: its points (outer loop first, then
+/// the holes), each loop's segments, and the outer edges' vertices.
+struct Boundary {
+    points: Vec<DVec2>,
+    /// Closed loops' consecutive point pairs: the triangulation's constraints.
+    segments: Vec<[usize; 2]>,
+    /// Per outer edge, its vertices from corner to corner.
+    edge_vertices: Vec<Vec<u32>>,
+}
+
+impl Boundary {
+    fn resample(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Self {
+        let mut b = Boundary { points: Vec::new(), segments: Vec::new(), edge_vertices: Vec::new() };
+        b.add_loop(&outline.outer, h, steps, true);
+        for hole in &outline.holes {
+            b.add_loop(hole, h, &[], false);
+        }
+        b
+    }
+
+    /// Appends loop `l`, edge k in `fixed[k]` steps where given; `record`:
+    /// keep its edges' vertices (the outer loop's).
+    fn add_loop(&mut self, l: &super::outline::Loop, h: f64, fixed: &[Option<usize>], record: bool) {
+        let start = self.points.len();
         let n = l.corners.len();
         // A loop needs three vertices: a two-corner loop (a lens of curves) gets at least two steps per edge.
         let least = if n < 3 { 2 } else { 1 };
@@ -52,48 +67,51 @@ pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Result<Patter
             let pts = l.edge_points(k);
             let count = fixed.get(k).copied().flatten().unwrap_or_else(|| default_steps(super::outline::polyline_length(&pts), h).max(least));
             let r = resample(&pts, count);
-            let first = points.len();
-            points.extend_from_slice(&r[..r.len() - 1]);
+            let first = self.points.len();
+            self.points.extend_from_slice(&r[..r.len() - 1]);
             if record {
-                let mut ids: Vec<u32> = (first..points.len()).map(|i| i as u32).collect();
-                ids.push(if k + 1 == n { start as u32 } else { points.len() as u32 });
-                edge_vertices.push(ids);
+                let mut ids: Vec<u32> = (first..self.points.len()).map(|i| i as u32).collect();
+                ids.push(if k + 1 == n { start as u32 } else { self.points.len() as u32 });
+                self.edge_vertices.push(ids);
             }
         }
-        let end = points.len();
+        let end = self.points.len();
         for i in start..end {
-            let j = if i + 1 == end { start } else { i + 1 };
-            constraint_edges.push([i, j]);
-            boundary_segments.push((i, j));
+            self.segments.push([i, if i + 1 == end { start } else { i + 1 }]);
         }
-    };
-    add_loop(&outline.outer, steps, true, &mut points);
-    for hole in &outline.holes {
-        add_loop(hole, &[], false, &mut points);
     }
-    let boundary_count = points.len();
+}
 
-    // Interior: a hexagonal lattice at spacing h, kept where it is inside
-    // and at least 0.6 h from the boundary (closer points make slivers).
+/// Interior points: a hexagonal lattice at spacing h, kept where it is
+/// inside and at least 0.6 h from the boundary (closer points make slivers).
+fn interior_lattice(outline: &Outline, h: f64, boundary: &Boundary) -> Vec<DVec2> {
+    let points = &boundary.points;
     let (lo, hi) = points.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let row = h * 3f64.sqrt() / 2.0;
     let rows = ((hi.y - lo.y) / row).floor() as i64;
+    let mut out = Vec::new();
     for r in 1..=rows {
         let y = lo.y + r as f64 * row;
         let shift = if r % 2 == 0 { 0.0 } else { 0.5 * h };
         let mut x = lo.x + shift;
         while x < hi.x {
             let q = DVec2::new(x, y);
-            if outline.contains(q) && boundary_segments.iter().all(|&(i, j)| segment_distance(points[i], points[j], q) >= 0.6 * h) {
-                points.push(q);
+            if outline.contains(q) && boundary.segments.iter().all(|&[i, j]| segment_distance(points[i], points[j], q) >= 0.6 * h) {
+                out.push(q);
             }
             x += h;
         }
     }
+    out
+}
 
+/// A refined constrained Delaunay triangulation of `points` inside the
+/// constraint loops: every vertex (input point i is vertex i, the
+/// refinement's follow) and the triangles inside.
+fn triangulate(points: &[DVec2], constraints: Vec<[usize; 2]>, h: f64) -> Result<(Vec<DVec2>, Vec<[u32; 3]>), MeshError> {
     let vertices: Vec<Point2<f64>> = points.iter().map(|p| Point2::new(p.x, p.y)).collect();
     let mut cdt =
-        ConstrainedDelaunayTriangulation::<Point2<f64>>::bulk_load_cdt(vertices, constraint_edges).map_err(|e| MeshError::Triangulation(format!("{e:?}")))?;
+        ConstrainedDelaunayTriangulation::<Point2<f64>>::bulk_load_cdt(vertices, constraints).map_err(|e| MeshError::Triangulation(format!("{e:?}")))?;
     if cdt.num_vertices() != points.len() {
         return Err(MeshError::Triangulation("two pattern points coincide".into()));
     }
@@ -108,26 +126,24 @@ pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Result<Patter
             .with_max_additional_vertices(points.len() * 4 + 100),
     );
     let excluded: HashSet<FixedFaceHandle<spade::handles::InnerTag>> = result.excluded_faces.into_iter().collect();
-    // Vertex i of the triangulation is input point i (bulk loading keeps the
-    // order); the refinement's points follow.
     let all: Vec<DVec2> = cdt.vertices().map(|v| DVec2::new(v.position().x, v.position().y)).collect();
-    let mut raw = Vec::new();
-    for f in cdt.inner_faces() {
-        if excluded.contains(&f.fix()) {
-            continue;
-        }
-        let [a, b, c] = f.vertices().map(|v| v.fix().index() as u32);
-        raw.push([a, b, c]);
-    }
+    let triangles = cdt.inner_faces().filter(|f| !excluded.contains(&f.fix())).map(|f| f.vertices().map(|v| v.fix().index() as u32)).collect();
+    Ok((all, triangles))
+}
+
+/// Meshes `outline` at target edge length `h` (m); `steps[k]`, when given,
+/// fixes the number of boundary steps of outer edge k.
+pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Result<PatternMesh, MeshError> {
+    let mut boundary = Boundary::resample(outline, h, steps);
+    let boundary_count = boundary.points.len();
+    let mut points = boundary.points.clone();
+    points.extend(interior_lattice(outline, h, &boundary));
+    let (all, raw) = triangulate(&points, std::mem::take(&mut boundary.segments), h)?;
     // Keep the vertices some triangle uses, in their order.
     let mut new_index = vec![u32::MAX; all.len()];
     let mut kept = Vec::new();
-    for t in &raw {
-        for &v in t {
-            if new_index[v as usize] == u32::MAX {
-                new_index[v as usize] = 0;
-            }
-        }
+    for &v in raw.iter().flatten() {
+        new_index[v as usize] = 0;
     }
     for (i, slot) in new_index.iter_mut().enumerate() {
         if *slot == 0 {
@@ -138,13 +154,14 @@ pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Result<Patter
         }
     }
     let triangles: Vec<[u32; 3]> = raw.iter().map(|t| t.map(|v| new_index[v as usize])).collect();
+    let mut edge_vertices = boundary.edge_vertices;
     for ids in &mut edge_vertices {
         ids.iter_mut().for_each(|v| *v = new_index[*v as usize]);
     }
-    let boundary: Vec<bool> = (0..all.len()).filter(|&i| new_index[i] != u32::MAX).map(|i| i < boundary_count).collect();
+    let on_boundary: Vec<bool> = (0..all.len()).filter(|&i| new_index[i] != u32::MAX).map(|i| i < boundary_count).collect();
     let mut points = kept;
-    smooth(&mut points, &triangles, &boundary, 4);
-    Ok(PatternMesh { points, triangles, edge_vertices, boundary })
+    smooth(&mut points, &triangles, &on_boundary, 4);
+    Ok(PatternMesh { points, triangles, edge_vertices, boundary: on_boundary })
 }
 
 /// Laplacian smoothing of the free vertices: each moves to its neighbours'

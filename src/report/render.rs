@@ -5,7 +5,7 @@
 //! README shows.
 
 use crate::model::Model;
-use crate::record::reader::Recording;
+use crate::record::reader::{RecordedStep, Recording};
 use glam::DVec3;
 use std::fmt::Write as _;
 
@@ -19,9 +19,8 @@ pub enum RenderError {
     Shape { step: u64, positions: usize, vertices: usize },
 }
 
-/// The SVG of recorded step `step` (the last recorded one by default) of
-/// `rec`, whose scene rebuilt is `model`.
-pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<String, RenderError> {
+/// The recorded step `step` (the last recorded one by default), checked against the scene.
+fn recorded_step<'a>(rec: &'a Recording, model: &Model, step: Option<u64>) -> Result<&'a RecordedStep, RenderError> {
     let recorded = match step {
         Some(s) => rec.steps.iter().find(|r| r.step == s).ok_or_else(|| RenderError::NoSuchStep {
             asked: s,
@@ -35,56 +34,88 @@ pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<S
     if recorded.positions.len() != model.vertex_count() {
         return Err(RenderError::Shape { step: recorded.step, positions: recorded.positions.len(), vertices: model.vertex_count() });
     }
-    let cloth: Vec<DVec3> = recorded.positions.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
-    let time = recorded.step as f64 * model.sim.dt;
-    let body = model.body.is_present().then(|| model.body.at(time));
+    Ok(recorded)
+}
 
-    // Camera: looking down at the scene from the front right, y up.
-    let eye = DVec3::new(0.9, 0.75, 1.6).normalize();
-    let forward = -eye;
-    let right = forward.cross(DVec3::Y).normalize();
-    let up = right.cross(forward);
-    let project = |p: DVec3| (p.dot(right), p.dot(up), p.dot(forward));
+/// The orthographic camera: looking down at the scene from the front right, y up.
+struct View {
+    eye: DVec3,
+    right: DVec3,
+    up: DVec3,
+    forward: DVec3,
+}
 
-    // (depth, points, fill) per triangle.
-    let mut tris: Vec<(f64, [(f64, f64); 3], String)> = Vec::new();
-    // `bias` (m) pushes a triangle back in the painter's order: the cloth
-    // lies on the body (an offset apart), whose larger triangles would
-    // otherwise sort in front of it by their centroids.
-    let triangle = |a: DVec3, b: DVec3, c: DVec3, base: [f64; 3], bias: f64| {
+/// A projected triangle: its depth, its corners and its fill.
+type Drawn = (f64, [(f64, f64); 3], String);
+
+impl View {
+    fn new() -> Self {
+        let eye = DVec3::new(0.9, 0.75, 1.6).normalize();
+        let forward = -eye;
+        let right = forward.cross(DVec3::Y).normalize();
+        Self { eye, right, up: right.cross(forward), forward }
+    }
+
+    /// (horizontal, vertical, depth) of a world point.
+    fn project(&self, p: DVec3) -> (f64, f64, f64) {
+        (p.dot(self.right), p.dot(self.up), p.dot(self.forward))
+    }
+
+    /// Triangle abc shaded from colour `base` (a two-sided headlight with
+    /// ambient); `bias` (m) pushes it back in the painter's order: the cloth
+    /// lies on the body (an offset apart), whose larger triangles would
+    /// otherwise sort in front of it by their centroids.
+    fn triangle(&self, a: DVec3, b: DVec3, c: DVec3, base: [f64; 3], bias: f64) -> Option<Drawn> {
         let n = (b - a).cross(c - a);
         if n.length_squared() == 0.0 || !n.is_finite() {
             return None;
         }
-        // Two-sided headlight with ambient.
-        let shade = 0.3 + 0.7 * n.normalize().dot(eye).abs();
+        let shade = 0.3 + 0.7 * n.normalize().dot(self.eye).abs();
         let fill = format!("#{:02x}{:02x}{:02x}", (base[0] * shade * 255.0) as u8, (base[1] * shade * 255.0) as u8, (base[2] * shade * 255.0) as u8);
-        let (pa, pb, pc) = (project(a), project(b), project(c));
+        let (pa, pb, pc) = (self.project(a), self.project(b), self.project(c));
         Some(((pa.2 + pb.2 + pc.2) / 3.0 + bias, [(pa.0, pa.1), (pb.0, pb.1), (pc.0, pc.1)], fill))
-    };
+    }
+}
+
+/// The cloth's triangles (a colour per piece when it has several), then the
+/// body's that face the camera; how many are the cloth's.
+fn scene_triangles(view: &View, model: &Model, cloth: &[DVec3], body: Option<&crate::body::BodyPose>) -> (Vec<Drawn>, usize) {
+    let mut tris = Vec::new();
     let colours = crate::record::vertex_piece_colours(model);
     for t in &model.triangles {
         let base = if model.pieces.len() > 1 { colours[t[0] as usize].map(|c| c as f64 / 255.0) } else { [0.93, 0.55, 0.25] };
-        tris.extend(triangle(cloth[t[0] as usize], cloth[t[1] as usize], cloth[t[2] as usize], base, 0.0));
+        tris.extend(view.triangle(cloth[t[0] as usize], cloth[t[1] as usize], cloth[t[2] as usize], base, 0.0));
     }
     let cloth_count = tris.len();
-    if let Some(b) = &body {
+    if let Some(b) = body {
         let bias = 0.05 * model.collision.offset.max(0.01) / 0.01;
         for t in &b.mesh.triangles {
             let p = |k: usize| b.mesh.positions[t[k] as usize];
             // The body's triangles face outwards: one facing away is hidden.
-            if (p(1) - p(0)).cross(p(2) - p(0)).dot(eye) < 0.0 {
+            if (p(1) - p(0)).cross(p(2) - p(0)).dot(view.eye) < 0.0 {
                 continue;
             }
-            tris.extend(triangle(p(0), p(1), p(2), [0.62, 0.68, 0.75], bias));
+            tris.extend(view.triangle(p(0), p(1), p(2), [0.62, 0.68, 0.75], bias));
         }
     }
+    (tris, cloth_count)
+}
+
+/// The SVG of recorded step `step` (the last recorded one by default) of
+/// `rec`, whose scene rebuilt is `model`.
+pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<String, RenderError> {
+    let recorded = recorded_step(rec, model, step)?;
+    let cloth: Vec<DVec3> = recorded.positions.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
+    let time = recorded.step as f64 * model.sim.dt;
+    let body = model.body.is_present().then(|| model.body.at(time));
+    let view = View::new();
+    let (mut tris, cloth_count) = scene_triangles(&view, model, &cloth, body.as_ref());
     // Frame: the cloth, widened to show its surroundings (a ground plane
     // or a large body would shrink the cloth to a speck).
-    let bounds = |pts: &mut dyn Iterator<Item = (f64, f64)>| {
-        pts.fold((f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY), |(x0, y0, x1, y1), (x, y)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y)))
-    };
-    let (x0, y0, x1, y1) = bounds(&mut tris[..cloth_count].iter().flat_map(|t| t.1));
+    let (x0, y0, x1, y1) = tris[..cloth_count]
+        .iter()
+        .flat_map(|t| t.1)
+        .fold((f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY), |(x0, y0, x1, y1), (x, y)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y)));
     let (cx, cy, half) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.5 * (x1 - x0).max(y1 - y0).max(1e-6) * 1.3);
     tris.sort_by(|a, b| b.0.total_cmp(&a.0));
     let (w, h): (f64, f64) = (720.0, 560.0);
@@ -105,7 +136,7 @@ pub fn render_svg(rec: &Recording, model: &Model, step: Option<u64>) -> Result<S
     for p in &model.seams {
         let (a, b) = (cloth[p.a as usize], cloth[p.b as usize]);
         if (a - b).length() >= p.tolerance {
-            let (pa, pb) = (to_px((project(a).0, project(a).1)), to_px((project(b).0, project(b).1)));
+            let (pa, pb) = (to_px((view.project(a).0, view.project(a).1)), to_px((view.project(b).0, view.project(b).1)));
             let _ = write!(svg, r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#e02020" stroke-width="1.5"/>"##, pa.0, pa.1, pb.0, pb.1);
         }
     }

@@ -78,6 +78,72 @@ fn cases(opts: &StabilityOptions) -> Result<Vec<Case>, ReportError> {
     Ok(v)
 }
 
+/// The outcome of one case's run and what it shows.
+fn judge_outcome(model: &Model, result: Result<crate::runner::RunOutcome, crate::runner::RunError>) -> (String, String) {
+    let out = match result {
+        Err(e) => return ("error".into(), e.to_string()),
+        Ok(out) => out,
+    };
+    let s = &out.summary;
+    if let Some(b) = &out.blowup {
+        ("caught".into(), b.to_string())
+    } else if s.penetrating > 0 || s.misses > 0 {
+        let detail = format!(
+            "{} vertices penetrating at the end (deepest {:.1} mm), {} misses, {} false hits",
+            s.penetrating,
+            s.max_penetration_m * 1e3,
+            s.misses,
+            s.false_hits
+        );
+        ("wrong".into(), detail)
+    } else if s.max_strain > model.sim.tau + 0.01 {
+        let detail = format!(
+            "max strain {:.3} over the super-elasticity limit tau = {} (+0.01), {} velocity-modification passes",
+            s.max_strain, model.sim.tau, model.sim.velocity_passes
+        );
+        ("wrong".into(), detail)
+    } else {
+        (
+            "stable".into(),
+            format!("{} steps, max strain {:.3}, {} false hits, {:.3} ms/iteration", s.steps, s.max_strain, s.false_hits, s.ms_per_iteration.median),
+        )
+    }
+}
+
+/// One case on technique `t`, recorded to an MCAP file in `rec_dir` that is read back.
+fn run_case(case: &Case, t: &str, rec_dir: &std::path::Path) -> Result<StabilityRow, ReportError> {
+    let row = |outcome: &str, detail: String, recording_ok: bool| StabilityRow {
+        case: case.name.clone(),
+        technique: t.into(),
+        outcome: outcome.into(),
+        detail,
+        recording_ok,
+    };
+    let default = case.method.unwrap_or(case.scene.scene.collision.method);
+    let method = spec(t)?.collision_for(default);
+    if case.method.is_some() && method != default {
+        return Ok(row("skipped", format!("{t} has no {} collision", default.name()), false));
+    }
+    let mut scene = case.scene.clone();
+    scene.scene.collision.method = method;
+    if method != CollisionMethod::Rays {
+        scene.scene.collision.self_collision = false;
+    }
+    let model = Model::build(&scene)?;
+    let mut tech = match crate::make_technique(t, &model, method) {
+        Ok(x) => x,
+        Err(e) => return Ok(row("skipped", e.to_string(), false)),
+    };
+    let path = rec_dir.join("case.mcap");
+    let sink = crate::record::mcap_sink::McapSink::create(&path).map_err(|e| ReportError::Invalid(e.to_string()))?;
+    let mut rec = crate::record::Recorder::new(vec![Box::new(sink)], 50, case.steps);
+    let result = runner::run(&model, tech.as_mut(), &mut rec, RunOptions::new(case.steps));
+    drop(rec);
+    let recording_ok = crate::record::reader::read(&path).is_ok_and(|r| !r.steps.is_empty());
+    let (outcome, detail) = judge_outcome(&model, result);
+    Ok(row(&outcome, detail, recording_ok))
+}
+
 pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Result<Vec<StabilityRow>, ReportError> {
     ensure_dir(&opts.out)?;
     let mut rows = Vec::new();
@@ -86,80 +152,7 @@ pub fn stability(opts: &StabilityOptions, mut progress: impl FnMut(&str)) -> Res
     for case in cases(opts)? {
         for t in &opts.techniques {
             progress(&format!("stability {}: {t}", case.name));
-            let default = case.method.unwrap_or(case.scene.scene.collision.method);
-            let method = spec(t)?.collision_for(default);
-            if case.method.is_some() && method != default {
-                rows.push(StabilityRow {
-                    case: case.name.clone(),
-                    technique: t.clone(),
-                    outcome: "skipped".into(),
-                    detail: format!("{t} has no {} collision", default.name()),
-                    recording_ok: false,
-                });
-                continue;
-            }
-            let mut scene = case.scene.clone();
-            scene.scene.collision.method = method;
-            if method != CollisionMethod::Rays {
-                scene.scene.collision.self_collision = false;
-            }
-            let model = Model::build(&scene)?;
-            let mut tech = match crate::make_technique(t, &model, method) {
-                Ok(x) => x,
-                Err(e) => {
-                    rows.push(StabilityRow {
-                        case: case.name.clone(),
-                        technique: t.clone(),
-                        outcome: "skipped".into(),
-                        detail: e.to_string(),
-                        recording_ok: false,
-                    });
-                    continue;
-                }
-            };
-            let path = rec_dir.join("case.mcap");
-            let sink = crate::record::mcap_sink::McapSink::create(&path).map_err(|e| ReportError::Invalid(e.to_string()))?;
-            let mut rec = crate::record::Recorder::new(vec![Box::new(sink)], 50, case.steps);
-            let result = runner::run(&model, tech.as_mut(), &mut rec, RunOptions::new(case.steps));
-            drop(rec);
-            let recording_ok = crate::record::reader::read(&path).is_ok_and(|r| !r.steps.is_empty());
-            let (outcome, detail) = match result {
-                Err(e) => ("error".to_string(), e.to_string()),
-                Ok(out) => {
-                    let s = &out.summary;
-                    if let Some(b) = &out.blowup {
-                        ("caught".to_string(), b.to_string())
-                    } else if s.penetrating > 0 || s.misses > 0 {
-                        (
-                            "wrong".to_string(),
-                            format!(
-                                "{} vertices penetrating at the end (deepest {:.1} mm), {} misses, {} false hits",
-                                s.penetrating,
-                                s.max_penetration_m * 1e3,
-                                s.misses,
-                                s.false_hits
-                            ),
-                        )
-                    } else if s.max_strain > model.sim.tau + 0.01 {
-                        (
-                            "wrong".to_string(),
-                            format!(
-                                "max strain {:.3} over the super-elasticity limit tau = {} (+0.01), {} velocity-modification passes",
-                                s.max_strain, model.sim.tau, model.sim.velocity_passes
-                            ),
-                        )
-                    } else {
-                        (
-                            "stable".to_string(),
-                            format!(
-                                "{} steps, max strain {:.3}, {} false hits, {:.3} ms/iteration",
-                                s.steps, s.max_strain, s.false_hits, s.ms_per_iteration.median
-                            ),
-                        )
-                    }
-                }
-            };
-            rows.push(StabilityRow { case: case.name.clone(), technique: t.clone(), outcome, detail, recording_ok });
+            rows.push(run_case(&case, t, &rec_dir)?);
         }
     }
     let _ = std::fs::remove_dir_all(&rec_dir);

@@ -197,6 +197,35 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+/// One step of `technique`; a technique that splits its step leaves the
+/// positions detection ran on in `detected`. Whether it split.
+fn step_technique(technique: &mut dyn Technique, model: &Model, control: &Control, detected: &mut Vec<glam::DVec3>) -> Result<bool, RunError> {
+    match technique.split() {
+        Some(sp) => {
+            let predicted = sp.predict(model)?;
+            detected.clear();
+            detected.extend_from_slice(predicted);
+            sp.correct(model, control)?;
+            Ok(true)
+        }
+        None => {
+            technique.step(model, control)?;
+            Ok(false)
+        }
+    }
+}
+
+/// Whether the observer takes step `step`; maps remade every step go out
+/// only where wanted (files stay small), else they are dropped here.
+fn observed(observer: &dyn Observer, step: u64, contacts: &mut Contacts) -> bool {
+    let maps_wanted = contacts.maps.is_some() && observer.wants_maps(step);
+    let wanted = observer.wants(step) || maps_wanted;
+    if wanted && !maps_wanted {
+        contacts.maps = None;
+    }
+    wanted
+}
+
 pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Observer, mut opts: RunOptions) -> Result<RunOutcome, RunError> {
     let mut state = model.initial_state();
     let mut next = state.clone();
@@ -231,19 +260,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         let body_feed::StepBody { pose: body, moved, velocity: body_velocity } = feed.step(model, t_end, readback);
         let control = Control { body: body.clone(), body_moved: moved, body_velocity, record_rays: observer.wants(k + 1), readback };
         let t0 = Instant::now();
-        let split = match technique.split() {
-            Some(sp) => {
-                let predicted = sp.predict(model)?;
-                detected.clear();
-                detected.extend_from_slice(predicted);
-                sp.correct(model, &control)?;
-                true
-            }
-            None => {
-                technique.step(model, &control)?;
-                false
-            }
-        };
+        let split = step_technique(technique, model, &control, &mut detected)?;
         clock.add_step(t0.elapsed().as_secs_f64());
         if !readback {
             // The technique kept its state to itself this step.
@@ -265,12 +282,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         let seen = if split { &detected } else { &contacts.positions };
         let (m, truth) = judge.step(model, body.as_ref().and_then(StepPose::whole), seen, &contacts, &next, wall);
         totals.add(model, &m, &last, interval_steps, clock.total_s, technique.stage_times());
-        let maps_wanted = contacts.maps.is_some() && observer.wants_maps(next.step);
-        if observer.wants(next.step) || maps_wanted {
-            if !maps_wanted {
-                // Keep files small: maps remade every step go out only when wanted.
-                contacts.maps = None;
-            }
+        if observed(observer, next.step, &mut contacts) {
             let body_update = if moved || k == 0 { body.as_ref().and_then(StepPose::whole) } else { None };
             let frame = Frame { model, state: &next, contacts: &contacts, truth: &truth, metrics: &m, times: technique.stage_times(), body_update };
             observer.step(&frame).map_err(RunError::Observer)?;

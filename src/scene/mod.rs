@@ -807,7 +807,7 @@ impl Scene {
 
     /// `[body]` and its keyframes.
     fn validate_body(&self, loc: &Locator, base: &Path) -> Result<(), SceneError> {
-        use Key::{Index as I, Name as N};
+        use Key::Name as N;
         let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
         let vec3 = |path: &[Key], v: [f64; 3]| finite_vec3(loc, path, v);
         let b = N("body");
@@ -835,36 +835,7 @@ impl Scene {
                     return Err(loc.error(&[b, N("path")], format!("OBJ file {} does not exist", full.display())));
                 }
             }
-            BodyKind::Human => {
-                pos(&[b, N("height")], body.height, "a height in metres")?;
-                if let Some(p) = &body.path {
-                    let full = base.join(p);
-                    if !full.join("body.obj").is_file() {
-                        return Err(
-                            loc.error(&[b, N("path")], format!("expected a body directory holding body.obj, rig.json and poses.toml, got {}", full.display()))
-                        );
-                    }
-                }
-                for (name, a) in &body.joint_angles {
-                    if !a.iter().all(|x| x.is_finite()) {
-                        return Err(loc.error(&[b, N("joint_angles"), N(name.as_str())], format!("expected finite angles in degrees, got {a:?}")));
-                    }
-                }
-                if let Some(m) = &body.motion {
-                    let k = |f: &'static str| [b, N("motion"), N(f)];
-                    let full = body.motion_path(base, &m.path);
-                    if !full.is_file() {
-                        return Err(
-                            loc.error(&k("path"), format!("BVH file {} does not exist (relative to the scene file or the body directory)", full.display()))
-                        );
-                    }
-                    pos(&k("speed"), m.speed, "a playback speed")?;
-                    pos(&k("scale"), m.scale, "metres per unit of the file's positions")?;
-                    if !(m.start_frame.is_finite() && m.start_frame >= 0.0) {
-                        return Err(loc.error(&k("start_frame"), format!("expected a frame number >= 0, got {}", m.start_frame)));
-                    }
-                }
-            }
+            BodyKind::Human => self.validate_human(loc, base)?,
             BodyKind::None => {}
         }
         if body.kind != BodyKind::Human && (body.motion.is_some() || !body.joint_angles.is_empty() || body.named_pose != "rest") {
@@ -873,6 +844,48 @@ impl Scene {
         if body.kind == BodyKind::Capsule && glam::DVec3::from(body.axis).length() < 1e-9 {
             return Err(loc.error(&[b, N("axis")], "expected a non-zero capsule axis"));
         }
+        self.validate_keyframes(loc)
+    }
+
+    /// A human `[body]`: its directory, joint angles and motion.
+    fn validate_human(&self, loc: &Locator, base: &Path) -> Result<(), SceneError> {
+        use Key::Name as N;
+        let pos = |path: &[Key], v: f64, what: &str| positive(loc, path, v, what);
+        let b = N("body");
+        let body = &self.body;
+        pos(&[b, N("height")], body.height, "a height in metres")?;
+        if let Some(p) = &body.path {
+            let full = base.join(p);
+            if !full.join("body.obj").is_file() {
+                return Err(loc.error(&[b, N("path")], format!("expected a body directory holding body.obj, rig.json and poses.toml, got {}", full.display())));
+            }
+        }
+        for (name, a) in &body.joint_angles {
+            if !a.iter().all(|x| x.is_finite()) {
+                return Err(loc.error(&[b, N("joint_angles"), N(name.as_str())], format!("expected finite angles in degrees, got {a:?}")));
+            }
+        }
+        if let Some(m) = &body.motion {
+            let k = |f: &'static str| [b, N("motion"), N(f)];
+            let full = body.motion_path(base, &m.path);
+            if !full.is_file() {
+                return Err(loc.error(&k("path"), format!("BVH file {} does not exist (relative to the scene file or the body directory)", full.display())));
+            }
+            pos(&k("speed"), m.speed, "a playback speed")?;
+            pos(&k("scale"), m.scale, "metres per unit of the file's positions")?;
+            if !(m.start_frame.is_finite() && m.start_frame >= 0.0) {
+                return Err(loc.error(&k("start_frame"), format!("expected a frame number >= 0, got {}", m.start_frame)));
+            }
+        }
+        Ok(())
+    }
+
+    /// `[[body.keyframe]]`: increasing times, finite placements.
+    fn validate_keyframes(&self, loc: &Locator) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let vec3 = |path: &[Key], v: [f64; 3]| finite_vec3(loc, path, v);
+        let b = N("body");
+        let body = &self.body;
         let mut last = f64::NEG_INFINITY;
         for (ki, key) in body.keyframes.iter().enumerate() {
             let p = |k: &'static str| [b, N("keyframe"), I(ki), N(k)];

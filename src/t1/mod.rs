@@ -280,33 +280,12 @@ impl WgpuTechnique {
     /// other buffers. `fused`: integration and collision in one kernel where the scene
     /// allows (steps with timestamps keep them apart, for per-stage times).
     fn plan_step(&mut self, fused: bool) -> Vec<Dispatch> {
+        if fused && self.tile.is_ok() {
+            return self.plan_tile_step();
+        }
         let mut plan = Vec::new();
         let (mut c, mut d) = (self.cur_x, self.cur_v);
         let ops = &self.step_plan.ops;
-        if let (true, Ok(t)) = (fused, &self.tile) {
-            // Each dispatch reads X[c], V[d] and writes X[1-c], V[1-d]; the
-            // head does the plan up to velocity modification, then each its passes.
-            let classes = self.step_plan.limit_classes.len();
-            let mut at = 0;
-            for (k, (td, pipeline)) in t.dispatches.iter().enumerate() {
-                let head = if td.head { ops[at..].iter().take_while(|op| !matches!(op, StepOp::LimitClass { .. })).count() } else { 0 };
-                let covered = at..at + head + td.passes as usize * classes;
-                at = covered.end;
-                let mut covers = if td.head { StageSet::of(&[Stage::Forces, Stage::Integration]) } else { StageSet::EMPTY };
-                if td.head && self.maps.is_some() {
-                    covers.extend(StageSet::of(&[Stage::Collision]));
-                }
-                if td.passes > 0 {
-                    covers.insert(Stage::VelocityModification);
-                }
-                let stage = if k == 0 { Stage::Forces } else { Stage::VelocityModification };
-                plan.push(Dispatch { covers, ops: covered, workgroups: Some(t.tiles), ..kernel(0, stage, pipeline, c, d, self.maps.is_some()) });
-                (c, d) = (1 - c, 1 - d);
-            }
-            self.cur_x = c;
-            self.cur_v = d;
-            return plan;
-        }
         let fusable = fused && !self.has_seams && self.maps.is_some() && self.fusion != Fusion::None;
         let mut k = 0;
         while k < ops.len() {
@@ -350,12 +329,41 @@ impl WgpuTechnique {
                     (c, d) = (1 - c, 1 - d);
                 }
                 StepOp::SeamRejoin => {
-                    let stage = if self.passes > 0 { Stage::VelocityModification } else { Stage::Seams };
-                    plan.push(kernel(k, stage, &self.seam_rejoin, c, d, false));
+                    plan.push(kernel(k, Stage::of_op(op, self.passes), &self.seam_rejoin, c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
             }
             k += 1;
+        }
+        self.cur_x = c;
+        self.cur_v = d;
+        plan
+    }
+
+    /// The tile-resident step's dispatches: each reads X[c], V[d] and writes
+    /// X[1-c], V[1-d]; the head does the plan up to velocity modification,
+    /// then each its passes.
+    fn plan_tile_step(&mut self) -> Vec<Dispatch> {
+        let Ok(t) = &self.tile else { return Vec::new() };
+        let ops = &self.step_plan.ops;
+        let (mut c, mut d) = (self.cur_x, self.cur_v);
+        let classes = self.step_plan.limit_classes.len();
+        let mut plan = Vec::new();
+        let mut at = 0;
+        for (k, (td, pipeline)) in t.dispatches.iter().enumerate() {
+            let head = if td.head { ops[at..].iter().take_while(|op| !matches!(op, StepOp::LimitClass { .. })).count() } else { 0 };
+            let covered = at..at + head + td.passes as usize * classes;
+            at = covered.end;
+            let mut covers = if td.head { StageSet::of(&[Stage::Forces, Stage::Integration]) } else { StageSet::EMPTY };
+            if td.head && self.maps.is_some() {
+                covers.extend(StageSet::of(&[Stage::Collision]));
+            }
+            if td.passes > 0 {
+                covers.insert(Stage::VelocityModification);
+            }
+            let stage = if k == 0 { Stage::Forces } else { Stage::VelocityModification };
+            plan.push(Dispatch { covers, ops: covered, workgroups: Some(t.tiles), ..kernel(0, stage, pipeline, c, d, self.maps.is_some()) });
+            (c, d) = (1 - c, 1 - d);
         }
         self.cur_x = c;
         self.cur_v = d;

@@ -199,10 +199,47 @@ impl Drop for ImageCollision {
     }
 }
 
+impl SharedMaps {
+    /// The maps' planes in one buffer the renderer exports and CUDA imports,
+    /// on one card, and how the two order their use of it.
+    fn new(name: &'static str, gpu: &Arc<GpuContext>, stream: &Arc<CudaStream>, res: u32, order: SharedOrder) -> Result<Self, TechniqueError> {
+        let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
+        // What is there but does not work fails (a GPU test then fails rather than skips).
+        let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
+        // The planes back to back, rows unpadded: wgpu copies rows at multiples of 256 bytes.
+        if !(4 * res).is_multiple_of(256) {
+            return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
+        }
+        // Memory is shared within one card: the renderer's and CUDA's must be the same.
+        let vulkan = crate::gpu::external::device_uuid(&gpu.device).map_err(|e| unavailable(e.to_string()))?;
+        let cuda = stream.context().uuid().map_err(|e| unavailable(format!("the CUDA device's UUID: {e}")))?.bytes.map(|b| b as u8);
+        if vulkan != cuda {
+            return Err(unavailable(format!(
+                "the maps' renderer {} (UUID {}) is not the CUDA device (UUID {}): the shared hand-off needs both on one card (CUDA takes ordinal 0; CUDA_VISIBLE_DEVICES picks it)",
+                gpu.info.name,
+                hex(&vulkan),
+                hex(&cuda)
+            )));
+        }
+        let texels = (res as u64).pow(2);
+        let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels, "t2 shared maps").map_err(|e| failed(e.to_string()))?;
+        let fd = exported.take_fd().ok_or_else(|| failed("the maps' buffer exported no descriptor".into()))?;
+        let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(|e| e.for_technique(name))?;
+        let order = match order {
+            // An adapter that cannot export timelines leaves the hand-off to t2-shared-wait; a CUDA import that fails is a failure.
+            SharedOrder::Semaphores => Some(Timelines::new(gpu, stream).map_err(|e| match e {
+                TimelinesError::Unsupported(reason) => unavailable(format!("{reason} (t2-shared-wait orders the hand-off on the host)")),
+                TimelinesError::Failed(e) => e.for_technique(name),
+            })?),
+            SharedOrder::HostWaits => None,
+        };
+        Ok(SharedMaps { order, imported, exported, released: false })
+    }
+}
+
 impl ImageCollision {
     fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
         let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: name.into(), message: format!("device memory: {e}") };
-        let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
         let needs = if handoff == Handoff::Copy { DeviceNeeds::Wgpu } else { DeviceNeeds::WgpuExternalMemory };
         // No adapter, or one without external memory: unavailable; a device that fails to open: failed.
         let gpu = GpuContext::shared_for(needs).map_err(|e| match e.for_technique(name) {
@@ -210,8 +247,6 @@ impl ImageCollision {
             TechniqueError::Failed { technique, message } => TechniqueError::Failed { technique, message: format!("the maps' renderer: {message}") },
             other => other,
         })?;
-        // What is there but does not work fails (a GPU test then fails rather than skips).
-        let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
         let renderer = MapRenderer::new(&gpu, model);
         let res = model.collision.map_resolution;
         let texels = (res as usize).pow(2);
@@ -220,37 +255,7 @@ impl ImageCollision {
         let owned_f32 = |n: usize| stream.alloc_zeros::<f32>(n).map(MapPlane::owned).map_err(up);
         let shared = match handoff {
             Handoff::Copy => None,
-            Handoff::Shared(order) => {
-                // The planes back to back, rows unpadded: wgpu copies rows at multiples of 256 bytes.
-                if !(4 * res).is_multiple_of(256) {
-                    return Err(unavailable(format!("the shared hand-off needs a map resolution that is a multiple of 64 (rows of 256 bytes), not {res}")));
-                }
-                // Memory is shared within one card: the renderer's and CUDA's must be the same.
-                let vulkan = crate::gpu::external::device_uuid(&gpu.device).map_err(|e| unavailable(e.to_string()))?;
-                let cuda = stream.context().uuid().map_err(|e| unavailable(format!("the CUDA device's UUID: {e}")))?.bytes.map(|b| b as u8);
-                if vulkan != cuda {
-                    return Err(unavailable(format!(
-                        "the maps' renderer {} (UUID {}) is not the CUDA device (UUID {}): the shared hand-off needs both on one card (CUDA takes ordinal 0; CUDA_VISIBLE_DEVICES picks it)",
-                        gpu.info.name,
-                        hex(&vulkan),
-                        hex(&cuda)
-                    )));
-                }
-                let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels as u64, "t2 shared maps").map_err(|e| failed(e.to_string()))?;
-                let fd = exported.take_fd().ok_or_else(|| failed("the maps' buffer exported no descriptor".into()))?;
-                let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(|e| e.for_technique(name))?;
-                let order = match order {
-                    SharedOrder::Semaphores => {
-                        // An adapter that cannot export timelines leaves the hand-off to t2-shared-wait; a CUDA import that fails is a failure.
-                        Some(Timelines::new(&gpu, stream).map_err(|e| match e {
-                            TimelinesError::Unsupported(reason) => unavailable(format!("{reason} (t2-shared-wait orders the hand-off on the host)")),
-                            TimelinesError::Failed(e) => e.for_technique(name),
-                        })?)
-                    }
-                    SharedOrder::HostWaits => None,
-                };
-                Some(SharedMaps { order, imported, exported, released: false })
-            }
+            Handoff::Shared(order) => Some(SharedMaps::new(name, &gpu, stream, res, order)?),
         };
         // The shared hand-off's kernels read the imported buffer's planes in place.
         let planes = match &shared {

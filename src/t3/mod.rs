@@ -150,57 +150,68 @@ fn f32s3(v: &[DVec3]) -> Vec<f32> {
     v.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect()
 }
 
+impl DeviceBody {
+    /// The body at t = 0 on the device, its BVH built and its face normals
+    /// made (a moving human also its rest mesh and rig, skinned there each
+    /// step); with how many part starts the inside test reads.
+    fn upload(name: &'static str, stream: &Arc<CudaStream>, kernels: &BvhKernels, model: &Model) -> Result<(Self, u32), TechniqueError> {
+        let failed = |e: CudaError| e.for_technique(name);
+        let up = |e: cudarc::driver::DriverError| failed(CudaError::Driver { what: "device memory".into(), error: e });
+        let pose = model.body.at(0.0);
+        let mesh = &pose.mesh;
+        if mesh.part_starts.len() + 1 > MAX_PARTS {
+            return Err(TechniqueError::Unavailable {
+                technique: name.into(),
+                reason: format!("the body has {} closed parts; t3's inside test counts at most {MAX_PARTS}", mesh.part_starts.len() + 1),
+            });
+        }
+        let pos = f32s3(&mesh.positions);
+        let positions = stream.clone_htod(&pos).map_err(up)?;
+        let triangles = stream.clone_htod(&flat_triangles(&mesh.triangles)).map_err(up)?;
+        let count = mesh.triangles.len() as u32;
+        let mut bvh = DeviceBvh::alloc(stream, count).map_err(failed)?;
+        bvh.build(kernels, stream, &positions, 3, &triangles, Box3::of(&pos, 3)).map_err(failed)?;
+        let mut normals = stream.alloc_zeros::<f32>(3 * count as usize).map_err(up)?;
+        kernels.face_normals(stream, count, &positions, &triangles, &mut normals).map_err(failed)?;
+        let starts = if mesh.part_starts.is_empty() { vec![0u32] } else { mesh.part_starts.clone() };
+        let skin = match &model.body.human {
+            Some(h) if !model.body.is_static() && !pose.joint_transforms.is_empty() => Some(DeviceSkin {
+                rest: stream.clone_htod(&f32s3(&h.rest.positions)).map_err(up)?,
+                influences: stream.clone_htod(&h.rig.gpu_influences()).map_err(up)?,
+                joints: stream.alloc_zeros::<f32>(12 * h.rig.joints.len()).map_err(up)?,
+                pending: false,
+            }),
+            _ => None,
+        };
+        let body = DeviceBody {
+            skin,
+            rule: RebuildRule { last_ratio: 1.0, ..Default::default() },
+            velocity: stream.alloc_zeros::<f32>(pos.len()).map_err(up)?,
+            part_starts: stream.clone_htod(&starts).map_err(up)?,
+            positions,
+            triangles,
+            normals,
+            bvh,
+            moved: false,
+        };
+        Ok((body, mesh.part_starts.len() as u32))
+    }
+}
+
+fn flat_triangles(t: &[[u32; 3]]) -> Vec<u32> {
+    t.iter().flatten().copied().collect()
+}
+
 impl RayCollision {
     fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model) -> Result<Self, TechniqueError> {
         let failed = |e: CudaError| e.for_technique(name);
         let up = |e: cudarc::driver::DriverError| failed(CudaError::Driver { what: "device memory".into(), error: e });
         let kernels = BvhKernels::load(stream.context()).map_err(failed)?;
         let n = model.vertex_count();
-        let flat_tris = |t: &[[u32; 3]]| t.iter().flatten().copied().collect::<Vec<u32>>();
-        let cloth_triangles = stream.clone_htod(&flat_tris(&model.triangles)).map_err(up)?;
+        let cloth_triangles = stream.clone_htod(&flat_triangles(&model.triangles)).map_err(up)?;
         let cloth_partner = stream.clone_htod(&model.seam_partner).map_err(up)?;
-        let mut body = None;
-        let mut part_start_count = 0;
-        if model.body.is_present() {
-            let pose = model.body.at(0.0);
-            let mesh = &pose.mesh;
-            if mesh.part_starts.len() + 1 > MAX_PARTS {
-                return Err(TechniqueError::Unavailable {
-                    technique: name.into(),
-                    reason: format!("the body has {} closed parts; t3's inside test counts at most {MAX_PARTS}", mesh.part_starts.len() + 1),
-                });
-            }
-            let pos = f32s3(&mesh.positions);
-            let positions = stream.clone_htod(&pos).map_err(up)?;
-            let triangles = stream.clone_htod(&flat_tris(&mesh.triangles)).map_err(up)?;
-            let count = mesh.triangles.len() as u32;
-            let mut bvh = DeviceBvh::alloc(stream, count).map_err(failed)?;
-            bvh.build(&kernels, stream, &positions, 3, &triangles, Box3::of(&pos, 3)).map_err(failed)?;
-            let mut normals = stream.alloc_zeros::<f32>(3 * count as usize).map_err(up)?;
-            kernels.face_normals(stream, count, &positions, &triangles, &mut normals).map_err(failed)?;
-            part_start_count = mesh.part_starts.len() as u32;
-            let starts = if mesh.part_starts.is_empty() { vec![0u32] } else { mesh.part_starts.clone() };
-            let skin = match &model.body.human {
-                Some(h) if !model.body.is_static() && !pose.joint_transforms.is_empty() => Some(DeviceSkin {
-                    rest: stream.clone_htod(&f32s3(&h.rest.positions)).map_err(up)?,
-                    influences: stream.clone_htod(&h.rig.gpu_influences()).map_err(up)?,
-                    joints: stream.alloc_zeros::<f32>(12 * h.rig.joints.len()).map_err(up)?,
-                    pending: false,
-                }),
-                _ => None,
-            };
-            body = Some(DeviceBody {
-                skin,
-                rule: RebuildRule { last_ratio: 1.0, ..Default::default() },
-                velocity: stream.alloc_zeros::<f32>(pos.len()).map_err(up)?,
-                part_starts: stream.clone_htod(&starts).map_err(up)?,
-                positions,
-                triangles,
-                normals,
-                bvh,
-                moved: false,
-            });
-        }
+        let (body, part_start_count) =
+            if model.body.is_present() { DeviceBody::upload(name, stream, &kernels, model).map(|(b, parts)| (Some(b), parts))? } else { (None, 0) };
         let mut cloth = None;
         if model.collision.self_collision && !model.triangles.is_empty() {
             // Built once on the rest positions (the topology never changes); refit every step.
