@@ -98,6 +98,13 @@ impl Exit {
                 _ => Exit::BadInput,
             };
         }
+        if let Some(s) = e.downcast_ref::<crate::sweep::SweepError>() {
+            return match s {
+                crate::sweep::SweepError::Invalid { .. } => Exit::BadInput,
+                crate::sweep::SweepError::Unavailable(_) => Exit::Unavailable,
+                crate::sweep::SweepError::Io { .. } => Exit::Failed,
+            };
+        }
         if let Some(o) = e.downcast_ref::<crate::output::OutputError>() {
             return if o.bad_path { Exit::BadInput } else { Exit::Failed };
         }

@@ -28,6 +28,7 @@ pub mod replay;
 pub mod report;
 pub mod runner;
 pub mod scene;
+pub mod sweep;
 pub mod t1;
 pub mod t2;
 pub mod t3;

@@ -120,6 +120,26 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Many runs from a sweep file: scenes × techniques × parameters, each
+    /// job its own clothbench process; locally, or on Ray with --ray.
+    Sweep {
+        /// The sweep file (TOML; README "Sweeps").
+        spec: PathBuf,
+        /// Print the job list (count, and the first jobs' command lines and
+        /// effective settings) and exit without running anything.
+        #[arg(long)]
+        plan: bool,
+        /// The output directory: results.csv, jobs/, summary.md and its plots.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run every job as a Ray task: `auto` for a local Ray instance (or
+        /// the cluster RAY_ADDRESS names), HOST:PORT for a cluster.
+        #[arg(long)]
+        ray: Option<String>,
+        /// CPU jobs at once on this machine (default: the cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Re-run a recording from the file alone and compare every recorded step.
     Replay {
         recording: PathBuf,
@@ -167,6 +187,11 @@ struct RunArgs {
     /// Print one JSON object with the summary on stdout.
     #[arg(long)]
     json: bool,
+    /// Set a scene field by its dotted path before the run, TOML value
+    /// (`--set collision.map_resolution=256 --set cloth.0.stretch=800`);
+    /// the effective scene is checked as a scene file is, and recorded.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    settings: Vec<String>,
     /// Write a Rerun recording.
     #[arg(long)]
     rrd: Option<PathBuf>,
@@ -284,7 +309,52 @@ fn real_main(cli: Cli) -> Result<i32> {
             truth_bench(clothbench::report::truth_bench::TruthBenchOptions { segments, cloth_side, settle_steps, scene, out })
         }
         Command::Replay { recording, technique, tolerance, json } => replay(&recording, technique.as_deref(), tolerance, json),
+        Command::Sweep { spec, plan, out, ray, jobs } => sweep(&spec, plan, out.as_deref(), ray.as_deref(), jobs),
     }
+}
+
+fn sweep(spec: &Path, plan: bool, out: Option<&Path>, ray: Option<&str>, jobs: Option<usize>) -> Result<i32> {
+    use clothbench::sweep::{self, Executor, Sweep};
+    let sweep = Sweep::load(spec)?;
+    if plan {
+        print!("{}", sweep::describe_plan(&sweep, 5));
+        return Ok(0);
+    }
+    let Some(out) = out else { bail!("sweep: --out DIR is needed to run the jobs (--plan lists them)") };
+    if jobs == Some(0) {
+        bail!("--jobs: expected at least 1");
+    }
+    let binary = std::env::current_exe().context("the clothbench binary's own path")?;
+    let executor = match ray {
+        Some(address) => Executor::Ray { address },
+        None => Executor::Local { cpu_workers: jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())) },
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let total = sweep.job_count();
+    eprintln!("sweep {}: {total} jobs{}", spec.display(), ray.map(|a| format!(" on Ray ({a})")).unwrap_or_default());
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(total as u64);
+        b.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} jobs, {msg}, eta {eta}").unwrap());
+        b.set_message(format!("0 failed, {total} left"));
+        b
+    });
+    let results = sweep::run(&sweep, &binary, out, executor, &stop, |done, failed, total| match &bar {
+        Some(b) => {
+            b.set_position(done as u64);
+            b.set_message(format!("{failed} failed, {} left", total - done));
+        }
+        None => eprintln!("sweep: {done}/{total} done, {failed} failed, {} left", total - done),
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let failed = results.finished().filter(|r| r.failed()).count();
+    eprintln!("wrote {0}/results.csv, {0}/summary.md ({1} jobs, {failed} failed)", out.display(), results.finished().count());
+    Ok(if stop.load(Ordering::Relaxed) { clothbench::exit::Exit::Interrupted.code() } else { 0 })
 }
 
 fn list_scenes() -> Result<i32> {
@@ -374,7 +444,8 @@ fn truth_bench(opts: clothbench::report::truth_bench::TruthBenchOptions) -> Resu
 /// Loads a scene and applies command-line overrides, re-validating them.
 fn load_scene(args: &RunArgs) -> Result<LoadedScene> {
     let path = scene::resolve(&args.scene);
-    let mut loaded = LoadedScene::load(&path)?;
+    let settings = args.settings.iter().map(|a| scene::set::Setting::parse(a)).collect::<Result<Vec<_>, _>>().map_err(anyhow::Error::msg)?;
+    let mut loaded = LoadedScene::load_with(&path, &settings)?;
     let s = &mut loaded.scene;
     scene::Overrides { dt: args.dt, steps: args.steps, integrator: args.integrator, velocity_passes: args.velocity_passes, ..Default::default() }.apply(s)?;
     // A technique with one collision method (t1 and t2 are image space by

@@ -127,6 +127,16 @@ impl GpuContext {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
         desc.backends = backends;
         let instance = wgpu::Instance::new(desc);
+        // A sweep pins each GPU job to one card: the k-th of the adapters.
+        if let Some(k) = std::env::var("CLOTHBENCH_ADAPTER").ok().and_then(|v| v.parse::<usize>().ok()) {
+            let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+            let n = adapters.len();
+            return adapters.into_iter().nth(k).ok_or_else(|| GpuError::NoAdapter {
+                backends,
+                hint: format!(", from CLOTHBENCH_ADAPTER={k}"),
+                reason: format!("there are {n} adapters"),
+            });
+        }
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,

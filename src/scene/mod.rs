@@ -7,6 +7,7 @@
 //! `toml_edit` so every message names file, line and field.
 
 mod pattern;
+pub mod set;
 
 pub use pattern::{PatternSpec, WrapSpec};
 
@@ -538,14 +539,32 @@ pub struct LoadedScene {
 impl LoadedScene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        let text = Self::read(path)?;
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Self::from_text(&name, path, &text)
+    }
+
+    /// Reads a scene file with `settings` applied to its text, then validates
+    /// the effective scene (a bad value gets the scene's own message, naming
+    /// the field); the text it carries is the effective one.
+    pub fn load_with(path: &Path, settings: &[set::Setting]) -> Result<Self, SceneError> {
+        if settings.is_empty() {
+            return Self::load(path);
+        }
+        let base = Self::read(path)?;
+        let text =
+            set::apply(&base, settings).map_err(|message| SceneError { file: path.display().to_string(), line: None, field: "(--set)".into(), message })?;
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Self::from_text(&name, path, &text)
+    }
+
+    fn read(path: &Path) -> Result<String, SceneError> {
+        std::fs::read_to_string(path).map_err(|e| SceneError {
             file: path.display().to_string(),
             line: None,
             field: "(file)".into(),
             message: format!("cannot read scene file: {e}"),
-        })?;
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        Self::from_text(&name, path, &text)
+        })
     }
 
     /// Parses scene text; `path` is used for messages and to resolve OBJ paths.

@@ -1,0 +1,136 @@
+//! The job list: the product of a sweep's axes over its base scenes, each
+//! job one `clothbench` command line.
+
+use super::spec::{AxisKind, AxisValue, RecordFormat, Sweep, SweepCommand};
+use crate::scene::set::Setting;
+use crate::scene::{LoadedScene, SceneError};
+use std::path::{Path, PathBuf};
+
+/// One job of a sweep.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// 0-based, in the product's order (the last axis varies fastest).
+    pub index: usize,
+    pub command: SweepCommand,
+    pub scene: PathBuf,
+    pub technique: String,
+    pub collision: Option<String>,
+    pub size: Option<u32>,
+    pub settings: Vec<Setting>,
+    /// (axis name, value label) per axis, with `scene` first where the base scenes vary.
+    pub values: Vec<(String, String)>,
+    pub steps: Option<u64>,
+    pub iters: Option<u64>,
+    pub record: Option<RecordFormat>,
+}
+
+/// Every job of `sweep`.
+pub fn jobs(sweep: &Sweep) -> Vec<Job> {
+    let scene_axis = sweep.axes.iter().any(|a| a.kind == AxisKind::Scene);
+    let bases: Vec<Option<&PathBuf>> = if scene_axis { vec![None] } else { sweep.scenes.iter().map(Some).collect() };
+    let combos: usize = sweep.axes.iter().map(|a| a.values.len()).product();
+    let mut out = Vec::new();
+    for base in bases {
+        for combo in 0..combos {
+            // Mixed radix over the axes, the last fastest.
+            let mut rest = combo;
+            let mut pick = vec![0usize; sweep.axes.len()];
+            for (k, axis) in sweep.axes.iter().enumerate().rev() {
+                pick[k] = rest % axis.values.len();
+                rest /= axis.values.len();
+            }
+            out.push(job(sweep, base, &pick, out.len()));
+        }
+    }
+    out
+}
+
+fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> Job {
+    let mut j = Job {
+        index,
+        command: sweep.command,
+        scene: base.cloned().unwrap_or_default(),
+        technique: "cpu".into(),
+        collision: None,
+        size: None,
+        settings: Vec::new(),
+        values: Vec::new(),
+        steps: sweep.steps,
+        iters: sweep.iters,
+        record: sweep.record,
+    };
+    if let (Some(b), true) = (base, sweep.scenes.len() > 1) {
+        j.values.push(("scene".into(), AxisValue::Scene(b.clone()).label()));
+    }
+    for (axis, &k) in sweep.axes.iter().zip(pick) {
+        let v = &axis.values[k];
+        j.values.push((axis.name.clone(), v.label()));
+        match (v, &axis.kind) {
+            (AxisValue::Text(t), AxisKind::Technique) => j.technique = t.clone(),
+            (AxisValue::Text(t), _) => j.collision = Some(t.clone()),
+            (AxisValue::Scene(p), _) => j.scene = p.clone(),
+            (AxisValue::Number(n), _) => j.size = Some(*n),
+            (AxisValue::Setting(s), _) => j.settings.push(s.clone()),
+        }
+    }
+    j
+}
+
+impl Job {
+    /// `technique=t1, collision.map_resolution=256`.
+    pub fn label(&self) -> String {
+        self.values.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ")
+    }
+
+    /// Whether the job's technique runs on a GPU (one job a GPU at a time).
+    pub fn on_gpu(&self) -> bool {
+        crate::registry::find(&self.technique).is_ok_and(|s| s.device != crate::gpu::DeviceNeeds::Host)
+    }
+
+    /// The scene the job runs: its base with the axes' settings applied and validated.
+    pub fn effective_scene(&self) -> Result<LoadedScene, SceneError> {
+        LoadedScene::load_with(&self.scene, &self.settings)
+    }
+
+    /// Where in the sweep file an error of this job's scene points: the axis
+    /// whose setting names the failing field, else the scenes.
+    pub fn axis_field_of_error(&self, e: &SceneError) -> String {
+        let field = e.field.trim_start_matches('.').replace('[', ".").replace(']', "");
+        self.settings.iter().find(|s| field.starts_with(&s.path) || s.path.starts_with(&field)).map_or("scenes".into(), |s| format!("axis `{}`", s.path))
+    }
+
+    /// The job's command line (after the binary); `record_to`: its recording's path.
+    pub fn args(&self, record_to: Option<&Path>) -> Vec<String> {
+        let mut a: Vec<String> = Vec::new();
+        let scene = self.scene.display().to_string();
+        match self.command {
+            SweepCommand::Run => {
+                a.extend(["run".into(), scene, "--technique".into(), self.technique.clone(), "--json".into()]);
+                if let Some(c) = &self.collision {
+                    a.extend(["--collision".into(), c.clone()]);
+                }
+                if let Some(n) = self.steps {
+                    a.extend(["--steps".into(), n.to_string()]);
+                }
+                for s in &self.settings {
+                    a.extend(["--set".into(), s.to_string()]);
+                }
+                if let (Some(format), Some(path)) = (self.record, record_to) {
+                    a.extend([if format == RecordFormat::Mcap { "--mcap" } else { "--rrd" }.into(), path.display().to_string()]);
+                }
+            }
+            SweepCommand::Bench => {
+                a.extend(["bench-row".into(), "--technique".into(), self.technique.clone(), "--side".into(), self.size.unwrap_or(64).to_string()]);
+                a.extend(["--scene".into(), scene]);
+                if let Some(n) = self.iters {
+                    a.extend(["--iters".into(), n.to_string()]);
+                }
+                for s in &self.settings {
+                    let option = if s.path == "collision.map_resolution" { "--map-resolution" } else { "--velocity-passes" };
+                    a.extend([option.into(), s.value.to_string().trim().to_string()]);
+                }
+            }
+        }
+        a
+    }
+}

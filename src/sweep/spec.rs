@@ -1,0 +1,261 @@
+//! A sweep file (TOML, checked like a scene): base scenes, a command and
+//! axes; the product of the axes is the job list.
+
+use crate::scene::set::Setting;
+use crate::scene::{self, CollisionMethod, LoadedScene};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+use super::SweepError;
+
+/// What each job runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepCommand {
+    /// `clothbench run SCENE --json`: one run's summary.
+    Run,
+    /// `clothbench bench-row`: one bench row (a technique at one cloth size).
+    Bench,
+}
+
+/// A job's recording, run jobs only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordFormat {
+    Mcap,
+    Rrd,
+}
+
+/// How the binary, scenes and bodies reach Ray's workers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RayFiles {
+    /// Every node sees the same paths (one machine, or a shared file system).
+    #[default]
+    Shared,
+    /// Ray ships the project directory to each worker (runtime_env working_dir).
+    WorkingDir,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    /// Base scenes: files relative to the sweep file, or shipped scene names.
+    scenes: Vec<String>,
+    command: SweepCommand,
+    /// Steps of each run (default: each scene's).
+    steps: Option<u64>,
+    /// Timed iterations of each bench row (default: bench's).
+    iters: Option<u64>,
+    record: Option<RecordFormat>,
+    #[serde(default)]
+    ray: RaySection,
+    #[serde(default, rename = "axis")]
+    axes: Vec<AxisFile>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RaySection {
+    #[serde(default)]
+    pub files: RayFiles,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisFile {
+    /// A scene field by dotted path, or `technique`, `collision`, `scene`, `size`.
+    field: String,
+    #[serde(default)]
+    values: Vec<toml::Value>,
+    /// `scene` axes: scene files matching this pattern (relative to the sweep file; `*` in the file name).
+    glob: Option<String>,
+}
+
+/// What an axis varies.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AxisKind {
+    Technique,
+    Collision,
+    /// The base scene itself (replaces `scenes`).
+    Scene,
+    /// Bench only: the square cloth's side, vertices.
+    Size,
+    /// A scene field by dotted path.
+    Field(String),
+}
+
+#[derive(Debug, Clone)]
+pub struct Axis {
+    pub kind: AxisKind,
+    /// The name in the results (`technique`, `collision.map_resolution`).
+    pub name: String,
+    pub values: Vec<AxisValue>,
+}
+
+/// One value of an axis, as the results show it and as the job takes it.
+#[derive(Debug, Clone)]
+pub enum AxisValue {
+    Text(String),
+    Scene(PathBuf),
+    Number(u32),
+    Setting(Setting),
+}
+
+impl AxisValue {
+    pub fn label(&self) -> String {
+        match self {
+            AxisValue::Text(t) => t.clone(),
+            AxisValue::Scene(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            AxisValue::Number(n) => n.to_string(),
+            AxisValue::Setting(s) => s.value.to_string().trim().trim_matches('"').to_string(),
+        }
+    }
+}
+
+/// A checked sweep.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    pub file: PathBuf,
+    pub command: SweepCommand,
+    pub scenes: Vec<PathBuf>,
+    pub steps: Option<u64>,
+    pub iters: Option<u64>,
+    pub record: Option<RecordFormat>,
+    pub ray: RaySection,
+    pub axes: Vec<Axis>,
+}
+
+/// Scene fields a bench row can vary (its own options).
+const BENCH_FIELDS: [&str; 2] = ["collision.map_resolution", "simulation.velocity_passes"];
+
+impl Sweep {
+    /// Reads and checks a sweep file: every axis value checked as the scene
+    /// file checks it, every job's effective scene validated, before any job runs.
+    pub fn load(file: &Path) -> Result<Self, SweepError> {
+        let text = std::fs::read_to_string(file).map_err(|e| SweepError::io(file, format!("cannot read the sweep file: {e}")))?;
+        let raw: SweepFile = toml::from_str(&text).map_err(|e| SweepError::invalid(file, "(syntax)", e.message().trim()))?;
+        let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let scenes = raw.scenes.iter().enumerate().map(|(k, s)| scene_path(file, &base, s, &format!("scenes[{k}]"))).collect::<Result<Vec<_>, _>>()?;
+        let mut axes = Vec::new();
+        for (k, a) in raw.axes.iter().enumerate() {
+            axes.push(Self::axis(file, &base, k, a, raw.command)?);
+        }
+        let has_scene_axis = axes.iter().any(|a| a.kind == AxisKind::Scene);
+        if scenes.is_empty() && !has_scene_axis {
+            return Err(SweepError::invalid(file, "scenes", "expected at least one base scene (or a `scene` axis)"));
+        }
+        if raw.command == SweepCommand::Bench && !axes.iter().any(|a| a.kind == AxisKind::Size) {
+            return Err(SweepError::invalid(file, "axis", "expected a `size` axis for command = \"bench\" (cloth sides in vertices)"));
+        }
+        if raw.record.is_some() && raw.command != SweepCommand::Run {
+            return Err(SweepError::invalid(file, "record", "recordings are written by run jobs only"));
+        }
+        let sweep =
+            Sweep { file: file.to_path_buf(), command: raw.command, scenes, steps: raw.steps, iters: raw.iters, record: raw.record, ray: raw.ray, axes };
+        for job in super::jobs::jobs(&sweep) {
+            job.effective_scene()
+                .map_err(|e| SweepError::invalid(file, &job.axis_field_of_error(&e), format!("job {} ({}): {e}", job.index + 1, job.label())))?;
+        }
+        Ok(sweep)
+    }
+
+    fn axis(file: &Path, base: &Path, k: usize, a: &AxisFile, command: SweepCommand) -> Result<Axis, SweepError> {
+        let field = format!("axis[{k}]");
+        let bad = |i: usize, v: &toml::Value, what: String| SweepError::invalid(file, &format!("{field}.values[{i}]"), format!("{} = {v}: {what}", a.field));
+        let kind = match a.field.as_str() {
+            "technique" => AxisKind::Technique,
+            "collision" => AxisKind::Collision,
+            "scene" => AxisKind::Scene,
+            "size" if command == SweepCommand::Bench => AxisKind::Size,
+            "size" => return Err(SweepError::invalid(file, &format!("{field}.field"), "`size` is a bench axis (command = \"bench\")")),
+            f if command == SweepCommand::Bench && !BENCH_FIELDS.contains(&f) => {
+                return Err(SweepError::invalid(
+                    file,
+                    &format!("{field}.field"),
+                    format!("a bench sweep varies technique, size, scene and {}; got `{f}` (use command = \"run\")", BENCH_FIELDS.join(", ")),
+                ))
+            }
+            f => AxisKind::Field(f.to_string()),
+        };
+        let mut values = Vec::new();
+        for (i, v) in a.values.iter().enumerate() {
+            let value = match &kind {
+                AxisKind::Technique => {
+                    let name = v.as_str().ok_or_else(|| bad(i, v, "expected a technique name".into()))?;
+                    crate::registry::find(name).map_err(|e| bad(i, v, e.to_string()))?;
+                    AxisValue::Text(name.into())
+                }
+                AxisKind::Collision => {
+                    let name = v.as_str().ok_or_else(|| bad(i, v, "expected exact, image or rays".into()))?;
+                    <CollisionMethod as clap::ValueEnum>::from_str(name, false).map_err(|_| bad(i, v, "expected exact, image or rays".into()))?;
+                    AxisValue::Text(name.into())
+                }
+                AxisKind::Scene => {
+                    let s = v.as_str().ok_or_else(|| bad(i, v, "expected a scene file or shipped scene name".into()))?;
+                    AxisValue::Scene(scene_path(file, base, s, &format!("{field}.values[{i}]"))?)
+                }
+                AxisKind::Size => {
+                    let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad(i, v, "expected a cloth side in 2..=4096 vertices".into()))?;
+                    AxisValue::Number(n as u32)
+                }
+                AxisKind::Field(path) => AxisValue::Setting(Setting::of(path, v).map_err(|e| bad(i, v, e))?),
+            };
+            values.push(value);
+        }
+        if let Some(pattern) = &a.glob {
+            if kind != AxisKind::Scene {
+                return Err(SweepError::invalid(file, &format!("{field}.glob"), "only a `scene` axis takes a glob"));
+            }
+            let found = glob_scenes(base, pattern);
+            if found.is_empty() {
+                return Err(SweepError::invalid(file, &format!("{field}.glob"), format!("`{pattern}` matches no .toml file")));
+            }
+            values.extend(found.into_iter().map(AxisValue::Scene));
+        }
+        if values.is_empty() {
+            return Err(SweepError::invalid(file, &format!("{field}.values"), format!("expected at least one value for `{}`", a.field)));
+        }
+        Ok(Axis { kind, name: a.field.clone(), values })
+    }
+
+    /// How many jobs the axes make.
+    pub fn job_count(&self) -> usize {
+        let scenes = if self.axes.iter().any(|a| a.kind == AxisKind::Scene) { 1 } else { self.scenes.len() };
+        self.axes.iter().map(|a| a.values.len()).product::<usize>() * scenes
+    }
+}
+
+/// A scene named in a sweep: a file relative to the sweep file, or a shipped scene.
+fn scene_path(file: &Path, base: &Path, s: &str, field: &str) -> Result<PathBuf, SweepError> {
+    let relative = base.join(s);
+    let path = if relative.is_file() { relative } else { scene::resolve(s) };
+    if !path.is_file() {
+        return Err(SweepError::invalid(file, field, format!("scene `{s}` is neither a file (relative to the sweep file) nor a shipped scene")));
+    }
+    LoadedScene::load(&path).map_err(|e| SweepError::invalid(file, field, e.to_string()))?;
+    Ok(std::fs::canonicalize(&path).unwrap_or(path))
+}
+
+/// The .toml files whose path relative to `base` matches `pattern` (a `*`
+/// in the file name matches any run of characters), sorted.
+fn glob_scenes(base: &Path, pattern: &str) -> Vec<PathBuf> {
+    let pattern = Path::new(pattern);
+    let dir = base.join(pattern.parent().unwrap_or(Path::new("")));
+    let name = pattern.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (head, tail) = name.split_once('*').unwrap_or((&name, ""));
+    let mut out: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            p.extension().is_some_and(|e| e == "toml")
+                && if name.contains('*') { n.starts_with(head) && n.ends_with(tail) && n.len() >= head.len() + tail.len() } else { n == name }
+        })
+        .map(|p| std::fs::canonicalize(&p).unwrap_or(p))
+        .collect();
+    out.sort();
+    out
+}

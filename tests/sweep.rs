@@ -1,0 +1,184 @@
+//! `clothbench sweep` (issue 35): a sweep file's axes make the job list,
+//! every value is checked before any job runs, every job is its own
+//! process (a blow-up is its row), results stream into DIR; and `run
+//! --set`, which each job uses. The Ray executor runs on a local Ray
+//! instance where Ray is installed (CI installs it; CLOTHBENCH_EXPECT_RAY=1
+//! makes its absence a failure).
+mod common;
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A small sheet on a sphere, a few steps: fast jobs.
+const SCENE: &str = r#"description = "a small sheet on a sphere"
+[simulation]
+dt = 0.001
+steps = 20
+[collision]
+method = "exact"
+map_resolution = 64
+[[cloth]]
+grid = [8, 8]
+spacing = 0.04
+origin = [-0.14, 0.25, 0.14]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, -1.0]
+mass = 0.1
+stretch = 40.0
+shear = 10.0
+bend = 1.0
+damping = 0.003
+[body]
+kind = "sphere"
+radius = 0.2
+"#;
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("clothbench-sweep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("small.toml"), SCENE).unwrap();
+    d
+}
+
+fn sweep_file(d: &Path, axes: &str) -> PathBuf {
+    let p = d.join("sweep.toml");
+    std::fs::write(&p, format!("scenes = [\"small.toml\"]\ncommand = \"run\"\n{axes}")).unwrap();
+    p
+}
+
+fn clothbench(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let mut c = Command::new(clothbench_bin());
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let o = c.output().unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+const AXES: &str = "[[axis]]\nfield = \"technique\"\nvalues = [\"cpu\"]\n\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, 0.0005]\n\n[[axis]]\nfield = \"collision\"\nvalues = [\"exact\", \"rays\"]\n";
+
+#[test]
+fn the_plan_is_the_product_of_the_axes_with_each_jobs_effective_settings() {
+    let d = dir("plan");
+    let spec = sweep_file(&d, AXES);
+    let (code, out, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("4 jobs"), "{out}");
+    assert!(out.contains("#1 technique=cpu, simulation.dt=0.001, collision=exact"), "{out}");
+    assert!(out.contains("#4 technique=cpu, simulation.dt=0.0005, collision=rays"), "{out}");
+    assert!(out.contains("--set simulation.dt=0.0005") && out.contains("simulation.dt = 0.0005 (effective)"), "{out}");
+    assert!(!d.join("out").exists());
+}
+
+#[test]
+fn a_bad_value_is_refused_naming_the_sweep_file_the_axis_and_the_value_and_nothing_runs() {
+    let d = dir("bad");
+    let out = d.join("out");
+    for (axes, wants) in [
+        ("[[axis]]\nfield = \"collision.map_resolution\"\nvalues = [64, 0]\n", "axis `collision.map_resolution`"),
+        ("[[axis]]\nfield = \"technique\"\nvalues = [\"cpu\", \"t9\"]\n", "axis[0].values[1]"),
+        ("[[axis]]\nfield = \"simulation.no_such_field\"\nvalues = [1]\n", "no_such_field"),
+        ("[[axis]]\nfield = \"cloth.3.stretch\"\nvalues = [1.0]\n", "past the list's end"),
+        ("[[axis]]\nfield = \"size\"\nvalues = [32]\n", "bench axis"),
+    ] {
+        let spec = sweep_file(&d, axes);
+        let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+        assert_eq!(code, 2, "{axes}: {err}");
+        assert!(err.contains("sweep.toml") && err.contains(wants), "{axes}: {err}");
+        assert!(!out.exists(), "{axes}: nothing may run or be written");
+    }
+}
+
+#[test]
+fn a_local_sweep_files_a_row_per_job_and_a_blow_up_is_only_its_own_row() {
+    let d = dir("local");
+    // dt = 0.2 s is far past the springs' stability bound: that job blows up.
+    let spec = sweep_file(&d, "record = \"mcap\"\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, 0.2, 0.0005]\n");
+    let out = d.join("out");
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "2"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    for h in ["simulation.dt", "ms_per_iteration.median", "max_strain", "misses_per_s", "exit_code", "error"] {
+        assert!(header.iter().any(|c| c == h), "no column {h} in {header:?}");
+    }
+    let by_dt = |dt: &str| rows.iter().find(|r| col(&header, r, "simulation.dt") == dt).unwrap_or_else(|| panic!("no row for dt {dt}"));
+    assert_eq!(col(&header, by_dt("0.001"), "exit_code"), "0");
+    assert_eq!(col(&header, by_dt("0.0005"), "exit_code"), "0");
+    assert_eq!(col(&header, by_dt("0.2"), "exit_code"), "3", "the blow-up's row: {:?}", by_dt("0.2"));
+    for k in 0..3 {
+        let job: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("jobs/{k:04}.json"))).unwrap()).unwrap();
+        assert_eq!(job["index"], k);
+        assert!(out.join(format!("jobs/{k:04}.mcap")).is_file(), "job {k}'s recording");
+    }
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("3 jobs, 1 failed") && summary.contains("simulation_dt-vs-strain.svg"), "{summary}");
+    assert!(std::fs::read_to_string(out.join("speed-vs-error.svg")).unwrap().contains("Pareto front"));
+}
+
+#[test]
+fn run_set_changes_the_effective_scene_and_a_bad_setting_names_the_field() {
+    let d = dir("set");
+    let scene = d.join("small.toml");
+    let (code, out, err) = clothbench(&["run", scene.to_str().unwrap(), "--set", "simulation.steps=3", "--set", "cloth.0.grid=[5, 4]", "--json"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    assert_eq!((v["steps"].as_u64(), v["vertices"].as_u64()), (Some(3), Some(20)), "{v}");
+    let (code, _, err) = clothbench(&["run", scene.to_str().unwrap(), "--set", "collision.map_resolution=0"], &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("small.toml") && err.contains("map_resolution"), "{err}");
+}
+
+/// A Python without Ray (site-packages off): the sweep says how to install it, exit 4.
+#[test]
+fn a_ray_sweep_without_ray_says_how_to_install_it() {
+    let d = dir("noray");
+    let spec = sweep_file(&d, "");
+    let fake = d.join("python-without-ray");
+    std::fs::write(&fake, "#!/bin/sh\nexec python3 -S \"$@\"\n").unwrap();
+    std::fs::set_permissions(&fake, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let out = d.join("out");
+    let (code, _, err) =
+        clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ray", "auto"], &[("CLOTHBENCH_PYTHON", fake.to_str().unwrap())]);
+    assert_eq!(code, 4, "{err}");
+    assert!(err.contains("pip install") && err.contains("ray"), "{err}");
+    assert!(!err.contains("Traceback"), "{err}");
+    let (code, _, err) =
+        clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ray", "auto"], &[("CLOTHBENCH_PYTHON", "/nonexistent/python3")]);
+    assert_eq!(code, 4, "{err}");
+    assert!(err.contains("cannot start") && err.contains("pip install"), "{err}");
+}
+
+fn has_ray() -> bool {
+    Command::new(std::env::var("CLOTHBENCH_PYTHON").unwrap_or("python3".into())).args(["-c", "import ray"]).output().is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn a_ray_sweep_runs_every_job_as_a_task_on_a_local_instance() {
+    if !has_ray() {
+        if std::env::var("CLOTHBENCH_EXPECT_RAY").is_ok_and(|v| v == "1") {
+            panic!("CLOTHBENCH_EXPECT_RAY=1 but python3 cannot import ray");
+        }
+        skip("the Ray executor", "python3 has no ray (pip install 'ray[default]')");
+        return;
+    }
+    let d = dir("ray");
+    let spec =
+        sweep_file(&d, "[[axis]]\nfield = \"collision\"\nvalues = [\"exact\", \"rays\"]\n\n[[axis]]\nfield = \"technique\"\nvalues = [\"cpu\", \"t3\"]\n");
+    let out = d.join("out");
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ray", "auto"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 4, "{rows:?}");
+    for r in &rows {
+        let (technique, exit) = (col(&header, r, "technique"), col(&header, r, "exit_code"));
+        match technique {
+            "cpu" => assert_eq!(exit, "0", "{r:?}"),
+            // No GPU in a CI's Ray: the GPU job is that row's failure, not the sweep's.
+            _ => assert!(exit == "0" || col(&header, r, "error").contains("GPU"), "{r:?}"),
+        }
+    }
+    assert!(out.join("summary.md").is_file());
+}
