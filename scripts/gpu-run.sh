@@ -210,6 +210,27 @@ part_stability() {
   timeout 200 $B stability --techniques ${STABILITY_TECHNIQUES:-t1,t2,t3} --big-side 1024 --big-steps 10 --out results/stability 2>&1 | quiet -e '^stability '
 }
 
+# A sweep on the card (issue 35): every technique on the occlusion case at
+# three map resolutions, the local executor (CPU jobs beside one job a GPU).
+part_sweep() {
+  step "sweep: techniques x map resolutions on occlusion (local executor)"
+  cat > results/gpu-sweep.toml <<'SWEEP'
+scenes = ["occlusion"]
+command = "run"
+steps = 200
+
+[[axis]]
+field = "technique"
+values = ["cpu", "t1", "t2", "t3"]
+
+[[axis]]
+field = "collision.map_resolution"
+values = [128, 256, 512]
+SWEEP
+  timeout ${SWEEP_TIMEOUT:-240} $B sweep results/gpu-sweep.toml --out results/sweep 2>&1 | tail -3 | tee -a "$log"
+  python3 -c 'import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); [print(x["technique"], x["collision.map_resolution"], "exit", x["exit_code"], "ms", x.get("ms_per_iteration.median",""), "misses/s", x.get("misses_per_s",""), x["error"][:80]) for x in r]' results/sweep/results.csv 2>&1 | tee -a "$log"
+}
+
 # The ground truth's scaling over the machine's cores (rayon), against one thread.
 part_truth() {
   step "truth-bench"
@@ -225,7 +246,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

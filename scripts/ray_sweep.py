@@ -40,7 +40,8 @@ def run_job(job):
 
 
 def failed(index, why):
-    return {"index": index, "exit_code": None, "stdout": "", "stderr": why, "wall_s": 0.0}
+    """A job that did not run (or whose task Ray lost): its row says why."""
+    return {"index": index, "exit_code": None, "not_run": True, "stdout": "", "stderr": why, "wall_s": 0.0}
 
 
 def main():

@@ -32,6 +32,15 @@ if ! python3 -c 'import rerun, mcap, mcap_protobuf' >/dev/null 2>&1 || ! command
     || echo "note: could not install rerun-sdk/mcap/mcap-protobuf-support; external-reader checks will report themselves skipped" >&2
 fi
 
+# Ray for the sweep's Ray executor (tests/sweep.rs runs a sweep on a local
+# Ray instance). Where it installs, its absence later fails that test.
+if ! python3 -c 'import ray' >/dev/null 2>&1; then
+  python3 -m pip install -q 'ray[default]>=2.40' >/dev/null 2>&1 \
+    || python3 -m pip install -q --break-system-packages 'ray[default]>=2.40' >/dev/null 2>&1 \
+    || echo "note: could not install ray; the Ray sweep test will report itself skipped" >&2
+fi
+python3 -c 'import ray' >/dev/null 2>&1 && export CLOTHBENCH_EXPECT_RAY="${CLOTHBENCH_EXPECT_RAY:-1}"
+
 # NVRTC (from PyPI) compiles every CUDA kernel in tests/cuda_kernels.rs
 # without a GPU; cudarc finds it on the loader path. Pinned to the GPU
 # machine's toolkit (CUDA 13.0.88): a newer NVRTC accepted what 13.0 refuses

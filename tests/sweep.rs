@@ -48,7 +48,14 @@ fn sweep_file(d: &Path, axes: &str) -> PathBuf {
 }
 
 fn clothbench(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    clothbench_in(None, args, env)
+}
+
+fn clothbench_in(cwd: Option<&Path>, args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
     let mut c = Command::new(clothbench_bin());
+    if let Some(d) = cwd {
+        c.current_dir(d);
+    }
     c.args(args);
     for (k, v) in env {
         c.env(k, v);
@@ -101,7 +108,7 @@ fn a_local_sweep_files_a_row_per_job_and_a_blow_up_is_only_its_own_row() {
     assert_eq!(code, 0, "{err}");
     let (header, rows) = csv_rows(&out.join("results.csv"));
     assert_eq!(rows.len(), 3, "{rows:?}");
-    for h in ["simulation.dt", "ms_per_iteration.median", "max_strain", "misses_per_s", "exit_code", "error"] {
+    for h in ["simulation.dt", "ms_per_iteration.median", "max_strain", "misses_per_s", "dt", "exit_code", "error"] {
         assert!(header.iter().any(|c| c == h), "no column {h} in {header:?}");
     }
     let by_dt = |dt: &str| rows.iter().find(|r| col(&header, r, "simulation.dt") == dt).unwrap_or_else(|| panic!("no row for dt {dt}"));
@@ -177,8 +184,22 @@ fn a_ray_sweep_runs_every_job_as_a_task_on_a_local_instance() {
         match technique {
             "cpu" => assert_eq!(exit, "0", "{r:?}"),
             // No GPU in a CI's Ray: the GPU job is that row's failure, not the sweep's.
-            _ => assert!(exit == "0" || col(&header, r, "error").contains("GPU"), "{r:?}"),
+            _ => assert!(exit == "0" || col(&header, r, "error").starts_with("not run: the Ray cluster has no GPU"), "{r:?}"),
         }
     }
     assert!(out.join("summary.md").is_file());
+    assert_eq!(header.iter().filter(|h| *h == "collision").count(), 1, "an output field named as an axis gets its own column: {header:?}");
+    assert!(header.iter().any(|h| h == "result.collision"), "{header:?}");
+
+    // The files shipped by Ray's working_dir (the current directory): the
+    // recording is written on the worker and comes back with the result.
+    let shipped = d.join("shipped");
+    std::fs::create_dir_all(&shipped).unwrap();
+    std::fs::write(shipped.join("small.toml"), SCENE).unwrap();
+    std::fs::write(shipped.join("sweep.toml"), "scenes = [\"small.toml\"]\ncommand = \"run\"\nrecord = \"mcap\"\n[ray]\nfiles = \"working_dir\"\n").unwrap();
+    let (code, _, err) = clothbench_in(Some(&shipped), &["sweep", "sweep.toml", "--out", "out", "--ray", "auto"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = csv_rows(&shipped.join("out/results.csv"));
+    assert_eq!((rows.len(), col(&header, &rows[0], "exit_code")), (1, "0"), "{rows:?}");
+    assert!(shipped.join("out/jobs/0000.mcap").metadata().is_ok_and(|m| m.len() > 0), "the recording came back");
 }

@@ -97,7 +97,9 @@ pub fn scatter(title: &str, x_label: &str, y_label: &str, series: &[Series], fro
         } else if hi - lo < 1e-12 * lo.abs().max(1e-12) {
             (lo - 0.5 * lo.abs().max(1.0), hi + 0.5 * hi.abs().max(1.0))
         } else {
-            (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+            // Counts and times stay on their side of zero.
+            let below = lo - 0.05 * (hi - lo);
+            (if lo >= 0.0 { below.max(0.0) } else { below }, hi + 0.05 * (hi - lo))
         }
     };
     let (x0, x1) = span(&mut pts.iter().map(|p| p.0));

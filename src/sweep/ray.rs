@@ -34,7 +34,8 @@ pub fn run(
     out: &Path,
     mut done: impl FnMut(JobResult) -> bool,
 ) -> Result<(), SweepError> {
-    let root = std::env::current_dir().map_err(|e| SweepError::io(Path::new("."), e.to_string()))?;
+    let root = std::env::current_dir().and_then(std::fs::canonicalize).map_err(|e| SweepError::io(Path::new("."), e.to_string()))?;
+    let out = &std::fs::canonicalize(out).unwrap_or_else(|_| out.to_path_buf());
     let shipped = target.files == RayFiles::WorkingDir;
     // Shipped with the working directory, the binary and every path are relative to it.
     let (binary, relative) = if shipped { (stage_binary(binary, &root)?, true) } else { (binary.to_path_buf(), false) };
@@ -106,13 +107,18 @@ pub fn run(
                 std::fs::write(path, bytes).map_err(|e| SweepError::io(path, e.to_string()))?;
             }
         }
-        let r = JobResult::of_process(
-            index,
-            v["exit_code"].as_i64().map(|c| c as i32),
-            v["stdout"].as_str().unwrap_or(""),
-            v["stderr"].as_str().unwrap_or(""),
-            v["wall_s"].as_f64().unwrap_or(0.0),
-        );
+        let stderr = v["stderr"].as_str().unwrap_or("");
+        let r = if v["not_run"].as_bool() == Some(true) {
+            JobResult { index, exit_code: None, error: format!("not run: {}", stderr.trim()), output: None, wall_s: 0.0 }
+        } else {
+            JobResult::of_process(
+                index,
+                v["exit_code"].as_i64().map(|c| c as i32),
+                v["stdout"].as_str().unwrap_or(""),
+                stderr,
+                v["wall_s"].as_f64().unwrap_or(0.0),
+            )
+        };
         if !done(r) {
             let _ = child.kill();
             break;

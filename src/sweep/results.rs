@@ -114,6 +114,12 @@ impl Results {
             if let Some(o) = &r.output {
                 flatten("", o, &mut flat);
             }
+            // A field named as an axis (`collision`: the one the run used) keeps its own column.
+            for (k, _) in &mut flat {
+                if axes.contains(k) {
+                    *k = format!("result.{k}");
+                }
+            }
             for (k, _) in &flat {
                 if !fields.contains(k) {
                     fields.push(k.clone());
