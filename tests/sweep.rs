@@ -126,6 +126,34 @@ fn a_local_sweep_files_a_row_per_job_and_a_blow_up_is_only_its_own_row() {
 }
 
 #[test]
+fn a_bench_sweep_files_one_bench_row_per_size_and_technique() {
+    let d = dir("bench");
+    let spec = d.join("bench.toml");
+    std::fs::write(&spec, "scenes = [\"drop-sphere\"]\ncommand = \"bench\"\niters = 5\n[[axis]]\nfield = \"size\"\nvalues = [6, 10]\n[[axis]]\nfield = \"simulation.velocity_passes\"\nvalues = [0, 2]\n").unwrap();
+    let out = d.join("out");
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 4, "{rows:?}");
+    for r in &rows {
+        assert_eq!(col(&header, r, "exit_code"), "0", "{r:?}");
+        let side: u32 = col(&header, r, "size").parse().unwrap();
+        assert_eq!(col(&header, r, "vertices"), (side * side).to_string(), "{r:?}");
+        assert!(col(&header, r, "median_ms").parse::<f64>().is_ok_and(|ms| ms > 0.0), "{r:?}");
+    }
+    assert!(out.join("size-vs-time.svg").is_file() && !out.join("size-vs-misses.svg").exists(), "a bench row has no misses to plot");
+    // A bench sweep varies only what bench-row takes.
+    std::fs::write(
+        &spec,
+        "scenes = [\"drop-sphere\"]\ncommand = \"bench\"\n[[axis]]\nfield = \"size\"\nvalues = [6]\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001]\n",
+    )
+    .unwrap();
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("bench.toml: axis[1].field") && err.contains("simulation.dt"), "{err}");
+}
+
+#[test]
 fn run_set_changes_the_effective_scene_and_a_bad_setting_names_the_field() {
     let d = dir("set");
     let scene = d.join("small.toml");

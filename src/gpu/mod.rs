@@ -129,7 +129,11 @@ impl GpuContext {
         let instance = wgpu::Instance::new(desc);
         // A sweep pins each GPU job to one card: the k-th of the adapters.
         if let Some(k) = std::env::var("CLOTHBENCH_ADAPTER").ok().and_then(|v| v.parse::<usize>().ok()) {
-            let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+            let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+            // Cards, not a software rasteriser beside them (lavapipe where a GPU is).
+            if adapters.iter().any(|a| a.get_info().device_type != wgpu::DeviceType::Cpu) {
+                adapters.retain(|a| a.get_info().device_type != wgpu::DeviceType::Cpu);
+            }
             let n = adapters.len();
             return adapters.into_iter().nth(k).ok_or_else(|| GpuError::NoAdapter {
                 backends,

@@ -166,6 +166,9 @@ impl Results {
             for (metric, label, get) in METRICS {
                 let file = format!("{}-vs-{metric}.svg", axis.replace(['.', '/'], "_"));
                 let series = by_technique(&points, |p| Some((p.axes[a]?, get(p)?)));
+                if series.is_empty() {
+                    continue; // a metric these jobs do not report (a bench row has no misses)
+                }
                 write(&self.dir.join(&file), &plot::scatter(&format!("{label} against {axis}"), axis, label, &series, None))?;
                 md += &format!("![{label} against {axis}]({file})\n");
             }
