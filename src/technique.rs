@@ -1,7 +1,7 @@
 //! The one interface every technique implements, the one vocabulary of
 //! stages, and the device-state contract.
 
-use crate::body::{BodyPose, StepPose};
+use crate::body::{BodyPose, BodyVelocity, StepPose};
 use crate::collision::Contacts;
 use crate::model::{Model, State};
 use crate::scene::CollisionMethod;
@@ -17,7 +17,7 @@ pub struct Control {
     pub body_moved: bool,
     /// Velocity of each body-mesh vertex over this step, m/s; `None` for a
     /// static body (at rest).
-    pub body_velocity: Option<Arc<Vec<glam::DVec3>>>,
+    pub body_velocity: Option<Arc<BodyVelocity>>,
     /// Keep every ray cast (for recordings); costs memory.
     pub record_rays: bool,
     /// Whether a `download` follows this step: the technique then keeps what
@@ -41,7 +41,7 @@ impl Control {
             return self.clone();
         }
         let new = model.body.at(time + model.sim.dt);
-        let velocity = body_velocity(&model.body.at(time), &new, model.sim.dt);
+        let velocity = body_velocity_over(model, &model.body.at(time), &new, time);
         Control { body: Some(new.into()), body_moved: true, body_velocity: Some(velocity), ..self.clone() }
     }
 
@@ -58,8 +58,18 @@ impl Control {
 
 /// Each body-mesh vertex's velocity over a step from pose `old` to `new`
 /// (dt apart, s), m/s: what a moving body's `Control` carries.
-pub fn body_velocity(old: &BodyPose, new: &BodyPose, dt: f64) -> Arc<Vec<glam::DVec3>> {
-    Arc::new(new.mesh.positions.iter().zip(&old.mesh.positions).map(|(a, b)| (*a - *b) / dt).collect())
+pub fn body_velocity(old: &BodyPose, new: &BodyPose, dt: f64) -> Arc<BodyVelocity> {
+    Arc::new(BodyVelocity { vertices: new.mesh.positions.iter().zip(&old.mesh.positions).map(|(a, b)| (*a - *b) / dt).collect(), rigid: None })
+}
+
+/// `body_velocity` over the model's step from `t0`, with the body's rigid
+/// motion where it moves rigidly (the surface velocity of an analytic shape
+/// anywhere on it, rotation included).
+pub fn body_velocity_over(model: &Model, old: &BodyPose, new: &BodyPose, t0: f64) -> Arc<BodyVelocity> {
+    let dt = model.sim.dt;
+    let mut v = Arc::unwrap_or_clone(body_velocity(old, new, dt));
+    v.rigid = model.body.rigid_step(t0, t0 + dt).map(|m| (m, dt));
+    Arc::new(v)
 }
 
 /// Every stage any technique runs: one vocabulary for stage lists, timings,

@@ -11,7 +11,7 @@ pub mod human;
 pub mod motion;
 pub mod skin;
 mod step_pose;
-pub use step_pose::{RigPose, StepPose};
+pub use step_pose::{BodyVelocity, RigPose, StepPose};
 
 use crate::geometry::{circumscribe_factor, inside_closed_mesh, Bvh, PseudoNormals, TriMesh};
 
@@ -68,6 +68,10 @@ pub struct SurfaceQuery {
     pub distance: f64,
     /// Outward unit normal of the nearest surface.
     pub normal: DVec3,
+    /// The nearest surface point, m.
+    pub point: DVec3,
+    /// Its mesh triangle, for a mesh body (the exact surface is the mesh).
+    pub triangle: Option<u32>,
 }
 
 /// What [`BodyPose::proximity`] found.
@@ -164,7 +168,7 @@ impl BodyPose {
         if inside {
             n = -n;
         }
-        SurfaceQuery { distance: if inside { -d } else { d }, normal: n }
+        SurfaceQuery { distance: if inside { -d } else { d }, normal: n, point: q, triangle: Some(t) }
     }
 
     /// Exact signed distance to the body. `None` when there is no body.
@@ -188,7 +192,7 @@ impl BodyPose {
         for prim in &self.primitives {
             let (d, n) = prim.distance(p);
             if best.is_none_or(|b| d < b.distance) {
-                best = Some(SurfaceQuery { distance: d, normal: n });
+                best = Some(SurfaceQuery { distance: d, normal: n, point: p - n * d, triangle: None });
             }
         }
         best
@@ -333,6 +337,17 @@ impl BodyModel {
         let h = self.human.as_ref()?;
         let placement = self.placement_transform(t);
         Some(RigPose { joint_transforms: h.joint_transforms(t).iter().map(|a| placement * *a).collect(), camera_bounds: self.fixed_camera_bounds(placement)? })
+    }
+
+    /// Where the body moves rigidly over [t0, t1] (keyframed placement
+    /// only: no walking rig, no mannequin pose keyframes), the motion taking
+    /// a point of its pose at t1 to where that point of the body was at t0.
+    pub fn rigid_step(&self, t0: f64, t1: f64) -> Option<glam::DAffine3> {
+        let posed = self.kind == BodyKind::Mannequin && self.keyframes.iter().any(|k| k.pose.is_some());
+        if self.human.as_ref().is_some_and(|h| h.moves()) || posed {
+            return None;
+        }
+        Some(self.placement_transform(t0) * self.placement_transform(t1).inverse())
     }
 
     /// The rigid placement at time t as one transform (about the pivot `center`).

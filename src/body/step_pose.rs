@@ -3,9 +3,50 @@
 //! for a technique that skins the mesh on its device.
 
 use super::BodyPose;
-use crate::geometry::Aabb;
-use glam::DAffine3;
+use crate::geometry::{Aabb, TriMesh};
+use glam::{DAffine3, DVec3};
 use std::sync::Arc;
+
+/// A moving body's velocity over one step (what a step's `Control` carries).
+#[derive(Debug, Clone, Default)]
+pub struct BodyVelocity {
+    /// Each body-mesh vertex's, m/s.
+    pub vertices: Vec<DVec3>,
+    /// Where the body moves rigidly over the step: the motion taking a point
+    /// of its end pose to where it was at the start, and the step (s). Its
+    /// surface velocity anywhere, rotation included, follows from it.
+    pub rigid: Option<(DAffine3, f64)>,
+}
+
+impl std::ops::Deref for BodyVelocity {
+    type Target = Vec<DVec3>;
+    fn deref(&self) -> &Vec<DVec3> {
+        &self.vertices
+    }
+}
+
+impl BodyVelocity {
+    /// The surface's velocity at its point `q` (m/s) of the end pose `mesh`:
+    /// the rigid motion's where there is one; else the mesh vertices'
+    /// interpolated over `triangle` (barycentric), or the nearest vertex's
+    /// where the point lies on an analytic shape that is not rigid.
+    pub fn at(&self, mesh: &TriMesh, triangle: Option<u32>, q: DVec3) -> DVec3 {
+        if let Some((to_start, dt)) = self.rigid {
+            return (q - to_start.transform_point3(q)) / dt;
+        }
+        if self.vertices.len() != mesh.positions.len() || self.vertices.is_empty() {
+            return DVec3::ZERO;
+        }
+        match triangle {
+            Some(t) => crate::geometry::surface_velocity(&mesh.positions, &mesh.triangles, &self.vertices, t, q),
+            None => {
+                let nearest =
+                    mesh.positions.iter().enumerate().min_by(|a, b| a.1.distance_squared(q).total_cmp(&b.1.distance_squared(q))).map_or(0, |(i, _)| i);
+                self.vertices[nearest]
+            }
+        }
+    }
+}
 
 /// A skinned body's rig at one instant: what the GPU skinning kernels take.
 #[derive(Debug, Clone)]

@@ -4,17 +4,19 @@
 //! result as one thread, bit for bit).
 
 use super::{Contact, Contacts};
-use crate::body::BodyPose;
+use crate::body::{BodyPose, BodyVelocity};
 use glam::DVec3;
 use rayon::prelude::*;
 
-pub fn detect(body: &BodyPose, x: &[DVec3], offset: f64, contacts: &mut Contacts) {
+/// `velocity`: the body's over the step (`None` at rest); each contact
+/// carries the surface's velocity at its nearest point, which the response
+/// and friction act relative to.
+pub fn detect(body: &BodyPose, velocity: Option<&BodyVelocity>, x: &[DVec3], offset: f64, contacts: &mut Contacts) {
     let one = |(p, c): (&DVec3, &mut Option<Contact>)| {
         if let Some(q) = body.query(*p) {
-            if q.distance < 0.0 {
-                // Static bodies: surface at rest. A moving body's surface
-                // velocity is not known to the analytic shapes (see README).
-                *c = Some(Contact { normal: q.normal, target: *p + q.normal * (offset - q.distance), surface_velocity: DVec3::ZERO });
+            if q.distance < offset {
+                let surface_velocity = velocity.map_or(DVec3::ZERO, |v| v.at(&body.mesh, q.triangle, q.point));
+                *c = Some(Contact { normal: q.normal, target: *p + q.normal * (offset - q.distance), surface_velocity });
             }
         }
     };

@@ -51,29 +51,7 @@ impl RayScene {
     }
 }
 
-/// Barycentric coordinates of p (on or near the triangle's plane) in (a, b, c).
-/// Mirrored for the GPU in kernels/bvh.cuh.
-pub fn barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
-    let (v0, v1, v2) = (b - a, c - a, p - a);
-    let (d00, d01, d11, d20, d21) = (v0.dot(v0), v0.dot(v1), v1.dot(v1), v2.dot(v0), v2.dot(v1));
-    let den = d00 * d11 - d01 * d01;
-    if den.abs() < 1e-30 {
-        return DVec3::splat(1.0 / 3.0);
-    }
-    let v = (d11 * d20 - d01 * d21) / den;
-    let w = (d00 * d21 - d01 * d20) / den;
-    DVec3::new(1.0 - v - w, v, w)
-}
-
-/// Velocity of a mesh's surface at point q of triangle t, from per-vertex
-/// velocities. Mirrored for the GPU in kernels/bvh.cuh.
-pub fn surface_velocity(positions: &[DVec3], triangles: &[[u32; 3]], velocity: &[DVec3], t: u32, q: DVec3) -> DVec3 {
-    let tri = triangles[t as usize];
-    let [a, b, c] = tri.map(|i| positions[i as usize]);
-    let w = barycentric(q, a, b, c);
-    let [va, vb, vc] = tri.map(|i| velocity[i as usize]);
-    va * w.x + vb * w.y + vc * w.z
-}
+pub use crate::geometry::{barycentric, surface_velocity};
 
 /// Where the response puts a vertex at `o` whose ray along `d` hit a surface
 /// of outward normal `n` at distance `t`. Mirrored for the GPU in kernels/bvh.cuh.

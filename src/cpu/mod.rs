@@ -424,7 +424,10 @@ impl CpuTechnique {
         let offset = model.collision.offset;
         if let Some(body) = control.body_pose() {
             match self.method {
-                CollisionMethod::Exact => timed(&mut self.times, Stage::Collision, || collision::exact::detect(body, &out.x, offset, contacts)),
+                CollisionMethod::Exact => {
+                    let velocity = control.body_velocity.as_deref();
+                    timed(&mut self.times, Stage::Collision, || collision::exact::detect(body, velocity, &out.x, offset, contacts))
+                }
                 CollisionMethod::Image => {
                     let maps = match &mut self.maps {
                         MapSource::Given { maps, unreported } => {

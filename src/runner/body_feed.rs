@@ -22,7 +22,7 @@ pub struct BodyFeed {
 pub struct StepBody {
     pub pose: Option<StepPose>,
     pub moved: bool,
-    pub velocity: Option<Arc<Vec<glam::DVec3>>>,
+    pub velocity: Option<Arc<crate::body::BodyVelocity>>,
 }
 
 impl BodyFeed {
@@ -51,7 +51,7 @@ impl BodyFeed {
         let new = model.body.at(t_end);
         // From the last step's mesh; after a rig-only step there is none,
         // and the device has its own velocities from its skinning.
-        let velocity = self.pose().map(|old| crate::technique::body_velocity(old, &new, model.sim.dt));
+        let velocity = self.pose().map(|old| crate::technique::body_velocity_over(model, old, &new, t_end - model.sim.dt));
         self.pose = Some(new.into());
         StepBody { pose: self.pose.clone(), moved: true, velocity }
     }
