@@ -29,16 +29,17 @@ struct ClothBuffers {
 }
 
 /// Every compute pipeline of the per-stage and fused steps.
-struct Pipelines {
-    forces: wgpu::ComputePipeline,
-    velocity_modification: Vec<wgpu::ComputePipeline>,
-    integrate: wgpu::ComputePipeline,
-    seam_hold: wgpu::ComputePipeline,
-    seam_close: wgpu::ComputePipeline,
-    seam_rejoin: wgpu::ComputePipeline,
-    collide: wgpu::ComputePipeline,
-    integrate_and_collide: wgpu::ComputePipeline,
-    normals: wgpu::ComputePipeline,
+pub(super) struct Pipelines {
+    pub(super) forces: wgpu::ComputePipeline,
+    /// One per velocity-modification colour class.
+    pub(super) velocity_modification: Vec<wgpu::ComputePipeline>,
+    pub(super) integrate: wgpu::ComputePipeline,
+    pub(super) seam_hold: wgpu::ComputePipeline,
+    pub(super) seam_close: wgpu::ComputePipeline,
+    pub(super) seam_rejoin: wgpu::ComputePipeline,
+    pub(super) collide: wgpu::ComputePipeline,
+    pub(super) integrate_and_collide: wgpu::ComputePipeline,
+    pub(super) normals: wgpu::ComputePipeline,
 }
 
 /// The bind group layouts: the cloth's (group 0) and the maps' (group 1).
@@ -262,7 +263,7 @@ impl WgpuTechnique {
         let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: name.into(), reason })?;
         let buffers = ClothBuffers::new(device, model, &layout);
         let layouts = Layouts::new(device);
-        let p = Pipelines::new(device, model, &layouts);
+        let pipelines = Pipelines::new(device, model, &layouts);
         let groups = buffers.bind_groups(device, &layouts.cloth);
         let ClothBuffers { x, v, seam_closed, reported, pre, params, params_value, .. } = buffers;
         Ok(Self {
@@ -276,17 +277,9 @@ impl WgpuTechnique {
             params,
             params_value,
             groups,
-            forces: p.forces,
-            velocity_modification: p.velocity_modification,
-            integrate: p.integrate,
-            seam_hold: p.seam_hold,
-            seam_close: p.seam_close,
-            seam_rejoin: p.seam_rejoin,
-            collide: p.collide,
-            integrate_and_collide: p.integrate_and_collide,
+            pipelines,
             fusion: Fusion::IntegrateCollide,
             name,
-            normals_pipeline: p.normals,
             tile: Err(tile::grid(model).err().unwrap_or_else(|| "not asked for".into())),
             maps: body_maps(&gpu, model, &layouts.maps),
             pipeline_layouts: layouts.pipelines,

@@ -109,19 +109,11 @@ pub struct WgpuTechnique {
     params_value: Params,
     /// Bind groups by (x_in parity, v_in parity): x_out/v_out are the others.
     groups: Vec<wgpu::BindGroup>,
-    forces: wgpu::ComputePipeline,
-    /// One pipeline per velocity-modification colour class.
-    velocity_modification: Vec<wgpu::ComputePipeline>,
-    integrate: wgpu::ComputePipeline,
-    seam_hold: wgpu::ComputePipeline,
-    seam_close: wgpu::ComputePipeline,
-    seam_rejoin: wgpu::ComputePipeline,
-    collide: wgpu::ComputePipeline,
-    integrate_and_collide: wgpu::ComputePipeline,
+    /// The per-stage and fused kernels (src/t1/build.rs).
+    pipelines: build::Pipelines,
     fusion: Fusion,
     /// The registry entry it was made as (t1 or an ablation of it).
     name: &'static str,
-    normals_pipeline: wgpu::ComputePipeline,
     /// The tile-resident step, or why batched steps do without it.
     tile: Result<tile::TileStep, String>,
     /// (cloth, cloth + maps) pipeline layouts, for the tile step's pipelines.
@@ -293,14 +285,14 @@ impl WgpuTechnique {
             match op {
                 // forces + velocity update: V[d] -> V[1-d] (forward Euler: X[c] -> X[1-c] too)
                 StepOp::Kick => {
-                    plan.push(kernel(k, Stage::Forces, &self.forces, c, d, false));
+                    plan.push(kernel(k, Stage::Forces, &self.pipelines.forces, c, d, false));
                     d = 1 - d;
                     if self.forward_euler {
                         c = 1 - c;
                     }
                 }
                 StepOp::SeamHold => {
-                    plan.push(kernel(k, Stage::Seams, &self.seam_hold, c, d, false));
+                    plan.push(kernel(k, Stage::Seams, &self.pipelines.seam_hold, c, d, false));
                     d = 1 - d;
                 }
                 StepOp::Drift if fusable && ops.get(k + 1) == Some(&StepOp::Collide) => {
@@ -308,28 +300,28 @@ impl WgpuTechnique {
                     plan.push(Dispatch {
                         covers: StageSet::of(&[Stage::Integration, Stage::Collision]),
                         ops: k..k + 2,
-                        ..kernel(k, Stage::Integration, &self.integrate_and_collide, c, d, true)
+                        ..kernel(k, Stage::Integration, &self.pipelines.integrate_and_collide, c, d, true)
                     });
                     (c, d) = (1 - c, 1 - d);
                     k += 1;
                 }
                 StepOp::Drift => {
-                    plan.push(kernel(k, Stage::Integration, &self.integrate, c, d, false));
+                    plan.push(kernel(k, Stage::Integration, &self.pipelines.integrate, c, d, false));
                     c = 1 - c;
                 }
                 StepOp::SeamClose => {
-                    plan.push(kernel(k, Stage::Seams, &self.seam_close, c, d, false));
+                    plan.push(kernel(k, Stage::Seams, &self.pipelines.seam_close, c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
                 // In place on X[c], V[d]: they are the outputs of bind group (1-c, 1-d).
-                StepOp::Collide => plan.push(kernel(k, Stage::Collision, &self.collide, 1 - c, 1 - d, true)),
+                StepOp::Collide => plan.push(kernel(k, Stage::Collision, &self.pipelines.collide, 1 - c, 1 - d, true)),
                 // Velocity modification on the end-of-step state, class by class: X[c], V[d] -> X[1-c], V[1-d] each.
                 StepOp::LimitClass { class, .. } => {
-                    plan.push(kernel(k, Stage::VelocityModification, &self.velocity_modification[class as usize], c, d, false));
+                    plan.push(kernel(k, Stage::VelocityModification, &self.pipelines.velocity_modification[class as usize], c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
                 StepOp::SeamRejoin => {
-                    plan.push(kernel(k, Stage::of_op(op, self.passes), &self.seam_rejoin, c, d, false));
+                    plan.push(kernel(k, Stage::of_op(op, self.passes), &self.pipelines.seam_rejoin, c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
             }
@@ -397,7 +389,7 @@ impl WgpuTechnique {
             label: Some("normals"),
             timestamp_writes: if timestamps { self.timestamp_writes(Stage::Normals) } else { None },
         });
-        p.set_pipeline(&self.normals_pipeline);
+        p.set_pipeline(&self.pipelines.normals);
         p.set_bind_group(0, self.group(1 - self.cur_x, 0), &[]);
         let (gx, gy) = crate::gpu::workgroup_grid(self.n, WORKGROUP);
         p.dispatch_workgroups(gx, gy, 1);
