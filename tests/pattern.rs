@@ -254,6 +254,33 @@ fn a_piece_placed_inside_the_body_is_refused_naming_it() {
     assert!(e.contains("scene.toml") && e.contains("cloth[0].wrap") && e.contains("`wrapper`") && e.contains("inside the body"), "{e}");
 }
 
+/// Start placement checked for real (issue 34, item 5): a grid piece too
+/// within the collision offset of the body, two pieces that start through
+/// each other, and a wrap whose arc passes 360 degrees are refused, naming
+/// the piece and the vertex; nothing runs.
+#[test]
+fn a_start_too_near_the_body_overlapping_pieces_and_a_wrap_past_a_full_turn_are_refused() {
+    let dir = temp_dir("start");
+    let sphere = std::fs::read_to_string(scene_path("drop-sphere")).unwrap();
+    // The sheet's middle 1 mm above the sphere (offset 2 mm): a grid piece.
+    let e = refused(&dir, &sphere.replace("origin = [-0.31, 0.3, 0.31]", "origin = [-0.31, 0.201, 0.31]"));
+    assert!(e.contains("cloth[0].origin") && e.contains("`sheet`") && e.contains("vertex") && e.contains("from the body") && e.contains("2.0 mm"), "{e}");
+    let e = refused(&dir, &sphere.replace("origin = [-0.31, 0.3, 0.31]", "origin = [-0.31, 0.15, 0.31]"));
+    assert!(e.contains("`sheet`") && e.contains("inside the body"), "{e}");
+    // A second sheet standing up through the first.
+    let crossing = sphere.replace(
+        "[body]",
+        "[[cloth]]\nname = \"upright\"\ngrid = [8, 8]\nspacing = 0.02\norigin = [0.005, 0.37, 0.005]\nu_axis = [0.0, 0.0, -1.0]\nv_axis = [0.0, -1.0, 0.0]\nmass = 0.1\nstretch = 80.0\nshear = 30.0\nbend = 4.0\ndamping = 0.003\n\n[body]",
+    );
+    let e = refused(&dir, &crossing);
+    assert!(e.contains("`sheet`") && e.contains("`upright`") && e.contains("overlapping") && e.contains("vertices"), "{e}");
+    // Apart, the two sheets build.
+    Model::build(&from_text(&crossing.replace("origin = [0.005, 0.37, 0.005]", "origin = [0.005, 0.6, 0.005]"))).unwrap();
+    // 0.5 m wide round a 5 cm cylinder: 573 degrees.
+    let e = refused(&dir, &SPHERE_WRAP.replace("radius = 0.25", "radius = 0.05").replace("center = [0.0, 1.0, 0.0]", "center = [0.0, 3.0, 0.0]"));
+    assert!(e.contains("cloth[0].wrap.radius") && e.contains("`wrapper`") && e.contains("more than 360"), "{e}");
+}
+
 #[test]
 fn bad_pattern_inputs_exit_2_naming_file_and_field() {
     let dir = temp_dir("bad");

@@ -12,12 +12,22 @@ use common::*;
 use glam::DVec3;
 use std::sync::Arc;
 
+/// The body of a scene alone (a plane turned every way leaves no place a
+/// cloth is sure to start clear of it).
+fn body_of(text: &str) -> clothbench::body::BodyModel {
+    let loaded = from_text(text);
+    clothbench::body::BodyModel::new(&loaded.scene.body, &loaded.path).unwrap()
+}
+
+/// A scene for looking at a body: its one small cloth far off (a cloth
+/// must start clear of the body).
 fn body_scene(body: &str) -> String {
     format!(
         r#"description = "body"
 [[cloth]]
 grid = [2, 2]
 spacing = 0.1
+origin = [20.0, 20.0, -20.0]
 mass = 0.01
 stretch = 1.0
 shear = 1.0
@@ -45,8 +55,7 @@ fn every_body_kind_faces_outward_in_every_placement() {
     for text in bodies {
         for rotate in [[0.0, 0.0, 0.0], [30.0, -50.0, 110.0]] {
             let full = format!("{text}\n[[body.keyframe]]\ntime = 0.0\ntranslate = [0.2, 0.1, -0.3]\nrotate = [{}, {}, {}]\n", rotate[0], rotate[1], rotate[2]);
-            let model = Model::build(&from_text(&body_scene(&full))).unwrap();
-            let pose = model.body.at(0.0);
+            let pose = body_of(&body_scene(&full)).at(0.0);
             for (part, v) in pose.mesh.part_volumes().iter().enumerate() {
                 assert!(*v > 0.0, "{text} rotated {rotate:?}: part {part} has signed volume {v} (triangles face inward)");
             }
@@ -76,8 +85,7 @@ fn every_body_kind_faces_outward_in_every_placement() {
 #[test]
 fn plane_slab_triangles_face_up_with_the_plane_normal() {
     // The old basis (u, n, v) had determinant −1 and turned the slab inside out.
-    let model = Model::build(&from_text(&body_scene("kind = \"plane\"\ncenter = [0.0, 0.0, 0.0]\naxis = [0.0, 1.0, 0.0]\nsize = 2.0"))).unwrap();
-    let mesh = model.body.at(0.0).mesh;
+    let mesh = body_of(&body_scene("kind = \"plane\"\ncenter = [0.0, 0.0, 0.0]\naxis = [0.0, 1.0, 0.0]\nsize = 2.0")).at(0.0).mesh;
     let top: Vec<_> = mesh
         .triangles
         .iter()
@@ -511,7 +519,10 @@ fn a_body_the_maps_cannot_see_is_refused_with_a_message() {
 #[test]
 fn ground_truth_is_the_same_on_every_core_as_on_one() {
     let mut scene = load("occlusion");
-    scene.scene.cloths[0].grid = [150, 150]; // enough vertices to spread over the cores
+    // Enough vertices to spread over the cores, over the same extent.
+    let c = &mut scene.scene.cloths[0];
+    c.spacing *= (c.grid[0] - 1) as f64 / 149.0;
+    c.grid = [150, 150];
     let model = Model::build(&scene).unwrap();
     let body = model.body.at(0.0);
     let mut r = Lcg(7);

@@ -259,9 +259,10 @@ impl Model {
                 None => asm.add_grid(cl),
             }
         }
-        if let Some(pose) = with_pose {
-            Self::check_clear_of_body(scene, &asm, pose, &piece_error)?;
+        if body.is_present() {
+            Self::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
+        Self::check_pieces_apart(scene, &asm, &piece_error)?;
         let pieces::Assembly { pieces, x, mass, damping, pinned, mut springs, triangles, edges } = asm;
         // Springs with zero stiffness do nothing: leave them out.
         springs.retain(|s| s.k > 0.0);
@@ -314,32 +315,76 @@ impl Model {
         Ok(outlines)
     }
 
-    /// A pattern piece must start outside the body: the collision response
-    /// would push it out through itself.
+    /// Every piece must start at least the collision offset outside the
+    /// body (grid pieces too): the response would push a vertex inside out
+    /// through the cloth, and one within the offset starts in contact.
     fn check_clear_of_body(
         scene: &LoadedScene,
         asm: &pieces::Assembly,
         pose: &crate::body::BodyPose,
         piece_error: &impl Fn(usize, &str, String) -> PieceError,
     ) -> Result<(), ModelError> {
+        let offset = scene.scene.collision.offset;
         for (ci, piece) in asm.pieces.iter().enumerate() {
-            if piece.is_grid() {
-                continue;
-            }
             let range = piece.first as usize..(piece.first + piece.count) as usize;
-            let inside = asm.x[range.clone()].iter().enumerate().filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance))).find(|(_, d)| *d < 0.0);
-            if let Some((v, d)) = inside {
+            // The deepest vertex is the one to name.
+            let near = asm.x[range.clone()]
+                .iter()
+                .enumerate()
+                .filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance)))
+                .filter(|(_, d)| *d < offset)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((v, d)) = near {
                 let p = asm.x[range.start + v];
                 let key = if scene.scene.cloths[ci].wrap.is_some() { "wrap" } else { "origin" };
+                let where_ = if d < 0.0 { format!("{:.1} mm inside the body", -d * 1e3) } else { format!("only {:.1} mm from the body", d * 1e3) };
                 let message = format!(
-                    "piece `{}` starts inside the body (its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {:.1} mm deep): place it clear of the body",
+                    "piece `{}` starts too near the body: its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {where_} (at least the collision offset, {:.1} mm, is needed): place it clear of the body",
                     piece.name,
                     p.x,
                     p.y,
                     p.z,
-                    -d * 1e3
+                    offset * 1e3
                 );
                 return Err(piece_error(ci, key, message).into());
+            }
+        }
+        Ok(())
+    }
+
+    /// No two pieces may start overlapping: an edge of one through a
+    /// triangle of another is a crossing no response undoes.
+    fn check_pieces_apart(scene: &LoadedScene, asm: &pieces::Assembly, piece_error: &impl Fn(usize, &str, String) -> PieceError) -> Result<(), ModelError> {
+        if asm.pieces.len() < 2 {
+            return Ok(());
+        }
+        let piece_of = |v: u32| asm.pieces.iter().position(|p| v >= p.first && v < p.first + p.count).unwrap_or(0);
+        let bvh = crate::geometry::Bvh::build(&asm.x, &asm.triangles);
+        let mut candidates = Vec::new();
+        for e in &asm.edges {
+            let (p, q) = (asm.x[e[0] as usize], asm.x[e[1] as usize]);
+            let mut b = crate::geometry::Aabb::EMPTY;
+            b.grow(p);
+            b.grow(q);
+            bvh.overlapping(&b, &mut candidates);
+            let mine = piece_of(e[0]);
+            let hit = candidates.iter().map(|&t| asm.triangles[t as usize]).find(|tri| {
+                let [a, b, c] = tri.map(|i| asm.x[i as usize]);
+                piece_of(tri[0]) != mine && crate::geometry::segment_crosses_triangle(p, q, a, b, c)
+            });
+            if let Some(tri) = hit {
+                let (a, b) = (&asm.pieces[mine], &asm.pieces[piece_of(tri[0])]);
+                let key = if scene.scene.cloths[mine].wrap.is_some() { "wrap" } else { "origin" };
+                let message = format!(
+                    "pieces `{}` and `{}` start overlapping: the edge between vertices {} and {} of `{}` passes through a triangle of `{}`; place them apart",
+                    a.name,
+                    b.name,
+                    e[0] - a.first,
+                    e[1] - a.first,
+                    a.name,
+                    b.name
+                );
+                return Err(piece_error(mine, key, message).into());
             }
         }
         Ok(())

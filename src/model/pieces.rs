@@ -104,6 +104,17 @@ impl Assembly {
                 *radius = fitted;
             }
         }
+        if let pattern::Placement::Wrap { radius, .. } = place {
+            let (lo, hi) = mesh.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+            let arc = ((hi - lo) / radius).to_degrees();
+            if arc > 360.0 {
+                let key = if cl.wrap.as_ref().is_some_and(|w| w.clearance.is_some()) { "wrap.clearance" } else { "wrap.radius" };
+                return Err((
+                    key,
+                    format!("piece `{}` is {:.3} m wide: wrapped at radius {radius:.3} m its arc is {arc:.0} deg, more than 360 (it would overlap itself); give a larger radius or a narrower piece", cl.name, hi - lo),
+                ));
+            }
+        }
         let first = self.x.len() as u32;
         let g = |v: u32| first + v;
         self.x.extend(mesh.points.iter().map(|p| place.place(*p)));
