@@ -153,6 +153,39 @@ fn a_bench_sweep_files_one_bench_row_per_size_and_technique() {
     assert!(err.contains("bench.toml: axis[1].field") && err.contains("simulation.dt"), "{err}");
 }
 
+/// Ctrl-C (SIGINT to the sweep alone) stops the sweep: no job starts after
+/// it, the running one is filed, and it exits 130 with fewer rows than jobs.
+#[test]
+fn an_interrupted_sweep_starts_no_more_jobs_and_keeps_what_finished() {
+    let d = dir("stop");
+    // Each job records: a job that ran leaves its file, filed or not.
+    let spec = sweep_file(
+        &d,
+        "steps = 100000\nrecord = \"mcap\"\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, 0.0009, 0.0008, 0.0007, 0.0006, 0.0005, 0.0004, 0.0003]\n",
+    );
+    let out = d.join("out");
+    let mut child = Command::new(clothbench_bin())
+        .args(["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv = out.join("results.csv");
+    let t0 = std::time::Instant::now();
+    while !csv.exists() {
+        assert!(t0.elapsed().as_secs() < 120, "no job finished");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let (_, rows) = csv_rows(&csv);
+    assert!(!rows.is_empty() && rows.len() < 8, "{} of 8 jobs filed", rows.len());
+    let recorded = std::fs::read_dir(out.join("jobs")).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "mcap")).count();
+    assert_eq!(recorded, rows.len(), "jobs ran after the interrupt: {recorded} recordings, {} rows", rows.len());
+    assert!(out.join("summary.md").is_file());
+}
+
 #[test]
 fn run_set_changes_the_effective_scene_and_a_bad_setting_names_the_field() {
     let d = dir("set");

@@ -45,7 +45,8 @@ pub fn run_job(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(Strin
 }
 
 /// Runs `jobs` with `cpu_workers` CPU jobs and one job per GPU at once;
-/// each result goes to `done` as it finishes (in the calling thread).
+/// each result goes to `done` as it finishes (in the calling thread); once
+/// `done` says stop, no further job starts.
 pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize, mut done: impl FnMut(JobResult) -> bool) {
     let (gpu, cpu): (Vec<_>, Vec<_>) = jobs.into_iter().partition(|(j, _)| j.on_gpu());
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -54,8 +55,10 @@ pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize,
     let threads = (cores / cpu_workers).max(1).to_string();
     let (tx, rx) = mpsc::channel();
     let mut handles = Vec::new();
+    let mut queues = Vec::new();
     let mut pool = |queue: Vec<(Job, Option<PathBuf>)>, workers: Vec<Vec<(String, String)>>| {
         let queue = Arc::new(Mutex::new(VecDeque::from(queue)));
+        queues.push(queue.clone());
         for env in workers {
             let (queue, tx, binary) = (queue.clone(), tx.clone(), binary.to_path_buf());
             handles.push(std::thread::spawn(move || loop {
@@ -72,7 +75,10 @@ pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize,
     drop(tx);
     for r in rx {
         if !done(r) {
-            break;
+            // Stopped: no job starts after this; the running ones finish and are filed.
+            for q in &queues {
+                q.lock().unwrap().clear();
+            }
         }
     }
     for h in handles {
