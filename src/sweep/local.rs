@@ -28,7 +28,8 @@ pub fn gpu_count() -> usize {
 pub fn run_job(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(String, String)]) -> JobResult {
     let t0 = Instant::now();
     let mut cmd = Command::new(binary);
-    cmd.args(job.args(record_to)).env("CLOTHBENCH_NO_PROGRESS", "1");
+    // Piped, a job's stderr is no terminal: it draws no progress bar.
+    cmd.args(job.args(record_to));
     for (k, v) in env {
         cmd.env(k, v);
     }

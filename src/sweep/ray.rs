@@ -67,7 +67,7 @@ fn job_list(binary: &Path, jobs: &[(Job, Option<PathBuf>)], paths: &WorkerPaths)
             "technique": job.technique,
             "argv": argv,
             "gpu": job.on_gpu(),
-            "env": threads.into_iter().chain([("CLOTHBENCH_NO_PROGRESS", "1")]).collect::<std::collections::BTreeMap<_, _>>(),
+            "env": threads.into_iter().collect::<std::collections::BTreeMap<_, _>>(),
             "record": record_at.map(|r| r.display().to_string()),
             "return_recording": paths.relative,
         }));
