@@ -107,6 +107,12 @@ pub struct BodyPose {
 }
 
 impl BodyPose {
+    /// The bounds the image method's cameras frame: the box fixed for the
+    /// whole motion where there is one, else the mesh's own.
+    pub fn framed_bounds(&self) -> crate::geometry::Aabb {
+        self.camera_bounds.unwrap_or_else(|| self.mesh.bounds())
+    }
+
     /// The view axis of the image method's cameras for this body: along a plane's normal (its largest
     /// component), else the thinnest axis of the body's box, z where that is
     /// within 5% of the thinnest (a mannequin is seen from the front).

@@ -86,7 +86,7 @@ impl StepPose {
     /// The bounds the image method's cameras frame: fixed over a walk, else the mesh's.
     pub fn camera_bounds(&self) -> Aabb {
         match self {
-            StepPose::Whole(p) => p.camera_bounds.unwrap_or_else(|| p.mesh.bounds()),
+            StepPose::Whole(p) => p.framed_bounds(),
             StepPose::Rig(r) => r.camera_bounds,
         }
     }

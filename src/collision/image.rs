@@ -46,7 +46,7 @@ pub enum Camera {
 /// The box the cameras are placed on: the body's bounds plus a margin, so no
 /// surface lies exactly on a near or far plane.
 pub fn camera_box(body: &BodyPose, offset: f64) -> Aabb {
-    camera_box_around(body.camera_bounds.unwrap_or_else(|| body.mesh.bounds()), offset)
+    camera_box_around(body.framed_bounds(), offset)
 }
 
 /// The cameras' box around bounds `b` (m): `camera_box`'s margin.

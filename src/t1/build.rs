@@ -69,7 +69,7 @@ fn check_fits(name: &'static str, gpu: &GpuContext, model: &Model, collision: Co
 }
 
 impl ClothBuffers {
-    fn new(device: &wgpu::Device, model: &Model, layout: &ClothLayout) -> Self {
+    fn new(device: &wgpu::Device, model: &Model, layout: &ClothLayout, tile_grid: Option<&tile::TileGrid>) -> Self {
         let n = model.vertex_count();
         let x0 = positions(&model.rest_positions, model);
         let zero4 = vec![[0f32; 4]; n];
@@ -98,7 +98,7 @@ impl ClothBuffers {
         });
         let tile_grid = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("tile grid"),
-            contents: bytemuck::bytes_of(&tile::grid(model).unwrap_or(bytemuck::Zeroable::zeroed())),
+            contents: bytemuck::bytes_of(&tile_grid.copied().unwrap_or(bytemuck::Zeroable::zeroed())),
             usage: wgpu::BufferUsages::UNIFORM,
         });
         Self {
@@ -261,7 +261,8 @@ impl WgpuTechnique {
         check_fits(name, &gpu, model, collision)?;
         let device = &gpu.device;
         let layout = ClothLayout::build(model).map_err(|reason| TechniqueError::Unavailable { technique: name.into(), reason })?;
-        let buffers = ClothBuffers::new(device, model, &layout);
+        let tile_grid = tile::grid(model);
+        let buffers = ClothBuffers::new(device, model, &layout, tile_grid.as_ref().ok());
         let layouts = Layouts::new(device);
         let pipelines = Pipelines::new(device, model, &layouts);
         let groups = buffers.bind_groups(device, &layouts.cloth);
@@ -280,7 +281,7 @@ impl WgpuTechnique {
             pipelines,
             fusion: Fusion::IntegrateCollide,
             name,
-            tile: Err(tile::grid(model).err().unwrap_or_else(|| "not asked for".into())),
+            tile: Err(tile_grid.err().unwrap_or_else(|| "not asked for".into())),
             maps: body_maps(&gpu, model, &layouts.maps),
             pipeline_layouts: layouts.pipelines,
             cur_x: 0,
