@@ -124,7 +124,7 @@ extern "C" __global__ void ray_contacts(StepParams P, RayParams R, const Vec4* _
                                         const Vec3* __restrict__ body_normals, const float* __restrict__ body_vel, const unsigned* __restrict__ part_starts,
                                         const BvhNode* __restrict__ cloth_nodes, const unsigned* __restrict__ cloth_tris, Vec4* __restrict__ buffer,
                                         Vec4* __restrict__ target, Vec4* __restrict__ surface, Vec4* __restrict__ rays, unsigned* __restrict__ counters,
-                                        Vec4* __restrict__ pre, const unsigned* __restrict__ cloth_partner) {
+                                        Vec4* __restrict__ pre, const unsigned* __restrict__ cloth_weld_root) {
     unsigned i = thread_index();
     if (i >= P.n) return;
     RayWorld w = {R.has_body ? body_nodes : nullptr,
@@ -142,7 +142,7 @@ extern "C" __global__ void ray_contacts(StepParams P, RayParams R, const Vec4* _
                   R.swept,
                   P.dt,
                   P.offset,
-                  cloth_partner};
+                  cloth_weld_root};
     Vec4 xi = x[i];
     if (P.write_pre) pre[i] = with_w(xyz(xi), 0.f);
     CastRay cast[2];

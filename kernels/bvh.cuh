@@ -209,10 +209,22 @@ struct RayHit {
     int overflowed;
 };
 
-// The nearest triangle the ray hits within tmax, skipping triangles that
-// contain vertex `skip` or `skip_also` (a cloth vertex's own triangles and
-// its seam partner's; -1 for none).
-CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip, int skip_also = -1) {
+// Whether triangle (ia, ib, ic) is one of cloth vertex `skip`'s own: it
+// holds the vertex, or (weld_root non-null) a member of its weld group
+// (sewn, they are one point). skip < 0: none is.
+CB_HD bool own_triangle(unsigned ia, unsigned ib, unsigned ic, int skip, const unsigned* weld_root) {
+    if (skip < 0) return false;
+    unsigned v = (unsigned)skip;
+    if (ia == v || ib == v || ic == v) return true;
+    if (!weld_root || weld_root[v] == 0xffffffffu) return false;
+    unsigned r = weld_root[v];
+    return weld_root[ia] == r || weld_root[ib] == r || weld_root[ic] == r;
+}
+
+// The nearest triangle the ray hits within tmax, skipping cloth vertex
+// `skip`'s own triangles (own_triangle; -1 for none).
+CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* triangles, Vec3 org, Vec3 dir, float tmax, int skip,
+                       const unsigned* weld_root = nullptr) {
     RayHit best = {-1, tmax, 0};
     Vec3 inv = v3(1.f / dir.x, 1.f / dir.y, 1.f / dir.z);
     int stack[BVH_STACK];
@@ -225,8 +237,7 @@ CB_HD RayHit bvh_trace(const BvhNode* nodes, Points positions, const unsigned* t
         if (nd.primitive >= 0) {
             unsigned p = (unsigned)nd.primitive;
             unsigned ia = triangles[3 * p], ib = triangles[3 * p + 1], ic = triangles[3 * p + 2];
-            if (skip >= 0 && (ia == (unsigned)skip || ib == (unsigned)skip || ic == (unsigned)skip)) continue;
-            if (skip_also >= 0 && (ia == (unsigned)skip_also || ib == (unsigned)skip_also || ic == (unsigned)skip_also)) continue;
+            if (own_triangle(ia, ib, ic, skip, weld_root)) continue;
             float t;
             if (ray_triangle(org, dir, point(positions, ia), point(positions, ib), point(positions, ic), best.t, &t) && (best.primitive < 0 || t < best.t)) {
                 best.primitive = nd.primitive;

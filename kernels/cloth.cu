@@ -22,32 +22,27 @@ __device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, 
         Link l = links[s * P.n + i];
         f = f + spring_force(x, xyz(x_in[l.other]), l.rest, l.k);
     }
-    if (p.partner >= 0 && seam_closed[i] == 0u) {
-        f = f + (xyz(x_in[p.partner]) - x) * p.seam_k;
-    }
+    if (p.seam_a >= 0 && seam_closed[i] == 0u) f = f + seam_force(x_in, vp, i);
     return kicked_velocity(v, f, p.inv_mass, p.damping, P.kick, P.damping_theta);
 }
 
-// A closed pair's mean velocity (seam hold).
+// A closed seam's velocity (seam hold): its weld group's mean, or a slide's target.
 __device__ __forceinline__ Vec3 held_velocity(unsigned i, const Vec4* v_in, const VertexParams* vp, const unsigned* seam_closed) {
-    Vec3 v = xyz(v_in[i]);
-    int p = vp[i].partner;
-    if (p >= 0 && seam_closed[i] == 1u) v = seam_mean(v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
-    return v;
+    if (vp[i].seam_a >= 0 && seam_closed[i] == 1u) return seam_value(v_in, vp, i);
+    return xyz(v_in[i]);
 }
 
-// Seam closing (rejoin: re-merging closed pairs, else closing pairs under
+// Seam closing (rejoin: re-merging closed seams, else closing those within
 // their tolerance): x and v of vertex i after it; whether it joined.
 __device__ __forceinline__ bool seam_join(unsigned i, const Vec4* x_in, const Vec4* v_in, const VertexParams* vp, const unsigned* seam_closed, unsigned rejoin,
                                           Vec3* x, Vec3* v) {
     *x = xyz(x_in[i]);
     *v = xyz(v_in[i]);
-    int p = vp[i].partner;
-    if (p < 0) return false;
-    bool join = rejoin ? seam_closed[i] == 1u : (seam_closed[i] == 0u && length(xyz(x_in[p]) - *x) < vp[i].seam_tol);
+    if (vp[i].seam_a < 0) return false;
+    bool join = rejoin ? seam_closed[i] == 1u : (seam_closed[i] == 0u && seam_within_tolerance(x_in, vp, seam_closed, i));
     if (join) {
-        *x = seam_mean(*x, xyz(x_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
-        *v = seam_mean(*v, xyz(v_in[p]), vp[i].inv_mass, vp[p].inv_mass, vp[i].mass, vp[p].mass);
+        *x = seam_value(x_in, vp, i);
+        *v = seam_value(v_in, vp, i);
     }
     return join;
 }
@@ -116,8 +111,8 @@ extern "C" __global__ void velocity_modification_class(StepParams P, unsigned co
     modified(P, colour, i, x_in, v_in, limit_links, &x_out[i], &v_out[i]);
 }
 
-// Seams (shaders/seams.wgsl): hold gives closed pairs their mean velocity;
-// close closes pairs under their tolerance; rejoin re-merges closed pairs.
+// Seams (shaders/seams.wgsl): hold gives closed seams their one velocity;
+// close closes seams within their tolerance; rejoin re-merges closed ones.
 extern "C" __global__ void seam_hold(StepParams P, const Vec4* __restrict__ v_in, Vec4* __restrict__ v_out, const VertexParams* __restrict__ vp,
                                      const unsigned* __restrict__ seam_closed) {
     unsigned i = vertex_index();
@@ -135,16 +130,35 @@ extern "C" __global__ void seam_close(StepParams P, const Vec4* __restrict__ x_i
     v_out[i] = with_w(v, 0.f);
 }
 
-// Cloth vertex normals: area-weighted sum over the vertex's triangles.
-extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec4* __restrict__ out, const unsigned* __restrict__ tri_offsets,
-                                   const unsigned* __restrict__ tri_list, const unsigned* __restrict__ triangles) {
-    unsigned i = vertex_index();
-    if (i >= P.n) return;
+// Area-weighted sum of the normals of vertex i's triangles.
+__device__ __forceinline__ Vec3 normal_sum(unsigned i, const Vec4* x, const unsigned* tri_offsets, const unsigned* tri_list, const unsigned* triangles) {
     Vec3 n = v3(0.f, 0.f, 0.f);
     for (unsigned s = tri_offsets[i]; s < tri_offsets[i + 1]; ++s) {
         unsigned t = tri_list[s];
         Vec3 a = xyz(x[triangles[3 * t]]), b = xyz(x[triangles[3 * t + 1]]), c = xyz(x[triangles[3 * t + 2]]);
         n = n + cross(b - a, c - a);
+    }
+    return n;
+}
+
+// Cloth vertex normals: area-weighted sum over the vertex's triangles; a
+// closed weld group's members share one, over all their triangles, summed
+// from the root.
+extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec4* __restrict__ out, const unsigned* __restrict__ tri_offsets,
+                                   const unsigned* __restrict__ tri_list, const unsigned* __restrict__ triangles, const VertexParams* __restrict__ vp,
+                                   const unsigned* __restrict__ seam_closed) {
+    unsigned i = vertex_index();
+    if (i >= P.n) return;
+    Vec3 n;
+    if (vp[i].seam_a >= 0 && !is_slide(vp[i]) && seam_closed[i] == 1u) {
+        unsigned root = (unsigned)vp[i].seam_b, j = root;
+        n = v3(0.f, 0.f, 0.f);
+        do {
+            n = n + normal_sum(j, x, tri_offsets, tri_list, triangles);
+            j = (unsigned)vp[j].seam_a;
+        } while (j != root);
+    } else {
+        n = normal_sum(i, x, tri_offsets, tri_list, triangles);
     }
     float l = length(n);
     if (l > 0.f) n = n / l;

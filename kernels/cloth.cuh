@@ -93,17 +93,6 @@ CB_HD Vec3 collision_response(Vec3 v, Vec3 n, float mu, float resilience) {
     return tangential * keep - n * (vn * resilience);
 }
 
-// A closed seam's value for vertex i of pair (i, j) (seam_mean of src/cpu).
-CB_HD Vec3 seam_mean(Vec3 a, Vec3 b, float inv_mass_i, float inv_mass_j, float mass_i, float mass_j) {
-    if (inv_mass_i == 0.f) {
-        return a;
-    }
-    if (inv_mass_j == 0.f) {
-        return b;
-    }
-    return (a * mass_i + b * mass_j) / (mass_i + mass_j);
-}
-
 // to_camera of src/collision/image.rs: the view axis (0 x, 1 y, 2 z) last.
 CB_HD Vec3 to_camera(Vec3 p, unsigned axis) {
     if (axis == 0u) {
@@ -225,15 +214,86 @@ CB_HD bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Ve
     return true;
 }
 
+// A vertex's seam (src/gpu/layout.rs): a weld group member (slide_t < 0)
+// or a slide (slide_t in [0, 1]); seam_a < 0: none.
 struct VertexParams {
     float inv_mass;  // 1/kg
     float mass;      // kg
     float damping;   // N s/m
-    int partner;     // seam partner, -1 for none
+    int seam_a;      // weld member: the next member of its group's ring; slide: the segment's start; -1: no seam
     float seam_k;    // N/m
     float seam_tol;  // m
-    float pad0, pad1;
+    int seam_b;      // weld member: its group's root (first member); slide: the segment's end
+    float slide_t;   // slide: where on the segment; weld member: -1
 };
+
+// ---- Seams (src/cpu/seams.rs; shaders/common.wgsl mirrors them). A weld
+// group's members form a ring (seam_a) from its root (seam_b) in ascending
+// order: every member sums from the root, so all get the same bits. ----
+
+CB_HD bool is_slide(const VertexParams& p) { return p.slide_t >= 0.f; }
+
+// Where slide i is held, of `values` (positions or velocities).
+CB_HD Vec3 slide_target(const Vec4* values, const VertexParams* vp, unsigned i) {
+    Vec3 a = xyz(values[vp[i].seam_a]), b = xyz(values[vp[i].seam_b]);
+    return a + (b - a) * vp[i].slide_t;
+}
+
+// A weld group's common value (WeldGroup::mean): the first pinned member's,
+// else the mass-weighted mean.
+CB_HD Vec3 weld_mean(const Vec4* values, const VertexParams* vp, unsigned i) {
+    unsigned root = (unsigned)vp[i].seam_b, j = root;
+    Vec3 sum = v3(0.f, 0.f, 0.f);
+    float total = 0.f;
+    do {
+        if (vp[j].inv_mass == 0.f) return xyz(values[j]);
+        sum = sum + xyz(values[j]) * vp[j].mass;
+        total += vp[j].mass;
+        j = (unsigned)vp[j].seam_a;
+    } while (j != root);
+    return sum / total;
+}
+
+// A closed seam vertex's value of `values`.
+CB_HD Vec3 seam_value(const Vec4* values, const VertexParams* vp, unsigned i) {
+    return is_slide(vp[i]) ? slide_target(values, vp, i) : weld_mean(values, vp, i);
+}
+
+// Whether the weld group of member i has all its members within its
+// tolerance of each other at positions x (WeldGroup::within_tolerance).
+CB_HD bool weld_within_tolerance(const Vec4* x, const VertexParams* vp, unsigned i) {
+    float tol = vp[i].seam_tol;
+    unsigned root = (unsigned)vp[i].seam_b, j = root;
+    do {
+        for (unsigned l = (unsigned)vp[j].seam_a; l != root; l = (unsigned)vp[l].seam_a)
+            if (!(length(xyz(x[j]) - xyz(x[l])) < tol)) return false;
+        j = (unsigned)vp[j].seam_a;
+    } while (j != root);
+    return true;
+}
+
+// Whether vertex i's open seam closes at positions x (src/cpu/seams.rs,
+// close_seams): a weld group whose members are all within its tolerance;
+// a slide within its tolerance of its target, or whose segment's ends are
+// both welded (closed, or closing now: their flags may change during this
+// very launch, but only where weld_within_tolerance holds, so the answer
+// does not depend on when they are read).
+CB_HD bool seam_within_tolerance(const Vec4* x, const VertexParams* vp, const unsigned* seam_closed, unsigned i) {
+    if (!is_slide(vp[i])) return weld_within_tolerance(x, vp, i);
+    if (length(slide_target(x, vp, i) - xyz(x[i])) < vp[i].seam_tol) return true;
+    unsigned a = (unsigned)vp[i].seam_a, b = (unsigned)vp[i].seam_b;
+    return (seam_closed[a] == 1u || weld_within_tolerance(x, vp, a)) && (seam_closed[b] == 1u || weld_within_tolerance(x, vp, b));
+}
+
+// Vertex i's open-seam force: towards every other member of its weld group,
+// or a slide towards its target (src/cpu/seams.rs, add_seam_forces).
+CB_HD Vec3 seam_force(const Vec4* x, const VertexParams* vp, unsigned i) {
+    Vec3 xi = xyz(x[i]);
+    if (is_slide(vp[i])) return (slide_target(x, vp, i) - xi) * vp[i].seam_k;
+    Vec3 f = v3(0.f, 0.f, 0.f);
+    for (unsigned j = (unsigned)vp[i].seam_a; j != i; j = (unsigned)vp[j].seam_a) f = f + (xyz(x[j]) - xi) * vp[i].seam_k;
+    return f;
+}
 
 struct Link {
     unsigned other;

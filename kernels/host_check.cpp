@@ -41,8 +41,15 @@ void cb_collision_response(const float* v, const float* n, float mu, float resil
     store(collision_response(load(v), load(n), mu, resilience), out);
 }
 
-void cb_seam_mean(const float* a, const float* b, float inv_mass_i, float inv_mass_j, float mass_i, float mass_j, float* out) {
-    store(seam_mean(load(a), load(b), inv_mass_i, inv_mass_j, mass_i, mass_j), out);
+// Vertex i's seam arithmetic on positions x (Vec4s), the GPU layout's
+// params and per-vertex closed flags: its open-seam force, its closed
+// value, and whether it closes (1).
+int cb_seam(const float* x, const void* vp, const unsigned* seam_closed, unsigned i, float* force, float* value) {
+    const Vec4* xs = (const Vec4*)x;
+    const VertexParams* p = (const VertexParams*)vp;
+    store(seam_force(xs, p, i), force);
+    store(seam_value(xs, p, i), value);
+    return seam_within_tolerance(xs, p, seam_closed, i) ? 1 : 0;
 }
 
 // 1 and the normal and target when the point is inside the maps' body.

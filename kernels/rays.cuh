@@ -188,9 +188,10 @@ struct RayWorld {
     unsigned swept;    // the ray grows by |v_rel| dt
     float dt;          // s
     float offset;      // m
-    // Per cloth vertex, its seam partner (0xffffffff: none), whose triangles
-    // are no obstacle either (sewn, the two are one point); null: no seams.
-    const unsigned* cloth_partner;
+    // Per cloth vertex, its weld group's root (0xffffffff: none): the
+    // group's triangles are no obstacle to its members (sewn, they are one
+    // point); null: no seams.
+    const unsigned* cloth_weld_root;
 };
 
 enum ContactKind { CONTACT_NONE = 0, CONTACT_BODY = 1, CONTACT_CLOTH = 2 };
@@ -243,8 +244,7 @@ CB_HD Hit cast_ray(const RayWorld& w, unsigned vertex, Vec3 o, Vec3 d, float len
         }
     }
     if (w.cloth_nodes) {
-        int partner = w.cloth_partner && w.cloth_partner[vertex] != 0xffffffffu ? (int)w.cloth_partner[vertex] : -1;
-        RayHit h = bvh_trace(w.cloth_nodes, w.cloth_positions, w.cloth_triangles, o, d, best.t, (int)vertex, partner);
+        RayHit h = bvh_trace(w.cloth_nodes, w.cloth_positions, w.cloth_triangles, o, d, best.t, (int)vertex, w.cloth_weld_root);
         *overflowed |= h.overflowed;
         if (h.primitive >= 0) {
             const unsigned* t = w.cloth_triangles + 3 * (unsigned)h.primitive;

@@ -14,11 +14,11 @@ struct VertexParams {
     inv_mass: f32,   // 1/kg, 0 when pinned
     mass: f32,       // kg
     damping: f32,    // N s/m
-    partner: i32,    // seam partner vertex, -1 for none
+    seam_a: i32,     // weld member: next member of its group's ring; slide: segment start; -1: no seam
     seam_k: f32,     // N/m
     seam_tol: f32,   // m
-    pad0: f32,
-    pad1: f32,
+    seam_b: i32,     // weld member: its group's root; slide: segment end
+    slide_t: f32,    // slide: where on the segment; weld member: -1
 }
 
 struct Link {
@@ -113,16 +113,104 @@ fn collision_response(v: vec3<f32>, n: vec3<f32>, mu: f32, resilience: f32) -> v
     return tangential * keep - n * (vn * resilience);
 }
 
-// A closed seam's value for vertex i of pair (i, j): its own when i is
-// pinned, j's when only j is, else the mass-weighted mean (seam_mean in src/cpu).
-fn seam_mean(a: vec3<f32>, b: vec3<f32>, i: u32, j: u32) -> vec3<f32> {
-    if (vp[i].inv_mass == 0.0) {
-        return a;
+// ---- Seams (kernels/cloth.cuh has the same, src/cpu/seams.rs the
+// reference). A weld group's members form a ring (seam_a) from its root
+// (seam_b) in ascending order: every member sums from the root. ----
+
+fn is_slide(i: u32) -> bool {
+    return vp[i].slide_t >= 0.0;
+}
+
+// Where slide i is held, of x_in (positions) or v_in (velocities).
+fn slide_target_x(i: u32) -> vec3<f32> {
+    return mix(x_in[u32(vp[i].seam_a)].xyz, x_in[u32(vp[i].seam_b)].xyz, vp[i].slide_t);
+}
+
+fn slide_target_v(i: u32) -> vec3<f32> {
+    return mix(v_in[u32(vp[i].seam_a)].xyz, v_in[u32(vp[i].seam_b)].xyz, vp[i].slide_t);
+}
+
+// A weld group's common value (WeldGroup::mean): the first pinned member's,
+// else the mass-weighted mean; of x_in (positions) or v_in.
+fn weld_mean(i: u32, positions: bool) -> vec3<f32> {
+    let root = u32(vp[i].seam_b);
+    var j = root;
+    var sum = vec3<f32>(0.0);
+    var total = 0.0;
+    loop {
+        var value = v_in[j].xyz;
+        if (positions) {
+            value = x_in[j].xyz;
+        }
+        if (vp[j].inv_mass == 0.0) {
+            return value;
+        }
+        sum = sum + value * vp[j].mass;
+        total = total + vp[j].mass;
+        j = u32(vp[j].seam_a);
+        if (j == root) {
+            break;
+        }
     }
-    if (vp[j].inv_mass == 0.0) {
-        return b;
+    return sum / total;
+}
+
+// A closed seam vertex's position (positions) or velocity.
+fn seam_value(i: u32, positions: bool) -> vec3<f32> {
+    if (is_slide(i)) {
+        if (positions) {
+            return slide_target_x(i);
+        }
+        return slide_target_v(i);
     }
-    return (a * vp[i].mass + b * vp[j].mass) / (vp[i].mass + vp[j].mass);
+    return weld_mean(i, positions);
+}
+
+// Whether vertex i's open seam closes at x_in (kernels/cloth.cuh,
+// seam_within_tolerance: a slide also once both its segment's ends weld).
+fn seam_within_tolerance(i: u32) -> bool {
+    if (!is_slide(i)) {
+        return weld_within_tolerance(i);
+    }
+    if (length(slide_target_x(i) - x_in[i].xyz) < vp[i].seam_tol) {
+        return true;
+    }
+    let a = u32(vp[i].seam_a);
+    let b = u32(vp[i].seam_b);
+    return (seam_closed[a] == 1u || weld_within_tolerance(a)) && (seam_closed[b] == 1u || weld_within_tolerance(b));
+}
+
+// Whether member i's weld group has every member within its tolerance at x_in.
+fn weld_within_tolerance(i: u32) -> bool {
+    let tol = vp[i].seam_tol;
+    let root = u32(vp[i].seam_b);
+    var j = root;
+    loop {
+        for (var l = u32(vp[j].seam_a); l != root; l = u32(vp[l].seam_a)) {
+            if (!(length(x_in[j].xyz - x_in[l].xyz) < tol)) {
+                return false;
+            }
+        }
+        j = u32(vp[j].seam_a);
+        if (j == root) {
+            break;
+        }
+    }
+    return true;
+}
+
+// Vertex i's open-seam force at x_in: towards every other member of its
+// weld group, or a slide towards its target.
+fn seam_force(i: u32) -> vec3<f32> {
+    let xi = x_in[i].xyz;
+    if (is_slide(i)) {
+        return (slide_target_x(i) - xi) * vp[i].seam_k;
+    }
+    var f = vec3<f32>(0.0);
+    for (var j = u32(vp[i].seam_a); j != i; j = u32(vp[j].seam_a)) {
+        f = f + (x_in[j].xyz - xi) * vp[i].seam_k;
+    }
+    return f;
 }
 
 // The velocity after a kick: f holds every force with the viscous one at

@@ -15,8 +15,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let l = links[s * P.counts.x + i];
         f = f + spring_force(x, x_in[l.other].xyz, l.rest, l.k);
     }
-    if (p.partner >= 0 && seam_closed[i] == 0u) {
-        f = f + (x_in[u32(p.partner)].xyz - x) * p.seam_k;
+    if (p.seam_a >= 0 && seam_closed[i] == 0u) {
+        f = f + seam_force(i);
     }
     v_out[i] = vec4<f32>(kicked_velocity(v, f, p.inv_mass, p.damping), 0.0);
     if (P.counts.w == 1u) {

@@ -183,6 +183,19 @@ pub fn circumscribe_factor(rings: u32, segments: u32) -> f64 {
 
 /// Area-weighted vertex normals of a triangle mesh.
 pub fn vertex_normals(positions: &[DVec3], triangles: &[[u32; 3]], out: &mut Vec<DVec3>) {
+    vertex_normal_sums(positions, triangles, out);
+    normalize_each(out);
+}
+
+/// Unit length each (zero stays zero).
+pub fn normalize_each(v: &mut [DVec3]) {
+    for n in v.iter_mut() {
+        *n = n.normalize_or_zero();
+    }
+}
+
+/// Per vertex, the sum of its triangles' area-weighted normals (twice the area, unnormalised).
+pub fn vertex_normal_sums(positions: &[DVec3], triangles: &[[u32; 3]], out: &mut Vec<DVec3>) {
     out.clear();
     out.resize(positions.len(), DVec3::ZERO);
     for t in triangles {
@@ -191,9 +204,6 @@ pub fn vertex_normals(positions: &[DVec3], triangles: &[[u32; 3]], out: &mut Vec
         for &i in t {
             out[i as usize] += n;
         }
-    }
-    for n in out.iter_mut() {
-        *n = n.normalize_or_zero();
     }
 }
 

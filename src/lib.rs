@@ -14,6 +14,7 @@ pub mod collision;
 pub mod cpu;
 pub mod cuda;
 pub mod exit;
+pub mod export;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod geometry;

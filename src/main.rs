@@ -44,6 +44,17 @@ enum Command {
         #[arg(long)]
         step: Option<u64>,
     },
+    /// A recorded step's garment as OBJ (as `run --export-obj` writes it),
+    /// with the body as posed then beside it.
+    Export {
+        recording: PathBuf,
+        /// The garment's OBJ (the body's: its stem + `.body.obj`).
+        #[arg(long)]
+        out: PathBuf,
+        /// Recorded step to export (default: the last one recorded).
+        #[arg(long)]
+        step: Option<u64>,
+    },
     /// One row of `bench`, printed as one JSON line (what `bench` runs per
     /// row in its own process).
     #[command(hide = true)]
@@ -181,7 +192,9 @@ struct RunArgs {
     /// Velocity-modification passes (default: the scene's; 0 turns it off).
     #[arg(long)]
     velocity_passes: Option<u32>,
-    /// Write the final cloth mesh as OBJ.
+    /// Write the cloth at the last step as OBJ (one group per piece, UVs
+    /// from the flat pieces, closed seams one vertex), and a scene's body as
+    /// posed then beside it (PATH's stem + `.body.obj`).
     #[arg(long)]
     export_obj: Option<PathBuf>,
     /// Print one JSON object with the summary on stdout.
@@ -273,6 +286,7 @@ fn real_main(cli: Cli) -> Result<i32> {
         Command::Run(args) => run(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
         Command::Render { recording, out, step } => render(&recording, &out, step),
+        Command::Export { recording, out, step } => export(&recording, &out, step),
         Command::BenchRow { technique, side, timing } => {
             let opts = timing.options(vec![technique.clone()], vec![side], PathBuf::new(), None);
             let row = clothbench::report::bench_row_of_scene(&opts, &technique, side)?;
@@ -399,6 +413,35 @@ fn render(recording: &Path, out: &Path, step: Option<u64>) -> Result<i32> {
     Ok(0)
 }
 
+fn export(recording: &Path, out: &Path, step: Option<u64>) -> Result<i32> {
+    clothbench::output::check_path(out)?;
+    clothbench::output::check_path(&clothbench::export::body_path(out))?;
+    let rec = reader::read(recording)?;
+    let scratch = std::env::temp_dir().join(format!("clothbench-export-{}", std::process::id()));
+    let rebuilt = clothbench::replay::rebuild(&rec, &scratch);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let (_, model) = rebuilt.with_context(|| format!("{}: cannot rebuild the recorded scene", recording.display()))?;
+    let recorded = match step {
+        None => rec.steps.last(),
+        Some(n) => rec.steps.iter().find(|s| s.step == n),
+    };
+    let Some(recorded) = recorded else {
+        let have: Vec<String> = rec.steps.iter().map(|s| s.step.to_string()).collect();
+        bail!("{}: --step {}: no such recorded step (recorded: {})", recording.display(), step.unwrap_or(0), have.join(", "));
+    };
+    let x: Vec<glam::DVec3> = recorded.positions.iter().map(|p| glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
+    if x.len() != model.vertex_count() {
+        bail!("{}: step {} holds {} positions, the rebuilt scene {} vertices", recording.display(), recorded.step, x.len(), model.vertex_count());
+    }
+    // Closed seams are recorded as their members at one point (f32): within any tolerance.
+    let closed = |g: usize| model.weld_groups[g].within_tolerance(&x);
+    let time = recorded.step as f64 * model.sim.dt;
+    for written in clothbench::export::export(&model, &x, &closed, recorded.step, time, out)? {
+        eprintln!("wrote {}", written.display());
+    }
+    Ok(0)
+}
+
 /// Fig. 2: every row in its own process unless `in_process`.
 fn bench(techniques: Vec<String>, sizes: Vec<u32>, timing: BenchTiming, in_process: bool, out: &Path) -> Result<i32> {
     let row_program = if in_process { None } else { Some(std::env::current_exe().context("locating this program to run bench rows")?) };
@@ -514,6 +557,7 @@ fn run(args: RunArgs) -> Result<i32> {
     let loaded = load_scene(&args)?;
     if let Some(p) = &args.export_obj {
         clothbench::output::check_path(p)?;
+        clothbench::output::check_path(&clothbench::export::body_path(p))?;
     }
     if args.record_every == 0 {
         bail!("--record-every: expected at least 1");
@@ -566,8 +610,10 @@ fn run(args: RunArgs) -> Result<i32> {
         b.finish_and_clear();
     }
     if let Some(p) = &args.export_obj {
-        clothbench::output::write_atomic(p, |w| runner::write_obj(&model, &outcome.state, w))?;
-        eprintln!("wrote {}", p.display());
+        let st = &outcome.state;
+        for written in clothbench::export::export(&model, &st.x, &|g| model.weld_closed(&st.seam_closed, g), st.step, st.time, p)? {
+            eprintln!("wrote {}", written.display());
+        }
     }
     let s = &outcome.summary;
     if args.json {

@@ -203,8 +203,11 @@ impl SelfIntersections {
             bvh.overlapping(&b, &mut self.candidates);
             let crosses = self.candidates.iter().any(|&t| {
                 let tri = model.triangles[t as usize];
-                // Sharing a vertex, or a seam partner's (sewn, the same point), is no crossing.
-                let near = |v: u32| tri.contains(&v) || tri.contains(&model.seam_partner[v as usize]);
+                // Sharing a vertex, or a weld group's (sewn, the same point), is no crossing.
+                let near = |v: u32| {
+                    let root = model.weld_root(v);
+                    tri.iter().any(|&t| t == v || (root != u32::MAX && model.weld_root(t) == root))
+                };
                 if near(e[0]) || near(e[1]) {
                     return false;
                 }

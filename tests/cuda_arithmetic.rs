@@ -25,7 +25,7 @@ extern "C" {
         out: *mut f32,
     );
     fn cb_collision_response(v: *const f32, n: *const f32, mu: f32, resilience: f32, out: *mut f32);
-    fn cb_seam_mean(a: *const f32, b: *const f32, inv_mass_i: f32, inv_mass_j: f32, mass_i: f32, mass_j: f32, out: *mut f32);
+    fn cb_seam(x: *const f32, vp: *const std::ffi::c_void, seam_closed: *const u32, i: u32, force: *mut f32, value: *mut f32) -> i32;
     fn cb_image_contact(
         front_depth: *const f32,
         back_depth: *const f32,
@@ -119,7 +119,7 @@ fn velocity_modification_matches_the_reference() {
 }
 
 #[test]
-fn collision_response_and_seam_means_match_the_reference() {
+fn collision_responses_match_the_reference() {
     let mut r = Lcg(3);
     for k in 0..2000 {
         let v = DVec3::new(r.next(), r.next(), r.next()) * 4.0;
@@ -132,18 +132,96 @@ fn collision_response_and_seam_means_match_the_reference() {
         let reference = model::collision_response(d(v32), d(n32), mu as f32 as f64, cr as f32 as f64);
         close(reference, d(out), 4.0, &format!("response {k}"));
     }
-    // Seam means on the skirt's pairs: pinned ends keep their own value.
-    let m = Model::build(&load("skirt")).unwrap();
-    let s = m.initial_state();
-    for p in &m.seams {
-        let (a, b) = (p.a as usize, p.b as usize);
-        let (xa, xb) = (f(s.x[a]), f(s.x[b]));
-        let mut out = [0f32; 3];
-        // SAFETY: live arrays of three floats.
-        unsafe { cb_seam_mean(xa.as_ptr(), xb.as_ptr(), m.inv_mass[a] as f32, m.inv_mass[b] as f32, m.mass[a] as f32, m.mass[b] as f32, out.as_mut_ptr()) };
-        let reference = clothbench::model::vertex_update::seam_mean(&m, a, b, d(xa), d(xb));
-        close(reference, d(out), 1.0, &format!("seam ({a}, {b})"));
+}
+
+/// Two grid strips sewn side to side, 13 vertices to 11: pairs and slides.
+const UNEQUAL: &str = r#"description = "two strips sewn 13 vertices to 11"
+[simulation]
+dt = 0.001
+steps = 10
+[[cloth]]
+name = "a"
+grid = [13, 3]
+spacing = 0.025
+origin = [0.0, 0.0, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 1.0, 0.0]
+mass = 0.05
+stretch = 40.0
+shear = 10.0
+bend = 0.5
+damping = 0.0005
+[[cloth]]
+name = "b"
+grid = [11, 3]
+spacing = 0.036
+origin = [0.0, -0.1, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 1.0, 0.0]
+mass = 0.05
+stretch = 40.0
+shear = 10.0
+bend = 0.5
+damping = 0.0005
+[[seam]]
+a = { cloth = "a", edge = "j0" }
+b = { cloth = "b", edge = "j_max" }
+match_vertices = false
+"#;
+
+/// The seams' force, closed value and closing test (kernels/cloth.cuh) on
+/// the T-shirt's weld groups (junctions of three and four), the skirt's
+/// (pinned ends) and a strip sewn 13 to 11 (slides), against the reference,
+/// at positions pulled part-way together so that some groups close and some do not.
+#[test]
+fn seam_forces_values_and_closing_match_the_reference_on_junctions_and_slides() {
+    let mut r = Lcg(5);
+    let scenes = [load("tshirt"), load("skirt"), from_text(UNEQUAL)];
+    for scene in &scenes {
+        let m = Model::build(scene).unwrap();
+        assert!(!m.weld_groups.is_empty());
+        let layout = clothbench::gpu::layout::ClothLayout::build(&m).unwrap();
+        let mut x = m.initial_state().x;
+        for g in &m.weld_groups {
+            let centre = g.mean(&x, &m.mass, &m.inv_mass);
+            let pull = if r.next() > 0.0 { 1.0 - 1e-4 } else { 0.5 };
+            for &v in &g.members {
+                x[v as usize] = x[v as usize].lerp(centre, pull);
+            }
+        }
+        let x: Vec<DVec3> = x.iter().map(|p| d(f(*p))).collect();
+        let closed = vec![false; m.seams.len() + m.seam_slides.len()];
+        let mut force = vec![DVec3::ZERO; x.len()];
+        clothbench::cpu::add_seam_forces(&m, &closed, &x, &mut force);
+        let x4 = clothbench::gpu::layout::positions(&x, &m);
+        let flags = vec![0u32; x.len()];
+        let check = |v: u32, value: DVec3, closes: bool| {
+            let (mut fo, mut va) = ([0f32; 3], [0f32; 3]);
+            // SAFETY: x4, the params and the flags hold one entry per vertex; v is a vertex.
+            let c = unsafe { cb_seam(x4.as_ptr().cast(), layout.vertex_params.as_ptr().cast(), flags.as_ptr(), v, fo.as_mut_ptr(), va.as_mut_ptr()) };
+            close(force[v as usize], d(fo), 1.0, &format!("{}: seam force on {v}", m.scene.name));
+            close(value, d(va), 1.0, &format!("{}: seam value of {v}", m.scene.name));
+            assert_eq!(c == 1, closes, "{}: vertex {v} closes", m.scene.name);
+        };
+        let mut closing = 0;
+        for g in &m.weld_groups {
+            let (value, closes) = (g.mean(&x, &m.mass, &m.inv_mass), g.within_tolerance(&x));
+            closing += closes as usize;
+            g.members.iter().for_each(|&v| check(v, value, closes));
+        }
+        assert!(closing > 0 && closing < m.weld_groups.len(), "{}: {closing} of {} groups close", m.scene.name, m.weld_groups.len());
+        // A slide closes near its target, or once both its segment's ends weld.
+        let welds = |v: u32| m.weld_groups[m.weld_group_of[v as usize] as usize].within_tolerance(&x);
+        for sl in &m.seam_slides {
+            check(sl.vertex, sl.target(&x), (sl.target(&x) - x[sl.vertex as usize]).length() < sl.tolerance || (welds(sl.a) && welds(sl.b)));
+        }
+        if m.scene.name == "test" {
+            assert_eq!(m.seam_slides.len(), 2);
+        }
     }
+    // The T-shirt's seams meet: some of its groups are junctions.
+    let tshirt = Model::build(&scenes[0]).unwrap();
+    assert!(tshirt.weld_groups.iter().any(|g| g.members.len() > 2));
 }
 
 /// Image-space detection on the maps the CPU rasterises for each scene's

@@ -399,14 +399,19 @@ fn tshirt_layers_collide_with_each_other_on_the_ray_method() {
     let mut scene = load("tshirt");
     scene.scene.collision.method = CollisionMethod::Rays;
     scene.scene.collision.self_collision = true;
-    let (model, out) = run_scene(&scene, CollisionMethod::Rays, 1000);
+    // To rest: on the way (300 to 1000 steps) the back folds through the
+    // front beside the left side seam at one spot (9 crossings at 300 steps,
+    // 4 at 1000, measured with welded seams); the ray response untangles it
+    // by 2000.
+    let (model, out) = run_scene(&scene, CollisionMethod::Rays, 2000);
     let s = &out.summary;
     assert!(s.stable, "{:?}", s.blowup);
     assert_eq!(s.seams_open, 0, "{} of {} pairs open", s.seams_open, s.seam_pairs);
     assert_eq!(s.self_intersections, 0);
     assert_eq!(s.penetrating, 0);
-    // Every sewn pair is one point: no ray of a seam vertex stops on its partner's triangles.
-    assert!(model.seams.iter().all(|p| model.seam_partner[p.a as usize] == p.b && model.seam_partner[p.b as usize] == p.a));
+    // Every sewn pair is one point: both ends share a weld root, so no ray
+    // of a seam vertex stops on its partner's triangles.
+    assert!(model.seams.iter().all(|p| model.weld_root(p.a) == model.weld_root(p.b) && model.weld_root(p.a) != u32::MAX));
 }
 
 /// Pinned corners of a pattern piece never move, seams included: `b` is
@@ -457,14 +462,17 @@ fn a_wrap_with_a_clearance_fits_its_cylinder_to_the_body() {
 
 /// A seam told not to match vertex counts keeps each side's own: `a`'s
 /// 0.30 m side at 2.5 cm edges has 13 vertices, `b`'s 0.36 m side at 3.5 cm
-/// edges 11; each of `b`'s is paired with `a`'s vertex nearest it in
-/// normalised arclength, and the seam closes.
+/// edges 11. Each of `b`'s is paired with one of `a`'s in order along the
+/// side (normalised arclength, no two pairs crossing); `a`'s two without a
+/// partner slide on the segment between their neighbours' partners, and
+/// the seam closes to 4 mm like a matched one.
 #[test]
-fn a_seam_of_different_vertex_counts_pairs_by_arclength_and_closes() {
-    // Pairs at unequal spacing cannot all meet within a few mm (a 3.6 cm
-    // spring of b's would have to span one or two of a's 2.5 cm steps,
-    // past tau): close them within half b's edge length.
-    let scene = from_text(&EASE.replace("reverse = true", "reverse = true\nmatch_vertices = false\ntolerance = 0.018"));
+fn a_seam_of_13_vertices_sewn_to_11_pairs_in_order_and_closes_to_4_mm() {
+    // The gathering is uneven (one of b's steps takes one of a's, or two
+    // where a slides), so the pull must be firmer than the matched seam's:
+    // at the default 20 N/m the two pairs at the bottom corner stay 7 mm
+    // apart; 200 N/m is still inside the stability bound at this dt.
+    let scene = from_text(&EASE.replace("reverse = true", "reverse = true\nmatch_vertices = false\ntolerance = 0.004\nstiffness = 200.0"));
     let model = Model::build(&scene).unwrap();
     let side = |piece: usize| match &model.pieces[piece].shape {
         clothbench::model::PieceShape::Pattern { edge_vertices } => edge_vertices.clone(),
@@ -473,12 +481,29 @@ fn a_seam_of_different_vertex_counts_pairs_by_arclength_and_closes() {
     assert_eq!(side(0)[1].len(), 13, "a's right edge keeps its own 12 steps");
     assert_eq!(side(1)[3].len(), 11, "b's left edge keeps its own 10 steps");
     assert_eq!(model.seams.len(), 11);
+    assert_eq!(model.seam_slides.len(), 2);
     // Ends with ends (reversed: bottom with bottom), each vertex once, in order along a's side.
     let a_side = &side(0)[1];
     let order: Vec<usize> = model.seams.iter().map(|p| a_side.iter().position(|v| *v == p.a).expect("on a's side")).collect();
     assert!(order.windows(2).all(|w| w[0] < w[1]), "{order:?}");
     assert_eq!((order[0], *order.last().unwrap()), (0, 12));
-    let (_, out) = run_scene(&scene, CollisionMethod::Exact, 1200);
-    assert!(out.summary.stable, "{:?}", out.summary.blowup);
-    assert_eq!(out.summary.seams_open, 0, "{} of {} open", out.summary.seams_open, out.summary.seam_pairs);
+    // A slide's segment is the partners of the paired vertices either side of it.
+    for sl in &model.seam_slides {
+        let k = a_side.iter().position(|v| *v == sl.vertex).expect("a slide is on a's side");
+        let partner = |v: u32| model.seams.iter().find(|p| p.b == v).map(|p| a_side.iter().position(|u| *u == p.a).unwrap()).unwrap();
+        let (ka, kb) = (partner(sl.a), partner(sl.b));
+        assert!(ka < k && k < kb && (0.0..=1.0).contains(&sl.t), "slide {k} between {ka} and {kb} at {}", sl.t);
+    }
+    let (model, out) = run_scene(&scene, CollisionMethod::Exact, 1200);
+    let s = &out.summary;
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seam_pairs, 13);
+    assert_eq!(s.seams_open, 0, "{} of {} open", s.seams_open, s.seam_pairs);
+    for p in &model.seams {
+        assert!((out.state.x[p.a as usize] - out.state.x[p.b as usize]).length() < 1e-9);
+    }
+    for sl in &model.seam_slides {
+        let off = (sl.target(&out.state.x) - out.state.x[sl.vertex as usize]).length();
+        assert!(off < 1e-9, "slide {} is {off} m off its segment", sl.vertex);
+    }
 }

@@ -103,10 +103,11 @@ fn cast(
     if let Some(cb) = &scene.cloth_bvh {
         let limit = best.as_ref().map_or(len, |b| b.t);
         let tris = &model.triangles;
-        // A vertex's own triangles are not an obstacle, nor its seam
-        // partner's: once sewn the two are one point of the garment.
-        let partner = model.seam_partner[vertex as usize];
-        if let Some((t, tri)) = cb.ray_cast(x, tris, o, d, limit, |t| tris[t as usize].contains(&vertex) || tris[t as usize].contains(&partner)) {
+        // A vertex's own triangles are not an obstacle, nor those of its
+        // weld group's members: once sewn they are one point of the garment.
+        let root = model.weld_root(vertex);
+        let own = |v: u32| v == vertex || (root != u32::MAX && model.weld_root(v) == root);
+        if let Some((t, tri)) = cb.ray_cast(x, tris, o, d, limit, |t| tris[t as usize].iter().any(|&v| own(v))) {
             let [a, b, c] = tris[tri as usize].map(|i| x[i as usize]);
             let mut n = (b - a).cross(c - a).normalize_or_zero();
             // A cloth sheet has two sides: the one facing the ray is the surface.

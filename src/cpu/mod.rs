@@ -3,9 +3,14 @@
 //! `rays` (BVH ray casting on CPU), chosen per run.
 
 use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
-use crate::geometry::vertex_normals;
+mod seams;
+
+use seams::weld_normal_sums;
+pub use seams::{add_seam_forces, close_seams, hold_closed_seams, rejoin_closed_seams};
+
+use crate::geometry::{normalize_each, vertex_normal_sums};
 use crate::model::plan::{StepOp, StepPlan};
-use crate::model::vertex_update::{damping_theta, kicked_velocity, seam_mean};
+use crate::model::vertex_update::{damping_theta, kicked_velocity};
 use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, SplitStep, Stage, StageTimes, Technique, TechniqueError};
@@ -105,49 +110,7 @@ pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
         force[s.i as usize] += f;
         force[s.j as usize] -= f;
     }
-    for (p, closed) in model.seams.iter().zip(&state.seam_closed) {
-        if !closed {
-            let f = (state.x[p.b as usize] - state.x[p.a as usize]) * p.stiffness;
-            force[p.a as usize] += f;
-            force[p.b as usize] -= f;
-        }
-    }
-}
-
-/// Both ends of a seam pair take their `seam_mean` of `v`.
-fn join_pair(model: &Model, a: usize, b: usize, v: &mut [DVec3]) {
-    let (ja, jb) = (seam_mean(model, a, b, v[a], v[b]), seam_mean(model, b, a, v[b], v[a]));
-    v[a] = ja;
-    v[b] = jb;
-}
-
-/// Closed seams hold their two vertices together: both take their seam mean
-/// of `v` (velocities: momentum kept; also used for positions).
-pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) {
-    for (p, c) in model.seams.iter().zip(closed) {
-        if *c {
-            join_pair(model, p.a as usize, p.b as usize, v);
-        }
-    }
-}
-
-/// Puts both ends of every closed seam at their seam mean position and velocity.
-pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &mut [DVec3]) {
-    hold_closed_seams(model, closed, v);
-    hold_closed_seams(model, closed, x);
-}
-
-/// Closes every open seam whose gap is under its tolerance, joining both
-/// ends' positions and velocities (a pinned end keeps both).
-pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut [bool]) {
-    for (p, c) in model.seams.iter().zip(closed.iter_mut()) {
-        let (a, b) = (p.a as usize, p.b as usize);
-        if !*c && (x[b] - x[a]).length() < p.tolerance {
-            *c = true;
-            join_pair(model, a, b, x);
-            join_pair(model, a, b, v);
-        }
-    }
+    add_seam_forces(model, &state.seam_closed, &state.x, force);
 }
 
 /// One Gauss–Seidel pass of velocity modification over every constraint
@@ -466,7 +429,11 @@ impl CpuTechnique {
             if self.self_collision {
                 timed(&mut self.times, Stage::ClothBvh, || rays.update_cloth(model, &out.x));
             }
-            timed(&mut self.times, Stage::Normals, || vertex_normals(&out.x, &model.triangles, &mut scratch.normals));
+            timed(&mut self.times, Stage::Normals, || {
+                vertex_normal_sums(&out.x, &model.triangles, &mut scratch.normals);
+                weld_normal_sums(model, &out.seam_closed, &mut scratch.normals);
+                normalize_each(&mut scratch.normals);
+            });
             timed(&mut self.times, Stage::Collision, || {
                 let body_velocity = control.body_velocity.as_deref().map(|v| v.as_slice());
                 collision::rays::detect(model, rays, body_mesh, body_velocity, &out.x, &out.v, &scratch.normals, contacts, control.record_rays)

@@ -94,8 +94,8 @@ pub struct RayBuffers<'a> {
     pub part_starts: &'a U32s,
     pub cloth_nodes: &'a F32s,
     pub cloth_triangles: &'a U32s,
-    /// Per cloth vertex, its seam partner (u32::MAX: none).
-    pub cloth_partner: &'a U32s,
+    /// Per cloth vertex, its weld group's root (u32::MAX: none).
+    pub cloth_weld_root: &'a U32s,
     pub buffer: &'a mut F32s,
     pub target: &'a mut F32s,
     pub surface: &'a mut F32s,
@@ -160,12 +160,12 @@ impl BvhKernels {
         let mut l = s.launch_builder(&self.ray_contacts);
         l.arg(p).arg(r).arg(b.x).arg(b.v).arg(b.normals);
         l.arg(b.body_nodes).arg(b.body_positions).arg(b.body_triangles).arg(b.body_normals).arg(b.body_velocity).arg(b.part_starts);
-        l.arg(b.cloth_nodes).arg(b.cloth_triangles).arg(b.buffer).arg(b.target).arg(b.surface).arg(b.rays).arg(b.counters).arg(b.pre).arg(b.cloth_partner);
+        l.arg(b.cloth_nodes).arg(b.cloth_triangles).arg(b.buffer).arg(b.target).arg(b.surface).arg(b.rays).arg(b.counters).arg(b.pre).arg(b.cloth_weld_root);
         // SAFETY: `ray_contacts`' arguments in order. Per-vertex buffers hold
         // p.n Vec4s (rays 4 p.n when r.record_rays); the body's buffers are
         // read only when r.has_body (its BVH over the body's triangles, the
         // velocity only when r.has_body_velocity), the cloth's nodes only
-        // when r.self_collision; counters holds RayCounts::LEN; cloth_partner p.n u32s.
+        // when r.self_collision; counters holds RayCounts::LEN; cloth_weld_root p.n u32s.
         launched(unsafe { l.launch(vertex_grid(p.n)) })
     }
 

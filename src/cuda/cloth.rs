@@ -32,15 +32,26 @@ pub struct ClothView<'a> {
     pub v: &'a mut F32s,
     pub normals: &'a mut F32s,
     pub kernels: &'a ClothKernels,
+    pub mesh: NormalInputs<'a>,
+}
+
+/// What the normals kernel reads besides the positions: each vertex's
+/// triangles, and the weld groups (a closed group's members share one normal).
+#[derive(Clone, Copy)]
+pub struct NormalInputs<'a> {
+    /// Triangles of vertex i: tri_list[tri_offsets[i]..tri_offsets[i + 1]].
     pub tri_offsets: &'a U32s,
     pub tri_list: &'a U32s,
+    /// Three vertex indices per triangle.
     pub triangles: &'a U32s,
+    pub vertex_params: &'a CudaSlice<u8>,
+    pub seam_closed: &'a U32s,
 }
 
 impl ClothView<'_> {
     /// Cloth vertex normals of the current positions into `normals`.
     pub fn compute_normals(&mut self, s: &CudaStream, p: &StepParams) -> Result<(), CudaError> {
-        self.kernels.normals(s, p, self.x, self.normals, self.tri_offsets, self.tri_list, self.triangles)
+        self.kernels.normals(s, p, self.x, self.normals, self.mesh)
     }
 }
 
@@ -371,9 +382,13 @@ impl<C: DeviceCollision> CudaCloth<C> {
                         v: &mut self.v[d],
                         normals: &mut self.normals,
                         kernels: k,
-                        tri_offsets: &self.tri_offsets,
-                        tri_list: &self.tri_list,
-                        triangles: &self.triangles,
+                        mesh: NormalInputs {
+                            tri_offsets: &self.tri_offsets,
+                            tri_list: &self.tri_list,
+                            triangles: &self.triangles,
+                            vertex_params: &self.vertex_params,
+                            seam_closed: &self.seam_closed,
+                        },
                     };
                     col.encode(s, &p, view, events, record_rays)?;
                 }
@@ -466,14 +481,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: self.name.into(), message: format!("upload: {e}") };
         s.memcpy_htod(&flat(positions(&state.x, model)), &mut self.x[0]).map_err(up)?;
         s.memcpy_htod(&flat(vec4s(&state.v)), &mut self.v[0]).map_err(up)?;
-        let mut closed = vec![0u32; model.vertex_count()];
-        for (p, c) in model.seams.iter().zip(&state.seam_closed) {
-            if *c {
-                closed[p.a as usize] = 1;
-                closed[p.b as usize] = 1;
-            }
-        }
-        s.memcpy_htod(&closed, &mut self.seam_closed).map_err(up)?;
+        s.memcpy_htod(&crate::gpu::layout::vertex_seam_flags(model, &state.seam_closed), &mut self.seam_closed).map_err(up)?;
         (self.cur_x, self.cur_v) = (0, 0);
         self.clock = Some((state.step, state.time));
         self.pending = None;
@@ -496,9 +504,14 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         if control.readback && !self.collision.as_ref().is_some_and(|c| c.computes_normals()) {
             // Recorded steps carry the normals of the step's end.
             let a = events.start(&self.stream).map_err(|e| self.failed(e))?;
-            self.kernels
-                .normals(&self.stream, &self.params, &self.x[self.cur_x], &mut self.normals, &self.tri_offsets, &self.tri_list, &self.triangles)
-                .map_err(|e| self.failed(e))?;
+            let mesh = NormalInputs {
+                tri_offsets: &self.tri_offsets,
+                tri_list: &self.tri_list,
+                triangles: &self.triangles,
+                vertex_params: &self.vertex_params,
+                seam_closed: &self.seam_closed,
+            };
+            self.kernels.normals(&self.stream, &self.params, &self.x[self.cur_x], &mut self.normals, mesh).map_err(|e| self.failed(e))?;
             events.end(&self.stream, Stage::Normals, a).map_err(|e| self.failed(e))?;
         }
         self.clock = Some((step + 1, time + model.sim.dt));
@@ -514,7 +527,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         state.x = vec3s(&s.clone_dtoh(&self.x[self.cur_x]).map_err(copy("positions")).map_err(down)?);
         state.v = vec3s(&s.clone_dtoh(&self.v[self.cur_v]).map_err(copy("velocities")).map_err(down)?);
         let closed = s.clone_dtoh(&self.seam_closed).map_err(copy("seam flags")).map_err(down)?;
-        state.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
+        state.seam_closed = crate::gpu::layout::seam_closed_of(model, &closed);
         state.step = step;
         state.time = time;
         contacts.reset(model.vertex_count());

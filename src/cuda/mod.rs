@@ -420,20 +420,12 @@ impl ClothKernels {
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 
-    pub fn normals(
-        &self,
-        s: &CudaStream,
-        p: &StepParams,
-        x: &F32s,
-        out: &mut F32s,
-        tri_offsets: &U32s,
-        tri_list: &U32s,
-        triangles: &U32s,
-    ) -> Result<(), CudaError> {
+    pub fn normals(&self, s: &CudaStream, p: &StepParams, x: &F32s, out: &mut F32s, mesh: cloth::NormalInputs) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.normals);
-        b.arg(p).arg(x).arg(out).arg(tri_offsets).arg(tri_list).arg(triangles);
+        b.arg(p).arg(x).arg(out).arg(mesh.tri_offsets).arg(mesh.tri_list).arg(mesh.triangles).arg(mesh.vertex_params).arg(mesh.seam_closed);
         // SAFETY: `normals`' arguments in order; tri_offsets holds p.n + 1
-        // offsets into tri_list, whose entries index `triangles`.
+        // offsets into tri_list, whose entries index `triangles`; the
+        // vertex params and seam flags hold p.n entries, their rings index them.
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 

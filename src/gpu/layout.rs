@@ -13,10 +13,31 @@ pub struct VertexParams {
     inv_mass: f32,
     mass: f32,
     damping: f32,
-    partner: i32,
+    /// Weld member: the next member of its group's ring; slide: the segment's start; -1: no seam.
+    seam_a: i32,
     seam_k: f32,
     seam_tol: f32,
-    pad: [f32; 2],
+    /// Weld member: its group's root; slide: the segment's end.
+    seam_b: i32,
+    /// Slide: where on the segment; weld member: -1.
+    slide_t: f32,
+}
+
+/// Per vertex, its seam as the kernels hold it: (seam_a, seam_b, slide_t,
+/// stiffness N/m, tolerance m); weld groups as rings from their root in
+/// ascending order (kernels/cloth.cuh, weld_mean).
+fn seam_params(model: &Model) -> Vec<(i32, i32, f32, f32, f32)> {
+    let mut out = vec![(-1, -1, -1.0, 0.0, 0.0); model.vertex_count()];
+    for g in &model.weld_groups {
+        let m = &g.members;
+        for (k, &v) in m.iter().enumerate() {
+            out[v as usize] = (m[(k + 1) % m.len()] as i32, m[0] as i32, -1.0, g.stiffness as f32, g.tolerance as f32);
+        }
+    }
+    for s in &model.seam_slides {
+        out[s.vertex as usize] = (s.a as i32, s.b as i32, s.t as f32, s.stiffness as f32, s.tolerance as f32);
+    }
+    out
 }
 
 #[repr(C)]
@@ -105,28 +126,20 @@ impl ClothLayout {
     /// The layout, or why the model does not fit it.
     pub fn build(model: &Model) -> Result<Self, String> {
         let n = model.vertex_count() as u32;
-        let mut partner = vec![-1i32; n as usize];
-        let mut seam_k = vec![0f32; n as usize];
-        let mut seam_tol = vec![0f32; n as usize];
-        for p in &model.seams {
-            for (a, b) in [(p.a, p.b), (p.b, p.a)] {
-                if partner[a as usize] >= 0 {
-                    return Err(format!("vertex {a} is in two seams; the GPU layout holds one seam partner per vertex"));
-                }
-                partner[a as usize] = b as i32;
-                seam_k[a as usize] = p.stiffness as f32;
-                seam_tol[a as usize] = p.tolerance as f32;
-            }
-        }
+        let seams = seam_params(model);
         let vp: Vec<VertexParams> = (0..n as usize)
-            .map(|i| VertexParams {
-                inv_mass: model.inv_mass[i] as f32,
-                mass: model.mass[i] as f32,
-                damping: model.damping[i] as f32,
-                partner: partner[i],
-                seam_k: seam_k[i],
-                seam_tol: seam_tol[i],
-                pad: [0.0; 2],
+            .map(|i| {
+                let (seam_a, seam_b, slide_t, seam_k, seam_tol) = seams[i];
+                VertexParams {
+                    inv_mass: model.inv_mass[i] as f32,
+                    mass: model.mass[i] as f32,
+                    damping: model.damping[i] as f32,
+                    seam_a,
+                    seam_k,
+                    seam_tol,
+                    seam_b,
+                    slide_t,
+                }
             })
             .collect();
         // All springs of each vertex for the force gather, its stretch and
@@ -164,4 +177,27 @@ impl ClothLayout {
         let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
         Ok(Self { vertex_params: vp, links, spring_slots, limit_links: colour_links(model), limit_slots, tri_offsets, tri_list, triangles: tris })
     }
+}
+
+/// `State::seam_closed` as the kernels hold it: a flag per vertex (every
+/// member of a closed weld group, a closed slide's vertex).
+pub fn vertex_seam_flags(model: &Model, seam_closed: &[bool]) -> Vec<u32> {
+    let mut out = vec![0u32; model.vertex_count()];
+    for (g, group) in model.weld_groups.iter().enumerate() {
+        if model.weld_closed(seam_closed, g) {
+            group.members.iter().for_each(|&v| out[v as usize] = 1);
+        }
+    }
+    for (k, s) in model.seam_slides.iter().enumerate() {
+        if seam_closed[model.slide_flag(k)] {
+            out[s.vertex as usize] = 1;
+        }
+    }
+    out
+}
+
+/// The kernels' per-vertex flags back as `State::seam_closed`.
+pub fn seam_closed_of(model: &Model, flags: &[u32]) -> Vec<bool> {
+    let pairs = model.seams.iter().map(|p| flags[p.a as usize] == 1);
+    pairs.chain(model.seam_slides.iter().map(|s| flags[s.vertex as usize] == 1)).collect()
 }

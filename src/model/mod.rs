@@ -3,9 +3,11 @@
 
 mod pieces;
 pub mod plan;
+pub mod seams;
 pub mod vertex_update;
 
 pub use pieces::PieceError;
+pub use seams::{SeamPair, SeamSlide, Seams, WeldGroup};
 
 use crate::body::{BodyError, BodyModel};
 use crate::scene::{CollisionSettings, Integrator, LoadedScene, Simulation};
@@ -84,19 +86,6 @@ impl Piece {
     }
 }
 
-/// Two vertices a seam pulls together, then holds together.
-#[derive(Debug, Clone, Copy)]
-pub struct SeamPair {
-    pub a: u32,
-    pub b: u32,
-    /// N/m.
-    pub stiffness: f64,
-    /// m.
-    pub tolerance: f64,
-    /// Index of the scene's seam this pair belongs to.
-    pub seam: u32,
-}
-
 /// Everything about a run that does not change while it steps.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -106,6 +95,9 @@ pub struct Model {
     pub pieces: Vec<Piece>,
     /// Initial positions, m.
     pub rest_positions: Vec<DVec3>,
+    /// Each vertex's place in its flat piece, m: a pattern piece's outline
+    /// coordinates, a grid piece's (i, j) times its spacing (UVs of an export).
+    pub flat_positions: Vec<glam::DVec2>,
     /// Vertex masses, kg.
     pub mass: Vec<f64>,
     /// Inverse masses, 1/kg; 0 for pinned vertices.
@@ -134,9 +126,14 @@ pub struct Model {
     pub triangles: Vec<[u32; 3]>,
     /// Mesh edges (stretch springs plus the split diagonal of each quad).
     pub edges: Vec<[u32; 2]>,
+    /// Seam pairs (every pair, junctions' too).
     pub seams: Vec<SeamPair>,
-    /// Each vertex's seam partner, `u32::MAX` for none (at most one each).
-    pub seam_partner: Vec<u32>,
+    /// Longer sides' unmatched vertices, held to their neighbours' partners' segment.
+    pub seam_slides: Vec<SeamSlide>,
+    /// The pairs' vertices by what they weld into once closed.
+    pub weld_groups: Vec<WeldGroup>,
+    /// Per vertex, its weld group (`u32::MAX`: none).
+    pub weld_group_of: Vec<u32>,
     pub body: BodyModel,
     /// World axis image-space detection looks along (0 x, 1 y, 2 z), chosen
     /// from the body at t = 0 (BodyPose::view_axis).
@@ -167,7 +164,7 @@ impl Model {
     /// covers what 200 iterations leave (measured in docs/results).
     pub fn max_angular_frequency_sq(&self) -> f64 {
         let n = self.vertex_count();
-        if n == 0 || (self.springs.is_empty() && self.seams.is_empty()) {
+        if n == 0 || (self.springs.is_empty() && self.seams.is_empty() && self.seam_slides.is_empty()) {
             return 0.0;
         }
         let inv_sqrt_m: Vec<f64> = self.mass.iter().map(|m| 1.0 / m.sqrt()).collect();
@@ -197,11 +194,16 @@ impl Model {
                 ky[i] += f * inv_sqrt_m[i];
                 ky[j] -= f * inv_sqrt_m[j];
             }
-            for p in &self.seams {
-                let (a, b) = (p.a as usize, p.b as usize);
-                let f = (y[b] * inv_sqrt_m[b] - y[a] * inv_sqrt_m[a]) * p.stiffness;
+            for (a, b, k) in self.seam_springs() {
+                let (a, b) = (a as usize, b as usize);
+                let f = (y[b] * inv_sqrt_m[b] - y[a] * inv_sqrt_m[a]) * k;
                 ky[a] += f * inv_sqrt_m[a];
                 ky[b] -= f * inv_sqrt_m[b];
+            }
+            // A slide pulls its vertex alone (its targets feel nothing): a spring to a fixed point.
+            for sl in &self.seam_slides {
+                let v = sl.vertex as usize;
+                ky[v] -= y[v] * (sl.stiffness * inv_sqrt_m[v] * inv_sqrt_m[v]);
             }
             // K is positive semi-definite; -K y is stored, so negate the quotient.
             lambda = -y.iter().zip(&ky).map(|(a, b)| a.dot(*b)).sum::<f64>();
@@ -263,7 +265,7 @@ impl Model {
             Self::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
         Self::check_pieces_apart(scene, &asm, &piece_error)?;
-        let pieces::Assembly { pieces, x, mass, damping, pinned, mut springs, triangles, edges } = asm;
+        let pieces::Assembly { pieces, x, mass, damping, pinned, flat, mut springs, triangles, edges } = asm;
         // Springs with zero stiffness do nothing: leave them out.
         springs.retain(|s| s.k > 0.0);
         let nv = x.len();
@@ -271,18 +273,14 @@ impl Model {
         let (limit_offsets, limit_links) = limit_links_of(&springs, nv);
         let (limited_springs, limit_colour_offsets) = limited_springs_by_class(&springs, &pinned, &limit_offsets, &limit_links);
         let inv_mass: Vec<f64> = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
-        let seams = pieces::seam_pairs(scene, &pieces, &outlines, &x);
-        let mut seam_partner = vec![u32::MAX; nv];
-        for p in &seams {
-            seam_partner[p.a as usize] = p.b;
-            seam_partner[p.b as usize] = p.a;
-        }
+        let Seams { pairs: seams, slides: seam_slides, groups: weld_groups, group_of: weld_group_of } = pieces::seams(scene, &pieces, &outlines, &x);
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),
             collision: sc.collision.clone(),
             pieces,
             rest_positions: x,
+            flat_positions: flat,
             mass,
             inv_mass,
             damping,
@@ -296,7 +294,9 @@ impl Model {
             triangles,
             edges,
             seams,
-            seam_partner,
+            seam_slides,
+            weld_groups,
+            weld_group_of,
             view_axis: pose.view_axis(),
             body,
         })
@@ -429,17 +429,53 @@ impl Model {
             let e = (state.x[s.j as usize] - state.x[s.i as usize]).length() - s.rest;
             potential += 0.5 * s.k * e * e;
         }
-        for (p, closed) in self.seams.iter().zip(&state.seam_closed) {
-            if !closed {
-                potential += 0.5 * p.stiffness * (state.x[p.b as usize] - state.x[p.a as usize]).length_squared();
+        for (g, group) in self.weld_groups.iter().enumerate() {
+            if !self.weld_closed(&state.seam_closed, g) {
+                potential += group_pairs(group).map(|(a, b)| 0.5 * group.stiffness * (state.x[b as usize] - state.x[a as usize]).length_squared()).sum::<f64>();
+            }
+        }
+        for (k, sl) in self.seam_slides.iter().enumerate() {
+            if !state.seam_closed[self.slide_flag(k)] {
+                potential += 0.5 * sl.stiffness * (sl.target(&state.x) - state.x[sl.vertex as usize]).length_squared();
             }
         }
         (kinetic, potential)
     }
 
     pub fn initial_state(&self) -> State {
-        State { x: self.rest_positions.clone(), v: vec![DVec3::ZERO; self.vertex_count()], time: 0.0, step: 0, seam_closed: vec![false; self.seams.len()] }
+        let seam_closed = vec![false; self.seams.len() + self.seam_slides.len()];
+        State { x: self.rest_positions.clone(), v: vec![DVec3::ZERO; self.vertex_count()], time: 0.0, step: 0, seam_closed }
     }
+
+    /// Whether weld group `g` has closed (its pairs close together).
+    pub fn weld_closed(&self, seam_closed: &[bool], g: usize) -> bool {
+        seam_closed[self.weld_groups[g].pairs[0] as usize]
+    }
+
+    /// Where slide `k`'s flag is in `State::seam_closed` (after the pairs').
+    pub fn slide_flag(&self, k: usize) -> usize {
+        self.seams.len() + k
+    }
+
+    /// The first member of vertex `v`'s weld group (`u32::MAX`: none), the
+    /// same for every member: a welded point's own cloth triangles are those of all its members.
+    pub fn weld_root(&self, v: u32) -> u32 {
+        match self.weld_group_of[v as usize] {
+            u32::MAX => u32::MAX,
+            g => self.weld_groups[g as usize].members[0],
+        }
+    }
+
+    /// Every open-seam spring: each weld group's members two by two, with its stiffness (N/m).
+    pub fn seam_springs(&self) -> impl Iterator<Item = (u32, u32, f64)> + '_ {
+        self.weld_groups.iter().flat_map(|g| group_pairs(g).map(move |(a, b)| (a, b, g.stiffness)))
+    }
+}
+
+/// A weld group's members two by two (each unordered pair once).
+fn group_pairs(g: &WeldGroup) -> impl Iterator<Item = (u32, u32)> + '_ {
+    let m = &g.members;
+    (0..m.len()).flat_map(move |i| (i + 1..m.len()).map(move |j| (m[i], m[j])))
 }
 
 /// Per vertex, the springs it is an end of: (offsets, spring indices).
@@ -512,7 +548,8 @@ pub struct State {
     /// Simulated time, s.
     pub time: f64,
     pub step: u64,
-    /// Seams whose gap fell under the tolerance and are now held together.
+    /// Which seam constraints have closed: `Model::seams`' pairs, then
+    /// `Model::seam_slides` (`Model::slide_flag`); a weld group's pairs close together.
     pub seam_closed: Vec<bool>,
 }
 

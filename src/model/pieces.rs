@@ -1,11 +1,12 @@
 //! Building the cloth pieces of a model: grid pieces (Provot's springs on an
 //! m×n grid) and pattern pieces (meshed outlines with springs on triangle
-//! edges and across shared edges), and the seam pairs that join them.
+//! edges and across shared edges), and the seams that join them.
 
-use super::{Piece, PieceShape, SeamPair, Spring, SpringKind};
+use super::seams::{Seams, SewnSides};
+use super::{Piece, PieceShape, Spring, SpringKind};
 use crate::body::BodyPose;
 use crate::pattern::{self, mesher::default_steps, Outline, Placement};
-use crate::scene::{ClothPiece, Edge, LoadedScene, Seam, SeamSide};
+use crate::scene::{ClothPiece, Edge, LoadedScene, SeamSide};
 use glam::DVec3;
 
 /// What the pieces add to the model's arrays.
@@ -16,6 +17,7 @@ pub(super) struct Assembly {
     pub mass: Vec<f64>,
     pub damping: Vec<f64>,
     pub pinned: Vec<bool>,
+    pub flat: Vec<glam::DVec2>,
     pub springs: Vec<Spring>,
     pub triangles: Vec<[u32; 3]>,
     pub edges: Vec<[u32; 2]>,
@@ -47,6 +49,7 @@ impl Assembly {
         for j in 0..n {
             for i in 0..m {
                 self.x.push(o + u * (i as f64 * cl.spacing) + v * (j as f64 * cl.spacing));
+                self.flat.push(glam::DVec2::new(i as f64, j as f64) * cl.spacing);
                 self.mass.push(mv);
                 self.damping.push(cl.damping);
                 self.pinned.push(false);
@@ -118,6 +121,7 @@ impl Assembly {
         let first = self.x.len() as u32;
         let g = |v: u32| first + v;
         self.x.extend(mesh.points.iter().map(|p| place.place(*p)));
+        self.flat.extend_from_slice(&mesh.points);
         self.mass.extend(pattern::vertex_masses(&mesh.points, &mesh.triangles, spec.density));
         self.damping.extend(std::iter::repeat_n(cl.damping, mesh.points.len()));
         self.pinned.extend(std::iter::repeat_n(false, mesh.points.len()));
@@ -253,78 +257,32 @@ fn side_vertices(piece: &Piece, run: &SideRun) -> Vec<u32> {
     }
 }
 
-/// Seam pairs, the two sides' vertices matched by order along them (equal
-/// steps, so by normalised arclength), or, where the counts differ, each
-/// vertex of the shorter list with the other side's vertex nearest it in
-/// normalised arclength (at rest positions `x`). A vertex already in a pair
-/// (where seams meet at a corner) keeps its first partner: each vertex has
-/// at most one.
-pub(super) fn seam_pairs(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], x: &[DVec3]) -> Vec<SeamPair> {
-    let vertices = x.len();
+/// The model's seams: each scene seam's two sides in order along them
+/// (the second reversed where asked), sewn by [`Seams::build`].
+pub(super) fn seams(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], x: &[DVec3]) -> Seams {
     let sc = &scene.scene;
-    let mut partnered = vec![false; vertices];
-    let mut pairs = Vec::new();
-    for (si, seam) in sc.seams.iter().enumerate() {
-        let side = |s: &SeamSide| {
-            let ci = sc.cloths.iter().position(|c| c.name == s.cloth).expect("validated");
-            side_vertices(&pieces[ci], &side_run(&sc.cloths[ci], s, outlines[ci].as_ref()))
-        };
-        let a = side(&seam.a);
-        let mut b = side(&seam.b);
-        if seam.reverse {
-            b.reverse();
-        }
-        let (a, b) = if a.len() == b.len() { (a, b) } else { nearest_by_arclength(&a, &b, x) };
-        push_pairs(si as u32, seam, &a, &b, &mut partnered, &mut pairs);
-    }
-    pairs
-}
-
-/// Normalised arclength of each vertex along a side, at positions `x`.
-fn arclength_fractions(side: &[u32], x: &[DVec3]) -> Vec<f64> {
-    let mut s = vec![0.0; side.len()];
-    for k in 1..side.len() {
-        s[k] = s[k - 1] + (x[side[k] as usize] - x[side[k - 1] as usize]).length();
-    }
-    let total = s.last().copied().unwrap_or(0.0);
-    s.iter().map(|v| if total > 0.0 { v / total } else { 0.0 }).collect()
-}
-
-/// Two sides of different vertex counts as equal-length lists: every vertex
-/// of the side with fewer, with the other side's vertex nearest it in
-/// normalised arclength (each used once: the fewer side's vertices are at
-/// least as far apart in arclength, so the matches keep their order).
-fn nearest_by_arclength(a: &[u32], b: &[u32], x: &[DVec3]) -> (Vec<u32>, Vec<u32>) {
-    let swap = a.len() > b.len();
-    let (few, many) = if swap { (b, a) } else { (a, b) };
-    let (uf, um) = (arclength_fractions(few, x), arclength_fractions(many, x));
-    let mut taken = vec![false; many.len()];
-    let mut picked = Vec::with_capacity(few.len());
-    let mut kept = Vec::with_capacity(few.len());
-    for (v, u) in few.iter().zip(&uf) {
-        let best = (0..many.len()).filter(|&k| !taken[k]).min_by(|&i, &j| (um[i] - u).abs().total_cmp(&(um[j] - u).abs()));
-        if let Some(k) = best {
-            taken[k] = true;
-            kept.push(*v);
-            picked.push(many[k]);
-        }
-    }
-    if swap {
-        (picked, kept)
-    } else {
-        (kept, picked)
-    }
-}
-
-fn push_pairs(index: u32, seam: &Seam, a: &[u32], b: &[u32], partnered: &mut [bool], pairs: &mut Vec<SeamPair>) {
-    for (&va, &vb) in a.iter().zip(b) {
-        if va == vb || partnered[va as usize] || partnered[vb as usize] {
-            continue;
-        }
-        partnered[va as usize] = true;
-        partnered[vb as usize] = true;
-        pairs.push(SeamPair { a: va, b: vb, stiffness: seam.stiffness, tolerance: seam.tolerance, seam: index });
-    }
+    let side = |s: &SeamSide| {
+        let ci = sc.cloths.iter().position(|c| c.name == s.cloth).expect("validated");
+        side_vertices(&pieces[ci], &side_run(&sc.cloths[ci], s, outlines[ci].as_ref()))
+    };
+    let runs: Vec<(Vec<u32>, Vec<u32>)> = sc
+        .seams
+        .iter()
+        .map(|seam| {
+            let mut b = side(&seam.b);
+            if seam.reverse {
+                b.reverse();
+            }
+            (side(&seam.a), b)
+        })
+        .collect();
+    let sides: Vec<SewnSides> = runs
+        .iter()
+        .zip(&sc.seams)
+        .enumerate()
+        .map(|(si, ((a, b), seam))| SewnSides { a, b, stiffness: seam.stiffness, tolerance: seam.tolerance, seam: si as u32 })
+        .collect();
+    Seams::build(&sides, x)
 }
 
 /// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap` (a

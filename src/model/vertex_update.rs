@@ -1,23 +1,9 @@
 //! The per-vertex arithmetic every technique shares with the reference
 //! (the GPU kernels' f32 twins: kernels/cloth.cuh and shaders/common.wgsl):
-//! the kick with its damping share, and a closed seam's mean.
+//! the kick with its damping share (a closed seam's mean is `WeldGroup::mean`).
 
-use super::Model;
 use crate::scene::Integrator;
 use glam::DVec3;
-
-/// A closed seam's value for vertex `a` of pair (a, b): its own when `a` is
-/// pinned (a pin never moves), the partner's when only `b` is, else the
-/// mass-weighted mean (momentum kept). Mirrors `seam_mean` in shaders/common.wgsl.
-pub fn seam_mean(model: &Model, a: usize, b: usize, va: DVec3, vb: DVec3) -> DVec3 {
-    if model.inv_mass[a] == 0.0 {
-        va
-    } else if model.inv_mass[b] == 0.0 {
-        vb
-    } else {
-        (va * model.mass[a] + vb * model.mass[b]) / (model.mass[a] + model.mass[b])
-    }
-}
 
 /// The share of the viscous force taken at the kick's new velocity (θ in
 /// `kicked_velocity`): ½ on leapfrog's full kicks, whose damping needs the

@@ -126,9 +126,10 @@ pub struct RunSummary {
     pub self_intersections: usize,
     /// Largest stretch strain at the last step (the garment at rest, when the run is long enough).
     pub final_strain: f64,
-    /// Seam pairs (vertex pairs the seams pull together).
+    /// Seam constraints: vertex pairs the seams pull together, and the
+    /// longer sides' vertices without a partner (slides).
     pub seam_pairs: usize,
-    /// Seam pairs still open at the last step.
+    /// Seam constraints still open at the last step.
     pub seams_open: usize,
     /// The scene's seams (`[[seam]]` indices) with a pair still open at the last step.
     pub open_seams: Vec<u32>,
@@ -472,11 +473,21 @@ struct RunEnd<'a> {
     steps_requested: u64,
 }
 
+/// Each open seam constraint's scene seam and gap (m): a pair's two ends,
+/// a slide's vertex and its target.
+fn open_seam_gaps<'a>(model: &'a Model, state: &'a State) -> impl Iterator<Item = (u32, f64)> + 'a {
+    let closed = &state.seam_closed;
+    let pairs = model.seams.iter().zip(closed).filter(|(_, c)| !**c).map(|(p, _)| (p.seam, (state.x[p.a as usize] - state.x[p.b as usize]).length()));
+    let slides = model.seam_slides.iter().enumerate().filter(|(k, _)| !closed[model.slide_flag(*k)]);
+    pairs.chain(slides.map(|(_, s)| (s.seam, (s.target(&state.x) - state.x[s.vertex as usize]).length())))
+}
+
 fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &Totals, clock: &WallClock) -> RunSummary {
     let state = end.state;
     let (ke, pe) = model.energy(state);
-    let open_pairs = || model.seams.iter().zip(&state.seam_closed).filter(|(_, c)| !**c).map(|(p, _)| p);
-    let mut open_seams: Vec<u32> = open_pairs().map(|p| p.seam).collect();
+    let open_gaps = || open_seam_gaps(model, state);
+    let mut open_seams: Vec<u32> = open_gaps().map(|(seam, _)| seam).collect();
+    open_seams.sort_unstable();
     open_seams.dedup();
     RunSummary {
         scene: model.scene.name.clone(),
@@ -502,10 +513,10 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         wrong_responses_per_s: totals.per_s(totals.wrong_vs),
         self_intersections: end.self_intersections,
         final_strain: model.max_stretch_strain(&state.x),
-        seam_pairs: model.seams.len(),
+        seam_pairs: model.seams.len() + model.seam_slides.len(),
         seams_open: state.seam_closed.iter().filter(|c| !**c).count(),
         open_seams,
-        seam_gap_m: open_pairs().map(|p| (state.x[p.a as usize] - state.x[p.b as usize]).length()).fold(0.0, f64::max),
+        seam_gap_m: open_gaps().map(|(_, gap)| gap).fold(0.0, f64::max),
         seams_closed_s: totals.seams_closed.map(|s| s.0),
         seams_closed_wall_s: totals.seams_closed.map(|s| s.1),
         kinetic_energy_j: ke,
@@ -517,16 +528,4 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         // Stage times are summed on checked steps only: average over those.
         stage_ms: totals.stage_sum.0.iter().map(|(s, t)| (*s, if totals.checked_steps > 0 { t / totals.checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
     }
-}
-
-/// Writes the cloth mesh as a Wavefront OBJ.
-pub fn write_obj(model: &Model, state: &State, w: &mut impl std::io::Write) -> std::io::Result<()> {
-    writeln!(w, "# clothbench {} scene {} step {}", env!("CARGO_PKG_VERSION"), model.scene.name, state.step)?;
-    for p in &state.x {
-        writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
-    }
-    for t in &model.triangles {
-        writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
-    }
-    Ok(())
 }

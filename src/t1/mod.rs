@@ -209,14 +209,7 @@ impl WgpuTechnique {
         self.cur_v = 0;
         q.write_buffer(&self.x[0], 0, bytemuck::cast_slice(&positions(&s.x, model)));
         q.write_buffer(&self.v[0], 0, bytemuck::cast_slice(&vec4s(&s.v)));
-        let mut closed = vec![0u32; self.n as usize];
-        for (p, c) in model.seams.iter().zip(&s.seam_closed) {
-            if *c {
-                closed[p.a as usize] = 1;
-                closed[p.b as usize] = 1;
-            }
-        }
-        q.write_buffer(&self.seam_closed, 0, bytemuck::cast_slice(&closed));
+        q.write_buffer(&self.seam_closed, 0, bytemuck::cast_slice(&crate::gpu::layout::vertex_seam_flags(model, &s.seam_closed)));
         self.clock = Some((s.step, s.time));
         self.pending = None;
     }
@@ -507,7 +500,7 @@ impl Technique for WgpuTechnique {
         state.x = v4(&data[0]);
         state.v = v4(&data[1]);
         let closed = bytemuck::cast_slice::<u8, u32>(&data[2]);
-        state.seam_closed = model.seams.iter().map(|p| closed[p.a as usize] == 1).collect();
+        state.seam_closed = crate::gpu::layout::seam_closed_of(model, closed);
         state.step = step;
         state.time = time;
         let Some(pending) = pending else { return Ok(()) };

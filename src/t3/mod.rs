@@ -130,8 +130,8 @@ pub struct RayCollision {
     body: Option<DeviceBody>,
     cloth: Option<ClothBvh>,
     cloth_triangles: U32s,
-    /// Model::seam_partner, for the cloth rays' skip of a sewn partner's triangles.
-    cloth_partner: U32s,
+    /// Model::weld_root per vertex, for the cloth rays' skip of a sewn group's triangles.
+    cloth_weld_root: U32s,
     /// A one-float stand-in for absent buffers (no body, no self-collision).
     none_f32: F32s,
     none_u32: U32s,
@@ -209,7 +209,8 @@ impl RayCollision {
         let kernels = BvhKernels::load(stream.context()).map_err(failed)?;
         let n = model.vertex_count();
         let cloth_triangles = stream.clone_htod(&flat_triangles(&model.triangles)).map_err(up)?;
-        let cloth_partner = stream.clone_htod(&model.seam_partner).map_err(up)?;
+        let roots: Vec<u32> = (0..n as u32).map(|v| model.weld_root(v)).collect();
+        let cloth_weld_root = stream.clone_htod(&roots).map_err(up)?;
         let (body, part_start_count) =
             if model.body.is_present() { DeviceBody::upload(name, stream, &kernels, model).map(|(b, parts)| (Some(b), parts))? } else { (None, 0) };
         let mut cloth = None;
@@ -237,7 +238,7 @@ impl RayCollision {
             body,
             cloth,
             cloth_triangles,
-            cloth_partner,
+            cloth_weld_root,
             none_f32: stream.alloc_zeros::<f32>(NONE_LEN).map_err(up)?,
             none_u32: stream.alloc_zeros::<u32>(NONE_LEN).map_err(up)?,
             no_rays: stream.alloc_zeros::<f32>(NONE_LEN).map_err(up)?,
@@ -407,7 +408,7 @@ impl DeviceCollision for RayCollision {
             part_starts: body.map_or(&self.none_u32, |b| &b.part_starts),
             cloth_nodes: self.cloth.as_ref().map_or(none, |c| &c.bvh.nodes),
             cloth_triangles: &self.cloth_triangles,
-            cloth_partner: &self.cloth_partner,
+            cloth_weld_root: &self.cloth_weld_root,
             buffer: &mut self.buffer,
             target: &mut self.target,
             surface: &mut self.surface,

@@ -1,0 +1,105 @@
+//! The seams' ops on the reference: open seams pull, closed ones weld.
+//! Slides come before weld groups in every op: a slide reads its segment's
+//! ends as the op found them (the GPU kernels read their input buffer), and
+//! no group reads a slide vertex.
+
+use crate::model::Model;
+use glam::DVec3;
+
+/// Adds the open seams' forces: each open weld group's members towards each
+/// other, each open slide's vertex towards its target.
+pub fn add_seam_forces(model: &Model, closed: &[bool], x: &[DVec3], force: &mut [DVec3]) {
+    for (k, sl) in model.seam_slides.iter().enumerate() {
+        if !closed[model.slide_flag(k)] {
+            force[sl.vertex as usize] += (sl.target(x) - x[sl.vertex as usize]) * sl.stiffness;
+        }
+    }
+    for (g, group) in model.weld_groups.iter().enumerate() {
+        if model.weld_closed(closed, g) {
+            continue;
+        }
+        for &i in &group.members {
+            for &j in &group.members {
+                if i != j {
+                    force[i as usize] += (x[j as usize] - x[i as usize]) * group.stiffness;
+                }
+            }
+        }
+    }
+}
+
+/// Closed seams hold as one: each closed slide takes its target of `v`,
+/// each closed weld group its members' mean (velocities: momentum kept;
+/// also used for positions).
+pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) {
+    for (k, sl) in model.seam_slides.iter().enumerate() {
+        if closed[model.slide_flag(k)] {
+            v[sl.vertex as usize] = sl.target(v);
+        }
+    }
+    for g in 0..model.weld_groups.len() {
+        if model.weld_closed(closed, g) {
+            weld(model, g, v);
+        }
+    }
+}
+
+/// Every member of weld group `g` at the members' mean of `v`.
+fn weld(model: &Model, g: usize, v: &mut [DVec3]) {
+    let group = &model.weld_groups[g];
+    let m = group.mean(v, &model.mass, &model.inv_mass);
+    for &i in &group.members {
+        v[i as usize] = m;
+    }
+}
+
+/// Puts every closed seam's vertices back at their one point (position and velocity).
+pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &mut [DVec3]) {
+    hold_closed_seams(model, closed, v);
+    hold_closed_seams(model, closed, x);
+}
+
+/// Whether weld group `g` is closed or closes at positions `x`.
+fn welded(model: &Model, closed: &[bool], x: &[DVec3], g: u32) -> bool {
+    g != u32::MAX && (model.weld_closed(closed, g as usize) || model.weld_groups[g as usize].within_tolerance(x))
+}
+
+/// Closes every open weld group whose members are all within its tolerance
+/// of each other, and every open slide within its tolerance of its target
+/// or whose segment's two ends are welded (closed, or closing now: a slide
+/// between two sewn points is held on their segment however far its own
+/// springs hold it off, as a matched pair is sewn), joining their positions
+/// and velocities.
+pub fn close_seams(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: &mut [bool]) {
+    for (k, sl) in model.seam_slides.iter().enumerate() {
+        let i = sl.vertex as usize;
+        let ends = |c: &[bool]| welded(model, c, x, model.weld_group_of[sl.a as usize]) && welded(model, c, x, model.weld_group_of[sl.b as usize]);
+        if !closed[model.slide_flag(k)] && ((sl.target(x) - x[i]).length() < sl.tolerance || ends(closed)) {
+            closed[model.slide_flag(k)] = true;
+            x[i] = sl.target(x);
+            v[i] = sl.target(v);
+        }
+    }
+    for (g, group) in model.weld_groups.iter().enumerate() {
+        if !model.weld_closed(closed, g) && group.within_tolerance(x) {
+            for &p in &group.pairs {
+                closed[p as usize] = true;
+            }
+            weld(model, g, x);
+            weld(model, g, v);
+        }
+    }
+}
+
+/// A closed weld group's members share one normal: the sum of all their
+/// triangles' (`sums`: per vertex, its triangles' area-weighted normals, unnormalised).
+pub fn weld_normal_sums(model: &Model, closed: &[bool], sums: &mut [DVec3]) {
+    for (g, group) in model.weld_groups.iter().enumerate() {
+        if model.weld_closed(closed, g) {
+            let n: DVec3 = group.members.iter().map(|&i| sums[i as usize]).sum();
+            for &i in &group.members {
+                sums[i as usize] = n;
+            }
+        }
+    }
+}
