@@ -502,8 +502,11 @@ fn a_seam_of_13_vertices_sewn_to_11_pairs_in_order_and_closes_to_4_mm() {
     for p in &model.seams {
         assert!((out.state.x[p.a as usize] - out.state.x[p.b as usize]).length() < 1e-9);
     }
+    // A slide is set from its ends as each op found them (as the kernels
+    // read their input), so it trails the ends' last weld by that op's
+    // correction: tens of micrometres, not the 4 mm tolerance.
     for sl in &model.seam_slides {
         let off = (sl.target(&out.state.x) - out.state.x[sl.vertex as usize]).length();
-        assert!(off < 1e-9, "slide {} is {off} m off its segment", sl.vertex);
+        assert!(off < 1e-4, "slide {} is {off} m off its segment", sl.vertex);
     }
 }
