@@ -3,6 +3,7 @@
 //! the flat pattern, and placed round the body before the seams pull them
 //! together.
 
+pub mod garmentcode;
 pub mod mesher;
 pub mod outline;
 pub mod place;

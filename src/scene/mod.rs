@@ -6,9 +6,11 @@
 //! checks ranges and files, locating the offending key in the source text with
 //! `toml_edit` so every message names file, line and field.
 
+mod garment;
 mod pattern;
 pub mod set;
 
+pub use garment::{GarmentSpec, PanelMaterial};
 pub use pattern::{PatternSpec, WrapSpec};
 
 use serde::{Deserialize, Serialize};
@@ -128,6 +130,10 @@ pub struct Scene {
     pub cloths: Vec<ClothPiece>,
     #[serde(default, rename = "seam")]
     pub seams: Vec<Seam>,
+    /// GarmentCode patterns, each made into pieces and seams on load (so a
+    /// loaded scene holds none: its `cloth` and `seam` lists hold them).
+    #[serde(default, rename = "garment", skip_serializing_if = "Vec::is_empty")]
+    pub garments: Vec<GarmentSpec>,
     #[serde(default)]
     pub body: Body,
 }
@@ -362,17 +368,18 @@ pub struct Seam {
     pub reverse: bool,
     /// Give both sides the same number of vertices (pattern sides are
     /// resampled to match) and pair them one to one. `false`: each side
-    /// keeps the vertices of its own edge length, and every vertex of the
-    /// side with fewer is paired with the vertex of the other side nearest
-    /// it in normalised arclength (the others follow through their springs).
+    /// keeps the vertices of its own edge length; the side with fewer pairs
+    /// with the other in order (monotone in normalised arclength), and the
+    /// other's vertices left over slide on their neighbours' partners'
+    /// segment (model::SeamSlide).
     #[serde(default = "yes")]
     pub match_vertices: bool,
 }
 
-fn default_seam_stiffness() -> f64 {
+pub(crate) fn default_seam_stiffness() -> f64 {
     20.0
 }
-fn default_seam_tolerance() -> f64 {
+pub(crate) fn default_seam_tolerance() -> f64 {
     0.004
 }
 
@@ -570,11 +577,12 @@ impl LoadedScene {
     /// Parses scene text; `path` is used for messages and to resolve OBJ paths.
     pub fn from_text(name: &str, path: &Path, text: &str) -> Result<Self, SceneError> {
         let file = path.display().to_string();
-        let scene: Scene = toml::from_str(text).map_err(|e| {
+        let mut scene: Scene = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start));
             SceneError { file: file.clone(), line, field: "(syntax)".into(), message: e.message().trim().to_string() }
         })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        scene.expand_garments(&file, &base)?;
         let locator = Locator { file: &file, text, doc: toml_edit::ImDocument::parse(text.to_string()).ok() };
         scene.validate(&locator, &base)?;
         Ok(Self { name: name.to_string(), path: path.to_path_buf(), text: text.to_string(), scene })

@@ -16,6 +16,11 @@ pub struct PatternSpec {
     /// Corners of the outline, [x, y] m, joined by straight edges (closed).
     #[serde(default)]
     pub outline: Vec<[f64; 2]>,
+    /// Curved edges of `outline`: for edge k (corner k to k + 1), the points
+    /// strictly between its corners, [x, y] m (a flattened curve); empty or
+    /// missing, straight. What a GarmentCode garment's curved edges become.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub edge_curves: Vec<Vec<[f64; 2]>>,
     /// Holes, each a list of corners like `outline`.
     #[serde(default)]
     pub holes: Vec<Vec<[f64; 2]>>,
@@ -100,7 +105,11 @@ impl PatternSpec {
             from_svg(&text, full.display().to_string())?
         } else {
             let pts = |c: &[[f64; 2]]| c.iter().map(|p| DVec2::new(p[0], p[1])).collect::<Vec<_>>();
-            Outline { outer: Loop::polygon(pts(&self.outline)), holes: self.holes.iter().map(|h| Loop::polygon(pts(h))).collect() }
+            let mut outer = Loop::polygon(pts(&self.outline));
+            for (edge, curve) in outer.edges.iter_mut().zip(&self.edge_curves) {
+                edge.between = pts(curve);
+            }
+            Outline { outer, holes: self.holes.iter().map(|h| Loop::polygon(pts(h))).collect() }
         };
         Ok(outline.validated()?)
     }
@@ -139,6 +148,9 @@ impl Scene {
             (None, true) => "svg_text",
             (None, false) => "outline",
         };
+        if !pat.edge_curves.is_empty() && (source != "outline" || pat.edge_curves.len() != pat.outline.len()) {
+            return Err(loc.error(&q("edge_curves"), format!("expected one list per outline edge ({}), with `outline`", pat.outline.len())));
+        }
         if source != "outline" && !(pat.svg_units.is_finite() && pat.svg_units > 0.0) {
             return Err(loc.error(&q("svg_units"), format!("expected metres per SVG unit > 0, got {}", pat.svg_units)));
         }

@@ -1,0 +1,152 @@
+//! `[[garment]]`: a GarmentCode sewing pattern (src/pattern/garmentcode.rs)
+//! dressed on the scene's body. On load each panel becomes a pattern piece
+//! and each stitch a seam (the scene then checks them as its own), so a
+//! recording's scene holds the pieces themselves and replays without the file.
+
+use super::{default_seam_stiffness, default_seam_tolerance, ClothPiece, PatternSpec, Scene, SceneError, Seam, SeamSide};
+use crate::pattern::garmentcode::{self, Panel, Pattern};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A garment from a GarmentCode pattern file, its material given once
+/// (and per panel where wanted).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GarmentSpec {
+    /// The pattern's JSON file, relative to the scene file.
+    pub garmentcode: PathBuf,
+    /// The pieces' stretch spring stiffness, N/m.
+    pub stretch: f64,
+    /// Bend spring stiffness, N/m.
+    #[serde(default)]
+    pub bend: f64,
+    /// Viscous damping per vertex, N·s/m.
+    #[serde(default)]
+    pub damping: f64,
+    /// Areal density, kg/m².
+    pub density: f64,
+    /// Target triangle edge length, m.
+    pub edge_length: f64,
+    /// From the pattern's body frame (after `properties.units_in_meter`)
+    /// to ours: a point p goes to offset + scale·p. The defaults put
+    /// GarmentCode's mean body (y up, feet at 0, 1.72 m) on the shipped
+    /// MakeHuman body (1.75 m, its torso about 4 cm further forward).
+    #[serde(default = "default_scale")]
+    pub scale: f64,
+    /// m.
+    #[serde(default = "default_offset")]
+    pub offset: [f64; 3],
+    /// Every stitch's seam pull, N/m, and closing gap, m.
+    #[serde(default = "default_seam_stiffness")]
+    pub seam_stiffness: f64,
+    #[serde(default = "default_seam_tolerance")]
+    pub seam_tolerance: f64,
+    /// Per panel (by its name in the file): what differs from the above.
+    #[serde(default)]
+    pub panels: BTreeMap<String, PanelMaterial>,
+}
+
+/// A panel's own material, where it differs from its garment's.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PanelMaterial {
+    pub stretch: Option<f64>,
+    pub bend: Option<f64>,
+    pub damping: Option<f64>,
+    pub density: Option<f64>,
+    pub edge_length: Option<f64>,
+}
+
+fn default_scale() -> f64 {
+    1.0
+}
+
+fn default_offset() -> [f64; 3] {
+    [0.0, 0.0, 0.04]
+}
+
+impl Scene {
+    /// Replaces every `[[garment]]` with its pieces and seams, after the
+    /// scene's own. A file that is not such a pattern is refused naming the
+    /// file and the JSON path; a per-panel entry naming no panel, naming the scene key.
+    pub(super) fn expand_garments(&mut self, scene_file: &str, base: &Path) -> Result<(), SceneError> {
+        for (gi, g) in std::mem::take(&mut self.garments).into_iter().enumerate() {
+            let file = base.join(&g.garmentcode);
+            let at = |field: String, message: String| SceneError { file: file.display().to_string(), line: None, field, message };
+            let text = std::fs::read_to_string(&file).map_err(|e| at("(file)".into(), format!("cannot read the GarmentCode pattern: {e}")))?;
+            let pattern = garmentcode::parse(&text).map_err(|e| at(e.path, e.message))?;
+            if let Some(name) = g.panels.keys().find(|n| !pattern.panels.iter().any(|p| &p.name == *n)) {
+                let names: Vec<&str> = pattern.panels.iter().map(|p| p.name.as_str()).collect();
+                return Err(SceneError {
+                    file: scene_file.to_string(),
+                    line: None,
+                    field: format!("garment[{gi}].panels.{name}"),
+                    message: format!("no panel {name:?} in {} (panels: {})", file.display(), names.join(", ")),
+                });
+            }
+            self.add_garment(&g, &pattern);
+        }
+        Ok(())
+    }
+
+    fn add_garment(&mut self, g: &GarmentSpec, pattern: &Pattern) {
+        let first = self.cloths.len();
+        for panel in &pattern.panels {
+            self.cloths.push(piece(g, panel));
+        }
+        for st in &pattern.stitches {
+            let side = |(p, e): (usize, usize)| {
+                let corners = pattern.panels[p].outline.outer.corners.len();
+                SeamSide { cloth: self.cloths[first + p].name.clone(), edge: None, corners: Some([e, (e + 1) % corners]) }
+            };
+            self.seams.push(Seam {
+                a: side(st.a),
+                b: side(st.b),
+                stiffness: g.seam_stiffness,
+                tolerance: g.seam_tolerance,
+                reverse: st.reverse,
+                match_vertices: true,
+            });
+        }
+    }
+}
+
+/// A panel as a pattern piece placed flat where the file puts it, mapped
+/// into the body's frame: (x, y) at offset + scale·(R·(x, y, 0) + translation).
+fn piece(g: &GarmentSpec, panel: &Panel) -> ClothPiece {
+    let m = g.panels.get(&panel.name).cloned().unwrap_or_default();
+    let s = g.scale;
+    let xy = |p: glam::DVec2| [p.x * s, p.y * s];
+    let outer = &panel.outline.outer;
+    let origin = DVec3::from(g.offset) + panel.translation * s;
+    ClothPiece {
+        name: panel.name.clone(),
+        grid: [0, 0],
+        spacing: 0.0,
+        origin: origin.to_array(),
+        u_axis: (panel.rotation * DVec3::X).to_array(),
+        v_axis: (panel.rotation * DVec3::Y).to_array(),
+        mass: 0.0,
+        stretch: m.stretch.unwrap_or(g.stretch),
+        shear: 0.0,
+        bend: m.bend.unwrap_or(g.bend),
+        damping: m.damping.unwrap_or(g.damping),
+        pins: Vec::new(),
+        pattern: Some(PatternSpec {
+            outline: outer.corners.iter().map(|&c| xy(c)).collect(),
+            edge_curves: outer.edges.iter().map(|e| e.between.iter().map(|&c| xy(c)).collect()).collect(),
+            holes: Vec::new(),
+            svg: None,
+            svg_id: String::new(),
+            svg_units: 0.001,
+            svg_text: None,
+            edge_length: m.edge_length.unwrap_or(g.edge_length),
+            density: m.density.unwrap_or(g.density),
+            edges: BTreeMap::new(),
+            pins: Vec::new(),
+        }),
+        wrap: None,
+    }
+}

@@ -1,0 +1,134 @@
+//! GarmentCode sewing patterns as scene garments: every panel a pattern
+//! piece placed where the file puts it, every stitch a seam running the
+//! way the format runs it, bad files refused naming the JSON path, and a
+//! recording that replays without the file.
+mod common;
+use clothbench::model::{Model, PieceShape};
+use common::*;
+use glam::{DMat3, DVec3};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn clothbench(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_clothbench")).current_dir(dir).args(args).output().expect("binary runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("clothbench-gc-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json(path: &str) -> serde_json::Value {
+    let p = PathBuf::from(clothbench::scene::scenes_dir()).join("garmentcode").join(path);
+    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
+}
+
+/// The format's placement, written out from its definition (Maya's
+/// intrinsic xyz Euler angles: Rz·Ry·Rx, degrees; cm).
+fn placed(panel: &serde_json::Value, corner: usize) -> DVec3 {
+    let f = |v: &serde_json::Value, k: usize| v[k].as_f64().unwrap();
+    let (rot, tr) = (&panel["rotation"], &panel["translation"]);
+    let r = DMat3::from_rotation_z(f(rot, 2).to_radians()) * DMat3::from_rotation_y(f(rot, 1).to_radians()) * DMat3::from_rotation_x(f(rot, 0).to_radians());
+    let v = &panel["vertices"][panel["edges"][corner]["endpoints"][0].as_u64().unwrap() as usize];
+    (r * DVec3::new(f(v, 0), f(v, 1), 0.0) + DVec3::new(f(tr, 0), f(tr, 1), f(tr, 2))) / 100.0
+}
+
+#[test]
+fn every_panel_becomes_a_piece_where_the_file_places_it_and_every_stitch_a_seam() {
+    for (scene, file) in [("gc-shirt", "shirt_mean_specification.json"), ("gc-skirt", "skirt_2_panels.json"), ("gc-dress", "dress_pencil_specification.json")] {
+        let loaded = load(scene);
+        let g = json(file);
+        let panels = g["pattern"]["panels"].as_object().unwrap();
+        assert_eq!(loaded.scene.cloths.len(), panels.len(), "{scene}");
+        assert_eq!(loaded.scene.seams.len(), g["pattern"]["stitches"].as_array().unwrap().len(), "{scene}");
+        assert!(loaded.scene.garments.is_empty(), "{scene}: a loaded scene holds the pieces, not the garment");
+        let text = std::fs::read_to_string(clothbench::scene::resolve(scene)).unwrap();
+        let doc: toml::Value = toml::from_str(&text).unwrap();
+        let g0 = &doc["garment"][0];
+        let offset = DVec3::from_slice(
+            &g0.get("offset").map_or(vec![0.0, 0.0, 0.04], |o| o.as_array().unwrap().iter().map(|v| v.as_float().unwrap()).collect::<Vec<_>>()),
+        );
+        let scale = g0.get("scale").map_or(1.0, |s| s.as_float().unwrap());
+        let model = Model::build(&loaded).unwrap();
+        for piece in &model.pieces {
+            let PieceShape::Pattern { edge_vertices } = &piece.shape else { panic!("{scene}: {} is a pattern piece", piece.name) };
+            let panel = &panels[&piece.name];
+            for (corner, edge) in edge_vertices.iter().enumerate() {
+                let want = offset + placed(panel, corner) * scale;
+                let got = model.rest_positions[edge[0] as usize];
+                assert!((got - want).length() < 1e-9, "{scene}: {} corner {corner} at {got}, the file puts it at {want}", piece.name);
+            }
+        }
+    }
+}
+
+/// The format sews the first edge reversed against the second (the end of
+/// one to the start of the other): on the skirt, whose side seams join
+/// front and back panels top to top and hem to hem, each pair's two ends
+/// start at the same height.
+#[test]
+fn stitches_run_the_way_the_format_runs_them() {
+    let model = Model::build(&load("gc-skirt")).unwrap();
+    let x = &model.rest_positions;
+    for p in &model.seams {
+        let dy = (x[p.a as usize].y - x[p.b as usize].y).abs();
+        assert!(dy < 1e-6, "pair ({}, {}) of seam {} starts {dy} m apart in height", p.a, p.b, p.seam);
+    }
+}
+
+fn refused(dir: &Path, pattern: &str) -> String {
+    std::fs::write(dir.join("p.json"), pattern).unwrap();
+    let scene = "description = \"bad pattern\"\n[[garment]]\ngarmentcode = \"p.json\"\nstretch = 50.0\ndensity = 0.15\nedge_length = 0.02\n";
+    std::fs::write(dir.join("s.toml"), scene).unwrap();
+    let _ = std::fs::remove_file(dir.join("out.mcap"));
+    let out = clothbench(dir, &["run", "s.toml", "--mcap", "out.mcap"]);
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!dir.join("out.mcap").exists(), "nothing run, nothing written");
+    let e = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(e.contains("p.json"), "names the file: {e}");
+    e
+}
+
+#[test]
+fn a_bad_pattern_file_exits_2_naming_the_file_and_the_json_path() {
+    let dir = temp_dir("bad");
+    let square = |edges: &str| {
+        format!(
+            r#"{{"pattern": {{"panels": {{"front": {{"translation": [0, 100, 30], "rotation": [0, 0, 0], "vertices": [[0, 0], [20, 0], [20, 20], [0, 20]], "edges": {edges}}}}}, "stitches": STITCHES}}}}"#
+        )
+    };
+    let loop4 = r#"[{"endpoints": [0, 1]}, {"endpoints": [1, 2]}, {"endpoints": [2, 3]}, {"endpoints": [3, 0]}]"#;
+    let e = refused(&dir, r#"{"panels": []}"#);
+    assert!(e.contains("pattern: expected a GarmentCode pattern"), "{e}");
+    let e = refused(&dir, &square(loop4).replace("STITCHES", r#"[[{"panel": "front", "edge": 0}, {"panel": "front", "edge": 7}]]"#));
+    assert!(e.contains("pattern.stitches[0][1].edge") && e.contains("out of range"), "{e}");
+    let e = refused(&dir, &square(loop4).replace("STITCHES", r#"[[{"panel": "front", "edge": 0}, {"panel": "back", "edge": 2}]]"#));
+    assert!(e.contains("pattern.stitches[0][1].panel") && e.contains("\"back\""), "{e}");
+    let e = refused(&dir, &square(&loop4.replace("[3, 0]", "[3, 9]")).replace("STITCHES", "[]"));
+    assert!(e.contains("pattern.panels.front.edges[3].endpoints[1]"), "{e}");
+    // A bow tie: corners 1 and 2 swapped, the outline crosses itself.
+    let bow = square(loop4).replace("[[0, 0], [20, 0], [20, 20], [0, 20]]", "[[0, 0], [20, 20], [20, 0], [0, 20]]").replace("STITCHES", "[]");
+    let e = refused(&dir, &bow);
+    assert!(e.contains("pattern.panels.front") && e.contains("crosses itself"), "{e}");
+    let e = refused(
+        &dir,
+        &square(&loop4.replace(r#"{"endpoints": [1, 2]}"#, r#"{"endpoints": [1, 2], "curvature": {"type": "spline", "params": []}}"#))
+            .replace("STITCHES", "[]"),
+    );
+    assert!(e.contains("pattern.panels.front.edges[1].curvature.type"), "{e}");
+}
+
+#[test]
+fn a_garment_recording_replays_with_the_pattern_file_gone() {
+    let dir = temp_dir("replay");
+    let src = PathBuf::from(clothbench::scene::scenes_dir());
+    std::fs::copy(src.join("garmentcode/skirt_2_panels.json"), dir.join("skirt.json")).unwrap();
+    let scene = std::fs::read_to_string(src.join("gc-skirt.toml")).unwrap().replace("garmentcode/skirt_2_panels.json", "skirt.json");
+    std::fs::write(dir.join("gc-skirt.toml"), scene).unwrap();
+    let out = clothbench(&dir, &["run", "gc-skirt.toml", "--steps", "20", "--mcap", "r.mcap", "--record-every", "10"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::remove_file(dir.join("skirt.json")).unwrap();
+    let out = clothbench(&dir, &["replay", "r.mcap"]);
+    assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+}
