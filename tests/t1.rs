@@ -771,3 +771,47 @@ fn t1_takes_each_step_as_the_cpu_reference_does_on_a_pattern_piece() {
     eprintln!("trajectory pattern drop: {}", tr.describe(300));
     assert!(tr.max_before_contact < 1e-4, "t1 and cpu part by {} m before contact", tr.max_before_contact);
 }
+
+/// A free sheet with gravity from 30.5 ms (dt 1 ms: on from step 30).
+const SEW_THEN_FALL: &str = r#"description = "a free sheet, gravity on after 30.5 ms"
+[simulation]
+dt = 0.001
+steps = 100
+gravity_from = 0.0305
+[[cloth]]
+name = "sheet"
+grid = [8, 8]
+spacing = 0.02
+origin = [0.0, 1.0, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, -1.0]
+mass = 0.05
+stretch = 40.0
+shear = 10.0
+bend = 1.0
+"#;
+
+/// Gravity switching on mid-run reaches t1 at the step it does the
+/// reference, batches included (they end at the switch): the sheet's fall
+/// after 100 steps is the reference's, 70 steps of gravity, not 100 nor a
+/// batch boundary's.
+#[test]
+fn t1_switches_gravity_on_at_the_reference_s_step_inside_its_batches() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&common::from_text(SEW_THEN_FALL)).unwrap();
+    assert_eq!(model.steps_before_gravity_changes(0), 30);
+    let control = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let fall = |t: &mut dyn Technique| {
+        let mut s = model.initial_state();
+        advance_from(t, &model, &mut s, 100, &control).unwrap();
+        model.rest_positions[0].y - s.x[0].y
+    };
+    let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Exact).unwrap();
+    let reference = fall(cpu.as_mut());
+    // Symplectic Euler from rest: after n kicks of g dt, x falls g dt^2 n(n+1)/2.
+    let expected = 9.81 * 1e-6 * 70.0 * 71.0 / 2.0;
+    assert!((reference - expected).abs() < 1e-9, "the reference fell {reference} m, gravity for 70 steps gives {expected}");
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let got = fall(&mut t1);
+    assert!((got - reference).abs() < 1e-5, "t1 fell {got} m, the reference {reference} m");
+}

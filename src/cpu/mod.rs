@@ -102,7 +102,7 @@ fn timed<T>(times: &mut StageTimes, stage: Stage, f: impl FnOnce() -> T) -> T {
 
 /// Sum of spring, damping, gravity and open-seam forces on every vertex.
 pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
-    let g = DVec3::from(model.sim.gravity);
+    let g = model.gravity_at_step(state.step);
     force.clear();
     force.extend(state.v.iter().enumerate().map(|(i, v)| -*v * model.damping[i] + g * model.mass[i]));
     for s in &model.springs {

@@ -167,7 +167,7 @@ pub struct CudaCloth<C: DeviceCollision> {
     times: StageTimes,
     /// Batches of steps captured as CUDA graphs, by (x parity, v parity,
     /// steps) at their start, with the parities they end on.
-    graphs: std::collections::HashMap<(usize, usize, u64), (cudarc::driver::CudaGraph, (usize, usize))>,
+    graphs: std::collections::HashMap<(usize, usize, u64, [u32; 3]), (cudarc::driver::CudaGraph, (usize, usize))>,
     /// Why graphs are not used (a capture failed), if so: batches then launch kernel by kernel.
     graphs_off: Option<String>,
     /// Quiet batches of a small cloth in one `block_steps` launch.
@@ -285,7 +285,8 @@ impl<C: DeviceCollision> CudaCloth<C> {
     /// `false` where capture failed: graphs are off from then on, and the
     /// device line says why.
     fn graph_batch(&mut self, k: u64) -> Result<bool, TechniqueError> {
-        let key = (self.cur_x, self.cur_v, k);
+        // A graph holds the parameters it was captured with: gravity is part of the key.
+        let key = (self.cur_x, self.cur_v, k, self.params.gravity.map(f32::to_bits));
         if !self.graphs.contains_key(&key) {
             let stream = self.stream.clone();
             let start = (self.cur_x, self.cur_v);
@@ -497,6 +498,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             None => Vec::new(),
         };
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;
+        self.params.gravity = model.gravity_at_step(step).as_vec3().to_array();
         self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32;
         self.params.write_pre = control.readback as u32;
         let mut events = StageEvents::new(control.readback);
@@ -572,8 +574,10 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
                 done += 1;
                 continue;
             }
-            let k = BATCH.min(steps - done);
+            // A batch shares one gravity: it ends where gravity switches on.
+            let k = BATCH.min(steps - done).min(model.steps_before_gravity_changes(step));
             self.params.kick = model.sim.dt as f32;
+            self.params.gravity = model.gravity_at_step(step).as_vec3().to_array();
             self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {

@@ -422,7 +422,7 @@ impl Model {
 
     /// Kinetic and potential (gravity + springs + open seams) energy, J.
     pub fn energy(&self, state: &State) -> (f64, f64) {
-        let g = DVec3::from(self.sim.gravity);
+        let g = self.gravity_at_step(state.step);
         let kinetic: f64 = state.v.iter().zip(&self.mass).map(|(v, m)| 0.5 * m * v.length_squared()).sum();
         let mut potential: f64 = state.x.iter().zip(&self.mass).map(|(x, m)| -m * g.dot(*x)).sum();
         for s in &self.springs {
@@ -445,6 +445,27 @@ impl Model {
     pub fn initial_state(&self) -> State {
         let seam_closed = vec![false; self.seams.len() + self.seam_slides.len()];
         State { x: self.rest_positions.clone(), v: vec![DVec3::ZERO; self.vertex_count()], time: 0.0, step: 0, seam_closed }
+    }
+
+    /// Gravity on the kick of step `step` (m/s²): none while the step's
+    /// middle, (step + ½)·dt, is before `simulation.gravity_from`.
+    pub fn gravity_at_step(&self, step: u64) -> DVec3 {
+        if (step as f64 + 0.5) * self.sim.dt < self.sim.gravity_from {
+            DVec3::ZERO
+        } else {
+            DVec3::from(self.sim.gravity)
+        }
+    }
+
+    /// Steps from `step` before gravity switches on (u64::MAX: it never
+    /// changes again): a batch of steps on the device stops there.
+    pub fn steps_before_gravity_changes(&self, step: u64) -> u64 {
+        let first_on = (self.sim.gravity_from / self.sim.dt - 0.5).ceil().max(0.0) as u64;
+        if step < first_on {
+            first_on - step
+        } else {
+            u64::MAX
+        }
     }
 
     /// Whether weld group `g` has closed (its pairs close together).

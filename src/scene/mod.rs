@@ -175,6 +175,12 @@ pub struct Simulation {
     pub integrator: Integrator,
     /// Gravity, m/s².
     pub gravity: [f64; 3],
+    /// Simulated time (s) before which gravity is off: a garment's panels
+    /// are sewn in zero gravity first (GarmentCode's `zero_gravity_steps`),
+    /// then fall onto the body. 0: from the start. Steps whose middle lies
+    /// before it have none (`Model::gravity_at_step`).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub gravity_from: f64,
     /// Super-elasticity threshold τ: springs longer than (1+τ)L are limited.
     pub tau: f64,
     /// Gauss–Seidel passes of velocity modification, each over every
@@ -185,9 +191,22 @@ pub struct Simulation {
     pub blowup_speed: f64,
 }
 
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl Default for Simulation {
     fn default() -> Self {
-        Self { dt: 1e-3, steps: 1000, integrator: Integrator::SymplecticEuler, gravity: [0.0, -9.81, 0.0], tau: 0.1, velocity_passes: 6, blowup_speed: 200.0 }
+        Self {
+            dt: 1e-3,
+            steps: 1000,
+            integrator: Integrator::SymplecticEuler,
+            gravity: [0.0, -9.81, 0.0],
+            gravity_from: 0.0,
+            tau: 0.1,
+            velocity_passes: 6,
+            blowup_speed: 200.0,
+        }
     }
 }
 
@@ -686,6 +705,7 @@ impl Scene {
         limits::dt(sim.dt).map_err(|m| loc.error(&[s, N("dt")], m))?;
         limits::steps(sim.steps).map_err(|m| loc.error(&[s, N("steps")], m))?;
         vec3(&[s, N("gravity")], sim.gravity)?;
+        nonneg(&[s, N("gravity_from")], sim.gravity_from, "a time in seconds")?;
         nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
         pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
         limits::velocity_passes(sim.velocity_passes).map_err(|m| loc.error(&[s, N("velocity_passes")], m))?;

@@ -393,6 +393,8 @@ impl WgpuTechnique {
     fn write_params(&mut self, model: &Model, step: u64, has_maps: bool, write_pre: bool) {
         let kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt };
         let mut p = self.params_value;
+        let g = model.gravity_at_step(step).as_vec3();
+        p.gravity_dt = [g.x, g.y, g.z, p.gravity_dt[3]];
         p.coeffs[3] = kick as f32;
         // shaders/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
         p.slots[3] = (crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32).to_bits();
@@ -556,7 +558,8 @@ impl Technique for WgpuTechnique {
                 done += 1;
                 continue;
             }
-            let k = BATCH.min(steps - done);
+            // A batch shares one gravity: it ends where gravity switches on.
+            let k = BATCH.min(steps - done).min(model.steps_before_gravity_changes(step));
             self.write_params(model, step, self.maps.is_some(), false);
             let encode_start = std::time::Instant::now();
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
