@@ -197,6 +197,17 @@ struct RunArgs {
     /// posed then beside it (PATH's stem + `.body.obj`).
     #[arg(long)]
     export_obj: Option<PathBuf>,
+    /// Run to rest and judge the drape as GarmentCode's simulator does:
+    /// stop once under 1.5% of the vertices move faster than 0.03 m/s (from
+    /// `--rest-after` on; `--steps` or the scene's stays the limit), and
+    /// report `drape` (converged, when, wall time per step, body collisions
+    /// and self-intersections at rest, failed and why).
+    #[arg(long)]
+    until_rest: bool,
+    /// Simulated seconds before rest is checked (default: the scene's
+    /// `gravity_from` + 0.25 s: a garment sewn in zero gravity is still until it falls).
+    #[arg(long)]
+    rest_after: Option<f64>,
     /// Print one JSON object with the summary on stdout.
     #[arg(long)]
     json: bool,
@@ -601,7 +612,9 @@ fn run(args: RunArgs) -> Result<i32> {
     let steps = model.sim.steps;
     let bar = progress_bar(steps);
     let progress: Option<Box<dyn FnMut(u64, u64)>> = bar.clone().map(|b| Box::new(move |done, _| b.set_position(done)) as Box<dyn FnMut(u64, u64)>);
-    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, RunOptions { steps, progress, stop: Some(stop), check_every, keep_history: false })?;
+    let until_rest = rest_criterion(&args, &model)?;
+    let opts = RunOptions { steps, progress, stop: Some(stop), check_every, keep_history: false, until_rest };
+    let outcome = runner::run(&model, technique.as_mut(), &mut recorder, opts)?;
     drop(recorder);
     for p in args.rrd.iter().chain(&args.mcap) {
         eprintln!("wrote {}", p.display());
@@ -643,6 +656,29 @@ fn summary_json(s: &RunSummary) -> String {
     v.to_string()
 }
 
+/// `--until-rest`'s criterion, or none.
+fn rest_criterion(args: &RunArgs, model: &Model) -> Result<Option<runner::drape::RestCriterion>> {
+    if let Some(t) = args.rest_after {
+        if !(t.is_finite() && t >= 0.0) {
+            bail!("--rest-after: expected a time in seconds >= 0, got {t}");
+        }
+        if !args.until_rest {
+            bail!("--rest-after: only with --until-rest");
+        }
+    }
+    Ok(args.until_rest.then(|| runner::drape::RestCriterion::garmentcode(args.rest_after.unwrap_or(model.sim.gravity_from + 0.25))))
+}
+
+fn print_drape(d: &runner::drape::Drape) {
+    let when =
+        if d.converged { format!("at rest at step {} ({:.3} s)", d.step, d.time_s) } else { format!("NOT at rest by step {} ({:.3} s)", d.step, d.time_s) };
+    let verdict = if d.failed { format!("FAILED: {}", d.reasons.join("; ")) } else { "ok".into() };
+    println!(
+        "drape            {when}; {:.3e} s wall per step; {} body collisions, {} self-intersections; {verdict}",
+        d.wall_s_per_step, d.body_collisions, d.self_intersections
+    );
+}
+
 fn print_summary(s: &RunSummary) {
     println!("scene            {}", s.scene);
     println!("technique        {} ({}), collision {}", s.technique, s.device, s.collision);
@@ -665,6 +701,9 @@ fn print_summary(s: &RunSummary) {
             _ => format!("{} of {} pairs still open (seams {:?}, widest gap {:.1} mm)", s.seams_open, s.seam_pairs, s.open_seams, s.seam_gap_m * 1e3),
         };
         println!("seams            {} pairs, {closed}; strain at the last step {:.4}", s.seam_pairs, s.final_strain);
+    }
+    if let Some(d) = &s.drape {
+        print_drape(d);
     }
     println!("energy           kinetic {:.4e} J, potential {:.4e} J", s.kinetic_energy_j, s.potential_energy_j);
     println!("stable           {}", if s.stable { "yes".to_string() } else { format!("NO: {}", s.blowup.clone().unwrap_or_default()) });

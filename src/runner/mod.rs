@@ -3,6 +3,7 @@
 //! (the recorder) without the technique knowing who listens.
 
 mod body_feed;
+pub mod drape;
 
 use crate::body::{BodyPose, StepPose};
 use crate::collision::Contacts;
@@ -149,6 +150,9 @@ pub struct RunSummary {
     pub stages: Vec<String>,
     /// Mean milliseconds per step of each stage, over the checked steps.
     pub stage_ms: Vec<(Stage, f64)>,
+    /// A run to rest's verdict (`run --until-rest`), GarmentCode's way.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drape: Option<drape::Drape>,
 }
 
 pub struct RunOptions {
@@ -163,6 +167,8 @@ pub struct RunOptions {
     /// Keep every checked step's metrics in `RunOutcome::history` (tests and
     /// reports; the CLI's runs, which may be long, keep only the summary).
     pub keep_history: bool,
+    /// Stop at the first checked step at rest, and judge the drape (`RunSummary::drape`).
+    pub until_rest: Option<drape::RestCriterion>,
 }
 
 /// At most this many time-per-iteration samples are kept for the median.
@@ -170,7 +176,7 @@ pub const WALL_SAMPLES: usize = 1 << 16;
 
 impl RunOptions {
     pub fn new(steps: u64) -> Self {
-        Self { steps, progress: None, stop: None, check_every: 1, keep_history: true }
+        Self { steps, progress: None, stop: None, check_every: 1, keep_history: true, until_rest: None }
     }
 }
 
@@ -243,8 +249,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let mut clock = WallClock::new(reserve);
     let mut totals = Totals::default();
     let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
-    let mut blowup = None;
-    let mut interrupted = false;
+    let (mut blowup, mut interrupted, mut at_rest) = (None, false, false);
     let mut last = StepMetrics::default();
 
     for k in 0..opts.steps {
@@ -296,11 +301,16 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         if let Some(p) = opts.progress.as_mut() {
             p(k + 1, opts.steps);
         }
+        if opts.until_rest.is_some_and(|r| r.is_static(model, &state)) {
+            at_rest = true;
+            break;
+        }
     }
 
     let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
     let penetration = feed.judged_at(model, state.time).map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
-    let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps };
+    let drape = opts.until_rest.map(|_| drape::Drape::judge(at_rest, &state, clock.total_s, penetration.0, self_intersections));
+    let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps, drape };
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;
     Ok(RunOutcome { summary, state, blowup, history })
@@ -471,6 +481,7 @@ struct RunEnd<'a> {
     blowup: Option<&'a BlowUp>,
     interrupted: bool,
     steps_requested: u64,
+    drape: Option<drape::Drape>,
 }
 
 /// Each open seam constraint's scene seam and gap (m): a pair's two ends,
@@ -526,6 +537,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         blowup: end.blowup.map(|b| b.to_string()),
         stages: describe_stages(&technique.stages()),
         // Stage times are summed on checked steps only: average over those.
+        drape: end.drape.clone(),
         stage_ms: totals.stage_sum.0.iter().map(|(s, t)| (*s, if totals.checked_steps > 0 { t / totals.checked_steps as f64 * 1e3 } else { 0.0 })).collect(),
     }
 }
