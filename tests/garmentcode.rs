@@ -132,3 +132,28 @@ fn a_garment_recording_replays_with_the_pattern_file_gone() {
     let out = clothbench(&dir, &["replay", "r.mcap"]);
     assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
 }
+
+/// The skirt dresses on the cpu by both collision methods: sewn in zero
+/// gravity, it falls onto the hips and comes to rest as GarmentCode's
+/// simulator judges rest, every seam closed, strain at rest within τ + 1%,
+/// nothing inside the body and no self-intersection.
+#[test]
+fn the_garmentcode_skirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
+    use clothbench::runner::{self, drape::RestCriterion, NoObserver, RunOptions};
+    use clothbench::scene::CollisionMethod;
+    for method in [CollisionMethod::Exact, CollisionMethod::Rays] {
+        let mut scene = load("gc-skirt");
+        scene.scene.collision.method = method;
+        let model = Model::build(&scene).unwrap();
+        let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
+        let opts = RunOptions { until_rest: Some(RestCriterion::garmentcode(model.sim.gravity_from + 0.25)), ..RunOptions::new(model.sim.steps) };
+        let s = runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap().summary;
+        let d = s.drape.clone().unwrap();
+        eprintln!("gc-skirt {method:?}: at rest {} at {:.3} s, seams closed at {:?} s, strain {:.4}", d.converged, d.time_s, s.seams_closed_s, s.final_strain);
+        assert!(s.stable, "{:?}", s.blowup);
+        assert!(d.converged && !d.failed, "{method:?}: {d:?}");
+        assert_eq!(s.seams_open, 0, "{method:?}: {} of {} open", s.seams_open, s.seam_pairs);
+        assert!(s.final_strain <= model.sim.tau + 0.01, "{method:?}: strain {} at rest", s.final_strain);
+        assert_eq!((s.penetrating, s.self_intersections), (0, 0), "{method:?}");
+    }
+}

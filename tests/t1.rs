@@ -815,3 +815,20 @@ fn t1_switches_gravity_on_at_the_reference_s_step_inside_its_batches() {
     let got = fall(&mut t1);
     assert!((got - reference).abs() < 1e-5, "t1 fell {got} m, the reference {reference} m");
 }
+
+/// t1 sews the GarmentCode skirt (image collision): every seam closed
+/// within 0.12 s as on the cpu (0.033 s), stable. Image space leaves some
+/// vertices inside the body while the panels fly together at metres per
+/// second (25 of 1,800 after 400 steps on lavapipe): reported, not a failure here.
+#[test]
+fn t1_sews_the_garmentcode_skirt() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&load("gc-skirt")).unwrap();
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let out = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(400)).unwrap();
+    let s = &out.summary;
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} open after 400 steps", s.seams_open, s.seam_pairs);
+    assert!(s.seams_closed_s.is_some_and(|t| t < 0.12), "{:?}", s.seams_closed_s);
+    eprintln!("t1 gc-skirt: {} vertices inside the body after 400 steps, deepest {:.1} mm", s.penetrating, s.max_penetration_m * 1e3);
+}
