@@ -394,21 +394,41 @@ fn render_and_replay_rebuild_an_obj_body_from_the_recording() {
     }
 }
 
-/// Every .rrd carries its viewer layout (a Rerun blueprint: the 3-D scene,
-/// the four maps, the metric plots, the run description), read back from
-/// the file with the Rerun decoder, so `rerun file.rrd` opens it ready.
+/// Every .rrd carries its viewer layout (a Rerun blueprint), made from the
+/// run and read back from the file with the Rerun decoder, so `rerun
+/// file.rrd` opens it ready: map views only where the run made maps, one
+/// plot per kind of metric (strain on its own axis, not under energies and
+/// counts), garment measures for a garment, ray hits for rays.
 #[test]
-fn rrd_recordings_carry_the_viewer_layout() {
-    let (rrd, mcap) = (tmp("layout.rrd"), tmp("layout.mcap"));
-    record(&["run", "occlusion", "--collision", "image", "--steps", "20"], &rrd, &mcap);
-    let r = reader::read(&rrd).unwrap();
-    let mut views = r.blueprint_views.clone();
-    views.sort();
-    let mut expected: Vec<String> = clothbench::record::rerun_sink::BLUEPRINT_VIEWS.iter().map(|s| s.to_string()).collect();
-    expected.sort();
-    assert_eq!(views, expected, "the blueprint's views, read back from {}", rrd.display());
-    // The layout is not recording data: no stream of the run is a blueprint entity.
-    assert!(r.streams.keys().all(|k| !k.starts_with("view/") && !k.starts_with("container/")), "{:?}", r.streams.keys());
+fn rrd_recordings_carry_a_viewer_layout_made_from_the_run() {
+    let views_of = |args: &[&str], name: &str| {
+        let (rrd, mcap) = (tmp(&format!("{name}.rrd")), tmp(&format!("{name}.mcap")));
+        record(args, &rrd, &mcap);
+        let r = reader::read(&rrd).unwrap();
+        // The layout is not recording data: no stream of the run is a blueprint entity.
+        assert!(r.streams.keys().all(|k| !k.starts_with("view/") && !k.starts_with("container/")), "{:?}", r.streams.keys());
+        let scene = clothbench::scene::LoadedScene::load(&clothbench::scene::resolve(args[1])).unwrap();
+        let model = clothbench::model::Model::build(&scene).unwrap();
+        let mut expected = clothbench::record::rerun_sink::blueprint_views(&model, &r.description.collision);
+        let mut views = r.blueprint_views.clone();
+        views.sort();
+        expected.sort();
+        assert_eq!(views, expected, "{name}: the blueprint's views, read back from {}", rrd.display());
+        r
+    };
+    let image = views_of(&["run", "occlusion", "--collision", "image", "--steps", "20"], "layout-image");
+    assert!(image.blueprint_views.iter().any(|v| v == "front depth"), "{:?}", image.blueprint_views);
+    let strain = &image.blueprint_contents["strain"];
+    assert_eq!(strain, &vec!["+ /metrics/max_strain".to_string()], "strain is plotted alone");
+    assert!(image.blueprint_contents["energy (J)"].iter().all(|q| q.contains("energy")), "{:?}", image.blueprint_contents);
+    let rays = views_of(&["run", "occlusion", "--collision", "rays", "--steps", "20"], "layout-rays");
+    let map_views = ["front depth", "front normals", "back depth", "back normals"];
+    assert!(!rays.blueprint_views.iter().any(|v| map_views.contains(&v.as_str())), "no maps, no map views: {:?}", rays.blueprint_views);
+    assert!(rays.blueprint_views.iter().any(|v| v == "ray hits"));
+    let garment = views_of(&["run", "skirt-real", "--steps", "20"], "layout-garment");
+    let g = garment.blueprint_views.iter().find(|v| v.starts_with("garment")).expect("a garment plot");
+    assert!(garment.blueprint_contents[g].contains(&"+ /metrics/seams_open".to_string()));
+    assert!(!garment.blueprint_views.iter().any(|v| map_views.contains(&v.as_str())), "an exact run makes no maps: {:?}", garment.blueprint_views);
 }
 
 /// A sewn garment's recordings show its seams: the two sides of each seam

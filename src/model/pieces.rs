@@ -122,21 +122,28 @@ impl Assembly {
         let g = |v: u32| first + v;
         self.x.extend(mesh.points.iter().map(|p| place.place(*p)));
         self.flat.extend_from_slice(&mesh.points);
-        self.mass.extend(pattern::vertex_masses(&mesh.points, &mesh.triangles, spec.density));
-        self.damping.extend(std::iter::repeat_n(cl.damping, mesh.points.len()));
+        let masses = pattern::vertex_masses(&mesh.points, &mesh.triangles, spec.density);
+        // Damping per unit area: c = (N*s/m^3) x the area the vertex stands for (m / density).
+        self.damping.extend(masses.iter().map(|m| spec.damping_per_area.map_or(cl.damping, |c| c * m / spec.density)));
+        self.mass.extend(masses);
         self.pinned.extend(std::iter::repeat_n(false, mesh.points.len()));
         for &c in &spec.pins {
             self.pinned[g(mesh.edge_vertices[c][0]) as usize] = true;
         }
         let (stretch, bend) = pattern::mesh_springs(&mesh.triangles);
+        let (stretch_area, bend_area) = pattern::spring_areas(&mesh.points, &mesh.triangles, &stretch, &bend);
         let colours = pattern::colour_springs(&stretch, mesh.points.len());
         let flat = |[a, b]: [u32; 2]| (mesh.points[b as usize] - mesh.points[a as usize]).length();
-        for (pair, c) in stretch.iter().zip(&colours) {
-            self.add_spring(g(pair[0]), g(pair[1]), flat(*pair), cl.stretch, SpringKind::Stretch, 1 + *c as u32);
+        for ((pair, c), area) in stretch.iter().zip(&colours).zip(&stretch_area) {
+            let l = flat(*pair);
+            let k = spec.stretch_modulus.map_or(cl.stretch, |e| edge_stiffness(e, *area, l));
+            self.add_spring(g(pair[0]), g(pair[1]), l, k, SpringKind::Stretch, 1 + *c as u32);
             self.edges.push([g(pair[0]), g(pair[1])]);
         }
-        for pair in &bend {
-            self.add_spring(g(pair[0]), g(pair[1]), flat(*pair), cl.bend, SpringKind::Bend, 0);
+        for (pair, area) in bend.iter().zip(&bend_area) {
+            let d = flat(*pair);
+            let k = spec.bend_modulus.map_or(cl.bend, |b| b * area / d.powi(4));
+            self.add_spring(g(pair[0]), g(pair[1]), d, k, SpringKind::Bend, 0);
         }
         self.triangles.extend(mesh.triangles.iter().map(|t| t.map(g)));
         let edge_vertices = mesh.edge_vertices.iter().map(|e| e.iter().map(|&v| g(v)).collect()).collect();
@@ -215,6 +222,15 @@ pub(super) fn seam_steps(scene: &LoadedScene, outlines: &[Option<Outline>]) -> R
         }
     }
     Ok(steps)
+}
+
+/// A triangle edge's spring for a membrane of stretch modulus `modulus`
+/// (N/m), its triangles' `area` (m²) and rest length `length` (m): k = E·A/L²
+/// (Van Gelder's lumped membrane, 1998: on a lattice of equilateral
+/// triangles, a spring network of that k has the sheet's modulus E, with
+/// Poisson's ratio 1/3), so the piece stretches the same at any edge length.
+fn edge_stiffness(modulus: f64, area: f64, length: f64) -> f64 {
+    modulus * area / (length * length)
 }
 
 /// `count` steps over edges of the given lengths, each at least one, by largest remainder.

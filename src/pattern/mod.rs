@@ -110,6 +110,35 @@ pub fn mesh_springs(triangles: &[[u32; 3]]) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
     (stretch, bend)
 }
 
+/// The area each spring of [`mesh_springs`] stands for, m²: a stretch
+/// spring's, the triangles on its edge (one on the boundary); a bend
+/// spring's, the two triangles whose shared edge it spans.
+pub fn spring_areas(points: &[DVec2], triangles: &[[u32; 3]], stretch: &[[u32; 2]], bend: &[[u32; 2]]) -> (Vec<f64>, Vec<f64>) {
+    let area = |t: &[u32; 3]| {
+        let [a, b, c] = t.map(|v| points[v as usize]);
+        0.5 * (b - a).perp_dot(c - a).abs()
+    };
+    // Per edge: its triangles' area, and the vertex opposite it in each.
+    let mut edges: HashMap<(u32, u32), (f64, Vec<u32>)> = HashMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let e = edges.entry((a.min(b), a.max(b))).or_default();
+            e.0 += area(t);
+            e.1.push(t[(k + 2) % 3]);
+        }
+    }
+    let mut spans: HashMap<(u32, u32), f64> = HashMap::new();
+    for (a, o) in edges.values() {
+        if let [p, q] = o[..] {
+            spans.insert((p.min(q), p.max(q)), *a);
+        }
+    }
+    let s = stretch.iter().map(|e| edges.get(&(e[0], e[1])).map_or(0.0, |v| v.0)).collect();
+    let b = bend.iter().map(|e| spans.get(&(e[0], e[1])).copied().unwrap_or(0.0)).collect();
+    (s, b)
+}
+
 /// Vertex masses from triangle areas: each vertex a third of its triangles' mass, kg.
 pub fn vertex_masses(points: &[DVec2], triangles: &[[u32; 3]], density: f64) -> Vec<f64> {
     let mut m = vec![0.0; points.len()];

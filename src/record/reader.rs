@@ -46,6 +46,9 @@ pub struct Recording {
     /// The names of the views of the viewer layout (blueprint) the file
     /// carries (RRD; empty for MCAP, whose viewer lays out itself).
     pub blueprint_views: Vec<String>,
+    /// Each view's contents: its query expressions by view name (views
+    /// that give none show everything under their origin).
+    pub blueprint_contents: BTreeMap<String, Vec<String>>,
 }
 
 pub fn read(path: &Path) -> Result<Recording, RecordError> {
@@ -304,7 +307,7 @@ fn read_mcap(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         s.step = k;
     }
     let maps = recorded_maps(path, &images)?;
-    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary, maps, blueprint_views: Vec::new() })
+    Ok(Recording { format: "mcap", description, steps, metrics, streams, summary, maps, blueprint_views: Vec::new(), blueprint_contents: BTreeMap::new() })
 }
 
 /// The four map images, checked for size and encoding.
@@ -335,6 +338,37 @@ fn recorded_maps(path: &Path, images: &BTreeMap<String, foxglove::messages::RawI
 
 /// The x y z (f32, at offsets 0, 4, 8) of every point of a cloth point
 /// cloud, checked: a stride under 12 bytes or data not a whole number of
+/// The viewer layout's views as the blueprint store holds them: each
+/// view's name at its entity path, its contents at that path +
+/// "/ViewContents".
+#[derive(Default)]
+struct Layout {
+    views: Vec<String>,
+    names: BTreeMap<String, String>,
+    queries: BTreeMap<String, Vec<String>>,
+}
+
+impl Layout {
+    fn take(&mut self, chunk: &rerun::log::Chunk) {
+        use rerun::external::re_sdk_types::blueprint::{archetypes, components::QueryExpression};
+        let path = chunk.entity_path().to_string();
+        for name in chunk.iter_component::<rerun::components::Name>(archetypes::ViewBlueprint::descriptor_display_name().component) {
+            self.views.extend(name.iter().map(|n| n.as_str().to_string()));
+            if let Some(n) = name.last() {
+                self.names.insert(path.clone(), n.as_str().to_string());
+            }
+        }
+        for q in chunk.iter_component::<QueryExpression>(archetypes::ViewContents::descriptor_query().component) {
+            self.queries.insert(path.trim_end_matches("/ViewContents").to_string(), q.iter().map(|e| e.as_str().to_string()).collect());
+        }
+    }
+
+    /// Each named view's query expressions, by name.
+    fn contents(&self) -> BTreeMap<String, Vec<String>> {
+        self.names.iter().filter_map(|(path, name)| self.queries.get(path).map(|q| (name.clone(), q.clone()))).collect()
+    }
+}
+
 /// points is an error, never an out-of-bounds read.
 fn cloud_positions(pc: &foxglove::messages::PointCloud) -> Result<Vec<[f32; 3]>, String> {
     let stride = pc.point_stride as usize;
@@ -386,17 +420,14 @@ fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
     let text_id = rerun::TextDocument::descriptor_text().component;
     let scalar_id = rerun::Scalars::descriptor_scalars().component;
     let step_tl = rerun::TimelineName::from("step");
-    let view_name_id = rerun::external::re_sdk_types::blueprint::archetypes::ViewBlueprint::descriptor_display_name().component;
-    let mut blueprint_views = Vec::new();
+    let mut layout = Layout::default();
     for msg in DecoderApp::decode_lazy(bytes) {
         let msg = msg.map_err(|e| RecordError::format(path, e))?;
         let LogMsg::ArrowMsg(store, arrow) = msg else { continue };
         let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| RecordError::format(path, e))?;
         // The viewer layout is a store of its own: its views' names, nothing else.
         if store.kind() == rerun::StoreKind::Blueprint {
-            for name in chunk.iter_component::<rerun::components::Name>(view_name_id) {
-                blueprint_views.extend(name.iter().map(|n| n.as_str().to_string()));
-            }
+            layout.take(&chunk);
             continue;
         }
         let entity = chunk.entity_path().to_string();
@@ -440,7 +471,8 @@ fn read_rrd(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
         summary,
         // Rerun's images are not decoded here: a replay rasterises its own maps.
         maps: None,
-        blueprint_views,
+        blueprint_contents: layout.contents(),
+        blueprint_views: layout.views,
     })
 }
 

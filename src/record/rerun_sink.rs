@@ -14,7 +14,9 @@
 use super::{cloth_normals, seam_lines, to_f32, vertex_piece_colours, RecordError, RunStart, Sink};
 use crate::body::BodyPose;
 use crate::collision::image::DepthNormalMaps;
+use crate::model::Model;
 use crate::runner::{Frame, RunSummary};
+use crate::scene::CollisionMethod;
 use rerun::RecordingStream;
 use std::path::{Path, PathBuf};
 
@@ -22,31 +24,69 @@ pub const DESCRIPTION_ENTITY: &str = "run/description";
 pub const CLOTH_ENTITY: &str = "world/cloth";
 pub const DESCRIPTION_MARKER: &str = "```json\n";
 
-/// Names of the blueprint's views (tests read them back).
-pub const BLUEPRINT_VIEWS: [&str; 7] = ["cloth and body", "front depth", "front normals", "back depth", "back normals", "metrics", "run"];
+/// The metric plots of a run's layout: (view name, the metrics it shows,
+/// under `metrics/`), one plot per kind of quantity so that each has its
+/// own axis (a strain of 0.1 is not drawn under energies and counts of 100).
+pub fn metric_plots(model: &Model, collision: &str) -> Vec<(&'static str, Vec<&'static str>)> {
+    let garment = !model.seams.is_empty();
+    let mut counts = vec!["misses", "false_hits", "wrong_responses", "reported", "penetrating"];
+    if !garment {
+        counts.push("self_intersections");
+    }
+    let mut plots = vec![
+        ("collisions (vertices)", counts),
+        ("penetration depth (m)", vec!["max_penetration_m"]),
+        ("strain", vec!["max_strain"]),
+        ("energy (J)", vec!["kinetic_energy_j", "potential_energy_j"]),
+        ("step and stage times (ms)", vec!["wall_ms", "stage_ms/**"]),
+    ];
+    if collision == CollisionMethod::Rays.name() {
+        plots.push(("ray hits", vec!["ray_hits/**"]));
+    }
+    if garment {
+        plots.push(("garment (seams open, self-intersections)", vec!["seams_open", "self_intersections"]));
+    }
+    plots
+}
 
-/// The viewer layout every .rrd carries: the 3-D scene (body, cloth,
-/// contacts, misses, false hits, rays) beside the four maps over the metric
-/// plots, and the run description in a tab behind the metrics.
-pub fn blueprint() -> rerun::blueprint::Blueprint {
+/// The names of a run's views, in layout order (what tests read back).
+pub fn blueprint_views(model: &Model, collision: &str) -> Vec<String> {
+    let mut v = vec![SCENE_VIEW.to_string()];
+    if makes_maps(model, collision) {
+        v.extend(MAP_VIEWS.iter().map(|(name, _)| name.to_string()));
+    }
+    v.extend(metric_plots(model, collision).into_iter().map(|(name, _)| name.to_string()));
+    v.push(RUN_VIEW.to_string());
+    v
+}
+
+const SCENE_VIEW: &str = "cloth and body";
+const RUN_VIEW: &str = "run";
+const MAP_VIEWS: [(&str, &str); 4] =
+    [("front depth", "maps/front/depth"), ("front normals", "maps/front/normal"), ("back depth", "maps/back/depth"), ("back normals", "maps/back/normal")];
+
+/// Whether the run draws depth and normal maps: image-space collision on a body.
+fn makes_maps(model: &Model, collision: &str) -> bool {
+    collision == CollisionMethod::Image.name() && model.body.is_present()
+}
+
+/// The viewer layout a run's .rrd carries, made from the run: the 3-D
+/// scene (body, cloth, contacts, misses, false hits, rays), beside the four
+/// maps where the run makes maps, over one plot per kind of metric, and the
+/// run description in a tab behind them.
+pub fn blueprint(model: &Model, collision: &str) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextDocumentView, TimeSeriesView, Vertical};
-    let [scene, front_depth, front_normal, back_depth, back_normal, metrics, run] = BLUEPRINT_VIEWS;
-    let map = |name: &str, entity: &str| Spatial2DView::new(name).with_origin(entity.to_string()).into();
-    Blueprint::new(Horizontal::new([
-        Spatial3DView::new(scene).with_origin("world").into(),
-        Vertical::new([
-            Grid::new([
-                map(front_depth, "maps/front/depth"),
-                map(front_normal, "maps/front/normal"),
-                map(back_depth, "maps/back/depth"),
-                map(back_normal, "maps/back/normal"),
-            ])
-            .with_grid_columns(2)
-            .into(),
-            Tabs::new([TimeSeriesView::new(metrics).with_origin("metrics").into(), TextDocumentView::new(run).with_origin("run").into()]).into(),
-        ])
-        .into(),
-    ]))
+    let plots: Vec<rerun::blueprint::ContainerLike> = metric_plots(model, collision)
+        .into_iter()
+        .map(|(name, metrics)| TimeSeriesView::new(name).with_origin("/").with_contents(metrics.iter().map(|m| format!("+ /metrics/{m}"))).into())
+        .collect();
+    let mut right: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+    if makes_maps(model, collision) {
+        let maps = MAP_VIEWS.iter().map(|(name, entity)| Spatial2DView::new(*name).with_origin(entity.to_string()).into());
+        right.push(Grid::new(maps).with_grid_columns(2).into());
+    }
+    right.push(Tabs::new([Grid::new(plots).with_grid_columns(2).into(), TextDocumentView::new(RUN_VIEW).with_origin("run").into()]).into());
+    Blueprint::new(Horizontal::new([Spatial3DView::new(SCENE_VIEW).with_origin("world").into(), Vertical::new(right).into()]))
 }
 
 pub struct RerunSink {
@@ -65,8 +105,6 @@ impl RerunSink {
         // Probe writability with a plain create: the SDK opens lazily.
         std::fs::File::create(path).map_err(|e| rerr(path, format!("cannot create: {e}")))?;
         let rec = rerun::RecordingStreamBuilder::new("clothbench").save(path).map_err(|e| rerr(path, e))?;
-        // The layout `rerun file.rrd` opens with, in the file itself.
-        blueprint().send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(|e| rerr(path, e))?;
         Ok(Self { path: path.to_path_buf(), rec: Some(rec) })
     }
 
@@ -131,6 +169,9 @@ impl Sink for RerunSink {
             d.scene_name, d.technique, d.collision, d.vertices, d.dt, d.steps, d.record_every
         );
         let r = self.rec();
+        // The layout `rerun file.rrd` opens with, in the file itself, made from the run.
+        let layout = blueprint(start.model, &d.collision);
+        layout.send(r, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(|e| rerr(&self.path, e))?;
         r.log_static(DESCRIPTION_ENTITY, &rerun::TextDocument::from_markdown(md)).map_err(|e| rerr(&self.path, e))?;
         r.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP()).map_err(|e| rerr(&self.path, e))?;
         let m = start.model;

@@ -298,10 +298,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
         }
         last = m;
         std::mem::swap(&mut state, &mut next);
-        if let Some(p) = opts.progress.as_mut() {
-            p(k + 1, opts.steps);
-        }
-        if opts.until_rest.is_some_and(|r| r.is_static(model, &state)) {
+        if checked(&mut opts, model, &state, k) {
             at_rest = true;
             break;
         }
@@ -314,6 +311,14 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;
     Ok(RunOutcome { summary, state, blowup, history })
+}
+
+/// After checked step `k`: reports progress; whether a run to rest is at rest.
+fn checked(opts: &mut RunOptions, model: &Model, state: &State, k: u64) -> bool {
+    if let Some(p) = opts.progress.as_mut() {
+        p(k + 1, opts.steps);
+    }
+    opts.until_rest.is_some_and(|r| r.is_static(model, state))
 }
 
 /// Time per iteration, one sample per checked interval: steps that skip the

@@ -302,13 +302,16 @@ pub struct ClothPiece {
     /// Total mass of a grid piece, kg (a pattern piece's comes from its density).
     #[serde(default)]
     pub mass: f64,
-    /// Stiffness of stretch springs, N/m.
+    /// Stiffness of stretch springs, N/m (a pattern piece may give
+    /// `pattern.stretch_modulus` instead).
+    #[serde(default)]
     pub stretch: f64,
     /// Stiffness of shear springs, N/m (grid pieces; a pattern piece's
     /// triangle edges carry its shear).
     #[serde(default)]
     pub shear: f64,
-    /// Stiffness of bend springs, N/m.
+    /// Stiffness of bend springs, N/m (or `pattern.bend_modulus`).
+    #[serde(default)]
     pub bend: f64,
     /// Viscous damping c per vertex, N·s/m.
     #[serde(default)]
@@ -759,6 +762,9 @@ impl Scene {
                 }
                 pos(&p("spacing"), cl.spacing, "a spacing in metres")?;
                 pos(&p("mass"), cl.mass, "a mass in kg")?;
+            }
+            if !cl.is_pattern() && !(cl.stretch > 0.0) {
+                return Err(loc.error(&p("stretch"), format!("expected a stretch stiffness in N/m > 0, got {}", cl.stretch)));
             }
             for key in ["stretch", "shear", "bend"] {
                 let v = match key {

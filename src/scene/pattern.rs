@@ -45,6 +45,22 @@ pub struct PatternSpec {
     pub edge_length: f64,
     /// Areal density, kg/m².
     pub density: f64,
+    /// The membrane's stretch modulus, N/m (force per unit width at unit
+    /// strain), in place of the cloth's per-spring `stretch`: each triangle
+    /// edge's spring gets modulus × (area of its triangles) / length²
+    /// (model::pieces, `edge_stiffness`), so the piece stretches the same however it is meshed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stretch_modulus: Option<f64>,
+    /// Bending stiffness, N·m, in place of the cloth's `bend`: each bend
+    /// spring (across a shared edge, span d) gets modulus × (area of the
+    /// two triangles) / d⁴.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bend_modulus: Option<f64>,
+    /// Viscous damping per unit area, N·s/m³, in place of the cloth's
+    /// per-vertex `damping`: each vertex gets it times the area it stands
+    /// for, so the damping rate c/m is the same at any edge length.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_per_area: Option<f64>,
     /// Named runs of the outline for seams: name -> [first corner, last
     /// corner], the run going forward along the outline (wrapping past the last corner).
     #[serde(default)]
@@ -141,6 +157,7 @@ impl Scene {
         if !(pat.density.is_finite() && pat.density > 0.0) {
             return Err(loc.error(&q("density"), format!("expected an areal density in kg/m^2 > 0, got {}", pat.density)));
         }
+        self.validate_moduli(loc, ci, cl, pat)?;
         let source = match (&pat.svg, pat.outline.is_empty()) {
             (Some(_), false) => return Err(loc.error(&q("svg"), "expected either `outline` or `svg`, not both")),
             (None, true) if pat.svg_text.is_none() => return Err(loc.error(&q("outline"), "expected `outline` (corners [x, y] in metres) or `svg` (a file)")),
@@ -191,6 +208,34 @@ impl Scene {
             self.validate_wrap(loc, ci, w)?;
         }
         Ok(corners)
+    }
+
+    /// A pattern piece's material: per-spring keys or moduli, one of each
+    /// pair (a stretch of some kind is required), the moduli finite and > 0.
+    fn validate_moduli(&self, loc: &Locator, ci: usize, cl: &ClothPiece, pat: &PatternSpec) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
+        let pairs = [
+            ("stretch", cl.stretch, "stretch_modulus", pat.stretch_modulus, "N/m"),
+            ("bend", cl.bend, "bend_modulus", pat.bend_modulus, "N*m"),
+            ("damping", cl.damping, "damping_per_area", pat.damping_per_area, "N*s/m^3"),
+        ];
+        for (key, per_spring, modulus_key, modulus, unit) in pairs {
+            let at = [N("cloth"), I(ci), N("pattern"), N(modulus_key)];
+            match modulus {
+                Some(m) if per_spring != 0.0 => {
+                    return Err(loc.error(&at, format!("expected either `{key}` ({per_spring} given) or `pattern.{modulus_key}` ({m}), not both")));
+                }
+                Some(m) if !(m.is_finite() && m > 0.0) => return Err(loc.error(&at, format!("expected a modulus in {unit} > 0, got {m}"))),
+                None if key == "stretch" && !(per_spring > 0.0) => {
+                    return Err(loc.error(
+                        &[N("cloth"), I(ci), N("stretch")],
+                        "expected `stretch` (N/m, every spring) or `pattern.stretch_modulus` (N/m, the membrane's)",
+                    ));
+                }
+                _ => {}
+            }
+        }
+        Ok(())
     }
 
     /// A wrapped piece's cylinder: finite directions, the axis not along the
