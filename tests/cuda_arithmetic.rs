@@ -135,39 +135,11 @@ fn collision_responses_match_the_reference() {
 }
 
 /// Two grid strips sewn side to side, 13 vertices to 11: pairs and slides.
-const UNEQUAL: &str = r#"description = "two strips sewn 13 vertices to 11"
-[simulation]
-dt = 0.001
-steps = 10
-[[cloth]]
-name = "a"
-grid = [13, 3]
-spacing = 0.025
-origin = [0.0, 0.0, 0.0]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 1.0, 0.0]
-mass = 0.05
-stretch = 40.0
-shear = 10.0
-bend = 0.5
-damping = 0.0005
-[[cloth]]
-name = "b"
-grid = [11, 3]
-spacing = 0.036
-origin = [0.0, -0.1, 0.0]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 1.0, 0.0]
-mass = 0.05
-stretch = 40.0
-shear = 10.0
-bend = 0.5
-damping = 0.0005
-[[seam]]
-a = { cloth = "a", edge = "j0" }
-b = { cloth = "b", edge = "j_max" }
-match_vertices = false
-"#;
+fn unequal() -> String {
+    let seam = "[[seam]]\na = { cloth = \"a\", edge = \"j0\" }\nb = { cloth = \"b\", edge = \"j_max\" }\nmatch_vertices = false\n";
+    let (a, b) = (grid_strip("a", [13, 3], 0.025, [0.0, 0.0, 0.0]), grid_strip("b", [11, 3], 0.036, [0.0, -0.1, 0.0]));
+    format!("description = \"two strips sewn 13 vertices to 11\"\n[simulation]\ndt = 0.001\nsteps = 10\n{a}{b}{seam}")
+}
 
 /// The seams' force, closed value and closing test (kernels/cloth.cuh) on
 /// the T-shirt's weld groups (junctions of three and four), the skirt's
@@ -176,7 +148,7 @@ match_vertices = false
 #[test]
 fn seam_forces_values_and_closing_match_the_reference_on_junctions_and_slides() {
     let mut r = Lcg(5);
-    let scenes = [load("tshirt"), load("skirt"), from_text(UNEQUAL)];
+    let scenes = [load("tshirt"), load("skirt"), from_text(&unequal())];
     for scene in &scenes {
         let m = Model::build(scene).unwrap();
         assert!(!m.weld_groups.is_empty());

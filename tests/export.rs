@@ -2,45 +2,18 @@
 //! --step N` write OBJ files that a renderer or a learning pipeline reads
 //! (checked by reloading them with tobj): one group per piece, UVs from the
 //! flat pieces, a closed seam one shared vertex, the body posed beside.
+mod common;
+use common::grid_strip;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Two grid strips 4 cm apart sewn edge to edge with no gravity: the seam
 /// closes within the run, and its 9 pairs weld into 9 shared vertices.
-const STRIPS: &str = r#"description = "two strips sewn edge to edge"
-[simulation]
-dt = 0.001
-steps = 400
-gravity = [0.0, 0.0, 0.0]
-[[cloth]]
-name = "left"
-grid = [5, 9]
-spacing = 0.02
-origin = [-0.1, 0.0, 0.0]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 1.0, 0.0]
-mass = 0.05
-stretch = 40.0
-shear = 10.0
-bend = 0.5
-damping = 0.0005
-[[cloth]]
-name = "right"
-grid = [5, 9]
-spacing = 0.02
-origin = [0.02, 0.0, 0.0]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 1.0, 0.0]
-mass = 0.05
-stretch = 40.0
-shear = 10.0
-bend = 0.5
-damping = 0.0005
-[[seam]]
-a = { cloth = "left", edge = "i_max" }
-b = { cloth = "right", edge = "i0" }
-tolerance = 0.002
-"#;
+fn strips() -> String {
+    let (l, r) = (grid_strip("left", [5, 9], 0.02, [-0.1, 0.0, 0.0]), grid_strip("right", [5, 9], 0.02, [0.02, 0.0, 0.0]));
+    let seam = "[[seam]]\na = { cloth = \"left\", edge = \"i_max\" }\nb = { cloth = \"right\", edge = \"i0\" }\ntolerance = 0.002\n";
+    format!("description = \"two strips sewn edge to edge\"\n[simulation]\ndt = 0.001\nsteps = 400\ngravity = [0.0, 0.0, 0.0]\n{l}{r}{seam}")
+}
 
 fn clothbench(dir: &Path, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_clothbench")).current_dir(dir).args(args).output().expect("binary runs")
@@ -61,7 +34,7 @@ fn load_obj(path: &Path) -> Vec<tobj::Model> {
 #[test]
 fn a_sewn_garment_exports_with_a_group_per_piece_uvs_and_its_closed_seam_as_shared_vertices() {
     let dir = temp_dir("strips");
-    std::fs::write(dir.join("strips.toml"), STRIPS).unwrap();
+    std::fs::write(dir.join("strips.toml"), strips()).unwrap();
     let out = clothbench(&dir, &["run", "strips.toml", "--json", "--export-obj", "strips.obj", "--mcap", "strips.mcap", "--record-every", "100"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();

@@ -246,3 +246,12 @@ pub fn first_step_control(model: &Model) -> Control {
         readback: true,
     }
 }
+
+/// A `[[cloth]]` grid strip in the xy plane (u along x, v along y) with
+/// the tests' usual light material, for seam scenes built from text.
+pub fn grid_strip(name: &str, grid: [u32; 2], spacing: f64, origin: [f64; 3]) -> String {
+    format!(
+        "[[cloth]]\nname = \"{name}\"\ngrid = [{}, {}]\nspacing = {spacing}\norigin = [{}, {}, {}]\nu_axis = [1.0, 0.0, 0.0]\nv_axis = [0.0, 1.0, 0.0]\nmass = 0.05\nstretch = 40.0\nshear = 10.0\nbend = 0.5\ndamping = 0.0005\n",
+        grid[0], grid[1], origin[0], origin[1], origin[2]
+    )
+}
