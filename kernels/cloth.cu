@@ -17,13 +17,14 @@ __device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, 
     Vec3 x = xyz(x_in[i]);
     Vec3 v = xyz(v_in[i]);
     VertexParams p = vp[i];
-    Vec3 f = P.gravity * p.mass - v * p.damping;
+    float c = p.damping + P.sewing_damping * p.mass;
+    Vec3 f = P.gravity * p.mass - v * c;
     for (unsigned s = 0; s < P.slots; ++s) {
         Link l = links[s * P.n + i];
         f = f + spring_force(x, xyz(x_in[l.other]), l.rest, l.k);
     }
     if (p.seam_a >= 0 && seam_closed[i] == 0u) f = f + seam_force(x_in, vp, i);
-    return kicked_velocity(v, f, p.inv_mass, p.damping, P.kick, P.damping_theta);
+    return kicked_velocity(v, f, p.inv_mass, c, P.kick, P.damping_theta);
 }
 
 // A closed seam's velocity (seam hold): its weld group's mean, or a slide's target.

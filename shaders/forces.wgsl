@@ -10,7 +10,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let x = x_in[i].xyz;
     let v = v_in[i].xyz;
     let p = vp[i];
-    var f = P.gravity_dt.xyz * p.mass - v * p.damping;
+    let c = p.damping + P.extra.x * p.mass;
+    var f = P.gravity_dt.xyz * p.mass - v * c;
     for (var s = 0u; s < P.slots.x; s = s + 1u) {
         let l = links[s * P.counts.x + i];
         f = f + spring_force(x, x_in[l.other].xyz, l.rest, l.k);
@@ -18,7 +19,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (p.seam_a >= 0 && seam_closed[i] == 0u) {
         f = f + seam_force(i);
     }
-    v_out[i] = vec4<f32>(kicked_velocity(v, f, p.inv_mass, p.damping), 0.0);
+    v_out[i] = vec4<f32>(kicked_velocity(v, f, p.inv_mass, c), 0.0);
     if (P.counts.w == 1u) {
         x_out[i] = vec4<f32>(x + v * P.gravity_dt.w, x_in[i].w);
     }

@@ -832,3 +832,40 @@ fn t1_sews_the_garmentcode_skirt() {
     assert!(s.seams_closed_s.is_some_and(|t| t < 0.12), "{:?}", s.seams_closed_s);
     eprintln!("t1 gc-skirt: {} vertices inside the body after 400 steps, deepest {:.1} mm", s.penetrating, s.max_penetration_m * 1e3);
 }
+
+/// Sewing damping (extra viscous damping while gravity is off) reaches t1
+/// as the reference takes it, and stops where gravity starts: two strips
+/// pulled together by their seam in zero gravity for 30 steps, then falling.
+#[test]
+fn t1_damps_the_sewing_as_the_reference_does() {
+    let Some(g) = gpu() else { return };
+    let strip = |name: &str, y: f64| common::grid_strip(name, [6, 6], 0.02, [0.0, y, 0.0]);
+    let text = format!(
+        "description = \"two strips sewn with damping\"\n[simulation]\ndt = 0.001\nsteps = 100\ngravity_from = 0.0305\nsewing_damping = 300.0\n{}{}[[seam]]\na = {{ cloth = \"a\", edge = \"j0\" }}\nb = {{ cloth = \"b\", edge = \"j_max\" }}\n",
+        strip("a", 0.0),
+        strip("b", -0.2)
+    );
+    let model = Model::build(&common::from_text(&text)).unwrap();
+    let control = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let run = |t: &mut dyn Technique, model: &Model| {
+        let mut s = model.initial_state();
+        advance_from(t, model, &mut s, 100, &control).unwrap();
+        s
+    };
+    let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Exact).unwrap();
+    let reference = run(cpu.as_mut(), &model);
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let got = run(&mut t1, &model);
+    let gap = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    let apart = gap(&reference, &got);
+    // The same run undamped, on both: t1's f32 parting from the reference sets the scale.
+    let undamped = Model::build(&common::from_text(&text.replace("sewing_damping = 300.0\n", ""))).unwrap();
+    let mut cpu = clothbench::make_technique("cpu", &undamped, CollisionMethod::Exact).unwrap();
+    let free = run(cpu.as_mut(), &undamped);
+    let mut t1 = WgpuTechnique::new(g.clone(), &undamped, CollisionMethod::Image).unwrap();
+    let floor = gap(&free, &run(&mut t1, &undamped));
+    let effect = gap(&reference, &free);
+    eprintln!("sewing damping: t1 vs cpu {apart:.2e} m (undamped {floor:.2e} m); the damping moves the strips {effect:.2e} m");
+    assert!(effect > 1e-2, "the damping changed the motion by only {effect} m");
+    assert!(apart < 0.01 * effect && apart < 10.0 * floor.max(1e-6), "t1 parts from the reference by {apart} m");
+}

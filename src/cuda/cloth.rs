@@ -499,6 +499,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         };
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;
         self.params.gravity = model.gravity_at_step(step).as_vec3().to_array();
+        self.params.sewing_damping = model.sewing_damping_at_step(step) as f32;
         self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32;
         self.params.write_pre = control.readback as u32;
         let mut events = StageEvents::new(control.readback);
@@ -578,6 +579,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
             let k = BATCH.min(steps - done).min(model.steps_before_gravity_changes(step));
             self.params.kick = model.sim.dt as f32;
             self.params.gravity = model.gravity_at_step(step).as_vec3().to_array();
+            self.params.sewing_damping = model.sewing_damping_at_step(step) as f32;
             self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {

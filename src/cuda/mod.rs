@@ -143,6 +143,8 @@ pub struct StepParams {
     pub write_pre: u32,
     /// The share of the viscous force at the kick's new velocity (model::vertex_update::damping_theta).
     pub damping_theta: f32,
+    /// 1/s (Model::sewing_damping_at_step).
+    pub sewing_damping: f32,
 }
 
 /// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
@@ -174,6 +176,7 @@ impl StepParams {
             write_pre: 0,
             // A batched step is never leapfrog's first.
             damping_theta: crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32,
+            sewing_damping: 0.0,
         }
     }
 }

@@ -130,6 +130,9 @@ pub fn grid(model: &Model) -> Result<TileGrid, String> {
     if !model.seams.is_empty() {
         return Err("seams (their kernels run between integration and collision)".into());
     }
+    if model.sim.sewing_damping > 0.0 {
+        return Err("simulation.sewing_damping (the tile kernels take one damping per vertex)".into());
+    }
     let uniform = |values: &[f64], what: &str| -> Result<f32, String> {
         let first = values.first().copied().unwrap_or(0.0) as f32;
         match values.iter().find(|v| **v as f32 != first) {

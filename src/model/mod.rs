@@ -450,10 +450,31 @@ impl Model {
     /// Gravity on the kick of step `step` (m/s²): none while the step's
     /// middle, (step + ½)·dt, is before `simulation.gravity_from`.
     pub fn gravity_at_step(&self, step: u64) -> DVec3 {
-        if (step as f64 + 0.5) * self.sim.dt < self.sim.gravity_from {
+        if self.gravity_off(step) {
             DVec3::ZERO
         } else {
             DVec3::from(self.sim.gravity)
+        }
+    }
+
+    /// Whether step `step` is before `simulation.gravity_from`.
+    fn gravity_off(&self, step: u64) -> bool {
+        (step as f64 + 0.5) * self.sim.dt < self.sim.gravity_from
+    }
+
+    /// Vertex `i`'s viscous damping on the kick of step `step`, N·s/m: its
+    /// own, plus `simulation.sewing_damping` × its mass while gravity is off.
+    pub fn damping_at_step(&self, i: usize, step: u64) -> f64 {
+        self.damping[i] + self.sewing_damping_at_step(step) * self.mass[i]
+    }
+
+    /// The extra viscous damping rate on the kick of step `step`, 1/s:
+    /// `simulation.sewing_damping` while gravity is off, else 0.
+    pub fn sewing_damping_at_step(&self, step: u64) -> f64 {
+        if self.gravity_off(step) {
+            self.sim.sewing_damping
+        } else {
+            0.0
         }
     }
 

@@ -181,6 +181,12 @@ pub struct Simulation {
     /// before it have none (`Model::gravity_at_step`).
     #[serde(skip_serializing_if = "is_zero")]
     pub gravity_from: f64,
+    /// An extra viscous damping rate (1/s) on every vertex while gravity is
+    /// off (c = rate × m, before `gravity_from`): panels sewn in zero
+    /// gravity creep together instead of slamming into each other, then fall
+    /// with their own damping. 0: none.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub sewing_damping: f64,
     /// Super-elasticity threshold τ: springs longer than (1+τ)L are limited.
     pub tau: f64,
     /// Gauss–Seidel passes of velocity modification, each over every
@@ -203,6 +209,7 @@ impl Default for Simulation {
             integrator: Integrator::SymplecticEuler,
             gravity: [0.0, -9.81, 0.0],
             gravity_from: 0.0,
+            sewing_damping: 0.0,
             tau: 0.1,
             velocity_passes: 6,
             blowup_speed: 200.0,
@@ -709,6 +716,7 @@ impl Scene {
         limits::steps(sim.steps).map_err(|m| loc.error(&[s, N("steps")], m))?;
         vec3(&[s, N("gravity")], sim.gravity)?;
         nonneg(&[s, N("gravity_from")], sim.gravity_from, "a time in seconds")?;
+        nonneg(&[s, N("sewing_damping")], sim.sewing_damping, "a damping rate in 1/s")?;
         nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
         pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
         limits::velocity_passes(sim.velocity_passes).map_err(|m| loc.error(&[s, N("velocity_passes")], m))?;

@@ -146,6 +146,7 @@ impl Params {
             // w: 1 for forward Euler (the force kernel moves x with the old v).
             counts: [model.vertex_count() as u32, 0, 0, (model.sim.integrator == Integrator::ForwardEuler) as u32],
             slots: [layout.spring_slots, layout.limit_slots, model.view_axis as u32, 0],
+            extra: [0.0; 4],
         }
     }
 }

@@ -44,6 +44,8 @@ struct Params {
     coeffs: [f32; 4],
     counts: [u32; 4],
     slots: [u32; 4],
+    /// x: the sewing damping rate, 1/s (Model::sewing_damping_at_step).
+    extra: [f32; 4],
 }
 
 /// Which stages of a batched step share a kernel (steps with timestamps
@@ -395,6 +397,7 @@ impl WgpuTechnique {
         let mut p = self.params_value;
         let g = model.gravity_at_step(step).as_vec3();
         p.gravity_dt = [g.x, g.y, g.z, p.gravity_dt[3]];
+        p.extra[0] = model.sewing_damping_at_step(step) as f32;
         p.coeffs[3] = kick as f32;
         // shaders/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
         p.slots[3] = (crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32).to_bits();
