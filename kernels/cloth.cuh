@@ -193,7 +193,7 @@ struct StepParams {
     unsigned forward_euler;
     unsigned write_pre;  // write pre-response positions (readback steps)
     float damping_theta; // share of the viscous force at the new velocity (1/2 on leapfrog's full kicks)
-    float sewing_damping; // 1/s: extra viscous damping c = rate x m while gravity is off (Model::damping_at_step)
+    float sewing_damping; // 1/s: extra viscous damping c = rate x m while gravity is off (Model::sewing_damping_at_step)
 };
 
 // The velocity after a kick: f holds every force with the viscous one at

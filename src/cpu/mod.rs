@@ -102,9 +102,9 @@ fn timed<T>(times: &mut StageTimes, stage: Stage, f: impl FnOnce() -> T) -> T {
 
 /// Sum of spring, damping, gravity and open-seam forces on every vertex.
 pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
-    let g = model.gravity_at_step(state.step);
+    let (g, sewing) = (model.gravity_at_step(state.step), model.sewing_damping_at_step(state.step));
     force.clear();
-    force.extend(state.v.iter().enumerate().map(|(i, v)| -*v * model.damping_at_step(i, state.step) + g * model.mass[i]));
+    force.extend(state.v.iter().enumerate().map(|(i, v)| -*v * (model.damping[i] + sewing * model.mass[i]) + g * model.mass[i]));
     for s in &model.springs {
         let f = spring_force(state.x[s.i as usize], state.x[s.j as usize], s.rest, s.k);
         force[s.i as usize] += f;
@@ -203,8 +203,10 @@ fn predict(model: &Model, ops: &[StepOp], state_in: &State, out: &mut State, for
                     // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
                     let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
                     let theta = damping_theta(integrator, state_in.step);
+                    let sewing = model.sewing_damping_at_step(state_in.step);
                     for i in 0..n {
-                        out.v[i] = kicked_velocity(state_in.v[i], force[i], model.inv_mass[i], model.damping_at_step(i, state_in.step), kick, theta);
+                        let damping = model.damping[i] + sewing * model.mass[i];
+                        out.v[i] = kicked_velocity(state_in.v[i], force[i], model.inv_mass[i], damping, kick, theta);
                         if integrator == Integrator::ForwardEuler {
                             out.x[i] = state_in.x[i] + state_in.v[i] * dt;
                         }

@@ -462,12 +462,6 @@ impl Model {
         (step as f64 + 0.5) * self.sim.dt < self.sim.gravity_from
     }
 
-    /// Vertex `i`'s viscous damping on the kick of step `step`, N·s/m: its
-    /// own, plus `simulation.sewing_damping` × its mass while gravity is off.
-    pub fn damping_at_step(&self, i: usize, step: u64) -> f64 {
-        self.damping[i] + self.sewing_damping_at_step(step) * self.mass[i]
-    }
-
     /// The extra viscous damping rate on the kick of step `step`, 1/s:
     /// `simulation.sewing_damping` while gravity is off, else 0.
     pub fn sewing_damping_at_step(&self, step: u64) -> f64 {

@@ -38,18 +38,21 @@ pub enum StepOp {
     /// velocities (forward Euler also moves x with the old v here: its
     /// writes name positions for that).
     Kick,
-    /// Closed seams' two ends take their mean velocity.
+    /// Closed seams hold as one: a weld group's members take their mean
+    /// velocity, a slide its segment's.
     SeamHold,
     /// Positions move with the new velocities (forward Euler: they moved in
     /// the kick; a device copies them).
     Drift,
-    /// Open seams within their tolerance close (both ends joined).
+    /// Open seams within their tolerance close (a weld group's members, or
+    /// a slide onto its segment, joined).
     SeamClose,
     /// Collision detection and response, body and (rays) cloth-cloth.
     Collide,
     /// One colour class of velocity modification, in pass `pass`.
     LimitClass { pass: u32, class: u32 },
-    /// Closed seams' two ends rejoined at their mean position and velocity.
+    /// Closed seams rejoined at their one position and velocity (a weld
+    /// group's mean, a slide's segment).
     SeamRejoin,
 }
 

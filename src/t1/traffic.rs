@@ -41,7 +41,8 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
         // fused: integration's x, v reads and x write, plus v written and the reported flag.
         (true, _) => 16.0 + 4.0 + texels,
     };
-    // seams (partner reads are a few vertices' worth, not counted): hold reads
+    // seams (the weld ring's and a slide's segment's reads are a few
+    // vertices' worth, not counted): hold reads
     // v, vertex params and the closed flag and writes v; close and rejoin
     // read x, v, params and the flag and write x and v.
     let seams = if !has_seams {
