@@ -92,7 +92,7 @@ extern "C" __global__ void collide(StepParams P, MapParams M, const float* __res
                                    Vec4* __restrict__ v, unsigned* __restrict__ reported, Vec4* __restrict__ pre) {
     unsigned i = vertex_index();
     if (i >= P.n) return;
-    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max, M.front_velocity, M.back_velocity};
     Vec4 xi = x[i], vi = v[i];
     if (P.write_pre) pre[i] = with_w(xyz(xi), 0.f);
     bool hit = image_collide(P, maps, &xi, &vi);
@@ -195,7 +195,7 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
         sv[i] = v[i];
     }
     __syncthreads();
-    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max, M.front_velocity, M.back_velocity};
     Vec4 ax[BLOCK_VERTICES_PER_THREAD], av[BLOCK_VERTICES_PER_THREAD];
     bool joined[BLOCK_VERTICES_PER_THREAD];
 // Each of this thread's vertices i (its k-th).
@@ -296,7 +296,7 @@ extern "C" __global__ void __launch_bounds__(TILE_THREADS)
     extern __shared__ Vec4 shared[];
     const int side = D.tile + 2 * D.halo, cells = side * side;
     TileRegion r = tile_region(G, D, (int)blockIdx.x, (int)blockIdx.y, shared, shared + cells);
-    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max};
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max, M.front_velocity, M.back_velocity};
     Vec3 scratch[TILE_CELLS_PER_THREAD];
     tile_dispatch(P, has_maps ? &maps : nullptr, r, D, x_in, v_in, x_out, v_out, reported, limit_links, scratch, BlockEach{cells});
 }

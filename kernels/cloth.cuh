@@ -126,19 +126,23 @@ struct ImageMaps {
     unsigned view_axis;
     Vec3 box_min;
     Vec3 box_max;
+    // The body's surface velocity, m/s, 4 floats per texel (w unused); null for a body at rest.
+    const float* front_velocity;
+    const float* back_velocity;
 };
 
 struct ImageContact {
     bool hit;
     Vec3 normal;
-    Vec3 target;  // where the response puts the vertex (surface + offset)
+    Vec3 target;            // where the response puts the vertex (surface + offset)
+    Vec3 surface_velocity;  // m/s: the nearer surface's, which the response acts relative to
 };
 
 // DepthNormalMaps::test of src/collision/image.rs: inside when the vertex's
 // depth lies between the front and back surfaces at its pixel; the nearer
-// surface's normal, and the push along it to that surface + offset.
+// surface's normal and velocity, and the push along it to that surface + offset.
 CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
-    ImageContact none = {false, v3(0.f, 0.f, 0.f), p};
+    ImageContact none = {false, v3(0.f, 0.f, 0.f), p, v3(0.f, 0.f, 0.f)};
     float res = (float)m.resolution;
     Vec3 lo = to_camera(m.box_min, m.view_axis);
     Vec3 hi = to_camera(m.box_max, m.view_axis);
@@ -163,17 +167,21 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
     }
     Vec3 n;
     float pen_z;
+    const float* surface;
     if (d - f <= back_in_front - d) {
         n = decode_normal(m.front_normal + 4u * front);
         pen_z = (d - f) * ext.z;
+        surface = m.front_velocity ? m.front_velocity + 4u * front : nullptr;
     } else {
         n = decode_normal(m.back_normal + 4u * back);
         pen_z = (back_in_front - d) * ext.z;
+        surface = m.back_velocity ? m.back_velocity + 4u * back : nullptr;
     }
     if (n.x == 0.f && n.y == 0.f && n.z == 0.f) {
         return none;
     }
-    ImageContact c = {true, n, p + n * (pen_z * fabsf(to_camera(n, m.view_axis).z) + offset)};
+    Vec3 u = surface ? v3(surface[0], surface[1], surface[2]) : v3(0.f, 0.f, 0.f);
+    ImageContact c = {true, n, p + n * (pen_z * fabsf(to_camera(n, m.view_axis).z) + offset), u};
     return c;
 }
 
@@ -210,7 +218,7 @@ CB_HD Vec3 kicked_velocity(Vec3 v, Vec3 f, float inv_mass, float damping, float 
 CB_HD bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Vec4* v) {
     ImageContact c = image_contact(maps, xyz(*x), P.offset);
     if (!c.hit || x->w == 0.f) return c.hit;
-    *v = with_w(collision_response(xyz(*v), c.normal, P.mu, P.resilience), 0.f);
+    *v = with_w(c.surface_velocity + collision_response(xyz(*v) - c.surface_velocity, c.normal, P.mu, P.resilience), 0.f);
     *x = with_w(c.target, x->w);
     return true;
 }
@@ -313,5 +321,8 @@ struct MapParams {
     unsigned view_axis;
     Vec3 box_min;  // m
     Vec3 box_max;  // m
+    // The velocity planes (4 floats a texel, m/s) on the device; null for a body at rest.
+    const float* front_velocity;
+    const float* back_velocity;
 };
 

@@ -26,6 +26,7 @@ void cb_layout_sizes(unsigned* out) {
     out[4] = sizeof(LimitLink);
     out[5] = offsetof(StepParams, n);
     out[6] = offsetof(MapParams, box_max);
+    out[7] = offsetof(MapParams, front_velocity);
 }
 
 void cb_spring_force(const float* xi, const float* xj, float rest, float k, float* out) { store(spring_force(load(xi), load(xj), rest, k), out); }
@@ -52,14 +53,16 @@ int cb_seam(const float* x, const void* vp, const unsigned* seam_closed, unsigne
     return seam_within_tolerance(xs, p, seam_closed, i) ? 1 : 0;
 }
 
-// 1 and the normal and target when the point is inside the maps' body.
+// 1 and the normal, target and surface velocity when the point is inside
+// the maps' body (velocity planes: 4 floats a texel, or null at rest).
 int cb_image_contact(const float* front_depth, const float* back_depth, const unsigned char* front_normal, const unsigned char* back_normal,
-                     unsigned resolution, unsigned view_axis, const float* box_min, const float* box_max, const float* p, float offset, float* normal,
-                     float* target) {
-    ImageMaps m = {front_depth, back_depth, front_normal, back_normal, resolution, view_axis, load(box_min), load(box_max)};
+                     const float* front_velocity, const float* back_velocity, unsigned resolution, unsigned view_axis, const float* box_min,
+                     const float* box_max, const float* p, float offset, float* normal, float* target, float* surface_velocity) {
+    ImageMaps m = {front_depth, back_depth, front_normal, back_normal, resolution, view_axis, load(box_min), load(box_max), front_velocity, back_velocity};
     ImageContact c = image_contact(m, load(p), offset);
     store(c.normal, normal);
     store(c.target, target);
+    store(c.surface_velocity, surface_velocity);
     return c.hit ? 1 : 0;
 }
 }
@@ -90,7 +93,7 @@ void cb_tile_dispatch(const StepParams* P, const MapParams* M, const float* fron
     const int side = D->tile + 2 * D->halo, cells = side * side;
     std::vector<Vec4> x(cells), v(cells);
     std::vector<Vec3> scratch(cells);
-    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M->resolution, M->view_axis, M->box_min, M->box_max};
+    ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M->resolution, M->view_axis, M->box_min, M->box_max, M->front_velocity, M->back_velocity};
     for (unsigned b = 0; b < tiles_v; ++b) {
         for (unsigned a = 0; a < tiles_u; ++a) {
             TileRegion r = tile_region(*G, *D, (int)a, (int)b, x.data(), v.data());

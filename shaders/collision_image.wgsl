@@ -1,13 +1,17 @@
 // Image-space collision detection and response (mirrors
 // src/collision/image.rs): a vertex is inside when its depth lies between
 // the front and back surfaces at its pixel; the nearer surface's normal
-// drives the velocity response and the push back to the surface + offset.
+// drives the velocity response (relative to that surface's velocity) and
+// the push back to the surface + offset.
 // Compiled after integrate.wgsl: `integrate_and_collide` is integration and
 // collision in one kernel, for scenes without seams (no seam stage between them).
 @group(1) @binding(0) var front_depth: texture_depth_2d;
 @group(1) @binding(1) var back_depth: texture_depth_2d;
 @group(1) @binding(2) var front_normal: texture_2d<f32>;
 @group(1) @binding(3) var back_normal: texture_2d<f32>;
+// The body's surface velocity, m/s (zero for a body at rest).
+@group(1) @binding(4) var front_velocity: texture_2d<f32>;
+@group(1) @binding(5) var back_velocity: texture_2d<f32>;
 
 fn decode_normal(c: vec4<f32>) -> vec3<f32> {
     let n = c.xyz * 2.0 - 1.0;
@@ -63,12 +67,15 @@ fn image_contact(x: vec4<f32>, v: vec4<f32>) -> Collided {
     }
     var n: vec3<f32>;
     var pen_z: f32;
+    var surface: vec3<f32>;
     if (d - f <= back_in_front - d) {
         n = decode_normal(textureLoad(front_normal, vec2<i32>(col, row), 0));
         pen_z = (d - f) * ext.z;
+        surface = textureLoad(front_velocity, vec2<i32>(col, row), 0).xyz;
     } else {
         n = decode_normal(textureLoad(back_normal, vec2<i32>(r - 1 - col, row), 0));
         pen_z = (back_in_front - d) * ext.z;
+        surface = textureLoad(back_velocity, vec2<i32>(r - 1 - col, row), 0).xyz;
     }
     if (all(n == vec3<f32>(0.0))) {
         return out;
@@ -77,7 +84,7 @@ fn image_contact(x: vec4<f32>, v: vec4<f32>) -> Collided {
     if (inv_mass == 0.0) {
         return out;
     }
-    out.v = vec4<f32>(collision_response(v.xyz, n, P.coeffs.x, P.coeffs.y), 0.0);
+    out.v = vec4<f32>(surface + collision_response(v.xyz - surface, n, P.coeffs.x, P.coeffs.y), 0.0);
     out.x = vec4<f32>(p + n * (pen_z * abs(to_camera(n, axis).z) + P.box_min.w), inv_mass);
     out.responded = true;
     return out;

@@ -1,4 +1,4 @@
-// Depth and normal maps of the body: an orthographic camera on the front
+// Depth, normal and surface-velocity maps of the body: an orthographic camera on the front
 // (view axis max) or back (min) face of the body's box, looking at its
 // centre. Depth = distance from the camera's face / box depth; normals as
 // colours. Camera coordinates are the cyclic permutation of world ones that
@@ -13,10 +13,17 @@ struct Camera {
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) normal: vec3<f32>,
+    @location(1) velocity: vec3<f32>,
+}
+
+struct MapTexels {
+    @location(0) normal: vec4<f32>,
+    // The body's surface velocity, m/s (interpolated as the normal is).
+    @location(1) velocity: vec4<f32>,
 }
 
 @vertex
-fn vs(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>) -> VertexOut {
+fn vs(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) velocity: vec3<f32>) -> VertexOut {
     let axis = u32(cam.back.y);
     let lo = to_camera(cam.box_min.xyz, axis);
     let hi = to_camera(cam.box_max.xyz, axis);
@@ -30,11 +37,12 @@ fn vs(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>) -> Verte
         o.clip = vec4<f32>(2.0 * (p.x - lo.x) / ext.x - 1.0, y, (hi.z - p.z) / ext.z, 1.0);
     }
     o.normal = normal;
+    o.velocity = velocity;
     return o;
 }
 
 @fragment
-fn fs(in: VertexOut) -> @location(0) vec4<f32> {
+fn fs(in: VertexOut) -> MapTexels {
     let n = normalize(in.normal);
-    return vec4<f32>(n * 0.5 + 0.5, 1.0);
+    return MapTexels(vec4<f32>(n * 0.5 + 0.5, 1.0), vec4<f32>(in.velocity, 0.0));
 }

@@ -147,6 +147,8 @@ pub fn replay(rec: &Recording, technique: Option<&str>, tolerance: f64, scratch_
                 back_depth: m.back_depth.clone(),
                 front_normal: m.front_normal.clone(),
                 back_normal: m.back_normal.clone(),
+                front_velocity: Vec::new(),
+                back_velocity: Vec::new(),
             }));
             if taken {
                 "recorded"

@@ -31,6 +31,8 @@ extern "C" {
         back_depth: *const f32,
         front_normal: *const u8,
         back_normal: *const u8,
+        front_velocity: *const f32,
+        back_velocity: *const f32,
         resolution: u32,
         view_axis: u32,
         box_min: *const f32,
@@ -39,6 +41,7 @@ extern "C" {
         offset: f32,
         normal: *mut f32,
         target: *mut f32,
+        surface_velocity: *mut f32,
     ) -> i32;
 }
 
@@ -198,15 +201,24 @@ fn seam_forces_values_and_closing_match_the_reference_on_junctions_and_slides() 
 
 /// Image-space detection on the maps the CPU rasterises for each scene's
 /// body, at random points of the camera box and just inside and outside the
-/// body's surface, against DepthNormalMaps::test.
+/// body's surface, against DepthNormalMaps::test; the moving body's with
+/// its velocity maps (the surface velocity each contact carries).
 #[test]
 fn image_contacts_match_the_reference_maps_test() {
     let mut r = Lcg(5);
     for scene in ["drop-sphere", "occlusion", "moving-body"] {
         let m = Model::build(&load(scene)).unwrap();
-        let body = m.body.at(0.0);
-        let maps =
-            DepthNormalMaps::render(&body.mesh, clothbench::collision::image::camera_box(&body, m.collision.offset), m.view_axis, m.collision.map_resolution);
+        let t0 = if m.body.is_static() { 0.0 } else { 0.4 };
+        let body = m.body.at(t0 + m.sim.dt);
+        let velocity = (!m.body.is_static()).then(|| clothbench::technique::body_velocity_over(&m, &m.body.at(t0), &body, t0).per_vertex(&body.mesh));
+        let bounds = clothbench::collision::image::camera_box(&body, m.collision.offset);
+        let maps = DepthNormalMaps::render_moving(&body.mesh, velocity.as_deref(), bounds, m.view_axis, m.collision.map_resolution);
+        assert_eq!(maps.front_velocity.is_empty(), m.body.is_static());
+        // The device's velocity planes: 4 floats a texel.
+        let plane = |v: &[[f32; 3]]| v.iter().flat_map(|u| [u[0], u[1], u[2], 0.0]).collect::<Vec<f32>>();
+        let (front_velocity, back_velocity) = (plane(&maps.front_velocity), plane(&maps.back_velocity));
+        let velocity_ptr = |p: &Vec<f32>| if p.is_empty() { std::ptr::null() } else { p.as_ptr() };
+        let mut moving_hits = 0;
         let (lo, hi) = (f(maps.bounds.min), f(maps.bounds.max));
         let (mut hits, mut agree, mut edge) = (0, 0, 0);
         let mut points: Vec<DVec3> = (0..3000)
@@ -226,14 +238,17 @@ fn image_contacts_match_the_reference_maps_test() {
         for x in &points {
             {
                 let p = f(*x);
-                let (mut normal, mut target) = ([0f32; 3], [0f32; 3]);
-                // SAFETY: the map pointers cover resolution² texels each (4 bytes per normal texel), the others three floats.
+                let (mut normal, mut target, mut surface) = ([0f32; 3], [0f32; 3], [0f32; 3]);
+                // SAFETY: the map pointers cover resolution² texels each (4 bytes per normal
+                // texel, 4 floats per velocity texel, or null), the others three floats.
                 let hit = unsafe {
                     cb_image_contact(
                         maps.front_depth.as_ptr(),
                         maps.back_depth.as_ptr(),
                         maps.front_normal.as_ptr() as *const u8,
                         maps.back_normal.as_ptr() as *const u8,
+                        velocity_ptr(&front_velocity),
+                        velocity_ptr(&back_velocity),
                         maps.resolution,
                         maps.view_axis as u32,
                         lo.as_ptr(),
@@ -242,6 +257,7 @@ fn image_contacts_match_the_reference_maps_test() {
                         m.collision.offset as f32,
                         normal.as_mut_ptr(),
                         target.as_mut_ptr(),
+                        surface.as_mut_ptr(),
                     )
                 } == 1;
                 let reference = maps.test(d(p), m.collision.offset as f32 as f64);
@@ -255,6 +271,8 @@ fn image_contacts_match_the_reference_maps_test() {
                         } else {
                             close(c.normal, d(normal), 1.0, &format!("{scene}: normal at {p:?}"));
                             close(c.target, d(target), 1.0, &format!("{scene}: target at {p:?}"));
+                            close(c.surface_velocity, d(surface), 1.0, &format!("{scene}: surface velocity at {p:?}"));
+                            moving_hits += (c.surface_velocity != DVec3::ZERO) as usize;
                             agree += 1;
                         }
                     }
@@ -265,6 +283,7 @@ fn image_contacts_match_the_reference_maps_test() {
             }
         }
         assert!(hits > n / 20, "{scene}: only {hits} of {n} points inside: the test did not exercise contacts");
+        assert!(m.body.is_static() || moving_hits > hits / 2, "{scene}: {moving_hits} of {hits} contacts carry the body's velocity");
         assert!(edge * 500 <= n, "{scene}: {edge} of {n} points decided differently (more than rounding edges)");
         assert_eq!(agree + edge, n);
     }
@@ -274,8 +293,8 @@ fn image_contacts_match_the_reference_maps_test() {
 /// as the C++ compiler lays out kernels/cloth.cuh).
 #[test]
 fn host_structs_have_the_kernels_layout() {
-    let mut c = [0u32; 7];
-    // SAFETY: cb_layout_sizes writes seven u32s.
+    let mut c = [0u32; 8];
+    // SAFETY: cb_layout_sizes writes eight u32s.
     unsafe { cb_layout_sizes(c.as_mut_ptr()) };
     use clothbench::cuda::{MapParams, StepParams};
     use clothbench::gpu::layout::{LimitLink, Link, VertexParams};
@@ -287,6 +306,7 @@ fn host_structs_have_the_kernels_layout() {
     assert_eq!(c[4] as usize, size_of::<LimitLink>(), "LimitLink");
     assert_eq!(c[5] as usize, offset_of!(StepParams, n));
     assert_eq!(c[6] as usize, offset_of!(MapParams, box_max));
+    assert_eq!(c[7] as usize, offset_of!(MapParams, front_velocity));
 }
 
 extern "C" {

@@ -332,6 +332,30 @@ fn maps_every_sets_how_often_a_moving_body_logs_its_maps() {
     assert!(!mcap.exists(), "nothing written on bad input");
 }
 
+/// A moving body's maps carry its surface velocity, recorded beside the
+/// depth and normal maps in both formats (MCAP: 32FC3, read back; Rerun:
+/// an RGB f32 image) and shown in the layout; a body at rest records none.
+#[test]
+fn a_moving_body_s_velocity_maps_are_recorded_and_shown() {
+    let (rrd, mcap) = (tmp("velocity-maps.rrd"), tmp("velocity-maps.mcap"));
+    record(&["run", "moving-body", "--collision", "image", "--steps", "20"], &rrd, &mcap);
+    let m = reader::read(&mcap).unwrap();
+    let maps = m.maps.as_ref().expect("maps recorded");
+    assert_eq!(maps.front_velocity.len(), (maps.resolution * maps.resolution) as usize);
+    // moving-body rises 0.55 m in 1.5 s: every drawn texel moves up at about 0.37 m/s.
+    let drawn: Vec<&[f32; 3]> = maps.front_velocity.iter().zip(&maps.front_normal).filter(|(_, n)| n[3] != 0).map(|(v, _)| v).collect();
+    assert!(drawn.len() > 1000, "{} drawn texels", drawn.len());
+    assert!(drawn.iter().all(|v| v[0].abs() < 1e-4 && v[2].abs() < 1e-4 && v[1] > 0.2 && v[1] < 0.6), "e.g. {:?}", drawn[0]);
+    let r = reader::read(&rrd).unwrap();
+    assert!(r.streams.contains_key("maps/front/velocity") && r.streams.contains_key("maps/back/velocity"), "{:?}", r.streams.keys());
+    assert!(r.blueprint_views.iter().any(|v| v == "front velocity"), "{:?}", r.blueprint_views);
+    let (rrd, mcap) = (tmp("velocity-maps-still.rrd"), tmp("velocity-maps-still.mcap"));
+    record(&["run", "occlusion", "--collision", "image", "--steps", "5"], &rrd, &mcap);
+    assert!(reader::read(&mcap).unwrap().maps.expect("maps").front_velocity.is_empty(), "a body at rest has no velocity maps");
+    let r = reader::read(&rrd).unwrap();
+    assert!(!r.streams.contains_key("maps/front/velocity") && !r.blueprint_views.iter().any(|v| v.ends_with("velocity")), "{:?}", r.blueprint_views);
+}
+
 /// Guards replay's position-by-position comparison, which passed a recorded
 /// step holding fewer positions than the scene has vertices.
 #[test]

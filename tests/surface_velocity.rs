@@ -2,43 +2,12 @@
 //! body's velocity at its point, and the response and friction act relative
 //! to it. Exact detection takes it from the body's motion (a rigid body's,
 //! rotation included; a mesh body's vertices interpolated over the nearest
-//! triangle); rays keep theirs.
+//! triangle); image space from velocity maps rendered beside the depth and
+//! normal maps; rays keep theirs.
 mod common;
 use clothbench::scene::CollisionMethod;
 use common::*;
 use glam::DVec3;
-
-/// The issue's case: a 24×24 sheet settles on a sphere (friction 0.8),
-/// then the sphere slides 0.3 m sideways over 1.2 s.
-const SLIDE: &str = r#"description = "a sheet settles on a sphere, then the sphere slides 0.3 m sideways"
-[simulation]
-dt = 0.001
-steps = 1700
-[collision]
-method = "exact"
-friction_coefficient = 0.8
-offset = 0.002
-[[cloth]]
-grid = [24, 24]
-spacing = 0.015
-origin = [-0.1725, 0.22, 0.1725]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 0.0, -1.0]
-mass = 0.1
-stretch = 60.0
-shear = 20.0
-bend = 2.0
-damping = 0.003
-[body]
-kind = "sphere"
-radius = 0.2
-[[body.keyframe]]
-time = 0.5
-translate = [0.0, 0.0, 0.0]
-[[body.keyframe]]
-time = 1.7
-translate = [0.3, 0.0, 0.0]
-"#;
 
 fn mean(x: &[DVec3]) -> DVec3 {
     x.iter().copied().sum::<DVec3>() / x.len() as f64
@@ -47,7 +16,7 @@ fn mean(x: &[DVec3]) -> DVec3 {
 #[test]
 fn a_sheet_rides_a_sliding_sphere_with_exact_and_rays_detection() {
     for method in [CollisionMethod::Exact, CollisionMethod::Rays] {
-        let (_, out) = run_scene(&from_text(SLIDE), method, 1700);
+        let (_, out) = run_scene(&from_text(SLIDING_SPHERE), method, 1700);
         let m = mean(&out.state.x);
         eprintln!("{}: mean x {:.3} m, mean y {:.3} m", method.name(), m.x, m.y);
         assert!((m.x - 0.3).abs() <= 0.03, "{}: the sheet must ride along (mean x {:.3} m, the sphere moved 0.3 m)", method.name(), m.x);
@@ -55,27 +24,92 @@ fn a_sheet_rides_a_sliding_sphere_with_exact_and_rays_detection() {
     }
 }
 
+/// Image space responds relative to the velocity maps' surface velocity:
+/// the sheet is dragged along (mean x 0.10 m here; 0.02 m when the
+/// response ignored the body's motion) but does not ride all the way. Its
+/// contacts are inside-only (the paper's test): about 24 of the 576
+/// vertices are in contact a step against exact's 420 (within the offset),
+/// so friction acts on few, and the cameras look along z at a sphere whose
+/// top they see edge-on. The README says so.
+#[test]
+fn image_space_drags_the_sheet_with_the_sliding_sphere_by_its_velocity_maps() {
+    let (_, out) = run_scene(&from_text(SLIDING_SPHERE), CollisionMethod::Image, 1700);
+    let m = mean(&out.state.x);
+    eprintln!("image: mean x {:.3} m, mean y {:.3} m", m.x, m.y);
+    assert!(m.x > 0.08, "dragged along by the surface's velocity: mean x {:.3} m (0.02 m without velocity maps)", m.x);
+}
+
 /// A sheet on a capsule lying along z that rolls a quarter turn about its
 /// own axis: friction carries the sheet round with its surface, which only
 /// the rotation moves (the capsule's centre stays put).
 #[test]
 fn a_sheet_on_a_body_spinning_about_its_axis_is_carried_round() {
-    let spin = SLIDE
+    let spin = SLIDING_SPHERE
         .replace("kind = \"sphere\"\nradius = 0.2", "kind = \"capsule\"\nradius = 0.2\ncenter = [0.0, 0.0, -0.4]\naxis = [0.0, 0.0, 0.8]")
         .replace("translate = [0.3, 0.0, 0.0]", "translate = [0.0, 0.0, 0.0]\nrotate = [0.0, 0.0, -30.0]")
         .replace("time = 0.5\ntranslate = [0.0, 0.0, 0.0]", "time = 0.5\ntranslate = [0.0, 0.0, 0.0]\nrotate = [0.0, 0.0, 0.0]");
     let loaded = from_text(&spin);
-    let (model, out) = run_scene(&loaded, CollisionMethod::Exact, 1700);
-    // The sheet's angle about the capsule's axis (z), from the vertical.
-    let angle = |x: &[DVec3]| {
-        let m = mean(x);
-        m.x.atan2(m.y).to_degrees()
-    };
-    let (before, after) = (angle(&model.initial_state().x), angle(&out.state.x));
-    eprintln!("sheet angle about the axis: {before:.1} deg -> {after:.1} deg (the capsule turned 30 deg clockwise about z)");
-    // Rz(-30 deg) turns +y towards +x: the sheet's angle from +y grows.
-    assert!(after - before >= 15.0, "carried round by at least half the capsule's turn: {before:.1} -> {after:.1} deg");
-    assert!(mean(&out.state.x).y > 0.1, "still on top");
+    for method in [CollisionMethod::Exact, CollisionMethod::Image] {
+        let (model, out) = run_scene(&loaded, method, 1700);
+        // The sheet's angle about the capsule's axis (z), from the vertical.
+        let angle = |x: &[DVec3]| {
+            let m = mean(x);
+            m.x.atan2(m.y).to_degrees()
+        };
+        let (before, after) = (angle(&model.initial_state().x), angle(&out.state.x));
+        eprintln!("{}: sheet angle about the axis: {before:.1} deg -> {after:.1} deg (the capsule turned 30 deg clockwise about z)", method.name());
+        // Rz(-30 deg) turns +y towards +x: the sheet's angle from +y grows.
+        assert!(after - before >= 15.0, "{}: carried round by at least half the capsule's turn: {before:.1} -> {after:.1} deg", method.name());
+        assert!(mean(&out.state.x).y > 0.1, "{}: still on top", method.name());
+    }
+}
+
+/// The velocity maps hold the surface's velocity where the body is drawn:
+/// a sphere sliding and turning about its centre, rendered on the CPU,
+/// gives at each drawn pixel the rigid motion's velocity at the surface
+/// point the pixel sees (to the pixel's size), and nothing where it is not drawn.
+#[test]
+fn velocity_maps_hold_the_rigid_motion_s_velocity_at_each_drawn_pixel() {
+    use clothbench::collision::image::{camera_box, DepthNormalMaps};
+    let loaded = from_text(
+        &SLIDING_SPHERE
+            .replace("translate = [0.3, 0.0, 0.0]", "translate = [0.3, 0.0, 0.0]\nrotate = [0.0, 40.0, 0.0]")
+            .replace("time = 0.5\ntranslate = [0.0, 0.0, 0.0]", "time = 0.5\ntranslate = [0.0, 0.0, 0.0]\nrotate = [0.0, 0.0, 0.0]"),
+    );
+    let model = clothbench::model::Model::build(&loaded).unwrap();
+    let (t0, dt) = (1.0, model.sim.dt);
+    let (old, new) = (model.body.at(t0), model.body.at(t0 + dt));
+    let velocity = clothbench::technique::body_velocity_over(&model, &old, &new, t0);
+    let per_vertex = velocity.per_vertex(&new.mesh);
+    let maps = DepthNormalMaps::render_moving(&new.mesh, Some(&per_vertex), camera_box(&new, model.collision.offset), model.view_axis, 64);
+    assert_eq!(maps.front_velocity.len(), 64 * 64);
+    let still = DepthNormalMaps::render(&new.mesh, camera_box(&new, model.collision.offset), model.view_axis, 64);
+    assert!(still.front_velocity.is_empty() && still.back_velocity.is_empty(), "a body at rest has no velocity maps");
+    let (mut drawn, mut worst) = (0, 0.0f64);
+    let speed = per_vertex.iter().map(|v| v.length()).fold(0.0, f64::max);
+    for k in 0..64 * 64 {
+        let u = glam::Vec3::from_array(maps.front_velocity[k]).as_dvec3();
+        if maps.front_normal[k][3] == 0 {
+            assert_eq!(u, DVec3::ZERO, "pixel {k}: no body drawn, no velocity");
+            continue;
+        }
+        // The surface point the pixel sees: the camera's ray at its depth.
+        let (row, col) = ((k / 64) as f64 + 0.5, (k % 64) as f64 + 0.5);
+        let b = maps.bounds;
+        let axis = maps.view_axis;
+        let (h, v) = ((axis + 1) % 3, (axis + 2) % 3);
+        let mut p = DVec3::ZERO;
+        p[h] = b.min[h] + col / 64.0 * (b.max[h] - b.min[h]);
+        p[v] = b.max[v] - row / 64.0 * (b.max[v] - b.min[v]);
+        p[axis] = b.max[axis] - maps.front_depth[k] as f64 * (b.max[axis] - b.min[axis]);
+        let expected = velocity.at(&new.mesh, None, p);
+        worst = worst.max((u - expected).length());
+        drawn += 1;
+    }
+    eprintln!("{drawn} drawn pixels, worst velocity error {worst:.2e} m/s (fastest vertex {speed:.3} m/s)");
+    assert!(drawn > 500, "{drawn} drawn pixels");
+    // The rotation's velocity varies across the sphere by |w| x the pixel's and facet's size.
+    assert!(worst < 0.05 * speed, "worst {worst:.3e} m/s against a fastest vertex of {speed:.3} m/s");
 }
 
 /// At rest a body's surface velocity is zero: a static scene's contacts

@@ -64,7 +64,12 @@ fn side_by_side_on(gpu: &Arc<GpuContext>, loaded: &clothbench::scene::LoadedScen
     for k in 0..steps {
         let t = (k + 1) as f64 * model.sim.dt;
         let body = model.body.is_present().then(|| Arc::new(model.body.at(if moving { t } else { 0.0 })));
-        let control = Control { body: body.clone().map(Into::into), body_moved: moving, body_velocity: None, record_rays: false, readback: true };
+        // A moving body's velocity over the step: both draw it into their velocity maps.
+        let velocity = body
+            .as_ref()
+            .filter(|_| moving)
+            .map(|end| clothbench::technique::body_velocity_over(&model, &model.body.at(t - model.sim.dt), end, t - model.sim.dt));
+        let control = Control { body: body.clone().map(Into::into), body_moved: moving, body_velocity: velocity, record_rays: false, readback: true };
         step_from(&mut t1, &model, &b, &mut nb, &control, &mut cb).unwrap();
         if let Some(maps) = &cb.maps {
             cpu.use_maps(maps.clone());
@@ -567,6 +572,82 @@ fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
             );
         }
     }
+}
+
+/// The velocity maps t1 renders hold what the CPU rasteriser's hold: a
+/// keyframed body (its vertices' velocities uploaded) and the walking human
+/// (skinned on the device, its velocity from the joints' rates of change
+/// over the step), compared at pixels whose 3x3 neighbourhood is drawn.
+#[test]
+fn t1_velocity_maps_match_the_cpu_velocity_maps_on_moving_bodies() {
+    let Some(g) = gpu() else { return };
+    for (scene, time) in [("moving-body", 0.4), ("human-walk", 0.4)] {
+        let model = Model::build(&load(scene)).unwrap();
+        let dt = model.sim.dt;
+        let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+        let (s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
+        // Two steps ending at time - dt and time: the second's start is the first's end.
+        for end in [time - dt, time] {
+            let body = Arc::new(model.body.at(end));
+            let velocity = clothbench::technique::body_velocity_over(&model, &model.body.at(end - dt), &body, end - dt);
+            let control = Control { body: Some(body.into()), body_moved: true, body_velocity: Some(velocity), record_rays: false, readback: true };
+            step_from(&mut t1, &model, &s, &mut next, &control, &mut c).unwrap();
+        }
+        let gpu_maps = t1.last_maps().expect("t1 made maps");
+        let body = model.body.at(time);
+        let velocity = clothbench::technique::body_velocity_over(&model, &model.body.at(time - dt), &body, time - dt).per_vertex(&body.mesh);
+        let cpu_maps = DepthNormalMaps::render_moving(
+            &body.mesh,
+            Some(&velocity),
+            camera_box(&body, model.collision.offset),
+            model.view_axis,
+            model.collision.map_resolution,
+        );
+        let speed = velocity.iter().map(|v| v.length()).fold(0.0, f64::max);
+        let res = cpu_maps.resolution as i64;
+        for (name, gv, cv, cn) in [
+            ("front", &gpu_maps.front_velocity, &cpu_maps.front_velocity, &cpu_maps.front_normal),
+            ("back", &gpu_maps.back_velocity, &cpu_maps.back_velocity, &cpu_maps.back_normal),
+        ] {
+            assert_eq!(gv.len(), cv.len(), "{scene} {name}: t1 hands out the velocity maps of a moving body");
+            let at = |v: &[[f32; 3]], k: usize| glam::Vec3::from_array(v[k]).as_dvec3();
+            let (mut compared, mut worst) = (0, 0.0f64);
+            for r in 1..res - 1 {
+                for col in 1..res - 1 {
+                    let k = (r * res + col) as usize;
+                    let neighbours: Vec<usize> = (-1..=1).flat_map(|a| (-1..=1).map(move |b| ((r + a) * res + col + b) as usize)).collect();
+                    if neighbours.iter().any(|&q| cn[q][3] == 0) {
+                        continue;
+                    }
+                    // A rasteriser may sample up to 1/16 pixel from the centre.
+                    let step = neighbours.iter().map(|&q| (at(cv, q) - at(cv, k)).length()).fold(0.0, f64::max);
+                    let d = (at(gv, k) - at(cv, k)).length();
+                    worst = worst.max(d);
+                    assert!(d <= step / 8.0 + 1e-3 * speed + 1e-5, "{scene} {name} (row {r}, col {col}): gpu {:?} cpu {:?}", gv[k], cv[k]);
+                    compared += 1;
+                }
+            }
+            eprintln!("{scene} {name}: {compared} pixels, worst {worst:.2e} m/s (fastest vertex {speed:.3} m/s)");
+            assert!(compared > 1000 && speed > 0.01, "{scene} {name}: {compared} pixels compared, fastest vertex {speed} m/s");
+        }
+    }
+}
+
+/// t1 drags the sheet with the sliding sphere as the reference's image
+/// method does (tests/surface_velocity.rs): its response is relative to the
+/// velocity maps' surface velocity.
+#[test]
+fn t1_drags_the_sheet_with_the_sliding_sphere_as_the_cpu_image_method_does() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&from_text(SLIDING_SPHERE)).unwrap();
+    let mean = |x: &[glam::DVec3]| x.iter().copied().sum::<glam::DVec3>().x / x.len() as f64;
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let gpu = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(1700)).unwrap();
+    let (_, cpu) = run_scene(&from_text(SLIDING_SPHERE), CollisionMethod::Image, 1700);
+    let (a, b) = (mean(&gpu.state.x), mean(&cpu.state.x));
+    eprintln!("mean x after the slide: t1 {a:.3} m, cpu {b:.3} m (the sphere moved 0.3 m)");
+    assert!(a > 0.08, "t1 drags the sheet along: mean x {a:.3} m (0.02 without velocity maps)");
+    assert!((a - b).abs() < 0.03, "t1 {a:.3} m against the reference's {b:.3} m");
 }
 
 #[test]

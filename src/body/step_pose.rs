@@ -26,6 +26,17 @@ impl std::ops::Deref for BodyVelocity {
 }
 
 impl BodyVelocity {
+    /// Each vertex's velocity of the end pose `mesh`, m/s: the rigid
+    /// motion's at the vertex where there is one (interpolated over a
+    /// triangle it is then exact, the motion being affine), else the mesh's.
+    pub fn per_vertex(&self, mesh: &TriMesh) -> Vec<DVec3> {
+        match self.rigid {
+            Some((to_start, dt)) => mesh.positions.iter().map(|q| (*q - to_start.transform_point3(*q)) / dt).collect(),
+            None if self.vertices.len() == mesh.positions.len() => self.vertices.clone(),
+            None => vec![DVec3::ZERO; mesh.positions.len()],
+        }
+    }
+
     /// The surface's velocity at its point `q` (m/s) of the end pose `mesh`:
     /// the rigid motion's where there is one; else the mesh vertices'
     /// interpolated over `triangle` (barycentric), or the nearest vertex's

@@ -35,6 +35,10 @@ pub struct DepthNormalMaps {
     /// Normals as colours: ((n + 1) / 2 · 255) in RGB, A = 255 where drawn.
     pub front_normal: Vec<[u8; 4]>,
     pub back_normal: Vec<[u8; 4]>,
+    /// The body's surface velocity seen by each camera, m/s, row-major
+    /// (zero where nothing was drawn); empty for a body at rest.
+    pub front_velocity: Vec<[f32; 3]>,
+    pub back_velocity: Vec<[f32; 3]>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,9 +120,17 @@ impl DepthNormalMaps {
         }
     }
 
-    /// Rasterises the body mesh into both cameras' maps on the CPU.
+    /// Rasterises a body at rest into both cameras' maps on the CPU.
     pub fn render(mesh: &TriMesh, bounds: Aabb, view_axis: usize, res: u32) -> Self {
+        Self::render_moving(mesh, None, bounds, view_axis, res)
+    }
+
+    /// Rasterises the body mesh into both cameras' maps on the CPU;
+    /// `velocity`: each mesh vertex's, m/s, for a moving body (then the
+    /// velocity maps hold it interpolated as the normals are).
+    pub fn render_moving(mesh: &TriMesh, velocity: Option<&[DVec3]>, bounds: Aabb, view_axis: usize, res: u32) -> Self {
         let n = (res * res) as usize;
+        let planes = if velocity.is_some() { n } else { 0 };
         let mut maps = DepthNormalMaps {
             resolution: res,
             bounds,
@@ -127,11 +139,13 @@ impl DepthNormalMaps {
             back_depth: vec![1.0; n],
             front_normal: vec![[0; 4]; n],
             back_normal: vec![[0; 4]; n],
+            front_velocity: vec![[0.0; 3]; planes],
+            back_velocity: vec![[0.0; 3]; planes],
         };
         for cam in [Camera::Front, Camera::Back] {
-            let (depth, normal) = match cam {
-                Camera::Front => (&mut maps.front_depth, &mut maps.front_normal),
-                Camera::Back => (&mut maps.back_depth, &mut maps.back_normal),
+            let (depth, normal, surface_velocity) = match cam {
+                Camera::Front => (&mut maps.front_depth, &mut maps.front_normal, &mut maps.front_velocity),
+                Camera::Back => (&mut maps.back_depth, &mut maps.back_normal, &mut maps.back_velocity),
             };
             let win: Vec<(f64, f64, f64)> = mesh.positions.iter().map(|p| Self::project(&bounds, view_axis, res, cam, *p)).collect();
             for t in &mesh.triangles {
@@ -161,6 +175,10 @@ impl DepthNormalMaps {
                             depth[k] = d;
                             let nrm = mesh.normals[t[0] as usize] * w0 + mesh.normals[t[1] as usize] * w1 + mesh.normals[t[2] as usize] * w2;
                             normal[k] = encode_normal(nrm.normalize_or_zero());
+                            if let Some(vel) = velocity {
+                                let u = vel[t[0] as usize] * w0 + vel[t[1] as usize] * w1 + vel[t[2] as usize] * w2;
+                                surface_velocity[k] = u.as_vec3().to_array();
+                            }
                         }
                     }
                 }
@@ -171,7 +189,7 @@ impl DepthNormalMaps {
 
     /// Inside test of one vertex against the maps: the contact if the vertex's
     /// depth lies between the front and back surfaces at its pixel; the
-    /// nearer surface's normal drives the response.
+    /// nearer surface's normal and velocity drive the response.
     pub fn test(&self, p: DVec3, offset: f64) -> Option<Contact> {
         let res = self.resolution;
         let (fx, fy, d) = Self::project(&self.bounds, self.view_axis, res, Camera::Front, p);
@@ -186,22 +204,27 @@ impl DepthNormalMaps {
             return None;
         }
         let back_in_front_depth = 1.0 - b;
-        if !(d >= f && d <= back_in_front_depth) {
-            return None;
-        }
         let axis = self.view_axis;
         let depth_z = self.bounds.max[axis] - self.bounds.min[axis];
-        let (normal, pen_z) = if d - f <= back_in_front_depth - d {
-            (decode_normal(self.front_normal[front]), (d - f) * depth_z)
+        let (normal, pen_z, velocity) = if d - f <= back_in_front_depth - d {
+            (decode_normal(self.front_normal[front]), (d - f) * depth_z, self.front_velocity.get(front))
         } else {
-            (decode_normal(self.back_normal[back]), (back_in_front_depth - d) * depth_z)
+            (decode_normal(self.back_normal[back]), (back_in_front_depth - d) * depth_z, self.back_velocity.get(back))
         };
         if normal == DVec3::ZERO {
             return None;
         }
+        // Inside: between the front and back surfaces (the nearer one's
+        // penetration, along the view axis, not negative).
+        if pen_z < 0.0 {
+            return None;
+        }
         // Penetration along the normal, to first order: the depth difference
         // along the view axis times the normal's component along it.
-        Some(Contact { normal, target: p + normal * (pen_z * normal[axis].abs() + offset), surface_velocity: DVec3::ZERO })
+        let depth = pen_z * normal[axis].abs();
+        // The nearer surface's velocity: the response acts relative to it.
+        let surface_velocity = velocity.map_or(DVec3::ZERO, |u| glam::Vec3::from_array(*u).as_dvec3());
+        Some(Contact { normal, target: p + normal * (depth + offset), surface_velocity })
     }
 }
 

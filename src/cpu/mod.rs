@@ -405,7 +405,14 @@ impl CpuTechnique {
                         source => {
                             let maps = timed(&mut self.times, Stage::Maps, || {
                                 let bounds = collision::image::camera_box(&body, offset);
-                                Arc::new(DepthNormalMaps::render(&body.mesh, bounds, model.view_axis, model.collision.map_resolution))
+                                let velocity = control.body_velocity.as_ref().map(|v| v.per_vertex(&body.mesh));
+                                Arc::new(DepthNormalMaps::render_moving(
+                                    &body.mesh,
+                                    velocity.as_deref(),
+                                    bounds,
+                                    model.view_axis,
+                                    model.collision.map_resolution,
+                                ))
                             });
                             contacts.maps = Some(maps.clone());
                             *source = MapSource::Rasterised(maps.clone());

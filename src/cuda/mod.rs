@@ -155,6 +155,10 @@ pub struct MapParams {
     pub view_axis: u32,
     pub box_min: [f32; 3],
     pub box_max: [f32; 3],
+    /// Device addresses of the front and back velocity planes (4 f32 a
+    /// texel, m/s); 0 for a body at rest.
+    pub front_velocity: u64,
+    pub back_velocity: u64,
 }
 
 impl StepParams {

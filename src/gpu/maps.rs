@@ -4,7 +4,7 @@
 //! same maps (src/collision/image.rs).
 
 use super::GpuContext;
-use crate::body::StepPose;
+use crate::body::{BodyVelocity, StepPose};
 use crate::collision::image::{camera_box_around, DepthNormalMaps};
 use crate::geometry::Aabb;
 use crate::model::Model;
@@ -18,18 +18,37 @@ struct CameraUniform {
     back: [f32; 4],
 }
 
-/// Interleaved f32 position and normal per body vertex (the maps' vertex buffer layout).
-fn vertex_data(mesh: &crate::geometry::TriMesh) -> Vec<f32> {
-    mesh.positions.iter().zip(&mesh.normals).flat_map(|(p, n)| [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32]).collect()
+/// f32s per body vertex in the maps' vertex buffer: position, normal, velocity.
+pub const VERTEX_FLOATS: usize = 9;
+
+/// Interleaved f32 position, normal and velocity (m/s; zero at rest) per
+/// body vertex (the maps' vertex buffer layout).
+fn vertex_data(mesh: &crate::geometry::TriMesh, velocity: Option<&[glam::DVec3]>) -> Vec<f32> {
+    let still = glam::DVec3::ZERO;
+    let velocity = |i: usize| velocity.map_or(still, |v| v[i]);
+    mesh.positions
+        .iter()
+        .zip(&mesh.normals)
+        .enumerate()
+        .flat_map(|(i, (p, n))| {
+            let u = velocity(i);
+            [p.x as f32, p.y as f32, p.z as f32, n.x as f32, n.y as f32, n.z as f32, u.x as f32, u.y as f32, u.z as f32]
+        })
+        .collect()
 }
 
-/// The renderer and its four textures (front/back depth, front/back normal).
+/// The renderer and its six textures (front/back depth, normal and surface velocity).
 pub struct MapRenderer {
     pub resolution: u32,
     pub depth: [wgpu::Texture; 2],
     pub depth_views: [wgpu::TextureView; 2],
     pub color: [wgpu::Texture; 2],
     pub color_views: [wgpu::TextureView; 2],
+    /// The body's surface velocity, m/s (RGBA32 float, w unused).
+    pub velocity: [wgpu::Texture; 2],
+    pub velocity_views: [wgpu::TextureView; 2],
+    /// The body moves: `read` hands out the velocity maps too.
+    moving: bool,
     cameras: [wgpu::Buffer; 2],
     camera_groups: [wgpu::BindGroup; 2],
     vertices: wgpu::Buffer,
@@ -45,10 +64,11 @@ pub struct MapRenderer {
     skinner: Option<super::skin::Skinner>,
 }
 
-/// The four map textures of side `res`: (front, back) depth and normal, and their views.
+/// The six map textures of side `res`: (front, back) depth, normal and velocity.
 struct MapTextures {
     depth: [wgpu::Texture; 2],
     color: [wgpu::Texture; 2],
+    velocity: [wgpu::Texture; 2],
 }
 
 impl MapTextures {
@@ -68,6 +88,7 @@ impl MapTextures {
         Self {
             depth: [tex("front depth", wgpu::TextureFormat::Depth32Float), tex("back depth", wgpu::TextureFormat::Depth32Float)],
             color: [tex("front normal", wgpu::TextureFormat::Rgba8Unorm), tex("back normal", wgpu::TextureFormat::Rgba8Unorm)],
+            velocity: [tex("front velocity", VELOCITY_FORMAT), tex("back velocity", VELOCITY_FORMAT)],
         }
     }
 }
@@ -109,7 +130,11 @@ impl Cameras {
     }
 }
 
-/// The maps' render pipeline: depth with less-than, the normal into RGBA8.
+/// The velocity maps' texel format (16 bytes).
+const VELOCITY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+
+/// The maps' render pipeline: depth with less-than, the normal into RGBA8,
+/// the surface velocity into RGBA32 float.
 fn render_pipeline(device: &wgpu::Device, camera_layout: &wgpu::BindGroupLayout) -> wgpu::RenderPipeline {
     let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("maps"),
@@ -125,9 +150,9 @@ fn render_pipeline(device: &wgpu::Device, camera_layout: &wgpu::BindGroupLayout)
             entry_point: Some("vs"),
             compilation_options: Default::default(),
             buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: 24,
+                array_stride: 4 * VERTEX_FLOATS as u64,
                 step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x3],
             })],
         },
         primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
@@ -143,7 +168,10 @@ fn render_pipeline(device: &wgpu::Device, camera_layout: &wgpu::BindGroupLayout)
             module: &shader,
             entry_point: Some("fs"),
             compilation_options: Default::default(),
-            targets: &[Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL })],
+            targets: &[
+                Some(wgpu::ColorTargetState { format: wgpu::TextureFormat::Rgba8Unorm, blend: None, write_mask: wgpu::ColorWrites::ALL }),
+                Some(wgpu::ColorTargetState { format: VELOCITY_FORMAT, blend: None, write_mask: wgpu::ColorWrites::ALL }),
+            ],
         }),
         multiview_mask: None,
         cache: None,
@@ -158,12 +186,14 @@ impl MapRenderer {
         let idx: Vec<u32> = body.mesh.triangles.iter().flatten().copied().collect();
         let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("body vertices"),
-            contents: bytemuck::cast_slice(&vertex_data(&body.mesh)),
+            contents: bytemuck::cast_slice(&vertex_data(&body.mesh, None)),
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::STORAGE,
         });
         // Skinned on the device where the cameras' box is fixed for the whole motion.
         let skinner = match &model.body.human {
-            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => Some(super::skin::Skinner::new(gpu, h, &vertices)),
+            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => {
+                Some(super::skin::Skinner::new(gpu, h, &vertices, &body.joint_transforms, model.sim.dt))
+            }
             _ => None,
         };
         let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -171,15 +201,18 @@ impl MapRenderer {
             contents: bytemuck::cast_slice(&idx),
             usage: wgpu::BufferUsages::INDEX,
         });
-        let MapTextures { depth, color } = MapTextures::new(device, model.collision.map_resolution);
+        let MapTextures { depth, color, velocity } = MapTextures::new(device, model.collision.map_resolution);
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         let cameras = Cameras::new(device);
         Self {
             resolution: model.collision.map_resolution,
             depth_views: [view(&depth[0]), view(&depth[1])],
             color_views: [view(&color[0]), view(&color[1])],
+            velocity_views: [view(&velocity[0]), view(&velocity[1])],
             depth,
             color,
+            velocity,
+            moving: !model.body.is_static(),
             pipeline: render_pipeline(device, &cameras.layout),
             cameras: cameras.buffers,
             camera_groups: cameras.groups,
@@ -198,15 +231,19 @@ impl MapRenderer {
         self.skinner.is_some()
     }
 
-    /// Uploads the body's vertices (when it moved or was never drawn) and
-    /// the camera boxes around it; returns the box.
-    pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &StepPose, upload_vertices: bool) -> Aabb {
+    /// Uploads the body's vertices and their velocities over the step
+    /// (`velocity`; when it moved or was never drawn) and the camera boxes
+    /// around it; returns the box.
+    pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &StepPose, velocity: Option<&BodyVelocity>, upload_vertices: bool) -> Aabb {
         let q = &gpu.queue;
         let bounds = camera_box_around(body.camera_bounds(), model.collision.offset);
         if upload_vertices {
-            match (&self.skinner, body) {
+            match (&mut self.skinner, body) {
                 (Some(s), _) if !body.joint_transforms().is_empty() => s.set_joints(gpu, body.joint_transforms()),
-                (_, StepPose::Whole(pose)) => q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&pose.mesh))),
+                (_, StepPose::Whole(pose)) => {
+                    let velocity = velocity.map(|v| v.per_vertex(&pose.mesh));
+                    q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&pose.mesh, velocity.as_deref())))
+                }
                 (_, StepPose::Rig(_)) => unreachable!("a rig-only pose goes only to a technique that skins on its device"),
             }
         }
@@ -239,12 +276,14 @@ impl MapRenderer {
         for k in 0..2 {
             let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(if k == 0 { "front maps" } else { "back maps" }),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &m.color_views[k],
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
-                })],
+                color_attachments: &[&m.color_views[k], &m.velocity_views[k]].map(|view| {
+                    Some(wgpu::RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
+                    })
+                }),
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &m.depth_views[k],
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
@@ -262,23 +301,37 @@ impl MapRenderer {
         }
     }
 
-    /// Encodes copies of the four maps (front depth, back depth, front
-    /// normal, back normal) into `buffer`, one plane of `row` x resolution
-    /// bytes after the other (`row`: at least 4 x resolution, a multiple of 256).
+    /// Bytes of the planes `encode_copy_into` writes with rows of `row`
+    /// bytes: four of depth and normal, then (a moving body's) two of velocity.
+    pub fn copy_size(&self, row: u32) -> u64 {
+        let plane = (row * self.resolution) as u64;
+        4 * plane + if self.moving { 2 * 4 * plane } else { 0 }
+    }
+
+    /// Encodes copies of the maps (front depth, back depth, front normal,
+    /// back normal, then for a moving body front and back velocity) into
+    /// `buffer`, one plane after the other: rows of `row` bytes (at least 4
+    /// x resolution, a multiple of 256) for the first four, of 4 x `row` for
+    /// the velocity planes (16 bytes a texel).
     pub fn encode_copy_into(&self, enc: &mut wgpu::CommandEncoder, buffer: &wgpu::Buffer, row: u32) {
         let res = self.resolution;
         let size = (row * res) as u64;
-        let textures = [&self.depth[0], &self.depth[1], &self.color[0], &self.color[1]];
-        for (k, t) in textures.iter().enumerate() {
+        let mut planes = vec![(&self.depth[0], row), (&self.depth[1], row), (&self.color[0], row), (&self.color[1], row)];
+        if self.moving {
+            planes.extend([(&self.velocity[0], 4 * row), (&self.velocity[1], 4 * row)]);
+        }
+        let mut offset = 0;
+        for (k, (t, bytes_per_row)) in planes.into_iter().enumerate() {
             let aspect = if k < 2 { wgpu::TextureAspect::DepthOnly } else { wgpu::TextureAspect::All };
             enc.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo { texture: t, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
                 wgpu::TexelCopyBufferInfo {
                     buffer,
-                    layout: wgpu::TexelCopyBufferLayout { offset: k as u64 * size, bytes_per_row: Some(row), rows_per_image: Some(res) },
+                    layout: wgpu::TexelCopyBufferLayout { offset, bytes_per_row: Some(bytes_per_row), rows_per_image: Some(res) },
                 },
                 wgpu::Extent3d { width: res, height: res, depth_or_array_layers: 1 },
             );
+            offset += size * (bytes_per_row / row) as u64;
         }
     }
 
@@ -287,16 +340,16 @@ impl MapRenderer {
         self.resolution
     }
 
-    /// The four maps copied back to the host (texture -> buffer -> host).
+    /// The maps copied back to the host (texture -> buffer -> host).
     pub fn read(&mut self, gpu: &GpuContext) -> Result<DepthNormalMaps, String> {
         let device = &gpu.device;
         let res = self.resolution;
         let row = (4 * res).div_ceil(256) * 256;
-        let size = (row * res) as u64;
-        if self.staging.as_ref().is_none_or(|b| b.size() < 4 * size) {
+        let total = self.copy_size(row);
+        if self.staging.as_ref().is_none_or(|b| b.size() < total) {
             self.staging = Some(device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("maps readback"),
-                size: 4 * size,
+                size: total,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }));
@@ -306,16 +359,24 @@ impl MapRenderer {
         let mut enc = device.create_command_encoder(&Default::default());
         m.encode_copy_into(&mut enc, &staging, row);
         gpu.queue.submit([enc.finish()]);
-        let slice = staging.slice(..4 * size);
+        let slice = staging.slice(..total);
         slice.map_async(wgpu::MapMode::Read, |_| {});
         device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| e.to_string())?;
         let data = slice.get_mapped_range().map_err(|e| e.to_string())?;
-        let plane = |k: usize| -> Vec<u8> {
-            let base = k * size as usize;
-            (0..res as usize).flat_map(|r| data[base + r * row as usize..base + r * row as usize + 4 * res as usize].to_vec()).collect()
+        let size = (row * res) as usize;
+        // A plane's texels of `texel` bytes, rows of `row_bytes`, from byte `base`.
+        let plane = |base: usize, row_bytes: usize, texel: usize| -> Vec<u8> {
+            (0..res as usize).flat_map(|r| data[base + r * row_bytes..base + r * row_bytes + texel * res as usize].to_vec()).collect()
         };
-        let f = |k: usize| bytemuck::cast_slice::<u8, f32>(&plane(k)).to_vec();
-        let c = |k: usize| plane(k).chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect::<Vec<[u8; 4]>>();
+        let f = |k: usize| bytemuck::cast_slice::<u8, f32>(&plane(k * size, row as usize, 4)).to_vec();
+        let c = |k: usize| plane(k * size, row as usize, 4).chunks_exact(4).map(|q| [q[0], q[1], q[2], q[3]]).collect::<Vec<[u8; 4]>>();
+        let velocity = |k: usize| -> Vec<[f32; 3]> {
+            if !m.moving {
+                return Vec::new();
+            }
+            let texels = plane(4 * size + k * 4 * size, 4 * row as usize, 16);
+            bytemuck::cast_slice::<u8, [f32; 4]>(&texels).iter().map(|q| [q[0], q[1], q[2]]).collect()
+        };
         let maps = DepthNormalMaps {
             resolution: res,
             bounds: m.bounds,
@@ -324,6 +385,8 @@ impl MapRenderer {
             back_depth: f(1),
             front_normal: c(2),
             back_normal: c(3),
+            front_velocity: velocity(0),
+            back_velocity: velocity(1),
         };
         drop(data);
         staging.unmap();

@@ -6,11 +6,23 @@
 use super::{workgroup_grid, GpuContext};
 use crate::body::human::HumanBody;
 use crate::body::skin::gpu_joint_matrices;
+use glam::DAffine3;
 use wgpu::util::DeviceExt;
+
+/// A joint's transform's rate of change from `start` to `end` over `dt` (s),
+/// as an affine map's parts (not itself a transform).
+fn joint_rate(start: &DAffine3, end: &DAffine3, dt: f64) -> DAffine3 {
+    DAffine3 { matrix3: (end.matrix3 - start.matrix3) * (1.0 / dt), translation: (end.translation - start.translation) / dt }
+}
 
 pub struct Skinner {
     _params: wgpu::Buffer,
+    /// Per joint its transform, then per joint its rate of change over the step.
     joints: wgpu::Buffer,
+    /// The transforms last uploaded (the next step starts at them), world space.
+    last: Vec<DAffine3>,
+    /// The step, s.
+    dt: f64,
     group: wgpu::BindGroup,
     pipeline: wgpu::ComputePipeline,
     groups: (u32, u32),
@@ -18,8 +30,9 @@ pub struct Skinner {
 
 impl Skinner {
     /// Uploads the rest mesh and the weights once; `out` is the maps'
-    /// vertex buffer (6 f32 a vertex), written by `encode`.
-    pub fn new(gpu: &GpuContext, human: &HumanBody, out: &wgpu::Buffer) -> Self {
+    /// vertex buffer (`VERTEX_FLOATS` f32 a vertex), written by `encode`;
+    /// `start`: the joints at t = 0 (the first step's start), `dt` the step (s).
+    pub fn new(gpu: &GpuContext, human: &HumanBody, out: &wgpu::Buffer, start: &[DAffine3], dt: f64) -> Self {
         let device = &gpu.device;
         let n = human.rest.positions.len() as u32;
         let rest: Vec<f32> = human
@@ -36,12 +49,13 @@ impl Skinner {
         let influences = storage("body influences", bytemuck::cast_slice(&human.rig.gpu_influences()), wgpu::BufferUsages::STORAGE);
         let joints = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("body joints"),
-            size: (human.rig.joints.len() * 48) as u64,
+            size: (2 * human.rig.joints.len() * 48) as u64,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let groups = workgroup_grid(n, 64);
-        let params = storage("skin params", bytemuck::cast_slice(&[n, groups.0 * 64, 0, 0]), wgpu::BufferUsages::UNIFORM);
+        let joint_count = human.rig.joints.len() as u32;
+        let params = storage("skin params", bytemuck::cast_slice(&[n, groups.0 * 64, joint_count, 0]), wgpu::BufferUsages::UNIFORM);
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("skin"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/skin.wgsl").into()),
@@ -65,12 +79,23 @@ impl Skinner {
                 wgpu::BindGroupEntry { binding: 4, resource: out.as_entire_binding() },
             ],
         });
-        Self { _params: params, joints, group, pipeline, groups }
+        Self { _params: params, joints, last: start.to_vec(), dt, group, pipeline, groups }
     }
 
-    /// Uploads this step's joint transforms (world space).
-    pub fn set_joints(&self, gpu: &GpuContext, transforms: &[glam::DAffine3]) {
-        gpu.queue.write_buffer(&self.joints, 0, bytemuck::cast_slice(&gpu_joint_matrices(transforms)));
+    /// Uploads this step's joint transforms (world space, at its end) and
+    /// their rates of change since the last upload (the step's start),
+    /// taken in f64: the vertices' velocities are these rates skinned, the
+    /// step's difference of positions over dt without f32's cancellation.
+    pub fn set_joints(&mut self, gpu: &GpuContext, transforms: &[DAffine3]) {
+        let mut data = gpu_joint_matrices(transforms);
+        let rates: Vec<DAffine3> = if self.last.len() == transforms.len() {
+            transforms.iter().zip(&self.last).map(|(end, start)| joint_rate(start, end, self.dt)).collect()
+        } else {
+            vec![DAffine3::ZERO; transforms.len()]
+        };
+        data.extend(gpu_joint_matrices(&rates));
+        gpu.queue.write_buffer(&self.joints, 0, bytemuck::cast_slice(&data));
+        self.last = transforms.to_vec();
     }
 
     /// Encodes the skinning pass (before the maps' render passes); `begin`:

@@ -203,6 +203,23 @@ impl McapSink {
                 fg::RawImage { timestamp: timestamp(t), frame_id: "maps".into(), width: r, height: r, encoding: "rgba8".into(), step: 4 * r, data: n.into() };
             self.write(topic_n, t, &img)?;
         }
+        // A moving body's surface velocity, m/s: three f32 (x y z) a texel.
+        for (topic, velocity) in [("/maps/front/velocity", &maps.front_velocity), ("/maps/back/velocity", &maps.back_velocity)] {
+            if velocity.is_empty() {
+                continue;
+            }
+            let data: Vec<u8> = velocity.as_flattened().iter().flat_map(|f| f.to_le_bytes()).collect();
+            let img = fg::RawImage {
+                timestamp: timestamp(t),
+                frame_id: "maps".into(),
+                width: r,
+                height: r,
+                encoding: "32FC3".into(),
+                step: 12 * r,
+                data: data.into(),
+            };
+            self.write(topic, t, &img)?;
+        }
         Ok(())
     }
 

@@ -25,6 +25,9 @@ pub struct RecordedMaps {
     pub back_depth: Vec<f32>,
     pub front_normal: Vec<[u8; 4]>,
     pub back_normal: Vec<[u8; 4]>,
+    /// A moving body's surface velocity, m/s; empty where none was recorded.
+    pub front_velocity: Vec<[f32; 3]>,
+    pub back_velocity: Vec<[f32; 3]>,
 }
 
 /// A recording read back.
@@ -318,7 +321,8 @@ fn recorded_maps(path: &Path, images: &BTreeMap<String, foxglove::messages::RawI
     let get = |topic: &str, encoding: &str| -> Result<&foxglove::messages::RawImage, RecordError> {
         let img = images.get(topic).ok_or_else(|| RecordError::format(path, format!("{topic}: missing beside the other map topics")))?;
         let r = img.width as usize;
-        if img.encoding != encoding || img.height != img.width || img.data.len() != 4 * r * r {
+        let texel = if encoding == "32FC3" { 12 } else { 4 };
+        if img.encoding != encoding || img.height != img.width || img.data.len() != texel * r * r {
             return Err(RecordError::format(
                 path,
                 format!("{topic}: expected a square {encoding} image, got {}x{} {} with {} bytes", img.width, img.height, img.encoding, img.data.len()),
@@ -333,7 +337,26 @@ fn recorded_maps(path: &Path, images: &BTreeMap<String, foxglove::messages::RawI
     if [bd.width, fnm.width, bnm.width].iter().any(|w| *w != fd.width) {
         return Err(RecordError::format(path, "the four /maps images differ in size"));
     }
-    Ok(Some(RecordedMaps { resolution: fd.width, front_depth: depth(fd), back_depth: depth(bd), front_normal: normal(fnm), back_normal: normal(bnm) }))
+    // The velocity maps: both or neither, the others' size.
+    let velocity = |topic: &str| -> Result<Vec<[f32; 3]>, RecordError> {
+        if !images.contains_key("/maps/front/velocity") && !images.contains_key("/maps/back/velocity") {
+            return Ok(Vec::new());
+        }
+        let img = get(topic, "32FC3")?;
+        if img.width != fd.width {
+            return Err(RecordError::format(path, format!("{topic}: {} pixels wide beside depth maps of {}", img.width, fd.width)));
+        }
+        Ok(img.data.chunks_exact(12).map(|b| [0, 4, 8].map(|o| f32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]))).collect())
+    };
+    Ok(Some(RecordedMaps {
+        resolution: fd.width,
+        front_depth: depth(fd),
+        back_depth: depth(bd),
+        front_normal: normal(fnm),
+        back_normal: normal(bnm),
+        front_velocity: velocity("/maps/front/velocity")?,
+        back_velocity: velocity("/maps/back/velocity")?,
+    }))
 }
 
 /// The x y z (f32, at offsets 0, 4, 8) of every point of a cloth point

@@ -53,7 +53,7 @@ pub fn metric_plots(model: &Model, collision: &str) -> Vec<(&'static str, Vec<&'
 pub fn blueprint_views(model: &Model, collision: &str) -> Vec<String> {
     let mut v = vec![SCENE_VIEW.to_string()];
     if makes_maps(model, collision) {
-        v.extend(MAP_VIEWS.iter().map(|(name, _)| name.to_string()));
+        v.extend(map_views(model).iter().map(|(name, _)| name.to_string()));
     }
     v.extend(metric_plots(model, collision).into_iter().map(|(name, _)| name.to_string()));
     v.push(RUN_VIEW.to_string());
@@ -64,6 +64,16 @@ const SCENE_VIEW: &str = "cloth and body";
 const RUN_VIEW: &str = "run";
 const MAP_VIEWS: [(&str, &str); 4] =
     [("front depth", "maps/front/depth"), ("front normals", "maps/front/normal"), ("back depth", "maps/back/depth"), ("back normals", "maps/back/normal")];
+
+/// The velocity maps' views: a moving body's maps carry its surface velocity.
+const VELOCITY_VIEWS: [(&str, &str); 2] = [("front velocity", "maps/front/velocity"), ("back velocity", "maps/back/velocity")];
+
+/// The map views of a run that makes maps: depth and normals, and the
+/// velocity maps where the body moves.
+fn map_views(model: &Model) -> Vec<(&'static str, &'static str)> {
+    let velocity = if model.body.is_static() { &[][..] } else { &VELOCITY_VIEWS[..] };
+    MAP_VIEWS.iter().chain(velocity).copied().collect()
+}
 
 /// Whether the run draws depth and normal maps: image-space collision on a body.
 fn makes_maps(model: &Model, collision: &str) -> bool {
@@ -82,7 +92,7 @@ pub fn blueprint(model: &Model, collision: &str) -> rerun::blueprint::Blueprint 
         .collect();
     let mut right: Vec<rerun::blueprint::ContainerLike> = Vec::new();
     if makes_maps(model, collision) {
-        let maps = MAP_VIEWS.iter().map(|(name, entity)| Spatial2DView::new(*name).with_origin(entity.to_string()).into());
+        let maps = map_views(model).into_iter().map(|(name, entity)| Spatial2DView::new(name).with_origin(entity.to_string()).into());
         right.push(Grid::new(maps).with_grid_columns(2).into());
     }
     right.push(Tabs::new([Grid::new(plots).with_grid_columns(2).into(), TextDocumentView::new(RUN_VIEW).with_origin("run").into()]).into());
@@ -142,6 +152,11 @@ impl RerunSink {
             r.log(format!("maps/{name}/depth"), &d).map_err(|e| rerr(&self.path, e))?;
             let rgba: Vec<u8> = normal.iter().flatten().copied().collect();
             r.log(format!("maps/{name}/normal"), &rerun::Image::from_rgba32(rgba, [res, res])).map_err(|e| rerr(&self.path, e))?;
+        }
+        // A moving body's surface velocity, m/s, as an RGB f32 image (x y z).
+        for (name, velocity) in [("front", &maps.front_velocity), ("back", &maps.back_velocity)].into_iter().filter(|(_, v)| !v.is_empty()) {
+            let image = rerun::Image::from_elements(velocity.as_flattened(), [res, res], rerun::ColorModel::RGB);
+            r.log(format!("maps/{name}/velocity"), &image).map_err(|e| rerr(&self.path, e))?;
         }
         Ok(())
     }

@@ -178,7 +178,7 @@ impl Layouts {
         };
         let maps = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("maps"),
-            entries: &[tex_entry(0, true), tex_entry(1, true), tex_entry(2, false), tex_entry(3, false)],
+            entries: &[tex_entry(0, true), tex_entry(1, true), tex_entry(2, false), tex_entry(3, false), tex_entry(4, false), tex_entry(5, false)],
         });
         let pipeline_layout = |label: &str, groups: &[Option<&wgpu::BindGroupLayout>]| {
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: groups, immediate_size: 0 })
@@ -230,7 +230,14 @@ impl Pipelines {
 fn body_maps(gpu: &Arc<GpuContext>, model: &Model, layout: &wgpu::BindGroupLayout) -> Option<Maps> {
     model.body.is_present().then(|| {
         let renderer = crate::gpu::maps::MapRenderer::new(gpu, model);
-        let views = [&renderer.depth_views[0], &renderer.depth_views[1], &renderer.color_views[0], &renderer.color_views[1]];
+        let views = [
+            &renderer.depth_views[0],
+            &renderer.depth_views[1],
+            &renderer.color_views[0],
+            &renderer.color_views[1],
+            &renderer.velocity_views[0],
+            &renderer.velocity_views[1],
+        ];
         let entries: Vec<_> =
             views.iter().enumerate().map(|(k, v)| wgpu::BindGroupEntry { binding: k as u32, resource: wgpu::BindingResource::TextureView(v) }).collect();
         let collide_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("maps for collision"), layout, entries: &entries });

@@ -174,6 +174,9 @@ pub struct ImageCollision {
     back_depth: MapPlane<f32>,
     front_normal: MapPlane<u8>,
     back_normal: MapPlane<u8>,
+    /// A moving body's surface velocity, front and back (4 f32 a texel, m/s;
+    /// `params` holds their addresses); `None` for a body at rest.
+    velocity: Option<(MapPlane<f32>, MapPlane<f32>)>,
     /// Per vertex: 1 where the step's detection reported a contact.
     reported: U32s,
     /// The positions detection ran on (readback steps).
@@ -202,7 +205,8 @@ impl Drop for ImageCollision {
 impl SharedMaps {
     /// The maps' planes in one buffer the renderer exports and CUDA imports,
     /// on one card, and how the two order their use of it.
-    fn new(name: &'static str, gpu: &Arc<GpuContext>, stream: &Arc<CudaStream>, res: u32, order: SharedOrder) -> Result<Self, TechniqueError> {
+    /// `moving`: the buffer holds the two velocity planes too.
+    fn new(name: &'static str, gpu: &Arc<GpuContext>, stream: &Arc<CudaStream>, res: u32, moving: bool, order: SharedOrder) -> Result<Self, TechniqueError> {
         let unavailable = |reason: String| TechniqueError::Unavailable { technique: name.into(), reason };
         // What is there but does not work fails (a GPU test then fails rather than skips).
         let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
@@ -222,7 +226,8 @@ impl SharedMaps {
             )));
         }
         let texels = (res as u64).pow(2);
-        let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels, "t2 shared maps").map_err(|e| failed(e.to_string()))?;
+        let velocity_bytes = if moving { 2 * 16 * texels } else { 0 };
+        let mut exported = ExportedBuffer::new(&gpu.device, 4 * 4 * texels + velocity_bytes, "t2 shared maps").map_err(|e| failed(e.to_string()))?;
         let fd = exported.take_fd().ok_or_else(|| failed("the maps' buffer exported no descriptor".into()))?;
         let imported = ImportedBuffer::import(stream.context(), fd, exported.allocation_size).map_err(|e| e.for_technique(name))?;
         let order = match order {
@@ -248,6 +253,7 @@ impl ImageCollision {
             other => other,
         })?;
         let renderer = MapRenderer::new(&gpu, model);
+        let moving = !model.body.is_static();
         let res = model.collision.map_resolution;
         let texels = (res as usize).pow(2);
         let n = model.vertex_count();
@@ -255,7 +261,7 @@ impl ImageCollision {
         let owned_f32 = |n: usize| stream.alloc_zeros::<f32>(n).map(MapPlane::owned).map_err(up);
         let shared = match handoff {
             Handoff::Copy => None,
-            Handoff::Shared(order) => Some(SharedMaps::new(name, &gpu, stream, res, order)?),
+            Handoff::Shared(order) => Some(SharedMaps::new(name, &gpu, stream, res, moving, order)?),
         };
         // The shared hand-off's kernels read the imported buffer's planes in place.
         let planes = match &shared {
@@ -272,7 +278,22 @@ impl ImageCollision {
             }
         };
         let (front_depth, back_depth, front_normal, back_normal) = planes;
+        // A moving body's velocity planes follow the four (16 bytes a texel).
+        let velocity = match (&shared, moving) {
+            (_, false) => None,
+            (None, true) => Some((owned_f32(4 * texels)?, owned_f32(4 * texels)?)),
+            (Some(sh), true) => {
+                let (plane, alias) = (4 * texels, |e: CudaError| e.for_technique(name));
+                Some((
+                    sh.imported.alias::<f32>(stream, 4 * plane, 4 * texels).map_err(alias)?,
+                    sh.imported.alias::<f32>(stream, 8 * plane, 4 * texels).map_err(alias)?,
+                ))
+            }
+        };
+        let address = |p: &MapPlane<f32>| cudarc::driver::DevicePtr::device_ptr(&**p, stream).0;
+        let (front_velocity, back_velocity) = velocity.as_ref().map_or((0, 0), |(f, b)| (address(f), address(b)));
         Ok(Self {
+            velocity,
             front_depth,
             back_depth,
             front_normal,
@@ -281,7 +302,13 @@ impl ImageCollision {
             stream: stream.clone(),
             gpu,
             renderer,
-            params: MapParams { resolution: model.collision.map_resolution, view_axis: model.view_axis as u32, ..Default::default() },
+            params: MapParams {
+                resolution: model.collision.map_resolution,
+                view_axis: model.view_axis as u32,
+                front_velocity,
+                back_velocity,
+                ..Default::default()
+            },
             reported: stream.alloc_zeros::<u32>(n).map_err(up)?,
             pre: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
             static_body: model.body.is_static(),
@@ -297,7 +324,7 @@ impl ImageCollision {
     fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control) -> Result<(f64, f64), CudaError> {
         let Some(body) = control.body.as_ref() else { return Ok((0.0, 0.0)) };
         let t0 = Instant::now();
-        let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_moved || !self.made_once);
+        let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_velocity.as_deref(), control.body_moved || !self.made_once);
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
         self.params.box_min = [lo.x, lo.y, lo.z];
         self.params.box_max = [hi.x, hi.y, hi.z];
@@ -349,6 +376,11 @@ impl ImageCollision {
         s.memcpy_htod(&maps.back_depth, &mut *self.back_depth).map_err(to)?;
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.front_normal), &mut *self.front_normal).map_err(to)?;
         s.memcpy_htod(bytemuck::cast_slice::<[u8; 4], u8>(&maps.back_normal), &mut *self.back_normal).map_err(to)?;
+        if let Some((front, back)) = &mut self.velocity {
+            let texels = |v: &[[f32; 3]]| v.iter().flat_map(|u| [u[0], u[1], u[2], 0.0]).collect::<Vec<f32>>();
+            s.memcpy_htod(&texels(&maps.front_velocity), &mut **front).map_err(to)?;
+            s.memcpy_htod(&texels(&maps.back_velocity), &mut **back).map_err(to)?;
+        }
         s.synchronize().map_err(to)?;
         self.last = Some(Arc::new(maps));
         Ok((render, rendered.elapsed().as_secs_f64()))

@@ -255,3 +255,35 @@ pub fn grid_strip(name: &str, grid: [u32; 2], spacing: f64, origin: [f64; 3]) ->
         grid[0], grid[1], origin[0], origin[1], origin[2]
     )
 }
+
+/// The issue's case: a 24×24 sheet settles on a sphere (friction 0.8),
+/// then the sphere slides 0.3 m sideways over 1.2 s.
+pub const SLIDING_SPHERE: &str = r#"description = "a sheet settles on a sphere, then the sphere slides 0.3 m sideways"
+[simulation]
+dt = 0.001
+steps = 1700
+[collision]
+method = "exact"
+friction_coefficient = 0.8
+offset = 0.002
+[[cloth]]
+grid = [24, 24]
+spacing = 0.015
+origin = [-0.1725, 0.22, 0.1725]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, -1.0]
+mass = 0.1
+stretch = 60.0
+shear = 20.0
+bend = 2.0
+damping = 0.003
+[body]
+kind = "sphere"
+radius = 0.2
+[[body.keyframe]]
+time = 0.5
+translate = [0.0, 0.0, 0.0]
+[[body.keyframe]]
+time = 1.7
+translate = [0.3, 0.0, 0.0]
+"#;
