@@ -54,6 +54,8 @@ fn tile_step(model: &Model, s: &State, maps: Option<&DepthNormalMaps>, launches:
         view_axis: m.view_axis as u32,
         box_min: m.bounds.min.as_vec3().to_array(),
         box_max: m.bounds.max.as_vec3().to_array(),
+        // The tile steps' scenes have bodies at rest: no velocity planes.
+        ..Default::default()
     });
     let none = (vec![0f32; 1], vec![[0u8; 4]; 1]);
     let (fd, bd, fnm, bnm) = match maps {
