@@ -510,3 +510,47 @@ fn a_seam_of_13_vertices_sewn_to_11_pairs_in_order_and_closes_to_4_mm() {
         assert!(off < 1e-4, "slide {} is {off} m off its segment", sl.vertex);
     }
 }
+
+/// Two strips 3 cm apart in zero gravity, sewn edge to edge, at `n`
+/// vertices per side; `stiffness`: the seam's (N/m), or none given.
+fn sewn_strips(n: u32, stiffness: Option<f64>) -> String {
+    let spacing = 0.2 / (n - 1) as f64;
+    let k = stiffness.map_or(String::new(), |k| format!("stiffness = {k}\n"));
+    format!(
+        "description = \"two strips sewn\"\n[simulation]\ndt = 0.0005\nsteps = 400\ngravity = [0.0, 0.0, 0.0]\n{}{}[[seam]]\na = {{ cloth = \"left\", edge = \"i_max\" }}\nb = {{ cloth = \"right\", edge = \"i0\" }}\n{k}",
+        grid_strip("left", [n / 2, n], spacing, [0.0, 0.0, 0.0]),
+        grid_strip("right", [n / 2, n], spacing, [0.03 + spacing * (n / 2 - 1) as f64, 0.0, 0.0]),
+    )
+}
+
+/// The seam's closing time, s.
+fn closing_time(n: u32, stiffness: Option<f64>) -> f64 {
+    let (_, out) = run_scene(&from_text(&sewn_strips(n, stiffness)), CollisionMethod::Exact, 400);
+    let s = &out.summary;
+    assert_eq!(s.seams_open, 0, "{n}: {} of {} open", s.seams_open, s.seam_pairs);
+    s.seams_closed_s.expect("closed")
+}
+
+/// A seam without a stiffness pulls per unit of its pair's mass (issue 34,
+/// item 4): each pair's k is SEAM_STIFFNESS_PER_KG times its two masses, so
+/// refining the mesh changes the closing time much less than a fixed N/m
+/// pull does (whose lighter pairs on the finer mesh close faster).
+#[test]
+fn a_seam_without_a_stiffness_pulls_per_unit_of_mass_and_closes_alike_on_two_meshes() {
+    for n in [11, 21] {
+        let model = Model::build(&from_text(&sewn_strips(n, None))).unwrap();
+        assert_eq!(model.seams.len(), n as usize);
+        for g in &model.weld_groups {
+            let mass: f64 = g.members.iter().map(|&v| model.mass[v as usize]).sum();
+            let k = clothbench::model::SEAM_STIFFNESS_PER_KG * mass;
+            assert!((g.stiffness / k - 1.0).abs() < 1e-12, "{n}: group stiffness {} against {k}", g.stiffness);
+        }
+    }
+    let coarse = Model::build(&from_text(&sewn_strips(11, None))).unwrap();
+    let fixed = coarse.weld_groups[0].stiffness;
+    let per_mass = [closing_time(11, None), closing_time(21, None)];
+    let per_spring = [closing_time(11, Some(fixed)), closing_time(21, Some(fixed))];
+    let spread = |t: [f64; 2]| (t[1] / t[0] - 1.0).abs();
+    eprintln!("closed at {per_mass:?} s per unit of mass, {per_spring:?} s at a fixed {fixed:.2} N/m (11 and 21 vertices a side)");
+    assert!(spread(per_mass) < spread(per_spring), "per mass {per_mass:?} against fixed {per_spring:?}");
+}

@@ -127,3 +127,30 @@ fn a_body_at_rest_gives_contacts_no_surface_velocity() {
     assert!(!hit.is_empty());
     assert!(hit.iter().all(|c| c.surface_velocity == DVec3::ZERO));
 }
+
+/// The shipped walk: the skirt's two panels sewn at the sides while the body
+/// walks close every seam and end within tau + 1%, on the exact and the
+/// image method (each responding relative to the legs and hips under it).
+#[test]
+fn human_walk_closes_every_seam_and_ends_within_tau_plus_one_percent() {
+    let loaded = load("human-walk");
+    for method in [CollisionMethod::Exact, CollisionMethod::Image] {
+        let (model, out) = run_scene(&loaded, method, model_steps(&loaded));
+        let s = &out.summary;
+        eprintln!(
+            "{}: {} of {} pairs open, strain at the end {:.4}, closed at {:?} s",
+            method.name(),
+            s.seams_open,
+            s.seam_pairs,
+            s.final_strain,
+            s.seams_closed_s
+        );
+        assert!(s.stable, "{}: {:?}", method.name(), s.blowup);
+        assert_eq!(s.seams_open, 0, "{}: {} of {} pairs open (widest {:.3} m)", method.name(), s.seams_open, s.seam_pairs, s.seam_gap_m);
+        assert!(s.final_strain <= model.sim.tau + 0.01, "{}: strain {} at the end", method.name(), s.final_strain);
+    }
+}
+
+fn model_steps(loaded: &clothbench::scene::LoadedScene) -> u64 {
+    loaded.scene.simulation.steps
+}

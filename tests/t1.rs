@@ -650,6 +650,23 @@ fn t1_drags_the_sheet_with_the_sliding_sphere_as_the_cpu_image_method_does() {
     assert!((a - b).abs() < 0.03, "t1 {a:.3} m against the reference's {b:.3} m");
 }
 
+/// The shipped walk on t1 (lavapipe in CI): the skirt sews shut on the
+/// walking body, its maps skinned and their velocity drawn on the device,
+/// and ends within tau + 1%, as on the cpu (tests/surface_velocity.rs).
+#[test]
+fn t1_closes_every_seam_of_the_walking_skirt_within_tau_plus_one_percent() {
+    let Some(g) = gpu() else { return };
+    let loaded = load("human-walk");
+    let model = Model::build(&loaded).unwrap();
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let out = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(model.sim.steps)).unwrap();
+    let s = &out.summary;
+    eprintln!("t1 human-walk: {} of {} pairs open, strain at the end {:.4}, closed at {:?} s", s.seams_open, s.seam_pairs, s.final_strain, s.seams_closed_s);
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} pairs open (widest {:.3} m)", s.seams_open, s.seam_pairs, s.seam_gap_m);
+    assert!(s.final_strain <= model.sim.tau + 0.01, "strain {} at the end", s.final_strain);
+}
+
 #[test]
 fn t1_runs_through_the_runner_and_replays_its_own_recording() {
     let Some(_) = gpu() else { return };

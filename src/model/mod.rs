@@ -7,7 +7,7 @@ pub mod seams;
 pub mod vertex_update;
 
 pub use pieces::PieceError;
-pub use seams::{SeamPair, SeamSlide, Seams, WeldGroup};
+pub use seams::{SeamPair, SeamSlide, Seams, WeldGroup, SEAM_STIFFNESS_PER_KG};
 
 use crate::body::{BodyError, BodyModel};
 use crate::scene::{CollisionSettings, Integrator, LoadedScene, Simulation};
@@ -273,7 +273,7 @@ impl Model {
         let (limit_offsets, limit_links) = limit_links_of(&springs, nv);
         let (limited_springs, limit_colour_offsets) = limited_springs_by_class(&springs, &pinned, &limit_offsets, &limit_links);
         let inv_mass: Vec<f64> = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
-        let Seams { pairs: seams, slides: seam_slides, groups: weld_groups, group_of: weld_group_of } = pieces::seams(scene, &pieces, &outlines, &x);
+        let Seams { pairs: seams, slides: seam_slides, groups: weld_groups, group_of: weld_group_of } = pieces::seams(scene, &pieces, &outlines, &x, &mass);
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),

@@ -275,7 +275,7 @@ fn side_vertices(piece: &Piece, run: &SideRun) -> Vec<u32> {
 
 /// The model's seams: each scene seam's two sides in order along them
 /// (the second reversed where asked), sewn by [`Seams::build`].
-pub(super) fn seams(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], x: &[DVec3]) -> Seams {
+pub(super) fn seams(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Outline>], x: &[DVec3], mass: &[f64]) -> Seams {
     let sc = &scene.scene;
     let side = |s: &SeamSide| {
         let ci = sc.cloths.iter().position(|c| c.name == s.cloth).expect("validated");
@@ -298,7 +298,7 @@ pub(super) fn seams(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Ou
         .enumerate()
         .map(|(si, ((a, b), seam))| SewnSides { a, b, stiffness: seam.stiffness, tolerance: seam.tolerance, seam: si as u32 })
         .collect();
-    Seams::build(&sides, x)
+    Seams::build(&sides, x, mass)
 }
 
 /// Where a piece starts: flat by its origin/u/v, or wrapped by `wrap` (a

@@ -74,12 +74,19 @@ pub struct Seams {
     pub group_of: Vec<u32>,
 }
 
+/// A seam's default pull per unit of its pair's mass, N/m per kg (1/s²):
+/// k = this x (m_a + m_b), so an open pair closes at the same rate
+/// (ω = sqrt(2 x this) ≈ 550 rad/s for two equal masses) on any mesh, and
+/// stays inside the explicit integrators' bound for dt up to about 3.6 ms.
+pub const SEAM_STIFFNESS_PER_KG: f64 = 1.5e5;
+
 /// One seam's two sides in order along it (already reversed where asked),
 /// at rest positions, with the seam's constants.
 pub struct SewnSides<'a> {
     pub a: &'a [u32],
     pub b: &'a [u32],
-    pub stiffness: f64,
+    /// N/m; `None`: per unit of each pair's mass (`SEAM_STIFFNESS_PER_KG`).
+    pub stiffness: Option<f64>,
     pub tolerance: f64,
     pub seam: u32,
 }
@@ -90,7 +97,9 @@ impl Seams {
     /// sides' unmatched vertices, and the weld groups (union-find over all
     /// pairs). A vertex sewn in two seams is in both pairs (one group);
     /// an unmatched vertex that another seam pairs is welded there, not slid.
-    pub fn build(sides: &[SewnSides], x: &[DVec3]) -> Seams {
+    /// `mass`: each vertex's, kg (a seam without a stiffness takes it per unit of its pair's).
+    pub fn build(sides: &[SewnSides], x: &[DVec3], mass: &[f64]) -> Seams {
+        let per_mass = |given: Option<f64>, m: f64| given.unwrap_or(SEAM_STIFFNESS_PER_KG * m);
         let mut pairs: Vec<SeamPair> = Vec::new();
         let mut unmatched = Vec::new();
         let mut seen = std::collections::HashSet::new();
@@ -98,7 +107,8 @@ impl Seams {
             let (a, b, slides) = match_sides(s.a, s.b, x);
             for (&va, &vb) in a.iter().zip(&b) {
                 if va != vb && seen.insert((va.min(vb), va.max(vb))) {
-                    pairs.push(SeamPair { a: va, b: vb, stiffness: s.stiffness, tolerance: s.tolerance, seam: s.seam });
+                    let stiffness = per_mass(s.stiffness, mass[va as usize] + mass[vb as usize]);
+                    pairs.push(SeamPair { a: va, b: vb, stiffness, tolerance: s.tolerance, seam: s.seam });
                 }
             }
             unmatched.extend(slides.into_iter().map(|(vertex, a, b, t)| SeamSlide {
@@ -106,7 +116,8 @@ impl Seams {
                 a,
                 b,
                 t,
-                stiffness: s.stiffness,
+                // The slide's own mass and the point it is held to's.
+                stiffness: per_mass(s.stiffness, mass[vertex as usize] + (1.0 - t) * mass[a as usize] + t * mass[b as usize]),
                 tolerance: s.tolerance,
                 seam: s.seam,
             }));

@@ -3,7 +3,7 @@
 //! and each stitch a seam (the scene then checks them as its own), so a
 //! recording's scene holds the pieces themselves and replays without the file.
 
-use super::{default_seam_stiffness, default_seam_tolerance, ClothPiece, PatternSpec, Scene, SceneError, Seam, SeamSide};
+use super::{default_seam_tolerance, ClothPiece, PatternSpec, Scene, SceneError, Seam, SeamSide};
 use crate::pattern::garmentcode::{self, Panel, Pattern};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -38,9 +38,10 @@ pub struct GarmentSpec {
     /// m.
     #[serde(default = "default_offset")]
     pub offset: [f64; 3],
-    /// Every stitch's seam pull, N/m, and closing gap, m.
-    #[serde(default = "default_seam_stiffness")]
-    pub seam_stiffness: f64,
+    /// Every stitch's seam pull, N/m (absent: per unit of each pair's
+    /// mass, as a scene seam's), and closing gap, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seam_stiffness: Option<f64>,
     #[serde(default = "default_seam_tolerance")]
     pub seam_tolerance: f64,
     /// Per panel (by its name in the file): what differs from the above.

@@ -386,9 +386,11 @@ pub struct SeamSide {
 pub struct Seam {
     pub a: SeamSide,
     pub b: SeamSide,
-    /// Pull per metre of gap, N/m.
-    #[serde(default = "default_seam_stiffness")]
-    pub stiffness: f64,
+    /// Pull per metre of gap, N/m. Absent: per unit of each pair's mass,
+    /// `model::SEAM_STIFFNESS_PER_KG` x the two vertices' masses, so a seam
+    /// closes at the same rate whatever the mesh.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
     /// Gap (m) under which a seam pair closes and is held together.
     #[serde(default = "default_seam_tolerance")]
     pub tolerance: f64,
@@ -405,9 +407,6 @@ pub struct Seam {
     pub match_vertices: bool,
 }
 
-pub(crate) fn default_seam_stiffness() -> f64 {
-    20.0
-}
 pub(crate) fn default_seam_tolerance() -> f64 {
     0.004
 }
@@ -859,7 +858,9 @@ impl Scene {
                     return Err(loc.error(&[N("seam"), I(si)], format!("expected edges of equal vertex count, got {a} and {b} (or match_vertices = false)")));
                 }
             }
-            pos(&[N("seam"), I(si), N("stiffness")], seam.stiffness, "a seam stiffness in N/m")?;
+            if let Some(k) = seam.stiffness {
+                pos(&[N("seam"), I(si), N("stiffness")], k, "a seam stiffness in N/m")?;
+            }
             pos(&[N("seam"), I(si), N("tolerance")], seam.tolerance, "a seam tolerance in metres")?;
         }
 
