@@ -200,6 +200,20 @@ fn bad_human_inputs_exit_2_naming_file_and_field() {
     assert!(e.contains("body.motion.speed"), "{e}");
     let e = bad_input(&dir, "[body.motion]\npath = \"nowhere.bvh\"");
     assert!(e.contains("body.motion.path"), "{e}");
+    // The walk cut at half its frames is no cycle: refused looped, taken held.
+    let walk = std::fs::read_to_string(body_dir().join("walk.bvh")).unwrap();
+    let (head, frames) = walk.split_at(walk.find("Frame Time").unwrap());
+    let mut rows: Vec<&str> = frames.lines().collect();
+    let n = rows.len() - 1;
+    rows.truncate(1 + n / 2);
+    let half = format!("{}\n", format!("{head}{}", rows.join("\n")).replace(&format!("Frames: {n}"), &format!("Frames: {}", n / 2)));
+    std::fs::write(dir.join("half.bvh"), half).unwrap();
+    let e = bad_input(&dir, "[body.motion]\npath = \"half.bvh\"");
+    assert!(e.contains("half.bvh") && e.contains("body.motion.looped") && e.contains("not a cycle"), "{e}");
+    let p = dir.join("held.toml");
+    std::fs::write(&p, human_scene("[body.motion]\npath = \"half.bvh\"\nlooped = false")).unwrap();
+    let out = clothbench(&["run", p.to_str().unwrap()]);
+    assert!(out.status.success(), "a clip that is not a cycle plays held: {}", String::from_utf8_lossy(&out.stderr));
 
     // A weight file for another mesh: a cube body with the shipped rig.
     let other = dir.join("cube-body");

@@ -223,6 +223,13 @@ impl HumanBody {
                             .ok_or_else(|| asset_error(&path, format!("joint {}", mj.name), format!("expected a joint of the rig in {}", rig_path.display())))
                     })
                     .collect::<Result<Vec<_>, _>>()?;
+                if let Some(jump) = motion.cycle_break().filter(|_| m.looped) {
+                    return Err(asset_error(
+                        &path,
+                        "body.motion.looped",
+                        format!("the clip is not a cycle ({jump}): looped playback would jerk; set `looped = false` to hold the last frame"),
+                    ));
+                }
                 Some(Playback { motion, rig_joint, speed: m.speed, start_frame: m.start_frame, looped: m.looped, position_scale: m.scale * s })
             }
         };

@@ -259,6 +259,41 @@ impl Motion {
             .collect()
     }
 
+    /// Why looping this clip would jerk, if it would: a cycle's last frame
+    /// leads into its first as one frame leads into the next, so the step
+    /// from the last frame to the first may be at most 3 times the joint's
+    /// largest step between consecutive frames (plus 0.5 degree, or 1 mm
+    /// of the file's units in metres, for a still joint). Names the joint
+    /// with the largest such jump.
+    pub fn cycle_break(&self) -> Option<String> {
+        let n = self.frames.len();
+        if n < 2 {
+            return None;
+        }
+        let frames: Vec<Vec<JointSample>> = (0..n).map(|f| self.frame(f)).collect();
+        let turn = |a: &JointSample, b: &JointSample| a.rotation.angle_between(b.rotation).to_degrees();
+        let shift = |a: &JointSample, b: &JointSample| match (a.position, b.position) {
+            (Some(p), Some(q)) => p.distance(q),
+            _ => 0.0,
+        };
+        let mut worst: Option<(f64, String)> = None;
+        for (j, joint) in self.joints.iter().enumerate() {
+            for (what, measure, slack, unit) in [("turns", &turn as &dyn Fn(&JointSample, &JointSample) -> f64, 0.5, "deg"), ("moves", &shift, 1e-3, "units")] {
+                let step = (1..n).map(|f| measure(&frames[f - 1][j], &frames[f][j])).fold(0.0, f64::max);
+                let wrap = measure(&frames[n - 1][j], &frames[0][j]);
+                let excess = wrap - (3.0 * step + slack);
+                if excess > 0.0 && worst.as_ref().is_none_or(|(e, _)| excess > *e) {
+                    let message = format!(
+                        "joint `{}` {what} {wrap:.3} {unit} from the last frame to the first, against at most {step:.3} {unit} between consecutive frames",
+                        joint.name
+                    );
+                    worst = Some((excess, message));
+                }
+            }
+        }
+        worst.map(|(_, m)| m)
+    }
+
     /// Each joint's pose at time `t` (s) of playback: frame `start_frame +
     /// t · speed / frame_time`, between frames interpolated (slerp, lerp);
     /// `looped` wraps past the last frame to the first (a cycle), else the
@@ -373,6 +408,22 @@ Frame Time: 0.04
             let e = parse(text).unwrap_err();
             assert!(e.line.starts_with(line) && e.message.contains(what), "{text:?}: {e}");
         }
+    }
+
+    #[test]
+    fn a_clip_is_a_cycle_only_if_its_last_frame_leads_into_its_first() {
+        // The hips turning about z through the given angles, one a frame.
+        let turning = |angles: &[i32]| {
+            let text = TWO_JOINTS.replace("Frames: 2", &format!("Frames: {}", angles.len()));
+            let (head, _) = text.split_at(text.find("Frame Time").unwrap());
+            let rows: String = angles.iter().map(|a| format!("0 1 0 {a} 0 0 0 0 0\n")).collect();
+            parse(&format!("{head}Frame Time: 0.04\n{rows}")).unwrap()
+        };
+        // Out and back: the last frame is one step of 5 degrees from the first.
+        assert_eq!(turning(&[0, 5, 10, 15, 20, 15, 10, 5]).cycle_break(), None);
+        // Out only: looping would jump 40 degrees at once.
+        let e = turning(&[0, 5, 10, 15, 20, 25, 30, 35, 40]).cycle_break().expect("a jump");
+        assert!(e.contains("`hips`") && e.contains("40.000 deg") && e.contains("5.000 deg"), "{e}");
     }
 
     #[test]
