@@ -2,9 +2,9 @@
 //! bending stiffness, damping per area): its damping rate and stability
 //! bound follow the mesh as a membrane's should, and the same square meshed
 //! at 2, 1.4 and 1 cm hangs to nearly the same shape. Not yet within the 5%
-//! issue 34 asks: measured 24.8, 25.8 and 21.5 mm of sag (the lumped
-//! k = E·A/L² is exact only on equilateral triangles, and the mesher's
-//! boundary band is not); the bound below guards what holds today.
+//! issue 34 asks: measured 25.6, 26.6 and 23.2 mm of sag with the springs
+//! fitted per triangle (pattern::membrane; the plain lumped k = E·A/L² gave
+//! 24.8, 25.8 and 21.5 mm); the bound below guards what holds today.
 mod common;
 use clothbench::model::Model;
 use clothbench::runner::{self, drape::RestCriterion, NoObserver, RunOptions};
@@ -54,7 +54,7 @@ fn hang(h: f64) -> (f64, f64, f64) {
 }
 
 #[test]
-fn a_square_hangs_within_15_percent_alike_at_three_edge_lengths() {
+fn a_square_hangs_within_12_percent_alike_at_three_edge_lengths() {
     let runs: Vec<(f64, (f64, f64, f64))> = [0.02, 0.014, 0.01].iter().map(|&h| (h, hang(h))).collect();
     for (h, (sag, drop, bound)) in &runs {
         eprintln!("edge {h} m: top-edge sag {:.2} mm, bottom-edge middle {:.2} mm below the rest, stability bound {bound:.3e} s", sag * 1e3, drop * 1e3);
@@ -62,8 +62,8 @@ fn a_square_hangs_within_15_percent_alike_at_three_edge_lengths() {
     let (_, (sag0, drop0, bound0)) = runs[0];
     assert!(sag0 > 1e-3 && drop0 > 1e-3, "it hangs: sag {sag0}, drop {drop0}");
     for (h, (sag, drop, _)) in &runs[1..] {
-        assert!((sag / sag0 - 1.0).abs() < 0.15, "{h} m: sag {sag} against {sag0} at 2 cm");
-        assert!((drop / drop0 - 1.0).abs() < 0.15, "{h} m: drop {drop} against {drop0} at 2 cm");
+        assert!((sag / sag0 - 1.0).abs() < 0.12, "{h} m: sag {sag} against {sag0} at 2 cm");
+        assert!((drop / drop0 - 1.0).abs() < 0.12, "{h} m: drop {drop} against {drop0} at 2 cm");
     }
     // A membrane's fastest mode goes as sqrt(E / (rho h^2)): the bound halves with the edge length.
     let (_, (_, _, bound2)) = runs[2];

@@ -131,12 +131,14 @@ impl Assembly {
             self.pinned[g(mesh.edge_vertices[c][0]) as usize] = true;
         }
         let (stretch, bend) = pattern::mesh_springs(&mesh.triangles);
-        let (stretch_area, bend_area) = pattern::spring_areas(&mesh.points, &mesh.triangles, &stretch, &bend);
+        let bend_area = pattern::bend_areas(&mesh.points, &mesh.triangles, &bend);
         let colours = pattern::colour_springs(&stretch, mesh.points.len());
         let flat = |[a, b]: [u32; 2]| (mesh.points[b as usize] - mesh.points[a as usize]).length();
-        for ((pair, c), area) in stretch.iter().zip(&colours).zip(&stretch_area) {
+        let fitted = spec.stretch_modulus.map(|e| pattern::membrane::edge_stiffness(&mesh.points, &mesh.triangles, &stretch, e));
+        for (k_index, (pair, c)) in stretch.iter().zip(&colours).enumerate() {
             let l = flat(*pair);
-            let k = spec.stretch_modulus.map_or(cl.stretch, |e| edge_stiffness(e, *area, l));
+            // From the modulus: fitted per triangle (pattern::membrane), else the piece's per-spring key.
+            let k = fitted.as_ref().map_or(cl.stretch, |f| f[k_index]);
             self.add_spring(g(pair[0]), g(pair[1]), l, k, SpringKind::Stretch, 1 + *c as u32);
             self.edges.push([g(pair[0]), g(pair[1])]);
         }
@@ -222,15 +224,6 @@ pub(super) fn seam_steps(scene: &LoadedScene, outlines: &[Option<Outline>]) -> R
         }
     }
     Ok(steps)
-}
-
-/// A triangle edge's spring for a membrane of stretch modulus `modulus`
-/// (N/m), its triangles' `area` (m²) and rest length `length` (m): k = E·A/L²
-/// (Van Gelder's lumped membrane, 1998: on a lattice of equilateral
-/// triangles, a spring network of that k has the sheet's modulus E, with
-/// Poisson's ratio 1/3), so the piece stretches the same at any edge length.
-fn edge_stiffness(modulus: f64, area: f64, length: f64) -> f64 {
-    modulus * area / (length * length)
 }
 
 /// `count` steps over edges of the given lengths, each at least one, by largest remainder.

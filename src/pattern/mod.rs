@@ -4,6 +4,7 @@
 //! together.
 
 pub mod garmentcode;
+pub mod membrane;
 pub mod mesher;
 pub mod outline;
 pub mod place;
@@ -110,10 +111,10 @@ pub fn mesh_springs(triangles: &[[u32; 3]]) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
     (stretch, bend)
 }
 
-/// The area each spring of [`mesh_springs`] stands for, m²: a stretch
-/// spring's, the triangles on its edge (one on the boundary); a bend
-/// spring's, the two triangles whose shared edge it spans.
-pub fn spring_areas(points: &[DVec2], triangles: &[[u32; 3]], stretch: &[[u32; 2]], bend: &[[u32; 2]]) -> (Vec<f64>, Vec<f64>) {
+/// The area each bend spring of [`mesh_springs`] stands for, m²: the two
+/// triangles whose shared edge it spans (stretch springs take theirs from
+/// the membrane fit, [`membrane::edge_stiffness`]).
+pub fn bend_areas(points: &[DVec2], triangles: &[[u32; 3]], bend: &[[u32; 2]]) -> Vec<f64> {
     let area = |t: &[u32; 3]| {
         let [a, b, c] = t.map(|v| points[v as usize]);
         0.5 * (b - a).perp_dot(c - a).abs()
@@ -134,9 +135,7 @@ pub fn spring_areas(points: &[DVec2], triangles: &[[u32; 3]], stretch: &[[u32; 2
             spans.insert((p.min(q), p.max(q)), *a);
         }
     }
-    let s = stretch.iter().map(|e| edges.get(&(e[0], e[1])).map_or(0.0, |v| v.0)).collect();
-    let b = bend.iter().map(|e| spans.get(&(e[0], e[1])).copied().unwrap_or(0.0)).collect();
-    (s, b)
+    bend.iter().map(|e| spans.get(&(e[0], e[1])).copied().unwrap_or(0.0)).collect()
 }
 
 /// Vertex masses from triangle areas: each vertex a third of its triangles' mass, kg.

@@ -46,9 +46,11 @@ pub struct PatternSpec {
     /// Areal density, kg/m².
     pub density: f64,
     /// The membrane's stretch modulus, N/m (force per unit width at unit
-    /// strain), in place of the cloth's per-spring `stretch`: each triangle
-    /// edge's spring gets modulus × (area of its triangles) / length²
-    /// (model::pieces, `edge_stiffness`), so the piece stretches the same however it is meshed.
+    /// strain), in place of the cloth's per-spring `stretch`: each triangle's
+    /// three edge springs are fitted to store that membrane's energy
+    /// (Poisson's ratio 1/3) under any uniform strain, least squares
+    /// (pattern::membrane; on an equilateral triangle exactly Van Gelder's
+    /// modulus × area / length²), and summed over an edge's triangles.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stretch_modulus: Option<f64>,
     /// Bending stiffness, N·m, in place of the cloth's `bend`: each bend
