@@ -585,9 +585,12 @@ fn t1_velocity_maps_match_the_cpu_velocity_maps_on_moving_bodies() {
         let model = Model::build(&load(scene)).unwrap();
         let dt = model.sim.dt;
         let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-        let (s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
-        // Two steps ending at time - dt and time: the second's start is the first's end.
-        for end in [time - dt, time] {
+        let (mut s, mut next, mut c) = (model.initial_state(), model.initial_state(), Contacts::default());
+        // A step ending at time + 3 dt, then one ending at time, each from a
+        // state that says when it starts: the device skins the step's start
+        // at that time, not at the previous upload's end.
+        for end in [time + 3.0 * dt, time] {
+            s.time = end - dt;
             let body = Arc::new(model.body.at(end));
             let velocity = clothbench::technique::body_velocity_over(&model, &model.body.at(end - dt), &body, end - dt);
             let control = Control { body: Some(body.into()), body_moved: true, body_velocity: Some(velocity), record_rays: false, readback: true };

@@ -191,9 +191,7 @@ impl MapRenderer {
         });
         // Skinned on the device where the cameras' box is fixed for the whole motion.
         let skinner = match &model.body.human {
-            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => {
-                Some(super::skin::Skinner::new(gpu, h, &vertices, &body.joint_transforms, model.sim.dt))
-            }
+            Some(h) if !model.body.is_static() && body.camera_bounds.is_some() => Some(super::skin::Skinner::new(gpu, h, &vertices, model.sim.dt)),
             _ => None,
         };
         let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -231,15 +229,24 @@ impl MapRenderer {
         self.skinner.is_some()
     }
 
-    /// Uploads the body's vertices and their velocities over the step
-    /// (`velocity`; when it moved or was never drawn) and the camera boxes
-    /// around it; returns the box.
-    pub fn update_body(&mut self, gpu: &GpuContext, model: &Model, body: &StepPose, velocity: Option<&BodyVelocity>, upload_vertices: bool) -> Aabb {
+    /// Uploads the body at the end of the step that starts at `start_time`
+    /// (s): its vertices and their velocities over the step (`velocity`, or
+    /// skinned on the device; when it moved or was never drawn) and the
+    /// camera boxes around it; returns the box.
+    pub fn update_body(
+        &mut self,
+        gpu: &GpuContext,
+        model: &Model,
+        start_time: f64,
+        body: &StepPose,
+        velocity: Option<&BodyVelocity>,
+        upload_vertices: bool,
+    ) -> Aabb {
         let q = &gpu.queue;
         let bounds = camera_box_around(body.camera_bounds(), model.collision.offset);
         if upload_vertices {
             match (&mut self.skinner, body) {
-                (Some(s), _) if !body.joint_transforms().is_empty() => s.set_joints(gpu, body.joint_transforms()),
+                (Some(s), _) if !body.joint_transforms().is_empty() => s.set_joints(gpu, model, start_time, body.joint_transforms()),
                 (_, StepPose::Whole(pose)) => {
                     let velocity = velocity.map(|v| v.per_vertex(&pose.mesh));
                     q.write_buffer(&self.vertices, 0, bytemuck::cast_slice(&vertex_data(&pose.mesh, velocity.as_deref())))

@@ -19,8 +19,9 @@ pub struct Skinner {
     _params: wgpu::Buffer,
     /// Per joint its transform, then per joint its rate of change over the step.
     joints: wgpu::Buffer,
-    /// The transforms last uploaded (the next step starts at them), world space.
-    last: Vec<DAffine3>,
+    /// The time (s) of the transforms last uploaded and those transforms
+    /// (world space): the next step starts at them if it starts then.
+    last: Option<(f64, Vec<DAffine3>)>,
     /// The step, s.
     dt: f64,
     group: wgpu::BindGroup,
@@ -31,8 +32,8 @@ pub struct Skinner {
 impl Skinner {
     /// Uploads the rest mesh and the weights once; `out` is the maps'
     /// vertex buffer (`VERTEX_FLOATS` f32 a vertex), written by `encode`;
-    /// `start`: the joints at t = 0 (the first step's start), `dt` the step (s).
-    pub fn new(gpu: &GpuContext, human: &HumanBody, out: &wgpu::Buffer, start: &[DAffine3], dt: f64) -> Self {
+    /// `dt`: the step (s).
+    pub fn new(gpu: &GpuContext, human: &HumanBody, out: &wgpu::Buffer, dt: f64) -> Self {
         let device = &gpu.device;
         let n = human.rest.positions.len() as u32;
         let rest: Vec<f32> = human
@@ -79,23 +80,30 @@ impl Skinner {
                 wgpu::BindGroupEntry { binding: 4, resource: out.as_entire_binding() },
             ],
         });
-        Self { _params: params, joints, last: start.to_vec(), dt, group, pipeline, groups }
+        Self { _params: params, joints, last: None, dt, group, pipeline, groups }
     }
 
-    /// Uploads this step's joint transforms (world space, at its end) and
-    /// their rates of change since the last upload (the step's start),
+    /// Uploads the joint transforms (world space) at the end of the step
+    /// that starts at `start_time` (s), and their rates of change over it,
     /// taken in f64: the vertices' velocities are these rates skinned, the
     /// step's difference of positions over dt without f32's cancellation.
-    pub fn set_joints(&mut self, gpu: &GpuContext, transforms: &[DAffine3]) {
+    /// The start's transforms are the last upload's where that ended at
+    /// `start_time` (steps in turn), else the model's body at that time (the
+    /// first step, or one after a state was uploaded).
+    pub fn set_joints(&mut self, gpu: &GpuContext, model: &crate::model::Model, start_time: f64, transforms: &[DAffine3]) {
+        let start = match self.last.take() {
+            Some((t, joints)) if (t - start_time).abs() <= 1e-9 => joints,
+            _ => model.body.joints_only_at(start_time).map_or_else(|| model.body.at(start_time).joint_transforms, |r| r.joint_transforms),
+        };
         let mut data = gpu_joint_matrices(transforms);
-        let rates: Vec<DAffine3> = if self.last.len() == transforms.len() {
-            transforms.iter().zip(&self.last).map(|(end, start)| joint_rate(start, end, self.dt)).collect()
+        let rates: Vec<DAffine3> = if start.len() == transforms.len() {
+            transforms.iter().zip(&start).map(|(end, start)| joint_rate(start, end, self.dt)).collect()
         } else {
             vec![DAffine3::ZERO; transforms.len()]
         };
         data.extend(gpu_joint_matrices(&rates));
         gpu.queue.write_buffer(&self.joints, 0, bytemuck::cast_slice(&data));
-        self.last = transforms.to_vec();
+        self.last = Some((start_time + self.dt, transforms.to_vec()));
     }
 
     /// Encodes the skinning pass (before the maps' render passes); `begin`:

@@ -413,7 +413,8 @@ impl WgpuTechnique {
     /// Uploads the body (moved) and the camera boxes.
     fn update_body(&mut self, model: &Model, control: &Control) {
         let (Some(m), Some(body)) = (&mut self.maps, control.body.as_ref()) else { return };
-        let bounds = m.renderer.update_body(&self.gpu, model, body, control.body_velocity.as_deref(), control.body_moved || !self.maps_made_once);
+        let start_time = self.clock.map_or(0.0, |(_, t)| t);
+        let bounds = m.renderer.update_body(&self.gpu, model, start_time, body, control.body_velocity.as_deref(), control.body_moved || !self.maps_made_once);
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
         self.params_value.box_min = [lo.x, lo.y, lo.z, model.collision.offset as f32];
         self.params_value.box_max = [hi.x, hi.y, hi.z, model.collision.map_resolution as f32];

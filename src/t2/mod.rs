@@ -321,10 +321,11 @@ impl ImageCollision {
     /// seconds of each on timed steps (`control.readback`): the render (until
     /// the GPU finished it), and the hand-off (copy: texture -> buffer -> host
     /// -> CUDA; shared: the GPU copy, see `Timelines::hand_off`).
-    fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control) -> Result<(f64, f64), CudaError> {
+    /// `start_time`: when the step starts, s.
+    fn update_maps(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, start_time: f64) -> Result<(f64, f64), CudaError> {
         let Some(body) = control.body.as_ref() else { return Ok((0.0, 0.0)) };
         let t0 = Instant::now();
-        let bounds = self.renderer.update_body(&self.gpu, model, body, control.body_velocity.as_deref(), control.body_moved || !self.made_once);
+        let bounds = self.renderer.update_body(&self.gpu, model, start_time, body, control.body_velocity.as_deref(), control.body_moved || !self.made_once);
         let (lo, hi) = (bounds.min.as_vec3(), bounds.max.as_vec3());
         self.params.box_min = [lo.x, lo.y, lo.z];
         self.params.box_max = [hi.x, hi.y, hi.z];
@@ -435,11 +436,11 @@ impl DeviceCollision for ImageCollision {
         !self.made_once || !self.static_body
     }
 
-    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, _step: u64) -> Result<Vec<(Stage, f64)>, CudaError> {
+    fn before_step(&mut self, s: &Arc<CudaStream>, model: &Model, control: &Control, step: u64) -> Result<Vec<(Stage, f64)>, CudaError> {
         if self.made_once && !control.body_moved {
             return Ok(Vec::new());
         }
-        let (render, handoff) = self.update_maps(s, model, control)?;
+        let (render, handoff) = self.update_maps(s, model, control, step as f64 * model.sim.dt)?;
         Ok(vec![(Stage::Maps, render), (Stage::MapHandoff, handoff)])
     }
 
