@@ -288,7 +288,7 @@ impl TechniqueSpec {
             });
         }
         if method == CollisionMethod::Image && model.body.is_present() {
-            collision::image::check_representable(&model.body.at(0.0))
+            collision::image::check_representable(&model.body.at(0.0), model.view_axis)
                 .map_err(|reason| TechniqueError::Unavailable { technique: self.name.to_string(), reason })?;
         }
         (self.make)(self.name, model, method)

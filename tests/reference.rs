@@ -503,7 +503,7 @@ fn a_body_the_maps_cannot_see_is_refused_with_a_message() {
     // A thin plate seen face-on along its thin axis: fine.
     let mesh = clothbench::geometry::TriMesh::cuboid(DVec3::new(-0.5, -0.5, -0.001), DVec3::new(0.5, 0.5, 0.001));
     let pose = clothbench::body::BodyPose { mesh, ..Default::default() };
-    assert!(clothbench::collision::image::check_representable(&pose).is_ok());
+    assert!(clothbench::collision::image::check_representable(&pose, pose.view_axis()).is_ok());
     // The four side faces of a box without top and bottom: all parallel to
     // the view axis (z, the box's thinnest), seen edge-on by both cameras.
     let mut ring = clothbench::geometry::TriMesh::cuboid(DVec3::new(-0.5, -0.5, -0.2), DVec3::new(0.5, 0.5, 0.2));
@@ -512,7 +512,7 @@ fn a_body_the_maps_cannot_see_is_refused_with_a_message() {
         (b - a).cross(c - a).normalize().z.abs() < 0.5
     });
     let pose = clothbench::body::BodyPose { mesh: ring, ..Default::default() };
-    let err = clothbench::collision::image::check_representable(&pose).unwrap_err();
+    let err = clothbench::collision::image::check_representable(&pose, pose.view_axis()).unwrap_err();
     assert!(err.contains("cannot represent") && err.contains("along z"), "{err}");
 }
 

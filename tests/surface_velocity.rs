@@ -154,3 +154,28 @@ fn human_walk_closes_every_seam_and_ends_within_tau_plus_one_percent() {
 fn model_steps(loaded: &clothbench::scene::LoadedScene) -> u64 {
     loaded.scene.simulation.steps
 }
+
+/// `collision.view_axis` points the image method's cameras: looking down
+/// (y) on the sliding sphere they see its top, where the sheet rests, face
+/// on, and drag the sheet further than the body's own choice (z, which sees
+/// that top edge-on); an axis that is not x, y or z exits 2 naming the line.
+#[test]
+fn the_scene_s_view_axis_points_the_cameras_at_the_contacts() {
+    let along_y = SLIDING_SPHERE.replace("offset = 0.002", "offset = 0.002\nview_axis = \"y\"");
+    let model = clothbench::model::Model::build(&from_text(&along_y)).unwrap();
+    assert_eq!((model.view_axis, clothbench::model::Model::build(&from_text(SLIDING_SPHERE)).unwrap().view_axis), (1, 2));
+    let (_, y) = run_scene(&from_text(&along_y), CollisionMethod::Image, 1700);
+    let (_, z) = run_scene(&from_text(SLIDING_SPHERE), CollisionMethod::Image, 1700);
+    let (my, mz) = (mean(&y.state.x).x, mean(&z.state.x).x);
+    eprintln!("image: mean x {my:.3} m looking along y, {mz:.3} m along z");
+    assert!(my > mz + 0.01, "along y {my:.3} m, along z {mz:.3} m");
+    let dir = std::env::temp_dir().join(format!("clothbench-view-axis-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, SLIDING_SPHERE.replace("offset = 0.002", "offset = 0.002\nview_axis = \"w\"")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_clothbench")).args(["run", path.to_str().unwrap(), "--steps", "2"]).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr).into_owned();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("scene.toml:9") && e.contains("expected one of `x`, `y`, `z`"), "{e}");
+}

@@ -68,12 +68,12 @@ pub fn to_camera(p: DVec3, axis: usize) -> DVec3 {
     }
 }
 
-/// Whether image-space detection can represent the body: a surface parallel
-/// to the view axis is invisible to both cameras, so a body most of whose
-/// area is seen edge-on is refused (with a message naming the axis) rather
-/// than run into a blow-up.
-pub fn check_representable(body: &crate::body::BodyPose) -> Result<usize, String> {
-    let axis = body.view_axis();
+/// Whether image-space detection can represent the body with cameras
+/// looking along `axis` (the model's view axis): a surface parallel to it
+/// is invisible to both cameras, so a body most of whose area is seen
+/// edge-on is refused (with a message naming the axis) rather than run into
+/// a blow-up.
+pub fn check_representable(body: &crate::body::BodyPose, axis: usize) -> Result<usize, String> {
     let (mut seen, mut total) = (0.0, 0.0);
     for t in &body.mesh.triangles {
         let [a, b, c] = t.map(|i| body.mesh.positions[i as usize]);
@@ -86,7 +86,7 @@ pub fn check_representable(body: &crate::body::BodyPose) -> Result<usize, String
     }
     if total > 0.0 && seen < 0.25 * total {
         return Err(format!(
-            "image-space collision cannot represent this body: the cameras look along {} and only {:.0}% of its surface faces them (at least 25% needed); use --collision exact or rays",
+            "image-space collision cannot represent this body: the cameras look along {} and only {:.0}% of its surface faces them (at least 25% needed); look along another axis (`collision.view_axis`) or use --collision exact or rays",
             ["x", "y", "z"][axis],
             100.0 * seen / total
         ));

@@ -297,7 +297,7 @@ impl Model {
             seam_slides,
             weld_groups,
             weld_group_of,
-            view_axis: pose.view_axis(),
+            view_axis: sc.collision.view_axis.map_or_else(|| pose.view_axis(), |a| a as usize),
             body,
         })
     }

@@ -238,6 +238,15 @@ impl CollisionMethod {
     }
 }
 
+/// A world axis the image method's cameras may look along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ViewAxis {
+    X = 0,
+    Y = 1,
+    Z = 2,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RayLengthMode {
@@ -261,6 +270,12 @@ pub struct CollisionSettings {
     pub offset: f64,
     /// Side of the square depth/normal maps, pixels.
     pub map_resolution: u32,
+    /// The axis the image method's cameras look along; absent: from the
+    /// body (a plane's normal, else its box's thinnest axis, z on ties).
+    /// Point them at the contacts: a surface seen edge-on is where image
+    /// space misjudges.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub view_axis: Option<ViewAxis>,
     /// Ray length (m), 3 mm in the paper.
     pub ray_length: f64,
     pub ray_mode: RayLengthMode,
@@ -276,6 +291,7 @@ impl Default for CollisionSettings {
             resilience: 0.0,
             offset: 0.002,
             map_resolution: 256,
+            view_axis: None,
             ray_length: 0.003,
             ray_mode: RayLengthMode::Fixed,
             self_collision: false,
