@@ -4,7 +4,8 @@
 //! scripts/convert-makehuman.py). A body directory holds `body.obj`,
 //! `rig.json` and `poses.toml`.
 
-use super::motion::{self, Motion};
+use super::motion::{self, JointSample, Motion};
+use super::retarget::Retarget;
 use super::skin::{rotation_xyz_degrees, Joint, Rig, MAX_INFLUENCES};
 use super::BodyError;
 use crate::geometry::TriMesh;
@@ -26,6 +27,10 @@ pub struct HumanSpec<'a> {
     /// Joint -> [x, y, z] degrees, in place of the named pose's.
     pub joint_angles: &'a BTreeMap<String, [f64; 3]>,
     pub motion: Option<MotionSpec>,
+    /// Stand the moving body on the floor (y = 0 of its own frame, its feet
+    /// at rest): raised or lowered once so its lowest point over the clip
+    /// touches it.
+    pub ground: bool,
     /// Where the pose fields came from, for messages (the scene file).
     pub named_in: &'a Path,
 }
@@ -37,8 +42,11 @@ pub struct MotionSpec {
     pub speed: f64,
     pub start_frame: f64,
     pub looped: bool,
-    /// Metres per unit of the file's root positions, at the shipped body's height.
+    /// Metres per unit of the file's root positions, at the shipped body's
+    /// height; with `retarget`, a factor on the map's leg-length ratio.
     pub scale: f64,
+    /// A joint map retargeting a clip made for another skeleton (retarget.rs).
+    pub retarget: Option<PathBuf>,
 }
 
 #[derive(Deserialize)]
@@ -141,13 +149,57 @@ pub type NamedPoses = BTreeMap<String, BTreeMap<String, [f64; 3]>>;
 #[derive(Debug, Clone)]
 pub struct Playback {
     pub motion: Motion,
-    /// The rig joint of each motion joint.
-    pub rig_joint: Vec<usize>,
+    /// How the clip drives the rig: by joint name, or retargeted.
+    pub drive: Drive,
     pub speed: f64,
     pub start_frame: f64,
     pub looped: bool,
     /// Metres per unit of the file's root positions (after the body's scale).
     pub position_scale: f64,
+    /// Metres the root is raised at every half-frame (index 2f) to stand
+    /// the body on the floor (`ground`), linear between; empty without.
+    pub ground: Vec<f64>,
+}
+
+/// How a clip's joints drive the rig.
+#[derive(Debug, Clone)]
+pub enum Drive {
+    /// A clip made for the rig: the rig joint of each clip joint (same
+    /// names), its rotation applied as the joint's local rotation.
+    ByName(Vec<usize>),
+    /// A clip made for another skeleton, through a joint map.
+    Retargeted(Retarget),
+}
+
+impl Playback {
+    /// The clip's local rotation of each rig joint (identity where it sets
+    /// none) and the root's displacement (m) for the clip's `samples`.
+    fn rig_pose(&self, rig: &super::skin::Rig, samples: &[JointSample]) -> (Vec<DQuat>, DVec3) {
+        let (local, displacement) = match &self.drive {
+            Drive::ByName(rig_joint) => {
+                let mut local = vec![DQuat::IDENTITY; rig.joints.len()];
+                for (k, s) in samples.iter().enumerate() {
+                    local[rig_joint[k]] = s.rotation;
+                }
+                (local, samples[0].position.map_or(DVec3::ZERO, |p| p - self.motion.joints[0].offset))
+            }
+            Drive::Retargeted(r) => r.rig_pose(&self.motion, rig, samples),
+        };
+        (local, displacement * self.position_scale)
+    }
+
+    /// The floor's lift of the root (m) at (fractional) frame `f`.
+    fn ground_at(&self, f: f64) -> f64 {
+        let n = self.ground.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let k = 2.0 * f;
+        let i = (k.floor() as usize).min(n - 1);
+        let j = if self.looped { (i + 1) % n } else { (i + 1).min(n - 1) };
+        let w = k - i as f64;
+        self.ground[i] * (1.0 - w) + self.ground[j] * w
+    }
 }
 
 /// A human body ready to pose: rest mesh and rig in metres (scaled to the
@@ -211,29 +263,12 @@ impl HumanBody {
         }
         let playback = match &desc.motion {
             None => None,
-            Some(m) => {
-                let path = m.path.clone();
-                let text = std::fs::read_to_string(&path).map_err(|e| asset_error(&path, "(file)", format!("cannot read: {e}")))?;
-                let motion = motion::parse(&text).map_err(|e| asset_error(&path, e.line, e.message))?;
-                let rig_joint = motion
-                    .joints
-                    .iter()
-                    .map(|mj| {
-                        rig.joint_index(&mj.name)
-                            .ok_or_else(|| asset_error(&path, format!("joint {}", mj.name), format!("expected a joint of the rig in {}", rig_path.display())))
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                if let Some(jump) = motion.cycle_break().filter(|_| m.looped) {
-                    return Err(asset_error(
-                        &path,
-                        "body.motion.looped",
-                        format!("the clip is not a cycle ({jump}): looped playback would jerk; set `looped = false` to hold the last frame"),
-                    ));
-                }
-                Some(Playback { motion, rig_joint, speed: m.speed, start_frame: m.start_frame, looped: m.looped, position_scale: m.scale * s })
-            }
+            Some(m) => Some(playback(m, &rig, &rig_path, s)?),
         };
         let mut body = Self { rest, rig, pose, playback, sweep: None };
+        if desc.ground {
+            body.stand_on_the_floor();
+        }
         body.sweep = body.sweep_bounds();
         Ok(body)
     }
@@ -245,21 +280,44 @@ impl HumanBody {
 
     /// Local rotations and root displacement (m) at time t (s).
     pub fn local_pose(&self, t: f64) -> (Vec<DQuat>, DVec3) {
-        let mut local = self.pose.clone();
-        let mut root = DVec3::ZERO;
-        if let Some(p) = &self.playback {
-            let samples = p.motion.sample(t, p.speed, p.start_frame, p.looped);
-            for (k, s) in samples.iter().enumerate() {
-                let j = p.rig_joint[k];
-                local[j] = s.rotation * local[j];
-                if k == 0 {
-                    if let Some(pos) = s.position {
-                        root = (pos - p.motion.joints[0].offset) * p.position_scale;
-                    }
-                }
-            }
+        let Some(p) = &self.playback else { return (self.pose.clone(), DVec3::ZERO) };
+        let f = p.motion.playhead(t, p.speed, p.start_frame, p.looped);
+        let (local, root) = self.pose_at_frame(p, f);
+        (local, root + DVec3::Y * p.ground_at(f))
+    }
+
+    /// The clip's pose at (fractional) frame `f` on the scene's pose, before the floor's lift.
+    fn pose_at_frame(&self, p: &Playback, f: f64) -> (Vec<DQuat>, DVec3) {
+        let (clip, root) = p.rig_pose(&self.rig, &p.motion.sample_frame(f, p.looped));
+        (clip.iter().zip(&self.pose).map(|(c, pose)| *c * *pose).collect(), root)
+    }
+
+    /// The playback times at which the clip's poses are sampled to bound
+    /// it: every frame and the half-way points between (rotations
+    /// interpolate), from its start frame.
+    pub fn clip_times(&self) -> Vec<f64> {
+        let Some(p) = &self.playback else { return Vec::new() };
+        let frames = p.motion.frames.len();
+        (0..2 * frames).map(|k| ((k as f64 * 0.5 - p.start_frame) * p.motion.frame_time / p.speed).max(0.0)).collect()
+    }
+
+    /// Stands the body on the floor: at every frame and half-frame of the
+    /// clip the root is raised or lowered so the body's lowest point is at
+    /// y = 0 (a walk has a foot down at every instant), linear between.
+    fn stand_on_the_floor(&mut self) {
+        let Some(p) = &self.playback else { return };
+        let n = p.motion.frames.len();
+        let keys = if p.looped { 2 * n } else { 2 * n - 1 };
+        let ground: Vec<f64> = (0..keys)
+            .map(|k| {
+                let (local, root) = self.pose_at_frame(p, k as f64 * 0.5);
+                let positions = self.rig.skin(&self.rest.positions, &self.rig.joint_transforms(&local, root));
+                -positions.iter().map(|q| q.y).fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        if let Some(p) = self.playback.as_mut() {
+            p.ground = ground;
         }
-        (local, root)
     }
 
     /// Each joint's transform at time t: what the GPU skinning kernels take.
@@ -279,16 +337,51 @@ impl HumanBody {
     /// placement), so maps of the moving body can be framed without its
     /// mesh; `None` for a body that does not move.
     pub fn sweep_bounds(&self) -> Option<crate::geometry::Aabb> {
-        let p = self.playback.as_ref()?;
-        let frames = p.motion.frames.len();
-        // Every frame, and the half-way points between (the rotations interpolate).
+        self.playback.as_ref()?;
         let mut b = crate::geometry::Aabb::EMPTY;
-        for k in 0..2 * frames {
-            let t = (k as f64 * 0.5 - p.start_frame) * p.motion.frame_time / p.speed;
+        for t in self.clip_times() {
             // Positions only: the box needs no normals.
-            let positions = self.rig.skin(&self.rest.positions, &self.joint_transforms(t.max(0.0)));
+            let positions = self.rig.skin(&self.rest.positions, &self.joint_transforms(t));
             b = b.union(&TriMesh { positions, ..Default::default() }.bounds());
         }
         Some(b)
     }
+}
+
+/// A scene's motion loaded and resolved against the rig (scaled by `s`, the
+/// body's height over the mesh's): by joint name, or through its joint map.
+fn playback(m: &MotionSpec, rig: &super::skin::Rig, rig_path: &Path, s: f64) -> Result<Playback, BodyError> {
+    let read = |path: &Path| std::fs::read_to_string(path).map_err(|e| asset_error(path, "(file)", format!("cannot read: {e}")));
+    let motion = motion::parse(&read(&m.path)?).map_err(|e| asset_error(&m.path, e.line, e.message))?;
+    if let Some(jump) = motion.cycle_break().filter(|_| m.looped) {
+        return Err(asset_error(
+            &m.path,
+            "body.motion.looped",
+            format!("the clip is not a cycle ({jump}): looped playback would jerk; set `looped = false` to hold the last frame"),
+        ));
+    }
+    let (drive, position_scale) = match &m.retarget {
+        Some(map) => {
+            let r = Retarget::parse(map, &read(map)?, &motion, rig, m.start_frame)?;
+            let scale = r.scale * m.scale;
+            (Drive::Retargeted(r), scale)
+        }
+        None => {
+            let by_name = motion
+                .joints
+                .iter()
+                .map(|mj| {
+                    rig.joint_index(&mj.name).ok_or_else(|| {
+                        asset_error(
+                            &m.path,
+                            format!("joint {}", mj.name),
+                            format!("expected a joint of the rig in {} (or a `retarget` map)", rig_path.display()),
+                        )
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            (Drive::ByName(by_name), m.scale * s)
+        }
+    };
+    Ok(Playback { motion, drive, speed: m.speed, start_frame: m.start_frame, looped: m.looped, position_scale, ground: Vec::new() })
 }

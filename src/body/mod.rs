@@ -9,6 +9,7 @@
 
 pub mod human;
 pub mod motion;
+pub mod retarget;
 pub mod skin;
 mod step_pose;
 pub use step_pose::{BodyVelocity, RigPose, StepPose};
@@ -491,7 +492,9 @@ fn human_spec<'a>(desc: &'a scene::Body, scene_file: &'a Path) -> human::HumanSp
             start_frame: m.start_frame,
             looped: m.looped,
             scale: m.scale,
+            retarget: m.retarget.as_ref().map(|r| desc.motion_path(base, r)),
         }),
+        ground: desc.ground,
         named_in: scene_file,
     }
 }

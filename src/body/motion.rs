@@ -294,18 +294,29 @@ impl Motion {
         worst.map(|(_, m)| m)
     }
 
-    /// Each joint's pose at time `t` (s) of playback: frame `start_frame +
-    /// t · speed / frame_time`, between frames interpolated (slerp, lerp);
-    /// `looped` wraps past the last frame to the first (a cycle), else the
-    /// last frame holds.
-    pub fn sample(&self, t: f64, speed: f64, start_frame: f64, looped: bool) -> Vec<JointSample> {
+    /// The frame shown at time `t` (s) of playback: `start_frame + t ·
+    /// speed / frame_time`; `looped` wraps past the last frame to the first
+    /// (a cycle), else the last frame holds.
+    pub fn playhead(&self, t: f64, speed: f64, start_frame: f64, looped: bool) -> f64 {
         let n = self.frames.len();
-        let mut f = start_frame + t * speed / self.frame_time;
+        let f = start_frame + t * speed / self.frame_time;
         if looped {
-            f = f.rem_euclid(n as f64);
+            f.rem_euclid(n as f64)
         } else {
-            f = f.clamp(0.0, (n - 1) as f64);
+            f.clamp(0.0, (n - 1) as f64)
         }
+    }
+
+    /// Each joint's pose at time `t` (s) of playback (`playhead`), between
+    /// frames interpolated (slerp, lerp).
+    pub fn sample(&self, t: f64, speed: f64, start_frame: f64, looped: bool) -> Vec<JointSample> {
+        self.sample_frame(self.playhead(t, speed, start_frame, looped), looped)
+    }
+
+    /// Each joint's pose at (fractional) frame `f` of the clip; `looped`
+    /// interpolates past the last frame towards the first.
+    pub fn sample_frame(&self, f: f64, looped: bool) -> Vec<JointSample> {
+        let n = self.frames.len();
         let i = (f.floor() as usize).min(n - 1);
         let w = f - i as f64;
         let j = if looped { (i + 1) % n } else { (i + 1).min(n - 1) };

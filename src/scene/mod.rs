@@ -505,6 +505,11 @@ pub struct Body {
     pub joint_angles: std::collections::BTreeMap<String, [f64; 3]>,
     /// Human: a BVH motion driving the rig.
     pub motion: Option<BodyMotion>,
+    /// Human with a motion: stand it on the floor (y = 0, where its feet
+    /// are at rest), raised or lowered once so its lowest point over the
+    /// clip touches it.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub ground: bool,
 }
 
 /// The shipped human body, relative to the project root.
@@ -544,9 +549,14 @@ pub struct BodyMotion {
     /// Play the motion as a cycle (after the last frame, the first).
     #[serde(default = "yes")]
     pub looped: bool,
-    /// Metres per unit of the file's root positions, at the shipped body's height.
+    /// Metres per unit of the file's root positions, at the shipped body's
+    /// height; with `retarget`, a factor on the map's leg-length ratio.
     #[serde(default = "one")]
     pub scale: f64,
+    /// A joint map (TOML) retargeting a clip made for another skeleton onto
+    /// the rig, relative to the scene file or the body directory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retarget: Option<PathBuf>,
 }
 
 fn one() -> f64 {
@@ -574,6 +584,7 @@ impl Default for Body {
             named_pose: "rest".into(),
             joint_angles: Default::default(),
             motion: None,
+            ground: false,
         }
     }
 }
@@ -954,6 +965,16 @@ impl Scene {
             if !(m.start_frame.is_finite() && m.start_frame >= 0.0) {
                 return Err(loc.error(&k("start_frame"), format!("expected a frame number >= 0, got {}", m.start_frame)));
             }
+            if let Some(r) = &m.retarget {
+                let full = body.motion_path(base, r);
+                if !full.is_file() {
+                    return Err(
+                        loc.error(&k("retarget"), format!("joint map {} does not exist (relative to the scene file or the body directory)", full.display()))
+                    );
+                }
+            }
+        } else if body.ground {
+            return Err(loc.error(&[b, N("ground")], "expected a [body.motion] to stand on the floor (ground = true)"));
         }
         Ok(())
     }
