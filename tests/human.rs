@@ -9,27 +9,6 @@ use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A small cloth above `body` (the `[body]` table's lines).
-fn scene_with_body(body: &str) -> String {
-    format!(
-        r#"description = "a small cloth above a body"
-[simulation]
-dt = 0.001
-steps = 5
-[[cloth]]
-grid = [2, 2]
-spacing = 0.1
-origin = [0.0, 2.0, 0.0]
-mass = 0.01
-stretch = 1.0
-shear = 1.0
-bend = 1.0
-[body]
-{body}
-"#
-    )
-}
-
 fn human_scene(body: &str) -> String {
     scene_with_body(&format!("kind = \"human\"\n{body}"))
 }

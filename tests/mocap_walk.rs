@@ -10,29 +10,9 @@ use glam::DVec3;
 
 const CLIP: &str = "cmu-07_11-walk.bvh";
 
+/// A small cloth above the human on the retargeted walk (`extra`: more `[body]` lines).
 fn mocap_scene(extra: &str) -> String {
-    format!(
-        r#"description = "a small cloth above the mocap walk"
-[simulation]
-dt = 0.001
-steps = 5
-[[cloth]]
-grid = [2, 2]
-spacing = 0.1
-origin = [0.0, 2.2, 0.0]
-mass = 0.01
-stretch = 1.0
-shear = 1.0
-bend = 1.0
-[body]
-kind = "human"
-{extra}
-[body.motion]
-path = "{CLIP}"
-retarget = "cmu.retarget.toml"
-looped = false
-"#
-    )
+    scene_with_body(&format!("kind = \"human\"\n{extra}\n[body.motion]\npath = \"{CLIP}\"\nretarget = \"cmu.retarget.toml\"\nlooped = false"))
 }
 
 fn clip_duration(model: &Model) -> f64 {

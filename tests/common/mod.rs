@@ -43,6 +43,27 @@ pub fn from_text(text: &str) -> LoadedScene {
     LoadedScene::from_text("test", &PathBuf::from("test.toml"), text).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// A small cloth above `body` (the `[body]` table's lines).
+pub fn scene_with_body(body: &str) -> String {
+    format!(
+        r#"description = "a small cloth above a body"
+[simulation]
+dt = 0.001
+steps = 5
+[[cloth]]
+grid = [2, 2]
+spacing = 0.1
+origin = [0.0, 2.0, 0.0]
+mass = 0.01
+stretch = 1.0
+shear = 1.0
+bend = 1.0
+[body]
+{body}
+"#
+    )
+}
+
 pub fn run_scene(scene: &LoadedScene, method: CollisionMethod, steps: u64) -> (Model, RunOutcome) {
     let model = Model::build(scene).unwrap();
     let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
