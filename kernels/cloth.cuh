@@ -138,10 +138,12 @@ struct ImageContact {
     Vec3 surface_velocity;  // m/s: the nearer surface's, which the response acts relative to
 };
 
-// DepthNormalMaps::test of src/collision/image.rs: inside when the vertex's
-// depth lies between the front and back surfaces at its pixel; the nearer
-// surface's normal and velocity, and the push along it to that surface + offset.
-CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
+// DepthNormalMaps::test of src/collision/image.rs: in contact when the
+// vertex's depth lies between the front and back surfaces at its pixel, or
+// it is out of the nearer one by at most `band` (m) along the view axis and
+// `offset` along its normal; the nearer surface's normal and velocity, and
+// the push along it to that surface + offset.
+CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset, float band) {
     ImageContact none = {false, v3(0.f, 0.f, 0.f), p, v3(0.f, 0.f, 0.f)};
     float res = (float)m.resolution;
     Vec3 lo = to_camera(m.box_min, m.view_axis);
@@ -162,7 +164,8 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
         return none;
     }
     float back_in_front = 1.f - b;
-    if (!(d >= f && d <= back_in_front)) {
+    float band_depth = band / ext.z;
+    if (!(d >= f - band_depth && d <= back_in_front + band_depth)) {
         return none;
     }
     Vec3 n;
@@ -180,8 +183,13 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset) {
     if (n.x == 0.f && n.y == 0.f && n.z == 0.f) {
         return none;
     }
+    // Out of the body: within the offset along the normal, to first order.
+    float depth = pen_z * fabsf(to_camera(n, m.view_axis).z);
+    if (depth < -offset) {
+        return none;
+    }
     Vec3 u = surface ? v3(surface[0], surface[1], surface[2]) : v3(0.f, 0.f, 0.f);
-    ImageContact c = {true, n, p + n * (pen_z * fabsf(to_camera(n, m.view_axis).z) + offset), u};
+    ImageContact c = {true, n, p + n * (depth + offset), u};
     return c;
 }
 
@@ -202,6 +210,7 @@ struct StepParams {
     unsigned write_pre;  // write pre-response positions (readback steps)
     float damping_theta; // share of the viscous force at the new velocity (1/2 on leapfrog's full kicks)
     float sewing_damping; // 1/s: extra viscous damping c = rate x m while gravity is off (Model::sewing_damping_at_step)
+    float image_band;     // m: how far out of the body along the view axis an image contact may be (ImageContactTest::band)
 };
 
 // The velocity after a kick: f holds every force with the viscous one at
@@ -216,7 +225,7 @@ CB_HD Vec3 kicked_velocity(Vec3 v, Vec3 f, float inv_mass, float damping, float 
 // Image-space detection and response of vertex (x, v) in place; whether it
 // was reported (a pinned vertex is reported, never moved).
 CB_HD bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Vec4* v) {
-    ImageContact c = image_contact(maps, xyz(*x), P.offset);
+    ImageContact c = image_contact(maps, xyz(*x), P.offset, P.image_band);
     if (!c.hit || x->w == 0.f) return c.hit;
     *v = with_w(c.surface_velocity + collision_response(xyz(*v) - c.surface_velocity, c.normal, P.mu, P.resilience), 0.f);
     *x = with_w(c.target, x->w);

@@ -1,6 +1,8 @@
 // Image-space collision detection and response (mirrors
-// src/collision/image.rs): a vertex is inside when its depth lies between
-// the front and back surfaces at its pixel; the nearer surface's normal
+// src/collision/image.rs): a vertex is in contact when its depth lies between
+// the front and back surfaces at its pixel, or out of the nearer one by at
+// most the band (P.extra.y) along the view axis and the offset along its
+// normal (ImageContactTest::WithinOffset); the nearer surface's normal
 // drives the velocity response (relative to that surface's velocity) and
 // the push back to the surface + offset.
 // Compiled after integrate.wgsl: `integrate_and_collide` is integration and
@@ -62,7 +64,8 @@ fn image_contact(x: vec4<f32>, v: vec4<f32>) -> Collided {
         return out;
     }
     let back_in_front = 1.0 - b;
-    if (!(d >= f && d <= back_in_front)) {
+    let band = P.extra.y / ext.z;
+    if (!(d >= f - band && d <= back_in_front + band)) {
         return out;
     }
     var n: vec3<f32>;
@@ -80,12 +83,17 @@ fn image_contact(x: vec4<f32>, v: vec4<f32>) -> Collided {
     if (all(n == vec3<f32>(0.0))) {
         return out;
     }
+    // Out of the body: within the offset along the normal, to first order.
+    let depth = pen_z * abs(to_camera(n, axis).z);
+    if (depth < -P.box_min.w) {
+        return out;
+    }
     out.reported = true;
     if (inv_mass == 0.0) {
         return out;
     }
     out.v = vec4<f32>(surface + collision_response(v.xyz - surface, n, P.coeffs.x, P.coeffs.y), 0.0);
-    out.x = vec4<f32>(p + n * (pen_z * abs(to_camera(n, axis).z) + P.box_min.w), inv_mass);
+    out.x = vec4<f32>(p + n * (depth + P.box_min.w), inv_mass);
     out.responded = true;
     return out;
 }

@@ -39,6 +39,7 @@ extern "C" {
         box_max: *const f32,
         p: *const f32,
         offset: f32,
+        band: f32,
         normal: *mut f32,
         target: *mut f32,
         surface_velocity: *mut f32,
@@ -233,9 +234,14 @@ fn image_contacts_match_the_reference_maps_test() {
             let jitter = DVec3::new(r.next(), r.next(), r.next()) * 1e-3;
             points.push(*p - *n * 0.005 + jitter);
             points.push(*p + *n * 0.005 + jitter);
+            // Within the offset outside: in contact by the within-offset test only.
+            points.push(*p + *n * (0.5 * m.collision.offset) + jitter);
         }
         let n = points.len();
-        for x in &points {
+        // The paper's inside test and the within-offset one (clothbench::scene::ImageContactTest).
+        let within = clothbench::scene::ImageContactTest::WithinOffset.band(m.collision.offset) as f32;
+        let mut outside_hits = 0;
+        for (x, band) in points.iter().map(|x| (x, 0.0f32)).chain(points.iter().map(|x| (x, within))) {
             {
                 let p = f(*x);
                 let (mut normal, mut target, mut surface) = ([0f32; 3], [0f32; 3], [0f32; 3]);
@@ -255,12 +261,14 @@ fn image_contacts_match_the_reference_maps_test() {
                         hi.as_ptr(),
                         p.as_ptr(),
                         m.collision.offset as f32,
+                        band,
                         normal.as_mut_ptr(),
                         target.as_mut_ptr(),
                         surface.as_mut_ptr(),
                     )
                 } == 1;
-                let reference = maps.test(d(p), m.collision.offset as f32 as f64);
+                let reference = maps.test(d(p), m.collision.offset as f32 as f64, band as f64);
+                outside_hits += (band > 0.0 && reference.is_some() && maps.test(d(p), m.collision.offset as f32 as f64, 0.0).is_none()) as usize;
                 match (hit, reference) {
                     (true, Some(c)) => {
                         hits += 1;
@@ -284,8 +292,9 @@ fn image_contacts_match_the_reference_maps_test() {
         }
         assert!(hits > n / 20, "{scene}: only {hits} of {n} points inside: the test did not exercise contacts");
         assert!(m.body.is_static() || moving_hits > hits / 2, "{scene}: {moving_hits} of {hits} contacts carry the body's velocity");
-        assert!(edge * 500 <= n, "{scene}: {edge} of {n} points decided differently (more than rounding edges)");
-        assert_eq!(agree + edge, n);
+        assert!(edge * 500 <= 2 * n, "{scene}: {edge} of {} tests decided differently (more than rounding edges)", 2 * n);
+        assert_eq!(agree + edge, 2 * n);
+        assert!(outside_hits > n / 100, "{scene}: only {outside_hits} contacts outside the body: the within-offset test was not exercised");
     }
 }
 

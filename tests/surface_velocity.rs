@@ -24,18 +24,30 @@ fn a_sheet_rides_a_sliding_sphere_with_exact_and_rays_detection() {
     }
 }
 
-/// Image space responds relative to the velocity maps' surface velocity:
-/// the sheet is dragged along (mean x 0.10 m here; 0.02 m when the
-/// response ignored the body's motion) but does not ride all the way. Its
-/// contacts are inside-only (the paper's test): about 24 of the 576
-/// vertices are in contact a step against exact's 420 (within the offset),
-/// so friction acts on few, and the cameras look along z at a sphere whose
-/// top they see edge-on. The README says so.
+/// Image space responds relative to the velocity maps' surface velocity.
+/// With its contacts within the offset (`image_contact = "within_offset"`,
+/// exact's test) and cameras looking down on the sheet, the sheet rides
+/// the sliding sphere as with exact and rays.
 #[test]
-fn image_space_drags_the_sheet_with_the_sliding_sphere_by_its_velocity_maps() {
+fn a_sheet_rides_a_sliding_sphere_with_image_space_contacts_within_the_offset() {
+    let (_, out) = run_scene(&from_text(&sliding_sphere_for_image_space()), CollisionMethod::Image, 1700);
+    let m = mean(&out.state.x);
+    eprintln!("image within the offset, cameras along y: mean x {:.3} m, mean y {:.3} m", m.x, m.y);
+    assert!((m.x - 0.3).abs() <= 0.03, "the sheet must ride along (mean x {:.3} m, the sphere moved 0.3 m)", m.x);
+    assert!(m.y > 0.1, "still on top (mean y {:.3} m)", m.y);
+}
+
+/// With the paper's inside-only test the sheet is dragged along (mean x
+/// 0.10 m; 0.02 m when the response ignored the body's motion) but left
+/// behind: about 24 of the 576 vertices touch a step against exact's 420,
+/// each touching one step in many, and a contact that sticks wastes the
+/// rest of its friction (Coulomb's bound is per step), so friction carries
+/// little. The README says so.
+#[test]
+fn image_space_inside_only_drags_the_sheet_with_the_sliding_sphere_by_its_velocity_maps() {
     let (_, out) = run_scene(&from_text(SLIDING_SPHERE), CollisionMethod::Image, 1700);
     let m = mean(&out.state.x);
-    eprintln!("image: mean x {:.3} m, mean y {:.3} m", m.x, m.y);
+    eprintln!("image inside only: mean x {:.3} m, mean y {:.3} m", m.x, m.y);
     assert!(m.x > 0.08, "dragged along by the surface's velocity: mean x {:.3} m (0.02 m without velocity maps)", m.x);
 }
 

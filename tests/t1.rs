@@ -636,21 +636,25 @@ fn t1_velocity_maps_match_the_cpu_velocity_maps_on_moving_bodies() {
     }
 }
 
-/// t1 drags the sheet with the sliding sphere as the reference's image
+/// t1 carries the sheet with the sliding sphere as the reference's image
 /// method does (tests/surface_velocity.rs): its response is relative to the
-/// velocity maps' surface velocity.
+/// velocity maps' surface velocity; within the offset (cameras looking
+/// down) it rides along, inside only (the paper's test) it is dragged.
 #[test]
-fn t1_drags_the_sheet_with_the_sliding_sphere_as_the_cpu_image_method_does() {
+fn t1_carries_the_sheet_with_the_sliding_sphere_as_the_cpu_image_method_does() {
     let Some(g) = gpu() else { return };
-    let model = Model::build(&from_text(SLIDING_SPHERE)).unwrap();
     let mean = |x: &[glam::DVec3]| x.iter().copied().sum::<glam::DVec3>().x / x.len() as f64;
-    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-    let gpu = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(1700)).unwrap();
-    let (_, cpu) = run_scene(&from_text(SLIDING_SPHERE), CollisionMethod::Image, 1700);
-    let (a, b) = (mean(&gpu.state.x), mean(&cpu.state.x));
-    eprintln!("mean x after the slide: t1 {a:.3} m, cpu {b:.3} m (the sphere moved 0.3 m)");
-    assert!(a > 0.08, "t1 drags the sheet along: mean x {a:.3} m (0.02 without velocity maps)");
-    assert!((a - b).abs() < 0.03, "t1 {a:.3} m against the reference's {b:.3} m");
+    for (text, least) in [(sliding_sphere_for_image_space(), 0.27), (SLIDING_SPHERE.to_string(), 0.08)] {
+        let model = Model::build(&from_text(&text)).unwrap();
+        let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+        let gpu = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(1700)).unwrap();
+        let (_, cpu) = run_scene(&from_text(&text), CollisionMethod::Image, 1700);
+        let (a, b) = (mean(&gpu.state.x), mean(&cpu.state.x));
+        let test = model.collision.image_contact;
+        eprintln!("{test:?}: mean x after the slide: t1 {a:.3} m, cpu {b:.3} m (the sphere moved 0.3 m)");
+        assert!(a > least, "{test:?}: t1 carries the sheet along: mean x {a:.3} m (at least {least}; 0.02 without velocity maps)");
+        assert!((a - b).abs() < 0.03, "{test:?}: t1 {a:.3} m against the reference's {b:.3} m");
+    }
 }
 
 /// The shipped walk on t1 (lavapipe in CI): the skirt sews shut on the

@@ -187,10 +187,13 @@ impl DepthNormalMaps {
         maps
     }
 
-    /// Inside test of one vertex against the maps: the contact if the vertex's
-    /// depth lies between the front and back surfaces at its pixel; the
-    /// nearer surface's normal and velocity drive the response.
-    pub fn test(&self, p: DVec3, offset: f64) -> Option<Contact> {
+    /// Contact test of one vertex against the maps: the contact if the
+    /// vertex's depth lies between the front and back surfaces at its pixel
+    /// or, with `band` > 0 (m, [`ImageContactTest::band`](crate::scene::ImageContactTest::band)),
+    /// it is out of the nearer one by at most `band` along the view axis
+    /// and `offset` along its normal; the nearer surface's normal and
+    /// velocity drive the response.
+    pub fn test(&self, p: DVec3, offset: f64, band: f64) -> Option<Contact> {
         let res = self.resolution;
         let (fx, fy, d) = Self::project(&self.bounds, self.view_axis, res, Camera::Front, p);
         if !(fx >= 0.0 && fy >= 0.0 && fx < res as f64 && fy < res as f64) {
@@ -214,14 +217,15 @@ impl DepthNormalMaps {
         if normal == DVec3::ZERO {
             return None;
         }
-        // Inside: between the front and back surfaces (the nearer one's
-        // penetration, along the view axis, not negative).
-        if pen_z < 0.0 {
-            return None;
-        }
         // Penetration along the normal, to first order: the depth difference
         // along the view axis times the normal's component along it.
         let depth = pen_z * normal[axis].abs();
+        // Inside the nearer surface (its penetration along the view axis not
+        // negative), or out of it by at most `band` along the view axis and
+        // the offset along the normal (ImageContactTest).
+        if pen_z < -band || depth < -offset {
+            return None;
+        }
         // The nearer surface's velocity: the response acts relative to it.
         let surface_velocity = velocity.map_or(DVec3::ZERO, |u| glam::Vec3::from_array(*u).as_dvec3());
         Some(Contact { normal, target: p + normal * (depth + offset), surface_velocity })
@@ -232,8 +236,9 @@ fn edge(a: (f64, f64, f64), b: (f64, f64, f64), p: (f64, f64)) -> f64 {
     (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
 }
 
-pub fn detect(maps: &DepthNormalMaps, x: &[DVec3], offset: f64, contacts: &mut Contacts) {
+/// `band`: how far out of the body along the view axis a contact may be, m ([`DepthNormalMaps::test`]).
+pub fn detect(maps: &DepthNormalMaps, x: &[DVec3], offset: f64, band: f64, contacts: &mut Contacts) {
     for (i, p) in x.iter().enumerate() {
-        contacts.body[i] = maps.test(*p, offset);
+        contacts.body[i] = maps.test(*p, offset, band);
     }
 }

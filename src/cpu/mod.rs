@@ -419,7 +419,8 @@ impl CpuTechnique {
                             maps
                         }
                     };
-                    timed(&mut self.times, Stage::Collision, || collision::image::detect(&maps, &out.x, offset, contacts));
+                    let band = model.collision.image_contact.band(offset);
+                    timed(&mut self.times, Stage::Collision, || collision::image::detect(&maps, &out.x, offset, band, contacts));
                 }
                 CollisionMethod::Rays => {}
             }

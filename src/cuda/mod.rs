@@ -145,6 +145,8 @@ pub struct StepParams {
     pub damping_theta: f32,
     /// 1/s (Model::sewing_damping_at_step).
     pub sewing_damping: f32,
+    /// m: how far out of the body along the view axis an image contact may be (ImageContactTest::band).
+    pub image_band: f32,
 }
 
 /// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
@@ -181,6 +183,7 @@ impl StepParams {
             // A batched step is never leapfrog's first.
             damping_theta: crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32,
             sewing_damping: 0.0,
+            image_band: model.collision.image_contact.band(model.collision.offset) as f32,
         }
     }
 }

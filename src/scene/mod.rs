@@ -247,6 +247,38 @@ pub enum ViewAxis {
     Z = 2,
 }
 
+/// When image space reports a vertex in contact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageContactTest {
+    /// The paper's test: the vertex's depth lies between the front and
+    /// back surfaces at its pixel (inside the body).
+    #[default]
+    Inside,
+    /// Also a vertex outside whose estimated distance to the nearer surface
+    /// (the depth difference along the view axis times the normal's
+    /// component along it) is under the collision offset, exact's test:
+    /// cloth resting at the margin is in contact every step and feels its
+    /// friction, instead of one step in many. The estimate is trusted to
+    /// [`ImageContactTest::TRUSTED_OFFSETS`] offsets along the view axis, beyond
+    /// which a surface seen nearly edge-on would report vertices far from it.
+    WithinOffset,
+}
+
+impl ImageContactTest {
+    /// How far along the view axis, in collision offsets, `WithinOffset` looks out of the body.
+    pub const TRUSTED_OFFSETS: f64 = 1.5;
+
+    /// The band (m, along the view axis) outside the body in which a
+    /// vertex may be in contact, for collision offset `offset` (m).
+    pub fn band(self, offset: f64) -> f64 {
+        match self {
+            ImageContactTest::Inside => 0.0,
+            ImageContactTest::WithinOffset => Self::TRUSTED_OFFSETS * offset,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RayLengthMode {
@@ -276,11 +308,19 @@ pub struct CollisionSettings {
     /// space misjudges.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub view_axis: Option<ViewAxis>,
+    /// When the image method reports a contact: `inside` (the paper's
+    /// test) or `within_offset` (exact's: within the offset of the surface).
+    #[serde(skip_serializing_if = "is_inside")]
+    pub image_contact: ImageContactTest,
     /// Ray length (m), 3 mm in the paper.
     pub ray_length: f64,
     pub ray_mode: RayLengthMode,
     /// Cloth-cloth collisions (ray method only).
     pub self_collision: bool,
+}
+
+fn is_inside(t: &ImageContactTest) -> bool {
+    *t == ImageContactTest::Inside
 }
 
 impl Default for CollisionSettings {
@@ -292,6 +332,7 @@ impl Default for CollisionSettings {
             offset: 0.002,
             map_resolution: 256,
             view_axis: None,
+            image_contact: ImageContactTest::Inside,
             ray_length: 0.003,
             ray_mode: RayLengthMode::Fixed,
             self_collision: false,

@@ -146,7 +146,8 @@ impl Params {
             // w: 1 for forward Euler (the force kernel moves x with the old v).
             counts: [model.vertex_count() as u32, 0, 0, (model.sim.integrator == Integrator::ForwardEuler) as u32],
             slots: [layout.spring_slots, layout.limit_slots, model.view_axis as u32, 0],
-            extra: [0.0; 4],
+            // y: how far out of the body along the view axis image space reports a contact (m).
+            extra: [0.0, model.collision.image_contact.band(model.collision.offset) as f32, 0.0, 0.0],
         }
     }
 }

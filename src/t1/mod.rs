@@ -44,7 +44,8 @@ struct Params {
     coeffs: [f32; 4],
     counts: [u32; 4],
     slots: [u32; 4],
-    /// x: the sewing damping rate, 1/s (Model::sewing_damping_at_step).
+    /// x: the sewing damping rate, 1/s (Model::sewing_damping_at_step);
+    /// y: the image contact band, m (ImageContactTest::band).
     extra: [f32; 4],
 }
 

@@ -279,6 +279,14 @@ pub fn grid_strip(name: &str, grid: [u32; 2], spacing: f64, origin: [f64; 3]) ->
 
 /// The issue's case: a 24×24 sheet settles on a sphere (friction 0.8),
 /// then the sphere slides 0.3 m sideways over 1.2 s.
+/// The sliding sphere set up for image space as its README section says:
+/// cameras looking down on the sheet (along y: the z cameras see the
+/// sphere's top, where the sheet lies, edge-on) and contact within the
+/// offset, as exact's, so the resting sheet feels friction every step.
+pub fn sliding_sphere_for_image_space() -> String {
+    SLIDING_SPHERE.replace("offset = 0.002\n", "offset = 0.002\nview_axis = \"y\"\nimage_contact = \"within_offset\"\n")
+}
+
 pub const SLIDING_SPHERE: &str = r#"description = "a sheet settles on a sphere, then the sphere slides 0.3 m sideways"
 [simulation]
 dt = 0.001
