@@ -95,6 +95,8 @@ pub fn svg(data: &[u8]) {
     let (lo, hi) = pts.iter().fold((glam::DVec2::splat(f64::MAX), glam::DVec2::splat(f64::MIN)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let size = (hi - lo).max_element();
     if size.is_finite() && size > 0.0 {
-        let _ = crate::pattern::mesh(&outline, size / 20.0, &[]);
+        for rows in [crate::pattern::BoundaryRows::Lattice, crate::pattern::BoundaryRows::Layer] {
+            let _ = crate::pattern::mesh(&outline, size / 20.0, &[], rows);
+        }
     }
 }

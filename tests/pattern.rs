@@ -23,9 +23,15 @@ fn tri_area(m: &pattern::PatternMesh, t: &[u32; 3]) -> f64 {
 }
 
 /// Every triangle counter-clockwise and inside the outline, edges within a
-/// factor of the target, the triangles' areas summing to the outline's.
+/// factor of the target, the triangles' areas summing to the outline's,
+/// with and without the boundary layer.
 fn check_mesh(outline: &Outline, h: f64, area_tolerance: f64) -> pattern::PatternMesh {
-    let m = pattern::mesh(outline, h, &[]).unwrap();
+    check_mesh_rows(outline, h, area_tolerance, pattern::BoundaryRows::Layer);
+    check_mesh_rows(outline, h, area_tolerance, pattern::BoundaryRows::Lattice)
+}
+
+fn check_mesh_rows(outline: &Outline, h: f64, area_tolerance: f64, rows: pattern::BoundaryRows) -> pattern::PatternMesh {
+    let m = pattern::mesh(outline, h, &[], rows).unwrap();
     let mut total = 0.0;
     let (mut shortest, mut longest) = (f64::INFINITY, 0.0f64);
     for t in &m.triangles {
@@ -40,7 +46,7 @@ fn check_mesh(outline: &Outline, h: f64, area_tolerance: f64) -> pattern::Patter
             longest = longest.max(l);
         }
     }
-    eprintln!("{} vertices, {} triangles, edges {:.3} h .. {:.3} h", m.points.len(), m.triangles.len(), shortest / h, longest / h);
+    eprintln!("{rows:?}: {} vertices, {} triangles, edges {:.3} h .. {:.3} h", m.points.len(), m.triangles.len(), shortest / h, longest / h);
     assert!(shortest > 0.3 * h && longest < 1.8 * h, "edges from {shortest} to {longest} m at target {h} m");
     assert!((total - outline.area()).abs() <= area_tolerance * outline.area(), "triangles cover {total} m^2, the outline {} m^2", outline.area());
     // Every vertex on a triangle lies in the outline or on its boundary.

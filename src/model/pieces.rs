@@ -98,7 +98,7 @@ impl Assembly {
     /// to. An error names the key at fault (`pattern`, `wrap.clearance`).
     pub fn add_pattern(&mut self, cl: &ClothPiece, outline: &Outline, steps: &[Option<usize>], body: Option<&BodyPose>) -> Result<(), (&'static str, String)> {
         let spec = cl.pattern.as_ref().expect("a pattern piece");
-        let mesh = pattern::mesh(outline, spec.edge_length, steps).map_err(|e| ("pattern", e.to_string()))?;
+        let mesh = pattern::mesh(outline, spec.edge_length, steps, spec.boundary_rows()).map_err(|e| ("pattern", e.to_string()))?;
         let mut place = placement(cl, outline);
         if let (Some(clearance), Some(body)) = (cl.wrap.as_ref().and_then(|w| w.clearance), body) {
             let fitted = pattern::fit_radius(&place, &mesh.points, clearance, |p| body.query(p).map(|q| q.distance))
@@ -129,6 +129,11 @@ impl Assembly {
         self.pinned.extend(std::iter::repeat_n(false, mesh.points.len()));
         for &c in &spec.pins {
             self.pinned[g(mesh.edge_vertices[c][0]) as usize] = true;
+        }
+        for name in &spec.pinned_edges {
+            for e in pattern::run_edges(mesh.edge_vertices.len(), spec.edges[name]) {
+                mesh.edge_vertices[e].iter().for_each(|&v| self.pinned[g(v) as usize] = true);
+            }
         }
         let (stretch, bend) = pattern::mesh_springs(&mesh.triangles);
         let bend_area = pattern::bend_areas(&mesh.points, &mesh.triangles, &bend);

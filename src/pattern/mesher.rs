@@ -1,7 +1,8 @@
 //! Meshing a flat pattern piece into near-uniform triangles at a target edge
 //! length: the boundary resampled by arclength (each outer edge into a count
-//! of equal steps, which seams fix so their two sides match), a hexagonal
-//! lattice of interior points, spade's constrained Delaunay triangulation
+//! of equal steps, which seams fix so their two sides match), where asked a
+//! boundary layer (over each boundary step the apex of its equilateral
+//! triangle), a hexagonal lattice of interior points, spade's constrained Delaunay triangulation
 //! refined to a minimum angle without splitting the boundary, then a few
 //! passes of Laplacian smoothing of the interior that never fold a triangle.
 
@@ -82,21 +83,51 @@ impl Boundary {
     }
 }
 
-/// Interior points: a hexagonal lattice at spacing h, kept where it is
-/// inside and at least 0.6 h from the boundary (closer points make slivers).
-fn interior_lattice(outline: &Outline, h: f64, boundary: &Boundary) -> Vec<DVec2> {
+/// How the interior meets the boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BoundaryRows {
+    /// The lattice runs to 0.6 h of the boundary: the first row's distance
+    /// from an edge runs from 0.6 h to 1.5 h with the lattice's phase.
+    #[default]
+    Lattice,
+    /// A layer of near-equilateral triangles along the boundary (over each
+    /// boundary step the apex of its equilateral triangle), the lattice
+    /// 1.4 h inside it: the boundary's triangles no longer depend on the
+    /// lattice's phase, so a membrane given by moduli hangs alike at any
+    /// edge length (a square's sag scattered by ±6% between edge lengths
+    /// without it, under 2% with it: tests/material.rs).
+    Layer,
+}
+
+/// Interior points: the boundary layer where asked, then a hexagonal
+/// lattice at spacing h kept where it is inside and clear of the boundary
+/// and the layer (closer points make slivers).
+fn interior_points(outline: &Outline, h: f64, boundary: &Boundary, rows: BoundaryRows) -> Vec<DVec2> {
     let points = &boundary.points;
+    let clear_of_boundary = |q: DVec2, d: f64| boundary.segments.iter().all(|&[i, j]| segment_distance(points[i], points[j], q) >= d);
+    let mut out: Vec<DVec2> = Vec::new();
+    for &[i, j] in boundary.segments.iter().filter(|_| rows == BoundaryRows::Layer) {
+        let (a, b) = (points[i], points[j]);
+        let step = (b - a).length();
+        let apex = (b - a).perp().normalize_or_zero() * (step * 3f64.sqrt() / 2.0);
+        let mid = (a + b) * 0.5;
+        let q = if outline.contains(mid + apex * 1e-3) { mid + apex } else { mid - apex };
+        if outline.contains(q) && clear_of_boundary(q, 0.6 * step) && out.iter().all(|o| (*o - q).length() >= 0.6 * h) {
+            out.push(q);
+        }
+    }
+    let layer = out.len();
+    let clearance = if rows == BoundaryRows::Layer { 1.4 } else { 0.6 };
     let (lo, hi) = points.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let row = h * 3f64.sqrt() / 2.0;
     let rows = ((hi.y - lo.y) / row).floor() as i64;
-    let mut out = Vec::new();
     for r in 1..=rows {
         let y = lo.y + r as f64 * row;
         let shift = if r % 2 == 0 { 0.0 } else { 0.5 * h };
         let mut x = lo.x + shift;
         while x < hi.x {
             let q = DVec2::new(x, y);
-            if outline.contains(q) && boundary.segments.iter().all(|&[i, j]| segment_distance(points[i], points[j], q) >= 0.6 * h) {
+            if outline.contains(q) && clear_of_boundary(q, clearance * h) && out[..layer].iter().all(|o| (*o - q).length() >= 0.6 * h) {
                 out.push(q);
             }
             x += h;
@@ -132,12 +163,13 @@ fn triangulate(points: &[DVec2], constraints: Vec<[usize; 2]>, h: f64) -> Result
 }
 
 /// Meshes `outline` at target edge length `h` (m); `steps[k]`, when given,
-/// fixes the number of boundary steps of outer edge k.
-pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>]) -> Result<PatternMesh, MeshError> {
+/// fixes the number of boundary steps of outer edge k; `rows`: how the
+/// interior meets the boundary.
+pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>], rows: BoundaryRows) -> Result<PatternMesh, MeshError> {
     let mut boundary = Boundary::resample(outline, h, steps);
     let boundary_count = boundary.points.len();
     let mut points = boundary.points.clone();
-    points.extend(interior_lattice(outline, h, &boundary));
+    points.extend(interior_points(outline, h, &boundary, rows));
     let (all, raw) = triangulate(&points, std::mem::take(&mut boundary.segments), h)?;
     // Keep the vertices some triangle uses, in their order.
     let mut new_index = vec![u32::MAX; all.len()];
@@ -207,7 +239,7 @@ mod tests {
     fn fixed_steps_set_the_boundary_vertex_count_of_an_edge() {
         let sq = Loop::polygon(vec![DVec2::new(0.0, 0.0), DVec2::new(0.3, 0.0), DVec2::new(0.3, 0.2), DVec2::new(0.0, 0.2)]);
         let o = Outline { outer: sq, holes: vec![] }.validated().unwrap();
-        let m = mesh(&o, 0.03, &[Some(7), None, None, None]).unwrap();
+        let m = mesh(&o, 0.03, &[Some(7), None, None, None], BoundaryRows::Lattice).unwrap();
         assert_eq!(m.edge_vertices[0].len(), 8);
         assert_eq!(m.edge_vertices[1].len(), default_steps(0.2, 0.03) + 1);
         // Consecutive edges share their corner.

@@ -10,7 +10,7 @@ pub mod outline;
 pub mod place;
 pub mod svg;
 
-pub use mesher::{mesh, MeshError, PatternMesh};
+pub use mesher::{mesh, BoundaryRows, MeshError, PatternMesh};
 pub use outline::{Loop, Outline, OutlineError};
 pub use place::Placement;
 

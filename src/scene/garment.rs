@@ -150,6 +150,8 @@ fn piece(g: &GarmentSpec, panel: &Panel) -> ClothPiece {
             damping_per_area: None,
             edges: BTreeMap::new(),
             pins: Vec::new(),
+            pinned_edges: Vec::new(),
+            boundary_layer: None,
         }),
         wrap: None,
     }

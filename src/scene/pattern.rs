@@ -70,6 +70,19 @@ pub struct PatternSpec {
     /// Pinned corners (indices into the outline's corners).
     #[serde(default)]
     pub pins: Vec<usize>,
+    /// Named runs of `edges` held whole, every vertex on them pinned: a
+    /// clip of fixed width. A single pinned vertex carries a point load,
+    /// which a membrane's elasticity makes singular (the sag under it grows
+    /// as the mesh is refined); a clip's does not.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pinned_edges: Vec<String>,
+    /// Whether the mesher lays a row of near-equilateral triangles along
+    /// the boundary (pattern::BoundaryRows::Layer); absent: where the
+    /// material is given by moduli (`stretch_modulus`), whose springs are
+    /// derived from the mesh and must not follow its layout, not where it
+    /// is given per spring (those pieces keep the mesh they were tuned on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary_layer: Option<bool>,
 }
 
 fn default_svg_units() -> f64 {
@@ -109,6 +122,15 @@ fn default_wrap_front() -> [f64; 3] {
 }
 
 impl PatternSpec {
+    /// How the mesher meets the boundary: `boundary_layer`, else a layer for a material given by moduli.
+    pub fn boundary_rows(&self) -> crate::pattern::BoundaryRows {
+        if self.boundary_layer.unwrap_or(self.stretch_modulus.is_some()) {
+            crate::pattern::BoundaryRows::Layer
+        } else {
+            crate::pattern::BoundaryRows::Lattice
+        }
+    }
+
     /// The piece's outline, checked: from `outline`/`holes`, or the SVG file (or
     /// the SVG text a recording carries). An SVG piece is moved so its bounding
     /// box's lower-left corner is the pattern's (0, 0), wherever it sits on the sheet.
@@ -204,6 +226,18 @@ impl Scene {
         for (pi, &c) in pat.pins.iter().enumerate() {
             if c >= corners {
                 return Err(loc.error(&[N("cloth"), I(ci), N("pattern"), N("pins"), I(pi)], format!("expected a corner index below {corners}, got {c}")));
+            }
+        }
+        for (pi, name) in pat.pinned_edges.iter().enumerate() {
+            if !pat.edges.contains_key(name) {
+                let known: Vec<&str> = pat.edges.keys().map(String::as_str).collect();
+                return Err(loc.error(
+                    &[N("cloth"), I(ci), N("pattern"), N("pinned_edges"), I(pi)],
+                    format!(
+                        "expected the name of a run in pattern.edges ({}), got {name:?}",
+                        if known.is_empty() { "none named".to_string() } else { known.join(", ") }
+                    ),
+                ));
             }
         }
         if let Some(w) = &cl.wrap {
