@@ -215,6 +215,17 @@ impl Scene {
             ));
         }
         let corners = outline.outer.corners.len();
+        Self::validate_runs_and_pins(loc, ci, pat, corners)?;
+        if let Some(w) = &cl.wrap {
+            self.validate_wrap(loc, ci, w)?;
+        }
+        Ok(corners)
+    }
+
+    /// A pattern piece's named runs and pins against its outline's `corners`:
+    /// runs of two different corners, pinned corners among them, clips naming runs.
+    fn validate_runs_and_pins(loc: &Locator, ci: usize, pat: &PatternSpec, corners: usize) -> Result<(), SceneError> {
+        use Key::{Index as I, Name as N};
         for (name, run) in &pat.edges {
             if run.iter().any(|&c| c >= corners) || run[0] == run[1] {
                 return Err(loc.error(
@@ -240,10 +251,7 @@ impl Scene {
                 ));
             }
         }
-        if let Some(w) = &cl.wrap {
-            self.validate_wrap(loc, ci, w)?;
-        }
-        Ok(corners)
+        Ok(())
     }
 
     /// A pattern piece's material: per-spring keys or moduli, one of each
