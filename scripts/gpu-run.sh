@@ -192,7 +192,7 @@ part_human() {
 # at the end for the time per step; t1 and t2 are image space by definition
 # (on dress-occlusion their maps hide the dress: expected to fail, reported).
 part_garments() {
-  for s in ${GARMENT_SCENES:-tshirt skirt-real dress-occlusion gc-skirt}; do
+  for s in ${GARMENT_SCENES:-tshirt skirt-real dress-occlusion gc-skirt gc-shirt gc-dress}; do
     for t in ${GARMENT_TECHNIQUES:-t1 t2 t3}; do
       step "garment $s on $t: measures (checked every 20 steps)"
       timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 20 --json > results/garment-$s-$t-measures.json 2> results/garment-$s-$t-measures.err

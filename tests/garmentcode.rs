@@ -133,27 +133,72 @@ fn a_garment_recording_replays_with_the_pattern_file_gone() {
     assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
 }
 
+/// `scene` on the cpu by `method`, run to rest as GarmentCode's simulator judges it.
+fn dress_to_rest(scene: &str, method: clothbench::scene::CollisionMethod) -> (Model, clothbench::runner::RunOutcome) {
+    use clothbench::runner::{self, drape::RestCriterion, NoObserver, RunOptions};
+    let mut loaded = load(scene);
+    loaded.scene.collision.method = method;
+    let model = Model::build(&loaded).unwrap();
+    let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
+    let opts = RunOptions { until_rest: Some(RestCriterion::garmentcode(model.sim.gravity_from + 0.25)), ..RunOptions::new(model.sim.steps) };
+    let out = runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap();
+    let s = &out.summary;
+    let d = s.drape.clone().unwrap();
+    eprintln!(
+        "{scene} {method:?}: at rest {} at {:.3} s, seams closed at {:?} s, strain {:.4}, {} inside, {} self-intersections",
+        d.converged, d.time_s, s.seams_closed_s, s.final_strain, s.penetrating, s.self_intersections
+    );
+    assert!(s.stable, "{scene}: {:?}", s.blowup);
+    assert!(d.converged && !d.failed, "{scene} {method:?}: {d:?}");
+    assert_eq!(s.seams_open, 0, "{scene} {method:?}: {} of {} open", s.seams_open, s.seam_pairs);
+    assert!(s.final_strain <= model.sim.tau + 0.01, "{scene} {method:?}: strain {} at rest", s.final_strain);
+    assert_eq!(s.penetrating, 0, "{scene} {method:?}: vertices inside the body at rest");
+    (model, out)
+}
+
 /// The skirt dresses on the cpu by both collision methods: sewn in zero
 /// gravity, it falls onto the hips and comes to rest as GarmentCode's
 /// simulator judges rest, every seam closed, strain at rest within τ + 1%,
 /// nothing inside the body and no self-intersection.
 #[test]
 fn the_garmentcode_skirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
-    use clothbench::runner::{self, drape::RestCriterion, NoObserver, RunOptions};
-    use clothbench::scene::CollisionMethod;
-    for method in [CollisionMethod::Exact, CollisionMethod::Rays] {
-        let mut scene = load("gc-skirt");
-        scene.scene.collision.method = method;
-        let model = Model::build(&scene).unwrap();
-        let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
-        let opts = RunOptions { until_rest: Some(RestCriterion::garmentcode(model.sim.gravity_from + 0.25)), ..RunOptions::new(model.sim.steps) };
-        let s = runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap().summary;
-        let d = s.drape.clone().unwrap();
-        eprintln!("gc-skirt {method:?}: at rest {} at {:.3} s, seams closed at {:?} s, strain {:.4}", d.converged, d.time_s, s.seams_closed_s, s.final_strain);
-        assert!(s.stable, "{:?}", s.blowup);
-        assert!(d.converged && !d.failed, "{method:?}: {d:?}");
-        assert_eq!(s.seams_open, 0, "{method:?}: {} of {} open", s.seams_open, s.seam_pairs);
-        assert!(s.final_strain <= model.sim.tau + 0.01, "{method:?}: strain {} at rest", s.final_strain);
-        assert_eq!((s.penetrating, s.self_intersections), (0, 0), "{method:?}");
+    for method in [clothbench::scene::CollisionMethod::Exact, clothbench::scene::CollisionMethod::Rays] {
+        let (_, out) = dress_to_rest("gc-skirt", method);
+        assert_eq!(out.summary.self_intersections, 0, "{method:?}");
     }
+}
+
+/// The shirt with sleeves dresses on the cpu: sewn in zero gravity with
+/// its panels damped so they creep together, it hangs from the shoulders
+/// (its top within 3 cm of where it was sewn; undamped sewing folded it
+/// down to the chest) with every seam closed, strain within τ + 1% and
+/// nothing inside the body, by exact and by rays. By exact it comes to rest
+/// as GarmentCode's simulator judges rest, its self-intersections (layers
+/// under the arms) within that simulator's bound. By rays it does not come
+/// to rest: half its vertices jitter at 0.03 to 0.09 m/s long after it has
+/// settled (measured at 1.8 s and 4.8 s), which the README records as open.
+#[test]
+fn the_garmentcode_shirt_dresses_on_the_cpu_by_exact_to_rest_and_by_rays() {
+    use clothbench::scene::CollisionMethod;
+    let top = |x: &[glam::DVec3]| x.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+    let (model, out) = dress_to_rest("gc-shirt", CollisionMethod::Exact);
+    let (start, end) = (top(&model.initial_state().x), top(&out.state.x));
+    eprintln!("gc-shirt exact: top {start:.3} m sewn, {end:.3} m at rest");
+    assert!(start - end < 0.03, "exact: the shirt's top fell from {start:.3} m to {end:.3} m: it does not hang from the shoulders");
+    let (model, out) = run_scene(&load("gc-shirt"), CollisionMethod::Rays, model.sim.steps);
+    let s = &out.summary;
+    let end = top(&out.state.x);
+    let moving = out.state.v.iter().filter(|v| v.length() > 0.03).count();
+    eprintln!(
+        "gc-shirt rays: top {end:.3} m, strain {:.4}, {} of {} vertices faster than 0.03 m/s at {:.2} s",
+        s.final_strain,
+        moving,
+        model.vertex_count(),
+        out.state.time
+    );
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "rays: {} of {} open", s.seams_open, s.seam_pairs);
+    assert!(s.final_strain <= model.sim.tau + 0.01, "rays: strain {}", s.final_strain);
+    assert_eq!(s.penetrating, 0, "rays: vertices inside the body");
+    assert!(start - end < 0.03, "rays: the shirt's top fell from {start:.3} m to {end:.3} m");
 }
