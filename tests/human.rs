@@ -72,14 +72,7 @@ fn posed_and_walking_bodies_keep_their_outward_orientation() {
     }
 }
 
-fn dominant(rig: &clothbench::body::skin::Rig, prefixes: &[&str]) -> Vec<usize> {
-    (0..rig.influences.len())
-        .filter(|&v| {
-            let (j, _) = rig.influences[v].iter().copied().fold((0, -1.0), |a, b| if b.1 > a.1 { b } else { a });
-            prefixes.iter().any(|p| rig.joints[j as usize].name.starts_with(p))
-        })
-        .collect()
-}
+use common::limbs::dominant;
 
 #[test]
 fn arms_front_puts_the_left_forearm_in_front_of_the_torso_without_touching_it() {
@@ -255,26 +248,11 @@ fn the_walk_keeps_legs_apart_and_arms_off_the_torso() {
     // of the torso (nearest skin vertices, m).
     let model = Model::build(&from_text(&human_scene("[body.motion]\npath = \"walk.bvh\""))).unwrap();
     let rig = &model.body.human.as_ref().unwrap().rig;
-    let side = |s: &str| {
-        dominant(rig, &[&format!("upperleg01.{s}"), &format!("upperleg02.{s}"), &format!("lowerleg01.{s}"), &format!("lowerleg02.{s}"), &format!("foot.{s}")])
-    };
-    let arm = |s: &str| dominant(rig, &[&format!("lowerarm01.{s}"), &format!("lowerarm02.{s}"), &format!("wrist.{s}")]);
-    let torso = dominant(rig, &["spine", "pelvis", "root"]);
-    let nearest = |p: &[DVec3], a: &[usize], b: &[usize]| {
-        let mut d = f64::INFINITY;
-        for &i in a.iter().step_by(3) {
-            for &j in b {
-                d = d.min((p[i] - p[j]).length_squared());
-            }
-        }
-        d.sqrt()
-    };
-    let (left, right) = (side("L"), side("R"));
+    let limbs = common::limbs::Limbs::of(rig);
     for k in 0..11 {
         let t = k as f64 * 0.1;
         let p = model.body.at(t).mesh.positions;
-        let legs = nearest(&p, &left, &right);
-        let arms = nearest(&p, &arm("L"), &torso).min(nearest(&p, &arm("R"), &torso));
+        let (legs, arms) = limbs.clearances(&p);
         assert!(legs > 0.005 && arms > 0.01, "at {t} s: legs {legs} m apart, forearms {arms} m from the torso");
     }
 }

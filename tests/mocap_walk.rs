@@ -92,38 +92,12 @@ fn the_root_walks_at_the_clip_s_speed() {
 fn the_retargeted_walk_keeps_legs_apart_and_arms_off_the_torso() {
     let model = Model::build(&from_text(&mocap_scene("ground = true"))).unwrap();
     let rig = &model.body.human.as_ref().unwrap().rig;
-    let dominant = |prefixes: &[String]| -> Vec<usize> {
-        rig.influences
-            .iter()
-            .enumerate()
-            .filter(|(_, inf)| {
-                inf.iter()
-                    .max_by(|a, b| a.1.total_cmp(&b.1))
-                    .is_some_and(|&(j, _)| prefixes.iter().any(|p| rig.joints[j as usize].name.starts_with(p.as_str())))
-            })
-            .map(|(v, _)| v)
-            .collect()
-    };
-    let names = |parts: &[&str], side: &str| parts.iter().map(|p| format!("{p}.{side}")).collect::<Vec<_>>();
-    let leg = |s: &str| dominant(&names(&["upperleg01", "upperleg02", "lowerleg01", "lowerleg02", "foot"], s));
-    let arm = |s: &str| dominant(&names(&["lowerarm01", "lowerarm02", "wrist"], s));
-    let torso = dominant(&["spine".into(), "pelvis".into(), "root".into()]);
-    let nearest = |p: &[DVec3], a: &[usize], b: &[usize]| {
-        let mut d = f64::INFINITY;
-        for &i in a.iter().step_by(3) {
-            for &j in b {
-                d = d.min((p[i] - p[j]).length_squared());
-            }
-        }
-        d.sqrt()
-    };
-    let (left, right, left_arm, right_arm) = (leg("L"), leg("R"), arm("L"), arm("R"));
+    let limbs = common::limbs::Limbs::of(rig);
     let duration = clip_duration(&model);
     for k in 0..=34 {
         let t = duration * k as f64 / 34.0;
         let p = model.body.at(t).mesh.positions;
-        let legs = nearest(&p, &left, &right);
-        let arms = nearest(&p, &left_arm, &torso).min(nearest(&p, &right_arm, &torso));
+        let (legs, arms) = limbs.clearances(&p);
         assert!(legs > 0.005 && arms > 0.003, "at {t:.2} s: legs {legs} m apart, forearms {arms} m from the torso");
     }
 }

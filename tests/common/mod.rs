@@ -1,4 +1,5 @@
 #![allow(dead_code)]
+pub mod limbs;
 pub mod lockstep;
 use clothbench::collision::Contacts;
 use clothbench::model::{Model, State};
