@@ -84,11 +84,10 @@ impl Boundary {
 }
 
 /// How the interior meets the boundary.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BoundaryRows {
     /// The lattice runs to 0.6 h of the boundary: the first row's distance
     /// from an edge runs from 0.6 h to 1.5 h with the lattice's phase.
-    #[default]
     Lattice,
     /// A layer of near-equilateral triangles along the boundary (over each
     /// boundary step the apex of its equilateral triangle), the lattice
@@ -120,8 +119,8 @@ fn interior_points(outline: &Outline, h: f64, boundary: &Boundary, rows: Boundar
     let clearance = if rows == BoundaryRows::Layer { 1.4 } else { 0.6 };
     let (lo, hi) = points.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let row = h * 3f64.sqrt() / 2.0;
-    let rows = ((hi.y - lo.y) / row).floor() as i64;
-    for r in 1..=rows {
+    let row_count = ((hi.y - lo.y) / row).floor() as i64;
+    for r in 1..=row_count {
         let y = lo.y + r as f64 * row;
         let shift = if r % 2 == 0 { 0.0 } else { 0.5 * h };
         let mut x = lo.x + shift;
