@@ -168,37 +168,39 @@ fn the_garmentcode_skirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
     }
 }
 
-/// The shirt with sleeves dresses on the cpu: sewn in zero gravity with
-/// its panels damped so they creep together, it hangs from the shoulders
-/// (its top within 3 cm of where it was sewn; undamped sewing folded it
-/// down to the chest) with every seam closed, strain within τ + 1% and
-/// nothing inside the body, by exact and by rays. By exact it comes to rest
-/// as GarmentCode's simulator judges rest, its self-intersections (layers
-/// under the arms) within that simulator's bound. By rays it does not come
-/// to rest: half its vertices jitter at 0.03 to 0.09 m/s long after it has
-/// settled (measured at 1.8 s and 4.8 s), which the README records as open.
+/// The shirt with sleeves dresses on the cpu by both collision methods:
+/// sewn in zero gravity with its panels damped so they creep together, it
+/// hangs from the shoulders (its top within 3 cm of where it was sewn;
+/// undamped sewing folded it down to the chest) and comes to rest as
+/// GarmentCode's simulator judges rest, every seam closed, strain within
+/// τ + 1%, nothing inside the body, its self-intersections (layers under the
+/// arms) within that simulator's bound. By rays it rests only because its
+/// back panels face away from the body (`face_away_from`): facing it, half
+/// its vertices jittered at 0.03 to 0.09 m/s for as long as it ran.
 #[test]
-fn the_garmentcode_shirt_dresses_on_the_cpu_by_exact_to_rest_and_by_rays() {
-    use clothbench::scene::CollisionMethod;
+fn the_garmentcode_shirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
     let top = |x: &[glam::DVec3]| x.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
-    let (model, out) = dress_to_rest("gc-shirt", CollisionMethod::Exact);
-    let (start, end) = (top(&model.initial_state().x), top(&out.state.x));
-    eprintln!("gc-shirt exact: top {start:.3} m sewn, {end:.3} m at rest");
-    assert!(start - end < 0.03, "exact: the shirt's top fell from {start:.3} m to {end:.3} m: it does not hang from the shoulders");
-    let (model, out) = run_scene(&load("gc-shirt"), CollisionMethod::Rays, model.sim.steps);
-    let s = &out.summary;
-    let end = top(&out.state.x);
-    let moving = out.state.v.iter().filter(|v| v.length() > 0.03).count();
-    eprintln!(
-        "gc-shirt rays: top {end:.3} m, strain {:.4}, {} of {} vertices faster than 0.03 m/s at {:.2} s",
-        s.final_strain,
-        moving,
-        model.vertex_count(),
-        out.state.time
-    );
-    assert!(s.stable, "{:?}", s.blowup);
-    assert_eq!(s.seams_open, 0, "rays: {} of {} open", s.seams_open, s.seam_pairs);
-    assert!(s.final_strain <= model.sim.tau + 0.01, "rays: strain {}", s.final_strain);
-    assert_eq!(s.penetrating, 0, "rays: vertices inside the body");
-    assert!(start - end < 0.03, "rays: the shirt's top fell from {start:.3} m to {end:.3} m");
+    for method in [clothbench::scene::CollisionMethod::Exact, clothbench::scene::CollisionMethod::Rays] {
+        let (model, out) = dress_to_rest("gc-shirt", method);
+        let (start, end) = (top(&model.initial_state().x), top(&out.state.x));
+        eprintln!("gc-shirt {method:?}: top {start:.3} m sewn, {end:.3} m at rest");
+        assert!(start - end < 0.03, "{method:?}: the shirt's top fell from {start:.3} m to {end:.3} m: it does not hang from the shoulders");
+    }
+}
+
+/// The pencil dress dresses on the cpu by both collision methods: its
+/// darts and eased waist sewn shut, it settles from 14 cm above the
+/// shoulders onto them and comes to rest with every seam closed, strain
+/// within τ + 1% (the drop waist stretched round the hips), nothing inside
+/// the body and self-intersections within GarmentCode's bound.
+#[test]
+fn the_garmentcode_dress_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
+    let top = |x: &[glam::DVec3]| x.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+    for method in [clothbench::scene::CollisionMethod::Exact, clothbench::scene::CollisionMethod::Rays] {
+        let (model, out) = dress_to_rest("gc-dress", method);
+        let shoulders = 1.46;
+        let end = top(&out.state.x);
+        eprintln!("gc-dress {method:?}: top {:.3} m sewn, {end:.3} m at rest", top(&model.initial_state().x));
+        assert!((end - shoulders).abs() < 0.03, "{method:?}: the dress's top rests at {end:.3} m, not on the shoulders (about {shoulders} m)");
+    }
 }

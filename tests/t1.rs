@@ -957,6 +957,25 @@ fn t1_sews_the_garmentcode_shirt() {
     assert_eq!(s.seams_open, 0, "{} of {} open after {steps} steps", s.seams_open, s.seam_pairs);
 }
 
+/// t1 sews the GarmentCode dress (image collision; sewing damped as the
+/// scene asks): every seam closed, darts and junctions too, by the end of
+/// its zero-gravity sewing, as on the cpu (0.27 s by exact), stable.
+#[test]
+fn t1_sews_the_garmentcode_dress() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&load("gc-dress")).unwrap();
+    let steps = (model.sim.gravity_from / model.sim.dt).round() as u64;
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let out = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(steps)).unwrap();
+    let s = &out.summary;
+    eprintln!(
+        "t1 gc-dress: seams closed at {:?} s, {} vertices inside the body after {steps} steps, strain {:.3}",
+        s.seams_closed_s, s.penetrating, s.final_strain
+    );
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} open after {steps} steps", s.seams_open, s.seam_pairs);
+}
+
 /// Sewing damping (extra viscous damping while gravity is off) reaches t1
 /// as the reference takes it, and stops where gravity starts: two strips
 /// pulled together by their seam in zero gravity for 30 steps, then falling.

@@ -152,10 +152,36 @@ impl Assembly {
             let k = spec.bend_modulus.map_or(cl.bend, |b| b * area / d.powi(4));
             self.add_spring(g(pair[0]), g(pair[1]), d, k, SpringKind::Bend, 0);
         }
+        let start = self.triangles.len();
         self.triangles.extend(mesh.triangles.iter().map(|t| t.map(g)));
+        if let Some(body) = body {
+            face_away_from(body, &self.x, &mut self.triangles[start..]);
+        }
         let edge_vertices = mesh.edge_vertices.iter().map(|e| e.iter().map(|&v| g(v)).collect()).collect();
         self.pieces.push(Piece { name: cl.name.clone(), first, count: mesh.points.len() as u32, m: 0, n: 0, shape: PieceShape::Pattern { edge_vertices } });
         Ok(())
+    }
+}
+
+/// Winds a pattern piece's triangles so that its normals face away from
+/// the body (by the area-weighted vote of its triangles, at the body's pose
+/// at t = 0). The ray method casts its second ray opposite the cloth normal:
+/// a piece whose normals face the body (GarmentCode places back panels
+/// unrotated, facing +z as the front ones do) would cast it away from the
+/// body, so its resting vertices would find the body only while moving into
+/// it, and jitter. Nothing else reads the winding.
+fn face_away_from(body: &BodyPose, x: &[DVec3], triangles: &mut [[u32; 3]]) {
+    let vote: f64 = triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| x[v as usize]);
+            let centre = (a + b + c) / 3.0;
+            let away = body.query(centre).map_or(DVec3::ZERO, |q| (centre - q.point).normalize_or_zero());
+            (b - a).cross(c - a).dot(away)
+        })
+        .sum();
+    if vote < 0.0 {
+        triangles.iter_mut().for_each(|t| t.swap(1, 2));
     }
 }
 
