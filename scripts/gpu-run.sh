@@ -188,14 +188,15 @@ part_human() {
 
 # Issue 27's figures: the garments sewn from patterns on the real body, per
 # technique: one run checked every 20 steps for the measures (seams closed,
-# strain, penetration, misses; the judge runs on the host), one checked only
+# strain, penetration, misses; the judge runs on the host; run to rest and
+# judged as GarmentCode judges a drape, the scene's steps the limit), one checked only
 # at the end for the time per step; t1 and t2 are image space by definition
 # (on dress-occlusion their maps hide the dress: expected to fail, reported).
 part_garments() {
   for s in ${GARMENT_SCENES:-tshirt skirt-real dress-occlusion gc-skirt gc-shirt gc-dress}; do
     for t in ${GARMENT_TECHNIQUES:-t1 t2 t3}; do
       step "garment $s on $t: measures (checked every 20 steps)"
-      timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 20 --json > results/garment-$s-$t-measures.json 2> results/garment-$s-$t-measures.err
+      timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 20 --until-rest --json > results/garment-$s-$t-measures.json 2> results/garment-$s-$t-measures.err
       tail -c 1500 results/garment-$s-$t-measures.json | tee -a "$log"; echo | tee -a "$log"; tail -3 results/garment-$s-$t-measures.err | tee -a "$log"
       step "garment $s on $t: time per step (checked at the end)"
       timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 100000 --json > results/garment-$s-$t-time.json 2> results/garment-$s-$t-time.err

@@ -27,7 +27,11 @@ fn t3_takes_each_step_as_the_cpu_ray_reference_does() {
     if !available() {
         return;
     }
-    for (scene, steps) in [("drop-sphere", 320), ("occlusion", 300), ("moving-body", 520), ("self-fold", 900)] {
+    // human-walk too: its whole run parts from the reference by 4x the f32
+    // floor (t3_trajectories_follow_the_cpu_ray_reference); in lockstep a
+    // step that differs beyond rounding (the skinned body, its velocity, the
+    // seams' closing) shows here, where chaos cannot.
+    for (scene, steps) in [("drop-sphere", 320), ("occlusion", 300), ("moving-body", 520), ("self-fold", 900), ("human-walk", 300)] {
         lockstep_with(scene, steps, CollisionMethod::Rays, |m| t3(m).unwrap()).assert_agrees(scene, 0.02, 1e-2);
     }
 }
