@@ -292,10 +292,14 @@ fn ray_structs_match_the_kernels_layout() {
 }
 
 /// The scenes t3's GPU tests judge it on, at their contact steps (drop-sphere
-/// from step 188, occlusion 60, moving-body 414 with the body's velocity).
+/// from step 188, occlusion 60, moving-body 414 with the body's velocity,
+/// human-walk's skirt on the walking body from step 20, a sixth of its
+/// contacts vertices the legs carried inside: there t3 in lockstep
+/// parts from the reference beyond rounding on the GPU, and this says the
+/// detection given the host's body is not where).
 #[test]
 fn t3_detection_agrees_with_the_reference_on_the_judged_scenes() {
-    for (scene, first, last, every) in [("drop-sphere", 180, 320, 7), ("occlusion", 50, 260, 7), ("moving-body", 400, 560, 8)] {
+    for (scene, first, last, every) in [("drop-sphere", 180, 320, 7), ("occlusion", 50, 260, 7), ("moving-body", 400, 560, 8), ("human-walk", 20, 300, 10)] {
         assert_agrees(scene, &agreement_over(scene, first, last, every), 0.02);
     }
 }
