@@ -248,3 +248,34 @@ fn leapfrog_stays_second_order_with_damping_and_the_euler_methods_are_first_orde
         assert!(r.iter().all(|&q| (1.6..2.6).contains(&q)), "{integrator}: error ratios per halving {r:?}, expected about 2");
     }
 }
+
+/// Velocity modification stops early only at a fixed point: a pass that
+/// changed no velocity but whose seam rejoin moved a seam's ends (the
+/// response moves each end on its own) is not one, since the rejoined
+/// point can stretch a spring past its limit. Two strips sewn edge to edge,
+/// their sewn columns 3.8 cm apart with every spring within τ: the rejoin
+/// after the first pass stretches the left strip's last springs to twice
+/// their length, and the passes after it must run, as they do on the GPUs
+/// (which always run every pass). Stopping there left them at 105%.
+#[test]
+fn velocity_modification_runs_on_after_a_rejoin_that_moved_a_seam() {
+    let (l, r) = (grid_strip("left", [5, 9], 0.02, [-0.08, 0.0, 0.0]), grid_strip("right", [5, 9], 0.02, [0.0, 0.0, 0.0]));
+    let seam = "[[seam]]\na = { cloth = \"left\", edge = \"i_max\" }\nb = { cloth = \"right\", edge = \"i0\" }\n";
+    let text = format!("description = \"two strips sewn\"\n[simulation]\ndt = 0.001\nsteps = 1\ngravity = [0.0, 0.0, 0.0]\nvelocity_passes = 8\n{l}{r}{seam}");
+    let model = Model::build(&from_text(&text)).unwrap();
+    let mut s = model.initial_state();
+    s.seam_closed.iter_mut().for_each(|c| *c = true);
+    // The left strip's sewn column 1.9 mm to the right (its springs at 9.5%),
+    // the right strip's 4 cm (past its neighbour column: every spring of it at rest).
+    for p in &model.seams {
+        s.x[p.a as usize].x += 0.0019;
+        s.x[p.b as usize].x += 0.04;
+    }
+    let strain = |x: &[DVec3]| model.limited_springs.iter().map(|&(i, j, rest)| (x[i as usize] - x[j as usize]).length() / rest - 1.0).fold(0.0, f64::max);
+    assert!(strain(&s.x) < model.sim.tau, "the set-up has a spring past its limit: {}", strain(&s.x));
+    let (mut x, mut v) = (s.x.clone(), s.v.clone());
+    let passes = clothbench::cpu::modify_velocities(&model, &mut x, &mut v, Some(&s.seam_closed), model.sim.velocity_passes);
+    eprintln!("{passes} passes, strain {:.3} after", strain(&x));
+    assert!(passes > 1, "stopped after the first pass, its rejoin having moved the seam (strain {:.3} left)", strain(&x));
+    assert!(strain(&x) < 0.6, "strain {:.3} after {passes} passes", strain(&x));
+}

@@ -167,9 +167,11 @@ pub fn velocity_modification_class(model: &Model, class: usize, x: &mut [DVec3],
 /// (a T-shirt's underarm junctions ended at strain 0.125 with τ = 0.1; 0.106 so).
 pub fn modify_velocities(model: &Model, x: &mut [DVec3], v: &mut [DVec3], closed: Option<&[bool]>, passes: u32) -> u32 {
     for k in 0..passes {
-        let changed = velocity_modification_pass(model, x, v);
+        let mut changed = velocity_modification_pass(model, x, v);
         if let Some(closed) = closed {
-            rejoin_closed_seams(model, closed, x, v);
+            // A rejoin that moved a seam's ends can put a spring past its
+            // limit again: the pass is not a fixed point then.
+            changed |= rejoin_closed_seams(model, closed, x, v);
         }
         if !changed {
             return k + 1;
@@ -213,7 +215,9 @@ fn predict(model: &Model, ops: &[StepOp], state_in: &State, out: &mut State, for
                     }
                 });
             }
-            StepOp::SeamHold => timed(times, Stage::Seams, || hold_closed_seams(model, &out.seam_closed, &mut out.v)),
+            StepOp::SeamHold => {
+                timed(times, Stage::Seams, || hold_closed_seams(model, &out.seam_closed, &mut out.v));
+            }
             StepOp::Drift if integrator != Integrator::ForwardEuler => timed(times, Stage::Integration, || {
                 for i in 0..n {
                     out.x[i] = state_in.x[i] + out.v[i] * dt;
@@ -364,9 +368,12 @@ impl SplitStep for CpuTechnique {
                 }
                 StepOp::SeamRejoin if done => continue,
                 // The response and velocity modification move each end on its own.
+                // A rejoin that moved a seam's ends (the response moves each
+                // end on its own) can put a spring past its limit again: its
+                // pass has changed something, so the next pass runs, as on the GPUs.
                 StepOp::SeamRejoin => {
                     let out = &mut self.next;
-                    timed(&mut self.times, Stage::Seams, || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
+                    pass_changed |= timed(&mut self.times, Stage::Seams, || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
                 }
                 StepOp::Kick | StepOp::SeamHold | StepOp::Drift | StepOp::SeamClose => unreachable!("{op:?} comes before detection"),
             }

@@ -30,33 +30,41 @@ pub fn add_seam_forces(model: &Model, closed: &[bool], x: &[DVec3], force: &mut 
 
 /// Closed seams hold as one: each closed slide takes its target of `v`,
 /// each closed weld group its members' mean (velocities: momentum kept;
-/// also used for positions).
-pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) {
+/// also used for positions). Whether any value changed.
+pub fn hold_closed_seams(model: &Model, closed: &[bool], v: &mut [DVec3]) -> bool {
+    let mut changed = false;
     for (k, sl) in model.seam_slides.iter().enumerate() {
         if closed[model.slide_flag(k)] {
-            v[sl.vertex as usize] = sl.target(v);
+            let target = sl.target(v);
+            changed |= v[sl.vertex as usize] != target;
+            v[sl.vertex as usize] = target;
         }
     }
     for g in 0..model.weld_groups.len() {
         if model.weld_closed(closed, g) {
-            weld(model, g, v);
+            changed |= weld(model, g, v);
         }
     }
+    changed
 }
 
-/// Every member of weld group `g` at the members' mean of `v`.
-fn weld(model: &Model, g: usize, v: &mut [DVec3]) {
+/// Every member of weld group `g` at the members' mean of `v`; whether any moved.
+fn weld(model: &Model, g: usize, v: &mut [DVec3]) -> bool {
     let group = &model.weld_groups[g];
     let m = group.mean(v, &model.mass, &model.inv_mass);
+    let mut changed = false;
     for &i in &group.members {
+        changed |= v[i as usize] != m;
         v[i as usize] = m;
     }
+    changed
 }
 
-/// Puts every closed seam's vertices back at their one point (position and velocity).
-pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &mut [DVec3]) {
-    hold_closed_seams(model, closed, v);
-    hold_closed_seams(model, closed, x);
+/// Puts every closed seam's vertices back at their one point (position and
+/// velocity); whether any was apart.
+pub fn rejoin_closed_seams(model: &Model, closed: &[bool], x: &mut [DVec3], v: &mut [DVec3]) -> bool {
+    let moved_v = hold_closed_seams(model, closed, v);
+    hold_closed_seams(model, closed, x) | moved_v
 }
 
 /// Whether weld group `g` is closed or closes at positions `x`.
