@@ -140,7 +140,9 @@ fn dress_to_rest(scene: &str, method: clothbench::scene::CollisionMethod) -> (Mo
     loaded.scene.collision.method = method;
     let model = Model::build(&loaded).unwrap();
     let mut t = clothbench::make_technique("cpu", &model, method).unwrap();
-    let opts = RunOptions { until_rest: Some(RestCriterion::garmentcode(model.sim.gravity_from + 0.25)), ..RunOptions::new(model.sim.steps) };
+    // Judged every 10th step (3 ms): rest is found within 10 steps of where
+    // judging every step finds it, for a tenth of the ground truth's cost.
+    let opts = RunOptions { until_rest: Some(RestCriterion::garmentcode(model.sim.gravity_from + 0.25)), check_every: 10, ..RunOptions::new(model.sim.steps) };
     let out = runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap();
     let s = &out.summary;
     let d = s.drape.clone().unwrap();

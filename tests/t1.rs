@@ -938,23 +938,29 @@ fn t1_sews_the_garmentcode_skirt() {
     eprintln!("t1 gc-skirt: {} vertices inside the body after 400 steps, deepest {:.1} mm", s.penetrating, s.max_penetration_m * 1e3);
 }
 
+/// `scene` on t1 (image collision) through its zero-gravity sewing: stable,
+/// every seam closed by its end.
+fn t1_sews_shut_in_zero_gravity(g: &Arc<GpuContext>, scene: &str) {
+    let model = Model::build(&load(scene)).unwrap();
+    let steps = (model.sim.gravity_from / model.sim.dt).round() as u64;
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let out = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(steps)).unwrap();
+    let s = &out.summary;
+    eprintln!(
+        "t1 {scene}: seams closed at {:?} s, {} vertices inside the body after {steps} steps, strain {:.3}",
+        s.seams_closed_s, s.penetrating, s.final_strain
+    );
+    assert!(s.stable, "{scene}: {:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{scene}: {} of {} open after {steps} steps", s.seams_open, s.seam_pairs);
+}
+
 /// t1 sews the GarmentCode shirt (image collision; sewing damped as the
 /// scene asks): every seam closed by the end of its zero-gravity sewing, as
 /// on the cpu (0.29 s by exact), stable.
 #[test]
 fn t1_sews_the_garmentcode_shirt() {
     let Some(g) = gpu() else { return };
-    let model = Model::build(&load("gc-shirt")).unwrap();
-    let steps = (model.sim.gravity_from / model.sim.dt).round() as u64;
-    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-    let out = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(steps)).unwrap();
-    let s = &out.summary;
-    eprintln!(
-        "t1 gc-shirt: seams closed at {:?} s, {} vertices inside the body after {steps} steps, strain {:.3}",
-        s.seams_closed_s, s.penetrating, s.final_strain
-    );
-    assert!(s.stable, "{:?}", s.blowup);
-    assert_eq!(s.seams_open, 0, "{} of {} open after {steps} steps", s.seams_open, s.seam_pairs);
+    t1_sews_shut_in_zero_gravity(&g, "gc-shirt");
 }
 
 /// t1 sews the GarmentCode dress (image collision; sewing damped as the
@@ -963,17 +969,7 @@ fn t1_sews_the_garmentcode_shirt() {
 #[test]
 fn t1_sews_the_garmentcode_dress() {
     let Some(g) = gpu() else { return };
-    let model = Model::build(&load("gc-dress")).unwrap();
-    let steps = (model.sim.gravity_from / model.sim.dt).round() as u64;
-    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-    let out = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(steps)).unwrap();
-    let s = &out.summary;
-    eprintln!(
-        "t1 gc-dress: seams closed at {:?} s, {} vertices inside the body after {steps} steps, strain {:.3}",
-        s.seams_closed_s, s.penetrating, s.final_strain
-    );
-    assert!(s.stable, "{:?}", s.blowup);
-    assert_eq!(s.seams_open, 0, "{} of {} open after {steps} steps", s.seams_open, s.seam_pairs);
+    t1_sews_shut_in_zero_gravity(&g, "gc-dress");
 }
 
 /// Sewing damping (extra viscous damping while gravity is off) reaches t1
