@@ -367,10 +367,10 @@ impl SplitStep for CpuTechnique {
                         timed(&mut self.times, Stage::VelocityModification, || velocity_modification_class(model, class as usize, &mut out.x, &mut out.v));
                 }
                 StepOp::SeamRejoin if done => continue,
-                // The response and velocity modification move each end on its own.
-                // A rejoin that moved a seam's ends (the response moves each
-                // end on its own) can put a spring past its limit again: its
-                // pass has changed something, so the next pass runs, as on the GPUs.
+                // The response and velocity modification move each end on its
+                // own. A rejoin that moved a seam's ends can put a spring past
+                // its limit again: its pass changed something, so the next
+                // pass runs, as on the GPUs.
                 StepOp::SeamRejoin => {
                     let out = &mut self.next;
                     pass_changed |= timed(&mut self.times, Stage::Seams, || rejoin_closed_seams(model, &out.seam_closed, &mut out.x, &mut out.v));
