@@ -211,7 +211,20 @@ struct StepParams {
     float damping_theta; // share of the viscous force at the new velocity (1/2 on leapfrog's full kicks)
     float sewing_damping; // 1/s: extra viscous damping c = rate x m while gravity is off (Model::sewing_damping_at_step)
     float image_band;     // m: how far out of the body along the view axis an image contact may be (ImageContactTest::band)
+    float sewing_speed;   // m/s: the fastest an open seam pulls a vertex along its pull (bounded_seam_force)
 };
+
+// An open seam's pull f on a vertex of velocity v, bounded so a kick raises
+// its speed along the pull to at most closing_speed (src/model/vertex_update.rs,
+// bounded_seam_force).
+CB_HD Vec3 bounded_seam_force(Vec3 f, Vec3 v, float inv_mass, float kick, float closing_speed) {
+    float len = length(f);
+    float gain = inv_mass * kick;
+    if (len == 0.f || gain == 0.f) return f;
+    float room = fmaxf(closing_speed - dot(v, f) / len, 0.f);
+    if (len * gain > room) return f * (room / (len * gain));
+    return f;
+}
 
 // The velocity after a kick: f holds every force with the viscous one at
 // the old velocity (-c v); taken at (1 - theta) v + theta v_new instead and

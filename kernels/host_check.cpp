@@ -38,6 +38,10 @@ void cb_velocity_modification(const float* xi, const float* xj, const float* vi,
     store(r, out);
 }
 
+void cb_bounded_seam_force(const float* f, const float* v, float inv_mass, float kick, float closing_speed, float* out) {
+    store(bounded_seam_force(load(f), load(v), inv_mass, kick, closing_speed), out);
+}
+
 void cb_collision_response(const float* v, const float* n, float mu, float resilience, float* out) {
     store(collision_response(load(v), load(n), mu, resilience), out);
 }

@@ -8,7 +8,7 @@ struct Params {
     coeffs: vec4<f32>,       // x Coulomb friction coefficient mu, y resilience C_r, z tau, w velocity kick (s)
     counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w 1 for forward Euler
     slots: vec4<u32>,        // x spring slots per vertex (links), y colour classes (limit_links), z map view axis (0 x, 1 y, 2 z), w 1 when half the viscous force is taken at the new velocity (leapfrog's full kicks)
-    extra: vec4<f32>,        // x sewing damping rate (1/s): c = rate x m on top of each vertex's own while gravity is off, y image contact band (m): how far out of the body along the view axis a contact may be (0: inside only)
+    extra: vec4<f32>,        // x sewing damping rate (1/s): c = rate x m on top of each vertex's own while gravity is off, y image contact band (m): how far out of the body along the view axis a contact may be (0: inside only), z sewing speed (m/s): the fastest an open seam pulls a vertex
 }
 
 struct VertexParams {
@@ -210,6 +210,22 @@ fn seam_force(i: u32) -> vec3<f32> {
     var f = vec3<f32>(0.0);
     for (var j = u32(vp[i].seam_a); j != i; j = u32(vp[j].seam_a)) {
         f = f + (x_in[j].xyz - xi) * vp[i].seam_k;
+    }
+    return f;
+}
+
+// An open seam's pull f on a vertex of velocity v, bounded so a kick raises
+// its speed along the pull to at most the sewing speed (P.extra.z, m/s)
+// (src/model/vertex_update.rs, bounded_seam_force).
+fn bounded_seam_force(f: vec3<f32>, v: vec3<f32>, inv_mass: f32) -> vec3<f32> {
+    let len = length(f);
+    let gain = inv_mass * P.coeffs.w;
+    if (len == 0.0 || gain == 0.0) {
+        return f;
+    }
+    let room = max(P.extra.z - dot(v, f) / len, 0.0);
+    if (len * gain > room) {
+        return f * (room / (len * gain));
     }
     return f;
 }

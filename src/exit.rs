@@ -21,6 +21,9 @@ pub enum Exit {
     Unavailable = 4,
     /// A failure while running: a file that could not be written, a device error.
     Failed = 5,
+    /// `dress`: the garment did not dress (not at rest, a seam open, or past
+    /// GarmentCode's collision thresholds); everything was written.
+    NotDressed = 6,
     /// Ctrl-C.
     Interrupted = 130,
 }
@@ -66,6 +69,7 @@ impl Exit {
             return technique(t);
         }
         if e.downcast_ref::<crate::scene::SceneError>().is_some()
+            || e.downcast_ref::<crate::dress::DressError>().is_some()
             || e.downcast_ref::<crate::scene::OverrideError>().is_some()
             || e.downcast_ref::<crate::model::ModelError>().is_some()
         {

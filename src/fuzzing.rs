@@ -31,7 +31,9 @@ pub fn scene(data: &[u8]) {
             None => c.grid[0] as u64 * c.grid[1] as u64,
         })
         .fold(0u64, u64::saturating_add);
-    if vertices <= 20_000 && !matches!(loaded.scene.body.kind, crate::scene::BodyKind::Obj | crate::scene::BodyKind::Human) {
+    if vertices <= 20_000
+        && !matches!(loaded.scene.body.kind, crate::scene::BodyKind::Obj | crate::scene::BodyKind::Garmentcode | crate::scene::BodyKind::Human)
+    {
         if let Ok(model) = crate::model::Model::build(&loaded) {
             let _ = model.stability_bound();
             let _ = model.body.at(0.0);

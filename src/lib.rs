@@ -13,6 +13,7 @@ pub mod body;
 pub mod collision;
 pub mod cpu;
 pub mod cuda;
+pub mod dress;
 pub mod exit;
 pub mod export;
 #[doc(hidden)]

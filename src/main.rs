@@ -22,6 +22,10 @@ struct Cli {
 enum Command {
     /// Run a scene headless and print a summary.
     Run(RunArgs),
+    /// Dress a GarmentCode pattern on a body: sewn in zero gravity, run to
+    /// rest (up to 40 s simulated, as GarmentCode waits), judged (exit 6
+    /// when the drape fails its verdict), exported as OBJ.
+    Dress(DressArgs),
     /// List the shipped scenes.
     Scenes,
     /// List the techniques: collision methods, device, what each is.
@@ -236,6 +240,42 @@ struct RunArgs {
     maps_every: u64,
 }
 
+#[derive(clap::Args)]
+struct DressArgs {
+    /// A GarmentCode pattern (JSON: GarmentCode's `*_specification.json`
+    /// or Garment-Pattern-Generator's older files).
+    pattern: PathBuf,
+    /// The body: a GarmentCode body (mean_all, mean_all_tpose, mean_female,
+    /// mean_male), `makehuman` (in its A pose), or a scene whose [body] to take.
+    #[arg(long, default_value = clothbench::scene::garmentcode_bodies::DEFAULT_NAME)]
+    body: String,
+    /// Technique (`clothbench techniques` lists them).
+    #[arg(long, default_value = "cpu")]
+    technique: String,
+    /// Collision method.
+    #[arg(long, value_enum, default_value = "exact")]
+    collision: CollisionMethod,
+    /// The dressed garment's OBJ (panel groups, UVs; the body beside it as
+    /// STEM.body.obj). Default: the pattern's stem + `.dressed.obj` here.
+    #[arg(long)]
+    obj: Option<PathBuf>,
+    /// Write the scene this makes (to repeat or edit the run with `clothbench run`).
+    #[arg(long)]
+    scene_out: Option<PathBuf>,
+    /// Simulated seconds to wait for rest at most.
+    #[arg(long, default_value_t = clothbench::dress::MAX_TIME_S)]
+    max_time: f64,
+    /// Print one JSON object with the summary (its `drape` the verdict) on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Write a Rerun recording.
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// Write an MCAP recording.
+    #[arg(long)]
+    mcap: Option<PathBuf>,
+}
+
 /// What `bench` and each of its rows time, and on what.
 #[derive(clap::Args)]
 struct BenchTiming {
@@ -294,7 +334,8 @@ fn real_main(cli: Cli) -> Result<i32> {
     match cli.command {
         Command::Scenes => list_scenes(),
         Command::Techniques => list_techniques(),
-        Command::Run(args) => run(args),
+        Command::Run(args) => run(args).map(|(code, _)| code),
+        Command::Dress(args) => dress(args),
         Command::Inspect { recording, json } => inspect(&recording, json),
         Command::Render { recording, out, step } => render(&recording, &out, step),
         Command::Export { recording, out, step } => export(&recording, &out, step),
@@ -545,6 +586,25 @@ fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::techn
         model.sim.dt,
         bound
     );
+    for m in &model.placement_moves {
+        eprintln!(
+            "note: panel `{}` of garment {} started inside or within the collision offset of the body: moved {:.1} mm out along [{:.2}, {:.2}, {:.2}]",
+            m.piece,
+            m.garment,
+            m.distance_m * 1e3,
+            m.direction[0],
+            m.direction[1],
+            m.direction[2]
+        );
+    }
+    if let Some(was) = model.dt_lowered_from {
+        eprintln!(
+            "note: dt lowered from {was} s to {} s, {:.0}% of the stability bound (simulation.fit_dt); {} steps cover the same time",
+            model.sim.dt,
+            clothbench::model::DT_FIT_SHARE * 100.0,
+            model.sim.steps
+        );
+    }
     if model.sim.dt > bound {
         eprintln!(
             "warning: dt = {} s exceeds the explicit stability bound ≈ {:.3e} s of {}; the run may blow up (velocity modification can hide it for a while)",
@@ -564,7 +624,72 @@ fn progress_bar(steps: u64) -> Option<indicatif::ProgressBar> {
     })
 }
 
-fn run(args: RunArgs) -> Result<i32> {
+/// Writes the scene that dresses the pattern, runs it to rest and judges it.
+fn dress(args: DressArgs) -> Result<i32> {
+    if !(args.max_time.is_finite() && args.max_time > 0.0) {
+        bail!("--max-time: expected simulated seconds > 0, got {}", args.max_time);
+    }
+    let spec = clothbench::dress::DressSpec {
+        pattern: args.pattern.clone(),
+        body: args.body.clone(),
+        collision: args.collision,
+        fabric: clothbench::dress::FABRIC,
+        max_time_s: args.max_time,
+    };
+    let text = clothbench::dress::scene_text(&spec)?;
+    let stem = args.pattern.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "garment".into());
+    let obj = args.obj.clone().unwrap_or_else(|| PathBuf::from(format!("{stem}.dressed.obj")));
+    let scratch = std::env::temp_dir().join(format!("clothbench-dress-{}", std::process::id()));
+    let scene_path = match &args.scene_out {
+        Some(p) => {
+            clothbench::output::check_path(p)?;
+            p.clone()
+        }
+        None => {
+            std::fs::create_dir_all(&scratch).with_context(|| format!("{}: cannot make a scratch folder", scratch.display()))?;
+            scratch.join(format!("{stem}.dress.toml"))
+        }
+    };
+    std::fs::write(&scene_path, &text).with_context(|| format!("{}: cannot write the scene", scene_path.display()))?;
+    if args.scene_out.is_some() {
+        eprintln!("wrote {} (`clothbench run {} --until-rest` repeats this run)", scene_path.display(), scene_path.display());
+    }
+    let run_args = RunArgs {
+        scene: scene_path.display().to_string(),
+        plan: false,
+        technique: args.technique,
+        collision: None,
+        steps: None,
+        dt: None,
+        integrator: None,
+        velocity_passes: None,
+        export_obj: Some(obj),
+        until_rest: true,
+        rest_after: None,
+        json: args.json,
+        settings: Vec::new(),
+        rrd: args.rrd,
+        mcap: args.mcap,
+        check_every: None,
+        record_every: clothbench::record::DEFAULT_RECORD_EVERY,
+        maps_every: clothbench::record::DEFAULT_MAPS_EVERY,
+    };
+    let ran = run(run_args);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let (code, drape) = ran?;
+    let Some(d) = drape else { return Ok(code) };
+    if !args.json {
+        if d.failed {
+            eprintln!("NOT dressed: {}: {}", args.pattern.display(), d.reasons.join("; "));
+        } else {
+            eprintln!("dressed: {} at rest at {:.2} s, every seam closed", args.pattern.display(), d.time_s);
+        }
+    }
+    Ok(if code == 0 && d.failed { clothbench::exit::Exit::NotDressed.code() } else { code })
+}
+
+/// Runs a scene; the exit code and, for a run to rest, the drape's verdict.
+fn run(args: RunArgs) -> Result<(i32, Option<runner::drape::Drape>)> {
     let loaded = load_scene(&args)?;
     if let Some(p) = &args.export_obj {
         clothbench::output::check_path(p)?;
@@ -580,7 +705,7 @@ fn run(args: RunArgs) -> Result<i32> {
     let collision = loaded.scene.collision.method;
     if args.plan {
         print_plan(&model, collision);
-        return Ok(0);
+        return Ok((0, None));
     }
     let mut technique = clothbench::make_technique(&args.technique, &model, collision)?;
     // Open the recordings before the run, so a bad path fails first.
@@ -638,7 +763,7 @@ fn run(args: RunArgs) -> Result<i32> {
         eprintln!("error: {b}");
         eprintln!("the run stopped; everything up to step {} was kept", outcome.state.step);
     }
-    Ok(clothbench::exit::Exit::of_run(&outcome).code())
+    Ok((clothbench::exit::Exit::of_run(&outcome).code(), outcome.summary.drape.clone()))
 }
 
 /// The summary as JSON; any non-finite figure becomes null, never a number.
@@ -683,6 +808,9 @@ fn print_summary(s: &RunSummary) {
     println!("scene            {}", s.scene);
     println!("technique        {} ({}), collision {}", s.technique, s.device, s.collision);
     println!("integrator       {}, dt {} s (stability bound ≈ {:.3e} s)", s.integrator, s.dt, s.stability_bound_s);
+    if let Some(was) = s.dt_lowered_from {
+        println!("dt lowered       from {was} s to fit the stability bound (simulation.fit_dt)");
+    }
     println!("steps            {} of {}{}", s.steps, s.steps_requested, if s.interrupted { " (interrupted)" } else { "" });
     println!("vertices         {}", s.vertices);
     println!("ms/iteration     min {:.4}  median {:.4}", s.ms_per_iteration.min, s.ms_per_iteration.median);

@@ -25,6 +25,7 @@ extern "C" {
         out: *mut f32,
     );
     fn cb_collision_response(v: *const f32, n: *const f32, mu: f32, resilience: f32, out: *mut f32);
+    fn cb_bounded_seam_force(f: *const f32, v: *const f32, inv_mass: f32, kick: f32, closing_speed: f32, out: *mut f32);
     fn cb_seam(x: *const f32, vp: *const std::ffi::c_void, seam_closed: *const u32, i: u32, force: *mut f32, value: *mut f32) -> i32;
     fn cb_image_contact(
         front_depth: *const f32,
@@ -122,6 +123,28 @@ fn velocity_modification_matches_the_reference() {
     }
 }
 
+/// The open seam's bounded pull (kernels/cloth.cuh) against the reference,
+/// over pulls from far below to far above the bound and vertices moving with
+/// and against them (some already faster than the bound: no pull at all).
+#[test]
+fn bounded_seam_forces_match_the_reference() {
+    let mut r = Lcg(13);
+    let mut bounded = 0;
+    for k in 0..2000 {
+        let force = DVec3::new(r.next(), r.next(), r.next()) * 10f64.powf(3.0 * r.next());
+        let v = DVec3::new(r.next(), r.next(), r.next()) * 2.0;
+        let (inv_mass, kick, speed) = (1e3 * (1.0 + r.next().abs()), 3e-4, 1.0);
+        let (f32_, v32) = (f(force), f(v));
+        let mut out = [0f32; 3];
+        // SAFETY: live arrays of three floats.
+        unsafe { cb_bounded_seam_force(f32_.as_ptr(), v32.as_ptr(), inv_mass as f32, kick as f32, speed as f32, out.as_mut_ptr()) };
+        let reference = model::vertex_update::bounded_seam_force(d(f32_), d(v32), inv_mass as f32 as f64, kick as f32 as f64, speed as f32 as f64);
+        bounded += ((reference - d(f32_)).length() > 1e-9) as usize;
+        close(reference, d(out), force.length().max(1.0), &format!("bounded seam force {k}"));
+    }
+    assert!(bounded > 200 && bounded < 1800, "{bounded} of 2000 pulls bounded: both sides of the bound must be exercised");
+}
+
 #[test]
 fn collision_responses_match_the_reference() {
     let mut r = Lcg(3);
@@ -168,7 +191,10 @@ fn seam_forces_values_and_closing_match_the_reference_on_junctions_and_slides() 
         let x: Vec<DVec3> = x.iter().map(|p| d(f(*p))).collect();
         let closed = vec![false; m.seams.len() + m.seam_slides.len()];
         let mut force = vec![DVec3::ZERO; x.len()];
-        clothbench::cpu::add_seam_forces(&m, &closed, &x, &mut force);
+        // A kick of 0 s bounds nothing: the raw pull, as cb_seam's seam_force
+        // (the bound on its own: bounded_seam_forces_match_the_reference).
+        let v = vec![DVec3::ZERO; x.len()];
+        clothbench::cpu::add_seam_forces(&m, &closed, &x, &v, 0.0, &mut force);
         let x4 = clothbench::gpu::layout::positions(&x, &m);
         let flags = vec![0u32; x.len()];
         let check = |v: u32, value: DVec3, closes: bool| {

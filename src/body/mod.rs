@@ -285,11 +285,22 @@ impl BodyModel {
     /// relative paths and is named in its messages).
     pub fn new(desc: &scene::Body, scene_file: &Path) -> Result<Self, BodyError> {
         let base_dir = scene_file.parent().unwrap_or(Path::new(""));
-        let obj_mesh = if desc.kind == BodyKind::Obj {
-            let path = base_dir.join(desc.path.as_ref().expect("validated"));
-            Some(load_obj(&path, desc.scale, desc.rotate, desc.translate)?)
-        } else {
-            None
+        let obj_mesh = match desc.kind {
+            BodyKind::Obj => {
+                let path = base_dir.join(desc.path.as_ref().expect("validated"));
+                Some(load_obj(&path, desc.scale, desc.rotate, desc.translate)?)
+            }
+            // As GarmentCode places its patterns: no scale, no move.
+            BodyKind::Garmentcode => {
+                let name = desc.garmentcode_name();
+                let body = crate::scene::garmentcode_bodies::find(name).map_err(|message| BodyError::Asset {
+                    path: scene_file.display().to_string(),
+                    field: "body.name".into(),
+                    message,
+                })?;
+                Some(load_obj(&body.obj, 1.0, desc.rotate, desc.translate)?)
+            }
+            _ => None,
         };
         let human = if desc.kind == BodyKind::Human { Some(human::HumanBody::load(&human_spec(desc, scene_file))?) } else { None };
         Ok(Self { kind: desc.kind, desc: desc.clone(), obj_mesh, human, human_topology: Default::default(), keyframes: desc.keyframes.clone() })
@@ -431,7 +442,7 @@ impl BodyModel {
                     pose.mesh_tolerance = pose.mesh_tolerance.max(r * (circumscribe_factor(LIMB_TESSELLATION.0, LIMB_TESSELLATION.1) - 1.0));
                 }
             }
-            BodyKind::Obj | BodyKind::Human => {
+            BodyKind::Obj | BodyKind::Garmentcode | BodyKind::Human => {
                 let place = |mut m: TriMesh| {
                     use rayon::prelude::*;
                     m.positions.par_iter_mut().with_min_len(4096).for_each(|p| *p = xf(*p));

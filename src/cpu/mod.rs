@@ -100,8 +100,9 @@ fn timed<T>(times: &mut StageTimes, stage: Stage, f: impl FnOnce() -> T) -> T {
     r
 }
 
-/// Sum of spring, damping, gravity and open-seam forces on every vertex.
-pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
+/// Sum of spring, damping, gravity and open-seam forces on every vertex
+/// (the seams' bounded for a kick of `kick` s).
+pub fn accumulate_forces(model: &Model, state: &State, kick: f64, force: &mut Vec<DVec3>) {
     let (g, sewing) = (model.gravity_at_step(state.step), model.sewing_damping_at_step(state.step));
     force.clear();
     force.extend(state.v.iter().enumerate().map(|(i, v)| -*v * (model.damping[i] + sewing * model.mass[i]) + g * model.mass[i]));
@@ -110,7 +111,7 @@ pub fn accumulate_forces(model: &Model, state: &State, force: &mut Vec<DVec3>) {
         force[s.i as usize] += f;
         force[s.j as usize] -= f;
     }
-    add_seam_forces(model, &state.seam_closed, &state.x, force);
+    add_seam_forces(model, &state.seam_closed, &state.x, &state.v, kick, force);
 }
 
 /// One Gauss–Seidel pass of velocity modification over every constraint
@@ -200,10 +201,10 @@ fn predict(model: &Model, ops: &[StepOp], state_in: &State, out: &mut State, for
     for op in ops {
         match op {
             StepOp::Kick => {
-                timed(times, Stage::Forces, || accumulate_forces(model, state_in, force));
+                // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
+                let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
+                timed(times, Stage::Forces, || accumulate_forces(model, state_in, kick, force));
                 timed(times, Stage::Integration, || {
-                    // Leapfrog's first step is a half kick, from v(0) to v(dt/2).
-                    let kick = if integrator == Integrator::Verlet && state_in.step == 0 { 0.5 * dt } else { dt };
                     let theta = damping_theta(integrator, state_in.step);
                     let sewing = model.sewing_damping_at_step(state_in.step);
                     for i in 0..n {

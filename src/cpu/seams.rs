@@ -3,15 +3,20 @@
 //! ends as the op found them (the GPU kernels read their input buffer), and
 //! no group reads a slide vertex.
 
+use crate::model::vertex_update::bounded_seam_force;
 use crate::model::Model;
 use glam::DVec3;
 
 /// Adds the open seams' forces: each open weld group's members towards each
-/// other, each open slide's vertex towards its target.
-pub fn add_seam_forces(model: &Model, closed: &[bool], x: &[DVec3], force: &mut [DVec3]) {
+/// other, each open slide's vertex towards its target, each vertex's pull
+/// bounded so that a kick of `kick` s from `v` closes at most at
+/// `simulation.sewing_speed`.
+pub fn add_seam_forces(model: &Model, closed: &[bool], x: &[DVec3], v: &[DVec3], kick: f64, force: &mut [DVec3]) {
+    let bounded = |i: usize, f: DVec3| bounded_seam_force(f, v[i], model.inv_mass[i], kick, model.sim.sewing_speed);
     for (k, sl) in model.seam_slides.iter().enumerate() {
         if !closed[model.slide_flag(k)] {
-            force[sl.vertex as usize] += (sl.target(x) - x[sl.vertex as usize]) * sl.stiffness;
+            let i = sl.vertex as usize;
+            force[i] += bounded(i, (sl.target(x) - x[i]) * sl.stiffness);
         }
     }
     for (g, group) in model.weld_groups.iter().enumerate() {
@@ -19,11 +24,8 @@ pub fn add_seam_forces(model: &Model, closed: &[bool], x: &[DVec3], force: &mut 
             continue;
         }
         for &i in &group.members {
-            for &j in &group.members {
-                if i != j {
-                    force[i as usize] += (x[j as usize] - x[i as usize]) * group.stiffness;
-                }
-            }
+            let pull: DVec3 = group.members.iter().filter(|&&j| j != i).map(|&j| (x[j as usize] - x[i as usize]) * group.stiffness).sum();
+            force[i as usize] += bounded(i as usize, pull);
         }
     }
 }

@@ -147,6 +147,8 @@ pub struct StepParams {
     pub sewing_damping: f32,
     /// m: how far out of the body along the view axis an image contact may be (ImageContactTest::band).
     pub image_band: f32,
+    /// m/s (simulation.sewing_speed).
+    pub sewing_speed: f32,
 }
 
 /// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
@@ -184,6 +186,7 @@ impl StepParams {
             damping_theta: crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32,
             sewing_damping: 0.0,
             image_band: model.collision.image_contact.band(model.collision.offset) as f32,
+            sewing_speed: model.sim.sewing_speed as f32,
         }
     }
 }

@@ -2,6 +2,7 @@
 //! per-spring / per-vertex arithmetic every technique shares.
 
 mod pieces;
+pub mod placement;
 pub mod plan;
 pub mod seams;
 pub mod vertex_update;
@@ -138,7 +139,16 @@ pub struct Model {
     /// World axis image-space detection looks along (0 x, 1 y, 2 z), chosen
     /// from the body at t = 0 (BodyPose::view_axis).
     pub view_axis: usize,
+    /// Garment panels moved out to start clear of the body (`placement`).
+    pub placement_moves: Vec<placement::PlacementMove>,
+    /// The scene's dt when `simulation.fit_dt` lowered it to `sim.dt`, s.
+    pub dt_lowered_from: Option<f64>,
 }
+
+/// `simulation.fit_dt` lowers dt to this share of the stability bound: the
+/// bound is of the linearised cloth at rest, and a stretched spring or a
+/// contact stiffens it a little.
+pub const DT_FIT_SHARE: f64 = 0.8;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -261,8 +271,10 @@ impl Model {
                 None => asm.add_grid(cl),
             }
         }
+        let mut placement_moves = Vec::new();
         if body.is_present() {
-            Self::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
+            placement_moves = placement::move_garments_clear_of_body(scene, &mut asm, &pose);
+            placement::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
         Self::check_pieces_apart(scene, &asm, &piece_error)?;
         let pieces::Assembly { pieces, x, mass, damping, pinned, flat, mut springs, triangles, edges } = asm;
@@ -299,7 +311,24 @@ impl Model {
             weld_group_of,
             view_axis: sc.collision.view_axis.map_or_else(|| pose.view_axis(), |a| a as usize),
             body,
-        })
+            placement_moves,
+            dt_lowered_from: None,
+        }
+        .with_dt_fitted())
+    }
+
+    /// With `simulation.fit_dt`, dt lowered to `DT_FIT_SHARE` of the
+    /// stability bound where it is above it, and the steps raised to cover
+    /// the same simulated time.
+    fn with_dt_fitted(mut self) -> Model {
+        let bound = self.stability_bound();
+        if self.sim.fit_dt && self.sim.dt > bound {
+            let duration = self.sim.dt * self.sim.steps as f64;
+            self.dt_lowered_from = Some(self.sim.dt);
+            self.sim.dt = DT_FIT_SHARE * bound;
+            self.sim.steps = (duration / self.sim.dt).ceil() as u64;
+        }
+        self
     }
 
     /// Each piece's outline, read once (None for a grid piece).
@@ -313,43 +342,6 @@ impl Model {
             });
         }
         Ok(outlines)
-    }
-
-    /// Every piece must start at least the collision offset outside the
-    /// body (grid pieces too): the response would push a vertex inside out
-    /// through the cloth, and one within the offset starts in contact.
-    fn check_clear_of_body(
-        scene: &LoadedScene,
-        asm: &pieces::Assembly,
-        pose: &crate::body::BodyPose,
-        piece_error: &impl Fn(usize, &str, String) -> PieceError,
-    ) -> Result<(), ModelError> {
-        let offset = scene.scene.collision.offset;
-        for (ci, piece) in asm.pieces.iter().enumerate() {
-            let range = piece.first as usize..(piece.first + piece.count) as usize;
-            // The deepest vertex is the one to name.
-            let near = asm.x[range.clone()]
-                .iter()
-                .enumerate()
-                .filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance)))
-                .filter(|(_, d)| *d < offset)
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((v, d)) = near {
-                let p = asm.x[range.start + v];
-                let key = if scene.scene.cloths[ci].wrap.is_some() { "wrap" } else { "origin" };
-                let where_ = if d < 0.0 { format!("{:.1} mm inside the body", -d * 1e3) } else { format!("only {:.1} mm from the body", d * 1e3) };
-                let message = format!(
-                    "piece `{}` starts too near the body: its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {where_} (at least the collision offset, {:.1} mm, is needed): place it clear of the body",
-                    piece.name,
-                    p.x,
-                    p.y,
-                    p.z,
-                    offset * 1e3
-                );
-                return Err(piece_error(ci, key, message).into());
-            }
-        }
-        Ok(())
     }
 
     /// No two pieces may start overlapping: an edge of one through a

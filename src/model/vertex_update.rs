@@ -19,6 +19,28 @@ pub fn damping_theta(integrator: Integrator, step: u64) -> f64 {
     }
 }
 
+/// An open seam's pull `f` (N) on a vertex of velocity `v`, bounded so that
+/// a kick of `kick` s raises the vertex's speed along the pull to at most
+/// `closing_speed` m/s (never lowers it: a vertex already faster along it
+/// feels no pull). A seam is a spring with no rest length, so across a wide
+/// gap it would throw a small vertex at k·gap/m·dt per step; bounded, it
+/// closes at a speed the collision response and the stability bound can
+/// follow. (kernels/cloth.cuh's and shaders/common.wgsl's
+/// `bounded_seam_force` are this in f32.)
+pub fn bounded_seam_force(f: DVec3, v: DVec3, inv_mass: f64, kick: f64, closing_speed: f64) -> DVec3 {
+    let len = f.length();
+    let gain = inv_mass * kick;
+    if len == 0.0 || gain == 0.0 {
+        return f;
+    }
+    let room = (closing_speed - v.dot(f) / len).max(0.0);
+    if len * gain > room {
+        f * (room / (len * gain))
+    } else {
+        f
+    }
+}
+
 /// The velocity after a kick of `kick` s. `force` holds every force with
 /// the viscous one at the old velocity, −c v (`accumulate_forces`); taking
 /// it instead as −c((1 − θ) v + θ v_new) and solving for v_new gives

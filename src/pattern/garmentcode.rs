@@ -12,8 +12,9 @@
 //!   t]]) Bézier whose control points are relative to the edge (start + s·e
 //!   + t·perp(e), e = end − start, perp(e) = (−e.y, e.x)), or a circular
 //!   arc (`{"type": "circle", "params": [radius, large_arc, right]}`, the
-//!   SVG arc from start to end with radius `radius`, flags `large_arc` and
-//!   sweep = `right`, as boxmeshgen draws it);
+//!   SVG arc from start to end with radius `radius` (in the file's units,
+//!   as the vertices), flags `large_arc` and sweep = `right`, as boxmeshgen
+//!   draws it);
 //! - `translation` [x, y, z] and `rotation` (intrinsic xyz Euler angles in
 //!   degrees, Maya's convention: R = Rz·Ry·Rx): a panel point (x, y) is at
 //!   R·(x, y, 0) + translation;
@@ -56,6 +57,47 @@ pub struct Stitch {
 pub struct Pattern {
     pub panels: Vec<Panel>,
     pub stitches: Vec<Stitch>,
+}
+
+/// Where the body a pattern was placed around has its origin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyFrame {
+    /// GarmentCode's: the body stands on y = 0 (its mean body 1.72 m tall).
+    Feet,
+    /// Garment-Pattern-Generator's older files: the origin near the waist
+    /// (a skirt's top at y ≈ −5 cm, its hem at −60 cm).
+    Waist,
+}
+
+/// Above this, the middle of a garment's height is on a body standing on
+/// y = 0 (GarmentCode's shortest skirt's is at 0.95 m, its trousers' 0.58 m);
+/// below it, on a body whose origin is at the waist (Garment-Pattern-
+/// Generator's tees about +0.1 m, skirts −0.3 m, trousers −0.45 m).
+const FEET_FRAME_MIN_MIDDLE: f64 = 0.35;
+
+impl Pattern {
+    /// The lowest and highest y of the placed panels' outlines, m.
+    pub fn height_range(&self) -> (f64, f64) {
+        let mut range = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &self.panels {
+            for q in p.outline.outer.points() {
+                let y = (p.rotation * DVec3::new(q.x, q.y, 0.0) + p.translation).y;
+                range = (range.0.min(y), range.1.max(y));
+            }
+        }
+        range
+    }
+
+    /// Which body frame the file's placement is in, told by where the
+    /// middle of the garment's height is (the files say nothing of it).
+    pub fn body_frame(&self) -> BodyFrame {
+        let (lo, hi) = self.height_range();
+        if 0.5 * (lo + hi) >= FEET_FRAME_MIN_MIDDLE {
+            BodyFrame::Feet
+        } else {
+            BodyFrame::Waist
+        }
+    }
 }
 
 /// What is wrong, at a JSON path such as `pattern.panels.front.edges[3]`.
@@ -145,7 +187,7 @@ fn panel(name: &str, p: &Value, units: f64) -> Result<Panel, GarmentCodeError> {
         }
         let (start, end) = (vertices[ends[0]], vertices[ends[1]]);
         corners.push(start);
-        outline_edges.push(OutlineEdge { between: curve_points(e.get("curvature"), start, end, &format!("{here}.curvature"))? });
+        outline_edges.push(OutlineEdge { between: curve_points(e.get("curvature"), start, end, units, &format!("{here}.curvature"))? });
     }
     let outline = Outline { outer: Loop { corners, edges: outline_edges }, holes: Vec::new() };
     check_simple(&outline, &path)?;
@@ -170,8 +212,10 @@ fn endpoints(e: &Value, path: &str, vertices: usize) -> Result<[usize; 2], Garme
     Ok([index(0)?, index(1)?])
 }
 
-/// The points strictly between `start` and `end` of a curved edge (none for a straight one).
-fn curve_points(curvature: Option<&Value>, start: DVec2, end: DVec2, path: &str) -> Result<Vec<DVec2>, GarmentCodeError> {
+/// The points strictly between `start` and `end` (m) of a curved edge (none
+/// for a straight one); `units`: the file's units to a metre, for a circle's
+/// radius (Bézier controls are relative to the edge and need none).
+fn curve_points(curvature: Option<&Value>, start: DVec2, end: DVec2, units: f64, path: &str) -> Result<Vec<DVec2>, GarmentCodeError> {
     let Some(c) = curvature else { return Ok(Vec::new()) };
     let e = end - start;
     let relative = |v: &Value, p: &str| point(v, p).map(|q| start + e * q.x + DVec2::new(-e.y, e.x) * q.y);
@@ -199,14 +243,15 @@ fn curve_points(curvature: Option<&Value>, start: DVec2, end: DVec2, path: &str)
             Ok(inner(&|t| start * (1.0 - t).powi(3) + q1 * (3.0 * t * (1.0 - t).powi(2)) + q2 * (3.0 * t * t * (1.0 - t)) + end * t.powi(3)))
         }
         "circle" => {
-            let radius = number(param(0)?, &format!("{path}.params[0]"))?;
+            let radius_in_file = number(param(0)?, &format!("{path}.params[0]"))?;
+            let radius = radius_in_file / units;
             let flag = |k: usize| -> Result<bool, GarmentCodeError> {
                 let v = param(k)?;
                 v.as_bool().or_else(|| v.as_f64().map(|x| x != 0.0)).ok_or_else(|| err(format!("{path}.params[{k}]"), format!("expected a flag, got {v}")))
             };
             let (large_arc, sweep) = (flag(1)?, flag(2)?);
             let (centre, r, a0, da) = svg_arc(start, end, radius, large_arc, sweep)
-                .ok_or_else(|| err(format!("{path}.params[0]"), format!("expected a radius > 0, got {radius}")))?;
+                .ok_or_else(|| err(format!("{path}.params[0]"), format!("expected a radius > 0, got {radius_in_file}")))?;
             Ok(inner(&|t| centre + DVec2::from_angle(a0 + da * t) * r))
         }
         other => Err(err(format!("{path}.type"), format!("expected quadratic, cubic or circle, got {other:?}"))),
@@ -293,12 +338,42 @@ fn stitch(s: &Value, path: &str, panels: &[Panel]) -> Result<Stitch, GarmentCode
 mod tests {
     use super::*;
 
+    fn shipped(file: &str) -> Pattern {
+        let path = crate::scene::project_root().join("scenes/garmentcode").join(file);
+        parse(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn garment_pattern_generator_files_are_told_by_their_waist_frame() {
+        assert_eq!(shipped("skirt_2_panels.json").body_frame(), BodyFrame::Waist);
+        let (lo, hi) = shipped("skirt_2_panels.json").height_range();
+        assert!(hi < 0.0 && lo > -0.8, "{lo} {hi}");
+        assert_eq!(shipped("shirt_mean_specification.json").body_frame(), BodyFrame::Feet);
+        assert_eq!(shipped("dress_pencil_specification.json").body_frame(), BodyFrame::Feet);
+    }
+
     #[test]
     fn maya_euler_angles_rotate_about_x_then_y_then_z() {
         // 90° about x takes y to z; then 90° about z takes x to y.
         let r = euler_xyz(DVec3::new(90.0, 0.0, 90.0));
         assert!((r * DVec3::Y - DVec3::Z).length() < 1e-12);
         assert!((r * DVec3::X - DVec3::Y).length() < 1e-12);
+    }
+
+    /// GarmentCode writes a circle's radius in the file's units, as its
+    /// vertices: a half circle of radius 10 cm across a 20 cm chord must bulge
+    /// 10 cm, not 10 m (a skirt of 13,000 m² was the symptom).
+    #[test]
+    fn circle_radius_is_in_the_files_units() {
+        let text = r#"{"properties": {"units_in_meter": 100}, "pattern": {"panels": {"p": {
+            "vertices": [[0, 0], [20, 0], [10, 30]],
+            "edges": [{"endpoints": [0, 1], "curvature": {"type": "circle", "params": [10, 0, 1]}},
+                      {"endpoints": [1, 2]}, {"endpoints": [2, 0]}]}}, "stitches": []}}"#;
+        let p = parse(text).unwrap();
+        let arc = &p.panels[0].outline.outer.edges[0].between;
+        let bulge = arc.iter().map(|q| q.y.abs()).fold(0.0, f64::max);
+        assert!((bulge - 0.10).abs() < 1e-3, "the half circle bulges {bulge} m, expected 0.10 m");
+        assert!(arc.iter().all(|q| ((*q - DVec2::new(0.1, 0.0)).length() - 0.1).abs() < 1e-9));
     }
 
     #[test]

@@ -108,6 +108,9 @@ impl RunDescription {
             }
         }
         effective.simulation.steps = steps;
+        // The dt the run took (`fit_dt` may have lowered it): a replay runs it as it was.
+        effective.simulation.dt = model.sim.dt;
+        effective.simulation.fit_dt = false;
         Ok(Self {
             program: "clothbench".into(),
             version: env!("CARGO_PKG_VERSION").into(),

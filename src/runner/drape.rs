@@ -4,7 +4,9 @@
 //! `max_self_collisions` 300): a run to rest stops once under 1.5% of the
 //! cloth's vertices move faster than 0.03 m/s, after a minimum time; the
 //! drape failed if it never came to rest or ends with more than 35 vertices
-//! inside the body or more than 300 self-intersections.
+//! inside the body or more than 300 self-intersections; and, ours, if a
+//! seam is still open at the end (a garment at rest with a gap in it is
+//! not dressed, whatever else holds).
 
 use crate::model::{Model, State};
 use serde::Serialize;
@@ -52,6 +54,8 @@ pub struct Drape {
     pub body_collisions: usize,
     /// Cloth edges through cloth triangles at the end.
     pub self_intersections: usize,
+    /// Seam constraints (pairs and slides) still open at the end.
+    pub seams_open: usize,
     /// Not converged, or past a threshold.
     pub failed: bool,
     /// Why it failed, one line each.
@@ -59,7 +63,7 @@ pub struct Drape {
 }
 
 impl Drape {
-    pub fn judge(converged: bool, state: &State, wall_s: f64, body_collisions: usize, self_intersections: usize) -> Self {
+    pub fn judge(converged: bool, state: &State, wall_s: f64, body_collisions: usize, self_intersections: usize, seams_open: usize) -> Self {
         let mut reasons = Vec::new();
         if !converged {
             reasons.push("not at rest by the last step".to_string());
@@ -70,6 +74,9 @@ impl Drape {
         if self_intersections > MAX_SELF_INTERSECTIONS {
             reasons.push(format!("{self_intersections} self-intersections (more than {MAX_SELF_INTERSECTIONS})"));
         }
+        if seams_open > 0 {
+            reasons.push(format!("{seams_open} seam constraints still open"));
+        }
         Drape {
             converged,
             step: state.step,
@@ -77,6 +84,7 @@ impl Drape {
             wall_s_per_step: if state.step > 0 { wall_s / state.step as f64 } else { 0.0 },
             body_collisions,
             self_intersections,
+            seams_open,
             failed: !reasons.is_empty(),
             reasons,
         }
@@ -90,11 +98,20 @@ mod tests {
     #[test]
     fn a_drape_fails_past_garmentcode_s_thresholds_and_not_at_them() {
         let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: Vec::new() };
-        assert!(!Drape::judge(true, &state, 2.0, MAX_BODY_COLLISIONS, MAX_SELF_INTERSECTIONS).failed);
-        let d = Drape::judge(true, &state, 2.0, MAX_BODY_COLLISIONS + 1, 0);
+        assert!(!Drape::judge(true, &state, 2.0, MAX_BODY_COLLISIONS, MAX_SELF_INTERSECTIONS, 0).failed);
+        let d = Drape::judge(true, &state, 2.0, MAX_BODY_COLLISIONS + 1, 0, 0);
         assert!(d.failed && d.reasons[0].contains("36 vertices inside the body"), "{d:?}");
-        let d = Drape::judge(false, &state, 2.0, 0, MAX_SELF_INTERSECTIONS + 1);
+        let d = Drape::judge(false, &state, 2.0, 0, MAX_SELF_INTERSECTIONS + 1, 0);
         assert_eq!(d.reasons.len(), 2, "{d:?}");
         assert!((d.wall_s_per_step - 0.002).abs() < 1e-12);
+    }
+
+    /// GarmentCode's own judge does not look at seams: one at rest with 90
+    /// pairs open passed it. Ours fails it.
+    #[test]
+    fn a_drape_at_rest_with_a_seam_open_fails() {
+        let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: Vec::new() };
+        let d = Drape::judge(true, &state, 2.0, 0, 0, 90);
+        assert!(d.failed && d.reasons == ["90 seam constraints still open"], "{d:?}");
     }
 }

@@ -150,6 +150,12 @@ pub struct RunSummary {
     pub stages: Vec<String>,
     /// Mean milliseconds per step of each stage, over the checked steps.
     pub stage_ms: Vec<(Stage, f64)>,
+    /// The scene's dt, s, when `simulation.fit_dt` lowered it to `dt` to fit the stability bound.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt_lowered_from: Option<f64>,
+    /// Garment panels moved out at the start to begin clear of the body.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub placement_moves: Vec<crate::model::placement::PlacementMove>,
     /// A run to rest's verdict (`run --until-rest`), GarmentCode's way.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drape: Option<drape::Drape>,
@@ -306,7 +312,8 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
 
     let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
     let penetration = feed.judged_at(model, state.time).map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
-    let drape = opts.until_rest.map(|_| drape::Drape::judge(at_rest, &state, clock.total_s, penetration.0, self_intersections));
+    let seams_open = state.seam_closed.iter().filter(|c| !**c).count();
+    let drape = opts.until_rest.map(|_| drape::Drape::judge(at_rest, &state, clock.total_s, penetration.0, self_intersections, seams_open));
     let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps, drape };
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;
@@ -513,6 +520,8 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         integrator: model.sim.integrator.name().to_string(),
         dt: model.sim.dt,
         stability_bound_s: model.stability_bound(),
+        placement_moves: model.placement_moves.clone(),
+        dt_lowered_from: model.dt_lowered_from,
         steps_requested: end.steps_requested,
         steps: state.step,
         vertices: model.vertex_count(),

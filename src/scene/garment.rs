@@ -3,8 +3,8 @@
 //! and each stitch a seam (the scene then checks them as its own), so a
 //! recording's scene holds the pieces themselves and replays without the file.
 
-use super::{default_seam_tolerance, ClothPiece, PatternSpec, Scene, SceneError, Seam, SeamSide};
-use crate::pattern::garmentcode::{self, Panel, Pattern};
+use super::{default_seam_tolerance, Body, BodyKind, ClothPiece, PatternSpec, Scene, SceneError, Seam, SeamSide};
+use crate::pattern::garmentcode::{self, BodyFrame, Panel, Pattern};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -30,14 +30,13 @@ pub struct GarmentSpec {
     /// Target triangle edge length, m.
     pub edge_length: f64,
     /// From the pattern's body frame (after `properties.units_in_meter`)
-    /// to ours: a point p goes to offset + scale·p. The defaults put
-    /// GarmentCode's mean body (y up, feet at 0, 1.72 m) on the shipped
-    /// MakeHuman body (1.75 m, its torso about 4 cm further forward).
+    /// to ours: a point p goes to offset + scale·p.
     #[serde(default = "default_scale")]
     pub scale: f64,
-    /// m.
-    #[serde(default = "default_offset")]
-    pub offset: [f64; 3],
+    /// m. Absent: where the pattern's own body frame puts it on this
+    /// scene's body (`default_offset`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<[f64; 3]>,
     /// Every stitch's seam pull, N/m (absent: per unit of each pair's
     /// mass, as a scene seam's), and closing gap, m.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -64,8 +63,37 @@ fn default_scale() -> f64 {
     1.0
 }
 
-fn default_offset() -> [f64; 3] {
-    [0.0, 0.0, 0.04]
+/// The shipped MakeHuman body's waist height at its 1.75 m, m (0.82 m round
+/// there; scenes/gc-skirt.toml).
+const MAKEHUMAN_WAIST_LEVEL: f64 = 1.08;
+
+/// How far above the waist Garment-Pattern-Generator's frame has its
+/// origin, m: its skirts' tops, cut to the waist, are 5 cm below it
+/// (skirt_2_panels: y = −5.0 cm at the top, a 0.80 m waist).
+const WAIST_FRAME_ORIGIN_ABOVE_WAIST: f64 = 0.05;
+
+/// Where a pattern goes when its garment gives no `offset`. GarmentCode's
+/// feet-at-0 frame: unmoved on a GarmentCode body, 4 cm forward on any other
+/// (the MakeHuman body's torso is about 4 cm further forward than
+/// GarmentCode's mean body's). Garment-Pattern-Generator's waist frame:
+/// lifted so its origin is `WAIST_FRAME_ORIGIN_ABOVE_WAIST` above the
+/// waist of a GarmentCode body (its measurements) or of the shipped
+/// MakeHuman body; on any other body it has no default, and the message
+/// says what to give.
+fn default_offset(frame: BodyFrame, body: &Body) -> Result<[f64; 3], String> {
+    let garmentcode_body = (body.kind == BodyKind::Garmentcode).then(|| super::garmentcode_bodies::find(body.garmentcode_name())).transpose()?;
+    let makehuman = body.kind == BodyKind::Human && body.path.is_none();
+    match (frame, garmentcode_body) {
+        (BodyFrame::Feet, Some(_)) => Ok([0.0; 3]),
+        (BodyFrame::Feet, None) => Ok([0.0, 0.0, 0.04]),
+        (BodyFrame::Waist, Some(b)) => Ok([0.0, b.waist_level + WAIST_FRAME_ORIGIN_ABOVE_WAIST, 0.0]),
+        (BodyFrame::Waist, None) if makehuman => Ok([0.0, MAKEHUMAN_WAIST_LEVEL * body.height / 1.75 + WAIST_FRAME_ORIGIN_ABOVE_WAIST, 0.02]),
+        (BodyFrame::Waist, None) => {
+            Err("the pattern is placed around a body whose origin is at the waist (Garment-Pattern-Generator's frame), and this body has no measured waist: \
+             give offset = [x, y, z] with y the waist's height in metres, or dress it on a GarmentCode body (`[body] kind = \"garmentcode\"`)"
+                .into())
+        }
+    }
 }
 
 impl Scene {
@@ -87,15 +115,24 @@ impl Scene {
                     message: format!("no panel {name:?} in {} (panels: {})", file.display(), names.join(", ")),
                 });
             }
-            self.add_garment(&g, &pattern);
+            let offset = match g.offset {
+                Some(o) => o,
+                None => default_offset(pattern.body_frame(), &self.body).map_err(|message| SceneError {
+                    file: scene_file.to_string(),
+                    line: None,
+                    field: format!("garment[{gi}].offset"),
+                    message: format!("{}: {message}", file.display()),
+                })?,
+            };
+            self.add_garment(&g, &pattern, offset);
         }
         Ok(())
     }
 
-    fn add_garment(&mut self, g: &GarmentSpec, pattern: &Pattern) {
+    fn add_garment(&mut self, g: &GarmentSpec, pattern: &Pattern, offset: [f64; 3]) {
         let first = self.cloths.len();
         for panel in &pattern.panels {
-            self.cloths.push(piece(g, panel));
+            self.cloths.push(piece(g, panel, offset));
         }
         for st in &pattern.stitches {
             let side = |(p, e): (usize, usize)| {
@@ -116,12 +153,12 @@ impl Scene {
 
 /// A panel as a pattern piece placed flat where the file puts it, mapped
 /// into the body's frame: (x, y) at offset + scale·(R·(x, y, 0) + translation).
-fn piece(g: &GarmentSpec, panel: &Panel) -> ClothPiece {
+fn piece(g: &GarmentSpec, panel: &Panel, offset: [f64; 3]) -> ClothPiece {
     let m = g.panels.get(&panel.name).cloned().unwrap_or_default();
     let s = g.scale;
     let xy = |p: glam::DVec2| [p.x * s, p.y * s];
     let outer = &panel.outline.outer;
-    let origin = DVec3::from(g.offset) + panel.translation * s;
+    let origin = DVec3::from(offset) + panel.translation * s;
     ClothPiece {
         name: panel.name.clone(),
         grid: [0, 0],
@@ -154,5 +191,6 @@ fn piece(g: &GarmentSpec, panel: &Panel) -> ClothPiece {
             boundary_layer: None,
         }),
         wrap: None,
+        garment: Some(g.garmentcode.display().to_string()),
     }
 }

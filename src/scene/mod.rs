@@ -7,6 +7,7 @@
 //! `toml_edit` so every message names file, line and field.
 
 mod garment;
+pub mod garmentcode_bodies;
 mod pattern;
 pub mod set;
 
@@ -187,6 +188,20 @@ pub struct Simulation {
     /// with their own damping. 0: none.
     #[serde(skip_serializing_if = "is_zero")]
     pub sewing_damping: f64,
+    /// The fastest an open seam may pull a vertex along its pull, m/s: a
+    /// kick raises the vertex's speed along the seam's force to this at most
+    /// (model::vertex_update::bounded_seam_force), so a seam across a wide
+    /// gap creeps shut instead of throwing its small vertices at hundreds
+    /// of m/s. Other forces are not bounded by it.
+    #[serde(default = "default_sewing_speed")]
+    pub sewing_speed: f64,
+    /// A dt above the explicit stability bound of the assembled springs and
+    /// seams is lowered to fit (to `model::DT_FIT_SHARE` of it, the steps
+    /// raised to keep the simulated time; the run's summary says so) instead
+    /// of warned about. Off by default (the stability reports run past the
+    /// bound on purpose); `clothbench dress` turns it on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fit_dt: bool,
     /// Super-elasticity threshold τ: springs longer than (1+τ)L are limited.
     pub tau: f64,
     /// Gauss–Seidel passes of velocity modification, each over every
@@ -210,6 +225,8 @@ impl Default for Simulation {
             gravity: [0.0, -9.81, 0.0],
             gravity_from: 0.0,
             sewing_damping: 0.0,
+            sewing_speed: default_sewing_speed(),
+            fit_dt: false,
             tau: 0.1,
             velocity_passes: 6,
             blowup_speed: 200.0,
@@ -389,6 +406,12 @@ pub struct ClothPiece {
     /// Wrap the pattern piece round a cylinder instead of placing it flat.
     #[serde(default)]
     pub wrap: Option<WrapSpec>,
+    /// The `[[garment]]` this piece is a panel of (its pattern file, as the
+    /// scene names it): a garment's panel that starts inside the body or
+    /// within the collision offset is moved out, where a hand-placed piece
+    /// is refused (GarmentCode places waistbands 2.6 mm from its body).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub garment: Option<String>,
 }
 
 impl ClothPiece {
@@ -464,6 +487,12 @@ pub struct Seam {
     pub match_vertices: bool,
 }
 
+/// 1 m/s: a 0.45 m gap (a shirt's side seam as GarmentCode lays it out)
+/// closes in about 0.23 s, its two sides each moving at most this fast.
+pub(crate) fn default_sewing_speed() -> f64 {
+    1.0
+}
+
 pub(crate) fn default_seam_tolerance() -> f64 {
     0.004
 }
@@ -478,6 +507,9 @@ pub enum BodyKind {
     Capsule,
     Mannequin,
     Obj,
+    /// One of GarmentCode's own bodies (bodies/garmentcode), by `name`:
+    /// a static mesh where GarmentCode's patterns are placed.
+    Garmentcode,
     /// A rigged human: bodies/makehuman unless `path` names another body directory.
     Human,
 }
@@ -530,6 +562,10 @@ pub struct Body {
     /// OBJ file, or a human's body directory (body.obj, rig.json,
     /// poses.toml), relative to the scene file.
     pub path: Option<PathBuf>,
+    /// GarmentCode body (`kind = "garmentcode"`): which of bodies/garmentcode
+    /// (default `mean_all`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
     /// OBJ uniform scale.
     pub scale: f64,
     /// OBJ placement: translation (m) and rotation `[x, y, z]` degrees
@@ -557,6 +593,11 @@ pub struct Body {
 pub const SHIPPED_BODY: &str = "bodies/makehuman";
 
 impl Body {
+    /// The GarmentCode body's name (`kind = "garmentcode"`).
+    pub fn garmentcode_name(&self) -> &str {
+        self.name.as_deref().unwrap_or(garmentcode_bodies::DEFAULT_NAME)
+    }
+
     /// A human body's directory (`base`: the scene file's directory): its
     /// `path`, else the shipped body.
     pub fn directory(&self, base: &Path) -> PathBuf {
@@ -618,6 +659,7 @@ impl Default for Body {
             height: 1.75,
             pose: Pose::default(),
             path: None,
+            name: None,
             scale: 1.0,
             translate: [0.0; 3],
             rotate: [0.0; 3],
@@ -678,6 +720,15 @@ impl LoadedScene {
             SceneError { file: file.clone(), line, field: "(syntax)".into(), message: e.message().trim().to_string() }
         })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if scene.body.kind == BodyKind::Garmentcode {
+            // Before the garments, which are placed by it.
+            garmentcode_bodies::find(scene.body.garmentcode_name()).map_err(|message| SceneError {
+                file: file.clone(),
+                line: None,
+                field: "body.name".into(),
+                message,
+            })?;
+        }
         scene.expand_garments(&file, &base)?;
         let locator = Locator { file: &file, text, doc: toml_edit::ImDocument::parse(text.to_string()).ok() };
         scene.validate(&locator, &base)?;
@@ -784,6 +835,7 @@ impl Scene {
         vec3(&[s, N("gravity")], sim.gravity)?;
         nonneg(&[s, N("gravity_from")], sim.gravity_from, "a time in seconds")?;
         nonneg(&[s, N("sewing_damping")], sim.sewing_damping, "a damping rate in 1/s")?;
+        pos(&[s, N("sewing_speed")], sim.sewing_speed, "a closing speed in m/s")?;
         nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
         pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
         limits::velocity_passes(sim.velocity_passes).map_err(|m| loc.error(&[s, N("velocity_passes")], m))?;
@@ -965,8 +1017,19 @@ impl Scene {
                     return Err(loc.error(&[b, N("path")], format!("OBJ file {} does not exist", full.display())));
                 }
             }
+            BodyKind::Garmentcode => {
+                garmentcode_bodies::find(body.garmentcode_name()).map_err(|e| loc.error(&[b, N("name")], e))?;
+                if body.path.is_some() || body.scale != 1.0 {
+                    return Err(
+                        loc.error(&[b, N("path")], "expected no path or scale for kind = \"garmentcode\" (its bodies ship in bodies/garmentcode, in metres)")
+                    );
+                }
+            }
             BodyKind::Human => self.validate_human(loc, base)?,
             BodyKind::None => {}
+        }
+        if body.name.is_some() && body.kind != BodyKind::Garmentcode {
+            return Err(loc.error(&[b, N("name")], "expected kind = \"garmentcode\" for a body's name"));
         }
         if body.kind != BodyKind::Human && (body.motion.is_some() || !body.joint_angles.is_empty() || body.named_pose != "rest") {
             return Err(loc.error(&[b, N("kind")], "expected kind = \"human\" for named_pose, joint_angles or motion"));

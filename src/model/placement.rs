@@ -1,0 +1,105 @@
+//! Where the pieces start against the body: a garment's panel that starts
+//! inside it or within the collision offset is moved out (GarmentCode
+//! places its waistbands 2.6–2.8 mm from its own body and some skirts' back
+//! panels 22 mm inside it); a hand-placed piece is refused instead, the
+//! message naming the scene key that places it.
+
+use super::pieces::{Assembly, PieceError};
+use crate::body::BodyPose;
+use crate::scene::LoadedScene;
+use glam::DVec3;
+
+/// How far a garment's panel was moved to start clear of the body.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PlacementMove {
+    /// The panel (the model's piece name).
+    pub piece: String,
+    /// The garment's pattern file, as the scene names it.
+    pub garment: String,
+    /// m.
+    pub distance_m: f64,
+    /// Unit direction it was moved along (the body's outward normal at its deepest vertex, summed over moves).
+    pub direction: [f64; 3],
+}
+
+/// A moved panel ends this many collision offsets clear of the body at its
+/// nearest vertex, so its first step does not start in contact.
+const CLEARANCE_OFFSETS: f64 = 1.5;
+
+/// Moves of one panel at most: each along the body's normal at the deepest
+/// vertex, so a panel wrapped round a curve needs a few.
+const MAX_MOVES: usize = 16;
+
+/// The vertex of `range` nearest the body (or deepest inside), if nearer than `offset`: (vertex, signed distance, body normal).
+fn nearest_within(asm: &Assembly, range: std::ops::Range<usize>, pose: &BodyPose, offset: f64) -> Option<(usize, f64, DVec3)> {
+    asm.x[range]
+        .iter()
+        .enumerate()
+        .filter_map(|(v, p)| pose.query(*p).map(|q| (v, q.distance, q.normal)))
+        .filter(|(_, d, _)| *d < offset)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// Moves every garment panel that starts nearer the body than the collision
+/// offset out along the body's normal at its deepest vertex, until it is
+/// `CLEARANCE_OFFSETS` offsets clear; returns what moved. Pieces placed by
+/// hand are left for `check_clear_of_body` to refuse.
+pub(super) fn move_garments_clear_of_body(scene: &LoadedScene, asm: &mut Assembly, pose: &BodyPose) -> Vec<PlacementMove> {
+    let offset = scene.scene.collision.offset;
+    let mut moves = Vec::new();
+    for (ci, piece) in asm.pieces.clone().iter().enumerate() {
+        let Some(garment) = &scene.scene.cloths[ci].garment else { continue };
+        let range = piece.first as usize..(piece.first + piece.count) as usize;
+        let mut total = DVec3::ZERO;
+        for _ in 0..MAX_MOVES {
+            let Some((_, d, n)) = nearest_within(asm, range.clone(), pose, offset) else { break };
+            let step = n * (CLEARANCE_OFFSETS * offset - d);
+            asm.x[range.clone()].iter_mut().for_each(|p| *p += step);
+            total += step;
+        }
+        if total != DVec3::ZERO {
+            moves.push(PlacementMove {
+                piece: piece.name.clone(),
+                garment: garment.clone(),
+                distance_m: total.length(),
+                direction: total.normalize_or_zero().to_array(),
+            });
+        }
+    }
+    moves
+}
+
+/// Every piece must start at least the collision offset outside the
+/// body (grid pieces too): the response would push a vertex inside out
+/// through the cloth, and one within the offset starts in contact.
+pub(super) fn check_clear_of_body(
+    scene: &LoadedScene,
+    asm: &Assembly,
+    pose: &BodyPose,
+    piece_error: &impl Fn(usize, &str, String) -> PieceError,
+) -> Result<(), PieceError> {
+    let offset = scene.scene.collision.offset;
+    for (ci, piece) in asm.pieces.iter().enumerate() {
+        let range = piece.first as usize..(piece.first + piece.count) as usize;
+        // The deepest vertex is the one to name.
+        if let Some((v, d, _)) = nearest_within(asm, range.clone(), pose, offset) {
+            let p = asm.x[range.start + v];
+            let cloth = &scene.scene.cloths[ci];
+            let key = if cloth.wrap.is_some() { "wrap" } else { "origin" };
+            let where_ = if d < 0.0 { format!("{:.1} mm inside the body", -d * 1e3) } else { format!("only {:.1} mm from the body", d * 1e3) };
+            let whose = match &cloth.garment {
+                Some(g) => format!("panel `{}` of garment {g} still starts too near the body after {MAX_MOVES} moves out", piece.name),
+                None => format!("piece `{}` starts too near the body", piece.name),
+            };
+            let message = format!(
+                "{whose}: its vertex {v}, at [{:.3}, {:.3}, {:.3}] m, is {where_} (at least the collision offset, {:.1} mm, is needed): place it clear of the body",
+                p.x,
+                p.y,
+                p.z,
+                offset * 1e3
+            );
+            return Err(piece_error(ci, key, message));
+        }
+    }
+    Ok(())
+}
