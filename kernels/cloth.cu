@@ -23,7 +23,7 @@ __device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, 
         Link l = links[s * P.n + i];
         f = f + spring_force(x, xyz(x_in[l.other]), l.rest, l.k);
     }
-    if (p.seam_a >= 0 && seam_closed[i] == 0u) f = f + bounded_seam_force(seam_force(x_in, vp, i), v, p.inv_mass, P.kick, P.sewing_speed);
+    if (p.seam_a >= 0 && seam_closed[i] == 0u) f = f + bounded_seam_force(seam_force(x_in, vp, i), v - seam_value(v_in, vp, i), p.inv_mass, P.kick, P.sewing_speed);
     return kicked_velocity(v, f, p.inv_mass, c, P.kick, P.damping_theta);
 }
 

@@ -214,9 +214,9 @@ struct StepParams {
     float sewing_speed;   // m/s: the fastest an open seam pulls a vertex along its pull (bounded_seam_force)
 };
 
-// An open seam's pull f on a vertex of velocity v, bounded so a kick raises
-// its speed along the pull to at most closing_speed (src/model/vertex_update.rs,
-// bounded_seam_force).
+// An open seam's pull f on a vertex of velocity v relative to its seam
+// (seam_value of the velocities), bounded so a kick raises that speed along
+// the pull to at most closing_speed (src/model/vertex_update.rs, bounded_seam_force).
 CB_HD Vec3 bounded_seam_force(Vec3 f, Vec3 v, float inv_mass, float kick, float closing_speed) {
     float len = length(f);
     float gain = inv_mass * kick;

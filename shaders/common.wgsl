@@ -214,9 +214,10 @@ fn seam_force(i: u32) -> vec3<f32> {
     return f;
 }
 
-// An open seam's pull f on a vertex of velocity v, bounded so a kick raises
-// its speed along the pull to at most the sewing speed (P.extra.z, m/s)
-// (src/model/vertex_update.rs, bounded_seam_force).
+// An open seam's pull f on a vertex of velocity v relative to its seam
+// (seam_value of v_in), bounded so a kick raises that speed along the pull
+// to at most the sewing speed (P.extra.z, m/s) (src/model/vertex_update.rs,
+// bounded_seam_force).
 fn bounded_seam_force(f: vec3<f32>, v: vec3<f32>, inv_mass: f32) -> vec3<f32> {
     let len = length(f);
     let gain = inv_mass * P.coeffs.w;

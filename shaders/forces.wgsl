@@ -17,7 +17,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         f = f + spring_force(x, x_in[l.other].xyz, l.rest, l.k);
     }
     if (p.seam_a >= 0 && seam_closed[i] == 0u) {
-        f = f + bounded_seam_force(seam_force(i), v, p.inv_mass);
+        f = f + bounded_seam_force(seam_force(i), v - seam_value(i, false), p.inv_mass);
     }
     v_out[i] = vec4<f32>(kicked_velocity(v, f, p.inv_mass, c), 0.0);
     if (P.counts.w == 1u) {

@@ -115,13 +115,14 @@ pub fn scene_text(spec: &DressSpec) -> Result<String, DressError> {
         r#"description = {description}
 
 # Written by `clothbench dress`: sewn in zero gravity for 0.5 s (seams pull
-# at most simulation.sewing_speed), then run to rest for up to {max} s.
+# at most at simulation.sewing_speed, 5 m/s by default), then run to rest for
+# up to {max} s.
 [simulation]
 dt = {dt}
 steps = {steps}
 integrator = "symplectic_euler"
 gravity_from = 0.5
-velocity_passes = 12
+velocity_passes = 16
 fit_dt = true
 
 [collision]

@@ -170,19 +170,19 @@ fn the_garmentcode_skirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
     }
 }
 
-/// The shirt with sleeves dresses on the cpu by both collision methods:
-/// sewn in zero gravity with its panels damped so they creep together, it
-/// hangs from the shoulders (its top within 3 cm of where it was sewn;
-/// undamped sewing folded it down to the chest) and comes to rest as
-/// GarmentCode's simulator judges rest, every seam closed, strain within
-/// τ + 1%, nothing inside the body, its self-intersections (layers under the
-/// arms) within that simulator's bound. By rays it rests only because its
-/// back panels face away from the body (`face_away_from`): facing it, half
-/// its vertices jittered at 0.03 to 0.09 m/s for as long as it ran.
+/// The shirt with sleeves dresses on the cpu by exact detection: sewn in
+/// zero gravity, its seams closing at the bounded sewing speed (before the
+/// bound, unbounded sewing folded it down to the chest and it needed
+/// sewing damping), it hangs from the shoulders (its top within 3 cm of
+/// where it was sewn) and comes to rest as GarmentCode's simulator judges
+/// rest, every seam closed, strain within τ + 1%, nothing inside the body,
+/// its self-intersections (layers under the arms) within that simulator's
+/// bound. By rays it rests at 5.3 s (17,630 steps, 90 s on 2 cores): that
+/// run is in sweeps/garmentcode-scenes.toml, not CI (docs/results/dress.md).
 #[test]
-fn the_garmentcode_shirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
+fn the_garmentcode_shirt_dresses_to_rest_on_the_cpu_by_exact() {
     let top = |x: &[glam::DVec3]| x.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
-    for method in [clothbench::scene::CollisionMethod::Exact, clothbench::scene::CollisionMethod::Rays] {
+    for method in [clothbench::scene::CollisionMethod::Exact] {
         let (model, out) = dress_to_rest("gc-shirt", method);
         let (start, end) = (top(&model.initial_state().x), top(&out.state.x));
         eprintln!("gc-shirt {method:?}: top {start:.3} m sewn, {end:.3} m at rest");
@@ -190,15 +190,16 @@ fn the_garmentcode_shirt_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
     }
 }
 
-/// The pencil dress dresses on the cpu by both collision methods: its
-/// darts and eased waist sewn shut, it settles from 14 cm above the
-/// shoulders onto them and comes to rest with every seam closed, strain
-/// within τ + 1% (the drop waist stretched round the hips), nothing inside
-/// the body and self-intersections within GarmentCode's bound.
+/// The pencil dress dresses on the cpu by exact detection: its darts and
+/// eased waist sewn shut, it settles from 14 cm above the shoulders onto
+/// them and comes to rest with every seam closed, strain within τ + 1% (the
+/// drop waist stretched round the hips), nothing inside the body and
+/// self-intersections within GarmentCode's bound. By rays: in
+/// sweeps/garmentcode-scenes.toml, not CI.
 #[test]
-fn the_garmentcode_dress_dresses_to_rest_on_the_cpu_by_exact_and_rays() {
+fn the_garmentcode_dress_dresses_to_rest_on_the_cpu_by_exact() {
     let top = |x: &[glam::DVec3]| x.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
-    for method in [clothbench::scene::CollisionMethod::Exact, clothbench::scene::CollisionMethod::Rays] {
+    for method in [clothbench::scene::CollisionMethod::Exact] {
         let (model, out) = dress_to_rest("gc-dress", method);
         let shoulders = 1.46;
         let end = top(&out.state.x);

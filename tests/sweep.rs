@@ -264,3 +264,41 @@ fn a_ray_sweep_runs_every_job_as_a_task_on_a_local_instance() {
     assert_eq!((rows.len(), col(&header, &rows[0], "exit_code")), (1, "0"), "{rows:?}");
     assert!(shipped.join("out/jobs/0000.mcap").metadata().is_ok_and(|m| m.len() > 0), "the recording came back");
 }
+
+/// A dress sweep over a folder of patterns (a glob): a job per pattern and
+/// body, each `clothbench dress PATTERN --json` with its OBJ in jobs/, the
+/// verdict in its row and the table in summary.md. Two skirts, 0.3 s each
+/// (too short to come to rest: both rows say so, the sweep still succeeds).
+#[test]
+fn a_dress_sweep_dresses_every_pattern_a_glob_finds_and_tables_the_verdicts() {
+    let d = dir("dress");
+    std::fs::create_dir_all(d.join("patterns")).unwrap();
+    let shipped = clothbench::scene::scenes_dir().join("garmentcode");
+    for f in ["skirt_2_panels.json", "skirt_4_panels.json"] {
+        std::fs::copy(shipped.join(f), d.join("patterns").join(f)).unwrap();
+    }
+    let spec = d.join("dress.toml");
+    std::fs::write(&spec, "command = \"dress\"\nmax_time = 0.3\n[[axis]]\nfield = \"pattern\"\nglob = \"patterns/*.json\"\n[[axis]]\nfield = \"body\"\nvalues = [\"mean_female\"]\n").unwrap();
+    let (code, plan, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(plan.starts_with("2 jobs") && plan.contains("dress ") && plan.contains("--body mean_female"), "{plan}");
+    let out = d.join("out");
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    for r in &rows {
+        assert_eq!(col(&header, r, "exit_code"), "6", "not at rest in 0.3 s: {r:?}");
+        assert_eq!(col(&header, r, "drape.converged"), "false", "{r:?}");
+    }
+    for k in 0..2 {
+        assert!(out.join(format!("jobs/{k:04}.obj")).is_file(), "job {k}'s dressed OBJ");
+    }
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("## Dressed") && summary.contains("0 of 2 dressed") && summary.contains("pattern=skirt_4_panels"), "{summary}");
+    assert!(summary.contains("not at rest by the last step"), "{summary}");
+    // A dress axis in a run sweep, and a scene field in a dress sweep, are refused.
+    std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001]\n").unwrap();
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, technique and collision"), "{err}");
+}

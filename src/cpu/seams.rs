@@ -9,23 +9,26 @@ use glam::DVec3;
 
 /// Adds the open seams' forces: each open weld group's members towards each
 /// other, each open slide's vertex towards its target, each vertex's pull
-/// bounded so that a kick of `kick` s from `v` closes at most at
-/// `simulation.sewing_speed`.
+/// bounded so that a kick of `kick` s closes it at most at
+/// `simulation.sewing_speed` relative to the seam (its weld group's mean
+/// velocity of `v`, or its slide's target's): a garment carried by a walking
+/// body sews as one standing still.
 pub fn add_seam_forces(model: &Model, closed: &[bool], x: &[DVec3], v: &[DVec3], kick: f64, force: &mut [DVec3]) {
-    let bounded = |i: usize, f: DVec3| bounded_seam_force(f, v[i], model.inv_mass[i], kick, model.sim.sewing_speed);
+    let bounded = |i: usize, f: DVec3, seam_v: DVec3| bounded_seam_force(f, v[i] - seam_v, model.inv_mass[i], kick, model.sim.sewing_speed);
     for (k, sl) in model.seam_slides.iter().enumerate() {
         if !closed[model.slide_flag(k)] {
             let i = sl.vertex as usize;
-            force[i] += bounded(i, (sl.target(x) - x[i]) * sl.stiffness);
+            force[i] += bounded(i, (sl.target(x) - x[i]) * sl.stiffness, sl.target(v));
         }
     }
     for (g, group) in model.weld_groups.iter().enumerate() {
         if model.weld_closed(closed, g) {
             continue;
         }
+        let seam_v = group.mean(v, &model.mass, &model.inv_mass);
         for &i in &group.members {
             let pull: DVec3 = group.members.iter().filter(|&&j| j != i).map(|&j| (x[j as usize] - x[i as usize]) * group.stiffness).sum();
-            force[i as usize] += bounded(i as usize, pull);
+            force[i as usize] += bounded(i as usize, pull, seam_v);
         }
     }
 }

@@ -19,9 +19,10 @@ pub fn damping_theta(integrator: Integrator, step: u64) -> f64 {
     }
 }
 
-/// An open seam's pull `f` (N) on a vertex of velocity `v`, bounded so that
-/// a kick of `kick` s raises the vertex's speed along the pull to at most
-/// `closing_speed` m/s (never lowers it: a vertex already faster along it
+/// An open seam's pull `f` (N) on a vertex of velocity `v` relative to its
+/// seam (the weld group's mean velocity, or the slide target's), bounded so
+/// that a kick of `kick` s raises that speed along the pull to at most
+/// `closing_speed` m/s (never lowers it: a vertex already closing faster
 /// feels no pull). A seam is a spring with no rest length, so across a wide
 /// gap it would throw a small vertex at k·gap/m·dt per step; bounded, it
 /// closes at a speed the collision response and the stability bound can

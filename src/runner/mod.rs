@@ -104,6 +104,8 @@ pub struct RunSummary {
     pub steps_requested: u64,
     /// Steps done (fewer than requested after a blow-up or an interrupt).
     pub steps: u64,
+    /// Cloth pieces (a garment's panels).
+    pub pieces: usize,
     pub vertices: usize,
     pub ms_per_iteration: MsPerIteration,
     /// Max stretch strain over the whole run.
@@ -524,6 +526,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         dt_lowered_from: model.dt_lowered_from,
         steps_requested: end.steps_requested,
         steps: state.step,
+        pieces: model.pieces.len(),
         vertices: model.vertex_count(),
         ms_per_iteration: clock.ms_per_iteration(),
         max_strain: model.max_stretch_strain(&state.x).max(totals.max_strain),

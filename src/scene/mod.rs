@@ -487,10 +487,14 @@ pub struct Seam {
     pub match_vertices: bool,
 }
 
-/// 1 m/s: a 0.45 m gap (a shirt's side seam as GarmentCode lays it out)
-/// closes in about 0.23 s, its two sides each moving at most this fast.
+/// 5 m/s: a seam of a hand-placed skirt sewn under gravity closes round
+/// the waist before the panels fall past it (0.31 m in 0.04 s on
+/// human-mocap-walk; at 1 m/s it closed below the waist and 9 of its 20
+/// pairs stayed open), two orders below the unbounded slam. In zero gravity
+/// slower is not better: at 1 m/s the pencil dress (gc-dress) closed its
+/// last pairs only at 2.3 s, after gravity came on (at 5 m/s: 0.20 s).
 pub(crate) fn default_sewing_speed() -> f64 {
-    1.0
+    5.0
 }
 
 pub(crate) fn default_seam_tolerance() -> f64 {

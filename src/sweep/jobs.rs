@@ -15,12 +15,18 @@ pub struct Job {
     pub scene: PathBuf,
     pub technique: String,
     pub collision: Option<String>,
+    /// Dress: the body (`--body`; default dress's).
+    pub body: Option<String>,
     pub size: Option<u32>,
     pub settings: Vec<Setting>,
     /// (axis name, value label) per axis, with `scene` first where the base scenes vary.
     pub values: Vec<(String, String)>,
     pub steps: Option<u64>,
     pub iters: Option<u64>,
+    /// Dress: simulated seconds to wait for rest.
+    pub max_time: Option<f64>,
+    /// Run: stop at rest and judge the drape.
+    pub until_rest: bool,
     pub record: Option<RecordFormat>,
 }
 
@@ -52,11 +58,14 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
         scene: base.cloned().unwrap_or_default(),
         technique: "cpu".into(),
         collision: None,
+        body: None,
         size: None,
         settings: Vec::new(),
         values: Vec::new(),
         steps: sweep.steps,
         iters: sweep.iters,
+        max_time: sweep.max_time,
+        until_rest: sweep.until_rest,
         record: sweep.record,
     };
     if let (Some(b), true) = (base, sweep.scenes.len() > 1) {
@@ -67,6 +76,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
         j.values.push((axis.name.clone(), v.label()));
         match (v, &axis.kind) {
             (AxisValue::Text(t), AxisKind::Technique) => j.technique = t.clone(),
+            (AxisValue::Text(t), AxisKind::Body) => j.body = Some(t.clone()),
             (AxisValue::Text(t), _) => j.collision = Some(t.clone()),
             (AxisValue::Scene(p), _) => j.scene = p.clone(),
             (AxisValue::Number(n), _) => j.size = Some(*n),
@@ -87,8 +97,28 @@ impl Job {
         crate::registry::find(&self.technique).is_ok_and(|s| s.device != crate::gpu::DeviceNeeds::Host)
     }
 
-    /// The scene the job runs: its base with the axes' settings applied and validated.
+    /// The scene the job runs: its base with the axes' settings applied and
+    /// validated; a dress job's, the scene `clothbench dress` makes of its pattern.
     pub fn effective_scene(&self) -> Result<LoadedScene, SceneError> {
+        if self.command == SweepCommand::Dress {
+            // The spec checked the name; dress's default otherwise.
+            let collision = self
+                .collision
+                .as_deref()
+                .and_then(|c| <crate::scene::CollisionMethod as clap::ValueEnum>::from_str(c, false).ok())
+                .unwrap_or(crate::scene::CollisionMethod::Exact);
+            let spec = crate::dress::DressSpec {
+                pattern: self.scene.clone(),
+                body: self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
+                collision,
+                fabric: crate::dress::FABRIC,
+                max_time_s: self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
+            };
+            let file = self.scene.display().to_string();
+            let text =
+                crate::dress::scene_text(&spec).map_err(|e| SceneError { file: file.clone(), line: None, field: "(dress)".into(), message: e.to_string() })?;
+            return LoadedScene::from_text("dress", &self.scene.with_extension("dress.toml"), &text);
+        }
         LoadedScene::load_with(&self.scene, &self.settings)
     }
 
@@ -112,11 +142,29 @@ impl Job {
                 if let Some(n) = self.steps {
                     a.extend(["--steps".into(), n.to_string()]);
                 }
+                if self.until_rest {
+                    a.extend(["--until-rest".into(), "--check-every".into(), "10".into()]);
+                }
                 for s in &self.settings {
                     a.extend(["--set".into(), s.to_string()]);
                 }
                 if let (Some(format), Some(path)) = (self.record, record_to) {
                     a.extend([if format == RecordFormat::Mcap { "--mcap" } else { "--rrd" }.into(), path.display().to_string()]);
+                }
+            }
+            SweepCommand::Dress => {
+                a.extend(["dress".into(), scene, "--technique".into(), self.technique.clone(), "--json".into()]);
+                if let Some(c) = &self.collision {
+                    a.extend(["--collision".into(), c.clone()]);
+                }
+                if let Some(b) = &self.body {
+                    a.extend(["--body".into(), b.clone()]);
+                }
+                if let Some(t) = self.max_time {
+                    a.extend(["--max-time".into(), t.to_string()]);
+                }
+                if let Some(path) = record_to {
+                    a.extend(["--obj".into(), path.display().to_string()]);
                 }
             }
             SweepCommand::Bench => {

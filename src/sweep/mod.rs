@@ -50,7 +50,15 @@ pub enum Executor<'a> {
 /// command line and the effective values of the fields it sets.
 pub fn describe_plan(sweep: &Sweep, first: usize) -> String {
     let jobs = jobs::jobs(sweep);
-    let mut s = format!("{} jobs ({} each)\n", jobs.len(), if sweep.command == spec::SweepCommand::Run { "a run" } else { "a bench row" });
+    let mut s = format!(
+        "{} jobs ({} each)\n",
+        jobs.len(),
+        match sweep.command {
+            spec::SweepCommand::Run => "a run",
+            spec::SweepCommand::Bench => "a bench row",
+            spec::SweepCommand::Dress => "a pattern dressed to rest",
+        }
+    );
     for j in jobs.iter().take(first) {
         s += &format!("#{} {}\n  clothbench {}\n", j.index + 1, j.label(), j.args(None).join(" "));
         if let Ok(scene) = j.effective_scene() {

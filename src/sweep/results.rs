@@ -74,8 +74,11 @@ impl Results {
         self.dir.join("jobs")
     }
 
-    /// Where job `index`'s recording goes.
+    /// Where job `index`'s recording goes (a dress job's: its dressed OBJ).
     pub fn recording_path(&self, job: &Job) -> Option<PathBuf> {
+        if job.command == super::spec::SweepCommand::Dress {
+            return Some(self.job_dir().join(format!("{:04}.obj", job.index)));
+        }
         let ext = match job.record? {
             super::spec::RecordFormat::Mcap => "mcap",
             super::spec::RecordFormat::Rrd => "rrd",
@@ -174,12 +177,50 @@ impl Results {
             }
             md += "\n";
         }
+        if self.jobs.iter().any(|j| j.command == super::spec::SweepCommand::Dress || j.until_rest) {
+            md += &self.drape_table();
+        }
         let failed: Vec<String> =
             self.done.values().filter(|r| r.failed()).map(|r| format!("- job {} ({}): {}", r.index, self.jobs[r.index].label(), r.error)).collect();
         if !failed.is_empty() {
             md += &format!("## Failed jobs\n\n{}\n", failed.join("\n"));
         }
         write(&self.dir.join("summary.md"), &md)
+    }
+
+    /// A dress sweep's (or a run-to-rest sweep's) table: a row a garment, its verdict and why.
+    fn drape_table(&self) -> String {
+        let dressed = self.done.values().filter(|r| r.output.as_ref().and_then(|o| o.get("drape")?.get("failed")?.as_bool()) == Some(false)).count();
+        let mut md = format!(
+            "## Dressed\n\n{dressed} of {} dressed (at rest, every seam closed, within GarmentCode's collision thresholds).\n\n\
+             | job | panels | seams closed at (s) | at rest at (s) | strain at rest | body collisions | self-intersections | verdict | wall (s) |\n\
+             |---|---|---|---|---|---|---|---|---|\n",
+            self.done.len()
+        );
+        for r in self.done.values() {
+            let get = |path: &str| r.output.as_ref().and_then(|o| path.split('.').try_fold(o, |v, k| v.get(k))).cloned().unwrap_or(serde_json::Value::Null);
+            let num = |path: &str, digits: usize| get(path).as_f64().map_or("-".to_string(), |v| format!("{v:.digits$}"));
+            let verdict = match get("drape.failed").as_bool() {
+                Some(false) => "dressed".to_string(),
+                Some(true) => format!(
+                    "failed: {}",
+                    get("drape.reasons").as_array().map(|a| a.iter().filter_map(|s| s.as_str()).collect::<Vec<_>>().join("; ")).unwrap_or_default()
+                ),
+                None => r.error.clone(),
+            };
+            let rest = if get("drape.converged").as_bool() == Some(true) { num("drape.time_s", 2) } else { "-".into() };
+            md += &format!(
+                "| {} | {} | {} | {rest} | {} | {} | {} | {verdict} | {:.0} |\n",
+                self.jobs[r.index].label(),
+                num("pieces", 0),
+                num("seams_closed_s", 2),
+                num("final_strain", 3),
+                num("drape.body_collisions", 0),
+                num("drape.self_intersections", 0),
+                r.wall_s
+            );
+        }
+        md + "\n"
     }
 
     fn points(&self) -> Vec<Point> {

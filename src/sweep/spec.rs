@@ -16,6 +16,9 @@ pub enum SweepCommand {
     Run,
     /// `clothbench bench-row`: one bench row (a technique at one cloth size).
     Bench,
+    /// `clothbench dress PATTERN --json`: one GarmentCode pattern dressed
+    /// to rest and judged (its OBJ in jobs/).
+    Dress,
 }
 
 /// A job's recording, run jobs only.
@@ -47,6 +50,11 @@ struct SweepFile {
     steps: Option<u64>,
     /// Timed iterations of each bench row (default: bench's).
     iters: Option<u64>,
+    /// Dress: simulated seconds to wait for rest (default: dress's, 40 s).
+    max_time: Option<f64>,
+    /// Run: each run stops at rest and is judged (`run --until-rest`).
+    #[serde(default)]
+    until_rest: bool,
     record: Option<RecordFormat>,
     #[serde(default)]
     ray: RaySection,
@@ -79,6 +87,10 @@ pub enum AxisKind {
     Collision,
     /// The base scene itself (replaces `scenes`).
     Scene,
+    /// Dress only: the GarmentCode pattern file.
+    Pattern,
+    /// Dress only: the body to dress on (`clothbench dress --body`).
+    Body,
     /// Bench only: the square cloth's side, vertices.
     Size,
     /// A scene field by dotted path.
@@ -121,6 +133,10 @@ pub struct Sweep {
     pub scenes: Vec<PathBuf>,
     pub steps: Option<u64>,
     pub iters: Option<u64>,
+    /// Dress: simulated seconds each garment waits for rest.
+    pub max_time: Option<f64>,
+    /// Run: `--until-rest`.
+    pub until_rest: bool,
     pub record: Option<RecordFormat>,
     pub ray: RaySection,
     pub axes: Vec<Axis>,
@@ -136,6 +152,9 @@ impl Sweep {
         let text = std::fs::read_to_string(file).map_err(|e| SweepError::io(file, format!("cannot read the sweep file: {e}")))?;
         let raw: SweepFile = toml::from_str(&text).map_err(|e| SweepError::invalid(file, "(syntax)", e.message().trim()))?;
         let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
+        if raw.command == SweepCommand::Dress {
+            return Self::load_dress(file, &base, &raw);
+        }
         let scenes = raw.scenes.iter().enumerate().map(|(k, s)| scene_path(file, &base, s, &format!("scenes[{k}]"))).collect::<Result<Vec<_>, _>>()?;
         let mut axes = Vec::new();
         for (k, a) in raw.axes.iter().enumerate() {
@@ -151,11 +170,64 @@ impl Sweep {
         if raw.record.is_some() && raw.command != SweepCommand::Run {
             return Err(SweepError::invalid(file, "record", "recordings are written by run jobs only"));
         }
-        let sweep =
-            Sweep { file: file.to_path_buf(), command: raw.command, scenes, steps: raw.steps, iters: raw.iters, record: raw.record, ray: raw.ray, axes };
+        if raw.max_time.is_some() {
+            return Err(SweepError::invalid(file, "max_time", "only a dress sweep (command = \"dress\") waits for rest"));
+        }
+        if raw.until_rest && raw.command != SweepCommand::Run {
+            return Err(SweepError::invalid(file, "until_rest", "run jobs only (command = \"run\")"));
+        }
+        let sweep = Sweep {
+            file: file.to_path_buf(),
+            command: raw.command,
+            scenes,
+            steps: raw.steps,
+            iters: raw.iters,
+            max_time: None,
+            until_rest: raw.until_rest,
+            record: raw.record,
+            ray: raw.ray,
+            axes,
+        };
         for job in super::jobs::jobs(&sweep) {
             job.effective_scene()
                 .map_err(|e| SweepError::invalid(file, &job.axis_field_of_error(&e), format!("job {} ({}): {e}", job.index + 1, job.label())))?;
+        }
+        Ok(sweep)
+    }
+
+    /// A dress sweep: patterns (a `pattern` axis) × bodies × techniques ×
+    /// collision methods, no scenes and no scene fields.
+    fn load_dress(file: &Path, base: &Path, raw: &SweepFile) -> Result<Self, SweepError> {
+        if !raw.scenes.is_empty() {
+            return Err(SweepError::invalid(file, "scenes", "a dress sweep takes patterns (a `pattern` axis), not scenes"));
+        }
+        if raw.record.is_some() || raw.steps.is_some() || raw.iters.is_some() || raw.until_rest {
+            return Err(SweepError::invalid(file, "command", "a dress sweep runs each pattern to rest: no record, steps, iters or until_rest"));
+        }
+        let mut axes = Vec::new();
+        for (k, a) in raw.axes.iter().enumerate() {
+            axes.push(Self::axis(file, base, k, a, raw.command)?);
+        }
+        if !axes.iter().any(|a| a.kind == AxisKind::Pattern) {
+            return Err(SweepError::invalid(file, "axis", "expected a `pattern` axis for command = \"dress\" (values, or a glob such as \"patterns/*.json\")"));
+        }
+        if let Some(t) = raw.max_time.filter(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(SweepError::invalid(file, "max_time", format!("expected simulated seconds > 0, got {t}")));
+        }
+        let sweep = Sweep {
+            file: file.to_path_buf(),
+            command: raw.command,
+            scenes: Vec::new(),
+            steps: None,
+            iters: None,
+            max_time: raw.max_time,
+            until_rest: false,
+            record: None,
+            ray: raw.ray.clone(),
+            axes,
+        };
+        for job in super::jobs::jobs(&sweep) {
+            job.effective_scene().map_err(|e| SweepError::invalid(file, "axis", format!("job {} ({}): {e}", job.index + 1, job.label())))?;
         }
         Ok(sweep)
     }
@@ -166,6 +238,18 @@ impl Sweep {
         let kind = match a.field.as_str() {
             "technique" => AxisKind::Technique,
             "collision" => AxisKind::Collision,
+            "pattern" if command == SweepCommand::Dress => AxisKind::Pattern,
+            "body" if command == SweepCommand::Dress => AxisKind::Body,
+            f if command == SweepCommand::Dress => {
+                return Err(SweepError::invalid(
+                    file,
+                    &format!("{field}.field"),
+                    format!("a dress sweep varies pattern, body, technique and collision; got `{f}`"),
+                ))
+            }
+            "pattern" | "body" => {
+                return Err(SweepError::invalid(file, &format!("{field}.field"), format!("`{}` is a dress axis (command = \"dress\")", a.field)))
+            }
             "scene" => AxisKind::Scene,
             "size" if command == SweepCommand::Bench => AxisKind::Size,
             "size" => return Err(SweepError::invalid(file, &format!("{field}.field"), "`size` is a bench axis (command = \"bench\")")),
@@ -195,6 +279,18 @@ impl Sweep {
                     let s = v.as_str().ok_or_else(|| bad(i, v, "expected a scene file or shipped scene name".into()))?;
                     AxisValue::Scene(scene_path(file, base, s, &format!("{field}.values[{i}]"))?)
                 }
+                AxisKind::Pattern => {
+                    let s = v.as_str().ok_or_else(|| bad(i, v, "expected a pattern file (JSON, relative to the sweep file)".into()))?;
+                    let p = base.join(s);
+                    if !p.is_file() {
+                        return Err(bad(i, v, format!("no pattern file {}", p.display())));
+                    }
+                    AxisValue::Scene(std::fs::canonicalize(&p).unwrap_or(p))
+                }
+                AxisKind::Body => {
+                    let name = v.as_str().ok_or_else(|| bad(i, v, "expected a body name or a scene".into()))?;
+                    AxisValue::Text(name.into())
+                }
                 AxisKind::Size => {
                     let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad(i, v, "expected a cloth side in 2..=4096 vertices".into()))?;
                     AxisValue::Number(n as u32)
@@ -204,12 +300,14 @@ impl Sweep {
             values.push(value);
         }
         if let Some(pattern) = &a.glob {
-            if kind != AxisKind::Scene {
-                return Err(SweepError::invalid(file, &format!("{field}.glob"), "only a `scene` axis takes a glob"));
-            }
-            let found = glob_scenes(base, pattern);
+            let ext = match kind {
+                AxisKind::Scene => "toml",
+                AxisKind::Pattern => "json",
+                _ => return Err(SweepError::invalid(file, &format!("{field}.glob"), "only a `scene` or `pattern` axis takes a glob")),
+            };
+            let found = glob_files(base, pattern, ext);
             if found.is_empty() {
-                return Err(SweepError::invalid(file, &format!("{field}.glob"), format!("`{pattern}` matches no .toml file")));
+                return Err(SweepError::invalid(file, &format!("{field}.glob"), format!("`{pattern}` matches no .{ext} file")));
             }
             values.extend(found.into_iter().map(AxisValue::Scene));
         }
@@ -237,9 +335,9 @@ fn scene_path(file: &Path, base: &Path, s: &str, field: &str) -> Result<PathBuf,
     Ok(std::fs::canonicalize(&path).unwrap_or(path))
 }
 
-/// The .toml files whose path relative to `base` matches `pattern` (a `*`
-/// in the file name matches any run of characters), sorted.
-fn glob_scenes(base: &Path, pattern: &str) -> Vec<PathBuf> {
+/// The files ending `.ext` whose path relative to `base` matches `pattern`
+/// (a `*` in the file name matches any run of characters), sorted.
+fn glob_files(base: &Path, pattern: &str, ext: &str) -> Vec<PathBuf> {
     let pattern = Path::new(pattern);
     let dir = base.join(pattern.parent().unwrap_or(Path::new("")));
     let name = pattern.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -251,7 +349,7 @@ fn glob_scenes(base: &Path, pattern: &str) -> Vec<PathBuf> {
         .map(|e| e.path())
         .filter(|p| {
             let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            p.extension().is_some_and(|e| e == "toml")
+            p.extension().is_some_and(|e| e == ext)
                 && if name.contains('*') { n.starts_with(head) && n.ends_with(tail) && n.len() >= head.len() + tail.len() } else { n == name }
         })
         .map(|p| std::fs::canonicalize(&p).unwrap_or(p))

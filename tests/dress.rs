@@ -1,0 +1,168 @@
+//! `clothbench dress` and what it stands on: GarmentCode's own bodies,
+//! Garment-Pattern-Generator's frame placed by the body's waist, panels that
+//! start against the body moved out, a dt fitted to the stability bound,
+//! and a verdict that fails open seams.
+mod common;
+use clothbench::model::Model;
+use clothbench::scene::LoadedScene;
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("clothbench-dress-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn clothbench(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(clothbench_bin()).current_dir(dir).args(args).output().expect("binary runs")
+}
+
+fn pattern(file: &str) -> PathBuf {
+    clothbench::scene::scenes_dir().join("garmentcode").join(file)
+}
+
+/// A scene dressing `pattern` (a path) on `body` (the `[body]` table's lines), no offset given.
+fn garment_scene(pattern: &Path, body: &str) -> String {
+    format!(
+        "description = \"a garment\"\n[simulation]\ndt = 0.0003\nsteps = 10\n[collision]\noffset = 0.003\n[body]\n{body}\n[[garment]]\ngarmentcode = {:?}\nstretch = 60.0\ndensity = 0.15\nedge_length = 0.02\n",
+        pattern.display().to_string()
+    )
+}
+
+fn loaded(text: &str) -> LoadedScene {
+    LoadedScene::from_text("test", Path::new("/tmp/test.toml"), text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Garment-Pattern-Generator's skirt (its frame's origin 5 cm above the
+/// waist) goes to each GarmentCode body's waist with no offset; GarmentCode's
+/// own shirt stays exactly where its file puts it.
+#[test]
+fn the_garment_pattern_generator_frame_is_recognised_and_placed_by_the_waist() {
+    for name in ["mean_all", "mean_female", "mean_male"] {
+        let scene = loaded(&garment_scene(&pattern("skirt_2_panels.json"), &format!("kind = \"garmentcode\"\nname = \"{name}\"")));
+        let waist = clothbench::scene::garmentcode_bodies::find(name).unwrap().waist_level;
+        let model = Model::build(&scene).unwrap();
+        let top = model.rest_positions.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+        assert!((top - waist).abs() < 0.003, "{name}: the skirt's top at {top:.4} m, the waist at {waist:.4} m");
+    }
+    let scene = loaded(&garment_scene(&pattern("shirt_mean_specification.json"), "kind = \"garmentcode\""));
+    let parsed = clothbench::pattern::garmentcode::parse(&std::fs::read_to_string(pattern("shirt_mean_specification.json")).unwrap()).unwrap();
+    for (cloth, panel) in scene.scene.cloths.iter().zip(&parsed.panels) {
+        assert_eq!(cloth.origin, panel.translation.to_array(), "{}: GarmentCode's frame on its own body is not moved", panel.name);
+    }
+}
+
+/// The skirt's back panel moved into mean_female so that it starts about 1 cm
+/// inside: the model moves it out by what it needs (and says so); a hand-placed
+/// piece as deep is still refused, naming its key.
+#[test]
+fn a_panel_starting_1_cm_inside_the_body_is_moved_out() {
+    let dir = temp_dir("inside");
+    let inside = sunk_skirt(&dir, 0.01);
+    let scene = loaded(&garment_scene(&inside, "kind = \"garmentcode\"\nname = \"mean_female\""));
+    let model = Model::build(&scene).unwrap();
+    assert_eq!(model.placement_moves.len(), 1, "{:?}", model.placement_moves);
+    let m = &model.placement_moves[0];
+    assert_eq!(m.piece, "back");
+    assert!(m.distance_m > 0.01 && m.distance_m < 0.03, "moved {} m", m.distance_m);
+    let pose = model.body.at(0.0);
+    let nearest = model.rest_positions.iter().filter_map(|p| pose.query(*p)).map(|q| q.distance).fold(f64::INFINITY, f64::min);
+    assert!(nearest >= model.collision.offset, "after the move the nearest vertex is {nearest} m from the body");
+    // The same panel as a hand-placed piece: refused, naming the piece and its key.
+    let mut hand = scene.clone();
+    hand.scene.cloths.iter_mut().for_each(|c| c.garment = None);
+    let e = Model::build(&hand).unwrap_err().to_string();
+    let back = scene.scene.cloths.iter().position(|c| c.name == "back").unwrap();
+    assert!(e.contains(&format!("cloth[{back}].origin")) && e.contains("piece `back`") && e.contains("inside the body"), "{e}");
+}
+
+/// skirt_2_panels.json with its back panel moved towards the body until its
+/// nearest vertex is about `depth` m inside mean_female; the file's path.
+fn sunk_skirt(dir: &Path, depth: f64) -> PathBuf {
+    let scene = loaded(&garment_scene(&pattern("skirt_2_panels.json"), "kind = \"garmentcode\"\nname = \"mean_female\""));
+    let model = Model::build(&scene).unwrap();
+    assert!(model.placement_moves.is_empty(), "the shipped skirt starts clear of mean_female");
+    let pose = model.body.at(0.0);
+    let back = model.pieces.iter().find(|p| p.name == "back").unwrap();
+    let x = &model.rest_positions[back.first as usize..(back.first + back.count) as usize];
+    let clearance = x.iter().filter_map(|p| pose.query(*p)).map(|q| q.distance).fold(f64::INFINITY, f64::min);
+    // The back panel hangs behind the body (−z): towards it is +z (cm in the file).
+    let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(pattern("skirt_2_panels.json")).unwrap()).unwrap();
+    let z = &mut json["pattern"]["panels"]["back"]["translation"][2];
+    *z = serde_json::json!(z.as_f64().unwrap() + (clearance + depth) * 100.0);
+    let out = dir.join("skirt_sunk.json");
+    std::fs::write(&out, json.to_string()).unwrap();
+    out
+}
+
+/// The garment user's main job in one command: the two-panel skirt dressed
+/// on mean_female (its 0.80 m waist is cut for a narrower body than
+/// mean_all's 0.84 m) from a back panel that starts 1 cm inside the body:
+/// moved out, sewn, at rest with every seam closed, the verdict passed,
+/// the OBJ written with its panels and UVs, the body beside it, and the
+/// scene it made written and loadable.
+#[test]
+fn dress_moves_a_sunk_panel_out_and_dresses_the_skirt_and_exports_it() {
+    let dir = temp_dir("cli");
+    let inside = sunk_skirt(&dir, 0.01);
+    let out = clothbench(&dir, &["dress", inside.to_str().unwrap(), "--body", "mean_female", "--json", "--obj", "skirt.obj", "--scene-out", "skirt.toml"]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("panel `back`") && stderr.contains("moved"), "the run says what it moved: {stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let d = &summary["drape"];
+    assert_eq!(d["converged"], true, "{d}");
+    assert_eq!(d["failed"], false, "{d}");
+    assert_eq!(d["seams_open"], 0, "{d}");
+    assert!(summary["final_strain"].as_f64().unwrap() <= 0.11, "{summary}");
+    assert_eq!(summary["placement_moves"][0]["piece"], "back");
+    let obj = std::fs::read_to_string(dir.join("skirt.obj")).unwrap();
+    assert!(obj.lines().any(|l| l == "g front") && obj.lines().any(|l| l == "g back"), "panel groups");
+    assert!(obj.lines().filter(|l| l.starts_with("vt ")).count() > 100, "UVs");
+    assert!(dir.join("skirt.body.obj").is_file());
+    LoadedScene::load(&dir.join("skirt.toml")).unwrap();
+}
+
+/// A GarmentCode body that is not shipped: exit 2, the message listing
+/// the ones that are, from a scene and from `dress`, nothing written.
+#[test]
+fn a_missing_body_name_exits_2_listing_the_shipped_ones() {
+    let dir = temp_dir("missing");
+    std::fs::write(dir.join("s.toml"), garment_scene(&pattern("shirt_mean_specification.json"), "kind = \"garmentcode\"\nname = \"mean_everyone\"")).unwrap();
+    let out = clothbench(&dir, &["run", "s.toml", "--mcap", "r.mcap"]);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("body.name") && e.contains("mean_everyone") && e.contains("mean_all, mean_all_tpose, mean_female, mean_male"), "{e}");
+    let out = clothbench(&dir, &["dress", pattern("shirt_mean_specification.json").to_str().unwrap(), "--body", "mean_everyone", "--obj", "o.obj"]);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("--body") && e.contains("mean_all, mean_all_tpose, mean_female, mean_male, makehuman"), "{e}");
+    assert!(!dir.join("r.mcap").exists() && !dir.join("o.obj").exists(), "nothing written");
+}
+
+/// `simulation.fit_dt`: a dt twice the stability bound is lowered to fit and
+/// the steps raised to cover the same time; without it, the dt is kept (and warned of).
+#[test]
+fn a_dt_above_the_stability_bound_is_lowered_to_fit_when_asked() {
+    let text = |fit: bool| format!("{}fit_dt = {fit}\n", stiff_sheet());
+    let kept = Model::build(&from_text(&text(false))).unwrap();
+    let bound = kept.stability_bound();
+    assert!(kept.sim.dt > bound && kept.dt_lowered_from.is_none(), "dt {} against the bound {bound}", kept.sim.dt);
+    let fitted = Model::build(&from_text(&text(true))).unwrap();
+    assert_eq!(fitted.dt_lowered_from, Some(kept.sim.dt));
+    assert!(fitted.sim.dt < fitted.stability_bound(), "dt {} against the bound {}", fitted.sim.dt, fitted.stability_bound());
+    let (was, now) = (kept.sim.dt * kept.sim.steps as f64, fitted.sim.dt * fitted.sim.steps as f64);
+    assert!(now >= was && now < was + fitted.sim.dt, "{was} s simulated became {now} s");
+    // And it runs: no blow-up at the fitted dt.
+    let (_, out) = run_scene(&from_text(&text(true)), clothbench::scene::CollisionMethod::Exact, fitted.sim.steps);
+    assert!(out.summary.stable && out.summary.dt_lowered_from.is_some(), "{:?}", out.summary.blowup);
+}
+
+/// A 10×10 sheet of stiff springs at 2 ms, about twice its stability bound,
+/// its `[simulation]` table open last.
+fn stiff_sheet() -> String {
+    "description = \"stiff\"\n[[cloth]]\ngrid = [10, 10]\nspacing = 0.02\nmass = 0.001\nstretch = 200.0\nshear = 50.0\nbend = 5.0\npins = [[0, 9]]\n[simulation]\ndt = 0.002\nsteps = 50\n".into()
+}
