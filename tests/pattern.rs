@@ -518,12 +518,13 @@ fn a_seam_of_13_vertices_sewn_to_11_pairs_in_order_and_closes_to_4_mm() {
 }
 
 /// Two strips 3 cm apart in zero gravity, sewn edge to edge, at `n`
-/// vertices per side; `stiffness`: the seam's (N/m), or none given.
+/// vertices per side; `stiffness`: the seam's (N/m), or none given. The
+/// sewing speed unbounded: the seam's spring law alone closes it.
 fn sewn_strips(n: u32, stiffness: Option<f64>) -> String {
     let spacing = 0.2 / (n - 1) as f64;
     let k = stiffness.map_or(String::new(), |k| format!("stiffness = {k}\n"));
     format!(
-        "description = \"two strips sewn\"\n[simulation]\ndt = 0.0005\nsteps = 400\ngravity = [0.0, 0.0, 0.0]\n{}{}[[seam]]\na = {{ cloth = \"left\", edge = \"i_max\" }}\nb = {{ cloth = \"right\", edge = \"i0\" }}\n{k}",
+        "description = \"two strips sewn\"\n[simulation]\ndt = 0.0005\nsteps = 400\ngravity = [0.0, 0.0, 0.0]\nsewing_speed = 1e9\n{}{}[[seam]]\na = {{ cloth = \"left\", edge = \"i_max\" }}\nb = {{ cloth = \"right\", edge = \"i0\" }}\n{k}",
         grid_strip("left", [n / 2, n], spacing, [0.0, 0.0, 0.0]),
         grid_strip("right", [n / 2, n], spacing, [0.03 + spacing * (n / 2 - 1) as f64, 0.0, 0.0]),
     )

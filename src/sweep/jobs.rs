@@ -32,7 +32,8 @@ pub struct Job {
 
 /// Every job of `sweep`.
 pub fn jobs(sweep: &Sweep) -> Vec<Job> {
-    let scene_axis = sweep.axes.iter().any(|a| a.kind == AxisKind::Scene);
+    // A scene or pattern axis names each job's input itself.
+    let scene_axis = sweep.axes.iter().any(|a| matches!(a.kind, AxisKind::Scene | AxisKind::Pattern));
     let bases: Vec<Option<&PathBuf>> = if scene_axis { vec![None] } else { sweep.scenes.iter().map(Some).collect() };
     let combos: usize = sweep.axes.iter().map(|a| a.values.len()).product();
     let mut out = Vec::new();

@@ -44,6 +44,7 @@ pub enum RayFiles {
 #[serde(deny_unknown_fields)]
 struct SweepFile {
     /// Base scenes: files relative to the sweep file, or shipped scene names.
+    #[serde(default)]
     scenes: Vec<String>,
     command: SweepCommand,
     /// Steps of each run (default: each scene's).
@@ -319,7 +320,7 @@ impl Sweep {
 
     /// How many jobs the axes make.
     pub fn job_count(&self) -> usize {
-        let scenes = if self.axes.iter().any(|a| a.kind == AxisKind::Scene) { 1 } else { self.scenes.len() };
+        let scenes = if self.axes.iter().any(|a| matches!(a.kind, AxisKind::Scene | AxisKind::Pattern)) { 1 } else { self.scenes.len() };
         self.axes.iter().map(|a| a.values.len()).product::<usize>() * scenes
     }
 }
