@@ -205,6 +205,23 @@ part_garments() {
   done
 }
 
+# Issue 44: every shipped GarmentCode pattern dressed on GarmentCode's
+# mean_all (`clothbench dress`, no per-garment key) on t3 (rays on the
+# device), each to rest (up to 40 s simulated) or DRESS_TIMEOUT; its verdict
+# line and the summary JSON in results/dress-PATTERN-TECH.json.
+part_dress() {
+  for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
+    for t in ${DRESS_TECHNIQUES:-t3}; do
+      n=$(basename "$f" .json)
+      step "dress $n on $t (mean_all)"
+      timeout ${DRESS_TIMEOUT:-120} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
+      echo "rc=$?" >> results/dress-$n-$t.err
+      python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); d=s.get("drape") or {}; print(sys.argv[2], s["technique"], "rest", d.get("converged"), d.get("time_s"), "seams closed at", s.get("seams_closed_s"), "open", s["seams_open"], "strain", s["final_strain"], "inside", d.get("body_collisions"), "self-x", d.get("self_intersections"), "ms/step", s["ms_per_iteration"]["median"], "verdict", "dressed" if d.get("failed") is False else d.get("reasons"))' results/dress-$n-$t.json $n 2>&1 | tee -a "$log"
+      tail -2 results/dress-$n-$t.err | tee -a "$log"
+    done
+  done
+}
+
 # The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
 part_stability() {
   step "stability"
@@ -247,7 +264,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

@@ -184,6 +184,6 @@ mod tests {
     #[test]
     fn an_unknown_body_lists_the_named_ones() {
         let e = scene_text(&spec("mean_al")).unwrap_err().to_string();
-        assert!(e.contains("\"mean_al\"") && e.contains("mean_all, mean_all_tpose, mean_female, mean_male, makehuman"), "{e}");
+        assert!(e.contains("\"mean_al\"") && e.contains("mean_all, mean_all_apart, mean_all_tpose, mean_female, mean_male, makehuman"), "{e}");
     }
 }

@@ -245,8 +245,9 @@ struct DressArgs {
     /// A GarmentCode pattern (JSON: GarmentCode's `*_specification.json`
     /// or Garment-Pattern-Generator's older files).
     pattern: PathBuf,
-    /// The body: a GarmentCode body (mean_all, mean_all_tpose, mean_female,
-    /// mean_male), `makehuman` (in its A pose), or a scene whose [body] to take.
+    /// The body: a GarmentCode body (mean_all, mean_all_apart for trousers,
+    /// mean_all_tpose, mean_female, mean_male), `makehuman` (in its A pose),
+    /// or a scene whose [body] to take.
     #[arg(long, default_value = clothbench::scene::garmentcode_bodies::DEFAULT_NAME)]
     body: String,
     /// Technique (`clothbench techniques` lists them).

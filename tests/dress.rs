@@ -135,11 +135,11 @@ fn a_missing_body_name_exits_2_listing_the_shipped_ones() {
     let out = clothbench(&dir, &["run", "s.toml", "--mcap", "r.mcap"]);
     let e = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{e}");
-    assert!(e.contains("body.name") && e.contains("mean_everyone") && e.contains("mean_all, mean_all_tpose, mean_female, mean_male"), "{e}");
+    assert!(e.contains("body.name") && e.contains("mean_everyone") && e.contains("mean_all, mean_all_apart, mean_all_tpose, mean_female, mean_male"), "{e}");
     let out = clothbench(&dir, &["dress", pattern("shirt_mean_specification.json").to_str().unwrap(), "--body", "mean_everyone", "--obj", "o.obj"]);
     let e = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{e}");
-    assert!(e.contains("--body") && e.contains("mean_all, mean_all_tpose, mean_female, mean_male, makehuman"), "{e}");
+    assert!(e.contains("--body") && e.contains("mean_all, mean_all_apart, mean_all_tpose, mean_female, mean_male, makehuman"), "{e}");
     assert!(!dir.join("r.mcap").exists() && !dir.join("o.obj").exists(), "nothing written");
 }
 

@@ -77,13 +77,13 @@ mod tests {
 
     #[test]
     fn every_garmentcode_body_ships_and_no_smpl_one_does() {
-        assert_eq!(shipped_names(), ["mean_all", "mean_all_tpose", "mean_female", "mean_male"]);
+        assert_eq!(shipped_names(), ["mean_all", "mean_all_apart", "mean_all_tpose", "mean_female", "mean_male"]);
     }
 
     #[test]
     fn an_unknown_name_lists_the_shipped_ones() {
         let e = find("mean_al").unwrap_err();
-        assert!(e.contains("\"mean_al\"") && e.contains("mean_all, mean_all_tpose, mean_female, mean_male"), "{e}");
+        assert!(e.contains("\"mean_al\"") && e.contains("mean_all, mean_all_apart, mean_all_tpose, mean_female, mean_male"), "{e}");
     }
 
     #[test]
