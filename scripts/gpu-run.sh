@@ -209,16 +209,37 @@ part_garments() {
 # mean_all (`clothbench dress`, no per-garment key) on t3 (rays on the
 # device), each to rest (up to 40 s simulated) or DRESS_TIMEOUT; its verdict
 # line and the summary JSON in results/dress-PATTERN-TECH.json.
+dress_one() {
+  local f=$1 t=$2 n
+  n=$(basename "$f" .json)
+  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
+  echo "rc=$?" >> results/dress-$n-$t.err
+}
 part_dress() {
-  for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
-    for t in ${DRESS_TECHNIQUES:-t3}; do
+  for t in ${DRESS_TECHNIQUES:-t3}; do
+    step "dress every shipped pattern on $t (mean_all), ${DRESS_PARALLEL:-7} at once on the one GPU"
+    local k=0
+    for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
+      dress_one "$f" $t &
+      k=$((k + 1)); [ $((k % ${DRESS_PARALLEL:-7})) -eq 0 ] && wait
+    done
+    wait
+    for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
       n=$(basename "$f" .json)
-      step "dress $n on $t (mean_all)"
-      timeout ${DRESS_TIMEOUT:-120} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
-      echo "rc=$?" >> results/dress-$n-$t.err
       python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); d=s.get("drape") or {}; print(sys.argv[2], s["technique"], "rest", d.get("converged"), d.get("time_s"), "seams closed at", s.get("seams_closed_s"), "open", s["seams_open"], "strain", s["final_strain"], "inside", d.get("body_collisions"), "self-x", d.get("self_intersections"), "ms/step", s["ms_per_iteration"]["median"], "verdict", "dressed" if d.get("failed") is False else d.get("reasons"))' results/dress-$n-$t.json $n 2>&1 | tee -a "$log"
       tail -2 results/dress-$n-$t.err | tee -a "$log"
     done
+  done
+}
+
+# Issue 44's generated sample: 50 designs from GarmentCode's own generator
+# (docs/results/garmentcode-sample) dressed on the host's cores (cpu, exact),
+# SAMPLE_JOBS at once; each job's row is in results.csv as soon as it ends.
+part_sample() {
+  for f in garmentcode-sample-trousers garmentcode-sample; do
+    step "sample sweep $f (cpu, exact, ${SAMPLE_JOBS:-16} jobs at once)"
+    timeout ${SAMPLE_TIMEOUT:-500} $B sweep sweeps/$f.toml --out results/$f --jobs ${SAMPLE_JOBS:-16} 2>&1 | tail -3 | tee -a "$log"
+    python3 -c 'import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); [print(x["pattern"], "exit", x["exit_code"], "rest", x.get("drape.converged"), x.get("drape.time_s"), "open", x.get("seams_open"), "strain", x.get("final_strain"), "inside", x.get("drape.body_collisions"), "self-x", x.get("drape.self_intersections"), x["error"][:90]) for x in r]; print(sum(1 for x in r if x.get("drape.failed") == "false"), "of", len(r), "dressed")' results/$f/results.csv 2>&1 | tee -a "$log"
   done
 }
 
@@ -264,7 +285,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

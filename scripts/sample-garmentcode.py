@@ -47,7 +47,7 @@ def main():
     import numpy as np
     import pygarment as pyg
     from assets.bodies.body_params import BodyParameters
-    from assets.garment_programs.meta_garment import IncorrectElementConfiguration, MetaGarment
+    from assets.garment_programs.meta_garment import IncorrectElementConfiguration, MetaGarment, TotalLengthError
     from pattern_sampler import assert_param_combinations, has_pants
 
     random.seed(args.seed)
@@ -67,13 +67,14 @@ def main():
                 rejected["self-intersecting outline"] = rejected.get("self-intersecting outline", 0) + 1
                 continue
             pattern = garment.assembly()
-        except IncorrectElementConfiguration as e:
-            rejected[str(e)[:60]] = rejected.get(str(e)[:60], 0) + 1
+        except (IncorrectElementConfiguration, TotalLengthError) as e:
+            why = "total length exceeds the floor length" if isinstance(e, TotalLengthError) else str(e)
+            rejected[why] = rejected.get(why, 0) + 1
             continue
         folder = out / ("apart" if has_pants(design) else "straight")
         spec = folder / f"{name}_specification.json"
         spec.write_text(json.dumps(pattern.spec, indent=2))
-        row = {"design": name, "folder": folder.name, "upper": design["meta"]["upper"]["v"], "bottom": design["meta"]["bottom"]["v"], "waistband": design["meta"]["wb"]["v"], "panels": len(pattern.spec["panels"]), "mesher": "", "mesher_reason": ""}
+        row = {"design": name, "folder": folder.name, "upper": design["meta"]["upper"]["v"], "bottom": design["meta"]["bottom"]["v"], "waistband": design["meta"]["wb"]["v"], "panels": len(pattern.spec["pattern"]["panels"]), "mesher": "", "mesher_reason": ""}
         if args.mesh_check:
             row["mesher"], row["mesher_reason"] = mesh_check(spec)
         rows.append(row)

@@ -588,8 +588,13 @@ fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::techn
         bound
     );
     for m in &model.placement_moves {
+        let pushed = if m.vertices_pushed > 0 {
+            format!(", then {} vertices pushed out by up to {:.1} mm", m.vertices_pushed, m.max_push_m * 1e3)
+        } else {
+            String::new()
+        };
         eprintln!(
-            "note: panel `{}` of garment {} started inside or within the collision offset of the body: moved {:.1} mm out along [{:.2}, {:.2}, {:.2}]",
+            "note: panel `{}` of garment {} started inside or within the collision offset of the body: moved {:.1} mm out along [{:.2}, {:.2}, {:.2}]{pushed}",
             m.piece,
             m.garment,
             m.distance_m * 1e3,

@@ -20,6 +20,10 @@ pub struct PlacementMove {
     pub distance_m: f64,
     /// Unit direction it was moved along (the body's outward normal at its deepest vertex, summed over moves).
     pub direction: [f64; 3],
+    /// Vertices then pushed out one by one, where no move of the whole
+    /// panel cleared it (a collar or hood round the neck), and the farthest push, m.
+    pub vertices_pushed: usize,
+    pub max_push_m: f64,
 }
 
 /// A moved panel ends this many collision offsets clear of the body at its
@@ -29,6 +33,15 @@ const CLEARANCE_OFFSETS: f64 = 1.5;
 /// Moves of one panel at most: each along the body's normal at the deepest
 /// vertex, so a panel wrapped round a curve needs a few.
 const MAX_MOVES: usize = 16;
+
+/// Passes of vertex pushes at most.
+const PUSH_PASSES: usize = 4;
+
+/// How far the moves may take a panel in all, m (a sampled design's hood
+/// starts 9 cm inside the head: moved whole, its seams pull it back; pushed
+/// out vertex by vertex that far, it tore and blew up); past this its
+/// vertices are pushed out one by one instead.
+const MAX_PANEL_MOVE: f64 = 0.12;
 
 /// The vertex of `range` nearest the body (or deepest inside), if nearer than `offset`: (vertex, signed distance, body normal).
 fn nearest_within(asm: &Assembly, range: std::ops::Range<usize>, pose: &BodyPose, offset: f64) -> Option<(usize, f64, DVec3)> {
@@ -42,8 +55,12 @@ fn nearest_within(asm: &Assembly, range: std::ops::Range<usize>, pose: &BodyPose
 
 /// Moves every garment panel that starts nearer the body than the collision
 /// offset out along the body's normal at its deepest vertex, until it is
-/// `CLEARANCE_OFFSETS` offsets clear; returns what moved. Pieces placed by
-/// hand are left for `check_clear_of_body` to refuse.
+/// `CLEARANCE_OFFSETS` offsets clear; where `MAX_MOVES` moves of the whole
+/// panel, `MAX_PANEL_MOVE` in all, do not clear it (a panel round the neck: clearing one side pushes
+/// the other in), its vertices still too near are pushed out one by one
+/// along the body's normal (a few mm: GarmentCode puts collars 5 to 13 mm
+/// inside its body's neck). Returns what moved. Pieces placed by hand are
+/// left for `check_clear_of_body` to refuse.
 pub(super) fn move_garments_clear_of_body(scene: &LoadedScene, asm: &mut Assembly, pose: &BodyPose) -> Vec<PlacementMove> {
     let offset = scene.scene.collision.offset;
     let mut moves = Vec::new();
@@ -54,19 +71,50 @@ pub(super) fn move_garments_clear_of_body(scene: &LoadedScene, asm: &mut Assembl
         for _ in 0..MAX_MOVES {
             let Some((_, d, n)) = nearest_within(asm, range.clone(), pose, offset) else { break };
             let step = n * (CLEARANCE_OFFSETS * offset - d);
+            if (total + step).length() > MAX_PANEL_MOVE {
+                break;
+            }
             asm.x[range.clone()].iter_mut().for_each(|p| *p += step);
             total += step;
         }
-        if total != DVec3::ZERO {
+        // A push along one normal can bring a vertex near another part (an ear): a few passes.
+        let (mut vertices_pushed, mut max_push_m) = (0, 0.0f64);
+        for pass in 0..PUSH_PASSES {
+            // Each pass pushes farther: one that lands near another part is taken past it.
+            let (n, m) = push_vertices_out(asm, range.clone(), pose, offset, CLEARANCE_OFFSETS * offset * (pass + 1) as f64);
+            if n == 0 {
+                break;
+            }
+            vertices_pushed += n;
+            max_push_m = max_push_m.max(m);
+        }
+        if total != DVec3::ZERO || vertices_pushed > 0 {
             moves.push(PlacementMove {
                 piece: piece.name.clone(),
                 garment: garment.clone(),
                 distance_m: total.length(),
                 direction: total.normalize_or_zero().to_array(),
+                vertices_pushed,
+                max_push_m,
             });
         }
     }
     moves
+}
+
+/// Each vertex of `range` nearer the body than `offset` put `clearance` (m)
+/// out along the body's normal there: (how many, the farthest push, m).
+fn push_vertices_out(asm: &mut Assembly, range: std::ops::Range<usize>, pose: &BodyPose, offset: f64, clearance: f64) -> (usize, f64) {
+    let (mut count, mut farthest) = (0, 0.0f64);
+    for p in &mut asm.x[range] {
+        if let Some(q) = pose.query(*p).filter(|q| q.distance < offset) {
+            let push = clearance - q.distance;
+            *p = q.point + q.normal * clearance;
+            count += 1;
+            farthest = farthest.max(push);
+        }
+    }
+    (count, farthest)
 }
 
 /// Every piece must start at least the collision offset outside the
@@ -88,7 +136,7 @@ pub(super) fn check_clear_of_body(
             let key = if cloth.wrap.is_some() { "wrap" } else { "origin" };
             let where_ = if d < 0.0 { format!("{:.1} mm inside the body", -d * 1e3) } else { format!("only {:.1} mm from the body", d * 1e3) };
             let whose = match &cloth.garment {
-                Some(g) => format!("panel `{}` of garment {g} still starts too near the body after {MAX_MOVES} moves out", piece.name),
+                Some(g) => format!("panel `{}` of garment {g} still starts too near the body after it was moved out", piece.name),
                 None => format!("piece `{}` starts too near the body", piece.name),
             };
             let message = format!(

@@ -235,70 +235,11 @@ impl Sweep {
 
     fn axis(file: &Path, base: &Path, k: usize, a: &AxisFile, command: SweepCommand) -> Result<Axis, SweepError> {
         let field = format!("axis[{k}]");
-        let bad = |i: usize, v: &toml::Value, what: String| SweepError::invalid(file, &format!("{field}.values[{i}]"), format!("{} = {v}: {what}", a.field));
-        let kind = match a.field.as_str() {
-            "technique" => AxisKind::Technique,
-            "collision" => AxisKind::Collision,
-            "pattern" if command == SweepCommand::Dress => AxisKind::Pattern,
-            "body" if command == SweepCommand::Dress => AxisKind::Body,
-            f if command == SweepCommand::Dress => {
-                return Err(SweepError::invalid(
-                    file,
-                    &format!("{field}.field"),
-                    format!("a dress sweep varies pattern, body, technique and collision; got `{f}`"),
-                ))
-            }
-            "pattern" | "body" => {
-                return Err(SweepError::invalid(file, &format!("{field}.field"), format!("`{}` is a dress axis (command = \"dress\")", a.field)))
-            }
-            "scene" => AxisKind::Scene,
-            "size" if command == SweepCommand::Bench => AxisKind::Size,
-            "size" => return Err(SweepError::invalid(file, &format!("{field}.field"), "`size` is a bench axis (command = \"bench\")")),
-            f if command == SweepCommand::Bench && !BENCH_FIELDS.contains(&f) => {
-                return Err(SweepError::invalid(
-                    file,
-                    &format!("{field}.field"),
-                    format!("a bench sweep varies technique, size, scene and {}; got `{f}` (use command = \"run\")", BENCH_FIELDS.join(", ")),
-                ))
-            }
-            f => AxisKind::Field(f.to_string()),
-        };
+        let kind = axis_kind(file, &field, &a.field, command)?;
         let mut values = Vec::new();
         for (i, v) in a.values.iter().enumerate() {
-            let value = match &kind {
-                AxisKind::Technique => {
-                    let name = v.as_str().ok_or_else(|| bad(i, v, "expected a technique name".into()))?;
-                    crate::registry::find(name).map_err(|e| bad(i, v, e.to_string()))?;
-                    AxisValue::Text(name.into())
-                }
-                AxisKind::Collision => {
-                    let name = v.as_str().ok_or_else(|| bad(i, v, "expected exact, image or rays".into()))?;
-                    <CollisionMethod as clap::ValueEnum>::from_str(name, false).map_err(|_| bad(i, v, "expected exact, image or rays".into()))?;
-                    AxisValue::Text(name.into())
-                }
-                AxisKind::Scene => {
-                    let s = v.as_str().ok_or_else(|| bad(i, v, "expected a scene file or shipped scene name".into()))?;
-                    AxisValue::Scene(scene_path(file, base, s, &format!("{field}.values[{i}]"))?)
-                }
-                AxisKind::Pattern => {
-                    let s = v.as_str().ok_or_else(|| bad(i, v, "expected a pattern file (JSON, relative to the sweep file)".into()))?;
-                    let p = base.join(s);
-                    if !p.is_file() {
-                        return Err(bad(i, v, format!("no pattern file {}", p.display())));
-                    }
-                    AxisValue::Scene(std::fs::canonicalize(&p).unwrap_or(p))
-                }
-                AxisKind::Body => {
-                    let name = v.as_str().ok_or_else(|| bad(i, v, "expected a body name or a scene".into()))?;
-                    AxisValue::Text(name.into())
-                }
-                AxisKind::Size => {
-                    let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad(i, v, "expected a cloth side in 2..=4096 vertices".into()))?;
-                    AxisValue::Number(n as u32)
-                }
-                AxisKind::Field(path) => AxisValue::Setting(Setting::of(path, v).map_err(|e| bad(i, v, e))?),
-            };
-            values.push(value);
+            let bad = |what: String| SweepError::invalid(file, &format!("{field}.values[{i}]"), format!("{} = {v}: {what}", a.field));
+            values.push(axis_value(file, base, &kind, v, &format!("{field}.values[{i}]"), bad)?);
         }
         if let Some(pattern) = &a.glob {
             let ext = match kind {
@@ -323,6 +264,60 @@ impl Sweep {
         let scenes = if self.axes.iter().any(|a| matches!(a.kind, AxisKind::Scene | AxisKind::Pattern)) { 1 } else { self.scenes.len() };
         self.axes.iter().map(|a| a.values.len()).product::<usize>() * scenes
     }
+}
+
+/// What an axis named `name` varies, for `command`.
+fn axis_kind(file: &Path, field: &str, name: &str, command: SweepCommand) -> Result<AxisKind, SweepError> {
+    let refuse = |message: String| Err(SweepError::invalid(file, &format!("{field}.field"), message));
+    Ok(match name {
+        "technique" => AxisKind::Technique,
+        "collision" => AxisKind::Collision,
+        "pattern" if command == SweepCommand::Dress => AxisKind::Pattern,
+        "body" if command == SweepCommand::Dress => AxisKind::Body,
+        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, technique and collision; got `{f}`")),
+        "pattern" | "body" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
+        "scene" => AxisKind::Scene,
+        "size" if command == SweepCommand::Bench => AxisKind::Size,
+        "size" => return refuse("`size` is a bench axis (command = \"bench\")".into()),
+        f if command == SweepCommand::Bench && !BENCH_FIELDS.contains(&f) => {
+            return refuse(format!("a bench sweep varies technique, size, scene and {}; got `{f}` (use command = \"run\")", BENCH_FIELDS.join(", ")))
+        }
+        f => AxisKind::Field(f.to_string()),
+    })
+}
+
+/// One value of an axis of `kind`, checked as its command will take it (`at`: its place in the file).
+fn axis_value(file: &Path, base: &Path, kind: &AxisKind, v: &toml::Value, at: &str, bad: impl Fn(String) -> SweepError) -> Result<AxisValue, SweepError> {
+    Ok(match kind {
+        AxisKind::Technique => {
+            let name = v.as_str().ok_or_else(|| bad("expected a technique name".into()))?;
+            crate::registry::find(name).map_err(|e| bad(e.to_string()))?;
+            AxisValue::Text(name.into())
+        }
+        AxisKind::Collision => {
+            let name = v.as_str().ok_or_else(|| bad("expected exact, image or rays".into()))?;
+            <CollisionMethod as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected exact, image or rays".into()))?;
+            AxisValue::Text(name.into())
+        }
+        AxisKind::Scene => {
+            let s = v.as_str().ok_or_else(|| bad("expected a scene file or shipped scene name".into()))?;
+            AxisValue::Scene(scene_path(file, base, s, at)?)
+        }
+        AxisKind::Pattern => {
+            let s = v.as_str().ok_or_else(|| bad("expected a pattern file (JSON, relative to the sweep file)".into()))?;
+            let p = base.join(s);
+            if !p.is_file() {
+                return Err(bad(format!("no pattern file {}", p.display())));
+            }
+            AxisValue::Scene(std::fs::canonicalize(&p).unwrap_or(p))
+        }
+        AxisKind::Body => AxisValue::Text(v.as_str().ok_or_else(|| bad("expected a body name or a scene".into()))?.into()),
+        AxisKind::Size => {
+            let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad("expected a cloth side in 2..=4096 vertices".into()))?;
+            AxisValue::Number(n as u32)
+        }
+        AxisKind::Field(path) => AxisValue::Setting(Setting::of(path, v).map_err(bad)?),
+    })
 }
 
 /// A scene named in a sweep: a file relative to the sweep file, or a shipped scene.
