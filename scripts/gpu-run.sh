@@ -235,12 +235,22 @@ part_dress() {
 # Issue 44's generated sample: 50 designs from GarmentCode's own generator
 # (docs/results/garmentcode-sample) dressed on the host's cores (cpu, exact),
 # SAMPLE_JOBS at once; each job's row is in results.csv as soon as it ends.
+cpu_sweep() {
+  local f=$1 limit=$2
+  step "cpu sweep $f (${SAMPLE_JOBS:-16} jobs at once, ${limit}s)"
+  timeout "$limit" $B sweep sweeps/$f.toml --out results/$f --jobs ${SAMPLE_JOBS:-16} 2>&1 | tail -3 | tee -a "$log"
+  python3 -c 'import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); [print(x["pattern"], x.get("body",""), x.get("collision",""), "exit", x["exit_code"], "rest", x.get("drape.converged"), x.get("drape.time_s"), "closed", x.get("seams_closed_s"), "open", x.get("seams_open"), "strain", x.get("final_strain"), "inside", x.get("drape.body_collisions"), "self-x", x.get("drape.self_intersections"), x["error"][:90]) for x in r]; print(sum(1 for x in r if x.get("drape.failed") == "false"), "of", len(r), "dressed")' results/$f/results.csv 2>&1 | tee -a "$log"
+}
 part_sample() {
-  for f in garmentcode-sample-trousers garmentcode-sample; do
-    step "sample sweep $f (cpu, exact, ${SAMPLE_JOBS:-16} jobs at once)"
-    timeout ${SAMPLE_TIMEOUT:-500} $B sweep sweeps/$f.toml --out results/$f --jobs ${SAMPLE_JOBS:-16} 2>&1 | tail -3 | tee -a "$log"
-    python3 -c 'import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); [print(x["pattern"], "exit", x["exit_code"], "rest", x.get("drape.converged"), x.get("drape.time_s"), "open", x.get("seams_open"), "strain", x.get("final_strain"), "inside", x.get("drape.body_collisions"), "self-x", x.get("drape.self_intersections"), x["error"][:90]) for x in r]; print(sum(1 for x in r if x.get("drape.failed") == "false"), "of", len(r), "dressed")' results/$f/results.csv 2>&1 | tee -a "$log"
-  done
+  cpu_sweep garmentcode-sample-trousers ${SAMPLE_TROUSERS_TIMEOUT:-150}
+  cpu_sweep garmentcode-sample ${SAMPLE_TIMEOUT:-400}
+}
+
+# The shipped patterns on mean_all and on the MakeHuman body (a_pose) by
+# exact and rays, on the host's cores (issue 44's aims).
+part_shipped() {
+  sed 's/^field = "collision"$/field = "body"\nvalues = ["mean_all", "makehuman"]\n\n[[axis]]\nfield = "collision"/' sweeps/garmentcode-dress.toml | sed 's/^command = "dress"$/command = "dress"\nmax_time = 8.0/' > sweeps/.gpu-shipped.toml
+  cpu_sweep .gpu-shipped ${SHIPPED_TIMEOUT:-500}
 }
 
 # The f64 reference at 2048x2048 alone outlasts the limit: the big case at 1024.
@@ -285,7 +295,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

@@ -684,12 +684,11 @@ fn dress(args: DressArgs) -> Result<i32> {
     let _ = std::fs::remove_dir_all(&scratch);
     let (code, drape) = ran?;
     let Some(d) = drape else { return Ok(code) };
-    if !args.json {
-        if d.failed {
-            eprintln!("NOT dressed: {}: {}", args.pattern.display(), d.reasons.join("; "));
-        } else {
-            eprintln!("dressed: {} at rest at {:.2} s, every seam closed", args.pattern.display(), d.time_s);
-        }
+    // On stderr with --json too: a sweep's row keeps the last line as its error.
+    if d.failed {
+        eprintln!("NOT dressed: {}: {}", args.pattern.display(), d.reasons.join("; "));
+    } else {
+        eprintln!("dressed: {} at rest at {:.2} s, every seam closed", args.pattern.display(), d.time_s);
     }
     Ok(if code == 0 && d.failed { clothbench::exit::Exit::NotDressed.code() } else { code })
 }
