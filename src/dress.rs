@@ -46,6 +46,7 @@ pub struct DressSpec {
     pub body: String,
     pub collision: CollisionMethod,
     pub fabric: Fabric,
+    pub sewing: scene::Sewing,
     /// Simulated seconds to wait for rest at most.
     pub max_time_s: f64,
 }
@@ -142,6 +143,7 @@ density = {density}
 edge_length = {edge_length}
 seam_stiffness = {seam_stiffness}
 seam_tolerance = 0.004
+sewing = "{sewing}"
 "#,
         description = quoted(&format!("{stem} dressed on {} by clothbench dress", spec.body)),
         max = spec.max_time_s,
@@ -153,6 +155,10 @@ seam_tolerance = 0.004
         density = f.density,
         edge_length = f.edge_length,
         seam_stiffness = SEAM_STIFFNESS,
+        sewing = match spec.sewing {
+            scene::Sewing::Forces => "forces",
+            scene::Sewing::Collapse => "collapse",
+        },
     ))
 }
 
@@ -162,7 +168,7 @@ mod tests {
 
     fn spec(body: &str) -> DressSpec {
         let pattern = scene::scenes_dir().join("garmentcode/skirt_2_panels.json");
-        DressSpec { pattern, body: body.into(), collision: CollisionMethod::Exact, fabric: FABRIC, max_time_s: MAX_TIME_S }
+        DressSpec { pattern, body: body.into(), collision: CollisionMethod::Exact, fabric: FABRIC, sewing: scene::Sewing::Forces, max_time_s: MAX_TIME_S }
     }
 
     #[test]

@@ -266,6 +266,10 @@ struct DressArgs {
     /// Simulated seconds to wait for rest at most.
     #[arg(long, default_value_t = clothbench::dress::MAX_TIME_S)]
     max_time: f64,
+    /// How the stitches are sewn: the paper's seaming forces, or collapsed
+    /// at the start as GarmentCode's mesher does (the cloth relaxed into place).
+    #[arg(long, value_enum, default_value = "forces")]
+    sewing: clothbench::scene::Sewing,
     /// Print one JSON object with the summary (its `drape` the verdict) on stdout.
     #[arg(long)]
     json: bool,
@@ -603,6 +607,12 @@ fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::techn
             m.direction[2]
         );
     }
+    if let Some(c) = &model.collapsed_start {
+        eprintln!(
+            "note: {} seam constraints collapsed at the start (GarmentCode's), relaxed in {} sweeps: strain {:.3}, {} vertices nearer the body than the offset",
+            c.constraints, c.sweeps, c.max_strain, c.near_body
+        );
+    }
     if let Some(was) = model.dt_lowered_from {
         eprintln!(
             "note: dt lowered from {was} s to {} s, {:.0}% of the stability bound (simulation.fit_dt); {} steps cover the same time",
@@ -640,6 +650,7 @@ fn dress(args: DressArgs) -> Result<i32> {
         body: args.body.clone(),
         collision: args.collision,
         fabric: clothbench::dress::FABRIC,
+        sewing: args.sewing,
         max_time_s: args.max_time,
     };
     let text = clothbench::dress::scene_text(&spec)?;

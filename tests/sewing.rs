@@ -50,3 +50,34 @@ fn the_same_seam_unbounded_slams() {
     let (top, _, _) = speeds(&wide_gap(1e9), 1);
     assert!(top[0] > 10.0, "step 1 unbounded: only {} m/s", top[0]);
 }
+
+/// GarmentCode's start (`[[seam]] collapse`): the two strips 0.10 m apart
+/// start sewn, each pair one point, the strips relaxed into place within
+/// τ (they move, nothing stretches past it), and stay sewn and stable, the
+/// strain they start with released at under 2 m/s (with velocity
+/// modification on: the relaxation leaves springs up to (1 + τ) L).
+#[test]
+fn a_collapsed_seam_starts_sewn_within_the_strain_limit() {
+    let text = wide_gap(1.0)
+        .replace("velocity_passes = 0\n", "")
+        .replace("[0.70, 0.0, 0.0]", "[0.35, 0.0, 0.0]")
+        .replace("b = { cloth = \"b\", edge = \"i0\" }\n", "b = { cloth = \"b\", edge = \"i0\" }\ncollapse = true\n");
+    let model = Model::build(&from_text(&text)).unwrap();
+    let start = model.collapsed_start.clone().expect("a collapsed start");
+    let s = model.initial_state();
+    assert!(s.seam_closed.iter().all(|c| *c), "every seam constraint starts closed");
+    for p in &model.seams {
+        assert!((s.x[p.a as usize] - s.x[p.b as usize]).length() < 1e-12, "pair {}-{} starts apart", p.a, p.b);
+    }
+    assert!(start.max_strain <= model.sim.tau + 2e-3, "{start:?}");
+    // The strips each moved about 5 cm towards the seam, as a whole.
+    let mean_x = |piece: usize| {
+        let p = &model.pieces[piece];
+        (p.first..p.first + p.count).map(|v| s.x[v as usize].x).sum::<f64>() / p.count as f64
+    };
+    let moved = [(mean_x(0) - 0.125).abs(), (mean_x(1) - 0.475).abs()];
+    assert!(moved.iter().all(|m| *m > 0.03 && *m < 0.08), "the strips moved {moved:?} m");
+    let (top, closed, pairs) = speeds(&text, 300);
+    assert_eq!(closed, pairs);
+    assert!(top.iter().all(|v| v.is_finite() && *v < 2.0), "a vertex reached {} m/s", top.iter().cloned().fold(0.0, f64::max));
+}

@@ -1,6 +1,7 @@
 //! The immutable cloth model built from a scene, the mutable state, and the
 //! per-spring / per-vertex arithmetic every technique shares.
 
+pub mod collapse;
 mod pieces;
 pub mod placement;
 pub mod plan;
@@ -141,6 +142,10 @@ pub struct Model {
     pub view_axis: usize,
     /// Garment panels moved out to start clear of the body (`placement`).
     pub placement_moves: Vec<placement::PlacementMove>,
+    /// The seam flags that start closed (`[[seam]] collapse`: GarmentCode's start).
+    pub initial_seam_closed: Vec<bool>,
+    /// What the collapsed start did, where a seam asked for it.
+    pub collapsed_start: Option<collapse::CollapsedStart>,
     /// The scene's dt when `simulation.fit_dt` lowered it to `sim.dt`, s.
     pub dt_lowered_from: Option<f64>,
 }
@@ -277,7 +282,7 @@ impl Model {
             placement::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
         Self::check_pieces_apart(scene, &asm, &piece_error)?;
-        let pieces::Assembly { pieces, x, mass, damping, pinned, flat, mut springs, triangles, edges } = asm;
+        let pieces::Assembly { pieces, mut x, mass, damping, pinned, flat, mut springs, triangles, edges } = asm;
         // Springs with zero stiffness do nothing: leave them out.
         springs.retain(|s| s.k > 0.0);
         let nv = x.len();
@@ -286,6 +291,11 @@ impl Model {
         let (limited_springs, limit_colour_offsets) = limited_springs_by_class(&springs, &pinned, &limit_offsets, &limit_links);
         let inv_mass: Vec<f64> = mass.iter().zip(&pinned).map(|(m, p)| if *p { 0.0 } else { 1.0 / m }).collect();
         let Seams { pairs: seams, slides: seam_slides, groups: weld_groups, group_of: weld_group_of } = pieces::seams(scene, &pieces, &outlines, &x, &mass);
+        let cloth = collapse::Cloth { limited: &limited_springs, inv_mass: &inv_mass, mass: &mass, pairs: &seams, slides: &seam_slides, groups: &weld_groups };
+        let collapse_seam = |s: u32| sc.seams.get(s as usize).is_some_and(|s| s.collapse);
+        let pose_for_collapse = body.is_present().then_some(&pose);
+        let (initial_seam_closed, collapsed_start) =
+            collapse::sew_at_start(&cloth, &mut x, collapse_seam, pose_for_collapse, sc.simulation.tau, sc.collision.offset);
         Ok(Model {
             scene: scene.clone(),
             sim: sc.simulation.clone(),
@@ -312,6 +322,8 @@ impl Model {
             view_axis: sc.collision.view_axis.map_or_else(|| pose.view_axis(), |a| a as usize),
             body,
             placement_moves,
+            initial_seam_closed,
+            collapsed_start,
             dt_lowered_from: None,
         }
         .with_dt_fitted())
@@ -435,7 +447,7 @@ impl Model {
     }
 
     pub fn initial_state(&self) -> State {
-        let seam_closed = vec![false; self.seams.len() + self.seam_slides.len()];
+        let seam_closed = self.initial_seam_closed.clone();
         State { x: self.rest_positions.clone(), v: vec![DVec3::ZERO; self.vertex_count()], time: 0.0, step: 0, seam_closed }
     }
 

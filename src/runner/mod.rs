@@ -155,6 +155,9 @@ pub struct RunSummary {
     /// The scene's dt, s, when `simulation.fit_dt` lowered it to `dt` to fit the stability bound.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dt_lowered_from: Option<f64>,
+    /// The collapsed start (GarmentCode's), where seams asked for it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collapsed_start: Option<crate::model::collapse::CollapsedStart>,
     /// Garment panels moved out at the start to begin clear of the body.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub placement_moves: Vec<crate::model::placement::PlacementMove>,
@@ -523,6 +526,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         dt: model.sim.dt,
         stability_bound_s: model.stability_bound(),
         placement_moves: model.placement_moves.clone(),
+        collapsed_start: model.collapsed_start.clone(),
         dt_lowered_from: model.dt_lowered_from,
         steps_requested: end.steps_requested,
         steps: state.step,

@@ -43,9 +43,22 @@ pub struct GarmentSpec {
     pub seam_stiffness: Option<f64>,
     #[serde(default = "default_seam_tolerance")]
     pub seam_tolerance: f64,
+    /// How the stitches are sewn: `forces` (the paper's seaming forces pull
+    /// each gap shut) or `collapse` (GarmentCode's start: each stitched pair
+    /// one point from the first step, the cloth relaxed into place).
+    #[serde(default)]
+    pub sewing: Sewing,
     /// Per panel (by its name in the file): what differs from the above.
     #[serde(default)]
     pub panels: BTreeMap<String, PanelMaterial>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Sewing {
+    #[default]
+    Forces,
+    Collapse,
 }
 
 /// A panel's own material, where it differs from its garment's.
@@ -146,6 +159,7 @@ impl Scene {
                 tolerance: g.seam_tolerance,
                 reverse: st.reverse,
                 match_vertices: true,
+                collapse: g.sewing == Sewing::Collapse,
             });
         }
     }

@@ -11,7 +11,7 @@ pub mod garmentcode_bodies;
 mod pattern;
 pub mod set;
 
-pub use garment::{GarmentSpec, PanelMaterial};
+pub use garment::{GarmentSpec, PanelMaterial, Sewing};
 pub use pattern::{PatternSpec, WrapSpec};
 
 use serde::{Deserialize, Serialize};
@@ -485,6 +485,12 @@ pub struct Seam {
     /// segment (model::SeamSlide).
     #[serde(default = "yes")]
     pub match_vertices: bool,
+    /// Start sewn, as GarmentCode's mesher does: every pair collapsed into
+    /// one point at the mean of its two positions before the first step,
+    /// the cloth then relaxed into place (model::collapse). `false`: the
+    /// seam pulls its gap shut (the paper's seaming forces).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub collapse: bool,
 }
 
 /// 5 m/s: a seam of a hand-placed skirt sewn under gravity closes round

@@ -113,6 +113,7 @@ impl Job {
                 body: self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
                 collision,
                 fabric: crate::dress::FABRIC,
+                sewing: crate::scene::Sewing::Forces,
                 max_time_s: self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
             };
             let file = self.scene.display().to_string();
