@@ -51,10 +51,11 @@ fn the_same_seam_unbounded_slams() {
     assert!(top[0] > 10.0, "step 1 unbounded: only {} m/s", top[0]);
 }
 
-/// GarmentCode's start (`[[seam]] collapse`): the two strips 0.10 m apart
-/// start sewn, each pair one point, the strips relaxed into place within
-/// τ (they move, nothing stretches past it), and stay sewn and stable, the
-/// strain they start with released at under 2 m/s (with velocity
+/// GarmentCode's start (`[[seam]] collapse`): the two strips 0.45 m apart
+/// start sewn, each pair one point near the mean of its two (x = 0.475 m),
+/// the strips relaxed into place within τ (each carried most of the 0.225 m
+/// towards it, nothing stretched past (1 + τ) L), and stay sewn and stable,
+/// the strain they start with released at under 2 m/s (with velocity
 /// modification on: the relaxation leaves springs up to (1 + τ) L).
 #[test]
 fn a_collapsed_seam_starts_sewn_within_the_strain_limit() {
@@ -70,14 +71,37 @@ fn a_collapsed_seam_starts_sewn_within_the_strain_limit() {
         assert!((s.x[p.a as usize] - s.x[p.b as usize]).length() < 1e-12, "pair {}-{} starts apart", p.a, p.b);
     }
     assert!(start.max_strain <= model.sim.tau + 2e-3, "{start:?}");
-    // The strips each moved about 5 cm towards the seam, as a whole.
+    for p in &model.seams {
+        // The relaxation moves the collapsed points with the cloth, a little.
+        assert!((s.x[p.a as usize].x - 0.475).abs() < 0.005, "pair {} at x = {}", p.a, s.x[p.a as usize].x);
+    }
+    // The strips each moved most of the way towards the seam, as a whole.
     let mean_x = |piece: usize| {
         let p = &model.pieces[piece];
         (p.first..p.first + p.count).map(|v| s.x[v as usize].x).sum::<f64>() / p.count as f64
     };
-    let moved = [(mean_x(0) - 0.125).abs(), (mean_x(1) - 0.475).abs()];
-    assert!(moved.iter().all(|m| *m > 0.03 && *m < 0.08), "the strips moved {moved:?} m");
+    let moved = [mean_x(0) - 0.125, 0.825 - mean_x(1)];
+    assert!(moved.iter().all(|m| *m > 0.10 && *m <= 0.225), "the strips moved {moved:?} m");
     let (top, closed, pairs) = speeds(&text, 300);
     assert_eq!(closed, pairs);
     assert!(top.iter().all(|v| v.is_finite() && *v < 2.0), "a vertex reached {} m/s", top.iter().cloned().fold(0.0, f64::max));
+}
+
+/// The case: gc-shirt without velocity modification. Unbounded, its
+/// seams throw a vertex at 656 m/s on step 1 (a blow-up); bounded at the
+/// default sewing speed, 100 steps run stable.
+#[test]
+fn gc_shirt_without_velocity_modification_does_not_blow_up_at_step_1() {
+    let run = |speed: Option<f64>| {
+        let mut loaded = load("gc-shirt");
+        loaded.scene.simulation.velocity_passes = 0;
+        if let Some(s) = speed {
+            loaded.scene.simulation.sewing_speed = s;
+        }
+        run_scene(&loaded, clothbench::scene::CollisionMethod::Exact, 100).1.summary
+    };
+    let unbounded = run(Some(1e9));
+    assert!(!unbounded.stable && unbounded.steps == 0, "unbounded: {:?}", unbounded.blowup);
+    let bounded = run(None);
+    assert!(bounded.stable && bounded.steps == 100, "bounded: {:?}", bounded.blowup);
 }

@@ -300,5 +300,27 @@ fn a_dress_sweep_dresses_every_pattern_a_glob_finds_and_tables_the_verdicts() {
     // A dress axis in a run sweep, and a scene field in a dress sweep, are refused.
     std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001]\n").unwrap();
     let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
-    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, technique and collision"), "{err}");
+    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, sewing, technique and collision"), "{err}");
+    // A sewing axis is passed down to each job.
+    std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"pattern\"\nvalues = [\"patterns/skirt_2_panels.json\"]\n[[axis]]\nfield = \"sewing\"\nvalues = [\"forces\", \"collapse\"]\n").unwrap();
+    let (code, plan, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+    assert!(code == 0 && plan.starts_with("2 jobs") && plan.contains("--sewing collapse"), "{plan}{err}");
+}
+
+/// Every shipped sweep file (sweeps/) is valid as it is: its plan lists its
+/// jobs, every value checked, nothing run.
+#[test]
+fn every_shipped_sweep_file_plans() {
+    let dir = clothbench::scene::project_root().join("sweeps");
+    let files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml") && !p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(files.len() >= 4, "{files:?}");
+    for f in &files {
+        let (code, out, err) = clothbench(&["sweep", f.to_str().unwrap(), "--plan"], &[]);
+        assert_eq!(code, 0, "{}: {err}", f.display());
+        assert!(out.contains(" jobs ("), "{}: {out}", f.display());
+    }
 }

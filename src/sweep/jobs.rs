@@ -15,8 +15,9 @@ pub struct Job {
     pub scene: PathBuf,
     pub technique: String,
     pub collision: Option<String>,
-    /// Dress: the body (`--body`; default dress's).
+    /// Dress: the body (`--body`; default dress's) and the sewing (`--sewing`).
     pub body: Option<String>,
+    pub sewing: Option<String>,
     pub size: Option<u32>,
     pub settings: Vec<Setting>,
     /// (axis name, value label) per axis, with `scene` first where the base scenes vary.
@@ -60,6 +61,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
         technique: "cpu".into(),
         collision: None,
         body: None,
+        sewing: None,
         size: None,
         settings: Vec::new(),
         values: Vec::new(),
@@ -78,6 +80,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
         match (v, &axis.kind) {
             (AxisValue::Text(t), AxisKind::Technique) => j.technique = t.clone(),
             (AxisValue::Text(t), AxisKind::Body) => j.body = Some(t.clone()),
+            (AxisValue::Text(t), AxisKind::Sewing) => j.sewing = Some(t.clone()),
             (AxisValue::Text(t), _) => j.collision = Some(t.clone()),
             (AxisValue::Scene(p), _) => j.scene = p.clone(),
             (AxisValue::Number(n), _) => j.size = Some(*n),
@@ -113,7 +116,8 @@ impl Job {
                 body: self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
                 collision,
                 fabric: crate::dress::FABRIC,
-                sewing: crate::scene::Sewing::Forces,
+                // The spec checked the name.
+                sewing: self.sewing.as_deref().and_then(|s| <crate::scene::Sewing as clap::ValueEnum>::from_str(s, false).ok()).unwrap_or_default(),
                 max_time_s: self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
             };
             let file = self.scene.display().to_string();
@@ -161,6 +165,9 @@ impl Job {
                 }
                 if let Some(b) = &self.body {
                     a.extend(["--body".into(), b.clone()]);
+                }
+                if let Some(s) = &self.sewing {
+                    a.extend(["--sewing".into(), s.clone()]);
                 }
                 if let Some(t) = self.max_time {
                     a.extend(["--max-time".into(), t.to_string()]);

@@ -92,6 +92,8 @@ pub enum AxisKind {
     Pattern,
     /// Dress only: the body to dress on (`clothbench dress --body`).
     Body,
+    /// Dress only: `forces` or `collapse` (`clothbench dress --sewing`).
+    Sewing,
     /// Bench only: the square cloth's side, vertices.
     Size,
     /// A scene field by dotted path.
@@ -227,8 +229,18 @@ impl Sweep {
             ray: raw.ray.clone(),
             axes,
         };
-        for job in super::jobs::jobs(&sweep) {
-            job.effective_scene().map_err(|e| SweepError::invalid(file, "axis", format!("job {} ({}): {e}", job.index + 1, job.label())))?;
+        // A pattern that does not load is its own job's row (exit 2), not
+        // the sweep's end: a folder of patterns may hold a bad one. What the
+        // sweep file itself names is checked: each body.
+        for (k, axis) in sweep.axes.iter().enumerate().filter(|(_, a)| a.kind == AxisKind::Body) {
+            for (i, v) in axis.values.iter().enumerate() {
+                let name = v.label();
+                let known = crate::dress::body_names().contains(&name) || scene::resolve(&name).is_file();
+                if !known {
+                    let message = format!("body = \"{name}\": expected one of {} or a scene", crate::dress::body_names().join(", "));
+                    return Err(SweepError::invalid(file, &format!("axis[{k}].values[{i}]"), message));
+                }
+            }
         }
         Ok(sweep)
     }
@@ -274,8 +286,9 @@ fn axis_kind(file: &Path, field: &str, name: &str, command: SweepCommand) -> Res
         "collision" => AxisKind::Collision,
         "pattern" if command == SweepCommand::Dress => AxisKind::Pattern,
         "body" if command == SweepCommand::Dress => AxisKind::Body,
-        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, technique and collision; got `{f}`")),
-        "pattern" | "body" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
+        "sewing" if command == SweepCommand::Dress => AxisKind::Sewing,
+        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, sewing, technique and collision; got `{f}`")),
+        "pattern" | "body" | "sewing" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
         "scene" => AxisKind::Scene,
         "size" if command == SweepCommand::Bench => AxisKind::Size,
         "size" => return refuse("`size` is a bench axis (command = \"bench\")".into()),
@@ -312,6 +325,11 @@ fn axis_value(file: &Path, base: &Path, kind: &AxisKind, v: &toml::Value, at: &s
             AxisValue::Scene(std::fs::canonicalize(&p).unwrap_or(p))
         }
         AxisKind::Body => AxisValue::Text(v.as_str().ok_or_else(|| bad("expected a body name or a scene".into()))?.into()),
+        AxisKind::Sewing => {
+            let name = v.as_str().ok_or_else(|| bad("expected forces or collapse".into()))?;
+            <crate::scene::Sewing as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected forces or collapse".into()))?;
+            AxisValue::Text(name.into())
+        }
         AxisKind::Size => {
             let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad("expected a cloth side in 2..=4096 vertices".into()))?;
             AxisValue::Number(n as u32)
