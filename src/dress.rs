@@ -38,6 +38,13 @@ pub struct Fabric {
 /// mean_female where this closes them (measured, docs/results/dress.md).
 pub const SEAM_STIFFNESS: f64 = 10.0;
 
+impl DressSpec {
+    /// `pattern` on `body` with the shipped fabric.
+    pub fn new(pattern: PathBuf, body: String, collision: CollisionMethod, sewing: scene::Sewing, max_time_s: f64) -> Self {
+        Self { pattern, body, collision, fabric: FABRIC, sewing, max_time_s }
+    }
+}
+
 /// What to dress, and on what.
 #[derive(Debug, Clone)]
 pub struct DressSpec {
@@ -168,7 +175,7 @@ mod tests {
 
     fn spec(body: &str) -> DressSpec {
         let pattern = scene::scenes_dir().join("garmentcode/skirt_2_panels.json");
-        DressSpec { pattern, body: body.into(), collision: CollisionMethod::Exact, fabric: FABRIC, sewing: scene::Sewing::Forces, max_time_s: MAX_TIME_S }
+        DressSpec::new(pattern, body.into(), CollisionMethod::Exact, scene::Sewing::Forces, MAX_TIME_S)
     }
 
     #[test]

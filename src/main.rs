@@ -645,14 +645,7 @@ fn dress(args: DressArgs) -> Result<i32> {
     if !(args.max_time.is_finite() && args.max_time > 0.0) {
         bail!("--max-time: expected simulated seconds > 0, got {}", args.max_time);
     }
-    let spec = clothbench::dress::DressSpec {
-        pattern: args.pattern.clone(),
-        body: args.body.clone(),
-        collision: args.collision,
-        fabric: clothbench::dress::FABRIC,
-        sewing: args.sewing,
-        max_time_s: args.max_time,
-    };
+    let spec = clothbench::dress::DressSpec::new(args.pattern.clone(), args.body.clone(), args.collision, args.sewing, args.max_time);
     let text = clothbench::dress::scene_text(&spec)?;
     let stem = args.pattern.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "garment".into());
     let obj = args.obj.clone().unwrap_or_else(|| PathBuf::from(format!("{stem}.dressed.obj")));

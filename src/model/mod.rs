@@ -333,8 +333,12 @@ impl Model {
     /// stability bound where it is above it, and the steps raised to cover
     /// the same simulated time.
     fn with_dt_fitted(mut self) -> Model {
+        if !self.sim.fit_dt {
+            // The bound's power iteration is 200 sweeps of the springs: only where asked.
+            return self;
+        }
         let bound = self.stability_bound();
-        if self.sim.fit_dt && self.sim.dt > bound {
+        if self.sim.dt > bound {
             let duration = self.sim.dt * self.sim.steps as f64;
             self.dt_lowered_from = Some(self.sim.dt);
             self.sim.dt = DT_FIT_SHARE * bound;

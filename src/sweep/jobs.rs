@@ -105,21 +105,17 @@ impl Job {
     /// validated; a dress job's, the scene `clothbench dress` makes of its pattern.
     pub fn effective_scene(&self) -> Result<LoadedScene, SceneError> {
         if self.command == SweepCommand::Dress {
-            // The spec checked the name; dress's default otherwise.
-            let collision = self
-                .collision
-                .as_deref()
-                .and_then(|c| <crate::scene::CollisionMethod as clap::ValueEnum>::from_str(c, false).ok())
-                .unwrap_or(crate::scene::CollisionMethod::Exact);
-            let spec = crate::dress::DressSpec {
-                pattern: self.scene.clone(),
-                body: self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
-                collision,
-                fabric: crate::dress::FABRIC,
-                // The spec checked the name.
-                sewing: self.sewing.as_deref().and_then(|s| <crate::scene::Sewing as clap::ValueEnum>::from_str(s, false).ok()).unwrap_or_default(),
-                max_time_s: self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
-            };
+            // The spec checked the names; dress's defaults otherwise.
+            fn named<T: clap::ValueEnum>(name: Option<&str>) -> Option<T> {
+                name.and_then(|n| T::from_str(n, false).ok())
+            }
+            let spec = crate::dress::DressSpec::new(
+                self.scene.clone(),
+                self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
+                named(self.collision.as_deref()).unwrap_or(crate::scene::CollisionMethod::Exact),
+                named(self.sewing.as_deref()).unwrap_or_default(),
+                self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
+            );
             let file = self.scene.display().to_string();
             let text =
                 crate::dress::scene_text(&spec).map_err(|e| SceneError { file: file.clone(), line: None, field: "(dress)".into(), message: e.to_string() })?;
