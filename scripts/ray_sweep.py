@@ -21,17 +21,43 @@ import time
 NO_RAY = 3
 
 
-def run_job(job):
+def run_once(job, timeout_s):
+    """One try of the job's process: its exit code, or the signal that ended it, or the time limit."""
     env = dict(os.environ)
     env.update(job["env"])
     t0 = time.time()
+    out = {"exit_code": None, "signal": None, "timed_out": False}
     try:
-        p = subprocess.run(job["argv"], capture_output=True, text=True, env=env)
-        out = {"exit_code": p.returncode, "stdout": p.stdout[-2_000_000:], "stderr": p.stderr[-20_000:]}
+        p = subprocess.run(job["argv"], capture_output=True, text=True, env=env, timeout=timeout_s)
+        if p.returncode < 0:
+            out["signal"] = -p.returncode
+        else:
+            out["exit_code"] = p.returncode
+        out.update(stdout=p.stdout[-2_000_000:], stderr=p.stderr[-20_000:])
+    except subprocess.TimeoutExpired as e:
+        text = lambda b: (b.decode(errors="replace") if isinstance(b, bytes) else (b or ""))
+        out.update(timed_out=True, timeout_s=timeout_s, stdout=text(e.stdout)[-2_000_000:], stderr=text(e.stderr)[-20_000:])
     except OSError as e:
-        out = {"exit_code": None, "stdout": "", "stderr": f"cannot start {job['argv'][0]} on {os.uname().nodename}: {e}"}
-    out["index"] = job["index"]
+        out.update(stdout="", stderr=f"cannot start {job['argv'][0]} on {os.uname().nodename}: {e}")
     out["wall_s"] = time.time() - t0
+    return out
+
+
+def run_job(job, retries, retried_exit_codes, timeout_s):
+    """The job to a result: a process killed by a signal, or ending with a
+    retried exit code (a device or I/O failure), runs again, up to `retries`
+    times (clothbench's rule, src/sweep/results.rs: JobResult::worth_retrying)."""
+    earlier = []
+    while True:
+        out = run_once(job, timeout_s)
+        worth = not out["timed_out"] and (out["signal"] is not None or out["exit_code"] in retried_exit_codes)
+        if not worth or len(earlier) >= retries:
+            break
+        last = (out["stderr"].strip().splitlines() or [""])[-1]
+        earlier.append({"exit_code": out["exit_code"], "signal": out["signal"], "error": last, "wall_s": out["wall_s"]})
+    out["earlier_tries"] = earlier
+    out["index"] = job["index"]
+    out["node"] = os.uname().nodename
     record = job.get("record")
     if record and job.get("return_recording") and os.path.isfile(record):
         with open(record, "rb") as f:
@@ -68,14 +94,17 @@ def main():
         kwargs["address"] = spec["address"]
     ray.init(**kwargs)
     gpus = ray.cluster_resources().get("GPU", 0)
-    task = ray.remote(max_retries=1)(run_job)
+    retries = spec.get("retries", 1)
+    # A worker or node lost mid-task: Ray runs the task again, up to `retries` times.
+    task = ray.remote(max_retries=retries)(run_job)
+    policy = (retries, spec.get("retried_exit_codes", []), spec.get("timeout_s"))
     pending = {}
     for job in spec["jobs"]:
         if job["gpu"] and gpus < 1:
             print(json.dumps(failed(job["index"], f"the Ray cluster has no GPU for {job['technique']} (num_gpus=1)")), flush=True)
             continue
         options = {"num_gpus": 1, "num_cpus": 1} if job["gpu"] else {"num_cpus": 1}
-        pending[task.options(**options).remote(job)] = job["index"]
+        pending[task.options(**options).remote(job, *policy)] = job["index"]
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
         for ref in ready:

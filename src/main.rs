@@ -406,14 +406,24 @@ fn sweep(spec: &Path, plan: bool, out: Option<&Path>, ray: Option<&str>, jobs: O
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
     }
     let total = sweep.job_count();
-    eprintln!("sweep {}: {total} jobs{}", spec.display(), ray.map(|a| format!(" on Ray ({a})")).unwrap_or_default());
+    let results = sweep::open(&sweep, &binary, out)?;
+    let skipped = results.resumed;
+    let dropped = if results.dropped > 0 { format!("; {} rows of jobs no longer planned dropped (a changed scene, axis or binary)", results.dropped) } else { String::new() };
+    eprintln!(
+        "sweep {}: {total} jobs{}; {skipped} already have a row in {} (skipped), running {}{dropped}",
+        spec.display(),
+        ray.map(|a| format!(" on Ray ({a})")).unwrap_or_default(),
+        out.display(),
+        total - skipped
+    );
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} jobs, {msg}, eta {eta}").unwrap());
-        b.set_message(format!("0 failed, {total} left"));
+        b.set_position(skipped as u64);
+        b.set_message(format!("0 failed, {} left", total - skipped));
         b
     });
-    let results = sweep::run(&sweep, &binary, out, executor, &stop, |done, failed, total| match &bar {
+    let results = sweep::run(&sweep, results, &binary, executor, stop.clone(), |done, failed, total| match &bar {
         Some(b) => {
             b.set_position(done as u64);
             b.set_message(format!("{failed} failed, {} left", total - done));

@@ -115,10 +115,13 @@ fn a_local_sweep_files_a_row_per_job_and_a_blow_up_is_only_its_own_row() {
     assert_eq!(col(&header, by_dt("0.001"), "exit_code"), "0");
     assert_eq!(col(&header, by_dt("0.0005"), "exit_code"), "0");
     assert_eq!(col(&header, by_dt("0.2"), "exit_code"), "3", "the blow-up's row: {:?}", by_dt("0.2"));
-    for k in 0..3 {
-        let job: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("jobs/{k:04}.json"))).unwrap()).unwrap();
-        assert_eq!(job["index"], k);
-        assert!(out.join(format!("jobs/{k:04}.mcap")).is_file(), "job {k}'s recording");
+    for r in &rows {
+        let id = col(&header, r, "job_id");
+        let job: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("jobs/{id}.json"))).unwrap()).unwrap();
+        assert_eq!(job["job_id"], id);
+        assert_eq!((job["values"]["simulation.dt"].as_str(), job["exit_code"].as_i64()), (Some(col(&header, r, "simulation.dt")), col(&header, r, "exit_code").parse().ok()));
+        assert!(out.join(format!("jobs/{id}.mcap")).is_file(), "job {id}'s recording");
+        assert_eq!(col(&header, r, "tries"), "1", "a blow-up is a result, not tried again: {r:?}");
     }
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("3 jobs, 1 failed") && summary.contains("simulation_dt-vs-strain.svg"), "{summary}");
@@ -262,7 +265,8 @@ fn a_ray_sweep_runs_every_job_as_a_task_on_a_local_instance() {
     assert_eq!(code, 0, "{err}");
     let (header, rows) = csv_rows(&shipped.join("out/results.csv"));
     assert_eq!((rows.len(), col(&header, &rows[0], "exit_code")), (1, "0"), "{rows:?}");
-    assert!(shipped.join("out/jobs/0000.mcap").metadata().is_ok_and(|m| m.len() > 0), "the recording came back");
+    let id = col(&header, &rows[0], "job_id");
+    assert!(shipped.join(format!("out/jobs/{id}.mcap")).metadata().is_ok_and(|m| m.len() > 0), "the recording came back");
 }
 
 /// A dress sweep over a folder of patterns (a glob): a job per pattern and
@@ -291,8 +295,9 @@ fn a_dress_sweep_dresses_every_pattern_a_glob_finds_and_tables_the_verdicts() {
         assert_eq!(col(&header, r, "exit_code"), "6", "not at rest in 0.3 s: {r:?}");
         assert_eq!(col(&header, r, "drape.converged"), "false", "{r:?}");
     }
-    for k in 0..2 {
-        assert!(out.join(format!("jobs/{k:04}.obj")).is_file(), "job {k}'s dressed OBJ");
+    for r in &rows {
+        let id = col(&header, r, "job_id");
+        assert!(out.join(format!("jobs/{id}.obj")).is_file(), "job {id}'s dressed OBJ");
     }
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("## Dressed") && summary.contains("0 of 2 dressed") && summary.contains("pattern=skirt_4_panels"), "{summary}");
@@ -322,5 +327,162 @@ fn every_shipped_sweep_file_plans() {
         let (code, out, err) = clothbench(&["sweep", f.to_str().unwrap(), "--plan"], &[]);
         assert_eq!(code, 0, "{}: {err}", f.display());
         assert!(out.contains(" jobs ("), "{}: {out}", f.display());
+    }
+}
+
+// ---- Resume, retries and time limits (issue 47) ----
+
+/// The rows of DIR/results.csv, once it holds at least `n`.
+fn wait_for_rows(csv: &Path, n: usize, limit_s: u64) {
+    let t0 = std::time::Instant::now();
+    loop {
+        let rows = std::fs::read_to_string(csv).map_or(0, |t| t.lines().count().saturating_sub(1));
+        if rows >= n {
+            return;
+        }
+        assert!(t0.elapsed().as_secs() < limit_s, "fewer than {n} rows after {limit_s} s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Each row's job_id and wall_s.
+fn ids_and_walls(csv: &Path) -> Vec<(String, String)> {
+    let (header, rows) = csv_rows(csv);
+    rows.iter().map(|r| (col(&header, r, "job_id").to_string(), col(&header, r, "wall_s").to_string())).collect()
+}
+
+/// Eight jobs of about 0.8 s each, one at a time.
+const EIGHT: &str = "steps = 100000\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, 0.0009, 0.0008, 0.0007, 0.0006, 0.0005, 0.0004, 0.0003]\n";
+
+/// Guards a sweep that redid finished jobs: stopped after 3 of 8 (by the
+/// user's Ctrl-C, and by a driver killed outright), the rerun into the same
+/// folder runs exactly the others, and every job has one row.
+#[test]
+fn a_sweep_stopped_after_three_of_eight_jobs_reruns_exactly_the_other_five() {
+    for signal in ["-INT", "-KILL"] {
+        let d = dir(&format!("resume{signal}"));
+        let spec = sweep_file(&d, EIGHT);
+        let out = d.join("out");
+        let csv = out.join("results.csv");
+        let mut child = Command::new(clothbench_bin())
+            .args(["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1"])
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        wait_for_rows(&csv, 3, 120);
+        assert!(Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap().success());
+        child.wait().unwrap();
+        // A killed driver leaves its running job orphaned: let it end before the rerun counts.
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let first = ids_and_walls(&csv);
+        assert!((3..8).contains(&first.len()), "{signal}: {} rows", first.len());
+        let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1"], &[]);
+        assert_eq!(code, 0, "{err}");
+        let (kept, ran) = (first.len(), 8 - first.len());
+        assert!(err.contains(&format!("{kept} already have a row")) && err.contains(&format!("running {ran}")), "{signal}: {err}");
+        let all = ids_and_walls(&csv);
+        assert_eq!(all.len(), 8, "{signal}: {all:?}");
+        let unique: std::collections::BTreeSet<_> = all.iter().map(|(id, _)| id).collect();
+        assert_eq!(unique.len(), 8, "{signal}: a job ran twice: {all:?}");
+        for row in &first {
+            assert!(all.contains(row), "{signal}: the first run's row {row:?} was redone or lost");
+        }
+        // A third run has nothing to do.
+        let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+        assert!(code == 0 && err.contains("8 already have a row") && err.contains("running 0"), "{err}");
+        assert_eq!(ids_and_walls(&csv), all);
+    }
+}
+
+/// A job's identity is what decides its result: one changed axis value
+/// reruns only its jobs (the old rows dropped), a changed base scene reruns all.
+#[test]
+fn a_rerun_after_changing_one_value_runs_only_the_jobs_it_changes() {
+    let d = dir("changed");
+    let axes = |dt: &str| format!("[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, {dt}]\n\n[[axis]]\nfield = \"collision\"\nvalues = [\"exact\", \"rays\"]\n");
+    let spec = sweep_file(&d, &axes("0.0005"));
+    let out = d.join("out");
+    let run = || {
+        let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+        assert_eq!(code, 0, "{err}");
+        (err, ids_and_walls(&out.join("results.csv")))
+    };
+    let (_, first) = run();
+    assert_eq!(first.len(), 4);
+    sweep_file(&d, &axes("0.0004"));
+    let (err, second) = run();
+    assert!(err.contains("2 already have a row") && err.contains("running 2") && err.contains("2 rows of jobs no longer planned dropped"), "{err}");
+    assert_eq!(second.len(), 4);
+    assert_eq!(second.iter().filter(|r| first.contains(r)).count(), 2, "the dt = 0.001 jobs kept: {first:?} {second:?}");
+    // The base scene changed: every job is new.
+    let scene = std::fs::read_to_string(d.join("small.toml")).unwrap().replace("damping = 0.003", "damping = 0.004");
+    std::fs::write(d.join("small.toml"), scene).unwrap();
+    let (err, third) = run();
+    assert!(err.contains("0 already have a row") && err.contains("running 4"), "{err}");
+    assert!(third.iter().all(|r| !second.contains(r)), "{second:?} {third:?}");
+}
+
+/// The pids of processes whose command line holds `marker`.
+fn pids_with(marker: &str) -> Vec<String> {
+    let o = Command::new("pgrep").args(["-f", marker]).output().unwrap();
+    String::from_utf8_lossy(&o.stdout).lines().map(str::to_string).collect()
+}
+
+/// A job's process killed from outside (SIGKILL) is no result: it is tried
+/// again and the sweep completes, the killed try in the row's record.
+#[test]
+fn a_job_killed_mid_run_is_tried_again_and_the_sweep_completes() {
+    let d = dir("killed");
+    // Its own scene name, to find its process by.
+    std::fs::copy(d.join("small.toml"), d.join("killed-marker.toml")).unwrap();
+    let spec = d.join("sweep.toml");
+    std::fs::write(&spec, "scenes = [\"killed-marker.toml\"]\ncommand = \"run\"\nsteps = 300000\nretries = 2\n").unwrap();
+    let out = d.join("out");
+    let child = Command::new(clothbench_bin())
+        .args(["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let marker = format!("run {}", d.join("killed-marker.toml").canonicalize().unwrap().display());
+    let t0 = std::time::Instant::now();
+    let job = loop {
+        if let Some(p) = pids_with(&marker).into_iter().next() {
+            break p;
+        }
+        assert!(t0.elapsed().as_secs() < 60, "the job never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(Command::new("kill").args(["-KILL", &job]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 1);
+    assert_eq!((col(&header, &rows[0], "exit_code"), col(&header, &rows[0], "tries")), ("0", "2"), "{rows:?}");
+    let id = col(&header, &rows[0], "job_id");
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("jobs/{id}.json"))).unwrap()).unwrap();
+    assert_eq!(record["earlier_tries"][0]["signal"], 9, "{record}");
+}
+
+/// A job past `timeout_s` is ended, and its row says so (not tried again).
+#[test]
+fn a_job_past_its_time_limit_is_ended_and_its_row_says_so() {
+    let d = dir("timeout");
+    let spec = sweep_file(&d, "steps = 100000000\ntimeout_s = 0.5\n");
+    let out = d.join("out");
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(t0.elapsed().as_secs() < 30, "the job was not ended at its limit");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    let r = &rows[0];
+    assert_eq!((col(&header, r, "timed_out"), col(&header, r, "exit_code"), col(&header, r, "tries")), ("true", "", "1"), "{r:?}");
+    assert!(col(&header, r, "error").contains("timed out"), "{r:?}");
+    // Limits that are no limits are refused, naming the field.
+    for (bad, field) in [("timeout_s = -1.0\n", "timeout_s"), ("retries = 1000\n", "retries")] {
+        let spec = sweep_file(&d, bad);
+        let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+        assert!(code == 2 && err.contains(&format!("sweep.toml: {field}")), "{err}");
     }
 }

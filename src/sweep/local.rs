@@ -3,12 +3,14 @@
 //! its card by CUDA_VISIBLE_DEVICES and the wgpu adapter index).
 
 use super::jobs::Job;
-use super::results::JobResult;
+use super::results::{with_retries, JobResult};
 use std::collections::VecDeque;
+use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// How many GPUs this machine has (`nvidia-smi -L`, narrowed by
 /// CUDA_VISIBLE_DEVICES); at least 1, so GPU jobs run (and, without a
@@ -24,31 +26,77 @@ pub fn gpu_count() -> usize {
         .map_or(1, |o| String::from_utf8_lossy(&o.stdout).lines().filter(|l| l.starts_with("GPU ")).count().max(1))
 }
 
-/// Runs one job's process to its end.
-pub fn run_job(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(String, String)]) -> JobResult {
+/// How each job is run: its time limit, its retries, and the sweep's stop flag.
+#[derive(Clone)]
+pub struct Policy {
+    pub retries: u32,
+    pub timeout_s: Option<f64>,
+    /// Set by the user's interrupt.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl Policy {
+    fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// Runs one job to a result, trying again what was not one; `None`: the
+/// user's interrupt ended it (no row: a rerun runs it).
+pub fn run_job(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(String, String)], policy: &Policy) -> Option<JobResult> {
+    with_retries(policy.retries, || policy.stopping(), || run_once(binary, job, record_to, env, policy.timeout_s))
+}
+
+/// One try: the job's process to its end, or to the time limit.
+fn run_once(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(String, String)], timeout_s: Option<f64>) -> JobResult {
     let t0 = Instant::now();
     let mut cmd = Command::new(binary);
     // Piped, a job's stderr is no terminal: it draws no progress bar.
-    cmd.args(job.args(record_to));
+    cmd.args(job.args(record_to)).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     for (k, v) in env {
         cmd.env(k, v);
     }
-    match cmd.output() {
-        Ok(o) => JobResult::of_process(
-            job.index,
-            o.status.code(),
-            &String::from_utf8_lossy(&o.stdout),
-            &String::from_utf8_lossy(&o.stderr),
-            t0.elapsed().as_secs_f64(),
-        ),
-        Err(e) => JobResult { index: job.index, exit_code: None, error: format!("cannot start {}: {e}", binary.display()), output: None, wall_s: 0.0 },
+    let mut child = match cmd.spawn() {
+        Ok(c) => c,
+        Err(e) => return JobResult::not_run(job.index, format!("cannot start {}: {e}", binary.display())),
+    };
+    // Both pipes drained beside the wait, so a chatty job never blocks on a full pipe.
+    let drain = |p: Option<Box<dyn std::io::Read + Send>>| std::thread::spawn(move || p.map(std::io::read_to_string).and_then(Result::ok).unwrap_or_default());
+    let out = drain(child.stdout.take().map(|p| Box::new(p) as _));
+    let err = drain(child.stderr.take().map(|p| Box::new(p) as _));
+    let deadline = timeout_s.map(|t| t0 + Duration::from_secs_f64(t));
+    let mut timed_out = false;
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break Ok(s),
+            Ok(None) if deadline.is_some_and(|d| Instant::now() >= d) => {
+                timed_out = true;
+                let _ = child.kill();
+                break child.wait();
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+            Err(e) => break Err(e),
+        }
+    };
+    let (stdout, stderr) = (out.join().unwrap_or_default(), err.join().unwrap_or_default());
+    let wall_s = t0.elapsed().as_secs_f64();
+    match status {
+        Ok(s) => {
+            let r = JobResult::of_process(job.index, s.code(), s.signal(), &stdout, &stderr, wall_s);
+            if timed_out {
+                r.timed_out(timeout_s.unwrap_or_default())
+            } else {
+                r
+            }
+        }
+        Err(e) => JobResult::not_run(job.index, format!("cannot wait for {}: {e}", binary.display())),
     }
 }
 
 /// Runs `jobs` with `cpu_workers` CPU jobs and one job per GPU at once;
 /// each result goes to `done` as it finishes (in the calling thread); once
 /// `done` says stop, no further job starts.
-pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize, mut done: impl FnMut(JobResult) -> bool) {
+pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize, policy: &Policy, mut done: impl FnMut(JobResult) -> bool) {
     let (gpu, cpu): (Vec<_>, Vec<_>) = jobs.into_iter().partition(|(j, _)| j.on_gpu());
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let cpu_workers = cpu_workers.clamp(1, cpu.len().max(1));
@@ -61,10 +109,14 @@ pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize,
         let queue = Arc::new(Mutex::new(VecDeque::from(queue)));
         queues.push(queue.clone());
         for env in workers {
-            let (queue, tx, binary) = (queue.clone(), tx.clone(), binary.to_path_buf());
+            let (queue, tx, binary, policy) = (queue.clone(), tx.clone(), binary.to_path_buf(), policy.clone());
             handles.push(std::thread::spawn(move || loop {
+                if policy.stopping() {
+                    break; // the user's interrupt: no job starts after it
+                }
                 let Some((job, record)) = queue.lock().unwrap().pop_front() else { break };
-                if tx.send(run_job(&binary, &job, record.as_deref(), &env)).is_err() {
+                let Some(result) = run_job(&binary, &job, record.as_deref(), &env, &policy) else { continue };
+                if tx.send(result).is_err() {
                     break;
                 }
             }));

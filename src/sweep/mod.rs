@@ -5,6 +5,7 @@
 //! spec: the sweep file and its checks; jobs: the product of its axes;
 //! local and ray: the executors; results: what DIR holds.
 
+pub mod identity;
 pub mod jobs;
 pub mod local;
 pub mod ray;
@@ -12,6 +13,8 @@ pub mod results;
 pub mod spec;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 pub use jobs::Job;
 pub use results::{JobResult, Results};
@@ -75,23 +78,34 @@ pub fn describe_plan(sweep: &Sweep, first: usize) -> String {
     s
 }
 
-/// Runs every job of `sweep` with `binary`, filing results in `out` as they
-/// finish; `progress(done, failed, total)` after each. `stop`: set to end
-/// early (the finished jobs stay filed).
+/// Opens `out` for `sweep` run by `binary`: each job's identity, and the
+/// rows an earlier run of the same jobs left there (`Results::resumed`).
+pub fn open(sweep: &Sweep, binary: &Path, out: &Path) -> Result<Results, SweepError> {
+    let list = jobs::jobs(sweep);
+    let version = identity::BinaryVersion::of(binary)?;
+    let ids = list.iter().map(|j| identity::job_id(j, &version)).collect();
+    Results::create(out, &list, ids)
+}
+
+/// Runs every job of `sweep` without a row in `results` with `binary`,
+/// filing each as it finishes; `progress(done, failed, total)` after each
+/// (rows already there counted). `stop`: set by the user's interrupt (no
+/// job starts after it; the finished jobs stay filed).
 pub fn run(
     sweep: &Sweep,
+    mut results: Results,
     binary: &Path,
-    out: &Path,
     executor: Executor<'_>,
-    stop: &std::sync::atomic::AtomicBool,
+    stop: Arc<AtomicBool>,
     mut progress: impl FnMut(usize, usize, usize),
 ) -> Result<Results, SweepError> {
     let list = jobs::jobs(sweep);
-    let mut results = Results::create(out, &list)?;
-    let with_records: Vec<(Job, Option<PathBuf>)> = list.iter().map(|j| (j.clone(), results.recording_path(j))).collect();
+    let todo: Vec<(Job, Option<PathBuf>)> = list.iter().filter(|j| !results.has_row(j.index)).map(|j| (j.clone(), results.recording_path(j))).collect();
     let total = list.len();
-    let (mut done, mut failed) = (0, 0);
+    let (mut done, mut failed) = (results.resumed, results.finished().filter(|r| r.failed()).count());
     let mut error = None;
+    let out = results.dir().to_path_buf();
+    let policy = local::Policy { retries: sweep.retries, timeout_s: sweep.timeout_s, stop: stop.clone() };
     let mut file = |r: JobResult| {
         done += 1;
         failed += r.failed() as usize;
@@ -100,11 +114,13 @@ pub fn run(
             return false;
         }
         progress(done, failed, total);
-        !stop.load(std::sync::atomic::Ordering::Relaxed)
+        !stop.load(Ordering::Relaxed)
     };
     match executor {
-        Executor::Local { cpu_workers } => local::run(binary, with_records, cpu_workers, &mut file),
-        Executor::Ray { address } => ray::run(binary, with_records, ray::RayTarget { address, files: sweep.ray.files }, out, &mut file)?,
+        Executor::Local { cpu_workers } => local::run(binary, todo, cpu_workers, &policy, &mut file),
+        Executor::Ray { address } => {
+            ray::run(binary, todo, ray::RayTarget { address, files: sweep.ray.files, retries: sweep.retries, timeout_s: sweep.timeout_s }, &out, &mut file)?
+        }
     }
     if let Some(e) = error {
         return Err(e);

@@ -19,6 +19,10 @@ const INSTALL: &str = "install it with `python3 -m pip install 'ray[default]'` (
 pub struct RayTarget<'a> {
     pub address: &'a str,
     pub files: RayFiles,
+    /// Tries after the first (Ray's task retries for a lost worker; the
+    /// driver's own for a process killed or ending with a retried exit code).
+    pub retries: u32,
+    pub timeout_s: Option<f64>,
 }
 
 /// The Python that runs the driver: CLOTHBENCH_PYTHON, else python3.
@@ -86,11 +90,16 @@ fn result_of(v: &serde_json::Value, records: &std::collections::HashMap<usize, P
         }
     }
     let stderr = v["stderr"].as_str().unwrap_or("");
-    Ok(if v["not_run"].as_bool() == Some(true) {
-        JobResult { index, exit_code: None, error: format!("not run: {}", stderr.trim()), output: None, wall_s: 0.0 }
-    } else {
-        JobResult::of_process(index, v["exit_code"].as_i64().map(|c| c as i32), v["stdout"].as_str().unwrap_or(""), stderr, v["wall_s"].as_f64().unwrap_or(0.0))
-    })
+    if v["not_run"].as_bool() == Some(true) {
+        return Ok(JobResult::not_run(index, format!("not run: {}", stderr.trim())));
+    }
+    let int = |k: &str| v[k].as_i64().map(|c| c as i32);
+    let mut r = JobResult::of_process(index, int("exit_code"), int("signal"), v["stdout"].as_str().unwrap_or(""), stderr, v["wall_s"].as_f64().unwrap_or(0.0));
+    if v["timed_out"].as_bool() == Some(true) {
+        r = r.timed_out(v["timeout_s"].as_f64().unwrap_or_default());
+    }
+    r.earlier_tries = serde_json::from_value(v["earlier_tries"].clone()).unwrap_or_default();
+    Ok(r)
 }
 
 /// Runs `jobs` as Ray tasks; each result goes to `done` as the driver reports it.
@@ -114,6 +123,9 @@ pub fn run(
         "root": root.display().to_string(),
         "excludes": ["target/", ".git/", out_rel],
         "num_cpus": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "retries": target.retries,
+        "retried_exit_codes": super::results::RETRIED_EXIT_CODES,
+        "timeout_s": target.timeout_s,
         "jobs": job_list(&binary, &jobs, &paths)?,
     });
     let job_file = out.join("ray-jobs.json");

@@ -1,25 +1,52 @@
-//! What a sweep writes, as jobs finish: DIR/results.csv (one row per job:
-//! the axis values, the job's JSON fields flattened, exit_code, error),
-//! DIR/jobs/NNNN.json, and at the end DIR/summary.md with SVG plots.
+//! What a sweep writes, as jobs finish: DIR/results.csv (one row per job,
+//! appended and flushed as it finishes: the axis values, the job's identity,
+//! the job's JSON fields flattened, exit_code, error, tries), DIR/jobs/ID.json
+//! (and its recording, jobs/ID.mcap), and at the end DIR/summary.md with SVG
+//! plots, rebuilt from every row. A folder that already holds rows is
+//! resumed: a job whose identity has a row is not run again.
 
 use super::jobs::Job;
 use super::SweepError;
 use crate::report::plot::{self, Series};
-use serde::Serialize;
-use std::collections::BTreeMap;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
+/// Exit codes that are not a job's result but a failure to get one: a
+/// device or I/O failure (5). A blow-up (3), refused input (2) or an
+/// unavailable technique (4) is a result and is not tried again.
+pub const RETRIED_EXIT_CODES: [i32; 1] = [crate::exit::Exit::Failed as i32];
+
+/// One try of a job that was tried again.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Try {
+    pub exit_code: Option<i32>,
+    pub signal: Option<i32>,
+    pub error: String,
+    pub wall_s: f64,
+}
+
 /// One finished job.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct JobResult {
     pub index: usize,
-    /// The process's exit code (`None`: it could not start, or a signal ended it).
+    /// The process's exit code (`None`: it could not start, a signal ended it, or its time ran out).
     pub exit_code: Option<i32>,
+    /// The signal that ended the process, if one did.
+    #[serde(default)]
+    pub signal: Option<i32>,
+    /// Ended at the sweep's `timeout_s`.
+    #[serde(default)]
+    pub timed_out: bool,
     /// Empty on success; else the job's last error line.
     pub error: String,
     /// The run summary or bench row it printed.
     pub output: Option<serde_json::Value>,
     pub wall_s: f64,
+    /// The tries before this one that were not results (killed, worker lost, exit 5).
+    #[serde(default)]
+    pub earlier_tries: Vec<Try>,
 }
 
 impl JobResult {
@@ -27,27 +54,93 @@ impl JobResult {
         self.exit_code != Some(0)
     }
 
-    /// A job's result from its process's exit, stdout and stderr.
-    pub fn of_process(index: usize, exit_code: Option<i32>, stdout: &str, stderr: &str, wall_s: f64) -> Self {
+    /// A job that never ran (no process, or none the executor could place).
+    pub fn not_run(index: usize, error: String) -> Self {
+        Self { index, exit_code: None, signal: None, timed_out: false, error, output: None, wall_s: 0.0, earlier_tries: Vec::new() }
+    }
+
+    /// A job's result from its process's exit (or the signal that ended it), stdout and stderr.
+    pub fn of_process(index: usize, exit_code: Option<i32>, signal: Option<i32>, stdout: &str, stderr: &str, wall_s: f64) -> Self {
         let output = stdout.lines().rev().find(|l| l.trim_start().starts_with('{')).and_then(|l| serde_json::from_str(l).ok());
         let error = if exit_code == Some(0) {
             String::new()
         } else {
             let last = stderr.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim();
-            match exit_code {
-                Some(c) => format!("exit {c}: {last}"),
-                None => format!("ended by a signal: {last}"),
+            match (exit_code, signal) {
+                (Some(c), _) => format!("exit {c}: {last}"),
+                (None, Some(s)) => format!("ended by signal {s}: {last}"),
+                (None, None) => format!("ended without an exit code: {last}"),
             }
         };
-        Self { index, exit_code, error, output, wall_s }
+        Self { index, exit_code, signal, timed_out: false, error, output, wall_s, earlier_tries: Vec::new() }
     }
+
+    /// The same process ended at the time limit.
+    pub fn timed_out(mut self, limit_s: f64) -> Self {
+        self.timed_out = true;
+        self.error = format!("timed out: ended after {limit_s} s (timeout_s)");
+        self
+    }
+
+    /// Whether this ending is a failure to get a result (tried again) rather than a result.
+    pub fn worth_retrying(&self) -> bool {
+        !self.timed_out && (self.signal.is_some() || self.exit_code.is_some_and(|c| RETRIED_EXIT_CODES.contains(&c)))
+    }
+
+    /// Ended by the user's own interrupt: no result, no row (a rerun runs it).
+    pub fn interrupted_by_user(&self, stopping: bool) -> bool {
+        stopping && (self.signal.is_some() || self.exit_code == Some(crate::exit::Exit::Interrupted.code()))
+    }
+
+    fn as_try(&self) -> Try {
+        Try { exit_code: self.exit_code, signal: self.signal, error: self.error.clone(), wall_s: self.wall_s }
+    }
+
+    pub fn tries(&self) -> usize {
+        self.earlier_tries.len() + 1
+    }
+}
+
+/// Runs `attempt` until it gives a result or `retries` tries after the
+/// first are spent; `stopping()` says the user interrupted the sweep (a
+/// job ended by that interrupt is no result: `None`, and no further try).
+pub fn with_retries(retries: u32, stopping: impl Fn() -> bool, mut attempt: impl FnMut() -> JobResult) -> Option<JobResult> {
+    let mut earlier = Vec::new();
+    loop {
+        let mut r = attempt();
+        if r.interrupted_by_user(stopping()) {
+            return None;
+        }
+        if !r.worth_retrying() || earlier.len() as u32 >= retries || stopping() {
+            r.earlier_tries = earlier;
+            return Some(r);
+        }
+        earlier.push(r.as_try());
+    }
+}
+
+/// What DIR/jobs/ID.json holds.
+#[derive(Serialize, Deserialize)]
+struct JobRecord {
+    job_id: String,
+    values: BTreeMap<String, String>,
+    args: Vec<String>,
+    #[serde(flatten)]
+    result: JobResult,
 }
 
 /// The sweep's output directory, written as results arrive.
 pub struct Results {
     dir: PathBuf,
     jobs: Vec<Job>,
+    ids: Vec<String>,
     done: BTreeMap<usize, JobResult>,
+    /// results.csv's columns as written (a job with new fields widens them: one rewrite).
+    header: Vec<String>,
+    /// Jobs filed before this sweep started (a resumed folder).
+    pub resumed: usize,
+    /// Rows of jobs no longer in the plan (a changed scene, binary or axis), dropped from results.csv.
+    pub dropped: usize,
 }
 
 /// `a.b.c` keys of every scalar in `v` (arrays as JSON text).
@@ -64,82 +157,182 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>)
     }
 }
 
+const ID_COLUMN: &str = "job_id";
+/// The columns after the job's own fields.
+const TAIL: [&str; 5] = ["exit_code", "error", "tries", "timed_out", "wall_s"];
+
 impl Results {
-    pub fn create(dir: &Path, jobs: &[Job]) -> Result<Self, SweepError> {
+    /// Opens DIR for the planned `jobs` (with their identities `ids`): rows
+    /// already there whose identity is planned count as done; the others are dropped.
+    pub fn create(dir: &Path, jobs: &[Job], ids: Vec<String>) -> Result<Self, SweepError> {
         std::fs::create_dir_all(dir.join("jobs")).map_err(|e| SweepError::io(dir, format!("cannot create the output directory: {e}")))?;
-        Ok(Self { dir: dir.to_path_buf(), jobs: jobs.to_vec(), done: BTreeMap::new() })
+        let mut r = Self { dir: dir.to_path_buf(), jobs: jobs.to_vec(), ids, done: BTreeMap::new(), header: Vec::new(), resumed: 0, dropped: 0 };
+        r.resume()?;
+        r.header = r.columns();
+        write(&r.csv_path(), &r.csv())?;
+        Ok(r)
+    }
+
+    fn csv_path(&self) -> PathBuf {
+        self.dir.join("results.csv")
+    }
+
+    /// Reads the rows an earlier sweep left: each planned identity with a
+    /// whole row and its job record is done.
+    fn resume(&mut self) -> Result<(), SweepError> {
+        let path = self.csv_path();
+        let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
+        let index_of: HashMap<&str, usize> = self.ids.iter().enumerate().map(|(k, id)| (id.as_str(), k)).collect();
+        let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(text.as_bytes());
+        let header: Vec<String> = reader.headers().map(|h| h.iter().map(String::from).collect()).unwrap_or_default();
+        let Some(id_col) = header.iter().position(|h| h == ID_COLUMN) else {
+            // Rows without identities (an older clothbench): kept aside, all jobs run.
+            let aside = self.dir.join("results-without-job-ids.csv");
+            std::fs::rename(&path, &aside).map_err(|e| SweepError::io(&path, format!("cannot move it aside: {e}")))?;
+            return Ok(());
+        };
+        for row in reader.records().flatten() {
+            // A row cut short (the sweep killed mid-write) is no row.
+            if row.len() != header.len() {
+                continue;
+            }
+            let Some(&index) = index_of.get(&row[id_col]) else {
+                self.dropped += 1;
+                continue;
+            };
+            let record = std::fs::read_to_string(self.record_path(index)).ok().and_then(|t| serde_json::from_str::<JobRecord>(&t).ok());
+            match record {
+                Some(rec) => {
+                    self.done.insert(index, JobResult { index, ..rec.result });
+                }
+                None => self.dropped += 1,
+            }
+        }
+        self.resumed = self.done.len();
+        Ok(())
+    }
+
+    /// Whether job `index` already has a row.
+    pub fn has_row(&self, index: usize) -> bool {
+        self.done.contains_key(&index)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
     }
 
     pub fn job_dir(&self) -> PathBuf {
         self.dir.join("jobs")
     }
 
-    /// Where job `index`'s recording goes (a dress job's: its dressed OBJ).
-    pub fn recording_path(&self, job: &Job) -> Option<PathBuf> {
-        if job.command == super::spec::SweepCommand::Dress {
-            return Some(self.job_dir().join(format!("{:04}.obj", job.index)));
-        }
-        let ext = match job.record? {
-            super::spec::RecordFormat::Mcap => "mcap",
-            super::spec::RecordFormat::Rrd => "rrd",
-        };
-        Some(self.job_dir().join(format!("{:04}.{ext}", job.index)))
+    pub fn id(&self, index: usize) -> &str {
+        &self.ids[index]
     }
 
-    /// Files one finished job: its JSON, then results.csv rewritten whole.
+    fn record_path(&self, index: usize) -> PathBuf {
+        self.job_dir().join(format!("{}.json", self.ids[index]))
+    }
+
+    /// Where job `index`'s recording goes (a dress job's: its dressed OBJ).
+    pub fn recording_path(&self, job: &Job) -> Option<PathBuf> {
+        let ext = if job.command == super::spec::SweepCommand::Dress {
+            "obj"
+        } else {
+            match job.record? {
+                super::spec::RecordFormat::Mcap => "mcap",
+                super::spec::RecordFormat::Rrd => "rrd",
+            }
+        };
+        Some(self.job_dir().join(format!("{}.{ext}", self.ids[job.index])))
+    }
+
+    /// Files one finished job: its JSON, then its row appended to results.csv.
     pub fn add(&mut self, r: JobResult) -> Result<(), SweepError> {
         let job = &self.jobs[r.index];
-        let record = serde_json::json!({
-            "index": r.index,
-            "values": job.values.iter().map(|(k, v)| (k.clone(), serde_json::Value::String(v.clone()))).collect::<serde_json::Map<_, _>>(),
-            "args": job.args(self.recording_path(job).as_deref()),
-            "exit_code": r.exit_code,
-            "error": r.error,
-            "wall_s": r.wall_s,
-            "output": r.output,
-        });
-        let path = self.job_dir().join(format!("{:04}.json", r.index));
-        write(&path, &serde_json::to_string_pretty(&record).expect("json"))?;
-        self.done.insert(r.index, r);
-        write(&self.dir.join("results.csv"), &self.csv())
+        let record = JobRecord {
+            job_id: self.ids[r.index].clone(),
+            values: job.values.iter().cloned().collect(),
+            args: job.args(self.recording_path(job).as_deref()),
+            result: r.clone(),
+        };
+        write(&self.record_path(r.index), &serde_json::to_string_pretty(&record).expect("json"))?;
+        let index = r.index;
+        self.done.insert(index, r);
+        let columns = self.columns();
+        if columns != self.header {
+            // New fields: the file is rewritten once with the wider header.
+            self.header = columns;
+            return write(&self.csv_path(), &self.csv());
+        }
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(self.row(&self.done[&index])).expect("in memory");
+        let line = w.into_inner().expect("in memory");
+        let path = self.csv_path();
+        let mut f = std::fs::OpenOptions::new().append(true).open(&path).map_err(|e| SweepError::io(&path, format!("cannot append a row: {e}")))?;
+        f.write_all(&line).and_then(|_| f.flush()).map_err(|e| SweepError::io(&path, format!("cannot append a row: {e}")))
     }
 
     pub fn finished(&self) -> impl Iterator<Item = &JobResult> {
         self.done.values()
     }
 
-    fn csv(&self) -> String {
-        let axes: Vec<String> = self.jobs.first().map(|j| j.values.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default();
-        let mut fields: Vec<String> = Vec::new();
-        let mut rows = Vec::new();
-        for r in self.done.values() {
-            let mut flat = Vec::new();
-            if let Some(o) = &r.output {
-                flatten("", o, &mut flat);
-            }
-            // A field named as an axis (`collision`: the one the run used) keeps its own column.
-            for (k, _) in &mut flat {
-                if axes.contains(k) {
-                    *k = format!("result.{k}");
-                }
-            }
-            for (k, _) in &flat {
-                if !fields.contains(k) {
-                    fields.push(k.clone());
-                }
-            }
-            rows.push((r, flat.into_iter().collect::<BTreeMap<_, _>>()));
+    fn axes(&self) -> Vec<String> {
+        self.jobs.first().map(|j| j.values.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default()
+    }
+
+    /// A job's output fields; one named as an axis (`collision`: the one the run used) gets its own column.
+    fn fields_of(&self, r: &JobResult) -> Vec<(String, String)> {
+        let axes = self.axes();
+        let mut flat = Vec::new();
+        if let Some(o) = &r.output {
+            flatten("", o, &mut flat);
         }
+        for (k, _) in &mut flat {
+            if axes.contains(k) || k == ID_COLUMN || TAIL.contains(&k.as_str()) {
+                *k = format!("result.{k}");
+            }
+        }
+        flat
+    }
+
+    /// Every column: the axes, the identity, each field any filed job has (first seen first), the tail.
+    fn columns(&self) -> Vec<String> {
+        let mut fields: Vec<String> = Vec::new();
+        for r in self.done.values() {
+            for (k, _) in self.fields_of(r) {
+                if !fields.contains(&k) {
+                    fields.push(k);
+                }
+            }
+        }
+        let mut c = self.axes();
+        c.push(ID_COLUMN.into());
+        c.extend(fields);
+        c.extend(TAIL.map(String::from));
+        c
+    }
+
+    fn row(&self, r: &JobResult) -> Vec<String> {
+        let job = &self.jobs[r.index];
+        let flat: BTreeMap<String, String> = self.fields_of(r).into_iter().collect();
+        let axes = job.values.len();
+        let mut row: Vec<String> = job.values.iter().map(|(_, v)| v.clone()).collect();
+        row.push(self.ids[r.index].clone());
+        let fields = &self.header[axes + 1..self.header.len() - TAIL.len()];
+        row.extend(fields.iter().map(|f| flat.get(f).cloned().unwrap_or_default()));
+        row.push(r.exit_code.map_or(String::new(), |c| c.to_string()));
+        row.push(r.error.clone());
+        row.push(r.tries().to_string());
+        row.push(r.timed_out.to_string());
+        row.push(format!("{:.3}", r.wall_s));
+        row
+    }
+
+    fn csv(&self) -> String {
         let mut w = csv::Writer::from_writer(Vec::new());
-        let header: Vec<&str> = axes.iter().map(String::as_str).chain(fields.iter().map(String::as_str)).chain(["exit_code", "error"]).collect();
-        w.write_record(&header).expect("in memory");
-        for (r, flat) in rows {
-            let job = &self.jobs[r.index];
-            let mut row: Vec<String> = job.values.iter().map(|(_, v)| v.clone()).collect();
-            row.extend(fields.iter().map(|f| flat.get(f).cloned().unwrap_or_default()));
-            row.push(r.exit_code.map_or(String::new(), |c| c.to_string()));
-            row.push(r.error.clone());
-            w.write_record(&row).expect("in memory");
+        w.write_record(&self.header).expect("in memory");
+        for r in self.done.values() {
+            w.write_record(self.row(r)).expect("in memory");
         }
         String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
     }
@@ -301,10 +494,10 @@ mod tests {
 
     #[test]
     fn a_failed_job_keeps_its_last_error_line() {
-        let r = JobResult::of_process(3, Some(2), "", "warning: x\nerror: scene.toml: cloth[0].mass: expected > 0\n\n", 0.1);
+        let r = JobResult::of_process(3, Some(2), None, "", "warning: x\nerror: scene.toml: cloth[0].mass: expected > 0\n\n", 0.1);
         assert!(r.failed());
         assert_eq!(r.error, "exit 2: error: scene.toml: cloth[0].mass: expected > 0");
-        let ok = JobResult::of_process(0, Some(0), "note\n{\"a\": {\"b\": 1.5}, \"c\": null}\n", "", 0.1);
+        let ok = JobResult::of_process(0, Some(0), None, "note\n{\"a\": {\"b\": 1.5}, \"c\": null}\n", "", 0.1);
         let mut flat = Vec::new();
         flatten("", ok.output.as_ref().unwrap(), &mut flat);
         assert_eq!(flat, vec![("a.b".to_string(), "1.5".to_string()), ("c".to_string(), String::new())]);

@@ -57,11 +57,26 @@ struct SweepFile {
     #[serde(default)]
     until_rest: bool,
     record: Option<RecordFormat>,
+    /// Tries after the first for a job that did not finish as a result
+    /// (killed by a signal, its worker lost, exit 5: a device or I/O failure).
+    #[serde(default = "default_retries")]
+    retries: u32,
+    /// Wall seconds a job may run before it is ended (its row says so).
+    timeout_s: Option<f64>,
     #[serde(default)]
     ray: RaySection,
     #[serde(default, rename = "axis")]
     axes: Vec<AxisFile>,
 }
+
+fn default_retries() -> u32 {
+    1
+}
+
+/// More jobs than this is a mistake (or an axis product that overflows), not a plan.
+pub const MAX_JOBS: usize = 10_000_000;
+/// More tries than this is no retry policy.
+const MAX_RETRIES: u32 = 100;
 
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -141,6 +156,10 @@ pub struct Sweep {
     /// Run: `--until-rest`.
     pub until_rest: bool,
     pub record: Option<RecordFormat>,
+    /// How often a job that did not finish as a result is tried again.
+    pub retries: u32,
+    /// Wall seconds a job may run (None: no limit).
+    pub timeout_s: Option<f64>,
     pub ray: RaySection,
     pub axes: Vec<Axis>,
 }
@@ -153,8 +172,23 @@ impl Sweep {
     /// file checks it, every job's effective scene validated, before any job runs.
     pub fn load(file: &Path) -> Result<Self, SweepError> {
         let text = std::fs::read_to_string(file).map_err(|e| SweepError::io(file, format!("cannot read the sweep file: {e}")))?;
-        let raw: SweepFile = toml::from_str(&text).map_err(|e| SweepError::invalid(file, "(syntax)", e.message().trim()))?;
+        Self::from_text(file, &text)
+    }
+
+    /// Checks sweep text as if read from `file` (paths in it are relative
+    /// to `file`'s folder), every job's effective scene included.
+    pub fn from_text(file: &Path, text: &str) -> Result<Self, SweepError> {
+        let sweep = Self::parse(file, text)?;
+        sweep.validate_jobs()?;
+        Ok(sweep)
+    }
+
+    /// The sweep file's own checks: syntax, limits, axes and their values;
+    /// not yet each job's effective scene ([`Sweep::validate_jobs`]).
+    pub fn parse(file: &Path, text: &str) -> Result<Self, SweepError> {
+        let raw: SweepFile = toml::from_str(text).map_err(|e| SweepError::invalid(file, "(syntax)", e.message().trim()))?;
         let base = file.parent().map(Path::to_path_buf).unwrap_or_default();
+        check_limits(file, &raw)?;
         if raw.command == SweepCommand::Dress {
             return Self::load_dress(file, &base, &raw);
         }
@@ -188,14 +222,27 @@ impl Sweep {
             max_time: None,
             until_rest: raw.until_rest,
             record: raw.record,
+            retries: raw.retries,
+            timeout_s: raw.timeout_s,
             ray: raw.ray,
             axes,
         };
-        for job in super::jobs::jobs(&sweep) {
-            job.effective_scene()
-                .map_err(|e| SweepError::invalid(file, &job.axis_field_of_error(&e), format!("job {} ({}): {e}", job.index + 1, job.label())))?;
-        }
+        sweep.check_job_count()?;
         Ok(sweep)
+    }
+
+    /// Every job's effective scene validated, before any job runs. A dress
+    /// sweep's pattern that does not load is its own job's row (exit 2),
+    /// not the sweep's end: a folder of patterns may hold a bad one.
+    pub fn validate_jobs(&self) -> Result<(), SweepError> {
+        if self.command == SweepCommand::Dress {
+            return Ok(());
+        }
+        for job in super::jobs::jobs(self) {
+            job.effective_scene()
+                .map_err(|e| SweepError::invalid(&self.file, &job.axis_field_of_error(&e), format!("job {} ({}): {e}", job.index + 1, job.label())))?;
+        }
+        Ok(())
     }
 
     /// A dress sweep: patterns (a `pattern` axis) × bodies × techniques ×
@@ -226,12 +273,13 @@ impl Sweep {
             max_time: raw.max_time,
             until_rest: false,
             record: None,
+            retries: raw.retries,
+            timeout_s: raw.timeout_s,
             ray: raw.ray.clone(),
             axes,
         };
-        // A pattern that does not load is its own job's row (exit 2), not
-        // the sweep's end: a folder of patterns may hold a bad one. What the
-        // sweep file itself names is checked: each body.
+        sweep.check_job_count()?;
+        // What the sweep file itself names is checked: each body.
         for (k, axis) in sweep.axes.iter().enumerate().filter(|(_, a)| a.kind == AxisKind::Body) {
             for (i, v) in axis.values.iter().enumerate() {
                 let name = v.label();
@@ -273,9 +321,35 @@ impl Sweep {
 
     /// How many jobs the axes make.
     pub fn job_count(&self) -> usize {
-        let scenes = if self.axes.iter().any(|a| matches!(a.kind, AxisKind::Scene | AxisKind::Pattern)) { 1 } else { self.scenes.len() };
-        self.axes.iter().map(|a| a.values.len()).product::<usize>() * scenes
+        self.checked_job_count().unwrap_or(usize::MAX)
     }
+
+    fn checked_job_count(&self) -> Option<usize> {
+        let scenes = if self.axes.iter().any(|a| matches!(a.kind, AxisKind::Scene | AxisKind::Pattern)) { 1 } else { self.scenes.len() };
+        self.axes.iter().try_fold(scenes, |n, a| n.checked_mul(a.values.len()))
+    }
+
+    fn check_job_count(&self) -> Result<(), SweepError> {
+        match self.checked_job_count() {
+            Some(n) if n <= MAX_JOBS => Ok(()),
+            n => Err(SweepError::invalid(
+                &self.file,
+                "axis",
+                format!("the axes make {} jobs; expected at most {MAX_JOBS}", n.map_or("more than 2^64".into(), |n| n.to_string())),
+            )),
+        }
+    }
+}
+
+/// The sweep-wide numbers: retries and the time limit.
+fn check_limits(file: &Path, raw: &SweepFile) -> Result<(), SweepError> {
+    if raw.retries > MAX_RETRIES {
+        return Err(SweepError::invalid(file, "retries", format!("expected 0..={MAX_RETRIES} tries after the first, got {}", raw.retries)));
+    }
+    if let Some(t) = raw.timeout_s.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(SweepError::invalid(file, "timeout_s", format!("expected wall seconds > 0, got {t}")));
+    }
+    Ok(())
 }
 
 /// What an axis named `name` varies, for `command`.
