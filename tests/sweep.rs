@@ -486,3 +486,42 @@ fn a_job_past_its_time_limit_is_ended_and_its_row_says_so() {
         assert!(code == 2 && err.contains(&format!("sweep.toml: {field}")), "{err}");
     }
 }
+
+/// On Ray, a node lost mid-task (a `ray.cluster_utils.Cluster` of two
+/// worker nodes, one removed while both run a job) loses no job: Ray runs
+/// the lost task again, and every job has exactly one row.
+#[test]
+fn a_ray_sweep_that_loses_a_node_mid_task_loses_no_job() {
+    if !has_ray() {
+        if std::env::var("CLOTHBENCH_EXPECT_RAY").is_ok_and(|v| v == "1") {
+            panic!("CLOTHBENCH_EXPECT_RAY=1 but python3 cannot import ray");
+        }
+        skip("the Ray node-loss sweep", "python3 has no ray (pip install 'ray[default]')");
+        return;
+    }
+    let d = dir("nodeloss");
+    std::fs::copy(d.join("small.toml"), d.join("node-loss-marker.toml")).unwrap();
+    let spec = d.join("sweep.toml");
+    std::fs::write(
+        &spec,
+        "scenes = [\"node-loss-marker.toml\"]\ncommand = \"run\"\nsteps = 250000\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, 0.0009, 0.0008, 0.0007, 0.0006, 0.0005]\n",
+    )
+    .unwrap();
+    let out = d.join("out");
+    let marker = format!("run {}", d.join("node-loss-marker.toml").canonicalize().unwrap().display());
+    let script = clothbench::scene::project_root().join("tests/tools/ray_node_loss.py");
+    let python = std::env::var("CLOTHBENCH_PYTHON").unwrap_or("python3".into());
+    let o = Command::new(python)
+        .args([script.to_str().unwrap(), &clothbench_bin(), spec.to_str().unwrap(), out.to_str().unwrap(), &marker])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let report: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or("")).unwrap_or_else(|_| panic!("{stdout}\n{}", String::from_utf8_lossy(&o.stderr)));
+    assert_eq!(report["exit_code"], 0, "{report}");
+    assert!(report["running_at_removal"].as_u64() >= Some(2), "both nodes were not busy when one was removed: {report}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    let unique: std::collections::BTreeSet<_> = rows.iter().map(|r| col(&header, r, "job_id")).collect();
+    assert_eq!(unique.len(), 6, "{rows:?}");
+    assert!(rows.iter().all(|r| col(&header, r, "exit_code") == "0"), "{rows:?}");
+}
