@@ -10,6 +10,12 @@ use std::path::Path;
 pub fn scene(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
     let Ok(loaded) = crate::scene::LoadedScene::from_text("fuzz", Path::new("fuzz.toml"), text) else { return };
+    build_small(&loaded);
+}
+
+/// The model of a loaded scene of a reasonable size without a file-backed
+/// body, its stability bound and its body at t = 0.
+fn build_small(loaded: &crate::scene::LoadedScene) {
     let vertices: u64 = loaded
         .scene
         .cloths
@@ -38,6 +44,44 @@ pub fn scene(data: &[u8]) {
             let _ = model.stability_bound();
             let _ = model.body.at(0.0);
         }
+    }
+}
+
+/// A GarmentCode pattern file's bytes: parsed, its panels placed in a
+/// scene (as `[[garment]]` on a sphere, at a fixed offset) and, when the
+/// scene is of a reasonable size, meshed and built.
+pub fn garmentcode(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    if crate::pattern::garmentcode::parse(text).is_err() {
+        return;
+    }
+    // The scene reads the pattern from a file: one per process, rewritten each time.
+    let file = std::env::temp_dir().join(format!("clothbench-fuzz-garmentcode-{}.json", std::process::id()));
+    if std::fs::write(&file, data).is_err() {
+        return;
+    }
+    if let Ok(loaded) = crate::scene::LoadedScene::from_text("fuzz", Path::new("fuzz.toml"), &garment_scene(&file.display().to_string())) {
+        build_small(&loaded);
+    }
+}
+
+/// A scene of one GarmentCode garment read from `pattern` (a path) on a
+/// sphere, at a fixed offset, meshed coarsely (5 cm edges).
+pub fn garment_scene(pattern: &str) -> String {
+    format!(
+        "description = \"one garment\"\n[simulation]\ndt = 0.001\nsteps = 1\n[[garment]]\ngarmentcode = {pattern:?}\noffset = [0.0, 0.0, 0.0]\n\
+         stretch = 60.0\nbend = 0.3\ndamping = 0.002\ndensity = 0.15\nedge_length = 0.05\n[body]\nkind = \"sphere\"\nradius = 0.1\n"
+    )
+}
+
+/// A sweep file's text, as if in the shipped `sweeps/` folder: checked
+/// and, when it plans at most 200 jobs, every job's scene validated and its plan described.
+pub fn sweep(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let file = crate::scene::project_root().join("sweeps/fuzz.toml");
+    let Ok(sweep) = crate::sweep::Sweep::parse(&file, text) else { return };
+    if sweep.job_count() <= 200 && sweep.validate_jobs().is_ok() {
+        let _ = crate::sweep::describe_plan(&sweep, 5);
     }
 }
 

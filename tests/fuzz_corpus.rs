@@ -10,6 +10,8 @@ use common::Lcg;
 use std::path::{Path, PathBuf};
 
 const MUTATIONS_PER_SEED: usize = 48;
+/// Wall seconds one input may take (release build, one core).
+const SLOW_INPUT_S: f64 = 20.0;
 
 fn seeds(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(target);
@@ -76,10 +78,16 @@ fn check(target: &str, f: fn(&[u8])) {
                 // An abort (an allocation failure) cannot be caught: the last input is on disk.
                 std::fs::write(std::env::temp_dir().join(format!("clothbench-fuzz-last-{target}")), input).unwrap();
             }
-            if std::panic::catch_unwind(|| f(input)).is_err() {
+            let t0 = std::time::Instant::now();
+            let panicked = std::panic::catch_unwind(|| f(input)).is_err();
+            // An input that takes this long is a hang in the making (a fuzzed
+            // pattern 1e300 cm tall meshed for minutes): a failure too.
+            let slow = t0.elapsed().as_secs_f64() > SLOW_INPUT_S;
+            if panicked || slow {
                 let out = std::env::temp_dir().join(format!("clothbench-fuzz-{target}-{k}"));
                 std::fs::write(&out, input).unwrap();
-                panic!("{target}: input {k} derived from {} panicked; written to {}", path.display(), out.display());
+                let what = if panicked { "panicked".to_string() } else { format!("took {:.1} s", t0.elapsed().as_secs_f64()) };
+                panic!("{target}: input {k} derived from {} {what}; written to {}", path.display(), out.display());
             }
             ran += 1;
         }
@@ -136,4 +144,43 @@ fn rig_reader_never_panics_on_the_corpus_and_its_mutations() {
 #[test]
 fn svg_pattern_reader_never_panics_on_the_corpus_and_its_mutations() {
     check("svg", clothbench::fuzzing::svg);
+}
+
+#[test]
+fn garmentcode_reader_never_panics_on_the_corpus_and_its_mutations() {
+    check("garmentcode", clothbench::fuzzing::garmentcode);
+}
+
+#[test]
+fn sweep_file_reader_never_panics_on_the_corpus_and_its_mutations() {
+    check("sweep", clothbench::fuzzing::sweep);
+}
+
+/// Guards the size checks a NaN passed: a panel vertex, or a panel's
+/// placement, 1e300 cm away is refused naming the field, at once.
+#[test]
+fn a_garmentcode_panel_1e300_cm_away_is_refused_at_once() {
+    let seed = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/garmentcode/skirt_2_panels.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&seed).unwrap();
+    v["pattern"]["panels"]["front"]["vertices"][1][0] = serde_json::json!(1e300);
+    let far_vertex = v.to_string();
+    let mut v: serde_json::Value = serde_json::from_str(&seed).unwrap();
+    v["pattern"]["panels"]["front"]["translation"][0] = serde_json::json!(1e30);
+    let far_panel = v.to_string();
+    // The seed itself loads (the scene is a valid one: the refusals below are the distance's).
+    let dir = std::env::temp_dir().join(format!("clothbench-far-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("far.json"), &seed).unwrap();
+    let scene = clothbench::scene::LoadedScene::from_text("far", &dir.join("far.toml"), &clothbench::fuzzing::garment_scene("far.json")).unwrap();
+    clothbench::model::Model::build(&scene).unwrap();
+    for (text, field) in [(far_vertex, "pattern.panels.front.vertices[1]"), (far_panel, "pattern.panels.front.translation")] {
+        let dir = std::env::temp_dir().join(format!("clothbench-far-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("far.json"), &text).unwrap();
+        let scene = clothbench::fuzzing::garment_scene("far.json");
+        let t0 = std::time::Instant::now();
+        let e = clothbench::scene::LoadedScene::from_text("far", &dir.join("far.toml"), &scene).err().expect("refused");
+        assert!(t0.elapsed().as_secs_f64() < 5.0);
+        assert!(e.to_string().contains("far.json") && e.to_string().contains(field) && e.to_string().contains("m of"), "{e}");
+    }
 }

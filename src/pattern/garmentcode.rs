@@ -167,8 +167,17 @@ pub fn parse(text: &str) -> Result<Pattern, GarmentCodeError> {
 fn panel(name: &str, p: &Value, units: f64) -> Result<Panel, GarmentCodeError> {
     let path = format!("pattern.panels.{name}");
     let vertices = p.get("vertices").and_then(Value::as_array).ok_or_else(|| err(format!("{path}.vertices"), "expected a list of [x, y]"))?;
-    let vertices: Vec<DVec2> =
-        vertices.iter().enumerate().map(|(k, v)| point(v, &format!("{path}.vertices[{k}]")).map(|q| q / units)).collect::<Result<_, _>>()?;
+    // A panel kilometres across is no garment, and its sizes overflow later checks.
+    let far = crate::pattern::outline::MAX_COORDINATE_M;
+    let vertex = |k: usize, v: &Value| {
+        let at = format!("{path}.vertices[{k}]");
+        let q = point(v, &at)? / units;
+        if q.abs().max_element() > far {
+            return Err(err(at, format!("expected a vertex within {far} m of the panel's origin, got {q:?} m")));
+        }
+        Ok(q)
+    };
+    let vertices: Vec<DVec2> = vertices.iter().enumerate().map(|(k, v)| vertex(k, v)).collect::<Result<_, _>>()?;
     let edges = p.get("edges").and_then(Value::as_array).ok_or_else(|| err(format!("{path}.edges"), "expected a list of edges"))?;
     if edges.len() < 3 {
         return Err(err(format!("{path}.edges"), format!("expected a closed loop of at least 3 edges, got {}", edges.len())));
@@ -193,6 +202,9 @@ fn panel(name: &str, p: &Value, units: f64) -> Result<Panel, GarmentCodeError> {
     check_simple(&outline, &path)?;
     let rotation = euler_xyz(vec3(p.get("rotation"), &format!("{path}.rotation"))?);
     let translation = vec3(p.get("translation"), &format!("{path}.translation"))? / units;
+    if translation.abs().max_element() > far {
+        return Err(err(format!("{path}.translation"), format!("expected a placement within {far} m of the body's origin, got {translation:?} m")));
+    }
     Ok(Panel { name: name.to_string(), outline, rotation, translation })
 }
 

@@ -124,6 +124,11 @@ pub fn segment_distance(a: DVec2, b: DVec2, q: DVec2) -> f64 {
     (a + ab * t - q).length()
 }
 
+/// The farthest an outline point may lie from its piece's origin, m: a
+/// garment is metres across; 1e300 cm (a fuzzed file) made the area NaN,
+/// which passed the size checks, and meshing it ran for minutes.
+pub const MAX_COORDINATE_M: f64 = 1.0e4;
+
 /// What is wrong with an outline, for the scene's message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OutlineError {
@@ -131,6 +136,9 @@ pub enum OutlineError {
     TooFewCorners(usize),
     #[error("expected finite coordinates in metres, got {0:?}")]
     NotFinite([f64; 2]),
+    /// Past this every size the checks compute (area, vertex count) may overflow to infinity or NaN.
+    #[error("expected coordinates within {MAX_COORDINATE_M} m of the origin, got {0:?} m")]
+    TooFar([f64; 2]),
     #[error("expected an outline enclosing an area, got {0} m^2")]
     NoArea(f64),
     #[error("expected an outline that does not cross itself: edge {0} crosses edge {1}")]
@@ -157,6 +165,9 @@ fn check_loop(l: &Loop) -> Result<(), OutlineError> {
     }
     if let Some(p) = l.points().iter().find(|p| !p.is_finite()) {
         return Err(OutlineError::NotFinite([p.x, p.y]));
+    }
+    if let Some(p) = l.points().iter().find(|p| p.abs().max_element() > MAX_COORDINATE_M) {
+        return Err(OutlineError::TooFar([p.x, p.y]));
     }
     let area = l.signed_area();
     if area.abs() < 1e-10 {

@@ -208,7 +208,8 @@ impl Scene {
         })?;
         let area = outline.area();
         let estimate = area / (3f64.sqrt() / 4.0 * pat.edge_length * pat.edge_length) / 2.0;
-        if estimate > 4.0e6 {
+        // Written to refuse a NaN too.
+        if !(estimate <= 4.0e6) {
             return Err(loc.error(
                 &q("edge_length"),
                 format!("expected at most about 4 million vertices per piece: {} m^2 at {} m edges would make {estimate:.0}", area, pat.edge_length),
