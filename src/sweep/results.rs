@@ -137,6 +137,10 @@ pub struct Results {
     done: BTreeMap<usize, JobResult>,
     /// results.csv's columns as written (a job with new fields widens them: one rewrite).
     header: Vec<String>,
+    /// The output fields among them, for the check of each new row.
+    known: std::collections::HashSet<String>,
+    /// How often results.csv was rewritten whole (the first write included).
+    pub rewrites: usize,
     /// Jobs filed before this sweep started (a resumed folder).
     pub resumed: usize,
     /// Rows of jobs no longer in the plan (a changed scene, binary or axis), dropped from results.csv.
@@ -166,10 +170,21 @@ impl Results {
     /// already there whose identity is planned count as done; the others are dropped.
     pub fn create(dir: &Path, jobs: &[Job], ids: Vec<String>) -> Result<Self, SweepError> {
         std::fs::create_dir_all(dir.join("jobs")).map_err(|e| SweepError::io(dir, format!("cannot create the output directory: {e}")))?;
-        let mut r = Self { dir: dir.to_path_buf(), jobs: jobs.to_vec(), ids, done: BTreeMap::new(), header: Vec::new(), resumed: 0, dropped: 0 };
+        let mut r = Self {
+            dir: dir.to_path_buf(),
+            jobs: jobs.to_vec(),
+            ids,
+            done: BTreeMap::new(),
+            header: Vec::new(),
+            known: Default::default(),
+            rewrites: 0,
+            resumed: 0,
+            dropped: 0,
+        };
         r.resume()?;
         r.header = r.columns();
-        write(&r.csv_path(), &r.csv())?;
+        r.known = r.done.values().flat_map(|d| r.fields_of(d)).map(|(k, _)| k).collect();
+        r.rewrite()?;
         Ok(r)
     }
 
@@ -257,12 +272,14 @@ impl Results {
         };
         write(&self.record_path(r.index), &serde_json::to_string_pretty(&record).expect("json"))?;
         let index = r.index;
+        let new: Vec<String> = self.fields_of(&r).into_iter().map(|(k, _)| k).filter(|k| !self.known.contains(k)).collect();
         self.done.insert(index, r);
-        let columns = self.columns();
-        if columns != self.header {
+        if !new.is_empty() {
             // New fields: the file is rewritten once with the wider header.
-            self.header = columns;
-            return write(&self.csv_path(), &self.csv());
+            let at = self.header.len() - TAIL.len();
+            self.header.splice(at..at, new.iter().cloned());
+            self.known.extend(new);
+            return self.rewrite();
         }
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(self.row(&self.done[&index])).expect("in memory");
@@ -326,6 +343,11 @@ impl Results {
         row.push(r.timed_out.to_string());
         row.push(format!("{:.3}", r.wall_s));
         row
+    }
+
+    fn rewrite(&mut self) -> Result<(), SweepError> {
+        self.rewrites += 1;
+        write(&self.csv_path(), &self.csv())
     }
 
     fn csv(&self) -> String {
@@ -490,6 +512,62 @@ mod tests {
     fn the_pareto_front_keeps_what_nothing_beats_in_both() {
         let pts = [point(1.0, 5.0), point(2.0, 1.0), point(3.0, 3.0), point(0.5, 9.0), point(2.0, 1.0)];
         assert_eq!(pareto_front(&pts), vec![(0.5, 9.0), (1.0, 5.0), (2.0, 1.0)]);
+    }
+
+    /// Guards results.csv rewritten whole after every job (quadratic in the
+    /// jobs): 5,000 jobs with the same fields append, one rewrite at the start
+    /// and one when the first output brings its columns.
+    #[test]
+    fn rows_are_appended_and_the_file_is_rewritten_only_for_new_columns() {
+        let dir = std::env::temp_dir().join(format!("clothbench-results-append-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let sweep = crate::sweep::Sweep::from_text(
+            &crate::scene::project_root().join("sweeps/t.toml"),
+            "scenes = [\"drop-sphere\"]\ncommand = \"bench\"\n[[axis]]\nfield = \"size\"\nvalues = [16]\n",
+        )
+        .unwrap();
+        let job = crate::sweep::jobs::jobs(&sweep).remove(0);
+        let n = 5000;
+        let jobs: Vec<Job> = (0..n).map(|k| Job { index: k, ..job.clone() }).collect();
+        let mut results = Results::create(&dir, &jobs, (0..n).map(|k| format!("{k:016x}")).collect()).unwrap();
+        for k in 0..n {
+            let out = format!("{{\"median_ms\": {k}, \"max_dev_vs_cpu_m\": 0.5}}\n");
+            results.add(JobResult::of_process(k, Some(0), None, &out, "", 0.1)).unwrap();
+        }
+        assert_eq!(results.rewrites, 2);
+        let mut extra = JobResult::of_process(0, Some(0), None, "{\"median_ms\": 1, \"new_field\": 2}\n", "", 0.1);
+        extra.index = n - 1;
+        results.add(extra).unwrap();
+        assert_eq!(results.rewrites, 3);
+        let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let header = reader.headers().unwrap().clone();
+        assert!(header.iter().any(|h| h == "new_field") && header.iter().any(|h| h == "median_ms"), "{header:?}");
+        let rows: Vec<_> = reader.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), n);
+        assert!(rows.iter().all(|r| r.len() == header.len()));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Which endings are tried again: a signal and exit 5, up to the
+    /// retries; a blow-up, bad input, a time-out never; the user's interrupt ends it unfiled.
+    #[test]
+    fn only_failures_to_get_a_result_are_tried_again() {
+        let ending = |code: Option<i32>, signal: Option<i32>| JobResult::of_process(0, code, signal, "", "boom", 1.0);
+        let tries = |retries: u32, endings: Vec<JobResult>| {
+            let mut it = endings.into_iter();
+            with_retries(retries, || false, || it.next().expect("tried more often than planned"))
+        };
+        let r = tries(2, vec![ending(None, Some(9)), ending(Some(5), None), ending(Some(0), None)]).unwrap();
+        assert_eq!((r.exit_code, r.tries()), (Some(0), 3));
+        assert_eq!(r.earlier_tries[0].signal, Some(9));
+        let r = tries(1, vec![ending(None, Some(9)), ending(None, Some(9))]).unwrap();
+        assert_eq!((r.signal, r.tries()), (Some(9), 2), "the retries spent: the last try is the row");
+        for code in [3, 2, 4, 6] {
+            assert_eq!(tries(3, vec![ending(Some(code), None)]).unwrap().tries(), 1, "exit {code} is a result");
+        }
+        assert_eq!(tries(3, vec![ending(None, Some(9)).timed_out(1.0)]).unwrap().tries(), 1);
+        assert!(with_retries(3, || true, || ending(Some(130), None)).is_none(), "the user's interrupt is no row");
     }
 
     #[test]
