@@ -1,4 +1,4 @@
-//! The CLI's exit codes (README, "Running"), chosen from what ended the
+//! The CLI's exit codes (docs/guide/running.md), chosen from what ended the
 //! command: an outcome (a replay that diverged, a blow-up, an interrupt) or
 //! an error's type, never its wording.
 

@@ -28,6 +28,9 @@ enum Command {
     Dress(DressArgs),
     /// List the shipped scenes.
     Scenes,
+    /// Print every key a scene file takes, as a Markdown table (the
+    /// reference in docs/guide/scene-keys.md, generated from the parser's types).
+    SceneKeys,
     /// List the techniques: collision methods, device, what each is.
     Techniques,
     /// Print a recording's run description and a summary of its metrics.
@@ -138,7 +141,7 @@ enum Command {
     /// Many runs from a sweep file: scenes × techniques × parameters, each
     /// job its own clothbench process; locally, or on Ray with --ray.
     Sweep {
-        /// The sweep file (TOML; README "Sweeps").
+        /// The sweep file (TOML; docs/guide/sweeps.md).
         spec: PathBuf,
         /// Print the job list (count, and the first jobs' command lines and
         /// effective settings) and exit without running anything.
@@ -325,6 +328,11 @@ impl BenchTiming {
 
 fn main() {
     let cli = Cli::parse();
+    // tests/docs.rs checks every command the README and the guide show:
+    // parsed (a wrong option exits 2 with clap's message), not run.
+    if std::env::var_os("CLOTHBENCH_CHECK_ARGS").is_some() {
+        std::process::exit(0);
+    }
     let code = match real_main(cli) {
         Ok(code) => code,
         Err(e) => {
@@ -338,6 +346,10 @@ fn main() {
 fn real_main(cli: Cli) -> Result<i32> {
     match cli.command {
         Command::Scenes => list_scenes(),
+        Command::SceneKeys => {
+            print!("{}", scene::reference::markdown());
+            Ok(0)
+        }
         Command::Techniques => list_techniques(),
         Command::Run(args) => run(args).map(|(code, _)| code),
         Command::Dress(args) => dress(args),

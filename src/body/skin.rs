@@ -138,7 +138,7 @@ pub fn gpu_joint_matrices(transforms: &[DAffine3]) -> Vec<f32> {
 /// triple in a scene: about x first, then y, then z, each about the fixed
 /// axes of the parent's frame (the world's for a rigid body), so
 /// R = Rz·Ry·Rx (a BVH frame with channels `Zrotation Yrotation Xrotation`).
-/// Worked example (README): [90, 0, 90] takes (x, y, z) to (z, x, y).
+/// Worked example (docs/guide/scenes.md): [90, 0, 90] takes (x, y, z) to (z, x, y).
 pub fn rotation_xyz_degrees(a: [f64; 3]) -> DQuat {
     DQuat::from_rotation_z(a[2].to_radians()) * DQuat::from_rotation_y(a[1].to_radians()) * DQuat::from_rotation_x(a[0].to_radians())
 }

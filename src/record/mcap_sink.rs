@@ -1,7 +1,7 @@
 //! MCAP recording (zstd chunks) with the well-known Foxglove schemas where
 //! one fits, and one JSON channel for per-step metrics and timings.
 //!
-//! Topics (documented in the README):
+//! Topics (documented in docs/guide/recordings.md):
 //! `/cloth` (foxglove.PointCloud: x y z nx ny nz, f32), `/body`
 //! (foxglove.SceneUpdate), `/collisions/colliding`, `/collisions/misses`,
 //! `/collisions/false_hits` (foxglove.PointCloud: x y z), `/collisions/rays`

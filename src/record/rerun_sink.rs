@@ -1,4 +1,4 @@
-//! Rerun recording (`.rrd`). Entity paths are stable (README, "Recordings"):
+//! Rerun recording (`.rrd`). Entity paths are stable (docs/guide/recordings.md):
 //!
 //! - `run/description` (static TextDocument, markdown with the run description as JSON)
 //! - `world/body` (Mesh3D; static, or positions per recorded step when it moves)

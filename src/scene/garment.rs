@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// A garment from a GarmentCode pattern file, its material given once
 /// (and per panel where wanted).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GarmentSpec {
     /// The pattern's JSON file, relative to the scene file.
@@ -53,7 +53,7 @@ pub struct GarmentSpec {
     pub panels: BTreeMap<String, PanelMaterial>,
 }
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Sewing {
     #[default]
@@ -62,7 +62,7 @@ pub enum Sewing {
 }
 
 /// A panel's own material, where it differs from its garment's.
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PanelMaterial {
     pub stretch: Option<f64>,

@@ -9,6 +9,7 @@
 mod garment;
 pub mod garmentcode_bodies;
 mod pattern;
+pub mod reference;
 pub mod set;
 
 pub use garment::{GarmentSpec, PanelMaterial, Sewing};
@@ -118,7 +119,7 @@ impl Overrides {
     }
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
     /// One-line description, shown by `clothbench scenes`.
@@ -139,7 +140,7 @@ pub struct Scene {
     pub body: Body,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
     /// Forward (explicit) Euler, as Provot: x += v dt and v += a dt, both
@@ -167,7 +168,7 @@ impl Integrator {
     }
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Simulation {
     /// Time step, s.
@@ -234,7 +235,7 @@ impl Default for Simulation {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum CollisionMethod {
     /// Against the body's true geometry.
@@ -256,7 +257,7 @@ impl CollisionMethod {
 }
 
 /// A world axis the image method's cameras may look along.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum ViewAxis {
     X = 0,
@@ -265,7 +266,7 @@ pub enum ViewAxis {
 }
 
 /// When image space reports a vertex in contact.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ImageContactTest {
     /// The paper's test: the vertex's depth lies between the front and
@@ -296,7 +297,7 @@ impl ImageContactTest {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum RayLengthMode {
     /// Every ray has length `ray_length`.
@@ -305,7 +306,7 @@ pub enum RayLengthMode {
     Swept,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct CollisionSettings {
     pub method: CollisionMethod,
@@ -357,7 +358,7 @@ impl Default for CollisionSettings {
     }
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ClothPiece {
     #[serde(default)]
@@ -447,7 +448,7 @@ impl Edge {
     }
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SeamSide {
     /// Name of the cloth piece.
@@ -461,7 +462,7 @@ pub struct SeamSide {
     pub corners: Option<[usize; 2]>,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Seam {
     pub a: SeamSide,
@@ -507,7 +508,7 @@ pub(crate) fn default_seam_tolerance() -> f64 {
     0.004
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum BodyKind {
     #[default]
@@ -525,7 +526,7 @@ pub enum BodyKind {
 }
 
 /// Joint angles of the mannequin, degrees.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, Default, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Pose {
     /// [flexion (raise forward), abduction (raise sideways), internal rotation], degrees.
@@ -536,7 +537,7 @@ pub struct Pose {
     pub right_elbow: f64,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Keyframe {
     /// Time of the key, s.
@@ -545,7 +546,7 @@ pub struct Keyframe {
     #[serde(default)]
     pub translate: [f64; 3],
     /// Rigid rotation about the body's `center`, `[x, y, z]` degrees: about
-    /// x, then y, then z, about the world's fixed axes (README, "Rotation angles").
+    /// x, then y, then z, about the world's fixed axes (docs/guide/scenes.md, "Rotation angles").
     #[serde(default)]
     pub rotate: [f64; 3],
     /// Joint angles (mannequin only).
@@ -553,7 +554,7 @@ pub struct Keyframe {
     pub pose: Option<Pose>,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Body {
     pub kind: BodyKind,
@@ -627,7 +628,7 @@ impl Body {
 }
 
 /// A BVH motion played on a human body.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BodyMotion {
     /// BVH file, relative to the scene file.

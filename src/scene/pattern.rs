@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// A pattern piece: a 2-D outline in metres (given here or read from an SVG
 /// file's path), meshed into near-uniform triangles.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PatternSpec {
     /// Corners of the outline, [x, y] m, joined by straight edges (closed).
@@ -90,7 +90,7 @@ fn default_svg_units() -> f64 {
 }
 
 /// A cylinder a pattern piece starts wrapped round (see pattern::Placement::Wrap).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct WrapSpec {
     /// The point on the axis at pattern height y = 0, m.
