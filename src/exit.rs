@@ -118,3 +118,15 @@ impl Exit {
         Exit::BadInput
     }
 }
+
+#[cfg(test)]
+mod tests {
+    /// The sweep's retry rule names exit codes by number (it sits below
+    /// this module): they must be these.
+    #[test]
+    fn the_sweeps_retried_codes_are_the_failures_to_get_a_result() {
+        assert_eq!(crate::sweep::results::RETRIED_EXIT_CODES, [super::Exit::Failed.code()]);
+        let r = crate::sweep::JobResult::of_process(0, Some(super::Exit::Interrupted.code()), None, "", "", 0.0);
+        assert!(r.interrupted_by_user(true) && !r.interrupted_by_user(false));
+    }
+}

@@ -279,7 +279,7 @@ fn a_walking_human_recording_replays_without_its_scene_files() {
     assert_eq!(report["max_distance"], 0.0, "{report}");
 }
 
-/// One rotation convention for every `[x, y, z]` of a scene (README,
+/// One rotation convention for every `[x, y, z]` of a scene (docs/guide/scenes.md,
 /// "Rotation angles"): about x, then y, then z, about the parent's fixed
 /// axes, so [90, 0, 90] takes (x, y, z) to (z, x, y). A joint: the left
 /// hand's outermost vertex turns about the upper arm's head so; a rigid

@@ -99,6 +99,58 @@ fn the_module_graph_has_no_circle() {
     }
 }
 
+/// The sibling files of folder `dir` (a module's `mod.rs` left out, as the
+/// folder's root) that each file names: `super::NAME` or `crate::FOLDER::NAME`.
+fn folder_graph(dir: &Path) -> BTreeMap<String, BTreeSet<String>> {
+    let folder = dir.file_name().unwrap().to_string_lossy().to_string();
+    let stem = |p: &Path| p.file_stem().unwrap().to_string_lossy().to_string();
+    let files: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "rs")).collect();
+    let siblings: BTreeSet<String> = files.iter().map(|f| stem(f)).filter(|s| s != "mod").collect();
+    let ident = |s: &str| s.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect::<String>();
+    let mut edges = BTreeMap::new();
+    for f in files.iter().filter(|f| stem(f) != "mod") {
+        let text = std::fs::read_to_string(f).unwrap();
+        let code = text.split("#[cfg(test)]").next().unwrap_or("");
+        let mut to = BTreeSet::new();
+        for prefix in ["super::".to_string(), format!("crate::{folder}::")] {
+            for (i, _) in code.match_indices(prefix.as_str()) {
+                let rest = &code[i + prefix.len()..];
+                let names: Vec<String> = match rest.strip_prefix('{') {
+                    Some(group) => group.split('}').next().unwrap_or("").split(',').map(|p| ident(p.trim())).collect(),
+                    None => vec![ident(rest)],
+                };
+                to.extend(names.into_iter().filter(|n| siblings.contains(n) && *n != stem(f)));
+            }
+        }
+        edges.insert(stem(f), to);
+    }
+    edges
+}
+
+/// Guards src/sweep/jobs.rs <-> spec.rs (the spec called the job planner
+/// to check itself): inside each folder, the files name each other in one direction too.
+#[test]
+fn no_folder_has_a_circle_of_files() {
+    let mut dirs = Vec::new();
+    fn walk(d: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()) {
+            out.push(e.clone());
+            walk(&e, out);
+        }
+    }
+    walk(&src(), &mut dirs);
+    let sweep = folder_graph(&src().join("sweep"));
+    assert!(sweep["jobs"].contains("spec") && sweep["local"].contains("results"), "the folder reader lost known edges: {sweep:?}");
+    for d in dirs {
+        let edges = folder_graph(&d);
+        for m in edges.keys() {
+            if let Some(c) = circle_from(&edges, m) {
+                panic!("a circle of files in {}: {}", d.display(), c.join(" -> "));
+            }
+        }
+    }
+}
+
 #[test]
 fn file_format_layers_name_nothing_above_geometry() {
     let root = src();

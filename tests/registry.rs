@@ -213,14 +213,12 @@ fn cuda_errors_make_a_technique_unavailable_only_when_a_library_is_missing() {
     assert!(matches!(CudaError::Invalid("graph capture recorded nothing".into()).for_technique("t2"), TechniqueError::Failed { .. }));
 }
 
-/// The README's usage lines name every technique the registry has (the
-/// registry is the one list; the README must not lag it).
+/// The guide's Running page names every technique the registry has (the
+/// registry is the one list; the guide must not lag it).
 #[test]
-fn the_readme_names_every_registered_technique() {
-    let readme = std::fs::read_to_string(clothbench::scene::project_root().join("README.md")).unwrap();
-    let running = &readme[readme.find("## Running").expect("a Running section")..];
-    let running = &running[..running[3..].find("\n## ").map_or(running.len(), |i| i + 3)];
+fn the_guide_names_every_registered_technique() {
+    let running = std::fs::read_to_string(clothbench::scene::project_root().join("docs/guide/running.md")).unwrap();
     for t in TECHNIQUES {
-        assert!(running.contains(&format!("`{}`", t.name)), "README's Running section does not name `{}`", t.name);
+        assert!(running.contains(&format!("`{}`", t.name)), "docs/guide/running.md does not name `{}`", t.name);
     }
 }

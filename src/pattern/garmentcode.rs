@@ -168,7 +168,7 @@ fn panel(name: &str, p: &Value, units: f64) -> Result<Panel, GarmentCodeError> {
     let path = format!("pattern.panels.{name}");
     let vertices = p.get("vertices").and_then(Value::as_array).ok_or_else(|| err(format!("{path}.vertices"), "expected a list of [x, y]"))?;
     // A panel kilometres across is no garment, and its sizes overflow later checks.
-    let far = crate::pattern::outline::MAX_COORDINATE_M;
+    let far = super::outline::MAX_COORDINATE_M;
     let vertex = |k: usize, v: &Value| {
         let at = format!("{path}.vertices[{k}]");
         let q = point(v, &at)? / units;

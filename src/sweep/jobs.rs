@@ -2,6 +2,7 @@
 //! job one `clothbench` command line.
 
 use super::spec::{AxisKind, AxisValue, RecordFormat, Sweep, SweepCommand};
+use super::SweepError;
 use crate::scene::set::Setting;
 use crate::scene::{LoadedScene, SceneError};
 use std::path::{Path, PathBuf};
@@ -29,6 +30,40 @@ pub struct Job {
     /// Run: stop at rest and judge the drape.
     pub until_rest: bool,
     pub record: Option<RecordFormat>,
+}
+
+// Loading a sweep ends with every job's check, so it lives here, beside the
+// job list, and spec.rs (the file's own checks) needs nothing of this module.
+impl Sweep {
+    /// Reads and checks a sweep file: every axis value checked as the scene
+    /// file checks it, every job's effective scene validated, before any job runs.
+    pub fn load(file: &Path) -> Result<Self, SweepError> {
+        let text = std::fs::read_to_string(file).map_err(|e| SweepError::io(file, format!("cannot read the sweep file: {e}")))?;
+        Self::from_text(file, &text)
+    }
+
+    /// Checks sweep text as if read from `file` (paths in it are relative
+    /// to `file`'s folder), every job's effective scene included.
+    pub fn from_text(file: &Path, text: &str) -> Result<Self, SweepError> {
+        let sweep = Self::parse(file, text)?;
+        sweep.validate_jobs()?;
+        Ok(sweep)
+    }
+
+    /// Every job's effective scene validated, before any job runs. A dress
+    /// sweep's pattern that does not load is its own job's row (exit 2),
+    /// not the sweep's end: a folder of patterns may hold a bad one.
+    pub fn validate_jobs(&self) -> Result<(), SweepError> {
+        if self.command == SweepCommand::Dress {
+            return Ok(());
+        }
+        for job in jobs(self) {
+            job.effective_scene()
+                .map_err(|e| SweepError::invalid(&self.file, &job.axis_field_of_error(&e), format!("job {} ({}): {e}", job.index + 1, job.label())))?;
+        }
+        Ok(())
+    }
+
 }
 
 /// Every job of `sweep`.

@@ -14,9 +14,12 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Exit codes that are not a job's result but a failure to get one: a
-/// device or I/O failure (5). A blow-up (3), refused input (2) or an
+/// device or I/O failure (5, exit::Exit::Failed; sweep sits below exit,
+/// which maps its errors). A blow-up (3), refused input (2) or an
 /// unavailable technique (4) is a result and is not tried again.
-pub const RETRIED_EXIT_CODES: [i32; 1] = [crate::exit::Exit::Failed as i32];
+pub const RETRIED_EXIT_CODES: [i32; 1] = [5];
+/// A job's exit on Ctrl-C (exit::Exit::Interrupted).
+const INTERRUPTED: i32 = 130;
 
 /// One try of a job that was tried again.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -89,7 +92,7 @@ impl JobResult {
 
     /// Ended by the user's own interrupt: no result, no row (a rerun runs it).
     pub fn interrupted_by_user(&self, stopping: bool) -> bool {
-        stopping && (self.signal.is_some() || self.exit_code == Some(crate::exit::Exit::Interrupted.code()))
+        stopping && (self.signal.is_some() || self.exit_code == Some(INTERRUPTED))
     }
 
     fn as_try(&self) -> Try {

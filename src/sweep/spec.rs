@@ -168,21 +168,6 @@ pub struct Sweep {
 const BENCH_FIELDS: [&str; 2] = ["collision.map_resolution", "simulation.velocity_passes"];
 
 impl Sweep {
-    /// Reads and checks a sweep file: every axis value checked as the scene
-    /// file checks it, every job's effective scene validated, before any job runs.
-    pub fn load(file: &Path) -> Result<Self, SweepError> {
-        let text = std::fs::read_to_string(file).map_err(|e| SweepError::io(file, format!("cannot read the sweep file: {e}")))?;
-        Self::from_text(file, &text)
-    }
-
-    /// Checks sweep text as if read from `file` (paths in it are relative
-    /// to `file`'s folder), every job's effective scene included.
-    pub fn from_text(file: &Path, text: &str) -> Result<Self, SweepError> {
-        let sweep = Self::parse(file, text)?;
-        sweep.validate_jobs()?;
-        Ok(sweep)
-    }
-
     /// The sweep file's own checks: syntax, limits, axes and their values;
     /// not yet each job's effective scene ([`Sweep::validate_jobs`]).
     pub fn parse(file: &Path, text: &str) -> Result<Self, SweepError> {
@@ -229,20 +214,6 @@ impl Sweep {
         };
         sweep.check_job_count()?;
         Ok(sweep)
-    }
-
-    /// Every job's effective scene validated, before any job runs. A dress
-    /// sweep's pattern that does not load is its own job's row (exit 2),
-    /// not the sweep's end: a folder of patterns may hold a bad one.
-    pub fn validate_jobs(&self) -> Result<(), SweepError> {
-        if self.command == SweepCommand::Dress {
-            return Ok(());
-        }
-        for job in super::jobs::jobs(self) {
-            job.effective_scene()
-                .map_err(|e| SweepError::invalid(&self.file, &job.axis_field_of_error(&e), format!("job {} ({}): {e}", job.index + 1, job.label())))?;
-        }
-        Ok(())
     }
 
     /// A dress sweep: patterns (a `pattern` axis) × bodies × techniques ×
