@@ -2,7 +2,8 @@
 //! tables and their checks (the outline read and checked, named edges and
 //! pins inside it, the placement).
 
-use super::{finite3, ClothPiece, Key, Locator, Scene, SceneError};
+use super::validate::finite3;
+use super::{ClothPiece, Key, Locator, Scene, SceneError};
 use crate::pattern::{svg, to_origin, Loop, Outline, PatternError};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
