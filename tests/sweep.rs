@@ -226,13 +226,22 @@ fn has_ray() -> bool {
     Command::new(std::env::var("CLOTHBENCH_PYTHON").unwrap_or("python3".into())).args(["-c", "import ray"]).output().is_ok_and(|o| o.status.success())
 }
 
+/// Whether Ray is here for `what`; without it the test says it is skipped,
+/// and fails where CLOTHBENCH_EXPECT_RAY=1 (CI, which installs it).
+fn ray_here(what: &str) -> bool {
+    if has_ray() {
+        return true;
+    }
+    if std::env::var("CLOTHBENCH_EXPECT_RAY").is_ok_and(|v| v == "1") {
+        panic!("CLOTHBENCH_EXPECT_RAY=1 but python3 cannot import ray");
+    }
+    skip(what, "python3 has no ray (pip install 'ray[default]')");
+    false
+}
+
 #[test]
 fn a_ray_sweep_runs_every_job_as_a_task_on_a_local_instance() {
-    if !has_ray() {
-        if std::env::var("CLOTHBENCH_EXPECT_RAY").is_ok_and(|v| v == "1") {
-            panic!("CLOTHBENCH_EXPECT_RAY=1 but python3 cannot import ray");
-        }
-        skip("the Ray executor", "python3 has no ray (pip install 'ray[default]')");
+    if !ray_here("the Ray executor") {
         return;
     }
     let d = dir("ray");
@@ -492,11 +501,7 @@ fn a_job_past_its_time_limit_is_ended_and_its_row_says_so() {
 /// the lost task again, and every job has exactly one row.
 #[test]
 fn a_ray_sweep_that_loses_a_node_mid_task_loses_no_job() {
-    if !has_ray() {
-        if std::env::var("CLOTHBENCH_EXPECT_RAY").is_ok_and(|v| v == "1") {
-            panic!("CLOTHBENCH_EXPECT_RAY=1 but python3 cannot import ray");
-        }
-        skip("the Ray node-loss sweep", "python3 has no ray (pip install 'ray[default]')");
+    if !ray_here("the Ray node-loss sweep") {
         return;
     }
     let d = dir("nodeloss");
