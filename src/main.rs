@@ -420,7 +420,11 @@ fn sweep(spec: &Path, plan: bool, out: Option<&Path>, ray: Option<&str>, jobs: O
     let total = sweep.job_count();
     let results = sweep::open(&sweep, &binary, out)?;
     let skipped = results.resumed;
-    let dropped = if results.dropped > 0 { format!("; {} rows of jobs no longer planned dropped (a changed scene, axis or binary)", results.dropped) } else { String::new() };
+    let dropped = if results.dropped > 0 {
+        format!("; {} rows of jobs no longer planned dropped (a changed scene, axis or binary)", results.dropped)
+    } else {
+        String::new()
+    };
     eprintln!(
         "sweep {}: {total} jobs{}; {skipped} already have a row in {} (skipped), running {}{dropped}",
         spec.display(),

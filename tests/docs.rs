@@ -128,10 +128,7 @@ fn the_scene_key_reference_is_the_parsers() {
     let o = Command::new(clothbench_bin()).arg("scene-keys").output().unwrap();
     let generated = String::from_utf8(o.stdout).unwrap();
     assert!(generated.lines().count() > 50, "{generated}");
-    assert!(
-        table == generated,
-        "docs/guide/scene-keys.md differs from `clothbench scene-keys`: regenerate it.\nExpected:\n{generated}"
-    );
+    assert!(table == generated, "docs/guide/scene-keys.md differs from `clothbench scene-keys`: regenerate it.\nExpected:\n{generated}");
 }
 
 #[test]

@@ -119,7 +119,10 @@ fn a_local_sweep_files_a_row_per_job_and_a_blow_up_is_only_its_own_row() {
         let id = col(&header, r, "job_id");
         let job: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("jobs/{id}.json"))).unwrap()).unwrap();
         assert_eq!(job["job_id"], id);
-        assert_eq!((job["values"]["simulation.dt"].as_str(), job["exit_code"].as_i64()), (Some(col(&header, r, "simulation.dt")), col(&header, r, "exit_code").parse().ok()));
+        assert_eq!(
+            (job["values"]["simulation.dt"].as_str(), job["exit_code"].as_i64()),
+            (Some(col(&header, r, "simulation.dt")), col(&header, r, "exit_code").parse().ok())
+        );
         assert!(out.join(format!("jobs/{id}.mcap")).is_file(), "job {id}'s recording");
         assert_eq!(col(&header, r, "tries"), "1", "a blow-up is a result, not tried again: {r:?}");
     }
@@ -408,7 +411,8 @@ fn a_sweep_stopped_after_three_of_eight_jobs_reruns_exactly_the_other_five() {
 #[test]
 fn a_rerun_after_changing_one_value_runs_only_the_jobs_it_changes() {
     let d = dir("changed");
-    let axes = |dt: &str| format!("[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, {dt}]\n\n[[axis]]\nfield = \"collision\"\nvalues = [\"exact\", \"rays\"]\n");
+    let axes =
+        |dt: &str| format!("[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001, {dt}]\n\n[[axis]]\nfield = \"collision\"\nvalues = [\"exact\", \"rays\"]\n");
     let spec = sweep_file(&d, &axes("0.0005"));
     let out = d.join("out");
     let run = || {
@@ -516,12 +520,10 @@ fn a_ray_sweep_that_loses_a_node_mid_task_loses_no_job() {
     let marker = format!("run {}", d.join("node-loss-marker.toml").canonicalize().unwrap().display());
     let script = clothbench::scene::project_root().join("tests/tools/ray_node_loss.py");
     let python = std::env::var("CLOTHBENCH_PYTHON").unwrap_or("python3".into());
-    let o = Command::new(python)
-        .args([script.to_str().unwrap(), &clothbench_bin(), spec.to_str().unwrap(), out.to_str().unwrap(), &marker])
-        .output()
-        .unwrap();
+    let o = Command::new(python).args([script.to_str().unwrap(), &clothbench_bin(), spec.to_str().unwrap(), out.to_str().unwrap(), &marker]).output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    let report: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or("")).unwrap_or_else(|_| panic!("{stdout}\n{}", String::from_utf8_lossy(&o.stderr)));
+    let report: serde_json::Value =
+        serde_json::from_str(stdout.lines().last().unwrap_or("")).unwrap_or_else(|_| panic!("{stdout}\n{}", String::from_utf8_lossy(&o.stderr)));
     assert_eq!(report["exit_code"], 0, "{report}");
     assert!(report["running_at_removal"].as_u64() >= Some(2), "both nodes were not busy when one was removed: {report}");
     let (header, rows) = csv_rows(&out.join("results.csv"));

@@ -18,9 +18,9 @@ mod validate;
 
 pub use garment::{GarmentSpec, PanelMaterial, Sewing};
 pub use load::{project_root, resolve, scenes_dir, shipped, LoadedScene};
+use locate::{Key, Locator};
 pub use overrides::{limits, OverrideError, Overrides};
 pub use pattern::{PatternSpec, WrapSpec};
-use locate::{Key, Locator};
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

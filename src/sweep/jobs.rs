@@ -63,7 +63,6 @@ impl Sweep {
         }
         Ok(())
     }
-
 }
 
 /// Every job of `sweep`.
