@@ -435,6 +435,30 @@ fn a_rerun_after_changing_one_value_runs_only_the_jobs_it_changes() {
     assert!(third.iter().all(|r| !second.contains(r)), "{second:?} {third:?}");
 }
 
+/// A file the scene reads (an OBJ body) is part of what decides a job's
+/// result: changed beside an unchanged scene, the job runs again.
+#[test]
+fn a_rerun_after_changing_a_file_the_scene_reads_runs_its_job_again() {
+    let d = dir("input-file");
+    let mesh = clothbench::geometry::TriMesh::cuboid(glam::DVec3::splat(-0.2), glam::DVec3::splat(0.2));
+    std::fs::write(d.join("box.obj"), common::obj_text(&mesh)).unwrap();
+    let scene = SCENE.split("[body]").next().unwrap().to_string() + "[body]\nkind = \"obj\"\npath = \"box.obj\"\n";
+    std::fs::write(d.join("small.toml"), scene).unwrap();
+    let spec = sweep_file(&d, "");
+    let out = d.join("out");
+    let run = || {
+        let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]);
+        assert_eq!(code, 0, "{err}");
+        err
+    };
+    run();
+    assert!(run().contains("1 already have a row"), "the unchanged job is skipped");
+    let bigger = clothbench::geometry::TriMesh::cuboid(glam::DVec3::splat(-0.21), glam::DVec3::splat(0.21));
+    std::fs::write(d.join("box.obj"), common::obj_text(&bigger)).unwrap();
+    let err = run();
+    assert!(err.contains("0 already have a row") && err.contains("running 1"), "{err}");
+}
+
 /// The pids of processes whose command line holds `marker`.
 fn pids_with(marker: &str) -> Vec<String> {
     let o = Command::new("pgrep").args(["-f", marker]).output().unwrap();

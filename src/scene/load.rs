@@ -68,6 +68,33 @@ impl LoadedScene {
         Ok(Self { name: name.to_string(), path: path.to_path_buf(), text: text.to_string(), scene })
     }
 
+    /// The files the scene reads besides its own text, that exist: the body
+    /// (an OBJ, a human's mesh, rig and poses, a GarmentCode body), its motion
+    /// and retargeting map, each piece's SVG or GarmentCode pattern. What a
+    /// run's result depends on beyond the scene text (a sweep job's identity hashes them).
+    pub fn input_files(&self) -> Vec<PathBuf> {
+        let base = self.base_dir();
+        let body = &self.scene.body;
+        let mut files = match body.kind {
+            BodyKind::Obj => body.path.iter().map(|p| base.join(p)).collect(),
+            BodyKind::Human => ["body.obj", "rig.json", "poses.toml"].iter().map(|f| body.directory(&base).join(f)).collect(),
+            BodyKind::Garmentcode => garmentcode_bodies::find(body.garmentcode_name()).map(|b| vec![b.obj]).unwrap_or_default(),
+            _ => Vec::new(),
+        };
+        if let Some(m) = &body.motion {
+            files.push(body.motion_path(&base, &m.path));
+            files.extend(m.retarget.iter().map(|r| body.motion_path(&base, r)));
+        }
+        for c in &self.scene.cloths {
+            files.extend(c.pattern.as_ref().and_then(|p| p.svg.as_ref()).map(|svg| base.join(svg)));
+            files.extend(c.garment.as_ref().map(|g| base.join(g)));
+        }
+        files.sort();
+        files.dedup();
+        files.retain(|f| f.is_file());
+        files
+    }
+
     /// Directory OBJ paths are resolved against.
     pub fn base_dir(&self) -> PathBuf {
         self.path.parent().map(Path::to_path_buf).unwrap_or_default()

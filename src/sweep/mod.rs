@@ -82,8 +82,8 @@ pub fn describe_plan(sweep: &Sweep, first: usize) -> String {
 /// rows an earlier run of the same jobs left there (`Results::resumed`).
 pub fn open(sweep: &Sweep, binary: &Path, out: &Path) -> Result<Results, SweepError> {
     let list = jobs::jobs(sweep);
-    let version = identity::BinaryVersion::of(binary)?;
-    let ids = list.iter().map(|j| identity::job_id(j, &version)).collect();
+    let mut identities = identity::Identities::new(identity::BinaryVersion::of(binary)?);
+    let ids = list.iter().map(|j| identities.job_id(j)).collect();
     Results::create(out, &list, ids)
 }
 
