@@ -225,6 +225,36 @@ impl std::fmt::Display for PlannedStage {
     }
 }
 
+/// A technique's stage list, derived from its step plan (the only step
+/// order): the stages of the ops before detection, each where it last
+/// occurs (forces, integration, seams); then the technique's own
+/// `collision` stages where the plan collides; then velocity modification
+/// with its pass count; then `after` (what a technique adds past the step).
+pub fn stages_from_plan(plan: &crate::model::plan::StepPlan, collision: Vec<PlannedStage>, after: Vec<PlannedStage>) -> Vec<PlannedStage> {
+    use crate::model::plan::StepOp;
+    let passes = plan.ops.iter().filter_map(|op| if let StepOp::LimitClass { pass, .. } = op { Some(pass + 1) } else { None }).max().unwrap_or(0);
+    let split = plan.prediction_len();
+    let mut before: Vec<Stage> = Vec::new();
+    for op in &plan.ops[..split] {
+        let stage = Stage::of_op(*op, passes);
+        before.retain(|s| *s != stage);
+        before.push(stage);
+    }
+    let mut out: Vec<PlannedStage> = before.into_iter().map(PlannedStage::new).collect();
+    if plan.ops.contains(&StepOp::Collide) {
+        out.extend(collision);
+    }
+    for op in &plan.ops[split..] {
+        let stage = Stage::of_op(*op, passes);
+        if stage != Stage::Collision && !out.iter().any(|p| p.stage == stage) {
+            let detail = (stage == Stage::VelocityModification).then(|| format!("{passes} passes, after the response"));
+            out.push(PlannedStage { stage, detail });
+        }
+    }
+    out.extend(after.into_iter().filter(|a| !out.iter().any(|p| p.stage == a.stage)).collect::<Vec<_>>());
+    out
+}
+
 /// The stage list as text, for summaries and recordings.
 pub fn describe_stages(stages: &[PlannedStage]) -> Vec<String> {
     stages.iter().map(|s| s.to_string()).collect()
@@ -359,4 +389,39 @@ pub fn advance_from(tech: &mut dyn Technique, model: &Model, state: &mut State, 
     tech.upload(model, state)?;
     tech.advance(model, steps, control)?;
     tech.download(model, state, &mut Contacts::default())
+}
+
+#[cfg(test)]
+mod stage_list_tests {
+    use super::*;
+
+    fn stages(scene: &str, method: crate::scene::CollisionMethod) -> Vec<String> {
+        let loaded = crate::scene::LoadedScene::load(&crate::scene::resolve(scene)).unwrap();
+        let model = crate::model::Model::build(&loaded).unwrap();
+        describe_stages(&crate::cpu::CpuTechnique::new(&model, method).stages())
+    }
+
+    /// The stage list follows the step plan: forces, integration, seams
+    /// (where it has them), the technique's detection where something
+    /// collides, velocity modification with its passes, what it adds after.
+    #[test]
+    fn the_stage_list_is_the_step_plans() {
+        use crate::scene::CollisionMethod::*;
+        let skirt = stages("skirt", Exact);
+        assert_eq!(skirt[..3], ["forces", "integration", "seams"], "{skirt:?}");
+        assert_eq!(skirt[3..5], ["collision (exact)", "response"], "{skirt:?}");
+        assert!(skirt[5].starts_with("velocity_modification (") && skirt[5].ends_with(" passes, after the response)"), "{skirt:?}");
+        let rays = stages("drop-sphere", Rays);
+        assert_eq!(rays[..2], ["forces", "integration"], "no seams: {rays:?}");
+        assert_eq!(rays[2..6], ["body_bvh (built once)", "normals", "collision (rays)", "response"], "{rays:?}");
+        let loaded = crate::scene::LoadedScene::load(&crate::scene::resolve("hang")).unwrap();
+        let mut model = crate::model::Model::build(&loaded).unwrap();
+        model.sim.velocity_passes = 0;
+        let plan = model.step_plan(Exact);
+        let after = vec![PlannedStage::with(Stage::Normals, "recorded steps")];
+        assert_eq!(
+            describe_stages(&stages_from_plan(&plan, vec![PlannedStage::new(Stage::Collision)], after)),
+            ["forces", "integration", "normals (recorded steps)"]
+        );
+    }
 }

@@ -30,8 +30,6 @@ pub struct CpuTechnique {
     has_body: bool,
     static_body: bool,
     self_collision: bool,
-    has_seams: bool,
-    velocity_passes: u32,
     scratch: Scratch,
     maps: MapSource,
     rays: Option<RayScene>,
@@ -57,8 +55,6 @@ impl CpuTechnique {
             has_body,
             static_body: model.body.is_static(),
             self_collision: method == CollisionMethod::Rays && model.collision.self_collision,
-            has_seams: !model.seams.is_empty(),
-            velocity_passes: model.sim.velocity_passes,
             scratch: Scratch::default(),
             maps: MapSource::None,
             rays: None,
@@ -251,39 +247,7 @@ impl Technique for CpuTechnique {
     }
 
     fn stages(&self) -> Vec<PlannedStage> {
-        let mut s = vec![PlannedStage::new(Stage::Forces), PlannedStage::new(Stage::Integration)];
-        if self.has_seams {
-            s.push(PlannedStage::new(Stage::Seams));
-        }
-        if self.has_body {
-            let when = if self.static_body { "once" } else { "every step" };
-            match self.method {
-                CollisionMethod::Exact => s.push(PlannedStage::with(Stage::Collision, "exact")),
-                CollisionMethod::Image => {
-                    s.push(PlannedStage::with(Stage::Maps, when));
-                    s.push(PlannedStage::with(Stage::Collision, "image space"));
-                }
-                CollisionMethod::Rays => {
-                    s.push(PlannedStage::with(Stage::BodyBvh, if self.static_body { "built once" } else { "refit every step" }));
-                    s.push(PlannedStage::new(Stage::Normals));
-                    s.push(PlannedStage::with(Stage::Collision, "rays"));
-                }
-            }
-        }
-        if self.self_collision {
-            if !self.has_body {
-                s.push(PlannedStage::new(Stage::Normals));
-                s.push(PlannedStage::with(Stage::Collision, "rays"));
-            }
-            s.push(PlannedStage::with(Stage::ClothBvh, "refit every step"));
-        }
-        if self.has_body || self.self_collision {
-            s.push(PlannedStage::new(Stage::Response));
-        }
-        if self.velocity_passes > 0 {
-            s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.velocity_passes)));
-        }
-        s
+        crate::technique::stages_from_plan(&self.plan, self.collision_stages(), Vec::new())
     }
 
     /// Each step of a batch with the body of its own time: a moving body
@@ -466,5 +430,38 @@ impl CpuTechnique {
     /// early exit leaves out the passes after one that changed nothing).
     pub fn executed_ops(&self) -> &[StepOp] {
         &self.executed
+    }
+}
+
+impl CpuTechnique {
+    /// Detection and response as this technique runs them (the plan's `Collide`).
+    fn collision_stages(&self) -> Vec<PlannedStage> {
+        let mut s = Vec::new();
+        if self.has_body {
+            let when = if self.static_body { "once" } else { "every step" };
+            match self.method {
+                CollisionMethod::Exact => s.push(PlannedStage::with(Stage::Collision, "exact")),
+                CollisionMethod::Image => {
+                    s.push(PlannedStage::with(Stage::Maps, when));
+                    s.push(PlannedStage::with(Stage::Collision, "image space"));
+                }
+                CollisionMethod::Rays => {
+                    s.push(PlannedStage::with(Stage::BodyBvh, if self.static_body { "built once" } else { "refit every step" }));
+                    s.push(PlannedStage::new(Stage::Normals));
+                    s.push(PlannedStage::with(Stage::Collision, "rays"));
+                }
+            }
+        }
+        if self.self_collision {
+            if !self.has_body {
+                s.push(PlannedStage::new(Stage::Normals));
+                s.push(PlannedStage::with(Stage::Collision, "rays"));
+            }
+            s.push(PlannedStage::with(Stage::ClothBvh, "refit every step"));
+        }
+        if self.has_body || self.self_collision {
+            s.push(PlannedStage::new(Stage::Response));
+        }
+        s
     }
 }

@@ -153,7 +153,6 @@ pub struct CudaCloth<C: DeviceCollision> {
     cur_x: usize,
     cur_v: usize,
     collision: Option<C>,
-    has_seams: bool,
     /// Velocity-modification passes a step.
     passes: u32,
     /// The model's step plan for the collision method: the order of the launches.
@@ -217,7 +216,6 @@ impl<C: DeviceCollision> CudaCloth<C> {
             cur_x: 0,
             cur_v: 0,
             collision,
-            has_seams: !model.seams.is_empty(),
             passes: model.sim.velocity_passes,
             block_ops: stream.clone_htod(&step_plan.op_codes()).map_err(up)?,
             step_plan,
@@ -461,20 +459,8 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
     }
 
     fn stages(&self) -> Vec<PlannedStage> {
-        let mut s = vec![PlannedStage::new(Stage::Forces), PlannedStage::new(Stage::Integration)];
-        if self.has_seams {
-            s.push(PlannedStage::new(Stage::Seams));
-        }
-        if let Some(c) = &self.collision {
-            s.extend(c.planned());
-        }
-        if self.passes > 0 {
-            s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.passes)));
-        }
-        if !s.iter().any(|p| p.stage == Stage::Normals) {
-            s.push(PlannedStage::with(Stage::Normals, "recorded steps"));
-        }
-        s
+        let collision = self.collision.as_ref().map(|c| c.planned()).unwrap_or_default();
+        crate::technique::stages_from_plan(&self.step_plan, collision, vec![PlannedStage::with(Stage::Normals, "recorded steps")])
     }
 
     fn upload(&mut self, model: &Model, state: &State) -> Result<(), TechniqueError> {

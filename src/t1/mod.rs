@@ -449,20 +449,12 @@ impl Technique for WgpuTechnique {
     }
 
     fn stages(&self) -> Vec<PlannedStage> {
-        let mut s = vec![PlannedStage::new(Stage::Forces), PlannedStage::new(Stage::Integration)];
-        if self.has_seams {
-            s.push(PlannedStage::new(Stage::Seams));
-        }
-        if self.maps.is_some() {
-            s.push(PlannedStage::with(Stage::Maps, if self.static_body { "once" } else { "every step" }));
-            s.push(PlannedStage::with(Stage::Collision, "image space"));
-            s.push(PlannedStage::new(Stage::Response));
-        }
-        if self.passes > 0 {
-            s.push(PlannedStage::with(Stage::VelocityModification, format!("{} passes, after the response", self.passes)));
-        }
-        s.push(PlannedStage::with(Stage::Normals, "recorded steps"));
-        s
+        let collision = vec![
+            PlannedStage::with(Stage::Maps, if self.static_body { "once" } else { "every step" }),
+            PlannedStage::with(Stage::Collision, "image space"),
+            PlannedStage::new(Stage::Response),
+        ];
+        crate::technique::stages_from_plan(&self.step_plan, collision, vec![PlannedStage::with(Stage::Normals, "recorded steps")])
     }
 
     fn upload(&mut self, model: &Model, state: &State) -> Result<(), TechniqueError> {
