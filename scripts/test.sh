@@ -13,6 +13,8 @@ ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || need_apt+=(mesa-vulk
 command -v c++ >/dev/null 2>&1 || need_apt+=(g++)
 # pip installs NVRTC and the recording readers below.
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
+# The sweep tests find and signal job processes (pgrep, kill).
+command -v pgrep >/dev/null 2>&1 || need_apt+=(procps)
 python3 -m pip --version >/dev/null 2>&1 || need_apt+=(python3-pip)
 if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then
