@@ -219,11 +219,9 @@ impl Results {
                 continue;
             };
             let record = std::fs::read_to_string(self.record_path(index)).ok().and_then(|t| serde_json::from_str::<JobRecord>(&t).ok());
-            match record {
-                Some(rec) => {
-                    self.done.insert(index, JobResult { index, ..rec.result });
-                }
-                None => self.dropped += 1,
+            // A row without its record (deleted by hand) is no row: the job runs again.
+            if let Some(rec) = record {
+                self.done.insert(index, JobResult { index, ..rec.result });
             }
         }
         self.resumed = self.done.len();
