@@ -99,9 +99,10 @@ pub fn run(
     stop: Arc<AtomicBool>,
     mut progress: impl FnMut(usize, usize, usize),
 ) -> Result<Results, SweepError> {
-    let list = jobs::jobs(sweep);
-    let todo: Vec<(Job, Option<PathBuf>)> = list.iter().filter(|j| !results.has_row(j.index)).map(|j| (j.clone(), results.recording_path(j))).collect();
-    let total = list.len();
+    // The jobs `open` planned (and identified): not planned a second time.
+    let todo: Vec<(Job, Option<PathBuf>)> =
+        results.planned().iter().filter(|j| !results.has_row(j.index)).map(|j| (j.clone(), results.recording_path(j))).collect();
+    let total = results.planned().len();
     let (mut done, mut failed) = (results.resumed, results.finished().filter(|r| r.failed()).count());
     let mut error = None;
     let out = results.dir().to_path_buf();

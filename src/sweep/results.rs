@@ -228,6 +228,11 @@ impl Results {
         Ok(())
     }
 
+    /// The jobs this folder is opened for, in the plan's order.
+    pub fn planned(&self) -> &[Job] {
+        &self.jobs
+    }
+
     /// Whether job `index` already has a row.
     pub fn has_row(&self, index: usize) -> bool {
         self.done.contains_key(&index)
