@@ -200,6 +200,7 @@ part_garments() {
       tail -c 1500 results/garment-$s-$t-measures.json | tee -a "$log"; echo | tee -a "$log"; tail -3 results/garment-$s-$t-measures.err | tee -a "$log"
       step "garment $s on $t: time per step (checked at the end)"
       timeout ${GARMENT_TIMEOUT:-90} $B run $s --technique $t --check-every 100000 --json > results/garment-$s-$t-time.json 2> results/garment-$s-$t-time.err
+      [ -s results/dress-$n-$t.json ] || { echo "$n $t: no summary ($(tail -1 results/dress-$n-$t.err); rc=124 is DRESS_TIMEOUT=${DRESS_TIMEOUT:-200} s)" | tee -a "$log"; continue; }
       python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); print(s["technique"], s["device"][:60], "ms/step median", s["ms_per_iteration"]["median"], "seams open", s["seams_open"], "strain", s["final_strain"])' results/garment-$s-$t-time.json 2>&1 | tee -a "$log"
     done
   done
@@ -212,7 +213,7 @@ part_garments() {
 dress_one() {
   local f=$1 t=$2 n
   n=$(basename "$f" .json)
-  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
+  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --max-time ${DRESS_MAX_TIME:-8} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
   echo "rc=$?" >> results/dress-$n-$t.err
 }
 part_dress() {
@@ -226,6 +227,7 @@ part_dress() {
     wait
     for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
       n=$(basename "$f" .json)
+      [ -s results/dress-$n-$t.json ] || { echo "$n $t: no summary ($(tail -1 results/dress-$n-$t.err); rc=124 is DRESS_TIMEOUT=${DRESS_TIMEOUT:-200} s)" | tee -a "$log"; continue; }
       python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); d=s.get("drape") or {}; print(sys.argv[2], s["technique"], "rest", d.get("converged"), d.get("time_s"), "seams closed at", s.get("seams_closed_s"), "open", s["seams_open"], "strain", s["final_strain"], "inside", d.get("body_collisions"), "self-x", d.get("self_intersections"), "ms/step", s["ms_per_iteration"]["median"], "verdict", "dressed" if d.get("failed") is False else d.get("reasons"))' results/dress-$n-$t.json $n 2>&1 | tee -a "$log"
       tail -2 results/dress-$n-$t.err | tee -a "$log"
     done
@@ -241,9 +243,23 @@ cpu_sweep() {
   timeout "$limit" $B sweep sweeps/$f.toml --out results/$f --jobs ${SAMPLE_JOBS:-16} 2>&1 | tail -3 | tee -a "$log"
   python3 -c 'import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); [print(x["pattern"], x.get("body",""), x.get("collision",""), "exit", x["exit_code"], "rest", x.get("drape.converged"), x.get("drape.time_s"), "closed", x.get("seams_closed_s"), "open", x.get("seams_open"), "strain", x.get("final_strain"), "inside", x.get("drape.body_collisions"), "self-x", x.get("drape.self_intersections"), x["error"][:90]) for x in r]; print(sum(1 for x in r if x.get("drape.failed") == "false"), "of", len(r), "dressed")' results/$f/results.csv 2>&1 | tee -a "$log"
 }
+# SAMPLE_SEWING=forces (or collapse) sews one way only; the trousers and the
+# rest run at once, SAMPLE_JOBS_TROUSERS and SAMPLE_JOBS of the cores each.
+sample_sweep() {
+  local f=$1
+  cp sweeps/$f.toml sweeps/.gpu-$f.toml
+  [ -n "${SAMPLE_SEWING:-}" ] && sed -i "s/^values = \\[\"forces\", \"collapse\"\\]$/values = [\"$SAMPLE_SEWING\"]/" sweeps/.gpu-$f.toml
+  # SAMPLE_JOB_TIMEOUT=S: a job past S seconds is cut off (its row says so).
+  [ -n "${SAMPLE_JOB_TIMEOUT:-}" ] && sed -i "s/^command = \"dress\"$/command = \"dress\"\\ntimeout_s = $SAMPLE_JOB_TIMEOUT/" sweeps/.gpu-$f.toml
+  echo .gpu-$f
+}
 part_sample() {
-  cpu_sweep garmentcode-sample-trousers ${SAMPLE_TROUSERS_TIMEOUT:-150}
-  cpu_sweep garmentcode-sample ${SAMPLE_TIMEOUT:-400}
+  local trousers rest
+  trousers=$(sample_sweep garmentcode-sample-trousers) rest=$(sample_sweep garmentcode-sample)
+  SAMPLE_JOBS=${SAMPLE_JOBS_TROUSERS:-3} cpu_sweep $trousers ${SAMPLE_TIMEOUT:-400} > results/sample-trousers.txt &
+  SAMPLE_JOBS=${SAMPLE_JOBS:-13} cpu_sweep $rest ${SAMPLE_TIMEOUT:-400}
+  wait
+  cat results/sample-trousers.txt
 }
 
 # The shipped patterns on mean_all and on the MakeHuman body (a_pose) by
