@@ -234,6 +234,18 @@ part_dress() {
   done
 }
 
+# Issue 49: which card each technique opens (--gpu 0, and --gpu past the
+# last card exits 2 naming the cards); one job per card on the host is a
+# sweep part of a multi-GPU kind.
+part_cards() {
+  step "cards: nvidia-smi, and the card each technique runs on"
+  nvidia-smi --query-gpu=index,name,pci.bus_id,uuid --format=csv 2>&1 | tee -a "$log"
+  for t in t1 t2 t3; do
+    $B run drop-sphere --technique $t --steps 20 --gpu 0 --json 2>/dev/null | python3 -c 'import json,sys; s=json.load(sys.stdin); print(s["technique"], "card", s.get("card"), "|", s["device"])' 2>&1 | tee -a "$log"
+  done
+  $B run drop-sphere --technique t1 --steps 5 --gpu 99 2>&1 | tail -1 | tee -a "$log"; echo "exit ${PIPESTATUS[0]}" | tee -a "$log"
+}
+
 # Issue 44's generated sample: 50 designs from GarmentCode's own generator
 # (docs/results/garmentcode-sample) dressed on the host's cores (cpu, exact),
 # SAMPLE_JOBS at once; each job's row is in results.csv as soon as it ends.
@@ -311,7 +323,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests cards sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

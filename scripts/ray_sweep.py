@@ -26,7 +26,7 @@ def run_once(job, timeout_s):
     env = dict(os.environ)
     env.update(job["env"])
     t0 = time.time()
-    out = {"exit_code": None, "signal": None, "timed_out": False}
+    out = {"exit_code": None, "signal": None, "timed_out": False, "started_unix_s": t0}
     try:
         p = subprocess.run(job["argv"], capture_output=True, text=True, env=env, timeout=timeout_s)
         if p.returncode < 0:
@@ -90,6 +90,10 @@ def main():
         kwargs["include_dashboard"] = False
         if spec.get("num_cpus"):
             kwargs["num_cpus"] = spec["num_cpus"]
+        if spec.get("num_gpus") is not None:
+            # Declared GPU resources ([ray] gpus): Ray gives each GPU task
+            # one of them in CUDA_VISIBLE_DEVICES, cards or not.
+            kwargs["num_gpus"] = spec["num_gpus"]
     else:
         kwargs["address"] = spec["address"]
     ray.init(**kwargs)

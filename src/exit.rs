@@ -72,6 +72,7 @@ impl Exit {
             || e.downcast_ref::<crate::dress::DressError>().is_some()
             || e.downcast_ref::<crate::scene::OverrideError>().is_some()
             || e.downcast_ref::<crate::model::ModelError>().is_some()
+            || e.downcast_ref::<crate::gpu::card::CardError>().is_some()
         {
             return Exit::BadInput;
         }

@@ -4,9 +4,10 @@
 //! against super-elasticity) stepped on a body by one of several techniques,
 //! with exact ground truth for every collision the technique reports or misses.
 
-// No unsafe code anywhere but the one module that talks to CUDA (cudarc's
-// library probes, kernel launches, later the CUDA–Vulkan hand-off), which
-// allows it with a SAFETY comment on each block.
+// No unsafe code anywhere but the modules that talk to CUDA and Vulkan
+// directly (src/cuda: cudarc's library probes and kernel launches;
+// src/gpu/external.rs: the CUDA–Vulkan hand-off; src/gpu/card.rs: CUDA's
+// device list), which allow it with a SAFETY comment on each block.
 #![deny(unsafe_code)]
 
 pub mod body;

@@ -16,6 +16,12 @@ use std::sync::Arc;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// The card to run on: the N-th CUDA device as CUDA numbers them (under
+    /// CUDA_VISIBLE_DEVICES as without it), the wgpu adapter matched to it
+    /// by UUID or PCI bus id; without CUDA, the N-th adapter in PCI order.
+    /// Default: card 0 (CLOTHBENCH_GPU=N does the same).
+    #[arg(long, global = true, value_name = "N")]
+    gpu: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -344,6 +350,11 @@ fn main() {
 }
 
 fn real_main(cli: Cli) -> Result<i32> {
+    if let Some(n) = cli.gpu {
+        // Checked before anything runs: a card that is not here is bad input.
+        clothbench::gpu::card::nth(n, &clothbench::gpu::cards_here())?;
+        clothbench::gpu::card::request(n);
+    }
     match cli.command {
         Command::Scenes => list_scenes(),
         Command::SceneKeys => {

@@ -239,3 +239,22 @@ fn each_exit_code_is_chosen_by_the_type_of_what_ended_the_command() {
     diverged.missing_steps = vec![300];
     assert_eq!(Exit::of_replay(&diverged).code(), 1);
 }
+
+/// Issue 49: a card that is not here is bad input, named with the cards
+/// there are, before anything runs (on a one-GPU host `--gpu 1` lists the
+/// one; here lavapipe or nothing). A run with no card asked names none on the host.
+#[test]
+fn a_gpu_past_the_last_card_exits_2_naming_the_cards_there_are() {
+    for cmd in
+        [&["run", "drop-sphere", "--steps", "1", "--gpu", "7"][..], &["bench", "--techniques", "cpu", "--sizes", "8", "--out", "/tmp/nowhere", "--gpu", "7"]]
+    {
+        let out = clothbench(cmd);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd:?}: {err}");
+        assert!(err.contains("error: --gpu 7: there is") || err.contains("error: --gpu 7: there are"), "{cmd:?}: {err}");
+        assert!(!std::path::Path::new("/tmp/nowhere").exists(), "nothing written");
+    }
+    let out = clothbench(&["run", "drop-sphere", "--steps", "2", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("a summary");
+    assert!(v.get("card").is_none(), "cpu opens no card: {v}");
+}

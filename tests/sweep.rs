@@ -556,3 +556,47 @@ fn a_ray_sweep_that_loses_a_node_mid_task_loses_no_job() {
     assert_eq!(unique.len(), 6, "{rows:?}");
     assert!(rows.iter().all(|r| col(&header, r, "exit_code") == "0"), "{rows:?}");
 }
+
+/// Issue 49: Ray gives each GPU job one of the GPU resources a local
+/// instance declares (`[ray] gpus = 2`: fake cards on a host with none), one
+/// job at a time per resource. Each t1 job (lavapipe here) names in its
+/// summary the CUDA_VISIBLE_DEVICES Ray gave it; both resources are used,
+/// and no two jobs given the same one ran at once.
+#[test]
+fn a_ray_sweep_runs_one_gpu_job_per_declared_gpu_at_a_time() {
+    if !ray_here("Ray's placement of GPU jobs") {
+        return;
+    }
+    let d = dir("ray-gpus");
+    // 6 jobs of 200 steps each (a few tenths of a second on lavapipe), so they overlap.
+    let spec = sweep_file(
+        &d,
+        "[ray]\ngpus = 2\n\n[[axis]]\nfield = \"technique\"\nvalues = [\"t1\"]\n\n[[axis]]\nfield = \"simulation.steps\"\nvalues = [200, 201, 202, 203, 204, 205]\n",
+    );
+    let out = d.join("out");
+    let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ray", "auto"], &[("WGPU_BACKEND", "vulkan")]);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = csv_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    if rows.iter().all(|r| col(&header, r, "exit_code") == "4") {
+        skip("Ray's placement of GPU jobs", format!("t1 is unavailable here: {}", col(&header, &rows[0], "error")));
+        return;
+    }
+    let mut spans: Vec<(String, f64, f64)> = Vec::new();
+    for r in &rows {
+        assert_eq!(col(&header, r, "exit_code"), "0", "{r:?}");
+        let given = col(&header, r, "card.cuda_visible_devices").to_string();
+        assert!(given == "0" || given == "1", "each job is given one of the two GPUs: {given:?} in {r:?}");
+        let start: f64 = col(&header, r, "started_unix_s").parse().unwrap();
+        let wall: f64 = col(&header, r, "wall_s").parse().unwrap();
+        spans.push((given, start, start + wall));
+    }
+    assert!(spans.iter().any(|s| s.0 == "0") && spans.iter().any(|s| s.0 == "1"), "both GPUs used: {spans:?}");
+    for (k, a) in spans.iter().enumerate() {
+        for b in &spans[k + 1..] {
+            // wall_s is measured around the process; 1 ms of slack for the two clocks' rounding.
+            let overlap = a.1.max(b.1) < a.2.min(b.2) - 1e-3;
+            assert!(!(a.0 == b.0 && overlap), "two jobs ran at once on GPU {}: {a:?} and {b:?}", a.0);
+        }
+    }
+}

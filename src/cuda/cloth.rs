@@ -178,15 +178,22 @@ pub struct CudaCloth<C: DeviceCollision> {
     name: &'static str,
 }
 
-/// The CUDA device (ordinal 0) and a private stream on it, or why not.
+/// The CUDA device (`--gpu N`, else ordinal 0) and a private stream on it, or why not.
 pub fn open_device(technique: &str) -> Result<(Arc<CudaStream>, String), TechniqueError> {
     let unavailable = |reason: String| TechniqueError::Unavailable { technique: technique.into(), reason };
     super::driver_available().map_err(|e| e.for_technique(technique))?;
     super::nvrtc_available().map_err(|e| e.for_technique(technique))?;
-    let ctx = CudaContext::new(0).map_err(|e| unavailable(format!("no CUDA device: {e}")))?;
+    let ordinal = crate::gpu::card::cuda_ordinal();
+    let ctx = CudaContext::new(ordinal).map_err(|e| unavailable(format!("no CUDA device {ordinal}: {e}")))?;
     let stream = super::private_stream(&ctx).map_err(|e| e.for_technique(technique))?;
     let name = ctx.name().unwrap_or_else(|_| "CUDA device".into());
-    Ok((stream, name))
+    // The card by its bus too: on a host of eight alike, the name says nothing.
+    let card = crate::gpu::card::cuda_cards().and_then(|c| c.get(ordinal).cloned());
+    if let Some(c) = &card {
+        crate::gpu::card::opened_on(crate::gpu::card::CardInUse::new(ordinal, c, None));
+    }
+    let pci = card.and_then(|c| c.pci_bus_id);
+    Ok((stream, format!("{name} (card {ordinal}{})", pci.map(|p| format!(" at PCI {p}")).unwrap_or_default())))
 }
 
 impl<C: DeviceCollision> CudaCloth<C> {

@@ -251,6 +251,20 @@ pub fn device_uuid(device: &wgpu::Device) -> Result<[u8; 16], ExternalError> {
     }
 }
 
+/// The UUID of the card behind a Vulkan adapter, before any device is
+/// opened on it (`None` for another backend).
+pub fn adapter_uuid(adapter: &wgpu::Adapter) -> Option<[u8; 16]> {
+    // SAFETY: as in `device_uuid`, for the adapter's physical device.
+    unsafe {
+        let hal_adapter = adapter.as_hal::<Vulkan>()?;
+        let instance = hal_adapter.shared_instance().raw_instance();
+        let mut id = vk::PhysicalDeviceIDProperties::default();
+        let mut props = vk::PhysicalDeviceProperties2::default().push_next(&mut id);
+        instance.get_physical_device_properties2(hal_adapter.raw_physical_device(), &mut props);
+        Some(id.device_uuid)
+    }
+}
+
 /// A Vulkan timeline semaphore exportable as an opaque file descriptor: CUDA
 /// imports it (src/cuda/mod.rs, `ImportedTimeline`), so wgpu's queue and a
 /// CUDA stream wait for each other on the device, not on the host.

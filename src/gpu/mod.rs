@@ -1,6 +1,7 @@
 //! wgpu device set-up, kept apart from the GPU work so tests can hand in
 //! their own device.
 
+pub mod card;
 pub mod external;
 pub mod layout;
 pub mod maps;
@@ -66,6 +67,8 @@ pub struct GpuContext {
     pub timestamps: bool,
     /// What it was opened for: a technique that needs more must not be handed it.
     pub opened_for: DeviceNeeds,
+    /// The card, where it was chosen as one (`--gpu`, or the CUDA device's).
+    pub card: Option<card::CardInUse>,
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -108,38 +111,49 @@ impl GpuContext {
     /// hand-off needs (src/gpu/external.rs); an adapter that is not Vulkan or
     /// lacks the extension is an error naming it.
     fn new_with_external_memory() -> Result<Arc<Self>, GpuError> {
-        let adapter = Self::adapter()?;
-        Self::open(&adapter, DeviceNeeds::WgpuExternalMemory)
+        let (adapter, card) = Self::adapter()?;
+        Self::open(&adapter, DeviceNeeds::WgpuExternalMemory, card)
     }
 
     /// Finds an adapter (honouring `WGPU_BACKEND`) and opens a device with its
     /// full limits and, where it has them, timestamp queries.
     pub fn new() -> Result<Arc<Self>, GpuError> {
-        Self::from_adapter(&Self::adapter()?)
+        let (adapter, card) = Self::adapter()?;
+        Self::open(&adapter, DeviceNeeds::Wgpu, card)
     }
 
-    /// The adapter wgpu finds (honouring `WGPU_BACKEND`).
-    fn adapter() -> Result<wgpu::Adapter, GpuError> {
-        // Not GL by default: its GLSL cannot load depth textures, which t1's
-        // collision reads (WGPU_BACKEND=gl still asks for it, and t1 then
-        // reports the validation error as unavailable).
-        let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = backends;
-        let instance = wgpu::Instance::new(desc);
-        // A sweep pins each GPU job to one card: the k-th of the adapters.
-        if let Some(k) = std::env::var("CLOTHBENCH_ADAPTER").ok().and_then(|v| v.parse::<usize>().ok()) {
-            let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
-            // Cards, not a software rasteriser beside them (lavapipe where a GPU is).
-            if adapters.iter().any(|a| a.get_info().device_type != wgpu::DeviceType::Cpu) {
-                adapters.retain(|a| a.get_info().device_type != wgpu::DeviceType::Cpu);
+    /// The adapter to open (honouring `WGPU_BACKEND`): the CUDA device's card
+    /// where there is a CUDA driver (`--gpu N` is CUDA's N-th), else the
+    /// N-th card in PCI order, else (nothing asked, no CUDA) wgpu's choice.
+    fn adapter() -> Result<(wgpu::Adapter, Option<card::CardInUse>), GpuError> {
+        let backends = backends();
+        let instance = instance(backends);
+        let requested = card::requested();
+        let cuda = card::cuda_cards().filter(|c| !c.is_empty());
+        if requested.is_some() || cuda.is_some() {
+            let mut adapters = cards_of(&instance, backends);
+            let listed: Vec<card::Card> = adapters.iter().map(|(_, c)| c.clone()).collect();
+            let ordinal = requested.unwrap_or(0);
+            let no_adapter = |e: card::CardError| GpuError::NoAdapter { backends, hint: format!(" for card {ordinal}"), reason: e.to_string() };
+            let chosen = match &cuda {
+                Some(cuda) => {
+                    let wanted = card::nth(ordinal, cuda).map_err(no_adapter)?;
+                    card::adapter_for(wanted, &listed).map(|(k, m)| (k, card::CardInUse::new(ordinal, wanted, Some(m))))
+                }
+                None => {
+                    let order = card::pci_order(&listed);
+                    let in_order: Vec<card::Card> = order.iter().map(|&k| listed[k].clone()).collect();
+                    card::nth(ordinal, &in_order).map(|c| (order[ordinal], card::CardInUse::new(ordinal, c, Some(card::Matched::Index))))
+                }
+            };
+            match chosen {
+                Ok((k, in_use)) => return Ok((adapters.swap_remove(k).0, Some(in_use))),
+                // Nothing asked and no adapter is CUDA's card (GL, or a driver
+                // without PCI bus info): wgpu's choice, as before; t2's shared
+                // hand-off still checks the UUIDs.
+                Err(_) if requested.is_none() => {}
+                Err(e) => return Err(no_adapter(e)),
             }
-            let n = adapters.len();
-            return adapters.into_iter().nth(k).ok_or_else(|| GpuError::NoAdapter {
-                backends,
-                hint: format!(", from CLOTHBENCH_ADAPTER={k}"),
-                reason: format!("there are {n} adapters"),
-            });
         }
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -153,15 +167,17 @@ impl GpuContext {
             hint: if std::env::var_os("WGPU_BACKEND").is_some() { ", from WGPU_BACKEND".into() } else { String::new() },
             reason: format!("{e}; without a GPU install Mesa's lavapipe (Debian mesa-vulkan-drivers, libvulkan1) and set WGPU_BACKEND=vulkan"),
         })?;
-        Ok(adapter)
+        let info = adapter.get_info();
+        let this = card::Card { name: info.name.clone(), uuid: external::adapter_uuid(&adapter), pci_bus_id: card::pci_bus_id(&info.device_pci_bus_id) };
+        Ok((adapter, Some(card::CardInUse::new(0, &this, None))))
     }
 
     pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<Arc<Self>, GpuError> {
-        Self::open(adapter, DeviceNeeds::Wgpu)
+        Self::open(adapter, DeviceNeeds::Wgpu, None)
     }
 
     /// Opens `adapter` for `needs` (Wgpu or WgpuExternalMemory).
-    fn open(adapter: &wgpu::Adapter, needs: DeviceNeeds) -> Result<Arc<Self>, GpuError> {
+    fn open(adapter: &wgpu::Adapter, needs: DeviceNeeds, card: Option<card::CardInUse>) -> Result<Arc<Self>, GpuError> {
         let info = adapter.get_info();
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let mut features = wgpu::Features::empty();
@@ -189,11 +205,67 @@ impl GpuContext {
             _ => pollster::block_on(adapter.request_device(&desc)).map_err(|e| device_error(e.to_string())),
         }?;
         DEVICES_OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        Ok(Arc::new(Self { device, queue, info, timestamps, opened_for: needs }))
+        if let Some(c) = &card {
+            card::opened_on(c.clone());
+        }
+        Ok(Arc::new(Self { device, queue, info, timestamps, opened_for: needs, card }))
     }
 
     pub fn describe(&self) -> String {
-        format!("{} ({:?}, driver {} {})", self.info.name, self.info.backend, self.info.driver, self.info.driver_info)
+        let card = match &self.card {
+            Some(c) => format!(", card {}{}", c.ordinal, c.pci_bus_id.as_ref().map(|p| format!(" at PCI {p}")).unwrap_or_default()),
+            None => String::new(),
+        };
+        format!("{} ({:?}, driver {} {}{card})", self.info.name, self.info.backend, self.info.driver, self.info.driver_info)
+    }
+}
+
+/// The backends to look on: `WGPU_BACKEND`, else the primary ones. Not GL
+/// by default: its GLSL cannot load depth textures, which t1's collision
+/// reads (WGPU_BACKEND=gl still asks for it, and t1 then reports the
+/// validation error as unavailable).
+fn backends() -> wgpu::Backends {
+    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY)
+}
+
+fn instance(backends: wgpu::Backends) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = backends;
+    wgpu::Instance::new(desc)
+}
+
+/// The adapters and each one's card: the cards, not a software rasteriser
+/// beside them (lavapipe where a GPU is).
+fn cards_of(instance: &wgpu::Instance, backends: wgpu::Backends) -> Vec<(wgpu::Adapter, card::Card)> {
+    let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    if adapters.iter().any(|a| a.get_info().device_type != wgpu::DeviceType::Cpu) {
+        adapters.retain(|a| a.get_info().device_type != wgpu::DeviceType::Cpu);
+    }
+    adapters
+        .into_iter()
+        .map(|a| {
+            let info = a.get_info();
+            let c = card::Card { name: info.name.clone(), uuid: external::adapter_uuid(&a), pci_bus_id: card::pci_bus_id(&info.device_pci_bus_id) };
+            (a, c)
+        })
+        .collect()
+}
+
+/// The cards `--gpu N` numbers: CUDA's where there is a CUDA driver, else
+/// the wgpu adapters in PCI order.
+pub fn cards_here() -> Vec<card::Card> {
+    if let Some(cuda) = card::cuda_cards() {
+        return cuda;
+    }
+    let backends = backends();
+    let listed: Vec<card::Card> = cards_of(&instance(backends), backends).into_iter().map(|(_, c)| c).collect();
+    card::pci_order(&listed).into_iter().map(|k| listed[k].clone()).collect()
+}
+
+impl GpuContext {
+    /// The card, for a summary (None: wgpu's own choice, nothing asked).
+    pub fn card(&self) -> Option<&card::CardInUse> {
+        self.card.as_ref()
     }
 }
 

@@ -184,6 +184,10 @@ fn row_args(opts: &BenchOptions, t: &str, side: u32) -> Vec<String> {
             args.extend([flag.to_string(), v.to_string()]);
         }
     }
+    // Each row on the card the bench was given.
+    if let Some(n) = crate::gpu::card::requested() {
+        args.extend(["--gpu".into(), n.to_string()]);
+    }
     args
 }
 

@@ -98,6 +98,10 @@ pub struct RunSummary {
     pub technique: String,
     pub collision: String,
     pub device: String,
+    /// The card the run was on (name, PCI bus id, UUID, how its wgpu adapter
+    /// was matched, the CUDA_VISIBLE_DEVICES it was given); none on the host.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub card: Option<crate::gpu::card::CardInUse>,
     pub integrator: String,
     pub dt: f64,
     pub stability_bound_s: f64,
@@ -522,6 +526,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         technique: technique.name().to_string(),
         collision: technique.collision().name().to_string(),
         device: technique.device(),
+        card: crate::gpu::card::opened().cloned(),
         integrator: model.sim.integrator.name().to_string(),
         dt: model.sim.dt,
         stability_bound_s: model.stability_bound(),

@@ -1,6 +1,6 @@
 //! The local executor: a pool of processes, sized to the cores for CPU
 //! jobs, and one job at a time per GPU for GPU techniques (each pinned to
-//! its card by CUDA_VISIBLE_DEVICES and the wgpu adapter index).
+//! its card: src/gpu/card.rs matches its wgpu adapter to its CUDA device).
 
 use super::jobs::Job;
 use super::results::{with_retries, JobResult};
@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 /// CUDA_VISIBLE_DEVICES); at least 1, so GPU jobs run (and, without a
 /// GPU, each fails alone as unavailable).
 pub fn gpu_count() -> usize {
-    if let Ok(v) = std::env::var("CUDA_VISIBLE_DEVICES") {
-        return v.split(',').filter(|s| !s.trim().is_empty()).count().max(1);
+    if let Some(v) = visible_devices() {
+        return v.len().max(1);
     }
     Command::new("nvidia-smi")
         .arg("-L")
@@ -50,6 +50,7 @@ pub fn run_job(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(Strin
 /// One try: the job's process to its end, or to the time limit.
 fn run_once(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(String, String)], timeout_s: Option<f64>) -> JobResult {
     let t0 = Instant::now();
+    let started_unix_s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
     let mut cmd = Command::new(binary);
     // Piped, a job's stderr is no terminal: it draws no progress bar.
     cmd.args(job.args(record_to)).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
@@ -82,7 +83,8 @@ fn run_once(binary: &Path, job: &Job, record_to: Option<&Path>, env: &[(String, 
     let wall_s = t0.elapsed().as_secs_f64();
     match status {
         Ok(s) => {
-            let r = JobResult::of_process(job.index, s.code(), s.signal(), &stdout, &stderr, wall_s);
+            let mut r = JobResult::of_process(job.index, s.code(), s.signal(), &stdout, &stderr, wall_s);
+            r.started_unix_s = Some(started_unix_s);
             if timed_out {
                 r.timed_out(timeout_s.unwrap_or_default())
             } else {
@@ -124,7 +126,8 @@ pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize,
     };
     pool(cpu, vec![vec![("RAYON_NUM_THREADS".to_string(), threads)]; cpu_workers]);
     let gpus = if gpu.is_empty() { 0 } else { gpu_count() };
-    pool(gpu, (0..gpus).map(|k| vec![("CUDA_VISIBLE_DEVICES".to_string(), k.to_string()), ("CLOTHBENCH_ADAPTER".to_string(), k.to_string())]).collect());
+    let (cuda, visible) = (crate::gpu::card::cuda_cards().is_some(), visible_devices());
+    pool(gpu, (0..gpus).map(|k| card_env(k, cuda, visible.as_deref())).collect());
     drop(tx);
     for r in rx {
         if !done(r) {
@@ -136,5 +139,43 @@ pub fn run(binary: &Path, jobs: Vec<(Job, Option<PathBuf>)>, cpu_workers: usize,
     }
     for h in handles {
         let _ = h.join();
+    }
+}
+
+/// What pins a GPU job to card `k`: `CUDA_VISIBLE_DEVICES` where there is
+/// a CUDA driver (the job's card 0, its wgpu adapter matched to it; under
+/// the sweep's own CUDA_VISIBLE_DEVICES, its k-th entry), else
+/// `CLOTHBENCH_GPU=k` (the k-th adapter in PCI order).
+fn card_env(k: usize, cuda: bool, visible: Option<&[String]>) -> Vec<(String, String)> {
+    if cuda {
+        let card = visible.and_then(|v| v.get(k).cloned()).unwrap_or_else(|| k.to_string());
+        return vec![("CUDA_VISIBLE_DEVICES".into(), card)];
+    }
+    vec![("CLOTHBENCH_GPU".into(), k.to_string())]
+}
+
+/// The sweep's own CUDA_VISIBLE_DEVICES, entry by entry.
+fn visible_devices() -> Option<Vec<String>> {
+    let v = std::env::var("CUDA_VISIBLE_DEVICES").ok()?;
+    Some(v.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::card_env;
+
+    fn env(k: usize, cuda: bool, visible: Option<&[&str]>) -> (String, String) {
+        let visible: Option<Vec<String>> = visible.map(|v| v.iter().map(|s| s.to_string()).collect());
+        card_env(k, cuda, visible.as_deref()).remove(0)
+    }
+
+    #[test]
+    fn each_gpu_job_is_given_its_own_card_under_the_sweeps_visible_devices() {
+        assert_eq!(env(1, true, None), ("CUDA_VISIBLE_DEVICES".into(), "1".into()));
+        // The sweep itself given cards 2 and 5 (or by UUID): job slot 1 is card 5.
+        assert_eq!(env(1, true, Some(&["2", "5"])), ("CUDA_VISIBLE_DEVICES".into(), "5".into()));
+        assert_eq!(env(0, true, Some(&["GPU-7ae41913"])), ("CUDA_VISIBLE_DEVICES".into(), "GPU-7ae41913".into()));
+        // No CUDA driver: nothing reads CUDA_VISIBLE_DEVICES; the adapter is numbered instead.
+        assert_eq!(env(3, false, Some(&["0", "1", "2", "3"])), ("CLOTHBENCH_GPU".into(), "3".into()));
     }
 }

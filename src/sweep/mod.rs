@@ -119,9 +119,13 @@ pub fn run(
     };
     match executor {
         Executor::Local { cpu_workers } => local::run(binary, todo, cpu_workers, &policy, &mut file),
-        Executor::Ray { address } => {
-            ray::run(binary, todo, ray::RayTarget { address, files: sweep.ray.files, retries: sweep.retries, timeout_s: sweep.timeout_s }, &out, &mut file)?
-        }
+        Executor::Ray { address } => ray::run(
+            binary,
+            todo,
+            ray::RayTarget { address, files: sweep.ray.files, retries: sweep.retries, timeout_s: sweep.timeout_s, gpus: sweep.ray.gpus },
+            &out,
+            &mut file,
+        )?,
     }
     if let Some(e) = error {
         return Err(e);

@@ -23,6 +23,8 @@ pub struct RayTarget<'a> {
     /// driver's own for a process killed or ending with a retried exit code).
     pub retries: u32,
     pub timeout_s: Option<f64>,
+    /// `[ray] gpus`: GPU resources a local instance declares.
+    pub gpus: Option<u32>,
 }
 
 /// The Python that runs the driver: CLOTHBENCH_PYTHON, else python3.
@@ -99,6 +101,7 @@ fn result_of(v: &serde_json::Value, records: &std::collections::HashMap<usize, P
         r = r.timed_out(v["timeout_s"].as_f64().unwrap_or_default());
     }
     r.earlier_tries = serde_json::from_value(v["earlier_tries"].clone()).unwrap_or_default();
+    r.started_unix_s = v["started_unix_s"].as_f64();
     Ok(r)
 }
 
@@ -123,6 +126,7 @@ pub fn run(
         "root": root.display().to_string(),
         "excludes": ["target/", ".git/", out_rel],
         "num_cpus": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "num_gpus": target.gpus,
         "retries": target.retries,
         "retried_exit_codes": super::results::RETRIED_EXIT_CODES,
         "timeout_s": target.timeout_s,

@@ -47,6 +47,9 @@ pub struct JobResult {
     /// The run summary or bench row it printed.
     pub output: Option<serde_json::Value>,
     pub wall_s: f64,
+    /// When its process started (Unix seconds): with wall_s, which jobs ran at once (a card's jobs one at a time).
+    #[serde(default)]
+    pub started_unix_s: Option<f64>,
     /// The tries before this one that were not results (killed, worker lost, exit 5).
     #[serde(default)]
     pub earlier_tries: Vec<Try>,
@@ -59,7 +62,7 @@ impl JobResult {
 
     /// A job that never ran (no process, or none the executor could place).
     pub fn not_run(index: usize, error: String) -> Self {
-        Self { index, exit_code: None, signal: None, timed_out: false, error, output: None, wall_s: 0.0, earlier_tries: Vec::new() }
+        Self { index, exit_code: None, signal: None, timed_out: false, error, output: None, wall_s: 0.0, started_unix_s: None, earlier_tries: Vec::new() }
     }
 
     /// A job's result from its process's exit (or the signal that ended it), stdout and stderr.
@@ -75,7 +78,7 @@ impl JobResult {
                 (None, None) => format!("ended without an exit code: {last}"),
             }
         };
-        Self { index, exit_code, signal, timed_out: false, error, output, wall_s, earlier_tries: Vec::new() }
+        Self { index, exit_code, signal, timed_out: false, error, output, wall_s, started_unix_s: None, earlier_tries: Vec::new() }
     }
 
     /// The same process ended at the time limit.
@@ -165,6 +168,8 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, String)>)
 }
 
 const ID_COLUMN: &str = "job_id";
+/// A job's start, a field column (not the tail: older results.csv files resume unchanged).
+const STARTED: &str = "started_unix_s";
 /// The columns after the job's own fields.
 const TAIL: [&str; 5] = ["exit_code", "error", "tries", "timed_out", "wall_s"];
 
@@ -311,9 +316,12 @@ impl Results {
             flatten("", o, &mut flat);
         }
         for (k, _) in &mut flat {
-            if axes.contains(k) || k == ID_COLUMN || TAIL.contains(&k.as_str()) {
+            if axes.contains(k) || k == ID_COLUMN || TAIL.contains(&k.as_str()) || k == STARTED {
                 *k = format!("result.{k}");
             }
+        }
+        if let Some(t) = r.started_unix_s {
+            flat.push((STARTED.into(), format!("{t:.3}")));
         }
         flat
     }

@@ -83,6 +83,10 @@ const MAX_RETRIES: u32 = 100;
 pub struct RaySection {
     #[serde(default)]
     pub files: RayFiles,
+    /// GPUs a local instance (`--ray auto`) declares; unset, Ray counts the
+    /// cards itself. A number declares that many resources named `GPU` (on a
+    /// host without cards, to see the placement; or fewer than there are).
+    pub gpus: Option<u32>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

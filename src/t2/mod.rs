@@ -219,7 +219,7 @@ impl SharedMaps {
         let cuda = stream.context().uuid().map_err(|e| unavailable(format!("the CUDA device's UUID: {e}")))?.bytes.map(|b| b as u8);
         if vulkan != cuda {
             return Err(unavailable(format!(
-                "the maps' renderer {} (UUID {}) is not the CUDA device (UUID {}): the shared hand-off needs both on one card (CUDA takes ordinal 0; CUDA_VISIBLE_DEVICES picks it)",
+                "the maps' renderer {} (UUID {}) is not the CUDA device (UUID {}): the shared hand-off needs both on one card (--gpu N or CUDA_VISIBLE_DEVICES picks the CUDA device and the renderer is matched to it by UUID or PCI bus id)",
                 gpu.info.name,
                 hex(&vulkan),
                 hex(&cuda)
