@@ -869,6 +869,14 @@ fn print_summary(s: &RunSummary) {
     println!("false hits       {} (summed over checked steps; {:.3} per simulated second)", s.false_hits, s.false_hits_per_s);
     println!("wrong responses  {} (left inside or pushed to another side; {:.3} per simulated second)", s.wrong_responses, s.wrong_responses_per_s);
     println!("self-intersect.  {} (last step)", s.self_intersections);
+    match (s.first_self_intersection, s.worst_self_intersection) {
+        (Some(f), Some(w)) => println!(
+            "                 first at step {} (t = {:.4} s, {}), most at step {} (t = {:.4} s, {}) of the checked steps",
+            f.step, f.time_s, f.count, w.step, w.time_s, w.count
+        ),
+        (None, Some(_)) => println!("                 none at any checked step"),
+        _ => {}
+    }
     if s.seam_pairs > 0 {
         let closed = match (s.seams_closed_s, s.seams_closed_wall_s) {
             (Some(t), Some(w)) => format!("all closed at {t:.4} s simulated, {w:.3} s wall"),

@@ -91,6 +91,14 @@ pub struct MsPerIteration {
     pub median: f64,
 }
 
+/// A checked step's count of cloth edges through cloth triangles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CrossingStep {
+    pub step: u64,
+    pub time_s: f64,
+    pub count: usize,
+}
+
 /// The figures a run reports (`--json` prints this).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
@@ -131,6 +139,13 @@ pub struct RunSummary {
     pub wrong_responses_per_s: f64,
     /// At the last step.
     pub self_intersections: usize,
+    /// Where the checked steps counted crossings (self-collision scenes and
+    /// garments): the first checked step with one (none: never one), and
+    /// the checked step with the most (the first of equals).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_self_intersection: Option<CrossingStep>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub worst_self_intersection: Option<CrossingStep>,
     /// Largest stretch strain at the last step (the garment at rest, when the run is long enough).
     pub final_strain: f64,
     /// Seam constraints: vertex pairs the seams pull together, and the
@@ -390,7 +405,7 @@ impl WallClock {
 /// Judges a checked step: detection against the ground truth, penetration,
 /// strain, energy, self-intersections, seams; its scratch lives here.
 struct Judge {
-    self_collision: bool,
+    count_crossings: bool,
     self_x: SelfIntersections,
     /// Each vertex's nearest body triangle at the last check.
     hints: Vec<u32>,
@@ -399,7 +414,12 @@ struct Judge {
 impl Judge {
     fn new(model: &Model, method: crate::scene::CollisionMethod) -> Self {
         Self {
-            self_collision: model.collision.self_collision && method == crate::scene::CollisionMethod::Rays,
+            // Counted at every checked step where cloth can meet itself: the
+            // paper's self-collision (rays), and every garment (its panels
+            // meet at the seams), so a run says when crossings came, not only how many are left.
+            count_crossings: (model.collision.self_collision && method == crate::scene::CollisionMethod::Rays)
+                || !model.seams.is_empty()
+                || !model.seam_slides.is_empty(),
             self_x: SelfIntersections::default(),
             hints: Vec::new(),
         }
@@ -435,7 +455,7 @@ impl Judge {
             max_strain: model.max_stretch_strain(&next.x),
             kinetic_energy: ke,
             potential_energy: pe,
-            self_intersections: self.self_collision.then(|| self.self_x.count(model, &next.x)),
+            self_intersections: self.count_crossings.then(|| self.self_x.count(model, &next.x)),
             ray_hits: contacts.ray_hits,
             seams_open: next.seam_closed.iter().filter(|c| !**c).count(),
         };
@@ -461,6 +481,8 @@ struct Totals {
     stage_sum: StageTimes,
     /// When every seam had closed: (simulated, wall) s.
     seams_closed: Option<(f64, f64)>,
+    first_crossing: Option<CrossingStep>,
+    worst_crossing: Option<CrossingStep>,
 }
 
 impl Totals {
@@ -482,6 +504,15 @@ impl Totals {
         self.false_hits_vs += m.false_hits as f64 * interval;
         self.wrong_vs += m.wrong_responses as f64 * interval;
         self.reported += m.reported as u64;
+        if let Some(count) = m.self_intersections {
+            let here = CrossingStep { step: m.step, time_s: m.time, count };
+            if count > 0 && self.first_crossing.is_none() {
+                self.first_crossing = Some(here);
+            }
+            if self.worst_crossing.is_none_or(|w| count > w.count) {
+                self.worst_crossing = Some(here);
+            }
+        }
     }
 
     fn per_s(&self, vertex_seconds: f64) -> f64 {
@@ -549,6 +580,8 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         false_hits_per_s: totals.per_s(totals.false_hits_vs),
         wrong_responses_per_s: totals.per_s(totals.wrong_vs),
         self_intersections: end.self_intersections,
+        first_self_intersection: totals.first_crossing,
+        worst_self_intersection: totals.worst_crossing,
         final_strain: model.max_stretch_strain(&state.x),
         seam_pairs: model.seams.len() + model.seam_slides.len(),
         seams_open: state.seam_closed.iter().filter(|c| !**c).count(),
