@@ -15,6 +15,10 @@ pub const MAKEHUMAN: &str = "makehuman";
 /// (2,400 frames) at its 60 frames a second.
 pub const MAX_TIME_S: f64 = 40.0;
 
+/// Steps between judged steps: 3 ms of simulated time at the dress's dt,
+/// where GarmentCode looks once a frame (17 ms).
+pub const CHECK_EVERY: u64 = 10;
+
 /// The one fabric a dress uses unless told otherwise: the cotton-like
 /// shirting the shipped GarmentCode scenes dress with (stretch N/m a
 /// spring at 2 cm edges, bend N/m, damping N·s/m a vertex, kg/m², m).

@@ -288,6 +288,11 @@ struct DressArgs {
     /// Write an MCAP recording.
     #[arg(long)]
     mcap: Option<PathBuf>,
+    /// Judge (ground truth, blow-up test, self-intersections, rest) every K
+    /// steps: a judged step costs about what a step of the garment costs on
+    /// cpu, and rest is a matter of tenths of a second, not of one step.
+    #[arg(long, default_value_t = clothbench::dress::CHECK_EVERY)]
+    check_every: u64,
 }
 
 /// What `bench` and each of its rows time, and on what.
@@ -717,13 +722,14 @@ fn dress(args: DressArgs) -> Result<i32> {
         settings: Vec::new(),
         rrd: args.rrd,
         mcap: args.mcap,
-        check_every: None,
+        check_every: Some(args.check_every),
         record_every: clothbench::record::DEFAULT_RECORD_EVERY,
         maps_every: clothbench::record::DEFAULT_MAPS_EVERY,
     };
     let ran = run(run_args);
     let _ = std::fs::remove_dir_all(&scratch);
-    let (code, drape) = ran?;
+    // The scene is a scratch file: name the pattern the user gave.
+    let (code, drape) = ran.with_context(|| format!("dressing {}", args.pattern.display()))?;
     let Some(d) = drape else { return Ok(code) };
     // On stderr with --json too: a sweep's row keeps the last line as its error.
     if d.failed {

@@ -98,7 +98,7 @@ impl Assembly {
     /// to. An error names the key at fault (`pattern`, `wrap.clearance`).
     pub fn add_pattern(&mut self, cl: &ClothPiece, outline: &Outline, steps: &[Option<usize>], body: Option<&BodyPose>) -> Result<(), (&'static str, String)> {
         let spec = cl.pattern.as_ref().expect("a pattern piece");
-        let mesh = pattern::mesh(outline, spec.edge_length, steps, spec.boundary_rows()).map_err(|e| ("pattern", e.to_string()))?;
+        let mesh = pattern::mesh(outline, spec.edge_length, steps, spec.boundary_rows()).map_err(|e| ("pattern", format!("piece `{}`: {e}", cl.name)))?;
         let mut place = placement(cl, outline);
         if let (Some(clearance), Some(body)) = (cl.wrap.as_ref().and_then(|w| w.clearance), body) {
             let fitted = pattern::fit_radius(&place, &mesh.points, clearance, |p| body.query(p).map(|q| q.distance))

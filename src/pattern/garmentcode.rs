@@ -23,7 +23,7 @@
 //!   reversed against the second (boxmeshgen's `swap`: the end of one meets
 //!   the start of the other), with `right_wrong` both run forward.
 
-use super::outline::{segments_intersect, OutlineEdge};
+use super::outline::OutlineEdge;
 use super::{Loop, Outline};
 use glam::{DMat3, DVec2, DVec3};
 use serde_json::Value;
@@ -294,29 +294,13 @@ fn svg_arc(p1: DVec2, p2: DVec2, radius: f64, large_arc: bool, sweep: bool) -> O
     Some((centre, r, a0, da))
 }
 
-/// No two non-adjacent segments of the outline cross (adjacent ones share a point).
+/// No two non-adjacent segments of the outline cross (a touch finer than
+/// `outline::TOUCH_M` passes, as GarmentCode's own check lets it through).
 fn check_simple(o: &Outline, path: &str) -> Result<(), GarmentCodeError> {
-    let pts = o.outer.points();
-    let n = pts.len();
-    // Which file edge each segment belongs to, for the message.
-    let mut edge_of = Vec::with_capacity(n);
-    for (k, e) in o.outer.edges.iter().enumerate() {
-        edge_of.extend(std::iter::repeat_n(k, e.between.len() + 1));
+    match super::outline::first_crossing(&o.outer) {
+        Some((a, b)) => Err(err(path, format!("the outline crosses itself: edges[{a}] crosses edges[{b}] (a panel must be a simple closed loop)"))),
+        None => Ok(()),
     }
-    for i in 0..n {
-        for j in i + 2..n {
-            if i == 0 && j == n - 1 {
-                continue;
-            }
-            if segments_intersect(pts[i], pts[(i + 1) % n], pts[j], pts[(j + 1) % n]) {
-                return Err(err(
-                    path,
-                    format!("the outline crosses itself: edges[{}] crosses edges[{}] (a panel must be a simple closed loop)", edge_of[i], edge_of[j]),
-                ));
-            }
-        }
-    }
-    Ok(())
 }
 
 fn stitch(s: &Value, path: &str, panels: &[Panel]) -> Result<Stitch, GarmentCodeError> {

@@ -6,7 +6,7 @@
 //! refined to a minimum angle without splitting the boundary, then a few
 //! passes of Laplacian smoothing of the interior that never fold a triangle.
 
-use super::outline::{resample, segment_distance, Outline};
+use super::outline::{resample, segment_distance, segments_intersect, Outline};
 use glam::DVec2;
 use spade::handles::FixedFaceHandle;
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
@@ -30,6 +30,9 @@ pub enum MeshError {
     Triangulation(String),
     #[error("the mesher left boundary vertex {0} on no triangle (edge length too large for the outline's detail?)")]
     BoundaryUnused(usize),
+    /// The outline touches itself finer than the edge length, and sampled at it the touch became a crossing.
+    #[error("sampled at the edge length {h} m, the boundary crosses itself near ({x:.4}, {y:.4}) m (outer edge {edge_a} and {edge_b}): a smaller edge_length, or an outline whose parts stay apart")]
+    BoundaryCrosses { h: f64, x: f64, y: f64, edge_a: usize, edge_b: usize },
 }
 
 /// Steps an edge of length `len` gets at target edge length `h` when no seam fixes it.
@@ -80,6 +83,32 @@ impl Boundary {
         for i in start..end {
             self.segments.push([i, if i + 1 == end { start } else { i + 1 }]);
         }
+    }
+}
+
+impl Boundary {
+    /// The triangulation's constraints must not cross: the outline was
+    /// checked finely with touches let through, so its sampled boundary is
+    /// checked as it is meshed.
+    fn check_simple(&self, h: f64) -> Result<(), MeshError> {
+        let segs = &self.segments;
+        let p = &self.points;
+        let shares_end = |a: [usize; 2], b: [usize; 2]| a[0] == b[0] || a[0] == b[1] || a[1] == b[0] || a[1] == b[1];
+        for (i, &a) in segs.iter().enumerate() {
+            for &b in &segs[i + 1..] {
+                if !shares_end(a, b) && segments_intersect(p[a[0]], p[a[1]], p[b[0]], p[b[1]]) {
+                    let at = (p[a[0]] + p[a[1]]) * 0.5;
+                    let (edge_a, edge_b) = (self.outer_edge_of(a[0]), self.outer_edge_of(b[0]));
+                    return Err(MeshError::BoundaryCrosses { h, x: at.x, y: at.y, edge_a, edge_b });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The outer edge a boundary point starts a step of (its count of edges past the last one for a hole's).
+    fn outer_edge_of(&self, point: usize) -> usize {
+        self.edge_vertices.iter().position(|ids| ids[..ids.len() - 1].contains(&(point as u32))).unwrap_or(self.edge_vertices.len())
     }
 }
 
@@ -166,6 +195,7 @@ fn triangulate(points: &[DVec2], constraints: Vec<[usize; 2]>, h: f64) -> Result
 /// interior meets the boundary.
 pub fn mesh(outline: &Outline, h: f64, steps: &[Option<usize>], rows: BoundaryRows) -> Result<PatternMesh, MeshError> {
     let mut boundary = Boundary::resample(outline, h, steps);
+    boundary.check_simple(h)?;
     let boundary_count = boundary.points.len();
     let mut points = boundary.points.clone();
     points.extend(interior_points(outline, h, &boundary, rows));
@@ -233,6 +263,26 @@ fn smooth(points: &mut [DVec2], triangles: &[[u32; 3]], boundary: &[bool], passe
 mod tests {
     use super::super::outline::Loop;
     use super::*;
+
+    #[test]
+    fn a_touch_that_sampling_makes_a_crossing_is_refused_naming_where() {
+        // A notch whose tip touches the opposite edge 0.3 mm past it: the
+        // outline passes (a touch); sampled at 2 cm, the long notch side's
+        // chord still reaches past the bottom edge and crosses it.
+        let l = Loop::polygon(vec![
+            DVec2::new(0.0, 0.0),
+            DVec2::new(1.0, 0.0),
+            DVec2::new(1.0, 1.0),
+            DVec2::new(0.5, 1.0),
+            DVec2::new(0.45, -0.3e-3),
+            DVec2::new(0.4, 1.0),
+            DVec2::new(0.0, 1.0),
+        ]);
+        let o = Outline { outer: l, holes: vec![] }.validated().unwrap();
+        let e = mesh(&o, 0.02, &[], BoundaryRows::Lattice).unwrap_err();
+        assert!(matches!(e, MeshError::BoundaryCrosses { edge_a: 0, edge_b: 3 | 4, .. }), "{e}");
+        assert!(e.to_string().contains("crosses itself near (0.45"), "{e}");
+    }
 
     #[test]
     fn fixed_steps_set_the_boundary_vertex_count_of_an_edge() {

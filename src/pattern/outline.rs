@@ -104,6 +104,12 @@ pub fn segments_intersect(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
     (d1 == 0.0 && on(c, d, a)) || (d2 == 0.0 && on(c, d, b)) || (d3 == 0.0 && on(a, b, c)) || (d4 == 0.0 && on(a, b, d))
 }
 
+/// Whether meeting segments ab and cd only touch: one of their ends lies
+/// within [`TOUCH_M`] of the other segment.
+fn touch(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
+    [segment_distance(c, d, a), segment_distance(c, d, b), segment_distance(a, b, c), segment_distance(a, b, d)].iter().any(|&x| x < TOUCH_M)
+}
+
 /// Point in a closed polygon (even-odd).
 pub fn inside_polygon(p: &[DVec2], q: DVec2) -> bool {
     let mut inside = false;
@@ -128,6 +134,16 @@ pub fn segment_distance(a: DVec2, b: DVec2, q: DVec2) -> f64 {
 /// garment is metres across; 1e300 cm (a fuzzed file) made the area NaN,
 /// which passed the size checks, and meshing it ran for minutes.
 pub const MAX_COORDINATE_M: f64 = 1.0e4;
+
+/// Two parts of an outline that meet with an end nearer than this to the
+/// other touch rather than cross, m. GarmentCode's own check lets through
+/// an armhole arc 0.009 mm from a side curve (a sampled design); flattened
+/// into 64 chords each, the two cross by 0.16-0.39 mm (a chord's sagitta
+/// is of that size), so the tolerance is the flattening's, not the file's.
+/// GarmentCode's mesher meshes the boundary it samples; ours is checked
+/// again as the mesher samples it, at the garment's edge length
+/// (mesher.rs), where a true crossing is still refused.
+pub const TOUCH_M: f64 = 5e-4;
 
 /// What is wrong with an outline, for the scene's message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -173,6 +189,15 @@ fn check_loop(l: &Loop) -> Result<(), OutlineError> {
     if area.abs() < 1e-10 {
         return Err(OutlineError::NoArea(area));
     }
+    match first_crossing(l) {
+        Some((a, b)) => Err(OutlineError::SelfIntersecting(a, b)),
+        None => Ok(()),
+    }
+}
+
+/// The first two edges of a loop that cross (a touch within [`TOUCH_M`]
+/// is not a crossing), by their indices.
+pub fn first_crossing(l: &Loop) -> Option<(usize, usize)> {
     let s = segments(l);
     let m = s.len();
     for i in 0..m {
@@ -181,12 +206,12 @@ fn check_loop(l: &Loop) -> Result<(), OutlineError> {
             if j == i + 1 || (i == 0 && j == m - 1) {
                 continue;
             }
-            if segments_intersect(s[i].0, s[i].1, s[j].0, s[j].1) {
-                return Err(OutlineError::SelfIntersecting(s[i].2, s[j].2));
+            if segments_intersect(s[i].0, s[i].1, s[j].0, s[j].1) && !touch(s[i].0, s[i].1, s[j].0, s[j].1) {
+                return Some((s[i].2, s[j].2));
             }
         }
     }
-    Ok(())
+    None
 }
 
 impl Outline {
@@ -242,6 +267,29 @@ mod tests {
         // Edge 2 (from (2, 1) down to (1, -1)) crosses edge 0; the area is not zero.
         let l = Loop::polygon(vec![DVec2::new(0.0, 0.0), DVec2::new(2.0, 0.0), DVec2::new(2.0, 1.0), DVec2::new(1.0, -1.0), DVec2::new(0.0, 2.0)]);
         assert!(matches!(Outline { outer: l, holes: vec![] }.validated(), Err(OutlineError::SelfIntersecting(..))));
+    }
+
+    #[test]
+    fn a_touch_finer_than_half_a_millimetre_is_no_crossing() {
+        // A notch whose tip reaches 0.009 mm (or 0.4 mm: the flattened
+        // curves of a sampled design) past the opposite edge: a touch.
+        let notch = |past: f64| {
+            Loop::polygon(vec![
+                DVec2::new(0.0, 0.0),
+                DVec2::new(1.0, 0.0),
+                DVec2::new(1.0, 1.0),
+                DVec2::new(0.5, 1.0),
+                DVec2::new(0.5, 0.3),
+                DVec2::new(0.45, -past),
+                DVec2::new(0.4, 0.3),
+                DVec2::new(0.4, 1.0),
+                DVec2::new(0.0, 1.0),
+            ])
+        };
+        assert!(Outline { outer: notch(0.009e-3), holes: vec![] }.validated().is_ok());
+        assert!(Outline { outer: notch(0.4e-3), holes: vec![] }.validated().is_ok());
+        // 1 mm past it is a crossing.
+        assert!(matches!(Outline { outer: notch(1e-3), holes: vec![] }.validated(), Err(OutlineError::SelfIntersecting(0, 4 | 5))));
     }
 
     #[test]
