@@ -10,7 +10,7 @@ __device__ __forceinline__ unsigned vertex_index() { return blockIdx.x * blockDi
 // ---- One vertex of each stage, shared by the per-stage kernels below and
 // by `block_steps` (the whole cloth in one block's shared memory). ----
 
-// Spring (gather over the vertex's slots), seam, damping and gravity forces:
+// Spring (gather over the vertex's slots), seam, hold, damping and gravity forces:
 // the velocity after the kick v + f/m kick.
 __device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, const Vec4* x_in, const Vec4* v_in, const VertexParams* vp,
                                                const Link* links, const unsigned* seam_closed) {
@@ -24,6 +24,8 @@ __device__ __forceinline__ Vec3 force_velocity(const StepParams& P, unsigned i, 
         f = f + spring_force(x, xyz(x_in[l.other]), l.rest, l.k);
     }
     if (p.seam_a >= 0 && seam_closed[i] == 0u) f = f + bounded_seam_force(seam_force(x_in, vp, i), v - seam_value(v_in, vp, i), p.inv_mass, P.kick, P.sewing_speed);
+    Vec3 axis = {p.hold_x, p.hold_y, p.hold_z};
+    if (P.hold_rate > 0.f && (axis.x != 0.f || axis.y != 0.f || axis.z != 0.f)) f = f + hold_force(x, v, axis, p.hold_at, p.mass, P.hold_rate);
     return kicked_velocity(v, f, p.inv_mass, c, P.kick, P.damping_theta);
 }
 

@@ -212,6 +212,7 @@ struct StepParams {
     float sewing_damping; // 1/s: extra viscous damping c = rate x m while gravity is off (Model::sewing_damping_at_step)
     float image_band;     // m: how far out of the body along the view axis an image contact may be (ImageContactTest::band)
     float sewing_speed;   // m/s: the fastest an open seam pulls a vertex along its pull (bounded_seam_force)
+    float hold_rate;      // 1/s: the held vertices' angular frequency, 0 once released (Model::hold_rate_at_step)
 };
 
 // An open seam's pull f on a vertex of velocity v relative to its seam
@@ -230,6 +231,13 @@ CB_HD Vec3 bounded_seam_force(Vec3 f, Vec3 v, float inv_mass, float kick, float 
 // the old velocity (-c v); taken at (1 - theta) v + theta v_new instead and
 // solved for v_new (src/cpu/mod.rs, kicked_velocity; theta = 0 is the
 // explicit kick, bit for bit).
+// A held vertex's force (src/model/vertex_update.rs, hold_force): a
+// critically damped spring of angular frequency `rate` along the unit axis
+// (hx, hy, hz) back to `at` along it.
+CB_HD Vec3 hold_force(Vec3 x, Vec3 v, Vec3 axis, float at, float mass, float rate) {
+    return axis * (-mass * rate * (rate * (dot(axis, x) - at) + 2.f * dot(axis, v)));
+}
+
 CB_HD Vec3 kicked_velocity(Vec3 v, Vec3 f, float inv_mass, float damping, float kick, float theta) {
     if (theta == 0.f) return v + f * (inv_mass * kick);
     return v + f * (inv_mass * kick / (1.f + theta * damping * inv_mass * kick));
@@ -256,6 +264,7 @@ struct VertexParams {
     float seam_tol;  // m
     int seam_b;      // weld member: its group's root (first member); slide: the segment's end
     float slide_t;   // slide: where on the segment; weld member: -1
+    float hold_x, hold_y, hold_z, hold_at;  // a held vertex's unit axis and where along it it is held (m); zero axis: not held
 };
 
 // ---- Seams (src/cpu/seams.rs; shaders/common.wgsl mirrors them). A weld

@@ -42,6 +42,10 @@ void cb_bounded_seam_force(const float* f, const float* v, float inv_mass, float
     store(bounded_seam_force(load(f), load(v), inv_mass, kick, closing_speed), out);
 }
 
+void cb_hold_force(const float* x, const float* v, const float* axis, float at, float mass, float rate, float* out) {
+    store(hold_force(load(x), load(v), load(axis), at, mass, rate), out);
+}
+
 void cb_collision_response(const float* v, const float* n, float mu, float resilience, float* out) {
     store(collision_response(load(v), load(n), mu, resilience), out);
 }

@@ -8,7 +8,7 @@ struct Params {
     coeffs: vec4<f32>,       // x Coulomb friction coefficient mu, y resilience C_r, z tau, w velocity kick (s)
     counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w 1 for forward Euler
     slots: vec4<u32>,        // x spring slots per vertex (links), y colour classes (limit_links), z map view axis (0 x, 1 y, 2 z), w 1 when half the viscous force is taken at the new velocity (leapfrog's full kicks)
-    extra: vec4<f32>,        // x sewing damping rate (1/s): c = rate x m on top of each vertex's own while gravity is off, y image contact band (m): how far out of the body along the view axis a contact may be (0: inside only), z sewing speed (m/s): the fastest an open seam pulls a vertex
+    extra: vec4<f32>,        // x sewing damping rate (1/s): c = rate x m on top of each vertex's own while gravity is off, y image contact band (m): how far out of the body along the view axis a contact may be (0: inside only), z sewing speed (m/s): the fastest an open seam pulls a vertex, w hold rate (1/s): the held vertices' angular frequency, 0 once released
 }
 
 struct VertexParams {
@@ -20,6 +20,7 @@ struct VertexParams {
     seam_tol: f32,   // m
     seam_b: i32,     // weld member: its group's root; slide: segment end
     slide_t: f32,    // slide: where on the segment; weld member: -1
+    hold: vec4<f32>, // a held vertex's unit axis (xyz) and where along it it is held (w, m); zero: not held
 }
 
 struct Link {
@@ -235,6 +236,12 @@ fn bounded_seam_force(f: vec3<f32>, v: vec3<f32>, inv_mass: f32) -> vec3<f32> {
 // the old velocity (-c v); a share theta of it (the bits of P.slots.w, from
 // model::vertex_update::damping_theta) is taken at the new velocity instead, solved for v_new
 // (src/cpu/mod.rs, kicked_velocity: the explicit kick, bit for bit, at theta = 0).
+// A held vertex's force (model::vertex_update::hold_force): a critically
+// damped spring of angular frequency `rate` along the unit axis h.xyz back to h.w.
+fn hold_force(x: vec3<f32>, v: vec3<f32>, h: vec4<f32>, mass: f32, rate: f32) -> vec3<f32> {
+    return h.xyz * (-mass * rate * (rate * (dot(h.xyz, x) - h.w) + 2.0 * dot(h.xyz, v)));
+}
+
 fn kicked_velocity(v: vec3<f32>, f: vec3<f32>, inv_mass: f32, damping: f32) -> vec3<f32> {
     let kick = P.coeffs.w;
     let theta = bitcast<f32>(P.slots.w);

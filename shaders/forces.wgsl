@@ -1,4 +1,4 @@
-// Spring (gather over the vertex's springs, no scatter), seam, damping and
+// Spring (gather over the vertex's springs, no scatter), seam, hold, damping and
 // gravity forces, then the velocity update: v_out = v_in + f/m * kick;
 // forward Euler (counts.w = 1) also moves x with the old v: x_out = x_in + v_in dt.
 @compute @workgroup_size(64)
@@ -18,6 +18,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     if (p.seam_a >= 0 && seam_closed[i] == 0u) {
         f = f + bounded_seam_force(seam_force(i), v - seam_value(i, false), p.inv_mass);
+    }
+    if (P.extra.w > 0.0 && any(p.hold.xyz != vec3<f32>(0.0))) {
+        f = f + hold_force(x, v, p.hold, p.mass, P.extra.w);
     }
     v_out[i] = vec4<f32>(kicked_velocity(v, f, p.inv_mass, c), 0.0);
     if (P.counts.w == 1u) {

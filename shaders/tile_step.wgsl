@@ -216,6 +216,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
     // of steps with the state in workgroup memory between them.
     for (var batch_step = 0u; batch_step < STEPS; batch_step++) {
     if (HEAD) {
+        // TILE_OP(OP_KICK)
         // Forces read the neighbours' positions: every new velocity first, then the moves.
         var new_v: array<vec3<f32>, PER_THREAD>;
         for (var k = 0u; k < PER_THREAD; k++) {
@@ -225,6 +226,8 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
             }
         }
         workgroupBarrier();
+        // TILE_OP(OP_DRIFT)
+        // TILE_OP(OP_COLLIDE) where maps
         for (var k = 0u; k < PER_THREAD; k++) {
             let c = tid + k * THREADS;
             if (c < u32(SIDE * SIDE) && wx[c].w >= 0.0) {
@@ -253,6 +256,7 @@ fn main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t
     }
     for (var p = 0u; p < PASSES; p++) {
         for (var colour = FIRST_CLASS; colour < END_CLASS; colour++) {
+            // TILE_OP(OP_LIMIT_CLASS | colour << 8u)
             modify_class(origin, tid, colour, lag, dt);
             workgroupBarrier();
         }

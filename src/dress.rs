@@ -43,10 +43,21 @@ pub struct Fabric {
 pub const SEAM_STIFFNESS: f64 = 10.0;
 
 impl DressSpec {
-    /// `pattern` on `body` with the shipped fabric.
+    /// `pattern` on `body` with the shipped fabric, no edge held.
     pub fn new(pattern: PathBuf, body: String, collision: CollisionMethod, sewing: scene::Sewing, max_time_s: f64) -> Self {
-        Self { pattern, body, collision, fabric: FABRIC, sewing, max_time_s }
+        Self { pattern, body, collision, fabric: FABRIC, sewing, hold: Hold::None, max_time_s }
     }
+}
+
+/// Which labelled edges a dress holds where they start (`[[garment]] hold`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Hold {
+    /// None: the paper's start.
+    #[default]
+    None,
+    /// GarmentCode's default: the four labels it attaches, for its 400 frames
+    /// (`simulation.hold_until`, 6.67 s).
+    Garmentcode,
 }
 
 /// What to dress, and on what.
@@ -58,6 +69,7 @@ pub struct DressSpec {
     pub collision: CollisionMethod,
     pub fabric: Fabric,
     pub sewing: scene::Sewing,
+    pub hold: Hold,
     /// Simulated seconds to wait for rest at most.
     pub max_time_s: f64,
 }
@@ -155,7 +167,7 @@ edge_length = {edge_length}
 seam_stiffness = {seam_stiffness}
 seam_tolerance = 0.004
 sewing = "{sewing}"
-"#,
+{hold}"#,
         description = quoted(&format!("{stem} dressed on {} by clothbench dress", spec.body)),
         max = spec.max_time_s,
         collision = spec.collision.name(),
@@ -169,6 +181,13 @@ sewing = "{sewing}"
         sewing = match spec.sewing {
             scene::Sewing::Forces => "forces",
             scene::Sewing::Collapse => "collapse",
+        },
+        hold = match spec.hold {
+            Hold::None => String::new(),
+            Hold::Garmentcode => {
+                let labels: Vec<String> = scene::HOLD_LABELS.iter().map(|(l, _)| quoted(l)).collect();
+                format!("hold = [{}]\n", labels.join(", "))
+            }
         },
     ))
 }
@@ -190,6 +209,17 @@ mod tests {
             assert_eq!(loaded.scene.cloths.len(), 2, "{name}");
             assert!(loaded.scene.simulation.fit_dt);
         }
+    }
+
+    #[test]
+    fn a_dress_that_holds_holds_garmentcodes_four_labels() {
+        let mut s = spec("mean_all");
+        s.hold = Hold::Garmentcode;
+        let text = scene_text(&s).unwrap();
+        assert!(text.contains("hold = [\"lower_interface\", \"right_collar\", \"left_collar\", \"strapless_top\"]"), "{text}");
+        let loaded = scene::LoadedScene::from_text("dress", Path::new("/tmp/dress.toml"), &text).unwrap();
+        assert_eq!(loaded.scene.simulation.hold_until, 400.0 / 60.0);
+        assert!(!scene_text(&spec("mean_all")).unwrap().contains("hold ="));
     }
 
     #[test]

@@ -279,6 +279,11 @@ struct DressArgs {
     /// at the start as GarmentCode's mesher does (the cloth relaxed into place).
     #[arg(long, value_enum, default_value = "forces")]
     sewing: clothbench::scene::Sewing,
+    /// Which labelled edges are held where they start while the garment
+    /// grips: none, or GarmentCode's (lower_interface, right_collar,
+    /// left_collar, strapless_top, for its 400 frames: 6.67 s).
+    #[arg(long, value_enum, default_value = "none")]
+    hold: clothbench::dress::Hold,
     /// Print one JSON object with the summary (its `drape` the verdict) on stdout.
     #[arg(long)]
     json: bool,
@@ -687,7 +692,10 @@ fn dress(args: DressArgs) -> Result<i32> {
     if !(args.max_time.is_finite() && args.max_time > 0.0) {
         bail!("--max-time: expected simulated seconds > 0, got {}", args.max_time);
     }
-    let spec = clothbench::dress::DressSpec::new(args.pattern.clone(), args.body.clone(), args.collision, args.sewing, args.max_time);
+    let spec = clothbench::dress::DressSpec {
+        hold: args.hold,
+        ..clothbench::dress::DressSpec::new(args.pattern.clone(), args.body.clone(), args.collision, args.sewing, args.max_time)
+    };
     let text = clothbench::dress::scene_text(&spec)?;
     let stem = args.pattern.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "garment".into());
     let obj = args.obj.clone().unwrap_or_else(|| PathBuf::from(format!("{stem}.dressed.obj")));

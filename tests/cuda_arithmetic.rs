@@ -26,6 +26,7 @@ extern "C" {
     );
     fn cb_collision_response(v: *const f32, n: *const f32, mu: f32, resilience: f32, out: *mut f32);
     fn cb_bounded_seam_force(f: *const f32, v: *const f32, inv_mass: f32, kick: f32, closing_speed: f32, out: *mut f32);
+    fn cb_hold_force(x: *const f32, v: *const f32, axis: *const f32, at: f32, mass: f32, rate: f32, out: *mut f32);
     fn cb_seam(x: *const f32, vp: *const std::ffi::c_void, seam_closed: *const u32, i: u32, force: *mut f32, value: *mut f32) -> i32;
     fn cb_image_contact(
         front_depth: *const f32,
@@ -143,6 +144,31 @@ fn bounded_seam_forces_match_the_reference() {
         close(reference, d(out), force.length().max(1.0), &format!("bounded seam force {k}"));
     }
     assert!(bounded > 200 && bounded < 1800, "{bounded} of 2000 pulls bounded: both sides of the bound must be exercised");
+}
+
+/// A held vertex's spring (GarmentCode's attachment) on positions about a
+/// metre out, a few millimetres off their hold, moving either way along
+/// and across the axis; released (rate 0) it is no force.
+#[test]
+fn hold_forces_match_the_reference() {
+    let mut r = Lcg(49);
+    for k in 0..2000 {
+        let axis = DVec3::new(r.next(), r.next(), r.next()).normalize();
+        let x = DVec3::new(r.next(), 1.0 + r.next(), r.next());
+        let at = axis.dot(x) + 0.005 * r.next();
+        let v = DVec3::new(r.next(), r.next(), r.next()) * 0.5;
+        let (mass, rate) = (5e-5 * (1.0 + r.next().abs()), if k % 10 == 0 { 0.0 } else { 300.0 });
+        let (x32, v32, a32) = (f(x), f(v), f(axis));
+        let mut out = [0f32; 3];
+        // SAFETY: live arrays of three floats.
+        unsafe { cb_hold_force(x32.as_ptr(), v32.as_ptr(), a32.as_ptr(), at as f32, mass as f32, rate as f32, out.as_mut_ptr()) };
+        let reference = model::vertex_update::hold_force(d(x32), d(v32), d(a32), at as f32 as f64, mass as f32 as f64, rate as f32 as f64);
+        if rate == 0.0 {
+            assert_eq!(d(out), DVec3::ZERO, "released {k}");
+        }
+        // The coordinate along the axis, about a metre, rounds to 1e-7 m in f32: m ω² times that, within 2e-5 of this scale.
+        close(reference, d(out), reference.length() + mass * rate * rate * 1e-2, &format!("hold force {k}"));
+    }
 }
 
 #[test]

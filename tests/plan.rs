@@ -146,3 +146,33 @@ fn the_block_kernels_op_codes_are_the_plans() {
     let kernel = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth.cu")).unwrap();
     assert!(kernel.contains("const unsigned* __restrict__ ops"), "block_steps takes the plan as an op array");
 }
+
+/// The WGSL tile step hard-codes its order as the CUDA one does; its
+/// `TILE_OP` marks are its record (src/t1/tile.rs, `shader_ops`, read from
+/// the shader): on every shipped scene that runs tile-resident, with every
+/// shape, a step's dispatches perform the step plan's ops, in order, with
+/// image maps where the scene has a body. No device needed.
+#[test]
+fn the_wgsl_tile_step_performs_the_plan_on_every_shipped_scene_it_takes() {
+    use clothbench::gpu::tile::{dispatches, grid, TileShape};
+    let mut checked = Vec::new();
+    for name in shipped() {
+        let model = Model::build(&load(&name)).unwrap();
+        if grid(&model).is_err() {
+            continue;
+        }
+        let plan = model.step_plan(CollisionMethod::Image);
+        let with_maps = model.body.is_present();
+        for (tile, per) in [(16, 1), (8, 1), (8, 2), (16, 4), (0, 1000)] {
+            let shape = TileShape::tiled("test", tile, per);
+            let mut ops = Vec::new();
+            for d in dispatches(shape, model.sim.velocity_passes) {
+                ops.extend(clothbench::t1::tile::shader_ops(d, plan.limit_classes.clone(), with_maps).unwrap());
+            }
+            assert_eq!(ops, plan.op_codes(), "{name}, {tile}x{tile} tiles, {per} passes a dispatch: the WGSL tile step's ops against the plan {:?}", plan.ops);
+        }
+        checked.push(name);
+    }
+    eprintln!("WGSL tile order checked on {checked:?}");
+    assert!(checked.len() >= 3, "only {checked:?} run tile-resident");
+}

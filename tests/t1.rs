@@ -904,7 +904,7 @@ bend = 1.0
 fn t1_switches_gravity_on_at_the_reference_s_step_inside_its_batches() {
     let Some(g) = gpu() else { return };
     let model = Model::build(&common::from_text(SEW_THEN_FALL)).unwrap();
-    assert_eq!(model.steps_before_gravity_changes(0), 30);
+    assert_eq!(model.steps_before_phase_changes(0), 30);
     let control = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true };
     let fall = |t: &mut dyn Technique| {
         let mut s = model.initial_state();
@@ -919,6 +919,29 @@ fn t1_switches_gravity_on_at_the_reference_s_step_inside_its_batches() {
     let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
     let got = fall(&mut t1);
     assert!((got - reference).abs() < 1e-5, "t1 fell {got} m, the reference {reference} m");
+}
+
+/// Held edges reach t1 as the reference holds them, and the release at
+/// the step it lets go, batches included: after 400 steps (released at 200)
+/// every vertex is where the reference has it.
+#[test]
+fn t1_holds_and_releases_an_edge_at_the_reference_s_step() {
+    let Some(g) = gpu() else { return };
+    let model = Model::build(&common::from_text(common::HELD_SHEET)).unwrap();
+    let control = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let run = |t: &mut dyn Technique| {
+        let mut s = model.initial_state();
+        advance_from(t, &model, &mut s, 400, &control).unwrap();
+        s
+    };
+    let mut cpu = clothbench::make_technique("cpu", &model, CollisionMethod::Exact).unwrap();
+    let reference = run(cpu.as_mut());
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let got = run(&mut t1);
+    let worst = got.x.iter().zip(&reference.x).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    assert!(worst < 1e-4, "t1 parts from the reference by {worst} m");
+    let top = model.holds[0].vertex as usize;
+    assert!(reference.x[top].y < 1.28, "released, the top edge fell: {}", reference.x[top].y);
 }
 
 /// t1 sews the GarmentCode skirt (image collision): every seam closed

@@ -10,7 +10,7 @@ pub use seams::{add_seam_forces, close_seams, hold_closed_seams, rejoin_closed_s
 
 use crate::geometry::{normalize_each, vertex_normal_sums};
 use crate::model::plan::{StepOp, StepPlan};
-use crate::model::vertex_update::{damping_theta, kicked_velocity};
+use crate::model::vertex_update::{damping_theta, hold_force, kicked_velocity};
 use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
 use crate::scene::{CollisionMethod, Integrator};
 use crate::technique::{Control, PlannedStage, SplitStep, Stage, StageTimes, Technique, TechniqueError};
@@ -108,6 +108,13 @@ pub fn accumulate_forces(model: &Model, state: &State, kick: f64, force: &mut Ve
         force[s.j as usize] -= f;
     }
     add_seam_forces(model, &state.seam_closed, &state.x, &state.v, kick, force);
+    let rate = model.hold_rate_at_step(state.step);
+    if rate > 0.0 {
+        for h in &model.holds {
+            let i = h.vertex as usize;
+            force[i] += hold_force(state.x[i], state.v[i], h.axis, h.at, model.mass[i], rate);
+        }
+    }
 }
 
 /// One Gauss–Seidel pass of velocity modification over every constraint

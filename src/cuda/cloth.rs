@@ -166,7 +166,7 @@ pub struct CudaCloth<C: DeviceCollision> {
     times: StageTimes,
     /// Batches of steps captured as CUDA graphs, by (x parity, v parity,
     /// steps) at their start, with the parities they end on.
-    graphs: std::collections::HashMap<(usize, usize, u64, [u32; 3]), (cudarc::driver::CudaGraph, (usize, usize))>,
+    graphs: std::collections::HashMap<(usize, usize, u64, [u32; 3], u32), (cudarc::driver::CudaGraph, (usize, usize))>,
     /// Why graphs are not used (a capture failed), if so: batches then launch kernel by kernel.
     graphs_off: Option<String>,
     /// Quiet batches of a small cloth in one `block_steps` launch.
@@ -290,8 +290,8 @@ impl<C: DeviceCollision> CudaCloth<C> {
     /// `false` where capture failed: graphs are off from then on, and the
     /// device line says why.
     fn graph_batch(&mut self, k: u64) -> Result<bool, TechniqueError> {
-        // A graph holds the parameters it was captured with: gravity is part of the key.
-        let key = (self.cur_x, self.cur_v, k, self.params.gravity.map(f32::to_bits));
+        // A graph holds the parameters it was captured with: gravity and the holds' rate are part of the key.
+        let key = (self.cur_x, self.cur_v, k, self.params.gravity.map(f32::to_bits), self.params.hold_rate.to_bits());
         if !self.graphs.contains_key(&key) {
             let stream = self.stream.clone();
             let start = (self.cur_x, self.cur_v);
@@ -493,6 +493,7 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
         self.params.kick = if model.sim.integrator == Integrator::Verlet && step == 0 { 0.5 * model.sim.dt } else { model.sim.dt } as f32;
         self.params.gravity = model.gravity_at_step(step).as_vec3().to_array();
         self.params.sewing_damping = model.sewing_damping_at_step(step) as f32;
+        self.params.hold_rate = model.hold_rate_at_step(step) as f32;
         self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32;
         self.params.write_pre = control.readback as u32;
         let mut events = StageEvents::new(control.readback);
@@ -569,10 +570,11 @@ impl<C: DeviceCollision> Technique for CudaCloth<C> {
                 continue;
             }
             // A batch shares one gravity: it ends where gravity switches on.
-            let k = BATCH.min(steps - done).min(model.steps_before_gravity_changes(step));
+            let k = BATCH.min(steps - done).min(model.steps_before_phase_changes(step));
             self.params.kick = model.sim.dt as f32;
             self.params.gravity = model.gravity_at_step(step).as_vec3().to_array();
             self.params.sewing_damping = model.sewing_damping_at_step(step) as f32;
+            self.params.hold_rate = model.hold_rate_at_step(step) as f32;
             self.params.damping_theta = crate::model::vertex_update::damping_theta(model.sim.integrator, 1) as f32;
             self.params.write_pre = 0;
             if self.block_resident() {

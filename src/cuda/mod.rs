@@ -149,6 +149,8 @@ pub struct StepParams {
     pub image_band: f32,
     /// m/s (simulation.sewing_speed).
     pub sewing_speed: f32,
+    /// 1/s (Model::hold_rate_at_step).
+    pub hold_rate: f32,
 }
 
 /// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
@@ -187,6 +189,7 @@ impl StepParams {
             sewing_damping: 0.0,
             image_band: model.collision.image_contact.band(model.collision.offset) as f32,
             sewing_speed: model.sim.sewing_speed as f32,
+            hold_rate: 0.0,
         }
     }
 }

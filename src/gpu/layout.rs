@@ -21,6 +21,8 @@ pub struct VertexParams {
     seam_b: i32,
     /// Slide: where on the segment; weld member: -1.
     slide_t: f32,
+    /// A held vertex's unit axis (xyz) and where along it it is held (w, m); zero: not held.
+    hold: [f32; 4],
 }
 
 /// Per vertex, its seam as the kernels hold it: (seam_a, seam_b, slide_t,
@@ -127,6 +129,10 @@ impl ClothLayout {
     pub fn build(model: &Model) -> Result<Self, String> {
         let n = model.vertex_count() as u32;
         let seams = seam_params(model);
+        let mut holds = vec![[0f32; 4]; n as usize];
+        for h in &model.holds {
+            holds[h.vertex as usize] = [h.axis.x as f32, h.axis.y as f32, h.axis.z as f32, h.at as f32];
+        }
         let vp: Vec<VertexParams> = (0..n as usize)
             .map(|i| {
                 let (seam_a, seam_b, slide_t, seam_k, seam_tol) = seams[i];
@@ -139,6 +145,7 @@ impl ClothLayout {
                     seam_tol,
                     seam_b,
                     slide_t,
+                    hold: holds[i],
                 }
             })
             .collect();

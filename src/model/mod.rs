@@ -148,6 +148,18 @@ pub struct Model {
     pub collapsed_start: Option<collapse::CollapsedStart>,
     /// The scene's dt when `simulation.fit_dt` lowered it to `sim.dt`, s.
     pub dt_lowered_from: Option<f64>,
+    /// Vertices held where they start along an axis until `simulation.hold_until`.
+    pub holds: Vec<Hold>,
+}
+
+/// A held vertex (a pattern piece's `held_edges`): a critically damped
+/// spring of angular frequency `simulation.hold_rate` pulls its coordinate
+/// along `axis` back to `at`, m; across the axis it is free.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hold {
+    pub vertex: u32,
+    pub axis: DVec3,
+    pub at: f64,
 }
 
 /// `simulation.fit_dt` lowers dt to this share of the stability bound: the
@@ -240,10 +252,23 @@ impl Model {
     }
 
     pub fn stability_bound_for(&self, integrator: Integrator) -> f64 {
-        let w2 = self.max_angular_frequency_sq();
+        let (hold, rate) = (!self.holds.is_empty(), self.sim.hold_rate);
+        // A held vertex's spring adds its ω² at most (Weyl: the springs' and
+        // the holds' mass-normalised stiffnesses are both positive semi-definite).
+        let w2 = self.max_angular_frequency_sq() + if hold { rate * rate } else { 0.0 };
         if w2 <= 0.0 {
             return f64::INFINITY;
         }
+        let bound = self.spring_bound(integrator, w2);
+        // Alone, a critically damped hold (γ = 2ω, explicit) is stable below (2√2 − 2)/ω.
+        if hold && integrator != Integrator::ForwardEuler {
+            return bound.min((2.0 * 2f64.sqrt() - 2.0) / rate);
+        }
+        bound
+    }
+
+    /// The bound for the stiffest mode ω²_max = `w2` and the least damping rate.
+    fn spring_bound(&self, integrator: Integrator, w2: f64) -> f64 {
         let gamma = self.damping.iter().zip(&self.mass).map(|(c, m)| c / m).fold(f64::INFINITY, f64::min).max(0.0);
         match integrator {
             Integrator::SymplecticEuler | Integrator::Verlet => (-gamma + (gamma * gamma + 4.0 * w2).sqrt()) / w2,
@@ -282,7 +307,7 @@ impl Model {
             placement::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
         Self::check_pieces_apart(scene, &asm, &piece_error)?;
-        let pieces::Assembly { pieces, mut x, mass, damping, pinned, flat, mut springs, triangles, edges } = asm;
+        let pieces::Assembly { pieces, mut x, mass, damping, pinned, flat, mut springs, triangles, edges, holds } = asm;
         // Springs with zero stiffness do nothing: leave them out.
         springs.retain(|s| s.k > 0.0);
         let nv = x.len();
@@ -301,7 +326,6 @@ impl Model {
             sim: sc.simulation.clone(),
             collision: sc.collision.clone(),
             pieces,
-            rest_positions: x,
             flat_positions: flat,
             mass,
             inv_mass,
@@ -325,6 +349,9 @@ impl Model {
             initial_seam_closed,
             collapsed_start,
             dt_lowered_from: None,
+            // Where each held vertex starts: after placement and a collapsed start moved it.
+            holds: holds.iter().map(|&(vertex, axis)| Hold { vertex, axis, at: axis.dot(x[vertex as usize]) }).collect(),
+            rest_positions: x,
         }
         .with_dt_fitted())
     }
@@ -480,9 +507,29 @@ impl Model {
         }
     }
 
+    /// The held vertices' angular frequency on the kick of step `step`,
+    /// 1/s: `simulation.hold_rate` while the step's middle is before
+    /// `simulation.hold_until`, else 0 (released).
+    pub fn hold_rate_at_step(&self, step: u64) -> f64 {
+        if !self.holds.is_empty() && (step as f64 + 0.5) * self.sim.dt < self.sim.hold_until {
+            self.sim.hold_rate
+        } else {
+            0.0
+        }
+    }
+
+    /// Steps from `step` before a step's parameters change (gravity
+    /// switches on, the holds let go; u64::MAX: never again): a batch of
+    /// steps on the device stops there.
+    pub fn steps_before_phase_changes(&self, step: u64) -> u64 {
+        let release = (self.sim.hold_until / self.sim.dt - 0.5).ceil().max(0.0) as u64;
+        let hold = if !self.holds.is_empty() && step < release { release - step } else { u64::MAX };
+        self.steps_before_gravity_changes(step).min(hold)
+    }
+
     /// Steps from `step` before gravity switches on (u64::MAX: it never
-    /// changes again): a batch of steps on the device stops there.
-    pub fn steps_before_gravity_changes(&self, step: u64) -> u64 {
+    /// changes again).
+    fn steps_before_gravity_changes(&self, step: u64) -> u64 {
         let first_on = (self.sim.gravity_from / self.sim.dt - 0.5).ceil().max(0.0) as u64;
         if step < first_on {
             first_on - step

@@ -21,6 +21,8 @@ pub(super) struct Assembly {
     pub springs: Vec<Spring>,
     pub triangles: Vec<[u32; 3]>,
     pub edges: Vec<[u32; 2]>,
+    /// Held vertices and the unit axis each is held along (`held_edges`).
+    pub holds: Vec<(u32, DVec3)>,
 }
 
 /// A pattern piece could not be built; `field` names the scene key.
@@ -133,6 +135,15 @@ impl Assembly {
         for name in &spec.pinned_edges {
             for e in pattern::run_edges(mesh.edge_vertices.len(), spec.edges[name]) {
                 mesh.edge_vertices[e].iter().for_each(|&v| self.pinned[g(v) as usize] = true);
+            }
+        }
+        for h in &spec.held_edges {
+            let axis = DVec3::from(h.axis).normalize();
+            for &v in &mesh.edge_vertices[h.edge] {
+                // A corner two held edges share is held once; a pin needs no hold.
+                if !self.pinned[g(v) as usize] && !self.holds.iter().any(|(u, _)| *u == g(v)) {
+                    self.holds.push((g(v), axis));
+                }
             }
         }
         let (stretch, bend) = pattern::mesh_springs(&mesh.triangles);

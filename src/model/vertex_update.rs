@@ -54,3 +54,13 @@ pub fn kicked_velocity(v: DVec3, force: DVec3, inv_mass: f64, damping: f64, kick
     }
     v + force * (inv_mass * kick / (1.0 + theta * damping * inv_mass * kick))
 }
+
+/// A held vertex's force (`Hold`): a critically damped spring of angular
+/// frequency `rate` (1/s) along the unit `axis`, pulling the coordinate
+/// `axis·x` back to `at` (m), f = −m ω² (a·x − at) a − 2 m ω (a·v) a; none
+/// across the axis, none once released (rate 0). GarmentCode's attachment
+/// constraint, sized by the vertex's mass so every vertex is held alike.
+/// (kernels/cloth.cuh's and shaders/common.wgsl's `hold_force` are this in f32.)
+pub fn hold_force(x: DVec3, v: DVec3, axis: DVec3, at: f64, mass: f64, rate: f64) -> DVec3 {
+    axis * (-mass * rate * (rate * (axis.dot(x) - at) + 2.0 * axis.dot(v)))
+}

@@ -42,6 +42,8 @@ pub struct Panel {
     pub rotation: DMat3,
     /// m.
     pub translation: DVec3,
+    /// Each edge's `label`, where the file gives one (`lower_interface`, `right_collar`, ...).
+    pub edge_labels: Vec<Option<String>>,
 }
 
 /// A stitch: (panel index, edge index) twice; `reverse`: the first runs
@@ -184,8 +186,14 @@ fn panel(name: &str, p: &Value, units: f64) -> Result<Panel, GarmentCodeError> {
     }
     let mut corners = Vec::with_capacity(edges.len());
     let mut outline_edges = Vec::with_capacity(edges.len());
+    let mut edge_labels = Vec::with_capacity(edges.len());
     for (k, e) in edges.iter().enumerate() {
         let here = format!("{path}.edges[{k}]");
+        edge_labels.push(match e.get("label") {
+            None | Some(Value::Null) => None,
+            Some(Value::String(l)) => Some(l.clone()),
+            Some(other) => return Err(err(format!("{here}.label"), format!("expected a string, got {other}"))),
+        });
         let ends = endpoints(e, &here, vertices.len())?;
         let next = endpoints(&edges[(k + 1) % edges.len()], &format!("{path}.edges[{}]", (k + 1) % edges.len()), vertices.len())?;
         if ends[1] != next[0] {
@@ -205,7 +213,7 @@ fn panel(name: &str, p: &Value, units: f64) -> Result<Panel, GarmentCodeError> {
     if translation.abs().max_element() > far {
         return Err(err(format!("{path}.translation"), format!("expected a placement within {far} m of the body's origin, got {translation:?} m")));
     }
-    Ok(Panel { name: name.to_string(), outline, rotation, translation })
+    Ok(Panel { name: name.to_string(), outline, rotation, translation, edge_labels })
 }
 
 fn endpoints(e: &Value, path: &str, vertices: usize) -> Result<[usize; 2], GarmentCodeError> {

@@ -48,10 +48,23 @@ pub struct GarmentSpec {
     /// one point from the first step, the cloth relaxed into place).
     #[serde(default)]
     pub sewing: Sewing,
+    /// Edge labels whose edges are held where they start until
+    /// `simulation.hold_until` (GarmentCode's attachment constraint; its
+    /// defaults hold all four it knows): `lower_interface` and
+    /// `strapless_top` at their height, `right_collar` and `left_collar`
+    /// at their sideways place. Empty: none held.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hold: Vec<String>,
     /// Per panel (by its name in the file): what differs from the above.
     #[serde(default)]
     pub panels: BTreeMap<String, PanelMaterial>,
 }
+
+/// The edge labels GarmentCode attaches (assets/Sim_props/default_sim_props.yaml,
+/// `attachment_label_names`) and the world axis each is held along
+/// (pygarment/meshgen/garment.py: the waist vertically, the collars sideways).
+pub const HOLD_LABELS: [(&str, [f64; 3]); 4] =
+    [("lower_interface", [0.0, 1.0, 0.0]), ("right_collar", [1.0, 0.0, 0.0]), ("left_collar", [1.0, 0.0, 0.0]), ("strapless_top", [0.0, 1.0, 0.0])];
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
@@ -128,6 +141,15 @@ impl Scene {
                     message: format!("no panel {name:?} in {} (panels: {})", file.display(), names.join(", ")),
                 });
             }
+            if let Some((hi, l)) = g.hold.iter().enumerate().find(|(_, l)| !HOLD_LABELS.iter().any(|(n, _)| n == l)) {
+                let names: Vec<&str> = HOLD_LABELS.iter().map(|(n, _)| *n).collect();
+                return Err(SceneError {
+                    file: scene_file.to_string(),
+                    line: None,
+                    field: format!("garment[{gi}].hold[{hi}]"),
+                    message: format!("expected one of the labels GarmentCode holds ({}), got {l:?}", names.join(", ")),
+                });
+            }
             let offset = match g.offset {
                 Some(o) => o,
                 None => default_offset(pattern.body_frame(), &self.body).map_err(|message| SceneError {
@@ -202,9 +224,21 @@ fn piece(g: &GarmentSpec, panel: &Panel, offset: [f64; 3]) -> ClothPiece {
             edges: BTreeMap::new(),
             pins: Vec::new(),
             pinned_edges: Vec::new(),
+            held_edges: held_edges(g, panel),
             boundary_layer: None,
         }),
         wrap: None,
         garment: Some(g.garmentcode.display().to_string()),
     }
+}
+
+/// The panel's edges whose label the garment holds, each along its label's axis.
+fn held_edges(g: &GarmentSpec, panel: &Panel) -> Vec<super::HeldEdge> {
+    let axis = |label: &str| HOLD_LABELS.iter().find(|(n, _)| *n == label).map(|(_, a)| *a);
+    panel
+        .edge_labels
+        .iter()
+        .enumerate()
+        .filter_map(|(edge, l)| l.as_deref().filter(|l| g.hold.iter().any(|h| h == l)).and_then(axis).map(|axis| super::HeldEdge { edge, axis }))
+        .collect()
 }

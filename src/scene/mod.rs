@@ -16,11 +16,11 @@ pub mod reference;
 pub mod set;
 mod validate;
 
-pub use garment::{GarmentSpec, PanelMaterial, Sewing};
+pub use garment::{GarmentSpec, PanelMaterial, Sewing, HOLD_LABELS};
 pub use load::{project_root, resolve, scenes_dir, shipped, LoadedScene};
 use locate::{Key, Locator};
 pub use overrides::{limits, OverrideError, Overrides};
-pub use pattern::{PatternSpec, WrapSpec};
+pub use pattern::{HeldEdge, PatternSpec, WrapSpec};
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -113,6 +113,17 @@ pub struct Simulation {
     /// of m/s. Other forces are not bounded by it.
     #[serde(default = "default_sewing_speed")]
     pub sewing_speed: f64,
+    /// How long held edges (a pattern piece's `held_edges`: GarmentCode's
+    /// attachment of the edges it labels, a skirt's waist held at its height
+    /// while it grips) are held where they start, s: GarmentCode's 400
+    /// frames at 60 a second.
+    #[serde(default = "default_hold_until", skip_serializing_if = "is_default_hold_until")]
+    pub hold_until: f64,
+    /// How stiffly: the angular frequency of each held vertex's spring to
+    /// where it started along the hold's axis, 1/s (k = m ω², critically
+    /// damped; it counts in the stability bound).
+    #[serde(default = "default_hold_rate", skip_serializing_if = "is_default_hold_rate")]
+    pub hold_rate: f64,
     /// A dt above the explicit stability bound of the assembled springs and
     /// seams is lowered to fit (to `model::DT_FIT_SHARE` of it, the steps
     /// raised to keep the simulated time; the run's summary says so) instead
@@ -144,6 +155,8 @@ impl Default for Simulation {
             gravity_from: 0.0,
             sewing_damping: 0.0,
             sewing_speed: default_sewing_speed(),
+            hold_until: default_hold_until(),
+            hold_rate: default_hold_rate(),
             fit_dt: false,
             tau: 0.1,
             velocity_passes: 6,
@@ -419,6 +432,22 @@ pub struct Seam {
 /// last pairs only at 2.3 s, after gravity came on (at 5 m/s: 0.20 s).
 pub(crate) fn default_sewing_speed() -> f64 {
     5.0
+}
+
+fn default_hold_until() -> f64 {
+    400.0 / 60.0
+}
+
+fn is_default_hold_until(v: &f64) -> bool {
+    *v == default_hold_until()
+}
+
+fn default_hold_rate() -> f64 {
+    300.0
+}
+
+fn is_default_hold_rate(v: &f64) -> bool {
+    *v == default_hold_rate()
 }
 
 pub(crate) fn default_seam_tolerance() -> f64 {

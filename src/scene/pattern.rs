@@ -77,6 +77,11 @@ pub struct PatternSpec {
     /// as the mesh is refined); a clip's does not.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub pinned_edges: Vec<String>,
+    /// Outer edges (by index) held where they start along an axis until
+    /// `simulation.hold_until`: GarmentCode's attachment of the edges its
+    /// patterns label (`[[garment]] hold`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_edges: Vec<HeldEdge>,
     /// Whether the mesher lays a row of near-equilateral triangles along
     /// the boundary (pattern::BoundaryRows::Layer); absent: where the
     /// material is given by moduli (`stretch_modulus`), whose springs are
@@ -84,6 +89,17 @@ pub struct PatternSpec {
     /// is given per spring (those pieces keep the mesh they were tuned on).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub boundary_layer: Option<bool>,
+}
+
+/// An outer edge held along `axis` (world, normalised where the model is
+/// built): its vertices keep their start's coordinate along it, free across.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HeldEdge {
+    /// The outer edge, by index (corner k to k + 1).
+    pub edge: usize,
+    /// The world direction its vertices are held along (free across it).
+    pub axis: [f64; 3],
 }
 
 fn default_svg_units() -> f64 {
@@ -251,6 +267,16 @@ impl Scene {
                         if known.is_empty() { "none named".to_string() } else { known.join(", ") }
                     ),
                 ));
+            }
+        }
+        for (hi, h) in pat.held_edges.iter().enumerate() {
+            let at = |k: &'static str| [N("cloth"), I(ci), N("pattern"), N("held_edges"), I(hi), N(k)];
+            if h.edge >= corners {
+                return Err(loc.error(&at("edge"), format!("expected an outer edge index below {corners}, got {}", h.edge)));
+            }
+            let axis = glam::DVec3::from(h.axis);
+            if !(axis.is_finite() && axis.length() > 1e-9) {
+                return Err(loc.error(&at("axis"), format!("expected a non-zero direction, got {:?}", h.axis)));
             }
         }
         Ok(())

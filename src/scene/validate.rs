@@ -40,6 +40,8 @@ impl Scene {
         nonneg(&[s, N("gravity_from")], sim.gravity_from, "a time in seconds")?;
         nonneg(&[s, N("sewing_damping")], sim.sewing_damping, "a damping rate in 1/s")?;
         pos(&[s, N("sewing_speed")], sim.sewing_speed, "a closing speed in m/s")?;
+        pos(&[s, N("hold_until")], sim.hold_until, "a time in s")?;
+        pos(&[s, N("hold_rate")], sim.hold_rate, "an angular frequency in 1/s")?;
         nonneg(&[s, N("tau")], sim.tau, "the super-elasticity threshold tau")?;
         pos(&[s, N("blowup_speed")], sim.blowup_speed, "a blow-up speed in m/s")?;
         limits::velocity_passes(sim.velocity_passes).map_err(|m| loc.error(&[s, N("velocity_passes")], m))?;

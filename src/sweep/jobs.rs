@@ -16,9 +16,10 @@ pub struct Job {
     pub scene: PathBuf,
     pub technique: String,
     pub collision: Option<String>,
-    /// Dress: the body (`--body`; default dress's) and the sewing (`--sewing`).
+    /// Dress: the body (`--body`; default dress's), the sewing (`--sewing`) and the held edges (`--hold`).
     pub body: Option<String>,
     pub sewing: Option<String>,
+    pub hold: Option<String>,
     pub size: Option<u32>,
     pub settings: Vec<Setting>,
     /// (axis name, value label) per axis, with `scene` first where the base scenes vary.
@@ -96,6 +97,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
         collision: None,
         body: None,
         sewing: None,
+        hold: None,
         size: None,
         settings: Vec::new(),
         values: Vec::new(),
@@ -115,6 +117,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
             (AxisValue::Text(t), AxisKind::Technique) => j.technique = t.clone(),
             (AxisValue::Text(t), AxisKind::Body) => j.body = Some(t.clone()),
             (AxisValue::Text(t), AxisKind::Sewing) => j.sewing = Some(t.clone()),
+            (AxisValue::Text(t), AxisKind::Hold) => j.hold = Some(t.clone()),
             (AxisValue::Text(t), _) => j.collision = Some(t.clone()),
             (AxisValue::Scene(p), _) => j.scene = p.clone(),
             (AxisValue::Number(n), _) => j.size = Some(*n),
@@ -143,13 +146,16 @@ impl Job {
             fn named<T: clap::ValueEnum>(name: Option<&str>) -> Option<T> {
                 name.and_then(|n| T::from_str(n, false).ok())
             }
-            let spec = crate::dress::DressSpec::new(
-                self.scene.clone(),
-                self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
-                named(self.collision.as_deref()).unwrap_or(crate::scene::CollisionMethod::Exact),
-                named(self.sewing.as_deref()).unwrap_or_default(),
-                self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
-            );
+            let spec = crate::dress::DressSpec {
+                hold: named(self.hold.as_deref()).unwrap_or_default(),
+                ..crate::dress::DressSpec::new(
+                    self.scene.clone(),
+                    self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
+                    named(self.collision.as_deref()).unwrap_or(crate::scene::CollisionMethod::Exact),
+                    named(self.sewing.as_deref()).unwrap_or_default(),
+                    self.max_time.unwrap_or(crate::dress::MAX_TIME_S),
+                )
+            };
             let file = self.scene.display().to_string();
             let text =
                 crate::dress::scene_text(&spec).map_err(|e| SceneError { file: file.clone(), line: None, field: "(dress)".into(), message: e.to_string() })?;
@@ -198,6 +204,9 @@ impl Job {
                 }
                 if let Some(s) = &self.sewing {
                     a.extend(["--sewing".into(), s.clone()]);
+                }
+                if let Some(h) = &self.hold {
+                    a.extend(["--hold".into(), h.clone()]);
                 }
                 if let Some(t) = self.max_time {
                     a.extend(["--max-time".into(), t.to_string()]);

@@ -113,6 +113,8 @@ pub enum AxisKind {
     Body,
     /// Dress only: `forces` or `collapse` (`clothbench dress --sewing`).
     Sewing,
+    /// Dress only: `none` or `garmentcode` (`clothbench dress --hold`).
+    Hold,
     /// Bench only: the square cloth's side, vertices.
     Size,
     /// A scene field by dotted path.
@@ -336,8 +338,9 @@ fn axis_kind(file: &Path, field: &str, name: &str, command: SweepCommand) -> Res
         "pattern" if command == SweepCommand::Dress => AxisKind::Pattern,
         "body" if command == SweepCommand::Dress => AxisKind::Body,
         "sewing" if command == SweepCommand::Dress => AxisKind::Sewing,
-        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, sewing, technique and collision; got `{f}`")),
-        "pattern" | "body" | "sewing" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
+        "hold" if command == SweepCommand::Dress => AxisKind::Hold,
+        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, sewing, hold, technique and collision; got `{f}`")),
+        "pattern" | "body" | "sewing" | "hold" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
         "scene" => AxisKind::Scene,
         "size" if command == SweepCommand::Bench => AxisKind::Size,
         "size" => return refuse("`size` is a bench axis (command = \"bench\")".into()),
@@ -377,6 +380,11 @@ fn axis_value(file: &Path, base: &Path, kind: &AxisKind, v: &toml::Value, at: &s
         AxisKind::Sewing => {
             let name = v.as_str().ok_or_else(|| bad("expected forces or collapse".into()))?;
             <crate::scene::Sewing as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected forces or collapse".into()))?;
+            AxisValue::Text(name.into())
+        }
+        AxisKind::Hold => {
+            let name = v.as_str().ok_or_else(|| bad("expected none or garmentcode".into()))?;
+            <crate::dress::Hold as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected none or garmentcode".into()))?;
             AxisValue::Text(name.into())
         }
         AxisKind::Size => {

@@ -399,6 +399,7 @@ impl WgpuTechnique {
         let g = model.gravity_at_step(step).as_vec3();
         p.gravity_dt = [g.x, g.y, g.z, p.gravity_dt[3]];
         p.extra[0] = model.sewing_damping_at_step(step) as f32;
+        p.extra[3] = model.hold_rate_at_step(step) as f32;
         p.coeffs[3] = kick as f32;
         // shaders/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
         p.slots[3] = (crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32).to_bits();
@@ -556,7 +557,7 @@ impl Technique for WgpuTechnique {
                 continue;
             }
             // A batch shares one gravity: it ends where gravity switches on.
-            let k = BATCH.min(steps - done).min(model.steps_before_gravity_changes(step));
+            let k = BATCH.min(steps - done).min(model.steps_before_phase_changes(step));
             self.write_params(model, step, self.maps.is_some(), false);
             let encode_start = std::time::Instant::now();
             let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });

@@ -107,3 +107,126 @@ pub fn source(tile: u32, steps: u32, d: TileDispatch, classes: std::ops::Range<u
         include_str!("../../shaders/tile_step.wgsl")
     )
 }
+
+/// The ops one dispatch of shaders/tile_step.wgsl performs, in order, read
+/// from the shader itself: its `// TILE_OP(...)` marks (kernels/tile.cuh's
+/// `TILE_OP`, whose host build logs what it runs), each where the shader
+/// does that op, expanded by the construct it stands in: `if (HEAD)`, the
+/// passes loop and its colour loop (`where maps`: only with image maps).
+/// A test holds the concatenation over a step's dispatches against the
+/// step plan, as tests/cuda_tile.rs holds the CUDA kernel's.
+pub fn shader_ops(d: TileDispatch, classes: std::ops::Range<u32>, with_maps: bool) -> Result<Vec<u32>, String> {
+    shader_ops_of(include_str!("../../shaders/tile_step.wgsl"), d, classes, with_maps)
+}
+
+/// [`shader_ops`] of the shader text `wgsl`.
+fn shader_ops_of(wgsl: &str, d: TileDispatch, classes: std::ops::Range<u32>, with_maps: bool) -> Result<Vec<u32>, String> {
+    use crate::model::plan::StepOp;
+    let code = |name: &str| {
+        [StepOp::Kick, StepOp::SeamHold, StepOp::Drift, StepOp::SeamClose, StepOp::Collide, StepOp::SeamRejoin]
+            .into_iter()
+            .find(|op| op.code_name() == name)
+            .map(|op| op.code())
+            .ok_or_else(|| format!("TILE_OP({name}): not an op of the step plan"))
+    };
+    // Braces opened by each enclosing construct: which one a mark is in.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Block {
+        Head,
+        Passes,
+        Colours,
+        Other,
+    }
+    let (mut stack, mut ops): (Vec<Block>, Vec<u32>) = (Vec::new(), Vec::new());
+    // How many of each construct the shader has: one each.
+    let mut seen = [0usize; 3];
+    let (mut head_ops, mut class_mark) = (Vec::new(), false);
+    for line in wgsl.lines().map(str::trim) {
+        if let Some(mark) = line.strip_prefix("// TILE_OP(") {
+            let (inner, cond) = mark.split_once(')').ok_or_else(|| format!("unclosed mark: {line}"))?;
+            let inside = |b: Block| stack.contains(&b);
+            if inner == "OP_LIMIT_CLASS | colour << 8u" {
+                if !(inside(Block::Passes) && inside(Block::Colours)) || inside(Block::Head) {
+                    return Err(format!("{line}: outside the passes' colour loop"));
+                }
+                class_mark = true;
+            } else {
+                if !inside(Block::Head) {
+                    return Err(format!("{line}: outside `if (HEAD)`"));
+                }
+                let only_with_maps = cond.trim() == "where maps";
+                if only_with_maps || cond.trim().is_empty() {
+                    head_ops.push((code(inner)?, only_with_maps));
+                } else {
+                    return Err(format!("{line}: unknown condition {cond:?}"));
+                }
+            }
+            continue;
+        }
+        let line = line.split("//").next().unwrap_or("");
+        for ch in line.chars() {
+            match ch {
+                '{' => {
+                    let block = if line.starts_with("if (HEAD)") {
+                        Block::Head
+                    } else if line.starts_with("for (var p = 0u; p < PASSES") {
+                        Block::Passes
+                    } else if line.starts_with("for (var colour = FIRST_CLASS; colour < END_CLASS") {
+                        Block::Colours
+                    } else {
+                        Block::Other
+                    };
+                    if let Some(k) = [Block::Head, Block::Passes, Block::Colours].iter().position(|b| *b == block) {
+                        seen[k] += 1;
+                    }
+                    stack.push(block);
+                }
+                '}' => {
+                    stack.pop();
+                }
+                _ => {}
+            }
+        }
+    }
+    if seen != [1, 1, 1] || !class_mark {
+        return Err("expected one `if (HEAD)`, one passes loop and one colour loop in it, with its TILE_OP mark".into());
+    }
+    if d.head {
+        ops.extend(head_ops.iter().filter(|(_, maps)| with_maps || !maps).map(|(c, _)| *c));
+    }
+    for _ in 0..d.passes {
+        ops.extend(classes.clone().map(|class| StepOp::LimitClass { class, pass: 0 }.code()));
+    }
+    Ok(ops)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: TileDispatch = TileDispatch { head: true, passes: 2, halo: 14 };
+
+    #[test]
+    fn the_shaders_marks_read_as_its_op_order() {
+        let ops = shader_ops(HEAD, 1..3, true).unwrap();
+        assert_eq!(ops, [0, 2, 4, 5 | 1 << 8, 5 | 2 << 8, 5 | 1 << 8, 5 | 2 << 8]);
+        assert_eq!(shader_ops(HEAD, 1..3, false).unwrap(), [0, 2, 5 | 1 << 8, 5 | 2 << 8, 5 | 1 << 8, 5 | 2 << 8]);
+        assert_eq!(shader_ops(TileDispatch { head: false, passes: 1, halo: 6 }, 1..2, true).unwrap(), [5 | 1 << 8]);
+    }
+
+    #[test]
+    fn a_mark_moved_out_of_its_construct_or_reordered_is_seen() {
+        let wgsl = include_str!("../../shaders/tile_step.wgsl");
+        let swapped = wgsl
+            .replace("// TILE_OP(OP_KICK)", "// TILE_OP(OP_TMP)")
+            .replace("// TILE_OP(OP_DRIFT)", "// TILE_OP(OP_KICK)")
+            .replace("// TILE_OP(OP_TMP)", "// TILE_OP(OP_DRIFT)");
+        assert_eq!(shader_ops_of(&swapped, HEAD, 1..2, false).unwrap()[..2], [2, 0], "the record follows the shader's text");
+        let outside = wgsl
+            .replace("            // TILE_OP(OP_LIMIT_CLASS | colour << 8u)\n", "")
+            .replace("    for (var p = 0u; p < PASSES; p++) {", "    // TILE_OP(OP_LIMIT_CLASS | colour << 8u)\n    for (var p = 0u; p < PASSES; p++) {");
+        assert!(shader_ops_of(&outside, HEAD, 1..2, false).unwrap_err().contains("outside the passes' colour loop"));
+        let unknown = wgsl.replace("// TILE_OP(OP_DRIFT)", "// TILE_OP(OP_DRFT)");
+        assert!(shader_ops_of(&unknown, HEAD, 1..2, false).unwrap_err().contains("not an op of the step plan"));
+    }
+}

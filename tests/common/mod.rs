@@ -317,3 +317,25 @@ translate = [0.0, 0.0, 0.0]
 time = 1.7
 translate = [0.3, 0.0, 0.0]
 "#;
+
+/// A vertical 0.3 m square hanging in gravity, its top edge (edge 2)
+/// held along y until 0.1 s; 0.2 s simulated.
+pub const HELD_SHEET: &str = r#"description = "a sheet held by its top edge for 0.1 s"
+[simulation]
+dt = 0.0005
+steps = 400
+hold_until = 0.1
+[[cloth]]
+name = "sheet"
+stretch = 40.0
+bend = 0.2
+damping = 0.0005
+origin = [0.0, 1.0, 0.0]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 1.0, 0.0]
+[cloth.pattern]
+outline = [[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]]
+edge_length = 0.03
+density = 0.15
+held_edges = [{ edge = 2, axis = [0.0, 1.0, 0.0] }]
+"#;
