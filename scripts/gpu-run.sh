@@ -246,6 +246,34 @@ part_cards() {
   $B run drop-sphere --technique t1 --steps 5 --gpu 99 2>&1 | tail -1 | tee -a "$log"; echo "exit ${PIPESTATUS[0]}" | tee -a "$log"
 }
 
+# Issue 49, item 2 (a kind with several GPUs): the shipped patterns dressed
+# on t3 by the local executor, one job per card at a time, on one card and
+# then on every card (CUDA_VISIBLE_DEVICES), nvidia-smi sampled every 0.5 s
+# beside it; from each results.csv: jobs per hour, each card's jobs, and
+# whether two jobs ever overlapped on one card.
+part_multigpu() {
+  local all cards vis smi
+  all=$(nvidia-smi -L | grep -c '^GPU ')
+  for cards in $(printf '%s\n' 1 "$all" | sort -un); do
+    vis=$(seq -s, 0 $((cards - 1)))
+    step "dress sweep on t3 on $cards card(s) (CUDA_VISIBLE_DEVICES=$vis), ${MULTI_TIMEOUT:-240}s"
+    nvidia-smi --query-gpu=timestamp,index,utilization.gpu,memory.used --format=csv -lms 500 > results/smi-$cards.csv 2>&1 &
+    smi=$!
+    CUDA_VISIBLE_DEVICES=$vis timeout ${MULTI_TIMEOUT:-240} $B sweep sweeps/garmentcode-dress-t3.toml --out results/multi-$cards 2>&1 | tail -2 | tee -a "$log"
+    kill $smi 2>/dev/null
+    python3 -c '
+import csv, sys, collections
+rows = [r for r in csv.DictReader(open(sys.argv[1])) if r.get("started_unix_s")]
+if not rows: print("no rows"); sys.exit()
+spans = [(r.get("card.pci_bus_id", "?"), float(r["started_unix_s"]), float(r["started_unix_s"]) + float(r["wall_s"])) for r in rows]
+t0, t1 = min(s[1] for s in spans), max(s[2] for s in spans)
+per = collections.Counter(s[0] for s in spans)
+overlap = any(a[0] == b[0] and max(a[1], b[1]) < min(a[2], b[2]) - 1e-3 for i, a in enumerate(spans) for b in spans[i + 1:])
+print(f"{sys.argv[2]} card(s): {len(rows)} jobs in {t1 - t0:.0f} s = {3600 * len(rows) / (t1 - t0):.0f} jobs/h; jobs per card {dict(per)}; two at once on a card: {overlap}")
+' results/multi-$cards/results.csv $cards 2>&1 | tee -a "$log"
+  done
+}
+
 # Issue 44's generated sample: 50 designs from GarmentCode's own generator
 # (docs/results/garmentcode-sample) dressed on the host's cores (cpu, exact),
 # SAMPLE_JOBS at once; each job's row is in results.csv as soon as it ends.
@@ -323,7 +351,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests cards sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests cards multigpu sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

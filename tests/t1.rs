@@ -688,7 +688,11 @@ fn t1_runs_through_the_runner_and_replays_its_own_recording() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["technique"], "t1");
     assert_eq!(v["stable"], true);
+    // The summary and the recording name the card (issue 49): card 0 here, lavapipe or a GPU.
+    assert_eq!(v["card"]["ordinal"], 0, "{v}");
+    assert!(v["card"]["name"].as_str().is_some_and(|n| !n.is_empty()), "{v}");
     let rec = clothbench::record::reader::read(&mcap).unwrap();
+    assert!(rec.description.device.contains("card 0"), "{}", rec.description.device);
     let report = clothbench::replay::replay(&rec, None, 1e-6, &dir).unwrap();
     assert!(report.first_divergence.is_none(), "{:?}", report.first_divergence);
     // Against the CPU reference: a looser tolerance (f32 vs f64), on a scene
