@@ -1,7 +1,7 @@
 // The cloth step of the CUDA techniques (t2; t3 shares it): one kernel per
 // stage, as t1's shaders, over the same layouts (positions with 1/m in w,
 // slot-major links, colour-major limit links). The arithmetic is in
-// cloth.cuh. Compiled at run time by NVRTC (src/t2/kernels.rs).
+// cloth.cuh. Compiled at run time by NVRTC (src/cuda_image/kernels.rs).
 #include "cloth.cuh"
 #include "tile.cuh"
 

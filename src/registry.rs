@@ -61,23 +61,23 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         state_on_device: true,
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
-        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::IntegrateCollide)),
-        make: |name, model, method| make_t1(name, model, method, crate::t1::Fusion::IntegrateCollide),
+        bytes_per_vertex_step: Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::IntegrateCollide)),
+        make: |name, model, method| make_t1(name, model, method, crate::wgpu_image::Fusion::IntegrateCollide),
     },
     image_ablation(
         "t1-unfused",
         "t1 with one kernel per stage",
         "t1",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        |name, model, method| make_t1(name, model, method, crate::t1::Fusion::None),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
+        |name, model, method| make_t1(name, model, method, crate::wgpu_image::Fusion::None),
     ),
     image_ablation(
         "t1-tile",
         "t1 with batched steps of a plain grid piece tile-resident: 16x16 tiles, one dispatch per velocity-modification pass",
         "t1",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_16))),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(TILE_16))),
         |name, model, method| make_t1_tile(name, model, method, TILE_16),
     ),
     image_ablation(
@@ -85,7 +85,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1-tile with 8x8 tiles",
         "t1",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_8))),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(TILE_8))),
         |name, model, method| make_t1_tile(name, model, method, TILE_8),
     ),
     image_ablation(
@@ -93,7 +93,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1-tile with 8x8 tiles and two velocity-modification passes a dispatch (wider halos, fewer dispatches)",
         "t1",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(TILE_8X2))),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(TILE_8X2))),
         |name, model, method| make_t1_tile(name, model, method, TILE_8X2),
     ),
     image_ablation(
@@ -101,7 +101,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t1 with each 64-step batch of a small plain grid piece (up to about 32x32) in one dispatch of one workgroup, the state in workgroup memory",
         "t1",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T1_BLOCK))),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T1_BLOCK))),
         |name, model, method| make_t1_tile(name, model, method, T1_BLOCK),
     ),
     TechniqueSpec {
@@ -115,24 +115,24 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
         // The same kernels and layouts as t1 unfused, one launch per stage.
-        bytes_per_vertex_step: Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        make: |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?)),
+        bytes_per_vertex_step: Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
+        make: |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?)),
     },
     image_ablation(
         "t2-shared",
         "t2 with the shared hand-off: maps copied on the GPU into an exported Vulkan buffer CUDA imported (nothing through the host), ordered on the device by exported timeline semaphores",
         "t2",
         DeviceNeeds::WgpuExternalMemory,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Shared(crate::t2::SharedOrder::Semaphores))?)),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
+        |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Shared(crate::cuda_image::SharedOrder::Semaphores))?)),
     ),
     image_ablation(
         "t2-shared-wait",
         "t2-shared with the GPU copy and the CUDA stream ordered by host waits (stream synchronize, wgpu queue wait) instead of exported timeline semaphores",
         "t2",
         DeviceNeeds::WgpuExternalMemory,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::None)),
-        |name, model, method| Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Shared(crate::t2::SharedOrder::HostWaits))?)),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
+        |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Shared(crate::cuda_image::SharedOrder::HostWaits))?)),
     ),
     // Up to 4096 vertices x and v stay in shared memory through a batch
     // (the links come from the cache): no traffic floor is claimed.
@@ -144,7 +144,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         None,
         |name, model, method| {
             grids_only(name, model)?;
-            Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_block_batches(true)))
+            Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?.with_block_batches(true)))
         },
     ),
     image_ablation(
@@ -152,10 +152,10 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2 with quiet steps of a plain grid piece tile-resident: 16x16 tiles, up to 4 velocity-modification passes a launch (shared memory)",
         "t2",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X4))),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T2_TILE_16X4))),
         |name, model, method| {
             grids_only(name, model)?;
-            Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X4)?))
+            Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?.with_tile(model, T2_TILE_16X4)?))
         },
     ),
     image_ablation(
@@ -163,10 +163,10 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         "t2-tile with one velocity-modification pass a launch (t1-tile's shape)",
         "t2",
         DeviceNeeds::Wgpu,
-        Some(|m| crate::t1::bytes_per_vertex_step(m, crate::t1::Fusion::Tile(T2_TILE_16X1))),
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T2_TILE_16X1))),
         |name, model, method| {
             grids_only(name, model)?;
-            Ok(Box::new(crate::t2::new(name, model, method, crate::t2::Handoff::Copy)?.with_tile(model, T2_TILE_16X1)?))
+            Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?.with_tile(model, T2_TILE_16X1)?))
         },
     ),
     TechniqueSpec {
@@ -179,7 +179,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         ablation_of: None,
         // Tracing reads the BVHs irregularly: no traffic floor is claimed.
         bytes_per_vertex_step: None,
-        make: |name, model, method| Ok(Box::new(crate::t3::new(name, model, method)?)),
+        make: |name, model, method| Ok(Box::new(crate::cuda_rays::new(name, model, method)?)),
     },
 ];
 
@@ -206,15 +206,15 @@ const fn image_ablation(
     }
 }
 
-fn make_t1(name: &'static str, model: &Model, method: CollisionMethod, fusion: crate::t1::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
+fn make_t1(name: &'static str, model: &Model, method: CollisionMethod, fusion: crate::wgpu_image::Fusion) -> Result<Box<dyn Technique>, TechniqueError> {
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(name))?;
-    Ok(Box::new(crate::t1::WgpuTechnique::named(name, gpu, model, method)?.with_fusion(fusion)))
+    Ok(Box::new(crate::wgpu_image::WgpuTechnique::named(name, gpu, model, method)?.with_fusion(fusion)))
 }
 
-const TILE_16: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile", 16, 1);
-const TILE_8: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile-8", 8, 1);
-const T1_BLOCK: crate::t1::tile::TileShape = crate::t1::tile::TileShape::whole("t1-block", 64);
-const TILE_8X2: crate::t1::tile::TileShape = crate::t1::tile::TileShape::tiled("t1-tile-8x2", 8, 2);
+const TILE_16: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::tiled("t1-tile", 16, 1);
+const TILE_8: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::tiled("t1-tile-8", 8, 1);
+const T1_BLOCK: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::whole("t1-block", 64);
+const TILE_8X2: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::tiled("t1-tile-8x2", 8, 2);
 
 const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4);
 const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1);
@@ -231,10 +231,15 @@ fn grids_only(name: &'static str, model: &Model) -> Result<(), TechniqueError> {
     }
 }
 
-fn make_t1_tile(name: &'static str, model: &Model, method: CollisionMethod, shape: crate::t1::tile::TileShape) -> Result<Box<dyn Technique>, TechniqueError> {
+fn make_t1_tile(
+    name: &'static str,
+    model: &Model,
+    method: CollisionMethod,
+    shape: crate::wgpu_image::tile::TileShape,
+) -> Result<Box<dyn Technique>, TechniqueError> {
     grids_only(name, model)?;
     let gpu = GpuContext::shared_for(DeviceNeeds::Wgpu).map_err(|e| e.for_technique(name))?;
-    Ok(Box::new(crate::t1::WgpuTechnique::named(name, gpu, model, method)?.with_tile(model, shape)?))
+    Ok(Box::new(crate::wgpu_image::WgpuTechnique::named(name, gpu, model, method)?.with_tile(model, shape)?))
 }
 
 /// The reference technique (`cpu`).

@@ -99,14 +99,14 @@ fn t1_dispatches_the_plan_on_every_shipped_scene() {
     for name in shipped() {
         let model = Model::build(&load(&name)).unwrap();
         let plan = model.step_plan(CollisionMethod::Image).ops;
-        let mut t1 = clothbench::t1::WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut t1 = clothbench::wgpu_image::WgpuTechnique::new(gpu.clone(), &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("{name}: {e}"));
         for fused in [false, true] {
             assert_eq!(t1.dispatched_ops(fused), plan, "{name}: t1 (fused {fused})");
         }
         if model.all_grid() && model.vertex_count() <= 65_536 {
             let shape = clothbench::gpu::tile::TileShape::tiled("t1-tile", 16, 1);
             if let Ok(mut tiled) =
-                clothbench::t1::WgpuTechnique::named("t1-tile", gpu.clone(), &model, CollisionMethod::Image).and_then(|t| t.with_tile(&model, shape))
+                clothbench::wgpu_image::WgpuTechnique::named("t1-tile", gpu.clone(), &model, CollisionMethod::Image).and_then(|t| t.with_tile(&model, shape))
             {
                 assert_eq!(tiled.dispatched_ops(true), plan, "{name}: t1-tile");
             }
@@ -148,7 +148,7 @@ fn the_block_kernels_op_codes_are_the_plans() {
 }
 
 /// The WGSL tile step hard-codes its order as the CUDA one does; its
-/// `TILE_OP` marks are its record (src/t1/tile.rs, `shader_ops`, read from
+/// `TILE_OP` marks are its record (src/wgpu_image/tile.rs, `shader_ops`, read from
 /// the shader): on every shipped scene that runs tile-resident, with every
 /// shape, a step's dispatches perform the step plan's ops, in order, with
 /// image maps where the scene has a body. No device needed.
@@ -167,7 +167,7 @@ fn the_wgsl_tile_step_performs_the_plan_on_every_shipped_scene_it_takes() {
             let shape = TileShape::tiled("test", tile, per);
             let mut ops = Vec::new();
             for d in dispatches(shape, model.sim.velocity_passes) {
-                ops.extend(clothbench::t1::tile::shader_ops(d, plan.limit_classes.clone(), with_maps).unwrap());
+                ops.extend(clothbench::wgpu_image::tile::shader_ops(d, plan.limit_classes.clone(), with_maps).unwrap());
             }
             assert_eq!(ops, plan.op_codes(), "{name}, {tile}x{tile} tiles, {per} passes a dispatch: the WGSL tile step's ops against the plan {:?}", plan.ops);
         }

@@ -377,7 +377,7 @@ fn the_cloth_bvh_rebuild_rule_keeps_a_folding_cloth_and_rebuilds_a_torn_one() {
     let (mut worst_rule, mut worst_fresh): (f64, f64) = (0.0, 0.0);
     let mut trace = Vec::new();
     for k in 0..1500u64 {
-        if k % clothbench::t3::CHECK_EVERY == 0 {
+        if k % clothbench::cuda_rays::CHECK_EVERY == 0 {
             let r = refit_areas(&model, &rest, &s.x);
             worst_rule = worst_rule.max(r[0] / a0);
             worst_fresh = worst_fresh.max(r[0] / r[1]);
@@ -386,15 +386,15 @@ fn the_cloth_bvh_rebuild_rule_keeps_a_folding_cloth_and_rebuilds_a_torn_one() {
         step_from(&mut cpu, &model, &s, &mut next, &control_at(&model, k), &mut Contacts::default()).unwrap();
         std::mem::swap(&mut s, &mut next);
     }
-    eprintln!("self-fold: refit tree's internal-node area over that after the build, every {} steps: {}", clothbench::t3::CHECK_EVERY, trace.join(", "));
-    assert!(worst_rule < clothbench::t3::REBUILD_RATIO, "a folding cloth would be rebuilt: ratio {worst_rule:.3}");
+    eprintln!("self-fold: refit tree's internal-node area over that after the build, every {} steps: {}", clothbench::cuda_rays::CHECK_EVERY, trace.join(", "));
+    assert!(worst_rule < clothbench::cuda_rays::REBUILD_RATIO, "a folding cloth would be rebuilt: ratio {worst_rule:.3}");
     assert!(worst_fresh < 1.1, "the refit tree of a folding cloth is {worst_fresh:.3}x a fresh build's area");
     let mid = 0.5 * (rest.iter().map(|p| p.x).fold(f64::MAX, f64::min) + rest.iter().map(|p| p.x).fold(f64::MIN, f64::max));
     let torn: Vec<DVec3> = rest.iter().map(|p| if p.x > mid { *p + DVec3::new(0.0, 1.0, 0.0) } else { *p }).collect();
     let r = refit_areas(&model, &rest, &torn);
     eprintln!("half the sheet 1 m up: {:.3} of the area after the build, {:.3} of a fresh build", r[0] / a0, r[0] / r[1]);
     assert!(r[0] / r[1] > 1.2, "the torn sheet's refit tree is as good as a fresh build: the case tests nothing");
-    assert!(r[0] / a0 > clothbench::t3::REBUILD_RATIO, "the rule keeps a degraded tree: ratio {:.3}", r[0] / a0);
+    assert!(r[0] / a0 > clothbench::cuda_rays::REBUILD_RATIO, "the rule keeps a degraded tree: ratio {:.3}", r[0] / a0);
 }
 
 /// A whole run of `model` with the reference's step but for detection,

@@ -155,8 +155,8 @@ fn stability_reports_every_case_without_crashing() {
 
 #[test]
 fn bandwidth_floor_counts_the_seam_kernels_and_no_fusion_on_garments() {
-    use clothbench::t1::bytes_per_vertex_step;
-    use clothbench::t1::Fusion;
+    use clothbench::wgpu_image::bytes_per_vertex_step;
+    use clothbench::wgpu_image::Fusion;
     let skirt = clothbench::model::Model::build(&common::load("skirt")).unwrap();
     assert!(!skirt.seams.is_empty() && skirt.body.is_present(), "skirt is a seamed garment on a body");
     // t1 fuses no kernels where seams run between integration and collision.

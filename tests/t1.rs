@@ -7,8 +7,8 @@ use clothbench::collision::Contacts;
 use clothbench::gpu::GpuContext;
 use clothbench::model::Model;
 use clothbench::scene::CollisionMethod;
-use clothbench::t1::WgpuTechnique;
 use clothbench::technique::{advance_from, step_from, Control, Technique};
+use clothbench::wgpu_image::WgpuTechnique;
 use common::lockstep::*;
 use common::*;
 use std::sync::Arc;
@@ -193,8 +193,8 @@ fn t1_follows_the_cpu_reference_on_the_sphere() {
 }
 
 /// A t1 with batched steps fused as `fusion` (the tile shapes through `with_tile`).
-fn t1_fused(g: &Arc<GpuContext>, model: &Model, fusion: clothbench::t1::Fusion) -> WgpuTechnique {
-    use clothbench::t1::Fusion;
+fn t1_fused(g: &Arc<GpuContext>, model: &Model, fusion: clothbench::wgpu_image::Fusion) -> WgpuTechnique {
+    use clothbench::wgpu_image::Fusion;
     let t = WgpuTechnique::new(g.clone(), model, CollisionMethod::Image).unwrap();
     match fusion {
         Fusion::Tile(shape) => t.with_tile(model, shape).unwrap(),
@@ -203,8 +203,8 @@ fn t1_fused(g: &Arc<GpuContext>, model: &Model, fusion: clothbench::t1::Fusion) 
 }
 
 /// Tile shapes the device can hold (a region beyond its workgroup memory is unavailable, said so).
-fn tile_shapes(g: &Arc<GpuContext>, model: &Model) -> Vec<clothbench::t1::Fusion> {
-    use clothbench::t1::{tile::TileShape, Fusion};
+fn tile_shapes(g: &Arc<GpuContext>, model: &Model) -> Vec<clothbench::wgpu_image::Fusion> {
+    use clothbench::wgpu_image::{tile::TileShape, Fusion};
     let mut out = Vec::new();
     for (tile, per) in [(16, 1), (8, 1), (8, 2)] {
         let shape = TileShape::tiled("t1-tile-test", tile, per);
@@ -224,7 +224,7 @@ fn tile_shapes(g: &Arc<GpuContext>, model: &Model) -> Vec<clothbench::t1::Fusion
 /// batched step (a batch of one runs the fused kernels); returns, per
 /// fusion, the vertex-steps beyond ROUNDING and the largest one-step
 /// differences (m, m/s), printed.
-fn fused_lockstep(g: &Arc<GpuContext>, model: &Model, fusions: &[clothbench::t1::Fusion], steps: u64, control: &Control) -> Vec<(usize, f64, f64)> {
+fn fused_lockstep(g: &Arc<GpuContext>, model: &Model, fusions: &[clothbench::wgpu_image::Fusion], steps: u64, control: &Control) -> Vec<(usize, f64, f64)> {
     fused_lockstep_from(g, model, model.initial_state(), fusions, steps, control)
 }
 
@@ -232,11 +232,11 @@ fn fused_lockstep_from(
     g: &Arc<GpuContext>,
     model: &Model,
     start: clothbench::model::State,
-    fusions: &[clothbench::t1::Fusion],
+    fusions: &[clothbench::wgpu_image::Fusion],
     steps: u64,
     control: &Control,
 ) -> Vec<(usize, f64, f64)> {
-    use clothbench::t1::Fusion;
+    use clothbench::wgpu_image::Fusion;
     let mut unfused = t1_fused(g, model, Fusion::None);
     let mut fused: Vec<Box<dyn Technique>> = fusions.iter().map(|f| Box::new(t1_fused(g, model, *f)) as Box<dyn Technique>).collect();
     let differ = batched_lockstep(model, &start, &mut unfused, &mut fused, steps, control);
@@ -256,7 +256,7 @@ fn fused_lockstep_from(
 /// path does, to f32 rounding.
 #[test]
 fn t1_fused_kernels_follow_the_cpu_reference() {
-    use clothbench::t1::Fusion;
+    use clothbench::wgpu_image::Fusion;
     let Some(g) = gpu() else { return };
     // Springs a tenth as stiff: the cloth stretches past tau on the sphere,
     // so every velocity-modification pass matters (with drop-sphere's own
@@ -347,7 +347,7 @@ fn t1_tile_step_takes_the_unfused_kernels_step_on_pinned_and_forward_euler_cloth
 /// over the batch, on hang (tethers) and the softened drop-sphere (contacts).
 #[test]
 fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
-    use clothbench::t1::{tile::TileShape, Fusion};
+    use clothbench::wgpu_image::{tile::TileShape, Fusion};
     let Some(g) = gpu() else { return };
     let soft = soft_drop_sphere();
     for (scene, loaded) in [("hang", load("hang")), ("drop-sphere (soft)", soft)] {
@@ -382,7 +382,7 @@ fn t1_block_runs_a_batch_of_steps_in_one_dispatch_as_the_unfused_kernels_do() {
 /// the reported flags as the per-stage kernels do.
 #[test]
 fn t1_tile_readback_steps_without_timestamps_hand_out_what_detection_saw() {
-    use clothbench::t1::{tile::TileShape, Fusion};
+    use clothbench::wgpu_image::{tile::TileShape, Fusion};
     let Some(g) = gpu() else { return };
     let untimed = Arc::new(GpuContext { timestamps: false, ..(*g).clone() });
     let loaded = soft_drop_sphere();
@@ -415,7 +415,7 @@ fn t1_tile_readback_steps_without_timestamps_hand_out_what_detection_saw() {
 /// A scene the tile step cannot take (seams) runs t1's kernels and says why.
 #[test]
 fn t1_tile_says_why_a_seamed_scene_keeps_the_per_stage_kernels() {
-    use clothbench::t1::{tile::TileShape, Fusion};
+    use clothbench::wgpu_image::{tile::TileShape, Fusion};
     let Some(g) = gpu() else { return };
     let model = Model::build(&load("skirt")).unwrap();
     let shape = TileShape::tiled("t1-tile-test", 16, 1);

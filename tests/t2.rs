@@ -289,12 +289,12 @@ fn cuda_steps_launch_the_plan_on_every_shipped_scene() {
         let s = model.initial_state();
         let mut next = s.clone();
         let mut contacts = clothbench::collision::Contacts::default();
-        if let Ok(mut t2) = clothbench::t2::new("t2", &model, CollisionMethod::Image, clothbench::t2::Handoff::Copy) {
+        if let Ok(mut t2) = clothbench::cuda_image::new("t2", &model, CollisionMethod::Image, clothbench::cuda_image::Handoff::Copy) {
             step_from(&mut t2, &model, &s, &mut next, &control, &mut contacts).unwrap();
             assert_eq!(t2.launched_ops(), model.step_plan(CollisionMethod::Image).ops.as_slice(), "{name}: t2");
             checked += 1;
         }
-        if let Ok(mut t3) = clothbench::t3::new("t3", &model, CollisionMethod::Rays) {
+        if let Ok(mut t3) = clothbench::cuda_rays::new("t3", &model, CollisionMethod::Rays) {
             step_from(&mut t3, &model, &s, &mut next, &control, &mut contacts).unwrap();
             assert_eq!(t3.launched_ops(), model.step_plan(CollisionMethod::Rays).ops.as_slice(), "{name}: t3");
         }

@@ -21,7 +21,7 @@ pub(super) struct TileStep {
 
 impl WgpuTechnique {
     /// Batched steps of a plain grid piece run tile-resident in `shape`
-    /// (src/t1/tile.rs); other scenes keep `IntegrateCollide`'s kernels and
+    /// (src/wgpu_image/tile.rs); other scenes keep `IntegrateCollide`'s kernels and
     /// the device line says why. A region beyond this device's workgroup
     /// memory makes the shape unavailable here.
     pub fn with_tile(mut self, model: &Model, shape: TileShape) -> Result<Self, TechniqueError> {
