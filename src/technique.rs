@@ -103,6 +103,19 @@ pub enum Stage {
     Step,
 }
 
+/// The device techniques run the paper's Gauss–Seidel velocity
+/// modification only: a Jacobi scene (`simulation.velocity_modification`)
+/// is unavailable on them, saying so, until their kernels have it (issue 45).
+pub fn gauss_seidel_only(technique: &str, model: &crate::model::Model) -> Result<(), TechniqueError> {
+    if model.sim.velocity_modification == crate::scene::VelocityModification::GaussSeidel {
+        return Ok(());
+    }
+    Err(TechniqueError::Unavailable {
+        technique: technique.into(),
+        reason: "simulation.velocity_modification = \"jacobi\" runs on the cpu reference only so far (the device kernels sweep colour classes)".into(),
+    })
+}
+
 impl Stage {
     /// The stage a step-plan op is timed as; `passes`: velocity
     /// modification's (a seam rejoin belongs to its pass, or without passes to the seams).
@@ -113,7 +126,7 @@ impl Stage {
             StepOp::SeamHold | StepOp::SeamClose => Stage::Seams,
             StepOp::Drift => Stage::Integration,
             StepOp::Collide => Stage::Collision,
-            StepOp::LimitClass { .. } => Stage::VelocityModification,
+            StepOp::LimitClass { .. } | StepOp::LimitJacobi { .. } => Stage::VelocityModification,
             StepOp::SeamRejoin if passes > 0 => Stage::VelocityModification,
             StepOp::SeamRejoin => Stage::Seams,
         }

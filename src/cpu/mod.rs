@@ -12,7 +12,7 @@ use crate::geometry::{normalize_each, vertex_normal_sums};
 use crate::model::plan::{StepOp, StepPlan};
 use crate::model::vertex_update::{damping_theta, hold_force, kicked_velocity};
 use crate::model::{spring_force, tether_modification, velocity_modification, Model, State};
-use crate::scene::{CollisionMethod, Integrator};
+use crate::scene::{CollisionMethod, Integrator, VelocityModification};
 use crate::technique::{Control, PlannedStage, SplitStep, Stage, StageTimes, Technique, TechniqueError};
 use glam::DVec3;
 use std::sync::Arc;
@@ -134,7 +134,44 @@ pub fn accumulate_forces(model: &Model, state: &State, kick: f64, force: &mut Ve
 /// Returns whether any velocity changed (when none did, further passes would
 /// change nothing either).
 pub fn velocity_modification_pass(model: &Model, x: &mut [DVec3], v: &mut [DVec3]) -> bool {
+    if model.sim.velocity_modification == VelocityModification::Jacobi {
+        return velocity_modification_jacobi(model, x, v);
+    }
     (0..model.limit_classes()).fold(false, |changed, class| velocity_modification_class(model, class, x, v) | changed)
+}
+
+/// One Jacobi pass (`simulation.velocity_modification = "jacobi"`): every
+/// limited spring's two corrections from the pass's start (no spring sees
+/// another's, so the pass reaches one vertex further and the springs can go
+/// in any order or all at once), then each vertex the mean of the
+/// corrections it got (their sum would overshoot where several springs pull
+/// one vertex the same way); whether any velocity changed.
+pub fn velocity_modification_jacobi(model: &Model, x: &mut [DVec3], v: &mut [DVec3]) -> bool {
+    let (tau, dt) = (model.sim.tau, model.sim.dt);
+    let lag = if model.sim.integrator != Integrator::ForwardEuler { dt } else { 0.0 };
+    let mut gathered = vec![(DVec3::ZERO, 0u32); x.len()];
+    let tethers = model.limit_colour_offsets[0] as usize..model.limit_colour_offsets[1] as usize;
+    for (k, &(i, j, rest)) in model.limited_springs.iter().enumerate() {
+        let limit = if tethers.contains(&k) { tether_modification } else { velocity_modification };
+        let (i, j) = (i as usize, j as usize);
+        let (wi, wj) = (model.inv_mass[i], model.inv_mass[j]);
+        let (si, sj) = (x[i] - v[i] * lag, x[j] - v[j] * lag);
+        for (a, b, wa, wb, sa, sb) in [(i, j, wi, wj, si, sj), (j, i, wj, wi, sj, si)] {
+            let dv = limit(sa, sb, v[a], v[b], wa, wb, rest, tau, dt);
+            if dv != DVec3::ZERO {
+                gathered[a].0 += dv;
+                gathered[a].1 += 1;
+            }
+        }
+    }
+    let mut changed = false;
+    for (k, (sum, n)) in gathered.into_iter().enumerate().filter(|(_, g)| g.1 > 0) {
+        let dv = sum / n as f64;
+        v[k] += dv;
+        x[k] += dv * lag;
+        changed = true;
+    }
+    changed
 }
 
 /// One colour class of a velocity-modification pass (class 0: the tethers);
@@ -230,7 +267,7 @@ fn predict(model: &Model, ops: &[StepOp], state_in: &State, out: &mut State, for
             // Forward Euler moved x in the kick.
             StepOp::Drift => {}
             StepOp::SeamClose => timed(times, Stage::Seams, || close_seams(model, &mut out.x, &mut out.v, &mut out.seam_closed)),
-            StepOp::Collide | StepOp::LimitClass { .. } | StepOp::SeamRejoin => unreachable!("{op:?} comes after detection"),
+            StepOp::Collide | StepOp::LimitClass { .. } | StepOp::LimitJacobi { .. } | StepOp::SeamRejoin => unreachable!("{op:?} comes after detection"),
         }
     }
 }
@@ -326,7 +363,7 @@ impl SplitStep for CpuTechnique {
         for &op in &ops[start..] {
             match op {
                 StepOp::Collide => self.collide(model, control),
-                StepOp::LimitClass { pass: p, class } => {
+                StepOp::LimitClass { pass: p, .. } | StepOp::LimitJacobi { pass: p } => {
                     if pass != Some(p) {
                         done |= pass.is_some() && !pass_changed;
                         (pass, pass_changed) = (Some(p), false);
@@ -335,8 +372,10 @@ impl SplitStep for CpuTechnique {
                         continue;
                     }
                     let out = &mut self.next;
-                    pass_changed |=
-                        timed(&mut self.times, Stage::VelocityModification, || velocity_modification_class(model, class as usize, &mut out.x, &mut out.v));
+                    pass_changed |= timed(&mut self.times, Stage::VelocityModification, || match op {
+                        StepOp::LimitClass { class, .. } => velocity_modification_class(model, class as usize, &mut out.x, &mut out.v),
+                        _ => velocity_modification_jacobi(model, &mut out.x, &mut out.v),
+                    });
                 }
                 StepOp::SeamRejoin if done => continue,
                 // The response and velocity modification move each end on its

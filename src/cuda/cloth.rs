@@ -200,6 +200,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
     /// Compiles and loads the cloth kernels on `stream`'s device, uploads
     /// the model. `collision` is `None` for a scene with nothing to collide with.
     pub fn new(name: &'static str, stream: Arc<CudaStream>, device_name: String, model: &Model, collision: Option<C>) -> Result<Self, TechniqueError> {
+        crate::technique::gauss_seidel_only(name, model)?;
         let step_plan = model.step_plan(collision.as_ref().map_or(CollisionMethod::Image, |c| c.method()));
         let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
         let kernels = ClothKernels::load(stream.context()).map_err(|e| e.for_technique(name))?;
@@ -406,6 +407,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
                 k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
                 (true, true)
             }
+            StepOp::LimitJacobi { .. } => unreachable!("a Jacobi scene is refused at construction"),
         };
         self.cur_x = if moves_x { 1 - c } else { c };
         self.cur_v = if moves_v { 1 - d } else { d };

@@ -51,6 +51,8 @@ pub enum StepOp {
     Collide,
     /// One colour class of velocity modification, in pass `pass`.
     LimitClass { pass: u32, class: u32 },
+    /// A whole Jacobi pass of velocity modification (`simulation.velocity_modification = "jacobi"`).
+    LimitJacobi { pass: u32 },
     /// Closed seams rejoined at their one position and velocity (a weld
     /// group's mean, a slide's segment).
     SeamRejoin,
@@ -65,14 +67,14 @@ impl StepOp {
             StepOp::Drift => &[Positions, Velocities],
             StepOp::SeamClose => &[Positions, Velocities, SeamClosed],
             StepOp::Collide => &[Positions, Velocities, Body],
-            StepOp::LimitClass { .. } => &[Positions, Velocities],
+            StepOp::LimitClass { .. } | StepOp::LimitJacobi { .. } => &[Positions, Velocities],
         }
     }
 
     pub fn writes(self) -> &'static [Quantity] {
         use Quantity::*;
         match self {
-            StepOp::Kick | StepOp::Collide | StepOp::LimitClass { .. } | StepOp::SeamRejoin => &[Positions, Velocities],
+            StepOp::Kick | StepOp::Collide | StepOp::LimitClass { .. } | StepOp::LimitJacobi { .. } | StepOp::SeamRejoin => &[Positions, Velocities],
             StepOp::SeamHold => &[Velocities],
             StepOp::Drift => &[Positions],
             StepOp::SeamClose => &[Positions, Velocities, SeamClosed],
@@ -89,6 +91,7 @@ impl StepOp {
             StepOp::Collide => 4,
             StepOp::LimitClass { class, .. } => 5 | (class << 8),
             StepOp::SeamRejoin => 6,
+            StepOp::LimitJacobi { .. } => 7,
         }
     }
 
@@ -102,6 +105,7 @@ impl StepOp {
             StepOp::Collide => "OP_COLLIDE",
             StepOp::LimitClass { .. } => "OP_LIMIT_CLASS",
             StepOp::SeamRejoin => "OP_SEAM_REJOIN",
+            StepOp::LimitJacobi { .. } => "OP_LIMIT_JACOBI",
         }
     }
 
@@ -115,6 +119,7 @@ impl StepOp {
             StepOp::Collide => "collide (detection, response)".into(),
             StepOp::LimitClass { pass, class } => format!("velocity modification pass {pass} class {class}"),
             StepOp::SeamRejoin => "seam rejoin".into(),
+            StepOp::LimitJacobi { pass } => format!("velocity modification pass {pass} (Jacobi, every spring)"),
         }
     }
 }
@@ -133,7 +138,10 @@ impl StepPlan {
     /// velocity modification where nothing collides), whose positions a
     /// split step hands out as what detection runs on.
     pub fn prediction_len(&self) -> usize {
-        self.ops.iter().position(|op| matches!(op, StepOp::Collide | StepOp::LimitClass { .. } | StepOp::SeamRejoin)).unwrap_or(self.ops.len())
+        self.ops
+            .iter()
+            .position(|op| matches!(op, StepOp::Collide | StepOp::LimitClass { .. } | StepOp::LimitJacobi { .. } | StepOp::SeamRejoin))
+            .unwrap_or(self.ops.len())
     }
 
     /// The plan as the block-resident kernel reads it (kernels/cloth.cu's
@@ -176,8 +184,12 @@ impl Model {
         }
         let passes = self.sim.velocity_passes;
         let limit_classes = self.first_limit_class() as u32..self.limit_classes() as u32;
+        let jacobi = self.sim.velocity_modification == crate::scene::VelocityModification::Jacobi;
         for pass in 0..passes {
-            for class in limit_classes.clone() {
+            if jacobi {
+                ops.push(StepOp::LimitJacobi { pass });
+            }
+            for class in limit_classes.clone().filter(|_| !jacobi) {
                 ops.push(StepOp::LimitClass { pass, class });
             }
             // A sewn pair is one point: each pass ends by rejoining it.

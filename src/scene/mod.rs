@@ -57,6 +57,22 @@ pub struct Scene {
     pub body: Body,
 }
 
+/// How a velocity-modification pass goes over the limited springs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum VelocityModification {
+    /// Gauss–Seidel over colour classes (the paper's, exact per spring):
+    /// each class corrects from what the classes before it left.
+    #[default]
+    #[value(name = "gauss_seidel")]
+    GaussSeidel,
+    /// Jacobi: every vertex gathers the corrections of all its limited
+    /// springs from the pass's start and takes their mean, in one sweep a
+    /// pass (a pass reaches one vertex further, so passes fit a tile with a
+    /// halo of one vertex each: issue 45). The reference only, for now.
+    Jacobi,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Integrator {
@@ -137,8 +153,17 @@ pub struct Simulation {
     /// stretch and shear spring in colour order (0 turns it off; a run stops
     /// early once every spring is within τ).
     pub velocity_passes: u32,
+    /// How each pass goes: `gauss_seidel` (the paper's, class by class) or
+    /// `jacobi` (every vertex the mean of its springs' corrections from the
+    /// pass's start; the cpu reference only, for now).
+    #[serde(default, skip_serializing_if = "is_gauss_seidel")]
+    pub velocity_modification: VelocityModification,
     /// A vertex faster than this (m/s) counts as a numerical blow-up.
     pub blowup_speed: f64,
+}
+
+fn is_gauss_seidel(v: &VelocityModification) -> bool {
+    *v == VelocityModification::GaussSeidel
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -160,6 +185,7 @@ impl Default for Simulation {
             fit_dt: false,
             tau: 0.1,
             velocity_passes: 6,
+            velocity_modification: VelocityModification::GaussSeidel,
             blowup_speed: 200.0,
         }
     }
