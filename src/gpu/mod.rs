@@ -254,7 +254,8 @@ fn cards_of(instance: &wgpu::Instance, backends: wgpu::Backends) -> Vec<(wgpu::A
 /// The cards `--gpu N` numbers: CUDA's where there is a CUDA driver, else
 /// the wgpu adapters in PCI order.
 pub fn cards_here() -> Vec<card::Card> {
-    if let Some(cuda) = card::cuda_cards() {
+    // A CUDA driver with no device (a host without cards) numbers nothing: the adapters then.
+    if let Some(cuda) = card::cuda_cards().filter(|c| !c.is_empty()) {
         return cuda;
     }
     let backends = backends();
