@@ -167,8 +167,7 @@ impl GpuContext {
             hint: if std::env::var_os("WGPU_BACKEND").is_some() { ", from WGPU_BACKEND".into() } else { String::new() },
             reason: format!("{e}; without a GPU install Mesa's lavapipe (Debian mesa-vulkan-drivers, libvulkan1) and set WGPU_BACKEND=vulkan"),
         })?;
-        let info = adapter.get_info();
-        let this = card::Card { name: info.name.clone(), uuid: external::adapter_uuid(&adapter), pci_bus_id: card::pci_bus_id(&info.device_pci_bus_id) };
+        let this = card_of(&adapter);
         Ok((adapter, Some(card::CardInUse::new(0, &this, None))))
     }
 
@@ -244,11 +243,16 @@ fn cards_of(instance: &wgpu::Instance, backends: wgpu::Backends) -> Vec<(wgpu::A
     adapters
         .into_iter()
         .map(|a| {
-            let info = a.get_info();
-            let c = card::Card { name: info.name.clone(), uuid: external::adapter_uuid(&a), pci_bus_id: card::pci_bus_id(&info.device_pci_bus_id) };
+            let c = card_of(&a);
             (a, c)
         })
         .collect()
+}
+
+/// The card behind an adapter: its name, UUID (Vulkan) and PCI bus id.
+fn card_of(adapter: &wgpu::Adapter) -> card::Card {
+    let info = adapter.get_info();
+    card::Card { name: info.name, uuid: external::adapter_uuid(adapter), pci_bus_id: card::pci_bus_id(&info.device_pci_bus_id) }
 }
 
 /// The cards `--gpu N` numbers: CUDA's where there is a CUDA driver, else
