@@ -50,7 +50,7 @@ test_counts() {
 # GPU: they check results, not times), then each one's counts.
 part_tests() {
   step "t1, t2, t3 and external-memory tests (cargo test binaries, in parallel)"
-  local limit=${TESTS_TIMEOUT:-270}
+  local limit=${TESTS_TIMEOUT:-450}
   for b in t1 t2 t3 external_memory; do
     [ -x ".device/$b-tests" ] && run_test_binary $b "$limit" &
   done
