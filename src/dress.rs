@@ -45,7 +45,7 @@ pub const SEAM_STIFFNESS: f64 = 10.0;
 impl DressSpec {
     /// `pattern` on `body` with the shipped fabric, no edge held.
     pub fn new(pattern: PathBuf, body: String, collision: CollisionMethod, sewing: scene::Sewing, max_time_s: f64) -> Self {
-        Self { pattern, body, collision, fabric: FABRIC, sewing, hold: Hold::None, max_time_s }
+        Self { pattern, body, collision, fabric: FABRIC, sewing, hold: Hold::None, placement: Placement::AsGiven, max_time_s }
     }
 }
 
@@ -60,6 +60,16 @@ pub enum Hold {
     Garmentcode,
 }
 
+/// Where a dress starts the garment (`[[garment]] clear_seam_lines`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Placement {
+    /// Where the pattern puts it (panels inside the body still moved out).
+    #[default]
+    AsGiven,
+    /// Lifted by the least that takes its seams' straight lines 3 cm clear of the body.
+    ClearSeamLines,
+}
+
 /// What to dress, and on what.
 #[derive(Debug, Clone)]
 pub struct DressSpec {
@@ -70,6 +80,7 @@ pub struct DressSpec {
     pub fabric: Fabric,
     pub sewing: scene::Sewing,
     pub hold: Hold,
+    pub placement: Placement,
     /// Simulated seconds to wait for rest at most.
     pub max_time_s: f64,
 }
@@ -167,7 +178,7 @@ edge_length = {edge_length}
 seam_stiffness = {seam_stiffness}
 seam_tolerance = 0.004
 sewing = "{sewing}"
-{hold}"#,
+{hold}{placement}"#,
         description = quoted(&format!("{stem} dressed on {} by clothbench dress", spec.body)),
         max = spec.max_time_s,
         collision = spec.collision.name(),
@@ -181,6 +192,10 @@ sewing = "{sewing}"
         sewing = match spec.sewing {
             scene::Sewing::Forces => "forces",
             scene::Sewing::Collapse => "collapse",
+        },
+        placement = match spec.placement {
+            Placement::AsGiven => "",
+            Placement::ClearSeamLines => "clear_seam_lines = true\n",
         },
         hold = match spec.hold {
             Hold::None => String::new(),

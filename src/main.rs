@@ -284,6 +284,11 @@ struct DressArgs {
     /// left_collar, strapless_top, for its 400 frames: 6.67 s).
     #[arg(long, value_enum, default_value = "none")]
     hold: clothbench::dress::Hold,
+    /// Where the garment starts: where the pattern puts it, or lifted by
+    /// the least that takes its seams' straight lines 3 cm clear of the
+    /// body (so no seam is pulled shut through a shoulder).
+    #[arg(long, value_enum, default_value = "as-given")]
+    placement: clothbench::dress::Placement,
     /// Print one JSON object with the summary (its `drape` the verdict) on stdout.
     #[arg(long)]
     json: bool,
@@ -654,6 +659,15 @@ fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::techn
             m.direction[2]
         );
     }
+    for l in &model.seam_lifts {
+        eprintln!(
+            "note: garment {} lifted {:.0} mm: {} of its seam pairs' lines ran through the body or within 3 cm of it, {} of them clear after the lift",
+            l.garment,
+            l.lift_m * 1e3,
+            l.pairs_through,
+            l.pairs_cleared
+        );
+    }
     if let Some(c) = &model.collapsed_start {
         eprintln!(
             "note: {} seam constraints collapsed at the start (GarmentCode's), relaxed in {} sweeps: strain {:.3}, {} vertices nearer the body than the offset",
@@ -694,6 +708,7 @@ fn dress(args: DressArgs) -> Result<i32> {
     }
     let spec = clothbench::dress::DressSpec {
         hold: args.hold,
+        placement: args.placement,
         ..clothbench::dress::DressSpec::new(args.pattern.clone(), args.body.clone(), args.collision, args.sewing, args.max_time)
     };
     let text = clothbench::dress::scene_text(&spec)?;
@@ -897,6 +912,10 @@ fn print_summary(s: &RunSummary) {
             _ => format!("{} of {} pairs still open (seams {:?}, widest gap {:.1} mm)", s.seams_open, s.seam_pairs, s.open_seams, s.seam_gap_m * 1e3),
         };
         println!("seams            {} pairs, {closed}; strain at the last step {:.4}", s.seam_pairs, s.final_strain);
+        for o in &s.open_seam_detail {
+            let [x, y, z] = o.at;
+            println!("                 seam {} ({} - {}): {} open, widest {:.1} mm at ({x:.3}, {y:.3}, {z:.3}) m", o.seam, o.sides[0], o.sides[1], o.open, o.gap_m * 1e3);
+        }
     }
     if let Some(d) = &s.drape {
         print_drape(d);

@@ -166,3 +166,39 @@ fn a_dt_above_the_stability_bound_is_lowered_to_fit_when_asked() {
 fn stiff_sheet() -> String {
     "description = \"stiff\"\n[[cloth]]\ngrid = [10, 10]\nspacing = 0.02\nmass = 0.001\nstretch = 200.0\nshear = 50.0\nbend = 5.0\npins = [[0, 9]]\n[simulation]\ndt = 0.002\nsteps = 50\n".into()
 }
+
+/// GarmentCode's pencil dress on mean_all: its shoulder seams' ends face
+/// each other through the shoulders. With `clear_seam_lines` the whole
+/// garment goes up by the least that clears those lines (the summary says
+/// how far and how many), every panel by the same; without it, nothing moves.
+#[test]
+fn clear_seam_lines_lifts_the_pencil_dress_until_its_shoulder_seams_clear_the_body() {
+    let plain = loaded(&garment_scene(&pattern("dress_pencil_specification.json"), "kind = \"garmentcode\""));
+    let lifted = loaded(&format!("{}clear_seam_lines = true\n", garment_scene(&pattern("dress_pencil_specification.json"), "kind = \"garmentcode\"")));
+    let (plain, lifted) = (Model::build(&plain).unwrap(), Model::build(&lifted).unwrap());
+    assert!(plain.seam_lifts.is_empty(), "{:?}", plain.seam_lifts);
+    assert_eq!(lifted.seam_lifts.len(), 1, "{:?}", lifted.seam_lifts);
+    let l = &lifted.seam_lifts[0];
+    assert!(l.lift_m >= 0.03 && l.lift_m <= 0.15, "lifted {} m", l.lift_m);
+    assert!(l.pairs_through > 0 && l.pairs_cleared > 0 && l.pairs_cleared <= l.pairs_through, "{l:?}");
+    let top = |m: &Model| m.rest_positions.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+    assert!((top(&lifted) - top(&plain) - l.lift_m).abs() < 1e-9, "the top went from {} to {} m", top(&plain), top(&lifted));
+    // The shoulder seams' pairs (8 and 10) run through the body as given, and no longer lifted.
+    let pose = lifted.body.at(0.0);
+    let through = |m: &Model| {
+        let mut seams: Vec<u32> = m
+            .seams
+            .iter()
+            .filter(|p| {
+                let (a, b) = (m.rest_positions[p.a as usize], m.rest_positions[p.b as usize]);
+                (1..20).any(|k| pose.query(a.lerp(b, k as f64 / 20.0)).is_some_and(|q| q.distance < 0.0))
+            })
+            .map(|p| p.seam)
+            .collect();
+        seams.dedup();
+        seams
+    };
+    let (before, after) = (through(&plain), through(&lifted));
+    assert!(before.contains(&8) && before.contains(&10), "seams through the body as given: {before:?}");
+    assert!(!after.contains(&8) && !after.contains(&10), "seams through the body lifted: {after:?}");
+}

@@ -317,7 +317,7 @@ fn a_dress_sweep_dresses_every_pattern_a_glob_finds_and_tables_the_verdicts() {
     // A dress axis in a run sweep, and a scene field in a dress sweep, are refused.
     std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001]\n").unwrap();
     let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
-    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, sewing, hold, technique and collision"), "{err}");
+    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, sewing, hold, placement, technique and collision"), "{err}");
     // Sewing and hold axes are passed down to each job.
     std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"pattern\"\nvalues = [\"patterns/skirt_2_panels.json\"]\n[[axis]]\nfield = \"sewing\"\nvalues = [\"forces\", \"collapse\"]\n[[axis]]\nfield = \"hold\"\nvalues = [\"none\", \"garmentcode\"]\n").unwrap();
     let (code, plan, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);

@@ -142,6 +142,8 @@ pub struct Model {
     pub view_axis: usize,
     /// Garment panels moved out to start clear of the body (`placement`).
     pub placement_moves: Vec<placement::PlacementMove>,
+    /// Garments lifted so their seams' lines clear the body (`clear_seam_lines`).
+    pub seam_lifts: Vec<placement::SeamLift>,
     /// The seam flags that start closed (`[[seam]] collapse`: GarmentCode's start).
     pub initial_seam_closed: Vec<bool>,
     /// What the collapsed start did, where a seam asked for it.
@@ -301,8 +303,13 @@ impl Model {
                 None => asm.add_grid(cl),
             }
         }
-        let mut placement_moves = Vec::new();
+        let (mut placement_moves, mut seam_lifts) = (Vec::new(), Vec::new());
         if body.is_present() {
+            if sc.cloths.iter().any(|c| c.clear_seam_lines) {
+                // Where the pairs are matched does not move with the lift: match them here once.
+                let provisional = pieces::seams(scene, &asm.pieces, &outlines, &asm.x, &asm.mass);
+                seam_lifts = placement::lift_garments_clear_of_seam_lines(scene, &mut asm, &pose, &provisional.pairs);
+            }
             placement_moves = placement::move_garments_clear_of_body(scene, &mut asm, &pose);
             placement::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
@@ -346,6 +353,7 @@ impl Model {
             view_axis: sc.collision.view_axis.map_or_else(|| pose.view_axis(), |a| a as usize),
             body,
             placement_moves,
+            seam_lifts,
             initial_seam_closed,
             collapsed_start,
             dt_lowered_from: None,

@@ -151,3 +151,107 @@ pub(super) fn check_clear_of_body(
     }
     Ok(())
 }
+
+/// How far a garment was lifted so its seams are not pulled shut through the body.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SeamLift {
+    /// The garment's pattern file, as the scene names it.
+    pub garment: String,
+    /// m, against gravity.
+    pub lift_m: f64,
+    /// Its seam pairs whose straight line ran through the body where it started, and of them those the lift cleared.
+    pub pairs_through: usize,
+    pub pairs_cleared: usize,
+}
+
+/// Lifts tried, m: a seam pair's line through the body is cleared by the
+/// least of these that clears it.
+const LIFT_STEP: f64 = 0.01;
+const MAX_LIFT: f64 = 0.15;
+
+/// How far a seam pair's line is to clear the body, m: pulled shut along a
+/// line that grazes it, a strap still catches the shoulder's front and
+/// slides down (the pencil dress: lifted just clear, 4 cm, its shoulder
+/// seams closed under the arms; lifted 8 cm, on the shoulders).
+const LINE_CLEARANCE: f64 = 0.03;
+
+/// Whether the straight line between `a` and `b`, both shifted by `shift`,
+/// passes within `LINE_CLEARANCE` of the body (sampled every 1 cm, its ends excluded).
+fn line_through_body(pose: &BodyPose, a: DVec3, b: DVec3, shift: DVec3) -> bool {
+    let n = ((b - a).length() / 0.01).ceil() as usize;
+    (1..n).any(|k| pose.query(a.lerp(b, k as f64 / n as f64) + shift).is_some_and(|q| q.distance < LINE_CLEARANCE))
+}
+
+/// The least lift (a multiple of `LIFT_STEP` up to `MAX_LIFT`, along `up`)
+/// that takes the line between `a` and `b` clear of the body; `Some(0)`
+/// when it is clear already, `None` when no lift clears it.
+fn least_lift(pose: &BodyPose, a: DVec3, b: DVec3, up: DVec3) -> Option<f64> {
+    let steps = (MAX_LIFT / LIFT_STEP).round() as usize;
+    (0..=steps).map(|k| k as f64 * LIFT_STEP).find(|&h| !line_through_body(pose, a, b, up * h))
+}
+
+/// Lifts each garment (every panel of one `[[garment]]` together) by the
+/// least that takes the straight lines of its seam pairs out of the body,
+/// where a lift can: GarmentCode places its panels for its own start
+/// (every stitch collapsed to its midpoint), so a shoulder seam's two ends
+/// face each other through the shoulder, and pulled shut from there the
+/// strap slides down the chest and the seam closes under the arm
+/// (measured: docs/results/dress.md). Lines no lift clears (under an arm)
+/// are left to the sewing. Hand-placed pieces are never moved.
+pub(super) fn lift_garments_clear_of_seam_lines(scene: &LoadedScene, asm: &mut Assembly, pose: &BodyPose, pairs: &[super::SeamPair]) -> Vec<SeamLift> {
+    let sc = &scene.scene;
+    let g = DVec3::from(sc.simulation.gravity);
+    let up = if g.length() > 0.0 { -g.normalize() } else { DVec3::Y };
+    let piece_of = |v: u32| asm.pieces.iter().position(|p| (p.first..p.first + p.count).contains(&v));
+    let mut garments: Vec<&String> = sc.cloths.iter().filter(|c| c.clear_seam_lines).filter_map(|c| c.garment.as_ref()).collect();
+    garments.dedup();
+    let mut lifts = Vec::new();
+    for garment in garments {
+        let of_garment = |v: u32| piece_of(v).is_some_and(|ci| sc.cloths[ci].garment.as_ref() == Some(garment));
+        let needed: Vec<Option<f64>> = pairs
+            .iter()
+            .filter(|p| of_garment(p.a) && of_garment(p.b))
+            .map(|p| least_lift(pose, asm.x[p.a as usize], asm.x[p.b as usize], up))
+            .filter(|h| *h != Some(0.0))
+            .collect();
+        if needed.is_empty() {
+            continue;
+        }
+        let lift = needed.iter().flatten().fold(0.0, |a: f64, b| a.max(*b));
+        if lift > 0.0 {
+            for (ci, piece) in asm.pieces.iter().enumerate() {
+                if sc.cloths[ci].garment.as_ref() == Some(garment) {
+                    asm.x[piece.first as usize..(piece.first + piece.count) as usize].iter_mut().for_each(|p| *p += up * lift);
+                }
+            }
+        }
+        let cleared = needed.iter().filter(|h| h.is_some()).count();
+        lifts.push(SeamLift { garment: garment.clone(), lift_m: lift, pairs_through: needed.len(), pairs_cleared: cleared });
+    }
+    lifts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::Primitive;
+
+    fn sphere(radius: f64) -> BodyPose {
+        BodyPose { primitives: vec![Primitive::Sphere { center: DVec3::ZERO, radius }], ..Default::default() }
+    }
+
+    /// A line through a 10 cm ball is lifted by the least multiple of 1 cm
+    /// that takes it 3 cm clear (13 cm); one already clear is not lifted,
+    /// and one no lift in reach clears is left as it is.
+    #[test]
+    fn a_seam_line_through_the_body_is_lifted_by_the_least_that_clears_it() {
+        let (a, b) = (DVec3::new(-0.3, 0.0, 0.0), DVec3::new(0.3, 0.0, 0.0));
+        let lift = least_lift(&sphere(0.1), a, b, DVec3::Y).expect("a lift clears it");
+        assert!((lift - 0.13).abs() < 1e-9, "lifted {lift} m");
+        assert!(!line_through_body(&sphere(0.1), a, b, DVec3::Y * lift));
+        assert!(line_through_body(&sphere(0.1), a, b, DVec3::Y * (lift - LIFT_STEP)));
+        let above = DVec3::Y * 0.2;
+        assert_eq!(least_lift(&sphere(0.1), a + above, b + above, DVec3::Y), Some(0.0));
+        assert_eq!(least_lift(&sphere(0.5), a, b, DVec3::Y), None);
+    }
+}

@@ -9,6 +9,7 @@ use crate::body::{BodyPose, StepPose};
 use crate::collision::Contacts;
 use crate::metrics::{self, BlowUp, DetectionTruth, SelfIntersections};
 use crate::model::{Model, State};
+use glam::DVec3;
 use crate::technique::{describe_stages, Control, Stage, StageTimes, Technique, TechniqueError};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -99,6 +100,21 @@ pub struct CrossingStep {
     pub count: usize,
 }
 
+/// One seam with constraints still open at the last step.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OpenSeam {
+    /// The scene's `[[seam]]` index.
+    pub seam: u32,
+    /// Its two sides, `piece.edge` each (`piece[first corner-last corner]` for a run of corners).
+    pub sides: [String; 2],
+    /// Its constraints still open.
+    pub open: usize,
+    /// Its widest open gap, m.
+    pub gap_m: f64,
+    /// The middle of that gap, m.
+    pub at: [f64; 3],
+}
+
 /// The figures a run reports (`--json` prints this).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
@@ -157,6 +173,9 @@ pub struct RunSummary {
     pub open_seams: Vec<u32>,
     /// Widest gap of an open seam pair at the last step, m (0 when all are closed).
     pub seam_gap_m: f64,
+    /// Each seam still open at the last step: which edges, how many of its
+    /// constraints, its widest gap and where (so a user can find it).
+    pub open_seam_detail: Vec<OpenSeam>,
     /// Simulated time at the first checked step with every seam closed, s
     /// (`None`: no seams, or some still open).
     pub seams_closed_s: Option<f64>,
@@ -180,6 +199,9 @@ pub struct RunSummary {
     /// Garment panels moved out at the start to begin clear of the body.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub placement_moves: Vec<crate::model::placement::PlacementMove>,
+    /// Garments lifted at the start so their seams' lines clear the body.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub seam_lifts: Vec<crate::model::placement::SeamLift>,
     /// A run to rest's verdict (`run --until-rest`), GarmentCode's way.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drape: Option<drape::Drape>,
@@ -536,13 +558,45 @@ struct RunEnd<'a> {
     drape: Option<drape::Drape>,
 }
 
-/// Each open seam constraint's scene seam and gap (m): a pair's two ends,
-/// a slide's vertex and its target.
-fn open_seam_gaps<'a>(model: &'a Model, state: &'a State) -> impl Iterator<Item = (u32, f64)> + 'a {
+/// Each open seam constraint's scene seam and its two ends: a pair's two
+/// vertices, a slide's vertex and its target.
+fn open_seam_ends<'a>(model: &'a Model, state: &'a State) -> impl Iterator<Item = (u32, DVec3, DVec3)> + 'a {
     let closed = &state.seam_closed;
-    let pairs = model.seams.iter().zip(closed).filter(|(_, c)| !**c).map(|(p, _)| (p.seam, (state.x[p.a as usize] - state.x[p.b as usize]).length()));
+    let pairs = model.seams.iter().zip(closed).filter(|(_, c)| !**c).map(|(p, _)| (p.seam, state.x[p.a as usize], state.x[p.b as usize]));
     let slides = model.seam_slides.iter().enumerate().filter(|(k, _)| !closed[model.slide_flag(*k)]);
-    pairs.chain(slides.map(|(_, s)| (s.seam, (s.target(&state.x) - state.x[s.vertex as usize]).length())))
+    pairs.chain(slides.map(|(_, s)| (s.seam, state.x[s.vertex as usize], s.target(&state.x))))
+}
+
+/// Each open seam constraint's scene seam and gap (m).
+fn open_seam_gaps<'a>(model: &'a Model, state: &'a State) -> impl Iterator<Item = (u32, f64)> + 'a {
+    open_seam_ends(model, state).map(|(seam, a, b)| (seam, (a - b).length()))
+}
+
+/// The open seams, one entry each, in seam order.
+fn open_seam_detail(model: &Model, state: &State) -> Vec<OpenSeam> {
+    let mut by_seam: std::collections::BTreeMap<u32, OpenSeam> = Default::default();
+    let seams = &model.scene.scene.seams;
+    let side = |s: &crate::scene::SeamSide| match (&s.edge, s.corners) {
+        (Some(edge), _) => format!("{}.{edge}", s.cloth),
+        (None, Some([a, b])) => format!("{}[{a}-{b}]", s.cloth),
+        (None, None) => s.cloth.clone(),
+    };
+    for (seam, a, b) in open_seam_ends(model, state) {
+        let gap = (a - b).length();
+        let entry = by_seam.entry(seam).or_insert_with(|| OpenSeam {
+            seam,
+            sides: seams.get(seam as usize).map(|s| [side(&s.a), side(&s.b)]).unwrap_or_default(),
+            open: 0,
+            gap_m: -1.0,
+            at: [0.0; 3],
+        });
+        entry.open += 1;
+        if gap > entry.gap_m {
+            entry.gap_m = gap;
+            entry.at = ((a + b) * 0.5).to_array();
+        }
+    }
+    by_seam.into_values().collect()
 }
 
 fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &Totals, clock: &WallClock) -> RunSummary {
@@ -562,6 +616,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         dt: model.sim.dt,
         stability_bound_s: model.stability_bound(),
         placement_moves: model.placement_moves.clone(),
+        seam_lifts: model.seam_lifts.clone(),
         collapsed_start: model.collapsed_start.clone(),
         dt_lowered_from: model.dt_lowered_from,
         steps_requested: end.steps_requested,
@@ -587,6 +642,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         seams_open: state.seam_closed.iter().filter(|c| !**c).count(),
         open_seams,
         seam_gap_m: open_gaps().map(|(_, gap)| gap).fold(0.0, f64::max),
+        open_seam_detail: open_seam_detail(model, state),
         seams_closed_s: totals.seams_closed.map(|s| s.0),
         seams_closed_wall_s: totals.seams_closed.map(|s| s.1),
         kinetic_energy_j: ke,

@@ -55,6 +55,15 @@ pub struct GarmentSpec {
     /// at their sideways place. Empty: none held.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub hold: Vec<String>,
+    /// Lift the whole garment against gravity, by the least (up to 15 cm)
+    /// that takes the straight line between every stitched pair 3 cm clear
+    /// of the body where a lift can: GarmentCode places panels for its own
+    /// start (each stitch collapsed to its midpoint), so a shoulder seam's
+    /// two ends face each other through the shoulder, and pulled shut from
+    /// there by the seaming forces the strap slides down the chest and the
+    /// seam closes under the arm. The summary says how far it went.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clear_seam_lines: bool,
     /// Per panel (by its name in the file): what differs from the above.
     #[serde(default)]
     pub panels: BTreeMap<String, PanelMaterial>,
@@ -229,6 +238,7 @@ fn piece(g: &GarmentSpec, panel: &Panel, offset: [f64; 3]) -> ClothPiece {
         }),
         wrap: None,
         garment: Some(g.garmentcode.display().to_string()),
+        clear_seam_lines: g.clear_seam_lines,
     }
 }
 

@@ -369,6 +369,11 @@ pub struct ClothPiece {
     /// is refused (GarmentCode places waistbands 2.6 mm from its body).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub garment: Option<String>,
+    /// A garment's panels (all of its garment together) lifted against
+    /// gravity by the least that takes its seams' straight lines out of
+    /// the body (`[[garment]] clear_seam_lines`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clear_seam_lines: bool,
 }
 
 impl ClothPiece {

@@ -20,6 +20,7 @@ pub struct Job {
     pub body: Option<String>,
     pub sewing: Option<String>,
     pub hold: Option<String>,
+    pub placement: Option<String>,
     pub size: Option<u32>,
     pub settings: Vec<Setting>,
     /// (axis name, value label) per axis, with `scene` first where the base scenes vary.
@@ -98,6 +99,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
         body: None,
         sewing: None,
         hold: None,
+        placement: None,
         size: None,
         settings: Vec::new(),
         values: Vec::new(),
@@ -118,6 +120,7 @@ fn job(sweep: &Sweep, base: Option<&PathBuf>, pick: &[usize], index: usize) -> J
             (AxisValue::Text(t), AxisKind::Body) => j.body = Some(t.clone()),
             (AxisValue::Text(t), AxisKind::Sewing) => j.sewing = Some(t.clone()),
             (AxisValue::Text(t), AxisKind::Hold) => j.hold = Some(t.clone()),
+            (AxisValue::Text(t), AxisKind::Placement) => j.placement = Some(t.clone()),
             (AxisValue::Text(t), _) => j.collision = Some(t.clone()),
             (AxisValue::Scene(p), _) => j.scene = p.clone(),
             (AxisValue::Number(n), _) => j.size = Some(*n),
@@ -148,6 +151,7 @@ impl Job {
             }
             let spec = crate::dress::DressSpec {
                 hold: named(self.hold.as_deref()).unwrap_or_default(),
+                placement: named(self.placement.as_deref()).unwrap_or_default(),
                 ..crate::dress::DressSpec::new(
                     self.scene.clone(),
                     self.body.clone().unwrap_or_else(|| crate::scene::garmentcode_bodies::DEFAULT_NAME.into()),
@@ -207,6 +211,9 @@ impl Job {
                 }
                 if let Some(h) = &self.hold {
                     a.extend(["--hold".into(), h.clone()]);
+                }
+                if let Some(p) = &self.placement {
+                    a.extend(["--placement".into(), p.clone()]);
                 }
                 if let Some(t) = self.max_time {
                     a.extend(["--max-time".into(), t.to_string()]);

@@ -115,6 +115,8 @@ pub enum AxisKind {
     Sewing,
     /// Dress only: `none` or `garmentcode` (`clothbench dress --hold`).
     Hold,
+    /// Dress only: `as-given` or `clear-seam-lines` (`clothbench dress --placement`).
+    Placement,
     /// Bench only: the square cloth's side, vertices.
     Size,
     /// A scene field by dotted path.
@@ -339,8 +341,9 @@ fn axis_kind(file: &Path, field: &str, name: &str, command: SweepCommand) -> Res
         "body" if command == SweepCommand::Dress => AxisKind::Body,
         "sewing" if command == SweepCommand::Dress => AxisKind::Sewing,
         "hold" if command == SweepCommand::Dress => AxisKind::Hold,
-        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, sewing, hold, technique and collision; got `{f}`")),
-        "pattern" | "body" | "sewing" | "hold" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
+        "placement" if command == SweepCommand::Dress => AxisKind::Placement,
+        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, sewing, hold, placement, technique and collision; got `{f}`")),
+        "pattern" | "body" | "sewing" | "hold" | "placement" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
         "scene" => AxisKind::Scene,
         "size" if command == SweepCommand::Bench => AxisKind::Size,
         "size" => return refuse("`size` is a bench axis (command = \"bench\")".into()),
@@ -385,6 +388,11 @@ fn axis_value(file: &Path, base: &Path, kind: &AxisKind, v: &toml::Value, at: &s
         AxisKind::Hold => {
             let name = v.as_str().ok_or_else(|| bad("expected none or garmentcode".into()))?;
             <crate::dress::Hold as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected none or garmentcode".into()))?;
+            AxisValue::Text(name.into())
+        }
+        AxisKind::Placement => {
+            let name = v.as_str().ok_or_else(|| bad("expected as-given or clear-seam-lines".into()))?;
+            <crate::dress::Placement as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected as-given or clear-seam-lines".into()))?;
             AxisValue::Text(name.into())
         }
         AxisKind::Size => {
