@@ -202,3 +202,29 @@ fn clear_seam_lines_lifts_the_pencil_dress_until_its_shoulder_seams_clear_the_bo
     assert!(before.contains(&8) && before.contains(&10), "seams through the body as given: {before:?}");
     assert!(!after.contains(&8) && !after.contains(&10), "seams through the body lifted: {after:?}");
 }
+
+/// A skirt ten steps into its sewing: every open seam is named once, by its
+/// two sides, with its open pairs (summing to the run's), its widest gap
+/// (the widest of them the run's) and where that gap is (between its two ends).
+#[test]
+fn each_open_seam_is_named_with_its_open_pairs_widest_gap_and_where() {
+    let scene = loaded(&garment_scene(&pattern("skirt_2_panels.json"), "kind = \"garmentcode\""));
+    let (model, out) = run_scene(&scene, clothbench::scene::CollisionMethod::Exact, 10);
+    let s = &out.summary;
+    assert!(s.seams_open > 0, "the skirt closed in 10 steps?");
+    assert_eq!(s.open_seam_detail.iter().map(|o| o.open).sum::<usize>(), s.seams_open);
+    assert_eq!(s.open_seam_detail.iter().map(|o| o.seam).collect::<Vec<_>>(), s.open_seams);
+    let widest = s.open_seam_detail.iter().map(|o| o.gap_m).fold(0.0, f64::max);
+    assert_eq!(widest, s.seam_gap_m);
+    for o in &s.open_seam_detail {
+        let seam = &model.scene.scene.seams[o.seam as usize];
+        assert!(o.sides[0].starts_with(&seam.a.cloth) && o.sides[1].starts_with(&seam.b.cloth), "{o:?}");
+        let at = glam::DVec3::from(o.at);
+        let ends = model.seams.iter().filter(|p| p.seam == o.seam).any(|p| {
+            let (a, b) = (out.state.x[p.a as usize], out.state.x[p.b as usize]);
+            (a - b).length() == o.gap_m && ((a + b) * 0.5 - at).length() < 1e-12
+        });
+        let slide = model.seam_slides.iter().any(|sl| sl.seam == o.seam);
+        assert!(ends || slide, "seam {}: no open pair {:.4} m wide centred at {:?}", o.seam, o.gap_m, o.at);
+    }
+}
