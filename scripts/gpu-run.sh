@@ -289,6 +289,10 @@ sample_sweep() {
   local f=$1
   cp sweeps/$f.toml sweeps/.gpu-$f.toml
   [ -n "${SAMPLE_SEWING:-}" ] && sed -i "s/^values = \\[\"forces\", \"collapse\"\\]$/values = [\"$SAMPLE_SEWING\"]/" sweeps/.gpu-$f.toml
+  # SAMPLE_PLACEMENT='"as-given", "clear-seam-lines"': forces only, a placement axis of those values.
+  [ -n "${SAMPLE_PLACEMENT:-}" ] && sed -i "s/^values = \\[\"forces\", \"collapse\"\\]$/values = [\"forces\"]\\n\\n[[axis]]\\nfield = \"placement\"\\nvalues = [$SAMPLE_PLACEMENT]/" sweeps/.gpu-$f.toml
+  # SAMPLE_MAX_TIME=S: each design waits S simulated seconds for rest instead of the file's.
+  [ -n "${SAMPLE_MAX_TIME:-}" ] && sed -i "s/^max_time = .*$/max_time = $SAMPLE_MAX_TIME/" sweeps/.gpu-$f.toml
   # SAMPLE_JOB_TIMEOUT=S: a job past S seconds is cut off (its row says so).
   [ -n "${SAMPLE_JOB_TIMEOUT:-}" ] && sed -i "s/^command = \"dress\"$/command = \"dress\"\\ntimeout_s = $SAMPLE_JOB_TIMEOUT/" sweeps/.gpu-$f.toml
   echo .gpu-$f
