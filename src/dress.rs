@@ -45,7 +45,7 @@ pub const SEAM_STIFFNESS: f64 = 10.0;
 impl DressSpec {
     /// `pattern` on `body` with the shipped fabric, no edge held.
     pub fn new(pattern: PathBuf, body: String, collision: CollisionMethod, sewing: scene::Sewing, max_time_s: f64) -> Self {
-        Self { pattern, body, collision, fabric: FABRIC, sewing, hold: Hold::None, placement: Placement::AsGiven, max_time_s }
+        Self { pattern, body, collision, fabric: FABRIC, sewing, hold: Hold::None, placement: Placement::default(), max_time_s }
     }
 }
 
@@ -61,12 +61,16 @@ pub enum Hold {
 }
 
 /// Where a dress starts the garment (`[[garment]] clear_seam_lines`).
+/// Lifted by default: on the generated sample it dressed 4 of the 6
+/// designs both placements finished, where as given dressed 2, and took
+/// their self-intersections from 20-345 to 0-14; on the shipped patterns
+/// it changed no verdict (docs/results/dress.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Placement {
     /// Where the pattern puts it (panels inside the body still moved out).
-    #[default]
     AsGiven,
     /// Lifted by the least that takes its seams' straight lines 3 cm clear of the body.
+    #[default]
     ClearSeamLines,
 }
 
@@ -235,6 +239,17 @@ mod tests {
         let loaded = scene::LoadedScene::from_text("dress", Path::new("/tmp/dress.toml"), &text).unwrap();
         assert_eq!(loaded.scene.simulation.hold_until, 400.0 / 60.0);
         assert!(!scene_text(&spec("mean_all")).unwrap().contains("hold ="));
+    }
+
+    /// The lift is the dress's default and goes into the scene it writes; as given writes none.
+    #[test]
+    fn the_placement_reaches_the_garment() {
+        let lifted = scene::LoadedScene::from_text("dress", Path::new("/tmp/dress.toml"), &scene_text(&spec("mean_all")).unwrap()).unwrap();
+        assert!(lifted.scene.cloths.iter().all(|c| c.clear_seam_lines));
+        let mut s = spec("mean_all");
+        s.placement = Placement::AsGiven;
+        let text = scene_text(&s).unwrap();
+        assert!(!text.contains("clear_seam_lines"), "{text}");
     }
 
     #[test]

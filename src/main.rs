@@ -284,10 +284,10 @@ struct DressArgs {
     /// left_collar, strapless_top, for its 400 frames: 6.67 s).
     #[arg(long, value_enum, default_value = "none")]
     hold: clothbench::dress::Hold,
-    /// Where the garment starts: where the pattern puts it, or lifted by
-    /// the least that takes its seams' straight lines 3 cm clear of the
-    /// body (so no seam is pulled shut through a shoulder).
-    #[arg(long, value_enum, default_value = "as-given")]
+    /// Where the garment starts: lifted by the least that takes its seams'
+    /// straight lines 3 cm clear of the body (so no seam is pulled shut
+    /// through a shoulder), or where the pattern puts it.
+    #[arg(long, value_enum, default_value = "clear-seam-lines")]
     placement: clothbench::dress::Placement,
     /// Print one JSON object with the summary (its `drape` the verdict) on stdout.
     #[arg(long)]
