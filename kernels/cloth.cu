@@ -65,6 +65,15 @@ __device__ __forceinline__ void modified(const StepParams& P, unsigned colour, u
     *x_out = with_w(xyz(xi) + dv * lag, xi.w);
 }
 
+// Vertex i after one Jacobi pass of velocity modification (jacobi_correction).
+__device__ __forceinline__ void modified_jacobi(const StepParams& P, unsigned classes, unsigned i, const Vec4* x_in, const Vec4* v_in,
+                                                const LimitLink* limit_links, Vec4* x_out, Vec4* v_out) {
+    float lag = P.forward_euler ? 0.f : P.dt;
+    Vec3 dv = jacobi_correction(x_in, v_in, limit_links, P.n, classes, i, P.tau, P.dt, lag);
+    *v_out = with_w(xyz(v_in[i]) + dv, 0.f);
+    *x_out = with_w(xyz(x_in[i]) + dv * lag, x_in[i].w);
+}
+
 // ---- The per-stage kernels (one launch each; t1's shaders' layout). ----
 
 // Forces and the kick; forward Euler also moves x with the old v.
@@ -112,6 +121,16 @@ extern "C" __global__ void velocity_modification_class(StepParams P, unsigned co
     unsigned i = vertex_index();
     if (i >= P.n) return;
     modified(P, colour, i, x_in, v_in, limit_links, &x_out[i], &v_out[i]);
+}
+
+// One Jacobi pass of velocity modification (simulation.velocity_modification
+// = "jacobi"): each vertex the mean of its springs' corrections from the
+// pass's start, so every vertex at once, one launch a pass.
+extern "C" __global__ void velocity_modification_jacobi(StepParams P, unsigned classes, const Vec4* __restrict__ x_in, const Vec4* __restrict__ v_in,
+                                                        Vec4* __restrict__ x_out, Vec4* __restrict__ v_out, const LimitLink* __restrict__ limit_links) {
+    unsigned i = vertex_index();
+    if (i >= P.n) return;
+    modified_jacobi(P, classes, i, x_in, v_in, limit_links, &x_out[i], &v_out[i]);
 }
 
 // Seams (shaders/seams.wgsl): hold gives closed seams their one velocity;
@@ -254,6 +273,15 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
                 }
             } else if (op == OP_LIMIT_CLASS) {
                 EACH_VERTEX modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
+                __syncthreads();
+                EACH_VERTEX {
+                    sx[i] = ax[k];
+                    sv[i] = av[k];
+                }
+                __syncthreads();
+            } else if (op == OP_LIMIT_JACOBI) {
+                // The op's upper bits: the model's colour classes (src/cuda/cloth.rs, device_op_codes).
+                EACH_VERTEX modified_jacobi(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
                 __syncthreads();
                 EACH_VERTEX {
                     sx[i] = ax[k];

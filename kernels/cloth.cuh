@@ -22,6 +22,7 @@
 #define OP_COLLIDE 4u
 #define OP_LIMIT_CLASS 5u
 #define OP_SEAM_REJOIN 6u
+#define OP_LIMIT_JACOBI 7u
 
 struct Vec3 {
     float x, y, z;
@@ -345,6 +346,32 @@ struct LimitLink {
     unsigned other;
     float rest;  // m
 };
+
+// velocity_modification_jacobi of src/cpu/mod.rs: vertex i's correction in
+// one Jacobi pass, every spring read at the pass's start: the mean of the
+// nonzero corrections of its limited springs (one a colour class of
+// `limit_links`, class 0 its tether; a class it has none in holds a
+// self-link, which corrects nothing). `lag`: dt, or 0 for forward Euler.
+CB_HD Vec3 jacobi_correction(const Vec4* x, const Vec4* v, const LimitLink* limit_links, unsigned n, unsigned classes, unsigned i, float tau, float dt,
+                             float lag) {
+    Vec4 xi = x[i];
+    Vec3 vi = xyz(v[i]);
+    Vec3 si = xyz(xi) - vi * lag;
+    Vec3 sum = v3(0.f, 0.f, 0.f);
+    unsigned count = 0u;
+    for (unsigned c = 0u; c < classes; ++c) {
+        LimitLink l = limit_links[c * n + i];
+        Vec4 xj = x[l.other];
+        Vec3 vj = xyz(v[l.other]);
+        Vec3 sj = xyz(xj) - vj * lag;
+        Vec3 dv = c == 0u ? tether_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, tau, dt) : velocity_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, tau, dt);
+        if (dv.x != 0.f || dv.y != 0.f || dv.z != 0.f) {
+            sum = sum + dv;
+            ++count;
+        }
+    }
+    return count == 0u ? sum : sum * (1.f / (float)count);
+}
 
 // The camera box and size of the maps (their texels are separate arguments).
 struct MapParams {

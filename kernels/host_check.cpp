@@ -38,6 +38,13 @@ void cb_velocity_modification(const float* xi, const float* xj, const float* vi,
     store(r, out);
 }
 
+// Vertex i's correction in one Jacobi pass (jacobi_correction), on Vec4
+// positions and velocities and the GPU layout's limit links.
+void cb_jacobi_correction(const float* x, const float* v, const void* limit_links, unsigned n, unsigned classes, unsigned i, float tau, float dt, float lag,
+                          float* out) {
+    store(jacobi_correction((const Vec4*)x, (const Vec4*)v, (const LimitLink*)limit_links, n, classes, i, tau, dt, lag), out);
+}
+
 void cb_bounded_seam_force(const float* f, const float* v, float inv_mass, float kick, float closing_speed, float* out) {
     store(bounded_seam_force(load(f), load(v), inv_mass, kick, closing_speed), out);
 }

@@ -103,16 +103,16 @@ pub enum Stage {
     Step,
 }
 
-/// The device techniques run the paper's Gauss–Seidel velocity
-/// modification only: a Jacobi scene (`simulation.velocity_modification`)
-/// is unavailable on them, saying so, until their kernels have it (issue 45).
+/// t1's shaders run the paper's Gauss–Seidel velocity modification only: a
+/// Jacobi scene (`simulation.velocity_modification`) is unavailable there,
+/// saying so, until they have it (issue 45; the CUDA kernels have it).
 pub fn gauss_seidel_only(technique: &str, model: &crate::model::Model) -> Result<(), TechniqueError> {
     if model.sim.velocity_modification == crate::scene::VelocityModification::GaussSeidel {
         return Ok(());
     }
     Err(TechniqueError::Unavailable {
         technique: technique.into(),
-        reason: "simulation.velocity_modification = \"jacobi\" runs on the cpu reference only so far (the device kernels sweep colour classes)".into(),
+        reason: "simulation.velocity_modification = \"jacobi\" runs on the cpu reference and the CUDA techniques so far (t1's shaders sweep colour classes)".into(),
     })
 }
 

@@ -25,6 +25,18 @@ extern "C" {
         out: *mut f32,
     );
     fn cb_collision_response(v: *const f32, n: *const f32, mu: f32, resilience: f32, out: *mut f32);
+    fn cb_jacobi_correction(
+        x: *const f32,
+        v: *const f32,
+        limit_links: *const std::ffi::c_void,
+        n: u32,
+        classes: u32,
+        i: u32,
+        tau: f32,
+        dt: f32,
+        lag: f32,
+        out: *mut f32,
+    );
     fn cb_bounded_seam_force(f: *const f32, v: *const f32, inv_mass: f32, kick: f32, closing_speed: f32, out: *mut f32);
     fn cb_hold_force(x: *const f32, v: *const f32, axis: *const f32, at: f32, mass: f32, rate: f32, out: *mut f32);
     fn cb_seam(x: *const f32, vp: *const std::ffi::c_void, seam_closed: *const u32, i: u32, force: *mut f32, value: *mut f32) -> i32;
@@ -121,6 +133,51 @@ fn velocity_modification_matches_the_reference() {
         };
         // Velocity changes of up to |Δx|/dt: relative f32 tolerance of that.
         close(reference, d(out), 0.05 / dt, &format!("case {k} (tether {tether})"));
+    }
+}
+
+/// A Jacobi pass's per-vertex correction (kernels/cloth.cuh,
+/// jacobi_correction, every colour class's link of the vertex) against the
+/// reference's pass (cpu::velocity_modification_jacobi) on hang (tethers)
+/// and the T-shirt (a pattern's colouring), their springs stretched past
+/// the limit all over.
+#[test]
+fn jacobi_corrections_match_the_reference_pass() {
+    let mut r = Lcg(45);
+    for name in ["hang", "tshirt"] {
+        let mut scene = load(name);
+        scene.scene.simulation.velocity_modification = clothbench::scene::VelocityModification::Jacobi;
+        let m = Model::build(&scene).unwrap();
+        let layout = clothbench::gpu::layout::ClothLayout::build(&m).unwrap();
+        let x: Vec<DVec3> = m.initial_state().x.iter().map(|p| d(f(*p + DVec3::new(r.next(), r.next(), r.next()) * 0.006))).collect();
+        let v: Vec<DVec3> = (0..x.len()).map(|_| d(f(DVec3::new(r.next(), r.next(), r.next())))).collect();
+        let (mut xr, mut vr) = (x.clone(), v.clone());
+        assert!(clothbench::cpu::velocity_modification_jacobi(&m, &mut xr, &mut vr), "{name}: nothing to correct");
+        let x4 = clothbench::gpu::layout::positions(&x, &m);
+        let v4: Vec<[f32; 4]> = v.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect();
+        let (tau, dt) = (m.sim.tau as f32, m.sim.dt as f32);
+        let mut corrected = 0;
+        for i in 0..x.len() {
+            let mut out = [0f32; 3];
+            // SAFETY: x4 and v4 hold n Vec4s, the links classes x n.
+            unsafe {
+                cb_jacobi_correction(
+                    x4.as_ptr() as *const f32,
+                    v4.as_ptr() as *const f32,
+                    layout.limit_links.as_ptr() as *const std::ffi::c_void,
+                    x.len() as u32,
+                    m.limit_classes() as u32,
+                    i as u32,
+                    tau,
+                    dt,
+                    dt,
+                    out.as_mut_ptr(),
+                )
+            };
+            corrected += (out != [0.0; 3]) as usize;
+            close(vr[i] - v[i], d(out), 0.05 / m.sim.dt, &format!("{name}: vertex {i}"));
+        }
+        assert!(corrected > x.len() / 4, "{name}: only {corrected} of {} vertices corrected", x.len());
     }
 }
 

@@ -301,3 +301,34 @@ fn cuda_steps_launch_the_plan_on_every_shipped_scene() {
     }
     assert!(checked >= 10, "{checked} scenes");
 }
+
+/// Jacobi velocity modification (issue 45) in the CUDA kernels: on hang (no
+/// body, tethers) with its springs softened so the passes act, t2's
+/// per-stage kernels and t2-block's one launch a batch follow the cpu
+/// reference's Jacobi passes to f32 rounding over 300 steps.
+#[test]
+fn t2_runs_jacobi_passes_as_the_cpu_reference_does() {
+    if !available() {
+        return;
+    }
+    let mut scene = load("hang");
+    scene.scene.simulation.velocity_modification = clothbench::scene::VelocityModification::Jacobi;
+    scene.scene.simulation.velocity_passes = 6;
+    scene.scene.cloths.iter_mut().for_each(|c| c.stretch *= 0.05);
+    let model = Model::build(&scene).unwrap();
+    let quiet = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+    let run = |name: &str| {
+        let mut t = clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut s = model.initial_state();
+        clothbench::technique::advance_from(t.as_mut(), &model, &mut s, 300, &quiet).unwrap();
+        (s, t.device())
+    };
+    let (reference, _) = run("cpu");
+    let moved = reference.x.iter().zip(&model.rest_positions).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    for name in ["t2", "t2-block"] {
+        let (s, device) = run(name);
+        let worst = s.x.iter().zip(&reference.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+        eprintln!("{name} (jacobi) vs cpu on soft hang after 300 steps: worst {worst:.3e} m (the cloth moved up to {moved:.3} m); {device}");
+        assert!(worst < 1e-4, "{name}: {worst:e} m from the reference");
+    }
+}

@@ -159,8 +159,10 @@ pub struct CudaCloth<C: DeviceCollision> {
     step_plan: StepPlan,
     /// The ops the last encoded step launched (tests/t2.rs checks them against the plan).
     launched: Vec<StepOp>,
-    /// The plan's op codes on the device, for `block_steps`.
+    /// The plan's op codes on the device, for `block_steps` (`device_op_codes`).
     block_ops: U32s,
+    /// The model's velocity-modification colour classes (a Jacobi pass reads them all).
+    limit_classes: u32,
     clock: Option<(u64, f64)>,
     pending: Option<Pending>,
     times: StageTimes,
@@ -200,7 +202,6 @@ impl<C: DeviceCollision> CudaCloth<C> {
     /// Compiles and loads the cloth kernels on `stream`'s device, uploads
     /// the model. `collision` is `None` for a scene with nothing to collide with.
     pub fn new(name: &'static str, stream: Arc<CudaStream>, device_name: String, model: &Model, collision: Option<C>) -> Result<Self, TechniqueError> {
-        crate::technique::gauss_seidel_only(name, model)?;
         let step_plan = model.step_plan(collision.as_ref().map_or(CollisionMethod::Image, |c| c.method()));
         let failed = |message: String| TechniqueError::Failed { technique: name.into(), message };
         let kernels = ClothKernels::load(stream.context()).map_err(|e| e.for_technique(name))?;
@@ -225,7 +226,8 @@ impl<C: DeviceCollision> CudaCloth<C> {
             cur_v: 0,
             collision,
             passes: model.sim.velocity_passes,
-            block_ops: stream.clone_htod(&step_plan.op_codes()).map_err(up)?,
+            block_ops: stream.clone_htod(&device_op_codes(&step_plan, model.limit_classes() as u32)).map_err(up)?,
+            limit_classes: model.limit_classes() as u32,
             step_plan,
             launched: Vec::new(),
             clock: None,
@@ -407,12 +409,23 @@ impl<C: DeviceCollision> CudaCloth<C> {
                 k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
                 (true, true)
             }
-            StepOp::LimitJacobi { .. } => unreachable!("a Jacobi scene is refused at construction"),
+            StepOp::LimitJacobi { .. } => {
+                let (xi, xo) = pair!(self.x, c);
+                let (vi, vo) = pair!(self.v, d);
+                k.velocity_modification_jacobi(s, &p, self.limit_classes, xi, vi, xo, vo, &self.limit_links)?;
+                (true, true)
+            }
         };
         self.cur_x = if moves_x { 1 - c } else { c };
         self.cur_v = if moves_v { 1 - d } else { d };
         Ok(())
     }
+}
+
+/// The plan's op codes as `block_steps` reads them: a Jacobi pass carries
+/// the model's colour classes in its upper bits (a class op, its class).
+fn device_op_codes(plan: &StepPlan, limit_classes: u32) -> Vec<u32> {
+    plan.ops.iter().map(|op| if let StepOp::LimitJacobi { .. } = op { op.code() | (limit_classes << 8) } else { op.code() }).collect()
 }
 
 fn flat(v: Vec<[f32; 4]>) -> Vec<f32> {

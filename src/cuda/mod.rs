@@ -49,7 +49,7 @@ pub fn cloth_source() -> String {
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
 pub const CLOTH_KERNELS: &[&str] =
-    &["forces", "integrate", "collide", "velocity_modification_class", "seam_hold", "seam_close", "normals", "block_steps", "tile_step"];
+    &["forces", "integrate", "collide", "velocity_modification_class", "velocity_modification_jacobi", "seam_hold", "seam_close", "normals", "block_steps", "tile_step"];
 
 /// The BVH and ray kernels' source (kernels/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {
@@ -213,6 +213,7 @@ pub struct ClothKernels {
     integrate: CudaFunction,
     collide: CudaFunction,
     velocity_modification_class: CudaFunction,
+    velocity_modification_jacobi: CudaFunction,
     seam_hold: CudaFunction,
     seam_close: CudaFunction,
     normals: CudaFunction,
@@ -323,6 +324,7 @@ impl ClothKernels {
             integrate: f("integrate")?,
             collide: f("collide")?,
             velocity_modification_class: f("velocity_modification_class")?,
+            velocity_modification_jacobi: f("velocity_modification_jacobi")?,
             seam_hold: f("seam_hold")?,
             seam_close: f("seam_close")?,
             normals: f("normals")?,
@@ -405,6 +407,26 @@ impl ClothKernels {
         b.arg(p).arg(&colour).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
         // SAFETY: the kernel's arguments in order; limit_links holds
         // Model::limit_classes() x p.n links and colour is below that.
+        launched(unsafe { b.launch(vertex_grid(p.n)) })
+    }
+
+    /// One Jacobi pass over the model's `classes` colour classes of `limit_links`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn velocity_modification_jacobi(
+        &self,
+        s: &CudaStream,
+        p: &StepParams,
+        classes: u32,
+        x_in: &F32s,
+        v_in: &F32s,
+        x_out: &mut F32s,
+        v_out: &mut F32s,
+        limit_links: &Bytes,
+    ) -> Result<(), CudaError> {
+        let mut b = s.launch_builder(&self.velocity_modification_jacobi);
+        b.arg(p).arg(&classes).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
+        // SAFETY: the kernel's arguments in order; limit_links holds
+        // `classes` (Model::limit_classes()) x p.n links.
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 

@@ -133,6 +133,9 @@ pub fn grid(model: &Model) -> Result<TileGrid, String> {
     if model.sim.sewing_damping > 0.0 {
         return Err("simulation.sewing_damping (the tile kernels take one damping per vertex)".into());
     }
+    if model.sim.velocity_modification != crate::scene::VelocityModification::GaussSeidel {
+        return Err("simulation.velocity_modification = \"jacobi\" (the tile kernels sweep colour classes)".into());
+    }
     let uniform = |values: &[f64], what: &str| -> Result<f32, String> {
         let first = values.first().copied().unwrap_or(0.0) as f32;
         match values.iter().find(|v| **v as f32 != first) {
