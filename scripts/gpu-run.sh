@@ -72,6 +72,22 @@ part_t3() {
   part_t3runs
 }
 
+# Jacobi velocity modification on the CUDA techniques (issue 45): the t2
+# tests (its test against the reference among them), then drop-sphere benched
+# with Gauss-Seidel (GS_PASSES) and with Jacobi (JACOBI_PASSES) passes.
+part_jacobi() {
+  step "t2 tests (Jacobi against the reference among them)"
+  run_test_binary t2 ${T2_TIMEOUT:-200}; test_counts t2 | tee -a "$log"
+  sed 's/^\[simulation\]$/[simulation]\nvelocity_modification = "jacobi"/' scenes/drop-sphere.toml > scenes/.drop-sphere-jacobi.toml
+  grep -q '^velocity_modification = "jacobi"' scenes/.drop-sphere-jacobi.toml || echo "no [simulation] line to add jacobi under" | tee -a "$log"
+  for vm in gauss-seidel jacobi; do
+    local scene=drop-sphere passes=${GS_PASSES:-4}
+    [ $vm = jacobi ] && scene=scenes/.drop-sphere-jacobi.toml passes=${JACOBI_PASSES:-8}
+    step "bench drop-sphere, $vm, $passes passes"
+    timeout ${JACOBI_BENCH_TIMEOUT:-120} $B bench --scene $scene --techniques ${JACOBI_TECHNIQUES:-t2,t3} --sizes ${JACOBI_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $passes --out results/bench-$vm 2>&1 | quiet
+  done
+}
+
 # t3 on the scenes it exists for: cloth-cloth on self-fold, occlusion.
 part_t3runs() {
   step "t3 run self-fold and occlusion"
@@ -355,7 +371,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests cards multigpu sweep t2 t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests cards multigpu sweep t2 jacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results
