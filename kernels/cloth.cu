@@ -271,17 +271,12 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
                     EACH_VERTEX image_collide(P, maps, &sx[i], &sv[i]);
                     __syncthreads();
                 }
-            } else if (op == OP_LIMIT_CLASS) {
-                EACH_VERTEX modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
-                __syncthreads();
+            } else if (op == OP_LIMIT_CLASS || op == OP_LIMIT_JACOBI) {
+                // A Jacobi op's upper bits: the model's colour classes (src/cuda/cloth.rs, device_op_codes).
                 EACH_VERTEX {
-                    sx[i] = ax[k];
-                    sv[i] = av[k];
+                    if (op == OP_LIMIT_CLASS) modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
+                    else modified_jacobi(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
                 }
-                __syncthreads();
-            } else if (op == OP_LIMIT_JACOBI) {
-                // The op's upper bits: the model's colour classes (src/cuda/cloth.rs, device_op_codes).
-                EACH_VERTEX modified_jacobi(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
                 __syncthreads();
                 EACH_VERTEX {
                     sx[i] = ax[k];

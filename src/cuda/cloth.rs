@@ -406,13 +406,13 @@ impl<C: DeviceCollision> CudaCloth<C> {
             StepOp::LimitClass { class, .. } => {
                 let (xi, xo) = pair!(self.x, c);
                 let (vi, vo) = pair!(self.v, d);
-                k.velocity_modification_class(s, &p, class, xi, vi, xo, vo, &self.limit_links)?;
+                k.velocity_modification(s, &p, crate::cuda::LimitLaunch::Class(class), xi, vi, xo, vo, &self.limit_links)?;
                 (true, true)
             }
             StepOp::LimitJacobi { .. } => {
                 let (xi, xo) = pair!(self.x, c);
                 let (vi, vo) = pair!(self.v, d);
-                k.velocity_modification_jacobi(s, &p, self.limit_classes, xi, vi, xo, vo, &self.limit_links)?;
+                k.velocity_modification(s, &p, crate::cuda::LimitLaunch::Jacobi { classes: self.limit_classes }, xi, vi, xo, vo, &self.limit_links)?;
                 (true, true)
             }
         };

@@ -229,6 +229,15 @@ pub struct ClothKernels {
 /// Region cells `tile_step` takes: kernels/tile.cuh's TILE_THREADS x TILE_CELLS_PER_THREAD.
 pub const TILE_MAX_CELLS: u32 = 256 * 32;
 
+/// What one velocity-modification launch runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LimitLaunch {
+    /// One colour class of a Gauss–Seidel pass (0: the tethers).
+    Class(u32),
+    /// A Jacobi pass over the model's `classes` colour classes.
+    Jacobi { classes: u32 },
+}
+
 /// The most vertices `block_steps` takes: 4 per thread of a 1024-thread
 /// block (kernels/cloth.cu's BLOCK_VERTICES_PER_THREAD), x and v in 128 KiB
 /// of shared memory.
@@ -391,42 +400,29 @@ impl ClothKernels {
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 
+    /// One velocity-modification launch: a colour class of a Gauss–Seidel
+    /// pass, or a whole Jacobi pass over every class.
     #[allow(clippy::too_many_arguments)]
-    pub fn velocity_modification_class(
+    pub fn velocity_modification(
         &self,
         s: &CudaStream,
         p: &StepParams,
-        colour: u32,
+        pass: LimitLaunch,
         x_in: &F32s,
         v_in: &F32s,
         x_out: &mut F32s,
         v_out: &mut F32s,
         limit_links: &Bytes,
     ) -> Result<(), CudaError> {
-        let mut b = s.launch_builder(&self.velocity_modification_class);
-        b.arg(p).arg(&colour).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
-        // SAFETY: the kernel's arguments in order; limit_links holds
-        // Model::limit_classes() x p.n links and colour is below that.
-        launched(unsafe { b.launch(vertex_grid(p.n)) })
-    }
-
-    /// One Jacobi pass over the model's `classes` colour classes of `limit_links`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn velocity_modification_jacobi(
-        &self,
-        s: &CudaStream,
-        p: &StepParams,
-        classes: u32,
-        x_in: &F32s,
-        v_in: &F32s,
-        x_out: &mut F32s,
-        v_out: &mut F32s,
-        limit_links: &Bytes,
-    ) -> Result<(), CudaError> {
-        let mut b = s.launch_builder(&self.velocity_modification_jacobi);
+        let (kernel, classes) = match pass {
+            LimitLaunch::Class(colour) => (&self.velocity_modification_class, colour),
+            LimitLaunch::Jacobi { classes } => (&self.velocity_modification_jacobi, classes),
+        };
+        let mut b = s.launch_builder(kernel);
         b.arg(p).arg(&classes).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(limit_links);
-        // SAFETY: the kernel's arguments in order; limit_links holds
-        // `classes` (Model::limit_classes()) x p.n links.
+        // SAFETY: either kernel's arguments in order; limit_links holds
+        // Model::limit_classes() x p.n links, the colour below that count and
+        // a Jacobi pass's classes that count.
         launched(unsafe { b.launch(vertex_grid(p.n)) })
     }
 
