@@ -76,8 +76,8 @@ part_t3() {
 # tests (its test against the reference among them), then drop-sphere benched
 # with Gauss-Seidel (GS_PASSES) and with Jacobi (JACOBI_PASSES) passes.
 part_jacobi() {
-  step "t2 tests (Jacobi against the reference among them)"
-  run_test_binary t2 ${T2_TIMEOUT:-200}; test_counts t2 | tee -a "$log"
+  step "t2 tests (Jacobi against the reference among them; JACOBI_TEST_FILTER=jacobi for that one alone)"
+  run_test_binary t2 ${T2_TIMEOUT:-200} ${JACOBI_TEST_FILTER:-}; test_counts t2 | tee -a "$log"
   sed 's/^\[simulation\]$/[simulation]\nvelocity_modification = "jacobi"/' scenes/drop-sphere.toml > scenes/.drop-sphere-jacobi.toml
   grep -q '^velocity_modification = "jacobi"' scenes/.drop-sphere-jacobi.toml || echo "no [simulation] line to add jacobi under" | tee -a "$log"
   for vm in gauss-seidel jacobi; do
