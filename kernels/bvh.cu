@@ -78,7 +78,7 @@ extern "C" __global__ void face_normals(unsigned n, const float* __restrict__ po
 }
 
 // Linear-blend skinning of a moving human body on the device (the reference
-// is src/body/skin.rs; the maps' twin is shaders/skin.wgsl): each vertex moves
+// is src/body/skin.rs; the maps' twin is shaders/gpu/skin.wgsl): each vertex moves
 // by the weighted sum of its joints' 3x4 transforms (rows, world space). Its
 // velocity over the step is (new - old) * inv_dt, old being what pos held, so
 // neither positions nor velocities cross the bus; only the joints do.

@@ -115,7 +115,7 @@ extern "C" __global__ void collide(StepParams P, MapParams M, const float* __res
 }
 
 // One colour class of a Gauss-Seidel velocity-modification pass (class 0:
-// tethers to pins), on the end-of-step state (shaders/velocity_modification.wgsl).
+// tethers to pins), on the end-of-step state (shaders/wgpu_image/velocity_modification.wgsl).
 extern "C" __global__ void velocity_modification_class(StepParams P, unsigned colour, const Vec4* __restrict__ x_in, const Vec4* __restrict__ v_in,
                                                        Vec4* __restrict__ x_out, Vec4* __restrict__ v_out, const LimitLink* __restrict__ limit_links) {
     unsigned i = vertex_index();
@@ -133,7 +133,7 @@ extern "C" __global__ void velocity_modification_jacobi(StepParams P, unsigned c
     modified_jacobi(P, classes, i, x_in, v_in, limit_links, &x_out[i], &v_out[i]);
 }
 
-// Seams (shaders/seams.wgsl): hold gives closed seams their one velocity;
+// Seams (shaders/wgpu_image/seams.wgsl): hold gives closed seams their one velocity;
 // close closes seams within their tolerance; rejoin re-merges closed ones.
 extern "C" __global__ void seam_hold(StepParams P, const Vec4* __restrict__ v_in, Vec4* __restrict__ v_out, const VertexParams* __restrict__ vp,
                                      const unsigned* __restrict__ seam_closed) {

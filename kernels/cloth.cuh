@@ -2,7 +2,7 @@
 // written once: the kernels in cloth.cu call it on the device, and the tests
 // compile it for the CPU with a C++ compiler (kernels/host_check.cpp) and
 // compare it with the Rust reference (src/model.rs, src/collision/image.rs),
-// as shaders/common.wgsl mirrors it for t1. f32 throughout.
+// as shaders/wgpu_image/common.wgsl mirrors it for t1. f32 throughout.
 #pragma once
 
 #if defined(__CUDACC__)
@@ -196,7 +196,7 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset, float
 
 // ---- Layouts the host fills (src/cuda.rs, src/gpu/layout.rs) ----
 
-// Step parameters, as t1's Params (shaders/common.wgsl).
+// Step parameters, as t1's Params (shaders/wgpu_image/common.wgsl).
 struct StepParams {
     Vec3 gravity;        // m/s^2
     float dt;            // s
@@ -268,7 +268,7 @@ struct VertexParams {
     float hold_x, hold_y, hold_z, hold_at;  // a held vertex's unit axis and where along it it is held (m); zero axis: not held
 };
 
-// ---- Seams (src/cpu/seams.rs; shaders/common.wgsl mirrors them). A weld
+// ---- Seams (src/cpu/seams.rs; shaders/wgpu_image/common.wgsl mirrors them). A weld
 // group's members form a ring (seam_a) from its root (seam_b) in ascending
 // order: every member sums from the root, so all get the same bits. ----
 

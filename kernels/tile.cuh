@@ -1,5 +1,5 @@
 // The tile-resident step of a plain grid piece for the CUDA techniques
-// (t2's `t2-tile` ablations), as shaders/tile_step.wgsl is t1's: a block
+// (t2's `t2-tile` ablations), as shaders/wgpu_image/tile_step.wgsl is t1's: a block
 // loads a tile of the piece with a halo into shared memory, runs its part of
 // the step there (the head: forces on implicit grid springs, integration,
 // image collision and response; then velocity-modification passes) and
@@ -25,7 +25,7 @@
 // regions of up to 256 x 32 = 8192 cells (side 90).
 #define TILE_CELLS_PER_THREAD 32
 
-// src/gpu/tile.rs's TileGrid (shaders/tile_step.wgsl's).
+// src/gpu/tile.rs's TileGrid (shaders/wgpu_image/tile_step.wgsl's).
 struct TileGrid {
     unsigned m, n, first, tiles_u;  // grid size along u and v, first vertex
     float rest_stretch, rest_shear, rest_bend, rest_pad;  // m
@@ -130,7 +130,7 @@ CB_HD bool tile_move(const StepParams& P, const ImageMaps* maps, TileRegion& r, 
 
 // Colour class `colour` (src/model.rs's numbering) of the grid's stretch
 // and shear springs at (u, v): whether (u, v) is its spring's first end, and
-// the offset to the other (shaders/tile_step.wgsl's class_spring).
+// the offset to the other (shaders/wgpu_image/tile_step.wgsl's class_spring).
 CB_HD bool tile_class_spring(const TileGrid& g, unsigned colour, int u, int v, int* du, int* dv, float* rest) {
     bool odd_class = colour % 2u == 0u;
     int parity;

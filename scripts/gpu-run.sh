@@ -186,7 +186,7 @@ part_accuracy() {
   timeout 200 $B accuracy --techniques ${ACCURACY_TECHNIQUES:-cpu,t1,t2,t3} --duration 0.3 --out results/accuracy 2>&1 | quiet -e '^accuracy '
 }
 
-# Issue 26's figures: the walking human (skinned on the device: shaders/skin.wgsl
+# Issue 26's figures: the walking human (skinned on the device: shaders/gpu/skin.wgsl
 # for t1/t2's maps, skin_body for t3's BVH) beside the same body standing, per
 # step and per stage (maps = skinning + render; body_bvh = skinning + refit),
 # at 64x64 and 256x256 cloths; the occlusion case on the real body per technique.

@@ -483,7 +483,7 @@ fn t1_shows_the_same_occlusion_misjudgements_as_the_cpu_image_method() {
 #[test]
 fn t1_maps_match_the_cpu_maps_up_to_edge_pixels() {
     let Some(g) = gpu() else { return };
-    // human-walk: skinned on the device from the joints alone (shaders/skin.wgsl), at a pose mid-stride.
+    // human-walk: skinned on the device from the joints alone (shaders/gpu/skin.wgsl), at a pose mid-stride.
     for (scene, time) in [("drop-sphere", 0.0), ("occlusion", 0.0), ("human-walk", 0.4)] {
         let model = Model::build(&load(scene)).unwrap();
         let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();

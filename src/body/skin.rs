@@ -1,5 +1,5 @@
 //! Linear-blend skinning in f64: the reference the GPU skinning kernels
-//! (shaders/skin.wgsl, kernels/skin.cu) are checked against.
+//! (shaders/gpu/skin.wgsl, kernels/skin.cu) are checked against.
 //!
 //! Convention (that of BVH files): each joint's rest frame is aligned with
 //! the world axes at its head; a joint's local rotation turns everything

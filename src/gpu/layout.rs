@@ -1,5 +1,5 @@
 //! The cloth as the GPU techniques hold it (t1's WGSL and the CUDA kernels
-//! read the same layouts; see shaders/common.wgsl and kernels/cloth.cu):
+//! read the same layouts; see shaders/wgpu_image/common.wgsl and kernels/cloth.cu):
 //! per-vertex parameters, slot-major spring links, colour-major
 //! velocity-modification links, triangle adjacency for normals, positions
 //! with the inverse mass in w.
@@ -85,7 +85,7 @@ pub fn colour_links(model: &Model) -> Vec<LimitLink> {
     out
 }
 
-/// Vertex i's links, slot-major: slot s at s * n + i (see shaders/common.wgsl),
+/// Vertex i's links, slot-major: slot s at s * n + i (see shaders/wgpu_image/common.wgsl),
 /// so a warp's threads read adjacent links; `pad(i)` fills the slots vertex i
 /// has no link for. Measured on an H100 with per-vertex segments instead
 /// (CSR), forces ran at 2.9x its bandwidth floor at 1024x1024.

@@ -138,7 +138,7 @@ const VELOCITY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
 fn render_pipeline(device: &wgpu::Device, camera_layout: &wgpu::BindGroupLayout) -> wgpu::RenderPipeline {
     let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("maps"),
-        source: wgpu::ShaderSource::Wgsl(concat!(include_str!("../../shaders/camera.wgsl"), "\n", include_str!("../../shaders/maps.wgsl")).into()),
+        source: wgpu::ShaderSource::Wgsl([super::shaders::CAMERA, super::shaders::MAPS].join("\n").into()),
     });
     let layout =
         device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("maps"), bind_group_layouts: &[Some(camera_layout)], immediate_size: 0 });

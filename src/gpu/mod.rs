@@ -5,6 +5,7 @@ pub mod card;
 pub mod external;
 pub mod layout;
 pub mod maps;
+pub mod shaders;
 pub mod skin;
 pub mod tile;
 
@@ -285,7 +286,7 @@ pub struct StreamBandwidth {
 }
 
 impl GpuContext {
-    /// Times a streaming copy (shaders/stream_copy.wgsl) over two buffers of
+    /// Times a streaming copy (shaders/gpu/stream_copy.wgsl) over two buffers of
     /// up to 64 MiB (the adapter's binding limit permitting), best of five
     /// submissions of many dispatches each, so submit overhead is amortised.
     pub fn stream_bandwidth(&self) -> Result<StreamBandwidth, GpuError> {
@@ -307,7 +308,7 @@ impl GpuContext {
         });
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("stream_copy"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/stream_copy.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(shaders::STREAM_COPY.into()),
         });
         let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("stream_copy"),

@@ -1,4 +1,4 @@
-//! Skinning the body on the device (shaders/skin.wgsl) for the maps: a
+//! Skinning the body on the device (shaders/gpu/skin.wgsl) for the maps: a
 //! moving human body's maps are remade each step from the joints'
 //! transforms alone (163 x 48 bytes), not its 13,380 vertices. The reference
 //! is `body::skin`.
@@ -59,7 +59,7 @@ impl Skinner {
         let params = storage("skin params", bytemuck::cast_slice(&[n, groups.0 * 64, joint_count, 0]), wgpu::BufferUsages::UNIFORM);
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("skin"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/skin.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(super::shaders::SKIN.into()),
         });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("skin"),

@@ -1,4 +1,4 @@
-//! The tile-resident step's plan, shared by t1 (shaders/tile_step.wgsl) and
+//! The tile-resident step's plan, shared by t1 (shaders/wgpu_image/tile_step.wgsl) and
 //! t2 (kernels/tile.cuh): a batched step of a plain grid piece in one
 //! dispatch per few velocity-modification passes, each reading and writing
 //! x and v once, the springs implicit.
@@ -15,7 +15,7 @@
 
 use crate::model::{Model, SpringKind};
 
-/// Threads per workgroup or block (shaders/tile_step.wgsl's `THREADS`, kernels/tile.cuh's TILE_THREADS).
+/// Threads per workgroup or block (shaders/wgpu_image/tile_step.wgsl's `THREADS`, kernels/tile.cuh's TILE_THREADS).
 pub const THREADS: u32 = 256;
 /// Bytes of workgroup memory per region cell: x and v as vec4<f32>.
 const CELL_BYTES: u32 = 32;
@@ -59,7 +59,7 @@ impl TileShape {
     }
 }
 
-/// The grid a tile-resident step needs, as shaders/tile_step.wgsl's and
+/// The grid a tile-resident step needs, as shaders/wgpu_image/tile_step.wgsl's and
 /// kernels/tile.cuh's `TileGrid`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]

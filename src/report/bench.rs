@@ -415,7 +415,7 @@ fn bench_notes(opts: &BenchOptions, base: &LoadedScene, bandwidth: Option<&Resul
     }
     match bandwidth {
         Some(Ok(b)) => {
-            let _ = writeln!(csv, "# measured stream-copy bandwidth on this GPU: {:.1} GB/s (read + write, {} MiB buffers, shaders/stream_copy.wgsl); floor_ms = bytes per step / that bandwidth", b.bytes_per_s / 1e9, b.buffer_bytes >> 20);
+            let _ = writeln!(csv, "# measured stream-copy bandwidth on this GPU: {:.1} GB/s (read + write, {} MiB buffers, shaders/gpu/stream_copy.wgsl); floor_ms = bytes per step / that bandwidth", b.bytes_per_s / 1e9, b.buffer_bytes >> 20);
         }
         Some(Err(e)) => {
             let _ = writeln!(csv, "# stream-copy bandwidth not measured: {e}");

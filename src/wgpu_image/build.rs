@@ -14,11 +14,11 @@ fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::Buffer
     })
 }
 
-/// The cloth's buffers and parameters, bound as shaders/common.wgsl declares them.
+/// The cloth's buffers and parameters, bound as shaders/wgpu_image/common.wgsl declares them.
 struct ClothBuffers {
     x: [wgpu::Buffer; 2],
     v: [wgpu::Buffer; 2],
-    /// The others, by binding (shaders/common.wgsl).
+    /// The others, by binding (shaders/wgpu_image/common.wgsl).
     bound: Vec<(u32, wgpu::Buffer)>,
     seam_closed: wgpu::Buffer,
     reported: wgpu::Buffer,
@@ -77,7 +77,7 @@ impl ClothBuffers {
         let seam_closed = b("seam closed", bytemuck::cast_slice(&vec![0u32; n]));
         let reported = b("reported", bytemuck::cast_slice(&vec![0u32; n]));
         let pre = b("pre-response positions", bytemuck::cast_slice(&zero4));
-        // Bindings as in shaders/common.wgsl (6 and 15, once CSR offsets, are free).
+        // Bindings as in shaders/wgpu_image/common.wgsl (6 and 15, once CSR offsets, are free).
         let bound = vec![
             (5, b("vertex params", bytemuck::cast_slice(&layout.vertex_params))),
             (7, b("links", bytemuck::cast_slice(&layout.links))),
@@ -160,7 +160,7 @@ impl Layouts {
             ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
             count: None,
         };
-        // 17: the grid of the tile-resident step (shaders/tile_step.wgsl).
+        // 17: the grid of the tile-resident step (shaders/wgpu_image/tile_step.wgsl).
         let mut entries = vec![buffer_entry(0, wgpu::BufferBindingType::Uniform), buffer_entry(17, wgpu::BufferBindingType::Uniform)];
         let read_only = [1, 2, 5, 7, 12, 13, 14, 16];
         for binding in [1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12, 13, 14, 16] {
@@ -208,13 +208,13 @@ impl Pipelines {
         };
         let [cloth, collide_layout] = &layouts.pipelines;
         let pipeline = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout| pipeline_with(m, entry, layout, None);
-        let seams = module("seams", include_str!("../../shaders/seams.wgsl"));
-        let vm = module("velocity_modification", include_str!("../../shaders/velocity_modification.wgsl"));
-        let integrate_src = include_str!("../../shaders/integrate.wgsl");
+        let seams = module("seams", shaders::SEAMS);
+        let vm = module("velocity_modification", shaders::VELOCITY_MODIFICATION);
+        let integrate_src = shaders::INTEGRATE;
         // Collision is compiled after integration, for the fused kernel.
-        let collide = module("collision_image", &[integrate_src, include_str!("../../shaders/collision_image.wgsl")].join("\n"));
+        let collide = module("collision_image", &[integrate_src, shaders::COLLISION_IMAGE].join("\n"));
         Pipelines {
-            forces: pipeline(&module("forces", include_str!("../../shaders/forces.wgsl")), "main", cloth),
+            forces: pipeline(&module("forces", shaders::FORCES), "main", cloth),
             velocity_modification: (0..model.limit_classes()).map(|c| pipeline_with(&vm, "main", cloth, Some(c))).collect(),
             integrate: pipeline(&module("integrate", integrate_src), "integrate", cloth),
             seam_hold: pipeline(&seams, "hold", cloth),
@@ -222,7 +222,7 @@ impl Pipelines {
             seam_rejoin: pipeline(&seams, "rejoin", cloth),
             collide: pipeline(&collide, "collide", collide_layout),
             integrate_and_collide: pipeline(&collide, "integrate_and_collide", collide_layout),
-            normals: pipeline(&module("normals", include_str!("../../shaders/normals.wgsl")), "main", cloth),
+            normals: pipeline(&module("normals", shaders::NORMALS), "main", cloth),
         }
     }
 }

@@ -7,6 +7,7 @@
 
 mod build;
 mod readback;
+mod shaders;
 pub mod tile;
 mod traffic;
 use crate::collision::image::DepthNormalMaps;
@@ -24,7 +25,7 @@ use std::time::Instant;
 pub use traffic::bytes_per_vertex_step;
 use wgpu::util::DeviceExt;
 
-const COMMON: &str = concat!(include_str!("../../shaders/common.wgsl"), "\n", include_str!("../../shaders/camera.wgsl"));
+const COMMON: &str = shaders::PRELUDE;
 const WORKGROUP: u32 = 64;
 
 /// Stages with their own GPU timestamps (a pair of query slots each, in this order).
@@ -403,7 +404,7 @@ impl WgpuTechnique {
         p.extra[0] = model.sewing_damping_at_step(step) as f32;
         p.extra[3] = model.hold_rate_at_step(step) as f32;
         p.coeffs[3] = kick as f32;
-        // shaders/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
+        // shaders/wgpu_image/common.wgsl's kicked_velocity takes this share of the damping at the new velocity (f32 bits).
         p.slots[3] = (crate::model::vertex_update::damping_theta(model.sim.integrator, step) as f32).to_bits();
         p.counts[1] = has_maps as u32;
         p.counts[2] = write_pre as u32;

@@ -3,7 +3,7 @@
 
 pub use crate::gpu::tile::*;
 
-use super::{Fusion, WgpuTechnique, COMMON};
+use super::{shaders, Fusion, WgpuTechnique, COMMON};
 use crate::model::Model;
 use crate::technique::TechniqueError;
 
@@ -48,7 +48,7 @@ impl WgpuTechnique {
         }
         let with_maps = self.maps.is_some();
         let shared =
-            [COMMON, include_str!("../../shaders/integrate.wgsl"), if with_maps { include_str!("../../shaders/collision_image.wgsl") } else { "" }].join("\n");
+            [COMMON, shaders::INTEGRATE, if with_maps { shaders::COLLISION_IMAGE } else { "" }].join("\n");
         let layout = &self.pipeline_layouts[with_maps as usize];
         let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
@@ -88,7 +88,7 @@ impl WgpuTechnique {
 }
 
 /// The WGSL of one dispatch: its constants and collision hook, then the
-/// shared sources and shaders/tile_step.wgsl.
+/// shared sources and shaders/wgpu_image/tile_step.wgsl.
 pub fn source(tile: u32, steps: u32, d: TileDispatch, classes: std::ops::Range<u32>, with_maps: bool, shared: &str) -> String {
     let side = tile + 2 * d.halo;
     let per_thread = (side * side).div_ceil(THREADS);
@@ -104,11 +104,11 @@ pub fn source(tile: u32, steps: u32, d: TileDispatch, classes: std::ops::Range<u
         d.passes,
         classes.start,
         classes.end,
-        include_str!("../../shaders/tile_step.wgsl")
+        shaders::TILE_STEP
     )
 }
 
-/// The ops one dispatch of shaders/tile_step.wgsl performs, in order, read
+/// The ops one dispatch of shaders/wgpu_image/tile_step.wgsl performs, in order, read
 /// from the shader itself: its `// TILE_OP(...)` marks (kernels/tile.cuh's
 /// `TILE_OP`, whose host build logs what it runs), each where the shader
 /// does that op, expanded by the construct it stands in: `if (HEAD)`, the
@@ -116,7 +116,7 @@ pub fn source(tile: u32, steps: u32, d: TileDispatch, classes: std::ops::Range<u
 /// A test holds the concatenation over a step's dispatches against the
 /// step plan, as tests/cuda_tile.rs holds the CUDA kernel's.
 pub fn shader_ops(d: TileDispatch, classes: std::ops::Range<u32>, with_maps: bool) -> Result<Vec<u32>, String> {
-    shader_ops_of(include_str!("../../shaders/tile_step.wgsl"), d, classes, with_maps)
+    shader_ops_of(shaders::TILE_STEP, d, classes, with_maps)
 }
 
 /// [`shader_ops`] of the shader text `wgsl`.
@@ -216,7 +216,7 @@ mod tests {
 
     #[test]
     fn a_mark_moved_out_of_its_construct_or_reordered_is_seen() {
-        let wgsl = include_str!("../../shaders/tile_step.wgsl");
+        let wgsl = shaders::TILE_STEP;
         let swapped = wgsl
             .replace("// TILE_OP(OP_KICK)", "// TILE_OP(OP_TMP)")
             .replace("// TILE_OP(OP_DRIFT)", "// TILE_OP(OP_KICK)")

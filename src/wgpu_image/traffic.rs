@@ -7,7 +7,7 @@ use crate::model::Model;
 /// Bytes one step of t1 must move per vertex between GPU memory and the
 /// chip (the bandwidth floor's numerator): every buffer a kernel reads or
 /// writes, once per kernel. A neighbour's position is not counted again: on a
-/// grid it is a cache hit. Layouts as in shaders/common.wgsl. Batched steps
+/// grid it is a cache hit. Layouts as in shaders/wgpu_image/common.wgsl. Batched steps
 /// (no pre-response positions written), with the kernels `fusion` shares
 /// (on scenes with a body and without seams; see t1::Fusion). With seams,
 /// t1 fuses nothing and runs its three seam kernels.
