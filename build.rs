@@ -18,18 +18,20 @@ fn main() {
     let long = rev.map_or_else(|| format!("{version} (git revision unknown)"), |rev| format!("{version} ({rev})"));
     println!("cargo:rustc-env=CLOTHBENCH_VERSION={long}");
 
-    // The CUDA kernels' arithmetic (kernels/cloth.cuh) compiled for the CPU
+    // The CUDA kernels' arithmetic (kernels/cloth/cloth.cuh) compiled for the CPU
     // behind a C ABI, for tests/cuda_arithmetic.rs to compare with the Rust
     // reference. Linked into the library's archive; only the tests call it.
-    println!("cargo:rerun-if-changed=kernels/cloth.cuh");
-    println!("cargo:rerun-if-changed=kernels/bvh.cuh");
-    println!("cargo:rerun-if-changed=kernels/rays.cuh");
-    println!("cargo:rerun-if-changed=kernels/tile.cuh");
-    println!("cargo:rerun-if-changed=kernels/skin.cuh");
+    println!("cargo:rerun-if-changed=kernels/cloth/cloth.cuh");
+    println!("cargo:rerun-if-changed=kernels/bvh/bvh.cuh");
+    println!("cargo:rerun-if-changed=kernels/bvh/rays.cuh");
+    println!("cargo:rerun-if-changed=kernels/cloth/tile.cuh");
+    println!("cargo:rerun-if-changed=kernels/bvh/skin.cuh");
     println!("cargo:rerun-if-changed=kernels/host_check.cpp");
     cc::Build::new()
         .cpp(true)
         .file("kernels/host_check.cpp")
+        .include("kernels/cloth")
+        .include("kernels/bvh")
         .flag_if_supported("-std=c++17")
         .flag_if_supported("-ffp-contract=off")
         .warnings(true)

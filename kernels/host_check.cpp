@@ -82,7 +82,7 @@ int cb_image_contact(const float* front_depth, const float* back_depth, const un
 }
 }
 
-// ---- kernels/tile.cuh on the CPU: a dispatch's tiles one after another,
+// ---- kernels/cloth/tile.cuh on the CPU: a dispatch's tiles one after another,
 // each stage over every cell of the region in turn ----
 #include <vector>
 
@@ -132,7 +132,7 @@ unsigned cb_tile_ops_take(unsigned* out, unsigned capacity) {
 }
 }
 
-// ---- kernels/bvh.cuh and rays.cuh on the CPU ----
+// ---- kernels/bvh/bvh.cuh and rays.cuh on the CPU ----
 #include "rays.cuh"
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-//! The per-vertex arithmetic the CUDA kernels run (kernels/cloth.cuh),
+//! The per-vertex arithmetic the CUDA kernels run (kernels/cloth/cloth.cuh),
 //! compiled for the CPU by build.rs, against the Rust reference on the
 //! shipped scenes: f32 against f64, so within f32 tolerance.
 mod common;
@@ -136,7 +136,7 @@ fn velocity_modification_matches_the_reference() {
     }
 }
 
-/// A Jacobi pass's per-vertex correction (kernels/cloth.cuh,
+/// A Jacobi pass's per-vertex correction (kernels/cloth/cloth.cuh,
 /// jacobi_correction, every colour class's link of the vertex) against the
 /// reference's pass (cpu::velocity_modification_jacobi) on hang (tethers)
 /// and the T-shirt (a pattern's colouring), their springs stretched past
@@ -181,7 +181,7 @@ fn jacobi_corrections_match_the_reference_pass() {
     }
 }
 
-/// The open seam's bounded pull (kernels/cloth.cuh) against the reference,
+/// The open seam's bounded pull (kernels/cloth/cloth.cuh) against the reference,
 /// over pulls from far below to far above the bound and vertices moving with
 /// and against them (some already faster than the bound: no pull at all).
 #[test]
@@ -251,7 +251,7 @@ fn unequal() -> String {
     format!("description = \"two strips sewn 13 vertices to 11\"\n[simulation]\ndt = 0.001\nsteps = 10\n{a}{b}{seam}")
 }
 
-/// The seams' force, closed value and closing test (kernels/cloth.cuh) on
+/// The seams' force, closed value and closing test (kernels/cloth/cloth.cuh) on
 /// the T-shirt's weld groups (junctions of three and four), the skirt's
 /// (pinned ends) and a strip sewn 13 to 11 (slides), against the reference,
 /// at positions pulled part-way together so that some groups close and some do not.
@@ -408,7 +408,7 @@ fn image_contacts_match_the_reference_maps_test() {
 }
 
 /// The structs the host fills have the kernels' layout (sizes and offsets
-/// as the C++ compiler lays out kernels/cloth.cuh).
+/// as the C++ compiler lays out kernels/cloth/cloth.cuh).
 #[test]
 fn host_structs_have_the_kernels_layout() {
     let mut c = [0u32; 8];
@@ -431,7 +431,7 @@ extern "C" {
     fn cb_skin_vertex(rest: *const f32, influences: *const u32, joints: *const f32, out: *mut f32);
 }
 
-/// t3's skinning of the walking body (kernels/skin.cuh, run by bvh.cu's
+/// t3's skinning of the walking body (kernels/bvh/skin.cuh, run by bvh.cu's
 /// skin_body) against the f64 reference, mid-stride: every vertex within f32 rounding.
 #[test]
 fn cuda_skinning_matches_the_reference_on_the_walking_body() {

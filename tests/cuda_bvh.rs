@@ -1,4 +1,4 @@
-//! t3's BVH arithmetic (kernels/bvh.cuh) compiled for the CPU by build.rs:
+//! t3's BVH arithmetic (kernels/bvh/bvh.cuh) compiled for the CPU by build.rs:
 //! the tree Karras's construction and the refit make, the traversal against
 //! brute force over the same watertight ray-triangle test, and that test on
 //! rays through shared edges and vertices, parallel and degenerate cases.

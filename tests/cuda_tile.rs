@@ -1,4 +1,4 @@
-//! The CUDA tile-resident step (kernels/tile.cuh's `tile_dispatch`, the
+//! The CUDA tile-resident step (kernels/cloth/tile.cuh's `tile_dispatch`, the
 //! sequence of stages the `tile_step` kernel runs), compiled for the CPU by
 //! build.rs and run tile after tile, against one step of the f64 reference
 //! from the same state: f32 against f64, within f32 rounding; and a halo

@@ -127,14 +127,14 @@ fn t1_gpu() -> Option<Arc<clothbench::gpu::GpuContext>> {
     }
 }
 
-/// The block-resident kernel reads the plan as op codes: kernels/cloth.cuh's
+/// The block-resident kernel reads the plan as op codes: kernels/cloth/cloth.cuh's
 /// OP_* values are the plan's (StepOp::code), so a kind renumbered on one
 /// side only fails here.
 #[test]
 fn the_block_kernels_op_codes_are_the_plans() {
-    let source = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth.cuh")).unwrap();
+    let source = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth/cloth.cuh")).unwrap();
     let defined = |name: &str| -> u32 {
-        let line = source.lines().find(|l| l.starts_with(&format!("#define {name} "))).unwrap_or_else(|| panic!("kernels/cloth.cuh defines no {name}"));
+        let line = source.lines().find(|l| l.starts_with(&format!("#define {name} "))).unwrap_or_else(|| panic!("kernels/cloth/cloth.cuh defines no {name}"));
         line.split_whitespace().nth(2).unwrap().trim_end_matches('u').parse().unwrap()
     };
     let kinds =
@@ -143,7 +143,7 @@ fn the_block_kernels_op_codes_are_the_plans() {
         assert_eq!(defined(op.code_name()), op.code() & 0xff, "{op:?}");
     }
     assert_eq!(StepOp::LimitClass { pass: 3, class: 7 }.code(), 5 | 7 << 8);
-    let kernel = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth.cu")).unwrap();
+    let kernel = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kernels/cloth/cloth.cu")).unwrap();
     assert!(kernel.contains("const unsigned* __restrict__ ops"), "block_steps takes the plan as an op array");
 }
 

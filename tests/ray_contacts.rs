@@ -1,4 +1,4 @@
-//! t3's per-vertex detection (kernels/rays.cuh, the very code its
+//! t3's per-vertex detection (kernels/bvh/rays.cuh, the very code its
 //! `ray_contacts` kernel runs) compiled for the CPU by build.rs, against the
 //! f64 reference `collision::rays::detect` on the same inputs: the states
 //! of the scenes t3 is judged on, at steps with contacts, and vertices put
@@ -426,7 +426,7 @@ fn run_with_detection(model: &Model, steps: u64, detect: impl Fn(&Control, &[DVe
 }
 
 /// Issue 37's t3 finding without a GPU: whole runs of self-fold where every
-/// step's detection is the kernels' own f32 header (kernels/rays.cuh; the
+/// step's detection is the kernels' own f32 header (kernels/bvh/rays.cuh; the
 /// rest of the step the f64 reference's), beside the same runs with the
 /// reference's f64 detection. The reference itself lets the landed fold
 /// through at step 465 (a vertex within the offset of a triangle other than

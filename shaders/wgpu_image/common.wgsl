@@ -115,7 +115,7 @@ fn collision_response(v: vec3<f32>, n: vec3<f32>, mu: f32, resilience: f32) -> v
     return tangential * keep - n * (vn * resilience);
 }
 
-// ---- Seams (kernels/cloth.cuh has the same, src/cpu/seams.rs the
+// ---- Seams (kernels/cloth/cloth.cuh has the same, src/cpu/seams.rs the
 // reference). A weld group's members form a ring (seam_a) from its root
 // (seam_b) in ascending order: every member sums from the root. ----
 
@@ -168,7 +168,7 @@ fn seam_value(i: u32, positions: bool) -> vec3<f32> {
     return weld_mean(i, positions);
 }
 
-// Whether vertex i's open seam closes at x_in (kernels/cloth.cuh,
+// Whether vertex i's open seam closes at x_in (kernels/cloth/cloth.cuh,
 // seam_within_tolerance: a slide also once both its segment's ends weld).
 fn seam_within_tolerance(i: u32) -> bool {
     if (!is_slide(i)) {

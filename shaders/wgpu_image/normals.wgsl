@@ -1,6 +1,6 @@
 // Cloth vertex normals: area-weighted sum over the vertex's triangles
 // (gather); a closed weld group's members share one, over all their
-// triangles, summed from the root (kernels/cloth.cu, normals).
+// triangles, summed from the root (kernels/cloth/cloth.cu, normals).
 
 fn normal_sum(i: u32) -> vec3<f32> {
     var n = vec3<f32>(0.0);

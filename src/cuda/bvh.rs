@@ -1,4 +1,4 @@
-//! t3's BVH and ray kernels (kernels/bvh.cu) with one typed, safe method
+//! t3's BVH and ray kernels (kernels/bvh/bvh.cu) with one typed, safe method
 //! per kernel, and a linear BVH on the device built from them: Morton codes,
 //! bitonic sort, Karras's hierarchy, bottom-up refit.
 
@@ -8,7 +8,7 @@ use super::{launched, vertex_grid, StepParams};
 use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
 use std::sync::Arc;
 
-/// kernels/bvh.cuh's `Box3`, m.
+/// kernels/bvh/bvh.cuh's `Box3`, m.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Box3 {
@@ -30,7 +30,7 @@ impl Box3 {
     }
 }
 
-/// kernels/rays.cuh's `RayParams` (same order, 4-byte fields).
+/// kernels/bvh/rays.cuh's `RayParams` (same order, 4-byte fields).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RayParams {
@@ -52,7 +52,7 @@ unsafe impl cudarc::driver::DeviceRepr for RayParams {}
 /// Floats per `BvhNode` (4 ints, a Box3).
 pub const NODE_FLOATS: usize = 10;
 
-/// Counters `ray_contacts` keeps per step (kernels/bvh.cu's COUNT_*).
+/// Counters `ray_contacts` keeps per step (kernels/bvh/bvh.cu's COUNT_*).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RayCounts {
     pub body: u32,
@@ -187,7 +187,7 @@ impl BvhKernels {
     }
 }
 
-/// A linear BVH over triangles on the device (kernels/bvh.cuh's layout:
+/// A linear BVH over triangles on the device (kernels/bvh/bvh.cuh's layout:
 /// internal nodes 0..n-1, leaves after).
 pub struct DeviceBvh {
     /// Triangles.

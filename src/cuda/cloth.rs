@@ -5,7 +5,7 @@
 //! It owns the cloth's device state (positions with 1/m in w, velocities,
 //! ping-pong pairs of each), runs forces, seams, integration, the collision
 //! stage, velocity modification and the seams' rejoining, one kernel per
-//! stage (kernels/cloth.cu), times stages with CUDA events on readback steps,
+//! stage (kernels/cloth/cloth.cu), times stages with CUDA events on readback steps,
 //! and batches quiet steps into CUDA graphs.
 
 mod tile;

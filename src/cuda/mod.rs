@@ -12,11 +12,11 @@ pub use error::CudaError;
 
 /// The kernels' headers, by the name they are included as.
 const HEADERS: &[(&str, &str)] = &[
-    ("cloth.cuh", include_str!("../../kernels/cloth.cuh")),
-    ("tile.cuh", include_str!("../../kernels/tile.cuh")),
-    ("bvh.cuh", include_str!("../../kernels/bvh.cuh")),
-    ("rays.cuh", include_str!("../../kernels/rays.cuh")),
-    ("skin.cuh", include_str!("../../kernels/skin.cuh")),
+    ("cloth.cuh", include_str!("../../kernels/cloth/cloth.cuh")),
+    ("tile.cuh", include_str!("../../kernels/cloth/tile.cuh")),
+    ("bvh.cuh", include_str!("../../kernels/bvh/bvh.cuh")),
+    ("rays.cuh", include_str!("../../kernels/bvh/rays.cuh")),
+    ("skin.cuh", include_str!("../../kernels/bvh/skin.cuh")),
 ];
 
 /// `source` with its `#include "X.cuh"` lines replaced by the headers, each
@@ -41,19 +41,19 @@ fn inline_headers(source: &str, done: &mut Vec<&'static str>) -> String {
     out
 }
 
-/// The cloth kernels' source as NVRTC compiles it: kernels/cloth.cu with
-/// kernels/cloth.cuh inlined.
+/// The cloth kernels' source as NVRTC compiles it: kernels/cloth/cloth.cu with
+/// kernels/cloth/cloth.cuh inlined.
 pub fn cloth_source() -> String {
-    inline_headers(include_str!("../../kernels/cloth.cu"), &mut Vec::new())
+    inline_headers(include_str!("../../kernels/cloth/cloth.cu"), &mut Vec::new())
 }
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
 pub const CLOTH_KERNELS: &[&str] =
     &["forces", "integrate", "collide", "velocity_modification_class", "velocity_modification_jacobi", "seam_hold", "seam_close", "normals", "block_steps", "tile_step"];
 
-/// The BVH and ray kernels' source (kernels/bvh.cu with its headers inlined), for t3.
+/// The BVH and ray kernels' source (kernels/bvh/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {
-    inline_headers(include_str!("../../kernels/bvh.cu"), &mut Vec::new())
+    inline_headers(include_str!("../../kernels/bvh/bvh.cu"), &mut Vec::new())
 }
 
 /// Names of every kernel in `bvh_source`.
@@ -68,7 +68,7 @@ pub const BVH_KERNELS: &[&str] =
 pub fn compile_bvh(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, CudaError> {
     nvrtc_available()?;
     let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("bvh.cu".into()), fmad: Some(false), ..Default::default() };
-    cudarc::nvrtc::compile_ptx_with_opts(bvh_source(), opts).map_err(|e| CudaError::Compile { file: "bvh.cu", arch, log: e.to_string() })
+    cudarc::nvrtc::compile_ptx_with_opts(bvh_source(), opts).map_err(|e| CudaError::Compile { file: "bvh/bvh.cu", arch, log: e.to_string() })
 }
 
 /// Where cudarc looks for a CUDA library, for the "unavailable" message.
@@ -123,10 +123,10 @@ pub fn driver_available() -> Result<(), CudaError> {
 pub fn compile_cloth(arch: &'static str) -> Result<cudarc::nvrtc::Ptx, CudaError> {
     nvrtc_available()?;
     let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), name: Some("cloth.cu".into()), ..Default::default() };
-    cudarc::nvrtc::compile_ptx_with_opts(cloth_source(), opts).map_err(|e| CudaError::Compile { file: "cloth.cu", arch, log: e.to_string() })
+    cudarc::nvrtc::compile_ptx_with_opts(cloth_source(), opts).map_err(|e| CudaError::Compile { file: "cloth/cloth.cu", arch, log: e.to_string() })
 }
 
-/// Step parameters as kernels/cloth.cu's `StepParams` (same field order, all 4 bytes).
+/// Step parameters as kernels/cloth/cloth.cu's `StepParams` (same field order, all 4 bytes).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepParams {
@@ -153,7 +153,7 @@ pub struct StepParams {
     pub hold_rate: f32,
 }
 
-/// The maps' size and camera box as kernels/cloth.cu's `MapParams`.
+/// The maps' size and camera box as kernels/cloth/cloth.cu's `MapParams`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct MapParams {
@@ -205,7 +205,7 @@ unsafe impl cudarc::driver::DeviceRepr for crate::gpu::tile::TileLaunch {}
 use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
 use std::sync::Arc;
 
-/// The cloth kernels of kernels/cloth.cu, loaded, with one safe method per
+/// The cloth kernels of kernels/cloth/cloth.cu, loaded, with one safe method per
 /// kernel: each takes exactly the kernel's arguments, typed, so a launch
 /// cannot pass the wrong buffers.
 pub struct ClothKernels {
@@ -226,7 +226,7 @@ pub struct ClothKernels {
     pub tile_shared_bytes: u32,
 }
 
-/// Region cells `tile_step` takes: kernels/tile.cuh's TILE_THREADS x TILE_CELLS_PER_THREAD.
+/// Region cells `tile_step` takes: kernels/cloth/tile.cuh's TILE_THREADS x TILE_CELLS_PER_THREAD.
 pub const TILE_MAX_CELLS: u32 = 256 * 32;
 
 /// What one velocity-modification launch runs.
@@ -239,7 +239,7 @@ pub enum LimitLaunch {
 }
 
 /// The most vertices `block_steps` takes: 4 per thread of a 1024-thread
-/// block (kernels/cloth.cu's BLOCK_VERTICES_PER_THREAD), x and v in 128 KiB
+/// block (kernels/cloth/cloth.cu's BLOCK_VERTICES_PER_THREAD), x and v in 128 KiB
 /// of shared memory.
 pub const BLOCK_MAX_VERTICES: usize = 4096;
 
@@ -367,7 +367,7 @@ impl ClothKernels {
     ) -> Result<(), CudaError> {
         let mut b = s.launch_builder(&self.forces);
         b.arg(p).arg(x_in).arg(v_in).arg(x_out).arg(v_out).arg(vp).arg(links).arg(closed);
-        // SAFETY: the arguments are those of `forces` in kernels/cloth.cu, in
+        // SAFETY: the arguments are those of `forces` in kernels/cloth/cloth.cu, in
         // order; every buffer holds p.n vertices (links p.slots x p.n), which
         // the kernel does not index past.
         launched(unsafe { b.launch(vertex_grid(p.n)) })
@@ -513,7 +513,7 @@ impl ClothKernels {
 }
 
 impl ClothKernels {
-    /// One dispatch of the tile-resident step (kernels/tile.cuh): a block of
+    /// One dispatch of the tile-resident step (kernels/cloth/tile.cuh): a block of
     /// TILE_THREADS threads per tile, its region in dynamic shared memory,
     /// (x_in, v_in) -> (x_out, v_out).
     #[allow(clippy::too_many_arguments)]

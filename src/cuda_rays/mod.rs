@@ -1,7 +1,7 @@
 //! Technique 3 (`t3`): the cloth in CUDA (the shared CUDA cloth pipeline of
 //! t2, src/cuda/cloth.rs), collision by ray casting over linear BVHs built
-//! and refit on the device (src/cuda/bvh.rs, kernels/bvh.cu), cloth-body and
-//! cloth-cloth. The per-vertex detection is kernels/rays.cuh, the f32 mirror
+//! and refit on the device (src/cuda/bvh.rs, kernels/bvh/bvh.cu), cloth-body and
+//! cloth-cloth. The per-vertex detection is kernels/bvh/rays.cuh, the f32 mirror
 //! of the cpu reference's src/collision/rays.rs, checked against it on the
 //! CPU (tests/ray_contacts.rs).
 //!
@@ -34,7 +34,7 @@ use std::sync::Arc;
 pub const REBUILD_RATIO: f64 = 1.5;
 pub const CHECK_EVERY: u64 = 64;
 
-/// Bodies with more closed parts than the inside test counts (kernels/rays.cuh's RAY_PARTS).
+/// Bodies with more closed parts than the inside test counts (kernels/bvh/rays.cuh's RAY_PARTS).
 const MAX_PARTS: usize = 16;
 
 /// t3: the CUDA cloth with ray-cast collision.

@@ -1,5 +1,5 @@
 //! The cloth as the GPU techniques hold it (t1's WGSL and the CUDA kernels
-//! read the same layouts; see shaders/wgpu_image/common.wgsl and kernels/cloth.cu):
+//! read the same layouts; see shaders/wgpu_image/common.wgsl and kernels/cloth/cloth.cu):
 //! per-vertex parameters, slot-major spring links, colour-major
 //! velocity-modification links, triangle adjacency for normals, positions
 //! with the inverse mass in w.
@@ -27,7 +27,7 @@ pub struct VertexParams {
 
 /// Per vertex, its seam as the kernels hold it: (seam_a, seam_b, slide_t,
 /// stiffness N/m, tolerance m); weld groups as rings from their root in
-/// ascending order (kernels/cloth.cuh, weld_mean).
+/// ascending order (kernels/cloth/cloth.cuh, weld_mean).
 fn seam_params(model: &Model) -> Vec<(i32, i32, f32, f32, f32)> {
     let mut out = vec![(-1, -1, -1.0, 0.0, 0.0); model.vertex_count()];
     for g in &model.weld_groups {

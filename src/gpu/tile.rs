@@ -1,5 +1,5 @@
 //! The tile-resident step's plan, shared by t1 (shaders/wgpu_image/tile_step.wgsl) and
-//! t2 (kernels/tile.cuh): a batched step of a plain grid piece in one
+//! t2 (kernels/cloth/tile.cuh): a batched step of a plain grid piece in one
 //! dispatch per few velocity-modification passes, each reading and writing
 //! x and v once, the springs implicit.
 //!
@@ -15,7 +15,7 @@
 
 use crate::model::{Model, SpringKind};
 
-/// Threads per workgroup or block (shaders/wgpu_image/tile_step.wgsl's `THREADS`, kernels/tile.cuh's TILE_THREADS).
+/// Threads per workgroup or block (shaders/wgpu_image/tile_step.wgsl's `THREADS`, kernels/cloth/tile.cuh's TILE_THREADS).
 pub const THREADS: u32 = 256;
 /// Bytes of workgroup memory per region cell: x and v as vec4<f32>.
 const CELL_BYTES: u32 = 32;
@@ -60,7 +60,7 @@ impl TileShape {
 }
 
 /// The grid a tile-resident step needs, as shaders/wgpu_image/tile_step.wgsl's and
-/// kernels/tile.cuh's `TileGrid`.
+/// kernels/cloth/tile.cuh's `TileGrid`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct TileGrid {
@@ -180,7 +180,7 @@ pub struct TileDispatch {
     pub halo: u32,
 }
 
-/// A dispatch as kernels/tile.cuh's `TileDispatch` takes it.
+/// A dispatch as kernels/cloth/tile.cuh's `TileDispatch` takes it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct TileLaunch {

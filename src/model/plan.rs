@@ -81,7 +81,7 @@ impl StepOp {
         }
     }
 
-    /// The op's code in kernels/cloth.cu (OP_*), its class in bits 8 and up.
+    /// The op's code in kernels/cloth/cloth.cu (OP_*), its class in bits 8 and up.
     pub fn code(self) -> u32 {
         match self {
             StepOp::Kick => 0,
@@ -144,7 +144,7 @@ impl StepPlan {
             .unwrap_or(self.ops.len())
     }
 
-    /// The plan as the block-resident kernel reads it (kernels/cloth.cu's
+    /// The plan as the block-resident kernel reads it (kernels/cloth/cloth.cu's
     /// OP_* codes): per op its kind in the low byte, a class above it.
     pub fn op_codes(&self) -> Vec<u32> {
         self.ops.iter().map(|op| op.code()).collect()

@@ -250,7 +250,7 @@ impl WeldGroup {
 
     /// The members' common value of `v`: the first pinned member's (a pin
     /// never moves), else the mass-weighted mean (momentum kept), summed
-    /// from the root in member order (kernels/cloth.cuh's `weld_mean`).
+    /// from the root in member order (kernels/cloth/cloth.cuh's `weld_mean`).
     pub fn mean(&self, v: &[DVec3], mass: &[f64], inv_mass: &[f64]) -> DVec3 {
         if let Some(&pin) = self.members.iter().find(|&&i| inv_mass[i as usize] == 0.0) {
             return v[pin as usize];

@@ -1,5 +1,5 @@
 //! The per-vertex arithmetic every technique shares with the reference
-//! (the GPU kernels' f32 twins: kernels/cloth.cuh and shaders/wgpu_image/common.wgsl):
+//! (the GPU kernels' f32 twins: kernels/cloth/cloth.cuh and shaders/wgpu_image/common.wgsl):
 //! the kick with its damping share (a closed seam's mean is `WeldGroup::mean`).
 
 use crate::scene::Integrator;
@@ -26,7 +26,7 @@ pub fn damping_theta(integrator: Integrator, step: u64) -> f64 {
 /// feels no pull). A seam is a spring with no rest length, so across a wide
 /// gap it would throw a small vertex at k·gap/m·dt per step; bounded, it
 /// closes at a speed the collision response and the stability bound can
-/// follow. (kernels/cloth.cuh's and shaders/wgpu_image/common.wgsl's
+/// follow. (kernels/cloth/cloth.cuh's and shaders/wgpu_image/common.wgsl's
 /// `bounded_seam_force` are this in f32.)
 pub fn bounded_seam_force(f: DVec3, v: DVec3, inv_mass: f64, kick: f64, closing_speed: f64) -> DVec3 {
     let len = f.length();
@@ -47,7 +47,7 @@ pub fn bounded_seam_force(f: DVec3, v: DVec3, inv_mass: f64, kick: f64, closing_
 /// it instead as −c((1 − θ) v + θ v_new) and solving for v_new gives
 /// v_new = v + f/m kick / (1 + θ h), h = c kick / m: at θ = 0 the explicit
 /// kick, bit for bit. A pinned vertex (1/m = 0) keeps v.
-/// (kernels/cloth.cuh's and shaders/wgpu_image/common.wgsl's `kicked_velocity` are this in f32.)
+/// (kernels/cloth/cloth.cuh's and shaders/wgpu_image/common.wgsl's `kicked_velocity` are this in f32.)
 pub fn kicked_velocity(v: DVec3, force: DVec3, inv_mass: f64, damping: f64, kick: f64, theta: f64) -> DVec3 {
     if theta == 0.0 {
         return v + force * (inv_mass * kick);
@@ -60,7 +60,7 @@ pub fn kicked_velocity(v: DVec3, force: DVec3, inv_mass: f64, damping: f64, kick
 /// `axis·x` back to `at` (m), f = −m ω² (a·x − at) a − 2 m ω (a·v) a; none
 /// across the axis, none once released (rate 0). GarmentCode's attachment
 /// constraint, sized by the vertex's mass so every vertex is held alike.
-/// (kernels/cloth.cuh's and shaders/wgpu_image/common.wgsl's `hold_force` are this in f32.)
+/// (kernels/cloth/cloth.cuh's and shaders/wgpu_image/common.wgsl's `hold_force` are this in f32.)
 pub fn hold_force(x: DVec3, v: DVec3, axis: DVec3, at: f64, mass: f64, rate: f64) -> DVec3 {
     axis * (-mass * rate * (rate * (axis.dot(x) - at) + 2.0 * axis.dot(v)))
 }

@@ -109,7 +109,7 @@ pub fn source(tile: u32, steps: u32, d: TileDispatch, classes: std::ops::Range<u
 }
 
 /// The ops one dispatch of shaders/wgpu_image/tile_step.wgsl performs, in order, read
-/// from the shader itself: its `// TILE_OP(...)` marks (kernels/tile.cuh's
+/// from the shader itself: its `// TILE_OP(...)` marks (kernels/cloth/tile.cuh's
 /// `TILE_OP`, whose host build logs what it runs), each where the shader
 /// does that op, expanded by the construct it stands in: `if (HEAD)`, the
 /// passes loop and its colour loop (`where maps`: only with image maps).

@@ -1,4 +1,4 @@
-//! The CUDA pipeline's tile-resident step (kernels/tile.cuh; the `t2-tile`
+//! The CUDA pipeline's tile-resident step (kernels/cloth/tile.cuh; the `t2-tile`
 //! ablations): its launches, and one quiet step through them.
 
 use super::*;
@@ -15,7 +15,7 @@ pub(super) struct DeviceTileStep {
 
 impl<C: DeviceCollision> CudaCloth<C> {
     /// Quiet steps of a plain grid piece run tile-resident in `shape`
-    /// (kernels/tile.cuh; one launch per dispatch of src/gpu/tile.rs's
+    /// (kernels/cloth/tile.cuh; one launch per dispatch of src/gpu/tile.rs's
     /// plan, captured into the batches' graphs); other scenes keep the
     /// per-stage kernels and the device line says why. A region beyond the
     /// device's shared memory makes the shape unavailable.

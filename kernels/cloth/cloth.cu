@@ -296,7 +296,7 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
     }
 }
 
-// ---- Plain grid pieces: the tile-resident step (kernels/tile.cuh). ----
+// ---- Plain grid pieces: the tile-resident step (kernels/cloth/tile.cuh). ----
 
 // The block's `each` for tile_dispatch: its threads stride over the cells,
 // then meet. A functor, not a lambda: NVRTC 13.0 (the GPU machine's) takes

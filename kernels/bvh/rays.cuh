@@ -1,5 +1,5 @@
 // t3's collision detection of one cloth vertex, written once for the device
-// (kernels/bvh.cu, `ray_contacts`) and the CPU tests (kernels/host_check.cpp,
+// (kernels/bvh/bvh.cu, `ray_contacts`) and the CPU tests (kernels/host_check.cpp,
 // tests/ray_contacts.rs): the f32 mirror of `detect` in
 // src/collision/rays.rs, over the linear BVHs of bvh.cuh.
 //
