@@ -914,7 +914,14 @@ fn print_summary(s: &RunSummary) {
         println!("seams            {} pairs, {closed}; strain at the last step {:.4}", s.seam_pairs, s.final_strain);
         for o in &s.open_seam_detail {
             let [x, y, z] = o.at;
-            println!("                 seam {} ({} - {}): {} open, widest {:.1} mm at ({x:.3}, {y:.3}, {z:.3}) m", o.seam, o.sides[0], o.sides[1], o.open, o.gap_m * 1e3);
+            println!(
+                "                 seam {} ({} - {}): {} open, widest {:.1} mm at ({x:.3}, {y:.3}, {z:.3}) m",
+                o.seam,
+                o.sides[0],
+                o.sides[1],
+                o.open,
+                o.gap_m * 1e3
+            );
         }
     }
     if let Some(d) = &s.drape {

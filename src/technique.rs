@@ -112,7 +112,8 @@ pub fn gauss_seidel_only(technique: &str, model: &crate::model::Model) -> Result
     }
     Err(TechniqueError::Unavailable {
         technique: technique.into(),
-        reason: "simulation.velocity_modification = \"jacobi\" runs on the cpu reference and the CUDA techniques so far (t1's shaders sweep colour classes)".into(),
+        reason: "simulation.velocity_modification = \"jacobi\" runs on the cpu reference and the CUDA techniques so far (t1's shaders sweep colour classes)"
+            .into(),
     })
 }
 

@@ -48,8 +48,18 @@ pub fn cloth_source() -> String {
 }
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
-pub const CLOTH_KERNELS: &[&str] =
-    &["forces", "integrate", "collide", "velocity_modification_class", "velocity_modification_jacobi", "seam_hold", "seam_close", "normals", "block_steps", "tile_step"];
+pub const CLOTH_KERNELS: &[&str] = &[
+    "forces",
+    "integrate",
+    "collide",
+    "velocity_modification_class",
+    "velocity_modification_jacobi",
+    "seam_hold",
+    "seam_close",
+    "normals",
+    "block_steps",
+    "tile_step",
+];
 
 /// The BVH and ray kernels' source (kernels/bvh/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {

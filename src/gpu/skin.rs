@@ -57,10 +57,8 @@ impl Skinner {
         let groups = workgroup_grid(n, 64);
         let joint_count = human.rig.joints.len() as u32;
         let params = storage("skin params", bytemuck::cast_slice(&[n, groups.0 * 64, joint_count, 0]), wgpu::BufferUsages::UNIFORM);
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("skin"),
-            source: wgpu::ShaderSource::Wgsl(super::shaders::SKIN.into()),
-        });
+        let shader =
+            device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("skin"), source: wgpu::ShaderSource::Wgsl(super::shaders::SKIN.into()) });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("skin"),
             layout: None,

@@ -342,7 +342,9 @@ fn axis_kind(file: &Path, field: &str, name: &str, command: SweepCommand) -> Res
         "sewing" if command == SweepCommand::Dress => AxisKind::Sewing,
         "hold" if command == SweepCommand::Dress => AxisKind::Hold,
         "placement" if command == SweepCommand::Dress => AxisKind::Placement,
-        f if command == SweepCommand::Dress => return refuse(format!("a dress sweep varies pattern, body, sewing, hold, placement, technique and collision; got `{f}`")),
+        f if command == SweepCommand::Dress => {
+            return refuse(format!("a dress sweep varies pattern, body, sewing, hold, placement, technique and collision; got `{f}`"))
+        }
         "pattern" | "body" | "sewing" | "hold" | "placement" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
         "scene" => AxisKind::Scene,
         "size" if command == SweepCommand::Bench => AxisKind::Size,

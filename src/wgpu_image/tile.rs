@@ -47,8 +47,7 @@ impl WgpuTechnique {
             )));
         }
         let with_maps = self.maps.is_some();
-        let shared =
-            [COMMON, shaders::INTEGRATE, if with_maps { shaders::COLLISION_IMAGE } else { "" }].join("\n");
+        let shared = [COMMON, shaders::INTEGRATE, if with_maps { shaders::COLLISION_IMAGE } else { "" }].join("\n");
         let layout = &self.pipeline_layouts[with_maps as usize];
         let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
