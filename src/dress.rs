@@ -63,7 +63,7 @@ pub enum Hold {
 /// Where a dress starts the garment (`[[garment]] clear_seam_lines`).
 /// Lifted by default: on the generated sample it dressed 4 of the 6
 /// designs both placements finished, where as given dressed 2, and took
-/// their self-intersections from 20-345 to 0-14; on the shipped patterns
+/// the self-intersections of the four with any from 13-345 to 0-14; on the shipped patterns
 /// it changed no verdict (docs/results/dress.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Placement {

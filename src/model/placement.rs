@@ -159,7 +159,8 @@ pub struct SeamLift {
     pub garment: String,
     /// m, against gravity.
     pub lift_m: f64,
-    /// Its seam pairs whose straight line ran through the body where it started, and of them those the lift cleared.
+    /// Its seam pairs whose straight line ran through the body or within
+    /// `LINE_CLEARANCE` of it where it started, and of them those the lift cleared.
     pub pairs_through: usize,
     pub pairs_cleared: usize,
 }
