@@ -382,27 +382,21 @@ fn axis_value(file: &Path, base: &Path, kind: &AxisKind, v: &toml::Value, at: &s
             AxisValue::Scene(std::fs::canonicalize(&p).unwrap_or(p))
         }
         AxisKind::Body => AxisValue::Text(v.as_str().ok_or_else(|| bad("expected a body name or a scene".into()))?.into()),
-        AxisKind::Sewing => {
-            let name = v.as_str().ok_or_else(|| bad("expected forces or collapse".into()))?;
-            <crate::scene::Sewing as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected forces or collapse".into()))?;
-            AxisValue::Text(name.into())
-        }
-        AxisKind::Hold => {
-            let name = v.as_str().ok_or_else(|| bad("expected none or garmentcode".into()))?;
-            <crate::dress::Hold as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected none or garmentcode".into()))?;
-            AxisValue::Text(name.into())
-        }
-        AxisKind::Placement => {
-            let name = v.as_str().ok_or_else(|| bad("expected as-given or clear-seam-lines".into()))?;
-            <crate::dress::Placement as clap::ValueEnum>::from_str(name, false).map_err(|_| bad("expected as-given or clear-seam-lines".into()))?;
-            AxisValue::Text(name.into())
-        }
+        AxisKind::Sewing => named::<crate::scene::Sewing>(v, "forces or collapse", &bad)?,
+        AxisKind::Hold => named::<crate::dress::Hold>(v, "none or garmentcode", &bad)?,
+        AxisKind::Placement => named::<crate::dress::Placement>(v, "as-given or clear-seam-lines", &bad)?,
         AxisKind::Size => {
             let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad("expected a cloth side in 2..=4096 vertices".into()))?;
             AxisValue::Number(n as u32)
         }
         AxisKind::Field(path) => AxisValue::Setting(Setting::of(path, v).map_err(bad)?),
     })
+}
+
+/// A dress option's value, checked as `clothbench dress` takes it (`expected`: its names).
+fn named<T: clap::ValueEnum>(v: &toml::Value, expected: &str, bad: &impl Fn(String) -> SweepError) -> Result<AxisValue, SweepError> {
+    let name = v.as_str().filter(|n| T::from_str(n, false).is_ok()).ok_or_else(|| bad(format!("expected {expected}")))?;
+    Ok(AxisValue::Text(name.into()))
 }
 
 /// A scene named in a sweep: a file relative to the sweep file, or a shipped scene.
