@@ -309,6 +309,53 @@ fn seam_forces_values_and_closing_match_the_reference_on_junctions_and_slides() 
     assert!(tshirt.weld_groups.iter().any(|g| g.members.len() > 2));
 }
 
+/// Regression (issue 46): a slide whose segment end is in no weld group (a
+/// vertex of no seam, or a slide itself) made the device walk a ring from
+/// `seam_b = -1` (vertex 0xFFFFFFFF) or from a slide's segment end; the
+/// reference's `welded()` says such an end is not welded. Here, with every
+/// weld group within its tolerance, each slide closes on the device exactly
+/// when the reference's close_seams closes it.
+#[test]
+fn a_slide_end_in_no_weld_group_is_not_welded_as_on_the_reference() {
+    let mut m = Model::build(&from_text(&unequal())).unwrap();
+    assert_eq!(m.seam_slides.len(), 2);
+    let free = (0..m.vertex_count() as u32).find(|&v| m.weld_group_of[v as usize] == u32::MAX && m.seam_slides.iter().all(|s| s.vertex != v)).unwrap();
+    // Slide 0's start: a vertex of no seam; slide 1's end: slide 0's vertex.
+    m.seam_slides[0].a = free;
+    m.seam_slides[1].b = m.seam_slides[0].vertex;
+    let layout = clothbench::gpu::layout::ClothLayout::build(&m).unwrap();
+    let mut x = m.initial_state().x;
+    for g in &m.weld_groups {
+        let centre = g.mean(&x, &m.mass, &m.inv_mass);
+        g.members.iter().for_each(|&v| x[v as usize] = centre);
+    }
+    let x: Vec<DVec3> = x.iter().map(|p| d(f(*p))).collect();
+    let mut closed = vec![false; m.seams.len() + m.seam_slides.len()];
+    clothbench::cpu::close_seams(&m, &mut x.clone(), &mut vec![DVec3::ZERO; x.len()], &mut closed);
+    let x4 = clothbench::gpu::layout::positions(&x, &m);
+    let flags = vec![0u32; x.len()];
+    for (k, sl) in m.seam_slides.iter().enumerate() {
+        let (mut fo, mut va) = ([0f32; 3], [0f32; 3]);
+        // SAFETY: x4, the params and the flags hold one entry per vertex; the slide's vertex is one.
+        let c = unsafe { cb_seam(x4.as_ptr().cast(), layout.vertex_params.as_ptr().cast(), flags.as_ptr(), sl.vertex, fo.as_mut_ptr(), va.as_mut_ptr()) };
+        assert!(!closed[m.slide_flag(k)], "slide {k} is not near its target, and one of its ends is in no group: the reference keeps it open");
+        assert_eq!(c == 1, closed[m.slide_flag(k)], "slide {k}: the device closes it as the reference does");
+    }
+}
+
+/// Regression (issue 46): a vertex slid in two seams kept only its last
+/// slide on the device; the layout now refuses a model with two seam
+/// constraints on one vertex, naming it (Seams::build makes none).
+#[test]
+fn the_gpu_layout_refuses_a_vertex_in_two_seam_constraints() {
+    let mut m = Model::build(&from_text(&unequal())).unwrap();
+    let mut twice = m.seam_slides[0];
+    twice.a = m.seam_slides[0].b;
+    m.seam_slides.push(twice);
+    let err = clothbench::gpu::layout::ClothLayout::build(&m).err().expect("refused");
+    assert!(err.contains(&format!("vertex {}", twice.vertex)) && err.contains("two seam constraints"), "{err}");
+}
+
 /// Image-space detection on the maps the CPU rasterises for each scene's
 /// body, at random points of the camera box and just inside and outside the
 /// body's surface, against DepthNormalMaps::test; the moving body's with

@@ -313,6 +313,14 @@ CB_HD bool weld_within_tolerance(const Vec4* x, const VertexParams* vp, unsigned
     return true;
 }
 
+// Whether a slide's segment end v is welded (src/cpu/seams.rs, welded): a
+// member of a weld group, closed or within its tolerance. An end in no group
+// (no seam, or a slide itself) is not: its seam_b is no root to walk from.
+CB_HD bool slide_end_welded(const Vec4* x, const VertexParams* vp, const unsigned* seam_closed, unsigned v) {
+    if (is_slide(vp[v]) || vp[v].seam_b < 0) return false;
+    return seam_closed[v] == 1u || weld_within_tolerance(x, vp, v);
+}
+
 // Whether vertex i's open seam closes at positions x (src/cpu/seams.rs,
 // close_seams): a weld group whose members are all within its tolerance;
 // a slide within its tolerance of its target, or whose segment's ends are
@@ -322,8 +330,7 @@ CB_HD bool weld_within_tolerance(const Vec4* x, const VertexParams* vp, unsigned
 CB_HD bool seam_within_tolerance(const Vec4* x, const VertexParams* vp, const unsigned* seam_closed, unsigned i) {
     if (!is_slide(vp[i])) return weld_within_tolerance(x, vp, i);
     if (length(slide_target(x, vp, i) - xyz(x[i])) < vp[i].seam_tol) return true;
-    unsigned a = (unsigned)vp[i].seam_a, b = (unsigned)vp[i].seam_b;
-    return (seam_closed[a] == 1u || weld_within_tolerance(x, vp, a)) && (seam_closed[b] == 1u || weld_within_tolerance(x, vp, b));
+    return slide_end_welded(x, vp, seam_closed, (unsigned)vp[i].seam_a) && slide_end_welded(x, vp, seam_closed, (unsigned)vp[i].seam_b);
 }
 
 // Vertex i's open-seam force: towards every other member of its weld group,

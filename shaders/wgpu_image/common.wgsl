@@ -177,9 +177,16 @@ fn seam_within_tolerance(i: u32) -> bool {
     if (length(slide_target_x(i) - x_in[i].xyz) < vp[i].seam_tol) {
         return true;
     }
-    let a = u32(vp[i].seam_a);
-    let b = u32(vp[i].seam_b);
-    return (seam_closed[a] == 1u || weld_within_tolerance(a)) && (seam_closed[b] == 1u || weld_within_tolerance(b));
+    return slide_end_welded(u32(vp[i].seam_a)) && slide_end_welded(u32(vp[i].seam_b));
+}
+
+// Whether a slide's segment end v is welded (cloth.cuh, slide_end_welded): an
+// end in no weld group (no seam, or a slide itself) has no root to walk from.
+fn slide_end_welded(v: u32) -> bool {
+    if (is_slide(v) || vp[v].seam_b < 0) {
+        return false;
+    }
+    return seam_closed[v] == 1u || weld_within_tolerance(v);
 }
 
 // Whether member i's weld group has every member within its tolerance at x_in.

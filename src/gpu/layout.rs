@@ -28,7 +28,7 @@ pub struct VertexParams {
 /// Per vertex, its seam as the kernels hold it: (seam_a, seam_b, slide_t,
 /// stiffness N/m, tolerance m); weld groups as rings from their root in
 /// ascending order (kernels/cloth/cloth.cuh, weld_mean).
-fn seam_params(model: &Model) -> Vec<(i32, i32, f32, f32, f32)> {
+fn seam_params(model: &Model) -> Result<Vec<(i32, i32, f32, f32, f32)>, String> {
     let mut out = vec![(-1, -1, -1.0, 0.0, 0.0); model.vertex_count()];
     for g in &model.weld_groups {
         let m = &g.members;
@@ -37,9 +37,13 @@ fn seam_params(model: &Model) -> Vec<(i32, i32, f32, f32, f32)> {
         }
     }
     for s in &model.seam_slides {
+        // One seam a vertex: a second would overwrite the first (Seams::build makes none).
+        if out[s.vertex as usize].0 >= 0 {
+            return Err(format!("vertex {} is in two seam constraints (seam {} among them); the GPU layout holds one a vertex", s.vertex, s.seam));
+        }
         out[s.vertex as usize] = (s.a as i32, s.b as i32, s.t as f32, s.stiffness as f32, s.tolerance as f32);
     }
-    out
+    Ok(out)
 }
 
 #[repr(C)]
@@ -128,7 +132,7 @@ impl ClothLayout {
     /// The layout, or why the model does not fit it.
     pub fn build(model: &Model) -> Result<Self, String> {
         let n = model.vertex_count() as u32;
-        let seams = seam_params(model);
+        let seams = seam_params(model)?;
         let mut holds = vec![[0f32; 4]; n as usize];
         for h in &model.holds {
             holds[h.vertex as usize] = [h.axis.x as f32, h.axis.y as f32, h.axis.z as f32, h.at as f32];

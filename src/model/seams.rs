@@ -96,7 +96,8 @@ impl Seams {
     /// monotonically by normalised arclength), the slides of the longer
     /// sides' unmatched vertices, and the weld groups (union-find over all
     /// pairs). A vertex sewn in two seams is in both pairs (one group);
-    /// an unmatched vertex that another seam pairs is welded there, not slid.
+    /// an unmatched vertex that another seam pairs is welded there, not slid,
+    /// and one unmatched in two seams slides in the first only.
     /// `mass`: each vertex's, kg (a seam without a stiffness takes it per unit of its pair's).
     pub fn build(sides: &[SewnSides], x: &[DVec3], mass: &[f64]) -> Seams {
         let per_mass = |given: Option<f64>, m: f64| given.unwrap_or(SEAM_STIFFNESS_PER_KG * m);
@@ -123,7 +124,11 @@ impl Seams {
             }));
         }
         let (groups, group_of) = weld_groups(&pairs, x.len());
-        let slides = unmatched.into_iter().filter(|s| group_of[s.vertex as usize] == u32::MAX).collect();
+        // A vertex slides in one seam at most: the GPU layouts hold one
+        // slide a vertex, and a second (a side sewn in two seams) would only
+        // overwrite the first's target.
+        let mut slid = std::collections::HashSet::new();
+        let slides = unmatched.into_iter().filter(|s| group_of[s.vertex as usize] == u32::MAX && slid.insert(s.vertex)).collect();
         Seams { pairs, slides, groups, group_of }
     }
 }
@@ -311,5 +316,31 @@ mod tests {
         assert_eq!(groups[0].members, vec![0, 3, 5]);
         assert_eq!(groups[1].members, vec![1, 4]);
         assert_eq!((of[0], of[5], of[2]), (0, 0, u32::MAX));
+    }
+
+    /// Regression (issue 46): a side sewn in two seams left its vertices
+    /// unmatched in both sliding twice, which the GPU layouts could not hold
+    /// (one slide a vertex, the last kept) while the reference applied both.
+    #[test]
+    fn a_vertex_unmatched_in_two_seams_slides_in_the_first_only() {
+        let x: Vec<DVec3> = (0..9)
+            .map(|k| DVec3::new(k as f64 / 8.0, 0.0, 0.0))
+            .chain((0..5).map(|k| DVec3::new(k as f64 / 4.0, 1.0, 0.0)))
+            .chain((0..4).map(|k| DVec3::new(k as f64 / 3.0, -1.0, 0.0)))
+            .collect();
+        let (a, b, c): (Vec<u32>, Vec<u32>, Vec<u32>) = ((0..9).collect(), (9..14).collect(), (14..18).collect());
+        let sides = [
+            SewnSides { a: &a, b: &b, stiffness: Some(1.0), tolerance: 0.01, seam: 0 },
+            SewnSides { a: &a, b: &c, stiffness: Some(1.0), tolerance: 0.01, seam: 1 },
+        ];
+        let seams = Seams::build(&sides, &x, &[1.0; 18]);
+        let mut count = std::collections::HashMap::new();
+        seams.slides.iter().for_each(|s| *count.entry(s.vertex).or_insert(0) += 1);
+        assert!(count.values().all(|&n| n == 1), "slides per vertex: {count:?}");
+        // a1 and a7 are unmatched by both (b pairs a0, a2, .., a8; c a0, a3, a5, a8): they slide on b.
+        for v in [1, 7] {
+            let s = seams.slides.iter().find(|s| s.vertex == v).expect("a1 and a7 slide");
+            assert_eq!(s.seam, 0, "vertex {v} slides in the first seam");
+        }
     }
 }
