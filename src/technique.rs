@@ -103,20 +103,6 @@ pub enum Stage {
     Step,
 }
 
-/// t1's shaders run the paper's Gauss–Seidel velocity modification only: a
-/// Jacobi scene (`simulation.velocity_modification`) is unavailable there,
-/// saying so, until they have it (issue 45; the CUDA kernels have it).
-pub fn gauss_seidel_only(technique: &str, model: &crate::model::Model) -> Result<(), TechniqueError> {
-    if model.sim.velocity_modification == crate::scene::VelocityModification::GaussSeidel {
-        return Ok(());
-    }
-    Err(TechniqueError::Unavailable {
-        technique: technique.into(),
-        reason: "simulation.velocity_modification = \"jacobi\" runs on the cpu reference and the CUDA techniques so far (t1's shaders sweep colour classes)"
-            .into(),
-    })
-}
-
 impl Stage {
     /// The stage a step-plan op is timed as; `passes`: velocity
     /// modification's (a seam rejoin belongs to its pass, or without passes to the seams).

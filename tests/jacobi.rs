@@ -17,15 +17,12 @@ fn jacobi(scene: &str, passes: u32) -> clothbench::scene::LoadedScene {
 }
 
 #[test]
-fn a_jacobi_step_plans_one_op_a_pass_and_t1_says_it_lacks_it() {
+fn a_jacobi_step_plans_one_op_a_pass() {
     let model = Model::build(&jacobi("hang", 5)).unwrap();
     let plan = model.step_plan(CollisionMethod::Exact);
     let passes: Vec<u32> = plan.ops.iter().filter_map(|op| if let StepOp::LimitJacobi { pass } = op { Some(*pass) } else { None }).collect();
     assert_eq!(passes, [0, 1, 2, 3, 4]);
     assert!(!plan.ops.iter().any(|op| matches!(op, StepOp::LimitClass { .. })), "{:?}", plan.ops);
-    let e = clothbench::technique::gauss_seidel_only("t1", &model).unwrap_err();
-    assert!(matches!(e, clothbench::technique::TechniqueError::Unavailable { .. }) && e.to_string().contains("jacobi"), "{e}");
-    assert!(clothbench::technique::gauss_seidel_only("t1", &Model::build(&load("hang")).unwrap()).is_ok());
 }
 
 /// No spring of a pass sees another's correction: the pass is the same in

@@ -143,6 +143,37 @@ fn t1_follows_the_cpu_reference_in_hang() {
     assert!(tr.max_distance < 2e-4, "t1 and cpu differ by {} m over 400 steps", tr.max_distance);
 }
 
+/// Jacobi velocity modification (issue 45) in t1's shaders: on hang with
+/// its springs softened so the passes act, t1 follows the cpu reference's
+/// Jacobi passes over 300 steps, far closer than the reference's own
+/// Gauss–Seidel passes come to them (so a t1 still sweeping classes fails).
+#[test]
+fn t1_runs_jacobi_passes_as_the_cpu_reference_does() {
+    let Some(g) = gpu() else { return };
+    let soft = |vm| {
+        let mut scene = load("hang");
+        scene.scene.simulation.velocity_modification = vm;
+        scene.scene.simulation.velocity_passes = 6;
+        scene.scene.cloths.iter_mut().for_each(|c| c.stretch *= 0.05);
+        Model::build(&scene).unwrap()
+    };
+    let quiet = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: false };
+    let run = |t: &mut dyn Technique, model: &Model| {
+        let mut s = model.initial_state();
+        advance_from(t, model, &mut s, 300, &quiet).unwrap();
+        s
+    };
+    let (jacobi, gauss_seidel) = (soft(clothbench::scene::VelocityModification::Jacobi), soft(clothbench::scene::VelocityModification::GaussSeidel));
+    let reference = run(&mut clothbench::cpu::CpuTechnique::new(&jacobi, CollisionMethod::Image), &jacobi);
+    let other = run(&mut clothbench::cpu::CpuTechnique::new(&gauss_seidel, CollisionMethod::Image), &gauss_seidel);
+    let worst = |a: &clothbench::model::State, b: &clothbench::model::State| a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    let t1 = run(&mut WgpuTechnique::new(g.clone(), &jacobi, CollisionMethod::Image).unwrap(), &jacobi);
+    let (d, apart) = (worst(&t1, &reference), worst(&other, &reference));
+    eprintln!("t1 (jacobi) vs cpu on soft hang after 300 steps: worst {d:.3e} m; the reference's Gauss-Seidel passes end {apart:.3e} m from its Jacobi ones");
+    assert!(apart > 1e-3, "the two formulations should differ on soft hang: {apart:e} m");
+    assert!(d < 1e-4, "t1: {d:e} m from the reference's Jacobi passes");
+}
+
 #[test]
 fn t1_follows_the_cpu_reference_with_forward_euler() {
     let Some(g) = gpu() else { return };

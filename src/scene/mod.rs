@@ -155,8 +155,8 @@ pub struct Simulation {
     pub velocity_passes: u32,
     /// How each pass goes: `gauss_seidel` (the paper's, class by class) or
     /// `jacobi` (every vertex the mean of its springs' corrections from the
-    /// pass's start; the cpu reference and the CUDA techniques, not yet t1
-    /// nor the tile-resident steps).
+    /// pass's start; the cpu reference, t1 and the CUDA techniques, not yet
+    /// the tile-resident steps).
     #[serde(default, skip_serializing_if = "is_gauss_seidel")]
     pub velocity_modification: VelocityModification,
     /// A vertex faster than this (m/s) counts as a numerical blow-up.

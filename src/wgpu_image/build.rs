@@ -33,6 +33,8 @@ pub(super) struct Pipelines {
     pub(super) forces: wgpu::ComputePipeline,
     /// One per velocity-modification colour class.
     pub(super) velocity_modification: Vec<wgpu::ComputePipeline>,
+    /// One Jacobi pass over every colour class.
+    pub(super) velocity_modification_jacobi: wgpu::ComputePipeline,
     pub(super) integrate: wgpu::ComputePipeline,
     pub(super) seam_hold: wgpu::ComputePipeline,
     pub(super) seam_close: wgpu::ComputePipeline,
@@ -194,20 +196,20 @@ impl Pipelines {
         let module = |name: &str, src: &str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(format!("{COMMON}\n{src}").into()) })
         };
-        // `colour`: the colour class, an override constant (one pipeline per class).
-        let pipeline_with = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout, colour: Option<usize>| {
-            let constants = colour.map(|c| vec![("COLOUR", c as f64)]).unwrap_or_default();
+        // `constants`: override constants (the colour class of a Gauss–Seidel
+        // pipeline, one per class; the classes a Jacobi pass reads).
+        let pipeline_with = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout, constants: &[(&str, f64)]| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
                 layout: Some(layout),
                 module: m,
                 entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+                compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
                 cache: None,
             })
         };
         let [cloth, collide_layout] = &layouts.pipelines;
-        let pipeline = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout| pipeline_with(m, entry, layout, None);
+        let pipeline = |m: &wgpu::ShaderModule, entry: &str, layout: &wgpu::PipelineLayout| pipeline_with(m, entry, layout, &[]);
         let seams = module("seams", shaders::SEAMS);
         let vm = module("velocity_modification", shaders::VELOCITY_MODIFICATION);
         let integrate_src = shaders::INTEGRATE;
@@ -215,7 +217,8 @@ impl Pipelines {
         let collide = module("collision_image", &[integrate_src, shaders::COLLISION_IMAGE].join("\n"));
         Pipelines {
             forces: pipeline(&module("forces", shaders::FORCES), "main", cloth),
-            velocity_modification: (0..model.limit_classes()).map(|c| pipeline_with(&vm, "main", cloth, Some(c))).collect(),
+            velocity_modification: (0..model.limit_classes()).map(|c| pipeline_with(&vm, "main", cloth, &[("COLOUR", c as f64)])).collect(),
+            velocity_modification_jacobi: pipeline_with(&vm, "jacobi", cloth, &[("CLASSES", model.limit_classes() as f64)]),
             integrate: pipeline(&module("integrate", integrate_src), "integrate", cloth),
             seam_hold: pipeline(&seams, "hold", cloth),
             seam_close: pipeline(&seams, "close", cloth),

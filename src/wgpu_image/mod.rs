@@ -176,7 +176,6 @@ impl WgpuTechnique {
     /// `new` for the registry entry `name` (t1 or an ablation of it): the
     /// name it reports, records and fails under.
     pub fn named(name: &'static str, gpu: Arc<GpuContext>, model: &Model, collision: CollisionMethod) -> Result<Self, TechniqueError> {
-        crate::technique::gauss_seidel_only(name, model)?;
         // Shader translation fails as an internal error, a bad pipeline as a validation one.
         let validation = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let internal = gpu.device.push_error_scope(wgpu::ErrorFilter::Internal);
@@ -318,7 +317,10 @@ impl WgpuTechnique {
                     plan.push(kernel(k, Stage::VelocityModification, &self.pipelines.velocity_modification[class as usize], c, d, false));
                     (c, d) = (1 - c, 1 - d);
                 }
-                StepOp::LimitJacobi { .. } => unreachable!("a Jacobi scene is refused at construction"),
+                StepOp::LimitJacobi { .. } => {
+                    plan.push(kernel(k, Stage::VelocityModification, &self.pipelines.velocity_modification_jacobi, c, d, false));
+                    (c, d) = (1 - c, 1 - d);
+                }
                 StepOp::SeamRejoin => {
                     plan.push(kernel(k, Stage::of_op(op, self.passes), &self.pipelines.seam_rejoin, c, d, false));
                     (c, d) = (1 - c, 1 - d);
