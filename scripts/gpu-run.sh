@@ -72,19 +72,22 @@ part_t3() {
   part_t3runs
 }
 
-# Jacobi velocity modification on the CUDA techniques (issue 45): the t2
-# tests (its test against the reference among them), then drop-sphere benched
-# with Gauss-Seidel (GS_PASSES) and with Jacobi (JACOBI_PASSES) passes.
+# Jacobi velocity modification on the GPU techniques (issue 45): the t2
+# tests (its test against the reference among them) and t1's Jacobi test,
+# then drop-sphere benched with Gauss-Seidel (GS_PASSES) and with Jacobi
+# (JACOBI_PASSES) passes.
 part_jacobi() {
   step "t2 tests (Jacobi against the reference among them; JACOBI_TEST_FILTER=jacobi for that one alone)"
   run_test_binary t2 ${T2_TIMEOUT:-200} ${JACOBI_TEST_FILTER:-}; test_counts t2 | tee -a "$log"
+  step "t1's Jacobi test"
+  run_test_binary t1 ${T1_TIMEOUT:-120} jacobi; test_counts t1 | tee -a "$log"
   sed 's/^\[simulation\]$/[simulation]\nvelocity_modification = "jacobi"/' scenes/drop-sphere.toml > scenes/.drop-sphere-jacobi.toml
   grep -q '^velocity_modification = "jacobi"' scenes/.drop-sphere-jacobi.toml || echo "no [simulation] line to add jacobi under" | tee -a "$log"
   for vm in gauss-seidel jacobi; do
     local scene=drop-sphere passes=${GS_PASSES:-4}
     [ $vm = jacobi ] && scene=scenes/.drop-sphere-jacobi.toml passes=${JACOBI_PASSES:-8}
     step "bench drop-sphere, $vm, $passes passes"
-    timeout ${JACOBI_BENCH_TIMEOUT:-120} $B bench --scene $scene --techniques ${JACOBI_TECHNIQUES:-t2,t3} --sizes ${JACOBI_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $passes --out results/bench-$vm 2>&1 | quiet
+    timeout ${JACOBI_BENCH_TIMEOUT:-120} $B bench --scene $scene --techniques ${JACOBI_TECHNIQUES:-t1,t2,t3} --sizes ${JACOBI_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $passes --out results/bench-$vm 2>&1 | quiet
   done
 }
 

@@ -289,6 +289,11 @@ struct DressArgs {
     /// through a shoulder), or where the pattern puts it.
     #[arg(long, value_enum, default_value = "clear-seam-lines")]
     placement: clothbench::dress::Placement,
+    /// Set a field of the scene dress makes by its dotted path, TOML value
+    /// (`--set garment.0.seam_tolerance=0.004`), as `run --set` does; the
+    /// scene `--scene-out` writes has it.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    settings: Vec<String>,
     /// Print one JSON object with the summary (its `drape` the verdict) on stdout.
     #[arg(long)]
     json: bool,
@@ -711,7 +716,8 @@ fn dress(args: DressArgs) -> Result<i32> {
         placement: args.placement,
         ..clothbench::dress::DressSpec::new(args.pattern.clone(), args.body.clone(), args.collision, args.sewing, args.max_time)
     };
-    let text = clothbench::dress::scene_text(&spec)?;
+    let settings = args.settings.iter().map(|a| scene::set::Setting::parse(a)).collect::<Result<Vec<_>, _>>().map_err(anyhow::Error::msg)?;
+    let text = scene::set::apply(&clothbench::dress::scene_text(&spec)?, &settings).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
     let stem = args.pattern.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "garment".into());
     let obj = args.obj.clone().unwrap_or_else(|| PathBuf::from(format!("{stem}.dressed.obj")));
     let scratch = std::env::temp_dir().join(format!("clothbench-dress-{}", std::process::id()));
@@ -905,6 +911,12 @@ fn print_summary(s: &RunSummary) {
         ),
         (None, Some(_)) => println!("                 none at any checked step"),
         _ => {}
+    }
+    if let Some(c) = s.self_contact {
+        println!(
+            "self contact     {} repulsions, {} crossings caught during a step, {} left uncaught (proximity, summed over checked steps)",
+            c.repulsions, c.impacts, c.unresolved
+        );
     }
     if s.seam_pairs > 0 {
         let closed = match (s.seams_closed_s, s.seams_closed_wall_s) {

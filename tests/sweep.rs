@@ -314,10 +314,18 @@ fn a_dress_sweep_dresses_every_pattern_a_glob_finds_and_tables_the_verdicts() {
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("## Dressed") && summary.contains("0 of 2 dressed") && summary.contains("pattern=skirt_4_panels"), "{summary}");
     assert!(summary.contains("not at rest by the last step"), "{summary}");
-    // A dress axis in a run sweep, and a scene field in a dress sweep, are refused.
-    std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"simulation.dt\"\nvalues = [0.001]\n").unwrap();
+    // A name a dress sweep does not vary is refused; a field of the scene
+    // dress makes, by dotted path, is passed down as `dress --set`.
+    std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"tolerance\"\nvalues = [0.001]\n").unwrap();
     let (code, _, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
-    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, sewing, hold, placement, technique and collision"), "{err}");
+    assert!(code == 2 && err.contains("a dress sweep varies pattern, body, sewing, hold, placement, technique, collision and fields"), "{err}");
+    std::fs::write(
+        &spec,
+        "command = \"dress\"\n[[axis]]\nfield = \"pattern\"\nvalues = [\"patterns/skirt_2_panels.json\"]\n[[axis]]\nfield = \"garment.0.seam_tolerance\"\nvalues = [0.004, 0.01]\n",
+    )
+    .unwrap();
+    let (code, plan, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);
+    assert!(code == 0 && plan.starts_with("2 jobs") && plan.contains("--set garment.0.seam_tolerance=0.01"), "{plan}{err}");
     // Sewing and hold axes are passed down to each job.
     std::fs::write(&spec, "command = \"dress\"\n[[axis]]\nfield = \"pattern\"\nvalues = [\"patterns/skirt_2_panels.json\"]\n[[axis]]\nfield = \"sewing\"\nvalues = [\"forces\", \"collapse\"]\n[[axis]]\nfield = \"hold\"\nvalues = [\"none\", \"garmentcode\"]\n").unwrap();
     let (code, plan, err) = clothbench(&["sweep", spec.to_str().unwrap(), "--plan"], &[]);

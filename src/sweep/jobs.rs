@@ -163,6 +163,7 @@ impl Job {
             let file = self.scene.display().to_string();
             let text =
                 crate::dress::scene_text(&spec).map_err(|e| SceneError { file: file.clone(), line: None, field: "(dress)".into(), message: e.to_string() })?;
+            let text = crate::scene::set::apply(&text, &self.settings).map_err(|message| SceneError { file, line: None, field: "(--set)".into(), message })?;
             return LoadedScene::from_text("dress", &self.scene.with_extension("dress.toml"), &text);
         }
         LoadedScene::load_with(&self.scene, &self.settings)
@@ -217,6 +218,9 @@ impl Job {
                 }
                 if let Some(t) = self.max_time {
                     a.extend(["--max-time".into(), t.to_string()]);
+                }
+                for s in &self.settings {
+                    a.extend(["--set".into(), s.to_string()]);
                 }
                 if let Some(path) = record_to {
                     a.extend(["--obj".into(), path.display().to_string()]);

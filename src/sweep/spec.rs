@@ -342,8 +342,12 @@ fn axis_kind(file: &Path, field: &str, name: &str, command: SweepCommand) -> Res
         "sewing" if command == SweepCommand::Dress => AxisKind::Sewing,
         "hold" if command == SweepCommand::Dress => AxisKind::Hold,
         "placement" if command == SweepCommand::Dress => AxisKind::Placement,
+        // A dotted path: a field of the scene dress makes (`dress --set`).
+        f if command == SweepCommand::Dress && f.contains('.') => AxisKind::Field(f.to_string()),
         f if command == SweepCommand::Dress => {
-            return refuse(format!("a dress sweep varies pattern, body, sewing, hold, placement, technique and collision; got `{f}`"))
+            return refuse(format!(
+                "a dress sweep varies pattern, body, sewing, hold, placement, technique, collision and fields of the scene dress makes by dotted path (garment.0.seam_tolerance); got `{f}`"
+            ))
         }
         "pattern" | "body" | "sewing" | "hold" | "placement" => return refuse(format!("`{name}` is a dress axis (command = \"dress\")")),
         "scene" => AxisKind::Scene,
