@@ -335,6 +335,24 @@ impl Bvh {
         }
     }
 
+    /// `refit` for triangles moving from `from` to `to` over a step: each
+    /// leaf's box holds its triangles at both ends, grown by `pad` (m).
+    pub fn refit_swept(&mut self, from: &[DVec3], to: &[DVec3], triangles: &[[u32; 3]], pad: f64) {
+        for ni in (0..self.nodes.len()).rev() {
+            let n = self.nodes[ni];
+            let b = if n.count > 0 {
+                let mut b = Aabb::EMPTY;
+                for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    b = b.union(&tri_bounds(from, triangles[t as usize])).union(&tri_bounds(to, triangles[t as usize]));
+                }
+                Aabb { min: b.min - DVec3::splat(pad), max: b.max + DVec3::splat(pad) }
+            } else {
+                self.nodes[n.first as usize].bounds.union(&self.nodes[n.first as usize + 1].bounds)
+            };
+            self.nodes[ni].bounds = b;
+        }
+    }
+
     pub fn bounds(&self) -> Aabb {
         self.nodes.first().map(|n| n.bounds).unwrap_or(Aabb::EMPTY)
     }

@@ -26,6 +26,8 @@ pub struct TechniqueSpec {
     pub device: DeviceNeeds,
     /// An ablation of another technique (bench only; not in the main list).
     pub ablation_of: Option<&'static str>,
+    /// Whether it runs the cloth's proximity contact (`collision.self_contact`).
+    pub self_contact: bool,
     /// Bytes a step moves per vertex between device memory and the chip, by
     /// its kernels (the bench's bandwidth floor); `None` on the host.
     pub bytes_per_vertex_step: Option<fn(&Model) -> f64>,
@@ -50,6 +52,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         state_on_device: false,
         device: DeviceNeeds::Host,
         ablation_of: None,
+        self_contact: true,
         bytes_per_vertex_step: None,
         make: |_, model, method| Ok(Box::new(crate::cpu::CpuTechnique::new(model, method))),
     },
@@ -61,6 +64,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         state_on_device: true,
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
+        self_contact: false,
         bytes_per_vertex_step: Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::IntegrateCollide)),
         make: |name, model, method| make_t1(name, model, method, crate::wgpu_image::Fusion::IntegrateCollide),
     },
@@ -114,6 +118,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         // one (t2-shared) DeviceNeeds::WgpuExternalMemory.
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
+        self_contact: false,
         // The same kernels and layouts as t1 unfused, one launch per stage.
         bytes_per_vertex_step: Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
         make: |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?)),
@@ -177,6 +182,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         state_on_device: true,
         device: DeviceNeeds::Cuda,
         ablation_of: None,
+        self_contact: false,
         // Tracing reads the BVHs irregularly: no traffic floor is claimed.
         bytes_per_vertex_step: None,
         make: |name, model, method| Ok(Box::new(crate::cuda_rays::new(name, model, method)?)),
@@ -201,6 +207,7 @@ const fn image_ablation(
         state_on_device: true,
         device,
         ablation_of: Some(of),
+        self_contact: false,
         bytes_per_vertex_step,
         make,
     }
@@ -290,6 +297,12 @@ impl TechniqueSpec {
                     self.collisions.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "),
                     method.name()
                 ),
+            });
+        }
+        if model.self_contact() && !self.self_contact {
+            return Err(TechniqueError::Unavailable {
+                technique: self.name.into(),
+                reason: "collision.self_contact = \"proximity\" runs on the cpu reference so far".into(),
             });
         }
         if method == CollisionMethod::Image && model.body.is_present() {

@@ -101,6 +101,8 @@ pub enum Stage {
     VelocityModification,
     /// A whole step, where no per-stage times could be taken.
     Step,
+    /// Cloth-cloth proximity contact and its continuous test (after the body's response).
+    SelfContact,
 }
 
 impl Stage {
@@ -119,7 +121,7 @@ impl Stage {
         }
     }
 
-    pub const ALL: [Stage; 12] = [
+    pub const ALL: [Stage; 13] = [
         Stage::Maps,
         Stage::MapHandoff,
         Stage::Forces,
@@ -130,6 +132,7 @@ impl Stage {
         Stage::Normals,
         Stage::Collision,
         Stage::Response,
+        Stage::SelfContact,
         Stage::VelocityModification,
         Stage::Step,
     ];
@@ -149,6 +152,7 @@ impl Stage {
             Stage::Response => "response",
             Stage::VelocityModification => "velocity_modification",
             Stage::Step => "step_wall",
+            Stage::SelfContact => "self_contact",
         }
     }
 

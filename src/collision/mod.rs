@@ -3,6 +3,7 @@
 
 pub mod exact;
 pub mod image;
+pub mod proximity;
 pub mod rays;
 
 use crate::model::{collision_response, Model};
@@ -72,6 +73,8 @@ pub struct Contacts {
     pub maps: Option<Arc<image::DepthNormalMaps>>,
     /// The ray method's counts (None for the other methods).
     pub ray_hits: Option<RayHitCounts>,
+    /// What the cloth's proximity contact did this step (None when off).
+    pub self_contact: Option<proximity::SelfContactCounts>,
 }
 
 impl Contacts {
@@ -85,6 +88,7 @@ impl Contacts {
         self.rays.clear();
         self.maps = None;
         self.ray_hits = None;
+        self.self_contact = None;
     }
 
     pub fn reported_count(&self) -> usize {

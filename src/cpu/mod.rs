@@ -31,6 +31,8 @@ pub struct CpuTechnique {
     static_body: bool,
     self_collision: bool,
     scratch: Scratch,
+    /// The cloth's proximity contact (`collision.self_contact`), if on.
+    self_contact: Option<crate::collision::proximity::SelfContact>,
     maps: MapSource,
     rays: Option<RayScene>,
     times: StageTimes,
@@ -56,6 +58,7 @@ impl CpuTechnique {
             static_body: model.body.is_static(),
             self_collision: method == CollisionMethod::Rays && model.collision.self_collision,
             scratch: Scratch::default(),
+            self_contact: model.self_contact().then(Default::default),
             maps: MapSource::None,
             rays: None,
             times: StageTimes::default(),
@@ -470,6 +473,13 @@ impl CpuTechnique {
         if self.has_body || self.self_collision {
             timed(&mut self.times, Stage::Response, || collision::respond(model, contacts, &mut out.x, &mut out.v));
         }
+        if let (Some(sc), Some(start)) = (self.self_contact.as_mut(), self.state.as_ref()) {
+            let c = &model.collision;
+            let counts = timed(&mut self.times, Stage::SelfContact, || {
+                sc.respond(model, &start.x, &mut out.x, &mut out.v, model.sim.dt, c.self_thickness, c.friction_coefficient)
+            });
+            contacts.self_contact = Some(counts);
+        }
     }
 
     /// The ops the last step executed, in order (velocity modification's
@@ -507,6 +517,9 @@ impl CpuTechnique {
         }
         if self.has_body || self.self_collision {
             s.push(PlannedStage::new(Stage::Response));
+        }
+        if self.self_contact.is_some() {
+            s.push(PlannedStage::with(Stage::SelfContact, "proximity and a continuous test"));
         }
         s
     }

@@ -153,9 +153,14 @@ impl StepPlan {
 
 impl Model {
     /// Whether a step with `method` collides at all: a body, or the cloth
-    /// with itself by rays.
+    /// with itself by rays or by proximity.
     pub fn collides(&self, method: CollisionMethod) -> bool {
-        self.body.is_present() || (self.collision.self_collision && method == CollisionMethod::Rays)
+        self.body.is_present() || (self.collision.self_collision && method == CollisionMethod::Rays) || self.self_contact()
+    }
+
+    /// Whether the cloth's proximity contact is on (`collision.self_contact`).
+    pub fn self_contact(&self) -> bool {
+        self.collision.self_contact == crate::scene::SelfContact::Proximity
     }
 
     /// The first velocity-modification class a step runs: class 0 holds the

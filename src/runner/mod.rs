@@ -45,6 +45,9 @@ pub struct StepMetrics {
     pub self_intersections: Option<usize>,
     /// The ray method's collision buffer, counted (rays only).
     pub ray_hits: Option<crate::collision::RayHitCounts>,
+    /// What the cloth's proximity contact did this step (`collision.self_contact`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub self_contact: Option<crate::collision::proximity::SelfContactCounts>,
     /// Seam pairs not yet closed (0 without seams).
     pub seams_open: usize,
 }
@@ -162,6 +165,11 @@ pub struct RunSummary {
     pub first_self_intersection: Option<CrossingStep>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub worst_self_intersection: Option<CrossingStep>,
+    /// The cloth's proximity contact, summed over the checked steps:
+    /// repulsions, pairs caught crossing during a step, and pairs still
+    /// crossing after the continuous test's last sweep (`collision.self_contact`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub self_contact: Option<crate::collision::proximity::SelfContactCounts>,
     /// Largest stretch strain at the last step (the garment at rest, when the run is long enough).
     pub final_strain: f64,
     /// Seam constraints: vertex pairs the seams pull together, and the
@@ -440,6 +448,7 @@ impl Judge {
             // paper's self-collision (rays), and every garment (its panels
             // meet at the seams), so a run says when crossings came, not only how many are left.
             count_crossings: (model.collision.self_collision && method == crate::scene::CollisionMethod::Rays)
+                || model.self_contact()
                 || !model.seams.is_empty()
                 || !model.seam_slides.is_empty(),
             self_x: SelfIntersections::default(),
@@ -479,6 +488,7 @@ impl Judge {
             potential_energy: pe,
             self_intersections: self.count_crossings.then(|| self.self_x.count(model, &next.x)),
             ray_hits: contacts.ray_hits,
+            self_contact: contacts.self_contact,
             seams_open: next.seam_closed.iter().filter(|c| !**c).count(),
         };
         (m, truth)
@@ -505,6 +515,7 @@ struct Totals {
     seams_closed: Option<(f64, f64)>,
     first_crossing: Option<CrossingStep>,
     worst_crossing: Option<CrossingStep>,
+    self_contact: Option<crate::collision::proximity::SelfContactCounts>,
 }
 
 impl Totals {
@@ -526,6 +537,12 @@ impl Totals {
         self.false_hits_vs += m.false_hits as f64 * interval;
         self.wrong_vs += m.wrong_responses as f64 * interval;
         self.reported += m.reported as u64;
+        if let Some(c) = m.self_contact {
+            let t = self.self_contact.get_or_insert_with(Default::default);
+            t.repulsions += c.repulsions;
+            t.impacts += c.impacts;
+            t.unresolved += c.unresolved;
+        }
         if let Some(count) = m.self_intersections {
             let here = CrossingStep { step: m.step, time_s: m.time, count };
             if count > 0 && self.first_crossing.is_none() {
@@ -637,6 +654,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         self_intersections: end.self_intersections,
         first_self_intersection: totals.first_crossing,
         worst_self_intersection: totals.worst_crossing,
+        self_contact: totals.self_contact,
         final_strain: model.max_stretch_strain(&state.x),
         seam_pairs: model.seams.len() + model.seam_slides.len(),
         seams_open: state.seam_closed.iter().filter(|c| !**c).count(),

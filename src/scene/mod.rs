@@ -290,8 +290,38 @@ pub struct CollisionSettings {
     /// Ray length (m), 3 mm in the paper.
     pub ray_length: f64,
     pub ray_mode: RayLengthMode,
-    /// Cloth-cloth collisions (ray method only).
+    /// Cloth-cloth collisions by the paper's rays (ray method only).
     pub self_collision: bool,
+    /// Cloth-cloth contact that holds: `none`, or `proximity` (vertex-triangle
+    /// and edge-edge pairs nearer than `self_thickness` pushed apart, what a
+    /// step still carries through caught by a continuous test over the step;
+    /// with any body collision method, on the cpu reference so far).
+    #[serde(skip_serializing_if = "is_no_self_contact")]
+    pub self_contact: SelfContact,
+    /// The cloth's thickness for `self_contact`, m: nearer pairs are pushed apart.
+    #[serde(skip_serializing_if = "is_default_thickness")]
+    pub self_thickness: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum SelfContact {
+    /// None besides `self_collision`'s rays.
+    #[default]
+    None,
+    /// Vertex-triangle and edge-edge proximity and a continuous test over the step.
+    Proximity,
+}
+
+fn is_no_self_contact(s: &SelfContact) -> bool {
+    *s == SelfContact::None
+}
+
+/// 4 mm: a few layers of fabric, under a garment's 1-2 cm edges.
+pub const DEFAULT_SELF_THICKNESS: f64 = 0.004;
+
+fn is_default_thickness(t: &f64) -> bool {
+    *t == DEFAULT_SELF_THICKNESS
 }
 
 fn is_inside(t: &ImageContactTest) -> bool {
@@ -311,6 +341,8 @@ impl Default for CollisionSettings {
             ray_length: 0.003,
             ray_mode: RayLengthMode::Fixed,
             self_collision: false,
+            self_contact: SelfContact::None,
+            self_thickness: DEFAULT_SELF_THICKNESS,
         }
     }
 }
