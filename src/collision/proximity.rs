@@ -14,7 +14,7 @@
 //! triangles and edges, and those of the vertices welded to it (closed or
 //! open seams: sewn, the same point), are not contacts.
 
-use crate::geometry::{Aabb, Bvh};
+use crate::geometry::{barycentric, closest_point_triangle, Aabb, Bvh};
 use crate::model::Model;
 use glam::DVec3;
 
@@ -375,43 +375,10 @@ fn cubic_roots_in_unit(c: [f64; 4]) -> Vec<f64> {
     roots
 }
 
-/// Barycentric weights of the point of triangle `t` nearest `p` (Ericson,
-/// Real-Time Collision Detection, 5.1.5).
+/// Barycentric weights of the point of triangle `t` nearest `p`.
 pub fn closest_on_triangle(p: DVec3, t: [DVec3; 3]) -> [f64; 3] {
     let [a, b, c] = t;
-    let (ab, ac, ap) = (b - a, c - a, p - a);
-    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return [1.0, 0.0, 0.0];
-    }
-    let bp = p - b;
-    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return [0.0, 1.0, 0.0];
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let s = d1 / (d1 - d3);
-        return [1.0 - s, s, 0.0];
-    }
-    let cp = p - c;
-    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return [0.0, 0.0, 1.0];
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let s = d2 / (d2 - d6);
-        return [1.0 - s, 0.0, s];
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let s = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return [0.0, 1.0 - s, s];
-    }
-    let denom = 1.0 / (va + vb + vc);
-    let (v, w) = (vb * denom, vc * denom);
-    [1.0 - v - w, v, w]
+    barycentric(closest_point_triangle(p, a, b, c), a, b, c).to_array()
 }
 
 /// Parameters (s on p0p1, r on q0q1, both in [0, 1]) of the two segments'
@@ -466,7 +433,8 @@ mod tests {
         let t = [DVec3::ZERO, DVec3::X, DVec3::Y];
         let w = closest_on_triangle(DVec3::new(0.25, 0.25, 1.0), t);
         assert!((w[0] - 0.5).abs() < 1e-12 && (w[1] - 0.25).abs() < 1e-12 && (w[2] - 0.25).abs() < 1e-12, "{w:?}");
-        assert_eq!(closest_on_triangle(DVec3::new(-1.0, -1.0, 0.0), t), [1.0, 0.0, 0.0]);
+        let corner = closest_on_triangle(DVec3::new(-1.0, -1.0, 0.0), t);
+        assert!((corner[0] - 1.0).abs() < 1e-12 && corner[1].abs() < 1e-12 && corner[2].abs() < 1e-12, "{corner:?}");
         let (s, r) = closest_on_segments(DVec3::new(-1.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.5, -1.0, 1.0), DVec3::new(0.5, 1.0, 1.0));
         assert!((s - 0.75).abs() < 1e-12 && (r - 0.5).abs() < 1e-12, "{s} {r}");
     }
