@@ -914,8 +914,8 @@ fn print_summary(s: &RunSummary) {
     }
     if let Some(c) = s.self_contact {
         println!(
-            "self contact     {} repulsions, {} crossings caught during a step, {} left uncaught (proximity, summed over checked steps)",
-            c.repulsions, c.impacts, c.unresolved
+            "self contact     {} repulsions, {} crossings caught during a step, {} left uncaught, {} tangled vertices sent back (proximity, summed over checked steps)",
+            c.repulsions, c.impacts, c.unresolved, c.untangled
         );
     }
     if s.seam_pairs > 0 {

@@ -116,3 +116,42 @@ fn the_gpu_techniques_say_they_lack_the_proximity_contact() {
         assert!(e.to_string().contains("self_contact"), "{name}: {e}");
     }
 }
+
+/// Two weightless 10x10 sheets 5 mm apart, one vertex of the upper one
+/// pushed 6 mm through the lower (as a step the contact failed would leave
+/// it): crossings (the judge's count) every 10 steps over `steps`.
+fn poked_through_crossings(steps: usize) -> Vec<(usize, usize)> {
+    let sheet = |name: &str, y: f64| {
+        format!("[[cloth]]\nname = \"{name}\"\ngrid = [10, 10]\nspacing = 0.02\norigin = [0.0, {y}, 0.0]\nu_axis = [1.0, 0.0, 0.0]\nv_axis = [0.0, 0.0, 1.0]\nmass = 0.05\nstretch = 40.0\nshear = 10.0\nbend = 0.5\ndamping = 0.0005\n")
+    };
+    let text = format!(
+        "description = \"poked through\"\n[simulation]\ndt = 0.001\nsteps = {steps}\ngravity = [0.0, 0.0, 0.0]\n[collision]\nself_contact = \"proximity\"\n{}{}",
+        sheet("lower", 0.0),
+        sheet("upper", 0.005)
+    );
+    let model = Model::build(&from_text(&text)).unwrap();
+    let mut s = model.initial_state();
+    let poked = model.pieces[1].first as usize + 5 * 10 + 5;
+    s.x[poked].y = -0.006;
+    let mut t = clothbench::make_technique("cpu", &model, CollisionMethod::Exact).unwrap();
+    let (mut count, mut step, mut out) = (SelfIntersections::default(), 0, vec![(0, SelfIntersections::default().count(&model, &s.x))]);
+    steps_from(&model, t.as_mut(), s, steps, |s| {
+        step += 1;
+        if step % 10 == 0 {
+            out.push((step, count.count(&model, &s.x)));
+        }
+    });
+    out
+}
+
+/// A crossing the run starts with is undone: the poked vertex, which the
+/// edges through the lower sheet part from the rest of its sheet, is sent
+/// back (without that, the contact's continuous test would hold it where it is).
+#[test]
+fn a_vertex_started_through_another_sheet_is_sent_back() {
+    let c = poked_through_crossings(300);
+    assert!(c[0].1 > 0, "it starts crossed: {c:?}");
+    let cleared = c.iter().find(|(_, n)| *n == 0).map(|(s, _)| *s).unwrap_or_else(|| panic!("never untangled: {c:?}"));
+    assert!(cleared <= 50, "untangled by step {cleared}: {c:?}");
+    assert!(c.iter().filter(|(s, _)| *s >= cleared).all(|(_, n)| *n == 0), "and stays so: {c:?}");
+}

@@ -5,6 +5,7 @@ pub mod exact;
 pub mod image;
 pub mod proximity;
 pub mod rays;
+pub mod untangle;
 
 use crate::model::{collision_response, Model};
 use glam::DVec3;

@@ -14,7 +14,8 @@
 //! triangles and edges, and those of the vertices welded to it (closed or
 //! open seams: sewn, the same point), are not contacts.
 
-use crate::geometry::{barycentric, closest_point_triangle, Aabb, Bvh};
+use super::untangle::{tangled_vertices, Cut};
+use crate::geometry::{barycentric, closest_point_triangle, segment_crosses_triangle, Aabb, Bvh};
 use crate::model::Model;
 use glam::DVec3;
 
@@ -22,6 +23,8 @@ use glam::DVec3;
 const CCD_SWEEPS: usize = 8;
 /// Share of the overlap (thickness − distance) a repulsion pushes apart per step.
 const REPULSION_SHARE: f64 = 0.1;
+/// The fastest a tangled vertex is sent back through the cloth, m/s.
+const UNTANGLE_SPEED: f64 = 0.5;
 
 /// What one step's cloth-cloth contact did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, schemars::JsonSchema)]
@@ -32,6 +35,9 @@ pub struct SelfContactCounts {
     pub impacts: usize,
     /// Pairs still crossing during the step after the last sweep (not caught).
     pub unresolved: usize,
+    /// Vertices found on the wrong side of a crossing at the step's start
+    /// and sent back (src/collision/untangle.rs).
+    pub untangled: usize,
 }
 
 /// The cloth's contact pairs' scratch: its triangles' BVH (refit to each
@@ -46,6 +52,8 @@ pub struct SelfContact {
     candidates: Vec<u32>,
     /// This step's candidate pairs.
     pairs: Vec<Pair>,
+    /// Edges through triangles at the step's start.
+    cuts: Vec<Cut>,
     /// Step velocities (x − x0) / dt, changed by the impulses.
     u: Vec<DVec3>,
 }
@@ -111,6 +119,7 @@ impl SelfContact {
         // on the step's motion as the body's response left it.
         self.refit(model, x0, dt);
         self.gather_pairs(model, x0, dt, thickness);
+        counts.untangled = self.untangle(model, x0, dt, thickness);
         counts.repulsions = self.repel(model, x0, dt, thickness, friction);
         counts.unresolved = usize::MAX;
         for _ in 0..CCD_SWEEPS {
@@ -173,6 +182,7 @@ impl SelfContact {
     fn gather_pairs(&mut self, model: &Model, x0: &[DVec3], dt: f64, pad: f64) {
         let mut pairs = std::mem::take(&mut self.pairs);
         pairs.clear();
+        self.cuts.clear();
         let mut each = |p: Pair| pairs.push(p);
         let Some(bvh) = self.bvh.take() else { return };
         let mut candidates = std::mem::take(&mut self.candidates);
@@ -200,6 +210,13 @@ impl SelfContact {
             bvh.overlapping(&query, &mut candidates);
             seen.clear();
             for &t in &candidates {
+                let tri = model.triangles[t as usize];
+                if !tri.iter().any(|&k| Self::same_point(model, a, k) || Self::same_point(model, b, k)) {
+                    let [p, q, r] = tri.map(|k| x0[k as usize]);
+                    if segment_crosses_triangle(x0[a as usize], x0[b as usize], p, q, r) {
+                        self.cuts.push(Cut { edge: [a, b], triangle: tri });
+                    }
+                }
                 for &f in &self.tri_edges[3 * t as usize..3 * t as usize + 3] {
                     // Each unordered pair once: the lower-indexed edge asks.
                     if f as usize <= e || seen.contains(&f) {
@@ -218,6 +235,30 @@ impl SelfContact {
         self.candidates = candidates;
         self.bvh = Some(bvh);
         self.pairs = pairs;
+    }
+
+    /// Sends each vertex a crossing left on the wrong side back through the
+    /// nearest pierced triangle, to `h` beyond its plane, at
+    /// UNTANGLE_SPEED at most, and leaves its pairs out of this step's
+    /// contact (they would hold it where it is); how many it sent.
+    fn untangle(&mut self, model: &Model, x0: &[DVec3], dt: f64, h: f64) -> usize {
+        let tangled = tangled_vertices(model, &self.edges, &self.cuts, x0);
+        if tangled.is_empty() {
+            return 0;
+        }
+        let mut exempt = vec![false; x0.len()];
+        for t in &tangled {
+            let v = t.vertex as usize;
+            exempt[v] = true;
+            let need = h - (x0[v] - t.point).dot(t.normal);
+            let target = (need / dt).min(UNTANGLE_SPEED);
+            let along = self.u[v].dot(t.normal);
+            if model.inv_mass[v] > 0.0 && need > 0.0 && along < target {
+                self.u[v] += t.normal * (target - along);
+            }
+        }
+        self.pairs.retain(|p| p.v.iter().all(|&k| !exempt[k as usize]));
+        tangled.len()
     }
 
     /// The proximity pass: pairs nearer than `h` at the start, approaching

@@ -542,6 +542,7 @@ impl Totals {
             t.repulsions += c.repulsions;
             t.impacts += c.impacts;
             t.unresolved += c.unresolved;
+            t.untangled += c.untangled;
         }
         if let Some(count) = m.self_intersections {
             let here = CrossingStep { step: m.step, time_s: m.time, count };
