@@ -46,7 +46,6 @@ pub struct StepMetrics {
     /// The ray method's collision buffer, counted (rays only).
     pub ray_hits: Option<crate::collision::RayHitCounts>,
     /// What the cloth's proximity contact did this step (`collision.self_contact`).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub self_contact: Option<crate::collision::proximity::SelfContactCounts>,
     /// Seam pairs not yet closed (0 without seams).
     pub seams_open: usize,
