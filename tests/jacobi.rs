@@ -69,3 +69,21 @@ fn jacobi_passes_hold_the_hanging_sheet_within_tau_given_enough_of_them() {
     let gs = run(gs);
     assert!(few.max_strain > gs.max_strain, "4 Jacobi passes {} against 4 Gauss–Seidel {}", few.max_strain, gs.max_strain);
 }
+
+/// The bench's bandwidth floor counts a Jacobi pass as its kernel moves
+/// it: x and v once and every class's link, not a sweep a class (measured
+/// on an H200, the Gauss–Seidel count put t2's Jacobi step at 0.4x its
+/// kernels' floor).
+#[test]
+fn the_traffic_model_counts_a_jacobi_pass_once_a_vertex() {
+    let bytes = |vm, passes| {
+        let mut s = load("drop-sphere");
+        s.scene.simulation.velocity_modification = vm;
+        s.scene.simulation.velocity_passes = passes;
+        clothbench::wgpu_image::bytes_per_vertex_step(&Model::build(&s).unwrap(), clothbench::wgpu_image::Fusion::None)
+    };
+    use clothbench::scene::VelocityModification::{GaussSeidel, Jacobi};
+    let (none, gs, jacobi) = (bytes(GaussSeidel, 0), bytes(GaussSeidel, 8), bytes(Jacobi, 8));
+    assert_eq!(bytes(Jacobi, 0), none);
+    assert!(jacobi > none && jacobi < gs / 2.0, "no passes {none} B, 8 Gauss-Seidel {gs} B, 8 Jacobi {jacobi} B");
+}

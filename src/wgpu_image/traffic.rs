@@ -26,11 +26,18 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     let passes = model.sim.velocity_passes as f64;
     // forces: x, v, vertex params (32 B), links (12 B each); writes v.
     let forces = 16.0 + 16.0 + 32.0 + links * 12.0 + 16.0;
-    // velocity modification, per pass and class (tethers only with pins):
-    // x (1/m in w), v, its one link (8 B); writes x and v (the partner's x
-    // and v are a neighbour's, cached).
-    let classes = if model.limit_colour_offsets[1] > 0 { limited } else { limited - 1.0 };
-    let vmod = passes * classes * (16.0 + 16.0 + 8.0 + 16.0 + 16.0);
+    // velocity modification (the partners' x and v are a neighbour's,
+    // cached). Gauss–Seidel, per pass and class (tethers only with pins):
+    // x (1/m in w), v, its one link (8 B); writes x and v. Jacobi, per
+    // pass: x and v, every class's link (class 0's too, a self-link
+    // without pins); writes x and v.
+    let vmod = match model.sim.velocity_modification {
+        crate::scene::VelocityModification::GaussSeidel => {
+            let classes = if model.limit_colour_offsets[1] > 0 { limited } else { limited - 1.0 };
+            passes * classes * (16.0 + 16.0 + 8.0 + 16.0 + 16.0)
+        }
+        crate::scene::VelocityModification::Jacobi => passes * (16.0 + 16.0 + limited * 8.0 + 16.0 + 16.0),
+    };
     // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;
     let texels = 3.0 * 4.0; // two depth texels and a normal texel
