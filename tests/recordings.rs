@@ -92,6 +92,15 @@ fn written_recordings_carry_every_stream() {
         m.metrics.len() > 1 && m.metrics.iter().all(|s| s.contains_key("ray_hits/body") && s.contains_key("ray_hits/second_ray")),
         "MCAP /metrics without ray_hits"
     );
+    // The proximity contact's counts per step, in both formats.
+    let (rrd, mcap) = (tmp("proximity.rrd"), tmp("proximity.mcap"));
+    record(&["run", "self-fold", "--steps", "30", "--set", "collision.self_contact=proximity"], &rrd, &mcap);
+    let r = reader::read(&rrd).unwrap();
+    for name in ["repulsions", "impacts", "unresolved", "untangled"] {
+        assert!(has(&r, &format!("metrics/self_contact/{name}")), "no self_contact/{name}: {:?}", r.streams);
+    }
+    let m = reader::read(&mcap).unwrap();
+    assert!(m.metrics.len() > 1 && m.metrics.iter().all(|s| s.contains_key("self_contact/repulsions")), "MCAP /metrics without self_contact");
 }
 
 #[test]

@@ -46,6 +46,9 @@ pub fn metric_plots(model: &Model, collision: &str) -> Vec<(&'static str, Vec<&'
     if garment {
         plots.push(("garment (seams open, self-intersections)", vec!["seams_open", "self_intersections"]));
     }
+    if model.self_contact() {
+        plots.push(("cloth-cloth contact (pairs, vertices)", vec!["self_contact/**"]));
+    }
     plots
 }
 
@@ -267,6 +270,11 @@ impl Sink for RerunSink {
         if let Some(h) = mt.ray_hits {
             for (name, v) in [("body", h.body), ("cloth", h.cloth), ("second_ray", h.second_ray), ("inside", h.inside)] {
                 r.log(format!("metrics/ray_hits/{name}"), &rerun::Scalars::single(v as f64)).map_err(|e| rerr(&self.path, e))?;
+            }
+        }
+        if let Some(c) = mt.self_contact {
+            for (name, v) in [("repulsions", c.repulsions), ("impacts", c.impacts), ("unresolved", c.unresolved), ("untangled", c.untangled)] {
+                r.log(format!("metrics/self_contact/{name}"), &rerun::Scalars::single(v as f64)).map_err(|e| rerr(&self.path, e))?;
             }
         }
         for (stage, secs) in &f.times.0 {
