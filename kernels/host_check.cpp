@@ -263,7 +263,8 @@ void cb_ray_layout_sizes(unsigned* out) {
 // Returns the vertices whose queries overflowed.
 int cb_ray_contacts(const float* body_pos, const unsigned* body_tris, unsigned n_body_tris, const float* body_vel, const unsigned* part_starts, unsigned n_starts,
                     const float* x, const float* v, const float* normals, unsigned n, const unsigned* cloth_tris, unsigned n_cloth_tris, float ray_length,
-                    int swept, float dt, float offset, int* kind, int* ray, float* normal, float* distance, float* target, float* surface, float* rays) {
+                    int swept, float dt, float offset, const unsigned* weld_root, int* kind, int* ray, float* normal, float* distance, float* target,
+                    float* surface, float* rays) {
     std::vector<BvhNode> body_nodes, cloth_nodes;
     std::vector<Vec3> body_normals;
     if (n_body_tris > 0) {
@@ -286,7 +287,7 @@ int cb_ray_contacts(const float* body_pos, const unsigned* body_tris, unsigned n
                   (unsigned)swept,
                   dt,
                   offset,
-                  nullptr};  // no seams in the host checks
+                  weld_root};  // null: no weld groups
     int overflowed = 0;
     for (unsigned i = 0; i < n; ++i) {
         CastRay cast[2];

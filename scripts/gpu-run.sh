@@ -72,6 +72,15 @@ part_t3() {
   part_t3runs
 }
 
+# t3 on moving bodies and the walking human (issue 46 item 4): its lockstep
+# test (human-walk among the scenes) and the whole runs of moving bodies,
+# then the rest of the t3 tests while time is left.
+part_moving() {
+  step "t3 on moving bodies: whole runs and lockstep (issue 46 item 4)"
+  run_test_binary t3 ${T3_TIMEOUT:-300} moving_bodies takes_each_step; test_counts t3 | tee -a "$log"
+  grep -E '^lockstep|steps: lockstep' results/tests-t3.log | tee -a "$log"
+}
+
 # Jacobi velocity modification on the GPU techniques (issue 45): the t2
 # tests (its test against the reference among them) and t1's Jacobi test,
 # then drop-sphere benched with Gauss-Seidel (GS_PASSES) and with Jacobi
@@ -374,7 +383,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests cards multigpu sweep t2 jacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving cards multigpu sweep t2 jacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

@@ -5,11 +5,12 @@
 //! inside the body (the inside test and closest-point recovery). Runs in CI.
 mod common;
 use clothbench::collision::{self, rays::RayScene, Contacts, RayKind};
-use clothbench::cpu::cloth_step;
-use clothbench::geometry::vertex_normals;
+use clothbench::cpu::{cloth_step, RayDetection};
+use clothbench::geometry::{vertex_normals, TriMesh};
 use clothbench::model::{Model, State};
 use clothbench::scene::{CollisionMethod, RayLengthMode};
 use clothbench::technique::{body_velocity, step_from, Control, StageTimes};
+use common::lockstep::lockstep_on;
 use common::*;
 use glam::DVec3;
 use std::sync::Arc;
@@ -34,6 +35,7 @@ extern "C" {
         swept: i32,
         dt: f32,
         offset: f32,
+        weld_root: *const u32,
         kind: *mut i32,
         ray: *mut i32,
         normal: *mut f32,
@@ -71,11 +73,16 @@ fn d3(f: &[f32]) -> Vec<DVec3> {
 
 /// The header's contacts for positions `x`, velocities `v` after integration.
 fn header_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], normals: &[DVec3]) -> Found {
+    let velocity = control.body_velocity.as_deref().map(|v| v.as_slice());
+    header_contacts_on(model, control.body_pose().map(|b| &b.mesh), velocity, x, v, normals)
+}
+
+/// `header_contacts` with the body's mesh (none, or empty: no body) and velocity given.
+fn header_contacts_on(model: &Model, body: Option<&TriMesh>, body_velocity: Option<&[DVec3]>, x: &[DVec3], v: &[DVec3], normals: &[DVec3]) -> Found {
     let n = x.len();
-    let body = control.body_pose().map(|b| &b.mesh);
     let body_pos = body.map_or(Vec::new(), |m| f3(&m.positions));
     let body_tris: Vec<u32> = body.map_or(Vec::new(), |m| m.triangles.iter().flatten().copied().collect());
-    let body_vel = control.body_velocity.as_deref().map(|v| f3(v));
+    let body_vel = body_velocity.map(f3);
     let starts = body.map_or(Vec::new(), |m| m.part_starts.clone());
     let xs = f4(x, |i| model.inv_mass[i] as f32);
     let vs = f4(v, |_| 0.0);
@@ -85,6 +92,7 @@ fn header_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], n
     let (mut kind, mut ray, mut distance) = (vec![0i32; n], vec![0i32; n], vec![0f32; n]);
     let (mut normal, mut target, mut surface, mut rays) = (vec![0f32; 3 * n], vec![0f32; 3 * n], vec![0f32; 3 * n], vec![0f32; 10 * n]);
     let col = &model.collision;
+    let weld_root: Vec<u32> = (0..n as u32).map(|v| model.weld_root(v)).collect();
     // SAFETY: every pointer is to a live buffer of the length cb_ray_contacts reads or writes.
     let overflowed = unsafe {
         cb_ray_contacts(
@@ -104,6 +112,7 @@ fn header_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], n
             (col.ray_mode == RayLengthMode::Swept) as i32,
             model.sim.dt as f32,
             col.offset as f32,
+            weld_root.as_ptr(),
             kind.as_mut_ptr(),
             ray.as_mut_ptr(),
             normal.as_mut_ptr(),
@@ -129,6 +138,21 @@ fn header_contacts(model: &Model, control: &Control, x: &[DVec3], v: &[DVec3], n
         surface: d3(&surface),
         rays,
         overflowed,
+    }
+}
+
+impl Found {
+    /// The contacts the response takes, into `contacts` (reset to the vertex count).
+    fn fill(&self, contacts: &mut Contacts) {
+        assert_eq!(self.overflowed, 0, "a query overflowed");
+        for i in 0..self.kind.len() {
+            let c = collision::Contact { normal: self.normal[i], target: self.target[i], surface_velocity: self.surface[i] };
+            match self.kind[i] {
+                1 => contacts.body[i] = Some(c),
+                2 => contacts.cloth[i] = Some(c),
+                _ => {}
+            }
+        }
     }
 }
 
@@ -439,22 +463,78 @@ fn self_fold_with_the_kernels_detection_passes_through_no_more_than_the_referenc
     let steps = 1500;
     let reference = run_with_detection(&model, steps, |control, x, v, normals| reference_contacts(&model, control, x, v, normals));
     let header = run_with_detection(&model, steps, |control, x, v, normals| {
-        let found = header_contacts(&model, control, x, v, normals);
-        assert_eq!(found.overflowed, 0, "a query overflowed");
         let mut contacts = Contacts::default();
         contacts.reset(x.len());
-        for i in 0..x.len() {
-            let c = collision::Contact { normal: found.normal[i], target: found.target[i], surface_velocity: found.surface[i] };
-            match found.kind[i] {
-                1 => contacts.body[i] = Some(c),
-                2 => contacts.cloth[i] = Some(c),
-                _ => {}
-            }
-        }
+        header_contacts(&model, control, x, v, normals).fill(&mut contacts);
         contacts
     });
     eprintln!("self-fold over {steps} steps, (most edges through triangles, first step with any): f64 reference detection {reference:?}, the kernels' f32 detection {header:?}");
     assert!(reference.1 >= 400, "the reference let the cloth through before the fold landed: {reference:?}");
     assert!(header.0 <= 3 * reference.0 + 10, "the kernels' detection let {} edges through, the reference {}", header.0, reference.0);
     assert!(header.1.saturating_add(50) >= reference.1, "the kernels' detection let the cloth through at step {}, the reference at {}", header.1, reference.1);
+}
+
+/// The reference's step with t3's detection (kernels/bvh/rays.cuh built for
+/// the host) in place of its own; everything else the f64 reference's.
+fn with_header_detection(model: &Model) -> Box<dyn clothbench::technique::Technique> {
+    let detect: RayDetection = Box::new(|model, input, contacts| {
+        let body = (!input.body.triangles.is_empty()).then_some(input.body);
+        header_contacts_on(model, body, input.body_velocity, input.x, input.v, input.normals).fill(contacts)
+    });
+    Box::new(clothbench::cpu::CpuTechnique::new(model, CollisionMethod::Rays).with_ray_detection(detect))
+}
+
+/// Issue 46 item 4, decided on the CPU: on human-walk t3 in lockstep
+/// differed from the reference beyond rounding at 4% of its contact
+/// vertex-steps (H200). The reference's step with only its detection
+/// replaced by t3's own header showed where: with no passes the two agreed
+/// (1.5e-7 m), with the scene's 16 they differed at 330 of 74,380 contact
+/// vertex-steps by up to 0.17 mm, every one a vertex inside the body whose
+/// nearest point was on an edge, given to one face in f32 and the other in
+/// f64: its target, offset along that face's normal, 0.36 mm apart, the
+/// passes carrying it on. Recovery along the direction to the nearest point
+/// (`rays::recovery_normal`) left 7, by up to 1.1e-5 m (dev machine).
+#[test]
+fn human_walk_with_the_kernels_detection_keeps_lockstep_with_the_reference() {
+    for passes in [16, 0] {
+        let mut loaded = load("human-walk");
+        loaded.scene.simulation.velocity_passes = passes;
+        let l = lockstep_on(&loaded, 300, CollisionMethod::Rays, with_header_detection);
+        l.assert_agrees(&format!("human-walk with {passes} passes, the kernels' detection"), 0.001, 1e-4);
+    }
+}
+
+/// Issue 46 item 4's moving bodies, on the CPU: t3 left the reference on
+/// them (H200: the shipped moving-body ended with 91 vertices inside the
+/// sphere and strain 0.203 where the reference ends with 0 and 0.173; the
+/// sheet fell off the sliding sphere, mean x 0.112 m where the reference
+/// rides 0.294 m). Whole runs of the reference's step with t3's own
+/// detection header end as the reference does (dev machine: the sliding
+/// sphere 9e-6 m from it; moving-body 1.7 cm, where the reference merely
+/// rounded to f32 parts from itself by 1.9 cm; none inside on either): the
+/// detection's arithmetic is not where t3 parts from it.
+#[test]
+fn moving_bodies_with_the_kernels_detection_end_as_the_reference_does() {
+    use clothbench::runner::{self, NoObserver, RunOptions};
+    for (loaded, steps) in [(load("moving-body"), 1500), (from_text(SLIDING_SPHERE), 1700)] {
+        let model = Model::build(&loaded).unwrap();
+        let run = |t: &mut dyn clothbench::technique::Technique| runner::run(&model, t, &mut NoObserver, RunOptions::new(steps)).unwrap();
+        let a = run(&mut clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Rays));
+        let b = run(with_header_detection(&model).as_mut());
+        let floor = run(&mut F32Rounded::new(Box::new(clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Rays))));
+        let (floor_mean, _) = distances(&a.state, &floor.state);
+        let mean = |x: &[DVec3]| x.iter().copied().sum::<DVec3>() / x.len() as f64;
+        let (ma, mb) = (mean(&a.state.x), mean(&b.state.x));
+        let (dmean, dworst) = distances(&a.state, &b.state);
+        let what = format!(
+            "{} after {steps} steps: the reference {} inside, strain {:.4}, mean {ma:.4}; with the kernels' detection {} inside, strain {:.4}, mean {mb:.4}; apart by mean {dmean:.2e} m, worst {dworst:.2e} m; the reference rounded to f32 to itself {floor_mean:.2e} m",
+            loaded.name, a.summary.penetrating, a.summary.max_strain, b.summary.penetrating, b.summary.max_strain
+        );
+        eprintln!("{what}");
+        assert!(b.summary.stable && b.summary.penetrating <= a.summary.penetrating, "{what}");
+        // moving-body is chaotic once the sphere lifts the sheet (its f32
+        // floor 1.9 cm); the sliding sphere is not (7e-6 m): t3's own bound.
+        assert!(dmean <= 3.0 * floor_mean + 1e-4, "{what}");
+        assert!((b.summary.max_strain - a.summary.max_strain).abs() < 0.05, "{what}");
+    }
 }

@@ -70,6 +70,55 @@ fn t3_trajectories_follow_the_cpu_ray_reference() {
     }
 }
 
+/// Issue 46 item 4: moving bodies over their whole runs, past the 700 steps
+/// the trajectory test covers (on the H200 the shipped moving-body ended
+/// with 91 vertices inside the sphere where the reference has none, and the
+/// sheet fell off the sliding sphere). The reference with t3's own detection
+/// header follows the reference on both (tests/ray_contacts.rs), so what
+/// parts here is on the device. Lockstep over the whole run (each step from
+/// the reference's state) and the whole run on its own, every figure printed
+/// before any is judged: lockstep passing where the whole run fails says the
+/// device's state between steps (a refit tree, the body's velocity) is wrong.
+#[test]
+fn t3_follows_the_reference_over_whole_runs_of_moving_bodies() {
+    if !available() {
+        return;
+    }
+    let mut failures = Vec::new();
+    for (loaded, steps) in [(load("moving-body"), 1500u64), (from_text(SLIDING_SPHERE), 1700)] {
+        let scene = loaded.name.clone();
+        let lockstep = lockstep_on(&loaded, steps, CollisionMethod::Rays, |m| t3(m).unwrap());
+        let model = Model::build(&loaded).unwrap();
+        let run = |t: &mut dyn Technique| runner::run(&model, t, &mut NoObserver, RunOptions::new(steps)).unwrap();
+        let a = run(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap().as_mut());
+        let floor = run(&mut F32Rounded::new(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap()));
+        let b = run(t3(&model).unwrap().as_mut());
+        let mean_of = |x: &[glam::DVec3]| x.iter().copied().sum::<glam::DVec3>() / x.len() as f64;
+        let ((mean, worst), (floor_mean, _)) = (distances(&a.state, &b.state), distances(&a.state, &floor.state));
+        eprintln!(
+            "{scene}, {steps} steps: lockstep {lockstep:?}; whole runs: cpu rays {} inside, strain {:.4}, mean {:.4}; t3 {} inside, strain {:.4}, mean {:.4}, stable {}; apart by mean {mean:.3e} m, worst {worst:.3e} m, the f32 floor {floor_mean:.3e} m",
+            a.summary.penetrating,
+            a.summary.max_strain,
+            mean_of(&a.state.x),
+            b.summary.penetrating,
+            b.summary.max_strain,
+            mean_of(&b.state.x),
+            b.summary.stable
+        );
+        let l = &lockstep;
+        if l.max_free.0 >= ROUNDING.0 || l.max_free.1 >= ROUNDING.1 || l.contact_edge_cases as f64 > 0.02 * l.contact_vertex_steps as f64 {
+            failures.push(format!("{scene}: lockstep beyond rounding"));
+        }
+        if !b.summary.stable || b.summary.penetrating > a.summary.penetrating + 2 {
+            failures.push(format!("{scene}: t3 ends with {} inside, the reference {}", b.summary.penetrating, a.summary.penetrating));
+        }
+        if mean > 3.0 * floor_mean + 1e-4 {
+            failures.push(format!("{scene}: mean distance {mean:e} m, over 3x the f32 floor {floor_mean:e} m"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
 /// Occlusion: an arm in front of the torso hides it from image-space maps;
 /// rays see it. t3 misses (judged by the exact ground truth) no more than
 /// the ray reference does, and fewer than t1/t2 where those run.

@@ -259,6 +259,18 @@ CB_HD Hit cast_ray(const RayWorld& w, unsigned vertex, Vec3 o, Vec3 d, float len
     return best;
 }
 
+// collision::rays::RECOVERY_DIRECTION_MIN (m) and recovery_normal: an
+// inside vertex goes out along its direction to its nearest surface point,
+// which does not depend on the face the query returned where that point is
+// on an edge or a corner (f32 and f64 tie there).
+#define RECOVERY_DIRECTION_MIN 1e-4f
+CB_HD Vec3 recovery_normal(Vec3 o, Vec3 q, Vec3 face_normal) {
+    Vec3 to_surface = q - o;
+    float d = length(to_surface);
+    if (d < RECOVERY_DIRECTION_MIN || dot(to_surface, face_normal) <= 0.f) return face_normal;
+    return to_surface / d;
+}
+
 // The contact of cloth vertex `i` at o, moving at v, of normal `normal`
 // (`pinned`: none). `rays` (may be null) gets the two rays as cast.
 CB_HD RayContact vertex_contact(const RayWorld& w, unsigned i, Vec3 o, Vec3 v, Vec3 normal, bool pinned, CastRay* rays) {
@@ -278,7 +290,7 @@ CB_HD RayContact vertex_contact(const RayWorld& w, unsigned i, Vec3 o, Vec3 v, V
                 const unsigned* t = w.body_triangles + 3 * p;
                 c.kind = CONTACT_BODY;
                 c.ray = RAY_INSIDE;
-                c.normal = w.body_normals[p];
+                c.normal = recovery_normal(o, q.q, w.body_normals[p]);
                 c.distance = sqrtf(q.d2);
                 c.target = q.q + c.normal * w.offset;
                 if (w.body_velocity.p)

@@ -53,6 +53,29 @@ impl RayScene {
 
 pub use crate::geometry::{barycentric, surface_velocity};
 
+/// Below this distance (m) to its nearest surface point, an inside vertex's
+/// direction to that point is too uncertain in f32 (coordinates of ~1 m
+/// round by ~1e-7 m) and its recovery takes the face's normal instead.
+pub const RECOVERY_DIRECTION_MIN: f64 = 1e-4;
+
+/// The outward normal of the recovery of a vertex at `o` inside the body,
+/// whose nearest surface point is `q` on a face of normal `face_normal`: the
+/// direction from `o` to `q`. It is the face's normal where `q` is inside a
+/// face, and where `q` is on an edge or a corner it is the same whichever
+/// face the nearest-point query returned (the f32 and f64 queries tie there
+/// and went to different faces: targets 0.36 mm apart on human-walk).
+/// The face's normal where `o` is too near `q` for a direction, or where the
+/// direction leaves through the face's back (a parity test that said
+/// inside for a vertex just outside). Mirrored in kernels/bvh/rays.cuh.
+pub fn recovery_normal(o: DVec3, q: DVec3, face_normal: DVec3) -> DVec3 {
+    let to_surface = q - o;
+    let d = to_surface.length();
+    if d < RECOVERY_DIRECTION_MIN || to_surface.dot(face_normal) <= 0.0 {
+        return face_normal;
+    }
+    to_surface / d
+}
+
 /// Where the response puts a vertex at `o` whose ray along `d` hit a surface
 /// of outward normal `n` at distance `t`. Mirrored for the GPU in kernels/bvh.cuh.
 pub fn ray_target(o: DVec3, d: DVec3, t: f64, n: DVec3, offset: f64) -> DVec3 {
@@ -156,7 +179,7 @@ pub fn detect(
             if let Some(part) = inside_closed_parts(&scene.body_bvh, &body.positions, &body.triangles, &body.part_starts, o) {
                 if let Some((q, tri, d2)) = scene.body_bvh.closest_point_where(&body.positions, &body.triangles, o, f64::INFINITY, |t| body.part_of(t) == part)
                 {
-                    let n = scene.body_face_normals[tri as usize];
+                    let n = recovery_normal(o, q, scene.body_face_normals[tri as usize]);
                     contacts.buffer[i] = [n.x, n.y, n.z, d2.sqrt()];
                     let sv = body_velocity.map_or(DVec3::ZERO, |bv| surface_velocity(&body.positions, &body.triangles, bv, tri, q));
                     contacts.body[i] = Some(Contact { normal: n, target: q + n * col.offset, surface_velocity: sv });
@@ -206,4 +229,35 @@ pub fn detect(
         }
     }
     contacts.ray_hits = Some(counts);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two faces meeting at the x axis in a shallow valley (each tilted 5°
+    /// up from it), a vertex 2 mm below the edge: its nearest point is on
+    /// the edge, and its recovery goes straight up whichever face the query
+    /// returned, where the faces' own normals are 10° apart.
+    #[test]
+    fn recovery_at_an_edge_does_not_depend_on_the_face_returned() {
+        let tilt = 5f64.to_radians();
+        let (left, right) = (DVec3::new(0.0, tilt.cos(), tilt.sin()), DVec3::new(0.0, tilt.cos(), -tilt.sin()));
+        let (o, q) = (DVec3::new(0.3, -0.002, 0.0), DVec3::new(0.3, 0.0, 0.0));
+        let (a, b) = (recovery_normal(o, q, left), recovery_normal(o, q, right));
+        assert!((a - b).length() < 1e-12, "{a} against {b}");
+        assert!((a - DVec3::Y).length() < 1e-12, "{a}");
+        assert!((left - right).length() > 0.17, "the faces' normals are apart: the case tests something");
+    }
+
+    /// Inside a face the direction is the face's normal; too near the
+    /// surface, or leaving through the face's back, the face's normal.
+    #[test]
+    fn recovery_takes_the_face_normal_where_the_direction_says_nothing() {
+        let n = DVec3::new(0.0, 0.6, 0.8);
+        let q = DVec3::new(1.0, 2.0, 3.0);
+        assert!((recovery_normal(q - n * 0.003, q, n) - n).length() < 1e-12);
+        assert_eq!(recovery_normal(q - n * 0.5 * RECOVERY_DIRECTION_MIN, q, n), n);
+        assert_eq!(recovery_normal(q + n * 0.003, q, n), n);
+    }
 }

@@ -46,7 +46,24 @@ pub struct CpuTechnique {
     plan_detection: usize,
     /// The ops the last step executed (tests/plan.rs checks them against the plan).
     executed: Vec<StepOp>,
+    /// Another ray detection in place of `collision::rays::detect` (`with_ray_detection`).
+    ray_detection: Option<RayDetection>,
 }
+
+/// What a step's ray detection is given: the body (empty when none) and its
+/// per-vertex velocity (m/s) when it moves, the cloth's positions (m) and
+/// velocities (m/s) after integration, its vertex normals as the step made them.
+pub struct RayInputs<'a> {
+    pub body: &'a crate::geometry::TriMesh,
+    pub body_velocity: Option<&'a [DVec3]>,
+    pub x: &'a [DVec3],
+    pub v: &'a [DVec3],
+    pub normals: &'a [DVec3],
+}
+
+/// A ray detection that fills `contacts` (reset to the vertex count) from a
+/// step's inputs, in place of the reference's own.
+pub type RayDetection = Box<dyn FnMut(&Model, &RayInputs<'_>, &mut Contacts)>;
 
 impl CpuTechnique {
     pub fn new(model: &Model, method: CollisionMethod) -> Self {
@@ -68,7 +85,16 @@ impl CpuTechnique {
             plan_detection: plan.prediction_len(),
             plan,
             executed: Vec::new(),
+            ray_detection: None,
         }
+    }
+
+    /// The reference's step with `detect` as its ray detection, everything
+    /// else f64 as before: cross-checks of another detection (t3's kernel
+    /// header built for the host, tests/ray_contacts.rs) over whole steps.
+    pub fn with_ray_detection(mut self, detect: RayDetection) -> Self {
+        self.ray_detection = Some(detect);
+        self
     }
 
     /// Image collision with these maps from now on instead of maps rasterised
@@ -465,9 +491,10 @@ impl CpuTechnique {
                 weld_normal_sums(model, &out.seam_closed, &mut scratch.normals);
                 normalize_each(&mut scratch.normals);
             });
-            timed(&mut self.times, Stage::Collision, || {
-                let body_velocity = control.body_velocity.as_deref().map(|v| v.as_slice());
-                collision::rays::detect(model, rays, body_mesh, body_velocity, &out.x, &out.v, &scratch.normals, contacts, control.record_rays)
+            let body_velocity = control.body_velocity.as_deref().map(|v| v.as_slice());
+            timed(&mut self.times, Stage::Collision, || match self.ray_detection.as_mut() {
+                Some(detect) => detect(model, &RayInputs { body: body_mesh, body_velocity, x: &out.x, v: &out.v, normals: &scratch.normals }, contacts),
+                None => collision::rays::detect(model, rays, body_mesh, body_velocity, &out.x, &out.v, &scratch.normals, contacts, control.record_rays),
             });
         }
         if self.has_body || self.self_collision {

@@ -9,6 +9,7 @@ use std::sync::Arc;
 /// One step at a time from the same state: each step, t1 restarts from the
 /// reference's state, so differences cannot grow and each step's contacts
 /// are judged on their own.
+#[derive(Debug)]
 pub struct Lockstep {
     /// Largest one-step difference at a vertex neither run reported in
     /// contact (forces, velocity modification, integration): position (m)
