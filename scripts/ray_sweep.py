@@ -8,7 +8,7 @@ them. Each finished job comes back to this driver and is printed as one
 JSON line on stdout; clothbench (on this machine) alone writes the output
 directory. The Rust CLI stays the one way to run a job.
 
-Usage: ray_sweep.py JOBS.json  (written by clothbench; see src/sweep/ray.rs)
+Usage: ray_sweep.py JOBS.json  (written by clothbench; see src/app/sweep/ray.rs)
 Exit codes: 0 done, 2 bad job file, 3 Ray is not installed in this Python.
 """
 import base64
@@ -46,7 +46,7 @@ def run_once(job, timeout_s):
 def run_job(job, retries, retried_exit_codes, timeout_s):
     """The job to a result: a process killed by a signal, or ending with a
     retried exit code (a device or I/O failure), runs again, up to `retries`
-    times (clothbench's rule, src/sweep/results.rs: JobResult::worth_retrying)."""
+    times (clothbench's rule, src/app/sweep/results.rs: JobResult::worth_retrying)."""
     earlier = []
     while True:
         out = run_once(job, timeout_s)

@@ -5,36 +5,29 @@
 //! with exact ground truth for every collision the technique reports or misses.
 
 // No unsafe code anywhere but the modules that talk to CUDA and Vulkan
-// directly (src/cuda: cudarc's library probes and kernel launches;
-// src/gpu/external.rs: the CUDA–Vulkan hand-off; src/gpu/card.rs: CUDA's
+// directly (src/backends/cuda: cudarc's library probes and kernel launches;
+// src/backends/gpu/external.rs: the CUDA–Vulkan hand-off; src/backends/gpu/card.rs: CUDA's
 // device list), which allow it with a SAFETY comment on each block.
 #![deny(unsafe_code)]
 
-pub mod body;
+// The source is grouped by layer, each naming only what lies below it
+// (tests/module_graph.rs): geometry < inputs < model < collision, metrics
+// < backends < runner < outputs < app. Each module is re-exported here
+// under its own name, so a path says what a thing is (`crate::scene`,
+// `clothbench::cpu`) and the layer is where it lives.
+pub mod app;
+pub mod backends;
 pub mod collision;
-pub mod cpu;
-pub mod cuda;
-pub mod cuda_image;
-pub mod cuda_rays;
-pub mod dress;
-pub mod exit;
-pub mod export;
-#[doc(hidden)]
-pub mod fuzzing;
 pub mod geometry;
-pub mod gpu;
+pub mod inputs;
 pub mod metrics;
 pub mod model;
-pub mod output;
-pub mod pattern;
-pub mod record;
-pub mod registry;
-pub mod replay;
-pub mod report;
+pub mod outputs;
 pub mod runner;
-pub mod scene;
-pub mod sweep;
-pub mod technique;
-pub mod wgpu_image;
+
+pub use app::{dress, exit, fuzzing, replay, sweep};
+pub use backends::{cpu, cuda, cuda_image, cuda_rays, gpu, registry, technique, wgpu_image};
+pub use inputs::{body, pattern, scene};
+pub use outputs::{export, output, record, report};
 
 pub use registry::make_technique;

@@ -2,7 +2,7 @@
 //! sequence of stages the `tile_step` kernel runs), compiled for the CPU by
 //! build.rs and run tile after tile, against one step of the f64 reference
 //! from the same state: f32 against f64, within f32 rounding; and a halo
-//! one cell short of src/gpu/tile.rs's is shown to be wrong.
+//! one cell short of src/backends/gpu/tile.rs's is shown to be wrong.
 mod common;
 use clothbench::collision::image::{camera_box, DepthNormalMaps};
 use clothbench::collision::Contacts;

@@ -1,4 +1,4 @@
-//! The Vulkan side of t2's shared hand-off (src/gpu/external.rs) on any
+//! The Vulkan side of t2's shared hand-off (src/backends/gpu/external.rs) on any
 //! Vulkan adapter (lavapipe in CI): a device opened with
 //! VK_KHR_external_memory_fd, and an exportable buffer wgpu copies into and
 //! out of (released to the external API and acquired back in between),

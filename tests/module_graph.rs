@@ -1,8 +1,11 @@
-//! The library's modules depend on each other in one direction: a module
-//! graph of src/ (top-level modules, from the `crate::` paths each file
-//! names outside its tests) has no circle, and the file-format layers
-//! (pattern, body/skin, body/motion) name nothing of the project above
-//! geometry. A `use` that closes a circle fails here, naming it.
+//! The library's modules depend on each other in one direction. src/ is
+//! grouped by layer (LAYERS, bottom first: a folder of modules such as
+//! inputs/ or a module on its own such as model/); a module names only
+//! modules of its own layer or below (the `crate::` paths each file names
+//! outside its tests); the module graph has no circle; and the file-format
+//! layers (pattern, body/skin, body/motion) name nothing of the project
+//! above geometry. A `use` that runs up a layer or closes a circle fails
+//! here, naming it.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -18,20 +21,40 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The top-level modules a file's code (before any `#[cfg(test)]`) names by
+/// The layers of src/, bottom first: each a folder of modules or a module on its own.
+const LAYERS: [&str; 9] = ["geometry", "inputs", "model", "collision", "metrics", "backends", "runner", "outputs", "app"];
+/// The layers that are folders of modules (src/LAYER/MODULE).
+const LAYER_FOLDERS: [&str; 4] = ["inputs", "backends", "outputs", "app"];
+
+/// The module a `crate::` path names: `scene` for `scene::Body` and for
+/// `inputs::scene::Body` alike (lib.rs re-exports each module by its name).
+fn module_named(path: &str) -> String {
+    let ident = |s: &str| s.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect::<String>();
+    let first = ident(path);
+    match path[first.len()..].strip_prefix("::") {
+        Some(rest) if LAYER_FOLDERS.contains(&first.as_str()) => ident(rest),
+        _ => first,
+    }
+}
+
+/// `path` without a leading layer folder (`inputs::scene` -> `scene`).
+fn below_layer(path: &str) -> &str {
+    LAYER_FOLDERS.iter().find_map(|l| path.strip_prefix(l).and_then(|r| r.strip_prefix("::"))).unwrap_or(path)
+}
+
+/// The modules a file's code (before any `#[cfg(test)]`) names by
 /// `crate::NAME` or in `use crate::{NAME, ...}`.
 fn named_modules(text: &str) -> BTreeSet<String> {
     let code = text.split("#[cfg(test)]").next().unwrap_or("");
     let mut out = BTreeSet::new();
-    let ident = |s: &str| s.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect::<String>();
     for (i, _) in code.match_indices("crate::") {
-        let rest = &code[i + "crate::".len()..];
+        let rest = below_layer(&code[i + "crate::".len()..]);
         if let Some(group) = rest.strip_prefix('{') {
             for part in group.split('}').next().unwrap_or("").split(',') {
-                out.insert(ident(part.trim()));
+                out.insert(module_named(part.trim()));
             }
         } else {
-            out.insert(ident(rest));
+            out.insert(module_named(rest));
         }
     }
     out.retain(|m| !m.is_empty());
@@ -42,14 +65,14 @@ fn src() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
 }
 
-/// Edges between top-level modules (lib.rs and main.rs, the roots, left out).
+/// Edges between modules (lib.rs and main.rs, the roots, left out).
 fn graph() -> BTreeMap<String, BTreeSet<String>> {
     let mut files = Vec::new();
     rust_files(&src(), &mut files);
     let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    let modules: BTreeSet<String> = files.iter().map(|f| top_module(f)).collect();
+    let modules: BTreeSet<String> = files.iter().map(|f| module_of(f).0).collect();
     for f in &files {
-        let from = top_module(f);
+        let from = module_of(f).0;
         if from == "lib" || from == "main" {
             continue;
         }
@@ -60,9 +83,23 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
     edges
 }
 
-fn top_module(file: &Path) -> String {
+/// A file's module and the layer it lies in: src/LAYER/MODULE/... in a
+/// layer folder, else src/MODULE/... (its own layer).
+fn module_of(file: &Path) -> (String, String) {
     let rel = file.strip_prefix(src()).unwrap();
-    rel.components().next().unwrap().as_os_str().to_string_lossy().trim_end_matches(".rs").to_string()
+    let parts: Vec<String> = rel.components().map(|c| c.as_os_str().to_string_lossy().trim_end_matches(".rs").to_string()).collect();
+    match parts.as_slice() {
+        [layer, module, ..] if LAYER_FOLDERS.contains(&layer.as_str()) && module != "mod" => (module.clone(), layer.clone()),
+        [first, ..] => (first.clone(), first.clone()),
+        [] => unreachable!("a file under src/"),
+    }
+}
+
+/// Every module's layer, from where its files lie.
+fn layers_of_modules() -> BTreeMap<String, String> {
+    let mut files = Vec::new();
+    rust_files(&src(), &mut files);
+    files.iter().map(|f| module_of(f)).collect()
 }
 
 /// A circle through `start`, if any (depth-first).
@@ -91,12 +128,55 @@ fn circle_from(edges: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Optio
 fn the_module_graph_has_no_circle() {
     let edges = graph();
     assert!(edges.len() > 10, "read too few modules: {edges:?}");
-    assert!(edges["model"].contains("scene") && edges["body"].contains("scene"), "the graph reader lost known edges: {edges:?}");
+    assert!(
+        edges["model"].contains("scene") && edges["body"].contains("scene") && edges["report"].contains("runner"),
+        "the graph reader lost known edges: {edges:?}"
+    );
     for m in edges.keys() {
         if let Some(c) = circle_from(&edges, m) {
             panic!("a circle of modules: {}", c.join(" -> "));
         }
     }
+}
+
+/// Every entry of src/ (but the roots lib.rs and main.rs) is a layer: a
+/// new module goes into the layer it belongs to, not beside them.
+#[test]
+fn every_entry_of_src_is_a_layer() {
+    for e in std::fs::read_dir(src()).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().trim_end_matches(".rs").to_string();
+        assert!(name == "lib" || name == "main" || LAYERS.contains(&name.as_str()), "src/{name} is in no layer of {LAYERS:?}");
+    }
+    for folder in LAYER_FOLDERS {
+        assert!(src().join(folder).join("mod.rs").is_file(), "src/{folder}/mod.rs");
+    }
+}
+
+/// No module names a module of a higher layer (inputs naming the model, a
+/// backend naming the runner, an output naming the app).
+#[test]
+fn no_module_names_a_higher_layer() {
+    let layer_of = layers_of_modules();
+    let rank = |layer: &str| LAYERS.iter().position(|l| *l == layer).unwrap_or_else(|| panic!("{layer} is no layer"));
+    let mut files = Vec::new();
+    rust_files(&src(), &mut files);
+    let mut upward = Vec::new();
+    for f in &files {
+        let (module, layer) = module_of(f);
+        if module == "lib" || module == "main" {
+            continue;
+        }
+        for named in named_modules(&std::fs::read_to_string(f).unwrap()) {
+            if let Some(to) = layer_of.get(&named).filter(|to| rank(to) > rank(&layer)) {
+                upward.push(format!("{} ({layer}) names {named} ({to})", f.strip_prefix(src()).unwrap().display()));
+            }
+        }
+    }
+    assert!(
+        layer_of.get("scene").is_some_and(|l| l == "inputs") && layer_of.get("runner").is_some_and(|l| l == "runner"),
+        "the layer reader lost known modules: {layer_of:?}"
+    );
+    assert!(upward.is_empty(), "imports that run up a layer:\n{}", upward.join("\n"));
 }
 
 /// The sibling files of folder `dir` (a module's `mod.rs` left out, as the
@@ -127,7 +207,7 @@ fn folder_graph(dir: &Path) -> BTreeMap<String, BTreeSet<String>> {
     edges
 }
 
-/// Guards src/sweep/jobs.rs <-> spec.rs (the spec called the job planner
+/// Guards src/app/sweep/jobs.rs <-> spec.rs (the spec called the job planner
 /// to check itself): inside each folder, the files name each other in one direction too.
 #[test]
 fn no_folder_has_a_circle_of_files() {
@@ -139,7 +219,7 @@ fn no_folder_has_a_circle_of_files() {
         }
     }
     walk(&src(), &mut dirs);
-    let sweep = folder_graph(&src().join("sweep"));
+    let sweep = folder_graph(&src().join("app/sweep"));
     assert!(sweep["jobs"].contains("spec") && sweep["local"].contains("results"), "the folder reader lost known edges: {sweep:?}");
     for d in dirs {
         let edges = folder_graph(&d);
@@ -154,9 +234,9 @@ fn no_folder_has_a_circle_of_files() {
 #[test]
 fn file_format_layers_name_nothing_above_geometry() {
     let root = src();
-    let layers = [root.join("body/skin.rs"), root.join("body/motion.rs")];
+    let layers = [root.join("inputs/body/skin.rs"), root.join("inputs/body/motion.rs")];
     let mut files = layers.to_vec();
-    rust_files(&root.join("pattern"), &mut files);
+    rust_files(&root.join("inputs/pattern"), &mut files);
     for f in &files {
         let named = named_modules(&std::fs::read_to_string(f).unwrap());
         let above: Vec<&String> = named.iter().filter(|m| m.as_str() != "geometry").collect();
@@ -169,6 +249,8 @@ fn file_format_layers_name_nothing_above_geometry() {
 fn the_module_reader_sees_paths_and_groups() {
     let m = named_modules("use crate::{scene::Body, geometry};\nfn f() { crate::model::Model::build(x); }\n#[cfg(test)]\nuse crate::runner;");
     assert_eq!(m, ["geometry", "model", "scene"].map(String::from).into_iter().collect());
+    let m = named_modules("use crate::inputs::body::Body;\nuse crate::{backends::cpu, metrics};\nuse crate::app::{sweep, dress};");
+    assert_eq!(m, ["body", "cpu", "dress", "metrics", "sweep"].map(String::from).into_iter().collect(), "a layer's path names its module");
 }
 
 /// Each function in `text` (a Rust file) with its name, first line and

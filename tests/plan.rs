@@ -148,7 +148,7 @@ fn the_block_kernels_op_codes_are_the_plans() {
 }
 
 /// The WGSL tile step hard-codes its order as the CUDA one does; its
-/// `TILE_OP` marks are its record (src/wgpu_image/tile.rs, `shader_ops`, read from
+/// `TILE_OP` marks are its record (src/backends/wgpu_image/tile.rs, `shader_ops`, read from
 /// the shader): on every shipped scene that runs tile-resident, with every
 /// shape, a step's dispatches perform the step plan's ops, in order, with
 /// image maps where the scene has a body. No device needed.

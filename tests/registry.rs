@@ -82,7 +82,7 @@ fn technique_names_are_matched_only_in_the_registry() {
             }
         }
     }
-    assert!(offenders.is_empty(), "technique names matched outside src/registry.rs:\n{}", offenders.join("\n"));
+    assert!(offenders.is_empty(), "technique names matched outside src/backends/registry.rs:\n{}", offenders.join("\n"));
 }
 
 #[test]

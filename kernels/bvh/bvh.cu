@@ -3,7 +3,7 @@
 // bitonic sort of the codes, Karras's hierarchy over them, bottom-up refit,
 // the body's face normals, the rebuild rule's measure, the two
 // collision rays per cloth vertex into the XYZW collision buffer, and the
-// response to what they found. Compiled at run time by NVRTC (src/cuda/).
+// response to what they found. Compiled at run time by NVRTC (src/backends/cuda/).
 #include "rays.cuh"
 #include "skin.cuh"
 
@@ -78,7 +78,7 @@ extern "C" __global__ void face_normals(unsigned n, const float* __restrict__ po
 }
 
 // Linear-blend skinning of a moving human body on the device (the reference
-// is src/body/skin.rs; the maps' twin is shaders/gpu/skin.wgsl): each vertex moves
+// is src/inputs/body/skin.rs; the maps' twin is shaders/gpu/skin.wgsl): each vertex moves
 // by the weighted sum of its joints' 3x4 transforms (rows, world space). Its
 // velocity over the step is (new - old) * inv_dt, old being what pos held, so
 // neither positions nor velocities cross the bus; only the joints do.

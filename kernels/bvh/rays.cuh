@@ -344,7 +344,7 @@ CB_HD void respond_to(RayContact c, float mu, float resilience, Vec3* x, Vec3* v
     *x = c.target;
 }
 
-// What the host sets for the ray kernels (src/cuda/bvh.rs's RayParams; the
+// What the host sets for the ray kernels (src/backends/cuda/bvh.rs's RayParams; the
 // step's dt, offset and response coefficients come in StepParams).
 struct RayParams {
     float ray_length;  // m

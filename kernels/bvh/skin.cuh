@@ -1,6 +1,6 @@
 // Linear-blend skinning of one body vertex: the arithmetic of bvh.cu's
 // skin_body, also built for the CPU (host_check.cpp) so tests can compare it
-// with the f64 reference (src/body/skin.rs).
+// with the f64 reference (src/inputs/body/skin.rs).
 #pragma once
 
 #if defined(__CUDACC__)

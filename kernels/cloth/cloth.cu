@@ -1,7 +1,7 @@
 // The cloth step of the CUDA techniques (t2; t3 shares it): one kernel per
 // stage, as t1's shaders, over the same layouts (positions with 1/m in w,
 // slot-major links, colour-major limit links). The arithmetic is in
-// cloth.cuh. Compiled at run time by NVRTC (src/cuda_image/kernels.rs).
+// cloth.cuh. Compiled at run time by NVRTC (src/backends/cuda_image/kernels.rs).
 #include "cloth.cuh"
 #include "tile.cuh"
 
@@ -195,12 +195,12 @@ extern "C" __global__ void normals(StepParams P, const Vec4* __restrict__ x, Vec
 
 // `steps` quiet steps of the whole cloth in one block, x and v in shared
 // memory (32 bytes a vertex, dynamic): the model's step plan, `ops`, in
-// its order (the per-stage kernels' order too: src/cuda/cloth.rs,
+// its order (the per-stage kernels' order too: src/backends/cuda/cloth.rs,
 // encode_step), through the same vertex functions, a barrier between an
 // op's reads and its writes. A small cloth's step is bound by launches
 // (about sixty per step); here one launch runs a batch. x and v are read
 // from global memory once and written once. Launched with up to 1024
-// threads (src/cuda/mod.rs, block_steps): declared, so the compiler keeps
+// threads (src/backends/cuda/mod.rs, block_steps): declared, so the compiler keeps
 // to the registers a 1024-thread block can have.
 extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, MapParams M, const float* __restrict__ front_depth, const float* __restrict__ back_depth,
                                        const unsigned char* __restrict__ front_normal, const unsigned char* __restrict__ back_normal, unsigned has_maps,
@@ -272,7 +272,7 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
                     __syncthreads();
                 }
             } else if (op == OP_LIMIT_CLASS || op == OP_LIMIT_JACOBI) {
-                // A Jacobi op's upper bits: the model's colour classes (src/cuda/cloth.rs, device_op_codes).
+                // A Jacobi op's upper bits: the model's colour classes (src/backends/cuda/cloth.rs, device_op_codes).
                 EACH_VERTEX {
                     if (op == OP_LIMIT_CLASS) modified(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);
                     else modified_jacobi(P, colour, i, sx, sv, limit_links, &ax[k], &av[k]);

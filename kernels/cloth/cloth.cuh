@@ -194,7 +194,7 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset, float
     return c;
 }
 
-// ---- Layouts the host fills (src/cuda.rs, src/gpu/layout.rs) ----
+// ---- Layouts the host fills (src/backends/cuda.rs, src/backends/gpu/layout.rs) ----
 
 // Step parameters, as t1's Params (shaders/wgpu_image/common.wgsl).
 struct StepParams {
@@ -230,7 +230,7 @@ CB_HD Vec3 bounded_seam_force(Vec3 f, Vec3 v, float inv_mass, float kick, float 
 
 // The velocity after a kick: f holds every force with the viscous one at
 // the old velocity (-c v); taken at (1 - theta) v + theta v_new instead and
-// solved for v_new (src/cpu/mod.rs, kicked_velocity; theta = 0 is the
+// solved for v_new (src/backends/cpu/mod.rs, kicked_velocity; theta = 0 is the
 // explicit kick, bit for bit).
 // A held vertex's force (src/model/vertex_update.rs, hold_force): a
 // critically damped spring of angular frequency `rate` along the unit axis
@@ -254,7 +254,7 @@ CB_HD bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Ve
     return true;
 }
 
-// A vertex's seam (src/gpu/layout.rs): a weld group member (slide_t < 0)
+// A vertex's seam (src/backends/gpu/layout.rs): a weld group member (slide_t < 0)
 // or a slide (slide_t in [0, 1]); seam_a < 0: none.
 struct VertexParams {
     float inv_mass;  // 1/kg
@@ -268,7 +268,7 @@ struct VertexParams {
     float hold_x, hold_y, hold_z, hold_at;  // a held vertex's unit axis and where along it it is held (m); zero axis: not held
 };
 
-// ---- Seams (src/cpu/seams.rs; shaders/wgpu_image/common.wgsl mirrors them). A weld
+// ---- Seams (src/backends/cpu/seams.rs; shaders/wgpu_image/common.wgsl mirrors them). A weld
 // group's members form a ring (seam_a) from its root (seam_b) in ascending
 // order: every member sums from the root, so all get the same bits. ----
 
@@ -313,7 +313,7 @@ CB_HD bool weld_within_tolerance(const Vec4* x, const VertexParams* vp, unsigned
     return true;
 }
 
-// Whether a slide's segment end v is welded (src/cpu/seams.rs, welded): a
+// Whether a slide's segment end v is welded (src/backends/cpu/seams.rs, welded): a
 // member of a weld group, closed or within its tolerance. An end in no group
 // (no seam, or a slide itself) is not: its seam_b is no root to walk from.
 CB_HD bool slide_end_welded(const Vec4* x, const VertexParams* vp, const unsigned* seam_closed, unsigned v) {
@@ -321,7 +321,7 @@ CB_HD bool slide_end_welded(const Vec4* x, const VertexParams* vp, const unsigne
     return seam_closed[v] == 1u || weld_within_tolerance(x, vp, v);
 }
 
-// Whether vertex i's open seam closes at positions x (src/cpu/seams.rs,
+// Whether vertex i's open seam closes at positions x (src/backends/cpu/seams.rs,
 // close_seams): a weld group whose members are all within its tolerance;
 // a slide within its tolerance of its target, or whose segment's ends are
 // both welded (closed, or closing now: their flags may change during this
@@ -334,7 +334,7 @@ CB_HD bool seam_within_tolerance(const Vec4* x, const VertexParams* vp, const un
 }
 
 // Vertex i's open-seam force: towards every other member of its weld group,
-// or a slide towards its target (src/cpu/seams.rs, add_seam_forces).
+// or a slide towards its target (src/backends/cpu/seams.rs, add_seam_forces).
 CB_HD Vec3 seam_force(const Vec4* x, const VertexParams* vp, unsigned i) {
     Vec3 xi = xyz(x[i]);
     if (is_slide(vp[i])) return (slide_target(x, vp, i) - xi) * vp[i].seam_k;
@@ -354,7 +354,7 @@ struct LimitLink {
     float rest;  // m
 };
 
-// velocity_modification_jacobi of src/cpu/mod.rs: vertex i's correction in
+// velocity_modification_jacobi of src/backends/cpu/mod.rs: vertex i's correction in
 // one Jacobi pass, every spring read at the pass's start: the mean of the
 // nonzero corrections of its limited springs (one a colour class of
 // `limit_links`, class 0 its tether; a class it has none in holds a

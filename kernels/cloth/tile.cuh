@@ -4,7 +4,7 @@
 // the step there (the head: forces on implicit grid springs, integration,
 // image collision and response; then velocity-modification passes) and
 // writes only the tile back. The plan (halo per dispatch, dispatches per
-// step) is src/gpu/tile.rs's.
+// step) is src/backends/gpu/tile.rs's.
 //
 // The dispatch is written once, `tile_dispatch`, over an `each` that runs a
 // stage on every cell: on the device a block's threads, each its cells, then
@@ -25,7 +25,7 @@
 // regions of up to 256 x 32 = 8192 cells (side 90).
 #define TILE_CELLS_PER_THREAD 32
 
-// src/gpu/tile.rs's TileGrid (shaders/wgpu_image/tile_step.wgsl's).
+// src/backends/gpu/tile.rs's TileGrid (shaders/wgpu_image/tile_step.wgsl's).
 struct TileGrid {
     unsigned m, n, first, tiles_u;  // grid size along u and v, first vertex
     float rest_stretch, rest_shear, rest_bend, rest_pad;  // m
@@ -36,7 +36,7 @@ struct TileGrid {
     float limit_shear;    // 1 when shear springs are
 };
 
-// One dispatch of the plan (src/gpu/tile.rs, TileDispatch).
+// One dispatch of the plan (src/backends/gpu/tile.rs, TileDispatch).
 struct TileDispatch {
     int tile;  // tile side, vertices (even)
     int halo;  // cells

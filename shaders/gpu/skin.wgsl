@@ -1,5 +1,5 @@
 // Linear-blend skinning of the body mesh on the device (the reference is
-// src/body/skin.rs): each vertex moves by the weighted sum of its joints'
+// src/inputs/body/skin.rs): each vertex moves by the weighted sum of its joints'
 // 3x4 transforms, its normal by the blended linear part, normalised, its
 // velocity by the blended rates of change of the joints' transforms over
 // the step. It writes the maps' vertex buffer (position, normal, velocity:

@@ -115,7 +115,7 @@ fn collision_response(v: vec3<f32>, n: vec3<f32>, mu: f32, resilience: f32) -> v
     return tangential * keep - n * (vn * resilience);
 }
 
-// ---- Seams (kernels/cloth/cloth.cuh has the same, src/cpu/seams.rs the
+// ---- Seams (kernels/cloth/cloth.cuh has the same, src/backends/cpu/seams.rs the
 // reference). A weld group's members form a ring (seam_a) from its root
 // (seam_b) in ascending order: every member sums from the root. ----
 
@@ -242,7 +242,7 @@ fn bounded_seam_force(f: vec3<f32>, v: vec3<f32>, inv_mass: f32) -> vec3<f32> {
 // The velocity after a kick: f holds every force with the viscous one at
 // the old velocity (-c v); a share theta of it (the bits of P.slots.w, from
 // model::vertex_update::damping_theta) is taken at the new velocity instead, solved for v_new
-// (src/cpu/mod.rs, kicked_velocity: the explicit kick, bit for bit, at theta = 0).
+// (src/backends/cpu/mod.rs, kicked_velocity: the explicit kick, bit for bit, at theta = 0).
 // A held vertex's force (model::vertex_update::hold_force): a critically
 // damped spring of angular frequency `rate` along the unit axis h.xyz back to h.w.
 fn hold_force(x: vec3<f32>, v: vec3<f32>, h: vec4<f32>, mass: f32, rate: f32) -> vec3<f32> {

@@ -1,4 +1,4 @@
-// Seams (common.wgsl's seam functions; src/cpu/seams.rs the reference):
+// Seams (common.wgsl's seam functions; src/backends/cpu/seams.rs the reference):
 // `hold` gives a closed seam its one velocity (a weld group's mean, a
 // slide's target); `close` closes seams within their tolerance and joins
 // them; `rejoin` re-joins closed seams after an op moved each vertex alone.

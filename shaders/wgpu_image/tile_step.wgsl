@@ -8,7 +8,7 @@
 // spring of a kind has the same rest length and stiffness, so no link
 // arrays), integration, image-space collision and response, then PASSES
 // velocity-modification passes; a following dispatch runs PASSES more
-// passes. The halo is what the work reaches (src/wgpu_image/tile.rs, `halo`): the
+// passes. The halo is what the work reaches (src/backends/wgpu_image/tile.rs, `halo`): the
 // forces 2 cells (bend springs), each Gauss–Seidel velocity-modification
 // pass 6 (its eight colour classes, each moving a vertex from one
 // neighbour's state the classes before left). Halo cells are computed like
@@ -18,7 +18,7 @@
 // The arithmetic is common.wgsl's, integrate.wgsl's and
 // collision_image.wgsl's (`image_contact`); the constants TILE, HALO,
 // SIDE, PER_THREAD, HEAD, PASSES, FIRST_CLASS, END_CLASS, STEPS and `tile_contact`
-// are prepended by src/wgpu_image/tile.rs for each configuration. Where the whole
+// are prepended by src/backends/wgpu_image/tile.rs for each configuration. Where the whole
 // piece fits one workgroup (the `t1-block` ablation: one tile, halo 0),
 // a dispatch runs STEPS whole steps.
 

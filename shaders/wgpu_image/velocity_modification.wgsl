@@ -1,5 +1,5 @@
 // One colour class of a Gauss–Seidel velocity-modification pass against
-// super-elasticity (velocity_modification_pass in src/cpu): no two
+// super-elasticity (velocity_modification_pass in src/backends/cpu): no two
 // constraints of a class move the same vertex, so every vertex gathers its
 // one constraint of the class (a link to itself when it has none) from what
 // the classes before left. Class 0 holds the tethers to pins. COLOUR is set
@@ -48,7 +48,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     write_corrected(i, limit_correction(i, COLOUR, lag), lag);
 }
 
-// One Jacobi pass (velocity_modification_jacobi in src/cpu; jacobi_correction
+// One Jacobi pass (velocity_modification_jacobi in src/backends/cpu; jacobi_correction
 // in kernels/cloth/cloth.cuh): every vertex reads all its limited springs at
 // the pass's start, one a colour class (class 0 its tether, a self-link where
 // it has none), and takes the mean of the nonzero corrections. CLASSES is

@@ -1,11 +1,11 @@
 //! Technique 2 (`t2`): the cloth in CUDA kernels (the shared CUDA cloth
-//! pipeline, src/cuda/cloth.rs), image-space collision on the body's maps
-//! rendered by wgpu (the shared renderer, src/gpu/maps.rs) and handed to CUDA.
+//! pipeline, src/backends/cuda/cloth.rs), image-space collision on the body's maps
+//! rendered by wgpu (the shared renderer, src/backends/gpu/maps.rs) and handed to CUDA.
 //!
 //! Two hand-offs, timed as their own stage: `copy` (t2): texture -> wgpu
 //! buffer -> host -> CUDA (`cuMemcpyHtoD`); `shared` (t2-shared): the
 //! textures copied on the GPU into an exportable Vulkan buffer
-//! (src/gpu/external.rs) whose memory CUDA has imported, where the kernels
+//! (src/backends/gpu/external.rs) whose memory CUDA has imported, where the kernels
 //! read them in place: nothing crosses the host, nothing is copied again.
 //! The GPU copy and the CUDA stream are ordered on the device by two
 //! exported timeline semaphores (`t2-shared`): the copy waits for the

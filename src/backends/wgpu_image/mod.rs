@@ -63,7 +63,7 @@ pub enum Fusion {
     None,
     /// Integration and collision in one kernel (`t1`).
     IntegrateCollide,
-    /// The tile-resident step of a plain grid piece (src/wgpu_image/tile.rs; the
+    /// The tile-resident step of a plain grid piece (src/backends/wgpu_image/tile.rs; the
     /// `t1-tile` ablations); other scenes fuse as `IntegrateCollide`.
     Tile(tile::TileShape),
 }
@@ -113,7 +113,7 @@ pub struct WgpuTechnique {
     params_value: Params,
     /// Bind groups by (x_in parity, v_in parity): x_out/v_out are the others.
     groups: Vec<wgpu::BindGroup>,
-    /// The per-stage and fused kernels (src/wgpu_image/build.rs).
+    /// The per-stage and fused kernels (src/backends/wgpu_image/build.rs).
     pipelines: build::Pipelines,
     fusion: Fusion,
     /// The registry entry it was made as (t1 or an ablation of it).

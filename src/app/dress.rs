@@ -1,6 +1,6 @@
 //! `clothbench dress PATTERN.json`: the scene that dresses one GarmentCode
 //! pattern on a body with no per-garment key: the pattern where its own
-//! frame puts it (src/scene/garment.rs), sewn in zero gravity with the
+//! frame puts it (src/inputs/scene/garment.rs), sewn in zero gravity with the
 //! bounded seam pull, panels that start against the body moved out, a dt
 //! that fits the assembled stability bound, run to rest as long as
 //! GarmentCode waits (40 s simulated) and judged as it judges, seams included.

@@ -1,6 +1,6 @@
 //! The local executor: a pool of processes, sized to the cores for CPU
 //! jobs, and one job at a time per GPU for GPU techniques (each pinned to
-//! its card: src/gpu/card.rs matches its wgpu adapter to its CUDA device).
+//! its card: src/backends/gpu/card.rs matches its wgpu adapter to its CUDA device).
 
 use super::jobs::Job;
 use super::results::{with_retries, JobResult};

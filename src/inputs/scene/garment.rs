@@ -1,4 +1,4 @@
-//! `[[garment]]`: a GarmentCode sewing pattern (src/pattern/garmentcode.rs)
+//! `[[garment]]`: a GarmentCode sewing pattern (src/inputs/pattern/garmentcode.rs)
 //! dressed on the scene's body. On load each panel becomes a pattern piece
 //! and each stitch a seam (the scene then checks them as its own), so a
 //! recording's scene holds the pieces themselves and replays without the file.

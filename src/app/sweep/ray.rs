@@ -10,7 +10,7 @@ use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-const DRIVER: &str = include_str!("../../scripts/ray_sweep.py");
+const DRIVER: &str = include_str!("../../../scripts/ray_sweep.py");
 /// The driver's exit when its Python has no Ray.
 const NO_RAY: i32 = 3;
 const INSTALL: &str = "install it with `python3 -m pip install 'ray[default]'` (or name another Python with CLOTHBENCH_PYTHON)";

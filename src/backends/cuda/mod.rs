@@ -12,11 +12,11 @@ pub use error::CudaError;
 
 /// The kernels' headers, by the name they are included as.
 const HEADERS: &[(&str, &str)] = &[
-    ("cloth.cuh", include_str!("../../kernels/cloth/cloth.cuh")),
-    ("tile.cuh", include_str!("../../kernels/cloth/tile.cuh")),
-    ("bvh.cuh", include_str!("../../kernels/bvh/bvh.cuh")),
-    ("rays.cuh", include_str!("../../kernels/bvh/rays.cuh")),
-    ("skin.cuh", include_str!("../../kernels/bvh/skin.cuh")),
+    ("cloth.cuh", include_str!("../../../kernels/cloth/cloth.cuh")),
+    ("tile.cuh", include_str!("../../../kernels/cloth/tile.cuh")),
+    ("bvh.cuh", include_str!("../../../kernels/bvh/bvh.cuh")),
+    ("rays.cuh", include_str!("../../../kernels/bvh/rays.cuh")),
+    ("skin.cuh", include_str!("../../../kernels/bvh/skin.cuh")),
 ];
 
 /// `source` with its `#include "X.cuh"` lines replaced by the headers, each
@@ -44,7 +44,7 @@ fn inline_headers(source: &str, done: &mut Vec<&'static str>) -> String {
 /// The cloth kernels' source as NVRTC compiles it: kernels/cloth/cloth.cu with
 /// kernels/cloth/cloth.cuh inlined.
 pub fn cloth_source() -> String {
-    inline_headers(include_str!("../../kernels/cloth/cloth.cu"), &mut Vec::new())
+    inline_headers(include_str!("../../../kernels/cloth/cloth.cu"), &mut Vec::new())
 }
 
 /// Names of every kernel in `cloth_source`, which a technique loads.
@@ -63,7 +63,7 @@ pub const CLOTH_KERNELS: &[&str] = &[
 
 /// The BVH and ray kernels' source (kernels/bvh/bvh.cu with its headers inlined), for t3.
 pub fn bvh_source() -> String {
-    inline_headers(include_str!("../../kernels/bvh/bvh.cu"), &mut Vec::new())
+    inline_headers(include_str!("../../../kernels/bvh/bvh.cu"), &mut Vec::new())
 }
 
 /// Names of every kernel in `bvh_source`.
@@ -594,7 +594,7 @@ pub fn capture_graph(stream: &Arc<CudaStream>, encode: impl FnOnce() -> Result<(
 
 /// Memory another API exported as an opaque file descriptor, imported and
 /// mapped into this CUDA context (t2's shared hand-off: the exportable
-/// Vulkan buffer the maps are copied into, src/gpu/external.rs).
+/// Vulkan buffer the maps are copied into, src/backends/gpu/external.rs).
 pub struct ImportedBuffer {
     memory: cudarc::driver::sys::CUexternalMemory,
     /// The whole allocation mapped as one device range.

@@ -1,6 +1,6 @@
 //! The cloth step of the CUDA techniques, written once: t2 and t3 are this
 //! pipeline with their own collision stage (a [`DeviceCollision`]): image
-//! space on handed-off maps (src/cuda_image) or rays over BVHs (src/cuda_rays).
+//! space on handed-off maps (src/backends/cuda_image) or rays over BVHs (src/backends/cuda_rays).
 //!
 //! It owns the cloth's device state (positions with 1/m in w, velocities,
 //! ping-pong pairs of each), runs forces, seams, integration, the collision

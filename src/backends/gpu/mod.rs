@@ -109,7 +109,7 @@ impl GpuContext {
     }
 
     /// A Vulkan device with the external-memory extension t2's shared
-    /// hand-off needs (src/gpu/external.rs); an adapter that is not Vulkan or
+    /// hand-off needs (src/backends/gpu/external.rs); an adapter that is not Vulkan or
     /// lacks the extension is an error naming it.
     fn new_with_external_memory() -> Result<Arc<Self>, GpuError> {
         let (adapter, card) = Self::adapter()?;

@@ -3,7 +3,7 @@
 //! VK_KHR_external_memory_fd (and VK_KHR_external_semaphore_fd where the
 //! adapter has it), a buffer whose memory is allocated exportable, wrapped for
 //! wgpu and exported as a file descriptor, and timeline semaphores exported
-//! the same way, which CUDA imports (src/cuda/mod.rs, `ImportedBuffer`,
+//! the same way, which CUDA imports (src/backends/cuda/mod.rs, `ImportedBuffer`,
 //! `ImportedTimeline`). Unsafe code: raw Vulkan (ash) under wgpu-hal, each
 //! block with its SAFETY reason.
 #![allow(unsafe_code)]
@@ -266,7 +266,7 @@ pub fn adapter_uuid(adapter: &wgpu::Adapter) -> Option<[u8; 16]> {
 }
 
 /// A Vulkan timeline semaphore exportable as an opaque file descriptor: CUDA
-/// imports it (src/cuda/mod.rs, `ImportedTimeline`), so wgpu's queue and a
+/// imports it (src/backends/cuda/mod.rs, `ImportedTimeline`), so wgpu's queue and a
 /// CUDA stream wait for each other on the device, not on the host.
 pub struct ExportedTimeline {
     semaphore: vk::Semaphore,

@@ -3,7 +3,7 @@
 
 use super::*;
 
-/// The tile-resident step's launches (src/gpu/tile.rs's plan) and its scratch.
+/// The tile-resident step's launches (src/backends/gpu/tile.rs's plan) and its scratch.
 pub(super) struct DeviceTileStep {
     pub(super) launches: Vec<(crate::gpu::tile::TileDispatch, crate::gpu::tile::TileLaunch)>,
     pub(super) grid: crate::gpu::tile::TileGrid,
@@ -15,7 +15,7 @@ pub(super) struct DeviceTileStep {
 
 impl<C: DeviceCollision> CudaCloth<C> {
     /// Quiet steps of a plain grid piece run tile-resident in `shape`
-    /// (kernels/cloth/tile.cuh; one launch per dispatch of src/gpu/tile.rs's
+    /// (kernels/cloth/tile.cuh; one launch per dispatch of src/backends/gpu/tile.rs's
     /// plan, captured into the batches' graphs); other scenes keep the
     /// per-stage kernels and the device line says why. A region beyond the
     /// device's shared memory makes the shape unavailable.

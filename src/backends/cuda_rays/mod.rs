@@ -1,6 +1,6 @@
 //! Technique 3 (`t3`): the cloth in CUDA (the shared CUDA cloth pipeline of
-//! t2, src/cuda/cloth.rs), collision by ray casting over linear BVHs built
-//! and refit on the device (src/cuda/bvh.rs, kernels/bvh/bvh.cu), cloth-body and
+//! t2, src/backends/cuda/cloth.rs), collision by ray casting over linear BVHs built
+//! and refit on the device (src/backends/cuda/bvh.rs, kernels/bvh/bvh.cu), cloth-body and
 //! cloth-cloth. The per-vertex detection is kernels/bvh/rays.cuh, the f32 mirror
 //! of the cpu reference's src/collision/rays.rs, checked against it on the
 //! CPU (tests/ray_contacts.rs).

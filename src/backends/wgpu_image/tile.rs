@@ -1,5 +1,5 @@
 //! t1's tile-resident step: its pipelines and the WGSL of each dispatch
-//! (the plan is src/gpu/tile.rs's, shared with t2).
+//! (the plan is src/backends/gpu/tile.rs's, shared with t2).
 
 pub use crate::gpu::tile::*;
 
@@ -21,7 +21,7 @@ pub(super) struct TileStep {
 
 impl WgpuTechnique {
     /// Batched steps of a plain grid piece run tile-resident in `shape`
-    /// (src/wgpu_image/tile.rs); other scenes keep `IntegrateCollide`'s kernels and
+    /// (src/backends/wgpu_image/tile.rs); other scenes keep `IntegrateCollide`'s kernels and
     /// the device line says why. A region beyond this device's workgroup
     /// memory makes the shape unavailable here.
     pub fn with_tile(mut self, model: &Model, shape: TileShape) -> Result<Self, TechniqueError> {
