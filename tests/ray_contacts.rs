@@ -510,9 +510,9 @@ fn human_walk_with_the_kernels_detection_keeps_lockstep_with_the_reference() {
 /// sheet fell off the sliding sphere, mean x 0.112 m where the reference
 /// rides 0.294 m). Whole runs of the reference's step with t3's own
 /// detection header end as the reference does (dev machine: the sliding
-/// sphere 9e-6 m from it; moving-body 1.7 cm, where the reference merely
-/// rounded to f32 parts from itself by 1.9 cm; none inside on either): the
-/// detection's arithmetic is not where t3 parts from it.
+/// sphere 9e-6 m from it; moving-body 1.7 cm, where the reference rounded
+/// to f32, its body too, parts from itself by 7.6 cm; none inside on
+/// either): the detection's arithmetic is not where t3 parts from it.
 #[test]
 fn moving_bodies_with_the_kernels_detection_end_as_the_reference_does() {
     use clothbench::runner::{self, NoObserver, RunOptions};
@@ -521,14 +521,19 @@ fn moving_bodies_with_the_kernels_detection_end_as_the_reference_does() {
         let run = |t: &mut dyn clothbench::technique::Technique| runner::run(&model, t, &mut NoObserver, RunOptions::new(steps)).unwrap();
         let a = run(&mut clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Rays));
         let b = run(with_header_detection(&model).as_mut());
-        let floor = run(&mut F32Rounded::new(Box::new(clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Rays))));
+        let floor = run(&mut F32Rounded::with_f32_body(Box::new(clothbench::cpu::CpuTechnique::new(&model, CollisionMethod::Rays))));
         let (floor_mean, _) = distances(&a.state, &floor.state);
         let mean = |x: &[DVec3]| x.iter().copied().sum::<DVec3>() / x.len() as f64;
         let (ma, mb) = (mean(&a.state.x), mean(&b.state.x));
         let (dmean, dworst) = distances(&a.state, &b.state);
         let what = format!(
-            "{} after {steps} steps: the reference {} inside, strain {:.4}, mean {ma:.4}; with the kernels' detection {} inside, strain {:.4}, mean {mb:.4}; apart by mean {dmean:.2e} m, worst {dworst:.2e} m; the reference rounded to f32 to itself {floor_mean:.2e} m",
-            loaded.name, a.summary.penetrating, a.summary.max_strain, b.summary.penetrating, b.summary.max_strain
+            "{} after {steps} steps: the reference {} inside, strain {:.4}, mean {ma:.4}; with the kernels' detection {} inside, strain {:.4}, mean {mb:.4}; apart by mean {dmean:.2e} m, worst {dworst:.2e} m; the reference rounded to f32 to itself {floor_mean:.2e} m (its mean {:.4})",
+            loaded.name,
+            a.summary.penetrating,
+            a.summary.max_strain,
+            b.summary.penetrating,
+            b.summary.max_strain,
+            mean(&floor.state.x)
         );
         eprintln!("{what}");
         assert!(b.summary.stable && b.summary.penetrating <= a.summary.penetrating, "{what}");

@@ -39,11 +39,15 @@ fn t3_takes_each_step_as_the_cpu_ray_reference_does() {
 /// Whole runs, t3 and the reference each on its own. Once contacts begin a
 /// run is chaotic: one f32 rounding flips a contact decision and the rest
 /// follows. The bound is measured, not guessed: the f64 reference with its
-/// state merely rounded to f32 after every step (common::F32Rounded) parts
-/// from itself by mean 1.7 mm, worst 11.9 mm on drop-sphere after 600 steps
-/// (dev machine; t3 on the H100: 2.2 mm and 14.6 mm, which failed the old
-/// fixed 2 mm). t3's mean distance must stay within 3x that floor (plus
-/// 0.1 mm where the floor is near 0, before contacts).
+/// state rounded to f32 after every step, and its moving body as t3 has it
+/// (common::F32Rounded::with_f32_body: the walking human skinned by t3's
+/// own f32 skinning, its velocity their f32 difference) parts from itself
+/// by mean 1.7 mm, worst 11.9 mm on drop-sphere after 600 steps (dev
+/// machine; t3 on the H100: 2.2 mm and 14.6 mm, which failed the old fixed
+/// 2 mm); on human-walk the f32 body makes it 1.8e-5 m where the state's
+/// rounding alone gave 1.9e-6 m (t3 on the H200: 1.08e-4 m). t3's mean
+/// distance must stay within 3x that floor (plus 0.1 mm where the floor is
+/// near 0, before contacts).
 #[test]
 fn t3_trajectories_follow_the_cpu_ray_reference() {
     if !available() {
@@ -56,7 +60,7 @@ fn t3_trajectories_follow_the_cpu_ray_reference() {
         let model = Model::build(&load(scene)).unwrap();
         let run = |t: &mut dyn clothbench::technique::Technique| runner::run(&model, t, &mut NoObserver, RunOptions::new(steps)).unwrap();
         let a = run(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap().as_mut());
-        let floor = run(&mut F32Rounded::new(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap()));
+        let floor = run(&mut F32Rounded::with_f32_body(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap()));
         let mut gpu = t3(&model).unwrap();
         let b = run(gpu.as_mut());
         assert!(b.summary.stable, "{scene}: t3 blew up: {:?}", b.blowup);
@@ -79,6 +83,12 @@ fn t3_trajectories_follow_the_cpu_ray_reference() {
 /// the reference's state) and the whole run on its own, every figure printed
 /// before any is judged: lockstep passing where the whole run fails says the
 /// device's state between steps (a refit tree, the body's velocity) is wrong.
+/// H200, binaries of 6d4d76f (recovery along the nearest point's direction):
+/// lockstep 71 of 61,828 and 20 of 662,517 contact vertex-steps beyond
+/// rounding; whole runs none inside on either, the sliding sphere 1.5e-5 m
+/// from the reference, moving-body 7.2e-2 m, where the reference with its
+/// body in f32 parts from itself by 7.6e-2 m (with only its state in f32,
+/// 1.9e-2 m: that floor was too low for a body this chaotic).
 #[test]
 fn t3_follows_the_reference_over_whole_runs_of_moving_bodies() {
     if !available() {
@@ -91,7 +101,7 @@ fn t3_follows_the_reference_over_whole_runs_of_moving_bodies() {
         let model = Model::build(&loaded).unwrap();
         let run = |t: &mut dyn Technique| runner::run(&model, t, &mut NoObserver, RunOptions::new(steps)).unwrap();
         let a = run(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap().as_mut());
-        let floor = run(&mut F32Rounded::new(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap()));
+        let floor = run(&mut F32Rounded::with_f32_body(clothbench::make_technique("cpu", &model, CollisionMethod::Rays).unwrap()));
         let b = run(t3(&model).unwrap().as_mut());
         let mean_of = |x: &[glam::DVec3]| x.iter().copied().sum::<glam::DVec3>() / x.len() as f64;
         let ((mean, worst), (floor_mean, _)) = (distances(&a.state, &b.state), distances(&a.state, &floor.state));
@@ -105,8 +115,12 @@ fn t3_follows_the_reference_over_whole_runs_of_moving_bodies() {
             mean_of(&b.state.x),
             b.summary.stable
         );
+        // A free vertex's velocity differs by its position's difference over
+        // dt where the passes move it (moving-body stretches the sheet to
+        // strain 0.41: 2e-6 m, 2e-3 m/s on the H200).
         let l = &lockstep;
-        if l.max_free.0 >= ROUNDING.0 || l.max_free.1 >= ROUNDING.1 || l.contact_edge_cases as f64 > 0.02 * l.contact_vertex_steps as f64 {
+        let free_speed = ROUNDING.0 / model.sim.dt;
+        if l.max_free.0 >= ROUNDING.0 || l.max_free.1 >= free_speed || l.contact_edge_cases as f64 > 0.02 * l.contact_vertex_steps as f64 {
             failures.push(format!("{scene}: lockstep beyond rounding"));
         }
         if !b.summary.stable || b.summary.penetrating > a.summary.penetrating + 2 {

@@ -202,6 +202,11 @@ pub fn obj_text(mesh: &clothbench::geometry::TriMesh) -> String {
     obj
 }
 
+// kernels/host_check.cpp: t3's skinning of one body vertex (kernels/bvh/skin.cuh).
+extern "C" {
+    fn cb_skin_vertex(rest: *const f32, influences: *const u32, joints: *const f32, out: *mut f32);
+}
+
 /// A technique whose state is rounded to f32 after every step: the f64
 /// reference so wrapped shows how far f32 rounding alone carries a whole
 /// run from the reference (the chaos floor an f32 technique's whole run is
@@ -210,11 +215,57 @@ pub struct F32Rounded {
     pub inner: Box<dyn Technique>,
     state: State,
     contacts: Contacts,
+    /// Whether the body too is rounded as a device skins it, and its last
+    /// rounded positions (m).
+    round_body: bool,
+    body: Option<Vec<glam::DVec3>>,
 }
 
 impl F32Rounded {
     pub fn new(inner: Box<dyn Technique>) -> Self {
-        Self { inner, state: State::default(), contacts: Contacts::default() }
+        Self { inner, state: State::default(), contacts: Contacts::default(), round_body: false, body: None }
+    }
+
+    /// Also the moving body as t3 has it on its device: a walking human
+    /// skinned in f32 by t3's own skinning (kernels/bvh/skin.cuh), its
+    /// velocity the f32 difference of two steps' positions over dt, as
+    /// skin_body makes it (skinning differs from the f64 body by up to
+    /// 2e-6 m, so by up to 2e-3 m/s at dt = 1 ms, where the state's rounding
+    /// alone is 1e-7 m); another body's positions and velocities rounded to
+    /// f32 (t3 uploads the host's).
+    pub fn with_f32_body(inner: Box<dyn Technique>) -> Self {
+        Self { round_body: true, ..Self::new(inner) }
+    }
+
+    fn rounded_control(&mut self, m: &Model, c: &Control) -> Control {
+        let Some(pose) = c.body_pose().filter(|_| self.round_body && c.body_moved) else { return c.clone() };
+        let mut pose = pose.clone();
+        let round = |v: &[glam::DVec3]| -> Vec<glam::DVec3> { v.iter().map(|p| p.as_vec3().as_dvec3()).collect() };
+        let velocity = match m.body.human.as_ref().filter(|_| !pose.joint_transforms.is_empty()) {
+            Some(h) => {
+                let joints = clothbench::body::skin::gpu_joint_matrices(&pose.joint_transforms);
+                let influences = h.rig.gpu_influences();
+                for (v, rest) in h.rest.positions.iter().enumerate() {
+                    let (r, mut out) = ([rest.x as f32, rest.y as f32, rest.z as f32], [0f32; 3]);
+                    // SAFETY: r and out hold 3 floats, influences 16 words for
+                    // vertex v, joints 12 floats for each joint index they name.
+                    unsafe { cb_skin_vertex(r.as_ptr(), influences[16 * v..].as_ptr(), joints.as_ptr(), out.as_mut_ptr()) };
+                    pose.mesh.positions[v] = glam::Vec3::from(out).as_dvec3();
+                }
+                let inv_dt = (1.0 / m.sim.dt) as f32;
+                let velocity = self.body.as_ref().map(|old| {
+                    let vertices = pose.mesh.positions.iter().zip(old).map(|(a, b)| ((a.as_vec3() - b.as_vec3()) * inv_dt).as_dvec3()).collect();
+                    Arc::new(clothbench::body::BodyVelocity { vertices, rigid: None })
+                });
+                self.body = Some(pose.mesh.positions.clone());
+                velocity.or_else(|| c.body_velocity.clone())
+            }
+            None => {
+                pose.mesh.positions = round(&pose.mesh.positions);
+                c.body_velocity.as_ref().map(|v| Arc::new(clothbench::body::BodyVelocity { vertices: round(v), rigid: v.rigid }))
+            }
+        };
+        Control { body: Some(pose.into()), body_velocity: velocity, ..c.clone() }
     }
 }
 
@@ -235,6 +286,7 @@ impl Technique for F32Rounded {
         self.inner.upload(m, s)
     }
     fn step(&mut self, m: &Model, c: &Control) -> Result<(), clothbench::technique::TechniqueError> {
+        let c = &self.rounded_control(m, c);
         self.inner.step(m, c)?;
         self.inner.download(m, &mut self.state, &mut self.contacts)?;
         for p in self.state.x.iter_mut().chain(self.state.v.iter_mut()) {
