@@ -73,11 +73,11 @@ part_t3() {
 }
 
 # t3 on moving bodies and the walking human (issue 46 item 4): its lockstep
-# test (human-walk among the scenes) and the whole runs of moving bodies,
-# then the rest of the t3 tests while time is left.
+# test (human-walk among the scenes), its whole-run trajectories and the
+# whole runs of moving bodies.
 part_moving() {
   step "t3 on moving bodies: whole runs and lockstep (issue 46 item 4)"
-  run_test_binary t3 ${T3_TIMEOUT:-300} moving_bodies takes_each_step; test_counts t3 | tee -a "$log"
+  run_test_binary t3 ${T3_TIMEOUT:-300} moving_bodies takes_each_step trajectories; test_counts t3 | tee -a "$log"
   grep -E '^lockstep|steps: lockstep' results/tests-t3.log | tee -a "$log"
 }
 
