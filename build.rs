@@ -24,6 +24,7 @@ fn main() {
     println!("cargo:rerun-if-changed=kernels/cloth/cloth.cuh");
     println!("cargo:rerun-if-changed=kernels/bvh/bvh.cuh");
     println!("cargo:rerun-if-changed=kernels/bvh/rays.cuh");
+    println!("cargo:rerun-if-changed=kernels/bvh/proximity.cuh");
     println!("cargo:rerun-if-changed=kernels/cloth/tile.cuh");
     println!("cargo:rerun-if-changed=kernels/bvh/skin.cuh");
     println!("cargo:rerun-if-changed=kernels/host_check.cpp");

@@ -134,6 +134,7 @@ unsigned cb_tile_ops_take(unsigned* out, unsigned capacity) {
 
 // ---- kernels/bvh/bvh.cuh and rays.cuh on the CPU ----
 #include "rays.cuh"
+#include "proximity.cuh"
 
 #include <algorithm>
 #include <vector>
@@ -331,5 +332,133 @@ void cb_bvh_refit_areas(const float* a, const float* b, const unsigned* tris, in
     }
     out[0] = internal(nodes, n_tris);
     out[1] = internal(build(Points{b, 3}, tris, n_tris), n_tris);
+}
+
+// The proximity contact's pair arithmetic (proximity.cuh) on four points:
+// x0 and u 12 floats each (four vertices), inv_mass 4. kind 1: vertex 0
+// against triangle 1 2 3, else edge 0 1 against edge 2 3, weighted at the
+// nearest points of x0. cb_pair_impact: whether the step's motion makes the
+// pair meet, the hit's weights (4) and normal (3); cb_pair_repulsion: each
+// vertex's change of step velocity (12), whether it acted.
+static ProximityPair pair_at(int kind, const float* x0) {
+    Vec3 p[4] = {load(x0), load(x0 + 3), load(x0 + 6), load(x0 + 9)};
+    if (kind == 1) return vertex_triangle_pair(0, 1, 2, 3, closest_weights_on_triangle(p[0], p[1], p[2], p[3]));
+    float s, r;
+    closest_on_segments(p[0], p[1], p[2], p[3], &s, &r);
+    return edge_edge_pair(0, 1, 2, 3, s, r);
+}
+
+int cb_pair_impact(int kind, const float* x0, const float* u, float dt, float* w, float* normal) {
+    Vec3 p[4] = {load(x0), load(x0 + 3), load(x0 + 6), load(x0 + 9)}, m[4] = {load(u), load(u + 3), load(u + 6), load(u + 9)};
+    ProximityPair hit;
+    Vec3 n;
+    if (!pair_impact(pair_at(kind, x0), p, m, dt, &hit, &n)) return 0;
+    for (int k = 0; k < 4; ++k) w[k] = hit.w[k];
+    store(n, normal);
+    return 1;
+}
+
+int cb_pair_repulsion(int kind, const float* x0, const float* u, const float* inv_mass, float dt, float h, float friction, float* du) {
+    Vec3 p[4] = {load(x0), load(x0 + 3), load(x0 + 6), load(x0 + 9)}, m[4] = {load(u), load(u + 3), load(u + 6), load(u + 9)}, d[4];
+    bool acted = pair_repulsion(pair_at(kind, x0), p, m, inv_mass, dt, h, friction, d);
+    for (int k = 0; k < 4; ++k) store(d[k], du + 3 * k);
+    return acted ? 1 : 0;
+}
+
+// proximity.cuh's cubic root finder on c (constant first): how many roots in [0, 1], into roots.
+int cb_cubic_roots_in_unit(const float* c, float* roots) { return cubic_roots_in_unit(c, roots); }
+
+// The size of one ProximityPair, for the layout the kernels share with src/backends/cuda_rays/proximity.rs.
+unsigned cb_proximity_pair_size() { return (unsigned)sizeof(ProximityPair); }
+
+// The proximity stage as t3's kernels run it (bvh.cu: refit_swept,
+// proximity_begin, _pairs, _repel, _impacts, _mean, _end), one thread after
+// another on the CPU: the tree built over x0 and refit over the step, the
+// same candidate pairs, the Jacobi rounds. x0, x, v: 4n floats (x0's w the
+// inverse mass); sides as src/backends/cuda_rays/proximity.rs's
+// triangle_sides gives them. x and v changed in place; counts: repulsions,
+// impacts, still meeting after the last sweep, pairs; returns 1 where a
+// traversal overflowed.
+int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const unsigned* tris, unsigned n_tris, const unsigned* edges, const unsigned* tri_edges,
+                      const unsigned* edge_first_tri, unsigned n_edges, const unsigned* weld_root, float dt, float h, float friction, unsigned* counts) {
+    const int nt = (int)n_tris;
+    std::vector<BvhNode> nodes = build(Points{x0, 4}, tris, nt);
+    std::vector<unsigned> counters(nt > 1 ? nt - 1 : 1, 0u);
+    for (int k = 0; k < nt; ++k) {
+        int at = nt == 1 ? 0 : nt - 1 + k;
+        unsigned t = (unsigned)nodes[at].primitive;
+        nodes[at].box = box_union(triangle_box(Points{x0, 4}, tris, t), triangle_box(Points{x, 4}, tris, t));
+    }
+    for (int k = 0; nt > 1 && k < nt; ++k) {
+        int at = nt - 1 + k;
+        while ((at = refit_up(nodes.data(), counters.data(), at)) >= 0) {
+        }
+    }
+    float inv_dt = 1.f / dt;
+    std::vector<float> u(4 * n), acc(4 * n, 0.f);
+    for (unsigned i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) u[4 * i + c] = (x[4 * i + c] - x0[4 * i + c]) * inv_dt;
+    PairInputs in = {Points{x0, 4}, Points{x, 4}, nodes.data(), tris, edges, tri_edges, edge_first_tri, weld_root, n, n_edges, h};
+    std::vector<ProximityPair> pairs;
+    int overflowed = 0;
+    for (unsigned i = 0; i < n + n_edges; ++i) overflowed |= candidate_pairs(in, i, [&](ProximityPair p) { pairs.push_back(p); });
+    auto add = [&](const ProximityPair& q, const Vec3* du) {
+        for (int k = 0; k < 4; ++k) {
+            if (du[k].x == 0.f && du[k].y == 0.f && du[k].z == 0.f) continue;
+            float* a = &acc[4 * q.v[k]];
+            a[0] += du[k].x;
+            a[1] += du[k].y;
+            a[2] += du[k].z;
+            a[3] += 1.f;
+        }
+    };
+    auto mean = [&](bool sum) {
+        for (unsigned i = 0; i < n; ++i) {
+            float* a = &acc[4 * i];
+            if (a[3] > 0.f)
+                for (int c = 0; c < 3; ++c) u[4 * i + c] += sum ? a[c] : a[c] / a[3];
+            a[0] = a[1] = a[2] = a[3] = 0.f;
+        }
+    };
+    Points px0{x0, 4}, pu{u.data(), 4};
+    unsigned repulsions = 0, caught[PROXIMITY_SWEEPS + 1] = {0};
+    for (int round = 0; round < PROXIMITY_REPULSION_ROUNDS; ++round) {
+        for (const ProximityPair& q : pairs) {
+            Vec3 p0[4], m[4], du[4];
+            float w[4];
+            gather_pair(q, px0, pu, p0, m, w);
+            if (pair_repulsion(q, p0, m, w, dt, h, friction, du)) {
+                if (round == 0) ++repulsions;
+                add(q, du);
+            }
+        }
+        mean(false);
+    }
+    for (unsigned sweep = 0; sweep <= PROXIMITY_SWEEPS; ++sweep) {
+        if (sweep > 0 && caught[sweep - 1] == 0) break;
+        for (const ProximityPair& q : pairs) {
+            Vec3 p0[4], m[4], du[4];
+            float w[4];
+            gather_pair(q, px0, pu, p0, m, w);
+            if (!pair_stop(q, p0, m, w, dt, du)) continue;
+            ++caught[sweep];
+            if (sweep < PROXIMITY_SWEEPS) add(q, du);
+        }
+        if (sweep < PROXIMITY_SWEEPS) mean(false);
+    }
+    for (unsigned i = 0; i < n; ++i) {
+        Vec3 before = (load(x + 4 * i) - load(x0 + 4 * i)) * inv_dt;
+        Vec3 du = load(&u[4 * i]) - before;
+        if (du.x == 0.f && du.y == 0.f && du.z == 0.f) continue;
+        store(load(x0 + 4 * i) + load(&u[4 * i]) * dt, x + 4 * i);
+        store(load(v + 4 * i) + du, v + 4 * i);
+    }
+    unsigned impacts = 0;
+    for (unsigned s = 0; s < PROXIMITY_SWEEPS; ++s) impacts += caught[s];
+    counts[0] = repulsions;
+    counts[1] = impacts;
+    counts[2] = caught[PROXIMITY_SWEEPS];
+    counts[3] = (unsigned)pairs.size();
+    return overflowed;
 }
 }

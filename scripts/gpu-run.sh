@@ -81,6 +81,23 @@ part_moving() {
   grep -E '^lockstep|steps: lockstep' results/tests-t3.log | tee -a "$log"
 }
 
+# t3's proximity contact (issue 46 items 1, 2): its test (self-fold with no
+# crossing at any checked step, the T-shirt at most 20 at rest), then the
+# T-shirt and self-fold run on t3 with and without it (crossings, stage
+# times: the cost against the rest of the step).
+part_proximity() {
+  step "t3 proximity test"
+  run_test_binary t3 ${T3_TIMEOUT:-300} proximity; test_counts t3 | tee -a "$log"
+  grep -E 'with proximity' results/tests-t3.log | tee -a "$log"
+  for s in self-fold tshirt; do
+    for sc in none proximity; do
+      step "t3 run $s, self_contact=$sc"
+      timeout ${PROXIMITY_RUN_TIMEOUT:-150} $B run $s --technique t3 --collision rays --set collision.self_contact=$sc --until-rest --json > results/t3-$s-$sc.json 2> results/t3-$s-$sc.err
+      python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print({k: d.get(k) for k in ['steps','self_intersections','first_self_intersection','worst_self_intersection','self_contact','final_strain','penetrating','stage_ms','ms_per_iteration']})" results/t3-$s-$sc.json 2>&1 | tee -a "$log" || tail -3 results/t3-$s-$sc.err | tee -a "$log"
+    done
+  done
+}
+
 # Jacobi velocity modification on the GPU techniques (issue 45): the t2
 # tests (its test against the reference among them) and t1's Jacobi test,
 # then drop-sphere benched with Gauss-Seidel (GS_PASSES) and with Jacobi
@@ -383,7 +400,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving cards multigpu sweep t2 jacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving proximity cards multigpu sweep t2 jacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

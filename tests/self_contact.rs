@@ -7,43 +7,6 @@ use clothbench::model::Model;
 use clothbench::scene::{CollisionMethod, SelfContact};
 use common::*;
 
-/// Two ribbons crossed like an X, one held at its ends, the other dropped
-/// 3 cm onto it: where they meet, no vertex of either is over the other's
-/// middle for long, their edges cross each other's.
-const CROSSED_RIBBONS: &str = r#"description = "two ribbons crossed like an X: one held, one dropped onto it"
-[simulation]
-dt = 0.001
-steps = 600
-[collision]
-method = "exact"
-self_contact = "proximity"
-[[cloth]]
-name = "held"
-grid = [13, 2]
-spacing = 0.02
-origin = [-0.12, 0.2, -0.01]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 0.0, 1.0]
-mass = 0.02
-stretch = 40.0
-shear = 10.0
-bend = 0.5
-damping = 0.0005
-pins = [[0, 0], [0, 1], [12, 0], [12, 1]]
-[[cloth]]
-name = "dropped"
-grid = [2, 13]
-spacing = 0.02
-origin = [-0.01, 0.23, -0.12]
-u_axis = [1.0, 0.0, 0.0]
-v_axis = [0.0, 0.0, 1.0]
-mass = 0.02
-stretch = 40.0
-shear = 10.0
-bend = 0.5
-damping = 0.0005
-"#;
-
 /// Crossings (the judge's count) every `every` steps of `steps`, on the cpu by `method`.
 fn crossings_over(scene: &clothbench::scene::LoadedScene, method: CollisionMethod, steps: usize, every: usize) -> Vec<(usize, usize)> {
     let model = Model::build(scene).unwrap();
@@ -106,14 +69,21 @@ fn proximity_keeps_the_self_fold_free_of_crossings_at_every_checked_step() {
     assert_eq!(s.penetrating, 0, "nothing left under the floor");
 }
 
+/// t1 and t2 refuse a scene with the proximity contact, naming the key;
+/// t3 runs it (src/backends/cuda_rays/proximity.rs): where it cannot be
+/// made here, it is for want of CUDA, not for the key.
 #[test]
-fn the_gpu_techniques_say_they_lack_the_proximity_contact() {
+fn the_image_space_techniques_say_they_lack_the_proximity_contact_and_t3_has_it() {
     let mut scene = load("self-fold");
     scene.scene.collision.self_contact = SelfContact::Proximity;
     let model = Model::build(&scene).unwrap();
-    for (name, method) in [("t1", CollisionMethod::Image), ("t2", CollisionMethod::Image), ("t3", CollisionMethod::Rays)] {
+    for (name, method) in [("t1", CollisionMethod::Image), ("t2", CollisionMethod::Image)] {
         let e = clothbench::make_technique(name, &model, method).err().unwrap_or_else(|| panic!("{name} made"));
         assert!(e.to_string().contains("self_contact"), "{name}: {e}");
+    }
+    if let Err(e) = clothbench::make_technique("t3", &model, CollisionMethod::Rays) {
+        assert!(!e.to_string().contains("self_contact"), "t3: {e}");
+        eprintln!("SKIPPED t3's part: {e}");
     }
 }
 

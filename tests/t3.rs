@@ -221,6 +221,52 @@ fn t3_self_fold_collides_cloth_with_cloth_without_passing_through() {
     assert!(rays > 0, "no rays logged on recorded steps");
 }
 
+/// Issue 46 items 1 and 2 on t3: the proximity contact on the device
+/// (src/backends/cuda_rays/proximity.rs). self-fold with rays and proximity
+/// has no crossing at any checked step on the cpu (tests/self_contact.rs);
+/// on t3 neither, in whole runs with graph batches; the run reports the
+/// contact's counts and its stage; and the T-shirt, run to rest, ends with
+/// at most 20 crossings. Every figure printed before any is judged.
+#[test]
+fn t3_proximity_keeps_the_self_fold_and_the_tshirt_from_passing_through_themselves() {
+    if !available() {
+        return;
+    }
+    let mut failures = Vec::new();
+    for (scene, steps) in [("self-fold", 1500u64), ("tshirt", 3000)] {
+        let mut loaded = load(scene);
+        loaded.scene.collision.self_contact = clothbench::scene::SelfContact::Proximity;
+        let model = Model::build(&loaded).unwrap();
+        let mut t = t3(&model).unwrap();
+        let mut opts = RunOptions::new(steps);
+        opts.check_every = 10;
+        let out = runner::run(&model, t.as_mut(), &mut NoObserver, opts).unwrap();
+        let counted: Vec<(u64, usize)> = out.history.iter().filter_map(|m| m.self_intersections.map(|n| (m.step, n))).collect();
+        let worst = counted.iter().map(|c| c.1).max().unwrap_or(0);
+        let s = &out.summary;
+        let stage_ms = s.stage_ms.iter().find(|(k, _)| *k == clothbench::technique::Stage::SelfContact).map(|(_, v)| *v);
+        eprintln!(
+            "t3 {scene} with proximity, {steps} steps: crossings at {} checked steps, at most {worst}, {} at the end; counts {:?}; strain {:.4}, {} inside; self_contact {stage_ms:?} ms, {:.3} ms a step (median); {}",
+            counted.len(),
+            s.self_intersections,
+            s.self_contact,
+            s.final_strain,
+            s.penetrating,
+            s.ms_per_iteration.median,
+            t.device()
+        );
+        if !s.stable || counted.len() < 10 || s.self_contact.is_none() {
+            failures.push(format!("{scene}: stable {}, {} checked steps, counts {:?}", s.stable, counted.len(), s.self_contact));
+        }
+        let allowed = if scene == "self-fold" { 0 } else { 20 };
+        // self-fold: none at any checked step; the T-shirt: at rest.
+        if (scene == "self-fold" && worst > allowed) || s.self_intersections > allowed {
+            failures.push(format!("{scene}: at most {worst} crossings, {} at the end (allowed {allowed})", s.self_intersections));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
 /// Graph batches of quiet steps give bit for bit the steps launched one at
 /// a time (the BVH refit, rays and response inside the graphs).
 #[test]

@@ -4,6 +4,7 @@
 // the body's face normals, the rebuild rule's measure, the two
 // collision rays per cloth vertex into the XYZW collision buffer, and the
 // response to what they found. Compiled at run time by NVRTC (src/backends/cuda/).
+#include "proximity.cuh"
 #include "rays.cuh"
 #include "skin.cuh"
 
@@ -177,4 +178,130 @@ extern "C" __global__ void ray_response(StepParams P, Vec4* __restrict__ x, Vec4
     respond_to(c, P.mu, P.resilience, &px, &pv);
     x[i] = with_w(px, xi.w);
     v[i] = with_w(pv, 0.f);
+}
+
+// ---- The cloth-cloth proximity contact (proximity.cuh; issue 46) ----
+// Over the step's motion: x0 where it started, x where it ends after the
+// body's response (Vec4s, w the inverse mass), u the step velocities
+// (x - x0) / dt that the impulses change, acc each vertex's summed change
+// and how many pairs gave one (w). counters: 0 pairs, 1 pairs lost to the
+// capacity, 2 repulsions, 3.. 3 + PROXIMITY_SWEEPS - 1 the pairs each sweep
+// of the continuous test caught, 3 + PROXIMITY_SWEEPS those still meeting after.
+#define PC_PAIRS 0
+#define PC_LOST 1
+#define PC_REPULSIONS 2
+#define PC_SWEEP 3
+
+// Leaf boxes over each triangle's start and end of the step (the proximity
+// tree's refit; its topology from a build over the start).
+extern "C" __global__ void refit_swept(unsigned n, const float* __restrict__ a, const float* __restrict__ b, const unsigned* __restrict__ tris, BvhNode* nodes,
+                                       unsigned* counters) {
+    unsigned k = thread_index();
+    if (k >= n) return;
+    int at = (int)(n - 1 + k);
+    unsigned t = (unsigned)nodes[at].primitive;
+    nodes[at].box = box_union(triangle_box(Points{a, 4}, tris, t), triangle_box(Points{b, 4}, tris, t));
+    while ((at = refit_up(nodes, counters, at)) >= 0) {
+    }
+}
+
+// u = (x - x0) / dt and acc cleared, per vertex.
+extern "C" __global__ void proximity_begin(unsigned n, float inv_dt, const Vec4* __restrict__ x0, const Vec4* __restrict__ x, Vec4* __restrict__ u,
+                                           Vec4* __restrict__ acc) {
+    unsigned i = thread_index();
+    if (i >= n) return;
+    u[i] = with_w((xyz(x[i]) - xyz(x0[i])) * inv_dt, 0.f);
+    acc[i] = Vec4{0.f, 0.f, 0.f, 0.f};
+}
+
+__device__ __forceinline__ void push_pair(ProximityPair p, unsigned capacity, ProximityPair* pairs, unsigned* counters) {
+    unsigned at = atomicAdd(&counters[PC_PAIRS], 1u);
+    if (at < capacity) {
+        pairs[at] = p;
+    } else {
+        atomicAdd(&counters[PC_LOST], 1u);
+    }
+}
+
+// Candidate pairs whose swept boxes come within pad (candidate_pairs of
+// proximity.cuh): thread i < n for vertex i, n + e for side e.
+extern "C" __global__ void proximity_pairs(unsigned n, unsigned n_edges, const Vec4* __restrict__ x0, const Vec4* __restrict__ x,
+                                           const BvhNode* __restrict__ nodes, const unsigned* __restrict__ tris, const unsigned* __restrict__ edges,
+                                           const unsigned* __restrict__ tri_edges, const unsigned* __restrict__ edge_first_tri,
+                                           const unsigned* __restrict__ weld_root, float pad, unsigned capacity, ProximityPair* __restrict__ pairs,
+                                           unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= n + n_edges) return;
+    PairInputs in = {Points{reinterpret_cast<const float*>(x0), 4}, Points{reinterpret_cast<const float*>(x), 4}, nodes, tris, edges, tri_edges, edge_first_tri,
+                     weld_root, n, n_edges, pad};
+    if (candidate_pairs(in, i, [&](ProximityPair p) { push_pair(p, capacity, pairs, counters); })) atomicAdd(&counters[PC_LOST], 1u);
+}
+
+__device__ __forceinline__ void add_changes(const ProximityPair& q, const Vec3* du, Vec4* acc) {
+    for (int k = 0; k < 4; ++k) {
+        if (du[k].x == 0.f && du[k].y == 0.f && du[k].z == 0.f) continue;
+        float* a = reinterpret_cast<float*>(&acc[q.v[k]]);
+        atomicAdd(a, du[k].x);
+        atomicAdd(a + 1, du[k].y);
+        atomicAdd(a + 2, du[k].z);
+        atomicAdd(a + 3, 1.f);
+    }
+}
+
+// One round of the repulsion of every pair within h (pair_repulsion), summed
+// into acc; the first round counts the pairs that got one.
+extern "C" __global__ void proximity_repel(unsigned capacity, unsigned round, float dt, float h, float friction, const Vec4* __restrict__ x0,
+                                           const Vec4* __restrict__ u, const ProximityPair* __restrict__ pairs, Vec4* __restrict__ acc,
+                                           unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= min(counters[PC_PAIRS], capacity)) return;
+    ProximityPair q = pairs[i];
+    Vec3 p0[4], pu[4], du[4];
+    float w[4];
+    gather_pair(q, Points{reinterpret_cast<const float*>(x0), 4}, Points{reinterpret_cast<const float*>(u), 4}, p0, pu, w);
+    if (pair_repulsion(q, p0, pu, w, dt, h, friction, du)) {
+        if (round == 0) atomicAdd(&counters[PC_REPULSIONS], 1u);
+        add_changes(q, du, acc);
+    }
+}
+
+// One sweep of the continuous test (pair_stop), summed into acc; a sweep
+// after one that caught nothing does nothing. `sweep` == PROXIMITY_SWEEPS
+// only counts (what is still caught after the last stop).
+extern "C" __global__ void proximity_impacts(unsigned capacity, unsigned sweep, float dt, const Vec4* __restrict__ x0, const Vec4* __restrict__ u,
+                                             const ProximityPair* __restrict__ pairs, Vec4* __restrict__ acc, unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= min(counters[PC_PAIRS], capacity)) return;
+    if (sweep > 0 && counters[PC_SWEEP + sweep - 1] == 0u) return;
+    ProximityPair q = pairs[i];
+    Vec3 p0[4], pu[4], du[4];
+    float w[4];
+    gather_pair(q, Points{reinterpret_cast<const float*>(x0), 4}, Points{reinterpret_cast<const float*>(u), 4}, p0, pu, w);
+    if (!pair_stop(q, p0, pu, w, dt, du)) return;
+    atomicAdd(&counters[PC_SWEEP + sweep], 1u);
+    if (sweep < PROXIMITY_SWEEPS) add_changes(q, du, acc);
+}
+
+// Each vertex takes the mean of the changes its pairs gave (Jacobi).
+extern "C" __global__ void proximity_mean(unsigned n, Vec4* __restrict__ u, Vec4* __restrict__ acc) {
+    unsigned i = thread_index();
+    if (i >= n) return;
+    Vec4 a = acc[i];
+    if (a.w > 0.f) u[i] = with_w(xyz(u[i]) + xyz(a) / a.w, 0.f);
+    acc[i] = Vec4{0.f, 0.f, 0.f, 0.f};
+}
+
+// The step's end from the changed step velocities: x = x0 + u dt, and v
+// changed by as much as u.
+extern "C" __global__ void proximity_end(unsigned n, float dt, float inv_dt, const Vec4* __restrict__ x0, const Vec4* __restrict__ u, Vec4* __restrict__ x,
+                                         Vec4* __restrict__ v) {
+    unsigned i = thread_index();
+    if (i >= n) return;
+    Vec4 xi = x[i];
+    // As proximity_begin made it: unchanged where no pair acted.
+    Vec3 before = (xyz(xi) - xyz(x0[i])) * inv_dt;
+    Vec3 du = xyz(u[i]) - before;
+    if (du.x == 0.f && du.y == 0.f && du.z == 0.f) return;
+    x[i] = with_w(xyz(x0[i]) + xyz(u[i]) * dt, xi.w);
+    v[i] = with_w(xyz(v[i]) + du, 0.f);
 }

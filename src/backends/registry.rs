@@ -182,7 +182,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         state_on_device: true,
         device: DeviceNeeds::Cuda,
         ablation_of: None,
-        self_contact: false,
+        self_contact: true,
         // Tracing reads the BVHs irregularly: no traffic floor is claimed.
         bytes_per_vertex_step: None,
         make: |name, model, method| Ok(Box::new(crate::cuda_rays::new(name, model, method)?)),
@@ -302,7 +302,7 @@ impl TechniqueSpec {
         if model.self_contact() && !self.self_contact {
             return Err(TechniqueError::Unavailable {
                 technique: self.name.into(),
-                reason: "collision.self_contact = \"proximity\" runs on the cpu reference so far".into(),
+                reason: "collision.self_contact = \"proximity\" runs on the cpu reference and t3 only".into(),
             });
         }
         if method == CollisionMethod::Image && model.body.is_present() {

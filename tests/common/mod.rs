@@ -391,3 +391,40 @@ edge_length = 0.03
 density = 0.15
 held_edges = [{ edge = 2, axis = [0.0, 1.0, 0.0] }]
 "#;
+
+/// Two ribbons crossed like an X, one held at its ends, the other dropped
+/// 3 cm onto it: where they meet, no vertex of either is over the other's
+/// middle for long, their edges cross each other's.
+pub const CROSSED_RIBBONS: &str = r#"description = "two ribbons crossed like an X: one held, one dropped onto it"
+[simulation]
+dt = 0.001
+steps = 600
+[collision]
+method = "exact"
+self_contact = "proximity"
+[[cloth]]
+name = "held"
+grid = [13, 2]
+spacing = 0.02
+origin = [-0.12, 0.2, -0.01]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, 1.0]
+mass = 0.02
+stretch = 40.0
+shear = 10.0
+bend = 0.5
+damping = 0.0005
+pins = [[0, 0], [0, 1], [12, 0], [12, 1]]
+[[cloth]]
+name = "dropped"
+grid = [2, 13]
+spacing = 0.02
+origin = [-0.01, 0.23, -0.12]
+u_axis = [1.0, 0.0, 0.0]
+v_axis = [0.0, 0.0, 1.0]
+mass = 0.02
+stretch = 40.0
+shear = 10.0
+bend = 0.5
+damping = 0.0005
+"#;

@@ -48,7 +48,14 @@ pub struct CpuTechnique {
     executed: Vec<StepOp>,
     /// Another ray detection in place of `collision::rays::detect` (`with_ray_detection`).
     ray_detection: Option<RayDetection>,
+    /// Another cloth-cloth contact in place of the reference's (`with_self_contact`).
+    self_contact_step: Option<SelfContactStep>,
 }
+
+/// A cloth-cloth contact over a step in place of the reference's: from the
+/// step's start positions `x0` (m) to its end `x` and velocities `v` after
+/// the body's response, which it changes; what it did.
+pub type SelfContactStep = Box<dyn FnMut(&Model, &[DVec3], &mut [DVec3], &mut [DVec3]) -> crate::collision::proximity::SelfContactCounts>;
 
 /// What a step's ray detection is given: the body (empty when none) and its
 /// per-vertex velocity (m/s) when it moves, the cloth's positions (m) and
@@ -86,7 +93,17 @@ impl CpuTechnique {
             plan,
             executed: Vec::new(),
             ray_detection: None,
+            self_contact_step: None,
         }
+    }
+
+    /// The reference's step with `contact` as its cloth-cloth contact (a
+    /// scene with `collision.self_contact`), everything else as before:
+    /// cross-checks of another contact (t3's kernels built for the host,
+    /// tests/cuda_proximity.rs) over whole runs.
+    pub fn with_self_contact(mut self, contact: SelfContactStep) -> Self {
+        self.self_contact_step = Some(contact);
+        self
     }
 
     /// The reference's step with `detect` as its ray detection, everything
@@ -502,8 +519,9 @@ impl CpuTechnique {
         }
         if let (Some(sc), Some(start)) = (self.self_contact.as_mut(), self.state.as_ref()) {
             let c = &model.collision;
-            let counts = timed(&mut self.times, Stage::SelfContact, || {
-                sc.respond(model, &start.x, &mut out.x, &mut out.v, model.sim.dt, c.self_thickness, c.friction_coefficient)
+            let counts = timed(&mut self.times, Stage::SelfContact, || match self.self_contact_step.as_mut() {
+                Some(contact) => contact(model, &start.x, &mut out.x, &mut out.v),
+                None => sc.respond(model, &start.x, &mut out.x, &mut out.v, model.sim.dt, c.self_thickness, c.friction_coefficient),
             });
             contacts.self_contact = Some(counts);
         }

@@ -28,6 +28,8 @@ pub type U32s = CudaSlice<u32>;
 /// and velocities after integration (changed in place by the response) and
 /// what it needs to compute the cloth's normals.
 pub struct ClothView<'a> {
+    /// Positions at the step's start (DeviceCollision::wants_step_start; else a stand-in).
+    pub x_start: &'a F32s,
     pub x: &'a mut F32s,
     pub v: &'a mut F32s,
     pub normals: &'a mut F32s,
@@ -96,6 +98,12 @@ pub trait DeviceCollision {
     /// Whether its stages compute the cloth's normals every step (else the
     /// pipeline computes them on readback steps, as t1 does).
     fn computes_normals(&self) -> bool {
+        false
+    }
+    /// Whether `encode` reads the positions at the step's start (the
+    /// proximity contact acts on the step's motion): the pipeline then
+    /// copies them aside before the step's first op.
+    fn wants_step_start(&self) -> bool {
         false
     }
     /// Host work before one step's kernels: the seconds it took, by stage.
@@ -177,6 +185,8 @@ pub struct CudaCloth<C: DeviceCollision> {
     tile: Option<Result<tile::DeviceTileStep, String>>,
     /// Stand-ins for the maps where there are none.
     stand_in: (F32s, Bytes),
+    /// The positions at the step's start, where the collision reads them.
+    x_start: F32s,
     name: &'static str,
 }
 
@@ -211,6 +221,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
         let x0 = flat(positions(&model.rest_positions, model));
         let bytes = |v: &[u8]| stream.clone_htod(v).map_err(up);
         let params = StepParams::for_model(model, layout.spring_slots);
+        let wants_start = collision.as_ref().is_some_and(|c| c.wants_step_start());
         Ok(Self {
             x: [stream.clone_htod(&x0).map_err(up)?, stream.clone_htod(&x0).map_err(up)?],
             v: [stream.alloc_zeros::<f32>(4 * n).map_err(up)?, stream.alloc_zeros::<f32>(4 * n).map_err(up)?],
@@ -238,6 +249,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
             block_batches: false,
             tile: None,
             stand_in: (stream.alloc_zeros::<f32>(1).map_err(up)?, stream.alloc_zeros::<u8>(4).map_err(up)?),
+            x_start: stream.alloc_zeros::<f32>(if wants_start { 4 * n } else { 4 }).map_err(up)?,
             params,
             kernels,
             device_name,
@@ -329,6 +341,9 @@ impl<C: DeviceCollision> CudaCloth<C> {
             return self.encode_tile_step();
         }
         self.launched.clear();
+        if self.collision.as_ref().is_some_and(|c| c.wants_step_start()) {
+            self.stream.memcpy_dtod(&self.x[self.cur_x], &mut self.x_start).map_err(CudaError::driver("the step's start"))?;
+        }
         for at in 0..self.step_plan.ops.len() {
             let op = self.step_plan.ops[at];
             // The collision times its own stages.
@@ -387,6 +402,7 @@ impl<C: DeviceCollision> CudaCloth<C> {
             StepOp::Collide => {
                 if let Some(col) = &mut self.collision {
                     let view = ClothView {
+                        x_start: &self.x_start,
                         x: &mut self.x[c],
                         v: &mut self.v[d],
                         normals: &mut self.normals,

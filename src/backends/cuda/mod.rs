@@ -16,6 +16,7 @@ const HEADERS: &[(&str, &str)] = &[
     ("tile.cuh", include_str!("../../../kernels/cloth/tile.cuh")),
     ("bvh.cuh", include_str!("../../../kernels/bvh/bvh.cuh")),
     ("rays.cuh", include_str!("../../../kernels/bvh/rays.cuh")),
+    ("proximity.cuh", include_str!("../../../kernels/bvh/proximity.cuh")),
     ("skin.cuh", include_str!("../../../kernels/bvh/skin.cuh")),
 ];
 
@@ -67,8 +68,24 @@ pub fn bvh_source() -> String {
 }
 
 /// Names of every kernel in `bvh_source`.
-pub const BVH_KERNELS: &[&str] =
-    &["morton_codes", "bitonic_pass", "karras_hierarchy", "refit", "face_normals", "skin_body", "internal_area", "ray_contacts", "ray_response"];
+pub const BVH_KERNELS: &[&str] = &[
+    "morton_codes",
+    "bitonic_pass",
+    "karras_hierarchy",
+    "refit",
+    "face_normals",
+    "skin_body",
+    "internal_area",
+    "ray_contacts",
+    "ray_response",
+    "refit_swept",
+    "proximity_begin",
+    "proximity_pairs",
+    "proximity_repel",
+    "proximity_impacts",
+    "proximity_mean",
+    "proximity_end",
+];
 
 /// The BVH kernels compiled to PTX for `arch`, without contracting
 /// multiply-adds (`--fmad=false`): the watertight ray-triangle test's

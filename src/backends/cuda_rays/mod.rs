@@ -21,6 +21,9 @@ use cudarc::driver::CudaStream;
 use glam::DVec3;
 use std::sync::Arc;
 
+mod proximity;
+pub use proximity::{triangle_sides, PAIR_WORDS};
+
 /// The rebuild rule of the cloth's BVH: every [`CHECK_EVERY`] steps the sum
 /// of its internal nodes' surface areas is measured; when it exceeds the
 /// value measured first after the last build by this factor, the tree is
@@ -47,7 +50,8 @@ pub fn new(name: &'static str, model: &Model, collision: CollisionMethod) -> Res
         return Err(unavailable(format!("t3 detects collisions by rays only; use --collision rays (got {})", collision.name())));
     }
     let (stream, device_name) = open_device(name)?;
-    let rays = if model.body.is_present() || model.collision.self_collision { Some(RayCollision::new(name, &stream, model)?) } else { None };
+    let collides = model.body.is_present() || model.collision.self_collision || model.self_contact();
+    let rays = if collides { Some(RayCollision::new(name, &stream, model)?) } else { None };
     CudaCloth::new(name, stream, device_name, model, rays)
 }
 
@@ -144,6 +148,8 @@ pub struct RayCollision {
     rays: Option<F32s>,
     counters: U32s,
     pre: F32s,
+    /// The cloth-cloth proximity contact (`collision.self_contact`), if on.
+    proximity: Option<proximity::DeviceProximity>,
 }
 
 fn f32s3(v: &[DVec3]) -> Vec<f32> {
@@ -222,6 +228,10 @@ impl RayCollision {
             bvh.build(&kernels, stream, &positions, 3, &cloth_triangles, Box3::of(&rest, 3)).map_err(failed)?;
             cloth = Some(ClothBvh { bvh, rule: RebuildRule { last_ratio: 1.0, ..Default::default() } });
         }
+        let proximity = match model.self_contact() && !model.triangles.is_empty() {
+            true => Some(proximity::DeviceProximity::new(stream, &kernels, model).map_err(failed)?),
+            false => None,
+        };
         let col = &model.collision;
         let params = RayParams {
             ray_length: col.ray_length as f32,
@@ -248,6 +258,7 @@ impl RayCollision {
             rays: None,
             counters: stream.alloc_zeros::<u32>(RayCounts::LEN).map_err(up)?,
             pre: stream.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            proximity,
             kernels,
         })
     }
@@ -305,11 +316,18 @@ impl DeviceCollision for RayCollision {
         s.push(PlannedStage::new(Stage::Normals));
         s.push(PlannedStage::with(Stage::Collision, "rays"));
         s.push(PlannedStage::new(Stage::Response));
+        if self.proximity.is_some() {
+            s.push(PlannedStage::with(Stage::SelfContact, "proximity pairs from a swept BVH, repulsion and continuous test (Jacobi), no untangling"));
+        }
         s
     }
 
     fn computes_normals(&self) -> bool {
         true
+    }
+
+    fn wants_step_start(&self) -> bool {
+        self.proximity.is_some()
     }
 
     fn needs_host_step(&self) -> bool {
@@ -420,7 +438,13 @@ impl DeviceCollision for RayCollision {
         events.end(s, Stage::Collision, a)?;
         let a = events.start(s)?;
         k.ray_response(s, p, cloth.x, cloth.v, &self.buffer, &self.target, &self.surface)?;
-        events.end(s, Stage::Response, a)
+        events.end(s, Stage::Response, a)?;
+        if let Some(prox) = &mut self.proximity {
+            let a = events.start(s)?;
+            prox.encode(k, s, p, cloth.x_start, cloth.x, cloth.v, &self.cloth_weld_root)?;
+            events.end(s, Stage::SelfContact, a)?;
+        }
+        Ok(())
     }
 
     fn download(&mut self, s: &Arc<CudaStream>, model: &Model, _state: &State, contacts: &mut Contacts, _made: &[(Stage, f64)]) -> Result<(), CudaError> {
@@ -474,6 +498,9 @@ impl DeviceCollision for RayCollision {
             }
         }
         contacts.positions = pre;
+        if let Some(prox) = &self.proximity {
+            contacts.self_contact = Some(prox.counts(s)?);
+        }
         Ok(())
     }
 }

@@ -295,7 +295,8 @@ pub struct CollisionSettings {
     /// Cloth-cloth contact that holds: `none`, or `proximity` (vertex-triangle
     /// and edge-edge pairs nearer than `self_thickness` pushed apart, what a
     /// step still carries through caught by a continuous test over the step;
-    /// with any body collision method, on the cpu reference so far).
+    /// with any body collision method; on the cpu reference and t3, which
+    /// does not yet undo crossings a step starts with).
     #[serde(skip_serializing_if = "is_no_self_contact")]
     pub self_contact: SelfContact,
     /// The cloth's thickness for `self_contact`, m: nearer pairs are pushed apart.

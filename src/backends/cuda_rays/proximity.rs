@@ -1,0 +1,168 @@
+//! t3's cloth-cloth proximity contact on the device (`collision.self_contact
+//! = "proximity"`): the f32 mirror of src/collision/proximity.rs, its pair
+//! arithmetic in kernels/bvh/proximity.cuh (checked on the CPU by
+//! tests/cuda_arithmetic.rs), its kernels in kernels/bvh/bvh.cu.
+//!
+//! Each step, after the body's response, over the step's motion (the start
+//! positions the pipeline copied aside, the end positions): a BVH of the
+//! cloth's triangles, built once over the rest positions and refit to each
+//! triangle's box over the step, gives every vertex-triangle and edge-edge
+//! pair whose swept boxes come within the thickness; the pairs within it
+//! at the start get the repulsion, then up to eight sweeps of the
+//! continuous test stop what still meets. Unlike the reference, whose
+//! impulses follow one another, a vertex takes the mean of the changes its
+//! pairs give it in each round (Jacobi), as the device's velocity
+//! modification does, and the repulsion takes four such rounds: with one,
+//! the crossed ribbons (tests/cuda_proximity.rs) sank into each other until
+//! the continuous test had to act, and passed through at step 219. Not on the device yet: the untangling of crossings a
+//! step starts with (src/collision/untangle.rs).
+
+use crate::collision::proximity::SelfContactCounts;
+use crate::cuda::bvh::{Box3, BvhKernels, DeviceBvh, ProximitySides, ProximityStep};
+use crate::cuda::cloth::{F32s, U32s};
+use crate::cuda::{CudaError, StepParams};
+use crate::model::Model;
+use cudarc::driver::CudaStream;
+use std::sync::Arc;
+
+/// Pairs a step may hold, per cloth vertex; past it the step fails on
+/// readback, naming how many were lost (never silently dropped).
+const PAIRS_PER_VERTEX: usize = 128;
+/// Words of one ProximityPair (proximity.cuh): four vertices, four weights, a kind, padding.
+pub const PAIR_WORDS: usize = 12;
+/// Jacobi rounds of the repulsion a step (proximity.cuh's PROXIMITY_REPULSION_ROUNDS).
+const REPULSION_ROUNDS: u32 = 4;
+/// Continuous-test sweeps a step (proximity.cuh's PROXIMITY_SWEEPS).
+const SWEEPS: u32 = 8;
+/// counters: pairs, pairs lost, repulsions, what each sweep caught, what still meets after.
+const COUNTERS: usize = 3 + SWEEPS as usize + 1;
+
+/// The contact's buffers on the device.
+pub struct DeviceProximity {
+    bvh: DeviceBvh,
+    triangles: U32s,
+    /// Every triangle side once (low, high vertex); each triangle's three
+    /// sides; each side's first triangle (the one that asks for it).
+    edges: U32s,
+    tri_edges: U32s,
+    edge_first_tri: U32s,
+    n_edges: u32,
+    pairs: U32s,
+    capacity: u32,
+    /// Step velocities (Vec4s) and each vertex's summed changes (w: how many).
+    u: F32s,
+    acc: F32s,
+    counters: U32s,
+    thickness: f32,
+    friction: f32,
+}
+
+/// The model's triangle sides: the sides once (low, high), each triangle's
+/// three, each side's first triangle.
+pub fn triangle_sides(triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    let mut index = std::collections::HashMap::new();
+    let (mut edges, mut tri_edges, mut first) = (Vec::new(), Vec::new(), Vec::new());
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let key = (a.min(b), a.max(b));
+            let e = *index.entry(key).or_insert_with(|| {
+                edges.extend([key.0, key.1]);
+                first.push(t as u32);
+                first.len() as u32 - 1
+            });
+            tri_edges.push(e);
+        }
+    }
+    (edges, tri_edges, first)
+}
+
+impl DeviceProximity {
+    pub fn new(s: &Arc<CudaStream>, k: &BvhKernels, model: &Model) -> Result<Self, CudaError> {
+        let up = |e: cudarc::driver::DriverError| CudaError::Driver { what: "proximity memory".into(), error: e };
+        let n = model.vertex_count();
+        let flat: Vec<u32> = model.triangles.iter().flatten().copied().collect();
+        let triangles = s.clone_htod(&flat).map_err(up)?;
+        let rest: Vec<f32> = model.rest_positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+        let rest_on_device = s.clone_htod(&rest).map_err(up)?;
+        let mut bvh = DeviceBvh::alloc(s, model.triangles.len() as u32)?;
+        bvh.build(k, s, &rest_on_device, 3, &triangles, Box3::of(&rest, 3))?;
+        let (edges, tri_edges, first) = triangle_sides(&model.triangles);
+        let capacity = PAIRS_PER_VERTEX * n;
+        Ok(Self {
+            bvh,
+            triangles,
+            n_edges: first.len() as u32,
+            edges: s.clone_htod(&edges).map_err(up)?,
+            tri_edges: s.clone_htod(&tri_edges).map_err(up)?,
+            edge_first_tri: s.clone_htod(&first).map_err(up)?,
+            pairs: s.alloc_zeros::<u32>(PAIR_WORDS * capacity).map_err(up)?,
+            capacity: capacity as u32,
+            u: s.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            acc: s.alloc_zeros::<f32>(4 * n).map_err(up)?,
+            counters: s.alloc_zeros::<u32>(COUNTERS).map_err(up)?,
+            thickness: model.collision.self_thickness as f32,
+            friction: model.collision.friction_coefficient as f32,
+        })
+    }
+
+    /// The contact over the step from `x_start` to `x` (Vec4s, w the inverse
+    /// mass): `x` and `v` changed where a pair acted.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode(
+        &mut self,
+        k: &BvhKernels,
+        s: &Arc<CudaStream>,
+        p: &StepParams,
+        x_start: &F32s,
+        x: &mut F32s,
+        v: &mut F32s,
+        weld_root: &U32s,
+    ) -> Result<(), CudaError> {
+        let pk = &k.proximity;
+        s.memset_zeros(&mut self.counters).map_err(CudaError::driver("the proximity counters"))?;
+        self.bvh.refit_swept(k, s, x_start, x, &self.triangles)?;
+        let sides = ProximitySides { edges: &self.edges, tri_edges: &self.tri_edges, edge_first_tri: &self.edge_first_tri, n_edges: self.n_edges, weld_root };
+        let mut w = ProximityStep {
+            n: p.n,
+            dt: p.dt,
+            x0: x_start,
+            u: &mut self.u,
+            acc: &mut self.acc,
+            pairs: &mut self.pairs,
+            cap: self.capacity,
+            counters: &mut self.counters,
+        };
+        pk.begin(s, &mut w, x)?;
+        pk.pairs(s, &mut w, x, &self.bvh, &self.triangles, &sides, self.thickness)?;
+        for round in 0..REPULSION_ROUNDS {
+            pk.repel(s, &mut w, round, self.thickness, self.friction)?;
+            pk.mean(s, &mut w)?;
+        }
+        for sweep in 0..=SWEEPS {
+            pk.impacts(s, &mut w, sweep)?;
+            if sweep < SWEEPS {
+                pk.mean(s, &mut w)?;
+            }
+        }
+        pk.end(s, &mut w, x, v)
+    }
+
+    /// What the last step's contact did (after it ran; waits for the device).
+    pub fn counts(&self, s: &Arc<CudaStream>) -> Result<SelfContactCounts, CudaError> {
+        let c = s.clone_dtoh(&self.counters).map_err(CudaError::driver("the proximity counters"))?;
+        if c[1] > 0 {
+            return Err(CudaError::Invalid(format!(
+                "the proximity contact found {} candidate pairs past its room for {} ({PAIRS_PER_VERTEX} a vertex), or a query past its stack",
+                c[1], self.capacity
+            )));
+        }
+        let sweeps = &c[3..3 + SWEEPS as usize];
+        Ok(SelfContactCounts {
+            repulsions: c[2] as usize,
+            impacts: sweeps.iter().map(|&k| k as usize).sum(),
+            unresolved: c[3 + SWEEPS as usize] as usize,
+            untangled: 0,
+        })
+    }
+}
