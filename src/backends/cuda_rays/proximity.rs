@@ -25,8 +25,8 @@ use crate::model::Model;
 use cudarc::driver::CudaStream;
 use std::sync::Arc;
 
-/// Pairs a step may hold, per cloth vertex; past it the step fails on
-/// readback, naming how many were lost (never silently dropped).
+/// Pairs a step may hold, per cloth vertex; past it the next readback
+/// fails, naming how many were lost (never silently dropped).
 const PAIRS_PER_VERTEX: usize = 128;
 /// Words of one ProximityPair (proximity.cuh): four vertices, four weights, a kind, padding.
 pub const PAIR_WORDS: usize = 12;
@@ -34,7 +34,8 @@ pub const PAIR_WORDS: usize = 12;
 const REPULSION_ROUNDS: u32 = 4;
 /// Continuous-test sweeps a step (proximity.cuh's PROXIMITY_SWEEPS).
 const SWEEPS: u32 = 8;
-/// counters: pairs, pairs lost, repulsions, what each sweep caught, what still meets after.
+/// counters: pairs, pairs lost (over the run: never reset), repulsions,
+/// what each sweep caught, what still meets after.
 const COUNTERS: usize = 3 + SWEEPS as usize + 1;
 
 /// The contact's buffers on the device.
@@ -120,7 +121,11 @@ impl DeviceProximity {
         weld_root: &U32s,
     ) -> Result<(), CudaError> {
         let pk = &k.proximity;
-        s.memset_zeros(&mut self.counters).map_err(CudaError::driver("the proximity counters"))?;
+        // Every counter but the pairs lost starts each step at 0; the lost
+        // stay, so a quiet step that lost pairs fails the next readback.
+        let zero = || CudaError::driver("the proximity counters");
+        s.memset_zeros(&mut self.counters.slice_mut(0..1)).map_err(zero())?;
+        s.memset_zeros(&mut self.counters.slice_mut(2..COUNTERS)).map_err(zero())?;
         self.bvh.refit_swept(k, s, x_start, x, &self.triangles)?;
         let sides = ProximitySides { edges: &self.edges, tri_edges: &self.tri_edges, edge_first_tri: &self.edge_first_tri, n_edges: self.n_edges, weld_root };
         let mut w = ProximityStep {
