@@ -373,14 +373,16 @@ unsigned cb_proximity_pair_size() { return (unsigned)sizeof(ProximityPair); }
 
 // The proximity stage as t3's kernels run it (bvh.cu: refit_swept,
 // proximity_begin, _pairs, _repel, _impacts, _mean, _end), one thread after
-// another on the CPU: the tree built over x0 and refit over the step, the
-// same candidate pairs, the Jacobi rounds. x0, x, v: 4n floats (x0's w the
-// inverse mass); sides as src/backends/cuda_rays/proximity.rs's
-// triangle_sides gives them. x and v changed in place; counts: repulsions,
-// impacts, still meeting after the last sweep, pairs; returns 1 where a
-// traversal overflowed.
+// another on the CPU: the tree built over x0 and refit over the step, then
+// `plan`, the launch order src/backends/cuda_rays/proximity.rs's
+// launch_plan gives the device ((op, argument) pairs, n_ops of them),
+// interpreted. x0, x, v: 4n floats (x0's w the inverse mass); sides as that
+// file's triangle_sides gives them. x and v changed in place; counts:
+// repulsions, impacts, still meeting after the last sweep, pairs; returns 1
+// where a traversal overflowed.
 int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const unsigned* tris, unsigned n_tris, const unsigned* edges, const unsigned* tri_edges,
-                      const unsigned* edge_first_tri, unsigned n_edges, const unsigned* weld_root, float dt, float h, float friction, unsigned* counts) {
+                      const unsigned* edge_first_tri, unsigned n_edges, const unsigned* weld_root, float dt, float h, float friction, const unsigned* plan,
+                      unsigned n_ops, unsigned* counts) {
     const int nt = (int)n_tris;
     std::vector<BvhNode> nodes = build(Points{x0, 4}, tris, nt);
     std::vector<unsigned> counters(nt > 1 ? nt - 1 : 1, 0u);
@@ -396,12 +398,9 @@ int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const uns
     }
     float inv_dt = 1.f / dt;
     std::vector<float> u(4 * n), acc(4 * n, 0.f);
-    for (unsigned i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) u[4 * i + c] = (x[4 * i + c] - x0[4 * i + c]) * inv_dt;
     PairInputs in = {Points{x0, 4}, Points{x, 4}, nodes.data(), tris, edges, tri_edges, edge_first_tri, weld_root, n, n_edges, h};
     std::vector<ProximityPair> pairs;
     int overflowed = 0;
-    for (unsigned i = 0; i < n + n_edges; ++i) overflowed |= candidate_pairs(in, i, [&](ProximityPair p) { pairs.push_back(p); });
     auto add = [&](const ProximityPair& q, const Vec3* du) {
         for (int k = 0; k < 4; ++k) {
             if (du[k].x == 0.f && du[k].y == 0.f && du[k].z == 0.f) continue;
@@ -412,46 +411,54 @@ int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const uns
             a[3] += 1.f;
         }
     };
-    auto mean = [&](bool sum) {
-        for (unsigned i = 0; i < n; ++i) {
-            float* a = &acc[4 * i];
-            if (a[3] > 0.f)
-                for (int c = 0; c < 3; ++c) u[4 * i + c] += sum ? a[c] : a[c] / a[3];
-            a[0] = a[1] = a[2] = a[3] = 0.f;
-        }
-    };
     Points px0{x0, 4}, pu{u.data(), 4};
     unsigned repulsions = 0, caught[PROXIMITY_SWEEPS + 1] = {0};
-    for (int round = 0; round < PROXIMITY_REPULSION_ROUNDS; ++round) {
-        for (const ProximityPair& q : pairs) {
-            Vec3 p0[4], m[4], du[4];
-            float w[4];
-            gather_pair(q, px0, pu, p0, m, w);
-            if (pair_repulsion(q, p0, m, w, dt, h, friction, du)) {
-                if (round == 0) ++repulsions;
-                add(q, du);
+    // The plan's ops, as bvh.cu's kernels of the same names do them.
+    for (unsigned o = 0; o < n_ops; ++o) {
+        unsigned op = plan[2 * o], arg = plan[2 * o + 1];
+        if (op == 0) {  // proximity_begin
+            for (unsigned i = 0; i < n; ++i) {
+                for (int c = 0; c < 3; ++c) u[4 * i + c] = (x[4 * i + c] - x0[4 * i + c]) * inv_dt;
+                for (int c = 0; c < 4; ++c) acc[4 * i + c] = 0.f;
+            }
+        } else if (op == 1) {  // proximity_pairs
+            for (unsigned i = 0; i < n + n_edges; ++i) overflowed |= candidate_pairs(in, i, [&](ProximityPair p) { pairs.push_back(p); });
+        } else if (op == 2) {  // proximity_repel
+            for (const ProximityPair& q : pairs) {
+                Vec3 p0[4], m[4], du[4];
+                float w[4];
+                gather_pair(q, px0, pu, p0, m, w);
+                if (pair_repulsion(q, p0, m, w, dt, h, friction, du)) {
+                    if (arg == 0) ++repulsions;
+                    add(q, du);
+                }
+            }
+        } else if (op == 3) {  // proximity_mean
+            for (unsigned i = 0; i < n; ++i) {
+                float* a = &acc[4 * i];
+                if (a[3] > 0.f)
+                    for (int c = 0; c < 3; ++c) u[4 * i + c] += a[c] / a[3];
+                a[0] = a[1] = a[2] = a[3] = 0.f;
+            }
+        } else if (op == 4) {  // proximity_impacts
+            if (arg > PROXIMITY_SWEEPS || (arg > 0 && caught[arg - 1] == 0)) continue;
+            for (const ProximityPair& q : pairs) {
+                Vec3 p0[4], m[4], du[4];
+                float w[4];
+                gather_pair(q, px0, pu, p0, m, w);
+                if (!pair_stop(q, p0, m, w, dt, du)) continue;
+                ++caught[arg];
+                if (arg < PROXIMITY_SWEEPS) add(q, du);
+            }
+        } else {  // proximity_end
+            for (unsigned i = 0; i < n; ++i) {
+                Vec3 before = (load(x + 4 * i) - load(x0 + 4 * i)) * inv_dt;
+                Vec3 du = load(&u[4 * i]) - before;
+                if (du.x == 0.f && du.y == 0.f && du.z == 0.f) continue;
+                store(load(x0 + 4 * i) + load(&u[4 * i]) * dt, x + 4 * i);
+                store(load(v + 4 * i) + du, v + 4 * i);
             }
         }
-        mean(false);
-    }
-    for (unsigned sweep = 0; sweep <= PROXIMITY_SWEEPS; ++sweep) {
-        if (sweep > 0 && caught[sweep - 1] == 0) break;
-        for (const ProximityPair& q : pairs) {
-            Vec3 p0[4], m[4], du[4];
-            float w[4];
-            gather_pair(q, px0, pu, p0, m, w);
-            if (!pair_stop(q, p0, m, w, dt, du)) continue;
-            ++caught[sweep];
-            if (sweep < PROXIMITY_SWEEPS) add(q, du);
-        }
-        if (sweep < PROXIMITY_SWEEPS) mean(false);
-    }
-    for (unsigned i = 0; i < n; ++i) {
-        Vec3 before = (load(x + 4 * i) - load(x0 + 4 * i)) * inv_dt;
-        Vec3 du = load(&u[4 * i]) - before;
-        if (du.x == 0.f && du.y == 0.f && du.z == 0.f) continue;
-        store(load(x0 + 4 * i) + load(&u[4 * i]) * dt, x + 4 * i);
-        store(load(v + 4 * i) + du, v + 4 * i);
     }
     unsigned impacts = 0;
     for (unsigned s = 0; s < PROXIMITY_SWEEPS; ++s) impacts += caught[s];

@@ -35,6 +35,8 @@ extern "C" {
         dt: f32,
         h: f32,
         friction: f32,
+        plan: *const u32,
+        n_ops: u32,
         counts: *mut u32,
     ) -> i32;
 }
@@ -154,12 +156,13 @@ fn triangle_sides_list_each_side_once_with_its_first_triangle() {
 }
 
 /// The reference's step with its cloth-cloth contact replaced by the
-/// kernels' stage (kernels/host_check.cpp's cb_proximity_step): the step's
-/// motion handed over in f32 and back.
+/// kernels' stage (kernels/host_check.cpp's cb_proximity_step, running the
+/// device's own launch plan): the step's motion handed over in f32 and back.
 fn with_the_kernels_proximity(model: &Model) -> clothbench::cpu::CpuTechnique {
     let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
     let (edges, tri_edges, first) = clothbench::cuda_rays::triangle_sides(&model.triangles);
     let roots: Vec<u32> = (0..model.vertex_count() as u32).map(|v| model.weld_root(v)).collect();
+    let plan = clothbench::cuda_rays::proximity_launch_plan();
     let contact = move |m: &Model, x0: &[DVec3], x: &mut [DVec3], v: &mut [DVec3]| {
         let four = |p: &[DVec3], w: &dyn Fn(usize) -> f32| -> Vec<f32> {
             p.iter().enumerate().flat_map(|(i, q)| [q.x as f32, q.y as f32, q.z as f32, w(i)]).collect()
@@ -186,6 +189,8 @@ fn with_the_kernels_proximity(model: &Model) -> clothbench::cpu::CpuTechnique {
                 m.sim.dt as f32,
                 col.self_thickness as f32,
                 col.friction_coefficient as f32,
+                plan.as_flattened().as_ptr(),
+                plan.len() as u32,
                 counts.as_mut_ptr(),
             )
         };

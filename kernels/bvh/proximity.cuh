@@ -16,9 +16,6 @@
 
 // Continuous-test sweeps a step (proximity.rs: CCD_SWEEPS).
 #define PROXIMITY_SWEEPS 8
-// Jacobi rounds of the repulsion a step: each pair's push recomputed from
-// what the round before left, each vertex taking the mean of its pairs'.
-#define PROXIMITY_REPULSION_ROUNDS 4
 // Share of the overlap a repulsion pushes apart per step (REPULSION_SHARE).
 #define PROXIMITY_REPULSION_SHARE 0.1f
 // A pair within this share of its size of touching at a coplanar time is a

@@ -30,13 +30,39 @@ use std::sync::Arc;
 const PAIRS_PER_VERTEX: usize = 128;
 /// Words of one ProximityPair (proximity.cuh): four vertices, four weights, a kind, padding.
 pub const PAIR_WORDS: usize = 12;
-/// Jacobi rounds of the repulsion a step (proximity.cuh's PROXIMITY_REPULSION_ROUNDS).
+/// Jacobi rounds of the repulsion a step: each pair's push recomputed from
+/// what the round before left, each vertex taking the mean of its pairs'.
 const REPULSION_ROUNDS: u32 = 4;
 /// Continuous-test sweeps a step (proximity.cuh's PROXIMITY_SWEEPS).
 const SWEEPS: u32 = 8;
 /// counters: pairs, pairs lost (over the run: never reset), repulsions,
 /// what each sweep caught, what still meets after.
 const COUNTERS: usize = 3 + SWEEPS as usize + 1;
+
+/// The stage's launches, in the order they run, as (op, argument): written
+/// once here, run by `encode` on the device and by the host build of the
+/// kernels (kernels/host_check.cpp's cb_proximity_step, which interprets
+/// it), so the CPU checks of the stage test the device's order.
+pub const OP_BEGIN: u32 = 0;
+pub const OP_PAIRS: u32 = 1;
+/// Argument: the round (the first counts the repulsions).
+pub const OP_REPEL: u32 = 2;
+pub const OP_MEAN: u32 = 3;
+/// Argument: the sweep (SWEEPS only counts what still meets).
+pub const OP_IMPACTS: u32 = 4;
+pub const OP_END: u32 = 5;
+
+pub fn launch_plan() -> Vec<[u32; 2]> {
+    let mut plan = vec![[OP_BEGIN, 0], [OP_PAIRS, 0]];
+    for round in 0..REPULSION_ROUNDS {
+        plan.extend([[OP_REPEL, round], [OP_MEAN, 0]]);
+    }
+    for sweep in 0..SWEEPS {
+        plan.extend([[OP_IMPACTS, sweep], [OP_MEAN, 0]]);
+    }
+    plan.extend([[OP_IMPACTS, SWEEPS], [OP_END, 0]]);
+    plan
+}
 
 /// The contact's buffers on the device.
 pub struct DeviceProximity {
@@ -138,19 +164,17 @@ impl DeviceProximity {
             cap: self.capacity,
             counters: &mut self.counters,
         };
-        pk.begin(s, &mut w, x)?;
-        pk.pairs(s, &mut w, x, &self.bvh, &self.triangles, &sides, self.thickness)?;
-        for round in 0..REPULSION_ROUNDS {
-            pk.repel(s, &mut w, round, self.thickness, self.friction)?;
-            pk.mean(s, &mut w)?;
-        }
-        for sweep in 0..=SWEEPS {
-            pk.impacts(s, &mut w, sweep)?;
-            if sweep < SWEEPS {
-                pk.mean(s, &mut w)?;
+        for [op, arg] in launch_plan() {
+            match op {
+                OP_BEGIN => pk.begin(s, &mut w, x)?,
+                OP_PAIRS => pk.pairs(s, &mut w, x, &self.bvh, &self.triangles, &sides, self.thickness)?,
+                OP_REPEL => pk.repel(s, &mut w, arg, self.thickness, self.friction)?,
+                OP_MEAN => pk.mean(s, &mut w)?,
+                OP_IMPACTS => pk.impacts(s, &mut w, arg)?,
+                _ => pk.end(s, &mut w, x, v)?,
             }
         }
-        pk.end(s, &mut w, x, v)
+        Ok(())
     }
 
     /// What the last step's contact did (after it ran; waits for the device).
