@@ -371,6 +371,9 @@ int cb_cubic_roots_in_unit(const float* c, float* roots) { return cubic_roots_in
 // The size of one ProximityPair, for the layout the kernels share with src/backends/cuda_rays/proximity.rs.
 unsigned cb_proximity_pair_size() { return (unsigned)sizeof(ProximityPair); }
 
+// The kernels' count of continuous-test sweeps (the counters' layout and the last, counting sweep).
+unsigned cb_proximity_sweeps() { return PROXIMITY_SWEEPS; }
+
 // The proximity stage as t3's kernels run it (bvh.cu: refit_swept,
 // proximity_begin, _pairs, _repel, _impacts, _mean, _end), one thread after
 // another on the CPU: the tree built over x0 and refit over the step, then

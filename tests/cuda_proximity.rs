@@ -20,6 +20,7 @@ extern "C" {
     fn cb_pair_repulsion(kind: i32, x0: *const f32, u: *const f32, inv_mass: *const f32, dt: f32, h: f32, friction: f32, du: *mut f32) -> i32;
     fn cb_cubic_roots_in_unit(c: *const f32, roots: *mut f32) -> i32;
     fn cb_proximity_pair_size() -> u32;
+    fn cb_proximity_sweeps() -> u32;
     fn cb_proximity_step(
         n: u32,
         x0: *const f32,
@@ -140,6 +141,9 @@ fn proximity_pairs_match_the_kernels_layout() {
     // SAFETY: no arguments.
     let size = unsafe { cb_proximity_pair_size() } as usize;
     assert_eq!(size, 4 * clothbench::cuda_rays::PAIR_WORDS);
+    // SAFETY: no arguments.
+    let sweeps = unsafe { cb_proximity_sweeps() };
+    assert_eq!(sweeps, clothbench::cuda_rays::PROXIMITY_SWEEPS, "the launch plan and the kernels' counters must agree on the sweeps");
 }
 
 /// Two triangles sharing a side: five sides, the shared one once, each

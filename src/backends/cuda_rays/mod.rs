@@ -22,7 +22,7 @@ use glam::DVec3;
 use std::sync::Arc;
 
 mod proximity;
-pub use proximity::{launch_plan as proximity_launch_plan, triangle_sides, PAIR_WORDS};
+pub use proximity::{launch_plan as proximity_launch_plan, triangle_sides, PAIR_WORDS, SWEEPS as PROXIMITY_SWEEPS};
 
 /// The rebuild rule of the cloth's BVH: every [`CHECK_EVERY`] steps the sum
 /// of its internal nodes' surface areas is measured; when it exceeds the

@@ -34,7 +34,7 @@ pub const PAIR_WORDS: usize = 12;
 /// what the round before left, each vertex taking the mean of its pairs'.
 const REPULSION_ROUNDS: u32 = 4;
 /// Continuous-test sweeps a step (proximity.cuh's PROXIMITY_SWEEPS).
-const SWEEPS: u32 = 8;
+pub const SWEEPS: u32 = 8;
 /// counters: pairs, pairs lost (over the run: never reset), repulsions,
 /// what each sweep caught, what still meets after.
 const COUNTERS: usize = 3 + SWEEPS as usize + 1;
