@@ -375,17 +375,19 @@ unsigned cb_proximity_pair_size() { return (unsigned)sizeof(ProximityPair); }
 unsigned cb_proximity_sweeps() { return PROXIMITY_SWEEPS; }
 
 // The proximity stage as t3's kernels run it (bvh.cu: refit_swept,
-// proximity_begin, _pairs, _repel, _impacts, _mean, _end), one thread after
+// proximity_begin, _pairs, _unite, _parts, _largest, _untangle, _repel,
+// _impacts, _mean, _end), one thread after
 // another on the CPU: the tree built over x0 and refit over the step, then
 // `plan`, the launch order src/backends/cuda_rays/proximity.rs's
 // launch_plan gives the device ((op, argument) pairs, n_ops of them),
 // interpreted. x0, x, v: 4n floats (x0's w the inverse mass); sides as that
-// file's triangle_sides gives them. x and v changed in place; counts:
-// repulsions, impacts, still meeting after the last sweep, pairs; returns 1
-// where a traversal overflowed.
+// file's triangle_sides gives them, pieces as untangle.rs's pieces. x and
+// v changed in place; counts: repulsions, impacts, still meeting after the
+// last sweep, pairs, vertices untangled, cuts; returns 1 where a traversal
+// overflowed.
 int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const unsigned* tris, unsigned n_tris, const unsigned* edges, const unsigned* tri_edges,
-                      const unsigned* edge_first_tri, unsigned n_edges, const unsigned* weld_root, float dt, float h, float friction, const unsigned* plan,
-                      unsigned n_ops, unsigned* counts) {
+                      const unsigned* edge_first_tri, unsigned n_edges, const unsigned* weld_root, const unsigned* pieces, float dt, float h, float friction,
+                      float untangle_speed, const unsigned* plan, unsigned n_ops, unsigned* counts) {
     const int nt = (int)n_tris;
     std::vector<BvhNode> nodes = build(Points{x0, 4}, tris, nt);
     std::vector<unsigned> counters(nt > 1 ? nt - 1 : 1, 0u);
@@ -403,6 +405,15 @@ int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const uns
     std::vector<float> u(4 * n), acc(4 * n, 0.f);
     PairInputs in = {Points{x0, 4}, Points{x, 4}, nodes.data(), tris, edges, tri_edges, edge_first_tri, weld_root, n, n_edges, h};
     std::vector<ProximityPair> pairs;
+    std::vector<ProximityCut> cuts;
+    std::vector<unsigned> edge_cut(n_edges, 0u), parts(n), sizes(n), exempt(n);
+    std::vector<unsigned long long> claims(n);
+    auto serial_cas = [](unsigned* word, unsigned expected, unsigned desired) {
+        unsigned old = *word;
+        if (old == expected) *word = desired;
+        return old;
+    };
+    unsigned untangled = 0;
     int overflowed = 0;
     auto add = [&](const ProximityPair& q, const Vec3* du) {
         for (int k = 0; k < 4; ++k) {
@@ -423,11 +434,44 @@ int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const uns
             for (unsigned i = 0; i < n; ++i) {
                 for (int c = 0; c < 3; ++c) u[4 * i + c] = (x[4 * i + c] - x0[4 * i + c]) * inv_dt;
                 for (int c = 0; c < 4; ++c) acc[4 * i + c] = 0.f;
+                parts[i] = i;
+                sizes[i] = exempt[i] = 0u;
+                claims[i] = 0ull;
             }
         } else if (op == 1) {  // proximity_pairs
-            for (unsigned i = 0; i < n + n_edges; ++i) overflowed |= candidate_pairs(in, i, [&](ProximityPair p) { pairs.push_back(p); });
+            for (unsigned i = 0; i < n + n_edges; ++i) {
+                unsigned cut = 0u;
+                overflowed |= candidate_pairs(in, i, [&](ProximityPair p) { pairs.push_back(p); }, [&](unsigned e, unsigned t) {
+                    cut = 1u;
+                    cuts.push_back(ProximityCut{e, t});
+                });
+                if (i >= n) edge_cut[i - n] = cut;
+            }
+        } else if (op >= 6 && op <= 9 && cuts.empty()) {  // the untangling, on a step with no cut
+        } else if (op == 6) {  // proximity_unite
+            for (unsigned i = 0; i < n; ++i)
+                if (weld_root[i] != 0xffffffffu && weld_root[i] != i) join_parts(parts.data(), i, weld_root[i], serial_cas);
+            for (unsigned e = 0; e < n_edges; ++e)
+                if (!edge_cut[e]) join_parts(parts.data(), edges[2 * e], edges[2 * e + 1], serial_cas);
+        } else if (op == 7) {  // proximity_parts
+            for (unsigned i = 0; i < n; ++i) ++sizes[parts[i] = part_root(parts.data(), i)];
+        } else if (op == 8) {  // proximity_largest
+            for (unsigned i = 0; i < n; ++i) {
+                unsigned long long c = part_claim(sizes[parts[i]], parts[i]);
+                if (c > claims[pieces[i]]) claims[pieces[i]] = c;
+            }
+        } else if (op == 9) {  // proximity_untangle
+            UntangleInputs un = {px0, tris, edges, cuts.data(), (unsigned)cuts.size(), parts.data(), claims.data(), pieces};
+            for (unsigned i = 0; i < n; ++i) {
+                Vec3 at, towards;
+                if (!tangled(un, i) || !nearest_cut_side(un, i, &at, &towards)) continue;
+                exempt[i] = 1u;
+                store(untangled_velocity(load(x0 + 4 * i), load(&u[4 * i]), at, towards, h, dt, untangle_speed, x0[4 * i + 3] > 0.f), &u[4 * i]);
+                ++untangled;
+            }
         } else if (op == 2) {  // proximity_repel
             for (const ProximityPair& q : pairs) {
+                if (pair_exempt(q, exempt.data())) continue;
                 Vec3 p0[4], m[4], du[4];
                 float w[4];
                 gather_pair(q, px0, pu, p0, m, w);
@@ -446,6 +490,7 @@ int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const uns
         } else if (op == 4) {  // proximity_impacts
             if (arg > PROXIMITY_SWEEPS || (arg > 0 && caught[arg - 1] == 0)) continue;
             for (const ProximityPair& q : pairs) {
+                if (pair_exempt(q, exempt.data())) continue;
                 Vec3 p0[4], m[4], du[4];
                 float w[4];
                 gather_pair(q, px0, pu, p0, m, w);
@@ -469,6 +514,8 @@ int cb_proximity_step(unsigned n, const float* x0, float* x, float* v, const uns
     counts[1] = impacts;
     counts[2] = caught[PROXIMITY_SWEEPS];
     counts[3] = (unsigned)pairs.size();
+    counts[4] = untangled;
+    counts[5] = (unsigned)cuts.size();
     return overflowed;
 }
 }

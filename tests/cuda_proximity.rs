@@ -33,9 +33,11 @@ extern "C" {
         edge_first_tri: *const u32,
         n_edges: u32,
         weld_root: *const u32,
+        pieces: *const u32,
         dt: f32,
         h: f32,
         friction: f32,
+        untangle_speed: f32,
         plan: *const u32,
         n_ops: u32,
         counts: *mut u32,
@@ -166,6 +168,8 @@ fn with_the_kernels_proximity(model: &Model) -> clothbench::cpu::CpuTechnique {
     let tris: Vec<u32> = model.triangles.iter().flatten().copied().collect();
     let (edges, tri_edges, first) = clothbench::cuda_rays::triangle_sides(&model.triangles);
     let roots: Vec<u32> = (0..model.vertex_count() as u32).map(|v| model.weld_root(v)).collect();
+    let sides: Vec<[u32; 2]> = edges.chunks_exact(2).map(|e| [e[0], e[1]]).collect();
+    let pieces = clothbench::collision::untangle::pieces(model, &sides);
     let plan = clothbench::cuda_rays::proximity_launch_plan();
     let contact = move |m: &Model, x0: &[DVec3], x: &mut [DVec3], v: &mut [DVec3]| {
         let four = |p: &[DVec3], w: &dyn Fn(usize) -> f32| -> Vec<f32> {
@@ -173,10 +177,11 @@ fn with_the_kernels_proximity(model: &Model) -> clothbench::cpu::CpuTechnique {
         };
         let a = four(x0, &|i| m.inv_mass[i] as f32);
         let (mut b, mut c) = (four(x, &|_| 0.0), four(v, &|_| 0.0));
-        let mut counts = [0u32; 4];
+        let mut counts = [0u32; 6];
         let col = &m.collision;
         // SAFETY: a, b, c hold 4 floats a vertex; tris 3 a triangle; edges 2
-        // a side, tri_edges 3 a triangle, first and roots 1 a side and a vertex.
+        // a side, tri_edges 3 a triangle, first 1 a side, roots and pieces 1
+        // a vertex; counts the 6 the function writes.
         let overflowed = unsafe {
             cb_proximity_step(
                 x.len() as u32,
@@ -190,9 +195,11 @@ fn with_the_kernels_proximity(model: &Model) -> clothbench::cpu::CpuTechnique {
                 first.as_ptr(),
                 first.len() as u32,
                 roots.as_ptr(),
+                pieces.as_ptr(),
                 m.sim.dt as f32,
                 col.self_thickness as f32,
                 col.friction_coefficient as f32,
+                clothbench::collision::proximity::UNTANGLE_SPEED as f32,
                 plan.as_flattened().as_ptr(),
                 plan.len() as u32,
                 counts.as_mut_ptr(),
@@ -207,7 +214,7 @@ fn with_the_kernels_proximity(model: &Model) -> clothbench::cpu::CpuTechnique {
                 (x[i], v[i]) = (nx, nv);
             }
         }
-        SelfContactCounts { repulsions: counts[0] as usize, impacts: counts[1] as usize, unresolved: counts[2] as usize, untangled: 0 }
+        SelfContactCounts { repulsions: counts[0] as usize, impacts: counts[1] as usize, unresolved: counts[2] as usize, untangled: counts[4] as usize }
     };
     clothbench::cpu::CpuTechnique::new(model, CollisionMethod::Rays).with_self_contact(Box::new(contact))
 }
@@ -269,4 +276,22 @@ fn the_kernels_proximity_keeps_the_crossed_ribbons_apart() {
     );
     assert!(counted.len() >= 50 && counted.iter().all(|c| c.1 == 0), "{counted:?}");
     assert!(top - held > 0.0, "the dropped ribbon fell through ({:.4} m)", top - held);
+}
+
+/// The untangling as the kernels run it (issue 46 item 6 for t3): the
+/// poked-through sheets (tests/common), whose poked vertex the edges
+/// through the lower sheet part from the rest of its sheet, are uncrossed
+/// within 50 steps, as the reference's untangling does
+/// (tests/self_contact.rs), and stay so. Checked: with the plan's
+/// untangling ops left out, it is never undone.
+#[test]
+fn the_kernels_untangling_sends_back_a_vertex_started_through_another_sheet() {
+    let (model, s) = poked_through();
+    let mut t = with_the_kernels_proximity(&model);
+    let c = crossings_every_10(&model, &mut t, s, 300);
+    eprintln!("poked through, the kernels' untangling: crossings {c:?}");
+    assert!(c[0].1 > 0, "it starts crossed: {c:?}");
+    let cleared = c.iter().find(|(_, n)| *n == 0).map(|(s, _)| *s).unwrap_or_else(|| panic!("never untangled: {c:?}"));
+    assert!(cleared <= 50, "untangled by step {cleared}: {c:?}");
+    assert!(c.iter().filter(|(s, _)| *s >= cleared).all(|(_, n)| *n == 0), "and stays so: {c:?}");
 }

@@ -87,31 +87,12 @@ fn the_image_space_techniques_say_they_lack_the_proximity_contact_and_t3_has_it(
     }
 }
 
-/// Two weightless 10x10 sheets 5 mm apart, one vertex of the upper one
-/// pushed 6 mm through the lower (as a step the contact failed would leave
-/// it): crossings (the judge's count) every 10 steps over `steps`.
+/// Crossings (the judge's count) every 10 steps over `steps` of the
+/// poked-through sheets (tests/common: POKED_THROUGH), on the reference.
 fn poked_through_crossings(steps: usize) -> Vec<(usize, usize)> {
-    let sheet = |name: &str, y: f64| {
-        format!("[[cloth]]\nname = \"{name}\"\ngrid = [10, 10]\nspacing = 0.02\norigin = [0.0, {y}, 0.0]\nu_axis = [1.0, 0.0, 0.0]\nv_axis = [0.0, 0.0, 1.0]\nmass = 0.05\nstretch = 40.0\nshear = 10.0\nbend = 0.5\ndamping = 0.0005\n")
-    };
-    let text = format!(
-        "description = \"poked through\"\n[simulation]\ndt = 0.001\nsteps = {steps}\ngravity = [0.0, 0.0, 0.0]\n[collision]\nself_contact = \"proximity\"\n{}{}",
-        sheet("lower", 0.0),
-        sheet("upper", 0.005)
-    );
-    let model = Model::build(&from_text(&text)).unwrap();
-    let mut s = model.initial_state();
-    let poked = model.pieces[1].first as usize + 5 * 10 + 5;
-    s.x[poked].y = -0.006;
+    let (model, s) = poked_through();
     let mut t = clothbench::make_technique("cpu", &model, CollisionMethod::Exact).unwrap();
-    let (mut count, mut step, mut out) = (SelfIntersections::default(), 0, vec![(0, SelfIntersections::default().count(&model, &s.x))]);
-    steps_from(&model, t.as_mut(), s, steps, |s| {
-        step += 1;
-        if step % 10 == 0 {
-            out.push((step, count.count(&model, &s.x)));
-        }
-    });
-    out
+    crossings_every_10(&model, t.as_mut(), s, steps)
 }
 
 /// A crossing the run starts with is undone: the poked vertex, which the

@@ -267,6 +267,27 @@ fn t3_proximity_keeps_the_self_fold_and_the_tshirt_from_passing_through_themselv
     assert!(failures.is_empty(), "{failures:?}");
 }
 
+/// Issue 46 item 1 on t3, the untangling: the poked-through sheets
+/// (tests/common), whose poked vertex the edges through the lower sheet
+/// part from its own, are uncrossed within 50 steps on the device (its
+/// union-find run by many threads at once), as the reference and the host
+/// build of the kernels uncross them (tests/self_contact.rs,
+/// tests/cuda_proximity.rs), and stay so.
+#[test]
+fn t3_untangles_a_vertex_started_through_another_sheet() {
+    if !available() {
+        return;
+    }
+    let (model, s) = poked_through();
+    let mut t = t3(&model).unwrap();
+    let c = crossings_every_10(&model, t.as_mut(), s, 300);
+    eprintln!("t3, poked through: crossings {c:?}; {}", t.device());
+    assert!(c[0].1 > 0, "it starts crossed: {c:?}");
+    let cleared = c.iter().find(|(_, n)| *n == 0).map(|(s, _)| *s).unwrap_or_else(|| panic!("never untangled: {c:?}"));
+    assert!(cleared <= 50, "untangled by step {cleared}: {c:?}");
+    assert!(c.iter().filter(|(s, _)| *s >= cleared).all(|(_, n)| *n == 0), "and stays so: {c:?}");
+}
+
 /// Graph batches of quiet steps give bit for bit the steps launched one at
 /// a time (the BVH refit, rays and response inside the graphs).
 #[test]

@@ -187,10 +187,13 @@ extern "C" __global__ void ray_response(StepParams P, Vec4* __restrict__ x, Vec4
 // and how many pairs gave one (w). counters: 0 pairs, 1 pairs lost to the
 // capacity, 2 repulsions, 3.. 3 + PROXIMITY_SWEEPS - 1 the pairs each sweep
 // of the continuous test caught, 3 + PROXIMITY_SWEEPS those still meeting after.
+// Then the cuts found at the start and the vertices the untangling sent back.
 #define PC_PAIRS 0
 #define PC_LOST 1
 #define PC_REPULSIONS 2
 #define PC_SWEEP 3
+#define PC_CUTS (PC_SWEEP + PROXIMITY_SWEEPS + 1)
+#define PC_UNTANGLED (PC_CUTS + 1)
 
 // Leaf boxes over each triangle's start and end of the step (the proximity
 // tree's refit; its topology from a build over the start).
@@ -205,13 +208,19 @@ extern "C" __global__ void refit_swept(unsigned n, const float* __restrict__ a, 
     }
 }
 
-// u = (x - x0) / dt and acc cleared, per vertex.
+// u = (x - x0) / dt and acc cleared, per vertex; the untangling's parts
+// each a vertex of its own, their sizes and claims cleared, none exempt.
 extern "C" __global__ void proximity_begin(unsigned n, float inv_dt, const Vec4* __restrict__ x0, const Vec4* __restrict__ x, Vec4* __restrict__ u,
-                                           Vec4* __restrict__ acc) {
+                                           Vec4* __restrict__ acc, unsigned* __restrict__ parts, unsigned* __restrict__ sizes,
+                                           unsigned long long* __restrict__ claims, unsigned* __restrict__ exempt) {
     unsigned i = thread_index();
     if (i >= n) return;
     u[i] = with_w((xyz(x[i]) - xyz(x0[i])) * inv_dt, 0.f);
     acc[i] = Vec4{0.f, 0.f, 0.f, 0.f};
+    parts[i] = i;
+    sizes[i] = 0u;
+    claims[i] = 0ull;
+    exempt[i] = 0u;
 }
 
 __device__ __forceinline__ void push_pair(ProximityPair p, unsigned capacity, ProximityPair* pairs, unsigned* counters) {
@@ -224,17 +233,85 @@ __device__ __forceinline__ void push_pair(ProximityPair p, unsigned capacity, Pr
 }
 
 // Candidate pairs whose swept boxes come within pad (candidate_pairs of
-// proximity.cuh): thread i < n for vertex i, n + e for side e.
+// proximity.cuh): thread i < n for vertex i, n + e for side e, which also
+// lists the triangles it passes through at the start (room for cut_capacity
+// cuts) and marks itself cut in edge_cut.
 extern "C" __global__ void proximity_pairs(unsigned n, unsigned n_edges, const Vec4* __restrict__ x0, const Vec4* __restrict__ x,
                                            const BvhNode* __restrict__ nodes, const unsigned* __restrict__ tris, const unsigned* __restrict__ edges,
                                            const unsigned* __restrict__ tri_edges, const unsigned* __restrict__ edge_first_tri,
                                            const unsigned* __restrict__ weld_root, float pad, unsigned capacity, ProximityPair* __restrict__ pairs,
-                                           unsigned* __restrict__ counters) {
+                                           unsigned* __restrict__ counters, unsigned cut_capacity, ProximityCut* __restrict__ cuts,
+                                           unsigned* __restrict__ edge_cut) {
     unsigned i = thread_index();
     if (i >= n + n_edges) return;
     PairInputs in = {Points{reinterpret_cast<const float*>(x0), 4}, Points{reinterpret_cast<const float*>(x), 4}, nodes, tris, edges, tri_edges, edge_first_tri,
                      weld_root, n, n_edges, pad};
-    if (candidate_pairs(in, i, [&](ProximityPair p) { push_pair(p, capacity, pairs, counters); })) atomicAdd(&counters[PC_LOST], 1u);
+    unsigned cut = 0u;
+    auto emit_cut = [&](unsigned e, unsigned t) {
+        cut = 1u;
+        unsigned at = atomicAdd(&counters[PC_CUTS], 1u);
+        if (at < cut_capacity) {
+            cuts[at] = ProximityCut{e, t};
+        } else {
+            atomicAdd(&counters[PC_LOST], 1u);
+        }
+    };
+    if (candidate_pairs(in, i, [&](ProximityPair p) { push_pair(p, capacity, pairs, counters); }, emit_cut)) atomicAdd(&counters[PC_LOST], 1u);
+    if (i >= n) edge_cut[i - n] = cut;
+}
+
+// ---- Untangling (proximity.cuh; untangle.rs), launched every step and
+// doing nothing on a step that starts with no cut ----
+
+__device__ unsigned device_cas(unsigned* word, unsigned expected, unsigned desired) { return atomicCAS(word, expected, desired); }
+
+// The parts the cuts leave: thread i < n joins vertex i to its weld root,
+// n + e the ends of side e where it is not cut (join_parts).
+extern "C" __global__ void proximity_unite(unsigned n, unsigned n_edges, const unsigned* __restrict__ edges, const unsigned* __restrict__ edge_cut,
+                                           const unsigned* __restrict__ weld_root, unsigned* parts, const unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= n + n_edges || counters[PC_CUTS] == 0u) return;
+    if (i < n) {
+        unsigned r = weld_root[i];
+        if (r != 0xffffffffu && r != i) join_parts(parts, i, r, device_cas);
+    } else if (!edge_cut[i - n]) {
+        join_parts(parts, edges[2 * (i - n)], edges[2 * (i - n) + 1], device_cas);
+    }
+}
+
+// Each vertex's part root kept (compressed) and counted into its part's size.
+extern "C" __global__ void proximity_parts(unsigned n, unsigned* parts, unsigned* __restrict__ sizes, const unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= n || counters[PC_CUTS] == 0u) return;
+    unsigned r = part_root(parts, i);
+    parts[i] = r;
+    atomicAdd(&sizes[r], 1u);
+}
+
+// Each piece's right part: the largest claim of its vertices' parts (part_claim).
+extern "C" __global__ void proximity_largest(unsigned n, const unsigned* __restrict__ parts, const unsigned* __restrict__ sizes,
+                                             const unsigned* __restrict__ pieces, unsigned long long* __restrict__ claims,
+                                             const unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= n || counters[PC_CUTS] == 0u) return;
+    atomicMax(&claims[pieces[i]], part_claim(sizes[parts[i]], parts[i]));
+}
+
+// Each tangled vertex sent back through its nearest cut side
+// (untangled_velocity) and made exempt from the step's pairs.
+extern "C" __global__ void proximity_untangle(unsigned n, float dt, float h, float speed, const Vec4* __restrict__ x0, Vec4* __restrict__ u,
+                                              const unsigned* __restrict__ tris, const unsigned* __restrict__ edges, const ProximityCut* __restrict__ cuts,
+                                              unsigned cut_capacity, const unsigned* __restrict__ parts, const unsigned long long* __restrict__ claims,
+                                              const unsigned* __restrict__ pieces, unsigned* __restrict__ exempt, unsigned* __restrict__ counters) {
+    unsigned i = thread_index();
+    if (i >= n || counters[PC_CUTS] == 0u) return;
+    UntangleInputs in = {Points{reinterpret_cast<const float*>(x0), 4}, tris, edges, cuts, min(counters[PC_CUTS], cut_capacity), parts, claims, pieces};
+    Vec3 at, towards;
+    if (!tangled(in, i) || !nearest_cut_side(in, i, &at, &towards)) return;
+    exempt[i] = 1u;
+    Vec4 p = x0[i];
+    u[i] = with_w(untangled_velocity(xyz(p), xyz(u[i]), at, towards, h, dt, speed, p.w > 0.f), 0.f);
+    atomicAdd(&counters[PC_UNTANGLED], 1u);
 }
 
 __device__ __forceinline__ void add_changes(const ProximityPair& q, const Vec3* du, Vec4* acc) {
@@ -252,10 +329,11 @@ __device__ __forceinline__ void add_changes(const ProximityPair& q, const Vec3* 
 // into acc; the first round counts the pairs that got one.
 extern "C" __global__ void proximity_repel(unsigned capacity, unsigned round, float dt, float h, float friction, const Vec4* __restrict__ x0,
                                            const Vec4* __restrict__ u, const ProximityPair* __restrict__ pairs, Vec4* __restrict__ acc,
-                                           unsigned* __restrict__ counters) {
+                                           unsigned* __restrict__ counters, const unsigned* __restrict__ exempt) {
     unsigned i = thread_index();
     if (i >= min(counters[PC_PAIRS], capacity)) return;
     ProximityPair q = pairs[i];
+    if (pair_exempt(q, exempt)) return;
     Vec3 p0[4], pu[4], du[4];
     float w[4];
     gather_pair(q, Points{reinterpret_cast<const float*>(x0), 4}, Points{reinterpret_cast<const float*>(u), 4}, p0, pu, w);
@@ -269,11 +347,13 @@ extern "C" __global__ void proximity_repel(unsigned capacity, unsigned round, fl
 // after one that caught nothing does nothing. `sweep` == PROXIMITY_SWEEPS
 // only counts (what is still caught after the last stop).
 extern "C" __global__ void proximity_impacts(unsigned capacity, unsigned sweep, float dt, const Vec4* __restrict__ x0, const Vec4* __restrict__ u,
-                                             const ProximityPair* __restrict__ pairs, Vec4* __restrict__ acc, unsigned* __restrict__ counters) {
+                                             const ProximityPair* __restrict__ pairs, Vec4* __restrict__ acc, unsigned* __restrict__ counters,
+                                             const unsigned* __restrict__ exempt) {
     unsigned i = thread_index();
     if (i >= min(counters[PC_PAIRS], capacity)) return;
     if (sweep > 0 && counters[PC_SWEEP + sweep - 1] == 0u) return;
     ProximityPair q = pairs[i];
+    if (pair_exempt(q, exempt)) return;
     Vec3 p0[4], pu[4], du[4];
     float w[4];
     gather_pair(q, Points{reinterpret_cast<const float*>(x0), 4}, Points{reinterpret_cast<const float*>(u), 4}, p0, pu, w);

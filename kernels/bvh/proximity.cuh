@@ -280,14 +280,40 @@ CB_HD bool boxes_overlap(Box3 a, Box3 b) {
     return a.lo.x <= b.hi.x && a.lo.y <= b.hi.y && a.lo.z <= b.hi.z && b.lo.x <= a.hi.x && b.lo.y <= a.hi.y && b.lo.z <= a.hi.z;
 }
 
+// ---- Untangling (src/collision/untangle.rs): a simplified global
+// intersection analysis over the crossings a step starts with ----
+
+// A cut: side `edge` of the cloth through triangle `triangle` at the step's start.
+struct ProximityCut {
+    unsigned edge, triangle;
+};
+
+// Whether segment pq passes through triangle abc (geometry.rs:
+// segment_crosses_triangle), taken relative to p so f32 keeps the small
+// differences; its ends not within 1e-6 of the segment's length of the plane.
+CB_HD bool segment_crosses_triangle(Vec3 p, Vec3 q, Vec3 a, Vec3 b, Vec3 c) {
+    float t;
+    return ray_triangle(v3(0.f, 0.f, 0.f), q - p, a - p, b - p, c - p, 1.f, &t) && t > 1e-6f && t < 1.f - 1e-6f;
+}
+
+// Whether side ab passes through triangle t at x0, sharing no point with
+// it (untangle.rs's cuts; proximity.rs: gather_pairs).
+CB_HD bool side_cuts_triangle(const PairInputs& in, unsigned a, unsigned b, unsigned t) {
+    unsigned ta = in.tris[3 * t], tb = in.tris[3 * t + 1], tc = in.tris[3 * t + 2];
+    if (same_point(a, ta, in.weld_root) || same_point(a, tb, in.weld_root) || same_point(a, tc, in.weld_root)) return false;
+    if (same_point(b, ta, in.weld_root) || same_point(b, tb, in.weld_root) || same_point(b, tc, in.weld_root)) return false;
+    return segment_crosses_triangle(point(in.x0, a), point(in.x0, b), point(in.x0, ta), point(in.x0, tb), point(in.x0, tc));
+}
+
 // The candidate pairs of query i (proximity.rs: gather_pairs): i < n, vertex
 // i against every triangle not its own (nor a sewn vertex's) whose swept box
 // comes within pad; i = n + e, side e against every side f > e of those
 // triangles (each f asked once, from its first triangle), none sharing a
 // point. Each pair weighted at its nearest points at the start, handed to
-// emit. Returns 1 where the traversal's stack overflowed.
-template <typename Emit>
-CB_HD int candidate_pairs(const PairInputs& in, unsigned i, Emit emit) {
+// emit; each triangle side e passes through at the start, to emit_cut(e, t).
+// Returns 1 where the traversal's stack overflowed.
+template <typename Emit, typename EmitCut>
+CB_HD int candidate_pairs(const PairInputs& in, unsigned i, Emit emit, EmitCut emit_cut) {
     bool vertex = i < in.n;
     unsigned e = vertex ? 0u : i - in.n;
     unsigned a = vertex ? i : in.edges[2 * e], b = vertex ? i : in.edges[2 * e + 1];
@@ -317,6 +343,7 @@ CB_HD int candidate_pairs(const PairInputs& in, unsigned i, Emit emit) {
             emit(vertex_triangle_pair(a, ta, tb, tc, w));
             continue;
         }
+        if (side_cuts_triangle(in, a, b, t)) emit_cut(e, t);
         for (int j = 0; j < 3; ++j) {
             unsigned f = in.tri_edges[3 * t + j];
             if (f <= e || in.edge_first_tri[f] != t) continue;
@@ -338,4 +365,104 @@ CB_HD void gather_pair(const ProximityPair& q, Points x0, Points u, Vec3* p0, Ve
         w[k] = x0.p[(unsigned long long)q.v[k] * x0.stride + 3];
         pu[k] = point(u, q.v[k]);
     }
+}
+
+// A pair with a vertex the untangling sends back through the cloth: left
+// out of the step's contact, which would hold it where it is (proximity.rs
+// leaves such pairs out). exempt: a word a vertex, nonzero for those.
+CB_HD bool pair_exempt(const ProximityPair& q, const unsigned* exempt) {
+    return exempt[q.v[0]] || exempt[q.v[1]] || exempt[q.v[2]] || exempt[q.v[3]];
+}
+
+// The root of v's part: parent links followed to the vertex that is its
+// own parent, halving the path on the way. Volatile: other threads link
+// roots while this one reads (on the device, in the same launch).
+CB_HD unsigned part_root(unsigned* parent, unsigned v) {
+    volatile unsigned* p = parent;
+    unsigned next;
+    while ((next = p[v]) != v) {
+        unsigned grand = p[next];
+        if (grand != next) p[v] = grand;
+        v = next;
+    }
+    return v;
+}
+
+// Joins the parts of a and b, the larger root under the smaller, so each
+// part's root is its lowest vertex (untangle.rs: Parts). cas(word, expected,
+// desired) returns the word's old value (atomicCAS on the device).
+template <typename Cas>
+CB_HD void join_parts(unsigned* parent, unsigned a, unsigned b, Cas cas) {
+    while (true) {
+        a = part_root(parent, a);
+        b = part_root(parent, b);
+        if (a == b) return;
+        if (a < b) {
+            unsigned t = a;
+            a = b;
+            b = t;
+        }
+        if (cas(&parent[a], a, b) == a) return;
+    }
+}
+
+// A part's claim to be its piece's right one: the larger part first, of
+// equal ones the one with the lowest vertex (untangle.rs keeps the first
+// largest met in vertex order); the piece keeps the maximum.
+CB_HD unsigned long long part_claim(unsigned size, unsigned root) { return ((unsigned long long)size << 32) | (unsigned long long)(0xffffffffu - root); }
+CB_HD unsigned claimed_root(unsigned long long claim) { return 0xffffffffu - (unsigned)(claim & 0xffffffffull); }
+
+// What the untangling reads: the start positions, the triangles and sides,
+// the cuts, each vertex's part root (compressed), each piece's claim
+// (indexed by the piece's root) and each vertex's piece.
+struct UntangleInputs {
+    Points x0;
+    const unsigned* tris;
+    const unsigned* edges;
+    const ProximityCut* cuts;
+    unsigned n_cuts;
+    const unsigned* parts;
+    const unsigned long long* claims;
+    const unsigned* pieces;
+};
+
+// Whether vertex v lies in a part other than its piece's largest.
+CB_HD bool tangled(const UntangleInputs& in, unsigned v) { return in.parts[v] != claimed_root(in.claims[in.pieces[v]]); }
+
+// The side of tangled vertex v's nearest cut that parts its part from a
+// right one: the pierced triangle's centroid (*at) and its unit normal
+// towards the cut side's right end (*towards). False where there is none.
+CB_HD bool nearest_cut_side(const UntangleInputs& in, unsigned v, Vec3* at, Vec3* towards) {
+    Vec3 p = point(in.x0, v);
+    float nearest = 3.0e38f;
+    *at = *towards = v3(0.f, 0.f, 0.f);
+    for (unsigned k = 0; k < in.n_cuts; ++k) {
+        unsigned a = in.edges[2 * in.cuts[k].edge], b = in.edges[2 * in.cuts[k].edge + 1];
+        bool wa = tangled(in, a), wb = tangled(in, b);
+        if (wa == wb) continue;
+        unsigned bad = wa ? a : b, good = wa ? b : a;
+        if (in.parts[bad] != in.parts[v]) continue;
+        unsigned t = in.cuts[k].triangle;
+        Vec3 q = point(in.x0, in.tris[3 * t]), r = point(in.x0, in.tris[3 * t + 1]), s = point(in.x0, in.tris[3 * t + 2]);
+        Vec3 centroid = (q + r + s) / 3.f;
+        float d = dot(p - centroid, p - centroid);
+        if (d >= nearest) continue;
+        Vec3 n = cross(r - q, s - q);
+        float l = length(n);
+        n = l > 0.f ? n / l : v3(0.f, 0.f, 0.f);
+        nearest = d;
+        *at = centroid;
+        *towards = dot(point(in.x0, good) - centroid, n) >= 0.f ? n : n * -1.f;
+    }
+    return nearest < 3.0e38f;
+}
+
+// A tangled vertex's step velocity u, sent back through the plane (at,
+// towards) to h beyond it at `speed` (m/s) at most (proximity.rs: untangle).
+CB_HD Vec3 untangled_velocity(Vec3 x0, Vec3 u, Vec3 at, Vec3 towards, float h, float dt, float speed, bool movable) {
+    float need = h - dot(x0 - at, towards);
+    float target = fminf(need / dt, speed);
+    float along = dot(u, towards);
+    if (movable && need > 0.f && along < target) return u + towards * (target - along);
+    return u;
 }

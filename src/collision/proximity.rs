@@ -24,7 +24,7 @@ const CCD_SWEEPS: usize = 8;
 /// Share of the overlap (thickness − distance) a repulsion pushes apart per step.
 const REPULSION_SHARE: f64 = 0.1;
 /// The fastest a tangled vertex is sent back through the cloth, m/s.
-const UNTANGLE_SPEED: f64 = 0.5;
+pub const UNTANGLE_SPEED: f64 = 0.5;
 
 /// What one step's cloth-cloth contact did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, schemars::JsonSchema)]

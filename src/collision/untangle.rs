@@ -50,6 +50,29 @@ impl Parts {
     }
 }
 
+/// The `n` vertices joined by their weld groups and by `edges`.
+fn joined(model: &Model, n: usize, edges: impl Iterator<Item = [u32; 2]>) -> Parts {
+    let mut parts = Parts::new(n);
+    for g in &model.weld_groups {
+        for w in g.members.windows(2) {
+            parts.join(w[0], w[1]);
+        }
+    }
+    for [a, b] in edges {
+        parts.join(a, b);
+    }
+    parts
+}
+
+/// Each vertex's connected piece of cloth (its edges and seams' welds), as
+/// the lowest vertex of the piece: what the cut parts are parts of. t3
+/// computes it once (it does not change over a run).
+pub fn pieces(model: &Model, edges: &[[u32; 2]]) -> Vec<u32> {
+    let n = model.vertex_count();
+    let mut whole = joined(model, n, edges.iter().copied());
+    (0..n as u32).map(|v| whole.root(v)).collect()
+}
+
 /// The tangled vertices at positions `x`, given the cloth's edges (each
 /// once) and the cuts found there; none without cuts.
 pub fn tangled_vertices(model: &Model, edges: &[[u32; 2]], cuts: &[Cut], x: &[DVec3]) -> Vec<Tangled> {
@@ -58,19 +81,8 @@ pub fn tangled_vertices(model: &Model, edges: &[[u32; 2]], cuts: &[Cut], x: &[DV
     }
     let n = x.len();
     let cut: std::collections::HashSet<[u32; 2]> = cuts.iter().map(|c| [c.edge[0].min(c.edge[1]), c.edge[0].max(c.edge[1])]).collect();
-    let (mut whole, mut parts) = (Parts::new(n), Parts::new(n));
-    for g in &model.weld_groups {
-        for w in g.members.windows(2) {
-            whole.join(w[0], w[1]);
-            parts.join(w[0], w[1]);
-        }
-    }
-    for &[a, b] in edges {
-        whole.join(a, b);
-        if !cut.contains(&[a.min(b), a.max(b)]) {
-            parts.join(a, b);
-        }
-    }
+    let mut whole = joined(model, n, edges.iter().copied());
+    let mut parts = joined(model, n, edges.iter().copied().filter(|&[a, b]| !cut.contains(&[a.min(b), a.max(b)])));
     // The largest part of each piece is right.
     let mut size = vec![0usize; n];
     for v in 0..n as u32 {

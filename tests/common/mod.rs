@@ -428,3 +428,35 @@ shear = 10.0
 bend = 0.5
 damping = 0.0005
 "#;
+
+/// Two weightless 10x10 sheets 5 mm apart, one vertex of the upper one
+/// pushed 6 mm through the lower (as a step the contact failed would leave
+/// it), with proximity on: the model and its start.
+pub fn poked_through() -> (Model, State) {
+    let sheet = |name: &str, y: f64| {
+        format!("[[cloth]]\nname = \"{name}\"\ngrid = [10, 10]\nspacing = 0.02\norigin = [0.0, {y}, 0.0]\nu_axis = [1.0, 0.0, 0.0]\nv_axis = [0.0, 0.0, 1.0]\nmass = 0.05\nstretch = 40.0\nshear = 10.0\nbend = 0.5\ndamping = 0.0005\n")
+    };
+    let text = format!(
+        "description = \"poked through\"\n[simulation]\ndt = 0.001\nsteps = 300\ngravity = [0.0, 0.0, 0.0]\n[collision]\nself_contact = \"proximity\"\n{}{}",
+        sheet("lower", 0.0),
+        sheet("upper", 0.005)
+    );
+    let model = Model::build(&from_text(&text)).unwrap();
+    let mut s = model.initial_state();
+    let poked = model.pieces[1].first as usize + 5 * 10 + 5;
+    s.x[poked].y = -0.006;
+    (model, s)
+}
+
+/// Crossings (the judge's count) at the start and every 10 steps over `steps` of `tech` from `s`.
+pub fn crossings_every_10(model: &Model, tech: &mut dyn Technique, s: State, steps: usize) -> Vec<(usize, usize)> {
+    let mut count = clothbench::metrics::SelfIntersections::default();
+    let (mut step, mut out) = (0, vec![(0, count.count(model, &s.x))]);
+    steps_from(model, tech, s, steps, |s| {
+        step += 1;
+        if step % 10 == 0 {
+            out.push((step, count.count(model, &s.x)));
+        }
+    });
+    out
+}

@@ -3,6 +3,7 @@
 //! bitonic sort, Karras's hierarchy, bottom-up refit.
 
 use super::cloth::{F32s, U32s};
+use super::proximity::ProximityKernels;
 use super::CudaError;
 use super::{launched, vertex_grid, StepParams};
 use cudarc::driver::{CudaFunction, CudaSlice, CudaStream, LaunchConfig, PushKernelArg};
@@ -84,106 +85,6 @@ pub struct BvhKernels {
     pub proximity: ProximityKernels,
 }
 
-/// The proximity contact's kernels (bvh.cu's proximity_*), launched for
-/// src/backends/cuda_rays/proximity.rs, which owns their buffers.
-pub struct ProximityKernels {
-    begin: CudaFunction,
-    pairs: CudaFunction,
-    repel: CudaFunction,
-    impacts: CudaFunction,
-    mean: CudaFunction,
-    end: CudaFunction,
-}
-
-/// What `proximity_pairs` searches: the cloth's sides (2 vertices each), each
-/// triangle's three, each side's first triangle, and the weld roots.
-pub struct ProximitySides<'a> {
-    pub edges: &'a U32s,
-    pub tri_edges: &'a U32s,
-    pub edge_first_tri: &'a U32s,
-    pub n_edges: u32,
-    pub weld_root: &'a U32s,
-}
-
-/// A step's motion and the contact's working buffers: start positions x0
-/// and end positions x (Vec4s, w the inverse mass), step velocities u and
-/// the summed changes acc (Vec4s), the pairs (`cap` of 12 words), counters.
-pub struct ProximityStep<'a> {
-    pub n: u32,
-    pub dt: f32,
-    pub x0: &'a F32s,
-    pub u: &'a mut F32s,
-    pub acc: &'a mut F32s,
-    pub pairs: &'a mut U32s,
-    pub cap: u32,
-    pub counters: &'a mut U32s,
-}
-
-impl ProximityKernels {
-    /// u = (x - x0) / dt, acc cleared.
-    pub fn begin(&self, s: &Arc<CudaStream>, w: &mut ProximityStep<'_>, x: &F32s) -> Result<(), CudaError> {
-        let inv_dt = 1.0 / w.dt;
-        let mut b = s.launch_builder(&self.begin);
-        b.arg(&w.n).arg(&inv_dt).arg(w.x0).arg(x).arg(&mut *w.u).arg(&mut *w.acc);
-        // SAFETY: `proximity_begin`'s arguments in order; n Vec4s each.
-        launched(unsafe { b.launch(vertex_grid(w.n)) })
-    }
-
-    /// The candidate pairs within `pad` over the step, from `tree` (leaves over the step).
-    pub fn pairs(
-        &self,
-        s: &Arc<CudaStream>,
-        w: &mut ProximityStep<'_>,
-        x: &F32s,
-        tree: &DeviceBvh,
-        tris: &U32s,
-        sides: &ProximitySides<'_>,
-        pad: f32,
-    ) -> Result<(), CudaError> {
-        let mut b = s.launch_builder(&self.pairs);
-        b.arg(&w.n).arg(&sides.n_edges).arg(w.x0).arg(x).arg(&tree.nodes).arg(tris).arg(sides.edges).arg(sides.tri_edges);
-        b.arg(sides.edge_first_tri).arg(sides.weld_root).arg(&pad).arg(&w.cap).arg(&mut *w.pairs).arg(&mut *w.counters);
-        // SAFETY: `proximity_pairs`' arguments in order: the tree over the
-        // triangles `tris` indexes, 2 words a side, 3 a triangle, 1 a side,
-        // n weld roots, room for `cap` pairs of 12 words, the counters.
-        launched(unsafe { b.launch(vertex_grid(w.n + sides.n_edges)) })
-    }
-
-    /// Round `round` of the repulsion of every pair within `h`, summed into acc.
-    pub fn repel(&self, s: &Arc<CudaStream>, w: &mut ProximityStep<'_>, round: u32, h: f32, friction: f32) -> Result<(), CudaError> {
-        let mut b = s.launch_builder(&self.repel);
-        b.arg(&w.cap).arg(&round).arg(&w.dt).arg(&h).arg(&friction).arg(w.x0).arg(&*w.u).arg(&*w.pairs).arg(&mut *w.acc).arg(&mut *w.counters);
-        // SAFETY: `proximity_repel`'s arguments in order; threads past the pairs found return.
-        launched(unsafe { b.launch(vertex_grid(w.cap)) })
-    }
-
-    /// Sweep `sweep` of the continuous test (the last only counts).
-    pub fn impacts(&self, s: &Arc<CudaStream>, w: &mut ProximityStep<'_>, sweep: u32) -> Result<(), CudaError> {
-        let mut b = s.launch_builder(&self.impacts);
-        b.arg(&w.cap).arg(&sweep).arg(&w.dt).arg(w.x0).arg(&*w.u).arg(&*w.pairs).arg(&mut *w.acc).arg(&mut *w.counters);
-        // SAFETY: `proximity_impacts`' arguments in order; sweep at most
-        // PROXIMITY_SWEEPS, whose counters the buffer holds.
-        launched(unsafe { b.launch(vertex_grid(w.cap)) })
-    }
-
-    /// Each vertex takes the mean of its pairs' changes; acc cleared.
-    pub fn mean(&self, s: &Arc<CudaStream>, w: &mut ProximityStep<'_>) -> Result<(), CudaError> {
-        let mut b = s.launch_builder(&self.mean);
-        b.arg(&w.n).arg(&mut *w.u).arg(&mut *w.acc);
-        // SAFETY: `proximity_mean`'s arguments in order; n Vec4s each.
-        launched(unsafe { b.launch(vertex_grid(w.n)) })
-    }
-
-    /// x = x0 + u dt and v changed by as much, where a pair acted.
-    pub fn end(&self, s: &Arc<CudaStream>, w: &mut ProximityStep<'_>, x: &mut F32s, v: &mut F32s) -> Result<(), CudaError> {
-        let inv_dt = 1.0 / w.dt;
-        let mut b = s.launch_builder(&self.end);
-        b.arg(&w.n).arg(&w.dt).arg(&inv_dt).arg(w.x0).arg(&*w.u).arg(x).arg(v);
-        // SAFETY: `proximity_end`'s arguments in order; n Vec4s each.
-        launched(unsafe { b.launch(vertex_grid(w.n)) })
-    }
-}
-
 /// The buffers `ray_contacts` reads and writes, by name.
 pub struct RayBuffers<'a> {
     pub x: &'a F32s,
@@ -224,14 +125,7 @@ impl BvhKernels {
             ray_contacts: f("ray_contacts")?,
             ray_response: f("ray_response")?,
             refit_swept: f("refit_swept")?,
-            proximity: ProximityKernels {
-                begin: f("proximity_begin")?,
-                pairs: f("proximity_pairs")?,
-                repel: f("proximity_repel")?,
-                impacts: f("proximity_impacts")?,
-                mean: f("proximity_mean")?,
-                end: f("proximity_end")?,
-            },
+            proximity: ProximityKernels::load(&f)?,
         })
     }
 

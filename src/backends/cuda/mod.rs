@@ -8,6 +8,7 @@
 pub mod bvh;
 pub mod cloth;
 mod error;
+pub mod proximity;
 pub use error::CudaError;
 
 /// The kernels' headers, by the name they are included as.

@@ -317,7 +317,10 @@ impl DeviceCollision for RayCollision {
         s.push(PlannedStage::with(Stage::Collision, "rays"));
         s.push(PlannedStage::new(Stage::Response));
         if self.proximity.is_some() {
-            s.push(PlannedStage::with(Stage::SelfContact, "proximity pairs from a swept BVH, repulsion and continuous test (Jacobi), no untangling"));
+            s.push(PlannedStage::with(
+                Stage::SelfContact,
+                "proximity pairs from a swept BVH, untangling of the crossings it starts with, repulsion and continuous test (Jacobi)",
+            ));
         }
         s
     }

@@ -14,15 +14,23 @@
 //! pairs give it in each round (Jacobi), as the device's velocity
 //! modification does, and the repulsion takes four such rounds: with one,
 //! the crossed ribbons (tests/cuda_proximity.rs) sank into each other until
-//! the continuous test had to act, and passed through at step 219. Not on the device yet: the untangling of crossings a
-//! step starts with (src/collision/untangle.rs).
+//! the continuous test had to act, and passed through at step 219.
+//!
+//! Before the repulsion, the crossings the step starts with are undone as
+//! the reference undoes them (src/collision/untangle.rs): the sides found
+//! through a triangle while gathering the pairs cut the cloth, a lock-free
+//! union-find on the device gives the parts they leave, each piece's
+//! largest part is right, and each vertex of another part is sent back
+//! through its nearest cut side and left out of the step's pairs. Those
+//! launches return at once on a step that starts with no cut.
 
-use crate::collision::proximity::SelfContactCounts;
-use crate::cuda::bvh::{Box3, BvhKernels, DeviceBvh, ProximitySides, ProximityStep};
+use crate::collision::proximity::{SelfContactCounts, UNTANGLE_SPEED};
+use crate::cuda::bvh::{Box3, BvhKernels, DeviceBvh};
 use crate::cuda::cloth::{F32s, U32s};
+use crate::cuda::proximity::{ProximitySides, ProximityStep, Untangling};
 use crate::cuda::{CudaError, StepParams};
 use crate::model::Model;
-use cudarc::driver::CudaStream;
+use cudarc::driver::{CudaSlice, CudaStream};
 use std::sync::Arc;
 
 /// Pairs a step may hold, per cloth vertex; past it the next readback
@@ -35,9 +43,13 @@ pub const PAIR_WORDS: usize = 12;
 const REPULSION_ROUNDS: u32 = 4;
 /// Continuous-test sweeps a step (proximity.cuh's PROXIMITY_SWEEPS).
 pub const SWEEPS: u32 = 8;
-/// counters: pairs, pairs lost (over the run: never reset), repulsions,
-/// what each sweep caught, what still meets after.
-const COUNTERS: usize = 3 + SWEEPS as usize + 1;
+/// Cuts a step may hold, per side of a triangle; past it the next readback fails.
+const CUTS_PER_SIDE: usize = 4;
+/// counters: pairs, pairs or cuts lost (over the run: never reset),
+/// repulsions, what each sweep caught, what still meets after, the cuts
+/// at the step's start, the vertices untangled (bvh.cu's PC_*).
+const COUNTERS: usize = 3 + SWEEPS as usize + 3;
+const COUNTER_UNTANGLED: usize = 3 + SWEEPS as usize + 2;
 
 /// The stage's launches, in the order they run, as (op, argument): written
 /// once here, run by `encode` on the device and by the host build of the
@@ -51,9 +63,14 @@ pub const OP_MEAN: u32 = 3;
 /// Argument: the sweep (SWEEPS only counts what still meets).
 pub const OP_IMPACTS: u32 = 4;
 pub const OP_END: u32 = 5;
+/// The untangling (in this order, after the pairs).
+pub const OP_UNITE: u32 = 6;
+pub const OP_PARTS: u32 = 7;
+pub const OP_LARGEST: u32 = 8;
+pub const OP_UNTANGLE: u32 = 9;
 
 pub fn launch_plan() -> Vec<[u32; 2]> {
-    let mut plan = vec![[OP_BEGIN, 0], [OP_PAIRS, 0]];
+    let mut plan = vec![[OP_BEGIN, 0], [OP_PAIRS, 0], [OP_UNITE, 0], [OP_PARTS, 0], [OP_LARGEST, 0], [OP_UNTANGLE, 0]];
     for round in 0..REPULSION_ROUNDS {
         plan.extend([[OP_REPEL, round], [OP_MEAN, 0]]);
     }
@@ -80,6 +97,15 @@ pub struct DeviceProximity {
     u: F32s,
     acc: F32s,
     counters: U32s,
+    /// The untangling's (proximity::Untangling says what each holds).
+    cuts: U32s,
+    cut_cap: u32,
+    edge_cut: U32s,
+    parts: U32s,
+    sizes: U32s,
+    claims: CudaSlice<u64>,
+    pieces: U32s,
+    exempt: U32s,
     thickness: f32,
     friction: f32,
 }
@@ -115,7 +141,10 @@ impl DeviceProximity {
         let mut bvh = DeviceBvh::alloc(s, model.triangles.len() as u32)?;
         bvh.build(k, s, &rest_on_device, 3, &triangles, Box3::of(&rest, 3))?;
         let (edges, tri_edges, first) = triangle_sides(&model.triangles);
+        let sides: Vec<[u32; 2]> = edges.chunks_exact(2).map(|e| [e[0], e[1]]).collect();
+        let pieces = crate::collision::untangle::pieces(model, &sides);
         let capacity = PAIRS_PER_VERTEX * n;
+        let cut_cap = CUTS_PER_SIDE * sides.len();
         Ok(Self {
             bvh,
             triangles,
@@ -128,6 +157,14 @@ impl DeviceProximity {
             u: s.alloc_zeros::<f32>(4 * n).map_err(up)?,
             acc: s.alloc_zeros::<f32>(4 * n).map_err(up)?,
             counters: s.alloc_zeros::<u32>(COUNTERS).map_err(up)?,
+            cuts: s.alloc_zeros::<u32>(2 * cut_cap).map_err(up)?,
+            cut_cap: cut_cap as u32,
+            edge_cut: s.alloc_zeros::<u32>(sides.len().max(1)).map_err(up)?,
+            parts: s.alloc_zeros::<u32>(n).map_err(up)?,
+            sizes: s.alloc_zeros::<u32>(n).map_err(up)?,
+            claims: s.alloc_zeros::<u64>(n).map_err(up)?,
+            pieces: s.clone_htod(&pieces).map_err(up)?,
+            exempt: s.alloc_zeros::<u32>(n).map_err(up)?,
             thickness: model.collision.self_thickness as f32,
             friction: model.collision.friction_coefficient as f32,
         })
@@ -163,15 +200,30 @@ impl DeviceProximity {
             pairs: &mut self.pairs,
             cap: self.capacity,
             counters: &mut self.counters,
+            untangling: Untangling {
+                cuts: &mut self.cuts,
+                cut_cap: self.cut_cap,
+                edge_cut: &mut self.edge_cut,
+                parts: &mut self.parts,
+                sizes: &mut self.sizes,
+                claims: &mut self.claims,
+                pieces: &self.pieces,
+                exempt: &mut self.exempt,
+            },
         };
         for [op, arg] in launch_plan() {
             match op {
                 OP_BEGIN => pk.begin(s, &mut w, x)?,
                 OP_PAIRS => pk.pairs(s, &mut w, x, &self.bvh, &self.triangles, &sides, self.thickness)?,
+                OP_UNITE => pk.unite(s, &mut w, &sides)?,
+                OP_PARTS => pk.parts(s, &mut w)?,
+                OP_LARGEST => pk.largest(s, &mut w)?,
+                OP_UNTANGLE => pk.untangle(s, &mut w, &self.triangles, &sides, self.thickness, UNTANGLE_SPEED as f32)?,
                 OP_REPEL => pk.repel(s, &mut w, arg, self.thickness, self.friction)?,
                 OP_MEAN => pk.mean(s, &mut w)?,
                 OP_IMPACTS => pk.impacts(s, &mut w, arg)?,
-                _ => pk.end(s, &mut w, x, v)?,
+                OP_END => pk.end(s, &mut w, x, v)?,
+                _ => return Err(CudaError::Invalid(format!("the proximity launch plan names op {op}, which no kernel runs"))),
             }
         }
         Ok(())
@@ -182,8 +234,8 @@ impl DeviceProximity {
         let c = s.clone_dtoh(&self.counters).map_err(CudaError::driver("the proximity counters"))?;
         if c[1] > 0 {
             return Err(CudaError::Invalid(format!(
-                "the proximity contact found {} candidate pairs past its room for {} ({PAIRS_PER_VERTEX} a vertex), or a query past its stack",
-                c[1], self.capacity
+                "the proximity contact found {} candidate pairs or cuts past its room for {} pairs ({PAIRS_PER_VERTEX} a vertex) and {} cuts ({CUTS_PER_SIDE} a side), or a query past its stack",
+                c[1], self.capacity, self.cut_cap
             )));
         }
         let sweeps = &c[3..3 + SWEEPS as usize];
@@ -191,7 +243,7 @@ impl DeviceProximity {
             repulsions: c[2] as usize,
             impacts: sweeps.iter().map(|&k| k as usize).sum(),
             unresolved: c[3 + SWEEPS as usize] as usize,
-            untangled: 0,
+            untangled: c[COUNTER_UNTANGLED] as usize,
         })
     }
 }
