@@ -88,7 +88,7 @@ part_moving() {
 part_proximity() {
   step "t3 proximity test"
   run_test_binary t3 ${T3_TIMEOUT:-300} proximity; test_counts t3 | tee -a "$log"
-  grep -E 'with proximity' results/tests-t3.log | tee -a "$log"
+  grep -E 'with proximity|poked through' results/tests-t3.log | tee -a "$log"
   for s in self-fold tshirt; do
     for sc in none proximity; do
       step "t3 run $s, self_contact=$sc"
@@ -258,7 +258,7 @@ part_garments() {
 dress_one() {
   local f=$1 t=$2 n
   n=$(basename "$f" .json)
-  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --max-time ${DRESS_MAX_TIME:-8} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
+  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --max-time ${DRESS_MAX_TIME:-8} ${DRESS_ARGS:-} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
   echo "rc=$?" >> results/dress-$n-$t.err
 }
 part_dress() {
@@ -273,7 +273,7 @@ part_dress() {
     for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
       n=$(basename "$f" .json)
       [ -s results/dress-$n-$t.json ] || { echo "$n $t: no summary ($(tail -1 results/dress-$n-$t.err); rc=124 is DRESS_TIMEOUT=${DRESS_TIMEOUT:-200} s)" | tee -a "$log"; continue; }
-      python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); d=s.get("drape") or {}; print(sys.argv[2], s["technique"], "rest", d.get("converged"), d.get("time_s"), "seams closed at", s.get("seams_closed_s"), "open", s["seams_open"], "strain", s["final_strain"], "inside", d.get("body_collisions"), "self-x", d.get("self_intersections"), "ms/step", s["ms_per_iteration"]["median"], "verdict", "dressed" if d.get("failed") is False else d.get("reasons"))' results/dress-$n-$t.json $n 2>&1 | tee -a "$log"
+      python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); d=s.get("drape") or {}; print(sys.argv[2], s["technique"], "rest", d.get("converged"), d.get("time_s"), "seams closed at", s.get("seams_closed_s"), "open", s["seams_open"], "strain", s["final_strain"], "inside", d.get("body_collisions"), "self-x", d.get("self_intersections"), "worst", s.get("worst_self_intersection"), "self-contact", s.get("self_contact"), "ms/step", s["ms_per_iteration"]["median"], "verdict", "dressed" if d.get("failed") is False else d.get("reasons"))' results/dress-$n-$t.json $n 2>&1 | tee -a "$log"
       tail -2 results/dress-$n-$t.err | tee -a "$log"
     done
   done

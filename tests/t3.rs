@@ -274,7 +274,7 @@ fn t3_proximity_keeps_the_self_fold_and_the_tshirt_from_passing_through_themselv
 /// build of the kernels uncross them (tests/self_contact.rs,
 /// tests/cuda_proximity.rs), and stay so.
 #[test]
-fn t3_untangles_a_vertex_started_through_another_sheet() {
+fn t3_proximity_untangles_a_vertex_started_through_another_sheet() {
     if !available() {
         return;
     }
