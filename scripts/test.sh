@@ -72,4 +72,36 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
   mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
 fi
+# CLOTHBENCH_TEST_TIMES=FILE: the same suite, each test binary run by
+# itself in turn (its own test threads) with libtest's per-test times
+# (`--report-time`, unstable: RUSTC_BOOTSTRAP set for the binaries only, so
+# nothing is rebuilt), the slowest tests and each binary's total written to
+# FILE as Markdown (scripts/test_times.py); arguments go to every binary
+# (`-- --ignored` is `--ignored` here).
+if [ -n "${CLOTHBENCH_TEST_TIMES:-}" ]; then
+  bins=$(cargo test --release --no-run --message-format=json | python3 -c '
+import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["profile"]["test"]:
+        print(m["target"]["name"], m["executable"])')
+  events=target/test-times.jsonl
+  : > "$events"
+  status=0
+  while read -r name bin; do
+    start=$(date +%s%N)
+    RUSTC_BOOTSTRAP=1 "$bin" -Z unstable-options --report-time --format json "$@" | python3 -c '
+import json, sys
+for line in sys.stdin:
+    try:
+        e = json.loads(line)
+    except ValueError:
+        continue
+    e["binary"] = sys.argv[1]
+    print(json.dumps(e))' "$name" >> "$events" || status=1
+    echo "{\"binary\": \"$name\", \"type\": \"binary\", \"wall_ms\": $(( ($(date +%s%N) - start) / 1000000 ))}" >> "$events"
+  done <<< "$bins"
+  python3 scripts/test_times.py "$events" > "$CLOTHBENCH_TEST_TIMES"
+  exit $status
+fi
 cargo test --release "$@"

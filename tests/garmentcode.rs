@@ -195,8 +195,10 @@ fn the_garmentcode_shirt_dresses_to_rest_on_the_cpu_by_exact() {
 /// them and comes to rest with every seam closed, strain within τ + 1% (the
 /// drop waist stretched round the hips), nothing inside the body and
 /// self-intersections within GarmentCode's bound. By rays: in
-/// sweeps/garmentcode-scenes.toml, not CI.
+/// sweeps/garmentcode-scenes.toml. Full size (114 s here): in the tier
+/// `cargo test --release -- --ignored`; CI checks its sewing below.
 #[test]
+#[ignore = "full-size drape to rest (about 2 min on 2 cores): the tier run by `cargo test --release -- --ignored`"]
 fn the_garmentcode_dress_dresses_to_rest_on_the_cpu_by_exact() {
     let top = |x: &[glam::DVec3]| x.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
     for method in [clothbench::scene::CollisionMethod::Exact] {
@@ -206,4 +208,23 @@ fn the_garmentcode_dress_dresses_to_rest_on_the_cpu_by_exact() {
         eprintln!("gc-dress {method:?}: top {:.3} m sewn, {end:.3} m at rest", top(&model.initial_state().x));
         assert!((end - shoulders).abs() < 0.03, "{method:?}: the dress's top rests at {end:.3} m, not on the shoulders (about {shoulders} m)");
     }
+}
+
+/// The pencil dress's sewing, the part of its drape CI checks (the drape
+/// to rest is in the tier above): by the end of its zero-gravity sewing
+/// every seam is closed, darts and junctions too, by exact detection,
+/// nothing inside the body and the run stable, as t1 sews it
+/// (tests/t1.rs).
+#[test]
+fn the_garmentcode_dress_sews_shut_in_zero_gravity_on_the_cpu_by_exact() {
+    use clothbench::runner::{self, NoObserver, RunOptions};
+    let model = Model::build(&load("gc-dress")).unwrap();
+    let steps = (model.sim.gravity_from / model.sim.dt).round() as u64;
+    let mut t = clothbench::make_technique("cpu", &model, clothbench::scene::CollisionMethod::Exact).unwrap();
+    let out = runner::run(&model, t.as_mut(), &mut NoObserver, RunOptions { check_every: 10, ..RunOptions::new(steps) }).unwrap();
+    let s = &out.summary;
+    eprintln!("gc-dress sewn by exact: seams closed at {:?} s, {} inside after {steps} steps, strain {:.3}", s.seams_closed_s, s.penetrating, s.final_strain);
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} open after {steps} steps", s.seams_open, s.seam_pairs);
+    assert_eq!(s.penetrating, 0, "vertices inside the body after the sewing");
 }

@@ -670,28 +670,47 @@ fn t1_velocity_maps_match_the_cpu_velocity_maps_on_moving_bodies() {
 /// t1 carries the sheet with the sliding sphere as the reference's image
 /// method does (tests/surface_velocity.rs): its response is relative to the
 /// velocity maps' surface velocity; within the offset (cameras looking
-/// down) it rides along, inside only (the paper's test) it is dragged.
+/// down) it rides along.
 #[test]
 fn t1_carries_the_sheet_with_the_sliding_sphere_as_the_cpu_image_method_does() {
     let Some(g) = gpu() else { return };
-    let mean = |x: &[glam::DVec3]| x.iter().copied().sum::<glam::DVec3>().x / x.len() as f64;
-    for (text, least) in [(sliding_sphere_for_image_space(), 0.27), (SLIDING_SPHERE.to_string(), 0.08)] {
-        let model = Model::build(&from_text(&text)).unwrap();
-        let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
-        let gpu = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(1700)).unwrap();
-        let (_, cpu) = run_scene(&from_text(&text), CollisionMethod::Image, 1700);
-        let (a, b) = (mean(&gpu.state.x), mean(&cpu.state.x));
-        let test = model.collision.image_contact;
-        eprintln!("{test:?}: mean x after the slide: t1 {a:.3} m, cpu {b:.3} m (the sphere moved 0.3 m)");
-        assert!(a > least, "{test:?}: t1 carries the sheet along: mean x {a:.3} m (at least {least}; 0.02 without velocity maps)");
-        assert!((a - b).abs() < 0.03, "{test:?}: t1 {a:.3} m against the reference's {b:.3} m");
-    }
+    t1_follows_the_sliding_sphere_as_the_reference_does(&g, &sliding_sphere_for_image_space(), 0.27);
 }
 
-/// The shipped walk on t1 (lavapipe in CI): the skirt sews shut on the
-/// walking body, its maps skinned and their velocity drawn on the device,
-/// and ends within tau + 1%, as on the cpu (tests/surface_velocity.rs).
+/// The same with the paper's inside-only test, under which the sheet is
+/// dragged rather than carried. Full size beside the case above (80 s on
+/// lavapipe): in the tier `cargo test --release -- --ignored`, and on the
+/// GPU machine (scripts/gpu-run.sh runs every test).
 #[test]
+#[ignore = "second full-length slide on lavapipe (80 s): the tier run by `cargo test --release -- --ignored`"]
+fn t1_drags_the_sheet_with_the_sliding_sphere_under_the_inside_only_test_as_the_reference_does() {
+    let Some(g) = gpu() else { return };
+    t1_follows_the_sliding_sphere_as_the_reference_does(&g, SLIDING_SPHERE, 0.08);
+}
+
+/// t1 and the reference's image method on the sliding sphere `text`:
+/// t1's sheet ends at mean x past `least` (m) and within 3 cm of the reference's.
+fn t1_follows_the_sliding_sphere_as_the_reference_does(g: &Arc<GpuContext>, text: &str, least: f64) {
+    let mean = |x: &[glam::DVec3]| x.iter().copied().sum::<glam::DVec3>().x / x.len() as f64;
+    let model = Model::build(&from_text(text)).unwrap();
+    let mut t1 = WgpuTechnique::new(g.clone(), &model, CollisionMethod::Image).unwrap();
+    let gpu = clothbench::runner::run(&model, &mut t1, &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(1700)).unwrap();
+    let (_, cpu) = run_scene(&from_text(text), CollisionMethod::Image, 1700);
+    let (a, b) = (mean(&gpu.state.x), mean(&cpu.state.x));
+    let test = model.collision.image_contact;
+    eprintln!("{test:?}: mean x after the slide: t1 {a:.3} m, cpu {b:.3} m (the sphere moved 0.3 m)");
+    assert!(a > least, "{test:?}: t1 carries the sheet along: mean x {a:.3} m (at least {least}; 0.02 without velocity maps)");
+    assert!((a - b).abs() < 0.03, "{test:?}: t1 {a:.3} m against the reference's {b:.3} m");
+}
+
+/// The shipped walk on t1: the skirt sews shut on the walking body, its
+/// maps skinned and their velocity drawn on the device, and ends within
+/// tau + 1%, as on the cpu (tests/surface_velocity.rs). The whole walk (95 s
+/// on lavapipe): in the tier and on the GPU machine; CI keeps t1's steps on
+/// the walking human against single steps
+/// (t1_batches_a_walking_human_from_its_joints_as_single_steps_with_whole_poses_do).
+#[test]
+#[ignore = "the whole walk on lavapipe (95 s): the tier run by `cargo test --release -- --ignored`"]
 fn t1_closes_every_seam_of_the_walking_skirt_within_tau_plus_one_percent() {
     let Some(g) = gpu() else { return };
     let loaded = load("human-walk");
