@@ -32,7 +32,7 @@ PARTS=${PARTS:-tests,t3runs,fig2,human,handoff,small,accuracy,stability,truth}
 # CLOTHBENCH_REQUIRE_GPU=1 a skip is a failure, so 0 is expected).
 run_test_binary() {
   local name=$1 limit=$2; shift 2
-  CLOTHBENCH_BIN=$B timeout "$limit" ".device/$name-tests" --test-threads 1 --nocapture "$@" > "results/tests-$name.log" 2>&1
+  CLOTHBENCH_BIN=$B timeout "$limit" ".device/$name-tests" --test-threads 1 --nocapture --include-ignored "$@" > "results/tests-$name.log" 2>&1
   echo "rc=$?" >> "results/tests-$name.log"
 }
 test_counts() {
@@ -123,12 +123,12 @@ part_t3runs() {
   for s in self-fold occlusion; do timeout 60 $B run $s --technique t3 --json 2>&1 | quiet; done
 }
 
-# Fig. 2 in one bench per pass count: t1, t2, t3, t2-shared and the tile and
+# Fig. 2 in one bench per pass count: t1, t2, t3, t2-copy and the tile and
 # block shapes side by side on drop-sphere (issue 25), FIG2_PASSES="6 4 0".
 part_fig2() {
   for p in ${FIG2_PASSES:-6 4 0}; do
     step "bench fig2, $p velocity-modification passes"
-    timeout ${FIG2_TIMEOUT:-200} $B bench --scene drop-sphere --techniques ${FIG2_TECHNIQUES:-t1,t2,t3,t2-shared,t1-tile,t1-tile-8,t1-tile-8x2,t1-block,t2-tile,t2-tile-1,t2-block} --sizes ${FIG2_SIZES:-32,128,1024,2048} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/fig2-vm$p 2>&1 | quiet
+    timeout ${FIG2_TIMEOUT:-200} $B bench --scene drop-sphere --techniques ${FIG2_TECHNIQUES:-t1,t2,t3,t2-copy,t1-tile,t1-tile-8,t1-tile-8x2,t1-block,t2-tile,t2-tile-1,t2-block} --sizes ${FIG2_SIZES:-32,128,1024,2048} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/fig2-vm$p 2>&1 | quiet
   done
 }
 
@@ -193,7 +193,7 @@ part_handoff() {
     step "hand-off at ${r}x${r} maps (moving-body)"
     # --error-max-side 64: no 200-step comparison with the reference (at
     # 1024-pixel maps and up a copied step takes tens of ms).
-    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2,t2-shared,t2-shared-wait --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | quiet
+    timeout ${HANDOFF_TIMEOUT:-120} $B bench --scene moving-body --techniques t1,t2,t2-copy,t2-shared-wait --sizes 128 --iters 20 --warmup 5 --error-max-side 64 --map-resolution $r --out results/handoff-$r 2>&1 | quiet
   done
 }
 

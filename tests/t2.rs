@@ -191,8 +191,9 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
     assert!(t.device().contains("tile-resident step not used"), "{}", t.device());
 }
 
-/// The shared hand-off (t2-shared, ordered by semaphores; t2-shared-wait,
-/// by host waits) hands CUDA the very texels the copy hand-off does:
+/// The shared hand-off (t2's own where it can be had, and t2-shared, which
+/// requires it, ordered by semaphores; t2-shared-wait, by host waits) hands
+/// CUDA the very texels the copy hand-off (t2-copy) does:
 /// bit-identical trajectories on a moving body (maps every step) and on a
 /// static one, step by step with readbacks and in quiet runs of many steps
 /// (where only the ordering keeps the next copy from overwriting planes the
@@ -204,8 +205,10 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
     }
     for scene in ["moving-body", "drop-sphere"] {
         let model = Model::build(&load(scene)).unwrap();
-        let mut techniques = vec![t2(&model).unwrap()];
-        for name in ["t2-shared", "t2-shared-wait"] {
+        let copy = clothbench::make_technique("t2-copy", &model, CollisionMethod::Image).unwrap();
+        assert!(copy.device().contains("copy hand-off"), "{}", copy.device());
+        let mut techniques = vec![copy];
+        for name in ["t2", "t2-shared", "t2-shared-wait"] {
             let t = clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("t2 runs but {name} does not: {e}"));
             assert!(t.device().contains("shared hand-off"), "{}", t.device());
             techniques.push(t);
@@ -250,7 +253,7 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
                 assert_eq!(
                     same,
                     model.vertex_count(),
-                    "{scene}, {what}: {} of {} positions differ between t2 and {}",
+                    "{scene}, {what}: {} of {} positions differ between t2-copy and {}",
                     model.vertex_count() - same,
                     model.vertex_count(),
                     t.name()
@@ -262,6 +265,34 @@ fn t2_shared_and_copy_hand_offs_give_bit_identical_trajectories() {
 
 /// t2 and each of its ablations reports, records and replays under its
 /// own registry name (an ablation never as t2).
+/// Issue 45 item 4: where the shared hand-off cannot be had (here a map
+/// resolution that is not a multiple of 64), t2 takes the copy and says
+/// why in its device line, the run's summary; t2-shared, which requires
+/// sharing, is unavailable instead, naming the cause.
+#[test]
+fn t2_takes_the_copy_and_says_why_where_the_maps_cannot_be_shared() {
+    if !available() {
+        return;
+    }
+    let mut loaded = load("drop-sphere");
+    loaded.scene.collision.map_resolution = 100;
+    let model = Model::build(&loaded).unwrap();
+    let t = t2(&model).unwrap();
+    eprintln!("t2 at map resolution 100: {}", t.device());
+    assert!(t.device().contains("copy hand-off (the shared hand-off is unavailable here: "), "{}", t.device());
+    assert!(t.device().contains("multiple of 64"), "{}", t.device());
+    let shared = clothbench::make_technique("t2-shared", &model, CollisionMethod::Image).err().expect("t2-shared made at resolution 100");
+    assert!(shared.to_string().contains("multiple of 64"), "{shared}");
+    let out = clothbench::runner::run(
+        &model,
+        &mut *clothbench::make_technique("t2", &model, CollisionMethod::Image).unwrap(),
+        &mut clothbench::runner::NoObserver,
+        clothbench::runner::RunOptions::new(50),
+    )
+    .unwrap();
+    assert!(out.summary.device.contains("the shared hand-off is unavailable here"), "{}", out.summary.device);
+}
+
 #[test]
 fn every_t2_entry_reports_records_and_replays_under_its_own_name() {
     for spec in clothbench::registry::TECHNIQUES.iter().filter(|t| t.name == "t2" || t.ablation_of == Some("t2")) {

@@ -110,22 +110,30 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     ),
     TechniqueSpec {
         name: "t2",
-        summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA (copy hand-off)",
+        summary: "the cloth in CUDA kernels, image-space collision on maps wgpu renders and hands to CUDA on the card (shared hand-off; the copy through the host where sharing cannot be had, said in the run's device line)",
         collisions: &[CollisionMethod::Image],
         reference: false,
         state_on_device: true,
-        // The copy hand-off needs a plain wgpu device and CUDA; the shared
-        // one (t2-shared) DeviceNeeds::WgpuExternalMemory.
+        // It runs on a plain wgpu device too (with the copy); the shared
+        // hand-off asks for one with external memory first.
         device: DeviceNeeds::Wgpu,
         ablation_of: None,
         self_contact: false,
         // The same kernels and layouts as t1 unfused, one launch per stage.
         bytes_per_vertex_step: Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
-        make: |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?)),
+        make: |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::SharedElseCopy)?)),
     },
     image_ablation(
+        "t2-copy",
+        "t2 with the maps copied through the host (texture -> wgpu buffer -> host -> CUDA)",
+        "t2",
+        DeviceNeeds::Wgpu,
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
+        |name, model, method| Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?)),
+    ),
+    image_ablation(
         "t2-shared",
-        "t2 with the shared hand-off: maps copied on the GPU into an exported Vulkan buffer CUDA imported (nothing through the host), ordered on the device by exported timeline semaphores",
+        "t2 with the shared hand-off required: maps copied on the GPU into an exported Vulkan buffer CUDA imported, ordered on the device by exported timeline semaphores; unavailable, not copied, where sharing cannot be had",
         "t2",
         DeviceNeeds::WgpuExternalMemory,
         Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::None)),
@@ -143,7 +151,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     // (the links come from the cache): no traffic floor is claimed.
     image_ablation(
         "t2-block",
-        "t2 with each quiet batch of a small cloth (up to 64x64) in one block-resident kernel launch (x and v in shared memory)",
+        "t2-copy with each quiet batch of a small cloth (up to 64x64) in one block-resident kernel launch (x and v in shared memory)",
         "t2",
         DeviceNeeds::Wgpu,
         None,
@@ -154,7 +162,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     ),
     image_ablation(
         "t2-tile",
-        "t2 with quiet steps of a plain grid piece tile-resident: 16x16 tiles, up to 4 velocity-modification passes a launch (shared memory)",
+        "t2-copy with quiet steps of a plain grid piece tile-resident: 16x16 tiles, up to 4 velocity-modification passes a launch (shared memory)",
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T2_TILE_16X4))),

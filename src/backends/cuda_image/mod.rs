@@ -2,8 +2,9 @@
 //! pipeline, src/backends/cuda/cloth.rs), image-space collision on the body's maps
 //! rendered by wgpu (the shared renderer, src/backends/gpu/maps.rs) and handed to CUDA.
 //!
-//! Two hand-offs, timed as their own stage: `copy` (t2): texture -> wgpu
-//! buffer -> host -> CUDA (`cuMemcpyHtoD`); `shared` (t2-shared): the
+//! Two hand-offs, timed as their own stage: `copy` (t2-copy): texture -> wgpu
+//! buffer -> host -> CUDA (`cuMemcpyHtoD`); `shared` (t2, as the paper's T2
+//! hands its maps through the graphics API; t2-shared requires it): the
 //! textures copied on the GPU into an exportable Vulkan buffer
 //! (src/backends/gpu/external.rs) whose memory CUDA has imported, where the kernels
 //! read them in place: nothing crosses the host, nothing is copied again.
@@ -13,7 +14,10 @@
 //! stream waits for the copy; the host waits for neither (on untimed steps
 //! the render and the copy are one submission). `t2-shared-wait`
 //! orders them on the host instead (a stream synchronize, a wait on the wgpu
-//! queue): the ablation that tells what the semaphores save.
+//! queue): the ablation that tells what the semaphores save. Where the
+//! shared hand-off cannot be had (no external memory, a map resolution not
+//! a multiple of 64, the renderer on another card), t2 takes the copy and
+//! its device line (the run's summary) says why.
 
 use crate::collision::image::DepthNormalMaps;
 use crate::collision::{Contact, Contacts};
@@ -40,6 +44,8 @@ pub enum Handoff {
     Copy,
     /// Texture -> exported Vulkan buffer (imported by CUDA) -> CUDA, on the device.
     Shared(SharedOrder),
+    /// Shared, ordered by semaphores, where it can be had; else the copy (t2).
+    SharedElseCopy,
 }
 
 /// How the shared hand-off's GPU copy and the CUDA stream are kept apart.
@@ -188,6 +194,8 @@ pub struct ImageCollision {
     last: Option<Arc<DepthNormalMaps>>,
     /// The shared hand-off's buffers (`None`: copy).
     shared: Option<SharedMaps>,
+    /// Why the copy was taken where the shared hand-off was asked for first.
+    copy_because: Option<String>,
     /// The stream the kernels read on (finished before the shared buffers drop).
     stream: Arc<CudaStream>,
 }
@@ -244,6 +252,17 @@ impl SharedMaps {
 
 impl ImageCollision {
     fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
+        if handoff == Handoff::SharedElseCopy {
+            // What is unavailable falls back; what is there but fails is a failure.
+            return match Self::new(name, stream, model, Handoff::Shared(SharedOrder::Semaphores)) {
+                Err(TechniqueError::Unavailable { reason, .. }) => {
+                    let mut copied = Self::new(name, stream, model, Handoff::Copy)?;
+                    copied.copy_because = Some(reason);
+                    Ok(copied)
+                }
+                made => made,
+            };
+        }
         let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: name.into(), message: format!("device memory: {e}") };
         let needs = if handoff == Handoff::Copy { DeviceNeeds::Wgpu } else { DeviceNeeds::WgpuExternalMemory };
         // No adapter, or one without external memory: unavailable; a device that fails to open: failed.
@@ -260,7 +279,7 @@ impl ImageCollision {
         let owned = |bytes: usize| stream.alloc_zeros::<u8>(bytes).map(MapPlane::owned).map_err(up);
         let owned_f32 = |n: usize| stream.alloc_zeros::<f32>(n).map(MapPlane::owned).map_err(up);
         let shared = match handoff {
-            Handoff::Copy => None,
+            Handoff::Copy | Handoff::SharedElseCopy => None,
             Handoff::Shared(order) => Some(SharedMaps::new(name, &gpu, stream, res, moving, order)?),
         };
         // The shared hand-off's kernels read the imported buffer's planes in place.
@@ -299,6 +318,7 @@ impl ImageCollision {
             front_normal,
             back_normal,
             shared,
+            copy_because: None,
             stream: stream.clone(),
             gpu,
             renderer,
@@ -405,7 +425,10 @@ impl DeviceCollision for ImageCollision {
 
     fn describe(&self) -> String {
         match self.shared {
-            None => "maps by wgpu, copy hand-off".into(),
+            None => match &self.copy_because {
+                None => "maps by wgpu, copy hand-off".into(),
+                Some(why) => format!("maps by wgpu, copy hand-off (the shared hand-off is unavailable here: {why})"),
+            },
             Some(SharedMaps { order: Some(_), .. }) => {
                 "maps by wgpu, shared hand-off (copied on the GPU into an exported Vulkan buffer the kernels read in place; ordered by exported timeline semaphores)".into()
             }
