@@ -90,22 +90,22 @@ impl ProximityKernels {
         launched(unsafe { b.launch(vertex_grid(w.n)) })
     }
 
-    /// The candidate pairs within `pad` over the step, from `tree` (leaves
-    /// over the step), and the cuts at its start.
+    /// The candidate pairs within `pad` over the step, from the tree's
+    /// `nodes` (a DeviceBvh's, leaves over the step), and the cuts at its start.
     #[allow(clippy::too_many_arguments)]
     pub fn pairs(
         &self,
         s: &Arc<CudaStream>,
         w: &mut ProximityStep<'_>,
         x: &F32s,
-        tree: &super::bvh::DeviceBvh,
+        nodes: &F32s,
         tris: &U32s,
         sides: &ProximitySides<'_>,
         pad: f32,
     ) -> Result<(), CudaError> {
         let t = &mut w.untangling;
         let mut b = s.launch_builder(&self.pairs);
-        b.arg(&w.n).arg(&sides.n_edges).arg(w.x0).arg(x).arg(&tree.nodes).arg(tris).arg(sides.edges).arg(sides.tri_edges);
+        b.arg(&w.n).arg(&sides.n_edges).arg(w.x0).arg(x).arg(nodes).arg(tris).arg(sides.edges).arg(sides.tri_edges);
         b.arg(sides.edge_first_tri).arg(sides.weld_root).arg(&pad).arg(&w.cap).arg(&mut *w.pairs).arg(&mut *w.counters);
         b.arg(&t.cut_cap).arg(&mut *t.cuts).arg(&mut *t.edge_cut);
         // SAFETY: `proximity_pairs`' arguments in order: the tree over the

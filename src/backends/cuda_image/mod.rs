@@ -68,7 +68,7 @@ pub fn new(name: &'static str, model: &Model, collision: CollisionMethod, handof
         return Err(unavailable(format!("t2 detects collisions in image space only; use --collision image (got {})", collision.name())));
     }
     let (stream, device_name) = open_device(name)?;
-    let image = if model.body.is_present() { Some(ImageCollision::new(name, &stream, model, handoff)?) } else { None };
+    let image = if model.body.is_present() { Some(ImageCollision::for_handoff(name, &stream, model, handoff)?) } else { None };
     CudaCloth::new(name, stream, device_name, model, image)
 }
 
@@ -251,18 +251,24 @@ impl SharedMaps {
 }
 
 impl ImageCollision {
-    fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
-        if handoff == Handoff::SharedElseCopy {
-            // What is unavailable falls back; what is there but fails is a failure.
-            return match Self::new(name, stream, model, Handoff::Shared(SharedOrder::Semaphores)) {
-                Err(TechniqueError::Unavailable { reason, .. }) => {
-                    let mut copied = Self::new(name, stream, model, Handoff::Copy)?;
-                    copied.copy_because = Some(reason);
-                    Ok(copied)
-                }
-                made => made,
-            };
+    /// `new`, or for SharedElseCopy the shared hand-off where it can be had
+    /// and else the copy, with the reason kept for the device line.
+    fn for_handoff(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
+        if handoff != Handoff::SharedElseCopy {
+            return Self::new(name, stream, model, handoff);
         }
+        // What is unavailable falls back; what is there but fails is a failure.
+        match Self::new(name, stream, model, Handoff::Shared(SharedOrder::Semaphores)) {
+            Err(TechniqueError::Unavailable { reason, .. }) => {
+                let mut copied = Self::new(name, stream, model, Handoff::Copy)?;
+                copied.copy_because = Some(reason);
+                Ok(copied)
+            }
+            made => made,
+        }
+    }
+
+    fn new(name: &'static str, stream: &Arc<CudaStream>, model: &Model, handoff: Handoff) -> Result<Self, TechniqueError> {
         let up = |e: cudarc::driver::DriverError| TechniqueError::Failed { technique: name.into(), message: format!("device memory: {e}") };
         let needs = if handoff == Handoff::Copy { DeviceNeeds::Wgpu } else { DeviceNeeds::WgpuExternalMemory };
         // No adapter, or one without external memory: unavailable; a device that fails to open: failed.

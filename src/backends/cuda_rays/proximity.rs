@@ -214,7 +214,7 @@ impl DeviceProximity {
         for [op, arg] in launch_plan() {
             match op {
                 OP_BEGIN => pk.begin(s, &mut w, x)?,
-                OP_PAIRS => pk.pairs(s, &mut w, x, &self.bvh, &self.triangles, &sides, self.thickness)?,
+                OP_PAIRS => pk.pairs(s, &mut w, x, &self.bvh.nodes, &self.triangles, &sides, self.thickness)?,
                 OP_UNITE => pk.unite(s, &mut w, &sides)?,
                 OP_PARTS => pk.parts(s, &mut w)?,
                 OP_LARGEST => pk.largest(s, &mut w)?,
