@@ -293,6 +293,34 @@ fn t2_takes_the_copy_and_says_why_where_the_maps_cannot_be_shared() {
     assert!(out.summary.device.contains("the shared hand-off is unavailable here"), "{}", out.summary.device);
 }
 
+/// Issue 45 item 5: a garment on the walking body runs to its end on t2,
+/// as on t1: the four-gore skirt (tests/common: WALKING_GORE_SKIRT), maps
+/// shared every step, stays stable for its 3,000 steps with every seam
+/// closed and strain within tau + 1% (H100, 2026-12-24: 0 of 128 pairs
+/// open, strain 0.106; the f64 reference's image method blows up on it at
+/// step 818, its own fault, docs/results/...-10-walking-gore-skirt/).
+#[test]
+fn t2_runs_a_skirt_on_the_walking_body_to_its_end_with_every_seam_closed() {
+    // Built first, so CI checks the scene loads (it has no CUDA).
+    let model = Model::build(&from_text(WALKING_GORE_SKIRT)).unwrap();
+    assert!(model.vertex_count() > 2000 && !model.body.is_static(), "{} vertices", model.vertex_count());
+    let Some(mut t) = t2(&model) else { return };
+    let out = clothbench::runner::run(&model, t.as_mut(), &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(model.sim.steps)).unwrap();
+    let s = &out.summary;
+    eprintln!(
+        "t2 walking gore skirt: {} steps, stable {}, {} of {} pairs open, strain {:.4}; {}",
+        s.steps,
+        s.stable,
+        s.seams_open,
+        s.seam_pairs,
+        s.final_strain,
+        t.device()
+    );
+    assert!(s.stable, "{:?}", s.blowup);
+    assert_eq!(s.seams_open, 0, "{} of {} pairs open", s.seams_open, s.seam_pairs);
+    assert!(s.final_strain <= model.sim.tau + 0.01, "strain {} at the end", s.final_strain);
+}
+
 #[test]
 fn every_t2_entry_reports_records_and_replays_under_its_own_name() {
     for spec in clothbench::registry::TECHNIQUES.iter().filter(|t| t.name == "t2" || t.ablation_of == Some("t2")) {

@@ -460,3 +460,41 @@ pub fn crossings_every_10(model: &Model, tech: &mut dyn Technique, s: State, ste
     });
     out
 }
+
+/// Garment-Pattern-Generator's four-gore skirt sewn round the walking
+/// MakeHuman body (issue 45 item 5, as a new user would write it; its
+/// runs: docs/results/nvidia-h100-80gb-hbm3/2026-12-24-10-walking-gore-skirt/),
+/// image collision; paths from the repository's root (`from_text`).
+pub const WALKING_GORE_SKIRT: &str = r#"description = "Garment-Pattern-Generator's four-gore skirt sewn round the walking MakeHuman body's hips (issue 45 item 5, as a new user would try it)"
+
+[simulation]
+dt = 0.0004
+steps = 3000
+integrator = "symplectic_euler"
+gravity_from = 0.3
+
+[collision]
+method = "image"
+friction_coefficient = 0.3
+offset = 0.003
+map_resolution = 256
+ray_length = 0.004
+
+[body]
+kind = "human"
+
+[body.motion]
+path = "walk.bvh"
+speed = 1.0
+
+[[garment]]
+garmentcode = "scenes/garmentcode/skirt_4_panels.json"
+offset = [0.0, 1.13, 0.02]
+stretch = 60.0
+bend = 0.3
+damping = 0.002
+density = 0.15
+edge_length = 0.02
+seam_stiffness = 10.0
+seam_tolerance = 0.004
+"#;
