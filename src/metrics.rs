@@ -233,6 +233,25 @@ pub struct BlowUp {
     pub hint: String,
 }
 
+impl BlowUp {
+    /// The culprit's body contact on the step that blew up, where it had
+    /// one: how far from where detection saw it the response's target lay
+    /// (a correction of centimetres in one step throws a vertex; an
+    /// image-space false hit between overlapping limbs is one such).
+    pub fn with_contact(mut self, contacts: &crate::collision::Contacts) -> Self {
+        let Some(Some(c)) = contacts.body.get(self.vertex) else { return self };
+        let Some(seen) = contacts.positions.get(self.vertex) else { return self };
+        self.reason.push_str(&format!(
+            " after a body contact whose target lay {:.3} m from where detection saw it (normal [{:.2}, {:.2}, {:.2}])",
+            (c.target - *seen).length(),
+            c.normal.x,
+            c.normal.y,
+            c.normal.z
+        ));
+        self
+    }
+}
+
 /// Checks a state for NaN/inf, runaway speed (kinetic energy) and runaway strain.
 pub fn check_blowup(model: &Model, s: &State) -> Option<BlowUp> {
     let mk = |vertex: usize, reason: String| {
@@ -257,4 +276,26 @@ pub fn check_blowup(model: &Model, s: &State) -> Option<BlowUp> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collision::Contacts;
+
+    /// Regression (the walking four-gore skirt, 2026-12-24): a blow-up after
+    /// an image-space correction of 8 cm named the vertex and its speed but
+    /// not the contact that threw it.
+    #[test]
+    fn a_blow_up_names_the_culprits_body_contact_and_how_far_it_moved_it() {
+        let b = || BlowUp { step: 818, time: 0.3272, vertex: 1, reason: "moves at 2.0e2 m/s".into(), dt: 4e-4, bound: 5e-4, hint: String::new() };
+        let mut contacts = Contacts { positions: vec![DVec3::ZERO, DVec3::new(0.1, 0.5, 0.2)], body: vec![None, None], ..Default::default() };
+        assert_eq!(b().with_contact(&contacts), b(), "no contact: unchanged");
+        contacts.body[1] = Some(Contact { normal: DVec3::new(0.0, 0.0, 1.0), target: DVec3::new(0.1, 0.5, 0.28), surface_velocity: DVec3::ZERO });
+        let named = b().with_contact(&contacts).to_string();
+        assert!(
+            named.contains("vertex 1 moves at 2.0e2 m/s after a body contact whose target lay 0.080 m from where detection saw it (normal [0.00, 0.00, 1.00])"),
+            "{named}"
+        );
+    }
 }

@@ -337,7 +337,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
 
         technique.download(model, &mut next, &mut contacts)?;
         if let Some(b) = metrics::check_blowup(model, &next) {
-            blowup = Some(b);
+            blowup = Some(b.with_contact(&contacts));
             break;
         }
         let (wall, interval_steps) = clock.close_interval();
