@@ -40,6 +40,18 @@ extern "C" {
         tiles_v: u32,
     );
     fn cb_tile_ops_take(out: *mut u32, capacity: u32) -> u32;
+    fn cb_jacobi_correction(
+        x: *const f32,
+        v: *const f32,
+        limit_links: *const LimitLink,
+        n: u32,
+        classes: u32,
+        i: u32,
+        tau: f32,
+        dt: f32,
+        lag: f32,
+        out: *mut f32,
+    );
 }
 
 /// Positions (m) and velocities (m/s) after one step of the CUDA tile
@@ -103,7 +115,7 @@ fn tile_step(model: &Model, s: &State, maps: Option<&DepthNormalMaps>, launches:
 fn launches(model: &Model, shape: TileShape) -> Vec<TileLaunch> {
     let side = shape.side(&grid(model).unwrap());
     let classes = model.step_plan(CollisionMethod::Image).limit_classes;
-    dispatches(shape, model.sim.velocity_passes).iter().map(|d| d.launch(side, classes.clone())).collect()
+    dispatches(shape, model.sim.velocity_passes, model.sim.velocity_modification).unwrap().iter().map(|d| d.launch(side, classes.clone())).collect()
 }
 
 /// The op codes the host build of `tile_dispatch` logged since the last call.
@@ -270,4 +282,145 @@ fn the_cuda_tile_step_takes_the_reference_step_on_the_sphere() {
     eprintln!("drop-sphere: {checked} vertex-steps, {edge} beyond rounding, {reported} reported; up to {:.2e} m, {:.2e} m/s", worst.0, worst.1);
     assert!(reported > 1000, "the cloth must lie on the sphere ({reported} vertex-steps reported)");
     assert!(edge as f64 <= 0.002 * checked as f64 && worst.0 < 1e-2, "{edge} of {checked} vertex-steps differ beyond rounding; up to {worst:?}");
+}
+
+/// (tile side, Jacobi passes a dispatch) for the Jacobi tests.
+const JACOBI_SHAPES: [(u32, u32); 4] = [(16, 16), (8, 1), (8, 3), (16, 4)];
+
+fn jacobi(mut loaded: clothbench::scene::LoadedScene) -> clothbench::scene::LoadedScene {
+    loaded.scene.simulation.velocity_modification = clothbench::scene::VelocityModification::Jacobi;
+    loaded
+}
+
+/// The step the per-launch CUDA kernels take in f32: the tile's head alone
+/// (forces, integration, collision), then the model's Jacobi passes one
+/// launch each, every vertex's `jacobi_correction` (kernels/cloth/cloth.cuh)
+/// from the pass's start, run on the CPU.
+fn launch_per_pass(model: &Model, s: &State, maps: Option<&DepthNormalMaps>) -> (Vec<DVec3>, Vec<DVec3>) {
+    let mut head = model.clone();
+    head.sim.velocity_passes = 0;
+    let (x, v, _) = tile_step(&head, s, maps, &launches(&head, TileShape::tiled("head", 16, 1).with_jacobi(1)));
+    let layout = ClothLayout::build(model).unwrap();
+    let (mut x4, mut v4) = (positions(&x, model), vec4s(&v));
+    let (tau, dt) = (model.sim.tau as f32, model.sim.dt as f32);
+    let lag = if model.sim.integrator == Integrator::ForwardEuler { 0.0 } else { dt };
+    for _ in 0..model.sim.velocity_passes {
+        let (mut xn, mut vn) = (x4.clone(), v4.clone());
+        for i in 0..x4.len() {
+            let mut dv = [0f32; 3];
+            // SAFETY: x4 and v4 hold n vec4s, the links LIMIT_COLOURS x n.
+            unsafe {
+                cb_jacobi_correction(
+                    x4.as_ptr() as *const f32,
+                    v4.as_ptr() as *const f32,
+                    layout.limit_links.as_ptr(),
+                    x4.len() as u32,
+                    model.limit_classes() as u32,
+                    i as u32,
+                    tau,
+                    dt,
+                    lag,
+                    dv.as_mut_ptr(),
+                )
+            };
+            for k in 0..3 {
+                vn[i][k] += dv[k];
+                xn[i][k] += dv[k] * lag;
+            }
+        }
+        (x4, v4) = (xn, vn);
+    }
+    let d3 = |a: &[[f32; 4]]| a.iter().map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).collect();
+    (d3(&x4), d3(&v4))
+}
+
+/// Jacobi passes (`velocity_modification = "jacobi"`) in the tile, a whole
+/// step with all its passes in one launch where the shape allows: one step
+/// from a shaken hang (tethers to pins), with 6 and 8 passes and with
+/// forward Euler, is the per-launch kernels' step within f32 rounding, with
+/// the plan's ops; Gauss-Seidel passes in its place, or half the halo, are
+/// not (the halo is the passes' worst-case reach, one cell each; an error
+/// at the region's edge travels that far only through springs past their
+/// limit at every pass, and on this cloth 3 cells short still pass). Against the f64 reference's Jacobi
+/// step, a vertex may differ beyond f32 rounding only where a spring's
+/// correction is zero in one precision and not in the other, changing how
+/// many its mean counts: a few percent of them.
+#[test]
+fn the_cuda_tile_step_takes_the_per_launch_jacobi_step_on_a_shaken_pinned_cloth() {
+    let mut forward = jacobi(load("hang"));
+    forward.scene.simulation.integrator = Integrator::ForwardEuler;
+    let mut eight = jacobi(load("hang"));
+    eight.scene.simulation.velocity_passes = 8;
+    let control = Control { body: None, body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    for (what, loaded) in [("hang", jacobi(load("hang"))), ("hang, 8 passes", eight), ("hang, forward Euler", forward)] {
+        let model = Model::build(&loaded).unwrap();
+        let plan = model.step_plan(CollisionMethod::Image);
+        let mut reference = CpuTechnique::new(&model, CollisionMethod::Image);
+        for speed in [2.0, 30.0] {
+            let s = shaken(&model, speed);
+            let expected = launch_per_pass(&model, &s, None);
+            let mut f64_step = s.clone();
+            step_from(&mut reference, &model, &s, &mut f64_step, &control, &mut Contacts::default()).unwrap();
+            for (tile, per) in JACOBI_SHAPES {
+                let shape = TileShape::tiled("test", tile, 1).with_jacobi(per);
+                tile_ops_done();
+                let (x, v, _) = tile_step(&model, &s, None, &launches(&model, shape));
+                assert_eq!(tile_ops_done(), plan.op_codes(), "{what}, {tile}x{per}: the tile kernel's ops against the plan {:?}", plan.ops);
+                let d = differences((&expected.0, &expected.1), (&x, &v), ROUNDING);
+                let r = differences((&f64_step.x, &f64_step.v), (&x, &v), ROUNDING);
+                eprintln!(
+                    "{what}, shaken {speed} m/s, tile {tile}, {per} Jacobi passes a dispatch: up to {:.2e} m, {:.2e} m/s from the per-launch step; {} vertices beyond rounding of the f64 step",
+                    d.0, d.1, r.2
+                );
+                assert_eq!(d.2, 0, "{what}, shaken {speed} m/s, tile {tile}x{per}: {d:?}");
+                assert!(r.2 * 20 <= model.vertex_count(), "{what}, shaken {speed} m/s, tile {tile}x{per}: {} vertices off the f64 step", r.2);
+            }
+        }
+        let s = shaken(&model, 30.0);
+        let expected = launch_per_pass(&model, &s, None);
+        let wrong = |launches: Vec<TileLaunch>| {
+            let (x, v, _) = tile_step(&model, &s, None, &launches);
+            differences((&expected.0, &expected.1), (&x, &v), ROUNDING).2
+        };
+        let whole = launches(&model, TileShape::tiled("test", 8, 1).with_jacobi(16));
+        let gauss_seidel = wrong(whole.iter().map(|l| TileLaunch { jacobi: 0, ..*l }).collect());
+        let short = wrong(whole.iter().map(|l| TileLaunch { halo: l.halo / 2, ..*l }).collect());
+        eprintln!("{what}: Gauss-Seidel passes instead: {gauss_seidel} vertices off; half the halo: {short}");
+        assert!(gauss_seidel > 0 && short > 0, "{what}: the test could not see the wrong method ({gauss_seidel}) or a short halo ({short})");
+    }
+}
+
+/// drop-sphere with softened springs and Jacobi passes, at steps where the
+/// cloth lies on the sphere: the whole step in one tile launch is the
+/// per-launch kernels' step within f32 rounding.
+#[test]
+fn the_cuda_tile_step_takes_the_per_launch_jacobi_step_on_the_sphere() {
+    let model = Model::build(&jacobi(soft_drop_sphere())).unwrap();
+    let body = model.body.at(0.0);
+    let maps = Arc::new(DepthNormalMaps::render(&body.mesh, camera_box(&body, model.collision.offset), model.view_axis, model.collision.map_resolution));
+    let control = Control { body: Some(body.into()), body_moved: false, body_velocity: None, record_rays: false, readback: true };
+    let mut reference = CpuTechnique::new(&model, CollisionMethod::Image);
+    reference.use_maps(maps.clone());
+    let shape = TileShape::tiled("test", 16, 1).with_jacobi(16);
+    assert_eq!(launches(&model, shape).len(), 1, "the whole step in one launch");
+    let mut s = model.initial_state();
+    let (mut checked, mut off, mut reported) = (0usize, 0usize, 0usize);
+    let mut worst = 0.0f64;
+    for step in 0..500 {
+        let mut next = s.clone();
+        step_from(&mut reference, &model, &s, &mut next, &control, &mut Contacts::default()).unwrap();
+        if step >= 300 && step % 20 == 0 {
+            let (x, v, flags) = tile_step(&model, &s, Some(&maps), &launches(&model, shape));
+            let expected = launch_per_pass(&model, &s, Some(&maps));
+            let d = differences((&expected.0, &expected.1), (&x, &v), ROUNDING);
+            checked += model.vertex_count();
+            off += d.2;
+            worst = worst.max(d.0);
+            reported += flags.iter().filter(|f| **f == 1).count();
+        }
+        s = next;
+    }
+    eprintln!("drop-sphere, Jacobi: {checked} vertex-steps, {off} beyond rounding of the per-launch step, {reported} reported; up to {worst:.2e} m");
+    assert!(reported > 100, "the cloth must lie on the sphere ({reported} vertex-steps reported)");
+    assert_eq!(off, 0, "{off} of {checked} vertex-steps differ beyond rounding; up to {worst:.2e} m");
 }

@@ -166,7 +166,7 @@ fn the_wgsl_tile_step_performs_the_plan_on_every_shipped_scene_it_takes() {
         for (tile, per) in [(16, 1), (8, 1), (8, 2), (16, 4), (0, 1000)] {
             let shape = TileShape::tiled("test", tile, per);
             let mut ops = Vec::new();
-            for d in dispatches(shape, model.sim.velocity_passes) {
+            for d in dispatches(shape, model.sim.velocity_passes, model.sim.velocity_modification).unwrap() {
                 ops.extend(clothbench::wgpu_image::tile::shader_ops(d, plan.limit_classes.clone(), with_maps).unwrap());
             }
             assert_eq!(ops, plan.op_codes(), "{name}, {tile}x{tile} tiles, {per} passes a dispatch: the WGSL tile step's ops against the plan {:?}", plan.ops);

@@ -354,6 +354,22 @@ struct LimitLink {
     float rest;  // m
 };
 
+// A Jacobi pass's corrections of one vertex, gathered: the mean of the
+// nonzero ones (their sum would overshoot where several springs pull one
+// vertex the same way).
+struct JacobiSum {
+    Vec3 sum;
+    unsigned count;
+};
+CB_HD JacobiSum jacobi_sum() { return JacobiSum{v3(0.f, 0.f, 0.f), 0u}; }
+CB_HD void jacobi_add(JacobiSum* s, Vec3 dv) {
+    if (dv.x != 0.f || dv.y != 0.f || dv.z != 0.f) {
+        s->sum = s->sum + dv;
+        ++s->count;
+    }
+}
+CB_HD Vec3 jacobi_mean(JacobiSum s) { return s.count == 0u ? s.sum : s.sum * (1.f / (float)s.count); }
+
 // velocity_modification_jacobi of src/backends/cpu/mod.rs: vertex i's correction in
 // one Jacobi pass, every spring read at the pass's start: the mean of the
 // nonzero corrections of its limited springs (one a colour class of
@@ -364,20 +380,15 @@ CB_HD Vec3 jacobi_correction(const Vec4* x, const Vec4* v, const LimitLink* limi
     Vec4 xi = x[i];
     Vec3 vi = xyz(v[i]);
     Vec3 si = xyz(xi) - vi * lag;
-    Vec3 sum = v3(0.f, 0.f, 0.f);
-    unsigned count = 0u;
+    JacobiSum sum = jacobi_sum();
     for (unsigned c = 0u; c < classes; ++c) {
         LimitLink l = limit_links[c * n + i];
         Vec4 xj = x[l.other];
         Vec3 vj = xyz(v[l.other]);
         Vec3 sj = xyz(xj) - vj * lag;
-        Vec3 dv = c == 0u ? tether_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, tau, dt) : velocity_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, tau, dt);
-        if (dv.x != 0.f || dv.y != 0.f || dv.z != 0.f) {
-            sum = sum + dv;
-            ++count;
-        }
+        jacobi_add(&sum, c == 0u ? tether_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, tau, dt) : velocity_modification(si, sj, vi, vj, xi.w, xj.w, l.rest, tau, dt));
     }
-    return count == 0u ? sum : sum * (1.f / (float)count);
+    return jacobi_mean(sum);
 }
 
 // The camera box and size of the maps (their texels are separate arguments).

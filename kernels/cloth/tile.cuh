@@ -43,6 +43,7 @@ struct TileDispatch {
     unsigned head;  // forces to collision first
     unsigned passes;
     unsigned first_class, end_class;  // a pass's classes (StepPlan::limit_classes)
+    unsigned jacobi;  // 1: Jacobi passes (simulation.velocity_modification = "jacobi")
 };
 
 // A block's region: side x side cells, row-major, from grid (ou, ov); x
@@ -188,6 +189,53 @@ CB_HD void tile_modify(const StepParams& P, TileRegion& r, int c, unsigned colou
     r.x[o] = with_w(xyz(xj) + dvj * lag, xj.w);
 }
 
+// Cell c's spring of colour class `colour` (1..=8), whichever end it is:
+// the offset to the other end and the rest length (its first end's offset
+// as tile_class_spring gives it, negated at the second end); false where
+// the class limits no spring at c.
+CB_HD bool tile_class_partner(const TileGrid& g, unsigned colour, int u, int v, int* du, int* dv, float* rest) {
+    if (tile_class_spring(g, colour, u, v, du, dv, rest)) return true;
+    int fu = u - *du, fv = v - *dv, ou, ov;
+    if (!tile_class_spring(g, colour, fu, fv, &ou, &ov, rest)) return false;
+    *du = -*du;
+    *dv = -*dv;
+    return true;
+}
+
+// Cell c's correction in one Jacobi pass, every spring read at the pass's
+// start: jacobi_correction of cloth.cuh over the implicit grid's springs
+// (class 0 the cell's tether, its pin read from device memory: a pin never
+// moves), in the same class order.
+CB_HD Vec3 tile_jacobi_correction(const StepParams& P, const TileRegion& r, int c, unsigned first_class, unsigned end_class, const LimitLink* limit_links,
+                                  const Vec4* x_in, const Vec4* v_in) {
+    float lag = P.forward_euler ? 0.f : P.dt;
+    int u = tile_u(r, c), v = tile_v(r, c);
+    Vec4 xi = r.x[c];
+    Vec3 vi = xyz(r.v[c]);
+    Vec3 si = xyz(xi) - vi * lag;
+    JacobiSum sum = jacobi_sum();
+    for (unsigned colour = first_class; colour < end_class; ++colour) {
+        if (colour == 0u) {
+            unsigned i = tile_vertex(r.g, u, v);
+            LimitLink l = limit_links[i];
+            if (l.other == i) continue;
+            Vec4 xj = x_in[l.other];
+            Vec3 vj = xyz(v_in[l.other]);
+            jacobi_add(&sum, tether_modification(si, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt));
+            continue;
+        }
+        int du, dv;
+        float rest;
+        if (!tile_class_partner(r.g, colour, u, v, &du, &dv, &rest)) continue;
+        int o = tile_cell(r, u + du, v + dv);
+        if (o < 0) continue;
+        Vec4 xj = r.x[o];
+        Vec3 vj = xyz(r.v[o]);
+        jacobi_add(&sum, velocity_modification(si, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, rest, P.tau, P.dt));
+    }
+    return jacobi_mean(sum);
+}
+
 // One dispatch on a block's region: `each(f)` calls f(cell, slot) for every
 // cell and returns when all are done (slot: where the cell's scratch lives).
 template <class Each>
@@ -209,6 +257,20 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
         });
     }
     for (unsigned pass = 0; pass < D.passes; ++pass) {
+        if (D.jacobi) {
+            // Every correction from the pass's start, then every move.
+            TILE_OP(OP_LIMIT_JACOBI);
+            each([&](int c, int s) {
+                if (r.x[c].w >= 0.f) scratch[s] = tile_jacobi_correction(P, r, c, D.first_class, D.end_class, limit_links, x_in, v_in);
+            });
+            float lag = P.forward_euler ? 0.f : P.dt;
+            each([&](int c, int s) {
+                if (r.x[c].w < 0.f) return;
+                r.v[c] = with_w(xyz(r.v[c]) + scratch[s], 0.f);
+                r.x[c] = with_w(xyz(r.x[c]) + scratch[s] * lag, r.x[c].w);
+            });
+            continue;
+        }
         for (unsigned colour = D.first_class; colour < D.end_class; ++colour) {
             TILE_OP(OP_LIMIT_CLASS | colour << 8u);
             each([&](int c, int) { tile_modify(P, r, c, colour, limit_links, x_in, v_in); });

@@ -162,7 +162,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     ),
     image_ablation(
         "t2-tile",
-        "t2-copy with quiet steps of a plain grid piece tile-resident: 16x16 tiles, up to 4 velocity-modification passes a launch (shared memory)",
+        "t2-copy with quiet steps of a plain grid piece tile-resident: 16x16 tiles, up to 4 Gauss-Seidel or 16 Jacobi velocity-modification passes a launch (shared memory)",
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T2_TILE_16X4))),
@@ -173,7 +173,7 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
     ),
     image_ablation(
         "t2-tile-1",
-        "t2-tile with one velocity-modification pass a launch (t1-tile's shape)",
+        "t2-tile with one velocity-modification pass a launch, either method (t1-tile's shape)",
         "t2",
         DeviceNeeds::Wgpu,
         Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T2_TILE_16X1))),
@@ -231,8 +231,8 @@ const TILE_8: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::Tile
 const T1_BLOCK: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::whole("t1-block", 64);
 const TILE_8X2: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::tiled("t1-tile-8x2", 8, 2);
 
-const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4);
-const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1);
+const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4).with_jacobi(16);
+const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1).with_jacobi(1);
 
 /// The tile- and block-resident steps run plain grid pieces only: on a
 /// pattern piece they are unavailable (a bench's skipped row), not a silent fallback.

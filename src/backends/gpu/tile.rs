@@ -11,7 +11,13 @@
 //! (measured by [`halo`], which propagates exactly that dependency). A whole
 //! step with 4 passes would need a 26-cell halo around every tile (68×68
 //! cells, 145 KiB, for a 16×16 tile), beyond workgroup memory; hence
-//! [`TileShape::passes_per_dispatch`].
+//! [`TileShape::passes_per_dispatch`]. A Jacobi pass (`simulation.
+//! velocity_modification = "jacobi"`) reads every spring from the pass's
+//! start, so it reaches one cell: a whole step with 16 passes needs an
+//! 18-cell halo (52×52 cells, 85 KiB, for a 16×16 tile), and one dispatch
+//! (CUDA) runs it; hence [`TileShape::jacobi_passes_per_dispatch`].
+
+use crate::scene::VelocityModification;
 
 use crate::model::{Model, SpringKind};
 
@@ -29,9 +35,12 @@ pub struct TileShape {
     /// Tile side, vertices (even: the colour classes go by index parity);
     /// 0: the whole piece in one tile, halo 0 (small cloths).
     pub tile: u32,
-    /// Velocity-modification passes per dispatch (at least 1); the first
-    /// dispatch also runs forces, integration and collision.
+    /// Gauss–Seidel velocity-modification passes per dispatch (at least 1);
+    /// the first dispatch also runs forces, integration and collision.
     pub passes_per_dispatch: u32,
+    /// Jacobi passes per dispatch (at least 1; 0: the shape runs none and
+    /// refuses a Jacobi scene).
+    pub jacobi_passes_per_dispatch: u32,
     /// Whole steps per dispatch, the state in workgroup memory between
     /// them (only for the whole piece in one tile; 1 otherwise).
     pub batch: u32,
@@ -40,12 +49,17 @@ pub struct TileShape {
 impl TileShape {
     /// A tiled shape: `tile` sides, `passes_per_dispatch` passes a dispatch.
     pub const fn tiled(name: &'static str, tile: u32, passes_per_dispatch: u32) -> Self {
-        Self { name, tile, passes_per_dispatch, batch: 1 }
+        Self { name, tile, passes_per_dispatch, jacobi_passes_per_dispatch: 0, batch: 1 }
+    }
+
+    /// This shape running `passes` Jacobi passes a dispatch.
+    pub const fn with_jacobi(self, passes: u32) -> Self {
+        Self { jacobi_passes_per_dispatch: passes, ..self }
     }
 
     /// The whole piece in one workgroup, `batch` steps a dispatch.
     pub const fn whole(name: &'static str, batch: u32) -> Self {
-        Self { name, tile: 0, passes_per_dispatch: u32::MAX, batch }
+        Self { name, tile: 0, passes_per_dispatch: u32::MAX, jacobi_passes_per_dispatch: 0, batch }
     }
 
     /// The tile side on `grid`, vertices: the piece's longer side (rounded
@@ -97,9 +111,11 @@ fn partner(class: usize, u: i32, v: i32) -> (i32, i32) {
 /// The halo a dispatch needs around a `tile`-sided tile at an even origin:
 /// the smallest width for which every tile cell's result depends only on
 /// cells inside the region, propagating the dependency exactly: the forces
-/// need every neighbour within 2 cells, each colour class of each pass the
-/// cell and its partner.
-pub fn halo(tile: u32, head: bool, passes: u32) -> u32 {
+/// need every neighbour within 2 cells, each colour class of each
+/// Gauss–Seidel pass the cell and its partner (from what the classes before
+/// left), each Jacobi pass the cell and its partners in every class (from
+/// the pass's start).
+pub fn halo(tile: u32, head: bool, passes: u32, method: VelocityModification) -> u32 {
     let reach = if head { 2 } else { 0 };
     (0..64u32)
         .find(|&h| {
@@ -109,8 +125,15 @@ pub fn halo(tile: u32, head: bool, passes: u32) -> u32 {
             let mut valid: std::collections::HashSet<(i32, i32)> =
                 (lo..lo + side).flat_map(|a| (lo..lo + side).map(move |b| (a, b))).filter(|&(a, b)| inside(a, b, reach)).collect();
             for _ in 0..passes {
-                for class in 1..=8 {
-                    valid = valid.iter().copied().filter(|&(a, b)| valid.contains(&partner(class, a, b))).collect();
+                match method {
+                    VelocityModification::GaussSeidel => {
+                        for class in 1..=8 {
+                            valid = valid.iter().copied().filter(|&(a, b)| valid.contains(&partner(class, a, b))).collect();
+                        }
+                    }
+                    VelocityModification::Jacobi => {
+                        valid = valid.iter().copied().filter(|&(a, b)| (1..=8).all(|class| valid.contains(&partner(class, a, b)))).collect();
+                    }
                 }
             }
             (0..tile as i32).all(|a| (0..tile as i32).all(|b| valid.contains(&(a, b))))
@@ -132,9 +155,6 @@ pub fn grid(model: &Model) -> Result<TileGrid, String> {
     }
     if model.sim.sewing_damping > 0.0 {
         return Err("simulation.sewing_damping (the tile kernels take one damping per vertex)".into());
-    }
-    if model.sim.velocity_modification != crate::scene::VelocityModification::GaussSeidel {
-        return Err("simulation.velocity_modification = \"jacobi\" (the tile kernels sweep colour classes)".into());
     }
     let uniform = |values: &[f64], what: &str| -> Result<f32, String> {
         let first = values.first().copied().unwrap_or(0.0) as f32;
@@ -178,6 +198,7 @@ pub struct TileDispatch {
     pub head: bool,
     pub passes: u32,
     pub halo: u32,
+    pub method: VelocityModification,
 }
 
 /// A dispatch as kernels/cloth/tile.cuh's `TileDispatch` takes it.
@@ -192,6 +213,8 @@ pub struct TileLaunch {
     /// end_class) (StepPlan::limit_classes).
     pub first_class: u32,
     pub end_class: u32,
+    /// 1: the passes are Jacobi passes.
+    pub jacobi: u32,
 }
 
 impl TileDispatch {
@@ -204,26 +227,34 @@ impl TileDispatch {
             passes: self.passes,
             first_class: classes.start,
             end_class: classes.end,
+            jacobi: (self.method == VelocityModification::Jacobi) as u32,
         }
     }
 }
 
-/// The dispatches of one step with `passes` velocity-modification passes.
-pub fn dispatches(shape: TileShape, passes: u32) -> Vec<TileDispatch> {
+/// The dispatches of one step with `passes` velocity-modification passes
+/// of `method`, or why the shape runs none of that method.
+pub fn dispatches(shape: TileShape, passes: u32, method: VelocityModification) -> Result<Vec<TileDispatch>, String> {
+    let per = match method {
+        VelocityModification::GaussSeidel => shape.passes_per_dispatch.max(1),
+        VelocityModification::Jacobi if shape.jacobi_passes_per_dispatch == 0 => {
+            return Err(format!("simulation.velocity_modification = \"jacobi\" (`{}` sweeps colour classes)", shape.name));
+        }
+        VelocityModification::Jacobi => shape.jacobi_passes_per_dispatch,
+    };
     if shape.tile == 0 {
         // The whole piece: nothing outside it to reach.
-        return vec![TileDispatch { head: true, passes, halo: 0 }];
+        return Ok(vec![TileDispatch { head: true, passes, halo: 0, method }]);
     }
-    let per = shape.passes_per_dispatch.max(1);
     let head_passes = passes.min(per);
-    let mut out = vec![TileDispatch { head: true, passes: head_passes, halo: halo(shape.tile, true, head_passes) }];
+    let mut out = vec![TileDispatch { head: true, passes: head_passes, halo: halo(shape.tile, true, head_passes, method), method }];
     let mut left = passes - head_passes;
     while left > 0 {
         let p = left.min(per);
-        out.push(TileDispatch { head: false, passes: p, halo: halo(shape.tile, false, p) });
+        out.push(TileDispatch { head: false, passes: p, halo: halo(shape.tile, false, p, method), method });
         left -= p;
     }
-    out
+    Ok(out)
 }
 
 /// Workgroup (shared) memory a dispatch's region takes around tiles of
@@ -236,18 +267,21 @@ pub fn region_bytes(side: u32, d: TileDispatch) -> u32 {
 /// Bytes a tile-resident step moves per vertex to and from device memory:
 /// x and v read and written once per dispatch (the halo's reads counted as
 /// cache hits; once per batch for the whole piece), the maps' texels and the
-/// reported flag, a tether link and its pin per pass where the cloth has pins.
-pub fn bytes_per_vertex_step(model: &Model, shape: TileShape) -> f64 {
+/// reported flag, a tether link and its pin per pass where the cloth has pins;
+/// None where the shape runs none of the model's passes.
+pub fn bytes_per_vertex_step(model: &Model, shape: TileShape) -> Option<f64> {
     let passes = model.sim.velocity_passes;
-    let dispatches = dispatches(shape, passes).len() as f64 / shape.batch.max(1) as f64;
+    let dispatches = dispatches(shape, passes, model.sim.velocity_modification).ok()?.len() as f64 / shape.batch.max(1) as f64;
     let maps = if model.body.is_present() { 3.0 * 4.0 + 4.0 } else { 0.0 };
     let tethers = if model.limit_colour_offsets[1] > 0 { passes as f64 * 8.0 } else { 0.0 };
-    dispatches * 64.0 + maps + tethers
+    Some(dispatches * 64.0 + maps + tethers)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    const GS: VelocityModification = VelocityModification::GaussSeidel;
+    const JACOBI: VelocityModification = VelocityModification::Jacobi;
 
     /// The halo is the dependency's reach: 2 for the forces, 6 per pass, for
     /// any even tile; one cell less leaves a tile cell depending on the outside.
@@ -255,10 +289,37 @@ mod tests {
     fn the_halo_covers_forces_and_six_cells_per_velocity_modification_pass() {
         for tile in [8, 16] {
             for passes in 0..4 {
-                assert_eq!(halo(tile, true, passes), 2 + 6 * passes, "tile {tile}, {passes} passes");
-                assert_eq!(halo(tile, false, passes), 6 * passes, "tile {tile}, {passes} passes");
+                assert_eq!(halo(tile, true, passes, GS), 2 + 6 * passes, "tile {tile}, {passes} passes");
+                assert_eq!(halo(tile, false, passes, GS), 6 * passes, "tile {tile}, {passes} passes");
             }
         }
+    }
+
+    /// A Jacobi pass reads its partners from the pass's start: it reaches one
+    /// cell, so 16 passes and the forces fit an 18-cell halo.
+    #[test]
+    fn the_halo_covers_forces_and_one_cell_per_jacobi_pass() {
+        for tile in [8, 16] {
+            for passes in [0, 1, 4, 16] {
+                assert_eq!(halo(tile, true, passes, JACOBI), 2 + passes, "tile {tile}, {passes} passes");
+                assert_eq!(halo(tile, false, passes, JACOBI), passes, "tile {tile}, {passes} passes");
+            }
+        }
+    }
+
+    /// All of a step's Jacobi passes go in the shape's dispatches of
+    /// `jacobi_passes_per_dispatch`; a shape without Jacobi passes says so.
+    #[test]
+    fn a_shape_runs_jacobi_passes_only_where_it_declares_them() {
+        let gs_only = TileShape::tiled("gs", 16, 4);
+        assert!(dispatches(gs_only, 8, JACOBI).unwrap_err().contains("`gs` sweeps colour classes"));
+        assert!(dispatches(TileShape::whole("w", 64), 8, JACOBI).is_err());
+        let d = dispatches(gs_only.with_jacobi(16), 8, JACOBI).unwrap();
+        assert_eq!(d, [TileDispatch { head: true, passes: 8, halo: 10, method: JACOBI }]);
+        let d = dispatches(gs_only.with_jacobi(16), 20, JACOBI).unwrap();
+        assert_eq!(d.iter().map(|d| (d.head, d.passes, d.halo)).collect::<Vec<_>>(), [(true, 16, 18), (false, 4, 4)]);
+        assert_eq!(d[0].launch(16, 0..9).jacobi, 1);
+        assert_eq!(dispatches(gs_only.with_jacobi(16), 4, GS).unwrap()[0].launch(16, 0..9).jacobi, 0);
     }
 
     /// The halo's model of the colour classes is the model's own: every
@@ -285,12 +346,12 @@ mod tests {
     #[test]
     fn a_step_is_cut_into_dispatches_of_at_most_the_shape_s_passes() {
         let shape = TileShape::tiled("t", 16, 2);
-        let d = dispatches(shape, 5);
+        let d = dispatches(shape, 5, GS).unwrap();
         assert_eq!(d.iter().map(|d| (d.head, d.passes)).collect::<Vec<_>>(), [(true, 2), (false, 2), (false, 1)]);
-        assert_eq!(dispatches(shape, 0).iter().map(|d| (d.head, d.passes, d.halo)).collect::<Vec<_>>(), [(true, 0, 2)]);
+        assert_eq!(dispatches(shape, 0, GS).unwrap().iter().map(|d| (d.head, d.passes, d.halo)).collect::<Vec<_>>(), [(true, 0, 2)]);
         assert_eq!(region_bytes(16, d[0]), (16 + 2 * 14) * (16 + 2 * 14) * 32);
         let whole = TileShape::whole("w", 64);
-        assert_eq!(dispatches(whole, 6), [TileDispatch { head: true, passes: 6, halo: 0 }]);
+        assert_eq!(dispatches(whole, 6, GS).unwrap(), [TileDispatch { head: true, passes: 6, halo: 0, method: GS }]);
         let grid = TileGrid { dims: [31, 24, 0, 0], rest: [0.0; 4], k: [0.0; 4], material: [0.0; 4] };
         assert_eq!((whole.side(&grid), shape.side(&grid)), (32, 16));
     }

@@ -33,6 +33,13 @@ impl WgpuTechnique {
                 return Ok(self);
             }
         };
+        let planned = match crate::gpu::tile::dispatches(shape, self.passes, model.sim.velocity_modification) {
+            Ok(d) => d,
+            Err(reason) => {
+                self.tile = Err(reason);
+                return Ok(self);
+            }
+        };
         let unavailable = |reason: String| TechniqueError::Unavailable { technique: shape.name.into(), reason };
         let side = shape.side(&grid);
         if !side.is_multiple_of(2) || side == 0 {
@@ -64,7 +71,7 @@ impl WgpuTechnique {
                 cache: None,
             })
         };
-        for d in crate::gpu::tile::dispatches(shape, self.passes) {
+        for d in planned {
             let bytes = region_bytes(side, d);
             if bytes > limits.max_compute_workgroup_storage_size {
                 return Err(unavailable(format!(
@@ -203,14 +210,14 @@ fn shader_ops_of(wgsl: &str, d: TileDispatch, classes: std::ops::Range<u32>, wit
 mod tests {
     use super::*;
 
-    const HEAD: TileDispatch = TileDispatch { head: true, passes: 2, halo: 14 };
+    const HEAD: TileDispatch = TileDispatch { head: true, passes: 2, halo: 14, method: crate::scene::VelocityModification::GaussSeidel };
 
     #[test]
     fn the_shaders_marks_read_as_its_op_order() {
         let ops = shader_ops(HEAD, 1..3, true).unwrap();
         assert_eq!(ops, [0, 2, 4, 5 | 1 << 8, 5 | 2 << 8, 5 | 1 << 8, 5 | 2 << 8]);
         assert_eq!(shader_ops(HEAD, 1..3, false).unwrap(), [0, 2, 5 | 1 << 8, 5 | 2 << 8, 5 | 1 << 8, 5 | 2 << 8]);
-        assert_eq!(shader_ops(TileDispatch { head: false, passes: 1, halo: 6 }, 1..2, true).unwrap(), [5 | 1 << 8]);
+        assert_eq!(shader_ops(TileDispatch { head: false, passes: 1, halo: 6, ..HEAD }, 1..2, true).unwrap(), [5 | 1 << 8]);
     }
 
     #[test]

@@ -14,8 +14,10 @@ use crate::model::Model;
 pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
     let has_seams = !model.seams.is_empty();
     let fusion = match fusion {
-        Fusion::Tile(shape) if super::tile::grid(model).is_ok() => return super::tile::bytes_per_vertex_step(model, shape),
-        Fusion::Tile(_) => Fusion::IntegrateCollide,
+        Fusion::Tile(shape) => match super::tile::grid(model).ok().and(super::tile::bytes_per_vertex_step(model, shape)) {
+            Some(bytes) => return bytes,
+            None => Fusion::IntegrateCollide,
+        },
         f => f,
     };
     let fusion = if has_seams { Fusion::None } else { fusion };

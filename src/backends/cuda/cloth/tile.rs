@@ -32,9 +32,16 @@ impl<C: DeviceCollision> CudaCloth<C> {
                 return Ok(self);
             }
         };
+        let planned = match tile::dispatches(shape, self.passes, model.sim.velocity_modification) {
+            Ok(d) => d,
+            Err(reason) => {
+                self.tile = Some(Err(reason));
+                return Ok(self);
+            }
+        };
         let tile_side = shape.side(&grid);
         let mut launches = Vec::new();
-        for d in tile::dispatches(shape, self.passes) {
+        for d in planned {
             let bytes = tile::region_bytes(tile_side, d);
             let side = tile_side + 2 * d.halo;
             if bytes > self.kernels.tile_shared_bytes || side * side > crate::cuda::TILE_MAX_CELLS {
