@@ -117,6 +117,23 @@ part_jacobi() {
   done
 }
 
+# Issue 45 item 1: Jacobi passes inside t2-tile's one launch a step, against
+# the per-pass launches and the paper's Gauss-Seidel passes, drop-sphere
+# (TILEJ_SIZES, TILEJ_GS_PASSES, TILEJ_JACOBI_PASSES="8 16"); then the
+# tile tests (the Jacobi ones among them) on the card.
+part_tilejacobi() {
+  sed 's/^\[simulation\]$/[simulation]\nvelocity_modification = "jacobi"/' scenes/drop-sphere.toml > scenes/.drop-sphere-jacobi.toml
+  grep -q '^velocity_modification = "jacobi"' scenes/.drop-sphere-jacobi.toml || echo "no [simulation] line to add jacobi under" | tee -a "$log"
+  for p in ${TILEJ_GS_PASSES:-4} 0; do
+    step "bench drop-sphere, gauss-seidel, $p passes"
+    timeout ${TILEJ_TIMEOUT:-150} $B bench --scene drop-sphere --techniques ${TILEJ_TECHNIQUES:-t2,t2-tile,t2-block} --sizes ${TILEJ_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tilej-gs$p 2>&1 | quiet
+  done
+  for p in ${TILEJ_JACOBI_PASSES:-8 16}; do
+    step "bench drop-sphere, jacobi, $p passes"
+    timeout ${TILEJ_TIMEOUT:-150} $B bench --scene scenes/.drop-sphere-jacobi.toml --techniques ${TILEJ_TECHNIQUES:-t2,t2-tile,t2-block} --sizes ${TILEJ_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tilej-jacobi$p 2>&1 | quiet
+  done
+}
+
 # t3 on the scenes it exists for: cloth-cloth on self-fold, occlusion.
 part_t3runs() {
   step "t3 run self-fold and occlusion"
@@ -400,7 +417,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving proximity cards multigpu sweep t2 jacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving proximity cards multigpu sweep t2 jacobi tilejacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

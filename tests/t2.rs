@@ -363,8 +363,9 @@ fn cuda_steps_launch_the_plan_on_every_shipped_scene() {
 
 /// Jacobi velocity modification (issue 45) in the CUDA kernels: on hang (no
 /// body, tethers) with its springs softened so the passes act, t2's
-/// per-stage kernels and t2-block's one launch a batch follow the cpu
-/// reference's Jacobi passes to f32 rounding over 300 steps.
+/// per-stage kernels, t2-block's one launch a batch and t2-tile's one
+/// launch a step (every pass inside the tile) follow the cpu reference's
+/// Jacobi passes to f32 rounding over 300 steps.
 #[test]
 fn t2_runs_jacobi_passes_as_the_cpu_reference_does() {
     if !available() {
@@ -384,8 +385,9 @@ fn t2_runs_jacobi_passes_as_the_cpu_reference_does() {
     };
     let (reference, _) = run("cpu");
     let moved = reference.x.iter().zip(&model.rest_positions).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
-    for name in ["t2", "t2-block"] {
+    for name in ["t2", "t2-block", "t2-tile"] {
         let (s, device) = run(name);
+        assert!(name != "t2-tile" || device.contains("tile-resident: "), "{name}: {device}");
         let worst = s.x.iter().zip(&reference.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
         eprintln!("{name} (jacobi) vs cpu on soft hang after 300 steps: worst {worst:.3e} m (the cloth moved up to {moved:.3} m); {device}");
         assert!(worst < 1e-4, "{name}: {worst:e} m from the reference");
