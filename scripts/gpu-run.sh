@@ -122,6 +122,8 @@ part_jacobi() {
 # (TILEJ_SIZES, TILEJ_GS_PASSES, TILEJ_JACOBI_PASSES="8 16"); then the
 # tile tests (the Jacobi ones among them) on the card.
 part_tilejacobi() {
+  step "t2's Jacobi test (t2, t2-block, t2-tile against the reference)"
+  run_test_binary t2 ${T2_TIMEOUT:-120} jacobi; test_counts t2 | tee -a "$log"
   sed 's/^\[simulation\]$/[simulation]\nvelocity_modification = "jacobi"/' scenes/drop-sphere.toml > scenes/.drop-sphere-jacobi.toml
   grep -q '^velocity_modification = "jacobi"' scenes/.drop-sphere-jacobi.toml || echo "no [simulation] line to add jacobi under" | tee -a "$log"
   for p in ${TILEJ_GS_PASSES:-4} 0; do
