@@ -114,8 +114,9 @@ void cb_tile_dispatch(const StepParams* P, const MapParams* M, const float* fron
             TileRegion r = tile_region(*G, *D, (int)a, (int)b, x.data(), v.data());
             tile_op_logging = a == 0 && b == 0;
             tile_dispatch(*P, has_maps ? &maps : nullptr, r, *D, (const Vec4*)x_in, (const Vec4*)v_in, (Vec4*)x_out, (Vec4*)v_out, reported, limit_links,
-                          scratch.data(), [&](auto stage) {
-                              for (int c = 0; c < cells; ++c) stage(c, c);
+                          scratch.data(), [&](int inset, auto stage) {
+                              for (int b = inset; b < side - inset; ++b)
+                                  for (int a = inset; a < side - inset; ++a) stage(b * side + a, b * side + a);
                           });
         }
     }

@@ -128,11 +128,11 @@ part_tilejacobi() {
   grep -q '^velocity_modification = "jacobi"' scenes/.drop-sphere-jacobi.toml || echo "no [simulation] line to add jacobi under" | tee -a "$log"
   for p in ${TILEJ_GS_PASSES:-4} 0; do
     step "bench drop-sphere, gauss-seidel, $p passes"
-    timeout ${TILEJ_TIMEOUT:-150} $B bench --scene drop-sphere --techniques ${TILEJ_TECHNIQUES:-t2,t2-tile,t2-block} --sizes ${TILEJ_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tilej-gs$p 2>&1 | quiet
+    timeout ${TILEJ_TIMEOUT:-150} $B bench --scene drop-sphere --techniques ${TILEJ_TECHNIQUES:-t2,t2-tile,t2-tile-32,t2-block} --sizes ${TILEJ_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tilej-gs$p 2>&1 | quiet
   done
   for p in ${TILEJ_JACOBI_PASSES:-8 16}; do
     step "bench drop-sphere, jacobi, $p passes"
-    timeout ${TILEJ_TIMEOUT:-150} $B bench --scene scenes/.drop-sphere-jacobi.toml --techniques ${TILEJ_TECHNIQUES:-t2,t2-tile,t2-block} --sizes ${TILEJ_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tilej-jacobi$p 2>&1 | quiet
+    timeout ${TILEJ_TIMEOUT:-150} $B bench --scene scenes/.drop-sphere-jacobi.toml --techniques ${TILEJ_TECHNIQUES:-t2,t2-tile,t2-tile-32,t2-block} --sizes ${TILEJ_SIZES:-64,256,1024} --iters 50 --warmup 20 --error-max-side 128 --velocity-passes $p --out results/tilej-jacobi$p 2>&1 | quiet
   done
 }
 

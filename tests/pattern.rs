@@ -388,7 +388,7 @@ fn every_shipped_garment_scene_builds() {
 #[test]
 fn tile_and_block_steps_refuse_a_pattern_piece_by_name() {
     let model = Model::build(&from_text(SQUARE)).unwrap();
-    for name in ["t1-tile", "t1-tile-8", "t1-tile-8x2", "t1-block", "t2-tile", "t2-tile-1", "t2-block"] {
+    for name in ["t1-tile", "t1-tile-8", "t1-tile-8x2", "t1-block", "t2-tile", "t2-tile-32", "t2-tile-1", "t2-block"] {
         let e = clothbench::make_technique(name, &model, CollisionMethod::Image).err().unwrap_or_else(|| panic!("{name} ran a pattern piece"));
         let msg = e.to_string();
         assert!(matches!(e, clothbench::technique::TechniqueError::Unavailable { .. }), "{name}: {msg}");

@@ -164,7 +164,7 @@ fn t2_tile_steps_are_t2_steps_to_f32_rounding() {
         let body = model.body.is_present().then(|| Arc::new(model.body.at(0.0)));
         let control = Control { body: body.map(Into::into), body_moved: false, body_velocity: None, record_rays: false, readback: true };
         let mut reference = t2(&model).unwrap();
-        let mut tiled: Vec<Box<dyn Technique>> = ["t2-tile", "t2-tile-1"]
+        let mut tiled: Vec<Box<dyn Technique>> = ["t2-tile", "t2-tile-32", "t2-tile-1"]
             .iter()
             .map(|name| clothbench::make_technique(name, &model, CollisionMethod::Image).unwrap_or_else(|e| panic!("t2 runs but {name} does not: {e}")))
             .collect();

@@ -298,14 +298,16 @@ extern "C" __global__ void __launch_bounds__(1024) block_steps(StepParams P, Map
 
 // ---- Plain grid pieces: the tile-resident step (kernels/cloth/tile.cuh). ----
 
-// The block's `each` for tile_dispatch: its threads stride over the cells,
+// The block's `each` for tile_dispatch: its threads stride over the cells
+// at least `inset` in from the region's edge,
 // then meet. A functor, not a lambda: NVRTC 13.0 (the GPU machine's) takes
 // a lambda at kernel scope for a host function and refuses it in JIT mode.
 struct BlockEach {
-    int cells;
+    int side;
     template <class Stage>
-    __device__ void operator()(Stage stage) const {
-        for (int k = 0, c = (int)threadIdx.x; c < cells; ++k, c += (int)blockDim.x) stage(c, k);
+    __device__ void operator()(int inset, Stage stage) const {
+        const int w = side - 2 * inset;
+        for (int k = 0, j = (int)threadIdx.x; j < w * w; ++k, j += (int)blockDim.x) stage((inset + j / w) * side + inset + j % w, k);
         __syncthreads();
     }
 };
@@ -323,5 +325,5 @@ extern "C" __global__ void __launch_bounds__(TILE_THREADS)
     TileRegion r = tile_region(G, D, (int)blockIdx.x, (int)blockIdx.y, shared, shared + cells);
     ImageMaps maps = {front_depth, back_depth, front_normal, back_normal, M.resolution, M.view_axis, M.box_min, M.box_max, M.front_velocity, M.back_velocity};
     Vec3 scratch[TILE_CELLS_PER_THREAD];
-    tile_dispatch(P, has_maps ? &maps : nullptr, r, D, x_in, v_in, x_out, v_out, reported, limit_links, scratch, BlockEach{cells});
+    tile_dispatch(P, has_maps ? &maps : nullptr, r, D, x_in, v_in, x_out, v_out, reported, limit_links, scratch, BlockEach{side});
 }

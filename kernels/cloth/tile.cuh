@@ -236,21 +236,30 @@ CB_HD Vec3 tile_jacobi_correction(const StepParams& P, const TileRegion& r, int 
     return jacobi_mean(sum);
 }
 
-// One dispatch on a block's region: `each(f)` calls f(cell, slot) for every
-// cell and returns when all are done (slot: where the cell's scratch lives).
+// One dispatch on a block's region: `each(inset, f)` calls f(cell, slot)
+// for every cell at least `inset` cells in from the region's edge and
+// returns when all are done (slot: where the cell's scratch lives, the same
+// for the same inset). A stage skips the rings that can no longer reach the
+// tile: after the head, cells within 2 of the edge hold wrong values (their
+// forces missed neighbours outside), and each Jacobi pass spreads that by
+// one cell, so pass p computes only from ring 2 + p + 1 in (never past the
+// halo: the whole piece's region has none). Gauss-Seidel passes compute
+// every cell.
 template <class Each>
 CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion& r, const TileDispatch& D, const Vec4* x_in, const Vec4* v_in, Vec4* x_out,
                          Vec4* v_out, unsigned* reported, const LimitLink* limit_links, Vec3* scratch, Each each) {
-    each([&](int c, int) { tile_load(r, c, x_in, v_in); });
+    each(0, [&](int c, int) { tile_load(r, c, x_in, v_in); });
+    int wrong = 0;  // rings in from the edge that hold wrong values
     if (D.head) {
         TILE_OP(OP_KICK);
+        wrong = D.halo < 2 ? D.halo : 2;
         // The forces read neighbours' positions: every new velocity first, then the moves.
-        each([&](int c, int s) {
+        each(wrong, [&](int c, int s) {
             if (r.x[c].w >= 0.f) scratch[s] = tile_force_velocity(P, r, c);
         });
         TILE_OP(OP_DRIFT);
         if (maps) TILE_OP(OP_COLLIDE);
-        each([&](int c, int s) {
+        each(wrong, [&](int c, int s) {
             if (r.x[c].w < 0.f) return;
             bool hit = tile_move(P, maps, r, c, scratch[s]);
             if (tile_owns(r, c)) reported[tile_vertex(r.g, tile_u(r, c), tile_v(r, c))] = hit ? 1u : 0u;
@@ -260,11 +269,12 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
         if (D.jacobi) {
             // Every correction from the pass's start, then every move.
             TILE_OP(OP_LIMIT_JACOBI);
-            each([&](int c, int s) {
+            wrong = wrong + 1 < D.halo ? wrong + 1 : D.halo;
+            each(wrong, [&](int c, int s) {
                 if (r.x[c].w >= 0.f) scratch[s] = tile_jacobi_correction(P, r, c, D.first_class, D.end_class, limit_links, x_in, v_in);
             });
             float lag = P.forward_euler ? 0.f : P.dt;
-            each([&](int c, int s) {
+            each(wrong, [&](int c, int s) {
                 if (r.x[c].w < 0.f) return;
                 r.v[c] = with_w(xyz(r.v[c]) + scratch[s], 0.f);
                 r.x[c] = with_w(xyz(r.x[c]) + scratch[s] * lag, r.x[c].w);
@@ -273,10 +283,10 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
         }
         for (unsigned colour = D.first_class; colour < D.end_class; ++colour) {
             TILE_OP(OP_LIMIT_CLASS | colour << 8u);
-            each([&](int c, int) { tile_modify(P, r, c, colour, limit_links, x_in, v_in); });
+            each(0, [&](int c, int) { tile_modify(P, r, c, colour, limit_links, x_in, v_in); });
         }
     }
-    each([&](int c, int) {
+    each(0, [&](int c, int) {
         if (!tile_owns(r, c)) return;
         unsigned i = tile_vertex(r.g, tile_u(r, c), tile_v(r, c));
         x_out[i] = r.x[c];

@@ -172,6 +172,17 @@ pub static TECHNIQUES: &[TechniqueSpec] = &[
         },
     ),
     image_ablation(
+        "t2-tile-32",
+        "t2-tile with 32x32 tiles: less halo a tile cell, up to 2 Gauss-Seidel or 16 Jacobi passes a launch",
+        "t2",
+        DeviceNeeds::Wgpu,
+        Some(|m| crate::wgpu_image::bytes_per_vertex_step(m, crate::wgpu_image::Fusion::Tile(T2_TILE_32))),
+        |name, model, method| {
+            grids_only(name, model)?;
+            Ok(Box::new(crate::cuda_image::new(name, model, method, crate::cuda_image::Handoff::Copy)?.with_tile(model, T2_TILE_32)?))
+        },
+    ),
+    image_ablation(
         "t2-tile-1",
         "t2-tile with one velocity-modification pass a launch, either method (t1-tile's shape)",
         "t2",
@@ -232,6 +243,7 @@ const T1_BLOCK: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::Ti
 const TILE_8X2: crate::wgpu_image::tile::TileShape = crate::wgpu_image::tile::TileShape::tiled("t1-tile-8x2", 8, 2);
 
 const T2_TILE_16X4: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile", 16, 4).with_jacobi(16);
+const T2_TILE_32: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-32", 32, 2).with_jacobi(16);
 const T2_TILE_16X1: crate::gpu::tile::TileShape = crate::gpu::tile::TileShape::tiled("t2-tile-1", 16, 1).with_jacobi(1);
 
 /// The tile- and block-resident steps run plain grid pieces only: on a
