@@ -307,7 +307,11 @@ struct BlockEach {
     template <class Stage>
     __device__ void operator()(int inset, Stage stage) const {
         const int w = side - 2 * inset;
-        for (int k = 0, j = (int)threadIdx.x; j < w * w; ++k, j += (int)blockDim.x) stage((inset + j / w) * side + inset + j % w, k);
+        const float inv_w = 1.f / (float)w;  // rows without an integer division (tile_row)
+        for (int k = 0, j = (int)threadIdx.x; j < w * w; ++k, j += (int)blockDim.x) {
+            int b = (int)(((float)j + 0.5f) * inv_w);
+            stage((inset + b) * side + inset + j - b * w, k);
+        }
         __syncthreads();
     }
 };

@@ -54,14 +54,20 @@ struct TileRegion {
     int ou, ov;  // region origin (grid coordinates)
     int tu, tv;  // tile origin
     int side;
+    float inv_side;  // 1 / side: rows without an integer division
     int tile;
     TileGrid g;
 };
 
 CB_HD bool tile_in_piece(const TileGrid& g, int u, int v) { return u >= 0 && v >= 0 && u < (int)g.m && v < (int)g.n; }
 CB_HD unsigned tile_vertex(const TileGrid& g, int u, int v) { return g.first + (unsigned)v * g.m + (unsigned)u; }
-CB_HD int tile_u(const TileRegion& r, int c) { return r.ou + c % r.side; }
-CB_HD int tile_v(const TileRegion& r, int c) { return r.ov + c / r.side; }
+// Cell c's row in the region: c / side in float (the rounding error, under
+// c / side * 2^-23, stays far below the 0.5 / side margin for regions of
+// up to TILE_MAX_CELLS), where an integer division by a side known only at
+// run time was much of the kernel's integer work.
+CB_HD int tile_row(const TileRegion& r, int c) { return (int)(((float)c + 0.5f) * r.inv_side); }
+CB_HD int tile_u(const TileRegion& r, int c) { return r.ou + c - tile_row(r, c) * r.side; }
+CB_HD int tile_v(const TileRegion& r, int c) { return r.ov + tile_row(r, c); }
 
 // The region cell of grid (u, v), or -1 outside the region or the piece.
 CB_HD int tile_cell(const TileRegion& r, int u, int v) {
@@ -88,30 +94,40 @@ CB_HD void tile_load(TileRegion& r, int c, const Vec4* x_in, const Vec4* v_in) {
     }
 }
 
-CB_HD Vec3 tile_spring(const TileRegion& r, int u, int v, Vec3 x, int du, int dv, float rest, float k) {
-    int o = tile_cell(r, u + du, v + dv);
+// The cell at offset (du, dv) from cell c at grid (u, v), or -1 outside the
+// piece or the region. `inner`: c is at least as far in from the region's
+// edge as the offset reaches, so the neighbour is in the region and only
+// the piece can end there (a cell outside the piece holds -1 in w).
+CB_HD int tile_neighbour(const TileRegion& r, int c, int u, int v, int du, int dv, bool inner) {
+    if (!inner) return tile_cell(r, u + du, v + dv);
+    int o = c + dv * r.side + du;
+    return r.x[o].w < 0.f ? -1 : o;
+}
+
+CB_HD Vec3 tile_spring(const TileRegion& r, int c, int u, int v, Vec3 x, int du, int dv, float rest, float k, bool inner) {
+    int o = tile_neighbour(r, c, u, v, du, dv, inner);
     return o < 0 ? v3(0.f, 0.f, 0.f) : spring_force(x, xyz(r.x[o]), rest, k);
 }
 
 // Gravity, damping and the grid's springs: the velocity after the kick
 // (force_velocity of cloth.cu without link arrays).
-CB_HD Vec3 tile_force_velocity(const StepParams& P, const TileRegion& r, int c) {
+CB_HD Vec3 tile_force_velocity(const StepParams& P, const TileRegion& r, int c, bool inner) {
     int u = tile_u(r, c), v = tile_v(r, c);
     Vec3 x = xyz(r.x[c]);
     const TileGrid& g = r.g;
     Vec3 f = P.gravity * g.mass - xyz(r.v[c]) * g.damping;
-    f = f + tile_spring(r, u, v, x, 1, 0, g.rest_stretch, g.k_stretch);
-    f = f + tile_spring(r, u, v, x, -1, 0, g.rest_stretch, g.k_stretch);
-    f = f + tile_spring(r, u, v, x, 0, 1, g.rest_stretch, g.k_stretch);
-    f = f + tile_spring(r, u, v, x, 0, -1, g.rest_stretch, g.k_stretch);
-    f = f + tile_spring(r, u, v, x, 1, 1, g.rest_shear, g.k_shear);
-    f = f + tile_spring(r, u, v, x, -1, -1, g.rest_shear, g.k_shear);
-    f = f + tile_spring(r, u, v, x, 1, -1, g.rest_shear, g.k_shear);
-    f = f + tile_spring(r, u, v, x, -1, 1, g.rest_shear, g.k_shear);
-    f = f + tile_spring(r, u, v, x, 2, 0, g.rest_bend, g.k_bend);
-    f = f + tile_spring(r, u, v, x, -2, 0, g.rest_bend, g.k_bend);
-    f = f + tile_spring(r, u, v, x, 0, 2, g.rest_bend, g.k_bend);
-    f = f + tile_spring(r, u, v, x, 0, -2, g.rest_bend, g.k_bend);
+    f = f + tile_spring(r, c, u, v, x, 1, 0, g.rest_stretch, g.k_stretch, inner);
+    f = f + tile_spring(r, c, u, v, x, -1, 0, g.rest_stretch, g.k_stretch, inner);
+    f = f + tile_spring(r, c, u, v, x, 0, 1, g.rest_stretch, g.k_stretch, inner);
+    f = f + tile_spring(r, c, u, v, x, 0, -1, g.rest_stretch, g.k_stretch, inner);
+    f = f + tile_spring(r, c, u, v, x, 1, 1, g.rest_shear, g.k_shear, inner);
+    f = f + tile_spring(r, c, u, v, x, -1, -1, g.rest_shear, g.k_shear, inner);
+    f = f + tile_spring(r, c, u, v, x, 1, -1, g.rest_shear, g.k_shear, inner);
+    f = f + tile_spring(r, c, u, v, x, -1, 1, g.rest_shear, g.k_shear, inner);
+    f = f + tile_spring(r, c, u, v, x, 2, 0, g.rest_bend, g.k_bend, inner);
+    f = f + tile_spring(r, c, u, v, x, -2, 0, g.rest_bend, g.k_bend, inner);
+    f = f + tile_spring(r, c, u, v, x, 0, 2, g.rest_bend, g.k_bend, inner);
+    f = f + tile_spring(r, c, u, v, x, 0, -2, g.rest_bend, g.k_bend, inner);
     return kicked_velocity(xyz(r.v[c]), f, r.x[c].w, g.damping, P.kick, P.damping_theta);
 }
 
@@ -189,17 +205,15 @@ CB_HD void tile_modify(const StepParams& P, TileRegion& r, int c, unsigned colou
     r.x[o] = with_w(xyz(xj) + dvj * lag, xj.w);
 }
 
-// Cell c's spring of colour class `colour` (1..=8), whichever end it is:
-// the offset to the other end and the rest length (its first end's offset
-// as tile_class_spring gives it, negated at the second end); false where
-// the class limits no spring at c.
-CB_HD bool tile_class_partner(const TileGrid& g, unsigned colour, int u, int v, int* du, int* dv, float* rest) {
-    if (tile_class_spring(g, colour, u, v, du, dv, rest)) return true;
-    int fu = u - *du, fv = v - *dv, ou, ov;
-    if (!tile_class_spring(g, colour, fu, fv, &ou, &ov, rest)) return false;
-    *du = -*du;
-    *dv = -*dv;
-    return true;
+// The offset from grid (u, v) to the other end of its spring of colour
+// class `colour` (1..=8), whichever end it is: the first end's offset as
+// tile_class_spring gives it, negated at the second end.
+CB_HD void tile_class_offset(unsigned colour, int u, int v, int* du, int* dv) {
+    int along = colour <= 2u ? 0 : colour <= 4u ? 1 : colour <= 6u ? 2 : 3;  // u, v, diagonal, anti-diagonal
+    bool odd = ((along == 1 ? v : u) & 1) == 1;
+    int s = odd == (colour % 2u == 0u) ? 1 : -1;
+    *du = along == 1 ? 0 : s;
+    *dv = along == 0 ? 0 : along == 3 ? -s : s;
 }
 
 // Cell c's correction in one Jacobi pass, every spring read at the pass's
@@ -207,7 +221,7 @@ CB_HD bool tile_class_partner(const TileGrid& g, unsigned colour, int u, int v, 
 // (class 0 the cell's tether, its pin read from device memory: a pin never
 // moves), in the same class order.
 CB_HD Vec3 tile_jacobi_correction(const StepParams& P, const TileRegion& r, int c, unsigned first_class, unsigned end_class, const LimitLink* limit_links,
-                                  const Vec4* x_in, const Vec4* v_in) {
+                                  const Vec4* x_in, const Vec4* v_in, bool inner) {
     float lag = P.forward_euler ? 0.f : P.dt;
     int u = tile_u(r, c), v = tile_v(r, c);
     Vec4 xi = r.x[c];
@@ -224,11 +238,13 @@ CB_HD Vec3 tile_jacobi_correction(const StepParams& P, const TileRegion& r, int 
             jacobi_add(&sum, tether_modification(si, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt));
             continue;
         }
+        bool stretch = colour <= 4u;
+        if ((stretch ? r.g.limit_stretch : r.g.limit_shear) != 1.f) continue;
         int du, dv;
-        float rest;
-        if (!tile_class_partner(r.g, colour, u, v, &du, &dv, &rest)) continue;
-        int o = tile_cell(r, u + du, v + dv);
+        tile_class_offset(colour, u, v, &du, &dv);
+        int o = tile_neighbour(r, c, u, v, du, dv, inner);
         if (o < 0) continue;
+        float rest = stretch ? r.g.rest_stretch : r.g.rest_shear;
         Vec4 xj = r.x[o];
         Vec3 vj = xyz(r.v[o]);
         jacobi_add(&sum, velocity_modification(si, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, rest, P.tau, P.dt));
@@ -255,7 +271,7 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
         wrong = D.halo < 2 ? D.halo : 2;
         // The forces read neighbours' positions: every new velocity first, then the moves.
         each(wrong, [&](int c, int s) {
-            if (r.x[c].w >= 0.f) scratch[s] = tile_force_velocity(P, r, c);
+            if (r.x[c].w >= 0.f) scratch[s] = tile_force_velocity(P, r, c, wrong >= 2);
         });
         TILE_OP(OP_DRIFT);
         if (maps) TILE_OP(OP_COLLIDE);
@@ -270,8 +286,9 @@ CB_HD void tile_dispatch(const StepParams& P, const ImageMaps* maps, TileRegion&
             // Every correction from the pass's start, then every move.
             TILE_OP(OP_LIMIT_JACOBI);
             wrong = wrong + 1 < D.halo ? wrong + 1 : D.halo;
+            // Stretch and shear springs reach one cell: `inner` from ring 1.
             each(wrong, [&](int c, int s) {
-                if (r.x[c].w >= 0.f) scratch[s] = tile_jacobi_correction(P, r, c, D.first_class, D.end_class, limit_links, x_in, v_in);
+                if (r.x[c].w >= 0.f) scratch[s] = tile_jacobi_correction(P, r, c, D.first_class, D.end_class, limit_links, x_in, v_in, wrong >= 1);
             });
             float lag = P.forward_euler ? 0.f : P.dt;
             each(wrong, [&](int c, int s) {
@@ -304,6 +321,7 @@ CB_HD TileRegion tile_region(const TileGrid& g, const TileDispatch& D, int a, in
     r.ou = r.tu - D.halo;
     r.ov = r.tv - D.halo;
     r.side = D.tile + 2 * D.halo;
+    r.inv_side = 1.f / (float)r.side;
     r.tile = D.tile;
     r.g = g;
     return r;
