@@ -25,18 +25,6 @@ extern "C" {
         out: *mut f32,
     );
     fn cb_collision_response(v: *const f32, n: *const f32, mu: f32, resilience: f32, out: *mut f32);
-    fn cb_jacobi_correction(
-        x: *const f32,
-        v: *const f32,
-        limit_links: *const std::ffi::c_void,
-        n: u32,
-        classes: u32,
-        i: u32,
-        tau: f32,
-        dt: f32,
-        lag: f32,
-        out: *mut f32,
-    );
     fn cb_bounded_seam_force(f: *const f32, v: *const f32, inv_mass: f32, kick: f32, closing_speed: f32, out: *mut f32);
     fn cb_hold_force(x: *const f32, v: *const f32, axis: *const f32, at: f32, mass: f32, rate: f32, out: *mut f32);
     fn cb_seam(x: *const f32, vp: *const std::ffi::c_void, seam_closed: *const u32, i: u32, force: *mut f32, value: *mut f32) -> i32;
@@ -158,22 +146,7 @@ fn jacobi_corrections_match_the_reference_pass() {
         let (tau, dt) = (m.sim.tau as f32, m.sim.dt as f32);
         let mut corrected = 0;
         for i in 0..x.len() {
-            let mut out = [0f32; 3];
-            // SAFETY: x4 and v4 hold n Vec4s, the links classes x n.
-            unsafe {
-                cb_jacobi_correction(
-                    x4.as_ptr() as *const f32,
-                    v4.as_ptr() as *const f32,
-                    layout.limit_links.as_ptr() as *const std::ffi::c_void,
-                    x.len() as u32,
-                    m.limit_classes() as u32,
-                    i as u32,
-                    tau,
-                    dt,
-                    dt,
-                    out.as_mut_ptr(),
-                )
-            };
+            let out = host_kernels::jacobi_correction(&x4, &v4, &layout.limit_links, m.limit_classes(), i, tau, dt, dt);
             corrected += (out != [0.0; 3]) as usize;
             close(vr[i] - v[i], d(out), 0.05 / m.sim.dt, &format!("{name}: vertex {i}"));
         }

@@ -40,18 +40,6 @@ extern "C" {
         tiles_v: u32,
     );
     fn cb_tile_ops_take(out: *mut u32, capacity: u32) -> u32;
-    fn cb_jacobi_correction(
-        x: *const f32,
-        v: *const f32,
-        limit_links: *const LimitLink,
-        n: u32,
-        classes: u32,
-        i: u32,
-        tau: f32,
-        dt: f32,
-        lag: f32,
-        out: *mut f32,
-    );
 }
 
 /// Positions (m) and velocities (m/s) after one step of the CUDA tile
@@ -307,22 +295,7 @@ fn launch_per_pass(model: &Model, s: &State, maps: Option<&DepthNormalMaps>) -> 
     for _ in 0..model.sim.velocity_passes {
         let (mut xn, mut vn) = (x4.clone(), v4.clone());
         for i in 0..x4.len() {
-            let mut dv = [0f32; 3];
-            // SAFETY: x4 and v4 hold n vec4s, the links LIMIT_COLOURS x n.
-            unsafe {
-                cb_jacobi_correction(
-                    x4.as_ptr() as *const f32,
-                    v4.as_ptr() as *const f32,
-                    layout.limit_links.as_ptr(),
-                    x4.len() as u32,
-                    model.limit_classes() as u32,
-                    i as u32,
-                    tau,
-                    dt,
-                    lag,
-                    dv.as_mut_ptr(),
-                )
-            };
+            let dv = host_kernels::jacobi_correction(&x4, &v4, &layout.limit_links, model.limit_classes(), i, tau, dt, lag);
             for k in 0..3 {
                 vn[i][k] += dv[k];
                 xn[i][k] += dv[k] * lag;

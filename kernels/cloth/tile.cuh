@@ -168,6 +168,19 @@ CB_HD bool tile_class_spring(const TileGrid& g, unsigned colour, int u, int v, i
     return limited && ((parity & 1) == 1) == odd_class;
 }
 
+// Cell c's correction from its tether to a pin (class 0), from start
+// positions si (m) and velocity vi (m/s); zero where it has none. The pin
+// never moves, so its state in device memory is its state now.
+CB_HD Vec3 tile_tether_correction(const StepParams& P, const TileRegion& r, int u, int v, Vec4 xi, Vec3 si, Vec3 vi, const LimitLink* limit_links,
+                                  const Vec4* x_in, const Vec4* v_in, float lag) {
+    unsigned i = tile_vertex(r.g, u, v);
+    LimitLink l = limit_links[i];
+    if (l.other == i) return v3(0.f, 0.f, 0.f);
+    Vec4 xj = x_in[l.other];
+    Vec3 vj = xyz(v_in[l.other]);
+    return tether_modification(si, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt);
+}
+
 // One velocity-modification class at cell c, in place: a pair's first end
 // moves both ends from their values before the class (modified() of
 // cloth.cu, for each end); class 0 is the cell's tether to a pin, whose
@@ -179,12 +192,7 @@ CB_HD void tile_modify(const StepParams& P, TileRegion& r, int c, unsigned colou
     Vec4 xi = r.x[c];
     Vec3 vi = xyz(r.v[c]);
     if (colour == 0u) {
-        unsigned i = tile_vertex(r.g, u, v);
-        LimitLink l = limit_links[i];
-        if (l.other == i) return;
-        Vec4 xj = x_in[l.other];
-        Vec3 vj = xyz(v_in[l.other]);
-        Vec3 dv = tether_modification(xyz(xi) - vi * lag, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt);
+        Vec3 dv = tile_tether_correction(P, r, u, v, xi, xyz(xi) - vi * lag, vi, limit_links, x_in, v_in, lag);
         r.v[c] = with_w(vi + dv, 0.f);
         r.x[c] = with_w(xyz(xi) + dv * lag, xi.w);
         return;
@@ -230,12 +238,7 @@ CB_HD Vec3 tile_jacobi_correction(const StepParams& P, const TileRegion& r, int 
     JacobiSum sum = jacobi_sum();
     for (unsigned colour = first_class; colour < end_class; ++colour) {
         if (colour == 0u) {
-            unsigned i = tile_vertex(r.g, u, v);
-            LimitLink l = limit_links[i];
-            if (l.other == i) continue;
-            Vec4 xj = x_in[l.other];
-            Vec3 vj = xyz(v_in[l.other]);
-            jacobi_add(&sum, tether_modification(si, xyz(xj) - vj * lag, vi, vj, xi.w, xj.w, l.rest, P.tau, P.dt));
+            jacobi_add(&sum, tile_tether_correction(P, r, u, v, xi, si, vi, limit_links, x_in, v_in, lag));
             continue;
         }
         bool stretch = colour <= 4u;

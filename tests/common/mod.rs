@@ -1,4 +1,5 @@
 #![allow(dead_code)]
+pub mod host_kernels;
 pub mod limbs;
 pub mod lockstep;
 use clothbench::collision::Contacts;
