@@ -70,6 +70,47 @@ fn jacobi_passes_hold_the_hanging_sheet_within_tau_given_enough_of_them() {
     assert!(few.max_strain > gs.max_strain, "4 Jacobi passes {} against 4 Gauss–Seidel {}", few.max_strain, gs.max_strain);
 }
 
+/// The regression moving-body exposed (docs/results/dev-machine/velocity-modification-jacobi.md,
+/// 2026-12-25): a sphere lifts a cloth pinned at its four corners, every
+/// spring in tension at once, and plain Jacobi passes, a vertex taking the
+/// mean of opposed corrections, end the run at strain 0.25 with 24 passes;
+/// the same passes with Chebyshev's acceleration end it within τ + 1 %, as
+/// Gauss–Seidel's do.
+#[test]
+fn chebyshev_jacobi_holds_the_cloth_the_rising_sphere_stretches_where_plain_jacobi_does_not() {
+    let with = |vm| {
+        let mut s = load("moving-body");
+        s.scene.simulation.velocity_modification = vm;
+        s.scene.simulation.velocity_passes = 24;
+        s
+    };
+    use clothbench::scene::VelocityModification::{Jacobi, JacobiChebyshev};
+    let tau = load("moving-body").scene.simulation.tau;
+    let (plain, accelerated) = std::thread::scope(|t| {
+        let plain = t.spawn(|| run_scene(&with(Jacobi), CollisionMethod::Image, 1500).1.summary);
+        let accelerated = t.spawn(|| run_scene(&with(JacobiChebyshev), CollisionMethod::Image, 1500).1.summary);
+        (plain.join().unwrap(), accelerated.join().unwrap())
+    });
+    eprintln!("moving-body, 24 passes: final strain {:.4} plain, {:.4} accelerated", plain.final_strain, accelerated.final_strain);
+    assert!(accelerated.stable && accelerated.final_strain <= tau + 0.01, "accelerated: final strain {}", accelerated.final_strain);
+    assert!(plain.final_strain > tau + 0.05, "plain Jacobi now holds moving-body ({}): the test no longer sees the regression", plain.final_strain);
+}
+
+/// A GPU technique refuses the accelerated passes by name, before it looks
+/// for a device (so CI sees the refusal), and the cpu reference takes them.
+#[test]
+fn only_the_reference_runs_chebyshev_jacobi_passes() {
+    let mut s = load("hang");
+    s.scene.simulation.velocity_modification = clothbench::scene::VelocityModification::JacobiChebyshev;
+    let model = Model::build(&s).unwrap();
+    for name in ["t1", "t2", "t2-tile", "t3"] {
+        let method = if name == "t3" { CollisionMethod::Rays } else { CollisionMethod::Image };
+        let e = clothbench::make_technique(name, &model, method).err().unwrap_or_else(|| panic!("{name} took jacobi_chebyshev"));
+        assert!(e.to_string().contains("jacobi_chebyshev\" runs on the cpu reference only"), "{name}: {e}");
+    }
+    assert!(clothbench::make_technique("cpu", &model, CollisionMethod::Exact).is_ok());
+}
+
 /// The bench's bandwidth floor counts a Jacobi pass as its kernel moves
 /// it: x and v once and every class's link, not a sweep a class (measured
 /// on an H200, the Gauss–Seidel count put t2's Jacobi step at 0.4x its

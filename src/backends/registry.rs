@@ -319,6 +319,12 @@ impl TechniqueSpec {
                 ),
             });
         }
+        if model.sim.velocity_modification == crate::scene::VelocityModification::JacobiChebyshev && !self.reference {
+            return Err(TechniqueError::Unavailable {
+                technique: self.name.into(),
+                reason: "simulation.velocity_modification = \"jacobi_chebyshev\" runs on the cpu reference only".into(),
+            });
+        }
         if model.self_contact() && !self.self_contact {
             return Err(TechniqueError::Unavailable {
                 technique: self.name.into(),

@@ -189,7 +189,7 @@ impl Model {
         }
         let passes = self.sim.velocity_passes;
         let limit_classes = self.first_limit_class() as u32..self.limit_classes() as u32;
-        let jacobi = self.sim.velocity_modification == crate::scene::VelocityModification::Jacobi;
+        let jacobi = self.sim.velocity_modification.is_jacobi();
         for pass in 0..passes {
             if jacobi {
                 ops.push(StepOp::LimitJacobi { pass });

@@ -3,7 +3,9 @@
 //! `rays` (BVH ray casting on CPU), chosen per run.
 
 use crate::collision::{self, image::DepthNormalMaps, rays::RayScene, Contacts};
+mod chebyshev;
 mod seams;
+pub use chebyshev::{CHEBYSHEV_DELAY, CHEBYSHEV_RHO};
 
 use seams::weld_normal_sums;
 pub use seams::{add_seam_forces, close_seams, hold_closed_seams, rejoin_closed_seams};
@@ -50,6 +52,8 @@ pub struct CpuTechnique {
     ray_detection: Option<RayDetection>,
     /// Another cloth-cloth contact in place of the reference's (`with_self_contact`).
     self_contact_step: Option<SelfContactStep>,
+    /// The passes' Chebyshev acceleration (`velocity_modification = "jacobi_chebyshev"`).
+    chebyshev: Option<chebyshev::Chebyshev>,
 }
 
 /// A cloth-cloth contact over a step in place of the reference's: from the
@@ -94,6 +98,7 @@ impl CpuTechnique {
             executed: Vec::new(),
             ray_detection: None,
             self_contact_step: None,
+            chebyshev: (model.sim.velocity_modification == VelocityModification::JacobiChebyshev).then(Default::default),
         }
     }
 
@@ -178,9 +183,11 @@ pub fn accumulate_forces(model: &Model, state: &State, kick: f64, force: &mut Ve
 /// within τ. Forward Euler moved x with the old v: the pass limits the next
 /// move, predicted from x.
 /// Returns whether any velocity changed (when none did, further passes would
-/// change nothing either).
+/// change nothing either). One pass alone: `jacobi_chebyshev`'s
+/// extrapolation across passes is the technique's step's (it keeps the
+/// states); here it is a plain Jacobi pass.
 pub fn velocity_modification_pass(model: &Model, x: &mut [DVec3], v: &mut [DVec3]) -> bool {
-    if model.sim.velocity_modification == VelocityModification::Jacobi {
+    if model.sim.velocity_modification.is_jacobi() {
         return velocity_modification_jacobi(model, x, v);
     }
     (0..model.limit_classes()).fold(false, |changed, class| velocity_modification_class(model, class, x, v) | changed)
@@ -418,9 +425,18 @@ impl SplitStep for CpuTechnique {
                         continue;
                     }
                     let out = &mut self.next;
+                    let chebyshev = &mut self.chebyshev;
                     pass_changed |= timed(&mut self.times, Stage::VelocityModification, || match op {
                         StepOp::LimitClass { class, .. } => velocity_modification_class(model, class as usize, &mut out.x, &mut out.v),
-                        _ => velocity_modification_jacobi(model, &mut out.x, &mut out.v),
+                        _ => match chebyshev {
+                            None => velocity_modification_jacobi(model, &mut out.x, &mut out.v),
+                            Some(c) => {
+                                c.pass_starts(&out.x, &out.v);
+                                let changed = velocity_modification_jacobi(model, &mut out.x, &mut out.v);
+                                c.pass_ended(p, &mut out.x, &mut out.v);
+                                changed
+                            }
+                        },
                     });
                 }
                 StepOp::SeamRejoin if done => continue,

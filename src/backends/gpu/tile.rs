@@ -131,7 +131,7 @@ pub fn halo(tile: u32, head: bool, passes: u32, method: VelocityModification) ->
                             valid = valid.iter().copied().filter(|&(a, b)| valid.contains(&partner(class, a, b))).collect();
                         }
                     }
-                    VelocityModification::Jacobi => {
+                    VelocityModification::Jacobi | VelocityModification::JacobiChebyshev => {
                         valid = valid.iter().copied().filter(|&(a, b)| (1..=8).all(|class| valid.contains(&partner(class, a, b)))).collect();
                     }
                 }
@@ -241,6 +241,7 @@ pub fn dispatches(shape: TileShape, passes: u32, method: VelocityModification) -
             return Err(format!("simulation.velocity_modification = \"jacobi\" (`{}` sweeps colour classes)", shape.name));
         }
         VelocityModification::Jacobi => shape.jacobi_passes_per_dispatch,
+        VelocityModification::JacobiChebyshev => return Err("simulation.velocity_modification = \"jacobi_chebyshev\" (the cpu reference only)".into()),
     };
     if shape.tile == 0 {
         // The whole piece: nothing outside it to reach.

@@ -38,7 +38,9 @@ pub fn bytes_per_vertex_step(model: &Model, fusion: Fusion) -> f64 {
             let classes = if model.limit_colour_offsets[1] > 0 { limited } else { limited - 1.0 };
             passes * classes * (16.0 + 16.0 + 8.0 + 16.0 + 16.0)
         }
-        crate::scene::VelocityModification::Jacobi => passes * (16.0 + 16.0 + limited * 8.0 + 16.0 + 16.0),
+        crate::scene::VelocityModification::Jacobi | crate::scene::VelocityModification::JacobiChebyshev => {
+            passes * (16.0 + 16.0 + limited * 8.0 + 16.0 + 16.0)
+        }
     };
     // integration: x, v; writes x.
     let integrate = 16.0 + 16.0 + 16.0;

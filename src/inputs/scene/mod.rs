@@ -69,8 +69,24 @@ pub enum VelocityModification {
     /// Jacobi: every vertex gathers the corrections of all its limited
     /// springs from the pass's start and takes their mean, in one sweep a
     /// pass (a pass reaches one vertex further, so passes fit a tile with a
-    /// halo of one vertex each: issue 45). The reference only, for now.
+    /// halo of one vertex each: issue 45).
     Jacobi,
+    /// Jacobi passes accelerated by Chebyshev's semi-iterative method
+    /// (Wang 2015): after the first `CHEBYSHEV_DELAY` passes of a step,
+    /// each pass's result is extrapolated from the iterate two passes back
+    /// with weights from the spectral-radius estimate `CHEBYSHEV_RHO`
+    /// (src/backends/cpu/chebyshev.rs). Plain Jacobi passes never hold a
+    /// cloth that is in tension everywhere (moving-body); these do. The
+    /// f64 reference only.
+    #[value(name = "jacobi_chebyshev")]
+    JacobiChebyshev,
+}
+
+impl VelocityModification {
+    /// Whether its passes are Jacobi passes (every spring from the pass's start).
+    pub fn is_jacobi(self) -> bool {
+        matches!(self, VelocityModification::Jacobi | VelocityModification::JacobiChebyshev)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
@@ -153,10 +169,11 @@ pub struct Simulation {
     /// stretch and shear spring in colour order (0 turns it off; a run stops
     /// early once every spring is within τ).
     pub velocity_passes: u32,
-    /// How each pass goes: `gauss_seidel` (the paper's, class by class) or
+    /// How each pass goes: `gauss_seidel` (the paper's, class by class),
     /// `jacobi` (every vertex the mean of its springs' corrections from the
-    /// pass's start; the cpu reference, t1 and the CUDA techniques, not yet
-    /// the tile-resident steps).
+    /// pass's start; the cpu reference, t1, the CUDA techniques and t2's
+    /// tile steps) or `jacobi_chebyshev` (Jacobi passes accelerated by
+    /// Chebyshev's semi-iterative method; the cpu reference only).
     #[serde(default, skip_serializing_if = "is_gauss_seidel")]
     pub velocity_modification: VelocityModification,
     /// A vertex faster than this (m/s) counts as a numerical blow-up.
