@@ -433,7 +433,11 @@ impl SplitStep for CpuTechnique {
                             Some(c) => {
                                 c.pass_starts(&out.x, &out.v);
                                 let changed = velocity_modification_jacobi(model, &mut out.x, &mut out.v);
-                                c.pass_ended(p, &mut out.x, &mut out.v);
+                                // A pass that found every spring within its limit ends
+                                // the passes: extrapolating it would only move off that.
+                                if changed {
+                                    c.pass_ended(p, &mut out.x, &mut out.v);
+                                }
                                 changed
                             }
                         },
