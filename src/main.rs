@@ -664,6 +664,14 @@ fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::techn
             m.direction[2]
         );
     }
+    if !model.panel_wraps.is_empty() {
+        let each: Vec<String> = model
+            .panel_wraps
+            .iter()
+            .map(|w| format!("`{}` round {} at radius {:.0} mm over {:.0} deg", w.piece, w.about, w.radius_m * 1e3, w.arc_deg))
+            .collect();
+        eprintln!("note: {} panels rolled round the body's centre line (wrap_round_body): {}", each.len(), each.join(", "));
+    }
     for l in &model.seam_lifts {
         eprintln!(
             "note: garment {} lifted {:.0} mm: {} of its seam pairs' lines ran through the body or within 3 cm of it, {} of them clear after the lift",

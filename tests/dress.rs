@@ -228,3 +228,44 @@ fn each_open_seam_is_named_with_its_open_pairs_widest_gap_and_where() {
         assert!(ends || slide, "seam {}: no open pair {:.4} m wide centred at {:?}", o.seam, o.gap_m, o.at);
     }
 }
+
+/// `wrap_round_body` rolls GarmentCode's shirt onto the body before sewing:
+/// its four torso halves round the body's centre line, its four sleeve
+/// panels round the arms behind them. Rolling keeps lengths (every spring
+/// starts within 1% of its flat rest length, as flat), and the seams start
+/// much closer: the stitched pairs' mean gap falls under three quarters of
+/// the flat start's (0.145 m against 0.218). The hoody's hood halves, rolled round the head, would
+/// start through each other once moved out of it: they are left flat and
+/// the hoody still builds.
+#[test]
+fn wrap_round_body_rolls_the_shirt_onto_the_body_unstrained_with_its_seams_closer() {
+    let scene = |file: &str, wrap: bool| {
+        loaded(&format!(
+            "{}clear_seam_lines = true\n{}",
+            garment_scene(&pattern(file), "kind = \"garmentcode\""),
+            if wrap { "wrap_round_body = true\n" } else { "" }
+        ))
+    };
+    let (flat, rolled) =
+        (Model::build(&scene("shirt_mean_specification.json", false)).unwrap(), Model::build(&scene("shirt_mean_specification.json", true)).unwrap());
+    assert!(flat.panel_wraps.is_empty(), "{:?}", flat.panel_wraps);
+    let about = |about: &str| {
+        let mut p: Vec<&str> = rolled.panel_wraps.iter().filter(|w| w.about == about).map(|w| w.piece.as_str()).collect();
+        p.sort();
+        p
+    };
+    assert_eq!(about("the body's centre line"), ["left_btorso", "left_ftorso", "right_btorso", "right_ftorso"], "{:?}", rolled.panel_wraps);
+    assert_eq!(about("the limb behind it"), ["left_sleeve_b", "left_sleeve_f", "right_sleeve_b", "right_sleeve_f"], "{:?}", rolled.panel_wraps);
+    let strain = |m: &Model| {
+        m.springs.iter().map(|s| ((m.rest_positions[s.i as usize] - m.rest_positions[s.j as usize]).length() / s.rest - 1.0).abs()).fold(0.0, f64::max)
+    };
+    assert!(strain(&flat) < 1e-6, "flat starts strained: {}", strain(&flat));
+    assert!(strain(&rolled) < 0.01, "rolled starts strained: {}", strain(&rolled));
+    let gap =
+        |m: &Model| m.seams.iter().map(|p| (m.rest_positions[p.a as usize] - m.rest_positions[p.b as usize]).length()).sum::<f64>() / m.seams.len() as f64;
+    eprintln!("shirt: mean seam gap flat {:.4} m, rolled {:.4} m; largest start strain rolled {:.5}", gap(&flat), gap(&rolled), strain(&rolled));
+    assert!(gap(&rolled) < gap(&flat) * 0.75, "mean seam gap flat {:.3} m, rolled {:.3} m", gap(&flat), gap(&rolled));
+    let hoody = Model::build(&scene("hoody_mean_specification.json", true)).unwrap_or_else(|e| panic!("{e}"));
+    let rolled: Vec<&str> = hoody.panel_wraps.iter().map(|w| w.piece.as_str()).collect();
+    assert!(rolled.contains(&"left_ftorso") && !rolled.contains(&"left_hood") && !rolled.contains(&"right_hood"), "{rolled:?}");
+}

@@ -72,6 +72,8 @@ pub enum Placement {
     /// Lifted by the least that takes its seams' straight lines 3 cm clear of the body.
     #[default]
     ClearSeamLines,
+    /// Each panel facing the body's centre line rolled round it (lengths kept), then lifted as clear-seam-lines.
+    WrapRoundBody,
 }
 
 /// What to dress, and on what.
@@ -200,6 +202,7 @@ sewing = "{sewing}"
         placement = match spec.placement {
             Placement::AsGiven => "",
             Placement::ClearSeamLines => "clear_seam_lines = true\n",
+            Placement::WrapRoundBody => "clear_seam_lines = true\nwrap_round_body = true\n",
         },
         hold = match spec.hold {
             Hold::None => String::new(),

@@ -1,6 +1,7 @@
 //! The immutable cloth model built from a scene, the mutable state, and the
 //! per-spring / per-vertex arithmetic every technique shares.
 
+pub mod body_wrap;
 pub mod collapse;
 mod pieces;
 pub mod placement;
@@ -144,6 +145,8 @@ pub struct Model {
     pub placement_moves: Vec<placement::PlacementMove>,
     /// Garments lifted so their seams' lines clear the body (`clear_seam_lines`).
     pub seam_lifts: Vec<placement::SeamLift>,
+    /// Garment panels rolled round the body (`wrap_round_body`).
+    pub panel_wraps: Vec<body_wrap::PanelWrap>,
     /// The seam flags that start closed (`[[seam]] collapse`: GarmentCode's start).
     pub initial_seam_closed: Vec<bool>,
     /// What the collapsed start did, where a seam asked for it.
@@ -303,16 +306,12 @@ impl Model {
                 None => asm.add_grid(cl),
             }
         }
-        let (mut placement_moves, mut seam_lifts) = (Vec::new(), Vec::new());
+        let mut placed = placement::Placed::default();
         if body.is_present() {
-            if sc.cloths.iter().any(|c| c.clear_seam_lines) {
-                // Where the pairs are matched does not move with the lift: match them here once.
-                let provisional = pieces::seams(scene, &asm.pieces, &outlines, &asm.x, &asm.mass);
-                seam_lifts = placement::lift_garments_clear_of_seam_lines(scene, &mut asm, &pose, &provisional.pairs);
-            }
-            placement_moves = placement::move_garments_clear_of_body(scene, &mut asm, &pose);
+            placed = placement::place_garments(scene, &mut asm, &pose, &outlines);
             placement::check_clear_of_body(scene, &asm, &pose, &piece_error)?;
         }
+        let placement::Placed { moves: placement_moves, lifts: seam_lifts, wraps: panel_wraps } = placed;
         Self::check_pieces_apart(scene, &asm, &piece_error)?;
         let pieces::Assembly { pieces, mut x, mass, damping, pinned, flat, mut springs, triangles, edges, holds } = asm;
         // Springs with zero stiffness do nothing: leave them out.
@@ -354,6 +353,7 @@ impl Model {
             body,
             placement_moves,
             seam_lifts,
+            panel_wraps,
             initial_seam_closed,
             collapsed_start,
             dt_lowered_from: None,
@@ -398,39 +398,19 @@ impl Model {
     /// No two pieces may start overlapping: an edge of one through a
     /// triangle of another is a crossing no response undoes.
     fn check_pieces_apart(scene: &LoadedScene, asm: &pieces::Assembly, piece_error: &impl Fn(usize, &str, String) -> PieceError) -> Result<(), ModelError> {
-        if asm.pieces.len() < 2 {
-            return Ok(());
-        }
-        let piece_of = |v: u32| asm.pieces.iter().position(|p| v >= p.first && v < p.first + p.count).unwrap_or(0);
-        let bvh = crate::geometry::Bvh::build(&asm.x, &asm.triangles);
-        let mut candidates = Vec::new();
-        for e in &asm.edges {
-            let (p, q) = (asm.x[e[0] as usize], asm.x[e[1] as usize]);
-            let mut b = crate::geometry::Aabb::EMPTY;
-            b.grow(p);
-            b.grow(q);
-            bvh.overlapping(&b, &mut candidates);
-            let mine = piece_of(e[0]);
-            let hit = candidates.iter().map(|&t| asm.triangles[t as usize]).find(|tri| {
-                let [a, b, c] = tri.map(|i| asm.x[i as usize]);
-                piece_of(tri[0]) != mine && crate::geometry::segment_crosses_triangle(p, q, a, b, c)
-            });
-            if let Some(tri) = hit {
-                let (a, b) = (&asm.pieces[mine], &asm.pieces[piece_of(tri[0])]);
-                let key = if scene.scene.cloths[mine].wrap.is_some() { "wrap" } else { "origin" };
-                let message = format!(
-                    "pieces `{}` and `{}` start overlapping: the edge between vertices {} and {} of `{}` passes through a triangle of `{}`; place them apart",
-                    a.name,
-                    b.name,
-                    e[0] - a.first,
-                    e[1] - a.first,
-                    a.name,
-                    b.name
-                );
-                return Err(piece_error(mine, key, message).into());
-            }
-        }
-        Ok(())
+        let Some((mine, theirs, e)) = asm.first_overlap() else { return Ok(()) };
+        let (a, b) = (&asm.pieces[mine], &asm.pieces[theirs]);
+        let key = if scene.scene.cloths[mine].wrap.is_some() { "wrap" } else { "origin" };
+        let message = format!(
+            "pieces `{}` and `{}` start overlapping: the edge between vertices {} and {} of `{}` passes through a triangle of `{}`; place them apart",
+            a.name,
+            b.name,
+            e[0] - a.first,
+            e[1] - a.first,
+            a.name,
+            b.name
+        );
+        Err(piece_error(mine, key, message).into())
     }
 
     /// Velocity-modification classes: `limit_colour_offsets.len() - 1`

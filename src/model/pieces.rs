@@ -35,6 +35,34 @@ pub struct PieceError {
 }
 
 impl Assembly {
+    /// The first edge of one piece that passes through a triangle of
+    /// another: (its piece, the triangle's piece, the edge), or None when
+    /// the pieces start apart.
+    pub fn first_overlap(&self) -> Option<(usize, usize, [u32; 2])> {
+        if self.pieces.len() < 2 {
+            return None;
+        }
+        let piece_of = |v: u32| self.pieces.iter().position(|p| v >= p.first && v < p.first + p.count).unwrap_or(0);
+        let bvh = crate::geometry::Bvh::build(&self.x, &self.triangles);
+        let mut candidates = Vec::new();
+        for e in &self.edges {
+            let (p, q) = (self.x[e[0] as usize], self.x[e[1] as usize]);
+            let mut b = crate::geometry::Aabb::EMPTY;
+            b.grow(p);
+            b.grow(q);
+            bvh.overlapping(&b, &mut candidates);
+            let mine = piece_of(e[0]);
+            let hit = candidates.iter().map(|&t| self.triangles[t as usize]).find(|tri| {
+                let [a, b, c] = tri.map(|i| self.x[i as usize]);
+                piece_of(tri[0]) != mine && crate::geometry::segment_crosses_triangle(p, q, a, b, c)
+            });
+            if let Some(tri) = hit {
+                return Some((mine, piece_of(tri[0]), *e));
+            }
+        }
+        None
+    }
+
     fn add_spring(&mut self, a: u32, b: u32, rest: f64, k: f64, kind: SpringKind, colour: u32) {
         self.springs.push(Spring { i: a, j: b, rest, k, kind, colour: colour as u8 });
     }

@@ -232,6 +232,44 @@ pub(super) fn lift_garments_clear_of_seam_lines(scene: &LoadedScene, asm: &mut A
     lifts
 }
 
+/// What placing the garments did.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Placed {
+    pub moves: Vec<PlacementMove>,
+    pub lifts: Vec<SeamLift>,
+    pub wraps: Vec<super::body_wrap::PanelWrap>,
+}
+
+/// Places the garments against the body: panels rolled round it where
+/// asked, garments lifted clear of their seam lines where asked, panels
+/// moved out of it. A rolled panel that ends passing through another (two
+/// hood halves rolled round the head, then moved out of it into each other)
+/// is left flat and the whole placement done again.
+pub(super) fn place_garments(scene: &LoadedScene, asm: &mut Assembly, pose: &BodyPose, outlines: &[Option<crate::pattern::Outline>]) -> Placed {
+    let sc = &scene.scene;
+    let start = asm.x.clone();
+    let mut keep_flat = Vec::new();
+    loop {
+        asm.x.copy_from_slice(&start);
+        let wraps = super::body_wrap::wrap_garments_round_body(scene, asm, pose, &keep_flat);
+        let mut lifts = Vec::new();
+        if sc.cloths.iter().any(|c| c.clear_seam_lines) {
+            // Where the pairs are matched does not move with the lift: match them here once.
+            let provisional = super::pieces::seams(scene, &asm.pieces, outlines, &asm.x, &asm.mass);
+            lifts = lift_garments_clear_of_seam_lines(scene, asm, pose, &provisional.pairs);
+        }
+        let moves = move_garments_clear_of_body(scene, asm, pose);
+        let rolled_overlap: Vec<usize> = match asm.first_overlap() {
+            Some((a, b, _)) => [a, b].into_iter().filter(|p| wraps.iter().any(|w| w.index == *p)).collect(),
+            None => Vec::new(),
+        };
+        if rolled_overlap.is_empty() {
+            return Placed { moves, lifts, wraps };
+        }
+        keep_flat.extend(rolled_overlap);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

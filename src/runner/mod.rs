@@ -209,6 +209,9 @@ pub struct RunSummary {
     /// Garments lifted at the start so their seams' lines clear the body.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub seam_lifts: Vec<crate::model::placement::SeamLift>,
+    /// Garment panels rolled round the body at the start (`wrap_round_body`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub panel_wraps: Vec<crate::model::body_wrap::PanelWrap>,
     /// A run to rest's verdict (`run --until-rest`), GarmentCode's way.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drape: Option<drape::Drape>,
@@ -634,6 +637,7 @@ fn summarize(model: &Model, technique: &dyn Technique, end: &RunEnd, totals: &To
         stability_bound_s: model.stability_bound(),
         placement_moves: model.placement_moves.clone(),
         seam_lifts: model.seam_lifts.clone(),
+        panel_wraps: model.panel_wraps.clone(),
         collapsed_start: model.collapsed_start.clone(),
         dt_lowered_from: model.dt_lowered_from,
         steps_requested: end.steps_requested,

@@ -115,7 +115,7 @@ pub enum AxisKind {
     Sewing,
     /// Dress only: `none` or `garmentcode` (`clothbench dress --hold`).
     Hold,
-    /// Dress only: `as-given` or `clear-seam-lines` (`clothbench dress --placement`).
+    /// Dress only: `as-given`, `clear-seam-lines` or `wrap-round-body` (`clothbench dress --placement`).
     Placement,
     /// Bench only: the square cloth's side, vertices.
     Size,
@@ -388,7 +388,7 @@ fn axis_value(file: &Path, base: &Path, kind: &AxisKind, v: &toml::Value, at: &s
         AxisKind::Body => AxisValue::Text(v.as_str().ok_or_else(|| bad("expected a body name or a scene".into()))?.into()),
         AxisKind::Sewing => named::<crate::scene::Sewing>(v, "forces or collapse", &bad)?,
         AxisKind::Hold => named::<crate::dress::Hold>(v, "none or garmentcode", &bad)?,
-        AxisKind::Placement => named::<crate::dress::Placement>(v, "as-given or clear-seam-lines", &bad)?,
+        AxisKind::Placement => named::<crate::dress::Placement>(v, "as-given, clear-seam-lines or wrap-round-body", &bad)?,
         AxisKind::Size => {
             let n = v.as_integer().filter(|n| (2..=4096).contains(n)).ok_or_else(|| bad("expected a cloth side in 2..=4096 vertices".into()))?;
             AxisValue::Number(n as u32)

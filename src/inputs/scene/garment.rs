@@ -64,6 +64,16 @@ pub struct GarmentSpec {
     /// seam closes under the arm. The summary says how far it went.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub clear_seam_lines: bool,
+    /// Roll each flat panel onto the cylinder touching its plane, before
+    /// the lift and before sewing: a panel facing the body's vertical
+    /// centre line (a torso's, a skirt's) about that line, any other (a
+    /// sleeve beside the arm) about the limb behind it. Lengths are kept
+    /// (it starts unstrained) and its side edges come round towards the
+    /// edges they are sewn to; a rolled panel that would start through
+    /// another is left flat. The summary says which panels, about what, at
+    /// what radius.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub wrap_round_body: bool,
     /// Per panel (by its name in the file): what differs from the above.
     #[serde(default)]
     pub panels: BTreeMap<String, PanelMaterial>,
@@ -239,6 +249,7 @@ fn piece(g: &GarmentSpec, panel: &Panel, offset: [f64; 3]) -> ClothPiece {
         wrap: None,
         garment: Some(g.garmentcode.display().to_string()),
         clear_seam_lines: g.clear_seam_lines,
+        wrap_round_body: g.wrap_round_body,
     }
 }
 

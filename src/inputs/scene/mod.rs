@@ -425,6 +425,11 @@ pub struct ClothPiece {
     /// the body (`[[garment]] clear_seam_lines`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub clear_seam_lines: bool,
+    /// A garment's panel rolled round the body before sewing: its vertical
+    /// centre line where the panel faces it, else the limb behind it
+    /// (`[[garment]] wrap_round_body`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub wrap_round_body: bool,
 }
 
 impl ClothPiece {
