@@ -370,6 +370,16 @@ part_sample() {
   cat results/sample-trousers.txt
 }
 
+# The shipped patterns rolled onto the body before sewing, junctions at
+# 6 mm (issue 44): on mean_all (12 jobs) and four on the MakeHuman body, at once.
+part_wrap() {
+  sed 's/^values = \[0.006, 0.004\]$/values = [0.006]/' sweeps/garmentcode-wrap.toml > sweeps/.gpu-wrap.toml
+  SAMPLE_JOBS=12 cpu_sweep .gpu-wrap ${WRAP_TIMEOUT:-540} > results/wrap.txt &
+  SAMPLE_JOBS=4 cpu_sweep garmentcode-wrap-makehuman ${WRAP_TIMEOUT:-540}
+  wait
+  cat results/wrap.txt | tee -a "$log"
+}
+
 # The shipped patterns on mean_all and on the MakeHuman body (a_pose) by
 # exact and rays, on the host's cores (issue 44's aims).
 part_shipped() {
@@ -419,7 +429,7 @@ T0=$(date +%s)
 for p in ${PARTS//,/ }; do
   left=$(( ${DEADLINE_S:-100000} - ($(date +%s) - T0) ))
   if [ "$left" -lt "${MIN_PART_S:-60}" ]; then echo "=== part $p NOT RUN: ${left}s left of DEADLINE_S=${DEADLINE_S:-}" | tee -a "$log"; continue; fi
-  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving proximity cards multigpu sweep t2 jacobi tilejacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped)" | tee -a "$log"; fi
+  if declare -F "part_$p" >/dev/null; then "part_$p"; else echo "unknown part $p (parts: tests moving proximity cards multigpu sweep t2 jacobi tilejacobi t3 t3runs fig2 human tile tiletests tilebench run bench bench3 small handoff base accuracy stability truth garments dress sample shipped wrap)" | tee -a "$log"; fi
 done
 step "done"
 tar czf "$OUT/results.tar.gz" results

@@ -284,10 +284,12 @@ struct DressArgs {
     /// left_collar, strapless_top, for its 400 frames: 6.67 s).
     #[arg(long, value_enum, default_value = "none")]
     hold: clothbench::dress::Hold,
-    /// Where the garment starts: lifted by the least that takes its seams'
-    /// straight lines 3 cm clear of the body (so no seam is pulled shut
-    /// through a shoulder), or where the pattern puts it.
-    #[arg(long, value_enum, default_value = "clear-seam-lines")]
+    /// Where the garment starts: each flat panel rolled onto the body (round
+    /// its centre line, a sleeve round the arm; lengths kept) and then
+    /// lifted as clear-seam-lines; lifted only, by the least that takes its
+    /// seams' straight lines 3 cm clear of the body (so no seam is pulled
+    /// shut through a shoulder); or where the pattern puts it.
+    #[arg(long, value_enum, default_value = "wrap-round-body")]
     placement: clothbench::dress::Placement,
     /// Set a field of the scene dress makes by its dotted path, TOML value
     /// (`--set garment.0.seam_tolerance=0.004`), as `run --set` does; the

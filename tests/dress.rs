@@ -269,3 +269,21 @@ fn wrap_round_body_rolls_the_shirt_onto_the_body_unstrained_with_its_seams_close
     let rolled: Vec<&str> = hoody.panel_wraps.iter().map(|w| w.piece.as_str()).collect();
     assert!(rolled.contains(&"left_ftorso") && !rolled.contains(&"left_hood") && !rolled.contains(&"right_hood"), "{rolled:?}");
 }
+
+/// Regression (issue 44): GarmentCode's own shirt on its own body, with
+/// `dress`'s defaults and nothing else. Sewn from flat (placed as given, or
+/// lifted only) its underarm seams stayed 8-10 cm open; rolled onto the body
+/// and with junctions closing at 6 mm it comes to rest with every seam
+/// closed, within the strain limit, and passes the verdict.
+#[test]
+fn garmentcodes_shirt_dresses_on_mean_all_with_dress_defaults() {
+    let dir = temp_dir("shirt");
+    let out = clothbench(&dir, &["dress", pattern("shirt_mean_specification.json").to_str().unwrap(), "--json", "--max-time", "3", "--obj", "shirt.obj"]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let d = &summary["drape"];
+    assert_eq!((&d["converged"], &d["failed"], &d["seams_open"]), (&serde_json::json!(true), &serde_json::json!(false), &serde_json::json!(0)), "{d}");
+    assert!(summary["final_strain"].as_f64().unwrap() <= 0.101, "{summary}");
+    assert_eq!(summary["panel_wraps"].as_array().map(Vec::len), Some(8), "{}", summary["panel_wraps"]);
+}

@@ -36,6 +36,14 @@ pub struct Fabric {
     pub edge_length: f64,
 }
 
+/// Where three or more stitched vertices meet (a shoulder's front, back and
+/// sleeve), m: GarmentCode's shirt rolled onto mean_all came to rest with
+/// every seam closed but its two shoulder junctions, 3-5 mm apart with the
+/// cloth at its strain limit; closing those at 6 mm dressed it (pairs keep
+/// the 4 mm tolerance: at 10 mm for every pair, looser seams closed by
+/// holding the cloth past its limit, docs/results/dress.md).
+const JUNCTION_TOLERANCE: f64 = 0.006;
+
 /// Every stitch's pull, N/m: the shipped GarmentCode scenes'. Bounded by the
 /// sewing speed it cannot slam; the per-mass default (about 15 N/m on this
 /// fabric's vertices) left the two-panel skirt's waist pairs open on
@@ -60,19 +68,21 @@ pub enum Hold {
     Garmentcode,
 }
 
-/// Where a dress starts the garment (`[[garment]] clear_seam_lines`).
-/// Lifted by default: on the generated sample it dressed 4 of the 6
-/// designs both placements finished, where as given dressed 2, and took
-/// the self-intersections of the four with any from 13-345 to 0-14; on the shipped patterns
-/// it changed no verdict (docs/results/dress.md).
+/// Where a dress starts the garment (`[[garment]] wrap_round_body`,
+/// `clear_seam_lines`). Rolled onto the body and lifted by default: with
+/// junctions closing at 6 mm, GarmentCode's own shirt dresses on mean_all
+/// and on the MakeHuman body that way, and did not lifted alone (its
+/// underarm seams stayed 8-10 cm open); lifting alone, against as given,
+/// dressed 4 of the 6 sampled designs both placements finished, where as
+/// given dressed 2 (docs/results/dress.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Placement {
     /// Where the pattern puts it (panels inside the body still moved out).
     AsGiven,
     /// Lifted by the least that takes its seams' straight lines 3 cm clear of the body.
-    #[default]
     ClearSeamLines,
     /// Each panel facing the body's centre line rolled round it (lengths kept), then lifted as clear-seam-lines.
+    #[default]
     WrapRoundBody,
 }
 
@@ -183,6 +193,7 @@ density = {density}
 edge_length = {edge_length}
 seam_stiffness = {seam_stiffness}
 seam_tolerance = 0.004
+junction_tolerance = {junction_tolerance}
 sewing = "{sewing}"
 {hold}{placement}"#,
         description = quoted(&format!("{stem} dressed on {} by clothbench dress", spec.body)),
@@ -195,6 +206,7 @@ sewing = "{sewing}"
         density = f.density,
         edge_length = f.edge_length,
         seam_stiffness = SEAM_STIFFNESS,
+        junction_tolerance = JUNCTION_TOLERANCE,
         sewing = match spec.sewing {
             scene::Sewing::Forces => "forces",
             scene::Sewing::Collapse => "collapse",
@@ -244,15 +256,20 @@ mod tests {
         assert!(!scene_text(&spec("mean_all")).unwrap().contains("hold ="));
     }
 
-    /// The lift is the dress's default and goes into the scene it writes; as given writes none.
+    /// Rolled and lifted is the dress's default and goes into the scene it
+    /// writes, with the junctions' 6 mm; lifted writes no roll; as given writes neither.
     #[test]
     fn the_placement_reaches_the_garment() {
-        let lifted = scene::LoadedScene::from_text("dress", Path::new("/tmp/dress.toml"), &scene_text(&spec("mean_all")).unwrap()).unwrap();
-        assert!(lifted.scene.cloths.iter().all(|c| c.clear_seam_lines));
+        let rolled = scene::LoadedScene::from_text("dress", Path::new("/tmp/dress.toml"), &scene_text(&spec("mean_all")).unwrap()).unwrap();
+        assert!(rolled.scene.cloths.iter().all(|c| c.clear_seam_lines && c.wrap_round_body));
+        assert!(rolled.scene.seams.iter().all(|s| s.junction_tolerance == Some(JUNCTION_TOLERANCE) && s.tolerance == 0.004));
         let mut s = spec("mean_all");
+        s.placement = Placement::ClearSeamLines;
+        let lifted = scene::LoadedScene::from_text("dress", Path::new("/tmp/dress.toml"), &scene_text(&s).unwrap()).unwrap();
+        assert!(lifted.scene.cloths.iter().all(|c| c.clear_seam_lines && !c.wrap_round_body));
         s.placement = Placement::AsGiven;
         let text = scene_text(&s).unwrap();
-        assert!(!text.contains("clear_seam_lines"), "{text}");
+        assert!(!text.contains("clear_seam_lines") && !text.contains("wrap_round_body"), "{text}");
     }
 
     #[test]

@@ -359,7 +359,14 @@ pub(super) fn seams(scene: &LoadedScene, pieces: &[Piece], outlines: &[Option<Ou
         .iter()
         .zip(&sc.seams)
         .enumerate()
-        .map(|(si, ((a, b), seam))| SewnSides { a, b, stiffness: seam.stiffness, tolerance: seam.tolerance, seam: si as u32 })
+        .map(|(si, ((a, b), seam))| SewnSides {
+            a,
+            b,
+            stiffness: seam.stiffness,
+            tolerance: seam.tolerance,
+            junction_tolerance: seam.junction_tolerance.unwrap_or(seam.tolerance),
+            seam: si as u32,
+        })
         .collect();
     Seams::build(&sides, x, mass)
 }

@@ -88,6 +88,8 @@ pub struct SewnSides<'a> {
     /// N/m; `None`: per unit of each pair's mass (`SEAM_STIFFNESS_PER_KG`).
     pub stiffness: Option<f64>,
     pub tolerance: f64,
+    /// Where three or more vertices weld (see `[[seam]] junction_tolerance`), m.
+    pub junction_tolerance: f64,
     pub seam: u32,
 }
 
@@ -123,7 +125,11 @@ impl Seams {
                 seam: s.seam,
             }));
         }
-        let (groups, group_of) = weld_groups(&pairs, x.len());
+        let (mut groups, group_of) = weld_groups(&pairs, x.len());
+        for g in groups.iter_mut().filter(|g| g.members.len() >= 3) {
+            let junction = |p: &u32| sides.iter().find(|s| s.seam == pairs[*p as usize].seam).map_or(f64::INFINITY, |s| s.junction_tolerance);
+            g.tolerance = g.pairs.iter().map(junction).fold(f64::INFINITY, f64::min);
+        }
         // A vertex slides in one seam at most: the GPU layouts hold one
         // slide a vertex, and a second (a side sewn in two seams) would only
         // overwrite the first's target.
@@ -330,8 +336,8 @@ mod tests {
             .collect();
         let (a, b, c): (Vec<u32>, Vec<u32>, Vec<u32>) = ((0..9).collect(), (9..14).collect(), (14..18).collect());
         let sides = [
-            SewnSides { a: &a, b: &b, stiffness: Some(1.0), tolerance: 0.01, seam: 0 },
-            SewnSides { a: &a, b: &c, stiffness: Some(1.0), tolerance: 0.01, seam: 1 },
+            SewnSides { a: &a, b: &b, stiffness: Some(1.0), tolerance: 0.01, junction_tolerance: 0.01, seam: 0 },
+            SewnSides { a: &a, b: &c, stiffness: Some(1.0), tolerance: 0.01, junction_tolerance: 0.01, seam: 1 },
         ];
         let seams = Seams::build(&sides, &x, &[1.0; 18]);
         let mut count = std::collections::HashMap::new();
@@ -342,5 +348,28 @@ mod tests {
             let s = seams.slides.iter().find(|s| s.vertex == v).expect("a1 and a7 slide");
             assert_eq!(s.seam, 0, "vertex {v} slides in the first seam");
         }
+    }
+
+    /// Where two seams meet (a shoulder: front, back and sleeve), the weld
+    /// group of three closes at the seams' junction tolerance; a plain pair
+    /// keeps its seam's own tolerance.
+    #[test]
+    fn a_junction_of_three_closes_at_the_junction_tolerance_a_pair_at_its_own() {
+        // Seam 0 sews a0-b0 and a1-b1; seam 1 sews a0-c0: a0, b0 and c0 meet.
+        let x: Vec<DVec3> = (0..5).map(|i| DVec3::new(i as f64 * 0.001, 0.0, 0.0)).collect();
+        let (a, b, c): (Vec<u32>, Vec<u32>, Vec<u32>) = (vec![0, 1], vec![2, 3], vec![4]);
+        let (a0, c0) = (vec![0], c);
+        let sides = [
+            SewnSides { a: &a, b: &b, stiffness: Some(1.0), tolerance: 0.004, junction_tolerance: 0.006, seam: 0 },
+            SewnSides { a: &a0, b: &c0, stiffness: Some(1.0), tolerance: 0.004, junction_tolerance: 0.006, seam: 1 },
+        ];
+        let seams = Seams::build(&sides, &x, &[1.0; 5]);
+        let group = |v: u32| &seams.groups[seams.group_of[v as usize] as usize];
+        assert_eq!(group(0).members, vec![0, 2, 4]);
+        assert_eq!(group(0).tolerance, 0.006);
+        assert_eq!(group(1).members, vec![1, 3]);
+        assert_eq!(group(1).tolerance, 0.004);
+        // 0 and 4 are 4 mm apart: the junction is within its tolerance, not a pair's.
+        assert!(group(0).within_tolerance(&x));
     }
 }

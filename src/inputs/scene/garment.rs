@@ -43,6 +43,10 @@ pub struct GarmentSpec {
     pub seam_stiffness: Option<f64>,
     #[serde(default = "default_seam_tolerance")]
     pub seam_tolerance: f64,
+    /// Every stitch's closing gap where three or more of its vertices meet
+    /// (`[[seam]] junction_tolerance`), m. Absent: `seam_tolerance`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub junction_tolerance: Option<f64>,
     /// How the stitches are sewn: `forces` (the paper's seaming forces pull
     /// each gap shut) or `collapse` (GarmentCode's start: each stitched pair
     /// one point from the first step, the cloth relaxed into place).
@@ -198,6 +202,7 @@ impl Scene {
                 b: side(st.b),
                 stiffness: g.seam_stiffness,
                 tolerance: g.seam_tolerance,
+                junction_tolerance: g.junction_tolerance,
                 reverse: st.reverse,
                 match_vertices: true,
                 collapse: g.sewing == Sewing::Collapse,

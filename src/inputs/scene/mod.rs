@@ -492,6 +492,14 @@ pub struct Seam {
     /// Gap (m) under which a seam pair closes and is held together.
     #[serde(default = "default_seam_tolerance")]
     pub tolerance: f64,
+    /// Gap (m) under which a junction closes: a weld group of three or more
+    /// vertices (where seams meet: a shoulder's front, back and sleeve),
+    /// every two of its members that near. Absent: `tolerance`. Every
+    /// member there is held by its own cloth's strain limit, so a junction
+    /// stalls a few mm short of a pair's tolerance (GarmentCode's shirt on
+    /// mean_all: 3-5 mm apart at both shoulders, at rest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub junction_tolerance: Option<f64>,
     /// Pair the edges in opposite directions.
     #[serde(default)]
     pub reverse: bool,

@@ -191,6 +191,9 @@ impl Scene {
                 pos(&[N("seam"), I(si), N("stiffness")], k, "a seam stiffness in N/m")?;
             }
             pos(&[N("seam"), I(si), N("tolerance")], seam.tolerance, "a seam tolerance in metres")?;
+            if let Some(t) = seam.junction_tolerance {
+                pos(&[N("seam"), I(si), N("junction_tolerance")], t, "a junction tolerance in metres")?;
+            }
         }
 
         Ok(())
