@@ -287,3 +287,17 @@ fn garmentcodes_shirt_dresses_on_mean_all_with_dress_defaults() {
     assert!(summary["final_strain"].as_f64().unwrap() <= 0.101, "{summary}");
     assert_eq!(summary["panel_wraps"].as_array().map(Vec::len), Some(8), "{}", summary["panel_wraps"]);
 }
+
+/// Regression (issue 44): a sampled design's back sleeve, rolled round its
+/// arm, ended 5.4 mm inside the armpit after it was moved out, and the
+/// design was refused at load. Such a panel is left flat (moved clear as
+/// before) and the rest of the garment stays rolled.
+#[test]
+fn a_rolled_panel_that_cannot_be_moved_clear_of_the_body_is_left_flat() {
+    let design = clothbench::scene::scenes_dir().join("../docs/results/garmentcode-sample/straight/design_44_031_specification.json");
+    let text = format!("{}clear_seam_lines = true\nwrap_round_body = true\n", garment_scene(&design, "kind = \"garmentcode\""));
+    let model = Model::build(&loaded(&text)).unwrap_or_else(|e| panic!("{e}"));
+    let rolled: Vec<&str> = model.panel_wraps.iter().map(|w| w.piece.as_str()).collect();
+    assert!(!rolled.contains(&"left_sleeve_b"), "{rolled:?}");
+    assert!(rolled.len() >= 4, "the rest stays rolled: {rolled:?}");
+}

@@ -244,7 +244,7 @@ pub(super) struct Placed {
 /// asked, garments lifted clear of their seam lines where asked, panels
 /// moved out of it. A rolled panel that ends passing through another (two
 /// hood halves rolled round the head, then moved out of it into each other)
-/// is left flat and the whole placement done again.
+/// or still too near the body is left flat and the whole placement done again.
 pub(super) fn place_garments(scene: &LoadedScene, asm: &mut Assembly, pose: &BodyPose, outlines: &[Option<crate::pattern::Outline>]) -> Placed {
     let sc = &scene.scene;
     let start = asm.x.clone();
@@ -259,15 +259,31 @@ pub(super) fn place_garments(scene: &LoadedScene, asm: &mut Assembly, pose: &Bod
             lifts = lift_garments_clear_of_seam_lines(scene, asm, pose, &provisional.pairs);
         }
         let moves = move_garments_clear_of_body(scene, asm, pose);
-        let rolled_overlap: Vec<usize> = match asm.first_overlap() {
-            Some((a, b, _)) => [a, b].into_iter().filter(|p| wraps.iter().any(|w| w.index == *p)).collect(),
-            None => Vec::new(),
-        };
-        if rolled_overlap.is_empty() {
+        let misplaced = misplaced_rolls(scene, asm, pose, &wraps);
+        if misplaced.is_empty() {
             return Placed { moves, lifts, wraps };
         }
-        keep_flat.extend(rolled_overlap);
+        keep_flat.extend(misplaced);
     }
+}
+
+/// The rolled panels that, once placed, pass through another panel, or
+/// that moving out did not take clear of the body (a sampled design's
+/// sleeve rolled round its arm ends 5 mm inside the armpit; flat, it is moved
+/// clear): those to leave flat.
+fn misplaced_rolls(scene: &LoadedScene, asm: &Assembly, pose: &BodyPose, wraps: &[super::body_wrap::PanelWrap]) -> Vec<usize> {
+    let offset = scene.scene.collision.offset;
+    let mut misplaced: Vec<usize> = match asm.first_overlap() {
+        Some((a, b, _)) => [a, b].into_iter().filter(|p| wraps.iter().any(|w| w.index == *p)).collect(),
+        None => Vec::new(),
+    };
+    for w in wraps {
+        let piece = &asm.pieces[w.index];
+        if nearest_within(asm, piece.first as usize..(piece.first + piece.count) as usize, pose, offset).is_some() {
+            misplaced.push(w.index);
+        }
+    }
+    misplaced
 }
 
 #[cfg(test)]
