@@ -672,7 +672,7 @@ fn print_run_header(name: &str, model: &Model, technique: &dyn clothbench::techn
             .iter()
             .map(|w| format!("`{}` round {} at radius {:.0} mm over {:.0} deg", w.piece, w.about, w.radius_m * 1e3, w.arc_deg))
             .collect();
-        eprintln!("note: {} panels rolled round the body's centre line (wrap_round_body): {}", each.len(), each.join(", "));
+        eprintln!("note: {} panels rolled onto the body (wrap_round_body): {}", each.len(), each.join(", "));
     }
     for l in &model.seam_lifts {
         eprintln!(
