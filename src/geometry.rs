@@ -27,6 +27,11 @@ pub fn surface_velocity(positions: &[DVec3], triangles: &[[u32; 3]], velocity: &
     va * w.x + vb * w.y + vc * w.z
 }
 
+/// The least and greatest of `values` ((inf, -inf) for none).
+pub fn span(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    values.into_iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+}
+
 /// An indexed triangle mesh with per-vertex normals.
 #[derive(Debug, Clone, Default)]
 pub struct TriMesh {

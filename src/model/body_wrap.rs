@@ -10,6 +10,7 @@
 
 use super::pieces::Assembly;
 use crate::body::BodyPose;
+use crate::geometry::span;
 use glam::DVec3;
 
 /// What the wrap did to one panel.
@@ -99,7 +100,7 @@ fn roll(x: &mut [DVec3], normal: DVec3, centre: DVec3, axis: DVec3) -> Option<(f
     let across = along.cross(n);
     // The foot of the axis on the plane, level with p0.
     let foot = centre + along * (p0 - centre).dot(along) + n * radius;
-    let (lo, hi) = x.iter().map(|p| (*p - foot).dot(across)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), u| (lo.min(u), hi.max(u)));
+    let (lo, hi) = span(x.iter().map(|p| (*p - foot).dot(across)));
     let width = hi - lo;
     if lo > FOOT_MARGIN * width || hi < -FOOT_MARGIN * width || width / radius > MAX_ARC {
         return None;
@@ -121,7 +122,7 @@ fn roll(x: &mut [DVec3], normal: DVec3, centre: DVec3, axis: DVec3) -> Option<(f
 fn limb_behind(pose: &BodyPose, x: &[DVec3], normal: DVec3) -> Option<(DVec3, DVec3)> {
     let (e1, e2) = (normal.any_orthonormal_vector(), normal.cross(normal.any_orthonormal_vector()));
     let p0 = x[0];
-    let extent = |e: DVec3| x.iter().map(|p| (*p - p0).dot(e)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), u| (lo.min(u), hi.max(u)));
+    let extent = |e: DVec3| span(x.iter().map(|p| (*p - p0).dot(e)));
     let (r1, r2) = (extent(e1), extent(e2));
     let within = |b: &DVec3| {
         let d = *b - p0;
@@ -161,7 +162,7 @@ pub(super) fn wrap_garments_round_body(scene: &crate::scene::LoadedScene, asm: &
         let Some(garment) = cloth.garment.as_ref().filter(|_| cloth.wrap_round_body && !keep_flat.contains(&ci)) else { continue };
         let range = piece.first as usize..(piece.first + piece.count) as usize;
         let Some(normal) = panel_normal(asm, &range) else { continue };
-        let (lo, hi) = asm.x[range.clone()].iter().map(|p| p.dot(up)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), h| (lo.min(h), hi.max(h)));
+        let (lo, hi) = span(asm.x[range.clone()].iter().map(|p| p.dot(up)));
         let rolled = centre_line(pose, up, lo, hi)
             .and_then(|centre| roll(&mut asm.x[range.clone()], normal, centre, up))
             .map(|r| (r, "the body's centre line"))

@@ -138,7 +138,7 @@ impl Assembly {
             }
         }
         if let pattern::Placement::Wrap { radius, .. } = place {
-            let (lo, hi) = mesh.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+            let (lo, hi) = crate::geometry::span(mesh.points.iter().map(|p| p.x));
             let arc = ((hi - lo) / radius).to_degrees();
             if arc > 360.0 {
                 let key = if cl.wrap.as_ref().is_some_and(|w| w.clearance.is_some()) { "wrap.clearance" } else { "wrap.radius" };
@@ -386,7 +386,7 @@ fn placement(cl: &ClothPiece, outline: &Outline) -> Placement {
             let front = DVec3::from(w.front);
             let front = (front - axis * axis.dot(front)).normalize();
             let pts = outline.outer.points();
-            let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+            let (lo, hi) = crate::geometry::span(pts.iter().map(|p| p.x));
             Placement::Wrap {
                 origin: DVec3::from(w.origin),
                 axis,
