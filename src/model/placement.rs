@@ -272,6 +272,10 @@ pub(super) fn place_garments(scene: &LoadedScene, asm: &mut Assembly, pose: &Bod
 /// sleeve rolled round its arm ends 5 mm inside the armpit; flat, it is moved
 /// clear): those to leave flat.
 fn misplaced_rolls(scene: &LoadedScene, asm: &Assembly, pose: &BodyPose, wraps: &[super::body_wrap::PanelWrap]) -> Vec<usize> {
+    if wraps.is_empty() {
+        // Nothing rolled: the overlap check is the model's own, once.
+        return Vec::new();
+    }
     let offset = scene.scene.collision.offset;
     let mut misplaced: Vec<usize> = match asm.first_overlap() {
         Some((a, b, _)) => [a, b].into_iter().filter(|p| wraps.iter().any(|w| w.index == *p)).collect(),
