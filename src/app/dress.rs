@@ -81,7 +81,7 @@ pub enum Placement {
     AsGiven,
     /// Lifted by the least that takes its seams' straight lines 3 cm clear of the body.
     ClearSeamLines,
-    /// Each panel facing the body's centre line rolled round it (lengths kept), then lifted as clear-seam-lines.
+    /// Each flat panel rolled onto the body (round its centre line, a sleeve round its arm; lengths kept), then lifted as clear-seam-lines.
     #[default]
     WrapRoundBody,
 }

@@ -74,7 +74,7 @@ pub struct GarmentSpec {
     /// sleeve beside the arm) about the limb behind it. Lengths are kept
     /// (it starts unstrained) and its side edges come round towards the
     /// edges they are sewn to; a rolled panel that would start through
-    /// another is left flat. The summary says which panels, about what, at
+    /// another, or that cannot be moved clear of the body, is left flat. The summary says which panels, about what, at
     /// what radius.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub wrap_round_body: bool,
