@@ -277,18 +277,18 @@ part_garments() {
 dress_one() {
   local f=$1 t=$2 n
   n=$(basename "$f" .json)
-  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body ${DRESS_BODY:-mean_all} --max-time ${DRESS_MAX_TIME:-8} ${DRESS_ARGS:-} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
+  # The sample's trousers (garmentcode-sample/apart/) go on the body with its legs apart.
+  local body=${DRESS_BODY:-mean_all}
+  case "$f" in */apart/*) body=${DRESS_BODY:-mean_all_apart} ;; esac
+  timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body $body --max-time ${DRESS_MAX_TIME:-8} ${DRESS_ARGS:-} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
   echo "rc=$?" >> results/dress-$n-$t.err
 }
 part_dress() {
   for t in ${DRESS_TECHNIQUES:-t3}; do
     step "dress every shipped pattern on $t (mean_all), ${DRESS_PARALLEL:-7} at once on the one GPU"
-    local k=0
-    for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
-      dress_one "$f" $t &
-      k=$((k + 1)); [ $((k % ${DRESS_PARALLEL:-7})) -eq 0 ] && wait
-    done
-    wait
+    # A pool, not waves: a job starts as soon as one ends.
+    export -f dress_one; export B
+    printf '%s\n' ${DRESS_PATTERNS:-scenes/garmentcode/*.json} | xargs -P ${DRESS_PARALLEL:-7} -I{} bash -c 'dress_one "$1" "$2"' _ {} $t
     for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
       n=$(basename "$f" .json)
       [ -s results/dress-$n-$t.json ] || { echo "$n $t: no summary ($(tail -1 results/dress-$n-$t.err); rc=124 is DRESS_TIMEOUT=${DRESS_TIMEOUT:-200} s)" | tee -a "$log"; continue; }
