@@ -270,35 +270,6 @@ fn wrap_round_body_rolls_the_shirt_onto_the_body_unstrained_with_its_seams_close
     assert!(rolled.contains(&"left_ftorso") && !rolled.contains(&"left_hood") && !rolled.contains(&"right_hood"), "{rolled:?}");
 }
 
-/// Regression (issue 44): a trouser leg's front and back panels, sewn to
-/// each other at the leg's outer and inner side, are rolled round the leg
-/// behind them; rolled round the body's centre line (as before) the leg's
-/// inner edges ended on opposite sides of the crotch and 41 pairs stayed
-/// open. A sleeveless tee's front and back, sewn at both sides of the body
-/// (and at both shoulders, above), still go round its centre line.
-#[test]
-fn a_trouser_legs_panels_are_rolled_round_the_leg_a_tees_round_the_body() {
-    let scene = |file: &str| loaded(&format!("{}clear_seam_lines = true\nwrap_round_body = true\n", garment_scene(&pattern(file), "kind = \"garmentcode\"")));
-    let about = |m: &Model| {
-        let mut p: Vec<(String, String)> = m.panel_wraps.iter().map(|w| (w.piece.clone(), w.about.clone())).collect();
-        p.sort();
-        p
-    };
-    let pants = Model::build(&scene("pants_straight_sides.json")).unwrap_or_else(|e| panic!("{e}"));
-    let limb = "the limb behind it".to_string();
-    assert_eq!(about(&pants), ["Lback", "Lfront", "Rback", "Rfront"].map(|p| (p.to_string(), limb.clone())), "{:?}", pants.panel_wraps);
-    // Round each leg, a leg's outer seam starts nearly closed and the stitched pairs closer than flat.
-    let flat =
-        Model::build(&loaded(&format!("{}clear_seam_lines = true\n", garment_scene(&pattern("pants_straight_sides.json"), "kind = \"garmentcode\"")))).unwrap();
-    let gap =
-        |m: &Model| m.seams.iter().map(|p| (m.rest_positions[p.a as usize] - m.rest_positions[p.b as usize]).length()).sum::<f64>() / m.seams.len() as f64;
-    eprintln!("trousers: mean seam gap flat {:.4} m, rolled round the legs {:.4} m", gap(&flat), gap(&pants));
-    assert!(gap(&pants) < gap(&flat) * 0.75, "mean seam gap flat {:.3} m, rolled {:.3} m", gap(&flat), gap(&pants));
-    let tee = Model::build(&scene("tee_sleeveless.json")).unwrap_or_else(|e| panic!("{e}"));
-    let centre = "the body's centre line".to_string();
-    assert_eq!(about(&tee), ["back", "front"].map(|p| (p.to_string(), centre.clone())), "{:?}", tee.panel_wraps);
-}
-
 /// Regression (issue 44): GarmentCode's own shirt on its own body, with
 /// `dress`'s defaults and nothing else. Sewn from flat (placed as given, or
 /// lifted only) its underarm seams stayed 8-10 cm open; rolled onto the body

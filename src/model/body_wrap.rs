@@ -52,19 +52,6 @@ const MAX_ARC: f64 = std::f64::consts::PI;
 const LIMB_DEPTH: f64 = 0.3;
 const MIN_LIMB_VERTICES: usize = 50;
 
-/// Two panels sewn together by seams on both sides of the body's centre
-/// line, each farther than this from it across the panel (m), make a tube
-/// round the body (a skirt's front and back, a shirt's); sewn only on one
-/// side, they make a tube round a limb (a trouser leg's front and back,
-/// sewn at its outer and inner side).
-const STRADDLE_MARGIN: f64 = 0.02;
-
-/// Two panels make a tube only where two seams between them over the same
-/// heights lie this far apart across them, as a fraction of the narrower's
-/// width (at both its edges: not one side seam stitched in two parts, nor a
-/// shoulder seam above a side seam).
-const TUBE_SPREAD: f64 = 0.5;
-
 /// The vertical centre line of the body over heights `lo..hi` along `up`:
 /// the median of its mesh vertices there across `up` (robust to arms either side), or None without any.
 fn centre_line(pose: &BodyPose, up: DVec3, lo: f64, hi: f64) -> Option<DVec3> {
@@ -162,81 +149,13 @@ fn limb_behind(pose: &BodyPose, x: &[DVec3], normal: DVec3) -> Option<(DVec3, DV
     (dir != DVec3::ZERO).then_some((centroid, dir))
 }
 
-/// Where one seam between two panels lies: the pieces, its pairs' mean
-/// midpoint and the heights its pairs span (m along up).
-struct SeamLine {
-    pieces: (usize, usize),
-    mid: DVec3,
-    heights: (f64, f64),
-}
-
-/// Each seam of `pairs` joining two different pieces.
-fn seam_lines(asm: &Assembly, pairs: &[crate::model::SeamPair], up: DVec3) -> Vec<SeamLine> {
-    let piece_of = |v: u32| asm.pieces.iter().position(|p| (p.first..p.first + p.count).contains(&v));
-    let mut by_seam: std::collections::BTreeMap<u32, ((usize, usize), Vec<DVec3>)> = Default::default();
-    for p in pairs {
-        let (Some(a), Some(b)) = (piece_of(p.a), piece_of(p.b)) else { continue };
-        if a != b {
-            by_seam.entry(p.seam).or_insert(((a.min(b), a.max(b)), Vec::new())).1.push((asm.x[p.a as usize] + asm.x[p.b as usize]) * 0.5);
-        }
-    }
-    by_seam
-        .into_values()
-        .map(|(pieces, mids)| SeamLine { pieces, mid: mids.iter().sum::<DVec3>() / mids.len() as f64, heights: span(mids.iter().map(|m| m.dot(up))) })
-        .collect()
-}
-
-/// Which pieces make a tube round a limb with another panel: two panels of
-/// one garment sewn together at both their edges over the same heights
-/// (two seams side by side, `TUBE_SPREAD` apart across them), with no seam
-/// between them farther than `STRADDLE_MARGIN` across the body's centre line
-/// from the rest (a trouser leg's front and back, sewn at the leg's outer
-/// and inner side). Such a panel faces the centre line too (its inner edge
-/// reaches the crotch), so without this it would be rolled round the body,
-/// its inner edge away from its partner's.
-fn limb_tubes(asm: &Assembly, pose: &BodyPose, pairs: &[crate::model::SeamPair], up: DVec3) -> Vec<bool> {
-    let lines = seam_lines(asm, pairs, up);
-    let range = |ci: usize| asm.pieces[ci].first as usize..(asm.pieces[ci].first + asm.pieces[ci].count) as usize;
-    let mut limb = vec![false; asm.pieces.len()];
-    for (k, s1) in lines.iter().enumerate() {
-        let (a, b) = s1.pieces;
-        let Some(normal) = panel_normal(asm, &range(a)) else { continue };
-        let (lo, hi) = span(asm.x[range(a)].iter().chain(&asm.x[range(b)]).map(|p| p.dot(up)));
-        let (Some(centre), Some(across)) = (centre_line(pose, up, lo, hi), up.cross(normal).try_normalize()) else { continue };
-        let width = |ci: usize| {
-            let (lo, hi) = span(asm.x[range(ci)].iter().map(|p| p.dot(across)));
-            hi - lo
-        };
-        let lateral = |s: &SeamLine| (s.mid - centre).dot(across);
-        let beside = |s2: &SeamLine| {
-            let overlap = s1.heights.1.min(s2.heights.1) - s1.heights.0.max(s2.heights.0);
-            let shorter = (s1.heights.1 - s1.heights.0).min(s2.heights.1 - s2.heights.0);
-            overlap > 0.5 * shorter && (lateral(s1) - lateral(s2)).abs() > TUBE_SPREAD * width(a).min(width(b))
-        };
-        let between: Vec<&SeamLine> = lines.iter().filter(|s| s.pieces == s1.pieces).collect();
-        let (left, right) = span(between.iter().map(|s| lateral(s)));
-        if lines[k + 1..].iter().any(|s2| s2.pieces == s1.pieces && beside(s2)) && !(left < -STRADDLE_MARGIN && right > STRADDLE_MARGIN) {
-            (limb[a], limb[b]) = (true, true);
-        }
-    }
-    limb
-}
-
 /// Rolls every panel of the garments that ask for it (`[[garment]]
 /// wrap_round_body`): one facing the body's vertical centre line at its
 /// heights onto a cylinder about it, any other onto one about the limb
-/// behind it (every panel of a tube round a limb, `limb_tubes`, from
-/// the stitched `pairs`), but the pieces `keep_flat`; returns what each rolled panel became.
-pub(super) fn wrap_garments_round_body(
-    scene: &crate::scene::LoadedScene,
-    asm: &mut Assembly,
-    pose: &BodyPose,
-    keep_flat: &[usize],
-    pairs: &[crate::model::SeamPair],
-) -> Vec<PanelWrap> {
+/// behind it, but the pieces `keep_flat`; returns what each rolled panel became.
+pub(super) fn wrap_garments_round_body(scene: &crate::scene::LoadedScene, asm: &mut Assembly, pose: &BodyPose, keep_flat: &[usize]) -> Vec<PanelWrap> {
     let g = DVec3::from(scene.scene.simulation.gravity);
     let up = if g.length() > 0.0 { -g.normalize() } else { DVec3::Y };
-    let limb = limb_tubes(asm, pose, pairs, up);
     let mut wraps = Vec::new();
     for (ci, piece) in asm.pieces.clone().iter().enumerate() {
         let cloth = &scene.scene.cloths[ci];
@@ -244,9 +163,7 @@ pub(super) fn wrap_garments_round_body(
         let range = piece.first as usize..(piece.first + piece.count) as usize;
         let Some(normal) = panel_normal(asm, &range) else { continue };
         let (lo, hi) = span(asm.x[range.clone()].iter().map(|p| p.dot(up)));
-        let rolled = (!limb[ci])
-            .then(|| centre_line(pose, up, lo, hi))
-            .flatten()
+        let rolled = centre_line(pose, up, lo, hi)
             .and_then(|centre| roll(&mut asm.x[range.clone()], normal, centre, up))
             .map(|r| (r, "the body's centre line"))
             .or_else(|| {

@@ -249,12 +249,9 @@ pub(super) fn place_garments(scene: &LoadedScene, asm: &mut Assembly, pose: &Bod
     let sc = &scene.scene;
     let start = asm.x.clone();
     let mut keep_flat = Vec::new();
-    // Which panels are sewn to which, for the roll (the flat pattern's pairs).
-    let flat_pairs =
-        if sc.cloths.iter().any(|c| c.wrap_round_body) { super::pieces::seams(scene, &asm.pieces, outlines, &asm.x, &asm.mass).pairs } else { Vec::new() };
     loop {
         asm.x.copy_from_slice(&start);
-        let wraps = super::body_wrap::wrap_garments_round_body(scene, asm, pose, &keep_flat, &flat_pairs);
+        let wraps = super::body_wrap::wrap_garments_round_body(scene, asm, pose, &keep_flat);
         let mut lifts = Vec::new();
         if sc.cloths.iter().any(|c| c.clear_seam_lines) {
             // Where the pairs are matched does not move with the lift: match them here once.
