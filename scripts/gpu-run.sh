@@ -284,12 +284,16 @@ dress_one() {
   echo "rc=$?" >> results/dress-$n-$t.err
 }
 part_dress() {
+  # DRESS_WITH_SAMPLE=1: the generated sample's 50 designs after the shipped
+  # patterns (shipped first: a call cut off by its limit still has them).
+  local patterns=${DRESS_PATTERNS:-scenes/garmentcode/*.json}
+  [ "${DRESS_WITH_SAMPLE:-0}" = 1 ] && patterns="$patterns docs/results/garmentcode-sample/straight/*.json docs/results/garmentcode-sample/apart/*.json"
   for t in ${DRESS_TECHNIQUES:-t3}; do
     step "dress every shipped pattern on $t (mean_all), ${DRESS_PARALLEL:-7} at once on the one GPU"
     # A pool, not waves: a job starts as soon as one ends.
     export -f dress_one; export B
-    printf '%s\n' ${DRESS_PATTERNS:-scenes/garmentcode/*.json} | xargs -P ${DRESS_PARALLEL:-7} -I{} bash -c 'dress_one "$1" "$2"' _ {} $t
-    for f in ${DRESS_PATTERNS:-scenes/garmentcode/*.json}; do
+    printf '%s\n' $patterns | xargs -P ${DRESS_PARALLEL:-7} -I{} bash -c 'dress_one "$1" "$2"' _ {} $t
+    for f in $patterns; do
       n=$(basename "$f" .json)
       [ -s results/dress-$n-$t.json ] || { echo "$n $t: no summary ($(tail -1 results/dress-$n-$t.err); rc=124 is DRESS_TIMEOUT=${DRESS_TIMEOUT:-200} s)" | tee -a "$log"; continue; }
       python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); d=s.get("drape") or {}; print(sys.argv[2], s["technique"], "rest", d.get("converged"), d.get("time_s"), "seams closed at", s.get("seams_closed_s"), "open", s["seams_open"], "strain", s["final_strain"], "inside", d.get("body_collisions"), "self-x", d.get("self_intersections"), "worst", s.get("worst_self_intersection"), "self-contact", s.get("self_contact"), "ms/step", s["ms_per_iteration"]["median"], "verdict", "dressed" if d.get("failed") is False else d.get("reasons"))' results/dress-$n-$t.json $n 2>&1 | tee -a "$log"
