@@ -301,3 +301,24 @@ fn a_rolled_panel_that_cannot_be_moved_clear_of_the_body_is_left_flat() {
     assert!(!rolled.contains(&"left_sleeve_b"), "{rolled:?}");
     assert!(rolled.len() >= 4, "the rest stays rolled: {rolled:?}");
 }
+
+/// Regression: a garment's own numbers were checked only once copied into
+/// its seams and pieces, so a bad `junction_tolerance` was refused as
+/// `seam[0].junction_tolerance`, a key the scene does not have. Each is now
+/// refused naming the garment's key, the value and what was expected.
+#[test]
+fn a_bad_number_of_a_garment_is_refused_naming_the_garments_key() {
+    let base = garment_scene(&pattern("skirt_2_panels.json"), "kind = \"garmentcode\"");
+    for (line, field, expected) in [
+        ("junction_tolerance = -0.01\n", "garment[0].junction_tolerance", "expected a junction tolerance in metres > 0, got -0.01"),
+        ("seam_tolerance = 0.0\n", "garment[0].seam_tolerance", "expected a seam tolerance in metres > 0, got 0"),
+        ("seam_stiffness = nan\n", "garment[0].seam_stiffness", "expected a seam stiffness in N/m > 0, got NaN"),
+        ("bend = -1.0\n", "garment[0].bend", "expected a bend stiffness in N/m >= 0, got -1"),
+    ] {
+        let e = LoadedScene::from_text("test", Path::new("/tmp/test.toml"), &format!("{base}{line}")).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains(expected) && e.contains("/tmp/test.toml"), "{line}: {e}");
+    }
+    let text = base.replace("stretch = 60.0", "stretch = -60.0");
+    let e = LoadedScene::from_text("test", Path::new("/tmp/test.toml"), &text).unwrap_err().to_string();
+    assert!(e.contains("garment[0].stretch") && e.contains("got -60"), "{e}");
+}

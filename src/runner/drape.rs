@@ -65,7 +65,15 @@ pub struct Drape {
 impl Drape {
     /// `blown_up`: the step a numerical blow-up stopped the run at, if one
     /// did (the reason then, not "not at rest": the state is the last sound one).
-    pub fn judge(converged: bool, blown_up: Option<u64>, state: &State, wall_s: f64, body_collisions: usize, self_intersections: usize, seams_open: usize) -> Self {
+    pub fn judge(
+        converged: bool,
+        blown_up: Option<u64>,
+        state: &State,
+        wall_s: f64,
+        body_collisions: usize,
+        self_intersections: usize,
+        seams_open: usize,
+    ) -> Self {
         let mut reasons = Vec::new();
         match blown_up {
             Some(step) => reasons.push(format!("blew up at step {step} (the run's error says where)")),

@@ -151,6 +151,12 @@ impl Scene {
     /// file and the JSON path; a per-panel entry naming no panel, naming the scene key.
     pub(super) fn expand_garments(&mut self, scene_file: &str, base: &Path) -> Result<(), SceneError> {
         for (gi, g) in std::mem::take(&mut self.garments).into_iter().enumerate() {
+            check_numbers(&g).map_err(|(field, message)| SceneError {
+                file: scene_file.to_string(),
+                line: None,
+                field: format!("garment[{gi}].{field}"),
+                message,
+            })?;
             let file = base.join(&g.garmentcode);
             let at = |field: String, message: String| SceneError { file: file.display().to_string(), line: None, field, message };
             let text = std::fs::read_to_string(&file).map_err(|e| at("(file)".into(), format!("cannot read the GarmentCode pattern: {e}")))?;
@@ -209,6 +215,32 @@ impl Scene {
             });
         }
     }
+}
+
+/// The garment's own numbers, checked before they are copied into its
+/// pieces and seams, whose checks would name `cloth[i]` or `seam[i]`, keys
+/// the scene does not have: (field, message) of the first that is wrong.
+fn check_numbers(g: &GarmentSpec) -> Result<(), (&'static str, String)> {
+    let positive = [
+        ("stretch", Some(g.stretch), "a stretch stiffness in N/m"),
+        ("density", Some(g.density), "an areal density in kg/m²"),
+        ("edge_length", Some(g.edge_length), "an edge length in metres"),
+        ("scale", Some(g.scale), "a scale factor"),
+        ("seam_tolerance", Some(g.seam_tolerance), "a seam tolerance in metres"),
+        ("junction_tolerance", g.junction_tolerance, "a junction tolerance in metres"),
+        ("seam_stiffness", g.seam_stiffness, "a seam stiffness in N/m"),
+    ];
+    for (field, value, what) in positive {
+        if let Some(v) = value.filter(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err((field, format!("expected {what} > 0, got {v}")));
+        }
+    }
+    for (field, v, what) in [("bend", g.bend, "a bend stiffness in N/m"), ("damping", g.damping, "a damping in N·s/m")] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err((field, format!("expected {what} >= 0, got {v}")));
+        }
+    }
+    Ok(())
 }
 
 /// A panel as a pattern piece placed flat where the file puts it, mapped
