@@ -64,16 +64,10 @@ pub struct Drape {
 
 impl Drape {
     /// `blown_up`: the step a numerical blow-up stopped the run at, if one
-    /// did (the reason then, not "not at rest": the state is the last sound one).
-    pub fn judge(
-        converged: bool,
-        blown_up: Option<u64>,
-        state: &State,
-        wall_s: f64,
-        body_collisions: usize,
-        self_intersections: usize,
-        seams_open: usize,
-    ) -> Self {
+    /// did (the reason then, not "not at rest": the state is the last sound
+    /// one). The seams still open are the state's.
+    pub fn judge(converged: bool, blown_up: Option<u64>, state: &State, wall_s: f64, body_collisions: usize, self_intersections: usize) -> Self {
+        let seams_open = state.seam_closed.iter().filter(|c| !**c).count();
         let mut reasons = Vec::new();
         match blown_up {
             Some(step) => reasons.push(format!("blew up at step {step} (the run's error says where)")),
@@ -110,10 +104,10 @@ mod tests {
     #[test]
     fn a_drape_fails_past_garmentcode_s_thresholds_and_not_at_them() {
         let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: Vec::new() };
-        assert!(!Drape::judge(true, None, &state, 2.0, MAX_BODY_COLLISIONS, MAX_SELF_INTERSECTIONS, 0).failed);
-        let d = Drape::judge(true, None, &state, 2.0, MAX_BODY_COLLISIONS + 1, 0, 0);
+        assert!(!Drape::judge(true, None, &state, 2.0, MAX_BODY_COLLISIONS, MAX_SELF_INTERSECTIONS).failed);
+        let d = Drape::judge(true, None, &state, 2.0, MAX_BODY_COLLISIONS + 1, 0);
         assert!(d.failed && d.reasons[0].contains("36 vertices inside the body"), "{d:?}");
-        let d = Drape::judge(false, None, &state, 2.0, 0, MAX_SELF_INTERSECTIONS + 1, 0);
+        let d = Drape::judge(false, None, &state, 2.0, 0, MAX_SELF_INTERSECTIONS + 1);
         assert_eq!(d.reasons.len(), 2, "{d:?}");
         assert!((d.wall_s_per_step - 0.002).abs() < 1e-12);
     }
@@ -122,8 +116,8 @@ mod tests {
     /// pairs open passed it. Ours fails it.
     #[test]
     fn a_drape_at_rest_with_a_seam_open_fails() {
-        let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: Vec::new() };
-        let d = Drape::judge(true, None, &state, 2.0, 0, 0, 90);
+        let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: vec![false; 90] };
+        let d = Drape::judge(true, None, &state, 2.0, 0, 0);
         assert!(d.failed && d.reasons == ["90 seam constraints still open"], "{d:?}");
     }
 
@@ -132,8 +126,8 @@ mod tests {
     /// still open", as if it had run to its end.
     #[test]
     fn a_drape_that_blew_up_says_so_not_that_it_never_came_to_rest() {
-        let state = State { x: Vec::new(), v: Vec::new(), time: 0.0, step: 0, seam_closed: Vec::new() };
-        let d = Drape::judge(false, Some(10), &state, 0.0, 0, 0, 379);
+        let state = State { x: Vec::new(), v: Vec::new(), time: 0.0, step: 0, seam_closed: vec![false; 379] };
+        let d = Drape::judge(false, Some(10), &state, 0.0, 0, 0);
         assert!(d.failed && d.reasons[0].starts_with("blew up at step 10") && !d.reasons.iter().any(|r| r.contains("not at rest")), "{d:?}");
     }
 }

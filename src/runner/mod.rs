@@ -368,10 +368,8 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
 
     let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
     let penetration = feed.judged_at(model, state.time).map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
-    let seams_open = state.seam_closed.iter().filter(|c| !**c).count();
-    let drape = opts
-        .until_rest
-        .map(|_| drape::Drape::judge(at_rest, blowup.as_ref().map(|b| b.step), &state, clock.total_s, penetration.0, self_intersections, seams_open));
+    let blown_up = blowup.as_ref().map(|b| b.step);
+    let drape = opts.until_rest.map(|_| drape::Drape::judge(at_rest, blown_up, &state, clock.total_s, penetration.0, self_intersections));
     let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps, drape };
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;
