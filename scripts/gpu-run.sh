@@ -289,12 +289,12 @@ part_dress() {
   local patterns=${DRESS_PATTERNS:-scenes/garmentcode/*.json}
   [ "${DRESS_WITH_SAMPLE:-0}" = 1 ] && patterns="$patterns docs/results/garmentcode-sample/straight/*.json docs/results/garmentcode-sample/apart/*.json"
   for t in ${DRESS_TECHNIQUES:-t3}; do
-    step "dress every shipped pattern on $t (mean_all), ${DRESS_PARALLEL:-7} at once on the one GPU"
+    step "dress every shipped pattern on $t (mean_all), ${DRESS_PARALLEL:-2} at once on the one GPU"
     # A pool, not waves: a job starts as soon as one ends. One or two at
     # once on one card: CUDA contexts time-share it (twelve t3 processes on
     # an H100 took 6-9 ms a step, two on an H200 0.84-1.0 ms).
     export -f dress_one; export B
-    printf '%s\n' $patterns | xargs -P ${DRESS_PARALLEL:-7} -I{} bash -c 'dress_one "$1" "$2"' _ {} $t
+    printf '%s\n' $patterns | xargs -P ${DRESS_PARALLEL:-2} -I{} bash -c 'dress_one "$1" "$2"' _ {} $t
     for f in $patterns; do
       n=$(basename "$f" .json)
       [ -s results/dress-$n-$t.json ] || { echo "$n $t: no summary ($(tail -1 results/dress-$n-$t.err); rc=124 is DRESS_TIMEOUT=${DRESS_TIMEOUT:-200} s)" | tee -a "$log"; continue; }
