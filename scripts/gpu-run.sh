@@ -289,7 +289,7 @@ part_dress() {
   local patterns=${DRESS_PATTERNS:-scenes/garmentcode/*.json}
   [ "${DRESS_WITH_SAMPLE:-0}" = 1 ] && patterns="$patterns docs/results/garmentcode-sample/straight/*.json docs/results/garmentcode-sample/apart/*.json"
   for t in ${DRESS_TECHNIQUES:-t3}; do
-    step "dress every shipped pattern on $t (mean_all), ${DRESS_PARALLEL:-2} at once on the one GPU"
+    step "dress $(echo $patterns | wc -w) patterns on $t, ${DRESS_PARALLEL:-2} at once on the one GPU"
     # A pool, not waves: a job starts as soon as one ends. One or two at
     # once on one card: CUDA contexts time-share it (twelve t3 processes on
     # an H100 took 6-9 ms a step, two on an H200 0.84-1.0 ms).
