@@ -322,3 +322,18 @@ fn a_bad_number_of_a_garment_is_refused_naming_the_garments_key() {
     let e = LoadedScene::from_text("test", Path::new("/tmp/test.toml"), &text).unwrap_err().to_string();
     assert!(e.contains("garment[0].stretch") && e.contains("got -60"), "{e}");
 }
+
+/// Regression: GarmentCode joins curves through edges of 0.7-10 mm (here
+/// the shoulder's 0.7 mm seam between two torso panels); each got a
+/// boundary step of its own, a sliver of 1/50 of a vertex's mass, so
+/// `fit_dt` lowered dt from 0.3 ms to 0.075 ms (stability bound 9.4e-5 s).
+/// A short edge is now one vertex, a seam of two short edges one pair.
+#[test]
+fn garmentcodes_short_joining_edges_do_not_lower_the_stability_bound() {
+    let design = clothbench::scene::scenes_dir().join("../docs/results/garmentcode-sample/straight/design_44_039_specification.json");
+    let model = Model::build(&loaded(&garment_scene(&design, "kind = \"garmentcode\""))).unwrap_or_else(|e| panic!("{e}"));
+    let bound = model.stability_bound();
+    assert!(bound > 2.0e-4, "stability bound {bound} s");
+    let shortest = model.springs.iter().map(|s| s.rest).fold(f64::INFINITY, f64::min);
+    assert!(shortest > 0.002, "a spring of {shortest} m");
+}

@@ -5,7 +5,7 @@
 use super::seams::{Seams, SewnSides};
 use super::{Piece, PieceShape, Spring, SpringKind};
 use crate::body::BodyPose;
-use crate::pattern::{self, mesher::default_steps, Outline, Placement};
+use crate::pattern::{self, mesher::default_steps, mesher::is_short_edge, Outline, Placement};
 use crate::scene::{ClothPiece, Edge, LoadedScene, SeamSide};
 use glam::DVec3;
 
@@ -271,21 +271,33 @@ pub(super) fn seam_steps(scene: &LoadedScene, outlines: &[Option<Outline>]) -> R
                 }
                 SideRun::Pattern { edges } => {
                     let o = outlines[*ci].as_ref().unwrap();
+                    let h = sc.cloths[*ci].pattern.as_ref().unwrap().edge_length;
                     let len: f64 = edges.iter().map(|&k| o.outer.edge_length(k)).sum();
-                    natural = natural.max(default_steps(len, sc.cloths[*ci].pattern.as_ref().unwrap().edge_length).max(edges.len()));
+                    natural = natural.max(default_steps(len, h).max(long_edges(o, edges, h)));
                 }
             }
         }
-        let count = fixed.unwrap_or(natural);
+        // A seam whose every side is short (two 1 mm edges where curves
+        // meet) is one vertex a side: a step would be a spring of no length.
+        let all_short = sides.iter().all(|(ci, run)| match run {
+            SideRun::Grid(_) => false,
+            SideRun::Pattern { edges } => {
+                let o = outlines[*ci].as_ref().unwrap();
+                is_short_edge(edges.iter().map(|&k| o.outer.edge_length(k)).sum(), sc.cloths[*ci].pattern.as_ref().unwrap().edge_length)
+            }
+        });
+        let count = if all_short { 0 } else { fixed.unwrap_or(natural) };
         for (k, (ci, run)) in sides.iter().enumerate() {
             let SideRun::Pattern { edges } = run else { continue };
             let field = format!("seam[{si}].{}", if k == 0 { "a" } else { "b" });
-            if count < edges.len() {
-                return Err(err(field, format!("the grid side gives {count} steps, fewer than the {} outline edges of this side", edges.len())));
-            }
             let o = outlines[*ci].as_ref().unwrap();
+            let h = sc.cloths[*ci].pattern.as_ref().unwrap().edge_length;
+            let long = long_edges(o, edges, h);
+            if count < long {
+                return Err(err(field, format!("the grid side gives {count} steps, fewer than the {long} outline edges of this side")));
+            }
             let lens: Vec<f64> = edges.iter().map(|&e| o.outer.edge_length(e)).collect();
-            for (e, n) in edges.iter().zip(split_steps(count, &lens)) {
+            for (e, n) in edges.iter().zip(split_steps(count, &lens, h)) {
                 if steps[*ci][*e].is_some() {
                     return Err(err(field, format!("outline edge {e} of `{}` is already in another seam (an edge can be in one seam)", sc.cloths[*ci].name)));
                 }
@@ -296,13 +308,25 @@ pub(super) fn seam_steps(scene: &LoadedScene, outlines: &[Option<Outline>]) -> R
     Ok(steps)
 }
 
-/// `count` steps over edges of the given lengths, each at least one, by largest remainder.
-fn split_steps(count: usize, lens: &[f64]) -> Vec<usize> {
-    let extra = count - lens.len();
+/// How many of a seam side's outline edges need a step of their own (the
+/// short ones join their neighbours).
+fn long_edges(o: &Outline, edges: &[usize], h: f64) -> usize {
+    edges.iter().filter(|&&k| !is_short_edge(o.outer.edge_length(k), h)).count()
+}
+
+/// `count` steps over edges of the given lengths by largest remainder,
+/// at least one an edge but none needed for a short one
+/// ([`is_short_edge`]: it joins the edge before it, as a free edge does).
+fn split_steps(count: usize, lens: &[f64], h: f64) -> Vec<usize> {
+    let least: Vec<usize> = lens.iter().map(|&l| usize::from(!is_short_edge(l, h))).collect();
+    // A side of short edges only still gets its steps.
+    let least = if least.iter().sum::<usize>() == 0 { vec![0; lens.len()] } else { least };
+    let extra = count - least.iter().sum::<usize>();
     let total: f64 = lens.iter().sum();
     let share: Vec<f64> = lens.iter().map(|l| if total > 0.0 { extra as f64 * l / total } else { 0.0 }).collect();
-    let mut n: Vec<usize> = share.iter().map(|s| 1 + s.floor() as usize).collect();
-    let mut order: Vec<usize> = (0..lens.len()).collect();
+    let mut n: Vec<usize> = share.iter().zip(&least).map(|(s, l)| l + s.floor() as usize).collect();
+    // The remainder goes to the edges that have steps (to any where none has).
+    let mut order: Vec<usize> = (0..lens.len()).filter(|&i| least[i] > 0 || least.iter().all(|&l| l == 0)).collect();
     order.sort_by(|&a, &b| (share[b] - share[b].floor()).total_cmp(&(share[a] - share[a].floor())));
     let mut left = count - n.iter().sum::<usize>();
     for &i in order.iter().cycle() {
@@ -405,9 +429,18 @@ mod tests {
 
     #[test]
     fn steps_split_by_length_and_sum_to_the_count() {
-        let n = split_steps(10, &[1.0, 3.0, 0.01]);
+        let n = split_steps(10, &[1.0, 3.0, 0.1], 0.02);
         assert_eq!(n.iter().sum::<usize>(), 10);
         assert!(n.iter().all(|&k| k >= 1));
         assert!(n[1] > n[0]);
+    }
+
+    #[test]
+    fn a_short_edge_of_a_seam_side_gets_no_step_of_its_own() {
+        // 4 mm where GarmentCode's curves meet, at a 2 cm edge length.
+        let n = split_steps(10, &[0.1, 0.004, 0.1], 0.02);
+        assert_eq!(n, vec![5, 0, 5]);
+        // A side of short edges only keeps its steps.
+        assert_eq!(split_steps(1, &[0.004, 0.002], 0.02).iter().sum::<usize>(), 1);
     }
 }

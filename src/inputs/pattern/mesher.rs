@@ -61,29 +61,80 @@ impl Boundary {
     }
 
     /// Appends loop `l`, edge k in `fixed[k]` steps where given; `record`:
-    /// keep its edges' vertices (the outer loop's).
+    /// keep its edges' vertices (the outer loop's). An edge of no steps
+    /// (a short one: [`is_short_edge`]) is one vertex: the edge before it
+    /// runs on along it to its far corner.
     fn add_loop(&mut self, l: &super::outline::Loop, h: f64, fixed: &[Option<usize>], record: bool) {
         let start = self.points.len();
-        let n = l.corners.len();
-        // A loop needs three vertices: a two-corner loop (a lens of curves) gets at least two steps per edge.
-        let least = if n < 3 { 2 } else { 1 };
-        for k in 0..n {
-            let pts = l.edge_points(k);
-            let count = fixed.get(k).copied().flatten().unwrap_or_else(|| default_steps(super::outline::polyline_length(&pts), h).max(least));
-            let r = resample(&pts, count);
-            let first = self.points.len();
-            self.points.extend_from_slice(&r[..r.len() - 1]);
-            if record {
-                let mut ids: Vec<u32> = (first..self.points.len()).map(|i| i as u32).collect();
-                ids.push(if k + 1 == n { start as u32 } else { self.points.len() as u32 });
-                self.edge_vertices.push(ids);
+        let counts = loop_steps(l, h, fixed);
+        let n = counts.len();
+        // Start at an edge with steps: every edge of none joins the one before it.
+        let first = (0..n).find(|&k| counts[k] > 0).expect("loop_steps leaves a loop three steps");
+        let mut edge_ids: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut k = first;
+        loop {
+            let mut pts = l.edge_points(k);
+            let mut joined = vec![k];
+            let mut next = (k + 1) % n;
+            while counts[next] == 0 {
+                pts.pop();
+                pts.extend(l.edge_points(next));
+                joined.push(next);
+                next = (next + 1) % n;
             }
+            let r = resample(&pts, counts[k]);
+            let from = self.points.len();
+            self.points.extend_from_slice(&r[..r.len() - 1]);
+            // The far corner: the next edge's first point, or the loop's start.
+            let end = if next == first { start } else { self.points.len() } as u32;
+            let mut ids: Vec<u32> = (from..self.points.len()).map(|i| i as u32).collect();
+            ids.push(end);
+            edge_ids[k] = ids;
+            for &z in &joined[1..] {
+                edge_ids[z] = vec![end];
+            }
+            k = next;
+            if k == first {
+                break;
+            }
+        }
+        if record {
+            self.edge_vertices.extend(edge_ids);
         }
         let end = self.points.len();
         for i in start..end {
             self.segments.push([i, if i + 1 == end { start } else { i + 1 }]);
         }
     }
+}
+
+/// Whether an outline edge is short enough to get no boundary step of its
+/// own: shorter than half the edge length, where `default_steps` would
+/// round to none. GarmentCode's curves often meet through edges of 0.1-10 mm;
+/// a step each made sliver triangles of 1/1000 of a vertex's mass and
+/// springs of no rest length, which lowered dt (`fit_dt`) 2-12 times.
+pub fn is_short_edge(len: f64, h: f64) -> bool {
+    len < 0.5 * h
+}
+
+/// Each edge's boundary steps: `fixed[k]` where given (a seam's share,
+/// which may be none for a short edge), else by length, none for a short
+/// edge so long as the loop keeps three steps.
+fn loop_steps(l: &super::outline::Loop, h: f64, fixed: &[Option<usize>]) -> Vec<usize> {
+    let n = l.corners.len();
+    // A loop needs three vertices: a two-corner loop (a lens of curves) gets at least two steps per edge.
+    let least = if n < 3 { 2 } else { 1 };
+    let lens: Vec<f64> = (0..n).map(|k| l.edge_length(k)).collect();
+    let mut counts: Vec<usize> = (0..n).map(|k| fixed.get(k).copied().flatten().unwrap_or_else(|| default_steps(lens[k], h).max(least))).collect();
+    let free_short: Vec<usize> = (0..n).filter(|&k| fixed.get(k).copied().flatten().is_none() && is_short_edge(lens[k], h)).collect();
+    if counts.iter().sum::<usize>() >= 3 + free_short.iter().map(|&k| counts[k]).sum::<usize>() {
+        free_short.iter().for_each(|&k| counts[k] = 0);
+    }
+    if counts.iter().sum::<usize>() < 3 {
+        // Seams gave too few: one step a free edge, as before short edges merged.
+        (0..n).filter(|&k| fixed.get(k).copied().flatten().is_none()).for_each(|k| counts[k] = counts[k].max(least));
+    }
+    counts
 }
 
 impl Boundary {
@@ -282,6 +333,28 @@ mod tests {
         let e = mesh(&o, 0.02, &[], BoundaryRows::Lattice).unwrap_err();
         assert!(matches!(e, MeshError::BoundaryCrosses { edge_a: 0, edge_b: 3 | 4, .. }), "{e}");
         assert!(e.to_string().contains("crosses itself near (0.45"), "{e}");
+    }
+
+    #[test]
+    fn a_short_edge_where_two_edges_meet_is_one_vertex_not_a_sliver() {
+        // A 3 mm edge between two 20 cm ones (GarmentCode's curves meet so)
+        // at a 2 cm edge length: no step of its own, nor any step under h/2.
+        let l = Loop::polygon(vec![DVec2::new(0.0, 0.0), DVec2::new(0.2, 0.0), DVec2::new(0.2, 0.2), DVec2::new(0.003, 0.2), DVec2::new(0.0, 0.197)]);
+        let o = Outline { outer: l, holes: vec![] }.validated().unwrap();
+        let m = mesh(&o, 0.02, &[], BoundaryRows::Lattice).unwrap();
+        assert_eq!(m.edge_vertices[3].len(), 1, "{:?}", m.edge_vertices);
+        for k in 0..5 {
+            assert_eq!(m.edge_vertices[k].last(), m.edge_vertices[(k + 1) % 5].first(), "edges {k} and {} share a corner", (k + 1) % 5);
+            for w in m.edge_vertices[k].windows(2) {
+                let step = (m.points[w[1] as usize] - m.points[w[0] as usize]).length();
+                assert!(step > 0.01, "edge {k} has a step of {step} m");
+            }
+        }
+        // The edge before it runs on to its far corner.
+        assert_eq!(m.points[*m.edge_vertices[2].last().unwrap() as usize], DVec2::new(0.0, 0.197));
+        // Where a seam fixes the short edge's steps, it keeps them.
+        let kept = mesh(&o, 0.02, &[None, None, None, Some(1), None], BoundaryRows::Lattice).unwrap();
+        assert_eq!(kept.edge_vertices[3].len(), 2);
     }
 
     #[test]
