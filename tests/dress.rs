@@ -337,3 +337,25 @@ fn garmentcodes_short_joining_edges_do_not_lower_the_stability_bound() {
     let shortest = model.springs.iter().map(|s| s.rest).fold(f64::INFINITY, f64::min);
     assert!(shortest > 0.002, "a spring of {shortest} m");
 }
+
+/// Regression: a vertex at a slit's tip (design_44_032's godets) or on a
+/// cuff 1.1 mm tall (design_44_025) stands for 1/20-1/100 of a regular
+/// vertex's area; its springs set the stability bound, and `fit_dt`
+/// lowered dt to 0.077 and 0.041 ms. With `pattern.mass_floor` (0.2 of a
+/// regular vertex's mass, the default) both keep the scene's 0.3 ms, for
+/// 0.1 % (032) and 1.5 % (025: its four cuffs are floored whole) more mass;
+/// 0 gives the old bound back.
+#[test]
+fn slivers_at_slit_tips_and_thin_cuffs_keep_the_scenes_dt() {
+    for (design, body) in [("straight/design_44_032", "kind = \"garmentcode\""), ("apart/design_44_025", "kind = \"garmentcode\"\nname = \"mean_all_apart\"")] {
+        let path = clothbench::scene::scenes_dir().join(format!("../docs/results/garmentcode-sample/{design}_specification.json"));
+        let floored = Model::build(&loaded(&garment_scene(&path, body))).unwrap_or_else(|e| panic!("{design}: {e}"));
+        assert!(floored.stability_bound() > 0.3e-3, "{design}: bound {} s", floored.stability_bound());
+        let mut exact = loaded(&garment_scene(&path, body));
+        exact.scene.cloths.iter_mut().for_each(|c| c.pattern.as_mut().unwrap().mass_floor = 0.0);
+        let exact = Model::build(&exact).unwrap_or_else(|e| panic!("{design}: {e}"));
+        assert!(exact.stability_bound() < 1.0e-4, "{design}: without the floor, bound {} s", exact.stability_bound());
+        let (m0, m1): (f64, f64) = (exact.mass.iter().sum(), floored.mass.iter().sum());
+        assert!(m1 / m0 - 1.0 < 0.02, "{design}: the floor adds {:.2} % of the mass", 100.0 * (m1 / m0 - 1.0));
+    }
+}

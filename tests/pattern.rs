@@ -321,6 +321,9 @@ fn bad_pattern_inputs_exit_2_naming_file_and_field() {
     assert!(e.contains("cloth[0].mass") && e.contains("density"), "{e}");
     let e = refused(&dir, &SQUARE.replace(square, ""));
     assert!(e.contains("cloth[0].pattern.outline"), "{e}");
+    // A mass floor past a whole vertex's mass.
+    let e = refused(&dir, &SQUARE.replace("density = 0.2", "density = 0.2\nmass_floor = 1.5"));
+    assert!(e.contains("cloth[0].pattern.mass_floor") && e.contains("from 0 to 1, got 1.5"), "{e}");
 }
 
 #[test]

@@ -152,7 +152,7 @@ impl Assembly {
         let g = |v: u32| first + v;
         self.x.extend(mesh.points.iter().map(|p| place.place(*p)));
         self.flat.extend_from_slice(&mesh.points);
-        let masses = pattern::vertex_masses(&mesh.points, &mesh.triangles, spec.density);
+        let masses = pattern::vertex_masses(&mesh.points, &mesh.triangles, spec.density, spec.edge_length, spec.mass_floor);
         // Damping per unit area: c = (N*s/m^3) x the area the vertex stands for (m / density).
         self.damping.extend(masses.iter().map(|m| spec.damping_per_area.map_or(cl.damping, |c| c * m / spec.density)));
         self.mass.extend(masses);

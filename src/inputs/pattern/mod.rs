@@ -138,8 +138,11 @@ pub fn bend_areas(points: &[DVec2], triangles: &[[u32; 3]], bend: &[[u32; 2]]) -
     bend.iter().map(|e| spans.get(&(e[0], e[1])).copied().unwrap_or(0.0)).collect()
 }
 
-/// Vertex masses from triangle areas: each vertex a third of its triangles' mass, kg.
-pub fn vertex_masses(points: &[DVec2], triangles: &[[u32; 3]], density: f64) -> Vec<f64> {
+/// Vertex masses from triangle areas: each vertex a third of its
+/// triangles' mass, kg, and at least `floor` (a share) of a regular mesh
+/// vertex's at edge length `h` (m): six equilateral triangles, a third each
+/// (`pattern.mass_floor`).
+pub fn vertex_masses(points: &[DVec2], triangles: &[[u32; 3]], density: f64, h: f64, floor: f64) -> Vec<f64> {
     let mut m = vec![0.0; points.len()];
     for t in triangles {
         let [a, b, c] = t.map(|v| points[v as usize]);
@@ -148,6 +151,8 @@ pub fn vertex_masses(points: &[DVec2], triangles: &[[u32; 3]], density: f64) -> 
             m[v as usize] += density * area / 3.0;
         }
     }
+    let least = floor * density * 3f64.sqrt() / 2.0 * h * h;
+    m.iter_mut().for_each(|v| *v = v.max(least));
     m
 }
 
@@ -198,8 +203,20 @@ mod tests {
     #[test]
     fn masses_sum_to_density_times_area() {
         let p = [DVec2::ZERO, DVec2::new(2.0, 0.0), DVec2::new(2.0, 1.0), DVec2::new(0.0, 1.0)];
-        let m = vertex_masses(&p, &[[0, 1, 2], [0, 2, 3]], 0.2);
+        let m = vertex_masses(&p, &[[0, 1, 2], [0, 2, 3]], 0.2, 1e-3, 0.2);
         assert!((m.iter().sum::<f64>() - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_sliver_vertex_gets_the_floor_and_no_floor_keeps_its_area() {
+        // A 1 mm strip's corner stands for far less than a regular vertex at 2 cm.
+        let p = [DVec2::ZERO, DVec2::new(0.02, 0.0), DVec2::new(0.02, 0.001), DVec2::new(0.0, 0.001)];
+        let t = [[0, 1, 2], [0, 2, 3]];
+        let regular = 0.15 * 3f64.sqrt() / 2.0 * 0.02 * 0.02;
+        let floored = vertex_masses(&p, &t, 0.15, 0.02, 0.2);
+        assert!(floored.iter().all(|&m| (m - 0.2 * regular).abs() < 1e-15), "{floored:?}");
+        let exact = vertex_masses(&p, &t, 0.15, 0.02, 0.0);
+        assert!((exact.iter().sum::<f64>() - 0.15 * 0.02 * 0.001).abs() < 1e-15);
     }
 
     #[test]

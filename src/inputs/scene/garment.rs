@@ -282,6 +282,7 @@ fn piece(g: &GarmentSpec, panel: &Panel, offset: [f64; 3]) -> ClothPiece {
             pinned_edges: Vec::new(),
             held_edges: held_edges(g, panel),
             boundary_layer: None,
+            mass_floor: super::pattern::DEFAULT_MASS_FLOOR,
         }),
         wrap: None,
         garment: Some(g.garmentcode.display().to_string()),

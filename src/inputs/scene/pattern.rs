@@ -89,6 +89,24 @@ pub struct PatternSpec {
     /// is given per spring (those pieces keep the mesh they were tuned on).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub boundary_layer: Option<bool>,
+    /// The least mass of a vertex, as a share of a regular mesh vertex's
+    /// (density × six equilateral triangles of side `edge_length`, a third
+    /// each): selective mass scaling, as explicit solvers use. A vertex at
+    /// an acute corner, a slit's tip or on a strip 1 mm wide stands for
+    /// 1/20-1/100 of that area, and its springs, as stiff as any, set the
+    /// stability bound. It adds 0-1.5 % to a sampled design's mass (the most
+    /// where a whole piece is 1 mm wide). 0 keeps every vertex's mass as its
+    /// triangles give it.
+    #[serde(default = "default_mass_floor")]
+    pub mass_floor: f64,
+}
+
+/// GarmentCode's generated designs: at 0.1, 12 of 50 still needed dt
+/// below 0.3 ms (0.18-0.24 ms); at 0.2, none (docs/results/dress.md).
+pub const DEFAULT_MASS_FLOOR: f64 = 0.2;
+
+fn default_mass_floor() -> f64 {
+    DEFAULT_MASS_FLOOR
 }
 
 /// An outer edge held along `axis` (world, normalised where the model is
@@ -194,6 +212,9 @@ impl Scene {
         }
         if !(pat.edge_length.is_finite() && pat.edge_length > 0.0) {
             return Err(loc.error(&q("edge_length"), format!("expected a target edge length in metres > 0, got {}", pat.edge_length)));
+        }
+        if !(pat.mass_floor.is_finite() && (0.0..=1.0).contains(&pat.mass_floor)) {
+            return Err(loc.error(&q("mass_floor"), format!("expected a share of a regular vertex's mass from 0 to 1, got {}", pat.mass_floor)));
         }
         if !(pat.density.is_finite() && pat.density > 0.0) {
             return Err(loc.error(&q("density"), format!("expected an areal density in kg/m^2 > 0, got {}", pat.density)));
