@@ -54,8 +54,11 @@ fn every_panel_becomes_a_piece_where_the_file_places_it_and_every_stitch_a_seam(
         for piece in &model.pieces {
             let PieceShape::Pattern { edge_vertices } = &piece.shape else { panic!("{scene}: {} is a pattern piece", piece.name) };
             let panel = &panels[&piece.name];
+            let corners = edge_vertices.len();
             for (corner, edge) in edge_vertices.iter().enumerate() {
-                let want = offset + placed(panel, corner) * scale;
+                // An edge shorter than half the edge length is one vertex: its far corner.
+                let at = if edge.len() == 1 { (corner + 1) % corners } else { corner };
+                let want = offset + placed(panel, at) * scale;
                 let got = model.rest_positions[edge[0] as usize];
                 assert!((got - want).length() < 1e-9, "{scene}: {} corner {corner} at {got}, the file puts it at {want}", piece.name);
             }

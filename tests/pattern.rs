@@ -132,9 +132,14 @@ fn meshed_square_springs_rest_as_the_grid_pieces_do() {
     // Bend springs span two triangles: between one and two and a half edges.
     assert!(of(p, SpringKind::Bend).iter().all(|r| *r > 0.04 && *r < 0.1));
     assert!(of(p, SpringKind::Shear).is_empty(), "pattern pieces have no shear springs");
-    // Masses: density times area, as the grid's mass over its area.
-    let mass = |piece: &clothbench::model::Piece| model.mass[piece.first as usize..(piece.first + piece.count) as usize].iter().sum::<f64>();
-    assert!((mass(p) - 0.032).abs() < 1e-12 && (mass(g) - 0.032).abs() < 1e-12);
+    // Masses: density times area, as the grid's mass over its area, where
+    // no vertex is floored (`mass_floor = 0`); the default floor tops up
+    // the four right-angled corners (a sixth of h² each, under 0.2 of a
+    // regular vertex's 0.87 h²) by under 0.1 %.
+    let mass = |model: &Model, piece: &clothbench::model::Piece| model.mass[piece.first as usize..(piece.first + piece.count) as usize].iter().sum::<f64>();
+    let exact = Model::build(&from_text(&SQUARE.replace("density = 0.2", "density = 0.2\nmass_floor = 0.0"))).unwrap();
+    assert!((mass(&exact, p) - 0.032).abs() < 1e-12 && (mass(&exact, g) - 0.032).abs() < 1e-12);
+    assert!(mass(&model, p) >= 0.032 && mass(&model, p) < 0.032 * 1.001, "{}", mass(&model, p));
     // No two limited springs of a class share a vertex (greedy colouring).
     for c in 1..model.limit_classes() {
         let range = model.limit_colour_offsets[c] as usize..model.limit_colour_offsets[c + 1] as usize;
