@@ -437,10 +437,10 @@ mod tests {
 
     #[test]
     fn a_short_edge_of_a_seam_side_gets_no_step_of_its_own() {
-        // 4 mm where GarmentCode's curves meet, at a 2 cm edge length.
-        let n = split_steps(10, &[0.1, 0.004, 0.1], 0.02);
+        // 1 mm where GarmentCode's curves meet, at a 2 cm edge length.
+        let n = split_steps(10, &[0.1, 0.001, 0.1], 0.02);
         assert_eq!(n, vec![5, 0, 5]);
         // A side of short edges only keeps its steps.
-        assert_eq!(split_steps(1, &[0.004, 0.002], 0.02).iter().sum::<usize>(), 1);
+        assert_eq!(split_steps(1, &[0.001, 0.0015], 0.02).iter().sum::<usize>(), 1);
     }
 }

@@ -109,12 +109,17 @@ impl Boundary {
 }
 
 /// Whether an outline edge is short enough to get no boundary step of its
-/// own: shorter than half the edge length, where `default_steps` would
-/// round to none. GarmentCode's curves often meet through edges of 0.1-10 mm;
-/// a step each made sliver triangles of 1/1000 of a vertex's mass and
-/// springs of no rest length, which lowered dt (`fit_dt`) 2-12 times.
+/// own: shorter than a tenth of the edge length. GarmentCode's curves often
+/// meet through edges of 0.01-10 mm; a step each made springs of no rest
+/// length and sliver triangles of 1/1000 of a vertex's mass, which lowered
+/// dt (`fit_dt`) up to 12 times. Merged, the edge's near corner moves to
+/// its far one: at half the edge length (7 mm on shirt_mean's shoulders)
+/// that moved four panels' corners at an armpit apart by more than the
+/// junction tolerance, and the junction never closed; a tenth keeps the
+/// move within the seam tolerance. The mass floor
+/// (`pattern.mass_floor`) takes care of the slivers of longer short edges.
 pub fn is_short_edge(len: f64, h: f64) -> bool {
-    len < 0.5 * h
+    len < 0.1 * h
 }
 
 /// Each edge's boundary steps: `fixed[k]` where given (a seam's share,
@@ -337,9 +342,9 @@ mod tests {
 
     #[test]
     fn a_short_edge_where_two_edges_meet_is_one_vertex_not_a_sliver() {
-        // A 3 mm edge between two 20 cm ones (GarmentCode's curves meet so)
+        // A 1 mm edge between two 20 cm ones (GarmentCode's curves meet so)
         // at a 2 cm edge length: no step of its own, nor any step under h/2.
-        let l = Loop::polygon(vec![DVec2::new(0.0, 0.0), DVec2::new(0.2, 0.0), DVec2::new(0.2, 0.2), DVec2::new(0.003, 0.2), DVec2::new(0.0, 0.197)]);
+        let l = Loop::polygon(vec![DVec2::new(0.0, 0.0), DVec2::new(0.2, 0.0), DVec2::new(0.2, 0.2), DVec2::new(0.001, 0.2), DVec2::new(0.0, 0.199)]);
         let o = Outline { outer: l, holes: vec![] }.validated().unwrap();
         let m = mesh(&o, 0.02, &[], BoundaryRows::Lattice).unwrap();
         assert_eq!(m.edge_vertices[3].len(), 1, "{:?}", m.edge_vertices);
@@ -351,7 +356,7 @@ mod tests {
             }
         }
         // The edge before it runs on to its far corner.
-        assert_eq!(m.points[*m.edge_vertices[2].last().unwrap() as usize], DVec2::new(0.0, 0.197));
+        assert_eq!(m.points[*m.edge_vertices[2].last().unwrap() as usize], DVec2::new(0.0, 0.199));
         // Where a seam fixes the short edge's steps, it keeps them.
         let kept = mesh(&o, 0.02, &[None, None, None, Some(1), None], BoundaryRows::Lattice).unwrap();
         assert_eq!(kept.edge_vertices[3].len(), 2);
