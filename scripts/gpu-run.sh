@@ -282,6 +282,11 @@ dress_one() {
   case "$f" in */apart/*) body=${DRESS_BODY:-mean_all_apart} ;; esac
   timeout ${DRESS_TIMEOUT:-200} $B dress "$f" --technique $t --body $body --max-time ${DRESS_MAX_TIME:-8} ${DRESS_ARGS:-} --json --obj results/dress-$n-$t.obj > results/dress-$n-$t.json 2> results/dress-$n-$t.err
   echo "rc=$?" >> results/dress-$n-$t.err
+  # Each job's summary goes out as it ends (appended under a lock, two jobs
+  # may end at once): a call cut off by an outer timeout keeps the jobs that
+  # finished, where step() tars results/ only when the next step begins.
+  [ -n "${OUT:-}" ] && flock /tmp/clothbench-dress.lock tar rf "$OUT/dress-summaries.tar" -C results "dress-$n-$t.json" "dress-$n-$t.err"
+  return 0
 }
 part_dress() {
   # DRESS_WITH_SAMPLE=1: the generated sample's 50 designs after the shipped
