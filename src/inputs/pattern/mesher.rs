@@ -69,7 +69,7 @@ impl Boundary {
         let counts = loop_steps(l, h, fixed);
         let n = counts.len();
         // Start at an edge with steps: every edge of none joins the one before it.
-        let first = (0..n).find(|&k| counts[k] > 0).expect("loop_steps leaves a loop three steps");
+        let first = (0..n).find(|&k| counts[k] > 0).expect("loop_steps leaves a loop at least three steps");
         let mut edge_ids: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut k = first;
         loop {
@@ -138,6 +138,11 @@ fn loop_steps(l: &super::outline::Loop, h: f64, fixed: &[Option<usize>]) -> Vec<
     if counts.iter().sum::<usize>() < 3 {
         // Seams gave too few: one step a free edge, as before short edges merged.
         (0..n).filter(|&k| fixed.get(k).copied().flatten().is_none()).for_each(|k| counts[k] = counts[k].max(least));
+    }
+    if counts.iter().sum::<usize>() < 3 {
+        // A piece whose every edge is short and sewn (millimetres across):
+        // a step an edge whatever its seams, which then sew unequal sides.
+        counts.iter_mut().for_each(|c| *c = (*c).max(least));
     }
     counts
 }
@@ -360,6 +365,15 @@ mod tests {
         // Where a seam fixes the short edge's steps, it keeps them.
         let kept = mesh(&o, 0.02, &[None, None, None, Some(1), None], BoundaryRows::Lattice).unwrap();
         assert_eq!(kept.edge_vertices[3].len(), 2);
+    }
+
+    #[test]
+    fn a_piece_of_short_sewn_edges_only_still_meshes() {
+        // 1 mm across at a 2 cm edge length, every edge in a seam of no steps.
+        let l = Loop::polygon(vec![DVec2::new(0.0, 0.0), DVec2::new(0.001, 0.0), DVec2::new(0.0, 0.001)]);
+        let o = Outline { outer: l, holes: vec![] }.validated().unwrap();
+        let m = mesh(&o, 0.02, &[Some(0), Some(0), Some(0)], BoundaryRows::Lattice).unwrap();
+        assert_eq!(m.edge_vertices.iter().map(|e| e.len() - 1).sum::<usize>(), 3, "{:?}", m.edge_vertices);
     }
 
     #[test]
