@@ -319,8 +319,6 @@ fn long_edges(o: &Outline, edges: &[usize], h: f64) -> usize {
 /// ([`is_short_edge`]: it joins the edge before it, as a free edge does).
 fn split_steps(count: usize, lens: &[f64], h: f64) -> Vec<usize> {
     let least: Vec<usize> = lens.iter().map(|&l| usize::from(!is_short_edge(l, h))).collect();
-    // A side of short edges only still gets its steps.
-    let least = if least.iter().sum::<usize>() == 0 { vec![0; lens.len()] } else { least };
     let extra = count - least.iter().sum::<usize>();
     let total: f64 = lens.iter().sum();
     let share: Vec<f64> = lens.iter().map(|l| if total > 0.0 { extra as f64 * l / total } else { 0.0 }).collect();
