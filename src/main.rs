@@ -306,8 +306,9 @@ struct DressArgs {
     #[arg(long)]
     mcap: Option<PathBuf>,
     /// Judge (ground truth, blow-up test, self-intersections, rest) every K
-    /// steps: a judged step costs about what a step of the garment costs on
-    /// cpu, and rest is a matter of tenths of a second, not of one step.
+    /// steps: by default once a GarmentCode frame (1/60 s); a judged step
+    /// costs about one cpu step of the garment but tens of GPU steps, and
+    /// rest is a matter of tenths of a second, not of one step.
     #[arg(long, default_value_t = clothbench::dress::CHECK_EVERY)]
     check_every: u64,
 }

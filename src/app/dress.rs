@@ -15,9 +15,14 @@ pub const MAKEHUMAN: &str = "makehuman";
 /// (2,400 frames) at its 60 frames a second.
 pub const MAX_TIME_S: f64 = 40.0;
 
-/// Steps between judged steps: 3 ms of simulated time at the dress's dt,
-/// where GarmentCode looks once a frame (17 ms).
-pub const CHECK_EVERY: u64 = 10;
+/// Steps between judged steps: one of GarmentCode's frames (1/60 s, where it
+/// looks for rest) at the dress's dt of 0.3 ms. A judged step (readback,
+/// ground truth against the body, self-intersections, all on the host)
+/// costs about one cpu step of the garment, but tens of GPU steps: judged
+/// every 10th step, `dress_pencil`'s first simulated second took 27.7 s of
+/// wall time on t3, every 56th 15.5 s (H200, 2026-12-25,
+/// docs/results/nvidia-h200/2026-12-25-4-tests-and-sample-t3/).
+pub const CHECK_EVERY: u64 = 56;
 
 /// The one fabric a dress uses unless told otherwise: the cotton-like
 /// shirting the shipped GarmentCode scenes dress with (stretch N/m a
