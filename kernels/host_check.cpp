@@ -72,9 +72,9 @@ int cb_seam(const float* x, const void* vp, const unsigned* seam_closed, unsigne
 // the maps' body (velocity planes: 4 floats a texel, or null at rest).
 int cb_image_contact(const float* front_depth, const float* back_depth, const unsigned char* front_normal, const unsigned char* back_normal,
                      const float* front_velocity, const float* back_velocity, unsigned resolution, unsigned view_axis, const float* box_min,
-                     const float* box_max, const float* p, float offset, float band, float max_push, float* normal, float* target, float* surface_velocity) {
+                     const float* box_max, const float* p, float offset, float band, float* normal, float* target, float* surface_velocity) {
     ImageMaps m = {front_depth, back_depth, front_normal, back_normal, resolution, view_axis, load(box_min), load(box_max), front_velocity, back_velocity};
-    ImageContact c = image_contact(m, load(p), offset, band, max_push);
+    ImageContact c = image_contact(m, load(p), offset, band);
     store(c.normal, normal);
     store(c.target, target);
     store(c.surface_velocity, surface_velocity);

@@ -57,27 +57,19 @@ fn sphere_maps_match_the_analytic_sphere() {
     }
     assert!(covered > 1000);
     // Inside test: centre inside, far point outside, point just in front outside.
-    assert!(maps.test(c, 0.0, 0.0, f64::INFINITY).is_some());
-    assert!(maps.test(c + DVec3::new(0.0, 0.0, r * 1.1), 0.0, 0.0, f64::INFINITY).is_none());
-    let inside_front = maps.test(c + DVec3::new(0.0, 0.0, r * 0.9), 0.0, 0.0, f64::INFINITY).unwrap();
+    assert!(maps.test(c, 0.0, 0.0).is_some());
+    assert!(maps.test(c + DVec3::new(0.0, 0.0, r * 1.1), 0.0, 0.0).is_none());
+    let inside_front = maps.test(c + DVec3::new(0.0, 0.0, r * 0.9), 0.0, 0.0).unwrap();
     assert!(inside_front.normal.z > 0.95, "nearest surface is the front: {}", inside_front.normal);
     // Within the offset in front of the surface: a contact by the
     // within-offset test only, put out to the offset; beyond it, none.
     let offset = 0.004;
     let band = clothbench::scene::ImageContactTest::WithinOffset.band(offset);
     let near = c + DVec3::new(0.0, 0.0, r + 0.5 * offset);
-    assert!(maps.test(near, offset, 0.0, f64::INFINITY).is_none(), "the paper's test reports only inside");
-    let within = maps.test(near, offset, band, f64::INFINITY).expect("within the offset");
+    assert!(maps.test(near, offset, 0.0).is_none(), "the paper's test reports only inside");
+    let within = maps.test(near, offset, band).expect("within the offset");
     assert!((within.target.z - (c.z + r + offset)).abs() < 0.01 * r, "put out to the offset: {}", within.target);
-    assert!(maps.test(c + DVec3::new(0.0, 0.0, r + 1.2 * offset), offset, band, f64::INFINITY).is_none(), "beyond the offset");
-    // A vertex 3 cm inside the front: pushed to the surface + offset at
-    // once with no bound, at most `max_push` along the normal with one.
-    let deep = c + DVec3::new(0.0, 0.0, r - 0.03);
-    let full = maps.test(deep, offset, 0.0, f64::INFINITY).unwrap();
-    assert!(full.target.distance(deep) > 0.03, "the unbounded push reaches the surface: {}", full.target.distance(deep));
-    let bounded = maps.test(deep, offset, 0.0, 0.005).unwrap();
-    assert!((bounded.target.distance(deep) - 0.005).abs() < 1e-9, "pushed {} m", bounded.target.distance(deep));
-    assert_eq!(bounded.normal, full.normal);
+    assert!(maps.test(c + DVec3::new(0.0, 0.0, r + 1.2 * offset), offset, band).is_none(), "beyond the offset");
 }
 
 #[test]

@@ -42,7 +42,6 @@ extern "C" {
         p: *const f32,
         offset: f32,
         band: f32,
-        max_push: f32,
         normal: *mut f32,
         target: *mut f32,
         surface_velocity: *mut f32,
@@ -340,8 +339,6 @@ fn image_contacts_match_the_reference_maps_test() {
     for scene in ["drop-sphere", "occlusion", "moving-body"] {
         let m = Model::build(&load(scene)).unwrap();
         let t0 = if m.body.is_static() { 0.0 } else { 0.4 };
-        // The scene's bound on a push (5 mm by default): random points deep inside meet it.
-        let max_push = m.collision.image_push_bound();
         let body = m.body.at(t0 + m.sim.dt);
         let velocity = (!m.body.is_static()).then(|| clothbench::technique::body_velocity_over(&m, &m.body.at(t0), &body, t0).per_vertex(&body.mesh));
         let bounds = clothbench::collision::image::camera_box(&body, m.collision.offset);
@@ -394,15 +391,13 @@ fn image_contacts_match_the_reference_maps_test() {
                         p.as_ptr(),
                         m.collision.offset as f32,
                         band,
-                        max_push as f32,
                         normal.as_mut_ptr(),
                         target.as_mut_ptr(),
                         surface.as_mut_ptr(),
                     )
                 } == 1;
-                let reference = maps.test(d(p), m.collision.offset as f32 as f64, band as f64, max_push as f32 as f64);
-                outside_hits +=
-                    (band > 0.0 && reference.is_some() && maps.test(d(p), m.collision.offset as f32 as f64, 0.0, max_push as f32 as f64).is_none()) as usize;
+                let reference = maps.test(d(p), m.collision.offset as f32 as f64, band as f64);
+                outside_hits += (band > 0.0 && reference.is_some() && maps.test(d(p), m.collision.offset as f32 as f64, 0.0).is_none()) as usize;
                 match (hit, reference) {
                     (true, Some(c)) => {
                         hits += 1;

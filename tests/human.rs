@@ -341,30 +341,3 @@ fn the_references_batches_walk_the_body_as_its_single_steps_do() {
         assert_eq!(batched.x, single.x, "{scene}: a batch of {steps} steps left the body where single steps moved it");
     }
 }
-
-/// The image method on the walking body: mid-stride the legs overlap along
-/// the view axis, the maps' depth interval spans the gap between them, and
-/// the skirt's hem vertices in it read as inside, with targets up to 11 cm
-/// off. Pushed there at once, velocity modification turned the jump into
-/// 202 m/s at step 770 (the f64 reference, dev machine, 2026-12-25; t2 on
-/// an H200 at step 688); with the push bounded (`collision.image_max_push`,
-/// 5 mm by default) it runs on with every seam closed.
-#[test]
-fn the_image_method_runs_the_walking_gore_skirt_through_the_legs_overlap() {
-    let run = |max_push: f64| {
-        let mut scene = from_text(WALKING_GORE_SKIRT);
-        scene.scene.collision.image_max_push = max_push;
-        let model = Model::build(&scene).unwrap();
-        let mut t = clothbench::make_technique("cpu", &model, CollisionMethod::Image).unwrap();
-        // Judged every step: the unbounded push's 200 m/s lasts a few steps.
-        clothbench::runner::run(&model, t.as_mut(), &mut clothbench::runner::NoObserver, clothbench::runner::RunOptions::new(900)).unwrap().summary
-    };
-    let bounded = run(clothbench::scene::DEFAULT_IMAGE_MAX_PUSH);
-    assert!(bounded.stable, "{:?}", bounded.blowup);
-    assert_eq!(bounded.steps, 900);
-    assert_eq!(bounded.seams_open, 0, "{} of {} pairs open", bounded.seams_open, bounded.seam_pairs);
-    assert!(bounded.final_strain < 0.12, "strain {}", bounded.final_strain);
-    // The paper's unbounded push: the blow-up this guards against.
-    let unbounded = run(0.0);
-    assert!(!unbounded.stable && unbounded.steps < 900, "the unbounded push ran {} steps stable", unbounded.steps);
-}

@@ -143,8 +143,8 @@ struct ImageContact {
 // vertex's depth lies between the front and back surfaces at its pixel, or
 // it is out of the nearer one by at most `band` (m) along the view axis and
 // `offset` along its normal; the nearer surface's normal and velocity, and
-// the push along it to that surface + offset, at most max_push (m).
-CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset, float band, float max_push) {
+// the push along it to that surface + offset.
+CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset, float band) {
     ImageContact none = {false, v3(0.f, 0.f, 0.f), p, v3(0.f, 0.f, 0.f)};
     float res = (float)m.resolution;
     Vec3 lo = to_camera(m.box_min, m.view_axis);
@@ -190,7 +190,7 @@ CB_HD ImageContact image_contact(const ImageMaps& m, Vec3 p, float offset, float
         return none;
     }
     Vec3 u = surface ? v3(surface[0], surface[1], surface[2]) : v3(0.f, 0.f, 0.f);
-    ImageContact c = {true, n, p + n * fminf(depth + offset, max_push), u};
+    ImageContact c = {true, n, p + n * (depth + offset), u};
     return c;
 }
 
@@ -214,7 +214,6 @@ struct StepParams {
     float image_band;     // m: how far out of the body along the view axis an image contact may be (ImageContactTest::band)
     float sewing_speed;   // m/s: the fastest an open seam pulls a vertex along its pull (bounded_seam_force)
     float hold_rate;      // 1/s: the held vertices' angular frequency, 0 once released (Model::hold_rate_at_step)
-    float image_max_push; // m: the farthest an image contact moves a vertex (CollisionSettings::image_push_bound)
 };
 
 // An open seam's pull f on a vertex of velocity v relative to its seam
@@ -248,7 +247,7 @@ CB_HD Vec3 kicked_velocity(Vec3 v, Vec3 f, float inv_mass, float damping, float 
 // Image-space detection and response of vertex (x, v) in place; whether it
 // was reported (a pinned vertex is reported, never moved).
 CB_HD bool image_collide(const StepParams& P, const ImageMaps& maps, Vec4* x, Vec4* v) {
-    ImageContact c = image_contact(maps, xyz(*x), P.offset, P.image_band, P.image_max_push);
+    ImageContact c = image_contact(maps, xyz(*x), P.offset, P.image_band);
     if (!c.hit || x->w == 0.f) return c.hit;
     *v = with_w(c.surface_velocity + collision_response(xyz(*v) - c.surface_velocity, c.normal, P.mu, P.resilience), 0.f);
     *x = with_w(c.target, x->w);

@@ -93,7 +93,7 @@ fn image_contact(x: vec4<f32>, v: vec4<f32>) -> Collided {
         return out;
     }
     out.v = vec4<f32>(surface + collision_response(v.xyz - surface, n, P.coeffs.x, P.coeffs.y), 0.0);
-    out.x = vec4<f32>(p + n * min(depth + P.box_min.w, P.limits.x), inv_mass);
+    out.x = vec4<f32>(p + n * (depth + P.box_min.w), inv_mass);
     out.responded = true;
     return out;
 }

@@ -9,7 +9,6 @@ struct Params {
     counts: vec4<u32>,       // x vertices, y has maps, z write pre-response positions, w 1 for forward Euler
     slots: vec4<u32>,        // x spring slots per vertex (links), y colour classes (limit_links), z map view axis (0 x, 1 y, 2 z), w 1 when half the viscous force is taken at the new velocity (leapfrog's full kicks)
     extra: vec4<f32>,        // x sewing damping rate (1/s): c = rate x m on top of each vertex's own while gravity is off, y image contact band (m): how far out of the body along the view axis a contact may be (0: inside only), z sewing speed (m/s): the fastest an open seam pulls a vertex, w hold rate (1/s): the held vertices' angular frequency, 0 once released
-    limits: vec4<f32>,       // x the farthest an image contact moves a vertex (m; CollisionSettings::image_push_bound), yzw unused
 }
 
 struct VertexParams {

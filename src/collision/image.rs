@@ -192,9 +192,8 @@ impl DepthNormalMaps {
     /// or, with `band` > 0 (m, [`ImageContactTest::band`](crate::scene::ImageContactTest::band)),
     /// it is out of the nearer one by at most `band` along the view axis
     /// and `offset` along its normal; the nearer surface's normal and
-    /// velocity drive the response, whose push to the surface + offset is
-    /// at most `max_push` (m; CollisionSettings::image_push_bound).
-    pub fn test(&self, p: DVec3, offset: f64, band: f64, max_push: f64) -> Option<Contact> {
+    /// velocity drive the response.
+    pub fn test(&self, p: DVec3, offset: f64, band: f64) -> Option<Contact> {
         let res = self.resolution;
         let (fx, fy, d) = Self::project(&self.bounds, self.view_axis, res, Camera::Front, p);
         if !(fx >= 0.0 && fy >= 0.0 && fx < res as f64 && fy < res as f64) {
@@ -229,7 +228,7 @@ impl DepthNormalMaps {
         }
         // The nearer surface's velocity: the response acts relative to it.
         let surface_velocity = velocity.map_or(DVec3::ZERO, |u| glam::Vec3::from_array(*u).as_dvec3());
-        Some(Contact { normal, target: p + normal * (depth + offset).min(max_push), surface_velocity })
+        Some(Contact { normal, target: p + normal * (depth + offset), surface_velocity })
     }
 }
 
@@ -237,10 +236,9 @@ fn edge(a: (f64, f64, f64), b: (f64, f64, f64), p: (f64, f64)) -> f64 {
     (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
 }
 
-/// `band`: how far out of the body along the view axis a contact may be,
-/// m; `max_push`: the farthest a contact moves a vertex, m ([`DepthNormalMaps::test`]).
-pub fn detect(maps: &DepthNormalMaps, x: &[DVec3], offset: f64, band: f64, max_push: f64, contacts: &mut Contacts) {
+/// `band`: how far out of the body along the view axis a contact may be, m ([`DepthNormalMaps::test`]).
+pub fn detect(maps: &DepthNormalMaps, x: &[DVec3], offset: f64, band: f64, contacts: &mut Contacts) {
     for (i, p) in x.iter().enumerate() {
-        contacts.body[i] = maps.test(*p, offset, band, max_push);
+        contacts.body[i] = maps.test(*p, offset, band);
     }
 }

@@ -504,9 +504,7 @@ impl CpuTechnique {
                         }
                     };
                     let band = model.collision.image_contact.band(offset);
-                    timed(&mut self.times, Stage::Collision, || {
-                        collision::image::detect(&maps, &out.x, offset, band, model.collision.image_push_bound(), contacts)
-                    });
+                    timed(&mut self.times, Stage::Collision, || collision::image::detect(&maps, &out.x, offset, band, contacts));
                 }
                 CollisionMethod::Rays => {}
             }

@@ -179,8 +179,6 @@ pub struct StepParams {
     pub sewing_speed: f32,
     /// 1/s (Model::hold_rate_at_step).
     pub hold_rate: f32,
-    /// m (CollisionSettings::image_push_bound).
-    pub image_max_push: f32,
 }
 
 /// The maps' size and camera box as kernels/cloth/cloth.cu's `MapParams`.
@@ -220,7 +218,6 @@ impl StepParams {
             image_band: model.collision.image_contact.band(model.collision.offset) as f32,
             sewing_speed: model.sim.sewing_speed as f32,
             hold_rate: 0.0,
-            image_max_push: model.collision.image_push_bound() as f32,
         }
     }
 }

@@ -150,7 +150,6 @@ impl Params {
             slots: [layout.spring_slots, layout.limit_slots, model.view_axis as u32, 0],
             // y: how far out of the body along the view axis image space reports a contact (m).
             extra: [0.0, model.collision.image_contact.band(model.collision.offset) as f32, model.sim.sewing_speed as f32, 0.0],
-            limits: [model.collision.image_push_bound() as f32, 0.0, 0.0, 0.0],
         }
     }
 }

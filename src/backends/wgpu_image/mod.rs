@@ -48,8 +48,6 @@ struct Params {
     /// x: the sewing damping rate, 1/s (Model::sewing_damping_at_step);
     /// y: the image contact band, m (ImageContactTest::band).
     extra: [f32; 4],
-    /// x: the farthest an image contact moves a vertex, m (CollisionSettings::image_push_bound).
-    limits: [f32; 4],
 }
 
 /// Which stages of a batched step share a kernel (steps with timestamps

@@ -304,15 +304,6 @@ pub struct CollisionSettings {
     /// test) or `within_offset` (exact's: within the offset of the surface).
     #[serde(skip_serializing_if = "is_inside")]
     pub image_contact: ImageContactTest,
-    /// The farthest the image method's response moves a vertex in one
-    /// step, m; a deeper contact is pushed this far and the rest over the
-    /// steps after. Where two limbs overlap along the view axis (legs
-    /// mid-stride) the maps' depth interval spans the gap between them, so
-    /// a vertex in the gap reads as inside with a target up to 10 cm off,
-    /// and velocity modification turns a push that far into hundreds of
-    /// m/s. 0: no bound (the paper's push to the surface at once).
-    #[serde(skip_serializing_if = "is_default_image_max_push")]
-    pub image_max_push: f64,
     /// Ray length (m), 3 mm in the paper.
     pub ray_length: f64,
     pub ray_mode: RayLengthMode,
@@ -351,30 +342,6 @@ fn is_default_thickness(t: &f64) -> bool {
     *t == DEFAULT_SELF_THICKNESS
 }
 
-/// 5 mm: a vertex that reached the body since the last step is at most
-/// |v| dt (under 1 mm at 2 m/s and dt 0.4 ms) plus the body's own motion
-/// inside it, so a real contact's push is the offset and a millimetre or
-/// two; the walking four-gore skirt's occluded contacts asked 8-108 mm.
-pub const DEFAULT_IMAGE_MAX_PUSH: f64 = 0.005;
-
-/// What the kernels take for "no bound", m (finite, for f32 and WGSL).
-pub const NO_PUSH_BOUND: f64 = 1.0e30;
-
-fn is_default_image_max_push(m: &f64) -> bool {
-    *m == DEFAULT_IMAGE_MAX_PUSH
-}
-
-impl CollisionSettings {
-    /// The image response's bound on a push, m (`image_max_push`; 0: none).
-    pub fn image_push_bound(&self) -> f64 {
-        if self.image_max_push > 0.0 {
-            self.image_max_push
-        } else {
-            NO_PUSH_BOUND
-        }
-    }
-}
-
 fn is_inside(t: &ImageContactTest) -> bool {
     *t == ImageContactTest::Inside
 }
@@ -389,7 +356,6 @@ impl Default for CollisionSettings {
             map_resolution: 256,
             view_axis: None,
             image_contact: ImageContactTest::Inside,
-            image_max_push: DEFAULT_IMAGE_MAX_PUSH,
             ray_length: 0.003,
             ray_mode: RayLengthMode::Fixed,
             self_collision: false,

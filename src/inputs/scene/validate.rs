@@ -63,7 +63,6 @@ impl Scene {
         }
         nonneg(&[c, N("offset")], col.offset, "an offset in metres")?;
         pos(&[c, N("ray_length")], col.ray_length, "a ray length in metres")?;
-        nonneg(&[c, N("image_max_push")], col.image_max_push, "a distance in metres (0: no bound)")?;
         limits::map_resolution(col.map_resolution).map_err(|m| loc.error(&[c, N("map_resolution")], m))?;
         if !(col.self_thickness.is_finite() && col.self_thickness > 0.0 && col.self_thickness <= 0.1) {
             return Err(loc.error(&[c, N("self_thickness")], format!("expected a thickness in metres in (0, 0.1], got {}", col.self_thickness)));
