@@ -891,8 +891,8 @@ fn print_drape(d: &runner::drape::Drape) {
         if d.converged { format!("at rest at step {} ({:.3} s)", d.step, d.time_s) } else { format!("NOT at rest by step {} ({:.3} s)", d.step, d.time_s) };
     let verdict = if d.failed { format!("FAILED: {}", d.reasons.join("; ")) } else { "ok".into() };
     println!(
-        "drape            {when}; {:.3e} s wall per step; {} body collisions, {} self-intersections; {verdict}",
-        d.wall_s_per_step, d.body_collisions, d.self_intersections
+        "drape            {when}; {:.3e} s wall per step, {:.1} s in all with the judged steps; {} body collisions, {} self-intersections; {verdict}",
+        d.wall_s_per_step, d.wall_s, d.body_collisions, d.self_intersections
     );
 }
 

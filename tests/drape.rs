@@ -23,6 +23,9 @@ fn a_run_to_rest_stops_at_the_first_step_under_1_5_percent_moving() {
     assert!(d.converged && !d.failed, "{d:?}");
     assert!(d.step < 20_000 && out.summary.steps == d.step, "{d:?}");
     assert!(d.time_s >= 0.25);
+    // The whole run's wall time holds the steps' and the judging between them
+    // (judged every step here).
+    assert!(d.wall_s > d.wall_s_per_step * d.step as f64 && d.wall_s_per_step > 0.0, "{d:?}");
     // The step before was still moving; the one it stopped at was not.
     assert!(moving_share(&model, d.step) < 0.015);
     assert!(moving_share(&model, d.step - 1) >= 0.015, "it could have stopped a step earlier");

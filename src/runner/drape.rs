@@ -48,8 +48,12 @@ pub struct Drape {
     /// The step and simulated time it came to rest at (the last step when it did not).
     pub step: u64,
     pub time_s: f64,
-    /// Wall time per simulated step, s.
+    /// Wall time per simulated step, s: the steps alone.
     pub wall_s_per_step: f64,
+    /// Wall time of the whole run, s: the steps and the judged steps (read
+    /// back, ground truth, self-intersections, on the host), which on a GPU
+    /// technique can cost more than the steps.
+    pub wall_s: f64,
     /// Cloth vertices inside the body at the end (GarmentCode's body collisions).
     pub body_collisions: usize,
     /// Cloth edges through cloth triangles at the end.
@@ -66,7 +70,16 @@ impl Drape {
     /// `blown_up`: the step a numerical blow-up stopped the run at, if one
     /// did (the reason then, not "not at rest": the state is the last sound
     /// one). The seams still open are the state's.
-    pub fn judge(converged: bool, blown_up: Option<u64>, state: &State, wall_s: f64, body_collisions: usize, self_intersections: usize) -> Self {
+    /// `wall_s`: the steps' wall time; `run_wall_s`: the whole run's.
+    pub fn judge(
+        converged: bool,
+        blown_up: Option<u64>,
+        state: &State,
+        wall_s: f64,
+        run_wall_s: f64,
+        body_collisions: usize,
+        self_intersections: usize,
+    ) -> Self {
         let seams_open = state.seam_closed.iter().filter(|c| !**c).count();
         let mut reasons = Vec::new();
         match blown_up {
@@ -88,6 +101,7 @@ impl Drape {
             step: state.step,
             time_s: state.time,
             wall_s_per_step: if state.step > 0 { wall_s / state.step as f64 } else { 0.0 },
+            wall_s: run_wall_s,
             body_collisions,
             self_intersections,
             seams_open,
@@ -104,10 +118,10 @@ mod tests {
     #[test]
     fn a_drape_fails_past_garmentcode_s_thresholds_and_not_at_them() {
         let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: Vec::new() };
-        assert!(!Drape::judge(true, None, &state, 2.0, MAX_BODY_COLLISIONS, MAX_SELF_INTERSECTIONS).failed);
-        let d = Drape::judge(true, None, &state, 2.0, MAX_BODY_COLLISIONS + 1, 0);
+        assert!(!Drape::judge(true, None, &state, 2.0, 3.0, MAX_BODY_COLLISIONS, MAX_SELF_INTERSECTIONS).failed);
+        let d = Drape::judge(true, None, &state, 2.0, 3.0, MAX_BODY_COLLISIONS + 1, 0);
         assert!(d.failed && d.reasons[0].contains("36 vertices inside the body"), "{d:?}");
-        let d = Drape::judge(false, None, &state, 2.0, 0, MAX_SELF_INTERSECTIONS + 1);
+        let d = Drape::judge(false, None, &state, 2.0, 3.0, 0, MAX_SELF_INTERSECTIONS + 1);
         assert_eq!(d.reasons.len(), 2, "{d:?}");
         assert!((d.wall_s_per_step - 0.002).abs() < 1e-12);
     }
@@ -117,7 +131,7 @@ mod tests {
     #[test]
     fn a_drape_at_rest_with_a_seam_open_fails() {
         let state = State { x: Vec::new(), v: Vec::new(), time: 1.0, step: 1000, seam_closed: vec![false; 90] };
-        let d = Drape::judge(true, None, &state, 2.0, 0, 0);
+        let d = Drape::judge(true, None, &state, 2.0, 3.0, 0, 0);
         assert!(d.failed && d.reasons == ["90 seam constraints still open"], "{d:?}");
     }
 
@@ -127,7 +141,7 @@ mod tests {
     #[test]
     fn a_drape_that_blew_up_says_so_not_that_it_never_came_to_rest() {
         let state = State { x: Vec::new(), v: Vec::new(), time: 0.0, step: 0, seam_closed: vec![false; 379] };
-        let d = Drape::judge(false, Some(10), &state, 0.0, 0, 0);
+        let d = Drape::judge(false, Some(10), &state, 0.0, 0.0, 0, 0);
         assert!(d.failed && d.reasons[0].starts_with("blew up at step 10") && !d.reasons.iter().any(|r| r.contains("not at rest")), "{d:?}");
     }
 }

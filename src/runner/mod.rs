@@ -308,6 +308,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     technique.upload(model, &state)?;
 
     let reserve = opts.steps.min(4096) as usize;
+    let run_start = Instant::now();
     let mut clock = WallClock::new(reserve);
     let mut totals = Totals::default();
     let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
@@ -369,7 +370,9 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
     let penetration = feed.judged_at(model, state.time).map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
     let blown_up = blowup.as_ref().map(|b| b.step);
-    let drape = opts.until_rest.map(|_| drape::Drape::judge(at_rest, blown_up, &state, clock.total_s, penetration.0, self_intersections));
+    let drape = opts
+        .until_rest
+        .map(|_| drape::Drape::judge(at_rest, blown_up, &state, clock.total_s, run_start.elapsed().as_secs_f64(), penetration.0, self_intersections));
     let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps, drape };
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;
