@@ -308,7 +308,6 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     technique.upload(model, &state)?;
 
     let reserve = opts.steps.min(4096) as usize;
-    let run_start = Instant::now();
     let mut clock = WallClock::new(reserve);
     let mut totals = Totals::default();
     let mut history = Vec::with_capacity(if opts.keep_history { reserve } else { 0 });
@@ -370,9 +369,7 @@ pub fn run(model: &Model, technique: &mut dyn Technique, observer: &mut dyn Obse
     let self_intersections = last.self_intersections.unwrap_or_else(|| if state.step > 0 { judge.self_x.count(model, &state.x) } else { 0 });
     let penetration = feed.judged_at(model, state.time).map_or((0, 0.0), |b| metrics::penetration(b, &state.x));
     let blown_up = blowup.as_ref().map(|b| b.step);
-    let drape = opts
-        .until_rest
-        .map(|_| drape::Drape::judge(at_rest, blown_up, &state, clock.total_s, run_start.elapsed().as_secs_f64(), penetration.0, self_intersections));
+    let drape = opts.until_rest.map(|_| drape::Drape::judge(at_rest, blown_up, &state, clock.total_s, clock.run_s(), penetration.0, self_intersections));
     let end = RunEnd { state: &state, self_intersections, penetration, blowup: blowup.as_ref(), interrupted, steps_requested: opts.steps, drape };
     let summary = summarize(model, technique, &end, &totals, &clock);
     observer.end(&summary).map_err(RunError::Observer)?;
@@ -400,11 +397,18 @@ struct WallClock {
     interval_steps: u64,
     /// Wall time of every step so far, s.
     total_s: f64,
+    /// When the run began: its whole wall time counts the judged steps too.
+    started: Instant,
 }
 
 impl WallClock {
     fn new(reserve: usize) -> Self {
-        Self { samples: Vec::with_capacity(reserve), stride: 1, seen: 0, interval_s: 0.0, interval_steps: 0, total_s: 0.0 }
+        Self { samples: Vec::with_capacity(reserve), stride: 1, seen: 0, interval_s: 0.0, interval_steps: 0, total_s: 0.0, started: Instant::now() }
+    }
+
+    /// Wall time since the run began, s.
+    fn run_s(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
     }
 
     fn add_step(&mut self, wall_s: f64) {
